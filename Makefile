@@ -1,0 +1,41 @@
+# parakin: `make run` (main job) and `make test` (whole test suite) set everything up.
+PYTHON ?= python3
+VENV   := .venv
+PY     := $(VENV)/bin/python
+STAMP  := $(VENV)/.installed-stamp
+OUT    ?= results
+
+.DEFAULT_GOAL := help
+.PHONY: help venv run test regenerate check-generated bench lint clean
+
+help:  ## list the targets
+	@grep -E '^[a-z-]+:.*## ' $(MAKEFILE_LIST) | sed -E 's/:.*## /\t/' | expand -t 18
+
+$(STAMP): pyproject.toml
+	$(PYTHON) -m venv $(VENV)
+	$(PY) -m pip install --quiet --upgrade "pip>=24"
+	$(PY) -m pip install --quiet -e ".[dev]"
+	@touch $(STAMP)
+
+venv: $(STAMP)  ## create .venv and install parakin with its dev extras
+
+run: $(STAMP)  ## the main job (for now a small demo of the generic engine)
+	$(PY) -m parakin.demo
+
+test: $(STAMP)  ## the whole test suite
+	$(PY) -m pytest
+
+regenerate: $(STAMP)  ## rebuild generated/ from derive/ (SymPy -> NumPy, CasADi, C)
+	$(PY) -m derive --out generated
+
+check-generated: $(STAMP)  ## fail if generated/ is stale: regenerate (two hash seeds) and diff
+	$(PY) -m derive.check
+
+bench: $(STAMP)  ## throughput, op counts, memory, regeneration time (prints, never asserts)
+	$(PY) benchmarks/run.py
+
+lint: $(STAMP)  ## ruff
+	$(VENV)/bin/ruff check src derive tests benchmarks
+
+clean:  ## remove the venv, caches and results
+	rm -rf $(VENV) $(OUT) .pytest_cache .ruff_cache build *.egg-info src/*.egg-info

@@ -1,0 +1,196 @@
+"""One screw algebra, three kinds of numbers.
+
+The kinematic formulas in parakin are written once, on *tuples of scalar
+components* (a 3-vector is a 3-tuple, a screw a 6-tuple).  A scalar component
+can be a NumPy array holding a whole batch of samples, a SymPy expression or a
+CasADi SX/MX/DM scalar: the formulas only use ``+ - * /`` and the functions of
+the backend object (``sin``, ``cos``, ``sqrt``).  This module converts the
+public array-like inputs to component tuples and back, and picks the backend.
+
+* NumPy: an input of shape ``(..., n)`` becomes ``n`` arrays of the batch shape
+  ``(...)``; outputs are stacked back on a new last axis.  Inputs are validated
+  (shape, real dtype, finite) and a ``ValueError`` names the argument.
+* SymPy: a ``Matrix`` of shape ``(n, 1)`` or ``(1, n)`` (or a list of
+  expressions); outputs are column ``Matrix`` objects.
+* CasADi: an ``SX``/``MX``/``DM`` column of length ``n``; outputs are columns
+  built with ``vertcat``.
+
+SymPy is imported only when SymPy objects are passed in, so the runtime does
+not depend on it.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from typing import Any
+
+import numpy as np
+
+__all__ = ["Backend", "NUMPY", "backend_of", "as_real_array"]
+
+
+def _module_root(x: Any) -> str:
+    return type(x).__module__.split(".")[0]
+
+
+class Backend:
+    """Scalar functions and packing for one kind of numbers."""
+
+    name = "abstract"
+
+    def sin(self, x):  # pragma: no cover - interface
+        raise NotImplementedError
+
+    def cos(self, x):  # pragma: no cover - interface
+        raise NotImplementedError
+
+    def sqrt(self, x):  # pragma: no cover - interface
+        raise NotImplementedError
+
+    def number(self, p: int, q: int = 1):
+        """The rational number p/q (exact on SymPy)."""
+        return p / q
+
+    def split(self, x, n: int, name: str, func: str) -> tuple:
+        raise NotImplementedError  # pragma: no cover - interface
+
+    def join(self, components: Sequence):
+        raise NotImplementedError  # pragma: no cover - interface
+
+
+class _NumPyBackend(Backend):
+    name = "numpy"
+    sin = staticmethod(np.sin)
+    cos = staticmethod(np.cos)
+    sqrt = staticmethod(np.sqrt)
+
+    def split(self, x, n, name, func):
+        arr = as_real_array(x, name, func, f"(..., {n})")
+        if arr.ndim < 1 or arr.shape[-1] != n:
+            raise ValueError(
+                f"{func}: {name} must have shape (..., {n}), got shape {arr.shape}"
+            )
+        return tuple(arr[..., k] for k in range(n))
+
+    def join(self, components):
+        parts = np.broadcast_arrays(*[np.asarray(c, dtype=float) for c in components])
+        return np.stack(parts, axis=-1)
+
+
+class _SymPyBackend(Backend):
+    name = "sympy"
+
+    def __init__(self):
+        import sympy
+
+        self._sp = sympy
+        self.sin = sympy.sin
+        self.cos = sympy.cos
+        self.sqrt = sympy.sqrt
+
+    def number(self, p, q=1):
+        return self._sp.Rational(p, q)
+
+    def split(self, x, n, name, func):
+        sp = self._sp
+        if isinstance(x, sp.MatrixBase):
+            if x.shape not in ((n, 1), (1, n)):
+                raise ValueError(f"{func}: {name} must be a {n}x1 Matrix, got shape {x.shape}")
+            return tuple(x)
+        items = tuple(sp.sympify(v) for v in x)
+        if len(items) != n:
+            raise ValueError(f"{func}: {name} must have {n} components, got {len(items)}")
+        return items
+
+    def join(self, components):
+        return self._sp.Matrix(list(components))
+
+
+class _CasADiBackend(Backend):
+    name = "casadi"
+
+    def __init__(self):
+        import casadi
+
+        self._ca = casadi
+        self.sin = casadi.sin
+        self.cos = casadi.cos
+        self.sqrt = casadi.sqrt
+
+    def split(self, x, n, name, func):
+        ca = self._ca
+        if not isinstance(x, (ca.SX, ca.MX, ca.DM)):
+            x = ca.DM(x)
+        if x.shape == (1, n):
+            x = x.T
+        if x.shape != (n, 1):
+            raise ValueError(f"{func}: {name} must be a {n}x1 CasADi column, got shape {x.shape}")
+        return tuple(x[k] for k in range(n))
+
+    def join(self, components):
+        return self._ca.vertcat(*components)
+
+
+NUMPY: Backend = _NumPyBackend()
+_SYMPY: Backend | None = None
+_CASADI: Backend | None = None
+
+
+def _is_sympy(x) -> bool:
+    if _module_root(x) == "sympy":
+        return True
+    if isinstance(x, (list, tuple)):
+        return any(_module_root(v) == "sympy" for v in x)
+    return False
+
+
+def backend_of(*values) -> Backend:
+    """The backend for a call: CasADi if any argument is CasADi, else SymPy if
+    any is SymPy, else NumPy."""
+    global _SYMPY, _CASADI
+    roots = {_module_root(v) for v in values}
+    if "casadi" in roots:
+        if _CASADI is None:
+            _CASADI = _CasADiBackend()
+        return _CASADI
+    if any(_is_sympy(v) for v in values):
+        if _SYMPY is None:
+            _SYMPY = _SymPyBackend()
+        return _SYMPY
+    return NUMPY
+
+
+def as_real_array(x, name: str, func: str, expected: str) -> np.ndarray:
+    """``x`` as a float64 array, or a ``ValueError`` naming ``name``.
+
+    Integers and booleans are converted; complex numbers, objects, NaN and
+    infinity are refused (a NaN that propagates silently is worse than an
+    error)."""
+    try:
+        arr = np.asarray(x)
+    except Exception as exc:  # ragged nested lists and the like
+        raise ValueError(f"{func}: {name} must be an array of shape {expected}: {exc}") from None
+    if arr.dtype.kind in "biu":
+        arr = arr.astype(float)
+    elif arr.dtype.kind == "f":
+        arr = arr.astype(float, copy=False)
+    else:
+        raise ValueError(
+            f"{func}: {name} must hold real numbers (shape {expected}), got dtype {arr.dtype}"
+        )
+    if not np.all(np.isfinite(arr)):
+        bad = int(np.size(arr) - np.count_nonzero(np.isfinite(arr)))
+        raise ValueError(
+            f"{func}: {name} contains {bad} NaN or infinite value(s); expected finite reals"
+        )
+    return arr
+
+
+def broadcast_batch(func: str, **shapes: tuple[int, ...]) -> tuple[int, ...]:
+    """The common batch shape of named arguments, or a ``ValueError`` naming them."""
+    try:
+        return np.broadcast_shapes(*shapes.values())
+    except ValueError:
+        desc = ", ".join(f"{k} {v}" for k, v in shapes.items())
+        raise ValueError(f"{func}: batch shapes do not broadcast: {desc}") from None
+

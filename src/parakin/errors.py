@@ -1,0 +1,46 @@
+"""Exceptions raised by parakin.
+
+All input problems are ``ValueError`` subclasses, so ``except ValueError``
+catches every "this input cannot be evaluated" case.
+"""
+
+from __future__ import annotations
+
+__all__ = [
+    "SingularConfigurationError",
+    "UnreachablePoseError",
+    "GeneratedArtifactError",
+    "CompilerUnavailableError",
+]
+
+
+class SingularConfigurationError(ValueError):
+    """The configuration is (too close to) singular for the requested quantity.
+
+    ``samples`` holds the flat indices of the offending batch samples when known.
+    """
+
+    def __init__(self, message: str, samples=None):
+        super().__init__(message)
+        self.samples = samples
+
+
+class UnreachablePoseError(ValueError):
+    """A limb cannot reach the requested pose (e.g. a rod too short).
+
+    ``samples`` holds the flat indices of the offending batch samples, ``limbs``
+    the limb numbers (1-based) involved.
+    """
+
+    def __init__(self, message: str, samples=None, limbs=None):
+        super().__init__(message)
+        self.samples = samples
+        self.limbs = limbs
+
+
+class GeneratedArtifactError(RuntimeError):
+    """A generated evaluator file is missing, corrupt or unreadable."""
+
+
+class CompilerUnavailableError(RuntimeError):
+    """The 'c' backend was requested but no working C compiler was found."""

@@ -1,0 +1,183 @@
+"""Independent oracles for the tests: forward kinematics by product of
+exponentials, the paper's closed-form 3-PRS inverse kinematics, and
+differentiation by complex step and central finite differences.
+
+Nothing here uses parakin's screw formulas, so agreement is evidence.
+
+Error budget of the differentiation helpers (double precision, eps = 2.2e-16):
+
+* complex step ``Im f(x + i h) / h`` with h = 1e-30: no subtractive
+  cancellation; error ~ eps |f'| (the truncation term h^2 f''' / 6 is 1e-60).
+* 5-point central difference of a first derivative with step h:
+  truncation h^4 |f^(5)| / 30, rounding ~ 1.5 eps max|f| / h.  For the
+  random chains (f^(5) up to ~1e4 for n = 7 at rates ~1.5) h = 3e-4 gives
+  truncation <~3e-12 and rounding <~1e-11; measured worst case ~1e-11.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+CS_STEP = 1e-30
+
+
+def complex_step(f, x0, direction, h=CS_STEP):
+    """Directional derivative d/dt f(x0 + t direction) at t = 0, by complex step."""
+    x = np.asarray(x0, dtype=complex) + 1j * h * np.asarray(direction, dtype=float)
+    return np.imag(f(x)) / h
+
+
+def central5(f, h):
+    """5-point central difference of t -> f(t) at t = 0 (first derivative)."""
+    return (-f(2 * h) + 8 * f(h) - 8 * f(-h) + f(-2 * h)) / (12 * h)
+
+
+# --- rigid-body geometry, complex-safe ------------------------------------
+def skew(w):
+    w = np.asarray(w)
+    z = np.zeros_like(w[..., 0])
+    return np.stack(
+        [
+            np.stack([z, -w[..., 2], w[..., 1]], -1),
+            np.stack([w[..., 2], z, -w[..., 0]], -1),
+            np.stack([-w[..., 1], w[..., 0], z], -1),
+        ],
+        -2,
+    )
+
+
+def vee(S):
+    """Axial vector of the skew part of S."""
+    A = 0.5 * (S - np.swapaxes(S, -1, -2))
+    return np.stack([A[..., 2, 1], A[..., 0, 2], A[..., 1, 0]], -1)
+
+
+def rodrigues(s, angle):
+    """Rotation by ``angle`` about unit axis ``s`` (complex-safe)."""
+    K = skew(s)
+    return np.eye(3) + np.sin(angle) * K + (1 - np.cos(angle)) * (K @ K)
+
+
+def joint_transform(kind, s, p, h, angle):
+    """4x4 homogeneous transform of a joint displaced by ``angle`` from home.
+
+    kind: 'R' (axis s through p), 'P' (along s), 'H' (screw s through p, pitch h).
+    """
+    T = np.eye(4, dtype=np.result_type(angle, float))
+    if kind == "P":
+        T[:3, 3] = s * angle
+        return T
+    R = rodrigues(s, angle)
+    T[:3, :3] = R
+    T[:3, 3] = p - R @ p + (h * angle * s if kind == "H" else 0.0)
+    return T
+
+
+class RandomChain:
+    """A random serial chain of R, P and H joints, described at its home pose."""
+
+    def __init__(self, rng, n):
+        self.kinds = list(rng.choice(["R", "P", "H"], size=n))
+        axes = rng.normal(size=(n, 3))
+        self.axes = axes / np.linalg.norm(axes, axis=1, keepdims=True)
+        self.points = rng.uniform(-1, 1, size=(n, 3))
+        self.pitches = rng.uniform(-0.2, 0.2, size=n)
+        self.tool = rng.uniform(-1, 1, size=3)  # home position of O'
+        self.n = n
+
+    def transforms(self, theta):
+        """Cumulative transforms T_0 = I, T_j = exp(xi_1 th_1) ... exp(xi_j th_j)."""
+        Ts = [np.eye(4, dtype=np.result_type(theta, float))]
+        for j in range(self.n):
+            Tj = joint_transform(self.kinds[j], self.axes[j], self.points[j], self.pitches[j], theta[j])
+            Ts.append(Ts[-1] @ Tj)
+        return Ts
+
+    def pose(self, theta):
+        """(position of O', rotation of the distal body)."""
+        T = self.transforms(theta)[-1]
+        return T[:3, :3] @ self.tool + T[:3, 3], T[:3, :3]
+
+    def current_axes(self, theta):
+        """Joint axes, points and kinds at configuration theta (base frame)."""
+        Ts = self.transforms(theta)
+        out = []
+        for j in range(self.n):
+            Rj, tj = Ts[j][:3, :3], Ts[j][:3, 3]
+            out.append((self.kinds[j], Rj @ self.axes[j], Rj @ self.points[j] + tj, self.pitches[j]))
+        return out
+
+    def twists_at(self, theta, ref):
+        """Joint unit twists at theta referred to point ``ref``, built from
+        first principles (velocity of the point, angular velocity)."""
+        rows = []
+        for kind, s, p, h in self.current_axes(theta):
+            if kind == "P":
+                rows.append(np.concatenate([s, np.zeros(3)]))
+            else:
+                v = np.cross(s, ref - p) + (h * s if kind == "H" else 0.0)
+                rows.append(np.concatenate([v, s]))
+        return np.array(rows)
+
+
+def pose_rates(pose, path, h=3e-4):
+    """Velocity, acceleration, angular velocity and angular acceleration at t = 0
+    of a pose path t -> (position, rotation).
+
+    First derivatives by complex step (exact to rounding); second derivatives by
+    the 5-point central difference of complex-step first derivatives."""
+
+    def first(t):
+        def pos(tc):
+            return pose(path(tc))[0]
+
+        def rot(tc):
+            return pose(path(tc))[1]
+
+        tc = np.array(t, dtype=complex)
+        v = np.imag(pos(tc + 1j * CS_STEP)) / CS_STEP
+        Rd = np.imag(rot(tc + 1j * CS_STEP)) / CS_STEP
+        R = np.real(rot(tc))
+        return np.concatenate([v, vee(Rd @ R.T)])
+
+    vw = first(0.0)
+    acc = central5(first, h)
+    return vw[:3], acc[:3], vw[3:], acc[3:]
+
+
+# --- the 3-PRS of the paper, from its printed closed form ------------------
+BETA = np.array([11 * np.pi / 6 - i * 2 * np.pi / 3 for i in range(3)])
+
+
+def prs3_pose_paper(g, a):
+    """Pose (r, R) of the 3-PRS from (psi, theta, z) by the paper's Eqs. 21, 24-26."""
+    psi, theta, z = g[0], g[1], g[2]
+    phi = -psi
+    x = -0.5 * a * np.sin(2 * psi) * (1 - np.cos(theta))
+    y = -0.5 * a * np.cos(2 * psi) * (1 - np.cos(theta))
+
+    def Rz(q):
+        c, s = np.cos(q), np.sin(q)
+        o, l = 0 * q, 0 * q + 1
+        return np.array([[c, -s, o], [s, c, o], [o, o, l]])
+
+    def Rx(q):
+        c, s = np.cos(q), np.sin(q)
+        o, l = 0 * q, 0 * q + 1
+        return np.array([[l, o, o], [o, c, -s], [o, s, c]])
+
+    R = Rz(psi) @ Rx(theta) @ Rz(phi)
+    return np.array([x, y, z]), R
+
+
+def prs3_ik_paper(g, a, b, l3):
+    """Actuator displacements q (Eq. 27) from the paper's closed form."""
+    r, R = prs3_pose_paper(g, a)
+    q = []
+    for beta in BETA:
+        a_i = R @ (a * np.array([np.cos(beta), np.sin(beta), 0.0]))
+        b_i = b * np.array([np.cos(beta), np.sin(beta), 0.0])
+        sx = (r[0] + a_i[0] - b_i[0]) / l3
+        sy = (r[1] + a_i[1] - b_i[1]) / l3
+        q.append(r[2] + a_i[2] - l3 * np.sqrt(1 - sx**2 - sy**2))
+    return np.array(q)
