@@ -22,7 +22,7 @@ venv: $(STAMP)  ## create .venv and install parakin with its dev extras
 run: $(STAMP)  ## the main job (for now a small demo of the generic engine)
 	$(PY) -m parakin.demo
 
-test: $(STAMP)  ## the whole test suite
+test: $(STAMP) check-generated  ## the whole test suite (includes check-generated)
 	$(PY) -m pytest
 
 regenerate: $(STAMP)  ## rebuild generated/ from derive/ (SymPy -> NumPy, CasADi, C)

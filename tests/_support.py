@@ -181,3 +181,76 @@ def prs3_ik_paper(g, a, b, l3):
         sy = (r[1] + a_i[1] - b_i[1]) / l3
         q.append(r[2] + a_i[2] - l3 * np.sqrt(1 - sx**2 - sy**2))
     return np.array(q)
+
+
+def prs3_ik_casadi():
+    """CasADi Functions of the paper's closed-form IK and its exact derivatives.
+
+    Returns ``(q, q_dot, q_ddot)``: ``q(g, geo)``, ``q_dot(g, g_dot, geo)`` and
+    ``q_ddot(g, g_dot, g_ddot, geo)`` = d^2/dt^2 q(g(t)) by forward-mode AD
+    (``jtimes``) of the closed form (Eqs. 21, 24-27), independent of parakin.
+    """
+    import casadi as ca
+
+    g, gd, gdd = ca.SX.sym("g", 3), ca.SX.sym("g_dot", 3), ca.SX.sym("g_ddot", 3)
+    geo = ca.SX.sym("geometry", 3)
+    a, b, l3 = geo[0], geo[1], geo[2]
+    psi, theta, z = g[0], g[1], g[2]
+    phi = -psi
+    x = -0.5 * a * ca.sin(2 * psi) * (1 - ca.cos(theta))
+    y = -0.5 * a * ca.cos(2 * psi) * (1 - ca.cos(theta))
+
+    def Rz(q):
+        return ca.vertcat(ca.horzcat(ca.cos(q), -ca.sin(q), 0), ca.horzcat(ca.sin(q), ca.cos(q), 0),
+                          ca.horzcat(0, 0, 1))
+
+    def Rx(q):
+        return ca.vertcat(ca.horzcat(1, 0, 0), ca.horzcat(0, ca.cos(q), -ca.sin(q)),
+                          ca.horzcat(0, ca.sin(q), ca.cos(q)))
+
+    R = Rz(psi) @ Rx(theta) @ Rz(phi)
+    qs = []
+    for beta in BETA:
+        a_i = R @ ca.vertcat(a * np.cos(beta), a * np.sin(beta), 0)
+        sx = (x + a_i[0] - b * np.cos(beta)) / l3
+        sy = (y + a_i[1] - b * np.sin(beta)) / l3
+        qs.append(z + a_i[2] - l3 * ca.sqrt(1 - sx**2 - sy**2))
+    q = ca.vertcat(*qs)
+    q_dot = ca.jtimes(q, g, gd)
+    q_ddot = ca.jtimes(q_dot, g, gd) + ca.jtimes(q, g, gdd)
+    return (ca.Function("q", [g, geo], [q]), ca.Function("q_dot", [g, gd, geo], [q_dot]),
+            ca.Function("q_ddot", [g, gd, gdd, geo], [q_ddot]))
+
+
+def casadi_batch(f, *arrays):
+    """Evaluate a CasADi Function on sample-major arrays (n, k) (last one shared)."""
+    import casadi as ca
+
+    n = arrays[0].shape[0]
+    F = f.map(n)
+    args = [ca.DM(np.asarray(x, float).T) for x in arrays[:-1]] + [ca.DM(np.asarray(arrays[-1], float))]
+    out = F(*args)
+    return np.asarray(out.full()).T
+
+
+def workspace_samples(n, seed, theta_max=np.radians(45), z_range=(0.50, 0.75)):
+    """Poses spread over the reachable workspace of the Sprint Z3 with random
+    rates and accelerations of machining magnitude (rejection-sampled on the
+    paper's IK: every rod reaches with s1.s3 >= 0.2)."""
+    rng = np.random.default_rng(seed)
+    out = []
+    while len(out) < n:
+        g = np.array([rng.uniform(-np.pi, np.pi), rng.uniform(0, theta_max), rng.uniform(*z_range)])
+        r, R = prs3_pose_paper(g, 0.25)
+        ok = True
+        for beta in BETA:
+            a_i = R @ (0.25 * np.array([np.cos(beta), np.sin(beta), 0.0]))
+            sx = (r[0] + a_i[0] - 0.3125 * np.cos(beta)) / 0.54
+            sy = (r[1] + a_i[1] - 0.3125 * np.sin(beta)) / 0.54
+            ok &= 1 - sx * sx - sy * sy >= 0.04
+        if ok:
+            out.append(g)
+    G = np.array(out)
+    Gd = rng.uniform(-1, 1, (n, 3)) * [2.0, 1.0, 0.5]
+    Gdd = rng.uniform(-1, 1, (n, 3)) * [12.0, 5.0, 3.0]
+    return G, Gd, Gdd

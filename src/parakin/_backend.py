@@ -51,6 +51,13 @@ class Backend:
         """The rational number p/q (exact on SymPy)."""
         return p / q
 
+    def define(self, name: str, value):
+        """Mark ``value`` as a named intermediate quantity.
+
+        The identity here; derive/ overrides it to introduce a symbol, which
+        keeps symbolic expressions small and the generated code readable."""
+        return value
+
     def split(self, x, n: int, name: str, func: str) -> tuple:
         raise NotImplementedError  # pragma: no cover - interface
 

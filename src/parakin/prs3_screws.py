@@ -54,7 +54,11 @@ def _matvec(R, v):
 class LimbScrews3PRS:
     """Everything screw-theoretic about one limb of the 3-PRS at one pose.
 
-    Vectors are 3-tuples, screws 6-tuples of backend scalars, referred to O'.
+    Vectors are 3-tuples, screws 6-tuples of backend scalars.  Screws without
+    suffix are referred to O'; those ending in ``_A`` to the spherical joint's
+    centre A_i (same base axes), where the S joint's twists are pure rotations
+    and the wrench basis is sparse.  ``move_twist(t, a_i)`` takes a twist from
+    O' to A_i.
     """
 
     a_i: tuple  # O' -> A_i [m]
@@ -68,11 +72,35 @@ class LimbScrews3PRS:
     q: object  # actuated slider displacement q_i [m] (Eq. 27)
     radicand: object  # 1 - s3x^2 - s3y^2 (negative: rod cannot reach)
     c: object  # s1 . s3 (zero: actuation singularity)
-    twists: tuple  # 5 joint twists, base first (Eq. 28)
-    restriction_twist: tuple  # ((a_i - l3 s3) x n1; n1)
-    actuation_wrench: tuple  # (s3; a_i x s3), unnormalized
-    constraint_wrench: tuple  # (s2; a_i x s2), unnormalized
-    wrench_basis: tuple  # 6 wrenches: row j reciprocal to all generalized twists but j
+    twists_A: tuple  # 5 joint twists, base first (Eq. 28)
+    restriction_twist_A: tuple  # rotation about n1 through P_i
+    wrench_basis_A: tuple  # 6 wrenches: row j reciprocal to all generalized twists but j
+    wrench_norms: tuple  # w_j . $_j, the normalizations of Eq. 4
+
+    @property
+    def twists(self) -> tuple:
+        """The 5 joint twists referred to O' (Eq. 28)."""
+        return tuple(sf.move_twist(t, sf.scale(-1, self.a_i)) for t in self.twists_A)
+
+    @property
+    def restriction_twist(self) -> tuple:
+        """``((a_i - l3 s3) x n1; n1)`` referred to O'."""
+        return sf.move_twist(self.restriction_twist_A, sf.scale(-1, self.a_i))
+
+    @property
+    def wrench_basis(self) -> tuple:
+        """The reciprocal wrench basis referred to O'."""
+        return tuple(sf.move_wrench(w, sf.scale(-1, self.a_i)) for w in self.wrench_basis_A)
+
+    @property
+    def actuation_wrench(self) -> tuple:
+        """``(s3; a_i x s3)``: unit force along the rod through A_i, at O' (unnormalized)."""
+        return self.wrench_basis[0]
+
+    @property
+    def constraint_wrench(self) -> tuple:
+        """``(s2; a_i x s2)``: unit force along s2 through A_i, at O' (unnormalized)."""
+        return self.wrench_basis[5]
 
 
 def limb_screws(backend, i: int, R, r, a, b, l3) -> LimbScrews3PRS:
@@ -104,48 +132,48 @@ def limb_screws(backend, i: int, R, r, a, b, l3) -> LimbScrews3PRS:
         w5 = (s2; -l3 m)       w5.$5 = -l3        (s5 = m at A_i)
         w6 = (s2; 0)           w6.$6 = l3 c       (restriction, = constraint wrench)
 
-    They are moved to O' here; tests check every product numerically.
+    Tests check every product numerically.
     """
+    k = i + 1
+    df = backend.define
     cb, sb = limb_beta(backend, i)
-    a0 = (a * cb, a * sb, 0)
-    a_i = _matvec(R, a0)
+    a_i = tuple(df(f"a{k}_{ax}", e) for ax, e in zip("xyz", _matvec(R, (a * cb, a * sb, 0)), strict=True))
     b_i = (b * cb, b * sb, 0)
     s1 = (0, 0, 1)
     s2 = (sb, -cb, 0)
-    s3x = (r[0] + a_i[0] - b_i[0]) / l3
-    s3y = (r[1] + a_i[1] - b_i[1]) / l3
-    radicand = 1 - s3x * s3x - s3y * s3y
-    s3z = backend.sqrt(radicand)  # branch of NOTES.md: sliders below the platform
+    s3x = df(f"s3x_{k}", (r[0] + a_i[0] - b_i[0]) / l3)
+    s3y = df(f"s3y_{k}", (r[1] + a_i[1] - b_i[1]) / l3)
+    radicand = df(f"rad_{k}", 1 - s3x * s3x - s3y * s3y)
+    s3z = df(f"s3z_{k}", backend.sqrt(radicand))  # branch of NOTES.md: sliders below A_i
     s3 = (s3x, s3y, s3z)
     q = r[2] + a_i[2] - l3 * s3z
     n1 = sf.cross(s1, s2)
-    m = sf.cross(s3, s2)
+    m = tuple(df(f"m{k}_{ax}", e) for ax, e in zip("xyz", sf.cross(s3, s2), strict=True))
     s4, s5 = s2, m
     c = s3z  # s1 . s3 with s1 = (0, 0, 1)
     d = m[2]  # s1 . m
-    p_i = sf.sub(a_i, sf.scale(l3, s3))  # O' -> P_i
-    twists = (
+    p_A = sf.scale(-l3, s3)  # A_i -> P_i
+    origin = (0, 0, 0)
+    twists_A = (
         sf.prismatic(s1),
-        sf.revolute(s2, p_i),
-        sf.revolute(s3, a_i),
-        sf.revolute(s4, a_i),
-        sf.revolute(s5, a_i),
+        sf.revolute(s2, p_A),
+        sf.revolute(s3, origin),
+        sf.revolute(s4, origin),
+        sf.revolute(s5, origin),
     )
-    restriction = sf.revolute(n1, p_i)
+    l3c = l3 * c
     zero = (0, 0, 0)
-    at_A = (
+    basis_A = (
         s3 + zero,
         n1 + zero,
-        sf.scale(d, s2) + sf.scale(l3 * c, s3),
-        n1 + sf.scale(l3 * c, s2),
+        sf.scale(d, s2) + sf.scale(l3c, s3),
+        n1 + sf.scale(l3c, s2),
         s2 + sf.scale(-l3, m),
         s2 + zero,
     )
-    minus_a = sf.scale(-1, a_i)  # displacement A_i -> O'
-    basis = tuple(sf.move_wrench(w, minus_a) for w in at_A)
     return LimbScrews3PRS(
         a_i=a_i, b_i=b_i, s1=s1, s2=s2, s3=s3, s4=s4, s5=s5, n1=n1, q=q,
-        radicand=radicand, c=c, twists=twists, restriction_twist=restriction,
-        actuation_wrench=sf.line_force(s3, a_i), constraint_wrench=sf.line_force(s2, a_i),
-        wrench_basis=basis,
+        radicand=radicand, c=c, twists_A=twists_A,
+        restriction_twist_A=sf.revolute(n1, p_A), wrench_basis_A=basis_A,
+        wrench_norms=(c, -l3c, l3c, l3c, -l3, l3c),
     )

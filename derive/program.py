@@ -1,0 +1,166 @@
+"""Straight-line programs: named intermediate quantities, CSE, operation counts.
+
+The model code of parakin calls ``backend.define(name, expr)`` at the
+quantities worth naming (s3_i, a_i, Q of the QR, ...).  :class:`StagingBackend`
+turns each into a fresh SymPy symbol and records its definition, so
+expressions stay small (no flattening of shared sums) and the generated code
+reads like the model.  An :class:`Evaluator` then keeps only the definitions
+its outputs need, runs one ``sympy.cse`` over all of them (PyDy-style: outputs
+share subexpressions) and orders the assignments deterministically.
+"""
+
+from __future__ import annotations
+
+import itertools
+from dataclasses import dataclass, field
+
+import sympy as sp
+
+from parakin._backend import _SymPyBackend
+
+
+class StagingBackend(_SymPyBackend):
+    """SymPy backend whose ``define`` introduces named intermediate symbols."""
+
+    name = "sympy-staging"
+
+    def __init__(self):
+        super().__init__()
+        self.definitions: dict[sp.Symbol, sp.Expr] = {}
+        self._by_expr: dict[sp.Expr, sp.Expr] = {}
+        self._names: set[str] = set()
+
+    def define(self, name: str, value):
+        value = sp.sympify(value)
+        if value.is_Atom:
+            return value
+        coeff, rest = value.as_coeff_Mul()
+        if coeff.is_Number and coeff != 1 and not rest.is_Atom:
+            return coeff * self.define(name, rest)  # name -x as -(x)
+        if rest.is_Atom:
+            return value
+        if value in self._by_expr:
+            return self._by_expr[value]
+        base, k = name, 1
+        while name in self._names:
+            k += 1
+            name = f"{base}_{k}"
+        self._names.add(name)
+        sym = sp.Symbol(name, real=True)
+        self.definitions[sym] = value
+        self._by_expr[value] = sym
+        return sym
+
+    def _fn(self, f, prefix, x):
+        e = f(x)
+        if e.is_Number:
+            return e
+        coeff, rest = e.as_coeff_Mul()  # cos(-psi) = cos(psi), sin(-psi) = -sin(psi)
+        arg = str(rest.args[0]) if rest.args else str(rest)
+        return coeff * self.define(f"{prefix}_{_ident(arg)}", rest)
+
+    def sin(self, x):
+        return self._fn(sp.sin, "sin", x)
+
+    def cos(self, x):
+        return self._fn(sp.cos, "cos", x)
+
+    # sqrt is left to the model, which names what it takes the root for
+
+
+def _ident(text: str) -> str:
+    return "".join(ch if ch.isalnum() else "_" for ch in text).strip("_") or "x"
+
+
+@dataclass
+class Port:
+    """A named input or output: ``shape`` and SymPy entries (nested lists)."""
+
+    name: str
+    shape: tuple[int, ...]
+    entries: list  # flat, row-major
+    doc: str = ""
+    unit: str = ""
+
+
+@dataclass
+class Evaluator:
+    """One generated function: inputs, outputs and its straight-line program."""
+
+    name: str
+    summary: str
+    inputs: list[Port]
+    outputs: list[Port]
+    doc: str = ""
+    assignments: list[tuple[sp.Symbol, sp.Expr]] = field(default_factory=list)
+    results: list[sp.Expr] = field(default_factory=list)  # flat, ports concatenated
+    op_count: int = 0
+
+    def input_symbols(self) -> list[sp.Symbol]:
+        return [s for p in self.inputs for s in p.entries]
+
+
+def build(evaluator: Evaluator, definitions: dict) -> Evaluator:
+    """Prune, CSE and order the program of ``evaluator`` (in place; returned)."""
+    outputs = [sp.sympify(e) for p in evaluator.outputs for e in p.entries]
+    inputs = set(evaluator.input_symbols())
+    # definitions reachable from the outputs
+    needed: dict[sp.Symbol, sp.Expr] = {}
+    stack = [s for e in outputs for s in e.free_symbols]
+    while stack:
+        s = stack.pop()
+        if s in needed or s in inputs:
+            continue
+        if s not in definitions:
+            raise ValueError(f"{evaluator.name}: free symbol {s} is neither an input nor defined")
+        needed[s] = definitions[s]
+        stack.extend(needed[s].free_symbols)
+    order = sorted(needed, key=lambda s: s.name)
+    exprs = [needed[s] for s in order] + outputs
+    taken = {s.name for s in needed} | {s.name for s in inputs}
+    names = (sp.Symbol(f"t{k}", real=True) for k in itertools.count() if f"t{k}" not in taken)
+    replacements, reduced = sp.cse(exprs, symbols=names, order="canonical")
+    defs = dict(replacements)
+    defs.update(zip(order, reduced[: len(order)], strict=True))
+    results = reduced[len(order):]
+    evaluator.assignments = _topological(defs, results)
+    evaluator.results = results
+    evaluator.op_count = sum(sp.count_ops(e) for _, e in evaluator.assignments) + sum(
+        sp.count_ops(e) for e in results
+    )
+    return evaluator
+
+
+def _topological(defs: dict, roots: list) -> list[tuple[sp.Symbol, sp.Expr]]:
+    """Assignments in dependency order: depth-first from the outputs, in output
+    order, dependencies by name, so the order does not depend on hashing."""
+    out: list[tuple[sp.Symbol, sp.Expr]] = []
+    done: set = set()
+
+    def visit(sym):
+        # iterative DFS (deep programs would exceed the recursion limit)
+        stack = [(sym, False)]
+        while stack:
+            s, expanded = stack.pop()
+            if s in done:
+                continue
+            if expanded:
+                done.add(s)
+                out.append((s, defs[s]))
+                continue
+            stack.append((s, True))
+            deps = sorted((d for d in defs[s].free_symbols if d in defs and d not in done),
+                          key=_sym_key, reverse=True)
+            stack.extend((d, False) for d in deps)
+
+    for e in roots:
+        for s in sorted((d for d in sp.sympify(e).free_symbols if d in defs), key=_sym_key):
+            visit(s)
+    return out
+
+
+def _sym_key(s: sp.Symbol):
+    name = s.name
+    if name.startswith("t") and name[1:].isdigit():
+        return (1, int(name[1:]), "")
+    return (0, 0, name)
