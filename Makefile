@@ -19,8 +19,8 @@ $(STAMP): pyproject.toml
 
 venv: $(STAMP)  ## create .venv and install parakin with its dev extras
 
-run: $(STAMP)  ## the main job (for now a small demo of the generic engine)
-	$(PY) -m parakin.demo
+run: $(STAMP)  ## the main job: Sprint Z3 simulation (CSV, Fig. 4 plots, peaks, verification) in results/
+	$(VENV)/bin/parakin simulate --preset sprint-z3 --out $(OUT)
 
 test: $(STAMP) check-generated  ## the whole test suite (includes check-generated)
 	$(PY) -m pytest

@@ -99,8 +99,8 @@ def regenerate(out: Path, progress=print) -> dict:
     import casadi as ca
 
     from . import emit, paper_check
-    from .prs3 import Derivation, evaluators
     from .program import build
+    from .prs3 import Derivation, evaluators
 
     t0 = time.perf_counter()
     progress("[derive] 3-PRS: symbolic derivation")

@@ -10,9 +10,9 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from _support import RandomChain, central5, complex_step, pose_rates, vee
 
 from parakin import SingularConfigurationError, limb, screw
-from _support import RandomChain, central5, complex_step, pose_rates, vee
 
 SEEDS = range(12)
 NS = range(1, 8)

@@ -10,13 +10,14 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from _support import central5, pose_rates, prs3_ik_paper, prs3_pose_paper
 
-from parakin import SingularConfigurationError, screw_formulas as sf
+from parakin import SingularConfigurationError
+from parakin import screw_formulas as sf
 from parakin._backend import NUMPY
 from parakin.limb import generalized_jacobian_inverse, limb_accelerator
 from parakin.parallel import Limb, ParallelManipulator
 from parakin.prs3_screws import limb_screws
-from _support import central5, pose_rates, prs3_ik_paper, prs3_pose_paper
 
 A, B, L3 = 0.250, 0.3125, 0.540  # Sprint Z3 [m]
 
@@ -194,4 +195,4 @@ def test_singular_jacobian_is_reported():
     lb = prs3_limbs(STATES[0][0])
     # three copies of the same limb: the wrenches span only 2 dimensions
     with pytest.raises(SingularConfigurationError):
-        ParallelManipulator([lb[0], lb[0], lb[0]]).J_pinv
+        ParallelManipulator([lb[0], lb[0], lb[0]]).J_pinv  # noqa: B018 - the property computes

@@ -10,10 +10,6 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from hypothesis import given, settings
-from hypothesis import strategies as st
-
-from parakin import prs3
 from _support import (
     casadi_batch,
     central5,
@@ -22,6 +18,10 @@ from _support import (
     prs3_pose_paper,
     workspace_samples,
 )
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from parakin import prs3
 
 GEO = prs3.SPRINT_Z3
 GEO_T = np.array(GEO.as_tuple())

@@ -3,11 +3,11 @@
 from __future__ import annotations
 
 import numpy as np
+from _support import prs3_pose_paper, workspace_samples
 
 from parakin import screw_formulas as sf
 from parakin._backend import NUMPY
 from parakin.prs3_screws import limb_screws
-from _support import prs3_pose_paper, workspace_samples
 
 G, _, _ = workspace_samples(300, seed=5)
 

@@ -153,7 +153,7 @@ def _call_casadi(mechanism, name, inputs, geometry, n):
         m = stop - start
         F = _casadi_map(mechanism, name, m)
         args = []
-        for i, shape in sig["inputs"]:
+        for i, _ in sig["inputs"]:
             if i == "geometry":
                 args.append(ca.DM(np.asarray(geometry, dtype=float)))
             else:

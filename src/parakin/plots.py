@@ -1,0 +1,79 @@
+"""Figures reproducing the paper's Fig. 4 (needs matplotlib: ``pip install parakin[plot]``)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+__all__ = ["fig4"]
+
+
+def _mark_phases(ax, phases):
+    if not phases:
+        return
+    t1, t2, t3 = phases
+    for t in (t1, t2):
+        ax.axvline(t, color="0.5", lw=0.8, ls="--")
+    ymin, ymax = ax.get_ylim()
+    for x, label in ((t1 / 2, "accelerate"), ((t1 + t2) / 2, "cruise"), ((t2 + t3) / 2, "decelerate")):
+        ax.text(x, ymax, label, ha="center", va="bottom", fontsize=7, color="0.35")
+
+
+def fig4(t, motion, out_dir, phases=None, length_unit="m", title="") -> list[Path]:
+    """Write three PNGs like Fig. 4 of the paper: actuated joints, O' linear,
+    platform angular (velocity above, acceleration below), versus time.
+
+    Parameters
+    ----------
+    t : ndarray, shape (n,)
+        Times [s].
+    motion : parakin.prs3.Motion
+        SI values; lengths are shown in ``length_unit``.
+    phases : (t1, t2, t3), optional
+        Ends of acceleration, cruise, deceleration, marked on the plots.
+
+    Returns
+    -------
+    list of Path
+        The files written.
+    """
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    k = 1e3 if length_unit == "mm" else 1.0
+    out_dir = Path(out_dir)
+    panels = [
+        ("fig4a_actuated_joints.png", "Actuated joints",
+         [(motion.q_a_dot * k, [r"$\dot q_1$", r"$\dot q_2$", r"$\dot q_3$"], f"velocity [{length_unit}/s]"),
+          (motion.q_a_ddot * k, [r"$\ddot q_1$", r"$\ddot q_2$", r"$\ddot q_3$"], f"acceleration [{length_unit}/s$^2$]")]),
+        ("fig4b_reference_point_linear.png", "Reference point O' (linear)",
+         [(motion.twist[:, :3] * k, ["$v_x$", "$v_y$", "$v_z$"], f"velocity [{length_unit}/s]"),
+          (motion.acceleration[:, :3] * k, [r"$\dot v_x$", r"$\dot v_y$", r"$\dot v_z$"], f"acceleration [{length_unit}/s$^2$]")]),
+        ("fig4c_platform_angular.png", "Platform (angular)",
+         [(motion.twist[:, 3:], [r"$\omega_x$", r"$\omega_y$", r"$\omega_z$"], "angular velocity [rad/s]"),
+          (motion.acceleration[:, 3:], [r"$\dot\omega_x$", r"$\dot\omega_y$", r"$\dot\omega_z$"], "angular acceleration [rad/s$^2$]")]),
+    ]
+    written = []
+    for fname, heading, rows in panels:
+        fig, axes = plt.subplots(2, 1, figsize=(8.5, 6.0), sharex=True, constrained_layout=True)
+        for ax, (data, labels, ylabel) in zip(axes, rows, strict=True):
+            for j in range(3):
+                ax.plot(t, data[:, j], lw=1.1, label=labels[j])
+            ax.set_ylabel(ylabel)
+            ax.grid(True, lw=0.3)
+            ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize=8, frameon=False)
+            finite = data[np.isfinite(data)]
+            if finite.size:
+                pad = 0.08 * max(np.ptp(finite), 1e-12)
+                ax.set_ylim(finite.min() - pad, finite.max() + 2.5 * pad)
+            _mark_phases(ax, phases)
+        axes[-1].set_xlabel("time t [s]")
+        fig.suptitle(f"{heading}{' - ' + title if title else ''}", fontsize=10)
+        path = out_dir / fname
+        fig.savefig(path, dpi=120)
+        plt.close(fig)
+        written.append(path)
+    return written

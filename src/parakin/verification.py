@@ -1,0 +1,88 @@
+"""Independent check of the screw-theory results (the paper's "CAD check").
+
+The paper verified its Fig. 4 against a CAD model.  Here the check is
+automatic differentiation: the closed-form inverse kinematics q(g) and the
+pose (r(g), R(g)) are differentiated along the trajectory by CasADi's forward
+mode (exact to rounding), which uses neither the Jacobian nor the Hessian:
+
+* ``q_dot = dq/dg g_dot``, ``q_ddot = d/dt (dq/dg g_dot)``;
+* ``v = dr/dt``, ``v_dot = d^2 r / dt^2``, ``[w]x = R_dot R^T``, ``w_dot = d w / dt``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from functools import cache
+
+import numpy as np
+
+from . import _evaluators as ev
+
+__all__ = ["Deviation", "ad_reference", "compare"]
+
+
+@cache
+def _reference_function():
+    import casadi as ca
+
+    ik = ev._casadi_function("prs3", "inverse_kinematics")
+    pose = ev._casadi_function("prs3", "pose")
+    g, gd, gdd, geo = (ca.SX.sym(n, 3) for n in ("g", "g_dot", "g_ddot", "geometry"))
+    q = ik(g, geo)[0]
+    r, R_flat = pose(g, geo)
+    q_dot = ca.jtimes(q, g, gd)
+    q_ddot = ca.jtimes(q_dot, g, gd) + ca.jtimes(q, g, gdd)
+    v = ca.jtimes(r, g, gd)
+    v_dot = ca.jtimes(v, g, gd) + ca.jtimes(r, g, gdd)
+    R = ca.reshape(R_flat, 3, 3).T  # row-major flattening
+    Rd = ca.reshape(ca.jtimes(R_flat, g, gd), 3, 3).T
+    W = Rd @ R.T
+    w = ca.vertcat(W[2, 1], W[0, 2], W[1, 0])
+    w_dot = ca.jtimes(w, g, gd) + ca.jtimes(w, gd, gdd)
+    return ca.Function("ad_reference", [g, gd, gdd, geo], [q, q_dot, q_ddot, v, w, v_dot, w_dot])
+
+
+def ad_reference(g, g_dot, g_ddot, geometry) -> dict:
+    """AD of the closed-form IK and pose along samples (n, 3) each.
+
+    Returns a dict with ``q, q_dot, q_ddot, v, w, v_dot, w_dot`` arrays (n, 3)."""
+    import casadi as ca
+
+    g, g_dot, g_ddot = (np.asarray(x, dtype=float).reshape(-1, 3) for x in (g, g_dot, g_ddot))
+    n = g.shape[0]
+    f = _reference_function().map(n, "serial")
+    out = f(ca.DM(g.T), ca.DM(g_dot.T), ca.DM(g_ddot.T), ca.DM(list(geometry.as_tuple())))
+    names = ("q", "q_dot", "q_ddot", "v", "w", "v_dot", "w_dot")
+    return {k: np.asarray(x.full()).T for k, x in zip(names, out, strict=True)}
+
+
+@dataclass(frozen=True)
+class Deviation:
+    """Largest deviation of a computed quantity from the AD reference."""
+
+    name: str
+    unit: str
+    max_abs: float
+    peak: float  # max |reference|, for scale
+
+    @property
+    def relative(self) -> float:
+        return self.max_abs / self.peak if self.peak > 0 else self.max_abs
+
+
+def compare(result, reference: dict) -> list[Deviation]:
+    """Deviations of a :class:`parakin.prs3.Motion` from :func:`ad_reference`."""
+    pairs = [
+        ("q_dot", "m/s", result.q_a_dot, reference["q_dot"]),
+        ("q_ddot", "m/s^2", result.q_a_ddot, reference["q_ddot"]),
+        ("v", "m/s", result.twist[:, :3], reference["v"]),
+        ("w", "rad/s", result.twist[:, 3:], reference["w"]),
+        ("v_dot", "m/s^2", result.acceleration[:, :3], reference["v_dot"]),
+        ("w_dot", "rad/s^2", result.acceleration[:, 3:], reference["w_dot"]),
+    ]
+    out = []
+    for name, unit, x, ref in pairs:
+        ok = np.isfinite(x).all(axis=1)
+        dev = float(np.max(np.abs(x[ok] - ref[ok]))) if ok.any() else float("nan")
+        out.append(Deviation(name, unit, dev, float(np.max(np.abs(ref[ok]))) if ok.any() else 0.0))
+    return out

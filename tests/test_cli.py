@@ -1,0 +1,164 @@
+"""The `parakin` command end to end (in a temporary folder)."""
+
+from __future__ import annotations
+
+import csv
+import json
+import math
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from parakin import prs3
+from parakin.cli import CSV_COLUMNS, main
+from parakin.trajectory import SPRINT_Z3_MOTION
+
+# the console script installed next to this interpreter (the venv's bin/)
+PARAKIN = shutil.which("parakin", path=str(Path(sys.executable).parent)) or shutil.which("parakin")
+
+HEADER = ("t,psi,theta,z,q1,q2,q3,q1_dot,q2_dot,q3_dot,q1_ddot,q2_ddot,q3_ddot,vx,vy,vz,wx,wy,wz,"
+          "vx_dot,vy_dot,vz_dot,wx_dot,wy_dot,wz_dot")
+
+
+def read_csv(path):
+    with path.open() as fh:
+        rows = list(csv.reader(fh))
+    return rows[0], np.array(rows[1:], dtype=float)
+
+
+@pytest.fixture(scope="module")
+def preset_run(tmp_path_factory):
+    out = tmp_path_factory.mktemp("run")
+    assert PARAKIN, "the parakin command is not installed"
+    proc = subprocess.run([PARAKIN, "simulate", "--preset", "sprint-z3", "--out", str(out)],
+                          capture_output=True, text=True)
+    return out, proc
+
+
+def test_preset_run_writes_everything(preset_run):
+    out, proc = preset_run
+    assert proc.returncode == 0, proc.stderr
+    for name in ("trajectory.csv", "summary.txt", "summary.json", "fig4a_actuated_joints.png",
+                 "fig4b_reference_point_linear.png", "fig4c_platform_angular.png"):
+        assert (out / name).stat().st_size > 0, name
+    for png in out.glob("*.png"):
+        assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    assert not list(out.glob(".*.part"))
+    assert "peak" in proc.stdout and "verification" in proc.stdout
+
+
+def test_csv_header_and_agreement_with_the_api(preset_run):
+    out, _ = preset_run
+    header, data = read_csv(out / "trajectory.csv")
+    assert ",".join(header) == HEADER == ",".join(CSV_COLUMNS)
+    tr = SPRINT_Z3_MOTION.sample(dt=1e-3)
+    np.testing.assert_array_equal(data[:, 0], tr.t)  # %.17g round-trips exactly
+    m = prs3.motion(tr.g, tr.g_dot, tr.g_ddot)
+    expected = np.hstack([tr.t[:, None], tr.g, m.q, m.q_a_dot, m.q_a_ddot, m.twist, m.acceleration])
+    np.testing.assert_array_equal(data, expected + 0.0)
+
+
+def test_summary_peaks_and_verification(preset_run):
+    out, _ = preset_run
+    info = json.loads((out / "summary.json").read_text())
+    assert info["samples"] == len(SPRINT_Z3_MOTION.times()) and info["invalid_samples"] == 0
+    assert info["phases_s"]["t2"] == pytest.approx(30 / 7)
+    tr = SPRINT_Z3_MOTION.sample()
+    m = prs3.motion(tr.g, tr.g_dot, tr.g_ddot)
+    peaks = {p["quantity"]: p for p in info["peaks"]}
+    j = int(np.argmax(np.abs(m.q_a_ddot[:, 0])))
+    assert peaks["|q1_ddot|"]["peak"] == pytest.approx(abs(m.q_a_ddot[j, 0]), rel=1e-15)
+    assert peaks["|q1_ddot|"]["t"] == pytest.approx(tr.t[j], abs=1e-15)
+    # the independent AD check agrees to machine precision (exact methods; 1e-12 relative)
+    for v in info["verification"]:
+        assert v["relative"] < 1e-12, v
+
+
+def test_python_dash_m_and_length_unit_mm(tmp_path):
+    proc = subprocess.run([sys.executable, "-m", "parakin", "simulate", "--out", str(tmp_path), "--length-unit", "mm",
+                           "--no-plots", "--dt", "0.01", "--backend", "c"], capture_output=True, text=True)
+    assert proc.returncode == 0, proc.stderr
+    _, data = read_csv(tmp_path / "trajectory.csv")
+    tr = SPRINT_Z3_MOTION.sample(dt=0.01)
+    m = prs3.motion(tr.g, tr.g_dot, tr.g_ddot)
+    np.testing.assert_allclose(data[:, 3], 645.0, rtol=1e-15)  # z in mm
+    np.testing.assert_allclose(data[:, 4:7], m.q * 1e3, rtol=1e-14)
+    np.testing.assert_allclose(data[:, 16:19], m.twist[:, 3:], rtol=1e-14, atol=1e-18)  # angles stay rad
+    assert not list(tmp_path.glob("*.png"))
+
+
+def test_user_trajectory_file(tmp_path):
+    tr = SPRINT_Z3_MOTION.sample(dt=0.005)
+    path = tmp_path / "path.csv"
+    rows = ["t,psi,theta,z,psi_dot,theta_dot,z_dot,psi_ddot,theta_ddot,z_ddot"]
+    rows += [",".join(repr(float(v)) for v in (t, *g, *gd, *gdd)) for t, g, gd, gdd in zip(tr.t, tr.g, tr.g_dot, tr.g_ddot)]
+    path.write_text("\n".join(rows) + "\n")
+    assert main(["simulate", "--trajectory", str(path), "--out", str(tmp_path / "o"), "--no-plots"]) == 0
+    _, data = read_csv(tmp_path / "o" / "trajectory.csv")
+    m = prs3.motion(tr.g, tr.g_dot, tr.g_ddot)
+    np.testing.assert_array_equal(data[:, 10:13], m.q_a_ddot + 0.0)
+
+
+def test_help_explains_the_options(capsys):
+    with pytest.raises(SystemExit) as e:
+        main(["simulate", "--help"])
+    assert e.value.code == 0
+    text = capsys.readouterr().out
+    for opt in ("--a", "--b", "--l3", "--psi-dot-max", "--psi-ddot-max", "--theta", "--z", "--dt",
+                "--backend", "--length-unit", "--trajectory", "--out"):
+        assert opt in text
+    assert "CAD check" in text and "Units" in text
+
+
+@pytest.mark.parametrize(
+    "argv, match",
+    [
+        (["simulate", "--dt", "0"], "must be positive"),
+        (["simulate", "--psi-dot-max", "abc"], "is not a number"),
+        (["simulate", "--a", "nan"], "is not finite"),
+        (["simulate", "--backend", "fortran"], "invalid choice"),
+        (["simulate", "--length-unit", "inch"], "invalid choice"),
+        (["simulate", "--a", "0.9"], "must be smaller than l3"),
+        (["simulate", "--psi-total", "1", "--psi-dot-max", "10"], "too short to reach"),
+        (["simulate", "--trajectory", "/nonexistent.csv"], "cannot read"),
+        (["simulate", "--l3", "0.1"], "samples are invalid"),  # rods too short for 40 deg of tilt
+        (["frobnicate"], "invalid choice"),
+    ],
+)
+def test_bad_options_exit_2_with_one_line(tmp_path, argv, match):
+    out = tmp_path / "out"
+    proc = subprocess.run([PARAKIN, *argv, *(["--out", str(out)] if argv[0] == "simulate" else [])],
+                          capture_output=True, text=True)
+    assert proc.returncode == 2
+    assert "Traceback" not in proc.stderr
+    msg = [ln for ln in proc.stderr.strip().splitlines() if "error" in ln]
+    assert len(msg) == 1 and match in msg[0], proc.stderr
+    assert not out.exists()  # nothing written
+
+
+def test_trajectory_options_conflict(tmp_path, capsys):
+    p = tmp_path / "t.csv"
+    p.write_text("t,psi,theta,z\n" + "\n".join(f"{k * 0.01},0,0.5,0.6" for k in range(10)))
+    assert main(["simulate", "--trajectory", str(p), "--theta", "30", "--out", str(tmp_path / "o")]) == 2
+    assert "apply to --preset only" in capsys.readouterr().err
+
+
+def test_invalid_samples_are_reported_and_allowed_on_request(tmp_path, capsys):
+    p = tmp_path / "t.csv"
+    # the tilt rises until the rods cannot reach (above ~110 deg for the Sprint Z3)
+    theta = np.linspace(1.0, 2.6, 40)
+    p.write_text("t,psi,theta,z\n" + "\n".join(f"{k * 0.01},0.1,{float(th)!r},0.6" for k, th in enumerate(theta)))
+    assert main(["simulate", "--trajectory", str(p), "--out", str(tmp_path / "o"), "--no-plots"]) == 2
+    err = capsys.readouterr().err
+    assert "samples are invalid" in err and "nothing written" in err
+    assert not (tmp_path / "o").exists()
+    assert main(["simulate", "--trajectory", str(p), "--out", str(tmp_path / "o"), "--no-plots",
+                 "--allow-invalid"]) == 0
+    _, data = read_csv(tmp_path / "o" / "trajectory.csv")
+    bad = np.isnan(data[:, 4])
+    assert bad.any() and not bad.all() and "WARNING" in capsys.readouterr().out
+    assert math.isnan(data[bad][0, 10])
