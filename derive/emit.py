@@ -147,8 +147,28 @@ def c_function(ev: Evaluator) -> str:
     return "\n".join(lines) + "\n"
 
 
+C_PRELUDE = """\
+#include <math.h>
+
+/* Vector variants of sin from glibc's libmvec (>= 2.22), declared the way
+   <bits/math-vector.h> does under -ffast-math: with them gcc vectorizes the
+   sample loops while keeping IEEE semantics (no -ffast-math, whose
+   crtfastmath.o would set flush-to-zero for the whole Python process). */
+#if defined(__GNUC__) && !defined(__clang__) && defined(__x86_64__) && defined(__GLIBC__) && !defined(__FAST_MATH__)
+#if __GLIBC_PREREQ(2, 22)
+__attribute__((__simd__("notinbranch"))) double sin(double);
+#endif
+#endif
+
+/* min/max as ternaries (vminpd/vmaxpd): fmin/fmax's NaN rules keep gcc from
+   vectorizing without -ffinite-math-only.  Used for the diagnostics only. */
+static inline double parakin_min(double a, double b) { return a < b ? a : b; }
+static inline double parakin_max(double a, double b) { return a > b ? a : b; }
+"""
+
+
 def c_source(evaluators, header: str) -> str:
-    parts = [header, "#include <math.h>", ""]
+    parts = [header, C_PRELUDE]
     for ev in evaluators:
         parts.append(c_function(ev))
     return "\n".join(parts)
@@ -218,6 +238,13 @@ class CasadiTranslator:
             return ca.sin(self(e.args[0]))
         if e.func == sp.cos:
             return ca.cos(self(e.args[0]))
+        if e.func in (sp.Min, sp.Max):
+            op = ca.fmin if e.func == sp.Min else ca.fmax
+            args = [self(a) for a in sorted(e.args, key=sp.default_sort_key)]
+            out = args[0]
+            for a in args[1:]:
+                out = op(out, a)
+            return out
         raise TypeError(f"cannot translate {e}")
 
 

@@ -1,7 +1,7 @@
 """Printing SymPy expressions as NumPy/Python and C source, deterministically.
 
 A small printer for exactly the node types the derivation produces (sums,
-products, integer and half-integer powers, sin, cos, sqrt, numbers): integer
+products, integer and half-integer powers, sin, cos, sqrt, min, max, numbers): integer
 powers become products, negative powers divisions, ``x**(1/2)`` a ``sqrt``
 call; constant numbers (``sqrt(3)/2``) are folded to their correctly rounded
 double and printed with ``repr`` (round-trip exact).  Anything else raises, so
@@ -19,6 +19,7 @@ ADD, NEG, MUL, ATOM = 1, 2, 3, 4
 
 class CodePrinter:
     sqrt_name = "sqrt"
+    min_name, max_name = "fmin", "fmax"
     func_names = {sp.sin: "sin", sp.cos: "cos"}
 
     def literal(self, value: float) -> str:
@@ -47,6 +48,13 @@ class CodePrinter:
             return self._pow(e)
         if e.func in self.func_names:
             return f"{self.func_names[e.func]}({self._p(e.args[0])[0]})", ATOM
+        if e.func in (sp.Min, sp.Max):
+            name = self.min_name if e.func == sp.Min else self.max_name
+            args = [self._p(a)[0] for a in sorted(e.args, key=sp.default_sort_key)]
+            text = args[0]
+            for a in args[1:]:
+                text = f"{name}({text}, {a})"
+            return text, ATOM
         raise TypeError(f"cannot print {type(e).__name__}: {e}")
 
     def _add(self, e):
@@ -101,10 +109,24 @@ class CodePrinter:
 
 class NumPyPrinter(CodePrinter):
     sqrt_name = "np.sqrt"
+    min_name, max_name = "np.minimum", "np.maximum"
     func_names = {sp.sin: "np.sin", sp.cos: "np.cos"}
 
 
 class CPrinter(CodePrinter):
+    """C99.  ``cos(x)`` is printed as ``sin(x + pi/2)``: otherwise gcc fuses
+    ``sin(x)`` and ``cos(x)`` into one ``sincos`` call, which has no vector
+    variant and stops the sample loop from vectorizing.  The shift adds at most
+    ~3e-16 absolute error (rounding of x + pi/2), below libmvec's 4 ulp."""
+
+    HALF_PI = "1.5707963267948966"
+    min_name, max_name = "parakin_min", "parakin_max"  # ternaries: vectorize, unlike fmin/fmax
+
+    def _p(self, e):
+        if e.func == sp.cos:
+            return f"sin({self._paren(e.args[0], ADD)} + {self.HALF_PI})", ATOM
+        return super()._p(e)
+
     def literal(self, value):
         text = repr(float(value))
         return text if any(ch in text for ch in ".en") else text + ".0"

@@ -357,13 +357,17 @@ def inputs(*names):
 
 def evaluators(d: Derivation) -> list[Evaluator]:
     """The evaluator specifications of the 3-PRS (unbuilt)."""
-    rad = _port("radicand", (3,), d.radicands, "1 - s3x_i^2 - s3y_i^2 per limb: < 0 unreachable, "
-                "sqrt = s1.s3_i (0: actuation singularity)")
-    rdiag = _port("r_diag", (6,), d.r_diag, "diagonal of R in the QR of the unit-scaled J (min/max -> conditioning)")
+    # diagnostics, one number per sample (the runtime's validity checks)
+    rads = _port("radicand", (3,), d.radicands, "1 - s3x_i^2 - s3y_i^2 per limb: < 0 unreachable, "
+                 "sqrt = s1.s3_i (0: actuation singularity)")
+    rad = _port("min_radicand", (1,), [sp.Min(*d.radicands)],
+                "min_i (1 - s3x_i^2 - s3y_i^2): < 0 unreachable, sqrt = min_i s1.s3_i")
+    rdiag = _port("pivot_ratio", (1,), [sp.Min(*d.r_diag) / sp.Max(*d.r_diag)],
+                  "min/max of the diagonal of R in the QR of the unit-scaled J (upper bound of 1/cond)")
     ev = []
     ev.append(Evaluator(
         "inverse_kinematics", "Actuator displacements q_i (Eq. 27).",
-        inputs("g", "geometry"), [_port("q", (3,), d.q, "slider displacements", "m"), rad]))
+        inputs("g", "geometry"), [_port("q", (3,), d.q, "slider displacements", "m"), rads]))
     ev.append(Evaluator(
         "pose", "Platform pose: position r of O' and orientation R (Eqs. 21, 24-26).",
         inputs("g", "geometry"),

@@ -86,8 +86,9 @@ def test_python_dash_m_and_length_unit_mm(tmp_path):
     tr = SPRINT_Z3_MOTION.sample(dt=0.01)
     m = prs3.motion(tr.g, tr.g_dot, tr.g_ddot)
     np.testing.assert_allclose(data[:, 3], 645.0, rtol=1e-15)  # z in mm
-    np.testing.assert_allclose(data[:, 4:7], m.q * 1e3, rtol=1e-14)
-    np.testing.assert_allclose(data[:, 16:19], m.twist[:, 3:], rtol=1e-14, atol=1e-18)  # angles stay rad
+    # --backend c against the NumPy API: same program, libmvec vs libm (1e-12, as in test_backends_agree)
+    np.testing.assert_allclose(data[:, 4:7], m.q * 1e3, rtol=1e-12)
+    np.testing.assert_allclose(data[:, 16:19], m.twist[:, 3:], rtol=1e-12, atol=1e-15)  # angles stay rad
     assert not list(tmp_path.glob("*.png"))
 
 

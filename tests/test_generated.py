@@ -71,7 +71,7 @@ def test_casadi_functions_have_named_ports():
 
     f = ca.Function.load(str(GEN / "casadi" / "prs3_inverse_acceleration.casadi"))
     assert f.name_in() == ["g", "g_dot", "g_ddot", "geometry"]
-    assert f.name_out() == ["q_a_ddot", "radicand"]
+    assert f.name_out() == ["q_a_ddot", "min_radicand"]
     out = f(g=[0.3, 0.7, 0.645], g_dot=[1, 0.2, 0], g_ddot=[0, 0, 0], geometry=[0.25, 0.3125, 0.54])
     from parakin import prs3
 

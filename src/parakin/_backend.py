@@ -21,6 +21,7 @@ not depend on it.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 from typing import Any
 
@@ -170,14 +171,14 @@ def backend_of(*values) -> Backend:
 def as_real_array(x, name: str, func: str, expected: str) -> np.ndarray:
     """``x`` as a float64 array, or a ``ValueError`` naming ``name``.
 
-    Integers and booleans are converted; complex numbers, objects, NaN and
-    infinity are refused (a NaN that propagates silently is worse than an
+    Integers are converted; booleans, complex numbers, strings, objects, NaN
+    and infinity are refused (a NaN that propagates silently is worse than an
     error)."""
     try:
         arr = np.asarray(x)
     except Exception as exc:  # ragged nested lists and the like
         raise ValueError(f"{func}: {name} must be an array of shape {expected}: {exc}") from None
-    if arr.dtype.kind in "biu":
+    if arr.dtype.kind in "iu":
         arr = arr.astype(float)
     elif arr.dtype.kind == "f":
         arr = arr.astype(float, copy=False)
@@ -185,7 +186,9 @@ def as_real_array(x, name: str, func: str, expected: str) -> np.ndarray:
         raise ValueError(
             f"{func}: {name} must hold real numbers (shape {expected}), got dtype {arr.dtype}"
         )
-    if not np.all(np.isfinite(arr)):
+    # fast path: a finite sum means every entry is finite (an overflowing sum
+    # of finite values only sends us to the exact check)
+    if not math.isfinite(np.sum(arr)) and not np.all(np.isfinite(arr)):
         bad = int(np.size(arr) - np.count_nonzero(np.isfinite(arr)))
         raise ValueError(
             f"{func}: {name} contains {bad} NaN or infinite value(s); expected finite reals"

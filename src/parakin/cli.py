@@ -106,6 +106,7 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--allow-invalid", action="store_true",
                    help="write results even if some samples are unreachable or singular (NaN there)")
     sub.add_parser("info", help="list the generated evaluators, their op counts and backends")
+    sub.add_parser("compile", help="build the C kernels of backend 'c' into the cache now (else: at first use)")
     return parser
 
 
@@ -304,11 +305,18 @@ def info(_args) -> int:
     return 0
 
 
+def compile_kernels(_args) -> int:
+    t0 = time.perf_counter()
+    path = prs3.ev.compile_c()
+    print(f"C kernels ready in {time.perf_counter() - t0:.1f} s: {path}")
+    return 0
+
+
 def main(argv=None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)  # exits 2 with a one-line message on bad options
     try:
-        return {"simulate": simulate, "info": info}[args.command](args)
+        return {"simulate": simulate, "info": info, "compile": compile_kernels}[args.command](args)
     except UsageError as exc:
         print(f"parakin {args.command}: error: {exc}", file=sys.stderr)
         return 2

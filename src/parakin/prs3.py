@@ -28,11 +28,14 @@ errors : {'raise', 'mask'}
     ``Masked(value, valid)`` with NaN in the invalid samples and ``valid`` a
     boolean array of the batch shape.
 singularity_tol : float
-    Threshold on the dimensionless singularity measures (default 1e-8): the
+    Threshold on the dimensionless singularity measures (default 1e-4): the
     rod cosines ``s1 . s3_i`` for everything that divides by them, and for the
     maps that invert J also the pivot ratio ``min/max`` of the diagonal of R
     in the QR factorization of the unit-scaled J (an upper bound of
     ``1/cond``).  :func:`conditioning` gives the exact condition number.
+    Near ``s1 . s3 = 1e-4`` the computed cosine itself has relative error
+    ~1e-8 (it is ``sqrt(1 - s3x^2 - s3y^2)``, error ~eps / c^2), which is why
+    the default is not smaller.
 """
 
 from __future__ import annotations
@@ -70,7 +73,12 @@ __all__ = [
     "manipulator",
 ]
 
-DEFAULT_SINGULARITY_TOL = 1e-8
+# s1 . s3_i = sqrt(1 - s3x^2 - s3y^2) is computed with relative error ~eps / c^2
+# (the cancellation is intrinsic: the rod direction is a sqrt of a difference);
+# below c = 1e-4 (a rod within 0.006 deg of perpendicular to its slider) that
+# exceeds 1e-8, and joint rates grow like 1/c.  The same threshold bounds the
+# QR pivot ratio, i.e. cond(J) >~ 1e4 is reported.
+DEFAULT_SINGULARITY_TOL = 1e-4
 
 
 @dataclass(frozen=True)
@@ -162,72 +170,92 @@ def _sample(batch, k: int) -> str:
     return f"sample {k} (batch index {tuple(int(i) for i in np.unravel_index(k, batch))})"
 
 
-def _validity(func, out, batch, geometry, singularity_tol, check_rods, check_pivots, errors):
-    """Valid-sample mask from the diagnostic outputs; raise in 'raise' mode."""
+def _limb_radicands(g_sample, geometry) -> np.ndarray:
+    """1 - s3x_i^2 - s3y_i^2 of the three limbs at one sample (for messages)."""
+    out = ev.evaluate("inverse_kinematics", {"g": np.ascontiguousarray(g_sample, dtype=float).reshape(1, 3)},
+                      geometry.as_tuple(), 1, "numpy")
+    return out["radicand"][0]
+
+
+def _validity(func, out, flat, batch, geometry, singularity_tol, check_rods, check_pivots, errors):
+    """Valid-sample mask from the per-sample diagnostics; raise in 'raise' mode.
+
+    Whole-array reductions first; per-sample masks and per-limb detail only
+    when one of them fails, so the common all-valid case costs a few passes."""
     n = math.prod(batch)
     valid = np.ones(n, dtype=bool)
     if n == 0:
         return valid
-    if check_rods is not None and "radicand" in out:
-        rad = out["radicand"]
-        unreachable = rad < 0
-        if unreachable.any():
-            k = int(np.flatnonzero(unreachable.any(axis=1))[0])
-            limb = int(np.argmax(unreachable[k]))
-            if errors == "raise":
-                short = geometry.l3 * (math.sqrt(1 - rad[k, limb]) - 1)
-                count = int(unreachable.any(axis=1).sum())
-                raise UnreachablePoseError(
-                    f"{func}: the pose is unreachable at {_sample(batch, k)}: rod {limb + 1} would "
-                    f"need to be {short * 1e3:.4g} mm longer (1 - s3x^2 - s3y^2 = {rad[k, limb]:.3g} < 0)"
-                    + (f"; {count} of {n} samples are unreachable" if count > 1 else ""),
-                    samples=np.flatnonzero(unreachable.any(axis=1)),
-                    limbs=np.flatnonzero(unreachable[k]) + 1,
-                )
-            valid &= ~unreachable.any(axis=1)
-        if check_rods:
-            with np.errstate(invalid="ignore"):
-                cos = np.sqrt(np.where(rad < 0, np.inf, rad))  # s1 . s3_i
-            singular = (cos <= singularity_tol).any(axis=1) & valid
+    if check_rods is not None and ("min_radicand" in out or "radicand" in out):
+        if "min_radicand" in out:
+            rmin = out["min_radicand"][:, 0]
+        else:  # inverse_kinematics reports the three radicands
+            rmin = np.minimum(np.minimum(out["radicand"][:, 0], out["radicand"][:, 1]), out["radicand"][:, 2])
+        # s1 . s3_i = sqrt(radicand_i): compare with tol^2, no square roots
+        limit = singularity_tol * singularity_tol if check_rods else 0.0
+        lowest = rmin.min()
+        if lowest < 0 or (check_rods and lowest <= limit):
+            unreachable = rmin < 0
+            if unreachable.any():
+                k = int(np.flatnonzero(unreachable)[0])
+                rad = _limb_radicands(flat["g"][k], geometry)
+                limb = int(np.argmin(rad))
+                if errors == "raise":
+                    short = geometry.l3 * (math.sqrt(1 - rad[limb]) - 1)
+                    count = int(unreachable.sum())
+                    raise UnreachablePoseError(
+                        f"{func}: the pose is unreachable at {_sample(batch, k)}: rod {limb + 1} would "
+                        f"need to be {short * 1e3:.4g} mm longer (1 - s3x^2 - s3y^2 = {rad[limb]:.3g} < 0)"
+                        + (f"; {count} of {n} samples are unreachable" if count > 1 else ""),
+                        samples=np.flatnonzero(unreachable),
+                        limbs=np.flatnonzero(rad < 0) + 1,
+                    )
+                valid &= ~unreachable
+            if check_rods:
+                singular = (rmin <= limit) & valid
+                if singular.any():
+                    k = int(np.flatnonzero(singular)[0])
+                    rad = _limb_radicands(flat["g"][k], geometry)
+                    limb = int(np.argmin(rad))
+                    if errors == "raise":
+                        raise SingularConfigurationError(
+                            f"{func}: actuation singularity at {_sample(batch, k)}: rod {limb + 1} is "
+                            f"perpendicular to its slider (s1 . s3 = {math.sqrt(max(rad[limb], 0.0)):.3g} "
+                            f"<= singularity_tol = {singularity_tol:g})",
+                            samples=np.flatnonzero(singular),
+                        )
+                    valid &= ~singular
+    if check_pivots and "pivot_ratio" in out:
+        ratio = out["pivot_ratio"][:, 0]
+        if not ratio.min() > singularity_tol:  # also catches NaN
+            singular = ~(ratio > singularity_tol) & valid
             if singular.any():
                 k = int(np.flatnonzero(singular)[0])
-                limb = int(np.argmin(cos[k]))
                 if errors == "raise":
                     raise SingularConfigurationError(
-                        f"{func}: actuation singularity at {_sample(batch, k)}: rod {limb + 1} is "
-                        f"perpendicular to its slider (s1 . s3 = {cos[k, limb]:.3g} <= singularity_tol "
-                        f"= {singularity_tol:g})",
+                        f"{func}: J is singular or ill-conditioned at {_sample(batch, k)}: QR pivot ratio "
+                        f"{ratio[k]:.3g} <= singularity_tol = {singularity_tol:g} (constraint or "
+                        "actuation singularity); see parakin.prs3.conditioning",
                         samples=np.flatnonzero(singular),
                     )
                 valid &= ~singular
-    if check_pivots and "r_diag" in out:
-        d = np.abs(out["r_diag"])
-        with np.errstate(invalid="ignore", divide="ignore"):
-            ratio = d.min(axis=1) / d.max(axis=1)
-        singular = ~(ratio > singularity_tol) & valid
-        if singular.any():
-            k = int(np.flatnonzero(singular)[0])
-            if errors == "raise":
-                raise SingularConfigurationError(
-                    f"{func}: J is singular or ill-conditioned at {_sample(batch, k)}: QR pivot ratio "
-                    f"{ratio[k]:.3g} <= singularity_tol = {singularity_tol:g} (constraint or "
-                    "actuation singularity); see parakin.prs3.conditioning",
-                    samples=np.flatnonzero(singular),
-                )
-            valid &= ~singular
     # anything non-finite left (overflow near a singularity) is never returned silently
     for name, arr in out.items():
-        if name in ("radicand", "r_diag"):
+        if name in _DIAGNOSTICS or math.isfinite(np.sum(arr)):  # sum: one fast pass
             continue
-        bad = ~np.isfinite(arr.reshape(n, -1 if n else 1)).all(axis=1) & valid
+        bad = ~np.isfinite(arr.reshape(n, -1)).all(axis=1) & valid
         if bad.any():
             k = int(np.flatnonzero(bad)[0])
             if errors == "raise":
-                raise SingularConfigurationError(
-                    f"{func}: non-finite {name} at {_sample(batch, k)} (numerically singular "
-                    "configuration)", samples=np.flatnonzero(bad))
+                biggest = max(float(np.max(np.abs(v[k]))) for v in flat.values())
+                raise ValueError(
+                    f"{func}: {name} overflows (is not finite) at {_sample(batch, k)}: the inputs, up to "
+                    f"{biggest:.3g} in magnitude there, are too large to evaluate in double precision")
             valid &= ~bad
     return valid
+
+
+_DIAGNOSTICS = ("min_radicand", "pivot_ratio", "radicand")
 
 
 def _run(func, name, named, geometry, backend, errors, singularity_tol,
@@ -236,10 +264,10 @@ def _run(func, name, named, geometry, backend, errors, singularity_tol,
     batch, flat = _prepare(func, named)
     n = math.prod(batch)
     out = ev.evaluate(name, flat, geometry.as_tuple(), n, backend)
-    valid = _validity(func, out, batch, geometry, singularity_tol, check_rods, check_pivots, errors)
+    valid = _validity(func, out, flat, batch, geometry, singularity_tol, check_rods, check_pivots, errors)
     shaped = {}
     for o, arr in out.items():
-        if o in ("radicand", "r_diag"):
+        if o in _DIAGNOSTICS:
             continue
         if errors == "mask" and not valid.all():
             arr = arr.copy()
@@ -280,7 +308,7 @@ def inverse_kinematics(g, *, geometry=SPRINT_Z3, backend="numpy", errors="raise"
     return _result(out["q"], valid, errors)
 
 
-def pose(g, *, geometry=SPRINT_Z3, backend="numpy"):
+def pose(g, *, geometry=SPRINT_Z3, backend="numpy", errors="raise"):
     """Platform pose from the generalized coordinates (Eqs. 21, 24-26).
 
     Parameters
@@ -295,11 +323,11 @@ def pose(g, *, geometry=SPRINT_Z3, backend="numpy"):
     R : ndarray, shape (..., 3, 3)
         Orientation ``Rot(z, psi) Rot(x', theta) Rot(z'', -psi)``.
     """
-    out, _ = _run("pose", "pose", {"g": g}, geometry, backend, "raise", 0.0, check_rods=None)
-    return out["r"], out["R"]
+    out, valid = _run("pose", "pose", {"g": g}, geometry, backend, errors, 0.0, check_rods=None)
+    return _result((out["r"], out["R"]), valid, errors)
 
 
-def coordinate_maps(g, *, geometry=SPRINT_Z3, backend="numpy"):
+def coordinate_maps(g, *, geometry=SPRINT_Z3, backend="numpy", errors="raise"):
     """J_v, H_v, J_w, H_w (Eqs. 36-40).
 
     ``v = J_v g_dot``, ``v_dot = J_v g_ddot + g_dot^T H_v g_dot`` (layer i of
@@ -313,9 +341,9 @@ def coordinate_maps(g, *, geometry=SPRINT_Z3, backend="numpy"):
     J_w : ndarray, shape (..., 3, 3)
     H_w : ndarray, shape (..., 3, 3, 3)
     """
-    out, _ = _run("coordinate_maps", "coordinate_maps", {"g": g}, geometry, backend, "raise", 0.0,
-                  check_rods=None)
-    return out["J_v"], out["H_v"], out["J_w"], out["H_w"]
+    out, valid = _run("coordinate_maps", "coordinate_maps", {"g": g}, geometry, backend, errors, 0.0,
+                      check_rods=None)
+    return _result((out["J_v"], out["H_v"], out["J_w"], out["H_w"]), valid, errors)
 
 
 def jacobian(g, *, geometry=SPRINT_Z3, backend="numpy", errors="raise",
@@ -351,7 +379,7 @@ def hessian(g, *, geometry=SPRINT_Z3, backend="numpy", errors="raise",
     return _result(out["H"], valid, errors)
 
 
-def twist(g, g_dot, *, geometry=SPRINT_Z3, backend="numpy"):
+def twist(g, g_dot, *, geometry=SPRINT_Z3, backend="numpy", errors="raise"):
     """Platform twist from coordinate rates (Eqs. 36, 39).
 
     Parameters
@@ -364,12 +392,12 @@ def twist(g, g_dot, *, geometry=SPRINT_Z3, backend="numpy"):
     twist : ndarray, shape (..., 6)
         ``(v; w)``: velocity of O' [m/s], angular velocity [rad/s], base axes.
     """
-    out, _ = _run("twist", "twist", {"g": g, "g_dot": g_dot}, geometry, backend, "raise", 0.0,
-                  check_rods=None)
-    return out["twist"]
+    out, valid = _run("twist", "twist", {"g": g, "g_dot": g_dot}, geometry, backend, errors, 0.0,
+                      check_rods=None)
+    return _result(out["twist"], valid, errors)
 
 
-def accelerator(g, g_dot, g_ddot, *, geometry=SPRINT_Z3, backend="numpy"):
+def accelerator(g, g_dot, g_ddot, *, geometry=SPRINT_Z3, backend="numpy", errors="raise"):
     """Platform accelerator from coordinate rates and accelerations (Eqs. 13, 37, 40).
 
     Returns
@@ -378,9 +406,9 @@ def accelerator(g, g_dot, g_ddot, *, geometry=SPRINT_Z3, backend="numpy"):
         ``(v_dot - w x v; w_dot)`` at O' [m/s^2; rad/s^2]; v_dot is the
         ordinary acceleration of O'.
     """
-    out, _ = _run("accelerator", "accelerator", {"g": g, "g_dot": g_dot, "g_ddot": g_ddot},
-                  geometry, backend, "raise", 0.0, check_rods=None)
-    return out["accelerator"]
+    out, valid = _run("accelerator", "accelerator", {"g": g, "g_dot": g_dot, "g_ddot": g_ddot},
+                      geometry, backend, errors, 0.0, check_rods=None)
+    return _result(out["accelerator"], valid, errors)
 
 
 def inverse_velocity(g, g_dot, *, geometry=SPRINT_Z3, backend="numpy", errors="raise",
@@ -506,7 +534,7 @@ def motion(g, g_dot, g_ddot, *, geometry=SPRINT_Z3, backend="numpy", errors="rai
     return _result(m, valid, errors)
 
 
-def conditioning(g, *, geometry=SPRINT_Z3, length=None, backend="numpy"):
+def conditioning(g, *, geometry=SPRINT_Z3, length=None, backend="numpy", errors="raise"):
     """Condition number of the unit-scaled generalized Jacobian.
 
     ``cond_2(D_r J D_c)`` with ``D_c = diag(1, 1, 1, 1/L, 1/L, 1/L)`` (moment
@@ -514,7 +542,7 @@ def conditioning(g, *, geometry=SPRINT_Z3, length=None, backend="numpy"):
     makes every entry dimensionless, so the measure does not depend on the
     unit of length.  ``inf`` at a singularity (actuation: a rod perpendicular
     to its slider; constraint: the constraint wrenches dependent).  Use it to
-    map the workspace.
+    map the workspace (``errors='mask'`` for maps that cross unreachable poses).
 
     Parameters
     ----------
@@ -525,20 +553,35 @@ def conditioning(g, *, geometry=SPRINT_Z3, length=None, backend="numpy"):
     Returns
     -------
     cond : ndarray, shape (...)
-        >= 1; NaN where the pose is unreachable.
+        >= 1, ``inf`` where J is exactly singular.
+
+    Raises
+    ------
+    UnreachablePoseError
+        With ``errors='raise'``, if a rod cannot reach (``'mask'``: NaN there).
     """
     L = geometry.a if length is None else length
-    if not (isinstance(L, (int, float)) and math.isfinite(L) and L > 0):
+    if isinstance(L, bool) or not (isinstance(L, (int, float)) and math.isfinite(L) and L > 0):
         raise ValueError(f"conditioning: length must be a positive finite length [m], got {L!r}")
-    res = jacobian(g, geometry=geometry, backend=backend, errors="mask", singularity_tol=0.0)
-    J, valid = res.value, res.valid
+    _check_options("conditioning", geometry, backend, errors, 0.0)
+    batch, flat = _prepare("conditioning", {"g": g})
+    n = math.prod(batch)
+    out = ev.evaluate("jacobian", flat, geometry.as_tuple(), n, backend)
+    # reachability only: an actuation singularity is a large condition number here, not an error
+    valid = _validity("conditioning", {"min_radicand": out["min_radicand"]}, flat, batch, geometry,
+                      0.0, False, False, errors)
     d_r = np.array([1, 1, 1, L, L, L], dtype=float)
     d_c = np.array([1, 1, 1, 1 / L, 1 / L, 1 / L])
-    Js = d_r[:, None] * np.where(valid[..., None, None], J, 0.0) * d_c[None, :]
-    s = np.linalg.svd(Js, compute_uv=False)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        cond = s[..., 0] / s[..., -1]
-    return np.where(valid, cond, np.nan)
+    J = np.where(valid[:, None, None], out["J"], 0.0)
+    Js = d_r[:, None] * J * d_c[None, :]
+    finite = np.isfinite(Js).all(axis=(1, 2))
+    cond = np.full(n, np.inf)
+    if finite.any():
+        s = np.linalg.svd(Js[finite], compute_uv=False)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            cond[finite] = np.where(s[:, -1] > 0, s[:, 0] / s[:, -1], np.inf)
+    cond[~valid] = np.nan
+    return _result(cond.reshape(batch), valid.reshape(batch), errors)
 
 
 def manipulator(g, *, geometry=SPRINT_Z3):
@@ -559,14 +602,13 @@ def manipulator(g, *, geometry=SPRINT_Z3):
     from .parallel import Limb, ParallelManipulator
     from .prs3_screws import limb_screws
 
+    inverse_kinematics(g, geometry=geometry)  # raises UnreachablePoseError before any sqrt < 0
     r, R = pose(g, geometry=geometry)
     Rt = tuple(tuple(R[..., i, j] for j in range(3)) for i in range(3))
     rt = tuple(r[..., i] for i in range(3))
     limbs = []
     for i in range(3):
         s = limb_screws(NUMPY, i, Rt, rt, geometry.a, geometry.b, geometry.l3)
-        if np.any(np.asarray(s.radicand) < 0):
-            raise UnreachablePoseError(f"manipulator: rod {i + 1} cannot reach the pose")
 
         def stack(screws):
             return np.stack([NUMPY.join(t) for t in screws], axis=-2)

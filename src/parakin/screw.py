@@ -65,6 +65,14 @@ def _args(func: str, **named):
     return backend, out
 
 
+def _finish(func: str, backend, result):
+    """NumPy results must be finite (finite inputs so large that a product
+    overflows get a clear error, not an inf and a RuntimeWarning)."""
+    if backend is NUMPY and not np.all(np.isfinite(result)):
+        raise ValueError(f"{func}: the result overflows (inputs too large for double precision)")
+    return result
+
+
 def _check_unit(func: str, name: str, comps, backend) -> None:
     if backend is not NUMPY:
         return  # symbolic axes are the caller's responsibility
@@ -95,7 +103,8 @@ def revolute_twist(axis, point):
     """
     be, a = _args("revolute_twist", axis=(axis, 3), point=(point, 3))
     _check_unit("revolute_twist", "axis", a["axis"], be)
-    return be.join(sf.revolute(a["axis"], a["point"]))
+    with np.errstate(over="ignore", invalid="ignore"):
+        return _finish("revolute_twist", be, be.join(sf.revolute(a["axis"], a["point"])))
 
 
 def prismatic_twist(axis):
@@ -133,7 +142,8 @@ def helical_twist(axis, point, pitch):
     """
     be, a = _args("helical_twist", axis=(axis, 3), point=(point, 3), pitch=(pitch, 0))
     _check_unit("helical_twist", "axis", a["axis"], be)
-    return be.join(sf.helical(a["axis"], a["point"], a["pitch"]))
+    with np.errstate(over="ignore", invalid="ignore"):
+        return _finish("helical_twist", be, be.join(sf.helical(a["axis"], a["point"], a["pitch"])))
 
 
 def line_force_wrench(direction, point):
@@ -152,7 +162,8 @@ def line_force_wrench(direction, point):
     """
     be, a = _args("line_force_wrench", direction=(direction, 3), point=(point, 3))
     _check_unit("line_force_wrench", "direction", a["direction"], be)
-    return be.join(sf.line_force(a["direction"], a["point"]))
+    with np.errstate(over="ignore", invalid="ignore"):
+        return _finish("line_force_wrench", be, be.join(sf.line_force(a["direction"], a["point"])))
 
 
 def lie_bracket(twist1, twist2):
@@ -173,7 +184,8 @@ def lie_bracket(twist1, twist2):
         Referred to the same point as the inputs.
     """
     be, a = _args("lie_bracket", twist1=(twist1, 6), twist2=(twist2, 6))
-    return be.join(sf.bracket(a["twist1"], a["twist2"]))
+    with np.errstate(over="ignore", invalid="ignore"):
+        return _finish("lie_bracket", be, be.join(sf.bracket(a["twist1"], a["twist2"])))
 
 
 def reciprocal_product(wrench, twist):
@@ -195,7 +207,8 @@ def reciprocal_product(wrench, twist):
         Zero when wrench and twist are reciprocal.
     """
     be, a = _args("reciprocal_product", wrench=(wrench, 6), twist=(twist, 6))
-    return sf.reciprocal(a["wrench"], a["twist"])
+    with np.errstate(over="ignore", invalid="ignore"):
+        return _finish("reciprocal_product", be, sf.reciprocal(a["wrench"], a["twist"]))
 
 
 def move_twist(twist, displacement):
@@ -215,7 +228,8 @@ def move_twist(twist, displacement):
     twist : ndarray, shape (..., 6)
     """
     be, a = _args("move_twist", twist=(twist, 6), displacement=(displacement, 3))
-    return be.join(sf.move_twist(a["twist"], a["displacement"]))
+    with np.errstate(over="ignore", invalid="ignore"):
+        return _finish("move_twist", be, be.join(sf.move_twist(a["twist"], a["displacement"])))
 
 
 def move_wrench(wrench, displacement):
@@ -232,4 +246,5 @@ def move_wrench(wrench, displacement):
     wrench : ndarray, shape (..., 6)
     """
     be, a = _args("move_wrench", wrench=(wrench, 6), displacement=(displacement, 3))
-    return be.join(sf.move_wrench(a["wrench"], a["displacement"]))
+    with np.errstate(over="ignore", invalid="ignore"):
+        return _finish("move_wrench", be, be.join(sf.move_wrench(a["wrench"], a["displacement"])))
