@@ -23,8 +23,6 @@ import sympy as sp
 from .printing import CPrinter, NumPyPrinter
 from .program import Evaluator
 
-PREFIX = "parakin_prs3_"
-
 
 def _size(shape):
     return math.prod(shape)
@@ -94,8 +92,8 @@ def signatures(evaluators) -> dict:
     }
 
 
-def numpy_module(evaluators, header: str) -> str:
-    parts = [header, '"""3-PRS evaluators in plain NumPy (generated; component-first arrays)."""', "",
+def numpy_module(evaluators, header: str, title: str) -> str:
+    parts = [header, f'"""{title}: evaluators in plain NumPy (generated; component-first arrays)."""', "",
              "import numpy as np", "",
              f"SIGNATURES = {_pretty(signatures(evaluators))}", ""]
     for ev in evaluators:
@@ -113,7 +111,7 @@ def _pretty(obj, indent=0) -> str:
 
 
 # --- C --------------------------------------------------------------------
-def c_function(ev: Evaluator) -> str:
+def c_function(ev: Evaluator, prefix: str) -> str:
     P = CPrinter()
     params = ["const long n"]
     for p in ev.inputs:
@@ -121,7 +119,7 @@ def c_function(ev: Evaluator) -> str:
     for p in ev.outputs:
         params.append(f"double *restrict out_{p.name}")
     lines = [f"/* {ev.summary}", f"   Operation count after CSE: {ev.op_count}. */"]
-    lines.append(f"void {PREFIX}{ev.name}({', '.join(params)})")
+    lines.append(f"void {prefix}{ev.name}({', '.join(params)})")
     lines.append("{")
     geometry = [p for p in ev.inputs if p.name == "geometry"]
     for p in geometry:
@@ -167,19 +165,20 @@ static inline double parakin_max(double a, double b) { return a > b ? a : b; }
 """
 
 
-def c_source(evaluators, header: str) -> str:
+def c_source(evaluators, header: str, prefix: str) -> str:
     parts = [header, C_PRELUDE]
     for ev in evaluators:
-        parts.append(c_function(ev))
+        parts.append(c_function(ev, prefix))
     return "\n".join(parts)
 
 
-def c_header(evaluators, header: str) -> str:
-    parts = [header, "#ifndef PARAKIN_PRS3_KERNELS_H", "#define PARAKIN_PRS3_KERNELS_H", ""]
+def c_header(evaluators, header: str, prefix: str) -> str:
+    guard = prefix.upper() + "KERNELS_H"
+    parts = [header, f"#ifndef {guard}", f"#define {guard}", ""]
     for ev in evaluators:
         params = ["const long n"] + [f"const double *restrict {p.name}" for p in ev.inputs]
         params += [f"double *restrict out_{p.name}" for p in ev.outputs]
-        parts.append(f"void {PREFIX}{ev.name}({', '.join(params)});")
+        parts.append(f"void {prefix}{ev.name}({', '.join(params)});")
     parts += ["", "#endif", ""]
     return "\n".join(parts)
 
@@ -238,6 +237,8 @@ class CasadiTranslator:
             return ca.sin(self(e.args[0]))
         if e.func == sp.cos:
             return ca.cos(self(e.args[0]))
+        if e.func == sp.Abs:
+            return ca.fabs(self(e.args[0]))
         if e.func in (sp.Min, sp.Max):
             op = ca.fmin if e.func == sp.Min else ca.fmax
             args = [self(a) for a in sorted(e.args, key=sp.default_sort_key)]
@@ -248,7 +249,7 @@ class CasadiTranslator:
         raise TypeError(f"cannot translate {e}")
 
 
-def casadi_function(ev: Evaluator):
+def casadi_function(ev: Evaluator, mechanism: str):
     import casadi as ca
 
     ins, env = [], {}
@@ -266,5 +267,5 @@ def casadi_function(ev: Evaluator):
         outs.append(ca.vertcat(*[tr(ev.results[k + j]) for j in range(size)]))
         k += size
     return ca.Function(
-        f"prs3_{ev.name}", ins, outs, [p.name for p in ev.inputs], [p.name for p in ev.outputs]
+        f"{mechanism}_{ev.name}", ins, outs, [p.name for p in ev.inputs], [p.name for p in ev.outputs]
     )

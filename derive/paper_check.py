@@ -15,9 +15,13 @@ import sympy as sp
 
 from parakin import screw_formulas as sf
 from parakin._backend import NUMPY
-from parakin.prs3_screws import limb_screws, rotation_zxz
+from parakin.mechanisms.model import MechanismModel
 
-from .prs3 import Derivation, a, psi, theta
+from .mechanism import Derivation
+
+psi, theta, z = sp.symbols("psi theta z", real=True)
+a = sp.Symbol("a", positive=True)
+PHI, X, Y = (sp.Symbol(n, real=True) for n in ("phi", "x", "y"))
 
 S, C = sp.sin, sp.cos
 
@@ -53,9 +57,9 @@ def printed() -> dict:
 
 
 def derived(d: Derivation) -> dict:
-    m, s = d.maps, d.solution
+    m, s = d.maps, d.solution.values
     return {
-        "Eq. 24  phi": s.phi, "Eq. 25  x": s.x, "Eq. 26  y": s.y,
+        "Eq. 24  phi": s[PHI], "Eq. 25  x": s[X], "Eq. 26  y": s[Y],
         "Eq. 36  J_v": m.J_v,
         "Eq. 37  H_v,1": m.H_v[0], "Eq. 37  H_v,2": m.H_v[1], "Eq. 37  H_v,3": m.H_v[2],
         "Eq. 39  J_w": m.J_w,
@@ -76,10 +80,7 @@ def symbolic_rows(d: Derivation) -> list[tuple[str, str, str]]:
         ok = _is_zero(de[key] - pr[key])
         rows.append((key, "symbolic: simplify(derived - printed) == 0", "agrees" if ok else "DISAGREES"))
     # the solution satisfies Eq. 23 identically
-    res = [sp.simplify(sp.expand_trig(e.subs({sp.Symbol("phi", real=True): d.solution.phi,
-                                               sp.Symbol("x", real=True): d.solution.x,
-                                               sp.Symbol("y", real=True): d.solution.y})))
-           for e in d.solution.equations]
+    res = [sp.simplify(sp.expand_trig(e.subs(d.solution.values))) for e in d.solution.equations]
     rows.append(("Eq. 23  (r + a_i).s2_i = 0", "symbolic: residual after substituting phi, x, y",
                  "agrees (all three residuals simplify to 0)" if all(r == 0 for r in res) else "DISAGREES"))
     return rows
@@ -87,31 +88,34 @@ def symbolic_rows(d: Derivation) -> list[tuple[str, str, str]]:
 
 def numeric_rows(d: Derivation, n: int = 200, seed: int = 23) -> list[tuple[str, str, str]]:
     """Eq. 29 holds on the constraint manifold: check at random reachable poses."""
-    fx = sp.lambdify((psi, theta, a), d.solution.x, "numpy")
-    fy = sp.lambdify((psi, theta, a), d.solution.y, "numpy")
+    sol = d.solution.values
+    fx = sp.lambdify((psi, theta, a), sol[X], "numpy")
+    fy = sp.lambdify((psi, theta, a), sol[Y], "numpy")
     rng = np.random.default_rng(seed)
     geo = dict(a=0.250, b=0.3125, l3=0.540)
     worst_a = worst_c = worst_norm = 0.0
     for _ in range(n):
         ps, th, zz = rng.uniform(-np.pi, np.pi), rng.uniform(0, np.radians(45)), rng.uniform(0.55, 0.7)
-        R = rotation_zxz(NUMPY, np.float64(ps), np.float64(th), np.float64(-ps))
-        r = (fx(ps, th, geo["a"]), fy(ps, th, geo["a"]), zz)
-        for i in range(3):
-            L = limb_screws(NUMPY, i, R, r, geo["a"], geo["b"], geo["l3"])
-            s1, s2, s3, ai = (np.array(v, float) for v in (L.s1, L.s2, L.s3, L.a_i))
+        values = dict(geo, psi=np.float64(ps), theta=np.float64(th), z=np.float64(zz), phi=np.float64(-ps),
+                      x=fx(ps, th, geo["a"]), y=fy(ps, th, geo["a"]))
+        for lb in MechanismModel(d.spec, NUMPY, values).limbs:
+            s1, s2, s3, A = (np.array(lb.env[k], float) for k in ("s1", "s2", "s3", "A"))
+            ai = A - np.array([values["x"], values["y"], zz])
             c = s1 @ s3
-            # J_a row: actuation wrench normalized by its product with the slider twist
-            wa = np.array(L.actuation_wrench, float)
-            row_a = wa / sf.reciprocal(tuple(wa), tuple(np.array(L.twists[0], float)))
+            # J_a row: the reciprocal wrench of the slider, normalized by its product with it
+            wa = np.array(lb.adj[0], float)
+            row_a = np.array(sf.move_wrench(tuple(wa / float(lb.norms[0])), tuple(-np.array(lb.ref_offset, float))), float)
             printed_a = np.r_[s3 / c, np.cross(ai, s3) / c]
             worst_a = max(worst_a, np.max(np.abs(row_a - printed_a)))
-            # J_c row: constraint wrench normalized by its product with the restriction twist
-            wc = np.array(L.constraint_wrench, float)
-            prod = sf.reciprocal(tuple(wc), tuple(np.array(L.restriction_twist, float)))
-            row_c = wc / prod
+            # J_c row: the wrench reciprocal to all joint twists, normalized by the restriction twist
+            wc = np.array(lb.adj[5], float) / float(lb.norms[5])
+            row_c = np.array(sf.move_wrench(tuple(wc), tuple(-np.array(lb.ref_offset, float))), float)
             l3_val = geo["l3"]
             printed_c = np.r_[s2, np.cross(ai, s2)] / l3_val / c
             worst_c = max(worst_c, np.max(np.abs(row_c - printed_c)))
+            # the constraint wrench's product with the restriction twist is l3 s1.s3 (NOTES)
+            unit_c = np.r_[s2, np.cross(A - A, s2)]  # (s2; 0) at A_i
+            prod = sf.reciprocal(tuple(unit_c), tuple(np.array(lb.restriction[0], float)))
             worst_norm = max(worst_norm, abs(prod - l3_val * c) / (l3_val * c))
     how = f"numeric: {n} random poses (Sprint Z3 geometry), max abs difference"
     return [
@@ -148,13 +152,15 @@ def report(d: Derivation) -> str:
     out = [
         "# 3-PRS: derived expressions against the paper's printed ones",
         "",
-        "GENERATED by derive/paper_check.py (make regenerate); do not edit by hand.",
+        "GENERATED by derive/paper_check.py (make regenerate); do not edit by hand. The J rows "
+        "are those found automatically (adjugates of the limbs' generalized Jacobians, "
+        "derive/mechanism.py), compared with the paper's formulas.",
         "",
         "Derived constrained coordinates (Eq. 23 solved by SymPy):",
         "",
-        f"* phi = `{d.solution.phi}` (branches: {', '.join(f'`{b_}`' for b_ in d.solution.branches)})",
-        f"* x = `{d.solution.x}`",
-        f"* y = `{d.solution.y}`",
+        f"* phi = `{d.solution.values[PHI]}` (branches: {', '.join(f'`{b_}`' for b_ in d.solution.branches)})",
+        f"* x = `{d.solution.values[X]}`",
+        f"* y = `{d.solution.values[Y]}`",
         f"* residual of the third constraint after eliminating x, y: `{d.solution.residual}`",
         "",
         "| equation | check | result |",

@@ -1,7 +1,7 @@
 """Printing SymPy expressions as NumPy/Python and C source, deterministically.
 
 A small printer for exactly the node types the derivation produces (sums,
-products, integer and half-integer powers, sin, cos, sqrt, min, max, numbers): integer
+products, integer and half-integer powers, sin, cos, sqrt, abs, min, max, numbers): integer
 powers become products, negative powers divisions, ``x**(1/2)`` a ``sqrt``
 call; constant numbers (``sqrt(3)/2``) are folded to their correctly rounded
 double and printed with ``repr`` (round-trip exact).  Anything else raises, so
@@ -20,6 +20,7 @@ ADD, NEG, MUL, ATOM = 1, 2, 3, 4
 class CodePrinter:
     sqrt_name = "sqrt"
     min_name, max_name = "fmin", "fmax"
+    abs_name = "fabs"
     func_names = {sp.sin: "sin", sp.cos: "cos"}
 
     def literal(self, value: float) -> str:
@@ -48,6 +49,8 @@ class CodePrinter:
             return self._pow(e)
         if e.func in self.func_names:
             return f"{self.func_names[e.func]}({self._p(e.args[0])[0]})", ATOM
+        if e.func == sp.Abs:
+            return f"{self.abs_name}({self._p(e.args[0])[0]})", ATOM
         if e.func in (sp.Min, sp.Max):
             name = self.min_name if e.func == sp.Min else self.max_name
             args = [self._p(a)[0] for a in sorted(e.args, key=sp.default_sort_key)]
@@ -110,6 +113,7 @@ class CodePrinter:
 class NumPyPrinter(CodePrinter):
     sqrt_name = "np.sqrt"
     min_name, max_name = "np.minimum", "np.maximum"
+    abs_name = "np.abs"
     func_names = {sp.sin: "np.sin", sp.cos: "np.cos"}
 
 

@@ -26,13 +26,16 @@ class StagingBackend(_SymPyBackend):
 
     def __init__(self):
         super().__init__()
+        # the parent sets sin/cos as instance attributes; these must win
+        self.sin = lambda x: self._fn(sp.sin, "sin", x)
+        self.cos = lambda x: self._fn(sp.cos, "cos", x)
         self.definitions: dict[sp.Symbol, sp.Expr] = {}
         self._by_expr: dict[sp.Expr, sp.Expr] = {}
         self._names: set[str] = set()
 
     def define(self, name: str, value):
         value = sp.sympify(value)
-        if value.is_Atom:
+        if value.is_Atom or value.is_number:  # never name constants such as sqrt(3)/2
             return value
         coeff, rest = value.as_coeff_Mul()
         if coeff.is_Number and coeff != 1 and not rest.is_Atom:
@@ -53,17 +56,11 @@ class StagingBackend(_SymPyBackend):
 
     def _fn(self, f, prefix, x):
         e = f(x)
-        if e.is_Number:
+        if e.is_number:  # cos(11 pi / 6) = sqrt(3)/2: a constant
             return e
         coeff, rest = e.as_coeff_Mul()  # cos(-psi) = cos(psi), sin(-psi) = -sin(psi)
         arg = str(rest.args[0]) if rest.args else str(rest)
         return coeff * self.define(f"{prefix}_{_ident(arg)}", rest)
-
-    def sin(self, x):
-        return self._fn(sp.sin, "sin", x)
-
-    def cos(self, x):
-        return self._fn(sp.cos, "cos", x)
 
     # sqrt is left to the model, which names what it takes the root for
 

@@ -254,3 +254,45 @@ def workspace_samples(n, seed, theta_max=np.radians(45), z_range=(0.50, 0.75)):
     Gd = rng.uniform(-1, 1, (n, 3)) * [2.0, 1.0, 0.5]
     Gdd = rng.uniform(-1, 1, (n, 3)) * [12.0, 5.0, 3.0]
     return G, Gd, Gdd
+
+
+def leg_ik_casadi(kind):
+    """CasADi AD oracles ``(q, q_dot, q_ddot)`` of the leg-length inverse kinematics
+    of the 3-RPS (pose of Eqs. 21, 24-26) and of the Tricept (R = Rx(t1) Ry(t2),
+    r = rho R z): q_i = |A_i - B_i|, written from the descriptions' documentation,
+    independent of parakin."""
+    import casadi as ca
+
+    g, gd, gdd = ca.SX.sym("g", 3), ca.SX.sym("g_dot", 3), ca.SX.sym("g_ddot", 3)
+    geo = ca.SX.sym("geometry", 2)
+    a, b = geo[0], geo[1]
+
+    def Rz(q):
+        return ca.vertcat(ca.horzcat(ca.cos(q), -ca.sin(q), 0), ca.horzcat(ca.sin(q), ca.cos(q), 0), ca.horzcat(0, 0, 1))
+
+    def Rx(q):
+        return ca.vertcat(ca.horzcat(1, 0, 0), ca.horzcat(0, ca.cos(q), -ca.sin(q)), ca.horzcat(0, ca.sin(q), ca.cos(q)))
+
+    def Ry(q):
+        return ca.vertcat(ca.horzcat(ca.cos(q), 0, ca.sin(q)), ca.horzcat(0, 1, 0), ca.horzcat(-ca.sin(q), 0, ca.cos(q)))
+
+    if kind == "rps3":
+        psi, theta, z = g[0], g[1], g[2]
+        R = Rz(psi) @ Rx(theta) @ Rz(-psi)
+        r = ca.vertcat(-0.5 * a * ca.sin(2 * psi) * (1 - ca.cos(theta)),
+                       -0.5 * a * ca.cos(2 * psi) * (1 - ca.cos(theta)), z)
+        betas = BETA
+    else:
+        R = Rx(g[0]) @ Ry(g[1])
+        r = R @ ca.vertcat(0, 0, g[2])
+        betas = [np.pi / 2, 7 * np.pi / 6, 11 * np.pi / 6]
+    qs = []
+    for beta in betas:
+        A = r + R @ ca.vertcat(a * np.cos(beta), a * np.sin(beta), 0)
+        B = ca.vertcat(b * np.cos(beta), b * np.sin(beta), 0)
+        qs.append(ca.norm_2(A - B))
+    q = ca.vertcat(*qs)
+    q_dot = ca.jtimes(q, g, gd)
+    q_ddot = ca.jtimes(q_dot, g, gd) + ca.jtimes(q, g, gdd)
+    return (ca.Function("q", [g, geo], [q]), ca.Function("q_dot", [g, gd, geo], [q_dot]),
+            ca.Function("q_ddot", [g, gd, gdd, geo], [q_ddot]))

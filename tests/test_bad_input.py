@@ -50,7 +50,7 @@ def actuation_singular_pose(psi=0.3):
 
     def min_rad(th):
         return ev.evaluate("inverse_kinematics", {"g": np.array([[psi, th, 0.645]])},
-                           prs3.SPRINT_Z3.as_tuple(), 1, "numpy")["radicand"].min()
+                           prs3.SPRINT_Z3.as_tuple(), 1, "numpy")["reach"].min()
 
     assert min_rad(lo) > 0 > min_rad(hi)
     for _ in range(200):
@@ -90,11 +90,11 @@ CATALOGUE = [
     ("geometry bool", lambda: prs3.Geometry(l3=True), ValueError, r"l3 must be a number"),
     ("geometry NaN", lambda: prs3.Geometry(a=float("nan")), ValueError, r"a must be a positive finite length"),
     ("unreachable", lambda: prs3.inverse_kinematics(unreachable_theta()), UnreachablePoseError,
-     r"unreachable at sample 0: rod \d would need to be [\d.]+ mm longer"),
+     r"unreachable at sample 0: limb \d cannot reach \(1 - s3x\^2 - s3y\^2 .*= -[\d.]+ < 0; [\d.]+ mm short\)"),
     ("unreachable in batch", lambda: prs3.inverse_acceleration(np.stack([G0, unreachable_theta()]), GD0, GD0),
      UnreachablePoseError, r"unreachable at sample 1"),
     ("actuation singularity", lambda: prs3.inverse_velocity(actuation_singular_pose(), GD0), SingularConfigurationError,
-     r"actuation singularity at sample 0: rod \d is perpendicular to its slider"),
+     r"actuation singularity at sample 0: limb \d: s1 \. s3, the cosine between rod and slider = [\d.e-]+ <= singularity_tol"),
     ("pivot threshold", lambda: prs3.forward_velocity(G0, [0.1, 0, 0], singularity_tol=0.9), SingularConfigurationError,
      r"QR pivot ratio [\d.]+ <= singularity_tol = 0.9"),
     ("overflow", lambda: prs3.inverse_acceleration(G0, [1e200, 0, 0], [0, 0, 0]), ValueError,
@@ -162,13 +162,14 @@ def test_mask_mode_keeps_the_good_samples(backend):
 def test_every_batched_function_has_a_mask_mode():
     for name in prs3.__all__:
         fn = getattr(prs3, name)
-        if callable(fn) and name not in ("Geometry", "Masked", "Motion", "manipulator"):
+        if callable(fn) and name not in ("Geometry", "Masked", "Motion", "manipulator", "mechanism"):
             args = {"inverse_kinematics": (G0,), "pose": (G0,), "coordinate_maps": (G0,), "jacobian": (G0,),
                     "hessian": (G0,), "twist": (G0, GD0), "accelerator": (G0, GD0, GD0),
                     "inverse_velocity": (G0, GD0), "inverse_acceleration": (G0, GD0, GD0),
                     "forward_velocity": (G0, GD0), "forward_acceleration": (G0, GD0, GD0),
                     "limb_joint_rates": (G0, GD0), "limb_joint_accelerations": (G0, GD0, GD0),
-                    "motion": (G0, GD0, GD0), "conditioning": (G0,)}[name]
+                    "motion": (G0, GD0, GD0), "conditioning": (G0,),
+                    "forward_kinematics": (prs3.inverse_kinematics(G0),)}[name]
             res = fn(*args, errors="mask")
             assert isinstance(res, prs3.Masked) and bool(res.valid), name
 

@@ -14,16 +14,16 @@ ROOT = Path(__file__).resolve().parents[1]
 GEN = ROOT / "generated" / "prs3"
 
 
-def test_generated_is_fresh_relative_to_derive():
+@pytest.mark.parametrize("name", ["prs3", "rps3", "tricept"])
+def test_generated_is_fresh_relative_to_derive(name):
     """The cheap check (the full one, regenerate-and-diff, is `make check-generated`)."""
-    sys.path.insert(0, str(ROOT))
-    try:
-        from derive.__main__ import inputs_digest
-    finally:
-        sys.path.pop(0)
-    manifest = json.loads((GEN / "MANIFEST.json").read_text())
-    assert manifest["inputs_digest"] == inputs_digest(), (
-        "derive/ or the model sources changed after generated/ was written: run `make regenerate`"
+    from parakin.derive.__main__ import inputs_digest
+
+    from parakin.mechanisms import load
+
+    manifest = json.loads((GEN.parent / name / "MANIFEST.json").read_text())
+    assert manifest["inputs_digest"] == inputs_digest(load(name).text), (
+        "derive/, the model sources or the description changed after generated/ was written: run `make regenerate`"
     )
 
 
@@ -71,7 +71,7 @@ def test_casadi_functions_have_named_ports():
 
     f = ca.Function.load(str(GEN / "casadi" / "prs3_inverse_acceleration.casadi"))
     assert f.name_in() == ["g", "g_dot", "g_ddot", "geometry"]
-    assert f.name_out() == ["q_a_ddot", "min_radicand"]
+    assert f.name_out() == ["q_a_ddot", "min_reach", "min_transmission"]
     out = f(g=[0.3, 0.7, 0.645], g_dot=[1, 0.2, 0], g_ddot=[0, 0, 0], geometry=[0.25, 0.3125, 0.54])
     from parakin import prs3
 

@@ -1,6 +1,6 @@
 """The generic parallel-manipulator engine on the 3-PRS (paper Section IV).
 
-Limbs are assembled from generic screws (parakin.prs3_screws on NumPy); the
+Limbs are assembled from the 3-PRS description's screws (evaluated in NumPy); the
 oracle is the paper's printed closed-form inverse kinematics (Eqs. 21, 24-27,
 tests/_support.py), differentiated along a path by complex step (first
 derivatives) and 5-point central differences of those (second derivatives).
@@ -16,26 +16,33 @@ from parakin import SingularConfigurationError
 from parakin import screw_formulas as sf
 from parakin._backend import NUMPY
 from parakin.limb import generalized_jacobian_inverse, limb_accelerator
+from parakin.mechanisms import load
+from parakin.mechanisms.model import MechanismModel
 from parakin.parallel import Limb, ParallelManipulator
-from parakin.prs3_screws import limb_screws
 
 A, B, L3 = 0.250, 0.3125, 0.540  # Sprint Z3 [m]
+SPEC = load("prs3")
 
 
 def prs3_limbs(g, a=A, b=B, l3=L3):
+    """Generic limbs from the 3-PRS description's screws at the paper's pose
+    (Eqs. 24-26 typed in _support, independent of derive/)."""
     r, R = prs3_pose_paper(g, a)
+    values = dict(a=a, b=b, l3=l3, psi=g[0], theta=g[1], z=g[2], phi=-g[0], x=r[0], y=r[1])
     limbs = []
-    for i in range(3):
-        s = limb_screws(NUMPY, i, R, r, a, b, l3)
+    for lm in MechanismModel(SPEC, NUMPY, values).limbs:
+        back = sf.scale(-1, lm.ref_offset)  # reference point -> O'
+        twists = np.array([sf.move_twist(t, back) for t in lm.twists], dtype=float)
+        wrenches = np.array([sf.move_wrench(w, back) for w in lm.adj], dtype=float)
         limbs.append(
             Limb(
-                twists=np.array(s.twists, dtype=float),
-                constraint_wrenches=np.array([s.constraint_wrench], dtype=float),
-                restriction_twists=np.array([s.restriction_twist], dtype=float),
+                twists=twists,
+                constraint_wrenches=wrenches[5:],
+                restriction_twists=np.array([sf.move_twist(lm.restriction[0], back)], dtype=float),
                 actuated=0,
-                actuation_wrench=np.array(s.actuation_wrench, dtype=float),
-                wrench_basis=np.array(s.wrench_basis, dtype=float),
-                name=f"limb {i + 1}",
+                actuation_wrench=wrenches[0],
+                wrench_basis=wrenches,
+                name=lm.spec.name,
             )
         )
     return limbs

@@ -52,6 +52,21 @@ class Backend:
         """The rational number p/q (exact on SymPy)."""
         return p / q
 
+    pi = math.pi
+
+    def number_from_float(self, value: float):
+        """A number literal of a description (exact decimal on SymPy)."""
+        return float(value)
+
+    def power(self, a, b):
+        return a**b
+
+    def atan2(self, y, x):  # pragma: no cover - interface
+        raise NotImplementedError
+
+    def tan(self, x):  # pragma: no cover - interface
+        raise NotImplementedError
+
     def define(self, name: str, value):
         """Mark ``value`` as a named intermediate quantity.
 
@@ -70,7 +85,9 @@ class _NumPyBackend(Backend):
     name = "numpy"
     sin = staticmethod(np.sin)
     cos = staticmethod(np.cos)
+    tan = staticmethod(np.tan)
     sqrt = staticmethod(np.sqrt)
+    atan2 = staticmethod(np.arctan2)
 
     def split(self, x, n, name, func):
         arr = as_real_array(x, name, func, f"(..., {n})")
@@ -94,10 +111,16 @@ class _SymPyBackend(Backend):
         self._sp = sympy
         self.sin = sympy.sin
         self.cos = sympy.cos
+        self.tan = sympy.tan
         self.sqrt = sympy.sqrt
+        self.atan2 = sympy.atan2
+        self.pi = sympy.pi
 
     def number(self, p, q=1):
         return self._sp.Rational(p, q)
+
+    def number_from_float(self, value):
+        return self._sp.Rational(repr(float(value)))  # 0.3125 -> 5/16, 0.1 -> 1/10
 
     def split(self, x, n, name, func):
         sp = self._sp
@@ -123,7 +146,9 @@ class _CasADiBackend(Backend):
         self._ca = casadi
         self.sin = casadi.sin
         self.cos = casadi.cos
+        self.tan = casadi.tan
         self.sqrt = casadi.sqrt
+        self.atan2 = casadi.atan2
 
     def split(self, x, n, name, func):
         ca = self._ca
@@ -188,7 +213,9 @@ def as_real_array(x, name: str, func: str, expected: str) -> np.ndarray:
         )
     # fast path: a finite sum means every entry is finite (an overflowing sum
     # of finite values only sends us to the exact check)
-    if not math.isfinite(np.sum(arr)) and not np.all(np.isfinite(arr)):
+    with np.errstate(over="ignore", invalid="ignore"):
+        total = np.sum(arr)
+    if not math.isfinite(total) and not np.all(np.isfinite(arr)):
         bad = int(np.size(arr) - np.count_nonzero(np.isfinite(arr)))
         raise ValueError(
             f"{func}: {name} contains {bad} NaN or infinite value(s); expected finite reals"

@@ -49,11 +49,24 @@ def _package(mechanism: str) -> str:
     return f"parakin._generated.{mechanism}"
 
 
+def _root(mechanism: str):
+    """Folder of a mechanism's generated files: a built-in name (package
+    parakin._generated.<name>) or the path of a folder written by derive/."""
+    if os.sep in mechanism or "/" in mechanism:
+        return Path(mechanism)
+    return resources.files(_package(mechanism))
+
+
+def _name(mechanism: str) -> str:
+    """The mechanism's name (file and symbol prefix)."""
+    return Path(mechanism).name if (os.sep in mechanism or "/" in mechanism) else mechanism
+
+
 @cache
 def manifest(mechanism: str = "prs3") -> dict:
     """The MANIFEST.json written by derive/ (signatures, op counts, hashes)."""
     try:
-        text = resources.files(_package(mechanism)).joinpath("MANIFEST.json").read_text()
+        text = _root(mechanism).joinpath("MANIFEST.json").read_text()
         data = json.loads(text)
         data["signatures"]  # noqa: B018 - presence check
         return data
@@ -64,6 +77,7 @@ def manifest(mechanism: str = "prs3") -> dict:
         ) from None
 
 
+@cache
 def signature(name: str, mechanism: str = "prs3") -> dict:
     sigs = manifest(mechanism)["signatures"]
     if name not in sigs:
@@ -77,16 +91,16 @@ def signature(name: str, mechanism: str = "prs3") -> dict:
 
 def _verified_bytes(mechanism: str, rel: str) -> bytes:
     """File content, checked against the manifest's sha256."""
-    expected = manifest(mechanism)["files"].get(f"{mechanism}/{rel}")
+    expected = manifest(mechanism)["files"].get(f"{_name(mechanism)}/{rel}")
     try:
-        data = resources.files(_package(mechanism)).joinpath(rel).read_bytes()
+        data = _root(mechanism).joinpath(rel).read_bytes()
     except (FileNotFoundError, ModuleNotFoundError):
         raise GeneratedArtifactError(
-            f"generated file {mechanism}/{rel} is missing; run `make regenerate`"
+            f"generated file {_name(mechanism)}/{rel} is missing; run `make regenerate`"
         ) from None
     if expected is None or hashlib.sha256(data).hexdigest() != expected:
         raise GeneratedArtifactError(
-            f"generated file {mechanism}/{rel} does not match MANIFEST.json (edited or "
+            f"generated file {_name(mechanism)}/{rel} does not match MANIFEST.json (edited or "
             "corrupt); run `make regenerate`"
         )
     return data
@@ -95,9 +109,14 @@ def _verified_bytes(mechanism: str, rel: str) -> bytes:
 # --- NumPy --------------------------------------------------------------------
 @cache
 def _numpy_module(mechanism: str):
-    _verified_bytes(mechanism, f"numpy_{mechanism}.py")
+    name = _name(mechanism)
+    source = _verified_bytes(mechanism, f"numpy_{name}.py")
     try:
-        return importlib.import_module(f"{_package(mechanism)}.numpy_{mechanism}")
+        if os.sep in mechanism or "/" in mechanism:  # a folder written by derive/ for a description file
+            module = type(sys)(f"parakin_generated_{name}_{hashlib.sha256(source).hexdigest()[:12]}")
+            exec(compile(source, str(Path(mechanism) / f"numpy_{name}.py"), "exec"), module.__dict__)
+            return module
+        return importlib.import_module(f"{_package(mechanism)}.numpy_{name}")
     except Exception as exc:  # a syntax error in a corrupt file, say
         raise GeneratedArtifactError(f"cannot import the generated NumPy module: {exc}") from None
 
@@ -121,10 +140,10 @@ def _call_numpy(mechanism, name, inputs, geometry, n):
 def _casadi_function(mechanism, name):
     import casadi as ca
 
-    rel = f"casadi/{mechanism}_{name}.casadi"
+    rel = f"casadi/{_name(mechanism)}_{name}.casadi"
     _verified_bytes(mechanism, rel)
     try:
-        with resources.as_file(resources.files(_package(mechanism)).joinpath(rel)) as path:
+        with resources.as_file(_root(mechanism).joinpath(rel)) as path:
             f = ca.Function.load(str(path))
         if f.is_null():
             raise RuntimeError("empty Function")
@@ -132,7 +151,7 @@ def _casadi_function(mechanism, name):
     except Exception as exc:
         tools = manifest(mechanism)["tools"]
         raise GeneratedArtifactError(
-            f"CasADi {ca.__version__} cannot read {mechanism}_{name}.casadi (written by CasADi "
+            f"CasADi {ca.__version__} cannot read {_name(mechanism)}_{name}.casadi (written by CasADi "
             f"{tools.get('casadi')}): {' '.join(str(exc).split())} Install casadi=={tools.get('casadi')} or run "
             "`make regenerate`; the 'numpy' and 'c' backends do not need these files."
         ) from None
@@ -224,12 +243,12 @@ def _compiler_id(cc: str) -> str:
 
 @cache
 def _c_library(mechanism: str):
-    source = _verified_bytes(mechanism, f"{mechanism}_kernels.c")
+    source = _verified_bytes(mechanism, f"{_name(mechanism)}_kernels.c")
     cc = find_compiler()
     key = hashlib.sha256(
         source + "\0".join((_compiler_id(cc), _cpu_id()) + C_FLAGS).encode() + sys.platform.encode()
     ).hexdigest()[:20]
-    lib_path = cache_dir() / f"{mechanism}_kernels_{key}.so"
+    lib_path = cache_dir() / f"{_name(mechanism)}_kernels_{key}.so"
     with _lock:
         if not lib_path.exists():
             lib_path.parent.mkdir(parents=True, exist_ok=True)
@@ -258,7 +277,7 @@ def compile_c(mechanism: str = "prs3") -> Path:
 @cache
 def _c_function(mechanism, name):
     lib = _c_library(mechanism)
-    fn = getattr(lib, f"parakin_{mechanism}_{name}")
+    fn = getattr(lib, f"parakin_{_name(mechanism)}_{name}")
     sig = signature(name, mechanism)
     fn.restype = None
     fn.argtypes = [ctypes.c_long] + [ctypes.c_void_p] * (len(sig["inputs"]) + len(sig["outputs"]))
@@ -285,7 +304,7 @@ _CALLS = {"numpy": _call_numpy, "casadi": _call_casadi, "c": _call_c}
 
 def clear_caches() -> None:
     """Forget loaded evaluators (after regenerating or swapping generated files)."""
-    for f in (manifest, _numpy_module, _casadi_function, _casadi_map, _c_library, _c_function):
+    for f in (manifest, signature, _numpy_module, _casadi_function, _casadi_map, _c_library, _c_function):
         f.cache_clear()
 
 

@@ -1,4 +1,5 @@
-"""Command line: ``parakin simulate`` (the paper's Sprint Z3 example and user paths).
+"""Command line: ``parakin simulate`` (the paper's Sprint Z3 example and user paths),
+``parakin forward`` (forward position kinematics), ``parakin info``, ``parakin compile``.
 
 Exit status: 0 success; 2 bad options or input (one-line message, nothing
 written); 1 an unexpected internal error.
@@ -17,18 +18,27 @@ from pathlib import Path
 
 import numpy as np
 
-from . import __version__, prs3
+from . import __version__
+from . import _evaluators as ev
 from .errors import CompilerUnavailableError, GeneratedArtifactError
+from .mechanisms import BUILTIN, DescriptionError
 from .trajectory import SPRINT_Z3_MOTION, MotionLaw, TrajectoryFileError, read_trajectory_csv
-
-CSV_COLUMNS = ("t,psi,theta,z,q1,q2,q3,q1_dot,q2_dot,q3_dot,q1_ddot,q2_ddot,q3_ddot,"
-               "vx,vy,vz,wx,wy,wz,vx_dot,vy_dot,vz_dot,wx_dot,wy_dot,wz_dot").split(",")
 
 PRINTED_TIMES = {"T": 0.3852, "t1": 0.1926, "t2": 4.2857, "t3": 4.4783}  # Eq. 44 as printed
 
+
+def csv_columns(coordinates=("psi", "theta", "z"), f=3) -> list[str]:
+    """Header of trajectory.csv: t, g, q, q_dot, q_ddot, v, w, v_dot, w_dot."""
+    q = [f"q{i + 1}" for i in range(f)]
+    return (["t", *coordinates] + q + [f"{x}_dot" for x in q] + [f"{x}_ddot" for x in q]
+            + ["vx", "vy", "vz", "wx", "wy", "wz", "vx_dot", "vy_dot", "vz_dot", "wx_dot", "wy_dot", "wz_dot"])
+
+
+CSV_COLUMNS = csv_columns()  # the Sprint Z3's
+
 SIMULATE_HELP = """\
-Evaluate the Sprint Z3 (3-PRS) along a trajectory with the screw-theory method
-of the paper (Eqs. 6, 18, 36-40) and write:
+Evaluate a parallel manipulator (by default the Sprint Z3 3-PRS of the paper)
+along a trajectory with the screw-theory method (Eqs. 6, 18, 36-40) and write:
 
   OUT/trajectory.csv   t, g, q, q_dot, q_ddot, v, w, v_dot, w_dot per sample
   OUT/fig4a_actuated_joints.png, fig4b_reference_point_linear.png,
@@ -41,14 +51,18 @@ v_dot, w_dot their ordinary time derivatives.  The verification compares with
 automatic differentiation of the closed-form inverse kinematics and pose
 (independent of the Jacobian and Hessian: the paper's "CAD check").
 
-Trajectory: --preset sprint-z3 (default) is the accelerate-cruise-decelerate
-law of Eqs. 41-44 (with the errata of NOTES.md), adjustable with the motion
-options; or --trajectory FILE.csv with columns t, psi, theta, z (theta, psi in
-rad, z in --length-unit) and optionally psi_dot, theta_dot, z_dot and
-psi_ddot, theta_ddot, z_ddot; missing derivatives are computed with 5-point
-finite-difference weights on the file's time grid (error O(h^4) for rates,
-O(h^3) for accelerations for smooth data; a conservative error estimate is
-printed).
+Trajectory: --preset sprint-z3 (default for the 3-PRS) is the
+accelerate-cruise-decelerate law of Eqs. 41-44 (with the errata of NOTES.md),
+adjustable with the motion options; or --trajectory FILE.csv with columns t
+and the mechanism's coordinates (3-PRS: psi, theta, z; angles in rad, lengths
+in --length-unit), optionally <name>_dot and <name>_ddot; missing derivatives
+are computed with 5-point finite-difference weights on the file's time grid
+(error O(h^4) for rates, O(h^3) for accelerations for smooth data; a
+conservative error estimate is printed).
+
+Mechanism: --mechanism prs3 (default), rps3, tricept, or a description file
+(.toml, see src/parakin/mechanisms/); geometry with --param NAME=VALUE (or
+--a/--b/--l3), lengths in --length-unit.
 """
 
 
@@ -71,6 +85,31 @@ def _finite(kind):
     return conv
 
 
+def _param(text):
+    name, sep, value = text.partition("=")
+    if not sep or not name.strip():
+        raise argparse.ArgumentTypeError(f"{text!r} is not NAME=VALUE")
+    return name.strip(), _finite("positive")(value)
+
+
+def _values(kind):
+    def conv(text):
+        try:
+            vals = [float(v) for v in text.split(",")]
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"{text!r} is not a comma-separated list of numbers") from None
+        if not all(math.isfinite(v) for v in vals):
+            raise argparse.ArgumentTypeError(f"{text!r} has non-finite values")
+        return vals
+
+    return conv
+
+
+def _mechanism_option(p):
+    p.add_argument("--mechanism", default="prs3", metavar="NAME|FILE",
+                   help=f"built-in ({', '.join(BUILTIN)}; default prs3, the Sprint Z3) or a description .toml")
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="parakin",
@@ -78,20 +117,23 @@ def build_parser() -> argparse.ArgumentParser:
                     "(screw theory, generalized Jacobian).")
     parser.add_argument("--version", action="version", version=f"parakin {__version__}")
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
-    s = sub.add_parser("simulate", help="evaluate the Sprint Z3 along a trajectory; CSV, plots, summary",
+    s = sub.add_parser("simulate", help="evaluate a mechanism along a trajectory; CSV, plots, summary",
                        description=SIMULATE_HELP, formatter_class=argparse.RawDescriptionHelpFormatter)
+    _mechanism_option(s)
     src = s.add_mutually_exclusive_group()
-    src.add_argument("--preset", choices=["sprint-z3"], help="the paper's example (default)")
+    src.add_argument("--preset", choices=["sprint-z3"], help="the paper's example (default for prs3)")
     src.add_argument("--trajectory", type=Path, metavar="FILE.csv", help="your own trajectory (see above)")
     s.add_argument("--out", type=Path, default=Path("results"), metavar="DIR",
                    help="output folder (default: results)")
     s.add_argument("--length-unit", choices=["m", "mm"], default="m",
                    help="unit of lengths in options, input CSV and output (default: m)")
     pos = _finite("positive")
-    geo = s.add_argument_group("geometry (default: Sprint Z3, a = 250, b = 312.5, l3 = 540 mm)")
-    geo.add_argument("--a", type=pos, help="platform radius |O'A_i|")
-    geo.add_argument("--b", type=pos, help="base radius |OB_i|")
-    geo.add_argument("--l3", type=pos, help="rod length |P_iA_i|")
+    geo = s.add_argument_group("geometry (default: the description's, Sprint Z3: a = 250, b = 312.5, l3 = 540 mm)")
+    geo.add_argument("--param", type=_param, action="append", default=[], metavar="NAME=VALUE",
+                     help="a geometry parameter of the mechanism (repeatable)")
+    geo.add_argument("--a", type=pos, help="platform radius |O'A_i| (= --param a=...)")
+    geo.add_argument("--b", type=pos, help="base radius |OB_i| (= --param b=...)")
+    geo.add_argument("--l3", type=pos, help="rod length |P_iA_i| (= --param l3=...)")
     mot = s.add_argument_group("motion law (--preset only; default: the paper's values)")
     mot.add_argument("--psi-dot-max", type=pos, metavar="RAD/S",
                      help="cruise precession rate (default 7 pi/15 = 1.466 rad/s, 14 rpm; printed 1.47)")
@@ -100,36 +142,74 @@ def build_parser() -> argparse.ArgumentParser:
     mot.add_argument("--theta", type=_finite("any"), metavar="DEG", help="constant nutation (default 40 deg)")
     mot.add_argument("--z", type=_finite("any"), help="constant height of O' (default 645 mm)")
     mot.add_argument("--dt", type=pos, metavar="S", help="sampling period (default 0.001 s)")
-    s.add_argument("--backend", choices=list(prs3.ev.BACKENDS), default="numpy",
+    s.add_argument("--backend", choices=list(ev.BACKENDS), default="numpy",
                    help="evaluator backend: generated NumPy (default), CasADi VM, compiled C")
     s.add_argument("--no-plots", action="store_true", help="skip the PNG figures")
     s.add_argument("--allow-invalid", action="store_true",
                    help="write results even if some samples are unreachable or singular (NaN there)")
-    sub.add_parser("info", help="list the generated evaluators, their op counts and backends")
+    fw = sub.add_parser("forward", help="forward position kinematics: the pose from actuator positions")
+    _mechanism_option(fw)
+    fw.add_argument("--q", type=_values("q"), required=True, metavar="Q1,Q2,...",
+                    help="actuator displacements (lengths in --length-unit, angles in rad)")
+    fw.add_argument("--g0", type=_values("g0"), metavar="G1,G2,...", help="initial guess (default: home pose)")
+    fw.add_argument("--length-unit", choices=["m", "mm"], default="m")
+    fw.add_argument("--param", type=_param, action="append", default=[], metavar="NAME=VALUE")
+    info_p = sub.add_parser("info", help="list a mechanism's evaluators, their op counts and backends")
+    _mechanism_option(info_p)
     sub.add_parser("compile", help="build the C kernels of backend 'c' into the cache now (else: at first use)")
     return parser
 
 
-def _geometry(args, scale) -> prs3.Geometry:
-    base = prs3.SPRINT_Z3
-    vals = {k: (getattr(args, k) * scale if getattr(args, k) is not None else getattr(base, k))
-            for k in ("a", "b", "l3")}
+def _mechanism(args):
+    from .mechanism import get
+
     try:
-        return prs3.Geometry(**vals)
+        return get(args.mechanism)
+    except DescriptionError as exc:
+        raise UsageError(str(exc)) from None
+
+
+def _geometry(mech, args, scale):
+    values = dict(getattr(args, "param", []) or [])
+    for legacy in ("a", "b", "l3"):
+        v = getattr(args, legacy, None)
+        if v is not None:
+            values[legacy] = v
+    units = {p.name: p.unit for p in mech.spec.parameters}
+    for name in values:
+        if name not in units:
+            raise UsageError(f"{mech.name} has no parameter {name!r} (parameters: {', '.join(mech.parameters)})")
+    values = {k: v * scale if units[k] == "m" else v for k, v in values.items()}
+    if mech.name == "prs3" and mech.key == "prs3":
+        from .prs3 import Geometry
+
+        base = {p.name: p.default for p in mech.spec.parameters}
+        base.update(values)
+        try:
+            return Geometry(**base)  # adds the 3-PRS consistency check |b - a| < l3
+        except ValueError as exc:
+            raise UsageError(str(exc)) from None
+    try:
+        return mech.geometry(**values)
     except ValueError as exc:
         raise UsageError(str(exc)) from None
 
 
-def _trajectory(args, scale):
+def _trajectory(mech, args, scale):
     motion_opts = ("psi_dot_max", "psi_ddot_max", "psi_total", "theta", "z", "dt")
+    given = [f"--{o.replace('_', '-')}" for o in motion_opts if getattr(args, o) is not None]
     if args.trajectory is not None:
-        given = [f"--{o.replace('_', '-')}" for o in motion_opts if getattr(args, o) is not None]
         if given:
             raise UsageError(f"{', '.join(given)} apply to --preset only, not to --trajectory")
+        units = [c.unit for c in mech.spec.pose.coordinates]
         try:
-            return read_trajectory_csv(args.trajectory, length_scale=scale), None
+            return read_trajectory_csv(args.trajectory, length_scale=scale, coordinates=mech.coordinates,
+                                       units=units), None
         except TrajectoryFileError as exc:
             raise UsageError(str(exc)) from None
+    if mech.name != "prs3":
+        raise UsageError(f"--preset sprint-z3 is the 3-PRS's motion law; give {mech.name} a --trajectory FILE.csv "
+                         f"with columns t,{','.join(mech.coordinates)}")
     law = SPRINT_Z3_MOTION
     kw = {
         "psi_dot_max": args.psi_dot_max or law.psi_dot_max,
@@ -145,12 +225,21 @@ def _trajectory(args, scale):
         raise UsageError(str(exc)) from None
 
 
-def _peaks(t, m, k, lu):
+def _actuator_units(mech, lu):
+    out = []
+    for lb in mech.spec.limbs:
+        if lb.actuated:
+            out.append(lu if next(j for j in lb.joints if j.actuated).type == "P" else "rad")
+    return out
+
+
+def _peaks(t, m, k, lu, actuator_units=None):
+    actuator_units = actuator_units or [lu] * m.q_a_dot.shape[1]
     rows = []
-    for i in range(3):
-        rows.append((f"|q{i + 1}_dot|", f"{lu}/s", m.q_a_dot[:, i] * k))
-    for i in range(3):
-        rows.append((f"|q{i + 1}_ddot|", f"{lu}/s^2", m.q_a_ddot[:, i] * k))
+    for i, u in enumerate(actuator_units):
+        rows.append((f"|q{i + 1}_dot|", f"{u}/s", m.q_a_dot[:, i] * (k if u == lu else 1)))
+    for i, u in enumerate(actuator_units):
+        rows.append((f"|q{i + 1}_ddot|", f"{u}/s^2", m.q_a_ddot[:, i] * (k if u == lu else 1)))
     rows += [
         ("|v|", f"{lu}/s", np.linalg.norm(m.twist[:, :3], axis=1) * k),
         ("|w|", "rad/s", np.linalg.norm(m.twist[:, 3:], axis=1)),
@@ -187,21 +276,22 @@ def _write_atomically(out: Path, files: dict[str, bytes]) -> None:
                 os.remove(tmp)
 
 
-def _csv_bytes(traj, m, k) -> bytes:
-    g = traj.g * np.array([1.0, 1.0, k])
-    cols = [traj.t[:, None], g, m.q * k, m.q_a_dot * k, m.q_a_ddot * k,
+def _csv_bytes(mech, traj, m, k, lu) -> bytes:
+    g_scale = np.array([k if c.unit == "m" else 1.0 for c in mech.spec.pose.coordinates])
+    q_scale = np.array([k if u == lu else 1.0 for u in _actuator_units(mech, lu)])
+    cols = [traj.t[:, None], traj.g * g_scale, m.q * q_scale, m.q_a_dot * q_scale, m.q_a_ddot * q_scale,
             m.twist[:, :3] * k, m.twist[:, 3:], m.acceleration[:, :3] * k, m.acceleration[:, 3:]]
     data = np.hstack(cols) + 0.0  # + 0.0 turns -0.0 into 0.0
-    lines = [",".join(CSV_COLUMNS)]
+    lines = [",".join(csv_columns(mech.coordinates, mech.f))]
     lines += [",".join(f"{v:.17g}" for v in row) for row in data]
     return ("\n".join(lines) + "\n").encode()
 
 
-def _describe_invalid(traj, valid, geometry, backend) -> str:
+def _describe_invalid(mech, traj, valid, geometry, backend) -> str:
     bad = np.flatnonzero(~valid)
     first = int(bad[0])
     try:
-        prs3.motion(traj.g[first], traj.g_dot[first], traj.g_ddot[first], geometry=geometry, backend=backend)
+        mech.motion(traj.g[first], traj.g_dot[first], traj.g_ddot[first], geometry=geometry, backend=backend)
         reason = "non-finite result"
     except ValueError as exc:
         reason = str(exc).split(": ", 1)[-1]
@@ -214,26 +304,33 @@ def simulate(args) -> int:
     scale = 1e-3 if args.length_unit == "mm" else 1.0
     k = 1.0 / scale
     lu = args.length_unit
-    geometry = _geometry(args, scale)
-    traj, law = _trajectory(args, scale)
+    mech = _mechanism(args)
+    geometry = _geometry(mech, args, scale)
+    traj, law = _trajectory(mech, args, scale)
     t0 = time.perf_counter()
-    res = prs3.motion(traj.g, traj.g_dot, traj.g_ddot, geometry=geometry, backend=args.backend, errors="mask")
+    try:
+        res = mech.motion(traj.g, traj.g_dot, traj.g_ddot, geometry=geometry, backend=args.backend, errors="mask")
+    except ValueError as exc:  # e.g. overflowing inputs
+        raise UsageError(str(exc)) from None
     elapsed = time.perf_counter() - t0
     m, valid = res.value, res.valid
     invalid_note = None
     if not valid.all():
-        invalid_note = _describe_invalid(traj, valid, geometry, args.backend)
+        invalid_note = _describe_invalid(mech, traj, valid, geometry, args.backend)
         if not args.allow_invalid:
             raise UsageError(invalid_note + " (nothing written; --allow-invalid writes NaN there)")
     from .verification import ad_reference, compare
 
-    ref = ad_reference(traj.g, traj.g_dot, traj.g_ddot, geometry)
+    ref = ad_reference(traj.g, traj.g_dot, traj.g_ddot, geometry, mechanism=mech.key)
     q_dev = float(np.nanmax(np.abs(m.q - ref["q"]))) if valid.any() else float("nan")
     devs = compare(m, ref)
-    peaks = _peaks(traj.t, m, k, lu)
-
-    lines = [f"parakin {__version__}: Sprint Z3 (3-PRS) simulation, backend {args.backend}",
-             f"geometry: a = {geometry.a * k:g} {lu}, b = {geometry.b * k:g} {lu}, l3 = {geometry.l3 * k:g} {lu}"]
+    peaks = _peaks(traj.t, m, k, lu, _actuator_units(mech, lu))
+    geo_t = geometry.as_tuple()
+    units = {p.name: p.unit for p in mech.spec.parameters}
+    geo_text = ", ".join(f"{n} = {v * (k if units[n] == 'm' else 1):g} {lu if units[n] == 'm' else units[n]}"
+                         for n, v in zip(mech.parameters, geo_t, strict=True))
+    lines = [f"parakin {__version__}: {mech.spec.title} simulation, backend {args.backend}",
+             f"geometry: {geo_text}"]
     if law is not None:
         lines.append(f"motion law (Eqs. 41-44): psi_dot_max = {law.psi_dot_max:.6g} rad/s, psi_ddot_max = "
                      f"{law.psi_ddot_max:.6g} rad/s^2, psi_total = {math.degrees(law.psi_total):g} deg, "
@@ -265,9 +362,10 @@ def simulate(args) -> int:
         lines.append(f"{d.name:10s} {d.max_abs * s_:12.3g}  {unit:8s} {d.relative:9.2g}")
     summary = "\n".join(lines) + "\n"
 
-    files = {"trajectory.csv": _csv_bytes(traj, m, k), "summary.txt": summary.encode()}
+    files = {"trajectory.csv": _csv_bytes(mech, traj, m, k, lu), "summary.txt": summary.encode()}
     info = {
-        "geometry_m": geometry.as_tuple(), "length_unit": lu, "backend": args.backend,
+        "mechanism": mech.name, "geometry_SI": dict(zip(mech.parameters, geo_t, strict=True)),
+        "length_unit": lu, "backend": args.backend,
         "samples": len(traj.t), "invalid_samples": int((~valid).sum()),
         "phases_s": {n: getattr(law, n) for n in ("T", "t1", "t2", "t3")} if law else None,
         "peaks": peaks,
@@ -277,26 +375,52 @@ def simulate(args) -> int:
     if not args.no_plots:
         try:
             from . import plots
-        except ImportError:  # pragma: no cover
-            raise UsageError("plots need matplotlib: pip install 'parakin[plot]' (or use --no-plots)") from None
-        with tempfile.TemporaryDirectory() as tmp:
-            try:
+
+            with tempfile.TemporaryDirectory() as tmp:
                 paths = plots.fig4(traj.t, m, tmp, phases=(law.t1, law.t2, law.t3) if law else None,
-                                   length_unit=lu, title="Sprint Z3" if law else str(args.trajectory))
-            except ImportError:
-                raise UsageError("plots need matplotlib: pip install 'parakin[plot]' (or use --no-plots)") from None
-            for p in paths:
-                files[p.name] = p.read_bytes()
+                                   length_unit=lu, title=mech.spec.title if law else str(args.trajectory),
+                                   actuator_units=_actuator_units(mech, lu))
+                for p in paths:
+                    files[p.name] = p.read_bytes()
+        except ImportError:
+            raise UsageError("plots need matplotlib: pip install 'parakin[plot]' (or use --no-plots)") from None
     _write_atomically(args.out, files)
     sys.stdout.write(summary)
     sys.stdout.write(f"\nwrote {', '.join(sorted(files))} to {args.out}/\n")
     return 0
 
 
-def info(_args) -> int:
-    man = prs3.ev.manifest("prs3")
-    print(f"parakin {__version__}; generated with {', '.join(f'{k} {v}' for k, v in man['tools'].items())}")
-    print(f"inputs digest sha256:{man['inputs_digest'][:16]}...; C cache: {prs3.ev.cache_dir()}")
+def forward(args) -> int:
+    scale = 1e-3 if args.length_unit == "mm" else 1.0
+    mech = _mechanism(args)
+    geometry = _geometry(mech, args, scale)
+    q_units = _actuator_units(mech, "m")
+    if len(args.q) != mech.f:
+        raise UsageError(f"--q needs {mech.f} values for {mech.name}, got {len(args.q)}")
+    q = np.array([v * scale if u == "m" else v for v, u in zip(args.q, q_units, strict=True)])
+    g0 = None
+    if args.g0 is not None:
+        if len(args.g0) != len(mech.coordinates):
+            raise UsageError(f"--g0 needs {len(mech.coordinates)} values ({', '.join(mech.coordinates)})")
+        g0 = [v * scale if c.unit == "m" else v for v, c in zip(args.g0, mech.spec.pose.coordinates, strict=True)]
+    try:
+        g = mech.forward_kinematics(q, g0=g0, geometry=geometry)
+    except ValueError as exc:
+        raise UsageError(str(exc)) from None
+    for c, v in zip(mech.spec.pose.coordinates, g, strict=True):
+        unit = args.length_unit if c.unit == "m" else "rad"
+        print(f"{c.name} = {v / scale if c.unit == 'm' else v:.12g} {unit}")
+    return 0
+
+
+def info(args) -> int:
+    mech = _mechanism(args)
+    man = ev.manifest(mech.key)
+    print(f"parakin {__version__}: {mech.spec.title}; generated with "
+          f"{', '.join(f'{k} {v}' for k, v in man['tools'].items())}")
+    print(f"coordinates: {', '.join(mech.coordinates)}; parameters: {', '.join(mech.parameters)}; "
+          f"limbs: {', '.join(mech.limb_names)}; f = {mech.f}, N = {mech.N}")
+    print(f"inputs digest sha256:{man['inputs_digest'][:16]}...; C cache: {ev.cache_dir()}")
     print(f"{'evaluator':28s} {'ops':>6s}  inputs -> outputs")
     for name, sig in man["signatures"].items():
         ins = ", ".join(n for n, _ in sig["inputs"])
@@ -307,24 +431,19 @@ def info(_args) -> int:
 
 def compile_kernels(_args) -> int:
     t0 = time.perf_counter()
-    path = prs3.ev.compile_c()
-    print(f"C kernels ready in {time.perf_counter() - t0:.1f} s: {path}")
+    paths = [ev.compile_c(name) for name in BUILTIN]
+    print(f"C kernels ready in {time.perf_counter() - t0:.1f} s: {', '.join(map(str, paths))}")
     return 0
 
 
 def main(argv=None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)  # exits 2 with a one-line message on bad options
+    commands = {"simulate": simulate, "forward": forward, "info": info, "compile": compile_kernels}
     try:
-        return {"simulate": simulate, "info": info, "compile": compile_kernels}[args.command](args)
-    except UsageError as exc:
-        print(f"parakin {args.command}: error: {exc}", file=sys.stderr)
-        return 2
-    except (CompilerUnavailableError, GeneratedArtifactError) as exc:
-        print(f"parakin {args.command}: error: {exc}", file=sys.stderr)
-        return 2
-    except OSError as exc:
-        print(f"parakin {args.command}: error: {exc}", file=sys.stderr)
+        return commands[args.command](args)
+    except (UsageError, CompilerUnavailableError, GeneratedArtifactError, DescriptionError, OSError) as exc:
+        print(f"parakin {args.command}: error: {' '.join(str(exc).split())}", file=sys.stderr)
         return 2
 
 

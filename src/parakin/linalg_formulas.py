@@ -83,3 +83,73 @@ def pinv_from_qr(backend, Q: tuple, R: tuple, name: str = "pinv") -> tuple:
             row.append(backend.define(f"{name}_{i}_{k}", acc))
         out.append(tuple(row))
     return tuple(out)
+
+
+def _is_zero(x) -> bool:
+    return isinstance(x, int) and x == 0 or getattr(x, "is_zero", False) is True
+
+
+def _minor(backend, A, rows: tuple, cols: tuple, memo: dict, name: str):
+    """det of A[rows][:, cols] by Laplace expansion along the first column,
+    memoized on (rows, cols) and skipping structural zeros."""
+    key = (rows, cols)
+    if key in memo:
+        return memo[key]
+    if len(cols) == 1:
+        value = A[rows[0]][cols[0]]
+    else:
+        value = 0
+        for pos, i in enumerate(rows):
+            a = A[i][cols[0]]
+            if _is_zero(a):
+                continue
+            sub = _minor(backend, A, rows[:pos] + rows[pos + 1:], cols[1:], memo, name)
+            if _is_zero(sub):
+                continue
+            value = value + a * sub if pos % 2 == 0 else value - a * sub
+        if len(cols) > 2:
+            value = backend.define(f"{name}_m{''.join(map(str, rows))}c{''.join(map(str, cols))}", value)
+    memo[key] = value
+    return value
+
+
+def adjugate(backend, A: tuple, name: str = "adj") -> tuple[tuple, object]:
+    """Adjugate and determinant of a square matrix (tuple of rows), division-free.
+
+    ``adj[j] . A[:, k] = det * delta_jk``: when the columns of A are the
+    generalized twists of a limb, row j of the adjugate is the wrench
+    reciprocal to every twist but twist j (Eq. 4 up to the normalization
+    ``det``).  Minors are shared through memoized Laplace expansion and
+    structural zeros are skipped, so sparse screws give small expressions.
+    """
+    n = len(A)
+    memo: dict = {}
+    full = tuple(range(n))
+    adj = [[0] * n for _ in range(n)]
+    for j in range(n):
+        cols = full[:j] + full[j + 1:]
+        for K in range(n):
+            rows = full[:K] + full[K + 1:]
+            m = _minor(backend, A, rows, cols, memo, name)
+            adj[j][K] = m if (K + j) % 2 == 0 else (0 if _is_zero(m) else -m)
+    det = 0
+    for K in range(n):
+        if not (_is_zero(A[K][0]) or _is_zero(adj[0][K])):
+            det = det + A[K][0] * adj[0][K]
+    return tuple(tuple(row) for row in adj), backend.define(f"{name}_det", det)
+
+
+def complement_vector(backend, columns: tuple, name: str = "cof") -> tuple:
+    """The vector orthogonal (dot product) to n - 1 given columns of length n:
+    the cofactors of the n x (n - 1) matrix (generalized cross product).
+    Zero only if the columns are dependent."""
+    n = len(columns[0])
+    A = tuple(tuple(col[i] for col in columns) for i in range(n))  # rows
+    memo: dict = {}
+    full = tuple(range(n))
+    cols = tuple(range(n - 1))
+    out = []
+    for K in range(n):
+        m = _minor(backend, A, full[:K] + full[K + 1:], cols, memo, name)
+        out.append(m if K % 2 == 0 else (0 if _is_zero(m) else -m))
+    return tuple(out)

@@ -20,7 +20,7 @@ def _mark_phases(ax, phases):
         ax.text(x, ymax, label, ha="center", va="bottom", fontsize=7, color="0.35")
 
 
-def fig4(t, motion, out_dir, phases=None, length_unit="m", title="") -> list[Path]:
+def fig4(t, motion, out_dir, phases=None, length_unit="m", title="", actuator_units=None) -> list[Path]:
     """Write three PNGs like Fig. 4 of the paper: actuated joints, O' linear,
     platform angular (velocity above, acceleration below), versus time.
 
@@ -45,10 +45,14 @@ def fig4(t, motion, out_dir, phases=None, length_unit="m", title="") -> list[Pat
 
     k = 1e3 if length_unit == "mm" else 1.0
     out_dir = Path(out_dir)
+    f = motion.q_a_dot.shape[1]
+    actuator_units = actuator_units or [length_unit] * f
+    qk = np.array([k if u == length_unit else 1.0 for u in actuator_units])
+    qu = actuator_units[0] if len(set(actuator_units)) == 1 else f"{length_unit} or rad"
     panels = [
         ("fig4a_actuated_joints.png", "Actuated joints",
-         [(motion.q_a_dot * k, [r"$\dot q_1$", r"$\dot q_2$", r"$\dot q_3$"], f"velocity [{length_unit}/s]"),
-          (motion.q_a_ddot * k, [r"$\ddot q_1$", r"$\ddot q_2$", r"$\ddot q_3$"], f"acceleration [{length_unit}/s$^2$]")]),
+         [(motion.q_a_dot * qk, [rf"$\dot q_{i + 1}$" for i in range(f)], f"velocity [{qu}/s]"),
+          (motion.q_a_ddot * qk, [rf"$\ddot q_{i + 1}$" for i in range(f)], f"acceleration [{qu}/s$^2$]")]),
         ("fig4b_reference_point_linear.png", "Reference point O' (linear)",
          [(motion.twist[:, :3] * k, ["$v_x$", "$v_y$", "$v_z$"], f"velocity [{length_unit}/s]"),
           (motion.acceleration[:, :3] * k, [r"$\dot v_x$", r"$\dot v_y$", r"$\dot v_z$"], f"acceleration [{length_unit}/s$^2$]")]),
@@ -60,7 +64,7 @@ def fig4(t, motion, out_dir, phases=None, length_unit="m", title="") -> list[Pat
     for fname, heading, rows in panels:
         fig, axes = plt.subplots(2, 1, figsize=(8.5, 6.0), sharex=True, constrained_layout=True)
         for ax, (data, labels, ylabel) in zip(axes, rows, strict=True):
-            for j in range(3):
+            for j in range(data.shape[1]):
                 ax.plot(t, data[:, j], lw=1.1, label=labels[j])
             ax.set_ylabel(ylabel)
             ax.grid(True, lw=0.3)

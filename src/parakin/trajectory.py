@@ -256,23 +256,23 @@ class TrajectoryFileError(ValueError):
     """A trajectory CSV file cannot be used (message says why and where)."""
 
 
-_DERIV = {"psi_dot", "theta_dot", "z_dot", "psi_ddot", "theta_ddot", "z_ddot"}
-
-
-def read_trajectory_csv(path, length_scale: float = 1.0) -> Trajectory:
-    """Read ``t, psi, theta, z`` (and optionally their derivatives) from a CSV file.
+def read_trajectory_csv(path, length_scale: float = 1.0, coordinates=("psi", "theta", "z"),
+                        units=("rad", "rad", "m")) -> Trajectory:
+    """Read ``t`` and the generalized coordinates (and optionally their derivatives) from a CSV file.
 
     The header names the columns (any order; extra columns are ignored):
-    ``t`` [s], ``psi``, ``theta`` [rad], ``z`` [length unit], optionally
-    ``psi_dot, theta_dot, z_dot`` and ``psi_ddot, theta_ddot, z_ddot`` (all
-    three of a group, or none).  Missing groups are computed by
-    :func:`differentiate`.
+    ``t`` [s] and the coordinates (default the 3-PRS's ``psi, theta`` [rad],
+    ``z`` [length unit]), optionally ``<name>_dot`` and ``<name>_ddot`` for
+    every coordinate (all of a group, or none).  Missing groups are computed
+    by :func:`differentiate`.
 
     Parameters
     ----------
     path : path-like
     length_scale : float
         Metres per length unit of the file (1e-3 for mm).
+    coordinates, units : sequences of str
+        The mechanism's coordinate names and units ('rad' or 'm').
 
     Raises
     ------
@@ -290,18 +290,19 @@ def read_trajectory_csv(path, length_scale: float = 1.0) -> Trajectory:
     if not rows:
         raise TrajectoryFileError(f"{path}: empty file")
     header = [h.strip() for h in rows[0]]
-    missing = [c for c in ("t", "psi", "theta", "z") if c not in header]
+    coordinates = tuple(coordinates)
+    missing = [c for c in ("t", *coordinates) if c not in header]
     if missing:
         raise TrajectoryFileError(f"{path}: missing column(s) {', '.join(missing)} (header: {','.join(header)})")
     if len(set(header)) != len(header):
         raise TrajectoryFileError(f"{path}: duplicate column names in the header")
     col = {name: k for k, name in enumerate(header)}
-    groups = {"dot": ["psi_dot", "theta_dot", "z_dot"], "ddot": ["psi_ddot", "theta_ddot", "z_ddot"]}
+    groups = {"dot": [f"{c}_dot" for c in coordinates], "ddot": [f"{c}_ddot" for c in coordinates]}
     for names in groups.values():
         present = [n for n in names if n in col]
         if present and len(present) != 3:
             raise TrajectoryFileError(f"{path}: give all of {', '.join(names)} or none (found {', '.join(present)})")
-    wanted = ["t", "psi", "theta", "z"] + [n for names in groups.values() for n in names if n in col]
+    wanted = ["t", *coordinates] + [n for names in groups.values() for n in names if n in col]
     data = np.empty((len(rows) - 1, len(wanted)))
     for i, row in enumerate(rows[1:], start=2):
         if len(row) < len(header):
@@ -325,15 +326,16 @@ def read_trajectory_csv(path, length_scale: float = 1.0) -> Trajectory:
     if np.any(dt < 0):
         k = int(np.flatnonzero(dt < 0)[0])
         raise TrajectoryFileError(f"{path}: times are not increasing at line {k + 3} (t = {t[k + 1]:g} s after {t[k]:g} s)")
-    scale = np.array([1.0, 1.0, length_scale])
-    g = data[:, 1:4] * scale
-    k = 4
+    m = len(coordinates)
+    scale = np.array([length_scale if u == "m" else 1.0 for u in units])
+    g = data[:, 1:1 + m] * scale
+    k = 1 + m
     gd = gdd = None
-    if "psi_dot" in col:
-        gd = data[:, k:k + 3] * scale
-        k += 3
-    if "psi_ddot" in col:
-        gdd = data[:, k:k + 3] * scale
+    if groups["dot"][0] in col:
+        gd = data[:, k:k + m] * scale
+        k += m
+    if groups["ddot"][0] in col:
+        gdd = data[:, k:k + m] * scale
     err = None
     if gd is None or gdd is None:
         d1, d2, (e1, e2) = differentiate(t, g)
@@ -341,5 +343,5 @@ def read_trajectory_csv(path, length_scale: float = 1.0) -> Trajectory:
             gd = d1
         if gdd is None:
             gdd = d2
-        err = (e1 if "psi_dot" not in col else 0.0, e2 if "psi_ddot" not in col else 0.0)
+        err = (e1 if groups["dot"][0] not in col else 0.0, e2 if groups["ddot"][0] not in col else 0.0)
     return Trajectory(t, g, gd, gdd, err)

@@ -22,14 +22,16 @@ __all__ = ["Deviation", "ad_reference", "compare"]
 
 
 @cache
-def _reference_function():
+def _reference_function(mechanism: str = "prs3"):
     import casadi as ca
 
-    ik = ev._casadi_function("prs3", "inverse_kinematics")
-    pose = ev._casadi_function("prs3", "pose")
-    g, gd, gdd, geo = (ca.SX.sym(n, 3) for n in ("g", "g_dot", "g_ddot", "geometry"))
+    ik = ev._casadi_function(mechanism, "inverse_kinematics")
+    pose = ev._casadi_function(mechanism, "pose")
+    ng, npar = ik.size1_in(0), ik.size1_in(1)
+    g, gd, gdd = (ca.SX.sym(n, ng) for n in ("g", "g_dot", "g_ddot"))
+    geo = ca.SX.sym("geometry", npar)
     q = ik(g, geo)[0]
-    r, R_flat = pose(g, geo)
+    r, R_flat = pose(g, geo)[:2]
     q_dot = ca.jtimes(q, g, gd)
     q_ddot = ca.jtimes(q_dot, g, gd) + ca.jtimes(q, g, gdd)
     v = ca.jtimes(r, g, gd)
@@ -42,16 +44,20 @@ def _reference_function():
     return ca.Function("ad_reference", [g, gd, gdd, geo], [q, q_dot, q_ddot, v, w, v_dot, w_dot])
 
 
-def ad_reference(g, g_dot, g_ddot, geometry) -> dict:
-    """AD of the closed-form IK and pose along samples (n, 3) each.
+def ad_reference(g, g_dot, g_ddot, geometry, mechanism: str = "prs3") -> dict:
+    """AD of the closed-form IK and pose along samples (n, n_g) each.
 
-    Returns a dict with ``q, q_dot, q_ddot, v, w, v_dot, w_dot`` arrays (n, 3)."""
+    ``geometry``: the parameter values in the description's order (a tuple,
+    or an object with ``as_tuple()``).  Returns a dict with ``q, q_dot,
+    q_ddot`` (n, f) and ``v, w, v_dot, w_dot`` (n, 3)."""
     import casadi as ca
 
-    g, g_dot, g_ddot = (np.asarray(x, dtype=float).reshape(-1, 3) for x in (g, g_dot, g_ddot))
+    ng = np.shape(g)[-1]
+    g, g_dot, g_ddot = (np.asarray(x, dtype=float).reshape(-1, ng) for x in (g, g_dot, g_ddot))
     n = g.shape[0]
-    f = _reference_function().map(n, "serial")
-    out = f(ca.DM(g.T), ca.DM(g_dot.T), ca.DM(g_ddot.T), ca.DM(list(geometry.as_tuple())))
+    geo = geometry.as_tuple() if hasattr(geometry, "as_tuple") else tuple(geometry)
+    f = _reference_function(mechanism).map(n, "serial")
+    out = f(ca.DM(g.T), ca.DM(g_dot.T), ca.DM(g_ddot.T), ca.DM(list(geo)))
     names = ("q", "q_dot", "q_ddot", "v", "w", "v_dot", "w_dot")
     return {k: np.asarray(x.full()).T for k, x in zip(names, out, strict=True)}
 

@@ -1,0 +1,569 @@
+"""Symbolic derivation for any described mechanism (paper Sections II-III).
+
+From a :class:`parakin.mechanisms.spec.MechanismSpec`, on SymPy:
+
+1. the constrained coordinates, solved from the limbs' constraint equations
+   (unknowns that appear linearly first, then the remaining one from the
+   factored equation; the assembly mode is the one of the description's
+   ``home``), or the description's closed forms, verified;
+2. the coordinate maps J_v, H_v, J_w, H_w (Eqs. 36-40 for the 3-PRS) by
+   differentiation of the pose;
+3. per limb, the joint and restriction twists at the limb's reference point
+   and the reciprocal wrench basis found automatically, adj(J_i) (Eq. 4);
+   J = [J_a; J_c] (Eq. 6) from the rows of the actuated joints and of the
+   restriction twists, moved to O';
+4. J^+ from a QR factorization of the unit-scaled J (not a symbolic inverse,
+   and not the coordinate basis, which can be singular where J is not);
+5. the Hessian layers ``(J_i^LP)^T M_r J_i^LP`` with
+   ``M_r[j, k] = w_r . [$_j, $_k]`` (Fig. 2), and the evaluators.
+
+Intermediate quantities are named (StagingBackend) and each evaluator gets
+one CSE (derive/program.py).
+"""
+
+from __future__ import annotations
+
+import itertools
+from dataclasses import dataclass
+
+import sympy as sp
+
+from parakin import linalg_formulas as la
+from parakin import screw_formulas as sf
+from parakin._backend import _SymPyBackend
+from parakin.mechanisms.model import MechanismModel
+from parakin.mechanisms.spec import DescriptionError, MechanismSpec
+
+from .program import Evaluator, Port, StagingBackend
+
+PLAIN = _SymPyBackend()
+
+
+@dataclass
+class ConstraintSolution:
+    """The constrained coordinates and how they were found."""
+
+    equations: list  # constraint expressions in the coordinates and the unknowns
+    residual: sp.Expr | None  # the remaining equation after eliminating the linear unknowns
+    branches: list  # all solutions of the remaining unknown
+    values: dict  # unknown symbol -> expression in the coordinates
+    given: bool  # True when the description gave the closed forms (then verified)
+
+
+def _tidy(e, coords):
+    """Write ``e`` as f * sin(2c) or f * cos(2c) when it is one (readability only)."""
+    for c in coords:
+        for harmonic in (sp.sin(2 * c), sp.cos(2 * c)):
+            def poly(x, c=c):
+                return sp.expand(sp.expand_trig(x)).subs(sp.sin(c) ** 2, 1 - sp.cos(c) ** 2)
+
+            try:
+                ratio = sp.simplify(poly(e) / poly(harmonic))
+            except ZeroDivisionError:  # pragma: no cover
+                continue
+            if ratio.is_finite is not False and not ratio.has(c) and ratio != 0:
+                return sp.factor(ratio) * harmonic
+    return sp.factor(sp.trigsimp(e))
+
+
+def _is_linear(eq, u) -> bool:
+    if any(f.has(u) for f in eq.atoms(sp.Function)) or any(p.has(u) for p in eq.atoms(sp.Pow) if p.base.has(u) and p.exp != 1):
+        return False
+    return sp.degree(sp.expand(eq), u) <= 1
+
+
+def solve_constraints(spec: MechanismSpec, symbols: dict) -> ConstraintSolution | None:
+    if not spec.pose.constrained:
+        return None
+    unknowns = [sp.Symbol(n, real=True) for n in spec.pose.constrained]
+    values = dict(symbols)
+    values.update({u.name: u for u in unknowns})
+    model = MechanismModel(spec, PLAIN, values, wrenches=False)
+    eqs = [sp.expand(c) for lb in model.limbs for c in lb.constraints]
+    if spec.pose.solution:
+        sol = {sp.Symbol(k, real=True): e.evaluate(dict(symbols), PLAIN) for k, e in spec.pose.solution}
+        for eq in eqs:
+            if sp.simplify(sp.expand_trig(eq.subs(sol))) != 0:
+                raise DescriptionError(f"{spec.name}: the given solution does not satisfy the constraint {eq} = 0")
+        return ConstraintSolution(eqs, None, [], sol, True)
+    linear = [u for u in unknowns if all(_is_linear(eq, u) for eq in eqs)]
+    rest = [u for u in unknowns if u not in linear]
+    if len(rest) > 1:
+        raise DescriptionError(
+            f"{spec.name}: cannot solve for {', '.join(map(str, rest))} automatically (only one unknown may "
+            "appear nonlinearly); give [pose.solution] closed forms"
+        )
+    lin_sol = None
+    for subset in itertools.combinations(range(len(eqs)), len(linear)):
+        cand = sp.solve([eqs[k] for k in subset], linear, dict=True)
+        if len(cand) == 1 and set(cand[0]) == set(linear):
+            lin_sol, used = cand[0], set(subset)
+            break
+    if lin_sol is None:
+        raise DescriptionError(f"{spec.name}: the constraints are not solvable for {linear} (linear part)")
+    remaining = [sp.factor(sp.trigsimp(eqs[k].subs(lin_sol))) for k in range(len(eqs)) if k not in used]
+    branches, residual = [], None
+    if rest:
+        u = rest[0]
+        for eq in remaining:
+            if eq.has(u):
+                residual = eq
+                for factor in sp.Mul.make_args(eq):
+                    if factor.has(u):
+                        branches.extend(sp.solve(factor, u))
+                break
+        if not branches:
+            raise DescriptionError(f"{spec.name}: no solution found for {u}")
+        home = dict(spec.pose.home)
+        if u.name not in home:
+            raise DescriptionError(f"{spec.name}: pose.home must give {u} to select the assembly mode")
+        at_home = {symbols[c.name]: home[c.name] for c in spec.pose.coordinates if c.name in home}
+        chosen = [b for b in branches if abs(float(b.subs(at_home)) - home[u.name]) < 1e-9]
+        if len(chosen) != 1:
+            raise DescriptionError(f"{spec.name}: home selects {len(chosen)} of the solutions {branches} for {u}")
+        sol = {u: chosen[0]}
+        for lu in linear:
+            sol[lu] = lin_sol[lu].subs(u, chosen[0])
+    else:
+        sol = dict(lin_sol)
+    for eq in remaining:  # every equation must now hold identically
+        if sp.simplify(sp.expand_trig(eq.subs(sol))) != 0:
+            raise DescriptionError(f"{spec.name}: constraint {eq} = 0 is not satisfied by the solution {sol}")
+    coords = [symbols[c.name] for c in spec.pose.coordinates]
+    sol = {k: _tidy(v, coords) for k, v in sol.items()}
+    return ConstraintSolution(eqs, residual, branches, sol, False)
+
+
+@dataclass
+class CoordinateMaps:
+    """J_v, H_v, J_w, H_w (plain SymPy in the coordinates and parameters).
+
+    ``H[i][j, k] = d J[i, k] / d g_j`` so that ``v_dot_i = J_v[i, :] g_ddot +
+    g_dot^T H_v[i] g_dot`` (and the same for w)."""
+
+    r: sp.Matrix
+    R: sp.Matrix
+    J_v: sp.Matrix
+    H_v: list
+    J_w: sp.Matrix
+    H_w: list
+
+
+def coordinate_maps(spec, symbols, solution) -> CoordinateMaps:
+    values = dict(symbols)
+    if solution is not None:
+        values.update({k.name: v for k, v in solution.values.items()})
+    env = dict(values)
+    R = sp.Matrix(spec.pose.R.evaluate(env, PLAIN))
+    env["R"] = tuple(tuple(R[i, j] for j in range(3)) for i in range(3))
+    r = sp.Matrix(spec.pose.r.evaluate(env, PLAIN))
+    R = R.applyfunc(lambda e: sp.trigsimp(sp.expand(e)))
+    g = [symbols[c.name] for c in spec.pose.coordinates]
+    J_v = r.jacobian(sp.Matrix(g)).applyfunc(sp.simplify)
+    cols = []
+    for gk in g:
+        Omega = (R.diff(gk) * R.T).applyfunc(lambda e: sp.trigsimp(sp.expand(e)))
+        if (Omega + Omega.T).applyfunc(lambda e: sp.simplify(sp.expand_trig(e))) != sp.zeros(3):
+            raise DescriptionError(f"{spec.name}: dR/d{gk} R^T is not skew-symmetric: is R a rotation?")
+        cols.append([Omega[2, 1], Omega[0, 2], Omega[1, 0]])
+    J_w = sp.Matrix(3, len(g), lambda i, k: sp.simplify(cols[k][i]))
+
+    def layers(Jm):
+        return [sp.Matrix(len(g), len(g), lambda j, k: sp.simplify(Jm[i, k].diff(g[j]))) for i in range(3)]
+
+    return CoordinateMaps(r, R, J_v, layers(J_v), J_w, layers(J_w))
+
+
+def check_given_wrenches(spec: MechanismSpec, solution, samples: int = 64, seed: int = 7) -> float:
+    """Closed-form wrench bases of a description must be reciprocal bases:
+    ``|w_j . $_k| <= 1e-9 |w_j| |$_k|`` for j != k and ``w_j . $_j != 0`` at
+    random reachable poses of the workspace.  Returns the worst relative
+    off-diagonal product."""
+    import numpy as np
+
+    from parakin._backend import NUMPY
+
+    if not any(lb.wrenches for lb in spec.limbs):
+        return 0.0
+    coords = [c.name for c in spec.pose.coordinates]
+    syms = [sp.Symbol(n, real=True) for n in coords] + [sp.Symbol(p, positive=True) for p in spec.parameter_names]
+    funcs = {k.name: sp.lambdify(syms, v, "numpy") for k, v in (solution.values.items() if solution else [])}
+    ranges = dict((k, (lo, hi)) for k, lo, hi in spec.workspace)
+    rng = np.random.default_rng(seed)
+    params = spec.defaults()
+    worst, used = 0.0, 0
+    for _ in range(20 * samples):
+        g = {c: rng.uniform(*ranges.get(c, (-0.3, 0.3))) for c in coords}
+        values = dict(params, **{k: np.float64(v) for k, v in g.items()})
+        args = [g[c] for c in coords] + [params[p] for p in spec.parameter_names]
+        values.update({k: np.float64(f(*args)) for k, f in funcs.items()})
+        with np.errstate(invalid="ignore"):
+            model = MechanismModel(spec, NUMPY, values)
+        if any(lb.reach is not None and not float(lb.reach) > 1e-3 for lb in model.limbs):
+            continue
+        for lb in model.limbs:
+            if not lb.spec.wrenches:
+                continue
+            W, T = np.array(lb.adj, float), np.array(lb.generalized, float)
+            P = W @ T.T
+            scale = np.linalg.norm(W, axis=1)[:, None] * np.linalg.norm(T, axis=1)[None, :]
+            off = np.abs(P - np.diag(np.diag(P))) / scale
+            worst = max(worst, float(off.max()))
+            if off.max() > 1e-9 or np.min(np.abs(np.diag(P)) / np.diag(scale)) < 1e-6:
+                raise DescriptionError(
+                    f"{spec.name}: {lb.spec.name}: the given wrenches are not a reciprocal basis at "
+                    f"{g} (relative product {off.max():.2g}); fix them or leave them out")
+        used += 1
+        if used == samples:
+            return worst
+    raise DescriptionError(f"{spec.name}: no reachable pose found in the workspace to check the wrenches")
+
+
+class Derivation:
+    """All symbolic quantities of a mechanism and the evaluators built from them."""
+
+    def __init__(self, spec: MechanismSpec, progress=print):
+        self.spec = spec
+        self.progress = progress
+        names = spec.coordinate_names
+        self.g = tuple(sp.Symbol(n, real=True) for n in names)
+        self.g_dot = tuple(sp.Symbol(f"{n}_dot", real=True) for n in names)
+        self.g_ddot = tuple(sp.Symbol(f"{n}_ddot", real=True) for n in names)
+        self.params = tuple(sp.Symbol(p, positive=True) for p in spec.parameter_names)
+        self.f = spec.f
+        self.q_a_dot = tuple(sp.Symbol(f"q{k + 1}_dot", real=True) for k in range(self.f))
+        self.q_a_ddot = tuple(sp.Symbol(f"q{k + 1}_ddot", real=True) for k in range(self.f))
+        symbols = {s.name: s for s in self.g + self.params}
+        if spec.pose.constrained:
+            progress(f"  solving the constraints for {', '.join(spec.pose.constrained)}")
+        self.solution = solve_constraints(spec, symbols)
+        if self.solution is not None:
+            for k, v in self.solution.values.items():
+                progress(f"    {k} = {v}")
+        progress("  coordinate maps J_v, H_v, J_w, H_w")
+        self.maps = coordinate_maps(spec, symbols, self.solution)
+        if any(lb.wrenches for lb in spec.limbs):
+            worst = check_given_wrenches(spec, self.solution)
+            progress(f"  closed-form wrench bases are reciprocal (worst relative product {worst:.1e})")
+        self.B = StagingBackend()
+        progress("  limb screws, reciprocal wrench bases (adjugates), J, QR of J")
+        self._stage_platform()
+        self._stage_limbs()
+        self._stage_jacobian()
+
+    # -- staging -------------------------------------------------------------
+    def _trig(self, e):
+        """``e`` with sin/cos of the coordinates (and of their doubles) staged."""
+        B = self.B
+        e = sp.sympify(e)
+        sub2, sub = {}, {}
+        for c, coord in zip(self.g, self.spec.pose.coordinates, strict=True):
+            if coord.unit != "rad" or not (e.has(sp.sin(c)) or e.has(sp.cos(c)) or e.has(sp.sin(2 * c))
+                                           or e.has(sp.cos(2 * c))):
+                continue
+            s, co = B.sin(c), B.cos(c)
+            if e.has(sp.sin(2 * c)) or e.has(sp.cos(2 * c)):
+                sub2[sp.sin(2 * c)] = B.define(f"sin_2{c.name}", 2 * s * co)
+                sub2[sp.cos(2 * c)] = B.define(f"cos_2{c.name}", co * co - s * s)
+            sub.update({sp.sin(c): s, sp.cos(c): co})
+        out = sp.expand_trig(e.xreplace(sub2)).xreplace(sub)
+        left = [a for a in out.atoms(sp.sin, sp.cos) if a.free_symbols & set(self.g)]
+        if left:
+            raise DescriptionError(f"{self.spec.name}: cannot stage {left} (use sin/cos of the coordinates)")
+        return out
+
+    def _stage_platform(self):
+        B, M = self.B, self.maps
+        values = {s.name: s for s in self.g + self.params}
+        if self.solution is not None:
+            for k, v in self.solution.values.items():
+                values[k.name] = B.define(k.name, self._trig(v))
+        self.values = values
+        self.J_v = M.J_v.applyfunc(self._trig)
+        self.J_w = M.J_w.applyfunc(self._trig)
+        self.H_v = [h.applyfunc(self._trig) for h in M.H_v]
+        self.H_w = [h.applyfunc(self._trig) for h in M.H_w]
+        gd, gdd = sp.Matrix(self.g_dot), sp.Matrix(self.g_ddot)
+        v = tuple(B.define(f"v_{ax}", e) for ax, e in zip("xyz", self.J_v * gd, strict=True))
+        w = tuple(B.define(f"w_{ax}", e) for ax, e in zip("xyz", self.J_w * gd, strict=True))
+        v_dot = [(self.J_v[i, :] * gdd)[0] + (gd.T * self.H_v[i] * gd)[0] for i in range(3)]
+        w_dot = [(self.J_w[i, :] * gdd)[0] + (gd.T * self.H_w[i] * gd)[0] for i in range(3)]
+        v_dot = tuple(B.define(f"vdot_{ax}", e) for ax, e in zip("xyz", v_dot, strict=True))
+        w_dot = tuple(B.define(f"wdot_{ax}", e) for ax, e in zip("xyz", w_dot, strict=True))
+        self.twist = v + w  # (v; w) at O' (Eq. 3)
+        self.acceleration = v_dot + w_dot  # ordinary (v_dot; w_dot)
+        A_lin = sf.sub(v_dot, sf.cross(w, v))
+        self.accelerator = tuple(B.define(f"A_{ax}", e) for ax, e in zip("xyz", A_lin, strict=True)) + w_dot
+
+    def _stage_limbs(self):
+        B = self.B
+        self.model = MechanismModel(self.spec, B, self.values)
+        self.limbs = self.model.limbs
+        self.R = self.model.R
+        self.r = self.model.r
+        self.q = [lb.actuator for lb in self.limbs if lb.actuated is not None]
+        self.reach = [lb.reach for lb in self.limbs if lb.reach is not None]
+        self.shortfall = [lb.shortfall for lb in self.limbs if lb.reach is not None]
+        if any(s is None for s in self.shortfall):
+            self.shortfall = None
+        L = self.params[self.spec.parameter_names.index(self.spec.length)]
+        self.length = L
+        # per-limb transmission: the description's measure, else the Hadamard
+        # ratio |det J_i| / prod_j |$_j|_L of the unit-scaled J_i (0 iff singular)
+        self.transmission = []
+        for lb in self.limbs:
+            if lb.transmission is not None:
+                self.transmission.append(lb.transmission)
+            elif lb.det is not None:
+                norms = sp.Integer(1)
+                for t in lb.generalized:
+                    norms *= B.sqrt(sum(t[K] ** 2 for K in range(3)) + L**2 * sum(t[K] ** 2 for K in range(3, 6)))
+                self.transmission.append(B.define(f"hadamard{lb.index + 1}", sp.Abs(lb.det) / norms))
+            else:  # given wrenches: smallest cosine between a reciprocal wrench and its twist
+                cos = []
+                for w, t, nrm in zip(lb.adj, lb.generalized, lb.norms, strict=True):
+                    wn = B.sqrt(sum(w[K] ** 2 for K in range(3)) + sum(w[K] ** 2 for K in range(3, 6)) / L**2)
+                    tn = B.sqrt(sum(t[K] ** 2 for K in range(3)) + L**2 * sum(t[K] ** 2 for K in range(3, 6)))
+                    cos.append(sp.Abs(nrm) / (wn * tn))
+                self.transmission.append(B.define(f"wcos{lb.index + 1}", sp.Min(*cos)))
+        # bracket coefficients w_r . [$_j, $_k] over the generalized twists at the
+        # reference point; expanded so identically-zero ones vanish
+        self.brackets = []
+        for lb in self.limbs:
+            gen = lb.generalized
+            self.brackets.append({(j, k): tuple(sp.expand(c) for c in sf.bracket(gen[j], gen[k]))
+                                  for j in range(6) for k in range(j + 1, 6)})
+        # rows of J: (limb, adjugate row) for actuations, then restrictions
+        self.rows = [(lb, lb.actuated) for lb in self.limbs if lb.actuated is not None]
+        self.rows += [(lb, lb.n + m) for lb in self.limbs for m in range(len(lb.restriction))]
+        self.N = len(self.rows)
+        self.M = []
+        for lb, j in self.rows:
+            w = lb.adj[j]
+            self.M.append({jk: sp.expand(sf.reciprocal(w, br)) for jk, br in self.brackets[lb.index].items()})
+
+    def _stage_jacobian(self):
+        B = self.B
+        rows = []
+        for lb, j in self.rows:
+            w = sf.move_wrench(lb.adj[j], sf.scale(-1, lb.ref_offset))  # to O'
+            rows.append(sf.scale(1 / lb.norms[j], w))
+        self.J = tuple(tuple(B.define(f"J{r}_{c}", e) for c, e in enumerate(row)) for r, row in enumerate(rows))
+        # unit-consistent scaling: moment columns / L; actuation rows keep their
+        # size (q_dot per unit twist: where it blows up is the limb singularity),
+        # times L for a revolute actuator (rad -> m); constraint rows, whose
+        # size is a normalization convention, to unit length.  QR of the scaled
+        # J gives J^+ (Eq. 7) and the pivot ratio.
+        L = self.length
+        dc = (1, 1, 1, 1 / L, 1 / L, 1 / L)
+        scaled = [[self.J[r][c] * dc[c] for c in range(6)] for r in range(self.N)]
+        dr = []
+        for r, (lb, _) in enumerate(self.rows):
+            if r < self.f:
+                kind = next(spec_j for spec_j in lb.spec.joints if spec_j.actuated).type
+                dr.append(1 if kind == "P" else L)
+            else:
+                dr.append(B.define(f"rownorm_inv{r}", 1 / B.sqrt(sum(x * x for x in scaled[r]))))
+        Js = [[dr[r] * scaled[r][c] for c in range(6)] for r in range(self.N)]
+        columns = tuple(tuple(Js[r][c] for r in range(self.N)) for c in range(6))
+        Q, Rq = la.qr_mgs(B, columns, name="qr")
+        self.r_diag = tuple(Rq[j][j] for j in range(6))
+        Ps = la.pinv_from_qr(B, Q, Rq, name="Jsp")
+        self.J_pinv = tuple(tuple(dc[c] * Ps[c][r] * dr[r] for r in range(self.N)) for c in range(6))
+
+    # -- building blocks -----------------------------------------------------------
+    def joint_rates_from_twist(self, twist, tag):
+        """theta_dot of every limb (6 each: joints then restrictions) by J_i^-1 (Eq. 4)."""
+        B = self.B
+        out = []
+        for lb in self.limbs:
+            k = lb.index + 1
+            tA = tuple(B.define(f"{tag}tA{k}_{c}", e) for c, e in enumerate(sf.move_twist(twist, lb.ref_offset)))
+            out.append(tuple(B.define(f"{tag}thd{k}_{j + 1}", sf.reciprocal(w, tA) / lb.norms[j])
+                             for j, w in enumerate(lb.adj)))
+        return out
+
+    def bias(self, rates):
+        """Per row r of J: ``sum_{j<k} th_j th_k M_r[j, k] / (w_r . $_r)`` over the limb's
+        joints (restriction intensities vanish along feasible motion)."""
+        out = []
+        for (lb, jr), M in zip(self.rows, self.M, strict=True):
+            th = rates[lb.index]
+            total = sp.Integer(0)
+            for (j, k), coeff in M.items():
+                if k < lb.n and coeff != 0:
+                    total += th[j] * th[k] * coeff
+            out.append(total / lb.norms[jr])
+        return out
+
+    def forward_twist(self, qd):
+        return tuple(sum(self.J_pinv[K][r] * qd[r] for r in range(self.f)) for K in range(6))
+
+    def forward_accelerator(self, qd, qdd, tag):
+        twist = tuple(self.B.define(f"{tag}twist_{k}", e) for k, e in enumerate(self.forward_twist(qd)))
+        rates = self.joint_rates_from_twist(twist, tag)
+        bias = self.bias(rates)
+        rhs = [(qdd[r] if r < self.f else 0) + bias[r] for r in range(self.N)]
+        rhs = [self.B.define(f"{tag}rhs_{k}", e) for k, e in enumerate(rhs)]
+        A = tuple(sum(self.J_pinv[K][r] * rhs[r] for r in range(self.N)) for K in range(6))
+        return twist, rates, tuple(self.B.define(f"{tag}Acc_{k}", e) for k, e in enumerate(A))
+
+    def inverse_rates(self, tag="i"):
+        rates = self.joint_rates_from_twist(self.twist, tag)
+        return rates, [rates[lb.index][j] for lb, j in self.rows[: self.f]]
+
+    def inverse_accelerations(self, rates):
+        bias = self.bias(rates)
+        out = []
+        for r, (lb, j) in enumerate(self.rows[: self.f]):
+            AA = sf.move_twist(self.accelerator, lb.ref_offset)
+            out.append(sf.reciprocal(lb.adj[j], AA) / lb.norms[j] - bias[r])
+        return out
+
+    def limb_accelerations(self, rates, A, tag):
+        """theta_ddot_i = J_i^-1 (A - th^T H_i th) at the reference point (Eqs. 16, 20)."""
+        B = self.B
+        out = []
+        for lb in self.limbs:
+            th = rates[lb.index]
+            AA = sf.move_twist(A, lb.ref_offset)
+            quad = [sp.Integer(0)] * 6
+            for (j, k), br in self.brackets[lb.index].items():
+                if k < lb.n:
+                    for K in range(6):
+                        if br[K] != 0:
+                            quad[K] += th[j] * th[k] * br[K]
+            res = tuple(B.define(f"{tag}res{lb.index + 1}_{K}", AA[K] - quad[K]) for K in range(6))
+            out.append(tuple(sf.reciprocal(w, res) / nrm for w, nrm in zip(lb.adj, lb.norms, strict=True)))
+        return out
+
+    def actuator_jacobian(self):
+        """dq/dg = J_a [J_v; J_w] (f x n_g), for forward position kinematics."""
+        G = sp.Matrix.vstack(self.J_v, self.J_w)
+        return [[sum(self.J[r][K] * G[K, c] for K in range(6)) for c in range(len(self.g))] for r in range(self.f)]
+
+    def hessian(self):
+        """Layers ``H[r] = (J_i^LP)^T M_r J_i^LP / (w_r . $_r)`` (Fig. 2), (N, N, N)."""
+        B = self.B
+        LP = {}
+        for lb in self.limbs:
+            k = lb.index + 1
+            cols = []
+            for col in range(self.N):
+                tA = sf.move_twist(tuple(self.J_pinv[K][col] for K in range(6)), lb.ref_offset)
+                cols.append(tuple(B.define(f"LP{k}_{j}_{col}", sf.reciprocal(w, tA) / lb.norms[j])
+                                  for j, w in enumerate(lb.adj)))
+            LP[lb.index] = [[cols[col][j] for col in range(self.N)] for j in range(6)]
+        layers = []
+        for r, ((lb, jr), M) in enumerate(zip(self.rows, self.M, strict=True)):
+            P = LP[lb.index]
+            T = [[B.define(f"HT{r}_{j}_{q}", sum((M[(j, k)] * P[k][q] for k in range(j + 1, 6) if M[(j, k)] != 0),
+                                                  sp.Integer(0)) / lb.norms[jr])
+                  for q in range(self.N)] for j in range(6)]
+            layers.append([[sum(P[j][p] * T[j][q] for j in range(6)) for q in range(self.N)] for p in range(self.N)])
+        return layers
+
+
+# --- evaluator specifications ------------------------------------------------------
+def _flat(x):
+    if isinstance(x, (list, tuple)):
+        return [e for item in x for e in _flat(item)]
+    if isinstance(x, sp.MatrixBase):
+        return list(x)
+    return [x]
+
+
+def _port(name, shape, value, doc="", unit=""):
+    entries = [sp.sympify(e) for e in _flat(value)]
+    n = 1
+    for s in shape:
+        n *= s
+    if len(entries) != n:
+        raise ValueError(f"port {name}: {len(entries)} entries for shape {shape}")
+    return Port(name, shape, entries, doc, unit)
+
+
+def evaluators(d: Derivation) -> list[Evaluator]:
+    """The evaluator specifications (unbuilt)."""
+    spec, B = d.spec, d.B
+    ng, f, N, L = len(d.g), d.f, d.N, len(d.limbs)
+    units = ", ".join(f"{c.name} [{c.unit}]" for c in spec.pose.coordinates)
+    ins = {
+        "g": _port("g", (ng,), d.g, f"generalized coordinates ({units})"),
+        "g_dot": _port("g_dot", (ng,), d.g_dot, "their rates"),
+        "g_ddot": _port("g_ddot", (ng,), d.g_ddot, "their accelerations"),
+        "q_a_dot": _port("q_a_dot", (f,), d.q_a_dot, "actuator rates"),
+        "q_a_ddot": _port("q_a_ddot", (f,), d.q_a_ddot, "actuator accelerations"),
+        "geometry": _port("geometry", (len(d.params),), d.params,
+                          "(" + ", ".join(spec.parameter_names) + "): the description's parameters"),
+    }
+
+    def inputs(*names):
+        return [ins[n] for n in names]
+
+    diag = []
+    if d.reach:
+        diag.append(_port("min_reach", (1,), [sp.Min(*d.reach)] if len(d.reach) > 1 else d.reach,
+                          "min over limbs of the reach measures: < 0 unreachable"))
+    trans = _port("min_transmission", (1,), [sp.Min(*d.transmission)] if L > 1 else d.transmission,
+                  "min over limbs of the transmission measures: 0 at a limb singularity")
+    diag.append(trans)
+    pivot = _port("pivot_ratio", (1,), [sp.Min(*d.r_diag) / sp.Max(*d.r_diag)],
+                  "min/max of the diagonal of R in the QR of the unit-scaled J (upper bound of 1/cond)")
+    ik_out = [_port("q", (f,), d.q, "actuated joint displacements")]
+    if d.reach:
+        ik_out.append(_port("reach", (len(d.reach),), d.reach, "reach measure per limb (< 0: unreachable)"))
+    ev = [
+        Evaluator("inverse_kinematics", "Actuated joint displacements q (closed-form inverse kinematics).",
+                  inputs("g", "geometry"), ik_out),
+        Evaluator("diagnostics", "Per-limb reach, shortfall and transmission (for error messages).",
+                  inputs("g", "geometry"),
+                  ([_port("reach", (len(d.reach),), d.reach)] if d.reach else [])
+                  + ([_port("shortfall", (len(d.shortfall),), d.shortfall)] if d.shortfall else [])
+                  + [_port("transmission", (L,), d.transmission)]),
+        Evaluator("pose", "Platform pose: position r of O' and orientation R (and the constrained coordinates).",
+                  inputs("g", "geometry"),
+                  [_port("r", (3,), d.r, "position of O'", "m"), _port("R", (3, 3), d.R, "rotation matrix")]
+                  + ([_port("constrained", (len(spec.pose.constrained),),
+                            [d.values[n] for n in spec.pose.constrained], ", ".join(spec.pose.constrained))]
+                     if spec.pose.constrained else [])),
+        Evaluator("coordinate_maps", "J_v, H_v, J_w, H_w: v = J_v g_dot, v_dot = J_v g_ddot + g_dot^T H_v g_dot.",
+                  inputs("g", "geometry"),
+                  [_port("J_v", (3, ng), d.J_v), _port("H_v", (3, ng, ng), d.H_v),
+                   _port("J_w", (3, ng), d.J_w), _port("H_w", (3, ng, ng), d.H_w)]),
+        Evaluator("twist", "Platform twist (v; w) at O' on base axes.", inputs("g", "g_dot", "geometry"),
+                  [_port("twist", (6,), d.twist, "(v [m/s]; w [rad/s])")]),
+        Evaluator("accelerator", "Platform accelerator A = (v_dot - w x v; w_dot) at O' (Eq. 13).",
+                  inputs("g", "g_dot", "g_ddot", "geometry"), [_port("accelerator", (6,), d.accelerator)]),
+        Evaluator("jacobian", "Generalized Jacobian J = [J_a; J_c] (Eq. 6): normalized wrenches at O'.",
+                  inputs("g", "geometry"), [_port("J", (N, 6), d.J)] + diag),
+        Evaluator("actuator_jacobian", "dq/dg = J_a [J_v; J_w], for forward position kinematics.",
+                  inputs("g", "geometry"), [_port("J_q", (f, ng), d.actuator_jacobian())] + diag),
+        Evaluator("hessian", "Manipulator Hessian H = [H_a; H_c] (Eq. 17, Fig. 2), layer first.",
+                  inputs("g", "geometry"), [_port("H", (N, N, N), d.hessian())] + diag + [pivot]),
+    ]
+    rates_i, qd_i = d.inverse_rates("i")
+    qdd_i = d.inverse_accelerations(rates_i)
+    ev.append(Evaluator("inverse_velocity", "Actuator rates q_a_dot = J_a $_t (Eq. 6).",
+                        inputs("g", "g_dot", "geometry"), [_port("q_a_dot", (f,), qd_i)] + diag))
+    ev.append(Evaluator("inverse_acceleration",
+                        "Actuator accelerations q_a_ddot = J_a A - $_t^T J_a^T H_a J_a $_t (Eq. 18).",
+                        inputs("g", "g_dot", "g_ddot", "geometry"), [_port("q_a_ddot", (f,), qdd_i)] + diag))
+    ev.append(Evaluator("motion", "Everything along a path at once: q, q_a_dot, q_a_ddot, twist, acceleration.",
+                        inputs("g", "g_dot", "g_ddot", "geometry"),
+                        [_port("q", (f,), d.q), _port("q_a_dot", (f,), qd_i), _port("q_a_ddot", (f,), qdd_i),
+                         _port("twist", (6,), d.twist), _port("acceleration", (6,), d.acceleration)] + diag))
+    ft = d.forward_twist(d.q_a_dot)
+    ev.append(Evaluator("forward_velocity", "Platform twist $_t = J^+ q_dot = J_a^P q_a_dot (Eq. 7).",
+                        inputs("g", "q_a_dot", "geometry"), [_port("twist", (6,), ft)] + diag + [pivot]))
+    _, rates_f, A_f = d.forward_accelerator(d.q_a_dot, d.q_a_ddot, "f")
+    ev.append(Evaluator("forward_acceleration", "Platform accelerator A = J^+ (q_ddot + q_dot^T H q_dot) (Eq. 19).",
+                        inputs("g", "q_a_dot", "q_a_ddot", "geometry"), [_port("accelerator", (6,), A_f)] + diag + [pivot]))
+    rates_l = d.joint_rates_from_twist(tuple(B.define(f"ltwist_{k}", e) for k, e in enumerate(ft)), "l")
+    labels = "; ".join(f"{lb.spec.name}: {', '.join(lb.labels)}" for lb in d.limbs)
+    ev.append(Evaluator("limb_joint_rates", f"Joint rates of every limb theta_dot_i = J_i^LP q_dot (Eq. 8) [{labels}].",
+                        inputs("g", "q_a_dot", "geometry"), [_port("theta_dot", (L, 6), rates_l)] + diag + [pivot]))
+    ev.append(Evaluator("limb_joint_accelerations", "Joint accelerations of every limb (Eq. 20).",
+                        inputs("g", "q_a_dot", "q_a_ddot", "geometry"),
+                        [_port("theta_ddot", (L, 6), d.limb_accelerations(rates_f, A_f, "fl"))] + diag + [pivot]))
+    return ev

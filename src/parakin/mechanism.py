@@ -1,0 +1,668 @@
+"""Any described mechanism: kinematics, velocity and acceleration (paper Sections II-III).
+
+``Mechanism("prs3")`` (the paper's Sprint Z3), ``Mechanism("rps3")``,
+``Mechanism("tricept")`` or ``Mechanism("my_robot.toml")`` evaluates the
+evaluators ``derive/`` generated from the mechanism's description (for a
+description file they are generated once into the cache, which needs SymPy:
+``pip install parakin[derive]``).
+
+Every method works on batches: inputs carry any leading batch shape ``(...)``
+and broadcast against each other; outputs have that batch shape in front.
+SI units: m, rad, s.  Twists ``(v; w)`` and accelerators
+``A = (v_dot - w x v; w_dot)`` are the platform's, referred to O' on base
+axes.  ``J`` rows: the f actuation wrenches, then the constraint wrenches,
+each normalized by its product with its twist (Eq. 6); ``H`` is layer first.
+
+Common keyword arguments
+------------------------
+geometry : None, mapping or object with the parameter attributes
+    The description's parameters (e.g. ``{"a": 0.25}``); missing ones take
+    their defaults.  :meth:`Mechanism.geometry` builds a checked one.
+backend : {'numpy', 'casadi', 'c'}
+    Generated NumPy (default), CasADi VM, or compiled generated C.
+errors : {'raise', 'mask'}
+    ``'raise'`` (default): an unreachable or singular sample raises
+    :class:`~parakin.UnreachablePoseError` /
+    :class:`~parakin.SingularConfigurationError`; ``'mask'`` returns
+    ``Masked(value, valid)`` with NaN in the invalid samples.
+singularity_tol : float
+    Threshold on the dimensionless singularity measures (default 1e-4):
+    each limb's transmission measure (the description's, or the Hadamard
+    ratio ``|det J_i| / prod |$_j|`` of its unit-scaled generalized Jacobian)
+    for everything that divides by it, and the QR pivot ratio of the
+    unit-scaled J (an upper bound of 1/cond) for everything that inverts J.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import tempfile
+from functools import cached_property
+from pathlib import Path
+from typing import NamedTuple
+
+import numpy as np
+
+from . import _evaluators as ev
+from ._backend import NUMPY, as_real_array, broadcast_batch
+from .errors import GeneratedArtifactError, SingularConfigurationError, UnreachablePoseError
+from .mechanisms import BUILTIN, load
+from .mechanisms.spec import MechanismSpec, parse_description
+
+__all__ = ["Mechanism", "Masked", "Motion", "Parameters", "DEFAULT_SINGULARITY_TOL"]
+
+# A transmission measure c is computed with relative error ~eps / c^2 when it
+# is a square root of a difference (the 3-PRS rod cosine sqrt(1 - s3x^2 -
+# s3y^2)); below 1e-4 that exceeds 1e-8 and joint rates grow like 1/c.  The
+# same threshold bounds the QR pivot ratio (cond(J) >~ 1e4 is reported).
+DEFAULT_SINGULARITY_TOL = 1e-4
+_DIAGNOSTICS = ("min_reach", "min_transmission", "pivot_ratio", "reach")
+
+
+class Masked(NamedTuple):
+    """Result of ``errors='mask'``: ``value`` has NaN where ``valid`` is False."""
+
+    value: object
+    valid: np.ndarray
+
+
+class Motion(NamedTuple):
+    """Kinematic quantities along a path (see :meth:`Mechanism.motion`)."""
+
+    q: np.ndarray  # (..., f) actuated joint displacements [m or rad]
+    q_a_dot: np.ndarray  # (..., f)
+    q_a_ddot: np.ndarray  # (..., f)
+    twist: np.ndarray  # (..., 6) (v [m/s]; w [rad/s]) of the platform at O'
+    acceleration: np.ndarray  # (..., 6) (v_dot [m/s^2]; w_dot [rad/s^2]), ordinary
+
+
+class Parameters:
+    """Checked values of a description's parameters (positive finite lengths)."""
+
+    __slots__ = ("_names", "_values")
+
+    def __init__(self, names, values):
+        object.__setattr__(self, "_names", tuple(names))
+        object.__setattr__(self, "_values", tuple(values))
+
+    def __getattr__(self, name):
+        try:
+            return self._values[self._names.index(name)]
+        except ValueError:
+            raise AttributeError(name) from None
+
+    def __setattr__(self, name, value):
+        raise AttributeError("Parameters are immutable")
+
+    def as_tuple(self) -> tuple[float, ...]:
+        return self._values
+
+    def as_dict(self) -> dict[str, float]:
+        return dict(zip(self._names, self._values, strict=True))
+
+    def __repr__(self):
+        return "Parameters(" + ", ".join(f"{n}={v!r}" for n, v in zip(self._names, self._values, strict=True)) + ")"
+
+    def __eq__(self, other):
+        return isinstance(other, Parameters) and self.as_dict() == other.as_dict()
+
+    def __hash__(self):
+        return hash(self._values)
+
+
+def _generated_for(spec: MechanismSpec) -> str:
+    """Evaluators of a description file, generated once into the cache."""
+    try:
+        from parakin.derive.__main__ import generate, inputs_digest
+    except ImportError as exc:
+        raise GeneratedArtifactError(
+            f"generating evaluators for {spec.source} needs SymPy (pip install 'parakin[derive]'): {exc}"
+        ) from None
+    digest = inputs_digest(spec.text)
+    base = ev.cache_dir() / "mechanisms" / f"{spec.name}-{digest[:16]}"
+    target = base / spec.name
+    if not (target / "MANIFEST.json").exists():
+        base.parent.mkdir(parents=True, exist_ok=True)
+        with tempfile.TemporaryDirectory(dir=base.parent) as tmp:
+            generate(spec, Path(tmp), progress=lambda *a: None)
+            try:
+                os.replace(tmp, base)  # atomic: another process may have won the race
+            except OSError:
+                if not (target / "MANIFEST.json").exists():
+                    raise
+            os.makedirs(tmp, exist_ok=True)  # TemporaryDirectory cleans up what is left
+    return str(target)
+
+
+class Mechanism:
+    """A parallel manipulator from its description, with generated evaluators.
+
+    Parameters
+    ----------
+    name_or_path : str or path
+        A built-in mechanism (``'prs3'`` / ``'sprint-z3'``, ``'rps3'``,
+        ``'tricept'``), a description file (``.toml``), or a folder written
+        by ``python -m derive --description FILE --out DIR`` (``DIR/<name>``).
+    """
+
+    def __init__(self, name_or_path):
+        key = str(name_or_path)
+        folder = Path(key)
+        if folder.is_dir() and (folder / "MANIFEST.json").exists():
+            self.key = str(folder.resolve())
+            m = ev.manifest(self.key)
+            self.spec = parse_description(__import__("tomllib").loads(m["description"]), key, m["description"])
+        else:
+            self.spec = load(name_or_path)
+            builtin = self.spec.name in BUILTIN and self.spec.source == f"{self.spec.name}.toml"
+            self.key = self.spec.name if builtin else _generated_for(self.spec)
+        self.name = self.spec.name
+        self._f = self.spec.f
+        ng = len(self.spec.coordinate_names)
+        self._sizes = {"g": ng, "g_dot": ng, "g_ddot": ng, "q_a_dot": self._f, "q_a_ddot": self._f, "q": self._f}
+        sig = ev.manifest(self.key)["signatures"]
+        if "motion" not in sig:
+            raise GeneratedArtifactError(f"{self.key}: generated evaluators are incomplete; regenerate them")
+
+    def __repr__(self):
+        return f"Mechanism({self.name!r}: {self.spec.title})"
+
+    # -- description ---------------------------------------------------------------
+    @property
+    def coordinates(self) -> tuple[str, ...]:
+        """Names of the generalized coordinates g."""
+        return self.spec.coordinate_names
+
+    @property
+    def parameters(self) -> tuple[str, ...]:
+        return self.spec.parameter_names
+
+    @property
+    def f(self) -> int:
+        """Number of actuated joints (= number of generalized coordinates)."""
+        return self._f
+
+    @property
+    def N(self) -> int:
+        """Rows of J: f + sum(6 - n_i)."""
+        return self.spec.N
+
+    @property
+    def limb_names(self) -> tuple[str, ...]:
+        return tuple(lb.name for lb in self.spec.limbs)
+
+    def geometry(self, **values) -> Parameters:
+        """Checked parameter values (defaults for the missing ones)."""
+        known = self.spec.parameter_names
+        unknown = set(values) - set(known)
+        if unknown:
+            raise ValueError(f"{self.name}: unknown parameter(s) {', '.join(sorted(unknown))} (parameters: "
+                             f"{', '.join(known)})")
+        out = []
+        for p in self.spec.parameters:
+            v = values.get(p.name, p.default)
+            if isinstance(v, bool) or not isinstance(v, (int, float, np.floating, np.integer)):
+                raise ValueError(f"{self.name}: parameter {p.name} must be a number [{p.unit}], got {v!r}")
+            if not math.isfinite(v) or v <= 0:
+                raise ValueError(f"{self.name}: parameter {p.name} must be a positive finite length [{p.unit}], got {v!r}")
+            out.append(float(v))
+        return Parameters(known, out)
+
+    @cached_property
+    def default_geometry(self) -> Parameters:
+        return self.geometry()
+
+    def _geometry(self, func, geometry) -> tuple[float, ...]:
+        if geometry is None:
+            return self.default_geometry.as_tuple()
+        if isinstance(geometry, Parameters):
+            if geometry._names != self.spec.parameter_names:
+                raise ValueError(f"{func}: geometry is for parameters {geometry._names}, not {self.parameters}")
+            return geometry.as_tuple()
+        if isinstance(geometry, dict):
+            return self.geometry(**geometry).as_tuple()
+        try:
+            return self.geometry(**{n: getattr(geometry, n) for n in self.spec.parameter_names}).as_tuple()
+        except AttributeError:
+            raise ValueError(
+                f"{func}: geometry must be None, a dict or an object with the parameters "
+                f"{', '.join(self.parameters)} (e.g. Mechanism.geometry(...)), got {type(geometry).__name__}"
+            ) from None
+
+    # -- evaluation core -------------------------------------------------------------
+    def _prepare(self, func, named):
+        arrays, shapes = {}, {}
+        for name, (value, n) in named.items():
+            arr = as_real_array(value, name, func, f"(..., {n})")
+            if arr.ndim < 1 or arr.shape[-1] != n:
+                raise ValueError(f"{func}: {name} must have shape (..., {n}), got shape {arr.shape}")
+            arrays[name], shapes[name] = arr, arr.shape[:-1]
+        batch = broadcast_batch(func, **shapes)
+        n = math.prod(batch)
+        flat = {k: np.ascontiguousarray(np.broadcast_to(v, batch + (v.shape[-1],)).reshape(n, v.shape[-1]))
+                for k, v in arrays.items()}
+        return batch, flat
+
+    @staticmethod
+    def _options(func, backend, errors, singularity_tol):
+        if backend not in ev.BACKENDS:
+            raise ValueError(f"{func}: backend must be one of {ev.BACKENDS}, got {backend!r}")
+        if errors not in ("raise", "mask"):
+            raise ValueError(f"{func}: errors must be 'raise' or 'mask', got {errors!r}")
+        if isinstance(singularity_tol, bool) or not (isinstance(singularity_tol, (int, float)) and 0 <= singularity_tol < 1):
+            raise ValueError(f"{func}: singularity_tol must be a number in [0, 1), got {singularity_tol!r}")
+
+    @staticmethod
+    def _sample(batch, k: int) -> str:
+        if len(batch) <= 1:
+            return f"sample {k}"
+        return f"sample {k} (batch index {tuple(int(i) for i in np.unravel_index(k, batch))})"
+
+    def _diagnose(self, g_sample, geometry) -> dict:
+        out = ev.evaluate("diagnostics", {"g": np.asarray(g_sample, dtype=float).reshape(1, -1)}, geometry, 1,
+                          "numpy", self.key)
+        return {k: v[0] for k, v in out.items()}
+
+    def _validity(self, func, out, flat, batch, geometry, tol, checks, errors):
+        with np.errstate(invalid="ignore", over="ignore"):  # inf - inf in the fast-path sums
+            return self._validity_checks(func, out, flat, batch, geometry, tol, checks, errors)
+
+    def _validity_checks(self, func, out, flat, batch, geometry, tol, checks, errors):
+        n = math.prod(batch)
+        valid = np.ones(n, dtype=bool)
+        if n == 0:
+            return valid
+        limbs = self.spec.limbs
+        reach_limbs = [lb for lb in limbs if lb.reach is not None]
+        if "reach" in checks and ("min_reach" in out or "reach" in out):
+            rmin = out["min_reach"][:, 0] if "min_reach" in out else out["reach"].min(axis=1)
+            if rmin.min() < 0:
+                bad = rmin < 0
+                k = int(np.flatnonzero(bad)[0])
+                if errors == "raise":
+                    d = self._diagnose(flat["g"][k], geometry)
+                    i = int(np.argmin(d["reach"]))
+                    lb = reach_limbs[i]
+                    short = f"; {d['shortfall'][i] * 1e3:.4g} mm short" if "shortfall" in d else ""
+                    count = int(bad.sum())
+                    raise UnreachablePoseError(
+                        f"{func}: the pose is unreachable at {self._sample(batch, k)}: {lb.name} cannot reach "
+                        f"({lb.reach_doc or lb.reach.text} = {d['reach'][i]:.3g} < 0{short})"
+                        + (f"; {count} of {n} samples are unreachable" if count > 1 else ""),
+                        samples=np.flatnonzero(bad),
+                        limbs=np.array([limbs.index(reach_limbs[j]) + 1 for j in np.flatnonzero(d["reach"] < 0)]),
+                    )
+                valid &= ~bad
+        if "transmission" in checks and "min_transmission" in out:
+            tmin = out["min_transmission"][:, 0]
+            if not tmin.min() > tol:  # also catches NaN
+                bad = ~(tmin > tol) & valid
+                if bad.any():
+                    k = int(np.flatnonzero(bad)[0])
+                    if errors == "raise":
+                        d = self._diagnose(flat["g"][k], geometry)
+                        i = int(np.nanargmin(d["transmission"]))
+                        lb = limbs[i]
+                        what = lb.transmission_doc or (lb.transmission.text if lb.transmission is not None
+                                                       else "transmission (Hadamard ratio of its unit-scaled J_i)")
+                        raise SingularConfigurationError(
+                            f"{func}: actuation singularity at {self._sample(batch, k)}: {lb.name}: {what} = "
+                            f"{d['transmission'][i]:.3g} <= singularity_tol = {tol:g}",
+                            samples=np.flatnonzero(bad),
+                        )
+                    valid &= ~bad
+        if "pivot" in checks and "pivot_ratio" in out:
+            ratio = out["pivot_ratio"][:, 0]
+            if not ratio.min() > tol:
+                bad = ~(ratio > tol) & valid
+                if bad.any():
+                    k = int(np.flatnonzero(bad)[0])
+                    if errors == "raise":
+                        raise SingularConfigurationError(
+                            f"{func}: J is singular or ill-conditioned at {self._sample(batch, k)}: QR pivot "
+                            f"ratio {ratio[k]:.3g} <= singularity_tol = {tol:g} (constraint or actuation "
+                            "singularity); see conditioning()",
+                            samples=np.flatnonzero(bad),
+                        )
+                    valid &= ~bad
+        for name, arr in out.items():  # overflow is never returned silently
+            if name in _DIAGNOSTICS or math.isfinite(np.sum(arr)):
+                continue
+            bad = ~np.isfinite(arr.reshape(n, -1 if n else 1)).all(axis=1) & valid
+            if bad.any():
+                k = int(np.flatnonzero(bad)[0])
+                if errors == "raise":
+                    biggest = max(float(np.max(np.abs(v[k]))) for v in flat.values())
+                    raise ValueError(
+                        f"{func}: {name} overflows (is not finite) at {self._sample(batch, k)}: the inputs, up "
+                        f"to {biggest:.3g} in magnitude there, are too large to evaluate in double precision")
+                valid &= ~bad
+        return valid
+
+    def _run(self, func, name, named, geometry, backend, errors, tol, checks):
+        self._options(func, backend, errors, tol)
+        geo = self._geometry(func, geometry)
+        batch, flat = self._prepare(func, {k: (v, self._sizes[k]) for k, v in named.items()})
+        n = math.prod(batch)
+        out = ev.evaluate(name, flat, geo, n, backend, self.key)
+        valid = self._validity(func, out, flat, batch, geo, tol, checks, errors)
+        shaped = {}
+        for o, arr in out.items():
+            if o in _DIAGNOSTICS:
+                continue
+            if errors == "mask" and not valid.all():
+                arr = arr.copy()
+                arr[~valid] = np.nan
+            shaped[o] = arr.reshape(batch + arr.shape[1:])
+        return shaped, valid.reshape(batch)
+
+    @staticmethod
+    def _result(value, valid, errors):
+        return Masked(value, valid) if errors == "mask" else value
+
+    # -- public API ---------------------------------------------------------------------
+    def inverse_kinematics(self, g, *, geometry=None, backend="numpy", errors="raise",
+                           singularity_tol=DEFAULT_SINGULARITY_TOL):
+        """Actuated joint displacements from the closed-form inverse kinematics.
+
+        Parameters
+        ----------
+        g : array_like, shape (..., n_g)
+            Generalized coordinates (see :attr:`coordinates`).
+
+        Returns
+        -------
+        q : ndarray, shape (..., f) [m for sliders, rad for revolutes]
+        """
+        out, valid = self._run("inverse_kinematics", "inverse_kinematics", {"g": g}, geometry, backend, errors,
+                               singularity_tol, ("reach",))
+        return self._result(out["q"], valid, errors)
+
+    def pose(self, g, *, geometry=None, backend="numpy", errors="raise"):
+        """Platform pose: ``r`` (..., 3) position of O' [m], ``R`` (..., 3, 3) orientation."""
+        out, valid = self._run("pose", "pose", {"g": g}, geometry, backend, errors, 0.0, ())
+        return self._result((out["r"], out["R"]), valid, errors)
+
+    def constrained_coordinates(self, g, *, geometry=None, backend="numpy"):
+        """Values of the constrained coordinates (..., n_c), e.g. (phi, x, y) of the 3-PRS."""
+        if not self.spec.pose.constrained:
+            return np.zeros(np.shape(g)[:-1] + (0,))
+        out, _ = self._run("constrained_coordinates", "pose", {"g": g}, geometry, backend, "raise", 0.0, ())
+        return out["constrained"]
+
+    def coordinate_maps(self, g, *, geometry=None, backend="numpy", errors="raise"):
+        """J_v, H_v, J_w, H_w: ``v = J_v g_dot``, ``v_dot = J_v g_ddot + g_dot^T H_v g_dot``.
+
+        Returns ``J_v`` (..., 3, n_g), ``H_v`` (..., 3, n_g, n_g), ``J_w``, ``H_w`` likewise,
+        with ``H[..., i, j, k] = d J[..., i, k] / d g_j``."""
+        out, valid = self._run("coordinate_maps", "coordinate_maps", {"g": g}, geometry, backend, errors, 0.0, ())
+        return self._result((out["J_v"], out["H_v"], out["J_w"], out["H_w"]), valid, errors)
+
+    def jacobian(self, g, *, geometry=None, backend="numpy", errors="raise", singularity_tol=DEFAULT_SINGULARITY_TOL):
+        """Generalized Jacobian J = [J_a; J_c] (Eq. 6), (..., N, 6): ``J $_t = (q_a_dot; 0)``."""
+        out, valid = self._run("jacobian", "jacobian", {"g": g}, geometry, backend, errors, singularity_tol,
+                               ("reach", "transmission"))
+        return self._result(out["J"], valid, errors)
+
+    def actuator_jacobian(self, g, *, geometry=None, backend="numpy", errors="raise",
+                          singularity_tol=DEFAULT_SINGULARITY_TOL):
+        """``dq/dg = J_a [J_v; J_w]``, (..., f, n_g)."""
+        out, valid = self._run("actuator_jacobian", "actuator_jacobian", {"g": g}, geometry, backend, errors,
+                               singularity_tol, ("reach", "transmission"))
+        return self._result(out["J_q"], valid, errors)
+
+    def hessian(self, g, *, geometry=None, backend="numpy", errors="raise", singularity_tol=DEFAULT_SINGULARITY_TOL):
+        """Manipulator Hessian H = [H_a; H_c] (Eq. 17, Fig. 2), (..., N, N, N), layer first:
+        ``J A = q_ddot + q_dot^T H q_dot`` row by row."""
+        out, valid = self._run("hessian", "hessian", {"g": g}, geometry, backend, errors, singularity_tol,
+                               ("reach", "transmission", "pivot"))
+        return self._result(out["H"], valid, errors)
+
+    def twist(self, g, g_dot, *, geometry=None, backend="numpy", errors="raise"):
+        """Platform twist ``(v; w)`` (..., 6) at O' from coordinate rates."""
+        out, valid = self._run("twist", "twist", {"g": g, "g_dot": g_dot}, geometry, backend, errors, 0.0, ())
+        return self._result(out["twist"], valid, errors)
+
+    def accelerator(self, g, g_dot, g_ddot, *, geometry=None, backend="numpy", errors="raise"):
+        """Platform accelerator ``(v_dot - w x v; w_dot)`` (..., 6) at O' (Eq. 13)."""
+        out, valid = self._run("accelerator", "accelerator", {"g": g, "g_dot": g_dot, "g_ddot": g_ddot}, geometry,
+                               backend, errors, 0.0, ())
+        return self._result(out["accelerator"], valid, errors)
+
+    def inverse_velocity(self, g, g_dot, *, geometry=None, backend="numpy", errors="raise",
+                         singularity_tol=DEFAULT_SINGULARITY_TOL):
+        """Actuator rates ``q_a_dot = J_a $_t`` (Eq. 6), (..., f)."""
+        out, valid = self._run("inverse_velocity", "inverse_velocity", {"g": g, "g_dot": g_dot}, geometry, backend,
+                               errors, singularity_tol, ("reach", "transmission"))
+        return self._result(out["q_a_dot"], valid, errors)
+
+    def inverse_acceleration(self, g, g_dot, g_ddot, *, geometry=None, backend="numpy", errors="raise",
+                             singularity_tol=DEFAULT_SINGULARITY_TOL):
+        """Actuator accelerations ``q_a_ddot = J_a A - $_t^T J_a^T H_a J_a $_t`` (Eq. 18), (..., f).
+
+        Evaluated as ``(w_i . A - sum_{j<k} th_j th_k w_i . [$_j, $_k]) / (w_i . $_i)``
+        with the limb joint rates ``th = J_i^-1 $_t`` (the same sum: ``J $_t = q_dot``
+        and ``J_i^LP q_dot = th``), at each limb's reference point."""
+        out, valid = self._run("inverse_acceleration", "inverse_acceleration",
+                               {"g": g, "g_dot": g_dot, "g_ddot": g_ddot}, geometry, backend, errors,
+                               singularity_tol, ("reach", "transmission"))
+        return self._result(out["q_a_ddot"], valid, errors)
+
+    def forward_velocity(self, g, q_a_dot, *, geometry=None, backend="numpy", errors="raise",
+                         singularity_tol=DEFAULT_SINGULARITY_TOL):
+        """Platform twist ``$_t = J^+ (q_a_dot; 0)`` (Eq. 7), (..., 6)."""
+        out, valid = self._run("forward_velocity", "forward_velocity", {"g": g, "q_a_dot": q_a_dot}, geometry,
+                               backend, errors, singularity_tol, ("reach", "transmission", "pivot"))
+        return self._result(out["twist"], valid, errors)
+
+    def forward_acceleration(self, g, q_a_dot, q_a_ddot, *, geometry=None, backend="numpy", errors="raise",
+                             singularity_tol=DEFAULT_SINGULARITY_TOL):
+        """Platform accelerator ``A = J^+ (q_ddot + q_dot^T H q_dot)`` (Eq. 19), (..., 6)."""
+        out, valid = self._run("forward_acceleration", "forward_acceleration",
+                               {"g": g, "q_a_dot": q_a_dot, "q_a_ddot": q_a_ddot}, geometry, backend, errors,
+                               singularity_tol, ("reach", "transmission", "pivot"))
+        return self._result(out["accelerator"], valid, errors)
+
+    def limb_joint_rates(self, g, q_a_dot, *, geometry=None, backend="numpy", errors="raise",
+                         singularity_tol=DEFAULT_SINGULARITY_TOL):
+        """Joint rates of every limb ``theta_dot_i = J_i^LP q_dot`` (Eq. 8), (..., L, 6):
+        joint components from the base, then restriction intensities (zero)."""
+        out, valid = self._run("limb_joint_rates", "limb_joint_rates", {"g": g, "q_a_dot": q_a_dot}, geometry,
+                               backend, errors, singularity_tol, ("reach", "transmission", "pivot"))
+        return self._result(out["theta_dot"], valid, errors)
+
+    def limb_joint_accelerations(self, g, q_a_dot, q_a_ddot, *, geometry=None, backend="numpy", errors="raise",
+                                 singularity_tol=DEFAULT_SINGULARITY_TOL):
+        """Joint accelerations of every limb (Eq. 20), (..., L, 6)."""
+        out, valid = self._run("limb_joint_accelerations", "limb_joint_accelerations",
+                               {"g": g, "q_a_dot": q_a_dot, "q_a_ddot": q_a_ddot}, geometry, backend, errors,
+                               singularity_tol, ("reach", "transmission", "pivot"))
+        return self._result(out["theta_ddot"], valid, errors)
+
+    def motion(self, g, g_dot, g_ddot, *, geometry=None, backend="numpy", errors="raise",
+               singularity_tol=DEFAULT_SINGULARITY_TOL):
+        """Everything along a path in one evaluation: a :class:`Motion` with q, q_a_dot,
+        q_a_ddot (..., f), twist and ordinary acceleration (v_dot; w_dot) (..., 6)."""
+        out, valid = self._run("motion", "motion", {"g": g, "g_dot": g_dot, "g_ddot": g_ddot}, geometry, backend,
+                               errors, singularity_tol, ("reach", "transmission"))
+        m = Motion(out["q"], out["q_a_dot"], out["q_a_ddot"], out["twist"], out["acceleration"])
+        return self._result(m, valid, errors)
+
+    def conditioning(self, g, *, geometry=None, length=None, backend="numpy", errors="raise"):
+        """Condition number of the unit-scaled generalized Jacobian, (...).
+
+        ``cond_2(D_r J D_c)``: ``D_c`` divides the moment columns by a
+        characteristic length L (default the description's ``length``);
+        ``D_r`` keeps the actuation rows (actuator rate per unit twist; times
+        L for a revolute actuator) and scales the constraint rows, whose size
+        is only a normalization convention, to unit length.  Every entry is
+        then dimensionless: the measure does not depend on the unit of length.
+        Large near actuation (limb) singularities, where actuation rows grow,
+        and near constraint singularities, where the rows become dependent;
+        ``inf`` at a singularity.
+        """
+        geo = self._geometry("conditioning", geometry)
+        L = dict(zip(self.parameters, geo, strict=True))[self.spec.length] if length is None else length
+        if isinstance(L, bool) or not (isinstance(L, (int, float)) and math.isfinite(L) and L > 0):
+            raise ValueError(f"conditioning: length must be a positive finite length [m], got {L!r}")
+        self._options("conditioning", backend, errors, 0.0)
+        batch, flat = self._prepare("conditioning", {"g": (g, len(self.coordinates))})
+        n = math.prod(batch)
+        out = ev.evaluate("jacobian", flat, geo, n, backend, self.key)
+        diag = {k: out[k] for k in ("min_reach",) if k in out}
+        valid = self._validity("conditioning", diag, flat, batch, geo, 0.0, ("reach",), errors)
+        d_c = np.array([1, 1, 1, 1 / L, 1 / L, 1 / L])
+        J = np.where(valid[:, None, None], out["J"], 0.0) * d_c
+        d_r = np.ones((n, self.N, 1))
+        for r, lb in enumerate(lb for lb in self.spec.limbs if lb.actuated):
+            if next(j for j in lb.joints if j.actuated).type != "P":
+                d_r[:, r] = L
+        with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+            d_r[:, self.f:] = 1 / np.linalg.norm(J[:, self.f:, :], axis=2, keepdims=True)
+            Js = J * d_r
+        finite = np.isfinite(Js).all(axis=(1, 2))
+        cond = np.full(n, np.inf)
+        if finite.any():
+            s = np.linalg.svd(Js[finite], compute_uv=False)
+            with np.errstate(divide="ignore", invalid="ignore"):
+                cond[finite] = np.where(s[:, -1] > 0, s[:, 0] / s[:, -1], np.inf)
+        cond[~valid] = np.nan
+        return self._result(cond.reshape(batch), valid.reshape(batch), errors)
+
+    def forward_kinematics(self, q, *, g0=None, geometry=None, tol=1e-12, max_iterations=40, errors="raise"):
+        """Forward position kinematics: the pose g with ``inverse_kinematics(g) = q``.
+
+        Newton's method on the closure equations ``q(g) - q_target = 0`` with
+        the actuator Jacobian ``dq/dg = J_a [J_v; J_w]`` (minimum-norm steps,
+        so a coordinate the actuators do not determine, like psi of the 3-PRS
+        at theta = 0, is left where it is) and a backtracking line search.
+
+        Convergence: every sample's residual ``max_i |q_i(g) - q_target_i|``
+        at most ``tol`` (in the actuators' units, m or rad).  Assembly mode:
+        the inverse kinematics fixes each limb's branch (e.g. sliders below
+        the platform) and Newton from ``g0`` converges to the pose connected
+        to ``g0``, so choose ``g0`` in the wanted assembly mode; the default
+        is the description's home pose.
+
+        Parameters
+        ----------
+        q : array_like, shape (..., f)
+            Actuator displacements.
+        g0 : array_like, shape (..., n_g), optional
+            Initial guesses (default: the home pose).
+
+        Returns
+        -------
+        g : ndarray, shape (..., n_g)
+
+        Raises
+        ------
+        ValueError
+            If a sample does not converge (no pose reaches q near g0).
+        """
+        self._options("forward_kinematics", "numpy", errors, 0.0)
+        if not (isinstance(tol, (int, float)) and tol > 0) or not (isinstance(max_iterations, int) and max_iterations > 0):
+            raise ValueError("forward_kinematics: tol must be positive and max_iterations a positive integer")
+        ng = len(self.coordinates)
+        if g0 is None:
+            home = dict(self.spec.pose.home)
+            g0 = [home.get(c, 0.0) for c in self.coordinates]
+        batch, flat = self._prepare("forward_kinematics", {"q": (q, self.f), "g": (g0, ng)})
+        n = math.prod(batch)
+        geo = self._geometry("forward_kinematics", geometry)
+        target, g = flat["q"], flat["g"].copy()
+
+        def residual(gg):
+            out = ev.evaluate("inverse_kinematics", {"g": gg}, geo, len(gg), "numpy", self.key)
+            res = out["q"] - target[idx]
+            if "reach" in out:
+                res[(out["reach"] < 0).any(axis=1)] = np.inf  # unreachable: reject the step
+            return res
+
+        idx = np.arange(n)
+        err = np.full(n, np.inf)
+        res = residual(g) if n else np.zeros((0, self.f))
+        err[:] = np.max(np.abs(res), axis=1) if n else 0
+        active = err > tol
+        for _ in range(max_iterations):
+            if not active.any():
+                break
+            idx = np.flatnonzero(active)
+            out = ev.evaluate("actuator_jacobian", {"g": g[idx]}, geo, len(idx), "numpy", self.key)
+            with np.errstate(invalid="ignore", over="ignore"):
+                step = -np.einsum("nij,nj->ni", np.linalg.pinv(out["J_q"]), np.where(np.isfinite(res[idx]), res[idx], 0))
+            r0 = err[idx]
+            alpha = np.ones(len(idx))
+            for _ in range(30):  # backtracking: accept the first alpha that reduces the residual
+                trial = g[idx] + alpha[:, None] * step
+                with np.errstate(invalid="ignore"):
+                    r_new = residual(trial)
+                e_new = np.max(np.abs(r_new), axis=1)
+                ok = e_new < r0
+                if ok.all():
+                    break
+                alpha = np.where(ok, alpha, alpha / 2)
+            g[idx] = np.where(ok[:, None], trial, g[idx])
+            res[idx] = np.where(ok[:, None], r_new, res[idx])
+            err[idx] = np.where(ok, e_new, err[idx])
+            active[idx] = ok & (err[idx] > tol)  # stalled samples (no decrease) stop here
+        valid = err <= tol
+        if not valid.all() and errors == "raise":
+            k = int(np.flatnonzero(~valid)[0])
+            raise ValueError(
+                f"forward_kinematics: no convergence at {self._sample(batch, k)}: residual {err[k]:.3g} > tol = "
+                f"{tol:g} after {max_iterations} Newton iterations from g0 = {flat['g'][k].tolist()} (q unreachable, "
+                "or g0 in another assembly mode or across a singularity)")
+        g_out = g.copy()
+        if errors == "mask":
+            g_out[~valid] = np.nan
+        return self._result(g_out.reshape(batch + (ng,)), valid.reshape(batch), errors)
+
+    def manipulator(self, g, *, geometry=None):
+        """The same mechanism in the generic engine (:class:`parakin.parallel.ParallelManipulator`),
+        from the description's screws evaluated in NumPy (J_i, J_i^LP, ... for cross-checks)."""
+        from . import screw_formulas as sf
+        from .mechanisms.model import MechanismModel
+        from .parallel import Limb, ParallelManipulator
+
+        geo = self._geometry("manipulator", geometry)
+        self.inverse_kinematics(g, geometry=dict(zip(self.parameters, geo, strict=True)))  # reachability first
+        batch, flat = self._prepare("manipulator", {"g": (g, len(self.coordinates))})
+        values = dict(zip(self.parameters, geo, strict=True))
+        values.update({c: flat["g"][:, k] for k, c in enumerate(self.coordinates)})
+        if self.spec.pose.constrained:
+            cc = self.constrained_coordinates(flat["g"], geometry=dict(zip(self.parameters, geo, strict=True)))
+            values.update({c: cc[:, k] for k, c in enumerate(self.spec.pose.constrained)})
+        model = MechanismModel(self.spec, NUMPY, values)
+        limbs = []
+        for lm in model.limbs:
+            back = sf.scale(-1, lm.ref_offset)
+
+            def stack(screws, move):
+                return np.stack([NUMPY.join(move(t, back)) for t in screws], axis=-2).reshape(batch + (len(screws), 6))
+
+            basis = stack(lm.adj, sf.move_wrench)
+            norms = np.stack(np.broadcast_arrays(*[np.asarray(x, float) for x in lm.norms]), axis=-1).reshape(batch + (6,))
+            wa = basis[..., lm.actuated, :] if lm.actuated is not None else None
+            limbs.append(Limb(
+                twists=stack(lm.twists, sf.move_twist),
+                constraint_wrenches=basis[..., lm.n:, :],
+                restriction_twists=stack(lm.restriction, sf.move_twist) if lm.restriction else np.zeros(batch + (0, 6)),
+                actuated=lm.actuated, actuation_wrench=wa,
+                wrench_basis=basis / norms[..., :, None] * 1.0,
+                name=lm.spec.name,
+            ))
+        return ParallelManipulator(limbs)
+
+
+_CACHE: dict[str, Mechanism] = {}
+
+
+def get(name_or_path) -> Mechanism:
+    """A cached :class:`Mechanism` (built-ins are loaded once per process)."""
+    key = str(name_or_path)
+    if key not in _CACHE:
+        _CACHE[key] = Mechanism(name_or_path)
+    return _CACHE[key]
+

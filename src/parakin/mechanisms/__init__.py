@@ -1,0 +1,37 @@
+"""Mechanism descriptions: the 3-PRS of the paper and two more, by name or file.
+
+``load("prs3")`` (also ``"sprint-z3"``, ``"3-prs"``), ``load("rps3")``
+(``"3-rps"``), ``load("tricept")``, or ``load("path/to/file.toml")``.
+"""
+
+from __future__ import annotations
+
+from importlib import resources
+from pathlib import Path
+
+from .spec import DescriptionError, MechanismSpec, load_description, parse_description
+
+__all__ = ["BUILTIN", "ALIASES", "load", "DescriptionError", "MechanismSpec", "parse_description",
+           "load_description"]
+
+BUILTIN = ("prs3", "rps3", "tricept")
+ALIASES = {"sprint-z3": "prs3", "3-prs": "prs3", "3prs": "prs3", "3-rps": "rps3", "3rps": "rps3",
+           "tricept": "tricept", "3-ups-up": "tricept"}
+
+
+def load(name_or_path) -> MechanismSpec:
+    """A built-in description by name (or alias), or a description file."""
+    key = str(name_or_path)
+    key = ALIASES.get(key.lower(), key)
+    if key in BUILTIN:
+        text = resources.files(__name__).joinpath(f"{key}.toml").read_text(encoding="utf-8")
+        import tomllib
+
+        return parse_description(tomllib.loads(text), f"{key}.toml", text)
+    path = Path(name_or_path)
+    if path.suffix == ".toml" or path.exists():
+        return load_description(path)
+    raise DescriptionError(
+        f"unknown mechanism {name_or_path!r}: use one of {', '.join(BUILTIN)} (aliases "
+        f"{', '.join(sorted(ALIASES))}) or a description file (.toml)"
+    )

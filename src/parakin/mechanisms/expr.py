@@ -1,0 +1,274 @@
+"""A small, safe expression language for mechanism descriptions.
+
+Description files give joint axes, points and closure formulas as strings
+such as ``"r + R @ [a*cos(beta), a*sin(beta), 0]"``.  They are parsed with
+:mod:`ast` (no ``eval``), checked against a whitelist, and evaluated on any
+backend of :mod:`parakin._backend`: the same description gives SymPy
+expressions to ``derive/``, CasADi graphs, or NumPy arrays.
+
+Values: a scalar is a backend scalar; a vector is a tuple of scalars
+(``[x, y, z]``); a matrix is a tuple of row tuples.  Supported:
+
+* numbers, ``pi``, names bound in the environment;
+* ``+ - * / **`` (scalar with scalar; vector +/- vector; scalar * vector,
+  vector * scalar, vector / scalar; ``-`` of either), ``@`` (matrix @ vector,
+  matrix @ matrix);
+* indexing ``v[0]``, ``M[1][2]`` with integer literals;
+* functions ``sin cos tan sqrt atan2``, ``dot cross norm unit``,
+  ``rot_x rot_y rot_z transpose``, and the screws ``revolute(axis, point)``,
+  ``prismatic(axis)``, ``helical(axis, point, pitch)``, ``force(direction,
+  point)`` and ``wrench(force, moment, point)`` (moment about point); points
+  are absolute and the model refers the screws to the limb's reference point.
+"""
+
+from __future__ import annotations
+
+import ast
+from dataclasses import dataclass
+
+from .. import screw_formulas as sf
+
+__all__ = ["Expr", "ExprError", "ScrewTerm", "compile_expr"]
+
+
+class ExprError(ValueError):
+    """An expression in a description is invalid (message says which and why)."""
+
+
+_BINOPS = {ast.Add: "+", ast.Sub: "-", ast.Mult: "*", ast.Div: "/", ast.Pow: "**", ast.MatMult: "@"}
+FUNCTIONS = ("sin", "cos", "tan", "sqrt", "atan2", "dot", "cross", "norm", "unit", "rot_x", "rot_y",
+             "rot_z", "transpose", "revolute", "prismatic", "helical", "force", "wrench")
+
+
+@dataclass(frozen=True)
+class ScrewTerm:
+    """A screw written in a description, points absolute (base frame):
+    twists 'revolute', 'prismatic', 'helical'; wrenches 'force' (unit force
+    along axis through point) and 'wrench' (force ``axis``, moment ``moment``
+    about ``point``)."""
+
+    kind: str
+    axis: tuple
+    point: tuple | None = None
+    pitch: object = None
+    moment: tuple | None = None
+
+
+def _is_vec(x) -> bool:
+    return isinstance(x, tuple) and not any(isinstance(e, tuple) for e in x)
+
+
+def _is_mat(x) -> bool:
+    return isinstance(x, tuple) and all(isinstance(e, tuple) for e in x) and len(x) > 0
+
+
+def _kind(x) -> str:
+    if isinstance(x, ScrewTerm):
+        return "screw"
+    return "matrix" if _is_mat(x) else "vector" if isinstance(x, tuple) else "scalar"
+
+
+@dataclass(frozen=True)
+class Expr:
+    """A parsed expression; ``evaluate(env, backend)``."""
+
+    text: str
+    tree: ast.AST
+    names: frozenset  # free names (for dependency checks)
+
+    def evaluate(self, env: dict, backend):
+        try:
+            return _Evaluator(env, backend, self.text).visit(self.tree.body)
+        except ExprError:
+            raise
+        except (TypeError, ValueError, ZeroDivisionError, IndexError) as exc:
+            raise ExprError(f"{self.text!r}: {exc}") from None
+
+
+def compile_expr(text, where: str = "") -> Expr:
+    """Parse ``text`` (a string or a number) into an :class:`Expr`."""
+    if isinstance(text, bool) or not isinstance(text, (str, int, float)):
+        raise ExprError(f"{where}: expected an expression string or a number, got {text!r}")
+    src = repr(text) if not isinstance(text, str) else text
+    try:
+        tree = ast.parse(src.strip(), mode="eval")
+    except SyntaxError as exc:
+        raise ExprError(f"{where}: {src!r} is not a valid expression ({exc.msg})") from None
+    names = set()
+    for node in ast.walk(tree):
+        if isinstance(node, ast.Expression):
+            continue
+        if isinstance(node, ast.BinOp):
+            if type(node.op) not in _BINOPS:
+                raise ExprError(f"{where}: operator {type(node.op).__name__} is not allowed in {src!r}")
+        elif isinstance(node, ast.UnaryOp):
+            if not isinstance(node.op, (ast.USub, ast.UAdd)):
+                raise ExprError(f"{where}: unary {type(node.op).__name__} is not allowed in {src!r}")
+        elif isinstance(node, ast.Call):
+            if not isinstance(node.func, ast.Name) or node.func.id not in FUNCTIONS or node.keywords:
+                fname = node.func.id if isinstance(node.func, ast.Name) else ast.unparse(node.func)
+                raise ExprError(f"{where}: unknown function {fname!r} in {src!r} (allowed: {', '.join(FUNCTIONS)})")
+        elif isinstance(node, ast.Name):
+            if node.id not in FUNCTIONS:
+                names.add(node.id)
+        elif isinstance(node, ast.Constant):
+            if isinstance(node.value, bool) or not isinstance(node.value, (int, float)):
+                raise ExprError(f"{where}: constant {node.value!r} is not a number in {src!r}")
+        elif isinstance(node, ast.Subscript):
+            if not (isinstance(node.slice, ast.Constant) and isinstance(node.slice.value, int)):
+                raise ExprError(f"{where}: only integer literal indices are allowed in {src!r}")
+        elif isinstance(node, (ast.List, ast.Tuple, ast.Load, ast.operator, ast.unaryop)):
+            pass
+        else:
+            raise ExprError(f"{where}: {type(node).__name__} is not allowed in {src!r}")
+    return Expr(src, tree, frozenset(names - {"pi"}))
+
+
+class _Evaluator:
+    def __init__(self, env, backend, text):
+        self.env, self.be, self.text = env, backend, text
+
+    def fail(self, msg):
+        raise ExprError(f"{self.text!r}: {msg}")
+
+    def visit(self, node):
+        method = getattr(self, "visit_" + type(node).__name__)
+        return method(node)
+
+    def visit_Constant(self, node):
+        v = node.value
+        if isinstance(v, int):
+            return v
+        return self.be.number_from_float(v)
+
+    def visit_Name(self, node):
+        if node.id == "pi":
+            return self.be.pi
+        if node.id not in self.env:
+            self.fail(f"unknown name {node.id!r}")
+        return self.env[node.id]
+
+    def visit_List(self, node):
+        items = tuple(self.visit(e) for e in node.elts)
+        if not items:
+            self.fail("empty vector")
+        kinds = {_kind(i) for i in items}
+        if kinds == {"scalar"} or kinds == {"vector"}:
+            return items
+        self.fail("a vector's entries must all be scalars (or all rows of a matrix)")
+
+    visit_Tuple = visit_List
+
+    def visit_Subscript(self, node):
+        base = self.visit(node.value)
+        k = node.slice.value
+        if not isinstance(base, tuple):
+            self.fail("only vectors and matrices can be indexed")
+        if not -len(base) <= k < len(base):
+            self.fail(f"index {k} out of range for a {len(base)}-vector")
+        return base[k]
+
+    def visit_UnaryOp(self, node):
+        v = self.visit(node.operand)
+        if isinstance(node.op, ast.UAdd):
+            return v
+        return _neg(v)
+
+    def visit_BinOp(self, node):
+        op = _BINOPS[type(node.op)]
+        a, b = self.visit(node.left), self.visit(node.right)
+        ka, kb = _kind(a), _kind(b)
+        if op == "@":
+            if ka == "matrix" and kb in ("vector", "matrix"):
+                if kb == "vector":
+                    if len(a[0]) != len(b):
+                        self.fail("shape mismatch in matrix @ vector")
+                    return tuple(sf.dot(row, b) for row in a)
+                if len(a[0]) != len(b):
+                    self.fail("shape mismatch in matrix @ matrix")
+                cols = tuple(zip(*b, strict=True))
+                return tuple(tuple(sf.dot(row, c) for c in cols) for row in a)
+            self.fail(f"@ needs a matrix on the left, got {ka} @ {kb}")
+        if ka == kb == "scalar":
+            if op == "+":
+                return a + b
+            if op == "-":
+                return a - b
+            if op == "*":
+                return a * b
+            if op == "/":
+                return a / b
+            return self.be.power(a, b)
+        if op in "+-" and ka == kb == "vector":
+            if len(a) != len(b):
+                self.fail("vectors of different lengths")
+            return sf.add(a, b) if op == "+" else sf.sub(a, b)
+        if op == "*" and {ka, kb} == {"scalar", "vector"}:
+            s, v = (a, b) if ka == "scalar" else (b, a)
+            return sf.scale(s, v)
+        if op == "/" and ka == "vector" and kb == "scalar":
+            return tuple(x / b for x in a)
+        self.fail(f"cannot apply {op} to {ka} and {kb}")
+
+    def visit_Call(self, node):
+        name = node.func.id
+        args = [self.visit(a) for a in node.args]
+        kinds = [_kind(a) for a in args]
+        be = self.be
+
+        def need(*want):
+            if tuple(kinds) != want:
+                self.fail(f"{name}() takes ({', '.join(want)}), got ({', '.join(kinds)})")
+
+        if name in ("sin", "cos", "tan", "sqrt"):
+            need("scalar")
+            return getattr(be, name)(args[0])
+        if name == "atan2":
+            need("scalar", "scalar")
+            return be.atan2(args[0], args[1])
+        if name == "dot":
+            need("vector", "vector")
+            return sf.dot(args[0], args[1])
+        if name == "cross":
+            need("vector", "vector")
+            if len(args[0]) != 3 or len(args[1]) != 3:
+                self.fail("cross() needs 3-vectors")
+            return sf.cross(args[0], args[1])
+        if name == "norm":
+            need("vector")
+            return be.sqrt(sf.dot(args[0], args[0]))
+        if name == "unit":
+            need("vector")
+            n = be.sqrt(sf.dot(args[0], args[0]))
+            return tuple(x / n for x in args[0])
+        if name in ("rot_x", "rot_y", "rot_z"):
+            need("scalar")
+            c, s = be.cos(args[0]), be.sin(args[0])
+            return {"rot_x": ((1, 0, 0), (0, c, -s), (0, s, c)),
+                    "rot_y": ((c, 0, s), (0, 1, 0), (-s, 0, c)),
+                    "rot_z": ((c, -s, 0), (s, c, 0), (0, 0, 1))}[name]
+        if name == "transpose":
+            need("matrix")
+            return tuple(zip(*args[0], strict=True))
+        if name == "revolute":
+            need("vector", "vector")
+            return ScrewTerm("revolute", args[0], args[1])
+        if name == "prismatic":
+            need("vector")
+            return ScrewTerm("prismatic", args[0])
+        if name == "helical":
+            need("vector", "vector", "scalar")
+            return ScrewTerm("helical", args[0], args[1], args[2])
+        if name == "force":
+            need("vector", "vector")
+            return ScrewTerm("force", args[0], args[1])
+        if name == "wrench":
+            need("vector", "vector", "vector")
+            return ScrewTerm("wrench", args[0], args[2], moment=args[1])
+        self.fail(f"unknown function {name}")  # pragma: no cover - whitelisted above
+
+
+def _neg(v):
+    if isinstance(v, tuple):
+        return tuple(_neg(x) for x in v)
+    return -v

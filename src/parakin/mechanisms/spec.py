@@ -1,0 +1,357 @@
+"""Declarative descriptions of lower-mobility parallel manipulators.
+
+A description (a TOML file read into these dataclasses) says, once:
+
+* the geometry parameters (with defaults and units) and the characteristic
+  length that makes screws dimensionless;
+* the generalized coordinates g, the constrained coordinates (if any) and the
+  platform pose R(g, ...), r(g, ...) of O' (with the constraint equations the
+  constrained coordinates must satisfy, solved by ``derive/``);
+* every limb: named intermediate quantities (``let``: its closed-form inverse
+  kinematics), its joints from the base as P, R, H, C, U, S (compositions of
+  1-DOF screws) with axes and points in the base frame, which joint is
+  actuated and its displacement, optional reach and transmission measures,
+  constraint equations and restriction twists.
+
+The wrenches of actuation and constraint are *not* part of a description:
+``derive/`` finds them as reciprocal screws of each limb's twist system.
+
+Both families of the paper are covered: (1) f constrained active limbs
+(n_i < 6), (2) f unconstrained active limbs (n_i = 6) plus one properly
+constrained passive limb.  See ``src/parakin/mechanisms/*.toml``.
+"""
+
+from __future__ import annotations
+
+import re
+import tomllib
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from .expr import Expr, ExprError, compile_expr
+
+__all__ = ["DescriptionError", "Coordinate", "Parameter", "JointSpec", "LimbSpec", "PoseSpec",
+           "MechanismSpec", "load_description", "parse_description"]
+
+JOINT_DOF = {"P": 1, "R": 1, "H": 1, "C": 2, "U": 2, "S": 3}
+_NAME = re.compile(r"^[A-Za-z_][A-Za-z0-9_]*$")
+RESERVED = {"pi", "R", "r", "sin", "cos", "tan", "sqrt", "atan2", "dot", "cross", "norm", "unit",
+            "rot_x", "rot_y", "rot_z", "transpose", "revolute", "prismatic", "helical", "force"}
+
+
+class DescriptionError(ValueError):
+    """A mechanism description is invalid; the message says where and why."""
+
+
+@dataclass(frozen=True)
+class Coordinate:
+    name: str
+    unit: str  # 'rad' or 'm'
+    doc: str = ""
+
+
+@dataclass(frozen=True)
+class Parameter:
+    name: str
+    default: float
+    unit: str = "m"
+    doc: str = ""
+
+
+@dataclass(frozen=True)
+class JointSpec:
+    """One joint: ``type`` P, R, H (1 DOF), C (R + P on one axis), U (2 R
+    through a point), S (3 R through a point; axes default to the base axes)."""
+
+    type: str
+    axes: tuple[Expr, ...]
+    point: Expr | None = None
+    pitch: Expr | None = None
+    actuated: bool = False
+
+    @property
+    def dof(self) -> int:
+        return JOINT_DOF[self.type]
+
+
+@dataclass(frozen=True)
+class LimbSpec:
+    name: str
+    lets: tuple[tuple[str, Expr], ...]
+    joints: tuple[JointSpec, ...]
+    actuator: Expr | None = None  # displacement of the actuated joint (inverse kinematics)
+    reach: Expr | None = None  # must be >= 0 where the limb can reach
+    reach_doc: str = ""
+    shortfall: Expr | None = None  # how much too short [m] when reach < 0 (for messages)
+    transmission: Expr | None = None  # dimensionless actuation measure (default: automatic)
+    transmission_doc: str = ""
+    constraints: tuple[Expr, ...] = ()  # = 0, determine the constrained coordinates
+    restriction: tuple[Expr, ...] = ()  # twists of restriction (ScrewTerm expressions)
+    reference: Expr | None = None  # point the limb's screws are referred to (default: last joint's)
+    wrenches: tuple[Expr, ...] = ()  # optional closed-form reciprocal basis (checked), else automatic
+
+    @property
+    def n(self) -> int:
+        """Connectivity: number of 1-DOF joints."""
+        return sum(j.dof for j in self.joints)
+
+    @property
+    def actuated(self) -> bool:
+        return any(j.actuated for j in self.joints)
+
+
+@dataclass(frozen=True)
+class PoseSpec:
+    coordinates: tuple[Coordinate, ...]
+    R: Expr
+    r: Expr
+    constrained: tuple[str, ...] = ()
+    solution: tuple[tuple[str, Expr], ...] = ()  # closed forms of the constrained coordinates (optional)
+    home: tuple[tuple[str, float], ...] = ()  # selects the assembly mode among constraint solutions
+
+
+@dataclass(frozen=True)
+class MechanismSpec:
+    name: str
+    title: str
+    family: int
+    parameters: tuple[Parameter, ...]
+    length: str
+    pose: PoseSpec
+    limbs: tuple[LimbSpec, ...]
+    workspace: tuple[tuple[str, float, float], ...] = ()
+    description: str = ""
+    source: str = ""
+    text: str = field(default="", repr=False)  # the description file's text (hashed into generated/)
+
+    @property
+    def f(self) -> int:
+        return sum(1 for lb in self.limbs if lb.actuated)
+
+    @property
+    def N(self) -> int:
+        """Rows of J: f + sum(6 - n_i)."""
+        return self.f + sum(6 - lb.n for lb in self.limbs)
+
+    @property
+    def coordinate_names(self) -> tuple[str, ...]:
+        return tuple(c.name for c in self.pose.coordinates)
+
+    @property
+    def parameter_names(self) -> tuple[str, ...]:
+        return tuple(p.name for p in self.parameters)
+
+    def defaults(self) -> dict[str, float]:
+        return {p.name: p.default for p in self.parameters}
+
+
+def _err(where, msg):
+    raise DescriptionError(f"{where}: {msg}")
+
+
+def _keys(where, table, allowed, required=()):
+    if not isinstance(table, dict):
+        _err(where, f"expected a table, got {type(table).__name__}")
+    unknown = set(table) - set(allowed)
+    if unknown:
+        _err(where, f"unknown key(s) {', '.join(sorted(unknown))} (allowed: {', '.join(allowed)})")
+    missing = [k for k in required if k not in table]
+    if missing:
+        _err(where, f"missing key(s) {', '.join(missing)}")
+
+
+def _expr(where, text) -> Expr:
+    try:
+        return compile_expr(text, where)
+    except ExprError as exc:
+        raise DescriptionError(str(exc)) from None
+
+
+def _name(where, value):
+    if not isinstance(value, str) or not _NAME.match(value) or value in RESERVED:
+        _err(where, f"{value!r} is not a usable name (an identifier, not one of the reserved words)")
+    return value
+
+
+def _joint(where, table) -> JointSpec:
+    _keys(where, table, ("type", "axis", "axes", "point", "pitch", "actuated"), ("type",))
+    jt = table["type"]
+    if jt not in JOINT_DOF:
+        _err(where, f"joint type {jt!r} is not one of {', '.join(JOINT_DOF)}")
+    if "axis" in table and "axes" in table:
+        _err(where, "give axis or axes, not both")
+    raw = table.get("axes", [table["axis"]] if "axis" in table else [])
+    if not isinstance(raw, list):
+        _err(where, "axes must be a list of expressions")
+    axes = tuple(_expr(f"{where}.axes", a) for a in raw)
+    want = {"P": 1, "R": 1, "H": 1, "C": 1, "U": 2, "S": 3}[jt]
+    if not (len(axes) == want or (jt == "S" and not axes)):
+        _err(where, f"a {jt} joint needs {want} axis expression(s), got {len(axes)}")
+    needs_point = jt != "P"
+    if needs_point and "point" not in table:
+        _err(where, f"a {jt} joint needs a point on its axis")
+    if jt == "P" and "point" in table:
+        _err(where, "a P joint has no point (its twist is (s; 0))")
+    if (jt == "H") != ("pitch" in table):
+        _err(where, "pitch is required for H joints and only for them")
+    act = table.get("actuated", False)
+    if not isinstance(act, bool):
+        _err(where, "actuated must be true or false")
+    if act and jt not in ("P", "R", "H"):
+        _err(where, f"only a 1-DOF joint (P, R, H) can be actuated, not {jt}")
+    return JointSpec(jt, axes, _expr(f"{where}.point", table["point"]) if "point" in table else None,
+                     _expr(f"{where}.pitch", table["pitch"]) if "pitch" in table else None, act)
+
+
+def _expand_limbs(where, table) -> list[dict]:
+    if "foreach" not in table:
+        return [dict(table, _vars={})]
+    loop = table["foreach"]
+    if not isinstance(loop, dict) or not loop:
+        _err(where, "foreach must be a table of equally long lists")
+    lengths = {len(v) if isinstance(v, list) else -1 for v in loop.values()}
+    if len(lengths) != 1 or -1 in lengths:
+        _err(where, "foreach lists must all have the same length")
+    out = []
+    for k in range(lengths.pop()):
+        variables = {name: values[k] for name, values in loop.items()}
+        t = {key: val for key, val in table.items() if key != "foreach"}
+        try:
+            t["name"] = str(table.get("name", "limb {index}")).format(index=len(out) + 1, **variables)
+        except (KeyError, IndexError) as exc:
+            _err(where, f"name template refers to an unknown loop variable {exc}")
+        t["_vars"] = variables
+        out.append(t)
+    return out
+
+
+def _limb(where, table, taken: set) -> LimbSpec:
+    allowed = ("name", "let", "joints", "actuator", "reach", "reach_doc", "shortfall", "transmission",
+               "transmission_doc", "constraints", "restriction", "reference", "wrenches", "_vars")
+    _keys(where, table, allowed, ("joints",))
+    lets = []
+    for name, value in table["_vars"].items():
+        lets.append((_name(f"{where}.foreach", name), _expr(f"{where}.foreach.{name}", value)))
+    for name, value in (table.get("let") or {}).items():
+        if name in taken:
+            _err(f"{where}.let", f"{name!r} would shadow a parameter or coordinate")
+        lets.append((_name(f"{where}.let", name), _expr(f"{where}.let.{name}", value)))
+    joints = tuple(_joint(f"{where}.joints[{k}]", j) for k, j in enumerate(table["joints"]))
+    if not joints:
+        _err(where, "a limb needs at least one joint")
+    n_act = sum(j.actuated for j in joints)
+    if n_act > 1:
+        _err(where, "at most one joint of a limb is actuated")
+    if n_act and "actuator" not in table:
+        _err(where, "an actuated limb needs `actuator`, the expression of the actuated joint's displacement")
+    if not n_act and "actuator" in table:
+        _err(where, "`actuator` given but no joint is actuated")
+    n = sum(j.dof for j in joints)
+    if n > 6:
+        _err(where, f"connectivity {n} > 6")
+
+    def opt(key):
+        return _expr(f"{where}.{key}", table[key]) if key in table else None
+
+    def many(key):
+        val = table.get(key, [])
+        if not isinstance(val, list):
+            _err(f"{where}.{key}", "expected a list of expressions")
+        return tuple(_expr(f"{where}.{key}[{k}]", v) for k, v in enumerate(val))
+
+    restriction = many("restriction")
+    if restriction and len(restriction) != 6 - n:
+        _err(where, f"{6 - n} restriction twists complete {n} joint twists; got {len(restriction)}")
+    if not restriction and n < 5:
+        _err(where, f"a limb with {n} < 5 joints needs its {6 - n} restriction twists (`restriction`)")
+    wrenches = many("wrenches")
+    if wrenches and len(wrenches) != 6:
+        _err(where, f"`wrenches` gives the 6 reciprocal wrenches of J_i^-1 (one per generalized twist), got {len(wrenches)}")
+    return LimbSpec(str(table.get("name", where)), tuple(lets), joints, opt("actuator"), opt("reach"),
+                    str(table.get("reach_doc", "")), opt("shortfall"), opt("transmission"),
+                    str(table.get("transmission_doc", "")), many("constraints"), restriction, opt("reference"),
+                    wrenches)
+
+
+def parse_description(data: dict, source: str = "", text: str = "") -> MechanismSpec:
+    """Build a :class:`MechanismSpec` from a parsed TOML document."""
+    where = source or "description"
+    _keys(where, data, ("name", "title", "family", "description", "length", "parameters", "pose", "limbs",
+                        "workspace"), ("name", "family", "parameters", "pose", "limbs"))
+    name = data["name"]
+    if not isinstance(name, str) or not re.match(r"^[a-z][a-z0-9_]*$", name):
+        _err(where, f"name {name!r} must be lower-case letters, digits and _ (it names generated files)")
+    params = []
+    for k, p in enumerate(data["parameters"]):
+        w = f"{where}.parameters[{k}]"
+        _keys(w, p, ("name", "default", "unit", "doc"), ("name", "default"))
+        if isinstance(p["default"], bool) or not isinstance(p["default"], (int, float)) or not p["default"] > 0:
+            _err(w, "default must be a positive number")
+        params.append(Parameter(_name(w, p["name"]), float(p["default"]), str(p.get("unit", "m")), str(p.get("doc", ""))))
+    pnames = [p.name for p in params]
+    length = data.get("length", pnames[0] if pnames else "")
+    if length not in pnames:
+        _err(where, f"length must name a parameter (the characteristic length), got {length!r}")
+    pose = data["pose"]
+    w = f"{where}.pose"
+    _keys(w, pose, ("coordinates", "constrained", "R", "r", "solution", "home"), ("coordinates", "R", "r"))
+    coords = []
+    for k, c in enumerate(pose["coordinates"]):
+        _keys(f"{w}.coordinates[{k}]", c, ("name", "unit", "doc"), ("name", "unit"))
+        if c["unit"] not in ("rad", "m"):
+            _err(f"{w}.coordinates[{k}]", "unit must be 'rad' or 'm'")
+        coords.append(Coordinate(_name(w, c["name"]), c["unit"], str(c.get("doc", ""))))
+    constrained = tuple(_name(w, c) for c in pose.get("constrained", []))
+    taken = set(pnames) | {c.name for c in coords} | set(constrained)
+    if len(taken) != len(pnames) + len(coords) + len(constrained):
+        _err(w, "parameter, coordinate and constrained-coordinate names must be distinct")
+    solution = tuple((k, _expr(f"{w}.solution.{k}", v)) for k, v in (pose.get("solution") or {}).items())
+    if solution and {k for k, _ in solution} != set(constrained):
+        _err(w, "solution must give every constrained coordinate")
+    home = tuple((k, float(v)) for k, v in (pose.get("home") or {}).items())
+    pspec = PoseSpec(tuple(coords), _expr(f"{w}.R", pose["R"]), _expr(f"{w}.r", pose["r"]), constrained,
+                     solution, home)
+    limbs = []
+    for k, lt in enumerate(data["limbs"]):
+        for expanded in _expand_limbs(f"{where}.limbs[{k}]", lt):
+            limbs.append(_limb(f"{where}.limbs[{k}] ({expanded.get('name', '')})", expanded, taken))
+    family = data["family"]
+    f = sum(lb.actuated for lb in limbs)
+    if family == 1:
+        if not all(lb.actuated and lb.n < 6 for lb in limbs):
+            _err(where, "family 1: every limb is actuated and constrained (n_i < 6)")
+    elif family == 2:
+        passive = [lb for lb in limbs if not lb.actuated]
+        if len(passive) != 1 or not all(lb.n == 6 for lb in limbs if lb.actuated) or passive[0].n == 6:
+            _err(where, "family 2: f unconstrained actuated limbs (n_i = 6) plus one constrained passive limb")
+    else:
+        _err(where, f"family must be 1 or 2, got {family!r}")
+    if f != len(coords):
+        _err(where, f"{f} actuated joints for {len(coords)} generalized coordinates")
+    n_rows = f + sum(6 - lb.n for lb in limbs)
+    if n_rows < 6:
+        _err(where, f"N = f + sum(6 - n_i) = {n_rows} < 6: the wrenches cannot determine the platform twist")
+    constraint_count = sum(len(lb.constraints) for lb in limbs)
+    if constrained and not solution and constraint_count < len(constrained):
+        _err(where, f"{len(constrained)} constrained coordinates but only {constraint_count} constraint equations")
+    ws = []
+    for k, v in (data.get("workspace") or {}).items():
+        if k not in [c.name for c in coords] or not (isinstance(v, list) and len(v) == 2 and v[0] <= v[1]):
+            _err(f"{where}.workspace", f"{k}: expected a coordinate name with [low, high]")
+        ws.append((k, float(v[0]), float(v[1])))
+    return MechanismSpec(name, str(data.get("title", name)), family, tuple(params), length, pspec, tuple(limbs),
+                         tuple(ws), str(data.get("description", "")), source, text)
+
+
+def load_description(path) -> MechanismSpec:
+    """Read a description file (TOML)."""
+    path = Path(path)
+    try:
+        text = path.read_text(encoding="utf-8")
+    except (OSError, UnicodeDecodeError) as exc:
+        raise DescriptionError(f"{path}: cannot read ({exc})") from None
+    try:
+        data = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise DescriptionError(f"{path}: not valid TOML ({exc})") from None
+    return parse_description(data, str(path), text)
