@@ -38,6 +38,7 @@ from __future__ import annotations
 import math
 import os
 import tempfile
+import tomllib
 from functools import cached_property
 from pathlib import Path
 from typing import NamedTuple
@@ -152,7 +153,7 @@ class Mechanism:
         if folder.is_dir() and (folder / "MANIFEST.json").exists():
             self.key = str(folder.resolve())
             m = ev.manifest(self.key)
-            self.spec = parse_description(__import__("tomllib").loads(m["description"]), key, m["description"])
+            self.spec = parse_description(tomllib.loads(m["description"]), key, m["description"])
         else:
             self.spec = load(name_or_path)
             builtin = self.spec.name in BUILTIN and self.spec.source == f"{self.spec.name}.toml"
@@ -642,15 +643,14 @@ class Mechanism:
             def stack(screws, move):
                 return np.stack([NUMPY.join(move(t, back)) for t in screws], axis=-2).reshape(batch + (len(screws), 6))
 
-            basis = stack(lm.adj, sf.move_wrench)
-            norms = np.stack(np.broadcast_arrays(*[np.asarray(x, float) for x in lm.norms]), axis=-1).reshape(batch + (6,))
+            basis = stack(lm.adj, sf.move_wrench)  # generalized_jacobian_inverse normalizes the rows
             wa = basis[..., lm.actuated, :] if lm.actuated is not None else None
             limbs.append(Limb(
                 twists=stack(lm.twists, sf.move_twist),
                 constraint_wrenches=basis[..., lm.n:, :],
                 restriction_twists=stack(lm.restriction, sf.move_twist) if lm.restriction else np.zeros(batch + (0, 6)),
                 actuated=lm.actuated, actuation_wrench=wa,
-                wrench_basis=basis / norms[..., :, None] * 1.0,
+                wrench_basis=basis,
                 name=lm.spec.name,
             ))
         return ParallelManipulator(limbs)

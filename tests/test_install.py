@@ -1,0 +1,46 @@
+"""`pip install .` gives a package that works outside the source tree."""
+
+from __future__ import annotations
+
+import glob
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+
+SCRIPT = r"""
+import sys, numpy as np
+import parakin
+assert parakin.__file__.startswith(sys.argv[1]), parakin.__file__   # the installed copy, not the tree
+from parakin import prs3
+from parakin.mechanism import Mechanism
+g = [0.3, 0.7, 0.645]
+a = prs3.inverse_acceleration(g, [1, 0.2, 0], [0, 0, 0])
+b = prs3.inverse_acceleration(g, [1, 0.2, 0], [0, 0, 0], backend="casadi")
+assert np.allclose(a, b, rtol=1e-14, atol=0)
+t = Mechanism("tricept")
+q = t.inverse_kinematics([0.1, -0.05, 0.6])
+assert np.allclose(t.forward_kinematics(q, g0=[0.05, 0, 0.62]), [0.1, -0.05, 0.6], atol=1e-9)
+# a description file: derived from the installed parakin.derive into the cache
+m = Mechanism(sys.argv[2])
+assert np.allclose(m.inverse_kinematics([0.1, 0.3, 0.45]), Mechanism("rps3").inverse_kinematics([0.1, 0.3, 0.45]))
+print("ok")
+"""
+
+
+def test_wheel_installs_and_works(tmp_path):
+    wheels = tmp_path / "wheels"
+    subprocess.run([sys.executable, "-m", "pip", "wheel", "--quiet", "--no-deps", "-w", str(wheels), str(ROOT)],
+                   check=True, capture_output=True)
+    target = tmp_path / "site"
+    wheel = glob.glob(str(wheels / "parakin-*.whl"))[0]
+    subprocess.run([sys.executable, "-m", "pip", "install", "--quiet", "--no-deps", "--target", str(target), wheel],
+                   check=True, capture_output=True)
+    desc = tmp_path / "my_rps.toml"
+    desc.write_text((ROOT / "src/parakin/mechanisms/rps3.toml").read_text().replace('name = "rps3"', 'name = "my_rps"'))
+    env = dict(os.environ, PYTHONPATH=str(target), PARAKIN_CACHE_DIR=str(tmp_path / "cache"))
+    out = subprocess.run([sys.executable, "-c", SCRIPT, str(target), str(desc)], cwd=tmp_path, env=env,
+                         capture_output=True, text=True)
+    assert out.returncode == 0 and out.stdout.strip().endswith("ok"), out.stderr
