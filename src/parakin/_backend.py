@@ -48,10 +48,6 @@ class Backend:
     def sqrt(self, x):  # pragma: no cover - interface
         raise NotImplementedError
 
-    def number(self, p: int, q: int = 1):
-        """The rational number p/q (exact on SymPy)."""
-        return p / q
-
     pi = math.pi
 
     def number_from_float(self, value: float):
@@ -115,9 +111,6 @@ class _SymPyBackend(Backend):
         self.sqrt = sympy.sqrt
         self.atan2 = sympy.atan2
         self.pi = sympy.pi
-
-    def number(self, p, q=1):
-        return self._sp.Rational(p, q)
 
     def number_from_float(self, value):
         return self._sp.Rational(repr(float(value)))  # 0.3125 -> 5/16, 0.1 -> 1/10

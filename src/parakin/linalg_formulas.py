@@ -16,7 +16,7 @@ from __future__ import annotations
 
 from .screw_formulas import dot
 
-__all__ = ["qr_mgs", "upper_inverse", "pinv_from_qr", "matmul", "transpose"]
+__all__ = ["qr_mgs", "upper_inverse", "pinv_from_qr", "adjugate", "complement_vector"]
 
 
 def qr_mgs(backend, columns: tuple, name: str = "qr") -> tuple[tuple, tuple]:
@@ -56,16 +56,6 @@ def upper_inverse(backend, R: tuple, name: str = "rinv") -> tuple:
                 acc = acc + R[i][k] * inv[k][j]
             inv[i][j] = backend.define(f"{name}_{i}{j}", -acc * inv[i][i])
     return tuple(tuple(row) for row in inv)
-
-
-def transpose(M: tuple) -> tuple:
-    return tuple(zip(*M, strict=True))
-
-
-def matmul(A: tuple, B: tuple) -> tuple:
-    """Product of two matrices given as tuples of rows."""
-    Bt = transpose(B)
-    return tuple(tuple(dot(row, col) for col in Bt) for row in A)
 
 
 def pinv_from_qr(backend, Q: tuple, R: tuple, name: str = "pinv") -> tuple:

@@ -54,10 +54,6 @@ class ScrewTerm:
     moment: tuple | None = None
 
 
-def _is_vec(x) -> bool:
-    return isinstance(x, tuple) and not any(isinstance(e, tuple) for e in x)
-
-
 def _is_mat(x) -> bool:
     return isinstance(x, tuple) and all(isinstance(e, tuple) for e in x) and len(x) > 0
 
