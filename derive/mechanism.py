@@ -360,8 +360,7 @@ class Derivation:
         dr = []
         for r, (lb, _) in enumerate(self.rows):
             if r < self.f:
-                kind = next(spec_j for spec_j in lb.spec.joints if spec_j.actuated).type
-                dr.append(1 if kind == "P" else L)
+                dr.append(1 if lb.spec.actuated_type == "P" else L)
             else:
                 dr.append(B.define(f"rownorm_inv{r}", 1 / B.sqrt(sum(x * x for x in scaled[r]))))
         Js = [[dr[r] * scaled[r][c] for c in range(6)] for r in range(self.N)]

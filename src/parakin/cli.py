@@ -226,11 +226,7 @@ def _trajectory(mech, args, scale):
 
 
 def _actuator_units(mech, lu):
-    out = []
-    for lb in mech.spec.limbs:
-        if lb.actuated:
-            out.append(lu if next(j for j in lb.joints if j.actuated).type == "P" else "rad")
-    return out
+    return [lu if lb.actuated_type == "P" else "rad" for lb in mech.spec.limbs if lb.actuated]
 
 
 def _peaks(t, m, k, lu, actuator_units=None):

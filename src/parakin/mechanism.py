@@ -37,6 +37,7 @@ from __future__ import annotations
 
 import math
 import os
+import shutil
 import tempfile
 import tomllib
 from functools import cached_property
@@ -125,14 +126,16 @@ def _generated_for(spec: MechanismSpec) -> str:
     target = base / spec.name
     if not (target / "MANIFEST.json").exists():
         base.parent.mkdir(parents=True, exist_ok=True)
-        with tempfile.TemporaryDirectory(dir=base.parent) as tmp:
-            generate(spec, Path(tmp), progress=lambda *a: None)
+        tmp = Path(tempfile.mkdtemp(dir=base.parent, prefix=f".{spec.name}-"))
+        try:
+            generate(spec, tmp, progress=lambda *a: None)
             try:
-                os.replace(tmp, base)  # atomic: another process may have won the race
+                os.replace(tmp, base)  # atomic; fails if another process won the race
             except OSError:
                 if not (target / "MANIFEST.json").exists():
                     raise
-            os.makedirs(tmp, exist_ok=True)  # TemporaryDirectory cleans up what is left
+        finally:
+            shutil.rmtree(tmp, ignore_errors=True)  # gone already when the rename succeeded
     return str(target)
 
 
@@ -517,7 +520,7 @@ class Mechanism:
         J = np.where(valid[:, None, None], out["J"], 0.0) * d_c
         d_r = np.ones((n, self.N, 1))
         for r, lb in enumerate(lb for lb in self.spec.limbs if lb.actuated):
-            if next(j for j in lb.joints if j.actuated).type != "P":
+            if lb.actuated_type != "P":
                 d_r[:, r] = L
         with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
             d_r[:, self.f:] = 1 / np.linalg.norm(J[:, self.f:, :], axis=2, keepdims=True)
@@ -574,16 +577,15 @@ class Mechanism:
         geo = self._geometry("forward_kinematics", geometry)
         target, g = flat["q"], flat["g"].copy()
 
-        def residual(gg):
+        def residual(gg, rows):
             out = ev.evaluate("inverse_kinematics", {"g": gg}, geo, len(gg), "numpy", self.key)
-            res = out["q"] - target[idx]
+            res = out["q"] - target[rows]
             if "reach" in out:
                 res[(out["reach"] < 0).any(axis=1)] = np.inf  # unreachable: reject the step
             return res
 
-        idx = np.arange(n)
         err = np.full(n, np.inf)
-        res = residual(g) if n else np.zeros((0, self.f))
+        res = residual(g, np.arange(n)) if n else np.zeros((0, self.f))
         err[:] = np.max(np.abs(res), axis=1) if n else 0
         active = err > tol
         for _ in range(max_iterations):
@@ -598,7 +600,7 @@ class Mechanism:
             for _ in range(30):  # backtracking: accept the first alpha that reduces the residual
                 trial = g[idx] + alpha[:, None] * step
                 with np.errstate(invalid="ignore"):
-                    r_new = residual(trial)
+                    r_new = residual(trial, idx)
                 e_new = np.max(np.abs(r_new), axis=1)
                 ok = e_new < r0
                 if ok.all():

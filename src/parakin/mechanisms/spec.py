@@ -99,6 +99,11 @@ class LimbSpec:
     def actuated(self) -> bool:
         return any(j.actuated for j in self.joints)
 
+    @property
+    def actuated_type(self) -> str | None:
+        """'P', 'R' or 'H' for the actuated joint (its displacement is m or rad), None if passive."""
+        return next((j.type for j in self.joints if j.actuated), None)
+
 
 @dataclass(frozen=True)
 class PoseSpec:
