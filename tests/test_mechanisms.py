@@ -9,6 +9,7 @@ descriptions given as files, and bad descriptions.
 
 from __future__ import annotations
 
+import json
 import shutil
 import subprocess
 import sys
@@ -60,6 +61,23 @@ def test_rates_match_ad_of_the_closed_form(name, backend):
     # exact formulas on both sides, cond < 1e3: rounding only; 1e-10 as for the 3-PRS
     assert rel_err(mech.inverse_velocity(g, gd, backend=backend), casadi_batch(QD, g, gd, geo)).max() < 1e-10
     assert rel_err(mech.inverse_acceleration(g, gd, gdd, backend=backend), casadi_batch(QDD, g, gd, gdd, geo)).max() < 1e-10
+
+
+@pytest.mark.parametrize("name", NAMES)
+def test_cli_verification_reference_is_the_independent_oracle(name):
+    """parakin.verification.ad_reference (the CLI's "CAD check") equals the
+    tests' own AD of the leg lengths, entry by entry (same AD, different
+    graphs: rounding only, 1e-12 relative)."""
+    from parakin.verification import ad_reference
+
+    mech = get(name)
+    g, gd, gdd = (x[:50] for x in DATA[name])
+    geo = np.array(mech.default_geometry.as_tuple())
+    ref = ad_reference(g, gd, gdd, mech.default_geometry, mechanism=mech.key)
+    for key, oracle in zip(("q", "q_dot", "q_ddot"), leg_ik_casadi(name), strict=True):
+        expected = casadi_batch(oracle, *{"q": (g,), "q_dot": (g, gd), "q_ddot": (g, gd, gdd)}[key], geo)
+        assert ref[key].shape == expected.shape == (50, 3), key
+        assert rel_err(ref[key], expected).max() < 1e-12, key
 
 
 @pytest.mark.parametrize("name", NAMES)
@@ -229,9 +247,10 @@ def test_description_file_with_automatic_wrenches_gives_the_same_numbers(tmp_pat
     ev.clear_caches()
 
 
-def test_cli_takes_a_mechanism_by_name_and_a_trajectory(tmp_path):
-    mech = get("tricept")
-    g, gd, gdd = (x[:60] for x in DATA["tricept"])
+@pytest.mark.parametrize("name, param", [("tricept", "a=0.11"), ("rps3", "b=0.21")])
+def test_cli_takes_a_mechanism_by_name_and_a_trajectory(tmp_path, name, param):
+    mech = get(name)
+    g, gd, gdd = (x[:60] for x in DATA[name])
     t = np.arange(60) * 0.01
     path = tmp_path / "t.csv"
     header = "t," + ",".join(mech.coordinates) + "," + ",".join(f"{c}_dot" for c in mech.coordinates) + "," + ",".join(
@@ -240,15 +259,25 @@ def test_cli_takes_a_mechanism_by_name_and_a_trajectory(tmp_path):
                                               for k in range(60)) + "\n")
     exe = shutil.which("parakin", path=str(Path(sys.executable).parent))
     out = tmp_path / "o"
-    proc = subprocess.run([exe, "simulate", "--mechanism", "tricept", "--trajectory", str(path), "--out", str(out),
-                           "--no-plots", "--param", "a=0.1"], capture_output=True, text=True)
+    proc = subprocess.run([exe, "simulate", "--mechanism", name, "--trajectory", str(path), "--out", str(out),
+                           "--no-plots", "--param", param], capture_output=True, text=True)
     assert proc.returncode == 0, proc.stderr
     rows = (out / "trajectory.csv").read_text().splitlines()
-    assert rows[0].startswith("t,theta1,theta2,rho,q1,q2,q3,q1_dot")
+    assert rows[0].startswith("t," + ",".join(mech.coordinates) + ",q1,q2,q3,q1_dot")
     data = np.array([r.split(",") for r in rows[1:]], float)
-    np.testing.assert_array_equal(data[:, 10:13], mech.inverse_acceleration(g, gd, gdd) + 0.0)
-    proc = subprocess.run([exe, "simulate", "--mechanism", "tricept", "--out", str(out)], capture_output=True, text=True)
-    assert proc.returncode == 2 and "give tricept a --trajectory" in proc.stderr
+    key, value = param.split("=")
+    geometry = mech.geometry(**{key: float(value)})
+    assert geometry != mech.default_geometry
+    np.testing.assert_array_equal(data[:, 10:13], mech.inverse_acceleration(g, gd, gdd, geometry=geometry) + 0.0)
+    # the summary's AD check covers every quantity, each with the right shape,
+    # and agrees to rounding (exact methods on both sides; 1e-12 relative)
+    info = json.loads((out / "summary.json").read_text())
+    assert info["geometry_SI"][key] == float(value)
+    assert [v["quantity"] for v in info["verification"]] == ["q", "q_dot", "q_ddot", "v", "w", "v_dot", "w_dot"]
+    for v in info["verification"]:
+        assert v["relative"] < 1e-12, v
+    proc = subprocess.run([exe, "simulate", "--mechanism", name, "--out", str(out)], capture_output=True, text=True)
+    assert proc.returncode == 2 and f"give {name} a --trajectory" in proc.stderr
     proc = subprocess.run([exe, "forward", "--mechanism", "rps3", "--q", "0.4,0.45,0.5"], capture_output=True, text=True)
     assert proc.returncode == 0 and "theta =" in proc.stdout, proc.stderr
 

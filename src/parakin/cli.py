@@ -318,9 +318,9 @@ def simulate(args) -> int:
     from .verification import ad_reference, compare
 
     ref = ad_reference(traj.g, traj.g_dot, traj.g_ddot, geometry, mechanism=mech.key)
-    q_dev = float(np.nanmax(np.abs(m.q - ref["q"]))) if valid.any() else float("nan")
-    devs = compare(m, ref)
-    peaks = _peaks(traj.t, m, k, lu, _actuator_units(mech, lu))
+    actuator_units = _actuator_units(mech, lu)
+    devs = compare(m, ref, "m" if set(actuator_units) == {lu} else "SI")
+    peaks = _peaks(traj.t, m, k, lu, actuator_units)
     geo_t = geometry.as_tuple()
     units = {p.name: p.unit for p in mech.spec.parameters}
     geo_text = ", ".join(f"{n} = {v * (k if units[n] == 'm' else 1):g} {lu if units[n] == 'm' else units[n]}"
@@ -350,11 +350,9 @@ def simulate(args) -> int:
     lines.append("")
     lines.append("verification against automatic differentiation of the closed-form IK and pose")
     lines.append(f"{'quantity':10s} {'max |dev|':>12s}  {'unit':8s} {'relative':>9s}")
-    unit_scale = {"m/s": k, "m/s^2": k}
-    lines.append(f"{'q':10s} {q_dev * k:12.3g}  {lu:8s}")
     for d in devs:
-        s_ = unit_scale.get(d.unit, 1.0)
-        unit = d.unit.replace("m/", f"{lu}/") if d.unit.startswith("m/") else d.unit
+        s_ = k if d.unit == "m" or d.unit.startswith("m/") else 1.0
+        unit = lu + d.unit[1:] if s_ != 1.0 else d.unit
         lines.append(f"{d.name:10s} {d.max_abs * s_:12.3g}  {unit:8s} {d.relative:9.2g}")
     summary = "\n".join(lines) + "\n"
 

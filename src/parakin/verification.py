@@ -30,8 +30,10 @@ def _reference_function(mechanism: str = "prs3"):
     ng, npar = ik.size1_in(0), ik.size1_in(1)
     g, gd, gdd = (ca.SX.sym(n, ng) for n in ("g", "g_dot", "g_ddot"))
     geo = ca.SX.sym("geometry", npar)
-    q = ik(g, geo)[0]
-    r, R_flat = pose(g, geo)[:2]
+    # Function.call always returns a list; a plain call returns a bare SX
+    # when the function has a single output (then [0] would be its first entry)
+    q = ik.call([g, geo])[0]
+    r, R_flat = pose.call([g, geo])[:2]
     q_dot = ca.jtimes(q, g, gd)
     q_ddot = ca.jtimes(q_dot, g, gd) + ca.jtimes(q, g, gdd)
     v = ca.jtimes(r, g, gd)
@@ -76,11 +78,16 @@ class Deviation:
         return self.max_abs / self.peak if self.peak > 0 else self.max_abs
 
 
-def compare(result, reference: dict) -> list[Deviation]:
-    """Deviations of a :class:`parakin.prs3.Motion` from :func:`ad_reference`."""
+def compare(result, reference: dict, actuator_unit: str = "m") -> list[Deviation]:
+    """Deviations of a :class:`parakin.mechanism.Motion` from :func:`ad_reference`.
+
+    ``actuator_unit``: the unit of q ('m' for prismatic actuators; 'SI' when
+    they mix lengths and angles)."""
+    u = actuator_unit
     pairs = [
-        ("q_dot", "m/s", result.q_a_dot, reference["q_dot"]),
-        ("q_ddot", "m/s^2", result.q_a_ddot, reference["q_ddot"]),
+        ("q", u, result.q, reference["q"]),
+        ("q_dot", u if u == "SI" else f"{u}/s", result.q_a_dot, reference["q_dot"]),
+        ("q_ddot", u if u == "SI" else f"{u}/s^2", result.q_a_ddot, reference["q_ddot"]),
         ("v", "m/s", result.twist[:, :3], reference["v"]),
         ("w", "rad/s", result.twist[:, 3:], reference["w"]),
         ("v_dot", "m/s^2", result.acceleration[:, :3], reference["v_dot"]),
@@ -88,6 +95,8 @@ def compare(result, reference: dict) -> list[Deviation]:
     ]
     out = []
     for name, unit, x, ref in pairs:
+        if np.shape(x) != np.shape(ref):  # never let broadcasting compare the wrong entries
+            raise ValueError(f"compare: {name} has shape {np.shape(x)}, the reference {np.shape(ref)}")
         ok = np.isfinite(x).all(axis=1)
         dev = float(np.max(np.abs(x[ok] - ref[ok]))) if ok.any() else float("nan")
         out.append(Deviation(name, unit, dev, float(np.max(np.abs(ref[ok]))) if ok.any() else 0.0))
