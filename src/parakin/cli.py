@@ -156,7 +156,9 @@ def build_parser() -> argparse.ArgumentParser:
     fw.add_argument("--param", type=_param, action="append", default=[], metavar="NAME=VALUE")
     info_p = sub.add_parser("info", help="list a mechanism's evaluators, their op counts and backends")
     _mechanism_option(info_p)
-    sub.add_parser("compile", help="build the C kernels of backend 'c' into the cache now (else: at first use)")
+    comp = sub.add_parser("compile", help="build the C kernels of backend 'c' into the cache now (else: at first use)")
+    comp.add_argument("--mechanism", metavar="NAME|FILE",
+                      help=f"built-in ({', '.join(BUILTIN)}) or a description .toml (default: every built-in)")
     return parser
 
 
@@ -423,9 +425,10 @@ def info(args) -> int:
     return 0
 
 
-def compile_kernels(_args) -> int:
+def compile_kernels(args) -> int:
     t0 = time.perf_counter()
-    paths = [ev.compile_c(name) for name in BUILTIN]
+    keys = [_mechanism(args).key] if args.mechanism else list(BUILTIN)
+    paths = [ev.compile_c(key) for key in keys]
     print(f"C kernels ready in {time.perf_counter() - t0:.1f} s: {', '.join(map(str, paths))}")
     return 0
 

@@ -547,7 +547,11 @@ class Mechanism:
         the inverse kinematics fixes each limb's branch (e.g. sliders below
         the platform) and Newton from ``g0`` converges to the pose connected
         to ``g0``, so choose ``g0`` in the wanted assembly mode; the default
-        is the description's home pose.
+        is the description's home pose.  Coordinates are charts: for the
+        3-PRS and 3-RPS, (psi, theta) and (psi + pi, -theta) are the same
+        platform pose, and Newton from the home pose (theta = 0, where psi is
+        undetermined) may return either; compare poses (:meth:`pose`), or
+        give ``g0`` with the wanted sign of theta and a psi near the answer.
 
         Parameters
         ----------
