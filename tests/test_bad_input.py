@@ -17,7 +17,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from hypothesis import HealthCheck, given, settings
+from hypothesis import HealthCheck, event, given, settings
 from hypothesis import strategies as st
 from hypothesis.extra import numpy as hnp
 
@@ -31,6 +31,7 @@ from parakin import (
     screw,
 )
 from parakin import _evaluators as ev
+from parakin.mechanism import get as get_mechanism
 from parakin.parallel import Limb, ParallelManipulator
 from parakin.trajectory import MotionLaw
 
@@ -334,6 +335,8 @@ arrays = st.one_of(
         st.floats(allow_nan=True, allow_infinity=True), st.floats(-4, 4), st.floats(-4, 4))),
     hnp.arrays(np.float32, shapes, elements=st.floats(-4, 4, width=32)),
     hnp.arrays(np.int64, shapes, elements=st.integers(-3, 3)),
+    # well-shaped batches of plausible magnitude, so that valid paths run too
+    hnp.arrays(np.float64, st.tuples(st.integers(0, 3), st.just(3)), elements=st.floats(-1, 1)),
 )
 
 
@@ -349,17 +352,20 @@ def _finite_where_valid(result):
         assert np.isfinite(np.asarray(v)).all() or np.asarray(v).dtype == object
 
 
-@settings(max_examples=300, deadline=None, suppress_health_check=[HealthCheck.too_slow])
-@given(name=st.sampled_from(sorted(FUNCS3)), data=st.data(), mask=st.booleans())
-def test_fuzz_public_api(name, data, mask):
-    args = [data.draw(arrays) for _ in range(FUNCS3[name])]
-    fn = getattr(prs3, name)
+@settings(max_examples=600, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(mechanism=st.sampled_from(["prs3", "rps3", "tricept"]),
+       name=st.sampled_from(sorted(FUNCS3) + ["forward_kinematics"]), data=st.data(), mask=st.booleans())
+def test_fuzz_public_api(mechanism, name, data, mask):
+    args = [data.draw(arrays) for _ in range(FUNCS3.get(name, 1))]
+    fn = getattr(prs3 if mechanism == "prs3" else get_mechanism(mechanism), name)
     with warnings.catch_warnings():
         warnings.simplefilter("error")
         try:
             res = fn(*args, errors="mask" if mask else "raise")
         except DOCUMENTED:
+            event("documented error")
             return
+    event("evaluated")
     if name == "conditioning":
         c = res.value if mask else res
         assert np.all((np.asarray(c) >= 1 - 1e-12) | np.isnan(c) | np.isinf(c))
