@@ -15,7 +15,7 @@ import pytest
 
 from parakin import prs3
 from parakin.cli import CSV_COLUMNS, main
-from parakin.trajectory import SPRINT_Z3_MOTION
+from parakin.trajectory import SPRINT_Z3_MOTION, MotionLaw
 
 # the console script installed next to this interpreter (the venv's bin/)
 PARAKIN = shutil.which("parakin", path=str(Path(sys.executable).parent)) or shutil.which("parakin")
@@ -163,3 +163,29 @@ def test_invalid_samples_are_reported_and_allowed_on_request(tmp_path, capsys):
     bad = np.isnan(data[:, 4])
     assert bad.any() and not bad.all() and "WARNING" in capsys.readouterr().out
     assert math.isnan(data[bad][0, 10])
+
+
+def test_motion_law_drives_any_psi_theta_z_mechanism(tmp_path):
+    """The 3-RPS also has coordinates (psi, theta, z): the preset law moves it too."""
+    from parakin.mechanism import get
+
+    out = tmp_path / "o"
+    assert main(["simulate", "--mechanism", "rps3", "--theta", "20", "--z", "0.3", "--dt", "0.01",
+                 "--no-plots", "--out", str(out)]) == 0
+    _, data = read_csv(out / "trajectory.csv")
+    law = MotionLaw(psi_dot_max=SPRINT_Z3_MOTION.psi_dot_max, psi_ddot_max=SPRINT_Z3_MOTION.psi_ddot_max,
+                    psi_total=SPRINT_Z3_MOTION.psi_total, theta=math.radians(20), z=0.3)
+    tr = law.sample(dt=0.01)
+    m = get("rps3").motion(tr.g, tr.g_dot, tr.g_ddot)
+    np.testing.assert_array_equal(data[:, 10:13], m.q_a_ddot + 0.0)
+    info = json.loads((out / "summary.json").read_text())
+    assert info["mechanism"] == "rps3" and info["phases_s"]["t2"] == pytest.approx(30 / 7)
+    for v in info["verification"]:  # exact methods on both sides: 1e-12 relative
+        assert v["relative"] < 1e-12, v
+
+
+def test_coarse_sampling_is_flagged(tmp_path, capsys):
+    assert main(["simulate", "--dt", "0.05", "--no-plots", "--out", str(tmp_path / "o")]) == 0
+    assert "WARNING: dt = 0.05 s gives fewer than 20 samples per ramp" in capsys.readouterr().out
+    assert main(["simulate", "--dt", "0.005", "--no-plots", "--out", str(tmp_path / "p")]) == 0
+    assert "WARNING" not in capsys.readouterr().out

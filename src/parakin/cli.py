@@ -51,9 +51,10 @@ v_dot, w_dot their ordinary time derivatives.  The verification compares with
 automatic differentiation of the closed-form inverse kinematics and pose
 (independent of the Jacobian and Hessian: the paper's "CAD check").
 
-Trajectory: --preset sprint-z3 (default for the 3-PRS) is the
-accelerate-cruise-decelerate law of Eqs. 41-44 (with the errata of NOTES.md),
-adjustable with the motion options; or --trajectory FILE.csv with columns t
+Trajectory: --preset sprint-z3 (the default for mechanisms with coordinates
+psi, theta, z, like the 3-PRS and 3-RPS) is the accelerate-cruise-decelerate
+law of Eqs. 41-44 (with the errata of NOTES.md), adjustable with the motion
+options; or --trajectory FILE.csv with columns t
 and the mechanism's coordinates (3-PRS: psi, theta, z; angles in rad, lengths
 in --length-unit), optionally <name>_dot and <name>_ddot; missing derivatives
 are computed with 5-point finite-difference weights on the file's time grid
@@ -121,7 +122,7 @@ def build_parser() -> argparse.ArgumentParser:
                        description=SIMULATE_HELP, formatter_class=argparse.RawDescriptionHelpFormatter)
     _mechanism_option(s)
     src = s.add_mutually_exclusive_group()
-    src.add_argument("--preset", choices=["sprint-z3"], help="the paper's example (default for prs3)")
+    src.add_argument("--preset", choices=["sprint-z3"], help="the paper's motion law (default for psi, theta, z mechanisms)")
     src.add_argument("--trajectory", type=Path, metavar="FILE.csv", help="your own trajectory (see above)")
     s.add_argument("--out", type=Path, default=Path("results"), metavar="DIR",
                    help="output folder (default: results)")
@@ -209,9 +210,9 @@ def _trajectory(mech, args, scale):
                                        units=units), None
         except TrajectoryFileError as exc:
             raise UsageError(str(exc)) from None
-    if mech.name != "prs3":
-        raise UsageError(f"--preset sprint-z3 is the 3-PRS's motion law; give {mech.name} a --trajectory FILE.csv "
-                         f"with columns t,{','.join(mech.coordinates)}")
+    if tuple(mech.coordinates) != ("psi", "theta", "z"):
+        raise UsageError(f"the motion law of --preset sprint-z3 moves (psi, theta, z); give {mech.name} a "
+                         f"--trajectory FILE.csv with columns t,{','.join(mech.coordinates)}")
     law = SPRINT_Z3_MOTION
     kw = {
         "psi_dot_max": args.psi_dot_max or law.psi_dot_max,
@@ -345,6 +346,9 @@ def simulate(args) -> int:
     lines.append(f"samples: {len(traj.t)}, evaluated in {elapsed * 1e3:.1f} ms")
     if invalid_note:
         lines.append("WARNING: " + invalid_note)
+    if law is not None and (args.dt or 1e-3) > law.t1 / 20:
+        lines.append(f"WARNING: dt = {args.dt:g} s gives fewer than 20 samples per ramp (t1 = {law.t1:.6g} s): "
+                     "the peaks below are those of the samples and may miss the true ones")
     lines.append("")
     lines.append(f"{'peak':10s} {'value':>12s}  {'unit':8s} {'at t [s]':>9s}")
     for p in peaks:
