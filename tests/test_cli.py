@@ -189,3 +189,20 @@ def test_coarse_sampling_is_flagged(tmp_path, capsys):
     assert "WARNING: dt = 0.05 s gives fewer than 20 samples per ramp" in capsys.readouterr().out
     assert main(["simulate", "--dt", "0.005", "--no-plots", "--out", str(tmp_path / "p")]) == 0
     assert "WARNING" not in capsys.readouterr().out
+
+
+def test_geometry_and_motion_options_reach_the_computation(tmp_path):
+    out = tmp_path / "o"
+    assert main(["simulate", "--a", "0.24", "--b", "0.3", "--l3", "0.55", "--psi-dot-max", "1.2",
+                 "--psi-ddot-max", "9", "--psi-total", "180", "--theta", "30", "--z", "0.62", "--dt", "0.002",
+                 "--no-plots", "--out", str(out)]) == 0
+    law = MotionLaw(psi_dot_max=1.2, psi_ddot_max=9.0, psi_total=math.pi, theta=math.radians(30), z=0.62)
+    tr = law.sample(dt=0.002)
+    m = prs3.motion(tr.g, tr.g_dot, tr.g_ddot, geometry=prs3.Geometry(a=0.24, b=0.3, l3=0.55))
+    _, data = read_csv(out / "trajectory.csv")
+    np.testing.assert_array_equal(data[:, :4], np.column_stack([tr.t, tr.g]) + 0.0)
+    np.testing.assert_array_equal(data[:, 4:13], np.hstack([m.q, m.q_a_dot, m.q_a_ddot]) + 0.0)
+    info = json.loads((out / "summary.json").read_text())
+    assert info["geometry_SI"] == {"a": 0.24, "b": 0.3, "l3": 0.55}
+    assert info["phases_s"] == {"T": law.T, "t1": law.t1, "t2": law.t2, "t3": law.t3}
+    assert tr.g[-1, 0] == pytest.approx(math.pi, abs=1e-12)  # psi(t3) = psi_total

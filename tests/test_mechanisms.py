@@ -64,6 +64,26 @@ def test_rates_match_ad_of_the_closed_form(name, backend):
 
 
 @pytest.mark.parametrize("name", NAMES)
+@pytest.mark.parametrize("backend", ["numpy", "casadi", "c"])
+def test_other_geometries_match_ad(name, backend):
+    """The geometry is an input: scaled and distorted (a, b), checked against AD."""
+    mech = get(name)
+    g, gd, gdd = DATA[name]
+    a0, b0 = mech.default_geometry.as_tuple()
+    geometry = mech.geometry(a=0.8 * a0, b=1.15 * b0)
+    res = mech.inverse_acceleration(g, gd, gdd, geometry=geometry, backend=backend, errors="mask",
+                                    singularity_tol=0.05)
+    ok = res.valid
+    assert ok.sum() >= 300, ok.sum()
+    geo = np.array(geometry.as_tuple())
+    _, QD, QDD = leg_ik_casadi(name)
+    # exact formulas on both sides, rounding only; 1e-10 as above
+    assert rel_err(mech.inverse_velocity(g[ok], gd[ok], geometry=geometry, backend=backend),
+                   casadi_batch(QD, g[ok], gd[ok], geo)).max() < 1e-10
+    assert rel_err(res.value[ok], casadi_batch(QDD, g[ok], gd[ok], gdd[ok], geo)).max() < 1e-10
+
+
+@pytest.mark.parametrize("name", NAMES)
 def test_cli_verification_reference_is_the_independent_oracle(name):
     """parakin.verification.ad_reference (the CLI's "CAD check") equals the
     tests' own AD of the leg lengths, entry by entry (same AD, different

@@ -248,3 +248,27 @@ def test_hypothesis_inverse_acceleration_matches_ad(psi, theta, z, rates):
     ours = prs3.inverse_acceleration(g, gd, gdd)
     scale = max(np.max(np.abs(ref)), 1e-12)
     assert np.max(np.abs(ours - ref)) <= 1e-10 * scale + 1e-15
+
+
+@pytest.mark.parametrize("seed", range(4))
+@pytest.mark.parametrize("backend", BACKENDS)
+def test_other_geometries_match_ad(seed, backend):
+    """The geometry is an input, not baked in: random (a, b, l3), checked as above."""
+    rng = np.random.default_rng(100 + seed)
+    a = rng.uniform(0.1, 0.4)
+    b = a * rng.uniform(0.8, 1.6)
+    l3 = rng.uniform(1.5, 3.0) * max(a, b)
+    geo = prs3.Geometry(a=a, b=b, l3=l3)
+    n = 400
+    g = np.column_stack([rng.uniform(-np.pi, np.pi, n), rng.uniform(0, 0.6, n), l3 * rng.uniform(0.8, 1.4, n)])
+    gd, gdd = GD[:n], GDD[:n]
+    # keep poses with every rod at least 0.2 from the slider's normal plane (as workspace_samples)
+    res = prs3.inverse_acceleration(g, gd, gdd, geometry=geo, backend=backend, errors="mask", singularity_tol=0.2)
+    ok = res.valid
+    assert ok.sum() >= 100, ok.sum()
+    geo_t = np.array(geo.as_tuple())
+    assert rel_err(prs3.inverse_velocity(g[ok], gd[ok], geometry=geo, backend=backend),
+                   casadi_batch(QD_F, g[ok], gd[ok], geo_t)).max() < 1e-10
+    assert rel_err(res.value[ok], casadi_batch(QDD_F, g[ok], gd[ok], gdd[ok], geo_t)).max() < 1e-10
+    # and a different geometry gives different numbers (the argument is used)
+    assert rel_err(prs3.inverse_acceleration(g[ok], gd[ok], gdd[ok], backend=backend), res.value[ok]).min() > 1e-3
