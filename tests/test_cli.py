@@ -189,6 +189,9 @@ def test_coarse_sampling_is_flagged(tmp_path, capsys):
     assert "WARNING: dt = 0.05 s gives fewer than 20 samples per ramp" in capsys.readouterr().out
     assert main(["simulate", "--dt", "0.005", "--no-plots", "--out", str(tmp_path / "p")]) == 0
     assert "WARNING" not in capsys.readouterr().out
+    # the default dt (1 ms) is flagged too when the ramps are very short (t1 = 2.3 ms)
+    assert main(["simulate", "--psi-ddot-max", "1000", "--no-plots", "--out", str(tmp_path / "q")]) == 0
+    assert "WARNING: dt = 0.001 s gives fewer than 20 samples per ramp" in capsys.readouterr().out
 
 
 def test_geometry_and_motion_options_reach_the_computation(tmp_path):

@@ -322,7 +322,8 @@ def simulate(args) -> int:
 
     ref = ad_reference(traj.g, traj.g_dot, traj.g_ddot, geometry, mechanism=mech.key)
     actuator_units = _actuator_units(mech, lu)
-    devs = compare(m, ref, "m" if set(actuator_units) == {lu} else "SI")
+    kinds = set(actuator_units)
+    devs = compare(m, ref, "m" if kinds == {lu} else "rad" if kinds == {"rad"} else "SI")
     peaks = _peaks(traj.t, m, k, lu, actuator_units)
     geo_t = geometry.as_tuple()
     units = {p.name: p.unit for p in mech.spec.parameters}
@@ -346,8 +347,9 @@ def simulate(args) -> int:
     lines.append(f"samples: {len(traj.t)}, evaluated in {elapsed * 1e3:.1f} ms")
     if invalid_note:
         lines.append("WARNING: " + invalid_note)
-    if law is not None and (args.dt or 1e-3) > law.t1 / 20:
-        lines.append(f"WARNING: dt = {args.dt:g} s gives fewer than 20 samples per ramp (t1 = {law.t1:.6g} s): "
+    dt = args.dt or 1e-3
+    if law is not None and dt > law.t1 / 20:
+        lines.append(f"WARNING: dt = {dt:g} s gives fewer than 20 samples per ramp (t1 = {law.t1:.6g} s): "
                      "the peaks below are those of the samples and may miss the true ones")
     lines.append("")
     lines.append(f"{'peak':10s} {'value':>12s}  {'unit':8s} {'at t [s]':>9s}")

@@ -81,8 +81,8 @@ class Deviation:
 def compare(result, reference: dict, actuator_unit: str = "m") -> list[Deviation]:
     """Deviations of a :class:`parakin.mechanism.Motion` from :func:`ad_reference`.
 
-    ``actuator_unit``: the unit of q ('m' for prismatic actuators; 'SI' when
-    they mix lengths and angles)."""
+    ``actuator_unit``: the unit of q ('m' for prismatic actuators, 'rad' for
+    revolute ones, 'SI' when they mix lengths and angles)."""
     u = actuator_unit
     pairs = [
         ("q", u, result.q, reference["q"]),
