@@ -170,7 +170,8 @@ def test_every_batched_function_has_a_mask_mode():
                     "forward_velocity": (G0, GD0), "forward_acceleration": (G0, GD0, GD0),
                     "limb_joint_rates": (G0, GD0), "limb_joint_accelerations": (G0, GD0, GD0),
                     "motion": (G0, GD0, GD0), "conditioning": (G0,),
-                    "forward_kinematics": (prs3.inverse_kinematics(G0),)}[name]
+                    "forward_kinematics": (prs3.inverse_kinematics(G0),),
+                    "forward_motion": (prs3.inverse_kinematics(G0), GD0, GD0)}[name]
             res = fn(*args, errors="mask")
             assert isinstance(res, prs3.Masked) and bool(res.valid), name
 
@@ -326,7 +327,7 @@ FUNCS3 = {
     "inverse_kinematics": 1, "pose": 1, "coordinate_maps": 1, "jacobian": 1, "hessian": 1, "conditioning": 1,
     "twist": 2, "inverse_velocity": 2, "forward_velocity": 2, "limb_joint_rates": 2,
     "accelerator": 3, "inverse_acceleration": 3, "forward_acceleration": 3, "limb_joint_accelerations": 3,
-    "motion": 3,
+    "motion": 3, "forward_motion": 3,
 }
 
 shapes = hnp.array_shapes(min_dims=0, max_dims=3, min_side=0, max_side=4)

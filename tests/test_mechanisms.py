@@ -205,6 +205,60 @@ def test_forward_kinematics_round_trip(name):
     np.testing.assert_allclose(mech.inverse_kinematics(found), q, atol=1e-12)
 
 
+@pytest.mark.parametrize("name", ("prs3", "rps3", "tricept"))
+def test_forward_motion_from_the_actuators_alone(name):
+    """q, q_dot, q_ddot of a known motion -> pose, twist and acceleration of that motion.
+    The reference twist and acceleration come from the coordinate maps
+    (differentiated pose, Eqs. 36-40), not from J or H."""
+    mech = get(name)
+    g = DATA[name][0][:100] if name in DATA else np.array([[0.3, 0.7, 0.645], [-1.0, 0.4, 0.6], [2.0, 0.1, 0.55]])
+    gd, gdd = (x[: len(g)] for x in (DATA[name][1:] if name in DATA else DATA["rps3"][1:]))
+    q, qd, qdd = mech.inverse_kinematics(g), mech.inverse_velocity(g, gd), mech.inverse_acceleration(g, gd, gdd)
+    g0 = g + np.random.default_rng(1).uniform(-0.05, 0.05, g.shape)
+    fm = mech.forward_motion(q, qd, qdd, g0=g0)
+    # Newton: g to ~1e-9 (as the round trip above); twist and acceleration are
+    # smooth in g with O(1) derivatives, so they inherit ~1e-9 m/s, m/s^2
+    np.testing.assert_allclose(fm.g, g, atol=1e-9)
+    np.testing.assert_allclose(fm.twist, mech.twist(g, gd), atol=1e-9)
+    np.testing.assert_allclose(fm.accelerator, mech.accelerator(g, gd, gdd), atol=1e-8)
+    np.testing.assert_allclose(fm.acceleration, mech.motion(g, gd, gdd).acceleration, atol=1e-8)
+    # one unreachable sample is masked, the others are kept
+    q_bad = q.copy()
+    q_bad[0] = [0.1, 0.1, 5.0] if name == "tricept" else [5.0, -5.0, 0.0]
+    res = mech.forward_motion(q_bad, qd, qdd, g0=g0, errors="mask")
+    assert not res.valid[0] and res.valid[1:].all()
+    assert np.isnan(res.value.twist[0]).all() and np.isnan(res.value.g[0]).all()
+    np.testing.assert_array_equal(res.value.accelerator[1:], fm.accelerator[1:])
+    with pytest.raises(ValueError, match="forward_motion: q_a_ddot must have shape"):
+        mech.forward_motion(q, qd, qdd[:, :2])
+
+
+def test_cli_forward_prints_the_motion(tmp_path):
+    mech = get("prs3")
+    g, gd, gdd = np.array([0.3, 0.5, 0.64]), np.array([0.5, 0.2, 0.01]), np.array([2.0, 1.0, 0.1])
+    q, qd, qdd = mech.inverse_kinematics(g), mech.inverse_velocity(g, gd), mech.inverse_acceleration(g, gd, gdd)
+    exe = shutil.which("parakin", path=str(Path(sys.executable).parent))
+
+    def fmt(x):
+        return ",".join(repr(float(v)) for v in x * 1e3)
+
+    assert fmt(qd).startswith("-")  # as a user types it: a list that starts with a minus sign
+
+    proc = subprocess.run([exe, "forward", "--q", fmt(q), "--q-dot", fmt(qd), "--q-ddot", fmt(qdd), "--g0", "0.3,0.5,640",
+                           "--length-unit", "mm"], capture_output=True, text=True)
+    assert proc.returncode == 0, proc.stderr
+    vals = {ln.split(" = ")[0]: ln.split(" = ")[1] for ln in proc.stdout.splitlines()}
+    assert vals["z"].endswith(" mm") and vals["v_dot"].endswith(" mm/s^2")
+
+    def vec(text):
+        return np.array(text.split(")")[0].strip("(").split(","), float)
+
+    m = mech.motion(g, gd, gdd)
+    # printed with 12 significant digits
+    np.testing.assert_allclose(vec(vals["v"]), m.twist[:3] * 1e3, rtol=1e-10, atol=1e-12)
+    np.testing.assert_allclose(vec(vals["w_dot"]), m.acceleration[3:], rtol=1e-10, atol=1e-12)
+
+
 def test_forward_kinematics_from_home_finds_a_pose_with_the_same_q():
     mech = get("tricept")
     g = DATA["tricept"][0][:50]

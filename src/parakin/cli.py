@@ -11,6 +11,7 @@ import argparse
 import json
 import math
 import os
+import re
 import sys
 import tempfile
 import time
@@ -148,10 +149,14 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--no-plots", action="store_true", help="skip the PNG figures")
     s.add_argument("--allow-invalid", action="store_true",
                    help="write results even if some samples are unreachable or singular (NaN there)")
-    fw = sub.add_parser("forward", help="forward position kinematics: the pose from actuator positions")
+    fw = sub.add_parser("forward", help="forward kinematics: the pose (and motion) from the actuators alone")
     _mechanism_option(fw)
     fw.add_argument("--q", type=_values("q"), required=True, metavar="Q1,Q2,...",
                     help="actuator displacements (lengths in --length-unit, angles in rad)")
+    fw.add_argument("--q-dot", type=_values("q-dot"), metavar="QD1,QD2,...",
+                    help="actuator rates (per s): also print the platform's twist (Eq. 7)")
+    fw.add_argument("--q-ddot", type=_values("q-ddot"), metavar="QDD1,QDD2,...",
+                    help="actuator accelerations (per s^2; needs --q-dot): also print its acceleration (Eq. 19)")
     fw.add_argument("--g0", type=_values("g0"), metavar="G1,G2,...", help="initial guess (default: home pose)")
     fw.add_argument("--length-unit", choices=["m", "mm"], default="m")
     fw.add_argument("--param", type=_param, action="append", default=[], metavar="NAME=VALUE")
@@ -399,19 +404,37 @@ def forward(args) -> int:
     q_units = _actuator_units(mech, "m")
     if len(args.q) != mech.f:
         raise UsageError(f"--q needs {mech.f} values for {mech.name}, got {len(args.q)}")
-    q = np.array([v * scale if u == "m" else v for v, u in zip(args.q, q_units, strict=True)])
+    q_scale = np.array([scale if u == "m" else 1.0 for u in q_units])
+    q = np.array(args.q) * q_scale
+    if args.q_ddot is not None and args.q_dot is None:
+        raise UsageError("--q-ddot needs --q-dot")
+    for opt, vals in (("--q-dot", args.q_dot), ("--q-ddot", args.q_ddot)):
+        if vals is not None and len(vals) != mech.f:
+            raise UsageError(f"{opt} needs {mech.f} values for {mech.name}, got {len(vals)}")
     g0 = None
     if args.g0 is not None:
         if len(args.g0) != len(mech.coordinates):
             raise UsageError(f"--g0 needs {len(mech.coordinates)} values ({', '.join(mech.coordinates)})")
         g0 = [v * scale if c.unit == "m" else v for v, c in zip(args.g0, mech.spec.pose.coordinates, strict=True)]
     try:
-        g = mech.forward_kinematics(q, g0=g0, geometry=geometry)
+        if args.q_dot is None:
+            g, fm = mech.forward_kinematics(q, g0=g0, geometry=geometry), None
+        else:
+            q_ddot = np.zeros(mech.f) if args.q_ddot is None else np.array(args.q_ddot) * q_scale
+            fm = mech.forward_motion(q, np.array(args.q_dot) * q_scale, q_ddot, g0=g0, geometry=geometry)
+            g = fm.g
     except ValueError as exc:
         raise UsageError(str(exc)) from None
+    lu = args.length_unit
     for c, v in zip(mech.spec.pose.coordinates, g, strict=True):
-        unit = args.length_unit if c.unit == "m" else "rad"
+        unit = lu if c.unit == "m" else "rad"
         print(f"{c.name} = {v / scale if c.unit == 'm' else v:.12g} {unit}")
+    if fm is not None:
+        rows = [("v", fm.twist[:3] / scale, f"{lu}/s"), ("w", fm.twist[3:], "rad/s")]
+        if args.q_ddot is not None:
+            rows += [("v_dot", fm.acceleration[:3] / scale, f"{lu}/s^2"), ("w_dot", fm.acceleration[3:], "rad/s^2")]
+        for name, vec, unit in rows:
+            print(f"{name} = ({', '.join(f'{x:.12g}' for x in vec + 0.0)}) {unit}")
     return 0
 
 
@@ -439,8 +462,26 @@ def compile_kernels(args) -> int:
     return 0
 
 
+LIST_OPTIONS = ("--q", "--q-dot", "--q-ddot", "--g0")
+
+
+def _attach_negative_lists(argv: list[str]) -> list[str]:
+    """``--q -0.1,0.2,0.3`` as ``--q=-0.1,0.2,0.3``: argparse takes a value that
+    starts with '-' and is not a plain number for an option."""
+    out, i = [], 0
+    while i < len(argv):
+        if argv[i] in LIST_OPTIONS and i + 1 < len(argv) and re.match(r"-[0-9.]", argv[i + 1]):
+            out.append(f"{argv[i]}={argv[i + 1]}")
+            i += 2
+        else:
+            out.append(argv[i])
+            i += 1
+    return out
+
+
 def main(argv=None) -> int:
     parser = build_parser()
+    argv = _attach_negative_lists(list(sys.argv[1:] if argv is None else argv))
     args = parser.parse_args(argv)  # exits 2 with a one-line message on bad options
     commands = {"simulate": simulate, "forward": forward, "info": info, "compile": compile_kernels}
     try:

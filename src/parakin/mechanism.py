@@ -52,7 +52,7 @@ from .errors import GeneratedArtifactError, SingularConfigurationError, Unreacha
 from .mechanisms import BUILTIN, load
 from .mechanisms.spec import MechanismSpec, parse_description
 
-__all__ = ["Mechanism", "Masked", "Motion", "Parameters", "DEFAULT_SINGULARITY_TOL"]
+__all__ = ["Mechanism", "Masked", "Motion", "ForwardMotion", "Parameters", "DEFAULT_SINGULARITY_TOL"]
 
 # A transmission measure c is computed with relative error ~eps / c^2 when it
 # is a square root of a difference (the 3-PRS rod cosine sqrt(1 - s3x^2 -
@@ -76,6 +76,15 @@ class Motion(NamedTuple):
     q_a_dot: np.ndarray  # (..., f)
     q_a_ddot: np.ndarray  # (..., f)
     twist: np.ndarray  # (..., 6) (v [m/s]; w [rad/s]) of the platform at O'
+    acceleration: np.ndarray  # (..., 6) (v_dot [m/s^2]; w_dot [rad/s^2]), ordinary
+
+
+class ForwardMotion(NamedTuple):
+    """Platform motion from actuator inputs alone (see :meth:`Mechanism.forward_motion`)."""
+
+    g: np.ndarray  # (..., n_g) generalized coordinates of the pose [m, rad]
+    twist: np.ndarray  # (..., 6) (v [m/s]; w [rad/s]) of the platform at O'
+    accelerator: np.ndarray  # (..., 6) A = (v_dot - w x v; w_dot) (Eq. 13)
     acceleration: np.ndarray  # (..., 6) (v_dot [m/s^2]; w_dot [rad/s^2]), ordinary
 
 
@@ -626,6 +635,50 @@ class Mechanism:
             g_out[~valid] = np.nan
         return self._result(g_out.reshape(batch + (ng,)), valid.reshape(batch), errors)
 
+    def forward_motion(self, q, q_a_dot, q_a_ddot, *, g0=None, geometry=None, backend="numpy", errors="raise",
+                       singularity_tol=DEFAULT_SINGULARITY_TOL, tol=1e-12):
+        """Platform pose and motion from the actuators alone: :meth:`forward_kinematics`
+        (Newton's method from ``g0``), then the twist ``J^+ (q_a_dot; 0)``
+        (Eq. 7) and the accelerator (Eq. 19) at that pose.
+
+        Parameters
+        ----------
+        q, q_a_dot, q_a_ddot : array_like, shape (..., f)
+            Actuator displacements, rates and accelerations [m or rad, per s, per s^2].
+        g0 : array_like, shape (..., n_g), optional
+            Initial guesses of the pose (default: the home pose); they select
+            the assembly mode, as in :meth:`forward_kinematics`.
+
+        Returns
+        -------
+        ForwardMotion
+            ``g`` (..., n_g); ``twist``, ``accelerator`` and the ordinary
+            ``acceleration`` (v_dot; w_dot) of the platform at O' (..., 6).
+            With ``errors='mask'``: ``Masked(ForwardMotion, valid)``, invalid
+            where Newton did not converge or the pose is singular.
+        """
+        self._options("forward_motion", backend, errors, singularity_tol)
+        home = dict(self.spec.pose.home)
+        ng = len(self.coordinates)
+        g0 = [home.get(c, 0.0) for c in self.coordinates] if g0 is None else g0
+        batch, flat = self._prepare("forward_motion", {"q": (q, self.f), "q_a_dot": (q_a_dot, self.f),
+                                                       "q_a_ddot": (q_a_ddot, self.f), "g0": (g0, ng)})
+        fk = self.forward_kinematics(flat["q"], g0=flat["g0"], geometry=geometry, tol=tol, errors=errors)
+        kw = dict(geometry=geometry, backend=backend, errors=errors, singularity_tol=singularity_tol)
+        if errors == "raise":
+            twist = self.forward_velocity(fk, flat["q_a_dot"], **kw)
+            A = self.forward_acceleration(fk, flat["q_a_dot"], flat["q_a_ddot"], **kw)
+            out = ForwardMotion(fk, twist, A, _acceleration(twist, A))
+            return ForwardMotion(*(x.reshape(batch + x.shape[1:]) for x in out))
+        # evaluate where Newton failed at the guess instead, then mask those samples
+        g = np.where(fk.valid[:, None], fk.value, flat["g0"])
+        twist = self.forward_velocity(g, flat["q_a_dot"], **kw)
+        A = self.forward_acceleration(g, flat["q_a_dot"], flat["q_a_ddot"], **kw)
+        valid = fk.valid & twist.valid & A.valid
+        out = ForwardMotion(g, twist.value, A.value, _acceleration(twist.value, A.value))
+        out = ForwardMotion(*(np.where(valid[:, None], x, np.nan).reshape(batch + x.shape[1:]) for x in out))
+        return Masked(out, valid.reshape(batch))
+
     def manipulator(self, g, *, geometry=None):
         """The same mechanism in the generic engine (:class:`parakin.parallel.ParallelManipulator`),
         from the description's screws evaluated in NumPy (J_i, J_i^LP, ... for cross-checks)."""
@@ -663,6 +716,13 @@ class Mechanism:
 
 
 _CACHE: dict[str, Mechanism] = {}
+
+
+def _acceleration(twist, accelerator):
+    """Ordinary acceleration (v_dot; w_dot) of O' from the accelerator (Eq. 13):
+    v_dot = A_v + w x v."""
+    v, w = twist[..., :3], twist[..., 3:]
+    return np.concatenate([accelerator[..., :3] + np.cross(w, v), accelerator[..., 3:]], axis=-1)
 
 
 def get(name_or_path) -> Mechanism:

@@ -47,6 +47,7 @@ __all__ = [
     "forward_velocity",
     "forward_acceleration",
     "forward_kinematics",
+    "forward_motion",
     "limb_joint_rates",
     "limb_joint_accelerations",
     "motion",
@@ -130,6 +131,7 @@ forward_acceleration = _wrap("forward_acceleration", """Platform accelerator fro
 forward_kinematics = _wrap("forward_kinematics", """Pose g from slider positions q (Newton's method), (..., 3).""")
 limb_joint_rates = _wrap("limb_joint_rates", """Joint rates per limb (Eq. 8), (..., 3, 6): slider, revolute, S (s3, s2, s3 x s2), restriction.""")
 limb_joint_accelerations = _wrap("limb_joint_accelerations", """Joint accelerations per limb (Eq. 20), (..., 3, 6).""")
+forward_motion = _wrap("forward_motion", """Pose g, twist, accelerator and acceleration from slider positions, rates and accelerations alone.""")
 motion = _wrap("motion", """q, q_a_dot, q_a_ddot, twist and ordinary acceleration along a path, in one evaluation.""")
 conditioning = _wrap("conditioning", """Condition number of the unit-scaled J, (...): unit-independent.""")
 manipulator = _wrap("manipulator", """The 3-PRS in the generic engine (ParallelManipulator).""")
