@@ -138,8 +138,28 @@ def test_read_csv_with_and_without_derivatives(tmp_path):
         ("t,psi,theta,z,psi_dot\n" + "\n".join(f"{k},0,0,0.6,0" for k in range(8)), "give all of"),
         ("", "empty file"),
         ("t,psi,theta,z\n" + "\n".join(f"{k},0,0" for k in range(8)), "has 3 fields"),
+        ("t;psi;theta;z\n" + "\n".join(f"{k};0;0;0.6" for k in range(8)), "separated by commas, the header uses ';'"),
+        # line numbers are the file's, blank lines included
+        ("t,psi,theta,z\n\n0,0,0,0.6\n\n" + "\n".join(f"{k},0,0,0.6" for k in range(1, 8)) + "\n3,0,0,0.6",
+         r"not increasing at line 12 \(t = 3 s after 7 s\)"),
+        ("t,psi,theta,z\n\n\n" + "\n".join(f"{k},0,0,0.6" for k in range(8)) + "\n8,0,zero,0.6",
+         "line 12, column theta: 'zero' is not a number"),
     ],
 )
 def test_bad_csv(tmp_path, text, match):
     with pytest.raises(TrajectoryFileError, match=match):
         read_trajectory_csv(write(tmp_path, text))
+
+
+def test_read_csv_from_a_spreadsheet(tmp_path):
+    """A UTF-8 byte-order mark, CRLF line ends and spaces in the header, as
+    spreadsheet programs write them, read the same as a plain file."""
+    tr = LAW.sample(dt=0.01)
+    rows = [",".join(repr(float(v)) for v in (t, *g)) for t, g in zip(tr.t, tr.g)]
+    plain = read_trajectory_csv(write(tmp_path, "t,psi,theta,z\n" + "\n".join(rows)))
+    p = tmp_path / "excel.csv"
+    p.write_bytes(("\ufefft, psi, theta, z\r\n" + "\r\n".join(rows) + "\r\n").encode("utf-8"))
+    excel = read_trajectory_csv(p)
+    for a, b in zip(plain, excel):
+        if isinstance(a, np.ndarray):
+            np.testing.assert_array_equal(a, b)

@@ -282,16 +282,23 @@ def read_trajectory_csv(path, length_scale: float = 1.0, coordinates=("psi", "th
     """
     path = Path(path)
     try:
-        with path.open(newline="") as fh:
-            rows = list(csv.reader(fh))
-    except (OSError, UnicodeDecodeError) as exc:
+        # utf-8-sig: spreadsheet programs often start a UTF-8 CSV with a byte-order mark
+        with path.open(newline="", encoding="utf-8-sig") as fh:
+            reader = csv.reader(fh)
+            # (line number in the file, fields), blank lines dropped
+            numbered = [(reader.line_num, r) for r in reader if any(cell.strip() for cell in r)]
+    except (OSError, UnicodeDecodeError, csv.Error) as exc:
         raise TrajectoryFileError(f"{path}: cannot read ({exc})") from None
-    rows = [r for r in rows if any(cell.strip() for cell in r)]
-    if not rows:
+    if not numbered:
         raise TrajectoryFileError(f"{path}: empty file")
+    rows = [r for _, r in numbered]
     header = [h.strip() for h in rows[0]]
     coordinates = tuple(coordinates)
     missing = [c for c in ("t", *coordinates) if c not in header]
+    if missing and len(header) == 1:
+        sep = next((c for c in ";\t| " if c in header[0]), None)
+        if sep is not None:
+            raise TrajectoryFileError(f"{path}: fields must be separated by commas, the header uses {sep!r}")
     if missing:
         raise TrajectoryFileError(f"{path}: missing column(s) {', '.join(missing)} (header: {','.join(header)})")
     if len(set(header)) != len(header):
@@ -300,11 +307,11 @@ def read_trajectory_csv(path, length_scale: float = 1.0, coordinates=("psi", "th
     groups = {"dot": [f"{c}_dot" for c in coordinates], "ddot": [f"{c}_ddot" for c in coordinates]}
     for names in groups.values():
         present = [n for n in names if n in col]
-        if present and len(present) != 3:
+        if present and len(present) != len(names):
             raise TrajectoryFileError(f"{path}: give all of {', '.join(names)} or none (found {', '.join(present)})")
     wanted = ["t", *coordinates] + [n for names in groups.values() for n in names if n in col]
     data = np.empty((len(rows) - 1, len(wanted)))
-    for i, row in enumerate(rows[1:], start=2):
+    for k, (i, row) in enumerate(numbered[1:]):
         if len(row) < len(header):
             raise TrajectoryFileError(f"{path}: line {i} has {len(row)} fields, the header has {len(header)}")
         for j, name in enumerate(wanted):
@@ -315,17 +322,19 @@ def read_trajectory_csv(path, length_scale: float = 1.0, coordinates=("psi", "th
                 raise TrajectoryFileError(f"{path}: line {i}, column {name}: {cell!r} is not a number") from None
             if not math.isfinite(v):
                 raise TrajectoryFileError(f"{path}: line {i}, column {name}: {cell!r} is not finite")
-            data[i - 2, j] = v
+            data[k, j] = v
     if len(data) < 7:
         raise TrajectoryFileError(f"{path}: need at least 7 samples, found {len(data)}")
     t = data[:, 0]
     dt = np.diff(t)
+    line = [i for i, _ in numbered[1:]]
     if np.any(dt == 0):
         k = int(np.flatnonzero(dt == 0)[0])
-        raise TrajectoryFileError(f"{path}: duplicate time t = {t[k]:g} s at lines {k + 2} and {k + 3}")
+        raise TrajectoryFileError(f"{path}: duplicate time t = {t[k]:g} s at lines {line[k]} and {line[k + 1]}")
     if np.any(dt < 0):
         k = int(np.flatnonzero(dt < 0)[0])
-        raise TrajectoryFileError(f"{path}: times are not increasing at line {k + 3} (t = {t[k + 1]:g} s after {t[k]:g} s)")
+        raise TrajectoryFileError(
+            f"{path}: times are not increasing at line {line[k + 1]} (t = {t[k + 1]:g} s after {t[k]:g} s)")
     m = len(coordinates)
     scale = np.array([length_scale if u == "m" else 1.0 for u in units])
     g = data[:, 1:1 + m] * scale
