@@ -385,7 +385,7 @@ def simulate(args) -> int:
 
             with tempfile.TemporaryDirectory() as tmp:
                 paths = plots.fig4(traj.t, m, tmp, phases=(law.t1, law.t2, law.t3) if law else None,
-                                   length_unit=lu, title=mech.spec.title if law else str(args.trajectory),
+                                   length_unit=lu, title=mech.spec.title if law else f"{mech.spec.title}, {args.trajectory.name}",
                                    actuator_units=_actuator_units(mech, lu))
                 for p in paths:
                     files[p.name] = p.read_bytes()
