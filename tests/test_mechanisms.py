@@ -259,12 +259,38 @@ def test_cli_forward_prints_the_motion(tmp_path):
     np.testing.assert_allclose(vec(vals["w_dot"]), m.acceleration[3:], rtol=1e-10, atol=1e-12)
 
 
-def test_forward_kinematics_from_home_finds_a_pose_with_the_same_q():
-    mech = get("tricept")
-    g = DATA["tricept"][0][:50]
+@pytest.mark.parametrize("name", ("prs3", "rps3", "tricept"))
+def test_forward_kinematics_from_home_finds_the_pose_itself(name):
+    """From the home pose (theta = 0, where the 3-PRS's psi is undetermined, so
+    Newton lands on (psi, theta) or on (psi + pi, -theta) about equally often),
+    the canonical chart of the description gives back the very g."""
+    mech = get(name)
+    ws = {k: (lo, hi) for k, lo, hi in mech.spec.workspace}
+    rng = np.random.default_rng(11)
+    g = np.column_stack([rng.uniform(*ws[c], 600) for c in mech.coordinates])
+    if name != "tricept":
+        g[:, 1] = np.maximum(g[:, 1], 0.05)  # theta > 0 (theta = 0 leaves psi undetermined)
+    g = g[mech.jacobian(g, errors="mask", singularity_tol=0.05).valid][:400]
     q = mech.inverse_kinematics(g)
-    found = mech.forward_kinematics(q)  # from the home pose
+    found = mech.forward_kinematics(q)
     np.testing.assert_allclose(mech.inverse_kinematics(found), q, atol=1e-12)
+    np.testing.assert_allclose(found, g, atol=1e-9)  # as the round trip above
+
+
+def test_a_wrong_canonical_flip_is_refused():
+    import dataclasses
+
+    from parakin.mechanisms.expr import compile_expr
+
+    g = np.array([[0.3, 0.5, 0.64], [2.0, 0.4, 0.6]])
+    g0 = [[0.3 - np.pi, -0.5, 0.64], [2.0 - np.pi, -0.4, 0.6]]  # Newton converges in the theta < 0 chart
+    q = get("prs3").inverse_kinematics(g)
+    np.testing.assert_allclose(get("prs3").forward_kinematics(q, g0=g0), g, atol=1e-9)  # flipped back
+    mech = Mechanism("prs3")
+    wrong = dataclasses.replace(mech.spec.pose, flip=(("theta", compile_expr("-theta")),))  # psi not moved
+    mech.spec = dataclasses.replace(mech.spec, pose=wrong)
+    with pytest.raises(DescriptionError, match="pose.canonical maps g = .* another pose"):
+        mech.forward_kinematics(q, g0=g0)
 
 
 def test_forward_kinematics_reports_no_convergence():
@@ -374,6 +400,10 @@ BAD = [
     ("length", lambda d: d.update(length="zz"), "length must name a parameter"),
     ("name", lambda d: d.update(name="Bad Name"), "must be lower-case"),
     ("restriction count", lambda d: d["limbs"][0].update(restriction=["revolute(n1, P)", "prismatic(s1)"]), "restriction twists complete"),
+    ("periodic length", lambda d: d["pose"]["canonical"].update(periodic=["z"]), "periodic must list angle coordinates"),
+    ("flip alone", lambda d: d["pose"]["canonical"].pop("nonnegative"), "nonnegative and flip go together"),
+    ("flip name", lambda d: d["pose"]["canonical"]["flip"].update(theta="-theta + a"), "may use the coordinates only, not a"),
+    ("nonnegative name", lambda d: d["pose"]["canonical"].update(nonnegative="phi"), "nonnegative must name a coordinate"),
 ]
 
 

@@ -49,7 +49,7 @@ import numpy as np
 from . import _evaluators as ev
 from ._backend import NUMPY, as_real_array, broadcast_batch
 from .errors import GeneratedArtifactError, SingularConfigurationError, UnreachablePoseError
-from .mechanisms import BUILTIN, load
+from .mechanisms import BUILTIN, DescriptionError, load
 from .mechanisms.spec import MechanismSpec, parse_description
 
 __all__ = ["Mechanism", "Masked", "Motion", "ForwardMotion", "Parameters", "DEFAULT_SINGULARITY_TOL"]
@@ -556,11 +556,11 @@ class Mechanism:
         the inverse kinematics fixes each limb's branch (e.g. sliders below
         the platform) and Newton from ``g0`` converges to the pose connected
         to ``g0``, so choose ``g0`` in the wanted assembly mode; the default
-        is the description's home pose.  Coordinates are charts: for the
-        3-PRS and 3-RPS, (psi, theta) and (psi + pi, -theta) are the same
-        platform pose, and Newton from the home pose (theta = 0, where psi is
-        undetermined) may return either; compare poses (:meth:`pose`), or
-        give ``g0`` with the wanted sign of theta and a psi near the answer.
+        is the description's home pose.  Several g may describe one pose
+        (for the 3-PRS and 3-RPS, (psi, theta) and (psi + pi, -theta)); the
+        result is reported in the description's canonical chart
+        (``pose.canonical``: there theta >= 0 and psi in (-pi, pi]), each
+        change checked to leave the pose as it was.
 
         Parameters
         ----------
@@ -624,6 +624,7 @@ class Mechanism:
             err[idx] = np.where(ok, e_new, err[idx])
             active[idx] = ok & (err[idx] > tol)  # stalled samples (no decrease) stop here
         valid = err <= tol
+        g[valid] = self._canonical_chart(g[valid], geo)
         if not valid.all() and errors == "raise":
             k = int(np.flatnonzero(~valid)[0])
             raise ValueError(
@@ -634,6 +635,36 @@ class Mechanism:
         if errors == "mask":
             g_out[~valid] = np.nan
         return self._result(g_out.reshape(batch + (ng,)), valid.reshape(batch), errors)
+
+    def _canonical_chart(self, g, geo):
+        """g (n, n_g) in the description's canonical chart (``pose.canonical``):
+        the ``nonnegative`` coordinate made >= 0 by its ``flip`` map, periodic
+        angles in (-pi, pi]; each change checked to leave the pose (r, R) as it was."""
+        pose = self.spec.pose
+        names = list(self.coordinates)
+        out = g.copy()
+        if pose.nonnegative is not None:
+            neg = out[:, names.index(pose.nonnegative)] < 0
+            if neg.any():
+                env = {n: g[neg, i] for i, n in enumerate(names)}
+                for name, expr in pose.flip:
+                    out[neg, names.index(name)] = expr.evaluate(env, NUMPY)
+        for name in pose.periodic:
+            i = names.index(name)
+            out[:, i] = np.pi - np.mod(np.pi - out[:, i], 2 * np.pi)
+        changed = np.flatnonzero(np.any(out != g, axis=1))
+        if len(changed):
+            before = ev.evaluate("pose", {"g": g[changed]}, geo, len(changed), "numpy", self.key)
+            after = ev.evaluate("pose", {"g": out[changed]}, geo, len(changed), "numpy", self.key)
+            # the same pose up to rounding of O(1) trigonometry (and |r| ~ 1 m)
+            dev = np.maximum(np.abs(before["r"] - after["r"]).max(axis=1),
+                             np.abs(before["R"] - after["R"]).reshape(len(changed), -1).max(axis=1))
+            if dev.max() > 1e-9:
+                k = int(changed[np.argmax(dev)])
+                raise DescriptionError(
+                    f"{self.name}: pose.canonical maps g = {g[k].tolist()} to {out[k].tolist()}, another pose "
+                    f"(differs by {dev.max():.3g}); fix the description's flip or periodic coordinates")
+        return out
 
     def forward_motion(self, q, q_a_dot, q_a_ddot, *, g0=None, geometry=None, backend="numpy", errors="raise",
                        singularity_tol=DEFAULT_SINGULARITY_TOL, tol=1e-12):

@@ -113,6 +113,10 @@ class PoseSpec:
     constrained: tuple[str, ...] = ()
     solution: tuple[tuple[str, Expr], ...] = ()  # closed forms of the constrained coordinates (optional)
     home: tuple[tuple[str, float], ...] = ()  # selects the assembly mode among constraint solutions
+    # how forward kinematics reports a pose that several g describe (pose.canonical):
+    periodic: tuple[str, ...] = ()  # angles reported in (-pi, pi]
+    nonnegative: str | None = None  # a coordinate reported >= 0, by the map `flip` to the same pose
+    flip: tuple[tuple[str, Expr], ...] = ()
 
 
 @dataclass(frozen=True)
@@ -278,6 +282,29 @@ def _limb(where, table, taken: set) -> LimbSpec:
                     wrenches)
 
 
+def _canonical(where, table, coords):
+    """``pose.canonical``: periodic angles, and a coordinate kept >= 0 by a map
+    to the same pose (e.g. the 3-PRS's (psi, theta) -> (psi + pi, -theta))."""
+    _keys(where, table, ("periodic", "nonnegative", "flip"))
+    units = {c.name: c.unit for c in coords}
+    periodic = table.get("periodic", [])
+    if not isinstance(periodic, list) or any(units.get(k) != "rad" for k in periodic):
+        _err(where, f"periodic must list angle coordinates (unit rad), got {periodic!r}")
+    nonneg = table.get("nonnegative")
+    flip = table.get("flip", {})
+    if (nonneg is None) != (not flip):
+        _err(where, "nonnegative and flip go together: the coordinate, and the map to the same pose that negates it")
+    if nonneg is not None and nonneg not in units:
+        _err(where, f"nonnegative must name a coordinate, got {nonneg!r}")
+    if not isinstance(flip, dict) or any(k not in units for k in flip):
+        _err(where, f"flip maps coordinates to expressions of the coordinates, got {flip!r}")
+    exprs = tuple((k, _expr(f"{where}.flip.{k}", v)) for k, v in flip.items())
+    for k, e in exprs:
+        if not e.names <= set(units):
+            _err(f"{where}.flip.{k}", f"may use the coordinates only, not {', '.join(sorted(e.names - set(units)))}")
+    return tuple(periodic), nonneg, exprs
+
+
 def parse_description(data: dict, source: str = "", text: str = "") -> MechanismSpec:
     """Build a :class:`MechanismSpec` from a parsed TOML document."""
     where = source or "description"
@@ -299,7 +326,7 @@ def parse_description(data: dict, source: str = "", text: str = "") -> Mechanism
         _err(where, f"length must name a parameter (the characteristic length), got {length!r}")
     pose = data["pose"]
     w = f"{where}.pose"
-    _keys(w, pose, ("coordinates", "constrained", "R", "r", "solution", "home"), ("coordinates", "R", "r"))
+    _keys(w, pose, ("coordinates", "constrained", "R", "r", "solution", "home", "canonical"), ("coordinates", "R", "r"))
     coords = []
     for k, c in enumerate(pose["coordinates"]):
         _keys(f"{w}.coordinates[{k}]", c, ("name", "unit", "doc"), ("name", "unit"))
@@ -315,7 +342,7 @@ def parse_description(data: dict, source: str = "", text: str = "") -> Mechanism
         _err(w, "solution must give every constrained coordinate")
     home = tuple((k, float(v)) for k, v in (pose.get("home") or {}).items())
     pspec = PoseSpec(tuple(coords), _expr(f"{w}.R", pose["R"]), _expr(f"{w}.r", pose["r"]), constrained,
-                     solution, home)
+                     solution, home, *_canonical(f"{w}.canonical", pose.get("canonical", {}), coords))
     limbs = []
     for k, lt in enumerate(data["limbs"]):
         for expanded in _expand_limbs(f"{where}.limbs[{k}]", lt):
