@@ -100,6 +100,9 @@ CATALOGUE = [
      r"QR pivot ratio [\d.]+ <= singularity_tol = 0.9"),
     ("overflow", lambda: prs3.inverse_acceleration(G0, [1e200, 0, 0], [0, 0, 0]), ValueError,
      r"q_a_ddot overflows .* too large"),
+    # overflow inside J (a NaN pivot ratio) is an overflow, not a singularity
+    ("overflow in J", lambda: prs3.forward_acceleration([0.3, 0.7, 1e300], [1, 0, 0], [0, 0, 0]), ValueError,
+     r"accelerator overflows .* too large"),
     ("conditioning length", lambda: prs3.conditioning(G0, length=0.0), ValueError, r"length must be a positive"),
     ("conditioning unreachable", lambda: prs3.conditioning(unreachable_theta()), UnreachablePoseError, r"unreachable"),
     ("motion law speed", lambda: MotionLaw(psi_dot_max=0.0, psi_ddot_max=1.0), ValueError, r"psi_dot_max must be positive"),

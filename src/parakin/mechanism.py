@@ -307,10 +307,15 @@ class Mechanism:
                         limbs=np.array([limbs.index(reach_limbs[j]) + 1 for j in np.flatnonzero(d["reach"] < 0)]),
                     )
                 valid &= ~bad
+        # a NaN measure means overflow inside the evaluator (reported below as such)
+        overflow = np.zeros(n, dtype=bool)
+        for name in ("min_transmission", "pivot_ratio"):
+            if name in out:
+                overflow |= np.isnan(out[name][:, 0])
         if "transmission" in checks and "min_transmission" in out:
             tmin = out["min_transmission"][:, 0]
             if not tmin.min() > tol:  # also catches NaN
-                bad = ~(tmin > tol) & valid
+                bad = (tmin <= tol) & valid
                 if bad.any():
                     k = int(np.flatnonzero(bad)[0])
                     if errors == "raise":
@@ -328,7 +333,7 @@ class Mechanism:
         if "pivot" in checks and "pivot_ratio" in out:
             ratio = out["pivot_ratio"][:, 0]
             if not ratio.min() > tol:
-                bad = ~(ratio > tol) & valid
+                bad = (ratio <= tol) & valid
                 if bad.any():
                     k = int(np.flatnonzero(bad)[0])
                     if errors == "raise":
@@ -340,9 +345,9 @@ class Mechanism:
                         )
                     valid &= ~bad
         for name, arr in out.items():  # overflow is never returned silently
-            if name in _DIAGNOSTICS or math.isfinite(np.sum(arr)):
+            if name in _DIAGNOSTICS or (math.isfinite(np.sum(arr)) and not overflow.any()):
                 continue
-            bad = ~np.isfinite(arr.reshape(n, -1 if n else 1)).all(axis=1) & valid
+            bad = (~np.isfinite(arr.reshape(n, -1 if n else 1)).all(axis=1) | overflow) & valid
             if bad.any():
                 k = int(np.flatnonzero(bad)[0])
                 if errors == "raise":
