@@ -314,7 +314,7 @@ class Mechanism:
                 overflow |= np.isnan(out[name][:, 0])
         if "transmission" in checks and "min_transmission" in out:
             tmin = out["min_transmission"][:, 0]
-            if not tmin.min() > tol:  # also catches NaN
+            if not tmin.min() > tol:  # (NaN: overflow, above)
                 bad = (tmin <= tol) & valid
                 if bad.any():
                     k = int(np.flatnonzero(bad)[0])
