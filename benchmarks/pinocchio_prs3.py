@@ -50,6 +50,10 @@ from oracles.pinocchio_prs3 import Prs3Pinocchio  # noqa: E402
 
 __all__ = ["Timing", "workspace_samples", "time_inverse_dynamics"]
 
+#: Samples per timed pass: bounds the memory of the stored states (~60 MB per 1e5)
+#: while keeping the per-pass overhead negligible.
+CHUNK = 100_000
+
 
 class Timing(NamedTuple):
     """Throughput [samples/s] and CPU time [s] of one timed run of ``n`` samples."""
@@ -155,27 +159,29 @@ def time_inverse_dynamics(n: int, seed: int = 0) -> Timing:
     o = Prs3Pinocchio()
     o.set_gravity((0.0, 0.0, -9.81))
     g, gd, gdd = workspace_samples(n, seed)
-    Q = np.empty((n, o.model.nq))
-    V = np.empty((n, o.model.nv))
-    A = np.empty((n, o.model.nv))
-    out_e2e = np.empty((n, o.model.nv))
-    out = np.empty((n, o.model.nv))
+    m = min(n, CHUNK)
+    Q, V, A = np.empty((m, o.model.nq)), np.empty((m, o.model.nv)), np.empty((m, o.model.nv))
+    out_e2e, out = np.empty((m, o.model.nv)), np.empty((m, o.model.nv))
     w = min(n, 100)  # warm-up (allocations, caches)
     _end_to_end(o, g[:w], gd[:w], gdd[:w], out_e2e, Q, V, A)
-    c0, t0 = time.process_time(), time.perf_counter()
-    _end_to_end(o, g, gd, gdd, out_e2e, Q, V, A)
-    wall2, cpu2 = time.perf_counter() - t0, time.process_time() - c0
     _core(o, Q[:w], V, A, out)
-    c0, t0 = time.process_time(), time.perf_counter()
-    _core(o, Q, V, A, out)
-    wall, cpu = time.perf_counter() - t0, time.process_time() - c0
-    # Both paths solve the same equations: a wrong fast path must not be timed silently.
-    if not np.allclose(out, out_e2e, rtol=1e-9, atol=1e-6):
-        raise RuntimeError("end-to-end and core Pinocchio results disagree")
-    for k in range(min(n, 20)):  # ... and the fast path is the validated oracle's computation
-        ref = o.inverse_dynamics(g[k], gd[k], gdd[k])
-        if not np.allclose(out_e2e[k, 9:], ref.force, rtol=1e-10, atol=1e-8):
-            raise RuntimeError(f"benchmark path disagrees with the oracle at sample {k}")
+    wall = cpu = wall2 = cpu2 = 0.0
+    for lo in range(0, n, CHUNK):
+        sl = slice(lo, min(n, lo + CHUNK))
+        k = sl.stop - sl.start
+        c0, t0 = time.process_time(), time.perf_counter()
+        _end_to_end(o, g[sl], gd[sl], gdd[sl], out_e2e, Q, V, A)
+        wall2, cpu2 = wall2 + time.perf_counter() - t0, cpu2 + time.process_time() - c0
+        c0, t0 = time.process_time(), time.perf_counter()
+        _core(o, Q[:k], V, A, out)
+        wall, cpu = wall + time.perf_counter() - t0, cpu + time.process_time() - c0
+        # Both paths solve the same equations: a wrong fast path must not be timed silently.
+        if not np.allclose(out[:k], out_e2e[:k], rtol=1e-9, atol=1e-6):
+            raise RuntimeError("end-to-end and core Pinocchio results disagree")
+        for j in range(min(k, 10)):  # ... and the fast path is the validated oracle's computation
+            ref = o.inverse_dynamics(g[lo + j], gd[lo + j], gdd[lo + j])
+            if not np.allclose(out_e2e[j, 9:], ref.force, rtol=1e-10, atol=1e-8):
+                raise RuntimeError(f"benchmark path disagrees with the oracle at sample {lo + j}")
     return Timing(n, n / wall, cpu, wall, n / wall2, cpu2, wall2)
 
 

@@ -20,7 +20,7 @@ pin = pytest.importorskip("pinocchio")
 from _support import CS_STEP, complex_step  # noqa: E402
 from oracles import pinocchio_prs3 as P  # noqa: E402
 
-from parakin.errors import UnreachablePoseError  # noqa: E402
+from parakin.errors import SingularConfigurationError, UnreachablePoseError  # noqa: E402
 
 G0 = 9.81
 LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
@@ -228,7 +228,7 @@ def lagrange_forces_function(inertia=P.SPRINT_Z3_INERTIA):
     W = ca.reshape(vel(ca.reshape(R, 9, 1)), 3, 3) @ R.T
     w = ca.vertcat(W[2, 1], W[0, 2], W[1, 0])
     c = r + R @ ca.DM(inertia.platform_com)
-    I_base = R @ ca.diag(ca.DM(inertia.platform_inertia)) @ R.T
+    I_base = R @ ca.DM(inertia.platform_inertia_matrix()) @ R.T
     T = 0.5 * inertia.platform_mass * ca.sumsqr(vel(c)) + 0.5 * w.T @ I_base @ w
     V = -inertia.platform_mass * ca.dot(grav, c)
     m, rad = inertia.rod_mass, inertia.rod_radius
@@ -269,6 +269,64 @@ def test_forces_match_lagrange_equations(oracle, lagrange, k):
     res = oracle.inverse_dynamics(g, gd, gdd, gravity=gravity, wrench=wrench)
     expected = np.array(lagrange(g, gd, gdd, gravity, wrench)).reshape(3)
     np.testing.assert_allclose(res.force, expected, rtol=1e-12, atol=1e-9)
+
+
+def random_inertia(rng):
+    """Random but physical inertial parameters: a full platform tensor R diag(p) R^T with
+    principal moments obeying the triangle inequality, an off-axis centre of mass."""
+    p = rng.uniform(0.5, 3.0, 3)
+    p[2] = rng.uniform(abs(p[0] - p[1]) + 0.1, p[0] + p[1])
+    Q, _ = np.linalg.qr(rng.normal(size=(3, 3)))
+    return P.Prs3Inertia(
+        platform_mass=rng.uniform(20, 80),
+        platform_com=tuple(rng.uniform(-0.1, 0.1, 3)),
+        platform_inertia=tuple(map(tuple, Q @ np.diag(p) @ Q.T)),
+        carriage_mass=rng.uniform(5, 20),
+        rod_mass=rng.uniform(1, 8),
+        rod_radius=rng.uniform(0.01, 0.04),
+    )
+
+
+@pytest.mark.parametrize("k", range(4))
+def test_forces_match_lagrange_equations_for_other_inertia(k):
+    """The same agreement for random inertial parameters (full platform tensor, off-axis
+    centre of mass) and a random gravity direction: the oracle's inertia plumbing is
+    not tuned to the defaults."""
+    rng = np.random.default_rng(100 + k)
+    inertia = random_inertia(rng)
+    oracle = P.Prs3Pinocchio(inertia=inertia)
+    lagrange = lagrange_forces_function(inertia)
+    g, gd, gdd = (x[k] for x in workspace_samples(4, seed=17))
+    gravity = rng.uniform(-10, 10, 3)
+    wrench = np.concatenate([rng.uniform(-300, 300, 3), rng.uniform(-50, 50, 3)])
+    res = oracle.inverse_dynamics(g, gd, gdd, gravity=gravity, wrench=wrench)
+    expected = np.array(lagrange(g, gd, gdd, gravity, wrench)).reshape(3)
+    np.testing.assert_allclose(res.force, expected, rtol=1e-12, atol=1e-9)
+
+
+@pytest.mark.parametrize("k", range(8))
+def test_constraint_forces_satisfy_the_platform_newton_euler_equations(oracle, k):
+    """lambda_i (force of A_i on the platform, base axes) balances the platform by hand:
+    m (r_ddot + w_dot x c + w x (w x c)) = sum lambda_i + f_ext + m gravity, and about
+    the centre of mass p_c = r + c, c = R c0, with I = R I0 R^T:
+    I w_dot + w x I w = sum (R a_i0 - c) x lambda_i + m_ext - c x f_ext.
+    Motion from the closed-form pose maps (CasADi AD); loads O(1e3 N), rounding 1e-11."""
+    rng = np.random.default_rng(200 + k)
+    g, gd, gdd = (x[k] for x in workspace_samples(8, seed=19))
+    wrench = np.concatenate([rng.uniform(-300, 300, 3), rng.uniform(-50, 50, 3)])
+    gravity = np.array([0.0, 0.0, -G0])
+    res = oracle.inverse_dynamics(g, gd, gdd, gravity=gravity, wrench=wrench)
+    cf = oracle.closed_form_motion(g, gd, gdd)
+    inert = oracle.inertia
+    R, w, wd = cf["R"], cf["w"], cf["w_dot"]
+    c = R @ np.array(inert.platform_com)
+    I = R @ inert.platform_inertia_matrix() @ R.T
+    lam = res.constraint_force
+    m = inert.platform_mass
+    lhs_f = m * (cf["r_ddot"] + np.cross(wd, c) + np.cross(w, np.cross(w, c)))
+    np.testing.assert_allclose(lhs_f, lam.sum(axis=0) + wrench[:3] + m * gravity, rtol=0, atol=1e-11)
+    moment = sum(np.cross(R @ oracle.a0[i] - c, lam[i]) for i in range(3)) + wrench[3:] - np.cross(c, wrench[:3])
+    np.testing.assert_allclose(I @ wd + np.cross(w, I @ w), moment, rtol=0, atol=1e-11)
 
 
 def test_power_balance_along_a_smooth_path(oracle):
@@ -346,3 +404,25 @@ def test_benchmark_fast_path_agrees_with_the_oracle():
     assert t.n == 40 and t.samples_per_s > 0 and t.end_to_end_samples_per_s > 0
     with pytest.raises(ValueError, match="positive"):
         bench.time_inverse_dynamics(0)
+
+
+def test_singular_constraint_matrix_is_reported(monkeypatch):
+    # cond([J_c; S]) is ~10-25 in the workspace; a limit below it takes the singular branch.
+    monkeypatch.setattr(P, "COND_LIMIT", 1.0)
+    with pytest.raises(SingularConfigurationError, match="singular"):
+        P.Prs3Pinocchio().inverse_dynamics([0.0, 0.2, 0.6], [0, 0, 0], [0, 0, 0])
+
+
+@pytest.mark.parametrize(
+    "kw",
+    [
+        {"platform_mass": 0.0},
+        {"rod_mass": -1.0},
+        {"platform_com": (0.0, 0.1)},
+        {"platform_inertia": (1.0, 1.0, 3.0)},  # violates the triangle inequality
+        {"platform_inertia": ((1.0, 0.2, 0.0), (0.0, 1.0, 0.0), (0.0, 0.0, 1.0))},  # not symmetric
+    ],
+)
+def test_unphysical_inertia_is_a_clear_value_error(kw):
+    with pytest.raises(ValueError, match="platform|masses"):
+        P.Prs3Inertia(**kw)

@@ -90,8 +90,9 @@ class Prs3Inertia:
         Platform with spindle [kg].
     platform_com : tuple of 3 floats
         Centre of mass from O' on platform axes [m].
-    platform_inertia : tuple of 3 floats
-        Principal inertia about the centre of mass on platform axes [kg m^2].
+    platform_inertia : tuple of 3 floats, or 3 x 3 nested sequence
+        Inertia about the centre of mass on platform axes [kg m^2]: the diagonal, or
+        the full symmetric tensor.
     carriage_mass : float
         Each slider carriage [kg]; it only translates along s1, so it has no
         rotational inertia.
@@ -101,10 +102,29 @@ class Prs3Inertia:
 
     platform_mass: float = 60.0
     platform_com: tuple[float, float, float] = (0.0, 0.0, 0.10)
-    platform_inertia: tuple[float, float, float] = (2.5, 2.5, 1.2)
+    platform_inertia: tuple = (2.5, 2.5, 1.2)
     carriage_mass: float = 15.0
     rod_mass: float = 5.0
     rod_radius: float = 0.02
+
+    def __post_init__(self):
+        masses = (self.platform_mass, self.carriage_mass, self.rod_mass, self.rod_radius)
+        if not all(math.isfinite(x) for x in masses) or self.platform_mass <= 0 or min(masses) < 0:
+            raise ValueError(f"masses and rod radius must be finite, platform mass > 0, others >= 0: {masses}")
+        if np.shape(self.platform_com) != (3,) or not np.all(np.isfinite(self.platform_com)):
+            raise ValueError(f"platform_com must be 3 finite numbers, got {self.platform_com!r}")
+        I = self.platform_inertia_matrix()
+        if I.shape != (3, 3) or not np.all(np.isfinite(I)) or not np.allclose(I, I.T, rtol=0, atol=1e-12 * np.abs(I).max()):
+            raise ValueError(f"platform_inertia must be 3 moments or a symmetric 3 x 3 tensor, got {I.tolist()}")
+        p = np.linalg.eigvalsh(I)
+        tol = 1e-12 * max(p.max(), 0.0)
+        if p.min() < -tol or p[0] + p[1] < p[2] - tol:
+            raise ValueError(f"platform inertia {p} [kg m^2] is not physical (moments >= 0, triangle inequality)")
+
+    def platform_inertia_matrix(self) -> np.ndarray:
+        """Platform inertia about its centre of mass (3, 3) on platform axes [kg m^2]."""
+        I = np.array(self.platform_inertia, dtype=float)
+        return np.diag(I) if I.shape == (3,) else I
 
     def total_mass(self) -> float:
         """Mass of all moving bodies [kg]."""
@@ -117,7 +137,7 @@ SPRINT_Z3_INERTIA = Prs3Inertia()
 class State(NamedTuple):
     """A consistent state of the Pinocchio tree for one platform motion sample.
 
-    ``q`` (19,) tree configuration (free flyer r, quaternion xyzw; then slider,
+    ``q`` (13,) tree configuration (free flyer r, quaternion xyzw; then slider,
     rod angle per limb), ``v`` (12,), ``a`` (12,) tree velocity and acceleration
     (free flyer in its LOCAL frame), ``q_a``, ``q_a_dot``, ``q_a_ddot`` (3,) the
     slider coordinates [m], rates [m/s] and accelerations [m/s^2].
@@ -259,6 +279,8 @@ class Prs3Pinocchio:
 
     def __init__(self, geometry=GEOMETRY, inertia: Prs3Inertia = SPRINT_Z3_INERTIA):
         a, b, l3 = (float(x) for x in geometry)
+        if not all(math.isfinite(x) and x > 0 for x in (a, b, l3)):
+            raise ValueError(f"geometry (a, b, l3) must be positive lengths in m, got {geometry!r}")
         self.geometry, self.inertia = (a, b, l3), inertia
         model = pin.Model()
         self.platform = model.addJoint(0, pin.JointModelFreeFlyer(), pin.SE3.Identity(), "platform")
@@ -267,7 +289,7 @@ class Prs3Pinocchio:
             pin.Inertia(
                 inertia.platform_mass,
                 np.array(inertia.platform_com, float),
-                np.diag(np.array(inertia.platform_inertia, float)),
+                inertia.platform_inertia_matrix(),
             ),
             pin.SE3.Identity(),
         )
@@ -347,7 +369,7 @@ class Prs3Pinocchio:
         return res
 
     def configuration(self, r, R, q_a, s3) -> np.ndarray:
-        """Tree configuration (19,) from the closed-form positions."""
+        """Tree configuration (13,) from the closed-form positions (rod angles from s3_i)."""
         q = np.empty(self.model.nq)
         q[0:3] = r
         q[3:7] = pin.Quaternion(np.asarray(R)).coeffs()  # x, y, z, w
