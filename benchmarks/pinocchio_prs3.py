@@ -5,25 +5,26 @@ compared against: the Sprint Z3 3-PRS as a Pinocchio tree (free-flyer platform,
 three prismatic-revolute limbs) with three CONTACT_3D loop closures at the
 spherical joints (model in tests/oracles/pinocchio_prs3.py).  Two figures:
 
-* ``core``: per sample, given a consistent tree state (q, v, a) prepared
-  beforehand (by the end-to-end run, untimed here): ``computeJointJacobians``, the constraint frames
-  (``RigidConstraintModel.calc``), ``getConstraintsJacobian``, RNEA, and the
-  12 x 12 solve K^T (lambda, tau) = RNEA for the actuator forces tau and the
-  constraint forces lambda.  This is "RNEA plus the solve for actuator and
-  constraint forces", the part Pinocchio itself does.
-* ``end_to_end``: from the platform motion (g, g_dot, g_ddot) like parakin's API:
-  closed-form IK and its AD rates for all samples at once (CasADi ``map``), then
-  per sample the tree configuration, J_c, the velocity and acceleration solves
-  with Pinocchio's constraint drift, RNEA and the force solve (one inverse of
-  K reused for the three solves); it also stores each state for the core run
-  (three row copies, a few percent of its time).
+* ``core``: given consistent tree states (q, v, a) (prepared by the end-to-end
+  run, untimed here): per sample ``computeJointJacobians``, the constraint
+  frames (``RigidConstraintModel.calc``), ``getConstraintsJacobian`` and RNEA;
+  then one batched NumPy solve of K^T (lambda, tau) = RNEA (12 x 12 per sample)
+  for the actuator forces tau and the constraint forces lambda.  This is "RNEA
+  plus the solve for actuator and constraint forces", the part Pinocchio does.
+* ``end_to_end``: from the platform motion (g, g_dot, g_ddot) like parakin's
+  API: closed-form IK and its AD rates for all samples at once (CasADi ``map``),
+  the tree configurations, J_c and one batched inverse of K = [J_c; S] reused
+  for the velocity, acceleration and force solves, Pinocchio's constraint drift
+  (classical accelerations at a = 0), RNEA.
 
 Fastest honest way available from Python: model, data and buffers built once
-and reused; no input validation or singularity check in the timed loop (the
-workspace samples are regular, cond(K) < 1e2); single thread.  Pinocchio has
-no batched Python API for these algorithms, so each sample costs a handful of
-binding calls (~1 us each) plus NumPy's small-matrix overhead: the figure
-measures Pinocchio as a Python user gets it, not its C++ core alone.
+and reused; Pinocchio has no batched Python API for these algorithms, so each
+Pinocchio step is one pass of binding calls over the samples (~1 us per call)
+and every small-matrix operation is batched in NumPy over the chunk; no input
+validation or singularity check in the timed code (the workspace samples are
+regular, cond(K) < 1e2); single thread.  The figures measure Pinocchio as a
+Python user gets it, not its C++ core alone.  Both paths are checked against
+each other and against the oracle's validated per-sample computation (untimed).
 
 Run ``python benchmarks/pinocchio_prs3.py [N]`` to print the figures; this
 module never asserts on timings.
@@ -50,7 +51,8 @@ from oracles.pinocchio_prs3 import Prs3Pinocchio  # noqa: E402
 
 __all__ = ["Timing", "workspace_samples", "time_inverse_dynamics"]
 
-#: Samples per timed pass: bounds the memory of the stored states (~60 MB per 1e5)
+#: Samples per timed pass: bounds the memory of the batched 12 x 12 matrices and states
+#: (~0.4 GB for 1e5)
 #: while keeping the per-pass overhead negligible.
 CHUNK = 100_000
 
@@ -77,63 +79,77 @@ def workspace_samples(n, seed=0):
     return g, rng.uniform(-1, 1, (n, 3)), rng.uniform(-5, 5, (n, 3))
 
 
-def _core(o: Prs3Pinocchio, Q, V, A, out):
+def _constraint_jacobians(o: Prs3Pinocchio, Q, K):
+    """K[k, :9] = J_c(Q[k]) (Pinocchio), one pass over the samples."""
     model, data = o.model, o.data
     cms, cds = o.constraints, o.constraint_datas
     pairs = list(zip(cms, cds))
-    K = np.vstack([np.zeros((9, model.nv)), o.S])
-    solve, jacobians, constraints_jacobian, rnea = (
-        np.linalg.solve,
-        pin.computeJointJacobians,
-        pin.getConstraintsJacobian,
-        pin.rnea,
-    )
+    jacobians, constraints_jacobian = pin.computeJointJacobians, pin.getConstraintsJacobian
     for k in range(Q.shape[0]):
-        q = Q[k]
-        jacobians(model, data, q)
+        jacobians(model, data, Q[k])
         for cm, cd in pairs:
             cm.calc(model, data, cd)
-        K[:9] = constraints_jacobian(model, data, cms, cds)
-        out[k] = solve(K.T, rnea(model, data, q, V[k], A[k]))
+        K[k, :9] = constraints_jacobian(model, data, cms, cds)
 
 
-def _end_to_end(o: Prs3Pinocchio, g, gd, gdd, out, Q, V, A):
+def _rnea(o: Prs3Pinocchio, Q, V, A):
+    model, data, rnea = o.model, o.data, pin.rnea
+    tau = np.empty((Q.shape[0], model.nv))
+    for k in range(Q.shape[0]):
+        tau[k] = rnea(model, data, Q[k], V[k], A[k])
+    return tau
+
+
+def _core(o: Prs3Pinocchio, Q, V, A):
+    """(lambda, tau) (n, 12) from prepared states: Pinocchio per sample, one batched solve."""
+    n, nv = Q.shape[0], o.model.nv
+    K = np.empty((n, nv, nv))
+    K[:, 9:] = o.S
+    _constraint_jacobians(o, Q, K)
+    tau = _rnea(o, Q, V, A)
+    return np.linalg.solve(np.swapaxes(K, 1, 2), tau[..., None])[..., 0]
+
+
+def _end_to_end(o: Prs3Pinocchio, g, gd, gdd):
+    """(lambda, tau) (n, 12) and the states (Q, V, A) from the platform motion.
+
+    Stages, each one pass over the samples (Pinocchio per sample, NumPy batched):
+    closed form and AD rates (CasADi map) -> configurations -> J_c and inv(K) ->
+    v -> drift (Pinocchio classical accelerations at a = 0) -> a -> RNEA -> forces.
+    """
     model, data = o.model, o.data
-    cms, cds = o.constraints, o.constraint_datas
-    pairs = list(zip(cms, cds))
     n, nv = g.shape[0], model.nv
     kin = o.kinematics.map(n, "serial")(g.T, gd.T, gdd.T)
-    names = o.kinematics.name_out()
-    cf = {name: np.asarray(val) for name, val in zip(names, kin)}
-    # map stacks each sample's (3, 3) outputs side by side: (3, 3 n)
+    cf = {name: np.asarray(val) for name, val in zip(o.kinematics.name_out(), kin)}
+    # map stacks each sample's (3, 3) outputs side by side: (3, 3 n) -> (n, 3, 3)
     s3 = cf["s3"].reshape(3, n, 3).transpose(1, 0, 2)
     Rs = cf["R"].reshape(3, n, 3).transpose(1, 0, 2)
-    q_a, q_ad, q_add, r = cf["q_a"].T, cf["q_a_dot"].T, cf["q_a_ddot"].T, cf["r"].T
-    K = np.vstack([np.zeros((9, nv)), o.S])
-    rhs = np.zeros(nv)
+    Q = np.empty((n, model.nq))
+    Q[:, 0:3] = cf["r"].T
+    quat = pin.Quaternion
+    for k in range(n):
+        Q[k, 3:7] = quat(Rs[k]).coeffs()
+    # rod angles as in Prs3Pinocchio.configuration: s3 = cos(alpha) e_z - sin(alpha) u_i
+    Q[:, o.idx_q[:, 0]] = cf["q_a"].T
+    Q[:, o.idx_q[:, 1]] = np.arctan2(-np.einsum("nij,ij->ni", s3, np.array(o.u)), s3[:, :, 2])
+    K = np.empty((n, nv, nv))
+    K[:, 9:] = o.S
+    _constraint_jacobians(o, Q, K)
+    Kinv = np.linalg.inv(K)  # one inverse for the three solves (cond(K) < 1e2 here)
+    rhs = np.zeros((n, nv))
+    rhs[:, 9:] = cf["q_a_dot"].T
+    V = np.einsum("nij,nj->ni", Kinv, rhs)
     zero = np.zeros(nv)
     lwa = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
-    acc = pin.getFrameClassicalAcceleration
-    ends = [(o.platform, o.platform_points[i], o.rods[i]) for i in range(3)]
+    acc, fk = pin.getFrameClassicalAcceleration, pin.forwardKinematics
+    ends = [(3 * i, o.platform, o.platform_points[i], o.rods[i]) for i in range(3)]
     for k in range(n):
-        q = o.configuration(r[k], Rs[k], q_a[k], s3[k])
-        pin.computeJointJacobians(model, data, q)
-        for cm, cd in pairs:
-            cm.calc(model, data, cd)
-        K[:9] = pin.getConstraintsJacobian(model, data, cms, cds)
-        Kinv = np.linalg.inv(K)
-        rhs[:9] = 0.0
-        rhs[9:] = q_ad[k]
-        v = Kinv @ rhs
-        pin.forwardKinematics(model, data, q, v, zero)
-        for i, (plat, point, rod) in enumerate(ends):
-            rhs[3 * i : 3 * i + 3] = (
-                acc(model, data, rod, o.rod_end, lwa).linear - acc(model, data, plat, point, lwa).linear
-            )
-        rhs[9:] = q_add[k]
-        a = Kinv @ rhs
-        out[k] = Kinv.T @ pin.rnea(model, data, q, v, a)
-        Q[k], V[k], A[k] = q, v, a  # the core's input states
+        fk(model, data, Q[k], V[k], zero)
+        for j, plat, point, rod in ends:  # -drift: rod end minus platform point
+            rhs[k, j : j + 3] = acc(model, data, rod, o.rod_end, lwa).linear - acc(model, data, plat, point, lwa).linear
+    rhs[:, 9:] = cf["q_a_ddot"].T
+    A = np.einsum("nij,nj->ni", Kinv, rhs)
+    return np.einsum("nji,nj->ni", Kinv, _rnea(o, Q, V, A)), (Q, V, A)
 
 
 def time_inverse_dynamics(n: int, seed: int = 0) -> Timing:
@@ -159,28 +175,23 @@ def time_inverse_dynamics(n: int, seed: int = 0) -> Timing:
     o = Prs3Pinocchio()
     o.set_gravity((0.0, 0.0, -9.81))
     g, gd, gdd = workspace_samples(n, seed)
-    m = min(n, CHUNK)
-    Q, V, A = np.empty((m, o.model.nq)), np.empty((m, o.model.nv)), np.empty((m, o.model.nv))
-    out_e2e, out = np.empty((m, o.model.nv)), np.empty((m, o.model.nv))
     w = min(n, 100)  # warm-up (allocations, caches)
-    _end_to_end(o, g[:w], gd[:w], gdd[:w], out_e2e, Q, V, A)
-    _core(o, Q[:w], V, A, out)
+    _core(o, *_end_to_end(o, g[:w], gd[:w], gdd[:w])[1])
     wall = cpu = wall2 = cpu2 = 0.0
     for lo in range(0, n, CHUNK):
         sl = slice(lo, min(n, lo + CHUNK))
-        k = sl.stop - sl.start
         c0, t0 = time.process_time(), time.perf_counter()
-        _end_to_end(o, g[sl], gd[sl], gdd[sl], out_e2e, Q, V, A)
+        out_e2e, states = _end_to_end(o, g[sl], gd[sl], gdd[sl])
         wall2, cpu2 = wall2 + time.perf_counter() - t0, cpu2 + time.process_time() - c0
         c0, t0 = time.process_time(), time.perf_counter()
-        _core(o, Q[:k], V, A, out)
+        out = _core(o, *states)
         wall, cpu = wall + time.perf_counter() - t0, cpu + time.process_time() - c0
         # Both paths solve the same equations: a wrong fast path must not be timed silently.
-        if not np.allclose(out[:k], out_e2e[:k], rtol=1e-9, atol=1e-6):
+        if not np.allclose(out, out_e2e, rtol=1e-9, atol=1e-6):
             raise RuntimeError("end-to-end and core Pinocchio results disagree")
-        for j in range(min(k, 10)):  # ... and the fast path is the validated oracle's computation
+        for j in range(min(out.shape[0], 10)):  # ... and they are the validated oracle's computation
             ref = o.inverse_dynamics(g[lo + j], gd[lo + j], gdd[lo + j])
-            if not np.allclose(out_e2e[j, 9:], ref.force, rtol=1e-10, atol=1e-8):
+            if not np.allclose(out[j, 9:], ref.force, rtol=1e-10, atol=1e-8):
                 raise RuntimeError(f"benchmark path disagrees with the oracle at sample {lo + j}")
     return Timing(n, n / wall, cpu, wall, n / wall2, cpu2, wall2)
 
