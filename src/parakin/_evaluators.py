@@ -14,6 +14,16 @@ Three backends evaluate the same generated programs:
     ``~/.cache/parakin``) and called through ctypes directly on NumPy buffers.
     Compilation happens at the first call, never at import.
 
+What is loaded is what was verified.  Every generated file a backend reads
+is compared with its sha256 in MANIFEST.json, and the bytes compared are the
+bytes used: ``numpy_<name>.py`` (and the package marker ``__init__.py``) for
+'numpy', compiled here from those bytes and never imported (so no
+``__pycache__`` file and no package ``__init__`` runs); each
+``casadi/<name>_<f>.casadi`` for 'casadi'; ``<name>_kernels.c`` for 'c',
+whose compiled library is hashed in turn (see :func:`compile_c`).  The other
+listed files (headers, CasADi's C, PAPER_CHECK.md) are never loaded;
+:func:`check_files` checks all of them (``parakin info`` reports it).
+
 All backends take sample-major arrays ``(n,) + port shape`` and return the
 same; :mod:`parakin.prs3` does the validation and reshaping.
 """
@@ -22,21 +32,25 @@ from __future__ import annotations
 
 import ctypes
 import hashlib
-import importlib
+import importlib.util
 import json
 import os
 import shutil
 import subprocess
 import sys
-import tempfile
 import threading
+import types
 from functools import cache
-from importlib import resources
 from pathlib import Path
+from typing import NamedTuple
 
 import numpy as np
 
+from . import _cache
+from ._cache import cache_dir
 from .errors import CompilerUnavailableError, GeneratedArtifactError
+
+__all__ = ["BACKENDS", "cache_dir", "check_files", "compile_c", "evaluate", "manifest", "signature"]
 
 BACKENDS = ("numpy", "casadi", "c")
 NUMPY_CHUNK = 8192  # samples per NumPy chunk: 64 kB temporaries stay in L2 (measured optimum)
@@ -49,28 +63,48 @@ def _package(mechanism: str) -> str:
     return f"parakin._generated.{mechanism}"
 
 
-def _root(mechanism: str):
+def _is_folder(mechanism: str) -> bool:
+    return os.sep in mechanism or "/" in mechanism
+
+
+def _root(mechanism: str) -> Path:
     """Folder of a mechanism's generated files: a built-in name (package
-    parakin._generated.<name>) or the path of a folder written by derive/."""
-    if os.sep in mechanism or "/" in mechanism:
+    parakin._generated.<name>) or the path of a folder written by derive/.
+
+    The built-in folder is located without importing the package, so none of
+    its files runs before it is verified."""
+    if _is_folder(mechanism):
         return Path(mechanism)
-    return resources.files(_package(mechanism))
+    parent, _, leaf = _package(mechanism).rpartition(".")
+    try:
+        spec = importlib.util.find_spec(parent)
+    except (ImportError, ValueError):
+        spec = None
+    locations = list(spec.submodule_search_locations or []) if spec is not None else []
+    for loc in locations:
+        if (Path(loc) / leaf).is_dir():
+            return Path(loc) / leaf
+    raise GeneratedArtifactError(
+        f"generated evaluators for {mechanism!r} are missing (no folder {leaf} in package {parent}); "
+        "run `make regenerate` (or reinstall parakin)"
+    )
 
 
 def _name(mechanism: str) -> str:
     """The mechanism's name (file and symbol prefix)."""
-    return Path(mechanism).name if (os.sep in mechanism or "/" in mechanism) else mechanism
+    return Path(mechanism).name if _is_folder(mechanism) else mechanism
 
 
 @cache
 def manifest(mechanism: str = "prs3") -> dict:
     """The MANIFEST.json written by derive/ (signatures, op counts, hashes)."""
     try:
-        text = _root(mechanism).joinpath("MANIFEST.json").read_text()
+        text = (_root(mechanism) / "MANIFEST.json").read_text(encoding="utf-8")
         data = json.loads(text)
-        data["signatures"]  # noqa: B018 - presence check
+        if not isinstance(data.get("signatures"), dict) or not isinstance(data.get("files"), dict):
+            raise KeyError("signatures/files")
         return data
-    except (ModuleNotFoundError, FileNotFoundError, json.JSONDecodeError, KeyError) as exc:
+    except (OSError, ValueError, KeyError, AttributeError) as exc:  # ValueError: bad JSON or UTF-8
         raise GeneratedArtifactError(
             f"generated evaluators for {mechanism!r} are missing or corrupt "
             f"({type(exc).__name__}: {exc}); run `make regenerate` (or reinstall parakin)"
@@ -93,10 +127,10 @@ def _verified_bytes(mechanism: str, rel: str) -> bytes:
     """File content, checked against the manifest's sha256."""
     expected = manifest(mechanism)["files"].get(f"{_name(mechanism)}/{rel}")
     try:
-        data = _root(mechanism).joinpath(rel).read_bytes()
-    except (FileNotFoundError, ModuleNotFoundError):
+        data = (_root(mechanism) / rel).read_bytes()
+    except OSError:
         raise GeneratedArtifactError(
-            f"generated file {_name(mechanism)}/{rel} is missing; run `make regenerate`"
+            f"generated file {_name(mechanism)}/{rel} is missing or unreadable; run `make regenerate`"
         ) from None
     if expected is None or hashlib.sha256(data).hexdigest() != expected:
         raise GeneratedArtifactError(
@@ -106,19 +140,48 @@ def _verified_bytes(mechanism: str, rel: str) -> bytes:
     return data
 
 
+def check_files(mechanism: str = "prs3") -> list[str]:
+    """Every file MANIFEST.json lists, compared with its sha256.
+
+    Returns
+    -------
+    problems : list of str
+        One line per missing or differing file (empty: all match)."""
+    prefix = f"{_name(mechanism)}/"
+    problems = []
+    for rel in sorted(manifest(mechanism)["files"]):
+        if not rel.startswith(prefix) or ".." in Path(rel).parts:
+            problems.append(f"{rel}: not a file of {_name(mechanism)}")
+            continue
+        try:
+            _verified_bytes(mechanism, rel[len(prefix):])
+        except GeneratedArtifactError as exc:
+            problems.append(str(exc))
+    return problems
+
+
 # --- NumPy --------------------------------------------------------------------
 @cache
 def _numpy_module(mechanism: str):
+    """The generated NumPy module, compiled from the verified source bytes.
+
+    Never imported: an import would run the package's ``__init__.py`` and
+    prefer a ``__pycache__/*.pyc`` whose content nobody checked."""
     name = _name(mechanism)
+    if f"{name}/__init__.py" in manifest(mechanism)["files"]:
+        _verified_bytes(mechanism, "__init__.py")  # the package marker, part of the Python code
     source = _verified_bytes(mechanism, f"numpy_{name}.py")
+    path = _root(mechanism) / f"numpy_{name}.py"
+    qualname = (f"parakin_generated_{name}_{hashlib.sha256(source).hexdigest()[:12]}" if _is_folder(mechanism)
+                else f"{_package(mechanism)}.numpy_{name}")
     try:
-        if os.sep in mechanism or "/" in mechanism:  # a folder written by derive/ for a description file
-            module = type(sys)(f"parakin_generated_{name}_{hashlib.sha256(source).hexdigest()[:12]}")
-            exec(compile(source, str(Path(mechanism) / f"numpy_{name}.py"), "exec"), module.__dict__)
-            return module
-        return importlib.import_module(f"{_package(mechanism)}.numpy_{name}")
+        code = compile(source, str(path), "exec", dont_inherit=True)
+        module = types.ModuleType(qualname)
+        module.__file__ = str(path)
+        exec(code, module.__dict__)
+        return module
     except Exception as exc:  # a syntax error in a corrupt file, say
-        raise GeneratedArtifactError(f"cannot import the generated NumPy module: {exc}") from None
+        raise GeneratedArtifactError(f"cannot load the generated NumPy module {path}: {exc}") from None
 
 
 def _call_numpy(mechanism, name, inputs, geometry, n):
@@ -141,11 +204,11 @@ def _casadi_function(mechanism, name):
     import casadi as ca
 
     rel = f"casadi/{_name(mechanism)}_{name}.casadi"
-    _verified_bytes(mechanism, rel)
+    data = _verified_bytes(mechanism, rel)
     try:
-        with resources.as_file(_root(mechanism).joinpath(rel)) as path:
-            f = ca.Function.load(str(path))
-        if f.is_null():
+        # the verified bytes themselves (Function.load would read the file again)
+        f = ca.StringDeserializer(data.decode("ascii")).unpack()
+        if not isinstance(f, ca.Function) or f.is_null():
             raise RuntimeError("empty Function")
         return f
     except Exception as exc:
@@ -202,14 +265,6 @@ def _c_flags() -> tuple[str, ...]:
 C_FLAGS = _c_flags()
 
 
-def cache_dir() -> Path:
-    base = os.environ.get("PARAKIN_CACHE_DIR")
-    if base:
-        return Path(base)
-    xdg = os.environ.get("XDG_CACHE_HOME")
-    return (Path(xdg) if xdg else Path.home() / ".cache") / "parakin"
-
-
 def find_compiler() -> str:
     for cand in (os.environ.get("CC"), "cc", "gcc", "clang"):
         if cand and shutil.which(cand):
@@ -241,42 +296,158 @@ def _compiler_id(cc: str) -> str:
         return cc
 
 
+class _Library(NamedTuple):
+    lib: ctypes.CDLL
+    path: Path  # the verified file in the cache
+
+
+_MEMFDS: list[int] = []  # kept open: glibc identifies a loaded library by its path name
+
+
+def _dlopen(data: bytes, lib_path: Path) -> ctypes.CDLL:
+    """Load the library from the verified bytes ``data``.
+
+    On Linux the bytes go into an anonymous in-memory file first, so what is
+    mapped is exactly what was hashed: a cache file truncated or replaced
+    afterwards (SIGBUS for a mapped file) cannot affect this process."""
+    if hasattr(os, "memfd_create"):
+        fd = -1
+        try:
+            fd = os.memfd_create(lib_path.name, os.MFD_CLOEXEC)
+            view = memoryview(data)
+            while view:
+                view = view[os.write(fd, view):]
+            lib = ctypes.CDLL(f"/proc/self/fd/{fd}")
+            _MEMFDS.append(fd)
+            return lib
+        except OSError:  # no memfd or /proc (a container), noexec memfds: load the file itself
+            if fd >= 0:
+                os.close(fd)
+    return ctypes.CDLL(str(lib_path))
+
+
+def _library_record(lib_path: Path) -> Path:
+    return lib_path.with_suffix(".json")
+
+
+def _verified_library(lib_path: Path, source_sha: str) -> bytes | None:
+    """The cached library's bytes if its record says they were built from
+    ``source_sha`` and still hash to what was built; else None."""
+    try:
+        record = json.loads(_library_record(lib_path).read_text(encoding="utf-8"))
+        data = lib_path.read_bytes()
+    except (OSError, ValueError):
+        return None
+    if not isinstance(record, dict) or record.get("source_sha256") != source_sha:
+        return None
+    if record.get("library_sha256") != hashlib.sha256(data).hexdigest():
+        return None
+    return data
+
+
+def _compile_error(cc: str, proc: subprocess.CompletedProcess) -> CompilerUnavailableError:
+    lines = [ln.strip() for ln in (proc.stderr or "").splitlines() if ln.strip()]
+    errors = [ln for ln in lines if "error" in ln.lower()] or lines[-1:]
+    detail = " | ".join(errors[:3])[:400] or "no message"
+    return CompilerUnavailableError(
+        f"compiling the generated C kernels with {cc} failed (exit status {proc.returncode}): {detail}; "
+        "set CC to a working C compiler, or use backend='numpy'"
+    )
+
+
+def _build_library(cc: str, source: bytes, source_sha: str, lib_path: Path) -> None:
+    """Compile ``source`` into ``lib_path``; its record is written last, so a
+    library without a (matching) record is never used."""
+    folder = lib_path.parent
+    _cache.remove_stale_builds(folder)
+    tmp = _cache.build_folder(folder)
+    try:
+        try:
+            _library_record(lib_path).unlink(missing_ok=True)  # from here the old library is invalid
+            src = tmp / "kernels.c"
+            src.write_bytes(source)
+        except OSError as exc:
+            raise _cache.cache_error(folder, exc, "write to") from None
+        tmp_lib = tmp / "kernels.so"
+        try:
+            proc = subprocess.run([cc, *C_FLAGS, str(src), "-o", str(tmp_lib), "-lm"],
+                                  capture_output=True, text=True)
+        except OSError as exc:
+            raise CompilerUnavailableError(f"cannot run the C compiler {cc}: {exc.strerror or exc}; "
+                                           "set CC to a working C compiler, or use backend='numpy'") from None
+        if proc.returncode != 0:
+            raise _compile_error(cc, proc)
+        if not tmp_lib.is_file() or tmp_lib.stat().st_size == 0:
+            raise CompilerUnavailableError(
+                f"the C compiler {cc} exited 0 but wrote no library; set CC to a working C compiler, "
+                "or use backend='numpy'")
+        try:
+            data = tmp_lib.read_bytes()
+            os.replace(tmp_lib, lib_path)  # atomic: other processes see a whole file
+            record = {"format": 1, "source_sha256": source_sha, "library_sha256": hashlib.sha256(data).hexdigest(),
+                      "compiler": _compiler_id(cc), "flags": list(C_FLAGS)}
+            _cache.write_file_atomically(_library_record(lib_path), (json.dumps(record, indent=1) + "\n").encode(),
+                                         tmp)
+        except OSError as exc:
+            raise _cache.cache_error(folder, exc, "write to") from None
+    finally:
+        shutil.rmtree(tmp, ignore_errors=True)
+
+
 @cache
-def _c_library(mechanism: str):
+def _c_library(mechanism: str) -> _Library:
+    """The compiled kernels of ``mechanism``, verified and loaded.
+
+    The cache holds ``<name>_kernels_<key>.so`` (``key``: hash of the source,
+    compiler, CPU and flags) and its record ``<name>_kernels_<key>.json``
+    with the sha256 of the source it was built from and of the library.  A
+    library whose record is missing or does not match is rebuilt once; if the
+    rebuilt one does not match either, :class:`GeneratedArtifactError`."""
     source = _verified_bytes(mechanism, f"{_name(mechanism)}_kernels.c")
+    source_sha = hashlib.sha256(source).hexdigest()
     cc = find_compiler()
     key = hashlib.sha256(
         source + "\0".join((_compiler_id(cc), _cpu_id()) + C_FLAGS).encode() + sys.platform.encode()
     ).hexdigest()[:20]
-    lib_path = cache_dir() / f"{_name(mechanism)}_kernels_{key}.so"
+    folder = cache_dir()
+    lib_path = folder / f"{_name(mechanism)}_kernels_{key}.so"
     with _lock:
-        if not lib_path.exists():
-            lib_path.parent.mkdir(parents=True, exist_ok=True)
-            with tempfile.TemporaryDirectory(dir=lib_path.parent) as tmp:
-                src = Path(tmp) / "kernels.c"
-                src.write_bytes(source)
-                tmp_lib = Path(tmp) / "kernels.so"
-                proc = subprocess.run([cc, *C_FLAGS, str(src), "-o", str(tmp_lib), "-lm"],
-                                      capture_output=True, text=True)
-                if proc.returncode != 0:
-                    raise CompilerUnavailableError(
-                        f"compiling the generated C kernels with {cc} failed:\n{proc.stderr[-2000:]}"
-                    )
-                os.replace(tmp_lib, lib_path)  # atomic: concurrent processes see a whole file
+        data = _verified_library(lib_path, source_sha)  # a read-only cache with a good library is fine
+        if data is None:
+            _cache.ensure_folder(folder)
+            with _cache.locked(folder, lib_path.name):
+                data = _verified_library(lib_path, source_sha)  # another process may have built it meanwhile
+                if data is None:
+                    _build_library(cc, source, source_sha, lib_path)
+                    data = _verified_library(lib_path, source_sha)
+            if data is None:
+                raise GeneratedArtifactError(
+                    f"the compiled C kernels {lib_path} do not match their record {_library_record(lib_path).name} "
+                    "even after a rebuild (is another program writing the cache?); set PARAKIN_CACHE_DIR to a "
+                    "private folder")
     try:
-        return ctypes.CDLL(str(lib_path))
+        return _Library(_dlopen(data, lib_path), lib_path)
     except OSError as exc:
-        raise GeneratedArtifactError(f"cannot load the compiled kernels {lib_path}: {exc}") from None
+        raise GeneratedArtifactError(f"cannot load the compiled kernels {lib_path}: {exc}; delete it to rebuild "
+                                     "it") from None
 
 
 def compile_c(mechanism: str = "prs3") -> Path:
-    """Compile (or find in the cache) the C kernels; returns the library path."""
-    return Path(_c_library(mechanism)._name)
+    """Compile (or find in the cache) the C kernels; returns the library path.
+
+    Raises
+    ------
+    CompilerUnavailableError
+        No C compiler, or it fails (or exits 0 without writing the library).
+    GeneratedArtifactError
+        The cache folder cannot be written (a file, read-only, full), or the
+        library does not match its record even after a rebuild."""
+    return _c_library(mechanism).path
 
 
 @cache
 def _c_function(mechanism, name):
-    lib = _c_library(mechanism)
+    lib = _c_library(mechanism).lib
     fn = getattr(lib, f"parakin_{_name(mechanism)}_{name}")
     sig = signature(name, mechanism)
     fn.restype = None

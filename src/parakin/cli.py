@@ -446,6 +446,9 @@ def info(args) -> int:
     print(f"coordinates: {', '.join(mech.coordinates)}; parameters: {', '.join(mech.parameters)}; "
           f"limbs: {', '.join(mech.limb_names)}; f = {mech.f}, N = {mech.N}")
     print(f"inputs digest sha256:{man['inputs_digest'][:16]}...; C cache: {ev.cache_dir()}")
+    problems = ev.check_files(mech.key)
+    print(f"generated files: {len(man['files'])} listed in MANIFEST.json, "
+          + ("all match their sha256" if not problems else f"{len(problems)} do not: " + "; ".join(problems)))
     print(f"{'evaluator':28s} {'ops':>6s}  inputs -> outputs")
     for name, sig in man["signatures"].items():
         ins = ", ".join(n for n, _ in sig["inputs"])

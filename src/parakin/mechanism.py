@@ -38,7 +38,6 @@ from __future__ import annotations
 import math
 import os
 import shutil
-import tempfile
 import tomllib
 from functools import cached_property
 from pathlib import Path
@@ -123,26 +122,42 @@ class Parameters:
 
 
 def _generated_for(spec: MechanismSpec) -> str:
-    """Evaluators of a description file, generated once into the cache."""
+    """Evaluators of a description file, generated once into the cache.
+
+    Raises
+    ------
+    GeneratedArtifactError
+        SymPy (the ``derive`` extra) is not installed, or the cache folder
+        cannot be written; one line saying what to do."""
     try:
         from parakin.derive.__main__ import generate, inputs_digest
+
+        digest = inputs_digest(spec.text)  # imports SymPy (its version is part of the digest)
     except ImportError as exc:
+        missing = getattr(exc, "name", None) or str(exc)
         raise GeneratedArtifactError(
-            f"generating evaluators for {spec.source} needs SymPy (pip install 'parakin[derive]'): {exc}"
+            f"{spec.source} is a description file: deriving its evaluators needs SymPy, which is not installed "
+            f"({missing}); pip install 'parakin[derive]'"
         ) from None
-    digest = inputs_digest(spec.text)
-    base = ev.cache_dir() / "mechanisms" / f"{spec.name}-{digest[:16]}"
+    folder = ev.cache_dir() / "mechanisms"
+    base = folder / f"{spec.name}-{digest[:16]}"
     target = base / spec.name
     if not (target / "MANIFEST.json").exists():
-        base.parent.mkdir(parents=True, exist_ok=True)
-        tmp = Path(tempfile.mkdtemp(dir=base.parent, prefix=f".{spec.name}-"))
+        from . import _cache
+
+        _cache.ensure_folder(folder)
+        _cache.remove_stale_builds(folder)  # left by a derivation that was killed
+        tmp = _cache.build_folder(folder)
         try:
-            generate(spec, tmp, progress=lambda *a: None)
+            try:
+                generate(spec, tmp, progress=lambda *a: None)
+            except OSError as exc:
+                raise _cache.cache_error(folder, exc, "write to") from None
             try:
                 os.replace(tmp, base)  # atomic; fails if another process won the race
-            except OSError:
+            except OSError as exc:
                 if not (target / "MANIFEST.json").exists():
-                    raise
+                    raise _cache.cache_error(folder, exc, "write to") from None
         finally:
             shutil.rmtree(tmp, ignore_errors=True)  # gone already when the rename succeeded
     return str(target)
