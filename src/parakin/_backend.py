@@ -191,7 +191,14 @@ def as_real_array(x, name: str, func: str, expected: str) -> np.ndarray:
 
     Integers are converted; booleans, complex numbers, strings, objects, NaN
     and infinity are refused (a NaN that propagates silently is worse than an
-    error)."""
+    error), and so are NumPy masked arrays (their mask would be lost) and
+    extended-precision values beyond the float64 range (refused before the
+    cast, which would warn and give infinity)."""
+    if isinstance(x, np.ma.MaskedArray):  # np.asarray would drop the mask and use the hidden values
+        raise ValueError(
+            f"{func}: {name} is a numpy masked array, whose mask parakin would ignore: pass a plain array "
+            f"of shape {expected} (np.ma.filled(x, value), or without the masked samples)"
+        )
     try:
         arr = np.asarray(x)
     except Exception as exc:  # ragged nested lists and the like
@@ -199,6 +206,15 @@ def as_real_array(x, name: str, func: str, expected: str) -> np.ndarray:
     if arr.dtype.kind in "iu":
         arr = arr.astype(float)
     elif arr.dtype.kind == "f":
+        if arr.dtype.itemsize > 8:  # longdouble: finite values beyond the float64 range
+            with np.errstate(over="ignore", invalid="ignore"):
+                big = np.isfinite(arr) & (np.abs(arr) > np.finfo(np.float64).max)
+            if big.any():
+                raise ValueError(
+                    f"{func}: {name} has {int(big.sum())} value(s) beyond the float64 range "
+                    f"(|x| > 1.8e308, e.g. {np.format_float_scientific(arr[big].flat[0], precision=2, unique=False)}); "
+                    "parakin computes in float64"
+                )
         arr = arr.astype(float, copy=False)
     else:
         raise ValueError(

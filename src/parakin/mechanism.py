@@ -543,23 +543,37 @@ class Mechanism:
         batch, flat = self._prepare("conditioning", {"g": (g, len(self.coordinates))})
         n = math.prod(batch)
         out = ev.evaluate("jacobian", flat, geo, n, backend, self.key)
-        diag = {k: out[k] for k in ("min_reach",) if k in out}
-        valid = self._validity("conditioning", diag, flat, batch, geo, 0.0, ("reach",), errors)
+        # J itself goes through the overflow check: a non-finite J is overflow, not a singularity
+        checked = {k: out[k] for k in ("min_reach", "J") if k in out}
+        valid = self._validity("conditioning", checked, flat, batch, geo, 0.0, ("reach",), errors)
         d_c = np.array([1, 1, 1, 1 / L, 1 / L, 1 / L])
-        J = np.where(valid[:, None, None], out["J"], 0.0) * d_c
         d_r = np.ones((n, self.N, 1))
         for r, lb in enumerate(lb for lb in self.spec.limbs if lb.actuated):
             if lb.actuated_type != "P":
                 d_r[:, r] = L
         with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
-            d_r[:, self.f:] = 1 / np.linalg.norm(J[:, self.f:, :], axis=2, keepdims=True)
+            J = np.where(valid[:, None, None], out["J"], 0.0) * d_c
+            norms = np.linalg.norm(J[:, self.f:, :], axis=2, keepdims=True)
+            # a vanishing constraint wrench is a singularity (cond = inf); everything
+            # else that is not finite below is overflow of finite inputs
+            vanishing = (norms == 0).any(axis=(1, 2))
+            d_r[:, self.f:] = np.where(norms > 0, 1 / np.where(norms > 0, norms, 1.0), 1.0)
             Js = J * d_r
-        finite = np.isfinite(Js).all(axis=(1, 2))
-        cond = np.full(n, np.inf)
-        if finite.any():
-            s = np.linalg.svd(Js[finite], compute_uv=False)
-            with np.errstate(divide="ignore", invalid="ignore"):
-                cond[finite] = np.where(s[:, -1] > 0, s[:, 0] / s[:, -1], np.inf)
+            overflow = valid & ~(np.isfinite(Js).all(axis=(1, 2)) & np.isfinite(norms).all(axis=(1, 2)))
+            cond = np.full(n, np.inf)
+            ok = valid & ~overflow & ~vanishing
+            if ok.any():
+                s = np.linalg.svd(Js[ok], compute_uv=False)
+                cond[ok] = np.where(s[:, -1] > 0, s[:, 0] / s[:, -1], np.inf)
+                overflow[ok] |= ~np.isfinite(s[:, 0])
+        if overflow.any():
+            k = int(np.flatnonzero(overflow)[0])
+            if errors == "raise":
+                biggest = float(np.max(np.abs(flat["g"][k])))
+                raise ValueError(
+                    f"conditioning: the unit-scaled J overflows (is not finite) at {self._sample(batch, k)}: the "
+                    f"inputs, up to {biggest:.3g} in magnitude there, are too large to evaluate in double precision")
+            valid = valid & ~overflow
         cond[~valid] = np.nan
         return self._result(cond.reshape(batch), valid.reshape(batch), errors)
 
