@@ -2,16 +2,22 @@
 ``parakin forward`` (forward position kinematics), ``parakin info``, ``parakin compile``.
 
 Exit status: 0 success; 2 bad options or input (one-line message, nothing
-written); 1 an unexpected internal error.
+written); 130 / 143 interrupted by SIGINT (Ctrl-C) / SIGTERM (one line;
+nothing written, the cache left consistent); 1 an unexpected internal error.
 """
 
 from __future__ import annotations
 
 import argparse
+import contextlib
+import difflib
+import errno
+import hashlib
 import json
 import math
 import os
 import re
+import signal
 import sys
 import tempfile
 import time
@@ -72,6 +78,35 @@ class UsageError(Exception):
     """Bad options or input: exit status 2 with a one-line message."""
 
 
+class Interrupted(BaseException):
+    """SIGINT or SIGTERM: exit status 128 + signal number, one line.
+
+    A BaseException like KeyboardInterrupt, so that no ``except Exception``
+    on the way swallows it.  ``written`` is the output folder when the signal
+    arrived while the results were being renamed into place (deferred until
+    they all were)."""
+
+    def __init__(self, signum: int, written: Path | None = None):
+        super().__init__(signum)
+        self.signum = signum
+        self.written = written
+
+
+class _ArgumentError(Exception):
+    def __init__(self, parser: argparse.ArgumentParser, message: str):
+        super().__init__(message)
+        self.parser = parser
+        self.message = message
+
+
+class _Parser(argparse.ArgumentParser):
+    """argparse that reports errors through :func:`main` (one line, a close
+    match for a misspelled option or command) instead of printing usage."""
+
+    def error(self, message):
+        raise _ArgumentError(self, message)
+
+
 def _finite(kind):
     def conv(text):
         try:
@@ -113,7 +148,7 @@ def _mechanism_option(p):
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(
+    parser = _Parser(
         prog="parakin",
         description="Velocity and acceleration analysis of lower-mobility parallel manipulators "
                     "(screw theory, generalized Jacobian).")
@@ -258,26 +293,100 @@ def _peaks(t, m, k, lu, actuator_units=None):
     return out
 
 
+OUTPUTS = ("trajectory.csv", "summary.txt", "summary.json", "fig4a_actuated_joints.png",
+           "fig4b_reference_point_linear.png", "fig4c_platform_angular.png")  # every file simulate writes
+
+
+def _write_bytes(fh, data: bytes) -> None:
+    """The one place result bytes are written (tests make it fail: disk full)."""
+    fh.write(data)
+
+
+@contextlib.contextmanager
+def _signals_deferred(out: Path):
+    """SIGINT/SIGTERM wait until the block is done, then raise :class:`Interrupted`.
+
+    Python runs signal handlers in the main thread between bytecodes, so a
+    handler that only records the signal defers it reliably."""
+    pending: list[int] = []
+    try:
+        old = {s: signal.signal(s, lambda signum, frame: pending.append(signum)) for s in (signal.SIGINT, signal.SIGTERM)}
+    except ValueError:  # not the main thread: signals are not ours to handle
+        yield
+        return
+    try:
+        yield
+    finally:
+        for s, handler in old.items():
+            signal.signal(s, handler)
+    if pending:
+        raise Interrupted(pending[0], written=out)
+
+
+def _earlier_outputs(out: Path) -> dict[str, str]:
+    """Files an earlier run wrote into ``out``, name -> sha256, from its summary.json.
+
+    Only names parakin writes count, and only files still holding what that
+    run wrote: a user's own or edited file is never treated as stale."""
+    try:
+        recorded = json.loads((out / "summary.json").read_text(encoding="utf-8")).get("files", {})
+    except (OSError, ValueError, AttributeError):
+        return {}
+    if not isinstance(recorded, dict):
+        return {}
+    stale = {}
+    for name, digest in recorded.items():
+        if name in OUTPUTS and name != "summary.json" and isinstance(digest, str):
+            try:
+                if hashlib.sha256((out / name).read_bytes()).hexdigest() == digest:
+                    stale[name] = digest
+            except OSError:
+                pass
+    return stale
+
+
 def _write_atomically(out: Path, files: dict[str, bytes]) -> None:
-    """Write every file to a temporary name first, then rename them all:
-    an interrupted run never leaves a half-written result under the final name."""
-    out.mkdir(parents=True, exist_ok=True)
+    """Write the result set: every file to a temporary ``.part`` name first,
+    then rename them all and remove the files of an earlier run that this
+    run does not write (its figures after ``--no-plots``, say).
+
+    The renames run with SIGINT/SIGTERM deferred, so an interrupted run
+    leaves either the earlier result set or the whole new one; a failed
+    write (disk full) leaves the earlier one and no ``.part`` file."""
+    created = not out.exists()
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise UsageError(f"cannot create the output folder {out}: {exc.strerror or exc}; nothing written") from None
     umask = os.umask(0)
     os.umask(umask)
+    stale = {n: d for n, d in _earlier_outputs(out).items() if n not in files}
     staged = []
     try:
-        for name, data in files.items():
-            fd, tmp = tempfile.mkstemp(dir=out, prefix=f".{name}.", suffix=".part")
-            with os.fdopen(fd, "wb") as fh:
-                fh.write(data)
-            os.chmod(tmp, 0o666 & ~umask)  # mkstemp creates 0600
-            staged.append((tmp, out / name))
-        for tmp, final in staged:
-            os.replace(tmp, final)
+        try:
+            for name, data in files.items():
+                fd, tmp = tempfile.mkstemp(dir=out, prefix=f".{name}.", suffix=".part")
+                staged.append((tmp, out / name))  # before writing: removed below whatever happens
+                with os.fdopen(fd, "wb") as fh:
+                    _write_bytes(fh, data)
+                os.chmod(tmp, 0o666 & ~umask)  # mkstemp creates 0600
+        except OSError as exc:
+            hint = "; free disk space or choose another --out" if exc.errno in (errno.ENOSPC, errno.EDQUOT) else ""
+            raise UsageError(f"cannot write the results to {out}/: {exc.strerror or exc}{hint}; "
+                             "nothing written") from None
+        with _signals_deferred(out):
+            for tmp, final in staged:
+                os.replace(tmp, final)
+            for name in stale:
+                with contextlib.suppress(OSError):
+                    (out / name).unlink()
     finally:
         for tmp, _ in staged:
             if os.path.exists(tmp):
                 os.remove(tmp)
+        with contextlib.suppress(OSError):
+            if created and not any(out.iterdir()):
+                out.rmdir()  # a folder this run created for nothing
 
 
 def _csv_bytes(mech, traj, m, k, lu) -> bytes:
@@ -378,7 +487,6 @@ def simulate(args) -> int:
         "peaks": peaks,
         "verification": [{"quantity": d.name, "max_abs_SI": d.max_abs, "relative": d.relative} for d in devs],
     }
-    files["summary.json"] = (json.dumps(info, indent=1) + "\n").encode()
     if not args.no_plots:
         try:
             from . import plots
@@ -391,6 +499,9 @@ def simulate(args) -> int:
                     files[p.name] = p.read_bytes()
         except ImportError:
             raise UsageError("plots need matplotlib: pip install 'parakin[plot]' (or use --no-plots)") from None
+    # what this run writes, so that a later run into the same folder removes only these
+    info["files"] = {name: hashlib.sha256(data).hexdigest() for name, data in sorted(files.items())}
+    files["summary.json"] = (json.dumps(info, indent=1) + "\n").encode()
     _write_atomically(args.out, files)
     sys.stdout.write(summary)
     sys.stdout.write(f"\nwrote {', '.join(sorted(files))} to {args.out}/\n")
@@ -482,16 +593,72 @@ def _attach_negative_lists(argv: list[str]) -> list[str]:
     return out
 
 
+def _close_match(word: str, candidates) -> str:
+    close = difflib.get_close_matches(word, list(candidates), n=1, cutoff=0.6)
+    return f" (did you mean {close[0]}?)" if close else ""
+
+
+def _argument_error(exc: _ArgumentError, parser: argparse.ArgumentParser, argv: list[str]) -> str:
+    """argparse's message in one line, with a close match for a misspelled
+    option, subcommand or choice, and where to read more."""
+    subparsers = next(a for a in parser._actions if isinstance(a, argparse._SubParsersAction))
+    command = next((a for a in argv if a in subparsers.choices), None)
+    where = exc.parser if exc.parser is not parser else subparsers.choices.get(command, parser)
+    message = " ".join(exc.message.split())
+    hint = ""
+    if message.startswith("unrecognized arguments:"):
+        options = [o for a in where._actions for o in a.option_strings]
+        for word in message.split(":", 1)[1].split():
+            if word.startswith("-"):
+                hint = _close_match(word.split("=", 1)[0], options)
+                if hint:
+                    break
+            elif where is parser and command is None:
+                hint = _close_match(word, subparsers.choices)
+    elif "invalid choice:" in message:
+        bad = re.search(r"invalid choice: '([^']*)'", message)
+        choices = re.findall(r"'([^']*)'", message.split("choose from", 1)[-1])
+        if bad and choices:
+            hint = _close_match(bad.group(1), choices)
+    return f"{where.prog}: error: {message}{hint}; see '{where.prog} --help'"
+
+
+def _terminate(signum, frame):
+    raise Interrupted(signum)
+
+
 def main(argv=None) -> int:
-    parser = build_parser()
-    argv = _attach_negative_lists(list(sys.argv[1:] if argv is None else argv))
-    args = parser.parse_args(argv)  # exits 2 with a one-line message on bad options
-    commands = {"simulate": simulate, "forward": forward, "info": info, "compile": compile_kernels}
+    """The ``parakin`` command; returns the exit status."""
+    try:  # SIGTERM like Ctrl-C: unwind (temporary files are removed on the way), then one line
+        previous = signal.signal(signal.SIGTERM, _terminate)
+    except ValueError:  # not the main thread
+        previous = None
+    command = "parakin"
     try:
-        return commands[args.command](args)
-    except (UsageError, CompilerUnavailableError, GeneratedArtifactError, DescriptionError, OSError) as exc:
-        print(f"parakin {args.command}: error: {' '.join(str(exc).split())}", file=sys.stderr)
-        return 2
+        parser = build_parser()
+        argv = _attach_negative_lists(list(sys.argv[1:] if argv is None else argv))
+        try:
+            args = parser.parse_args(argv)
+        except _ArgumentError as exc:
+            print(_argument_error(exc, parser, argv), file=sys.stderr)
+            return 2
+        command = f"parakin {args.command}"
+        commands = {"simulate": simulate, "forward": forward, "info": info, "compile": compile_kernels}
+        try:
+            return commands[args.command](args)
+        except (UsageError, CompilerUnavailableError, GeneratedArtifactError, DescriptionError, OSError) as exc:
+            print(f"{command}: error: {' '.join(str(exc).split())}", file=sys.stderr)
+            return 2
+    except (KeyboardInterrupt, Interrupted) as exc:
+        signum = exc.signum if isinstance(exc, Interrupted) else signal.SIGINT
+        written = exc.written if isinstance(exc, Interrupted) else None
+        what = (f"interrupted after the results were written completely to {written}/" if written
+                else "interrupted; nothing written")
+        print(f"{command}: {what}", file=sys.stderr)
+        return 128 + signum
+    finally:
+        if previous is not None:
+            signal.signal(signal.SIGTERM, previous)
 
 
 if __name__ == "__main__":  # pragma: no cover
