@@ -38,7 +38,6 @@ from __future__ import annotations
 import math
 import os
 import shutil
-import tempfile
 import tomllib
 from functools import cached_property
 from pathlib import Path
@@ -123,26 +122,42 @@ class Parameters:
 
 
 def _generated_for(spec: MechanismSpec) -> str:
-    """Evaluators of a description file, generated once into the cache."""
+    """Evaluators of a description file, generated once into the cache.
+
+    Raises
+    ------
+    GeneratedArtifactError
+        SymPy (the ``derive`` extra) is not installed, or the cache folder
+        cannot be written; one line saying what to do."""
     try:
         from parakin.derive.__main__ import generate, inputs_digest
+
+        digest = inputs_digest(spec.text)  # imports SymPy (its version is part of the digest)
     except ImportError as exc:
+        missing = getattr(exc, "name", None) or str(exc)
         raise GeneratedArtifactError(
-            f"generating evaluators for {spec.source} needs SymPy (pip install 'parakin[derive]'): {exc}"
+            f"{spec.source} is a description file: deriving its evaluators needs SymPy, which is not installed "
+            f"({missing}); pip install 'parakin[derive]'"
         ) from None
-    digest = inputs_digest(spec.text)
-    base = ev.cache_dir() / "mechanisms" / f"{spec.name}-{digest[:16]}"
+    folder = ev.cache_dir() / "mechanisms"
+    base = folder / f"{spec.name}-{digest[:16]}"
     target = base / spec.name
     if not (target / "MANIFEST.json").exists():
-        base.parent.mkdir(parents=True, exist_ok=True)
-        tmp = Path(tempfile.mkdtemp(dir=base.parent, prefix=f".{spec.name}-"))
+        from . import _cache
+
+        _cache.ensure_folder(folder)
+        _cache.remove_stale_builds(folder)  # left by a derivation that was killed
+        tmp = _cache.build_folder(folder)
         try:
-            generate(spec, tmp, progress=lambda *a: None)
+            try:
+                generate(spec, tmp, progress=lambda *a: None)
+            except OSError as exc:
+                raise _cache.cache_error(folder, exc, "write to") from None
             try:
                 os.replace(tmp, base)  # atomic; fails if another process won the race
-            except OSError:
+            except OSError as exc:
                 if not (target / "MANIFEST.json").exists():
-                    raise
+                    raise _cache.cache_error(folder, exc, "write to") from None
         finally:
             shutil.rmtree(tmp, ignore_errors=True)  # gone already when the rename succeeded
     return str(target)
@@ -528,23 +543,37 @@ class Mechanism:
         batch, flat = self._prepare("conditioning", {"g": (g, len(self.coordinates))})
         n = math.prod(batch)
         out = ev.evaluate("jacobian", flat, geo, n, backend, self.key)
-        diag = {k: out[k] for k in ("min_reach",) if k in out}
-        valid = self._validity("conditioning", diag, flat, batch, geo, 0.0, ("reach",), errors)
+        # J itself goes through the overflow check: a non-finite J is overflow, not a singularity
+        checked = {k: out[k] for k in ("min_reach", "J") if k in out}
+        valid = self._validity("conditioning", checked, flat, batch, geo, 0.0, ("reach",), errors)
         d_c = np.array([1, 1, 1, 1 / L, 1 / L, 1 / L])
-        J = np.where(valid[:, None, None], out["J"], 0.0) * d_c
         d_r = np.ones((n, self.N, 1))
         for r, lb in enumerate(lb for lb in self.spec.limbs if lb.actuated):
             if lb.actuated_type != "P":
                 d_r[:, r] = L
         with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
-            d_r[:, self.f:] = 1 / np.linalg.norm(J[:, self.f:, :], axis=2, keepdims=True)
+            J = np.where(valid[:, None, None], out["J"], 0.0) * d_c
+            norms = np.linalg.norm(J[:, self.f:, :], axis=2, keepdims=True)
+            # a vanishing constraint wrench is a singularity (cond = inf); everything
+            # else that is not finite below is overflow of finite inputs
+            vanishing = (norms == 0).any(axis=(1, 2))
+            d_r[:, self.f:] = np.where(norms > 0, 1 / np.where(norms > 0, norms, 1.0), 1.0)
             Js = J * d_r
-        finite = np.isfinite(Js).all(axis=(1, 2))
-        cond = np.full(n, np.inf)
-        if finite.any():
-            s = np.linalg.svd(Js[finite], compute_uv=False)
-            with np.errstate(divide="ignore", invalid="ignore"):
-                cond[finite] = np.where(s[:, -1] > 0, s[:, 0] / s[:, -1], np.inf)
+            overflow = valid & ~(np.isfinite(Js).all(axis=(1, 2)) & np.isfinite(norms).all(axis=(1, 2)))
+            cond = np.full(n, np.inf)
+            ok = valid & ~overflow & ~vanishing
+            if ok.any():
+                s = np.linalg.svd(Js[ok], compute_uv=False)
+                cond[ok] = np.where(s[:, -1] > 0, s[:, 0] / s[:, -1], np.inf)
+                overflow[ok] |= ~np.isfinite(s[:, 0])
+        if overflow.any():
+            k = int(np.flatnonzero(overflow)[0])
+            if errors == "raise":
+                biggest = float(np.max(np.abs(flat["g"][k])))
+                raise ValueError(
+                    f"conditioning: the unit-scaled J overflows (is not finite) at {self._sample(batch, k)}: the "
+                    f"inputs, up to {biggest:.3g} in magnitude there, are too large to evaluate in double precision")
+            valid = valid & ~overflow
         cond[~valid] = np.nan
         return self._result(cond.reshape(batch), valid.reshape(batch), errors)
 
