@@ -1,5 +1,6 @@
 """Command line: ``parakin simulate`` (the paper's Sprint Z3 example and user paths),
-``parakin forward`` (forward position kinematics), ``parakin info``, ``parakin compile``.
+``parakin forward`` (forward position kinematics), ``parakin retime`` (time-optimal
+retiming under actuator limits), ``parakin info``, ``parakin compile``.
 
 Exit status: 0 success; 2 bad options or input (one-line message, nothing
 written); 1 an unexpected internal error.
@@ -165,6 +166,7 @@ def build_parser() -> argparse.ArgumentParser:
     comp = sub.add_parser("compile", help="build the C kernels of backend 'c' into the cache now (else: at first use)")
     comp.add_argument("--mechanism", metavar="NAME|FILE",
                       help=f"built-in ({', '.join(BUILTIN)}) or a description .toml (default: every built-in)")
+    _retime_parser(sub)
     return parser
 
 
@@ -462,6 +464,181 @@ def compile_kernels(args) -> int:
     return 0
 
 
+RETIME_HELP = """\
+Time-optimal retiming (TOPP-RA, package toppra) of a geometric path: the
+fastest motion along it, from rest to rest, within every actuator's rate,
+acceleration (and force) limits.  Writes
+
+  OUT/trajectory.csv   the re-timed motion, same columns as `parakin simulate`
+  OUT/retime_limits.png        each actuator's rate / acceleration as a fraction of its limit along s
+  OUT/retime_phase_plane.png   (s, s_dot): maximum-velocity curve and the solution
+  OUT/summary.txt, OUT/summary.json   duration against the input timing, active limits where
+
+Path: --preset sprint-z3 (default for psi, theta, z mechanisms): one turn of
+the paper's precession, g(s) = (2 pi s, 40 deg, 645 mm); or --trajectory
+FILE.csv (columns t and the coordinates, as for simulate): its samples,
+parametrized by their chord length in actuator space and interpolated by a C2
+cubic spline; its own timing is used only for the comparison.
+
+Limits: one value for every actuator or one per actuator (comma-separated),
+lengths in --length-unit (sliders) or rad (revolute actuators), per s, s^2.
+--force-max needs the mechanism's inverse dynamics.
+"""
+
+
+def _retime_parser(sub):
+    r = sub.add_parser("retime", help="time-optimal retiming of a path under actuator limits (TOPP-RA)",
+                       description=RETIME_HELP, formatter_class=argparse.RawDescriptionHelpFormatter)
+    _mechanism_option(r)
+    src = r.add_mutually_exclusive_group()
+    src.add_argument("--preset", choices=["sprint-z3"], help="one turn of the paper's precession (default)")
+    src.add_argument("--trajectory", type=Path, metavar="FILE.csv", help="the geometric path from a trajectory file")
+    r.add_argument("--q-dot-max", type=_values("q-dot-max"), required=True, metavar="V[,V,...]",
+                   help="actuator rate limits (length unit or rad per s)")
+    r.add_argument("--q-ddot-max", type=_values("q-ddot-max"), required=True, metavar="A[,A,...]",
+                   help="actuator acceleration limits (per s^2)")
+    r.add_argument("--force-max", type=_values("force-max"), metavar="F[,F,...]",
+                   help="actuator force limits [N or N m] (needs the inverse dynamics)")
+    r.add_argument("--gridpoints", type=int, default=1000, metavar="N", help="grid points in s (default 1000)")
+    r.add_argument("--dt", type=_finite("positive"), default=1e-3, metavar="S",
+                   help="sampling period of the output (default 0.001 s)")
+    r.add_argument("--out", type=Path, default=Path("results_retime"), metavar="DIR",
+                   help="output folder (default: results_retime)")
+    r.add_argument("--length-unit", choices=["m", "mm"], default="m")
+    r.add_argument("--param", type=_param, action="append", default=[], metavar="NAME=VALUE",
+                   help="a geometry parameter of the mechanism (repeatable)")
+    r.add_argument("--backend", choices=list(ev.BACKENDS), default="c",
+                   help="evaluator backend for the path coefficients (default: compiled C)")
+    r.add_argument("--no-plots", action="store_true", help="skip the PNG figures")
+
+
+def _active_runs(result):
+    """Runs of grid points with the same active limit: (label, i0, i1)."""
+    runs, start = [], 0
+    act = result.active
+    for i in range(1, len(act) + 1):
+        if i == len(act) or act[i] != act[start]:
+            runs.append((act[start] or "none", start, i - 1))
+            start = i
+    return runs
+
+
+def retime_command(args) -> int:
+    from . import retime as rt
+    from .trajectory import Trajectory
+
+    scale = 1e-3 if args.length_unit == "mm" else 1.0
+    k, lu = 1.0 / scale, args.length_unit
+    mech = _mechanism(args)
+    geometry = _geometry(mech, args, scale)
+    units = _actuator_units(mech, lu)
+    q_scale = np.array([scale if u == lu else 1.0 for u in units])
+
+    def limit(vals, opt, per_length=True):
+        if vals is None:
+            return None
+        if len(vals) not in (1, mech.f):
+            raise UsageError(f"{opt} needs 1 or {mech.f} values for {mech.name}, got {len(vals)}")
+        return np.broadcast_to(np.array(vals, dtype=float), (mech.f,)) * (q_scale if per_length else 1.0)
+
+    v_max = limit(args.q_dot_max, "--q-dot-max")
+    a_max = limit(args.q_ddot_max, "--q-ddot-max")
+    f_max = limit(args.force_max, "--force-max", per_length=False)
+    if args.trajectory is not None:
+        coord_units = [c.unit for c in mech.spec.pose.coordinates]
+        try:
+            traj = read_trajectory_csv(args.trajectory, length_scale=scale, coordinates=mech.coordinates,
+                                       units=coord_units)
+            q = mech.inverse_kinematics(traj.g, geometry=geometry, backend=args.backend)
+            s = rt.chord_parameter(q)
+        except ValueError as exc:
+            raise UsageError(str(exc)) from None
+        # samples closer than 1e-9 of the length (the file's rests) are dropped: the spline needs increasing s
+        keep = [0]
+        for j in range(1, len(s)):
+            if s[j] - s[keep[-1]] > 1e-9:
+                keep.append(j)
+        keep[-1] = len(s) - 1
+        s_keep = s[keep]
+        s_keep[-1] = 1.0
+        path = (s_keep, traj.g[keep])
+        input_time, source = float(traj.t[-1] - traj.t[0]), f"{args.trajectory} ({len(traj.t)} samples)"
+    else:
+        if tuple(mech.coordinates) != ("psi", "theta", "z"):
+            raise UsageError(f"--preset sprint-z3 moves (psi, theta, z); give {mech.name} a --trajectory FILE.csv")
+        law = SPRINT_Z3_MOTION
+        path = rt.sprint_z3_path(law.psi_total, law.theta, law.z)
+        input_time = law.t3
+        source = (f"preset sprint-z3: psi 0 -> {math.degrees(law.psi_total):g} deg, theta = "
+                  f"{math.degrees(law.theta):g} deg, z = {law.z * k:g} {lu} (paper's timing Eqs. 41-44: t3 = "
+                  f"{law.t3:.6f} s)")
+    try:
+        res = rt.retime(mech, path, q_dot_max=v_max, q_ddot_max=a_max, force_max=f_max,
+                        gridpoints=args.gridpoints, dt=args.dt, geometry=geometry, backend=args.backend)
+        m = mech.motion(res.g, res.g_dot, res.g_ddot, geometry=geometry, backend=args.backend)
+    except ImportError as exc:
+        raise UsageError(str(exc)) from None
+    except ValueError as exc:
+        raise UsageError(str(exc)) from None
+    traj_out = Trajectory(res.t, res.g, res.g_dot, res.g_ddot)
+
+    def show(arr, per_length=True):
+        return ", ".join(f"{v / (q_scale[i] if per_length else 1.0):g}" for i, v in enumerate(arr))
+
+    lines = [f"parakin {__version__}: {mech.spec.title}, time-optimal retiming (TOPP-RA), backend {args.backend}",
+             f"path: {source}",
+             f"limits: |q_dot| <= ({show(v_max)}) {'/'.join(sorted(set(units)))}/s, "
+             f"|q_ddot| <= ({show(a_max)}) {'/'.join(sorted(set(units)))}/s^2" + (f", |force| <= ({show(f_max, False)}) N" if f_max is not None else ""),
+             f"grid: {len(res.s)} points in s, output every {args.dt:g} s ({len(res.t)} samples)",
+             "",
+             f"duration     {res.duration:.6f} s   (input timing {input_time:.6f} s: "
+             f"{100 * (res.duration / input_time - 1):+.2f} %)",
+             f"computed in {sum(res.timings.values()) * 1e3:.1f} ms (toppra {res.timings['toppra'] * 1e3:.1f} ms)",
+             "",
+             "active limit along the path (grid points; 'none': at rest at the ends, or where the end at rest "
+             "forces the switch to deceleration)",
+             f"{'limit':9s} {'s from':>8s} {'s to':>8s} {'t from [s]':>10s} {'t to [s]':>10s}"]
+    runs = _active_runs(res)
+    for label, i0, i1 in runs:
+        lines.append(f"{label:9s} {res.s[i0]:8.4f} {res.s[i1]:8.4f} {res.t_grid[i0]:10.4f} {res.t_grid[i1]:10.4f}")
+    peaks = []
+    for name, ratio in (("q_dot", res.q_dot_ratio), ("q_ddot", res.q_ddot_ratio), ("force", res.force_ratio)):
+        if ratio is not None:
+            peaks.append((name, ratio.max(axis=0)))
+    sampled = [("q_dot", np.abs(m.q_a_dot).max(axis=0) / v_max), ("q_ddot", np.abs(m.q_a_ddot).max(axis=0) / a_max)]
+    lines += ["", "largest fraction of each limit, actuators 1..f: on the grid / on the output samples "
+              "(between grid points the limits can be exceeded by O(1/N))"]
+    for (name, on_grid), (_, on_samples) in zip(peaks, sampled + [("force", None)]):
+        tail = "" if on_samples is None else " / " + ", ".join(f"{v:.6f}" for v in on_samples)
+        lines.append(f"  {name:7s} " + ", ".join(f"{v:.6f}" for v in on_grid) + tail)
+    summary = "\n".join(lines) + "\n"
+    files = {"trajectory.csv": _csv_bytes(mech, traj_out, m, k, lu), "summary.txt": summary.encode()}
+    info_json = {
+        "mechanism": mech.name, "backend": args.backend, "length_unit": lu,
+        "duration_s": res.duration, "input_duration_s": input_time, "gridpoints": len(res.s),
+        "limits_SI": {"q_dot_max": v_max.tolist(), "q_ddot_max": a_max.tolist(),
+                      "force_max": None if f_max is None else f_max.tolist()},
+        "active": [{"limit": lab, "s": [float(res.s[i0]), float(res.s[i1])],
+                    "t": [float(res.t_grid[i0]), float(res.t_grid[i1])]} for lab, i0, i1 in runs],
+        "timings_s": res.timings,
+    }
+    files["summary.json"] = (json.dumps(info_json, indent=1) + "\n").encode()
+    if not args.no_plots:
+        try:
+            from . import retime_plots
+
+            with tempfile.TemporaryDirectory() as tmp:
+                for p in (retime_plots.limit_fractions(res, tmp, mech.spec.title),
+                          retime_plots.phase_plane(res, tmp, mech.spec.title)):
+                    files[p.name] = p.read_bytes()
+        except ImportError:
+            raise UsageError("plots need matplotlib: pip install 'parakin[plot]' (or use --no-plots)") from None
+    _write_atomically(args.out, files)
+    sys.stdout.write(summary)
+    sys.stdout.write(f"\nwrote {', '.join(sorted(files))} to {args.out}/\n")
+    return 0
+
+
 LIST_OPTIONS = ("--q", "--q-dot", "--q-ddot", "--g0")
 
 
@@ -483,7 +660,8 @@ def main(argv=None) -> int:
     parser = build_parser()
     argv = _attach_negative_lists(list(sys.argv[1:] if argv is None else argv))
     args = parser.parse_args(argv)  # exits 2 with a one-line message on bad options
-    commands = {"simulate": simulate, "forward": forward, "info": info, "compile": compile_kernels}
+    commands = {"simulate": simulate, "forward": forward, "info": info, "compile": compile_kernels,
+                "retime": retime_command}
     try:
         return commands[args.command](args)
     except (UsageError, CompilerUnavailableError, GeneratedArtifactError, DescriptionError, OSError) as exc:

@@ -1,0 +1,83 @@
+"""Benchmark of the time-optimal retiming (issue 16): prints, never asserts.
+
+``python benchmarks/retime_bench.py`` (or ``figures()`` from another script):
+
+* path coefficients q, q', q'' for 1000 grid points on backend 'c' through the
+  public Mechanism API (inverse_kinematics, inverse_velocity,
+  inverse_acceleration, validation included); target <= 5 ms;
+* the whole ``retime`` of the Sprint Z3 path (one turn of the theta = 40 deg
+  precession, the paper's actuator peaks as limits, 1000 grid points, output
+  every 1 ms); target <= 50 ms; with toppra's own share (constraint set-up,
+  backward controllable sets and forward pass) and the maximum-velocity curve
+  (toppra's feasible sets, for the phase-plane figure).
+
+Median of ``repeats`` runs after a warm-up, one thread.
+"""
+
+from __future__ import annotations
+
+import os
+
+for _var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS", "NUMEXPR_NUM_THREADS"):
+    os.environ[_var] = "1"
+
+import statistics  # noqa: E402
+import time  # noqa: E402
+
+import numpy as np  # noqa: E402
+
+from parakin.mechanism import get  # noqa: E402
+from parakin.retime import GeometricPath, path_coefficients, retime, sprint_z3_path  # noqa: E402
+
+LIMITS = {"q_dot_max": 0.236594, "q_ddot_max": 1.62644}  # the paper's timing's actuator peaks
+
+
+def figures(repeats: int = 30) -> dict:
+    """Median timings [ms] and the Sprint Z3 cycle time [s]."""
+    mech = get("prs3")
+    path = GeometricPath(sprint_z3_path(), 3)
+    s = np.linspace(0.0, 1.0, 1000)
+    path_coefficients(mech, path, s, backend="c")  # compile / load the kernels
+    coef = []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        path_coefficients(mech, path, s, backend="c")
+        coef.append(time.perf_counter() - t0)
+    retime(mech, path, **LIMITS)
+    total, parts = [], {}
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        r = retime(mech, path, **LIMITS)
+        total.append(time.perf_counter() - t0)
+        for k, v in r.timings.items():
+            parts.setdefault(k, []).append(v)
+    med = {k: statistics.median(v) * 1e3 for k, v in parts.items()}
+    whole = statistics.median(total) * 1e3
+    return {
+        "coefficients_1000_c_ms": statistics.median(coef) * 1e3,
+        "retime_sprint_z3_ms": whole,
+        "toppra_ms": med["toppra"],
+        "toppra_share": med["toppra"] / whole,
+        "max_velocity_curve_ms": med["max_velocity_curve"],
+        "sampling_ms": med["sampling"],
+        "cycle_time_s": r.duration,
+        "samples": len(r.t),
+    }
+
+
+def main():
+    f = figures()
+    print(__doc__.split("\n\n")[0])
+    print(f"coefficients q, q', q'' at 1000 grid points, backend 'c':  {f['coefficients_1000_c_ms']:7.2f} ms "
+          "(target <= 5)")
+    print(f"retime of the Sprint Z3 path (1000 grid points, dt = 1 ms):  {f['retime_sprint_z3_ms']:7.2f} ms "
+          "(target <= 50)")
+    print(f"  toppra (constraints, controllable sets, forward pass):    {f['toppra_ms']:7.2f} ms "
+          f"({100 * f['toppra_share']:.0f} %)")
+    print(f"  maximum-velocity curve (toppra's feasible sets):         {f['max_velocity_curve_ms']:7.2f} ms")
+    print(f"  sampling {f['samples']} outputs:                             {f['sampling_ms']:7.2f} ms")
+    print(f"cycle time {f['cycle_time_s']:.6f} s (the paper's timing: 4.478265 s)")
+
+
+if __name__ == "__main__":
+    main()
