@@ -51,21 +51,21 @@ def wavy_path(s):
 WAVY_LIMITS = dict(q_dot_max=[0.2, 0.25, 0.3], q_ddot_max=[1.5, 2.0, 2.5])
 
 
-def replay(ad, path, s, s_dot, s_ddot):
+def replay(ad, path, s, s_dot, s_ddot, geo=GEO):
     """Actuator rates and accelerations of the motion s(t) by AD of the closed-form IK (no J, no H)."""
     q_dot_f, q_ddot_f = ad[1], ad[2]
     g, g1, g2 = path(s)
     gd = g1 * s_dot[:, None]
     gdd = g1 * s_ddot[:, None] + g2 * (s_dot**2)[:, None]
-    return casadi_batch(q_dot_f, g, gd, GEO), casadi_batch(q_ddot_f, g, gd, gdd, GEO)
+    return casadi_batch(q_dot_f, g, gd, geo), casadi_batch(q_ddot_f, g, gd, gdd, geo)
 
 
-def grid_replay(ad, path, r):
+def grid_replay(ad, path, r, geo=GEO):
     """At every grid point: rate, and the accelerations leaving (u_i) and arriving (u_{i-1})."""
     u_out = np.append(r.s_ddot, r.s_ddot[-1])
     u_in = np.insert(r.s_ddot, 0, r.s_ddot[0])
-    qd, qdd_out = replay(ad, path, r.s, r.s_dot, u_out)
-    _, qdd_in = replay(ad, path, r.s, r.s_dot, u_in)
+    qd, qdd_out = replay(ad, path, r.s, r.s_dot, u_out, geo)
+    _, qdd_in = replay(ad, path, r.s, r.s_dot, u_in, geo)
     return qd, qdd_out, qdd_in
 
 
@@ -385,3 +385,73 @@ def test_cli_bad_input_exits_2(tmp_path, capsys, argv, match):
     assert err.startswith("parakin retime: error:") and len(err.strip().splitlines()) == 1
     assert __import__("re").search(match, err)
     assert not (tmp_path / "x").exists()
+
+
+def test_cli_length_unit_mm_gives_the_same_motion(tmp_path, z3):
+    out = tmp_path / "mm"
+    rc = cli.main(["retime", "--q-dot-max", str(V_PAPER * 1e3), "--q-ddot-max", str(A_PAPER * 1e3),
+                   "--length-unit", "mm", "--no-plots", "--out", str(out)])
+    assert rc == 0
+    info = json.loads((out / "summary.json").read_text())
+    assert info["duration_s"] == pytest.approx(z3.duration, rel=1e-12)
+    assert info["limits_SI"]["q_dot_max"] == pytest.approx([V_PAPER] * 3, rel=1e-15)
+    header, first = (out / "trajectory.csv").read_text().splitlines()[:2]
+    assert float(first.split(",")[3]) == pytest.approx(645.0)  # z in mm
+
+
+def test_other_geometry_is_used_throughout(ad):
+    """l3 = 0.6 m: the limits still hold in the AD replay of that geometry."""
+    r = retime(PRS3, wavy_path, geometry={"l3": 0.6}, **WAVY_LIMITS)
+    qd, qdd_out, qdd_in = grid_replay(ad, wavy_path, r, geo=(0.25, 0.3125, 0.6))
+    assert np.all(np.abs(qd) <= np.array(WAVY_LIMITS["q_dot_max"]) * (1 + 1e-6))
+    assert np.all(np.abs(qdd_out) <= np.array(WAVY_LIMITS["q_ddot_max"]) * (1 + 1e-6))
+    assert (np.abs(qd) / WAVY_LIMITS["q_dot_max"]).max() > 1 - 1e-6  # and they are reached
+    assert r.duration != pytest.approx(retime(PRS3, wavy_path, **WAVY_LIMITS).duration, rel=1e-3)
+
+
+@pytest.mark.skipif(not hasattr(PRS3, "inverse_dynamics"), reason="needs Mechanism.inverse_dynamics (issue 13)")
+def test_force_limit_from_the_mechanisms_inverse_dynamics(z3):
+    """The default force model: a limit 10 % of the way from the static forces down from the
+    peak force of the kinematic optimum must become active, and the replayed inverse dynamics
+    respect it at every grid point."""
+    g, g1, g2 = sprint_z3_path()(z3.s)
+    u_out = np.append(z3.s_ddot, z3.s_ddot[-1])
+    gd, gdd = g1 * z3.s_dot[:, None], g1 * u_out[:, None] + g2 * (z3.s_dot**2)[:, None]
+    peak = np.abs(PRS3.inverse_dynamics(g, gd, gdd, backend="numpy").force).max()
+    static = np.abs(PRS3.inverse_dynamics(g, 0 * gd, 0 * gdd, backend="numpy").force).max()
+    assert peak > static
+    F = static + 0.9 * (peak - static)
+    r = retime(PRS3, sprint_z3_path(), q_dot_max=V_PAPER, q_ddot_max=A_PAPER, force_max=F)
+    assert r.duration > z3.duration and any(a.startswith("f") for a in r.active)
+    u_out = np.append(r.s_ddot, r.s_ddot[-1])
+    gd, gdd = g1 * r.s_dot[:, None], g1 * u_out[:, None] + g2 * (r.s_dot**2)[:, None]
+    force = PRS3.inverse_dynamics(g, gd, gdd, backend="numpy").force
+    assert np.abs(force).max() <= F * (1 + 1e-6)
+
+
+def test_default_force_is_the_mechanisms_inverse_dynamics_with_the_options_passed(ad):
+    """Plumbing of the default (issue 13's signature), with a stand-in inverse_dynamics:
+    the same toy force as above, and every option reaches it unchanged."""
+    from typing import NamedTuple
+
+    from parakin.mechanism import Mechanism
+
+    class Result(NamedTuple):
+        force: np.ndarray
+
+    seen = []
+    toy = toy_force(ad, 12.5, 9.81)
+
+    def inverse_dynamics(g, g_dot, g_ddot, *, inertia=None, gravity=(0, 0, -9.81), wrench=None, geometry=None,
+                         backend="numpy", errors="raise"):
+        seen.append((inertia, gravity, wrench, geometry, backend))
+        return Result(toy(g, g_dot, g_ddot))
+
+    mech = Mechanism("prs3")
+    mech.inverse_dynamics = inverse_dynamics
+    kw = dict(q_dot_max=V_PAPER, q_ddot_max=100 * A_PAPER, force_max=12.5 * (A_PAPER + 9.81))
+    r = retime(mech, sprint_z3_path(), inertia="I", gravity=(0, 0, -9.8), wrench="W", geometry={"a": 0.25},
+               backend="numpy", **kw)
+    assert seen and all(x == ("I", (0, 0, -9.8), "W", {"a": 0.25}, "numpy") for x in seen)
+    ref = retime(PRS3, sprint_z3_path(), force=toy, **kw)
+    assert r.duration == pytest.approx(ref.duration, rel=1e-12)

@@ -477,11 +477,9 @@ def retime(mechanism, path, *, q_dot_max, q_ddot_max, force_max=None, motor_torq
     ValueError
         Bad limits, shapes, grid or dt; a path of zero length or that stops
         (all q' = 0 at a grid point); force_max without dynamics; motor limits.
+        No feasible motion (force limits too close to the static forces).
     UnreachablePoseError, SingularConfigurationError
         The path leaves the workspace or passes through a singularity.
-    RuntimeError
-        toppra found no parametrization (should not happen from rest to rest
-        with positive limits; reported with toppra's return code).
 
     Notes
     -----
@@ -518,11 +516,11 @@ def retime(mechanism, path, *, q_dot_max, q_ddot_max, force_max=None, motor_torq
     s = np.linspace(0.0, 1.0, int(gridpoints))
     coef = path_coefficients(mech, gpath, s, geometry=geometry, backend=backend)
     moving = np.abs(coef.q1).max(axis=1)
-    scale = max(moving.max(), np.abs(coef.q).max(), 1e-300)
-    if moving.max() <= 1e-12 * scale and np.ptp(coef.q, axis=0).max() <= 1e-12 * scale:
+    size = max(moving.max(), np.abs(coef.q).max(), 1e-300)  # what "zero" is relative to
+    if moving.max() <= 1e-12 * size and np.ptp(coef.q, axis=0).max() <= 1e-12 * size:
         raise ValueError("retime: the path has zero length (the actuators do not move)")
-    if np.any(moving <= 1e-12 * scale):
-        k = int(np.flatnonzero(moving <= 1e-12 * scale)[0])
+    if np.any(moving <= 1e-12 * size):
+        k = int(np.flatnonzero(moving <= 1e-12 * size)[0])
         raise ValueError(f"retime: the path stops at s = {s[k]:.6g} (grid point {k}: q' = 0 for every actuator); "
                          "parametrize it so that it moves at every s (e.g. by chord length)")
     force_abc = None
@@ -550,7 +548,10 @@ def retime(mechanism, path, *, q_dot_max, q_ddot_max, force_max=None, motor_torq
     sdd, sd, _, K = instance.compute_parameterization(0.0, 0.0, return_data=True)
     timings["toppra"] = time.perf_counter() - t0
     if sd is None or np.any(~np.isfinite(sd)):
-        raise RuntimeError(f"retime: toppra found no parametrization ({instance.problem_data.return_code})")
+        # from rest to rest with rate and acceleration limits this cannot happen; force
+        # limits close to the static forces can leave no way to brake in time
+        raise ValueError(f"retime: no motion along this path satisfies the limits (toppra: "
+                         f"{instance.problem_data.return_code}); raise force_max")
     if np.abs(sdd).max() > 0.5 * _TOPPRA_MAX:
         raise ValueError(f"retime: the motion is too short for toppra's internal bound on s_ddot "
                          f"({_TOPPRA_MAX:g} in its scaled parameter): lower the limits or lengthen the path")
