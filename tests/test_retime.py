@@ -160,6 +160,36 @@ def test_duration_agrees_with_stock_toppra_on_an_actuator_space_spline(z3):
     assert abs(duration / z3.duration - 1) <= max(e1, e2 / 2) + 1e-6
 
 
+def test_rate_limited_duration_is_the_integral_of_the_rate_bound(ad, monkeypatch):
+    """With accelerations practically unlimited, the optimum rides the rate limit:
+    T = int_0^1 max_i |q_i'(s)| / q_dot_max ds (q' by AD, trapezoidal rule on 2e5 intervals,
+    error ~1e-10 with the kinks), plus the grid's start and stop: the first and last
+    intervals are crossed at half their end speed, Delta/s_dot_1 extra each."""
+    s = np.linspace(0, 1, 200_001)
+    g, g1, _ = sprint_z3_path()(s)
+    T = np.trapezoid(np.abs(casadi_batch(ad[1], g, g1, GEO)).max(axis=1) / V_PAPER, s)
+    r = retime(PRS3, sprint_z3_path(), q_dot_max=V_PAPER, q_ddot_max=1e5)
+    delta = 1 / (len(r.s) - 1)
+    ends = delta / r.s_dot[1] + delta / r.s_dot[-2]
+    # remainder: the grid's 2 delta / (s_dot_i + s_dot_i+1) against int ds / s_dot, O(delta^2),
+    # and the 6 kinks of the rate bound between grid points (measured 1.5e-6 relative)
+    assert r.duration == pytest.approx(T + ends, rel=1e-5)
+    # a finer grid: s_ddot of the first interval exceeds toppra's internal bound with the
+    # first scaling, so retime solves again with the safe one (see retime), and converges
+    solves = []
+
+    class Counting(talgo.TOPPRA):
+        def __init__(self, *args, **kwargs):
+            solves.append(1)
+            super().__init__(*args, **kwargs)
+
+    monkeypatch.setattr(talgo, "TOPPRA", Counting)
+    r16 = retime(PRS3, sprint_z3_path(), q_dot_max=V_PAPER, q_ddot_max=1e5, gridpoints=8_000)
+    assert len(solves) == 2
+    delta = 1 / (len(r16.s) - 1)
+    assert r16.duration == pytest.approx(T + delta / r16.s_dot[1] + delta / r16.s_dot[-2], rel=2e-7)
+
+
 def test_sprint_z3_cycle_time_beats_the_papers_timing(z3):
     # the paper's timing is feasible for its own peaks, so the optimum cannot be slower
     assert z3.duration < SPRINT_Z3_MOTION.t3

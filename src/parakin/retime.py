@@ -536,25 +536,32 @@ def retime(mechanism, path, *, q_dot_max, q_ddot_max, force_max=None, motor_torq
                              f"no motion can start or hold there")
     timings["coefficients"] = time.perf_counter() - t0
 
-    # toppra works on sigma = scale * s, scaled so that d sigma/dt <= 10 (from the rate
-    # limits alone, an upper bound of the solution): its solver bounds x and u by 1e4
-    # (MAXX, MAXU), and its forward pass lowers every x by 1e-8 (TINY) as a margin
-    # against round-off, 1e-8 relative only when x is not small.
+    # toppra works on sigma = scale * s.  Its solver bounds x and u by 1e4 (MAXX, MAXU),
+    # and its forward pass lowers every x by 1e-8 (TINY) as a margin against round-off,
+    # which is 1e-8 relative only when x is not small.  With X the largest x the rate
+    # limits allow (an upper bound of the solution), x_sigma <= scale^2 X: the first
+    # scale keeps x_sigma <= 100.  If u_sigma comes near its bound (acceleration limits
+    # that do not bind within a grid step), the second is safe a priori:
+    # |u_sigma| <= x_sigma_max / (2 dsigma) = scale X (N - 1) / 2 <= 2500.
     t0 = time.perf_counter()
-    scale = 10.0 / math.sqrt(_velocity_bound(coef.q1, v_max).max())
-    constraints, grid = _constraints(coef, scale, v_max, a_max, force_abc, f_max)
-    instance = toppra.algorithm.TOPPRA(constraints, _ToppraPath(gpath, n_g, scale), gridpoints=grid,
-                                       solver_wrapper="seidel")
-    sdd, sd, _, K = instance.compute_parameterization(0.0, 0.0, return_data=True)
+    X = _velocity_bound(coef.q1, v_max).max()
+    first = 10.0 / math.sqrt(X)
+    safe = min(first, 0.25 * _TOPPRA_MAX / (X * (len(s) - 1) / 2))
+    for scale in dict.fromkeys((first, safe)):
+        constraints, grid = _constraints(coef, scale, v_max, a_max, force_abc, f_max)
+        instance = toppra.algorithm.TOPPRA(constraints, _ToppraPath(gpath, n_g, scale), gridpoints=grid,
+                                           solver_wrapper="seidel")
+        sdd, sd, _, K = instance.compute_parameterization(0.0, 0.0, return_data=True)
+        if sd is None or np.any(~np.isfinite(sd)):
+            # from rest to rest with rate and acceleration limits this cannot happen; force
+            # limits close to the static forces can leave no way to brake in time
+            raise ValueError(f"retime: no motion along this path satisfies the limits (toppra: "
+                             f"{instance.problem_data.return_code}); raise force_max")
+        if np.abs(sdd).max() <= 0.5 * _TOPPRA_MAX:
+            break
+    else:  # pragma: no cover - excluded by the safe scale
+        raise RuntimeError("retime: toppra's solution reaches its internal bound on s_ddot")
     timings["toppra"] = time.perf_counter() - t0
-    if sd is None or np.any(~np.isfinite(sd)):
-        # from rest to rest with rate and acceleration limits this cannot happen; force
-        # limits close to the static forces can leave no way to brake in time
-        raise ValueError(f"retime: no motion along this path satisfies the limits (toppra: "
-                         f"{instance.problem_data.return_code}); raise force_max")
-    if np.abs(sdd).max() > 0.5 * _TOPPRA_MAX:
-        raise ValueError(f"retime: the motion is too short for toppra's internal bound on s_ddot "
-                         f"({_TOPPRA_MAX:g} in its scaled parameter): lower the limits or lengthen the path")
     sd = sd / scale
     x = sd**2
     s_dot_controllable = np.sqrt(np.maximum(K[:, 1], 0.0)) / scale
@@ -579,8 +586,8 @@ def retime(mechanism, path, *, q_dot_max, q_ddot_max, force_max=None, motor_torq
     timings["sampling"] = time.perf_counter() - t0
 
     t0 = time.perf_counter()
-    X = instance.compute_feasible_sets()
-    s_dot_max = np.sqrt(np.maximum(X[:, 1], 0.0)) / scale
+    feasible = instance.compute_feasible_sets()
+    s_dot_max = np.sqrt(np.maximum(feasible[:, 1], 0.0)) / scale
     timings["max_velocity_curve"] = time.perf_counter() - t0
 
     q_dot_ratio = np.abs(coef.q1) * sd[:, None] / v_max
