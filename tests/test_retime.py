@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import json
 import math
+import re
 
 import numpy as np
 import pytest
@@ -12,7 +13,7 @@ import pytest
 toppra = pytest.importorskip("toppra")
 import toppra.algorithm as talgo  # noqa: E402
 import toppra.constraint as tcon  # noqa: E402
-from _support import casadi_batch, prs3_ik_casadi  # noqa: E402
+from _support import casadi_batch, leg_ik_casadi, prs3_ik_casadi  # noqa: E402
 from test_bad_input import actuation_singular_pose  # noqa: E402
 
 from parakin import (  # noqa: E402
@@ -21,7 +22,13 @@ from parakin import (  # noqa: E402
     cli,  # noqa: E402
 )
 from parakin.mechanism import get  # noqa: E402
-from parakin.retime import ACTIVE_TOL, force_coefficients, retime, sprint_z3_path  # noqa: E402
+from parakin.retime import (  # noqa: E402
+    ACTIVE_TOL,
+    force_coefficients,
+    path_from_samples,
+    retime,
+    sprint_z3_path,
+)
 from parakin.trajectory import SPRINT_Z3_MOTION  # noqa: E402
 
 V_PAPER, A_PAPER = 0.236594, 1.62644     # the paper's timing's actuator peaks (README, simulate)
@@ -413,7 +420,7 @@ def test_cli_bad_input_exits_2(tmp_path, capsys, argv, match):
     assert cli.main(full) == 2
     err = capsys.readouterr().err
     assert err.startswith("parakin retime: error:") and len(err.strip().splitlines()) == 1
-    assert __import__("re").search(match, err)
+    assert re.search(match, err)
     assert not (tmp_path / "x").exists()
 
 
@@ -485,3 +492,48 @@ def test_default_force_is_the_mechanisms_inverse_dynamics_with_the_options_passe
     assert seen and all(x == ("I", (0, 0, -9.8), "W", {"a": 0.25}, "numpy") for x in seen)
     ref = retime(PRS3, sprint_z3_path(), force=toy, **kw)
     assert r.duration == pytest.approx(ref.duration, rel=1e-12)
+
+
+def test_path_from_samples_drops_rests_and_keeps_the_geometry():
+    law = SPRINT_Z3_MOTION.sample()
+    G = np.vstack([law.g[:1]] * 5 + [law.g] + [law.g[-1:]] * 5)   # rests before and after
+    s, kept = path_from_samples(PRS3, G)
+    assert s[0] == 0 and s[-1] == 1 and np.all(np.diff(s) > 0)
+    np.testing.assert_array_equal(kept[[0, -1]], G[[0, -1]])
+    assert len(kept) < len(law.g)
+    with pytest.raises(ValueError, match="the path has zero length"):
+        path_from_samples(PRS3, np.tile(law.g[0], (9, 1)))
+
+
+OTHER = {
+    # name: path (g, g', g'') in the coordinates of the description, limits
+    "rps3": (lambda s: (np.stack([2 * np.pi * s, 0.3 + 0 * s, 0.3 + 0.02 * s], -1),
+                        np.stack([2 * np.pi + 0 * s, 0 * s, 0.02 + 0 * s], -1), np.zeros(s.shape + (3,)))),
+    "tricept": (lambda s: (np.stack([0.15 * np.sin(2 * np.pi * s), 0.1 * (1 - np.cos(2 * np.pi * s)), 0.6 + 0.05 * s], -1),
+                           np.stack([0.3 * np.pi * np.cos(2 * np.pi * s), 0.2 * np.pi * np.sin(2 * np.pi * s),
+                                     0.05 + 0 * s], -1),
+                           np.stack([-0.6 * np.pi**2 * np.sin(2 * np.pi * s), 0.4 * np.pi**2 * np.cos(2 * np.pi * s),
+                                     0 * s], -1))),
+}
+
+
+@pytest.mark.parametrize("name", sorted(OTHER))
+def test_other_mechanisms_limits_by_ad_of_their_leg_lengths(name):
+    mech = get(name)
+    path = OTHER[name]
+    v, a = np.array([0.05, 0.06, 0.07]), np.array([0.5, 0.4, 0.3])
+    r = retime(mech, path, q_dot_max=v, q_ddot_max=a, gridpoints=400)
+    _, QD, QDD = leg_ik_casadi(name)
+    geo = np.array(mech.default_geometry.as_tuple())
+    g, g1, g2 = path(r.s)
+    gd = g1 * r.s_dot[:, None]
+    ratios = [np.abs(casadi_batch(QD, g, gd, geo)) / v]
+    for u in (np.append(r.s_ddot, r.s_ddot[-1]), np.insert(r.s_ddot, 0, r.s_ddot[0])):
+        gdd = g1 * u[:, None] + g2 * (r.s_dot**2)[:, None]
+        ratios.append(np.abs(casadi_batch(QDD, g, gd, gdd, geo)) / a)
+    fraction = np.hstack(ratios).max(axis=1)
+    assert fraction.max() <= 1 + 1e-6
+    # time-optimal: active everywhere but at rest at the ends and where braking must begin
+    braking = np.append(np.abs(r.s_dot[1:] - r.s_dot_controllable[1:]) <= 1e-6 * r.s_dot_controllable[1:], False)
+    inactive = np.flatnonzero(fraction < 1 - 1e-6)
+    assert set(inactive) <= {0, len(r.s) - 1} | set(np.flatnonzero(braking))

@@ -549,19 +549,9 @@ def retime_command(args) -> int:
         try:
             traj = read_trajectory_csv(args.trajectory, length_scale=scale, coordinates=mech.coordinates,
                                        units=coord_units)
-            q = mech.inverse_kinematics(traj.g, geometry=geometry, backend=args.backend)
-            s = rt.chord_parameter(q)
+            path = rt.path_from_samples(mech, traj.g, geometry=geometry, backend=args.backend)
         except ValueError as exc:
             raise UsageError(str(exc)) from None
-        # samples closer than 1e-9 of the length (the file's rests) are dropped: the spline needs increasing s
-        keep = [0]
-        for j in range(1, len(s)):
-            if s[j] - s[keep[-1]] > 1e-9:
-                keep.append(j)
-        keep[-1] = len(s) - 1
-        s_keep = s[keep]
-        s_keep[-1] = 1.0
-        path = (s_keep, traj.g[keep])
         input_time, source = float(traj.t[-1] - traj.t[0]), f"{args.trajectory} ({len(traj.t)} samples)"
     else:
         if tuple(mech.coordinates) != ("psi", "theta", "z"):

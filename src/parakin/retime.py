@@ -48,6 +48,7 @@ __all__ = [
     "force_coefficients",
     "sprint_z3_path",
     "chord_parameter",
+    "path_from_samples",
 ]
 
 ACTIVE_TOL = 1e-6
@@ -186,6 +187,46 @@ def chord_parameter(q) -> np.ndarray:
     if not total > 0:
         raise ValueError("retime: the path has zero length (the actuators do not move)")
     return np.concatenate([[0.0], np.cumsum(steps) / total])
+
+
+def path_from_samples(mechanism, G, *, geometry=None, backend="c") -> tuple[np.ndarray, np.ndarray]:
+    """A geometric path ``(s, G)`` from pose samples, parametrized by actuator chord length.
+
+    The samples of a timed trajectory (e.g. a CSV file) rest at its ends and
+    may dwell: uniform s would make g'(s) vanish there.  Here s is the
+    cumulative chord length of q(G) (:func:`chord_parameter`); samples less
+    than 1e-9 of the length after the previous kept one are dropped (a rest),
+    the last sample is kept.
+
+    Parameters
+    ----------
+    mechanism : Mechanism
+    G : array_like, shape (m, n_g)
+        Pose samples in order along the path.
+    geometry, backend : see :mod:`parakin.mechanism`.
+
+    Returns
+    -------
+    s : ndarray, shape (k,), strictly increasing from 0 to 1
+    G : ndarray, shape (k, n_g), the kept samples
+
+    Raises
+    ------
+    ValueError
+        Zero length, bad shape; UnreachablePoseError / SingularConfigurationError
+        for a sample outside the workspace.
+    """
+    G = _real(G, "path samples", 2)
+    q = mechanism.inverse_kinematics(G, geometry=geometry, backend=backend)
+    s = chord_parameter(q)
+    keep = [0]
+    for j in range(1, len(s)):
+        if s[j] - s[keep[-1]] > 1e-9:
+            keep.append(j)
+    keep[-1] = len(s) - 1
+    s_keep = s[keep]
+    s_keep[-1] = 1.0
+    return s_keep, G[keep]
 
 
 # --- coefficients along the grid -------------------------------------------------------
