@@ -68,14 +68,16 @@ def figures(repeats: int = 30) -> dict:
 def main():
     f = figures()
     print(__doc__.split("\n\n")[0])
-    print(f"coefficients q, q', q'' at 1000 grid points, backend 'c':  {f['coefficients_1000_c_ms']:7.2f} ms "
-          "(target <= 5)")
-    print(f"retime of the Sprint Z3 path (1000 grid points, dt = 1 ms):  {f['retime_sprint_z3_ms']:7.2f} ms "
-          "(target <= 50)")
-    print(f"  toppra (constraints, controllable sets, forward pass):    {f['toppra_ms']:7.2f} ms "
-          f"({100 * f['toppra_share']:.0f} %)")
-    print(f"  maximum-velocity curve (toppra's feasible sets):         {f['max_velocity_curve_ms']:7.2f} ms")
-    print(f"  sampling {f['samples']} outputs:                             {f['sampling_ms']:7.2f} ms")
+    rows = [
+        ("coefficients q, q', q'' at 1000 grid points, backend 'c'", f["coefficients_1000_c_ms"], "(target <= 5)"),
+        ("retime of the Sprint Z3 path (1000 grid points, dt = 1 ms)", f["retime_sprint_z3_ms"], "(target <= 50)"),
+        ("  toppra (constraints, controllable sets, forward pass)", f["toppra_ms"],
+         f"({100 * f['toppra_share']:.0f} %)"),
+        ("  maximum-velocity curve (toppra's feasible sets)", f["max_velocity_curve_ms"], ""),
+        (f"  sampling {f['samples']} outputs", f["sampling_ms"], ""),
+    ]
+    for label, ms, note in rows:
+        print(f"{label + ':':62s}{ms:8.2f} ms {note}".rstrip())
     print(f"cycle time {f['cycle_time_s']:.6f} s (the paper's timing: 4.478265 s)")
 
 
