@@ -38,6 +38,8 @@ SOURCES = sorted(
         "src/parakin/screw_formulas.py",
         "src/parakin/linalg_formulas.py",
         "src/parakin/mechanisms/expr.py",
+        "src/parakin/mechanisms/limits.py",
+        "src/parakin/mechanisms/names.py",
         "src/parakin/mechanisms/spec.py",
         "src/parakin/mechanisms/model.py",
     ]
@@ -82,9 +84,12 @@ def header(comment: str, digest: str, op_counts: dict, what: str, source: str) -
         "Operation counts after CSE (sympy.count_ops):",
     ]
     lines += [f"  {name}: {n}" for name, n in op_counts.items()]
+    # `source` is a user's file path: it may hold a newline, */ or control characters
+    from .literals import c_comment, py_comment
+
     if comment == "#":
-        return "\n".join("# " + ln if ln else "#" for ln in lines) + "\n"
-    return "/*\n" + "\n".join((" * " + ln).rstrip() for ln in lines) + "\n */\n"
+        return "\n".join("# " + py_comment(ln) if ln else "#" for ln in lines) + "\n"
+    return "/*\n" + "\n".join((" * " + c_comment(ln)).rstrip() for ln in lines) + "\n */\n"
 
 
 README = """\

@@ -20,6 +20,7 @@ import math
 
 import sympy as sp
 
+from .literals import c_comment, py_docstring
 from .printing import CPrinter, NumPyPrinter
 from .program import Evaluator
 
@@ -50,10 +51,8 @@ def numpy_function(ev: Evaluator) -> str:
     P = NumPyPrinter()
     args = ", ".join(p.name for p in ev.inputs)
     out = [f"def {ev.name}({args}):"]
-    doc = _numpy_doc(ev)
-    out.append('    """' + doc[0])
-    out += [("    " + ln).rstrip() for ln in doc[1:]]
-    out.append('    """')
+    # the docstring holds description text (limb names): an escaped literal, never raw
+    out.append("    " + py_docstring("\n".join(_numpy_doc(ev)) + "\n", indent="    ")[:-3] + '    """')
     batch_terms = []
     for p in ev.inputs:
         names = [s.name for s in p.entries]
@@ -93,7 +92,7 @@ def signatures(evaluators) -> dict:
 
 
 def numpy_module(evaluators, header: str, title: str) -> str:
-    parts = [header, f'"""{title}: evaluators in plain NumPy (generated; component-first arrays)."""', "",
+    parts = [header, py_docstring(f"{title}: evaluators in plain NumPy (generated; component-first arrays)."), "",
              "import numpy as np", "",
              f"SIGNATURES = {_pretty(signatures(evaluators))}", ""]
     for ev in evaluators:
@@ -118,7 +117,7 @@ def c_function(ev: Evaluator, prefix: str) -> str:
         params.append(f"const double *restrict {p.name}")
     for p in ev.outputs:
         params.append(f"double *restrict out_{p.name}")
-    lines = [f"/* {ev.summary}", f"   Operation count after CSE: {ev.op_count}. */"]
+    lines = [f"/* {c_comment(ev.summary)}", f"   Operation count after CSE: {ev.op_count}. */"]
     lines.append(f"void {prefix}{ev.name}({', '.join(params)})")
     lines.append("{")
     geometry = [p for p in ev.inputs if p.name == "geometry"]

@@ -246,6 +246,7 @@ class Derivation:
             worst = check_given_wrenches(spec, self.solution)
             progress(f"  closed-form wrench bases are reciprocal (worst relative product {worst:.1e})")
         self.B = StagingBackend()
+        self.B.reserve(s.name for s in self.g + self.g_dot + self.g_ddot + self.params + self.q_a_dot + self.q_a_ddot)
         progress("  limb screws, reciprocal wrench bases (adjugates), J, QR of J")
         self._stage_platform()
         self._stage_limbs()

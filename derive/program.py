@@ -33,6 +33,11 @@ class StagingBackend(_SymPyBackend):
         self._by_expr: dict[sp.Expr, sp.Expr] = {}
         self._names: set[str] = set()
 
+    def reserve(self, names) -> None:
+        """Names ``define`` must not give out (the evaluators' input symbols: a description may
+        call a parameter ``v_x`` or ``J0_0``, and a second SymPy symbol of that name would be it)."""
+        self._names.update(names)
+
     def define(self, name: str, value):
         value = sp.sympify(value)
         if value.is_Atom or value.is_number:  # never name constants such as sqrt(3)/2

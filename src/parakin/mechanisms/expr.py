@@ -27,6 +27,7 @@ import ast
 from dataclasses import dataclass
 
 from .. import screw_formulas as sf
+from .limits import MAX_EXPONENT, MAX_EXPR_CHARS, MAX_EXPR_DEPTH, MAX_LITERAL
 
 __all__ = ["Expr", "ExprError", "ScrewTerm", "compile_expr"]
 
@@ -79,6 +80,57 @@ class Expr:
             raise
         except (TypeError, ValueError, ZeroDivisionError, IndexError) as exc:
             raise ExprError(f"{self.text!r}: {exc}") from None
+        except (OverflowError, MemoryError, RecursionError) as exc:  # bounded by compile_expr; never a crash
+            raise ExprError(f"{self.text!r}: too large to evaluate ({type(exc).__name__}; limits: "
+                            f"|exponent| <= {MAX_EXPONENT}, |constant| <= {MAX_LITERAL:g})") from None
+
+
+def _depth(tree) -> int:
+    """Nesting depth of a syntax tree (iterative: a deep tree must not overflow the stack)."""
+    deepest, stack = 0, [(tree, 1)]
+    while stack:
+        node, d = stack.pop()
+        deepest = max(deepest, d)
+        stack.extend((child, d + 1) for child in ast.iter_child_nodes(node))
+    return deepest
+
+
+def _constant(node, where, src):
+    """Value of a constant sub-expression (numbers, + - * /, unary -) or None if it is not one."""
+    if isinstance(node, ast.Constant) and isinstance(node.value, (int, float)) and not isinstance(node.value, bool):
+        return node.value
+    if isinstance(node, ast.UnaryOp) and isinstance(node.op, (ast.USub, ast.UAdd)):
+        v = _constant(node.operand, where, src)
+        return None if v is None else (-v if isinstance(node.op, ast.USub) else v)
+    if isinstance(node, ast.BinOp) and type(node.op) in (ast.Add, ast.Sub, ast.Mult, ast.Div, ast.Pow):
+        b = _constant(node.right, where, src)
+        if isinstance(node.op, ast.Pow) and b is not None:
+            _exponent(b, where, src)  # before the base: 10**10**10 stops here
+        a = _constant(node.left, where, src)
+        if a is None or b is None:
+            return None
+        try:
+            op = type(node.op)
+            v = a + b if op is ast.Add else a - b if op is ast.Sub else a * b if op is ast.Mult else (
+                a / b if op is ast.Div else a**b)
+        except (ZeroDivisionError, OverflowError) as exc:
+            raise ExprError(f"{where}: {exc} in {src[:80]!r}") from None
+        if isinstance(v, complex):
+            raise ExprError(f"{where}: a negative number to a fractional power in {src[:80]!r}")
+        return _bounded(v, where, src)
+    return None
+
+
+def _exponent(e, where, src):
+    if not abs(e) <= MAX_EXPONENT:
+        raise ExprError(f"{where}: exponent {e:g} in {src[:80]!r} exceeds the limit |exponent| <= {MAX_EXPONENT}")
+
+
+def _bounded(v, where, src):
+    if not abs(v) <= MAX_LITERAL:
+        shown = f"{v:.3g}" if isinstance(v, float) else f"of {len(str(abs(v)))} digits"
+        raise ExprError(f"{where}: constant {shown} in {src[:80]!r} exceeds the limit |constant| <= {MAX_LITERAL:g}")
+    return v
 
 
 def compile_expr(text, where: str = "") -> Expr:
@@ -86,10 +138,16 @@ def compile_expr(text, where: str = "") -> Expr:
     if isinstance(text, bool) or not isinstance(text, (str, int, float)):
         raise ExprError(f"{where}: expected an expression string or a number, got {text!r}")
     src = repr(text) if not isinstance(text, str) else text
+    if len(src) > MAX_EXPR_CHARS:
+        raise ExprError(f"{where}: expression of {len(src)} characters exceeds the limit of {MAX_EXPR_CHARS}")
     try:
         tree = ast.parse(src.strip(), mode="eval")
     except SyntaxError as exc:
-        raise ExprError(f"{where}: {src!r} is not a valid expression ({exc.msg})") from None
+        raise ExprError(f"{where}: {src[:80]!r} is not a valid expression ({exc.msg})") from None
+    except (ValueError, MemoryError, RecursionError) as exc:  # null bytes; parser stack limits
+        raise ExprError(f"{where}: {src[:80]!r} is not a valid expression ({type(exc).__name__})") from None
+    if _depth(tree) > MAX_EXPR_DEPTH + 1:  # + 1: the Expression root
+        raise ExprError(f"{where}: expression nested deeper than the limit of {MAX_EXPR_DEPTH} in {src[:80]!r}")
     names = set()
     for node in ast.walk(tree):
         if isinstance(node, ast.Expression):
@@ -97,6 +155,15 @@ def compile_expr(text, where: str = "") -> Expr:
         if isinstance(node, ast.BinOp):
             if type(node.op) not in _BINOPS:
                 raise ExprError(f"{where}: operator {type(node.op).__name__} is not allowed in {src!r}")
+            _constant(node, where, src)  # constant arithmetic stays bounded (1000*1000*... must not grow)
+            if isinstance(node.op, ast.Pow):
+                # exponents are constant and small: x**16 is the most a formula needs, and
+                # 10**10**10 (or x**n for a symbol n) must not hang SymPy or the evaluator
+                e = _constant(node.right, where, src)
+                if e is None:
+                    raise ExprError(f"{where}: the exponent {ast.unparse(node.right)!r} in {src[:80]!r} must be "
+                                    "a constant number")
+                _exponent(e, where, src)
         elif isinstance(node, ast.UnaryOp):
             if not isinstance(node.op, (ast.USub, ast.UAdd)):
                 raise ExprError(f"{where}: unary {type(node.op).__name__} is not allowed in {src!r}")
@@ -110,6 +177,7 @@ def compile_expr(text, where: str = "") -> Expr:
         elif isinstance(node, ast.Constant):
             if isinstance(node.value, bool) or not isinstance(node.value, (int, float)):
                 raise ExprError(f"{where}: constant {node.value!r} is not a number in {src!r}")
+            _bounded(node.value, where, src)
         elif isinstance(node, ast.Subscript):
             if not (isinstance(node.slice, ast.Constant) and isinstance(node.slice.value, int)):
                 raise ExprError(f"{where}: only integer literal indices are allowed in {src!r}")
@@ -186,6 +254,12 @@ class _Evaluator:
                 return tuple(tuple(sf.dot(row, c) for c in cols) for row in a)
             self.fail(f"@ needs a matrix on the left, got {ka} @ {kb}")
         if ka == kb == "scalar":
+            if isinstance(a, int) and isinstance(b, int) and op != "/":
+                # exact integer arithmetic on literals: bounded so that it cannot grow without limit
+                v = a + b if op == "+" else a - b if op == "-" else a * b if op == "*" else a**b
+                if not abs(v) <= MAX_LITERAL:
+                    self.fail(f"integer constant exceeds the limit |constant| <= {MAX_LITERAL:g}")
+                return v
             if op == "+":
                 return a + b
             if op == "-":

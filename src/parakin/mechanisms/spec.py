@@ -28,13 +28,14 @@ import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from . import limits
 from .expr import Expr, ExprError, compile_expr
+from .names import IDENTIFIER, unusable_reason
 
 __all__ = ["DescriptionError", "Coordinate", "Parameter", "JointSpec", "LimbSpec", "PoseSpec",
            "MechanismSpec", "load_description", "parse_description"]
 
 JOINT_DOF = {"P": 1, "R": 1, "H": 1, "C": 2, "U": 2, "S": 3}
-_NAME = re.compile(r"^[A-Za-z_][A-Za-z0-9_]*$")
 RESERVED = {"pi", "R", "r", "sin", "cos", "tan", "sqrt", "atan2", "dot", "cross", "norm", "unit",
             "rot_x", "rot_y", "rot_z", "transpose", "revolute", "prismatic", "helical", "force"}
 
@@ -176,10 +177,53 @@ def _expr(where, text) -> Expr:
         raise DescriptionError(str(exc)) from None
 
 
-def _name(where, value):
-    if not isinstance(value, str) or not _NAME.match(value) or value in RESERVED:
-        _err(where, f"{value!r} is not a usable name (an identifier, not one of the reserved words)")
+def _name(where, value, generated: bool = True):
+    """A name that becomes an identifier of generated code (see :mod:`.names`); ``generated=False``
+    for ``let``/``foreach`` names, which the generated code only uses with the limb number appended."""
+    reason = "one of the expression language's words" if value in RESERVED else unusable_reason(value)
+    if reason and not generated and IDENTIFIER.fullmatch(value) and reason == "used by the generated code itself":
+        reason = None
+    if reason:
+        _err(where, f"{str(value)[:40]!r} is not a usable name: {reason}")
     return value
+
+
+def _text(where, value, limit=limits.MAX_TEXT_CHARS) -> str:
+    """A free-text field (title, doc, ...): a string of bounded length; it reaches generated code
+    only as an escaped literal (derive/literals.py)."""
+    if not isinstance(value, str):
+        _err(where, f"expected a string, got {type(value).__name__}")
+    if len(value) > limit:
+        _err(where, f"text of {len(value)} characters exceeds the limit of {limit}")
+    return value
+
+
+def _count(where, items, limit, what):
+    if len(items) > limit:
+        _err(where, f"{len(items)} {what} exceed the limit of {limit}")
+    return items
+
+
+_PLACEHOLDER = re.compile(r"\{([^{}]*)\}")
+
+
+def _fill(where, template, variables: dict) -> str:
+    """A limb name template ``"leg {i}"``: each ``{var}`` replaced by the value of a ``foreach``
+    variable (or ``{index}``, the limb's number); plain substitution, never ``str.format``
+    (whose field syntax reaches attributes and pads to any width)."""
+    template = _text(f"{where}.name", template, limits.MAX_LIMB_NAME_CHARS)
+
+    def value(match):
+        key = match.group(1)
+        if key not in variables:
+            _err(f"{where}.name", f"template {template!r}: {{{key[:40]}}} is not a loop variable "
+                 f"(use {', '.join('{' + k + '}' for k in variables)})")
+        return str(variables[key])
+
+    name = _PLACEHOLDER.sub(value, template)
+    if "{" in _PLACEHOLDER.sub("", template) or "}" in _PLACEHOLDER.sub("", template):
+        _err(f"{where}.name", f"template {template!r}: unmatched brace")
+    return _text(f"{where}.name", name, limits.MAX_LIMB_NAME_CHARS)
 
 
 def _joint(where, table) -> JointSpec:
@@ -213,6 +257,8 @@ def _joint(where, table) -> JointSpec:
 
 
 def _expand_limbs(where, table) -> list[dict]:
+    if not isinstance(table, dict):
+        _err(where, f"expected a table, got {type(table).__name__}")
     if "foreach" not in table:
         return [dict(table, _vars={})]
     loop = table["foreach"]
@@ -221,14 +267,16 @@ def _expand_limbs(where, table) -> list[dict]:
     lengths = {len(v) if isinstance(v, list) else -1 for v in loop.values()}
     if len(lengths) != 1 or -1 in lengths:
         _err(where, "foreach lists must all have the same length")
+    count = lengths.pop()
+    if count > limits.MAX_FOREACH:
+        _err(f"{where}.foreach", f"{count} values exceed the limit of {limits.MAX_FOREACH}")
+    for name in loop:
+        _name(f"{where}.foreach", name, generated=False)
     out = []
-    for k in range(lengths.pop()):
+    for k in range(count):
         variables = {name: values[k] for name, values in loop.items()}
         t = {key: val for key, val in table.items() if key != "foreach"}
-        try:
-            t["name"] = str(table.get("name", "limb {index}")).format(index=len(out) + 1, **variables)
-        except (KeyError, IndexError) as exc:
-            _err(where, f"name template refers to an unknown loop variable {exc}")
+        t["name"] = _fill(where, table.get("name", "limb {index}"), dict(variables, index=k + 1))
         t["_vars"] = variables
         out.append(t)
     return out
@@ -240,11 +288,18 @@ def _limb(where, table, taken: set) -> LimbSpec:
     _keys(where, table, allowed, ("joints",))
     lets = []
     for name, value in table["_vars"].items():
-        lets.append((_name(f"{where}.foreach", name), _expr(f"{where}.foreach.{name}", value)))
-    for name, value in (table.get("let") or {}).items():
+        lets.append((_name(f"{where}.foreach", name, generated=False), _expr(f"{where}.foreach.{name}", value)))
+    let_table = table.get("let") or {}
+    if not isinstance(let_table, dict):
+        _err(f"{where}.let", "expected a table of name = expression")
+    _count(f"{where}.let", let_table, limits.MAX_LETS, "names")
+    for name, value in let_table.items():
         if name in taken:
             _err(f"{where}.let", f"{name!r} would shadow a parameter or coordinate")
-        lets.append((_name(f"{where}.let", name), _expr(f"{where}.let.{name}", value)))
+        lets.append((_name(f"{where}.let", name, generated=False), _expr(f"{where}.let.{name}", value)))
+    if not isinstance(table["joints"], list):
+        _err(f"{where}.joints", "expected an array of tables [[limbs.joints]]")
+    _count(f"{where}.joints", table["joints"], limits.MAX_JOINTS, "joints")
     joints = tuple(_joint(f"{where}.joints[{k}]", j) for k, j in enumerate(table["joints"]))
     if not joints:
         _err(where, "a limb needs at least one joint")
@@ -276,10 +331,11 @@ def _limb(where, table, taken: set) -> LimbSpec:
     wrenches = many("wrenches")
     if wrenches and len(wrenches) != 6:
         _err(where, f"`wrenches` gives the 6 reciprocal wrenches of J_i^-1 (one per generalized twist), got {len(wrenches)}")
-    return LimbSpec(str(table.get("name", where)), tuple(lets), joints, opt("actuator"), opt("reach"),
-                    str(table.get("reach_doc", "")), opt("shortfall"), opt("transmission"),
-                    str(table.get("transmission_doc", "")), many("constraints"), restriction, opt("reference"),
-                    wrenches)
+    name = _text(f"{where}.name", table.get("name", where), limits.MAX_LIMB_NAME_CHARS)
+    return LimbSpec(name, tuple(lets), joints, opt("actuator"), opt("reach"),
+                    _text(f"{where}.reach_doc", table.get("reach_doc", "")), opt("shortfall"), opt("transmission"),
+                    _text(f"{where}.transmission_doc", table.get("transmission_doc", "")), many("constraints"),
+                    restriction, opt("reference"), wrenches)
 
 
 def _canonical(where, table, coords):
@@ -306,20 +362,48 @@ def _canonical(where, table, coords):
 
 
 def parse_description(data: dict, source: str = "", text: str = "") -> MechanismSpec:
-    """Build a :class:`MechanismSpec` from a parsed TOML document."""
+    """Build a :class:`MechanismSpec` from a parsed TOML document.
+
+    Raises
+    ------
+    DescriptionError
+        Anything wrong with the description, including a malformed value deep inside (a string
+        where a table belongs) and every limit of :mod:`parakin.mechanisms.limits`.
+    """
     where = source or "description"
+    if len(text) > limits.MAX_FILE_BYTES:
+        _err(where, f"description of {len(text)} characters exceeds the limit of {limits.MAX_FILE_BYTES} bytes")
+    try:
+        return _parse(data, where, source, text)
+    except (TypeError, AttributeError, KeyError, IndexError) as exc:  # a value of the wrong kind somewhere
+        raise DescriptionError(f"{where}: malformed description ({type(exc).__name__}: {str(exc)[:200]})") from None
+    except (RecursionError, MemoryError, OverflowError) as exc:
+        raise DescriptionError(f"{where}: description too large or too deeply nested ({type(exc).__name__}; "
+                               "see parakin.mechanisms.limits)") from None
+
+
+def _parse(data: dict, where: str, source: str, text: str) -> MechanismSpec:
     _keys(where, data, ("name", "title", "family", "description", "length", "parameters", "pose", "limbs",
                         "workspace"), ("name", "family", "parameters", "pose", "limbs"))
     name = data["name"]
-    if not isinstance(name, str) or not re.match(r"^[a-z][a-z0-9_]*$", name):
-        _err(where, f"name {name!r} must be lower-case letters, digits and _ (it names generated files)")
+    if not isinstance(name, str) or not re.fullmatch(r"[a-z][a-z0-9_]{0,63}", name):
+        _err(f"{where}.name", f"name {str(name)[:80]!r} must be lower-case letters, digits and _, at most 64, "
+             "starting with a letter (it names generated files and C symbols)")
+    _name(f"{where}.name", name)
+    title = _text(f"{where}.title", data.get("title", name), 1000)
+    for key in ("parameters", "limbs"):
+        if not isinstance(data[key], list):
+            _err(f"{where}.{key}", "expected an array of tables")
+    _count(f"{where}.parameters", data["parameters"], limits.MAX_PARAMETERS, "parameters")
     params = []
     for k, p in enumerate(data["parameters"]):
         w = f"{where}.parameters[{k}]"
         _keys(w, p, ("name", "default", "unit", "doc"), ("name", "default"))
         if isinstance(p["default"], bool) or not isinstance(p["default"], (int, float)) or not p["default"] > 0:
             _err(w, "default must be a positive number")
-        params.append(Parameter(_name(w, p["name"]), float(p["default"]), str(p.get("unit", "m")), str(p.get("doc", ""))))
+        if p.get("unit", "m") not in ("m", "rad"):
+            _err(w, "unit must be 'm' or 'rad'")
+        params.append(Parameter(_name(w, p["name"]), float(p["default"]), p.get("unit", "m"), _text(f"{w}.doc", p.get("doc", ""))))
     pnames = [p.name for p in params]
     length = data.get("length", pnames[0] if pnames else "")
     if length not in pnames:
@@ -327,16 +411,27 @@ def parse_description(data: dict, source: str = "", text: str = "") -> Mechanism
     pose = data["pose"]
     w = f"{where}.pose"
     _keys(w, pose, ("coordinates", "constrained", "R", "r", "solution", "home", "canonical"), ("coordinates", "R", "r"))
+    if not isinstance(pose["coordinates"], list):
+        _err(f"{w}.coordinates", "expected an array of tables")
+    _count(f"{w}.coordinates", pose["coordinates"], limits.MAX_COORDINATES, "coordinates")
+    _count(f"{w}.constrained", pose.get("constrained", []), limits.MAX_COORDINATES, "constrained coordinates")
     coords = []
     for k, c in enumerate(pose["coordinates"]):
         _keys(f"{w}.coordinates[{k}]", c, ("name", "unit", "doc"), ("name", "unit"))
         if c["unit"] not in ("rad", "m"):
             _err(f"{w}.coordinates[{k}]", "unit must be 'rad' or 'm'")
-        coords.append(Coordinate(_name(w, c["name"]), c["unit"], str(c.get("doc", ""))))
-    constrained = tuple(_name(w, c) for c in pose.get("constrained", []))
+        coords.append(Coordinate(_name(f"{w}.coordinates[{k}].name", c["name"]), c["unit"],
+                                 _text(f"{w}.coordinates[{k}].doc", c.get("doc", ""))))
+    constrained = tuple(_name(f"{w}.constrained", c) for c in pose.get("constrained", []))
     taken = set(pnames) | {c.name for c in coords} | set(constrained)
     if len(taken) != len(pnames) + len(coords) + len(constrained):
         _err(w, "parameter, coordinate and constrained-coordinate names must be distinct")
+    # the generated code's inputs also include <coordinate>_dot, <coordinate>_ddot, q<k>_dot, q<k>_ddot
+    derived = {f"{c.name}{s}" for c in coords for s in ("_dot", "_ddot")}
+    derived |= {f"q{k + 1}{s}" for k in range(len(coords)) for s in ("_dot", "_ddot")}
+    clash = sorted(taken & derived)
+    if clash:
+        _err(w, f"{', '.join(clash)}: a name that the generated code gives to a rate or acceleration")
     solution = tuple((k, _expr(f"{w}.solution.{k}", v)) for k, v in (pose.get("solution") or {}).items())
     if solution and {k for k, _ in solution} != set(constrained):
         _err(w, "solution must give every constrained coordinate")
@@ -347,6 +442,7 @@ def parse_description(data: dict, source: str = "", text: str = "") -> Mechanism
     for k, lt in enumerate(data["limbs"]):
         for expanded in _expand_limbs(f"{where}.limbs[{k}]", lt):
             limbs.append(_limb(f"{where}.limbs[{k}] ({expanded.get('name', '')})", expanded, taken))
+            _count(f"{where}.limbs", limbs, limits.MAX_LIMBS, "limbs")
     family = data["family"]
     f = sum(lb.actuated for lb in limbs)
     if family == 1:
@@ -371,19 +467,26 @@ def parse_description(data: dict, source: str = "", text: str = "") -> Mechanism
         if k not in [c.name for c in coords] or not (isinstance(v, list) and len(v) == 2 and v[0] <= v[1]):
             _err(f"{where}.workspace", f"{k}: expected a coordinate name with [low, high]")
         ws.append((k, float(v[0]), float(v[1])))
-    return MechanismSpec(name, str(data.get("title", name)), family, tuple(params), length, pspec, tuple(limbs),
-                         tuple(ws), str(data.get("description", "")), source, text)
+    return MechanismSpec(name, title, family, tuple(params), length, pspec, tuple(limbs),
+                         tuple(ws), _text(f"{where}.description", data.get("description", "")), source, text)
 
 
 def load_description(path) -> MechanismSpec:
     """Read a description file (TOML)."""
     path = Path(path)
     try:
-        text = path.read_text(encoding="utf-8")
+        with open(path, "rb") as fh:  # bounded read: a huge file (or /dev/zero) must not fill memory
+            raw = fh.read(limits.MAX_FILE_BYTES + 1)
+        if len(raw) > limits.MAX_FILE_BYTES:
+            raise DescriptionError(f"{path}: larger than the limit of {limits.MAX_FILE_BYTES} bytes for a "
+                                   "description file")
+        text = raw.decode("utf-8")
     except (OSError, UnicodeDecodeError) as exc:
         raise DescriptionError(f"{path}: cannot read ({exc})") from None
     try:
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise DescriptionError(f"{path}: not valid TOML ({exc})") from None
+    except (RecursionError, MemoryError) as exc:  # e.g. arrays nested thousands deep
+        raise DescriptionError(f"{path}: not readable TOML (nested too deeply: {type(exc).__name__})") from None
     return parse_description(data, str(path), text)
