@@ -149,7 +149,13 @@ def generate(spec, out: Path, progress=print) -> dict:
         (target / rel).write_text(text, encoding="utf-8", newline="\n")
 
     write("__init__.py", header("#", digest, {}, "Package marker.", source) + f'"""Generated {name} evaluators."""\n')
-    write(f"numpy_{name}.py", emit.numpy_module(specs, header("#", digest, ops, "NumPy evaluators.", source), spec.title))
+    numpy_text = emit.numpy_module(specs, header("#", digest, ops, "NumPy evaluators.", source), spec.title)
+    write(f"numpy_{name}.py", numpy_text)
+    try:  # the description must not contradict itself (closed forms against screws), before anything else
+        _check_consistency(spec, numpy_text, target / f"numpy_{name}.py")
+    except Exception:
+        shutil.rmtree(target, ignore_errors=True)
+        raise
     prefix = f"parakin_{name}_"
     write(f"{name}_kernels.c", emit.c_source(specs, header("/*", digest, ops, "Batch-loop C kernels.", source), prefix))
     write(f"{name}_kernels.h", emit.c_header(specs, header("/*", digest, {}, "Kernel prototypes.", source), prefix))
@@ -184,6 +190,17 @@ def generate(spec, out: Path, progress=print) -> dict:
     (target / "MANIFEST.json").write_text(json.dumps(manifest, indent=1, sort_keys=True) + "\n")
     progress(f"[derive] {name}: done in {time.perf_counter() - t0:.1f} s -> {target}")
     return manifest
+
+
+def _check_consistency(spec, numpy_text: str, path: Path) -> None:
+    """Run :func:`parakin.mechanisms.consistency.check` on the NumPy module just generated."""
+    import types
+
+    from parakin.mechanisms.consistency import check, module_evaluator
+
+    module = types.ModuleType(f"parakin_check_{spec.name}")
+    exec(compile(numpy_text, str(path), "exec"), module.__dict__)  # our own output, text escaped (literals.py)
+    check(spec, module_evaluator(module, [spec.defaults()[p] for p in spec.parameter_names]))
 
 
 def regenerate(out: Path, progress=print) -> None:

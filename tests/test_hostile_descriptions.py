@@ -355,6 +355,7 @@ def test_hostile_description_derives_inert(tmp_path, monkeypatch):
         ev.clear_caches()
     assert not list(work.rglob(f"{CANARY}*")) and not list(cache.rglob(f"{CANARY}*"))
     assert _files(work) == before  # nothing written beside the description
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["cache", "work"]  # nor anywhere else here
     generated = next(cache.rglob("numpy_rps3.py")).read_text()
     assert "\n" + py_code not in generated  # the path's newline is escaped in the comment
     kernels = next(cache.rglob("rps3_kernels.c")).read_text()

@@ -148,7 +148,8 @@ def build_parser() -> argparse.ArgumentParser:
                    help="evaluator backend: generated NumPy (default), CasADi VM, compiled C")
     s.add_argument("--no-plots", action="store_true", help="skip the PNG figures")
     s.add_argument("--allow-invalid", action="store_true",
-                   help="write results even if some samples are unreachable or singular (NaN there)")
+                   help="write results even if some samples are unreachable or singular (NaN there), or if the "
+                        "verification against automatic differentiation fails (otherwise exit status 1)")
     fw = sub.add_parser("forward", help="forward kinematics: the pose (and motion) from the actuators alone")
     _mechanism_option(fw)
     fw.add_argument("--q", type=_values("q"), required=True, metavar="Q1,Q2,...",
@@ -323,12 +324,20 @@ def simulate(args) -> int:
         invalid_note = _describe_invalid(mech, traj, valid, geometry, args.backend)
         if not args.allow_invalid:
             raise UsageError(invalid_note + " (nothing written; --allow-invalid writes NaN there)")
-    from .verification import ad_reference, compare
+    from .verification import RTOL as VERIFY_RTOL
+    from .verification import ad_reference, compare, exceeded
 
     ref = ad_reference(traj.g, traj.g_dot, traj.g_ddot, geometry, mechanism=mech.key)
     actuator_units = _actuator_units(mech, lu)
     kinds = set(actuator_units)
     devs = compare(m, ref, "m" if kinds == {lu} else "rad" if kinds == {"rad"} else "SI")
+    failed = exceeded(devs)
+    if failed and not args.allow_invalid:  # exit status 1: the numbers are wrong, not the options
+        d = failed[0]
+        print(f"parakin simulate: error: verification failed: {d.name} deviates from automatic differentiation of "
+              f"the closed-form inverse kinematics by {d.relative:.3g} relative (tolerance {VERIFY_RTOL:g}); nothing "
+              "written (--allow-invalid writes the results anyway)", file=sys.stderr)
+        return 1
     peaks = _peaks(traj.t, m, k, lu, actuator_units)
     geo_t = geometry.as_tuple()
     units = {p.name: p.unit for p in mech.spec.parameters}
@@ -367,6 +376,9 @@ def simulate(args) -> int:
         s_ = k if d.unit == "m" or d.unit.startswith("m/") else 1.0
         unit = lu + d.unit[1:] if s_ != 1.0 else d.unit
         lines.append(f"{d.name:10s} {d.max_abs * s_:12.3g}  {unit:8s} {d.relative:9.2g}")
+    if failed:
+        lines.append(f"WARNING: verification failed (tolerance {VERIFY_RTOL:g} relative): "
+                     + ", ".join(f"{d.name} {d.relative:.3g}" for d in failed) + "; written because of --allow-invalid")
     summary = "\n".join(lines) + "\n"
 
     files = {"trajectory.csv": _csv_bytes(mech, traj, m, k, lu), "summary.txt": summary.encode()}

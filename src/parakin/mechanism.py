@@ -177,6 +177,17 @@ class Mechanism:
         sig = ev.manifest(self.key)["signatures"]
         if "motion" not in sig:
             raise GeneratedArtifactError(f"{self.key}: generated evaluators are incomplete; regenerate them")
+        if self.key != self.name:  # a description file or folder (the built-ins are checked by derive/)
+            self._check_consistency()
+
+    def _check_consistency(self):
+        """A description's closed forms must agree with its screws (cached derivations too, which
+        were checked when derived, but by another parakin version perhaps)."""
+        from .mechanisms.consistency import check
+
+        geo = self.default_geometry.as_tuple()
+        check(self.spec, lambda fn, g: ev.evaluate(fn, {"g": np.ascontiguousarray(g, dtype=float)}, geo, len(g),
+                                                   "numpy", self.key))
 
     def __repr__(self):
         return f"Mechanism({self.name!r}: {self.spec.title})"

@@ -18,7 +18,14 @@ import numpy as np
 
 from . import _evaluators as ev
 
-__all__ = ["Deviation", "ad_reference", "compare"]
+__all__ = ["Deviation", "RTOL", "ad_reference", "compare", "exceeded"]
+
+# The stated tolerance of the verification: relative deviation (max |dev| / max |reference| over the
+# valid samples) of any quantity.  A consistent description agrees to ~1e-15 (rounding only, README);
+# 1e-6 is what the evaluators promise even close to the singularity thresholds.  Beyond it the
+# screw-theory results and the closed-form inverse kinematics disagree: the description contradicts
+# itself (a flipped actuated axis gives 2) or an evaluator is wrong, and the results are not written.
+RTOL = 1e-6
 
 
 @cache
@@ -101,3 +108,9 @@ def compare(result, reference: dict, actuator_unit: str = "m") -> list[Deviation
         dev = float(np.max(np.abs(x[ok] - ref[ok]))) if ok.any() else float("nan")
         out.append(Deviation(name, unit, dev, float(np.max(np.abs(ref[ok]))) if ok.any() else 0.0))
     return out
+
+
+def exceeded(deviations, rtol: float = RTOL) -> list[Deviation]:
+    """The deviations beyond the relative tolerance ``rtol`` (NaN ones, of quantities without a valid
+    sample, are not counted: there is nothing to compare)."""
+    return [d for d in deviations if d.relative > rtol]
