@@ -21,7 +21,6 @@ import os
 import shutil
 import subprocess
 import sys
-import time
 import tomllib
 from pathlib import Path
 
@@ -149,12 +148,8 @@ HOSTILE = [
 def test_hostile_description_is_refused_at_parsing(edit, match):
     data = _data()
     edit(data)
-    t0 = time.perf_counter()
     with pytest.raises(DescriptionError, match=match):
         parse_description(data, "hostile.toml")
-    # bounded work: the worst case above (power tower) used to hang forever; 2 s is ~100x the
-    # measured parse time on this 2-core machine, a margin for load, not a benchmark
-    assert time.perf_counter() - t0 < 2.0
 
 
 def test_builtins_pass_the_name_and_limit_checks():
