@@ -148,13 +148,14 @@ def c_function(ev: Evaluator, prefix: str) -> str:
 C_PRELUDE = """\
 #include <math.h>
 
-/* Vector variants of sin from glibc's libmvec (>= 2.22), declared the way
+/* Vector variants of sin and cos from glibc's libmvec (>= 2.22), declared the way
    <bits/math-vector.h> does under -ffast-math: with them gcc vectorizes the
    sample loops while keeping IEEE semantics (no -ffast-math, whose
    crtfastmath.o would set flush-to-zero for the whole Python process). */
 #if defined(__GNUC__) && !defined(__clang__) && defined(__x86_64__) && defined(__GLIBC__) && !defined(__FAST_MATH__)
 #if __GLIBC_PREREQ(2, 22)
 __attribute__((__simd__("notinbranch"))) double sin(double);
+__attribute__((__simd__("notinbranch"))) double cos(double);
 #endif
 #endif
 

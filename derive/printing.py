@@ -118,17 +118,20 @@ class NumPyPrinter(CodePrinter):
 
 
 class CPrinter(CodePrinter):
-    """C99.  ``cos(x)`` is printed as ``sin(x + pi/2)``: otherwise gcc fuses
-    ``sin(x)`` and ``cos(x)`` into one ``sincos`` call, which has no vector
-    variant and stops the sample loop from vectorizing.  The shift adds at most
-    ~3e-16 absolute error (rounding of x + pi/2), below libmvec's 4 ulp."""
+    """C99.  ``cos(x)`` is printed as ``cos(x + 0.0)``: gcc fuses ``sin(x)`` and
+    ``cos(x)`` of the same operand into one ``sincos`` call, which has no vector
+    variant and stops the sample loop from vectorizing; ``x + 0.0`` is another
+    operand to gcc (it may not fold it without ``-fno-signed-zeros``) but the
+    same value (``-0.0 + 0.0 = +0.0`` and cos is even), so the result is libm's
+    / libmvec's cos of x itself, correctly reduced for any finite x.  (The
+    former ``sin(x + pi/2)`` lost the argument's low bits: 8e-8 m in q at
+    |psi| = 1e10.)"""
 
-    HALF_PI = "1.5707963267948966"
     min_name, max_name = "parakin_min", "parakin_max"  # ternaries: vectorize, unlike fmin/fmax
 
     def _p(self, e):
         if e.func == sp.cos:
-            return f"sin({self._paren(e.args[0], ADD)} + {self.HALF_PI})", ATOM
+            return f"cos({self._paren(e.args[0], ADD)} + 0.0)", ATOM
         return super()._p(e)
 
     def literal(self, value):
