@@ -61,10 +61,10 @@ from __future__ import annotations
 
 import math
 
+import _mp_oracle as O
 import numpy as np
 import pytest
 
-import _mp_oracle as O
 from parakin import SingularConfigurationError
 from parakin.mechanism import ACCURACY_ATOL, ACCURACY_RTOL, DEFAULT_SINGULARITY_TOL, Mechanism
 
@@ -325,3 +325,31 @@ def test_contract_is_documented():
     for text in ("eps / (2 c^2)", "1/c^3", "eps cond(J)", "z_dot = 1e16", "perturb"):
         assert text in doc
     assert math.isclose(ACCURACY_RTOL, 1e-6)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("name, kind, fixed, singular", SWEEPS, ids=[f"{s[0]}-{s[1]}" for s in SWEEPS])
+def test_forward_motion_toward_singularity(name, kind, fixed, singular):
+    """forward_motion (Newton's method, then J^+): the pose it finds is uncertain by
+    about Newton's next step, rounding-level residuals times cond(J_q); returned g,
+    twist and accelerator are within the contract of the exact ones for the given q."""
+    m = Mechanism(name)
+    geo = m.default_geometry.as_tuple()
+    gd, gdd = RATES[name]
+    returned = []
+    for dist in DISTANCES[::2]:
+        g = np.array([singular - dist if x is None else x for x in fixed], dtype=float)
+        q = m.inverse_kinematics(g)
+        inv = O.inverse(name, g, gd, gdd, geo)
+        for qd, qdd in ((inv["q_a_dot"], inv["q_a_ddot"]), (Q_DOT, Q_DDOT)):
+            g0 = g + np.array([1e-3, -1e-3, 1e-3]) * min(1.0, 10 * dist)  # the same assembly mode
+            res = m.forward_motion(q, qd, qdd, g0=g0, errors="mask")
+            if np.all(res.valid):
+                exact = O.forward(name, g, qd, qdd, geo)
+                fm = res.value
+                assert _within(fm.g, g) and _within(fm.twist, exact["twist"]), dist
+                assert _within(fm.accelerator, exact["accelerator"]), dist
+                returned.append(dist)
+            else:
+                assert np.all(np.isnan(res.value.twist))
+    assert max(returned) == DISTANCES[0] and len(returned) >= 4

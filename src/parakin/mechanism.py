@@ -31,6 +31,16 @@ singularity_tol : float
     ratio ``|det J_i| / prod |$_j|`` of its unit-scaled generalized Jacobian)
     for everything that divides by it, and the QR pivot ratio of the
     unit-scaled J (an upper bound of 1/cond) for everything that inverts J.
+
+Accuracy
+--------
+Every output returned by an evaluator that divides by a transmission or
+inverts J satisfies ``|y - y*| <= 1e-6 |y*| + 1e-12`` (2-norm of each output
+vector of a sample, SI units; y* exact for the given inputs); a sample that
+cannot be computed that well in double precision raises
+:class:`~parakin.SingularConfigurationError` (is NaN with ``errors='mask'``).
+Near singularities and for cancelling rates this is decided by an a-posteriori
+error estimate; the derivation is in ``Mechanism._accuracy``.
 """
 
 from __future__ import annotations
@@ -757,8 +767,10 @@ class Mechanism:
                 break
             idx = np.flatnonzero(active)
             out = ev.evaluate("actuator_jacobian", {"g": g[idx]}, geo, len(idx), "numpy", self.key)
+            # an unreachable guess has a NaN J_q (LAPACK's SVD fails on it): no step, so it stalls
+            J_q = np.where(np.isfinite(out["J_q"]).all(axis=(1, 2))[:, None, None], out["J_q"], 0.0)
             with np.errstate(invalid="ignore", over="ignore"):
-                step = -np.einsum("nij,nj->ni", np.linalg.pinv(out["J_q"]), np.where(np.isfinite(res[idx]), res[idx], 0))
+                step = -np.einsum("nij,nj->ni", np.linalg.pinv(J_q), np.where(np.isfinite(res[idx]), res[idx], 0))
             r0 = err[idx]
             alpha = np.ones(len(idx))
             for _ in range(30):  # backtracking: accept the first alpha that reduces the residual
@@ -838,6 +850,14 @@ class Mechanism:
             ``acceleration`` (v_dot; w_dot) of the platform at O' (..., 6).
             With ``errors='mask'``: ``Masked(ForwardMotion, valid)``, invalid
             where Newton did not converge or the pose is singular.
+
+        Raises
+        ------
+        SingularConfigurationError
+            Also where q determines the pose too loosely for the accuracy
+            contract: Newton's next step (rounding-level residual times
+            cond(J_q)) would move g, twist or accelerator by more than 1e-6
+            relative (see ``_pose_error``).
         """
         self._options("forward_motion", backend, errors, singularity_tol)
         home = dict(self.spec.pose.home)
@@ -850,6 +870,7 @@ class Mechanism:
         if errors == "raise":
             twist = self.forward_velocity(fk, flat["q_a_dot"], **kw)
             A = self.forward_acceleration(fk, flat["q_a_dot"], flat["q_a_ddot"], **kw)
+            self._pose_error(fk, flat, twist, A, np.ones(len(fk), dtype=bool), batch, kw, "raise")
             out = ForwardMotion(fk, twist, A, _acceleration(twist, A))
             return ForwardMotion(*(x.reshape(batch + x.shape[1:]) for x in out))
         # evaluate where Newton failed at the guess instead, then mask those samples
@@ -857,9 +878,47 @@ class Mechanism:
         twist = self.forward_velocity(g, flat["q_a_dot"], **kw)
         A = self.forward_acceleration(g, flat["q_a_dot"], flat["q_a_ddot"], **kw)
         valid = fk.valid & twist.valid & A.valid
+        valid = self._pose_error(g, flat, twist.value, A.value, valid, batch, kw, "mask")
         out = ForwardMotion(g, twist.value, A.value, _acceleration(twist.value, A.value))
         out = ForwardMotion(*(np.where(valid[:, None], x, np.nan).reshape(batch + x.shape[1:]) for x in out))
         return Masked(out, valid.reshape(batch))
+
+    def _pose_error(self, g, flat, twist, A, valid, batch, kw, errors):
+        """Accuracy of :meth:`forward_motion` beyond the evaluators' own: the pose g
+        from Newton's method is off by about its next step ``dg = -J_q^+ (q(g) - q*)``
+        (rounding-level residual times cond(J_q), large near a singularity); g,
+        twist and accelerator must stay within the accuracy contract when g moves
+        by dg (estimate: twice the change).  Returns the valid samples."""
+        idx = np.flatnonzero(valid)
+        if len(idx) == 0:
+            return valid
+        geo = self._geometry("forward_motion", kw["geometry"])
+        gi = g[idx]
+        qi = ev.evaluate("inverse_kinematics", {"g": gi}, geo, len(idx), "numpy", self.key)["q"]
+        J_q = ev.evaluate("actuator_jacobian", {"g": gi}, geo, len(idx), "numpy", self.key)["J_q"]
+        with np.errstate(all="ignore"):
+            dg = -np.einsum("nij,nj->ni", np.linalg.pinv(J_q), qi - flat["q"][idx])
+        mask = dict(kw, errors="mask")
+        tw2 = self.forward_velocity(gi + dg, flat["q_a_dot"][idx], **mask)
+        A2 = self.forward_acceleration(gi + dg, flat["q_a_dot"][idx], flat["q_a_ddot"][idx], **mask)
+        bad = ~(tw2.valid & A2.valid)
+        what = np.full(len(idx), "", dtype=object)
+        for label, y, change in (("g", gi, dg), ("twist", twist[idx], tw2.value - twist[idx]),
+                                 ("accelerator", A[idx], A2.value - A[idx])):
+            e = 2 * np.linalg.norm(change, axis=1)
+            b = ~(e <= ACCURACY_RTOL * np.linalg.norm(y, axis=1) + ACCURACY_ATOL)
+            what[b & (what == "")] = label
+            bad |= b
+        if bad.any() and errors == "raise":
+            j = int(np.flatnonzero(bad)[0])
+            raise SingularConfigurationError(
+                f"forward_motion: the pose is determined by q only to {np.linalg.norm(dg[j]):.3g} at "
+                f"{self._sample(batch, int(idx[j]))} (Newton's next step; J_q is ill-conditioned there), so "
+                f"{what[j] or 'the motion'} cannot be computed to {ACCURACY_RTOL:g} relative",
+                samples=idx[bad])
+        out = valid.copy()
+        out[idx[bad]] = False
+        return out
 
     def manipulator(self, g, *, geometry=None):
         """The same mechanism in the generic engine (:class:`parakin.parallel.ParallelManipulator`),

@@ -17,7 +17,10 @@ Keyword arguments (see :mod:`parakin.mechanism`): ``geometry`` (default
 ('raise' or 'mask'), ``singularity_tol`` (default 1e-4, on the rod cosines
 s1 . s3_i and on the QR pivot ratio of the unit-scaled J; near
 s1 . s3 = 1e-4 the cosine itself, sqrt(1 - s3x^2 - s3y^2), is known to
-~1e-8 only).
+~1e-8 only).  Returned values are within 1e-6 relative (+ 1e-12 absolute) of
+the exact ones; closer to a singularity, or with rates whose products cancel,
+an a-posteriori error estimate raises ``SingularConfigurationError`` instead
+(see :mod:`parakin.mechanism`, "Accuracy").
 """
 
 from __future__ import annotations
