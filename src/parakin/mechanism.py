@@ -456,14 +456,14 @@ class Mechanism:
                 else:
                     v = max(v, big)
         threshold = 1e7 * _EPS * (v + v / L + v * v / L + a) - ACCURACY_ATOL
-        norms = {}
         if threshold > 0:  # an output smaller than that may be cancellation noise
             for o in ports:
                 arr = out[o].reshape(n, -1)
                 with np.errstate(invalid="ignore"):
-                    if not np.abs(arr).min() >= threshold:
-                        norms[o] = np.sqrt(np.einsum("ij,ij->i", arr, arr))
-                        near |= ~(norms[o] >= threshold)
+                    # |y| >= |y_0|: only samples with a small first entry can be small (one strided pass)
+                    cand = np.flatnonzero(~(np.abs(arr[:, 0]) >= threshold))
+                    if len(cand):
+                        near[cand] |= ~(np.linalg.norm(arr[cand], axis=1) >= threshold)
         idx = np.flatnonzero(near & valid)
         if len(idx) == 0:
             return valid
@@ -485,10 +485,9 @@ class Mechanism:
                 for o in ports:
                     d = np.linalg.norm((other[o] - out[o][idx]).reshape(len(idx), -1), axis=1)
                     estimate[o] = np.maximum(estimate[o], np.where(np.isnan(d), np.inf, d))
+        norms = {o: np.zeros(n) for o in ports}
         for o in ports:
-            if o not in norms:
-                norms[o] = np.zeros(n)
-                norms[o][idx] = np.linalg.norm(out[o][idx].reshape(len(idx), -1), axis=1)
+            norms[o][idx] = np.linalg.norm(out[o][idx].reshape(len(idx), -1), axis=1)
         bad = np.zeros(n, dtype=bool)
         first = {}  # port -> (sample, estimate, size) at its first failing sample
         for o in ports:
