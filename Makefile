@@ -26,10 +26,10 @@ test: $(STAMP) check-generated  ## the whole test suite (includes check-generate
 	$(PY) -m pytest
 
 regenerate: $(STAMP)  ## rebuild generated/ from derive/ (SymPy -> NumPy, CasADi, C)
-	$(PY) -m derive --out generated
+	$(PY) -m parakin.derive --out generated
 
 check-generated: $(STAMP)  ## fail if generated/ is stale: regenerate (two hash seeds) and diff
-	$(PY) -m derive.check
+	$(PY) -m parakin.derive.check
 
 bench: $(STAMP)  ## throughput, op counts, memory, regeneration time (prints, never asserts)
 	$(PY) benchmarks/run.py

@@ -280,8 +280,8 @@ def main():
 
     t = time.perf_counter()
     with tempfile.TemporaryDirectory() as out:
-        subprocess.run([sys.executable, "-m", "derive", "--out", out, "--quiet"], cwd=ROOT, check=True)
-    print(f"make regenerate (python -m derive): {time.perf_counter() - t:.1f} s wall")
+        subprocess.run([sys.executable, "-m", "parakin.derive", "--out", out, "--quiet"], check=True)
+    print(f"make regenerate (python -m parakin.derive): {time.perf_counter() - t:.1f} s wall")
 
 
 if __name__ == "__main__":

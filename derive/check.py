@@ -1,22 +1,21 @@
-"""Fail when generated/ is stale: ``python -m derive.check``.
+"""Fail when generated/ is stale: ``python -m parakin.derive.check [--generated DIR]``.
 
 Regenerates into two temporary folders under different PYTHONHASHSEED values
 (the output must not depend on hashing), compares the set of files and every
-file's bytes with generated/, and prints a unified diff and the fix.
+file's bytes with the checked-in folder (``generated`` in the current folder,
+the repository root for ``make check-generated``), and prints a unified diff
+and the fix.
 """
 
 from __future__ import annotations
 
+import argparse
 import difflib
 import os
 import subprocess
 import sys
 import tempfile
 from pathlib import Path
-
-ROOT = Path(__file__).resolve().parents[1]
-GENERATED = ROOT / "generated"
-
 
 def _files(folder: Path) -> dict[str, bytes]:
     return {p.relative_to(folder).as_posix(): p.read_bytes()
@@ -25,8 +24,7 @@ def _files(folder: Path) -> dict[str, bytes]:
 
 def _regenerate(out: Path, seed: str) -> None:
     env = dict(os.environ, PYTHONHASHSEED=seed)
-    subprocess.run([sys.executable, "-m", "derive", "--out", str(out), "--quiet"],
-                   cwd=ROOT, env=env, check=True)
+    subprocess.run([sys.executable, "-m", "parakin.derive", "--out", str(out), "--quiet"], env=env, check=True)
 
 
 def _diff(name, old: bytes, new: bytes) -> str:
@@ -38,7 +36,15 @@ def _diff(name, old: bytes, new: bytes) -> str:
     return "".join(lines[:80]) + ("...\n" if len(lines) > 80 else "")
 
 
-def main() -> int:
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(prog="python -m parakin.derive.check", description=__doc__.split("\n")[0])
+    parser.add_argument("--generated", type=Path, default=Path("generated"),
+                        help="the checked-in folder to compare with (default: ./generated)")
+    generated = parser.parse_args(argv).generated
+    if not generated.is_dir():
+        print(f"python -m parakin.derive.check: error: {generated} is not a folder (run it from the repository root)",
+              file=sys.stderr)
+        return 2
     with tempfile.TemporaryDirectory() as tmp:
         runs = []
         for seed in ("0", "4242"):
@@ -49,7 +55,7 @@ def main() -> int:
             bad = sorted(k for k in runs[0].keys() | runs[1].keys() if runs[0].get(k) != runs[1].get(k))
             print("derive/ is not deterministic: output depends on PYTHONHASHSEED in", ", ".join(bad))
             return 1
-        fresh, current = runs[0], _files(GENERATED)
+        fresh, current = runs[0], _files(generated)
         problems = []
         for name in sorted(fresh.keys() | current.keys()):
             if name not in current:

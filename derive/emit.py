@@ -1,15 +1,19 @@
 """Writers for generated/: NumPy module, batch-loop C kernels, CasADi functions.
 
 All three are written from the same built :class:`derive.program.Evaluator`
-programs (one CSE), so they compute the same thing in the same order.
+programs (one CSE), so they compute the same thing in the same order, and
+every word about an evaluator -- NumPy docstring, C prototype comment, shapes,
+units, op count, MANIFEST signature -- is written from its ports
+(:class:`derive.program.Port`: name, shape, doc, unit), never by hand.
 
 Layouts
 -------
-* NumPy: inputs and outputs *component first*: a port of shape ``s`` with
-  batch ``n`` is an array ``s + (n,)``; ``geometry`` is three floats.
+* NumPy: *batch first*: a port of shape ``s`` is an array ``batch + s``
+  (inputs read as ``g[..., k]``, any batch shape, broadcast together);
+  ``geometry`` is a sequence of the description's parameters.
 * C: *sample major*: a port of size ``k`` is ``n * k`` contiguous doubles,
   ``x[k * i + j]`` (a C-contiguous NumPy array ``(n,) + s``); ``geometry`` is
-  three doubles shared by the batch.
+  shared by the batch.  The same memory layout as NumPy's batch-first arrays.
 * CasADi: one ``Function`` per evaluator with named inputs (column vectors)
   and outputs (row-major flattening of the port shape).
 """
@@ -22,28 +26,43 @@ import sympy as sp
 
 from .literals import c_comment, py_docstring
 from .printing import CPrinter, NumPyPrinter
-from .program import Evaluator
+from .program import Evaluator, Port
+
+GEOMETRY = "geometry"  # the one input shared by the whole batch
 
 
 def _size(shape):
     return math.prod(shape)
 
 
+def port_text(p: Port) -> str:
+    """What a port holds, with its unit(s) in brackets: the one description every writer uses."""
+    return p.doc + (f" [{p.unit}]" if p.unit else "")
+
+
+def numpy_type(p: Port) -> str:
+    """The numpydoc type of a port in the generated NumPy module."""
+    if p.name == GEOMETRY:
+        return f"sequence of {_size(p.shape)} floats"
+    return "ndarray, shape " + "(" + ", ".join(["..."] + [str(k) for k in p.shape]) + ")"
+
+
+def c_type(p: Port) -> str:
+    """The C array type of a port in the kernels, sample major (``double[n][3][6]``)."""
+    dims = "".join(f"[{k}]" for k in p.shape)
+    return f"double{dims}" if p.name == GEOMETRY else f"double[n]{dims}"
+
+
 # --- NumPy ------------------------------------------------------------------
 def _numpy_doc(ev: Evaluator) -> list[str]:
     lines = [ev.summary, "", "Parameters", "----------"]
     for p in ev.inputs:
-        if p.name == "geometry":
-            lines += [f"{p.name} : sequence of 3 floats", f"    {p.doc}"]
-        else:
-            lines += [f"{p.name} : ndarray, shape {p.shape + ('n',)}".replace("'", ""), f"    {p.doc}"]
+        lines += [f"{p.name} : {numpy_type(p)}", f"    {port_text(p)}"]
     lines += ["", "Returns", "-------"]
     for p in ev.outputs:
-        unit = f" [{p.unit}]" if p.unit else ""
-        lines += [f"{p.name} : ndarray, shape {p.shape + ('n',)}{unit}".replace("'", "")]
-        if p.doc:
-            lines.append(f"    {p.doc}")
-    lines += ["", f"Operation count after CSE: {ev.op_count}."]
+        lines += [f"{p.name} : {numpy_type(p)}", f"    {port_text(p)}"]
+    lines += ["", "Batch first: the batch shape ``...`` of the array inputs (broadcast together) is in",
+              "front of every output's shape.", "", f"Operation count after CSE: {ev.op_count}."]
     return lines
 
 
@@ -56,8 +75,9 @@ def numpy_function(ev: Evaluator) -> str:
     batch_terms = []
     for p in ev.inputs:
         names = [s.name for s in p.entries]
-        out.append(f"    {', '.join(names)} = " + ", ".join(f"{p.name}[{k}]" for k in range(len(names))))
-        if p.name != "geometry":
+        index = (lambda k: f"{p.name}[{k}]") if p.name == GEOMETRY else (lambda k: f"{p.name}[..., {k}]")
+        out.append(f"    {', '.join(names)} = " + ", ".join(index(k) for k in range(len(names))))
+        if p.name != GEOMETRY:
             batch_terms.append(f"np.shape({names[0]})")
     out.append(f"    batch = np.broadcast_shapes({', '.join(batch_terms)})")
     for sym, expr in ev.assignments:
@@ -65,9 +85,9 @@ def numpy_function(ev: Evaluator) -> str:
     k = 0
     for p in ev.outputs:
         var = f"out_{p.name}"
-        out.append(f"    {var} = np.empty({p.shape!r} + batch)")
+        out.append(f"    {var} = np.empty(batch + {p.shape!r})")
         for idx in _indices(p.shape):
-            out.append(f"    {var}[{', '.join(map(str, idx))}] = {P.doprint(ev.results[k])}")
+            out.append(f"    {var}[{', '.join(['...'] + [str(i) for i in idx])}] = {P.doprint(ev.results[k])}")
             k += 1
     out.append("    return (" + ", ".join(f"out_{p.name}" for p in ev.outputs) + ",)")
     return "\n".join(out) + "\n"
@@ -80,11 +100,15 @@ def _indices(shape):
 
 
 def signatures(evaluators) -> dict:
+    """Evaluator name -> summary, ports with shapes, their docs and units, op count
+    (``SIGNATURES`` of the NumPy module and ``signatures`` of MANIFEST.json)."""
     return {
         ev.name: {
             "summary": ev.summary,
             "inputs": [(p.name, p.shape) for p in ev.inputs],
             "outputs": [(p.name, p.shape) for p in ev.outputs],
+            "docs": {p.name: p.doc for p in ev.inputs + ev.outputs},
+            "units": {p.name: p.unit for p in ev.inputs + ev.outputs},
             "op_count": ev.op_count,
         }
         for ev in evaluators
@@ -92,7 +116,7 @@ def signatures(evaluators) -> dict:
 
 
 def numpy_module(evaluators, header: str, title: str) -> str:
-    parts = [header, py_docstring(f"{title}: evaluators in plain NumPy (generated; component-first arrays)."), "",
+    parts = [header, py_docstring(f"{title}: evaluators in plain NumPy (generated; batch-first arrays)."), "",
              "import numpy as np", "",
              f"SIGNATURES = {_pretty(signatures(evaluators))}", ""]
     for ev in evaluators:
@@ -110,23 +134,37 @@ def _pretty(obj, indent=0) -> str:
 
 
 # --- C --------------------------------------------------------------------
+def _c_params(ev: Evaluator) -> list[str]:
+    return (["const long n"] + [f"const double *restrict {p.name}" for p in ev.inputs]
+            + [f"double *restrict out_{p.name}" for p in ev.outputs])
+
+
+def c_comment_block(ev: Evaluator) -> str:
+    """The comment above a kernel's prototype and definition: summary, op count, and per
+    argument its direction, C array type (shape, sample major) and what it holds."""
+    rows = [("n", "", "long", "samples in the batch")]
+    rows += [(p.name, "in", c_type(p), port_text(p) + ("; shared by the batch" if p.name == GEOMETRY else ""))
+             for p in ev.inputs]
+    rows += [(f"out_{p.name}", "out", c_type(p), port_text(p)) for p in ev.outputs]
+    w0, w2 = max(len(r[0]) for r in rows), max(len(r[2]) for r in rows)
+    lines = [ev.summary, f"Operation count after CSE: {ev.op_count}.",
+             "Arrays are sample major, then row major: element [i][j][k] of double[n][3][6] is x[18 * i + 6 * j + k].",
+             *(f"  {a:{w0}s}  {d:3s}  {t:{w2}s}  {text}" for a, d, t, text in rows)]
+    return "/* " + "\n   ".join(c_comment(ln).rstrip() for ln in lines) + " */"
+
+
 def c_function(ev: Evaluator, prefix: str) -> str:
     P = CPrinter()
-    params = ["const long n"]
-    for p in ev.inputs:
-        params.append(f"const double *restrict {p.name}")
-    for p in ev.outputs:
-        params.append(f"double *restrict out_{p.name}")
-    lines = [f"/* {c_comment(ev.summary)}", f"   Operation count after CSE: {ev.op_count}. */"]
-    lines.append(f"void {prefix}{ev.name}({', '.join(params)})")
+    lines = [c_comment_block(ev)]
+    lines.append(f"void {prefix}{ev.name}({', '.join(_c_params(ev))})")
     lines.append("{")
-    geometry = [p for p in ev.inputs if p.name == "geometry"]
+    geometry = [p for p in ev.inputs if p.name == GEOMETRY]
     for p in geometry:
         for k, s in enumerate(p.entries):
             lines.append(f"    const double {s.name} = {p.name}[{k}];")
     lines.append("    for (long i = 0; i < n; ++i) {")
     for p in ev.inputs:
-        if p.name == "geometry":
+        if p.name == GEOMETRY:
             continue
         size = _size(p.shape)
         for k, s in enumerate(p.entries):
@@ -176,10 +214,10 @@ def c_header(evaluators, header: str, prefix: str) -> str:
     guard = prefix.upper() + "KERNELS_H"
     parts = [header, f"#ifndef {guard}", f"#define {guard}", ""]
     for ev in evaluators:
-        params = ["const long n"] + [f"const double *restrict {p.name}" for p in ev.inputs]
-        params += [f"double *restrict out_{p.name}" for p in ev.outputs]
-        parts.append(f"void {prefix}{ev.name}({', '.join(params)});")
-    parts += ["", "#endif", ""]
+        parts.append(c_comment_block(ev))
+        parts.append(f"void {prefix}{ev.name}({', '.join(_c_params(ev))});")
+        parts.append("")
+    parts += ["#endif", ""]
     return "\n".join(parts)
 
 

@@ -264,7 +264,7 @@ class Derivation:
                 continue
             s, co = B.sin(c), B.cos(c)
             if e.has(sp.sin(2 * c)) or e.has(sp.cos(2 * c)):
-                sub2[sp.sin(2 * c)] = B.define(f"sin_2{c.name}", 2 * s * co)
+                sub2[sp.sin(2 * c)] = 2 * B.define(f"sin_{c.name}_cos_{c.name}", s * co)  # sin 2c / 2
                 sub2[sp.cos(2 * c)] = B.define(f"cos_2{c.name}", co * co - s * s)
             sub.update({sp.sin(c): s, sp.cos(c): co})
         out = sp.expand_trig(e.xreplace(sub2)).xreplace(sub)
@@ -483,87 +483,125 @@ def _port(name, shape, value, doc="", unit=""):
     return Port(name, shape, entries, doc, unit)
 
 
+def _units(units, suffix=""):
+    """Per-component units for a port's doc: ``'rad, rad, m'``; one unit when all agree."""
+    units = [u + suffix for u in units]
+    return units[0] if len(set(units)) == 1 else ", ".join(units)
+
+
 def evaluators(d: Derivation) -> list[Evaluator]:
-    """The evaluator specifications (unbuilt)."""
+    """The evaluator specifications (unbuilt): ports with shapes, docs and units, from which
+    every generated docstring, prototype comment and signature is written (derive/emit.py)."""
     spec, B = d.spec, d.B
     ng, f, N, L = len(d.g), d.f, d.N, len(d.limbs)
-    units = ", ".join(f"{c.name} [{c.unit}]" for c in spec.pose.coordinates)
+    coords = ", ".join(spec.coordinate_names)
+    cu = [c.unit for c in spec.pose.coordinates]
+    # actuated joint displacements: a slider's in m, a revolute or helical joint's in rad
+    au = ["m" if lb.spec.actuated_type == "P" else "rad" for lb in d.limbs if lb.actuated is not None]
     ins = {
-        "g": _port("g", (ng,), d.g, f"generalized coordinates ({units})"),
-        "g_dot": _port("g_dot", (ng,), d.g_dot, "their rates"),
-        "g_ddot": _port("g_ddot", (ng,), d.g_ddot, "their accelerations"),
-        "q_a_dot": _port("q_a_dot", (f,), d.q_a_dot, "actuator rates"),
-        "q_a_ddot": _port("q_a_ddot", (f,), d.q_a_ddot, "actuator accelerations"),
+        "g": _port("g", (ng,), d.g, f"generalized coordinates ({coords})", _units(cu)),
+        "g_dot": _port("g_dot", (ng,), d.g_dot, f"their rates ({', '.join(c + '_dot' for c in spec.coordinate_names)})",
+                       _units(cu, "/s")),
+        "g_ddot": _port("g_ddot", (ng,), d.g_ddot,
+                        f"their accelerations ({', '.join(c + '_ddot' for c in spec.coordinate_names)})",
+                        _units(cu, "/s^2")),
+        "q_a_dot": _port("q_a_dot", (f,), d.q_a_dot, "actuator rates", _units(au, "/s")),
+        "q_a_ddot": _port("q_a_ddot", (f,), d.q_a_ddot, "actuator accelerations", _units(au, "/s^2")),
         "geometry": _port("geometry", (len(d.params),), d.params,
-                          "(" + ", ".join(spec.parameter_names) + "): the description's parameters"),
+                          "(" + ", ".join(spec.parameter_names) + "): the description's parameters",
+                          _units([p.unit for p in spec.parameters])),
     }
 
     def inputs(*names):
         return [ins[n] for n in names]
 
+    twist_unit = _units(["m/s"] * 3 + ["rad/s"] * 3)
+    acc_unit = _units(["m/s^2"] * 3 + ["rad/s^2"] * 3)
     diag = []
     if d.reach:
         diag.append(_port("min_reach", (1,), [sp.Min(*d.reach)] if len(d.reach) > 1 else d.reach,
                           "min over limbs of the reach measures: < 0 unreachable"))
     trans = _port("min_transmission", (1,), [sp.Min(*d.transmission)] if L > 1 else d.transmission,
-                  "min over limbs of the transmission measures: 0 at a limb singularity")
+                  "min over limbs of the transmission measures: 0 at a limb singularity", "1")
     diag.append(trans)
     pivot = _port("pivot_ratio", (1,), [sp.Min(*d.r_diag) / sp.Max(*d.r_diag)],
-                  "min/max of the diagonal of R in the QR of the unit-scaled J (upper bound of 1/cond)")
-    ik_out = [_port("q", (f,), d.q, "actuated joint displacements")]
+                  "min/max of the diagonal of R in the QR of the unit-scaled J (upper bound of 1/cond)", "1")
+    reach_doc = "reach measure per limb (< 0: unreachable): " + "; ".join(
+        f"{lb.spec.name}: {lb.spec.reach_doc or lb.spec.reach.text}" for lb in d.limbs if lb.reach is not None)
+    ik_out = [_port("q", (f,), d.q, "actuated joint displacements", _units(au))]
     if d.reach:
-        ik_out.append(_port("reach", (len(d.reach),), d.reach, "reach measure per limb (< 0: unreachable)"))
+        ik_out.append(_port("reach", (len(d.reach),), d.reach, reach_doc))
+    trans_doc = "transmission measure per limb (0 at a limb singularity): " + "; ".join(
+        f"{lb.spec.name}: {lb.spec.transmission_doc or 'automatic'}" for lb in d.limbs)
     ev = [
         Evaluator("inverse_kinematics", "Actuated joint displacements q (closed-form inverse kinematics).",
                   inputs("g", "geometry"), ik_out),
         Evaluator("diagnostics", "Per-limb reach, shortfall and transmission (for error messages).",
                   inputs("g", "geometry"),
-                  ([_port("reach", (len(d.reach),), d.reach)] if d.reach else [])
-                  + ([_port("shortfall", (len(d.shortfall),), d.shortfall)] if d.shortfall else [])
-                  + [_port("transmission", (L,), d.transmission)]),
+                  ([_port("reach", (len(d.reach),), d.reach, reach_doc)] if d.reach else [])
+                  + ([_port("shortfall", (len(d.shortfall),), d.shortfall,
+                            "how much too short each limb is where it cannot reach", "m")] if d.shortfall else [])
+                  + [_port("transmission", (L,), d.transmission, trans_doc, "1")]),
         Evaluator("pose", "Platform pose: position r of O' and orientation R (and the constrained coordinates).",
                   inputs("g", "geometry"),
-                  [_port("r", (3,), d.r, "position of O'", "m"), _port("R", (3, 3), d.R, "rotation matrix")]
+                  [_port("r", (3,), d.r, "position of O'", "m"), _port("R", (3, 3), d.R, "rotation matrix", "1")]
                   + ([_port("constrained", (len(spec.pose.constrained),),
-                            [d.values[n] for n in spec.pose.constrained], ", ".join(spec.pose.constrained))]
+                            [d.values[n] for n in spec.pose.constrained],
+                            f"constrained coordinates ({', '.join(spec.pose.constrained)})")]
                      if spec.pose.constrained else [])),
         Evaluator("coordinate_maps", "J_v, H_v, J_w, H_w: v = J_v g_dot, v_dot = J_v g_ddot + g_dot^T H_v g_dot.",
                   inputs("g", "geometry"),
-                  [_port("J_v", (3, ng), d.J_v), _port("H_v", (3, ng, ng), d.H_v),
-                   _port("J_w", (3, ng), d.J_w), _port("H_w", (3, ng, ng), d.H_w)]),
+                  [_port("J_v", (3, ng), d.J_v, "dv/dg_dot (velocity of O' per coordinate rate)"),
+                   _port("H_v", (3, ng, ng), d.H_v, "layer first: v_dot = J_v g_ddot + g_dot^T H_v[i] g_dot"),
+                   _port("J_w", (3, ng), d.J_w, "dw/dg_dot (angular velocity per coordinate rate)"),
+                   _port("H_w", (3, ng, ng), d.H_w, "layer first: H_w[i][j, k] = dJ_w[i, k]/dg_j")]),
         Evaluator("twist", "Platform twist (v; w) at O' on base axes.", inputs("g", "g_dot", "geometry"),
-                  [_port("twist", (6,), d.twist, "(v [m/s]; w [rad/s])")]),
+                  [_port("twist", (6,), d.twist, "(v; w)", twist_unit)]),
         Evaluator("accelerator", "Platform accelerator A = (v_dot - w x v; w_dot) at O' (Eq. 13).",
-                  inputs("g", "g_dot", "g_ddot", "geometry"), [_port("accelerator", (6,), d.accelerator)]),
+                  inputs("g", "g_dot", "g_ddot", "geometry"),
+                  [_port("accelerator", (6,), d.accelerator, "(v_dot - w x v; w_dot)", acc_unit)]),
         Evaluator("jacobian", "Generalized Jacobian J = [J_a; J_c] (Eq. 6): normalized wrenches at O'.",
-                  inputs("g", "geometry"), [_port("J", (N, 6), d.J)] + diag),
+                  inputs("g", "geometry"),
+                  [_port("J", (N, 6), d.J, f"rows: {f} actuation wrenches, then {N - f} constraint wrenches (f; m)")]
+                  + diag),
         Evaluator("actuator_jacobian", "dq/dg = J_a [J_v; J_w], for forward position kinematics.",
-                  inputs("g", "geometry"), [_port("J_q", (f, ng), d.actuator_jacobian())] + diag),
+                  inputs("g", "geometry"),
+                  [_port("J_q", (f, ng), d.actuator_jacobian(), "J_q[r, c] = dq_r/dg_c")] + diag),
         Evaluator("hessian", "Manipulator Hessian H = [H_a; H_c] (Eq. 17, Fig. 2), layer first.",
-                  inputs("g", "geometry"), [_port("H", (N, N, N), d.hessian())] + diag + [pivot]),
+                  inputs("g", "geometry"),
+                  [_port("H", (N, N, N), d.hessian(), "layer first: H[r] is the Hessian of row r of J")]
+                  + diag + [pivot]),
     ]
     rates_i, qd_i = d.inverse_rates("i")
     qdd_i = d.inverse_accelerations(rates_i)
     ev.append(Evaluator("inverse_velocity", "Actuator rates q_a_dot = J_a $_t (Eq. 6).",
-                        inputs("g", "g_dot", "geometry"), [_port("q_a_dot", (f,), qd_i)] + diag))
+                        inputs("g", "g_dot", "geometry"), [_port("q_a_dot", (f,), qd_i, "actuator rates", _units(au, "/s"))] + diag))
     ev.append(Evaluator("inverse_acceleration",
                         "Actuator accelerations q_a_ddot = J_a A - $_t^T J_a^T H_a J_a $_t (Eq. 18).",
-                        inputs("g", "g_dot", "g_ddot", "geometry"), [_port("q_a_ddot", (f,), qdd_i)] + diag))
+                        inputs("g", "g_dot", "g_ddot", "geometry"), [_port("q_a_ddot", (f,), qdd_i, "actuator accelerations", _units(au, "/s^2"))]
+                        + diag))
     ev.append(Evaluator("motion", "Everything along a path at once: q, q_a_dot, q_a_ddot, twist, acceleration.",
                         inputs("g", "g_dot", "g_ddot", "geometry"),
-                        [_port("q", (f,), d.q), _port("q_a_dot", (f,), qd_i), _port("q_a_ddot", (f,), qdd_i),
-                         _port("twist", (6,), d.twist), _port("acceleration", (6,), d.acceleration)] + diag))
+                        [_port("q", (f,), d.q, "actuated joint displacements", _units(au)),
+                         _port("q_a_dot", (f,), qd_i, "actuator rates", _units(au, "/s")),
+                         _port("q_a_ddot", (f,), qdd_i, "actuator accelerations", _units(au, "/s^2")),
+                         _port("twist", (6,), d.twist, "(v; w)", twist_unit),
+                         _port("acceleration", (6,), d.acceleration, "(v_dot; w_dot), ordinary", acc_unit)] + diag))
     ft = d.forward_twist(d.q_a_dot)
     ev.append(Evaluator("forward_velocity", "Platform twist $_t = J^+ q_dot = J_a^P q_a_dot (Eq. 7).",
-                        inputs("g", "q_a_dot", "geometry"), [_port("twist", (6,), ft)] + diag + [pivot]))
+                        inputs("g", "q_a_dot", "geometry"), [_port("twist", (6,), ft, "(v; w)", twist_unit)] + diag + [pivot]))
     _, rates_f, A_f = d.forward_accelerator(d.q_a_dot, d.q_a_ddot, "f")
     ev.append(Evaluator("forward_acceleration", "Platform accelerator A = J^+ (q_ddot + q_dot^T H q_dot) (Eq. 19).",
-                        inputs("g", "q_a_dot", "q_a_ddot", "geometry"), [_port("accelerator", (6,), A_f)] + diag + [pivot]))
+                        inputs("g", "q_a_dot", "q_a_ddot", "geometry"), [_port("accelerator", (6,), A_f, "(v_dot - w x v; w_dot)", acc_unit)]
+                        + diag + [pivot]))
     rates_l = d.joint_rates_from_twist(tuple(B.define(f"ltwist_{k}", e) for k, e in enumerate(ft)), "l")
     labels = "; ".join(f"{lb.spec.name}: {', '.join(lb.labels)}" for lb in d.limbs)
     ev.append(Evaluator("limb_joint_rates", f"Joint rates of every limb theta_dot_i = J_i^LP q_dot (Eq. 8) [{labels}].",
-                        inputs("g", "q_a_dot", "geometry"), [_port("theta_dot", (L, 6), rates_l)] + diag + [pivot]))
+                        inputs("g", "q_a_dot", "geometry"), [_port("theta_dot", (L, 6), rates_l, "per limb: joint rates, then restriction intensities (m/s or rad/s)")]
+                        + diag + [pivot]))
     ev.append(Evaluator("limb_joint_accelerations", "Joint accelerations of every limb (Eq. 20).",
                         inputs("g", "q_a_dot", "q_a_ddot", "geometry"),
-                        [_port("theta_ddot", (L, 6), d.limb_accelerations(rates_f, A_f, "fl"))] + diag + [pivot]))
+                        [_port("theta_ddot", (L, 6), d.limb_accelerations(rates_f, A_f, "fl"),
+                               "per limb: joint accelerations, then restriction terms (m/s^2 or rad/s^2)")]
+                        + diag + [pivot]))
     return ev

@@ -27,8 +27,8 @@ class StagingBackend(_SymPyBackend):
     def __init__(self):
         super().__init__()
         # the parent sets sin/cos as instance attributes; these must win
-        self.sin = lambda x: self._fn(sp.sin, "sin", x)
-        self.cos = lambda x: self._fn(sp.cos, "cos", x)
+        self.sin = lambda x: self._fn(sp.sin, x)
+        self.cos = lambda x: self._fn(sp.cos, x)
         self.definitions: dict[sp.Symbol, sp.Expr] = {}
         self._by_expr: dict[sp.Expr, sp.Expr] = {}
         self._names: set[str] = set()
@@ -39,14 +39,23 @@ class StagingBackend(_SymPyBackend):
         self._names.update(names)
 
     def define(self, name: str, value):
+        """A symbol for ``value``, named after exactly what it holds.
+
+        ``c * rest`` (a number c != 1 times a product or sum) gets a symbol for ``rest``
+        and is returned as ``c * symbol``, so that x and -x share one symbol (the
+        programs stay as small as without names); that symbol's name says how it relates
+        to ``name``: ``minus_R12`` holds -R12, ``twice_y`` holds 2 y, ``half_J3_0``
+        holds J3_0 / 2 (never ``R12`` for -R12).  A name taken already gets ``_2``, ...
+        Constants (``sqrt(3)/2``) and multiples of a single symbol (``-psi``) are returned
+        as they are: naming them saves nothing."""
         value = sp.sympify(value)
-        if value.is_Atom or value.is_number:  # never name constants such as sqrt(3)/2
+        if value.is_Atom or value.is_number:
             return value
         coeff, rest = value.as_coeff_Mul()
-        if coeff.is_Number and coeff != 1 and not rest.is_Atom:
-            return coeff * self.define(name, rest)  # name -x as -(x)
-        if rest.is_Atom:
+        if coeff.is_Number and rest.is_Atom:
             return value
+        if coeff.is_Number and coeff != 1:
+            return coeff * self.define(_scaled_name(name, 1 / coeff), rest)
         if value in self._by_expr:
             return self._by_expr[value]
         base, k = name, 1
@@ -59,15 +68,30 @@ class StagingBackend(_SymPyBackend):
         self._by_expr[value] = sym
         return sym
 
-    def _fn(self, f, prefix, x):
+    def _fn(self, f, x):
         e = f(x)
         if e.is_number:  # cos(11 pi / 6) = sqrt(3)/2: a constant
             return e
-        coeff, rest = e.as_coeff_Mul()  # cos(-psi) = cos(psi), sin(-psi) = -sin(psi)
+        # cos(-psi) = cos(psi), sin(-psi) = -sin(psi), cos(x + pi/2) = -sin(x): the symbol is
+        # named after the function SymPy made of it, and holds that function
+        coeff, rest = e.as_coeff_Mul()
         arg = str(rest.args[0]) if rest.args else str(rest)
-        return coeff * self.define(f"{prefix}_{_ident(arg)}", rest)
+        return coeff * self.define(f"{type(rest).__name__}_{_ident(arg)}", rest)
 
     # sqrt is left to the model, which names what it takes the root for
+
+
+def _scaled_name(name: str, factor) -> str:
+    """Name of ``factor * name``: ``minus_x``, ``twice_x``, ``half_x``, ``x_times_3_over_4``."""
+    factor = sp.sympify(factor)
+    sign = "minus_" if factor < 0 else ""
+    m = abs(factor)
+    words = {sp.Integer(1): "", sp.Integer(2): "twice_", sp.Rational(1, 2): "half_"}
+    if m in words:
+        return f"{sign}{words[m]}{name}"
+    if m.is_Rational:
+        return f"{sign}{name}_times_{m.p}" + (f"_over_{m.q}" if m.q != 1 else "")
+    return f"{sign}{name}_times_{_ident(str(m))}"  # a float coefficient from a description
 
 
 def _ident(text: str) -> str:

@@ -17,7 +17,7 @@ GEN = ROOT / "generated" / "prs3"
 @pytest.mark.parametrize("name", ["prs3", "rps3", "tricept"])
 def test_generated_is_fresh_relative_to_derive(name):
     """The cheap check (the full one, regenerate-and-diff, is `make check-generated`)."""
-    from parakin.derive.__main__ import inputs_digest
+    from parakin.derive.generate import inputs_digest
 
     from parakin.mechanisms import load
 

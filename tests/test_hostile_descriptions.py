@@ -244,13 +244,13 @@ def test_numpy_module_keeps_hostile_text_inert(text, tmp_path, monkeypatch):
     """Title, evaluator summaries (limb names) and the source path in the generated NumPy module:
     the module compiles, running it creates no canary, and the docstrings hold the text exactly."""
     from parakin.derive import emit
-    from parakin.derive.__main__ import header
+    from parakin.derive.generate import header
 
     monkeypatch.chdir(tmp_path)
     source = emit.numpy_module([_evaluator(f"Summary {text}.")], header("#", "0" * 64, {"x": 1}, "NumPy.", text),
                                text)
     tree = ast.parse(source)  # a SyntaxError here would be a broken (or hijacked) module
-    assert ast.get_docstring(tree, clean=False) == f"{text}: evaluators in plain NumPy (generated; component-first arrays)."
+    assert ast.get_docstring(tree, clean=False) == f"{text}: evaluators in plain NumPy (generated; batch-first arrays)."
     fn = next(n for n in tree.body if isinstance(n, ast.FunctionDef))
     # lines after the first are indented by 4 spaces in a function's docstring
     assert ast.get_docstring(fn, clean=False).replace("\n    ", "\n").startswith(f"Summary {text}.\n")
@@ -278,7 +278,7 @@ def test_c_sources_keep_hostile_text_inert(text, tmp_path):
     """Header (source path) and evaluator summaries (limb names) in the C kernels and header:
     they compile with -Wall -Werror, and with the comments stripped no trace of the text is left."""
     from parakin.derive import emit
-    from parakin.derive.__main__ import header
+    from parakin.derive.generate import header
 
     ev = _evaluator(f"Summary {text}.")
     c = tmp_path / "k.c"

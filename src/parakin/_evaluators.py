@@ -3,8 +3,8 @@
 Three backends evaluate the same generated programs:
 
 ``numpy``
-    the generated NumPy module, called on chunks of the batch (component
-    first, small enough to stay in cache);
+    the generated NumPy module (batch first), called on chunks of the batch
+    small enough to keep its temporaries in cache;
 ``casadi``
     the serialized CasADi Functions, evaluated by CasADi's VM through
     ``Function.map`` over the batch;
@@ -185,16 +185,19 @@ def _numpy_module(mechanism: str):
 
 
 def _call_numpy(mechanism, name, inputs, geometry, n):
+    """The generated NumPy function on chunks of the batch.  It is batch first, like
+    ``inputs`` (``(n, k)``), so a chunk is a slice (no copy) and its outputs go straight
+    into place; the chunks bound the temporaries of the straight-line program."""
     fn = getattr(_numpy_module(mechanism), name)
     sig = signature(name, mechanism)
     outs = {o: np.empty((n,) + shape) for o, shape in sig["outputs"]}
+    arrays = [inputs[i] for i, _ in sig["inputs"] if i != "geometry"]
     with np.errstate(invalid="ignore", divide="ignore", over="ignore"):
         for start in range(0, n, NUMPY_CHUNK):
             stop = min(n, start + NUMPY_CHUNK)
-            args = [np.ascontiguousarray(inputs[i][start:stop].T) for i, _ in sig["inputs"] if i != "geometry"]
-            res = fn(*args, geometry)
-            for (o, shape), val in zip(sig["outputs"], res, strict=True):
-                outs[o][start:stop] = np.moveaxis(val.reshape(shape + (stop - start,)), -1, 0)
+            res = fn(*(a[start:stop] for a in arrays), geometry)
+            for (o, _), val in zip(sig["outputs"], res, strict=True):
+                outs[o][start:stop] = val
     return outs
 
 

@@ -162,7 +162,7 @@ def _generated_for(spec: MechanismSpec) -> str:
         SymPy (the ``derive`` extra) is not installed, or the cache folder
         cannot be written; one line saying what to do."""
     try:
-        from parakin.derive.__main__ import generate, inputs_digest
+        from parakin.derive.generate import generate, inputs_digest
 
         digest = inputs_digest(spec.text)  # imports SymPy (its version is part of the digest)
     except ImportError as exc:

@@ -54,16 +54,14 @@ TRANSMISSION_TOL = 1e-9  # both are cosines computed in double precision: ~1e-15
 
 
 def module_evaluator(module, geometry):
-    """``evaluate(name, g)`` over a generated NumPy module (component-first arrays), returning
+    """``evaluate(name, g)`` over a generated NumPy module (batch-first arrays), returning
     output name -> sample-major arrays, like :func:`parakin._evaluators.evaluate`."""
     def evaluate(name, g):
         g = np.asarray(g, dtype=float)
         sig = module.SIGNATURES[name]
         with np.errstate(all="ignore"):
-            res = getattr(module, name)(np.ascontiguousarray(g.T), tuple(geometry))
-        n = g.shape[0]
-        return {o: np.moveaxis(np.asarray(v, dtype=float).reshape(tuple(shape) + (n,)), -1, 0)
-                for (o, shape), v in zip(sig["outputs"], res, strict=True)}
+            res = getattr(module, name)(g, tuple(geometry))
+        return {o: np.asarray(v, dtype=float) for (o, _), v in zip(sig["outputs"], res, strict=True)}
     return evaluate
 
 
