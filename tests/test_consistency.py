@@ -173,3 +173,24 @@ def test_constrained_coordinates_that_miss_the_constraints_are_refused():
                        r"\(psi = 0, theta = 0, z = 0\.45\) with the constrained coordinates of the solved "
                        r"constraints \(phi = 0, x = 0\.001, y = 0\)"):
         consistency.check(spec, shifted)
+
+
+def test_a_user_file_named_like_a_builtin_is_not_the_builtin(tmp_path, monkeypatch):
+    """A file ./rps3.toml whose text differs from the packaged one must not run the
+    built-in evaluators (they were derived from another description)."""
+    from parakin.mechanisms import load
+
+    text = load("rps3").text.replace("default = 0.120", "default = 0.130", 1)
+    assert text != load("rps3").text
+    (tmp_path / "rps3.toml").write_text(text)
+    monkeypatch.chdir(tmp_path)
+    monkeypatch.setenv("PARAKIN_CACHE_DIR", str(tmp_path / "cache"))
+    from parakin import _evaluators as ev
+
+    ev.clear_caches()
+    try:
+        m = Mechanism("rps3.toml")
+        assert m.key != "rps3"  # derived into the cache from the file's own text
+        assert Mechanism("rps3").key == "rps3"  # the name still means the packaged description
+    finally:
+        ev.clear_caches()

@@ -215,7 +215,9 @@ class Mechanism:
             self.spec = parse_description(tomllib.loads(m["description"]), key, m["description"])
         else:
             self.spec = load(name_or_path)
-            builtin = self.spec.name in BUILTIN and self.spec.source == f"{self.spec.name}.toml"
+            # a built-in only when it is the packaged text itself: a user's own "rps3.toml"
+            # (same file name, other content) must get evaluators derived from its own text
+            builtin = self.spec.name in BUILTIN and self.spec.text == load(self.spec.name).text
             self.key = self.spec.name if builtin else _generated_for(self.spec)
         self.name = self.spec.name
         self._f = self.spec.f
