@@ -9,7 +9,8 @@ The library half of derive (the command line is ``python -m parakin.derive``,
 * ``<name>_kernels.c`` / ``.h``  batch-loop C kernels over NumPy buffers;
 * ``casadi/<name>_*.casadi``  serialized CasADi Functions (named inputs and
   outputs), ``casadi/<name>_casadi.c`` / ``.h``  their CasADi-generated C;
-* ``MANIFEST.json``  inputs digest, tool versions, op counts, signatures
+* ``MANIFEST.json``  inputs digest, tool versions, op counts (SymPy's and, of the
+  main output, CasADi's instructions), signatures
   (ports with shapes, units and docs), file hashes; for prs3 also
   ``PAPER_CHECK.md`` (derived vs printed equations).
 
@@ -181,12 +182,23 @@ def generate(spec: MechanismSpec, out: Path, progress=print) -> dict:
         "sources": list(SOURCES),
         "tools": tool_versions(),
         "op_counts": ops,
+        "casadi_instructions": {f.name().removeprefix(f"{name}_"): casadi_instructions(f) for f in funcs},
         "signatures": emit.signatures(specs),
         "files": {p.relative_to(out).as_posix(): hashlib.sha256(p.read_bytes()).hexdigest() for p in files},
     }
     (target / "MANIFEST.json").write_text(json.dumps(manifest, indent=1, sort_keys=True) + "\n")
     progress(f"[derive] {name}: done in {time.perf_counter() - t0:.1f} s -> {target}")
     return manifest
+
+
+def casadi_instructions(f: ca.Function) -> int:
+    """Operations of the first (main) output of ``f`` after ``casadi.cse``: CasADi instructions
+    that are not inputs, outputs or constants (the measure ``make bench`` compares with the
+    AD baseline; the diagnostics outputs are left out, the baseline has none)."""
+    args = [ca.SX.sym(n, f.size1_in(k)) for k, n in enumerate(f.name_in())]
+    main = ca.Function("main", args, [ca.cse(f(*args)[0])])
+    skip = {ca.OP_INPUT, ca.OP_OUTPUT, ca.OP_CONST}
+    return sum(1 for k in range(main.n_instructions()) if main.instruction_id(k) not in skip)
 
 
 def _check_consistency(spec, numpy_text: str, path: Path) -> None:
