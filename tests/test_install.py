@@ -29,6 +29,16 @@ assert np.allclose(m.inverse_kinematics([0.1, 0.3, 0.45]), Mechanism("rps3").inv
 print("ok")
 """
 
+LOAD_FOLDER = r"""
+import sys, numpy as np
+import parakin
+assert parakin.__file__.startswith(sys.argv[1]), parakin.__file__
+from parakin.mechanism import Mechanism
+m = Mechanism(sys.argv[2])
+assert np.allclose(m.inverse_kinematics([0.1, 0.3, 0.45]), Mechanism("rps3").inverse_kinematics([0.1, 0.3, 0.45]))
+print("ok")
+"""
+
 
 def test_wheel_installs_and_works(tmp_path):
     wheels = tmp_path / "wheels"
@@ -44,3 +54,13 @@ def test_wheel_installs_and_works(tmp_path):
     out = subprocess.run([sys.executable, "-c", SCRIPT, str(target), str(desc)], cwd=tmp_path, env=env,
                          capture_output=True, text=True)
     assert out.returncode == 0 and out.stdout.strip().endswith("ok"), out.stderr
+    # the documented command line, from the installed package (no repository on the path)
+    derived = tmp_path / "derived"
+    cli = subprocess.run([sys.executable, "-m", "parakin.derive", "--description", str(desc), "--out", str(derived),
+                          "--quiet"], cwd=tmp_path, env=env, capture_output=True, text=True)
+    assert cli.returncode == 0, cli.stderr
+    manifest = (derived / "my_rps" / "MANIFEST.json").read_text()
+    assert str(target) not in manifest and "parakin/derive/generate.py" in manifest
+    load = subprocess.run([sys.executable, "-c", LOAD_FOLDER, str(target), str(derived / "my_rps")], cwd=tmp_path,
+                          env=env, capture_output=True, text=True)
+    assert load.returncode == 0 and load.stdout.strip().endswith("ok"), load.stderr
