@@ -31,8 +31,7 @@ from pathlib import Path
 
 import casadi as ca
 
-from parakin.mechanisms import BUILTIN, MechanismSpec, load
-from parakin.mechanisms import consistency
+from parakin.mechanisms import BUILTIN, MechanismSpec, consistency, load
 
 from . import emit, paper_check
 from .literals import c_comment, py_comment
