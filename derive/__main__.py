@@ -37,6 +37,7 @@ SOURCES = sorted(
         "src/parakin/_backend.py",
         "src/parakin/screw_formulas.py",
         "src/parakin/linalg_formulas.py",
+        "src/parakin/mechanisms/bodies.py",
         "src/parakin/mechanisms/expr.py",
         "src/parakin/mechanisms/spec.py",
         "src/parakin/mechanisms/model.py",

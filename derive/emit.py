@@ -24,6 +24,12 @@ from .printing import CPrinter, NumPyPrinter
 from .program import Evaluator
 
 
+# inputs shared by every sample of a batch (one vector per call): hoisted out
+# of the C sample loop, plain floats in NumPy; the runtime (_evaluators.py)
+# passes them unbatched
+SHARED = ("geometry", "inertia", "gravity")
+
+
 def _size(shape):
     return math.prod(shape)
 
@@ -34,6 +40,8 @@ def _numpy_doc(ev: Evaluator) -> list[str]:
     for p in ev.inputs:
         if p.name == "geometry":
             lines += [f"{p.name} : sequence of 3 floats", f"    {p.doc}"]
+        elif p.name in SHARED:
+            lines += [f"{p.name} : sequence of {_size(p.shape)} floats (shared by the batch)", f"    {p.doc}"]
         else:
             lines += [f"{p.name} : ndarray, shape {p.shape + ('n',)}".replace("'", ""), f"    {p.doc}"]
     lines += ["", "Returns", "-------"]
@@ -58,7 +66,7 @@ def numpy_function(ev: Evaluator) -> str:
     for p in ev.inputs:
         names = [s.name for s in p.entries]
         out.append(f"    {', '.join(names)} = " + ", ".join(f"{p.name}[{k}]" for k in range(len(names))))
-        if p.name != "geometry":
+        if p.name not in SHARED:
             batch_terms.append(f"np.shape({names[0]})")
     out.append(f"    batch = np.broadcast_shapes({', '.join(batch_terms)})")
     for sym, expr in ev.assignments:
@@ -121,13 +129,13 @@ def c_function(ev: Evaluator, prefix: str) -> str:
     lines = [f"/* {ev.summary}", f"   Operation count after CSE: {ev.op_count}. */"]
     lines.append(f"void {prefix}{ev.name}({', '.join(params)})")
     lines.append("{")
-    geometry = [p for p in ev.inputs if p.name == "geometry"]
+    geometry = [p for p in ev.inputs if p.name in SHARED]
     for p in geometry:
         for k, s in enumerate(p.entries):
             lines.append(f"    const double {s.name} = {p.name}[{k}];")
     lines.append("    for (long i = 0; i < n; ++i) {")
     for p in ev.inputs:
-        if p.name == "geometry":
+        if p.name in SHARED:
             continue
         size = _size(p.shape)
         for k, s in enumerate(p.entries):

@@ -565,4 +565,7 @@ def evaluators(d: Derivation) -> list[Evaluator]:
     ev.append(Evaluator("limb_joint_accelerations", "Joint accelerations of every limb (Eq. 20).",
                         inputs("g", "q_a_dot", "q_a_ddot", "geometry"),
                         [_port("theta_ddot", (L, 6), d.limb_accelerations(rates_f, A_f, "fl"))] + diag + [pivot]))
+    from . import dynamics  # rigid-body dynamics: only for descriptions that declare bodies
+
+    ev += dynamics.evaluators(d, ins, _port, diag, pivot)
     return ev

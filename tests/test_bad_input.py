@@ -166,13 +166,16 @@ def test_mask_mode_keeps_the_good_samples(backend):
 def test_every_batched_function_has_a_mask_mode():
     for name in prs3.__all__:
         fn = getattr(prs3, name)
-        if callable(fn) and name not in ("Geometry", "Masked", "Motion", "manipulator", "mechanism"):
+        # inertial_parameters and wrench_at_point are not evaluated per sample (no validity to mask)
+        if callable(fn) and name not in ("Geometry", "Masked", "Motion", "manipulator", "mechanism",
+                                         "inertial_parameters", "wrench_at_point"):
             args = {"inverse_kinematics": (G0,), "pose": (G0,), "coordinate_maps": (G0,), "jacobian": (G0,),
                     "hessian": (G0,), "twist": (G0, GD0), "accelerator": (G0, GD0, GD0),
                     "inverse_velocity": (G0, GD0), "inverse_acceleration": (G0, GD0, GD0),
                     "forward_velocity": (G0, GD0), "forward_acceleration": (G0, GD0, GD0),
                     "limb_joint_rates": (G0, GD0), "limb_joint_accelerations": (G0, GD0, GD0),
                     "motion": (G0, GD0, GD0), "conditioning": (G0,),
+                    "inverse_dynamics": (G0, GD0, GD0), "dynamics_regressor": (G0, GD0, GD0),
                     "forward_kinematics": (prs3.inverse_kinematics(G0),),
                     "forward_motion": (prs3.inverse_kinematics(G0), GD0, GD0)}[name]
             res = fn(*args, errors="mask")

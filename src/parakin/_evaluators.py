@@ -39,6 +39,9 @@ import numpy as np
 from .errors import CompilerUnavailableError, GeneratedArtifactError
 
 BACKENDS = ("numpy", "casadi", "c")
+# inputs shared by the whole batch (as in derive/emit.py): ``geometry`` is the
+# ``geometry`` argument of evaluate(), the others come unbatched in ``inputs``
+SHARED = ("geometry", "inertia", "gravity")
 NUMPY_CHUNK = 8192  # samples per NumPy chunk: 64 kB temporaries stay in L2 (measured optimum)
 CASADI_CHUNK = 65536
 
@@ -128,8 +131,9 @@ def _call_numpy(mechanism, name, inputs, geometry, n):
     with np.errstate(invalid="ignore", divide="ignore", over="ignore"):
         for start in range(0, n, NUMPY_CHUNK):
             stop = min(n, start + NUMPY_CHUNK)
-            args = [np.ascontiguousarray(inputs[i][start:stop].T) for i, _ in sig["inputs"] if i != "geometry"]
-            res = fn(*args, geometry)
+            args = [geometry if i == "geometry" else inputs[i] if i in SHARED
+                    else np.ascontiguousarray(inputs[i][start:stop].T) for i, _ in sig["inputs"]]
+            res = fn(*args)
             for (o, shape), val in zip(sig["outputs"], res, strict=True):
                 outs[o][start:stop] = np.moveaxis(val.reshape(shape + (stop - start,)), -1, 0)
     return outs
@@ -173,8 +177,8 @@ def _call_casadi(mechanism, name, inputs, geometry, n):
         F = _casadi_map(mechanism, name, m)
         args = []
         for i, _ in sig["inputs"]:
-            if i == "geometry":
-                args.append(ca.DM(np.asarray(geometry, dtype=float)))
+            if i in SHARED:
+                args.append(ca.DM(np.asarray(geometry if i == "geometry" else inputs[i], dtype=float)))
             else:
                 args.append(ca.DM(inputs[i][start:stop].reshape(m, -1).T))
         res = F(*args)

@@ -507,6 +507,111 @@ class Mechanism:
         m = Motion(out["q"], out["q_a_dot"], out["q_a_ddot"], out["twist"], out["acceleration"])
         return self._result(m, valid, errors)
 
+    # -- rigid-body dynamics (delegated to parakin.dynamics / parakin.inertia) -------------
+    @property
+    def body_names(self) -> tuple[str, ...]:
+        """Moving bodies, in the order of the inertial parameters: the platform, then each limb's links."""
+        return tuple(b.name for b in self.spec.bodies)
+
+    def inertial_parameters(self, inertia=None, *, geometry=None):
+        """The 10 standard inertial parameters per body, stacked: (10 n_bodies,).
+
+        Per body ``(m, m c_x, m c_y, m c_z, Ixx, Ixy, Ixz, Iyy, Iyz, Izz)`` [kg, kg m,
+        kg m^2], first moment and inertia about the body origin on body axes, in the
+        order of :attr:`body_names`.  ``inertia``: None (the description's values,
+        evaluated with ``geometry``), a dict ``{body name: {"mass", "com", "inertia"}}``
+        of overrides (com and inertia about the com, body axes), an inertia file
+        (TOML, see :mod:`parakin.inertia`) or the pi vector itself.  Raises
+        :class:`parakin.inertia.InertiaError` (a ValueError naming the body) for
+        non-physical values."""
+        from .inertia import inertial_parameters
+
+        geo = self._geometry("inertial_parameters", geometry)
+        return inertial_parameters(self.spec, dict(zip(self.parameters, geo, strict=True)), inertia)
+
+    def inverse_dynamics(self, g, g_dot, g_ddot, *, inertia=None, gravity=None, wrench=None, geometry=None,
+                         backend="numpy", errors="raise", singularity_tol=DEFAULT_SINGULARITY_TOL):
+        """Rigid-body inverse dynamics: actuator forces, constraint loads, actuator powers.
+
+        Newton-Euler wrenches of every body from its twist and accelerator (partial
+        sums of the limb's joint twists and of Eq. 13, with the limb joint rates and
+        accelerations of Eqs. 8 and 20), projected by virtual work on the columns of
+        J^+ through J_i^LP (see derive/dynamics.py).
+
+        Parameters
+        ----------
+        g, g_dot, g_ddot : array_like, shape (..., n_g)
+            Pose, rates and accelerations of the generalized coordinates.
+        inertia : see :meth:`inertial_parameters`
+            Default: the description's values.
+        gravity : array_like, shape (3,), optional
+            Gravitational acceleration [m/s^2] on base axes; default the
+            description's (``(0, 0, -9.81)`` for the built-ins).
+        wrench : array_like, shape (..., 6), optional
+            External wrench ON the platform, ``(f [N]; m [N m])`` with the moment
+            about O', base axes (e.g. a cutting force: :meth:`wrench_at_point`).
+
+        Returns
+        -------
+        Dynamics
+            ``force`` (..., f): the force [N] (torque [N m] for a revolute
+            actuator) each actuator exerts on its moving link, positive along the
+            actuated joint's positive direction (the direction q grows);
+            ``constraint`` (..., N - f): for each constraint row k of J (row f + k),
+            the intensity with which the constraint wrench ``J_c[k]`` appears in the
+            wrench its limb exerts on the platform, written in the limb's
+            normalized reciprocal basis (rows of J_i^-T); equivalently that wrench's
+            power on the limb's restriction twist (normalized to ``J_c[k] . $_c = 1``).
+            Units: N times the inverse unit of J_c's force part (N m for the 3-PRS,
+            whose J_c rows are ``(s2; a_i x s2) / (l3 s1.s3)``).  With massless limb
+            links, ``J_a^T force + J_c^T constraint`` is the platform's Newton-Euler
+            wrench minus ``wrench``.  ``power`` (..., f): ``force * q_a_dot`` [W].
+            With ``errors='mask'``: ``Masked(Dynamics, valid)``.
+
+        Raises
+        ------
+        ValueError
+            Bad shapes or values of any input; :class:`parakin.inertia.InertiaError`
+            for non-physical inertia; the usual unreachable/singular pose errors.
+        """
+        from .dynamics import inverse_dynamics
+
+        return inverse_dynamics(self, g, g_dot, g_ddot, inertia=inertia, gravity=gravity, wrench=wrench,
+                                geometry=geometry, backend=backend, errors=errors, singularity_tol=singularity_tol)
+
+    def dynamics_regressor(self, g, g_dot, g_ddot, *, gravity=None, geometry=None, backend="numpy", errors="raise",
+                           singularity_tol=DEFAULT_SINGULARITY_TOL):
+        """Regressor Y (..., f, 10 n_bodies) of the actuator forces: ``force = Y @ pi``
+        (no external wrench), pi from :meth:`inertial_parameters`.  The dynamics is
+        linear in the inertial parameters: this is what identifies them from measured
+        actuator forces.  Arguments as :meth:`inverse_dynamics`."""
+        from .dynamics import dynamics_regressor
+
+        return dynamics_regressor(self, g, g_dot, g_ddot, gravity=gravity, geometry=geometry, backend=backend,
+                                  errors=errors, singularity_tol=singularity_tol)
+
+    def wrench_at_point(self, force, point, *, g=None, axes="platform", geometry=None):
+        """The wrench (..., 6) at O' of a force applied at a point of the platform.
+
+        Parameters
+        ----------
+        force : array_like, shape (..., 3)
+            Force on the platform [N], base axes (e.g. the cutting force on the tool).
+        point : array_like, shape (..., 3)
+            Point of application measured from O' [m]: on platform axes
+            (``axes='platform'``, the default: the tool tip is a fixed point of the
+            platform; needs the pose ``g``) or on base axes (``axes='base'``).
+
+        Returns
+        -------
+        wrench : ndarray, shape (..., 6)
+            ``(f; p x f)`` with ``p`` the point on base axes: the ``wrench`` argument
+            of :meth:`inverse_dynamics`.
+        """
+        from .dynamics import wrench_at_point
+
+        return wrench_at_point(self, force, point, g=g, axes=axes, geometry=geometry)
+
     def conditioning(self, g, *, geometry=None, length=None, backend="numpy", errors="raise"):
         """Condition number of the unit-scaled generalized Jacobian, (...).
 

@@ -53,6 +53,10 @@ __all__ = [
     "motion",
     "conditioning",
     "manipulator",
+    "inverse_dynamics",
+    "dynamics_regressor",
+    "inertial_parameters",
+    "wrench_at_point",
     "mechanism",
 ]
 
@@ -135,5 +139,9 @@ forward_motion = _wrap("forward_motion", """Pose g, twist, accelerator and accel
 motion = _wrap("motion", """q, q_a_dot, q_a_ddot, twist and ordinary acceleration along a path, in one evaluation.""")
 conditioning = _wrap("conditioning", """Condition number of the unit-scaled J, (...): unit-independent.""")
 manipulator = _wrap("manipulator", """The 3-PRS in the generic engine (ParallelManipulator).""")
+inverse_dynamics = _wrap("inverse_dynamics", """Actuator forces [N], constraint intensities [N m] and powers [W] (rigid-body dynamics; illustrative Sprint Z3 inertia by default).""")
+dynamics_regressor = _wrap("dynamics_regressor", """Regressor Y (..., 3, 70) with force = Y @ pi (platform, then carriage i and rod i per limb).""")
+inertial_parameters = _wrap("inertial_parameters", """The 70 inertial parameters (10 per body) of the platform, carriages and rods.""")
+wrench_at_point = _wrap("wrench_at_point", """Wrench at O' of a force at a platform point (e.g. the tool tip), (..., 6).""")
 
 __all__ += ["DEFAULT_SINGULARITY_TOL", "ev"]

@@ -28,6 +28,7 @@ import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from . import bodies as _bodies
 from .expr import Expr, ExprError, compile_expr
 
 __all__ = ["DescriptionError", "Coordinate", "Parameter", "JointSpec", "LimbSpec", "PoseSpec",
@@ -89,6 +90,7 @@ class LimbSpec:
     restriction: tuple[Expr, ...] = ()  # twists of restriction (ScrewTerm expressions)
     reference: Expr | None = None  # point the limb's screws are referred to (default: last joint's)
     wrenches: tuple[Expr, ...] = ()  # optional closed-form reciprocal basis (checked), else automatic
+    bodies: tuple = ()  # moving links (bodies.BodySpec), for the dynamics
 
     @property
     def n(self) -> int:
@@ -132,6 +134,15 @@ class MechanismSpec:
     description: str = ""
     source: str = ""
     text: str = field(default="", repr=False)  # the description file's text (hashed into generated/)
+    platform: object = None  # the platform body (bodies.BodySpec), for the dynamics
+    gravity: tuple = _bodies.DEFAULT_GRAVITY  # m/s^2 on base axes
+
+    @property
+    def bodies(self) -> tuple:
+        """Every moving body: the platform first, then each limb's links from the base."""
+        if self.platform is None:
+            return ()
+        return (self.platform,) + tuple(b for lb in self.limbs for b in lb.bodies)
 
     @property
     def f(self) -> int:
@@ -234,9 +245,9 @@ def _expand_limbs(where, table) -> list[dict]:
     return out
 
 
-def _limb(where, table, taken: set) -> LimbSpec:
+def _limb(where, table, taken: set, params=()) -> LimbSpec:
     allowed = ("name", "let", "joints", "actuator", "reach", "reach_doc", "shortfall", "transmission",
-               "transmission_doc", "constraints", "restriction", "reference", "wrenches", "_vars")
+               "transmission_doc", "constraints", "restriction", "reference", "wrenches", "bodies", "_vars")
     _keys(where, table, allowed, ("joints",))
     lets = []
     for name, value in table["_vars"].items():
@@ -276,10 +287,11 @@ def _limb(where, table, taken: set) -> LimbSpec:
     wrenches = many("wrenches")
     if wrenches and len(wrenches) != 6:
         _err(where, f"`wrenches` gives the 6 reciprocal wrenches of J_i^-1 (one per generalized twist), got {len(wrenches)}")
+    bodies = _bodies.parse_limb_bodies(where, table.get("bodies", []), joints, table["_vars"], params)
     return LimbSpec(str(table.get("name", where)), tuple(lets), joints, opt("actuator"), opt("reach"),
                     str(table.get("reach_doc", "")), opt("shortfall"), opt("transmission"),
                     str(table.get("transmission_doc", "")), many("constraints"), restriction, opt("reference"),
-                    wrenches)
+                    wrenches, bodies)
 
 
 def _canonical(where, table, coords):
@@ -309,7 +321,7 @@ def parse_description(data: dict, source: str = "", text: str = "") -> Mechanism
     """Build a :class:`MechanismSpec` from a parsed TOML document."""
     where = source or "description"
     _keys(where, data, ("name", "title", "family", "description", "length", "parameters", "pose", "limbs",
-                        "workspace"), ("name", "family", "parameters", "pose", "limbs"))
+                        "workspace", "platform", "gravity"), ("name", "family", "parameters", "pose", "limbs"))
     name = data["name"]
     if not isinstance(name, str) or not re.match(r"^[a-z][a-z0-9_]*$", name):
         _err(where, f"name {name!r} must be lower-case letters, digits and _ (it names generated files)")
@@ -346,7 +358,7 @@ def parse_description(data: dict, source: str = "", text: str = "") -> Mechanism
     limbs = []
     for k, lt in enumerate(data["limbs"]):
         for expanded in _expand_limbs(f"{where}.limbs[{k}]", lt):
-            limbs.append(_limb(f"{where}.limbs[{k}] ({expanded.get('name', '')})", expanded, taken))
+            limbs.append(_limb(f"{where}.limbs[{k}] ({expanded.get('name', '')})", expanded, taken, pnames))
     family = data["family"]
     f = sum(lb.actuated for lb in limbs)
     if family == 1:
@@ -371,8 +383,11 @@ def parse_description(data: dict, source: str = "", text: str = "") -> Mechanism
         if k not in [c.name for c in coords] or not (isinstance(v, list) and len(v) == 2 and v[0] <= v[1]):
             _err(f"{where}.workspace", f"{k}: expected a coordinate name with [low, high]")
         ws.append((k, float(v[0]), float(v[1])))
+    platform = _bodies.parse_platform(f"{where}.platform", data["platform"], pnames) if "platform" in data else None
+    _bodies.check_body_names(where, platform, limbs)
+    gravity = _bodies.parse_gravity(f"{where}.gravity", data["gravity"]) if "gravity" in data else _bodies.DEFAULT_GRAVITY
     return MechanismSpec(name, str(data.get("title", name)), family, tuple(params), length, pspec, tuple(limbs),
-                         tuple(ws), str(data.get("description", "")), source, text)
+                         tuple(ws), str(data.get("description", "")), source, text, platform, gravity)
 
 
 def load_description(path) -> MechanismSpec:
