@@ -134,6 +134,9 @@ def generate(spec, out: Path, progress=print) -> dict:
         build(ev, d.B.definitions)
         progress(f"    {ev.name:26s} {ev.op_count:6d} ops after CSE")
     ops = {ev.name: ev.op_count for ev in specs}
+    if "inverse_dynamics" in ops:
+        progress(f"    inverse_dynamics: {ops['inverse_dynamics'] / ops['inverse_acceleration']:.2f}x the operations "
+                 f"of inverse_acceleration ({ops['inverse_acceleration']})")
     digest = inputs_digest(spec.text)
     source = spec.source or f"{name}.toml"
     target = out / name

@@ -47,6 +47,10 @@ order), so the spatial Newton-Euler equations hold:
    ``sum_i R_i = J_a^T force + J_c^T constraint`` exactly equals the
    platform's Newton-Euler wrench minus the external wrench.
 
+   Evaluated regrouped (associativity, see :func:`generalized_forces`):
+   ``F = (J^+)^T (W_p - W_ext + sum_i J_i^-T Q_i)`` with the limb joint-space
+   loads ``Q_il = sum_{b after joint l} W_b . $_l``, so J^+ is applied once.
+
 The regressor is the same sum with pi = unit vectors: ``force = Y pi``.
 """
 
@@ -100,30 +104,21 @@ def body_wrench(pi, d, Rb, V, A, grav):
 
 
 class BodyKinematics:
-    """Per body: reference-point offset, axes, twist, accelerator and the N virtual twists."""
+    """Per body: its limb (None: the platform), joint count, reference-point offset, axes,
+    twist and accelerator at the reference point (steps 1-2)."""
 
     def __init__(self, d, tag="d"):
         B, spec = d.B, d.spec
         self.d = d
-        self.bodies = []  # (BodySpec, d_off, Rb, V, A, virtual twists)
-        platform = spec.platform
-        R = d.R
-        self.bodies.append((platform, (0, 0, 0), R, d.twist, d.accelerator,
-                            [tuple(d.J_pinv[K][r] for K in range(6)) for r in range(d.N)]))
+        self.bodies = []  # (BodySpec, limb model or None, d_off, Rb, V, A)
+        self.bodies.append((spec.platform, None, (0, 0, 0), d.R, d.twist, d.accelerator))
         rates = d.joint_rates_from_twist(d.twist, tag)
         accels = d.limb_accelerations(rates, d.accelerator, tag)
         for lb in d.limbs:
             if not lb.spec.bodies:
                 continue
-            k = lb.index + 1
             th, thdd = rates[lb.index], accels[lb.index]
             ref = sf.add(d.r, lb.ref_offset)
-            # J_i^LP columns (Eq. 8): limb joint rates for q = e_r (restriction rates for r >= f)
-            LP = []
-            for col in range(d.N):
-                tA = sf.move_twist(tuple(d.J_pinv[K][col] for K in range(6)), lb.ref_offset)
-                LP.append(tuple(B.define(f"LP{k}_{j}_{col}", sf.reciprocal(w, tA) / lb.norms[j])
-                                for j, w in enumerate(lb.adj)))
             gen = lb.twists
             for body in lb.spec.bodies:
                 n = body.count
@@ -142,10 +137,49 @@ class BodyKinematics:
                             if br[c] != 0:
                                 acc[c] += th[l] * th[m] * br[c]
                 A = tuple(B.define(f"{tag_b}_A{c}", e) for c, e in enumerate(acc))
-                virtual = [tuple(B.define(f"{tag_b}_Vr{r}_{c}",
-                                          sum((gen[l][c] * LP[r][l] for l in range(n)), sp.Integer(0)))
-                                 for c in range(6)) for r in range(d.N)]
-                self.bodies.append((body, d_off, Rb, V, A, virtual))
+                self.bodies.append((body, lb, d_off, Rb, V, A))
+
+
+def check_body_frames(spec, solution, samples: int = 32, seed: int = 11) -> float:
+    """Body axes must be orthonormal and right-handed at random reachable workspace poses
+    (``|R_b^T R_b - 1| <= 1e-9`` and ``det R_b > 0``); returns the worst deviation."""
+    import numpy as np
+
+    from parakin._backend import NUMPY
+    from parakin.mechanisms.model import MechanismModel
+    from parakin.mechanisms.spec import DescriptionError
+
+    coords = [c.name for c in spec.pose.coordinates]
+    syms = [sp.Symbol(n, real=True) for n in coords] + [sp.Symbol(p, positive=True) for p in spec.parameter_names]
+    funcs = {k.name: sp.lambdify(syms, v, "numpy") for k, v in (solution.values.items() if solution else [])}
+    ranges = dict((k, (lo, hi)) for k, lo, hi in spec.workspace)
+    rng = np.random.default_rng(seed)
+    params = spec.defaults()
+    worst, used = 0.0, 0
+    for _ in range(20 * samples):
+        g = {c: rng.uniform(*ranges.get(c, (-0.3, 0.3))) for c in coords}
+        values = dict(params, **{k: np.float64(v) for k, v in g.items()})
+        args = [g[c] for c in coords] + [params[p] for p in spec.parameter_names]
+        values.update({k: np.float64(f(*args)) for k, f in funcs.items()})
+        with np.errstate(invalid="ignore"):
+            model = MechanismModel(spec, NUMPY, values, wrenches=False)
+        if any(lb.reach is not None and not float(lb.reach) > 1e-3 for lb in model.limbs):
+            continue
+        for lb in model.limbs:
+            for body in lb.spec.bodies:
+                if body.axes is None:
+                    continue
+                where = f"{spec.name}: {lb.spec.name}: body {body.name}"
+                Rb = np.array(_axes(where, body.axes, lb.env, NUMPY), dtype=float)
+                dev = float(np.abs(Rb.T @ Rb - np.eye(3)).max())
+                worst = max(worst, dev)
+                if not (dev <= 1e-9 and np.linalg.det(Rb) > 0):
+                    raise DescriptionError(f"{where}: the axes are not orthonormal and right-handed at {g} "
+                                           f"(|R^T R - 1| = {dev:.3g}, det = {np.linalg.det(Rb):.3g})")
+        used += 1
+        if used == samples:
+            return worst
+    raise DescriptionError(f"{spec.name}: no reachable pose found in the workspace to check the body axes")
 
 
 def _ident(text):
@@ -175,20 +209,39 @@ def _axes(where, axes, env, B):
     return M
 
 
-def generalized_forces(kin, pis, grav, wrench):
-    """F_r for r = 0..N-1 (step 4): body wrenches paired with the virtual twists."""
-    d = kin.d
-    F = [sp.Integer(0)] * d.N
-    for (body, d_off, Rb, V, A, virtual), pi in zip(kin.bodies, pis, strict=True):
+def generalized_forces(kin, pis, grav, wrench, tag):
+    """F_r for r = 0..N-1 (step 4), regrouped so that J^+ is applied once.
+
+    ``sum_b W_b . $_b^(r)`` with ``$_b^(r) = sum_{l<k_b} $_l (J_i^LP)_{l r}`` and
+    ``J_i^LP = J_i^-1 J^+`` is ``(J^+ e_r) . (sum_i sum_l Q_il J_i^-T e_l)`` where
+    ``Q_il = sum_{b after l} W_b . $_l`` are limb i's joint-space loads: so
+    ``F = (J^+)^T (W_p - W_ext + sum_i sum_l Q_il w_il / (w_il . $_il))`` with
+    the limb wrench-basis rows w_il moved to O'."""
+    d, B = kin.d, kin.d.B
+    total = [sp.Integer(0)] * 6
+    loads = {}  # limb index -> joint-space loads Q_l
+    for (body, lb, d_off, Rb, V, A), pi in zip(kin.bodies, pis, strict=True):
         if all(x == 0 for x in pi):
             continue
-        W = body_wrench(pi, d_off, Rb, V, A, grav)
-        for r in range(d.N):
-            F[r] += sum((W[c] * virtual[r][c] for c in range(6) if virtual[r][c] != 0), sp.Integer(0))
+        W = [B.define(f"{tag}W{_ident(body.name)}_{c}", e) for c, e in enumerate(body_wrench(pi, d_off, Rb, V, A, grav))]
+        if lb is None:
+            total = [total[c] + W[c] for c in range(6)]
+            continue
+        Q = loads.setdefault(lb.index, [sp.Integer(0)] * lb.n)
+        for l in range(body.count):
+            Q[l] += sum((W[c] * lb.twists[l][c] for c in range(6) if lb.twists[l][c] != 0), sp.Integer(0))
+    for lb in d.limbs:
+        if lb.index not in loads:
+            continue
+        for l, Ql in enumerate(loads[lb.index]):
+            if Ql == 0:
+                continue
+            w = sf.move_wrench(lb.adj[l], sf.scale(-1, lb.ref_offset))  # to O', as the rows of J
+            total = [total[c] + Ql * w[c] / lb.norms[l] for c in range(6)]
     if wrench is not None:
-        for r in range(d.N):
-            F[r] -= sum((wrench[c] * d.J_pinv[c][r] for c in range(6)), sp.Integer(0))
-    return F
+        total = [total[c] - wrench[c] for c in range(6)]
+    total = [B.define(f"{tag}Wtotal_{c}", e) for c, e in enumerate(total)]  # at O': F = (J^+)^T total
+    return [sum((total[c] * d.J_pinv[c][r] for c in range(6)), sp.Integer(0)) for r in range(d.N)]
 
 
 def evaluators(d, ins, port, diag, pivot) -> list[Evaluator]:
@@ -197,6 +250,8 @@ def evaluators(d, ins, port, diag, pivot) -> list[Evaluator]:
     bodies = spec.bodies
     if not bodies:
         return []
+    worst = check_body_frames(spec, d.solution)
+    d.progress(f"  body axes are orthonormal (worst |R^T R - 1| = {worst:.1e})")
     f, N, nb = d.f, d.N, len(bodies)
     pi = [tuple(sp.Symbol(f"inertia{b}_{lab}", real=True) for lab in PI_LABELS) for b in range(nb)]
     grav = tuple(sp.Symbol(f"gravity_{c}", real=True) for c in "xyz")
@@ -209,7 +264,7 @@ def evaluators(d, ins, port, diag, pivot) -> list[Evaluator]:
                           f"body axes) for {names}")
     ins["gravity"] = port("gravity", (3,), grav, "gravitational acceleration [m/s^2], base axes")
     kin = BodyKinematics(d, "d")
-    F = generalized_forces(kin, pi, grav, wrench)
+    F = generalized_forces(kin, pi, grav, wrench, "id")
     _, qd = d.inverse_rates("i")
     force = [d.B.define(f"force_{r}", F[r]) for r in range(f)]
     ev = [Evaluator(
@@ -227,7 +282,7 @@ def evaluators(d, ins, port, diag, pivot) -> list[Evaluator]:
     for b in range(nb):
         for k in range(10):
             unit = [tuple(sp.Integer(1 if (bb == b and kk == k) else 0) for kk in range(10)) for bb in range(nb)]
-            col = generalized_forces(kin, unit, grav, None)
+            col = generalized_forces(kin, unit, grav, None, f"Y{b}_{k}_")
             for r in range(f):
                 Y[r].append(col[r])
     ev.append(Evaluator(
