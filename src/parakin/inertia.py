@@ -150,17 +150,21 @@ def load_inertia_file(path) -> dict:
 
 
 def _plain(value):
-    """Numbers and (nested) sequences of numbers as Python floats and lists (for the expression parser)."""
+    """Numbers, expression strings and (nested) sequences of them as Python floats, str and
+    lists (for the expression parser)."""
     if isinstance(value, dict):
         return {k: _plain(v) for k, v in value.items()}
     if isinstance(value, str):
         return value
     if isinstance(value, (bool, np.bool_)):
         raise InertiaError(f"expected a number, got {value!r}")
-    arr = np.asarray(value)
-    if arr.dtype.kind not in "iuf":
+    if isinstance(value, (list, tuple, np.ndarray)):
+        return [_plain(v) for v in value]
+    if not isinstance(value, (int, float, np.integer, np.floating)):
         raise InertiaError(f"expected numbers, got {value!r}")
-    return arr.astype(float).tolist()
+    if not math.isfinite(value):
+        raise InertiaError(f"values must be finite, got {value!r}")
+    return float(value)
 
 
 def inertial_parameters(spec, geometry: dict, inertia=None, where: str = "inertia") -> np.ndarray:
@@ -229,6 +233,8 @@ def inertial_parameters(spec, geometry: dict, inertia=None, where: str = "inerti
                 mass, com, Ic = inertia_table(w, _plain(table), params, defaults=(mass, com, Ic))
             except DescriptionError as exc:
                 raise InertiaError(str(exc)) from None
+            except InertiaError as exc:
+                raise InertiaError(f"{w}: {exc}") from None
         m, c, I = _evaluate(f"{where}: body {b.name!r}", mass, com, Ic, geometry)
         check_body(b.name, m, c, I)
         out.append(body_parameters(m, c, I))
