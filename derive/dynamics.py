@@ -276,9 +276,7 @@ def evaluators(d, ins, port, diag, pivot) -> list[Evaluator]:
                                              "on the platform"),
          port("power", (f,), [force[r] * qd[r] for r in range(f)], "actuator powers force * q_a_dot", "W")]
         + diag + [pivot])]
-    Y = []
-    for r in range(f):
-        Y.append([])
+    Y = [[] for _ in range(f)]
     for b in range(nb):
         for k in range(10):
             unit = [tuple(sp.Integer(1 if (bb == b and kk == k) else 0) for kk in range(10)) for bb in range(nb)]

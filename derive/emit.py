@@ -6,10 +6,11 @@ programs (one CSE), so they compute the same thing in the same order.
 Layouts
 -------
 * NumPy: inputs and outputs *component first*: a port of shape ``s`` with
-  batch ``n`` is an array ``s + (n,)``; ``geometry`` is three floats.
+  batch ``n`` is an array ``s + (n,)``; the shared inputs (``SHARED``:
+  ``geometry``, and ``inertia``, ``gravity`` of the dynamics) are plain floats.
 * C: *sample major*: a port of size ``k`` is ``n * k`` contiguous doubles,
-  ``x[k * i + j]`` (a C-contiguous NumPy array ``(n,) + s``); ``geometry`` is
-  three doubles shared by the batch.
+  ``x[k * i + j]`` (a C-contiguous NumPy array ``(n,) + s``); the shared
+  inputs are plain arrays of doubles, read once before the sample loop.
 * CasADi: one ``Function`` per evaluator with named inputs (column vectors)
   and outputs (row-major flattening of the port shape).
 """
@@ -22,7 +23,6 @@ import sympy as sp
 
 from .printing import CPrinter, NumPyPrinter
 from .program import Evaluator
-
 
 # inputs shared by every sample of a batch (one vector per call): hoisted out
 # of the C sample loop, plain floats in NumPy; the runtime (_evaluators.py)

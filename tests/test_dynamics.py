@@ -9,13 +9,13 @@ from __future__ import annotations
 import casadi as ca
 import numpy as np
 import pytest
+from test_dynamics_lagrange import BACKENDS, DATA, NAMES, random_inertia
 
 from parakin import _evaluators as ev
 from parakin import prs3
 from parakin.inertia import InertiaError, body_inertia, body_parameters
 from parakin.mechanism import get
 from parakin.mechanisms import DescriptionError, parse_description
-from test_dynamics_lagrange import BACKENDS, DATA, NAMES, random_inertia
 
 G = 9.81
 ZERO = np.zeros(3)
@@ -289,10 +289,10 @@ def test_bad_bodies_in_descriptions(edit, match):
 
 def test_body_axes_that_are_not_a_rotation_are_refused_by_derive():
     pytest.importorskip("sympy")
+    import sympy as sp
+
     from derive.dynamics import check_body_frames
     from derive.mechanism import solve_constraints
-
-    import sympy as sp
 
     data = _prs3_data()
     data["limbs"][0]["bodies"][1]["axes"] = ["s3", "s2", "cross(s2, s3)"]  # left-handed
@@ -324,3 +324,30 @@ def test_a_mechanism_without_bodies_has_no_dynamics(tmp_path):
     Fake.spec = spec
     with pytest.raises(ValueError, match="declares no bodies"):
         _require_bodies(Fake, "inverse_dynamics")
+
+
+def test_readme_dynamics_figures_are_current():
+    """The Sprint Z3 force figures and op counts quoted in README.md are what the code computes
+    (RMS: time average of f^2 over the cycle [0, t3], trapezoidal, on the 1 ms grid)."""
+    import re
+    from pathlib import Path
+
+    from parakin.trajectory import SPRINT_Z3_MOTION
+
+    readme = " ".join((Path(__file__).resolve().parents[1] / "README.md").read_text().split())
+    m = re.search(r"slider forces peak at ([\d.]+) N \(RMS over the cycle ([\d.]+), ([\d.]+), ([\d.]+) N; peak "
+                  r"power ([\d.]+) W\); the inertial part alone peaks at ([\d.]+) N", readme)
+    tr = SPRINT_Z3_MOTION.sample()
+    d = prs3.inverse_dynamics(tr.g, tr.g_dot, tr.g_ddot)
+    rms = np.sqrt(np.trapezoid(d.force**2, tr.t, axis=0) / tr.t[-1])
+    inertial = prs3.inverse_dynamics(tr.g, tr.g_dot, tr.g_ddot, gravity=ZERO).force
+    quoted = [float(x) for x in m.groups()]
+    computed = [np.abs(d.force).max(), *rms, np.abs(d.power).max(), np.abs(inertial).max()]
+    np.testing.assert_allclose(quoted, computed, atol=0.05)  # printed to 0.1
+    ops = {n: get(n).key for n in NAMES}
+    counts = re.search(r"Operations after CSE: (\d+) for the 3-PRS \(([\d.]+)x `inverse_acceleration`; J\^\+ alone is "
+                       r"~1000\), (\d+) for the 3-RPS, (\d+) for the Tricept", readme)
+    oc = {n: ev.manifest(k)["op_counts"] for n, k in ops.items()}
+    assert [int(counts.group(k)) for k in (1, 3, 4)] == [oc[n]["inverse_dynamics"] for n in NAMES]
+    assert float(counts.group(2)) == pytest.approx(oc["prs3"]["inverse_dynamics"] / oc["prs3"]["inverse_acceleration"],
+                                                   abs=0.05)

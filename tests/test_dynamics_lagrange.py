@@ -14,10 +14,10 @@ ratio exceed 0.05, so cond <~ 1e3) -- measured ~3e-15.
 
 from __future__ import annotations
 
+import _lagrange
 import numpy as np
 import pytest
 
-import _lagrange
 from parakin import prs3
 from parakin.inertia import body_parameters
 from parakin.mechanism import get
