@@ -60,6 +60,24 @@ def test_at_rest_without_gravity_the_forces_balance_the_wrench_through_J_a_P(nam
                                atol=1e-10 * np.abs(expected).max())
 
 
+@pytest.mark.parametrize("name", NAMES)
+def test_at_rest_with_massless_limbs_the_forces_carry_the_platform_weight_through_J_a_P(name):
+    """At rest with massless limb links: force = -(J_a^P)^T (W_ext + G_p), with the platform's
+    gravity wrench G_p = (m g; (R c) x m g) about O' by hand from its pose."""
+    mech = get(name)
+    g, _, _, W = DATA[name]
+    pi = _massless_limbs(mech)
+    m, c, _ = body_inertia(pi[:10])
+    grav = np.array([1.0, -2.0, -9.81])
+    _, R = mech.pose(g)
+    arm = np.einsum("nij,j->ni", R, c)
+    G_p = np.concatenate([np.broadcast_to(m * grav, arm.shape), np.cross(arm, m * grav)], axis=1)
+    d = mech.inverse_dynamics(g, ZERO, ZERO, inertia=pi, gravity=grav, wrench=W)
+    J_pinv = np.linalg.inv(mech.jacobian(g))
+    expected = -np.einsum("nkr,nk->nr", J_pinv[:, :, :mech.f], W + G_p)
+    np.testing.assert_allclose(d.force, expected, rtol=1e-10, atol=1e-10 * np.abs(expected).max())
+
+
 def _massless_limbs(mech):
     pi = mech.inertial_parameters()
     pi[10:] = 0.0
