@@ -258,7 +258,10 @@ def evaluators(d, ins, port, diag, pivot) -> list[Evaluator]:
     wrench = tuple(sp.Symbol(f"wrench_{c}", real=True) for c in ("fx", "fy", "fz", "mx", "my", "mz"))
     names = ", ".join(b.name for b in bodies)
     ins = dict(ins)
-    ins["wrench"] = port("wrench", (6,), wrench, "external wrench on the platform (f [N]; m [N m] about O'), base axes")
+    # the external wrench as two 3-vectors: gcc vectorizes strided groups of 3 loads, not of 6
+    ins["wrench_force"] = port("wrench_force", (3,), wrench[:3], "external force on the platform [N], base axes")
+    ins["wrench_moment"] = port("wrench_moment", (3,), wrench[3:],
+                                "external moment on the platform [N m] about O', base axes")
     ins["inertia"] = port("inertia", (10 * nb,), [s for p in pi for s in p],
                           f"10 inertial parameters per body ({', '.join(PI_LABELS)}: about the body origin, "
                           f"body axes) for {names}")
@@ -270,7 +273,7 @@ def evaluators(d, ins, port, diag, pivot) -> list[Evaluator]:
     ev = [Evaluator(
         "inverse_dynamics",
         "Actuator forces and constraint wrench intensities (Newton-Euler and virtual work through J^+, J_i^LP).",
-        [ins[k] for k in ("g", "g_dot", "g_ddot", "wrench", "inertia", "gravity", "geometry")],
+        [ins[k] for k in ("g", "g_dot", "g_ddot", "wrench_force", "wrench_moment", "inertia", "gravity", "geometry")],
         [port("force", (f,), force, "actuator forces on their moving links [N or N m]"),
          port("constraint", (N - f,), F[f:], "intensities of the constraint wrenches J_c in the limbs' wrenches "
                                              "on the platform"),

@@ -57,7 +57,11 @@ def _evaluate(mech, func, named, shared, geometry, backend, errors, tol):
     batch, flat = mech._prepare(func, named)
     n = math.prod(batch)
     s = shared(dict(zip(mech.parameters, geo, strict=True)))
-    out = ev.evaluate(func, dict(flat, **s), geo, n, backend, mech.key)
+    inputs = dict(flat, **s)
+    if "wrench" in inputs:  # the generated evaluator takes it as force and moment (see derive/dynamics.py)
+        w = inputs.pop("wrench")
+        inputs["wrench_force"], inputs["wrench_moment"] = np.ascontiguousarray(w[:, :3]), np.ascontiguousarray(w[:, 3:])
+    out = ev.evaluate(func, inputs, geo, n, backend, mech.key)
     valid = mech._validity(func, out, flat, batch, geo, tol, _CHECKS, errors)
     shaped = {}
     for o, arr in out.items():
