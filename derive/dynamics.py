@@ -49,7 +49,8 @@ order), so the spatial Newton-Euler equations hold:
 
    Evaluated regrouped (associativity, see :func:`generalized_forces`):
    ``F = (J^+)^T (W_p - W_ext + sum_i J_i^-T Q_i)`` with the limb joint-space
-   loads ``Q_il = sum_{b after joint l} W_b . $_l``, so J^+ is applied once.
+   loads ``Q_il = sum_{b after joint l} W_b . $_l``, so J^+ is applied once,
+   and through the QR factors of the unit-scaled J without forming it.
 
 The regressor is the same sum with pi = unit vectors: ``force = Y pi``.
 """
@@ -209,7 +210,7 @@ def _axes(where, axes, env, B):
     return M
 
 
-def generalized_forces(kin, pis, grav, wrench, tag):
+def generalized_forces(kin, pis, grav, wrench, tag, explicit_pinv=False):
     """F_r for r = 0..N-1 (step 4), regrouped so that J^+ is applied once.
 
     ``sum_b W_b . $_b^(r)`` with ``$_b^(r) = sum_{l<k_b} $_l (J_i^LP)_{l r}`` and
@@ -241,7 +242,24 @@ def generalized_forces(kin, pis, grav, wrench, tag):
     if wrench is not None:
         total = [total[c] - wrench[c] for c in range(6)]
     total = [B.define(f"{tag}Wtotal_{c}", e) for c, e in enumerate(total)]  # at O': F = (J^+)^T total
-    return [sum((total[c] * d.J_pinv[c][r] for c in range(6)), sp.Integer(0)) for r in range(d.N)]
+    if explicit_pinv:  # many right-hand sides (the regressor's columns) share the entries of J^+
+        return [sum((total[c] * d.J_pinv[c][r] for c in range(6)), sp.Integer(0)) for r in range(d.N)]
+    return apply_pinv_transpose(d, total, tag)
+
+
+def apply_pinv_transpose(d, W, tag):
+    """``(J^+)^T W`` without forming J^+: with ``D_r J D_c = Q R`` (the QR of the unit-scaled
+    J, derive/mechanism.py) ``J^+ = D_c R^-1 Q^T D_r``, so ``(J^+)^T W = D_r Q R^-T D_c W``:
+    a forward substitution with R^T and a product with Q (N + 21 products instead of 6 N
+    for the product with J^+, plus the 36 entries of J^+ themselves)."""
+    B = d.B
+    Q, R, dr, dc = d.qr
+    u = [dc[c] * W[c] for c in range(6)]
+    y = []
+    for j in range(6):
+        acc = u[j] - sum((R[i][j] * y[i] for i in range(j)), sp.Integer(0))
+        y.append(B.define(f"{tag}Rty_{j}", acc / R[j][j]))
+    return [dr[r] * sum((Q[j][r] * y[j] for j in range(6)), sp.Integer(0)) for r in range(d.N)]
 
 
 def evaluators(d, ins, port, diag, pivot) -> list[Evaluator]:
@@ -283,7 +301,7 @@ def evaluators(d, ins, port, diag, pivot) -> list[Evaluator]:
     for b in range(nb):
         for k in range(10):
             unit = [tuple(sp.Integer(1 if (bb == b and kk == k) else 0) for kk in range(10)) for bb in range(nb)]
-            col = generalized_forces(kin, unit, grav, None, f"Y{b}_{k}_")
+            col = generalized_forces(kin, unit, grav, None, f"Y{b}_{k}_", explicit_pinv=True)
             for r in range(f):
                 Y[r].append(col[r])
     ev.append(Evaluator(

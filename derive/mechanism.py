@@ -366,6 +366,7 @@ class Derivation:
         Js = [[dr[r] * scaled[r][c] for c in range(6)] for r in range(self.N)]
         columns = tuple(tuple(Js[r][c] for r in range(self.N)) for c in range(6))
         Q, Rq = la.qr_mgs(B, columns, name="qr")
+        self.qr = (Q, Rq, tuple(dr), dc)  # D_r J D_c = Q R, for solves with J^+ (derive/dynamics.py)
         self.r_diag = tuple(Rq[j][j] for j in range(6))
         Ps = la.pinv_from_qr(B, Q, Rq, name="Jsp")
         self.J_pinv = tuple(tuple(dc[c] * Ps[c][r] * dr[r] for r in range(self.N)) for c in range(6))

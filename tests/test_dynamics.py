@@ -363,8 +363,8 @@ def test_readme_dynamics_figures_are_current():
     computed = [np.abs(d.force).max(), *rms, np.abs(d.power).max(), np.abs(inertial).max()]
     np.testing.assert_allclose(quoted, computed, atol=0.05)  # printed to 0.1
     ops = {n: get(n).key for n in NAMES}
-    counts = re.search(r"Operations after CSE: (\d+) for the 3-PRS \(([\d.]+)x `inverse_acceleration`; J\^\+ alone is "
-                       r"~1000\), (\d+) for the 3-RPS, (\d+) for the Tricept", readme)
+    counts = re.search(r"Operations after CSE: (\d+) for the 3-PRS \(([\d.]+)x `inverse_acceleration`, which needs no "
+                       r"QR of J\), (\d+) for the 3-RPS, (\d+) for the Tricept", readme)
     oc = {n: ev.manifest(k)["op_counts"] for n, k in ops.items()}
     assert [int(counts.group(k)) for k in (1, 3, 4)] == [oc[n]["inverse_dynamics"] for n in NAMES]
     assert float(counts.group(2)) == pytest.approx(oc["prs3"]["inverse_dynamics"] / oc["prs3"]["inverse_acceleration"],

@@ -58,9 +58,8 @@ def _evaluate(mech, func, named, shared, geometry, backend, errors, tol):
     n = math.prod(batch)
     s = shared(dict(zip(mech.parameters, geo, strict=True)))
     inputs = dict(flat, **s)
-    if "wrench" in inputs:  # the generated evaluator takes it as force and moment (see derive/dynamics.py)
-        w = inputs.pop("wrench")
-        inputs["wrench_force"], inputs["wrench_moment"] = np.ascontiguousarray(w[:, :3]), np.ascontiguousarray(w[:, 3:])
+    if func == "inverse_dynamics" and "wrench_force" not in inputs:  # no external wrench
+        inputs["wrench_force"] = inputs["wrench_moment"] = np.zeros((n, 3))
     out = ev.evaluate(func, inputs, geo, n, backend, mech.key)
     valid = mech._validity(func, out, flat, batch, geo, tol, _CHECKS, errors)
     shaped = {}
@@ -80,8 +79,12 @@ def inverse_dynamics(mech, g, g_dot, g_ddot, *, inertia=None, gravity=None, wren
     _require_bodies(mech, func)
     grav = _gravity(mech, func, gravity)
     ng = len(mech.coordinates)
-    named = {"g": (g, ng), "g_dot": (g_dot, ng), "g_ddot": (g_ddot, ng),
-             "wrench": (np.zeros(6) if wrench is None else wrench, 6)}
+    named = {"g": (g, ng), "g_dot": (g_dot, ng), "g_ddot": (g_ddot, ng)}
+    if wrench is not None:  # the generated evaluator takes force and moment apart (derive/dynamics.py)
+        w = as_real_array(wrench, "wrench", func, "(..., 6)")
+        if w.ndim < 1 or w.shape[-1] != 6:
+            raise ValueError(f"{func}: wrench must have shape (..., 6), got shape {w.shape}")
+        named["wrench_force"], named["wrench_moment"] = (w[..., :3], 3), (w[..., 3:], 3)
 
     def shared(geo):
         return {"inertia": inertial_parameters(mech.spec, geo, inertia), "gravity": grav}
