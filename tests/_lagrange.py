@@ -56,9 +56,9 @@ def _omega(Rb, g, gd):
 
 
 @cache
-def lagrange(name: str):
-    """CasADi Function (g, g_dot, g_ddot, pi, gravity, wrench) -> (force, T, V, P_ext) at the
-    default geometry (an Sprint Z3 default for prs3)."""
+def lagrange(name: str, geometry: tuple | None = None):
+    """CasADi Function (g, g_dot, g_ddot, pi, gravity, wrench) -> (force, T, V, P_ext, dT/dt,
+    dV/dt, q_dot) at ``geometry`` (parameter values in order; default the description's)."""
     mech = get(name)
     spec = mech.spec
     ng = len(mech.coordinates)
@@ -67,7 +67,7 @@ def lagrange(name: str):
     pi = ca.SX.sym("pi", 10 * nb)
     grav = ca.SX.sym("grav", 3)
     wrench = ca.SX.sym("wrench", 6)
-    geo = mech.default_geometry.as_dict()
+    geo = mech.default_geometry.as_dict() if geometry is None else dict(zip(mech.parameters, geometry, strict=True))
     values = dict(geo)
     values.update({c: g[k] for k, c in enumerate(mech.coordinates)})
     if spec.pose.constrained:
@@ -107,9 +107,9 @@ def lagrange(name: str):
                        ["force", "T", "V", "P_ext", "dT", "dV", "q_dot"])
 
 
-def evaluate(name, g, gd, gdd, pi, gravity, wrench):
+def evaluate(name, g, gd, gdd, pi, gravity, wrench, geometry=None):
     """The oracle on a batch (n, .); returns a dict of (n, k) arrays."""
-    F = lagrange(name)
+    F = lagrange(name, None if geometry is None else tuple(float(x) for x in geometry))
     g, gd, gdd = (np.atleast_2d(x) for x in (g, gd, gdd))
     n = len(g)
     wrench = np.broadcast_to(np.asarray(wrench, float), (n, 6))

@@ -369,3 +369,20 @@ def test_readme_dynamics_figures_are_current():
     assert [int(counts.group(k)) for k in (1, 3, 4)] == [oc[n]["inverse_dynamics"] for n in NAMES]
     assert float(counts.group(2)) == pytest.approx(oc["prs3"]["inverse_dynamics"] / oc["prs3"]["inverse_acceleration"],
                                                    abs=0.05)
+
+
+@pytest.mark.parametrize("name", NAMES)
+def test_generated_dynamics_signatures(name):
+    """The ports README.md documents, in order, with the sizes of the description."""
+    mech = get(name)
+    nb, f, N = len(mech.body_names), mech.f, mech.N
+    sig = ev.manifest(mech.key)["signatures"]
+    assert [(n, tuple(s)) for n, s in sig["inverse_dynamics"]["inputs"]] == [
+        ("g", (3,)), ("g_dot", (3,)), ("g_ddot", (3,)), ("wrench_force", (3,)), ("wrench_moment", (3,)),
+        ("inertia", (10 * nb,)), ("gravity", (3,)), ("geometry", (len(mech.parameters),))]
+    assert [(n, tuple(s)) for n, s in sig["inverse_dynamics"]["outputs"]][:3] == [
+        ("force", (f,)), ("constraint", (N - f,)), ("power", (f,))]
+    assert [n for n, _ in sig["dynamics_regressor"]["inputs"]] == ["g", "g_dot", "g_ddot", "gravity", "geometry"]
+    assert tuple(sig["dynamics_regressor"]["outputs"][0][1]) == (f, 10 * nb)
+    F = ev._casadi_function(mech.key, "inverse_dynamics")
+    assert F.name_in() == [n for n, _ in sig["inverse_dynamics"]["inputs"]]

@@ -97,6 +97,20 @@ def test_forces_match_lagrange_for_random_inertia_and_gravity(name):
             assert rel_err(d.force, ref).max() < RTOL, backend
 
 
+@pytest.mark.parametrize("backend", BACKENDS)
+def test_forces_match_lagrange_for_another_geometry(backend):
+    """A 3-PRS with other link lengths: the rods' default inertia follows l3 (an expression of
+    the geometry in the description), the kinematics follow a, b, l3."""
+    mech = get("prs3")
+    geo = prs3.Geometry(a=0.22, b=0.30, l3=0.62)
+    g, gd, gdd, W = DATA["prs3"]
+    g = g + [0, 0, 0.05]  # longer rods: keep the platform as high above the sliders
+    pi = mech.inertial_parameters(geometry=geo)
+    ref = _lagrange.evaluate("prs3", g, gd, gdd, pi, mech.spec.gravity, W, geometry=geo.as_tuple())["force"]
+    d = prs3.inverse_dynamics(g, gd, gdd, wrench=W, geometry=geo, backend=backend)
+    assert rel_err(d.force, ref).max() < RTOL
+
+
 def _tool_path(dt=2e-3):
     traj = SPRINT_Z3_MOTION.sample(dt=dt)
     return traj.t, traj.g, traj.g_dot, traj.g_ddot
