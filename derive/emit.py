@@ -10,10 +10,12 @@ Layouts
 -------
 * NumPy: *batch first*: a port of shape ``s`` is an array ``batch + s``
   (inputs read as ``g[..., k]``, any batch shape, broadcast together);
-  ``geometry`` is a sequence of the description's parameters.
+  the shared inputs (``SHARED``: ``geometry``, and ``inertia``, ``gravity``
+  of the dynamics) are plain sequences of floats.
 * C: *sample major*: a port of size ``k`` is ``n * k`` contiguous doubles,
-  ``x[k * i + j]`` (a C-contiguous NumPy array ``(n,) + s``); ``geometry`` is
-  shared by the batch.  The same memory layout as NumPy's batch-first arrays.
+  ``x[k * i + j]`` (a C-contiguous NumPy array ``(n,) + s``); the shared
+  inputs are plain arrays of doubles, read once before the sample loop.  The
+  same memory layout as NumPy's batch-first arrays.
 * CasADi: one ``Function`` per evaluator with named inputs (column vectors)
   and outputs (row-major flattening of the port shape).
 """
@@ -28,7 +30,10 @@ from .literals import c_comment, py_docstring
 from .printing import CPrinter, NumPyPrinter
 from .program import Evaluator, Port
 
-GEOMETRY = "geometry"  # the one input shared by the whole batch
+# inputs shared by every sample of a batch (one vector per call): hoisted out
+# of the C sample loop, plain floats in NumPy; the runtime (_evaluators.py)
+# passes them unbatched
+SHARED = ("geometry", "inertia", "gravity")
 
 
 def _size(shape):
@@ -42,7 +47,7 @@ def port_text(p: Port) -> str:
 
 def numpy_type(p: Port) -> str:
     """The numpydoc type of a port in the generated NumPy module."""
-    if p.name == GEOMETRY:
+    if p.name in SHARED:
         return f"sequence of {_size(p.shape)} floats"
     return "ndarray, shape " + "(" + ", ".join(["..."] + [str(k) for k in p.shape]) + ")"
 
@@ -50,7 +55,7 @@ def numpy_type(p: Port) -> str:
 def c_type(p: Port) -> str:
     """The C array type of a port in the kernels, sample major (``double[n][3][6]``)."""
     dims = "".join(f"[{k}]" for k in p.shape)
-    return f"double{dims}" if p.name == GEOMETRY else f"double[n]{dims}"
+    return f"double{dims}" if p.name in SHARED else f"double[n]{dims}"
 
 
 # --- NumPy ------------------------------------------------------------------
@@ -75,9 +80,9 @@ def numpy_function(ev: Evaluator) -> str:
     batch_terms = []
     for p in ev.inputs:
         names = [s.name for s in p.entries]
-        index = (lambda k: f"{p.name}[{k}]") if p.name == GEOMETRY else (lambda k: f"{p.name}[..., {k}]")
+        index = (lambda k: f"{p.name}[{k}]") if p.name in SHARED else (lambda k: f"{p.name}[..., {k}]")
         out.append(f"    {', '.join(names)} = " + ", ".join(index(k) for k in range(len(names))))
-        if p.name != GEOMETRY:
+        if p.name not in SHARED:
             batch_terms.append(f"np.shape({names[0]})")
     out.append(f"    batch = np.broadcast_shapes({', '.join(batch_terms)})")
     for sym, expr in ev.assignments:
@@ -143,7 +148,7 @@ def c_comment_block(ev: Evaluator) -> str:
     """The comment above a kernel's prototype and definition: summary, op count, and per
     argument its direction, C array type (shape, sample major) and what it holds."""
     rows = [("n", "", "long", "samples in the batch")]
-    rows += [(p.name, "in", c_type(p), port_text(p) + ("; shared by the batch" if p.name == GEOMETRY else ""))
+    rows += [(p.name, "in", c_type(p), port_text(p) + ("; shared by the batch" if p.name in SHARED else ""))
              for p in ev.inputs]
     rows += [(f"out_{p.name}", "out", c_type(p), port_text(p)) for p in ev.outputs]
     w0, w2 = max(len(r[0]) for r in rows), max(len(r[2]) for r in rows)
@@ -158,13 +163,13 @@ def c_function(ev: Evaluator, prefix: str) -> str:
     lines = [c_comment_block(ev)]
     lines.append(f"void {prefix}{ev.name}({', '.join(_c_params(ev))})")
     lines.append("{")
-    geometry = [p for p in ev.inputs if p.name == GEOMETRY]
+    geometry = [p for p in ev.inputs if p.name in SHARED]
     for p in geometry:
         for k, s in enumerate(p.entries):
             lines.append(f"    const double {s.name} = {p.name}[{k}];")
     lines.append("    for (long i = 0; i < n; ++i) {")
     for p in ev.inputs:
-        if p.name == GEOMETRY:
+        if p.name in SHARED:
             continue
         size = _size(p.shape)
         for k, s in enumerate(p.entries):

@@ -20,6 +20,7 @@ import pytest
 ROOT = Path(__file__).resolve().parents[1]
 GEN = ROOT / "generated"
 MECHANISMS = ("prs3", "rps3", "tricept")
+SHARED = ("geometry", "inertia", "gravity")  # one vector for the whole batch
 
 
 def _manifest(name):
@@ -80,6 +81,8 @@ def test_numpy_docstrings_agree_with_the_manifest_and_the_description(name):
             for (port, typ, text), (_, shape) in zip(parsed, ports, strict=True):
                 if port == "geometry":  # the bug this replaces: "3 floats" for the 2 parameters of rps3
                     assert typ == f"sequence of {n_params} floats" and shape == [n_params]
+                elif port in SHARED:
+                    assert typ == f"sequence of {shape[0]} floats" and len(shape) == 1
                 else:
                     assert typ == "ndarray, shape (" + ", ".join(["..."] + [str(k) for k in shape]) + ")"
                 assert text == _text(sig, port), (fn_name, port)
@@ -113,8 +116,8 @@ def test_numpy_functions_return_what_their_docstrings_say(name):
     home = dict(_toml(name)["pose"]["home"])
     g0 = np.array([home.get(c["name"], 0.0) for c in _toml(name)["pose"]["coordinates"]])
     for fn_name, sig in man["signatures"].items():
-        args = [geo if p == "geometry" else (g0 if p == "g" else 0) + 0.01 * rng.standard_normal((2, 5) + tuple(s))
-                for p, s in sig["inputs"]]
+        args = [geo if p == "geometry" else rng.standard_normal(s) if p in SHARED
+                else (g0 if p == "g" else 0) + 0.01 * rng.standard_normal((2, 5) + tuple(s)) for p, s in sig["inputs"]]
         with np.errstate(all="ignore"):
             res = getattr(module, fn_name)(*args)
         assert [r.shape for r in res] == [(2, 5) + tuple(s) for _, s in sig["outputs"]], fn_name
@@ -148,7 +151,7 @@ def test_c_prototype_comments_agree_with_the_manifest(name, kind):
             (p if d == "in" else f"out_{p}", d) for p, d, _ in ports]
         for r, (p, _, shape) in zip(rows, ports, strict=True):
             dims = "".join(f"[{k}]" for k in shape)
-            assert r.group(3) == ("double" + dims if p == "geometry" else "double[n]" + dims)
+            assert r.group(3) == ("double" + dims if p in SHARED else "double[n]" + dims)
             assert r.group(4).startswith(_text(sig, p))
         assert params == ["const long n"] + [f"const double *restrict {p}" for p, _ in sig["inputs"]] + [
             f"double *restrict out_{p}" for p, _ in sig["outputs"]]
@@ -231,8 +234,8 @@ def test_generated_names_hold_what_they_say(name):
                     checked.add(f"{prefix}J{r}_{c}")
     # trigonometric names and scaled names in every evaluator
     for fn_name, sig in man["signatures"].items():
-        args = [geo if p == "geometry" else (g if p == "g" else 0.1 * rng.standard_normal((7,) + tuple(s)))
-                for p, s in sig["inputs"]]
+        args = [geo if p == "geometry" else rng.standard_normal(s) if p in SHARED
+                else (g if p == "g" else 0.1 * rng.standard_normal((7,) + tuple(s))) for p, s in sig["inputs"]]
         with np.errstate(all="ignore"):
             values = _locals_of(fns[fn_name], None)(*args)
         for k, val, claim in _claims(values, coords):

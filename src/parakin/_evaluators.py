@@ -53,6 +53,9 @@ from .errors import CompilerUnavailableError, GeneratedArtifactError
 __all__ = ["BACKENDS", "cache_dir", "check_files", "compile_c", "evaluate", "manifest", "signature"]
 
 BACKENDS = ("numpy", "casadi", "c")
+# inputs shared by the whole batch (as in derive/emit.py): ``geometry`` is the
+# ``geometry`` argument of evaluate(), the others come unbatched in ``inputs``
+SHARED = ("geometry", "inertia", "gravity")
 NUMPY_CHUNK = 8192  # samples per NumPy chunk: 64 kB temporaries stay in L2 (measured optimum)
 CASADI_CHUNK = 65536
 
@@ -195,7 +198,8 @@ def _call_numpy(mechanism, name, inputs, geometry, n):
     with np.errstate(invalid="ignore", divide="ignore", over="ignore"):
         for start in range(0, n, NUMPY_CHUNK):
             stop = min(n, start + NUMPY_CHUNK)
-            res = fn(*(a[start:stop] for a in arrays), geometry)
+            res = fn(*(geometry if i == "geometry" else inputs[i] if i in SHARED else inputs[i][start:stop]
+                       for i, _ in sig["inputs"]))
             for (o, _), val in zip(sig["outputs"], res, strict=True):
                 outs[o][start:stop] = val
     return outs
@@ -239,8 +243,8 @@ def _call_casadi(mechanism, name, inputs, geometry, n):
         F = _casadi_map(mechanism, name, m)
         args = []
         for i, _ in sig["inputs"]:
-            if i == "geometry":
-                args.append(ca.DM(np.asarray(geometry, dtype=float)))
+            if i in SHARED:
+                args.append(ca.DM(np.asarray(geometry if i == "geometry" else inputs[i], dtype=float)))
             else:
                 args.append(ca.DM(inputs[i][start:stop].reshape(m, -1).T))
         res = F(*args)
