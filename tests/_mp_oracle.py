@@ -225,7 +225,8 @@ def generated(name, evaluator, inputs: dict, geo) -> dict:
             if port == "geometry":
                 args.append([mp.mpf(float(v)) for v in geo])
             else:
-                args.append(np.array([[mp.mpf(float(v))] for v in np.asarray(inputs[port], float)], dtype=object))
+                # batch first: one sample, shape (1, k)
+                args.append(np.array([[mp.mpf(float(v)) for v in np.asarray(inputs[port], float)]], dtype=object))
         out = fn(*args)
         res = {}
         for (port, shape), arr in zip(sig["outputs"], out if isinstance(out, tuple) else (out,), strict=True):

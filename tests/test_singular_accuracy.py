@@ -244,8 +244,9 @@ def test_oracle_is_converged_and_matches_the_generated_formulas():
             assert _rel(a[key], b[key]) < 1e-20 or np.linalg.norm(a[key]) == 0, (name, key)
         with O.mp.workdps(O.DPS):
             gen = O._module(name)["motion"]
-            col = lambda x: np.array([[O.mp.mpf(float(v))] for v in x], dtype=object)  # noqa: E731
-            outs = gen(col(g), col(gd), col(gdd), [O.mp.mpf(x) for x in geo])
+            # the generated evaluators are batch first: one sample is a (1, k) array
+            row = lambda x: np.array([[O.mp.mpf(float(v)) for v in x]], dtype=object)  # noqa: E731
+            outs = gen(row(g), row(gd), row(gdd), [O.mp.mpf(x) for x in geo])
             names = [p for p, _ in O._module(name)["SIGNATURES"]["motion"]["outputs"]]
             got = dict(zip(names, outs, strict=True))
             # exact closed form at 100 digits, without rounding to double
@@ -254,7 +255,7 @@ def test_oracle_is_converged_and_matches_the_generated_formulas():
             for i in range(3):
                 for ref, port in ((qd, "q_a_dot"), (qdd, "q_a_ddot")):
                     # the generated code uses double literals of sqrt(3)/2 etc.: ~1e-16 of the geometry
-                    assert abs(got[port][i, 0] - ref[i]) <= 1e-12 * (abs(ref[i]) + 1), (name, port)
+                    assert abs(got[port][0, i] - ref[i]) <= 1e-12 * (abs(ref[i]) + 1), (name, port)
 
 
 def test_issue_case_forward_acceleration_raises():
