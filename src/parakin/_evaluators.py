@@ -194,7 +194,6 @@ def _call_numpy(mechanism, name, inputs, geometry, n):
     fn = getattr(_numpy_module(mechanism), name)
     sig = signature(name, mechanism)
     outs = {o: np.empty((n,) + shape) for o, shape in sig["outputs"]}
-    arrays = [inputs[i] for i, _ in sig["inputs"] if i != "geometry"]
     with np.errstate(invalid="ignore", divide="ignore", over="ignore"):
         for start in range(0, n, NUMPY_CHUNK):
             stop = min(n, start + NUMPY_CHUNK)
