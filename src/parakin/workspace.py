@@ -1,0 +1,867 @@
+"""Workspace and capability maps: where a mechanism can go, how well, and how fast.
+
+:func:`workspace_map` evaluates a grid (or any samples) of the generalized
+coordinates g and gives, per pose, a status code with its reason and the
+requested quantities:
+
+========  ========================  =====================================================
+code      name                      meaning (``limb``: the limb that decides, 1-based)
+========  ========================  =====================================================
+0         ``reachable``             every limb reaches, no singularity: all quantities
+1         ``unreachable``           a limb cannot reach (its ``reach`` measure < 0)
+2         ``actuation singularity`` a limb's transmission measure <= ``singularity_tol``
+                                    (3-PRS: the rod cosine s1 . s3_i)
+3         ``constraint singularity`` J rank-deficient (QR pivot ratio of the unit-scaled
+                                    J <= ``singularity_tol``) while every limb transmits
+4         ``overflow``              the inputs are too large to evaluate in double precision
+========  ========================  =====================================================
+
+Checks run in the order overflow/unreachable, actuation, constraint; the
+first that fails decides.  Joint limits (issue 14) do not exist yet: they
+will be code 5 (``joint at limit``, between unreachable and the
+singularities, with the joint in a ``joint`` array beside ``limb``), and
+their margins a quantity; nothing else changes.  ``limbs`` is a bit mask of
+every limb that fails the deciding check (bit i-1 for limb i).
+
+Capability figures (derivation)
+-------------------------------
+At a regular pose the feasible platform twists are ``t = K q_dot`` with
+``K = J^-1 [I_f; 0]`` (the first f columns of J^-1, i.e. J_a^P of Eq. 7:
+``J t = (q_dot; 0)``), and the actuator rates of a feasible twist are
+``q_dot = J_a t``.  Split ``K = [K_v; K_w]`` (velocity of O'; angular
+velocity).  With per-actuator limits ``|q_dot_i| <= c_i``, the largest
+speed s in the direction of a unit twist u is ``1 / max_i |J_a,i u| / c_i``,
+and the worst direction of a subspace S of unit twists gives
+``1 / max_{u in S} max_i |J_a,i u| / c_i``.
+
+* Translation at zero rotation: ``X_0 = null(K_w)`` (actuator rates that do
+  not rotate the platform, dimension k), ``V_0 = K_v X_0``.  With P an
+  orthonormal basis of X_0 and ``B = K_v P`` (3 x k, full rank at a regular
+  pose), a unit ``v`` in V_0 needs ``q_dot = P B^+ v``; the rows of ``B^+``
+  lie in V_0, so ``max_{|v|=1} |(P B^+)_i v| = |(P B^+)_i|_2`` and
+
+      speed_translation = 1 / max_i |(P B^+)_i|_2 / c_i     [m/s]
+
+* Rotation: the rates whose O' velocity has no component along V_0,
+  ``X_1 = null(B^T K_v)`` (for the 3-PRS: O' keeps its height; its
+  parasitic x, y motion is part of the rotation), basis Q, ``C = K_w Q``:
+
+      speed_rotation = 1 / max_i |(Q C^+)_i|_2 / c_i        [rad/s]
+
+* At rest the velocity-product terms of Eq. 18 vanish: ``J A = (q_ddot; 0)``,
+  the accelerator is the ordinary acceleration and the same K maps
+  actuator accelerations to it, so ``acceleration_translation`` [m/s^2] and
+  ``acceleration_rotation`` [rad/s^2] are the same formulas with the
+  acceleration limits.
+
+An empty subspace (no translation without rotation, or no rotation at all)
+gives 0.  The figures are computed where the status is 0 (NaN elsewhere).
+Force capability (issue 13, inverse dynamics) is not part of this module yet.
+
+Scale
+-----
+Samples are evaluated in chunks (``chunk``), each padded to a multiple of 64
+so that the vectorized C kernels compute every sample the same way wherever
+it falls: results do not depend on the chunking.  A ``dask.array`` grid
+``(n, n_g)`` is mapped block by block (``map_blocks``) and computed with the
+active dask scheduler (a ``dask.distributed`` cluster if a Client is
+active), with results identical to the in-process run; install the
+``dask`` extra (``pip install 'parakin[dask]'``).
+"""
+
+from __future__ import annotations
+
+import itertools
+import json
+import math
+import sys
+import time
+import zipfile
+from collections.abc import Mapping
+from pathlib import Path
+
+import numpy as np
+
+from . import _evaluators as ev
+from ._backend import as_real_array
+from .mechanism import DEFAULT_SINGULARITY_TOL, Mechanism, Parameters, get
+
+__all__ = [
+    "STATUS",
+    "REACHABLE",
+    "UNREACHABLE",
+    "ACTUATION_SINGULARITY",
+    "CONSTRAINT_SINGULARITY",
+    "OVERFLOW",
+    "QUANTITIES",
+    "WorkspaceMap",
+    "workspace_grid",
+    "workspace_map",
+    "geometry_sweep",
+    "summarize",
+    "load",
+]
+
+REACHABLE, UNREACHABLE, ACTUATION_SINGULARITY, CONSTRAINT_SINGULARITY, OVERFLOW = 0, 1, 2, 3, 4
+# code -> (name, reason); code 5 is kept for "joint at limit" (issue 14)
+STATUS = {
+    REACHABLE: ("reachable", "every limb reaches, no singularity"),
+    UNREACHABLE: ("unreachable", "a limb cannot reach the pose"),
+    ACTUATION_SINGULARITY: ("actuation singularity", "a limb's transmission measure <= singularity_tol"),
+    CONSTRAINT_SINGULARITY: ("constraint singularity",
+                             "J rank-deficient (QR pivot ratio <= singularity_tol), every limb transmitting"),
+    OVERFLOW: ("overflow", "not finite in double precision"),
+}
+
+# quantity -> (unit, description)
+QUANTITIES = {
+    "condition": ("1", "condition number of the unit-scaled J (Mechanism.conditioning)"),
+    "transmission": ("1", "smallest transmission measure of the limbs (actuation singularity at 0)"),
+    "pivot_ratio": ("1", "QR pivot ratio of the unit-scaled J (an upper bound of 1/cond; singular at 0)"),
+    "speed_translation": ("m/s", "largest speed of O' in every direction at zero rotation (rate limits)"),
+    "speed_rotation": ("rad/s", "largest angular speed in every direction (rate limits)"),
+    "acceleration_translation": ("m/s^2", "largest acceleration of O' in every direction from rest, at zero "
+                                           "rotation (acceleration limits)"),
+    "acceleration_rotation": ("rad/s^2", "largest angular acceleration in every direction from rest "
+                                         "(acceleration limits)"),
+}
+KINEMATIC = ("condition", "transmission", "pivot_ratio")
+CAPABILITY = ("speed_translation", "speed_rotation", "acceleration_translation", "acceleration_rotation")
+DEFAULT_CHUNK = 65536  # poses per chunk: a 6x6 J per pose is 19 MB of temporaries
+_PAD = 64  # chunk lengths are padded to this multiple (the C kernels' vector loops cover every sample)
+# rank decision of K_w (is a direction of actuator rates rotation-free?): relative to the
+# largest singular value of the length-scaled K; the built-ins' zero singular value is ~1e-16
+_RANK_RTOL = 1e-9
+MAX_LOAD_BYTES = 8 << 30  # load(): refuse NPZ members that would decompress beyond this
+
+
+class WorkspaceMap(Mapping):
+    """Result of :func:`workspace_map`: a mapping of name -> array, plus metadata.
+
+    Attributes
+    ----------
+    data : dict of str -> ndarray, each of shape ``shape``
+        ``status`` (int8), ``limb`` (int8, 0 = none), ``limbs`` (uint32 bit mask)
+        and the requested quantities (float64, SI units, NaN where undefined).
+    axes : dict of str -> ndarray or None
+        For a grid: the coordinate values along each axis (``shape`` is
+        their lengths, axis order = the mechanism's coordinates).  None for samples.
+    g : ndarray, shape (n, n_g) or None
+        The samples when not a grid.
+    attrs : dict
+        mechanism, coordinates and their units, quantity units, geometry
+        (SI), limits, singularity_tol, backend, status table; for a geometry
+        sweep (leading axis ``geometry``) the list ``geometries``.
+    """
+
+    def __init__(self, data, axes, g, attrs):
+        self.data, self.axes, self.g, self.attrs = data, axes, g, attrs
+
+    def __getitem__(self, key):
+        return self.data[key]
+
+    def __iter__(self):
+        return iter(self.data)
+
+    def __len__(self):
+        return len(self.data)
+
+    @property
+    def shape(self) -> tuple[int, ...]:
+        return self.data["status"].shape
+
+    def __repr__(self):
+        return (f"WorkspaceMap({self.attrs['mechanism']!r}, shape={self.shape}, "
+                f"quantities={[k for k in self.data if k in QUANTITIES]})")
+
+    def geometry(self, i: int) -> WorkspaceMap:
+        """The map of geometry ``i`` of a :func:`geometry_sweep`."""
+        if "geometries" not in self.attrs:
+            raise ValueError("geometry(i): this map is not a geometry sweep")
+        attrs = {k: v for k, v in self.attrs.items() if k != "geometries"}
+        attrs["geometry"] = self.attrs["geometries"][i]
+        return WorkspaceMap({k: v[i] for k, v in self.data.items()}, self.axes, self.g, attrs)
+
+    def save(self, path) -> Path:
+        """Write the map as an NPZ file (no pickled objects; read it with :func:`load`)."""
+        path = Path(path)
+        arrays = {f"data_{k}": v for k, v in self.data.items()}
+        if self.axes is not None:
+            arrays.update({f"axis_{k}": v for k, v in self.axes.items()})
+        if self.g is not None:
+            arrays["g"] = self.g
+        arrays["attrs"] = np.array(json.dumps(self.attrs))
+        with open(path, "wb") as fh:
+            np.savez(fh, **arrays)
+        return path
+
+
+def load(path, *, max_bytes: int = MAX_LOAD_BYTES) -> WorkspaceMap:
+    """Read a map written by :meth:`WorkspaceMap.save`.
+
+    The file is untrusted: no pickles; every member's size is checked
+    against its header and ``max_bytes`` before it is read.
+
+    Raises
+    ------
+    ValueError
+        Not such a file, or a member larger than ``max_bytes`` or than it claims.
+    """
+    path = Path(path)
+    try:
+        with zipfile.ZipFile(path) as zf:
+            infos = zf.infolist()
+            total = sum(i.file_size for i in infos)
+            if total > max_bytes:
+                raise ValueError(f"{path}: {total} bytes uncompressed > max_bytes = {max_bytes}")
+            out = {}
+            for info in infos:
+                if not info.filename.endswith(".npy"):
+                    raise ValueError(f"{path}: unexpected member {info.filename!r}")
+                with zf.open(info) as fh:
+                    version = np.lib.format.read_magic(fh)
+                    if version not in ((1, 0), (2, 0)):
+                        raise ValueError(f"{path}: member {info.filename!r} has an unknown format {version}")
+                    read_header = (np.lib.format.read_array_header_1_0 if version == (1, 0)
+                                   else np.lib.format.read_array_header_2_0)
+                    shape, _, dtype = read_header(fh)
+                    if dtype.hasobject:
+                        raise ValueError(f"{path}: member {info.filename!r} holds Python objects")
+                    if math.prod(shape) * dtype.itemsize > info.file_size:
+                        raise ValueError(f"{path}: member {info.filename!r} is shorter than its header claims")
+                with zf.open(info) as fh:
+                    out[info.filename[:-4]] = np.lib.format.read_array(fh, allow_pickle=False)
+    except (OSError, zipfile.BadZipFile, EOFError) as exc:
+        raise ValueError(f"{path}: not a workspace map NPZ file ({exc})") from None
+    try:
+        attrs = json.loads(str(out.pop("attrs")))
+        data = {k[5:]: v for k, v in out.items() if k.startswith("data_")}
+        axes = {k[5:]: v for k, v in out.items() if k.startswith("axis_")} or None
+        if axes is not None:
+            axes = {c: axes[c] for c in attrs["coordinates"]}
+        status = data["status"]
+    except (KeyError, ValueError, TypeError) as exc:
+        raise ValueError(f"{path}: not a workspace map NPZ file (missing or bad {exc})") from None
+    if any(v.shape != status.shape for v in data.values()):
+        raise ValueError(f"{path}: arrays of different shapes")
+    return WorkspaceMap(data, axes, out.get("g"), attrs)
+
+
+# -- grids ------------------------------------------------------------------------------
+def _mechanism(mechanism) -> Mechanism:
+    return mechanism if isinstance(mechanism, Mechanism) else get(mechanism)
+
+
+def workspace_grid(mechanism, resolution=21, *, box=None, centers=True) -> dict[str, np.ndarray]:
+    """Axes of a regular grid over the description's ``[workspace]`` box.
+
+    Parameters
+    ----------
+    mechanism : Mechanism or str
+    resolution : int or sequence of int
+        Points per coordinate (one for all, or one each).
+    box : mapping of name -> (low, high), optional
+        Overrides (some of) the description's box [m, rad].
+    centers : bool
+        True (default): the centres of ``resolution`` equal cells, so that
+        every sample stands for the same volume (fractions of the box are
+        volume fractions); False: ``resolution`` points from low to high.
+
+    Returns
+    -------
+    dict of name -> ndarray, shape (resolution_i,)
+    """
+    mech = _mechanism(mechanism)
+    names = mech.coordinates
+    ranges = {k: (lo, hi) for k, lo, hi in mech.spec.workspace}
+    if box is not None:
+        unknown = set(box) - set(names)
+        if unknown:
+            raise ValueError(f"workspace_grid: {mech.name} has no coordinate(s) {sorted(unknown)} "
+                             f"(coordinates: {', '.join(names)})")
+        ranges.update({k: tuple(v) for k, v in box.items()})
+    missing = [c for c in names if c not in ranges]
+    if missing:
+        raise ValueError(f"workspace_grid: {mech.name}'s description has no [workspace] range for "
+                         f"{', '.join(missing)}: give box={{name: (low, high)}} or explicit axes")
+    res = [resolution] * len(names) if np.ndim(resolution) == 0 else list(resolution)
+    if len(res) != len(names) or not all(isinstance(r, (int, np.integer)) and not isinstance(r, bool) and r >= 1
+                                         for r in res):
+        raise ValueError(f"workspace_grid: resolution must be a positive integer or {len(names)} of them, "
+                         f"got {resolution!r}")
+    axes = {}
+    for c, r in zip(names, res):
+        lo, hi = (float(x) for x in ranges[c])
+        if not (math.isfinite(lo) and math.isfinite(hi) and lo <= hi):
+            raise ValueError(f"workspace_grid: range of {c} must be finite with low <= high, got {ranges[c]}")
+        if centers:
+            axes[c] = lo + (np.arange(r) + 0.5) * (hi - lo) / r
+        else:
+            axes[c] = np.linspace(lo, hi, r)
+    return axes
+
+
+def _parse_grid(mech, grid, resolution):
+    """(axes or None, samples (n, n_g) array or dask array, shape)."""
+    names = mech.coordinates
+    ng = len(names)
+    if grid is None:
+        grid = workspace_grid(mech, resolution)
+    if _is_dask(grid):
+        if grid.ndim != 2 or grid.shape[1] != ng:
+            raise ValueError(f"workspace_map: a dask grid must have shape (n, {ng}), got {grid.shape}")
+        return None, grid.astype(float).rechunk({1: -1}), (grid.shape[0],)
+    if isinstance(grid, Mapping):
+        unknown = set(grid) - set(names)
+        if unknown or len(grid) != ng:
+            raise ValueError(f"workspace_map: grid axes must be given for exactly {', '.join(names)}, "
+                             f"got {', '.join(map(str, grid))}")
+        axes = {}
+        for c in names:
+            ax = as_real_array(grid[c], f"grid[{c!r}]", "workspace_map", "(m,)")
+            if ax.ndim != 1 or ax.size == 0:
+                raise ValueError(f"workspace_map: grid[{c!r}] must be a non-empty 1-D array, got shape {ax.shape}")
+            axes[c] = ax
+        mesh = np.meshgrid(*axes.values(), indexing="ij")
+        samples = np.stack([m.ravel() for m in mesh], axis=-1)
+        return axes, samples, tuple(len(a) for a in axes.values())
+    g = as_real_array(grid, "grid", "workspace_map", f"(n, {ng})")
+    if g.ndim != 2 or g.shape[1] != ng:
+        raise ValueError(f"workspace_map: grid samples must have shape (n, {ng}) ({', '.join(names)}), "
+                         f"got shape {g.shape}")
+    return None, np.ascontiguousarray(g), (g.shape[0],)
+
+
+def _is_dask(x) -> bool:
+    return type(x).__module__.startswith("dask.") and hasattr(x, "map_blocks")
+
+
+def _parameters(mech, geometry) -> Parameters:
+    if geometry is None:
+        return mech.default_geometry
+    if isinstance(geometry, Parameters):
+        return mech.geometry(**geometry.as_dict())
+    if isinstance(geometry, Mapping):
+        return mech.geometry(**dict(geometry))
+    try:
+        return mech.geometry(**{n: getattr(geometry, n) for n in mech.parameters})
+    except AttributeError:
+        raise ValueError(f"workspace_map: geometry must be None, a mapping or an object with the parameters "
+                         f"{', '.join(mech.parameters)}, got {type(geometry).__name__}") from None
+
+
+def _limits(mech, value, what) -> np.ndarray:
+    arr = as_real_array(value, what, "workspace_map", f"() or ({mech.f},)")
+    arr = np.broadcast_to(arr, (mech.f,)) if arr.ndim == 0 else arr
+    if arr.shape != (mech.f,) or not (arr > 0).all():
+        raise ValueError(f"workspace_map: {what} must be one positive number or {mech.f} (one per actuator, "
+                         f"SI units), got {value!r}")
+    return np.array(arr, dtype=float)
+
+
+def _quantities(quantities) -> tuple[str, ...]:
+    if isinstance(quantities, str):
+        quantities = (quantities,)
+    quantities = tuple(quantities)
+    bad = [q for q in quantities if q not in QUANTITIES]
+    if bad:
+        raise ValueError(f"workspace_map: unknown quantity {bad[0]!r} (known: {', '.join(QUANTITIES)})")
+    return tuple(q for q in QUANTITIES if q in quantities)  # canonical order, no duplicates
+
+
+# -- evaluation of one block ---------------------------------------------------------------
+def _capability_rows(K, f, L, fast=True):
+    """Row norms (n, f) of P B^+ (translation) and Q C^+ (rotation); see the module docstring.
+
+    K : (n, 6, f), the feasible twists per unit actuator rate.  ``rank(K_w)``
+    is decided against ``S = max(|K_v|_F, L |K_w|_F) / L``: singular values of
+    K_w at most ``_RANK_RTOL * S`` count as zero.  For f = 3 with K_w clearly
+    of rank 2 (every built-in mechanism) a closed form replaces the SVDs
+    (:func:`_rows_f3_rank2`); every other sample takes the general path."""
+    n = K.shape[0]
+    Kv, Kw = K[:, :3, :], K[:, 3:, :]
+    rows_t = np.zeros((n, f))
+    rows_r = np.zeros((n, f))
+    S = np.maximum(np.sqrt(np.einsum("nij,nij->n", Kv, Kv)), L * np.sqrt(np.einsum("nij,nij->n", Kw, Kw))) / L
+    todo = np.ones(n, dtype=bool)
+    if fast and f == 3 and n:
+        done = _rows_f3_rank2(Kv, Kw, S, rows_t, rows_r)
+        todo &= ~done
+    idx_all = np.flatnonzero(todo)
+    if len(idx_all) == 0:
+        return rows_t, rows_r
+    _, sw, vh = np.linalg.svd(Kw[idx_all], full_matrices=True)  # vh (m, f, f); sw (m, min(3, f))
+    rank = (sw > _RANK_RTOL * S[idx_all, None]).sum(axis=1)
+    for r in np.unique(rank):
+        sel = np.flatnonzero(rank == r)
+        idx = idx_all[sel]
+        k = f - int(r)  # dimension of X_0 = null(K_w)
+        P = np.swapaxes(vh[sel, int(r):, :], 1, 2)  # (m, f, k)
+        if k > 0:
+            B = Kv[idx] @ P  # (m, 3, k)
+            Bp = np.linalg.solve(np.swapaxes(B, 1, 2) @ B, np.swapaxes(B, 1, 2))  # B^+ (m, k, 3)
+            rows_t[idx] = np.linalg.norm(P @ Bp, axis=2)
+            M1 = np.swapaxes(B, 1, 2) @ Kv[idx]  # (m, k, f): X_1 = null(B^T K_v)
+            _, _, vh1 = np.linalg.svd(M1, full_matrices=True)
+            Q = np.swapaxes(vh1[:, k:, :], 1, 2)  # (m, f, f - k)
+        else:
+            Q = np.broadcast_to(np.eye(f), (len(idx), f, f))
+        if f - k > 0:
+            C = Kw[idx] @ Q  # (m, 3, f - k)
+            Cp = np.linalg.solve(np.swapaxes(C, 1, 2) @ C, np.swapaxes(C, 1, 2))
+            rows_r[idx] = np.linalg.norm(Q @ Cp, axis=2)
+    return rows_t, rows_r
+
+
+def _rows_f3_rank2(Kv, Kw, S, rows_t, rows_r):
+    """The f = 3, rank(K_w) = 2 case in closed form (no LAPACK call per sample).
+
+    null(K_w) is spanned by the columns of adj(K_w) (K_w adj(K_w) = det I = 0,
+    and adj has rank 1 when K_w has rank 2); with sigma_1 sigma_2 <= |adj|_F
+    <= sqrt(3) sigma_1 sigma_2, a sample is taken only where the rank is clear
+    by a factor 10 on both sides of the threshold (else: general path):
+    ``|det|/|adj|_F <= 0.1 tol S`` (sigma_3 below it) and
+    ``|adj|_F / (sqrt 3 |K_w|_F) >= 10 tol S`` (sigma_2 above it).
+    Then ``P = p`` (unit), ``B = K_v p``: ``|(P B^+)_i| = |p_i| / |B|``;
+    ``Q`` = an orthonormal basis of ``(B^T K_v)^perp``, ``C = K_w Q``:
+    ``|(Q C^+)_i|^2 = Q_i^T (C^T C)^-1 Q_i``.  Fills the rows of the samples it
+    takes; returns their mask."""
+    # struct of arrays, (3, 3, m) / (3, m): long contiguous vectors instead of many 3x3 matrices
+    kv = np.ascontiguousarray(Kv.transpose(1, 2, 0))
+    kw = np.ascontiguousarray(Kw.transpose(1, 2, 0))
+    cof = np.stack([_cross(kw[1], kw[2]), _cross(kw[2], kw[0]), _cross(kw[0], kw[1])])  # rows of cof(K_w)
+    det = _dot(kw[0], cof[0])
+    cn2 = (cof * cof).sum(axis=1)  # (3, m): squared norms of adj's columns (cof's rows)
+    adj_norm = np.sqrt(cn2.sum(axis=0))
+    kw_norm = np.sqrt((kw * kw).sum(axis=(0, 1)))
+    tol = _RANK_RTOL
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+        ok = (np.abs(det) <= 0.1 * tol * S * adj_norm) & (adj_norm >= 10 * tol * S * math.sqrt(3) * kw_norm)
+        ok &= adj_norm > 0
+        m = ok.sum()
+        if m == 0:
+            return ok
+        if m < len(ok):
+            kv, kw, cof, cn2 = kv[..., ok], kw[..., ok], cof[..., ok], cn2[:, ok]
+        j = np.argmax(cn2, axis=0)
+        p = np.take_along_axis(cof, j[None, None, :], axis=0)[0]  # (3, m), the largest column of adj
+        p = p / np.sqrt(_dot(p, p))
+        B = np.einsum("ijn,jn->in", kv, p)
+        Bn = np.sqrt(_dot(B, B))
+        rows_t[ok] = (np.abs(p) / Bn).T
+        m1 = np.einsum("in,ijn->jn", B, kv)  # B^T K_v
+        nh = m1 / np.sqrt(_dot(m1, m1))
+        least = np.argmin(np.abs(nh), axis=0)  # cross with the axis least aligned with nh
+        zero = np.zeros_like(nh[0])
+        cx = np.stack([zero, nh[2], -nh[1]])
+        cy = np.stack([-nh[2], zero, nh[0]])
+        cz = np.stack([nh[1], -nh[0], zero])
+        q1 = np.where(least == 0, cx, np.where(least == 1, cy, cz))
+        q1 = q1 / np.sqrt(_dot(q1, q1))
+        q2 = _cross(nh, q1)
+        c1 = np.einsum("ijn,jn->in", kw, q1)
+        c2 = np.einsum("ijn,jn->in", kw, q2)
+        g11, g12, g22 = _dot(c1, c1), _dot(c1, c2), _dot(c2, c2)
+        gdet = g11 * g22 - g12 * g12
+        rr = (g22 * q1 * q1 - 2 * g12 * q1 * q2 + g11 * q2 * q2) / gdet
+        rows_r[ok] = np.sqrt(np.maximum(rr, 0.0)).T
+    return ok
+
+
+def _cross(u, v):
+    """Cross product of (3, m) arrays."""
+    return np.stack([u[1] * v[2] - u[2] * v[1], u[2] * v[0] - u[0] * v[2], u[0] * v[1] - u[1] * v[0]])
+
+
+def _dot(u, v):
+    return u[0] * v[0] + u[1] * v[1] + u[2] * v[2]
+
+
+def _worst(rows, limits):
+    """1 / max_i rows_i / c_i; 0 for an empty subspace (all rows zero)."""
+    m = rows[:, 0] / limits[0]
+    for i in range(1, rows.shape[1]):
+        m = np.maximum(m, rows[:, i] / limits[i])
+    with np.errstate(divide="ignore"):
+        return np.where(m > 0, 1.0 / np.where(m > 0, m, 1.0), 0.0)
+
+
+def _evaluate_block(mech, g, params, backend, quantities, tol, rate, accel, length):
+    """Status and quantities of samples g (n, n_g): dict of (n,) arrays."""
+    n0 = len(g)
+    pad = -n0 % _PAD
+    if pad:
+        g = np.concatenate([g, np.repeat(g[-1:], pad, axis=0)]) if n0 else np.zeros((pad, g.shape[1]))
+    n = len(g)
+    geo = params.as_tuple()
+    spec = mech.spec
+    limbs = spec.limbs
+    status = np.zeros(n, dtype=np.int8)
+    limb = np.zeros(n, dtype=np.int8)
+    mask = np.zeros(n, dtype=np.uint32)
+    undecided = np.ones(n, dtype=bool)
+    with np.errstate(invalid="ignore", over="ignore", divide="ignore"):
+        d = ev.evaluate("diagnostics", {"g": g}, geo, n, backend, mech.key)
+        if "reach" in d:
+            reach_limbs = np.array([i for i, lb in enumerate(limbs) if lb.reach is not None])
+            r = d["reach"]
+            bad = r < 0
+            unreach = bad.any(axis=1)
+            status[unreach] = UNREACHABLE
+            limb[unreach] = reach_limbs[np.argmin(np.where(np.isnan(r), np.inf, r), axis=1)[unreach]] + 1
+            mask[unreach] = (bad[unreach] * (1 << reach_limbs).astype(np.uint32)).sum(axis=1)
+            undecided &= ~unreach
+            over = undecided & np.isnan(r).any(axis=1)
+            status[over], undecided[over] = OVERFLOW, False
+        tr = d["transmission"]
+        over = undecided & ~np.isfinite(tr).all(axis=1)
+        status[over], undecided[over] = OVERFLOW, False
+        fv = ev.evaluate("forward_velocity", {"g": g, "q_a_dot": np.zeros((n, mech.f))}, geo, n, backend, mech.key)
+        pivot = fv["pivot_ratio"][:, 0]
+        over = undecided & ~np.isfinite(pivot)
+        status[over], undecided[over] = OVERFLOW, False
+        bad = tr <= tol
+        act = undecided & bad.any(axis=1)
+        status[act] = ACTUATION_SINGULARITY
+        limb[act] = np.argmin(tr, axis=1)[act] + 1
+        mask[act] = (bad[act] * (1 << np.arange(len(limbs))).astype(np.uint32)).sum(axis=1)
+        undecided &= ~act
+        con = undecided & (pivot <= tol)
+        status[con], undecided[con] = CONSTRAINT_SINGULARITY, False
+        defined = (status != UNREACHABLE) & (status != OVERFLOW)  # the measures exist there
+        out = {}
+        if "transmission" in quantities:
+            out["transmission"] = np.where(defined, tr.min(axis=1), np.nan)
+        if "pivot_ratio" in quantities:
+            out["pivot_ratio"] = np.where(defined, pivot, np.nan)
+        if "condition" in quantities:
+            c = mech.conditioning(g, geometry=params, length=length, backend=backend, errors="mask")
+            # not finite where the limbs reach: overflow inside J (a singular J gives inf, valid)
+            over = defined & ~c.valid
+            status[over] = OVERFLOW
+            out["condition"] = np.where(defined & c.valid, c.value, np.nan)
+        cap = [q for q in quantities if q in CAPABILITY]
+        if cap:
+            ok = np.flatnonzero(status == REACHABLE)
+            res = mech.forward_velocity(g[ok, None, :], np.eye(mech.f), geometry=params, backend=backend,
+                                        errors="mask", singularity_tol=tol)
+            K = np.swapaxes(np.nan_to_num(res.value), 1, 2)  # (m, 6, f): column j = twist per unit rate j
+            finite = res.valid.all(axis=1) & np.isfinite(res.value).all(axis=(1, 2))
+            status[ok[~finite]] = OVERFLOW
+            rows_t, rows_r = _capability_rows(K, mech.f, length)
+            figures = {"speed_translation": (rows_t, rate), "speed_rotation": (rows_r, rate),
+                       "acceleration_translation": (rows_t, accel), "acceleration_rotation": (rows_r, accel)}
+            for q in cap:
+                rows, lim = figures[q]
+                v = np.full(n, np.nan)
+                v[ok] = np.where(finite, _worst(rows, lim), np.nan)
+                out[q] = v
+        valid = status == REACHABLE
+        for q in quantities:  # a non-finite quantity at a regular pose is overflow (never returned silently)
+            if q in CAPABILITY:
+                over = valid & ~np.isfinite(out[q])
+                status[over] = OVERFLOW
+        for q in CAPABILITY:
+            if q in out:
+                out[q][status != REACHABLE] = np.nan
+        limb[(status == OVERFLOW) | (status == CONSTRAINT_SINGULARITY)] = 0
+        mask[(status == OVERFLOW) | (status == CONSTRAINT_SINGULARITY)] = 0
+    res = {"status": status, "limb": limb, "limbs": mask, **out}
+    return {k: v[:n0] for k, v in res.items()}
+
+
+_INT_FIELDS = {"status": np.int8, "limb": np.int8, "limbs": np.uint32}
+
+
+def _dask_block(g, key, geometry, backend, quantities, tol, rate, accel, length):
+    """One dask block: the block's fields packed as float64 columns (exact for the integer fields)."""
+    mech = get(key)
+    out = _evaluate_block(mech, np.ascontiguousarray(g, dtype=float), mech.geometry(**geometry), backend,
+                          quantities, tol, rate, accel, length)
+    return np.stack([out[k].astype(float) for k in (*_INT_FIELDS, *quantities)], axis=1)
+
+
+class _Progress:
+    """A throttled progress line on stderr (only on a terminal unless forced), or a callback."""
+
+    def __init__(self, progress, total, label):
+        self.total, self.label = total, label
+        self.callback = progress if callable(progress) else None
+        self.enabled = self.callback is None and (progress is True or (progress is None and sys.stderr.isatty()))
+        self.t0 = self.last = time.perf_counter()
+
+    def __call__(self, done):
+        if self.callback is not None:
+            self.callback(done, self.total)
+            return
+        if not self.enabled:
+            return
+        now = time.perf_counter()
+        if now - self.last < 0.5 and done < self.total:
+            return
+        self.last = now
+        pct = 100.0 * done / self.total if self.total else 100.0
+        sys.stderr.write(f"\r{self.label}: {pct:5.1f}% ({done}/{self.total} poses, {now - self.t0:.1f} s)")
+        if done >= self.total:
+            sys.stderr.write("\n")
+        sys.stderr.flush()
+
+
+def _check_options(mech, backend, singularity_tol, chunk, length, params):
+    if backend not in ev.BACKENDS:
+        raise ValueError(f"workspace_map: backend must be one of {ev.BACKENDS}, got {backend!r}")
+    if isinstance(singularity_tol, bool) or not (isinstance(singularity_tol, (int, float)) and 0 <= singularity_tol < 1):
+        raise ValueError(f"workspace_map: singularity_tol must be a number in [0, 1), got {singularity_tol!r}")
+    if isinstance(chunk, bool) or not (isinstance(chunk, (int, np.integer)) and chunk >= 1):
+        raise ValueError(f"workspace_map: chunk must be a positive integer, got {chunk!r}")
+    L = params.as_dict()[mech.spec.length] if length is None else length
+    if isinstance(L, bool) or not (isinstance(L, (int, float)) and math.isfinite(L) and L > 0):
+        raise ValueError(f"workspace_map: length must be a positive finite length [m], got {length!r}")
+    return float(L)
+
+
+def _attrs(mech, params, quantities, backend, tol, rate, accel, L):
+    coords = mech.spec.pose.coordinates
+    units = {"P": ("m/s", "m/s^2"), "R": ("rad/s", "rad/s^2")}
+    act = [lb.actuated_type for lb in mech.spec.limbs if lb.actuated]
+    return {
+        "mechanism": mech.name, "title": mech.spec.title,
+        "coordinates": list(mech.coordinates), "coordinate_units": [c.unit for c in coords],
+        "limbs": list(mech.limb_names),
+        "geometry": params.as_dict(), "length": L, "backend": backend, "singularity_tol": tol,
+        "quantities": list(quantities), "units": {q: QUANTITIES[q][0] for q in quantities},
+        "rate_limits": rate.tolist(), "acceleration_limits": accel.tolist(),
+        "limit_units": [list(units.get(t, ("?", "?"))) for t in act],
+        "status": {str(k): list(v) for k, v in STATUS.items()},
+    }
+
+
+def _prepare(mechanism, grid, resolution, quantities, geometry, backend, singularity_tol, chunk, length,
+             rate_limits, acceleration_limits):
+    mech = _mechanism(mechanism)
+    quantities = _quantities(quantities)
+    params = _parameters(mech, geometry)
+    L = _check_options(mech, backend, singularity_tol, chunk, length, params)
+    rate = _limits(mech, rate_limits, "rate_limits")
+    accel = _limits(mech, acceleration_limits, "acceleration_limits")
+    axes, samples, shape = _parse_grid(mech, grid, resolution)
+    return mech, quantities, params, L, rate, accel, axes, samples, shape
+
+
+def _run_local(mech, samples, params, backend, quantities, tol, rate, accel, L, chunk, progress, label):
+    n = len(samples)
+    data = {k: np.empty(n, dtype=t) for k, t in _INT_FIELDS.items()}
+    data.update({q: np.empty(n) for q in quantities})
+    report = _Progress(progress, n, label)
+    for s in range(0, n, chunk):
+        out = _evaluate_block(mech, samples[s:s + chunk], params, backend, quantities, tol, rate, accel, L)
+        for k, v in out.items():
+            data[k][s:s + chunk] = v
+        report(min(s + chunk, n))
+    if n == 0:
+        report(0)
+    return data
+
+
+def _lazy(mech, samples, params, backend, quantities, tol, rate, accel, L):
+    ncol = len(_INT_FIELDS) + len(quantities)
+    return samples.map_blocks(_dask_block, mech.key, params.as_dict(), backend, quantities, tol, rate, accel, L,
+                              dtype=float, chunks=(samples.chunks[0], (ncol,)))
+
+
+def _unpack(packed, quantities):
+    data = {k: packed[:, i].astype(t) for i, (k, t) in enumerate(_INT_FIELDS.items())}
+    data.update({q: np.ascontiguousarray(packed[:, len(_INT_FIELDS) + i]) for i, q in enumerate(quantities)})
+    return data
+
+
+def workspace_map(mechanism, grid=None, *, resolution=21, quantities=KINEMATIC + CAPABILITY, geometry=None,
+                  rate_limits=1.0, acceleration_limits=1.0, backend="c", singularity_tol=DEFAULT_SINGULARITY_TOL,
+                  length=None, chunk=DEFAULT_CHUNK, progress=None) -> WorkspaceMap:
+    """Status and quality of every pose of a grid of the generalized coordinates.
+
+    Parameters
+    ----------
+    mechanism : Mechanism or str
+        E.g. ``'prs3'`` or a :class:`~parakin.mechanism.Mechanism`.
+    grid : None, mapping, array_like (n, n_g) or dask.array (n, n_g)
+        None: the description's ``[workspace]`` box at ``resolution``
+        (cell centres, :func:`workspace_grid`); a mapping coordinate name ->
+        1-D array: the tensor grid of those axes (``shape`` = their
+        lengths, in the mechanism's coordinate order); an array: samples
+        (``shape = (n,)``); a dask array: samples mapped block by block.
+    resolution : int or sequence of int
+        Points per coordinate of the default box grid.
+    quantities : sequence of str
+        Any of :data:`QUANTITIES` (default: all).  ``condition`` is by far
+        the most expensive (a 6x6 SVD per pose in NumPy).
+    geometry : None, mapping, Parameters or object with the parameters
+        The mechanism's parameters [m] (default: the description's).
+    rate_limits, acceleration_limits : float or array_like (f,)
+        Actuator rate and acceleration limits (per actuator, m/s and m/s^2
+        for sliders, rad/s and rad/s^2 for revolute actuators).  The
+        default 1 gives the figures per unit actuator limit.
+    backend : {'c', 'numpy', 'casadi'}
+    singularity_tol : float
+        Threshold of the transmission measures and the QR pivot ratio
+        (as in :class:`~parakin.mechanism.Mechanism`).
+    length : float, optional
+        Characteristic length of the unit-scaled J [m] (default: the
+        description's, e.g. a) for ``condition`` and the rank decision of
+        the capability figures.
+    chunk : int
+        Poses per evaluation chunk (memory ~300 bytes per pose and chunk).
+    progress : None, bool or callable
+        A throttled progress line on stderr: None (default) only when stderr
+        is a terminal, True always, False never; a callable gets
+        ``(done, total)`` after each chunk instead.
+
+    Returns
+    -------
+    WorkspaceMap
+        ``status``, ``limb``, ``limbs`` and the quantities, each of shape
+        ``shape``; see the module docstring for codes and the capability
+        figures' derivation.
+
+    Raises
+    ------
+    ValueError
+        Bad grid, quantity, limits or options (one line naming the argument).
+    """
+    mech, quantities, params, L, rate, accel, axes, samples, shape = _prepare(
+        mechanism, grid, resolution, quantities, geometry, backend, singularity_tol, chunk, length, rate_limits,
+        acceleration_limits)
+    attrs = _attrs(mech, params, quantities, backend, singularity_tol, rate, accel, L)
+    if _is_dask(samples):
+        packed = _lazy(mech, samples, params, backend, quantities, singularity_tol, rate, accel, L).compute()
+        return WorkspaceMap(_unpack(packed, quantities), None, None, attrs)
+    data = _run_local(mech, samples, params, backend, quantities, singularity_tol, rate, accel, L, chunk, progress,
+                      f"workspace {mech.name}")
+    data = {k: v.reshape(shape) for k, v in data.items()}
+    return WorkspaceMap(data, axes, None if axes is not None else samples, attrs)
+
+
+def _geometries(mech, geometries) -> list[Parameters]:
+    if isinstance(geometries, Mapping):  # a grid: name -> values
+        names = list(geometries)
+        values = [np.atleast_1d(np.asarray(geometries[k], dtype=float)) for k in names]
+        return [_parameters(mech, dict(zip(names, combo))) for combo in itertools.product(*values)]
+    out = [_parameters(mech, g) for g in geometries]
+    if not out:
+        raise ValueError("geometry_sweep: no geometries given")
+    return out
+
+
+def geometry_sweep(mechanism, geometries, grid=None, **options) -> WorkspaceMap:
+    """:func:`workspace_map` for many geometries on one pose grid.
+
+    Parameters
+    ----------
+    geometries : sequence of geometries, or mapping name -> values
+        A list (mappings, Parameters, ...), or a grid of parameter values
+        (``{'a': [0.2, 0.25], 'l3': [0.5, 0.54, 0.6]}``: every combination,
+        the others at their defaults, the last name varying fastest).
+    grid, **options
+        As for :func:`workspace_map` (``geometry`` excluded).  With a dask
+        grid every geometry's blocks go into one graph, computed at once.
+
+    Returns
+    -------
+    WorkspaceMap
+        Arrays of shape ``(n_geometries,) + shape``; ``attrs['geometries']``
+        lists the geometries (SI); ``.geometry(i)`` is the map of one.
+    """
+    if "geometry" in options:
+        raise ValueError("geometry_sweep: pass the geometries as its second argument, not geometry=")
+    mech = _mechanism(mechanism)
+    params_list = _geometries(mech, geometries)
+    kw = {k: options.get(k, v) for k, v in (("resolution", 21), ("quantities", KINEMATIC + CAPABILITY),
+                                             ("backend", "c"), ("singularity_tol", DEFAULT_SINGULARITY_TOL),
+                                             ("length", None), ("chunk", DEFAULT_CHUNK), ("rate_limits", 1.0),
+                                             ("acceleration_limits", 1.0))}
+    unknown = set(options) - set(kw) - {"progress"}
+    if unknown:
+        raise ValueError(f"geometry_sweep: unknown option(s) {', '.join(sorted(unknown))}")
+    maps = []
+    lazies = []
+    for i, params in enumerate(params_list):
+        mech_, quantities, params, L, rate, accel, axes, samples, shape = _prepare(
+            mech, grid, kw["resolution"], kw["quantities"], params, kw["backend"], kw["singularity_tol"],
+            kw["chunk"], kw["length"], kw["rate_limits"], kw["acceleration_limits"])
+        if _is_dask(samples):
+            lazies.append(_lazy(mech, samples, params, kw["backend"], quantities, kw["singularity_tol"], rate,
+                                accel, L))
+            continue
+        data = _run_local(mech, samples, params, kw["backend"], quantities, kw["singularity_tol"], rate, accel, L,
+                          kw["chunk"], options.get("progress"), f"workspace {mech.name} geometry {i + 1}/"
+                          f"{len(params_list)}")
+        maps.append({k: v.reshape(shape) for k, v in data.items()})
+    if lazies:
+        import dask
+
+        maps = [_unpack(p, quantities) for p in dask.compute(*lazies)]
+    attrs = _attrs(mech, params_list[0], quantities, kw["backend"], kw["singularity_tol"], rate, accel, L)
+    del attrs["geometry"]
+    attrs["geometries"] = [p.as_dict() for p in params_list]
+    data = {k: np.stack([m[k] for m in maps]) for k in maps[0]}
+    return WorkspaceMap(data, axes, None if axes is not None or _is_dask(samples) else samples, attrs)
+
+
+# -- summaries ------------------------------------------------------------------------------
+def _weights(wmap) -> np.ndarray:
+    """Volume of the box each sample stands for (cells between midpoints), normalized to 1."""
+    if wmap.axes is None:
+        w = np.ones(wmap.shape)
+    else:
+        w = np.ones(())
+        for ax in wmap.axes.values():
+            if len(ax) == 1:
+                width = np.ones(1)
+            else:
+                mid = (ax[1:] + ax[:-1]) / 2
+                edges = np.concatenate([[ax[0] - (mid[0] - ax[0])], mid, [ax[-1] + (ax[-1] - mid[-1])]])
+                width = np.abs(np.diff(edges))
+            w = np.multiply.outer(w, width)
+    return w / w.sum() if w.sum() > 0 else w
+
+
+def summarize(wmap: WorkspaceMap, thresholds=(10.0, 100.0)) -> dict:
+    """Fractions of the box by status, by condition number and the worst-case capability.
+
+    Returns
+    -------
+    dict
+        ``samples``; ``status`` (name -> {count, fraction}); ``reachable_fraction``
+        (every limb reaches, singular or not) and ``regular_fraction`` (status 0);
+        ``condition_below`` (threshold -> volume fraction of the box with status 0
+        and a smaller condition number) and ``condition_percentiles`` (over
+        status 0); per capability figure its ``worst`` value and the pose
+        there.  Fractions are volume fractions of a grid's box (samples
+        weighted by their cells), else of the samples.
+    """
+    if "geometries" in wmap.attrs:
+        raise ValueError("summarize: a geometry sweep; summarize wmap.geometry(i)")
+    st = wmap["status"]
+    w = _weights(wmap)
+    out = {"samples": int(st.size), "status": {}}
+    for code, (name, _) in STATUS.items():
+        sel = st == code
+        out["status"][name] = {"code": code, "count": int(sel.sum()), "fraction": float(w[sel].sum())}
+    ok = st == REACHABLE
+    out["reachable_fraction"] = float(w[(st != UNREACHABLE) & (st != OVERFLOW)].sum())
+    out["regular_fraction"] = float(w[ok].sum())
+    if "condition" in wmap:
+        c = wmap["condition"]
+        out["condition_below"] = {str(t): float(w[ok & (c < t)].sum()) for t in thresholds}
+        if ok.any():
+            out["condition_percentiles"] = {str(p): float(np.percentile(c[ok], p)) for p in (0, 50, 90, 99, 100)}
+    names = wmap.attrs["coordinates"]
+    for q in CAPABILITY:
+        if q in wmap and ok.any():
+            v = np.where(ok, wmap[q], np.inf)
+            k = np.unravel_index(int(np.argmin(v)), v.shape)
+            pose = ([float(wmap.axes[c][i]) for c, i in zip(names, k)] if wmap.axes is not None
+                    else wmap.g[k[0]].tolist() if wmap.g is not None else None)
+            out[q] = {"worst": float(v[k]), "unit": QUANTITIES[q][0],
+                      "at": dict(zip(names, pose)) if pose is not None else None}
+    return out
