@@ -1,0 +1,462 @@
+"""Workspace and capability maps (parakin.workspace), against independent computations:
+
+* reach and actuation singularity of the 3-PRS from its closed form written
+  here (the paper's pose, Eqs. 21, 24-26: rod i reaches iff the horizontal
+  distance |A_i - B_i|_xy <= l3; its cosine with the slider is
+  sqrt(1 - |A_i - B_i|_xy^2 / l3^2));
+* J singular from numpy's SVD of the generic engine's J
+  (Mechanism.manipulator: the description's screws in NumPy, not the
+  generated code), scaled here as documented;
+* capability figures by brute force: directions sampled densely, platform
+  motion and actuator rates by CasADi AD of the closed-form pose and inverse
+  kinematics (tests/_support.py), neither J nor its inverse.
+"""
+
+from __future__ import annotations
+
+import io
+import json
+import zipfile
+
+import numpy as np
+import pytest
+
+from parakin import workspace as ws
+from parakin.mechanism import get
+
+from _support import BETA, leg_ik_casadi, prs3_ik_casadi, prs3_pose_paper
+
+A, B, L3 = 0.25, 0.3125, 0.54
+TOL = 1e-4  # the default singularity_tol
+WIDE = ([-np.pi, 0.0, 0.3], [np.pi, np.radians(120), 0.9])  # beyond the Sprint Z3's box: every status
+
+
+# -- independent closed forms -----------------------------------------------------------------
+def rod_horizontal(g):
+    """|A_i - B_i|_xy (n, 3) of the 3-PRS from the paper's pose."""
+    out = []
+    for gi in g:
+        r, R = prs3_pose_paper(gi, A)
+        row = []
+        for beta in BETA:
+            Ai = r + R @ (A * np.array([np.cos(beta), np.sin(beta), 0.0]))
+            Bi = B * np.array([np.cos(beta), np.sin(beta), 0.0])
+            row.append(np.hypot(*(Ai - Bi)[:2]))
+        out.append(row)
+    return np.array(out)
+
+
+def svd_inverse_condition(mech, g, length):
+    """sigma_min / sigma_max of the unit-scaled J (moment columns / L, constraint rows
+    unit length) of the generic engine, by numpy SVD."""
+    J = mech.manipulator(g).J
+    f = mech.f
+    J = J * np.array([1, 1, 1, 1 / length, 1 / length, 1 / length])
+    J[..., f:, :] /= np.linalg.norm(J[..., f:, :], axis=-1, keepdims=True)
+    s = np.linalg.svd(J, compute_uv=False)
+    return s[..., -1] / s[..., 0]
+
+
+# -- status codes ------------------------------------------------------------------------------
+def test_status_reach_and_transmission_against_the_closed_form():
+    rng = np.random.default_rng(7)
+    g = rng.uniform(*WIDE, (3000, 3))
+    m = ws.workspace_map("prs3", g, quantities=("transmission",), chunk=700)
+    d = rod_horizontal(g)
+    margin = np.abs(d - L3).min(axis=1)
+    keep = margin > 1e-9  # decisions within rounding of the boundary are not tested here (below they are)
+    unreach = (d > L3).any(axis=1)
+    assert unreach[keep].any() and (~unreach[keep]).any()
+    st = m["status"]
+    np.testing.assert_array_equal(st[keep] == ws.UNREACHABLE, unreach[keep])
+    worst = np.argmax(d, axis=1) + 1  # the smallest reach 1 - d^2/l3^2
+    np.testing.assert_array_equal(m["limb"][keep & unreach], worst[keep & unreach])
+    bits = ((d > L3) * (1 << np.arange(3))).sum(axis=1)
+    np.testing.assert_array_equal(m["limbs"][keep & unreach], bits[keep & unreach])
+    # where every rod reaches: the smallest rod cosine, to the rounding of a square root of
+    # a difference (relative eps / c^2; c > 1e-3 here gives < 1e-9 absolute)
+    reach = ~unreach & keep
+    cos = np.sqrt(np.clip(1 - (d / L3) ** 2, 0, None)).min(axis=1)
+    sel = reach & (cos > 1e-3)
+    np.testing.assert_allclose(m["transmission"][sel], cos[sel], rtol=0, atol=1e-9)
+    assert np.isnan(m["transmission"][unreach & keep]).all()
+    # actuation singularity exactly where the smallest cosine <= tol (none of these samples is that close)
+    assert not ((st == ws.ACTUATION_SINGULARITY) & (cos > 1e-3)).any()
+
+
+def _bisect(f, lo, hi, n=200):
+    """x in [lo, hi] with f changing sign, to the resolution of doubles."""
+    flo = f(lo)
+    for _ in range(n):
+        mid = 0.5 * (lo + hi)
+        if mid in (lo, hi):
+            break
+        if (f(mid) > 0) == (flo > 0):
+            lo, flo = mid, f(mid)
+        else:
+            hi = mid
+    return lo, hi
+
+
+@pytest.mark.parametrize("psi", [0.0, 0.4, -2.0])
+def test_status_at_the_reach_boundary(psi):
+    """Along theta at fixed psi (reach does not depend on z) a rod reaches its horizontal
+    limit; just beyond: unreachable by that rod; just inside with cosine 0.5 tol: actuation
+    singularity of that rod; further inside (cosine 0.05): reachable."""
+    z = 0.6
+
+    def excess(theta):
+        return rod_horizontal(np.array([[psi, theta, z]])).max() - L3
+
+    lo, hi = _bisect(excess, 0.0, np.radians(150))
+    limb = int(np.argmax(rod_horizontal(np.array([[psi, hi, z]])))) + 1
+
+    def cosine(theta):
+        return np.sqrt(max(0.0, 1 - (rod_horizontal(np.array([[psi, theta, z]])).max() / L3) ** 2))
+
+    th_half_tol = _bisect(lambda t: cosine(t) - 0.5 * TOL, 0.0, lo)[0]
+    th_regular = _bisect(lambda t: cosine(t) - 0.05, 0.0, lo)[0]
+    g = np.array([[psi, hi + 1e-9, z], [psi, th_half_tol, z], [psi, th_regular, z]])
+    m = ws.workspace_map("prs3", g, quantities=("transmission", "pivot_ratio"))
+    assert m["status"].tolist() == [ws.UNREACHABLE, ws.ACTUATION_SINGULARITY, ws.REACHABLE]
+    assert m["limb"].tolist() == [limb, limb, 0]
+    # the cosine to the accuracy a square root of a difference has there (~eps / c)
+    np.testing.assert_allclose(m["transmission"][1:], [0.5 * TOL, 0.05], rtol=1e-6)
+
+
+def test_constraint_singularity_against_svd_of_J():
+    """J singular while every rod transmits (the 3-PRS has such poses at large theta):
+    located by a sign change of det J (numpy, generic engine) and checked by its SVD."""
+    mech = get("prs3")
+    found = []
+    for psi, lo, hi in ((1.0, np.radians(55), np.radians(65)), (0.3, np.radians(95), np.radians(105))):
+        def det(theta):
+            return np.linalg.det(mech.manipulator(np.array([psi, theta, 0.645])).J)
+
+        a, b = _bisect(det, lo, hi)
+        found.append([psi, 0.5 * (a + b), 0.645])
+        found += [[psi, 0.5 * (a + b) - 0.05, 0.645], [psi, 0.5 * (a + b) + 0.05, 0.645]]
+    g = np.array(found)
+    m = ws.workspace_map("prs3", g, quantities=("transmission", "pivot_ratio", "condition"))
+    inv_cond = svd_inverse_condition(mech, g, A)
+    assert m["status"].tolist() == [ws.CONSTRAINT_SINGULARITY, ws.REACHABLE, ws.REACHABLE] * 2
+    assert (inv_cond[::3] < 1e-10).all() and (inv_cond[1::3] > 10 * TOL).all() and (inv_cond[2::3] > 10 * TOL).all()
+    assert (m["transmission"] > 0.3).all()  # the rods transmit well there
+    assert (m["limb"][::3] == 0).all()
+    # the condition number is the SVD's (exact, not a bound)
+    np.testing.assert_allclose(1 / m["condition"][1::3], inv_cond[1::3], rtol=1e-10)
+    np.testing.assert_allclose(1 / m["condition"][2::3], inv_cond[2::3], rtol=1e-10)
+
+
+def test_singular_status_consistent_with_svd_on_random_samples():
+    """The QR pivot ratio bounds 1/cond from above: status 3 implies sigma_min/sigma_max <= tol;
+    a J well conditioned by the SVD is never reported singular."""
+    mech = get("prs3")
+    rng = np.random.default_rng(11)
+    g = rng.uniform(*WIDE, (1500, 3))
+    m = ws.workspace_map(mech, g, quantities=("pivot_ratio",))
+    reach = m["status"] != ws.UNREACHABLE
+    inv_cond = np.full(len(g), np.nan)
+    inv_cond[reach] = svd_inverse_condition(mech, g[reach], A)
+    st = m["status"]
+    assert (inv_cond[st == ws.CONSTRAINT_SINGULARITY] <= TOL).all()
+    assert not np.isin(st[reach & (inv_cond > TOL)], [ws.CONSTRAINT_SINGULARITY]).any()
+    assert (m["pivot_ratio"][reach] >= inv_cond[reach] * (1 - 1e-12)).all()
+
+
+def test_overflow_status():
+    m = ws.workspace_map("tricept", np.array([[0.1, 0.1, 1e200], [0.1, 0.1, 0.6]]))
+    assert m["status"].tolist() == [ws.OVERFLOW, ws.REACHABLE]
+    for q in ws.KINEMATIC + ws.CAPABILITY:
+        assert np.isnan(m[q][0]) and np.isfinite(m[q][1])
+    m = ws.workspace_map("prs3", np.array([[0.0, 0.1, 1e308]]))
+    assert m["status"].tolist() == [ws.OVERFLOW]
+
+
+# -- capability figures: brute force with AD ------------------------------------------------------
+def _pose_casadi(kind):
+    """(r(g), R(g)) of the closed-form poses (as in tests/_support.py), in CasADi."""
+    import casadi as ca
+
+    g = ca.SX.sym("g", 3)
+
+    def Rz(q):
+        return ca.vertcat(ca.horzcat(ca.cos(q), -ca.sin(q), 0), ca.horzcat(ca.sin(q), ca.cos(q), 0), ca.horzcat(0, 0, 1))
+
+    def Rx(q):
+        return ca.vertcat(ca.horzcat(1, 0, 0), ca.horzcat(0, ca.cos(q), -ca.sin(q)), ca.horzcat(0, ca.sin(q), ca.cos(q)))
+
+    def Ry(q):
+        return ca.vertcat(ca.horzcat(ca.cos(q), 0, ca.sin(q)), ca.horzcat(0, 1, 0), ca.horzcat(-ca.sin(q), 0, ca.cos(q)))
+
+    if kind in ("prs3", "rps3"):
+        a = A if kind == "prs3" else get("rps3").default_geometry.a
+        psi, theta, z = g[0], g[1], g[2]
+        R = Rz(psi) @ Rx(theta) @ Rz(-psi)
+        r = ca.vertcat(-0.5 * a * ca.sin(2 * psi) * (1 - ca.cos(theta)), -0.5 * a * ca.cos(2 * psi) * (1 - ca.cos(theta)), z)
+    else:
+        R = Rx(g[0]) @ Ry(g[1])
+        r = R @ ca.vertcat(0, 0, g[2])
+    # J_v = dr/dg; column j of J_w = vee(dR/dg_j R^T)
+    Jr = ca.jacobian(r, g)
+    cols = []
+    for j in range(3):
+        dR = ca.reshape(ca.jacobian(ca.vec(R), g)[:, j], 3, 3)
+        W = dR @ R.T
+        cols.append(ca.vertcat(W[2, 1], W[0, 2], W[1, 0]))
+    return ca.Function("maps", [g], [Jr, ca.horzcat(*cols)])
+
+
+def _brute_force(kind, g, rate, accel, n_phi=200_000):
+    """The four figures at pose g by sampling directions; motion and actuator rates and
+    accelerations by AD of the closed forms (at rest: q_ddot = q_ddot(g, 0, g_ddot))."""
+    mech = get(kind)
+    geo = np.array(mech.default_geometry.as_tuple())
+    maps = _pose_casadi(kind)
+    Jv, Jw = (np.array(x) for x in maps(g))
+    _, q_dot, q_ddot = prs3_ik_casadi() if kind == "prs3" else leg_ik_casadi(kind)
+
+    def rates(gd):
+        return np.array(q_dot(g, gd, geo)).ravel()
+
+    def accs(gdd):
+        return np.array(q_ddot(g, np.zeros(3), gdd, geo)).ravel()
+
+    # translation at zero rotation: g_dot in null(J_w) (one direction for these mechanisms)
+    _, s, vh = np.linalg.svd(Jw)
+    assert s[-1] < 1e-12 * s[0] and s[1] > 1e-3 * s[0]
+    g0 = vh[-1]
+    v0 = Jv @ g0
+    g0 = g0 / np.linalg.norm(v0)  # |v| = 1, w = 0
+    out = {"speed_translation": 1 / np.max(np.abs(rates(g0)) / rate),
+           "acceleration_translation": 1 / np.max(np.abs(accs(g0)) / accel)}
+    # rotation: g_dot with v . v0 = 0; orthonormal in w, then directions on the unit circle
+    _, _, vh = np.linalg.svd((v0 @ Jv)[None, :])
+    basis = vh[1:].T  # (3, 2)
+    Wb = Jw @ basis
+    Q, Rq = np.linalg.qr(Wb)
+    basis = basis @ np.linalg.inv(Rq)  # now |J_w basis u| = |u|
+    assert np.allclose(np.linalg.norm(Jw @ basis, axis=0), 1)
+    phi = np.linspace(0, np.pi, n_phi, endpoint=False)  # |q(u)| is even in u: half the circle
+    U = np.stack([np.cos(phi), np.sin(phi)])
+    Mr = np.stack([rates(basis[:, k]) for k in range(2)], axis=1)  # rates are linear in g_dot
+    Ma = np.stack([accs(basis[:, k]) for k in range(2)], axis=1)
+    out["speed_rotation"] = 1 / np.max(np.abs(Mr @ U) / np.asarray(rate)[:, None])
+    out["acceleration_rotation"] = 1 / np.max(np.abs(Ma @ U) / np.asarray(accel)[:, None])
+    return out
+
+
+@pytest.mark.parametrize("kind", ["prs3", "rps3", "tricept"])
+def test_capability_against_brute_force_with_AD(kind):
+    """Sampling error: each |q_i(u(phi))| = |M_i| |cos(phi - phi_i)|, so the nearest of
+    2e5 samples of a half circle is within pi/4e5 of the peak: relative error
+    <= (pi/4e5)^2 / 2 = 3e-11; AD and J^+ agree to ~1e-13.  Hence 1e-9."""
+    mech = get(kind)
+    rng = np.random.default_rng(3)
+    lo, hi = (np.array([lo for _, lo, _ in mech.spec.workspace]), np.array([hi for _, _, hi in mech.spec.workspace]))
+    if kind != "tricept":
+        lo[1] = max(lo[1], 0.05)  # off theta = 0, where (psi, theta) are singular coordinates
+    g = rng.uniform(lo, hi, (4, 3))
+    rate = np.array([0.5, 0.8, 1.3])
+    accel = np.array([4.0, 2.5, 6.0])
+    m = ws.workspace_map(kind, g, quantities=ws.CAPABILITY, rate_limits=rate, acceleration_limits=accel)
+    assert (m["status"] == ws.REACHABLE).all()
+    for k in range(len(g)):
+        ref = _brute_force(kind, g[k], rate, accel)
+        for q in ws.CAPABILITY:
+            assert m[q][k] == pytest.approx(ref[q], rel=1e-9), (kind, k, q)
+
+
+def test_capability_closed_form_equals_general_path():
+    """The f = 3 closed form (no SVD) against the general SVD path, all three mechanisms."""
+    for kind in ("prs3", "rps3", "tricept"):
+        mech = get(kind)
+        ax = ws.workspace_grid(mech, 9)
+        g = np.stack([x.ravel() for x in np.meshgrid(*ax.values(), indexing="ij")], -1)
+        K = np.swapaxes(mech.forward_velocity(g[:, None, :], np.eye(3)), 1, 2)
+        L = mech.default_geometry.as_dict()[mech.spec.length]
+        fast = ws._capability_rows(K, 3, L, fast=True)
+        slow = ws._capability_rows(K, 3, L, fast=False)
+        for a, b in zip(fast, slow):
+            np.testing.assert_allclose(a, b, rtol=1e-12)
+
+
+def test_capability_of_a_translational_and_a_rotational_subspace():
+    """The general path on synthetic K: a pure translator (K_w = 0) has no rotation
+    (figure 0) and its translation figure is 1 / max_i |row_i K_v^-1|; a spherical
+    one (K_v = 0) the converse."""
+    rng = np.random.default_rng(5)
+    Kv = rng.normal(size=(3, 3))
+    K = np.concatenate([Kv, np.zeros((3, 3))])[None]
+    rows_t, rows_r = ws._capability_rows(K, 3, 0.25)
+    np.testing.assert_allclose(rows_t[0], np.linalg.norm(np.linalg.inv(Kv), axis=1), rtol=1e-12)
+    assert (rows_r == 0).all()
+    assert ws._worst(rows_r, np.ones(3))[0] == 0.0
+    K = np.concatenate([np.zeros((3, 3)), Kv])[None]
+    rows_t, rows_r = ws._capability_rows(K, 3, 0.25)
+    np.testing.assert_allclose(rows_r[0], np.linalg.norm(np.linalg.inv(Kv), axis=1), rtol=1e-12)
+    assert (rows_t == 0).all()
+
+
+def test_capability_scales_with_the_limits_and_is_nan_off_status_0():
+    g = np.array([[0.3, 0.5, 0.6], [0.0, 1.9, 0.6]])  # the second is unreachable
+    one = ws.workspace_map("prs3", g, quantities=ws.CAPABILITY)
+    two = ws.workspace_map("prs3", g, quantities=ws.CAPABILITY, rate_limits=2.0, acceleration_limits=[3.0] * 3)
+    assert one["status"].tolist() == [0, 1]
+    assert two["speed_rotation"][0] == pytest.approx(2 * one["speed_rotation"][0], rel=1e-14)
+    assert two["acceleration_translation"][0] == pytest.approx(3 * one["acceleration_translation"][0], rel=1e-14)
+    assert all(np.isnan(one[q][1]) for q in ws.CAPABILITY)
+
+
+# -- grids, chunks, backends ---------------------------------------------------------------------
+def test_grid_forms_and_chunk_independence():
+    mech = get("prs3")
+    ax = ws.workspace_grid(mech, (4, 3, 2))
+    assert [len(a) for a in ax.values()] == [4, 3, 2]
+    lo, hi = mech.spec.workspace[1][1:]
+    np.testing.assert_allclose(ax["theta"], lo + (np.arange(3) + 0.5) * (hi - lo) / 3)
+    edges = ws.workspace_grid(mech, 3, centers=False)
+    assert edges["z"][0] == 0.5 and edges["z"][-1] == 0.75
+    m = ws.workspace_map(mech, ax, chunk=5)
+    assert m.shape == (4, 3, 2) and m.axes is not None
+    g = np.stack([x.ravel() for x in np.meshgrid(*ax.values(), indexing="ij")], -1)
+    s = ws.workspace_map(mech, g)
+    assert s.shape == (24,)
+    for k in m:  # the same numbers whatever the chunking (chunks are padded for the C kernels)
+        np.testing.assert_array_equal(m[k].ravel(), s[k])
+    d = ws.workspace_map(mech, resolution=(4, 3, 2))
+    for k in m:
+        np.testing.assert_array_equal(d[k], m[k])
+
+
+@pytest.mark.parametrize("backend", ["numpy", "casadi"])
+def test_backends_agree(backend):
+    rng = np.random.default_rng(2)
+    g = rng.uniform(*WIDE, (300, 3))
+    c = ws.workspace_map("prs3", g, backend="c")
+    o = ws.workspace_map("prs3", g, backend=backend)
+    np.testing.assert_array_equal(c["status"], o["status"])
+    for q in ws.KINEMATIC + ws.CAPABILITY:
+        np.testing.assert_allclose(o[q], c[q], rtol=1e-9)
+
+
+def test_bad_input():
+    with pytest.raises(ValueError, match="unknown quantity 'speed'"):
+        ws.workspace_map("prs3", quantities=("speed",))
+    with pytest.raises(ValueError, match="rate_limits"):
+        ws.workspace_map("prs3", rate_limits=[1.0, -1.0, 1.0])
+    with pytest.raises(ValueError, match=r"shape \(n, 3\)"):
+        ws.workspace_map("prs3", np.zeros((4, 2)))
+    with pytest.raises(ValueError, match="NaN"):
+        ws.workspace_map("prs3", np.array([[0.0, np.nan, 0.6]]))
+    with pytest.raises(ValueError, match="exactly psi, theta, z"):
+        ws.workspace_map("prs3", {"psi": [0.0], "theta": [0.1]})
+    with pytest.raises(ValueError, match="resolution"):
+        ws.workspace_grid("prs3", 0)
+    with pytest.raises(ValueError, match="backend"):
+        ws.workspace_map("prs3", resolution=2, backend="fortran")
+    with pytest.raises(ValueError, match="parameter"):
+        ws.workspace_map("prs3", resolution=2, geometry={"a": -1.0})
+
+
+# -- progress --------------------------------------------------------------------------------------
+def test_progress(capsys):
+    calls = []
+    ws.workspace_map("prs3", resolution=6, chunk=50, progress=lambda done, total: calls.append((done, total)))
+    assert calls[-1] == (216, 216) and [c[0] for c in calls] == sorted(c[0] for c in calls) and len(calls) == 5
+    ws.workspace_map("prs3", resolution=3)  # stderr is not a terminal here: quiet
+    assert capsys.readouterr().err == ""
+    ws.workspace_map("prs3", resolution=3, progress=True)
+    err = capsys.readouterr().err
+    assert "workspace prs3: 100.0% (27/27 poses" in err and err.endswith("\n")
+
+
+# -- save / load ---------------------------------------------------------------------------------
+def test_save_load_round_trip(tmp_path):
+    m = ws.workspace_map("prs3", resolution=(3, 2, 2), geometry={"l3": 0.55}, rate_limits=[1, 2, 3])
+    path = m.save(tmp_path / "map.npz")
+    back = ws.load(path)
+    assert back.attrs == json.loads(json.dumps(m.attrs)) and back.attrs["geometry"]["l3"] == 0.55
+    assert list(back.axes) == ["psi", "theta", "z"] and back.g is None
+    for k in m:
+        np.testing.assert_array_equal(back[k], m[k])
+        assert back[k].dtype == m[k].dtype
+    s = ws.workspace_map("prs3", np.array([[0.1, 0.2, 0.6]]))
+    assert ws.load(s.save(tmp_path / "s.npz")).g.tolist() == [[0.1, 0.2, 0.6]]
+
+
+def test_load_refuses_untrusted_files(tmp_path):
+    bad = tmp_path / "obj.npz"
+    np.savez(bad, attrs=np.array(["x"], dtype=object), data_status=np.zeros(2, np.int8))
+    with pytest.raises(ValueError, match="Python objects"):
+        ws.load(bad)
+    liar = tmp_path / "liar.npz"
+    buf = io.BytesIO()
+    np.lib.format.write_array_header_1_0(buf, {"descr": "<f8", "fortran_order": False, "shape": (10**12,)})
+    with zipfile.ZipFile(liar, "w") as zf:
+        zf.writestr("data_status.npy", buf.getvalue())  # a header claiming 8 TB, no data
+    with pytest.raises(ValueError, match="shorter than its header"):
+        ws.load(liar)
+    m = ws.workspace_map("prs3", resolution=2)
+    with pytest.raises(ValueError, match="max_bytes"):
+        ws.load(m.save(tmp_path / "m.npz"), max_bytes=100)
+    (tmp_path / "text.npz").write_text("not a zip")
+    with pytest.raises(ValueError, match="not a workspace map"):
+        ws.load(tmp_path / "text.npz")
+
+
+# -- summary ----------------------------------------------------------------------------------------
+def test_summary_fractions():
+    mech = get("prs3")
+    ax = ws.workspace_grid(mech, 12, box={"theta": (0.0, np.radians(150))})
+    m = ws.workspace_map(mech, ax)
+    s = ws.summarize(m)
+    g = np.stack([x.ravel() for x in np.meshgrid(*ax.values(), indexing="ij")], -1)
+    reach = ~(rod_horizontal(g) > L3).any(axis=1)
+    assert 0.1 < s["reachable_fraction"] < 0.95
+    assert s["reachable_fraction"] == pytest.approx(reach.mean(), abs=1e-12)  # equal cells
+    ok = m["status"].ravel() == 0
+    c = m["condition"].ravel()
+    assert s["condition_below"]["10.0"] == pytest.approx(np.mean(ok & (c < 10)), abs=1e-12)
+    assert s["regular_fraction"] == pytest.approx(ok.mean(), abs=1e-12)
+    worst = s["speed_rotation"]
+    assert worst["worst"] == pytest.approx(np.nanmin(m["speed_rotation"]))
+    at = np.array([worst["at"][c] for c in mech.coordinates])
+    one = ws.workspace_map(mech, at[None], quantities=("speed_rotation",))
+    assert one["speed_rotation"][0] == pytest.approx(worst["worst"], rel=1e-12)
+
+
+# -- geometry sweep ---------------------------------------------------------------------------------
+def test_geometry_sweep_equals_single_maps():
+    ax = ws.workspace_grid("prs3", 4)
+    sweep = ws.geometry_sweep("prs3", {"a": [0.22, 0.25], "l3": [0.5, 0.54, 0.6]}, ax, quantities=("condition",))
+    assert sweep.shape == (6, 4, 4, 4) and len(sweep.attrs["geometries"]) == 6
+    assert sweep.attrs["geometries"][1] == {"a": 0.22, "b": 0.3125, "l3": 0.54}  # last name fastest
+    for i, geo in enumerate(sweep.attrs["geometries"]):
+        one = ws.workspace_map("prs3", ax, geometry=geo, quantities=("condition",))
+        for k in one:
+            np.testing.assert_array_equal(sweep.geometry(i)[k], one[k])
+    with pytest.raises(ValueError, match="second argument"):
+        ws.geometry_sweep("prs3", [{}], ax, geometry={})
+
+
+# -- dask ---------------------------------------------------------------------------------------------
+def test_dask_local_cluster_identical_to_in_process():
+    da = pytest.importorskip("dask.array")
+    distributed = pytest.importorskip("distributed")
+    rng = np.random.default_rng(9)
+    g = rng.uniform(*WIDE, (5000, 3))
+    local = ws.workspace_map("prs3", g)
+    sweep_local = ws.geometry_sweep("prs3", [{"l3": 0.5}, {"l3": 0.6}], g, quantities=("condition", "speed_rotation"))
+    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=False, dashboard_address=None) as cluster, \
+            distributed.Client(cluster):
+        lazy = da.from_array(g, chunks=(1300, 3))
+        remote = ws.workspace_map("prs3", lazy)
+        sweep = ws.geometry_sweep("prs3", [{"l3": 0.5}, {"l3": 0.6}], lazy, quantities=("condition", "speed_rotation"))
+    assert set(remote) == set(local)
+    for k in local:  # bit for bit: NaN where NaN, the same doubles elsewhere
+        np.testing.assert_array_equal(remote[k], local[k])
+        assert remote[k].dtype == local[k].dtype
+    for k in sweep_local:
+        np.testing.assert_array_equal(sweep[k], sweep_local[k])
+    assert np.isin(local["status"], [0, 1, 2, 3]).all() and (local["status"] == 1).any()
