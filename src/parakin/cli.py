@@ -13,6 +13,7 @@ import contextlib
 import difflib
 import errno
 import hashlib
+import io
 import json
 import math
 import os
@@ -197,10 +198,84 @@ def build_parser() -> argparse.ArgumentParser:
     fw.add_argument("--param", type=_param, action="append", default=[], metavar="NAME=VALUE")
     info_p = sub.add_parser("info", help="list a mechanism's evaluators, their op counts and backends")
     _mechanism_option(info_p)
+    _workspace_parser(sub)
     comp = sub.add_parser("compile", help="build the C kernels of backend 'c' into the cache now (else: at first use)")
     comp.add_argument("--mechanism", metavar="NAME|FILE",
                       help=f"built-in ({', '.join(BUILTIN)}) or a description .toml (default: every built-in)")
     return parser
+
+
+WORKSPACE_HELP = """\
+Map a mechanism over its description's [workspace] box (by default; the
+Sprint Z3: psi -180..180 deg, theta 0..45 deg, z 500..750 mm) on a grid of
+cell centres and write:
+
+  OUT/workspace.npz      per pose: status code, deciding limb, the quantities
+                         (SI units; parakin.workspace.load reads it)
+  OUT/slices_<quantity>.png   the quantity over the first two coordinates at
+                         slices of the third, invalid poses coloured by reason
+  OUT/summary.txt, OUT/summary.json   fractions of the box by status and by
+                         condition number (< 10, < 100), worst-case capability
+
+Status: 0 reachable, 1 unreachable (a limb cannot reach), 2 actuation
+singularity (a limb's transmission <= 1e-4), 3 constraint singularity (J
+rank-deficient, every limb transmitting), 4 overflow.  Capability: the
+largest platform speed (and acceleration from rest) in every direction that
+the actuator limits allow, for translation at zero rotation and for rotation
+(see parakin.workspace).  Joint limits and force capability are not part of
+the map yet.
+"""
+WORKSPACE_OUTPUTS = ("workspace.npz", "slices_condition.png", "slices_transmission.png", "slices_pivot_ratio.png",
+                     "slices_speed_translation.png", "slices_speed_rotation.png",
+                     "slices_acceleration_translation.png", "slices_acceleration_rotation.png")
+COND_WARN = 100.0  # simulate warns when the path's condition number exceeds this
+
+
+def _counts(text):
+    try:
+        vals = [int(v) for v in text.split(",")]
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a comma-separated list of integers") from None
+    if not all(v >= 1 for v in vals):
+        raise argparse.ArgumentTypeError(f"{text!r}: every count must be at least 1")
+    return vals
+
+
+def _coordinate_range(text):
+    name, sep, value = text.partition("=")
+    vals = _values("range")(value) if sep else []
+    if not name.strip() or len(vals) != 2 or vals[0] > vals[1]:
+        raise argparse.ArgumentTypeError(f"{text!r} is not NAME=LO,HI with LO <= HI")
+    return name.strip(), vals
+
+
+def _workspace_parser(sub):
+    from .workspace import QUANTITIES
+
+    w = sub.add_parser("workspace", help="workspace and capability map: NPZ, heat maps, summary",
+                       description=WORKSPACE_HELP, formatter_class=argparse.RawDescriptionHelpFormatter)
+    _mechanism_option(w)
+    w.add_argument("--out", type=Path, default=Path("workspace"), metavar="DIR",
+                   help="output folder (default: workspace)")
+    w.add_argument("--resolution", type=_counts, default=[24], metavar="N|N1,N2,...",
+                   help="grid cells per coordinate, one for all or one each (default 24)")
+    w.add_argument("--quantity", action="append", choices=list(QUANTITIES), metavar="NAME",
+                   help=f"a quantity to map (repeatable; default all: {', '.join(QUANTITIES)})")
+    w.add_argument("--range", type=_coordinate_range, action="append", default=[], metavar="NAME=LO,HI",
+                   help="replace the box's range of a coordinate (in --length-unit, or deg for angles; repeatable)")
+    w.add_argument("--slice", type=_values("slice"), metavar="V1,V2,...",
+                   help="values of the third coordinate for the heat maps (in --length-unit, or deg for "
+                        "angles; default: 3 in the box)")
+    w.add_argument("--length-unit", choices=["m", "mm"], default="m",
+                   help="unit of lengths in options and the summary (default: m; the NPZ is SI)")
+    w.add_argument("--param", type=_param, action="append", default=[], metavar="NAME=VALUE",
+                   help="a geometry parameter of the mechanism (repeatable)")
+    w.add_argument("--rate-limit", type=_values("rate-limit"), metavar="C|C1,C2,...",
+                   help="actuator rate limits, one for all or one each (per s; default 1)")
+    w.add_argument("--acceleration-limit", type=_values("acceleration-limit"), metavar="C|C1,C2,...",
+                   help="actuator acceleration limits (per s^2; default 1)")
+    w.add_argument("--backend", choices=list(ev.BACKENDS), default="c", help="evaluator backend (default c)")
+    w.add_argument("--no-plots", action="store_true", help="skip the PNG heat maps")
 
 
 def _mechanism(args):
@@ -336,7 +411,7 @@ def _earlier_outputs(out: Path) -> dict[str, str]:
         return {}
     stale = {}
     for name, digest in recorded.items():
-        if name in OUTPUTS and name != "summary.json" and isinstance(digest, str):
+        if name in OUTPUTS + WORKSPACE_OUTPUTS and name != "summary.json" and isinstance(digest, str):
             try:
                 if hashlib.sha256((out / name).read_bytes()).hexdigest() == digest:
                     stale[name] = digest
@@ -459,6 +534,15 @@ def simulate(args) -> int:
             lines.append(f"derivatives computed from the samples (5-point weights); conservative error estimate: "
                          f"g_dot {e1:.2g}, g_ddot {e2:.2g} (units of g per s, s^2)")
     lines.append(f"samples: {len(traj.t)}, evaluated in {elapsed * 1e3:.1f} ms")
+    cond = mech.conditioning(traj.g, geometry=geometry, backend=args.backend, errors="mask")
+    c_path = np.where(cond.valid, cond.value, -np.inf)
+    k_c = int(np.argmax(c_path))
+    if cond.valid.any():
+        lines.append(f"largest condition number of the unit-scaled J along the path: {c_path[k_c]:.4g} at t = "
+                     f"{traj.t[k_c]:.6g} s")
+        if c_path[k_c] > COND_WARN:
+            lines.append(f"WARNING: the condition number exceeds {COND_WARN:g}: the path comes near a singularity "
+                         "(actuator rates and forces grow with it); see parakin workspace")
     if invalid_note:
         lines.append("WARNING: " + invalid_note)
     dt = args.dt or 1e-3
@@ -485,6 +569,8 @@ def simulate(args) -> int:
         "samples": len(traj.t), "invalid_samples": int((~valid).sum()),
         "phases_s": {n: getattr(law, n) for n in ("T", "t1", "t2", "t3")} if law else None,
         "peaks": peaks,
+        "max_condition": ({"value": float(c_path[k_c]), "t": float(traj.t[k_c]), "warn_above": COND_WARN}
+                          if cond.valid.any() else None),
         "verification": [{"quantity": d.name, "max_abs_SI": d.max_abs, "relative": d.relative} for d in devs],
     }
     if not args.no_plots:
@@ -546,6 +632,79 @@ def forward(args) -> int:
             rows += [("v_dot", fm.acceleration[:3] / scale, f"{lu}/s^2"), ("w_dot", fm.acceleration[3:], "rad/s^2")]
         for name, vec, unit in rows:
             print(f"{name} = ({', '.join(f'{x:.12g}' for x in vec + 0.0)}) {unit}")
+    return 0
+
+
+def workspace(args) -> int:
+    from . import workspace as wsm
+
+    scale = 1e-3 if args.length_unit == "mm" else 1.0
+    lu = args.length_unit
+    mech = _mechanism(args)
+    geometry = _geometry(mech, args, scale)
+    names = mech.coordinates
+    coord_units = [c.unit for c in mech.spec.pose.coordinates]
+    act_scale = np.array([scale if u == "m" else 1.0 for u in _actuator_units(mech, "m")])
+
+    def limits(vals, opt):
+        if vals is None:
+            return 1.0
+        if len(vals) not in (1, mech.f) or min(vals) <= 0:
+            raise UsageError(f"--{opt} needs one positive value or {mech.f} (one per actuator), got {vals}")
+        return np.broadcast_to(np.array(vals, dtype=float), (mech.f,)) * act_scale
+
+    res = args.resolution
+    if len(res) not in (1, len(names)):
+        raise UsageError(f"--resolution needs one count or {len(names)} ({', '.join(names)}), got {len(res)}")
+    quantities = tuple(args.quantity) if args.quantity else tuple(wsm.QUANTITIES)
+    kw = dict(quantities=quantities, geometry=geometry, rate_limits=limits(args.rate_limit, "rate-limit"),
+              acceleration_limits=limits(args.acceleration_limit, "acceleration-limit"), backend=args.backend)
+    box = {}
+    for name, (lo, hi) in args.range:
+        if name not in names:
+            raise UsageError(f"--range: {mech.name} has no coordinate {name!r} (coordinates: {', '.join(names)})")
+        unit = coord_units[names.index(name)]
+        k = scale if unit == "m" else math.pi / 180 if unit == "rad" else 1.0
+        box[name] = (lo * k, hi * k)
+    try:
+        axes = wsm.workspace_grid(mech, res[0] if len(res) == 1 else res, box=box)
+        wmap = wsm.workspace_map(mech, axes, **kw)
+    except ValueError as exc:
+        raise UsageError(str(exc)) from None
+    summary = wsm.summarize(wmap)
+    text = wsm.format_summary(wmap, summary, length_unit=lu)
+    buf = io.BytesIO()
+    wmap.save(buf)
+    files = {"workspace.npz": buf.getvalue(), "summary.txt": text.encode()}
+    if not args.no_plots and len(names) >= 2:
+        shown = "condition" if "condition" in quantities else quantities[0]
+        slice_axes = {c: axes[c] for c in names[:2]}
+        for k, (c, u) in enumerate(zip(names[2:], coord_units[2:])):
+            lo, hi = float(axes[c].min()), float(axes[c].max())
+            if k == 0 and args.slice is not None:
+                vals = np.array(args.slice) * (scale if u == "m" else math.pi / 180 if u == "rad" else 1.0)
+            else:
+                vals = np.array([lo + (hi - lo) * t for t in ((0.0, 0.5, 1.0) if k == 0 else (0.5,))])
+            slice_axes[c] = vals
+        try:
+            from . import workspace_plots
+
+            smap = wsm.workspace_map(mech, slice_axes, **{**kw, "quantities": (shown,)})
+            with tempfile.TemporaryDirectory() as tmp:
+                p = workspace_plots.slice_heat_maps(
+                    smap, Path(tmp) / f"slices_{shown}.png", quantity=shown, length_unit=lu,
+                    log=shown in ("condition",), title=f"{mech.spec.title}: {shown}")
+                files[p.name] = p.read_bytes()
+        except ImportError:
+            raise UsageError("plots need matplotlib: pip install 'parakin[plot]' (or use --no-plots)") from None
+        except ValueError as exc:
+            raise UsageError(str(exc)) from None
+    info = {"mechanism": mech.name, "attrs": wmap.attrs, "summary": summary,
+            "files": {name: hashlib.sha256(data).hexdigest() for name, data in sorted(files.items())}}
+    files["summary.json"] = (json.dumps(info, indent=1) + "\n").encode()
+    _write_atomically(args.out, files)
+    sys.stdout.write(text)
+    sys.stdout.write(f"\nwrote {', '.join(sorted(files))} to {args.out}/\n")
     return 0
 
 
@@ -643,7 +802,8 @@ def main(argv=None) -> int:
             print(_argument_error(exc, parser, argv), file=sys.stderr)
             return 2
         command = f"parakin {args.command}"
-        commands = {"simulate": simulate, "forward": forward, "info": info, "compile": compile_kernels}
+        commands = {"simulate": simulate, "forward": forward, "info": info, "compile": compile_kernels,
+                    "workspace": workspace}
         try:
             return commands[args.command](args)
         except (UsageError, CompilerUnavailableError, GeneratedArtifactError, DescriptionError, OSError) as exc:

@@ -99,6 +99,7 @@ __all__ = [
     "workspace_map",
     "geometry_sweep",
     "summarize",
+    "format_summary",
     "load",
 ]
 
@@ -182,15 +183,20 @@ class WorkspaceMap(Mapping):
         attrs["geometry"] = self.attrs["geometries"][i]
         return WorkspaceMap({k: v[i] for k, v in self.data.items()}, self.axes, self.g, attrs)
 
-    def save(self, path) -> Path:
-        """Write the map as an NPZ file (no pickled objects; read it with :func:`load`)."""
-        path = Path(path)
+    def save(self, path):
+        """Write the map as an NPZ file (no pickled objects; read it with :func:`load`).
+
+        ``path``: a path (returned) or a binary file object."""
         arrays = {f"data_{k}": v for k, v in self.data.items()}
         if self.axes is not None:
             arrays.update({f"axis_{k}": v for k, v in self.axes.items()})
         if self.g is not None:
             arrays["g"] = self.g
         arrays["attrs"] = np.array(json.dumps(self.attrs))
+        if hasattr(path, "write"):
+            np.savez(path, **arrays)
+            return path
+        path = Path(path)
         with open(path, "wb") as fh:
             np.savez(fh, **arrays)
         return path
@@ -865,3 +871,71 @@ def summarize(wmap: WorkspaceMap, thresholds=(10.0, 100.0)) -> dict:
             out[q] = {"worst": float(v[k]), "unit": QUANTITIES[q][0],
                       "at": dict(zip(names, pose)) if pose is not None else None}
     return out
+
+
+def _shown(value, unit, length_unit):
+    """A value in SI as displayed: lengths (and their rates) in length_unit."""
+    if length_unit == "mm" and (unit == "m" or unit.startswith("m/")):
+        return value * 1e3, "mm" + unit[1:]
+    return value, unit
+
+
+def _coord_shown(value, unit, length_unit):
+    """A coordinate value as displayed: angles in deg, lengths in length_unit."""
+    if unit == "rad":
+        return math.degrees(value), "deg"
+    return _shown(value, unit, length_unit)
+
+
+def format_summary(wmap: WorkspaceMap, summary: dict, *, length_unit: str = "m") -> str:
+    """The text of :func:`summarize` for people (``parakin workspace``'s summary.txt)."""
+    at = wmap.attrs
+    names, units = at["coordinates"], at["coordinate_units"]
+    lines = [f"workspace map: {at['title']}, backend {at['backend']}, singularity_tol {at['singularity_tol']:g}"]
+    geo = ", ".join(f"{k} = {_shown(v, 'm', length_unit)[0]:g} {length_unit}" for k, v in at["geometry"].items())
+    lines.append(f"geometry: {geo}")
+    if wmap.axes is not None:
+        parts = []
+        for c, u in zip(names, units):
+            ax = wmap.axes[c]
+            lo, u_ = _coord_shown(float(ax.min()), u, length_unit)
+            hi, _ = _coord_shown(float(ax.max()), u, length_unit)
+            parts.append(f"{c} {lo:.6g}..{hi:.6g} {u_} ({len(ax)})")
+        lines.append(f"grid: {' x '.join(parts)} = {summary['samples']} poses")
+    else:
+        lines.append(f"samples: {summary['samples']} poses")
+    lu = at["limit_units"]
+    lines.append("actuator limits: rates " + ", ".join(
+        f"{_shown(v, u[0], length_unit)[0]:g} {_shown(v, u[0], length_unit)[1]}" for v, u in zip(at["rate_limits"], lu))
+        + "; accelerations " + ", ".join(
+        f"{_shown(v, u[1], length_unit)[0]:g} {_shown(v, u[1], length_unit)[1]}"
+        for v, u in zip(at["acceleration_limits"], lu)))
+    lines.append("")
+    lines.append(f"{'status':32s} {'poses':>9s}  {'fraction':>8s}   reason")
+    for code, (name, reason) in STATUS.items():
+        s = summary["status"][name]
+        lines.append(f"{code} {name:30s} {s['count']:9d}  {s['fraction']:8.4f}   {reason}")
+    lines.append("")
+    lines.append(f"reachable fraction of the box (every limb reaches): {summary['reachable_fraction']:.4f}")
+    lines.append(f"regular fraction (status 0): {summary['regular_fraction']:.4f}")
+    if "condition_below" in summary:
+        for t, frac in summary["condition_below"].items():
+            lines.append(f"fraction with condition number < {float(t):g}: {frac:.4f}")
+    if "condition_percentiles" in summary:
+        p = summary["condition_percentiles"]
+        lines.append("condition number over the regular poses: min {0:.4g}, median {1:.4g}, 90% {2:.4g}, "
+                     "99% {3:.4g}, max {4:.4g}".format(*p.values()))
+    cap = [q for q in CAPABILITY if q in summary]
+    if cap:
+        lines.append("")
+        lines.append("worst-case capability over the regular poses (worst direction, per the limits above)")
+        for q in cap:
+            s = summary[q]
+            v, u = _shown(s["worst"], s["unit"], length_unit)
+            where = ""
+            if s["at"]:
+                where = "  at " + ", ".join(
+                    "{} = {:.4g} {}".format(c, *_coord_shown(s["at"][c], cu, length_unit))
+                    for c, cu in zip(names, units))
+            lines.append(f"  {q:26s} {v:12.6g} {u:9s}{where}")
+    return "\n".join(lines) + "\n"
