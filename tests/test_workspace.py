@@ -460,3 +460,83 @@ def test_dask_local_cluster_identical_to_in_process():
     for k in sweep_local:
         np.testing.assert_array_equal(sweep[k], sweep_local[k])
     assert np.isin(local["status"], [0, 1, 2, 3]).all() and (local["status"] == 1).any()
+
+
+# -- command line ---------------------------------------------------------------------------------
+def test_cli_workspace_writes_map_heat_maps_and_summary(tmp_path, capsys):
+    from parakin.cli import main
+
+    out = tmp_path / "w"
+    argv = ["workspace", "--out", str(out), "--resolution", "6,5,4", "--range", "theta=0,120",
+            "--quantity", "condition", "--quantity", "speed_rotation", "--slice", "0.55,0.7"]
+    assert main(argv) == 0
+    assert sorted(p.name for p in out.iterdir()) == ["slices_condition.png", "summary.json", "summary.txt",
+                                                     "workspace.npz"]
+    assert (out / "slices_condition.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    m = ws.load(out / "workspace.npz")
+    ax = ws.workspace_grid("prs3", (6, 5, 4), box={"theta": (0.0, np.radians(120))})
+    ref = ws.workspace_map("prs3", ax, quantities=("condition", "speed_rotation"))
+    for k in ref:
+        np.testing.assert_array_equal(m[k], ref[k])
+    info = json.loads((out / "summary.json").read_text())
+    assert info["summary"] == json.loads(json.dumps(ws.summarize(ref)))
+    text = (out / "summary.txt").read_text()
+    for code, (name, reason) in ws.STATUS.items():
+        assert f"{code} {name}" in text and reason in text
+    assert "fraction with condition number < 10:" in text and "speed_rotation" in text
+    assert capsys.readouterr().out.startswith("workspace map: 3-PRS")
+    assert main(argv + ["--no-plots"]) == 0  # a rerun removes the earlier run's figure
+    assert not (out / "slices_condition.png").exists()
+
+
+def test_cli_workspace_units_and_limits(tmp_path):
+    """The 3-PRS translates at zero rotation only along z, every slider at the speed of O'
+    (dq_i/dz = 1): the worst-direction speed is the smallest slider limit."""
+    from parakin.cli import main
+
+    out = tmp_path / "mm"
+    assert main(["workspace", "--out", str(out), "--resolution", "3", "--length-unit", "mm", "--no-plots",
+                 "--rate-limit", "500,300,800", "--acceleration-limit", "2000", "--quantity", "speed_translation",
+                 "--quantity", "acceleration_translation"]) == 0
+    m = ws.load(out / "workspace.npz")
+    np.testing.assert_allclose(m["speed_translation"], 0.3, rtol=1e-12)
+    np.testing.assert_allclose(m["acceleration_translation"], 2.0, rtol=1e-12)
+    assert "300 mm/s" in (out / "summary.txt").read_text()
+
+
+@pytest.mark.parametrize("argv, message", [
+    (["--resolution", "0"], "at least 1"),
+    (["--resolution", "3,3"], "--resolution needs one count or 3"),
+    (["--rate-limit", "1,2"], "--rate-limit needs one positive value or 3"),
+    (["--range", "phi=0,1"], "no coordinate 'phi'"),
+    (["--range", "z=1,0"], "LO <= HI"),
+    (["--quantity", "speed"], "invalid choice"),
+    (["--param", "a=2"], "l3"),
+])
+def test_cli_workspace_bad_options(tmp_path, capsys, argv, message):
+    from parakin.cli import main
+
+    assert main(["workspace", "--out", str(tmp_path / "x"), "--no-plots", *argv]) == 2
+    err = capsys.readouterr().err
+    assert message in err and err.count("\n") == 1
+    assert not (tmp_path / "x").exists()
+
+
+def test_simulate_reports_the_largest_condition_number(tmp_path, capsys):
+    from parakin.cli import COND_WARN, main
+    from parakin.trajectory import MotionLaw, SPRINT_Z3_MOTION
+
+    for theta, warn in ((40, False), (89, True)):
+        out = tmp_path / f"t{theta}"
+        assert main(["simulate", "--theta", str(theta), "--out", str(out), "--no-plots"]) == 0
+        capsys.readouterr()
+        info = json.loads((out / "summary.json").read_text())["max_condition"]
+        law = MotionLaw(**{**{k: getattr(SPRINT_Z3_MOTION, k) for k in ("psi_dot_max", "psi_ddot_max", "psi_total",
+                                                                          "z")}, "theta": np.radians(theta)})
+        tr = law.sample(dt=1e-3)
+        c = get("prs3").conditioning(tr.g)
+        assert info["value"] == pytest.approx(c.max(), rel=1e-12) and info["t"] == tr.t[np.argmax(c)]
+        text = (out / "summary.txt").read_text()
+        assert "largest condition number of the unit-scaled J along the path" in text
+        assert (f"WARNING: the condition number exceeds {COND_WARN:g}" in text) == warn
+        assert (info["value"] > COND_WARN) == warn
