@@ -281,7 +281,9 @@ def main():
     t = time.perf_counter()
     with tempfile.TemporaryDirectory() as out:
         subprocess.run([sys.executable, "-m", "derive", "--out", out, "--quiet"], cwd=ROOT, check=True)
-    print(f"make regenerate (python -m derive): {time.perf_counter() - t:.1f} s wall")
+    print(f"make regenerate (python -m derive): {time.perf_counter() - t:.1f} s wall\n")
+    subprocess.run([sys.executable, str(ROOT / "benchmarks" / "workspace_map.py")] + (["--quick"] if args.quick else []),
+                   check=True)
 
 
 if __name__ == "__main__":

@@ -133,6 +133,7 @@ _PAD = 64  # chunk lengths are padded to this multiple (the C kernels' vector lo
 # rank decision of K_w (is a direction of actuator rates rotation-free?): relative to the
 # largest singular value of the length-scaled K; the built-ins' zero singular value is ~1e-16
 _RANK_RTOL = 1e-9
+_SUB = 8192  # samples per sub-chunk of the closed-form capability rows (measured: temporaries stay in L2)
 MAX_LOAD_BYTES = 8 << 30  # load(): refuse NPZ members that would decompress beyond this
 
 
@@ -391,8 +392,9 @@ def _capability_rows(K, f, L, fast=True):
     S = np.maximum(np.sqrt(np.einsum("nij,nij->n", Kv, Kv)), L * np.sqrt(np.einsum("nij,nij->n", Kw, Kw))) / L
     todo = np.ones(n, dtype=bool)
     if fast and f == 3 and n:
-        done = _rows_f3_rank2(Kv, Kw, S, rows_t, rows_r)
-        todo &= ~done
+        for s in range(0, n, _SUB):  # sub-chunks whose temporaries stay in the L2 cache
+            sl = slice(s, s + _SUB)
+            todo[sl] &= ~_rows_f3_rank2(Kv[sl], Kw[sl], S[sl], rows_t[sl], rows_r[sl])
     idx_all = np.flatnonzero(todo)
     if len(idx_all) == 0:
         return rows_t, rows_r
