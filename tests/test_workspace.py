@@ -540,3 +540,25 @@ def test_simulate_reports_the_largest_condition_number(tmp_path, capsys):
         assert "largest condition number of the unit-scaled J along the path" in text
         assert (f"WARNING: the condition number exceeds {COND_WARN:g}" in text) == warn
         assert (info["value"] > COND_WARN) == warn
+
+
+def test_readme_workspace_figures_are_current():
+    """The numbers README.md quotes for the Sprint Z3 map are what the code computes."""
+    from pathlib import Path
+
+    readme = " ".join((Path(__file__).resolve().parents[1] / "README.md").read_text().split())
+    box = ws.summarize(ws.workspace_map("prs3", resolution=60))
+    p = box["condition_percentiles"]
+    assert box["regular_fraction"] == pytest.approx(1.0, abs=1e-12) and box["condition_below"]["10.0"] > 1 - 1e-12
+    for text in (f"from {p['0']:.4g} to {p['100']:.4g} (median {p['50']:.4g}, 99% below {p['99']:.4g})",
+                 f"{box['speed_rotation']['worst']:.4g} rad/s ({box['acceleration_rotation']['worst']:.4g} rad/s^2)",
+                 f"theta = {np.degrees(box['speed_rotation']['at']['theta']):.1f} deg"):
+        assert text in readme, text
+    assert box["speed_translation"]["worst"] == pytest.approx(1.0, rel=1e-12)
+    ax = ws.workspace_grid("prs3", (180, 120, 4), box={"theta": (0.0, np.radians(120))})
+    wide = ws.summarize(ws.workspace_map("prs3", ax, quantities=("condition",)))
+    p = wide["condition_percentiles"]
+    text = (f"{100 * wide['reachable_fraction']:.2f}% reachable, {100 * wide['condition_below']['10.0']:.2f}% with "
+            f"condition number < 10 and {100 * wide['condition_below']['100.0']:.2f}% < 100 (median {p['50']:.4g}, "
+            f"90% {p['90']:.4g}, 99% {p['99']:.4g})")
+    assert text in readme, text

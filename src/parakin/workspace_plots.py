@@ -97,7 +97,8 @@ def slice_heat_maps(wmap, path, *, quantity="condition", title="", length_unit="
     present = sorted(set(np.unique(status)) - {0})
     handles = [Patch(facecolor=_REASON_COLOURS[c], edgecolor="0.4", label=f"{c}: {STATUS[c][0]}"
                      + ("" if c in present else " (none)")) for c in sorted(_REASON_COLOURS)]
-    fig.legend(handles=handles, loc="outside lower center", ncol=4, fontsize=8, title="invalid poses", frameon=False)
+    fig.legend(handles=handles, loc="outside lower center", ncol=4 if cols > 1 else 2, fontsize=8,
+               title="invalid poses", frameon=False)
     fig.suptitle(title or f"{wmap.attrs['title']}: {quantity}", fontsize=11)
     path = Path(path)
     fig.savefig(path, dpi=110)
