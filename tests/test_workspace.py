@@ -20,11 +20,10 @@ import zipfile
 
 import numpy as np
 import pytest
+from _support import BETA, leg_ik_casadi, prs3_ik_casadi, prs3_pose_paper
 
 from parakin import workspace as ws
 from parakin.mechanism import get
-
-from _support import BETA, leg_ik_casadi, prs3_ik_casadi, prs3_pose_paper
 
 A, B, L3 = 0.25, 0.3125, 0.54
 TOL = 1e-4  # the default singularity_tol
@@ -524,7 +523,7 @@ def test_cli_workspace_bad_options(tmp_path, capsys, argv, message):
 
 def test_simulate_reports_the_largest_condition_number(tmp_path, capsys):
     from parakin.cli import COND_WARN, main
-    from parakin.trajectory import MotionLaw, SPRINT_Z3_MOTION
+    from parakin.trajectory import SPRINT_Z3_MOTION, MotionLaw
 
     for theta, warn in ((40, False), (89, True)):
         out = tmp_path / f"t{theta}"

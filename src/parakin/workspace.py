@@ -925,8 +925,8 @@ def format_summary(wmap: WorkspaceMap, summary: dict, *, length_unit: str = "m")
             lines.append(f"fraction with condition number < {float(t):g}: {frac:.4f}")
     if "condition_percentiles" in summary:
         p = summary["condition_percentiles"]
-        lines.append("condition number over the regular poses: min {0:.4g}, median {1:.4g}, 90% {2:.4g}, "
-                     "99% {3:.4g}, max {4:.4g}".format(*p.values()))
+        lines.append(f"condition number over the regular poses: min {p['0']:.4g}, median {p['50']:.4g}, "
+                     f"90% {p['90']:.4g}, 99% {p['99']:.4g}, max {p['100']:.4g}")
     cap = [q for q in CAPABILITY if q in summary]
     if cap:
         lines.append("")
