@@ -31,6 +31,16 @@ singularity_tol : float
     ratio ``|det J_i| / prod |$_j|`` of its unit-scaled generalized Jacobian)
     for everything that divides by it, and the QR pivot ratio of the
     unit-scaled J (an upper bound of 1/cond) for everything that inverts J.
+
+Accuracy
+--------
+Every output returned by an evaluator that divides by a transmission or
+inverts J satisfies ``|y - y*| <= 1e-6 |y*| + 1e-12`` (2-norm of each output
+vector of a sample, SI units; y* exact for the given inputs); a sample that
+cannot be computed that well in double precision raises
+:class:`~parakin.SingularConfigurationError` (is NaN with ``errors='mask'``).
+Near singularities and for cancelling rates this is decided by an a-posteriori
+error estimate; the derivation is in ``Mechanism._accuracy``.
 """
 
 from __future__ import annotations
@@ -57,8 +67,30 @@ __all__ = ["Mechanism", "Masked", "Motion", "ForwardMotion", "Parameters", "DEFA
 # is a square root of a difference (the 3-PRS rod cosine sqrt(1 - s3x^2 -
 # s3y^2)); below 1e-4 that exceeds 1e-8 and joint rates grow like 1/c.  The
 # same threshold bounds the QR pivot ratio (cond(J) >~ 1e4 is reported).
+# Velocity-level outputs (J, q_a_dot, twists) then err by at most ~eps/c^2
+# (measured: 1e-9 at c = 1e-4, 1e-6 only at c ~ 1e-5); acceleration-level
+# ones are checked beyond that by the error estimate of _accuracy below.
 DEFAULT_SINGULARITY_TOL = 1e-4
 _DIAGNOSTICS = ("min_reach", "min_transmission", "pivot_ratio", "reach")
+# Accuracy contract of every returned output y (see Mechanism._accuracy):
+# |y - y_exact| <= ACCURACY_RTOL |y_exact| + ACCURACY_ATOL (2-norms, SI units).
+ACCURACY_RTOL = 1e-6
+ACCURACY_ATOL = 1e-12
+_EPS = float(np.finfo(float).eps)
+_PERTURBATION = 2 * _EPS  # relative perturbation of the data for the error estimate (>= 1 ulp change)
+# estimate = safety x largest change, calibrated against 100-digit references
+# (tests/test_singular_accuracy.py): explicit formulas (no J^+) err like the
+# data perturbation or less (measured change / error 1 to 80); through J^+ the
+# QR's own rounding, amplified by cond(J), comes on top (change / error down
+# to 0.45), hence the larger factor.
+_SAFETY = {"explicit": 2.0, "through_J_pinv": 8.0}
+_SCREEN = 1e-2  # the estimate is computed where min(transmission, pivot ratio) is below this
+
+
+def _sign(pattern: int, k: int) -> float:
+    """Sign of the k-th datum's perturbation: alternating, or in pairs (pattern 1), so
+    that no pattern is a uniform scaling (which leaves every ratio unchanged)."""
+    return -1.0 if (k if pattern == 0 else k // 2) % 2 else 1.0
 
 
 class Masked(NamedTuple):
@@ -192,6 +224,17 @@ class Mechanism:
         sig = ev.manifest(self.key)["signatures"]
         if "motion" not in sig:
             raise GeneratedArtifactError(f"{self.key}: generated evaluators are incomplete; regenerate them")
+        if self.key != self.name:  # a description file or folder (the built-ins are checked by derive/)
+            self._check_consistency()
+
+    def _check_consistency(self):
+        """A description's closed forms must agree with its screws (cached derivations too, which
+        were checked when derived, but by another parakin version perhaps)."""
+        from .mechanisms.consistency import check
+
+        geo = self.default_geometry.as_tuple()
+        check(self.spec, lambda fn, g: ev.evaluate(fn, {"g": np.ascontiguousarray(g, dtype=float)}, geo, len(g),
+                                                   "numpy", self.key))
 
     def __repr__(self):
         return f"Mechanism({self.name!r}: {self.spec.title})"
@@ -373,6 +416,127 @@ class Mechanism:
                 valid &= ~bad
         return valid
 
+    def _accuracy(self, func, name, out, flat, batch, geometry, backend, valid, errors):
+        """A-posteriori error estimate near singularities and for cancelling rates.
+
+        Contract: every returned output y (each output vector of a sample, e.g.
+        its q_a_ddot (f,), its twist (6,), its J (N, 6)) satisfies
+        ``|y - y*| <= ACCURACY_RTOL |y*| + ACCURACY_ATOL`` (2-norms, SI units)
+        where y* is the exact value for the given double inputs; otherwise the
+        sample raises :class:`SingularConfigurationError` (``'mask'``: NaN).
+
+        Error propagation (c = transmission measure, p = QR pivot ratio):
+
+        * c itself: the 3-PRS rod cosine sqrt(1 - s3x^2 - s3y^2) is a square root
+          of a difference of O(1) terms, each rounded by ~eps: relative error
+          eps / (2 c^2).  Everything that divides by c inherits eps / c^2 times the
+          power of c it contains: J_a and q_a_dot (1/c), limb rates J_i^-1, H and
+          q_a_ddot (up to 1/c^3): k eps / c^2 with k <= ~3; at the default
+          singularity_tol = 1e-4 that is <= ~1e-8.
+        * Inverting J (J^+ from QR, forward quantities and limb rates): relative
+          error eps cond(J) on top, cond(J) >= 1/p.
+        * Accelerations through J^+, A = J^+ (q_ddot + q_dot^T H q_dot): for a
+          motion of the platform the right-hand side grows like 1/c^3 while A
+          stays O(1); J^+ cancels it, and the relative error eps / c^2 of the big
+          entries is amplified by that ratio: measured growth c^-3.6 to c^-4,
+          1e-6 reached at p ~ 2e-4 on the 3-PRS (8% at 1.8e-4 with other rates).
+          No power of c or p alone bounds it: it depends on the rates.
+        * Rates so large that their products cancel (z_dot = 1e16: the exact
+          q_a_ddot is z_ddot, but each product th_j th_k carries ~eps th^2):
+          absolute error ~ eps V^2 / L at any pose.
+
+        Estimate: the dominant rounding errors are those of O(1) geometric
+        intermediates, equivalent to relative perturbations of the data of a
+        few eps.  So the sample is evaluated again with its data perturbed by
+        ``_PERTURBATION`` (2 eps) in two sign patterns -- lengths of the
+        geometry, length coordinates and all rates; angles are left alone,
+        their sin/cos being exact to an ulp after libm's reduction -- and the
+        estimate is ``_SAFETY`` (2, or 8 through J^+, whose QR adds its own
+        rounding times cond(J)) times the largest change of the output.  The
+        change also contains both evaluations' own rounding noise, which is
+        what exposes cancelling rates (whose exact result does not move).
+        The estimate is computed where it can matter: min(c, p) <
+        ``_SCREEN`` (1e-2), or an output smaller than 1e7 eps times the batch's
+        input scale (V/L + V + V^2/L + A, V the largest rate and A the largest
+        acceleration input, angular ones times the length L, in SI units) --
+        elsewhere the measured errors are below 1e-10.  Verified against 100-digit mpmath in
+        tests/test_singular_accuracy.py (figures there).
+        """
+        n = len(valid)
+        if n == 0 or not valid.any():
+            return valid
+        ports = [o for o in out if o not in _DIAGNOSTICS]
+        near = np.zeros(n, dtype=bool)
+        for m_name in ("min_transmission", "pivot_ratio"):
+            if m_name in out and out[m_name].min() < _SCREEN:  # (whole-array reductions: cheap)
+                near |= out[m_name][:, 0] < _SCREEN
+        L = dict(zip(self.parameters, geometry, strict=True))[self.spec.length]
+        angle = np.array([c.unit == "rad" for c in self.spec.pose.coordinates])
+        v = a = 0.0  # the largest rate [m/s] and acceleration input [m/s^2] of the batch
+        for key in ("g_dot", "q_a_dot", "g_ddot", "q_a_ddot"):
+            if key in flat and flat[key].size:
+                x = flat[key]
+                big = max(float(x.max()), -float(x.min())) * max(L, 1.0)
+                if key.endswith("ddot"):
+                    a = max(a, big)
+                else:
+                    v = max(v, big)
+        threshold = 1e7 * _EPS * (v + v / L + v * v / L + a) - ACCURACY_ATOL
+        if threshold > 0:  # an output smaller than that may be cancellation noise
+            for o in ports:
+                arr = out[o].reshape(n, -1)
+                with np.errstate(invalid="ignore"):
+                    # |y| >= |y_0|: only samples with a small first entry can be small (one strided pass)
+                    cand = np.flatnonzero(~(np.abs(arr[:, 0]) >= threshold))
+                    if len(cand):
+                        near[cand] |= ~(np.linalg.norm(arr[cand], axis=1) >= threshold)
+        idx = np.flatnonzero(near & valid)
+        if len(idx) == 0:
+            return valid
+        estimate = {o: np.zeros(len(idx)) for o in ports}
+        for pattern in (0, 1):
+            geo, pert, k = list(geometry), {}, 0
+            for j in range(len(geo)):
+                geo[j] *= 1 + _PERTURBATION * _sign(pattern, k)
+                k += 1
+            for key, arr in flat.items():
+                x = arr[idx].copy()
+                for j in range(x.shape[1]):
+                    if not (key == "g" and angle[j]):
+                        x[:, j] *= 1 + _PERTURBATION * _sign(pattern, k)
+                    k += 1
+                pert[key] = np.ascontiguousarray(x)
+            with np.errstate(all="ignore"):
+                other = ev.evaluate(name, pert, tuple(geo), len(idx), backend, self.key)
+                for o in ports:
+                    d = np.linalg.norm((other[o] - out[o][idx]).reshape(len(idx), -1), axis=1)
+                    estimate[o] = np.maximum(estimate[o], np.where(np.isnan(d), np.inf, d))
+        norms = {o: np.zeros(n) for o in ports}
+        for o in ports:
+            norms[o][idx] = np.linalg.norm(out[o][idx].reshape(len(idx), -1), axis=1)
+        bad = np.zeros(n, dtype=bool)
+        first = {}  # port -> (sample, estimate, size) at its first failing sample
+        for o in ports:
+            y = norms[o][idx]
+            e = _SAFETY["through_J_pinv" if "pivot_ratio" in out else "explicit"] * estimate[o]
+            b = ~(e <= ACCURACY_RTOL * y + ACCURACY_ATOL)
+            if b.any():
+                j = int(np.flatnonzero(b)[0])
+                first[o] = (int(idx[j]), e[j], y[j])
+                bad[idx[b]] = True
+        if first and errors == "raise":
+            o, (k, e, y) = min(first.items(), key=lambda item: item[1][0])
+            measures = ", ".join(f"{m_name.replace('min_', '').replace('_', ' ')} {out[m_name][k, 0]:.3g}"
+                                 for m_name in ("min_transmission", "pivot_ratio") if m_name in out)
+            raise SingularConfigurationError(
+                f"{func}: {o} cannot be computed to {ACCURACY_RTOL:g} relative in double precision at "
+                f"{self._sample(batch, k)}: estimated error {e:.3g} against its size {y:.3g}"
+                + (f" ({measures})" if measures else "")
+                + "; too close to a singularity, or rates so large that their products cancel",
+                samples=np.flatnonzero(bad),
+            )
+        return valid & ~bad
+
     def _run(self, func, name, named, geometry, backend, errors, tol, checks):
         self._options(func, backend, errors, tol)
         geo = self._geometry(func, geometry)
@@ -380,6 +544,8 @@ class Mechanism:
         n = math.prod(batch)
         out = ev.evaluate(name, flat, geo, n, backend, self.key)
         valid = self._validity(func, out, flat, batch, geo, tol, checks, errors)
+        if "transmission" in checks:  # everything that divides by a transmission or inverts J
+            valid = self._accuracy(func, name, out, flat, batch, geo, backend, valid, errors)
         shaped = {}
         for o, arr in out.items():
             if o in _DIAGNOSTICS:
@@ -640,8 +806,10 @@ class Mechanism:
                 break
             idx = np.flatnonzero(active)
             out = ev.evaluate("actuator_jacobian", {"g": g[idx]}, geo, len(idx), "numpy", self.key)
+            # an unreachable guess has a NaN J_q (LAPACK's SVD fails on it): no step, so it stalls
+            J_q = np.where(np.isfinite(out["J_q"]).all(axis=(1, 2))[:, None, None], out["J_q"], 0.0)
             with np.errstate(invalid="ignore", over="ignore"):
-                step = -np.einsum("nij,nj->ni", np.linalg.pinv(out["J_q"]), np.where(np.isfinite(res[idx]), res[idx], 0))
+                step = -np.einsum("nij,nj->ni", np.linalg.pinv(J_q), np.where(np.isfinite(res[idx]), res[idx], 0))
             r0 = err[idx]
             alpha = np.ones(len(idx))
             for _ in range(30):  # backtracking: accept the first alpha that reduces the residual
@@ -721,6 +889,14 @@ class Mechanism:
             ``acceleration`` (v_dot; w_dot) of the platform at O' (..., 6).
             With ``errors='mask'``: ``Masked(ForwardMotion, valid)``, invalid
             where Newton did not converge or the pose is singular.
+
+        Raises
+        ------
+        SingularConfigurationError
+            Also where q determines the pose too loosely for the accuracy
+            contract: Newton's next step (rounding-level residual times
+            cond(J_q)) would move g, twist or accelerator by more than 1e-6
+            relative (see ``_pose_error``).
         """
         self._options("forward_motion", backend, errors, singularity_tol)
         home = dict(self.spec.pose.home)
@@ -733,6 +909,7 @@ class Mechanism:
         if errors == "raise":
             twist = self.forward_velocity(fk, flat["q_a_dot"], **kw)
             A = self.forward_acceleration(fk, flat["q_a_dot"], flat["q_a_ddot"], **kw)
+            self._pose_error(fk, flat, twist, A, np.ones(len(fk), dtype=bool), batch, kw, "raise")
             out = ForwardMotion(fk, twist, A, _acceleration(twist, A))
             return ForwardMotion(*(x.reshape(batch + x.shape[1:]) for x in out))
         # evaluate where Newton failed at the guess instead, then mask those samples
@@ -740,9 +917,47 @@ class Mechanism:
         twist = self.forward_velocity(g, flat["q_a_dot"], **kw)
         A = self.forward_acceleration(g, flat["q_a_dot"], flat["q_a_ddot"], **kw)
         valid = fk.valid & twist.valid & A.valid
+        valid = self._pose_error(g, flat, twist.value, A.value, valid, batch, kw, "mask")
         out = ForwardMotion(g, twist.value, A.value, _acceleration(twist.value, A.value))
         out = ForwardMotion(*(np.where(valid[:, None], x, np.nan).reshape(batch + x.shape[1:]) for x in out))
         return Masked(out, valid.reshape(batch))
+
+    def _pose_error(self, g, flat, twist, A, valid, batch, kw, errors):
+        """Accuracy of :meth:`forward_motion` beyond the evaluators' own: the pose g
+        from Newton's method is off by about its next step ``dg = -J_q^+ (q(g) - q*)``
+        (rounding-level residual times cond(J_q), large near a singularity); g,
+        twist and accelerator must stay within the accuracy contract when g moves
+        by dg (estimate: twice the change).  Returns the valid samples."""
+        idx = np.flatnonzero(valid)
+        if len(idx) == 0:
+            return valid
+        geo = self._geometry("forward_motion", kw["geometry"])
+        gi = g[idx]
+        qi = ev.evaluate("inverse_kinematics", {"g": gi}, geo, len(idx), "numpy", self.key)["q"]
+        J_q = ev.evaluate("actuator_jacobian", {"g": gi}, geo, len(idx), "numpy", self.key)["J_q"]
+        with np.errstate(all="ignore"):
+            dg = -np.einsum("nij,nj->ni", np.linalg.pinv(J_q), qi - flat["q"][idx])
+        mask = dict(kw, errors="mask")
+        tw2 = self.forward_velocity(gi + dg, flat["q_a_dot"][idx], **mask)
+        A2 = self.forward_acceleration(gi + dg, flat["q_a_dot"][idx], flat["q_a_ddot"][idx], **mask)
+        bad = ~(tw2.valid & A2.valid)
+        what = np.full(len(idx), "", dtype=object)
+        for label, y, change in (("g", gi, dg), ("twist", twist[idx], tw2.value - twist[idx]),
+                                 ("accelerator", A[idx], A2.value - A[idx])):
+            e = 2 * np.linalg.norm(change, axis=1)
+            b = ~(e <= ACCURACY_RTOL * np.linalg.norm(y, axis=1) + ACCURACY_ATOL)
+            what[b & (what == "")] = label
+            bad |= b
+        if bad.any() and errors == "raise":
+            j = int(np.flatnonzero(bad)[0])
+            raise SingularConfigurationError(
+                f"forward_motion: the pose is determined by q only to {np.linalg.norm(dg[j]):.3g} at "
+                f"{self._sample(batch, int(idx[j]))} (Newton's next step; J_q is ill-conditioned there), so "
+                f"{what[j] or 'the motion'} cannot be computed to {ACCURACY_RTOL:g} relative",
+                samples=idx[bad])
+        out = valid.copy()
+        out[idx[bad]] = False
+        return out
 
     def manipulator(self, g, *, geometry=None):
         """The same mechanism in the generic engine (:class:`parakin.parallel.ParallelManipulator`),
