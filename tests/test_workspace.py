@@ -142,6 +142,11 @@ def test_constraint_singularity_against_svd_of_J():
     assert (inv_cond[::3] < 1e-10).all() and (inv_cond[1::3] > 10 * TOL).all() and (inv_cond[2::3] > 10 * TOL).all()
     assert (m["transmission"] > 0.3).all()  # the rods transmit well there
     assert (m["limb"][::3] == 0).all()
+    # with singularity_tol = 0 the pivot ratio test passes, but the twists cannot be computed to
+    # the accuracy contract of forward_velocity there: still singular (by the smaller measure), never overflow
+    zero = ws.workspace_map("prs3", g[::3], quantities=ws.CAPABILITY, singularity_tol=0.0)
+    assert zero["status"].tolist() == [ws.CONSTRAINT_SINGULARITY] * 2
+    assert np.isnan(zero["speed_rotation"]).all()
     # the condition number is the SVD's (exact, not a bound)
     np.testing.assert_allclose(1 / m["condition"][1::3], inv_cond[1::3], rtol=1e-10)
     np.testing.assert_allclose(1 / m["condition"][2::3], inv_cond[2::3], rtol=1e-10)

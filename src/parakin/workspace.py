@@ -17,7 +17,10 @@ code      name                      meaning (``limb``: the limb that decides, 1-
 ========  ========================  =====================================================
 
 Checks run in the order overflow/unreachable, actuation, constraint; the
-first that fails decides.  Joint limits (issue 14) do not exist yet: they
+first that fails decides.  A pose whose twists
+:meth:`~parakin.mechanism.Mechanism.forward_velocity` cannot compute to its
+accuracy contract (1e-6 relative, only close to a singularity) counts as
+singular, of the kind of its smaller measure.  Joint limits (issue 14) do not exist yet: they
 will be code 5 (``joint at limit``, between unreachable and the
 singularities, with the joint in a ``joint`` array beside ``limb``), and
 their margins a quantity; nothing else changes.  ``limbs`` is a bit mask of
@@ -407,7 +410,7 @@ def _capability_rows(K, f, L, fast=True):
         P = np.swapaxes(vh[sel, int(r):, :], 1, 2)  # (m, f, k)
         if k > 0:
             B = Kv[idx] @ P  # (m, 3, k)
-            Bp = np.linalg.solve(np.swapaxes(B, 1, 2) @ B, np.swapaxes(B, 1, 2))  # B^+ (m, k, 3)
+            Bp = np.linalg.pinv(B)  # (m, k, 3); pinv, not the normal equations: never a LinAlgError
             rows_t[idx] = np.linalg.norm(P @ Bp, axis=2)
             M1 = np.swapaxes(B, 1, 2) @ Kv[idx]  # (m, k, f): X_1 = null(B^T K_v)
             _, _, vh1 = np.linalg.svd(M1, full_matrices=True)
@@ -416,7 +419,7 @@ def _capability_rows(K, f, L, fast=True):
             Q = np.broadcast_to(np.eye(f), (len(idx), f, f))
         if f - k > 0:
             C = Kw[idx] @ Q  # (m, 3, f - k)
-            Cp = np.linalg.solve(np.swapaxes(C, 1, 2) @ C, np.swapaxes(C, 1, 2))
+            Cp = np.linalg.pinv(C)
             rows_r[idx] = np.linalg.norm(Q @ Cp, axis=2)
     return rows_t, rows_r
 
@@ -555,14 +558,26 @@ def _evaluate_block(mech, g, params, backend, quantities, tol, rate, accel, leng
                                         errors="mask", singularity_tol=tol)
             K = np.swapaxes(np.nan_to_num(res.value), 1, 2)  # (m, 6, f): column j = twist per unit rate j
             finite = res.valid.all(axis=1) & np.isfinite(res.value).all(axis=(1, 2))
-            status[ok[~finite]] = OVERFLOW
-            rows_t, rows_r = _capability_rows(K, mech.f, length)
+            if not finite.all():
+                # refused by the accuracy contract (a near-singular J: singular by its smaller measure)
+                # or not finite (overflow)
+                bad = ok[~finite]
+                raw = np.stack([ev.evaluate("forward_velocity", {"g": g[bad], "q_a_dot": np.tile(e, (len(bad), 1))},
+                                            geo, len(bad), backend, mech.key)["twist"] for e in np.eye(mech.f)], 1)
+                over = ~np.isfinite(raw).all(axis=(1, 2))
+                status[bad[over]] = OVERFLOW
+                sing = bad[~over]
+                by_limb = tr[sing].min(axis=1) < pivot[sing]
+                status[sing] = np.where(by_limb, ACTUATION_SINGULARITY, CONSTRAINT_SINGULARITY)
+                limb[sing[by_limb]] = np.argmin(tr[sing[by_limb]], axis=1) + 1
+                mask[sing[by_limb]] = (1 << (limb[sing[by_limb]].astype(np.uint32) - 1)).astype(np.uint32)
+            rows_t, rows_r = _capability_rows(K[finite], mech.f, length)
             figures = {"speed_translation": (rows_t, rate), "speed_rotation": (rows_r, rate),
                        "acceleration_translation": (rows_t, accel), "acceleration_rotation": (rows_r, accel)}
             for q in cap:
                 rows, lim = figures[q]
                 v = np.full(n, np.nan)
-                v[ok] = np.where(finite, _worst(rows, lim), np.nan)
+                v[ok[finite]] = _worst(rows, lim)
                 out[q] = v
         valid = status == REACHABLE
         for q in quantities:  # a non-finite quantity at a regular pose is overflow (never returned silently)
