@@ -464,6 +464,8 @@ def test_dask_local_cluster_identical_to_in_process():
     for k in sweep_local:
         np.testing.assert_array_equal(sweep[k], sweep_local[k])
     assert np.isin(local["status"], [0, 1, 2, 3]).all() and (local["status"] == 1).any()
+    with pytest.raises(ValueError, match="NaN"):  # checked in the block, as in process
+        ws.workspace_map("prs3", da.from_array(np.array([[0.0, np.nan, 0.6]])))
 
 
 # -- command line ---------------------------------------------------------------------------------

@@ -599,6 +599,7 @@ _INT_FIELDS = {"status": np.int8, "limb": np.int8, "limbs": np.uint32}
 def _dask_block(g, key, geometry, backend, quantities, tol, rate, accel, length):
     """One dask block: the block's fields packed as float64 columns (exact for the integer fields)."""
     mech = get(key)
+    g = as_real_array(g, "grid", "workspace_map", f"(n, {len(mech.coordinates)})")  # NaN/inf refused here too
     out = _evaluate_block(mech, np.ascontiguousarray(g, dtype=float), mech.geometry(**geometry), backend,
                           quantities, tol, rate, accel, length)
     return np.stack([out[k].astype(float) for k in (*_INT_FIELDS, *quantities)], axis=1)
