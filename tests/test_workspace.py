@@ -333,6 +333,18 @@ def test_grid_forms_and_chunk_independence():
         np.testing.assert_array_equal(d[k], m[k])
 
 
+def test_results_do_not_depend_on_chunk_boundaries():
+    """Bit for bit, also for chunks that are multiples of the kernels' vector width (the C
+    loops' epilogue rounds the last samples of a call differently unless padded)."""
+    rng = np.random.default_rng(4)
+    g = rng.uniform(*WIDE, (4096, 3))
+    ref = ws.workspace_map("prs3", g, chunk=4096)
+    for chunk in (1024, 333, 64):
+        other = ws.workspace_map("prs3", g, chunk=chunk)
+        for k in ref:
+            np.testing.assert_array_equal(other[k], ref[k], err_msg=f"{k}, chunk {chunk}")
+
+
 @pytest.mark.parametrize("backend", ["numpy", "casadi"])
 def test_backends_agree(backend):
     rng = np.random.default_rng(2)

@@ -63,9 +63,9 @@ Force capability (issue 13, inverse dynamics) is not part of this module yet.
 
 Scale
 -----
-Samples are evaluated in chunks (``chunk``), each padded to a multiple of 64
-so that the vectorized C kernels compute every sample the same way wherever
-it falls: results do not depend on the chunking.  A ``dask.array`` grid
+Samples are evaluated in chunks (``chunk``), each padded at both ends so that
+the vectorized C kernels compute every sample the same way wherever it
+falls: results do not depend on the chunking.  A ``dask.array`` grid
 ``(n, n_g)`` is mapped block by block (``map_blocks``) and computed with the
 active dask scheduler (a ``dask.distributed`` cluster if a Client is
 active), with results identical to the in-process run; install the
@@ -132,7 +132,7 @@ QUANTITIES = {
 KINEMATIC = ("condition", "transmission", "pivot_ratio")
 CAPABILITY = ("speed_translation", "speed_rotation", "acceleration_translation", "acceleration_rotation")
 DEFAULT_CHUNK = 65536  # poses per chunk: a 6x6 J per pose is 19 MB of temporaries
-_PAD = 64  # chunk lengths are padded to this multiple (the C kernels' vector loops cover every sample)
+_PAD = 64  # chunks are padded by this many rows at both ends, to a multiple of it (see _padded)
 # rank decision of K_w (is a direction of actuator rates rotation-free?): relative to the
 # largest singular value of the length-scaled K; the built-ins' zero singular value is ~1e-16
 _RANK_RTOL = 1e-9
@@ -500,9 +500,9 @@ def _worst(rows, limits):
 def _evaluate_block(mech, g, params, backend, quantities, tol, rate, accel, length):
     """Status and quantities of samples g (n, n_g): dict of (n,) arrays."""
     n0 = len(g)
-    pad = -n0 % _PAD
-    if pad:
-        g = np.concatenate([g, np.repeat(g[-1:], pad, axis=0)]) if n0 else np.zeros((pad, g.shape[1]))
+    if n0 == 0:
+        return {**{k: np.empty(0, dtype=t) for k, t in _INT_FIELDS.items()}, **{q: np.empty(0) for q in quantities}}
+    g, front = _padded(g)
     n = len(g)
     geo = params.as_tuple()
     spec = mech.spec
@@ -554,8 +554,10 @@ def _evaluate_block(mech, g, params, backend, quantities, tol, rate, accel, leng
         cap = [q for q in quantities if q in CAPABILITY]
         if cap:
             ok = np.flatnonzero(status == REACHABLE)
-            res = mech.forward_velocity(g[ok, None, :], np.eye(mech.f), geometry=params, backend=backend,
+            gk, fk = _padded(g[ok]) if len(ok) else (g[ok], 0)
+            res = mech.forward_velocity(gk[:, None, :], np.eye(mech.f), geometry=params, backend=backend,
                                         errors="mask", singularity_tol=tol)
+            res = type(res)(res.value[fk:fk + len(ok)], res.valid[fk:fk + len(ok)])
             K = np.swapaxes(np.nan_to_num(res.value), 1, 2)  # (m, 6, f): column j = twist per unit rate j
             finite = res.valid.all(axis=1) & np.isfinite(res.value).all(axis=(1, 2))
             if not finite.all():
@@ -590,7 +592,18 @@ def _evaluate_block(mech, g, params, backend, quantities, tol, rate, accel, leng
         limb[(status == OVERFLOW) | (status == CONSTRAINT_SINGULARITY)] = 0
         mask[(status == OVERFLOW) | (status == CONSTRAINT_SINGULARITY)] = 0
     res = {"status": status, "limb": limb, "limbs": mask, **out}
-    return {k: v[:n0] for k, v in res.items()}
+    return {k: v[front:front + n0] for k, v in res.items()}
+
+
+def _padded(g):
+    """``(g', front)``: g with ``_PAD`` copies of its first row in front and at least ``_PAD``
+    copies of its last row behind, the length a multiple of ``_PAD``.  The C kernels compute
+    the last samples of a call in their loops' epilogue, which can round differently (by an
+    ulp: measured on the diagnostics); padded, every sample is computed the same way
+    wherever it falls, so results do not depend on chunks or dask blocks."""
+    n = len(g)
+    back = _PAD + (-(n + 2 * _PAD) % _PAD)
+    return np.concatenate([np.repeat(g[:1], _PAD, axis=0), g, np.repeat(g[-1:], back, axis=0)]), _PAD
 
 
 _INT_FIELDS = {"status": np.int8, "limb": np.int8, "limbs": np.uint32}
