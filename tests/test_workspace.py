@@ -580,3 +580,88 @@ def test_readme_workspace_figures_are_current():
             f"condition number < 10 and {100 * wide['condition_below']['100.0']:.2f}% < 100 (median {p['50']:.4g}, "
             f"90% {p['90']:.4g}, 99% {p['99']:.4g})")
     assert text in readme, text
+
+
+# -- force capability -----------------------------------------------------------------------------
+def _force_brute_force(kind, g, limits, wrench, n_phi=4000):
+    """The force figures at pose g by direct inverse dynamics along sampled directions of
+    platform acceleration from rest (directions from AD of the closed-form pose: at rest
+    v_dot = J_v g_ddot, w_dot = J_w g_ddot), no K, no dq/dg, no joint-space inertia."""
+    mech = get(kind)
+    maps = _pose_casadi(kind)
+    Jv, Jw = (np.array(x) for x in maps(g))
+    F0 = mech.inverse_dynamics(g, np.zeros(3), np.zeros(3), wrench=wrench).force
+
+    def dF(gdd):  # force change for accelerations gdd (k, 3) at rest, checked linear along each
+        F1 = mech.inverse_dynamics(np.broadcast_to(g, gdd.shape), np.zeros(3), gdd, wrench=wrench).force - F0
+        F2 = mech.inverse_dynamics(np.broadcast_to(g, gdd.shape), np.zeros(3), 2 * gdd, wrench=wrench).force - F0
+        np.testing.assert_allclose(F2, 2 * F1, rtol=1e-9, atol=1e-9 * np.abs(F1).max())
+        return F1
+
+    def largest(d):  # (k, f) force changes per unit acceleration: the largest s for +-u, then the worst u
+        with np.errstate(divide="ignore"):
+            s = np.where(d > 0, (limits - F0) / np.abs(d), np.where(d < 0, (limits + F0) / np.abs(d), np.inf))
+            s_neg = np.where(d > 0, (limits + F0) / np.abs(d), np.where(d < 0, (limits - F0) / np.abs(d), np.inf))
+        return min(s.min(axis=1).min(), s_neg.min(axis=1).min())
+
+    _, sv, vh = np.linalg.svd(Jw)
+    g0 = vh[-1] / np.linalg.norm(Jv @ vh[-1])
+    out = {"force_hold": np.abs(F0).max(), "force_acceleration_translation": largest(dF(g0[None]))}
+    _, _, vh = np.linalg.svd(((Jv @ g0) @ Jv)[None, :])
+    basis = vh[1:].T
+    _, Rq = np.linalg.qr(Jw @ basis)
+    basis = basis @ np.linalg.inv(Rq)  # |J_w basis u| = |u|
+    phi = np.linspace(0, np.pi, n_phi, endpoint=False)
+    gdd = (basis @ np.stack([np.cos(phi), np.sin(phi)])).T
+    out["force_acceleration_rotation"] = largest(dF(gdd))
+    return out
+
+
+@pytest.mark.parametrize("kind", ["prs3", "tricept"])
+def test_force_capability_against_direct_inverse_dynamics(kind):
+    """Sampling bound: 4000 directions of a half circle, both signs each; each force change
+    is |M_i| cos(phi - phi_i), so the nearest sample misses the peak by at most
+    (pi/8000)^2/2 = 8e-8 relative.  Hence 1e-6."""
+    mech = get(kind)
+    rng = np.random.default_rng(8)
+    lo = np.array([lo for _, lo, _ in mech.spec.workspace])
+    hi = np.array([hi for _, _, hi in mech.spec.workspace])
+    if kind == "prs3":
+        lo[1] = 0.05
+    g = rng.uniform(lo, hi, (2, 3))
+    limits = np.array([3000.0, 2500.0, 4000.0])
+    wrench = np.array([120.0, -60.0, 250.0, 6.0, 4.0, -3.0])
+    m = ws.workspace_map(kind, g, quantities=ws.FORCE, force_limits=limits, wrench=wrench)
+    assert (m["status"] == 0).all()
+    for k in range(len(g)):
+        ref = _force_brute_force(kind, g[k], limits, wrench)
+        assert m["force_hold"][k] == pytest.approx(ref["force_hold"], rel=1e-12)
+        for q in ("force_acceleration_translation", "force_acceleration_rotation"):
+            assert m[q][k] == pytest.approx(ref[q], rel=1e-6), (kind, k, q)
+    assert m.attrs["force_limits"] == limits.tolist() and m.attrs["wrench"] == wrench.tolist()
+
+
+def test_force_capability_edge_cases():
+    g = np.array([[0.3, 0.4, 0.6], [0.3, 0.0, 0.6]])  # theta = 0: dq/dg singular (coordinates)
+    m = ws.workspace_map("prs3", g, quantities=ws.FORCE, force_limits=1e4)
+    assert np.isfinite([m[q][0] for q in ws.FORCE]).all()
+    assert m["status"][1] == ws.REACHABLE and all(np.isnan(m[q][1]) for q in ws.FORCE)
+    weak = ws.workspace_map("prs3", g[:1], quantities=ws.FORCE, force_limits=m["force_hold"][0] * 0.999)
+    assert weak["force_acceleration_translation"][0] == 0.0  # an actuator cannot even hold the load
+    with pytest.raises(ValueError, match="need force_limits"):
+        ws.workspace_map("prs3", g, quantities=("force_acceleration_rotation",))
+    with pytest.raises(ValueError, match=r"wrench must have shape \(6,\)"):
+        ws.workspace_map("prs3", g, quantities=("force_hold",), wrench=[1.0, 2.0])
+
+
+def test_cli_workspace_force_limit(tmp_path):
+    from parakin.cli import main
+
+    out = tmp_path / "f"
+    assert main(["workspace", "--out", str(out), "--resolution", "3", "--no-plots", "--force-limit", "3000"]) == 0
+    m = ws.load(out / "workspace.npz")
+    ref = ws.workspace_map("prs3", resolution=3, quantities=ws.FORCE, force_limits=3000.0)
+    for q in ws.FORCE:
+        np.testing.assert_array_equal(m[q], ref[q])
+    assert "force limits: 3000 N, 3000 N, 3000 N" in (out / "summary.txt").read_text()
+    assert main(["workspace", "--out", str(out), "--resolution", "2", "--no-plots", "--force-limit", "1,2"]) == 2

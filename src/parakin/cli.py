@@ -225,12 +225,15 @@ singularity (a limb's transmission <= 1e-4), 3 constraint singularity (J
 rank-deficient, every limb transmitting), 4 overflow.  Capability: the
 largest platform speed (and acceleration from rest) in every direction that
 the actuator limits allow, for translation at zero rotation and for rotation
-(see parakin.workspace).  Joint limits and force capability are not part of
-the map yet.
+(see parakin.workspace); with --force-limit also the accelerations the
+actuator forces allow while they hold the platform's weight (force_hold: the
+largest holding force).  Joint limits are not part of the map yet.
 """
 WORKSPACE_OUTPUTS = ("workspace.npz", "slices_condition.png", "slices_transmission.png", "slices_pivot_ratio.png",
                      "slices_speed_translation.png", "slices_speed_rotation.png",
-                     "slices_acceleration_translation.png", "slices_acceleration_rotation.png")
+                     "slices_acceleration_translation.png", "slices_acceleration_rotation.png",
+                     "slices_force_hold.png", "slices_force_acceleration_translation.png",
+                     "slices_force_acceleration_rotation.png")
 COND_WARN = 100.0  # simulate warns when the path's condition number exceeds this
 
 
@@ -277,6 +280,9 @@ def _workspace_parser(sub):
                    help="actuator rate limits, one for all or one each (per s; default 1)")
     w.add_argument("--acceleration-limit", type=_values("acceleration-limit"), metavar="C|C1,C2,...",
                    help="actuator acceleration limits (per s^2; default 1)")
+    w.add_argument("--force-limit", type=_values("force-limit"), metavar="F|F1,F2,...",
+                   help="actuator force limits [N] (one for all or one each): adds the force-limited "
+                        "accelerations with the platform's weight held")
     w.add_argument("--backend", choices=list(ev.BACKENDS), default="c", help="evaluator backend (default c)")
     w.add_argument("--no-plots", action="store_true", help="skip the PNG heat maps")
 
@@ -670,9 +676,18 @@ def workspace(args) -> int:
     res = args.resolution
     if len(res) not in (1, len(names)):
         raise UsageError(f"--resolution needs one count or {len(names)} ({', '.join(names)}), got {len(res)}")
-    quantities = tuple(args.quantity) if args.quantity else tuple(wsm.QUANTITIES)
+    if args.quantity:
+        quantities = tuple(args.quantity)
+    else:  # everything this mechanism and these options allow
+        quantities = wsm.KINEMATIC + wsm.CAPABILITY + (("force_hold",) if mech.spec.bodies else ())
+        if args.force_limit is not None and mech.spec.bodies:
+            quantities += wsm.FORCE[1:]
+    if args.force_limit is not None and (len(args.force_limit) not in (1, mech.f) or min(args.force_limit) <= 0):
+        raise UsageError(f"--force-limit needs one positive value or {mech.f} (one per actuator), got "
+                         f"{args.force_limit}")
     kw = dict(quantities=quantities, geometry=geometry, rate_limits=limits(args.rate_limit, "rate-limit"),
-              acceleration_limits=limits(args.acceleration_limit, "acceleration-limit"), backend=args.backend)
+              acceleration_limits=limits(args.acceleration_limit, "acceleration-limit"), backend=args.backend,
+              force_limits=None if args.force_limit is None else np.broadcast_to(args.force_limit, (mech.f,)))
     box = {}
     for name, (lo, hi) in args.range:
         if name not in names:

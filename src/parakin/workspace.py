@@ -59,7 +59,20 @@ and the worst direction of a subspace S of unit twists gives
 
 An empty subspace (no translation without rotation, or no rotation at all)
 gives 0.  The figures are computed where the status is 0 (NaN elsewhere).
-Force capability (issue 13, inverse dynamics) is not part of this module yet.
+
+* Forces (:meth:`~parakin.mechanism.Mechanism.inverse_dynamics`): at rest the
+  actuator forces are affine in the accelerations, ``F = F_0 + Psi q_ddot``
+  with ``F_0`` the forces that hold the pose against gravity and the tool
+  ``wrench`` (``force_hold = max_i |F_0,i|``) and ``Psi = M_g (dq/dg)^-1`` the
+  joint-space inertia (``M_g = dF/dg_ddot`` from the dynamics without
+  gravity).  A unit acceleration u of a subspace needs ``q_ddot = R u``
+  (``R = P B^+`` or ``Q C^+``, as above), so ``|F_0,i + s (Psi R u)_i| <= F_i``
+  for s up to ``(F_i - |F_0,i|) / |(Psi R u)_i|`` in the worse of ``+-u``;
+  the worst direction gives ``1 / max_i |(Psi R)_i|_2 / (F_i - |F_0,i|)``
+  (``force_acceleration_translation`` [m/s^2], ``..._rotation``
+  [rad/s^2]), 0 where some actuator cannot even hold the load.  NaN where
+  dq/dg is singular (a singularity of the coordinates, e.g. theta = 0 of the
+  3-PRS) or the dynamics misses its accuracy contract.
 
 Scale
 -----
@@ -128,9 +141,15 @@ QUANTITIES = {
                                            "rotation (acceleration limits)"),
     "acceleration_rotation": ("rad/s^2", "largest angular acceleration in every direction from rest "
                                          "(acceleration limits)"),
+    "force_hold": ("N", "largest actuator force holding the pose at rest against gravity and the tool wrench"),
+    "force_acceleration_translation": ("m/s^2", "largest acceleration of O' in every direction from rest, at "
+                                                "zero rotation, that the force limits allow with the load held"),
+    "force_acceleration_rotation": ("rad/s^2", "largest angular acceleration in every direction from rest that "
+                                               "the force limits allow with the load held"),
 }
 KINEMATIC = ("condition", "transmission", "pivot_ratio")
 CAPABILITY = ("speed_translation", "speed_rotation", "acceleration_translation", "acceleration_rotation")
+FORCE = ("force_hold", "force_acceleration_translation", "force_acceleration_rotation")  # need the dynamics
 DEFAULT_CHUNK = 65536  # poses per chunk: a 6x6 J per pose is 19 MB of temporaries
 _PAD = 64  # chunks are padded by this many rows at both ends, to a multiple of it (see _padded)
 # rank decision of K_w (is a direction of actuator rates rotation-free?): relative to the
@@ -380,27 +399,34 @@ def _quantities(quantities) -> tuple[str, ...]:
 
 
 # -- evaluation of one block ---------------------------------------------------------------
-def _capability_rows(K, f, L, fast=True):
+def _capability_rows(K, f, L, fast=True, W=None):
     """Row norms (n, f) of P B^+ (translation) and Q C^+ (rotation); see the module docstring.
 
     K : (n, 6, f), the feasible twists per unit actuator rate.  ``rank(K_w)``
     is decided against ``S = max(|K_v|_F, L |K_w|_F) / L``: singular values of
     K_w at most ``_RANK_RTOL * S`` count as zero.  For f = 3 with K_w clearly
     of rank 2 (every built-in mechanism) a closed form replaces the SVDs
-    (:func:`_rows_f3_rank2`); every other sample takes the general path."""
+    (:func:`_rows_f3_rank2`); every other sample takes the general path.
+
+    With ``W`` (n, f, f) also the row norms of ``W P B^+`` and ``W Q C^+``
+    (returned as a second pair): the actuator forces per unit acceleration when
+    W is the joint-space inertia."""
     n = K.shape[0]
     Kv, Kw = K[:, :3, :], K[:, 3:, :]
     rows_t = np.zeros((n, f))
     rows_r = np.zeros((n, f))
+    w_t = np.zeros((n, f)) if W is not None else None
+    w_r = np.zeros((n, f)) if W is not None else None
     S = np.maximum(np.sqrt(np.einsum("nij,nij->n", Kv, Kv)), L * np.sqrt(np.einsum("nij,nij->n", Kw, Kw))) / L
     todo = np.ones(n, dtype=bool)
     if fast and f == 3 and n:
         for s in range(0, n, _SUB):  # sub-chunks whose temporaries stay in the L2 cache
             sl = slice(s, s + _SUB)
-            todo[sl] &= ~_rows_f3_rank2(Kv[sl], Kw[sl], S[sl], rows_t[sl], rows_r[sl])
+            todo[sl] &= ~_rows_f3_rank2(Kv[sl], Kw[sl], S[sl], rows_t[sl], rows_r[sl],
+                                        *((W[sl], w_t[sl], w_r[sl]) if W is not None else ()))
     idx_all = np.flatnonzero(todo)
     if len(idx_all) == 0:
-        return rows_t, rows_r
+        return (rows_t, rows_r) if W is None else (rows_t, rows_r, w_t, w_r)
     _, sw, vh = np.linalg.svd(Kw[idx_all], full_matrices=True)  # vh (m, f, f); sw (m, min(3, f))
     rank = (sw > _RANK_RTOL * S[idx_all, None]).sum(axis=1)
     for r in np.unique(rank):
@@ -412,6 +438,8 @@ def _capability_rows(K, f, L, fast=True):
             B = Kv[idx] @ P  # (m, 3, k)
             Bp = np.linalg.pinv(B)  # (m, k, 3); pinv, not the normal equations: never a LinAlgError
             rows_t[idx] = np.linalg.norm(P @ Bp, axis=2)
+            if W is not None:
+                w_t[idx] = np.linalg.norm(W[idx] @ P @ Bp, axis=2)
             M1 = np.swapaxes(B, 1, 2) @ Kv[idx]  # (m, k, f): X_1 = null(B^T K_v)
             _, _, vh1 = np.linalg.svd(M1, full_matrices=True)
             Q = np.swapaxes(vh1[:, k:, :], 1, 2)  # (m, f, f - k)
@@ -421,10 +449,12 @@ def _capability_rows(K, f, L, fast=True):
             C = Kw[idx] @ Q  # (m, 3, f - k)
             Cp = np.linalg.pinv(C)
             rows_r[idx] = np.linalg.norm(Q @ Cp, axis=2)
-    return rows_t, rows_r
+            if W is not None:
+                w_r[idx] = np.linalg.norm(W[idx] @ Q @ Cp, axis=2)
+    return (rows_t, rows_r) if W is None else (rows_t, rows_r, w_t, w_r)
 
 
-def _rows_f3_rank2(Kv, Kw, S, rows_t, rows_r):
+def _rows_f3_rank2(Kv, Kw, S, rows_t, rows_r, W=None, w_t=None, w_r=None):
     """The f = 3, rank(K_w) = 2 case in closed form (no LAPACK call per sample).
 
     null(K_w) is spanned by the columns of adj(K_w) (K_w adj(K_w) = det I = 0,
@@ -460,6 +490,9 @@ def _rows_f3_rank2(Kv, Kw, S, rows_t, rows_r):
         B = np.einsum("ijn,jn->in", kv, p)
         Bn = np.sqrt(_dot(B, B))
         rows_t[ok] = (np.abs(p) / Bn).T
+        if W is not None:
+            w = np.ascontiguousarray(W[ok].transpose(1, 2, 0))  # (3, 3, m)
+            w_t[ok] = (np.abs(np.einsum("ijn,jn->in", w, p)) / Bn).T
         m1 = np.einsum("in,ijn->jn", B, kv)  # B^T K_v
         nh = m1 / np.sqrt(_dot(m1, m1))
         least = np.argmin(np.abs(nh), axis=0)  # cross with the axis least aligned with nh
@@ -476,6 +509,11 @@ def _rows_f3_rank2(Kv, Kw, S, rows_t, rows_r):
         gdet = g11 * g22 - g12 * g12
         rr = (g22 * q1 * q1 - 2 * g12 * q1 * q2 + g11 * q2 * q2) / gdet
         rows_r[ok] = np.sqrt(np.maximum(rr, 0.0)).T
+        if W is not None:  # the same with the rows of W Q in place of Q's
+            u1 = np.einsum("ijn,jn->in", w, q1)
+            u2 = np.einsum("ijn,jn->in", w, q2)
+            rr = (g22 * u1 * u1 - 2 * g12 * u1 * u2 + g11 * u2 * u2) / gdet
+            w_r[ok] = np.sqrt(np.maximum(rr, 0.0)).T
     return ok
 
 
@@ -489,15 +527,19 @@ def _dot(u, v):
 
 
 def _worst(rows, limits):
-    """1 / max_i rows_i / c_i; 0 for an empty subspace (all rows zero)."""
-    m = rows[:, 0] / limits[0]
-    for i in range(1, rows.shape[1]):
-        m = np.maximum(m, rows[:, i] / limits[i])
-    with np.errstate(divide="ignore"):
-        return np.where(m > 0, 1.0 / np.where(m > 0, m, 1.0), 0.0)
+    """1 / max_i rows_i / c_i; 0 for an empty subspace (all rows zero) or a limit <= 0.
+
+    ``limits``: (f,) or per sample (n, f)."""
+    limits = np.broadcast_to(limits, rows.shape)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        m = rows[:, 0] / limits[:, 0]
+        for i in range(1, rows.shape[1]):
+            m = np.maximum(m, rows[:, i] / limits[:, i])
+        out = np.where(m > 0, 1.0 / np.where(m > 0, m, 1.0), 0.0)
+    return np.where((limits > 0).all(axis=1), out, 0.0)
 
 
-def _evaluate_block(mech, g, params, backend, quantities, tol, rate, accel, length):
+def _evaluate_block(mech, g, params, backend, quantities, tol, rate, accel, length, dyn=None):
     """Status and quantities of samples g (n, n_g): dict of (n,) arrays."""
     n0 = len(g)
     if n0 == 0:
@@ -551,7 +593,7 @@ def _evaluate_block(mech, g, params, backend, quantities, tol, rate, accel, leng
             over = defined & ~c.valid
             status[over] = OVERFLOW
             out["condition"] = np.where(defined & c.valid, c.value, np.nan)
-        cap = [q for q in quantities if q in CAPABILITY]
+        cap = [q for q in quantities if q in CAPABILITY or q in FORCE]
         if cap:
             ok = np.flatnonzero(status == REACHABLE)
             gk, fk = _padded(g[ok]) if len(ok) else (g[ok], 0)
@@ -573,26 +615,69 @@ def _evaluate_block(mech, g, params, backend, quantities, tol, rate, accel, leng
                 status[sing] = np.where(by_limb, ACTUATION_SINGULARITY, CONSTRAINT_SINGULARITY)
                 limb[sing[by_limb]] = np.argmin(tr[sing[by_limb]], axis=1) + 1
                 mask[sing[by_limb]] = (1 << (limb[sing[by_limb]].astype(np.uint32) - 1)).astype(np.uint32)
-            rows_t, rows_r = _capability_rows(K[finite], mech.f, length)
+            good = ok[finite]
+            forces = [q for q in quantities if q in FORCE]
+            W = F0 = None
+            if forces:
+                W, F0 = _joint_space_inertia(mech, g[good], params, backend, tol, dyn)
+                usable = np.isfinite(W).all(axis=(1, 2)) & np.isfinite(F0).all(axis=1)
+                rows_t, rows_r, w_t, w_r = _capability_rows(K[finite], mech.f, length, W=np.where(
+                    usable[:, None, None], W, 0.0))
+            else:
+                rows_t, rows_r = _capability_rows(K[finite], mech.f, length)
             figures = {"speed_translation": (rows_t, rate), "speed_rotation": (rows_r, rate),
                        "acceleration_translation": (rows_t, accel), "acceleration_rotation": (rows_r, accel)}
+            if forces:
+                margin = dyn["force_limits"] - np.abs(np.where(usable[:, None], F0, 0.0))
+                figures["force_acceleration_translation"] = (w_t, margin)
+                figures["force_acceleration_rotation"] = (w_r, margin)
             for q in cap:
-                rows, lim = figures[q]
                 v = np.full(n, np.nan)
-                v[ok[finite]] = _worst(rows, lim)
+                if q == "force_hold":
+                    v[good] = np.where(usable, np.abs(F0).max(axis=1), np.nan)
+                else:
+                    rows, lim = figures[q]
+                    v[good] = _worst(rows, lim)
+                    if q in FORCE:
+                        v[good[~usable]] = np.nan
                 out[q] = v
         valid = status == REACHABLE
         for q in quantities:  # a non-finite quantity at a regular pose is overflow (never returned silently)
             if q in CAPABILITY:
                 over = valid & ~np.isfinite(out[q])
                 status[over] = OVERFLOW
-        for q in CAPABILITY:
+        for q in CAPABILITY + FORCE:
             if q in out:
                 out[q][status != REACHABLE] = np.nan
         limb[(status == OVERFLOW) | (status == CONSTRAINT_SINGULARITY)] = 0
         mask[(status == OVERFLOW) | (status == CONSTRAINT_SINGULARITY)] = 0
     res = {"status": status, "limb": limb, "limbs": mask, **out}
     return {k: v[front:front + n0] for k, v in res.items()}
+
+
+def _joint_space_inertia(mech, g, params, backend, tol, dyn):
+    """``(Psi, F_0)`` at rest: Psi (m, f, f) = M_g (dq/dg)^-1 and the holding forces F_0 (m, f);
+    NaN rows where they cannot be had (singular dq/dg, the dynamics' accuracy contract)."""
+    m, ng, f = len(g), len(mech.coordinates), mech.f
+    if m == 0:
+        return np.zeros((0, f, f)), np.zeros((0, f))
+    gp, front = _padded(g)
+    kw = dict(inertia=dyn["inertia"], geometry=params, backend=backend, errors="mask", singularity_tol=tol)
+    zeros = np.zeros(ng)
+    hold = mech.inverse_dynamics(gp, zeros, zeros, gravity=dyn["gravity"], wrench=dyn["wrench"], **kw)
+    F0 = np.where(hold.valid[:, None], hold.value.force, np.nan)[front:front + m]
+    inert = mech.inverse_dynamics(gp[:, None, :], zeros, np.eye(ng), gravity=np.zeros(3), **kw)
+    Mg = np.swapaxes(np.where(inert.valid[..., None], inert.value.force, np.nan), 1, 2)[front:front + m]  # (m, f, ng)
+    Jq = mech.actuator_jacobian(gp, geometry=params, backend=backend, errors="mask", singularity_tol=tol)
+    Jq = np.where(Jq.valid[:, None, None], Jq.value, np.nan)[front:front + m]  # (m, f, ng)
+    # dq/dg singular (a coordinate singularity, theta = 0 of the 3-PRS): no Psi there
+    with np.errstate(invalid="ignore"):
+        regular = np.abs(np.linalg.det(np.nan_to_num(Jq))) > 1e-12 * np.linalg.norm(np.nan_to_num(Jq), axis=(1, 2)) ** f
+    regular &= np.isfinite(Jq).all(axis=(1, 2)) & np.isfinite(Mg).all(axis=(1, 2))
+    Psi = np.full((m, f, f), np.nan)
+    if regular.any():
+        Psi[regular] = np.swapaxes(np.linalg.solve(np.swapaxes(Jq[regular], 1, 2), np.swapaxes(Mg[regular], 1, 2)), 1, 2)
+    return Psi, F0
 
 
 def _padded(g):
@@ -609,12 +694,12 @@ def _padded(g):
 _INT_FIELDS = {"status": np.int8, "limb": np.int8, "limbs": np.uint32}
 
 
-def _dask_block(g, key, geometry, backend, quantities, tol, rate, accel, length):
+def _dask_block(g, key, geometry, backend, quantities, tol, rate, accel, length, dyn=None):
     """One dask block: the block's fields packed as float64 columns (exact for the integer fields)."""
     mech = get(key)
     g = as_real_array(g, "grid", "workspace_map", f"(n, {len(mech.coordinates)})")  # NaN/inf refused here too
     out = _evaluate_block(mech, np.ascontiguousarray(g, dtype=float), mech.geometry(**geometry), backend,
-                          quantities, tol, rate, accel, length)
+                          quantities, tol, rate, accel, length, dyn)
     return np.stack([out[k].astype(float) for k in (*_INT_FIELDS, *quantities)], axis=1)
 
 
@@ -657,7 +742,7 @@ def _check_options(mech, backend, singularity_tol, chunk, length, params):
     return float(L)
 
 
-def _attrs(mech, params, quantities, backend, tol, rate, accel, L):
+def _attrs(mech, params, quantities, backend, tol, rate, accel, L, dyn=None):
     coords = mech.spec.pose.coordinates
     units = {"P": ("m/s", "m/s^2"), "R": ("rad/s", "rad/s^2")}
     act = [lb.actuated_type for lb in mech.spec.limbs if lb.actuated]
@@ -670,11 +755,36 @@ def _attrs(mech, params, quantities, backend, tol, rate, accel, L):
         "rate_limits": rate.tolist(), "acceleration_limits": accel.tolist(),
         "limit_units": [list(units.get(t, ("?", "?"))) for t in act],
         "status": {str(k): list(v) for k, v in STATUS.items()},
+        **({} if dyn is None else {
+            "force_limits": None if dyn["force_limits"] is None else dyn["force_limits"].tolist(),
+            "gravity": np.asarray(mech.spec.gravity if dyn["gravity"] is None else dyn["gravity"], float).tolist(),
+            "wrench": None if dyn["wrench"] is None else np.asarray(dyn["wrench"], float).tolist(),
+            "inertial_parameters": mech.inertial_parameters(dyn["inertia"], geometry=params).tolist()}),
     }
 
 
+def _dynamics_options(mech, quantities, force_limits, inertia, gravity, wrench):
+    """The options of the force quantities (None when none is requested), checked once here."""
+    if not any(q in FORCE for q in quantities):
+        return None
+    if not mech.spec.bodies:
+        raise ValueError(f"workspace_map: {mech.name} declares no bodies, so it has no dynamics for "
+                         f"{', '.join(q for q in quantities if q in FORCE)}")
+    needs = [q for q in quantities if q in FORCE and q != "force_hold"]
+    if needs and force_limits is None:
+        raise ValueError(f"workspace_map: {', '.join(needs)} need force_limits (N, or N m for revolute actuators)")
+    limits = None if force_limits is None else _limits(mech, force_limits, "force_limits")
+    if wrench is not None:
+        wrench = as_real_array(wrench, "wrench", "workspace_map", "(6,)")
+        if wrench.shape != (6,):
+            raise ValueError(f"workspace_map: wrench must have shape (6,) (f [N]; m [N m] about O', base axes), "
+                             f"got shape {wrench.shape}")
+    mech.inertial_parameters(inertia)  # checks the inertia (InertiaError, a ValueError) before any work
+    return {"force_limits": limits, "inertia": inertia, "gravity": gravity, "wrench": wrench}
+
+
 def _prepare(mechanism, grid, resolution, quantities, geometry, backend, singularity_tol, chunk, length,
-             rate_limits, acceleration_limits):
+             rate_limits, acceleration_limits, force_limits=None, inertia=None, gravity=None, wrench=None):
     mech = _mechanism(mechanism)
     quantities = _quantities(quantities)
     params = _parameters(mech, geometry)
@@ -682,16 +792,17 @@ def _prepare(mechanism, grid, resolution, quantities, geometry, backend, singula
     rate = _limits(mech, rate_limits, "rate_limits")
     accel = _limits(mech, acceleration_limits, "acceleration_limits")
     axes, samples, shape = _parse_grid(mech, grid, resolution)
-    return mech, quantities, params, L, rate, accel, axes, samples, shape
+    dyn = _dynamics_options(mech, quantities, force_limits, inertia, gravity, wrench)
+    return mech, quantities, params, L, rate, accel, axes, samples, shape, dyn
 
 
-def _run_local(mech, samples, params, backend, quantities, tol, rate, accel, L, chunk, progress, label):
+def _run_local(mech, samples, params, backend, quantities, tol, rate, accel, L, chunk, progress, label, dyn=None):
     n = len(samples)
     data = {k: np.empty(n, dtype=t) for k, t in _INT_FIELDS.items()}
     data.update({q: np.empty(n) for q in quantities})
     report = _Progress(progress, n, label)
     for s in range(0, n, chunk):
-        out = _evaluate_block(mech, samples[s:s + chunk], params, backend, quantities, tol, rate, accel, L)
+        out = _evaluate_block(mech, samples[s:s + chunk], params, backend, quantities, tol, rate, accel, L, dyn)
         for k, v in out.items():
             data[k][s:s + chunk] = v
         report(min(s + chunk, n))
@@ -700,10 +811,10 @@ def _run_local(mech, samples, params, backend, quantities, tol, rate, accel, L, 
     return data
 
 
-def _lazy(mech, samples, params, backend, quantities, tol, rate, accel, L):
+def _lazy(mech, samples, params, backend, quantities, tol, rate, accel, L, dyn=None):
     ncol = len(_INT_FIELDS) + len(quantities)
     return samples.map_blocks(_dask_block, mech.key, params.as_dict(), backend, quantities, tol, rate, accel, L,
-                              dtype=float, chunks=(samples.chunks[0], (ncol,)))
+                              dyn, dtype=float, chunks=(samples.chunks[0], (ncol,)))
 
 
 def _unpack(packed, quantities):
@@ -714,7 +825,8 @@ def _unpack(packed, quantities):
 
 def workspace_map(mechanism, grid=None, *, resolution=21, quantities=KINEMATIC + CAPABILITY, geometry=None,
                   rate_limits=1.0, acceleration_limits=1.0, backend="c", singularity_tol=DEFAULT_SINGULARITY_TOL,
-                  length=None, chunk=DEFAULT_CHUNK, progress=None) -> WorkspaceMap:
+                  length=None, chunk=DEFAULT_CHUNK, progress=None, force_limits=None, inertia=None, gravity=None,
+                  wrench=None) -> WorkspaceMap:
     """Status and quality of every pose of a grid of the generalized coordinates.
 
     Parameters
@@ -752,6 +864,16 @@ def workspace_map(mechanism, grid=None, *, resolution=21, quantities=KINEMATIC +
         A throttled progress line on stderr: None (default) only when stderr
         is a terminal, True always, False never; a callable gets
         ``(done, total)`` after each chunk instead.
+    force_limits : float or array_like (f,), optional
+        Actuator force limits [N, or N m for revolute actuators], needed by
+        ``force_acceleration_*``.
+    inertia, gravity : optional
+        For the force quantities, as in
+        :meth:`~parakin.mechanism.Mechanism.inverse_dynamics` (default: the
+        description's inertia and gravity).
+    wrench : array_like (6,), optional
+        A constant tool load on the platform ``(f [N]; m [N m])``, moment about
+        O', base axes, held by ``force_hold``.
 
     Returns
     -------
@@ -765,15 +887,15 @@ def workspace_map(mechanism, grid=None, *, resolution=21, quantities=KINEMATIC +
     ValueError
         Bad grid, quantity, limits or options (one line naming the argument).
     """
-    mech, quantities, params, L, rate, accel, axes, samples, shape = _prepare(
+    mech, quantities, params, L, rate, accel, axes, samples, shape, dyn = _prepare(
         mechanism, grid, resolution, quantities, geometry, backend, singularity_tol, chunk, length, rate_limits,
-        acceleration_limits)
-    attrs = _attrs(mech, params, quantities, backend, singularity_tol, rate, accel, L)
+        acceleration_limits, force_limits, inertia, gravity, wrench)
+    attrs = _attrs(mech, params, quantities, backend, singularity_tol, rate, accel, L, dyn)
     if _is_dask(samples):
-        packed = _lazy(mech, samples, params, backend, quantities, singularity_tol, rate, accel, L).compute()
+        packed = _lazy(mech, samples, params, backend, quantities, singularity_tol, rate, accel, L, dyn).compute()
         return WorkspaceMap(_unpack(packed, quantities), None, None, attrs)
     data = _run_local(mech, samples, params, backend, quantities, singularity_tol, rate, accel, L, chunk, progress,
-                      f"workspace {mech.name}")
+                      f"workspace {mech.name}", dyn)
     data = {k: v.reshape(shape) for k, v in data.items()}
     return WorkspaceMap(data, axes, None if axes is not None else samples, attrs)
 
@@ -815,29 +937,32 @@ def geometry_sweep(mechanism, geometries, grid=None, **options) -> WorkspaceMap:
     kw = {k: options.get(k, v) for k, v in (("resolution", 21), ("quantities", KINEMATIC + CAPABILITY),
                                              ("backend", "c"), ("singularity_tol", DEFAULT_SINGULARITY_TOL),
                                              ("length", None), ("chunk", DEFAULT_CHUNK), ("rate_limits", 1.0),
-                                             ("acceleration_limits", 1.0))}
+                                             ("acceleration_limits", 1.0), ("force_limits", None),
+                                             ("inertia", None), ("gravity", None), ("wrench", None))}
     unknown = set(options) - set(kw) - {"progress"}
     if unknown:
         raise ValueError(f"geometry_sweep: unknown option(s) {', '.join(sorted(unknown))}")
     maps = []
     lazies = []
     for i, params in enumerate(params_list):
-        mech_, quantities, params, L, rate, accel, axes, samples, shape = _prepare(
+        mech_, quantities, params, L, rate, accel, axes, samples, shape, dyn = _prepare(
             mech, grid, kw["resolution"], kw["quantities"], params, kw["backend"], kw["singularity_tol"],
-            kw["chunk"], kw["length"], kw["rate_limits"], kw["acceleration_limits"])
+            kw["chunk"], kw["length"], kw["rate_limits"], kw["acceleration_limits"], kw["force_limits"],
+            kw["inertia"], kw["gravity"], kw["wrench"])
         if _is_dask(samples):
             lazies.append(_lazy(mech, samples, params, kw["backend"], quantities, kw["singularity_tol"], rate,
-                                accel, L))
+                                accel, L, dyn))
             continue
         data = _run_local(mech, samples, params, kw["backend"], quantities, kw["singularity_tol"], rate, accel, L,
                           kw["chunk"], options.get("progress"), f"workspace {mech.name} geometry {i + 1}/"
-                          f"{len(params_list)}")
+                          f"{len(params_list)}", dyn)
         maps.append({k: v.reshape(shape) for k, v in data.items()})
     if lazies:
         import dask
 
         maps = [_unpack(p, quantities) for p in dask.compute(*lazies)]
-    attrs = _attrs(mech, params_list[0], quantities, kw["backend"], kw["singularity_tol"], rate, accel, L)
+    attrs = _attrs(mech, params_list[0], quantities, kw["backend"], kw["singularity_tol"], rate, accel, L, dyn)
+    attrs.pop("inertial_parameters", None)  # depends on the geometry
     del attrs["geometry"]
     attrs["geometries"] = [p.as_dict() for p in params_list]
     data = {k: np.stack([m[k] for m in maps]) for k in maps[0]}
@@ -893,13 +1018,14 @@ def summarize(wmap: WorkspaceMap, thresholds=(10.0, 100.0)) -> dict:
         if ok.any():
             out["condition_percentiles"] = {str(p): float(np.percentile(c[ok], p)) for p in (0, 50, 90, 99, 100)}
     names = wmap.attrs["coordinates"]
-    for q in CAPABILITY:
-        if q in wmap and ok.any():
-            v = np.where(ok, wmap[q], np.inf)
+    for q in CAPABILITY + FORCE:
+        if q in wmap and ok.any() and np.isfinite(wmap[q][ok]).any():
+            # the worst pose; force_hold's worst is its largest value
+            v = np.where(ok & np.isfinite(wmap[q]), -wmap[q] if q == "force_hold" else wmap[q], np.inf)
             k = np.unravel_index(int(np.argmin(v)), v.shape)
             pose = ([float(wmap.axes[c][i]) for c, i in zip(names, k)] if wmap.axes is not None
                     else wmap.g[k[0]].tolist() if wmap.g is not None else None)
-            out[q] = {"worst": float(v[k]), "unit": QUANTITIES[q][0],
+            out[q] = {"worst": float(wmap[q][k]), "unit": QUANTITIES[q][0],
                       "at": dict(zip(names, pose)) if pose is not None else None}
     return out
 
@@ -941,6 +1067,10 @@ def format_summary(wmap: WorkspaceMap, summary: dict, *, length_unit: str = "m")
         + "; accelerations " + ", ".join(
         f"{_shown(v, u[1], length_unit)[0]:g} {_shown(v, u[1], length_unit)[1]}"
         for v, u in zip(at["acceleration_limits"], lu)))
+    if at.get("force_limits"):
+        lines.append("force limits: " + ", ".join(f"{v:g} N" for v in at["force_limits"])
+                     + f"; gravity {at['gravity']} m/s^2" + (f"; tool wrench {at['wrench']} (N; N m at O')"
+                                                            if at.get("wrench") else ""))
     lines.append("")
     lines.append(f"{'status':32s} {'poses':>9s}  {'fraction':>8s}   reason")
     for code, (name, reason) in STATUS.items():
@@ -956,7 +1086,7 @@ def format_summary(wmap: WorkspaceMap, summary: dict, *, length_unit: str = "m")
         p = summary["condition_percentiles"]
         lines.append(f"condition number over the regular poses: min {p['0']:.4g}, median {p['50']:.4g}, "
                      f"90% {p['90']:.4g}, 99% {p['99']:.4g}, max {p['100']:.4g}")
-    cap = [q for q in CAPABILITY if q in summary]
+    cap = [q for q in CAPABILITY + FORCE if q in summary]
     if cap:
         lines.append("")
         lines.append("worst-case capability over the regular poses (worst direction, per the limits above)")
@@ -968,5 +1098,5 @@ def format_summary(wmap: WorkspaceMap, summary: dict, *, length_unit: str = "m")
                 where = "  at " + ", ".join(
                     "{} = {:.4g} {}".format(c, *_coord_shown(s["at"][c], cu, length_unit))
                     for c, cu in zip(names, units))
-            lines.append(f"  {q:26s} {v:12.6g} {u:9s}{where}")
+            lines.append(f"  {q:31s} {v:12.6g} {u:9s}{where}")
     return "\n".join(lines) + "\n"
