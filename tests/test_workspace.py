@@ -573,6 +573,12 @@ def test_readme_workspace_figures_are_current():
                  f"theta = {np.degrees(box['speed_rotation']['at']['theta']):.1f} deg"):
         assert text in readme, text
     assert box["speed_translation"]["worst"] == pytest.approx(1.0, rel=1e-12)
+    force = ws.summarize(ws.workspace_map("prs3", resolution=60, quantities=ws.FORCE, force_limits=3000.0))
+    text = (f"at most {force['force_hold']['worst']:.4g} N on one slider (at theta = "
+            f"{np.degrees(force['force_hold']['at']['theta']):.1f} deg); with 3000 N per slider the worst-direction "
+            f"acceleration from rest is {force['force_acceleration_translation']['worst']:.4g} m/s^2 of translation "
+            f"and {force['force_acceleration_rotation']['worst']:.4g} rad/s^2 of rotation")
+    assert text in readme, text
     ax = ws.workspace_grid("prs3", (180, 120, 4), box={"theta": (0.0, np.radians(120))})
     wide = ws.summarize(ws.workspace_map("prs3", ax, quantities=("condition",)))
     p = wide["condition_percentiles"]
