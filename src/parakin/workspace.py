@@ -4,27 +4,24 @@
 coordinates g and gives, per pose, a status code with its reason and the
 requested quantities:
 
-========  ========================  =====================================================
-code      name                      meaning (``limb``: the limb that decides, 1-based)
-========  ========================  =====================================================
-0         ``reachable``             every limb reaches, no singularity: all quantities
-1         ``unreachable``           a limb cannot reach (its ``reach`` measure < 0)
-2         ``actuation singularity`` a limb's transmission measure <= ``singularity_tol``
-                                    (3-PRS: the rod cosine s1 . s3_i)
-3         ``constraint singularity`` J rank-deficient (QR pivot ratio of the unit-scaled
-                                    J <= ``singularity_tol``) while every limb transmits
-4         ``overflow``              the inputs are too large to evaluate in double precision
-========  ========================  =====================================================
+* 0 ``reachable``: every limb reaches, no singularity (all quantities defined);
+* 1 ``unreachable``: a limb cannot reach (its ``reach`` measure < 0);
+* 2 ``actuation singularity``: a limb's transmission measure <=
+  ``singularity_tol`` (3-PRS: the rod cosine s1 . s3_i);
+* 3 ``constraint singularity``: J rank-deficient (QR pivot ratio of the
+  unit-scaled J <= ``singularity_tol``) while every limb transmits;
+* 4 ``overflow``: the inputs are too large to evaluate in double precision.
 
-Checks run in the order overflow/unreachable, actuation, constraint; the
-first that fails decides.  A pose whose twists
+``limb`` is the limb that decides (1-based, 0 for none), ``limbs`` a bit
+mask of every limb failing the deciding check (bit i-1 for limb i).  Checks
+run in the order overflow/unreachable, actuation, constraint; the first
+that fails decides.  A pose whose twists
 :meth:`~parakin.mechanism.Mechanism.forward_velocity` cannot compute to its
 accuracy contract (1e-6 relative, only close to a singularity) counts as
-singular, of the kind of its smaller measure.  Joint limits (issue 14) do not exist yet: they
-will be code 5 (``joint at limit``, between unreachable and the
-singularities, with the joint in a ``joint`` array beside ``limb``), and
-their margins a quantity; nothing else changes.  ``limbs`` is a bit mask of
-every limb that fails the deciding check (bit i-1 for limb i).
+singular, of the kind of its smaller measure.  Joint limits (issue 14) do
+not exist yet: they will be code 5 (``joint at limit``, checked between
+unreachable and the singularities, with the joint in a ``joint`` array
+beside ``limb``) and their margins a quantity; nothing else changes.
 
 Capability figures (derivation)
 -------------------------------
@@ -104,6 +101,9 @@ from .mechanism import DEFAULT_SINGULARITY_TOL, Mechanism, Parameters, get
 
 __all__ = [
     "STATUS",
+    "KINEMATIC",
+    "CAPABILITY",
+    "FORCE",
     "REACHABLE",
     "UNREACHABLE",
     "ACTUATION_SINGULARITY",
@@ -842,8 +842,10 @@ def workspace_map(mechanism, grid=None, *, resolution=21, quantities=KINEMATIC +
     resolution : int or sequence of int
         Points per coordinate of the default box grid.
     quantities : sequence of str
-        Any of :data:`QUANTITIES` (default: all).  ``condition`` is by far
-        the most expensive (a 6x6 SVD per pose in NumPy).
+        Any of :data:`QUANTITIES` (default: :data:`KINEMATIC` and
+        :data:`CAPABILITY`; :data:`FORCE` evaluates the inverse dynamics).
+        ``condition`` is by far the most expensive (a 6x6 SVD per pose in
+        NumPy, ~5 us).
     geometry : None, mapping, Parameters or object with the parameters
         The mechanism's parameters [m] (default: the description's).
     rate_limits, acceleration_limits : float or array_like (f,)
