@@ -413,22 +413,28 @@ def _capability_rows(K, f, L, fast=True, W=None):
     W is the joint-space inertia."""
     n = K.shape[0]
     Kv, Kw = K[:, :3, :], K[:, 3:, :]
-    rows_t = np.zeros((n, f))
-    rows_r = np.zeros((n, f))
-    w_t = np.zeros((n, f)) if W is not None else None
-    w_r = np.zeros((n, f)) if W is not None else None
-    S = np.maximum(np.sqrt(np.einsum("nij,nij->n", Kv, Kv)), L * np.sqrt(np.einsum("nij,nij->n", Kw, Kw))) / L
+    # the rows are filled as (f, n) arrays (the closed form writes whole vectors) and returned as (n, f) views
+    rows_t = np.zeros((f, n)).T
+    rows_r = np.zeros((f, n)).T
+    w_t = np.zeros((f, n)).T if W is not None else None
+    w_r = np.zeros((f, n)).T if W is not None else None
     todo = np.ones(n, dtype=bool)
     if fast and f == 3 and n:
         for s in range(0, n, _SUB):  # sub-chunks whose temporaries stay in the L2 cache
             sl = slice(s, s + _SUB)
-            todo[sl] &= ~_rows_f3_rank2(Kv[sl], Kw[sl], S[sl], rows_t[sl], rows_r[sl],
-                                        *((W[sl], w_t[sl], w_r[sl]) if W is not None else ()))
+            T = np.ascontiguousarray(K[sl].transpose(1, 2, 0))  # (6, f, m): struct of arrays
+            Wt = np.ascontiguousarray(W[sl].transpose(1, 2, 0)) if W is not None else None
+            S = np.maximum(np.sqrt((T[:3] ** 2).sum(axis=(0, 1))), L * np.sqrt((T[3:] ** 2).sum(axis=(0, 1)))) / L
+            todo[sl] &= ~_rows_f3_rank2(T[:3], T[3:], S, rows_t.T[:, sl], rows_r.T[:, sl],
+                                        *((Wt, w_t.T[:, sl], w_r.T[:, sl]) if W is not None else ()))
     idx_all = np.flatnonzero(todo)
     if len(idx_all) == 0:
         return (rows_t, rows_r) if W is None else (rows_t, rows_r, w_t, w_r)
+    Ka = K[idx_all]
+    S = np.maximum(np.sqrt(np.einsum("nij,nij->n", Ka[:, :3], Ka[:, :3])),
+                   L * np.sqrt(np.einsum("nij,nij->n", Ka[:, 3:], Ka[:, 3:]))) / L
     _, sw, vh = np.linalg.svd(Kw[idx_all], full_matrices=True)  # vh (m, f, f); sw (m, min(3, f))
-    rank = (sw > _RANK_RTOL * S[idx_all, None]).sum(axis=1)
+    rank = (sw > _RANK_RTOL * S[:, None]).sum(axis=1)
     for r in np.unique(rank):
         sel = np.flatnonzero(rank == r)
         idx = idx_all[sel]
@@ -466,10 +472,9 @@ def _rows_f3_rank2(Kv, Kw, S, rows_t, rows_r, W=None, w_t=None, w_r=None):
     Then ``P = p`` (unit), ``B = K_v p``: ``|(P B^+)_i| = |p_i| / |B|``;
     ``Q`` = an orthonormal basis of ``(B^T K_v)^perp``, ``C = K_w Q``:
     ``|(Q C^+)_i|^2 = Q_i^T (C^T C)^-1 Q_i``.  Fills the rows of the samples it
-    takes; returns their mask."""
-    # struct of arrays, (3, 3, m) / (3, m): long contiguous vectors instead of many 3x3 matrices
-    kv = np.ascontiguousarray(Kv.transpose(1, 2, 0))
-    kw = np.ascontiguousarray(Kw.transpose(1, 2, 0))
+    takes; returns their mask.  ``Kv``, ``Kw``, ``W``: (3, 3, m), struct of arrays
+    (entry [i, j] is a vector over the samples); the rows are written as (3, m)."""
+    kv, kw = Kv, Kw
     cof = np.stack([_cross(kw[1], kw[2]), _cross(kw[2], kw[0]), _cross(kw[0], kw[1])])  # rows of cof(K_w)
     det = _dot(kw[0], cof[0])
     cn2 = (cof * cof).sum(axis=1)  # (3, m): squared norms of adj's columns (cof's rows)
@@ -482,6 +487,7 @@ def _rows_f3_rank2(Kv, Kw, S, rows_t, rows_r, W=None, w_t=None, w_r=None):
         m = ok.sum()
         if m == 0:
             return ok
+        sel = ok if m < len(ok) else slice(None)  # (a slice writes faster than a full mask)
         if m < len(ok):
             kv, kw, cof, cn2 = kv[..., ok], kw[..., ok], cof[..., ok], cn2[:, ok]
         j = np.argmax(cn2, axis=0)
@@ -489,10 +495,10 @@ def _rows_f3_rank2(Kv, Kw, S, rows_t, rows_r, W=None, w_t=None, w_r=None):
         p = p / np.sqrt(_dot(p, p))
         B = np.einsum("ijn,jn->in", kv, p)
         Bn = np.sqrt(_dot(B, B))
-        rows_t[ok] = (np.abs(p) / Bn).T
+        rows_t[:, sel] = np.abs(p) / Bn
         if W is not None:
-            w = np.ascontiguousarray(W[ok].transpose(1, 2, 0))  # (3, 3, m)
-            w_t[ok] = (np.abs(np.einsum("ijn,jn->in", w, p)) / Bn).T
+            w = W[..., ok] if m < len(ok) else W  # (3, 3, m)
+            w_t[:, sel] = np.abs(np.einsum("ijn,jn->in", w, p)) / Bn
         m1 = np.einsum("in,ijn->jn", B, kv)  # B^T K_v
         nh = m1 / np.sqrt(_dot(m1, m1))
         least = np.argmin(np.abs(nh), axis=0)  # cross with the axis least aligned with nh
@@ -508,12 +514,12 @@ def _rows_f3_rank2(Kv, Kw, S, rows_t, rows_r, W=None, w_t=None, w_r=None):
         g11, g12, g22 = _dot(c1, c1), _dot(c1, c2), _dot(c2, c2)
         gdet = g11 * g22 - g12 * g12
         rr = (g22 * q1 * q1 - 2 * g12 * q1 * q2 + g11 * q2 * q2) / gdet
-        rows_r[ok] = np.sqrt(np.maximum(rr, 0.0)).T
+        rows_r[:, sel] = np.sqrt(np.maximum(rr, 0.0))
         if W is not None:  # the same with the rows of W Q in place of Q's
             u1 = np.einsum("ijn,jn->in", w, q1)
             u2 = np.einsum("ijn,jn->in", w, q2)
             rr = (g22 * u1 * u1 - 2 * g12 * u1 * u2 + g11 * u2 * u2) / gdet
-            w_r[ok] = np.sqrt(np.maximum(rr, 0.0)).T
+            w_r[:, sel] = np.sqrt(np.maximum(rr, 0.0))
     return ok
 
 
@@ -600,7 +606,7 @@ def _evaluate_block(mech, g, params, backend, quantities, tol, rate, accel, leng
             res = mech.forward_velocity(gk[:, None, :], np.eye(mech.f), geometry=params, backend=backend,
                                         errors="mask", singularity_tol=tol)
             res = type(res)(res.value[fk:fk + len(ok)], res.valid[fk:fk + len(ok)])
-            K = np.swapaxes(np.nan_to_num(res.value), 1, 2)  # (m, 6, f): column j = twist per unit rate j
+            K = np.swapaxes(res.value, 1, 2)  # (m, 6, f): column j = twist per unit rate j (used where finite)
             finite = res.valid.all(axis=1) & np.isfinite(res.value).all(axis=(1, 2))
             if not finite.all():
                 # refused by the accuracy contract (a near-singular J: singular by its smaller measure)
