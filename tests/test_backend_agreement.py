@@ -67,6 +67,7 @@ def _calls(m: Mechanism, g, gd, gdd, qd, qdd):
         "inverse_acceleration": lambda **k: m.inverse_acceleration(g, gd, gdd, **k),
         "motion": lambda **k: m.motion(g, gd, gdd, **k),
         "forward_velocity": lambda **k: m.forward_velocity(g, qd, **k),
+        "forward_accelerator": lambda **k: m.forward_accelerator(g, qd, qdd, **k),
         "forward_acceleration": lambda **k: m.forward_acceleration(g, qd, qdd, **k),
         "limb_joint_rates": lambda **k: m.limb_joint_rates(g, qd, **k),
         "limb_joint_accelerations": lambda **k: m.limb_joint_accelerations(g, qd, qdd, **k),

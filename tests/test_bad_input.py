@@ -101,7 +101,7 @@ CATALOGUE = [
     ("overflow", lambda: prs3.inverse_acceleration(G0, [1e200, 0, 0], [0, 0, 0]), ValueError,
      r"q_a_ddot overflows .* too large"),
     # overflow inside J (a NaN pivot ratio) is an overflow, not a singularity
-    ("overflow in J", lambda: prs3.forward_acceleration([0.3, 0.7, 1e300], [1, 0, 0], [0, 0, 0]), ValueError,
+    ("overflow in J", lambda: prs3.forward_accelerator([0.3, 0.7, 1e300], [1, 0, 0], [0, 0, 0]), ValueError,
      r"accelerator overflows .* too large"),
     ("conditioning length", lambda: prs3.conditioning(G0, length=0.0), ValueError, r"length must be a positive"),
     ("conditioning unreachable", lambda: prs3.conditioning(unreachable_theta()), UnreachablePoseError, r"unreachable"),
@@ -166,11 +166,13 @@ def test_mask_mode_keeps_the_good_samples(backend):
 def test_every_batched_function_has_a_mask_mode():
     for name in prs3.__all__:
         fn = getattr(prs3, name)
-        if callable(fn) and name not in ("Geometry", "Masked", "Motion", "manipulator", "mechanism"):
+        if callable(fn) and name not in ("Geometry", "Masked", "Motion", "ForwardMotion", "Prs3", "manipulator",
+                                         "mechanism", "constrained_coordinates"):
             args = {"inverse_kinematics": (G0,), "pose": (G0,), "coordinate_maps": (G0,), "jacobian": (G0,),
                     "hessian": (G0,), "twist": (G0, GD0), "accelerator": (G0, GD0, GD0),
                     "inverse_velocity": (G0, GD0), "inverse_acceleration": (G0, GD0, GD0),
-                    "forward_velocity": (G0, GD0), "forward_acceleration": (G0, GD0, GD0),
+                    "forward_velocity": (G0, GD0), "forward_accelerator": (G0, GD0, GD0),
+                    "forward_acceleration": (G0, GD0, GD0), "actuator_jacobian": (G0,),
                     "limb_joint_rates": (G0, GD0), "limb_joint_accelerations": (G0, GD0, GD0),
                     "motion": (G0, GD0, GD0), "conditioning": (G0,),
                     "forward_kinematics": (prs3.inverse_kinematics(G0),),
@@ -329,7 +331,8 @@ DOCUMENTED = (ValueError,)  # UnreachablePoseError, SingularConfigurationError a
 FUNCS3 = {
     "inverse_kinematics": 1, "pose": 1, "coordinate_maps": 1, "jacobian": 1, "hessian": 1, "conditioning": 1,
     "twist": 2, "inverse_velocity": 2, "forward_velocity": 2, "limb_joint_rates": 2,
-    "accelerator": 3, "inverse_acceleration": 3, "forward_acceleration": 3, "limb_joint_accelerations": 3,
+    "accelerator": 3, "inverse_acceleration": 3, "forward_accelerator": 3, "forward_acceleration": 3,
+    "limb_joint_accelerations": 3,
     "motion": 3, "forward_motion": 3,
 }
 

@@ -157,7 +157,7 @@ def test_constraint_rows_vanish_and_forward_inverts_inverse(name):
     np.testing.assert_allclose(lhs[:, :3], mech.inverse_acceleration(g, gd, gdd), atol=1e-10)
     q_a_dot, q_a_ddot = qd[:, :3], lhs[:, :3]
     assert rel_err(mech.forward_velocity(g, q_a_dot), t).max() < 1e-12
-    assert rel_err(mech.forward_acceleration(g, q_a_dot, q_a_ddot), A).max() < 1e-11
+    assert rel_err(mech.forward_accelerator(g, q_a_dot, q_a_ddot), A).max() < 1e-11
 
 
 @pytest.mark.parametrize("name", NAMES)
@@ -165,7 +165,7 @@ def test_backends_and_generic_engine_agree(name):
     mech = get(name)
     g, gd, gdd = (x[:50] for x in DATA[name])
     for fn, args in (("jacobian", (g,)), ("hessian", (g,)), ("inverse_acceleration", (g, gd, gdd)),
-                     ("forward_acceleration", (g, gd[:, :3] * 0.1, gdd * 0.1)), ("limb_joint_accelerations", (g, gd * 0.1, gdd * 0.1))):
+                     ("forward_accelerator", (g, gd[:, :3] * 0.1, gdd * 0.1)), ("limb_joint_accelerations", (g, gd * 0.1, gdd * 0.1))):
         ref = getattr(mech, fn)(*args).reshape(50, -1)
         for be in ("casadi", "c"):
             other = getattr(mech, fn)(*args, backend=be).reshape(50, -1)
@@ -339,7 +339,7 @@ def test_description_file_with_automatic_wrenches_gives_the_same_numbers(tmp_pat
 
     g, gd, gdd = workspace_samples(200, seed=9)
     for fn, args in (("jacobian", (g,)), ("hessian", (g,)), ("inverse_acceleration", (g, gd, gdd)),
-                     ("forward_acceleration", (g, gd * 0.1, gdd * 0.1))):
+                     ("forward_accelerator", (g, gd * 0.1, gdd * 0.1))):
         a, b = getattr(mech, fn)(*args).reshape(200, -1), getattr(builtin, fn)(*args).reshape(200, -1)
         assert np.max(np.abs(a - b) / np.max(np.abs(b), axis=1, keepdims=True)) < 1e-12, fn
     again = Mechanism(_prs3_without_wrenches(tmp_path))  # cached: no second derivation

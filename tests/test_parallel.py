@@ -110,7 +110,7 @@ def test_forward_maps_invert_inverse_maps(state):
     qdd = pm.inverse_acceleration(twist, Acc)[:3]
     # exact identities up to rounding amplified by cond(J) (< 1e3 here)
     np.testing.assert_allclose(pm.forward_velocity(qd), twist, atol=1e-12)
-    np.testing.assert_allclose(pm.forward_acceleration(qd, qdd), Acc, atol=1e-10)
+    np.testing.assert_allclose(pm.forward_accelerator(qd, qdd), Acc, atol=1e-10)
     # Eq. 7: J^+ is a left inverse
     np.testing.assert_allclose(pm.J_pinv @ pm.J, np.eye(6), atol=1e-12)
 

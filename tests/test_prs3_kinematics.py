@@ -148,7 +148,7 @@ def test_forward_maps_invert_inverse_maps(backend):
     A = prs3.accelerator(G, GD, GDD, backend=backend)
     # identities up to rounding amplified by cond(J) (< 1e2 scaled, < 1e3 raw)
     assert rel_err(prs3.forward_velocity(G, qd, backend=backend), t).max() < 1e-12
-    assert rel_err(prs3.forward_acceleration(G, qd, qdd, backend=backend), A).max() < 1e-11
+    assert rel_err(prs3.forward_accelerator(G, qd, qdd, backend=backend), A).max() < 1e-11
 
 
 def test_forward_velocity_at_theta_zero():
@@ -209,6 +209,7 @@ FUNCS = {
     "inverse_velocity": lambda be: prs3.inverse_velocity(G, GD, backend=be),
     "inverse_acceleration": lambda be: prs3.inverse_acceleration(G, GD, GDD, backend=be),
     "forward_velocity": lambda be: prs3.forward_velocity(G, GD * 0.1, backend=be),
+    "forward_accelerator": lambda be: prs3.forward_accelerator(G, GD * 0.1, GDD * 0.1, backend=be),
     "forward_acceleration": lambda be: prs3.forward_acceleration(G, GD * 0.1, GDD * 0.1, backend=be),
     "limb_joint_rates": lambda be: prs3.limb_joint_rates(G, GD * 0.1, backend=be).reshape(len(G), -1),
     "limb_joint_accelerations": lambda be: prs3.limb_joint_accelerations(G, GD * 0.1, GDD * 0.1, backend=be).reshape(len(G), -1),

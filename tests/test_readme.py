@@ -7,6 +7,7 @@ from pathlib import Path
 
 import pytest
 
+from parakin import _evaluators as ev
 from parakin import prs3
 from parakin.cli import _peaks
 from parakin.trajectory import SPRINT_Z3_MOTION
@@ -46,4 +47,4 @@ def test_phase_table_is_current():
 
 def test_op_count_quoted_in_readme_is_current():
     n = int(re.search(r"`inverse_acceleration`: (\d+) operations", README).group(1))
-    assert n == prs3.ev.manifest()["op_counts"]["inverse_acceleration"]
+    assert n == ev.manifest()["op_counts"]["inverse_acceleration"]

@@ -114,9 +114,9 @@ def _cases(m: Mechanism, g):
         ("J", lambda **k: m.jacobian(g, **k), gen("jacobian")["J"]),
         ("H", lambda **k: m.hessian(g, **k), gen("hessian")["H"]),
         ("forward twist (motion)", lambda **k: m.forward_velocity(g, qd, **k), fwd["twist"]),
-        ("forward accelerator (motion)", lambda **k: m.forward_acceleration(g, qd, qdd, **k), fwd["accelerator"]),
+        ("forward accelerator (motion)", lambda **k: m.forward_accelerator(g, qd, qdd, **k), fwd["accelerator"]),
         ("forward twist", lambda **k: m.forward_velocity(g, Q_DOT, **k), fwd1["twist"]),
-        ("forward accelerator", lambda **k: m.forward_acceleration(g, Q_DOT, Q_DDOT, **k), fwd1["accelerator"]),
+        ("forward accelerator", lambda **k: m.forward_accelerator(g, Q_DOT, Q_DDOT, **k), fwd1["accelerator"]),
         ("limb rates (motion)", lambda **k: m.limb_joint_rates(g, qd, **k),
          gen("limb_joint_rates", q_a_dot=qd)["theta_dot"]),
         ("limb accelerations (motion)", lambda **k: m.limb_joint_accelerations(g, qd, qdd, **k),
@@ -269,8 +269,8 @@ def test_issue_case_forward_acceleration_raises():
         qd = m.inverse_velocity(g, gd)
         qdd = m.inverse_acceleration(g, gd, gdd)
         with pytest.raises(SingularConfigurationError, match=r"accelerator cannot be computed to 1e-06"):
-            m.forward_acceleration(g, qd, qdd)
-        assert not m.forward_acceleration(g, qd, qdd, errors="mask").valid
+            m.forward_accelerator(g, qd, qdd)
+        assert not m.forward_accelerator(g, qd, qdd, errors="mask").valid
         m.forward_velocity(g, qd)  # the twist is still accurate there (checked in the sweep)
 
 
@@ -315,13 +315,13 @@ def test_sprint_z3_path_is_not_rejected():
     assert m.inverse_acceleration(G, GD, GDD, errors="mask").valid.all()
     assert m.motion(G, GD, GDD, errors="mask").valid.all()
     qd = m.inverse_velocity(G, GD)
-    assert m.forward_acceleration(G, qd, m.inverse_acceleration(G, GD, GDD), errors="mask").valid.all()
+    assert m.forward_accelerator(G, qd, m.inverse_acceleration(G, GD, GDD), errors="mask").valid.all()
     assert m.limb_joint_accelerations(G, GD * 0.1, GDD, errors="mask").valid.all()
 
 
 def test_contract_is_documented():
-    import parakin.mechanism as pm
-    doc = pm.Mechanism._accuracy.__doc__
+    import parakin.accuracy as pa
+    doc = pa.check_accuracy.__doc__
     for text in ("eps / (2 c^2)", "1/c^3", "eps cond(J)", "z_dot = 1e16", "perturb"):
         assert text in doc
     assert math.isclose(ACCURACY_RTOL, 1e-6)

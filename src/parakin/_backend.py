@@ -9,7 +9,9 @@ public array-like inputs to component tuples and back, and picks the backend.
 
 * NumPy: an input of shape ``(..., n)`` becomes ``n`` arrays of the batch shape
   ``(...)``; outputs are stacked back on a new last axis.  Inputs are validated
-  (shape, real dtype, finite) and a ``ValueError`` names the argument.
+  (shape, real dtype, finite) by :mod:`parakin.inputs`, the run-time module
+  that holds every input check and its messages (``derive/`` reads this module,
+  not that one: editing a message leaves generated/ as it is).
 * SymPy: a ``Matrix`` of shape ``(n, 1)`` or ``(1, n)`` (or a list of
   expressions); outputs are column ``Matrix`` objects.
 * CasADi: an ``SX``/``MX``/``DM`` column of length ``n``; outputs are columns
@@ -27,7 +29,7 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["Backend", "NUMPY", "backend_of", "as_real_array"]
+__all__ = ["Backend", "NUMPY", "backend_of"]
 
 
 def _module_root(x: Any) -> str:
@@ -63,6 +65,9 @@ class Backend:
     def tan(self, x):  # pragma: no cover - interface
         raise NotImplementedError
 
+    def abs(self, x):  # pragma: no cover - interface
+        raise NotImplementedError
+
     def define(self, name: str, value):
         """Mark ``value`` as a named intermediate quantity.
 
@@ -84,13 +89,12 @@ class _NumPyBackend(Backend):
     tan = staticmethod(np.tan)
     sqrt = staticmethod(np.sqrt)
     atan2 = staticmethod(np.arctan2)
+    abs = staticmethod(np.abs)
 
     def split(self, x, n, name, func):
-        arr = as_real_array(x, name, func, f"(..., {n})")
-        if arr.ndim < 1 or arr.shape[-1] != n:
-            raise ValueError(
-                f"{func}: {name} must have shape (..., {n}), got shape {arr.shape}"
-            )
+        from .inputs import real_array  # run-time validation (not an input of derive/)
+
+        arr = real_array(x, name, func, (n,))
         return tuple(arr[..., k] for k in range(n))
 
     def join(self, components):
@@ -110,6 +114,7 @@ class _SymPyBackend(Backend):
         self.tan = sympy.tan
         self.sqrt = sympy.sqrt
         self.atan2 = sympy.atan2
+        self.abs = sympy.Abs
         self.pi = sympy.pi
 
     def number_from_float(self, value):
@@ -142,6 +147,7 @@ class _CasADiBackend(Backend):
         self.tan = casadi.tan
         self.sqrt = casadi.sqrt
         self.atan2 = casadi.atan2
+        self.abs = casadi.fabs
 
     def split(self, x, n, name, func):
         ca = self._ca
@@ -184,59 +190,3 @@ def backend_of(*values) -> Backend:
             _SYMPY = _SymPyBackend()
         return _SYMPY
     return NUMPY
-
-
-def as_real_array(x, name: str, func: str, expected: str) -> np.ndarray:
-    """``x`` as a float64 array, or a ``ValueError`` naming ``name``.
-
-    Integers are converted; booleans, complex numbers, strings, objects, NaN
-    and infinity are refused (a NaN that propagates silently is worse than an
-    error), and so are NumPy masked arrays (their mask would be lost) and
-    extended-precision values beyond the float64 range (refused before the
-    cast, which would warn and give infinity)."""
-    if isinstance(x, np.ma.MaskedArray):  # np.asarray would drop the mask and use the hidden values
-        raise ValueError(
-            f"{func}: {name} is a numpy masked array, whose mask parakin would ignore: pass a plain array "
-            f"of shape {expected} (np.ma.filled(x, value), or without the masked samples)"
-        )
-    try:
-        arr = np.asarray(x)
-    except Exception as exc:  # ragged nested lists and the like
-        raise ValueError(f"{func}: {name} must be an array of shape {expected}: {exc}") from None
-    if arr.dtype.kind in "iu":
-        arr = arr.astype(float)
-    elif arr.dtype.kind == "f":
-        if arr.dtype.itemsize > 8:  # longdouble: finite values beyond the float64 range
-            with np.errstate(over="ignore", invalid="ignore"):
-                big = np.isfinite(arr) & (np.abs(arr) > np.finfo(np.float64).max)
-            if big.any():
-                raise ValueError(
-                    f"{func}: {name} has {int(big.sum())} value(s) beyond the float64 range "
-                    f"(|x| > 1.8e308, e.g. {np.format_float_scientific(arr[big].flat[0], precision=2, unique=False)}); "
-                    "parakin computes in float64"
-                )
-        arr = arr.astype(float, copy=False)
-    else:
-        raise ValueError(
-            f"{func}: {name} must hold real numbers (shape {expected}), got dtype {arr.dtype}"
-        )
-    # fast path: a finite sum means every entry is finite (an overflowing sum
-    # of finite values only sends us to the exact check)
-    with np.errstate(over="ignore", invalid="ignore"):
-        total = np.sum(arr)
-    if not math.isfinite(total) and not np.all(np.isfinite(arr)):
-        bad = int(np.size(arr) - np.count_nonzero(np.isfinite(arr)))
-        raise ValueError(
-            f"{func}: {name} contains {bad} NaN or infinite value(s); expected finite reals"
-        )
-    return arr
-
-
-def broadcast_batch(func: str, **shapes: tuple[int, ...]) -> tuple[int, ...]:
-    """The common batch shape of named arguments, or a ``ValueError`` naming them."""
-    try:
-        return np.broadcast_shapes(*shapes.values())
-    except ValueError:
-        desc = ", ".join(f"{k} {v}" for k, v in shapes.items())
-        raise ValueError(f"{func}: batch shapes do not broadcast: {desc}") from None
-

@@ -226,17 +226,8 @@ def _geometry(mech, args, scale):
         if name not in units:
             raise UsageError(f"{mech.name} has no parameter {name!r} (parameters: {', '.join(mech.parameters)})")
     values = {k: v * scale if units[k] == "m" else v for k, v in values.items()}
-    if mech.name == "prs3" and mech.key == "prs3":
-        from .prs3 import Geometry
-
-        base = {p.name: p.default for p in mech.spec.parameters}
-        base.update(values)
-        try:
-            return Geometry(**base)  # adds the 3-PRS consistency check |b - a| < l3
-        except ValueError as exc:
-            raise UsageError(str(exc)) from None
     try:
-        return mech.geometry(**values)
+        return mech.geometry(**values)  # positive, and the description's [[conditions]] (3-PRS: |b - a| < l3)
     except ValueError as exc:
         raise UsageError(str(exc)) from None
 

@@ -23,8 +23,8 @@ from __future__ import annotations
 import numpy as np
 
 from . import screw_formulas as sf
-from ._backend import as_real_array, broadcast_batch
 from .errors import SingularConfigurationError
+from .inputs import broadcast_batch, real_array
 
 __all__ = [
     "limb_jacobian",
@@ -43,23 +43,14 @@ RECIPROCITY_RTOL = 1e-9
 
 
 def _twists(twists, func: str, name: str = "twists", square: bool = False) -> np.ndarray:
-    expected = "(..., 6, 6)" if square else "(..., n, 6)"
-    T = as_real_array(twists, name, func, expected)
-    if T.ndim < 2 or T.shape[-1] != 6 or T.shape[-2] < 1:
-        raise ValueError(f"{func}: {name} must have shape {expected}, got shape {T.shape}")
-    if square and T.shape[-2] != 6:
-        raise ValueError(
-            f"{func}: {name} must be a generalized limb Jacobian's 6 twists (joint twists "
-            f"then restriction twists), shape (..., 6, 6); got shape {T.shape}"
-        )
-    return T
+    if square:
+        return real_array(twists, name, func, (6, 6), hint=" (a generalized limb Jacobian's 6 twists: joint twists, "
+                          "then restriction twists)")
+    return real_array(twists, name, func, ("n", 6), nonempty=True)
 
 
 def _rates(x, n: int, func: str, name: str) -> np.ndarray:
-    arr = as_real_array(x, name, func, f"(..., {n})")
-    if arr.ndim < 1 or arr.shape[-1] != n:
-        raise ValueError(f"{func}: {name} must have shape (..., {n}), got shape {arr.shape}")
-    return arr
+    return real_array(x, name, func, (n,))
 
 
 def _split(T: np.ndarray) -> tuple:

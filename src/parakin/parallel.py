@@ -21,6 +21,15 @@ and solves the inverse and forward velocity (Eqs. 6-7) and acceleration
 All screws are referred to the platform reference point O' on base axes;
 twists ``(v; w)``, wrenches ``(f; m)``, accelerators ``(v_dot - w x v; w_dot)``.
 Every array may carry leading batch axes ``...``, broadcast across limbs.
+
+Why this exists next to the generated evaluators: J, J^+ and H here are
+computed numerically, from the screws alone (NumPy's SVD pseudo-inverse and
+the Lie-bracket limb Hessians of :mod:`parakin.limb`), with none of the
+symbolic reductions ``derive/`` makes (closed-form wrench bases, the QR
+factorization of J, CSE).  They are the independent cross-check of the
+symbolic J and H (:meth:`parakin.mechanism.Mechanism.manipulator` builds one
+from a description; the tests compare them), and the engine for a mechanism
+given only by its screws.
 """
 
 from __future__ import annotations
@@ -30,9 +39,10 @@ from dataclasses import dataclass
 from functools import cached_property
 
 import numpy as np
+from numpy.typing import ArrayLike
 
-from ._backend import as_real_array, broadcast_batch
 from .errors import SingularConfigurationError
+from .inputs import broadcast_batch, real_array
 from .limb import (
     RECIPROCITY_RTOL,
     generalized_jacobian_inverse,
@@ -44,11 +54,7 @@ __all__ = ["Limb", "ParallelManipulator"]
 
 
 def _screws(x, name: str, rows: int | None, func: str = "Limb") -> np.ndarray:
-    shape = f"(..., {rows if rows is not None else 'n'}, 6)"
-    arr = as_real_array(x, name, func, shape)
-    if arr.ndim < 2 or arr.shape[-1] != 6 or (rows is not None and arr.shape[-2] != rows):
-        raise ValueError(f"{func}: {name} must have shape {shape}, got shape {arr.shape}")
-    return arr
+    return real_array(x, name, func, (rows if rows is not None else "n", 6))
 
 
 def _product_check(W, T, what: str, expect_zero: bool) -> np.ndarray:
@@ -118,11 +124,7 @@ class Limb:
                 )
             if self.actuation_wrench is None:
                 raise ValueError(f"Limb {self.name}: an actuated limb needs actuation_wrench")
-            wa = as_real_array(self.actuation_wrench, "actuation_wrench", "Limb", "(..., 6)")
-            if wa.ndim < 1 or wa.shape[-1] != 6:
-                raise ValueError(
-                    f"Limb: actuation_wrench must have shape (..., 6), got shape {wa.shape}"
-                )
+            wa = real_array(self.actuation_wrench, "actuation_wrench", "Limb", (6,))
             set_(self, "actuation_wrench", wa)
         elif self.actuation_wrench is not None:
             raise ValueError(f"Limb {self.name}: a passive limb has no actuation_wrench")
@@ -219,7 +221,16 @@ class ParallelManipulator:
 
     @cached_property
     def J_pinv(self) -> np.ndarray:
-        """Left pseudo-inverse ``J^+ = (J^T J)^-1 J^T = [J_a^P  J_c^P]`` (Eq. 7), (..., 6, N)."""
+        """Left pseudo-inverse ``J^+ = (J^T J)^-1 J^T = [J_a^P  J_c^P]`` (Eq. 7), (..., 6, N).
+
+        Numeric (SVD, NumPy's ``pinv``) from the screws: the independent cross-check
+        of the generated evaluators' J^+, which come from a symbolic QR of the
+        unit-scaled J.
+
+        Raises
+        ------
+        SingularConfigurationError
+            J has rank < 6 (smallest singular value below 1e-12 of the largest)."""
         s = np.linalg.svd(self.J, compute_uv=False)
         if np.any(s[..., -1] <= 1e-12 * s[..., 0]):
             raise SingularConfigurationError(
@@ -251,7 +262,9 @@ class ParallelManipulator:
         """Manipulator Hessian ``[H_a; H_c]``, (..., N, N, N), layer first (Fig. 2).
 
         ``q_dot^T H[r] q_dot`` is the quadratic term of row r in
-        ``J A = q_ddot + q_dot^T H q_dot`` (Eq. 17)."""
+        ``J A = q_ddot + q_dot^T H q_dot`` (Eq. 17).  Numeric, from the limb
+        Hessians of Lie brackets (:func:`parakin.limb.limb_hessian`) and the
+        numeric J_i^LP: the independent cross-check of the generated H."""
         layers = []
         limb_H = {}
         for r, i in enumerate(self._owner):
@@ -274,9 +287,7 @@ class ParallelManipulator:
 
     # -- velocity ----------------------------------------------------------
     def _vec(self, x, n: int, name: str, func: str) -> np.ndarray:
-        arr = as_real_array(x, name, func, f"(..., {n})")
-        if arr.ndim < 1 or arr.shape[-1] != n:
-            raise ValueError(f"{func}: {name} must have shape (..., {n}), got shape {arr.shape}")
+        arr = real_array(x, name, func, (n,))
         broadcast_batch(func, manipulator=self.batch_shape, **{name: arr.shape[:-1]})
         return arr
 
@@ -284,7 +295,7 @@ class ParallelManipulator:
         z = np.zeros(q_a.shape[:-1] + (self.N - self.f,))
         return np.concatenate([q_a, z], axis=-1)
 
-    def inverse_velocity(self, twist) -> np.ndarray:
+    def inverse_velocity(self, twist: ArrayLike) -> np.ndarray:
         """``q_dot = J $_t`` (Eq. 6).
 
         Parameters
@@ -301,7 +312,7 @@ class ParallelManipulator:
         t = self._vec(twist, 6, "twist", "inverse_velocity")
         return np.einsum("...rK,...K->...r", self.J, t)
 
-    def forward_velocity(self, q_a_dot) -> np.ndarray:
+    def forward_velocity(self, q_a_dot: ArrayLike) -> np.ndarray:
         """``$_t = J^+ q_dot = J_a^P q_a_dot`` (Eq. 7).
 
         Parameters
@@ -320,7 +331,7 @@ class ParallelManipulator:
         return np.einsum("...a,...rab,...b->...r", q_dot, self.H, q_dot)
 
     # -- acceleration ------------------------------------------------------
-    def inverse_acceleration(self, twist, accelerator) -> np.ndarray:
+    def inverse_acceleration(self, twist: ArrayLike, accelerator: ArrayLike) -> np.ndarray:
         """``q_ddot = J A - $_t^T J^T H J $_t`` (Eq. 18).
 
         Parameters
@@ -341,24 +352,67 @@ class ParallelManipulator:
         q_dot = np.einsum("...rK,...K->...r", self.J, t)
         return np.einsum("...rK,...K->...r", self.J, A) - self._quadratic(q_dot)
 
-    def forward_acceleration(self, q_a_dot, q_a_ddot) -> np.ndarray:
-        """``A = J^+ (q_ddot + q_dot^T H q_dot)`` (Eq. 19), with ``q = (q_a; 0)``.
+    def forward_accelerator(self, q_a_dot: ArrayLike, q_a_ddot: ArrayLike) -> np.ndarray:
+        """Platform accelerator ``A = J^+ (q_ddot + q_dot^T H q_dot)`` (Eq. 19), with ``q = (q_a; 0)``.
 
         Parameters
         ----------
-        q_a_dot, q_a_ddot : array_like, shape (..., f)
+        q_a_dot : array_like, shape (..., f)
+            Actuator rates [m/s or rad/s].
+        q_a_ddot : array_like, shape (..., f)
+            Actuator accelerations [m/s^2 or rad/s^2].
 
         Returns
         -------
         accelerator : ndarray, shape (..., 6)
+            ``(v_dot - w x v; w_dot)`` at O' [m/s^2; rad/s^2].
+
+        Raises
+        ------
+        ValueError
+            Bad shapes or values, or batch shapes that do not broadcast with the manipulator's.
         """
-        qd = self._q_full(self._vec(q_a_dot, self.f, "q_a_dot", "forward_acceleration"))
-        qdd = self._q_full(self._vec(q_a_ddot, self.f, "q_a_ddot", "forward_acceleration"))
+        qd = self._q_full(self._vec(q_a_dot, self.f, "q_a_dot", "forward_accelerator"))
+        qdd = self._q_full(self._vec(q_a_ddot, self.f, "q_a_ddot", "forward_accelerator"))
         return np.einsum("...Kr,...r->...K", self.J_pinv, qdd + self._quadratic(qd))
 
+    def forward_acceleration(self, q_a_dot: ArrayLike, q_a_ddot: ArrayLike) -> np.ndarray:
+        """Ordinary platform acceleration ``(v_dot; w_dot)``: :meth:`forward_accelerator` plus
+        ``w x v`` (Eq. 13), with the twist of :meth:`forward_velocity`.
+
+        Changed: ``forward_acceleration`` used to return the accelerator; that is now
+        :meth:`forward_accelerator`, and this name returns what it says.
+
+        Parameters
+        ----------
+        q_a_dot : array_like, shape (..., f)
+            Actuator rates [m/s or rad/s].
+        q_a_ddot : array_like, shape (..., f)
+            Actuator accelerations [m/s^2 or rad/s^2].
+
+        Returns
+        -------
+        acceleration : ndarray, shape (..., 6)
+            ``(v_dot; w_dot)`` of O' [m/s^2; rad/s^2].
+
+        Raises
+        ------
+        ValueError
+            Bad shapes or values, or batch shapes that do not broadcast with the manipulator's.
+        """
+        from .results import ordinary_acceleration
+
+        A = self.forward_accelerator(q_a_dot, q_a_ddot)
+        return ordinary_acceleration(self.forward_velocity(q_a_dot), A)
+
     # -- limbs -------------------------------------------------------------
-    def limb_joint_rates(self, q_a_dot) -> tuple[np.ndarray, ...]:
+    def limb_joint_rates(self, q_a_dot: ArrayLike) -> tuple[np.ndarray, ...]:
         """``theta_dot_i = J_i^LP q_dot`` (Eq. 8) for every limb.
+
+        Parameters
+        ----------
+        q_a_dot : array_like, shape (..., f)
+            Actuator rates [m/s or rad/s].
 
         Returns
         -------
@@ -369,15 +423,24 @@ class ParallelManipulator:
         qd = self._q_full(self._vec(q_a_dot, self.f, "q_a_dot", "limb_joint_rates"))
         return tuple(np.einsum("...jr,...r->...j", LP, qd) for LP in self.limb_J_LP)
 
-    def limb_joint_accelerations(self, q_a_dot, q_a_ddot) -> tuple[np.ndarray, ...]:
+    def limb_joint_accelerations(self, q_a_dot: ArrayLike, q_a_ddot: ArrayLike) -> tuple[np.ndarray, ...]:
         """Joint accelerations of every limb (Eq. 20).
 
         ``theta_ddot_i = J_i^LP (q_ddot + q_dot^T H q_dot)
         - J_i^-1 q_dot^T (J_i^LP)^T H_i J_i^LP q_dot``.
 
+        Parameters
+        ----------
+        q_a_dot : array_like, shape (..., f)
+            Actuator rates [m/s or rad/s].
+        q_a_ddot : array_like, shape (..., f)
+            Actuator accelerations [m/s^2 or rad/s^2].
+
         Returns
         -------
         tuple of ndarray, each (..., 6)
+            Joint accelerations of limb i (joints from the base), then its
+            restriction intensities' rates (zero) [m/s^2 or rad/s^2].
         """
         func = "limb_joint_accelerations"
         qd = self._q_full(self._vec(q_a_dot, self.f, "q_a_dot", func))

@@ -30,8 +30,16 @@ def fig4(t, motion, out_dir, phases=None, length_unit="m", title="", actuator_un
         Times [s].
     motion : parakin.prs3.Motion
         SI values; lengths are shown in ``length_unit``.
+    out_dir : path-like
+        Folder to write the PNG files into.
     phases : (t1, t2, t3), optional
         Ends of acceleration, cruise, deceleration, marked on the plots.
+    length_unit : {'m', 'mm'}
+        Unit the lengths are shown in.
+    title : str
+        Figure title.
+    actuator_units : sequence of str, optional
+        Unit of each actuator ('m' or 'rad'; default all 'm').
 
     Returns
     -------

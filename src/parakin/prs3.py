@@ -1,9 +1,15 @@
 """The 3-PRS (Sprint Z3 head): kinematics, velocity and acceleration (paper Section IV).
 
-The functions of :class:`parakin.mechanism.Mechanism` for the built-in
-description ``prs3`` (``src/parakin/mechanisms/prs3.toml``), with the
-geometry as a :class:`Geometry`.  Inputs carry any leading batch shape
-``(...)`` and broadcast against each other; SI units (m, rad, s).
+:class:`Prs3` is the generic :class:`parakin.mechanism.Mechanism` of the
+built-in description ``prs3`` (``src/parakin/mechanisms/prs3.toml``), with
+its parameters as a :class:`Geometry` (default :data:`SPRINT_Z3`) and its
+references -- the way a named robot of Robotics Toolbox (``Puma560``) is a
+subclass of its generic class carrying its parameters.  The module-level
+functions are the bound methods of one instance, :data:`SPRINT_Z3_HEAD`, so
+``prs3.inverse_acceleration(g, g_dot, g_ddot)`` is
+``SPRINT_Z3_HEAD.inverse_acceleration(...)``, with the same signature and
+docstring.  Inputs carry any leading batch shape ``(...)`` and broadcast
+against each other; SI units (m, rad, s); n_g = f = 3, N = 6.
 
 Generalized coordinates ``g = (psi, theta, z)``: precession and nutation of
 the platform [rad] and height of O' [m]; the constrained ones are
@@ -20,34 +26,38 @@ s1 . s3 = 1e-4 the cosine itself, sqrt(1 - s3x^2 - s3y^2), is known to
 ~1e-8 only).  Returned values are within 1e-6 relative (+ 1e-12 absolute) of
 the exact ones; closer to a singularity, or with rates whose products cancel,
 an a-posteriori error estimate raises ``SingularConfigurationError`` instead
-(see :mod:`parakin.mechanism`, "Accuracy").
+(see :mod:`parakin.accuracy`).
 """
 
 from __future__ import annotations
 
-import math
-from dataclasses import dataclass
-
-import numpy as np
-
-from . import _evaluators as ev
-from .mechanism import DEFAULT_SINGULARITY_TOL, Masked, Motion, get
+from .mechanism import DEFAULT_SINGULARITY_TOL, Masked, Mechanism, Motion
+from .mechanisms import load
+from .parameters import Parameters, check_parameters
+from .results import ForwardMotion
 
 __all__ = [
+    "Prs3",
     "Geometry",
     "SPRINT_Z3",
+    "SPRINT_Z3_HEAD",
+    "DEFAULT_SINGULARITY_TOL",
     "Masked",
     "Motion",
+    "ForwardMotion",
     "inverse_kinematics",
     "pose",
+    "constrained_coordinates",
     "coordinate_maps",
     "jacobian",
+    "actuator_jacobian",
     "hessian",
     "twist",
     "accelerator",
     "inverse_velocity",
     "inverse_acceleration",
     "forward_velocity",
+    "forward_accelerator",
     "forward_acceleration",
     "forward_kinematics",
     "forward_motion",
@@ -59,84 +69,104 @@ __all__ = [
     "mechanism",
 ]
 
+_SPEC = load("prs3")
 
-@dataclass(frozen=True)
-class Geometry:
-    """3-PRS link lengths [m].
 
-    Attributes
+class Geometry(Parameters):
+    """3-PRS link lengths [m], checked (positive, and ``|b - a| < l3``).
+
+    The condition comes from the description (``[[conditions]]`` of
+    prs3.toml), checked by :func:`parakin.parameters.check_parameters` like
+    every mechanism's parameters.
+
+    Parameters
     ----------
     a : float
-        Platform radius: distance from O' to each spherical joint A_i.
+        Platform radius: distance from O' to each spherical joint A_i [m].
     b : float
-        Base radius: distance from O to each slider axis B_i.
+        Base radius: distance from O to each slider axis B_i [m].
     l3 : float
-        Rod length |P_i A_i|.
+        Rod length |P_i A_i| [m].
+
+    Raises
+    ------
+    ValueError
+        A value that is not a positive finite number, or ``|b - a| >= l3``
+        (no rod reaches the platform even at theta = 0).
     """
 
-    a: float = 0.250
-    b: float = 0.3125
-    l3: float = 0.540
+    __slots__ = ()
 
-    def __post_init__(self):
-        for name in ("a", "b", "l3"):
-            value = getattr(self, name)
-            if isinstance(value, bool) or not isinstance(value, (int, float, np.floating, np.integer)):
-                raise ValueError(f"Geometry: {name} must be a number [m], got {value!r}")
-            if not math.isfinite(value) or value <= 0:
-                raise ValueError(f"Geometry: {name} must be a positive finite length [m], got {value!r}")
-            object.__setattr__(self, name, float(value))
-        if abs(self.b - self.a) >= self.l3:
-            raise ValueError(
-                f"Geometry: |b - a| = {abs(self.b - self.a):g} m must be smaller than l3 = {self.l3:g} m, "
-                "otherwise no rod reaches the platform even at theta = 0"
-            )
-
-    def as_tuple(self) -> tuple[float, float, float]:
-        return (self.a, self.b, self.l3)
+    def __init__(self, a: float = 0.250, b: float = 0.3125, l3: float = 0.540) -> None:
+        super().__init__(_SPEC.parameter_names, check_parameters(_SPEC, {"a": a, "b": b, "l3": l3}, "Geometry"))
 
 
 SPRINT_Z3 = Geometry()
 """The Sprint Z3 of the paper: a = 250 mm, b = 312.5 mm, l3 = 540 mm."""
 
 
-def mechanism():
-    """The underlying :class:`parakin.mechanism.Mechanism` ('prs3')."""
-    return get("prs3")
+class Prs3(Mechanism):
+    """The 3-PRS parallel manipulator (Sprint Z3 spindle head, paper Section IV).
+
+    Three limbs P-R-S: an actuated slider along the base's z axis at B_i, a
+    revolute joint tangent to the base circle, a spherical joint at A_i on the
+    platform; beta_i = 330, 210, 90 deg.  Its :meth:`geometry` is a
+    :class:`Geometry`; every method is that of :class:`parakin.mechanism.Mechanism`.
+
+    Attributes
+    ----------
+    parameters_class : type
+        :class:`Geometry`, what :meth:`geometry` returns.
+    references : tuple of str
+        The paper and the machine the description and its defaults come from.
+    """
+
+    parameters_class = Geometry
+    parameters_kind = "parakin.prs3.Geometry (prs3.Geometry(a=..., b=..., l3=...))"
+    references = (
+        "M. Nigatu, A. Singh, S. Seid, Acceleration Analysis of 3DOF Parallel Manipulators (Section IV: "
+        "the 3-PRS, Eqs. 21-44, Fig. 4)",
+        "T. Huang et al., generalized Jacobian of lower-mobility parallel manipulators (Eqs. 2-8)",
+        "Sprint Z3 head (DS Technologie): a = 250 mm, b = 312.5 mm, l3 = 540 mm",
+    )
+
+    def __init__(self) -> None:
+        super().__init__("prs3")
 
 
-def _geo(geometry, func):
-    if not isinstance(geometry, Geometry):
-        raise ValueError(f"{func}: geometry must be a parakin.prs3.Geometry, got {type(geometry).__name__}")
-    return geometry
+SPRINT_Z3_HEAD = Prs3()
+"""The 3-PRS with the Sprint Z3's geometry as default; the module's functions are its methods."""
 
 
-def _wrap(name, doc):
-    def f(*args, geometry=SPRINT_Z3, **kw):
-        return getattr(mechanism(), name)(*args, geometry=_geo(geometry, name), **kw)
+def mechanism() -> Prs3:
+    """The :class:`Prs3` instance whose methods this module's functions are.
 
-    f.__name__ = f.__qualname__ = name
-    f.__doc__ = doc + "\n\n    See :meth:`parakin.mechanism.Mechanism." + name + "` (shapes with n_g = f = 3, N = 6)."
-    return f
+    Returns
+    -------
+    Prs3
+        :data:`SPRINT_Z3_HEAD`.
+    """
+    return SPRINT_Z3_HEAD
 
 
-inverse_kinematics = _wrap("inverse_kinematics", """Slider displacements ``q_i = A_iz - l3 s3z_i`` (Eq. 27), (..., 3) [m].""")
-pose = _wrap("pose", """Platform pose (Eqs. 21, 24-26): ``r`` (..., 3) [m], ``R`` (..., 3, 3).""")
-coordinate_maps = _wrap("coordinate_maps", """J_v, H_v, J_w, H_w (Eqs. 36-40).""")
-jacobian = _wrap("jacobian", """J = [J_a; J_c] (Eq. 29), (..., 6, 6).""")
-hessian = _wrap("hessian", """H = [H_a; H_c] (Eqs. 32-33, Fig. 2), (..., 6, 6, 6), layer first.""")
-twist = _wrap("twist", """Platform twist (v; w) (..., 6) from (g, g_dot) (Eqs. 36, 39).""")
-accelerator = _wrap("accelerator", """Platform accelerator (..., 6) from (g, g_dot, g_ddot) (Eqs. 37, 40).""")
-inverse_velocity = _wrap("inverse_velocity", """Actuator rates q_a_dot = J_a $_t (Eq. 6), (..., 3) [m/s].""")
-inverse_acceleration = _wrap("inverse_acceleration", """Actuator accelerations (Eq. 18), (..., 3) [m/s^2].""")
-forward_velocity = _wrap("forward_velocity", """Platform twist from actuator rates (Eq. 7), (..., 6).""")
-forward_acceleration = _wrap("forward_acceleration", """Platform accelerator from actuator rates and accelerations (Eq. 19).""")
-forward_kinematics = _wrap("forward_kinematics", """Pose g from slider positions q (Newton's method), (..., 3).""")
-limb_joint_rates = _wrap("limb_joint_rates", """Joint rates per limb (Eq. 8), (..., 3, 6): slider, revolute, S (s3, s2, s3 x s2), restriction.""")
-limb_joint_accelerations = _wrap("limb_joint_accelerations", """Joint accelerations per limb (Eq. 20), (..., 3, 6).""")
-forward_motion = _wrap("forward_motion", """Pose g, twist, accelerator and acceleration from slider positions, rates and accelerations alone.""")
-motion = _wrap("motion", """q, q_a_dot, q_a_ddot, twist and ordinary acceleration along a path, in one evaluation.""")
-conditioning = _wrap("conditioning", """Condition number of the unit-scaled J, (...): unit-independent.""")
-manipulator = _wrap("manipulator", """The 3-PRS in the generic engine (ParallelManipulator).""")
-
-__all__ += ["DEFAULT_SINGULARITY_TOL", "ev"]
+inverse_kinematics = SPRINT_Z3_HEAD.inverse_kinematics
+pose = SPRINT_Z3_HEAD.pose
+constrained_coordinates = SPRINT_Z3_HEAD.constrained_coordinates
+coordinate_maps = SPRINT_Z3_HEAD.coordinate_maps
+jacobian = SPRINT_Z3_HEAD.jacobian
+actuator_jacobian = SPRINT_Z3_HEAD.actuator_jacobian
+hessian = SPRINT_Z3_HEAD.hessian
+twist = SPRINT_Z3_HEAD.twist
+accelerator = SPRINT_Z3_HEAD.accelerator
+inverse_velocity = SPRINT_Z3_HEAD.inverse_velocity
+inverse_acceleration = SPRINT_Z3_HEAD.inverse_acceleration
+forward_velocity = SPRINT_Z3_HEAD.forward_velocity
+forward_accelerator = SPRINT_Z3_HEAD.forward_accelerator
+forward_acceleration = SPRINT_Z3_HEAD.forward_acceleration
+forward_kinematics = SPRINT_Z3_HEAD.forward_kinematics
+forward_motion = SPRINT_Z3_HEAD.forward_motion
+limb_joint_rates = SPRINT_Z3_HEAD.limb_joint_rates
+limb_joint_accelerations = SPRINT_Z3_HEAD.limb_joint_accelerations
+motion = SPRINT_Z3_HEAD.motion
+conditioning = SPRINT_Z3_HEAD.conditioning
+manipulator = SPRINT_Z3_HEAD.manipulator

@@ -152,7 +152,20 @@ def _real(value, name, ndim):
 def sprint_z3_path(psi_total: float = 2 * math.pi, theta: float = math.radians(40), z: float = 0.645):
     """The paper's precession as a geometric path: ``g(s) = (psi_total s, theta, z)``.
 
-    Returns a callable ``s -> (g, g', g'')`` (exact: g' = (psi_total, 0, 0), g'' = 0).
+    Parameters
+    ----------
+    psi_total : float
+        Precession over the path [rad] (default one turn).
+    theta : float
+        Nutation [rad] (default 40 deg).
+    z : float
+        Height of O' [m].
+
+    Returns
+    -------
+    callable
+        ``s -> (g, g', g'')`` for s of any shape (...), each (..., 3); exact:
+        g' = (psi_total, 0, 0), g'' = 0.
     """
     def path(s):
         s = np.asarray(s, dtype=float)
@@ -232,7 +245,14 @@ def path_from_samples(mechanism, G, *, geometry=None, backend="c") -> tuple[np.n
 # --- coefficients along the grid -------------------------------------------------------
 @dataclass(frozen=True)
 class PathCoefficients:
-    """Actuator-space path coefficients at the grid points, each (N+1, f)."""
+    """Actuator-space path coefficients at the grid points, each (N+1, f).
+
+    Attributes
+    ----------
+    s, g, g1, g2, q1, q2 : ndarray
+        The grid (N+1,), the path and its derivatives g', g'' (N+1, n_g), and
+        q' = J_q g', q'' = J_q g'' + g'^T H_q g' (N+1, f).
+    """
 
     s: np.ndarray       # (N+1,)
     g: np.ndarray       # (N+1, n_g)
@@ -402,22 +422,40 @@ class _ToppraPath:
 class RetimeResult:
     """A time-optimal motion along a path (see :func:`retime`).
 
-    Sampled trajectory (every ``dt`` and at ``duration``): ``t`` (n,) [s],
-    ``g``, ``g_dot``, ``g_ddot`` (n, n_g) [coordinate units per s, s^2],
-    ``s_t`` (n,) the path parameter at those times.
-
-    Grid (N+1 points): ``s``, ``s_dot`` [1/s], ``s_ddot`` (N,) [1/s^2] (constant
-    on each interval [s_i, s_{i+1}]), ``t_grid`` (N+1,) [s], ``s_dot_max``
-    (N+1,) the maximum-velocity curve (largest s_dot at which some s_ddot
-    satisfies every limit), ``s_dot_controllable`` (N+1,) the upper end of
-    TOPP-RA's controllable sets (largest s_dot from which the path can still end
-    at rest), ``coefficients`` (:class:`PathCoefficients`).
-    Fractions of the limits (N+1, f): ``q_dot_ratio`` = |q_dot| / q_dot_max,
-    ``q_ddot_ratio`` and ``force_ratio`` (None without force limits) with the
-    larger of the accelerations arriving at and leaving the point.
-    ``active`` (N+1,) names the limit with the largest fraction where it is
-    within :data:`ACTIVE_TOL` of 1 (``'q2_dot'``, ``'q1_ddot'``, ``'f3'``), else ``''``.
-    ``timings`` [s]: ``coefficients``, ``toppra``, ``sampling``, ``max_velocity_curve``.
+    Attributes
+    ----------
+    t : ndarray, shape (n,)
+        Sample times (every ``dt`` and at ``duration``) [s].
+    g, g_dot, g_ddot : ndarray, shape (n, n_g)
+        The motion at those times [coordinate units, per s, per s^2].
+    s_t : ndarray, shape (n,)
+        The path parameter at those times.
+    duration : float
+        The motion's duration [s].
+    s, s_dot : ndarray, shape (N+1,)
+        Grid and the solution's path rate there [1/s].
+    s_ddot : ndarray, shape (N,)
+        Path acceleration [1/s^2], constant on each interval [s_i, s_{i+1}].
+    t_grid : ndarray, shape (N+1,)
+        Time at the grid points [s].
+    s_dot_max : ndarray, shape (N+1,)
+        The maximum-velocity curve: largest s_dot at which some s_ddot satisfies every limit.
+    s_dot_controllable : ndarray, shape (N+1,)
+        Upper end of TOPP-RA's controllable sets: largest s_dot from which the path can still end at rest.
+    q_dot_ratio, q_ddot_ratio : ndarray, shape (N+1, f)
+        ``|q_dot| / q_dot_max`` and ``|q_ddot| / q_ddot_max`` (the larger of the accelerations arriving
+        at and leaving the point).
+    force_ratio : ndarray, shape (N+1, f), or None
+        Likewise for the forces (None without force limits).
+    active : ndarray of str, shape (N+1,)
+        The limit with the largest fraction where it is within :data:`ACTIVE_TOL` of 1
+        (``'q2_dot'``, ``'q1_ddot'``, ``'f3'``), else ``''``.
+    coefficients : PathCoefficients
+        The path's actuator-space coefficients on the grid.
+    limits : dict
+        The limits used.
+    timings : dict
+        Seconds spent: ``coefficients``, ``toppra``, ``sampling``, ``max_velocity_curve``.
     """
 
     t: np.ndarray

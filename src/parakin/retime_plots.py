@@ -15,8 +15,11 @@ def limit_fractions(result, out_dir, title="") -> Path:
     Parameters
     ----------
     result : parakin.retime.RetimeResult
+        What :func:`parakin.retime.retime` returned.
     out_dir : path-like
         Folder to write ``retime_limits.png`` to.
+    title : str
+        Figure title.
 
     Returns
     -------
@@ -54,7 +57,19 @@ def limit_fractions(result, out_dir, title="") -> Path:
 def phase_plane(result, out_dir, title="") -> Path:
     """The phase plane (s, s_dot): maximum-velocity curve, controllable limit and the solution.
 
-    Writes ``retime_phase_plane.png`` to ``out_dir`` and returns its path.
+    Parameters
+    ----------
+    result : RetimeResult
+        What :func:`parakin.retime.retime` returned.
+    out_dir : path-like
+        Folder to write ``retime_phase_plane.png`` into.
+    title : str
+        Figure title.
+
+    Returns
+    -------
+    Path
+        The written file.
     """
     import matplotlib
 

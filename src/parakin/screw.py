@@ -23,7 +23,8 @@ from __future__ import annotations
 import numpy as np
 
 from . import screw_formulas as sf
-from ._backend import NUMPY, as_real_array, backend_of, broadcast_batch
+from ._backend import NUMPY, backend_of
+from .inputs import as_real_array, broadcast_batch
 
 __all__ = [
     "revolute_twist",

@@ -33,7 +33,17 @@ __all__ = [
 
 
 class Trajectory(NamedTuple):
-    """Samples of g(t) and its derivatives, each (n, 3) except t (n,)."""
+    """Samples of g(t) and its derivatives.
+
+    Attributes
+    ----------
+    t : ndarray, shape (n,)
+        Times [s].
+    g, g_dot, g_ddot : ndarray, shape (n, n_g)
+        Generalized coordinates and their rates and accelerations (SI units).
+    derivative_error : (float, float) or None
+        Estimated max |error| of the finite-difference (g_dot, g_ddot), None if given.
+    """
 
     t: np.ndarray
     g: np.ndarray
@@ -121,7 +131,23 @@ class MotionLaw:
         return self.t2 + self.T / 2
 
     def psi(self, t) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """(psi, psi_dot, psi_ddot) at times ``t`` (array_like [s])."""
+        """The precession psi and its derivatives at times ``t`` (Eqs. 41-44).
+
+        Parameters
+        ----------
+        t : array_like, shape (...)
+            Times [s]; before 0 the platform rests at psi = 0, after t3 at psi_total.
+
+        Returns
+        -------
+        psi, psi_dot, psi_ddot : ndarray, shape (...)
+            [rad], [rad/s], [rad/s^2].
+
+        Raises
+        ------
+        ValueError
+            ``t`` contains NaN or infinite values.
+        """
         t = np.asarray(t, dtype=float)
         if not np.all(np.isfinite(t)):
             raise ValueError("MotionLaw.psi: t contains NaN or infinite values")
@@ -149,7 +175,23 @@ class MotionLaw:
         return p + self.psi_start, pd, pdd
 
     def times(self, dt: float = 1e-3) -> np.ndarray:
-        """Sample times 0, dt, 2 dt, ... and t3 itself [s]."""
+        """Sample times of the whole motion.
+
+        Parameters
+        ----------
+        dt : float
+            Time step [s], positive.
+
+        Returns
+        -------
+        t : ndarray, shape (n,)
+            0, dt, 2 dt, ... and t3 itself [s].
+
+        Raises
+        ------
+        ValueError
+            ``dt`` is not a positive finite number.
+        """
         dt = _positive("dt", dt, "s")
         n = int(math.floor(self.t3 / dt + 1e-9))
         t = np.arange(n + 1) * dt
@@ -158,7 +200,21 @@ class MotionLaw:
         return t
 
     def sample(self, t=None, dt: float = 1e-3) -> Trajectory:
-        """g, g_dot, g_ddot at times ``t`` (default :meth:`times`), each (n, 3)."""
+        """The motion as generalized coordinates of the 3-PRS (or 3-RPS).
+
+        Parameters
+        ----------
+        t : array_like, shape (n,), optional
+            Times [s] (default :meth:`times` of ``dt``).
+        dt : float
+            Time step [s] when ``t`` is not given.
+
+        Returns
+        -------
+        Trajectory
+            ``t`` (n,) and ``g``, ``g_dot``, ``g_ddot`` (n, 3): (psi, theta, z) [rad, rad, m]
+            and their rates and accelerations.
+        """
         t = self.times(dt) if t is None else np.asarray(t, dtype=float)
         p, pd, pdd = self.psi(t)
         n = t.shape[0]
@@ -273,6 +329,12 @@ def read_trajectory_csv(path, length_scale: float = 1.0, coordinates=("psi", "th
         Metres per length unit of the file (1e-3 for mm).
     coordinates, units : sequences of str
         The mechanism's coordinate names and units ('rad' or 'm').
+
+    Returns
+    -------
+    Trajectory
+        ``t`` (n,) [s], ``g``, ``g_dot``, ``g_ddot`` (n, n_g) in SI units, and the
+        finite-difference error estimate (None when the file gave the derivatives).
 
     Raises
     ------

@@ -54,11 +54,23 @@ def _reference_function(mechanism: str = "prs3"):
 
 
 def ad_reference(g, g_dot, g_ddot, geometry, mechanism: str = "prs3") -> dict:
-    """AD of the closed-form IK and pose along samples (n, n_g) each.
+    """CasADi AD of the closed-form IK and pose along samples: uses neither J nor H.
 
-    ``geometry``: the parameter values in the description's order (a tuple,
-    or an object with ``as_tuple()``).  Returns a dict with ``q, q_dot,
-    q_ddot`` (n, f) and ``v, w, v_dot, w_dot`` (n, 3)."""
+    Parameters
+    ----------
+    g, g_dot, g_ddot : array_like, shape (n, n_g)
+        Pose, rates and accelerations of the generalized coordinates [m, rad, per s, per s^2].
+    geometry : tuple of float or Parameters
+        The parameter values in the description's order (a tuple, or an
+        object with ``as_tuple()``).
+    mechanism : str
+        The mechanism's generated folder (built-in name or path).
+
+    Returns
+    -------
+    dict of str to ndarray
+        ``q, q_dot, q_ddot`` (n, f) and ``v, w, v_dot, w_dot`` (n, 3) [SI units].
+    """
     import casadi as ca
 
     ng = np.shape(g)[-1]
@@ -73,7 +85,17 @@ def ad_reference(g, g_dot, g_ddot, geometry, mechanism: str = "prs3") -> dict:
 
 @dataclass(frozen=True)
 class Deviation:
-    """Largest deviation of a computed quantity from the AD reference."""
+    """Largest deviation of a computed quantity from the AD reference.
+
+    Attributes
+    ----------
+    name, unit : str
+        The quantity (``'q_ddot'``) and its unit.
+    max_abs : float
+        Largest absolute deviation over the samples.
+    peak : float
+        Largest absolute reference value, for scale (:attr:`relative`).
+    """
 
     name: str
     unit: str
@@ -88,8 +110,26 @@ class Deviation:
 def compare(result, reference: dict, actuator_unit: str = "m") -> list[Deviation]:
     """Deviations of a :class:`parakin.mechanism.Motion` from :func:`ad_reference`.
 
-    ``actuator_unit``: the unit of q ('m' for prismatic actuators, 'rad' for
-    revolute ones, 'SI' when they mix lengths and angles)."""
+    Parameters
+    ----------
+    result : Motion
+        Samples (n,) of q, q_a_dot, q_a_ddot, twist and acceleration.
+    reference : dict
+        What :func:`ad_reference` returned for the same samples.
+    actuator_unit : str
+        The unit of q ('m' for prismatic actuators, 'rad' for revolute ones,
+        'SI' when they mix lengths and angles).
+
+    Returns
+    -------
+    list of Deviation
+        One per quantity (q, q_dot, q_ddot, v, w, v_dot, w_dot).
+
+    Raises
+    ------
+    ValueError
+        Shapes of result and reference differ.
+    """
     u = actuator_unit
     pairs = [
         ("q", u, result.q, reference["q"]),
@@ -111,6 +151,19 @@ def compare(result, reference: dict, actuator_unit: str = "m") -> list[Deviation
 
 
 def exceeded(deviations, rtol: float = RTOL) -> list[Deviation]:
-    """The deviations beyond the relative tolerance ``rtol`` (NaN ones, of quantities without a valid
-    sample, are not counted: there is nothing to compare)."""
+    """The deviations beyond a relative tolerance.
+
+    Parameters
+    ----------
+    deviations : iterable of Deviation
+        From :func:`compare`.
+    rtol : float
+        Tolerance on :attr:`Deviation.relative` (default :data:`RTOL`).
+
+    Returns
+    -------
+    list of Deviation
+        Those beyond ``rtol`` (NaN ones, of quantities without a valid sample,
+        are not counted: there is nothing to compare).
+    """
     return [d for d in deviations if d.relative > rtol]

@@ -20,7 +20,23 @@ ALIASES = {"sprint-z3": "prs3", "3-prs": "prs3", "3prs": "prs3", "3-rps": "rps3"
 
 
 def load(name_or_path) -> MechanismSpec:
-    """A built-in description by name (or alias), or a description file."""
+    """A built-in description by name (or alias), or a description file.
+
+    Parameters
+    ----------
+    name_or_path : str or path
+        ``'prs3'`` (aliases ``'sprint-z3'``, ``'3-prs'``), ``'rps3'``, ``'tricept'``,
+        or the path of a ``.toml`` description file.
+
+    Returns
+    -------
+    MechanismSpec
+
+    Raises
+    ------
+    DescriptionError
+        An unknown name, or a file that cannot be read or is not a valid description.
+    """
     key = str(name_or_path)
     key = ALIASES.get(key.lower(), key)
     if key in BUILTIN:

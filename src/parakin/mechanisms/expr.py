@@ -14,7 +14,7 @@ Values: a scalar is a backend scalar; a vector is a tuple of scalars
   vector * scalar, vector / scalar; ``-`` of either), ``@`` (matrix @ vector,
   matrix @ matrix);
 * indexing ``v[0]``, ``M[1][2]`` with integer literals;
-* functions ``sin cos tan sqrt atan2``, ``dot cross norm unit``,
+* functions ``sin cos tan sqrt atan2 abs``, ``dot cross norm unit``,
   ``rot_x rot_y rot_z transpose``, and the screws ``revolute(axis, point)``,
   ``prismatic(axis)``, ``helical(axis, point, pitch)``, ``force(direction,
   point)`` and ``wrench(force, moment, point)`` (moment about point); points
@@ -37,7 +37,7 @@ class ExprError(ValueError):
 
 
 _BINOPS = {ast.Add: "+", ast.Sub: "-", ast.Mult: "*", ast.Div: "/", ast.Pow: "**", ast.MatMult: "@"}
-FUNCTIONS = ("sin", "cos", "tan", "sqrt", "atan2", "dot", "cross", "norm", "unit", "rot_x", "rot_y",
+FUNCTIONS = ("sin", "cos", "tan", "sqrt", "atan2", "abs", "dot", "cross", "norm", "unit", "rot_x", "rot_y",
              "rot_z", "transpose", "revolute", "prismatic", "helical", "force", "wrench")
 
 
@@ -290,7 +290,7 @@ class _Evaluator:
             if tuple(kinds) != want:
                 self.fail(f"{name}() takes ({', '.join(want)}), got ({', '.join(kinds)})")
 
-        if name in ("sin", "cos", "tan", "sqrt"):
+        if name in ("sin", "cos", "tan", "sqrt", "abs"):
             need("scalar")
             return getattr(be, name)(args[0])
         if name == "atan2":

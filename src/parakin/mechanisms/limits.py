@@ -20,6 +20,7 @@ MAX_FOREACH = 12  # values per `foreach` list
 MAX_JOINTS = 6  # joints per limb (connectivity is at most 6 anyway)
 MAX_LETS = 64  # `let` names per limb
 MAX_PARAMETERS = 32  # geometry parameters
+MAX_CONDITIONS = 16  # geometric conditions on the parameters ([[conditions]])
 MAX_COORDINATES = 6  # generalized (and, separately, constrained) coordinates
 MAX_EXPR_CHARS = 1000  # one expression string
 MAX_EXPR_DEPTH = 32  # nesting depth of an expression's syntax tree

@@ -2,8 +2,9 @@
 
 A description (a TOML file read into these dataclasses) says, once:
 
-* the geometry parameters (with defaults and units) and the characteristic
-  length that makes screws dimensionless;
+* the geometry parameters (with defaults and units), the characteristic
+  length that makes screws dimensionless, and the conditions any values of
+  them must meet (``[[conditions]]``, e.g. the 3-PRS's |b - a| < l3);
 * the generalized coordinates g, the constrained coordinates (if any) and the
   platform pose R(g, ...), r(g, ...) of O' (with the constraint equations the
   constrained coordinates must satisfy, solved by ``derive/``);
@@ -28,16 +29,17 @@ import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from .._backend import NUMPY
 from . import limits
 from .expr import Expr, ExprError, compile_expr
 from .names import IDENTIFIER, unusable_reason
 
-__all__ = ["DescriptionError", "Coordinate", "Parameter", "JointSpec", "LimbSpec", "PoseSpec",
+__all__ = ["DescriptionError", "Coordinate", "Parameter", "ConditionSpec", "JointSpec", "LimbSpec", "PoseSpec",
            "MechanismSpec", "load_description", "parse_description"]
 
 JOINT_DOF = {"P": 1, "R": 1, "H": 1, "C": 2, "U": 2, "S": 3}
 RESERVED = {"pi", "R", "r", "sin", "cos", "tan", "sqrt", "atan2", "dot", "cross", "norm", "unit",
-            "rot_x", "rot_y", "rot_z", "transpose", "revolute", "prismatic", "helical", "force"}
+            "rot_x", "rot_y", "rot_z", "transpose", "abs", "revolute", "prismatic", "helical", "force"}
 
 
 class DescriptionError(ValueError):
@@ -55,6 +57,20 @@ class Coordinate:
 class Parameter:
     name: str
     default: float
+    unit: str = "m"
+    doc: str = ""
+
+
+@dataclass(frozen=True)
+class ConditionSpec:
+    """A condition on the parameters: ``smaller < than`` (both expressions of the
+    parameters), e.g. ``abs(b - a) < l3``.  Checked whenever parameter values are
+    given (:meth:`parakin.mechanism.Mechanism.geometry`); ``label`` is how messages
+    write ``smaller`` (default its expression), ``doc`` why it must hold."""
+
+    smaller: Expr
+    than: Expr
+    label: str = ""
     unit: str = "m"
     doc: str = ""
 
@@ -122,6 +138,30 @@ class PoseSpec:
 
 @dataclass(frozen=True)
 class MechanismSpec:
+    """A parsed, checked description (see the module docstring and ``src/parakin/mechanisms/*.toml``).
+
+    Attributes
+    ----------
+    name, title : str
+        Identifier (names generated files and C symbols) and title.
+    family : int
+        1: f constrained actuated limbs; 2: f unconstrained ones plus one constrained passive limb.
+    parameters : tuple of Parameter
+        Geometry parameters with defaults and units.
+    length : str
+        The parameter that is the characteristic length.
+    pose : PoseSpec
+        Coordinates, R and r of the platform, constrained coordinates, canonical chart.
+    limbs : tuple of LimbSpec
+        The limbs, from the base.
+    workspace : tuple of (str, float, float)
+        Coordinate ranges for samples and maps.
+    conditions : tuple of ConditionSpec
+        Conditions every set of parameter values must meet.
+    description, source, text : str
+        Free text, where it was read from, the file's text.
+    """
+
     name: str
     title: str
     family: int
@@ -130,6 +170,7 @@ class MechanismSpec:
     pose: PoseSpec
     limbs: tuple[LimbSpec, ...]
     workspace: tuple[tuple[str, float, float], ...] = ()
+    conditions: tuple[ConditionSpec, ...] = ()
     description: str = ""
     source: str = ""
     text: str = field(default="", repr=False)  # the description file's text (hashed into generated/)
@@ -152,6 +193,13 @@ class MechanismSpec:
         return tuple(p.name for p in self.parameters)
 
     def defaults(self) -> dict[str, float]:
+        """The parameters' default values.
+
+        Returns
+        -------
+        dict of str to float
+            By parameter name [m or rad].
+        """
         return {p.name: p.default for p in self.parameters}
 
 
@@ -364,6 +412,19 @@ def _canonical(where, table, coords):
 def parse_description(data: dict, source: str = "", text: str = "") -> MechanismSpec:
     """Build a :class:`MechanismSpec` from a parsed TOML document.
 
+    Parameters
+    ----------
+    data : dict
+        The document (``tomllib.loads`` of the file).
+    source : str
+        Where it came from (for messages).
+    text : str
+        The file's text (bounded; hashed into generated/).
+
+    Returns
+    -------
+    MechanismSpec
+
     Raises
     ------
     DescriptionError
@@ -384,7 +445,7 @@ def parse_description(data: dict, source: str = "", text: str = "") -> Mechanism
 
 def _parse(data: dict, where: str, source: str, text: str) -> MechanismSpec:
     _keys(where, data, ("name", "title", "family", "description", "length", "parameters", "pose", "limbs",
-                        "workspace"), ("name", "family", "parameters", "pose", "limbs"))
+                        "workspace", "conditions"), ("name", "family", "parameters", "pose", "limbs"))
     name = data["name"]
     if not isinstance(name, str) or not re.fullmatch(r"[a-z][a-z0-9_]{0,63}", name):
         _err(f"{where}.name", f"name {str(name)[:80]!r} must be lower-case letters, digits and _, at most 64, "
@@ -467,12 +528,60 @@ def _parse(data: dict, where: str, source: str, text: str) -> MechanismSpec:
         if k not in [c.name for c in coords] or not (isinstance(v, list) and len(v) == 2 and v[0] <= v[1]):
             _err(f"{where}.workspace", f"{k}: expected a coordinate name with [low, high]")
         ws.append((k, float(v[0]), float(v[1])))
+    conditions = _conditions(f"{where}.conditions", data.get("conditions", []), params)
     return MechanismSpec(name, title, family, tuple(params), length, pspec, tuple(limbs),
-                         tuple(ws), _text(f"{where}.description", data.get("description", "")), source, text)
+                         tuple(ws), conditions, _text(f"{where}.description", data.get("description", "")), source,
+                         text)
+
+
+def _conditions(where, items, params) -> tuple[ConditionSpec, ...]:
+    """``[[conditions]]``: ``smaller < than``, expressions of the parameters only, met by their defaults."""
+    pnames = [p.name for p in params]
+    defaults = {p.name: p.default for p in params}
+    if not isinstance(items, list):
+        _err(where, "expected an array of tables [[conditions]]")
+    _count(where, items, limits.MAX_CONDITIONS, "conditions")
+    out = []
+    for k, table in enumerate(items):
+        w = f"{where}[{k}]"
+        _keys(w, table, ("smaller", "than", "label", "unit", "doc"), ("smaller", "than"))
+        sides = [_expr(f"{w}.{key}", table[key]) for key in ("smaller", "than")]
+        for key, e in zip(("smaller", "than"), sides, strict=True):
+            if not e.names <= set(pnames):
+                _err(f"{w}.{key}", f"may use the parameters only, not {', '.join(sorted(e.names - set(pnames)))}")
+        unit = table.get("unit", "m")
+        if unit not in ("m", "rad", ""):
+            _err(f"{w}.unit", "unit must be 'm', 'rad' or '' (dimensionless)")
+        cond = ConditionSpec(sides[0], sides[1], _text(f"{w}.label", table.get("label", ""), 200), unit,
+                             _text(f"{w}.doc", table.get("doc", "")))
+        try:  # the description's own defaults must meet it
+            lhs, rhs = (float(e.evaluate(defaults, NUMPY)) for e in sides)
+        except ExprError as exc:
+            raise DescriptionError(f"{w}: {exc}") from None
+        if not lhs < rhs:
+            _err(w, f"the default parameters do not meet it: {cond.label or cond.smaller.text} = {lhs:g} is not "
+                 f"smaller than {cond.than.text} = {rhs:g}")
+        out.append(cond)
+    return tuple(out)
 
 
 def load_description(path) -> MechanismSpec:
-    """Read a description file (TOML)."""
+    """Read a description file (TOML), bounded in size.
+
+    Parameters
+    ----------
+    path : path-like
+        The ``.toml`` file.
+
+    Returns
+    -------
+    MechanismSpec
+
+    Raises
+    ------
+    DescriptionError
+        Unreadable, larger than the limit, not TOML, or not a valid description.
+    """
     path = Path(path)
     try:
         with open(path, "rb") as fh:  # bounded read: a huge file (or /dev/zero) must not fill memory

@@ -1,0 +1,84 @@
+"""Condition number of the unit-scaled generalized Jacobian: a unit-independent singularity map.
+
+``cond_2(D_r J D_c)``: ``D_c`` divides the moment columns of J by a
+characteristic length L; ``D_r`` keeps the actuation rows (times L for a
+revolute actuator) and scales the constraint rows, whose size is only a
+normalization convention, to unit length.  Every entry is then
+dimensionless, so the measure is the same in m and in mm.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+from numpy.typing import ArrayLike
+
+from . import _evaluators as ev
+from .inputs import flat_batch
+from .validity import check_options, guards_of, result, sample_label, validity
+
+if TYPE_CHECKING:  # pragma: no cover
+    from .mechanism import Mechanism
+
+__all__ = ["conditioning"]
+
+
+def conditioning(mech: Mechanism, g: ArrayLike, *, geometry: Any = None, length: float | None = None,
+                 backend: str = "numpy", errors: str = "raise") -> Any:
+    """``cond_2(D_r J D_c)`` for :meth:`parakin.mechanism.Mechanism.conditioning`.
+
+    Parameters
+    ----------
+    mech : Mechanism
+        The mechanism.
+    g, geometry, length, backend, errors
+        As :meth:`parakin.mechanism.Mechanism.conditioning` (documented there).
+
+    Returns
+    -------
+    cond : ndarray, shape (...), or Masked
+        Dimensionless, >= 1; ``inf`` at a singularity.
+    """
+    geo = mech._geometry("conditioning", geometry)
+    L = dict(zip(mech.parameters, geo, strict=True))[mech.spec.length] if length is None else length
+    if isinstance(L, bool) or not (isinstance(L, (int, float)) and math.isfinite(L) and L > 0):
+        raise ValueError(f"conditioning: length must be a positive finite length [m], got {L!r}")
+    check_options("conditioning", backend, errors, 0.0)
+    batch, flat = flat_batch("conditioning", {"g": (g, len(mech.coordinates))})
+    n = math.prod(batch)
+    out = ev.evaluate("jacobian", flat, geo, n, backend, mech.key)
+    # J itself goes through the overflow check: a non-finite J is overflow, not a singularity
+    checked = {k: out[k] for k in ("min_reach", "J") if k in out}
+    valid = validity(mech, "conditioning", checked, flat, batch, geo, 0.0, guards_of(checked), errors)
+    d_c = np.array([1, 1, 1, 1 / L, 1 / L, 1 / L])
+    d_r = np.ones((n, mech.N, 1))
+    for r, lb in enumerate(lb for lb in mech.spec.limbs if lb.actuated):
+        if lb.actuated_type != "P":
+            d_r[:, r] = L
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+        J = np.where(valid[:, None, None], out["J"], 0.0) * d_c
+        norms = np.linalg.norm(J[:, mech.f:, :], axis=2, keepdims=True)
+        # a vanishing constraint wrench is a singularity (cond = inf); everything
+        # else that is not finite below is overflow of finite inputs
+        vanishing = (norms == 0).any(axis=(1, 2))
+        d_r[:, mech.f:] = np.where(norms > 0, 1 / np.where(norms > 0, norms, 1.0), 1.0)
+        Js = J * d_r
+        overflow = valid & ~(np.isfinite(Js).all(axis=(1, 2)) & np.isfinite(norms).all(axis=(1, 2)))
+        cond = np.full(n, np.inf)
+        ok = valid & ~overflow & ~vanishing
+        if ok.any():
+            s = np.linalg.svd(Js[ok], compute_uv=False)
+            cond[ok] = np.where(s[:, -1] > 0, s[:, 0] / s[:, -1], np.inf)
+            overflow[ok] |= ~np.isfinite(s[:, 0])
+    if overflow.any():
+        k = int(np.flatnonzero(overflow)[0])
+        if errors == "raise":
+            biggest = float(np.max(np.abs(flat["g"][k])))
+            raise ValueError(
+                f"conditioning: the unit-scaled J overflows (is not finite) at {sample_label(batch, k)}: the "
+                f"inputs, up to {biggest:.3g} in magnitude there, are too large to evaluate in double precision")
+        valid = valid & ~overflow
+    cond[~valid] = np.nan
+    return result(cond.reshape(batch), valid.reshape(batch), errors)

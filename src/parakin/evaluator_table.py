@@ -1,0 +1,120 @@
+"""Which generated evaluator each public method of :class:`~parakin.mechanism.Mechanism` calls.
+
+One entry per method: the evaluator's name in MANIFEST.json ``signatures``,
+the output ports it returns and how they are combined.  Everything else is
+read from the evaluator's signature when a mechanism first uses it
+(:func:`resolve`): its inputs and their sizes, and the guards its diagnostic
+output ports call for (:func:`parakin.validity.guards_of`; an evaluator with a
+transmission measure also gets the accuracy check of :mod:`parakin.accuracy`).
+A new evaluator needs one entry here and a thin method calling
+``Mechanism._evaluate``.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from typing import Any, NamedTuple
+
+from . import _evaluators as ev
+from .errors import GeneratedArtifactError
+from .results import Motion
+from .validity import guards_of
+
+__all__ = ["Entry", "EVALUATORS", "Resolved", "resolve"]
+
+
+class Entry(NamedTuple):
+    """A public method's evaluator.
+
+    Attributes
+    ----------
+    evaluator : str
+        The generated evaluator (MANIFEST.json ``signatures``).
+    outputs : tuple of str
+        Its output ports that the method returns, in this order.
+    combine : callable or None
+        Makes the result of several outputs (a tuple, a named tuple); None: the one output itself.
+    """
+
+    evaluator: str
+    outputs: tuple[str, ...]
+    combine: Callable[..., Any] | None = None
+
+
+def _tuple(*values):
+    return tuple(values)
+
+
+EVALUATORS: dict[str, Entry] = {
+    "inverse_kinematics": Entry("inverse_kinematics", ("q",)),
+    "pose": Entry("pose", ("r", "R"), _tuple),
+    "constrained_coordinates": Entry("pose", ("constrained",)),
+    "coordinate_maps": Entry("coordinate_maps", ("J_v", "H_v", "J_w", "H_w"), _tuple),
+    "jacobian": Entry("jacobian", ("J",)),
+    "actuator_jacobian": Entry("actuator_jacobian", ("J_q",)),
+    "hessian": Entry("hessian", ("H",)),
+    "twist": Entry("twist", ("twist",)),
+    "accelerator": Entry("accelerator", ("accelerator",)),
+    "inverse_velocity": Entry("inverse_velocity", ("q_a_dot",)),
+    "inverse_acceleration": Entry("inverse_acceleration", ("q_a_ddot",)),
+    "forward_velocity": Entry("forward_velocity", ("twist",)),
+    # the generated evaluator is named after Eq. 19; it returns the accelerator
+    "forward_accelerator": Entry("forward_acceleration", ("accelerator",)),
+    "limb_joint_rates": Entry("limb_joint_rates", ("theta_dot",)),
+    "limb_joint_accelerations": Entry("limb_joint_accelerations", ("theta_ddot",)),
+    "motion": Entry("motion", Motion._fields, Motion),
+}
+
+
+class Resolved(NamedTuple):
+    """An entry with what its evaluator's signature says, for one mechanism.
+
+    Attributes
+    ----------
+    entry : Entry
+        The table's entry.
+    inputs : tuple of (str, int)
+        Batched inputs (name, number of components), in the evaluator's order.
+    guards : frozenset of str
+        Guards its diagnostic outputs call for ('reach', 'transmission', 'pivot').
+    accuracy : bool
+        Whether its outputs get the a-posteriori accuracy check (it divides by a transmission).
+    """
+
+    entry: Entry
+    inputs: tuple[tuple[str, int], ...]
+    guards: frozenset[str]
+    accuracy: bool
+
+
+def resolve(method: str, key: str, shared: tuple[str, ...] = ("geometry",)) -> Resolved:
+    """The entry of ``method`` resolved against mechanism ``key``'s MANIFEST.json.
+
+    Parameters
+    ----------
+    method : str
+        A key of :data:`EVALUATORS`.
+    key : str
+        The mechanism's generated folder (built-in name or path).
+    shared : tuple of str
+        Inputs that are not batched (given once for all samples).
+
+    Returns
+    -------
+    Resolved
+
+    Raises
+    ------
+    GeneratedArtifactError
+        The evaluator or one of the entry's outputs is missing (generated files
+        older than this parakin: regenerate them)."""
+    entry = EVALUATORS[method]
+    sig = ev.signature(entry.evaluator, key)
+    outputs = [o for o, _ in sig["outputs"]]
+    missing = [o for o in entry.outputs if o not in outputs]
+    if missing:
+        raise GeneratedArtifactError(f"{key}: generated evaluator {entry.evaluator!r} has no output(s) "
+                                     f"{', '.join(missing)}; regenerate the generated files")
+    inputs = tuple((name, int(shape[0]) if shape else 1) for name, shape in sig["inputs"] if name not in shared)
+    guards = guards_of(outputs)
+    return Resolved(entry, inputs, guards, "transmission" in guards)

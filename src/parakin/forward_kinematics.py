@@ -1,0 +1,239 @@
+"""Forward position kinematics (Newton's method) and the platform motion from the actuators alone.
+
+:func:`forward_kinematics` solves ``q(g) = q*`` by Newton's method with the
+actuator Jacobian ``dq/dg = J_a [J_v; J_w]`` (minimum-norm steps, backtracking)
+and reports the pose in the description's canonical chart
+(:func:`canonical_chart`, ``pose.canonical``).  :func:`forward_motion` adds
+the twist ``J^+ (q_a_dot; 0)`` (Eq. 7) and the accelerator (Eq. 19) at that
+pose, with the pose's own uncertainty (Newton's next step) checked against the
+accuracy contract.  :class:`parakin.mechanism.Mechanism` exposes both as
+methods (documented there).
+"""
+
+from __future__ import annotations
+
+import math
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+from numpy.typing import ArrayLike
+
+from . import _evaluators as ev
+from ._backend import NUMPY
+from .accuracy import ACCURACY_ATOL, ACCURACY_RTOL
+from .errors import SingularConfigurationError
+from .inputs import flat_batch
+from .mechanisms import DescriptionError
+from .results import ForwardMotion, Masked, ordinary_acceleration
+from .validity import DEFAULT_SINGULARITY_TOL, check_options, result, sample_label
+
+if TYPE_CHECKING:  # pragma: no cover
+    from .mechanism import Mechanism
+
+__all__ = ["forward_kinematics", "canonical_chart", "forward_motion"]
+
+
+def forward_kinematics(mech: Mechanism, q: ArrayLike, *, g0: ArrayLike | None = None, geometry: Any = None,
+                       tol: float = 1e-12, max_iterations: int = 40, errors: str = "raise") -> Any:
+    """Newton's method for :meth:`parakin.mechanism.Mechanism.forward_kinematics`.
+
+    Parameters
+    ----------
+    mech : Mechanism
+        The mechanism.
+    q, g0, geometry, tol, max_iterations, errors
+        As :meth:`parakin.mechanism.Mechanism.forward_kinematics` (documented there).
+
+    Returns
+    -------
+    g : ndarray, shape (..., n_g), or Masked
+        The pose in the canonical chart.
+    """
+    check_options("forward_kinematics", "numpy", errors, 0.0)
+    if not (isinstance(tol, (int, float)) and tol > 0) or not (isinstance(max_iterations, int) and max_iterations > 0):
+        raise ValueError("forward_kinematics: tol must be positive and max_iterations a positive integer")
+    ng = len(mech.coordinates)
+    if g0 is None:
+        home = dict(mech.spec.pose.home)
+        g0 = [home.get(c, 0.0) for c in mech.coordinates]
+    batch, flat = flat_batch("forward_kinematics", {"q": (q, mech.f), "g": (g0, ng)})
+    n = math.prod(batch)
+    geo = mech._geometry("forward_kinematics", geometry)
+    target, g = flat["q"], flat["g"].copy()
+
+    def residual(gg, rows):
+        out = ev.evaluate("inverse_kinematics", {"g": gg}, geo, len(gg), "numpy", mech.key)
+        res = out["q"] - target[rows]
+        if "reach" in out:
+            res[(out["reach"] < 0).any(axis=1)] = np.inf  # unreachable: reject the step
+        return res
+
+    err = np.full(n, np.inf)
+    res = residual(g, np.arange(n)) if n else np.zeros((0, mech.f))
+    err[:] = np.max(np.abs(res), axis=1) if n else 0
+    active = err > tol
+    for _ in range(max_iterations):
+        if not active.any():
+            break
+        idx = np.flatnonzero(active)
+        out = ev.evaluate("actuator_jacobian", {"g": g[idx]}, geo, len(idx), "numpy", mech.key)
+        # an unreachable guess has a NaN J_q (LAPACK's SVD fails on it): no step, so it stalls
+        J_q = np.where(np.isfinite(out["J_q"]).all(axis=(1, 2))[:, None, None], out["J_q"], 0.0)
+        with np.errstate(invalid="ignore", over="ignore"):
+            step = -np.einsum("nij,nj->ni", np.linalg.pinv(J_q), np.where(np.isfinite(res[idx]), res[idx], 0))
+        r0 = err[idx]
+        alpha = np.ones(len(idx))
+        for _ in range(30):  # backtracking: accept the first alpha that reduces the residual
+            trial = g[idx] + alpha[:, None] * step
+            with np.errstate(invalid="ignore"):
+                r_new = residual(trial, idx)
+            e_new = np.max(np.abs(r_new), axis=1)
+            ok = e_new < r0
+            if ok.all():
+                break
+            alpha = np.where(ok, alpha, alpha / 2)
+        g[idx] = np.where(ok[:, None], trial, g[idx])
+        res[idx] = np.where(ok[:, None], r_new, res[idx])
+        err[idx] = np.where(ok, e_new, err[idx])
+        active[idx] = ok & (err[idx] > tol)  # stalled samples (no decrease) stop here
+    valid = err <= tol
+    g[valid] = canonical_chart(mech, g[valid], geo)
+    if not valid.all() and errors == "raise":
+        k = int(np.flatnonzero(~valid)[0])
+        raise ValueError(
+            f"forward_kinematics: no convergence at {sample_label(batch, k)}: residual {err[k]:.3g} > tol = "
+            f"{tol:g} after {max_iterations} Newton iterations from g0 = {flat['g'][k].tolist()} (q unreachable, "
+            "or g0 in another assembly mode or across a singularity)")
+    g_out = g.copy()
+    if errors == "mask":
+        g_out[~valid] = np.nan
+    return result(g_out.reshape(batch + (ng,)), valid.reshape(batch), errors)
+
+def canonical_chart(mech: Mechanism, g: np.ndarray, geo: tuple[float, ...]) -> np.ndarray:
+    """Poses in the description's canonical chart (``pose.canonical``).
+
+    The ``nonnegative`` coordinate is made >= 0 by its ``flip`` map, periodic
+    angles are reported in (-pi, pi]; each change is checked to leave the pose
+    (r, R) as it was.
+
+    Parameters
+    ----------
+    mech : Mechanism
+        The mechanism (its description's ``pose.canonical``).
+    g : ndarray, shape (n, n_g)
+        Poses.
+    geo : tuple of float
+        The parameter values.
+
+    Returns
+    -------
+    ndarray, shape (n, n_g)
+        The same poses in the canonical chart.
+
+    Raises
+    ------
+    DescriptionError
+        The description's flip maps a pose to another one.
+    """
+    pose = mech.spec.pose
+    names = list(mech.coordinates)
+    out = g.copy()
+    if pose.nonnegative is not None:
+        neg = out[:, names.index(pose.nonnegative)] < 0
+        if neg.any():
+            env = {n: g[neg, i] for i, n in enumerate(names)}
+            for name, expr in pose.flip:
+                out[neg, names.index(name)] = expr.evaluate(env, NUMPY)
+    for name in pose.periodic:
+        i = names.index(name)
+        out[:, i] = np.pi - np.mod(np.pi - out[:, i], 2 * np.pi)
+    changed = np.flatnonzero(np.any(out != g, axis=1))
+    if len(changed):
+        before = ev.evaluate("pose", {"g": g[changed]}, geo, len(changed), "numpy", mech.key)
+        after = ev.evaluate("pose", {"g": out[changed]}, geo, len(changed), "numpy", mech.key)
+        # the same pose up to rounding of O(1) trigonometry (and |r| ~ 1 m)
+        dev = np.maximum(np.abs(before["r"] - after["r"]).max(axis=1),
+                         np.abs(before["R"] - after["R"]).reshape(len(changed), -1).max(axis=1))
+        if dev.max() > 1e-9:
+            k = int(changed[np.argmax(dev)])
+            raise DescriptionError(
+                f"{mech.name}: pose.canonical maps g = {g[k].tolist()} to {out[k].tolist()}, another pose "
+                f"(differs by {dev.max():.3g}); fix the description's flip or periodic coordinates")
+    return out
+
+def forward_motion(mech: Mechanism, q: ArrayLike, q_a_dot: ArrayLike, q_a_ddot: ArrayLike, *,
+                   g0: ArrayLike | None = None, geometry: Any = None, backend: str = "numpy", errors: str = "raise",
+                   singularity_tol: float = DEFAULT_SINGULARITY_TOL, tol: float = 1e-12) -> Any:
+    """Newton, then J^+, for :meth:`parakin.mechanism.Mechanism.forward_motion`.
+
+    Parameters
+    ----------
+    mech : Mechanism
+        The mechanism.
+    q, q_a_dot, q_a_ddot, g0, geometry, backend, errors, singularity_tol, tol
+        As :meth:`parakin.mechanism.Mechanism.forward_motion` (documented there).
+
+    Returns
+    -------
+    ForwardMotion, or Masked of it
+    """
+    check_options("forward_motion", backend, errors, singularity_tol)
+    home = dict(mech.spec.pose.home)
+    ng = len(mech.coordinates)
+    g0 = [home.get(c, 0.0) for c in mech.coordinates] if g0 is None else g0
+    batch, flat = flat_batch("forward_motion", {"q": (q, mech.f), "q_a_dot": (q_a_dot, mech.f),
+                                                   "q_a_ddot": (q_a_ddot, mech.f), "g0": (g0, ng)})
+    fk = mech.forward_kinematics(flat["q"], g0=flat["g0"], geometry=geometry, tol=tol, errors=errors)
+    kw = dict(geometry=geometry, backend=backend, errors=errors, singularity_tol=singularity_tol)
+    if errors == "raise":
+        twist = mech.forward_velocity(fk, flat["q_a_dot"], **kw)
+        A = mech.forward_accelerator(fk, flat["q_a_dot"], flat["q_a_ddot"], **kw)
+        _pose_error(mech, fk, flat, twist, A, np.ones(len(fk), dtype=bool), batch, kw, "raise")
+        out = ForwardMotion(fk, twist, A, ordinary_acceleration(twist, A))
+        return ForwardMotion(*(x.reshape(batch + x.shape[1:]) for x in out))
+    # evaluate where Newton failed at the guess instead, then mask those samples
+    g = np.where(fk.valid[:, None], fk.value, flat["g0"])
+    twist = mech.forward_velocity(g, flat["q_a_dot"], **kw)
+    A = mech.forward_accelerator(g, flat["q_a_dot"], flat["q_a_ddot"], **kw)
+    valid = fk.valid & twist.valid & A.valid
+    valid = _pose_error(mech, g, flat, twist.value, A.value, valid, batch, kw, "mask")
+    out = ForwardMotion(g, twist.value, A.value, ordinary_acceleration(twist.value, A.value))
+    out = ForwardMotion(*(np.where(valid[:, None], x, np.nan).reshape(batch + x.shape[1:]) for x in out))
+    return Masked(out, valid.reshape(batch))
+
+def _pose_error(mech, g, flat, twist, A, valid, batch, kw, errors):
+    """Accuracy of :meth:`forward_motion` beyond the evaluators' own: the pose g
+    from Newton's method is off by about its next step ``dg = -J_q^+ (q(g) - q*)``
+    (rounding-level residual times cond(J_q), large near a singularity); g,
+    twist and accelerator must stay within the accuracy contract when g moves
+    by dg (estimate: twice the change).  Returns the valid samples."""
+    idx = np.flatnonzero(valid)
+    if len(idx) == 0:
+        return valid
+    geo = mech._geometry("forward_motion", kw["geometry"])
+    gi = g[idx]
+    qi = ev.evaluate("inverse_kinematics", {"g": gi}, geo, len(idx), "numpy", mech.key)["q"]
+    J_q = ev.evaluate("actuator_jacobian", {"g": gi}, geo, len(idx), "numpy", mech.key)["J_q"]
+    with np.errstate(all="ignore"):
+        dg = -np.einsum("nij,nj->ni", np.linalg.pinv(J_q), qi - flat["q"][idx])
+    mask = dict(kw, errors="mask")
+    tw2 = mech.forward_velocity(gi + dg, flat["q_a_dot"][idx], **mask)
+    A2 = mech.forward_accelerator(gi + dg, flat["q_a_dot"][idx], flat["q_a_ddot"][idx], **mask)
+    bad = ~(tw2.valid & A2.valid)
+    what = np.full(len(idx), "", dtype=object)
+    for label, y, change in (("g", gi, dg), ("twist", twist[idx], tw2.value - twist[idx]),
+                             ("accelerator", A[idx], A2.value - A[idx])):
+        e = 2 * np.linalg.norm(change, axis=1)
+        b = ~(e <= ACCURACY_RTOL * np.linalg.norm(y, axis=1) + ACCURACY_ATOL)
+        what[b & (what == "")] = label
+        bad |= b
+    if bad.any() and errors == "raise":
+        j = int(np.flatnonzero(bad)[0])
+        raise SingularConfigurationError(
+            f"forward_motion: the pose is determined by q only to {np.linalg.norm(dg[j]):.3g} at "
+            f"{sample_label(batch, int(idx[j]))} (Newton's next step; J_q is ill-conditioned there), so "
+            f"{what[j] or 'the motion'} cannot be computed to {ACCURACY_RTOL:g} relative",
+            samples=idx[bad])
+    out = valid.copy()
+    out[idx[bad]] = False
+    return out

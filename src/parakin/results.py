@@ -1,0 +1,93 @@
+"""What the evaluators return: masked results and the named tuples of several outputs.
+
+Shapes: ``(...)`` is the batch shape of the inputs, f the number of actuators,
+n_g of generalized coordinates.  SI units; twists and accelerations are the
+platform's at O' on base axes.
+"""
+
+from __future__ import annotations
+
+from typing import Any, NamedTuple
+
+import numpy as np
+
+__all__ = ["Masked", "Motion", "ForwardMotion", "ordinary_acceleration"]
+
+
+class Masked(NamedTuple):
+    """Result of ``errors='mask'``: ``value`` has NaN where ``valid`` is False.
+
+    Attributes
+    ----------
+    value : ndarray, tuple or named tuple
+        What the function returns with ``errors='raise'``.
+    valid : ndarray of bool, shape (...)
+        The batch's valid samples.
+    """
+
+    value: Any
+    valid: np.ndarray
+
+
+class Motion(NamedTuple):
+    """Kinematic quantities along a path (see :meth:`parakin.mechanism.Mechanism.motion`).
+
+    Attributes
+    ----------
+    q : ndarray, shape (..., f)
+        Actuated joint displacements [m or rad].
+    q_a_dot : ndarray, shape (..., f)
+        Actuator rates [m/s or rad/s].
+    q_a_ddot : ndarray, shape (..., f)
+        Actuator accelerations [m/s^2 or rad/s^2].
+    twist : ndarray, shape (..., 6)
+        (v [m/s]; w [rad/s]) of the platform at O'.
+    acceleration : ndarray, shape (..., 6)
+        (v_dot [m/s^2]; w_dot [rad/s^2]), the ordinary acceleration.
+    """
+
+    q: np.ndarray
+    q_a_dot: np.ndarray
+    q_a_ddot: np.ndarray
+    twist: np.ndarray
+    acceleration: np.ndarray
+
+
+class ForwardMotion(NamedTuple):
+    """Platform motion from actuator inputs alone (see :meth:`parakin.mechanism.Mechanism.forward_motion`).
+
+    Attributes
+    ----------
+    g : ndarray, shape (..., n_g)
+        Generalized coordinates of the pose [m, rad].
+    twist : ndarray, shape (..., 6)
+        (v [m/s]; w [rad/s]) of the platform at O'.
+    accelerator : ndarray, shape (..., 6)
+        A = (v_dot - w x v; w_dot) [m/s^2; rad/s^2] (Eq. 13).
+    acceleration : ndarray, shape (..., 6)
+        (v_dot [m/s^2]; w_dot [rad/s^2]), the ordinary acceleration.
+    """
+
+    g: np.ndarray
+    twist: np.ndarray
+    accelerator: np.ndarray
+    acceleration: np.ndarray
+
+
+def ordinary_acceleration(twist: np.ndarray, accelerator: np.ndarray) -> np.ndarray:
+    """Ordinary acceleration ``(v_dot; w_dot)`` of O' from the accelerator (Eq. 13).
+
+    Parameters
+    ----------
+    twist : ndarray, shape (..., 6)
+        ``(v; w)`` [m/s; rad/s].
+    accelerator : ndarray, shape (..., 6)
+        ``A = (v_dot - w x v; w_dot)`` [m/s^2; rad/s^2].
+
+    Returns
+    -------
+    ndarray, shape (..., 6)
+        ``(A_v + w x v; A_w)`` [m/s^2; rad/s^2].
+    """
+    v, w = twist[..., :3], twist[..., 3:]
+    return np.concatenate([accelerator[..., :3] + np.cross(w, v), accelerator[..., 3:]], axis=-1)
