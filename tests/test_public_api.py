@@ -28,6 +28,7 @@ PUBLIC_MODULES = [
     "parakin.trajectory", "parakin.retime", "parakin.verification", "parakin.plots", "parakin.retime_plots",
     "parakin.inputs", "parakin.results", "parakin.parameters", "parakin.validity", "parakin.accuracy",
     "parakin.forward_kinematics", "parakin.conditioning", "parakin.generic_manipulator",
+    "parakin.inverse_methods", "parakin.forward_methods",
     "parakin.evaluator_table", "parakin.description_cache", "parakin.docstrings", "parakin.errors",
     "parakin.mechanisms",
 ]
@@ -39,14 +40,16 @@ def _public_callables():
         mod = importlib.import_module(modname)
         for name in mod.__all__:
             obj = getattr(mod, name)
+            if not str(getattr(obj, "__module__", "")).startswith("parakin"):
+                continue  # re-exported from elsewhere (typing.Any as Result)
             if inspect.isclass(obj):
                 if issubclass(obj, BaseException) or id(obj) in seen:
                     continue
                 seen.add(id(obj))
                 yield f"{modname}.{name}", obj
-                for attr, member in vars(obj).items():
-                    if not attr.startswith("_") and inspect.isfunction(member):
-                        yield f"{modname}.{name}.{attr}", getattr(obj, attr)
+                for attr, member in inspect.getmembers(obj, inspect.isfunction):  # inherited ones too
+                    if not attr.startswith("_") and member.__module__.startswith("parakin"):
+                        yield f"{modname}.{name}.{attr}", member
             elif callable(obj) and not isinstance(obj, types.ModuleType) and id(obj) not in seen:
                 seen.add(id(obj))
                 yield f"{modname}.{name}", obj

@@ -14,7 +14,7 @@ import textwrap
 from collections.abc import Callable
 from typing import TypeVar
 
-__all__ = ["GLOSSARY", "numpydoc"]
+__all__ = ["GLOSSARY", "numpydoc", "array_returns"]
 
 GLOSSARY = {
     "g": "array_like, shape (..., n_g)\n    Generalized coordinates of the pose [m or rad], in the order of\n"
@@ -93,3 +93,20 @@ def numpydoc(returns: str, *, raises: tuple[str, ...] = (), reach: bool = True) 
         return func
 
     return decorate
+
+
+def array_returns(name: str, shape: str, meaning: str) -> str:
+    """The Returns entry of a method returning one array (or ``Masked`` of it).
+
+    Parameters
+    ----------
+    name, shape, meaning : str
+        ``q``, ``(..., f)``, what it holds and its unit.
+
+    Returns
+    -------
+    str
+        The entry, with the ``errors='mask'`` variant.
+    """
+    return (f"{name} : ndarray, shape {shape}\n    {meaning}\n\n"
+            "With ``errors='mask'``: ``Masked(value, valid)``, ``valid`` of shape (...).")

@@ -49,6 +49,7 @@ from .limb import (
     limb_hessian,
     scale_of_products,
 )
+from .results import ordinary_acceleration
 
 __all__ = ["Limb", "ParallelManipulator"]
 
@@ -151,6 +152,37 @@ def _broadcast_pair(A: np.ndarray, B: np.ndarray) -> tuple[np.ndarray, np.ndarra
     return (np.broadcast_to(A, batch + A.shape[-2:]), np.broadcast_to(B, batch + B.shape[-2:]))
 
 
+def _normalized_wrench_rows(limbs: tuple[Limb, ...], actuated: tuple[int, ...]) -> tuple[np.ndarray, tuple[int, ...]]:
+    """The rows of J (Eq. 6) and the limb each row belongs to.
+
+    Actuation wrenches (checked reciprocal to the limb's other joint twists)
+    divided by their product with the actuated joint's twist, then every
+    limb's constraint wrenches (checked reciprocal to all its joint twists)
+    divided by their product with the matching restriction twist."""
+    rows, owner = [], []
+    for i in actuated:
+        lb = limbs[i]
+        others = np.delete(lb.twists, lb.actuated, axis=-2)
+        wa = lb.actuation_wrench[..., None, :]
+        _product_check(wa, others, f"actuation wrench of {lb.name}", True)
+        norm = _product_check(wa, lb.twists[..., [lb.actuated], :], "actuation wrench", False)
+        rows.append(lb.actuation_wrench / norm[..., 0, :])
+        owner.append(i)
+    for i, lb in enumerate(limbs):
+        if lb.n == 6:
+            continue
+        _product_check(lb.constraint_wrenches, lb.twists, f"constraint wrenches of {lb.name}", True)
+        P = np.einsum("...jK,...jK->...j", lb.constraint_wrenches, lb.restriction_twists)
+        if np.any(P == 0):
+            raise SingularConfigurationError(
+                f"{lb.name}: a constraint wrench has zero product with its restriction twist"
+            )
+        for k in range(6 - lb.n):
+            rows.append(lb.constraint_wrenches[..., k, :] / P[..., k, None])
+            owner.append(i)
+    return np.stack(np.broadcast_arrays(*rows), axis=-2), tuple(owner)
+
+
 class ParallelManipulator:
     """Jacobian, Hessian and velocity/acceleration maps of a parallel manipulator
     at one configuration (batched).
@@ -183,30 +215,7 @@ class ParallelManipulator:
         self.batch_shape = broadcast_batch(
             "ParallelManipulator", **{f"limb {i}": lb.twists.shape[:-2] for i, lb in enumerate(limbs)}
         )
-        rows, owner = [], []
-        for i in self.actuated_limbs:
-            lb = limbs[i]
-            others = np.delete(lb.twists, lb.actuated, axis=-2)
-            wa = lb.actuation_wrench[..., None, :]
-            _product_check(wa, others, f"actuation wrench of {lb.name}", True)
-            norm = _product_check(wa, lb.twists[..., [lb.actuated], :], "actuation wrench", False)
-            rows.append(lb.actuation_wrench / norm[..., 0, :])
-            owner.append(i)
-        for i, lb in enumerate(limbs):
-            if lb.n == 6:
-                continue
-            _product_check(lb.constraint_wrenches, lb.twists, f"constraint wrenches of {lb.name}", True)
-            P = np.einsum("...jK,...jK->...j", lb.constraint_wrenches, lb.restriction_twists)
-            if np.any(P == 0):
-                raise SingularConfigurationError(
-                    f"{lb.name}: a constraint wrench has zero product with its restriction twist"
-                )
-            for k in range(6 - lb.n):
-                rows.append(lb.constraint_wrenches[..., k, :] / P[..., k, None])
-                owner.append(i)
-        rows = np.broadcast_arrays(*rows)
-        self.J = np.stack(rows, axis=-2)
-        self._owner = tuple(owner)
+        self.J, self._owner = _normalized_wrench_rows(limbs, self.actuated_limbs)
 
     # -- Jacobians ---------------------------------------------------------
     @property
@@ -357,53 +366,34 @@ class ParallelManipulator:
 
         Parameters
         ----------
-        q_a_dot : array_like, shape (..., f)
-            Actuator rates [m/s or rad/s].
-        q_a_ddot : array_like, shape (..., f)
-            Actuator accelerations [m/s^2 or rad/s^2].
+        q_a_dot, q_a_ddot : array_like, shape (..., f)
+            Actuator rates and accelerations [m/s and m/s^2, or rad/s and rad/s^2].
 
         Returns
         -------
         accelerator : ndarray, shape (..., 6)
             ``(v_dot - w x v; w_dot)`` at O' [m/s^2; rad/s^2].
-
-        Raises
-        ------
-        ValueError
-            Bad shapes or values, or batch shapes that do not broadcast with the manipulator's.
         """
         qd = self._q_full(self._vec(q_a_dot, self.f, "q_a_dot", "forward_accelerator"))
         qdd = self._q_full(self._vec(q_a_ddot, self.f, "q_a_ddot", "forward_accelerator"))
         return np.einsum("...Kr,...r->...K", self.J_pinv, qdd + self._quadratic(qd))
 
     def forward_acceleration(self, q_a_dot: ArrayLike, q_a_ddot: ArrayLike) -> np.ndarray:
-        """Ordinary platform acceleration ``(v_dot; w_dot)``: :meth:`forward_accelerator` plus
-        ``w x v`` (Eq. 13), with the twist of :meth:`forward_velocity`.
+        """Ordinary platform acceleration: :meth:`forward_accelerator` plus ``(w x v; 0)`` (Eq. 13).
 
-        Changed: ``forward_acceleration`` used to return the accelerator; that is now
-        :meth:`forward_accelerator`, and this name returns what it says.
+        (``forward_acceleration`` used to return the accelerator, now :meth:`forward_accelerator`.)
 
         Parameters
         ----------
-        q_a_dot : array_like, shape (..., f)
-            Actuator rates [m/s or rad/s].
-        q_a_ddot : array_like, shape (..., f)
-            Actuator accelerations [m/s^2 or rad/s^2].
+        q_a_dot, q_a_ddot : array_like, shape (..., f)
+            Actuator rates and accelerations [m/s and m/s^2, or rad/s and rad/s^2].
 
         Returns
         -------
         acceleration : ndarray, shape (..., 6)
             ``(v_dot; w_dot)`` of O' [m/s^2; rad/s^2].
-
-        Raises
-        ------
-        ValueError
-            Bad shapes or values, or batch shapes that do not broadcast with the manipulator's.
         """
-        from .results import ordinary_acceleration
-
-        A = self.forward_accelerator(q_a_dot, q_a_ddot)
-        return ordinary_acceleration(self.forward_velocity(q_a_dot), A)
+        return ordinary_acceleration(self.forward_velocity(q_a_dot), self.forward_accelerator(q_a_dot, q_a_ddot))
 
     # -- limbs -------------------------------------------------------------
     def limb_joint_rates(self, q_a_dot: ArrayLike) -> tuple[np.ndarray, ...]:

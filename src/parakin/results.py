@@ -11,7 +11,10 @@ from typing import Any, NamedTuple
 
 import numpy as np
 
-__all__ = ["Masked", "Motion", "ForwardMotion", "ordinary_acceleration"]
+__all__ = ["Masked", "Motion", "ForwardMotion", "Result", "ordinary_acceleration"]
+
+Result = Any
+"""What an evaluating method returns: its documented value, or ``Masked(value, valid)`` with ``errors='mask'``."""
 
 
 class Masked(NamedTuple):
