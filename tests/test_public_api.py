@@ -12,6 +12,7 @@ import pydoc
 import subprocess
 import sys
 import types
+import typing
 from pathlib import Path
 
 import numpy as np
@@ -92,6 +93,25 @@ def test_signature_and_numpydoc(name):
         for p in params:
             assert p.name in section, f"{name}: parameter {p.name} missing from Parameters"
     assert "Returns\n-------" in doc, f"{name}: no Returns section"
+
+
+USER_FACING = ("parakin.prs3.", "parakin.mechanism.", "parakin.screw.", "parakin.limb.", "parakin.parallel.",
+               "parakin.trajectory.", "parakin.retime.", "parakin.verification.", "parakin.inputs.",
+               "parakin.results.", "parakin.parameters.", "parakin.mechanisms.", "parakin.plots.",
+               "parakin.retime_plots.")
+
+
+@pytest.mark.parametrize("name", sorted(n for n, obj in CALLABLES.items()
+                                        if n.startswith(USER_FACING) and not inspect.isclass(obj)))
+def test_type_hints(name):
+    """Every parameter and the return value are annotated, and the annotations resolve."""
+    obj = CALLABLES[name]
+    sig = inspect.signature(obj)
+    unannotated = [p.name for p in sig.parameters.values()
+                   if p.name not in ("self", "cls") and p.annotation is inspect.Parameter.empty]
+    assert not unannotated, f"{name}: no type hint for {unannotated}"
+    assert sig.return_annotation is not inspect.Signature.empty, f"{name}: no return type hint"
+    typing.get_type_hints(obj)
 
 
 def test_help_of_a_prs3_function_shows_its_signature_and_sections():

@@ -193,7 +193,8 @@ def build_parser() -> argparse.ArgumentParser:
     fw.add_argument("--q-dot", type=_values("q-dot"), metavar="QD1,QD2,...",
                     help="actuator rates (per s): also print the platform's twist (Eq. 7)")
     fw.add_argument("--q-ddot", type=_values("q-ddot"), metavar="QDD1,QDD2,...",
-                    help="actuator accelerations (per s^2; needs --q-dot): also print its acceleration (Eq. 19)")
+                    help="actuator accelerations (per s^2; needs --q-dot): also print its ordinary acceleration "
+                         "(v_dot; w_dot), from the accelerator of Eq. 19")
     fw.add_argument("--g0", type=_values("g0"), metavar="G1,G2,...", help="initial guess (default: home pose)")
     fw.add_argument("--length-unit", choices=["m", "mm"], default="m")
     fw.add_argument("--param", type=_param, action="append", default=[], metavar="NAME=VALUE")

@@ -21,6 +21,7 @@ Layouts (pinned by tests):
 from __future__ import annotations
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from . import screw_formulas as sf
 from .errors import SingularConfigurationError
@@ -57,7 +58,7 @@ def _split(T: np.ndarray) -> tuple:
     return tuple(T[..., K] for K in range(6))
 
 
-def limb_jacobian(twists) -> np.ndarray:
+def limb_jacobian(twists: ArrayLike) -> np.ndarray:
     """Limb Jacobian ``J_i = [$_1 ... $_n]`` (Eqs. 2-3).
 
     Parameters
@@ -74,7 +75,7 @@ def limb_jacobian(twists) -> np.ndarray:
     return np.ascontiguousarray(np.swapaxes(T, -1, -2))
 
 
-def limb_hessian(twists) -> np.ndarray:
+def limb_hessian(twists: ArrayLike) -> np.ndarray:
     """Limb Hessian from Lie brackets of the joint twists (Eq. 12, Fig. 1).
 
     Parameters
@@ -96,7 +97,7 @@ def limb_hessian(twists) -> np.ndarray:
     return np.ascontiguousarray(np.moveaxis(B, -1, -3))
 
 
-def limb_accelerator(twists, theta_dot, theta_ddot) -> np.ndarray:
+def limb_accelerator(twists: ArrayLike, theta_dot: ArrayLike, theta_ddot: ArrayLike) -> np.ndarray:
     """Accelerator of the distal body, ``A = J th_ddot + th_dot^T H th_dot`` (Eq. 13).
 
     Evaluated in O(n) as ``sum_k th_ddot_k $_k + th_dot_k [S_k, $_k]`` with
@@ -135,7 +136,7 @@ def scale_of_products(W: np.ndarray, T: np.ndarray) -> np.ndarray:
     return np.linalg.norm(W, axis=-1)[..., :, None] * np.linalg.norm(T, axis=-1)[..., None, :]
 
 
-def generalized_jacobian_inverse(twists, wrenches=None) -> np.ndarray:
+def generalized_jacobian_inverse(twists: ArrayLike, wrenches: ArrayLike | None = None) -> np.ndarray:
     """Inverse of a limb's generalized Jacobian (Eq. 4).
 
     With a wrench basis, row j is ``w_j^T / (w_j^T $_j)``, where ``w_j`` is
@@ -192,7 +193,7 @@ def generalized_jacobian_inverse(twists, wrenches=None) -> np.ndarray:
     return W / diag[..., :, None]
 
 
-def limb_inverse_velocity(twists, twist, wrenches=None) -> np.ndarray:
+def limb_inverse_velocity(twists: ArrayLike, twist: ArrayLike, wrenches: ArrayLike | None = None) -> np.ndarray:
     """Joint rates of a limb from the platform twist, ``th_dot = J_i^-1 $_t`` (Eq. 4).
 
     Parameters
@@ -217,7 +218,8 @@ def limb_inverse_velocity(twists, twist, wrenches=None) -> np.ndarray:
     return np.einsum("...jK,...K->...j", Jinv, t)
 
 
-def limb_inverse_acceleration(twists, twist, accelerator, wrenches=None) -> np.ndarray:
+def limb_inverse_acceleration(twists: ArrayLike, twist: ArrayLike, accelerator: ArrayLike,
+                              wrenches: ArrayLike | None = None) -> np.ndarray:
     """Joint accelerations of a limb (Eq. 16).
 
     ``th_ddot = J_i^-1 (A - th_dot^T H_i th_dot)`` with ``th_dot = J_i^-1 $_t``,

@@ -2,7 +2,10 @@
 
 from __future__ import annotations
 
+import os
+from collections.abc import Sequence
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -20,7 +23,8 @@ def _mark_phases(ax, phases):
         ax.text(x, ymax, label, ha="center", va="bottom", fontsize=7, color="0.35")
 
 
-def fig4(t, motion, out_dir, phases=None, length_unit="m", title="", actuator_units=None) -> list[Path]:
+def fig4(t: np.ndarray, motion: Any, out_dir: str | os.PathLike, phases: tuple[float, float, float] | None = None,
+         length_unit: str = "m", title: str = "", actuator_units: Sequence[str] | None = None) -> list[Path]:
     """Write three PNGs like Fig. 4 of the paper: actuated joints, O' linear,
     platform angular (velocity above, acceleration below), versus time.
 

@@ -34,8 +34,10 @@ import math
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from .errors import SingularConfigurationError, UnreachablePoseError
 
@@ -88,7 +90,7 @@ class GeometricPath:
         Number of generalized coordinates.
     """
 
-    def __init__(self, path, n_g: int):
+    def __init__(self, path: Any, n_g: int) -> None:
         self.n_g = n_g
         if callable(path):
             self._func = path
@@ -149,7 +151,8 @@ def _real(value, name, ndim):
     return arr
 
 
-def sprint_z3_path(psi_total: float = 2 * math.pi, theta: float = math.radians(40), z: float = 0.645):
+def sprint_z3_path(psi_total: float = 2 * math.pi, theta: float = math.radians(40),
+                   z: float = 0.645) -> Callable[[ArrayLike], tuple[np.ndarray, np.ndarray, np.ndarray]]:
     """The paper's precession as a geometric path: ``g(s) = (psi_total s, theta, z)``.
 
     Parameters
@@ -177,7 +180,7 @@ def sprint_z3_path(psi_total: float = 2 * math.pi, theta: float = math.radians(4
     return path
 
 
-def chord_parameter(q) -> np.ndarray:
+def chord_parameter(q: ArrayLike) -> np.ndarray:
     """Cumulative chord length of actuator-space samples, normalized to [0, 1].
 
     Parameters
@@ -202,7 +205,8 @@ def chord_parameter(q) -> np.ndarray:
     return np.concatenate([[0.0], np.cumsum(steps) / total])
 
 
-def path_from_samples(mechanism, G, *, geometry=None, backend="c") -> tuple[np.ndarray, np.ndarray]:
+def path_from_samples(mechanism: Any, G: ArrayLike, *, geometry: Any = None,
+                      backend: str = "c") -> tuple[np.ndarray, np.ndarray]:
     """A geometric path ``(s, G)`` from pose samples, parametrized by actuator chord length.
 
     The samples of a timed trajectory (e.g. a CSV file) rest at its ends and
@@ -273,7 +277,8 @@ def _path_error(exc, s, what):
     return SingularConfigurationError(msg, samples=exc.samples)
 
 
-def path_coefficients(mechanism, path, s, *, geometry=None, backend="c") -> PathCoefficients:
+def path_coefficients(mechanism: Any, path: Any, s: ArrayLike, *, geometry: Any = None,
+                      backend: str = "c") -> PathCoefficients:
     """q, q', q'' of a geometric path at the grid ``s``, through the public Mechanism API.
 
     Parameters
@@ -305,7 +310,8 @@ def path_coefficients(mechanism, path, s, *, geometry=None, backend="c") -> Path
     return PathCoefficients(s, g, g1, g2, q, q1, q2)
 
 
-def force_coefficients(force: Callable, g, g1, g2):
+def force_coefficients(force: Callable, g: np.ndarray, g1: np.ndarray,
+                       g2: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Second-order form of actuator forces along a path: ``force = a u + b x + c``.
 
     With ``force(g, g_dot, g_ddot) = M(g) g_ddot + C(g, g_dot) + G(g)`` (C
@@ -512,9 +518,11 @@ def _default_force(mechanism, inertia, gravity, wrench, geometry, backend):
     return force
 
 
-def retime(mechanism, path, *, q_dot_max, q_ddot_max, force_max=None, motor_torque_max=None,
-           motor_speed_max=None, gridpoints=1000, dt=1e-3, geometry=None, inertia=None,
-           gravity=(0, 0, -9.81), wrench=None, backend="c", force=None) -> RetimeResult:
+def retime(mechanism: Any, path: Any, *, q_dot_max: ArrayLike, q_ddot_max: ArrayLike,
+           force_max: ArrayLike | None = None, motor_torque_max: ArrayLike | None = None,
+           motor_speed_max: ArrayLike | None = None, gridpoints: int = 1000, dt: float = 1e-3,
+           geometry: Any = None, inertia: Any = None, gravity: ArrayLike = (0, 0, -9.81),
+           wrench: ArrayLike | None = None, backend: str = "c", force: Callable | None = None) -> RetimeResult:
     """Time-optimal rest-to-rest motion along a geometric path under actuator limits (TOPP-RA).
 
     Parameters

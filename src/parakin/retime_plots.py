@@ -2,14 +2,16 @@
 
 from __future__ import annotations
 
+import os
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
 __all__ = ["limit_fractions", "phase_plane"]
 
 
-def limit_fractions(result, out_dir, title="") -> Path:
+def limit_fractions(result: Any, out_dir: str | os.PathLike, title: str = "") -> Path:
     """Each actuator's rate, acceleration (and force) as a fraction of its limit along s.
 
     Parameters
@@ -54,7 +56,7 @@ def limit_fractions(result, out_dir, title="") -> Path:
     return path
 
 
-def phase_plane(result, out_dir, title="") -> Path:
+def phase_plane(result: Any, out_dir: str | os.PathLike, title: str = "") -> Path:
     """The phase plane (s, s_dot): maximum-velocity curve, controllable limit and the solution.
 
     Parameters

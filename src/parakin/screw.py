@@ -20,7 +20,10 @@ platform reference point O'.  Units: metres, radians, seconds.
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
+from numpy.typing import ArrayLike
 
 from . import screw_formulas as sf
 from ._backend import NUMPY, backend_of
@@ -86,7 +89,7 @@ def _check_unit(func: str, name: str, comps, backend) -> None:
         )
 
 
-def revolute_twist(axis, point):
+def revolute_twist(axis: ArrayLike, point: ArrayLike) -> Any:
     """Unit twist of a revolute joint, ``(p x s; s)``.
 
     Parameters
@@ -108,7 +111,7 @@ def revolute_twist(axis, point):
         return _finish("revolute_twist", be, be.join(sf.revolute(a["axis"], a["point"])))
 
 
-def prismatic_twist(axis):
+def prismatic_twist(axis: ArrayLike) -> Any:
     """Unit twist of a prismatic joint along s, ``(s; 0)``.
 
     Parameters
@@ -125,7 +128,7 @@ def prismatic_twist(axis):
     return be.join(sf.prismatic(a["axis"]))
 
 
-def helical_twist(axis, point, pitch):
+def helical_twist(axis: ArrayLike, point: ArrayLike, pitch: ArrayLike) -> Any:
     """Unit twist of a helical (screw) joint, ``(p x s + h s; s)``.
 
     Parameters
@@ -147,7 +150,7 @@ def helical_twist(axis, point, pitch):
         return _finish("helical_twist", be, be.join(sf.helical(a["axis"], a["point"], a["pitch"])))
 
 
-def line_force_wrench(direction, point):
+def line_force_wrench(direction: ArrayLike, point: ArrayLike) -> Any:
     """Unit force along a line, ``(s; p x s)``, moment about the reference point.
 
     Parameters
@@ -167,7 +170,7 @@ def line_force_wrench(direction, point):
         return _finish("line_force_wrench", be, be.join(sf.line_force(a["direction"], a["point"])))
 
 
-def lie_bracket(twist1, twist2):
+def lie_bracket(twist1: ArrayLike, twist2: ArrayLike) -> Any:
     """Lie bracket of two twists, ``[$1, $2] = (w1 x v2 - w2 x v1; w1 x w2)``.
 
     The ordering is the one of the paper (Eqs. 10-11) and of ``NOTES.md``; with
@@ -189,7 +192,7 @@ def lie_bracket(twist1, twist2):
         return _finish("lie_bracket", be, be.join(sf.bracket(a["twist1"], a["twist2"])))
 
 
-def reciprocal_product(wrench, twist):
+def reciprocal_product(wrench: ArrayLike, twist: ArrayLike) -> Any:
     """Reciprocal (virtual power) product of a wrench and a twist, ``f.v + m.w``.
 
     Both must be referred to the same point; the product does not depend on
@@ -212,7 +215,7 @@ def reciprocal_product(wrench, twist):
         return _finish("reciprocal_product", be, sf.reciprocal(a["wrench"], a["twist"]))
 
 
-def move_twist(twist, displacement):
+def move_twist(twist: ArrayLike, displacement: ArrayLike) -> Any:
     """Refer a twist to another point: ``(v + w x r; w)``.
 
     Also valid for an accelerator ``A = (v_dot - w x v; w_dot)`` when both
@@ -233,7 +236,7 @@ def move_twist(twist, displacement):
         return _finish("move_twist", be, be.join(sf.move_twist(a["twist"], a["displacement"])))
 
 
-def move_wrench(wrench, displacement):
+def move_wrench(wrench: ArrayLike, displacement: ArrayLike) -> Any:
     """Refer a wrench to another point: ``(f; m + f x r)``.
 
     Parameters

@@ -16,11 +16,14 @@ from __future__ import annotations
 
 import csv
 import math
+import os
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import NamedTuple
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 __all__ = [
     "MotionLaw",
@@ -130,7 +133,7 @@ class MotionLaw:
         """End of the motion [s]."""
         return self.t2 + self.T / 2
 
-    def psi(self, t) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    def psi(self, t: ArrayLike) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """The precession psi and its derivatives at times ``t`` (Eqs. 41-44).
 
         Parameters
@@ -199,7 +202,7 @@ class MotionLaw:
             t = np.append(t, self.t3)
         return t
 
-    def sample(self, t=None, dt: float = 1e-3) -> Trajectory:
+    def sample(self, t: ArrayLike | None = None, dt: float = 1e-3) -> Trajectory:
         """The motion as generalized coordinates of the 3-PRS (or 3-RPS).
 
         Parameters
@@ -267,7 +270,7 @@ def _stencil_derivatives(t: np.ndarray, y: np.ndarray, width: int) -> tuple[np.n
     return d1, d2
 
 
-def differentiate(t, y) -> tuple[np.ndarray, np.ndarray, tuple[float, float]]:
+def differentiate(t: ArrayLike, y: ArrayLike) -> tuple[np.ndarray, np.ndarray, tuple[float, float]]:
     """First and second time derivatives of sampled data.
 
     Method: at every sample, the derivatives of the degree-4 polynomial through
@@ -312,8 +315,9 @@ class TrajectoryFileError(ValueError):
     """A trajectory CSV file cannot be used (message says why and where)."""
 
 
-def read_trajectory_csv(path, length_scale: float = 1.0, coordinates=("psi", "theta", "z"),
-                        units=("rad", "rad", "m")) -> Trajectory:
+def read_trajectory_csv(path: str | os.PathLike, length_scale: float = 1.0,
+                        coordinates: Sequence[str] = ("psi", "theta", "z"),
+                        units: Sequence[str] = ("rad", "rad", "m")) -> Trajectory:
     """Read ``t`` and the generalized coordinates (and optionally their derivatives) from a CSV file.
 
     The header names the columns (any order; extra columns are ignored):

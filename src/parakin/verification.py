@@ -11,10 +11,13 @@ mode (exact to rounding), which uses neither the Jacobian nor the Hessian:
 
 from __future__ import annotations
 
+from collections.abc import Iterable
 from dataclasses import dataclass
 from functools import cache
+from typing import Any
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from . import _evaluators as ev
 
@@ -53,7 +56,8 @@ def _reference_function(mechanism: str = "prs3"):
     return ca.Function("ad_reference", [g, gd, gdd, geo], [q, q_dot, q_ddot, v, w, v_dot, w_dot])
 
 
-def ad_reference(g, g_dot, g_ddot, geometry, mechanism: str = "prs3") -> dict:
+def ad_reference(g: ArrayLike, g_dot: ArrayLike, g_ddot: ArrayLike, geometry: Any,
+                 mechanism: str = "prs3") -> dict[str, np.ndarray]:
     """CasADi AD of the closed-form IK and pose along samples: uses neither J nor H.
 
     Parameters
@@ -107,7 +111,7 @@ class Deviation:
         return self.max_abs / self.peak if self.peak > 0 else self.max_abs
 
 
-def compare(result, reference: dict, actuator_unit: str = "m") -> list[Deviation]:
+def compare(result: Any, reference: dict, actuator_unit: str = "m") -> list[Deviation]:
     """Deviations of a :class:`parakin.mechanism.Motion` from :func:`ad_reference`.
 
     Parameters
@@ -150,7 +154,7 @@ def compare(result, reference: dict, actuator_unit: str = "m") -> list[Deviation
     return out
 
 
-def exceeded(deviations, rtol: float = RTOL) -> list[Deviation]:
+def exceeded(deviations: Iterable[Deviation], rtol: float = RTOL) -> list[Deviation]:
     """The deviations beyond a relative tolerance.
 
     Parameters

@@ -6,6 +6,7 @@
 
 from __future__ import annotations
 
+import os
 from importlib import resources
 from pathlib import Path
 
@@ -19,7 +20,7 @@ ALIASES = {"sprint-z3": "prs3", "3-prs": "prs3", "3prs": "prs3", "3-rps": "rps3"
            "tricept": "tricept", "3-ups-up": "tricept"}
 
 
-def load(name_or_path) -> MechanismSpec:
+def load(name_or_path: str | os.PathLike) -> MechanismSpec:
     """A built-in description by name (or alias), or a description file.
 
     Parameters

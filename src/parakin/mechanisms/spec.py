@@ -24,6 +24,7 @@ constrained passive limb.  See ``src/parakin/mechanisms/*.toml``.
 
 from __future__ import annotations
 
+import os
 import re
 import tomllib
 from dataclasses import dataclass, field
@@ -565,7 +566,7 @@ def _conditions(where, items, params) -> tuple[ConditionSpec, ...]:
     return tuple(out)
 
 
-def load_description(path) -> MechanismSpec:
+def load_description(path: str | os.PathLike) -> MechanismSpec:
     """Read a description file (TOML), bounded in size.
 
     Parameters
