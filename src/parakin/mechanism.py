@@ -64,6 +64,7 @@ from .validity import DEFAULT_SINGULARITY_TOL, check_options, result, validity
 __all__ = ["Mechanism", "Masked", "Motion", "ForwardMotion", "Parameters", "DEFAULT_SINGULARITY_TOL",
            "ACCURACY_RTOL", "ACCURACY_ATOL", "get"]
 
+
 class Mechanism(InverseMethods, ForwardMethods):
     """A parallel manipulator from its description, with generated evaluators.
 
