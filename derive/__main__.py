@@ -37,6 +37,7 @@ SOURCES = sorted(
         "src/parakin/_backend.py",
         "src/parakin/screw_formulas.py",
         "src/parakin/linalg_formulas.py",
+        "src/parakin/mechanisms/bodies.py",
         "src/parakin/mechanisms/expr.py",
         "src/parakin/mechanisms/limits.py",
         "src/parakin/mechanisms/names.py",
@@ -138,6 +139,9 @@ def generate(spec, out: Path, progress=print) -> dict:
         build(ev, d.B.definitions)
         progress(f"    {ev.name:26s} {ev.op_count:6d} ops after CSE")
     ops = {ev.name: ev.op_count for ev in specs}
+    if "inverse_dynamics" in ops:
+        progress(f"    inverse_dynamics: {ops['inverse_dynamics'] / ops['inverse_acceleration']:.2f}x the operations "
+                 f"of inverse_acceleration ({ops['inverse_acceleration']})")
     digest = inputs_digest(spec.text)
     source = spec.source or f"{name}.toml"
     target = out / name

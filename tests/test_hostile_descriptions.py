@@ -140,6 +140,13 @@ HOSTILE = [
     ("limb not a table", lambda d: d["limbs"].append(1), r"expected a table, got int"),
     ("parameters not a list", lambda d: d.update(parameters="a"), r"parameters: expected an array of tables"),
     ("joints not a list", lambda d: d["limbs"][0].update(joints={"type": "P"}), r"joints: expected an array of tables"),
+    # body name templates are filled like limb names: no str.format fields or padding
+    ("body name format attribute", lambda d: d["limbs"][0]["bodies"][0].update(name="rod {i.__class__}"),
+     r"bodies\[0\]\.name: template .* is not a loop variable"),
+    ("body name format padding", lambda d: d["limbs"][0]["bodies"][0].update(name="rod {i:>3000000000}"),
+     r"bodies\[0\]\.name: template .* is not a loop variable"),
+    ("too many bodies", lambda d: d["limbs"][0]["bodies"].extend([dict(d["limbs"][0]["bodies"][0])] * 6),
+     r"bodies exceed the limit of 6 per limb"),
     ("workspace bound not a number", lambda d: d["workspace"].update(z=["a", 1]), r"malformed description|expected"),
 ]
 

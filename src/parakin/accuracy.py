@@ -48,7 +48,7 @@ def _sign(pattern: int, k: int) -> float:
 
 def check_accuracy(mech: Mechanism, func: str, name: str, out: Mapping[str, np.ndarray], flat: Mapping[str, np.ndarray],
                    batch: tuple[int, ...], geometry: tuple[float, ...], backend: str, valid: np.ndarray,
-                   errors: str) -> np.ndarray:
+                   errors: str, fixed: Mapping[str, np.ndarray] | None = None) -> np.ndarray:
     """A-posteriori error estimate near singularities and for cancelling rates.
 
     Contract: every returned output y (each output vector of a sample, e.g.
@@ -111,6 +111,9 @@ def check_accuracy(mech: Mechanism, func: str, name: str, out: Mapping[str, np.n
     valid : ndarray of bool, shape (n,)
         The samples still valid after :func:`parakin.validity.validity`.
     errors : {'raise', 'mask'}
+    fixed : mapping of str to ndarray, optional
+        The evaluator's other inputs, passed unperturbed: shared ones
+        (``ev.SHARED``) as they are, batched ones ``(n, k)`` sliced.
 
     Returns
     -------
@@ -167,6 +170,8 @@ def check_accuracy(mech: Mechanism, func: str, name: str, out: Mapping[str, np.n
                 k += 1
             pert[key] = np.ascontiguousarray(x)
         with np.errstate(all="ignore"):
+            for key, arr in (fixed or {}).items():
+                pert[key] = arr if key in ev.SHARED else arr[idx]
             other = ev.evaluate(name, pert, tuple(geo), len(idx), backend, mech.key)
             for o in ports:
                 d = np.linalg.norm((other[o] - out[o][idx]).reshape(len(idx), -1), axis=1)

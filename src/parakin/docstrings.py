@@ -42,6 +42,12 @@ GLOSSARY = {
     "tol": "float, optional\n    Newton's convergence: every actuator's residual |q_i(g) - q_i| at most\n"
            "    ``tol`` [m or rad] (default 1e-12).",
     "max_iterations": "int, optional\n    Newton iterations at most (default 40).",
+    "inertia": "None, dict, str, Path or array_like, optional\n    Inertia of the bodies (see\n"
+               "    :meth:`~parakin.mechanism.Mechanism.inertial_parameters`); default the description's.",
+    "gravity": "array_like, shape (3,), optional\n    Gravitational acceleration [m/s^2] on base axes; default the\n"
+               "    description's ((0, 0, -9.81) for the built-ins).",
+    "wrench": "array_like, shape (..., 6), optional\n    External wrench ON the platform, ``(f [N]; m [N m])`` with the\n"
+              "    moment about O', base axes (e.g. a cutting force: ``wrench_at_point``).",
     "length": "float, optional\n    Characteristic length L [m] dividing the moment columns (default: the\n"
               "    description's ``length`` parameter).",
 }

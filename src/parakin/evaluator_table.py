@@ -17,7 +17,7 @@ from typing import Any, NamedTuple
 
 from . import _evaluators as ev
 from .errors import GeneratedArtifactError
-from .results import Motion
+from .results import Dynamics, Motion
 from .validity import guards_of
 
 __all__ = ["Entry", "EVALUATORS", "Resolved", "resolve"]
@@ -34,11 +34,19 @@ class Entry(NamedTuple):
         Its output ports that the method returns, in this order.
     combine : callable or None
         Makes the result of several outputs (a tuple, a named tuple); None: the one output itself.
+    optional : tuple of str
+        Batched inputs the method may leave out: the evaluator gets zeros.
+    accuracy_estimate : bool
+        Whether the a-posteriori accuracy check of :mod:`parakin.accuracy` runs where the
+        evaluator divides by a transmission (its safety factors are calibrated for the
+        kinematics; the dynamics are not calibrated yet).
     """
 
     evaluator: str
     outputs: tuple[str, ...]
     combine: Callable[..., Any] | None = None
+    optional: tuple[str, ...] = ()
+    accuracy_estimate: bool = True
 
 
 def _tuple(*values):
@@ -63,6 +71,9 @@ EVALUATORS: dict[str, Entry] = {
     "limb_joint_rates": Entry("limb_joint_rates", ("theta_dot",)),
     "limb_joint_accelerations": Entry("limb_joint_accelerations", ("theta_ddot",)),
     "motion": Entry("motion", Motion._fields, Motion),
+    "inverse_dynamics": Entry("inverse_dynamics", Dynamics._fields, Dynamics,
+                              optional=("wrench_force", "wrench_moment"), accuracy_estimate=False),
+    "dynamics_regressor": Entry("dynamics_regressor", ("Y",), accuracy_estimate=False),
 }
 
 
@@ -87,7 +98,7 @@ class Resolved(NamedTuple):
     accuracy: bool
 
 
-def resolve(method: str, key: str, shared: tuple[str, ...] = ("geometry",)) -> Resolved:
+def resolve(method: str, key: str, shared: tuple[str, ...] = ev.SHARED) -> Resolved:
     """The entry of ``method`` resolved against mechanism ``key``'s MANIFEST.json.
 
     Parameters
@@ -97,7 +108,7 @@ def resolve(method: str, key: str, shared: tuple[str, ...] = ("geometry",)) -> R
     key : str
         The mechanism's generated folder (built-in name or path).
     shared : tuple of str
-        Inputs that are not batched (given once for all samples).
+        Inputs that are not batched (given once for all samples: geometry, inertia, gravity).
 
     Returns
     -------
@@ -117,4 +128,4 @@ def resolve(method: str, key: str, shared: tuple[str, ...] = ("geometry",)) -> R
                                      f"{', '.join(missing)}; regenerate the generated files")
     inputs = tuple((name, int(shape[0]) if shape else 1) for name, shape in sig["inputs"] if name not in shared)
     guards = guards_of(outputs)
-    return Resolved(entry, inputs, guards, "transmission" in guards)
+    return Resolved(entry, inputs, guards, "transmission" in guards and entry.accuracy_estimate)

@@ -90,7 +90,7 @@ def as_real_array(x: Any, name: str, func: str, expected: str) -> np.ndarray:
 
 
 def real_array(x: Any, name: str, func: str, shape: tuple[int | str, ...], *, nonempty: bool = False,
-               hint: str = "") -> np.ndarray:
+               hint: str = "", batched: bool = True) -> np.ndarray:
     """``x`` as a float64 array with any batch shape in front of ``shape``.
 
     Parameters
@@ -105,6 +105,8 @@ def real_array(x: Any, name: str, func: str, shape: tuple[int | str, ...], *, no
         Axes given by a str must have at least one entry.
     hint : str
         Said after the expected shape in the message (what the axes hold).
+    batched : bool
+        Whether batch axes may come first (default); False: exactly ``shape``.
 
     Returns
     -------
@@ -116,9 +118,11 @@ def real_array(x: Any, name: str, func: str, shape: tuple[int | str, ...], *, no
         ``{func}: {name} must have shape (..., 3), got shape (2,)``, or any
         refusal of :func:`as_real_array`.
     """
-    expected = "(..., " + ", ".join(str(s) for s in shape) + ")"
+    dims = ", ".join(str(s) for s in shape)
+    expected = f"(..., {dims})" if batched else f"({dims},)" if len(shape) == 1 else f"({dims})"
     arr = as_real_array(x, name, func, expected)
-    tail = arr.shape[arr.ndim - len(shape):] if arr.ndim >= len(shape) else None
+    fits = arr.ndim >= len(shape) if batched else arr.ndim == len(shape)
+    tail = arr.shape[arr.ndim - len(shape):] if fits else None
     if tail is None or any((s != t) if isinstance(s, int) else (nonempty and t < 1)
                            for s, t in zip(shape, tail, strict=True)):
         raise ValueError(f"{func}: {name} must have shape {expected}{hint}, got shape {arr.shape}")

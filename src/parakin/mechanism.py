@@ -38,6 +38,7 @@ from __future__ import annotations
 
 import math
 import tomllib
+from collections.abc import Callable
 from functools import cached_property
 from pathlib import Path
 from typing import Any
@@ -49,6 +50,7 @@ from . import _evaluators as ev
 from .accuracy import ACCURACY_ATOL, ACCURACY_RTOL, check_accuracy
 from .description_cache import generated_for
 from .docstrings import numpydoc
+from .dynamics_methods import DynamicsMethods
 from .evaluator_table import resolve
 from .forward_methods import ForwardMethods
 from .generic_manipulator import manipulator as _manipulator
@@ -65,12 +67,12 @@ __all__ = ["Mechanism", "Masked", "Motion", "ForwardMotion", "Parameters", "DEFA
            "ACCURACY_RTOL", "ACCURACY_ATOL", "get"]
 
 
-class Mechanism(InverseMethods, ForwardMethods):
+class Mechanism(InverseMethods, ForwardMethods, DynamicsMethods):
     """A parallel manipulator from its description, with generated evaluators.
 
     The public methods are in :class:`~parakin.inverse_methods.InverseMethods`
-    (from the pose) and :class:`~parakin.forward_methods.ForwardMethods` (from the
-    actuators); this class holds the description, the geometry and the one
+    (from the pose), :class:`~parakin.forward_methods.ForwardMethods` (from the
+    actuators) and :class:`~parakin.dynamics_methods.DynamicsMethods`; this class holds the description, the geometry and the one
     evaluation path every method goes through (:meth:`_evaluate`).
 
     Parameters
@@ -182,18 +184,31 @@ class Mechanism(InverseMethods, ForwardMethods):
 
     # -- evaluation ----------------------------------------------------------------------
     def _evaluate(self, method: str, named: dict, geometry: Any, backend: str, errors: str,
-                  singularity_tol: float = 0.0, func: str | None = None) -> Result:
+                  singularity_tol: float = 0.0, func: str | None = None,
+                  shared: Callable[[dict], dict] | None = None) -> Result:
         """One generated evaluator through the whole policy: check the arguments, evaluate,
-        decide validity from its diagnostic outputs (and accuracy), mask or raise, reshape."""
+        decide validity from its diagnostic outputs (and accuracy), mask or raise, reshape.
+
+        ``named``: the batched inputs by name (an entry's ``optional`` ones may be left
+        out: zeros); ``shared``: geometry dict -> the inputs shared by the batch."""
         func = func or method
         check_options(func, backend, errors, singularity_tol)
         r = resolve(method, self.key)
         geo = self._geometry(func, geometry)
-        batch, flat = flat_batch(func, {k: (named[k], n) for k, n in r.inputs})
-        out = ev.evaluate(r.entry.evaluator, flat, geo, math.prod(batch), backend, self.key)
+        batch, flat = flat_batch(func, {k: (named[k], n) for k, n in r.inputs
+                                        if k in named or k not in r.entry.optional})
+        n = math.prod(batch)
+        inputs = dict(flat)
+        for k, size in r.inputs:
+            if k not in inputs:  # an optional input left out
+                inputs[k] = np.zeros((n, size))
+        if shared is not None:
+            inputs.update(shared(dict(zip(self.parameters, geo, strict=True))))
+        out = ev.evaluate(r.entry.evaluator, inputs, geo, n, backend, self.key)
         valid = validity(self, func, out, flat, batch, geo, singularity_tol, r.guards, errors)
         if r.accuracy:  # everything that divides by a transmission or inverts J
-            valid = check_accuracy(self, func, r.entry.evaluator, out, flat, batch, geo, backend, valid, errors)
+            valid = check_accuracy(self, func, r.entry.evaluator, out, flat, batch, geo, backend, valid, errors,
+                                   fixed={k: v for k, v in inputs.items() if k not in flat})
         values = []
         for o in r.entry.outputs:
             arr = out[o]

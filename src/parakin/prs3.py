@@ -34,7 +34,7 @@ from __future__ import annotations
 from .mechanism import DEFAULT_SINGULARITY_TOL, Masked, Mechanism, Motion
 from .mechanisms import load
 from .parameters import Parameters, check_parameters
-from .results import ForwardMotion
+from .results import Dynamics, ForwardMotion
 
 __all__ = [
     "Prs3",
@@ -66,6 +66,11 @@ __all__ = [
     "motion",
     "conditioning",
     "manipulator",
+    "inverse_dynamics",
+    "dynamics_regressor",
+    "inertial_parameters",
+    "wrench_at_point",
+    "Dynamics",
     "mechanism",
 ]
 
@@ -170,3 +175,7 @@ limb_joint_accelerations = SPRINT_Z3_HEAD.limb_joint_accelerations
 motion = SPRINT_Z3_HEAD.motion
 conditioning = SPRINT_Z3_HEAD.conditioning
 manipulator = SPRINT_Z3_HEAD.manipulator
+inverse_dynamics = SPRINT_Z3_HEAD.inverse_dynamics
+dynamics_regressor = SPRINT_Z3_HEAD.dynamics_regressor
+inertial_parameters = SPRINT_Z3_HEAD.inertial_parameters
+wrench_at_point = SPRINT_Z3_HEAD.wrench_at_point

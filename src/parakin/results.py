@@ -11,7 +11,7 @@ from typing import Any, NamedTuple
 
 import numpy as np
 
-__all__ = ["Masked", "Motion", "ForwardMotion", "Result", "ordinary_acceleration"]
+__all__ = ["Masked", "Motion", "ForwardMotion", "Dynamics", "Result", "ordinary_acceleration"]
 
 Result = Any
 """What an evaluating method returns: its documented value, or ``Masked(value, valid)`` with ``errors='mask'``."""
@@ -75,6 +75,26 @@ class ForwardMotion(NamedTuple):
     twist: np.ndarray
     accelerator: np.ndarray
     acceleration: np.ndarray
+
+
+class Dynamics(NamedTuple):
+    """Result of :meth:`parakin.mechanism.Mechanism.inverse_dynamics`.
+
+    Attributes
+    ----------
+    force : ndarray, shape (..., f)
+        The force [N] (torque [N m] for a revolute actuator) each actuator exerts
+        on its moving link, positive where q grows.
+    constraint : ndarray, shape (..., N - f)
+        Intensities of the constraint wrenches J_c in the wrenches the limbs exert
+        on the platform [N times the inverse unit of J_c's force part].
+    power : ndarray, shape (..., f)
+        ``force * q_a_dot`` [W].
+    """
+
+    force: np.ndarray
+    constraint: np.ndarray
+    power: np.ndarray
 
 
 def ordinary_acceleration(twist: np.ndarray, accelerator: np.ndarray) -> np.ndarray:
