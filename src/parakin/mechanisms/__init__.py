@@ -7,6 +7,7 @@
 from __future__ import annotations
 
 import os
+from functools import cache
 from importlib import resources
 from pathlib import Path
 
@@ -41,10 +42,7 @@ def load(name_or_path: str | os.PathLike) -> MechanismSpec:
     key = str(name_or_path)
     key = ALIASES.get(key.lower(), key)
     if key in BUILTIN:
-        text = resources.files(__name__).joinpath(f"{key}.toml").read_text(encoding="utf-8")
-        import tomllib
-
-        return parse_description(tomllib.loads(text), f"{key}.toml", text)
+        return _builtin(key)
     path = Path(name_or_path)
     if path.suffix == ".toml" or path.exists():
         return load_description(path)
@@ -52,3 +50,12 @@ def load(name_or_path: str | os.PathLike) -> MechanismSpec:
         f"unknown mechanism {name_or_path!r}: use one of {', '.join(BUILTIN)} (aliases "
         f"{', '.join(sorted(ALIASES))}) or a description file (.toml)"
     )
+
+
+@cache
+def _builtin(key: str) -> MechanismSpec:
+    """A packaged description, parsed once per process (a MechanismSpec is immutable)."""
+    import tomllib
+
+    text = resources.files(__name__).joinpath(f"{key}.toml").read_text(encoding="utf-8")
+    return parse_description(tomllib.loads(text), f"{key}.toml", text)
