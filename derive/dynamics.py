@@ -262,6 +262,12 @@ def apply_pinv_transpose(d, W, tag):
     return [dr[r] * sum((Q[j][r] * y[j] for j in range(6)), sp.Integer(0)) for r in range(d.N)]
 
 
+def _force_units(d) -> str:
+    """N for a slider, N m for a revolute or helical actuator; one unit when all agree."""
+    units = ["N" if lb.spec.actuated_type == "P" else "N m" for lb in d.limbs if lb.actuated is not None]
+    return units[0] if len(set(units)) == 1 else ", ".join(units)
+
+
 def evaluators(d, ins, port, diag, pivot) -> list[Evaluator]:
     """``inverse_dynamics`` and ``dynamics_regressor`` (only for descriptions with bodies)."""
     spec = d.spec
@@ -277,13 +283,13 @@ def evaluators(d, ins, port, diag, pivot) -> list[Evaluator]:
     names = ", ".join(b.name for b in bodies)
     ins = dict(ins)
     # the external wrench as two 3-vectors: gcc vectorizes strided groups of 3 loads, not of 6
-    ins["wrench_force"] = port("wrench_force", (3,), wrench[:3], "external force on the platform [N], base axes")
+    ins["wrench_force"] = port("wrench_force", (3,), wrench[:3], "external force on the platform, base axes", "N")
     ins["wrench_moment"] = port("wrench_moment", (3,), wrench[3:],
-                                "external moment on the platform [N m] about O', base axes")
+                                "external moment on the platform about O', base axes", "N m")
     ins["inertia"] = port("inertia", (10 * nb,), [s for p in pi for s in p],
                           f"10 inertial parameters per body ({', '.join(PI_LABELS)}: about the body origin, "
                           f"body axes) for {names}")
-    ins["gravity"] = port("gravity", (3,), grav, "gravitational acceleration [m/s^2], base axes")
+    ins["gravity"] = port("gravity", (3,), grav, "gravitational acceleration, base axes", "m/s^2")
     kin = BodyKinematics(d, "d")
     F = generalized_forces(kin, pi, grav, wrench, "id")
     _, qd = d.inverse_rates("i")
@@ -292,7 +298,8 @@ def evaluators(d, ins, port, diag, pivot) -> list[Evaluator]:
         "inverse_dynamics",
         "Actuator forces and constraint wrench intensities (Newton-Euler and virtual work through J^+, J_i^LP).",
         [ins[k] for k in ("g", "g_dot", "g_ddot", "wrench_force", "wrench_moment", "inertia", "gravity", "geometry")],
-        [port("force", (f,), force, "actuator forces on their moving links [N or N m]"),
+        [port("force", (f,), force, "actuator forces on their moving links",
+              _force_units(d)),
          port("constraint", (N - f,), F[f:], "intensities of the constraint wrenches J_c in the limbs' wrenches "
                                              "on the platform"),
          port("power", (f,), [force[r] * qd[r] for r in range(f)], "actuator powers force * q_a_dot", "W")]

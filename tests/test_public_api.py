@@ -294,12 +294,9 @@ def test_forward_acceleration_masks_what_its_parts_mask():
 def test_runtime_messages_are_not_inputs_of_generated():
     """The input checks live in parakin.inputs, which derive/ does not read: editing a message
     there leaves generated/ fresh.  _backend.py (read by derive/) holds the scalar backends only."""
-    sys.path.insert(0, str(ROOT))
-    try:
-        from derive.__main__ import SOURCES
-    finally:
-        sys.path.remove(str(ROOT))
-    assert "src/parakin/_backend.py" in SOURCES and "src/parakin/inputs.py" not in SOURCES
+    from parakin.derive.sources import SOURCES
+
+    assert "parakin/_backend.py" in SOURCES and "parakin/inputs.py" not in SOURCES
     backend_src = (ROOT / "src/parakin/_backend.py").read_text()
     assert "must have shape" not in backend_src and "NaN" not in backend_src
     # one shape check: no other module of the runtime words it

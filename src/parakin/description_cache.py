@@ -11,7 +11,6 @@ partial folder in use.
 
 from __future__ import annotations
 
-import importlib.util
 import os
 import shutil
 
@@ -21,20 +20,6 @@ from .errors import GeneratedArtifactError
 from .mechanisms.spec import MechanismSpec
 
 __all__ = ["generated_for"]
-
-
-def _derive_library():
-    """``generate`` and ``inputs_digest`` of derive's library module (``parakin.derive.generate``;
-    older trees kept them in ``parakin.derive.__main__``)."""
-    try:
-        has_library = importlib.util.find_spec("parakin.derive.generate") is not None
-    except (ImportError, ValueError):
-        has_library = False
-    if has_library:
-        from parakin.derive.generate import generate, inputs_digest
-    else:
-        from parakin.derive.__main__ import generate, inputs_digest
-    return generate, inputs_digest
 
 
 def generated_for(spec: MechanismSpec) -> str:
@@ -56,7 +41,8 @@ def generated_for(spec: MechanismSpec) -> str:
         SymPy (the ``derive`` extra) is not installed, or the cache folder
         cannot be written; one line saying what to do."""
     try:
-        generate, inputs_digest = _derive_library()
+        from parakin.derive.generate import generate, inputs_digest  # derive's library module
+
         digest = inputs_digest(spec.text)  # imports SymPy (its version is part of the digest)
     except ImportError as exc:
         missing = getattr(exc, "name", None) or str(exc)
