@@ -194,7 +194,8 @@ def build_parser() -> argparse.ArgumentParser:
     fw.add_argument("--q-dot", type=_values("q-dot"), metavar="QD1,QD2,...",
                     help="actuator rates (per s): also print the platform's twist (Eq. 7)")
     fw.add_argument("--q-ddot", type=_values("q-ddot"), metavar="QDD1,QDD2,...",
-                    help="actuator accelerations (per s^2; needs --q-dot): also print its acceleration (Eq. 19)")
+                    help="actuator accelerations (per s^2; needs --q-dot): also print its ordinary acceleration "
+                         "(v_dot; w_dot), from the accelerator of Eq. 19")
     fw.add_argument("--g0", type=_values("g0"), metavar="G1,G2,...", help="initial guess (default: home pose)")
     fw.add_argument("--length-unit", choices=["m", "mm"], default="m")
     fw.add_argument("--param", type=_param, action="append", default=[], metavar="NAME=VALUE")
@@ -307,17 +308,8 @@ def _geometry(mech, args, scale):
         if name not in units:
             raise UsageError(f"{mech.name} has no parameter {name!r} (parameters: {', '.join(mech.parameters)})")
     values = {k: v * scale if units[k] == "m" else v for k, v in values.items()}
-    if mech.name == "prs3" and mech.key == "prs3":
-        from .prs3 import Geometry
-
-        base = {p.name: p.default for p in mech.spec.parameters}
-        base.update(values)
-        try:
-            return Geometry(**base)  # adds the 3-PRS consistency check |b - a| < l3
-        except ValueError as exc:
-            raise UsageError(str(exc)) from None
     try:
-        return mech.geometry(**values)
+        return mech.geometry(**values)  # positive, and the description's [[conditions]] (3-PRS: |b - a| < l3)
     except ValueError as exc:
         raise UsageError(str(exc)) from None
 

@@ -21,6 +21,7 @@ MAX_JOINTS = 6  # joints per limb (connectivity is at most 6 anyway)
 MAX_LETS = 64  # `let` names per limb
 MAX_BODIES = 6  # `[[limbs.bodies]]` per limb (one per link between joints is the most a chain has)
 MAX_PARAMETERS = 32  # geometry parameters
+MAX_CONDITIONS = 16  # geometric conditions on the parameters ([[conditions]])
 MAX_COORDINATES = 6  # generalized (and, separately, constrained) coordinates
 MAX_EXPR_CHARS = 1000  # one expression string
 MAX_EXPR_DEPTH = 32  # nesting depth of an expression's syntax tree
