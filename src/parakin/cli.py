@@ -72,6 +72,19 @@ conservative error estimate is printed).
 Mechanism: --mechanism prs3 (default), rps3, tricept, or a description file
 (.toml, see src/parakin/mechanisms/); geometry with --param NAME=VALUE (or
 --a/--b/--l3), lengths in --length-unit.
+
+DYNAMICS (mechanisms whose description declares bodies, like the 3 built-ins;
+skipped with --no-dynamics): the CSV adds the actuator forces f1..fn [N, or
+N m for revolute actuators; the force the actuator exerts on its moving
+link, positive along q] and powers p1..pn = f q_dot [W]; with a transmission
+(the Sprint Z3's illustrative ball screw for prs3: lead 20 mm, ratio 1,
+efficiency 0.9, rotor 1.2e-3 kg m^2; or the --inertia file's [transmission])
+also the motor torques tau_m1.. [N m] and speeds n_m1.. [rpm] (model in
+parakin.motor: rotor inertia torque + k f / eta when motoring, eta k f when
+generating).  The summary gives per actuator peak |f|, RMS f over the
+cycle, peak |p|, peak and RMS motor torque, peak speed; two more figures
+(dynamics_forces_powers.png, motor_torque_speed.png).  The inertial values
+of the built-in descriptions are ILLUSTRATIVE (no published values exist).
 """
 
 
@@ -182,6 +195,21 @@ def build_parser() -> argparse.ArgumentParser:
     mot.add_argument("--dt", type=pos, metavar="S", help="sampling period (default 0.001 s)")
     s.add_argument("--backend", choices=list(ev.BACKENDS), default="numpy",
                    help="evaluator backend: generated NumPy (default), CasADi VM, compiled C")
+    dyn = s.add_argument_group("dynamics and motor sizing (mechanisms that declare bodies; see DYNAMICS above)")
+    dyn.add_argument("--inertia", type=Path, metavar="FILE.toml",
+                     help="inertial parameters overriding the description's ([bodies.<name>] tables) and an "
+                          "optional [transmission] table (lead [m/rev], ratio, efficiency, rotor_inertia [kg m^2])")
+    dyn.add_argument("--tool-force", type=_values("tool-force"), metavar="FX,FY,FZ",
+                     help="force [N, base axes] the workpiece exerts on the tool, at --tool-point "
+                          "(default: none)")
+    dyn.add_argument("--tool-point", type=_values("tool-point"), metavar="X,Y,Z",
+                     help="where the tool force acts, platform axes from O', in --length-unit (default: the "
+                          "Sprint Z3's tool tip on the spindle axis 200 mm from O', away from the base; O' "
+                          "for other mechanisms)")
+    dyn.add_argument("--gravity", type=_values("gravity"), metavar="GX,GY,GZ",
+                     help="gravity [m/s^2, base axes] (default: the description's, Sprint Z3 (0, 0, -9.81): "
+                          "base below the platform)")
+    dyn.add_argument("--no-dynamics", action="store_true", help="skip the actuator forces and motor sizing")
     s.add_argument("--no-plots", action="store_true", help="skip the PNG figures")
     s.add_argument("--allow-invalid", action="store_true",
                    help="write results even if some samples are unreachable or singular (NaN there), or if the "
@@ -297,7 +325,8 @@ def _peaks(t, m, k, lu, actuator_units=None):
 
 
 OUTPUTS = ("trajectory.csv", "summary.txt", "summary.json", "fig4a_actuated_joints.png",
-           "fig4b_reference_point_linear.png", "fig4c_platform_angular.png")  # every file simulate writes
+           "fig4b_reference_point_linear.png", "fig4c_platform_angular.png",
+           "dynamics_forces_powers.png", "motor_torque_speed.png")  # every file simulate writes
 
 
 def _write_bytes(fh, data: bytes) -> None:
@@ -392,13 +421,22 @@ def _write_atomically(out: Path, files: dict[str, bytes]) -> None:
                 out.rmdir()  # a folder this run created for nothing
 
 
-def _csv_bytes(mech, traj, m, k, lu) -> bytes:
+def dynamics_columns(f=3, motor=False) -> list[str]:
+    """CSV columns the dynamics adds: forces f1.. [N or N m], powers p1.. [W], and with a
+    transmission motor torques tau_m1.. [N m] and speeds n_m1.. [rpm]."""
+    names = ["f", "p"] + (["tau_m", "n_m"] if motor else [])
+    return [f"{x}{i + 1}" for x in names for i in range(f)]
+
+
+def _csv_bytes(mech, traj, m, k, lu, extra=()) -> bytes:
+    """trajectory.csv: the kinematic columns, then ``extra`` (names, (n, c) array) in SI units."""
     g_scale = np.array([k if c.unit == "m" else 1.0 for c in mech.spec.pose.coordinates])
     q_scale = np.array([k if u == lu else 1.0 for u in _actuator_units(mech, lu)])
     cols = [traj.t[:, None], traj.g * g_scale, m.q * q_scale, m.q_a_dot * q_scale, m.q_a_ddot * q_scale,
             m.twist[:, :3] * k, m.twist[:, 3:], m.acceleration[:, :3] * k, m.acceleration[:, 3:]]
+    cols += [arr for _, arr in extra]
     data = np.hstack(cols) + 0.0  # + 0.0 turns -0.0 into 0.0
-    lines = [",".join(csv_columns(mech.coordinates, mech.f))]
+    lines = [",".join(csv_columns(mech.coordinates, mech.f) + [n for names, _ in extra for n in names])]
     lines += [",".join(f"{v:.17g}" for v in row) for row in data]
     return ("\n".join(lines) + "\n").encode()
 
@@ -414,6 +452,114 @@ def _describe_invalid(mech, traj, valid, geometry, backend) -> str:
     times = ", ".join(f"{traj.t[j]:.6g}" for j in bad[:5]) + (", ..." if len(bad) > 5 else "")
     return (f"{len(bad)} of {len(valid)} samples are invalid (t = {times} s); first at t = "
             f"{traj.t[first]:.6g} s: {reason}")
+
+
+SPRINT_Z3_TOOL_POINT = (0.0, 0.0, 0.200)  # m, platform axes: on the spindle axis, 200 mm from O' away from the base
+
+
+def _vector3(vals, opt):
+    if vals is not None and len(vals) != 3:
+        raise UsageError(f"{opt} needs 3 comma-separated values, got {len(vals)}")
+    return None if vals is None else np.array(vals, dtype=float)
+
+
+def _simulate_dynamics(mech, traj, m, geometry, args, scale):
+    """Actuator forces, powers and motor operating points along the trajectory for simulate.
+
+    Returns None when skipped, else a dict: ``lines`` (summary text), ``json``,
+    ``csv`` (CSV column blocks), ``force``, ``power``, ``motor`` (MotorLoad or None),
+    ``rms_torque``."""
+    from . import motor as mt
+    from .inertia import InertiaError
+
+    wanted = [o for o, v in (("--inertia", args.inertia), ("--tool-force", args.tool_force),
+                             ("--tool-point", args.tool_point), ("--gravity", args.gravity)) if v is not None]
+    if args.no_dynamics:
+        if wanted:
+            raise UsageError(f"{', '.join(wanted)} cannot be combined with --no-dynamics")
+        return None
+    if not mech.spec.bodies:
+        if wanted:
+            raise UsageError(f"{', '.join(wanted)} need the dynamics, but {mech.name} declares no bodies")
+        return None
+    gravity = _vector3(args.gravity, "--gravity")
+    tool_force = _vector3(args.tool_force, "--tool-force")
+    tool_point = _vector3(args.tool_point, "--tool-point")
+    if tool_point is not None:
+        tool_point = tool_point * scale
+    elif mech.key == "prs3":
+        tool_point = np.array(SPRINT_Z3_TOOL_POINT)
+    else:
+        tool_point = np.zeros(3)
+    types = [lb.actuated_type for lb in mech.spec.limbs if lb.actuated]
+    try:
+        wrench = None
+        if tool_force is not None:
+            wrench = mech.wrench_at_point(tool_force, tool_point, g=traj.g, axes="platform", geometry=geometry)
+        trans = mt.transmission_file(args.inertia, types) if args.inertia is not None else None
+        trans_src = f"{args.inertia} [transmission]"
+        if trans is None and mech.key == "prs3":
+            trans = (mt.SPRINT_Z3_TRANSMISSION,) * mech.f
+            trans_src = "Sprint Z3 preset, ILLUSTRATIVE"
+        res = mech.inverse_dynamics(traj.g, traj.g_dot, traj.g_ddot, inertia=args.inertia, gravity=gravity,
+                                    wrench=wrench, geometry=geometry, backend=args.backend, errors="mask")
+        d = res.value
+        load = mt.motor_load(np.nan_to_num(d.force), np.nan_to_num(m.q_a_dot), np.nan_to_num(m.q_a_ddot),
+                             trans) if trans is not None else None
+    except (InertiaError, mt.TransmissionError) as exc:
+        raise UsageError(str(exc)) from None
+    except ValueError as exc:
+        raise UsageError(str(exc)) from None
+    if load is not None and not res.valid.all():  # NaN where the kinematics are invalid (--allow-invalid)
+        load = mt.MotorLoad(*(np.where(res.valid[:, None], x, np.nan) for x in load))
+    t = traj.t
+    fu = ["N" if ty == "P" else "N m" for ty in types]
+    grav = mech.spec.gravity if gravity is None else gravity
+    src = f"{args.inertia}" if args.inertia is not None else "the description's values (illustrative for the built-ins)"
+    lines = ["", f"actuator forces (rigid-body inverse dynamics; inertia: {src}; gravity "
+             f"({', '.join(f'{v:g}' for v in grav)}) m/s^2 on base axes"
+             + (f"; tool force ({', '.join(f'{v:g}' for v in tool_force)}) N on base axes at "
+                f"({', '.join(f'{v / scale:g}' for v in tool_point)}) {args.length_unit} on platform axes"
+                if tool_force is not None else "; no tool force") + ")",
+             "RMS over the cycle: sqrt(integral of x^2 dt / duration) (trapezoidal rule)",
+             f"{'actuator':8s} {'peak |f|':>12s} {'at t [s]':>9s} {'RMS f':>12s} {'peak |p| [W]':>13s} {'at t [s]':>9s}"]
+
+    def peak(x):
+        ax = np.abs(x)
+        j = int(np.nanargmax(ax))
+        return float(ax[j]), float(t[j])
+
+    rms_f = mt.cycle_rms(t, d.force)
+    rows = []
+    for i in range(mech.f):
+        (fp, ft), (pp, pt) = peak(d.force[:, i]), peak(d.power[:, i])
+        rows.append({"actuator": i + 1, "unit": fu[i], "peak_abs_force": fp, "t_peak_force": ft,
+                     "rms_force": float(rms_f[i]), "peak_abs_power_W": pp, "t_peak_power": pt})
+        lines.append(f"f{i + 1:<7d} {fp:10.6g} {fu[i]:>1s} {ft:9.4f} {rms_f[i]:10.6g} {fu[i]:>1s} {pp:13.6g} {pt:9.4f}")
+    info = {"inertia": str(args.inertia) if args.inertia is not None else None, "gravity": list(map(float, grav)),
+            "tool_force_N": None if tool_force is None else tool_force.tolist(),
+            "tool_point_platform_m": tool_point.tolist(), "actuators": rows, "motor": None}
+    csv_blocks = [(dynamics_columns(mech.f)[:2 * mech.f], np.hstack([d.force, d.power]))]
+    rms_tau = None
+    if load is not None:
+        rms_tau = mt.cycle_rms(t, load.torque)
+        tr_text = "; ".join(sorted({(f"lead {x.lead * 1e3:g} mm, " if x.lead is not None else "")
+                                    + f"ratio {x.ratio:g}, efficiency {x.efficiency:g}, rotor "
+                                    f"{x.rotor_inertia:g} kg m^2" for x in trans}))
+        lines += ["", f"motor operating points (transmission: {tr_text}; {trans_src}; torque = rotor inertia "
+                  "torque + k f / eta motoring, eta k f generating)",
+                  f"{'motor':8s} {'peak |tau| [N m]':>16s} {'at t [s]':>9s} {'RMS tau [N m]':>14s} "
+                  f"{'peak |n| [rpm]':>14s} {'at t [s]':>9s}"]
+        mrows = []
+        for i in range(mech.f):
+            (tp, tt), (npk, nt) = peak(load.torque[:, i]), peak(load.rpm[:, i])
+            mrows.append({"motor": i + 1, "peak_abs_torque_Nm": tp, "t_peak_torque": tt,
+                          "rms_torque_Nm": float(rms_tau[i]), "peak_abs_speed_rpm": npk, "t_peak_speed": nt})
+            lines.append(f"m{i + 1:<7d} {tp:16.6g} {tt:9.4f} {rms_tau[i]:14.6g} {npk:14.6g} {nt:9.4f}")
+        info["motor"] = {"transmission": [x.__dict__ for x in trans], "source": trans_src, "motors": mrows}
+        csv_blocks.append((dynamics_columns(mech.f, motor=True)[2 * mech.f:], np.hstack([load.torque, load.rpm])))
+    return {"lines": lines, "json": info, "csv": csv_blocks, "force": d.force, "power": d.power, "motor": load,
+            "rms_torque": rms_tau, "force_unit": fu[0] if len(set(fu)) == 1 else "N or N m"}
 
 
 def simulate(args) -> int:
@@ -450,6 +596,7 @@ def simulate(args) -> int:
               "written (--allow-invalid writes the results anyway)", file=sys.stderr)
         return 1
     peaks = _peaks(traj.t, m, k, lu, actuator_units)
+    dyn = _simulate_dynamics(mech, traj, m, geometry, args, scale)
     geo_t = geometry.as_tuple()
     units = {p.name: p.unit for p in mech.spec.parameters}
     geo_text = ", ".join(f"{n} = {v * (k if units[n] == 'm' else 1):g} {lu if units[n] == 'm' else units[n]}"
@@ -480,6 +627,8 @@ def simulate(args) -> int:
     lines.append(f"{'peak':10s} {'value':>12s}  {'unit':8s} {'at t [s]':>9s}")
     for p in peaks:
         lines.append(f"{p['quantity']:10s} {p['peak']:12.6g}  {p['unit']:8s} {p['t']:9.4f}")
+    if dyn is not None:
+        lines += dyn["lines"]
     lines.append("")
     lines.append("verification against automatic differentiation of the closed-form IK and pose")
     lines.append(f"{'quantity':10s} {'max |dev|':>12s}  {'unit':8s} {'relative':>9s}")
@@ -492,7 +641,8 @@ def simulate(args) -> int:
                      + ", ".join(f"{d.name} {d.relative:.3g}" for d in failed) + "; written because of --allow-invalid")
     summary = "\n".join(lines) + "\n"
 
-    files = {"trajectory.csv": _csv_bytes(mech, traj, m, k, lu), "summary.txt": summary.encode()}
+    files = {"trajectory.csv": _csv_bytes(mech, traj, m, k, lu, dyn["csv"] if dyn else ()),
+             "summary.txt": summary.encode()}
     info = {
         "mechanism": mech.name, "geometry_SI": dict(zip(mech.parameters, geo_t, strict=True)),
         "length_unit": lu, "backend": args.backend,
@@ -500,6 +650,7 @@ def simulate(args) -> int:
         "phases_s": {n: getattr(law, n) for n in ("T", "t1", "t2", "t3")} if law else None,
         "peaks": peaks,
         "verification": [{"quantity": d.name, "max_abs_SI": d.max_abs, "relative": d.relative} for d in devs],
+        "dynamics": dyn["json"] if dyn else None,
     }
     if not args.no_plots:
         try:
@@ -509,6 +660,15 @@ def simulate(args) -> int:
                 paths = plots.fig4(traj.t, m, tmp, phases=(law.t1, law.t2, law.t3) if law else None,
                                    length_unit=lu, title=mech.spec.title if law else f"{mech.spec.title}, {args.trajectory.name}",
                                    actuator_units=_actuator_units(mech, lu))
+                if dyn is not None:
+                    from . import dynamics_plots
+
+                    phases = (law.t1, law.t2, law.t3) if law else None
+                    paths.append(dynamics_plots.forces_powers(traj.t, dyn["force"], dyn["power"], tmp, phases,
+                                                              mech.spec.title, dyn["force_unit"]))
+                    if dyn["motor"] is not None:
+                        paths.append(dynamics_plots.torque_speed(dyn["motor"].torque, dyn["motor"].rpm, tmp,
+                                                                 dyn["rms_torque"], mech.spec.title))
                 for p in paths:
                     files[p.name] = p.read_bytes()
         except ImportError:

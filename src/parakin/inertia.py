@@ -27,6 +27,10 @@ value through the description's expression language, nothing executed)::
     [bodies."rod 1"]
     mass = 5.5                       # missing keys keep the description's value
 
+    [transmission]                   # optional, motor sizing (parakin.motor), not inertia
+    lead = 0.020                     # m/rev, one value for every actuator or a list
+    efficiency = 0.9
+
 Checks (:class:`InertiaError`, a ValueError naming the body): finite mass
 >= 0 (0 only for a body with zero inertia: a link neglected), finite com,
 inertia about the com symmetric, positive semi-definite and satisfying the
@@ -131,7 +135,16 @@ def _evaluate(where, mass, com, inertia, geometry: dict):
 
 
 def load_inertia_file(path) -> dict:
-    """Read an inertia file (TOML, see the module docstring): ``{body name: table}``."""
+    """Read an inertia file (TOML, see the module docstring): ``{body name: table}``.
+
+    The file may also hold a ``[transmission]`` table (motor sizing, read by
+    :func:`parakin.motor.transmission_file`); it is ignored here."""
+    return {str(k): v for k, v in read_inertia_toml(path).get("bodies", {}).items()}
+
+
+def read_inertia_toml(path) -> dict:
+    """An inertia file's tables, checked for size and keys: ``{"bodies": {...}, "transmission": {...}}``
+    (either may be missing, not both)."""
     path = Path(path)
     try:
         size = path.stat().st_size
@@ -144,9 +157,11 @@ def load_inertia_file(path) -> dict:
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise InertiaError(f"{path}: not valid TOML ({exc})") from None
-    if set(data) - {"bodies"} or not isinstance(data.get("bodies"), dict):
-        raise InertiaError(f"{path}: expected only [bodies.<name>] tables, got keys {sorted(data)}")
-    return {str(k): v for k, v in data["bodies"].items()}
+    if (set(data) - {"bodies", "transmission"} or not data
+            or not all(isinstance(v, dict) for v in data.values())):
+        raise InertiaError(f"{path}: expected only [bodies.<name>] tables (and an optional [transmission] "
+                           f"table), got keys {sorted(data)}")
+    return data
 
 
 def _plain(value):
