@@ -22,6 +22,7 @@ PARAKIN = shutil.which("parakin", path=str(Path(sys.executable).parent)) or shut
 
 HEADER = ("t,psi,theta,z,q1,q2,q3,q1_dot,q2_dot,q3_dot,q1_ddot,q2_ddot,q3_ddot,vx,vy,vz,wx,wy,wz,"
           "vx_dot,vy_dot,vz_dot,wx_dot,wy_dot,wz_dot")
+DYNAMICS_HEADER = "f1,f2,f3,p1,p2,p3,tau_m1,tau_m2,tau_m3,n_m1,n_m2,n_m3"
 
 
 def read_csv(path):
@@ -54,12 +55,14 @@ def test_preset_run_writes_everything(preset_run):
 def test_csv_header_and_agreement_with_the_api(preset_run):
     out, _ = preset_run
     header, data = read_csv(out / "trajectory.csv")
-    assert ",".join(header) == HEADER == ",".join(CSV_COLUMNS)
+    # the kinematic columns first, then the dynamics' (issue 13 item 3: tests/test_cli_dynamics.py)
+    assert ",".join(header) == HEADER + "," + DYNAMICS_HEADER
+    assert ",".join(header[:len(CSV_COLUMNS)]) == HEADER == ",".join(CSV_COLUMNS)
     tr = SPRINT_Z3_MOTION.sample(dt=1e-3)
     np.testing.assert_array_equal(data[:, 0], tr.t)  # %.17g round-trips exactly
     m = prs3.motion(tr.g, tr.g_dot, tr.g_ddot)
     expected = np.hstack([tr.t[:, None], tr.g, m.q, m.q_a_dot, m.q_a_ddot, m.twist, m.acceleration])
-    np.testing.assert_array_equal(data, expected + 0.0)
+    np.testing.assert_array_equal(data[:, :len(CSV_COLUMNS)], expected + 0.0)
 
 
 def test_summary_peaks_and_verification(preset_run):
