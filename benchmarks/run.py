@@ -12,6 +12,12 @@ off the printed figures, not tested.
   AD (``jtimes``) of the closed-form inverse kinematics, evaluated by CasADi's
   VM (``Function.map``) and by CasADi's own generated C, called in a C loop
   over the samples (compiled with the same flags as parakin's kernels).
+* ``prs3.inverse_dynamics`` on backend 'c' at N = 1e6 (the API, validation and
+  accuracy screen included, and the generated kernel alone through
+  ``_evaluators.evaluate``), CPU and wall time, and in the same run the same
+  computation through Pinocchio (benchmarks/pinocchio_prs3.py: RNEA, the loop
+  closures' Jacobians and the solve for actuator and constraint forces), with
+  the ratios; op counts of inverse_dynamics against inverse_acceleration's.
 * Operation counts after CSE of the generated evaluators and of the baseline
   (CasADi instructions, excluding inputs, outputs and constants, after
   ``casadi.cse``), peak memory of the 1e7 runs, wall time of ``make regenerate``.
@@ -42,6 +48,8 @@ import numpy as np  # noqa: E402
 
 from parakin import _evaluators as ev  # noqa: E402
 from parakin import prs3  # noqa: E402
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))  # pinocchio_prs3 beside this file
 
 ROOT = Path(__file__).resolve().parents[1]
 GEO = prs3.SPRINT_Z3
@@ -75,11 +83,13 @@ def op_count(f: ca.Function) -> int:
     return sum(1 for k in range(f.n_instructions()) if f.instruction_id(k) not in skip)
 
 
-def ours_as_casadi(name: str) -> ca.Function:
-    """Our generated Function restricted to its main output, after casadi.cse."""
+def ours_as_casadi(name: str, outputs=None) -> ca.Function:
+    """Our generated Function restricted to its main output (or the named ``outputs``), after casadi.cse."""
     f = ev._casadi_function("prs3", name)
     args = [ca.SX.sym(n, f.size1_in(k)) for k, n in enumerate(f.name_in())]
-    return ca.Function(f"ours_{name}", args, [ca.cse(f(*args)[0])])
+    res = f(*args)
+    picked = [res[0]] if outputs is None else [res[f.name_out().index(o)] for o in outputs]
+    return ca.Function(f"ours_{name}", args, [ca.cse(ca.vertcat(*picked))])
 
 
 LOOP_C = """
@@ -153,6 +163,69 @@ def timed(call, repeats):
         call()
         times.append(time.perf_counter() - t)
     return statistics.median(times)
+
+
+# --- inverse dynamics against Pinocchio -------------------------------------------
+def timed_cpu(call, repeats):
+    """Median wall and CPU (process) time of ``call`` after a warm-up [s]."""
+    call()
+    wall, cpu = [], []
+    for _ in range(repeats):
+        c, t = time.process_time(), time.perf_counter()
+        call()
+        wall.append(time.perf_counter() - t)
+        cpu.append(time.process_time() - c)
+    return statistics.median(wall), statistics.median(cpu)
+
+
+def dynamics_section(n, n_pin, repeats):
+    """prs3.inverse_dynamics on backend 'c' (API and kernel) against Pinocchio; op counts."""
+    print("inverse_dynamics (3-PRS, Sprint Z3 inertia, gravity, no external wrench), one thread")
+    g, gd, gdd = samples(n, seed=1)
+    ref = prs3.inverse_dynamics(g[:5000], gd[:5000], gdd[:5000], backend="numpy").force
+    err = np.max(np.abs(prs3.inverse_dynamics(g[:5000], gd[:5000], gdd[:5000], backend="c").force - ref))
+    assert err < 1e-10 * np.max(np.abs(ref)), err
+    mech = prs3.mechanism()
+    geo = np.array(GEO.as_tuple())
+    inputs = {"g": g, "g_dot": gd, "g_ddot": gdd, "wrench_force": np.zeros((n, 3)),
+              "wrench_moment": np.zeros((n, 3)), "inertia": mech.inertial_parameters(),
+              "gravity": np.array(mech.spec.gravity)}
+    rows = {
+        f"parakin API, backend c (N = {n:.0e})": (n, timed_cpu(lambda: prs3.inverse_dynamics(g, gd, gdd, backend="c"), repeats)),
+        f"parakin kernel alone, c (N = {n:.0e})": (n, timed_cpu(lambda: ev.evaluate("inverse_dynamics", inputs, geo, n, "c", "prs3"), repeats)),
+    }
+    try:
+        import pinocchio_prs3  # benchmarks/ (needs the dev extra's `pin`)
+    except ImportError as exc:
+        pin_t = None
+        print(f"  Pinocchio not available ({exc}): no peer figure")
+    else:
+        pin_t = pinocchio_prs3.time_inverse_dynamics(n_pin)
+        rows[f"Pinocchio {pinocchio_prs3.pin.__version__}: RNEA + J_c + solve (N = {n_pin:.0e})"] = (
+            n_pin, (pin_t.wall_s, pin_t.cpu_s))
+        rows[f"Pinocchio end to end from (g, g_dot, g_ddot) (N = {n_pin:.0e})"] = (
+            n_pin, (pin_t.end_to_end_wall_s, pin_t.end_to_end_cpu_s))
+    print(f"  {'':58s} {'M/s (wall)':>11s} {'M/s (CPU)':>10s} {'wall [s]':>9s} {'CPU [s]':>8s}")
+    rates = {}
+    for label, (m, (wall, cpu)) in rows.items():
+        rates[label] = (m / wall, m / cpu)
+        print(f"  {label:58s} {m / wall / 1e6:11.3f} {m / cpu / 1e6:10.3f} {wall:9.3f} {cpu:8.3f}")
+    if pin_t is not None:
+        labels = list(rows)
+        for ours in labels[:2]:
+            for theirs in labels[2:]:
+                w = rates[ours][0] / rates[theirs][0]
+                c = rates[ours][1] / rates[theirs][1]
+                print(f"  ratio {ours.split(' (')[0]:30s} / {theirs.split(' (')[0].split(':')[-1].strip():26s}"
+                      f" {w:8.1f} x (wall) {c:8.1f} x (CPU)")
+    o_dyn = op_count(ours_as_casadi("inverse_dynamics", outputs=("force", "constraint", "power")))
+    o_force = op_count(ours_as_casadi("inverse_dynamics", outputs=("force",)))
+    o_acc = op_count(ours_as_casadi("inverse_acceleration"))
+    man = ev.manifest()["op_counts"]
+    print(f"  op counts after CSE (CasADi instructions): inverse_dynamics {o_dyn} (force alone {o_force}; "
+          f"sympy count_ops {man['inverse_dynamics']}) against inverse_acceleration {o_acc} "
+          f"(sympy {man['inverse_acceleration']}): {o_dyn / o_acc:.2f} x")
+    print()
 
 
 # --- memory (fresh process per measurement) -----------------------------------
@@ -264,6 +337,8 @@ def main():
         o, b = op_count(ours_as_casadi(name)), op_count(funcs[name])
         print(f"  {name:24s} {o:8d} {b:12d} {o / b:7.2f} {man['op_counts'][name]:24d}")
     print()
+
+    dynamics_section(10**6, 10**5 if args.quick else 10**6, repeats)
 
     if not args.quick:
         n = 10**7
