@@ -25,9 +25,13 @@ order), so the spatial Newton-Euler equations hold:
    10 standard inertial parameters pi_b = (m, m c, I_o) (first moment and
    inertia about the body origin, on body axes) and the body frame: linear in
    pi_b, which are run-time inputs (``inertia``).  In (f; m) order, with the
-   first moment ``h`` and rotational inertia ``I`` about the reference point:
+   first moment ``h`` and rotational inertia ``I`` about a point:
    momentum ``p = m v + w x h``, ``L = h x v + I w``, and
-   ``W_b = (m a + alpha x h + w x p - m g;  h x a + I alpha + v x p + w x L - h x g)``.
+   ``W_b = (m a + alpha x h + w x p - m g;  h x a + I alpha + v x p + w x L - h x g)``,
+   evaluated at the body origin (twist and accelerator moved there, ``I w`` as
+   ``R_b (I_b (R_b^T w))``) and its moment moved back to the reference point:
+   2401 -> 2239 operations for the 3-PRS against the parallel-axis inertia
+   about the reference point, the same forces to 3e-15 relative.
 4. Virtual work through ``J^+`` and ``J_i^LP = J_i^-1 J^+`` (Eq. 8): for
    every column r of J^+ (N of them), ``F_r = sum_b W_b . $_b^(r) - W_ext . J^+ e_r``
    where ``$_b^(r)`` is the body twist when the limb joint rates are column
@@ -79,29 +83,32 @@ def body_wrench(pi, d, Rb, V, A, grav):
 
     pi: the 10 parameters (about the body origin, body axes); d: reference
     point -> body origin (base axes); Rb: body axes (columns) on base axes;
-    V, A: the body's twist and accelerator at the reference point; grav: g."""
+    V, A: the body's twist and accelerator at the reference point; grav: g.
+
+    Evaluated at the body origin and moved back (fewer operations than the
+    parallel-axis inertia about the reference point): the twist and
+    accelerator at the origin are ``(v + w x d; w)``, ``(a + alpha x d;
+    alpha)``; there the first moment is ``h = Rb h_b`` and the inertia acts
+    as ``I x = Rb (I_b (Rb^T x))`` (never formed on base axes); the moment
+    about the reference point is ``m_o + d x f``."""
     m, hb = pi[0], pi[1:4]
     Ixx, Ixy, Ixz, Iyy, Iyz, Izz = pi[4:10]
     Ib = ((Ixx, Ixy, Ixz), (Ixy, Iyy, Iyz), (Ixz, Iyz, Izz))
-    hB = _matvec(Rb, hb)  # first moment about the origin, base axes
     RbT = tuple(tuple(Rb[j][i] for j in range(3)) for i in range(3))
-    IoB = tuple(tuple(sum(Rb[i][k] * Ib[k][l] * RbT[l][j] for k in range(3) for l in range(3) if Ib[k][l] != 0)
-                      for j in range(3)) for i in range(3))
-    dd = sum(x * x for x in d)
-    dh = sum(x * y for x, y in zip(d, hB, strict=True))
-    eye = ((1, 0, 0), (0, 1, 0), (0, 0, 1))
-    # first moment and inertia about the reference point (parallel axes, non-centroidal origin)
-    h = tuple(m * d[i] + hB[i] for i in range(3))
-    I = tuple(tuple(IoB[i][j] + m * (dd * eye[i][j] - d[i] * d[j]) + 2 * dh * eye[i][j] - d[i] * hB[j] - hB[i] * d[j]
-                    for j in range(3)) for i in range(3))
-    v, w = V[:3], V[3:]
-    a, al = A[:3], A[3:]
+    h = _matvec(Rb, hb)  # first moment about the origin, base axes
+
+    def inertia_times(x):
+        return _matvec(Rb, _matvec(Ib, _matvec(RbT, x)))
+
+    w, al = V[3:], A[3:]
+    v = sf.add(V[:3], _cross(w, d))
+    a = sf.add(A[:3], _cross(al, d))
     p = sf.add(sf.scale(m, v), _cross(w, h))
-    L = sf.add(_cross(h, v), _matvec(I, w))
+    L = sf.add(_cross(h, v), inertia_times(w))
     F = tuple(m * a[i] + _cross(al, h)[i] + _cross(w, p)[i] - m * grav[i] for i in range(3))
-    M = tuple(_cross(h, a)[i] + _matvec(I, al)[i] + _cross(v, p)[i] + _cross(w, L)[i] - _cross(h, grav)[i]
+    M = tuple(_cross(h, a)[i] + inertia_times(al)[i] + _cross(v, p)[i] + _cross(w, L)[i] - _cross(h, grav)[i]
               for i in range(3))
-    return F + M
+    return F + sf.add(M, _cross(d, F))
 
 
 class BodyKinematics:
