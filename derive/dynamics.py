@@ -31,7 +31,9 @@ order), so the spatial Newton-Euler equations hold:
    evaluated at the body origin (twist and accelerator moved there, ``I w`` as
    ``R_b (I_b (R_b^T w))``) and its moment moved back to the reference point:
    2401 -> 2239 operations for the 3-PRS against the parallel-axis inertia
-   about the reference point, the same forces to 3e-15 relative.
+   about the reference point, the same forces to 3e-15 relative.  Gravity
+   enters as an acceleration ``-g`` of the base (uniform field), not as a
+   separate wrench.
 4. Virtual work through ``J^+`` and ``J_i^LP = J_i^-1 J^+`` (Eq. 8): for
    every column r of J^+ (N of them), ``F_r = sum_b W_b . $_b^(r) - W_ext . J^+ e_r``
    where ``$_b^(r)`` is the body twist when the limb joint rates are column
@@ -54,7 +56,9 @@ order), so the spatial Newton-Euler equations hold:
    Evaluated regrouped (associativity, see :func:`generalized_forces`):
    ``F = (J^+)^T (W_p - W_ext + sum_i J_i^-T Q_i)`` with the limb joint-space
    loads ``Q_il = sum_{b after joint l} W_b . $_l``, so J^+ is applied once,
-   and through the QR factors of the unit-scaled J without forming it.
+   and through the QR factors of the unit-scaled J without forming it; a
+   load on a joint whose wrench row is a row r of J (an actuated joint) is
+   added to F_r directly, as ``(J^+)^T J^T = 1`` (2239 -> 2164 operations).
 
 The regressor is the same sum with pi = unit vectors: ``force = Y pi``.
 """
@@ -102,12 +106,13 @@ def body_wrench(pi, d, Rb, V, A, grav):
 
     w, al = V[3:], A[3:]
     v = sf.add(V[:3], _cross(w, d))
-    a = sf.add(A[:3], _cross(al, d))
+    # gravity as an acceleration of the base (uniform field): a - g replaces the separate
+    # gravity wrench (m g; h x g), 3 subtractions instead of 9 products and 9 sums per body
+    a = tuple(A[i] + _cross(al, d)[i] - grav[i] for i in range(3))
     p = sf.add(sf.scale(m, v), _cross(w, h))
     L = sf.add(_cross(h, v), inertia_times(w))
-    F = tuple(m * a[i] + _cross(al, h)[i] + _cross(w, p)[i] - m * grav[i] for i in range(3))
-    M = tuple(_cross(h, a)[i] + inertia_times(al)[i] + _cross(v, p)[i] + _cross(w, L)[i] - _cross(h, grav)[i]
-              for i in range(3))
+    F = tuple(m * a[i] + _cross(al, h)[i] + _cross(w, p)[i] for i in range(3))
+    M = tuple(_cross(h, a)[i] + inertia_times(al)[i] + _cross(v, p)[i] + _cross(w, L)[i] for i in range(3))
     return F + sf.add(M, _cross(d, F))
 
 
@@ -238,11 +243,19 @@ def generalized_forces(kin, pis, grav, wrench, tag, explicit_pinv=False):
         Q = loads.setdefault(lb.index, [sp.Integer(0)] * lb.n)
         for l in range(body.count):
             Q[l] += sum((W[c] * lb.twists[l][c] for c in range(6) if lb.twists[l][c] != 0), sp.Integer(0))
+    # A load on a joint whose wrench row is a row r of J (an actuated joint, a restriction)
+    # enters as Q J[r]^T, and (J^+)^T J^T = (J J^+)^T = 1 (J of full row rank): it is
+    # F_r += Q directly, without the solve.
+    row_of = {(lb.index, j): r for r, (lb, j) in enumerate(d.rows)}
+    direct = [sp.Integer(0)] * d.N
     for lb in d.limbs:
         if lb.index not in loads:
             continue
         for l, Ql in enumerate(loads[lb.index]):
             if Ql == 0:
+                continue
+            if (lb.index, l) in row_of:
+                direct[row_of[(lb.index, l)]] += Ql
                 continue
             w = sf.move_wrench(lb.adj[l], sf.scale(-1, lb.ref_offset))  # to O', as the rows of J
             total = [total[c] + Ql * w[c] / lb.norms[l] for c in range(6)]
@@ -250,8 +263,10 @@ def generalized_forces(kin, pis, grav, wrench, tag, explicit_pinv=False):
         total = [total[c] - wrench[c] for c in range(6)]
     total = [B.define(f"{tag}Wtotal_{c}", e) for c, e in enumerate(total)]  # at O': F = (J^+)^T total
     if explicit_pinv:  # many right-hand sides (the regressor's columns) share the entries of J^+
-        return [sum((total[c] * d.J_pinv[c][r] for c in range(6)), sp.Integer(0)) for r in range(d.N)]
-    return apply_pinv_transpose(d, total, tag)
+        F = [sum((total[c] * d.J_pinv[c][r] for c in range(6)), sp.Integer(0)) for r in range(d.N)]
+    else:
+        F = apply_pinv_transpose(d, total, tag)
+    return [F[r] + direct[r] for r in range(d.N)]
 
 
 def apply_pinv_transpose(d, W, tag):
