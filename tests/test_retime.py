@@ -537,3 +537,56 @@ def test_other_mechanisms_limits_by_ad_of_their_leg_lengths(name):
     braking = np.append(np.abs(r.s_dot[1:] - r.s_dot_controllable[1:]) <= 1e-6 * r.s_dot_controllable[1:], False)
     inactive = np.flatnonzero(fraction < 1 - 1e-6)
     assert set(inactive) <= {0, len(r.s) - 1} | set(np.flatnonzero(braking))
+
+
+def test_motor_speed_limit_is_the_rate_limit_through_the_screw(z3):
+    """600 rpm on a 20 mm lead, direct drive, is 0.2 m/s: the same optimum as q_dot_max = 0.2."""
+    from parakin.motor import SPRINT_Z3_TRANSMISSION
+
+    r = retime(PRS3, sprint_z3_path(), q_dot_max=V_PAPER, q_ddot_max=A_PAPER, motor_speed_max=600.0,
+               transmission=SPRINT_Z3_TRANSMISSION)
+    ref = retime(PRS3, sprint_z3_path(), q_dot_max=0.2, q_ddot_max=A_PAPER)
+    assert r.duration == pytest.approx(ref.duration, rel=1e-12) and r.duration > z3.duration
+    np.testing.assert_allclose(r.limits["q_dot_max"], 0.2, rtol=1e-15)
+
+
+def test_motor_torque_limit_holds_in_the_replayed_motor_model(z3):
+    """A torque limit 10 % of the way down from the kinematic optimum's peak motor torque to
+    the static one becomes active, and the motor torque recomputed from the replayed inverse
+    dynamics with parakin.motor.motor_load (the actual efficiency branch) respects it."""
+    from parakin.motor import SPRINT_Z3_TRANSMISSION, motor_load
+
+    tr = SPRINT_Z3_TRANSMISSION
+    g, g1, g2 = sprint_z3_path()(z3.s)
+
+    def torques(r):
+        u_out = np.append(r.s_ddot, r.s_ddot[-1])
+        gd, gdd = g1 * r.s_dot[:, None], g1 * u_out[:, None] + g2 * (r.s_dot**2)[:, None]
+        m = PRS3.motion(g, gd, gdd)
+        return motor_load(PRS3.inverse_dynamics(g, gd, gdd).force, m.q_a_dot, m.q_a_ddot, tr).torque
+
+    peak = np.abs(torques(z3)).max()
+    static = np.abs(motor_load(PRS3.inverse_dynamics(g, 0 * g1, 0 * g1).force, 0 * g1, 0 * g1, tr).torque).max()
+    T = static + 0.9 * (peak - static)
+    r = retime(PRS3, sprint_z3_path(), q_dot_max=V_PAPER, q_ddot_max=A_PAPER, motor_torque_max=T, transmission=tr)
+    assert r.duration > z3.duration and any(a.startswith("tau") for a in r.active)
+    assert np.abs(torques(r)).max() <= T * (1 + 1e-6)
+    assert r.motor_torque_ratio.max() <= 1 + 1e-6
+    with pytest.raises(ValueError, match="transmission applies only with"):
+        retime(PRS3, sprint_z3_path(), q_dot_max=1, q_ddot_max=1, transmission=tr)
+    with pytest.raises(ValueError, match="below the static motor torque"):
+        retime(PRS3, sprint_z3_path(), q_dot_max=1, q_ddot_max=1, motor_torque_max=0.5 * static, transmission=tr)
+
+
+def test_cli_force_max_gives_the_apis_force_limited_motion(tmp_path):
+    """`parakin retime --force-max` = retime(..., force_max=...) with the mechanism's inverse dynamics."""
+    F = 656.8579  # about the Sprint Z3's peak force along the paper's timing (README)
+    out = tmp_path / "f"
+    assert cli.main(["retime", "--q-dot-max", str(V_PAPER), "--q-ddot-max", str(A_PAPER), "--force-max", str(F),
+                     "--no-plots", "--out", str(out)]) == 0
+    info = json.loads((out / "summary.json").read_text())
+    r = retime(PRS3, sprint_z3_path(), q_dot_max=V_PAPER, q_ddot_max=A_PAPER, force_max=F)
+    assert info["duration_s"] == pytest.approx(r.duration, rel=1e-12)
+    assert info["limits_SI"]["force_max"] == [F] * 3
+    assert any(a["limit"].startswith("f") for a in info["active"])
+    assert "|force| <= (656.858, 656.858, 656.858) N" in (out / "summary.txt").read_text()

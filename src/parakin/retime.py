@@ -322,7 +322,7 @@ def _force_array(value, n):
 
 
 # --- toppra glue ---------------------------------------------------------------------------
-def _constraints(coef: PathCoefficients, scale, v_max, a_max, force_abc, f_max):
+def _constraints(coef: PathCoefficients, scale, v_max, a_max, force_abc, f_max, torque_abc=()):
     """toppra constraint objects returning the precomputed arrays at the grid points.
 
     toppra works on sigma = scale * s (see :func:`retime`): derivatives by sigma
@@ -363,9 +363,11 @@ def _constraints(coef: PathCoefficients, scale, v_max, a_max, force_abc, f_max):
     out = [Precomputed(f, xbound=xbound),
            Precomputed(f, coef.q1 / scale, coef.q2 / scale**2, np.zeros_like(coef.q1), eye,
                        np.concatenate([a_max, a_max]))]
-    if force_abc is not None:
+    if force_abc is not None and f_max is not None:
         a, b, c = force_abc
         out.append(Precomputed(f, a / scale, b / scale**2, c, eye, np.concatenate([f_max, f_max])))
+    for a, b, c, lim in torque_abc:  # motor torques, one linear form per efficiency branch
+        out.append(Precomputed(f, a / scale, b / scale**2, c, eye, np.concatenate([lim, lim])))
     return out, grid
 
 
@@ -415,8 +417,11 @@ class RetimeResult:
     Fractions of the limits (N+1, f): ``q_dot_ratio`` = |q_dot| / q_dot_max,
     ``q_ddot_ratio`` and ``force_ratio`` (None without force limits) with the
     larger of the accelerations arriving at and leaving the point.
+    ``motor_torque_ratio`` (None without motor torque limits): the larger of
+    the two efficiency branches' torques (see :func:`retime`) over the limit.
     ``active`` (N+1,) names the limit with the largest fraction where it is
-    within :data:`ACTIVE_TOL` of 1 (``'q2_dot'``, ``'q1_ddot'``, ``'f3'``), else ``''``.
+    within :data:`ACTIVE_TOL` of 1 (``'q2_dot'``, ``'q1_ddot'``, ``'f3'``,
+    ``'tau1'`` for motor 1's torque), else ``''``.
     ``timings`` [s]: ``coefficients``, ``toppra``, ``sampling``, ``max_velocity_curve``.
     """
 
@@ -439,6 +444,7 @@ class RetimeResult:
     coefficients: PathCoefficients
     limits: dict
     timings: dict = field(default_factory=dict)
+    motor_torque_ratio: np.ndarray | None = None
 
 
 def _limit(value, name, f, unit, allow_none=False):
@@ -476,7 +482,7 @@ def _default_force(mechanism, inertia, gravity, wrench, geometry, backend):
 
 def retime(mechanism, path, *, q_dot_max, q_ddot_max, force_max=None, motor_torque_max=None,
            motor_speed_max=None, gridpoints=1000, dt=1e-3, geometry=None, inertia=None,
-           gravity=(0, 0, -9.81), wrench=None, backend="c", force=None) -> RetimeResult:
+           gravity=(0, 0, -9.81), wrench=None, backend="c", force=None, transmission=None) -> RetimeResult:
     """Time-optimal rest-to-rest motion along a geometric path under actuator limits (TOPP-RA).
 
     Parameters
@@ -495,11 +501,18 @@ def retime(mechanism, path, *, q_dot_max, q_ddot_max, force_max=None, motor_torq
         Actuator force limits |force_i| <= force_max_i [N or N m], from
         ``force`` or, by default, ``mechanism.inverse_dynamics(...).force``
         with ``inertia``, ``gravity`` [m/s^2] and ``wrench`` (issue 13).
-    motor_torque_max, motor_speed_max : optional
-        Motor limits need a transmission (screw lead, gear ratio, efficiency,
-        rotor inertia), which parakin does not model yet: giving them raises
-        ValueError.  A ball screw's motor speed is ``q_dot 2 pi ratio / lead``:
-        express it as ``q_dot_max`` meanwhile.
+    motor_torque_max, motor_speed_max : float or array_like (f,), optional
+        Motor limits [N m], [rpm] through ``transmission`` (required with
+        them).  The speed limit is the rate limit ``q_dot_max = n_max 2 pi k /
+        60`` (k = lead / (2 pi ratio), :mod:`parakin.motor`), the smaller of the
+        two applies.  The motor torque ``J_rotor q_ddot / k + k F / eta``
+        (motoring) or ``... + eta k F`` (generating) is limited on both
+        branches, both linear in (s_ddot, s_dot^2): conservative, since the
+        actual torque is one of them (where the branch the motion takes is the
+        smaller one, the optimum is slightly slower than necessary).  Forces F
+        as for ``force_max``.
+    transmission : parakin.motor.Transmission or sequence of f, optional
+        The actuators' transmissions, for the motor limits.
     gridpoints : int
         Number of grid points N+1 in s (uniform), >= 10.
     dt : float
@@ -533,16 +546,28 @@ def retime(mechanism, path, *, q_dot_max, q_ddot_max, force_max=None, motor_torq
 
     mech = mechanism if isinstance(mechanism, Mechanism) else get(mechanism)
     f, n_g = mech.f, len(mech.coordinates)
+    trans = None
     if motor_torque_max is not None or motor_speed_max is not None:
         which = "motor_torque_max" if motor_torque_max is not None else "motor_speed_max"
-        raise ValueError(f"retime: {which} needs a transmission (screw lead, gear ratio, efficiency, rotor inertia), "
-                         "which parakin does not model yet; express motor speed limits as q_dot_max "
-                         "(q_dot = motor speed * lead / (2 pi ratio))")
+        if transmission is None:
+            raise ValueError(f"retime: {which} needs a transmission (transmission=parakin.motor.Transmission(lead, "
+                             "ratio, efficiency, rotor_inertia), one or one per actuator)")
+        from .motor import Transmission
+
+        trans = (transmission,) * f if isinstance(transmission, Transmission) else tuple(transmission)
+        if len(trans) != f or not all(isinstance(t, Transmission) for t in trans):
+            raise ValueError(f"retime: transmission must be one parakin.motor.Transmission or {f} of them")
+    elif transmission is not None:
+        raise ValueError("retime: transmission applies only with motor_torque_max or motor_speed_max")
     v_max = _limit(q_dot_max, "q_dot_max", f, "m/s or rad/s")
     a_max = _limit(q_ddot_max, "q_ddot_max", f, "m/s^2 or rad/s^2")
     f_max = _limit(force_max, "force_max", f, "N or N m", allow_none=True)
-    if f_max is None and (inertia is not None or wrench is not None or force is not None):
-        raise ValueError("retime: inertia, wrench and force apply only with force_max")
+    tau_max = _limit(motor_torque_max, "motor_torque_max", f, "N m", allow_none=True)
+    n_max = _limit(motor_speed_max, "motor_speed_max", f, "rpm", allow_none=True)
+    if n_max is not None:  # the motor speed limit as a rate limit of the actuator
+        v_max = np.minimum(v_max, n_max * 2 * math.pi / 60 * np.array([t.k for t in trans]))
+    if f_max is None and tau_max is None and (inertia is not None or wrench is not None or force is not None):
+        raise ValueError("retime: inertia, wrench and force apply only with force_max or motor_torque_max")
     if isinstance(gridpoints, bool) or not isinstance(gridpoints, (int, np.integer)) or gridpoints < 10:
         raise ValueError(f"retime: gridpoints must be an integer >= 10, got {gridpoints!r}")
     if isinstance(dt, bool) or not isinstance(dt, (int, float, np.floating)) or not (math.isfinite(dt) and dt > 0):
@@ -565,16 +590,30 @@ def retime(mechanism, path, *, q_dot_max, q_ddot_max, force_max=None, motor_torq
         raise ValueError(f"retime: the path stops at s = {s[k]:.6g} (grid point {k}: q' = 0 for every actuator); "
                          "parametrize it so that it moves at every s (e.g. by chord length)")
     force_abc = None
-    if f_max is not None:
+    if f_max is not None or tau_max is not None:
         fn = force if force is not None else _default_force(mech, inertia, gravity, wrench, geometry, backend)
         force_abc = force_coefficients(fn, coef.g, coef.g1, coef.g2)
         if force_abc[0].shape[1] != f:
             raise ValueError(f"retime: force must return {f} actuator forces per sample, got {force_abc[0].shape[1]}")
+    if f_max is not None:
         static = np.abs(force_abc[2]) / f_max
         if static.max() >= 1:
             k = int(np.argmax(static.max(axis=1)))
             raise ValueError(f"retime: force_max is below the static force at s = {s[k]:.6g} (grid point {k}): "
                              f"no motion can start or hold there")
+    torque_abc = []
+    if tau_max is not None:
+        k_t = np.array([t.k for t in trans])
+        J_t = np.array([t.rotor_inertia for t in trans])
+        eta = np.array([t.efficiency for t in trans])
+        a, b, c = force_abc
+        for gain in (k_t / eta, eta * k_t):  # motoring, generating
+            torque_abc.append((J_t / k_t * coef.q1 + gain * a, J_t / k_t * coef.q2 + gain * b, gain * c, tau_max))
+        static = np.abs(torque_abc[0][2]) / tau_max
+        if static.max() >= 1:
+            k = int(np.argmax(static.max(axis=1)))
+            raise ValueError(f"retime: motor_torque_max is below the static motor torque at s = {s[k]:.6g} "
+                             f"(grid point {k}): no motion can start or hold there")
     timings["coefficients"] = time.perf_counter() - t0
 
     # toppra works on sigma = scale * s.  Its solver bounds x and u by 1e4 (MAXX, MAXU),
@@ -589,7 +628,7 @@ def retime(mechanism, path, *, q_dot_max, q_ddot_max, force_max=None, motor_torq
     first = 10.0 / math.sqrt(X)
     safe = min(first, 0.25 * _TOPPRA_MAX / (X * (len(s) - 1) / 2))
     for scale in dict.fromkeys((first, safe)):
-        constraints, grid = _constraints(coef, scale, v_max, a_max, force_abc, f_max)
+        constraints, grid = _constraints(coef, scale, v_max, a_max, force_abc, f_max, torque_abc)
         instance = toppra.algorithm.TOPPRA(constraints, _ToppraPath(gpath, n_g, scale), gridpoints=grid,
                                            solver_wrapper="seidel")
         sdd, sd, _, K = instance.compute_parameterization(0.0, 0.0, return_data=True)
@@ -633,12 +672,16 @@ def retime(mechanism, path, *, q_dot_max, q_ddot_max, force_max=None, motor_torq
 
     q_dot_ratio = np.abs(coef.q1) * sd[:, None] / v_max
     q_ddot_ratio = _accel_ratio(coef.q1, coef.q2, np.zeros_like(coef.q1), u, x, a_max)
-    force_ratio = None if force_abc is None else _accel_ratio(*force_abc, u, x, f_max)
-    active = _active(q_dot_ratio, q_ddot_ratio, force_ratio)
-    limits = {"q_dot_max": v_max, "q_ddot_max": a_max, "force_max": f_max}
+    force_ratio = None if f_max is None else _accel_ratio(*force_abc, u, x, f_max)
+    torque_ratio = None
+    if torque_abc:
+        torque_ratio = np.maximum(*(_accel_ratio(a, b, c, u, x, lim) for a, b, c, lim in torque_abc))
+    active = _active(q_dot_ratio, q_ddot_ratio, force_ratio, torque_ratio)
+    limits = {"q_dot_max": v_max, "q_ddot_max": a_max, "force_max": f_max, "motor_torque_max": tau_max,
+              "motor_speed_max": n_max}
     return RetimeResult(t, g, g_dot, g_ddot, s_t, duration, s, sd, u, t_grid, s_dot_max, s_dot_controllable,
                         q_dot_ratio,
-                        q_ddot_ratio, force_ratio, active, coef, limits, timings)
+                        q_ddot_ratio, force_ratio, active, coef, limits, timings, torque_ratio)
 
 
 def _accel_ratio(a, b, c, u, x, lim):
@@ -653,11 +696,11 @@ def _accel_ratio(a, b, c, u, x, lim):
 
 def _active(*ratios_named):
     names, cols = [], []
-    for kind, r in zip(("dot", "ddot", "force"), ratios_named):
+    for kind, r in zip(("dot", "ddot", "force", "torque"), ratios_named, strict=False):
         if r is None:
             continue
         for j in range(r.shape[1]):
-            names.append(f"f{j + 1}" if kind == "force" else f"q{j + 1}_{kind}")
+            names.append(f"f{j + 1}" if kind == "force" else f"tau{j + 1}" if kind == "torque" else f"q{j + 1}_{kind}")
             cols.append(r[:, j])
     R = np.column_stack(cols)
     best = np.argmax(R, axis=1)
