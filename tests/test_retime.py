@@ -590,3 +590,17 @@ def test_cli_force_max_gives_the_apis_force_limited_motion(tmp_path):
     assert info["limits_SI"]["force_max"] == [F] * 3
     assert any(a["limit"].startswith("f") for a in info["active"])
     assert "|force| <= (656.858, 656.858, 656.858) N" in (out / "summary.txt").read_text()
+
+
+def test_readme_force_limited_result_is_current():
+    """README's force-limited Sprint Z3 figures: the limit is the paper's timing's peak force,
+    and the duration at 1000 grid points is what retime computes."""
+    from pathlib import Path
+
+    readme = " ".join((Path(__file__).resolve().parents[1] / "README.md").read_text().split())
+    m = re.search(r"Adding \|f_i\| <= ([\d.]+) N, .*? the turn takes ([\d.]+) s at 1000 grid points", readme)
+    tr = SPRINT_Z3_MOTION.sample()
+    F = np.abs(PRS3.inverse_dynamics(tr.g, tr.g_dot, tr.g_ddot).force).max()
+    assert float(m.group(1)) == pytest.approx(F, abs=5e-4)
+    r = retime(PRS3, sprint_z3_path(), q_dot_max=V_PAPER, q_ddot_max=A_PAPER, force_max=F)
+    assert float(m.group(2)) == pytest.approx(r.duration, abs=5e-5)
