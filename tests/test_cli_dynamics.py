@@ -199,10 +199,10 @@ def test_readme_force_and_motor_tables_are_current(z3_run):
     forces = re.findall(r"^\s+f(\d)\s+([\d.]+) N\s+([\d.]+)\s+([\d.]+) N\s+([\d.]+)\s+([\d.]+)$", readme, re.M)
     motors = re.findall(r"^\s+m(\d)\s+([\d.]+)\s+([\d.]+)\s+([\d.]+)\s+([\d.]+)\s+([\d.]+)$", readme, re.M)
     assert len(forces) == 3 and len(motors) == 3
-    for (i, peak, t, rms, power, tp), row in zip(forces, info["actuators"], strict=True):
+    for (_i, peak, t, rms, power, tp), row in zip(forces, info["actuators"], strict=True):
         got = [row["peak_abs_force"], row["t_peak_force"], row["rms_force"], row["peak_abs_power_W"], row["t_peak_power"]]
         np.testing.assert_allclose([float(x) for x in (peak, t, rms, power, tp)], got, rtol=5e-6, atol=5e-5)
-    for (i, tau, t, rms, n, tn), row in zip(motors, info["motor"]["motors"], strict=True):
+    for (_i, tau, t, rms, n, tn), row in zip(motors, info["motor"]["motors"], strict=True):
         got = [row["peak_abs_torque_Nm"], row["t_peak_torque"], row["rms_torque_Nm"], row["peak_abs_speed_rpm"],
                row["t_peak_speed"]]
         np.testing.assert_allclose([float(x) for x in (tau, t, rms, n, tn)], got, rtol=5e-6, atol=5e-5)
