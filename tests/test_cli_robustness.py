@@ -220,7 +220,7 @@ def test_a_rerun_removes_the_earlier_runs_figures_but_no_user_file(tmp_path):
     out = tmp_path / "out"
     assert cli.main(["simulate", "--dt", "0.05", "--out", str(out)]) == 0
     figures = sorted(p.name for p in out.glob("*.png"))
-    assert len(figures) == 3
+    assert len(figures) == 5  # Fig. 4's three, the dynamics' forces/powers and torque-speed
     (out / "notes.txt").write_text("mine")
     (out / figures[0]).write_bytes(b"edited by the user")  # no longer what parakin wrote: kept
     assert cli.main([*QUICK, "--out", str(out)]) == 0
