@@ -656,7 +656,7 @@ def test_force_capability_edge_cases():
     assert weak["force_acceleration_translation"][0] == 0.0  # an actuator cannot even hold the load
     with pytest.raises(ValueError, match="need force_limits"):
         ws.workspace_map("prs3", g, quantities=("force_acceleration_rotation",))
-    with pytest.raises(ValueError, match=r"wrench must have shape \(6,\)"):
+    with pytest.raises(ValueError, match=r"wrench needs the shape \(6,\)"):
         ws.workspace_map("prs3", g, quantities=("force_hold",), wrench=[1.0, 2.0])
 
 
