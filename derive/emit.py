@@ -275,13 +275,26 @@ class CasadiTranslator:
                 for _ in range(abs(k) - 1):
                     p = p * base
                 return p if k > 0 else 1 / p
+            if exp.is_Rational and exp.q == 2:  # x**(3/2) = x*sqrt(x)
+                p = ca.sqrt(base)
+                for _ in range(abs(int(exp.p)) // 2):
+                    p = p * base
+                return p if exp > 0 else 1 / p
             raise TypeError(f"power {e}")
         if e.func == sp.sin:
             return ca.sin(self(e.args[0]))
         if e.func == sp.cos:
             return ca.cos(self(e.args[0]))
+        if e.func == sp.asin:
+            return ca.asin(self(e.args[0]))
+        if e.func == sp.acos:
+            return ca.acos(self(e.args[0]))
+        if e.func == sp.atan2:
+            return ca.atan2(self(e.args[0]), self(e.args[1]))
         if e.func == sp.Abs:
             return ca.fabs(self(e.args[0]))
+        if e.func == sp.sign:
+            return ca.sign(self(e.args[0]))
         if e.func in (sp.Min, sp.Max):
             op = ca.fmin if e.func == sp.Min else ca.fmax
             args = [self(a) for a in sorted(e.args, key=sp.default_sort_key)]

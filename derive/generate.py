@@ -35,7 +35,7 @@ from parakin.mechanisms import BUILTIN, MechanismSpec, consistency, load
 
 from . import emit, paper_check
 from .literals import c_comment, py_comment
-from .mechanism import Derivation, evaluators
+from .mechanism import DERIVE_BUDGET_S, Derivation, Watchdog, evaluators
 from .program import build
 from .sources import SOURCES, inputs_digest, tool_versions
 
@@ -102,7 +102,11 @@ the CasADi minor version that wrote them (pinned in pyproject.toml).
 """
 
 
-def generate(spec: MechanismSpec, out: Path, progress=print) -> dict:
+def _seconds(cpu: dict, *prefixes) -> float:
+    return sum(v for k, v in cpu.items() if k.startswith(prefixes))
+
+
+def generate(spec: MechanismSpec, out: Path, progress=print, budget: float = DERIVE_BUDGET_S) -> dict:
     """Derive and write the evaluators of one mechanism into ``out/<name>/``.
 
     Parameters
@@ -113,6 +117,9 @@ def generate(spec: MechanismSpec, out: Path, progress=print) -> dict:
         Folder that receives ``<name>/`` (replaced if it exists).
     progress : callable, optional
         Called with one line of text per step (default ``print``).
+    budget : float, optional
+        CPU seconds the derivation (before writing files) may take
+        (:data:`derive.mechanism.DERIVE_BUDGET_S`, 60 s).
 
     Returns
     -------
@@ -122,18 +129,27 @@ def generate(spec: MechanismSpec, out: Path, progress=print) -> dict:
     Raises
     ------
     DescriptionError
-        The description cannot be derived or contradicts itself (nothing is left in
-        ``out/<name>/`` then).
+        The description cannot be derived, contradicts itself, or its derivation exceeds
+        ``budget`` (the message names the stage and what to give instead; nothing is left
+        in ``out/<name>/`` then).
     """
     t0 = time.perf_counter()
     name = spec.name
     progress(f"[derive] {name}: {spec.title}")
-    d = Derivation(spec, progress=progress)
-    specs = evaluators(d)
-    progress(f"[derive] {name}: {len(d.B.definitions)} named intermediates; building {len(specs)} evaluators")
-    for ev in specs:
-        build(ev, d.B.definitions)
-        progress(f"    {ev.name:26s} {ev.op_count:6d} ops after CSE")
+    with Watchdog(name, budget, progress) as wd:  # at most `budget` CPU seconds, or a DescriptionError
+        d = Derivation(spec, progress=progress, watchdog=wd)
+        wd.stage("writing the evaluators (screw products, J^+, Hessian)", "give closed-form [limbs] wrenches")
+        specs = evaluators(d)
+        progress(f"[derive] {name}: {len(d.B.definitions)} named intermediates; building {len(specs)} evaluators")
+        for ev in specs:
+            wd.stage(f"building the evaluator {ev.name} (CSE)", "give closed-form [limbs] wrenches")
+            build(ev, d.B.definitions)
+            progress(f"    {ev.name:26s} {ev.op_count:6d} ops after CSE")
+        wd.stage("done")
+    cpu = {stage: seconds for stage, seconds in wd.stages[:-1]}
+    progress(f"[derive] {name}: {sum(cpu.values()):.1f} s CPU (constraints {_seconds(cpu, 'solving'):.1f} s, "
+             f"coordinate maps {_seconds(cpu, 'differentiating'):.1f} s, screws and J "
+             f"{_seconds(cpu, 'staging'):.1f} s, evaluators {_seconds(cpu, 'writing', 'building'):.1f} s)")
     ops = {ev.name: ev.op_count for ev in specs}
     if "inverse_dynamics" in ops:
         progress(f"    inverse_dynamics: {ops['inverse_dynamics'] / ops['inverse_acceleration']:.2f}x the operations "

@@ -24,6 +24,10 @@ one CSE (derive/program.py).
 from __future__ import annotations
 
 import itertools
+import random
+import signal
+import threading
+import time
 from dataclasses import dataclass
 
 import sympy as sp
@@ -37,6 +41,180 @@ from parakin.mechanisms.spec import DescriptionError, MechanismSpec
 from .program import Evaluator, Port, StagingBackend
 
 PLAIN = _SymPyBackend()
+
+# --- bounded effort ---------------------------------------------------------------------
+DERIVE_BUDGET_S = 60.0
+"""CPU seconds a whole derivation may take (this process's time: the figure does not grow
+when other jobs load the machine).  The built-ins take 10-30 s (README, derivation times)."""
+
+SIMPLIFY_MAX_OPS = 120
+"""``sympy.simplify`` is only tried on expressions of at most this many operations:
+its running time grows without useful bound with size (an atan2 closed form's
+derivatives took minutes).  The built-ins' expressions are far smaller (and are
+simplified as before), a larger one is kept as it is: CSE shares its parts."""
+
+
+class _OutOfTime(BaseException):
+    """Raised by the watchdog's timer signal inside SymPy; a BaseException so that SymPy's
+    own ``except Exception`` clauses do not swallow it.  Turned into a DescriptionError."""
+
+
+class Watchdog:
+    """A derivation's CPU-time budget, with the stage it is in (for the error message).
+
+    ``with Watchdog(name) as wd: wd.stage("solving ...", "give [pose.solution]")``.
+    Enforced two ways: ``check()`` between steps (cooperative, any thread) and, in the main
+    thread, a profiling timer (``signal.setitimer(ITIMER_PROF)``, process CPU time) whose
+    handler raises inside a long SymPy call.  The signal is delivered between Python byte
+    codes: a single long C-level operation delays it to its end (SymPy's big-integer
+    arithmetic is the only such case the bounded expression language lets through,
+    measured: an out-of-budget ``simplify`` stops within 0.1 s of the budget).  The
+    derivation is abandoned on either, nothing is written."""
+
+    def __init__(self, name: str, budget: float = DERIVE_BUDGET_S, progress=print):
+        self.name, self.budget, self.progress = name, float(budget), progress
+        self.where, self.hint = "start", ""
+        self._old = None
+
+    def __enter__(self):
+        self.t0 = time.process_time()
+        self.stages = []
+        if threading.current_thread() is threading.main_thread() and hasattr(signal, "setitimer"):
+            def alarm(signum, frame):
+                raise _OutOfTime
+            self._old = signal.signal(signal.SIGPROF, alarm)
+            signal.setitimer(signal.ITIMER_PROF, self.budget)
+        return self
+
+    def _message(self):
+        return (f"{self.name}: derivation exceeded its budget of {self.budget:g} s CPU time while {self.where}"
+                + (f"; {self.hint}" if self.hint else ""))
+
+    def stage(self, where: str, hint: str = "") -> None:
+        """Enter a stage (reported as progress with the time so far)."""
+        self.check()
+        now = time.process_time() - self.t0
+        if self.stages:
+            self.stages[-1] = (self.stages[-1][0], now - self.stages[-1][1])
+        self.stages.append((where, now))
+        self.where, self.hint = where, hint
+
+    def check(self) -> None:
+        if time.process_time() - self.t0 > self.budget:
+            raise DescriptionError(self._message())
+
+    def __exit__(self, et, ev, tb):
+        if self._old is not None:
+            signal.setitimer(signal.ITIMER_PROF, 0)
+            signal.signal(signal.SIGPROF, self._old)
+            self._old = None
+        if et is _OutOfTime:
+            raise DescriptionError(self._message()) from None
+        return False
+
+
+class _NoWatchdog(Watchdog):
+    def __init__(self):
+        super().__init__("", float("inf"), lambda *a: None)
+        self.t0, self.stages = time.process_time(), []
+
+    def check(self):
+        pass
+
+
+def _simplify(e, how=None):
+    """``how(e)`` (default ``sympy.simplify``) for small expressions, ``e`` itself otherwise
+    (see :data:`SIMPLIFY_MAX_OPS`)."""
+    e = sp.sympify(e)
+    if sp.count_ops(e) > SIMPLIFY_MAX_OPS or _transcendental(e):
+        return e
+    return (how or sp.simplify)(e)
+
+
+def _transcendental(e) -> bool:
+    """``e`` holds roots, atan2, asin, acos or Abs (a closed form of a constrained coordinate such
+    as the 3-RRS's twist angle): simplify and trigsimp may take minutes on those and gain little."""
+    return bool(e.atoms(sp.atan2, sp.asin, sp.acos, sp.Abs)) or any(
+        not p.exp.is_Integer for p in e.atoms(sp.Pow))
+
+
+def _finite_value(e, at: dict, perturb: float = 0.0):
+    """``e`` at the point ``at`` (a dict symbol -> number), moved by ``perturb`` along a fixed
+    direction, as a float; None where it is not a finite real number (nan, zoo, complex:
+    a SymPy branch such as 2 atan(1/(tan(a/2) tan(b/2))) is infinite at a home pose of 0)."""
+    point = {k: sp.Float(v, 30) + sp.Float(perturb * (1 + 0.37 * j), 30)
+             for j, (k, v) in enumerate(sorted(at.items(), key=lambda kv: kv[0].name))}
+    try:
+        v = sp.N(e.xreplace(point), 30)
+    except (TypeError, ValueError, ZeroDivisionError, OverflowError):
+        return None
+    if v.has(sp.nan, sp.zoo, sp.oo, -sp.oo) or not v.is_number:
+        return None
+    re, im = v.as_real_imag()
+    if abs(im) > 1e-20 or not re.is_finite:
+        return None
+    return float(re)
+
+
+def _select_branch(branches, u, home_value, at_home):
+    """The branches whose value at the home pose is the home's ``u``: evaluated at home, and
+    where a branch is not finite there (0/0, an infinite tan) at home moved by a small
+    perturbation (1e-7), which must agree to 1e-5 (a branch through the home value is
+    continuous there; a distinct solution differs by O(1))."""
+    chosen = []
+    for b in branches:
+        v = _finite_value(b, at_home)
+        if v is not None:
+            if abs(v - home_value) < 1e-9:
+                chosen.append(b)
+            continue
+        near = [_finite_value(b, at_home, h) for h in (1e-7, -1e-7)]
+        if all(x is not None and abs(x - home_value) < 1e-5 for x in near):
+            chosen.append(b)
+    return chosen
+
+
+def _harmonic_branches(eq, u):
+    """Solutions of ``P cos u + Q sin u + S = 0`` (P, Q, S free of u) as atan2 closed forms,
+    or None when ``eq`` is not of that form.  SymPy's solve returns tan half-angle forms
+    (2 atan(1/(tan(a/2) tan(b/2))) for the 3-RRS's twist angle), infinite at ordinary poses."""
+    c, s = sp.Dummy("c"), sp.Dummy("s")
+    e = sp.expand(sp.expand_trig(eq)).xreplace({sp.cos(u): c, sp.sin(u): s})
+    if e.has(u):
+        return None
+    poly = sp.Poly(e, c, s)
+    if poly.total_degree() != 1:
+        return None
+    P, Q, S = poly.coeff_monomial(c), poly.coeff_monomial(s), poly.coeff_monomial(1)
+    if S == 0:  # (cos u, sin u) parallel to (Q, -P)
+        return [sp.atan2(-P, Q), sp.atan2(P, -Q)]
+    phase, amp = sp.atan2(Q, P), sp.sqrt(P**2 + Q**2)
+    return [phase + sp.acos(-S / amp), phase - sp.acos(-S / amp)]
+
+
+def _vanishes(eq, symbols: dict, spec, samples: int = 12, seed: int = 3) -> bool:
+    """``eq`` is zero at random points of the workspace (30 digits; |eq| <= 1e-20 relative to
+    the size of its terms), the parameters at their defaults: a bounded replacement for
+    ``simplify(eq) == 0``, which may not finish for closed forms with atan2 or roots."""
+    rng = random.Random(seed)
+    ranges = {k: (lo, hi) for k, lo, hi in spec.workspace}
+    params = spec.defaults()
+    home = dict(spec.pose.home)
+    for _ in range(samples):
+        at = {}
+        for name, sym in symbols.items():
+            if name in params:
+                at[sym] = sp.Float(params[name], 30)
+            else:
+                lo, hi = ranges.get(name, (home.get(name, 0.0) - 0.2, home.get(name, 0.0) + 0.2))
+                at[sym] = sp.Float(rng.uniform(lo, hi), 30)
+        v = sp.N(eq.xreplace(at), 30)
+        if not v.is_number or v.has(sp.nan, sp.zoo):
+            continue  # outside the domain of a root: not a counterexample
+        scale = max([abs(sp.N(t.xreplace(at), 30)) for t in sp.Add.make_args(sp.expand(eq))] + [sp.Float(1e-30)])
+        if abs(v) > 1e-20 * max(scale, 1):
+            return False
+    return True
 
 
 @dataclass
@@ -72,7 +250,15 @@ def _is_linear(eq, u) -> bool:
     return sp.degree(sp.expand(eq), u) <= 1
 
 
-def solve_constraints(spec: MechanismSpec, symbols: dict) -> ConstraintSolution | None:
+def solve_constraints(spec: MechanismSpec, symbols: dict, watchdog=None) -> ConstraintSolution | None:
+    """Solve the limbs' constraints for the constrained coordinates (see the module docstring).
+
+    Raises
+    ------
+    DescriptionError
+        Naming the coordinate, the step and what to give instead ([pose.solution]).
+    """
+    wd = watchdog or _NoWatchdog()
     if not spec.pose.constrained:
         return None
     unknowns = [sp.Symbol(n, real=True) for n in spec.pose.constrained]
@@ -83,7 +269,10 @@ def solve_constraints(spec: MechanismSpec, symbols: dict) -> ConstraintSolution 
     if spec.pose.solution:
         sol = {sp.Symbol(k, real=True): e.evaluate(dict(symbols), PLAIN) for k, e in spec.pose.solution}
         for eq in eqs:
-            if sp.simplify(sp.expand_trig(eq.subs(sol))) != 0:
+            wd.check()
+            residual = eq.xreplace(sol)
+            # symbolic zero for small residuals (exact), 30-digit samples otherwise (bounded)
+            if not (_simplify(sp.expand_trig(residual)) == 0 or _vanishes(residual, symbols, spec)):
                 raise DescriptionError(f"{spec.name}: the given solution does not satisfy the constraint {eq} = 0")
         return ConstraintSolution(eqs, None, [], sol, True)
     linear = [u for u in unknowns if all(_is_linear(eq, u) for eq in eqs)]
@@ -103,35 +292,64 @@ def solve_constraints(spec: MechanismSpec, symbols: dict) -> ConstraintSolution 
         raise DescriptionError(f"{spec.name}: the constraints are not solvable for {linear} (linear part)")
     remaining = [sp.factor(sp.trigsimp(eqs[k].subs(lin_sol))) for k in range(len(eqs)) if k not in used]
     branches, residual = [], None
+    give = f"give {{rest}} in closed form in [pose.solution]"
     if rest:
         u = rest[0]
+        give = give.format(rest=u)
+        wd.stage(f"solving the constraints for {u}", give)
         for eq in remaining:
             if eq.has(u):
                 residual = eq
                 for factor in sp.Mul.make_args(eq):
                     if factor.has(u):
-                        branches.extend(sp.solve(factor, u))
+                        wd.check()
+                        harmonic = _harmonic_branches(factor, u)
+                        try:
+                            branches.extend(harmonic if harmonic is not None else sp.solve(factor, u))
+                        except NotImplementedError:
+                            raise DescriptionError(f"{spec.name}: no closed form found for {u} from {factor} = 0; "
+                                                   f"{give}") from None
                 break
         if not branches:
-            raise DescriptionError(f"{spec.name}: no solution found for {u}")
+            raise DescriptionError(f"{spec.name}: no solution found for {u}; {give}")
         home = dict(spec.pose.home)
         if u.name not in home:
             raise DescriptionError(f"{spec.name}: pose.home must give {u} to select the assembly mode")
         at_home = {symbols[c.name]: home[c.name] for c in spec.pose.coordinates if c.name in home}
-        chosen = [b for b in branches if abs(float(b.subs(at_home)) - home[u.name]) < 1e-9]
+        at_home.update({symbols[p]: v for p, v in spec.defaults().items() if p in symbols})
+        chosen = _select_branch(branches, u, home[u.name], at_home)
         if len(chosen) != 1:
-            raise DescriptionError(f"{spec.name}: home selects {len(chosen)} of the solutions {branches} for {u}")
+            raise DescriptionError(f"{spec.name}: pose.home ({u} = {home[u.name]}) selects {len(chosen)} of the "
+                                   f"solutions {branches} for {u}; {give}")
         sol = {u: chosen[0]}
         for lu in linear:
             sol[lu] = lin_sol[lu].subs(u, chosen[0])
     else:
         sol = dict(lin_sol)
+    wd.stage("verifying the solution of the constraints", "give [pose.solution] closed forms")
     for eq in remaining:  # every equation must now hold identically
-        if sp.simplify(sp.expand_trig(eq.subs(sol))) != 0:
+        wd.check()
+        residual = eq.subs(sol)
+        if not (_simplify(sp.expand_trig(residual)) == 0 or _vanishes(residual, symbols, spec)):
             raise DescriptionError(f"{spec.name}: constraint {eq} = 0 is not satisfied by the solution {sol}")
     coords = [symbols[c.name] for c in spec.pose.coordinates]
-    sol = {k: _tidy(v, coords) for k, v in sol.items()}
+    sol = {k: (_tidy(v, coords) if sp.count_ops(v) <= SIMPLIFY_MAX_OPS and not _transcendental(v) else v)
+           for k, v in sol.items()}
     return ConstraintSolution(eqs, residual, branches, sol, False)
+
+
+def _check_inverse_trig_reach(spec: MechanismSpec) -> None:
+    """A limb whose expressions call asin/acos must state a ``reach`` (their domain |x| <= 1 as
+    a reach diagnostic: an unreachable pose is reported, not computed as NaN)."""
+    from parakin.mechanisms.expr import inverse_trig_arguments
+
+    for lb in spec.limbs:
+        exprs = [e for _, e in lb.lets] + [e for e in (lb.actuator, lb.transmission) if e is not None]
+        args = [a for e in exprs for a in inverse_trig_arguments(e)]
+        if args and lb.reach is None:
+            raise DescriptionError(
+                f"{spec.name}: {lb.name}: asin/acos of {', '.join(map(repr, args))} needs a stated reach that is "
+                f"negative where |argument| > 1 (e.g. reach = \"1 - ({args[0]})**2\")")
 
 
 @dataclass
@@ -149,7 +367,8 @@ class CoordinateMaps:
     H_w: list
 
 
-def coordinate_maps(spec, symbols, solution) -> CoordinateMaps:
+def coordinate_maps(spec, symbols, solution, watchdog=None) -> CoordinateMaps:
+    wd = watchdog or _NoWatchdog()
     values = dict(symbols)
     if solution is not None:
         values.update({k.name: v for k, v in solution.values.items()})
@@ -157,19 +376,28 @@ def coordinate_maps(spec, symbols, solution) -> CoordinateMaps:
     R = sp.Matrix(spec.pose.R.evaluate(env, PLAIN))
     env["R"] = tuple(tuple(R[i, j] for j in range(3)) for i in range(3))
     r = sp.Matrix(spec.pose.r.evaluate(env, PLAIN))
-    R = R.applyfunc(lambda e: sp.trigsimp(sp.expand(e)))
+    def tsimp(e):
+        wd.check()
+        return _simplify(e, lambda x: sp.trigsimp(sp.expand(x)))
+
+    def simp(e):
+        wd.check()
+        return _simplify(e)
+
+    R = R.applyfunc(tsimp)
     g = [symbols[c.name] for c in spec.pose.coordinates]
-    J_v = r.jacobian(sp.Matrix(g)).applyfunc(sp.simplify)
+    J_v = r.jacobian(sp.Matrix(g)).applyfunc(simp)
     cols = []
     for gk in g:
-        Omega = (R.diff(gk) * R.T).applyfunc(lambda e: sp.trigsimp(sp.expand(e)))
-        if (Omega + Omega.T).applyfunc(lambda e: sp.simplify(sp.expand_trig(e))) != sp.zeros(3):
+        Omega = (R.diff(gk) * R.T).applyfunc(tsimp)
+        sym = Omega + Omega.T
+        if any(not (_simplify(sp.expand_trig(e)) == 0 or _vanishes(e, symbols, spec)) for e in sym):
             raise DescriptionError(f"{spec.name}: dR/d{gk} R^T is not skew-symmetric: is R a rotation?")
         cols.append([Omega[2, 1], Omega[0, 2], Omega[1, 0]])
-    J_w = sp.Matrix(3, len(g), lambda i, k: sp.simplify(cols[k][i]))
+    J_w = sp.Matrix(3, len(g), lambda i, k: simp(cols[k][i]))
 
     def layers(Jm):
-        return [sp.Matrix(len(g), len(g), lambda j, k: sp.simplify(Jm[i, k].diff(g[j]))) for i in range(3)]
+        return [sp.Matrix(len(g), len(g), lambda j, k: simp(Jm[i, k].diff(g[j]))) for i in range(3)]
 
     return CoordinateMaps(r, R, J_v, layers(J_v), J_w, layers(J_w))
 
@@ -222,9 +450,11 @@ def check_given_wrenches(spec: MechanismSpec, solution, samples: int = 64, seed:
 class Derivation:
     """All symbolic quantities of a mechanism and the evaluators built from them."""
 
-    def __init__(self, spec: MechanismSpec, progress=print):
+    def __init__(self, spec: MechanismSpec, progress=print, watchdog=None):
         self.spec = spec
         self.progress = progress
+        self.watchdog = wd = watchdog or _NoWatchdog()
+        _check_inverse_trig_reach(spec)
         names = spec.coordinate_names
         self.g = tuple(sp.Symbol(n, real=True) for n in names)
         self.g_dot = tuple(sp.Symbol(f"{n}_dot", real=True) for n in names)
@@ -236,18 +466,24 @@ class Derivation:
         symbols = {s.name: s for s in self.g + self.params}
         if spec.pose.constrained:
             progress(f"  solving the constraints for {', '.join(spec.pose.constrained)}")
-        self.solution = solve_constraints(spec, symbols)
+            wd.stage(f"solving the constraints for {', '.join(spec.pose.constrained)}",
+                     "give their closed forms in [pose.solution]")
+        self.solution = solve_constraints(spec, symbols, wd)
         if self.solution is not None:
             for k, v in self.solution.values.items():
                 progress(f"    {k} = {v}")
         progress("  coordinate maps J_v, H_v, J_w, H_w")
-        self.maps = coordinate_maps(spec, symbols, self.solution)
+        wd.stage("differentiating the pose (coordinate maps J_v, H_v, J_w, H_w)",
+                 "write R and r (and [pose.solution]) in fewer operations")
+        self.maps = coordinate_maps(spec, symbols, self.solution, wd)
         if any(lb.wrenches for lb in spec.limbs):
+            wd.stage("checking the given wrenches", "leave [limbs] wrenches out to have them found")
             worst = check_given_wrenches(spec, self.solution)
             progress(f"  closed-form wrench bases are reciprocal (worst relative product {worst:.1e})")
         self.B = StagingBackend()
         self.B.reserve(s.name for s in self.g + self.g_dot + self.g_ddot + self.params + self.q_a_dot + self.q_a_ddot)
         progress("  limb screws, reciprocal wrench bases (adjugates), J, QR of J")
+        wd.stage("staging the limb screws, wrench bases and J", "give closed-form [limbs] wrenches")
         self._stage_platform()
         self._stage_limbs()
         self._stage_jacobian()
@@ -267,7 +503,12 @@ class Derivation:
                 sub2[sp.sin(2 * c)] = 2 * B.define(f"sin_{c.name}_cos_{c.name}", s * co)  # sin 2c / 2
                 sub2[sp.cos(2 * c)] = B.define(f"cos_2{c.name}", co * co - s * s)
             sub.update({sp.sin(c): s, sp.cos(c): co})
-        out = sp.expand_trig(e.xreplace(sub2)).xreplace(sub)
+        out = sp.expand_trig(e.xreplace(sub2))
+        for c, coord in zip(self.g, self.spec.pose.coordinates, strict=True):
+            # sin/cos of c that appear only after expansion (cos(alpha - 2 beta) gives sin(beta))
+            if coord.unit == "rad" and sp.sin(c) not in sub and (out.has(sp.sin(c)) or out.has(sp.cos(c))):
+                sub.update({sp.sin(c): B.sin(c), sp.cos(c): B.cos(c)})
+        out = out.xreplace(sub)
         left = [a for a in out.atoms(sp.sin, sp.cos) if a.free_symbols & set(self.g)]
         if left:
             raise DescriptionError(f"{self.spec.name}: cannot stage {left} (use sin/cos of the coordinates)")

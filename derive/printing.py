@@ -1,7 +1,8 @@
 """Printing SymPy expressions as NumPy/Python and C source, deterministically.
 
 A small printer for exactly the node types the derivation produces (sums,
-products, integer and half-integer powers, sin, cos, sqrt, abs, min, max, numbers): integer
+products, integer and half-integer powers, sin, cos, sqrt, atan2, asin, acos, abs, min,
+max, numbers): integer
 powers become products, negative powers divisions, ``x**(1/2)`` a ``sqrt``
 call; constant numbers (``sqrt(3)/2``) are folded to their correctly rounded
 double and printed with ``repr`` (round-trip exact).  Anything else raises, so
@@ -21,10 +22,14 @@ class CodePrinter:
     sqrt_name = "sqrt"
     min_name, max_name = "fmin", "fmax"
     abs_name = "fabs"
-    func_names = {sp.sin: "sin", sp.cos: "cos"}
+    func_names = {sp.sin: "sin", sp.cos: "cos", sp.asin: "asin", sp.acos: "acos"}
+    atan2_name = "atan2"
 
     def literal(self, value: float) -> str:
         return repr(float(value))
+
+    def sign(self, x: str) -> str:
+        return f"(({x}) > 0.0 ? 1.0 : (({x}) < 0.0 ? -1.0 : 0.0))"
 
     def doprint(self, e) -> str:
         return self._p(sp.sympify(e))[0]
@@ -49,8 +54,13 @@ class CodePrinter:
             return self._pow(e)
         if e.func in self.func_names:
             return f"{self.func_names[e.func]}({self._p(e.args[0])[0]})", ATOM
+        if e.func == sp.atan2:  # atan2(y, x): SymPy's argument order is C's and NumPy's
+            y, x = (self._p(a)[0] for a in e.args)
+            return f"{self.atan2_name}({y}, {x})", ATOM
         if e.func == sp.Abs:
             return f"{self.abs_name}({self._p(e.args[0])[0]})", ATOM
+        if e.func == sp.sign:  # the derivative of Abs
+            return self.sign(self._p(e.args[0])[0]), ATOM
         if e.func in (sp.Min, sp.Max):
             name = self.min_name if e.func == sp.Min else self.max_name
             args = [self._p(a)[0] for a in sorted(e.args, key=sp.default_sort_key)]
@@ -107,6 +117,11 @@ class CodePrinter:
             return "*".join([b] * int(exp)), MUL
         if exp.is_Integer and exp < 0:
             return self._product([], [base ** (-exp)])
+        if exp.is_Rational and exp.q == 2:  # x**(3/2) = x*sqrt(x) (derivatives of roots of roots)
+            if exp < 0:
+                return self._product([], [base ** (-exp)])
+            b = self._paren(base, ATOM)
+            return "*".join([b] * int(exp.p // 2) + [f"{self.sqrt_name}({self._p(base)[0]})"]), MUL
         raise TypeError(f"cannot print power {e}")
 
 
@@ -114,7 +129,11 @@ class NumPyPrinter(CodePrinter):
     sqrt_name = "np.sqrt"
     min_name, max_name = "np.minimum", "np.maximum"
     abs_name = "np.abs"
-    func_names = {sp.sin: "np.sin", sp.cos: "np.cos"}
+    func_names = {sp.sin: "np.sin", sp.cos: "np.cos", sp.asin: "np.arcsin", sp.acos: "np.arccos"}
+    atan2_name = "np.arctan2"
+
+    def sign(self, x):
+        return f"np.sign({x})"
 
 
 class CPrinter(CodePrinter):

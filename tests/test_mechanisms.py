@@ -427,5 +427,5 @@ def test_bad_description_at_evaluation_names_the_expression():
 
 
 def test_unknown_mechanism():
-    with pytest.raises(DescriptionError, match="unknown mechanism 'delta'"):
-        Mechanism("delta")
+    with pytest.raises(DescriptionError, match="unknown mechanism 'hexaglide'"):  # 'delta' is a built-in now
+        Mechanism("hexaglide")

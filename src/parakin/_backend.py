@@ -63,6 +63,12 @@ class Backend:
     def tan(self, x):  # pragma: no cover - interface
         raise NotImplementedError
 
+    def asin(self, x):  # pragma: no cover - interface
+        raise NotImplementedError
+
+    def acos(self, x):  # pragma: no cover - interface
+        raise NotImplementedError
+
     def define(self, name: str, value):
         """Mark ``value`` as a named intermediate quantity.
 
@@ -84,6 +90,8 @@ class _NumPyBackend(Backend):
     tan = staticmethod(np.tan)
     sqrt = staticmethod(np.sqrt)
     atan2 = staticmethod(np.arctan2)
+    asin = staticmethod(np.arcsin)
+    acos = staticmethod(np.arccos)
 
     def split(self, x, n, name, func):
         arr = as_real_array(x, name, func, f"(..., {n})")
@@ -110,6 +118,8 @@ class _SymPyBackend(Backend):
         self.tan = sympy.tan
         self.sqrt = sympy.sqrt
         self.atan2 = sympy.atan2
+        self.asin = sympy.asin
+        self.acos = sympy.acos
         self.pi = sympy.pi
 
     def number_from_float(self, value):
@@ -142,6 +152,8 @@ class _CasADiBackend(Backend):
         self.tan = casadi.tan
         self.sqrt = casadi.sqrt
         self.atan2 = casadi.atan2
+        self.asin = casadi.asin
+        self.acos = casadi.acos
 
     def split(self, x, n, name, func):
         ca = self._ca

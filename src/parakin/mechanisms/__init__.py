@@ -14,9 +14,9 @@ from .spec import DescriptionError, MechanismSpec, load_description, parse_descr
 __all__ = ["BUILTIN", "ALIASES", "load", "DescriptionError", "MechanismSpec", "parse_description",
            "load_description"]
 
-BUILTIN = ("prs3", "rps3", "tricept")
+BUILTIN = ("prs3", "rps3", "tricept", "delta")
 ALIASES = {"sprint-z3": "prs3", "3-prs": "prs3", "3prs": "prs3", "3-rps": "rps3", "3rps": "rps3",
-           "tricept": "tricept", "3-ups-up": "tricept"}
+           "tricept": "tricept", "3-ups-up": "tricept", "delta": "delta", "clavel": "delta"}
 
 
 def load(name_or_path) -> MechanismSpec:

@@ -14,11 +14,18 @@ Values: a scalar is a backend scalar; a vector is a tuple of scalars
   vector * scalar, vector / scalar; ``-`` of either), ``@`` (matrix @ vector,
   matrix @ matrix);
 * indexing ``v[0]``, ``M[1][2]`` with integer literals;
-* functions ``sin cos tan sqrt atan2``, ``dot cross norm unit``,
+* functions ``sin cos tan sqrt atan2 asin acos hypot``, ``dot cross norm unit``,
   ``rot_x rot_y rot_z transpose``, and the screws ``revolute(axis, point)``,
   ``prismatic(axis)``, ``helical(axis, point, pitch)``, ``force(direction,
   point)`` and ``wrench(force, moment, point)`` (moment about point); points
   are absolute and the model refers the screws to the limb's reference point.
+
+``asin`` and ``acos`` are real only on [-1, 1]; the expression language does
+not clamp (a clamp would turn an unreachable pose into a wrong one).  Their
+domain condition is the limb's stated ``reach``: a limb whose expressions call
+``asin(x)`` or ``acos(x)`` must state a reach that is negative when |x| > 1
+(e.g. ``reach = "1 - x**2"``), and derive refuses the description otherwise
+(see :func:`inverse_trig_arguments`).  ``hypot(x, y)`` is ``sqrt(x**2 + y**2)``.
 """
 
 from __future__ import annotations
@@ -29,7 +36,7 @@ from dataclasses import dataclass
 from .. import screw_formulas as sf
 from .limits import MAX_EXPONENT, MAX_EXPR_CHARS, MAX_EXPR_DEPTH, MAX_LITERAL
 
-__all__ = ["Expr", "ExprError", "ScrewTerm", "compile_expr"]
+__all__ = ["Expr", "ExprError", "ScrewTerm", "compile_expr", "inverse_trig_arguments"]
 
 
 class ExprError(ValueError):
@@ -37,7 +44,7 @@ class ExprError(ValueError):
 
 
 _BINOPS = {ast.Add: "+", ast.Sub: "-", ast.Mult: "*", ast.Div: "/", ast.Pow: "**", ast.MatMult: "@"}
-FUNCTIONS = ("sin", "cos", "tan", "sqrt", "atan2", "dot", "cross", "norm", "unit", "rot_x", "rot_y",
+FUNCTIONS = ("sin", "cos", "tan", "sqrt", "atan2", "asin", "acos", "hypot", "dot", "cross", "norm", "unit", "rot_x", "rot_y",
              "rot_z", "transpose", "revolute", "prismatic", "helical", "force", "wrench")
 
 
@@ -296,6 +303,12 @@ class _Evaluator:
         if name == "atan2":
             need("scalar", "scalar")
             return be.atan2(args[0], args[1])
+        if name in ("asin", "acos"):
+            need("scalar")
+            return getattr(be, name)(args[0])
+        if name == "hypot":
+            need("scalar", "scalar")
+            return be.sqrt(args[0] * args[0] + args[1] * args[1])
         if name == "dot":
             need("vector", "vector")
             return sf.dot(args[0], args[1])
@@ -336,6 +349,13 @@ class _Evaluator:
             need("vector", "vector", "vector")
             return ScrewTerm("wrench", args[0], args[2], moment=args[1])
         self.fail(f"unknown function {name}")  # pragma: no cover - whitelisted above
+
+
+def inverse_trig_arguments(expr: Expr) -> list[str]:
+    """Source text of every ``asin``/``acos`` argument in ``expr`` (their domain is [-1, 1])."""
+    return [ast.unparse(node.args[0]) for node in ast.walk(expr.tree)
+            if isinstance(node, ast.Call) and isinstance(node.func, ast.Name) and node.func.id in ("asin", "acos")
+            and len(node.args) == 1]
 
 
 def _neg(v):
