@@ -135,7 +135,7 @@ def _transcendental(e) -> bool:
     """``e`` holds roots, atan2, asin, acos or Abs (a closed form of a constrained coordinate such
     as the 3-RRS's twist angle): simplify and trigsimp may take minutes on those and gain little."""
     return bool(e.atoms(sp.atan2, sp.asin, sp.acos, sp.Abs)) or any(
-        not p.exp.is_Integer for p in e.atoms(sp.Pow))
+        not p.exp.is_Integer and p.free_symbols for p in e.atoms(sp.Pow))  # sqrt(3) is a number
 
 
 def _finite_value(e, at: dict, perturb: float = 0.0):
