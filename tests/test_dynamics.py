@@ -229,7 +229,8 @@ def test_bad_inertia_is_refused_naming_the_body(inertia, match):
 @pytest.mark.parametrize("text,match", [
     ("[bodies.platform\nmass = 1", "not valid TOML"),
     ("mass = 3\n", r"expected only \[bodies.<name>\] tables"),
-    ('[bodies.platform]\nmass = "1e999999"\n', "mass must be a finite"),
+    # a non-finite constant is refused by the expression language's bound on constants (issue 11)
+    ('[bodies.platform]\nmass = "1e999999"\n', r"body 'platform'.mass: constant inf in '1e999999' exceeds the limit"),
     ('[bodies.platform]\nmass = "r"\n', "geometry parameters only"),
 ])
 def test_bad_inertia_files(tmp_path, text, match):

@@ -21,10 +21,11 @@ Layouts (pinned by tests):
 from __future__ import annotations
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from . import screw_formulas as sf
-from ._backend import as_real_array, broadcast_batch
 from .errors import SingularConfigurationError
+from .inputs import broadcast_batch, real_array
 
 __all__ = [
     "limb_jacobian",
@@ -43,30 +44,21 @@ RECIPROCITY_RTOL = 1e-9
 
 
 def _twists(twists, func: str, name: str = "twists", square: bool = False) -> np.ndarray:
-    expected = "(..., 6, 6)" if square else "(..., n, 6)"
-    T = as_real_array(twists, name, func, expected)
-    if T.ndim < 2 or T.shape[-1] != 6 or T.shape[-2] < 1:
-        raise ValueError(f"{func}: {name} must have shape {expected}, got shape {T.shape}")
-    if square and T.shape[-2] != 6:
-        raise ValueError(
-            f"{func}: {name} must be a generalized limb Jacobian's 6 twists (joint twists "
-            f"then restriction twists), shape (..., 6, 6); got shape {T.shape}"
-        )
-    return T
+    if square:
+        return real_array(twists, name, func, (6, 6), hint=" (a generalized limb Jacobian's 6 twists: joint twists, "
+                          "then restriction twists)")
+    return real_array(twists, name, func, ("n", 6), nonempty=True)
 
 
 def _rates(x, n: int, func: str, name: str) -> np.ndarray:
-    arr = as_real_array(x, name, func, f"(..., {n})")
-    if arr.ndim < 1 or arr.shape[-1] != n:
-        raise ValueError(f"{func}: {name} must have shape (..., {n}), got shape {arr.shape}")
-    return arr
+    return real_array(x, name, func, (n,))
 
 
 def _split(T: np.ndarray) -> tuple:
     return tuple(T[..., K] for K in range(6))
 
 
-def limb_jacobian(twists) -> np.ndarray:
+def limb_jacobian(twists: ArrayLike) -> np.ndarray:
     """Limb Jacobian ``J_i = [$_1 ... $_n]`` (Eqs. 2-3).
 
     Parameters
@@ -83,7 +75,7 @@ def limb_jacobian(twists) -> np.ndarray:
     return np.ascontiguousarray(np.swapaxes(T, -1, -2))
 
 
-def limb_hessian(twists) -> np.ndarray:
+def limb_hessian(twists: ArrayLike) -> np.ndarray:
     """Limb Hessian from Lie brackets of the joint twists (Eq. 12, Fig. 1).
 
     Parameters
@@ -105,7 +97,7 @@ def limb_hessian(twists) -> np.ndarray:
     return np.ascontiguousarray(np.moveaxis(B, -1, -3))
 
 
-def limb_accelerator(twists, theta_dot, theta_ddot) -> np.ndarray:
+def limb_accelerator(twists: ArrayLike, theta_dot: ArrayLike, theta_ddot: ArrayLike) -> np.ndarray:
     """Accelerator of the distal body, ``A = J th_ddot + th_dot^T H th_dot`` (Eq. 13).
 
     Evaluated in O(n) as ``sum_k th_ddot_k $_k + th_dot_k [S_k, $_k]`` with
@@ -144,7 +136,7 @@ def scale_of_products(W: np.ndarray, T: np.ndarray) -> np.ndarray:
     return np.linalg.norm(W, axis=-1)[..., :, None] * np.linalg.norm(T, axis=-1)[..., None, :]
 
 
-def generalized_jacobian_inverse(twists, wrenches=None) -> np.ndarray:
+def generalized_jacobian_inverse(twists: ArrayLike, wrenches: ArrayLike | None = None) -> np.ndarray:
     """Inverse of a limb's generalized Jacobian (Eq. 4).
 
     With a wrench basis, row j is ``w_j^T / (w_j^T $_j)``, where ``w_j`` is
@@ -201,7 +193,7 @@ def generalized_jacobian_inverse(twists, wrenches=None) -> np.ndarray:
     return W / diag[..., :, None]
 
 
-def limb_inverse_velocity(twists, twist, wrenches=None) -> np.ndarray:
+def limb_inverse_velocity(twists: ArrayLike, twist: ArrayLike, wrenches: ArrayLike | None = None) -> np.ndarray:
     """Joint rates of a limb from the platform twist, ``th_dot = J_i^-1 $_t`` (Eq. 4).
 
     Parameters
@@ -226,7 +218,8 @@ def limb_inverse_velocity(twists, twist, wrenches=None) -> np.ndarray:
     return np.einsum("...jK,...K->...j", Jinv, t)
 
 
-def limb_inverse_acceleration(twists, twist, accelerator, wrenches=None) -> np.ndarray:
+def limb_inverse_acceleration(twists: ArrayLike, twist: ArrayLike, accelerator: ArrayLike,
+                              wrenches: ArrayLike | None = None) -> np.ndarray:
     """Joint accelerations of a limb (Eq. 16).
 
     ``th_ddot = J_i^-1 (A - th_dot^T H_i th_dot)`` with ``th_dot = J_i^-1 $_t``,

@@ -2,21 +2,26 @@
 
 from __future__ import annotations
 
+import os
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
 __all__ = ["limit_fractions", "phase_plane"]
 
 
-def limit_fractions(result, out_dir, title="") -> Path:
+def limit_fractions(result: Any, out_dir: str | os.PathLike, title: str = "") -> Path:
     """Each actuator's rate, acceleration (and force) as a fraction of its limit along s.
 
     Parameters
     ----------
     result : parakin.retime.RetimeResult
+        What :func:`parakin.retime.retime` returned.
     out_dir : path-like
         Folder to write ``retime_limits.png`` to.
+    title : str
+        Figure title.
 
     Returns
     -------
@@ -51,10 +56,22 @@ def limit_fractions(result, out_dir, title="") -> Path:
     return path
 
 
-def phase_plane(result, out_dir, title="") -> Path:
+def phase_plane(result: Any, out_dir: str | os.PathLike, title: str = "") -> Path:
     """The phase plane (s, s_dot): maximum-velocity curve, controllable limit and the solution.
 
-    Writes ``retime_phase_plane.png`` to ``out_dir`` and returns its path.
+    Parameters
+    ----------
+    result : RetimeResult
+        What :func:`parakin.retime.retime` returned.
+    out_dir : path-like
+        Folder to write ``retime_phase_plane.png`` into.
+    title : str
+        Figure title.
+
+    Returns
+    -------
+    Path
+        The written file.
     """
     import matplotlib
 
