@@ -303,12 +303,18 @@ def solve_constraints(spec: MechanismSpec, symbols: dict, watchdog=None) -> Cons
                 for factor in sp.Mul.make_args(eq):
                     if factor.has(u):
                         wd.check()
-                        harmonic = _harmonic_branches(factor, u)
                         try:
-                            branches.extend(harmonic if harmonic is not None else sp.solve(factor, u))
+                            found = sp.solve(factor, u)
                         except NotImplementedError:
+                            found = []
+                        # SymPy's tan-half-angle forms (2 atan(1/(tan(a/2) tan(b/2)))) are infinite at
+                        # ordinary poses: then the atan2 closed forms of a harmonic equation
+                        harmonic = _harmonic_branches(factor, u) if not found or any(
+                            b.has(sp.tan) for b in found) else None
+                        branches.extend(harmonic if harmonic is not None else found)
+                        if not branches:
                             raise DescriptionError(f"{spec.name}: no closed form found for {u} from {factor} = 0; "
-                                                   f"{give}") from None
+                                                   f"{give}")
                 break
         if not branches:
             raise DescriptionError(f"{spec.name}: no solution found for {u}; {give}")
