@@ -101,7 +101,7 @@ def test_other_geometry_matches_ad(delta):
     _, QD, QDD = crank_casadi()
     assert rel_err(delta.inverse_velocity(g[ok], gd[ok], geometry=geometry),
                    casadi_batch(QD, g[ok], gd[ok], geo)).max() < 1e-10
-    assert rel_err(np.asarray(res)[ok], casadi_batch(QDD, g[ok], gd[ok], gdd[ok], geo)).max() < 1e-10
+    assert rel_err(res.value[ok], casadi_batch(QDD, g[ok], gd[ok], gdd[ok], geo)).max() < 1e-10
 
 
 def test_rates_match_complex_step(delta):

@@ -210,7 +210,7 @@ def test_rrs3_acos_domain_is_an_unreachable_pose_not_a_nan(rrs3):
         rrs3.inverse_kinematics(g)
     masked = rrs3.inverse_kinematics(g, errors="mask")
     assert masked.valid.tolist() == [True, False]
-    np.testing.assert_allclose(np.asarray(masked)[0], crank_angles(g[0]), atol=1e-14)
+    np.testing.assert_allclose(masked.value[0], crank_angles(g[0]), atol=1e-14)
 
 
 # --- a transcendental constrained coordinate, bounded derivation -------------------------

@@ -70,7 +70,7 @@ are computed with 5-point finite-difference weights on the file's time grid
 (error O(h^4) for rates, O(h^3) for accelerations for smooth data; a
 conservative error estimate is printed).
 
-Mechanism: --mechanism prs3 (default), rps3, tricept, or a description file
+Mechanism: --mechanism prs3 (default), rps3, tricept, delta, or a description file
 (.toml, see src/parakin/mechanisms/); geometry with --param NAME=VALUE (or
 --a/--b/--l3), lengths in --length-unit.
 """
