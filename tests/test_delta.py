@@ -142,7 +142,7 @@ def test_forward_inverse_identities(delta):
     qd, qdd = delta.inverse_velocity(g, gd), delta.inverse_acceleration(g, gd, gdd)
     t, A = delta.twist(g, gd), delta.accelerator(g, gd, gdd)
     assert rel_err(delta.forward_velocity(g, qd), t).max() < 1e-12
-    assert rel_err(delta.forward_acceleration(g, qd, qdd), A).max() < 1e-11
+    assert rel_err(delta.forward_accelerator(g, qd, qdd), A).max() < 1e-11
     for gk in g[:25]:
         sol = delta.forward_kinematics(delta.inverse_kinematics(gk), g0=gk + [0.01, -0.01, 0.01])
         np.testing.assert_allclose(np.asarray(getattr(sol, "g", sol)).reshape(3), gk, atol=1e-10)

@@ -196,7 +196,7 @@ def test_rrs3_constraint_rows_vanish_and_forward_inverts_inverse(rrs3):
     np.testing.assert_allclose(lhs[:, 3:], 0, atol=1e-10)  # J_c A - q_dot^T H_c q_dot = 0 (Eq. 17)
     np.testing.assert_allclose(lhs[:, :3], rrs3.inverse_acceleration(g, gd, gdd), atol=1e-10)
     assert rel_err(rrs3.forward_velocity(g, qd[:, :3]), t).max() < 1e-12
-    assert rel_err(rrs3.forward_acceleration(g, qd[:, :3], lhs[:, :3]), A).max() < 1e-11
+    assert rel_err(rrs3.forward_accelerator(g, qd[:, :3], lhs[:, :3]), A).max() < 1e-11
     # forward position kinematics from the crank angles, started near (not at) the pose
     for gk in g[:20]:
         sol = rrs3.forward_kinematics(rrs3.inverse_kinematics(gk), g0=gk + [0.02, -0.02, 0.005])
@@ -314,7 +314,7 @@ def test_watchdog_stops_a_derivation_with_the_stage_named(tmp_path):
 
     spec = parse_description(tomllib.loads(RRS3.read_text()), str(RRS3))
     with pytest.raises(DescriptionError, match=r"rrs3: derivation exceeded its budget of 0.5 s CPU time while "
-                                               r"(solving|differentiating|staging|writing|building)"):
+                                               r"(solving|verifying|differentiating|staging|writing|building)"):
         generate(spec, tmp_path, progress=lambda *a: None, budget=0.5)
     assert not (tmp_path / "rrs3").exists()
 
