@@ -65,6 +65,12 @@ class Backend:
     def tan(self, x):  # pragma: no cover - interface
         raise NotImplementedError
 
+    def asin(self, x):  # pragma: no cover - interface
+        raise NotImplementedError
+
+    def acos(self, x):  # pragma: no cover - interface
+        raise NotImplementedError
+
     def abs(self, x):  # pragma: no cover - interface
         raise NotImplementedError
 
@@ -89,6 +95,8 @@ class _NumPyBackend(Backend):
     tan = staticmethod(np.tan)
     sqrt = staticmethod(np.sqrt)
     atan2 = staticmethod(np.arctan2)
+    asin = staticmethod(np.arcsin)
+    acos = staticmethod(np.arccos)
     abs = staticmethod(np.abs)
 
     def split(self, x, n, name, func):
@@ -114,6 +122,8 @@ class _SymPyBackend(Backend):
         self.tan = sympy.tan
         self.sqrt = sympy.sqrt
         self.atan2 = sympy.atan2
+        self.asin = sympy.asin
+        self.acos = sympy.acos
         self.abs = sympy.Abs
         self.pi = sympy.pi
 
@@ -147,6 +157,8 @@ class _CasADiBackend(Backend):
         self.tan = casadi.tan
         self.sqrt = casadi.sqrt
         self.atan2 = casadi.atan2
+        self.asin = casadi.asin
+        self.acos = casadi.acos
         self.abs = casadi.fabs
 
     def split(self, x, n, name, func):
