@@ -33,7 +33,7 @@ from .program import Evaluator, Port
 # inputs shared by every sample of a batch (one vector per call): hoisted out
 # of the C sample loop, plain floats in NumPy; the runtime (_evaluators.py)
 # passes them unbatched
-SHARED = ("geometry", "inertia", "gravity")
+SHARED = ("geometry", "inertia", "gravity", "limits")
 
 
 def _size(shape):

@@ -608,4 +608,7 @@ def evaluators(d: Derivation) -> list[Evaluator]:
     from . import dynamics  # rigid-body dynamics: only for descriptions that declare bodies
 
     ev += dynamics.evaluators(d, ins, _port, diag, pivot)
+    from . import joint_limits  # margins to the declared joint limits: only for descriptions that declare them
+
+    ev += joint_limits.evaluators(d, ins, _port)
     return ev

@@ -11,6 +11,7 @@ manipulator's J and H (:mod:`parakin.parallel`), the screw algebra underneath
 from .errors import (
     CompilerUnavailableError,
     GeneratedArtifactError,
+    JointLimitError,
     SingularConfigurationError,
     UnreachablePoseError,
 )
@@ -20,6 +21,7 @@ __version__ = "0.1.0"
 __all__ = [
     "CompilerUnavailableError",
     "GeneratedArtifactError",
+    "JointLimitError",
     "SingularConfigurationError",
     "UnreachablePoseError",
     "__version__",

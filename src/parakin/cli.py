@@ -416,6 +416,44 @@ def _describe_invalid(mech, traj, valid, geometry, backend) -> str:
             f"{traj.t[first]:.6g} s: {reason}")
 
 
+def _joint_limit_report(mech, traj, valid, geometry, backend, k, lu):
+    """Smallest margin per limit over the run (rows for the summary), a note on the first crossing
+    (None if none) and the samples beyond a limit (among the otherwise valid ones)."""
+    names = list(mech.limits)
+    crossed = np.zeros(len(traj.t), dtype=bool)
+    if not names or not valid.any():
+        return [], None, crossed
+    res = mech.joint_limits(traj.g, geometry=geometry, backend=backend, errors="mask")
+    crossed = ~res.valid & valid
+    slider = {lb.name for lb in mech.spec.limbs if lb.actuated_type == "P"}
+    rows = []
+    for j, (name, (limb, _, kind)) in enumerate(zip(names, _limit_kinds(mech), strict=True)):
+        col = np.where(valid, res.margin[:, j], np.nan)
+        if np.isnan(col).all():
+            continue
+        i = int(np.nanargmin(col))
+        is_len = kind == "stroke" and limb in slider
+        rows.append({"joint": name, "margin": float(col[i]) * (k if is_len else 1.0),
+                     "unit": lu if is_len else "rad", "t": float(traj.t[i])})
+    note = None
+    if crossed.any():
+        first = int(np.flatnonzero(crossed)[0])
+        try:
+            mech.joint_limits(traj.g[first], geometry=geometry, backend=backend)
+            reason = "beyond a joint limit"
+        except ValueError as exc:
+            reason = str(exc).split(": ", 1)[-1]
+        note = (f"{int(crossed.sum())} of {len(crossed)} samples are beyond a joint limit; first at t = "
+                f"{traj.t[first]:.6g} s: {reason}")
+    return rows, note, crossed
+
+
+def _limit_kinds(mech):
+    from .joint_limits import limit_names
+
+    return limit_names(mech.spec)
+
+
 def simulate(args) -> int:
     scale = 1e-3 if args.length_unit == "mm" else 1.0
     k = 1.0 / scale
@@ -423,6 +461,10 @@ def simulate(args) -> int:
     mech = _mechanism(args)
     geometry = _geometry(mech, args, scale)
     traj, law = _trajectory(mech, args, scale)
+    from .workspace import workspace_warnings
+
+    ws_notes = workspace_warnings(mech.spec, traj.g, lu, scale)
+    unit_hint = "".join(f"; {w}" for w in ws_notes if "--length-unit" in w)  # the likely cause of a failure
     t0 = time.perf_counter()
     try:
         res = mech.motion(traj.g, traj.g_dot, traj.g_ddot, geometry=geometry, backend=args.backend, errors="mask")
@@ -434,7 +476,10 @@ def simulate(args) -> int:
     if not valid.all():
         invalid_note = _describe_invalid(mech, traj, valid, geometry, args.backend)
         if not args.allow_invalid:
-            raise UsageError(invalid_note + " (nothing written; --allow-invalid writes NaN there)")
+            raise UsageError(invalid_note + " (nothing written; --allow-invalid writes NaN there)" + unit_hint)
+    limit_rows, limit_note, crossed = _joint_limit_report(mech, traj, valid, geometry, args.backend, k, lu)
+    if limit_note and not args.allow_invalid:
+        raise UsageError(limit_note + " (nothing written; --allow-invalid masks those samples with NaN)" + unit_hint)
     from .verification import RTOL as VERIFY_RTOL
     from .verification import ad_reference, compare, exceeded
 
@@ -449,6 +494,9 @@ def simulate(args) -> int:
               f"the closed-form inverse kinematics by {d.relative:.3g} relative (tolerance {VERIFY_RTOL:g}); nothing "
               "written (--allow-invalid writes the results anyway)", file=sys.stderr)
         return 1
+    if crossed.any():  # --allow-invalid: samples beyond a joint limit are masked like unreachable ones
+        m = type(m)(*(np.where(crossed.reshape((-1,) + (1,) * (np.ndim(a) - 1)), np.nan, a) for a in m))
+        valid = valid & ~crossed
     peaks = _peaks(traj.t, m, k, lu, actuator_units)
     geo_t = geometry.as_tuple()
     units = {p.name: p.unit for p in mech.spec.parameters}
@@ -472,6 +520,9 @@ def simulate(args) -> int:
     lines.append(f"samples: {len(traj.t)}, evaluated in {elapsed * 1e3:.1f} ms")
     if invalid_note:
         lines.append("WARNING: " + invalid_note)
+    if limit_note:
+        lines.append("WARNING: " + limit_note + "; masked (NaN) because of --allow-invalid")
+    lines += ["WARNING: " + w for w in ws_notes]
     dt = args.dt or 1e-3
     if law is not None and dt > law.t1 / 20:
         lines.append(f"WARNING: dt = {dt:g} s gives fewer than 20 samples per ramp (t1 = {law.t1:.6g} s): "
@@ -480,6 +531,12 @@ def simulate(args) -> int:
     lines.append(f"{'peak':10s} {'value':>12s}  {'unit':8s} {'at t [s]':>9s}")
     for p in peaks:
         lines.append(f"{p['quantity']:10s} {p['peak']:12.6g}  {p['unit']:8s} {p['t']:9.4f}")
+    if limit_rows:
+        lines.append("")
+        lines.append("joint limits: smallest margin over the run (< 0: beyond the limit)")
+        lines.append(f"{'joint':24s} {'margin':>12s}  {'unit':8s} {'at t [s]':>9s}")
+        for r in limit_rows:
+            lines.append(f"{r['joint']:24s} {r['margin']:12.6g}  {r['unit']:8s} {r['t']:9.4f}")
     lines.append("")
     lines.append("verification against automatic differentiation of the closed-form IK and pose")
     lines.append(f"{'quantity':10s} {'max |dev|':>12s}  {'unit':8s} {'relative':>9s}")
@@ -499,6 +556,8 @@ def simulate(args) -> int:
         "samples": len(traj.t), "invalid_samples": int((~valid).sum()),
         "phases_s": {n: getattr(law, n) for n in ("T", "t1", "t2", "t3")} if law else None,
         "peaks": peaks,
+        "joint_limit_margins": limit_rows, "samples_beyond_joint_limits": int(crossed.sum()),
+        "workspace_warnings": ws_notes,
         "verification": [{"quantity": d.name, "max_abs_SI": d.max_abs, "relative": d.relative} for d in devs],
     }
     if not args.no_plots:

@@ -9,6 +9,7 @@ from __future__ import annotations
 __all__ = [
     "SingularConfigurationError",
     "UnreachablePoseError",
+    "JointLimitError",
     "GeneratedArtifactError",
     "CompilerUnavailableError",
 ]
@@ -36,6 +37,19 @@ class UnreachablePoseError(ValueError):
         super().__init__(message)
         self.samples = samples
         self.limbs = limbs
+
+
+class JointLimitError(ValueError):
+    """A pose drives a joint beyond a declared limit (actuator stroke, passive joint range).
+
+    ``samples`` holds the flat indices of the offending batch samples, ``limits`` the names
+    (``"limb 2 S"``) of the limits crossed at the first of them.
+    """
+
+    def __init__(self, message: str, samples=None, limits=None):
+        super().__init__(message)
+        self.samples = samples
+        self.limits = limits
 
 
 class GeneratedArtifactError(RuntimeError):

@@ -563,6 +563,54 @@ class Mechanism:
         return Masked(value, valid) if errors == "mask" else value
 
     # -- public API ---------------------------------------------------------------------
+    @property
+    def limits(self) -> dict:
+        """The description's joint limits: ``{"limb 1 stroke": (min, max), "limb 1 S": (0, half angle),
+        ...}`` in m or rad, in the order of the generated ``limits`` input (empty if none declared)."""
+        from . import joint_limits as jl
+
+        return {f"{limb} {joint}": tuple(row) for (limb, joint, _), row in
+                zip(jl.limit_names(self.spec), jl.default_limits(self.spec).tolist(), strict=True)}
+
+    def joint_limits(self, g, *, limits=None, geometry=None, backend="numpy", errors="raise"):
+        """Margins to every declared joint limit (actuator stroke, passive joint ranges).
+
+        Parameters
+        ----------
+        g : array_like, shape (..., n_g)
+            Generalized coordinates.
+        limits : None, dict or array_like (n_limits, 2), optional
+            [min, max] per limit (m or rad); None: the description's (:attr:`limits`); a dict
+            overrides the named ones.
+        errors : {'raise', 'mask'}
+            ``'mask'``: samples beyond a limit (or unreachable) have ``valid`` False.
+
+        Returns
+        -------
+        LimitMargins
+            ``value`` and ``margin`` (..., n_limits) [m or rad]: the joint's displacement or angle
+            and its distance to the nearer end of the range (< 0 beyond it); ``valid`` (...,);
+            ``names``.
+
+        Raises
+        ------
+        JointLimitError
+            A sample beyond a limit (names the limb, the joint, the value and the limit).
+        UnreachablePoseError
+            An unreachable sample (before any limit is looked at).
+        """
+        from . import joint_limits as jl
+
+        func = "joint_limits"
+        self._options(func, backend, errors, 0.0)
+        geo = self._geometry(func, geometry)
+        batch, flat = self._prepare(func, {"g": (g, len(self.coordinates))})
+        reach = self.inverse_kinematics(g, geometry=geometry, backend=backend, errors=errors)
+        res = jl.margins(self, func, flat["g"], batch, geo, limits, backend, errors)
+        if errors == "mask":
+            res = res._replace(valid=res.valid & np.asarray(reach.valid).reshape(batch))
+        return res
+
     def inverse_kinematics(self, g, *, geometry=None, backend="numpy", errors="raise",
                            singularity_tol=DEFAULT_SINGULARITY_TOL):
         """Actuated joint displacements from the closed-form inverse kinematics.

@@ -29,6 +29,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from . import bodies as _bodies
+from . import joint_limits as _joint_limits
 from . import limits
 from .expr import Expr, ExprError, compile_expr
 from .names import IDENTIFIER, unusable_reason
@@ -92,6 +93,7 @@ class LimbSpec:
     reference: Expr | None = None  # point the limb's screws are referred to (default: last joint's)
     wrenches: tuple[Expr, ...] = ()  # optional closed-form reciprocal basis (checked), else automatic
     bodies: tuple = ()  # moving links (bodies.BodySpec), for the dynamics
+    limits: _joint_limits.JointLimitSpec = _joint_limits.JointLimitSpec()  # stroke and passive ranges
 
     @property
     def n(self) -> int:
@@ -295,7 +297,7 @@ def _expand_limbs(where, table) -> list[dict]:
 
 def _limb(where, table, taken: set, params=()) -> LimbSpec:
     allowed = ("name", "let", "joints", "actuator", "reach", "reach_doc", "shortfall", "transmission",
-               "transmission_doc", "constraints", "restriction", "reference", "wrenches", "bodies", "_vars")
+               "transmission_doc", "constraints", "restriction", "reference", "wrenches", "bodies", "limits", "_vars")
     _keys(where, table, allowed, ("joints",))
     lets = []
     for name, value in table["_vars"].items():
@@ -344,10 +346,14 @@ def _limb(where, table, taken: set, params=()) -> LimbSpec:
         _err(where, f"`wrenches` gives the 6 reciprocal wrenches of J_i^-1 (one per generalized twist), got {len(wrenches)}")
     bodies = _bodies.parse_limb_bodies(where, table.get("bodies", []), joints, table["_vars"], params, _fill)
     name = _text(f"{where}.name", table.get("name", where), limits.MAX_LIMB_NAME_CHARS)
+    joint_limits = _joint_limits.parse_limb_limits(f"{where}.limits", table.get("limits", {}), _expr, _err, _keys,
+                                                   _text)
+    if joint_limits.stroke is not None and n_act == 0:
+        _err(f"{where}.limits.stroke", "a stroke limit needs an actuated joint")
     return LimbSpec(name, tuple(lets), joints, opt("actuator"), opt("reach"),
                     _text(f"{where}.reach_doc", table.get("reach_doc", "")), opt("shortfall"), opt("transmission"),
                     _text(f"{where}.transmission_doc", table.get("transmission_doc", "")), many("constraints"),
-                    restriction, opt("reference"), wrenches, bodies)
+                    restriction, opt("reference"), wrenches, bodies, joint_limits)
 
 
 def _canonical(where, table, coords):

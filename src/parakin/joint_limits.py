@@ -1,0 +1,150 @@
+"""Run-time side of the joint limits: margins, JointLimitError, masks.
+
+The generated ``joint_limits`` evaluator (derive/joint_limits.py) gives, per
+declared limit, a margin that is >= 0 exactly inside the limit (stroke: in
+the actuator's unit; angles: ``cos(phi - centre) - cos(half width)``) and the
+cosine/sine pair of every limited angle.  Here the pair becomes the angle
+itself (``phi = centre + arctan2(sin(phi - centre), cos(phi - centre))``, so
+a range crossing +-pi is handled) and the margin in radians,
+``min(phi - min, max - phi)``; the sign test uses the generated margin.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import NamedTuple
+
+import numpy as np
+
+from . import _evaluators as ev
+from .errors import JointLimitError
+
+__all__ = ["LimitMargins", "default_limits", "limit_names", "margins"]
+
+
+class LimitMargins(NamedTuple):
+    """Per sample and limit: ``value`` (q [m or rad] for a stroke, the angle [rad]),
+    ``margin`` (distance to the nearer end of the range, same unit; < 0 beyond it),
+    ``valid`` (every limit respected); ``names[k]`` like ``"limb 2 S"``."""
+
+    value: np.ndarray  # (..., n_limits)
+    margin: np.ndarray  # (..., n_limits)
+    valid: np.ndarray  # (...,) bool
+    names: tuple
+
+
+def limit_names(spec) -> tuple:
+    """``(limb name, joint label, kind)`` per limit, in the order of the ``limits`` input."""
+    out = []
+    for lb in spec.limbs:
+        if lb.limits.stroke is not None:
+            out.append((lb.name, "stroke", "stroke"))
+        out += [(lb.name, a.joint, a.kind) for a in lb.limits.angles]
+    return tuple(out)
+
+
+def default_limits(spec) -> np.ndarray:
+    """The description's limits, ``(n_limits, 2)``: [min, max] per limit (m or rad)."""
+    rows = []
+    for lb in spec.limbs:
+        if lb.limits.stroke is not None:
+            rows.append(lb.limits.stroke)
+        rows += [(a.low, a.high) for a in lb.limits.angles]
+    return np.array(rows, dtype=float).reshape(-1, 2)
+
+
+def margins(mech, func, flat_g, batch, geometry, limits, backend, errors) -> LimitMargins:
+    """Evaluate the margins of ``flat_g`` (n, n_g) and raise :class:`JointLimitError` for the
+    first sample beyond a limit unless ``errors == 'mask'``."""
+    spec = mech.spec
+    names = limit_names(spec)
+    lim = as_limits(func, limits, default_limits(spec), names, spec)
+    n = flat_g.shape[0]
+    if not names:
+        return LimitMargins(np.empty(batch + (0,)), np.empty(batch + (0,)), np.ones(batch, bool), ())
+    out = ev.evaluate("joint_limits", {"g": flat_g, "limits": np.ascontiguousarray(lim.reshape(-1))}, geometry, n,
+                      backend, mech.key)
+    cos_margin = out["margin"]
+    value = np.empty_like(cos_margin)
+    margin = np.empty_like(cos_margin)
+    q = None
+    a = 0
+    strokes = [k for k, (_, _, kind) in enumerate(names) if kind == "stroke"]
+    if strokes:
+        q = ev.evaluate("inverse_kinematics", {"g": flat_g}, geometry, n, backend, mech.key)["q"]
+    s_index = 0
+    actuated = [i for i, lb in enumerate(spec.limbs) if lb.actuated]
+    for k, (limb, _, kind) in enumerate(names):
+        lo, hi = lim[k]
+        if kind == "stroke":
+            limb_index = next(i for i, lb in enumerate(spec.limbs) if lb.name == limb)
+            value[:, k] = q[:, actuated.index(limb_index)]
+            margin[:, k] = cos_margin[:, k]
+            s_index += 1
+        else:
+            c, s = out["angle_cos"][:, a], out["angle_sin"][:, a]
+            mid = 0.5 * (lo + hi)
+            rel = np.arctan2(s * math.cos(mid) - c * math.sin(mid), c * math.cos(mid) + s * math.sin(mid))
+            value[:, k] = mid + rel
+            margin[:, k] = np.minimum(value[:, k] - lo, hi - value[:, k])
+            a += 1
+    bad_each = cos_margin < 0
+    valid = ~bad_each.any(axis=1)
+    if not valid.all() and errors == "raise":
+        k = int(np.flatnonzero(~valid)[0])
+        j = int(np.argmin(np.where(bad_each[k], margin[k], np.inf)))
+        limb, joint, kind = names[j]
+        unit = "m" if kind == "stroke" and _stroke_unit(spec, limb) == "m" else "rad"
+        lo, hi = lim[j]
+        side = f"min {lo:.6g}" if value[k, j] < 0.5 * (lo + hi) else f"max {hi:.6g}"
+        what = "stroke" if kind == "stroke" else ("cone half-angle" if kind == "cone" else "range")
+        count = int((~valid).sum())
+        raise JointLimitError(
+            f"{func}: joint limit crossed at {mech._sample(batch, k)}: {limb}: {joint} "
+            f"{'displacement' if kind == 'stroke' else 'angle'} = {value[k, j]:.6g} {unit} beyond its {what} "
+            f"({side} {unit}; by {-margin[k, j]:.3g} {unit})"
+            + (f"; {count} of {n} samples cross a limit" if count > 1 else ""),
+            samples=np.flatnonzero(~valid), limits=[" ".join(names[i][:2]) for i in np.flatnonzero(bad_each[k])])
+    shape = batch + (len(names),)
+    return LimitMargins(value.reshape(shape), margin.reshape(shape), valid.reshape(batch),
+                        tuple(f"{limb} {joint}" for limb, joint, _ in names))
+
+
+def as_limits(func, limits, default, names, spec) -> np.ndarray:
+    """``limits``: None (the description's), an array (n_limits, 2), or a dict by limit name
+    (``{"limb 1 stroke": (lo, hi)}``) overriding some; checked: finite, min < max."""
+    if limits is None:
+        return default
+    if isinstance(limits, dict):
+        keys = [f"{limb} {joint}" for limb, joint, _ in names]
+        unknown = set(limits) - set(keys)
+        if unknown:
+            raise ValueError(f"{func}: unknown limit(s) {', '.join(sorted(map(str, unknown)))} (limits: {', '.join(keys)})")
+        lim = default.copy()
+        for key, v in limits.items():
+            lim[keys.index(key)] = _pair(func, key, v)
+        return lim
+    try:
+        arr = np.array(limits, dtype=float)
+    except (TypeError, ValueError):
+        raise ValueError(f"{func}: limits must be None, a dict by limit name or an array ({len(names)}, 2)") from None
+    if arr.shape != default.shape:
+        raise ValueError(f"{func}: limits must have shape {default.shape} ([min, max] per limit), got {arr.shape}")
+    for k, row in enumerate(arr):
+        _pair(func, " ".join(names[k][:2]), row)
+    return arr
+
+
+def _pair(func, key, v):
+    try:
+        lo, hi = (float(x) for x in v)
+    except (TypeError, ValueError):
+        raise ValueError(f"{func}: limit {key}: expected [min, max], got {v!r}") from None
+    if not (math.isfinite(lo) and math.isfinite(hi) and lo < hi):
+        raise ValueError(f"{func}: limit {key}: expected finite min < max, got [{lo:g}, {hi:g}]")
+    return lo, hi
+
+
+def _stroke_unit(spec, limb) -> str:
+    lb = next(lb for lb in spec.limbs if lb.name == limb)
+    return "m" if lb.actuated_type == "P" else "rad"
