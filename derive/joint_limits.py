@@ -26,19 +26,10 @@ from __future__ import annotations
 import sympy as sp
 
 from parakin import screw_formulas as sf
+from parakin.mechanisms.joint_limits import limit_names
 from parakin.mechanisms.spec import DescriptionError
 
 from .program import Evaluator
-
-
-def limit_labels(spec) -> list[tuple[str, str, str]]:
-    """(limb name, joint label, kind) per limit, in the order of the ``limits`` port."""
-    out = []
-    for lb in spec.limbs:
-        if lb.limits.stroke is not None:
-            out.append((lb.name, "stroke", "stroke"))
-        out += [(lb.name, a.joint, a.kind) for a in lb.limits.angles]
-    return out
 
 
 def _vec(where, v):
@@ -50,7 +41,7 @@ def _vec(where, v):
 def evaluators(d, ins, port) -> list[Evaluator]:
     """The ``joint_limits`` evaluator, or nothing when the description declares no limits."""
     spec, B = d.spec, d.B
-    labels = limit_labels(spec)
+    labels = limit_names(spec)
     if not labels:
         return []
     n = len(labels)

@@ -257,6 +257,8 @@ class Derivation:
         """``e`` with sin/cos of the coordinates (and of their doubles) staged."""
         B = self.B
         e = sp.sympify(e)
+        if e.has(sp.tan):  # simplify() writes sin/cos as tan (the printers have no tan of coordinates)
+            e = e.replace(sp.tan, lambda x: sp.sin(x) / sp.cos(x))
         sub2, sub = {}, {}
         for c, coord in zip(self.g, self.spec.pose.coordinates, strict=True):
             if coord.unit != "rad" or not (e.has(sp.sin(c)) or e.has(sp.cos(c)) or e.has(sp.sin(2 * c))
@@ -605,10 +607,9 @@ def evaluators(d: Derivation) -> list[Evaluator]:
                         [_port("theta_ddot", (L, 6), d.limb_accelerations(rates_f, A_f, "fl"),
                                "per limb: joint accelerations, then restriction terms (m/s^2 or rad/s^2)")]
                         + diag + [pivot]))
-    from . import dynamics  # rigid-body dynamics: only for descriptions that declare bodies
+    # rigid-body dynamics (descriptions that declare bodies), margins to joint limits (that declare limits)
+    from . import dynamics, joint_limits
 
     ev += dynamics.evaluators(d, ins, _port, diag, pivot)
-    from . import joint_limits  # margins to the declared joint limits: only for descriptions that declare them
-
     ev += joint_limits.evaluators(d, ins, _port)
     return ev

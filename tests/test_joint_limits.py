@@ -213,9 +213,18 @@ def test_simulate_reports_margins_and_fails_beyond_a_limit(tmp_path, capsys):
     info = __import__("json").loads((ok / "summary.json").read_text())
     rows = {r["joint"]: r for r in info["joint_limit_margins"]}
     # the smallest stroke margin over the run against q from the API along the same samples
-    t, g = __import__("parakin.trajectory", fromlist=["x"]).SPRINT_Z3_MOTION.sample(dt=0.005).t, None
-    assert set(rows) == set(Mechanism("prs3").limits) and info["samples_beyond_joint_limits"] == 0
-    assert all(r["margin"] > 0 for r in rows.values()) and len(t) == info["samples"]
+    from parakin.trajectory import SPRINT_Z3_MOTION
+
+    m = Mechanism("prs3")
+    traj = SPRINT_Z3_MOTION.sample(dt=0.005)
+    q = m.inverse_kinematics(traj.g)
+    for i in range(3):
+        lo, hi = m.limits[f"limb {i + 1} stroke"]
+        margin = np.minimum(q[:, i] - lo, hi - q[:, i])
+        assert rows[f"limb {i + 1} stroke"]["margin"] == pytest.approx(margin.min(), abs=1e-12)
+        assert rows[f"limb {i + 1} stroke"]["t"] == pytest.approx(traj.t[np.argmin(margin)])
+    assert set(rows) == set(m.limits) and info["samples_beyond_joint_limits"] == 0
+    assert all(r["margin"] > 0 for r in rows.values())
     # z = 0.95 m: reachable, but the sliders pass their 0.45 m stroke
     bad = tmp_path / "bad"
     argv = ["simulate", "--preset", "sprint-z3", "--z", "0.95", "--theta", "10", "--dt", "0.01", "--no-plots",

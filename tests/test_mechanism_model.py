@@ -70,7 +70,9 @@ def test_adjugate_is_a_reciprocal_basis(name):
     for _ in range(20):
         g = {c: rng.uniform(*ws[c]) for c in spec.coordinate_names}
         values = dict(spec.defaults(), **g)
-        if spec.pose.constrained:  # the 3-PRS and 3-RPS share Eqs. 24-26
+        if spec.pose.solution:  # given closed forms (the Exechon's x)
+            values.update({k: float(e.evaluate(dict(values), NUMPY)) for k, e in spec.pose.solution})
+        elif spec.pose.constrained:  # the 3-PRS and 3-RPS share Eqs. 24-26
             values.update(phi=-g["psi"], x=-0.5 * values["a"] * np.sin(2 * g["psi"]) * (1 - np.cos(g["theta"])),
                           y=-0.5 * values["a"] * np.cos(2 * g["psi"]) * (1 - np.cos(g["theta"])))
         for lm in MechanismModel(spec, NUMPY, values).limbs:

@@ -18,6 +18,8 @@ import numpy as np
 
 from . import _evaluators as ev
 from .errors import JointLimitError
+from .mechanisms.joint_limits import default_limits as _spec_default_limits
+from .mechanisms.joint_limits import limit_names
 
 __all__ = ["LimitMargins", "default_limits", "limit_names", "margins"]
 
@@ -33,24 +35,9 @@ class LimitMargins(NamedTuple):
     names: tuple
 
 
-def limit_names(spec) -> tuple:
-    """``(limb name, joint label, kind)`` per limit, in the order of the ``limits`` input."""
-    out = []
-    for lb in spec.limbs:
-        if lb.limits.stroke is not None:
-            out.append((lb.name, "stroke", "stroke"))
-        out += [(lb.name, a.joint, a.kind) for a in lb.limits.angles]
-    return tuple(out)
-
-
 def default_limits(spec) -> np.ndarray:
     """The description's limits, ``(n_limits, 2)``: [min, max] per limit (m or rad)."""
-    rows = []
-    for lb in spec.limbs:
-        if lb.limits.stroke is not None:
-            rows.append(lb.limits.stroke)
-        rows += [(a.low, a.high) for a in lb.limits.angles]
-    return np.array(rows, dtype=float).reshape(-1, 2)
+    return np.array(_spec_default_limits(spec), dtype=float).reshape(-1, 2)
 
 
 def margins(mech, func, flat_g, batch, geometry, limits, backend, errors) -> LimitMargins:

@@ -1,7 +1,7 @@
 """Mechanism descriptions: the 3-PRS of the paper and two more, by name or file.
 
 ``load("prs3")`` (also ``"sprint-z3"``, ``"3-prs"``), ``load("rps3")``
-(``"3-rps"``), ``load("tricept")``, or ``load("path/to/file.toml")``.
+(``"3-rps"``), ``load("tricept")``, ``load("exechon")`` (``"2-upr-spr"``), or ``load("path/to/file.toml")``.
 """
 
 from __future__ import annotations
@@ -14,9 +14,10 @@ from .spec import DescriptionError, MechanismSpec, load_description, parse_descr
 __all__ = ["BUILTIN", "ALIASES", "load", "DescriptionError", "MechanismSpec", "parse_description",
            "load_description"]
 
-BUILTIN = ("prs3", "rps3", "tricept")
+BUILTIN = ("prs3", "rps3", "tricept", "exechon")
 ALIASES = {"sprint-z3": "prs3", "3-prs": "prs3", "3prs": "prs3", "3-rps": "rps3", "3rps": "rps3",
-           "tricept": "tricept", "3-ups-up": "tricept"}
+           "tricept": "tricept", "3-ups-up": "tricept",
+           "exechon": "exechon", "2-upr-spr": "exechon"}
 
 
 def load(name_or_path) -> MechanismSpec:

@@ -37,7 +37,7 @@ from dataclasses import dataclass
 
 from .expr import Expr
 
-__all__ = ["AngleLimit", "JointLimitSpec", "MAX_ANGLE_LIMITS", "parse_limb_limits"]
+__all__ = ["AngleLimit", "JointLimitSpec", "MAX_ANGLE_LIMITS", "default_limits", "limit_names", "parse_limb_limits"]
 
 MAX_ANGLE_LIMITS = 12  # passive joint ranges per limb (a limb has at most 6 joint DOFs; two per DOF is ample)
 
@@ -132,3 +132,24 @@ def parse_limb_limits(where, table, expr, err, keys, text) -> JointLimitSpec:
                                      about=expr(f"{w}.about", a["about"]), start=expr(f"{w}.from", a["from"]),
                                      end=expr(f"{w}.to", a["to"]), doc=text(f"{w}.doc", a.get("doc", ""))))
     return JointLimitSpec(stroke, tuple(angles))
+
+
+def limit_names(spec) -> tuple:
+    """``(limb name, joint label, kind)`` per limit of a MechanismSpec, in the order of the
+    generated ``limits`` input: limb by limb, the stroke first, then the angles as declared."""
+    out = []
+    for lb in spec.limbs:
+        if lb.limits.stroke is not None:
+            out.append((lb.name, "stroke", "stroke"))
+        out += [(lb.name, a.joint, a.kind) for a in lb.limits.angles]
+    return tuple(out)
+
+
+def default_limits(spec) -> list:
+    """The description's limits, [min, max] per limit in the order of :func:`limit_names` (m or rad)."""
+    rows = []
+    for lb in spec.limbs:
+        if lb.limits.stroke is not None:
+            rows.append(list(lb.limits.stroke))
+        rows += [[a.low, a.high] for a in lb.limits.angles]
+    return rows
