@@ -43,7 +43,8 @@ def test_inverse_kinematics_is_the_stated_geometry(exechon):
         r = _rx(th) @ [x, 0, z]
         A1, A3, Ap2 = r + R @ [-A, 0, 0], r + R @ [A, 0, 0], r + R @ [0, A2, 0]
         assert abs((Ap2 - [0, B2, 0]) @ R[:, 0]) < 1e-14
-        expect = [np.linalg.norm(A1 - [-B, 0, 0]), np.linalg.norm(Ap2 - [0, B2, 0]), np.linalg.norm(A3 - [B, 0, 0])]
+        # actuators in the description's limb order: UPR 1, UPR 3, SPR 2
+        expect = [np.linalg.norm(A1 - [-B, 0, 0]), np.linalg.norm(A3 - [B, 0, 0]), np.linalg.norm(Ap2 - [0, B2, 0])]
         # the same closed form in another order: a few ulps of lengths of ~0.7 m
         np.testing.assert_allclose(q[k], expect, rtol=0, atol=1e-14)
         # legs 1 and 3 lie in the plane through x normal to e = rot_x(theta) y
@@ -91,7 +92,7 @@ def test_joint_limits_at_home_and_simulate(exechon, tmp_path):
     assert exechon.joint_limits([0.0, 0.0, 0.7]).valid
     t = np.linspace(0, 2, 401)
     path = tmp_path / "p.csv"
-    rows = [f"{tk!r},{0.2 * np.sin(np.pi * tk)!r},{0.15 * np.sin(2 * np.pi * tk)!r},{0.7 + 0.05 * np.cos(np.pi * tk)!r}"
+    rows = [f"{tk:.17g},{0.2 * np.sin(np.pi * tk):.17g},{0.15 * np.sin(2 * np.pi * tk):.17g},{0.7 + 0.05 * np.cos(np.pi * tk):.17g}"
             for tk in t]
     path.write_text("t,theta,phi,z\n" + "\n".join(rows) + "\n")
     out = tmp_path / "o"
