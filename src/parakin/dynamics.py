@@ -1,11 +1,14 @@
-"""Rigid-body inverse dynamics of a mechanism: actuator forces and constraint loads.
+"""Rigid-body inverse dynamics: what the generated evaluators need besides the motion.
 
-Runs the generated evaluators ``inverse_dynamics`` and ``dynamics_regressor``
-(derived in ``derive/dynamics.py``: body twists and accelerators from the limb
-joint rates and accelerations, Eqs. 8, 13, 20; the Newton-Euler wrench of
-every body; generalized forces by virtual work through J^+ and J_i^LP).
-:class:`parakin.mechanism.Mechanism` delegates its ``inverse_dynamics``,
-``dynamics_regressor`` and ``wrench_at_point`` here.
+The evaluators ``inverse_dynamics`` and ``dynamics_regressor`` are derived in
+``derive/dynamics.py`` (body twists and accelerators from the limb joint rates
+and accelerations, Eqs. 8, 13, 20; the Newton-Euler wrench of every body;
+generalized forces by virtual work through J^+ and J_i^LP) and called like
+every other evaluator (:data:`parakin.evaluator_table.EVALUATORS`,
+``Mechanism._evaluate``).  This module supplies their other inputs -- the
+inputs shared by the batch (inertial parameters, gravity), the external wrench
+-- and :func:`wrench_at_point`; the public methods are in
+:class:`parakin.dynamics_methods.DynamicsMethods`.
 
 Conventions: SI units; wrenches ``(f [N]; m [N m])`` with the moment about
 O', on base axes; gravity [m/s^2] on base axes.
@@ -13,113 +16,113 @@ O', on base axes; gravity [m/s^2] on base axes.
 
 from __future__ import annotations
 
-import math
-from typing import NamedTuple
+from collections.abc import Callable
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from . import _evaluators as ev
-from ._backend import as_real_array
 from .inertia import inertial_parameters
+from .inputs import real_array
+from .results import Dynamics
 
-__all__ = ["Dynamics", "inverse_dynamics", "dynamics_regressor", "wrench_at_point"]
+if TYPE_CHECKING:  # pragma: no cover
+    from .mechanism import Mechanism
 
-_CHECKS = ("reach", "transmission", "pivot")
-
-
-class Dynamics(NamedTuple):
-    """Result of :meth:`Mechanism.inverse_dynamics`."""
-
-    force: np.ndarray  # (..., f) actuator forces on their moving links [N, or N m for revolute actuators]
-    constraint: np.ndarray  # (..., N - f) intensities of the constraint wrenches J_c (see the method)
-    power: np.ndarray  # (..., f) force * q_a_dot [W]
+__all__ = ["Dynamics", "shared_inputs", "wrench_inputs", "wrench_at_point"]
 
 
-def _gravity(mech, func, gravity):
+def _gravity(mech, func: str, gravity: ArrayLike | None) -> np.ndarray:
     if gravity is None:
         return np.array(mech.spec.gravity, dtype=float)
-    arr = as_real_array(gravity, "gravity", func, "(3,)")
-    if arr.shape != (3,):
-        raise ValueError(f"{func}: gravity must have shape (3,) [m/s^2, base axes], got shape {arr.shape}")
-    return arr
+    return real_array(gravity, "gravity", func, (3,), batched=False, hint=" [m/s^2, base axes]")
 
 
-def _require_bodies(mech, func):
+def _require_bodies(mech, func: str) -> None:
     if not mech.spec.bodies or func not in ev.manifest(mech.key)["signatures"]:
         raise ValueError(f"{func}: {mech.name} declares no bodies ([platform] and [[limbs.bodies]] in its "
                          "description), so it has no dynamics")
 
 
-def _evaluate(mech, func, named, shared, geometry, backend, errors, tol):
-    """Validate, evaluate ``func`` and shape its outputs like Mechanism._run (shared inputs unbatched)."""
-    mech._options(func, backend, errors, tol)
-    geo = mech._geometry(func, geometry)
-    batch, flat = mech._prepare(func, named)
-    n = math.prod(batch)
-    s = shared(dict(zip(mech.parameters, geo, strict=True)))
-    inputs = dict(flat, **s)
-    if func == "inverse_dynamics" and "wrench_force" not in inputs:  # no external wrench
-        inputs["wrench_force"] = inputs["wrench_moment"] = np.zeros((n, 3))
-    out = ev.evaluate(func, inputs, geo, n, backend, mech.key)
-    valid = mech._validity(func, out, flat, batch, geo, tol, _CHECKS, errors)
-    shaped = {}
-    for o, arr in out.items():
-        if o in ("min_reach", "min_transmission", "pivot_ratio"):
-            continue
-        if errors == "mask" and not valid.all():
-            arr = arr.copy()
-            arr[~valid] = np.nan
-        shaped[o] = arr.reshape(batch + arr.shape[1:])
-    return shaped, valid.reshape(batch)
+def shared_inputs(mech: Mechanism, func: str, inertia: Any = None, gravity: ArrayLike | None = None,
+                  with_inertia: bool = True) -> Callable[[dict], dict]:
+    """The inputs shared by the whole batch, checked.
 
+    Parameters
+    ----------
+    mech : Mechanism
+        A mechanism whose description declares bodies.
+    func : str
+        The public function (for messages).
+    inertia : see :meth:`parakin.mechanism.Mechanism.inertial_parameters`
+        Default: the description's values.
+    gravity : array_like, shape (3,), optional
+        [m/s^2] on base axes; default the description's.
+    with_inertia : bool
+        Whether the evaluator takes the inertial parameters (the regressor does not).
 
-def inverse_dynamics(mech, g, g_dot, g_ddot, *, inertia=None, gravity=None, wrench=None, geometry=None,
-                     backend="numpy", errors="raise", singularity_tol):
-    func = "inverse_dynamics"
+    Returns
+    -------
+    callable
+        ``geometry dict -> {"inertia": pi, "gravity": g}`` (pi depends on the geometry).
+
+    Raises
+    ------
+    ValueError
+        No bodies, or bad gravity; :class:`parakin.inertia.InertiaError` later for bad inertia.
+    """
     _require_bodies(mech, func)
     grav = _gravity(mech, func, gravity)
-    ng = len(mech.coordinates)
-    named = {"g": (g, ng), "g_dot": (g_dot, ng), "g_ddot": (g_ddot, ng)}
-    if wrench is not None:  # the generated evaluator takes force and moment apart (derive/dynamics.py)
-        w = as_real_array(wrench, "wrench", func, "(..., 6)")
-        if w.ndim < 1 or w.shape[-1] != 6:
-            raise ValueError(f"{func}: wrench must have shape (..., 6), got shape {w.shape}")
-        named["wrench_force"], named["wrench_moment"] = (w[..., :3], 3), (w[..., 3:], 3)
-
-    def shared(geo):
-        return {"inertia": inertial_parameters(mech.spec, geo, inertia), "gravity": grav}
-
-    out, valid = _evaluate(mech, func, named, shared, geometry, backend, errors, singularity_tol)
-    d = Dynamics(out["force"], out["constraint"], out["power"])
-    return _masked(d, valid, errors)
+    if not with_inertia:
+        return lambda geo: {"gravity": grav}
+    return lambda geo: {"inertia": inertial_parameters(mech.spec, geo, inertia), "gravity": grav}
 
 
-def dynamics_regressor(mech, g, g_dot, g_ddot, *, gravity=None, geometry=None, backend="numpy", errors="raise",
-                       singularity_tol):
-    func = "dynamics_regressor"
-    _require_bodies(mech, func)
-    grav = _gravity(mech, func, gravity)
-    ng = len(mech.coordinates)
-    out, valid = _evaluate(mech, func, {"g": (g, ng), "g_dot": (g_dot, ng), "g_ddot": (g_ddot, ng)},
-                           lambda geo: {"gravity": grav}, geometry, backend, errors, singularity_tol)
-    return _masked(out["Y"], valid, errors)
+def wrench_inputs(func: str, wrench: ArrayLike | None) -> dict:
+    """The external wrench as the evaluator's two batched 3-vector inputs.
+
+    Parameters
+    ----------
+    func : str
+        The public function (for messages).
+    wrench : array_like, shape (..., 6), optional
+        ``(f [N]; m [N m])`` on the platform, moment about O', base axes.
+
+    Returns
+    -------
+    dict
+        ``wrench_force``, ``wrench_moment`` (..., 3) each, or empty for None
+        (the evaluator then gets zeros: gcc vectorizes the kernel only with the
+        wrench as two 3-vector ports).
+    """
+    if wrench is None:
+        return {}
+    w = real_array(wrench, "wrench", func, (6,))
+    return {"wrench_force": w[..., :3], "wrench_moment": w[..., 3:]}
 
 
-def _masked(value, valid, errors):
-    from .mechanism import Masked
+def wrench_at_point(mech: Mechanism, force: ArrayLike, point: ArrayLike, *, g: ArrayLike | None = None,
+                    axes: str = "platform", geometry: Any = None) -> np.ndarray:
+    """The wrench at O' of a force at a point (see :meth:`DynamicsMethods.wrench_at_point`).
 
-    return Masked(value, valid) if errors == "mask" else value
+    Parameters
+    ----------
+    mech : Mechanism
+        The mechanism (its pose rotates a point given on platform axes).
+    force, point, g, axes, geometry
+        As :meth:`parakin.dynamics_methods.DynamicsMethods.wrench_at_point`.
 
-
-def wrench_at_point(mech, force, point, *, g=None, axes="platform", geometry=None):
+    Returns
+    -------
+    wrench : ndarray, shape (..., 6)
+        ``(f; p x f)``, p the point on base axes.
+    """
     func = "wrench_at_point"
     if axes not in ("platform", "base"):
         raise ValueError(f"{func}: axes must be 'platform' or 'base', got {axes!r}")
-    f = as_real_array(force, "force", func, "(..., 3)")
-    p = as_real_array(point, "point", func, "(..., 3)")
-    for name, arr in (("force", f), ("point", p)):
-        if arr.ndim < 1 or arr.shape[-1] != 3:
-            raise ValueError(f"{func}: {name} must have shape (..., 3), got shape {arr.shape}")
+    f = real_array(force, "force", func, (3,))
+    p = real_array(point, "point", func, (3,))
     if axes == "platform":
         if g is None:
             raise ValueError(f"{func}: a point on platform axes needs the pose g (or give axes='base')")

@@ -20,6 +20,7 @@ from . import _evaluators as ev
 from .errors import JointLimitError
 from .mechanisms.joint_limits import default_limits as _spec_default_limits
 from .mechanisms.joint_limits import limit_names
+from .validity import sample_label
 
 __all__ = ["LimitMargins", "default_limits", "limit_names", "margins"]
 
@@ -87,7 +88,7 @@ def margins(mech, func, flat_g, batch, geometry, limits, backend, errors) -> Lim
         what = "stroke" if kind == "stroke" else ("cone half-angle" if kind == "cone" else "range")
         count = int((~valid).sum())
         raise JointLimitError(
-            f"{func}: joint limit crossed at {mech._sample(batch, k)}: {limb}: {joint} "
+            f"{func}: joint limit crossed at {sample_label(batch, k)}: {limb}: {joint} "
             f"{'displacement' if kind == 'stroke' else 'angle'} = {value[k, j]:.6g} {unit} beyond its {what} "
             f"({side} {unit}; by {-margin[k, j]:.3g} {unit})"
             + (f"; {count} of {n} samples cross a limit" if count > 1 else ""),
