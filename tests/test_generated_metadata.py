@@ -19,8 +19,8 @@ import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
 GEN = ROOT / "generated"
-MECHANISMS = ("prs3", "rps3", "tricept")
-SHARED = ("geometry", "inertia", "gravity")  # one vector for the whole batch
+MECHANISMS = ("prs3", "rps3", "tricept", "exechon")
+SHARED = ("geometry", "inertia", "gravity", "limits")  # one vector for the whole batch
 
 
 def _manifest(name):
