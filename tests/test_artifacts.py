@@ -133,7 +133,7 @@ def test_casadi_loads_the_verified_bytes(fake_generated, monkeypatch):
 
 # --- the compiled C library -----------------------------------------------------
 def _library(cache: Path) -> Path:
-    libs = sorted(cache.glob("prs3_kernels_*.so"))
+    libs = sorted(cache.glob("prs3_inverse_kinematics_*.so"))
     assert len(libs) == 1, libs
     return libs[0]
 
@@ -186,10 +186,10 @@ def test_a_library_that_never_matches_its_record_is_an_error(private_cache, monk
 
 
 def test_a_library_without_its_record_is_rebuilt(private_cache):
-    path = ev.compile_c()
+    path = ev.compile_c("prs3", "inverse_kinematics")
     path.with_suffix(".json").unlink()  # e.g. killed between the rename and the record
     ev.clear_caches()
-    assert ev.compile_c() == path and path.with_suffix(".json").exists()
+    assert ev.compile_c("prs3", "inverse_kinematics") == path and path.with_suffix(".json").exists()
     np.testing.assert_allclose(prs3.inverse_kinematics(G0, backend="c"), Q0, rtol=0, atol=TOL)
 
 
@@ -211,7 +211,7 @@ def test_sigkill_during_compilation_leaves_nothing_that_breaks_later_runs(tmp_pa
     cache, marker = tmp_path / "cache", tmp_path / "compiling"
     slow = _script(tmp_path / "slowcc", SLOW_CC.format(cc=CC, marker=marker))
     env = {**os.environ, "PARAKIN_CACHE_DIR": str(cache), "CC": str(slow)}
-    proc = subprocess.Popen([sys.executable, "-c", "from parakin import _evaluators as ev; ev.compile_c()"],
+    proc = subprocess.Popen([sys.executable, "-c", "from parakin import _evaluators as ev; ev.compile_c('prs3', 'inverse_kinematics')"],
                             env=env, start_new_session=True, stdout=subprocess.PIPE, stderr=subprocess.PIPE)
     try:
         _wait_for(marker, proc)
@@ -252,7 +252,7 @@ def test_cache_path_is_a_file(tmp_path, monkeypatch):
     ev.clear_caches()
     try:
         with pytest.raises(GeneratedArtifactError) as info:
-            ev.compile_c()
+            ev.compile_c("prs3", "inverse_kinematics")
         msg = _one_line(info)
         assert str(f) in msg and "is a file" in msg and "PARAKIN_CACHE_DIR" in msg
     finally:
@@ -271,16 +271,16 @@ def test_cache_on_a_read_only_file_system(private_cache, monkeypatch):
 
     monkeypatch.setattr(os, "mkdir", read_only)
     with pytest.raises(GeneratedArtifactError) as info:
-        ev.compile_c()
+        ev.compile_c("prs3", "inverse_kinematics")
     msg = _one_line(info)
     assert str(private_cache) in msg and "Read-only file system" in msg and "writable folder" in msg
 
 
 def test_a_read_only_cache_with_a_good_library_is_used(private_cache, monkeypatch):
-    path = ev.compile_c()
+    path = ev.compile_c("prs3", "inverse_kinematics")
     ev.clear_caches()
     monkeypatch.setattr(os, "mkdir", lambda *a, **k: pytest.fail("writes to a cache that needs no writing"))
-    assert ev.compile_c() == path
+    assert ev.compile_c("prs3", "inverse_kinematics") == path
 
 
 def test_cache_disk_full_while_writing_the_record(private_cache, monkeypatch):
@@ -289,7 +289,7 @@ def test_cache_disk_full_while_writing_the_record(private_cache, monkeypatch):
 
     monkeypatch.setattr(os, "fsync", full)
     with pytest.raises(GeneratedArtifactError) as info:
-        ev.compile_c()
+        ev.compile_c("prs3", "inverse_kinematics")
     msg = _one_line(info)
     assert str(private_cache) in msg and "No space left on device" in msg and "free disk space" in msg
     assert not list(private_cache.glob("*.json"))  # no record: the library will be rebuilt
@@ -301,7 +301,7 @@ def test_compiler_reports_disk_full(private_cache, tmp_path, monkeypatch):
                                      'echo "compilation terminated." >&2\nexit 1\n')
     monkeypatch.setenv("CC", str(cc))
     with pytest.raises(CompilerUnavailableError) as info:
-        ev.compile_c()
+        ev.compile_c("prs3", "inverse_kinematics")
     msg = _one_line(info)
     assert "No space left on device" in msg and str(cc) in msg and "CC" in msg
 
@@ -310,7 +310,7 @@ def test_compiler_that_exits_0_without_output(private_cache, tmp_path, monkeypat
     cc = _script(tmp_path / "lyingcc", "exit 0\n")
     monkeypatch.setenv("CC", str(cc))
     with pytest.raises(CompilerUnavailableError) as info:
-        ev.compile_c()
+        ev.compile_c("prs3", "inverse_kinematics")
     msg = _one_line(info)
     assert "exited 0 but wrote no library" in msg and str(cc) in msg
     assert not list(private_cache.glob("*.so"))

@@ -278,11 +278,11 @@ def test_c_kernels_compile_once_into_the_cache(tmp_path, monkeypatch):
     monkeypatch.setenv("PARAKIN_CACHE_DIR", str(tmp_path))
     ev.clear_caches()
     try:
-        path = ev.compile_c()
+        path = ev.compile_c("prs3", "inverse_kinematics")
         assert path.parent == tmp_path and path.exists()
         mtime = path.stat().st_mtime_ns
         ev.clear_caches()
-        assert ev.compile_c() == path and path.stat().st_mtime_ns == mtime  # reused, not rebuilt
+        assert ev.compile_c("prs3", "inverse_kinematics") == path and path.stat().st_mtime_ns == mtime  # reused, not rebuilt
     finally:
         monkeypatch.undo()
         ev.clear_caches()

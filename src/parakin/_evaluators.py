@@ -46,7 +46,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from . import _cache
+from . import _cache, _status
 from ._cache import cache_dir
 from .errors import CompilerUnavailableError, GeneratedArtifactError
 
@@ -336,15 +336,16 @@ def _library_record(lib_path: Path) -> Path:
     return lib_path.with_suffix(".json")
 
 
-def _verified_library(lib_path: Path, source_sha: str) -> bytes | None:
+def _verified_library(lib_path: Path, origin: dict) -> bytes | None:
     """The cached library's bytes if its record says they were built from
-    ``source_sha`` and still hash to what was built; else None."""
+    ``origin`` (the sha256 of the generated kernels file and of the source cut
+    from it) and still hash to what was built; else None."""
     try:
         record = json.loads(_library_record(lib_path).read_text(encoding="utf-8"))
         data = lib_path.read_bytes()
     except (OSError, ValueError):
         return None
-    if not isinstance(record, dict) or record.get("source_sha256") != source_sha:
+    if not isinstance(record, dict) or any(record.get(k) != v for k, v in origin.items()):
         return None
     if record.get("library_sha256") != hashlib.sha256(data).hexdigest():
         return None
@@ -361,7 +362,7 @@ def _compile_error(cc: str, proc: subprocess.CompletedProcess) -> CompilerUnavai
     )
 
 
-def _build_library(cc: str, source: bytes, source_sha: str, lib_path: Path) -> None:
+def _build_library(cc: str, source: bytes, origin: dict, lib_path: Path) -> None:
     """Compile ``source`` into ``lib_path``; its record is written last, so a
     library without a (matching) record is never used."""
     folder = lib_path.parent
@@ -390,7 +391,7 @@ def _build_library(cc: str, source: bytes, source_sha: str, lib_path: Path) -> N
         try:
             data = tmp_lib.read_bytes()
             os.replace(tmp_lib, lib_path)  # atomic: other processes see a whole file
-            record = {"format": 1, "source_sha256": source_sha, "library_sha256": hashlib.sha256(data).hexdigest(),
+            record = {"format": 2, **origin, "library_sha256": hashlib.sha256(data).hexdigest(),
                       "compiler": _compiler_id(cc), "flags": list(C_FLAGS)}
             _cache.write_file_atomically(_library_record(lib_path), (json.dumps(record, indent=1) + "\n").encode(),
                                          tmp)
@@ -400,32 +401,62 @@ def _build_library(cc: str, source: bytes, source_sha: str, lib_path: Path) -> N
         shutil.rmtree(tmp, ignore_errors=True)
 
 
-@cache
-def _c_library(mechanism: str) -> _Library:
-    """The compiled kernels of ``mechanism``, verified and loaded.
+def _kernel_source(mechanism: str, name: str) -> tuple[bytes, str]:
+    """The C source of one evaluator (the kernels' prelude, its kernel and its status function)
+    and the sha256 of the generated kernels file it is cut from.
 
-    The cache holds ``<name>_kernels_<key>.so`` (``key``: hash of the source,
-    compiler, CPU and flags) and its record ``<name>_kernels_<key>.json``
+    Cut from the verified ``<name>_kernels.c`` (compiling one evaluator instead of all
+    of them takes seconds instead of a minute); derive/ writes each kernel as its
+    comment block, ``void <prefix><name>(...)`` and a body closed by ``}`` alone on a line."""
+    data = _verified_bytes(mechanism, f"{_name(mechanism)}_kernels.c")
+    text = data.decode("utf-8")
+    prefix = f"parakin_{_name(mechanism)}_"
+    sig = signature(name, mechanism)  # GeneratedArtifactError for an unknown evaluator
+    try:
+        first = text.index(f"\nvoid {prefix}")
+        prelude = text[:text.rindex("\n/* ", 0, first) + 1]
+        start = text.index(f"\nvoid {prefix}{name}(")
+        begin = text.rindex("\n/* ", 0, start) + 1
+        end = text.index("\n}\n", start) + 3
+    except ValueError:
+        raise GeneratedArtifactError(f"generated file {_name(mechanism)}_kernels.c has no kernel {name!r}; "
+                                     "run `make regenerate`") from None
+    source = prelude + text[begin:end] + "\n" + _status.status_source(prefix, name, sig)
+    return source.encode("utf-8"), hashlib.sha256(data).hexdigest()
+
+
+def _announce(mechanism: str, name: str, folder: Path) -> None:
+    print(f"compiling C kernels for {_name(mechanism)}: {name} (once; cached in {folder})", file=sys.stderr,
+          flush=True)
+
+
+@cache
+def _c_library(mechanism: str, name: str) -> _Library:
+    """The compiled kernel of evaluator ``name`` of ``mechanism``, verified and loaded.
+
+    The cache holds ``<mech>_<name>_<key>.so`` (``key``: hash of the source,
+    compiler, CPU and flags) and its record ``<mech>_<name>_<key>.json``
     with the sha256 of the source it was built from and of the library.  A
     library whose record is missing or does not match is rebuilt once; if the
     rebuilt one does not match either, :class:`GeneratedArtifactError`."""
-    source = _verified_bytes(mechanism, f"{_name(mechanism)}_kernels.c")
-    source_sha = hashlib.sha256(source).hexdigest()
+    source, file_sha = _kernel_source(mechanism, name)
+    origin = {"source_sha256": file_sha, "kernel_source_sha256": hashlib.sha256(source).hexdigest()}
     cc = find_compiler()
     key = hashlib.sha256(
         source + "\0".join((_compiler_id(cc), _cpu_id()) + C_FLAGS).encode() + sys.platform.encode()
     ).hexdigest()[:20]
     folder = cache_dir()
-    lib_path = folder / f"{_name(mechanism)}_kernels_{key}.so"
-    with _lock:
-        data = _verified_library(lib_path, source_sha)  # a read-only cache with a good library is fine
+    lib_path = folder / f"{_name(mechanism)}_{name}_{key}.so"
+    with _locks[(mechanism, name)]:
+        data = _verified_library(lib_path, origin)  # a read-only cache with a good library is fine
         if data is None:
             _cache.ensure_folder(folder)
             with _cache.locked(folder, lib_path.name):
-                data = _verified_library(lib_path, source_sha)  # another process may have built it meanwhile
+                data = _verified_library(lib_path, origin)  # another process may have built it meanwhile
                 if data is None:
-                    _build_library(cc, source, source_sha, lib_path)
-                    data = _verified_library(lib_path, source_sha)
+                    _announce(mechanism, name, folder)
+                    _build_library(cc, source, origin, lib_path)
+                    data = _verified_library(lib_path, origin)
             if data is None:
                 raise GeneratedArtifactError(
                     f"the compiled C kernels {lib_path} do not match their record {_library_record(lib_path).name} "
@@ -438,8 +469,34 @@ def _c_library(mechanism: str) -> _Library:
                                      "it") from None
 
 
-def compile_c(mechanism: str = "prs3") -> Path:
-    """Compile (or find in the cache) the C kernels; returns the library path.
+class _Locks(dict):
+    """One lock per (mechanism, evaluator): different evaluators compile in parallel."""
+
+    def __missing__(self, k):
+        with _lock:
+            return self.setdefault(k, threading.Lock())
+
+
+_locks = _Locks()
+
+
+def compile_c(mechanism: str = "prs3", evaluator: str | None = None, threads: int | None = None) -> Path:
+    """Compile (or find in the cache) C kernels; returns a library path.
+
+    Parameters
+    ----------
+    mechanism : str
+        Built-in name or generated folder.
+    evaluator : str, optional
+        One evaluator (what a first call compiles, a few seconds); None: all of them,
+        ``threads`` compilers at a time (default: all cores), e.g. for ``parakin compile``.
+    threads : int, optional
+        Parallel compilers when compiling all.
+
+    Returns
+    -------
+    Path
+        The evaluator's library (with ``evaluator=None``: ``inverse_kinematics``'s, or the first's).
 
     Raises
     ------
@@ -448,21 +505,40 @@ def compile_c(mechanism: str = "prs3") -> Path:
     GeneratedArtifactError
         The cache folder cannot be written (a file, read-only, full), or the
         library does not match its record even after a rebuild."""
-    return _c_library(mechanism).path
+    if evaluator is not None:
+        return _c_library(mechanism, evaluator).path
+    from concurrent.futures import ThreadPoolExecutor
+
+    names = list(manifest(mechanism)["signatures"])
+    with ThreadPoolExecutor(max_workers=threads or os.cpu_count() or 1) as pool:
+        paths = dict(zip(names, pool.map(lambda nm: _c_library(mechanism, nm).path, names), strict=True))
+    return paths.get("inverse_kinematics", paths[names[0]])
+
+
+class CKernel(NamedTuple):
+    """A loaded kernel and its status function (ctypes, argument types set)."""
+
+    kernel: object
+    status: object
 
 
 @cache
 def _c_function(mechanism, name):
-    lib = _c_library(mechanism).lib
-    fn = getattr(lib, f"parakin_{_name(mechanism)}_{name}")
+    lib = _c_library(mechanism, name).lib
+    prefix = f"parakin_{_name(mechanism)}_"
     sig = signature(name, mechanism)
+    ports = len(sig["inputs"]) + len(sig["outputs"])
+    fn = getattr(lib, f"{prefix}{name}")
     fn.restype = None
-    fn.argtypes = [ctypes.c_long] + [ctypes.c_void_p] * (len(sig["inputs"]) + len(sig["outputs"]))
-    return fn
+    fn.argtypes = [ctypes.c_long] + [ctypes.c_void_p] * ports
+    st = getattr(lib, _status.status_symbol(prefix, name))
+    st.restype = ctypes.c_int
+    st.argtypes = ([ctypes.c_long] + [ctypes.c_void_p] * ports
+                   + [ctypes.c_double, ctypes.c_double, ctypes.c_double, ctypes.c_int, ctypes.c_void_p])
+    return CKernel(fn, st)
 
 
-def _call_c(mechanism, name, inputs, geometry, n):
-    fn = _c_function(mechanism, name)
+def _c_args(mechanism, name, inputs, geometry, n):
     sig = signature(name, mechanism)
     args = []
     keep = []
@@ -472,8 +548,32 @@ def _call_c(mechanism, name, inputs, geometry, n):
         args.append(arr.ctypes.data)
     outs = {o: np.empty((n,) + shape) for o, shape in sig["outputs"]}
     args += [outs[o].ctypes.data for o, _ in sig["outputs"]]
-    fn(n, *args)
+    return args, keep, outs
+
+
+def _call_c(mechanism, name, inputs, geometry, n):
+    args, _keep, outs = _c_args(mechanism, name, inputs, geometry, n)
+    _c_function(mechanism, name).kernel(n, *args)
     return outs
+
+
+def evaluate_status(name: str, inputs: dict, geometry, n: int, mechanism: str, tol: float, screen: float,
+                    length: float, accuracy: bool) -> tuple[dict, int]:
+    """Evaluate on backend 'c' with the per-sample status of :mod:`parakin._status`.
+
+    Returns
+    -------
+    outputs : dict
+        As :func:`evaluate`.
+    bad : int
+        Samples whose status is not 0 (0: :func:`parakin.validity.validity` and
+        :func:`parakin.accuracy.check_accuracy` would accept every sample)."""
+    if n == 0:
+        return evaluate(name, inputs, geometry, n, "c", mechanism), 0
+    args, _keep, outs = _c_args(mechanism, name, inputs, geometry, n)
+    status = np.empty(n, dtype=np.uint8)
+    bad = _c_function(mechanism, name).status(n, *args, tol, screen, length, int(accuracy), status.ctypes.data)
+    return outs, bad
 
 
 _CALLS = {"numpy": _call_numpy, "casadi": _call_casadi, "c": _call_c}

@@ -47,7 +47,9 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from . import _evaluators as ev
+from .accuracy import _SCREEN as SCREEN
 from .accuracy import ACCURACY_ATOL, ACCURACY_RTOL, check_accuracy
+from .bound import BoundEvaluator
 from .description_cache import generated_for
 from .docstrings import numpydoc
 from .dynamics_methods import DynamicsMethods
@@ -204,7 +206,13 @@ class Mechanism(InverseMethods, ForwardMethods, DynamicsMethods):
                 inputs[k] = np.zeros((n, size))
         if shared is not None:
             inputs.update(shared(dict(zip(self.parameters, geo, strict=True))))
-        out = ev.evaluate(r.entry.evaluator, inputs, geo, n, backend, self.key)
+        if backend == "c":  # the kernel's per-sample status: validity and accuracy only where it is not 0
+            out, bad = ev.evaluate_status(r.entry.evaluator, inputs, geo, n, self.key, singularity_tol, SCREEN,
+                                          self._length(geo), r.accuracy)
+        else:
+            out, bad = ev.evaluate(r.entry.evaluator, inputs, geo, n, backend, self.key), n
+        if not bad:
+            return _all_valid(r, out, batch, errors)
         valid = validity(self, func, out, flat, batch, geo, singularity_tol, r.guards, errors)
         if r.accuracy:  # everything that divides by a transmission or inverts J
             valid = check_accuracy(self, func, r.entry.evaluator, out, flat, batch, geo, backend, valid, errors,
@@ -218,11 +226,42 @@ class Mechanism(InverseMethods, ForwardMethods, DynamicsMethods):
             values.append(arr.reshape(batch + arr.shape[1:]))
         return result(r.entry.combine(*values) if r.entry.combine else values[0], valid.reshape(batch), errors)
 
+    def _length(self, geo: tuple[float, ...]) -> float:
+        """The characteristic length L [m] among the parameter values ``geo``."""
+        return geo[self.parameters.index(self.spec.length)]
+
+    def bind(self, method: str, batch: tuple[int, ...] | int = (), **options: Any) -> BoundEvaluator:
+        """One method bound once for a control loop: see :class:`parakin.bound.BoundEvaluator`.
+
+        Parameters
+        ----------
+        method : str
+            A public method evaluated by one generated evaluator (``'inverse_acceleration'``,
+            ``'inverse_dynamics'``, ``'jacobian'``, ...).
+        batch : tuple of int or int
+            The fixed batch shape of every call (``()``: one pose).
+        **options
+            ``geometry``, ``backend`` (default ``'c'``), ``errors``, ``singularity_tol``, and
+            for the dynamics ``inertia``, ``gravity``.
+
+        Returns
+        -------
+        BoundEvaluator
+        """
+        return BoundEvaluator(self, method, batch, **options)
+
     @numpydoc("manipulator : ParallelManipulator\n    With batch shape (...): its J, H, J_pinv, limb_J_LP, ...")
     def manipulator(self, g: ArrayLike, *, geometry: Any = None) -> ParallelManipulator:
         """The mechanism at poses g in the generic engine (:class:`parakin.parallel.ParallelManipulator`),
         from the description's screws evaluated in NumPy: the independent cross-check of the generated J, H."""
         return _manipulator(self, g, geometry=geometry)
+
+
+def _all_valid(r, out: dict, batch: tuple[int, ...], errors: str) -> Result:
+    """The result when every sample is valid (the kernel's status says so)."""
+    values = [out[o].reshape(batch + out[o].shape[1:]) for o in r.entry.outputs]
+    value = r.entry.combine(*values) if r.entry.combine else values[0]
+    return Masked(value, np.ones(batch, dtype=bool)) if errors == "mask" else value
 
 
 _CACHE: dict[str, Mechanism] = {}

@@ -179,3 +179,4 @@ inverse_dynamics = SPRINT_Z3_HEAD.inverse_dynamics
 dynamics_regressor = SPRINT_Z3_HEAD.dynamics_regressor
 inertial_parameters = SPRINT_Z3_HEAD.inertial_parameters
 wrench_at_point = SPRINT_Z3_HEAD.wrench_at_point
+bind = SPRINT_Z3_HEAD.bind

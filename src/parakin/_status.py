@@ -1,0 +1,116 @@
+"""Per-sample validity status in C, compiled next to each generated kernel.
+
+For every generated evaluator the runtime appends one C function to the
+kernel's source before compiling it (:mod:`parakin._evaluators`)::
+
+    int parakin_<mech>_<name>_status(n, <the kernel's arguments>, tol, screen, length,
+                                     accuracy, unsigned char *status)
+
+It calls the kernel and then writes one status byte per sample (bits below)
+and returns how many samples have a non-zero status.  The bits are a
+*conservative* screen of what :func:`parakin.validity.validity` and
+:func:`parakin.accuracy.check_accuracy` decide: a status of 0 implies that
+both would accept the sample (so the runtime skips them), any other status
+sends the whole call through them, which then decide exactly and word the
+errors.  So the validation semantics stay those of the ordinary API;
+only the all-valid case, the control loop's, is decided in C.
+
+The function is written from the evaluator's signature (its port names and
+sizes), which MANIFEST.json records and its sha256 protects; it is a fixed
+template with integers and port names that derive/ validated as C
+identifiers, so no description text reaches it.
+"""
+
+from __future__ import annotations
+
+import math
+
+__all__ = ["STATUS_BITS", "status_source", "status_symbol"]
+
+# status bits (an unsigned char per sample)
+STATUS_BITS = {
+    "reach": 1,          # a reach measure < 0 (or NaN)
+    "transmission": 2,   # min_transmission <= singularity_tol (or NaN)
+    "pivot": 4,          # pivot_ratio <= singularity_tol (or NaN)
+    "overflow": 8,       # a non-finite output
+    "accuracy": 16,      # check_accuracy would estimate the error here (near a singularity, tiny output)
+    "input": 32,         # a non-finite input (the bound evaluators' inputs are not checked before the call)
+}
+# the screens of parakin.accuracy (kept in step by tests/test_bound.py)
+_RATES = ("g_dot", "q_a_dot")
+_ACCELERATIONS = ("g_ddot", "q_a_ddot")
+_DIAGNOSTICS = ("reach", "min_reach", "min_transmission", "pivot_ratio")
+_SHARED = ("geometry", "inertia", "gravity")
+
+
+def status_symbol(prefix: str, name: str) -> str:
+    return f"{prefix}{name}_status"
+
+
+def status_source(prefix: str, name: str, signature: dict) -> str:
+    """The C status function of evaluator ``name`` (see the module docstring).
+
+    Parameters
+    ----------
+    prefix : str
+        The kernels' symbol prefix, ``parakin_<mech>_``.
+    name : str
+        The evaluator.
+    signature : dict
+        Its ``inputs`` and ``outputs`` as (name, shape) lists (MANIFEST.json).
+
+    Returns
+    -------
+    str
+        C99 source of the function (uses ``<math.h>`` from the kernels' prelude).
+    """
+    ins = [(p, math.prod(s)) for p, s in signature["inputs"]]
+    outs = [(p, math.prod(s)) for p, s in signature["outputs"]]
+    params = (["const long n"] + [f"const double *restrict {p}" for p, _ in ins]
+              + [f"double *restrict out_{p}" for p, _ in outs]
+              + ["const double tol", "const double screen", "const double length", "const int accuracy",
+                 "unsigned char *restrict status"])
+    call = ", ".join(["n"] + [p for p, _ in ins] + [f"out_{p}" for p, _ in outs])
+    L = []
+    L.append("/* Runs the kernel, then one status byte per sample (bits: 1 reach, 2 transmission, 4 pivot,")
+    L.append("   8 overflow, 16 accuracy screen, 32 non-finite input); returns the number of bad samples.")
+    L.append("   A conservative screen of parakin.validity and parakin.accuracy (see parakin/_status.py). */")
+    L.append(f"int {status_symbol(prefix, name)}({', '.join(params)})")
+    L.append("{")
+    L.append(f"    {prefix}{name}({call});")
+    # the batch's largest rate and acceleration input, as parakin.accuracy.check_accuracy takes them
+    L.append("    double v = 0.0, a = 0.0;")
+    for p, k in ins:
+        if p in _RATES or p in _ACCELERATIONS:
+            var = "v" if p in _RATES else "a"
+            L.append(f"    for (long j = 0; j < n * {k}; ++j) {{ const double x = fabs({p}[j]); "
+                     f"{var} = x > {var} ? x : {var}; }}")
+    L.append("    const double scale = length > 1.0 ? length : 1.0;")
+    L.append("    v *= scale; a *= scale;")
+    L.append("    const double thr = 1e7 * 2.220446049250313e-16 * (v + v / length + v * v / length + a) - 1e-12;")
+    # widened by 1e-9 relative: a sample near the threshold goes to the exact check
+    L.append("    const double thr2 = (accuracy && thr > 0.0) ? thr * thr * (1.0 + 1e-9) : -1.0;")
+    L.append("    int bad = 0;")
+    L.append("    for (long i = 0; i < n; ++i) {")
+    L.append("        unsigned s = 0;")
+    for p, k in ins:
+        if p in _SHARED:
+            continue
+        L.append(f"        for (int j = 0; j < {k}; ++j) {{ const double x = {p}[{k} * i + j]; "
+                 "s |= (x - x == 0.0) ? 0u : 32u; }")
+    for p, k in outs:
+        if p in ("reach", "min_reach"):
+            L.append(f"        for (int j = 0; j < {k}; ++j) s |= (out_{p}[{k} * i + j] >= 0.0) ? 0u : 1u;")
+        elif p in ("min_transmission", "pivot_ratio"):
+            bit = 2 if p == "min_transmission" else 4
+            L.append(f"        {{ const double m = out_{p}[i]; s |= (m > tol) ? 0u : {bit}u; "
+                     "s |= (m == m) ? 0u : 8u; if (accuracy && !(m >= screen)) s |= 16u; }")
+        else:
+            L.append(f"        {{ double ss = 0.0; for (int j = 0; j < {k}; ++j) {{ const double y = out_{p}[{k} * i + j]; "
+                     "s |= (y - y == 0.0) ? 0u : 8u; ss += y * y; } if (!(ss >= thr2)) s |= 16u; }")
+    L.append("        status[i] = (unsigned char)s;")
+    L.append("        bad += s != 0;")
+    L.append("    }")
+    L.append("    return bad;")
+    L.append("}")
+    return "\n".join(L) + "\n"
