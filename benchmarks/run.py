@@ -12,6 +12,8 @@ off the printed figures, not tested.
   AD (``jtimes``) of the closed-form inverse kinematics, evaluated by CasADi's
   VM (``Function.map``) and by CasADi's own generated C, called in a C loop
   over the samples (compiled with the same flags as parakin's kernels).
+* Per-call latency of the ordinary API and of bound evaluators at N = 1, 10, 100,
+  first-compile time and Pinocchio's per-call anchor: ``benchmarks/latency.py``.
 * Operation counts after CSE of the generated evaluators and of the baseline
   (CasADi instructions, excluding inputs, outputs and constants, after
   ``casadi.cse``), peak memory of the 1e7 runs, wall time of ``make regenerate``.
@@ -283,6 +285,9 @@ def main():
         subprocess.run([sys.executable, "-m", "parakin.derive", "--out", out, "--quiet"], check=True)
     print(f"make regenerate (python -m parakin.derive): {time.perf_counter() - t:.1f} s wall\n")
     subprocess.run([sys.executable, str(ROOT / "benchmarks" / "workspace_map.py")] + (["--quick"] if args.quick else []),
+                   check=True)
+    print()
+    subprocess.run([sys.executable, str(ROOT / "benchmarks" / "latency.py")] + (["--quick"] if args.quick else []),
                    check=True)
 
 

@@ -14,6 +14,7 @@ import sys
 
 import numpy as np
 import pytest
+from test_bad_input import G0, GD0, actuation_singular_pose, unreachable_theta
 
 from parakin import SingularConfigurationError, UnreachablePoseError, prs3
 from parakin import _evaluators as ev
@@ -21,8 +22,6 @@ from parakin.accuracy import _SCREEN, check_accuracy
 from parakin.evaluator_table import resolve
 from parakin.mechanism import get as get_mechanism
 from parakin.validity import validity
-
-from test_bad_input import GD0, G0, actuation_singular_pose, unreachable_theta
 
 # Same formulas compiled (C, -O3, FMA contraction) and interpreted (NumPy): measured
 # differences ~1e-15 relative; 1e-12 leaves room for the sqrt/sin of other libms.

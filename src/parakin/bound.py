@@ -22,6 +22,7 @@ Example::
 
 from __future__ import annotations
 
+import ctypes
 import math
 from typing import TYPE_CHECKING, Any
 
@@ -40,6 +41,8 @@ if TYPE_CHECKING:  # pragma: no cover
 __all__ = ["BoundEvaluator"]
 
 _DYNAMICS = ("inverse_dynamics", "dynamics_regressor")
+_F64 = np.dtype(np.float64)
+_copyto = np.copyto
 
 
 class BoundEvaluator:
@@ -107,7 +110,7 @@ class BoundEvaluator:
         n = math.prod(batch)
         self._n = n
         self._in = {k: np.zeros(batch + (size,)) for k, size in r.inputs}
-        self._shape = {k: batch + (size,) for k, size in r.inputs}
+        self._bufs = tuple(self._in[k] for k in self.inputs)
         sig = ev.signature(r.entry.evaluator, mech.key)
         self._out = {o: np.empty((n,) + tuple(s)) for o, s in sig["outputs"]}
         self._views = [self._out[o].reshape(batch + self._out[o].shape[1:]) for o in r.entry.outputs]
@@ -124,17 +127,24 @@ class BoundEvaluator:
                 args.append(arr.ctypes.data)
             args += [self._out[o].ctypes.data for o, _ in sig["outputs"]]
             args += [self.tol, _SCREEN, mech._length(geo), int(r.accuracy), self._status.ctypes.data]
-            self._fn = ev._c_function(mech.key, r.entry.evaluator).status  # compiles on first use
-            self._args = (n, *args)
+            # ctypes objects converted once, and a function pointer without argtypes (no
+            # per-call conversion: half the cost of a call with argtypes)
+            st = ev._c_function(mech.key, r.entry.evaluator).status  # compiles on first use
+            fn = type(st).from_address(ctypes.addressof(st))  # a second pointer to the same symbol
+            fn.restype, fn.argtypes = ctypes.c_int, None
+            self._fn = fn
+            conv = [ctypes.c_long] + [ctypes.c_void_p] * (len(args) - 5) + [ctypes.c_double] * 3 + [ctypes.c_int,
+                                                                                                   ctypes.c_void_p]
+            self._args = tuple(t(v) for t, v in zip(conv, (n, *args), strict=True))
 
     def __repr__(self) -> str:
         return (f"BoundEvaluator({self.mech.name}.{self.method}, batch={self.batch}, backend={self.backend!r}, "
                 f"errors={self.errors!r})")
 
-    def _take(self, name: str, x: Any) -> None:
+    def _take(self, buf: np.ndarray, x: Any) -> None:
         """Copy argument ``x`` into its buffer (the ordinary API's refusals for anything but float64 arrays)."""
-        buf = self._in[name]
-        if type(x) is np.ndarray and x.dtype == np.float64 and x.shape == buf.shape:
+        name = self.inputs[next(k for k, b in enumerate(self._bufs) if b is buf)]
+        if type(x) is np.ndarray and x.dtype is _F64 and x.shape == buf.shape:  # (`is`: no dtype comparison)
             np.copyto(buf, x)
             return
         arr = real_array(x, name, self.method, (buf.shape[-1],))
@@ -163,13 +173,21 @@ class BoundEvaluator:
         ValueError, UnreachablePoseError, SingularConfigurationError
             As the ordinary method (a wrong number of arguments or shapes too).
         """
-        if not self._required <= len(args) <= len(self.inputs):
-            raise ValueError(f"{self.method}: takes the inputs {', '.join(self.inputs)} "
-                             f"({self._required} required), got {len(args)}")
-        for name, x in zip(self.inputs, args):
-            self._take(name, x)
-        for name in self.inputs[len(args):]:  # optional inputs left out: zeros
-            self._in[name].fill(0.0)
+        bufs = self._bufs
+        if len(args) == len(bufs):  # the control loop's case, inlined
+            for buf, x in zip(bufs, args):
+                if type(x) is np.ndarray and x.dtype is _F64 and x.shape == buf.shape:
+                    _copyto(buf, x)
+                else:
+                    self._take(buf, x)
+        else:
+            if not self._required <= len(args) <= len(bufs):
+                raise ValueError(f"{self.method}: takes the inputs {', '.join(self.inputs)} "
+                                 f"({self._required} required), got {len(args)}")
+            for buf, x in zip(bufs, args):
+                self._take(buf, x)
+            for buf in bufs[len(args):]:  # optional inputs left out: zeros
+                buf.fill(0.0)
         if self._fn is None or self._fn(*self._args):
             result = self._slow()
         else:

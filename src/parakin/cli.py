@@ -496,6 +496,8 @@ def simulate(args) -> int:
     mech = _mechanism(args)
     geometry = _geometry(mech, args, scale)
     traj, law = _trajectory(mech, args, scale)
+    if args.backend == "c":  # a first use compiles (seconds, said on stderr): not part of "evaluated in"
+        ev.compile_c(mech.key, "motion")
     t0 = time.perf_counter()
     try:
         res = mech.motion(traj.g, traj.g_dot, traj.g_ddot, geometry=geometry, backend=args.backend, errors="mask")
@@ -751,8 +753,8 @@ def info(args) -> int:
 def compile_kernels(args) -> int:
     t0 = time.perf_counter()
     keys = [_mechanism(args).key] if args.mechanism else list(BUILTIN)
-    paths = [ev.compile_c(key) for key in keys]
-    print(f"C kernels ready in {time.perf_counter() - t0:.1f} s: {', '.join(map(str, paths))}")
+    folders = sorted({str(ev.compile_c(key).parent) for key in keys})  # every evaluator, all cores
+    print(f"C kernels ready in {time.perf_counter() - t0:.1f} s: {', '.join(folders)}")
     return 0
 
 
