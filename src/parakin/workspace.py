@@ -96,7 +96,7 @@ from pathlib import Path
 import numpy as np
 
 from . import _evaluators as ev
-from ._backend import as_real_array
+from .inputs import as_real_array
 from .mechanism import DEFAULT_SINGULARITY_TOL, Mechanism, Parameters, get
 
 __all__ = [
