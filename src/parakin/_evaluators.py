@@ -425,7 +425,12 @@ def _kernel_source(mechanism: str, name: str) -> tuple[bytes, str]:
     return source.encode("utf-8"), hashlib.sha256(data).hexdigest()
 
 
+ANNOUNCE = True  # the note on stderr before a compilation (parakin compile reports by itself)
+
+
 def _announce(mechanism: str, name: str, folder: Path) -> None:
+    if not ANNOUNCE:
+        return
     print(f"compiling C kernels for {_name(mechanism)}: {name} (once; cached in {folder})", file=sys.stderr,
           flush=True)
 
@@ -510,6 +515,9 @@ def compile_c(mechanism: str = "prs3", evaluator: str | None = None, threads: in
     from concurrent.futures import ThreadPoolExecutor
 
     names = list(manifest(mechanism)["signatures"])
+    if threads == 1:  # in this thread: a signal interrupts the one running compiler
+        paths = {nm: _c_library(mechanism, nm).path for nm in names}
+        return paths.get("inverse_kinematics", paths[names[0]])
     with ThreadPoolExecutor(max_workers=threads or os.cpu_count() or 1) as pool:
         paths = dict(zip(names, pool.map(lambda nm: _c_library(mechanism, nm).path, names), strict=True))
     return paths.get("inverse_kinematics", paths[names[0]])

@@ -753,7 +753,9 @@ def info(args) -> int:
 def compile_kernels(args) -> int:
     t0 = time.perf_counter()
     keys = [_mechanism(args).key] if args.mechanism else list(BUILTIN)
-    folders = sorted({str(ev.compile_c(key).parent) for key in keys})  # every evaluator, all cores
+    ev.ANNOUNCE = False  # this command reports by itself
+    # every evaluator, one at a time (in this thread, so that SIGINT/SIGTERM stop the running compiler)
+    folders = sorted({str(ev.compile_c(key, threads=1).parent) for key in keys})
     print(f"C kernels ready in {time.perf_counter() - t0:.1f} s: {', '.join(folders)}")
     return 0
 
