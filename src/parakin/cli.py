@@ -684,6 +684,8 @@ def simulate(args) -> int:
 
     ws_notes = workspace_warnings(mech.spec, traj.g, lu, scale)
     unit_hint = "".join(f"; {w}" for w in ws_notes if "--length-unit" in w)  # the likely cause of a failure
+    if args.backend == "c":  # a first use compiles (seconds, said on stderr): not part of "evaluated in"
+        ev.compile_c(mech.key, "motion")
     t0 = time.perf_counter()
     try:
         res = mech.motion(traj.g, traj.g_dot, traj.g_ddot, geometry=geometry, backend=args.backend, errors="mask")
@@ -970,8 +972,10 @@ def info(args) -> int:
 def compile_kernels(args) -> int:
     t0 = time.perf_counter()
     keys = [_mechanism(args).key] if args.mechanism else list(BUILTIN)
-    paths = [ev.compile_c(key) for key in keys]
-    print(f"C kernels ready in {time.perf_counter() - t0:.1f} s: {', '.join(map(str, paths))}")
+    ev.ANNOUNCE = False  # this command reports by itself
+    # every evaluator, one at a time (in this thread, so that SIGINT/SIGTERM stop the running compiler)
+    folders = sorted({str(ev.compile_c(key, threads=1).parent) for key in keys})
+    print(f"C kernels ready in {time.perf_counter() - t0:.1f} s: {', '.join(folders)}")
     return 0
 
 
