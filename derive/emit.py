@@ -163,17 +163,21 @@ def c_function(ev: Evaluator, prefix: str) -> str:
     lines = [c_comment_block(ev)]
     lines.append(f"void {prefix}{ev.name}({', '.join(_c_params(ev))})")
     lines.append("{")
+    # only the entries the kernel reads: an unused local fails -Wall -Werror (parakin export-c)
+    used = set().union(*(e.free_symbols for _, e in ev.assignments), *(e.free_symbols for e in ev.results))
     geometry = [p for p in ev.inputs if p.name in SHARED]
     for p in geometry:
         for k, s in enumerate(p.entries):
-            lines.append(f"    const double {s.name} = {p.name}[{k}];")
+            if s in used:
+                lines.append(f"    const double {s.name} = {p.name}[{k}];")
     lines.append("    for (long i = 0; i < n; ++i) {")
     for p in ev.inputs:
         if p.name in SHARED:
             continue
         size = _size(p.shape)
         for k, s in enumerate(p.entries):
-            lines.append(f"        const double {s.name} = {p.name}[{size} * i + {k}];")
+            if s in used:
+                lines.append(f"        const double {s.name} = {p.name}[{size} * i + {k}];")
     for sym, expr in ev.assignments:
         lines.append(f"        const double {sym.name} = {P.doprint(expr)};")
     k = 0

@@ -33,7 +33,7 @@ import casadi as ca
 
 from parakin.mechanisms import BUILTIN, MechanismSpec, consistency, load
 
-from . import emit, paper_check
+from . import emit, newton_c, paper_check
 from .literals import c_comment, py_comment
 from .mechanism import Derivation, evaluators
 from .program import build
@@ -159,6 +159,9 @@ def generate(spec: MechanismSpec, out: Path, progress=print) -> dict:
     prefix = f"parakin_{name}_"
     write(f"{name}_kernels.c", emit.c_source(specs, header("/*", digest, ops, "Batch-loop C kernels.", source), prefix))
     write(f"{name}_kernels.h", emit.c_header(specs, header("/*", digest, {}, "Kernel prototypes.", source), prefix))
+    write(f"{name}_forward.c", newton_c.forward_source(
+        spec, specs, header("/*", digest, {}, "Forward kinematics (Newton) and forward motion in C, compiled after "
+                            f"{name}_kernels.c in one translation unit.", source), prefix))
     funcs = [emit.casadi_function(ev, name) for ev in specs]
     for f in funcs:
         f.save(str(target / "casadi" / f"{f.name()}.casadi"))

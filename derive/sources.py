@@ -28,6 +28,7 @@ SOURCES = (
     "parakin/derive/generate.py",
     "parakin/derive/literals.py",
     "parakin/derive/mechanism.py",
+    "parakin/derive/newton_c.py",
     "parakin/derive/paper_check.py",
     "parakin/derive/printing.py",
     "parakin/derive/program.py",

@@ -410,6 +410,9 @@ def _c_library(mechanism: str) -> _Library:
     library whose record is missing or does not match is rebuilt once; if the
     rebuilt one does not match either, :class:`GeneratedArtifactError`."""
     source = _verified_bytes(mechanism, f"{_name(mechanism)}_kernels.c")
+    forward = f"{_name(mechanism)}_forward.c"  # Newton forward kinematics; calls the kernels, so after them
+    if f"{_name(mechanism)}/{forward}" in manifest(mechanism)["files"]:
+        source += b"\n" + _verified_bytes(mechanism, forward)
     source_sha = hashlib.sha256(source).hexdigest()
     cc = find_compiler()
     key = hashlib.sha256(

@@ -203,7 +203,22 @@ def build_parser() -> argparse.ArgumentParser:
     comp.add_argument("--mechanism", metavar="NAME|FILE",
                       help=f"built-in ({', '.join(BUILTIN)}) or a description .toml (default: every built-in)")
     _retime_parser(sub)
+    exp = sub.add_parser("export-c", help="write a standalone C99 library of a mechanism (header, sources, "
+                                          "example, Makefile) for controllers")
+    _mechanism_option(exp)
+    exp.add_argument("dir", type=Path, metavar="DIR", help="output folder (created if missing)")
     return parser
+
+
+def export_c_command(args) -> int:
+    """parakin export-c: the standalone C library of one mechanism."""
+    from .export_c import export_c
+
+    mech = _mechanism(args)
+    files = export_c(mech, args.dir)
+    print(f"wrote {len(files)} files to {args.dir}/ ({', '.join(p.name for p in files)}); "
+          f"build with: make -C {args.dir}")
+    return 0
 
 
 def _mechanism(args):
@@ -823,7 +838,7 @@ def main(argv=None) -> int:
             return 2
         command = f"parakin {args.command}"
         commands = {"simulate": simulate, "forward": forward, "info": info, "compile": compile_kernels,
-                    "retime": retime_command}
+                    "retime": retime_command, "export-c": export_c_command}
         try:
             return commands[args.command](args)
         except (UsageError, CompilerUnavailableError, GeneratedArtifactError, DescriptionError, OSError) as exc:
