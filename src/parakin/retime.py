@@ -34,8 +34,10 @@ import math
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from .errors import SingularConfigurationError, UnreachablePoseError
 
@@ -88,7 +90,7 @@ class GeometricPath:
         Number of generalized coordinates.
     """
 
-    def __init__(self, path, n_g: int):
+    def __init__(self, path: Any, n_g: int) -> None:
         self.n_g = n_g
         if callable(path):
             self._func = path
@@ -149,10 +151,24 @@ def _real(value, name, ndim):
     return arr
 
 
-def sprint_z3_path(psi_total: float = 2 * math.pi, theta: float = math.radians(40), z: float = 0.645):
+def sprint_z3_path(psi_total: float = 2 * math.pi, theta: float = math.radians(40),
+                   z: float = 0.645) -> Callable[[ArrayLike], tuple[np.ndarray, np.ndarray, np.ndarray]]:
     """The paper's precession as a geometric path: ``g(s) = (psi_total s, theta, z)``.
 
-    Returns a callable ``s -> (g, g', g'')`` (exact: g' = (psi_total, 0, 0), g'' = 0).
+    Parameters
+    ----------
+    psi_total : float
+        Precession over the path [rad] (default one turn).
+    theta : float
+        Nutation [rad] (default 40 deg).
+    z : float
+        Height of O' [m].
+
+    Returns
+    -------
+    callable
+        ``s -> (g, g', g'')`` for s of any shape (...), each (..., 3); exact:
+        g' = (psi_total, 0, 0), g'' = 0.
     """
     def path(s):
         s = np.asarray(s, dtype=float)
@@ -164,7 +180,7 @@ def sprint_z3_path(psi_total: float = 2 * math.pi, theta: float = math.radians(4
     return path
 
 
-def chord_parameter(q) -> np.ndarray:
+def chord_parameter(q: ArrayLike) -> np.ndarray:
     """Cumulative chord length of actuator-space samples, normalized to [0, 1].
 
     Parameters
@@ -189,7 +205,8 @@ def chord_parameter(q) -> np.ndarray:
     return np.concatenate([[0.0], np.cumsum(steps) / total])
 
 
-def path_from_samples(mechanism, G, *, geometry=None, backend="c") -> tuple[np.ndarray, np.ndarray]:
+def path_from_samples(mechanism: Any, G: ArrayLike, *, geometry: Any = None,
+                      backend: str = "c") -> tuple[np.ndarray, np.ndarray]:
     """A geometric path ``(s, G)`` from pose samples, parametrized by actuator chord length.
 
     The samples of a timed trajectory (e.g. a CSV file) rest at its ends and
@@ -232,7 +249,14 @@ def path_from_samples(mechanism, G, *, geometry=None, backend="c") -> tuple[np.n
 # --- coefficients along the grid -------------------------------------------------------
 @dataclass(frozen=True)
 class PathCoefficients:
-    """Actuator-space path coefficients at the grid points, each (N+1, f)."""
+    """Actuator-space path coefficients at the grid points, each (N+1, f).
+
+    Attributes
+    ----------
+    s, g, g1, g2, q1, q2 : ndarray
+        The grid (N+1,), the path and its derivatives g', g'' (N+1, n_g), and
+        q' = J_q g', q'' = J_q g'' + g'^T H_q g' (N+1, f).
+    """
 
     s: np.ndarray       # (N+1,)
     g: np.ndarray       # (N+1, n_g)
@@ -253,7 +277,8 @@ def _path_error(exc, s, what):
     return SingularConfigurationError(msg, samples=exc.samples)
 
 
-def path_coefficients(mechanism, path, s, *, geometry=None, backend="c") -> PathCoefficients:
+def path_coefficients(mechanism: Any, path: Any, s: ArrayLike, *, geometry: Any = None,
+                      backend: str = "c") -> PathCoefficients:
     """q, q', q'' of a geometric path at the grid ``s``, through the public Mechanism API.
 
     Parameters
@@ -285,7 +310,8 @@ def path_coefficients(mechanism, path, s, *, geometry=None, backend="c") -> Path
     return PathCoefficients(s, g, g1, g2, q, q1, q2)
 
 
-def force_coefficients(force: Callable, g, g1, g2):
+def force_coefficients(force: Callable, g: np.ndarray, g1: np.ndarray,
+                       g2: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Second-order form of actuator forces along a path: ``force = a u + b x + c``.
 
     With ``force(g, g_dot, g_ddot) = M(g) g_ddot + C(g, g_dot) + G(g)`` (C
@@ -402,22 +428,40 @@ class _ToppraPath:
 class RetimeResult:
     """A time-optimal motion along a path (see :func:`retime`).
 
-    Sampled trajectory (every ``dt`` and at ``duration``): ``t`` (n,) [s],
-    ``g``, ``g_dot``, ``g_ddot`` (n, n_g) [coordinate units per s, s^2],
-    ``s_t`` (n,) the path parameter at those times.
-
-    Grid (N+1 points): ``s``, ``s_dot`` [1/s], ``s_ddot`` (N,) [1/s^2] (constant
-    on each interval [s_i, s_{i+1}]), ``t_grid`` (N+1,) [s], ``s_dot_max``
-    (N+1,) the maximum-velocity curve (largest s_dot at which some s_ddot
-    satisfies every limit), ``s_dot_controllable`` (N+1,) the upper end of
-    TOPP-RA's controllable sets (largest s_dot from which the path can still end
-    at rest), ``coefficients`` (:class:`PathCoefficients`).
-    Fractions of the limits (N+1, f): ``q_dot_ratio`` = |q_dot| / q_dot_max,
-    ``q_ddot_ratio`` and ``force_ratio`` (None without force limits) with the
-    larger of the accelerations arriving at and leaving the point.
-    ``active`` (N+1,) names the limit with the largest fraction where it is
-    within :data:`ACTIVE_TOL` of 1 (``'q2_dot'``, ``'q1_ddot'``, ``'f3'``), else ``''``.
-    ``timings`` [s]: ``coefficients``, ``toppra``, ``sampling``, ``max_velocity_curve``.
+    Attributes
+    ----------
+    t : ndarray, shape (n,)
+        Sample times (every ``dt`` and at ``duration``) [s].
+    g, g_dot, g_ddot : ndarray, shape (n, n_g)
+        The motion at those times [coordinate units, per s, per s^2].
+    s_t : ndarray, shape (n,)
+        The path parameter at those times.
+    duration : float
+        The motion's duration [s].
+    s, s_dot : ndarray, shape (N+1,)
+        Grid and the solution's path rate there [1/s].
+    s_ddot : ndarray, shape (N,)
+        Path acceleration [1/s^2], constant on each interval [s_i, s_{i+1}].
+    t_grid : ndarray, shape (N+1,)
+        Time at the grid points [s].
+    s_dot_max : ndarray, shape (N+1,)
+        The maximum-velocity curve: largest s_dot at which some s_ddot satisfies every limit.
+    s_dot_controllable : ndarray, shape (N+1,)
+        Upper end of TOPP-RA's controllable sets: largest s_dot from which the path can still end at rest.
+    q_dot_ratio, q_ddot_ratio : ndarray, shape (N+1, f)
+        ``|q_dot| / q_dot_max`` and ``|q_ddot| / q_ddot_max`` (the larger of the accelerations arriving
+        at and leaving the point).
+    force_ratio : ndarray, shape (N+1, f), or None
+        Likewise for the forces (None without force limits).
+    active : ndarray of str, shape (N+1,)
+        The limit with the largest fraction where it is within :data:`ACTIVE_TOL` of 1
+        (``'q2_dot'``, ``'q1_ddot'``, ``'f3'``), else ``''``.
+    coefficients : PathCoefficients
+        The path's actuator-space coefficients on the grid.
+    limits : dict
+        The limits used.
+    timings : dict
+        Seconds spent: ``coefficients``, ``toppra``, ``sampling``, ``max_velocity_curve``.
     """
 
     t: np.ndarray
@@ -474,9 +518,11 @@ def _default_force(mechanism, inertia, gravity, wrench, geometry, backend):
     return force
 
 
-def retime(mechanism, path, *, q_dot_max, q_ddot_max, force_max=None, motor_torque_max=None,
-           motor_speed_max=None, gridpoints=1000, dt=1e-3, geometry=None, inertia=None,
-           gravity=(0, 0, -9.81), wrench=None, backend="c", force=None) -> RetimeResult:
+def retime(mechanism: Any, path: Any, *, q_dot_max: ArrayLike, q_ddot_max: ArrayLike,
+           force_max: ArrayLike | None = None, motor_torque_max: ArrayLike | None = None,
+           motor_speed_max: ArrayLike | None = None, gridpoints: int = 1000, dt: float = 1e-3,
+           geometry: Any = None, inertia: Any = None, gravity: ArrayLike = (0, 0, -9.81),
+           wrench: ArrayLike | None = None, backend: str = "c", force: Callable | None = None) -> RetimeResult:
     """Time-optimal rest-to-rest motion along a geometric path under actuator limits (TOPP-RA).
 
     Parameters

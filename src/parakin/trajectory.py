@@ -16,11 +16,14 @@ from __future__ import annotations
 
 import csv
 import math
+import os
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import NamedTuple
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 __all__ = [
     "MotionLaw",
@@ -33,7 +36,17 @@ __all__ = [
 
 
 class Trajectory(NamedTuple):
-    """Samples of g(t) and its derivatives, each (n, 3) except t (n,)."""
+    """Samples of g(t) and its derivatives.
+
+    Attributes
+    ----------
+    t : ndarray, shape (n,)
+        Times [s].
+    g, g_dot, g_ddot : ndarray, shape (n, n_g)
+        Generalized coordinates and their rates and accelerations (SI units).
+    derivative_error : (float, float) or None
+        Estimated max |error| of the finite-difference (g_dot, g_ddot), None if given.
+    """
 
     t: np.ndarray
     g: np.ndarray
@@ -120,8 +133,24 @@ class MotionLaw:
         """End of the motion [s]."""
         return self.t2 + self.T / 2
 
-    def psi(self, t) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """(psi, psi_dot, psi_ddot) at times ``t`` (array_like [s])."""
+    def psi(self, t: ArrayLike) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The precession psi and its derivatives at times ``t`` (Eqs. 41-44).
+
+        Parameters
+        ----------
+        t : array_like, shape (...)
+            Times [s]; before 0 the platform rests at psi = 0, after t3 at psi_total.
+
+        Returns
+        -------
+        psi, psi_dot, psi_ddot : ndarray, shape (...)
+            [rad], [rad/s], [rad/s^2].
+
+        Raises
+        ------
+        ValueError
+            ``t`` contains NaN or infinite values.
+        """
         t = np.asarray(t, dtype=float)
         if not np.all(np.isfinite(t)):
             raise ValueError("MotionLaw.psi: t contains NaN or infinite values")
@@ -149,7 +178,23 @@ class MotionLaw:
         return p + self.psi_start, pd, pdd
 
     def times(self, dt: float = 1e-3) -> np.ndarray:
-        """Sample times 0, dt, 2 dt, ... and t3 itself [s]."""
+        """Sample times of the whole motion.
+
+        Parameters
+        ----------
+        dt : float
+            Time step [s], positive.
+
+        Returns
+        -------
+        t : ndarray, shape (n,)
+            0, dt, 2 dt, ... and t3 itself [s].
+
+        Raises
+        ------
+        ValueError
+            ``dt`` is not a positive finite number.
+        """
         dt = _positive("dt", dt, "s")
         n = int(math.floor(self.t3 / dt + 1e-9))
         t = np.arange(n + 1) * dt
@@ -157,8 +202,22 @@ class MotionLaw:
             t = np.append(t, self.t3)
         return t
 
-    def sample(self, t=None, dt: float = 1e-3) -> Trajectory:
-        """g, g_dot, g_ddot at times ``t`` (default :meth:`times`), each (n, 3)."""
+    def sample(self, t: ArrayLike | None = None, dt: float = 1e-3) -> Trajectory:
+        """The motion as generalized coordinates of the 3-PRS (or 3-RPS).
+
+        Parameters
+        ----------
+        t : array_like, shape (n,), optional
+            Times [s] (default :meth:`times` of ``dt``).
+        dt : float
+            Time step [s] when ``t`` is not given.
+
+        Returns
+        -------
+        Trajectory
+            ``t`` (n,) and ``g``, ``g_dot``, ``g_ddot`` (n, 3): (psi, theta, z) [rad, rad, m]
+            and their rates and accelerations.
+        """
         t = self.times(dt) if t is None else np.asarray(t, dtype=float)
         p, pd, pdd = self.psi(t)
         n = t.shape[0]
@@ -211,7 +270,7 @@ def _stencil_derivatives(t: np.ndarray, y: np.ndarray, width: int) -> tuple[np.n
     return d1, d2
 
 
-def differentiate(t, y) -> tuple[np.ndarray, np.ndarray, tuple[float, float]]:
+def differentiate(t: ArrayLike, y: ArrayLike) -> tuple[np.ndarray, np.ndarray, tuple[float, float]]:
     """First and second time derivatives of sampled data.
 
     Method: at every sample, the derivatives of the degree-4 polynomial through
@@ -256,8 +315,9 @@ class TrajectoryFileError(ValueError):
     """A trajectory CSV file cannot be used (message says why and where)."""
 
 
-def read_trajectory_csv(path, length_scale: float = 1.0, coordinates=("psi", "theta", "z"),
-                        units=("rad", "rad", "m")) -> Trajectory:
+def read_trajectory_csv(path: str | os.PathLike, length_scale: float = 1.0,
+                        coordinates: Sequence[str] = ("psi", "theta", "z"),
+                        units: Sequence[str] = ("rad", "rad", "m")) -> Trajectory:
     """Read ``t`` and the generalized coordinates (and optionally their derivatives) from a CSV file.
 
     The header names the columns (any order; extra columns are ignored):
@@ -273,6 +333,12 @@ def read_trajectory_csv(path, length_scale: float = 1.0, coordinates=("psi", "th
         Metres per length unit of the file (1e-3 for mm).
     coordinates, units : sequences of str
         The mechanism's coordinate names and units ('rad' or 'm').
+
+    Returns
+    -------
+    Trajectory
+        ``t`` (n,) [s], ``g``, ``g_dot``, ``g_ddot`` (n, n_g) in SI units, and the
+        finite-difference error estimate (None when the file gave the derivatives).
 
     Raises
     ------

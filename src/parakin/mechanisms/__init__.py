@@ -6,6 +6,8 @@
 
 from __future__ import annotations
 
+import os
+from functools import cache
 from importlib import resources
 from pathlib import Path
 
@@ -19,15 +21,28 @@ ALIASES = {"sprint-z3": "prs3", "3-prs": "prs3", "3prs": "prs3", "3-rps": "rps3"
            "tricept": "tricept", "3-ups-up": "tricept"}
 
 
-def load(name_or_path) -> MechanismSpec:
-    """A built-in description by name (or alias), or a description file."""
+def load(name_or_path: str | os.PathLike) -> MechanismSpec:
+    """A built-in description by name (or alias), or a description file.
+
+    Parameters
+    ----------
+    name_or_path : str or path
+        ``'prs3'`` (aliases ``'sprint-z3'``, ``'3-prs'``), ``'rps3'``, ``'tricept'``,
+        or the path of a ``.toml`` description file.
+
+    Returns
+    -------
+    MechanismSpec
+
+    Raises
+    ------
+    DescriptionError
+        An unknown name, or a file that cannot be read or is not a valid description.
+    """
     key = str(name_or_path)
     key = ALIASES.get(key.lower(), key)
     if key in BUILTIN:
-        text = resources.files(__name__).joinpath(f"{key}.toml").read_text(encoding="utf-8")
-        import tomllib
-
-        return parse_description(tomllib.loads(text), f"{key}.toml", text)
+        return _builtin(key)
     path = Path(name_or_path)
     if path.suffix == ".toml" or path.exists():
         return load_description(path)
@@ -35,3 +50,12 @@ def load(name_or_path) -> MechanismSpec:
         f"unknown mechanism {name_or_path!r}: use one of {', '.join(BUILTIN)} (aliases "
         f"{', '.join(sorted(ALIASES))}) or a description file (.toml)"
     )
+
+
+@cache
+def _builtin(key: str) -> MechanismSpec:
+    """A packaged description, parsed once per process (a MechanismSpec is immutable)."""
+    import tomllib
+
+    text = resources.files(__name__).joinpath(f"{key}.toml").read_text(encoding="utf-8")
+    return parse_description(tomllib.loads(text), f"{key}.toml", text)
