@@ -19,6 +19,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from . import _evaluators as ev
+from . import forward_c
 from ._backend import NUMPY
 from .accuracy import ACCURACY_ATOL, ACCURACY_RTOL
 from .errors import SingularConfigurationError
@@ -34,7 +35,8 @@ __all__ = ["forward_kinematics", "canonical_chart", "forward_motion"]
 
 
 def forward_kinematics(mech: Mechanism, q: ArrayLike, *, g0: ArrayLike | None = None, geometry: Any = None,
-                       tol: float = 1e-12, max_iterations: int = 40, errors: str = "raise") -> Any:
+                       tol: float = 1e-12, max_iterations: int = 40, errors: str = "raise",
+                       backend: str = "numpy") -> Any:
     """Newton's method for :meth:`parakin.mechanism.Mechanism.forward_kinematics`.
 
     Parameters
@@ -43,13 +45,16 @@ def forward_kinematics(mech: Mechanism, q: ArrayLike, *, g0: ArrayLike | None = 
         The mechanism.
     q, g0, geometry, tol, max_iterations, errors
         As :meth:`parakin.mechanism.Mechanism.forward_kinematics` (documented there).
+    backend : {'numpy', 'casadi', 'c'}
+        'c': the generated Newton kernel (:mod:`parakin.forward_c`, the same steps in C);
+        otherwise the NumPy iteration below (the reference).
 
     Returns
     -------
     g : ndarray, shape (..., n_g), or Masked
         The pose in the canonical chart.
     """
-    check_options("forward_kinematics", "numpy", errors, 0.0)
+    check_options("forward_kinematics", backend, errors, 0.0)
     if not (isinstance(tol, (int, float)) and tol > 0) or not (isinstance(max_iterations, int) and max_iterations > 0):
         raise ValueError("forward_kinematics: tol must be positive and max_iterations a positive integer")
     ng = len(mech.coordinates)
@@ -60,6 +65,9 @@ def forward_kinematics(mech: Mechanism, q: ArrayLike, *, g0: ArrayLike | None = 
     n = math.prod(batch)
     geo = mech._geometry("forward_kinematics", geometry)
     target, g = flat["q"], flat["g"].copy()
+    if backend == "c":
+        g, err, status = forward_c.forward_kinematics(mech.key, target, g, geo, tol, max_iterations)
+        return _finish(g, err, status == 0, batch, flat, tol, max_iterations, errors, ng)
 
     def residual(gg, rows):
         out = ev.evaluate("inverse_kinematics", {"g": gg}, geo, len(gg), "numpy", mech.key)
@@ -98,6 +106,11 @@ def forward_kinematics(mech: Mechanism, q: ArrayLike, *, g0: ArrayLike | None = 
         active[idx] = ok & (err[idx] > tol)  # stalled samples (no decrease) stop here
     valid = err <= tol
     g[valid] = canonical_chart(mech, g[valid], geo)
+    return _finish(g, err, valid, batch, flat, tol, max_iterations, errors, ng)
+
+
+def _finish(g, err, valid, batch, flat, tol, max_iterations, errors, ng):
+    """The result of either backend: the error for the first sample that did not converge, or the mask."""
     if not valid.all() and errors == "raise":
         k = int(np.flatnonzero(~valid)[0])
         raise ValueError(
@@ -183,7 +196,8 @@ def forward_motion(mech: Mechanism, q: ArrayLike, q_a_dot: ArrayLike, q_a_ddot: 
     g0 = [home.get(c, 0.0) for c in mech.coordinates] if g0 is None else g0
     batch, flat = flat_batch("forward_motion", {"q": (q, mech.f), "q_a_dot": (q_a_dot, mech.f),
                                                    "q_a_ddot": (q_a_ddot, mech.f), "g0": (g0, ng)})
-    fk = mech.forward_kinematics(flat["q"], g0=flat["g0"], geometry=geometry, tol=tol, errors=errors)
+    fk = mech.forward_kinematics(flat["q"], g0=flat["g0"], geometry=geometry, tol=tol, errors=errors,
+                                 backend="c" if backend == "c" else "numpy")
     kw = dict(geometry=geometry, backend=backend, errors=errors, singularity_tol=singularity_tol)
     if errors == "raise":
         twist = mech.forward_velocity(fk, flat["q_a_dot"], **kw)

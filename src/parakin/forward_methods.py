@@ -85,7 +85,8 @@ class ForwardMethods:
     @numpydoc(array_returns("g", "(..., n_g)", "The pose in the description's canonical chart [m or rad]."),
               raises=("ValueError\n    Also where a sample does not converge (no pose reaches q near g0).",))
     def forward_kinematics(self, q: ArrayLike, *, g0: ArrayLike | None = None, geometry: Any = None,
-                           tol: float = 1e-12, max_iterations: int = 40, errors: str = "raise") -> Result:
+                           tol: float = 1e-12, max_iterations: int = 40, errors: str = "raise",
+                           backend: str = "numpy") -> Result:
         """Forward position kinematics: the pose g with ``inverse_kinematics(g) = q``.
 
         Newton's method on ``q(g) - q = 0`` with ``dq/dg = J_a [J_v; J_w]``
@@ -96,9 +97,11 @@ class ForwardMethods:
         connected to ``g0``.  Several g may describe one pose (3-PRS, 3-RPS:
         (psi, theta) and (psi + pi, -theta)); the result is in the description's
         canonical chart (``pose.canonical``: theta >= 0, psi in (-pi, pi]),
-        each change checked to leave the pose as it was."""
+        each change checked to leave the pose as it was.  ``backend='c'``: the
+        same iteration as a generated C kernel (``<name>_forward.c``; 'numpy'
+        and 'casadi' run the NumPy reference)."""
         return _fk.forward_kinematics(self, q, g0=g0, geometry=geometry, tol=tol, max_iterations=max_iterations,
-                                      errors=errors)
+                                      errors=errors, backend=backend)
 
     @numpydoc("motion : ForwardMotion\n    ``g`` (..., n_g); ``twist``, ``accelerator`` and the ordinary "
               "``acceleration``\n    (..., 6) of the platform at O'.  With ``errors='mask'``: "
