@@ -165,6 +165,9 @@ def c_function(ev: Evaluator, prefix: str) -> str:
     lines.append("{")
     # only the entries the kernel reads: an unused local fails -Wall -Werror (parakin export-c)
     used = set().union(*(e.free_symbols for _, e in ev.assignments), *(e.free_symbols for e in ev.results))
+    for p in ev.inputs:  # an input the kernel does not read at all (tricept's pose: no geometry)
+        if not used.intersection(p.entries):
+            lines.append(f"    (void){p.name};")
     geometry = [p for p in ev.inputs if p.name in SHARED]
     for p in geometry:
         for k, s in enumerate(p.entries):
