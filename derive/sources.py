@@ -29,6 +29,7 @@ SOURCES = (
     "parakin/derive/joint_limits.py",
     "parakin/derive/literals.py",
     "parakin/derive/mechanism.py",
+    "parakin/derive/newton_c.py",
     "parakin/derive/paper_check.py",
     "parakin/derive/printing.py",
     "parakin/derive/program.py",

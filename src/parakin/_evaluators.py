@@ -409,6 +409,11 @@ def _kernel_source(mechanism: str, name: str) -> tuple[bytes, str]:
     of them takes seconds instead of a minute); derive/ writes each kernel as its
     comment block, ``void <prefix><name>(...)`` and a body closed by ``}`` alone on a line."""
     data = _verified_bytes(mechanism, f"{_name(mechanism)}_kernels.c")
+    if name == FORWARD:  # Newton forward kinematics calls several kernels: the whole file, then it
+        forward = f"{_name(mechanism)}_forward.c"
+        if f"{_name(mechanism)}/{forward}" not in manifest(mechanism)["files"]:
+            raise GeneratedArtifactError(f"no generated {forward} for {mechanism!r}; run `make regenerate`")
+        return data + b"\n" + _verified_bytes(mechanism, forward), hashlib.sha256(data).hexdigest()
     text = data.decode("utf-8")
     prefix = f"parakin_{_name(mechanism)}_"
     sig = signature(name, mechanism)  # GeneratedArtifactError for an unknown evaluator
@@ -425,6 +430,7 @@ def _kernel_source(mechanism: str, name: str) -> tuple[bytes, str]:
     return source.encode("utf-8"), hashlib.sha256(data).hexdigest()
 
 
+FORWARD = "forward"  # the library of <name>_forward.c (with all kernels) in _c_library
 ANNOUNCE = True  # the note on stderr before a compilation (parakin compile reports by itself)
 
 
