@@ -6,7 +6,7 @@ STAMP  := $(VENV)/.installed-stamp
 OUT    ?= results
 
 .DEFAULT_GOAL := help
-.PHONY: help venv run test regenerate check-generated bench lint clean
+.PHONY: help venv run test regenerate check-generated bench docs lint clean
 
 help:  ## list the targets
 	@grep -E '^[a-z-]+:.*## ' $(MAKEFILE_LIST) | sed -E 's/:.*## /\t/' | expand -t 18
@@ -34,8 +34,11 @@ check-generated: $(STAMP)  ## fail if generated/ is stale: regenerate (two hash 
 bench: $(STAMP)  ## throughput, op counts, memory, regeneration time (prints, never asserts)
 	$(PY) benchmarks/run.py
 
+docs: $(STAMP)  ## the documentation site (Sphinx) into docs/_build/html, warnings as errors
+	$(PY) -m sphinx -W --keep-going -b html docs docs/_build/html
+
 lint: $(STAMP)  ## ruff
 	$(VENV)/bin/ruff check src derive tests benchmarks
 
 clean:  ## remove the venv, caches and results
-	rm -rf $(VENV) $(OUT) .pytest_cache .ruff_cache build *.egg-info src/*.egg-info
+	rm -rf $(VENV) $(OUT) docs/_build docs/api/generated .pytest_cache .ruff_cache build *.egg-info src/*.egg-info

@@ -15,7 +15,7 @@ from .errors import (
     UnreachablePoseError,
 )
 
-__version__ = "0.1.0"
+__version__ = "0.2.0"  # follows CHANGELOG.md; pyproject.toml reads it
 
 __all__ = [
     "CompilerUnavailableError",

@@ -170,9 +170,9 @@ def build_parser() -> argparse.ArgumentParser:
     geo = s.add_argument_group("geometry (default: the description's, Sprint Z3: a = 250, b = 312.5, l3 = 540 mm)")
     geo.add_argument("--param", type=_param, action="append", default=[], metavar="NAME=VALUE",
                      help="a geometry parameter of the mechanism (repeatable)")
-    geo.add_argument("--a", type=pos, help="platform radius |O'A_i| (= --param a=...)")
-    geo.add_argument("--b", type=pos, help="base radius |OB_i| (= --param b=...)")
-    geo.add_argument("--l3", type=pos, help="rod length |P_iA_i| (= --param l3=...)")
+    geo.add_argument("--a", type=pos, help="platform radius O'A_i (m) (= --param a=...)")
+    geo.add_argument("--b", type=pos, help="base radius OB_i (m) (= --param b=...)")
+    geo.add_argument("--l3", type=pos, help="rod length P_iA_i (m) (= --param l3=...)")
     mot = s.add_argument_group("motion law (--preset only; default: the paper's values)")
     mot.add_argument("--psi-dot-max", type=pos, metavar="RAD/S",
                      help="cruise precession rate (default 7 pi/15 = 1.466 rad/s, 14 rpm; printed 1.47)")

@@ -59,7 +59,7 @@ def _split(T: np.ndarray) -> tuple:
 
 
 def limb_jacobian(twists: ArrayLike) -> np.ndarray:
-    """Limb Jacobian ``J_i = [$_1 ... $_n]`` (Eqs. 2-3).
+    """Limb Jacobian ``J_i = [$_1, ..., $_n]`` (Eqs. 2-3).
 
     Parameters
     ----------
@@ -131,8 +131,11 @@ def limb_accelerator(twists: ArrayLike, theta_dot: ArrayLike, theta_ddot: ArrayL
 
 
 def scale_of_products(W: np.ndarray, T: np.ndarray) -> np.ndarray:
-    """|w_j| |$_k| for every pair: the Cauchy-Schwarz bound of the reciprocal
-    product w_j . $_k, the scale for relative tolerances on it."""
+    """Scale for relative tolerances on reciprocal products, for every pair (j, k).
+
+    ``|w_j| |$_k|``, the Cauchy-Schwarz bound of the reciprocal product of
+    wrench w_j and twist $_k.
+    """
     return np.linalg.norm(W, axis=-1)[..., :, None] * np.linalg.norm(T, axis=-1)[..., None, :]
 
 

@@ -1,0 +1,34 @@
+"""The documentation site builds with warnings as errors (what `make docs` runs)."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+
+pytest.importorskip("sphinx")
+pytest.importorskip("numpydoc")
+pytest.importorskip("pydata_sphinx_theme")
+pytest.importorskip("sphinxarg")
+
+
+def test_sphinx_site_builds_without_warnings(tmp_path):
+    out = subprocess.run([sys.executable, "-m", "sphinx", "-W", "--keep-going", "-E", "-q", "-b", "html",
+                          str(ROOT / "docs"), str(tmp_path / "html")], capture_output=True, text=True)
+    assert out.returncode == 0, out.stderr[-4000:]
+    html = tmp_path / "html"
+    # the pages the site promises, with content generated at build time
+    for page in ["index", "getting-started", "tutorial", "paper-map", "conventions", "cli", "performance",
+                 "api/index", "api/generated/parakin.prs3", "api/generated/parakin.mechanism"]:
+        assert (html / f"{page}.html").is_file(), page
+    cli = (html / "cli.html").read_text()
+    assert "--preset" in cli and "simulate" in cli          # the argparse reference was generated
+    api = (html / "api/generated/parakin.mechanism.html").read_text()
+    assert "inverse_acceleration" in api                    # autodoc found the methods
+    paper = (html / "paper-map.html").read_text()
+    for eq in ["41-44", "36-40", "24-26", "10-11"]:         # the map covers the paper's equations
+        assert f"<p>{eq}</p>" in paper, eq
