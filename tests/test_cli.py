@@ -67,6 +67,7 @@ def test_summary_peaks_and_verification(preset_run):
     info = json.loads((out / "summary.json").read_text())
     assert info["samples"] == len(SPRINT_Z3_MOTION.times()) and info["invalid_samples"] == 0
     assert info["phases_s"]["t2"] == pytest.approx(30 / 7)
+    assert "phases [s]:   computed   printed in the paper" in (out / "summary.txt").read_text()
     tr = SPRINT_Z3_MOTION.sample()
     m = prs3.motion(tr.g, tr.g_dot, tr.g_ddot)
     peaks = {p["quantity"]: p for p in info["peaks"]}
@@ -208,4 +209,7 @@ def test_geometry_and_motion_options_reach_the_computation(tmp_path):
     info = json.loads((out / "summary.json").read_text())
     assert info["geometry_SI"] == {"a": 0.24, "b": 0.3, "l3": 0.55}
     assert info["phases_s"] == {"T": law.T, "t1": law.t1, "t2": law.t2, "t3": law.t3}
+    # the paper printed the phases of its own motion law only: no such column for a modified law
+    summary = (out / "summary.txt").read_text()
+    assert "phases [s]:   computed\n" in summary and "printed in the paper" not in summary
     assert tr.g[-1, 0] == pytest.approx(math.pi, abs=1e-12)  # psi(t3) = psi_total

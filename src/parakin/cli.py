@@ -62,8 +62,9 @@ automatic differentiation of the closed-form inverse kinematics and pose
 
 Trajectory: --preset sprint-z3 (the default for mechanisms with coordinates
 psi, theta, z, like the 3-PRS and 3-RPS) is the accelerate-cruise-decelerate
-law of Eqs. 41-44 (with the errata of NOTES.md), adjustable with the motion
-options; or --trajectory FILE.csv with columns t
+law of Eqs. 41-44 (with the paper's errata: see "Conventions and errata" in
+the documentation), adjustable with the motion options; or --trajectory
+FILE.csv with columns t
 and the mechanism's coordinates (3-PRS: psi, theta, z; angles in rad, lengths
 in --length-unit), optionally <name>_dot and <name>_ddot; missing derivatives
 are computed with 5-point finite-difference weights on the file's time grid
@@ -71,8 +72,8 @@ are computed with 5-point finite-difference weights on the file's time grid
 conservative error estimate is printed).
 
 Mechanism: --mechanism prs3 (default), rps3, tricept, or a description file
-(.toml, see src/parakin/mechanisms/); geometry with --param NAME=VALUE (or
---a/--b/--l3), lengths in --length-unit.
+(.toml, see "Description format" in the documentation); geometry with
+--param NAME=VALUE (or --a/--b/--l3), lengths in --length-unit.
 """
 
 
@@ -533,9 +534,12 @@ def simulate(args) -> int:
         lines.append(f"motion law (Eqs. 41-44): psi_dot_max = {law.psi_dot_max:.6g} rad/s, psi_ddot_max = "
                      f"{law.psi_ddot_max:.6g} rad/s^2, psi_total = {math.degrees(law.psi_total):g} deg, "
                      f"theta = {math.degrees(law.theta):g} deg, z = {law.z * k:g} {lu}")
-        lines.append("phases [s]:   computed   printed in the paper")
+        # the paper's printed phases belong to its motion law only: no column for a modified one
+        printed = law == SPRINT_Z3_MOTION
+        lines.append("phases [s]:   computed" + ("   printed in the paper" if printed else ""))
         for name in ("T", "t1", "t2", "t3"):
-            lines.append(f"  {name:3s}       {getattr(law, name):9.6f}   {PRINTED_TIMES[name]:.4f}")
+            lines.append(f"  {name:3s}       {getattr(law, name):9.6f}"
+                         + (f"   {PRINTED_TIMES[name]:.4f}" if printed else ""))
     else:
         lines.append(f"trajectory: {args.trajectory} ({len(traj.t)} samples)")
         if traj.derivative_error is not None:

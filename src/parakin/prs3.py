@@ -1,7 +1,7 @@
 """The 3-PRS (Sprint Z3 head): kinematics, velocity and acceleration (paper Section IV).
 
 :class:`Prs3` is the generic :class:`parakin.mechanism.Mechanism` of the
-built-in description ``prs3`` (``src/parakin/mechanisms/prs3.toml``), with
+built-in description ``prs3`` (``parakin/mechanisms/prs3.toml`` in the package), with
 its parameters as a :class:`Geometry` (default :data:`SPRINT_Z3`) and its
 references -- the way a named robot of Robotics Toolbox (``Puma560``) is a
 subclass of its generic class carrying its parameters.  The module-level

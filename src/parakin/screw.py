@@ -11,7 +11,7 @@ Every function accepts
 The formulas themselves are in :mod:`parakin.screw_formulas`, written once for
 all three.
 
-Conventions (``../shared/paper/NOTES.md``): a twist is ``(v; w)``, the linear
+Conventions (documentation: Conventions and errata): a twist is ``(v; w)``, the linear
 velocity of the reference point then the angular velocity, both on base-frame
 axes (Eq. 3); a wrench is ``(f; m)``, the force then the moment about the
 reference point.  Joint twists are referred to the current position of the
@@ -173,7 +173,7 @@ def line_force_wrench(direction: ArrayLike, point: ArrayLike) -> Any:
 def lie_bracket(twist1: ArrayLike, twist2: ArrayLike) -> Any:
     """Lie bracket of two twists, ``[$1, $2] = (w1 x v2 - w2 x v1; w1 x w2)``.
 
-    The ordering is the one of the paper (Eqs. 10-11) and of ``NOTES.md``; with
+    The ordering is the one of the paper (Eqs. 10-11) and of the documentation's Conventions and errata; with
     joints numbered from the base, the accelerator of a serial chain is
     ``sum_j $_j th_ddot_j + sum_{j<k} th_dot_j th_dot_k [$_j, $_k]``.
 

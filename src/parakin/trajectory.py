@@ -1,8 +1,8 @@
 """Trajectories in the generalized coordinates g = (psi, theta, z).
 
 * :class:`MotionLaw`: the accelerate-cruise-decelerate profile of the paper's
-  Eqs. 41-44 with the errata of ``NOTES.md`` (the deceleration branch is
-  ``-psi_ddot_max sin(2 pi (t - t2) / T)``; ``t2 = psi_total / psi_dot_max``),
+  Eqs. 41-44 with the errata listed in the documentation's "Conventions and
+  errata" (the deceleration branch is ``-psi_ddot_max sin(2 pi (t - t2) / T)``; ``t2 = psi_total / psi_dot_max``),
   with constant theta and z.
 * :func:`read_trajectory_csv`: a user trajectory from a CSV file of
   ``t, psi, theta, z`` and optionally their derivatives; missing derivatives
