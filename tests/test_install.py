@@ -42,8 +42,13 @@ print("ok")
 
 def test_wheel_installs_and_works(tmp_path):
     wheels = tmp_path / "wheels"
-    subprocess.run([sys.executable, "-m", "pip", "wheel", "--quiet", "--no-deps", "-w", str(wheels), str(ROOT)],
-                   check=True, capture_output=True)
+    build = subprocess.run([sys.executable, "-m", "pip", "wheel", "-v", "--no-deps", "-w", str(wheels), str(ROOT)],
+                           check=True, capture_output=True, text=True)
+    # a quiet build: no deprecated license table, no undeclared data folders (setuptools' warnings)
+    log = build.stdout + build.stderr
+    for warning in ("BuildBackendWarning", "SetuptoolsDeprecationWarning", "Package would be ignored",
+                    "Installing '"):
+        assert warning not in log, warning
     target = tmp_path / "site"
     wheel = glob.glob(str(wheels / "parakin-*.whl"))[0]
     subprocess.run([sys.executable, "-m", "pip", "install", "--quiet", "--no-deps", "--target", str(target), wheel],

@@ -72,9 +72,25 @@ def fig4(t: np.ndarray, motion: Any, out_dir: str | os.PathLike, phases: tuple[f
          [(motion.twist[:, 3:], [r"$\omega_x$", r"$\omega_y$", r"$\omega_z$"], "angular velocity [rad/s]"),
           (motion.acceleration[:, 3:], [r"$\dot\omega_x$", r"$\dot\omega_y$", r"$\dot\omega_z$"], "angular acceleration [rad/s$^2$]")]),
     ]
+    # at most ~2 samples per pixel column (1020 px wide): the curves are smooth at this
+    # resolution; the samples next to each phase end are kept so the kinks stay sharp
+    n = t.shape[0]
+    stride = max(1, n // 2000)
+    keep = np.zeros(n, dtype=bool)
+    keep[::stride] = True
+    keep[-1] = True
+    for tp in (phases or ()):
+        i = int(np.searchsorted(t, tp))
+        keep[max(i - 1, 0):i + 2] = True
+    t = t[keep]
+    panels = [(fname, heading, [(data[keep], labels, ylabel) for data, labels, ylabel in rows])
+              for fname, heading, rows in panels]
     written = []
     for fname, heading, rows in panels:
-        fig, axes = plt.subplots(2, 1, figsize=(8.5, 6.0), sharex=True, constrained_layout=True)
+        # a fixed layout (room on the right for the legends): constrained layout re-draws
+        # the figure to measure it and took most of the time of `make run`
+        fig, axes = plt.subplots(2, 1, figsize=(8.5, 6.0), sharex=True)
+        fig.subplots_adjust(left=0.1, right=0.86, top=0.93, bottom=0.09, hspace=0.08)
         for ax, (data, labels, ylabel) in zip(axes, rows, strict=True):
             for j in range(data.shape[1]):
                 ax.plot(t, data[:, j], lw=1.1, label=labels[j])
