@@ -35,7 +35,11 @@ html_title = f"parakin {release}"
 html_theme_options = {
     "navigation_with_keys": False,
     "show_toc_level": 2,
+    "header_links_before_dropdown": 5,
 }
+# the guide pages are single pages: no empty "Section Navigation" column beside them
+html_sidebars = {page: [] for page in ["index", "getting-started", "tutorial", "examples", "description-format",
+                                        "paper-map", "conventions", "cli", "performance", "changelog"]}
 html_static_path = []
 
 
