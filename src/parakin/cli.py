@@ -62,17 +62,18 @@ automatic differentiation of the closed-form inverse kinematics and pose
 
 Trajectory: --preset sprint-z3 (the default for mechanisms with coordinates
 psi, theta, z, like the 3-PRS and 3-RPS) is the accelerate-cruise-decelerate
-law of Eqs. 41-44 (with the errata of NOTES.md), adjustable with the motion
-options; or --trajectory FILE.csv with columns t
+law of Eqs. 41-44 (with the paper's errata: see "Conventions and errata" in
+the documentation), adjustable with the motion options; or --trajectory
+FILE.csv with columns t
 and the mechanism's coordinates (3-PRS: psi, theta, z; angles in rad, lengths
 in --length-unit), optionally <name>_dot and <name>_ddot; missing derivatives
 are computed with 5-point finite-difference weights on the file's time grid
 (error O(h^4) for rates, O(h^3) for accelerations for smooth data; a
 conservative error estimate is printed).
 
-Mechanism: --mechanism prs3 (default), rps3, tricept, delta, or a description file
-(.toml, see src/parakin/mechanisms/); geometry with --param NAME=VALUE (or
---a/--b/--l3), lengths in --length-unit.
+Mechanism: --mechanism prs3 (default), rps3, tricept, delta, exechon, or a
+description file (.toml, see "Description format" in the documentation);
+geometry with --param NAME=VALUE (or --a/--b/--l3), lengths in --length-unit.
 
 DYNAMICS (mechanisms whose description declares bodies, like the 3 built-ins;
 skipped with --no-dynamics): the CSV adds the actuator forces f1..fn [N, or
@@ -183,9 +184,9 @@ def build_parser() -> argparse.ArgumentParser:
     geo = s.add_argument_group("geometry (default: the description's, Sprint Z3: a = 250, b = 312.5, l3 = 540 mm)")
     geo.add_argument("--param", type=_param, action="append", default=[], metavar="NAME=VALUE",
                      help="a geometry parameter of the mechanism (repeatable)")
-    geo.add_argument("--a", type=pos, help="platform radius |O'A_i| (= --param a=...)")
-    geo.add_argument("--b", type=pos, help="base radius |OB_i| (= --param b=...)")
-    geo.add_argument("--l3", type=pos, help="rod length |P_iA_i| (= --param l3=...)")
+    geo.add_argument("--a", type=pos, help="platform radius O'A_i (m) (= --param a=...)")
+    geo.add_argument("--b", type=pos, help="base radius OB_i (m) (= --param b=...)")
+    geo.add_argument("--l3", type=pos, help="rod length P_iA_i (m) (= --param l3=...)")
     mot = s.add_argument_group("motion law (--preset only; default: the paper's values)")
     mot.add_argument("--psi-dot-max", type=pos, metavar="RAD/S",
                      help="cruise precession rate (default 7 pi/15 = 1.466 rad/s, 14 rpm; printed 1.47)")
@@ -745,9 +746,12 @@ def simulate(args) -> int:
         lines.append(f"motion law (Eqs. 41-44): psi_dot_max = {law.psi_dot_max:.6g} rad/s, psi_ddot_max = "
                      f"{law.psi_ddot_max:.6g} rad/s^2, psi_total = {math.degrees(law.psi_total):g} deg, "
                      f"theta = {math.degrees(law.theta):g} deg, z = {law.z * k:g} {lu}")
-        lines.append("phases [s]:   computed   printed in the paper")
+        # the paper's printed phases belong to its motion law only: no column for a modified one
+        printed = law == SPRINT_Z3_MOTION
+        lines.append("phases [s]:   computed" + ("   printed in the paper" if printed else ""))
         for name in ("T", "t1", "t2", "t3"):
-            lines.append(f"  {name:3s}       {getattr(law, name):9.6f}   {PRINTED_TIMES[name]:.4f}")
+            lines.append(f"  {name:3s}       {getattr(law, name):9.6f}"
+                         + (f"   {PRINTED_TIMES[name]:.4f}" if printed else ""))
     else:
         lines.append(f"trajectory: {args.trajectory} ({len(traj.t)} samples)")
         if traj.derivative_error is not None:
