@@ -301,6 +301,8 @@ def test_runtime_messages_are_not_inputs_of_generated():
     assert "must have shape" not in backend_src and "NaN" not in backend_src
     # one shape check: no other module of the runtime words it
     for path in (ROOT / "src/parakin").glob("*.py"):
-        if path.name not in ("inputs.py", "retime.py"):  # retime checks (m, n_g) sample tables of its own
+        # retime checks (m, n_g) sample tables of its own; a bound evaluator checks the one fixed
+        # shape it was bound to, on the control loop's hot path (the general check costs microseconds)
+        if path.name not in ("inputs.py", "retime.py", "bound.py"):
             assert "must have shape" not in path.read_text(), path.name
     assert math.isfinite(prs3.inverse_kinematics([0.3, 0.7, 0.645])[0])

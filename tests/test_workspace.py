@@ -544,9 +544,12 @@ def test_simulate_reports_the_largest_condition_number(tmp_path, capsys):
     from parakin.cli import COND_WARN, main
     from parakin.trajectory import SPRINT_Z3_MOTION, MotionLaw
 
-    for theta, warn in ((40, False), (89, True)):
+    # theta = 65 deg passes the constraint singularity near (psi, theta) = (0.759, 1.135), partly
+    # beyond the Sprint Z3's example joint limits (the S joint's cone): --allow-invalid writes the
+    # run anyway, and the condition number does not depend on the limits
+    for theta, warn in ((40, False), (65, True)):
         out = tmp_path / f"t{theta}"
-        assert main(["simulate", "--theta", str(theta), "--out", str(out), "--no-plots"]) == 0
+        assert main(["simulate", "--theta", str(theta), "--out", str(out), "--no-plots", "--allow-invalid"]) == 0
         capsys.readouterr()
         info = json.loads((out / "summary.json").read_text())["max_condition"]
         law = MotionLaw(**{**{k: getattr(SPRINT_Z3_MOTION, k) for k in ("psi_dot_max", "psi_ddot_max", "psi_total",
@@ -656,7 +659,7 @@ def test_force_capability_edge_cases():
     assert weak["force_acceleration_translation"][0] == 0.0  # an actuator cannot even hold the load
     with pytest.raises(ValueError, match="need force_limits"):
         ws.workspace_map("prs3", g, quantities=("force_acceleration_rotation",))
-    with pytest.raises(ValueError, match=r"wrench must have shape \(6,\)"):
+    with pytest.raises(ValueError, match=r"wrench needs the shape \(6,\)"):
         ws.workspace_map("prs3", g, quantities=("force_hold",), wrench=[1.0, 2.0])
 
 

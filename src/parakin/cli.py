@@ -734,6 +734,8 @@ def simulate(args) -> int:
     if crossed.any():  # --allow-invalid: samples beyond a joint limit are masked like unreachable ones
         m = type(m)(*(np.where(crossed.reshape((-1,) + (1,) * (np.ndim(a) - 1)), np.nan, a) for a in m))
         valid = valid & ~crossed
+        if not valid.any():
+            raise UsageError(f"every sample is beyond a joint limit ({limit_note}); nothing written")
     peaks = _peaks(traj.t, m, k, lu, actuator_units)
     dyn = _simulate_dynamics(mech, traj, m, geometry, args, scale)
     geo_t = geometry.as_tuple()

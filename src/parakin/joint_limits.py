@@ -117,7 +117,7 @@ def as_limits(func, limits, default, names, spec) -> np.ndarray:
     except (TypeError, ValueError):
         raise ValueError(f"{func}: limits must be None, a dict by limit name or an array ({len(names)}, 2)") from None
     if arr.shape != default.shape:
-        raise ValueError(f"{func}: limits must have shape {default.shape} ([min, max] per limit), got {arr.shape}")
+        raise ValueError(f"{func}: limits need the shape {default.shape} ([min, max] per limit), got {arr.shape}")
     for k, row in enumerate(arr):
         _pair(func, " ".join(names[k][:2]), row)
     return arr

@@ -175,6 +175,10 @@ class Mechanism(InverseMethods, ForwardMethods, DynamicsMethods):
         limits : None, dict or array_like (n_limits, 2), optional
             [min, max] per limit (m or rad); None: the description's (:attr:`limits`); a dict
             overrides the named ones.
+        geometry : None, mapping or Parameters, optional
+            The description's parameters (defaults for the missing ones).
+        backend : {'numpy', 'casadi', 'c'}
+            Which generated evaluators compute the margins.
         errors : {'raise', 'mask'}
             ``'mask'``: samples beyond a limit (or unreachable) have ``valid`` False.
 

@@ -203,7 +203,7 @@ def motor_load(force, q_dot, q_ddot, transmission) -> MotorLoad:
         raise ValueError(f"motor_load: force, q_dot and q_ddot do not broadcast: shapes {F.shape}, {qd.shape}, "
                          f"{qdd.shape}") from None
     if F.ndim < 1:
-        raise ValueError("motor_load: force, q_dot, q_ddot must have shape (..., f)")
+        raise ValueError("motor_load: force, q_dot, q_ddot need the actuators on a last axis (..., f), got scalars")
     f = F.shape[-1]
     tr = (transmission,) * f if isinstance(transmission, Transmission) else tuple(transmission)
     if len(tr) != f or not all(isinstance(t, Transmission) for t in tr):

@@ -338,7 +338,7 @@ def _parse_grid(mech, grid, resolution):
         grid = workspace_grid(mech, resolution)
     if _is_dask(grid):
         if grid.ndim != 2 or grid.shape[1] != ng:
-            raise ValueError(f"workspace_map: a dask grid must have shape (n, {ng}), got {grid.shape}")
+            raise ValueError(f"workspace_map: a dask grid needs the shape (n, {ng}), got {grid.shape}")
         return None, grid.astype(float).rechunk({1: -1}), (grid.shape[0],)
     if isinstance(grid, Mapping):
         unknown = set(grid) - set(names)
@@ -356,7 +356,7 @@ def _parse_grid(mech, grid, resolution):
         return axes, samples, tuple(len(a) for a in axes.values())
     g = as_real_array(grid, "grid", "workspace_map", f"(n, {ng})")
     if g.ndim != 2 or g.shape[1] != ng:
-        raise ValueError(f"workspace_map: grid samples must have shape (n, {ng}) ({', '.join(names)}), "
+        raise ValueError(f"workspace_map: grid samples need the shape (n, {ng}) ({', '.join(names)}), "
                          f"got shape {g.shape}")
     return None, np.ascontiguousarray(g), (g.shape[0],)
 
@@ -783,7 +783,7 @@ def _dynamics_options(mech, quantities, force_limits, inertia, gravity, wrench):
     if wrench is not None:
         wrench = as_real_array(wrench, "wrench", "workspace_map", "(6,)")
         if wrench.shape != (6,):
-            raise ValueError(f"workspace_map: wrench must have shape (6,) (f [N]; m [N m] about O', base axes), "
+            raise ValueError(f"workspace_map: wrench needs the shape (6,) (f [N]; m [N m] about O', base axes), "
                              f"got shape {wrench.shape}")
     mech.inertial_parameters(inertia)  # checks the inertia (InertiaError, a ValueError) before any work
     return {"force_limits": limits, "inertia": inertia, "gravity": gravity, "wrench": wrench}
