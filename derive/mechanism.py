@@ -292,7 +292,7 @@ def solve_constraints(spec: MechanismSpec, symbols: dict, watchdog=None) -> Cons
         raise DescriptionError(f"{spec.name}: the constraints are not solvable for {linear} (linear part)")
     remaining = [sp.factor(sp.trigsimp(eqs[k].subs(lin_sol))) for k in range(len(eqs)) if k not in used]
     branches, residual = [], None
-    give = f"give {{rest}} in closed form in [pose.solution]"
+    give = "give {rest} in closed form in [pose.solution]"
     if rest:
         u = rest[0]
         give = give.format(rest=u)

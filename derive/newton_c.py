@@ -225,9 +225,9 @@ def forward_source(spec, evaluators, header: str, prefix: str) -> str:
 
     # residual of one sample
     res_lines, res_out = _call(prefix, ik, {"g": "g", "geometry": "geometry"}, "ik")
-    P.append(f"/* r = q(g) - target (f), +inf for every entry if a limb is out of reach */")
-    P.append(f"static inline void pk_residual(const double *g, const double *geometry, const double *target, "
-             f"double *r)\n{{")
+    P.append("/* r = q(g) - target (f), +inf for every entry if a limb is out of reach */")
+    P.append("static inline void pk_residual(const double *g, const double *geometry, const double *target, "
+             "double *r)\n{")
     P += ["    " + ln for ln in res_lines]
     P.append(f"    for (int i = 0; i < {f}; ++i) r[i] = {res_out['q']}[i] - target[i];")
     if has_reach:
