@@ -83,8 +83,8 @@ link, positive along q] and powers p1..pn = f q_dot [W]; with a transmission
 efficiency 0.9, rotor 1.2e-3 kg m^2; or the --inertia file's [transmission])
 also the motor torques tau_m1.. [N m] and speeds n_m1.. [rpm] (model in
 parakin.motor: rotor inertia torque + k f / eta when motoring, eta k f when
-generating).  The summary gives per actuator peak |f|, RMS f over the
-cycle, peak |p|, peak and RMS motor torque, peak speed; two more figures
+generating).  The summary gives per actuator peak absolute force, RMS force over the
+cycle, peak absolute power, peak and RMS motor torque, peak speed; two more figures
 (dynamics_forces_powers.png, motor_torque_speed.png).  The inertial values
 of the built-in descriptions are ILLUSTRATIVE (no published values exist).
 """
