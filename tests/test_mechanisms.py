@@ -382,7 +382,7 @@ def test_cli_takes_a_mechanism_by_name_and_a_trajectory(tmp_path, name, param):
     proc = subprocess.run([exe, "forward", "--mechanism", "rps3", "--q", "0.4,0.45,0.5"], capture_output=True, text=True)
     assert proc.returncode == 0 and "theta =" in proc.stdout, proc.stderr
     proc = subprocess.run([exe, "compile", "--mechanism", name], capture_output=True, text=True)
-    assert proc.returncode == 0 and f"{name}_kernels" in proc.stdout, proc.stderr
+    assert proc.returncode == 0 and f"C kernels of {name} ready" in proc.stdout, proc.stderr
 
 
 BAD = [

@@ -996,7 +996,8 @@ def compile_kernels(args) -> int:
     ev.ANNOUNCE = False  # this command reports by itself
     # every evaluator, one at a time (in this thread, so that SIGINT/SIGTERM stop the running compiler)
     folders = sorted({str(ev.compile_c(key, threads=1).parent) for key in keys})
-    print(f"C kernels ready in {time.perf_counter() - t0:.1f} s: {', '.join(folders)}")
+    names = ", ".join(Path(k).name for k in keys)
+    print(f"C kernels of {names} ready in {time.perf_counter() - t0:.1f} s: {', '.join(folders)}")
     return 0
 
 
