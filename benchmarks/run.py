@@ -18,6 +18,8 @@ off the printed figures, not tested.
   computation through Pinocchio (benchmarks/pinocchio_prs3.py: RNEA, the loop
   closures' Jacobians and the solve for actuator and constraint forces), with
   the ratios; op counts of inverse_dynamics against inverse_acceleration's.
+* Per-call latency of the ordinary API and of bound evaluators at N = 1, 10, 100,
+  first-compile time and Pinocchio's per-call anchor: ``benchmarks/latency.py``.
 * Operation counts after CSE of the generated evaluators and of the baseline
   (CasADi instructions, excluding inputs, outputs and constants, after
   ``casadi.cse``), peak memory of the 1e7 runs, wall time of ``make regenerate``.
@@ -358,6 +360,9 @@ def main():
         subprocess.run([sys.executable, "-m", "parakin.derive", "--out", out, "--quiet"], check=True)
     print(f"make regenerate (python -m parakin.derive): {time.perf_counter() - t:.1f} s wall\n")
     subprocess.run([sys.executable, str(ROOT / "benchmarks" / "workspace_map.py")] + (["--quick"] if args.quick else []),
+                   check=True)
+    print()
+    subprocess.run([sys.executable, str(ROOT / "benchmarks" / "latency.py")] + (["--quick"] if args.quick else []),
                    check=True)
 
 

@@ -33,7 +33,7 @@ from .program import Evaluator, Port
 # inputs shared by every sample of a batch (one vector per call): hoisted out
 # of the C sample loop, plain floats in NumPy; the runtime (_evaluators.py)
 # passes them unbatched
-SHARED = ("geometry", "inertia", "gravity")
+SHARED = ("geometry", "inertia", "gravity", "limits")
 
 
 def _size(shape):
@@ -163,17 +163,24 @@ def c_function(ev: Evaluator, prefix: str) -> str:
     lines = [c_comment_block(ev)]
     lines.append(f"void {prefix}{ev.name}({', '.join(_c_params(ev))})")
     lines.append("{")
+    # only the entries the kernel reads: an unused local fails -Wall -Werror (parakin export-c)
+    used = set().union(*(e.free_symbols for _, e in ev.assignments), *(e.free_symbols for e in ev.results))
+    for p in ev.inputs:  # an input the kernel does not read at all (tricept's pose: no geometry)
+        if not used.intersection(p.entries):
+            lines.append(f"    (void){p.name};")
     geometry = [p for p in ev.inputs if p.name in SHARED]
     for p in geometry:
         for k, s in enumerate(p.entries):
-            lines.append(f"    const double {s.name} = {p.name}[{k}];")
+            if s in used:
+                lines.append(f"    const double {s.name} = {p.name}[{k}];")
     lines.append("    for (long i = 0; i < n; ++i) {")
     for p in ev.inputs:
         if p.name in SHARED:
             continue
         size = _size(p.shape)
         for k, s in enumerate(p.entries):
-            lines.append(f"        const double {s.name} = {p.name}[{size} * i + {k}];")
+            if s in used:
+                lines.append(f"        const double {s.name} = {p.name}[{size} * i + {k}];")
     for sym, expr in ev.assignments:
         lines.append(f"        const double {sym.name} = {P.doprint(expr)};")
     k = 0
@@ -275,13 +282,26 @@ class CasadiTranslator:
                 for _ in range(abs(k) - 1):
                     p = p * base
                 return p if k > 0 else 1 / p
+            if exp.is_Rational and exp.q == 2:  # x**(3/2) = x*sqrt(x)
+                p = ca.sqrt(base)
+                for _ in range(abs(int(exp.p)) // 2):
+                    p = p * base
+                return p if exp > 0 else 1 / p
             raise TypeError(f"power {e}")
         if e.func == sp.sin:
             return ca.sin(self(e.args[0]))
         if e.func == sp.cos:
             return ca.cos(self(e.args[0]))
+        if e.func == sp.asin:
+            return ca.asin(self(e.args[0]))
+        if e.func == sp.acos:
+            return ca.acos(self(e.args[0]))
+        if e.func == sp.atan2:
+            return ca.atan2(self(e.args[0]), self(e.args[1]))
         if e.func == sp.Abs:
             return ca.fabs(self(e.args[0]))
+        if e.func == sp.sign:
+            return ca.sign(self(e.args[0]))
         if e.func in (sp.Min, sp.Max):
             op = ca.fmin if e.func == sp.Min else ca.fmax
             args = [self(a) for a in sorted(e.args, key=sp.default_sort_key)]

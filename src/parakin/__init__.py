@@ -11,15 +11,17 @@ manipulator's J and H (:mod:`parakin.parallel`), the screw algebra underneath
 from .errors import (
     CompilerUnavailableError,
     GeneratedArtifactError,
+    JointLimitError,
     SingularConfigurationError,
     UnreachablePoseError,
 )
 
-__version__ = "0.1.0"
+__version__ = "0.2.0"  # follows CHANGELOG.md; pyproject.toml reads it
 
 __all__ = [
     "CompilerUnavailableError",
     "GeneratedArtifactError",
+    "JointLimitError",
     "SingularConfigurationError",
     "UnreachablePoseError",
     "__version__",

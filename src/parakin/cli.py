@@ -62,17 +62,18 @@ automatic differentiation of the closed-form inverse kinematics and pose
 
 Trajectory: --preset sprint-z3 (the default for mechanisms with coordinates
 psi, theta, z, like the 3-PRS and 3-RPS) is the accelerate-cruise-decelerate
-law of Eqs. 41-44 (with the errata of NOTES.md), adjustable with the motion
-options; or --trajectory FILE.csv with columns t
+law of Eqs. 41-44 (with the paper's errata: see "Conventions and errata" in
+the documentation), adjustable with the motion options; or --trajectory
+FILE.csv with columns t
 and the mechanism's coordinates (3-PRS: psi, theta, z; angles in rad, lengths
 in --length-unit), optionally <name>_dot and <name>_ddot; missing derivatives
 are computed with 5-point finite-difference weights on the file's time grid
 (error O(h^4) for rates, O(h^3) for accelerations for smooth data; a
 conservative error estimate is printed).
 
-Mechanism: --mechanism prs3 (default), rps3, tricept, or a description file
-(.toml, see src/parakin/mechanisms/); geometry with --param NAME=VALUE (or
---a/--b/--l3), lengths in --length-unit.
+Mechanism: --mechanism prs3 (default), rps3, tricept, delta, exechon, or a
+description file (.toml, see "Description format" in the documentation);
+geometry with --param NAME=VALUE (or --a/--b/--l3), lengths in --length-unit.
 
 DYNAMICS (mechanisms whose description declares bodies, like the 3 built-ins;
 skipped with --no-dynamics): the CSV adds the actuator forces f1..fn [N, or
@@ -82,8 +83,8 @@ link, positive along q] and powers p1..pn = f q_dot [W]; with a transmission
 efficiency 0.9, rotor 1.2e-3 kg m^2; or the --inertia file's [transmission])
 also the motor torques tau_m1.. [N m] and speeds n_m1.. [rpm] (model in
 parakin.motor: rotor inertia torque + k f / eta when motoring, eta k f when
-generating).  The summary gives per actuator peak |f|, RMS f over the
-cycle, peak |p|, peak and RMS motor torque, peak speed; two more figures
+generating).  The summary gives per actuator peak absolute force, RMS force over the
+cycle, peak absolute power, peak and RMS motor torque, peak speed; two more figures
 (dynamics_forces_powers.png, motor_torque_speed.png).  The inertial values
 of the built-in descriptions are ILLUSTRATIVE (no published values exist).
 """
@@ -183,9 +184,9 @@ def build_parser() -> argparse.ArgumentParser:
     geo = s.add_argument_group("geometry (default: the description's, Sprint Z3: a = 250, b = 312.5, l3 = 540 mm)")
     geo.add_argument("--param", type=_param, action="append", default=[], metavar="NAME=VALUE",
                      help="a geometry parameter of the mechanism (repeatable)")
-    geo.add_argument("--a", type=pos, help="platform radius |O'A_i| (= --param a=...)")
-    geo.add_argument("--b", type=pos, help="base radius |OB_i| (= --param b=...)")
-    geo.add_argument("--l3", type=pos, help="rod length |P_iA_i| (= --param l3=...)")
+    geo.add_argument("--a", type=pos, help="platform radius O'A_i (m) (= --param a=...)")
+    geo.add_argument("--b", type=pos, help="base radius OB_i (m) (= --param b=...)")
+    geo.add_argument("--l3", type=pos, help="rod length P_iA_i (m) (= --param l3=...)")
     mot = s.add_argument_group("motion law (--preset only; default: the paper's values)")
     mot.add_argument("--psi-dot-max", type=pos, metavar="RAD/S",
                      help="cruise precession rate (default 7 pi/15 = 1.466 rad/s, 14 rpm; printed 1.47)")
@@ -234,7 +235,22 @@ def build_parser() -> argparse.ArgumentParser:
     comp.add_argument("--mechanism", metavar="NAME|FILE",
                       help=f"built-in ({', '.join(BUILTIN)}) or a description .toml (default: every built-in)")
     _retime_parser(sub)
+    exp = sub.add_parser("export-c", help="write a standalone C99 library of a mechanism (header, sources, "
+                                          "example, Makefile) for controllers")
+    _mechanism_option(exp)
+    exp.add_argument("dir", type=Path, metavar="DIR", help="output folder (created if missing)")
     return parser
+
+
+def export_c_command(args) -> int:
+    """parakin export-c: the standalone C library of one mechanism."""
+    from .export_c import export_c
+
+    mech = _mechanism(args)
+    files = export_c(mech, args.dir)
+    print(f"wrote {len(files)} files to {args.dir}/ ({', '.join(p.name for p in files)}); "
+          f"build with: make -C {args.dir}")
+    return 0
 
 
 WORKSPACE_HELP = """\
@@ -635,6 +651,44 @@ def _simulate_dynamics(mech, traj, m, geometry, args, scale):
             "rms_torque": rms_tau, "force_unit": fu[0] if len(set(fu)) == 1 else "N or N m"}
 
 
+def _joint_limit_report(mech, traj, valid, geometry, backend, k, lu):
+    """Smallest margin per limit over the run (rows for the summary), a note on the first crossing
+    (None if none) and the samples beyond a limit (among the otherwise valid ones)."""
+    names = list(mech.limits)
+    crossed = np.zeros(len(traj.t), dtype=bool)
+    if not names or not valid.any():
+        return [], None, crossed
+    res = mech.joint_limits(traj.g, geometry=geometry, backend=backend, errors="mask")
+    crossed = ~res.valid & valid
+    slider = {lb.name for lb in mech.spec.limbs if lb.actuated_type == "P"}
+    rows = []
+    for j, (name, (limb, _, kind)) in enumerate(zip(names, _limit_kinds(mech), strict=True)):
+        col = np.where(valid, res.margin[:, j], np.nan)
+        if np.isnan(col).all():
+            continue
+        i = int(np.nanargmin(col))
+        is_len = kind == "stroke" and limb in slider
+        rows.append({"joint": name, "margin": float(col[i]) * (k if is_len else 1.0),
+                     "unit": lu if is_len else "rad", "t": float(traj.t[i])})
+    note = None
+    if crossed.any():
+        first = int(np.flatnonzero(crossed)[0])
+        try:
+            mech.joint_limits(traj.g[first], geometry=geometry, backend=backend)
+            reason = "beyond a joint limit"
+        except ValueError as exc:
+            reason = str(exc).split(": ", 1)[-1]
+        note = (f"{int(crossed.sum())} of {len(crossed)} samples are beyond a joint limit; first at t = "
+                f"{traj.t[first]:.6g} s: {reason}")
+    return rows, note, crossed
+
+
+def _limit_kinds(mech):
+    from .joint_limits import limit_names
+
+    return limit_names(mech.spec)
+
+
 def simulate(args) -> int:
     scale = 1e-3 if args.length_unit == "mm" else 1.0
     k = 1.0 / scale
@@ -642,6 +696,12 @@ def simulate(args) -> int:
     mech = _mechanism(args)
     geometry = _geometry(mech, args, scale)
     traj, law = _trajectory(mech, args, scale)
+    from .declared_workspace import workspace_warnings
+
+    ws_notes = workspace_warnings(mech.spec, traj.g, lu, scale)
+    unit_hint = "".join(f"; {w}" for w in ws_notes if "--length-unit" in w)  # the likely cause of a failure
+    if args.backend == "c":  # a first use compiles (seconds, said on stderr): not part of "evaluated in"
+        ev.compile_c(mech.key, "motion")
     t0 = time.perf_counter()
     try:
         res = mech.motion(traj.g, traj.g_dot, traj.g_ddot, geometry=geometry, backend=args.backend, errors="mask")
@@ -653,7 +713,10 @@ def simulate(args) -> int:
     if not valid.all():
         invalid_note = _describe_invalid(mech, traj, valid, geometry, args.backend)
         if not args.allow_invalid:
-            raise UsageError(invalid_note + " (nothing written; --allow-invalid writes NaN there)")
+            raise UsageError(invalid_note + " (nothing written; --allow-invalid writes NaN there)" + unit_hint)
+    limit_rows, limit_note, crossed = _joint_limit_report(mech, traj, valid, geometry, args.backend, k, lu)
+    if limit_note and not args.allow_invalid:
+        raise UsageError(limit_note + " (nothing written; --allow-invalid masks those samples with NaN)" + unit_hint)
     from .verification import RTOL as VERIFY_RTOL
     from .verification import ad_reference, compare, exceeded
 
@@ -668,6 +731,11 @@ def simulate(args) -> int:
               f"the closed-form inverse kinematics by {d.relative:.3g} relative (tolerance {VERIFY_RTOL:g}); nothing "
               "written (--allow-invalid writes the results anyway)", file=sys.stderr)
         return 1
+    if crossed.any():  # --allow-invalid: samples beyond a joint limit are masked like unreachable ones
+        m = type(m)(*(np.where(crossed.reshape((-1,) + (1,) * (np.ndim(a) - 1)), np.nan, a) for a in m))
+        valid = valid & ~crossed
+        if not valid.any():
+            raise UsageError(f"every sample is beyond a joint limit ({limit_note}); nothing written")
     peaks = _peaks(traj.t, m, k, lu, actuator_units)
     dyn = _simulate_dynamics(mech, traj, m, geometry, args, scale)
     geo_t = geometry.as_tuple()
@@ -680,9 +748,12 @@ def simulate(args) -> int:
         lines.append(f"motion law (Eqs. 41-44): psi_dot_max = {law.psi_dot_max:.6g} rad/s, psi_ddot_max = "
                      f"{law.psi_ddot_max:.6g} rad/s^2, psi_total = {math.degrees(law.psi_total):g} deg, "
                      f"theta = {math.degrees(law.theta):g} deg, z = {law.z * k:g} {lu}")
-        lines.append("phases [s]:   computed   printed in the paper")
+        # the paper's printed phases belong to its motion law only: no column for a modified one
+        printed = law == SPRINT_Z3_MOTION
+        lines.append("phases [s]:   computed" + ("   printed in the paper" if printed else ""))
         for name in ("T", "t1", "t2", "t3"):
-            lines.append(f"  {name:3s}       {getattr(law, name):9.6f}   {PRINTED_TIMES[name]:.4f}")
+            lines.append(f"  {name:3s}       {getattr(law, name):9.6f}"
+                         + (f"   {PRINTED_TIMES[name]:.4f}" if printed else ""))
     else:
         lines.append(f"trajectory: {args.trajectory} ({len(traj.t)} samples)")
         if traj.derivative_error is not None:
@@ -701,6 +772,9 @@ def simulate(args) -> int:
                          "(actuator rates and forces grow with it); see parakin workspace")
     if invalid_note:
         lines.append("WARNING: " + invalid_note)
+    if limit_note:
+        lines.append("WARNING: " + limit_note + "; masked (NaN) because of --allow-invalid")
+    lines += ["WARNING: " + w for w in ws_notes]
     dt = args.dt or 1e-3
     if law is not None and dt > law.t1 / 20:
         lines.append(f"WARNING: dt = {dt:g} s gives fewer than 20 samples per ramp (t1 = {law.t1:.6g} s): "
@@ -711,6 +785,12 @@ def simulate(args) -> int:
         lines.append(f"{p['quantity']:10s} {p['peak']:12.6g}  {p['unit']:8s} {p['t']:9.4f}")
     if dyn is not None:
         lines += dyn["lines"]
+    if limit_rows:
+        lines.append("")
+        lines.append("joint limits: smallest margin over the run (< 0: beyond the limit)")
+        lines.append(f"{'joint':24s} {'margin':>12s}  {'unit':8s} {'at t [s]':>9s}")
+        for r in limit_rows:
+            lines.append(f"{r['joint']:24s} {r['margin']:12.6g}  {r['unit']:8s} {r['t']:9.4f}")
     lines.append("")
     lines.append("verification against automatic differentiation of the closed-form IK and pose")
     lines.append(f"{'quantity':10s} {'max |dev|':>12s}  {'unit':8s} {'relative':>9s}")
@@ -731,6 +811,8 @@ def simulate(args) -> int:
         "samples": len(traj.t), "invalid_samples": int((~valid).sum()),
         "phases_s": {n: getattr(law, n) for n in ("T", "t1", "t2", "t3")} if law else None,
         "peaks": peaks,
+        "joint_limit_margins": limit_rows, "samples_beyond_joint_limits": int(crossed.sum()),
+        "workspace_warnings": ws_notes,
         "max_condition": ({"value": float(c_path[k_c]), "t": float(traj.t[k_c]), "warn_above": COND_WARN}
                           if cond.valid.any() else None),
         "verification": [{"quantity": d.name, "max_abs_SI": d.max_abs, "relative": d.relative} for d in devs],
@@ -911,8 +993,11 @@ def info(args) -> int:
 def compile_kernels(args) -> int:
     t0 = time.perf_counter()
     keys = [_mechanism(args).key] if args.mechanism else list(BUILTIN)
-    paths = [ev.compile_c(key) for key in keys]
-    print(f"C kernels ready in {time.perf_counter() - t0:.1f} s: {', '.join(map(str, paths))}")
+    ev.ANNOUNCE = False  # this command reports by itself
+    # every evaluator, one at a time (in this thread, so that SIGINT/SIGTERM stop the running compiler)
+    folders = sorted({str(ev.compile_c(key, threads=1).parent) for key in keys})
+    names = ", ".join(Path(k).name for k in keys)
+    print(f"C kernels of {names} ready in {time.perf_counter() - t0:.1f} s: {', '.join(folders)}")
     return 0
 
 
@@ -1149,7 +1234,8 @@ def main(argv=None) -> int:
             return 2
         command = f"parakin {args.command}"
         commands = {"simulate": simulate, "forward": forward, "info": info, "compile": compile_kernels,
-                    "workspace": workspace, "retime": retime_command}
+                    "workspace": workspace, "retime": retime_command,
+                    "export-c": export_c_command}
         try:
             return commands[args.command](args)
         except (UsageError, CompilerUnavailableError, GeneratedArtifactError, DescriptionError, OSError) as exc:

@@ -47,7 +47,9 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from . import _evaluators as ev
+from .accuracy import _SCREEN as SCREEN
 from .accuracy import ACCURACY_ATOL, ACCURACY_RTOL, check_accuracy
+from .bound import BoundEvaluator
 from .description_cache import generated_for
 from .docstrings import numpydoc
 from .dynamics_methods import DynamicsMethods
@@ -153,6 +155,59 @@ class Mechanism(InverseMethods, ForwardMethods, DynamicsMethods):
         """The limbs' names, from the base."""
         return tuple(lb.name for lb in self.spec.limbs)
 
+    @property
+    def limits(self) -> dict:
+        """The description's joint limits: ``{"limb 1 stroke": (min, max), "limb 1 S": (0, half angle),
+        ...}`` in m or rad, in the order of the generated ``limits`` input (empty if none declared)."""
+        from . import joint_limits as jl
+
+        return {f"{limb} {joint}": tuple(row) for (limb, joint, _), row in
+                zip(jl.limit_names(self.spec), jl.default_limits(self.spec).tolist(), strict=True)}
+
+    def joint_limits(self, g: ArrayLike, *, limits: Any = None, geometry: Any = None, backend: str = "numpy",
+                     errors: str = "raise") -> Any:
+        """Margins to every declared joint limit (actuator stroke, passive joint ranges).
+
+        Parameters
+        ----------
+        g : array_like, shape (..., n_g)
+            Generalized coordinates.
+        limits : None, dict or array_like (n_limits, 2), optional
+            [min, max] per limit (m or rad); None: the description's (:attr:`limits`); a dict
+            overrides the named ones.
+        geometry : None, mapping or Parameters, optional
+            The description's parameters (defaults for the missing ones).
+        backend : {'numpy', 'casadi', 'c'}
+            Which generated evaluators compute the margins.
+        errors : {'raise', 'mask'}
+            ``'mask'``: samples beyond a limit (or unreachable) have ``valid`` False.
+
+        Returns
+        -------
+        LimitMargins
+            ``value`` and ``margin`` (..., n_limits) [m or rad]: the joint's displacement or angle
+            and its distance to the nearer end of the range (< 0 beyond it); ``valid`` (...,);
+            ``names``.
+
+        Raises
+        ------
+        JointLimitError
+            A sample beyond a limit (names the limb, the joint, the value and the limit).
+        UnreachablePoseError
+            An unreachable sample (before any limit is looked at).
+        """
+        from . import joint_limits as jl
+
+        func = "joint_limits"
+        check_options(func, backend, errors, 0.0)
+        geo = self._geometry(func, geometry)
+        batch, flat = flat_batch(func, {"g": (g, len(self.coordinates))})
+        reach = self.inverse_kinematics(g, geometry=geometry, backend=backend, errors=errors)
+        res = jl.margins(self, func, flat["g"], batch, geo, limits, backend, errors)
+        if errors == "mask":
+            res = res._replace(valid=res.valid & np.asarray(reach.valid).reshape(batch))
+        return res
+
     def geometry(self, **values: float) -> Parameters:
         """Checked parameter values, the description's defaults for the missing ones.
 
@@ -204,7 +259,13 @@ class Mechanism(InverseMethods, ForwardMethods, DynamicsMethods):
                 inputs[k] = np.zeros((n, size))
         if shared is not None:
             inputs.update(shared(dict(zip(self.parameters, geo, strict=True))))
-        out = ev.evaluate(r.entry.evaluator, inputs, geo, n, backend, self.key)
+        if backend == "c":  # the kernel's per-sample status: validity and accuracy only where it is not 0
+            out, bad = ev.evaluate_status(r.entry.evaluator, inputs, geo, n, self.key, singularity_tol, SCREEN,
+                                          self._length(geo), r.accuracy)
+        else:
+            out, bad = ev.evaluate(r.entry.evaluator, inputs, geo, n, backend, self.key), n
+        if not bad:
+            return _all_valid(r, out, batch, errors)
         valid = validity(self, func, out, flat, batch, geo, singularity_tol, r.guards, errors)
         if r.accuracy:  # everything that divides by a transmission or inverts J
             valid = check_accuracy(self, func, r.entry.evaluator, out, flat, batch, geo, backend, valid, errors,
@@ -218,11 +279,42 @@ class Mechanism(InverseMethods, ForwardMethods, DynamicsMethods):
             values.append(arr.reshape(batch + arr.shape[1:]))
         return result(r.entry.combine(*values) if r.entry.combine else values[0], valid.reshape(batch), errors)
 
+    def _length(self, geo: tuple[float, ...]) -> float:
+        """The characteristic length L [m] among the parameter values ``geo``."""
+        return geo[self.parameters.index(self.spec.length)]
+
+    def bind(self, method: str, batch: tuple[int, ...] | int = (), **options: Any) -> BoundEvaluator:
+        """One method bound once for a control loop: see :class:`parakin.bound.BoundEvaluator`.
+
+        Parameters
+        ----------
+        method : str
+            A public method evaluated by one generated evaluator (``'inverse_acceleration'``,
+            ``'inverse_dynamics'``, ``'jacobian'``, ...).
+        batch : tuple of int or int
+            The fixed batch shape of every call (``()``: one pose).
+        **options
+            ``geometry``, ``backend`` (default ``'c'``), ``errors``, ``singularity_tol``, and
+            for the dynamics ``inertia``, ``gravity``.
+
+        Returns
+        -------
+        BoundEvaluator
+        """
+        return BoundEvaluator(self, method, batch, **options)
+
     @numpydoc("manipulator : ParallelManipulator\n    With batch shape (...): its J, H, J_pinv, limb_J_LP, ...")
     def manipulator(self, g: ArrayLike, *, geometry: Any = None) -> ParallelManipulator:
         """The mechanism at poses g in the generic engine (:class:`parakin.parallel.ParallelManipulator`),
         from the description's screws evaluated in NumPy: the independent cross-check of the generated J, H."""
         return _manipulator(self, g, geometry=geometry)
+
+
+def _all_valid(r, out: dict, batch: tuple[int, ...], errors: str) -> Result:
+    """The result when every sample is valid (the kernel's status says so)."""
+    values = [out[o].reshape(batch + out[o].shape[1:]) for o in r.entry.outputs]
+    value = r.entry.combine(*values) if r.entry.combine else values[0]
+    return Masked(value, np.ones(batch, dtype=bool)) if errors == "mask" else value
 
 
 _CACHE: dict[str, Mechanism] = {}

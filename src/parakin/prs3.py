@@ -1,7 +1,7 @@
 """The 3-PRS (Sprint Z3 head): kinematics, velocity and acceleration (paper Section IV).
 
 :class:`Prs3` is the generic :class:`parakin.mechanism.Mechanism` of the
-built-in description ``prs3`` (``src/parakin/mechanisms/prs3.toml``), with
+built-in description ``prs3`` (``parakin/mechanisms/prs3.toml`` in the package), with
 its parameters as a :class:`Geometry` (default :data:`SPRINT_Z3`) and its
 references -- the way a named robot of Robotics Toolbox (``Puma560``) is a
 subclass of its generic class carrying its parameters.  The module-level
@@ -179,3 +179,4 @@ inverse_dynamics = SPRINT_Z3_HEAD.inverse_dynamics
 dynamics_regressor = SPRINT_Z3_HEAD.dynamics_regressor
 inertial_parameters = SPRINT_Z3_HEAD.inertial_parameters
 wrench_at_point = SPRINT_Z3_HEAD.wrench_at_point
+bind = SPRINT_Z3_HEAD.bind
