@@ -33,7 +33,7 @@ import casadi as ca
 
 from parakin.mechanisms import BUILTIN, MechanismSpec, consistency, load
 
-from . import emit, newton_c, paper_check
+from . import condition_c, emit, newton_c, paper_check
 from .literals import c_comment, py_comment
 from .mechanism import DERIVE_BUDGET_S, Derivation, Watchdog, evaluators
 from .program import build
@@ -91,6 +91,7 @@ One folder per mechanism ({names}), each with:
 | --- | --- | --- |
 | `numpy_<name>.py` | plain NumPy evaluators, batch-first arrays `(..., k)` | backend `'numpy'` |
 | `<name>_kernels.c`, `.h` | batch-loop C kernels, sample-major arrays | backend `'c'` (compiled once into a cache) |
+| `<name>_condition.c` | condition number of the unit-scaled J (one-sided Jacobi, 8 samples in lockstep) | backend `'c'` of `conditioning`, workspace maps |
 | `casadi/<name>_*.casadi` | serialized CasADi Functions, named inputs/outputs | backend `'casadi'`; `casadi.Function.load` |
 | `casadi/<name>_casadi.c`, `.h` | CasADi's C code generation of the same Functions | embedding in C projects |
 | `MANIFEST.json` | inputs digest, tool versions, op counts, signatures, sha256 of every file | runtime integrity check |
@@ -178,6 +179,9 @@ def generate(spec: MechanismSpec, out: Path, progress=print, budget: float = DER
     write(f"{name}_forward.c", newton_c.forward_source(
         spec, specs, header("/*", digest, {}, "Forward kinematics (Newton) and forward motion in C, compiled after "
                             f"{name}_kernels.c in one translation unit.", source), prefix))
+    write(f"{name}_condition.c", condition_c.condition_source(
+        spec, specs, header("/*", digest, {}, "Condition number of the unit-scaled J in C, compiled after the "
+                            f"jacobian kernel of {name}_kernels.c in one translation unit.", source), prefix))
     funcs = [emit.casadi_function(ev, name) for ev in specs]
     for f in funcs:
         f.save(str(target / "casadi" / f"{f.name()}.casadi"))

@@ -23,6 +23,7 @@ SOURCES = (
     "parakin/__init__.py",
     "parakin/_backend.py",
     "parakin/derive/__init__.py",
+    "parakin/derive/condition_c.py",
     "parakin/derive/dynamics.py",
     "parakin/derive/emit.py",
     "parakin/derive/generate.py",

@@ -414,6 +414,12 @@ def _kernel_source(mechanism: str, name: str) -> tuple[bytes, str]:
         if f"{_name(mechanism)}/{forward}" not in manifest(mechanism)["files"]:
             raise GeneratedArtifactError(f"no generated {forward} for {mechanism!r}; run `make regenerate`")
         return data + b"\n" + _verified_bytes(mechanism, forward), hashlib.sha256(data).hexdigest()
+    if name == CONDITION:  # the condition-number kernel calls the jacobian kernel: that one, then it
+        cond = f"{_name(mechanism)}_condition.c"
+        if f"{_name(mechanism)}/{cond}" not in manifest(mechanism)["files"]:
+            raise GeneratedArtifactError(f"no generated {cond} for {mechanism!r}; run `make regenerate`")
+        source, file_sha = _kernel_source(mechanism, "jacobian")
+        return source + b"\n" + _verified_bytes(mechanism, cond), file_sha
     text = data.decode("utf-8")
     prefix = f"parakin_{_name(mechanism)}_"
     sig = signature(name, mechanism)  # GeneratedArtifactError for an unknown evaluator
@@ -431,6 +437,7 @@ def _kernel_source(mechanism: str, name: str) -> tuple[bytes, str]:
 
 
 FORWARD = "forward"  # the library of <name>_forward.c (with all kernels) in _c_library
+CONDITION = "condition"  # the library of <name>_condition.c (with the jacobian kernel)
 ANNOUNCE = True  # the note on stderr before a compilation (parakin compile reports by itself)
 
 

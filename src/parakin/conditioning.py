@@ -5,6 +5,15 @@ characteristic length L; ``D_r`` keeps the actuation rows (times L for a
 revolute actuator) and scales the constraint rows, whose size is only a
 normalization convention, to unit length.  Every entry is then
 dimensionless, so the measure is the same in m and in mm.
+
+Backends 'numpy' and 'casadi' take J from their evaluator and the exact SVD of
+LAPACK (``numpy.linalg.svd``): the reference.  Backend 'c' runs the generated
+kernel ``<name>_condition.c`` (:mod:`parakin.conditioning_c`): J's generated C
+code, the same scaling and a one-sided Jacobi SVD, 8 samples in lockstep, about
+0.4 us per pose instead of 4; it agrees with the reference to a few eps * cond
+relative (both are backward stable: a perturbation of J by eps |J| moves
+sigma_min by eps sigma_max), and leaves the samples it cannot decide to the
+reference.  Statuses and masks are the same on every backend.
 """
 
 from __future__ import annotations
@@ -47,6 +56,41 @@ def conditioning(mech: Mechanism, g: ArrayLike, *, geometry: Any = None, length:
         raise ValueError(f"conditioning: length must be a positive finite length [m], got {L!r}")
     check_options("conditioning", backend, errors, 0.0)
     batch, flat = flat_batch("conditioning", {"g": (g, len(mech.coordinates))})
+    if backend == "c":
+        cond, valid = _c_kernel(mech, flat, batch, geo, L, errors)
+    else:
+        cond, valid = _reference(mech, flat, batch, geo, L, backend, errors)
+    return result(cond.reshape(batch), valid.reshape(batch), errors)
+
+
+def _c_kernel(mech: Mechanism, flat: dict, batch: tuple[int, ...], geo: tuple[float, ...], L: float,
+              errors: str) -> tuple[np.ndarray, np.ndarray]:
+    """Backend 'c': the generated condition kernel (one-sided Jacobi in C, :mod:`parakin.conditioning_c`).
+
+    The kernel decides the samples it can: regular (status 0), a vanishing constraint row
+    (1, ``inf``), unreachable (2) and overflow (3), as the reference does.  A batch with
+    status 2 or 3 and ``errors='raise'`` goes through the reference, which raises its error
+    (the same message as the other backends); samples the kernel leaves undecided (4: no
+    convergence, entries near overflow or a singular value near underflow) are computed by
+    the reference, i.e. LAPACK's SVD."""
+    from . import conditioning_c as cc
+
+    cond, status = cc.condition(mech.key, flat["g"], geo, L)
+    valid = status <= cc.SINGULAR
+    if errors == "raise" and not valid.all() and ((status == cc.UNREACHABLE) | (status == cc.OVERFLOW)).any():
+        return _reference(mech, flat, batch, geo, L, "c", errors)  # raises
+    redo = np.flatnonzero(status == cc.UNDECIDED)
+    if len(redo):
+        sub_cond, sub_valid = _reference(mech, {"g": flat["g"][redo]}, (len(redo),), geo, L, "c", "mask")
+        if errors == "raise" and not sub_valid.all():
+            return _reference(mech, flat, batch, geo, L, "c", errors)  # raises, naming the sample in the batch
+        cond[redo], valid[redo] = sub_cond, sub_valid
+    return cond, valid
+
+
+def _reference(mech: Mechanism, flat: dict, batch: tuple[int, ...], geo: tuple[float, ...], L: float,
+               backend: str, errors: str) -> tuple[np.ndarray, np.ndarray]:
+    """J from ``backend``, scaled, and numpy's exact SVD (LAPACK): the reference semantics."""
     n = math.prod(batch)
     out = ev.evaluate("jacobian", flat, geo, n, backend, mech.key)
     # J itself goes through the overflow check: a non-finite J is overflow, not a singularity
@@ -81,4 +125,4 @@ def conditioning(mech: Mechanism, g: ArrayLike, *, geometry: Any = None, length:
                 f"inputs, up to {biggest:.3g} in magnitude there, are too large to evaluate in double precision")
         valid = valid & ~overflow
     cond[~valid] = np.nan
-    return result(cond.reshape(batch), valid.reshape(batch), errors)
+    return cond, valid

@@ -564,33 +564,34 @@ def _evaluate_block(mech, g, params, backend, quantities, tol, rate, accel, leng
         if "reach" in d:
             reach_limbs = np.array([i for i, lb in enumerate(limbs) if lb.reach is not None])
             r = d["reach"]
-            bad = r < 0
-            unreach = bad.any(axis=1)
+            unreach = _columns(np.fmin, r) < 0  # (fmin: a NaN beside a negative measure is unreachable)
             status[unreach] = UNREACHABLE
-            limb[unreach] = reach_limbs[np.argmin(np.where(np.isnan(r), np.inf, r), axis=1)[unreach]] + 1
-            mask[unreach] = (bad[unreach] * (1 << reach_limbs).astype(np.uint32)).sum(axis=1)
+            ru = r[unreach]
+            limb[unreach] = reach_limbs[np.argmin(np.where(np.isnan(ru), np.inf, ru), axis=1)] + 1
+            mask[unreach] = ((ru < 0) * (1 << reach_limbs).astype(np.uint32)).sum(axis=1)
             undecided &= ~unreach
-            over = undecided & np.isnan(r).any(axis=1)
+            over = undecided & np.isnan(_columns(np.minimum, r))
             status[over], undecided[over] = OVERFLOW, False
         tr = d["transmission"]
-        over = undecided & ~np.isfinite(tr).all(axis=1)
+        tr_min = _columns(np.minimum, tr)  # NaN if any is
+        over = undecided & ~(np.isfinite(tr_min) & np.isfinite(_columns(np.maximum, tr)))
         status[over], undecided[over] = OVERFLOW, False
         fv = ev.evaluate("forward_velocity", {"g": g, "q_a_dot": np.zeros((n, mech.f))}, geo, n, backend, mech.key)
         pivot = fv["pivot_ratio"][:, 0]
         over = undecided & ~np.isfinite(pivot)
         status[over], undecided[over] = OVERFLOW, False
-        bad = tr <= tol
-        act = undecided & bad.any(axis=1)
+        act = undecided & (_columns(np.fmin, tr) <= tol)
         status[act] = ACTUATION_SINGULARITY
-        limb[act] = np.argmin(tr, axis=1)[act] + 1
-        mask[act] = (bad[act] * (1 << np.arange(len(limbs))).astype(np.uint32)).sum(axis=1)
+        ta = tr[act]
+        limb[act] = np.argmin(ta, axis=1) + 1
+        mask[act] = ((ta <= tol) * (1 << np.arange(len(limbs))).astype(np.uint32)).sum(axis=1)
         undecided &= ~act
         con = undecided & (pivot <= tol)
         status[con], undecided[con] = CONSTRAINT_SINGULARITY, False
         defined = (status != UNREACHABLE) & (status != OVERFLOW)  # the measures exist there
         out = {}
         if "transmission" in quantities:
-            out["transmission"] = np.where(defined, tr.min(axis=1), np.nan)
+            out["transmission"] = np.where(defined, tr_min, np.nan)
         if "pivot_ratio" in quantities:
             out["pivot_ratio"] = np.where(defined, pivot, np.nan)
         if "condition" in quantities:
@@ -659,6 +660,15 @@ def _evaluate_block(mech, g, params, backend, quantities, tol, rate, accel, leng
         mask[(status == OVERFLOW) | (status == CONSTRAINT_SINGULARITY)] = 0
     res = {"status": status, "limb": limb, "limbs": mask, **out}
     return {k: v[front:front + n0] for k, v in res.items()}
+
+
+def _columns(ufunc, x):
+    """``ufunc`` reduced over the columns of x (n, k), column by column: the same values as
+    ``ufunc.reduce(x, axis=1)`` and several times faster for the few columns of a measure."""
+    out = x[:, 0].copy()
+    for j in range(1, x.shape[1]):
+        ufunc(out, x[:, j], out=out)
+    return out
 
 
 def _joint_space_inertia(mech, g, params, backend, tol, dyn):
