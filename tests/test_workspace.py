@@ -116,7 +116,8 @@ def test_status_at_the_reach_boundary(psi):
     th_half_tol = _bisect(lambda t: cosine(t) - 0.5 * TOL, 0.0, lo)[0]
     th_regular = _bisect(lambda t: cosine(t) - 0.05, 0.0, lo)[0]
     g = np.array([[psi, hi + 1e-9, z], [psi, th_half_tol, z], [psi, th_regular, z]])
-    m = ws.workspace_map("prs3", g, quantities=("transmission", "pivot_ratio"))
+    # (far beyond the example joint limits: the mechanism's own singularities, limits not checked)
+    m = ws.workspace_map("prs3", g, quantities=("transmission", "pivot_ratio"), limits=False)
     assert m["status"].tolist() == [ws.UNREACHABLE, ws.ACTUATION_SINGULARITY, ws.REACHABLE]
     assert m["limb"].tolist() == [limb, limb, 0]
     # the cosine to the accuracy a square root of a difference has there (~eps / c)
@@ -136,7 +137,8 @@ def test_constraint_singularity_against_svd_of_J():
         found.append([psi, 0.5 * (a + b), 0.645])
         found += [[psi, 0.5 * (a + b) - 0.05, 0.645], [psi, 0.5 * (a + b) + 0.05, 0.645]]
     g = np.array(found)
-    m = ws.workspace_map("prs3", g, quantities=("transmission", "pivot_ratio", "condition"))
+    # (beyond the example joint limits: the mechanism's own singularities, limits not checked)
+    m = ws.workspace_map("prs3", g, quantities=("transmission", "pivot_ratio", "condition"), limits=False)
     inv_cond = svd_inverse_condition(mech, g, A)
     assert m["status"].tolist() == [ws.CONSTRAINT_SINGULARITY, ws.REACHABLE, ws.REACHABLE] * 2
     assert (inv_cond[::3] < 1e-10).all() and (inv_cond[1::3] > 10 * TOL).all() and (inv_cond[2::3] > 10 * TOL).all()
@@ -144,7 +146,7 @@ def test_constraint_singularity_against_svd_of_J():
     assert (m["limb"][::3] == 0).all()
     # with singularity_tol = 0 the pivot ratio test passes, but the twists cannot be computed to
     # the accuracy contract of forward_velocity there: still singular (by the smaller measure), never overflow
-    zero = ws.workspace_map("prs3", g[::3], quantities=ws.CAPABILITY, singularity_tol=0.0)
+    zero = ws.workspace_map("prs3", g[::3], quantities=ws.CAPABILITY, singularity_tol=0.0, limits=False)
     assert zero["status"].tolist() == [ws.CONSTRAINT_SINGULARITY] * 2
     assert np.isnan(zero["speed_rotation"]).all()
     # the condition number is the SVD's (exact, not a bound)
@@ -422,10 +424,102 @@ def test_load_refuses_untrusted_files(tmp_path):
 
 
 # -- summary ----------------------------------------------------------------------------------------
+def prs3_joint_values(g):
+    """Slider q, revolute angle and S-joint cone angle of each limb (n, 9: limb 1 q, R, S, limb 2 ...)
+    from the paper's pose alone (as tests/test_joint_limits.py): q = A_z - l3 s3_z, the R angle
+    from the rail z to the rod about s2, the S angle between the rod and the platform normal."""
+    out = np.empty((len(g), 9))
+    for n, gi in enumerate(g):
+        r, R = prs3_pose_paper(gi, A)
+        for i, beta in enumerate(BETA):
+            Ai = r + R @ (A * np.array([np.cos(beta), np.sin(beta), 0.0]))
+            Bi = B * np.array([np.cos(beta), np.sin(beta), 0.0])
+            s3xy = (Ai - Bi)[:2] / L3
+            s3 = np.array([*s3xy, np.sqrt(max(0.0, 1 - s3xy @ s3xy))])
+            s2 = np.array([np.sin(beta), -np.cos(beta), 0.0])
+            out[n, 3 * i] = Ai[2] - L3 * s3[2]
+            out[n, 3 * i + 1] = np.arctan2(np.cross([0.0, 0.0, 1.0], s3) @ s2, s3[2])
+            out[n, 3 * i + 2] = np.arccos(np.clip(s3 @ R[:, 2], -1.0, 1.0))
+    return out
+
+
+def test_joint_limit_status_against_the_pose():
+    """Status 5, its deciding joint and limb, and the two margin quantities against the joint
+    values computed here from the pose; random samples over a wide box (every status)."""
+    mech = get("prs3")
+    lim = np.array(list(mech.limits.values()))
+    rng = np.random.default_rng(13)
+    g = rng.uniform([-np.pi, 0.0, 0.3], [np.pi, np.radians(110), 1.1], (3000, 3))  # z: strokes crossed too
+    m = ws.workspace_map("prs3", g, quantities=("transmission", *ws.LIMITS), chunk=900)
+    d = rod_horizontal(g)
+    reach = (d < L3).all(axis=1)
+    vals = prs3_joint_values(g)
+    margin = np.minimum(vals - lim[:, 0], lim[:, 1] - vals)
+    cos = np.sqrt(np.clip(1 - (d / L3) ** 2, 0, None)).min(axis=1)
+    # decisions within rounding of a limit are not tested here (the margins below are, to 1e-9)
+    keep = reach & (np.abs(margin).min(axis=1) > 1e-9) & (cos > 1e-3)
+    beyond = (margin < 0).any(axis=1)
+    st = m["status"]
+    assert (keep & beyond).sum() > 300 and (keep & ~beyond).sum() > 300
+    np.testing.assert_array_equal(st[keep] == ws.JOINT_LIMIT, beyond[keep])
+    sel = keep & beyond
+    np.testing.assert_array_equal(m["joint"][sel], np.argmin(margin[sel], axis=1) + 1)  # crossed by the most
+    np.testing.assert_array_equal(m["limb"][sel], np.argmin(margin[sel], axis=1) // 3 + 1)
+    bits = ((margin[sel] < 0).reshape(-1, 3, 3).any(axis=2) * (1 << np.arange(3))).sum(axis=1)
+    np.testing.assert_array_equal(m["limbs"][sel], bits)
+    assert (m["joint"][st != ws.JOINT_LIMIT] == 0).all()
+    kinds = np.arange(9) % 3 == 0  # the strokes
+    np.testing.assert_allclose(m["stroke_margin"][keep], margin[keep][:, kinds].min(axis=1), rtol=0, atol=1e-9)
+    np.testing.assert_allclose(m["joint_margin"][keep], margin[keep][:, ~kinds].min(axis=1), rtol=0, atol=1e-9)
+    assert np.isnan(m["stroke_margin"][~reach & (d > L3 * (1 + 1e-9)).any(axis=1)]).all()
+    # stroke limits decide too (z beyond the slider travel), not only the S cones
+    assert (m["joint"][sel] % 3 == 1).any() and (m["joint"][sel] % 3 == 0).any()
+    # the summary: status 5 by deciding limit, the reachable fraction without those poses
+    s = ws.summarize(m)
+    assert sum(v["count"] for v in s["limits"].values()) == (st == ws.JOINT_LIMIT).sum()
+    assert s["reachable_fraction"] == pytest.approx(np.mean(np.isin(st, [0, 2, 3])), abs=1e-12)
+    assert "status 5 by the limit crossed by the most" in ws.format_summary(m, s)
+
+
+def test_joint_limit_status_at_the_cone_boundary():
+    """Along theta at fixed psi the S joint of one limb reaches its 70 deg cone: just inside
+    status 0, just beyond status 5 with that joint; overrides and limits=False."""
+    mech = get("prs3")
+    psi, z = 0.4, 0.645
+    half = mech.limits["limb 1 S"][1]
+
+    def excess(theta):
+        return prs3_joint_values(np.array([[psi, theta, z]]))[0, 2::3].max() - half
+
+    lo, hi = _bisect(excess, 0.0, np.radians(80))
+    k = int(np.argmax(prs3_joint_values(np.array([[psi, hi, z]]))[0, 2::3]))
+    g = np.array([[psi, lo - 1e-9, z], [psi, hi + 1e-9, z]])
+    m = ws.workspace_map("prs3", g, quantities=ws.LIMITS)
+    assert m["status"].tolist() == [ws.REACHABLE, ws.JOINT_LIMIT]
+    assert m["joint"].tolist() == [0, 3 * k + 3] and m["limb"].tolist() == [0, k + 1]
+    lim = np.array(list(mech.limits.values()))
+    vals = prs3_joint_values(g)
+    expected = np.minimum(vals - lim[:, 0], lim[:, 1] - vals)[:, np.arange(9) % 3 != 0].min(axis=1)
+    assert expected[0] > 0 > expected[1]
+    np.testing.assert_allclose(m["joint_margin"], expected, rtol=0, atol=1e-12)
+    # limits=False: not checked; a wider cone given at run time: inside it
+    assert ws.workspace_map("prs3", g, quantities=(), limits=False)["status"].tolist() == [0, 0]
+    wider = {f"limb {i} S": (0.0, half + 0.01) for i in (1, 2, 3)}
+    assert ws.workspace_map("prs3", g, quantities=(), limits=wider)["status"].tolist() == [0, 0]
+    narrow = ws.workspace_map("prs3", g, quantities=(), limits={"limb 2 stroke": (0.0, 0.01)})
+    assert narrow["status"].tolist() == [ws.JOINT_LIMIT] * 2 and narrow["joint"][0] == 4
+    with pytest.raises(ValueError, match="need the joint limits"):
+        ws.workspace_map("prs3", g, quantities=ws.LIMITS, limits=False)
+    with pytest.raises(ValueError, match="declares no joint limits"):
+        ws.workspace_map("delta", resolution=2, quantities=("joint_margin",))
+    with pytest.raises(ValueError, match="unknown limit"):
+        ws.workspace_map("prs3", g, limits={"limb 9 S": (0, 1)})
+
+
 def test_summary_fractions():
     mech = get("prs3")
     ax = ws.workspace_grid(mech, 12, box={"theta": (0.0, np.radians(150))})
-    m = ws.workspace_map(mech, ax)
+    m = ws.workspace_map(mech, ax, limits=False)  # reach alone (the joint limits: test_joint_limit_status_*)
     s = ws.summarize(m)
     g = np.stack([x.ravel() for x in np.meshgrid(*ax.values(), indexing="ij")], -1)
     reach = ~(rod_horizontal(g) > L3).any(axis=1)
@@ -438,7 +532,7 @@ def test_summary_fractions():
     worst = s["speed_rotation"]
     assert worst["worst"] == pytest.approx(np.nanmin(m["speed_rotation"]))
     at = np.array([worst["at"][c] for c in mech.coordinates])
-    one = ws.workspace_map(mech, at[None], quantities=("speed_rotation",))
+    one = ws.workspace_map(mech, at[None], quantities=("speed_rotation",), limits=False)
     assert one["speed_rotation"][0] == pytest.approx(worst["worst"], rel=1e-12)
 
 
@@ -475,7 +569,8 @@ def test_dask_local_cluster_identical_to_in_process():
         assert remote[k].dtype == local[k].dtype
     for k in sweep_local:
         np.testing.assert_array_equal(sweep[k], sweep_local[k])
-    assert np.isin(local["status"], [0, 1, 2, 3]).all() and (local["status"] == 1).any()
+    assert np.isin(local["status"], [0, 1, 2, 3, 5]).all() and (local["status"] == 1).any()
+    assert (local["status"] == ws.JOINT_LIMIT).any() and (local["joint"] > 0).any()  # packed through dask too
     with pytest.raises(ValueError, match="NaN"):  # checked in the block, as in process
         ws.workspace_map("prs3", da.from_array(np.array([[0.0, np.nan, 0.6]])))
 
@@ -540,6 +635,25 @@ def test_cli_workspace_bad_options(tmp_path, capsys, argv, message):
     assert not (tmp_path / "x").exists()
 
 
+def test_readme_simulate_figures_are_current(tmp_path, capsys):
+    """README's workspace section quotes simulate at theta = 65 deg (--allow-invalid) and 89 deg."""
+    from pathlib import Path
+
+    from parakin.cli import main
+
+    readme = " ".join((Path(__file__).resolve().parents[1] / "README.md").read_text().split())
+    out = tmp_path / "t65"
+    assert main(["simulate", "--theta", "65", "--out", str(out), "--no-plots", "--allow-invalid"]) == 0
+    info = json.loads((out / "summary.json").read_text())["max_condition"]
+    assert f"condition number {info['value']:.4g}" in readme
+    assert main(["simulate", "--theta", "89", "--out", str(tmp_path / "t89"), "--no-plots", "--allow-invalid"]) == 2
+    assert "every sample is beyond a joint limit" in capsys.readouterr().err
+    assert "at `--theta 89` every sample is past a cone and `simulate` refuses the run even with" in readme
+    assert "(`--theta 47`: the S joints' cones, 4.76%)" in readme
+    assert main(["simulate", "--theta", "47", "--out", str(tmp_path / "t47"), "--no-plots"]) == 0
+    assert "limb 1 S comes within 4.76% of its range" in (tmp_path / "t47" / "summary.txt").read_text()
+
+
 def test_simulate_reports_the_largest_condition_number(tmp_path, capsys):
     from parakin.cli import COND_WARN, main
     from parakin.trajectory import SPRINT_Z3_MOTION, MotionLaw
@@ -563,6 +677,29 @@ def test_simulate_reports_the_largest_condition_number(tmp_path, capsys):
         assert (info["value"] > COND_WARN) == warn
 
 
+def test_simulate_warns_near_a_joint_limit(tmp_path, capsys):
+    """The smallest margin per limit along the path (as a fraction of the range) against the joint
+    values from the pose; a warning below MARGIN_WARN of the range (theta = 47 deg: the S cones)."""
+    from parakin.cli import MARGIN_WARN, main
+    from parakin.trajectory import SPRINT_Z3_MOTION, MotionLaw
+
+    lim = np.array(list(get("prs3").limits.values()))
+    for theta, warn in ((40, False), (47, True)):
+        out = tmp_path / f"t{theta}"
+        assert main(["simulate", "--theta", str(theta), "--out", str(out), "--no-plots"]) == 0
+        capsys.readouterr()
+        rows = json.loads((out / "summary.json").read_text())["joint_limit_margins"]
+        law = MotionLaw(**{**{k: getattr(SPRINT_Z3_MOTION, k) for k in ("psi_dot_max", "psi_ddot_max", "psi_total",
+                                                                          "z")}, "theta": np.radians(theta)})
+        vals = prs3_joint_values(law.sample(dt=1e-3).g)
+        frac = (np.minimum(vals - lim[:, 0], lim[:, 1] - vals) / (lim[:, 1] - lim[:, 0])).min(axis=0)
+        np.testing.assert_allclose([r["fraction_of_range"] for r in rows], frac, rtol=0, atol=1e-9)
+        text = (out / "summary.txt").read_text()
+        for r, fr in zip(rows, frac, strict=True):
+            assert (f"WARNING: {r['joint']} comes within" in text) == (fr < MARGIN_WARN)
+        assert ("comes within" in text) == warn
+
+
 def test_readme_workspace_figures_are_current():
     """The numbers README.md quotes for the Sprint Z3 map are what the code computes."""
     from pathlib import Path
@@ -582,13 +719,24 @@ def test_readme_workspace_figures_are_current():
             f"acceleration from rest is {force['force_acceleration_translation']['worst']:.4g} m/s^2 of translation "
             f"and {force['force_acceleration_rotation']['worst']:.4g} rad/s^2 of rotation")
     assert text in readme, text
-    ax = ws.workspace_grid("prs3", (180, 120, 4), box={"theta": (0.0, np.radians(120))})
-    wide = ws.summarize(ws.workspace_map("prs3", ax, quantities=("condition",)))
-    p = wide["condition_percentiles"]
-    text = (f"{100 * wide['reachable_fraction']:.2f}% reachable, {100 * wide['condition_below']['10.0']:.2f}% with "
-            f"condition number < 10 and {100 * wide['condition_below']['100.0']:.2f}% < 100 (median {p['50']:.4g}, "
-            f"90% {p['90']:.4g}, 99% {p['99']:.4g})")
+    margins = ws.summarize(ws.workspace_map("prs3", resolution=60, quantities=ws.LIMITS))
+    text = (f"the smallest margins are {1e3 * margins['stroke_margin']['worst']:.4g} mm of slider stroke and "
+            f"{margins['joint_margin']['worst']:.4g} rad of a passive joint")
     assert text in readme, text
+    ax = ws.workspace_grid("prs3", (180, 120, 4), box={"theta": (0.0, np.radians(120))})
+    for limits in (None, False):  # within the example joint limits, and the geometry alone
+        wide = ws.summarize(ws.workspace_map("prs3", ax, quantities=("condition",), limits=limits))
+        p = wide["condition_percentiles"]
+        text = (f"{100 * wide['reachable_fraction']:.2f}% reachable, {100 * wide['condition_below']['10.0']:.2f}% "
+                f"with condition number < 10 and {100 * wide['condition_below']['100.0']:.2f}% < 100 (median "
+                f"{p['50']:.4g}, 90% {p['90']:.4g}, 99% {p['99']:.4g})")
+        assert text in readme, text
+        if limits is None:
+            st = wide["status"]
+            text = (f"unreachable ({100 * st['unreachable']['fraction']:.2f}%) or beyond a joint limit "
+                    f"({100 * st['joint at limit']['fraction']:.2f}%,")
+            assert text in readme, text
+            assert st["constraint singularity"]["count"] == 0  # "stop the head before ... singularities"
 
 
 # -- force capability -----------------------------------------------------------------------------

@@ -267,19 +267,23 @@ cell centres and write:
 
 Status: 0 reachable, 1 unreachable (a limb cannot reach), 2 actuation
 singularity (a limb's transmission <= 1e-4), 3 constraint singularity (J
-rank-deficient, every limb transmitting), 4 overflow.  Capability: the
+rank-deficient, every limb transmitting), 4 overflow, 5 joint at limit
+(every limb reaches, a joint is beyond the description's joint limits;
+--no-joint-limits maps the geometry alone).  Capability: the
 largest platform speed (and acceleration from rest) in every direction that
 the actuator limits allow, for translation at zero rotation and for rotation
 (see parakin.workspace); with --force-limit also the accelerations the
 actuator forces allow while they hold the platform's weight (force_hold: the
-largest holding force).  Joint limits are not part of the map yet.
+largest holding force).
 """
 WORKSPACE_OUTPUTS = ("workspace.npz", "slices_condition.png", "slices_transmission.png", "slices_pivot_ratio.png",
                      "slices_speed_translation.png", "slices_speed_rotation.png",
                      "slices_acceleration_translation.png", "slices_acceleration_rotation.png",
                      "slices_force_hold.png", "slices_force_acceleration_translation.png",
-                     "slices_force_acceleration_rotation.png")
+                     "slices_force_acceleration_rotation.png", "slices_stroke_margin.png",
+                     "slices_joint_margin.png")
 COND_WARN = 100.0  # simulate warns when the path's condition number exceeds this
+MARGIN_WARN = 0.05  # ... and when a joint comes within this fraction of its range of a limit
 
 
 def _counts(text):
@@ -329,6 +333,8 @@ def _workspace_parser(sub):
                    help="actuator force limits [N] (one for all or one each): adds the force-limited "
                         "accelerations with the platform's weight held")
     w.add_argument("--backend", choices=list(ev.BACKENDS), default="c", help="evaluator backend (default c)")
+    w.add_argument("--no-joint-limits", action="store_true",
+                   help="do not check the description's joint limits (no status 5, no margins)")
     w.add_argument("--no-plots", action="store_true", help="skip the PNG heat maps")
 
 
@@ -668,8 +674,10 @@ def _joint_limit_report(mech, traj, valid, geometry, backend, k, lu):
             continue
         i = int(np.nanargmin(col))
         is_len = kind == "stroke" and limb in slider
+        lo, hi = mech.limits[name]
         rows.append({"joint": name, "margin": float(col[i]) * (k if is_len else 1.0),
-                     "unit": lu if is_len else "rad", "t": float(traj.t[i])})
+                     "unit": lu if is_len else "rad", "t": float(traj.t[i]),
+                     "fraction_of_range": float(col[i] / (hi - lo))})
     note = None
     if crossed.any():
         first = int(np.flatnonzero(crossed)[0])
@@ -774,6 +782,11 @@ def simulate(args) -> int:
         lines.append("WARNING: " + invalid_note)
     if limit_note:
         lines.append("WARNING: " + limit_note + "; masked (NaN) because of --allow-invalid")
+    for r in limit_rows:
+        if 0 <= r["fraction_of_range"] < MARGIN_WARN:
+            lines.append(f"WARNING: {r['joint']} comes within {100 * r['fraction_of_range']:.3g}% of its range of a "
+                         f"limit ({r['margin']:.4g} {r['unit']} at t = {r['t']:.6g} s; warned below "
+                         f"{100 * MARGIN_WARN:g}%)")
     lines += ["WARNING: " + w for w in ws_notes]
     dt = args.dt or 1e-3
     if law is not None and dt > law.t1 / 20:
@@ -811,7 +824,8 @@ def simulate(args) -> int:
         "samples": len(traj.t), "invalid_samples": int((~valid).sum()),
         "phases_s": {n: getattr(law, n) for n in ("T", "t1", "t2", "t3")} if law else None,
         "peaks": peaks,
-        "joint_limit_margins": limit_rows, "samples_beyond_joint_limits": int(crossed.sum()),
+        "joint_limit_margins": limit_rows, "margin_warn_below": MARGIN_WARN,
+        "samples_beyond_joint_limits": int(crossed.sum()),
         "workspace_warnings": ws_notes,
         "max_condition": ({"value": float(c_path[k_c]), "t": float(traj.t[k_c]), "warn_above": COND_WARN}
                           if cond.valid.any() else None),
@@ -916,12 +930,16 @@ def workspace(args) -> int:
         quantities = wsm.KINEMATIC + wsm.CAPABILITY + (("force_hold",) if mech.spec.bodies else ())
         if args.force_limit is not None and mech.spec.bodies:
             quantities += wsm.FORCE[1:]
+        if mech.limits and not args.no_joint_limits:
+            kinds = {kind == "stroke" for _, _, kind in _limit_kinds(mech)}
+            quantities += tuple(q for q in wsm.LIMITS if (q == "stroke_margin") in kinds)
     if args.force_limit is not None and (len(args.force_limit) not in (1, mech.f) or min(args.force_limit) <= 0):
         raise UsageError(f"--force-limit needs one positive value or {mech.f} (one per actuator), got "
                          f"{args.force_limit}")
     kw = dict(quantities=quantities, geometry=geometry, rate_limits=limits(args.rate_limit, "rate-limit"),
               acceleration_limits=limits(args.acceleration_limit, "acceleration-limit"), backend=args.backend,
-              force_limits=None if args.force_limit is None else np.broadcast_to(args.force_limit, (mech.f,)))
+              force_limits=None if args.force_limit is None else np.broadcast_to(args.force_limit, (mech.f,)),
+              limits=False if args.no_joint_limits else None)
     box = {}
     for name, (lo, hi) in args.range:
         if name not in names:

@@ -10,18 +10,22 @@ requested quantities:
   ``singularity_tol`` (3-PRS: the rod cosine s1 . s3_i);
 * 3 ``constraint singularity``: J rank-deficient (QR pivot ratio of the
   unit-scaled J <= ``singularity_tol``) while every limb transmits;
-* 4 ``overflow``: the inputs are too large to evaluate in double precision.
+* 4 ``overflow``: the inputs are too large to evaluate in double precision;
+* 5 ``joint at limit``: every limb reaches, but a joint is beyond its declared
+  limit (actuator stroke or passive joint range, :attr:`Mechanism.limits
+  <parakin.mechanism.Mechanism.limits>` or ``limits=``).
 
 ``limb`` is the limb that decides (1-based, 0 for none), ``limbs`` a bit
-mask of every limb failing the deciding check (bit i-1 for limb i).  Checks
-run in the order overflow/unreachable, actuation, constraint; the first
-that fails decides.  A pose whose twists
+mask of every limb failing the deciding check (bit i-1 for limb i), and
+``joint`` the limit that decides code 5 (1-based index into
+``attrs['limit_names']``, the one crossed by the most, 0 otherwise).
+Checks run in the order overflow/unreachable, joint limits, actuation,
+constraint; the first that fails decides.  A pose whose twists
 :meth:`~parakin.mechanism.Mechanism.forward_velocity` cannot compute to its
 accuracy contract (1e-6 relative, only close to a singularity) counts as
-singular, of the kind of its smaller measure.  Joint limits (issue 14) do
-not exist yet: they will be code 5 (``joint at limit``, checked between
-unreachable and the singularities, with the joint in a ``joint`` array
-beside ``limb``) and their margins a quantity; nothing else changes.
+singular, of the kind of its smaller measure.  The singularity measures and
+the condition number are given wherever every limb reaches (codes 0, 2, 3
+and 5), the limit margins too, the capability figures at code 0 only.
 
 Capability figures (derivation)
 -------------------------------
@@ -109,6 +113,8 @@ __all__ = [
     "ACTUATION_SINGULARITY",
     "CONSTRAINT_SINGULARITY",
     "OVERFLOW",
+    "JOINT_LIMIT",
+    "LIMITS",
     "QUANTITIES",
     "WorkspaceMap",
     "workspace_grid",
@@ -119,8 +125,8 @@ __all__ = [
     "load",
 ]
 
-REACHABLE, UNREACHABLE, ACTUATION_SINGULARITY, CONSTRAINT_SINGULARITY, OVERFLOW = 0, 1, 2, 3, 4
-# code -> (name, reason); code 5 is kept for "joint at limit" (issue 14)
+REACHABLE, UNREACHABLE, ACTUATION_SINGULARITY, CONSTRAINT_SINGULARITY, OVERFLOW, JOINT_LIMIT = 0, 1, 2, 3, 4, 5
+# code -> (name, reason)
 STATUS = {
     REACHABLE: ("reachable", "every limb reaches, no singularity"),
     UNREACHABLE: ("unreachable", "a limb cannot reach the pose"),
@@ -128,6 +134,7 @@ STATUS = {
     CONSTRAINT_SINGULARITY: ("constraint singularity",
                              "J rank-deficient (QR pivot ratio <= singularity_tol), every limb transmitting"),
     OVERFLOW: ("overflow", "not finite in double precision"),
+    JOINT_LIMIT: ("joint at limit", "every limb reaches, a joint is beyond its declared limit"),
 }
 
 # quantity -> (unit, description)
@@ -146,10 +153,14 @@ QUANTITIES = {
                                                 "zero rotation, that the force limits allow with the load held"),
     "force_acceleration_rotation": ("rad/s^2", "largest angular acceleration in every direction from rest that "
                                                "the force limits allow with the load held"),
+    "stroke_margin": ("m", "smallest distance of an actuator to an end of its stroke (< 0 beyond it; rad for a "
+                           "revolute actuator)"),
+    "joint_margin": ("rad", "smallest distance of a passive joint angle to an end of its range (< 0 beyond it)"),
 }
 KINEMATIC = ("condition", "transmission", "pivot_ratio")
 CAPABILITY = ("speed_translation", "speed_rotation", "acceleration_translation", "acceleration_rotation")
 FORCE = ("force_hold", "force_acceleration_translation", "force_acceleration_rotation")  # need the dynamics
+LIMITS = ("stroke_margin", "joint_margin")  # need declared joint limits
 DEFAULT_CHUNK = 65536  # poses per chunk: a 6x6 J per pose is 19 MB of temporaries
 _PAD = 64  # chunks are padded by this many rows at both ends, to a multiple of it (see _padded)
 # rank decision of K_w (is a direction of actuator rates rotation-free?): relative to the
@@ -545,8 +556,9 @@ def _worst(rows, limits):
     return np.where((limits > 0).all(axis=1), out, 0.0)
 
 
-def _evaluate_block(mech, g, params, backend, quantities, tol, rate, accel, length, dyn=None):
-    """Status and quantities of samples g (n, n_g): dict of (n,) arrays."""
+def _evaluate_block(mech, g, params, backend, quantities, tol, rate, accel, length, dyn=None, lim=None):
+    """Status and quantities of samples g (n, n_g): dict of (n,) arrays.  ``lim``: the joint
+    limits (n_limits, 2) to check, or None."""
     n0 = len(g)
     if n0 == 0:
         return {**{k: np.empty(0, dtype=t) for k, t in _INT_FIELDS.items()}, **{q: np.empty(0) for q in quantities}}
@@ -558,6 +570,7 @@ def _evaluate_block(mech, g, params, backend, quantities, tol, rate, accel, leng
     status = np.zeros(n, dtype=np.int8)
     limb = np.zeros(n, dtype=np.int8)
     mask = np.zeros(n, dtype=np.uint32)
+    joint = np.zeros(n, dtype=np.int16)
     undecided = np.ones(n, dtype=bool)
     with np.errstate(invalid="ignore", over="ignore", divide="ignore"):
         d = ev.evaluate("diagnostics", {"g": g}, geo, n, backend, mech.key)
@@ -572,6 +585,8 @@ def _evaluate_block(mech, g, params, backend, quantities, tol, rate, accel, leng
             undecided &= ~unreach
             over = undecided & np.isnan(_columns(np.minimum, r))
             status[over], undecided[over] = OVERFLOW, False
+        margins = _joint_limit_status(mech, g, geo, backend, lim, undecided, status, limb, mask, joint,
+                                      any(q in LIMITS for q in quantities))
         tr = d["transmission"]
         tr_min = _columns(np.minimum, tr)  # NaN if any is
         over = undecided & ~(np.isfinite(tr_min) & np.isfinite(_columns(np.maximum, tr)))
@@ -594,6 +609,11 @@ def _evaluate_block(mech, g, params, backend, quantities, tol, rate, accel, leng
             out["transmission"] = np.where(defined, tr_min, np.nan)
         if "pivot_ratio" in quantities:
             out["pivot_ratio"] = np.where(defined, pivot, np.nan)
+        for q in LIMITS:
+            if q in quantities:
+                kinds = _limit_kinds(mech)
+                cols = [k for k, kind in enumerate(kinds) if (kind == "stroke") == (q == "stroke_margin")]
+                out[q] = np.where(defined, _columns(np.minimum, margins[:, cols]), np.nan)
         if "condition" in quantities:
             c = mech.conditioning(g, geometry=params, length=length, backend=backend, errors="mask")
             # not finite where the limbs reach: overflow inside J (a singular J gives inf, valid)
@@ -656,10 +676,55 @@ def _evaluate_block(mech, g, params, backend, quantities, tol, rate, accel, leng
         for q in CAPABILITY + FORCE:
             if q in out:
                 out[q][status != REACHABLE] = np.nan
+        for q in LIMITS:
+            if q in out:
+                out[q][(status == UNREACHABLE) | (status == OVERFLOW)] = np.nan
         limb[(status == OVERFLOW) | (status == CONSTRAINT_SINGULARITY)] = 0
         mask[(status == OVERFLOW) | (status == CONSTRAINT_SINGULARITY)] = 0
-    res = {"status": status, "limb": limb, "limbs": mask, **out}
+        joint[status != JOINT_LIMIT] = 0
+    res = {"status": status, "limb": limb, "limbs": mask, "joint": joint, **out}
     return {k: v[front:front + n0] for k, v in res.items()}
+
+
+def _limit_kinds(mech) -> list[str]:
+    from .joint_limits import limit_names
+
+    return [kind for _, _, kind in limit_names(mech.spec)]
+
+
+def _joint_limit_status(mech, g, geo, backend, lim, undecided, status, limb, mask, joint, want_margins):
+    """Code 5 where ``undecided`` and a joint is beyond its limit (in place); returns the margins
+    (n, n_limits) [m or rad] if ``want_margins``, else None.
+
+    The sign test is the generated ``joint_limits`` evaluator's (as :meth:`Mechanism.joint_limits`);
+    the deciding limit is the one with the most negative margin (as :class:`JointLimitError`)."""
+    from . import joint_limits as jlm
+
+    if lim is None:
+        return None
+    n = len(g)
+    flat_lim = np.ascontiguousarray(lim.reshape(-1))
+    cm = ev.evaluate("joint_limits", {"g": g, "limits": flat_lim}, geo, n, backend, mech.key)["margin"]
+    margins = jlm.margins(mech, "workspace_map", g, (n,), geo, lim, backend, "mask").margin if want_margins else None
+    beyond = undecided & (_columns(np.fmin, cm) < 0)
+    idx = np.flatnonzero(beyond)
+    if len(idx):
+        if margins is not None:
+            mb = margins[idx]
+        else:  # the margins of these rows only, padded (the same values wherever a row falls)
+            gk, fk = _padded(g[idx])
+            mb = jlm.margins(mech, "workspace_map", gk, (len(gk),), geo, lim, backend, "mask").margin[fk:fk + len(idx)]
+        crossed = cm[idx] < 0
+        k = np.argmin(np.where(crossed, mb, np.inf), axis=1)
+        names = jlm.limit_names(mech.spec)
+        limb_of = np.array([mech.limb_names.index(lb) for lb, _, _ in names])
+        status[idx] = JOINT_LIMIT
+        joint[idx] = k + 1
+        limb[idx] = limb_of[k] + 1
+        bits = (1 << limb_of).astype(np.uint32)
+        mask[idx] = np.bitwise_or.reduce(np.where(crossed, bits, np.uint32(0)), axis=1)
+        undecided &= ~beyond
+    return margins
 
 
 def _columns(ufunc, x):
@@ -707,15 +772,15 @@ def _padded(g):
     return np.concatenate([np.repeat(g[:1], _PAD, axis=0), g, np.repeat(g[-1:], back, axis=0)]), _PAD
 
 
-_INT_FIELDS = {"status": np.int8, "limb": np.int8, "limbs": np.uint32}
+_INT_FIELDS = {"status": np.int8, "limb": np.int8, "limbs": np.uint32, "joint": np.int16}
 
 
-def _dask_block(g, key, geometry, backend, quantities, tol, rate, accel, length, dyn=None):
+def _dask_block(g, key, geometry, backend, quantities, tol, rate, accel, length, dyn=None, lim=None):
     """One dask block: the block's fields packed as float64 columns (exact for the integer fields)."""
     mech = get(key)
     g = as_real_array(g, "grid", "workspace_map", f"(n, {len(mech.coordinates)})")  # NaN/inf refused here too
     out = _evaluate_block(mech, np.ascontiguousarray(g, dtype=float), mech.geometry(**geometry), backend,
-                          quantities, tol, rate, accel, length, dyn)
+                          quantities, tol, rate, accel, length, dyn, lim)
     return np.stack([out[k].astype(float) for k in (*_INT_FIELDS, *quantities)], axis=1)
 
 
@@ -758,7 +823,7 @@ def _check_options(mech, backend, singularity_tol, chunk, length, params):
     return float(L)
 
 
-def _attrs(mech, params, quantities, backend, tol, rate, accel, L, dyn=None):
+def _attrs(mech, params, quantities, backend, tol, rate, accel, L, dyn=None, lim=None):
     coords = mech.spec.pose.coordinates
     units = {"P": ("m/s", "m/s^2"), "R": ("rad/s", "rad/s^2")}
     act = [lb.actuated_type for lb in mech.spec.limbs if lb.actuated]
@@ -771,6 +836,8 @@ def _attrs(mech, params, quantities, backend, tol, rate, accel, L, dyn=None):
         "rate_limits": rate.tolist(), "acceleration_limits": accel.tolist(),
         "limit_units": [list(units.get(t, ("?", "?"))) for t in act],
         "status": {str(k): list(v) for k, v in STATUS.items()},
+        "limit_names": list(mech.limits) if lim is not None else [],
+        "joint_limits": lim.tolist() if lim is not None else None,
         **({} if dyn is None else {
             "force_limits": None if dyn["force_limits"] is None else dyn["force_limits"].tolist(),
             "gravity": np.asarray(mech.spec.gravity if dyn["gravity"] is None else dyn["gravity"], float).tolist(),
@@ -799,8 +866,32 @@ def _dynamics_options(mech, quantities, force_limits, inertia, gravity, wrench):
     return {"force_limits": limits, "inertia": inertia, "gravity": gravity, "wrench": wrench}
 
 
+def _joint_limits(mech, limits, quantities):
+    """The joint limits to check, (n_limits, 2) [m, rad], or None (``limits=False`` or none declared)."""
+    from . import joint_limits as jlm
+
+    names = jlm.limit_names(mech.spec)
+    wanted = [q for q in quantities if q in LIMITS]
+    if limits is False:
+        if wanted:
+            raise ValueError(f"workspace_map: {', '.join(wanted)} need the joint limits (limits=False given)")
+        return None
+    if not names:
+        if limits is not None or wanted:
+            raise ValueError(f"workspace_map: {mech.name} declares no joint limits"
+                             + (f" (needed by {', '.join(wanted)})" if wanted else ""))
+        return None
+    kinds = {kind == "stroke" for _, _, kind in names}
+    for q in wanted:
+        if (q == "stroke_margin") not in kinds:
+            raise ValueError(f"workspace_map: {mech.name} declares no {'stroke' if q == 'stroke_margin' else 'passive joint'}"
+                             f" limits for {q}")
+    return jlm.as_limits("workspace_map", limits, jlm.default_limits(mech.spec), names, mech.spec)
+
+
 def _prepare(mechanism, grid, resolution, quantities, geometry, backend, singularity_tol, chunk, length,
-             rate_limits, acceleration_limits, force_limits=None, inertia=None, gravity=None, wrench=None):
+             rate_limits, acceleration_limits, force_limits=None, inertia=None, gravity=None, wrench=None,
+             limits=None):
     mech = _mechanism(mechanism)
     quantities = _quantities(quantities)
     params = _parameters(mech, geometry)
@@ -809,16 +900,18 @@ def _prepare(mechanism, grid, resolution, quantities, geometry, backend, singula
     accel = _limits(mech, acceleration_limits, "acceleration_limits")
     axes, samples, shape = _parse_grid(mech, grid, resolution)
     dyn = _dynamics_options(mech, quantities, force_limits, inertia, gravity, wrench)
-    return mech, quantities, params, L, rate, accel, axes, samples, shape, dyn
+    lim = _joint_limits(mech, limits, quantities)
+    return mech, quantities, params, L, rate, accel, axes, samples, shape, dyn, lim
 
 
-def _run_local(mech, samples, params, backend, quantities, tol, rate, accel, L, chunk, progress, label, dyn=None):
+def _run_local(mech, samples, params, backend, quantities, tol, rate, accel, L, chunk, progress, label, dyn=None,
+               lim=None):
     n = len(samples)
     data = {k: np.empty(n, dtype=t) for k, t in _INT_FIELDS.items()}
     data.update({q: np.empty(n) for q in quantities})
     report = _Progress(progress, n, label)
     for s in range(0, n, chunk):
-        out = _evaluate_block(mech, samples[s:s + chunk], params, backend, quantities, tol, rate, accel, L, dyn)
+        out = _evaluate_block(mech, samples[s:s + chunk], params, backend, quantities, tol, rate, accel, L, dyn, lim)
         for k, v in out.items():
             data[k][s:s + chunk] = v
         report(min(s + chunk, n))
@@ -827,10 +920,10 @@ def _run_local(mech, samples, params, backend, quantities, tol, rate, accel, L, 
     return data
 
 
-def _lazy(mech, samples, params, backend, quantities, tol, rate, accel, L, dyn=None):
+def _lazy(mech, samples, params, backend, quantities, tol, rate, accel, L, dyn=None, lim=None):
     ncol = len(_INT_FIELDS) + len(quantities)
     return samples.map_blocks(_dask_block, mech.key, params.as_dict(), backend, quantities, tol, rate, accel, L,
-                              dyn, dtype=float, chunks=(samples.chunks[0], (ncol,)))
+                              dyn, lim, dtype=float, chunks=(samples.chunks[0], (ncol,)))
 
 
 def _unpack(packed, quantities):
@@ -842,7 +935,7 @@ def _unpack(packed, quantities):
 def workspace_map(mechanism, grid=None, *, resolution=21, quantities=KINEMATIC + CAPABILITY, geometry=None,
                   rate_limits=1.0, acceleration_limits=1.0, backend="c", singularity_tol=DEFAULT_SINGULARITY_TOL,
                   length=None, chunk=DEFAULT_CHUNK, progress=None, force_limits=None, inertia=None, gravity=None,
-                  wrench=None) -> WorkspaceMap:
+                  wrench=None, limits=None) -> WorkspaceMap:
     """Status and quality of every pose of a grid of the generalized coordinates.
 
     Parameters
@@ -892,11 +985,17 @@ def workspace_map(mechanism, grid=None, *, resolution=21, quantities=KINEMATIC +
     wrench : array_like (6,), optional
         A constant tool load on the platform ``(f [N]; m [N m])``, moment about
         O', base axes, held by ``force_hold``.
+    limits : None, False, dict or array_like (n_limits, 2)
+        The joint limits of status 5 and of the :data:`LIMITS` quantities
+        [m or rad]: None (default) the description's
+        (:attr:`~parakin.mechanism.Mechanism.limits`, none checked if it
+        declares none); a dict by limit name or an array overrides them (as
+        :meth:`~parakin.mechanism.Mechanism.joint_limits`); False: not checked.
 
     Returns
     -------
     WorkspaceMap
-        ``status``, ``limb``, ``limbs`` and the quantities, each of shape
+        ``status``, ``limb``, ``limbs``, ``joint`` and the quantities, each of shape
         ``shape``; see the module docstring for codes and the capability
         figures' derivation.
 
@@ -905,15 +1004,16 @@ def workspace_map(mechanism, grid=None, *, resolution=21, quantities=KINEMATIC +
     ValueError
         Bad grid, quantity, limits or options (one line naming the argument).
     """
-    mech, quantities, params, L, rate, accel, axes, samples, shape, dyn = _prepare(
+    mech, quantities, params, L, rate, accel, axes, samples, shape, dyn, lim = _prepare(
         mechanism, grid, resolution, quantities, geometry, backend, singularity_tol, chunk, length, rate_limits,
-        acceleration_limits, force_limits, inertia, gravity, wrench)
-    attrs = _attrs(mech, params, quantities, backend, singularity_tol, rate, accel, L, dyn)
+        acceleration_limits, force_limits, inertia, gravity, wrench, limits)
+    attrs = _attrs(mech, params, quantities, backend, singularity_tol, rate, accel, L, dyn, lim)
     if _is_dask(samples):
-        packed = _lazy(mech, samples, params, backend, quantities, singularity_tol, rate, accel, L, dyn).compute()
+        packed = _lazy(mech, samples, params, backend, quantities, singularity_tol, rate, accel, L, dyn,
+                       lim).compute()
         return WorkspaceMap(_unpack(packed, quantities), None, None, attrs)
     data = _run_local(mech, samples, params, backend, quantities, singularity_tol, rate, accel, L, chunk, progress,
-                      f"workspace {mech.name}", dyn)
+                      f"workspace {mech.name}", dyn, lim)
     data = {k: v.reshape(shape) for k, v in data.items()}
     return WorkspaceMap(data, axes, None if axes is not None else samples, attrs)
 
@@ -956,30 +1056,31 @@ def geometry_sweep(mechanism, geometries, grid=None, **options) -> WorkspaceMap:
                                              ("backend", "c"), ("singularity_tol", DEFAULT_SINGULARITY_TOL),
                                              ("length", None), ("chunk", DEFAULT_CHUNK), ("rate_limits", 1.0),
                                              ("acceleration_limits", 1.0), ("force_limits", None),
-                                             ("inertia", None), ("gravity", None), ("wrench", None))}
+                                             ("inertia", None), ("gravity", None), ("wrench", None),
+                                             ("limits", None))}
     unknown = set(options) - set(kw) - {"progress"}
     if unknown:
         raise ValueError(f"geometry_sweep: unknown option(s) {', '.join(sorted(unknown))}")
     maps = []
     lazies = []
     for i, params in enumerate(params_list):
-        mech_, quantities, params, L, rate, accel, axes, samples, shape, dyn = _prepare(
+        mech_, quantities, params, L, rate, accel, axes, samples, shape, dyn, lim = _prepare(
             mech, grid, kw["resolution"], kw["quantities"], params, kw["backend"], kw["singularity_tol"],
             kw["chunk"], kw["length"], kw["rate_limits"], kw["acceleration_limits"], kw["force_limits"],
-            kw["inertia"], kw["gravity"], kw["wrench"])
+            kw["inertia"], kw["gravity"], kw["wrench"], kw["limits"])
         if _is_dask(samples):
             lazies.append(_lazy(mech, samples, params, kw["backend"], quantities, kw["singularity_tol"], rate,
-                                accel, L, dyn))
+                                accel, L, dyn, lim))
             continue
         data = _run_local(mech, samples, params, kw["backend"], quantities, kw["singularity_tol"], rate, accel, L,
                           kw["chunk"], options.get("progress"), f"workspace {mech.name} geometry {i + 1}/"
-                          f"{len(params_list)}", dyn)
+                          f"{len(params_list)}", dyn, lim)
         maps.append({k: v.reshape(shape) for k, v in data.items()})
     if lazies:
         import dask
 
         maps = [_unpack(p, quantities) for p in dask.compute(*lazies)]
-    attrs = _attrs(mech, params_list[0], quantities, kw["backend"], kw["singularity_tol"], rate, accel, L, dyn)
+    attrs = _attrs(mech, params_list[0], quantities, kw["backend"], kw["singularity_tol"], rate, accel, L, dyn, lim)
     attrs.pop("inertial_parameters", None)  # depends on the geometry
     del attrs["geometry"]
     attrs["geometries"] = [p.as_dict() for p in params_list]
@@ -1012,11 +1113,13 @@ def summarize(wmap: WorkspaceMap, thresholds=(10.0, 100.0)) -> dict:
     -------
     dict
         ``samples``; ``status`` (name -> {count, fraction}); ``reachable_fraction``
-        (every limb reaches, singular or not) and ``regular_fraction`` (status 0);
+        (every limb reaches within the joint limits, singular or not) and
+        ``regular_fraction`` (status 0); ``limits`` (limit name -> {count,
+        fraction} of the poses whose status 5 it decides);
         ``condition_below`` (threshold -> volume fraction of the box with status 0
         and a smaller condition number) and ``condition_percentiles`` (over
-        status 0); per capability figure its ``worst`` value and the pose
-        there.  Fractions are volume fractions of a grid's box (samples
+        status 0); per capability figure and limit margin its ``worst`` value
+        over status 0 and the pose there.  Fractions are volume fractions of a grid's box (samples
         weighted by their cells), else of the samples.
     """
     if "geometries" in wmap.attrs:
@@ -1028,7 +1131,13 @@ def summarize(wmap: WorkspaceMap, thresholds=(10.0, 100.0)) -> dict:
         sel = st == code
         out["status"][name] = {"code": code, "count": int(sel.sum()), "fraction": float(w[sel].sum())}
     ok = st == REACHABLE
-    out["reachable_fraction"] = float(w[(st != UNREACHABLE) & (st != OVERFLOW)].sum())
+    out["reachable_fraction"] = float(w[(st != UNREACHABLE) & (st != OVERFLOW) & (st != JOINT_LIMIT)].sum())
+    names_lim = wmap.attrs.get("limit_names") or []
+    if names_lim and "joint" in wmap:
+        at_limit = st == JOINT_LIMIT
+        out["limits"] = {name: {"count": int((at_limit & (wmap["joint"] == k + 1)).sum()),
+                                "fraction": float(w[at_limit & (wmap["joint"] == k + 1)].sum())}
+                         for k, name in enumerate(names_lim)}
     out["regular_fraction"] = float(w[ok].sum())
     if "condition" in wmap:
         c = wmap["condition"]
@@ -1036,14 +1145,14 @@ def summarize(wmap: WorkspaceMap, thresholds=(10.0, 100.0)) -> dict:
         if ok.any():
             out["condition_percentiles"] = {str(p): float(np.percentile(c[ok], p)) for p in (0, 50, 90, 99, 100)}
     names = wmap.attrs["coordinates"]
-    for q in CAPABILITY + FORCE:
+    for q in CAPABILITY + FORCE + LIMITS:
         if q in wmap and ok.any() and np.isfinite(wmap[q][ok]).any():
             # the worst pose; force_hold's worst is its largest value
             v = np.where(ok & np.isfinite(wmap[q]), -wmap[q] if q == "force_hold" else wmap[q], np.inf)
             k = np.unravel_index(int(np.argmin(v)), v.shape)
             pose = ([float(wmap.axes[c][i]) for c, i in zip(names, k)] if wmap.axes is not None
                     else wmap.g[k[0]].tolist() if wmap.g is not None else None)
-            out[q] = {"worst": float(wmap[q][k]), "unit": QUANTITIES[q][0],
+            out[q] = {"worst": float(wmap[q][k]), "unit": wmap.attrs.get("units", {}).get(q, QUANTITIES[q][0]),
                       "at": dict(zip(names, pose)) if pose is not None else None}
     return out
 
@@ -1094,8 +1203,14 @@ def format_summary(wmap: WorkspaceMap, summary: dict, *, length_unit: str = "m")
     for code, (name, reason) in STATUS.items():
         s = summary["status"][name]
         lines.append(f"{code} {name:30s} {s['count']:9d}  {s['fraction']:8.4f}   {reason}")
+    crossed = [(name, s) for name, s in (summary.get("limits") or {}).items() if s["count"]]
+    if crossed:
+        lines.append("")
+        lines.append("status 5 by the limit crossed by the most")
+        lines += [f"  {name:30s} {s['count']:9d}  {s['fraction']:8.4f}" for name, s in crossed]
     lines.append("")
-    lines.append(f"reachable fraction of the box (every limb reaches): {summary['reachable_fraction']:.4f}")
+    lines.append(f"reachable fraction of the box (every limb reaches within its limits): "
+                 f"{summary['reachable_fraction']:.4f}")
     lines.append(f"regular fraction (status 0): {summary['regular_fraction']:.4f}")
     if "condition_below" in summary:
         for t, frac in summary["condition_below"].items():
@@ -1104,6 +1219,14 @@ def format_summary(wmap: WorkspaceMap, summary: dict, *, length_unit: str = "m")
         p = summary["condition_percentiles"]
         lines.append(f"condition number over the regular poses: min {p['0']:.4g}, median {p['50']:.4g}, "
                      f"90% {p['90']:.4g}, 99% {p['99']:.4g}, max {p['100']:.4g}")
+    margins = [q for q in LIMITS if q in summary]
+    if margins:
+        lines.append("")
+        lines.append("smallest joint-limit margins over the regular poses")
+        for q in margins:
+            s = summary[q]
+            v, u = _shown(s["worst"], s["unit"], length_unit)
+            lines.append(f"  {q:31s} {v:12.6g} {u:9s}")
     cap = [q for q in CAPABILITY + FORCE if q in summary]
     if cap:
         lines.append("")

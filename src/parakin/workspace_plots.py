@@ -11,7 +11,7 @@ from .workspace import QUANTITIES, STATUS
 __all__ = ["slice_heat_maps"]
 
 # invalid reasons in fixed colours (the legend), apart from the quantity's colour map
-_REASON_COLOURS = {1: "0.82", 2: "#d62728", 3: "#9467bd", 4: "black"}
+_REASON_COLOURS = {1: "0.82", 2: "#d62728", 3: "#9467bd", 4: "black", 5: "#ff7f0e"}
 
 
 def _display(values, unit, length_unit):
@@ -82,7 +82,7 @@ def slice_heat_maps(wmap, path, *, quantity="condition", title="", length_unit="
     for k in range(n_slices):
         ax = axs[k // cols][k % cols]
         bad = np.where(ok[:, :, k], np.nan, status[:, :, k].astype(float))
-        ax.pcolormesh(x, y, bad.T, cmap=reasons, vmin=0.5, vmax=4.5, shading="nearest")
+        ax.pcolormesh(x, y, bad.T, cmap=reasons, vmin=0.5, vmax=len(_REASON_COLOURS) + 0.5, shading="nearest")
         mesh = ax.pcolormesh(x, y, shown[:, :, k].T, cmap="viridis", vmin=vmin, vmax=vmax, shading="nearest")
         ax.set_xlabel(f"{names[0]} [{xu}]")
         ax.set_ylabel(f"{names[1]} [{yu}]")
