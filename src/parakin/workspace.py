@@ -953,8 +953,9 @@ def workspace_map(mechanism, grid=None, *, resolution=21, quantities=KINEMATIC +
     quantities : sequence of str
         Any of :data:`QUANTITIES` (default: :data:`KINEMATIC` and
         :data:`CAPABILITY`; :data:`FORCE` evaluates the inverse dynamics).
-        ``condition`` is by far the most expensive (a 6x6 SVD per pose in
-        NumPy, ~5 us).
+        :data:`LIMITS` needs declared joint limits.  ``condition`` costs
+        about 0.4 us per pose on backend 'c' (the generated Jacobi kernel)
+        and ~5 us on the others (a 6x6 LAPACK SVD per pose).
     geometry : None, mapping, Parameters or object with the parameters
         The mechanism's parameters [m] (default: the description's).
     rate_limits, acceleration_limits : float or array_like (f,)
