@@ -16,8 +16,9 @@ calls the generated J code on blocks of ``PK_CB`` samples.  Per sample it does w
   column norms.  J^T J is never formed: its condition number is cond^2, so an
   eigenvalue method on it would lose twice the digits (at cond = 1e6 about 1e-4
   relative instead of 1e-10).  One-sided Jacobi is backward stable like LAPACK's
-  SVD, and its errors in sigma_min are relative to sigma_min (up to the condition
-  of the column-equilibrated matrix), never worse than the LAPACK reference.
+  SVD (each rotation is orthogonal to rounding), so cond errs by a few eps * cond
+  at most; measured against a 40-digit SVD of the same J it errs less than LAPACK
+  (tests/test_condition_c.py).
 
 The ``PK_CB`` samples of a block run in lockstep (structure of arrays, the sample
 index innermost, a compile-time trip count: gcc vectorizes these loops with 512-bit
@@ -36,12 +37,14 @@ from __future__ import annotations
 
 from .program import Evaluator
 
-# samples per lockstep block: one AVX-512 vector of doubles; 8 measured faster than 16 here
+# samples per lockstep block: one AVX-512 vector of doubles (16, two vectors, measured no faster)
 BLOCK = 8
 # rotate a pair while |c| > PK_CTOL sqrt(a b) (c = u_p . u_q, a = |u_p|^2, b = |u_q|^2).  LAPACK's
-# dgesvj uses sqrt(M) eps ~ 3e-16; 1e-15 leaves singular values correct to ~1e-30 relative
-# (the error is quadratic in the remaining off-diagonal part) and stops lanes that would
-# otherwise rotate on rounding noise
+# dgesvj uses sqrt(M) eps ~ 3e-16.  With every pair orthogonal to 1e-15 the column norms are the
+# singular values to 5e-15 relative at worst (first order in the off-diagonal part of the
+# normalized Gram matrix, (n - 1) tol) and to ~tol^2 where they are separated: below the
+# eps * cond that the rounding of J costs anyway; a smaller tolerance only makes lanes
+# rotate on rounding noise
 CTOL = 1e-15
 SWEEPS = 30  # a 6-column Jacobi converges in 5-8 sweeps; 30 leaves room, then LAPACK
 CBIG = 1e75  # |entry| above this: the squares (and (b - a)^2 + 4 c^2) could overflow
