@@ -242,3 +242,67 @@ def test_length_scales_as_documented():
         exact = exact_condition(mech, g, length=L)
         assert (status == 0).all() and (np.abs(cond - exact) <= bound(exact) * exact).all()
     assert not math.isclose(kernel(mech, g[:1], 0.05)[0][0], kernel(mech, g[:1], 1.0)[0][0])
+
+
+def test_batch_shapes_and_empty_batches():
+    mech = get("prs3")
+    g = box(mech, 24, 4).reshape(2, 4, 3, 3)
+    got, ref = mech.conditioning(g, backend="c"), mech.conditioning(g, backend="numpy")
+    assert got.shape == (2, 4, 3) and (np.abs(got - ref) <= bound(ref) * ref).all()
+    assert np.ndim(mech.conditioning(g[0, 0, 0], backend="c")) == 0
+    assert mech.conditioning(np.zeros((0, 3)), backend="c").shape == (0,)
+    masked = mech.conditioning(np.zeros((0, 3)), backend="c", errors="mask")
+    assert masked.value.shape == masked.valid.shape == (0,)
+
+
+def test_block_statuses_on_synthetic_matrices(tmp_path):
+    """The kernel's block function on matrices no built-in pose produces: a vanishing constraint
+    row (status 1, inf), a NaN entry (3), a negative reach (2), an entry beyond PK_CBIG (4), a
+    rank-deficient J (4: an exactly zero singular value is LAPACK's call) and random matrices
+    with a prescribed condition number up to 1e8 (0, within the bound of SVD's)."""
+    import ctypes
+    import subprocess
+
+    source, _ = ev._kernel_source("prs3", ev.CONDITION)
+    wrapper = (b"\nvoid test_block(const double *J, const double *reach, double length, double *cond, "
+               b"unsigned char *status) { pk_cond_block(J, reach, length, cond, status); }\n")
+    (tmp_path / "t.c").write_bytes(source + wrapper)
+    cc = ev.find_compiler()
+    subprocess.run([cc, *ev.C_FLAGS, str(tmp_path / "t.c"), "-o", str(tmp_path / "t.so"), "-lm"], check=True)
+    lib = ctypes.CDLL(str(tmp_path / "t.so"))
+    lib.test_block.argtypes = [ctypes.c_void_p, ctypes.c_void_p, ctypes.c_double, ctypes.c_void_p, ctypes.c_void_p]
+
+    def block(J, reach=None):
+        J = np.ascontiguousarray(J, dtype=float)  # (8, 6, 6)
+        reach = np.ones(8) if reach is None else np.asarray(reach, dtype=float)
+        cond, status = np.empty(8), np.empty(8, dtype=np.uint8)
+        lib.test_block(J.ctypes.data, reach.ctypes.data, 1.0, cond.ctypes.data, status.ctypes.data)
+        return cond, status
+
+    rng = np.random.default_rng(21)
+    conds = np.array([1.0, 3.0, 10.0, 1e2, 1e4, 1e6, 1e7, 1e8])
+    Js = []
+    for c in conds:  # U diag(s) V^T with singular values from 1 down to 1/c
+        U, _ = np.linalg.qr(rng.standard_normal((6, 6)))
+        V, _ = np.linalg.qr(rng.standard_normal((6, 6)))
+        J = U @ np.diag(np.geomspace(1.0, 1.0 / c, 6)) @ V.T
+        J[3:] /= np.linalg.norm(J[3:], axis=1, keepdims=True)  # the kernel scales constraint rows so: keep them
+        Js.append(J)
+    Js = np.array(Js)
+    cond, status = block(Js)
+    assert (status == 0).all()
+    ref = np.linalg.cond(Js)
+    assert (np.abs(cond - ref) <= bound(ref) * ref).all()
+    bad = Js.copy()
+    bad[0, 4] = 0.0  # a vanishing constraint row
+    bad[1, 2, 3] = np.nan
+    bad[3, 0, 0] = 1e80
+    bad[4, :, 5] = 0.0  # a zero column: rank-deficient
+    bad[5, 1] = 2 * bad[5, 0]  # dependent actuation rows: rank-deficient
+    cond, status = block(bad, reach=[1, 1, -1e-3, 1, 1, 1, 1, 1])
+    assert status[:6].tolist() == [conditioning_c.SINGULAR, conditioning_c.OVERFLOW, conditioning_c.UNREACHABLE,
+                                   conditioning_c.UNDECIDED, conditioning_c.UNDECIDED, status[5]]
+    assert cond[0] == np.inf and np.isnan(cond[1:5]).all()
+    # the dependent rows: sigma_min is rounding noise; undecided, or decided as huge as LAPACK's
+    assert status[5] == conditioning_c.UNDECIDED or cond[5] > 1e13
+    assert (status[6:] == 0).all() and np.allclose(cond[6:], ref[6:], rtol=1e-6)  # other lanes untouched
