@@ -362,14 +362,32 @@ def _parse_grid(mech, grid, resolution):
             if ax.ndim != 1 or ax.size == 0:
                 raise ValueError(f"workspace_map: grid[{c!r}] must be a non-empty 1-D array, got shape {ax.shape}")
             axes[c] = ax
-        mesh = np.meshgrid(*axes.values(), indexing="ij")
-        samples = np.stack([m.ravel() for m in mesh], axis=-1)
-        return axes, samples, tuple(len(a) for a in axes.values())
+        return axes, _TensorGrid(list(axes.values())), tuple(len(a) for a in axes.values())
     g = as_real_array(grid, "grid", "workspace_map", f"(n, {ng})")
     if g.ndim != 2 or g.shape[1] != ng:
         raise ValueError(f"workspace_map: grid samples need the shape (n, {ng}) ({', '.join(names)}), "
                          f"got shape {g.shape}")
     return None, np.ascontiguousarray(g), (g.shape[0],)
+
+
+class _TensorGrid:
+    """The samples (n, n_g) of a tensor grid, made chunk by chunk when sliced: the same values as
+    ``np.stack([m.ravel() for m in np.meshgrid(*axes, indexing='ij')], -1)[start:stop]`` without
+    storing that array (8 n_g bytes per pose, and its first touch, for a map of 1e7 poses)."""
+
+    def __init__(self, axes):
+        self.axes = axes
+        self.shape = tuple(len(a) for a in axes)
+
+    def __len__(self) -> int:
+        return math.prod(self.shape)
+
+    def __getitem__(self, key):
+        start, stop, step = key.indices(len(self))
+        if step != 1:
+            raise ValueError("a tensor grid is sliced in order")
+        index = np.unravel_index(np.arange(start, stop), self.shape)
+        return np.stack([ax[i] for ax, i in zip(self.axes, index, strict=True)], axis=-1)
 
 
 def _is_dask(x) -> bool:
