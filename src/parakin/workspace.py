@@ -176,7 +176,8 @@ class WorkspaceMap(Mapping):
     Attributes
     ----------
     data : dict of str -> ndarray, each of shape ``shape``
-        ``status`` (int8), ``limb`` (int8, 0 = none), ``limbs`` (uint32 bit mask)
+        ``status`` (int8), ``limb`` (int8, 0 = none), ``limbs`` (uint32 bit mask),
+        ``joint`` (int16, the deciding joint limit of status 5, 0 = none)
         and the requested quantities (float64, SI units, NaN where undefined).
     axes : dict of str -> ndarray or None
         For a grid: the coordinate values along each axis (``shape`` is
@@ -185,7 +186,9 @@ class WorkspaceMap(Mapping):
         The samples when not a grid.
     attrs : dict
         mechanism, coordinates and their units, quantity units, geometry
-        (SI), limits, singularity_tol, backend, status table; for a geometry
+        (SI), actuator limits, singularity_tol, backend, status table, the
+        joint limits checked (``limit_names``, ``joint_limits``: [min, max]
+        each, or None); for a geometry
         sweep (leading axis ``geometry``) the list ``geometries``.
     """
 
