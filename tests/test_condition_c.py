@@ -306,3 +306,15 @@ def test_block_statuses_on_synthetic_matrices(tmp_path):
     # the dependent rows: sigma_min is rounding noise; undecided, or decided as huge as LAPACK's
     assert status[5] == conditioning_c.UNDECIDED or cond[5] > 1e13
     assert (status[6:] == 0).all() and np.allclose(cond[6:], ref[6:], rtol=1e-6)  # other lanes untouched
+
+
+def test_compile_all_includes_the_condition_kernel(monkeypatch):
+    """``parakin compile`` (compile_c with every evaluator) builds the condition library too."""
+    built = []
+
+    class _Lib:
+        path = ev.cache_dir() / "x.so"
+
+    monkeypatch.setattr(ev, "_c_library", lambda mech, name: built.append(name) or _Lib())
+    ev.compile_c("prs3", threads=1)
+    assert ev.CONDITION in built and "jacobian" in built

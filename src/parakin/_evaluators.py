@@ -506,8 +506,9 @@ def compile_c(mechanism: str = "prs3", evaluator: str | None = None, threads: in
     mechanism : str
         Built-in name or generated folder.
     evaluator : str, optional
-        One evaluator (what a first call compiles, a few seconds); None: all of them,
-        ``threads`` compilers at a time (default: all cores), e.g. for ``parakin compile``.
+        One evaluator (what a first call compiles, a few seconds); None: all of them and the
+        condition-number kernel, ``threads`` compilers at a time (default: all cores), e.g. for
+        ``parakin compile``.
     threads : int, optional
         Parallel compilers when compiling all.
 
@@ -528,6 +529,8 @@ def compile_c(mechanism: str = "prs3", evaluator: str | None = None, threads: in
     from concurrent.futures import ThreadPoolExecutor
 
     names = list(manifest(mechanism)["signatures"])
+    if f"{_name(mechanism)}/{_name(mechanism)}_condition.c" in manifest(mechanism)["files"]:
+        names.append(CONDITION)  # conditioning and workspace maps on backend 'c'
     if threads == 1:  # in this thread: a signal interrupts the one running compiler
         paths = {nm: _c_library(mechanism, nm).path for nm in names}
         return paths.get("inverse_kinematics", paths[names[0]])
