@@ -46,7 +46,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from . import _cache, _status
+from . import _blocked_status, _cache, _status
 from ._cache import cache_dir
 from .errors import CompilerUnavailableError, GeneratedArtifactError
 
@@ -426,7 +426,8 @@ def _kernel_source(mechanism: str, name: str) -> tuple[bytes, str]:
     except ValueError:
         raise GeneratedArtifactError(f"generated file {_name(mechanism)}_kernels.c has no kernel {name!r}; "
                                      "run `make regenerate`") from None
-    source = prelude + text[begin:end] + "\n" + _status.status_source(prefix, name, sig)
+    source = (prelude + text[begin:end] + "\n" + _status.status_source(prefix, name, sig) + "\n"
+              + _blocked_status.chunk_source(prefix, name, sig))
     return source.encode("utf-8"), hashlib.sha256(data).hexdigest()
 
 
@@ -571,9 +572,23 @@ def _call_c(mechanism, name, inputs, geometry, n):
     return outs
 
 
+def _chunked(name: str, mechanism: str, n: int, threads: int) -> bool:
+    """Whether a batch goes through :mod:`parakin._chunked_c` (blocks in cache, chunks on threads):
+    beyond two blocks (where a second pass for the status would read the batch from memory again),
+    or on more than one thread."""
+    block = _blocked_status.block_size(signature(name, mechanism))
+    return n >= 2 * block and (threads > 1 or _STATUS_IN_BLOCKS)
+
+
+_STATUS_IN_BLOCKS = True  # False: large batches on one thread take the whole-batch status (benchmarks compare)
+
+
 def evaluate_status(name: str, inputs: dict, geometry, n: int, mechanism: str, tol: float, screen: float,
-                    length: float, accuracy: bool) -> tuple[dict, int]:
+                    length: float, accuracy: bool, threads: int = 1) -> tuple[dict, int]:
     """Evaluate on backend 'c' with the per-sample status of :mod:`parakin._status`.
+
+    ``threads``: at most that many threads (:func:`parakin.batch_threads.requested`); large
+    batches are evaluated by :mod:`parakin._chunked_c`, with the same outputs and status.
 
     Returns
     -------
@@ -584,6 +599,12 @@ def evaluate_status(name: str, inputs: dict, geometry, n: int, mechanism: str, t
         :func:`parakin.accuracy.check_accuracy` would accept every sample)."""
     if n == 0:
         return evaluate(name, inputs, geometry, n, "c", mechanism), 0
+    if _chunked(name, mechanism, n, threads):
+        from . import _chunked_c
+
+        outs, bad, _ = _chunked_c.evaluate(name, inputs, geometry, n, mechanism, threads, tol, screen, length,
+                                           accuracy)
+        return outs, bad
     args, _keep, outs = _c_args(mechanism, name, inputs, geometry, n)
     status = np.empty(n, dtype=np.uint8)
     bad = _c_function(mechanism, name).status(n, *args, tol, screen, length, int(accuracy), status.ctypes.data)
@@ -597,16 +618,24 @@ def clear_caches() -> None:
     """Forget loaded evaluators (after regenerating or swapping generated files)."""
     for f in (manifest, signature, _numpy_module, _casadi_function, _casadi_map, _c_library, _c_function):
         f.cache_clear()
+    from . import _chunked_c
+
+    _chunked_c._functions.cache_clear()
 
 
 def evaluate(name: str, inputs: dict, geometry, n: int, backend: str = "numpy",
-             mechanism: str = "prs3") -> dict:
+             mechanism: str = "prs3", threads: int = 1) -> dict:
     """Evaluate generated evaluator ``name`` on ``n`` samples.
 
     ``inputs`` maps input names to C-contiguous float64 arrays ``(n, k)``;
-    returns output name -> ``(n,) + shape`` arrays."""
+    returns output name -> ``(n,) + shape`` arrays.  ``threads``: on backend 'c',
+    a large batch is cut into chunks on at most that many threads (the same outputs)."""
     if backend not in _CALLS:
         raise ValueError(f"backend must be one of {BACKENDS}, got {backend!r}")
     if n == 0:
         return {o: np.empty((0,) + shape) for o, shape in signature(name, mechanism)["outputs"]}
+    if backend == "c" and threads > 1 and _chunked(name, mechanism, n, threads):
+        from . import _chunked_c
+
+        return _chunked_c.evaluate(name, inputs, geometry, n, mechanism, threads)[0]
     return _CALLS[backend](mechanism, name, inputs, geometry, n)

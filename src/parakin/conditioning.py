@@ -16,6 +16,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from . import _evaluators as ev
+from . import batch_threads
 from .inputs import flat_batch
 from .validity import check_options, guards_of, result, sample_label, validity
 
@@ -26,14 +27,14 @@ __all__ = ["conditioning"]
 
 
 def conditioning(mech: Mechanism, g: ArrayLike, *, geometry: Any = None, length: float | None = None,
-                 backend: str = "numpy", errors: str = "raise") -> Any:
+                 backend: str = "numpy", errors: str = "raise", threads: int | None = None) -> Any:
     """``cond_2(D_r J D_c)`` for :meth:`parakin.mechanism.Mechanism.conditioning`.
 
     Parameters
     ----------
     mech : Mechanism
         The mechanism.
-    g, geometry, length, backend, errors
+    g, geometry, length, backend, errors, threads
         As :meth:`parakin.mechanism.Mechanism.conditioning` (documented there).
 
     Returns
@@ -46,9 +47,10 @@ def conditioning(mech: Mechanism, g: ArrayLike, *, geometry: Any = None, length:
     if isinstance(L, bool) or not (isinstance(L, (int, float)) and math.isfinite(L) and L > 0):
         raise ValueError(f"conditioning: length must be a positive finite length [m], got {L!r}")
     check_options("conditioning", backend, errors, 0.0)
+    nthreads = batch_threads.requested(threads, "conditioning")
     batch, flat = flat_batch("conditioning", {"g": (g, len(mech.coordinates))})
     n = math.prod(batch)
-    out = ev.evaluate("jacobian", flat, geo, n, backend, mech.key)
+    out = ev.evaluate("jacobian", flat, geo, n, backend, mech.key, nthreads)
     # J itself goes through the overflow check: a non-finite J is overflow, not a singularity
     checked = {k: out[k] for k in ("min_reach", "J") if k in out}
     valid = validity(mech, "conditioning", checked, flat, batch, geo, 0.0, guards_of(checked), errors)

@@ -50,6 +50,11 @@ GLOSSARY = {
               "    moment about O', base axes (e.g. a cutting force: ``wrench_at_point``).",
     "length": "float, optional\n    Characteristic length L [m] dividing the moment columns (default: the\n"
               "    description's ``length`` parameter).",
+    "threads": "None or int, optional\n    Threads at most for a large batch on backend 'c' (chunks of the batch on\n"
+               "    a thread pool; the other backends run in the calling thread).  None\n"
+               "    (default): ``PARAKIN_NUM_THREADS``, else every core this process may run\n"
+               "    on.  Batches too small to gain (below ~32 k samples per thread) run in\n"
+               "    one thread; the results are bit-identical for any number of threads.",
 }
 
 _RAISES_INPUT = ("ValueError\n    A bad argument (shape, dtype, NaN or inf, batch shapes that do not\n"

@@ -17,6 +17,7 @@ from functools import cache
 import numpy as np
 
 from . import _evaluators as ev
+from . import batch_threads
 from .errors import GeneratedArtifactError
 
 STATUS_OK, STATUS_NO_CONVERGENCE = 0, 1
@@ -44,7 +45,28 @@ def _c(a):
     return np.ascontiguousarray(a, dtype=np.float64)
 
 
-def forward_kinematics(mechanism: str, q, g0, geometry, tol: float, max_iterations: int):
+# Newton costs ~50x a closed-form kernel per sample: a thread pays from a few thousand samples
+FORWARD_MIN_CHUNK = 4096
+
+
+def _chunked(kernel, n: int, threads: int, batched: list, shared: list, outputs: list) -> None:
+    """``kernel`` over the batch, in chunks on up to ``threads`` threads (one call when they do not pay).
+
+    ``batched``/``outputs``: (array, values per sample); ``shared``: the scalar arguments between them.
+    Each sample is solved by its own call of the per-sample function, so a chunk's results are those
+    of one call over the whole batch."""
+    bounds = batch_threads.chunk_bounds(n, threads, 64, FORWARD_MIN_CHUNK)
+
+    def task(c):
+        s, e = bounds[c], bounds[c + 1]
+        ins = [a.ctypes.data + a.itemsize * k * s for a, k in batched]
+        outs = [a.ctypes.data + a.itemsize * k * s for a, k in outputs]
+        kernel(e - s, *ins, *shared, *outs)
+
+    batch_threads.run([lambda c=c: task(c) for c in range(len(bounds) - 1)], threads)
+
+
+def forward_kinematics(mechanism: str, q, g0, geometry, tol: float, max_iterations: int, threads: int = 1):
     """Newton on ``n`` samples in C.
 
     Parameters
@@ -57,6 +79,8 @@ def forward_kinematics(mechanism: str, q, g0, geometry, tol: float, max_iteratio
     tol : float
         Bound on ``max_i |q_i(g) - q_i|`` [actuator units].
     max_iterations : int
+    threads : int
+        Threads at most (:func:`parakin.batch_threads.requested`).
 
     Returns
     -------
@@ -73,13 +97,14 @@ def forward_kinematics(mechanism: str, q, g0, geometry, tol: float, max_iteratio
     res = np.empty(n)
     status = np.empty(n, dtype=np.int32)
     if n:
-        _kernel(mechanism, "forward_kinematics")(n, q.ctypes.data, g0.ctypes.data, geo.ctypes.data, float(tol),
-                                                  int(max_iterations), g.ctypes.data, res.ctypes.data,
-                                                  status.ctypes.data)
+        ng, f = g0.shape[1], q.shape[1]
+        _chunked(_kernel(mechanism, "forward_kinematics"), n, threads, [(q, f), (g0, ng), (geo, 0)],
+                 [float(tol), int(max_iterations)], [(g, ng), (res, 1), (status, 1)])
     return g, res, status
 
 
-def forward_motion(mechanism: str, q, q_a_dot, q_a_ddot, g0, geometry, tol: float, max_iterations: int):
+def forward_motion(mechanism: str, q, q_a_dot, q_a_ddot, g0, geometry, tol: float, max_iterations: int,
+                   threads: int = 1):
     """Pose, twist and acceleration from actuator positions, rates and accelerations: one C call.
 
     Parameters
@@ -90,6 +115,7 @@ def forward_motion(mechanism: str, q, q_a_dot, q_a_ddot, g0, geometry, tol: floa
     geometry : sequence of float
     tol : float
     max_iterations : int
+    threads : int
 
     Returns
     -------
@@ -108,9 +134,9 @@ def forward_motion(mechanism: str, q, q_a_dot, q_a_ddot, g0, geometry, tol: floa
     res = np.empty(n)
     status = np.empty(n, dtype=np.int32)
     if n:
-        _kernel(mechanism, "forward_motion")(n, q.ctypes.data, qd.ctypes.data, qdd.ctypes.data, g0.ctypes.data,
-                                              geo.ctypes.data, float(tol), int(max_iterations), g.ctypes.data,
-                                              tw.ctypes.data, ac.ctypes.data, res.ctypes.data, status.ctypes.data)
+        ng, f = g0.shape[1], q.shape[1]
+        _chunked(_kernel(mechanism, "forward_motion"), n, threads, [(q, f), (qd, f), (qdd, f), (g0, ng), (geo, 0)],
+                 [float(tol), int(max_iterations)], [(g, ng), (tw, 6), (ac, 6), (res, 1), (status, 1)])
     return g, tw, ac, res, status
 
 

@@ -19,7 +19,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from . import _evaluators as ev
-from . import forward_c
+from . import batch_threads, forward_c
 from ._backend import NUMPY
 from .accuracy import ACCURACY_ATOL, ACCURACY_RTOL
 from .errors import SingularConfigurationError
@@ -36,14 +36,14 @@ __all__ = ["forward_kinematics", "canonical_chart", "forward_motion"]
 
 def forward_kinematics(mech: Mechanism, q: ArrayLike, *, g0: ArrayLike | None = None, geometry: Any = None,
                        tol: float = 1e-12, max_iterations: int = 40, errors: str = "raise",
-                       backend: str = "numpy") -> Any:
+                       backend: str = "numpy", threads: int | None = None) -> Any:
     """Newton's method for :meth:`parakin.mechanism.Mechanism.forward_kinematics`.
 
     Parameters
     ----------
     mech : Mechanism
         The mechanism.
-    q, g0, geometry, tol, max_iterations, errors
+    q, g0, geometry, tol, max_iterations, errors, threads
         As :meth:`parakin.mechanism.Mechanism.forward_kinematics` (documented there).
     backend : {'numpy', 'casadi', 'c'}
         'c': the generated Newton kernel (:mod:`parakin.forward_c`, the same steps in C);
@@ -55,6 +55,7 @@ def forward_kinematics(mech: Mechanism, q: ArrayLike, *, g0: ArrayLike | None = 
         The pose in the canonical chart.
     """
     check_options("forward_kinematics", backend, errors, 0.0)
+    nthreads = batch_threads.requested(threads, "forward_kinematics")
     if not (isinstance(tol, (int, float)) and tol > 0) or not (isinstance(max_iterations, int) and max_iterations > 0):
         raise ValueError("forward_kinematics: tol must be positive and max_iterations a positive integer")
     ng = len(mech.coordinates)
@@ -66,7 +67,7 @@ def forward_kinematics(mech: Mechanism, q: ArrayLike, *, g0: ArrayLike | None = 
     geo = mech._geometry("forward_kinematics", geometry)
     target, g = flat["q"], flat["g"].copy()
     if backend == "c":
-        g, err, status = forward_c.forward_kinematics(mech.key, target, g, geo, tol, max_iterations)
+        g, err, status = forward_c.forward_kinematics(mech.key, target, g, geo, tol, max_iterations, nthreads)
         return _finish(g, err, status == 0, batch, flat, tol, max_iterations, errors, ng)
 
     def residual(gg, rows):
@@ -176,14 +177,15 @@ def canonical_chart(mech: Mechanism, g: np.ndarray, geo: tuple[float, ...]) -> n
 
 def forward_motion(mech: Mechanism, q: ArrayLike, q_a_dot: ArrayLike, q_a_ddot: ArrayLike, *,
                    g0: ArrayLike | None = None, geometry: Any = None, backend: str = "numpy", errors: str = "raise",
-                   singularity_tol: float = DEFAULT_SINGULARITY_TOL, tol: float = 1e-12) -> Any:
+                   singularity_tol: float = DEFAULT_SINGULARITY_TOL, tol: float = 1e-12,
+                   threads: int | None = None) -> Any:
     """Newton, then J^+, for :meth:`parakin.mechanism.Mechanism.forward_motion`.
 
     Parameters
     ----------
     mech : Mechanism
         The mechanism.
-    q, q_a_dot, q_a_ddot, g0, geometry, backend, errors, singularity_tol, tol
+    q, q_a_dot, q_a_ddot, g0, geometry, backend, errors, singularity_tol, tol, threads
         As :meth:`parakin.mechanism.Mechanism.forward_motion` (documented there).
 
     Returns
@@ -197,8 +199,8 @@ def forward_motion(mech: Mechanism, q: ArrayLike, q_a_dot: ArrayLike, q_a_ddot: 
     batch, flat = flat_batch("forward_motion", {"q": (q, mech.f), "q_a_dot": (q_a_dot, mech.f),
                                                    "q_a_ddot": (q_a_ddot, mech.f), "g0": (g0, ng)})
     fk = mech.forward_kinematics(flat["q"], g0=flat["g0"], geometry=geometry, tol=tol, errors=errors,
-                                 backend="c" if backend == "c" else "numpy")
-    kw = dict(geometry=geometry, backend=backend, errors=errors, singularity_tol=singularity_tol)
+                                 backend="c" if backend == "c" else "numpy", threads=threads)
+    kw = dict(geometry=geometry, backend=backend, errors=errors, singularity_tol=singularity_tol, threads=threads)
     if errors == "raise":
         twist = mech.forward_velocity(fk, flat["q_a_dot"], **kw)
         A = mech.forward_accelerator(fk, flat["q_a_dot"], flat["q_a_ddot"], **kw)

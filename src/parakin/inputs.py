@@ -24,7 +24,7 @@ import numpy as np
 __all__ = ["as_real_array", "real_array", "broadcast_batch", "flat_batch"]
 
 
-def as_real_array(x: Any, name: str, func: str, expected: str) -> np.ndarray:
+def as_real_array(x: Any, name: str, func: str, expected: str, *, finite: bool = True) -> np.ndarray:
     """``x`` as a float64 array (any shape), or a ``ValueError`` naming ``name``.
 
     Integers are converted; booleans, complex numbers, strings, objects, NaN
@@ -41,6 +41,10 @@ def as_real_array(x: Any, name: str, func: str, expected: str) -> np.ndarray:
         The argument's and the public function's names (for the message).
     expected : str
         The expected shape as the message states it, e.g. ``"(..., 3)"``.
+    finite : bool
+        Whether to refuse NaN and infinity here (default).  False: the caller
+        checks them later (backend 'c' screens every input in its kernel's
+        status and then calls this again with ``finite=True`` for the message).
 
     Returns
     -------
@@ -77,6 +81,8 @@ def as_real_array(x: Any, name: str, func: str, expected: str) -> np.ndarray:
         raise ValueError(
             f"{func}: {name} must hold real numbers (shape {expected}), got dtype {arr.dtype}"
         )
+    if not finite:
+        return arr
     # fast path: a finite sum means every entry is finite (an overflowing sum
     # of finite values only sends us to the exact check)
     with np.errstate(over="ignore", invalid="ignore"):
@@ -90,7 +96,7 @@ def as_real_array(x: Any, name: str, func: str, expected: str) -> np.ndarray:
 
 
 def real_array(x: Any, name: str, func: str, shape: tuple[int | str, ...], *, nonempty: bool = False,
-               hint: str = "", batched: bool = True) -> np.ndarray:
+               hint: str = "", batched: bool = True, finite: bool = True) -> np.ndarray:
     """``x`` as a float64 array with any batch shape in front of ``shape``.
 
     Parameters
@@ -107,6 +113,8 @@ def real_array(x: Any, name: str, func: str, shape: tuple[int | str, ...], *, no
         Said after the expected shape in the message (what the axes hold).
     batched : bool
         Whether batch axes may come first (default); False: exactly ``shape``.
+    finite : bool
+        As for :func:`as_real_array`.
 
     Returns
     -------
@@ -120,7 +128,7 @@ def real_array(x: Any, name: str, func: str, shape: tuple[int | str, ...], *, no
     """
     dims = ", ".join(str(s) for s in shape)
     expected = f"(..., {dims})" if batched else f"({dims},)" if len(shape) == 1 else f"({dims})"
-    arr = as_real_array(x, name, func, expected)
+    arr = as_real_array(x, name, func, expected, finite=finite)
     fits = arr.ndim >= len(shape) if batched else arr.ndim == len(shape)
     tail = arr.shape[arr.ndim - len(shape):] if fits else None
     if tail is None or any((s != t) if isinstance(s, int) else (nonempty and t < 1)
@@ -155,7 +163,8 @@ def broadcast_batch(func: str, **shapes: tuple[int, ...]) -> tuple[int, ...]:
         raise ValueError(f"{func}: batch shapes do not broadcast: {desc}") from None
 
 
-def flat_batch(func: str, named: Mapping[str, tuple[Any, int]]) -> tuple[tuple[int, ...], dict[str, np.ndarray]]:
+def flat_batch(func: str, named: Mapping[str, tuple[Any, int]], *,
+               finite: bool = True) -> tuple[tuple[int, ...], dict[str, np.ndarray]]:
     """Checked vector arguments, broadcast to their common batch and flattened.
 
     Parameters
@@ -164,6 +173,8 @@ def flat_batch(func: str, named: Mapping[str, tuple[Any, int]]) -> tuple[tuple[i
         The public function's name (for messages).
     named : mapping of str to (array_like, int)
         Each argument's value and its number of components n.
+    finite : bool
+        As for :func:`as_real_array`.
 
     Returns
     -------
@@ -177,7 +188,7 @@ def flat_batch(func: str, named: Mapping[str, tuple[Any, int]]) -> tuple[tuple[i
     ------
     ValueError
         A bad value or shape (:func:`real_array`), or batch shapes that do not broadcast."""
-    arrays = {name: real_array(value, name, func, (n,)) for name, (value, n) in named.items()}
+    arrays = {name: real_array(value, name, func, (n,), finite=finite) for name, (value, n) in named.items()}
     batch = broadcast_batch(func, **{k: v.shape[:-1] for k, v in arrays.items()})
     size = math.prod(batch)
     flat = {k: np.ascontiguousarray(np.broadcast_to(v, batch + (v.shape[-1],)).reshape(size, v.shape[-1]))

@@ -47,6 +47,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from . import _evaluators as ev
+from . import batch_threads
 from .accuracy import _SCREEN as SCREEN
 from .accuracy import ACCURACY_ATOL, ACCURACY_RTOL, check_accuracy
 from .bound import BoundEvaluator
@@ -240,18 +241,29 @@ class Mechanism(InverseMethods, ForwardMethods, DynamicsMethods):
     # -- evaluation ----------------------------------------------------------------------
     def _evaluate(self, method: str, named: dict, geometry: Any, backend: str, errors: str,
                   singularity_tol: float = 0.0, func: str | None = None,
-                  shared: Callable[[dict], dict] | None = None) -> Result:
+                  shared: Callable[[dict], dict] | None = None, threads: int | None = None) -> Result:
         """One generated evaluator through the whole policy: check the arguments, evaluate,
         decide validity from its diagnostic outputs (and accuracy), mask or raise, reshape.
 
         ``named``: the batched inputs by name (an entry's ``optional`` ones may be left
-        out: zeros); ``shared``: geometry dict -> the inputs shared by the batch."""
+        out: zeros); ``shared``: geometry dict -> the inputs shared by the batch;
+        ``threads``: see :mod:`parakin.batch_threads` (backend 'c')."""
         func = func or method
         check_options(func, backend, errors, singularity_tol)
+        nthreads = batch_threads.requested(threads, func)
         r = resolve(method, self.key)
         geo = self._geometry(func, geometry)
-        batch, flat = flat_batch(func, {k: (named[k], n) for k, n in r.inputs
-                                        if k in named or k not in r.entry.optional})
+        args = {k: (named[k], n) for k, n in r.inputs if k in named or k not in r.entry.optional}
+        # backend 'c' screens NaN and inf in the kernel's status (bit 32, while the batch is in
+        # cache) instead of a pass over the inputs here; where a status is set, flat_batch checks
+        # again with finite=True, so the errors and their order are those of the full check
+        deferred = backend == "c"
+        try:
+            batch, flat = flat_batch(func, args, finite=not deferred)
+        except ValueError:
+            if deferred:
+                flat_batch(func, args)  # the first problem in argument order, a NaN too
+            raise
         n = math.prod(batch)
         inputs = dict(flat)
         for k, size in r.inputs:
@@ -261,11 +273,13 @@ class Mechanism(InverseMethods, ForwardMethods, DynamicsMethods):
             inputs.update(shared(dict(zip(self.parameters, geo, strict=True))))
         if backend == "c":  # the kernel's per-sample status: validity and accuracy only where it is not 0
             out, bad = ev.evaluate_status(r.entry.evaluator, inputs, geo, n, self.key, singularity_tol, SCREEN,
-                                          self._length(geo), r.accuracy)
+                                          self._length(geo), r.accuracy, nthreads)
         else:
             out, bad = ev.evaluate(r.entry.evaluator, inputs, geo, n, backend, self.key), n
         if not bad:
             return _all_valid(r, out, batch, errors)
+        if deferred:
+            flat_batch(func, args)  # a NaN or infinite input raises here, as it would have before
         valid = validity(self, func, out, flat, batch, geo, singularity_tol, r.guards, errors)
         if r.accuracy:  # everything that divides by a transmission or inverts J
             valid = check_accuracy(self, func, r.entry.evaluator, out, flat, batch, geo, backend, valid, errors,

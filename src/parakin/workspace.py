@@ -96,6 +96,7 @@ from pathlib import Path
 import numpy as np
 
 from . import _evaluators as ev
+from . import batch_threads
 from .inputs import as_real_array
 from .mechanism import DEFAULT_SINGULARITY_TOL, Mechanism, Parameters, get
 
@@ -802,16 +803,25 @@ def _prepare(mechanism, grid, resolution, quantities, geometry, backend, singula
     return mech, quantities, params, L, rate, accel, axes, samples, shape, dyn
 
 
-def _run_local(mech, samples, params, backend, quantities, tol, rate, accel, L, chunk, progress, label, dyn=None):
+def _run_local(mech, samples, params, backend, quantities, tol, rate, accel, L, chunk, progress, label, dyn=None,
+               threads=None):
     n = len(samples)
     data = {k: np.empty(n, dtype=t) for k, t in _INT_FIELDS.items()}
     data.update({q: np.empty(n) for q in quantities})
     report = _Progress(progress, n, label)
-    for s in range(0, n, chunk):
-        out = _evaluate_block(mech, samples[s:s + chunk], params, backend, quantities, tol, rate, accel, L, dyn)
-        for k, v in out.items():
-            data[k][s:s + chunk] = v
-        report(min(s + chunk, n))
+    # backend 'c': `threads` chunks at a time on the thread pool (each as in one thread: the same
+    # map), progress reported here after each round
+    workers = batch_threads.requested(threads, "workspace_map")
+    workers = workers if backend == "c" else 1
+    starts = list(range(0, n, chunk))
+    for r in range(0, len(starts), workers):
+        round_ = starts[r:r + workers]
+        outs = batch_threads.run([lambda s=s: _evaluate_block(mech, samples[s:s + chunk], params, backend, quantities,
+                                                              tol, rate, accel, L, dyn) for s in round_], workers)
+        for s, out in zip(round_, outs, strict=True):
+            for k, v in out.items():
+                data[k][s:s + chunk] = v
+        report(min(round_[-1] + chunk, n))
     if n == 0:
         report(0)
     return data
@@ -832,7 +842,7 @@ def _unpack(packed, quantities):
 def workspace_map(mechanism, grid=None, *, resolution=21, quantities=KINEMATIC + CAPABILITY, geometry=None,
                   rate_limits=1.0, acceleration_limits=1.0, backend="c", singularity_tol=DEFAULT_SINGULARITY_TOL,
                   length=None, chunk=DEFAULT_CHUNK, progress=None, force_limits=None, inertia=None, gravity=None,
-                  wrench=None) -> WorkspaceMap:
+                  wrench=None, threads=None) -> WorkspaceMap:
     """Status and quality of every pose of a grid of the generalized coordinates.
 
     Parameters
@@ -882,6 +892,10 @@ def workspace_map(mechanism, grid=None, *, resolution=21, quantities=KINEMATIC +
     wrench : array_like (6,), optional
         A constant tool load on the platform ``(f [N]; m [N m])``, moment about
         O', base axes, held by ``force_hold``.
+    threads : None or int, optional
+        Backend 'c': chunks evaluated at once on a thread pool, at most
+        (None: ``PARAKIN_NUM_THREADS``, else every core this process may
+        run on); the map is the same for any number.
 
     Returns
     -------
@@ -903,7 +917,7 @@ def workspace_map(mechanism, grid=None, *, resolution=21, quantities=KINEMATIC +
         packed = _lazy(mech, samples, params, backend, quantities, singularity_tol, rate, accel, L, dyn).compute()
         return WorkspaceMap(_unpack(packed, quantities), None, None, attrs)
     data = _run_local(mech, samples, params, backend, quantities, singularity_tol, rate, accel, L, chunk, progress,
-                      f"workspace {mech.name}", dyn)
+                      f"workspace {mech.name}", dyn, threads)
     data = {k: v.reshape(shape) for k, v in data.items()}
     return WorkspaceMap(data, axes, None if axes is not None else samples, attrs)
 
@@ -947,7 +961,7 @@ def geometry_sweep(mechanism, geometries, grid=None, **options) -> WorkspaceMap:
                                              ("length", None), ("chunk", DEFAULT_CHUNK), ("rate_limits", 1.0),
                                              ("acceleration_limits", 1.0), ("force_limits", None),
                                              ("inertia", None), ("gravity", None), ("wrench", None))}
-    unknown = set(options) - set(kw) - {"progress"}
+    unknown = set(options) - set(kw) - {"progress", "threads"}
     if unknown:
         raise ValueError(f"geometry_sweep: unknown option(s) {', '.join(sorted(unknown))}")
     maps = []
@@ -963,7 +977,7 @@ def geometry_sweep(mechanism, geometries, grid=None, **options) -> WorkspaceMap:
             continue
         data = _run_local(mech, samples, params, kw["backend"], quantities, kw["singularity_tol"], rate, accel, L,
                           kw["chunk"], options.get("progress"), f"workspace {mech.name} geometry {i + 1}/"
-                          f"{len(params_list)}", dyn)
+                          f"{len(params_list)}", dyn, options.get("threads"))
         maps.append({k: v.reshape(shape) for k, v in data.items()})
     if lazies:
         import dask
