@@ -18,6 +18,9 @@ off the printed figures, not tested.
   computation through Pinocchio (benchmarks/pinocchio_prs3.py: RNEA, the loop
   closures' Jacobians and the solve for actuator and constraint forces), with
   the ratios; op counts of inverse_dynamics against inverse_acceleration's.
+* Throughput against threads (1, 2) of ``prs3.inverse_acceleration`` on backend 'c'
+  at N = 1e5, 1e6, 1e7 (wall, CPU, speed-up), the API against the raw kernel at
+  1e6, and the crossover batch size: ``benchmarks/threads_bench.py``.
 * Per-call latency of the ordinary API and of bound evaluators at N = 1, 10, 100,
   first-compile time and Pinocchio's per-call anchor: ``benchmarks/latency.py``.
 * Operation counts after CSE of the generated evaluators and of the baseline
@@ -25,14 +28,16 @@ off the printed figures, not tested.
   ``casadi.cse``), peak memory of the 1e7 runs, wall time of ``make regenerate``.
 
 Single thread: OMP/OPENBLAS/MKL/NUMEXPR_NUM_THREADS are set to 1 before NumPy
-is imported, CasADi maps are 'serial' and parakin's kernels are single-threaded.
+is imported, CasADi maps are 'serial' and parakin's kernels run with
+PARAKIN_NUM_THREADS=1 (except in threads_bench.py, which sets ``threads``).
 """
 
 from __future__ import annotations
 
 import os
 
-for _var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS", "NUMEXPR_NUM_THREADS"):
+for _var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS", "NUMEXPR_NUM_THREADS",
+             "PARAKIN_NUM_THREADS"):
     os.environ[_var] = "1"
 
 import argparse  # noqa: E402
@@ -341,6 +346,9 @@ def main():
     print()
 
     dynamics_section(10**6, 10**5 if args.quick else 10**6, repeats)
+    subprocess.run([sys.executable, str(ROOT / "benchmarks" / "threads_bench.py")] + (["--quick"] if args.quick else []),
+                   check=True)
+    print()
 
     if not args.quick:
         n = 10**7
