@@ -15,8 +15,8 @@ batch after the threads are done, so errors name the first bad sample in
 batch order and masks are the same).
 
 How many threads: the ``threads`` argument of a method; None (default) reads
-``PARAKIN_NUM_THREADS``, and without it all cores this process may run on
-(``os.sched_getaffinity``).  That is a maximum: a batch gets at most one
+``PARAKIN_NUM_THREADS`` (when a batch is large enough to be cut), and without
+it all cores this process may run on (``os.sched_getaffinity``, read once).  That is a maximum: a batch gets at most one
 thread per ``MIN_CHUNK`` samples, since below that a thread costs more than it
 gains (the measured crossover, see benchmarks/run.py), so small batches (and
 the control loop's single poses) run in the calling thread as before.  Calls
@@ -30,20 +30,23 @@ import os
 import threading
 from collections.abc import Callable, Sequence
 from concurrent.futures import ThreadPoolExecutor
+from functools import cache
 from typing import Any
 
-__all__ = ["ENV", "MIN_CHUNK", "available_cores", "requested", "chunk_bounds", "run"]
+__all__ = ["ENV", "MIN_CHUNK", "available_cores", "requested", "for_batch", "chunk_bounds", "run"]
 
 ENV = "PARAKIN_NUM_THREADS"
 # samples per thread below which splitting does not pay: a chunk's wake-up and hand-off
 # cost ~50-100 us, inverse_acceleration does 50 k samples in ~1 ms on one core (measured
 # crossover ~30 k samples for 2 threads on this 2-core machine, benchmarks/run.py)
 MIN_CHUNK = 32768
+SPLITS_FROM = 2048  # no batch below two of the smallest blocks (_blocked_status) is cut
 _CHUNKS_PER_THREAD = 4  # more chunks than threads: a thread slowed by other load takes fewer
 
 
+@cache
 def available_cores() -> int:
-    """The cores this process may run on (its CPU affinity), at least 1."""
+    """The cores this process may run on (its CPU affinity when first asked), at least 1."""
     try:
         return max(1, len(os.sched_getaffinity(0)))
     except (AttributeError, OSError):  # no sched_getaffinity (macOS, Windows)
@@ -52,6 +55,19 @@ def available_cores() -> int:
 
 def _positive(value: Any) -> bool:
     return isinstance(value, numbers.Integral) and not isinstance(value, bool) and value >= 1
+
+
+def _from_environment(text: str, func: str) -> int:
+    text = text.strip()
+    if not text:
+        return available_cores()
+    try:
+        value = int(text)
+    except ValueError:
+        value = 0
+    if value < 1:
+        raise ValueError(f"{func}: {ENV} must be a positive integer (threads), got {text!r}")
+    return value
 
 
 def requested(threads: Any, func: str) -> int:
@@ -76,20 +92,23 @@ def requested(threads: Any, func: str) -> int:
         ``threads`` not None or a positive integer, or ``PARAKIN_NUM_THREADS``
         not a positive integer.
     """
-    if threads is None:
-        text = os.environ.get(ENV, "").strip()
-        if not text:
-            threads = available_cores()
-        else:
-            try:
-                threads = int(text)
-            except ValueError:
-                threads = 0
-            if threads < 1:
-                raise ValueError(f"{func}: {ENV} must be a positive integer (threads), got {text!r}")
-    elif not _positive(threads):
+    if threads is None:  # (every call of the API comes here: the common cases first)
+        text = os.environ.get(ENV)
+        threads = available_cores() if text is None else _from_environment(text, func)
+    elif type(threads) is not int or threads < 1:
+        if not _positive(threads):
+            raise ValueError(f"{func}: threads must be None or a positive integer, got {threads!r}")
+    return 1 if _local.inside else int(threads)
+
+
+def for_batch(threads: Any, func: str, n: int) -> int:
+    """:func:`requested` for a batch of ``n`` samples; a batch too small to be cut (< ``SPLITS_FROM``)
+    gets 1 without reading the environment (the control loop's single poses: ~0.1 us, not ~1)."""
+    if n >= SPLITS_FROM:
+        return requested(threads, func)
+    if threads is not None and (type(threads) is not int or threads < 1) and not _positive(threads):
         raise ValueError(f"{func}: threads must be None or a positive integer, got {threads!r}")
-    return 1 if getattr(_local, "inside", False) else int(threads)
+    return 1
 
 
 def chunk_bounds(n: int, threads: int, align: int, min_chunk: int | None = None) -> list[int]:
@@ -122,7 +141,11 @@ def chunk_bounds(n: int, threads: int, align: int, min_chunk: int | None = None)
     return [0, *cuts, n]
 
 
-_local = threading.local()
+class _Local(threading.local):
+    inside = False  # True in a pool thread (and in the calling thread while it takes part)
+
+
+_local = _Local()
 _pool_lock = threading.Lock()
 _pool: ThreadPoolExecutor | None = None
 _pool_size = 0
@@ -178,7 +201,7 @@ def run(tasks: Sequence[Callable[[], Any]], threads: int) -> list[Any]:
     take = threading.Lock()
 
     def worker() -> None:
-        outer = getattr(_local, "inside", False)
+        outer = _local.inside
         _local.inside = True
         try:
             while True:

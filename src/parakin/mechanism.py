@@ -250,7 +250,6 @@ class Mechanism(InverseMethods, ForwardMethods, DynamicsMethods):
         ``threads``: see :mod:`parakin.batch_threads` (backend 'c')."""
         func = func or method
         check_options(func, backend, errors, singularity_tol)
-        nthreads = batch_threads.requested(threads, func)
         r = resolve(method, self.key)
         geo = self._geometry(func, geometry)
         args = {k: (named[k], n) for k, n in r.inputs if k in named or k not in r.entry.optional}
@@ -265,6 +264,7 @@ class Mechanism(InverseMethods, ForwardMethods, DynamicsMethods):
                 flat_batch(func, args)  # the first problem in argument order, a NaN too
             raise
         n = math.prod(batch)
+        nthreads = batch_threads.for_batch(threads, func, n)
         inputs = dict(flat)
         for k, size in r.inputs:
             if k not in inputs:  # an optional input left out
