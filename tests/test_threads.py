@@ -308,6 +308,14 @@ def test_nan_inputs_give_the_message_of_the_full_check(small_chunks):
                 with pytest.raises(ValueError) as got:
                     m.inverse_acceleration(*args.values(), backend="c", errors=errors, threads=threads)
                 assert str(got.value) == str(ref.value)
+    # a NaN input and a bad inertia (checked after the inputs): the NaN is reported, as before
+    g3 = g.copy()
+    g3[n - 2, 2] = np.nan
+    with pytest.raises(ValueError) as ref:
+        m.inverse_dynamics(g3, gd, gdd, inertia=np.ones(5), backend="numpy")
+    with pytest.raises(ValueError) as got:
+        m.inverse_dynamics(g3, gd, gdd, inertia=np.ones(5), backend="c", threads=2)
+    assert str(got.value) == str(ref.value) and "g contains 1 NaN" in str(ref.value)
     # NaN in the first argument, a wrong shape in a later one: the NaN is reported (as before)
     g2 = g.copy()
     g2[3, 0] = np.nan

@@ -46,7 +46,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from . import _blocked_status, _cache, _status
+from . import _blocked_status, _cache, _status, batch_threads
 from ._cache import cache_dir
 from .errors import CompilerUnavailableError, GeneratedArtifactError
 
@@ -576,6 +576,8 @@ def _chunked(name: str, mechanism: str, n: int, threads: int) -> bool:
     """Whether a batch goes through :mod:`parakin._chunked_c` (blocks in cache, chunks on threads):
     beyond two blocks (where a second pass for the status would read the batch from memory again),
     or on more than one thread."""
+    if n < batch_threads.SPLITS_FROM:  # (the control loop's case, decided at once)
+        return False
     block = _blocked_status.block_size(signature(name, mechanism))
     return n >= 2 * block and (threads > 1 or _STATUS_IN_BLOCKS)
 

@@ -270,7 +270,12 @@ class Mechanism(InverseMethods, ForwardMethods, DynamicsMethods):
             if k not in inputs:  # an optional input left out
                 inputs[k] = np.zeros((n, size))
         if shared is not None:
-            inputs.update(shared(dict(zip(self.parameters, geo, strict=True))))
+            try:
+                inputs.update(shared(dict(zip(self.parameters, geo, strict=True))))
+            except Exception:
+                if deferred:
+                    flat_batch(func, args)  # a NaN in an input is reported first, as before
+                raise
         if backend == "c":  # the kernel's per-sample status: validity and accuracy only where it is not 0
             out, bad = ev.evaluate_status(r.entry.evaluator, inputs, geo, n, self.key, singularity_tol, SCREEN,
                                           self._length(geo), r.accuracy, nthreads)
