@@ -810,7 +810,7 @@ def _run_local(mech, samples, params, backend, quantities, tol, rate, accel, L, 
     data.update({q: np.empty(n) for q in quantities})
     report = _Progress(progress, n, label)
     # backend 'c': `threads` chunks at a time on the thread pool (each as in one thread: the same
-    # map), progress reported here after each round
+    # map); progress is reported here, in this thread
     workers = batch_threads.requested(threads, "workspace_map")
     workers = workers if backend == "c" else 1
     starts = list(range(0, n, chunk))
@@ -821,7 +821,7 @@ def _run_local(mech, samples, params, backend, quantities, tol, rate, accel, L, 
         for s, out in zip(round_, outs, strict=True):
             for k, v in out.items():
                 data[k][s:s + chunk] = v
-        report(min(round_[-1] + chunk, n))
+            report(min(s + chunk, n))  # after each chunk, as in one thread
     if n == 0:
         report(0)
     return data
