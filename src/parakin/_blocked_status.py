@@ -7,7 +7,12 @@ and cost more than the kernel itself (27 against 20 ms, measured).  The
 functions here do the same screen block by block, right after the kernel
 wrote the block, while it is still in the core's L2 cache, and for one
 *chunk* of the batch, so that threads can share a batch (see
-:mod:`parakin.batch_threads`)::
+:mod:`parakin.batch_threads`).  Each block first gets a flat screen (one
+vectorized pass per array: NaN/inf inputs and outputs, negative reach, a
+small transmission or pivot ratio); only a block it flags gets the exact
+per-sample status (the screen is conservative, the per-sample pass is the
+status of :mod:`parakin._status`; at N = 1e6 the status now costs ~3 ms
+beside a 20 ms kernel)::
 
     long parakin_<mech>_<name>_chunk(n, extra, block, <the kernel's arguments>, tol, screen, accuracy,
                                      status, minkey, rates, scratch)
@@ -29,9 +34,11 @@ Two things of one whole-batch call must not depend on how the batch is cut:
 * The accuracy screen's threshold (:mod:`parakin._status`, bit 16), which
   depends on the *batch's* largest rate and acceleration.  A chunk returns
   its largest ones in ``rates`` (a maximum, exact in any order) and, per
-  block, the smallest squared output norm in ``minkey`` (-inf for a NaN);
-  :func:`finish <finish_source>` then sets bit 16 with the batch's threshold
-  in the blocks whose minimum is below it (rare: a tiny output).
+  block, a lower bound of the smallest squared output norm in ``minkey``
+  (exact after the per-sample pass, the squared smallest entry after the
+  screen; -inf for a NaN); ``finish`` then sets bit 16 with the batch's
+  threshold, sample by sample, in the blocks whose bound is below it
+  (rare: a small output).
 
 The status bytes are then those of :mod:`parakin._status` for the whole
 batch, bit for bit, and ``chunk`` + ``finish`` return the same count.
