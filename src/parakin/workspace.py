@@ -100,6 +100,7 @@ from pathlib import Path
 import numpy as np
 
 from . import _evaluators as ev
+from . import batch_threads
 from .inputs import as_real_array
 from .mechanism import DEFAULT_SINGULARITY_TOL, Mechanism, Parameters, get
 
@@ -926,16 +927,24 @@ def _prepare(mechanism, grid, resolution, quantities, geometry, backend, singula
 
 
 def _run_local(mech, samples, params, backend, quantities, tol, rate, accel, L, chunk, progress, label, dyn=None,
-               lim=None):
+               lim=None, threads=None):
     n = len(samples)
     data = {k: np.empty(n, dtype=t) for k, t in _INT_FIELDS.items()}
     data.update({q: np.empty(n) for q in quantities})
     report = _Progress(progress, n, label)
-    for s in range(0, n, chunk):
-        out = _evaluate_block(mech, samples[s:s + chunk], params, backend, quantities, tol, rate, accel, L, dyn, lim)
-        for k, v in out.items():
-            data[k][s:s + chunk] = v
-        report(min(s + chunk, n))
+    # backend 'c': `threads` chunks at a time on the thread pool (each as in one thread: the same
+    # map); progress is reported here, in this thread
+    workers = batch_threads.requested(threads, "workspace_map")
+    workers = workers if backend == "c" else 1
+    starts = list(range(0, n, chunk))
+    for r in range(0, len(starts), workers):
+        round_ = starts[r:r + workers]
+        outs = batch_threads.run([lambda s=s: _evaluate_block(mech, samples[s:s + chunk], params, backend, quantities,
+                                                              tol, rate, accel, L, dyn, lim) for s in round_], workers)
+        for s, out in zip(round_, outs, strict=True):
+            for k, v in out.items():
+                data[k][s:s + chunk] = v
+            report(min(s + chunk, n))  # after each chunk, as in one thread
     if n == 0:
         report(0)
     return data
@@ -956,7 +965,7 @@ def _unpack(packed, quantities):
 def workspace_map(mechanism, grid=None, *, resolution=21, quantities=KINEMATIC + CAPABILITY, geometry=None,
                   rate_limits=1.0, acceleration_limits=1.0, backend="c", singularity_tol=DEFAULT_SINGULARITY_TOL,
                   length=None, chunk=DEFAULT_CHUNK, progress=None, force_limits=None, inertia=None, gravity=None,
-                  wrench=None, limits=None) -> WorkspaceMap:
+                  wrench=None, limits=None, threads=None) -> WorkspaceMap:
     """Status and quality of every pose of a grid of the generalized coordinates.
 
     Parameters
@@ -1013,6 +1022,10 @@ def workspace_map(mechanism, grid=None, *, resolution=21, quantities=KINEMATIC +
         (:attr:`~parakin.mechanism.Mechanism.limits`, none checked if it
         declares none); a dict by limit name or an array overrides them (as
         :meth:`~parakin.mechanism.Mechanism.joint_limits`); False: not checked.
+    threads : None or int, optional
+        Backend 'c': chunks evaluated at once on a thread pool, at most
+        (None: ``PARAKIN_NUM_THREADS``, else every core this process may
+        run on); the map is the same for any number.
 
     Returns
     -------
@@ -1035,7 +1048,7 @@ def workspace_map(mechanism, grid=None, *, resolution=21, quantities=KINEMATIC +
                        lim).compute()
         return WorkspaceMap(_unpack(packed, quantities), None, None, attrs)
     data = _run_local(mech, samples, params, backend, quantities, singularity_tol, rate, accel, L, chunk, progress,
-                      f"workspace {mech.name}", dyn, lim)
+                      f"workspace {mech.name}", dyn, lim, threads)
     data = {k: v.reshape(shape) for k, v in data.items()}
     return WorkspaceMap(data, axes, None if axes is not None else samples, attrs)
 
@@ -1080,7 +1093,7 @@ def geometry_sweep(mechanism, geometries, grid=None, **options) -> WorkspaceMap:
                                              ("acceleration_limits", 1.0), ("force_limits", None),
                                              ("inertia", None), ("gravity", None), ("wrench", None),
                                              ("limits", None))}
-    unknown = set(options) - set(kw) - {"progress"}
+    unknown = set(options) - set(kw) - {"progress", "threads"}
     if unknown:
         raise ValueError(f"geometry_sweep: unknown option(s) {', '.join(sorted(unknown))}")
     maps = []
@@ -1096,7 +1109,7 @@ def geometry_sweep(mechanism, geometries, grid=None, **options) -> WorkspaceMap:
             continue
         data = _run_local(mech, samples, params, kw["backend"], quantities, kw["singularity_tol"], rate, accel, L,
                           kw["chunk"], options.get("progress"), f"workspace {mech.name} geometry {i + 1}/"
-                          f"{len(params_list)}", dyn, lim)
+                          f"{len(params_list)}", dyn, lim, options.get("threads"))
         maps.append({k: v.reshape(shape) for k, v in data.items()})
     if lazies:
         import dask
