@@ -59,14 +59,14 @@ def conditioning(mech: Mechanism, g: ArrayLike, *, geometry: Any = None, length:
     nthreads = batch_threads.requested(threads, "conditioning")
     batch, flat = flat_batch("conditioning", {"g": (g, len(mech.coordinates))})
     if backend == "c":
-        cond, valid = _c_kernel(mech, flat, batch, geo, L, errors)
+        cond, valid = _c_kernel(mech, flat, batch, geo, L, errors, nthreads)
     else:
-        cond, valid = _reference(mech, flat, batch, geo, L, backend, errors)
+        cond, valid = _reference(mech, flat, batch, geo, L, backend, errors, nthreads)
     return result(cond.reshape(batch), valid.reshape(batch), errors)
 
 
 def _c_kernel(mech: Mechanism, flat: dict, batch: tuple[int, ...], geo: tuple[float, ...], L: float,
-              errors: str) -> tuple[np.ndarray, np.ndarray]:
+              errors: str, nthreads: int = 1) -> tuple[np.ndarray, np.ndarray]:
     """Backend 'c': the generated condition kernel (one-sided Jacobi in C, :mod:`parakin.conditioning_c`).
 
     The kernel decides the samples it can: regular (status 0), a vanishing constraint row
@@ -77,21 +77,21 @@ def _c_kernel(mech: Mechanism, flat: dict, batch: tuple[int, ...], geo: tuple[fl
     the reference, i.e. LAPACK's SVD."""
     from . import conditioning_c as cc
 
-    cond, status = cc.condition(mech.key, flat["g"], geo, L)
+    cond, status = cc.condition(mech.key, flat["g"], geo, L, nthreads)
     valid = status <= cc.SINGULAR
     if errors == "raise" and not valid.all() and ((status == cc.UNREACHABLE) | (status == cc.OVERFLOW)).any():
-        return _reference(mech, flat, batch, geo, L, "c", errors)  # raises
+        return _reference(mech, flat, batch, geo, L, "c", errors, nthreads)  # raises
     redo = np.flatnonzero(status == cc.UNDECIDED)
     if len(redo):
         sub_cond, sub_valid = _reference(mech, {"g": flat["g"][redo]}, (len(redo),), geo, L, "c", "mask")
         if errors == "raise" and not sub_valid.all():
-            return _reference(mech, flat, batch, geo, L, "c", errors)  # raises, naming the sample in the batch
+            return _reference(mech, flat, batch, geo, L, "c", errors, nthreads)  # raises, naming the sample in the batch
         cond[redo], valid[redo] = sub_cond, sub_valid
     return cond, valid
 
 
 def _reference(mech: Mechanism, flat: dict, batch: tuple[int, ...], geo: tuple[float, ...], L: float,
-               backend: str, errors: str) -> tuple[np.ndarray, np.ndarray]:
+               backend: str, errors: str, nthreads: int = 1) -> tuple[np.ndarray, np.ndarray]:
     """J from ``backend``, scaled, and numpy's exact SVD (LAPACK): the reference semantics."""
     n = math.prod(batch)
     out = ev.evaluate("jacobian", flat, geo, n, backend, mech.key, nthreads)

@@ -15,12 +15,14 @@ from functools import cache
 import numpy as np
 
 from . import _evaluators as ev
+from . import batch_threads
 from .errors import GeneratedArtifactError
 
 # the kernel's status codes (derive/condition_c.py STATUS_DOC)
 REGULAR, SINGULAR, UNREACHABLE, OVERFLOW, UNDECIDED = 0, 1, 2, 3, 4
 
 _D = ctypes.c_void_p
+_LOCKSTEP = 8  # samples per lockstep block of the kernel (derive/condition_c.py)
 
 
 @cache
@@ -36,7 +38,7 @@ def _kernel(mechanism: str):
     return fn
 
 
-def condition(mechanism: str, g, geometry, length: float):
+def condition(mechanism: str, g, geometry, length: float, threads: int = 1):
     """``cond_2(D_r J D_c)`` of ``n`` samples in C.
 
     Parameters
@@ -49,6 +51,10 @@ def condition(mechanism: str, g, geometry, length: float):
         The parameter values [m, rad].
     length : float
         Characteristic length L [m].
+    threads : int
+        Threads at most (:func:`parakin.batch_threads.requested`); the batch is cut at
+        multiples of the kernel's 8-sample lockstep block, so the result is the same for any
+        number.
 
     Returns
     -------
@@ -64,8 +70,15 @@ def condition(mechanism: str, g, geometry, length: float):
     cond = np.empty(n)
     status = np.empty(n, dtype=np.uint8)
     if n:
-        _kernel(mechanism)(n, g.ctypes.data, geo.ctypes.data, float(length), cond.ctypes.data,
-                           status.ctypes.data)
+        fn = _kernel(mechanism)
+        cuts = batch_threads.chunk_bounds(n, threads, _LOCKSTEP)
+        row = g.strides[0]
+
+        def piece(a: int, b: int) -> None:
+            fn(b - a, g.ctypes.data + a * row, geo.ctypes.data, float(length), cond.ctypes.data + 8 * a,
+               status.ctypes.data + a)
+
+        batch_threads.run([lambda a=a, b=b: piece(a, b) for a, b in zip(cuts[:-1], cuts[1:])], threads)
     return cond, status
 
 
