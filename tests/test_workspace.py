@@ -617,6 +617,25 @@ def test_cli_workspace_units_and_limits(tmp_path):
     assert "300 mm/s" in (out / "summary.txt").read_text()
 
 
+def test_cli_workspace_default_quantities_without_force_limits(tmp_path):
+    """The default quantities include force_hold, which needs no force limits (it crashed with
+    a TypeError when --force-limit was not given); the holding forces equal the inverse
+    dynamics at rest, and a cell centre at psi = 0 prints as 0, not as rounding noise."""
+    from parakin.cli import main
+
+    out = tmp_path / "default"
+    assert main(["workspace", "--out", str(out), "--resolution", "3", "--no-plots", "--quiet"]) == 0
+    m = ws.load(out / "workspace.npz")
+    ok = m["status"] == ws.REACHABLE
+    assert ok.any()
+    mech = get("prs3")
+    grid = np.stack(np.meshgrid(*m.axes.values(), indexing="ij"), axis=-1)[ok]
+    F0 = mech.inverse_dynamics(grid, np.zeros_like(grid), np.zeros_like(grid)).force
+    np.testing.assert_allclose(m["force_hold"][ok], np.abs(F0).max(axis=1), rtol=1e-9)
+    text = (out / "summary.txt").read_text()
+    assert "psi = 0 deg" in text and "e-14 deg" not in text
+
+
 @pytest.mark.parametrize("argv, message", [
     (["--resolution", "0"], "at least 1"),
     (["--resolution", "3,3"], "--resolution needs one count or 3"),

@@ -676,7 +676,7 @@ def _evaluate_block(mech, g, params, backend, quantities, tol, rate, accel, leng
                 rows_t, rows_r = _capability_rows(K[finite], mech.f, length)
             figures = {"speed_translation": (rows_t, rate), "speed_rotation": (rows_r, rate),
                        "acceleration_translation": (rows_t, accel), "acceleration_rotation": (rows_r, accel)}
-            if forces:
+            if forces and dyn["force_limits"] is not None:  # force_hold alone needs no force limits
                 margin = dyn["force_limits"] - np.abs(np.where(usable[:, None], F0, 0.0))
                 figures["force_acceleration_translation"] = (w_t, margin)
                 figures["force_acceleration_rotation"] = (w_r, margin)
@@ -1201,6 +1201,8 @@ def _shown(value, unit, length_unit):
 
 def _coord_shown(value, unit, length_unit):
     """A coordinate value as displayed: angles in deg, lengths in length_unit."""
+    if abs(value) < 1e-12:  # a cell centre at 0 up to the grid's rounding (-2.5e-14 deg reads as noise)
+        value = 0.0
     if unit == "rad":
         return math.degrees(value), "deg"
     return _shown(value, unit, length_unit)
