@@ -15,7 +15,10 @@ extensions = [
     "sphinx.ext.viewcode",
     "numpydoc",
     "sphinxarg.ext",
+    "myst_parser",  # description-format.md, the format reference, is Markdown
 ]
+source_suffix = {".rst": "restructuredtext", ".md": "markdown"}
+myst_heading_anchors = 3  # "#expressions"-style links inside the Markdown page
 
 autosummary_generate = True
 # Mechanism gets its methods from mixins (inverse_methods, forward_methods, ...): show them;

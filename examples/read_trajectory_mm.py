@@ -1,9 +1,11 @@
 """Read a user's trajectory CSV with lengths in mm and evaluate the Sprint Z3 along it.
 
-The file has a header naming the columns: t [s], psi, theta [rad], z [mm]
-(any order; extra columns are ignored).  Rates and accelerations, when the
-file does not give them, are computed by finite differences on the file's own
-time grid, with an error estimate.
+The file has a header naming the columns, each with its unit:
+``t[s],psi[rad],theta[rad],z[mm]`` (any order; extra columns are ignored; plain
+names ``t,psi,theta,z`` work too, and a stated unit must match how the file is
+read: ``z[mm]`` needs ``length_scale=1e-3``).  Rates and accelerations, when
+the file does not give them, are computed by finite differences on the file's
+own time grid, with an error estimate.
 
     python examples/read_trajectory_mm.py [FILE.csv]      (default: examples/data/circle_mm.csv)
 """

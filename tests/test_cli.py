@@ -5,6 +5,8 @@ from __future__ import annotations
 import csv
 import json
 import math
+import os
+import re
 import shutil
 import subprocess
 import sys
@@ -25,10 +27,21 @@ HEADER = ("t,psi,theta,z,q1,q2,q3,q1_dot,q2_dot,q3_dot,q1_ddot,q2_ddot,q3_ddot,v
 DYNAMICS_HEADER = "f1,f2,f3,p1,p2,p3,tau_m1,tau_m2,tau_m3,n_m1,n_m2,n_m3"
 
 
+def read_header(path):
+    """The header of a CSV file as (names, units): cells ``name[unit]`` (a cell without
+    brackets has unit None).  Written here without parakin's own parser."""
+    with path.open() as fh:
+        cells = next(csv.reader(fh))
+    parts = [re.fullmatch(r"([^\[\]]+)(?:\[([^\[\]]*)\])?", c) for c in cells]
+    assert all(parts), cells
+    return [m.group(1) for m in parts], [m.group(2) for m in parts]
+
+
 def read_csv(path):
+    """(column names without their units, data): old (plain) and new (name[unit]) headers alike."""
     with path.open() as fh:
         rows = list(csv.reader(fh))
-    return rows[0], np.array(rows[1:], dtype=float)
+    return read_header(path)[0], np.array(rows[1:], dtype=float)
 
 
 @pytest.fixture(scope="module")
@@ -52,12 +65,21 @@ def test_preset_run_writes_everything(preset_run):
     assert "peak" in proc.stdout and "verification" in proc.stdout
 
 
+# every column's unit, as a reader of the file needs it (lengths in m; --length-unit mm: below)
+UNITS = ("s,rad,rad,m,m,m,m,m/s,m/s,m/s,m/s^2,m/s^2,m/s^2,m/s,m/s,m/s,rad/s,rad/s,rad/s,"
+         "m/s^2,m/s^2,m/s^2,rad/s^2,rad/s^2,rad/s^2")
+DYNAMICS_UNITS = "N,N,N,W,W,W,N m,N m,N m,rpm,rpm,rpm"
+
+
 def test_csv_header_and_agreement_with_the_api(preset_run):
     out, _ = preset_run
     header, data = read_csv(out / "trajectory.csv")
     # the kinematic columns first, then the dynamics' (issue 13 item 3: tests/test_cli_dynamics.py)
     assert ",".join(header) == HEADER + "," + DYNAMICS_HEADER
     assert ",".join(header[:len(CSV_COLUMNS)]) == HEADER == ",".join(CSV_COLUMNS)
+    # one header line whose cells carry their units: name[unit]
+    assert ",".join(read_header(out / "trajectory.csv")[1]) == UNITS + "," + DYNAMICS_UNITS
+    assert (out / "trajectory.csv").read_text().startswith("t[s],psi[rad],theta[rad],z[m],q1[m],")
     tr = SPRINT_Z3_MOTION.sample(dt=1e-3)
     np.testing.assert_array_equal(data[:, 0], tr.t)  # %.17g round-trips exactly
     m = prs3.motion(tr.g, tr.g_dot, tr.g_ddot)
@@ -87,6 +109,10 @@ def test_python_dash_m_and_length_unit_mm(tmp_path):
                            "--no-plots", "--dt", "0.01", "--backend", "c"], capture_output=True, text=True)
     assert proc.returncode == 0, proc.stderr
     _, data = read_csv(tmp_path / "trajectory.csv")
+    # lengths in mm, angles in rad, forces in N whatever the length unit
+    assert ",".join(read_header(tmp_path / "trajectory.csv")[1]) == (
+        "s,rad,rad,mm,mm,mm,mm,mm/s,mm/s,mm/s,mm/s^2,mm/s^2,mm/s^2,mm/s,mm/s,mm/s,rad/s,rad/s,rad/s,"
+        "mm/s^2,mm/s^2,mm/s^2,rad/s^2,rad/s^2,rad/s^2," + DYNAMICS_UNITS)
     tr = SPRINT_Z3_MOTION.sample(dt=0.01)
     m = prs3.motion(tr.g, tr.g_dot, tr.g_ddot)
     np.testing.assert_allclose(data[:, 3], 645.0, rtol=1e-15)  # z in mm
@@ -216,3 +242,146 @@ def test_geometry_and_motion_options_reach_the_computation(tmp_path):
     summary = (out / "summary.txt").read_text()
     assert "phases [s]:   computed\n" in summary and "printed in the paper" not in summary
     assert tr.g[-1, 0] == pytest.approx(math.pi, abs=1e-12)  # psi(t3) = psi_total
+
+
+# -- units in the CSV header: what simulate writes, simulate and retime read back -------------------------
+def test_simulate_reads_back_its_own_csv_in_either_length_unit(tmp_path, capsys):
+    """A file written with name[unit] cells is an input again (simulate --trajectory and retime's
+    path); read with the wrong --length-unit it is refused, not misread by a factor 1000."""
+    first = tmp_path / "mm"
+    assert main(["simulate", "--length-unit", "mm", "--dt", "0.005", "--no-plots", "--no-dynamics",
+                 "--out", str(first)]) == 0
+    again = tmp_path / "again"
+    assert main(["simulate", "--trajectory", str(first / "trajectory.csv"), "--length-unit", "mm", "--no-plots",
+                 "--no-dynamics", "--out", str(again)]) == 0
+    _, a = read_csv(first / "trajectory.csv")
+    _, b = read_csv(again / "trajectory.csv")
+    # the file's own g_dot, g_ddot columns are not read (their names are psi_dot...: not in this file),
+    # so the second run differentiates g: same t, g and q exactly, rates to the 5-point error
+    np.testing.assert_array_equal(b[:, :7], a[:, :7])
+    capsys.readouterr()
+    assert main(["simulate", "--trajectory", str(first / "trajectory.csv"), "--no-plots", "--out",
+                 str(tmp_path / "m")]) == 2
+    err = capsys.readouterr().err
+    assert "column z[mm] is in mm, but this file is read with z in m" in err and "--length-unit" in err
+    assert not (tmp_path / "m").exists()
+    # retime takes the same file as its geometric path
+    assert main(["retime", "--trajectory", str(first / "trajectory.csv"), "--length-unit", "mm",
+                 "--q-dot-max", "200", "--q-ddot-max", "1600", "--no-plots", "--out", str(tmp_path / "r")]) == 0
+    names, units = read_header(tmp_path / "r" / "trajectory.csv")
+    assert names == CSV_COLUMNS and units[3] == "mm" and units[1] == "rad" and units[10] == "mm/s^2"
+
+
+# -- progress on stderr (parakin.progress) and --quiet ------------------------------------------------------
+class _Terminal:
+    """stderr as a terminal: tqdm's disable=None shows the bar."""
+
+    def __init__(self):
+        import io
+
+        self.buf = io.StringIO()
+
+    def isatty(self):
+        return True
+
+    def write(self, text):
+        return self.buf.write(text)
+
+    def flush(self):
+        pass
+
+
+SHORT = {"simulate": ["simulate", "--dt", "0.01", "--no-plots"],
+         "retime": ["retime", "--q-dot-max", "0.2", "--q-ddot-max", "1.6", "--gridpoints", "200", "--no-plots"],
+         "workspace": ["workspace", "--resolution", "3", "--no-plots", "--backend", "numpy", "--quantity", "condition"]}
+
+
+@pytest.mark.parametrize("command", sorted(SHORT))
+def test_progress_on_a_terminal_and_never_with_quiet(tmp_path, monkeypatch, capsys, command):
+    from parakin import progress
+
+    monkeypatch.delenv(progress.ENV, raising=False)
+    argv = SHORT[command] + ["--out", str(tmp_path / "o")]
+    # not a terminal (the test's captured stderr): nothing, however long the run
+    assert main(argv) == 0
+    assert capsys.readouterr().err == ""
+    # a terminal: the bar once the run takes longer than DELAY_S (0 here, so that a short run shows it)
+    monkeypatch.setattr(progress, "DELAY_S", 0.0)
+    term = _Terminal()
+    monkeypatch.setattr(sys, "stderr", term)
+    assert main(argv) == 0
+    shown = term.buf.getvalue()
+    assert f"{command} prs3" in shown and "100.0%" in shown and shown.endswith("\n"), shown
+    if command != "workspace":  # the stages of the run, by name
+        assert f"{command} prs3 [trajectory.csv]" in shown
+    # --quiet: nothing on stderr, even on a terminal and with PARAKIN_PROGRESS=1
+    monkeypatch.setenv(progress.ENV, "1")
+    term = _Terminal()
+    monkeypatch.setattr(sys, "stderr", term)
+    assert main(argv + ["--quiet"]) == 0
+    assert term.buf.getvalue() == ""
+
+
+@pytest.mark.parametrize("command", sorted(SHORT))
+def test_progress_forced_into_a_pipe(tmp_path, command):
+    """PARAKIN_PROGRESS=1 shows the bar when stderr is not a terminal (a log file, CI); 0 hides it."""
+    argv = [PARAKIN, *SHORT[command], "--out", str(tmp_path / "o")]
+    shown = subprocess.run(argv, capture_output=True, text=True, env=dict(os.environ, PARAKIN_PROGRESS="1"))
+    assert shown.returncode == 0, shown.stderr
+    assert f"{command} prs3" in shown.stderr and "100.0%" in shown.stderr
+    hidden = subprocess.run(argv, capture_output=True, text=True, env=dict(os.environ, PARAKIN_PROGRESS="0"))
+    assert hidden.returncode == 0 and hidden.stderr == ""
+    assert hidden.stdout.count("wrote") == 1
+
+
+def test_an_error_clears_the_bar_and_stands_on_its_own_line(tmp_path):
+    proc = subprocess.run([PARAKIN, "simulate", "--l3", "0.1", "--no-plots", "--out", str(tmp_path / "o")],
+                          capture_output=True, text=True, env=dict(os.environ, PARAKIN_PROGRESS="1"))
+    assert proc.returncode == 2
+    assert "simulate prs3 [motion]" in proc.stderr  # the bar was shown ...
+    last = proc.stderr.rstrip("\n").split("\n")[-1].split("\r")[-1]
+    assert last.startswith("parakin simulate: error:") and "samples are invalid" in last  # ... and cleared
+
+
+def test_quiet_silences_the_compilation_note(tmp_path, monkeypatch, capsys):
+    from parakin import _evaluators as ev
+
+    real = ev.compile_c
+
+    def compile_c(key, *names, **kw):  # as a first use in a fresh cache announces itself
+        ev._announce(key, names[0] if names else "all", tmp_path)
+        return real(key, *names, **kw)
+
+    monkeypatch.setattr(ev, "compile_c", compile_c)
+    argv = ["simulate", "--dt", "0.05", "--no-plots", "--backend", "c", "--out", str(tmp_path / "o")]
+    assert main(argv) == 0
+    assert "compiling C kernels for prs3" in capsys.readouterr().err
+    assert main(argv + ["--quiet"]) == 0
+    assert capsys.readouterr().err == "" and ev.ANNOUNCE  # and the setting is restored afterwards
+
+
+def test_help_and_docstrings_point_to_the_documentation(capsys):
+    """An installed user has neither the repository's NOTES.md nor src/parakin/mechanisms/:
+    --help and the docstrings name the documentation's pages instead."""
+    import importlib
+    import inspect
+    import pkgutil
+
+    import parakin
+
+    texts = {}
+    for command in ("simulate", "forward", "info", "workspace", "compile", "retime", "export-c"):
+        with pytest.raises(SystemExit):
+            main([command, "--help"])
+        texts[f"parakin {command} --help"] = capsys.readouterr().out
+    for info in pkgutil.walk_packages(parakin.__path__, "parakin."):
+        if info.name.startswith(("parakin._generated", "parakin.derive", "parakin.__main__")):
+            continue
+        mod = importlib.import_module(info.name)
+        for name, obj in [(info.name, mod)] + inspect.getmembers(mod):
+            if obj is mod or getattr(obj, "__module__", None) == mod.__name__:
+                texts[f"{info.name}.{name}"] = inspect.getdoc(obj) or ""
+    cited = [where for where, text in texts.items() if "NOTES.md" in text or "src/parakin/mechanisms" in text]
+    assert not cited, cited
+    assert "Conventions and errata" in texts["parakin simulate --help"]
+    assert "Description format" in texts["parakin simulate --help"]

@@ -2,8 +2,10 @@
 
 from __future__ import annotations
 
+import re
 import subprocess
 import sys
+from html import unescape as html_unescape
 from pathlib import Path
 
 import pytest
@@ -14,6 +16,7 @@ pytest.importorskip("sphinx")
 pytest.importorskip("numpydoc")
 pytest.importorskip("pydata_sphinx_theme")
 pytest.importorskip("sphinxarg")
+pytest.importorskip("myst_parser")
 
 
 def test_sphinx_site_builds_without_warnings(tmp_path):
@@ -32,3 +35,13 @@ def test_sphinx_site_builds_without_warnings(tmp_path):
     paper = (html / "paper-map.html").read_text()
     for eq in ["41-44", "36-40", "24-26", "10-11"]:         # the map covers the paper's equations
         assert f"<p>{eq}</p>" in paper, eq
+    # the description-format reference is docs/description-format.md itself, rendered (myst-parser):
+    # its sections and tables, no placeholder page beside it
+    assert not (ROOT / "docs" / "description-format.rst").exists()
+    fmt = (html / "description-format.html").read_text()
+    md = (ROOT / "docs" / "description-format.md").read_text()
+    headings = [line.lstrip("#").strip().replace("`", "") for line in md.splitlines() if line.startswith("## ")]
+    text = html_unescape(re.sub(r"<[^>]+>", "", fmt))
+    assert len(headings) >= 3 and all(h in text for h in headings), headings
+    tables = len(re.findall(r"^\|[ :-]+\|", md, re.M))   # Markdown tables: one separator row each
+    assert tables >= 3 and fmt.count("<table") == tables

@@ -363,7 +363,8 @@ def test_cli_takes_a_mechanism_by_name_and_a_trajectory(tmp_path, name, param):
                            "--no-plots", "--param", param], capture_output=True, text=True)
     assert proc.returncode == 0, proc.stderr
     rows = (out / "trajectory.csv").read_text().splitlines()
-    assert rows[0].startswith("t," + ",".join(mech.coordinates) + ",q1,q2,q3,q1_dot")
+    names = ",".join(c.split("[")[0] for c in rows[0].split(","))  # cells name[unit]
+    assert names.startswith("t," + ",".join(mech.coordinates) + ",q1,q2,q3,q1_dot")
     data = np.array([r.split(",") for r in rows[1:]], float)
     key, value = param.split("=")
     geometry = mech.geometry(**{key: float(value)})

@@ -377,7 +377,7 @@ def test_cli_preset_writes_csv_summary_and_figures(tmp_path, capsys):
     names = {p.name for p in out.iterdir()}
     assert names == {"trajectory.csv", "summary.txt", "summary.json", "retime_limits.png", "retime_phase_plane.png"}
     lines = (out / "trajectory.csv").read_text().splitlines()
-    assert lines[0].split(",") == cli.CSV_COLUMNS
+    assert [c.split("[")[0] for c in lines[0].split(",")] == cli.CSV_COLUMNS  # cells name[unit]
     data = np.array([[float(v) for v in ln.split(",")] for ln in lines[1:]])
     info = json.loads((out / "summary.json").read_text())
     assert info["duration_s"] == pytest.approx(data[-1, 0]) and info["input_duration_s"] == pytest.approx(4.478265, abs=1e-6)

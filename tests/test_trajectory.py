@@ -163,3 +163,55 @@ def test_read_csv_from_a_spreadsheet(tmp_path):
     for a, b in zip(plain, excel):
         if isinstance(a, np.ndarray):
             np.testing.assert_array_equal(a, b)
+
+
+# -- units in the header: name[unit] (the CSV files parakin writes) --------------------------------------
+def _rows(tr, k=1.0):
+    return [",".join(repr(float(v)) for v in (t, g[0], g[1], g[2] * k)) for t, g in zip(tr.t, tr.g)]
+
+
+def test_header_units_read_like_plain_names(tmp_path):
+    """Old files (plain names) and new ones (name[unit], spaces allowed) give the same trajectory."""
+    tr = LAW.sample(dt=0.01)
+    plain = read_trajectory_csv(write(tmp_path, "t,psi,theta,z\n" + "\n".join(_rows(tr, 1e3))), length_scale=1e-3)
+    for header in ("t[s],psi[rad],theta[rad],z[mm]", "t [s], psi [rad], theta[rad] ,z[ mm ]", "t[],psi,theta,z[mm]"):
+        got = read_trajectory_csv(write(tmp_path, header + "\n" + "\n".join(_rows(tr, 1e3)), "u.csv"),
+                                  length_scale=1e-3)
+        for a, b in zip(plain, got):
+            if isinstance(a, np.ndarray):
+                np.testing.assert_array_equal(a, b)
+    np.testing.assert_allclose(plain.g[:, 2], tr.g[:, 2], rtol=1e-15)
+    # derivative columns with their units, in metres
+    full = ["t[s],psi[rad],theta[rad],z[m],psi_dot[rad/s],theta_dot[rad/s],z_dot[m/s],"
+            "psi_ddot[rad/s^2],theta_ddot[rad/s^2],z_ddot[m/s^2]"] + [
+        ",".join(repr(float(v)) for v in (t, *g, *gd, *gdd)) for t, g, gd, gdd in zip(tr.t, tr.g, tr.g_dot, tr.g_ddot)]
+    got = read_trajectory_csv(write(tmp_path, "\n".join(full), "full.csv"))
+    np.testing.assert_array_equal(got.g_ddot, tr.g_ddot)
+    assert got.derivative_error is None
+
+
+@pytest.mark.parametrize("header, scale, match", [
+    # a file in mm read as metres would put the platform 645 m high: refused, with the way out
+    ("t[s],psi[rad],theta[rad],z[mm]", 1.0, r"column z\[mm\] is in mm, but this file is read with z in m; "
+                                            r"a file in mm is read with the matching length unit"),
+    ("t[s],psi[rad],theta[rad],z[m]", 1e-3, r"column z\[m\] is in m, but this file is read with z in mm"),
+    ("t[s],psi[deg],theta[rad],z[m]", 1.0, r"column psi\[deg\] is in deg, but this file is read with psi in rad"),
+    ("t[ms],psi,theta,z", 1.0, r"column t\[ms\] is in ms, but this file is read with t in s"),
+    ("t,psi,theta,z,psi_dot[rad/s],theta_dot[rad/s],z_dot[mm/s]", 1.0, r"z_dot\[mm/s\] is in mm/s.* z_dot in m/s"),
+    ("t,psi,theta,z[m],z[mm]", 1.0, "duplicate column names"),
+])
+def test_header_units_that_disagree_are_refused(tmp_path, header, scale, match):
+    ncol = len(header.split(","))
+    rows = [",".join([str(k * 0.01), "0.1", "0.5"] + ["0.6"] * (ncol - 3)) for k in range(8)]
+    with pytest.raises(TrajectoryFileError, match=match):
+        read_trajectory_csv(write(tmp_path, header + "\n" + "\n".join(rows)), length_scale=scale)
+
+
+def test_header_units_of_other_columns_and_unknown_length_units_are_not_checked(tmp_path):
+    tr = LAW.sample(dt=0.01)
+    rows = [r + ",1" for r in _rows(tr)]
+    got = read_trajectory_csv(write(tmp_path, "t[s],psi[rad],theta[rad],z[in],q1[furlong]\n" + "\n".join(rows)),
+                              length_scale=0.0254)  # inches: no unit name to compare with
+    np.testing.assert_allclose(got.g[:, 2], tr.g[:, 2] * 0.0254, rtol=1e-15)
+    with pytest.raises(ValueError, match="3 coordinates need as many units, got 2"):
+        read_trajectory_csv(write(tmp_path, "t,psi,theta,z\n" + "\n".join(_rows(tr))), units=("rad", "rad"))

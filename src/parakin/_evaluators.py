@@ -437,8 +437,9 @@ ANNOUNCE = True  # the note on stderr before a compilation (parakin compile repo
 def _announce(mechanism: str, name: str, folder: Path) -> None:
     if not ANNOUNCE:
         return
-    print(f"compiling C kernels for {_name(mechanism)}: {name} (once; cached in {folder})", file=sys.stderr,
-          flush=True)
+    from .progress import note  # above a progress bar, if one is shown
+
+    note(f"compiling C kernels for {_name(mechanism)}: {name} (once; cached in {folder})")
 
 
 @cache

@@ -27,11 +27,17 @@ from pathlib import Path
 
 import numpy as np
 
-from . import __version__
+from . import __version__, progress
 from . import _evaluators as ev
 from .errors import CompilerUnavailableError, GeneratedArtifactError
 from .mechanisms import BUILTIN, DescriptionError
-from .trajectory import SPRINT_Z3_MOTION, MotionLaw, TrajectoryFileError, read_trajectory_csv
+from .trajectory import (
+    SPRINT_Z3_MOTION,
+    MotionLaw,
+    TrajectoryFileError,
+    read_trajectory_csv,
+    with_unit,
+)
 
 PRINTED_TIMES = {"T": 0.3852, "t1": 0.1926, "t2": 4.2857, "t3": 4.4783}  # Eq. 44 as printed
 
@@ -45,6 +51,15 @@ def csv_columns(coordinates=("psi", "theta", "z"), f=3) -> list[str]:
 
 CSV_COLUMNS = csv_columns()  # the Sprint Z3's
 
+
+def csv_units(coordinate_units=("rad", "rad", "m"), actuator_units=("m", "m", "m"), length_unit="m") -> list[str]:
+    """Units of the columns of :func:`csv_columns`, in its order ('m' coordinates in ``length_unit``)."""
+    q = list(actuator_units)
+    g = [length_unit if u == "m" else u for u in coordinate_units]
+    lu = length_unit
+    return (["s", *g] + q + [f"{u}/s" for u in q] + [f"{u}/s^2" for u in q]
+            + [f"{lu}/s"] * 3 + ["rad/s"] * 3 + [f"{lu}/s^2"] * 3 + ["rad/s^2"] * 3)
+
 SIMULATE_HELP = """\
 Evaluate a parallel manipulator (by default the Sprint Z3 3-PRS of the paper)
 along a trajectory with the screw-theory method (Eqs. 6, 18, 36-40) and write:
@@ -54,7 +69,8 @@ along a trajectory with the screw-theory method (Eqs. 6, 18, 36-40) and write:
   OUT/fig4c_platform_angular.png   (the paper's Fig. 4)
   OUT/summary.txt, OUT/summary.json   peaks with their times, verification
 
-Units: time s, angles rad (rates rad/s, rad/s^2), lengths in --length-unit.
+Units: time s, angles rad (rates rad/s, rad/s^2), lengths in --length-unit;
+the CSV header names each column's unit (t[s],psi[rad],theta[rad],z[m],...).
 v, w are the velocity of O' and the platform's angular velocity on base axes;
 v_dot, w_dot their ordinary time derivatives.  The verification compares with
 automatic differentiation of the closed-form inverse kinematics and pose
@@ -158,6 +174,12 @@ def _values(kind):
     return conv
 
 
+def _quiet_option(p):
+    p.add_argument("--quiet", action="store_true",
+                   help="nothing on stderr but errors: no progress bar (shown on a terminal for runs over about "
+                        "a second; PARAKIN_PROGRESS=1 shows it always, 0 never) and no compilation notes")
+
+
 def _mechanism_option(p):
     p.add_argument("--mechanism", default="prs3", metavar="NAME|FILE",
                    help=f"built-in ({', '.join(BUILTIN)}; default prs3, the Sprint Z3) or a description .toml")
@@ -213,6 +235,7 @@ def build_parser() -> argparse.ArgumentParser:
                           "base below the platform)")
     dyn.add_argument("--no-dynamics", action="store_true", help="skip the actuator forces and motor sizing")
     s.add_argument("--no-plots", action="store_true", help="skip the PNG figures")
+    _quiet_option(s)
     s.add_argument("--allow-invalid", action="store_true",
                    help="write results even if some samples are unreachable or singular (NaN there), or if the "
                         "verification against automatic differentiation fails (otherwise exit status 1)")
@@ -330,6 +353,7 @@ def _workspace_parser(sub):
                         "accelerations with the platform's weight held")
     w.add_argument("--backend", choices=list(ev.BACKENDS), default="c", help="evaluator backend (default c)")
     w.add_argument("--no-plots", action="store_true", help="skip the PNG heat maps")
+    _quiet_option(w)
 
 
 def _mechanism(args):
@@ -517,17 +541,27 @@ def dynamics_columns(f=3, motor=False) -> list[str]:
     return [f"{x}{i + 1}" for x in names for i in range(f)]
 
 
-def _csv_bytes(mech, traj, m, k, lu, extra=()) -> bytes:
-    """trajectory.csv: the kinematic columns, then ``extra`` (names, (n, c) array) in SI units."""
+def _csv_bytes(mech, traj, m, k, lu, extra=(), advance=None) -> bytes:
+    """trajectory.csv: the kinematic columns, then ``extra`` (header cells with their units,
+    (n, c) array) in SI units; every header cell is ``name[unit]``.  ``advance(fraction)``
+    is told the progress (formatting 1e6 values takes about half a second)."""
     g_scale = np.array([k if c.unit == "m" else 1.0 for c in mech.spec.pose.coordinates])
-    q_scale = np.array([k if u == lu else 1.0 for u in _actuator_units(mech, lu)])
+    q_units = _actuator_units(mech, lu)
+    q_scale = np.array([k if u == lu else 1.0 for u in q_units])
     cols = [traj.t[:, None], traj.g * g_scale, m.q * q_scale, m.q_a_dot * q_scale, m.q_a_ddot * q_scale,
             m.twist[:, :3] * k, m.twist[:, 3:], m.acceleration[:, :3] * k, m.acceleration[:, 3:]]
     cols += [arr for _, arr in extra]
     data = np.hstack(cols) + 0.0  # + 0.0 turns -0.0 into 0.0
-    lines = [",".join(csv_columns(mech.coordinates, mech.f) + [n for names, _ in extra for n in names])]
-    lines += [",".join(f"{v:.17g}" for v in row) for row in data]
-    return ("\n".join(lines) + "\n").encode()
+    units = csv_units([c.unit for c in mech.spec.pose.coordinates], q_units, lu)
+    header = [with_unit(n, u) for n, u in zip(csv_columns(mech.coordinates, mech.f), units, strict=True)]
+    parts = [",".join(header + [n for names, _ in extra for n in names]) + "\n"]
+    row = ",".join(["%.17g"] * data.shape[1])  # round-trips every float64 exactly
+    step = 20000
+    for s in range(0, len(data), step):
+        parts.append("".join(row % tuple(r) + "\n" for r in data[s:s + step].tolist()))
+        if advance is not None:
+            advance(min(s + step, len(data)) / len(data))
+    return "".join(parts).encode()
 
 
 def _describe_invalid(mech, traj, valid, geometry, backend) -> str:
@@ -628,7 +662,8 @@ def _simulate_dynamics(mech, traj, m, geometry, args, scale):
     info = {"inertia": str(args.inertia) if args.inertia is not None else None, "gravity": list(map(float, grav)),
             "tool_force_N": None if tool_force is None else tool_force.tolist(),
             "tool_point_platform_m": tool_point.tolist(), "actuators": rows, "motor": None}
-    csv_blocks = [(dynamics_columns(mech.f)[:2 * mech.f], np.hstack([d.force, d.power]))]
+    csv_blocks = [([with_unit(n, u) for n, u in zip(dynamics_columns(mech.f)[:2 * mech.f], fu + ["W"] * mech.f)],
+                   np.hstack([d.force, d.power]))]
     rms_tau = None
     if load is not None:
         rms_tau = mt.cycle_rms(t, load.torque)
@@ -646,7 +681,9 @@ def _simulate_dynamics(mech, traj, m, geometry, args, scale):
                           "rms_torque_Nm": float(rms_tau[i]), "peak_abs_speed_rpm": npk, "t_peak_speed": nt})
             lines.append(f"m{i + 1:<7d} {tp:16.6g} {tt:9.4f} {rms_tau[i]:14.6g} {npk:14.6g} {nt:9.4f}")
         info["motor"] = {"transmission": [x.__dict__ for x in trans], "source": trans_src, "motors": mrows}
-        csv_blocks.append((dynamics_columns(mech.f, motor=True)[2 * mech.f:], np.hstack([load.torque, load.rpm])))
+        csv_blocks.append(([with_unit(n, u) for n, u in zip(dynamics_columns(mech.f, motor=True)[2 * mech.f:],
+                                                              ["N m"] * mech.f + ["rpm"] * mech.f)],
+                           np.hstack([load.torque, load.rpm])))
     return {"lines": lines, "json": info, "csv": csv_blocks, "force": d.force, "power": d.power, "motor": load,
             "rms_torque": rms_tau, "force_unit": fu[0] if len(set(fu)) == 1 else "N or N m"}
 
@@ -698,10 +735,12 @@ def simulate(args) -> int:
     traj, law = _trajectory(mech, args, scale)
     from .declared_workspace import workspace_warnings
 
+    stages = _simulate_stages(mech, len(traj.t), args)
     ws_notes = workspace_warnings(mech.spec, traj.g, lu, scale)
     unit_hint = "".join(f"; {w}" for w in ws_notes if "--length-unit" in w)  # the likely cause of a failure
     if args.backend == "c":  # a first use compiles (seconds, said on stderr): not part of "evaluated in"
         ev.compile_c(mech.key, "motion")
+    stages.start("motion")
     t0 = time.perf_counter()
     try:
         res = mech.motion(traj.g, traj.g_dot, traj.g_ddot, geometry=geometry, backend=args.backend, errors="mask")
@@ -714,12 +753,14 @@ def simulate(args) -> int:
         invalid_note = _describe_invalid(mech, traj, valid, geometry, args.backend)
         if not args.allow_invalid:
             raise UsageError(invalid_note + " (nothing written; --allow-invalid writes NaN there)" + unit_hint)
+    stages.start("joint limits")
     limit_rows, limit_note, crossed = _joint_limit_report(mech, traj, valid, geometry, args.backend, k, lu)
     if limit_note and not args.allow_invalid:
         raise UsageError(limit_note + " (nothing written; --allow-invalid masks those samples with NaN)" + unit_hint)
     from .verification import RTOL as VERIFY_RTOL
     from .verification import ad_reference, compare, exceeded
 
+    stages.start("verification")
     ref = ad_reference(traj.g, traj.g_dot, traj.g_ddot, geometry, mechanism=mech.key)
     actuator_units = _actuator_units(mech, lu)
     kinds = set(actuator_units)
@@ -737,6 +778,7 @@ def simulate(args) -> int:
         if not valid.any():
             raise UsageError(f"every sample is beyond a joint limit ({limit_note}); nothing written")
     peaks = _peaks(traj.t, m, k, lu, actuator_units)
+    stages.start("dynamics")
     dyn = _simulate_dynamics(mech, traj, m, geometry, args, scale)
     geo_t = geometry.as_tuple()
     units = {p.name: p.unit for p in mech.spec.parameters}
@@ -761,6 +803,7 @@ def simulate(args) -> int:
             lines.append(f"derivatives computed from the samples (5-point weights); conservative error estimate: "
                          f"g_dot {e1:.2g}, g_ddot {e2:.2g} (units of g per s, s^2)")
     lines.append(f"samples: {len(traj.t)}, evaluated in {elapsed * 1e3:.1f} ms")
+    stages.start("conditioning")
     cond = mech.conditioning(traj.g, geometry=geometry, backend=args.backend, errors="mask")
     c_path = np.where(cond.valid, cond.value, -np.inf)
     k_c = int(np.argmax(c_path))
@@ -803,7 +846,8 @@ def simulate(args) -> int:
                      + ", ".join(f"{d.name} {d.relative:.3g}" for d in failed) + "; written because of --allow-invalid")
     summary = "\n".join(lines) + "\n"
 
-    files = {"trajectory.csv": _csv_bytes(mech, traj, m, k, lu, dyn["csv"] if dyn else ()),
+    stages.start("trajectory.csv")
+    files = {"trajectory.csv": _csv_bytes(mech, traj, m, k, lu, dyn["csv"] if dyn else (), stages.advance),
              "summary.txt": summary.encode()}
     info = {
         "mechanism": mech.name, "geometry_SI": dict(zip(mech.parameters, geo_t, strict=True)),
@@ -819,6 +863,7 @@ def simulate(args) -> int:
         "dynamics": dyn["json"] if dyn else None,
     }
     if not args.no_plots:
+        stages.start("plots")
         try:
             from . import plots
 
@@ -842,10 +887,38 @@ def simulate(args) -> int:
     # what this run writes, so that a later run into the same folder removes only these
     info["files"] = {name: hashlib.sha256(data).hexdigest() for name, data in sorted(files.items())}
     files["summary.json"] = (json.dumps(info, indent=1) + "\n").encode()
+    stages.start("writing")
     _write_atomically(args.out, files)
+    stages.finish()
     sys.stdout.write(summary)
     sys.stdout.write(f"\nwrote {', '.join(sorted(files))} to {args.out}/\n")
     return 0
+
+
+# Seconds per sample of each stage of simulate (CPU; 3-PRS, backend numpy, 4.5e4 and 4.5e5
+# samples on the development machine) and the plots' fixed cost: only their shares matter,
+# for the progress bar's percentage and time left.
+SIMULATE_STAGE_COST = {"motion": 1.1e-6, "joint limits": 1.9e-6, "verification": 8e-6, "dynamics": 3.4e-6,
+                       "conditioning": 9e-6, "plots": 3e-6, "writing": 2e-6}
+CSV_VALUE_COST_S = 5.5e-7  # formatting one value of trajectory.csv
+PLOTS_COST_S = 1.0
+
+
+def _simulate_stages(mech, n, args):
+    """The progress bar of one simulate run (quiet with --quiet; see parakin.progress)."""
+    from .progress import Stages
+
+    dynamics = not args.no_dynamics and bool(mech.spec.bodies)
+    ncol = 1 + len(mech.coordinates) + 3 * mech.f + 12 + (4 * mech.f if dynamics else 0)
+    weights = {k: c * n for k, c in SIMULATE_STAGE_COST.items()}
+    weights["trajectory.csv"] = CSV_VALUE_COST_S * ncol * n
+    if args.no_plots:
+        del weights["plots"]
+    else:
+        weights["plots"] += PLOTS_COST_S
+    if not dynamics:
+        del weights["dynamics"]
+    return Stages(f"simulate {mech.name}", weights, show=False if args.quiet else None)
 
 
 def forward(args) -> int:
@@ -921,7 +994,8 @@ def workspace(args) -> int:
                          f"{args.force_limit}")
     kw = dict(quantities=quantities, geometry=geometry, rate_limits=limits(args.rate_limit, "rate-limit"),
               acceleration_limits=limits(args.acceleration_limit, "acceleration-limit"), backend=args.backend,
-              force_limits=None if args.force_limit is None else np.broadcast_to(args.force_limit, (mech.f,)))
+              force_limits=None if args.force_limit is None else np.broadcast_to(args.force_limit, (mech.f,)),
+              progress=False if args.quiet else None)  # a bar on a terminal for maps over a second
     box = {}
     for name, (lo, hi) in args.range:
         if name not in names:
@@ -1047,6 +1121,7 @@ def _retime_parser(sub):
     r.add_argument("--backend", choices=list(ev.BACKENDS), default="c",
                    help="evaluator backend for the path coefficients (default: compiled C)")
     r.add_argument("--no-plots", action="store_true", help="skip the PNG figures")
+    _quiet_option(r)
 
 
 def _active_runs(result):
@@ -1081,6 +1156,8 @@ def retime_command(args) -> int:
     v_max = limit(args.q_dot_max, "--q-dot-max")
     a_max = limit(args.q_ddot_max, "--q-ddot-max")
     f_max = limit(args.force_max, "--force-max", per_length=False)
+    stages = _retime_stages(mech, args)
+    stages.start("path")
     if args.trajectory is not None:
         coord_units = [c.unit for c in mech.spec.pose.coordinates]
         try:
@@ -1100,8 +1177,13 @@ def retime_command(args) -> int:
                   f"{math.degrees(law.theta):g} deg, z = {law.z * k:g} {lu} (paper's timing Eqs. 41-44: t3 = "
                   f"{law.t3:.6f} s)")
     try:
+        stages.start("retiming")
         res = rt.retime(mech, path, q_dot_max=v_max, q_ddot_max=a_max, force_max=f_max,
                         gridpoints=args.gridpoints, dt=args.dt, geometry=geometry, backend=args.backend)
+        n_out = len(res.t)
+        for name, cost in RETIME_SAMPLE_COST_S.items():
+            stages.weigh(name, cost * n_out)
+        stages.start("motion")
         m = mech.motion(res.g, res.g_dot, res.g_ddot, geometry=geometry, backend=args.backend)
     except ImportError as exc:
         raise UsageError(str(exc)) from None
@@ -1139,7 +1221,9 @@ def retime_command(args) -> int:
         tail = "" if on_samples is None else " / " + ", ".join(f"{v:.6f}" for v in on_samples)
         lines.append(f"  {name:7s} " + ", ".join(f"{v:.6f}" for v in on_grid) + tail)
     summary = "\n".join(lines) + "\n"
-    files = {"trajectory.csv": _csv_bytes(mech, traj_out, m, k, lu), "summary.txt": summary.encode()}
+    stages.start("trajectory.csv")
+    files = {"trajectory.csv": _csv_bytes(mech, traj_out, m, k, lu, advance=stages.advance),
+             "summary.txt": summary.encode()}
     info_json = {
         "mechanism": mech.name, "backend": args.backend, "length_unit": lu,
         "duration_s": res.duration, "input_duration_s": input_time, "gridpoints": len(res.s),
@@ -1151,6 +1235,7 @@ def retime_command(args) -> int:
     }
     files["summary.json"] = (json.dumps(info_json, indent=1) + "\n").encode()
     if not args.no_plots:
+        stages.start("plots")
         try:
             from . import retime_plots
 
@@ -1160,10 +1245,31 @@ def retime_command(args) -> int:
                     files[p.name] = p.read_bytes()
         except ImportError:
             raise UsageError("plots need matplotlib: pip install 'parakin[plot]' (or use --no-plots)") from None
+    stages.start("writing")
     _write_atomically(args.out, files)
+    stages.finish()
     sys.stdout.write(summary)
     sys.stdout.write(f"\nwrote {', '.join(sorted(files))} to {args.out}/\n")
     return 0
+
+
+# retime's stages (seconds, as SIMULATE_STAGE_COST): per grid point, per input sample, per output
+# sample (set once the duration is known)
+RETIME_GRID_COST_S = 5e-5
+RETIME_SAMPLE_COST_S = {"motion": 5e-7, "trajectory.csv": 25 * CSV_VALUE_COST_S, "writing": 1e-6}
+
+
+def _retime_stages(mech, args):
+    from .progress import Stages
+
+    weights = {"path": 0.0, "retiming": RETIME_GRID_COST_S * args.gridpoints, "motion": 0.0, "trajectory.csv": 0.0,
+               "writing": 0.0}
+    if args.trajectory is not None:
+        with contextlib.suppress(OSError):  # reading: ~2e-5 s per line of about 100 bytes
+            weights["path"] = 2e-7 * args.trajectory.stat().st_size
+    if not args.no_plots:
+        weights["plots"] = PLOTS_COST_S / 2
+    return Stages(f"retime {mech.name}", weights, show=False if args.quiet else None)
 
 
 LIST_OPTIONS = ("--q", "--q-dot", "--q-ddot", "--g0")
@@ -1213,6 +1319,17 @@ def _argument_error(exc: _ArgumentError, parser: argparse.ArgumentParser, argv: 
     return f"{where.prog}: error: {message}{hint}; see '{where.prog} --help'"
 
 
+@contextlib.contextmanager
+def _notes(shown: bool):
+    """The compilation notes on stderr (parakin._evaluators) off for --quiet, for one command."""
+    before = ev.ANNOUNCE
+    ev.ANNOUNCE = before and shown
+    try:
+        yield
+    finally:
+        ev.ANNOUNCE = before
+
+
 def _terminate(signum, frame):
     raise Interrupted(signum)
 
@@ -1237,7 +1354,8 @@ def main(argv=None) -> int:
                     "workspace": workspace, "retime": retime_command,
                     "export-c": export_c_command}
         try:
-            return commands[args.command](args)
+            with progress.closing(), _notes(not getattr(args, "quiet", False)):
+                return commands[args.command](args)
         except (UsageError, CompilerUnavailableError, GeneratedArtifactError, DescriptionError, OSError) as exc:
             print(f"{command}: error: {' '.join(str(exc).split())}", file=sys.stderr)
             return 2

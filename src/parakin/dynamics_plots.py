@@ -7,7 +7,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .plots import _mark_phases
+from .plots import _decimation, _mark_phases
 
 __all__ = ["forces_powers", "torque_speed", "FORCES_PNG", "TORQUE_SPEED_PNG"]
 
@@ -42,7 +42,12 @@ def forces_powers(t, force, power, out_dir, phases=None, title="", force_unit="N
         The file written (``dynamics_forces_powers.png`` in ``out_dir``).
     """
     plt = _plt()
-    fig, axes = plt.subplots(2, 1, figsize=(8.5, 6.0), sharex=True, constrained_layout=True)
+    # the layout of fig4 (fixed, room on the right for the legends; constrained layout
+    # re-draws the figure to measure it: 0.7 s of CPU for this figure alone)
+    fig, axes = plt.subplots(2, 1, figsize=(8.5, 6.0), sharex=True)
+    fig.subplots_adjust(left=0.1, right=0.86, top=0.93, bottom=0.09, hspace=0.08)
+    keep = _decimation(np.asarray(t), phases)
+    t, force, power = np.asarray(t)[keep], np.asarray(force)[keep], np.asarray(power)[keep]
     f = force.shape[1]
     for ax, data, sym, ylabel in ((axes[0], force, "f", f"actuator force [{force_unit}]"),
                                   (axes[1], power, "p", "actuator power [W]")):
@@ -79,7 +84,8 @@ def torque_speed(torque, rpm, out_dir, rms=None, title="") -> Path:
         The file written (``motor_torque_speed.png`` in ``out_dir``).
     """
     plt = _plt()
-    fig, ax = plt.subplots(figsize=(7.0, 5.5), constrained_layout=True)
+    fig, ax = plt.subplots(figsize=(7.0, 5.5))
+    fig.subplots_adjust(left=0.11, right=0.97, top=0.93, bottom=0.1)  # fixed: see forces_powers
     for j in range(torque.shape[1]):
         ax.plot(rpm[:, j], torque[:, j], ".", ms=1.5, label=f"motor {j + 1}")
         if rms is not None and np.isfinite(rms[j]):

@@ -23,6 +23,21 @@ def _mark_phases(ax, phases):
         ax.text(x, ymax, label, ha="center", va="bottom", fontsize=7, color="0.35")
 
 
+def _decimation(t: np.ndarray, phases) -> np.ndarray:
+    """Samples to draw: at most ~2 per pixel column of a 1020 px wide figure (the
+    curves are smooth at this resolution), and the samples next to each phase end,
+    so that the kinks stay sharp.  Returns a boolean mask, shape (n,)."""
+    n = t.shape[0]
+    stride = max(1, n // 2000)
+    keep = np.zeros(n, dtype=bool)
+    keep[::stride] = True
+    keep[-1] = True
+    for tp in (phases or ()):
+        i = int(np.searchsorted(t, tp))
+        keep[max(i - 1, 0):i + 2] = True
+    return keep
+
+
 def fig4(t: np.ndarray, motion: Any, out_dir: str | os.PathLike, phases: tuple[float, float, float] | None = None,
          length_unit: str = "m", title: str = "", actuator_units: Sequence[str] | None = None) -> list[Path]:
     """Write three PNGs like Fig. 4 of the paper: actuated joints, O' linear,
@@ -72,16 +87,7 @@ def fig4(t: np.ndarray, motion: Any, out_dir: str | os.PathLike, phases: tuple[f
          [(motion.twist[:, 3:], [r"$\omega_x$", r"$\omega_y$", r"$\omega_z$"], "angular velocity [rad/s]"),
           (motion.acceleration[:, 3:], [r"$\dot\omega_x$", r"$\dot\omega_y$", r"$\dot\omega_z$"], "angular acceleration [rad/s$^2$]")]),
     ]
-    # at most ~2 samples per pixel column (1020 px wide): the curves are smooth at this
-    # resolution; the samples next to each phase end are kept so the kinks stay sharp
-    n = t.shape[0]
-    stride = max(1, n // 2000)
-    keep = np.zeros(n, dtype=bool)
-    keep[::stride] = True
-    keep[-1] = True
-    for tp in (phases or ()):
-        i = int(np.searchsorted(t, tp))
-        keep[max(i - 1, 0):i + 2] = True
+    keep = _decimation(t, phases)
     t = t[keep]
     panels = [(fname, heading, [(data[keep], labels, ylabel) for data, labels, ylabel in rows])
               for fname, heading, rows in panels]

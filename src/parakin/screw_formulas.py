@@ -8,7 +8,7 @@ generated code does not compute them.  :mod:`parakin.screw` wraps these for
 arrays of shape ``(..., 6)``, SymPy matrices and CasADi columns; the mechanism
 models and ``derive/`` call them directly.
 
-Conventions (paper Eqs. 3, 10-13; ``NOTES.md``):
+Conventions (paper Eqs. 3, 10-13; "Conventions and errata" in the documentation):
 
 * twist ``(v; w)``: linear velocity of the reference point, then angular
   velocity, on base-frame axes;

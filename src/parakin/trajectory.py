@@ -8,6 +8,8 @@
   ``t, psi, theta, z`` and optionally their derivatives; missing derivatives
   are computed by :func:`differentiate` (5-point finite-difference weights on
   the given, possibly non-uniform, time grid) with an error estimate.
+  Header cells may carry their unit, ``name[unit]`` (``z[mm]``), as the CSV
+  files that parakin writes do (:func:`split_unit`, :func:`with_unit`).
 
 Units: s, rad, m.
 """
@@ -31,6 +33,8 @@ __all__ = [
     "Trajectory",
     "differentiate",
     "read_trajectory_csv",
+    "split_unit",
+    "with_unit",
     "TrajectoryFileError",
 ]
 
@@ -311,6 +315,69 @@ def differentiate(t: ArrayLike, y: ArrayLike) -> tuple[np.ndarray, np.ndarray, t
     return d1, d2, (float(np.max(np.abs(d1 - e1))), float(np.max(np.abs(d2 - e2))))
 
 
+def with_unit(name: str, unit: str) -> str:
+    """A CSV header cell with its unit: ``with_unit("z_dot", "mm/s") == "z_dot[mm/s]"``.
+
+    The header of every CSV file that parakin writes names each column so
+    (``t[s]``, ``psi[rad]``, ``q1_ddot[m/s^2]``, ``f1[N]``, ``tau_m1[N m]``):
+    one header line, which spreadsheets, ``pandas.read_csv`` and
+    ``numpy.loadtxt(skiprows=1)`` read as it is.
+
+    Parameters
+    ----------
+    name : str
+        The column's name (``"z_dot"``).
+    unit : str
+        Its unit (``"mm/s"``; ``"N m"`` with a space, as SI writes products).
+
+    Returns
+    -------
+    str
+        The header cell.
+    """
+    return f"{name}[{unit}]"
+
+
+def split_unit(cell: str) -> tuple[str, str | None]:
+    """A CSV header cell as (name, unit): ``"z[mm]" -> ("z", "mm")``, ``"z" -> ("z", None)``.
+
+    Spaces around the name and the unit are ignored (``"z [mm]"``); empty
+    brackets mean no unit.
+
+    Parameters
+    ----------
+    cell : str
+        One cell of a CSV header.
+
+    Returns
+    -------
+    name : str
+    unit : str or None
+        None when the cell states no unit.
+    """
+    cell = cell.strip()
+    if cell.endswith("]") and "[" in cell:
+        name, _, unit = cell[:-1].partition("[")
+        return name.strip(), unit.strip() or None
+    return cell, None
+
+
+# names of the length units a file's lengths can be read in (metres per unit)
+LENGTH_UNITS = {1.0: "m", 1e-3: "mm"}
+
+
+def _expected_units(name: str, coordinates, units, length_scale) -> str | None:
+    """The unit header cell ``name`` must state, or None when any is accepted."""
+    if name == "t":
+        return "s"
+    for c, u in zip(coordinates, units, strict=True):
+        for suffix, per in (("", ""), ("_dot", "/s"), ("_ddot", "/s^2")):
+            if name == c + suffix:
+                base = "rad" if u == "rad" else LENGTH_UNITS.get(float(length_scale))
+                return None if base is None else base + per
+    return None
+
+
 class TrajectoryFileError(ValueError):
     """A trajectory CSV file cannot be used (message says why and where)."""
 
@@ -324,7 +391,11 @@ def read_trajectory_csv(path: str | os.PathLike, length_scale: float = 1.0,
     ``t`` [s] and the coordinates (default the 3-PRS's ``psi, theta`` [rad],
     ``z`` [length unit]), optionally ``<name>_dot`` and ``<name>_ddot`` for
     every coordinate (all of a group, or none).  Missing groups are computed
-    by :func:`differentiate`.
+    by :func:`differentiate`.  A header cell may state its unit as
+    ``name[unit]`` (the CSV files parakin writes do: ``t[s]``, ``psi[rad]``,
+    ``z[mm]``, ``z_dot[mm/s]``, ``z_ddot[mm/s^2]``); a stated unit must be
+    the one the file is read in (s; rad; ``m`` for ``length_scale=1``, ``mm``
+    for ``1e-3``), else the file is refused rather than misread.
 
     Parameters
     ----------
@@ -344,9 +415,15 @@ def read_trajectory_csv(path: str | os.PathLike, length_scale: float = 1.0,
     ------
     TrajectoryFileError
         Missing columns, non-numeric or non-finite values, unsorted or
-        duplicate times, too few samples.
+        duplicate times, too few samples, a stated unit other than the one
+        the file is read in.
+    ValueError
+        ``units`` and ``coordinates`` of different lengths.
     """
     path = Path(path)
+    if len(tuple(units)) != len(tuple(coordinates)):
+        raise ValueError(f"read_trajectory_csv: {len(tuple(coordinates))} coordinates need as many units, "
+                         f"got {len(tuple(units))}")
     try:
         # utf-8-sig: spreadsheet programs often start a UTF-8 CSV with a byte-order mark
         with path.open(newline="", encoding="utf-8-sig") as fh:
@@ -358,7 +435,9 @@ def read_trajectory_csv(path: str | os.PathLike, length_scale: float = 1.0,
     if not numbered:
         raise TrajectoryFileError(f"{path}: empty file")
     rows = [r for _, r in numbered]
-    header = [h.strip() for h in rows[0]]
+    cells = [h.strip() for h in rows[0]]
+    named = [split_unit(h) for h in cells]
+    header = [n for n, _ in named]  # the names; the units are checked below
     coordinates = tuple(coordinates)
     missing = [c for c in ("t", *coordinates) if c not in header]
     if missing and len(header) == 1:
@@ -366,7 +445,7 @@ def read_trajectory_csv(path: str | os.PathLike, length_scale: float = 1.0,
         if sep is not None:
             raise TrajectoryFileError(f"{path}: fields must be separated by commas, the header uses {sep!r}")
     if missing:
-        raise TrajectoryFileError(f"{path}: missing column(s) {', '.join(missing)} (header: {','.join(header)})")
+        raise TrajectoryFileError(f"{path}: missing column(s) {', '.join(missing)} (header: {','.join(cells)})")
     if len(set(header)) != len(header):
         raise TrajectoryFileError(f"{path}: duplicate column names in the header")
     col = {name: k for k, name in enumerate(header)}
@@ -376,6 +455,16 @@ def read_trajectory_csv(path: str | os.PathLike, length_scale: float = 1.0,
         if present and len(present) != len(names):
             raise TrajectoryFileError(f"{path}: give all of {', '.join(names)} or none (found {', '.join(present)})")
     wanted = ["t", *coordinates] + [n for names in groups.values() for n in names if n in col]
+    for name in wanted:
+        stated, expected = named[col[name]][1], _expected_units(name, coordinates, units, length_scale)
+        if stated is not None and expected is not None and stated != expected:
+            if expected.startswith("rad") or name == "t":
+                hint = ""
+            else:
+                hint = (f"; a file in {stated.split('/')[0]} is read with the matching length unit "
+                        f"(--length-unit, or length_scale in read_trajectory_csv)")
+            raise TrajectoryFileError(f"{path}: column {cells[col[name]]} is in {stated}, but this file is read "
+                                      f"with {name} in {expected}{hint}")
     data = np.empty((len(rows) - 1, len(wanted)))
     for k, (i, row) in enumerate(numbered[1:]):
         if len(row) < len(header):

@@ -87,8 +87,6 @@ from __future__ import annotations
 import itertools
 import json
 import math
-import sys
-import time
 import zipfile
 from collections.abc import Mapping
 from pathlib import Path
@@ -98,6 +96,7 @@ import numpy as np
 from . import _evaluators as ev
 from .inputs import as_real_array
 from .mechanism import DEFAULT_SINGULARITY_TOL, Mechanism, Parameters, get
+from .progress import bar as progress_bar
 
 __all__ = [
     "STATUS",
@@ -710,29 +709,29 @@ def _dask_block(g, key, geometry, backend, quantities, tol, rate, accel, length,
 
 
 class _Progress:
-    """A throttled progress line on stderr (only on a terminal unless forced), or a callback."""
+    """Progress of a map: a bar on stderr (:mod:`parakin.progress`), or a callback."""
 
     def __init__(self, progress, total, label):
-        self.total, self.label = total, label
+        self.total, self.done = total, 0
         self.callback = progress if callable(progress) else None
-        self.enabled = self.callback is None and (progress is True or (progress is None and sys.stderr.isatty()))
-        self.t0 = self.last = time.perf_counter()
+        self.bar = None if self.callback else progress_bar(total, label, unit="poses", show=progress)
 
     def __call__(self, done):
         if self.callback is not None:
             self.callback(done, self.total)
             return
-        if not self.enabled:
-            return
-        now = time.perf_counter()
-        if now - self.last < 0.5 and done < self.total:
-            return
-        self.last = now
-        pct = 100.0 * done / self.total if self.total else 100.0
-        sys.stderr.write(f"\r{self.label}: {pct:5.1f}% ({done}/{self.total} poses, {now - self.t0:.1f} s)")
+        self.bar.update(done - self.done)
+        self.done = done
         if done >= self.total:
-            sys.stderr.write("\n")
-        sys.stderr.flush()
+            self.bar.close()
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, kind, exc, tb):
+        if self.bar is not None and kind is not None:  # an error: clear the bar, the message follows
+            self.bar.leave = False
+            self.bar.close()
 
 
 def _check_options(mech, backend, singularity_tol, chunk, length, params):
@@ -806,14 +805,14 @@ def _run_local(mech, samples, params, backend, quantities, tol, rate, accel, L, 
     n = len(samples)
     data = {k: np.empty(n, dtype=t) for k, t in _INT_FIELDS.items()}
     data.update({q: np.empty(n) for q in quantities})
-    report = _Progress(progress, n, label)
-    for s in range(0, n, chunk):
-        out = _evaluate_block(mech, samples[s:s + chunk], params, backend, quantities, tol, rate, accel, L, dyn)
-        for k, v in out.items():
-            data[k][s:s + chunk] = v
-        report(min(s + chunk, n))
-    if n == 0:
-        report(0)
+    with _Progress(progress, n, label) as report:
+        for s in range(0, n, chunk):
+            out = _evaluate_block(mech, samples[s:s + chunk], params, backend, quantities, tol, rate, accel, L, dyn)
+            for k, v in out.items():
+                data[k][s:s + chunk] = v
+            report(min(s + chunk, n))
+        if n == 0:
+            report(0)
     return data
 
 
@@ -869,9 +868,10 @@ def workspace_map(mechanism, grid=None, *, resolution=21, quantities=KINEMATIC +
     chunk : int
         Poses per evaluation chunk (memory ~300 bytes per pose and chunk).
     progress : None, bool or callable
-        A throttled progress line on stderr: None (default) only when stderr
-        is a terminal, True always, False never; a callable gets
-        ``(done, total)`` after each chunk instead.
+        A progress bar on stderr (:mod:`parakin.progress`): None (default)
+        only when stderr is a terminal and the map takes over a second, True
+        always, False never (``PARAKIN_PROGRESS=1`` or ``0`` overrides None);
+        a callable gets ``(done, total)`` after each chunk instead.
     force_limits : float or array_like (f,), optional
         Actuator force limits [N, or N m for revolute actuators], needed by
         ``force_acceleration_*``.

@@ -19,7 +19,8 @@ The wrenches of actuation and constraint are *not* part of a description:
 
 Both families of the paper are covered: (1) f constrained active limbs
 (n_i < 6), (2) f unconstrained active limbs (n_i = 6) plus one properly
-constrained passive limb.  See ``src/parakin/mechanisms/*.toml``.
+constrained passive limb.  The built-in descriptions (``parakin/mechanisms/*.toml`` in the
+package) are the examples; "Description format" in the documentation is the reference.
 """
 
 from __future__ import annotations
@@ -143,7 +144,7 @@ class PoseSpec:
 
 @dataclass(frozen=True)
 class MechanismSpec:
-    """A parsed, checked description (see the module docstring and ``src/parakin/mechanisms/*.toml``).
+    """A parsed, checked description (see the module docstring and "Description format" in the documentation).
 
     Attributes
     ----------
