@@ -31,6 +31,8 @@ numpydoc_show_class_members = False  # autodoc lists members; avoids duplicate s
 numpydoc_class_members_toctree = False
 
 exclude_patterns = ["_build", "*.png", "summary.txt"]
+# no typographic dashes and quotes: "--length-unit" in the CLI help must not become "–length-unit"
+smartquotes = False
 templates_path = []
 
 html_theme = "pydata_sphinx_theme"
@@ -39,11 +41,15 @@ html_theme_options = {
     "navigation_with_keys": False,
     "show_toc_level": 2,
     "header_links_before_dropdown": 5,
+    # the search as an icon (Ctrl+K still opens it): the wide search field pushed itself and the
+    # theme switcher onto a second header row at 1280 px
+    "navbar_persistent": ["search-button"],
 }
 # the guide pages are single pages: no empty "Section Navigation" column beside them
 html_sidebars = {page: [] for page in ["index", "getting-started", "tutorial", "examples", "description-format",
                                         "paper-map", "conventions", "cli", "performance", "changelog"]}
-html_static_path = []
+html_static_path = ["_static"]
+html_css_files = ["parakin.css"]  # wrapping of long names and quoted output
 
 
 # The docstrings are written for help() too, where |x| is an absolute value or a

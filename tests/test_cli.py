@@ -385,3 +385,12 @@ def test_help_and_docstrings_point_to_the_documentation(capsys):
     assert not cited, cited
     assert "Conventions and errata" in texts["parakin simulate --help"]
     assert "Description format" in texts["parakin simulate --help"]
+
+
+def test_the_documented_summary_is_current(tmp_path):
+    """docs/summary.txt (quoted in the tutorial) is what `make run` prints, but for the timing."""
+    assert main(["simulate", "--preset", "sprint-z3", "--no-plots", "--quiet", "--out", str(tmp_path)]) == 0
+    ours = (tmp_path / "summary.txt").read_text().splitlines()
+    documented = (Path(__file__).resolve().parents[1] / "docs" / "summary.txt").read_text().splitlines()
+    timing = re.compile(r"^samples: \d+, evaluated in [\d.]+ ms$")
+    assert [ln for ln in documented if not timing.match(ln)] == [ln for ln in ours if not timing.match(ln)]

@@ -30,6 +30,8 @@ def test_sphinx_site_builds_without_warnings(tmp_path):
         assert (html / f"{page}.html").is_file(), page
     cli = (html / "cli.html").read_text()
     assert "--preset" in cli and "simulate" in cli          # the argparse reference was generated
+    assert "\u2013length-unit" not in cli                   # options keep their two hyphens (no smart dashes)
+    assert "<li><p>OUT/trajectory.csv: " in cli             # the help's list of output files stays a list
     api = (html / "api/generated/parakin.mechanism.html").read_text()
     assert "inverse_acceleration" in api                    # autodoc found the methods
     paper = (html / "paper-map.html").read_text()

@@ -6,6 +6,7 @@ import glob
 import os
 import subprocess
 import sys
+import zipfile
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -69,3 +70,16 @@ def test_wheel_installs_and_works(tmp_path):
     load = subprocess.run([sys.executable, "-c", LOAD_FOLDER, str(target), str(derived / "my_rps")], cwd=tmp_path,
                           env=env, capture_output=True, text=True)
     assert load.returncode == 0 and load.stdout.strip().endswith("ok"), load.stderr
+    # the metadata declares what the runtime imports (tqdm: the progress bars) and the license
+    with zipfile.ZipFile(wheel) as zf:
+        meta = zf.read(next(n for n in zf.namelist() if n.endswith(".dist-info/METADATA"))).decode()
+    requires = [ln.split(":", 1)[1].strip() for ln in meta.splitlines() if ln.startswith("Requires-Dist:")]
+    core = sorted(r.split("<")[0].split(">")[0].split("=")[0] for r in requires if "extra ==" not in r)
+    assert core == ["casadi", "numpy", "tqdm"] and "License-Expression: MIT" in meta, (core, meta[:400])
+    # the README's first command from the installed copy (figures: the [plot] extra, here from the test
+    # venv), with every warning an error: it succeeds and prints nothing on stderr (no terminal here,
+    # so no progress bar either)
+    run = subprocess.run([sys.executable, "-W", "error", "-m", "parakin", "simulate", "--preset", "sprint-z3", "--out",
+                          str(tmp_path / "results")], cwd=tmp_path, env=env, capture_output=True, text=True)
+    assert run.returncode == 0 and run.stderr == "", run.stderr[-2000:]
+    assert "wrote " in run.stdout and (tmp_path / "results" / "fig4a_actuated_joints.png").is_file()

@@ -64,10 +64,10 @@ SIMULATE_HELP = """\
 Evaluate a parallel manipulator (by default the Sprint Z3 3-PRS of the paper)
 along a trajectory with the screw-theory method (Eqs. 6, 18, 36-40) and write:
 
-  OUT/trajectory.csv   t, g, q, q_dot, q_ddot, v, w, v_dot, w_dot per sample
-  OUT/fig4a_actuated_joints.png, fig4b_reference_point_linear.png,
-  OUT/fig4c_platform_angular.png   (the paper's Fig. 4)
-  OUT/summary.txt, OUT/summary.json   peaks with their times, verification
+  - OUT/trajectory.csv: t, g, q, q_dot, q_ddot, v, w, v_dot, w_dot per sample
+  - OUT/fig4a_actuated_joints.png, fig4b_reference_point_linear.png,
+    fig4c_platform_angular.png: the paper's Fig. 4
+  - OUT/summary.txt, OUT/summary.json: peaks with their times, verification
 
 Units: time s, angles rad (rates rad/s, rad/s^2), lengths in --length-unit;
 the CSV header names each column's unit (t[s],psi[rad],theta[rad],z[m],...).
@@ -281,12 +281,12 @@ Map a mechanism over its description's [workspace] box (by default; the
 Sprint Z3: psi -180..180 deg, theta 0..45 deg, z 500..750 mm) on a grid of
 cell centres and write:
 
-  OUT/workspace.npz      per pose: status code, deciding limb, the quantities
-                         (SI units; parakin.workspace.load reads it)
-  OUT/slices_<quantity>.png   the quantity over the first two coordinates at
-                         slices of the third, invalid poses coloured by reason
-  OUT/summary.txt, OUT/summary.json   fractions of the box by status and by
-                         condition number (< 10, < 100), worst-case capability
+  - OUT/workspace.npz: per pose, status code, deciding limb, the quantities
+    (SI units; parakin.workspace.load reads it)
+  - OUT/slices_<quantity>.png: the quantity over the first two coordinates at
+    slices of the third, invalid poses coloured by reason
+  - OUT/summary.txt, OUT/summary.json: fractions of the box by status and by
+    condition number (< 10, < 100), worst-case capability
 
 Status: 0 reachable, 1 unreachable (a limb cannot reach), 2 actuation
 singularity (a limb's transmission <= 1e-4), 3 constraint singularity (J
@@ -1080,10 +1080,13 @@ Time-optimal retiming (TOPP-RA, package toppra) of a geometric path: the
 fastest motion along it, from rest to rest, within every actuator's rate,
 acceleration (and force) limits.  Writes
 
-  OUT/trajectory.csv   the re-timed motion, same columns as `parakin simulate`
-  OUT/retime_limits.png        each actuator's rate / acceleration as a fraction of its limit along s
-  OUT/retime_phase_plane.png   (s, s_dot): maximum-velocity curve and the solution
-  OUT/summary.txt, OUT/summary.json   duration against the input timing, active limits where
+  - OUT/trajectory.csv: the re-timed motion, same columns as parakin simulate
+  - OUT/retime_limits.png: each actuator's rate / acceleration as a fraction
+    of its limit along s
+  - OUT/retime_phase_plane.png: (s, s_dot), maximum-velocity curve and the
+    solution
+  - OUT/summary.txt, OUT/summary.json: duration against the input timing,
+    active limits where
 
 Path: --preset sprint-z3 (default for psi, theta, z mechanisms): one turn of
 the paper's precession, g(s) = (2 pi s, 40 deg, 645 mm); or --trajectory
