@@ -394,3 +394,16 @@ def test_the_documented_summary_is_current(tmp_path):
     documented = (Path(__file__).resolve().parents[1] / "docs" / "summary.txt").read_text().splitlines()
     timing = re.compile(r"^samples: \d+, evaluated in [\d.]+ ms$")
     assert [ln for ln in documented if not timing.match(ln)] == [ln for ln in ours if not timing.match(ln)]
+
+
+def test_without_matplotlib_the_figures_say_how_to_get_them(tmp_path, monkeypatch, capsys):
+    """`pip install parakin` (no [plot] extra): the README's first command exits 2 with the
+    install line, nothing written; --no-plots works."""
+    monkeypatch.setitem(sys.modules, "matplotlib", None)  # import matplotlib raises ImportError
+    out = tmp_path / "results"
+    assert main(["simulate", "--preset", "sprint-z3", "--dt", "0.01", "--out", str(out)]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err == ("parakin simulate: error: plots need matplotlib: pip install 'parakin[plot]' "
+                   "(or use --no-plots)") and not out.exists()
+    assert main(["simulate", "--preset", "sprint-z3", "--dt", "0.01", "--no-plots", "--out", str(out)]) == 0
+    assert sorted(p.name for p in out.iterdir()) == ["summary.json", "summary.txt", "trajectory.csv"]
