@@ -215,3 +215,32 @@ def test_header_units_of_other_columns_and_unknown_length_units_are_not_checked(
     np.testing.assert_allclose(got.g[:, 2], tr.g[:, 2] * 0.0254, rtol=1e-15)
     with pytest.raises(ValueError, match="3 coordinates need as many units, got 2"):
         read_trajectory_csv(write(tmp_path, "t,psi,theta,z\n" + "\n".join(_rows(tr))), units=("rad", "rad"))
+
+
+def test_batched_fornberg_weights_are_the_scalar_ones_to_the_last_bit():
+    """The derivatives of a file are computed for all samples at once: the same weights as
+    Fornberg's scalar recursion (the reference, one stencil at a time) on a non-uniform grid."""
+    from parakin.trajectory import _fornberg, _fornberg_batch
+
+    rng = np.random.default_rng(7)
+    t = np.cumsum(rng.uniform(1e-4, 1e-2, 300))
+    idx = np.clip(np.arange(len(t)) - 2, 0, len(t) - 5)[:, None] + np.arange(5)
+    batch = _fornberg_batch(t, t[idx], 2)
+    scalar = np.array([_fornberg(t[i], t[idx[i]], 2) for i in range(len(t))])
+    np.testing.assert_array_equal(batch, scalar)
+    # and what they are for: exact derivatives of a degree-4 polynomial (rounding only)
+    y = (1 + 2 * t - 3 * t**2 + 0.5 * t**3 - 0.25 * t**4)[:, None]
+    d1, d2, _ = differentiate(t, y)
+    # rounding of |y| ~ 1 amplified by 1/h and 1/h^2 at the smallest spacing h = 1e-4: ~1e-12 and
+    # ~1e-8 (measured 3e-12, 3e-9)
+    np.testing.assert_allclose(d1[:, 0], 2 - 6 * t + 1.5 * t**2 - t**3, rtol=0, atol=1e-10)
+    np.testing.assert_allclose(d2[:, 0], -6 + 3 * t - 3 * t**2, rtol=0, atol=1e-7)
+
+
+def test_lines_of_empty_cells_are_blank_lines(tmp_path):
+    """Spreadsheets end a sheet with lines of empty cells (",,,"): skipped like empty lines."""
+    tr = LAW.sample(dt=0.01)
+    rows = _rows(tr)
+    text = "t[s],psi[rad],theta[rad],z[m]\n" + "\n".join(rows[:5]) + "\n,,,\n , ,,\n" + "\n".join(rows[5:]) + "\n,,,\n"
+    got = read_trajectory_csv(write(tmp_path, text))
+    np.testing.assert_array_equal(got.g, tr.g)

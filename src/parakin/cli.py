@@ -732,10 +732,13 @@ def simulate(args) -> int:
     lu = args.length_unit
     mech = _mechanism(args)
     geometry = _geometry(mech, args, scale)
+    stages = _simulate_stages(mech, args)
+    stages.start("reading")
     traj, law = _trajectory(mech, args, scale)
+    for name, weight in _simulate_weights(mech, len(traj.t), args).items():  # now that n is known
+        stages.weigh(name, weight)
     from .declared_workspace import workspace_warnings
 
-    stages = _simulate_stages(mech, len(traj.t), args)
     ws_notes = workspace_warnings(mech.spec, traj.g, lu, scale)
     unit_hint = "".join(f"; {w}" for w in ws_notes if "--length-unit" in w)  # the likely cause of a failure
     if args.backend == "c":  # a first use compiles (seconds, said on stderr): not part of "evaluated in"
@@ -904,10 +907,24 @@ CSV_VALUE_COST_S = 5.5e-7  # formatting one value of trajectory.csv
 PLOTS_COST_S = 1.0
 
 
-def _simulate_stages(mech, n, args):
-    """The progress bar of one simulate run (quiet with --quiet; see parakin.progress)."""
+READ_BYTE_COST_S = 3.5e-8  # reading a trajectory file, per byte (1e6 rows of 37 columns: 25 s)
+
+
+def _simulate_stages(mech, args):
+    """The progress bar of one simulate run (quiet with --quiet; see parakin.progress): reading
+    the trajectory first, the other stages weighed for a guess of the samples until it is read."""
     from .progress import Stages
 
+    size = 0
+    if args.trajectory is not None:
+        with contextlib.suppress(OSError):  # a missing file is reported by the reader
+            size = args.trajectory.stat().st_size
+    weights = {"reading": READ_BYTE_COST_S * size, **_simulate_weights(mech, size // 300, args)}
+    return Stages(f"simulate {mech.name}", weights, show=False if args.quiet else None)
+
+
+def _simulate_weights(mech, n, args):
+    """Expected cost [s] of each stage after reading, for n samples."""
     dynamics = not args.no_dynamics and bool(mech.spec.bodies)
     ncol = 1 + len(mech.coordinates) + 3 * mech.f + 12 + (4 * mech.f if dynamics else 0)
     weights = {k: c * n for k, c in SIMULATE_STAGE_COST.items()}
@@ -918,7 +935,7 @@ def _simulate_stages(mech, n, args):
         weights["plots"] += PLOTS_COST_S
     if not dynamics:
         del weights["dynamics"]
-    return Stages(f"simulate {mech.name}", weights, show=False if args.quiet else None)
+    return weights
 
 
 def forward(args) -> int:

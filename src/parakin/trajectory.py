@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import csv
 import math
+import operator
 import os
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -260,17 +261,40 @@ def _fornberg(x0: float, x: np.ndarray, order: int) -> np.ndarray:
     return c
 
 
+def _fornberg_batch(x0: np.ndarray, x: np.ndarray, order: int) -> np.ndarray:
+    """:func:`_fornberg` for many stencils at once: x0 (n,), nodes x (n, m) -> weights
+    (n, m, order + 1), the same operations in the same order for every stencil (so the
+    same weights, to the last bit), looped over the m nodes instead of the n samples."""
+    n, m = x.shape
+    c = np.zeros((n, m, order + 1))
+    c1, c4 = np.ones(n), x[:, 0] - x0
+    c[:, 0, 0] = 1.0
+    for i in range(1, m):
+        mn = min(i, order)
+        c2, c5, c4 = np.ones(n), c4, x[:, i] - x0
+        for j in range(i):
+            c3 = x[:, i] - x[:, j]
+            c2 = c2 * c3
+            if j == i - 1:
+                for k in range(mn, 0, -1):
+                    c[:, i, k] = c1 * (k * c[:, i - 1, k - 1] - c5 * c[:, i - 1, k]) / c2
+                c[:, i, 0] = -c1 * c5 * c[:, i - 1, 0] / c2
+            for k in range(mn, 0, -1):
+                c[:, j, k] = (c4 * c[:, j, k] - k * c[:, j, k - 1]) / c3
+            c[:, j, 0] = c4 * c[:, j, 0] / c3
+        c1 = c2
+    return c
+
+
 def _stencil_derivatives(t: np.ndarray, y: np.ndarray, width: int) -> tuple[np.ndarray, np.ndarray]:
     n = len(t)
     half = width // 2
-    d1 = np.empty_like(y)
-    d2 = np.empty_like(y)
-    for i in range(n):
-        lo = min(max(0, i - half), n - width)
-        idx = slice(lo, lo + width)
-        w = _fornberg(t[i], t[idx], 2)
-        d1[i] = w[:, 1] @ y[idx]
-        d2[i] = w[:, 2] @ y[idx]
+    lo = np.clip(np.arange(n) - half, 0, n - width)      # each sample's stencil start
+    idx = lo[:, None] + np.arange(width)                 # (n, width)
+    w = _fornberg_batch(t, t[idx], 2)                    # (n, width, 3)
+    ys = y[idx]                                          # (n, width, k)
+    d1 = np.einsum("nw,nwk->nk", w[:, :, 1], ys)
+    d2 = np.einsum("nw,nwk->nk", w[:, :, 2], ys)
     return d1, d2
 
 
@@ -378,6 +402,24 @@ def _expected_units(name: str, coordinates, units, length_scale) -> str | None:
     return None
 
 
+def _numeric_columns(rows, width, indices):
+    """The cells ``indices`` of every row as a float array (n, len(indices)), converted by
+    NumPy in one call (it parses as ``float()`` does), or None when a row is shorter than
+    ``width`` or a cell is not a finite number: the caller's cell-by-cell loop then names
+    the first such cell.  (The loop alone takes about 50 s for 1e6 rows of 10 columns.)"""
+    if not rows:
+        return np.empty((0, len(indices)))
+    if min(map(len, rows)) < width:
+        return None
+    try:
+        data = np.array(list(map(operator.itemgetter(*indices), rows)), dtype=float)
+    except (ValueError, TypeError):
+        return None
+    if data.shape != (len(rows), len(indices)) or not np.isfinite(data).all():
+        return None
+    return data
+
+
 class TrajectoryFileError(ValueError):
     """A trajectory CSV file cannot be used (message says why and where)."""
 
@@ -429,7 +471,9 @@ def read_trajectory_csv(path: str | os.PathLike, length_scale: float = 1.0,
         with path.open(newline="", encoding="utf-8-sig") as fh:
             reader = csv.reader(fh)
             # (line number in the file, fields), blank lines dropped
-            numbered = [(reader.line_num, r) for r in reader if any(cell.strip() for cell in r)]
+            # (the first cell decides for almost every line: no generator per line)
+            numbered = [(reader.line_num, r) for r in reader
+                        if r and (r[0].strip() or any(cell.strip() for cell in r))]
     except (OSError, UnicodeDecodeError, csv.Error) as exc:
         raise TrajectoryFileError(f"{path}: cannot read ({exc})") from None
     if not numbered:
@@ -465,8 +509,11 @@ def read_trajectory_csv(path: str | os.PathLike, length_scale: float = 1.0,
                         f"(--length-unit, or length_scale in read_trajectory_csv)")
             raise TrajectoryFileError(f"{path}: column {cells[col[name]]} is in {stated}, but this file is read "
                                       f"with {name} in {expected}{hint}")
-    data = np.empty((len(rows) - 1, len(wanted)))
-    for k, (i, row) in enumerate(numbered[1:]):
+    data = _numeric_columns(rows[1:], len(header), [col[name] for name in wanted])
+    # the exact first bad cell (line and column) when the fast conversion failed
+    for k, (i, row) in enumerate(numbered[1:] if data is None else ()):
+        if data is None:
+            data = np.empty((len(rows) - 1, len(wanted)))
         if len(row) < len(header):
             raise TrajectoryFileError(f"{path}: line {i} has {len(row)} fields, the header has {len(header)}")
         for j, name in enumerate(wanted):
