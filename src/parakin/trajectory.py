@@ -8,6 +8,8 @@
   ``t, psi, theta, z`` and optionally their derivatives; missing derivatives
   are computed by :func:`differentiate` (5-point finite-difference weights on
   the given, possibly non-uniform, time grid) with an error estimate.
+  Header cells may carry their unit, ``name[unit]`` (``z[mm]``), as the CSV
+  files that parakin writes do (:func:`split_unit`, :func:`with_unit`).
 
 Units: s, rad, m.
 """
@@ -16,6 +18,7 @@ from __future__ import annotations
 
 import csv
 import math
+import operator
 import os
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -31,6 +34,8 @@ __all__ = [
     "Trajectory",
     "differentiate",
     "read_trajectory_csv",
+    "split_unit",
+    "with_unit",
     "TrajectoryFileError",
 ]
 
@@ -256,17 +261,40 @@ def _fornberg(x0: float, x: np.ndarray, order: int) -> np.ndarray:
     return c
 
 
+def _fornberg_batch(x0: np.ndarray, x: np.ndarray, order: int) -> np.ndarray:
+    """:func:`_fornberg` for many stencils at once: x0 (n,), nodes x (n, m) -> weights
+    (n, m, order + 1), the same operations in the same order for every stencil (so the
+    same weights, to the last bit), looped over the m nodes instead of the n samples."""
+    n, m = x.shape
+    c = np.zeros((n, m, order + 1))
+    c1, c4 = np.ones(n), x[:, 0] - x0
+    c[:, 0, 0] = 1.0
+    for i in range(1, m):
+        mn = min(i, order)
+        c2, c5, c4 = np.ones(n), c4, x[:, i] - x0
+        for j in range(i):
+            c3 = x[:, i] - x[:, j]
+            c2 = c2 * c3
+            if j == i - 1:
+                for k in range(mn, 0, -1):
+                    c[:, i, k] = c1 * (k * c[:, i - 1, k - 1] - c5 * c[:, i - 1, k]) / c2
+                c[:, i, 0] = -c1 * c5 * c[:, i - 1, 0] / c2
+            for k in range(mn, 0, -1):
+                c[:, j, k] = (c4 * c[:, j, k] - k * c[:, j, k - 1]) / c3
+            c[:, j, 0] = c4 * c[:, j, 0] / c3
+        c1 = c2
+    return c
+
+
 def _stencil_derivatives(t: np.ndarray, y: np.ndarray, width: int) -> tuple[np.ndarray, np.ndarray]:
     n = len(t)
     half = width // 2
-    d1 = np.empty_like(y)
-    d2 = np.empty_like(y)
-    for i in range(n):
-        lo = min(max(0, i - half), n - width)
-        idx = slice(lo, lo + width)
-        w = _fornberg(t[i], t[idx], 2)
-        d1[i] = w[:, 1] @ y[idx]
-        d2[i] = w[:, 2] @ y[idx]
+    lo = np.clip(np.arange(n) - half, 0, n - width)      # each sample's stencil start
+    idx = lo[:, None] + np.arange(width)                 # (n, width)
+    w = _fornberg_batch(t, t[idx], 2)                    # (n, width, 3)
+    ys = y[idx]                                          # (n, width, k)
+    d1 = np.einsum("nw,nwk->nk", w[:, :, 1], ys)
+    d2 = np.einsum("nw,nwk->nk", w[:, :, 2], ys)
     return d1, d2
 
 
@@ -311,6 +339,87 @@ def differentiate(t: ArrayLike, y: ArrayLike) -> tuple[np.ndarray, np.ndarray, t
     return d1, d2, (float(np.max(np.abs(d1 - e1))), float(np.max(np.abs(d2 - e2))))
 
 
+def with_unit(name: str, unit: str) -> str:
+    """A CSV header cell with its unit: ``with_unit("z_dot", "mm/s") == "z_dot[mm/s]"``.
+
+    The header of every CSV file that parakin writes names each column so
+    (``t[s]``, ``psi[rad]``, ``q1_ddot[m/s^2]``, ``f1[N]``, ``tau_m1[N m]``):
+    one header line, which spreadsheets, ``pandas.read_csv`` and
+    ``numpy.loadtxt(skiprows=1)`` read as it is.
+
+    Parameters
+    ----------
+    name : str
+        The column's name (``"z_dot"``).
+    unit : str
+        Its unit (``"mm/s"``; ``"N m"`` with a space, as SI writes products).
+
+    Returns
+    -------
+    str
+        The header cell.
+    """
+    return f"{name}[{unit}]"
+
+
+def split_unit(cell: str) -> tuple[str, str | None]:
+    """A CSV header cell as (name, unit): ``"z[mm]" -> ("z", "mm")``, ``"z" -> ("z", None)``.
+
+    Spaces around the name and the unit are ignored (``"z [mm]"``); empty
+    brackets mean no unit.
+
+    Parameters
+    ----------
+    cell : str
+        One cell of a CSV header.
+
+    Returns
+    -------
+    name : str
+    unit : str or None
+        None when the cell states no unit.
+    """
+    cell = cell.strip()
+    if cell.endswith("]") and "[" in cell:
+        name, _, unit = cell[:-1].partition("[")
+        return name.strip(), unit.strip() or None
+    return cell, None
+
+
+# names of the length units a file's lengths can be read in (metres per unit)
+LENGTH_UNITS = {1.0: "m", 1e-3: "mm"}
+
+
+def _expected_units(name: str, coordinates, units, length_scale) -> str | None:
+    """The unit header cell ``name`` must state, or None when any is accepted."""
+    if name == "t":
+        return "s"
+    for c, u in zip(coordinates, units, strict=True):
+        for suffix, per in (("", ""), ("_dot", "/s"), ("_ddot", "/s^2")):
+            if name == c + suffix:
+                base = "rad" if u == "rad" else LENGTH_UNITS.get(float(length_scale))
+                return None if base is None else base + per
+    return None
+
+
+def _numeric_columns(rows, width, indices):
+    """The cells ``indices`` of every row as a float array (n, len(indices)), converted by
+    NumPy in one call (it parses as ``float()`` does), or None when a row is shorter than
+    ``width`` or a cell is not a finite number: the caller's cell-by-cell loop then names
+    the first such cell.  (The loop alone takes about 50 s for 1e6 rows of 10 columns.)"""
+    if not rows:
+        return np.empty((0, len(indices)))
+    if min(map(len, rows)) < width:
+        return None
+    try:
+        data = np.array(list(map(operator.itemgetter(*indices), rows)), dtype=float)
+    except (ValueError, TypeError):
+        return None
+    if data.shape != (len(rows), len(indices)) or not np.isfinite(data).all():
+        return None
+    return data
+
+
 class TrajectoryFileError(ValueError):
     """A trajectory CSV file cannot be used (message says why and where)."""
 
@@ -324,7 +433,11 @@ def read_trajectory_csv(path: str | os.PathLike, length_scale: float = 1.0,
     ``t`` [s] and the coordinates (default the 3-PRS's ``psi, theta`` [rad],
     ``z`` [length unit]), optionally ``<name>_dot`` and ``<name>_ddot`` for
     every coordinate (all of a group, or none).  Missing groups are computed
-    by :func:`differentiate`.
+    by :func:`differentiate`.  A header cell may state its unit as
+    ``name[unit]`` (the CSV files parakin writes do: ``t[s]``, ``psi[rad]``,
+    ``z[mm]``, ``z_dot[mm/s]``, ``z_ddot[mm/s^2]``); a stated unit must be
+    the one the file is read in (s; rad; ``m`` for ``length_scale=1``, ``mm``
+    for ``1e-3``), else the file is refused rather than misread.
 
     Parameters
     ----------
@@ -344,21 +457,31 @@ def read_trajectory_csv(path: str | os.PathLike, length_scale: float = 1.0,
     ------
     TrajectoryFileError
         Missing columns, non-numeric or non-finite values, unsorted or
-        duplicate times, too few samples.
+        duplicate times, too few samples, a stated unit other than the one
+        the file is read in.
+    ValueError
+        ``units`` and ``coordinates`` of different lengths.
     """
     path = Path(path)
+    if len(tuple(units)) != len(tuple(coordinates)):
+        raise ValueError(f"read_trajectory_csv: {len(tuple(coordinates))} coordinates need as many units, "
+                         f"got {len(tuple(units))}")
     try:
         # utf-8-sig: spreadsheet programs often start a UTF-8 CSV with a byte-order mark
         with path.open(newline="", encoding="utf-8-sig") as fh:
             reader = csv.reader(fh)
             # (line number in the file, fields), blank lines dropped
-            numbered = [(reader.line_num, r) for r in reader if any(cell.strip() for cell in r)]
+            # (the first cell decides for almost every line: no generator per line)
+            numbered = [(reader.line_num, r) for r in reader
+                        if r and (r[0].strip() or any(cell.strip() for cell in r))]
     except (OSError, UnicodeDecodeError, csv.Error) as exc:
         raise TrajectoryFileError(f"{path}: cannot read ({exc})") from None
     if not numbered:
         raise TrajectoryFileError(f"{path}: empty file")
     rows = [r for _, r in numbered]
-    header = [h.strip() for h in rows[0]]
+    cells = [h.strip() for h in rows[0]]
+    named = [split_unit(h) for h in cells]
+    header = [n for n, _ in named]  # the names; the units are checked below
     coordinates = tuple(coordinates)
     missing = [c for c in ("t", *coordinates) if c not in header]
     if missing and len(header) == 1:
@@ -366,7 +489,7 @@ def read_trajectory_csv(path: str | os.PathLike, length_scale: float = 1.0,
         if sep is not None:
             raise TrajectoryFileError(f"{path}: fields must be separated by commas, the header uses {sep!r}")
     if missing:
-        raise TrajectoryFileError(f"{path}: missing column(s) {', '.join(missing)} (header: {','.join(header)})")
+        raise TrajectoryFileError(f"{path}: missing column(s) {', '.join(missing)} (header: {','.join(cells)})")
     if len(set(header)) != len(header):
         raise TrajectoryFileError(f"{path}: duplicate column names in the header")
     col = {name: k for k, name in enumerate(header)}
@@ -376,8 +499,21 @@ def read_trajectory_csv(path: str | os.PathLike, length_scale: float = 1.0,
         if present and len(present) != len(names):
             raise TrajectoryFileError(f"{path}: give all of {', '.join(names)} or none (found {', '.join(present)})")
     wanted = ["t", *coordinates] + [n for names in groups.values() for n in names if n in col]
-    data = np.empty((len(rows) - 1, len(wanted)))
-    for k, (i, row) in enumerate(numbered[1:]):
+    for name in wanted:
+        stated, expected = named[col[name]][1], _expected_units(name, coordinates, units, length_scale)
+        if stated is not None and expected is not None and stated != expected:
+            if expected.startswith("rad") or name == "t":
+                hint = ""
+            else:
+                hint = (f"; a file in {stated.split('/')[0]} is read with the matching length unit "
+                        f"(--length-unit, or length_scale in read_trajectory_csv)")
+            raise TrajectoryFileError(f"{path}: column {cells[col[name]]} is in {stated}, but this file is read "
+                                      f"with {name} in {expected}{hint}")
+    data = _numeric_columns(rows[1:], len(header), [col[name] for name in wanted])
+    # the exact first bad cell (line and column) when the fast conversion failed
+    for k, (i, row) in enumerate(numbered[1:] if data is None else ()):
+        if data is None:
+            data = np.empty((len(rows) - 1, len(wanted)))
         if len(row) < len(header):
             raise TrajectoryFileError(f"{path}: line {i} has {len(row)} fields, the header has {len(header)}")
         for j, name in enumerate(wanted):
