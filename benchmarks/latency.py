@@ -1,7 +1,10 @@
 """Per-call latency for controllers (issue 15): parakin's ordinary API and bound evaluators
-at N = 1, 10, 100 on each backend, the first-compile time of one evaluator in a fresh
-cache, and Pinocchio's per-call anchor (forward kinematics + frame acceleration of a
-3-joint chain from Python, package ``pin``).  Prints; never asserts.
+at N = 1, 10, 100 on each backend, forward kinematics (bound single pose, the ordinary
+API at N = 1, and the C kernel's throughput at N = 1e5 from benchmarks/forward_c_bench.py),
+the first-compile time of one evaluator in a fresh cache, and Pinocchio's per-call anchor
+(forward kinematics + frame acceleration of a 3-joint chain from Python, package ``pin``),
+every per-call figure with its ratio to the anchor.  CPU time (``time.process_time``) beside
+wall time, and the load average, since other work shares the machine.  Prints; never asserts.
 
 ``python benchmarks/latency.py [--quick]`` (run by ``benchmarks/run.py``).
 """
@@ -23,20 +26,22 @@ ANCHOR_US = 0.8  # Pinocchio, issue 15 (re-measured below when pin is installed)
 
 
 def per_call_us(call, seconds=0.3):
-    """Median of 5 runs of a loop of calls lasting about ``seconds``, in microseconds per call."""
+    """Best of 5 runs of a loop of calls lasting about ``seconds`` each, in microseconds per call:
+    (wall, CPU); the best, not the median, since other load only ever adds time."""
     call()
     k, t0 = 0, time.perf_counter()
     while time.perf_counter() - t0 < 0.05:
         call()
         k += 1
     reps = max(10, int(k * seconds / 0.05))
-    runs = []
+    wall, cpu = [], []
     for _ in range(5):
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         for _ in range(reps):
             call()
-        runs.append((time.perf_counter() - t0) / reps)
-    return float(np.median(runs)) * 1e6
+        wall.append((time.perf_counter() - t0) / reps)
+        cpu.append((time.process_time() - c0) / reps)
+    return min(wall) * 1e6, min(cpu) * 1e6
 
 
 def pinocchio_anchor():
@@ -60,7 +65,7 @@ def pinocchio_anchor():
         pin.updateFramePlacement(model, data, frame)
         return pin.getFrameClassicalAcceleration(model, data, frame, pin.LOCAL_WORLD_ALIGNED)
 
-    return per_call_us(call)
+    return per_call_us(call)[1]  # CPU time
 
 
 def first_compile_s():
@@ -74,6 +79,41 @@ def first_compile_s():
     return float(proc.stdout.split()[-1])
 
 
+def forward_section(ref, quick):
+    """Forward kinematics: the bound single-pose call and the ordinary API at N = 1 (a pose
+    near the home pose, Newton from the home pose), and the C kernel's throughput."""
+    import forward_c_bench
+
+    from parakin.mechanism import get
+
+    print("\n## Forward kinematics (Newton in C; a pose near home, solved from the home pose)")
+    print(f"{'mechanism':10s} {'call':34s} {'wall us':>9s} {'CPU us':>9s} {'x anchor':>9s}")
+    names = ("prs3",) if quick else ("prs3", "rps3", "tricept")
+    for name in names:
+        m = get(name)
+        home = dict(m.spec.pose.home)
+        g_home = np.array([home.get(c, 0.0) for c in m.coordinates])
+        g = g_home + np.array([0.1, 0.05, 0.02])
+        q = m.inverse_kinematics(g)
+        bound = m.bind("forward_kinematics")
+        rows = [("bound, from home", lambda: bound(q)),
+                ("bound, warm start (last pose + 1e-4)", lambda: bound(q, g + 1e-4)),
+                ("API backend='c', N = 1", lambda: m.forward_kinematics(q, backend="c")),
+                ("API backend='numpy', N = 1", lambda: m.forward_kinematics(q))]
+        for label, call in rows:
+            wall, cpu = per_call_us(call, 0.1 if "numpy" in label else 0.3)
+            print(f"{name:10s} {label:34s} {wall:9.2f} {cpu:9.2f} {cpu / ref:9.1f}")
+    n = 20_000 if quick else 100_000
+    print(f"\nC kernel throughput at N = {n} (benchmarks/forward_c_bench.py; poses within 0.15 of home, Newton "
+          "from home, tol 1e-12):")
+    for name, f in forward_c_bench.figures(n, names).items():
+        print(f"  {name:8s} {f['c_poses_per_s_cpu'] / 1e6:.2f} M poses/s per core (CPU time; wall "
+              f"{f['c_poses_per_s_wall'] / 1e6:.2f}; target 2), one pose {f['c_single_us']:.2f} us in C "
+              f"(x{f['c_single_us'] / ref:.1f} anchor); through Python {f['python_c_poses_per_s'] / 1e6:.2f} M/s; "
+              f"NumPy reference {f['numpy_poses_per_s'] / 1e3:.1f} k/s ({f['c_poses_per_s_cpu'] / f['numpy_poses_per_s']:.0f}x); "
+              f"{f['failed']} not converged")
+
+
 def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--quick", action="store_true")
@@ -81,10 +121,12 @@ def main():
     rng = np.random.default_rng(0)
     anchor = pinocchio_anchor()
     ref = anchor if anchor is not None else ANCHOR_US
-    print(f"## Per-call latency (one core; anchor: Pinocchio FK + frame acceleration, 3-joint chain, "
-          f"{ref:.2f} us{' measured now' if anchor is not None else ' from issue 15 (pin not installed)'})")
-    print(f"{'function':22s} {'backend':8s} {'N':>4s} {'API us':>9s} {'x anchor':>9s} {'bound us':>9s} "
-          f"{'x anchor':>9s} {'bound M samples/s':>18s}")
+    print(f"## Per-call latency (one core; load average {os.getloadavg()[0]:.2f} on {os.cpu_count()} cores; "
+          f"anchor: Pinocchio FK + frame acceleration, 3-joint chain, {ref:.2f} us CPU"
+          f"{' measured now' if anchor is not None else ' from issue 15 (pin not installed)'})")
+    print("(CPU time per call; wall time in brackets; ratios: CPU time / anchor)")
+    print(f"{'function':22s} {'backend':8s} {'N':>4s} {'API us':>17s} {'x anchor':>9s} {'bound us':>17s} "
+          f"{'x anchor':>9s} {'API M/s':>8s} {'bound M/s':>9s}")
     backends = ("c",) if args.quick else ("c", "numpy", "casadi")
     for fn in ("inverse_acceleration", "inverse_dynamics"):
         for backend in backends:
@@ -93,15 +135,17 @@ def main():
                 gd, gdd = rng.uniform(-1, 1, (n, 3)), rng.uniform(-5, 5, (n, 3))
                 if n == 1:
                     g, gd, gdd = g[0], gd[0], gdd[0]
-                api = per_call_us(lambda: getattr(prs3, fn)(g, gd, gdd, backend=backend))
+                api_w, api = per_call_us(lambda: getattr(prs3, fn)(g, gd, gdd, backend=backend),
+                                         0.3 if backend == "c" else 0.1)
                 bound = prs3.bind(fn, () if n == 1 else (n,), backend=backend)
-                b = per_call_us(lambda: bound(g, gd, gdd))
-                print(f"{fn:22s} {backend:8s} {n:4d} {api:9.2f} {api / ref:9.1f} {b:9.2f} {b / ref:9.1f} "
-                      f"{n / b:18.2f}")
+                b_w, b = per_call_us(lambda: bound(g, gd, gdd), 0.3 if backend == "c" else 0.1)
+                print(f"{fn:22s} {backend:8s} {n:4d} {api:8.2f} [{api_w:6.2f}] {api / ref:9.1f} "
+                      f"{b:8.2f} [{b_w:6.2f}] {b / ref:9.1f} {n / api:8.2f} {n / b:9.2f}")
+    forward_section(ref, args.quick)
     if not args.quick:
         t = first_compile_s()
         print(f"\nfirst backend='c' inverse_acceleration call in a fresh cache (import + compile + call): {t:.1f} s "
-              f"(target 5 s: x{t / 5:.2f}; was 18-53 s for all kernels at once)")
+              f"wall (target 5 s: x{t / 5:.2f}; was 18-53 s for all kernels at once)")
 
 
 if __name__ == "__main__":

@@ -19,7 +19,9 @@ off the printed figures, not tested.
   closures' Jacobians and the solve for actuator and constraint forces), with
   the ratios; op counts of inverse_dynamics against inverse_acceleration's.
 * Per-call latency of the ordinary API and of bound evaluators at N = 1, 10, 100,
-  first-compile time and Pinocchio's per-call anchor: ``benchmarks/latency.py``.
+  forward kinematics (bound single pose, API at N = 1, C throughput at N = 1e5 from
+  ``benchmarks/forward_c_bench.py``), first-compile time and Pinocchio's per-call
+  anchor, each figure with its ratio to the anchor: ``benchmarks/latency.py``.
 * Operation counts after CSE of the generated evaluators and of the baseline
   (CasADi instructions, excluding inputs, outputs and constants, after
   ``casadi.cse``), peak memory of the 1e7 runs, wall time of ``make regenerate``.

@@ -36,6 +36,10 @@ PINV_RCOND = 1e-15
 # the next Newton iteration removes (quadratic convergence)
 LU_PIVOT_RATIO = 1e-8
 BACKTRACK_TRIES = 30
+# samples iterated in lockstep by the batch kernel: the residual and Jacobian kernels then run
+# on up to this many samples per call (vectorized, e.g. 8 doubles per AVX-512 register) instead
+# of one; the still active samples are packed densely before each call
+BLOCK = 32
 
 STATUS_DOC = """Status codes (out_status, one per sample):
   0  PARAKIN_OK            converged: max_i |q_i(g) - q_i| <= tol
@@ -282,22 +286,147 @@ def forward_source(spec, evaluators, header: str, prefix: str) -> str:
             "return status;"]
     P += ["    " + ln for ln in body]
     P.append("}\n")
+    P.append(_block(prefix, ik, jq, f, ng, has_reach, canon))
     P.append(f"/* The batch form of {prefix}forward_kinematics_1: n samples, sample major\n"
              f"   (q[n][{f}], g0[n][{ng}], out_g[n][{ng}], out_residual[n], out_status[n]); returns the\n"
-             "   number of samples that did not converge. */")
+             "   number of samples that did not converge.  Blocks of PK_BLOCK samples iterate in lockstep\n"
+             "   (pk_fk_block), each sample taking the steps forward_kinematics_1 takes. */")
     P.append(f"long {prefix}forward_kinematics(const long n, const double *restrict q, const double *restrict g0, "
              "const double *restrict geometry, double tol, long max_iterations, double *restrict out_g, "
              "double *restrict out_residual, int *restrict out_status)\n{")
     P += ["    long failed = 0;",
-          "    for (long i = 0; i < n; ++i) {",
-          f"        out_status[i] = {prefix}forward_kinematics_1(q + {f} * i, g0 + {ng} * i, geometry, tol, "
-          f"max_iterations, out_g + {ng} * i, out_residual + i);",
-          "        failed += out_status[i] != 0;",
+          "    for (long i = 0; i < n; i += PK_BLOCK) {",
+          "        const int m = n - i < PK_BLOCK ? (int)(n - i) : PK_BLOCK;",
+          f"        failed += pk_fk_block(m, q + {f} * i, g0 + {ng} * i, geometry, tol, max_iterations, "
+          f"out_g + {ng} * i, out_residual + i, out_status + i);",
           "    }",
           "    return failed;",
           "}\n"]
     P.append(_motion(prefix, evs, f, ng))
     return "\n".join(P)
+
+
+def _block_call(prefix, ev: Evaluator, args: dict, scratch: str, count: str) -> tuple[list[str], dict]:
+    """Lines declaring block-sized scratch outputs and calling kernel ``ev`` on ``count`` samples."""
+    ins, outs = _ports(ev)
+    lines, names = [], {}
+    for name, size in outs:
+        names[name] = f"{scratch}_{name}"
+        lines.append(f"double {scratch}_{name}[PK_BLOCK * {size}];")
+    call = ", ".join([count] + [args[i] for i in ins] + [names[o] for o, _ in outs])
+    lines.append(f"{prefix}{ev.name}({call});")
+    return lines, names
+
+
+def _block(prefix, ik, jq, f, ng, has_reach, canon) -> str:
+    """``pk_fk_block``: forward_kinematics_1's iteration for up to PK_BLOCK samples at once.
+
+    Per sample exactly the steps of forward_kinematics_1 (same step, the same backtracking
+    sequence, the same stopping rules); the samples still iterating (or still backtracking)
+    are packed densely (``idx``) and the kernels called once on all of them."""
+    ik_sizes = dict((p.name, _size(p.shape)) for p in ik.outputs)
+    res_lines, res_out = _block_call(prefix, ik, {"g": "pg", "geometry": "geometry"}, "ik", "np_")
+    jac_lines, jac_out = _block_call(prefix, jq, {"g": "pg", "geometry": "geometry"}, "jq", "na")
+    J = jac_out["J_q"]
+    L = [f"#define PK_BLOCK {BLOCK}", "",
+         "/* residuals of the np_ packed poses pg (np_ x PK_N) against the targets of samples idx */",
+         "static void pk_residual_packed(int np_, const double *pg, const int *idx, const double *geometry, "
+         "const double *q, double *r)\n{"]
+    L += ["    " + ln for ln in res_lines]
+    L += ["    for (int j = 0; j < np_; ++j) {",
+          f"        for (int i = 0; i < {f}; ++i) r[{f} * j + i] = {res_out['q']}[{f} * j + i] - q[{f} * idx[j] + i];"]
+    if has_reach:
+        nr = ik_sizes["reach"]
+        L += [f"        for (int i = 0; i < {nr}; ++i)",
+              f"            if ({res_out['reach']}[{nr} * j + i] < 0.0) {{ for (int k = 0; k < {f}; ++k) "
+              f"r[{f} * j + k] = HUGE_VAL; break; }}"]
+    L += ["    }", "}", ""]
+    L += ["static long pk_fk_block(const int m, const double *restrict q, const double *restrict g0, "
+          "const double *restrict geometry, double tol, long max_iterations, double *restrict out_g, "
+          "double *restrict out_residual, int *restrict out_status)\n{"]
+    body = [f"double gb[PK_BLOCK * {ng}], r[PK_BLOCK * {f}], err[PK_BLOCK];",
+            f"double pg[PK_BLOCK * {ng}] = {{0}}, pr[PK_BLOCK * {f}], step[PK_BLOCK * {ng}], alpha[PK_BLOCK];",
+            "/* (initialized: gcc cannot tell that only the first m entries are read) */",
+            "int active[PK_BLOCK], idx[PK_BLOCK] = {0}, pidx[PK_BLOCK] = {0}, pending[PK_BLOCK], ok[PK_BLOCK];",
+            f"for (int k = 0; k < m * {ng}; ++k) gb[k] = pg[k] = g0[k];",
+            "for (int j = 0; j < m; ++j) idx[j] = j;",
+            "pk_residual_packed(m, pg, idx, geometry, q, r);",
+            "int na = 0;",
+            f"for (int j = 0; j < m; ++j) {{ err[j] = pk_maxabs(r + {f} * j, {f}); active[j] = err[j] > tol; "
+            "na += active[j]; }",
+            "for (long it = 0; it < max_iterations && na; ++it) {",
+            "    /* the Jacobian at the active samples, packed */",
+            "    na = 0;",
+            "    for (int j = 0; j < m; ++j)",
+            "        if (active[j]) {",
+            f"            for (int k = 0; k < {ng}; ++k) pg[{ng} * na + k] = gb[{ng} * j + k];",
+            "            idx[na++] = j;",
+            "        }",
+            *["    " + ln for ln in jac_lines],
+            "    for (int a = 0; a < na; ++a) {",
+            "        const int j = idx[a];",
+            f"        double *Jq = {J} + {f * ng} * a;",
+            f"        double rr[{f}];",
+            "        int finite = 1;",
+            f"        for (int k = 0; k < {f * ng}; ++k) if (!isfinite(Jq[k])) finite = 0;",
+            f"        if (!finite) for (int k = 0; k < {f * ng}; ++k) Jq[k] = 0.0;",
+            f"        for (int k = 0; k < {f}; ++k) rr[k] = isfinite(r[{f} * j + k]) ? r[{f} * j + k] : 0.0;",
+            f"        pk_pinv_solve(Jq, rr, step + {ng} * j);",
+            "        int nonzero = 0;",
+            f"        for (int k = 0; k < {ng}; ++k) {{ step[{ng} * j + k] = -step[{ng} * j + k]; "
+            f"if (step[{ng} * j + k] != 0.0) nonzero = 1; }}",
+            "        alpha[j] = 1.0;",
+            "        ok[j] = 0;",
+            f"        /* a zero step reproduces r0 exactly: no decrease, as NumPy finds after {BACKTRACK_TRIES} tries */",
+            "        pending[j] = nonzero;",
+            "    }",
+            f"    for (int t = 0; t < {BACKTRACK_TRIES}; ++t) {{",
+            "        int np_ = 0;",
+            "        for (int a = 0; a < na; ++a) {",
+            "            const int j = idx[a];",
+            "            if (!pending[j]) continue;",
+            f"            for (int k = 0; k < {ng}; ++k) pg[{ng} * np_ + k] = gb[{ng} * j + k] + alpha[j] * step[{ng} * j + k];",
+            "            pidx[np_++] = j;",
+            "        }",
+            "        if (!np_) break;",
+            "        pk_residual_packed(np_, pg, pidx, geometry, q, pr);",
+            "        for (int b = 0; b < np_; ++b) {",
+            "            const int j = pidx[b];",
+            f"            const double e_new = pk_maxabs(pr + {f} * b, {f});",
+            "            if (e_new < err[j]) {  /* the first alpha that reduces max |r| */",
+            "                ok[j] = 1;",
+            "                pending[j] = 0;",
+            f"                for (int k = 0; k < {ng}; ++k) gb[{ng} * j + k] = pg[{ng} * b + k];",
+            f"                for (int k = 0; k < {f}; ++k) r[{f} * j + k] = pr[{f} * b + k];",
+            "                err[j] = e_new;",
+            "            } else {",
+            "                alpha[j] = alpha[j] / 2;",
+            "            }",
+            "        }",
+            "    }",
+            "    na = 0;",
+            "    for (int j = 0; j < m; ++j) {",
+            "        if (!active[j]) continue;",
+            "        active[j] = ok[j] && err[j] > tol;",
+            "        na += active[j];",
+            "    }",
+            "}",
+            "long failed = 0;",
+            "for (int j = 0; j < m; ++j) {",
+            f"    double *g = gb + {ng} * j;",
+            "    const int status = err[j] <= tol ? 0 : 1;",
+            "    if (status == 0) {  /* the canonical chart (as forward_kinematics_1) */",
+            *["        " + ln for ln in canon],
+            "    }",
+            f"    for (int k = 0; k < {ng}; ++k) out_g[{ng} * j + k] = g[k];",
+            "    out_residual[j] = err[j];",
+            "    out_status[j] = status;",
+            "    failed += status != 0;",
+            "}",
+            "return failed;"]
+    L += ["    " + ln for ln in body]
+    L += ["}", ""]
+    return "\n".join(L)
 
 
 def _fk_comment(prefix, f, ng, coords) -> str:

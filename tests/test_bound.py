@@ -182,3 +182,113 @@ def test_first_c_call_compiles_only_its_evaluator_and_says_so(tmp_path):
     assert sorted(p.name.split("_")[1] for p in tmp_path.glob("prs3_*.so")) == ["inverse"]
     proc = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, timeout=600)
     assert proc.returncode == 0 and "compiling" not in proc.stderr  # cached
+
+
+def test_bound_dynamics_zeroes_a_wrench_part_written_by_an_earlier_call():
+    rng = np.random.default_rng(8)
+    g, gd, gdd = (a[0] for a in _poses(rng, 1))
+    bound = prs3.bind("inverse_dynamics")
+    wf = np.array([5.0, -3.0, 40.0])
+    got = bound(g, gd, gdd, wf).force.copy()  # wrench_moment left out
+    np.testing.assert_allclose(got, prs3.inverse_dynamics(g, gd, gdd, wrench=np.r_[wf, 0, 0, 0]).force, rtol=RTOL)
+    got = bound(g, gd, gdd).force  # neither: the force part of the last call must be zero again
+    np.testing.assert_allclose(got, prs3.inverse_dynamics(g, gd, gdd).force, rtol=RTOL)
+
+
+@pytest.mark.parametrize("name", ["prs3", "rps3", "tricept"])
+def test_bound_forward_kinematics_equals_the_ordinary_api(name):
+    m = get_mechanism(name)
+    home = dict(m.spec.pose.home)
+    g_home = np.array([home.get(c, 0.0) for c in m.coordinates])
+    rng = np.random.default_rng(9)
+    g = g_home + rng.uniform(-0.15, 0.15, (5, 3))
+    q = m.inverse_kinematics(g)
+    single = m.bind("forward_kinematics")
+    geo = m.default_geometry.as_tuple()
+    for k in range(len(q)):
+        # the ordinary method on the NumPy reference path: same Newton steps, other linear algebra
+        # (LAPACK): both stop at max |q(g) - q| <= 1e-12, so they agree to ~cond(J_q) 1e-12 (as in
+        # tests/test_forward_c.py; cond is large where theta ~ 0 leaves psi barely determined)
+        want = m.forward_kinematics(q[k])
+        J_q = ev.evaluate("actuator_jacobian", {"g": want[None]}, geo, 1, "numpy", m.key)["J_q"][0]
+        atol = 10 * max(np.linalg.cond(J_q), 1.0) * 1e-12
+        np.testing.assert_allclose(single(q[k]), want, rtol=0, atol=atol)
+        np.testing.assert_allclose(single(q[k], g[k] + 1e-3), want, rtol=0, atol=atol)  # a warm start
+        # independent of both: the pose reproduces q
+        np.testing.assert_allclose(m.inverse_kinematics(single(q[k])), q[k], rtol=0, atol=1e-12)
+    batch = m.bind("forward_kinematics", (5,))
+    np.testing.assert_allclose(batch(q), m.forward_kinematics(q, backend="c"), rtol=0, atol=0)
+
+
+def test_bound_forward_kinematics_fails_and_masks_as_the_ordinary_api():
+    m = get_mechanism("prs3")
+    q = m.inverse_kinematics(np.tile(G0, (4, 1)))
+    q[2, 0] += 3.0  # unreachable
+    bound = m.bind("forward_kinematics", 4)
+    _same_error(lambda: bound(q), lambda: m.forward_kinematics(q, backend="c"))
+    masked = m.bind("forward_kinematics", 4, errors="mask")
+    got, want = masked(q), m.forward_kinematics(q, errors="mask", backend="c")
+    np.testing.assert_array_equal(got.valid, [True, True, False, True])
+    np.testing.assert_array_equal(got.valid, want.valid)
+    np.testing.assert_array_equal(got.value, want.value)  # NaN in the same place
+    ok = masked(m.inverse_kinematics(np.tile(G0, (4, 1))))
+    assert ok.valid.all() and np.isfinite(ok.value).all()
+    single = m.bind("forward_kinematics")
+    _same_error(lambda: single(np.array([0.3, np.nan, 0.6])), lambda: m.forward_kinematics([0.3, np.nan, 0.6]))
+    with pytest.raises(ValueError, match=r"q must have shape \(3,\) \(the bound batch shape \(\)\), got shape \(2, 3\)"):
+        single(np.zeros((2, 3)))
+    with pytest.raises(ValueError, match=r"forward_kinematics: q must have shape \(\.\.\., 3\), got shape \(2,\)"):
+        single(np.zeros(2))
+    with pytest.raises(ValueError, match="tol must be positive"):
+        m.bind("forward_kinematics", tol=0.0)
+
+
+def test_small_batches_return_fresh_arrays_and_broadcast():
+    """The ordinary API's small-batch path (parakin.call_slots) copies its outputs out of the
+    reused buffers and broadcasts like the general path."""
+    rng = np.random.default_rng(10)
+    g, gd, gdd = _poses(rng, 5)
+    first = prs3.inverse_acceleration(g[0], gd[0], gdd[0], backend="c")
+    keep = first.copy()
+    second = prs3.inverse_acceleration(g[1], gd[1], gdd[1], backend="c")
+    np.testing.assert_array_equal(first, keep)  # not overwritten by the second call
+    assert not np.shares_memory(first, second)
+    got = prs3.inverse_acceleration(g[0], gd, gdd[:1], backend="c")  # (3,), (5, 3), (1, 3)
+    want = prs3.inverse_acceleration(np.tile(g[0], (5, 1)), gd, np.tile(gdd[0], (5, 1)), backend="numpy")
+    assert got.shape == (5, 3)
+    np.testing.assert_allclose(got, want, rtol=RTOL, atol=RTOL * np.abs(want).max())
+
+
+def test_small_batches_are_thread_safe():
+    """Each thread has its own buffers: concurrent calls get their own results."""
+    from concurrent.futures import ThreadPoolExecutor
+
+    rng = np.random.default_rng(11)
+    g, gd, gdd = _poses(rng, 64)
+    want = prs3.inverse_acceleration(g, gd, gdd, backend="numpy")
+
+    def work(k):
+        return [prs3.inverse_acceleration(g[k], gd[k], gdd[k], backend="c") for _ in range(200)]
+
+    with ThreadPoolExecutor(4) as pool:
+        results = list(pool.map(work, range(64)))
+    for k, res in enumerate(results):
+        for r in res:
+            np.testing.assert_allclose(r, want[k], rtol=RTOL, atol=RTOL * np.abs(want[k]).max())
+
+
+def test_inertia_cache_follows_the_values():
+    """The remembered inertial parameters (parakin.dynamics) change with the geometry and
+    with the contents of a given pi array, even when the same array is modified in place."""
+    rng = np.random.default_rng(12)
+    g, gd, gdd = (a[0] for a in _poses(rng, 1))
+    base = prs3.inverse_dynamics(g, gd, gdd, backend="c").force
+    other = get_mechanism("prs3").geometry(a=0.26)
+    np.testing.assert_allclose(prs3.inverse_dynamics(g, gd, gdd, geometry=other, backend="c").force,
+                               prs3.inverse_dynamics(g, gd, gdd, geometry=other, backend="numpy").force, rtol=RTOL)
+    pi = prs3.inertial_parameters()
+    np.testing.assert_allclose(prs3.inverse_dynamics(g, gd, gdd, inertia=pi, backend="c").force, base, rtol=RTOL)
+    pi *= 2.0  # in place: the same object, other values (gravity and inertia forces double)
+    np.testing.assert_allclose(prs3.inverse_dynamics(g, gd, gdd, inertia=pi, backend="c").force, 2 * base,
+                               rtol=1e-12)
+    assert pi.flags.writeable  # the caller's array is never frozen

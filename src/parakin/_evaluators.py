@@ -413,7 +413,10 @@ def _kernel_source(mechanism: str, name: str) -> tuple[bytes, str]:
         forward = f"{_name(mechanism)}_forward.c"
         if f"{_name(mechanism)}/{forward}" not in manifest(mechanism)["files"]:
             raise GeneratedArtifactError(f"no generated {forward} for {mechanism!r}; run `make regenerate`")
-        return data + b"\n" + _verified_bytes(mechanism, forward), hashlib.sha256(data).hexdigest()
+        from .forward_c import packed_source  # (imports this module)
+
+        return (data + b"\n" + _verified_bytes(mechanism, forward)
+                + packed_source(f"parakin_{_name(mechanism)}_").encode(), hashlib.sha256(data).hexdigest())
     text = data.decode("utf-8")
     prefix = f"parakin_{_name(mechanism)}_"
     sig = signature(name, mechanism)  # GeneratedArtifactError for an unknown evaluator
@@ -597,6 +600,9 @@ def clear_caches() -> None:
     """Forget loaded evaluators (after regenerating or swapping generated files)."""
     for f in (manifest, signature, _numpy_module, _casadi_function, _casadi_map, _c_library, _c_function):
         f.cache_clear()
+    from . import call_slots  # (imports this module)
+
+    call_slots.clear_caches()
 
 
 def evaluate(name: str, inputs: dict, geometry, n: int, backend: str = "numpy",

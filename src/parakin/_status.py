@@ -15,7 +15,16 @@ sends the whole call through them, which then decide exactly and word the
 errors.  So the validation semantics stay those of the ordinary API;
 only the all-valid case, the control loop's, is decided in C.
 
-The function is written from the evaluator's signature (its port names and
+A second function takes the same arguments packed in one struct, so that a
+caller with prebuilt buffers (:mod:`parakin.call_slots`: the bound evaluators and
+the ordinary API at small batches) passes one pointer instead of a dozen
+arguments (a ctypes call costs about 0.2 us plus ~0.06 us per argument)::
+
+    int parakin_<mech>_<name>_status_packed(const struct {long n; const double *in[NI];
+                                                          double *out[NO]; double tol, screen, length;
+                                                          long accuracy; unsigned char *status;} *)
+
+The functions are written from the evaluator's signature (its port names and
 sizes), which MANIFEST.json records and its sha256 protects; it is a fixed
 template with integers and port names that derive/ validated as C
 identifiers, so no description text reaches it.
@@ -25,7 +34,7 @@ from __future__ import annotations
 
 import math
 
-__all__ = ["STATUS_BITS", "status_source", "status_symbol"]
+__all__ = ["STATUS_BITS", "packed_symbol", "status_source", "status_symbol"]
 
 # status bits (an unsigned char per sample)
 STATUS_BITS = {
@@ -45,6 +54,10 @@ _SHARED = ("geometry", "inertia", "gravity")
 
 def status_symbol(prefix: str, name: str) -> str:
     return f"{prefix}{name}_status"
+
+
+def packed_symbol(prefix: str, name: str) -> str:
+    return f"{prefix}{name}_status_packed"
 
 
 def status_source(prefix: str, name: str, signature: dict) -> str:
@@ -112,5 +125,15 @@ def status_source(prefix: str, name: str, signature: dict) -> str:
     L.append("        bad += s != 0;")
     L.append("    }")
     L.append("    return bad;")
+    L.append("}")
+    # the packed form: every member 8 bytes (no padding), the layout of parakin.call_slots' ctypes Structure
+    L.append("")
+    L.append(f"struct {prefix}{name}_packed {{ long n; const double *in[{len(ins)}]; double *out[{len(outs)}]; "
+             "double tol, screen, length; long accuracy; unsigned char *status; };")
+    L.append(f"int {packed_symbol(prefix, name)}(const struct {prefix}{name}_packed *a)")
+    L.append("{")
+    unpack = ", ".join(["a->n"] + [f"a->in[{j}]" for j in range(len(ins))] + [f"a->out[{j}]" for j in range(len(outs))]
+                       + ["a->tol", "a->screen", "a->length", "(int)a->accuracy", "a->status"])
+    L.append(f"    return {status_symbol(prefix, name)}({unpack});")
     L.append("}")
     return "\n".join(L) + "\n"

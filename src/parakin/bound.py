@@ -6,7 +6,7 @@ the values of every argument and reduces the evaluator's diagnostic outputs in
 NumPy at each call; a :class:`BoundEvaluator` does all that it can once, at
 binding: it resolves the evaluator, checks the options and the geometry,
 computes the shared inputs (inertia, gravity), preallocates the input, output
-and status buffers and builds the ctypes argument list.  A call copies the
+and status buffers and the one packed ctypes argument (:mod:`parakin.call_slots`).  A call copies the
 inputs into place, runs the kernel and its per-sample status
 (:mod:`parakin._status`), and when every status is 0 returns the preallocated
 outputs.  When a status is not 0 -- an unreachable pose, a singularity, an
@@ -22,14 +22,13 @@ Example::
 
 from __future__ import annotations
 
-import ctypes
 import math
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from . import _evaluators as ev
 from .accuracy import _SCREEN
+from .call_slots import CallSlot
 from .evaluator_table import EVALUATORS, resolve
 from .inputs import real_array
 from .results import Masked
@@ -38,11 +37,11 @@ from .validity import DEFAULT_SINGULARITY_TOL, check_options
 if TYPE_CHECKING:  # pragma: no cover
     from .mechanism import Mechanism
 
-__all__ = ["BoundEvaluator"]
+__all__ = ["BoundEvaluator", "BoundForwardKinematics"]
 
 _DYNAMICS = ("inverse_dynamics", "dynamics_regressor")
 _F64 = np.dtype(np.float64)
-_copyto = np.copyto
+_ND = np.ndarray
 
 
 class BoundEvaluator:
@@ -86,11 +85,10 @@ class BoundEvaluator:
                  backend: str = "c", errors: str = "raise", singularity_tol: float = DEFAULT_SINGULARITY_TOL,
                  inertia: Any = None, gravity: Any = None) -> None:
         if method not in EVALUATORS:
-            raise ValueError(f"bind: method must be one of {', '.join(sorted(EVALUATORS))}, got {method!r}")
+            raise ValueError(f"bind: method must be one of {', '.join(sorted([*EVALUATORS, 'forward_kinematics']))}, "
+                             f"got {method!r}")
         check_options(method, backend, errors, singularity_tol)
-        batch = (batch,) if isinstance(batch, int) else tuple(batch)
-        if not all(isinstance(b, int) and b >= 1 for b in batch):
-            raise ValueError(f"bind: batch must be a tuple of positive integers, got {batch!r}")
+        batch = _batch_shape(batch)
         self.mech, self.method, self.batch, self.backend = mech, method, batch, backend
         self.errors, self.tol, self._geometry_arg = errors, float(singularity_tol), geometry
         r = resolve(method, mech.key)
@@ -107,35 +105,24 @@ class BoundEvaluator:
         shared = self._shared_fn(dict(zip(mech.parameters, geo, strict=True))) if self._shared_fn else {}
         self.inputs = tuple(k for k, _ in r.inputs)
         self._required = sum(1 for k in self.inputs if k not in r.entry.optional)
-        n = math.prod(batch)
-        self._n = n
-        self._in = {k: np.zeros(batch + (size,)) for k, size in r.inputs}
+        # the buffers, outputs, status and (backend 'c') the one packed argument of the kernel's
+        # status function, built once (parakin.call_slots)
+        slot = CallSlot(mech.key, r.entry.evaluator, batch, with_c=backend == "c")
+        slot.set_geometry(geo)
+        for k, v in shared.items():
+            slot.shared[k][...] = v
+        self._slot, self._n = slot, slot.n
+        self._in = slot.inputs
         self._bufs = tuple(self._in[k] for k in self.inputs)
-        sig = ev.signature(r.entry.evaluator, mech.key)
-        self._out = {o: np.empty((n,) + tuple(s)) for o, s in sig["outputs"]}
-        self._views = [self._out[o].reshape(batch + self._out[o].shape[1:]) for o in r.entry.outputs]
+        self._shapes = tuple(b.shape for b in self._bufs)
+        self._views = [slot.views[o] for o in r.entry.outputs]
         value = r.entry.combine(*self._views) if r.entry.combine else self._views[0]
         self._value = Masked(value, np.ones(batch, dtype=bool)) if errors == "mask" else value
-        self._status = np.zeros(n, dtype=np.uint8)
-        self._fn = None
+        self._fn = self._arg = None
+        self._written = 0  # buffers beyond the first _written ones hold zeros
         if backend == "c":
-            self._keep = {"geometry": np.array(geo, dtype=float)}
-            self._keep.update({k: np.ascontiguousarray(v, dtype=float) for k, v in shared.items()})
-            args: list[Any] = []
-            for name, _ in sig["inputs"]:
-                arr = self._in[name] if name in self._in else self._keep[name]
-                args.append(arr.ctypes.data)
-            args += [self._out[o].ctypes.data for o, _ in sig["outputs"]]
-            args += [self.tol, _SCREEN, mech._length(geo), int(r.accuracy), self._status.ctypes.data]
-            # ctypes objects converted once, and a function pointer without argtypes (no
-            # per-call conversion: half the cost of a call with argtypes)
-            st = ev._c_function(mech.key, r.entry.evaluator).status  # compiles on first use
-            fn = type(st).from_address(ctypes.addressof(st))  # a second pointer to the same symbol
-            fn.restype, fn.argtypes = ctypes.c_int, None
-            self._fn = fn
-            conv = [ctypes.c_long] + [ctypes.c_void_p] * (len(args) - 5) + [ctypes.c_double] * 3 + [ctypes.c_int,
-                                                                                                   ctypes.c_void_p]
-            self._args = tuple(t(v) for t, v in zip(conv, (n, *args), strict=True))
+            slot.set_parameters(self.tol, _SCREEN, mech._length(geo), r.accuracy)
+            self._fn, self._arg = slot.fn, slot.arg
 
     def __repr__(self) -> str:
         return (f"BoundEvaluator({self.mech.name}.{self.method}, batch={self.batch}, backend={self.backend!r}, "
@@ -144,14 +131,11 @@ class BoundEvaluator:
     def _take(self, buf: np.ndarray, x: Any) -> None:
         """Copy argument ``x`` into its buffer (the ordinary API's refusals for anything but float64 arrays)."""
         name = self.inputs[next(k for k, b in enumerate(self._bufs) if b is buf)]
-        if type(x) is np.ndarray and x.dtype is _F64 and x.shape == buf.shape:  # (`is`: no dtype comparison)
-            np.copyto(buf, x)
-            return
         arr = real_array(x, name, self.method, (buf.shape[-1],))
         if arr.shape != buf.shape:
             raise ValueError(f"{self.method}: {name} must have shape {buf.shape} (the bound batch shape "
                              f"{self.batch}), got shape {arr.shape}")
-        np.copyto(buf, arr)
+        buf[...] = arr
 
     def __call__(self, *args: Any, out: Any = None) -> Any:
         """Evaluate at the given inputs.
@@ -174,21 +158,22 @@ class BoundEvaluator:
             As the ordinary method (a wrong number of arguments or shapes too).
         """
         bufs = self._bufs
-        if len(args) == len(bufs):  # the control loop's case, inlined
-            for buf, x in zip(bufs, args):
-                if type(x) is np.ndarray and x.dtype is _F64 and x.shape == buf.shape:
-                    _copyto(buf, x)
-                else:
-                    self._take(buf, x)
-        else:
-            if not self._required <= len(args) <= len(bufs):
-                raise ValueError(f"{self.method}: takes the inputs {', '.join(self.inputs)} "
-                                 f"({self._required} required), got {len(args)}")
-            for buf, x in zip(bufs, args):
+        given = len(args)
+        if given > len(bufs) or given < self._required:
+            raise ValueError(f"{self.method}: takes the inputs {', '.join(self.inputs)} "
+                             f"({self._required} required), got {given}")
+        # the control loop's case inlined: float64 arrays of the bound shape are copied as they are
+        # (the kernel's status screens their values: non-finite ones take the slow path)
+        for buf, shape, x in zip(bufs, self._shapes, args):
+            if type(x) is _ND and x.dtype is _F64 and x.shape == shape:
+                buf[...] = x
+            else:
                 self._take(buf, x)
-            for buf in bufs[len(args):]:  # optional inputs left out: zeros
+        if given < self._written:  # optional inputs left out: zeros (where an earlier call wrote values)
+            for buf in bufs[given:self._written]:
                 buf.fill(0.0)
-        if self._fn is None or self._fn(*self._args):
+        self._written = given
+        if self._fn is None or self._fn(self._arg):
             result = self._slow()
         else:
             result = self._value
@@ -222,3 +207,148 @@ class BoundEvaluator:
         res = out if self._r.entry.combine is None else (
             self._r.entry.combine(*targets) if self._r.entry.combine else targets[0])
         return Masked(res, result.valid) if self.errors == "mask" else res
+
+
+class BoundForwardKinematics:
+    """Forward kinematics bound to a mechanism, geometry and batch shape (backend 'c').
+
+    Newton's method of :meth:`~parakin.mechanism.Mechanism.forward_kinematics` as the
+    generated C kernel (``<name>_forward.c``), with its buffers and its one packed ctypes
+    argument built once.  A call takes the actuator positions and, optionally, the initial
+    guess (a control loop passes the last pose: a few iterations instead of a dozen); where
+    every sample converged it returns the pose buffer, otherwise it evaluates again by the
+    ordinary method, which raises its error or masks with its message.
+
+    Parameters
+    ----------
+    mech : Mechanism
+        The mechanism.
+    batch : tuple of int or int, optional
+        The batch shape of every call (default ``()``: q of shape (f,)).
+    g0 : array_like, shape (n_g,) or batch + (n_g,), optional
+        The initial guess when a call gives none (default: the description's home pose).
+    geometry, tol, max_iterations, errors
+        As for the ordinary method.
+    backend : {'c', 'numpy', 'casadi'}
+        'c' (default); the others call the ordinary method (the NumPy reference).
+
+    Attributes
+    ----------
+    inputs : tuple of str
+        ``('q', 'g0')``; ``g0`` may be left out.
+
+    Raises
+    ------
+    ValueError
+        Bad options, geometry or g0 (the ordinary API's messages).
+
+    Notes
+    -----
+    The returned array is the evaluator's buffer, overwritten by the next call.  Not thread
+    safe: bind one per thread.
+    """
+
+    method = "forward_kinematics"
+    inputs = ("q", "g0")
+
+    def __init__(self, mech: Mechanism, batch: tuple[int, ...] | int = (), *, geometry: Any = None,
+                 g0: Any = None, tol: float = 1e-12, max_iterations: int = 40, errors: str = "raise",
+                 backend: str = "c") -> None:
+        import ctypes
+
+        from . import forward_c
+
+        func = self.method
+        check_options(func, backend, errors, 0.0)
+        if not (isinstance(tol, (int, float)) and tol > 0) or not (isinstance(max_iterations, int)
+                                                                     and max_iterations > 0):
+            raise ValueError(f"{func}: tol must be positive and max_iterations a positive integer")
+        batch = _batch_shape(batch)
+        self.mech, self.batch, self.backend, self.errors = mech, batch, backend, errors
+        self.tol, self.max_iterations, self._geometry_arg = float(tol), max_iterations, geometry
+        ng = len(mech.coordinates)
+        if g0 is None:
+            home = dict(mech.spec.pose.home)
+            g0 = [home.get(c, 0.0) for c in mech.coordinates]
+        g0 = real_array(g0, "g0", func, (ng,))
+        n = math.prod(batch)
+        self._q = np.zeros(batch + (mech.f,))
+        self._g0 = np.zeros(batch + (ng,))
+        try:
+            self._g0_default = np.broadcast_to(g0, self._g0.shape).copy()
+        except ValueError:
+            raise ValueError(f"{func}: g0 must have shape ({ng},) or {batch + (ng,)} (the bound batch shape "
+                             f"{batch}), got shape {g0.shape}") from None
+        self._g0[...] = self._g0_default
+        self._geo = np.array(mech._geometry(func, geometry), dtype=float)
+        self._g = np.zeros(batch + (ng,))
+        self._res = np.zeros(n)
+        self._status = np.zeros(n, dtype=np.int32)
+        self._value = Masked(self._g, np.ones(batch, dtype=bool)) if errors == "mask" else self._g
+        self._fn = self._arg = None
+        if backend == "c":
+            self._fn = forward_c.packed_kernel(mech.key)  # compiles on first use
+            self._args = forward_c.Packed(n, self._q.ctypes.data, self._g0.ctypes.data, self._geo.ctypes.data,
+                                          self.tol, max_iterations, self._g.ctypes.data, self._res.ctypes.data,
+                                          self._status.ctypes.data)
+            self._arg = ctypes.c_void_p(ctypes.addressof(self._args))
+        self._own_g0 = True  # the g0 buffer holds the default
+
+    def __repr__(self) -> str:
+        return f"BoundForwardKinematics({self.mech.name}, batch={self.batch}, backend={self.backend!r})"
+
+    def _copy(self, buf: np.ndarray, x: Any, name: str) -> None:
+        if type(x) is _ND and x.dtype is _F64 and x.shape == buf.shape:
+            buf[...] = x
+            return
+        arr = real_array(x, name, self.method, (buf.shape[-1],))
+        if arr.shape != buf.shape:
+            raise ValueError(f"{self.method}: {name} must have shape {buf.shape} (the bound batch shape "
+                             f"{self.batch}), got shape {arr.shape}")
+        buf[...] = arr
+
+    def __call__(self, q: Any, g0: Any = None) -> Any:
+        """Solve for the pose.
+
+        Parameters
+        ----------
+        q : array_like, shape batch + (f,)
+            Actuator positions [m or rad].
+        g0 : array_like, shape batch + (n_g,), optional
+            Initial guess (default: the one bound).
+
+        Returns
+        -------
+        ndarray, shape batch + (n_g,), or Masked
+            The pose in the canonical chart (the buffer, overwritten by the next call).
+
+        Raises
+        ------
+        ValueError
+            As the ordinary method (no convergence, bad values or shapes).
+        """
+        self._copy(self._q, q, "q")
+        if g0 is not None:
+            self._copy(self._g0, g0, "g0")
+            self._own_g0 = False
+        elif not self._own_g0:
+            self._g0[...] = self._g0_default
+            self._own_g0 = True
+        if self._fn is not None and not self._fn(self._arg):
+            return self._value
+        # a sample did not converge (or non-finite input): the ordinary method's error or mask
+        res = self.mech.forward_kinematics(self._q, g0=self._g0, geometry=self._geometry_arg, tol=self.tol,
+                                           max_iterations=self.max_iterations, errors=self.errors,
+                                           backend=self.backend)
+        if self.errors == "mask":
+            self._g[...] = res.value
+            return Masked(self._g, res.valid)
+        self._g[...] = res
+        return self._g
+
+
+def _batch_shape(batch: tuple[int, ...] | int) -> tuple[int, ...]:
+    batch = (batch,) if isinstance(batch, int) else tuple(batch)
+    if not all(isinstance(b, int) and b >= 1 for b in batch):
+        raise ValueError(f"bind: batch must be a tuple of positive integers, got {batch!r}")
+    return batch

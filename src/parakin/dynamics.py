@@ -76,7 +76,34 @@ def shared_inputs(mech: Mechanism, func: str, inertia: Any = None, gravity: Arra
     grav = _gravity(mech, func, gravity)
     if not with_inertia:
         return lambda geo: {"gravity": grav}
-    return lambda geo: {"inertia": inertial_parameters(mech.spec, geo, inertia), "gravity": grav}
+    return lambda geo: {"inertia": _cached_inertia(mech, geo, inertia), "gravity": grav}
+
+
+_INERTIA_CACHE_SIZE = 64
+
+
+def _cached_inertia(mech: Mechanism, geo: dict, inertia: Any) -> np.ndarray:
+    """:func:`parakin.inertia.inertial_parameters`, remembered per mechanism for the description's
+    values (per geometry) and for a given pi array (per its bytes): evaluating the description's
+    expressions and checking every body (eigenvalues) costs ~1 ms, a call at one pose ~10 us.
+    Dicts and files are evaluated each time (they may change).  The array is read-only."""
+    if inertia is None:
+        key = ("description", tuple(geo.values()))
+    elif type(inertia) is np.ndarray and inertia.dtype == np.float64:
+        key = ("pi", inertia.shape, inertia.tobytes())
+    else:
+        return inertial_parameters(mech.spec, geo, inertia)
+    cache = mech.__dict__.setdefault("_inertia_cache", {})
+    pi = cache.get(key)
+    if pi is None:
+        pi = inertial_parameters(mech.spec, geo, inertia)
+        if pi is inertia:  # (never share the caller's array)
+            pi = pi.copy()
+        pi.flags.writeable = False
+        if len(cache) >= _INERTIA_CACHE_SIZE:
+            cache.clear()
+        cache[key] = pi
+    return pi
 
 
 def wrench_inputs(func: str, wrench: ArrayLike | None) -> dict:

@@ -121,6 +121,9 @@ def resolve(method: str, key: str, shared: tuple[str, ...] = ev.SHARED) -> Resol
         older than this parakin: regenerate them)."""
     entry = EVALUATORS[method]
     sig = ev.signature(entry.evaluator, key)
+    memo = _RESOLVED.get((method, key, shared))
+    if memo is not None and memo[0] is sig:  # (a new signature after ev.clear_caches(): resolved again)
+        return memo[1]
     outputs = [o for o, _ in sig["outputs"]]
     missing = [o for o in entry.outputs if o not in outputs]
     if missing:
@@ -128,4 +131,9 @@ def resolve(method: str, key: str, shared: tuple[str, ...] = ev.SHARED) -> Resol
                                      f"{', '.join(missing)}; regenerate the generated files")
     inputs = tuple((name, int(shape[0]) if shape else 1) for name, shape in sig["inputs"] if name not in shared)
     guards = guards_of(outputs)
-    return Resolved(entry, inputs, guards, "transmission" in guards and entry.accuracy_estimate)
+    res = Resolved(entry, inputs, guards, "transmission" in guards and entry.accuracy_estimate)
+    _RESOLVED[(method, key, shared)] = (sig, res)
+    return res
+
+
+_RESOLVED: dict[tuple, tuple[dict, Resolved]] = {}  # (method, key, shared) -> (the signature used, result)

@@ -114,5 +114,33 @@ def forward_motion(mechanism: str, q, q_a_dot, q_a_ddot, g0, geometry, tol: floa
     return g, tw, ac, res, status
 
 
+def packed_source(prefix: str) -> str:
+    """C source appended to the forward library by the runtime: ``<prefix>forward_kinematics``
+    with its arguments packed in one struct (one ctypes argument for a bound evaluator,
+    :class:`parakin.bound.BoundForwardKinematics`; every member 8 bytes, no padding)."""
+    return (f"\n/* the batch forward kinematics with its arguments in one struct (parakin/forward_c.py) */\n"
+            f"struct {prefix}fk_packed {{ long n; const double *q, *g0, *geometry; double tol; long max_iterations;"
+            " double *out_g, *out_residual; int *out_status; };\n"
+            f"long {prefix}forward_kinematics_packed(const struct {prefix}fk_packed *a)\n{{\n"
+            f"    return {prefix}forward_kinematics(a->n, a->q, a->g0, a->geometry, a->tol, a->max_iterations, a->out_g,"
+            " a->out_residual, a->out_status);\n}\n")
+
+
+class Packed(ctypes.Structure):
+    """The struct of :func:`packed_source`."""
+
+    _fields_ = [("n", ctypes.c_long), ("q", _D), ("g0", _D), ("geometry", _D), ("tol", ctypes.c_double),
+                ("max_iterations", ctypes.c_long), ("out_g", _D), ("out_residual", _D), ("out_status", _D)]
+
+
+@cache
+def packed_kernel(mechanism: str):
+    """``forward_kinematics_packed`` without argtypes (its one argument is a prebuilt c_void_p)."""
+    fn = getattr(ev._c_library(mechanism, ev.FORWARD).lib, f"parakin_{ev._name(mechanism)}_forward_kinematics_packed")
+    fn.restype, fn.argtypes = ctypes.c_long, None
+    return fn
+
+
 def clear_caches() -> None:
     _kernel.cache_clear()
+    packed_kernel.cache_clear()

@@ -21,7 +21,10 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["as_real_array", "real_array", "broadcast_batch", "flat_batch"]
+__all__ = ["as_real_array", "real_array", "broadcast_batch", "checked_batch", "flatten", "flat_batch"]
+
+_F64 = np.dtype(np.float64)
+_SMALL = 32  # arrays of at most this many values are checked for finiteness in plain Python
 
 
 def as_real_array(x: Any, name: str, func: str, expected: str) -> np.ndarray:
@@ -77,16 +80,25 @@ def as_real_array(x: Any, name: str, func: str, expected: str) -> np.ndarray:
         raise ValueError(
             f"{func}: {name} must hold real numbers (shape {expected}), got dtype {arr.dtype}"
         )
+    _check_finite(arr, name, func)
+    return arr
+
+
+def _check_finite(arr: np.ndarray, name: str, func: str) -> None:
+    """``ValueError`` if a float64 array holds a NaN or an infinity."""
     # fast path: a finite sum means every entry is finite (an overflowing sum
-    # of finite values only sends us to the exact check)
-    with np.errstate(over="ignore", invalid="ignore"):
-        total = np.sum(arr)
+    # of finite values only sends us to the exact check); a few values are
+    # summed in Python (no ufunc dispatch, no errstate: Python floats do not warn)
+    if arr.size <= _SMALL:
+        total = sum(arr.ravel().tolist())
+    else:
+        with np.errstate(over="ignore", invalid="ignore"):
+            total = np.add.reduce(arr, axis=None)
     if not math.isfinite(total) and not np.all(np.isfinite(arr)):
         bad = int(np.size(arr) - np.count_nonzero(np.isfinite(arr)))
         raise ValueError(
             f"{func}: {name} contains {bad} NaN or infinite value(s); expected finite reals"
         )
-    return arr
 
 
 def real_array(x: Any, name: str, func: str, shape: tuple[int | str, ...], *, nonempty: bool = False,
@@ -118,15 +130,25 @@ def real_array(x: Any, name: str, func: str, shape: tuple[int | str, ...], *, no
         ``{func}: {name} must have shape (..., 3), got shape (2,)``, or any
         refusal of :func:`as_real_array`.
     """
-    dims = ", ".join(str(s) for s in shape)
-    expected = f"(..., {dims})" if batched else f"({dims},)" if len(shape) == 1 else f"({dims})"
-    arr = as_real_array(x, name, func, expected)
+    if type(x) is np.ndarray and x.dtype is _F64:  # the common case: nothing to convert, the same checks
+        arr = x
+        _check_finite(arr, name, func)
+    else:
+        arr = as_real_array(x, name, func, _expected(shape, batched))
+    if batched and arr.shape[arr.ndim - len(shape):] == shape and arr.ndim >= len(shape):
+        return arr  # (exact sizes equal: the check below would pass)
     fits = arr.ndim >= len(shape) if batched else arr.ndim == len(shape)
     tail = arr.shape[arr.ndim - len(shape):] if fits else None
     if tail is None or any((s != t) if isinstance(s, int) else (nonempty and t < 1)
                            for s, t in zip(shape, tail, strict=True)):
-        raise ValueError(f"{func}: {name} must have shape {expected}{hint}, got shape {arr.shape}")
+        raise ValueError(f"{func}: {name} must have shape {_expected(shape, batched)}{hint}, got shape {arr.shape}")
     return arr
+
+
+def _expected(shape: tuple[int | str, ...], batched: bool) -> str:
+    """The expected shape as messages state it: ``(..., 3)``, ``(3,)``."""
+    dims = ", ".join(str(s) for s in shape)
+    return f"(..., {dims})" if batched else f"({dims},)" if len(shape) == 1 else f"({dims})"
 
 
 def broadcast_batch(func: str, **shapes: tuple[int, ...]) -> tuple[int, ...]:
@@ -148,8 +170,11 @@ def broadcast_batch(func: str, **shapes: tuple[int, ...]) -> tuple[int, ...]:
     ------
     ValueError
         ``{func}: batch shapes do not broadcast: g (2,), g_dot (4,)``."""
+    values = tuple(shapes.values())
+    if len(set(values)) == 1:  # the common case: equal batch shapes (np.broadcast_shapes costs ~1.5 us)
+        return values[0]
     try:
-        return np.broadcast_shapes(*shapes.values())
+        return np.broadcast_shapes(*values)
     except ValueError:
         desc = ", ".join(f"{k} {v}" for k, v in shapes.items())
         raise ValueError(f"{func}: batch shapes do not broadcast: {desc}") from None
@@ -177,9 +202,41 @@ def flat_batch(func: str, named: Mapping[str, tuple[Any, int]]) -> tuple[tuple[i
     ------
     ValueError
         A bad value or shape (:func:`real_array`), or batch shapes that do not broadcast."""
+    batch, arrays = checked_batch(func, named)
+    return batch, flatten(arrays, batch)
+
+
+def checked_batch(func: str, named: Mapping[str, tuple[Any, int]]) -> tuple[tuple[int, ...], dict[str, np.ndarray]]:
+    """The checks of :func:`flat_batch` without the flattening: its first half.
+
+    Parameters
+    ----------
+    func, named
+        As :func:`flat_batch`.
+
+    Returns
+    -------
+    batch : tuple of int
+        The common batch shape ``(...)``.
+    arrays : dict of str to ndarray
+        Each argument as a float64 array of shape ``(..., n)`` (its own batch shape,
+        which broadcasts to ``batch``; the argument itself when it was one).
+
+    Raises
+    ------
+    ValueError
+        As :func:`flat_batch`."""
     arrays = {name: real_array(value, name, func, (n,)) for name, (value, n) in named.items()}
-    batch = broadcast_batch(func, **{k: v.shape[:-1] for k, v in arrays.items()})
+    return broadcast_batch(func, **{k: v.shape[:-1] for k, v in arrays.items()}), arrays
+
+
+def flatten(arrays: Mapping[str, np.ndarray], batch: tuple[int, ...]) -> dict[str, np.ndarray]:
+    """The second half of :func:`flat_batch`: arrays of :func:`checked_batch`, broadcast to
+    ``batch`` and flattened to C-contiguous ``(prod(batch), n)`` arrays."""
     size = math.prod(batch)
-    flat = {k: np.ascontiguousarray(np.broadcast_to(v, batch + (v.shape[-1],)).reshape(size, v.shape[-1]))
-            for k, v in arrays.items()}
-    return batch, flat
+    flat = {}
+    for k, v in arrays.items():
+        if v.shape[:-1] != batch:
+            v = np.broadcast_to(v, batch + (v.shape[-1],))
+        flat[k] = np.ascontiguousarray(v.reshape(size, v.shape[-1]))
+    return flat

@@ -47,16 +47,17 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from . import _evaluators as ev
+from . import call_slots
 from .accuracy import _SCREEN as SCREEN
 from .accuracy import ACCURACY_ATOL, ACCURACY_RTOL, check_accuracy
-from .bound import BoundEvaluator
+from .bound import BoundEvaluator, BoundForwardKinematics
 from .description_cache import generated_for
 from .docstrings import numpydoc
 from .dynamics_methods import DynamicsMethods
 from .evaluator_table import resolve
 from .forward_methods import ForwardMethods
 from .generic_manipulator import manipulator as _manipulator
-from .inputs import flat_batch
+from .inputs import checked_batch, flat_batch, flatten
 from .inverse_methods import InverseMethods
 from .mechanisms import BUILTIN, load
 from .mechanisms.spec import MechanismSpec, parse_description
@@ -250,9 +251,14 @@ class Mechanism(InverseMethods, ForwardMethods, DynamicsMethods):
         check_options(func, backend, errors, singularity_tol)
         r = resolve(method, self.key)
         geo = self._geometry(func, geometry)
-        batch, flat = flat_batch(func, {k: (named[k], n) for k, n in r.inputs
-                                        if k in named or k not in r.entry.optional})
+        batch, arrays = checked_batch(func, {k: (named[k], n) for k, n in r.inputs
+                                             if k in named or k not in r.entry.optional})
         n = math.prod(batch)
+        if backend == "c" and 0 < n <= call_slots.SMALL_BATCH:  # preallocated buffers, one packed C call
+            res = _small_batch(self, r, arrays, batch, geo, shared, singularity_tol, errors)
+            if res is not None:
+                return res  # every status 0; otherwise the general path below decides and words it
+        flat = flatten(arrays, batch)
         inputs = dict(flat)
         for k, size in r.inputs:
             if k not in inputs:  # an optional input left out
@@ -281,26 +287,35 @@ class Mechanism(InverseMethods, ForwardMethods, DynamicsMethods):
 
     def _length(self, geo: tuple[float, ...]) -> float:
         """The characteristic length L [m] among the parameter values ``geo``."""
-        return geo[self.parameters.index(self.spec.length)]
+        return geo[self._length_index]
 
-    def bind(self, method: str, batch: tuple[int, ...] | int = (), **options: Any) -> BoundEvaluator:
-        """One method bound once for a control loop: see :class:`parakin.bound.BoundEvaluator`.
+    @cached_property
+    def _length_index(self) -> int:
+        return self.parameters.index(self.spec.length)
+
+    def bind(self, method: str, batch: tuple[int, ...] | int = (),
+             **options: Any) -> BoundEvaluator | BoundForwardKinematics:
+        """One method bound once for a control loop: see :class:`parakin.bound.BoundEvaluator`
+        (and :class:`parakin.bound.BoundForwardKinematics` for ``'forward_kinematics'``).
 
         Parameters
         ----------
         method : str
             A public method evaluated by one generated evaluator (``'inverse_acceleration'``,
-            ``'inverse_dynamics'``, ``'jacobian'``, ...).
+            ``'inverse_dynamics'``, ``'jacobian'``, ...), or ``'forward_kinematics'``.
         batch : tuple of int or int
             The fixed batch shape of every call (``()``: one pose).
         **options
             ``geometry``, ``backend`` (default ``'c'``), ``errors``, ``singularity_tol``, and
-            for the dynamics ``inertia``, ``gravity``.
+            for the dynamics ``inertia``, ``gravity``; for forward kinematics ``g0``, ``tol``,
+            ``max_iterations`` (no ``singularity_tol``).
 
         Returns
         -------
-        BoundEvaluator
+        BoundEvaluator or BoundForwardKinematics
         """
+        if method == "forward_kinematics":
+            return BoundForwardKinematics(self, batch, **options)
         return BoundEvaluator(self, method, batch, **options)
 
     @numpydoc("manipulator : ParallelManipulator\n    With batch shape (...): its J, H, J_pinv, limb_J_LP, ...")
@@ -308,6 +323,21 @@ class Mechanism(InverseMethods, ForwardMethods, DynamicsMethods):
         """The mechanism at poses g in the generic engine (:class:`parakin.parallel.ParallelManipulator`),
         from the description's screws evaluated in NumPy: the independent cross-check of the generated J, H."""
         return _manipulator(self, g, geometry=geometry)
+
+
+def _small_batch(mech: Mechanism, r, arrays: dict, batch: tuple[int, ...], geo: tuple[float, ...],
+                 shared: Callable[[dict], dict] | None, tol: float, errors: str) -> Result | None:
+    """``_evaluate`` on backend 'c' through this thread's :class:`parakin.call_slots.CallSlot`:
+    the result (copies of the slot's outputs) when every sample's status is 0, else None."""
+    slot = call_slots.slot(mech.key, r.entry.evaluator, batch)
+    slot.set_geometry(geo)
+    slot.set_parameters(tol, SCREEN, mech._length(geo), r.accuracy)
+    extra = shared(dict(zip(mech.parameters, geo, strict=True))) if shared is not None else {}
+    if slot.run(arrays, extra):
+        return None
+    values = [slot.views[o].copy() for o in r.entry.outputs]
+    value = r.entry.combine(*values) if r.entry.combine else values[0]
+    return Masked(value, np.ones(batch, dtype=bool)) if errors == "mask" else value
 
 
 def _all_valid(r, out: dict, batch: tuple[int, ...], errors: str) -> Result:
