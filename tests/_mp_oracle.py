@@ -224,6 +224,8 @@ def generated(name, evaluator, inputs: dict, geo) -> dict:
         for port, _shape in sig["inputs"]:
             if port == "geometry":
                 args.append([mp.mpf(float(v)) for v in geo])
+            elif port in ("inertia", "gravity"):  # shared by the batch: a plain sequence, like geometry
+                args.append([mp.mpf(float(v)) for v in np.asarray(inputs[port], float)])
             else:
                 # batch first: one sample, shape (1, k)
                 args.append(np.array([[mp.mpf(float(v)) for v in np.asarray(inputs[port], float)]], dtype=object))

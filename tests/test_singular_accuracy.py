@@ -229,6 +229,65 @@ def test_sweep_toward_singularity(name, kind, fixed, singular):
     assert min(min(pt[0] for pt in pts) for pts in rows.values()) < 1e-5, "the sweep must reach the singularity"
 
 
+def _dynamics_exact(m, g, gd, gdd):
+    """inverse_dynamics of the generated formulas in 100-digit arithmetic (no closed form of the
+    dynamics independent of the screws exists; rounding is what the contract bounds), and the
+    same formulas in double precision without any check."""
+    from parakin import _evaluators as ev
+
+    geo = m.default_geometry.as_tuple()
+    shared = {"inertia": m.inertial_parameters(), "gravity": np.array(m.spec.gravity, dtype=float)}
+    batched = {"g": g, "g_dot": gd, "g_ddot": gdd, "wrench_force": np.zeros(3), "wrench_moment": np.zeros(3)}
+    exact = O.generated(m.name, "inverse_dynamics", {**batched, **shared}, geo)
+    raw = ev.evaluate("inverse_dynamics", {**{k: np.asarray(v, float).reshape(1, -1) for k, v in batched.items()},
+                                           **shared}, geo, 1, "numpy", m.key)
+    return exact, {k: v[0] for k, v in raw.items()}
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("name, kind, fixed, singular", SWEEPS, ids=[f"{s[0]}-{s[1]}" for s in SWEEPS])
+def test_dynamics_toward_singularity(name, kind, fixed, singular):
+    """The accuracy contract for inverse_dynamics (force, constraint, power) along the same
+    sweeps: returned (default singularity_tol, and 0: the estimate alone; backends 'numpy'
+    and 'c') => within the contract; where the true error exceeds 1e-6 it is rejected, and
+    the estimate alone is not absurdly conservative (within 100x of the crossing, times the
+    sweep's resolution, as for the kinematics).  Measured: the true error crosses 1e-6 at
+    p = 6.5e-6 (prs3 reach, c = 2.1e-5), p = 1e-9 (prs3 constraint), 1.6e-10 (rps3),
+    1.2e-10 (Tricept); without the estimate all of these were returned at singularity_tol 0."""
+    m = Mechanism(name)
+    gd, gdd = (np.array(x) for x in RATES[name])
+    pts = []
+    for dist in DISTANCES:
+        g = np.array([singular - dist if x is None else x for x in fixed], dtype=float)
+        exact, raw = _dynamics_exact(m, g, gd, gdd)
+        c, p = float(exact["min_transmission"][0]), float(exact["pivot_ratio"][0])
+        ok = all(_within(raw[port], exact[port]) for port in ("force", "constraint", "power"))
+        returned = {}
+        for backend in ("numpy", "c"):
+            for tol in (DEFAULT_SINGULARITY_TOL, 0.0):
+                res = m.inverse_dynamics(g, gd, gdd, errors="mask", singularity_tol=tol, backend=backend)
+                returned[backend, tol] = bool(np.all(res.valid))
+                if returned[backend, tol]:
+                    for port in ("force", "constraint", "power"):
+                        assert _within(getattr(res.value, port), exact[port]), (
+                            f"{name} {kind}: {port} returned ({backend}, tol {tol}) with error "
+                            f"{_rel(getattr(res.value, port), exact[port]):.2e} at p = {p:.3g}, c = {c:.3g}")
+                else:
+                    assert np.all(np.isnan(res.value.force))
+        pts.append((p, ok, returned["numpy", 0.0]))
+    mus = [pt[0] for pt in pts]
+    step = max(a / b for a, b in zip(mus, mus[1:], strict=False))
+    bad = [mu for mu, ok, _ in pts if not ok]
+    kept = [mu for mu, _, ret in pts if ret]
+    assert bad, "the sweep must reach poses where double precision misses the contract"
+    assert kept and min(kept) <= 100 * max(bad) * step, (
+        f"rejected already at p = {min(kept):.3g}, the error crosses 1e-6 at p = {max(bad):.3g}")
+    assert pts[0][2], "rejected far from the singularity"
+    with pytest.raises(SingularConfigurationError):  # errors='raise' at the worst pose, estimate alone
+        g = np.array([singular - DISTANCES[-1] if x is None else x for x in fixed], dtype=float)
+        m.inverse_dynamics(g, gd, gdd, singularity_tol=0.0)
+
+
 def test_oracle_is_converged_and_matches_the_generated_formulas():
     """The differentiation step does not matter (h and 100 h agree to 1e-20), and the
     generated formulas evaluated in mpmath agree with the closed forms to 1e-25
@@ -318,6 +377,8 @@ def test_sprint_z3_path_is_not_rejected():
     qd = m.inverse_velocity(G, GD)
     assert m.forward_accelerator(G, qd, m.inverse_acceleration(G, GD, GDD), errors="mask").valid.all()
     assert m.limb_joint_accelerations(G, GD * 0.1, GDD, errors="mask").valid.all()
+    assert m.inverse_dynamics(G, GD, GDD, errors="mask").valid.all()
+    assert m.inverse_dynamics(G, GD, GDD, errors="mask", backend="c").valid.all()
 
 
 def test_contract_is_documented():

@@ -148,7 +148,7 @@ def check_accuracy(mech: Mechanism, func: str, name: str, out: Mapping[str, np.n
     if threshold > 0:  # an output smaller than that may be cancellation noise
         for o in ports:
             arr = out[o].reshape(n, -1)
-            with np.errstate(invalid="ignore"):
+            with np.errstate(invalid="ignore", over="ignore"):  # (an overflowing norm is not small)
                 # |y| >= |y_0|: only samples with a small first entry can be small (one strided pass)
                 cand = np.flatnonzero(~(np.abs(arr[:, 0]) >= threshold))
                 if len(cand):

@@ -38,8 +38,8 @@ class Entry(NamedTuple):
         Batched inputs the method may leave out: the evaluator gets zeros.
     accuracy_estimate : bool
         Whether the a-posteriori accuracy check of :mod:`parakin.accuracy` runs where the
-        evaluator divides by a transmission (its safety factors are calibrated for the
-        kinematics; the dynamics are not calibrated yet).
+        evaluator divides by a transmission (every evaluator of the table: the kinematics and,
+        checked against 100-digit evaluations in tests/test_singular_accuracy.py, the dynamics).
     """
 
     evaluator: str
@@ -72,8 +72,8 @@ EVALUATORS: dict[str, Entry] = {
     "limb_joint_accelerations": Entry("limb_joint_accelerations", ("theta_ddot",)),
     "motion": Entry("motion", Motion._fields, Motion),
     "inverse_dynamics": Entry("inverse_dynamics", Dynamics._fields, Dynamics,
-                              optional=("wrench_force", "wrench_moment"), accuracy_estimate=False),
-    "dynamics_regressor": Entry("dynamics_regressor", ("Y",), accuracy_estimate=False),
+                              optional=("wrench_force", "wrench_moment")),
+    "dynamics_regressor": Entry("dynamics_regressor", ("Y",)),
 }
 
 

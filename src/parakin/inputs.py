@@ -25,9 +25,10 @@ __all__ = ["as_real_array", "real_array", "broadcast_batch", "checked_batch", "f
 
 _F64 = np.dtype(np.float64)
 _SMALL = 32  # arrays of at most this many values are checked for finiteness in plain Python
+_MEDIUM = 4096  # up to this many by np.isfinite (above: the sum, which needs no temporary array)
 
 
-def as_real_array(x: Any, name: str, func: str, expected: str) -> np.ndarray:
+def as_real_array(x: Any, name: str, func: str, expected: str, *, finite: bool = True) -> np.ndarray:
     """``x`` as a float64 array (any shape), or a ``ValueError`` naming ``name``.
 
     Integers are converted; booleans, complex numbers, strings, objects, NaN
@@ -44,6 +45,9 @@ def as_real_array(x: Any, name: str, func: str, expected: str) -> np.ndarray:
         The argument's and the public function's names (for the message).
     expected : str
         The expected shape as the message states it, e.g. ``"(..., 3)"``.
+    finite : bool
+        Whether NaN and infinity are refused here (default); False leaves that to the
+        caller (the C kernels' status screens it, see :func:`checked_batch`).
 
     Returns
     -------
@@ -80,7 +84,8 @@ def as_real_array(x: Any, name: str, func: str, expected: str) -> np.ndarray:
         raise ValueError(
             f"{func}: {name} must hold real numbers (shape {expected}), got dtype {arr.dtype}"
         )
-    _check_finite(arr, name, func)
+    if finite:
+        _check_finite(arr, name, func)
     return arr
 
 
@@ -89,8 +94,11 @@ def _check_finite(arr: np.ndarray, name: str, func: str) -> None:
     # fast path: a finite sum means every entry is finite (an overflowing sum
     # of finite values only sends us to the exact check); a few values are
     # summed in Python (no ufunc dispatch, no errstate: Python floats do not warn)
-    if arr.size <= _SMALL:
+    size = arr.size
+    if size <= _SMALL:
         total = sum(arr.ravel().tolist())
+    elif size <= _MEDIUM:  # (np.errstate costs more than this at these sizes)
+        total = 0.0 if np.isfinite(arr).all() else math.inf
     else:
         with np.errstate(over="ignore", invalid="ignore"):
             total = np.add.reduce(arr, axis=None)
@@ -102,7 +110,7 @@ def _check_finite(arr: np.ndarray, name: str, func: str) -> None:
 
 
 def real_array(x: Any, name: str, func: str, shape: tuple[int | str, ...], *, nonempty: bool = False,
-               hint: str = "", batched: bool = True) -> np.ndarray:
+               hint: str = "", batched: bool = True, finite: bool = True) -> np.ndarray:
     """``x`` as a float64 array with any batch shape in front of ``shape``.
 
     Parameters
@@ -119,6 +127,8 @@ def real_array(x: Any, name: str, func: str, shape: tuple[int | str, ...], *, no
         Said after the expected shape in the message (what the axes hold).
     batched : bool
         Whether batch axes may come first (default); False: exactly ``shape``.
+    finite : bool
+        As :func:`as_real_array`.
 
     Returns
     -------
@@ -132,9 +142,10 @@ def real_array(x: Any, name: str, func: str, shape: tuple[int | str, ...], *, no
     """
     if type(x) is np.ndarray and x.dtype is _F64:  # the common case: nothing to convert, the same checks
         arr = x
-        _check_finite(arr, name, func)
+        if finite and (arr.size > _SMALL or not math.isfinite(sum(arr.ravel().tolist()))):  # (inlined: a few values)
+            _check_finite(arr, name, func)
     else:
-        arr = as_real_array(x, name, func, _expected(shape, batched))
+        arr = as_real_array(x, name, func, _expected(shape, batched), finite=finite)
     if batched and arr.shape[arr.ndim - len(shape):] == shape and arr.ndim >= len(shape):
         return arr  # (exact sizes equal: the check below would pass)
     fits = arr.ndim >= len(shape) if batched else arr.ndim == len(shape)
@@ -206,13 +217,20 @@ def flat_batch(func: str, named: Mapping[str, tuple[Any, int]]) -> tuple[tuple[i
     return batch, flatten(arrays, batch)
 
 
-def checked_batch(func: str, named: Mapping[str, tuple[Any, int]]) -> tuple[tuple[int, ...], dict[str, np.ndarray]]:
+def checked_batch(func: str, named: Mapping[str, tuple[Any, int]], *,
+                  finite: bool = True) -> tuple[tuple[int, ...], dict[str, np.ndarray]]:
     """The checks of :func:`flat_batch` without the flattening: its first half.
 
     Parameters
     ----------
     func, named
         As :func:`flat_batch`.
+    finite : bool
+        Whether to refuse NaN and infinity here (default).  ``Mechanism._evaluate`` on
+        backend 'c' passes False for a small batch, whose kernel status screens every input
+        value (:mod:`parakin._status`, bit 32: a non-finite input is never returned), and
+        calls this again with the default when a status is not 0: the same checks in the
+        same order, with the same message, only later.
 
     Returns
     -------
@@ -226,7 +244,17 @@ def checked_batch(func: str, named: Mapping[str, tuple[Any, int]]) -> tuple[tupl
     ------
     ValueError
         As :func:`flat_batch`."""
-    arrays = {name: real_array(value, name, func, (n,)) for name, (value, n) in named.items()}
+    arrays = {}
+    batch = None
+    same = True
+    for name, (value, n) in named.items():
+        arr = arrays[name] = real_array(value, name, func, (n,), finite=finite)
+        if batch is None:
+            batch = arr.shape[:-1]
+        elif arr.shape[:-1] != batch:
+            same = False
+    if same and batch is not None:  # the common case (broadcast_batch costs ~1 us more)
+        return batch, arrays
     return broadcast_batch(func, **{k: v.shape[:-1] for k, v in arrays.items()}), arrays
 
 

@@ -251,13 +251,15 @@ class Mechanism(InverseMethods, ForwardMethods, DynamicsMethods):
         check_options(func, backend, errors, singularity_tol)
         r = resolve(method, self.key)
         geo = self._geometry(func, geometry)
-        batch, arrays = checked_batch(func, {k: (named[k], n) for k, n in r.inputs
-                                             if k in named or k not in r.entry.optional})
+        args = {k: (named[k], n) for k, n in r.inputs if k in named or k not in r.entry.optional}
+        batch, arrays = checked_batch(func, args, finite=backend != "c")
         n = math.prod(batch)
-        if backend == "c" and 0 < n <= call_slots.SMALL_BATCH:  # preallocated buffers, one packed C call
-            res = _small_batch(self, r, arrays, batch, geo, shared, singularity_tol, errors)
-            if res is not None:
-                return res  # every status 0; otherwise the general path below decides and words it
+        if backend == "c":
+            if 0 < n <= call_slots.SMALL_BATCH:  # preallocated buffers, one packed C call
+                res = _small_batch(self, r, arrays, batch, geo, shared, singularity_tol, errors)
+                if res is not None:
+                    return res  # every status 0 (finite inputs too); else the general path decides
+            batch, arrays = checked_batch(func, args)  # all the checks, in their order (finite values too)
         flat = flatten(arrays, batch)
         inputs = dict(flat)
         for k, size in r.inputs:
