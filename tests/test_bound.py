@@ -292,3 +292,48 @@ def test_inertia_cache_follows_the_values():
     np.testing.assert_allclose(prs3.inverse_dynamics(g, gd, gdd, inertia=pi, backend="c").force, 2 * base,
                                rtol=1e-12)
     assert pi.flags.writeable  # the caller's array is never frozen
+
+
+def test_packed_status_function_equals_the_unpacked_one():
+    """parakin.call_slots calls the packed form of the status function (one struct argument);
+    it must give the outputs and status bytes of the plain function it wraps."""
+    from parakin.call_slots import CallSlot
+
+    mech = get_mechanism("prs3")
+    r = resolve("inverse_acceleration", mech.key)
+    rng = np.random.default_rng(13)
+    n = 300
+    g = G0 + rng.uniform(-1.8, 1.8, (n, 3)) * [1.0, 1.0, 0.2]  # unreachable and singular samples too
+    gd, gdd = rng.normal(size=(n, 3)), rng.normal(size=(n, 3)) * 10.0 ** rng.uniform(-12, 17, (n, 1))
+    gd[7, 1] = np.nan
+    flat = {"g": np.ascontiguousarray(g), "g_dot": gd, "g_ddot": gdd}
+    geo = mech.default_geometry.as_tuple()
+    status = np.empty(n, dtype=np.uint8)
+    args, keep, outs = ev._c_args(mech.key, r.entry.evaluator, flat, geo, n)
+    bad = ev._c_function(mech.key, r.entry.evaluator).status(n, *args, 1e-4, _SCREEN, mech._length(geo), 1,
+                                                             status.ctypes.data)
+    slot = CallSlot(mech.key, r.entry.evaluator, (n,))
+    slot.set_geometry(geo)
+    slot.set_parameters(1e-4, _SCREEN, mech._length(geo), True)
+    assert slot.run(flat, {}) == bad > 0
+    np.testing.assert_array_equal(slot.status, status)
+    assert slot.status[7] & 32  # the non-finite input
+    for o, arr in outs.items():
+        np.testing.assert_array_equal(slot.outputs[o], arr)
+
+
+@pytest.mark.parametrize("n", [1, 3, 2000])
+def test_backend_c_refuses_bad_values_with_the_ordinary_messages(n):
+    """On backend 'c' the finiteness of small batches is screened by the kernel status and
+    checked exactly only when a status is not 0: the messages (and which defect is reported
+    first) are those of the checks up front, as on backend 'numpy'."""
+    g = np.tile(G0, (n, 1))
+    gd = np.tile(GD0, (n, 1))
+    bad = gd.copy()
+    bad[-1, 2] = np.inf
+    for args in ((g, bad, gd), (g[0] * np.nan, gd, gd), (g[0] * np.nan, np.zeros((n, 2)), gd)):
+        err = _same_error(lambda a=args: prs3.inverse_acceleration(*a, backend="c"),
+                          lambda a=args: prs3.inverse_acceleration(*a, backend="numpy"))
+        assert isinstance(err, ValueError)
+        _same_error(lambda a=args: prs3.inverse_acceleration(*a, backend="c", errors="mask"),
+                    lambda a=args: prs3.inverse_acceleration(*a, backend="numpy", errors="mask"))

@@ -276,3 +276,25 @@ def test_cli_export_c(tmp_path, capsys):
     assert main(["export-c", "--mechanism", "prs3", str(tmp_path / "file")]) == 2
     err = capsys.readouterr().err
     assert "exists and is not a folder" in err and len(err.strip().splitlines()) == 1
+
+
+@pytest.mark.parametrize("name", MECHANISMS)
+def test_c_lockstep_blocks_with_mixed_samples_match_numpy(name):
+    """The batch kernel iterates blocks of samples in lockstep (derive/newton_c.py, BLOCK): samples
+    that converge, stall (unreachable) or run out of iterations at different steps share a block,
+    and a last block is partly filled; each must take its own steps, as in the NumPy reference."""
+    m = get(name)
+    q = _random_q(m, 75, seed=8, spread=0.3)  # 32 + 32 + 11
+    q[[3, 40, 70], 0] += 3.0  # unreachable, in three blocks
+    g0 = np.tile(_home(m), (len(q), 1))
+    g0[::5] += 0.05  # other starting points: other iteration counts
+    for it in (2, 40):
+        a = m.forward_kinematics(q, g0=g0, errors="mask", max_iterations=it)
+        b = m.forward_kinematics(q, g0=g0, errors="mask", max_iterations=it, backend="c")
+        np.testing.assert_array_equal(b.valid, a.valid)
+        assert not b.valid[[3, 40, 70]].any()
+        ok = a.valid
+        cond = _cond(m, a.value[ok])
+        dev = np.abs(b.value[ok] - a.value[ok]).max(axis=1)
+        assert np.all(dev <= 10 * np.maximum(cond, 1) * 1e-12)  # as in the random-pose test
+    assert b.valid.sum() == len(q) - 3

@@ -12,6 +12,7 @@ and the canonical chart; they return one status per sample (0 converged,
 from __future__ import annotations
 
 import ctypes
+import threading
 from functools import cache
 
 import numpy as np
@@ -67,8 +68,16 @@ def forward_kinematics(mechanism: str, q, g0, geometry, tol: float, max_iteratio
     status : ndarray of int32, shape (n,)
         0 converged, 1 not.
     """
-    q, g0, geo = _c(q), _c(g0), _c(geometry)
     n = len(q)
+    if 0 < n <= _SMALL:  # preallocated buffers and one packed argument (reading addresses costs ~1 us each)
+        s = _slot(mechanism, n, q.shape[1], g0.shape[1], len(geometry))
+        s.q[...] = q
+        s.g0[...] = g0
+        s.geo[...] = geometry
+        s.args.tol, s.args.max_iterations = float(tol), int(max_iterations)
+        s.fn(s.arg)
+        return s.g.copy(), s.res.copy(), s.status.copy()
+    q, g0, geo = _c(q), _c(g0), _c(geometry)
     g = np.empty_like(g0)
     res = np.empty(n)
     status = np.empty(n, dtype=np.int32)
@@ -77,6 +86,39 @@ def forward_kinematics(mechanism: str, q, g0, geometry, tol: float, max_iteratio
                                                   int(max_iterations), g.ctypes.data, res.ctypes.data,
                                                   status.ctypes.data)
     return g, res, status
+
+
+_SMALL = 64  # batches up to this size go through a per-thread slot
+
+
+class _Slot:
+    """Buffers of one batch size and the packed argument of ``forward_kinematics_packed``."""
+
+    def __init__(self, mechanism: str, n: int, f: int, ng: int, n_geo: int) -> None:
+        self.q, self.g0, self.geo = np.zeros((n, f)), np.zeros((n, ng)), np.zeros(n_geo)
+        self.g, self.res, self.status = np.zeros((n, ng)), np.zeros(n), np.zeros(n, dtype=np.int32)
+        self.fn = packed_kernel(mechanism)
+        self.args = Packed(n, self.q.ctypes.data, self.g0.ctypes.data, self.geo.ctypes.data, 0.0, 1,
+                           self.g.ctypes.data, self.res.ctypes.data, self.status.ctypes.data)
+        self.arg = ctypes.c_void_p(ctypes.addressof(self.args))
+
+
+class _Slots(threading.local):
+    def __init__(self) -> None:
+        self.slots: dict = {}
+
+
+_local = _Slots()
+
+
+def _slot(mechanism: str, n: int, f: int, ng: int, n_geo: int) -> _Slot:
+    key = (mechanism, n, f, ng, n_geo)
+    s = _local.slots.get(key)
+    if s is None or s.fn is not packed_kernel(mechanism):  # (new kernels after clear_caches)
+        if len(_local.slots) >= 16:
+            _local.slots.clear()
+        s = _local.slots[key] = _Slot(mechanism, n, f, ng, n_geo)
+    return s
 
 
 def forward_motion(mechanism: str, q, q_a_dot, q_a_ddot, g0, geometry, tol: float, max_iterations: int):

@@ -244,6 +244,16 @@ def checked_batch(func: str, named: Mapping[str, tuple[Any, int]], *,
     ------
     ValueError
         As :func:`flat_batch`."""
+    if not finite:
+        try:
+            return _checked_batch(func, named, False)
+        except ValueError:
+            _checked_batch(func, named, True)  # the first defect in the usual order (an earlier NaN, say)
+            raise
+    return _checked_batch(func, named, True)
+
+
+def _checked_batch(func, named, finite):
     arrays = {}
     batch = None
     same = True
