@@ -269,8 +269,19 @@ def _checked_batch(func, named, finite):
 
 
 def flatten(arrays: Mapping[str, np.ndarray], batch: tuple[int, ...]) -> dict[str, np.ndarray]:
-    """The second half of :func:`flat_batch`: arrays of :func:`checked_batch`, broadcast to
-    ``batch`` and flattened to C-contiguous ``(prod(batch), n)`` arrays."""
+    """The second half of :func:`flat_batch`: arrays of :func:`checked_batch`, broadcast and flattened.
+
+    Parameters
+    ----------
+    arrays : mapping of str to ndarray
+        The checked arguments, shape ``(..., n)`` each (batch shapes broadcasting to ``batch``).
+    batch : tuple of int
+        The common batch shape.
+
+    Returns
+    -------
+    dict of str to ndarray
+        Each argument as a C-contiguous float64 array of shape ``(prod(batch), n)``."""
     size = math.prod(batch)
     flat = {}
     for k, v in arrays.items():

@@ -259,7 +259,8 @@ class Mechanism(InverseMethods, ForwardMethods, DynamicsMethods):
                 res = _small_batch(self, r, arrays, batch, geo, shared, singularity_tol, errors)
                 if res is not None:
                     return res  # every status 0 (finite inputs too); else the general path decides
-            batch, arrays = checked_batch(func, args)  # all the checks, in their order (finite values too)
+            # all the checks, in their order (finite values too; the arrays are converted already)
+            batch, arrays = checked_batch(func, {k: (arrays[k], size) for k, (_, size) in args.items()})
         flat = flatten(arrays, batch)
         inputs = dict(flat)
         for k, size in r.inputs:
