@@ -3,9 +3,13 @@ forward motion as C kernels built on the batch kernels of ``<name>_kernels.c``.
 
 The C file is compiled in one translation unit after ``<name>_kernels.c`` (the
 runtime concatenates the two; the standalone library of ``parakin export-c``
-``#include``s the kernels), so it calls the kernels with ``n = 1`` and gcc can
-inline them.  It follows :meth:`parakin.Mechanism.forward_kinematics` (the
-NumPy reference) step by step, per sample:
+``#include``s the kernels): the single-sample functions (``_1``) call the
+kernels with ``n = 1``, which gcc can inline; the batch forward kinematics
+iterates blocks of ``BLOCK`` samples in lockstep and calls the kernels once per
+step on the block's samples still iterating, packed densely, so that the
+kernels' sample loops run vectorized (each sample takes exactly its own steps).
+It follows :meth:`parakin.Mechanism.forward_kinematics` (the NumPy reference)
+step by step, per sample:
 
 * residual ``q(g) - q_target`` from ``inverse_kinematics``; a limb out of
   reach (``reach < 0``) makes it ``+inf`` (the step is rejected);
@@ -175,7 +179,9 @@ static void pk_pinv_solve(const double *A, const double *b, double *x)
                     bb += U[i * PK_N + q] * U[i * PK_N + q];
                     c += U[i * PK_N + p] * U[i * PK_N + q];
                 }
-                if (!(fabs(c) > 1e-17 * sqrt(a * bb))) continue;
+                /* orthogonal to rounding (eps; a smaller bound, which rounding noise of the
+                   rotations, FMA-contracted or not, may never meet, runs all 60 sweeps) */
+                if (!(fabs(c) > 2.220446049250313e-16 * sqrt(a * bb))) continue;
                 rotated = 1;
                 const double zeta = (bb - a) / (2.0 * c);
                 const double t = (zeta >= 0.0 ? 1.0 : -1.0) / (fabs(zeta) + sqrt(1.0 + zeta * zeta));
