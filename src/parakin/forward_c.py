@@ -12,6 +12,7 @@ and the canonical chart; they return one status per sample (0 converged,
 from __future__ import annotations
 
 import ctypes
+import threading
 from functools import cache
 
 import numpy as np
@@ -91,8 +92,16 @@ def forward_kinematics(mechanism: str, q, g0, geometry, tol: float, max_iteratio
     status : ndarray of int32, shape (n,)
         0 converged, 1 not.
     """
-    q, g0, geo = _c(q), _c(g0), _c(geometry)
     n = len(q)
+    if 0 < n <= _SMALL:  # preallocated buffers and one packed argument (reading addresses costs ~1 us each)
+        s = _slot(mechanism, n, q.shape[1], g0.shape[1], len(geometry))
+        s.q[...] = q
+        s.g0[...] = g0
+        s.geo[...] = geometry
+        s.args.tol, s.args.max_iterations = float(tol), int(max_iterations)
+        s.fn(s.arg)
+        return s.g.copy(), s.res.copy(), s.status.copy()
+    q, g0, geo = _c(q), _c(g0), _c(geometry)
     g = np.empty_like(g0)
     res = np.empty(n)
     status = np.empty(n, dtype=np.int32)
@@ -101,6 +110,39 @@ def forward_kinematics(mechanism: str, q, g0, geometry, tol: float, max_iteratio
         _chunked(_kernel(mechanism, "forward_kinematics"), n, threads, [(q, f), (g0, ng), (geo, 0)],
                  [float(tol), int(max_iterations)], [(g, ng), (res, 1), (status, 1)])
     return g, res, status
+
+
+_SMALL = 64  # batches up to this size go through a per-thread slot
+
+
+class _Slot:
+    """Buffers of one batch size and the packed argument of ``forward_kinematics_packed``."""
+
+    def __init__(self, mechanism: str, n: int, f: int, ng: int, n_geo: int) -> None:
+        self.q, self.g0, self.geo = np.zeros((n, f)), np.zeros((n, ng)), np.zeros(n_geo)
+        self.g, self.res, self.status = np.zeros((n, ng)), np.zeros(n), np.zeros(n, dtype=np.int32)
+        self.fn = packed_kernel(mechanism)
+        self.args = Packed(n, self.q.ctypes.data, self.g0.ctypes.data, self.geo.ctypes.data, 0.0, 1,
+                           self.g.ctypes.data, self.res.ctypes.data, self.status.ctypes.data)
+        self.arg = ctypes.c_void_p(ctypes.addressof(self.args))
+
+
+class _Slots(threading.local):
+    def __init__(self) -> None:
+        self.slots: dict = {}
+
+
+_local = _Slots()
+
+
+def _slot(mechanism: str, n: int, f: int, ng: int, n_geo: int) -> _Slot:
+    key = (mechanism, n, f, ng, n_geo)
+    s = _local.slots.get(key)
+    if s is None or s.fn is not packed_kernel(mechanism):  # (new kernels after clear_caches)
+        if len(_local.slots) >= 16:
+            _local.slots.clear()
+        s = _local.slots[key] = _Slot(mechanism, n, f, ng, n_geo)
+    return s
 
 
 def forward_motion(mechanism: str, q, q_a_dot, q_a_ddot, g0, geometry, tol: float, max_iterations: int,
@@ -140,5 +182,33 @@ def forward_motion(mechanism: str, q, q_a_dot, q_a_ddot, g0, geometry, tol: floa
     return g, tw, ac, res, status
 
 
+def packed_source(prefix: str) -> str:
+    """C source appended to the forward library by the runtime: ``<prefix>forward_kinematics``
+    with its arguments packed in one struct (one ctypes argument for a bound evaluator,
+    :class:`parakin.bound.BoundForwardKinematics`; every member 8 bytes, no padding)."""
+    return (f"\n/* the batch forward kinematics with its arguments in one struct (parakin/forward_c.py) */\n"
+            f"struct {prefix}fk_packed {{ long n; const double *q, *g0, *geometry; double tol; long max_iterations;"
+            " double *out_g, *out_residual; int *out_status; };\n"
+            f"long {prefix}forward_kinematics_packed(const struct {prefix}fk_packed *a)\n{{\n"
+            f"    return {prefix}forward_kinematics(a->n, a->q, a->g0, a->geometry, a->tol, a->max_iterations, a->out_g,"
+            " a->out_residual, a->out_status);\n}\n")
+
+
+class Packed(ctypes.Structure):
+    """The struct of :func:`packed_source`."""
+
+    _fields_ = [("n", ctypes.c_long), ("q", _D), ("g0", _D), ("geometry", _D), ("tol", ctypes.c_double),
+                ("max_iterations", ctypes.c_long), ("out_g", _D), ("out_residual", _D), ("out_status", _D)]
+
+
+@cache
+def packed_kernel(mechanism: str):
+    """``forward_kinematics_packed`` without argtypes (its one argument is a prebuilt c_void_p)."""
+    fn = getattr(ev._c_library(mechanism, ev.FORWARD).lib, f"parakin_{ev._name(mechanism)}_forward_kinematics_packed")
+    fn.restype, fn.argtypes = ctypes.c_long, None
+    return fn
+
+
 def clear_caches() -> None:
     _kernel.cache_clear()
+    packed_kernel.cache_clear()

@@ -21,7 +21,11 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["as_real_array", "real_array", "broadcast_batch", "flat_batch"]
+__all__ = ["as_real_array", "real_array", "broadcast_batch", "checked_batch", "flatten", "flat_batch"]
+
+_F64 = np.dtype(np.float64)
+_SMALL = 32  # arrays of at most this many values are checked for finiteness in plain Python
+_MEDIUM = 4096  # up to this many by np.isfinite (above: the sum, which needs no temporary array)
 
 
 def as_real_array(x: Any, name: str, func: str, expected: str, *, finite: bool = True) -> np.ndarray:
@@ -42,9 +46,8 @@ def as_real_array(x: Any, name: str, func: str, expected: str, *, finite: bool =
     expected : str
         The expected shape as the message states it, e.g. ``"(..., 3)"``.
     finite : bool
-        Whether to refuse NaN and infinity here (default).  False: the caller
-        checks them later (backend 'c' screens every input in its kernel's
-        status and then calls this again with ``finite=True`` for the message).
+        Whether NaN and infinity are refused here (default); False leaves that to the
+        caller (the C kernels' status screens it, see :func:`checked_batch`).
 
     Returns
     -------
@@ -81,18 +84,29 @@ def as_real_array(x: Any, name: str, func: str, expected: str, *, finite: bool =
         raise ValueError(
             f"{func}: {name} must hold real numbers (shape {expected}), got dtype {arr.dtype}"
         )
-    if not finite:
-        return arr
+    if finite:
+        _check_finite(arr, name, func)
+    return arr
+
+
+def _check_finite(arr: np.ndarray, name: str, func: str) -> None:
+    """``ValueError`` if a float64 array holds a NaN or an infinity."""
     # fast path: a finite sum means every entry is finite (an overflowing sum
-    # of finite values only sends us to the exact check)
-    with np.errstate(over="ignore", invalid="ignore"):
-        total = np.sum(arr)
+    # of finite values only sends us to the exact check); a few values are
+    # summed in Python (no ufunc dispatch, no errstate: Python floats do not warn)
+    size = arr.size
+    if size <= _SMALL:
+        total = sum(arr.ravel().tolist())
+    elif size <= _MEDIUM:  # (np.errstate costs more than this at these sizes)
+        total = 0.0 if np.isfinite(arr).all() else math.inf
+    else:
+        with np.errstate(over="ignore", invalid="ignore"):
+            total = np.add.reduce(arr, axis=None)
     if not math.isfinite(total) and not np.all(np.isfinite(arr)):
         bad = int(np.size(arr) - np.count_nonzero(np.isfinite(arr)))
         raise ValueError(
             f"{func}: {name} contains {bad} NaN or infinite value(s); expected finite reals"
         )
-    return arr
 
 
 def real_array(x: Any, name: str, func: str, shape: tuple[int | str, ...], *, nonempty: bool = False,
@@ -114,7 +128,7 @@ def real_array(x: Any, name: str, func: str, shape: tuple[int | str, ...], *, no
     batched : bool
         Whether batch axes may come first (default); False: exactly ``shape``.
     finite : bool
-        As for :func:`as_real_array`.
+        As :func:`as_real_array`.
 
     Returns
     -------
@@ -126,15 +140,26 @@ def real_array(x: Any, name: str, func: str, shape: tuple[int | str, ...], *, no
         ``{func}: {name} must have shape (..., 3), got shape (2,)``, or any
         refusal of :func:`as_real_array`.
     """
-    dims = ", ".join(str(s) for s in shape)
-    expected = f"(..., {dims})" if batched else f"({dims},)" if len(shape) == 1 else f"({dims})"
-    arr = as_real_array(x, name, func, expected, finite=finite)
+    if type(x) is np.ndarray and x.dtype is _F64:  # the common case: nothing to convert, the same checks
+        arr = x
+        if finite and (arr.size > _SMALL or not math.isfinite(sum(arr.ravel().tolist()))):  # (inlined: a few values)
+            _check_finite(arr, name, func)
+    else:
+        arr = as_real_array(x, name, func, _expected(shape, batched), finite=finite)
+    if batched and arr.shape[arr.ndim - len(shape):] == shape and arr.ndim >= len(shape):
+        return arr  # (exact sizes equal: the check below would pass)
     fits = arr.ndim >= len(shape) if batched else arr.ndim == len(shape)
     tail = arr.shape[arr.ndim - len(shape):] if fits else None
     if tail is None or any((s != t) if isinstance(s, int) else (nonempty and t < 1)
                            for s, t in zip(shape, tail, strict=True)):
-        raise ValueError(f"{func}: {name} must have shape {expected}{hint}, got shape {arr.shape}")
+        raise ValueError(f"{func}: {name} must have shape {_expected(shape, batched)}{hint}, got shape {arr.shape}")
     return arr
+
+
+def _expected(shape: tuple[int | str, ...], batched: bool) -> str:
+    """The expected shape as messages state it: ``(..., 3)``, ``(3,)``."""
+    dims = ", ".join(str(s) for s in shape)
+    return f"(..., {dims})" if batched else f"({dims},)" if len(shape) == 1 else f"({dims})"
 
 
 def broadcast_batch(func: str, **shapes: tuple[int, ...]) -> tuple[int, ...]:
@@ -156,8 +181,11 @@ def broadcast_batch(func: str, **shapes: tuple[int, ...]) -> tuple[int, ...]:
     ------
     ValueError
         ``{func}: batch shapes do not broadcast: g (2,), g_dot (4,)``."""
+    values = tuple(shapes.values())
+    if len(set(values)) == 1:  # the common case: equal batch shapes (np.broadcast_shapes costs ~1.5 us)
+        return values[0]
     try:
-        return np.broadcast_shapes(*shapes.values())
+        return np.broadcast_shapes(*values)
     except ValueError:
         desc = ", ".join(f"{k} {v}" for k, v in shapes.items())
         raise ValueError(f"{func}: batch shapes do not broadcast: {desc}") from None
@@ -174,7 +202,8 @@ def flat_batch(func: str, named: Mapping[str, tuple[Any, int]], *,
     named : mapping of str to (array_like, int)
         Each argument's value and its number of components n.
     finite : bool
-        As for :func:`as_real_array`.
+        As :func:`checked_batch` (False: NaN and infinity are left to the C kernels' status
+        and the caller checks again with True when a status is not 0).
 
     Returns
     -------
@@ -188,9 +217,79 @@ def flat_batch(func: str, named: Mapping[str, tuple[Any, int]], *,
     ------
     ValueError
         A bad value or shape (:func:`real_array`), or batch shapes that do not broadcast."""
-    arrays = {name: real_array(value, name, func, (n,), finite=finite) for name, (value, n) in named.items()}
-    batch = broadcast_batch(func, **{k: v.shape[:-1] for k, v in arrays.items()})
+    batch, arrays = checked_batch(func, named, finite=finite)
+    return batch, flatten(arrays, batch)
+
+
+def checked_batch(func: str, named: Mapping[str, tuple[Any, int]], *,
+                  finite: bool = True) -> tuple[tuple[int, ...], dict[str, np.ndarray]]:
+    """The checks of :func:`flat_batch` without the flattening: its first half.
+
+    Parameters
+    ----------
+    func, named
+        As :func:`flat_batch`.
+    finite : bool
+        Whether to refuse NaN and infinity here (default).  ``Mechanism._evaluate`` on
+        backend 'c' passes False for a small batch, whose kernel status screens every input
+        value (:mod:`parakin._status`, bit 32: a non-finite input is never returned), and
+        calls this again with the default when a status is not 0: the same checks in the
+        same order, with the same message, only later.
+
+    Returns
+    -------
+    batch : tuple of int
+        The common batch shape ``(...)``.
+    arrays : dict of str to ndarray
+        Each argument as a float64 array of shape ``(..., n)`` (its own batch shape,
+        which broadcasts to ``batch``; the argument itself when it was one).
+
+    Raises
+    ------
+    ValueError
+        As :func:`flat_batch`."""
+    if not finite:
+        try:
+            return _checked_batch(func, named, False)
+        except ValueError:
+            _checked_batch(func, named, True)  # the first defect in the usual order (an earlier NaN, say)
+            raise
+    return _checked_batch(func, named, True)
+
+
+def _checked_batch(func, named, finite):
+    arrays = {}
+    batch = None
+    same = True
+    for name, (value, n) in named.items():
+        arr = arrays[name] = real_array(value, name, func, (n,), finite=finite)
+        if batch is None:
+            batch = arr.shape[:-1]
+        elif arr.shape[:-1] != batch:
+            same = False
+    if same and batch is not None:  # the common case (broadcast_batch costs ~1 us more)
+        return batch, arrays
+    return broadcast_batch(func, **{k: v.shape[:-1] for k, v in arrays.items()}), arrays
+
+
+def flatten(arrays: Mapping[str, np.ndarray], batch: tuple[int, ...]) -> dict[str, np.ndarray]:
+    """The second half of :func:`flat_batch`: arrays of :func:`checked_batch`, broadcast and flattened.
+
+    Parameters
+    ----------
+    arrays : mapping of str to ndarray
+        The checked arguments, shape ``(..., n)`` each (batch shapes broadcasting to ``batch``).
+    batch : tuple of int
+        The common batch shape.
+
+    Returns
+    -------
+    dict of str to ndarray
+        Each argument as a C-contiguous float64 array of shape ``(prod(batch), n)``."""
     size = math.prod(batch)
-    flat = {k: np.ascontiguousarray(np.broadcast_to(v, batch + (v.shape[-1],)).reshape(size, v.shape[-1]))
-            for k, v in arrays.items()}
-    return batch, flat
+    flat = {}
+    for k, v in arrays.items():
+        if v.shape[:-1] != batch:
+            v = np.broadcast_to(v, batch + (v.shape[-1],))
+        flat[k] = np.ascontiguousarray(v.reshape(size, v.shape[-1]))
+    return flat
