@@ -172,13 +172,15 @@ def test_status_zero_only_where_validity_and_accuracy_accept(method):
     assert 0 < np.count_nonzero(status) < n and 0 < np.count_nonzero(~valid)  # both kinds occurred
 
 
-def test_first_c_call_compiles_only_its_evaluator_and_says_so(tmp_path):
+def test_first_c_call_compiles_only_its_evaluator_and_the_limits_and_says_so(tmp_path):
     code = ("from parakin import prs3; import numpy as np; "
             "print(prs3.inverse_acceleration([0.3, 0.7, 0.645], [1, 0.2, 0.05], [1, 0.2, 0.05], backend='c'))")
     env = {**os.environ, "PARAKIN_CACHE_DIR": str(tmp_path)}
     proc = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, timeout=600)
     assert proc.returncode == 0, proc.stderr
     assert f"compiling C kernels for prs3: inverse_acceleration (once; cached in {tmp_path})" in proc.stderr
-    assert sorted(p.name.split("_")[1] for p in tmp_path.glob("prs3_*.so")) == ["inverse"]
+    # its evaluator, and the joint limits' margins (every evaluator that looks at the limbs checks them)
+    assert f"compiling C kernels for prs3: joint_limits (once; cached in {tmp_path})" in proc.stderr
+    assert sorted(p.name.split("_")[1] for p in tmp_path.glob("prs3_*.so")) == ["inverse", "joint"]
     proc = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, timeout=600)
     assert proc.returncode == 0 and "compiling" not in proc.stderr  # cached

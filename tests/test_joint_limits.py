@@ -192,10 +192,13 @@ def test_inclined_rails_are_stopped_before_they_meet(tmp_path):
     m = Mechanism(str(path))
     b, alpha = 0.30, np.pi / 6
     meet = b / np.sin(alpha)
-    # z = 0.9: reachable, every slider beyond the meeting point (the IK alone reports success)
+    # z = 0.9: reachable, every slider beyond the meeting point: the IK without its limits
+    # computes it, the IK with them (the default) refuses it
     G = np.array([[0.0, 0.0, 0.5], [0.0, 0.0, 0.9]])
-    q = m.inverse_kinematics(G)
+    q = m.inverse_kinematics(G, limits=False)
     assert (q[0] < 0.55).all() and (q[1] > meet).all()
+    with pytest.raises(JointLimitError, match=r"inverse_kinematics: joint limit crossed at sample 1: limb \d: stroke"):
+        m.inverse_kinematics(G)
     with pytest.raises(JointLimitError, match=r"limb \d: stroke displacement = 0.76\d+ m beyond its stroke \(max 0.55 m"):
         m.joint_limits(G)
     out = m.joint_limits(G, errors="mask")

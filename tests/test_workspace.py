@@ -555,7 +555,7 @@ def test_simulate_reports_the_largest_condition_number(tmp_path, capsys):
         law = MotionLaw(**{**{k: getattr(SPRINT_Z3_MOTION, k) for k in ("psi_dot_max", "psi_ddot_max", "psi_total",
                                                                           "z")}, "theta": np.radians(theta)})
         tr = law.sample(dt=1e-3)
-        c = get("prs3").conditioning(tr.g)
+        c = get("prs3").conditioning(tr.g, limits=False)
         assert info["value"] == pytest.approx(c.max(), rel=1e-12) and info["t"] == tr.t[np.argmax(c)]
         text = (out / "summary.txt").read_text()
         assert "largest condition number of the unit-scaled J along the path" in text

@@ -35,6 +35,7 @@ STATUS_BITS = {
     "overflow": 8,       # a non-finite output
     "accuracy": 16,      # check_accuracy would estimate the error here (near a singularity, tiny output)
     "input": 32,         # a non-finite input (the bound evaluators' inputs are not checked before the call)
+    "limit": 64,         # a joint-limit margin < 0 (or NaN): the ``margin`` port of ``joint_limits``
 }
 # the screens of parakin.accuracy (kept in step by tests/test_bound.py)
 _RATES = ("g_dot", "q_a_dot")
@@ -73,7 +74,8 @@ def status_source(prefix: str, name: str, signature: dict) -> str:
     call = ", ".join(["n"] + [p for p, _ in ins] + [f"out_{p}" for p, _ in outs])
     L = []
     L.append("/* Runs the kernel, then one status byte per sample (bits: 1 reach, 2 transmission, 4 pivot,")
-    L.append("   8 overflow, 16 accuracy screen, 32 non-finite input); returns the number of bad samples.")
+    L.append("   8 overflow, 16 accuracy screen, 32 non-finite input, 64 beyond a joint limit); returns the")
+    L.append("   number of bad samples.")
     L.append("   A conservative screen of parakin.validity and parakin.accuracy (see parakin/_status.py). */")
     L.append(f"int {status_symbol(prefix, name)}({', '.join(params)})")
     L.append("{")
@@ -101,6 +103,8 @@ def status_source(prefix: str, name: str, signature: dict) -> str:
     for p, k in outs:
         if p in ("reach", "min_reach"):
             L.append(f"        for (int j = 0; j < {k}; ++j) s |= (out_{p}[{k} * i + j] >= 0.0) ? 0u : 1u;")
+        elif p == "margin" and name == "joint_limits":
+            L.append(f"        for (int j = 0; j < {k}; ++j) s |= (out_{p}[{k} * i + j] >= 0.0) ? 0u : 64u;")
         elif p in ("min_transmission", "pivot_ratio"):
             bit = 2 if p == "min_transmission" else 4
             L.append(f"        {{ const double m = out_{p}[i]; s |= (m > tol) ? 0u : {bit}u; "

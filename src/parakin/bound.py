@@ -29,6 +29,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from . import _evaluators as ev
+from . import joint_limits as jl
 from .accuracy import _SCREEN
 from .evaluator_table import EVALUATORS, resolve
 from .inputs import real_array
@@ -64,6 +65,9 @@ class BoundEvaluator:
         Default 'c' (the only one with the in-kernel status; the others call the ordinary method).
     inertia, gravity
         As for :meth:`~parakin.mechanism.Mechanism.inverse_dynamics` (dynamics only).
+    limits
+        The joint limits, as for the ordinary method (None: the description's; False: none).
+        On backend 'c' a second kernel, the margins' status, runs after the method's.
 
     Attributes
     ----------
@@ -84,7 +88,7 @@ class BoundEvaluator:
 
     def __init__(self, mech: Mechanism, method: str, batch: tuple[int, ...] | int = (), *, geometry: Any = None,
                  backend: str = "c", errors: str = "raise", singularity_tol: float = DEFAULT_SINGULARITY_TOL,
-                 inertia: Any = None, gravity: Any = None) -> None:
+                 inertia: Any = None, gravity: Any = None, limits: Any = None) -> None:
         if method not in EVALUATORS:
             raise ValueError(f"bind: method must be one of {', '.join(sorted(EVALUATORS))}, got {method!r}")
         check_options(method, backend, errors, singularity_tol)
@@ -93,6 +97,7 @@ class BoundEvaluator:
             raise ValueError(f"bind: batch must be a tuple of positive integers, got {batch!r}")
         self.mech, self.method, self.batch, self.backend = mech, method, batch, backend
         self.errors, self.tol, self._geometry_arg = errors, float(singularity_tol), geometry
+        self._limits_arg = limits
         r = resolve(method, mech.key)
         self._r = r
         geo = mech._geometry(method, geometry)
@@ -118,6 +123,7 @@ class BoundEvaluator:
         self._value = Masked(value, np.ones(batch, dtype=bool)) if errors == "mask" else value
         self._status = np.zeros(n, dtype=np.uint8)
         self._fn = None
+        self._lim_fn = None  # the joint limits' status kernel (None: nothing to check)
         if backend == "c":
             self._keep = {"geometry": np.array(geo, dtype=float)}
             self._keep.update({k: np.ascontiguousarray(v, dtype=float) for k, v in shared.items()})
@@ -136,6 +142,9 @@ class BoundEvaluator:
             conv = [ctypes.c_long] + [ctypes.c_void_p] * (len(args) - 5) + [ctypes.c_double] * 3 + [ctypes.c_int,
                                                                                                    ctypes.c_void_p]
             self._args = tuple(t(v) for t, v in zip(conv, (n, *args), strict=True))
+            lim = jl.bound_check(mech, self._in["g"], geo, limits) if r.entry.limits else None
+            if lim is not None:
+                self._lim_fn, self._lim_args, self._lim_keep = lim
 
     def __repr__(self) -> str:
         return (f"BoundEvaluator({self.mech.name}.{self.method}, batch={self.batch}, backend={self.backend!r}, "
@@ -170,7 +179,7 @@ class BoundEvaluator:
 
         Raises
         ------
-        ValueError, UnreachablePoseError, SingularConfigurationError
+        ValueError, UnreachablePoseError, SingularConfigurationError, JointLimitError
             As the ordinary method (a wrong number of arguments or shapes too).
         """
         bufs = self._bufs
@@ -188,7 +197,7 @@ class BoundEvaluator:
                 self._take(buf, x)
             for buf in bufs[len(args):]:  # optional inputs left out: zeros
                 buf.fill(0.0)
-        if self._fn is None or self._fn(*self._args):
+        if self._fn is None or self._fn(*self._args) or (self._lim_fn is not None and self._lim_fn(*self._lim_args)):
             result = self._slow()
         else:
             result = self._value
@@ -200,7 +209,7 @@ class BoundEvaluator:
         """The ordinary API on the same inputs: its errors, masks and messages."""
         named = {k: self._in[k] for k in self.inputs}
         res = self.mech._evaluate(self.method, named, self._geometry_arg, self.backend, self.errors, self.tol,
-                                  shared=self._shared_fn)
+                                  shared=self._shared_fn, limits=self._limits_arg)
         value = res.value if self.errors == "mask" else res
         values = [value] if self._r.entry.combine is None else list(value)
         for view, v in zip(self._views, values, strict=True):

@@ -704,7 +704,9 @@ def simulate(args) -> int:
         ev.compile_c(mech.key, "motion")
     t0 = time.perf_counter()
     try:
-        res = mech.motion(traj.g, traj.g_dot, traj.g_ddot, geometry=geometry, backend=args.backend, errors="mask")
+        # joint limits apart (limits=False): reported below with their margins, masked with --allow-invalid
+        res = mech.motion(traj.g, traj.g_dot, traj.g_ddot, geometry=geometry, backend=args.backend, errors="mask",
+                          limits=False)
     except ValueError as exc:  # e.g. overflowing inputs
         raise UsageError(str(exc)) from None
     elapsed = time.perf_counter() - t0
@@ -761,7 +763,7 @@ def simulate(args) -> int:
             lines.append(f"derivatives computed from the samples (5-point weights); conservative error estimate: "
                          f"g_dot {e1:.2g}, g_ddot {e2:.2g} (units of g per s, s^2)")
     lines.append(f"samples: {len(traj.t)}, evaluated in {elapsed * 1e3:.1f} ms")
-    cond = mech.conditioning(traj.g, geometry=geometry, backend=args.backend, errors="mask")
+    cond = mech.conditioning(traj.g, geometry=geometry, backend=args.backend, errors="mask", limits=False)
     c_path = np.where(cond.valid, cond.value, -np.inf)
     k_c = int(np.argmax(c_path))
     if cond.valid.any():

@@ -17,6 +17,7 @@ from numpy.typing import ArrayLike
 
 from . import _evaluators as ev
 from .inputs import flat_batch
+from .joint_limits import enforce
 from .validity import check_options, guards_of, result, sample_label, validity
 
 if TYPE_CHECKING:  # pragma: no cover
@@ -26,14 +27,14 @@ __all__ = ["conditioning"]
 
 
 def conditioning(mech: Mechanism, g: ArrayLike, *, geometry: Any = None, length: float | None = None,
-                 backend: str = "numpy", errors: str = "raise") -> Any:
+                 backend: str = "numpy", errors: str = "raise", limits: Any = None) -> Any:
     """``cond_2(D_r J D_c)`` for :meth:`parakin.mechanism.Mechanism.conditioning`.
 
     Parameters
     ----------
     mech : Mechanism
         The mechanism.
-    g, geometry, length, backend, errors
+    g, geometry, length, backend, errors, limits
         As :meth:`parakin.mechanism.Mechanism.conditioning` (documented there).
 
     Returns
@@ -52,6 +53,7 @@ def conditioning(mech: Mechanism, g: ArrayLike, *, geometry: Any = None, length:
     # J itself goes through the overflow check: a non-finite J is overflow, not a singularity
     checked = {k: out[k] for k in ("min_reach", "J") if k in out}
     valid = validity(mech, "conditioning", checked, flat, batch, geo, 0.0, guards_of(checked), errors)
+    valid = enforce(mech, "conditioning", flat["g"], batch, geo, limits, backend, errors, valid)
     d_c = np.array([1, 1, 1, 1 / L, 1 / L, 1 / L])
     d_r = np.ones((n, mech.N, 1))
     for r, lb in enumerate(lb for lb in mech.spec.limbs if lb.actuated):

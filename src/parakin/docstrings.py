@@ -48,6 +48,9 @@ GLOSSARY = {
                "    description's ((0, 0, -9.81) for the built-ins).",
     "wrench": "array_like, shape (..., 6), optional\n    External wrench ON the platform, ``(f [N]; m [N m])`` with the\n"
               "    moment about O', base axes (e.g. a cutting force: ``wrench_at_point``).",
+    "limits": "None, False, dict or array_like (n_limits, 2), optional\n    The joint limits, [min, max] per limit [m or rad]: None (default) the\n"
+              "    description's (:attr:`~parakin.mechanism.Mechanism.limits`); a dict by limit name\n"
+              "    (``{'limb 1 stroke': (lo, hi)}``) overrides some; False: not checked.",
     "length": "float, optional\n    Characteristic length L [m] dividing the moment columns (default: the\n"
               "    description's ``length`` parameter).",
 }
@@ -56,6 +59,9 @@ _RAISES_INPUT = ("ValueError\n    A bad argument (shape, dtype, NaN or inf, batc
                  "    broadcast, unknown backend), or inputs too large for double precision.")
 _RAISES_REACH = ("UnreachablePoseError\n    A sample a limb cannot reach (where the description has ``reach``\n"
                  "    measures): which limb, which sample, by how much.")
+_RAISES_LIMIT = ("JointLimitError\n    A sample beyond a declared joint limit (actuator stroke, passive joint\n"
+                 "    range): which limb, which joint, its value and the limit (masked with\n"
+                 "    ``errors='mask'``).")
 _RAISES_SINGULAR = ("SingularConfigurationError\n    A transmission measure or the QR pivot ratio at most\n"
                     "    ``singularity_tol``, or an output that cannot be computed to the accuracy\n"
                     "    contract (1e-6 relative; see :mod:`parakin.accuracy`).")
@@ -85,13 +91,14 @@ def numpydoc(returns: str, *, raises: tuple[str, ...] = (), reach: bool = True) 
         Sets ``__doc__``: the summary, then Parameters (from the signature and
         :data:`GLOSSARY`), Returns and Raises (ValueError always;
         UnreachablePoseError if ``reach``; SingularConfigurationError if the
-        method takes ``singularity_tol``)."""
+        method takes ``singularity_tol``; JointLimitError if it takes ``limits``)."""
 
     def decorate(func: F) -> F:
         names = [p for p in inspect.signature(func).parameters if p != "self"]
         params = [f"{n} : {GLOSSARY[n]}" for n in names]
         errs = [_RAISES_INPUT] + ([_RAISES_REACH] if reach else [])
         errs += [_RAISES_SINGULAR] if "singularity_tol" in names else []
+        errs += [_RAISES_LIMIT] if "limits" in names else []
         errs += list(raises)
         summary = inspect.cleandoc(func.__doc__ or "")
         func.__doc__ = "\n\n".join([summary, _section("Parameters", params),

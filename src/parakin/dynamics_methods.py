@@ -92,7 +92,7 @@ class DynamicsMethods:
             With ``errors='mask'``: ``Masked(Dynamics, valid)``.""", raises=(_RAISES_INERTIA, _RAISES_BODIES))
     def inverse_dynamics(self, g: ArrayLike, g_dot: ArrayLike, g_ddot: ArrayLike, *, inertia: Any = None,
                          gravity: ArrayLike | None = None, wrench: ArrayLike | None = None, geometry: Any = None,
-                         backend: str = "numpy", errors: str = "raise", singularity_tol: float = _TOL) -> Result:
+                         backend: str = "numpy", errors: str = "raise", singularity_tol: float = _TOL, limits: Any = None) -> Result:
         """Rigid-body inverse dynamics: actuator forces, constraint loads, actuator powers.
 
         Newton-Euler wrenches of every body from its twist and accelerator (partial
@@ -102,7 +102,7 @@ class DynamicsMethods:
         func = "inverse_dynamics"
         shared = _dyn.shared_inputs(self, func, inertia, gravity)
         named = {"g": g, "g_dot": g_dot, "g_ddot": g_ddot, **_dyn.wrench_inputs(func, wrench)}
-        return self._evaluate(func, named, geometry, backend, errors, singularity_tol, shared=shared)
+        return self._evaluate(func, named, geometry, backend, errors, singularity_tol, shared=shared, limits=limits)
 
     @numpydoc("""
         Y : ndarray, shape (..., f, 10 n_bodies)
@@ -112,13 +112,13 @@ class DynamicsMethods:
         With ``errors='mask'``: ``Masked(Y, valid)``.""", raises=(_RAISES_BODIES,))
     def dynamics_regressor(self, g: ArrayLike, g_dot: ArrayLike, g_ddot: ArrayLike, *,
                            gravity: ArrayLike | None = None, geometry: Any = None, backend: str = "numpy",
-                           errors: str = "raise", singularity_tol: float = _TOL) -> Result:
+                           errors: str = "raise", singularity_tol: float = _TOL, limits: Any = None) -> Result:
         """Regressor of the actuator forces: the dynamics is linear in the inertial parameters,
         which is what identifies them from measured actuator forces."""
         func = "dynamics_regressor"
         shared = _dyn.shared_inputs(self, func, gravity=gravity, with_inertia=False)
         return self._evaluate(func, {"g": g, "g_dot": g_dot, "g_ddot": g_ddot}, geometry, backend, errors,
-                              singularity_tol, shared=shared)
+                              singularity_tol, shared=shared, limits=limits)
 
     def wrench_at_point(self, force: ArrayLike, point: ArrayLike, *, g: ArrayLike | None = None,
                         axes: str = "platform", geometry: Any = None) -> np.ndarray:

@@ -40,6 +40,10 @@ class Entry(NamedTuple):
         Whether the a-posteriori accuracy check of :mod:`parakin.accuracy` runs where the
         evaluator divides by a transmission (its safety factors are calibrated for the
         kinematics; the dynamics are not calibrated yet).
+    limits : bool
+        Whether the joint limits are checked (:func:`parakin.joint_limits.enforce`): every
+        evaluator that looks at the limbs' joints; not the pose maps, which describe the
+        platform alone (pose, coordinate maps, twist, accelerator from coordinate rates).
     """
 
     evaluator: str
@@ -47,6 +51,7 @@ class Entry(NamedTuple):
     combine: Callable[..., Any] | None = None
     optional: tuple[str, ...] = ()
     accuracy_estimate: bool = True
+    limits: bool = True
 
 
 def _tuple(*values):
@@ -55,14 +60,14 @@ def _tuple(*values):
 
 EVALUATORS: dict[str, Entry] = {
     "inverse_kinematics": Entry("inverse_kinematics", ("q",)),
-    "pose": Entry("pose", ("r", "R"), _tuple),
-    "constrained_coordinates": Entry("pose", ("constrained",)),
-    "coordinate_maps": Entry("coordinate_maps", ("J_v", "H_v", "J_w", "H_w"), _tuple),
+    "pose": Entry("pose", ("r", "R"), _tuple, limits=False),
+    "constrained_coordinates": Entry("pose", ("constrained",), limits=False),
+    "coordinate_maps": Entry("coordinate_maps", ("J_v", "H_v", "J_w", "H_w"), _tuple, limits=False),
     "jacobian": Entry("jacobian", ("J",)),
     "actuator_jacobian": Entry("actuator_jacobian", ("J_q",)),
     "hessian": Entry("hessian", ("H",)),
-    "twist": Entry("twist", ("twist",)),
-    "accelerator": Entry("accelerator", ("accelerator",)),
+    "twist": Entry("twist", ("twist",), limits=False),
+    "accelerator": Entry("accelerator", ("accelerator",), limits=False),
     "inverse_velocity": Entry("inverse_velocity", ("q_a_dot",)),
     "inverse_acceleration": Entry("inverse_acceleration", ("q_a_ddot",)),
     "forward_velocity": Entry("forward_velocity", ("twist",)),

@@ -24,6 +24,7 @@ from ._backend import NUMPY
 from .accuracy import ACCURACY_ATOL, ACCURACY_RTOL
 from .errors import SingularConfigurationError
 from .inputs import flat_batch
+from .joint_limits import enforce
 from .mechanisms import DescriptionError
 from .results import ForwardMotion, Masked, ordinary_acceleration
 from .validity import DEFAULT_SINGULARITY_TOL, check_options, result, sample_label
@@ -36,14 +37,14 @@ __all__ = ["forward_kinematics", "canonical_chart", "forward_motion"]
 
 def forward_kinematics(mech: Mechanism, q: ArrayLike, *, g0: ArrayLike | None = None, geometry: Any = None,
                        tol: float = 1e-12, max_iterations: int = 40, errors: str = "raise",
-                       backend: str = "numpy") -> Any:
+                       backend: str = "numpy", limits: Any = None) -> Any:
     """Newton's method for :meth:`parakin.mechanism.Mechanism.forward_kinematics`.
 
     Parameters
     ----------
     mech : Mechanism
         The mechanism.
-    q, g0, geometry, tol, max_iterations, errors
+    q, g0, geometry, tol, max_iterations, errors, limits
         As :meth:`parakin.mechanism.Mechanism.forward_kinematics` (documented there).
     backend : {'numpy', 'casadi', 'c'}
         'c': the generated Newton kernel (:mod:`parakin.forward_c`, the same steps in C);
@@ -67,7 +68,7 @@ def forward_kinematics(mech: Mechanism, q: ArrayLike, *, g0: ArrayLike | None = 
     target, g = flat["q"], flat["g"].copy()
     if backend == "c":
         g, err, status = forward_c.forward_kinematics(mech.key, target, g, geo, tol, max_iterations)
-        return _finish(g, err, status == 0, batch, flat, tol, max_iterations, errors, ng)
+        return _finish(mech, g, err, status == 0, batch, flat, tol, max_iterations, errors, ng, geo, limits, backend)
 
     def residual(gg, rows):
         out = ev.evaluate("inverse_kinematics", {"g": gg}, geo, len(gg), "numpy", mech.key)
@@ -106,17 +107,20 @@ def forward_kinematics(mech: Mechanism, q: ArrayLike, *, g0: ArrayLike | None = 
         active[idx] = ok & (err[idx] > tol)  # stalled samples (no decrease) stop here
     valid = err <= tol
     g[valid] = canonical_chart(mech, g[valid], geo)
-    return _finish(g, err, valid, batch, flat, tol, max_iterations, errors, ng)
+    return _finish(mech, g, err, valid, batch, flat, tol, max_iterations, errors, ng, geo, limits, backend)
 
 
-def _finish(g, err, valid, batch, flat, tol, max_iterations, errors, ng):
-    """The result of either backend: the error for the first sample that did not converge, or the mask."""
+def _finish(mech, g, err, valid, batch, flat, tol, max_iterations, errors, ng, geo, limits, backend):
+    """The result of either backend: the error for the first sample that did not converge, or the
+    mask; then the joint limits at the converged poses (JointLimitError, or masked)."""
     if not valid.all() and errors == "raise":
         k = int(np.flatnonzero(~valid)[0])
         raise ValueError(
             f"forward_kinematics: no convergence at {sample_label(batch, k)}: residual {err[k]:.3g} > tol = "
             f"{tol:g} after {max_iterations} Newton iterations from g0 = {flat['g'][k].tolist()} (q unreachable, "
             "or g0 in another assembly mode or across a singularity)")
+    valid = enforce(mech, "forward_kinematics", np.ascontiguousarray(g), batch, geo, limits,
+                    "c" if backend == "c" else "numpy", errors, valid)
     g_out = g.copy()
     if errors == "mask":
         g_out[~valid] = np.nan
@@ -176,14 +180,14 @@ def canonical_chart(mech: Mechanism, g: np.ndarray, geo: tuple[float, ...]) -> n
 
 def forward_motion(mech: Mechanism, q: ArrayLike, q_a_dot: ArrayLike, q_a_ddot: ArrayLike, *,
                    g0: ArrayLike | None = None, geometry: Any = None, backend: str = "numpy", errors: str = "raise",
-                   singularity_tol: float = DEFAULT_SINGULARITY_TOL, tol: float = 1e-12) -> Any:
+                   singularity_tol: float = DEFAULT_SINGULARITY_TOL, tol: float = 1e-12, limits: Any = None) -> Any:
     """Newton, then J^+, for :meth:`parakin.mechanism.Mechanism.forward_motion`.
 
     Parameters
     ----------
     mech : Mechanism
         The mechanism.
-    q, q_a_dot, q_a_ddot, g0, geometry, backend, errors, singularity_tol, tol
+    q, q_a_dot, q_a_ddot, g0, geometry, backend, errors, singularity_tol, tol, limits
         As :meth:`parakin.mechanism.Mechanism.forward_motion` (documented there).
 
     Returns
@@ -197,8 +201,9 @@ def forward_motion(mech: Mechanism, q: ArrayLike, q_a_dot: ArrayLike, q_a_ddot: 
     batch, flat = flat_batch("forward_motion", {"q": (q, mech.f), "q_a_dot": (q_a_dot, mech.f),
                                                    "q_a_ddot": (q_a_ddot, mech.f), "g0": (g0, ng)})
     fk = mech.forward_kinematics(flat["q"], g0=flat["g0"], geometry=geometry, tol=tol, errors=errors,
-                                 backend="c" if backend == "c" else "numpy")
-    kw = dict(geometry=geometry, backend=backend, errors=errors, singularity_tol=singularity_tol)
+                                 backend="c" if backend == "c" else "numpy", limits=limits)
+    # (the limits were checked at Newton's poses: not again, and not at the perturbed poses below)
+    kw = dict(geometry=geometry, backend=backend, errors=errors, singularity_tol=singularity_tol, limits=False)
     if errors == "raise":
         twist = mech.forward_velocity(fk, flat["q_a_dot"], **kw)
         A = mech.forward_accelerator(fk, flat["q_a_dot"], flat["q_a_ddot"], **kw)

@@ -36,29 +36,29 @@ class ForwardMethods:
 
     @numpydoc(array_returns("twist", "(..., 6)", "``(v; w)`` of the platform at O' [m/s; rad/s]."))
     def forward_velocity(self, g: ArrayLike, q_a_dot: ArrayLike, *, geometry: Any = None, backend: str = "numpy",
-                         errors: str = "raise", singularity_tol: float = _TOL) -> Result:
+                         errors: str = "raise", singularity_tol: float = _TOL, limits: Any = None) -> Result:
         """Platform twist from actuator rates, ``$_t = J^+ (q_a_dot; 0)`` (Eq. 7)."""
         return self._evaluate("forward_velocity", {"g": g, "q_a_dot": q_a_dot}, geometry, backend, errors,
-                              singularity_tol)
+                              singularity_tol, limits=limits)
 
     @numpydoc(array_returns("accelerator", "(..., 6)", "``A = (v_dot - w x v; w_dot)`` at O' [m/s^2; rad/s^2]."))
     def forward_accelerator(self, g: ArrayLike, q_a_dot: ArrayLike, q_a_ddot: ArrayLike, *, geometry: Any = None,
-                            backend: str = "numpy", errors: str = "raise", singularity_tol: float = _TOL) -> Result:
+                            backend: str = "numpy", errors: str = "raise", singularity_tol: float = _TOL, limits: Any = None) -> Result:
         """Platform accelerator from actuator rates and accelerations, ``A = J^+ (q_ddot + q_dot^T H q_dot)``
         (Eq. 19); :meth:`forward_acceleration` is the ordinary acceleration."""
         return self._evaluate("forward_accelerator", {"g": g, "q_a_dot": q_a_dot, "q_a_ddot": q_a_ddot}, geometry,
-                              backend, errors, singularity_tol)
+                              backend, errors, singularity_tol, limits=limits)
 
     @numpydoc(array_returns("acceleration", "(..., 6)", "``(v_dot; w_dot)`` of the platform at O' [m/s^2; rad/s^2]."))
     def forward_acceleration(self, g: ArrayLike, q_a_dot: ArrayLike, q_a_ddot: ArrayLike, *, geometry: Any = None,
-                             backend: str = "numpy", errors: str = "raise", singularity_tol: float = _TOL) -> Result:
+                             backend: str = "numpy", errors: str = "raise", singularity_tol: float = _TOL, limits: Any = None) -> Result:
         """Ordinary platform acceleration from actuator rates and accelerations: the accelerator A
         of Eq. 19 (:meth:`forward_accelerator`) plus ``w x v`` (Eq. 13), ``v_dot = A_v + w x v``.
 
         Changed: ``forward_acceleration`` used to return the accelerator; that is now
         :meth:`forward_accelerator`, and this name returns what it says."""
         kw = dict(geometry=geometry, backend=backend, errors=errors, singularity_tol=singularity_tol,
-                  func="forward_acceleration")
+                  func="forward_acceleration", limits=limits)
         twist = self._evaluate("forward_velocity", {"g": g, "q_a_dot": q_a_dot}, **kw)
         A = self._evaluate("forward_accelerator", {"g": g, "q_a_dot": q_a_dot, "q_a_ddot": q_a_ddot}, **kw)
         if errors == "raise":
@@ -69,24 +69,24 @@ class ForwardMethods:
     @numpydoc(array_returns("theta_dot", "(..., L, 6)", "Per limb (L limbs): joint components from the base, then the\n"
                        "    restriction intensities (zero) [m/s or rad/s]."))
     def limb_joint_rates(self, g: ArrayLike, q_a_dot: ArrayLike, *, geometry: Any = None, backend: str = "numpy",
-                         errors: str = "raise", singularity_tol: float = _TOL) -> Result:
+                         errors: str = "raise", singularity_tol: float = _TOL, limits: Any = None) -> Result:
         """Joint rates of every limb, ``theta_dot_i = J_i^LP q_dot`` (Eq. 8)."""
         return self._evaluate("limb_joint_rates", {"g": g, "q_a_dot": q_a_dot}, geometry, backend, errors,
-                              singularity_tol)
+                              singularity_tol, limits=limits)
 
     @numpydoc(array_returns("theta_ddot", "(..., L, 6)", "Per limb, as :meth:`limb_joint_rates` [m/s^2 or rad/s^2]."))
     def limb_joint_accelerations(self, g: ArrayLike, q_a_dot: ArrayLike, q_a_ddot: ArrayLike, *,
                                  geometry: Any = None, backend: str = "numpy", errors: str = "raise",
-                                 singularity_tol: float = _TOL) -> Result:
+                                 singularity_tol: float = _TOL, limits: Any = None) -> Result:
         """Joint accelerations of every limb (Eq. 20)."""
         return self._evaluate("limb_joint_accelerations", {"g": g, "q_a_dot": q_a_dot, "q_a_ddot": q_a_ddot},
-                              geometry, backend, errors, singularity_tol)
+                              geometry, backend, errors, singularity_tol, limits=limits)
 
     @numpydoc(array_returns("g", "(..., n_g)", "The pose in the description's canonical chart [m or rad]."),
               raises=("ValueError\n    Also where a sample does not converge (no pose reaches q near g0).",))
     def forward_kinematics(self, q: ArrayLike, *, g0: ArrayLike | None = None, geometry: Any = None,
                            tol: float = 1e-12, max_iterations: int = 40, errors: str = "raise",
-                           backend: str = "numpy") -> Result:
+                           backend: str = "numpy", limits: Any = None) -> Result:
         """Forward position kinematics: the pose g with ``inverse_kinematics(g) = q``.
 
         Newton's method on ``q(g) - q = 0`` with ``dq/dg = J_a [J_v; J_w]``
@@ -101,14 +101,14 @@ class ForwardMethods:
         same iteration as a generated C kernel (``<name>_forward.c``; 'numpy'
         and 'casadi' run the NumPy reference)."""
         return _fk.forward_kinematics(self, q, g0=g0, geometry=geometry, tol=tol, max_iterations=max_iterations,
-                                      errors=errors, backend=backend)
+                                      errors=errors, backend=backend, limits=limits)
 
     @numpydoc("motion : ForwardMotion\n    ``g`` (..., n_g); ``twist``, ``accelerator`` and the ordinary "
               "``acceleration``\n    (..., 6) of the platform at O'.  With ``errors='mask'``: "
               "``Masked(ForwardMotion, valid)``,\n    invalid where Newton did not converge or the pose is singular.")
     def forward_motion(self, q: ArrayLike, q_a_dot: ArrayLike, q_a_ddot: ArrayLike, *, g0: ArrayLike | None = None,
                        geometry: Any = None, backend: str = "numpy", errors: str = "raise",
-                       singularity_tol: float = _TOL, tol: float = 1e-12) -> Result:
+                       singularity_tol: float = _TOL, tol: float = 1e-12, limits: Any = None) -> Result:
         """Platform pose and motion from the actuators alone: :meth:`forward_kinematics`, then the
         twist ``J^+ (q_a_dot; 0)`` (Eq. 7) and the accelerator (Eq. 19) at that pose.
 
@@ -117,4 +117,4 @@ class ForwardMethods:
         residual times cond(J_q)) would move g, twist or accelerator by more
         than 1e-6 relative."""
         return _fk.forward_motion(self, q, q_a_dot, q_a_ddot, g0=g0, geometry=geometry, backend=backend,
-                                  errors=errors, singularity_tol=singularity_tol, tol=tol)
+                                  errors=errors, singularity_tol=singularity_tol, tol=tol, limits=limits)

@@ -43,7 +43,8 @@ def manipulator(mech: Mechanism, g: ArrayLike, *, geometry: Any = None) -> Paral
         With batch shape (...).
     """
     geo = mech._geometry("manipulator", geometry)
-    mech.inverse_kinematics(g, geometry=dict(zip(mech.parameters, geo, strict=True)))  # reachability first
+    # reachability first (not the joint limits: this engine is the generated code's cross-check everywhere)
+    mech.inverse_kinematics(g, geometry=dict(zip(mech.parameters, geo, strict=True)), limits=False)
     batch, flat = flat_batch("manipulator", {"g": (g, len(mech.coordinates))})
     values = dict(zip(mech.parameters, geo, strict=True))
     values.update({c: flat["g"][:, k] for k, c in enumerate(mech.coordinates)})

@@ -37,9 +37,9 @@ class InverseMethods:
 
     @numpydoc(array_returns("q", "(..., f)", "Actuated joint displacements [m for sliders, rad for revolutes]."))
     def inverse_kinematics(self, g: ArrayLike, *, geometry: Any = None, backend: str = "numpy",
-                           errors: str = "raise", singularity_tol: float = _TOL) -> Result:
+                           errors: str = "raise", singularity_tol: float = _TOL, limits: Any = None) -> Result:
         """Actuated joint displacements from the closed-form inverse kinematics (3-PRS: Eq. 27)."""
-        return self._evaluate("inverse_kinematics", {"g": g}, geometry, backend, errors, singularity_tol)
+        return self._evaluate("inverse_kinematics", {"g": g}, geometry, backend, errors, singularity_tol, limits=limits)
 
     @numpydoc("r : ndarray, shape (..., 3)\n    Position of O' [m].\nR : ndarray, shape (..., 3, 3)\n    Orientation "
               "of the platform (base axes).\n\nWith ``errors='mask'``: ``Masked((r, R), valid)``.", reach=False)
@@ -67,21 +67,21 @@ class InverseMethods:
     @numpydoc(array_returns("J", "(..., N, 6)", "J = [J_a; J_c], moment columns [m] (J_a) and force columns [1/m] (J_c)\n"
                        "    per unit; ``J $_t = (q_a_dot; 0)``."))
     def jacobian(self, g: ArrayLike, *, geometry: Any = None, backend: str = "numpy", errors: str = "raise",
-                 singularity_tol: float = _TOL) -> Result:
+                 singularity_tol: float = _TOL, limits: Any = None) -> Result:
         """Generalized Jacobian J = [J_a; J_c] (Eq. 6; 3-PRS: Eq. 29): actuation then constraint wrenches."""
-        return self._evaluate("jacobian", {"g": g}, geometry, backend, errors, singularity_tol)
+        return self._evaluate("jacobian", {"g": g}, geometry, backend, errors, singularity_tol, limits=limits)
 
     @numpydoc(array_returns("J_q", "(..., f, n_g)", "``dq/dg = J_a [J_v; J_w]``."))
     def actuator_jacobian(self, g: ArrayLike, *, geometry: Any = None, backend: str = "numpy",
-                          errors: str = "raise", singularity_tol: float = _TOL) -> Result:
+                          errors: str = "raise", singularity_tol: float = _TOL, limits: Any = None) -> Result:
         """Actuator Jacobian ``dq/dg = J_a [J_v; J_w]`` (Eq. 6 with Eqs. 36, 39)."""
-        return self._evaluate("actuator_jacobian", {"g": g}, geometry, backend, errors, singularity_tol)
+        return self._evaluate("actuator_jacobian", {"g": g}, geometry, backend, errors, singularity_tol, limits=limits)
 
     @numpydoc(array_returns("H", "(..., N, N, N)", "Layer first: ``J A = q_ddot + q_dot^T H[K] q_dot`` row K by row."))
     def hessian(self, g: ArrayLike, *, geometry: Any = None, backend: str = "numpy", errors: str = "raise",
-                singularity_tol: float = _TOL) -> Result:
+                singularity_tol: float = _TOL, limits: Any = None) -> Result:
         """Manipulator Hessian H = [H_a; H_c] (Eq. 17, Fig. 2; 3-PRS: Eqs. 32-33)."""
-        return self._evaluate("hessian", {"g": g}, geometry, backend, errors, singularity_tol)
+        return self._evaluate("hessian", {"g": g}, geometry, backend, errors, singularity_tol, limits=limits)
 
     @numpydoc(array_returns("twist", "(..., 6)", "``(v; w)`` of the platform at O' [m/s; rad/s]."), reach=False)
     def twist(self, g: ArrayLike, g_dot: ArrayLike, *, geometry: Any = None, backend: str = "numpy",
@@ -98,33 +98,33 @@ class InverseMethods:
 
     @numpydoc(array_returns("q_a_dot", "(..., f)", "Actuator rates ``J_a $_t`` [m/s or rad/s]."))
     def inverse_velocity(self, g: ArrayLike, g_dot: ArrayLike, *, geometry: Any = None, backend: str = "numpy",
-                         errors: str = "raise", singularity_tol: float = _TOL) -> Result:
+                         errors: str = "raise", singularity_tol: float = _TOL, limits: Any = None) -> Result:
         """Actuator rates ``q_a_dot = J_a $_t`` (Eq. 6)."""
         return self._evaluate("inverse_velocity", {"g": g, "g_dot": g_dot}, geometry, backend, errors,
-                              singularity_tol)
+                              singularity_tol, limits=limits)
 
     @numpydoc(array_returns("q_a_ddot", "(..., f)", "Actuator accelerations [m/s^2 or rad/s^2]."))
     def inverse_acceleration(self, g: ArrayLike, g_dot: ArrayLike, g_ddot: ArrayLike, *, geometry: Any = None,
-                             backend: str = "numpy", errors: str = "raise", singularity_tol: float = _TOL) -> Result:
+                             backend: str = "numpy", errors: str = "raise", singularity_tol: float = _TOL, limits: Any = None) -> Result:
         """Actuator accelerations ``q_a_ddot = J_a A - $_t^T J_a^T H_a J_a $_t`` (Eq. 18).
 
         Evaluated as ``(w_i . A - sum_{j<k} th_j th_k w_i . [$_j, $_k]) / (w_i . $_i)``
         with the limb joint rates ``th = J_i^-1 $_t`` (the same sum: ``J $_t = q_dot``
         and ``J_i^LP q_dot = th``), at each limb's reference point."""
         return self._evaluate("inverse_acceleration", {"g": g, "g_dot": g_dot, "g_ddot": g_ddot}, geometry,
-                              backend, errors, singularity_tol)
+                              backend, errors, singularity_tol, limits=limits)
 
     @numpydoc("motion : Motion\n    ``q``, ``q_a_dot``, ``q_a_ddot`` (..., f); ``twist`` and the ordinary "
               "``acceleration``\n    (v_dot; w_dot) (..., 6).  With ``errors='mask'``: ``Masked(Motion, valid)``.")
     def motion(self, g: ArrayLike, g_dot: ArrayLike, g_ddot: ArrayLike, *, geometry: Any = None,
-               backend: str = "numpy", errors: str = "raise", singularity_tol: float = _TOL) -> Result:
+               backend: str = "numpy", errors: str = "raise", singularity_tol: float = _TOL, limits: Any = None) -> Result:
         """Everything along a path in one evaluation (Eqs. 6, 18, 36-40)."""
         return self._evaluate("motion", {"g": g, "g_dot": g_dot, "g_ddot": g_ddot}, geometry, backend, errors,
-                              singularity_tol)
+                              singularity_tol, limits=limits)
 
     @numpydoc(array_returns("cond", "(...)", "``cond_2(D_r J D_c)`` >= 1, ``inf`` at a singularity (dimensionless)."))
     def conditioning(self, g: ArrayLike, *, geometry: Any = None, length: float | None = None,
-                     backend: str = "numpy", errors: str = "raise") -> Result:
+                     backend: str = "numpy", errors: str = "raise", limits: Any = None) -> Result:
         """Condition number of the unit-scaled generalized Jacobian (see :mod:`parakin.conditioning`).
 
         ``D_c`` divides the moment columns by the characteristic length L;
@@ -132,4 +132,5 @@ class InverseMethods:
         scales the constraint rows to unit length: large near actuation (limb)
         singularities, where actuation rows grow, and near constraint
         singularities, where the rows become dependent."""
-        return _conditioning(self, g, geometry=geometry, length=length, backend=backend, errors=errors)
+        return _conditioning(self, g, geometry=geometry, length=length, backend=backend, errors=errors,
+                             limits=limits)

@@ -7,6 +7,18 @@ cosine/sine pair of every limited angle.  Here the pair becomes the angle
 itself (``phi = centre + arctan2(sin(phi - centre), cos(phi - centre))``, so
 a range crossing +-pi is handled) and the margin in radians,
 ``min(phi - min, max - phi)``; the sign test uses the generated margin.
+
+Enforcement (:func:`enforce`): every public method whose evaluator looks at
+the limbs' joints (inverse kinematics, J, H, rates, accelerations, limb joint
+rates, dynamics, conditioning, forward kinematics and motion; the
+``limits`` flag of :data:`parakin.evaluator_table.EVALUATORS`) also
+evaluates the margins, on the same backend, and raises
+:class:`~parakin.JointLimitError` at the first sample beyond a limit (masks
+it with ``errors='mask'``).  The pose maps (``pose``, ``twist``,
+``accelerator``, ``coordinate_maps``) describe the platform alone and, like
+reach, are not checked.  On backend 'c' the margins' kernel writes a status
+byte per sample (bit 64: a margin < 0, :mod:`parakin._status`), so the
+all-inside case costs one kernel call and no NumPy reduction.
 """
 
 from __future__ import annotations
@@ -22,7 +34,7 @@ from .mechanisms.joint_limits import default_limits as _spec_default_limits
 from .mechanisms.joint_limits import limit_names
 from .validity import sample_label
 
-__all__ = ["LimitMargins", "default_limits", "limit_names", "margins"]
+__all__ = ["LimitMargins", "bound_check", "default_limits", "enforce", "limit_names", "margins"]
 
 
 class LimitMargins(NamedTuple):
@@ -41,17 +53,19 @@ def default_limits(spec) -> np.ndarray:
     return np.array(_spec_default_limits(spec), dtype=float).reshape(-1, 2)
 
 
-def margins(mech, func, flat_g, batch, geometry, limits, backend, errors) -> LimitMargins:
+def margins(mech, func, flat_g, batch, geometry, limits, backend, errors, consider=None) -> LimitMargins:
     """Evaluate the margins of ``flat_g`` (n, n_g) and raise :class:`JointLimitError` for the
-    first sample beyond a limit unless ``errors == 'mask'``."""
+    first sample beyond a limit unless ``errors == 'mask'``; ``consider`` (n,) bool: only those
+    samples may raise (the others are invalid for another reason already)."""
     spec = mech.spec
     names = limit_names(spec)
     lim = as_limits(func, limits, default_limits(spec), names, spec)
     n = flat_g.shape[0]
     if not names:
         return LimitMargins(np.empty(batch + (0,)), np.empty(batch + (0,)), np.ones(batch, bool), ())
-    out = ev.evaluate("joint_limits", {"g": flat_g, "limits": np.ascontiguousarray(lim.reshape(-1))}, geometry, n,
-                      backend, mech.key)
+    with np.errstate(invalid="ignore"):  # NaN margins of unreachable samples (reported by reach)
+        out = ev.evaluate("joint_limits", {"g": flat_g, "limits": np.ascontiguousarray(lim.reshape(-1))}, geometry,
+                          n, backend, mech.key)
     cos_margin = out["margin"]
     value = np.empty_like(cos_margin)
     margin = np.empty_like(cos_margin)
@@ -59,7 +73,8 @@ def margins(mech, func, flat_g, batch, geometry, limits, backend, errors) -> Lim
     a = 0
     strokes = [k for k, (_, _, kind) in enumerate(names) if kind == "stroke"]
     if strokes:
-        q = ev.evaluate("inverse_kinematics", {"g": flat_g}, geometry, n, backend, mech.key)["q"]
+        with np.errstate(invalid="ignore"):
+            q = ev.evaluate("inverse_kinematics", {"g": flat_g}, geometry, n, backend, mech.key)["q"]
     s_index = 0
     actuated = [i for i, lb in enumerate(spec.limbs) if lb.actuated]
     for k, (limb, _, kind) in enumerate(names):
@@ -78,24 +93,118 @@ def margins(mech, func, flat_g, batch, geometry, limits, backend, errors) -> Lim
             a += 1
     bad_each = cos_margin < 0
     valid = ~bad_each.any(axis=1)
-    if not valid.all() and errors == "raise":
-        k = int(np.flatnonzero(~valid)[0])
+    raising = ~valid if consider is None else ~valid & consider
+    if raising.any() and errors == "raise":
+        k = int(np.flatnonzero(raising)[0])
         j = int(np.argmin(np.where(bad_each[k], margin[k], np.inf)))
         limb, joint, kind = names[j]
         unit = "m" if kind == "stroke" and _stroke_unit(spec, limb) == "m" else "rad"
         lo, hi = lim[j]
         side = f"min {lo:.6g}" if value[k, j] < 0.5 * (lo + hi) else f"max {hi:.6g}"
         what = "stroke" if kind == "stroke" else ("cone half-angle" if kind == "cone" else "range")
-        count = int((~valid).sum())
+        count = int(raising.sum())
         raise JointLimitError(
             f"{func}: joint limit crossed at {sample_label(batch, k)}: {limb}: {joint} "
             f"{'displacement' if kind == 'stroke' else 'angle'} = {value[k, j]:.6g} {unit} beyond its {what} "
             f"({side} {unit}; by {-margin[k, j]:.3g} {unit})"
             + (f"; {count} of {n} samples cross a limit" if count > 1 else ""),
-            samples=np.flatnonzero(~valid), limits=[" ".join(names[i][:2]) for i in np.flatnonzero(bad_each[k])])
+            samples=np.flatnonzero(raising), limits=[" ".join(names[i][:2]) for i in np.flatnonzero(bad_each[k])])
     shape = batch + (len(names),)
     return LimitMargins(value.reshape(shape), margin.reshape(shape), valid.reshape(batch),
                         tuple(f"{limb} {joint}" for limb, joint, _ in names))
+
+
+def enforce(mech, func: str, flat_g: np.ndarray, batch: tuple, geometry: tuple, limits, backend: str,
+            errors: str, valid: np.ndarray) -> np.ndarray:
+    """The samples of an evaluation that are valid and inside every declared joint limit.
+
+    Parameters
+    ----------
+    mech : Mechanism
+        The mechanism (its description's limits).
+    func : str
+        The public method (for the message).
+    flat_g : ndarray, shape (n, n_g)
+        The poses evaluated.
+    batch : tuple of int
+        The batch shape (n = prod(batch)).
+    geometry : tuple of float
+        The parameter values.
+    limits : None, False, dict or array_like (n_limits, 2)
+        None: the description's limits; a dict or an array: overrides (:func:`as_limits`);
+        False: no limit is checked.
+    backend : {'numpy', 'casadi', 'c'}
+        The backend the margins are evaluated on (the method's).
+    errors : {'raise', 'mask'}
+    valid : ndarray of bool, shape (n,)
+        The samples valid so far (the others are not looked at).
+
+    Returns
+    -------
+    ndarray of bool, shape (n,)
+        ``valid`` and inside every limit.
+
+    Raises
+    ------
+    JointLimitError
+        With ``errors='raise'``, at the first valid sample beyond a limit (names the limb,
+        the joint, the value and the limit).
+    ValueError
+        Bad ``limits``.
+    """
+    if limits is False or not limit_names(mech.spec) or not valid.any():
+        return valid
+    n = flat_g.shape[0]
+    if backend == "c":  # the kernel's status (bit 64: a margin < 0) decides the all-inside case
+        lim = as_limits(func, limits, default_limits(mech.spec), limit_names(mech.spec), mech.spec)
+        _, bad = ev.evaluate_status("joint_limits", {"g": flat_g, "limits": np.ascontiguousarray(lim.reshape(-1))},
+                                    geometry, n, mech.key, 0.0, 0.0, 1.0, False)
+        if not bad:
+            return valid
+    res = margins(mech, func, flat_g, batch, geometry, limits, backend, errors, consider=valid)
+    return valid & res.valid.reshape(n)
+
+
+def bound_check(mech, g: np.ndarray, geometry: tuple, limits):
+    """For a bound evaluator on backend 'c': the joint-limit status kernel bound to the buffer ``g``.
+
+    Parameters
+    ----------
+    mech : Mechanism
+        The mechanism.
+    g : ndarray, shape batch + (n_g,)
+        The bound evaluator's pose buffer (read at each call).
+    geometry : tuple of float
+        The bound geometry.
+    limits : None, False, dict or array_like
+        As for :func:`enforce`.
+
+    Returns
+    -------
+    None or (callable, tuple, list)
+        None when nothing is to be checked; else a ctypes function, its converted
+        arguments (a call returns the number of samples beyond a limit, or with a non-finite
+        margin) and the arrays the arguments point into (keep them alive).
+    """
+    import ctypes
+
+    names = limit_names(mech.spec)
+    if limits is False or not names:
+        return None
+    lim = np.ascontiguousarray(as_limits("bind", limits, default_limits(mech.spec), names, mech.spec).reshape(-1))
+    n = math.prod(g.shape[:-1])
+    sig = ev.signature("joint_limits", mech.key)
+    keep = [lim, np.array(geometry, dtype=float)] + [np.empty((n,) + tuple(s)) for _, s in sig["outputs"]]
+    by_name = {"g": g, "limits": keep[0], "geometry": keep[1]}
+    ptrs = [by_name[i].ctypes.data for i, _ in sig["inputs"]] + [a.ctypes.data for a in keep[2:]]
+    status = np.zeros(n, dtype=np.uint8)
+    keep.append(status)
+    st = ev._c_function(mech.key, "joint_limits").status  # compiles on first use
+    fn = type(st).from_address(ctypes.addressof(st))  # a second pointer, without argtypes (as bound.py)
+    fn.restype, fn.argtypes = ctypes.c_int, None
+    args = (ctypes.c_long(n), *(ctypes.c_void_p(p) for p in ptrs), ctypes.c_double(0.0), ctypes.c_double(0.0),
+            ctypes.c_double(1.0), ctypes.c_int(0), ctypes.c_void_p(status.ctypes.data))
+    return fn, args, keep
 
 
 def as_limits(func, limits, default, names, spec) -> np.ndarray:

@@ -240,12 +240,14 @@ class Mechanism(InverseMethods, ForwardMethods, DynamicsMethods):
     # -- evaluation ----------------------------------------------------------------------
     def _evaluate(self, method: str, named: dict, geometry: Any, backend: str, errors: str,
                   singularity_tol: float = 0.0, func: str | None = None,
-                  shared: Callable[[dict], dict] | None = None) -> Result:
+                  shared: Callable[[dict], dict] | None = None, limits: Any = None) -> Result:
         """One generated evaluator through the whole policy: check the arguments, evaluate,
-        decide validity from its diagnostic outputs (and accuracy), mask or raise, reshape.
+        decide validity from its diagnostic outputs (and accuracy), then the joint limits
+        (evaluators that look at the limbs' joints: the entry's ``limits``), mask or raise, reshape.
 
         ``named``: the batched inputs by name (an entry's ``optional`` ones may be left
-        out: zeros); ``shared``: geometry dict -> the inputs shared by the batch."""
+        out: zeros); ``shared``: geometry dict -> the inputs shared by the batch; ``limits``:
+        as :func:`parakin.joint_limits.enforce` (None: the description's, False: none)."""
         func = func or method
         check_options(func, backend, errors, singularity_tol)
         r = resolve(method, self.key)
@@ -264,12 +266,21 @@ class Mechanism(InverseMethods, ForwardMethods, DynamicsMethods):
                                           self._length(geo), r.accuracy)
         else:
             out, bad = ev.evaluate(r.entry.evaluator, inputs, geo, n, backend, self.key), n
-        if not bad:
+        checks_limits = r.entry.limits and limits is not False and self._has_limits
+        if not bad and not checks_limits:
             return _all_valid(r, out, batch, errors)
-        valid = validity(self, func, out, flat, batch, geo, singularity_tol, r.guards, errors)
-        if r.accuracy:  # everything that divides by a transmission or inverts J
-            valid = check_accuracy(self, func, r.entry.evaluator, out, flat, batch, geo, backend, valid, errors,
-                                   fixed={k: v for k, v in inputs.items() if k not in flat})
+        valid = np.ones(n, dtype=bool)
+        if bad:
+            valid = validity(self, func, out, flat, batch, geo, singularity_tol, r.guards, errors)
+            if r.accuracy:  # everything that divides by a transmission or inverts J
+                valid = check_accuracy(self, func, r.entry.evaluator, out, flat, batch, geo, backend, valid, errors,
+                                       fixed={k: v for k, v in inputs.items() if k not in flat})
+        if checks_limits:  # the joints' limits, where the limbs are evaluated (after reach and singularities)
+            from .joint_limits import enforce
+
+            valid = enforce(self, func, flat["g"], batch, geo, limits, backend, errors, valid)
+            if not bad and valid.all():
+                return _all_valid(r, out, batch, errors)
         values = []
         for o in r.entry.outputs:
             arr = out[o]
@@ -278,6 +289,13 @@ class Mechanism(InverseMethods, ForwardMethods, DynamicsMethods):
                 arr[~valid] = np.nan
             values.append(arr.reshape(batch + arr.shape[1:]))
         return result(r.entry.combine(*values) if r.entry.combine else values[0], valid.reshape(batch), errors)
+
+    @cached_property
+    def _has_limits(self) -> bool:
+        """Whether the description declares any joint limit."""
+        from .mechanisms.joint_limits import limit_names
+
+        return bool(limit_names(self.spec))
 
     def _length(self, geo: tuple[float, ...]) -> float:
         """The characteristic length L [m] among the parameter values ``geo``."""
@@ -294,8 +312,8 @@ class Mechanism(InverseMethods, ForwardMethods, DynamicsMethods):
         batch : tuple of int or int
             The fixed batch shape of every call (``()``: one pose).
         **options
-            ``geometry``, ``backend`` (default ``'c'``), ``errors``, ``singularity_tol``, and
-            for the dynamics ``inertia``, ``gravity``.
+            ``geometry``, ``backend`` (default ``'c'``), ``errors``, ``singularity_tol``, ``limits``,
+            and for the dynamics ``inertia``, ``gravity``.
 
         Returns
         -------

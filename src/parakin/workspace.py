@@ -594,7 +594,7 @@ def _evaluate_block(mech, g, params, backend, quantities, tol, rate, accel, leng
         if "pivot_ratio" in quantities:
             out["pivot_ratio"] = np.where(defined, pivot, np.nan)
         if "condition" in quantities:
-            c = mech.conditioning(g, geometry=params, length=length, backend=backend, errors="mask")
+            c = mech.conditioning(g, geometry=params, length=length, backend=backend, errors="mask", limits=False)
             # not finite where the limbs reach: overflow inside J (a singular J gives inf, valid)
             over = defined & ~c.valid
             status[over] = OVERFLOW
@@ -604,7 +604,7 @@ def _evaluate_block(mech, g, params, backend, quantities, tol, rate, accel, leng
             ok = np.flatnonzero(status == REACHABLE)
             gk, fk = _padded(g[ok]) if len(ok) else (g[ok], 0)
             res = mech.forward_velocity(gk[:, None, :], np.eye(mech.f), geometry=params, backend=backend,
-                                        errors="mask", singularity_tol=tol)
+                                        errors="mask", singularity_tol=tol, limits=False)
             res = type(res)(res.value[fk:fk + len(ok)], res.valid[fk:fk + len(ok)])
             K = np.swapaxes(res.value, 1, 2)  # (m, 6, f): column j = twist per unit rate j (used where finite)
             finite = res.valid.all(axis=1) & np.isfinite(res.value).all(axis=(1, 2))
@@ -668,13 +668,15 @@ def _joint_space_inertia(mech, g, params, backend, tol, dyn):
     if m == 0:
         return np.zeros((0, f, f)), np.zeros((0, f))
     gp, front = _padded(g)
-    kw = dict(inertia=dyn["inertia"], geometry=params, backend=backend, errors="mask", singularity_tol=tol)
+    # joint limits are not (yet) a status of the map: limits=False keeps their samples in it
+    kw = dict(inertia=dyn["inertia"], geometry=params, backend=backend, errors="mask", singularity_tol=tol, limits=False)
     zeros = np.zeros(ng)
     hold = mech.inverse_dynamics(gp, zeros, zeros, gravity=dyn["gravity"], wrench=dyn["wrench"], **kw)
     F0 = np.where(hold.valid[:, None], hold.value.force, np.nan)[front:front + m]
     inert = mech.inverse_dynamics(gp[:, None, :], zeros, np.eye(ng), gravity=np.zeros(3), **kw)
     Mg = np.swapaxes(np.where(inert.valid[..., None], inert.value.force, np.nan), 1, 2)[front:front + m]  # (m, f, ng)
-    Jq = mech.actuator_jacobian(gp, geometry=params, backend=backend, errors="mask", singularity_tol=tol)
+    Jq = mech.actuator_jacobian(gp, geometry=params, backend=backend, errors="mask", singularity_tol=tol,
+                                limits=False)
     Jq = np.where(Jq.valid[:, None, None], Jq.value, np.nan)[front:front + m]  # (m, f, ng)
     # dq/dg singular (a coordinate singularity, theta = 0 of the 3-PRS): no Psi there
     with np.errstate(invalid="ignore"):
