@@ -23,7 +23,7 @@ from parakin.inertia import body_parameters
 from parakin.mechanism import get
 from parakin.trajectory import SPRINT_Z3_MOTION
 
-NAMES = ("prs3", "rps3", "tricept")
+NAMES = ("prs3", "rps3", "tricept", "delta", "exechon")
 BACKENDS = ("numpy", "casadi", "c")
 RTOL = 1e-9
 

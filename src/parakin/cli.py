@@ -63,8 +63,10 @@ automatic differentiation of the closed-form inverse kinematics and pose
 Trajectory: --preset sprint-z3 (the default for mechanisms with coordinates
 psi, theta, z, like the 3-PRS and 3-RPS) is the accelerate-cruise-decelerate
 law of Eqs. 41-44 (with the paper's errata: see "Conventions and errata" in
-the documentation), adjustable with the motion options; or --trajectory
-FILE.csv with columns t
+the documentation), adjustable with the motion options; the Delta, the
+Exechon-type head and the Tricept have a default path of their own (a pick and
+place, two sweeps; --dt sets its sampling); or --trajectory FILE.csv with
+columns t
 and the mechanism's coordinates (3-PRS: psi, theta, z; angles in rad, lengths
 in --length-unit), optionally <name>_dot and <name>_ddot; missing derivatives
 are computed with 5-point finite-difference weights on the file's time grid
@@ -371,8 +373,19 @@ def _trajectory(mech, args, scale):
         except TrajectoryFileError as exc:
             raise UsageError(str(exc)) from None
     if tuple(mech.coordinates) != ("psi", "theta", "z"):
-        raise UsageError(f"the motion law of --preset sprint-z3 moves (psi, theta, z); give {mech.name} a "
-                         f"--trajectory FILE.csv with columns t,{','.join(mech.coordinates)}")
+        from .mechanisms.paths import default_path
+
+        path = None if args.preset is not None else default_path(mech.key)
+        if path is None:
+            raise UsageError(f"the motion law of --preset sprint-z3 moves (psi, theta, z); give {mech.name} a "
+                             f"--trajectory FILE.csv with columns t,{','.join(mech.coordinates)}")
+        if [o for o in given if o != "--dt"]:
+            raise UsageError(f"{', '.join(o for o in given if o != '--dt')} apply to --preset sprint-z3 only, not to "
+                             f"{mech.name}'s default path")
+        try:
+            return path.sample(dt=args.dt or 1e-3), None
+        except ValueError as exc:
+            raise UsageError(str(exc)) from None
     law = SPRINT_Z3_MOTION
     kw = {
         "psi_dot_max": args.psi_dot_max or law.psi_dot_max,
@@ -757,7 +770,10 @@ def simulate(args) -> int:
             lines.append(f"  {name:3s}       {getattr(law, name):9.6f}"
                          + (f"   {PRINTED_TIMES[name]:.4f}" if printed else ""))
     else:
-        lines.append(f"trajectory: {args.trajectory} ({len(traj.t)} samples)")
+        from .mechanisms.paths import default_path
+
+        label = args.trajectory if args.trajectory is not None else f"default path, {default_path(mech.key).title}"
+        lines.append(f"trajectory: {label} ({len(traj.t)} samples)")
         if traj.derivative_error is not None:
             e1, e2 = traj.derivative_error
             lines.append(f"derivatives computed from the samples (5-point weights); conservative error estimate: "
