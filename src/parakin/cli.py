@@ -63,10 +63,9 @@ automatic differentiation of the closed-form inverse kinematics and pose
 Trajectory: --preset sprint-z3 (the default for mechanisms with coordinates
 psi, theta, z, like the 3-PRS and 3-RPS) is the accelerate-cruise-decelerate
 law of Eqs. 41-44 (with the paper's errata: see "Conventions and errata" in
-the documentation), adjustable with the motion options; the Delta, the
-Exechon-type head and the Tricept have a default path of their own (a pick and
-place, two sweeps; --dt sets its sampling); or --trajectory FILE.csv with
-columns t
+the documentation), adjustable with the motion options; the Delta and the
+Exechon-type head have a default path of their own (a pick and place, a
+sweep; --dt sets its sampling); or --trajectory FILE.csv with columns t
 and the mechanism's coordinates (3-PRS: psi, theta, z; angles in rad, lengths
 in --length-unit), optionally <name>_dot and <name>_ddot; missing derivatives
 are computed with 5-point finite-difference weights on the file's time grid

@@ -1,6 +1,6 @@
-"""Default paths of the built-in mechanisms whose coordinates the paper's motion law does not move.
+"""Default paths of built-in mechanisms whose coordinates the paper's motion law does not move.
 
-``parakin simulate --mechanism delta`` (and ``exechon``, ``tricept``) without ``--trajectory``
+``parakin simulate --mechanism delta`` (and ``exechon``) without ``--trajectory``
 runs the mechanism's path below: closed forms in t with exact rates and accelerations (no
 finite differences), inside the description's ``[workspace]`` box and its example joint
 limits (checked by tests/test_paths.py).
@@ -11,8 +11,8 @@ limits (checked by tests/test_paths.py).
   (rest to rest: zero rate and acceleration at both ends, so the turn is smooth).
 * **exechon**: a sweep theta = 0.2 sin(pi t), phi = 0.15 sin(2 pi t),
   z = 0.70 + 0.05 cos(pi t) (rad, rad, m) over 2 s.
-* **tricept**: a sweep theta1 = 0.2 sin(pi t), theta2 = 0.15 sin(2 pi t),
-  rho = 0.60 + 0.08 cos(pi t) (rad, rad, m) over 2 s.
+
+(The Tricept has none: it takes a ``--trajectory`` file, as before.)
 """
 
 from __future__ import annotations
@@ -100,8 +100,6 @@ PATHS = {
     "delta": Path("pick and place: 224 mm out and back with a 50 mm arch, 0.4 s each way (cycloidal)", 0.8, _delta),
     "exechon": Path("sweep theta = 0.2 sin(pi t), phi = 0.15 sin(2 pi t), z = 0.70 + 0.05 cos(pi t), 2 s", 2.0,
                     _sweep(0.2, 0.15, 0.70, 0.05)),
-    "tricept": Path("sweep theta1 = 0.2 sin(pi t), theta2 = 0.15 sin(2 pi t), rho = 0.60 + 0.08 cos(pi t), 2 s",
-                    2.0, _sweep(0.2, 0.15, 0.60, 0.08)),
 }
 
 
