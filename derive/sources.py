@@ -42,6 +42,7 @@ SOURCES = (
     "parakin/mechanisms/expr.py",
     "parakin/mechanisms/joint_limits.py",
     "parakin/mechanisms/limits.py",
+    "parakin/mechanisms/locate.py",
     "parakin/mechanisms/model.py",
     "parakin/mechanisms/names.py",
     "parakin/mechanisms/spec.py",

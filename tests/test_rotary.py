@@ -305,6 +305,24 @@ def test_twist_angle_chart_derives_and_is_correct(tmp_path, given):
     np.testing.assert_allclose(qd[:, 3:], 0, atol=1e-12)
 
 
+def test_a_chart_the_solver_cannot_handle_names_the_coordinates_and_what_to_give(tmp_path):
+    """Two constrained coordinates that appear nonlinearly (x**3 and gamma): refused at once,
+    within the budget, naming both coordinates, the step and [pose.solution]; nothing written."""
+    import time
+
+    from parakin.derive.generate import generate
+
+    text = _abz_text().replace('r = "[x, y, z]"', 'r = "[x**3, y, z]"')
+    assert 'r = "[x**3, y, z]"' in text
+    spec = parse_description(__import__("tomllib").loads(text), "abz.toml", text)
+    t0 = time.process_time()
+    with pytest.raises(DescriptionError, match=r"rrs3_abz: cannot solve for gamma, x automatically \(only one "
+                                               r"unknown may appear nonlinearly\); give \[pose.solution\] closed forms"):
+        generate(spec, tmp_path, progress=lambda *a: None)
+    assert time.process_time() - t0 < 60  # DERIVE_BUDGET_S
+    assert not (tmp_path / "rrs3_abz").exists()
+
+
 def test_watchdog_stops_a_derivation_with_the_stage_named(tmp_path):
     """A budget too small for the 3-RRS: a DescriptionError naming the stage and what to give,
     nothing written (the same path stops any description at DERIVE_BUDGET_S = 60 s CPU)."""

@@ -35,6 +35,7 @@ from . import bodies as _bodies
 from . import joint_limits as _joint_limits
 from . import limits
 from .expr import Expr, ExprError, compile_expr
+from .locate import with_line
 from .names import IDENTIFIER, unusable_reason
 
 __all__ = ["DescriptionError", "Coordinate", "Parameter", "ConditionSpec", "JointSpec", "LimbSpec", "PoseSpec",
@@ -296,7 +297,7 @@ def _joint(where, table) -> JointSpec:
     _keys(where, table, ("type", "axis", "axes", "point", "pitch", "actuated"), ("type",))
     jt = table["type"]
     if jt not in JOINT_DOF:
-        _err(where, f"joint type {jt!r} is not one of {', '.join(JOINT_DOF)}")
+        _err(f"{where}.type", f"joint type {str(jt)[:40]!r} is not one of {', '.join(JOINT_DOF)}")
     if "axis" in table and "axes" in table:
         _err(where, "give axis or axes, not both")
     raw = table.get("axes", [table["axis"]] if "axis" in table else [])
@@ -459,6 +460,8 @@ def parse_description(data: dict, source: str = "", text: str = "") -> Mechanism
         _err(where, f"description of {len(text)} characters exceeds the limit of {limits.MAX_FILE_BYTES} bytes")
     try:
         return _parse(data, where, source, text)
+    except DescriptionError as exc:  # `file.key: message` -> `file:line: key: message` (tomllib gives no positions)
+        raise DescriptionError(with_line(str(exc), where, text)) from None
     except (TypeError, AttributeError, KeyError, IndexError) as exc:  # a value of the wrong kind somewhere
         raise DescriptionError(f"{where}: malformed description ({type(exc).__name__}: {str(exc)[:200]})") from None
     except (RecursionError, MemoryError, OverflowError) as exc:
