@@ -101,7 +101,7 @@ def lagrange(name: str, geometry: tuple | None = None):
     force = ca.solve(Jq.T, Q - Q_ext)
     dT = ca.jtimes(T, g, gd) + ca.jtimes(T, gd, gdd)
     dV = ca.jtimes(V, g, gd)
-    return ca.Function(f"lagrange_{name}", [g, gd, gdd, pi, grav, wrench],
+    return ca.Function(f"lagrange_{mech.name}", [g, gd, gdd, pi, grav, wrench],
                        [force, T, V, P_ext, dT, dV, ca.jtimes(q, g, gd)],
                        ["g", "g_dot", "g_ddot", "pi", "gravity", "wrench"],
                        ["force", "T", "V", "P_ext", "dT", "dV", "q_dot"])
