@@ -22,7 +22,8 @@ off the printed figures, not tested.
   first-compile time and Pinocchio's per-call anchor: ``benchmarks/latency.py``.
 * Operation counts after CSE of the generated evaluators and of the baseline
   (CasADi instructions, excluding inputs, outputs and constants, after
-  ``casadi.cse``), peak memory of the 1e7 runs, wall time of ``make regenerate``.
+  ``casadi.cse``), peak memory of the 1e7 runs, wall time of ``make regenerate`` and
+  wall and CPU time of each mechanism's derivation (benchmarks/derivation_times.py).
 
 Single thread: OMP/OPENBLAS/MKL/NUMEXPR_NUM_THREADS are set to 1 before NumPy
 is imported, CasADi maps are 'serial' and parakin's kernels are single-threaded.
@@ -359,6 +360,8 @@ def main():
     with tempfile.TemporaryDirectory() as out:
         subprocess.run([sys.executable, "-m", "parakin.derive", "--out", out, "--quiet"], check=True)
     print(f"make regenerate (python -m parakin.derive): {time.perf_counter() - t:.1f} s wall\n")
+    subprocess.run([sys.executable, str(ROOT / "benchmarks" / "derivation_times.py")], check=True)  # per mechanism
+    print()
     subprocess.run([sys.executable, str(ROOT / "benchmarks" / "workspace_map.py")] + (["--quick"] if args.quick else []),
                    check=True)
     print()

@@ -841,7 +841,7 @@ def evaluators(d: Derivation) -> list[Evaluator]:
     ev.append(Evaluator("forward_velocity", "Platform twist $_t = J^+ q_dot = J_a^P q_a_dot (Eq. 7).",
                         inputs("g", "q_a_dot", "geometry"), [_port("twist", (6,), ft, "(v; w)", twist_unit)] + diag + [pivot]))
     _, rates_f, A_f = d.forward_accelerator(d.q_a_dot, d.q_a_ddot, "f")
-    ev.append(Evaluator("forward_acceleration", "Platform accelerator A = J^+ (q_ddot + q_dot^T H q_dot) (Eq. 19).",
+    ev.append(Evaluator("forward_accelerator", "Platform accelerator A = J^+ (q_ddot + q_dot^T H q_dot) (Eq. 19).",
                         inputs("g", "q_a_dot", "q_a_ddot", "geometry"), [_port("accelerator", (6,), A_f, "(v_dot - w x v; w_dot)", acc_unit)]
                         + diag + [pivot]))
     rates_l = d.joint_rates_from_twist(tuple(B.define(f"ltwist_{k}", e) for k, e in enumerate(ft)), "l")

@@ -316,8 +316,8 @@ def _fk_comment(prefix, f, ng, coords) -> str:
 
 
 def _motion(prefix, evs, f, ng) -> str:
-    """forward_motion: Newton, then forward_velocity and forward_acceleration at the pose."""
-    fv, fa = evs["forward_velocity"], evs["forward_acceleration"]
+    """forward_motion: Newton, then forward_velocity and forward_accelerator at the pose."""
+    fv, fa = evs["forward_velocity"], evs["forward_accelerator"]
     args = {"g": "out_g", "q_a_dot": "q_a_dot", "q_a_ddot": "q_a_ddot", "geometry": "geometry"}
     v_lines, v_out = _call(prefix, fv, args, "fv")
     a_lines, a_out = _call(prefix, fa, args, "fa")
@@ -325,7 +325,7 @@ def _motion(prefix, evs, f, ng) -> str:
     ac = [p for p in fa.outputs][0].name
     lines = ["/* Forward motion of one sample: pose, twist and acceleration of the platform from the",
              "   actuator positions, rates and accelerations (forward kinematics, then forward_velocity and",
-             f"   forward_acceleration at the pose found): out_g[{ng}], out_twist[6] = (v, w) of the",
+             f"   forward_accelerator at the pose found): out_g[{ng}], out_twist[6] = (v, w) of the",
              "   platform point [m/s, rad/s], out_accel[6] = its accelerator [m/s^2, rad/s^2].  Returns the",
              "   status code of forward kinematics (twist and acceleration are computed at out_g anyway). */",
              f"int {prefix}forward_motion_1(const double *restrict q, const double *restrict q_a_dot, "

@@ -91,3 +91,20 @@ def test_messages_without_a_key_are_unchanged():
     # not a TOML table where one belongs: the top level's message, placed where it can be
     with pytest.raises(DescriptionError, match=r"^x\.toml: "):
         parse_description({"name": "x"}, "x.toml", "")
+
+
+def test_inertia_file_errors_name_the_key_once(tmp_path):
+    """Was: ``f.toml: body 'rod 1'.mass: f.toml: body 'rod 1'.mass: '2*' is not a valid ...``."""
+    from parakin.inertia import InertiaError
+
+    path = tmp_path / "f.toml"
+    path.write_text('[bodies."rod 1"]\nmass = "2*"\n')
+    with pytest.raises(InertiaError) as exc:
+        Mechanism("prs3").inertial_parameters(path)
+    msg = str(exc.value)
+    assert msg.startswith(f"{path}: body 'rod 1'.mass: '2*' is not a valid expression") and msg.count(str(path)) == 1
+    # the same in a description's [platform]
+    text = TEXT.replace("mass = 30.0", 'mass = "30*"', 1)
+    with pytest.raises(DescriptionError) as exc:
+        parse_description(tomllib.loads(text), "x.toml", text)
+    assert str(exc.value).count("platform.mass") == 1 and ":" + str(text.splitlines().index('mass = "30*"') + 1) in str(exc.value)

@@ -130,7 +130,9 @@ def _cases(m: Mechanism, g):
                       lambda port=port, **k: _motion_port(m.motion(g, gd, gdd, **k), port), inv[key]))
     out = []
     for label, call, exact in cases:
-        alone = call(errors="mask", singularity_tol=0.0, backend="numpy")  # the estimate alone decides
+        # (limits=False: the sweeps go to the reach and constraint singularities, beyond the example
+        # joint limits; accuracy is what they test, the limits have tests of their own)
+        alone = call(errors="mask", singularity_tol=0.0, backend="numpy", limits=False)  # the estimate alone decides
         raw = alone.value if np.all(alone.valid) else _unchecked(m, label, g, gd, gdd, qd, qdd)
         out.append((label, call, exact, raw, alone))
     return out
@@ -158,10 +160,10 @@ def _unchecked(m, label, g, gd, gdd, qd, qdd):
         "J": ("jacobian", dict(g=a(g)), "J"),
         "H": ("hessian", dict(g=a(g)), "H"),
         "forward twist (motion)": ("forward_velocity", dict(g=a(g), q_a_dot=a(qd)), "twist"),
-        "forward accelerator (motion)": ("forward_acceleration", dict(g=a(g), q_a_dot=a(qd), q_a_ddot=a(qdd)),
+        "forward accelerator (motion)": ("forward_accelerator", dict(g=a(g), q_a_dot=a(qd), q_a_ddot=a(qdd)),
                                          "accelerator"),
         "forward twist": ("forward_velocity", dict(g=a(g), q_a_dot=a(Q_DOT)), "twist"),
-        "forward accelerator": ("forward_acceleration", dict(g=a(g), q_a_dot=a(Q_DOT), q_a_ddot=a(Q_DDOT)),
+        "forward accelerator": ("forward_accelerator", dict(g=a(g), q_a_dot=a(Q_DOT), q_a_ddot=a(Q_DDOT)),
                                 "accelerator"),
         "limb rates (motion)": ("limb_joint_rates", dict(g=a(g), q_a_dot=a(qd)), "theta_dot"),
         "limb accelerations (motion)": ("limb_joint_accelerations", dict(g=a(g), q_a_dot=a(qd), q_a_ddot=a(qdd)),
@@ -197,7 +199,7 @@ def test_sweep_toward_singularity(name, kind, fixed, singular):
         c, p = _measures(m, g)
         for label, call, exact, raw, alone in _cases(m, g):
             where = (f"{m.coordinates[k]} = singular - {dist:.1e} (c = {c:.3g}, p = {p:.3g})")
-            res = call(errors="mask", backend="numpy")  # default singularity_tol
+            res = call(errors="mask", backend="numpy", limits=False)  # default singularity_tol
             for r in (res, alone):
                 if np.all(r.valid):
                     assert _within(r.value, exact), (
@@ -267,12 +269,13 @@ def test_issue_case_forward_acceleration_raises():
         g = np.array([0.0, 1.8476529546432756 - dist, 0.645])
         _, p = _measures(m, g)
         assert 1e-4 < p < 2e-4
-        qd = m.inverse_velocity(g, gd)
-        qdd = m.inverse_acceleration(g, gd, gdd)
+        # theta = 106 deg is beyond the example S-joint cone (70 deg): limits=False, accuracy is tested
+        qd = m.inverse_velocity(g, gd, limits=False)
+        qdd = m.inverse_acceleration(g, gd, gdd, limits=False)
         with pytest.raises(SingularConfigurationError, match=r"accelerator cannot be computed to 1e-06"):
-            m.forward_accelerator(g, qd, qdd)
-        assert not m.forward_accelerator(g, qd, qdd, errors="mask").valid
-        m.forward_velocity(g, qd)  # the twist is still accurate there (checked in the sweep)
+            m.forward_accelerator(g, qd, qdd, limits=False)
+        assert not m.forward_accelerator(g, qd, qdd, errors="mask", limits=False).valid
+        m.forward_velocity(g, qd, limits=False)  # the twist is still accurate there (checked in the sweep)
 
 
 @pytest.mark.parametrize("backend", ["numpy", "casadi", "c"])
@@ -340,11 +343,11 @@ def test_forward_motion_toward_singularity(name, kind, fixed, singular):
     returned = []
     for dist in DISTANCES[::2]:
         g = np.array([singular - dist if x is None else x for x in fixed], dtype=float)
-        q = m.inverse_kinematics(g)
+        q = m.inverse_kinematics(g, limits=False)  # (toward a singularity, beyond the example limits)
         inv = O.inverse(name, g, gd, gdd, geo)
         for qd, qdd in ((inv["q_a_dot"], inv["q_a_ddot"]), (Q_DOT, Q_DDOT)):
             g0 = g + np.array([1e-3, -1e-3, 1e-3]) * min(1.0, 10 * dist)  # the same assembly mode
-            res = m.forward_motion(q, qd, qdd, g0=g0, errors="mask")
+            res = m.forward_motion(q, qd, qdd, g0=g0, errors="mask", limits=False)
             if np.all(res.valid):
                 exact = O.forward(name, g, qd, qdd, geo)
                 fm = res.value

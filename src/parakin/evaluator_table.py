@@ -71,8 +71,7 @@ EVALUATORS: dict[str, Entry] = {
     "inverse_velocity": Entry("inverse_velocity", ("q_a_dot",)),
     "inverse_acceleration": Entry("inverse_acceleration", ("q_a_ddot",)),
     "forward_velocity": Entry("forward_velocity", ("twist",)),
-    # the generated evaluator is named after Eq. 19; it returns the accelerator
-    "forward_accelerator": Entry("forward_acceleration", ("accelerator",)),
+    "forward_accelerator": Entry("forward_accelerator", ("accelerator",)),
     "limb_joint_rates": Entry("limb_joint_rates", ("theta_dot",)),
     "limb_joint_accelerations": Entry("limb_joint_accelerations", ("theta_ddot",)),
     "motion": Entry("motion", Motion._fields, Motion),

@@ -97,7 +97,7 @@ def forward_motion(mechanism: str, q, q_a_dot, q_a_ddot, g0, geometry, tol: floa
     twist : ndarray, shape (n, 6)
         (v, w) [m/s, rad/s], as ``forward_velocity`` at g.
     acceleration : ndarray, shape (n, 6)
-        The accelerator [m/s^2, rad/s^2], as ``forward_acceleration`` at g.
+        The accelerator [m/s^2, rad/s^2], as ``forward_accelerator`` at g.
     residual : ndarray, shape (n,)
     status : ndarray of int32, shape (n,)
     """

@@ -72,8 +72,10 @@ def _err(where, msg):
 def _expr(where, text) -> Expr:
     try:
         return compile_expr(text, where)
-    except ExprError as exc:
-        _err(where, str(exc))
+    except ExprError as exc:  # its message starts with `where` already: not again
+        from .spec import DescriptionError
+
+        raise DescriptionError(str(exc)) from None
 
 
 def component_labels(joints) -> list[str]:
