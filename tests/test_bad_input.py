@@ -154,7 +154,8 @@ def test_mask_mode_keeps_the_good_samples(backend):
     with warnings.catch_warnings():
         warnings.simplefilter("error")
         res = prs3.inverse_acceleration(g, GD0, GD0, backend=backend, errors="mask")
-        ik = prs3.inverse_kinematics(g, backend=backend, errors="mask")
+        # (limits=False: the singular pose is beyond the example S-joint cone, which is not the point here)
+        ik = prs3.inverse_kinematics(g, backend=backend, errors="mask", limits=False)
     np.testing.assert_array_equal(res.valid, [True, True, False, True, False, True])
     assert np.isnan(res.value[[2, 4]]).all() and np.isfinite(res.value[res.valid]).all()
     good = prs3.inverse_acceleration(G0, GD0, GD0, backend=backend)
@@ -189,10 +190,11 @@ def test_conditioning_is_dimensionally_consistent():
     g = np.array([[0.3, 0.7, 0.645], [1.2, 0.2, 0.6], [-2.0, 0.5, 0.7]])
     mm = prs3.Geometry(a=250.0, b=312.5, l3=540.0)
     c_m = prs3.conditioning(g)
-    c_mm = prs3.conditioning(g * [1, 1, 1000], geometry=mm)
+    # (the example joint limits are in m: limits=False in millimetres, and at the singular pose, beyond them)
+    c_mm = prs3.conditioning(g * [1, 1, 1000], geometry=mm, limits=False)
     np.testing.assert_allclose(c_mm, c_m, rtol=1e-12)
     # and it blows up at the actuation singularity
-    assert prs3.conditioning(actuation_singular_pose()) > 1e5  # ~1/c with c < 3e-5
+    assert prs3.conditioning(actuation_singular_pose(), limits=False) > 1e5  # ~1/c with c < 3e-5
 
 
 def test_manipulator_refuses_unreachable_without_warnings():

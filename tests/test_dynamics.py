@@ -50,14 +50,21 @@ def test_sprint_z3_at_rest_level_carries_the_weights_equally(backend, z):
 @pytest.mark.parametrize("name", NAMES)
 def test_at_rest_without_gravity_the_forces_balance_the_wrench_through_J_a_P(name):
     """No motion, no gravity: only the external wrench loads the actuators,
-    force = -(J_a^P)^T W_ext with J^+ = J^-1 (N = 6) by NumPy from the generated J."""
+    force = -(J_a^P)^T W_ext with J^+ = J^-1 (N = 6; least squares for the overconstrained Exechon,
+    as the generated code's QR) by NumPy from the generated J."""
     mech = get(name)
     g, _, _, W = DATA[name]
     d = mech.inverse_dynamics(g, ZERO, ZERO, wrench=W, gravity=ZERO)
-    J_pinv = np.linalg.inv(mech.jacobian(g))
+    J = mech.jacobian(g)
+    J_pinv = np.linalg.pinv(J)  # = J^-1 for N = 6; the Exechon's J is 8 x 6
     expected = -np.einsum("nkr,nk->nr", J_pinv, W)
-    np.testing.assert_allclose(np.concatenate([d.force, d.constraint], axis=1), expected, rtol=1e-10,
-                               atol=1e-10 * np.abs(expected).max())
+    both = np.concatenate([d.force, d.constraint], axis=1)
+    tol = 1e-10 * np.abs(expected).max()
+    if mech.N == 6:
+        np.testing.assert_allclose(both, expected, rtol=1e-10, atol=tol)
+    else:  # overconstrained: the forces are unique, the constraint intensities one of many that balance W
+        np.testing.assert_allclose(d.force, expected[:, :mech.f], rtol=1e-10, atol=tol)
+        np.testing.assert_allclose(np.einsum("nrk,nr->nk", J, both), -W, rtol=0, atol=1e-10 * np.abs(W).max())
 
 
 @pytest.mark.parametrize("name", NAMES)
@@ -73,7 +80,7 @@ def test_at_rest_with_massless_limbs_the_forces_carry_the_platform_weight_throug
     arm = np.einsum("nij,j->ni", R, c)
     G_p = np.concatenate([np.broadcast_to(m * grav, arm.shape), np.cross(arm, m * grav)], axis=1)
     d = mech.inverse_dynamics(g, ZERO, ZERO, inertia=pi, gravity=grav, wrench=W)
-    J_pinv = np.linalg.inv(mech.jacobian(g))
+    J_pinv = np.linalg.pinv(mech.jacobian(g))  # = J^-1 for N = 6; the Exechon's J is 8 x 6
     expected = -np.einsum("nkr,nk->nr", J_pinv[:, :, :mech.f], W + G_p)
     np.testing.assert_allclose(d.force, expected, rtol=1e-10, atol=1e-10 * np.abs(expected).max())
 
@@ -365,9 +372,11 @@ def test_readme_dynamics_figures_are_current():
     np.testing.assert_allclose(quoted, computed, atol=0.05)  # printed to 0.1
     ops = {n: get(n).key for n in NAMES}
     counts = re.search(r"Operations after CSE: (\d+) for the 3-PRS \(([\d.]+)x `inverse_acceleration`, which needs no "
-                       r"QR of J\), (\d+) for the 3-RPS, (\d+) for the Tricept", readme)
+                       r"QR of J\), (\d+) for the 3-RPS, (\d+) for the Tricept, (\d+) for the Delta and (\d+) for the "
+                       r"Exechon-type head", readme)
     oc = {n: ev.manifest(k)["op_counts"] for n, k in ops.items()}
-    assert [int(counts.group(k)) for k in (1, 3, 4)] == [oc[n]["inverse_dynamics"] for n in NAMES]
+    assert [int(counts.group(k)) for k in (1, 3, 4, 5, 6)] == [oc[n]["inverse_dynamics"] for n in
+                                                               ("prs3", "rps3", "tricept", "delta", "exechon")]
     assert float(counts.group(2)) == pytest.approx(oc["prs3"]["inverse_dynamics"] / oc["prs3"]["inverse_acceleration"],
                                                    abs=0.05)
 

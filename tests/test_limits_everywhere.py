@@ -144,3 +144,18 @@ def test_pose_maps_do_not_look_at_the_joints():
     r, R = m.pose(far)
     assert np.isfinite(r).all() and np.isfinite(R).all()
     assert np.isfinite(m.twist(far, [0.1, 0.2, 0.3])).all()
+
+
+def test_large_batches_on_c_read_the_limits_once(tmp_path):
+    """The limits are one vector per call (shared by the batch) in the kernel *and* in its status
+    function: the status used to read them per sample, past the end of the 18 numbers (a
+    segmentation fault at N = 1e6).  Run in a child process, so a crash fails the test."""
+    import subprocess
+    import sys
+
+    code = ("import numpy as np; from parakin.mechanism import get; m = get('prs3'); N = 300000; "
+            "G = np.tile([0.3, 0.5, 0.645], (N, 1)); G[-1] = [0.0, 0.0, 1.145]; "
+            "r = m.inverse_kinematics(G, backend='c', errors='mask'); "
+            "assert r.valid[:-1].all() and not r.valid[-1]; print('ok')")
+    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=600)
+    assert proc.returncode == 0 and "ok" in proc.stdout, proc.stderr[-2000:]

@@ -41,7 +41,7 @@ STATUS_BITS = {
 _RATES = ("g_dot", "q_a_dot")
 _ACCELERATIONS = ("g_ddot", "q_a_ddot")
 _DIAGNOSTICS = ("reach", "min_reach", "min_transmission", "pivot_ratio")
-_SHARED = ("geometry", "inertia", "gravity")
+_SHARED = ("geometry", "inertia", "gravity", "limits")  # one vector per call, as _evaluators.SHARED
 
 
 def status_symbol(prefix: str, name: str) -> str:

@@ -26,7 +26,7 @@ from .errors import GeneratedArtifactError
 
 __all__ = ["export_c"]
 
-SHARED = ("geometry", "inertia", "gravity")  # unbatched kernel inputs (derive/emit.py SHARED)
+SHARED = ("geometry", "inertia", "gravity", "limits")  # unbatched kernel inputs (derive/emit.py SHARED)
 
 
 def _size(shape) -> int:
