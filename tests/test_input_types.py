@@ -72,8 +72,9 @@ def test_conditioning_overflow_of_the_row_scaling_is_invalid(monkeypatch):
 
     def huge_J(name, *args, **kw):
         out = real(name, *args, **kw)
-        out["J"] = out["J"].copy()
-        out["J"][:, m.f:, :] *= 1e200  # finite (entries < 1e201), norms overflow when squared
+        if name == "jacobian":  # (not the joint limits' margins, evaluated too)
+            out["J"] = out["J"].copy()
+            out["J"][:, m.f:, :] *= 1e200  # finite (entries < 1e201), norms overflow when squared
         return out
 
     monkeypatch.setattr(ev, "evaluate", huge_J)

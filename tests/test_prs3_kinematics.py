@@ -263,13 +263,16 @@ def test_other_geometries_match_ad(seed, backend):
     n = 400
     g = np.column_stack([rng.uniform(-np.pi, np.pi, n), rng.uniform(0, 0.6, n), l3 * rng.uniform(0.8, 1.4, n)])
     gd, gdd = GD[:n], GDD[:n]
-    # keep poses with every rod at least 0.2 from the slider's normal plane (as workspace_samples)
-    res = prs3.inverse_acceleration(g, gd, gdd, geometry=geo, backend=backend, errors="mask", singularity_tol=0.2)
+    # keep poses with every rod at least 0.2 from the slider's normal plane (as workspace_samples);
+    # limits=False: the example joint limits are the Sprint Z3's, in m, not these geometries'
+    res = prs3.inverse_acceleration(g, gd, gdd, geometry=geo, backend=backend, errors="mask", singularity_tol=0.2,
+                                    limits=False)
     ok = res.valid
     assert ok.sum() >= 100, ok.sum()
     geo_t = np.array(geo.as_tuple())
-    assert rel_err(prs3.inverse_velocity(g[ok], gd[ok], geometry=geo, backend=backend),
+    assert rel_err(prs3.inverse_velocity(g[ok], gd[ok], geometry=geo, backend=backend, limits=False),
                    casadi_batch(QD_F, g[ok], gd[ok], geo_t)).max() < 1e-10
     assert rel_err(res.value[ok], casadi_batch(QDD_F, g[ok], gd[ok], gdd[ok], geo_t)).max() < 1e-10
     # and a different geometry gives different numbers (the argument is used)
-    assert rel_err(prs3.inverse_acceleration(g[ok], gd[ok], gdd[ok], backend=backend), res.value[ok]).min() > 1e-3
+    assert rel_err(prs3.inverse_acceleration(g[ok], gd[ok], gdd[ok], backend=backend, limits=False),
+                   res.value[ok]).min() > 1e-3

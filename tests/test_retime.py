@@ -17,6 +17,7 @@ from _support import casadi_batch, leg_ik_casadi, prs3_ik_casadi  # noqa: E402
 from test_bad_input import actuation_singular_pose  # noqa: E402
 
 from parakin import (  # noqa: E402
+    JointLimitError,
     SingularConfigurationError,
     UnreachablePoseError,
     cli,  # noqa: E402
@@ -357,15 +358,21 @@ def test_bad_paths():
 
 def test_unreachable_and_singular_paths_name_where():
     lim = dict(q_dot_max=1.0, q_ddot_max=1.0)
-    # theta from 0.5 to 2.4 rad: a rod cannot reach near the end
+    # theta from 0.5 to 2.4 rad: a rod cannot reach near the end (limits=False: the S joint's
+    # example cone, 70 deg, is crossed before, which is the next check)
     G = np.column_stack([np.full(20, 0.3), np.linspace(0.5, 2.4, 20), np.full(20, 0.645)])
     with pytest.raises(UnreachablePoseError, match=r"retime: path leaves the workspace at s = [\d.]+ \(grid point \d+\)"):
+        retime(PRS3, G, limits=False, **lim)
+    # to theta = 1.6 rad: reachable, but beyond the S joints' 70 deg cone from about 1.2 rad
+    G = np.column_stack([np.full(20, 0.3), np.linspace(0.5, 1.6, 20), np.full(20, 0.645)])
+    with pytest.raises(JointLimitError, match=r"retime: path crosses a joint limit at s = [\d.]+ \(grid point \d+\): "
+                                              r"inverse_kinematics: joint limit crossed at .*: limb \d: S angle"):
         retime(PRS3, G, **lim)
     # ending exactly at an actuation singularity (a rod horizontal)
     th = actuation_singular_pose()[1]
     G = np.column_stack([np.full(20, 0.3), np.linspace(0.5, th, 20), np.full(20, 0.645)])
     with pytest.raises(SingularConfigurationError, match=r"retime: path passes through a singularity at s = 1 "):
-        retime(PRS3, G, **lim)
+        retime(PRS3, G, limits=False, **lim)
 
 
 # --- CLI ------------------------------------------------------------------------------------------------

@@ -152,11 +152,12 @@ def enforce(mech, func: str, flat_g: np.ndarray, batch: tuple, geometry: tuple, 
     ValueError
         Bad ``limits``.
     """
-    if limits is False or not limit_names(mech.spec) or not valid.any():
+    names, default = mech._limit_table
+    if limits is False or not names or not valid.any():
         return valid
     n = flat_g.shape[0]
     if backend == "c":  # the kernel's status (bit 64: a margin < 0) decides the all-inside case
-        lim = as_limits(func, limits, default_limits(mech.spec), limit_names(mech.spec), mech.spec)
+        lim = default if limits is None else as_limits(func, limits, default, names, mech.spec)
         _, bad = ev.evaluate_status("joint_limits", {"g": flat_g, "limits": np.ascontiguousarray(lim.reshape(-1))},
                                     geometry, n, mech.key, 0.0, 0.0, 1.0, False)
         if not bad:

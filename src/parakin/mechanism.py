@@ -293,9 +293,15 @@ class Mechanism(InverseMethods, ForwardMethods, DynamicsMethods):
     @cached_property
     def _has_limits(self) -> bool:
         """Whether the description declares any joint limit."""
-        from .mechanisms.joint_limits import limit_names
+        return bool(self._limit_table[0])
 
-        return bool(limit_names(self.spec))
+    @cached_property
+    def _limit_table(self) -> tuple:
+        """The limits' names and the description's values (n_limits, 2), computed once (every
+        evaluation that looks at the joints checks them)."""
+        from . import joint_limits as jl
+
+        return jl.limit_names(self.spec), jl.default_limits(self.spec)
 
     def _length(self, geo: tuple[float, ...]) -> float:
         """The characteristic length L [m] among the parameter values ``geo``."""

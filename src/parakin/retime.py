@@ -39,7 +39,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike
 
-from .errors import SingularConfigurationError, UnreachablePoseError
+from .errors import JointLimitError, SingularConfigurationError, UnreachablePoseError
 
 __all__ = [
     "RetimeResult",
@@ -206,7 +206,7 @@ def chord_parameter(q: ArrayLike) -> np.ndarray:
 
 
 def path_from_samples(mechanism: Any, G: ArrayLike, *, geometry: Any = None,
-                      backend: str = "c") -> tuple[np.ndarray, np.ndarray]:
+                      backend: str = "c", limits: Any = None) -> tuple[np.ndarray, np.ndarray]:
     """A geometric path ``(s, G)`` from pose samples, parametrized by actuator chord length.
 
     The samples of a timed trajectory (e.g. a CSV file) rest at its ends and
@@ -220,7 +220,7 @@ def path_from_samples(mechanism: Any, G: ArrayLike, *, geometry: Any = None,
     mechanism : Mechanism
     G : array_like, shape (m, n_g)
         Pose samples in order along the path.
-    geometry, backend : see :mod:`parakin.mechanism`.
+    geometry, backend, limits : see :mod:`parakin.mechanism`.
 
     Returns
     -------
@@ -234,7 +234,7 @@ def path_from_samples(mechanism: Any, G: ArrayLike, *, geometry: Any = None,
         for a sample outside the workspace.
     """
     G = _real(G, "path samples", 2)
-    q = mechanism.inverse_kinematics(G, geometry=geometry, backend=backend)
+    q = mechanism.inverse_kinematics(G, geometry=geometry, backend=backend, limits=limits)
     s = chord_parameter(q)
     keep = [0]
     for j in range(1, len(s)):
@@ -274,11 +274,13 @@ def _path_error(exc, s, what):
     msg = f"retime: path {what}{where}: {exc}"
     if isinstance(exc, UnreachablePoseError):
         return UnreachablePoseError(msg, samples=exc.samples, limbs=exc.limbs)
+    if isinstance(exc, JointLimitError):
+        return JointLimitError(msg, samples=exc.samples, limits=exc.limits)
     return SingularConfigurationError(msg, samples=exc.samples)
 
 
 def path_coefficients(mechanism: Any, path: Any, s: ArrayLike, *, geometry: Any = None,
-                      backend: str = "c") -> PathCoefficients:
+                      backend: str = "c", limits: Any = None) -> PathCoefficients:
     """q, q', q'' of a geometric path at the grid ``s``, through the public Mechanism API.
 
     Parameters
@@ -287,7 +289,7 @@ def path_coefficients(mechanism: Any, path: Any, s: ArrayLike, *, geometry: Any 
     path : GeometricPath or callable ``s -> (g, g', g'')``
     s : ndarray, shape (N+1,)
         Grid in [0, 1].
-    geometry, backend : see :mod:`parakin.mechanism`.
+    geometry, backend, limits : see :mod:`parakin.mechanism`.
 
     Returns
     -------
@@ -295,16 +297,19 @@ def path_coefficients(mechanism: Any, path: Any, s: ArrayLike, *, geometry: Any 
 
     Raises
     ------
-    UnreachablePoseError, SingularConfigurationError
-        The path passes through an unreachable or singular pose (message: where in s).
+    UnreachablePoseError, SingularConfigurationError, JointLimitError
+        The path passes through an unreachable or singular pose, or beyond a joint limit
+        (message: where in s).
     """
     g, g1, g2 = path(s)
     try:
-        q = mechanism.inverse_kinematics(g, geometry=geometry, backend=backend)
-        q1 = mechanism.inverse_velocity(g, g1, geometry=geometry, backend=backend)
-        q2 = mechanism.inverse_acceleration(g, g1, g2, geometry=geometry, backend=backend)
+        q = mechanism.inverse_kinematics(g, geometry=geometry, backend=backend, limits=limits)
+        q1 = mechanism.inverse_velocity(g, g1, geometry=geometry, backend=backend, limits=limits)
+        q2 = mechanism.inverse_acceleration(g, g1, g2, geometry=geometry, backend=backend, limits=limits)
     except UnreachablePoseError as exc:
         raise _path_error(exc, s, "leaves the workspace") from None
+    except JointLimitError as exc:
+        raise _path_error(exc, s, "crosses a joint limit") from None
     except SingularConfigurationError as exc:
         raise _path_error(exc, s, "passes through a singularity") from None
     return PathCoefficients(s, g, g1, g2, q, q1, q2)
@@ -510,16 +515,18 @@ def _limit(value, name, f, unit, allow_none=False):
     return arr
 
 
-def _default_force(mechanism, inertia, gravity, wrench, geometry, backend):
+def _default_force(mechanism, inertia, gravity, wrench, geometry, backend, limits=None):
     dyn = getattr(mechanism, "inverse_dynamics", None)
     if dyn is None:
         raise ValueError(f"retime: force_max needs the dynamics of {mechanism.name} (Mechanism.inverse_dynamics, "
                          "issue 13), which this parakin does not have; pass force=callable(g, g_dot, g_ddot) "
                          "returning (..., f) forces")
 
+    kw = {} if limits is None else {"limits": limits}  # (a mechanism-like object may not take limits)
+
     def force(g, g_dot, g_ddot):
         return dyn(g, g_dot, g_ddot, inertia=inertia, gravity=gravity, wrench=wrench, geometry=geometry,
-                   backend=backend).force
+                   backend=backend, **kw).force
 
     return force
 
@@ -529,7 +536,7 @@ def retime(mechanism: Any, path: Any, *, q_dot_max: ArrayLike, q_ddot_max: Array
            motor_speed_max: ArrayLike | None = None, gridpoints: int = 1000, dt: float = 1e-3,
            geometry: Any = None, inertia: Any = None, gravity: ArrayLike = (0, 0, -9.81),
            wrench: ArrayLike | None = None, backend: str = "c", force: Callable | None = None,
-           transmission: Any = None) -> RetimeResult:
+           transmission: Any = None, limits: Any = None) -> RetimeResult:
     """Time-optimal rest-to-rest motion along a geometric path under actuator limits (TOPP-RA).
 
     Parameters
@@ -565,6 +572,9 @@ def retime(mechanism: Any, path: Any, *, q_dot_max: ArrayLike, q_ddot_max: Array
     dt : float
         Sampling period of the returned trajectory [s].
     geometry, backend : see :mod:`parakin.mechanism` (default backend 'c').
+    limits : None, False, dict or array_like, optional
+        The joint limits the path must respect (None: the description's; False: none), as for
+        the Mechanism methods; a path beyond one raises JointLimitError naming where in s.
     force : callable ``(g, g_dot, g_ddot) -> (..., f)``, optional
         Actuator forces of a motion (quadratic in g_dot), replacing the
         mechanism's inverse dynamics.
@@ -579,8 +589,8 @@ def retime(mechanism: Any, path: Any, *, q_dot_max: ArrayLike, q_ddot_max: Array
         Bad limits, shapes, grid or dt; a path of zero length or that stops
         (all q' = 0 at a grid point); force_max without dynamics; motor limits.
         No feasible motion (force limits too close to the static forces).
-    UnreachablePoseError, SingularConfigurationError
-        The path leaves the workspace or passes through a singularity.
+    UnreachablePoseError, SingularConfigurationError, JointLimitError
+        The path leaves the workspace, passes through a singularity or beyond a joint limit.
 
     Notes
     -----
@@ -627,7 +637,7 @@ def retime(mechanism: Any, path: Any, *, q_dot_max: ArrayLike, q_ddot_max: Array
     timings = {}
     t0 = time.perf_counter()
     s = np.linspace(0.0, 1.0, int(gridpoints))
-    coef = path_coefficients(mech, gpath, s, geometry=geometry, backend=backend)
+    coef = path_coefficients(mech, gpath, s, geometry=geometry, backend=backend, limits=limits)
     moving = np.abs(coef.q1).max(axis=1)
     size = max(moving.max(), np.abs(coef.q).max(), 1e-300)  # what "zero" is relative to
     if moving.max() <= 1e-12 * size and np.ptp(coef.q, axis=0).max() <= 1e-12 * size:
@@ -638,7 +648,8 @@ def retime(mechanism: Any, path: Any, *, q_dot_max: ArrayLike, q_ddot_max: Array
                          "parametrize it so that it moves at every s (e.g. by chord length)")
     force_abc = None
     if f_max is not None or tau_max is not None:
-        fn = force if force is not None else _default_force(mech, inertia, gravity, wrench, geometry, backend)
+        fn = force if force is not None else _default_force(mech, inertia, gravity, wrench, geometry, backend,
+                                                            limits)
         force_abc = force_coefficients(fn, coef.g, coef.g1, coef.g2)
         if force_abc[0].shape[1] != f:
             raise ValueError(f"retime: force must return {f} actuator forces per sample, got {force_abc[0].shape[1]}")
