@@ -156,11 +156,16 @@ def enforce(mech, func: str, flat_g: np.ndarray, batch: tuple, geometry: tuple, 
     if limits is False or not names or not valid.any():
         return valid
     n = flat_g.shape[0]
+    lim = default if limits is None else as_limits(func, limits, default, names, mech.spec)
+    inputs = {"g": flat_g, "limits": np.ascontiguousarray(lim.reshape(-1))}
     if backend == "c":  # the kernel's status (bit 64: a margin < 0) decides the all-inside case
-        lim = default if limits is None else as_limits(func, limits, default, names, mech.spec)
-        _, bad = ev.evaluate_status("joint_limits", {"g": flat_g, "limits": np.ascontiguousarray(lim.reshape(-1))},
-                                    geometry, n, mech.key, 0.0, 0.0, 1.0, False)
+        _, bad = ev.evaluate_status("joint_limits", inputs, geometry, n, mech.key, 0.0, 0.0, 1.0, False)
         if not bad:
+            return valid
+    else:  # the margins' signs first; the values (angles, the IK for strokes) only where one is < 0
+        with np.errstate(invalid="ignore"):
+            margin = ev.evaluate("joint_limits", inputs, geometry, n, backend, mech.key)["margin"]
+        if not (valid & (margin < 0).any(axis=1)).any():
             return valid
     res = margins(mech, func, flat_g, batch, geometry, limits, backend, errors, consider=valid)
     return valid & res.valid.reshape(n)
