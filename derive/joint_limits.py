@@ -16,7 +16,10 @@ For each limit of each limb (``[limbs.limits]``, see
   ``margin = cos phi - cos h``.
 
 The limits are the input port ``limits`` (lo, hi per limit, shared by the
-batch): run-time parameters like the geometry.  The angles' cosine/sine
+batch): run-time parameters like the geometry.  A second evaluator,
+``limit_check``, gives only the smallest margin (its sign is what every
+evaluation of the joints checks; one output per sample, so its C loop
+vectorizes).  The angles' cosine/sine
 pairs are outputs too, so that the run time reports the angle itself
 (arctan2) and its margin in radians.
 """
@@ -96,5 +99,12 @@ def evaluators(d, ins, port) -> list[Evaluator]:
     if cosines:
         outs += [port("angle_cos", (len(cosines),), cosines, "cos phi of each angle limit (" + ", ".join(angle_names) + ")", "1"),
                  port("angle_sin", (len(sines),), sines, "sin phi of each angle limit", "1")]
+    # the check every evaluation of the joints runs: one number per sample (the margins' nine or six
+    # wide output groups keep gcc from vectorizing the sample loop of joint_limits itself)
+    smallest = [sp.Min(*margins)] if n > 1 else margins
+    check = port("min_limit_margin", (1,), smallest, "the smallest margin of joint_limits: < 0 exactly when "
+                 "a limit is crossed (mixed units: only its sign is meant)")
     return [Evaluator("joint_limits", "Margins to the declared joint limits (stroke, passive joint ranges).",
-                      [ins["g"], ins["limits"], ins["geometry"]], outs)]
+                      [ins["g"], ins["limits"], ins["geometry"]], outs),
+            Evaluator("limit_check", "Whether a pose is inside every declared joint limit: the smallest margin.",
+                      [ins["g"], ins["limits"], ins["geometry"]], [check])]

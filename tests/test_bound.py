@@ -180,7 +180,7 @@ def test_first_c_call_compiles_only_its_evaluator_and_the_limits_and_says_so(tmp
     assert proc.returncode == 0, proc.stderr
     assert f"compiling C kernels for prs3: inverse_acceleration (once; cached in {tmp_path})" in proc.stderr
     # its evaluator, and the joint limits' margins (every evaluator that looks at the limbs checks them)
-    assert f"compiling C kernels for prs3: joint_limits (once; cached in {tmp_path})" in proc.stderr
-    assert sorted(p.name.split("_")[1] for p in tmp_path.glob("prs3_*.so")) == ["inverse", "joint"]
+    assert f"compiling C kernels for prs3: limit_check (once; cached in {tmp_path})" in proc.stderr
+    assert sorted(p.name.split("_")[1] for p in tmp_path.glob("prs3_*.so")) == ["inverse", "limit"]
     proc = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, timeout=600)
     assert proc.returncode == 0 and "compiling" not in proc.stderr  # cached

@@ -35,7 +35,7 @@ STATUS_BITS = {
     "overflow": 8,       # a non-finite output
     "accuracy": 16,      # check_accuracy would estimate the error here (near a singularity, tiny output)
     "input": 32,         # a non-finite input (the bound evaluators' inputs are not checked before the call)
-    "limit": 64,         # a joint-limit margin < 0 (or NaN): the ``margin`` port of ``joint_limits``
+    "limit": 64,         # a joint-limit margin < 0 (or NaN): ``limit_check``'s ``min_limit_margin``, ``joint_limits``'s ``margin``
 }
 # the screens of parakin.accuracy (kept in step by tests/test_bound.py)
 _RATES = ("g_dot", "q_a_dot")
@@ -103,7 +103,7 @@ def status_source(prefix: str, name: str, signature: dict) -> str:
     for p, k in outs:
         if p in ("reach", "min_reach"):
             L.append(f"        for (int j = 0; j < {k}; ++j) s |= (out_{p}[{k} * i + j] >= 0.0) ? 0u : 1u;")
-        elif p == "margin" and name == "joint_limits":
+        elif p == "min_limit_margin" or (p == "margin" and name == "joint_limits"):
             L.append(f"        for (int j = 0; j < {k}; ++j) s |= (out_{p}[{k} * i + j] >= 0.0) ? 0u : 64u;")
         elif p in ("min_transmission", "pivot_ratio"):
             bit = 2 if p == "min_transmission" else 4

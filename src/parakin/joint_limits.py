@@ -16,9 +16,11 @@ evaluates the margins, on the same backend, and raises
 :class:`~parakin.JointLimitError` at the first sample beyond a limit (masks
 it with ``errors='mask'``).  The pose maps (``pose``, ``twist``,
 ``accelerator``, ``coordinate_maps``) describe the platform alone and, like
-reach, are not checked.  On backend 'c' the margins' kernel writes a status
-byte per sample (bit 64: a margin < 0, :mod:`parakin._status`), so the
-all-inside case costs one kernel call and no NumPy reduction.
+reach, are not checked.  The check evaluates the generated ``limit_check``
+(the smallest margin per sample, a vectorized C loop); on backend 'c' its
+status byte (bit 64: a margin < 0, :mod:`parakin._status`) decides the
+all-inside case in one kernel call and no NumPy reduction; only where a
+margin is negative are the angles and values of ``joint_limits`` computed.
 """
 
 from __future__ import annotations
@@ -158,17 +160,25 @@ def enforce(mech, func: str, flat_g: np.ndarray, batch: tuple, geometry: tuple, 
     n = flat_g.shape[0]
     lim = default if limits is None else as_limits(func, limits, default, names, mech.spec)
     inputs = {"g": flat_g, "limits": np.ascontiguousarray(lim.reshape(-1))}
+    check, port = _check(mech)
     if backend == "c":  # the kernel's status (bit 64: a margin < 0) decides the all-inside case
-        _, bad = ev.evaluate_status("joint_limits", inputs, geometry, n, mech.key, 0.0, 0.0, 1.0, False)
+        _, bad = ev.evaluate_status(check, inputs, geometry, n, mech.key, 0.0, 0.0, 1.0, False)
         if not bad:
             return valid
     else:  # the margins' signs first; the values (angles, the IK for strokes) only where one is < 0
         with np.errstate(invalid="ignore"):
-            margin = ev.evaluate("joint_limits", inputs, geometry, n, backend, mech.key)["margin"]
+            margin = ev.evaluate(check, inputs, geometry, n, backend, mech.key)[port]
         if not (valid & (margin < 0).any(axis=1)).any():
             return valid
     res = margins(mech, func, flat_g, batch, geometry, limits, backend, errors, consider=valid)
     return valid & res.valid.reshape(n)
+
+
+def _check(mech) -> tuple[str, str]:
+    """The evaluator and port of the sign check: ``limit_check`` (one number per sample), or
+    ``joint_limits`` in generated folders written before it existed."""
+    return ("limit_check", "min_limit_margin") if "limit_check" in ev.manifest(mech.key)["signatures"] else (
+        "joint_limits", "margin")
 
 
 def bound_check(mech, g: np.ndarray, geometry: tuple, limits):
@@ -199,13 +209,14 @@ def bound_check(mech, g: np.ndarray, geometry: tuple, limits):
         return None
     lim = np.ascontiguousarray(as_limits("bind", limits, default_limits(mech.spec), names, mech.spec).reshape(-1))
     n = math.prod(g.shape[:-1])
-    sig = ev.signature("joint_limits", mech.key)
+    check, _ = _check(mech)
+    sig = ev.signature(check, mech.key)
     keep = [lim, np.array(geometry, dtype=float)] + [np.empty((n,) + tuple(s)) for _, s in sig["outputs"]]
     by_name = {"g": g, "limits": keep[0], "geometry": keep[1]}
     ptrs = [by_name[i].ctypes.data for i, _ in sig["inputs"]] + [a.ctypes.data for a in keep[2:]]
     status = np.zeros(n, dtype=np.uint8)
     keep.append(status)
-    st = ev._c_function(mech.key, "joint_limits").status  # compiles on first use
+    st = ev._c_function(mech.key, check).status  # compiles on first use
     fn = type(st).from_address(ctypes.addressof(st))  # a second pointer, without argtypes (as bound.py)
     fn.restype, fn.argtypes = ctypes.c_int, None
     args = (ctypes.c_long(n), *(ctypes.c_void_p(p) for p in ptrs), ctypes.c_double(0.0), ctypes.c_double(0.0),
