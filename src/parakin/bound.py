@@ -27,6 +27,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from . import joint_limits as jl
 from .accuracy import _SCREEN
 from .call_slots import CallSlot
 from .evaluator_table import EVALUATORS, resolve
@@ -63,6 +64,9 @@ class BoundEvaluator:
         Default 'c' (the only one with the in-kernel status; the others call the ordinary method).
     inertia, gravity
         As for :meth:`~parakin.mechanism.Mechanism.inverse_dynamics` (dynamics only).
+    limits
+        The joint limits, as for the ordinary method (None: the description's; False: none).
+        On backend 'c' a second kernel, the margins' status, runs after the method's.
 
     Attributes
     ----------
@@ -83,7 +87,7 @@ class BoundEvaluator:
 
     def __init__(self, mech: Mechanism, method: str, batch: tuple[int, ...] | int = (), *, geometry: Any = None,
                  backend: str = "c", errors: str = "raise", singularity_tol: float = DEFAULT_SINGULARITY_TOL,
-                 inertia: Any = None, gravity: Any = None) -> None:
+                 inertia: Any = None, gravity: Any = None, limits: Any = None) -> None:
         if method not in EVALUATORS:
             raise ValueError(f"bind: method must be one of {', '.join(sorted([*EVALUATORS, 'forward_kinematics']))}, "
                              f"got {method!r}")
@@ -91,6 +95,7 @@ class BoundEvaluator:
         batch = _batch_shape(batch)
         self.mech, self.method, self.batch, self.backend = mech, method, batch, backend
         self.errors, self.tol, self._geometry_arg = errors, float(singularity_tol), geometry
+        self._limits_arg = limits
         r = resolve(method, mech.key)
         self._r = r
         geo = mech._geometry(method, geometry)
@@ -120,9 +125,13 @@ class BoundEvaluator:
         self._value = Masked(value, np.ones(batch, dtype=bool)) if errors == "mask" else value
         self._fn = self._arg = None
         self._written = 0  # buffers beyond the first _written ones hold zeros
+        self._lim_fn = None  # the joint limits' status kernel (None: nothing to check)
         if backend == "c":
             slot.set_parameters(self.tol, _SCREEN, mech._length(geo), r.accuracy)
             self._fn, self._arg = slot.fn, slot.arg
+            lim = jl.bound_check(mech, self._in["g"], geo, limits) if r.entry.limits else None
+            if lim is not None:
+                self._lim_fn, self._lim_args, self._lim_keep = lim
 
     def __repr__(self) -> str:
         return (f"BoundEvaluator({self.mech.name}.{self.method}, batch={self.batch}, backend={self.backend!r}, "
@@ -154,7 +163,7 @@ class BoundEvaluator:
 
         Raises
         ------
-        ValueError, UnreachablePoseError, SingularConfigurationError
+        ValueError, UnreachablePoseError, SingularConfigurationError, JointLimitError
             As the ordinary method (a wrong number of arguments or shapes too).
         """
         bufs = self._bufs
@@ -173,7 +182,7 @@ class BoundEvaluator:
             for buf in bufs[given:self._written]:
                 buf.fill(0.0)
         self._written = given
-        if self._fn is None or self._fn(self._arg):
+        if self._fn is None or self._fn(self._arg) or (self._lim_fn is not None and self._lim_fn(*self._lim_args)):
             result = self._slow()
         else:
             result = self._value
@@ -185,7 +194,7 @@ class BoundEvaluator:
         """The ordinary API on the same inputs: its errors, masks and messages."""
         named = {k: self._in[k] for k in self.inputs}
         res = self.mech._evaluate(self.method, named, self._geometry_arg, self.backend, self.errors, self.tol,
-                                  shared=self._shared_fn)
+                                  shared=self._shared_fn, limits=self._limits_arg)
         value = res.value if self.errors == "mask" else res
         values = [value] if self._r.entry.combine is None else list(value)
         for view, v in zip(self._views, values, strict=True):

@@ -241,12 +241,15 @@ class Mechanism(InverseMethods, ForwardMethods, DynamicsMethods):
     # -- evaluation ----------------------------------------------------------------------
     def _evaluate(self, method: str, named: dict, geometry: Any, backend: str, errors: str,
                   singularity_tol: float = 0.0, func: str | None = None,
-                  shared: Callable[[dict], dict] | None = None, threads: int | None = None) -> Result:
+                  shared: Callable[[dict], dict] | None = None, limits: Any = None,
+                  threads: int | None = None) -> Result:
         """One generated evaluator through the whole policy: check the arguments, evaluate,
-        decide validity from its diagnostic outputs (and accuracy), mask or raise, reshape.
+        decide validity from its diagnostic outputs (and accuracy), then the joint limits
+        (evaluators that look at the limbs' joints: the entry's ``limits``), mask or raise, reshape.
 
         ``named``: the batched inputs by name (an entry's ``optional`` ones may be left
-        out: zeros); ``shared``: geometry dict -> the inputs shared by the batch;
+        out: zeros); ``shared``: geometry dict -> the inputs shared by the batch; ``limits``:
+        as :func:`parakin.joint_limits.enforce` (None: the description's, False: none);
         ``threads``: see :mod:`parakin.batch_threads` (backend 'c')."""
         func = func or method
         check_options(func, backend, errors, singularity_tol)
@@ -260,8 +263,15 @@ class Mechanism(InverseMethods, ForwardMethods, DynamicsMethods):
         batch, arrays = checked_batch(func, args, finite=not deferred)
         n = math.prod(batch)
         nthreads = batch_threads.for_batch(threads, func, n)  # (checks threads= for any batch)
+        checks_limits = r.entry.limits and limits is not False and self._has_limits
         if deferred and 0 < n <= call_slots.SMALL_BATCH:  # preallocated buffers, one packed C call
             res = _small_batch(self, r, arrays, batch, geo, shared, singularity_tol, errors)
+            if res is not None and checks_limits:  # every status 0: the joints' limits decide
+                from .joint_limits import enforce
+
+                ok = enforce(self, func, flatten({"g": arrays["g"]}, batch)["g"], batch, geo, limits, backend,
+                             errors, np.ones(n, dtype=bool))  # raises as the general path would
+                res = res if ok.all() else None  # masked samples: the general path masks them
             if res is not None:
                 return res  # every status 0 (finite inputs too); else the general path decides
         flat = flatten(arrays, batch)
@@ -281,14 +291,22 @@ class Mechanism(InverseMethods, ForwardMethods, DynamicsMethods):
                                           self._length(geo), r.accuracy, nthreads)
         else:
             out, bad = ev.evaluate(r.entry.evaluator, inputs, geo, n, backend, self.key), n
-        if not bad:
+        if not bad and not checks_limits:
             return _all_valid(r, out, batch, errors)
         if deferred:
             flat_batch(func, args)  # a NaN or infinite input raises here, as it would have before
-        valid = validity(self, func, out, flat, batch, geo, singularity_tol, r.guards, errors)
-        if r.accuracy:  # everything that divides by a transmission or inverts J
-            valid = check_accuracy(self, func, r.entry.evaluator, out, flat, batch, geo, backend, valid, errors,
-                                   fixed={k: v for k, v in inputs.items() if k not in flat})
+        valid = np.ones(n, dtype=bool)
+        if bad:
+            valid = validity(self, func, out, flat, batch, geo, singularity_tol, r.guards, errors)
+            if r.accuracy:  # everything that divides by a transmission or inverts J
+                valid = check_accuracy(self, func, r.entry.evaluator, out, flat, batch, geo, backend, valid, errors,
+                                       fixed={k: v for k, v in inputs.items() if k not in flat})
+        if checks_limits:  # the joints' limits, where the limbs are evaluated (after reach and singularities)
+            from .joint_limits import enforce
+
+            valid = enforce(self, func, flat["g"], batch, geo, limits, backend, errors, valid)
+            if not bad and valid.all():
+                return _all_valid(r, out, batch, errors)
         values = []
         for o in r.entry.outputs:
             arr = out[o]
@@ -297,6 +315,19 @@ class Mechanism(InverseMethods, ForwardMethods, DynamicsMethods):
                 arr[~valid] = np.nan
             values.append(arr.reshape(batch + arr.shape[1:]))
         return result(r.entry.combine(*values) if r.entry.combine else values[0], valid.reshape(batch), errors)
+
+    @cached_property
+    def _has_limits(self) -> bool:
+        """Whether the description declares any joint limit."""
+        return bool(self._limit_table[0])
+
+    @cached_property
+    def _limit_table(self) -> tuple:
+        """The limits' names and the description's values (n_limits, 2), computed once (every
+        evaluation that looks at the joints checks them)."""
+        from . import joint_limits as jl
+
+        return jl.limit_names(self.spec), jl.default_limits(self.spec)
 
     def _length(self, geo: tuple[float, ...]) -> float:
         """The characteristic length L [m] among the parameter values ``geo``."""
@@ -319,8 +350,8 @@ class Mechanism(InverseMethods, ForwardMethods, DynamicsMethods):
         batch : tuple of int or int
             The fixed batch shape of every call (``()``: one pose).
         **options
-            ``geometry``, ``backend`` (default ``'c'``), ``errors``, ``singularity_tol``, and
-            for the dynamics ``inertia``, ``gravity``; for forward kinematics ``g0``, ``tol``,
+            ``geometry``, ``backend`` (default ``'c'``), ``errors``, ``singularity_tol``, ``limits``,
+            and for the dynamics ``inertia``, ``gravity``; for forward kinematics ``g0``, ``tol``,
             ``max_iterations`` (no ``singularity_tol``).
 
         Returns
