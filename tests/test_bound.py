@@ -267,10 +267,10 @@ def test_small_batches_are_thread_safe():
 
     rng = np.random.default_rng(11)
     g, gd, gdd = _poses(rng, 64)
-    want = prs3.inverse_acceleration(g, gd, gdd, backend="numpy")
+    want = prs3.inverse_acceleration(g, gd, gdd, backend="numpy", limits=False)  # (random poses: past the S cones)
 
     def work(k):
-        return [prs3.inverse_acceleration(g[k], gd[k], gdd[k], backend="c") for _ in range(200)]
+        return [prs3.inverse_acceleration(g[k], gd[k], gdd[k], backend="c", limits=False) for _ in range(200)]
 
     with ThreadPoolExecutor(4) as pool:
         results = list(pool.map(work, range(64)))

@@ -89,7 +89,8 @@ def generated_J(mech, g):
 
 
 def reachable(mech, g):
-    return g[np.asarray(mech.inverse_kinematics(g, errors="mask").valid)]
+    # the geometry's reach only: the sweeps run past the example joint limits on purpose
+    return g[np.asarray(mech.inverse_kinematics(g, errors="mask", limits=False).valid)]
 
 
 def box(mech, n, seed, widen=0.0):

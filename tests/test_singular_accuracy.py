@@ -267,7 +267,8 @@ def test_dynamics_toward_singularity(name, kind, fixed, singular):
         returned = {}
         for backend in ("numpy", "c"):
             for tol in (DEFAULT_SINGULARITY_TOL, 0.0):
-                res = m.inverse_dynamics(g, gd, gdd, errors="mask", singularity_tol=tol, backend=backend)
+                res = m.inverse_dynamics(g, gd, gdd, errors="mask", singularity_tol=tol, backend=backend,
+                                         limits=False)  # (the sweeps pass the example limits on purpose)
                 returned[backend, tol] = bool(np.all(res.valid))
                 if returned[backend, tol]:
                     for port in ("force", "constraint", "power"):
@@ -287,7 +288,7 @@ def test_dynamics_toward_singularity(name, kind, fixed, singular):
     assert pts[0][2], "rejected far from the singularity"
     with pytest.raises(SingularConfigurationError):  # errors='raise' at the worst pose, estimate alone
         g = np.array([singular - DISTANCES[-1] if x is None else x for x in fixed], dtype=float)
-        m.inverse_dynamics(g, gd, gdd, singularity_tol=0.0)
+        m.inverse_dynamics(g, gd, gdd, singularity_tol=0.0, limits=False)
 
 
 def test_oracle_is_converged_and_matches_the_generated_formulas():

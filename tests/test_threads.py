@@ -125,9 +125,9 @@ def test_chunked_kernels_and_status_equal_one_whole_batch_call(mech, small_chunk
                 ref_bad = ev._c_function(m.key, name).status(n, *args, 1e-4, _SCREEN, L, 1, status.ctypes.data)
             # odd samples in some blocks (the exact per-sample pass), none in others (the flat screen)
             assert 0 < ref_bad < n // 10 or "limits" in inputs
-            # the whole-batch status function reads the shared 'limits' input as if batched (out of
-            # bounds; no caller uses it for joint_limits): only the outputs are compared there
-            compare_status = "limits" not in inputs
+            # (the joint-limit evaluators too: their margins set bit 64 in both; a chunked screen that
+            # ignored them returned status 0 beyond a limit)
+            compare_status = True
             for threads in (1, 2, 3):
                 out, bad, st = _chunked_c.evaluate(name, inputs, geo, n, m.key, threads, 1e-4, _SCREEN, L, True)
                 if compare_status:

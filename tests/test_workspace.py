@@ -510,8 +510,12 @@ def test_joint_limit_status_at_the_cone_boundary():
     assert narrow["status"].tolist() == [ws.JOINT_LIMIT] * 2 and narrow["joint"][0] == 4
     with pytest.raises(ValueError, match="need the joint limits"):
         ws.workspace_map("prs3", g, quantities=ws.LIMITS, limits=False)
+    # (every built-in declares limits now: the 3-RRS test description declares none)
+    from pathlib import Path
+
+    rrs3 = Path(__file__).parent / "descriptions" / "rrs3.toml"
     with pytest.raises(ValueError, match="declares no joint limits"):
-        ws.workspace_map("delta", resolution=2, quantities=("joint_margin",))
+        ws.workspace_map(str(rrs3), resolution=2, quantities=("joint_margin",))
     with pytest.raises(ValueError, match="unknown limit"):
         ws.workspace_map("prs3", g, limits={"limb 9 S": (0, 1)})
 

@@ -60,6 +60,11 @@ OVERLAP = 64  # samples computed beyond a block (16x the measured epilogue of 4;
 _SHARED = ("geometry", "inertia", "gravity", "limits")  # inputs given once for the batch (as _evaluators.SHARED)
 _DIAGNOSTIC_MEASURES = ("min_transmission", "pivot_ratio")
 _REACH = ("reach", "min_reach")
+
+
+def _is_limit(port: str, name: str) -> bool:
+    """A joint-limit margin output (bit 64 where < 0 or NaN), as in :mod:`parakin._status`."""
+    return port == "min_limit_margin" or (port == "margin" and name == "joint_limits")
 _BLOCK_BYTES = 512 * 1024  # inputs and outputs of a block: well inside a 2 MiB L2 (measured optimum 256-1024 kB)
 
 
@@ -174,7 +179,7 @@ def chunk_source(prefix: str, name: str, signature: dict) -> str:
     ins = [(p, math.prod(s)) for p, s in signature["inputs"]]
     outs = [(p, math.prod(s)) for p, s in signature["outputs"]]
     batched = [(p, k) for p, k in ins if p not in _SHARED]
-    values = [(p, k) for p, k in outs if p not in _REACH and p not in _DIAGNOSTIC_MEASURES]
+    values = [(p, k) for p, k in outs if p not in _REACH and p not in _DIAGNOSTIC_MEASURES and not _is_limit(p, name)]
     kernel = f"{prefix}{name}"
     ports = ([f"const double *restrict {p}" for p, _ in batched]
              + [f"const double *restrict out_{p}" for p, _ in outs])
@@ -207,6 +212,8 @@ def chunk_source(prefix: str, name: str, signature: dict) -> str:
     for p, k in outs:
         if p in _REACH:
             L.append(f"        for (int j = 0; j < {k}; ++j) st |= (out_{p}[{k} * i + j] >= 0.0) ? 0u : 1u;")
+        elif _is_limit(p, name):
+            L.append(f"        for (int j = 0; j < {k}; ++j) st |= (out_{p}[{k} * i + j] >= 0.0) ? 0u : 64u;")
         elif p in _DIAGNOSTIC_MEASURES:
             bit = 2 if p == "min_transmission" else 4
             L.append(f"        {{ const double c = out_{p}[i]; st |= (c > tol) ? 0u : {bit}u; "
@@ -245,7 +252,7 @@ def chunk_source(prefix: str, name: str, signature: dict) -> str:
             L.append(f"      {var} = m > {var} ? m : {var};")
         L.append("    }")
     for p, k in outs:
-        if p in _REACH:
+        if p in _REACH or _is_limit(p, name):  # (a negative or NaN margin: the exact pass sets bit 64)
             L.append(f"    neg |= pk_negative_or_nan(out_{p}, {k} * s, {k} * e);")
         elif p in _DIAGNOSTIC_MEASURES:
             L.append(f"    flag |= pk_at_most(out_{p}, s, e, acc ? (tol > screen ? tol : screen) : tol, acc);")

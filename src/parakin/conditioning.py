@@ -63,6 +63,9 @@ def conditioning(mech: Mechanism, g: ArrayLike, *, geometry: Any = None, length:
         cond, valid = _c_kernel(mech, flat, batch, geo, L, errors, nthreads)
     else:
         cond, valid = _reference(mech, flat, batch, geo, L, backend, errors, nthreads)
+    # the joints' limits after reach and overflow (the order of the other methods' checks)
+    valid = enforce(mech, "conditioning", flat["g"], batch, geo, limits, backend, errors, valid)
+    cond = np.where(valid, cond, np.nan)  # (a sample beyond a limit is masked as NaN, like the others)
     return result(cond.reshape(batch), valid.reshape(batch), errors)
 
 
@@ -99,7 +102,6 @@ def _reference(mech: Mechanism, flat: dict, batch: tuple[int, ...], geo: tuple[f
     # J itself goes through the overflow check: a non-finite J is overflow, not a singularity
     checked = {k: out[k] for k in ("min_reach", "J") if k in out}
     valid = validity(mech, "conditioning", checked, flat, batch, geo, 0.0, guards_of(checked), errors)
-    valid = enforce(mech, "conditioning", flat["g"], batch, geo, limits, backend, errors, valid)
     d_c = np.array([1, 1, 1, 1 / L, 1 / L, 1 / L])
     d_r = np.ones((n, mech.N, 1))
     for r, lb in enumerate(lb for lb in mech.spec.limbs if lb.actuated):

@@ -82,7 +82,7 @@ class Mechanism(InverseMethods, ForwardMethods, DynamicsMethods):
     ----------
     name_or_path : str or path
         A built-in mechanism (``'prs3'`` / ``'sprint-z3'``, ``'rps3'``,
-        ``'tricept'``), a description file (``.toml``), or a folder written
+        ``'tricept'``, ``'delta'``, ``'exechon'``), a description file (``.toml``), or a folder written
         by ``python -m parakin.derive --description FILE --out DIR`` (``DIR/<name>``).
 
     Raises
