@@ -266,7 +266,7 @@ class Mechanism(InverseMethods, ForwardMethods, DynamicsMethods):
         checks_limits = r.entry.limits and limits is not False and self._has_limits
         if deferred and 0 < n <= call_slots.SMALL_BATCH:  # preallocated buffers, one packed C call
             res = _small_batch(self, r, arrays, batch, geo, shared, singularity_tol, errors)
-            if res is not None and checks_limits:  # every status 0: the joints' limits decide
+            if res is not None and checks_limits and _small_batch_beyond_limits(self, func, arrays, batch, geo, limits):
                 from .joint_limits import enforce
 
                 ok = enforce(self, func, flatten({"g": arrays["g"]}, batch)["g"], batch, geo, limits, backend,
@@ -367,6 +367,22 @@ class Mechanism(InverseMethods, ForwardMethods, DynamicsMethods):
         """The mechanism at poses g in the generic engine (:class:`parakin.parallel.ParallelManipulator`),
         from the description's screws evaluated in NumPy: the independent cross-check of the generated J, H."""
         return _manipulator(self, g, geometry=geometry)
+
+
+def _small_batch_beyond_limits(mech: Mechanism, func: str, arrays: dict, batch: tuple[int, ...],
+                               geo: tuple[float, ...], limits: Any) -> bool:
+    """Whether a sample of a small batch may be beyond a joint limit: the sign check's kernel
+    through this thread's call slot (its status bit 64), ~1 us instead of the general check's
+    ~30; True sends the batch to :func:`parakin.joint_limits.enforce` for the verdict."""
+    from . import joint_limits as jl
+
+    names, default = mech._limit_table
+    lim = default if limits is None else jl.as_limits(func, limits, default, names, mech.spec)
+    check, _ = jl._check(mech)
+    slot = call_slots.slot(mech.key, check, batch)
+    slot.set_geometry(geo)
+    slot.set_parameters(0.0, 0.0, 1.0, False)
+    return bool(slot.run({"g": arrays["g"]}, {"limits": lim.reshape(-1)}))
 
 
 def _small_batch(mech: Mechanism, r, arrays: dict, batch: tuple[int, ...], geo: tuple[float, ...],
