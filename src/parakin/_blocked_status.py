@@ -53,18 +53,15 @@ from __future__ import annotations
 import math
 
 from ._status import _ACCELERATIONS, _RATES
+from ._status import SHARED as _SHARED
+from ._status import is_limit_port as _is_limit
 
 __all__ = ["OVERLAP", "block_size", "chunk_symbol", "finish_symbol", "chunk_source"]
 
 OVERLAP = 64  # samples computed beyond a block (16x the measured epilogue of 4; cheap at blocks >= 1024)
-_SHARED = ("geometry", "inertia", "gravity", "limits")  # inputs given once for the batch (as _evaluators.SHARED)
 _DIAGNOSTIC_MEASURES = ("min_transmission", "pivot_ratio")
 _REACH = ("reach", "min_reach")
 
-
-def _is_limit(port: str, name: str) -> bool:
-    """A joint-limit margin output (bit 64 where < 0 or NaN), as in :mod:`parakin._status`."""
-    return port == "min_limit_margin" or (port == "margin" and name == "joint_limits")
 _BLOCK_BYTES = 512 * 1024  # inputs and outputs of a block: well inside a 2 MiB L2 (measured optimum 256-1024 kB)
 
 

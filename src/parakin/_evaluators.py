@@ -55,7 +55,7 @@ __all__ = ["BACKENDS", "cache_dir", "check_files", "compile_c", "evaluate", "man
 BACKENDS = ("numpy", "casadi", "c")
 # inputs shared by the whole batch (as in derive/emit.py): ``geometry`` is the
 # ``geometry`` argument of evaluate(), the others come unbatched in ``inputs``
-SHARED = ("geometry", "inertia", "gravity", "limits")
+SHARED = _status.SHARED  # (one definition: the status writers and the callers must agree)
 NUMPY_CHUNK = 8192  # samples per NumPy chunk: 64 kB temporaries stay in L2 (measured optimum)
 CASADI_CHUNK = 65536
 

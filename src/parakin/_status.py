@@ -50,7 +50,13 @@ STATUS_BITS = {
 _RATES = ("g_dot", "q_a_dot")
 _ACCELERATIONS = ("g_ddot", "q_a_ddot")
 _DIAGNOSTICS = ("reach", "min_reach", "min_transmission", "pivot_ratio")
-_SHARED = ("geometry", "inertia", "gravity", "limits")  # one vector per call, as _evaluators.SHARED
+SHARED = ("geometry", "inertia", "gravity", "limits")  # inputs given once per call (one vector for the batch)
+_SHARED = SHARED
+
+
+def is_limit_port(port: str, name: str) -> bool:
+    """A joint-limit margin output of evaluator ``name`` (bit 64 where < 0 or NaN)."""
+    return port == "min_limit_margin" or (port == "margin" and name == "joint_limits")
 
 
 def status_symbol(prefix: str, name: str) -> str:
@@ -116,7 +122,7 @@ def status_source(prefix: str, name: str, signature: dict) -> str:
     for p, k in outs:
         if p in ("reach", "min_reach"):
             L.append(f"        for (int j = 0; j < {k}; ++j) s |= (out_{p}[{k} * i + j] >= 0.0) ? 0u : 1u;")
-        elif p == "min_limit_margin" or (p == "margin" and name == "joint_limits"):
+        elif is_limit_port(p, name):
             L.append(f"        for (int j = 0; j < {k}; ++j) s |= (out_{p}[{k} * i + j] >= 0.0) ? 0u : 64u;")
         elif p in ("min_transmission", "pivot_ratio"):
             bit = 2 if p == "min_transmission" else 4
