@@ -179,9 +179,12 @@ def test_first_c_call_compiles_only_its_evaluator_and_the_limits_and_says_so(tmp
     proc = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, timeout=600)
     assert proc.returncode == 0, proc.stderr
     assert f"compiling C kernels for prs3: inverse_acceleration (once; cached in {tmp_path})" in proc.stderr
-    # its evaluator, and the joint limits' margins (every evaluator that looks at the limbs checks them)
-    assert f"compiling C kernels for prs3: limit_check (once; cached in {tmp_path})" in proc.stderr
-    assert sorted(p.name.split("_")[1] for p in tmp_path.glob("prs3_*.so")) == ["inverse", "limit"]
+    # its evaluator only: the joint limits' margins (every evaluator that looks at the limbs checks
+    # them) are compiled into the same library, whose status decides them (parakin._status)
+    assert proc.stderr.count("compiling C kernels") == 1, proc.stderr
+    libs = list(tmp_path.glob("prs3_*.so"))
+    assert [p.name.split("_")[1] for p in libs] == ["inverse"]
+    assert b"parakin_prs3_limit_check" in libs[0].read_bytes()
     proc = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, timeout=600)
     assert proc.returncode == 0 and "compiling" not in proc.stderr  # cached
 

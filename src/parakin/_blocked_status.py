@@ -15,7 +15,7 @@ status of :mod:`parakin._status`; at N = 1e6 the status now costs ~3 ms
 beside a 20 ms kernel)::
 
     long parakin_<mech>_<name>_chunk(n, extra, block, <the kernel's arguments>, tol, screen, accuracy,
-                                     status, minkey, rates, scratch)
+                                     status, minkey, rates, scratch, check_limits)
     long parakin_<mech>_<name>_finish(n, block, <the kernel's outputs>, v, a, length, accuracy,
                                       minkey, status)
 
@@ -45,6 +45,11 @@ batch, bit for bit, and ``chunk`` + ``finish`` return the same count.
 Blocks are ``block`` samples from the chunk's start; a chunk's last block
 takes the remainder (up to ``2 block - 1`` samples), so chunks that start at
 multiples of ``block`` cut the batch into the same blocks as one chunk.
+The joint-limit bit 64 is set block by block too, right after the kernel
+and the screen, while the block's poses are in cache: ``check_limits`` not NULL runs
+the mechanism's limit kernel on the block (:mod:`parakin._status`, the same
+static function as the whole-batch status), so the status bytes equal those
+of the whole-batch status with the same ``limits``.
 Written from the evaluator's signature only, like :mod:`parakin._status`.
 """
 
@@ -55,6 +60,7 @@ import math
 from ._status import _ACCELERATIONS, _RATES
 from ._status import SHARED as _SHARED
 from ._status import is_limit_port as _is_limit
+from ._status import limits_symbol as _limits_symbol
 
 __all__ = ["OVERLAP", "block_size", "chunk_symbol", "finish_symbol", "chunk_source"]
 
@@ -156,7 +162,7 @@ def finish_symbol(prefix: str, name: str) -> str:
     return f"{prefix}{name}_finish"
 
 
-def chunk_source(prefix: str, name: str, signature: dict) -> str:
+def chunk_source(prefix: str, name: str, signature: dict, limit: tuple[str, dict] | None = None) -> str:
     """C99 source of the chunk and finish functions of evaluator ``name`` (module docstring).
 
     Parameters
@@ -268,12 +274,13 @@ def chunk_source(prefix: str, name: str, signature: dict) -> str:
     L.append("   the rate-dependent half of bit 16 (see parakin/_blocked_status.py); returns the number of")
     L.append("   samples with a status; rates[0], rates[1]: the chunk's largest |rate| and |acceleration| input;")
     L.append("   minkey[b]: a lower bound of block b's smallest squared output norm (-inf for NaN); scratch:")
-    L.append("   (2 block + 64) samples of every output. */")
+    L.append("   (2 block + 64) samples of every output; check_limits: as for the whole-batch status (NULL: none). */")
     params = (["const long n", "const long extra", "const long block"]
               + [f"const double *restrict {p}" for p, _ in ins]
               + [f"double *restrict out_{p}" for p, _ in outs]
               + ["const double tol", "const double screen", "const int accuracy", "unsigned char *restrict status",
-                 "double *restrict minkey", "double *restrict rates", "double *restrict scratch"])
+                 "double *restrict minkey", "double *restrict rates", "double *restrict scratch",
+                 "const double *restrict check_limits"])
     L.append(f"long {chunk_symbol(prefix, name)}({', '.join(params)})")
     L.append("{")
     L.append("    long bad = 0;")
@@ -305,7 +312,11 @@ def chunk_source(prefix: str, name: str, signature: dict) -> str:
     L.append("        } else {")
     L.append("            memset(status + s, 0, (size_t)m);")
     L.append("        }")
+    if limit is not None:  # bit 64 while the block's poses are in cache
+        L.append(f"        if (check_limits) bad += {_limits_symbol(prefix, name)}(s, e, g, geometry, check_limits, status);")
     L.append("    }")
+    if limit is None:
+        L.append("    (void)check_limits;")
     L.append("    memcpy(rates, &v, 8);")
     L.append("    memcpy(rates + 1, &a, 8);")
     L.append("    return bad;")

@@ -36,7 +36,7 @@ def _functions(mechanism: str, name: str):
     chunk = getattr(lib, bs.chunk_symbol(prefix, name))
     chunk.restype = ctypes.c_long
     chunk.argtypes = ([ctypes.c_long] * 3 + [_P] * (ins + outs)
-                      + [ctypes.c_double, ctypes.c_double, ctypes.c_int] + [_P] * 4)
+                      + [ctypes.c_double, ctypes.c_double, ctypes.c_int] + [_P] * 5)  # ..., scratch, check_limits
     finish = getattr(lib, bs.finish_symbol(prefix, name))
     finish.restype = ctypes.c_long
     finish.argtypes = ([ctypes.c_long] * 2 + [_P] * outs + [ctypes.c_double] * 3 + [ctypes.c_int] + [_P] * 2)
@@ -44,7 +44,8 @@ def _functions(mechanism: str, name: str):
 
 
 def evaluate(name: str, inputs: dict, geometry, n: int, mechanism: str, threads: int, tol: float = 0.0,
-             screen: float = 0.0, length: float = 1.0, accuracy: bool = False) -> tuple[dict, int, np.ndarray]:
+             screen: float = 0.0, length: float = 1.0, accuracy: bool = False,
+             limits: np.ndarray | None = None) -> tuple[dict, int, np.ndarray]:
     """Evaluator ``name`` on ``n >= 1`` samples on backend 'c', chunks on up to ``threads`` threads.
 
     Parameters
@@ -55,6 +56,9 @@ def evaluate(name: str, inputs: dict, geometry, n: int, mechanism: str, threads:
         Threads at most (:func:`parakin.batch_threads.requested`).
     tol, screen, length, accuracy
         The status's options (:func:`parakin._evaluators.evaluate_status`).
+    limits : ndarray or None
+        The limit kernel's ``limits`` vector: bit 64 decided block by block in the chunks' calls
+        (None: no limit check).
 
     Returns
     -------
@@ -76,13 +80,14 @@ def evaluate(name: str, inputs: dict, geometry, n: int, mechanism: str, threads:
     minkey = np.empty(max(1, n // block))
     bounds = batch_threads.chunk_bounds(n, threads, block)
     rates = np.empty((len(bounds) - 1, 2))
+    lim = None if limits is None else limits.ctypes.data
 
     def task(c: int) -> int:
         s, e = bounds[c], bounds[c + 1]
         ptrs = [a if shared else a + 8 * k * s for a, (shared, k) in zip(args, sizes, strict=True)]
         scratch = np.empty((2 * block + bs.OVERLAP) * per_out) if e < n else np.empty(1)
         return chunk_fn(e - s, n - e, block, *ptrs, tol, screen, int(accuracy), status.ctypes.data + s,
-                        minkey.ctypes.data + 8 * (s // block), rates.ctypes.data + 16 * c, scratch.ctypes.data)
+                        minkey.ctypes.data + 8 * (s // block), rates.ctypes.data + 16 * c, scratch.ctypes.data, lim)
 
     bad = sum(batch_threads.run([lambda c=c: task(c) for c in range(len(bounds) - 1)], threads))
     v, a = (float(x) for x in rates.max(axis=0))  # the batch's largest |rate|, |acceleration| (exact maxima)

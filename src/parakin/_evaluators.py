@@ -426,18 +426,30 @@ def _kernel_source(mechanism: str, name: str) -> tuple[bytes, str]:
     text = data.decode("utf-8")
     prefix = f"parakin_{_name(mechanism)}_"
     sig = signature(name, mechanism)  # GeneratedArtifactError for an unknown evaluator
+    # the joint-limit kernel whose bit 64 the status decides in the same call (parakin._status)
+    limit = _status.limit_evaluator(name, manifest(mechanism)["signatures"])
     try:
         first = text.index(f"\nvoid {prefix}")
         prelude = text[:text.rindex("\n/* ", 0, first) + 1]
+    except ValueError:
+        raise GeneratedArtifactError(f"generated file {_name(mechanism)}_kernels.c has no kernel; "
+                                     "run `make regenerate`") from None
+    kernels = [_cut_kernel(mechanism, text, prefix, k) for k in ([name] + ([limit[0]] if limit else []))]
+    source = (prelude + "\n".join(kernels) + "\n" + _status.status_source(prefix, name, sig, limit) + "\n"
+              + _blocked_status.chunk_source(prefix, name, sig, limit))
+    return source.encode("utf-8"), hashlib.sha256(data).hexdigest()
+
+
+def _cut_kernel(mechanism: str, text: str, prefix: str, name: str) -> str:
+    """Kernel ``name`` with its comment block, cut from the generated kernels file's ``text``."""
+    try:
         start = text.index(f"\nvoid {prefix}{name}(")
         begin = text.rindex("\n/* ", 0, start) + 1
         end = text.index("\n}\n", start) + 3
     except ValueError:
         raise GeneratedArtifactError(f"generated file {_name(mechanism)}_kernels.c has no kernel {name!r}; "
                                      "run `make regenerate`") from None
-    source = (prelude + text[begin:end] + "\n" + _status.status_source(prefix, name, sig) + "\n"
-              + _blocked_status.chunk_source(prefix, name, sig))
-    return source.encode("utf-8"), hashlib.sha256(data).hexdigest()
+    return text[begin:end]
 
 
 FORWARD = "forward"  # the library of <name>_forward.c (with all kernels) in _c_library
@@ -545,10 +557,12 @@ def compile_c(mechanism: str = "prs3", evaluator: str | None = None, threads: in
 
 
 class CKernel(NamedTuple):
-    """A loaded kernel and its status function (ctypes, argument types set)."""
+    """A loaded kernel and its status functions (ctypes, argument types set): ``status`` without,
+    ``status_limits`` with the joint-limit vector (:mod:`parakin._status`)."""
 
     kernel: object
     status: object
+    status_limits: object
 
 
 @cache
@@ -560,11 +574,15 @@ def _c_function(mechanism, name):
     fn = getattr(lib, f"{prefix}{name}")
     fn.restype = None
     fn.argtypes = [ctypes.c_long] + [ctypes.c_void_p] * ports
+    common = [ctypes.c_long] + [ctypes.c_void_p] * ports + [ctypes.c_double, ctypes.c_double, ctypes.c_double,
+                                                            ctypes.c_int]
     st = getattr(lib, _status.status_symbol(prefix, name))
     st.restype = ctypes.c_int
-    st.argtypes = ([ctypes.c_long] + [ctypes.c_void_p] * ports
-                   + [ctypes.c_double, ctypes.c_double, ctypes.c_double, ctypes.c_int, ctypes.c_void_p])
-    return CKernel(fn, st)
+    st.argtypes = common + [ctypes.c_void_p]  # ..., status
+    stl = getattr(lib, _status.status_limits_symbol(prefix, name))
+    stl.restype = ctypes.c_int
+    stl.argtypes = common + [ctypes.c_void_p, ctypes.c_void_p]  # ..., check_limits (None: no limit bit), status
+    return CKernel(fn, st, stl)
 
 
 def _c_args(mechanism, name, inputs, geometry, n):
@@ -600,11 +618,15 @@ _STATUS_IN_BLOCKS = True  # False: large batches on one thread take the whole-ba
 
 
 def evaluate_status(name: str, inputs: dict, geometry, n: int, mechanism: str, tol: float, screen: float,
-                    length: float, accuracy: bool, threads: int = 1) -> tuple[dict, int]:
+                    length: float, accuracy: bool, threads: int = 1, limits: np.ndarray | None = None,
+                    with_status: bool = False) -> tuple:
     """Evaluate on backend 'c' with the per-sample status of :mod:`parakin._status`.
 
     ``threads``: at most that many threads (:func:`parakin.batch_threads.requested`); large
     batches are evaluated by :mod:`parakin._chunked_c`, with the same outputs and status.
+    ``limits``: the limit kernel's ``limits`` vector (C-contiguous float64): the status sets the
+    joint-limit bit 64 in the same call (an evaluator with a pose, :func:`has_limit_bit`); None:
+    no limit check.  ``with_status``: also return the status bytes.
 
     Returns
     -------
@@ -612,19 +634,34 @@ def evaluate_status(name: str, inputs: dict, geometry, n: int, mechanism: str, t
         As :func:`evaluate`.
     bad : int
         Samples whose status is not 0 (0: :func:`parakin.validity.validity` and
-        :func:`parakin.accuracy.check_accuracy` would accept every sample)."""
+        :func:`parakin.accuracy.check_accuracy` would accept every sample, and with ``limits``
+        every sample is inside the limits).
+    status : ndarray of uint8, shape (n,)
+        With ``with_status`` only: the bits of :data:`parakin._status.STATUS_BITS`."""
     if n == 0:
-        return evaluate(name, inputs, geometry, n, "c", mechanism), 0
+        out = evaluate(name, inputs, geometry, n, "c", mechanism), 0
+        return (*out, np.zeros(0, dtype=np.uint8)) if with_status else out
+    if limits is not None and not has_limit_bit(mechanism, name):
+        raise ValueError(f"evaluator {name!r} of {mechanism!r} has no joint-limit bit")
+    lim_ptr = None if limits is None else limits.ctypes.data
     if _chunked(name, mechanism, n, threads):
         from . import _chunked_c
 
-        outs, bad, _ = _chunked_c.evaluate(name, inputs, geometry, n, mechanism, threads, tol, screen, length,
-                                           accuracy)
-        return outs, bad
+        outs, bad, status = _chunked_c.evaluate(name, inputs, geometry, n, mechanism, threads, tol, screen, length,
+                                                accuracy, limits)
+        return (outs, bad, status) if with_status else (outs, bad)
     args, _keep, outs = _c_args(mechanism, name, inputs, geometry, n)
     status = np.empty(n, dtype=np.uint8)
-    bad = _c_function(mechanism, name).status(n, *args, tol, screen, length, int(accuracy), status.ctypes.data)
-    return outs, bad
+    bad = _c_function(mechanism, name).status_limits(n, *args, tol, screen, length, int(accuracy), lim_ptr,
+                                                     status.ctypes.data)
+    return (outs, bad, status) if with_status else (outs, bad)
+
+
+@cache
+def has_limit_bit(mechanism: str, name: str) -> bool:
+    """Whether evaluator ``name``'s C status can decide the joint-limit bit itself (it takes the
+    pose and the mechanism has a limit kernel: :func:`parakin._status.limit_evaluator`)."""
+    return _status.limit_evaluator(name, manifest(mechanism)["signatures"]) is not None
 
 
 _CALLS = {"numpy": _call_numpy, "casadi": _call_casadi, "c": _call_c}
@@ -632,7 +669,8 @@ _CALLS = {"numpy": _call_numpy, "casadi": _call_casadi, "c": _call_c}
 
 def clear_caches() -> None:
     """Forget loaded evaluators (after regenerating or swapping generated files)."""
-    for f in (manifest, signature, _numpy_module, _casadi_function, _casadi_map, _c_library, _c_function):
+    for f in (manifest, signature, _numpy_module, _casadi_function, _casadi_map, _c_library, _c_function,
+              has_limit_bit):
         f.cache_clear()
     from . import _chunked_c, call_slots  # (import this module)
 

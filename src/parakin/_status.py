@@ -1,13 +1,24 @@
 """Per-sample validity status in C, compiled next to each generated kernel.
 
-For every generated evaluator the runtime appends one C function to the
+For every generated evaluator the runtime appends these C functions to the
 kernel's source before compiling it (:mod:`parakin._evaluators`)::
 
     int parakin_<mech>_<name>_status(n, <the kernel's arguments>, tol, screen, length,
                                      accuracy, unsigned char *status)
+    int parakin_<mech>_<name>_status_limits(n, <the kernel's arguments>, tol, screen, length,
+                                            accuracy, const double *check_limits, unsigned char *status)
 
 It calls the kernel and then writes one status byte per sample (bits below)
-and returns how many samples have a non-zero status.  The bits are a
+and returns how many samples have a non-zero status.  The joint-limit bit
+(64) of an evaluator that takes the pose ``g`` is decided in the same call
+(the second form; the first is it with NULL): with ``check_limits`` (the
+``limits`` input of the mechanism's ``limit_check`` evaluator, whose kernel
+is compiled into the same library) the status runs that kernel on ``g`` in
+blocks of a few hundred samples into a stack buffer and sets bit 64 where its
+``min_limit_margin`` is < 0 or NaN -- exactly the bit of a separate
+``limit_check`` status, without a second call from Python (a ctypes call is
+~0.5 us) or a second pass over the batch; NULL: no limit check
+(``limits=False``, a mechanism without limits, the pose maps).  The bits are a
 *conservative* screen of what :func:`parakin.validity.validity` and
 :func:`parakin.accuracy.check_accuracy` decide: a status of 0 implies that
 both would accept the sample (so the runtime skips them), any other status
@@ -22,7 +33,8 @@ arguments (a ctypes call costs about 0.2 us plus ~0.06 us per argument)::
 
     int parakin_<mech>_<name>_status_packed(const struct {long n; const double *in[NI];
                                                           double *out[NO]; double tol, screen, length;
-                                                          long accuracy; unsigned char *status;} *)
+                                                          long accuracy; unsigned char *status;
+                                                          const double *check_limits;} *)
 
 The functions are written from the evaluator's signature (its port names and
 sizes), which MANIFEST.json records and its sha256 protects; it is a fixed
@@ -34,7 +46,8 @@ from __future__ import annotations
 
 import math
 
-__all__ = ["STATUS_BITS", "packed_symbol", "status_source", "status_symbol"]
+__all__ = ["STATUS_BITS", "limit_evaluator", "limits_symbol", "packed_symbol", "status_limits_symbol", "status_source",
+           "status_symbol"]
 
 # status bits (an unsigned char per sample)
 STATUS_BITS = {
@@ -59,15 +72,107 @@ def is_limit_port(port: str, name: str) -> bool:
     return port == "min_limit_margin" or (port == "margin" and name == "joint_limits")
 
 
+LIMIT_EVALUATORS = ("limit_check", "joint_limits")  # the limit kernels, preferred first (joint_limits: older folders)
+_LIMIT_BLOCK_BYTES = 16384  # the limit kernel's outputs per block on the stack (a few hundred samples, in L1)
+
+
+def limit_evaluator(name: str, signatures: dict) -> tuple[str, dict] | None:
+    """The limit kernel whose bit 64 evaluator ``name``'s status computes, with its signature.
+
+    Parameters
+    ----------
+    name : str
+        The evaluator.
+    signatures : dict
+        MANIFEST.json's ``signatures`` (every evaluator of the mechanism).
+
+    Returns
+    -------
+    (str, dict) or None
+        ``limit_check`` (else ``joint_limits``) and its signature when ``name`` takes the pose
+        ``g`` and the geometry, and the limit kernel takes exactly ``g``, ``limits`` and
+        ``geometry`` (with ``g`` of the same size); None otherwise (the limit kernels themselves,
+        evaluators without a pose).
+    """
+    if name in LIMIT_EVALUATORS:
+        return None
+    ins = {p: math.prod(sh) for p, sh in signatures[name]["inputs"]}
+    if "g" not in ins or "geometry" not in ins:
+        return None
+    for cand in LIMIT_EVALUATORS:
+        sig = signatures.get(cand)
+        if sig is None:
+            continue
+        lins = {p: math.prod(sh) for p, sh in sig["inputs"]}
+        if set(lins) == {"g", "limits", "geometry"} and lins["g"] == ins["g"] and lins["geometry"] == ins["geometry"]:
+            return cand, {"inputs": [(p, tuple(sh)) for p, sh in sig["inputs"]],
+                          "outputs": [(p, tuple(sh)) for p, sh in sig["outputs"]]}
+        return None
+    return None
+
+
+def limits_symbol(prefix: str, name: str) -> str:
+    return f"{prefix}{name}_limit_bits"
+
+
+def _limit_source(prefix: str, name: str, limit: tuple[str, dict] | None, ng: int) -> list[str]:
+    """The static function that sets bit 64 on samples [s, e) from the limit kernel (see the module
+    docstring); none when the evaluator has no limit kernel."""
+    if limit is None:
+        return []
+    head = (f"static long {limits_symbol(prefix, name)}(const long s, const long e, const double *restrict g, "
+            "const double *restrict geometry, const double *restrict limits, unsigned char *restrict status)")
+    lname, lsig = limit
+    outs = [(p, math.prod(sh)) for p, sh in lsig["outputs"]]
+    per = sum(k for _, k in outs)
+    block = 8
+    while block < 1024 and 2 * block * per * 8 <= _LIMIT_BLOCK_BYTES:
+        block *= 2
+    L = ["/* Bit 64 of samples [s, e) (a margin < 0 or NaN) from the limit kernel on g, in blocks of",
+         f"   {block} samples (multiples of 8 from s: the kernel's vector loop runs as in one call over",
+         "   [s, e)) into a stack buffer; returns the samples whose status was 0 before. */", head, "{"]
+    L.append(f"    double buf[{block * per}];")
+    L.append("    long more = 0;")
+    L.append(f"    for (long t = s; t < e; t += {block}) {{")
+    L.append(f"        const long m = e - t < {block} ? e - t : {block};")
+    offsets, off = {}, 0
+    for p, k in outs:
+        offsets[p] = off
+        off += k * block
+    by = {"g": f"g + {ng} * t", "geometry": "geometry", "limits": "limits"}
+    call = ", ".join(["m"] + [by[p] for p, _ in lsig["inputs"]] + [f"buf + {offsets[p]}" for p, _ in outs])
+    L.append(f"        {prefix}{lname}({call});")
+    L.append("        int any = 0;")
+    for p, k in outs:
+        if is_limit_port(p, lname):
+            L.append(f"        for (long j = 0; j < {k} * m; ++j) any |= !(buf[{offsets[p]} + j] >= 0.0);")
+    L.append("        if (!any) continue;")
+    L.append("        for (long j = 0; j < m; ++j) {")
+    L.append("            int f = 0;")
+    for p, k in outs:
+        if is_limit_port(p, lname):
+            L.append(f"            for (int c = 0; c < {k}; ++c) f |= !(buf[{offsets[p]} + {k} * j + c] >= 0.0);")
+    L.append("            if (f) { more += status[t + j] == 0; status[t + j] |= 64u; }")
+    L.append("        }")
+    L.append("    }")
+    L.append("    return more;")
+    L.append("}")
+    return L
+
+
 def status_symbol(prefix: str, name: str) -> str:
     return f"{prefix}{name}_status"
+
+
+def status_limits_symbol(prefix: str, name: str) -> str:
+    return f"{prefix}{name}_status_limits"
 
 
 def packed_symbol(prefix: str, name: str) -> str:
     return f"{prefix}{name}_status_packed"
 
 
-def status_source(prefix: str, name: str, signature: dict) -> str:
+def status_source(prefix: str, name: str, signature: dict, limit: tuple[str, dict] | None = None) -> str:
     """The C status function of evaluator ``name`` (see the module docstring).
 
     Parameters
@@ -78,25 +183,29 @@ def status_source(prefix: str, name: str, signature: dict) -> str:
         The evaluator.
     signature : dict
         Its ``inputs`` and ``outputs`` as (name, shape) lists (MANIFEST.json).
+    limit : (str, dict) or None
+        :func:`limit_evaluator`'s answer: the limit kernel (compiled into the same library,
+        before this source) whose bit 64 the status sets where ``check_limits`` is not NULL.
 
     Returns
     -------
     str
-        C99 source of the function (uses ``<math.h>`` from the kernels' prelude).
+        C99 source of the functions (uses ``<math.h>`` from the kernels' prelude).
     """
     ins = [(p, math.prod(s)) for p, s in signature["inputs"]]
     outs = [(p, math.prod(s)) for p, s in signature["outputs"]]
     params = (["const long n"] + [f"const double *restrict {p}" for p, _ in ins]
               + [f"double *restrict out_{p}" for p, _ in outs]
               + ["const double tol", "const double screen", "const double length", "const int accuracy",
-                 "unsigned char *restrict status"])
+                 "const double *restrict check_limits", "unsigned char *restrict status"])
     call = ", ".join(["n"] + [p for p, _ in ins] + [f"out_{p}" for p, _ in outs])
-    L = []
+    ng = dict(ins).get("g", 0)
+    L = _limit_source(prefix, name, limit, ng) + [""]
     L.append("/* Runs the kernel, then one status byte per sample (bits: 1 reach, 2 transmission, 4 pivot,")
     L.append("   8 overflow, 16 accuracy screen, 32 non-finite input, 64 beyond a joint limit); returns the")
-    L.append("   number of bad samples.")
+    L.append("   number of bad samples.  check_limits NULL: no joint-limit check here.")
     L.append("   A conservative screen of parakin.validity and parakin.accuracy (see parakin/_status.py). */")
-    L.append(f"int {status_symbol(prefix, name)}({', '.join(params)})")
+    L.append(f"int {status_limits_symbol(prefix, name)}({', '.join(params)})")
     L.append("{")
     L.append(f"    {prefix}{name}({call});")
     # the batch's largest rate and acceleration input, as parakin.accuracy.check_accuracy takes them
@@ -134,16 +243,26 @@ def status_source(prefix: str, name: str, signature: dict) -> str:
     L.append("        status[i] = (unsigned char)s;")
     L.append("        bad += s != 0;")
     L.append("    }")
+    if limit is not None:  # (g and geometry: the status function's parameters of those inputs)
+        L.append(f"    if (check_limits) bad += {limits_symbol(prefix, name)}(0, n, g, geometry, check_limits, status);")
+    else:
+        L.append("    (void)check_limits;")
     L.append("    return bad;")
+    L.append("}")
+    # without the limits (the form of the status before they were fused into it)
+    L.append("")
+    L.append(f"int {status_symbol(prefix, name)}({', '.join(p for p in params if 'check_limits' not in p)})")
+    L.append("{")
+    L.append(f"    return {status_limits_symbol(prefix, name)}({call}, tol, screen, length, accuracy, (const double *)0, status);")
     L.append("}")
     # the packed form: every member 8 bytes (no padding), the layout of parakin.call_slots' ctypes Structure
     L.append("")
     L.append(f"struct {prefix}{name}_packed {{ long n; const double *in[{len(ins)}]; double *out[{len(outs)}]; "
-             "double tol, screen, length; long accuracy; unsigned char *status; };")
+             "double tol, screen, length; long accuracy; unsigned char *status; const double *check_limits; };")
     L.append(f"int {packed_symbol(prefix, name)}(const struct {prefix}{name}_packed *a)")
     L.append("{")
     unpack = ", ".join(["a->n"] + [f"a->in[{j}]" for j in range(len(ins))] + [f"a->out[{j}]" for j in range(len(outs))]
-                       + ["a->tol", "a->screen", "a->length", "(int)a->accuracy", "a->status"])
-    L.append(f"    return {status_symbol(prefix, name)}({unpack});")
+                       + ["a->tol", "a->screen", "a->length", "(int)a->accuracy", "a->check_limits", "a->status"])
+    L.append(f"    return {status_limits_symbol(prefix, name)}({unpack});")
     L.append("}")
     return "\n".join(L) + "\n"

@@ -27,6 +27,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from . import _evaluators as ev
 from . import joint_limits as jl
 from .accuracy import _SCREEN
 from .call_slots import CallSlot
@@ -66,7 +67,8 @@ class BoundEvaluator:
         As for :meth:`~parakin.mechanism.Mechanism.inverse_dynamics` (dynamics only).
     limits
         The joint limits, as for the ordinary method (None: the description's; False: none).
-        On backend 'c' a second kernel, the margins' status, runs after the method's.
+        On backend 'c' the kernel's status decides them in the same call (bit 64 of
+        :mod:`parakin._status`); a pose beyond a limit takes the ordinary method's check.
 
     Attributes
     ----------
@@ -125,13 +127,10 @@ class BoundEvaluator:
         self._value = Masked(value, np.ones(batch, dtype=bool)) if errors == "mask" else value
         self._fn = self._arg = None
         self._written = 0  # buffers beyond the first _written ones hold zeros
-        self._lim_fn = None  # the joint limits' status kernel (None: nothing to check)
         if backend == "c":
             slot.set_parameters(self.tol, _SCREEN, mech._length(geo), r.accuracy)
+            slot.set_limits(_limit_vector(mech, r, limits))
             self._fn, self._arg = slot.fn, slot.arg
-            lim = jl.bound_check(mech, self._in["g"], geo, limits) if r.entry.limits else None
-            if lim is not None:
-                self._lim_fn, self._lim_args, self._lim_keep = lim
 
     def __repr__(self) -> str:
         return (f"BoundEvaluator({self.mech.name}.{self.method}, batch={self.batch}, backend={self.backend!r}, "
@@ -182,7 +181,7 @@ class BoundEvaluator:
             for buf in bufs[given:self._written]:
                 buf.fill(0.0)
         self._written = given
-        if self._fn is None or self._fn(self._arg) or (self._lim_fn is not None and self._lim_fn(*self._lim_args)):
+        if self._fn is None or self._fn(self._arg):
             result = self._slow()
         else:
             result = self._value
@@ -354,6 +353,24 @@ class BoundForwardKinematics:
             return Masked(self._g, res.valid)
         self._g[...] = res
         return self._g
+
+
+def _limit_vector(mech: Mechanism, r, limits: Any) -> np.ndarray | None:
+    """The flat limits the bound kernel's status checks (bit 64), or None: none to check.
+
+    Raises
+    ------
+    ValueError
+        Bad ``limits`` (at binding, with the ordinary API's message).
+    """
+    if not r.entry.limits or limits is False or not mech._has_limits:
+        return None
+    names, default = mech._limit_table
+    lim = np.ascontiguousarray(jl.as_limits("bind", limits, default, names, mech.spec).reshape(-1), dtype=float)
+    if not ev.has_limit_bit(mech.key, r.entry.evaluator):  # (not for the generated evaluators of today)
+        raise ValueError(f"bind: {r.entry.evaluator} of {mech.name} has no joint-limit status; "
+                         "regenerate its evaluators")
+    return lim
 
 
 def _batch_shape(batch: tuple[int, ...] | int) -> tuple[int, ...]:

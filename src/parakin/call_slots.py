@@ -54,7 +54,7 @@ def _packed_type(n_in: int, n_out: int) -> type:
     return type(f"Packed_{n_in}_{n_out}", (ctypes.Structure,), {"_fields_": [
         ("n", ctypes.c_long), ("inp", ctypes.c_void_p * n_in), ("out", ctypes.c_void_p * n_out),
         ("tol", ctypes.c_double), ("screen", ctypes.c_double), ("length", ctypes.c_double),
-        ("accuracy", ctypes.c_long), ("status", ctypes.c_void_p)]})
+        ("accuracy", ctypes.c_long), ("status", ctypes.c_void_p), ("check_limits", ctypes.c_void_p)]})
 
 
 @cache
@@ -111,6 +111,9 @@ class CallSlot:
         self.status = np.zeros(n, dtype=np.uint8)
         self._geo: tuple[float, ...] | None = None
         self._params: tuple[float, float, float, bool] | None = None
+        self.limits: np.ndarray | None = None  # the limit kernel's limits (set_limits); None: no bit 64
+        self._limits_from: np.ndarray | None = None  # the array they were copied from
+        self._has_limit_bit = ev.has_limit_bit(mechanism, name)
         self.fn = self.arg = None
         if with_c:
             self.fn = _packed_function(mechanism, name)
@@ -124,6 +127,26 @@ class CallSlot:
         if geo != self._geo:
             self.shared["geometry"][:] = geo
             self._geo = tuple(geo)
+
+    def set_limits(self, limits: np.ndarray | None) -> None:
+        """The joint limits the status checks in the same call (bit 64; flat, the limit kernel's
+        ``limits`` input), or None: none (copied in only when they changed)."""
+        if limits is self._limits_from:  # (the same array as the last call: the control loop's case)
+            return
+        self._limits_from = limits
+        if limits is None:
+            self.limits = None
+            if self.fn is not None:
+                self._args.check_limits = None
+            return
+        if not self._has_limit_bit:
+            raise ValueError("this evaluator's status has no joint-limit bit")
+        if self.limits is None or self.limits.shape != limits.shape:
+            self.limits = np.array(limits, dtype=float)
+            if self.fn is not None:
+                self._args.check_limits = self.limits.ctypes.data
+        else:
+            self.limits[...] = limits
 
     def set_parameters(self, tol: float, screen: float, length: float, accuracy: bool) -> None:
         """The status screen's parameters (see :mod:`parakin._status`)."""

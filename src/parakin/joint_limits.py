@@ -17,10 +17,13 @@ evaluates the margins, on the same backend, and raises
 it with ``errors='mask'``).  The pose maps (``pose``, ``twist``,
 ``accelerator``, ``coordinate_maps``) describe the platform alone and, like
 reach, are not checked.  The check evaluates the generated ``limit_check``
-(the smallest margin per sample, a vectorized C loop); on backend 'c' its
-status byte (bit 64: a margin < 0, :mod:`parakin._status`) decides the
-all-inside case in one kernel call and no NumPy reduction; only where a
-margin is negative are the angles and values of ``joint_limits`` computed.
+(the smallest margin per sample, a vectorized C loop).  On backend 'c' the
+method's own kernel call decides the all-inside case: its status runs
+``limit_check`` on the same poses and sets bit 64 where a margin is < 0
+(:mod:`parakin._status`; the bound evaluators, the small batches and the
+chunked large ones alike), and only a batch with that bit set comes here;
+only where a margin is negative are the angles and values of
+``joint_limits`` computed.
 """
 
 from __future__ import annotations
@@ -36,7 +39,7 @@ from .mechanisms.joint_limits import default_limits as _spec_default_limits
 from .mechanisms.joint_limits import limit_names
 from .validity import sample_label
 
-__all__ = ["LimitMargins", "bound_check", "default_limits", "enforce", "limit_names", "margins"]
+__all__ = ["LimitMargins", "default_limits", "enforce", "limit_names", "margins"]
 
 
 class LimitMargins(NamedTuple):
@@ -179,49 +182,6 @@ def _check(mech) -> tuple[str, str]:
     ``joint_limits`` in generated folders written before it existed."""
     return ("limit_check", "min_limit_margin") if "limit_check" in ev.manifest(mech.key)["signatures"] else (
         "joint_limits", "margin")
-
-
-def bound_check(mech, g: np.ndarray, geometry: tuple, limits):
-    """For a bound evaluator on backend 'c': the joint-limit status kernel bound to the buffer ``g``.
-
-    Parameters
-    ----------
-    mech : Mechanism
-        The mechanism.
-    g : ndarray, shape batch + (n_g,)
-        The bound evaluator's pose buffer (read at each call).
-    geometry : tuple of float
-        The bound geometry.
-    limits : None, False, dict or array_like
-        As for :func:`enforce`.
-
-    Returns
-    -------
-    None or (callable, tuple, list)
-        None when nothing is to be checked; else a ctypes function, its converted
-        arguments (a call returns the number of samples beyond a limit, or with a non-finite
-        margin) and the arrays the arguments point into (keep them alive).
-    """
-    import ctypes
-
-    names = limit_names(mech.spec)
-    if limits is False or not names:
-        return None
-    lim = np.ascontiguousarray(as_limits("bind", limits, default_limits(mech.spec), names, mech.spec).reshape(-1))
-    n = math.prod(g.shape[:-1])
-    check, _ = _check(mech)
-    sig = ev.signature(check, mech.key)
-    keep = [lim, np.array(geometry, dtype=float)] + [np.empty((n,) + tuple(s)) for _, s in sig["outputs"]]
-    by_name = {"g": g, "limits": keep[0], "geometry": keep[1]}
-    ptrs = [by_name[i].ctypes.data for i, _ in sig["inputs"]] + [a.ctypes.data for a in keep[2:]]
-    status = np.zeros(n, dtype=np.uint8)
-    keep.append(status)
-    st = ev._c_function(mech.key, check).status  # compiles on first use
-    fn = type(st).from_address(ctypes.addressof(st))  # a second pointer, without argtypes (as bound.py)
-    fn.restype, fn.argtypes = ctypes.c_int, None
-    args = (ctypes.c_long(n), *(ctypes.c_void_p(p) for p in ptrs), ctypes.c_double(0.0), ctypes.c_double(0.0),
-            ctypes.c_double(1.0), ctypes.c_int(0), ctypes.c_void_p(status.ctypes.data))
-    return fn, args, keep
 
 
 def as_limits(func, limits, default, names, spec) -> np.ndarray:

@@ -264,16 +264,16 @@ class Mechanism(InverseMethods, ForwardMethods, DynamicsMethods):
         n = math.prod(batch)
         nthreads = batch_threads.for_batch(threads, func, n)  # (checks threads= for any batch)
         checks_limits = r.entry.limits and limits is not False and self._has_limits
-        if deferred and 0 < n <= call_slots.SMALL_BATCH:  # preallocated buffers, one packed C call
-            res = _small_batch(self, r, arrays, batch, geo, shared, singularity_tol, errors)
-            if res is not None and checks_limits and _small_batch_beyond_limits(self, func, arrays, batch, geo, limits):
-                from .joint_limits import enforce
-
-                ok = enforce(self, func, flatten({"g": arrays["g"]}, batch)["g"], batch, geo, limits, backend,
-                             errors, np.ones(n, dtype=bool))  # raises as the general path would
-                res = res if ok.all() else None  # masked samples: the general path masks them
+        # on backend 'c' the kernel's status decides the joint-limit bit 64 in the same call
+        # (parakin._status); None: not there (bad limits= raise where they did, in enforce)
+        lim = self._limit_vector(func, limits) if deferred and checks_limits and ev.has_limit_bit(
+            self.key, r.entry.evaluator) else None
+        fused = lim is not None
+        if deferred and 0 < n <= call_slots.SMALL_BATCH and (fused or not checks_limits):
+            # preallocated buffers, one packed C call (the limits in it)
+            res = _small_batch(self, r, arrays, batch, geo, shared, singularity_tol, errors, lim)
             if res is not None:
-                return res  # every status 0 (finite inputs too); else the general path decides
+                return res  # every status 0 (finite inputs, inside the limits); else the general path decides
         flat = flatten(arrays, batch)
         inputs = dict(flat)
         for k, size in r.inputs:
@@ -286,26 +286,32 @@ class Mechanism(InverseMethods, ForwardMethods, DynamicsMethods):
                 if deferred:
                     flat_batch(func, args)  # a NaN in an input is reported first, as before
                 raise
+        status = None
         if backend == "c":  # the kernel's per-sample status: validity and accuracy only where it is not 0
-            out, bad = ev.evaluate_status(r.entry.evaluator, inputs, geo, n, self.key, singularity_tol, SCREEN,
-                                          self._length(geo), r.accuracy, nthreads)
+            out, bad, status = ev.evaluate_status(r.entry.evaluator, inputs, geo, n, self.key, singularity_tol,
+                                                  SCREEN, self._length(geo), r.accuracy, nthreads, lim,
+                                                  with_status=True)
         else:
             out, bad = ev.evaluate(r.entry.evaluator, inputs, geo, n, backend, self.key), n
-        if not bad and not checks_limits:
+        if not bad and (fused or not checks_limits):
             return _all_valid(r, out, batch, errors)
-        if deferred:
+        # samples with a status other than the limit bit (all of them off backend 'c'); the limit
+        # bit alone needs no validity pass (its other bits are 0: validity would accept them)
+        other = bad if status is None or not fused else int(np.count_nonzero(status & _NOT_LIMIT))
+        if deferred and other:
             flat_batch(func, args)  # a NaN or infinite input raises here, as it would have before
         valid = np.ones(n, dtype=bool)
-        if bad:
+        if other:
             valid = validity(self, func, out, flat, batch, geo, singularity_tol, r.guards, errors)
             if r.accuracy:  # everything that divides by a transmission or inverts J
                 valid = check_accuracy(self, func, r.entry.evaluator, out, flat, batch, geo, backend, valid, errors,
                                        fixed={k: v for k, v in inputs.items() if k not in flat})
-        if checks_limits:  # the joints' limits, where the limbs are evaluated (after reach and singularities)
+        if checks_limits and (not fused or (status & _LIMIT).any()):  # (fused: where bit 64 is set)
+            # the exact check words the error and masks (after reach and singularities)
             from .joint_limits import enforce
 
             valid = enforce(self, func, flat["g"], batch, geo, limits, backend, errors, valid)
-            if not bad and valid.all():
+            if not other and valid.all():
                 return _all_valid(r, out, batch, errors)
         values = []
         for o in r.entry.outputs:
@@ -328,6 +334,27 @@ class Mechanism(InverseMethods, ForwardMethods, DynamicsMethods):
         from . import joint_limits as jl
 
         return jl.limit_names(self.spec), jl.default_limits(self.spec)
+
+    @cached_property
+    def _default_limit_vector(self) -> np.ndarray:
+        """The description's limits as the limit kernel's flat ``limits`` input (read-only)."""
+        v = np.ascontiguousarray(self._limit_table[1].reshape(-1), dtype=float)
+        v.flags.writeable = False
+        return v
+
+    def _limit_vector(self, func: str, limits: Any) -> np.ndarray | None:
+        """``limits`` (None: the description's; a dict or array: overrides) as the flat vector the
+        C status checks (bit 64), or None where they are invalid (enforce raises their error where
+        it always did: after the inputs' and the samples' own errors)."""
+        if limits is None:
+            return self._default_limit_vector
+        from . import joint_limits as jl
+
+        names, default = self._limit_table
+        try:
+            return np.ascontiguousarray(jl.as_limits(func, limits, default, names, self.spec).reshape(-1), dtype=float)
+        except ValueError:
+            return None
 
     def _length(self, geo: tuple[float, ...]) -> float:
         """The characteristic length L [m] among the parameter values ``geo``."""
@@ -369,29 +396,16 @@ class Mechanism(InverseMethods, ForwardMethods, DynamicsMethods):
         return _manipulator(self, g, geometry=geometry)
 
 
-def _small_batch_beyond_limits(mech: Mechanism, func: str, arrays: dict, batch: tuple[int, ...],
-                               geo: tuple[float, ...], limits: Any) -> bool:
-    """Whether a sample of a small batch may be beyond a joint limit: the sign check's kernel
-    through this thread's call slot (its status bit 64), ~1 us instead of the general check's
-    ~30; True sends the batch to :func:`parakin.joint_limits.enforce` for the verdict."""
-    from . import joint_limits as jl
-
-    names, default = mech._limit_table
-    lim = default if limits is None else jl.as_limits(func, limits, default, names, mech.spec)
-    check, _ = jl._check(mech)
-    slot = call_slots.slot(mech.key, check, batch)
-    slot.set_geometry(geo)
-    slot.set_parameters(0.0, 0.0, 1.0, False)
-    return bool(slot.run({"g": arrays["g"]}, {"limits": lim.reshape(-1)}))
-
-
 def _small_batch(mech: Mechanism, r, arrays: dict, batch: tuple[int, ...], geo: tuple[float, ...],
-                 shared: Callable[[dict], dict] | None, tol: float, errors: str) -> Result | None:
+                 shared: Callable[[dict], dict] | None, tol: float, errors: str,
+                 limits: np.ndarray | None) -> Result | None:
     """``_evaluate`` on backend 'c' through this thread's :class:`parakin.call_slots.CallSlot`:
-    the result (copies of the slot's outputs) when every sample's status is 0, else None."""
+    the result (copies of the slot's outputs) when every sample's status is 0 (with ``limits``,
+    the flat limit vector, inside the joint limits too), else None."""
     slot = call_slots.slot(mech.key, r.entry.evaluator, batch)
     slot.set_geometry(geo)
     slot.set_parameters(tol, SCREEN, mech._length(geo), r.accuracy)
+    slot.set_limits(limits)
     extra = shared(dict(zip(mech.parameters, geo, strict=True))) if shared is not None else {}
     if slot.run(arrays, extra):
         return None
@@ -406,6 +420,9 @@ def _all_valid(r, out: dict, batch: tuple[int, ...], errors: str) -> Result:
     value = r.entry.combine(*values) if r.entry.combine else values[0]
     return Masked(value, np.ones(batch, dtype=bool)) if errors == "mask" else value
 
+
+_LIMIT = np.uint8(64)  # the joint-limit bit of the C status (parakin._status)
+_NOT_LIMIT = np.uint8(0xFF & ~64)  # the other bits
 
 _CACHE: dict[str, Mechanism] = {}
 
