@@ -124,9 +124,10 @@ def main():
     print(f"## Per-call latency (one core; load average {os.getloadavg()[0]:.2f} on {os.cpu_count()} cores; "
           f"anchor: Pinocchio FK + frame acceleration, 3-joint chain, {ref:.2f} us CPU"
           f"{' measured now' if anchor is not None else ' from issue 15 (pin not installed)'})")
-    print("(CPU time per call; wall time in brackets; ratios: CPU time / anchor)")
-    print(f"{'function':22s} {'backend':8s} {'N':>4s} {'API us':>17s} {'x anchor':>9s} {'bound us':>17s} "
-          f"{'x anchor':>9s} {'API M/s':>8s} {'bound M/s':>9s}")
+    print("(CPU time per call; wall time in brackets; ratios: CPU time / anchor; 'no lim': limits=False,")
+    print(" backend 'c' only; the others: the built-in's example joint limits, the default)")
+    print(f"{'function':22s} {'backend':8s} {'N':>4s} {'API us':>17s} {'x anchor':>9s} {'no lim':>7s} "
+          f"{'bound us':>17s} {'x anchor':>9s} {'no lim':>7s} {'API M/s':>8s} {'bound M/s':>9s}")
     backends = ("c",) if args.quick else ("c", "numpy", "casadi")
     for fn in ("inverse_acceleration", "inverse_dynamics"):
         for backend in backends:
@@ -135,12 +136,17 @@ def main():
                 gd, gdd = rng.uniform(-1, 1, (n, 3)), rng.uniform(-5, 5, (n, 3))
                 if n == 1:
                     g, gd, gdd = g[0], gd[0], gdd[0]
-                api_w, api = per_call_us(lambda: getattr(prs3, fn)(g, gd, gdd, backend=backend),
-                                         0.3 if backend == "c" else 0.1)
+                secs = 0.3 if backend == "c" else 0.1
+                api_w, api = per_call_us(lambda: getattr(prs3, fn)(g, gd, gdd, backend=backend), secs)
                 bound = prs3.bind(fn, () if n == 1 else (n,), backend=backend)
-                b_w, b = per_call_us(lambda: bound(g, gd, gdd), 0.3 if backend == "c" else 0.1)
-                print(f"{fn:22s} {backend:8s} {n:4d} {api:8.2f} [{api_w:6.2f}] {api / ref:9.1f} "
-                      f"{b:8.2f} [{b_w:6.2f}] {b / ref:9.1f} {n / api:8.2f} {n / b:9.2f}")
+                b_w, b = per_call_us(lambda: bound(g, gd, gdd), secs)
+                nolim = bnolim = ""
+                if backend == "c":
+                    nolim = f"{per_call_us(lambda: getattr(prs3, fn)(g, gd, gdd, backend=backend, limits=False), secs)[1]:7.2f}"
+                    free = prs3.bind(fn, () if n == 1 else (n,), backend=backend, limits=False)
+                    bnolim = f"{per_call_us(lambda: free(g, gd, gdd), secs)[1]:7.2f}"
+                print(f"{fn:22s} {backend:8s} {n:4d} {api:8.2f} [{api_w:6.2f}] {api / ref:9.1f} {nolim:>7s} "
+                      f"{b:8.2f} [{b_w:6.2f}] {b / ref:9.1f} {bnolim:>7s} {n / api:8.2f} {n / b:9.2f}")
     forward_section(ref, args.quick)
     if not args.quick:
         t = first_compile_s()

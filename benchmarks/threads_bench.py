@@ -7,7 +7,9 @@ status and accuracy screen included):
 * samples per second at N = 1e5, 1e6 and 1e7 with threads = 1 and 2: wall
   time, CPU time of the process (all threads), and the wall-clock speed-up;
 * the API against the raw kernel (one ctypes call of the generated loop on
-  preallocated arrays, no checks) at N = 1e6, one thread;
+  preallocated arrays, no checks) at N = 1e6, one thread, with the default joint
+  limits and with ``limits=False``, beside the raw ``limit_check`` kernel (the
+  joint-limit work the API's status does in the same call);
 * the crossover: the smallest N at which two threads beat one (wall time),
   measured with the chunk minimum lowered so that any N is split.
 
@@ -78,12 +80,21 @@ def main():
     kernel = ev._c_function("prs3", "inverse_acceleration").kernel
     wk, ck = best(lambda: kernel(n, *cargs), repeats)
     wa, ca = best(lambda: prs3.inverse_acceleration(g, gd, gdd, backend="c", threads=1), repeats)
-    print("API against the raw kernel at N = 1e6, one thread (kernel: one ctypes call, preallocated outputs)")
-    print(f"  raw kernel  wall {wk * 1e3:6.2f} ms ({n / wk / 1e6:5.1f} M/s), CPU {ck * 1e3:6.2f} ms "
-          f"({n / ck / 1e6:5.1f} M/s)")
-    print(f"  API         wall {wa * 1e3:6.2f} ms ({n / wa / 1e6:5.1f} M/s), CPU {ca * 1e3:6.2f} ms "
-          f"({n / ca / 1e6:5.1f} M/s)")
-    print(f"  API / kernel throughput (CPU): {ck / ca:.2f}\n")
+    wf, cf = best(lambda: prs3.inverse_acceleration(g, gd, gdd, backend="c", threads=1, limits=False), repeats)
+    # the kernel and the limit kernel as two raw calls (what the API's one status call fuses)
+    lim = np.ascontiguousarray(prs3.mechanism()._default_limit_vector)
+    largs, _lkeep, _louts = ev._c_args("prs3", "limit_check", {"g": g, "limits": lim}, geo, n)
+    lkernel = ev._c_function("prs3", "limit_check").kernel
+    wl, cl = best(lambda: lkernel(n, *largs), repeats)
+    print("API against the raw kernel at N = 1e6, one thread (kernel: one ctypes call, preallocated outputs;")
+    print("  the API with the built-in's joint limits, the default, and with limits=False)")
+    for label, w, c in (("raw kernel", wk, ck), ("raw limit_check kernel", wl, cl),
+                        ("raw kernel + limit_check", wk + wl, ck + cl), ("API, limits=False", wf, cf),
+                        ("API, default limits", wa, ca)):
+        print(f"  {label:26s} wall {w * 1e3:6.2f} ms ({n / w / 1e6:5.1f} M/s), CPU {c * 1e3:6.2f} ms "
+              f"({n / c / 1e6:5.1f} M/s)")
+    print(f"  API / kernel throughput (CPU): {ck / ca:.2f} with the limits (API / both kernels: {(ck + cl) / ca:.2f}), "
+          f"{ck / cf:.2f} with limits=False\n")
 
     print("crossover: smallest N where 2 threads beat 1 (wall; chunk minimum lowered to split any N)")
     saved = batch_threads.MIN_CHUNK

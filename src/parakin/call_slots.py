@@ -21,6 +21,11 @@ Two users:
   0; otherwise it evaluates again by the general path, whose validity and
   accuracy decisions word the errors (so there is one validation policy).
 
+With :meth:`CallSlot.set_limits` the same call decides the joint limits too
+(bit 64 of the status: the mechanism's ``limit_check`` kernel runs inside the
+status function, :mod:`parakin._status`), so a call beyond no limit is still
+one ctypes call.
+
 A slot is not thread safe (the cache is per thread); inputs must have passed
 :func:`parakin.inputs.checked_batch` (or the bound evaluator's equivalent
 check) before they are copied in.
@@ -130,7 +135,13 @@ class CallSlot:
 
     def set_limits(self, limits: np.ndarray | None) -> None:
         """The joint limits the status checks in the same call (bit 64; flat, the limit kernel's
-        ``limits`` input), or None: none (copied in only when they changed)."""
+        ``limits`` input), or None: none.  Copied in unless ``limits`` is the array of the last
+        call (so pass a new array, or one never changed, such as the description's default).
+
+        Raises
+        ------
+        ValueError
+            The evaluator's status has no joint-limit bit (it takes no pose)."""
         if limits is self._limits_from:  # (the same array as the last call: the control loop's case)
             return
         self._limits_from = limits
