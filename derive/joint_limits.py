@@ -17,9 +17,14 @@ For each limit of each limb (``[limbs.limits]``, see
 
 The limits are the input port ``limits`` (lo, hi per limit, shared by the
 batch): run-time parameters like the geometry.  A second evaluator,
-``limit_check``, gives only the smallest margin (its sign is what every
-evaluation of the joints checks; one output per sample, so its C loop
-vectorizes).  The angles' cosine/sine
+``limit_check``, gives one number per sample with the sign of the smallest
+margin (its sign is what every evaluation of the joints checks; one output
+per sample, so its C loop vectorizes).  Its angle terms have the margin's sign
+without a square root or a division (the divider ran most of its cost): with
+``A = c cos(m) + s sin(m)`` and ``r^2 = c^2 + s^2`` the angle is inside its range
+when ``A >= cos(h) r``, and since ``x -> x |x|`` is strictly increasing that is
+``A |A| - cos(h) |cos(h)| r^2 >= 0`` for any h (``r >= 0``).  Strokes keep their
+margin; a cone's ``s = |d x a|`` keeps its square root.  The angles' cosine/sine
 pairs are outputs too, so that the run time reports the angle itself
 (arctan2) and its margin in radians.
 """
@@ -51,12 +56,14 @@ def evaluators(d, ins, port) -> list[Evaluator]:
     lim = [(sp.Symbol(f"limit{k}_lo", real=True), sp.Symbol(f"limit{k}_hi", real=True)) for k in range(n)]
     B.reserve(s.name for pair in lim for s in pair)
     margins, cosines, sines, angle_names = [], [], [], []
+    signs = []  # limit_check's terms: the margins' signs, cheaply
     k = 0
     for lb in d.limbs:
         ls = lb.spec.limits
         if ls.stroke is not None:
             q = lb.actuator
             margins.append(sp.Min(q - lim[k][0], lim[k][1] - q))
+            signs.append(margins[-1])
             k += 1
         for a in ls.angles:
             where = f"{spec.name}: {lb.spec.name}: limits ({a.joint})"
@@ -87,6 +94,8 @@ def evaluators(d, ins, port) -> list[Evaluator]:
             lo, hi = lim[k]
             mid, half = (lo + hi) / 2, (hi - lo) / 2
             margins.append(cos_phi * sp.cos(mid) + sin_phi * sp.sin(mid) - sp.cos(half))
+            A, ch = c * sp.cos(mid) + s * sp.sin(mid), sp.cos(half)
+            signs.append(A * sp.Abs(A) - ch * sp.Abs(ch) * (c * c + s * s))
             cosines.append(cos_phi)
             sines.append(sin_phi)
             angle_names.append(f"{lb.spec.name} {a.joint}")
@@ -101,9 +110,9 @@ def evaluators(d, ins, port) -> list[Evaluator]:
                  port("angle_sin", (len(sines),), sines, "sin phi of each angle limit", "1")]
     # the check every evaluation of the joints runs: one number per sample (the margins' nine or six
     # wide output groups keep gcc from vectorizing the sample loop of joint_limits itself)
-    smallest = [sp.Min(*margins)] if n > 1 else margins
-    check = port("min_limit_margin", (1,), smallest, "the smallest margin of joint_limits: < 0 exactly when "
-                 "a limit is crossed (mixed units: only its sign is meant)")
+    smallest = [sp.Min(*signs)] if n > 1 else signs
+    check = port("min_limit_margin", (1,), smallest, "the sign of the smallest margin of joint_limits: < 0 "
+                 "exactly when a limit is crossed (mixed units, angles squared: only its sign is meant)")
     return [Evaluator("joint_limits", "Margins to the declared joint limits (stroke, passive joint ranges).",
                       [ins["g"], ins["limits"], ins["geometry"]], outs),
             Evaluator("limit_check", "Whether a pose is inside every declared joint limit: the smallest margin.",

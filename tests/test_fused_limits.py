@@ -240,3 +240,31 @@ def test_a_nan_input_keeps_its_message_when_the_limits_are_checked_in_the_status
         with pytest.raises(ValueError) as got:
             m.bind("inverse_acceleration", n)(g, gd, gd)
         assert str(got.value) == str(ref.value)
+
+
+@pytest.mark.parametrize("mech", BUILTINS)
+def test_limit_check_has_the_sign_of_the_smallest_joint_limits_margin(mech):
+    """limit_check's cheap sign form (angles: A|A| - cos h |cos h| r^2, no root or division) is < 0
+    exactly where one of joint_limits' margins (the normalized cos(phi - m) - cos h, tested against
+    the joints' angles in tests/test_joint_limits.py) is, on every backend; poses in and around the
+    workspace box, with the declared and with narrowed limits.  Samples within 1e-9 of a limit are
+    left out (the two forms round differently there) and counted."""
+    m = get(mech)
+    geo = m.default_geometry.as_tuple()
+    rng = np.random.default_rng(11)
+    lo = np.array([a for _, a, _ in m.spec.workspace])
+    hi = np.array([b for _, _, b in m.spec.workspace])
+    g = np.ascontiguousarray(rng.uniform(lo - 0.5 * (hi - lo), hi + 0.5 * (hi - lo), (20000, len(lo))))
+    n = len(g)
+    for lim in [np.ascontiguousarray(jl.default_limits(m.spec).reshape(-1))] + _narrowed(m, g[:2000])[::3]:
+        inputs = {"g": g, "limits": lim}
+        with np.errstate(all="ignore"):
+            margin = ev.evaluate("joint_limits", inputs, geo, n, "numpy", m.key)["margin"]
+        ok = np.isfinite(margin).all(axis=1) & ~(np.abs(margin) < 1e-9).any(axis=1)
+        assert ok.sum() > 0.5 * n
+        beyond = (margin < 0).any(axis=1)
+        assert 0 < beyond[ok].sum() < ok.sum()
+        for backend in ("numpy", "casadi", "c"):
+            with np.errstate(all="ignore"):
+                sign = ev.evaluate("limit_check", inputs, geo, n, backend, m.key)["min_limit_margin"][:, 0]
+            np.testing.assert_array_equal(sign[ok] < 0, beyond[ok], err_msg=backend)
