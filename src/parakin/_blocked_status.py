@@ -313,7 +313,8 @@ def chunk_source(prefix: str, name: str, signature: dict, limit: tuple[str, dict
     L.append("            memset(status + s, 0, (size_t)m);")
     L.append("        }")
     if limit is not None:  # bit 64 while the block's poses are in cache
-        L.append(f"        if (check_limits) bad += {_limits_symbol(prefix, name)}(s, e, g, geometry, check_limits, status);")
+        L.append(f"        if (check_limits) bad += {_limits_symbol(prefix, name)}(s, e, n + extra, g, geometry, check_limits, "
+                 "status);")
     L.append("    }")
     if limit is None:
         L.append("    (void)check_limits;")

@@ -14,7 +14,7 @@ and returns how many samples have a non-zero status.  The joint-limit bit
 (the second form; the first is it with NULL): with ``check_limits`` (the
 ``limits`` input of the mechanism's ``limit_check`` evaluator, whose kernel
 is compiled into the same library) the status runs that kernel on ``g`` in
-blocks of a few hundred samples into a stack buffer and sets bit 64 where its
+blocks of up to 2048 samples into a stack buffer and sets bit 64 where its
 ``min_limit_margin`` is < 0 or NaN -- exactly the bit of a separate
 ``limit_check`` status, without a second call from Python (a ctypes call is
 ~0.5 us) or a second pass over the batch; NULL: no limit check
@@ -73,7 +73,8 @@ def is_limit_port(port: str, name: str) -> bool:
 
 
 LIMIT_EVALUATORS = ("limit_check", "joint_limits")  # the limit kernels, preferred first (joint_limits: older folders)
-_LIMIT_BLOCK_BYTES = 16384  # the limit kernel's outputs per block on the stack (a few hundred samples, in L1)
+_LIMIT_BLOCK_BYTES = 32768  # the limit kernel's outputs per block on the stack (up to 2048 samples)
+_LIMIT_OVERLAP = 64  # samples computed beyond a block (as parakin._blocked_status.OVERLAP)
 
 
 def limit_evaluator(name: str, signatures: dict) -> tuple[str, dict] | None:
@@ -120,27 +121,31 @@ def _limit_source(prefix: str, name: str, limit: tuple[str, dict] | None, ng: in
     docstring); none when the evaluator has no limit kernel."""
     if limit is None:
         return []
-    head = (f"static long {limits_symbol(prefix, name)}(const long s, const long e, const double *restrict g, "
-            "const double *restrict geometry, const double *restrict limits, unsigned char *restrict status)")
+    head = (f"static long {limits_symbol(prefix, name)}(const long s, const long e, const long avail, "
+            "const double *restrict g, const double *restrict geometry, const double *restrict limits, "
+            "unsigned char *restrict status)")
     lname, lsig = limit
     outs = [(p, math.prod(sh)) for p, sh in lsig["outputs"]]
     per = sum(k for _, k in outs)
     block = 8
-    while block < 1024 and 2 * block * per * 8 <= _LIMIT_BLOCK_BYTES:
+    while block < 2048 and (2 * block + _LIMIT_OVERLAP) * per * 8 <= _LIMIT_BLOCK_BYTES:
         block *= 2
     L = ["/* Bit 64 of samples [s, e) (a margin < 0 or NaN) from the limit kernel on g, in blocks of",
-         f"   {block} samples (multiples of 8 from s: the kernel's vector loop runs as in one call over",
-         "   [s, e)) into a stack buffer; returns the samples whose status was 0 before. */", head, "{"]
-    L.append(f"    double buf[{block * per}];")
+         f"   {block} samples into a stack buffer; returns the samples whose status was 0 before.  Each call",
+         f"   covers up to {_LIMIT_OVERLAP} samples beyond its block where g has them (up to avail): gcc's vector",
+         "   epilogue rounds the last samples of a call differently, so a block's samples are computed",
+         "   as in one call over the whole batch (parakin/_blocked_status.py, OVERLAP). */", head, "{"]
+    L.append(f"    double buf[{(block + _LIMIT_OVERLAP) * per}];")
     L.append("    long more = 0;")
     L.append(f"    for (long t = s; t < e; t += {block}) {{")
     L.append(f"        const long m = e - t < {block} ? e - t : {block};")
+    L.append(f"        const long over = avail - t - m < {_LIMIT_OVERLAP} ? avail - t - m : {_LIMIT_OVERLAP};")
     offsets, off = {}, 0
     for p, k in outs:
         offsets[p] = off
-        off += k * block
+        off += k * (block + _LIMIT_OVERLAP)
     by = {"g": f"g + {ng} * t", "geometry": "geometry", "limits": "limits"}
-    call = ", ".join(["m"] + [by[p] for p, _ in lsig["inputs"]] + [f"buf + {offsets[p]}" for p, _ in outs])
+    call = ", ".join(["m + over"] + [by[p] for p, _ in lsig["inputs"]] + [f"buf + {offsets[p]}" for p, _ in outs])
     L.append(f"        {prefix}{lname}({call});")
     L.append("        int any = 0;")
     for p, k in outs:
@@ -244,7 +249,7 @@ def status_source(prefix: str, name: str, signature: dict, limit: tuple[str, dic
     L.append("        bad += s != 0;")
     L.append("    }")
     if limit is not None:  # (g and geometry: the status function's parameters of those inputs)
-        L.append(f"    if (check_limits) bad += {limits_symbol(prefix, name)}(0, n, g, geometry, check_limits, status);")
+        L.append(f"    if (check_limits) bad += {limits_symbol(prefix, name)}(0, n, n, g, geometry, check_limits, status);")
     else:
         L.append("    (void)check_limits;")
     L.append("    return bad;")
