@@ -17,7 +17,7 @@ evaluates the margins, on the same backend, and raises
 it with ``errors='mask'``).  The pose maps (``pose``, ``twist``,
 ``accelerator``, ``coordinate_maps``) describe the platform alone and, like
 reach, are not checked.  The check evaluates the generated ``limit_check``
-(the smallest margin per sample, a vectorized C loop).  On backend 'c' the
+(the sign of the smallest margin per sample, a vectorized C loop).  On backend 'c' the
 method's own kernel call decides the all-inside case: its status runs
 ``limit_check`` on the same poses and sets bit 64 where a margin is < 0
 (:mod:`parakin._status`; the bound evaluators, the small batches and the
