@@ -377,8 +377,9 @@ def test_cli_takes_a_mechanism_by_name_and_a_trajectory(tmp_path, name, param):
     assert [v["quantity"] for v in info["verification"]] == ["q", "q_dot", "q_ddot", "v", "w", "v_dot", "w_dot"]
     for v in info["verification"]:
         assert v["relative"] < 1e-12, v
-    if name == "tricept":  # the preset law moves (psi, theta, z) only
-        proc = subprocess.run([exe, "simulate", "--mechanism", name, "--out", str(out)], capture_output=True, text=True)
+    if name == "tricept":  # the preset law moves (psi, theta, z) only (its default path: tests/test_paths.py)
+        proc = subprocess.run([exe, "simulate", "--mechanism", name, "--preset", "sprint-z3", "--out", str(out)],
+                              capture_output=True, text=True)
         assert proc.returncode == 2 and "give tricept a --trajectory" in proc.stderr
     proc = subprocess.run([exe, "forward", "--mechanism", "rps3", "--q", "0.4,0.45,0.5"], capture_output=True, text=True)
     assert proc.returncode == 0 and "theta =" in proc.stdout, proc.stderr

@@ -1,4 +1,4 @@
-"""The default paths of the Delta and the Exechon-type head (parakin.mechanisms.paths):
+"""The default paths of the Delta, the Exechon-type head and the Tricept (parakin.mechanisms.paths):
 exact derivatives (against central differences), inside each description's workspace box and
 example joint limits, and `parakin simulate --mechanism NAME` runs them without --trajectory."""
 

@@ -91,8 +91,10 @@ def check_accuracy(mech: Mechanism, func: str, name: str, out: Mapping[str, np.n
     ``_SCREEN`` (1e-2), or an output smaller than 1e7 eps times the batch's
     input scale (V/L + V + V^2/L + A, V the largest rate and A the largest
     acceleration input, angular ones times the length L, in SI units) --
-    elsewhere the measured errors are below 1e-10.  Verified against 100-digit mpmath in
-    tests/test_singular_accuracy.py (figures there).
+    elsewhere the measured errors are below 1e-10.  Verified against 100-digit mpmath
+    evaluations along sweeps toward reach, actuation and constraint singularities of the
+    3-PRS, 3-RPS and Tricept (distances 1e-1 ... 1e-10 in the swept coordinate): every
+    value returned meets the contract, every value that would not is refused or masked.
 
     Parameters
     ----------

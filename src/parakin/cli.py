@@ -79,9 +79,9 @@ automatic differentiation of the closed-form inverse kinematics and pose
 Trajectory: --preset sprint-z3 (the default for mechanisms with coordinates
 psi, theta, z, like the 3-PRS and 3-RPS) is the accelerate-cruise-decelerate
 law of Eqs. 41-44 (with the paper's errata: see "Conventions and errata" in
-the documentation), adjustable with the motion options; the Delta and the
-Exechon-type head have a default path of their own (a pick and place, a
-sweep; --dt sets its sampling); or --trajectory FILE.csv with columns t
+the documentation), adjustable with the motion options; the Delta, the
+Exechon-type head and the Tricept have a default path of their own (a pick
+and place, two sweeps; --dt sets its sampling); or --trajectory FILE.csv with columns t
 and the mechanism's coordinates (3-PRS: psi, theta, z; angles in rad, lengths
 in --length-unit), optionally <name>_dot and <name>_ddot; missing derivatives
 are computed with 5-point finite-difference weights on the file's time grid
@@ -734,7 +734,8 @@ def _joint_limit_report(mech, traj, valid, geometry, backend, k, lu):
             mech.joint_limits(traj.g[first], geometry=geometry, backend=backend)
             reason = "beyond a joint limit"
         except ValueError as exc:
-            reason = str(exc).split(": ", 1)[-1]
+            # "<method>: joint limit crossed at sample 0: limb ...": the one-pose call's index says nothing here
+            reason = re.sub(r"^.*?sample \d+: ", "", str(exc), count=1)
         note = (f"{int(crossed.sum())} of {len(crossed)} samples are beyond a joint limit; first at t = "
                 f"{traj.t[first]:.6g} s: {reason}")
     return rows, note, crossed

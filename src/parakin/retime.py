@@ -597,7 +597,9 @@ def retime(mechanism: Any, path: Any, *, q_dot_max: ArrayLike, q_ddot_max: Array
     Discretization: the limits are imposed at the grid points (for the
     accelerations arriving at and leaving each point); between them, where
     s_ddot is constant and s_dot^2 linear in s, they can be exceeded by
-    O(1/N) (measured on the Sprint Z3 path in tests/test_retime.py).
+    O(1/N): by at most L ds / 2, L the largest slope of the limited quantity
+    along s (measured on the Sprint Z3 path at N = 1000: rates within 0.1 %,
+    accelerations within 5 % of their limits between grid points).
     """
     from .mechanism import Mechanism, get
 

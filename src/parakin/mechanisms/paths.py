@@ -11,8 +11,10 @@ limits (checked by tests/test_paths.py).
   (rest to rest: zero rate and acceleration at both ends, so the turn is smooth).
 * **exechon**: a sweep theta = 0.2 sin(pi t), phi = 0.15 sin(2 pi t),
   z = 0.70 + 0.05 cos(pi t) (rad, rad, m) over 2 s.
-
-(The Tricept has none: it takes a ``--trajectory`` file, as before.)
+* **tricept**: the same kind of sweep, theta1 = 0.2 sin(pi t),
+  theta2 = 0.15 sin(2 pi t), rho = 0.60 + 0.10 cos(pi t) (rad, rad, m) over 2 s:
+  the passive limb's U swings through most of its example range while the
+  legs run through most of the box's extension.
 """
 
 from __future__ import annotations
@@ -100,6 +102,8 @@ PATHS = {
     "delta": Path("pick and place: 224 mm out and back with a 50 mm arch, 0.4 s each way (cycloidal)", 0.8, _delta),
     "exechon": Path("sweep theta = 0.2 sin(pi t), phi = 0.15 sin(2 pi t), z = 0.70 + 0.05 cos(pi t), 2 s", 2.0,
                     _sweep(0.2, 0.15, 0.70, 0.05)),
+    "tricept": Path("sweep theta1 = 0.2 sin(pi t), theta2 = 0.15 sin(2 pi t), rho = 0.60 + 0.10 cos(pi t), 2 s",
+                    2.0, _sweep(0.2, 0.15, 0.60, 0.10)),
 }
 
 
