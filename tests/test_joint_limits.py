@@ -235,6 +235,7 @@ def test_simulate_reports_margins_and_fails_beyond_a_limit(tmp_path, capsys):
     assert main(argv) == 2
     err = capsys.readouterr().err
     assert "beyond a joint limit" in err and "stroke" in err and "max 0.45 m" in err and not bad.exists()
+    assert "sample 0" not in err and "first at t = 0 s: limb " in err  # the time, not the one-pose call's index
     assert main(argv + ["--allow-invalid"]) == 0
     out = capsys.readouterr().out
     assert "WARNING" in out and "leaves the declared workspace: z" in out
