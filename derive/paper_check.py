@@ -113,15 +113,15 @@ def numeric_rows(d: Derivation, n: int = 200, seed: int = 23) -> list[tuple[str,
             l3_val = geo["l3"]
             printed_c = np.r_[s2, np.cross(ai, s2)] / l3_val / c
             worst_c = max(worst_c, np.max(np.abs(row_c - printed_c)))
-            # the constraint wrench's product with the restriction twist is l3 s1.s3 (NOTES)
+            # the constraint wrench's product with the restriction twist is l3 s1.s3 (docs/conventions.rst)
             unit_c = np.r_[s2, np.cross(A - A, s2)]  # (s2; 0) at A_i
             prod = sf.reciprocal(tuple(unit_c), tuple(np.array(lb.restriction[0], float)))
             worst_norm = max(worst_norm, abs(prod - l3_val * c) / (l3_val * c))
     how = f"numeric: {n} random poses (Sprint Z3 geometry), max abs difference"
     return [
         ("Eq. 29  J_a rows (s3; a_i x s3)/(s1.s3)", how, f"agrees ({worst_a:.1e})"),
-        ("Eq. 29  J_c rows (s2; a_i x s2)/(l3 s1.s3) [NOTES form]", how, f"agrees ({worst_c:.1e})"),
-        ("NOTES   w_c . $_tc = l3 s1.s3", "numeric: relative difference", f"agrees ({worst_norm:.1e})"),
+        ("Eq. 29  J_c rows (s2; a_i x s2)/(l3 s1.s3) [errata form]", how, f"agrees ({worst_c:.1e})"),
+        ("errata  w_c . $_tc = l3 s1.s3", "numeric: relative difference", f"agrees ({worst_norm:.1e})"),
     ]
 
 
@@ -130,12 +130,12 @@ NOTES = """\
 
 * Eq. 29, J_c: the OCR text is garbled (row 2 reads
   `s_{2,3}^T / s_{1,2}^T s_{3,2}^T s_{3,3}`, row 3 has no force part).  Its
-  legible structure, (1/l3) (s2; a_i x s2) / (s1.s3), is what NOTES.md states
-  and what is derived here (normalization by the restriction twist
+  legible structure, (1/l3) (s2; a_i x s2) / (s1.s3), is what the documentation's
+  "Conventions and errata" page (docs/conventions.rst) states and what is derived here (normalization by the restriction twist
   ((a_i - l3 s3) x n1; n1), whose product with the constraint wrench is
   l3 s1.s3): checked numerically above.
 * Eq. 22 text: "b_i and a_i are the position vectors of A_i and B_i" swaps the
-  names; b_i is O -> B_i and a_i is O' -> A_i (NOTES.md), as used here.
+  names; b_i is O -> B_i and a_i is O' -> A_i (the same page), as used here.
 * Eq. 23 has a second assembly mode, phi = pi - psi (listed above); the
   Sprint Z3 works in phi = -psi (R = I at psi = theta = 0).
 * Eqs. 32-33 (M_a, M_c): garbled in the OCR (row lengths do not match the
