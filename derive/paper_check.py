@@ -131,7 +131,8 @@ NOTES = """\
 * Eq. 29, J_c: the OCR text is garbled (row 2 reads
   `s_{2,3}^T / s_{1,2}^T s_{3,2}^T s_{3,3}`, row 3 has no force part).  Its
   legible structure, (1/l3) (s2; a_i x s2) / (s1.s3), is what the documentation's
-  "Conventions and errata" page (docs/conventions.rst) states and what is derived here (normalization by the restriction twist
+  "Conventions and errata" page (docs/conventions.rst) states and what
+  is derived here (normalization by the restriction twist
   ((a_i - l3 s3) x n1; n1), whose product with the constraint wrench is
   l3 s1.s3): checked numerically above.
 * Eq. 22 text: "b_i and a_i are the position vectors of A_i and B_i" swaps the

@@ -248,3 +248,12 @@ def test_generated_names_hold_what_they_say(name):
         src = ast.unparse(fn)
         for c in coords:
             assert not re.search(rf"\bsin_2{c} = cos_{c} \* sin_{c}\b", src)
+
+
+def test_the_writers_and_the_runtime_agree_on_the_shared_inputs():
+    """derive/ hoists SHARED out of the C sample loop; the runtime passes them unbatched
+    (status writers, call slots, export-c): one tuple each side, and they must be equal."""
+    from parakin import _status, export_c
+    from parakin.derive import emit
+
+    assert emit.SHARED == _status.SHARED == export_c.SHARED == SHARED

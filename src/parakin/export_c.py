@@ -22,11 +22,10 @@ import re
 from pathlib import Path
 
 from . import _evaluators as ev
+from ._status import SHARED  # unbatched kernel inputs (derive/emit.py's SHARED, the runtime's one copy)
 from .errors import GeneratedArtifactError
 
 __all__ = ["export_c"]
-
-SHARED = ("geometry", "inertia", "gravity", "limits")  # unbatched kernel inputs (derive/emit.py SHARED)
 
 
 def _size(shape) -> int:
