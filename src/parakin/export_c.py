@@ -2,14 +2,18 @@
 
 The folder written holds
 
-* ``<name>_kernels.c``, ``<name>_kernels.h``, ``<name>_forward.c``: the generated
-  files, copied byte for byte after checking them against MANIFEST.json;
+* ``<name>_kernels.c``, ``<name>_kernels.h``, ``<name>_forward.c``,
+  ``<name>_condition.c``: the generated files, copied byte for byte after
+  checking them against MANIFEST.json;
 * ``parakin_<name>.h``: the public header: every evaluator as a batch function
   (``n`` samples, sample major) and as a single-sample function (``_1``), each
-  argument with its shape and unit, the geometry vector, status codes;
+  argument with its shape and unit, the geometry vector, the joint-limits
+  vector with the description's values, the condition number of the unit-scaled
+  J, status codes;
 * ``parakin_<name>.c``: the one translation unit (the generated files and the
   single-sample wrappers);
-* ``main.c`` (an example: inverse kinematics, forward kinematics back, velocity)
+* ``main.c`` (an example: inverse kinematics, forward kinematics back, the joint-limit
+  check and the condition number at the pose)
   and a ``Makefile`` (``make`` builds ``libparakin_<name>.a`` and ``example``).
 
 The library allocates nothing, has no globals (no mutable state at all: every
@@ -20,6 +24,8 @@ from __future__ import annotations
 
 import re
 from pathlib import Path
+
+import numpy as np
 
 from . import _evaluators as ev
 from ._status import SHARED  # unbatched kernel inputs (derive/emit.py's SHARED, the runtime's one copy)
@@ -98,7 +104,7 @@ def export_c(mechanism, folder) -> list[Path]:
     if f"{name}/{name}_forward.c" not in manifest["files"]:
         raise GeneratedArtifactError(f"{name}: the generated files predate forward kinematics in C; regenerate them")
     copied = {rel: ev._verified_bytes(key, rel) for rel in (f"{name}_kernels.c", f"{name}_kernels.h",
-                                                            f"{name}_forward.c")}
+                                                            f"{name}_forward.c", f"{name}_condition.c")}
     sigs = manifest["signatures"]
     prefix = f"parakin_{name}_"
     f = dict(sigs["inverse_kinematics"]["outputs"])["q"][0]
@@ -107,6 +113,12 @@ def export_c(mechanism, folder) -> list[Path]:
     geo_doc = [f"    geometry[{i}] = {p.name} [{p.unit}] (default {p.default!r})"
                for i, p in enumerate(mechanism.spec.parameters)]
     protos, defs = _wrappers(prefix, sigs)
+    limits_doc, limits_values = _limits_doc(mechanism, sigs)
+    n_limits = len(limits_values)
+    condition_proto = _condition_prototype(copied[f"{name}_condition.c"].decode(), prefix)
+    length = mechanism.spec.length  # the parameter parakin.conditioning takes as L by default
+    length_doc = (f"   parakin.conditioning's default length L is geometry[{list(mechanism.parameters).index(length)}]"
+                  f" = {_c_text(length)}.")
     from .derive.newton_c import STATUS_DOC, forward_prototypes
 
     guard = f"PARAKIN_{name.upper()}_H"
@@ -121,12 +133,14 @@ def export_c(mechanism, folder) -> list[Path]:
         f"   Pose coordinates g ({ng}): " + ", ".join(coords) + f"; actuators q ({f}).",
         "   The geometry vector:",
         *geo_doc,
+        *limits_doc,
         "",
         "   " + STATUS_DOC.replace("\n", "\n   ") + " */",
         f"#ifndef {guard}", f"#define {guard}", "",
         f"#define PARAKIN_{name.upper()}_NG {ng}  /* pose coordinates */",
         f"#define PARAKIN_{name.upper()}_F {f}  /* actuators */",
         f"#define PARAKIN_{name.upper()}_NGEOMETRY {len(geo_doc)}",
+        f"#define PARAKIN_{name.upper()}_NLIMITS {n_limits}  /* doubles in the limits vector */",
         "#define PARAKIN_OK 0",
         "#define PARAKIN_NO_CONVERGENCE 1", "",
         "/* --- batch functions (n samples) --- */",
@@ -134,6 +148,9 @@ def export_c(mechanism, folder) -> list[Path]:
         "/* --- forward kinematics and forward motion (Newton; see the comments in "
         f"{name}_forward.c) --- */",
         forward_prototypes(prefix, f, ng),
+        f"/* --- the condition number of the unit-scaled J ({name}_condition.c) --- */",
+        "/*" + length_doc[2:] + " */",
+        condition_proto, "",
         "/* --- single-sample functions --- */",
         *protos,
         "#endif", ""])
@@ -141,14 +158,15 @@ def export_c(mechanism, folder) -> list[Path]:
         f"/* parakin_{name}.c: the library in one translation unit (written by parakin export-c). */",
         f'#include "parakin_{name}.h"',
         f'#include "{name}_kernels.c"',
-        f'#include "{name}_forward.c"', "",
+        f'#include "{name}_forward.c"',
+        f'#include "{name}_condition.c"', "",
         *defs])
     home = dict(mechanism.spec.pose.home)
     g_home = ", ".join(repr(float(home.get(c, 0.0))) for c in coords)
     geo = ", ".join(repr(float(p.default)) for p in mechanism.spec.parameters)
     main_c = f"""\
 /* Example: inverse kinematics of a pose near home, forward kinematics back from the
-   actuator positions, and the platform twist from actuator rates. */
+   actuator positions, the joint-limit check and the condition number at the pose. */
 #include <stdio.h>
 #include "parakin_{name}.h"
 
@@ -162,6 +180,10 @@ int main(void)
     const int status = {prefix}forward_kinematics_1(q, g_home, geometry, 1e-12, 40, g_fk, &residual);
     printf("status %d, residual %.3g\\n", status, residual);
     for (int k = 0; k < {ng}; ++k) printf("g[%d] = %.15g (forward kinematics: %.15g)\\n", k, g[k], g_fk[k]);
+{_example_limits(prefix, limits_values)}    double cond;
+    unsigned char cond_status;
+    {prefix}condition(1, g, geometry, geometry[{list(mechanism.parameters).index(length)}], &cond, &cond_status);
+    printf("condition number %.6g (status %d)\\n", cond, (int)cond_status);
     return status == PARAKIN_OK ? 0 : 1;
 }}
 """
@@ -173,7 +195,7 @@ LIB = libparakin_{name}.a
 
 all: $(LIB) example
 
-$(LIB): parakin_{name}.c parakin_{name}.h {name}_kernels.c {name}_kernels.h {name}_forward.c
+$(LIB): parakin_{name}.c parakin_{name}.h {name}_kernels.c {name}_kernels.h {name}_forward.c {name}_condition.c
 \t$(CC) $(CFLAGS) -c parakin_{name}.c -o parakin_{name}.o
 \tar rcs $@ parakin_{name}.o
 
@@ -195,6 +217,41 @@ clean:
         path.write_bytes(data)
         written.append(path)
     return written
+
+
+def _limits_doc(mechanism, sigs) -> tuple[list[str], list[float]]:
+    """The header's lines on the limits vector of ``limit_check`` / ``joint_limits``, and its values."""
+    from .joint_limits import _stroke_unit, default_limits, limit_names
+
+    names = limit_names(mechanism.spec)
+    if not names or "limit_check" not in sigs:
+        return ["   No joint limits are declared (no limit_check function)."], []
+    values = default_limits(mechanism.spec)
+    lines = ["   The joint-limits vector (limit_check, joint_limits), min and max per limit, here with",
+             "   the description's values (a controller may pass its own):"]
+    for k, ((limb, joint, kind), (lo, hi)) in enumerate(zip(names, values, strict=True)):
+        unit = _stroke_unit(mechanism.spec, limb) if kind == "stroke" else "rad"
+        lines.append(f"    limits[{2 * k}], limits[{2 * k + 1}] = {_c_text(limb)} {_c_text(joint)} ({kind}): "
+                     f"{float(lo)!r}, {float(hi)!r} [{unit}]")
+    return lines, [float(x) for x in np.asarray(values, dtype=float).reshape(-1)]
+
+
+def _condition_prototype(text: str, prefix: str) -> str:
+    """The condition kernel's comment and prototype, as the generated file states them."""
+    m = re.search(r"/\* Condition number of the unit-scaled generalized Jacobian.*?\*/\n"
+                  + re.escape(f"long {prefix}condition(") + r"[^)]*\)", text, re.S)
+    if m is None:
+        raise GeneratedArtifactError(f"{prefix}condition: no documented prototype in the generated condition file")
+    return m.group(0).replace("parakin/conditioning.py, the NumPy reference", "parakin.conditioning") + ";"
+
+
+def _example_limits(prefix, values) -> str:
+    if not values:
+        return ""
+    return (f"    const double limits[{len(values)}] = {{{', '.join(repr(v) for v in values)}}};\n"
+            "    double margin;\n"
+            f"    {prefix}limit_check_1(g, limits, geometry, &margin);\n"
+            '    printf("inside the joint limits: %s (smallest margin %.6g)\\n", margin >= 0.0 ? "yes" : "no", margin);\n')
 
 
 def _example_ik(prefix, sigs, f) -> str:

@@ -1,0 +1,117 @@
+"""The standalone C library's joint-limit check and condition number (parakin export-c, issue 15
+item 5): compiled with the strict flags, its results against the Python API and against limits
+placed from the actuator positions that inverse kinematics gives, and the header's limits vector
+against the description's.  (Its other functions: tests/test_forward_c.py.)"""
+
+from __future__ import annotations
+
+import re
+import shutil
+import subprocess
+
+import numpy as np
+import pytest
+
+from parakin import _evaluators as ev
+from parakin.export_c import export_c
+from parakin.mechanism import get
+
+MECHANISMS = ["prs3", "rps3", "tricept", "delta", "exechon"]
+FLAGS = ["-std=c99", "-Wall", "-Wextra", "-Werror", "-O2"]
+EPS = np.finfo(float).eps
+
+
+def _driver(name: str, n_geo: int, n_lim: int, ng: int) -> str:
+    """Reads n, g (n x ng), geometry, limits, L; writes limit_check's margins (the single-sample
+    function, then the batch one), the condition numbers and their status bytes (as doubles)."""
+    p = f"parakin_{name}_"
+    return f"""#include <stdio.h>
+#include <stdlib.h>
+#include "parakin_{name}.h"
+static void rd(double *x, size_t k) {{ if (fread(x, sizeof(double), k, stdin) != k) exit(3); }}
+static void wr(const double *x, size_t k) {{ fwrite(x, sizeof(double), k, stdout); }}
+int main(void)
+{{
+    long n;
+    if (fread(&n, sizeof(long), 1, stdin) != 1) return 3;
+    double *g = malloc(sizeof(double) * {ng} * n), *m1 = malloc(sizeof(double) * n);
+    double *mb = malloc(sizeof(double) * n), *cond = malloc(sizeof(double) * n);
+    unsigned char *st = malloc(n);
+    double geometry[{n_geo}], limits[{n_lim}], L;
+    rd(g, {ng} * n); rd(geometry, {n_geo}); rd(limits, {n_lim}); rd(&L, 1);
+    for (long i = 0; i < n; ++i) {p}limit_check_1(g + {ng} * i, limits, geometry, m1 + i);
+    {p}limit_check(n, g, limits, geometry, mb);
+    {p}condition(n, g, geometry, L, cond, st);
+    wr(m1, n); wr(mb, n); wr(cond, n);
+    for (long i = 0; i < n; ++i) {{ double s = st[i]; wr(&s, 1); }}
+    return 0;
+}}
+"""
+
+
+@pytest.mark.skipif(shutil.which("gcc") is None, reason="needs gcc")
+@pytest.mark.parametrize("name", MECHANISMS)
+def test_exported_limit_check_and_condition_number_match_the_python_api(name, tmp_path):
+    m = get(name)
+    folder = tmp_path / "lib"
+    export_c(m, folder)
+    header = (folder / f"parakin_{name}.h").read_text()
+    # the header's limits vector: the description's values, in the kernels' order
+    rows = re.findall(r"limits\[(\d+)\], limits\[(\d+)\] = (.+?) \((\w+)\): (\S+), (\S+) \[(\w+)\]", header)
+    assert [r[2] for r in rows] == list(m.limits)
+    assert [(float(r[4]), float(r[5])) for r in rows] == [tuple(map(float, v)) for v in m.limits.values()]
+    assert f"#define PARAKIN_{name.upper()}_NLIMITS {2 * len(m.limits)}" in header
+    assert f"long parakin_{name}_condition(" in header
+    proc = subprocess.run(["make", "-C", str(folder), "CC=gcc"], capture_output=True, text=True)
+    assert proc.returncode == 0, proc.stderr
+    run = subprocess.run([str(folder / "example")], capture_output=True, text=True)
+    assert run.returncode == 0 and "inside the joint limits: yes" in run.stdout and "(status 0)" in run.stdout
+
+    ng, geo = len(m.coordinates), np.array(m.default_geometry.as_tuple())
+    lim = np.array(list(m.limits.values()), dtype=float)
+    (folder / "driver.c").write_text(_driver(name, len(geo), lim.size, ng))
+    proc = subprocess.run(["gcc", *FLAGS, str(folder / "driver.c"), str(folder / f"libparakin_{name}.a"), "-lm",
+                           "-o", str(folder / "driver")], capture_output=True, text=True)
+    assert proc.returncode == 0, proc.stderr
+
+    # reachable poses in the declared workspace box widened to twice its size: 15-75 % of them are
+    # beyond a limit, depending on the mechanism (asserted below)
+    rng = np.random.default_rng(11)
+    box = np.array([dict((c, (lo, hi)) for c, lo, hi in m.spec.workspace)[c] for c in m.coordinates], dtype=float)
+    mid, width = box.mean(axis=1), box[:, 1] - box[:, 0]
+    g = rng.uniform(mid - width, mid + width, (1000, ng))
+    reachable = m.inverse_kinematics(g, errors="mask", limits=False).valid
+    g = np.ascontiguousarray(g[reachable][:200])
+    n = len(g)
+    # limits placed from the actuator positions: the first stroke (or crank) limit's max just below
+    # the first actuator's value at pose 0 -- so pose 0 must be beyond it, whatever the angles say
+    q = m.inverse_kinematics(g, limits=False)
+    first = 0  # every built-in lists its first limb's actuator limit first (checked by the name)
+    assert list(m.limits)[0].endswith(" stroke")
+    placed = lim.copy()
+    placed[first, 1] = q[0, 0] - 1e-6
+    L = m._length(tuple(geo))
+
+    def run_driver(limits):
+        data = [np.array([n], np.int64).tobytes(), g.tobytes(), geo.tobytes(), limits.tobytes(),
+                np.array([L]).tobytes()]
+        out = subprocess.run([str(folder / "driver")], input=b"".join(data), capture_output=True, check=True).stdout
+        return np.frombuffer(out, dtype=np.float64).reshape(4, n)
+
+    single, batch, cond, status = run_driver(lim)
+    np.testing.assert_array_equal(batch, single)
+    # the margins: the Python API's (backend 'numpy', the same formulas: rounding only)
+    # the smallest margin (mixed units, only its sign is meant): the generated NumPy evaluator
+    # (the same formulas: rounding only), and its sign is the Python API's verdict
+    ref = ev.evaluate("limit_check", {"g": g, "limits": lim.reshape(-1)}, tuple(geo), n, "numpy",
+                      m.key)["min_limit_margin"][:, 0]
+    np.testing.assert_allclose(single, ref, rtol=0, atol=1e-13)
+    verdict = m.joint_limits(g, errors="mask").valid
+    assert np.array_equal(single >= 0, verdict) and 0 < verdict.sum() < n
+    placed_single, _, _, _ = run_driver(np.ascontiguousarray(placed))
+    assert placed_single[0] < 0  # beyond the placed limit by 1e-6 of the actuator's unit
+    # the condition number: against LAPACK (backend 'numpy'); the one-sided Jacobi's error is a
+    # few eps cond, LAPACK's a few hundred at worst (tests/test_condition_c.py): 512 eps (1 + cond)
+    assert np.all(status == 0)
+    lapack = m.conditioning(g, backend="numpy", limits=False)
+    assert np.all(np.abs(cond - lapack) <= 512 * EPS * (1 + lapack) * lapack)
