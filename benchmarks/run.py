@@ -377,6 +377,8 @@ def main():
     print()
     subprocess.run([sys.executable, str(ROOT / "benchmarks" / "latency.py")] + (["--quick"] if args.quick else []),
                    check=True)
+    print()
+    subprocess.run([sys.executable, str(ROOT / "benchmarks" / "control_cycle_c.py")], check=True)
 
 
 if __name__ == "__main__":

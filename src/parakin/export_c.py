@@ -118,7 +118,9 @@ def export_c(mechanism, folder) -> list[Path]:
     condition_proto = _condition_prototype(copied[f"{name}_condition.c"].decode(), prefix)
     length = mechanism.spec.length  # the parameter parakin.conditioning takes as L by default
     length_doc = (f"   parakin.conditioning's default length L is geometry[{list(mechanism.parameters).index(length)}]"
-                  f" = {_c_text(length)}.")
+                  f" = {_c_text(length)}.\n"
+                  "   The kernel works on blocks of 8 poses in lockstep: one pose costs about as much as 8\n"
+                  "   (measured: ~3 us at -O3 -march=native, 8-10 us at -O2; 0.4 us per pose in batches).")
     from .derive.newton_c import STATUS_DOC, forward_prototypes
 
     guard = f"PARAKIN_{name.upper()}_H"
