@@ -253,7 +253,8 @@ def test_generated_names_hold_what_they_say(name):
 def test_the_writers_and_the_runtime_agree_on_the_shared_inputs():
     """derive/ hoists SHARED out of the C sample loop; the runtime passes them unbatched
     (status writers, call slots, export-c): one tuple each side, and they must be equal."""
-    from parakin import _status, export_c
     from parakin.derive import emit
+
+    from parakin import _status, export_c
 
     assert emit.SHARED == _status.SHARED == export_c.SHARED == SHARED

@@ -28,7 +28,9 @@ from pathlib import Path
 import numpy as np
 
 from . import _evaluators as ev
-from ._status import SHARED  # unbatched kernel inputs (derive/emit.py's SHARED, the runtime's one copy)
+from ._status import (
+    SHARED,  # unbatched kernel inputs (derive/emit.py's SHARED, the runtime's one copy)
+)
 from .errors import GeneratedArtifactError
 
 __all__ = ["export_c"]
