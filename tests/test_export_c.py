@@ -101,7 +101,7 @@ def test_exported_limit_check_and_condition_number_match_the_python_api(name, tm
     single, batch, cond, status = run_driver(lim)
     np.testing.assert_array_equal(batch, single)
     # the margins: the Python API's (backend 'numpy', the same formulas: rounding only)
-    # the smallest margin (mixed units, only its sign is meant): the generated NumPy evaluator
+    # limit_check (only its sign is meant): the generated NumPy evaluator
     # (the same formulas: rounding only), and its sign is the Python API's verdict
     ref = ev.evaluate("limit_check", {"g": g, "limits": lim.reshape(-1)}, tuple(geo), n, "numpy",
                       m.key)["min_limit_margin"][:, 0]

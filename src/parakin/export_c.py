@@ -255,7 +255,7 @@ def _example_limits(prefix, values) -> str:
     return (f"    const double limits[{len(values)}] = {{{', '.join(repr(v) for v in values)}}};\n"
             "    double margin;\n"
             f"    {prefix}limit_check_1(g, limits, geometry, &margin);\n"
-            '    printf("inside the joint limits: %s (smallest margin %.6g)\\n", margin >= 0.0 ? "yes" : "no", margin);\n')
+            '    printf("inside the joint limits: %s\\n", margin >= 0.0 ? "yes" : "no");  /* only its sign is meant */\n')
 
 
 def _example_ik(prefix, sigs, f) -> str:
