@@ -5,7 +5,7 @@ kinematics, warm-started from the previous cycle's pose), checks the joint
 limits and the conditioning, and computes the actuator forces for the desired
 motion (inverse dynamics).  This script exports each built-in's library into
 a temporary folder, compiles a driver against it with the library's own
-Makefile flags (``-std=c99 -O2``) and with the runtime's (``-O3 -march=native``),
+Makefile flags (``-std=c99 -O2``) and with the runtime's (``-std=gnu99 -O3 -march=native``),
 and times each call along a smooth path around the home pose
 (g = home + 0.03 sin(w_k t), w = 2, 3, 5 rad/s, 1 kHz, 10000 cycles), each function
 in its own loop over the cycles: CPU time
@@ -134,7 +134,7 @@ def figures(flags: list[str], mechanisms=MECHANISMS) -> dict:
                    .replace("@LENGTH@", str(list(mech.parameters).index(mech.spec.length))))
             (folder / "cycle.c").write_text(src)
             exe = folder / "cycle"
-            subprocess.run([cc, "-std=c99", *flags, "-D_POSIX_C_SOURCE=199309L", str(folder / "cycle.c"),
+            subprocess.run([cc, *flags, "-D_POSIX_C_SOURCE=199309L", str(folder / "cycle.c"),
                             str(folder / f"parakin_{name}.c"), "-o", str(exe), "-lm"], check=True)
             data = folder / "in.bin"
             data.write_bytes(b"".join(np.ascontiguousarray(x, dtype=np.float64).tobytes() for x in (q, g, gd, gdd)))
@@ -151,8 +151,9 @@ def main() -> None:
           f"best of 5, CPU us per call; load average {os.getloadavg()[0]:.1f} on {os.cpu_count()} cores)")
     from parakin._evaluators import C_FLAGS
 
-    runtime = [f for f in C_FLAGS if f not in ("-fPIC", "-shared", "-std=gnu99")]
-    for label, flags in (("-O2 (the library's Makefile)", ["-O2"]), (" ".join(runtime), runtime)):
+    # the runtime's flags keep -std=gnu99: ISO -std=c99 turns FMA contraction off (-ffp-contract=off)
+    runtime = [f for f in C_FLAGS if f not in ("-fPIC", "-shared")]
+    for label, flags in (("-std=c99 -O2 (the library's Makefile)", ["-std=c99", "-O2"]), (" ".join(runtime), runtime)):
         print(f"flags {label}")
         print(f"  {'mechanism':10s} {'FK (warm)':>10s} {'limits':>8s} {'cond':>8s} {'inv. dyn.':>10s} "
               f"{'cycle':>8s}  Newton failures, cycles beyond a limit")
