@@ -77,7 +77,7 @@ def _poses(mech, n, seed=0):
     return q, np.ascontiguousarray(np.tile(g_home, (len(q), 1)))
 
 
-def figures(n: int = 100_000, mechanisms=("prs3", "rps3", "tricept")) -> dict:
+def figures(n: int = 100_000, mechanisms=("prs3", "rps3", "tricept", "delta", "exechon")) -> dict:
     """Forward kinematics figures per mechanism.
 
     Returns

@@ -1,6 +1,7 @@
 """Per-call latency for controllers (issue 15): parakin's ordinary API and bound evaluators
-at N = 1, 10, 100 on each backend, forward kinematics (bound single pose, the ordinary
-API at N = 1, and the C kernel's throughput at N = 1e5 from benchmarks/forward_c_bench.py),
+at N = 1, 10, 100 on each backend, forward kinematics and forward motion of the five
+built-ins (bound single pose, the ordinary API at N = 1, and the C kernel's throughput at
+N = 1e5 from benchmarks/forward_c_bench.py),
 the first-compile time of one evaluator in a fresh cache, and Pinocchio's per-call anchor
 (forward kinematics + frame acceleration of a 3-joint chain from Python, package ``pin``),
 every per-call figure with its ratio to the anchor.  CPU time (``time.process_time``) beside
@@ -80,29 +81,36 @@ def first_compile_s():
 
 
 def forward_section(ref, quick):
-    """Forward kinematics: the bound single-pose call and the ordinary API at N = 1 (a pose
-    near the home pose, Newton from the home pose), and the C kernel's throughput."""
+    """Forward kinematics and forward motion: the bound single-pose calls and the ordinary API at
+    N = 1 (a pose near the home pose, Newton from the home pose or warm started), and the C
+    kernel's throughput."""
     import forward_c_bench
 
     from parakin.mechanism import get
 
-    print("\n## Forward kinematics (Newton in C; a pose near home, solved from the home pose)")
-    print(f"{'mechanism':10s} {'call':34s} {'wall us':>9s} {'CPU us':>9s} {'x anchor':>9s}")
-    names = ("prs3",) if quick else ("prs3", "rps3", "tricept")
+    print("\n## Forward kinematics and forward motion (Newton in C; a pose near home, solved from the home pose)")
+    print(f"{'mechanism':10s} {'call':40s} {'wall us':>9s} {'CPU us':>9s} {'x anchor':>9s}")
+    names = ("prs3",) if quick else ("prs3", "rps3", "tricept", "delta", "exechon")
     for name in names:
         m = get(name)
         home = dict(m.spec.pose.home)
         g_home = np.array([home.get(c, 0.0) for c in m.coordinates])
-        g = g_home + np.array([0.1, 0.05, 0.02])
+        g = g_home + np.array([0.1, 0.05, 0.02]) * (0.5 if name == "delta" else 1.0)  # (the Delta's box is small)
         q = m.inverse_kinematics(g)
+        qd, qdd = m.inverse_velocity(g, [0.1, -0.2, 0.05]), m.inverse_acceleration(g, [0.1, -0.2, 0.05], [1.0, 0.5, -0.3])
         bound = m.bind("forward_kinematics")
-        rows = [("bound, from home", lambda: bound(q)),
-                ("bound, warm start (last pose + 1e-4)", lambda: bound(q, g + 1e-4)),
-                ("API backend='c', N = 1", lambda: m.forward_kinematics(q, backend="c")),
-                ("API backend='numpy', N = 1", lambda: m.forward_kinematics(q))]
+        motion = m.bind("forward_motion")
+        rows = [("FK bound, from home", lambda: bound(q)),
+                ("FK bound, warm start (last pose + 1e-4)", lambda: bound(q, g + 1e-4)),
+                ("FK API backend='c', N = 1", lambda: m.forward_kinematics(q, backend="c")),
+                ("FK API backend='numpy', N = 1", lambda: m.forward_kinematics(q)),
+                ("motion bound, from home", lambda: motion(q, qd, qdd)),
+                ("motion bound, warm start", lambda: motion(q, qd, qdd, g + 1e-4)),
+                ("motion API backend='c', N = 1", lambda: m.forward_motion(q, qd, qdd, backend="c")),
+                ("motion API backend='numpy', N = 1", lambda: m.forward_motion(q, qd, qdd))]
         for label, call in rows:
             wall, cpu = per_call_us(call, 0.1 if "numpy" in label else 0.3)
-            print(f"{name:10s} {label:34s} {wall:9.2f} {cpu:9.2f} {cpu / ref:9.1f}")
+            print(f"{name:10s} {label:40s} {wall:9.2f} {cpu:9.2f} {cpu / ref:9.1f}")
     n = 20_000 if quick else 100_000
     print(f"\nC kernel throughput at N = {n} (benchmarks/forward_c_bench.py; poses within 0.15 of home, Newton "
           "from home, tol 1e-12):")

@@ -22,7 +22,7 @@ off the printed figures, not tested.
   at N = 1e5, 1e6, 1e7 (wall, CPU, speed-up), the API against the raw kernel at
   1e6, and the crossover batch size: ``benchmarks/threads_bench.py``.
 * Per-call latency of the ordinary API and of bound evaluators at N = 1, 10, 100,
-  forward kinematics (bound single pose, API at N = 1, C throughput at N = 1e5 from
+  forward kinematics and forward motion (bound single pose, API at N = 1, C throughput at N = 1e5 from
   ``benchmarks/forward_c_bench.py``), first-compile time and Pinocchio's per-call
   anchor, each figure with its ratio to the anchor: ``benchmarks/latency.py``.
 * Operation counts after CSE of the generated evaluators and of the baseline

@@ -30,6 +30,7 @@ from __future__ import annotations
 
 import sympy as sp
 
+from .emit import SHARED
 from .printing import CPrinter
 from .program import Evaluator
 
@@ -44,6 +45,9 @@ BACKTRACK_TRIES = 30
 # on up to this many samples per call (vectorized, e.g. 8 doubles per AVX-512 register) instead
 # of one; the still active samples are packed densely before each call
 BLOCK = 32
+# the lockstep kernels' sample counts are padded to a multiple of this (the widest vector of
+# doubles, AVX-512; a multiple of narrower ones): every sample takes the vector path
+LANES = 8
 
 STATUS_DOC = """Status codes (out_status, one per sample):
   0  PARAKIN_OK            converged: max_i |q_i(g) - q_i| <= tol
@@ -52,27 +56,11 @@ STATUS_DOC = """Status codes (out_status, one per sample):
                            assembly mode or across a singularity); out_g holds the last iterate"""
 
 
-def _ports(ev: Evaluator):
-    return [p.name for p in ev.inputs], [(p.name, _size(p.shape)) for p in ev.outputs]
-
-
 def _size(shape):
     n = 1
     for k in shape:
         n *= k
     return n
-
-
-def _call(prefix, ev: Evaluator, args: dict, scratch: str) -> tuple[list[str], dict]:
-    """Lines declaring scratch outputs and calling kernel ``ev`` on one sample."""
-    ins, outs = _ports(ev)
-    lines, names = [], {}
-    for name, size in outs:
-        names[name] = f"{scratch}_{name}"
-        lines.append(f"double {scratch}_{name}[{size}];")
-    call = ", ".join(["1"] + [args[i] for i in ins] + [names[o] for o, _ in outs])
-    lines.append(f"{prefix}{ev.name}({call});")
-    return lines, names
 
 
 def _canonical_lines(spec, coords) -> list[str]:
@@ -113,6 +101,7 @@ static inline double pk_mod_2pi(double x)
     }
     return m;
 }
+
 
 /* max_i |r_i| with NaN propagating (as np.max) */
 static inline double pk_maxabs(const double *r, int m)
@@ -219,84 +208,167 @@ static void pk_pinv_solve(const double *A, const double *b, double *x)
 """
 
 
+def _lu_lanes(f: int, ng: int) -> str:
+    """``pk_lu_lanes``: x = J_q^-1 r on m lanes at once, unrolled (square J_q only).
+
+    LU with partial pivoting, as the first branch of ``pk_pinv_solve``, written straight-line
+    with selects (a row is swapped into the pivot position as soon as it is larger, which
+    yields the same pivot as the search) so that the lanes run as one vector loop.  A lane is
+    taken (``take[j] = 1``) when its entries are finite and its pivots pass
+    ``pk_pinv_solve``'s ratio; the others are left to ``pk_pinv_solve`` (the SVD, zero steps)."""
+    head = ["/* x = J_q^-1 b on m lanes (structure of arrays, PK_BLOCK apart; m a multiple of PK_LANES); see",
+            "   derive/newton_c.py::_lu_lanes.  take[j] = 1 where the lane's LU is taken. */",
+            "static void pk_lu_lanes(const int m, const double *restrict A, const double *restrict b, "
+            "double *restrict x, double *restrict take)\n{"]
+    if f != ng:
+        return "\n".join(head + ["    (void)A; (void)b; (void)x;",
+                                  "    for (int j = 0; j < m; ++j) take[j] = 0.0;", "}", ""])
+    n = ng
+    L = ["    for (int j = 0; j < m; ++j) {"]
+    for r in range(n):
+        L.append(f"        double y{r} = b[{r} * PK_BLOCK + j];")
+        L += [f"        double L{r}_{c} = A[{r * n + c} * PK_BLOCK + j];" for c in range(n)]
+    terms = [f"y{r} - y{r}" for r in range(n)] + [f"L{r}_{c} - L{r}_{c}" for r in range(n) for c in range(n)]
+    L.append(f"        const double finite = {' + '.join(terms)};  /* NaN unless every entry is finite */")
+    L.append("        double umax = 0.0, umin = HUGE_VAL;")
+    for k in range(n):
+        for i in range(k + 1, n):
+            L.append("        {")
+            L.append(f"            const int s = fabs(L{i}_{k}) > fabs(L{k}_{k});")
+            for c in [*range(n), None]:
+                u, w = (f"L{k}_{c}", f"L{i}_{c}") if c is not None else (f"y{k}", f"y{i}")
+                L.append(f"            {{ const double u = {u}, w = {w}; {u} = s ? w : u; {w} = s ? u : w; }}")
+            L.append("        }")
+        L.append(f"        {{ const double a = fabs(L{k}_{k}); umax = a > umax ? a : umax; umin = a < umin ? a : umin; }}")
+        for i in range(k + 1, n):
+            L.append(f"        {{ const double l = L{i}_{k} / L{k}_{k};")
+            L += [f"          L{i}_{c} -= l * L{k}_{c};" for c in range(k + 1, n)]
+            L.append(f"          y{i} -= l * y{k}; }}")
+    for k in reversed(range(n)):
+        expr = f"y{k}" + "".join(f" - L{k}_{c} * x{c}" for c in range(k + 1, n))
+        L.append(f"        const double x{k} = ({expr}) / L{k}_{k};")
+    L += [f"        x[{k} * PK_BLOCK + j] = x{k};" for k in range(n)]
+    L.append("        take[j] = (finite == 0.0 && umin > 0.0 && umin > PK_LU_PIVOT_RATIO * umax) ? 1.0 : 0.0;")
+    L += ["    }", "}", ""]
+    return "\n".join(head + L)
+
+
+def _soa_kernel(ev: Evaluator, fname: str, keep: list[str], lanes_doc: str, stride: str = "PK_BLOCK") -> str:
+    """A static copy of kernel ``ev`` for the lockstep blocks: structure of arrays (entry k of
+    sample j at ``x[k * PK_BLOCK + j]``, unit stride, so that every load and store is a vector
+    one) and only the outputs ``keep`` (the others' statements are left out).
+
+    The callers pad the count ``m`` to a multiple of ``PK_LANES`` (copies of a real sample), so
+    that every sample goes through the vector body, whatever its place in the block: a sample's
+    result does not depend on the other samples of its block, its batch or its chunk."""
+    P = CPrinter()
+    outs = [p for p in ev.outputs if p.name in keep]
+    results, k = [], 0
+    for p in ev.outputs:
+        size = _size(p.shape)
+        if p.name in keep:
+            results.append((p, ev.results[k:k + size]))
+        k += size
+    # the statements the kept results need (the assignments are in dependency order)
+    need = set().union(*(sp.sympify(e).free_symbols for _, rs in results for e in rs))
+    body = []
+    for sym, expr in reversed(ev.assignments):
+        if sym in need:
+            body.append((sym, expr))
+            need |= expr.free_symbols
+    body.reverse()
+    params = ["const int m"] + [f"const double *restrict {p.name}" for p in ev.inputs] + [
+        f"double *restrict out_{p.name}" for p in outs]
+    L = [f"/* {ev.name} ({', '.join(p.name for p in outs)}) on m samples, {lanes_doc} */",
+         f"static void {fname}({', '.join(params)})", "{"]
+    for p in ev.inputs:
+        if not need.intersection(p.entries):
+            L.append(f"    (void){p.name};")
+    for p in ev.inputs:
+        if p.name in SHARED:
+            L += [f"    const double {s.name} = {p.name}[{k}];" for k, s in enumerate(p.entries) if s in need]
+    L.append("    for (int j = 0; j < m; ++j) {")
+    for p in ev.inputs:
+        if p.name not in SHARED:
+            L += [f"        const double {s.name} = {p.name}[{k} * {stride} + j];"
+                  for k, s in enumerate(p.entries) if s in need]
+    L += [f"        const double {sym.name} = {P.doprint(expr)};" for sym, expr in body]
+    for p, rs in results:
+        L += [f"        out_{p.name}[{k} * {stride} + j] = {P.doprint(e)};" for k, e in enumerate(rs)]
+    L += ["    }", "}", ""]
+    return "\n".join(L)
+
+
+# Vector variants of libm functions the kernels call beyond sin and cos (the kernels' prelude):
+# glibc's libmvec has them from 2.35.  Without them gcc leaves a loop calling acos or atan2
+# (the Delta's inverse kinematics) scalar.  Declared in the forward file only: they apply to the
+# lockstep blocks' copies of the kernels (and, gcc merging the declarations, to the kernels in
+# the same translation unit), whose results Newton's convergence test checks anyway.
+MVEC_PRELUDE = """\
+#if defined(__GNUC__) && !defined(__clang__) && defined(__x86_64__) && defined(__GLIBC__) && !defined(__FAST_MATH__)
+#if __GLIBC_PREREQ(2, 35)
+__attribute__((__simd__("notinbranch"))) double acos(double);
+__attribute__((__simd__("notinbranch"))) double asin(double);
+__attribute__((__simd__("notinbranch"))) double atan(double);
+__attribute__((__simd__("notinbranch"))) double atan2(double, double);
+__attribute__((__simd__("notinbranch"))) double hypot(double, double);
+#endif
+#endif
+"""
+
+SCREEN_DOC = """Screen bits of forward_motion_screened (out_status; 0: every check below passed):
+  1    no convergence (as PARAKIN_NO_CONVERGENCE)
+  2    twist or accelerator at a singularity: a reach measure < 0, or min_transmission or
+       pivot_ratio <= singularity_tol (params[0])
+  8    a non-finite twist, accelerator or diagnostic
+  16   min_transmission or pivot_ratio below the accuracy screen (params[1]), or |twist|^2
+       below params[2] / |accelerator|^2 below params[3]: the runtime's accuracy estimate
+       would look at the sample
+  64   beyond a joint limit (limit_check's margin < 0 or NaN; limits != NULL)
+  128  the pose is determined by q too loosely: Newton's next step dg = -J_q^+ r (r widened
+       by 64 eps |q| per entry) moves g, twist or accelerator by more than
+       (params[4] |y| + params[5]) / 3 (the runtime's factor 2, and 1.5 for the rounding of r),
+       or bit 2, 8 or 16 at g + dg"""
+
+
 def forward_source(spec, evaluators, header: str, prefix: str) -> str:
     """C source of ``{prefix}forward_kinematics`` and ``{prefix}forward_motion`` (to be compiled
     in one translation unit after the kernels it calls)."""
     evs = {ev.name: ev for ev in evaluators}
     ik, jq = evs["inverse_kinematics"], evs["actuator_jacobian"]
+    fv, fa = evs["forward_velocity"], evs["forward_accelerator"]
+    lim = evs.get("limit_check")
     coords = [s for s in spec.pose.coordinates]
     coords = [c if isinstance(c, str) else c.name for c in coords]
     ng = len(coords)
     f = dict((p.name, _size(p.shape)) for p in ik.outputs)["q"]
     has_reach = any(p.name == "reach" for p in ik.outputs)
-    P = [header, "#include <math.h>", "",
+    soa = "structure of arrays (PK_BLOCK apart), m a multiple of PK_LANES"
+    P = [header, "#include <math.h>", "", MVEC_PRELUDE,
          f"#define PK_M {f}  /* actuators f: rows of J_q */", f"#define PK_N {ng}  /* pose coordinates n_g */",
-         f"#define PK_PINV_RCOND {PINV_RCOND!r}", f"#define PK_LU_PIVOT_RATIO {LU_PIVOT_RATIO!r}", HELPERS]
-
-    # residual of one sample
-    res_lines, res_out = _call(prefix, ik, {"g": "g", "geometry": "geometry"}, "ik")
-    P.append("/* r = q(g) - target (f), +inf for every entry if a limb is out of reach */")
-    P.append("static inline void pk_residual(const double *g, const double *geometry, const double *target, "
-             "double *r)\n{")
-    P += ["    " + ln for ln in res_lines]
-    P.append(f"    for (int i = 0; i < {f}; ++i) r[i] = {res_out['q']}[i] - target[i];")
-    if has_reach:
-        P.append(f"    for (int i = 0; i < {_size(dict((p.name, p.shape) for p in ik.outputs)['reach'])}; ++i)")
-        P.append(f"        if ({res_out['reach']}[i] < 0.0) {{ for (int k = 0; k < {f}; ++k) r[k] = HUGE_VAL; break; }}")
-    P.append("}\n")
-
-    jac_lines, jac_out = _call(prefix, jq, {"g": "g", "geometry": "geometry"}, "jq")
+         f"#define PK_PINV_RCOND {PINV_RCOND!r}", f"#define PK_LU_PIVOT_RATIO {LU_PIVOT_RATIO!r}",
+         f"#define PK_BLOCK {BLOCK}", "#define PK_MBLOCK (2 * PK_BLOCK)  /* lanes of the motion kernels */",
+         f"#define PK_LANES {LANES}", HELPERS,
+         _lu_lanes(f, ng),
+         _soa_kernel(ik, "pk_ik", ["q"] + (["reach"] if has_reach else []), soa),
+         _soa_kernel(jq, "pk_jq", ["J_q"], soa),
+         _soa_kernel(fv, "pk_fv", [p.name for p in fv.outputs], soa.replace("PK_BLOCK", "PK_MBLOCK"), "PK_MBLOCK"),
+         _soa_kernel(fa, "pk_fa", [p.name for p in fa.outputs], soa.replace("PK_BLOCK", "PK_MBLOCK"), "PK_MBLOCK")]
+    if lim is not None:
+        P.append(_soa_kernel(lim, "pk_lim", ["min_limit_margin"], soa))
     canon = _canonical_lines(spec, coords)
+    P.append(_block(f, ng, has_reach, canon))
     P.append(_fk_comment(prefix, f, ng, coords))
     P.append(f"int {prefix}forward_kinematics_1(const double *restrict q, const double *restrict g0, "
              "const double *restrict geometry, double tol, long max_iterations, double *restrict out_g, "
              "double *restrict out_residual)\n{")
-    body = [f"double g[{ng}], r[{f}], trial[{ng}], r_new[{f}], step[{ng}], rr[{f}];",
-            f"for (int k = 0; k < {ng}; ++k) g[k] = g0[k];",
-            "pk_residual(g, geometry, q, r);",
-            f"double err = pk_maxabs(r, {f});",
-            "int active = err > tol;",
-            "for (long it = 0; it < max_iterations && active; ++it) {",
-            *["    " + ln for ln in jac_lines],
-            "    int finite = 1;",
-            f"    for (int k = 0; k < {f * ng}; ++k) if (!isfinite({jac_out['J_q']}[k])) finite = 0;",
-            f"    if (!finite) for (int k = 0; k < {f * ng}; ++k) {jac_out['J_q']}[k] = 0.0;",
-            f"    for (int k = 0; k < {f}; ++k) rr[k] = isfinite(r[k]) ? r[k] : 0.0;",
-            f"    pk_pinv_solve({jac_out['J_q']}, rr, step);",
-            "    int nonzero = 0;",
-            f"    for (int k = 0; k < {ng}; ++k) {{ step[k] = -step[k]; if (step[k] != 0.0) nonzero = 1; }}",
-            "    const double r0 = err;",
-            "    double alpha = 1.0, e_new = r0;",
-            "    int ok = 0;",
-            f"    /* a zero step reproduces r0 exactly: no decrease, as NumPy finds after {BACKTRACK_TRIES} tries */",
-            f"    for (int t = 0; t < {BACKTRACK_TRIES} && nonzero; ++t) {{",
-            f"        for (int k = 0; k < {ng}; ++k) trial[k] = g[k] + alpha * step[k];",
-            "        pk_residual(trial, geometry, q, r_new);",
-            f"        e_new = pk_maxabs(r_new, {f});",
-            "        if (e_new < r0) { ok = 1; break; }",
-            "        alpha = alpha / 2;",
-            "    }",
-            "    if (ok) {",
-            f"        for (int k = 0; k < {ng}; ++k) g[k] = trial[k];",
-            f"        for (int k = 0; k < {f}; ++k) r[k] = r_new[k];",
-            "        err = e_new;",
-            "    }",
-            "    active = ok && err > tol;",
-            "}",
-            "const int status = err <= tol ? 0 : 1;",
-            "if (status == 0) {",
-            *["    " + ln for ln in canon],
-            "}",
-            f"for (int k = 0; k < {ng}; ++k) out_g[k] = g[k];",
-            "*out_residual = err;",
-            "return status;"]
-    P += ["    " + ln for ln in body]
-    P.append("}\n")
-    P.append(_block(prefix, ik, jq, f, ng, has_reach, canon))
+    P += ["    int status;",
+          "    pk_fk_block(1, q, g0, geometry, tol, max_iterations, out_g, out_residual, &status);",
+          "    return status;", "}", ""]
     P.append(f"/* The batch form of {prefix}forward_kinematics_1: n samples, sample major\n"
              f"   (q[n][{f}], g0[n][{ng}], out_g[n][{ng}], out_residual[n], out_status[n]); returns the\n"
              "   number of samples that did not converge.  Blocks of PK_BLOCK samples iterate in lockstep\n"
-             "   (pk_fk_block), each sample taking the steps forward_kinematics_1 takes. */")
+             "   (pk_fk_block); a sample's result is that of forward_kinematics_1, bit for bit. */")
     P.append(f"long {prefix}forward_kinematics(const long n, const double *restrict q, const double *restrict g0, "
              "const double *restrict geometry, double tol, long max_iterations, double *restrict out_g, "
              "double *restrict out_residual, int *restrict out_status)\n{")
@@ -308,54 +380,81 @@ def forward_source(spec, evaluators, header: str, prefix: str) -> str:
           "    }",
           "    return failed;",
           "}\n"]
-    P.append(_motion(prefix, evs, f, ng))
+    P.append(_limited(prefix, lim, f, ng))
+    P.append(_motion(prefix, fv, fa, lim, f, ng, has_reach))
     return "\n".join(P)
 
 
-def _block_call(prefix, ev: Evaluator, args: dict, scratch: str, count: str) -> tuple[list[str], dict]:
-    """Lines declaring block-sized scratch outputs and calling kernel ``ev`` on ``count`` samples."""
-    ins, outs = _ports(ev)
-    lines, names = [], {}
-    for name, size in outs:
-        names[name] = f"{scratch}_{name}"
-        lines.append(f"double {scratch}_{name}[PK_BLOCK * {size}];")
-    call = ", ".join([count] + [args[i] for i in ins] + [names[o] for o, _ in outs])
-    lines.append(f"{prefix}{ev.name}({call});")
-    return lines, names
+def _limited(prefix, lim, f, ng) -> str:
+    """``forward_kinematics_limited``: the batch forward kinematics, and the joint limits at the
+    poses found (status bit 64, as the runtime's status), in the same blocks."""
+    L = [f"/* {prefix}forward_kinematics, and where a sample converged the joint limits at its pose:",
+         "   out_status 64 where a limit is crossed (limit_check's margin < 0 or NaN; limits: its",
+         "   vector, or NULL for none).  Returns the number of samples with a status (the runtime's",
+         "   batch entry point: parakin.forward_c). */",
+         f"long {prefix}forward_kinematics_limited(const long n, const double *restrict q, const double *restrict g0, "
+         "const double *restrict geometry, const double *restrict limits, double tol, long max_iterations, "
+         "double *restrict out_g, double *restrict out_residual, int *restrict out_status)\n{",
+         "    long bad = 0;",
+         "    for (long i = 0; i < n; i += PK_BLOCK) {",
+         "        const int m = n - i < PK_BLOCK ? (int)(n - i) : PK_BLOCK;",
+         f"        bad += pk_fk_block(m, q + {f} * i, g0 + {ng} * i, geometry, tol, max_iterations, out_g + {ng} * i, "
+         "out_residual + i, out_status + i);"]
+    if lim is not None:
+        L += ["        if (limits) {",
+              f"            double pg[PK_BLOCK * {ng}], mlm[PK_BLOCK];",
+              "            for (int j = 0; j < m; ++j)",
+              f"                for (int k = 0; k < {ng}; ++k) pg[k * PK_BLOCK + j] = out_g[{ng} * (i + j) + k];",
+              f"            pk_lim(pk_pad(m, pg, {ng}, PK_BLOCK), pg, limits, geometry, mlm);",
+              "            for (int j = 0; j < m; ++j)",
+              "                if (out_status[i + j] == 0 && !(mlm[j] >= 0.0)) { out_status[i + j] = 64; ++bad; }",
+              "        }"]
+    else:
+        L.append("        (void)limits;")
+    L += ["    }", "    return bad;", "}", ""]
+    return "\n".join(L)
 
 
-def _block(prefix, ik, jq, f, ng, has_reach, canon) -> str:
-    """``pk_fk_block``: forward_kinematics_1's iteration for up to PK_BLOCK samples at once.
+def _block(f, ng, has_reach, canon) -> str:
+    """``pk_fk_block``: Newton's iteration for up to PK_BLOCK samples at once.
 
-    Per sample exactly the steps of forward_kinematics_1 (same step, the same backtracking
+    Per sample exactly the steps of the NumPy reference (same step, the same backtracking
     sequence, the same stopping rules); the samples still iterating (or still backtracking)
-    are packed densely (``idx``) and the kernels called once on all of them."""
-    ik_sizes = dict((p.name, _size(p.shape)) for p in ik.outputs)
-    res_lines, res_out = _block_call(prefix, ik, {"g": "pg", "geometry": "geometry"}, "ik", "np_")
-    jac_lines, jac_out = _block_call(prefix, jq, {"g": "pg", "geometry": "geometry"}, "jq", "na")
-    J = jac_out["J_q"]
-    L = [f"#define PK_BLOCK {BLOCK}", "",
-         "/* residuals of the np_ packed poses pg (np_ x PK_N) against the targets of samples idx */",
-         "static void pk_residual_packed(int np_, const double *pg, const int *idx, const double *geometry, "
-         "const double *q, double *r)\n{"]
-    L += ["    " + ln for ln in res_lines]
-    L += ["    for (int j = 0; j < np_; ++j) {",
-          f"        for (int i = 0; i < {f}; ++i) r[{f} * j + i] = {res_out['q']}[{f} * j + i] - q[{f} * idx[j] + i];"]
+    are packed densely (``idx``, structure of arrays ``pg``, padded to whole vectors) and the
+    kernels called once on all of them."""
+    ir_decl = f", ir[PK_BLOCK * {f}]" if has_reach else ""
+    L = ["/* pad the packed poses pg (cnt of them) to whole vectors with copies of the first: the",
+         "   vector body then computes every sample (see pk_ik) */",
+         "static int pk_pad(const int cnt, double *pg, const int rows, const int stride)\n{",
+         "    const int m = (cnt + PK_LANES - 1) / PK_LANES * PK_LANES;",
+         "    for (int k = 0; k < rows; ++k)",
+         "        for (int a = cnt; a < m; ++a) pg[k * stride + a] = pg[k * stride];",
+         "    return m;", "}", "",
+         "/* residuals of the cnt packed poses pg against the targets of samples idx: r (cnt x PK_M) */",
+         "static void pk_residual_packed(const int cnt, double *pg, const int *idx, const double *geometry, "
+         "const double *q, double *r)\n{",
+         f"    double iq[PK_BLOCK * {f}]{ir_decl};",
+         f"    pk_ik(pk_pad(cnt, pg, {ng}, PK_BLOCK), pg, geometry, iq{', ir' if has_reach else ''});",
+         "    for (int j = 0; j < cnt; ++j) {",
+         f"        for (int i = 0; i < {f}; ++i) r[{f} * j + i] = iq[i * PK_BLOCK + j] - q[{f} * idx[j] + i];"]
     if has_reach:
-        nr = ik_sizes["reach"]
-        L += [f"        for (int i = 0; i < {nr}; ++i)",
-              f"            if ({res_out['reach']}[{nr} * j + i] < 0.0) {{ for (int k = 0; k < {f}; ++k) "
+        L += [f"        for (int i = 0; i < {f}; ++i)",
+              f"            if (ir[i * PK_BLOCK + j] < 0.0) {{ for (int k = 0; k < {f}; ++k) "
               f"r[{f} * j + k] = HUGE_VAL; break; }}"]
     L += ["    }", "}", ""]
     L += ["static long pk_fk_block(const int m, const double *restrict q, const double *restrict g0, "
           "const double *restrict geometry, double tol, long max_iterations, double *restrict out_g, "
           "double *restrict out_residual, int *restrict out_status)\n{"]
     body = [f"double gb[PK_BLOCK * {ng}], r[PK_BLOCK * {f}], err[PK_BLOCK];",
-            f"double pg[PK_BLOCK * {ng}] = {{0}}, pr[PK_BLOCK * {f}], step[PK_BLOCK * {ng}], alpha[PK_BLOCK];",
+            f"double pg[PK_BLOCK * {ng}], pr[PK_BLOCK * {f}], step[PK_BLOCK * {ng}], alpha[PK_BLOCK];",
+            f"double J[PK_BLOCK * {f * ng}], px[PK_BLOCK * {ng}], take[PK_BLOCK];",
             "/* (initialized: gcc cannot tell that only the first m entries are read) */",
             "int active[PK_BLOCK], idx[PK_BLOCK] = {0}, pidx[PK_BLOCK] = {0}, pending[PK_BLOCK], ok[PK_BLOCK];",
-            f"for (int k = 0; k < m * {ng}; ++k) gb[k] = pg[k] = g0[k];",
-            "for (int j = 0; j < m; ++j) idx[j] = j;",
+            f"for (int k = 0; k < m * {ng}; ++k) gb[k] = g0[k];",
+            "for (int j = 0; j < m; ++j) {",
+            "    idx[j] = j;",
+            f"    for (int k = 0; k < {ng}; ++k) pg[k * PK_BLOCK + j] = g0[{ng} * j + k];",
+            "}",
             "pk_residual_packed(m, pg, idx, geometry, q, r);",
             "int na = 0;",
             f"for (int j = 0; j < m; ++j) {{ err[j] = pk_maxabs(r + {f} * j, {f}); active[j] = err[j] > tol; "
@@ -365,19 +464,29 @@ def _block(prefix, ik, jq, f, ng, has_reach, canon) -> str:
             "    na = 0;",
             "    for (int j = 0; j < m; ++j)",
             "        if (active[j]) {",
-            f"            for (int k = 0; k < {ng}; ++k) pg[{ng} * na + k] = gb[{ng} * j + k];",
+            f"            for (int k = 0; k < {ng}; ++k) pg[k * PK_BLOCK + na] = gb[{ng} * j + k];",
             "            idx[na++] = j;",
             "        }",
-            *["    " + ln for ln in jac_lines],
+            f"    const int mp = pk_pad(na, pg, {ng}, PK_BLOCK);",
+            "    pk_jq(mp, pg, geometry, J);",
+            "    /* the steps: LU on all lanes at once, pk_pinv_solve where a lane's LU is not taken */",
+            "    for (int a = 0; a < mp; ++a) {",
+            "        const int j = idx[a < na ? a : 0];",
+            f"        for (int k = 0; k < {f}; ++k) pr[k * PK_BLOCK + a] = isfinite(r[{f} * j + k]) ? r[{f} * j + k] : 0.0;",
+            "    }",
+            "    pk_lu_lanes(mp, J, pr, px, take);",
             "    for (int a = 0; a < na; ++a) {",
             "        const int j = idx[a];",
-            f"        double *Jq = {J} + {f * ng} * a;",
-            f"        double rr[{f}];",
-            "        int finite = 1;",
-            f"        for (int k = 0; k < {f * ng}; ++k) if (!isfinite(Jq[k])) finite = 0;",
-            f"        if (!finite) for (int k = 0; k < {f * ng}; ++k) Jq[k] = 0.0;",
-            f"        for (int k = 0; k < {f}; ++k) rr[k] = isfinite(r[{f} * j + k]) ? r[{f} * j + k] : 0.0;",
-            f"        pk_pinv_solve(Jq, rr, step + {ng} * j);",
+            "        if (take[a] != 0.0) {",
+            f"            for (int k = 0; k < {ng}; ++k) step[{ng} * j + k] = px[k * PK_BLOCK + a];",
+            "        } else {",
+            f"            double Jq[{f * ng}], rr[{f}];",
+            "            int finite = 1;",
+            f"            for (int k = 0; k < {f * ng}; ++k) {{ Jq[k] = J[k * PK_BLOCK + a]; if (!isfinite(Jq[k])) finite = 0; }}",
+            f"            if (!finite) for (int k = 0; k < {f * ng}; ++k) Jq[k] = 0.0;",
+            f"            for (int k = 0; k < {f}; ++k) rr[k] = pr[k * PK_BLOCK + a];",
+            f"            pk_pinv_solve(Jq, rr, step + {ng} * j);",
+            "        }",
             "        int nonzero = 0;",
             f"        for (int k = 0; k < {ng}; ++k) {{ step[{ng} * j + k] = -step[{ng} * j + k]; "
             f"if (step[{ng} * j + k] != 0.0) nonzero = 1; }}",
@@ -391,7 +500,7 @@ def _block(prefix, ik, jq, f, ng, has_reach, canon) -> str:
             "        for (int a = 0; a < na; ++a) {",
             "            const int j = idx[a];",
             "            if (!pending[j]) continue;",
-            f"            for (int k = 0; k < {ng}; ++k) pg[{ng} * np_ + k] = gb[{ng} * j + k] + alpha[j] * step[{ng} * j + k];",
+            f"            for (int k = 0; k < {ng}; ++k) pg[k * PK_BLOCK + np_] = gb[{ng} * j + k] + alpha[j] * step[{ng} * j + k];",
             "            pidx[np_++] = j;",
             "        }",
             "        if (!np_) break;",
@@ -402,7 +511,7 @@ def _block(prefix, ik, jq, f, ng, has_reach, canon) -> str:
             "            if (e_new < err[j]) {  /* the first alpha that reduces max |r| */",
             "                ok[j] = 1;",
             "                pending[j] = 0;",
-            f"                for (int k = 0; k < {ng}; ++k) gb[{ng} * j + k] = pg[{ng} * b + k];",
+            f"                for (int k = 0; k < {ng}; ++k) gb[{ng} * j + k] = pg[k * PK_BLOCK + b];",
             f"                for (int k = 0; k < {f}; ++k) r[{f} * j + k] = pr[{f} * b + k];",
             "                err[j] = e_new;",
             "            } else {",
@@ -421,7 +530,7 @@ def _block(prefix, ik, jq, f, ng, has_reach, canon) -> str:
             "for (int j = 0; j < m; ++j) {",
             f"    double *g = gb + {ng} * j;",
             "    const int status = err[j] <= tol ? 0 : 1;",
-            "    if (status == 0) {  /* the canonical chart (as forward_kinematics_1) */",
+            "    if (status == 0) {  /* the canonical chart (pose.canonical) */",
             *["        " + ln for ln in canon],
             "    }",
             f"    for (int k = 0; k < {ng}; ++k) out_g[{ng} * j + k] = g[k];",
@@ -450,44 +559,191 @@ def _fk_comment(prefix, f, ng, coords) -> str:
     return "/* " + "\n   ".join(lines) + " */"
 
 
-def _motion(prefix, evs, f, ng) -> str:
-    """forward_motion: Newton, then forward_velocity and forward_accelerator at the pose."""
-    fv, fa = evs["forward_velocity"], evs["forward_accelerator"]
-    args = {"g": "out_g", "q_a_dot": "q_a_dot", "q_a_ddot": "q_a_ddot", "geometry": "geometry"}
-    v_lines, v_out = _call(prefix, fv, args, "fv")
-    a_lines, a_out = _call(prefix, fa, args, "fa")
-    tw = [p for p in fv.outputs][0].name
-    ac = [p for p in fa.outputs][0].name
-    lines = ["/* Forward motion of one sample: pose, twist and acceleration of the platform from the",
-             "   actuator positions, rates and accelerations (forward kinematics, then forward_velocity and",
-             f"   forward_accelerator at the pose found): out_g[{ng}], out_twist[6] = (v, w) of the",
-             "   platform point [m/s, rad/s], out_accel[6] = its accelerator [m/s^2, rad/s^2].  Returns the",
-             "   status code of forward kinematics (twist and acceleration are computed at out_g anyway). */",
-             f"int {prefix}forward_motion_1(const double *restrict q, const double *restrict q_a_dot, "
-             "const double *restrict q_a_ddot, const double *restrict g0, const double *restrict geometry, "
-             "double tol, long max_iterations, double *restrict out_g, double *restrict out_twist, "
-             "double *restrict out_accel, double *restrict out_residual)\n{",
-             f"    const int status = {prefix}forward_kinematics_1(q, g0, geometry, tol, max_iterations, out_g, "
-             "out_residual);",
-             *["    " + ln for ln in v_lines + a_lines],
-             f"    for (int k = 0; k < 6; ++k) {{ out_twist[k] = {v_out[tw]}[k]; out_accel[k] = {a_out[ac]}[k]; }}",
-             "    return status;", "}", "",
-             f"/* The batch form of {prefix}forward_motion_1 (sample major); returns the number of samples that",
-             "   did not converge. */",
-             f"long {prefix}forward_motion(const long n, const double *restrict q, const double *restrict q_a_dot, "
-             "const double *restrict q_a_ddot, const double *restrict g0, const double *restrict geometry, "
-             "double tol, long max_iterations, double *restrict out_g, double *restrict out_twist, "
-             "double *restrict out_accel, double *restrict out_residual, int *restrict out_status)\n{",
-             "    long failed = 0;",
-             "    for (long i = 0; i < n; ++i) {",
-             f"        out_status[i] = {prefix}forward_motion_1(q + {f} * i, q_a_dot + {f} * i, q_a_ddot + {f} * i, "
-             f"g0 + {ng} * i, geometry, tol, max_iterations, out_g + {ng} * i, out_twist + 6 * i, "
-             "out_accel + 6 * i, out_residual + i);",
-             "        failed += out_status[i] != 0;",
-             "    }",
-             "    return failed;",
-             "}", ""]
-    return "\n".join(lines)
+def _ports_of(ev: Evaluator):
+    return [(p.name, _size(p.shape)) for p in ev.outputs]
+
+
+def _screen_lines(ev: Evaluator, buf: str, lane: str, thr: str, bits: str) -> list[str]:
+    """C lines OR-ing the screen bits of one sample's outputs of ``ev`` (in the SoA buffers
+    ``{buf}_<port>``) into ``{bits}``: what the runtime's per-sample status (parakin._status)
+    tests for that evaluator, with ``{thr}`` the squared output threshold."""
+    L = []
+    for name, size in _ports_of(ev):
+        x = f"{buf}_{name}"
+        if name in ("reach", "min_reach"):
+            L.append(f"for (int k = 0; k < {size}; ++k) {bits} |= ({x}[k * PK_MBLOCK + {lane}] >= 0.0) ? 0u : 2u;")
+        elif name in ("min_transmission", "pivot_ratio"):
+            L.append(f"{{ const double mm = {x}[{lane}]; {bits} |= (mm > params[0]) ? 0u : 2u; "
+                     f"{bits} |= (mm == mm) ? 0u : 8u; if (!(mm >= params[1])) {bits} |= 16u; }}")
+        else:
+            L.append(f"{{ double ss = 0.0; for (int k = 0; k < {size}; ++k) {{ const double y = {x}[k * PK_MBLOCK + {lane}]; "
+                     f"{bits} |= (y - y == 0.0) ? 0u : 8u; ss += y * y; }} if (!(ss >= {thr})) {bits} |= 16u; }}")
+    return L
+
+
+def _motion(prefix, fv, fa, lim, f, ng, has_reach) -> str:
+    """forward_motion: Newton in lockstep blocks, then forward_velocity and forward_accelerator
+    on the block's poses; and the screened form the runtime calls (the checks of
+    Mechanism.forward_motion's separate calls, as status bits)."""
+    tw = fv.outputs[0].name
+    ac = fa.outputs[0].name
+    fv_outs = ", ".join(f"fv_{n}" for n, _ in _ports_of(fv))
+    fa_outs = ", ".join(f"fa_{n}" for n, _ in _ports_of(fa))
+    decl = [f"double fv_{n}[PK_MBLOCK * {s}];" for n, s in _ports_of(fv)] + [
+        f"double fa_{n}[PK_MBLOCK * {s}];" for n, s in _ports_of(fa)]
+    reach = ", ir" if has_reach else ""
+    ir_decl = f", ir[PK_BLOCK * {f}]" if has_reach else ""
+    L = ["/* The motion of a block: Newton (pk_fk_block), then twist and accelerator at the poses found;",
+         "   with params != NULL also the screen bits (SCREEN_DOC, at forward_motion_screened) and the",
+         "   ordinary acceleration (out_acc).  The motion kernels' lanes: [0, m) the poses found, and",
+         "   with params [m, 2m) the same poses moved by Newton's next step dg (one call for both). */",
+         "static long pk_fm_block(const int m, const double *restrict q, const double *restrict q_a_dot, "
+         "const double *restrict q_a_ddot, const double *restrict g0, const double *restrict geometry, "
+         "const double *restrict limits, const double *restrict params, double tol, long max_iterations, "
+         "double *restrict out_g, double *restrict out_twist, double *restrict out_accel, double *restrict out_acc, "
+         "double *restrict out_residual, int *restrict out_status)\n{",
+         "    long failed = pk_fk_block(m, q, g0, geometry, tol, max_iterations, out_g, out_residual, out_status);",
+         f"    double pg[PK_MBLOCK * {ng}], pqd[PK_MBLOCK * {f}], pqdd[PK_MBLOCK * {f}], dg[PK_BLOCK * {ng}];",
+         *["    " + d for d in decl],
+         "    unsigned bits[PK_BLOCK];",
+         "    for (int j = 0; j < m; ++j) {",
+         f"        for (int k = 0; k < {ng}; ++k) pg[k * PK_MBLOCK + j] = out_g[{ng} * j + k];",
+         f"        for (int k = 0; k < {f}; ++k) {{ pqd[k * PK_MBLOCK + j] = q_a_dot[{f} * j + k]; "
+         f"pqdd[k * PK_MBLOCK + j] = q_a_ddot[{f} * j + k]; }}",
+         "        bits[j] = out_status[j] ? 1u : 0u;",
+         "    }",
+         "    int lanes = m;",
+         "    if (params) {",
+         "        /* Newton's next step at the pose (forward_kinematics._pose_error), and the limits there */",
+         f"        double pk[PK_BLOCK * {ng}], iq[PK_BLOCK * {f}]{ir_decl}, "
+         f"J[PK_BLOCK * {f * ng}];",
+         "        for (int j = 0; j < m; ++j)",
+         f"            for (int k = 0; k < {ng}; ++k) pk[k * PK_BLOCK + j] = out_g[{ng} * j + k];",
+         f"        const int mp = pk_pad(m, pk, {ng}, PK_BLOCK);",
+         f"        pk_ik(mp, pk, geometry, iq{reach});",
+         "        pk_jq(mp, pk, geometry, J);",
+         "        for (int j = 0; j < m; ++j) {",
+         f"            double Jq[{f * ng}], rr[{f}], x[{ng}];",
+         "            int finite = 1;",
+         f"            for (int k = 0; k < {f * ng}; ++k) {{ Jq[k] = J[k * PK_BLOCK + j]; if (!isfinite(Jq[k])) finite = 0; }}",
+         f"            for (int k = 0; k < {f}; ++k) {{",
+         f"                const double qk = iq[k * PK_BLOCK + j], rk = qk - q[{f} * j + k];",
+         "                /* widened by rounding: another evaluation of q(g) differs by a few eps |q| */",
+         "                rr[k] = rk + copysign(64.0 * 2.220446049250313e-16 * (fabs(qk) > 1.0 ? fabs(qk) : 1.0), rk);",
+         "            }",
+         "            if (finite) pk_pinv_solve(Jq, rr, x);",
+         f"            for (int k = 0; k < {ng}; ++k) {{",
+         "                dg[k * PK_BLOCK + j] = finite ? -x[k] : HUGE_VAL;",
+         "                pg[k * PK_MBLOCK + m + j] = pk[k * PK_BLOCK + j] + (finite ? -x[k] : 0.0);",
+         "            }",
+         f"            for (int k = 0; k < {f}; ++k) {{ pqd[k * PK_MBLOCK + m + j] = pqd[k * PK_MBLOCK + j]; "
+         "pqdd[k * PK_MBLOCK + m + j] = pqdd[k * PK_MBLOCK + j]; }",
+         "        }",
+         "        lanes = 2 * m;"]
+    if lim is not None:
+        L += ["        if (limits) {",
+              "            double mlm[PK_BLOCK];",
+              "            pk_lim(mp, pk, limits, geometry, mlm);",
+              "            for (int j = 0; j < m; ++j) bits[j] |= (mlm[j] >= 0.0) ? 0u : 64u;",
+              "        }"]
+    else:
+        L.append("        (void)limits;")
+    L += ["    }",
+          f"    const int lp = pk_pad(lanes, pg, {ng}, PK_MBLOCK);",
+          f"    pk_pad(lanes, pqd, {f}, PK_MBLOCK);",
+          f"    pk_pad(lanes, pqdd, {f}, PK_MBLOCK);",
+          f"    pk_fv(lp, pg, pqd, geometry, {fv_outs});",
+          f"    pk_fa(lp, pg, pqd, pqdd, geometry, {fa_outs});",
+          "    for (int j = 0; j < m; ++j)",
+          f"        for (int k = 0; k < 6; ++k) {{ out_twist[6 * j + k] = fv_{tw}[k * PK_MBLOCK + j]; "
+          f"out_accel[6 * j + k] = fa_{ac}[k * PK_MBLOCK + j]; }}",
+          "    if (!params) return failed;",
+          "    /* the ordinary acceleration (A_v + w x v; A_w), as parakin.results.ordinary_acceleration */",
+          "    for (int j = 0; j < m; ++j) {",
+          "        const double *t = out_twist + 6 * j, *A = out_accel + 6 * j;",
+          "        double *o = out_acc + 6 * j;",
+          "        o[0] = A[0] + (t[4] * t[2] - t[5] * t[1]);",
+          "        o[1] = A[1] + (t[5] * t[0] - t[3] * t[2]);",
+          "        o[2] = A[2] + (t[3] * t[1] - t[4] * t[0]);",
+          "        o[3] = A[3]; o[4] = A[4]; o[5] = A[5];",
+          "    }",
+          "    long bad = 0;",
+          "    for (int j = 0; j < m; ++j) {",
+          "        unsigned s = bits[j], s2 = 0;",
+          "        const int j2 = m + j;",
+          *["        " + ln for ln in _screen_lines(fv, "fv", "j", "params[2]", "s")],
+          *["        " + ln for ln in _screen_lines(fa, "fa", "j", "params[3]", "s")],
+          *["        " + ln for ln in _screen_lines(fv, "fv", "j2", "params[2]", "s2")],
+          *["        " + ln for ln in _screen_lines(fa, "fa", "j2", "params[3]", "s2")],
+          "        /* the changes, with the runtime's factor 2 and a margin of 1.5 for the rounding of r: 3 */",
+          "        double eg = 0.0, ng_ = 0.0, et = 0.0, nt = 0.0, ea = 0.0, na_ = 0.0;",
+          f"        for (int k = 0; k < {ng}; ++k) {{ const double d = dg[k * PK_BLOCK + j], y = pg[k * PK_MBLOCK + j]; "
+          "eg += d * d; ng_ += y * y; }",
+          "        for (int k = 0; k < 6; ++k) {",
+          f"            const double t = fv_{tw}[k * PK_MBLOCK + j], t2 = fv_{tw}[k * PK_MBLOCK + j2];",
+          f"            const double a = fa_{ac}[k * PK_MBLOCK + j], a2 = fa_{ac}[k * PK_MBLOCK + j2];",
+          "            et += (t2 - t) * (t2 - t); nt += t * t; ea += (a2 - a) * (a2 - a); na_ += a * a;",
+          "        }",
+          "        if (!(3.0 * sqrt(eg) <= params[4] * sqrt(ng_) + params[5])) s2 |= 1u;",
+          "        if (!(3.0 * sqrt(et) <= params[4] * sqrt(nt) + params[5])) s2 |= 1u;",
+          "        if (!(3.0 * sqrt(ea) <= params[4] * sqrt(na_) + params[5])) s2 |= 1u;",
+          "        if (s2) s |= 128u;",
+          "        out_status[j] = (int)s;",
+          "        bad += s != 0;",
+          "    }",
+          "    return bad;",
+          "}", ""]
+    L += ["/* Forward motion of one sample: pose, twist and acceleration of the platform from the",
+          "   actuator positions, rates and accelerations (forward kinematics, then forward_velocity and",
+          f"   forward_accelerator at the pose found): out_g[{ng}], out_twist[6] = (v, w) of the",
+          "   platform point [m/s, rad/s], out_accel[6] = its accelerator [m/s^2, rad/s^2].  Returns the",
+          "   status code of forward kinematics (twist and acceleration are computed at out_g anyway). */",
+          f"int {prefix}forward_motion_1(const double *restrict q, const double *restrict q_a_dot, "
+          "const double *restrict q_a_ddot, const double *restrict g0, const double *restrict geometry, "
+          "double tol, long max_iterations, double *restrict out_g, double *restrict out_twist, "
+          "double *restrict out_accel, double *restrict out_residual)\n{",
+          "    int status;",
+          "    pk_fm_block(1, q, q_a_dot, q_a_ddot, g0, geometry, 0, 0, tol, max_iterations, out_g, out_twist, "
+          "out_accel, 0, out_residual, &status);",
+          "    return status;", "}", "",
+          f"/* The batch form of {prefix}forward_motion_1 (sample major; lockstep blocks, each sample's",
+          "   result that of forward_motion_1 bit for bit); returns the number of samples that did not",
+          "   converge. */",
+          f"long {prefix}forward_motion(const long n, const double *restrict q, const double *restrict q_a_dot, "
+          "const double *restrict q_a_ddot, const double *restrict g0, const double *restrict geometry, "
+          "double tol, long max_iterations, double *restrict out_g, double *restrict out_twist, "
+          "double *restrict out_accel, double *restrict out_residual, int *restrict out_status)\n{",
+          "    long failed = 0;",
+          "    for (long i = 0; i < n; i += PK_BLOCK) {",
+          "        const int m = n - i < PK_BLOCK ? (int)(n - i) : PK_BLOCK;",
+          f"        failed += pk_fm_block(m, q + {f} * i, q_a_dot + {f} * i, q_a_ddot + {f} * i, g0 + {ng} * i, "
+          "geometry, 0, 0, tol, max_iterations, out_g + " + str(ng) + " * i, out_twist + 6 * i, out_accel + 6 * i, 0, "
+          "out_residual + i, out_status + i);",
+          "    }",
+          "    return failed;",
+          "}", "",
+          "/* forward_motion with the checks of the runtime's Mechanism.forward_motion as status bits (0:",
+          "   the runtime's separate calls would accept the sample; else they decide) and the ordinary",
+          "   acceleration out_acc[n][6]; limits: limit_check's vector, or NULL (no limit checked);",
+          "   params[6]: singularity_tol, the accuracy screen, the squared twist and accelerator",
+          "   thresholds, ACCURACY_RTOL, ACCURACY_ATOL.  Returns the number of samples with a status.",
+          "   " + SCREEN_DOC.replace("\n", "\n   ") + " */",
+          f"long {prefix}forward_motion_screened(const long n, const double *restrict q, "
+          "const double *restrict q_a_dot, const double *restrict q_a_ddot, const double *restrict g0, "
+          "const double *restrict geometry, const double *restrict limits, const double *restrict params, "
+          "double tol, long max_iterations, double *restrict out_g, double *restrict out_twist, "
+          "double *restrict out_accel, double *restrict out_acc, double *restrict out_residual, "
+          "int *restrict out_status)\n{",
+          "    long bad = 0;",
+          "    for (long i = 0; i < n; i += PK_BLOCK) {",
+          "        const int m = n - i < PK_BLOCK ? (int)(n - i) : PK_BLOCK;",
+          f"        bad += pk_fm_block(m, q + {f} * i, q_a_dot + {f} * i, q_a_ddot + {f} * i, g0 + {ng} * i, "
+          "geometry, limits, params, tol, max_iterations, out_g + " + str(ng) + " * i, out_twist + 6 * i, "
+          "out_accel + 6 * i, out_acc + 6 * i, out_residual + i, out_status + i);",
+          "    }",
+          "    return bad;",
+          "}", ""]
+    return "\n".join(L)
 
 
 def forward_prototypes(prefix: str, f: int, ng: int) -> str:

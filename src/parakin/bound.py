@@ -38,7 +38,7 @@ from .validity import DEFAULT_SINGULARITY_TOL, check_options
 if TYPE_CHECKING:  # pragma: no cover
     from .mechanism import Mechanism
 
-__all__ = ["BoundEvaluator", "BoundForwardKinematics"]
+__all__ = ["BoundEvaluator", "BoundForwardKinematics", "BoundForwardMotion"]
 
 _DYNAMICS = ("inverse_dynamics", "dynamics_regressor")
 _F64 = np.dtype(np.float64)
@@ -89,7 +89,7 @@ class BoundEvaluator:
                  backend: str = "c", errors: str = "raise", singularity_tol: float = DEFAULT_SINGULARITY_TOL,
                  inertia: Any = None, gravity: Any = None, limits: Any = None) -> None:
         if method not in EVALUATORS:
-            raise ValueError(f"bind: method must be one of {', '.join(sorted([*EVALUATORS, 'forward_kinematics']))}, "
+            raise ValueError(f"bind: method must be one of {', '.join(sorted([*EVALUATORS, 'forward_kinematics', 'forward_motion']))}, "
                              f"got {method!r}")
         check_options(method, backend, errors, singularity_tol)
         batch = _batch_shape(batch)
@@ -236,8 +236,8 @@ class BoundForwardKinematics:
         The batch shape of every call (default ``()``: q of shape (f,)).
     g0 : array_like, shape (n_g,) or batch + (n_g,), optional
         The initial guess when a call gives none (default: the description's home pose).
-    geometry, tol, max_iterations, errors
-        As for the ordinary method.
+    geometry, tol, max_iterations, errors, limits
+        As for the ordinary method (the kernel checks the joint limits at the poses it finds).
     backend : {'c', 'numpy', 'casadi'}
         'c' (default); the others call the ordinary method (the NumPy reference).
 
@@ -249,7 +249,7 @@ class BoundForwardKinematics:
     Raises
     ------
     ValueError
-        Bad options, geometry or g0 (the ordinary API's messages).
+        Bad options, geometry, limits or g0 (the ordinary API's messages).
 
     Notes
     -----
@@ -262,7 +262,7 @@ class BoundForwardKinematics:
 
     def __init__(self, mech: Mechanism, batch: tuple[int, ...] | int = (), *, geometry: Any = None,
                  g0: Any = None, tol: float = 1e-12, max_iterations: int = 40, errors: str = "raise",
-                 backend: str = "c") -> None:
+                 backend: str = "c", limits: Any = None) -> None:
         import ctypes
 
         from . import forward_c
@@ -290,6 +290,8 @@ class BoundForwardKinematics:
                              f"{batch}), got shape {g0.shape}") from None
         self._g0[...] = self._g0_default
         self._geo = np.array(mech._geometry(func, geometry), dtype=float)
+        self._limits_arg = limits
+        self._lim = _limit_vector(mech, limits, "bind")
         self._g = np.zeros(batch + (ng,))
         self._res = np.zeros(n)
         self._status = np.zeros(n, dtype=np.int32)
@@ -299,7 +301,8 @@ class BoundForwardKinematics:
             self._fn = forward_c.packed_kernel(mech.key)  # compiles on first use
             self._args = forward_c.Packed(n, self._q.ctypes.data, self._g0.ctypes.data, self._geo.ctypes.data,
                                           self.tol, max_iterations, self._g.ctypes.data, self._res.ctypes.data,
-                                          self._status.ctypes.data)
+                                          self._status.ctypes.data,
+                                          self._lim.ctypes.data if self._lim is not None else None)
             self._arg = ctypes.c_void_p(ctypes.addressof(self._args))
         self._own_g0 = True  # the g0 buffer holds the default
 
@@ -348,12 +351,174 @@ class BoundForwardKinematics:
         # a sample did not converge (or non-finite input): the ordinary method's error or mask
         res = self.mech.forward_kinematics(self._q, g0=self._g0, geometry=self._geometry_arg, tol=self.tol,
                                            max_iterations=self.max_iterations, errors=self.errors,
-                                           backend=self.backend)
+                                           backend=self.backend, limits=self._limits_arg)
         if self.errors == "mask":
             self._g[...] = res.value
             return Masked(self._g, res.valid)
         self._g[...] = res
         return self._g
+
+
+
+class BoundForwardMotion:
+    """Forward motion bound to a mechanism, geometry and batch shape (backend 'c'): pose, twist,
+    accelerator and ordinary acceleration from the actuator positions, rates and accelerations
+    in one C call.
+
+    :meth:`~parakin.mechanism.Mechanism.forward_motion` as the generated kernel
+    ``forward_motion_screened`` (``<name>_forward.c``: Newton's method, then the twist and the
+    accelerator at the pose found), with its buffers and one packed ctypes argument built
+    once.  The kernel also returns, per sample, every check of the ordinary method as status
+    bits -- convergence, the joint limits at the pose, the validity and accuracy screens of
+    the twist and the accelerator, and how well q determines the pose (Newton's next step);
+    where every status is 0 the call returns the buffers, otherwise it evaluates again by the
+    ordinary method, which raises its error or masks with its message.
+
+    Parameters
+    ----------
+    mech : Mechanism
+        The mechanism.
+    batch : tuple of int or int, optional
+        The batch shape of every call (default ``()``: q of shape (f,)).
+    g0 : array_like, shape (n_g,) or batch + (n_g,), optional
+        The initial guess when a call gives none (default: the description's home pose).
+    geometry, tol, errors, singularity_tol, limits
+        As for the ordinary method.
+    backend : {'c', 'numpy', 'casadi'}
+        'c' (default); the others call the ordinary method.
+
+    Attributes
+    ----------
+    inputs : tuple of str
+        ``('q', 'q_a_dot', 'q_a_ddot', 'g0')``; ``g0`` may be left out.
+
+    Raises
+    ------
+    ValueError
+        Bad options, geometry, limits or g0 (the ordinary API's messages).
+
+    Notes
+    -----
+    The returned :class:`~parakin.results.ForwardMotion` holds the evaluator's buffers,
+    overwritten by the next call.  Not thread safe: bind one per thread.
+    """
+
+    method = "forward_motion"
+    inputs = ("q", "q_a_dot", "q_a_ddot", "g0")
+
+    def __init__(self, mech: Mechanism, batch: tuple[int, ...] | int = (), *, geometry: Any = None,
+                 g0: Any = None, tol: float = 1e-12, errors: str = "raise", backend: str = "c",
+                 singularity_tol: float = DEFAULT_SINGULARITY_TOL, limits: Any = None) -> None:
+        import ctypes
+
+        from . import forward_c
+        from .results import ForwardMotion
+
+        func = self.method
+        check_options(func, backend, errors, singularity_tol)
+        if not (isinstance(tol, (int, float)) and tol > 0):
+            raise ValueError("forward_kinematics: tol must be positive and max_iterations a positive integer")
+        batch = _batch_shape(batch)
+        self.mech, self.batch, self.backend, self.errors = mech, batch, backend, errors
+        self.tol, self.singularity_tol = float(tol), float(singularity_tol)
+        self._geometry_arg, self._limits_arg = geometry, limits
+        ng, f = len(mech.coordinates), mech.f
+        if g0 is None:
+            home = dict(mech.spec.pose.home)
+            g0 = [home.get(c, 0.0) for c in mech.coordinates]
+        g0 = real_array(g0, "g0", func, (ng,))
+        n = math.prod(batch)
+        self._q, self._qd, self._qdd = (np.zeros(batch + (f,)) for _ in range(3))
+        self._g0 = np.zeros(batch + (ng,))
+        try:
+            self._g0_default = np.broadcast_to(g0, self._g0.shape).copy()
+        except ValueError:
+            raise ValueError(f"{func}: g0 must have shape ({ng},) or {batch + (ng,)} (the bound batch shape "
+                             f"{batch}), got shape {g0.shape}") from None
+        self._g0[...] = self._g0_default
+        geo = mech._geometry("forward_kinematics", geometry)
+        self._geo = np.array(geo, dtype=float)
+        self._lim = _limit_vector(mech, limits, "bind")
+        self._params = forward_c.screen_parameters(singularity_tol, mech._length(geo))
+        self._g = np.zeros(batch + (ng,))
+        self._tw, self._A, self._acc = (np.zeros(batch + (6,)) for _ in range(3))
+        self._res = np.zeros(n)
+        self._status = np.zeros(n, dtype=np.int32)
+        motion = ForwardMotion(self._g, self._tw, self._A, self._acc)
+        self._value = Masked(motion, np.ones(batch, dtype=bool)) if errors == "mask" else motion
+        self._fn = self._arg = None
+        if backend == "c":
+            self._fn = forward_c.motion_packed_kernel(mech.key)  # compiles on first use
+            addr = [a.ctypes.data for a in (self._q, self._qd, self._qdd, self._g0, self._geo)]
+            self._args = forward_c.MotionPacked(
+                n, *addr, self._lim.ctypes.data if self._lim is not None else 0, self._params.ctypes.data,
+                self.tol, 40, *(a.ctypes.data for a in (self._g, self._tw, self._A, self._acc, self._res,
+                                                          self._status)), f)
+            self._arg = ctypes.c_void_p(ctypes.addressof(self._args))
+        self._own_g0 = True  # the g0 buffer holds the default
+
+    def __repr__(self) -> str:
+        return f"BoundForwardMotion({self.mech.name}, batch={self.batch}, backend={self.backend!r})"
+
+    _copy = BoundForwardKinematics._copy
+
+    def __call__(self, q: Any, q_a_dot: Any, q_a_ddot: Any, g0: Any = None) -> Any:
+        """Solve for the pose and the motion.
+
+        Parameters
+        ----------
+        q, q_a_dot, q_a_ddot : array_like, shape batch + (f,)
+            Actuator positions [m or rad], rates [m/s or rad/s], accelerations [m/s^2 or rad/s^2].
+        g0 : array_like, shape batch + (n_g,), optional
+            Initial guess (default: the one bound).
+
+        Returns
+        -------
+        ForwardMotion, or Masked of it
+            ``g``, ``twist``, ``accelerator``, ``acceleration`` (the buffers, overwritten by the
+            next call).
+
+        Raises
+        ------
+        ValueError, SingularConfigurationError, JointLimitError
+            As the ordinary method.
+        """
+        self._copy(self._q, q, "q")
+        self._copy(self._qd, q_a_dot, "q_a_dot")
+        self._copy(self._qdd, q_a_ddot, "q_a_ddot")
+        if g0 is not None:
+            self._copy(self._g0, g0, "g0")
+            self._own_g0 = False
+        elif not self._own_g0:
+            self._g0[...] = self._g0_default
+            self._own_g0 = True
+        if self._fn is not None and not self._fn(self._arg):
+            return self._value
+        # a sample has a status (or non-finite input): the ordinary method's error or mask
+        res = self.mech.forward_motion(self._q, self._qd, self._qdd, g0=self._g0, geometry=self._geometry_arg,
+                                       tol=self.tol, errors=self.errors, backend=self.backend,
+                                       singularity_tol=self.singularity_tol, limits=self._limits_arg)
+        value = res.value if self.errors == "mask" else res
+        for buf, v in zip((self._g, self._tw, self._A, self._acc), value, strict=True):
+            np.copyto(buf, v)
+        if self.errors == "mask":
+            return Masked(self._value.value, res.valid)
+        return self._value
+
+
+def _limit_vector(mech: Mechanism, limits: Any, func: str) -> np.ndarray | None:
+    """``limit_check``'s limits vector for the forward kernels (None: no limit to check).
+
+    Raises
+    ------
+    ValueError
+        Bad ``limits`` (:func:`parakin.joint_limits.as_limits`'s message)."""
+    if limits is False or not mech._has_limits:
+        return None
+    from .joint_limits import as_limits
+
+    names, default = mech._limit_table
+    return np.ascontiguousarray(as_limits(func, limits, default, names, mech.spec).reshape(-1))
 
 
 def _batch_shape(batch: tuple[int, ...] | int) -> tuple[int, ...]:

@@ -36,8 +36,10 @@ def _kernel(mechanism: str, name: str):
             f"the generated C kernels of {mechanism!r} have no {name} (generated before forward kinematics in C); "
             "run `make regenerate` (or derive the description again)") from None
     fn.restype = ctypes.c_long
-    ins = 3 if name == "forward_kinematics" else 5  # q, g0, geometry (+ q_a_dot, q_a_ddot)
-    outs = 3 if name == "forward_kinematics" else 5  # g, residual, status (+ twist, acceleration)
+    # q, g0, geometry (+ q_a_dot, q_a_ddot; + limits, params); g, residual, status (+ twist,
+    # accelerator; + the ordinary acceleration)
+    ins, outs = {"forward_kinematics": (3, 3), "forward_kinematics_limited": (4, 3), "forward_motion": (5, 5),
+                 "forward_motion_screened": (7, 6)}[name]
     fn.argtypes = [ctypes.c_long] + [_D] * ins + [ctypes.c_double, ctypes.c_long] + [_D] * outs
     return fn
 
@@ -67,7 +69,8 @@ def _chunked(kernel, n: int, threads: int, batched: list, shared: list, outputs:
     batch_threads.run([lambda c=c: task(c) for c in range(len(bounds) - 1)], threads)
 
 
-def forward_kinematics(mechanism: str, q, g0, geometry, tol: float, max_iterations: int, threads: int = 1):
+def forward_kinematics(mechanism: str, q, g0, geometry, tol: float, max_iterations: int, threads: int = 1,
+                       limits=None):
     """Newton on ``n`` samples in C.
 
     Parameters
@@ -82,6 +85,9 @@ def forward_kinematics(mechanism: str, q, g0, geometry, tol: float, max_iteratio
     max_iterations : int
     threads : int
         Threads at most (:func:`parakin.batch_threads.requested`).
+    limits : ndarray, shape (n_limits * 2,), optional
+        ``limit_check``'s limits vector: the joint limits are checked at the converged poses
+        (status 64 where one is crossed); None: not checked.
 
     Returns
     -------
@@ -90,15 +96,17 @@ def forward_kinematics(mechanism: str, q, g0, geometry, tol: float, max_iteratio
     residual : ndarray, shape (n,)
         ``max_i |q_i(g) - q_i|`` at ``g`` (``inf``: a limb out of reach).
     status : ndarray of int32, shape (n,)
-        0 converged, 1 not.
+        0 converged (and inside the limits), 1 not converged, 64 converged beyond a limit.
     """
     n = len(q)
+    lim = _c(limits) if limits is not None else None
     if 0 < n <= _SMALL:  # preallocated buffers and one packed argument (reading addresses costs ~1 us each)
         s = _slot(mechanism, n, q.shape[1], g0.shape[1], len(geometry))
         s.q[...] = q
         s.g0[...] = g0
         s.geo[...] = geometry
         s.args.tol, s.args.max_iterations = float(tol), int(max_iterations)
+        s.args.limits = lim.ctypes.data if lim is not None else None
         s.fn(s.arg)
         return s.g.copy(), s.res.copy(), s.status.copy()
     q, g0, geo = _c(q), _c(g0), _c(geometry)
@@ -107,7 +115,8 @@ def forward_kinematics(mechanism: str, q, g0, geometry, tol: float, max_iteratio
     status = np.empty(n, dtype=np.int32)
     if n:
         ng, f = g0.shape[1], q.shape[1]
-        _chunked(_kernel(mechanism, "forward_kinematics"), n, threads, [(q, f), (g0, ng), (geo, 0)],
+        _chunked(_kernel(mechanism, "forward_kinematics_limited"), n, threads,
+                 [(q, f), (g0, ng), (geo, 0), (lim, 0) if lim is not None else (_NULL, 0)],
                  [float(tol), int(max_iterations)], [(g, ng), (res, 1), (status, 1)])
     return g, res, status
 
@@ -123,7 +132,7 @@ class _Slot:
         self.g, self.res, self.status = np.zeros((n, ng)), np.zeros(n), np.zeros(n, dtype=np.int32)
         self.fn = packed_kernel(mechanism)
         self.args = Packed(n, self.q.ctypes.data, self.g0.ctypes.data, self.geo.ctypes.data, 0.0, 1,
-                           self.g.ctypes.data, self.res.ctypes.data, self.status.ctypes.data)
+                           self.g.ctypes.data, self.res.ctypes.data, self.status.ctypes.data, None)
         self.arg = ctypes.c_void_p(ctypes.addressof(self.args))
 
 
@@ -182,23 +191,140 @@ def forward_motion(mechanism: str, q, q_a_dot, q_a_ddot, g0, geometry, tol: floa
     return g, tw, ac, res, status
 
 
+# the parameters of forward_motion_screened: singularity_tol, the accuracy screen, the squared
+# twist and accelerator thresholds, ACCURACY_RTOL, ACCURACY_ATOL, then (the packed entry point,
+# which computes the two thresholds from its own inputs) the characteristic length
+N_PARAMS = 7
+
+
+def screen_parameters(singularity_tol: float, length: float, q_a_dot=None, q_a_ddot=None) -> np.ndarray:
+    """``params`` of ``forward_motion_screened``: the thresholds of :mod:`parakin._status` (the
+    per-sample screen of :func:`parakin.validity.validity` and :func:`parakin.accuracy.check_accuracy`)
+    for ``forward_velocity`` (rates only) and ``forward_accelerator`` (rates and accelerations),
+    from the whole batch's largest rate and acceleration, as :func:`parakin.accuracy.check_accuracy`
+    takes them (None: left to the packed entry point, which reads its own inputs)."""
+    from .accuracy import _SCREEN, ACCURACY_ATOL, ACCURACY_RTOL
+
+    p = np.array([float(singularity_tol), _SCREEN, -1.0, -1.0, ACCURACY_RTOL, ACCURACY_ATOL, float(length)])
+    if q_a_dot is not None:
+        scale = max(length, 1.0)
+        v = float(np.abs(q_a_dot).max(initial=0.0)) * scale
+        a = float(np.abs(q_a_ddot).max(initial=0.0)) * scale
+        eps = float(np.finfo(float).eps)
+        for k, acc in ((2, 0.0), (3, a)):
+            thr = 1e7 * eps * (v + v / length + v * v / length + acc) - 1e-12
+            p[k] = thr * thr * (1.0 + 1e-9) if thr > 0.0 else -1.0
+    return p
+
+
+def forward_motion_screened(mechanism: str, q, q_a_dot, q_a_ddot, g0, geometry, limits, params, tol: float,
+                            max_iterations: int, threads: int = 1):
+    """:func:`forward_motion` with the runtime's checks as per-sample status bits: one C call per chunk.
+
+    Parameters
+    ----------
+    q, q_a_dot, q_a_ddot, g0, geometry, tol, max_iterations, threads
+        As :func:`forward_motion`.
+    limits : ndarray, shape (n_limits * 2,), or None
+        ``limit_check``'s limits vector (None: no joint limit checked).
+    params : ndarray, shape (N_PARAMS,)
+        :func:`screen_parameters`.
+
+    Returns
+    -------
+    g, twist, accelerator, acceleration : ndarray, shapes (n, n_g), (n, 6), (n, 6), (n, 6)
+        The pose, the twist, the accelerator and the ordinary acceleration.
+    status : ndarray of int32, shape (n,)
+        0 where the separate calls of :meth:`parakin.Mechanism.forward_motion` accept the
+        sample (the bits: ``SCREEN_DOC`` in derive/newton_c.py).
+    """
+    q, qd, qdd, g0, geo = _c(q), _c(q_a_dot), _c(q_a_ddot), _c(g0), _c(geometry)
+    lim = _c(limits) if limits is not None else None
+    par = _c(params)
+    n = len(q)
+    g = np.empty_like(g0)
+    tw, ac, acc = np.empty((n, 6)), np.empty((n, 6)), np.empty((n, 6))
+    res = np.empty(n)
+    status = np.empty(n, dtype=np.int32)
+    if n:
+        ng, f = g0.shape[1], q.shape[1]
+        shared = [(geo, 0), (lim, 0) if lim is not None else (_NULL, 0), (par, 0)]
+        _chunked(_kernel(mechanism, "forward_motion_screened"), n, threads,
+                 [(q, f), (qd, f), (qdd, f), (g0, ng), *shared], [float(tol), int(max_iterations)],
+                 [(g, ng), (tw, 6), (ac, 6), (acc, 6), (res, 1), (status, 1)])
+    return g, tw, ac, acc, status
+
+
+class _Null:
+    """A NULL array argument for :func:`_chunked` (no limits)."""
+
+    class ctypes:  # noqa: N801 (the attribute numpy arrays have)
+        data = 0
+
+    itemsize = 8
+
+
+_NULL = _Null()
+
+
 def packed_source(prefix: str) -> str:
-    """C source appended to the forward library by the runtime: ``<prefix>forward_kinematics``
-    with its arguments packed in one struct (one ctypes argument for a bound evaluator,
+    """C source appended to the forward library by the runtime: ``<prefix>forward_kinematics_limited``
+    (and ``forward_motion_screened``) with its arguments packed in one struct (one ctypes argument for a bound evaluator,
     :class:`parakin.bound.BoundForwardKinematics`; every member 8 bytes, no padding)."""
     return (f"\n/* the batch forward kinematics with its arguments in one struct (parakin/forward_c.py) */\n"
             f"struct {prefix}fk_packed {{ long n; const double *q, *g0, *geometry; double tol; long max_iterations;"
-            " double *out_g, *out_residual; int *out_status; };\n"
+            " double *out_g, *out_residual; int *out_status; const double *limits; };\n"
             f"long {prefix}forward_kinematics_packed(const struct {prefix}fk_packed *a)\n{{\n"
-            f"    return {prefix}forward_kinematics(a->n, a->q, a->g0, a->geometry, a->tol, a->max_iterations, a->out_g,"
-            " a->out_residual, a->out_status);\n}\n")
+            f"    return {prefix}forward_kinematics_limited(a->n, a->q, a->g0, a->geometry, a->limits, a->tol, "
+            "a->max_iterations, a->out_g, a->out_residual, a->out_status);\n}\n"
+            "\n/* forward_motion_screened with its arguments in one struct (parakin/forward_c.py,\n"
+            "   parakin.bound.BoundForwardMotion); params[2], params[3] (the squared thresholds) are\n"
+            "   computed here from the call's own rates and accelerations, as screen_parameters does */\n"
+            f"struct {prefix}fm_packed {{ long n; const double *q, *q_a_dot, *q_a_ddot, *g0, *geometry, *limits; "
+            "double *params; double tol; long max_iterations; double *out_g, *out_twist, *out_accel, *out_acc, "
+            "*out_residual; int *out_status; long f; };\n"
+            f"long {prefix}forward_motion_packed(const struct {prefix}fm_packed *a)\n{{\n"
+            "    double v = 0.0, acc = 0.0;\n"
+            "    for (long j = 0; j < a->n * a->f; ++j) {\n"
+            "        const double x = fabs(a->q_a_dot[j]), y = fabs(a->q_a_ddot[j]);\n"
+            "        v = x > v ? x : v;\n"
+            "        acc = y > acc ? y : acc;\n"
+            "    }\n"
+            "    const double L = a->params[6], scale = L > 1.0 ? L : 1.0;\n"
+            "    v *= scale; acc *= scale;\n"
+            "    for (int k = 2; k < 4; ++k) {\n"
+            "        const double thr = 1e7 * 2.220446049250313e-16 * (v + v / L + v * v / L + (k == 3 ? acc : 0.0))"
+            " - 1e-12;\n"
+            "        a->params[k] = thr > 0.0 ? thr * thr * (1.0 + 1e-9) : -1.0;\n"
+            "    }\n"
+            f"    return {prefix}forward_motion_screened(a->n, a->q, a->q_a_dot, a->q_a_ddot, a->g0, a->geometry, "
+            "a->limits, a->params, a->tol, a->max_iterations, a->out_g, a->out_twist, a->out_accel, a->out_acc, "
+            "a->out_residual, a->out_status);\n}\n")
 
 
 class Packed(ctypes.Structure):
     """The struct of :func:`packed_source`."""
 
     _fields_ = [("n", ctypes.c_long), ("q", _D), ("g0", _D), ("geometry", _D), ("tol", ctypes.c_double),
-                ("max_iterations", ctypes.c_long), ("out_g", _D), ("out_residual", _D), ("out_status", _D)]
+                ("max_iterations", ctypes.c_long), ("out_g", _D), ("out_residual", _D), ("out_status", _D),
+                ("limits", _D)]
+
+
+class MotionPacked(ctypes.Structure):
+    """The struct of ``forward_motion_packed`` (:func:`packed_source`)."""
+
+    _fields_ = [("n", ctypes.c_long), ("q", _D), ("q_a_dot", _D), ("q_a_ddot", _D), ("g0", _D), ("geometry", _D),
+                ("limits", _D), ("params", _D), ("tol", ctypes.c_double), ("max_iterations", ctypes.c_long),
+                ("out_g", _D), ("out_twist", _D), ("out_accel", _D), ("out_acc", _D), ("out_residual", _D),
+                ("out_status", _D), ("f", ctypes.c_long)]
+
+
+@cache
+def motion_packed_kernel(mechanism: str):
+    """``forward_motion_packed`` without argtypes (its one argument is a prebuilt c_void_p)."""
+    fn = getattr(ev._c_library(mechanism, ev.FORWARD).lib, f"parakin_{ev._name(mechanism)}_forward_motion_packed")
+    fn.restype, fn.argtypes = ctypes.c_long, None
+    return fn
 
 
 @cache
@@ -212,3 +338,4 @@ def packed_kernel(mechanism: str):
 def clear_caches() -> None:
     _kernel.cache_clear()
     packed_kernel.cache_clear()
+    motion_packed_kernel.cache_clear()

@@ -24,7 +24,7 @@ from ._backend import NUMPY
 from .accuracy import ACCURACY_ATOL, ACCURACY_RTOL
 from .errors import SingularConfigurationError
 from .inputs import flat_batch
-from .joint_limits import enforce
+from .joint_limits import as_limits, enforce
 from .mechanisms import DescriptionError
 from .results import ForwardMotion, Masked, ordinary_acceleration
 from .validity import DEFAULT_SINGULARITY_TOL, check_options, result, sample_label
@@ -67,9 +67,12 @@ def forward_kinematics(mech: Mechanism, q: ArrayLike, *, g0: ArrayLike | None = 
     n = math.prod(batch)
     geo = mech._geometry("forward_kinematics", geometry)
     target, g = flat["q"], flat["g"].copy()
-    if backend == "c":
-        g, err, status = forward_c.forward_kinematics(mech.key, target, g, geo, tol, max_iterations, nthreads)
-        return _finish(mech, g, err, status == 0, batch, flat, tol, max_iterations, errors, ng, geo, limits, backend)
+    if backend == "c":  # the kernel also checks the joint limits at the poses it finds (status 64)
+        lim = _limit_vector(mech, limits)
+        g, err, status = forward_c.forward_kinematics(mech.key, target, g, geo, tol, max_iterations, nthreads, lim)
+        inside = lim is not None and not (status == 64).any()  # (else the general check decides)
+        return _finish(mech, g, err, status != 1, batch, flat, tol, max_iterations, errors, ng, geo, limits, backend,
+                       inside)
 
     def residual(gg, rows):
         out = ev.evaluate("inverse_kinematics", {"g": gg}, geo, len(gg), "numpy", mech.key)
@@ -111,17 +114,31 @@ def forward_kinematics(mech: Mechanism, q: ArrayLike, *, g0: ArrayLike | None = 
     return _finish(mech, g, err, valid, batch, flat, tol, max_iterations, errors, ng, geo, limits, backend)
 
 
-def _finish(mech, g, err, valid, batch, flat, tol, max_iterations, errors, ng, geo, limits, backend):
+def _limit_vector(mech: Mechanism, limits: Any) -> np.ndarray | None:
+    """``limit_check``'s limits vector for the C kernels (None: no limit to check, or ``limits``
+    refused: :func:`parakin.joint_limits.enforce` then raises its message where it would)."""
+    if limits is False or not mech._has_limits:
+        return None
+    names, default = mech._limit_table
+    try:
+        return np.ascontiguousarray(as_limits("forward_kinematics", limits, default, names, mech.spec).reshape(-1))
+    except ValueError:
+        return None
+
+
+def _finish(mech, g, err, valid, batch, flat, tol, max_iterations, errors, ng, geo, limits, backend, inside=False):
     """The result of either backend: the error for the first sample that did not converge, or the
-    mask; then the joint limits at the converged poses (JointLimitError, or masked)."""
+    mask; then the joint limits at the converged poses (JointLimitError, or masked; ``inside``:
+    the C kernel found every converged pose inside them)."""
     if not valid.all() and errors == "raise":
         k = int(np.flatnonzero(~valid)[0])
         raise ValueError(
             f"forward_kinematics: no convergence at {sample_label(batch, k)}: residual {err[k]:.3g} > tol = "
             f"{tol:g} after {max_iterations} Newton iterations from g0 = {flat['g'][k].tolist()} (q unreachable, "
             "or g0 in another assembly mode or across a singularity)")
-    valid = enforce(mech, "forward_kinematics", np.ascontiguousarray(g), batch, geo, limits,
-                    "c" if backend == "c" else "numpy", errors, valid)
+    if not inside:
+        valid = enforce(mech, "forward_kinematics", np.ascontiguousarray(g), batch, geo, limits,
+                        "c" if backend == "c" else "numpy", errors, valid)
     g_out = g.copy()
     if errors == "mask":
         g_out[~valid] = np.nan
@@ -201,6 +218,13 @@ def forward_motion(mech: Mechanism, q: ArrayLike, q_a_dot: ArrayLike, q_a_ddot: 
     g0 = [home.get(c, 0.0) for c in mech.coordinates] if g0 is None else g0
     batch, flat = flat_batch("forward_motion", {"q": (q, mech.f), "q_a_dot": (q_a_dot, mech.f),
                                                    "q_a_ddot": (q_a_ddot, mech.f), "g0": (g0, ng)})
+    # backend 'c': one C call evaluates everything and screens every check below; where a status
+    # is set, the separate calls decide validity (their errors, masks and messages) and the values
+    # stay those of the one call (a sample's values do not depend on the other samples)
+    fast = _one_call(mech, flat, geometry, singularity_tol, tol, limits, threads) if backend == "c" else None
+    if fast is not None and not fast[1].any():
+        out = ForwardMotion(*(x.reshape(batch + x.shape[1:]) for x in fast[0]))
+        return Masked(out, np.ones(batch, dtype=bool)) if errors == "mask" else out
     fk = mech.forward_kinematics(flat["q"], g0=flat["g0"], geometry=geometry, tol=tol, errors=errors,
                                  backend="c" if backend == "c" else "numpy", limits=limits, threads=threads)
     # (the limits were checked at Newton's poses: not again, and not at the perturbed poses below)
@@ -209,7 +233,7 @@ def forward_motion(mech: Mechanism, q: ArrayLike, q_a_dot: ArrayLike, q_a_ddot: 
         twist = mech.forward_velocity(fk, flat["q_a_dot"], **kw)
         A = mech.forward_accelerator(fk, flat["q_a_dot"], flat["q_a_ddot"], **kw)
         _pose_error(mech, fk, flat, twist, A, np.ones(len(fk), dtype=bool), batch, kw, "raise")
-        out = ForwardMotion(fk, twist, A, ordinary_acceleration(twist, A))
+        out = fast[0] if fast is not None else ForwardMotion(fk, twist, A, ordinary_acceleration(twist, A))
         return ForwardMotion(*(x.reshape(batch + x.shape[1:]) for x in out))
     # evaluate where Newton failed at the guess instead, then mask those samples
     g = np.where(fk.valid[:, None], fk.value, flat["g0"])
@@ -217,9 +241,34 @@ def forward_motion(mech: Mechanism, q: ArrayLike, q_a_dot: ArrayLike, q_a_ddot: 
     A = mech.forward_accelerator(g, flat["q_a_dot"], flat["q_a_ddot"], **kw)
     valid = fk.valid & twist.valid & A.valid
     valid = _pose_error(mech, g, flat, twist.value, A.value, valid, batch, kw, "mask")
-    out = ForwardMotion(g, twist.value, A.value, ordinary_acceleration(twist.value, A.value))
+    out = fast[0] if fast is not None else ForwardMotion(g, twist.value, A.value,
+                                                         ordinary_acceleration(twist.value, A.value))
     out = ForwardMotion(*(np.where(valid[:, None], x, np.nan).reshape(batch + x.shape[1:]) for x in out))
     return Masked(out, valid.reshape(batch))
+
+
+def _one_call(mech: Mechanism, flat: dict, geometry: Any, singularity_tol: float, tol: float, limits: Any,
+              threads: int | None) -> tuple[ForwardMotion, np.ndarray] | None:
+    """:func:`forward_motion` on backend 'c' in one C call per chunk (``forward_motion_screened``):
+    Newton, twist, accelerator, the ordinary acceleration, and as status bits every check of
+    the separate calls (convergence, the joint limits at Newton's poses, validity and the
+    accuracy screen of forward_velocity and forward_accelerator, :func:`_pose_error`): a
+    status of 0 implies that they accept the sample.  Returns the flat motion and the status,
+    or None for what the separate calls refuse with their own messages (bad tol, threads or
+    limits) and an empty batch."""
+    n = len(flat["q"])
+    if n == 0 or not (isinstance(tol, (int, float)) and tol > 0):
+        return None
+    nthreads = batch_threads.requested(threads, "forward_kinematics")  # (its message, as the separate calls)
+    geo = mech._geometry("forward_kinematics", geometry)  # (the separate calls' message)
+    lim = _limit_vector(mech, limits)
+    if lim is None and limits is not False and mech._has_limits:
+        return None  # refused limits: the separate calls' message
+    params = forward_c.screen_parameters(singularity_tol, mech._length(geo), flat["q_a_dot"], flat["q_a_ddot"])
+    g, twist, A, acc, status = forward_c.forward_motion_screened(
+        mech.key, flat["q"], flat["q_a_dot"], flat["q_a_ddot"], flat["g0"], geo, lim, params, tol, 40, nthreads)  # (forward_kinematics' default)
+    return ForwardMotion(g, twist, A, acc), status
+
 
 def _pose_error(mech, g, flat, twist, A, valid, batch, kw, errors):
     """Accuracy of :meth:`forward_motion` beyond the evaluators' own: the pose g

@@ -50,7 +50,7 @@ from . import _evaluators as ev
 from . import batch_threads, call_slots
 from .accuracy import _SCREEN as SCREEN
 from .accuracy import ACCURACY_ATOL, ACCURACY_RTOL, check_accuracy
-from .bound import BoundEvaluator, BoundForwardKinematics
+from .bound import BoundEvaluator, BoundForwardKinematics, BoundForwardMotion
 from .description_cache import generated_for
 from .docstrings import numpydoc
 from .dynamics_methods import DynamicsMethods
@@ -338,28 +338,31 @@ class Mechanism(InverseMethods, ForwardMethods, DynamicsMethods):
         return self.parameters.index(self.spec.length)
 
     def bind(self, method: str, batch: tuple[int, ...] | int = (),
-             **options: Any) -> BoundEvaluator | BoundForwardKinematics:
+             **options: Any) -> BoundEvaluator | BoundForwardKinematics | BoundForwardMotion:
         """One method bound once for a control loop: see :class:`parakin.bound.BoundEvaluator`
-        (and :class:`parakin.bound.BoundForwardKinematics` for ``'forward_kinematics'``).
+        (:class:`parakin.bound.BoundForwardKinematics` for ``'forward_kinematics'``,
+        :class:`parakin.bound.BoundForwardMotion` for ``'forward_motion'``).
 
         Parameters
         ----------
         method : str
             A public method evaluated by one generated evaluator (``'inverse_acceleration'``,
-            ``'inverse_dynamics'``, ``'jacobian'``, ...), or ``'forward_kinematics'``.
+            ``'inverse_dynamics'``, ``'jacobian'``, ...), ``'forward_kinematics'`` or ``'forward_motion'``.
         batch : tuple of int or int
             The fixed batch shape of every call (``()``: one pose).
         **options
             ``geometry``, ``backend`` (default ``'c'``), ``errors``, ``singularity_tol``, ``limits``,
             and for the dynamics ``inertia``, ``gravity``; for forward kinematics ``g0``, ``tol``,
-            ``max_iterations`` (no ``singularity_tol``).
+            ``max_iterations`` (no ``singularity_tol``); for forward motion ``g0``, ``tol``.
 
         Returns
         -------
-        BoundEvaluator or BoundForwardKinematics
+        BoundEvaluator, BoundForwardKinematics or BoundForwardMotion
         """
         if method == "forward_kinematics":
             return BoundForwardKinematics(self, batch, **options)
+        if method == "forward_motion":
+            return BoundForwardMotion(self, batch, **options)
         return BoundEvaluator(self, method, batch, **options)
 
     @numpydoc("manipulator : ParallelManipulator\n    With batch shape (...): its J, H, J_pinv, limb_J_LP, ...")
