@@ -94,7 +94,9 @@ def figures(n: int = 100_000, mechanisms=("prs3", "rps3", "tricept", "delta", "e
     from parakin.mechanism import get
 
     cc = find_compiler()
-    flags = [f for f in C_FLAGS if f not in ("-fPIC", "-shared", "-std=gnu99")]
+    # the runtime's flags exactly (-std=gnu99 among them: its FMA contraction; under -std=c99 gcc
+    # contracts nothing, and the kernels ran ~20% slower than the library backend 'c' loads)
+    flags = [f for f in C_FLAGS if f not in ("-fPIC", "-shared")]
     out = {}
     with tempfile.TemporaryDirectory() as tmp:
         for name in mechanisms:
@@ -106,7 +108,7 @@ def figures(n: int = 100_000, mechanisms=("prs3", "rps3", "tricept", "delta", "e
                    .replace("@NG@", str(len(mech.coordinates))).replace("@GEO@", geo))
             (folder / "bench.c").write_text(src)
             exe = folder / "bench"
-            subprocess.run([cc, "-std=c99", *flags, "-D_POSIX_C_SOURCE=199309L", str(folder / "bench.c"),
+            subprocess.run([cc, *flags, "-D_POSIX_C_SOURCE=199309L", str(folder / "bench.c"),
                             str(folder / f"parakin_{name}.c"), "-o", str(exe), "-lm"], check=True)
             q, g0 = _poses(mech, n)
             data = folder / "in.bin"

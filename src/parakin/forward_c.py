@@ -106,7 +106,9 @@ def forward_kinematics(mechanism: str, q, g0, geometry, tol: float, max_iteratio
         s.g0[...] = g0
         s.geo[...] = geometry
         s.args.tol, s.args.max_iterations = float(tol), int(max_iterations)
-        s.args.limits = lim.ctypes.data if lim is not None else None
+        if lim is not s.lim:  # (the description's limits: the same array at every call)
+            s.lim = lim
+            s.args.limits = lim.ctypes.data if lim is not None else None
         s.fn(s.arg)
         return s.g.copy(), s.res.copy(), s.status.copy()
     q, g0, geo = _c(q), _c(g0), _c(geometry)
@@ -131,6 +133,7 @@ class _Slot:
         self.q, self.g0, self.geo = np.zeros((n, f)), np.zeros((n, ng)), np.zeros(n_geo)
         self.g, self.res, self.status = np.zeros((n, ng)), np.zeros(n), np.zeros(n, dtype=np.int32)
         self.fn = packed_kernel(mechanism)
+        self.lim = None  # the limits array whose address args holds (kept alive here)
         self.args = Packed(n, self.q.ctypes.data, self.g0.ctypes.data, self.geo.ctypes.data, 0.0, 1,
                            self.g.ctypes.data, self.res.ctypes.data, self.status.ctypes.data, None)
         self.arg = ctypes.c_void_p(ctypes.addressof(self.args))
@@ -238,10 +241,22 @@ def forward_motion_screened(mechanism: str, q, q_a_dot, q_a_ddot, g0, geometry, 
         0 where the separate calls of :meth:`parakin.Mechanism.forward_motion` accept the
         sample (the bits: ``SCREEN_DOC`` in derive/newton_c.py).
     """
+    n = len(q)
+    if 0 < n <= _SMALL:  # preallocated buffers and one packed argument (the thresholds computed in C)
+        s = _motion_slot(mechanism, n, q.shape[1], g0.shape[1], len(geometry))
+        s.q[...], s.qd[...], s.qdd[...], s.g0[...], s.geo[...] = q, q_a_dot, q_a_ddot, g0, geometry
+        s.params[...] = params
+        s.args.tol = float(tol)
+        s.args.max_iterations = int(max_iterations)
+        lim = _c(limits) if limits is not None else None
+        if lim is not s.lim:  # (the description's limits: the same array at every call)
+            s.lim = lim
+            s.args.limits = lim.ctypes.data if lim is not None else None
+        s.fn(s.arg)
+        return s.g.copy(), s.tw.copy(), s.ac.copy(), s.acc.copy(), s.status.copy()
     q, qd, qdd, g0, geo = _c(q), _c(q_a_dot), _c(q_a_ddot), _c(g0), _c(geometry)
     lim = _c(limits) if limits is not None else None
     par = _c(params)
-    n = len(q)
     g = np.empty_like(g0)
     tw, ac, acc = np.empty((n, 6)), np.empty((n, 6)), np.empty((n, 6))
     res = np.empty(n)
@@ -253,6 +268,32 @@ def forward_motion_screened(mechanism: str, q, q_a_dot, q_a_ddot, g0, geometry, 
                  [(q, f), (qd, f), (qdd, f), (g0, ng), *shared], [float(tol), int(max_iterations)],
                  [(g, ng), (tw, 6), (ac, 6), (acc, 6), (res, 1), (status, 1)])
     return g, tw, ac, acc, status
+
+
+class _MotionSlot:
+    """Buffers of one batch size and the packed argument of ``forward_motion_packed``."""
+
+    def __init__(self, mechanism: str, n: int, f: int, ng: int, n_geo: int) -> None:
+        self.q, self.qd, self.qdd = np.zeros((n, f)), np.zeros((n, f)), np.zeros((n, f))
+        self.g0, self.geo, self.params = np.zeros((n, ng)), np.zeros(n_geo), np.zeros(N_PARAMS)
+        self.g, self.tw, self.ac, self.acc = np.zeros((n, ng)), np.zeros((n, 6)), np.zeros((n, 6)), np.zeros((n, 6))
+        self.res, self.status = np.zeros(n), np.zeros(n, dtype=np.int32)
+        self.fn = motion_packed_kernel(mechanism)
+        self.lim = None  # the limits array whose address args holds (kept alive here)
+        addr = [a.ctypes.data for a in (self.q, self.qd, self.qdd, self.g0, self.geo)]
+        outs = [a.ctypes.data for a in (self.g, self.tw, self.ac, self.acc, self.res, self.status)]
+        self.args = MotionPacked(n, *addr, None, self.params.ctypes.data, 0.0, 1, *outs, f)
+        self.arg = ctypes.c_void_p(ctypes.addressof(self.args))
+
+
+def _motion_slot(mechanism: str, n: int, f: int, ng: int, n_geo: int) -> _MotionSlot:
+    key = ("motion", mechanism, n, f, ng, n_geo)
+    s = _local.slots.get(key)
+    if s is None or s.fn is not motion_packed_kernel(mechanism):  # (new kernels after clear_caches)
+        if len(_local.slots) >= 16:
+            _local.slots.clear()
+        s = _local.slots[key] = _MotionSlot(mechanism, n, f, ng, n_geo)
+    return s
 
 
 class _Null:

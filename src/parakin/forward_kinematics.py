@@ -59,11 +59,8 @@ def forward_kinematics(mech: Mechanism, q: ArrayLike, *, g0: ArrayLike | None = 
     nthreads = batch_threads.requested(threads, "forward_kinematics")
     if not (isinstance(tol, (int, float)) and tol > 0) or not (isinstance(max_iterations, int) and max_iterations > 0):
         raise ValueError("forward_kinematics: tol must be positive and max_iterations a positive integer")
-    ng = len(mech.coordinates)
-    if g0 is None:
-        home = dict(mech.spec.pose.home)
-        g0 = [home.get(c, 0.0) for c in mech.coordinates]
-    batch, flat = flat_batch("forward_kinematics", {"q": (q, mech.f), "g": (g0, ng)})
+    f, ng, home = _sizes(mech)
+    batch, flat = flat_batch("forward_kinematics", {"q": (q, f), "g": (home if g0 is None else g0, ng)})
     n = math.prod(batch)
     geo = mech._geometry("forward_kinematics", geometry)
     target, g = flat["q"], flat["g"].copy()
@@ -114,12 +111,28 @@ def forward_kinematics(mech: Mechanism, q: ArrayLike, *, g0: ArrayLike | None = 
     return _finish(mech, g, err, valid, batch, flat, tol, max_iterations, errors, ng, geo, limits, backend)
 
 
+def _sizes(mech: Mechanism) -> tuple[int, int, tuple[float, ...]]:
+    """f, n_g and the home pose of the description, computed once per mechanism (a call at N = 1
+    costs ~30 us: each of these ~1-2 us)."""
+    s = mech.__dict__.get("_forward_sizes")
+    if s is None:
+        home = dict(mech.spec.pose.home)
+        s = mech.__dict__["_forward_sizes"] = (mech.f, len(mech.coordinates),
+                                               tuple(float(home.get(c, 0.0)) for c in mech.coordinates))
+    return s
+
+
 def _limit_vector(mech: Mechanism, limits: Any) -> np.ndarray | None:
     """``limit_check``'s limits vector for the C kernels (None: no limit to check, or ``limits``
     refused: :func:`parakin.joint_limits.enforce` then raises its message where it would)."""
     if limits is False or not mech._has_limits:
         return None
     names, default = mech._limit_table
+    if limits is None:  # the description's: one array per mechanism (the C call slots keep its address)
+        lim = mech.__dict__.get("_forward_limits")
+        if lim is None:
+            lim = mech.__dict__["_forward_limits"] = np.ascontiguousarray(default, dtype=float).reshape(-1)
+        return lim
     try:
         return np.ascontiguousarray(as_limits("forward_kinematics", limits, default, names, mech.spec).reshape(-1))
     except ValueError:
@@ -213,11 +226,9 @@ def forward_motion(mech: Mechanism, q: ArrayLike, q_a_dot: ArrayLike, q_a_ddot: 
     ForwardMotion, or Masked of it
     """
     check_options("forward_motion", backend, errors, singularity_tol)
-    home = dict(mech.spec.pose.home)
-    ng = len(mech.coordinates)
-    g0 = [home.get(c, 0.0) for c in mech.coordinates] if g0 is None else g0
-    batch, flat = flat_batch("forward_motion", {"q": (q, mech.f), "q_a_dot": (q_a_dot, mech.f),
-                                                   "q_a_ddot": (q_a_ddot, mech.f), "g0": (g0, ng)})
+    f, ng, home = _sizes(mech)
+    batch, flat = flat_batch("forward_motion", {"q": (q, f), "q_a_dot": (q_a_dot, f), "q_a_ddot": (q_a_ddot, f),
+                                                   "g0": (home if g0 is None else g0, ng)})
     # backend 'c': one C call evaluates everything and screens every check below; where a status
     # is set, the separate calls decide validity (their errors, masks and messages) and the values
     # stay those of the one call (a sample's values do not depend on the other samples)
@@ -264,7 +275,9 @@ def _one_call(mech: Mechanism, flat: dict, geometry: Any, singularity_tol: float
     lim = _limit_vector(mech, limits)
     if lim is None and limits is not False and mech._has_limits:
         return None  # refused limits: the separate calls' message
-    params = forward_c.screen_parameters(singularity_tol, mech._length(geo), flat["q_a_dot"], flat["q_a_ddot"])
+    # (small batches: the packed entry point computes the thresholds from the rates itself)
+    rates = (flat["q_a_dot"], flat["q_a_ddot"]) if n > forward_c._SMALL else ()
+    params = forward_c.screen_parameters(singularity_tol, mech._length(geo), *rates)
     g, twist, A, acc, status = forward_c.forward_motion_screened(
         mech.key, flat["q"], flat["q_a_dot"], flat["q_a_ddot"], flat["g0"], geo, lim, params, tol, 40, nthreads)  # (forward_kinematics' default)
     return ForwardMotion(g, twist, A, acc), status
