@@ -3,19 +3,26 @@ forward motion as C kernels built on the batch kernels of ``<name>_kernels.c``.
 
 The C file is compiled in one translation unit after ``<name>_kernels.c`` (the
 runtime concatenates the two; the standalone library of ``parakin export-c``
-``#include``s the kernels): the single-sample functions (``_1``) call the
-kernels with ``n = 1``, which gcc can inline; the batch forward kinematics
-iterates blocks of ``BLOCK`` samples in lockstep and calls the kernels once per
-step on the block's samples still iterating, packed densely, so that the
-kernels' sample loops run vectorized (each sample takes exactly its own steps).
-It follows :meth:`parakin.Mechanism.forward_kinematics` (the NumPy reference)
-step by step, per sample:
+``#include``s the kernels).  The batch forward kinematics iterates blocks of
+``BLOCK`` samples in lockstep and, once per step, calls static copies of the
+kernels (``pk_ik``, ``pk_jq``, ...: structure of arrays, only the outputs used)
+on the block's samples still iterating, packed densely and padded to a
+multiple of ``LANES`` with copies of the first: every sample runs through the
+vector body of the loop, so a sample's result is the same in any block,
+batch or chunk, and the single-sample functions (``_1``) are the batch ones
+with one sample.  (gcc 12 left the sample-major loops of the Tricept's and the
+Exechon's ``actuator_jacobian`` scalar -- "no vectype for stmt" at the first
+load; with fewer of the strided stores it vectorizes them -- and every loop
+of the Delta, which calls ``acos`` and ``atan2``: see ``MVEC_PRELUDE``.)  Each sample takes exactly its own steps;
+the iteration follows :meth:`parakin.Mechanism.forward_kinematics` (the NumPy
+reference) step by step:
 
 * residual ``q(g) - q_target`` from ``inverse_kinematics``; a limb out of
   reach (``reach < 0``) makes it ``+inf`` (the step is rejected);
 * step ``-J_q^+ r`` with the minimum-norm (Moore-Penrose) solution: LU with
   partial pivoting when the ``f x f`` matrix is well conditioned (pivot ratio
-  above 1e-8, where LU and the SVD agree to rounding), otherwise a one-sided
+  above 1e-8, where LU and the SVD agree to rounding; run across the lanes,
+  ``pk_lu_lanes``, the rest left to ``pk_pinv_solve``), otherwise a one-sided
   Jacobi SVD with NumPy's cutoff ``1e-15 * s_max`` (``np.linalg.pinv``), so a
   coordinate the actuators do not determine (psi of the 3-PRS at theta = 0)
   gets no step, as in NumPy; a non-finite ``J_q`` gives no step;
@@ -24,6 +31,12 @@ step by step, per sample:
 * converged when ``max |r| <= tol``; then the canonical chart
   (``pose.canonical``: the flip map for a negative ``nonnegative``
   coordinate, periodic angles to (-pi, pi] like ``pi - np.mod(pi - x, 2 pi)``).
+
+``forward_kinematics_limited`` adds the joint limits at the poses found (the
+runtime's status bit 64); ``forward_motion`` evaluates the twist and the
+accelerator on the block's poses, and ``forward_motion_screened`` also the
+checks of :meth:`parakin.Mechanism.forward_motion` as status bits
+(``SCREEN_DOC``), the poses moved by Newton's next step in the same call.
 """
 
 from __future__ import annotations
