@@ -59,17 +59,17 @@ def forward_kinematics(mech: Mechanism, q: ArrayLike, *, g0: ArrayLike | None = 
     nthreads = batch_threads.requested(threads, "forward_kinematics")
     if not (isinstance(tol, (int, float)) and tol > 0) or not (isinstance(max_iterations, int) and max_iterations > 0):
         raise ValueError("forward_kinematics: tol must be positive and max_iterations a positive integer")
-    ng = len(mech.coordinates)
-    if g0 is None:
-        home = dict(mech.spec.pose.home)
-        g0 = [home.get(c, 0.0) for c in mech.coordinates]
-    batch, flat = flat_batch("forward_kinematics", {"q": (q, mech.f), "g": (g0, ng)})
+    f, ng, home = _sizes(mech)
+    batch, flat = flat_batch("forward_kinematics", {"q": (q, f), "g": (home if g0 is None else g0, ng)})
     n = math.prod(batch)
     geo = mech._geometry("forward_kinematics", geometry)
     target, g = flat["q"], flat["g"].copy()
-    if backend == "c":
-        g, err, status = forward_c.forward_kinematics(mech.key, target, g, geo, tol, max_iterations, nthreads)
-        return _finish(mech, g, err, status == 0, batch, flat, tol, max_iterations, errors, ng, geo, limits, backend)
+    if backend == "c":  # the kernel also checks the joint limits at the poses it finds (status 64)
+        lim = mech._limit_vector("forward_kinematics", limits)
+        g, err, status = forward_c.forward_kinematics(mech.key, target, g, geo, tol, max_iterations, nthreads, lim)
+        inside = lim is not None and not (status == 64).any()  # (else the general check decides)
+        return _finish(mech, g, err, status != 1, batch, flat, tol, max_iterations, errors, ng, geo, limits, backend,
+                       inside)
 
     def residual(gg, rows):
         out = ev.evaluate("inverse_kinematics", {"g": gg}, geo, len(gg), "numpy", mech.key)
@@ -111,17 +111,30 @@ def forward_kinematics(mech: Mechanism, q: ArrayLike, *, g0: ArrayLike | None = 
     return _finish(mech, g, err, valid, batch, flat, tol, max_iterations, errors, ng, geo, limits, backend)
 
 
-def _finish(mech, g, err, valid, batch, flat, tol, max_iterations, errors, ng, geo, limits, backend):
+def _sizes(mech: Mechanism) -> tuple[int, int, tuple[float, ...]]:
+    """f, n_g and the home pose of the description, computed once per mechanism (a call at N = 1
+    costs ~30 us: each of these ~1-2 us)."""
+    s = mech.__dict__.get("_forward_sizes")
+    if s is None:
+        home = dict(mech.spec.pose.home)
+        s = mech.__dict__["_forward_sizes"] = (mech.f, len(mech.coordinates),
+                                               tuple(float(home.get(c, 0.0)) for c in mech.coordinates))
+    return s
+
+
+def _finish(mech, g, err, valid, batch, flat, tol, max_iterations, errors, ng, geo, limits, backend, inside=False):
     """The result of either backend: the error for the first sample that did not converge, or the
-    mask; then the joint limits at the converged poses (JointLimitError, or masked)."""
+    mask; then the joint limits at the converged poses (JointLimitError, or masked; ``inside``:
+    the C kernel found every converged pose inside them)."""
     if not valid.all() and errors == "raise":
         k = int(np.flatnonzero(~valid)[0])
         raise ValueError(
             f"forward_kinematics: no convergence at {sample_label(batch, k)}: residual {err[k]:.3g} > tol = "
             f"{tol:g} after {max_iterations} Newton iterations from g0 = {flat['g'][k].tolist()} (q unreachable, "
             "or g0 in another assembly mode or across a singularity)")
-    valid = enforce(mech, "forward_kinematics", np.ascontiguousarray(g), batch, geo, limits,
-                    "c" if backend == "c" else "numpy", errors, valid)
+    if not inside:
+        valid = enforce(mech, "forward_kinematics", np.ascontiguousarray(g), batch, geo, limits,
+                        "c" if backend == "c" else "numpy", errors, valid)
     g_out = g.copy()
     if errors == "mask":
         g_out[~valid] = np.nan
@@ -196,11 +209,16 @@ def forward_motion(mech: Mechanism, q: ArrayLike, q_a_dot: ArrayLike, q_a_ddot: 
     ForwardMotion, or Masked of it
     """
     check_options("forward_motion", backend, errors, singularity_tol)
-    home = dict(mech.spec.pose.home)
-    ng = len(mech.coordinates)
-    g0 = [home.get(c, 0.0) for c in mech.coordinates] if g0 is None else g0
-    batch, flat = flat_batch("forward_motion", {"q": (q, mech.f), "q_a_dot": (q_a_dot, mech.f),
-                                                   "q_a_ddot": (q_a_ddot, mech.f), "g0": (g0, ng)})
+    f, ng, home = _sizes(mech)
+    batch, flat = flat_batch("forward_motion", {"q": (q, f), "q_a_dot": (q_a_dot, f), "q_a_ddot": (q_a_ddot, f),
+                                                   "g0": (home if g0 is None else g0, ng)})
+    # backend 'c': one C call evaluates everything and screens every check below; where a status
+    # is set, the separate calls decide validity (their errors, masks and messages) and the values
+    # stay those of the one call (a sample's values do not depend on the other samples)
+    fast = _one_call(mech, flat, geometry, singularity_tol, tol, limits, threads) if backend == "c" else None
+    if fast is not None and not fast[1].any():
+        out = ForwardMotion(*(x.reshape(batch + x.shape[1:]) for x in fast[0]))
+        return Masked(out, np.ones(batch, dtype=bool)) if errors == "mask" else out
     fk = mech.forward_kinematics(flat["q"], g0=flat["g0"], geometry=geometry, tol=tol, errors=errors,
                                  backend="c" if backend == "c" else "numpy", limits=limits, threads=threads)
     # (the limits were checked at Newton's poses: not again, and not at the perturbed poses below)
@@ -209,7 +227,7 @@ def forward_motion(mech: Mechanism, q: ArrayLike, q_a_dot: ArrayLike, q_a_ddot: 
         twist = mech.forward_velocity(fk, flat["q_a_dot"], **kw)
         A = mech.forward_accelerator(fk, flat["q_a_dot"], flat["q_a_ddot"], **kw)
         _pose_error(mech, fk, flat, twist, A, np.ones(len(fk), dtype=bool), batch, kw, "raise")
-        out = ForwardMotion(fk, twist, A, ordinary_acceleration(twist, A))
+        out = fast[0] if fast is not None else ForwardMotion(fk, twist, A, ordinary_acceleration(twist, A))
         return ForwardMotion(*(x.reshape(batch + x.shape[1:]) for x in out))
     # evaluate where Newton failed at the guess instead, then mask those samples
     g = np.where(fk.valid[:, None], fk.value, flat["g0"])
@@ -217,9 +235,36 @@ def forward_motion(mech: Mechanism, q: ArrayLike, q_a_dot: ArrayLike, q_a_ddot: 
     A = mech.forward_accelerator(g, flat["q_a_dot"], flat["q_a_ddot"], **kw)
     valid = fk.valid & twist.valid & A.valid
     valid = _pose_error(mech, g, flat, twist.value, A.value, valid, batch, kw, "mask")
-    out = ForwardMotion(g, twist.value, A.value, ordinary_acceleration(twist.value, A.value))
+    out = fast[0] if fast is not None else ForwardMotion(g, twist.value, A.value,
+                                                         ordinary_acceleration(twist.value, A.value))
     out = ForwardMotion(*(np.where(valid[:, None], x, np.nan).reshape(batch + x.shape[1:]) for x in out))
     return Masked(out, valid.reshape(batch))
+
+
+def _one_call(mech: Mechanism, flat: dict, geometry: Any, singularity_tol: float, tol: float, limits: Any,
+              threads: int | None) -> tuple[ForwardMotion, np.ndarray] | None:
+    """:func:`forward_motion` on backend 'c' in one C call per chunk (``forward_motion_screened``):
+    Newton, twist, accelerator, the ordinary acceleration, and as status bits every check of
+    the separate calls (convergence, the joint limits at Newton's poses, validity and the
+    accuracy screen of forward_velocity and forward_accelerator, :func:`_pose_error`): a
+    status of 0 implies that they accept the sample.  Returns the flat motion and the status,
+    or None for what the separate calls refuse with their own messages (bad tol, threads or
+    limits) and an empty batch."""
+    n = len(flat["q"])
+    if n == 0 or not (isinstance(tol, (int, float)) and tol > 0):
+        return None
+    nthreads = batch_threads.requested(threads, "forward_kinematics")  # (its message, as the separate calls)
+    geo = mech._geometry("forward_kinematics", geometry)  # (the separate calls' message)
+    lim = mech._limit_vector("forward_kinematics", limits)
+    if lim is None and limits is not False and mech._has_limits:
+        return None  # refused limits: the separate calls' message
+    # (small batches: the packed entry point computes the thresholds from the rates itself)
+    rates = (flat["q_a_dot"], flat["q_a_ddot"]) if n > forward_c._SMALL else ()
+    params = forward_c.screen_parameters(singularity_tol, mech._length(geo), *rates)
+    g, twist, A, acc, status = forward_c.forward_motion_screened(
+        mech.key, flat["q"], flat["q_a_dot"], flat["q_a_ddot"], flat["g0"], geo, lim, params, tol, 40, nthreads)  # (forward_kinematics' default)
+    return ForwardMotion(g, twist, A, acc), status
+
 
 def _pose_error(mech, g, flat, twist, A, valid, batch, kw, errors):
     """Accuracy of :meth:`forward_motion` beyond the evaluators' own: the pose g

@@ -50,7 +50,7 @@ from . import _evaluators as ev
 from . import batch_threads, call_slots
 from .accuracy import _SCREEN as SCREEN
 from .accuracy import ACCURACY_ATOL, ACCURACY_RTOL, check_accuracy
-from .bound import BoundEvaluator, BoundForwardKinematics
+from .bound import BoundEvaluator, BoundForwardKinematics, BoundForwardMotion
 from .description_cache import generated_for
 from .docstrings import numpydoc
 from .dynamics_methods import DynamicsMethods
@@ -342,11 +342,21 @@ class Mechanism(InverseMethods, ForwardMethods, DynamicsMethods):
         v.flags.writeable = False
         return v
 
-    def _limit_vector(self, func: str, limits: Any) -> np.ndarray | None:
+    def _limit_vector(self, func: str, limits: Any, *, strict: bool = False) -> np.ndarray | None:
         """``limits`` (None: the description's; a dict or array: overrides) as the flat vector the
-        C status checks (bit 64), or None where they are invalid (enforce raises their error where
-        it always did: after the inputs' and the samples' own errors)."""
-        if limits is None:
+        C kernels check (status bit 64), or None: nothing to check (``False``, no limits declared)
+        or, unless ``strict``, invalid limits (:func:`parakin.joint_limits.enforce` then raises their
+        error where it always did: after the inputs' and the samples' own errors).  The one
+        conversion for the ordinary API, the call slots and the bound evaluators.
+
+        Raises
+        ------
+        ValueError
+            ``strict`` and invalid ``limits`` (:func:`parakin.joint_limits.as_limits`'s message).
+        """
+        if limits is False or not self._has_limits:
+            return None
+        if limits is None:  # one array per mechanism: the call slots keep its address
             return self._default_limit_vector
         from . import joint_limits as jl
 
@@ -354,6 +364,8 @@ class Mechanism(InverseMethods, ForwardMethods, DynamicsMethods):
         try:
             return np.ascontiguousarray(jl.as_limits(func, limits, default, names, self.spec).reshape(-1), dtype=float)
         except ValueError:
+            if strict:
+                raise
             return None
 
     def _length(self, geo: tuple[float, ...]) -> float:
@@ -365,28 +377,31 @@ class Mechanism(InverseMethods, ForwardMethods, DynamicsMethods):
         return self.parameters.index(self.spec.length)
 
     def bind(self, method: str, batch: tuple[int, ...] | int = (),
-             **options: Any) -> BoundEvaluator | BoundForwardKinematics:
+             **options: Any) -> BoundEvaluator | BoundForwardKinematics | BoundForwardMotion:
         """One method bound once for a control loop: see :class:`parakin.bound.BoundEvaluator`
-        (and :class:`parakin.bound.BoundForwardKinematics` for ``'forward_kinematics'``).
+        (:class:`parakin.bound.BoundForwardKinematics` for ``'forward_kinematics'``,
+        :class:`parakin.bound.BoundForwardMotion` for ``'forward_motion'``).
 
         Parameters
         ----------
         method : str
             A public method evaluated by one generated evaluator (``'inverse_acceleration'``,
-            ``'inverse_dynamics'``, ``'jacobian'``, ...), or ``'forward_kinematics'``.
+            ``'inverse_dynamics'``, ``'jacobian'``, ...), ``'forward_kinematics'`` or ``'forward_motion'``.
         batch : tuple of int or int
             The fixed batch shape of every call (``()``: one pose).
         **options
             ``geometry``, ``backend`` (default ``'c'``), ``errors``, ``singularity_tol``, ``limits``,
             and for the dynamics ``inertia``, ``gravity``; for forward kinematics ``g0``, ``tol``,
-            ``max_iterations`` (no ``singularity_tol``).
+            ``max_iterations`` (no ``singularity_tol``); for forward motion ``g0``, ``tol``.
 
         Returns
         -------
-        BoundEvaluator or BoundForwardKinematics
+        BoundEvaluator, BoundForwardKinematics or BoundForwardMotion
         """
         if method == "forward_kinematics":
             return BoundForwardKinematics(self, batch, **options)
+        if method == "forward_motion":
+            return BoundForwardMotion(self, batch, **options)
         return BoundEvaluator(self, method, batch, **options)
 
     @numpydoc("manipulator : ParallelManipulator\n    With batch shape (...): its J, H, J_pinv, limb_J_LP, ...")
