@@ -16,7 +16,7 @@ from .errors import (
     UnreachablePoseError,
 )
 
-__version__ = "0.2.0"  # follows CHANGELOG.md; pyproject.toml reads it
+__version__ = "0.3.0"  # follows CHANGELOG.md; pyproject.toml reads it
 
 __all__ = [
     "CompilerUnavailableError",
