@@ -37,9 +37,17 @@ def test_the_python_example_runs_and_prints_the_ordinary_apis_forces():
     np.testing.assert_allclose(scope["d"].force, scope["prs3"].inverse_dynamics(
         scope["g"], scope["g_dot"], scope["g_ddot"], gravity=[0.0, 0.0, -9.81]).force, rtol=1e-13)
     printed = buf.getvalue().splitlines()
-    assert printed[0].startswith("[") and "joint limit crossed" in printed[1] and "S angle" in printed[1]
-    q = scope["prs3"].inverse_kinematics(scope["pose"])
+    assert printed[0].startswith("[")  # the forces, then the twist (may wrap), then the error
+    assert "joint limit crossed" in printed[-1] and "S angle" in printed[-1]
+    prs3, g, g_dot, g_ddot = scope["prs3"], scope["g"], scope["g_dot"], scope["g_ddot"]
+    q = prs3.inverse_kinematics(scope["pose"])
     np.testing.assert_allclose(q, scope["q"] + 1e-5, rtol=0, atol=1e-12)  # the warm-started FK solved q + 1e-5
+    # forward motion from the inverse rates and accelerations gives back the motion it came from
+    # (the twist map and accelerator of the pose: independent closed forms of g, g_dot, g_ddot)
+    m = scope["m"]
+    np.testing.assert_allclose(m.g, g, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(m.twist, prs3.twist(g, g_dot), rtol=0, atol=1e-10)
+    np.testing.assert_allclose(m.accelerator, prs3.accelerator(g, g_dot, g_ddot), rtol=0, atol=1e-9)
 
 
 @pytest.mark.skipif(shutil.which("gcc") is None, reason="needs gcc")
