@@ -193,6 +193,9 @@ int main(void)
 """
     makefile = f"""\
 # Builds libparakin_{name}.a and the example (written by parakin export-c).
+# Portable defaults.  On the controller's own CPU, vector instructions make the single-pose
+# forward kinematics (Newton on 8 lanes in lockstep) and the condition number about 3x faster:
+#   make CFLAGS="-std=gnu99 -O3 -march=native -fno-math-errno -Wall -Wextra -Werror"
 CC ?= cc
 CFLAGS ?= -std=c99 -O2 -Wall -Wextra -Werror
 LIB = libparakin_{name}.a
