@@ -40,6 +40,14 @@ _SAFETY = {"explicit": 2.0, "through_J_pinv": 8.0}
 _SCREEN = 1e-2  # the estimate is computed where min(transmission, pivot ratio) is below this
 
 
+def output_threshold(v: float, a: float, length: float) -> float:
+    """An output norm below this may be cancellation noise: 1e7 eps times the batch's input
+    scale V + V/L + V^2/L + A, less ACCURACY_ATOL (V, A: the largest rate and acceleration
+    input, angular ones times max(L, 1), in SI units; L the characteristic length [m]).  The
+    C status screens (parakin._status, the forward motion kernel) write the same formula."""
+    return 1e7 * _EPS * (v + v / length + v * v / length + a) - ACCURACY_ATOL
+
+
 def _sign(pattern: int, k: int) -> float:
     """Sign of the k-th datum's perturbation: alternating, or in pairs (pattern 1), so
     that no pattern is a uniform scaling (which leaves every ratio unchanged)."""
@@ -146,7 +154,7 @@ def check_accuracy(mech: Mechanism, func: str, name: str, out: Mapping[str, np.n
                 a = max(a, big)
             else:
                 v = max(v, big)
-    threshold = 1e7 * _EPS * (v + v / L + v * v / L + a) - ACCURACY_ATOL
+    threshold = output_threshold(v, a, L)
     if threshold > 0:  # an output smaller than that may be cancellation noise
         for o in ports:
             arr = out[o].reshape(n, -1)

@@ -274,19 +274,9 @@ class BoundForwardKinematics:
         self.mech, self.batch, self.backend, self.errors = mech, batch, backend, errors
         self.tol, self.max_iterations, self._geometry_arg = float(tol), max_iterations, geometry
         ng = len(mech.coordinates)
-        if g0 is None:
-            home = dict(mech.spec.pose.home)
-            g0 = [home.get(c, 0.0) for c in mech.coordinates]
-        g0 = real_array(g0, "g0", func, (ng,))
         n = math.prod(batch)
         self._q = np.zeros(batch + (mech.f,))
-        self._g0 = np.zeros(batch + (ng,))
-        try:
-            self._g0_default = np.broadcast_to(g0, self._g0.shape).copy()
-        except ValueError:
-            raise ValueError(f"{func}: g0 must have shape ({ng},) or {batch + (ng,)} (the bound batch shape "
-                             f"{batch}), got shape {g0.shape}") from None
-        self._g0[...] = self._g0_default
+        self._g0, self._g0_default = _initial_guess(mech, g0, batch, func)
         self._geo = np.array(mech._geometry(func, geometry), dtype=float)
         self._limits_arg = limits
         self._lim = mech._limit_vector("bind", limits, strict=True)
@@ -374,7 +364,6 @@ def _limit_vector(mech: Mechanism, r, limits: Any) -> np.ndarray | None:
     return lim
 
 
-
 class BoundForwardMotion:
     """Forward motion bound to a mechanism, geometry and batch shape (backend 'c'): pose, twist,
     accelerator and ordinary acceleration from the actuator positions, rates and accelerations
@@ -432,25 +421,15 @@ class BoundForwardMotion:
         func = self.method
         check_options(func, backend, errors, singularity_tol)
         if not (isinstance(tol, (int, float)) and tol > 0):
-            raise ValueError("forward_kinematics: tol must be positive and max_iterations a positive integer")
+            raise ValueError(f"{func}: tol must be positive, got {tol!r}")
         batch = _batch_shape(batch)
         self.mech, self.batch, self.backend, self.errors = mech, batch, backend, errors
         self.tol, self.singularity_tol = float(tol), float(singularity_tol)
         self._geometry_arg, self._limits_arg = geometry, limits
         ng, f = len(mech.coordinates), mech.f
-        if g0 is None:
-            home = dict(mech.spec.pose.home)
-            g0 = [home.get(c, 0.0) for c in mech.coordinates]
-        g0 = real_array(g0, "g0", func, (ng,))
         n = math.prod(batch)
         self._q, self._qd, self._qdd = (np.zeros(batch + (f,)) for _ in range(3))
-        self._g0 = np.zeros(batch + (ng,))
-        try:
-            self._g0_default = np.broadcast_to(g0, self._g0.shape).copy()
-        except ValueError:
-            raise ValueError(f"{func}: g0 must have shape ({ng},) or {batch + (ng,)} (the bound batch shape "
-                             f"{batch}), got shape {g0.shape}") from None
-        self._g0[...] = self._g0_default
+        self._g0, self._g0_default = _initial_guess(mech, g0, batch, func)
         geo = mech._geometry("forward_kinematics", geometry)
         self._geo = np.array(geo, dtype=float)
         self._lim = mech._limit_vector("bind", limits, strict=True)
@@ -519,6 +498,24 @@ class BoundForwardMotion:
         if self.errors == "mask":
             return Masked(self._value.value, res.valid)
         return self._value
+
+
+def _initial_guess(mech: Mechanism, g0: Any, batch: tuple[int, ...], func: str) -> tuple[np.ndarray, np.ndarray]:
+    """The bound forward methods' g0 buffer and its default (``g0``, else the home pose), each of
+    shape ``batch + (n_g,)``.
+
+    Raises
+    ------
+    ValueError
+        A ``g0`` that is not real and finite or does not broadcast to the batch."""
+    ng = len(mech.coordinates)
+    g0 = real_array(mech._home_pose if g0 is None else g0, "g0", func, (ng,))
+    try:
+        default = np.broadcast_to(g0, batch + (ng,)).copy()
+    except ValueError:
+        raise ValueError(f"{func}: g0 must have shape ({ng},) or {batch + (ng,)} (the bound batch shape "
+                         f"{batch}), got shape {g0.shape}") from None
+    return default.copy(), default
 
 
 def _batch_shape(batch: tuple[int, ...] | int) -> tuple[int, ...]:

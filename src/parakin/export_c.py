@@ -165,8 +165,7 @@ def export_c(mechanism, folder) -> list[Path]:
         f'#include "{name}_forward.c"',
         f'#include "{name}_condition.c"', "",
         *defs])
-    home = dict(mechanism.spec.pose.home)
-    g_home = ", ".join(repr(float(home.get(c, 0.0))) for c in coords)
+    g_home = ", ".join(repr(x) for x in mechanism._home_pose)
     geo = ", ".join(repr(float(p.default)) for p in mechanism.spec.parameters)
     main_c = f"""\
 /* Example: inverse kinematics of a pose near home, forward kinematics back from the

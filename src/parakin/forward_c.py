@@ -206,17 +206,16 @@ def screen_parameters(singularity_tol: float, length: float, q_a_dot=None, q_a_d
     for ``forward_velocity`` (rates only) and ``forward_accelerator`` (rates and accelerations),
     from the whole batch's largest rate and acceleration, as :func:`parakin.accuracy.check_accuracy`
     takes them (None: left to the packed entry point, which reads its own inputs)."""
-    from .accuracy import _SCREEN, ACCURACY_ATOL, ACCURACY_RTOL
+    from .accuracy import _SCREEN, ACCURACY_ATOL, ACCURACY_RTOL, output_threshold
 
     p = np.array([float(singularity_tol), _SCREEN, -1.0, -1.0, ACCURACY_RTOL, ACCURACY_ATOL, float(length)])
     if q_a_dot is not None:
         scale = max(length, 1.0)
         v = float(np.abs(q_a_dot).max(initial=0.0)) * scale
         a = float(np.abs(q_a_ddot).max(initial=0.0)) * scale
-        eps = float(np.finfo(float).eps)
         for k, acc in ((2, 0.0), (3, a)):
-            thr = 1e7 * eps * (v + v / length + v * v / length + acc) - 1e-12
-            p[k] = thr * thr * (1.0 + 1e-9) if thr > 0.0 else -1.0
+            thr = output_threshold(v, acc, length)
+            p[k] = thr * thr * (1.0 + 1e-9) if thr > 0.0 else -1.0  # squared, widened as parakin._status
     return p
 
 

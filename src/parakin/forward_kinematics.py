@@ -112,14 +112,9 @@ def forward_kinematics(mech: Mechanism, q: ArrayLike, *, g0: ArrayLike | None = 
 
 
 def _sizes(mech: Mechanism) -> tuple[int, int, tuple[float, ...]]:
-    """f, n_g and the home pose of the description, computed once per mechanism (a call at N = 1
-    costs ~30 us: each of these ~1-2 us)."""
-    s = mech.__dict__.get("_forward_sizes")
-    if s is None:
-        home = dict(mech.spec.pose.home)
-        s = mech.__dict__["_forward_sizes"] = (mech.f, len(mech.coordinates),
-                                               tuple(float(home.get(c, 0.0)) for c in mech.coordinates))
-    return s
+    """f, n_g and the home pose of the description (the home pose computed once per mechanism)."""
+    home = mech._home_pose
+    return mech.f, len(home), home
 
 
 def _finish(mech, g, err, valid, batch, flat, tol, max_iterations, errors, ng, geo, limits, backend, inside=False):

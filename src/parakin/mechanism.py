@@ -48,6 +48,7 @@ from numpy.typing import ArrayLike
 
 from . import _evaluators as ev
 from . import batch_threads, call_slots
+from ._status import STATUS_BITS
 from .accuracy import _SCREEN as SCREEN
 from .accuracy import ACCURACY_ATOL, ACCURACY_RTOL, check_accuracy
 from .bound import BoundEvaluator, BoundForwardKinematics, BoundForwardMotion
@@ -323,6 +324,13 @@ class Mechanism(InverseMethods, ForwardMethods, DynamicsMethods):
         return result(r.entry.combine(*values) if r.entry.combine else values[0], valid.reshape(batch), errors)
 
     @cached_property
+    def _home_pose(self) -> tuple[float, ...]:
+        """The description's home pose in the order of :attr:`coordinates` (missing ones 0):
+        forward kinematics' default initial guess, computed once."""
+        home = dict(self.spec.pose.home)
+        return tuple(float(home.get(c, 0.0)) for c in self.coordinates)
+
+    @cached_property
     def _has_limits(self) -> bool:
         """Whether the description declares any joint limit."""
         return bool(self._limit_table[0])
@@ -436,8 +444,8 @@ def _all_valid(r, out: dict, batch: tuple[int, ...], errors: str) -> Result:
     return Masked(value, np.ones(batch, dtype=bool)) if errors == "mask" else value
 
 
-_LIMIT = np.uint8(64)  # the joint-limit bit of the C status (parakin._status)
-_NOT_LIMIT = np.uint8(0xFF & ~64)  # the other bits
+_LIMIT = np.uint8(STATUS_BITS["limit"])  # the joint-limit bit of the C status
+_NOT_LIMIT = np.uint8(0xFF & ~STATUS_BITS["limit"])  # the other bits
 
 _CACHE: dict[str, Mechanism] = {}
 
