@@ -6,7 +6,7 @@ the runtime's flags (-O3 -march=native) and returns what it measured: the
 kernel alone, in C, on poses drawn around the home pose (actuator positions
 from the inverse kinematics, Newton from the home pose, tol 1e-12), CPU time
 (``clock()``, since other load shares the machine) and wall time.  Also the
-same batch through Python (``parakin.forward_c``, ctypes) and the NumPy
+same batch through Python (``parakin.runtime.c_forward``, ctypes) and the NumPy
 reference for the ratio.  Never asserts (performance is read off the figures).
 
 Run alone: ``python benchmarks/forward_c_bench.py``.
@@ -84,14 +84,14 @@ def figures(n: int = 100_000, mechanisms=("prs3", "rps3", "tricept", "delta", "e
     -------
     dict
         name -> {'c_poses_per_s_cpu', 'c_poses_per_s_wall', 'c_single_us' (one pose, C,
-        CPU time), 'python_c_poses_per_s' (parakin.forward_c through ctypes, wall),
+        CPU time), 'python_c_poses_per_s' (parakin.runtime.c_forward through ctypes, wall),
         'numpy_poses_per_s' (Mechanism.forward_kinematics, wall, on 2000 poses), 'n',
         'failed'}.
     """
-    from parakin import forward_c
-    from parakin._evaluators import C_FLAGS, find_compiler
-    from parakin.export_c import export_c
+    from parakin.export.c_library import export_c
     from parakin.mechanism import get
+    from parakin.runtime import c_forward as forward_c
+    from parakin.runtime.evaluators import C_FLAGS, find_compiler
 
     cc = find_compiler()
     # the runtime's flags exactly (-std=gnu99 among them: its FMA contraction; under -std=c99 gcc

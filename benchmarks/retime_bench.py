@@ -26,8 +26,8 @@ import time  # noqa: E402
 
 import numpy as np  # noqa: E402
 
+from parakin.analysis.retime import GeometricPath, path_coefficients, retime, sprint_z3_path  # noqa: E402
 from parakin.mechanism import get  # noqa: E402
-from parakin.retime import GeometricPath, path_coefficients, retime, sprint_z3_path  # noqa: E402
 
 LIMITS = {"q_dot_max": 0.236594, "q_ddot_max": 1.62644}  # the paper's timing's actuator peaks
 

@@ -56,8 +56,9 @@ from pathlib import Path  # noqa: E402
 import casadi as ca  # noqa: E402
 import numpy as np  # noqa: E402
 
-from parakin import _evaluators as ev  # noqa: E402
 from parakin import prs3  # noqa: E402
+from parakin.runtime import artifacts, c_build  # noqa: E402
+from parakin.runtime import evaluators as ev  # noqa: E402
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))  # pinocchio_prs3 beside this file
 
@@ -76,7 +77,7 @@ def samples(n, seed=0):
 # --- the AD baseline -----------------------------------------------------------
 def baseline_functions():
     """q_dot, q_ddot by CasADi AD (jtimes) of the closed-form IK q(g), after casadi.cse."""
-    ik = ev._casadi_function("prs3", "inverse_kinematics")
+    ik = artifacts.casadi_function("prs3", "inverse_kinematics")
     g, gd, gdd, geo = (ca.SX.sym(n, 3) for n in ("g", "g_dot", "g_ddot", "geometry"))
     q = ik(g, geo)[0]
     qd = ca.cse(ca.jtimes(q, g, gd))
@@ -95,7 +96,7 @@ def op_count(f: ca.Function) -> int:
 
 def ours_as_casadi(name: str, outputs=None) -> ca.Function:
     """Our generated Function restricted to its main output (or the named ``outputs``), after casadi.cse."""
-    f = ev._casadi_function("prs3", name)
+    f = artifacts.casadi_function("prs3", name)
     args = [ca.SX.sym(n, f.size1_in(k)) for k, n in enumerate(f.name_in())]
     res = f(*args)
     picked = [res[0]] if outputs is None else [res[f.name_out().index(o)] for o in outputs]
@@ -129,7 +130,7 @@ def baseline_c_library(funcs: dict, tmp: Path):
         src += LOOP_C.format(name=name, iw=f.sz_iw(), w=f.sz_w(), third=third)
     (tmp / "baseline.c").write_text(src)
     lib = tmp / "baseline.so"
-    subprocess.run([ev.find_compiler(), *ev.C_FLAGS, str(tmp / "baseline.c"), "-o", str(lib), "-lm"], check=True)
+    subprocess.run([c_build.find_compiler(), *c_build.C_FLAGS, str(tmp / "baseline.c"), "-o", str(lib), "-lm"], check=True)
     return ctypes.CDLL(str(lib))
 
 
@@ -292,7 +293,7 @@ def main():
     print(f"threads: 1 (OMP/OPENBLAS/MKL/NUMEXPR_NUM_THREADS=1, serial CasADi maps); median of {repeats} "
           f"runs after a warm-up; N = 1e7 streamed in chunks of {CHUNK:.0e}")
     print(f"machine: {os.cpu_count()} cores; numpy {np.__version__}, casadi {ca.__version__}; "
-          f"C flags: {' '.join(ev.C_FLAGS)}\n")
+          f"C flags: {' '.join(c_build.C_FLAGS)}\n")
 
     funcs = baseline_functions()
     tmp = Path(tempfile.mkdtemp(prefix="parakin-bench-"))

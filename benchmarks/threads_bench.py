@@ -31,8 +31,9 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 from run import samples  # noqa: E402
 
-from parakin import _evaluators as ev  # noqa: E402
-from parakin import batch_threads, prs3  # noqa: E402
+from parakin import prs3  # noqa: E402
+from parakin.runtime import c_build  # noqa: E402
+from parakin.runtime import threads as batch_threads
 
 
 def best(call, repeats):
@@ -76,15 +77,15 @@ def main():
     g, gd, gdd = G[:n], GD[:n], GDD[:n]
     geo = prs3.SPRINT_Z3.as_tuple()
     inputs = {"g": g, "g_dot": gd, "g_ddot": gdd}
-    cargs, _keep, _outs = ev._c_args("prs3", "inverse_acceleration", inputs, geo, n)
-    kernel = ev._c_function("prs3", "inverse_acceleration").kernel
+    cargs, _keep, _outs = c_build.c_args("prs3", "inverse_acceleration", inputs, geo, n)
+    kernel = c_build.c_function("prs3", "inverse_acceleration").kernel
     wk, ck = best(lambda: kernel(n, *cargs), repeats)
     wa, ca = best(lambda: prs3.inverse_acceleration(g, gd, gdd, backend="c", threads=1), repeats)
     wf, cf = best(lambda: prs3.inverse_acceleration(g, gd, gdd, backend="c", threads=1, limits=False), repeats)
     # the kernel and the limit kernel as two raw calls (what the API's one status call fuses)
-    lim = np.ascontiguousarray(prs3.mechanism()._default_limit_vector)
-    largs, _lkeep, _louts = ev._c_args("prs3", "limit_check", {"g": g, "limits": lim}, geo, n)
-    lkernel = ev._c_function("prs3", "limit_check").kernel
+    lim = np.ascontiguousarray(prs3.mechanism().default_limit_vector)
+    largs, _lkeep, _louts = c_build.c_args("prs3", "limit_check", {"g": g, "limits": lim}, geo, n)
+    lkernel = c_build.c_function("prs3", "limit_check").kernel
     wl, cl = best(lambda: lkernel(n, *largs), repeats)
     print("API against the raw kernel at N = 1e6, one thread (kernel: one ctypes call, preallocated outputs;")
     print("  the API with the built-in's joint limits, the default, and with limits=False)")

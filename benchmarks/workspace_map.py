@@ -1,4 +1,4 @@
-"""Workspace-map throughput: ``parakin.workspace.workspace_map`` over the Sprint Z3 box.
+"""Workspace-map throughput: ``parakin.analysis.workspace.workspace_map`` over the Sprint Z3 box.
 
 Prints wall and CPU time for 1e7 poses (216^3 grid cells; ``--quick``: 1e6,
 100^3) on one thread with backend 'c', for four sets of quantities: the
@@ -22,9 +22,10 @@ import time  # noqa: E402
 
 import numpy as np  # noqa: E402
 
-from parakin import conditioning, conditioning_c  # noqa: E402
-from parakin import workspace as ws  # noqa: E402
+from parakin.analysis import workspace as ws  # noqa: E402
+from parakin.kinematics import conditioning  # noqa: E402
 from parakin.mechanism import get  # noqa: E402
+from parakin.runtime import c_condition as conditioning_c  # noqa: E402
 
 SETS = {
     "status, transmission, pivot ratio": ("transmission", "pivot_ratio"),

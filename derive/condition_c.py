@@ -5,7 +5,7 @@ generalized Jacobian, ``cond_2(D_r J D_c)``, as a batch C kernel (backend 'c' of
 The file is compiled in one translation unit after the ``jacobian`` kernel of
 ``<name>_kernels.c`` (the runtime cuts that kernel out and appends this file), so it
 calls the generated J code on blocks of ``PK_CB`` samples.  Per sample it does what
-:mod:`parakin.conditioning` (the NumPy reference) does:
+:mod:`parakin.kinematics.conditioning` (the NumPy reference) does:
 
 * ``D_c`` divides the moment columns of J by the characteristic length L; ``D_r``
   keeps the actuation rows (times L for a revolute actuator) and divides each
@@ -194,7 +194,7 @@ def _sweep_fn(M: int) -> str:
 
 def _comment(prefix, M, ng, has_reach) -> str:
     lines = ["Condition number of the unit-scaled generalized Jacobian, cond_2(D_r J D_c), n samples",
-             "(sample major; see the file's head comment and parakin/conditioning.py, the NumPy reference).",
+             "(sample major; see the file's head comment and parakin/kinematics/conditioning.py, the NumPy reference).",
              "  n           long",
              f"  g           in   double[n][{ng}]  generalized coordinates (as the jacobian kernel)",
              "  geometry    in   the geometry vector (as the kernels)",

@@ -67,7 +67,7 @@ from __future__ import annotations
 
 import sympy as sp
 
-from parakin import screw_formulas as sf
+from parakin.formulas import screw_formulas as sf
 
 from .program import Evaluator
 
@@ -158,7 +158,7 @@ def check_body_frames(spec, solution, samples: int = 32, seed: int = 11) -> floa
     (``|R_b^T R_b - 1| <= 1e-9`` and ``det R_b > 0``); returns the worst deviation."""
     import numpy as np
 
-    from parakin._backend import NUMPY
+    from parakin.formulas.backend import NUMPY
     from parakin.mechanisms.model import MechanismModel
     from parakin.mechanisms.spec import DescriptionError
 

@@ -1,7 +1,7 @@
 """The ``joint_limits`` evaluator: the margin to every declared joint limit.
 
 For each limit of each limb (``[limbs.limits]``, see
-:mod:`parakin.mechanisms.joint_limits`), in limb order, stroke first:
+:mod:`parakin.mechanisms.limit_table`), in limb order, stroke first:
 
 * stroke [lo, hi] of the actuated joint: ``margin = min(q - lo, hi - q)``
   (m or rad, the actuator's unit), from the closed-form inverse kinematics;
@@ -33,8 +33,8 @@ from __future__ import annotations
 
 import sympy as sp
 
-from parakin import screw_formulas as sf
-from parakin.mechanisms.joint_limits import limit_names
+from parakin.formulas import screw_formulas as sf
+from parakin.mechanisms.limit_table import limit_names
 from parakin.mechanisms.spec import DescriptionError
 
 from .program import Evaluator

@@ -32,9 +32,9 @@ from dataclasses import dataclass
 
 import sympy as sp
 
-from parakin import linalg_formulas as la
-from parakin import screw_formulas as sf
-from parakin._backend import _SymPyBackend
+from parakin.formulas import linalg_formulas as la
+from parakin.formulas import screw_formulas as sf
+from parakin.formulas.backend import _SymPyBackend
 from parakin.mechanisms.model import MechanismModel
 from parakin.mechanisms.spec import DescriptionError, MechanismSpec
 
@@ -415,7 +415,7 @@ def check_given_wrenches(spec: MechanismSpec, solution, samples: int = 64, seed:
     off-diagonal product."""
     import numpy as np
 
-    from parakin._backend import NUMPY
+    from parakin.formulas.backend import NUMPY
 
     if not any(lb.wrenches for lb in spec.limbs):
         return 0.0

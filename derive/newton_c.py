@@ -404,7 +404,7 @@ def _limited(prefix, lim, f, ng) -> str:
     L = [f"/* {prefix}forward_kinematics, and where a sample converged the joint limits at its pose:",
          "   out_status 64 where a limit is crossed (limit_check's margin < 0 or NaN; limits: its",
          "   vector, or NULL for none).  Returns the number of samples with a status (the runtime's",
-         "   batch entry point: parakin.forward_c). */",
+         "   batch entry point: parakin.runtime.c_forward). */",
          f"long {prefix}forward_kinematics_limited(const long n, const double *restrict q, const double *restrict g0, "
          "const double *restrict geometry, const double *restrict limits, double tol, long max_iterations, "
          "double *restrict out_g, double *restrict out_residual, int *restrict out_status)\n{",
@@ -578,7 +578,7 @@ def _ports_of(ev: Evaluator):
 
 def _screen_lines(ev: Evaluator, buf: str, lane: str, thr: str, bits: str) -> list[str]:
     """C lines OR-ing the screen bits of one sample's outputs of ``ev`` (in the SoA buffers
-    ``{buf}_<port>``) into ``{bits}``: what the runtime's per-sample status (parakin._status)
+    ``{buf}_<port>``) into ``{bits}``: what the runtime's per-sample status (parakin.runtime.c_status)
     tests for that evaluator, with ``{thr}`` the squared output threshold."""
     L = []
     for name, size in _ports_of(ev):

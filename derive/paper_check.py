@@ -13,8 +13,8 @@ from __future__ import annotations
 import numpy as np
 import sympy as sp
 
-from parakin import screw_formulas as sf
-from parakin._backend import NUMPY
+from parakin.formulas import screw_formulas as sf
+from parakin.formulas.backend import NUMPY
 from parakin.mechanisms.model import MechanismModel
 
 from .mechanism import Derivation

@@ -16,7 +16,7 @@ from dataclasses import dataclass, field
 
 import sympy as sp
 
-from parakin._backend import _SymPyBackend
+from parakin.formulas.backend import _SymPyBackend
 
 
 class StagingBackend(_SymPyBackend):

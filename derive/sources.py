@@ -1,9 +1,9 @@
 """The inputs of every generated file: the source modules derive runs, and their digest.
 
-:data:`SOURCES` lists, as paths inside the installed ``parakin`` package, exactly
-the parakin modules that are imported while a mechanism is derived and written
-(``tests/test_derive_boundary.py`` runs a derivation in a fresh interpreter and
-compares ``sys.modules`` with this list).  A generated folder is stale when one
+:data:`SOURCES` lists, as paths inside the installed ``parakin`` package, every module
+of the folders a derivation reads (:data:`SOURCE_FOLDERS`) and the two leaves it
+imports (``tests/test_derive_boundary.py`` runs a derivation in a fresh interpreter and
+checks that every parakin module it imported is one of them).  A generated folder is stale when one
 of them, the description or a tool version changes; the command line
 (``__main__.py``) and the staleness checker (``check.py``) are not inputs.
 
@@ -17,38 +17,26 @@ from __future__ import annotations
 import hashlib
 from importlib import resources
 
-__all__ = ["SOURCES", "inputs_digest", "source_bytes", "tool_versions"]
+__all__ = ["SOURCES", "SOURCE_FILES", "SOURCE_FOLDERS", "inputs_digest", "source_bytes", "tool_versions"]
 
-SOURCES = (
-    "parakin/__init__.py",
-    "parakin/_backend.py",
-    "parakin/derive/__init__.py",
-    "parakin/derive/condition_c.py",
-    "parakin/derive/dynamics.py",
-    "parakin/derive/emit.py",
-    "parakin/derive/generate.py",
-    "parakin/derive/joint_limits.py",
-    "parakin/derive/literals.py",
-    "parakin/derive/mechanism.py",
-    "parakin/derive/newton_c.py",
-    "parakin/derive/paper_check.py",
-    "parakin/derive/printing.py",
-    "parakin/derive/program.py",
-    "parakin/derive/sources.py",
-    "parakin/errors.py",
-    "parakin/linalg_formulas.py",
-    "parakin/mechanisms/__init__.py",
-    "parakin/mechanisms/bodies.py",
-    "parakin/mechanisms/consistency.py",
-    "parakin/mechanisms/expr.py",
-    "parakin/mechanisms/joint_limits.py",
-    "parakin/mechanisms/limits.py",
-    "parakin/mechanisms/locate.py",
-    "parakin/mechanisms/model.py",
-    "parakin/mechanisms/names.py",
-    "parakin/mechanisms/spec.py",
-    "parakin/screw_formulas.py",
-)
+# What a derivation reads: the leaves it imports and three whole folders.  Computed, not
+# listed by hand, so that a new module in one of them is an input at once (an over-
+# approximation is safe: it can only make generated/ stale, never stale-but-fresh).
+# The command line (__main__.py) and the staleness checker (check.py) are not inputs.
+SOURCE_FILES = ("parakin/__init__.py", "parakin/errors.py")
+SOURCE_FOLDERS = ("parakin/derive", "parakin/formulas", "parakin/mechanisms")
+_NOT_INPUTS = ("parakin/derive/__main__.py", "parakin/derive/check.py")
+
+
+def _computed_sources() -> tuple[str, ...]:
+    found = list(SOURCE_FILES)
+    for folder in SOURCE_FOLDERS:
+        tree = resources.files(folder.replace("/", "."))
+        found += [f"{folder}/{f.name}" for f in tree.iterdir() if f.name.endswith(".py")]
+    return tuple(sorted(s for s in found if s not in _NOT_INPUTS))
+
+
+SOURCES = _computed_sources()
 
 
 def module_name(source: str) -> str:

@@ -14,7 +14,7 @@ import time
 import numpy as np
 
 from parakin import prs3
-from parakin.trajectory import SPRINT_Z3_MOTION
+from parakin.analysis.trajectory import SPRINT_Z3_MOTION
 
 cycles = 50 if os.environ.get("PARAKIN_EXAMPLE_SMALL") else 4000
 period = 1e-3                                        # [s], a 1 kHz loop

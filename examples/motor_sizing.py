@@ -11,7 +11,7 @@ import os
 import numpy as np
 
 from parakin import prs3
-from parakin.trajectory import SPRINT_Z3_MOTION
+from parakin.analysis.trajectory import SPRINT_Z3_MOTION
 
 dt = 2e-2 if os.environ.get("PARAKIN_EXAMPLE_SMALL") else 1e-3      # [s]
 traj = SPRINT_Z3_MOTION.sample(dt=dt)                                # one turn, 4.48 s

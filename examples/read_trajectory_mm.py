@@ -16,7 +16,7 @@ from pathlib import Path
 import numpy as np
 
 from parakin import prs3
-from parakin.trajectory import read_trajectory_csv
+from parakin.analysis.trajectory import read_trajectory_csv
 
 path = Path(sys.argv[1]) if len(sys.argv) > 1 else Path(__file__).parent / "data" / "circle_mm.csv"
 traj = read_trajectory_csv(path, length_scale=1e-3)     # mm -> m; everything returned is SI

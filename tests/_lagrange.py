@@ -26,10 +26,10 @@ from functools import cache
 import casadi as ca
 import numpy as np
 
-from parakin import _evaluators as ev
-from parakin._backend import backend_of
+from parakin.formulas.backend import backend_of
 from parakin.mechanism import get
 from parakin.mechanisms.model import MechanismModel
+from parakin.runtime import artifacts
 
 
 def _mat(M):
@@ -71,7 +71,7 @@ def lagrange(name: str, geometry: tuple | None = None):
     values = dict(geo)
     values.update({c: g[k] for k, c in enumerate(mech.coordinates)})
     if spec.pose.constrained:
-        pose = ev._casadi_function(mech.key, "pose")
+        pose = artifacts.casadi_function(mech.key, "pose")
         cc = pose(g=g, geometry=ca.DM(list(geo.values())))["constrained"]
         values.update({c: cc[k] for k, c in enumerate(spec.pose.constrained)})
     be = backend_of(g)

@@ -28,14 +28,16 @@ import numpy as np
 import pytest
 from _support import prs3_ik_paper
 
-from parakin import CompilerUnavailableError, GeneratedArtifactError, _cache, prs3
-from parakin import _evaluators as ev
+from parakin import CompilerUnavailableError, GeneratedArtifactError, prs3
+from parakin.runtime import artifacts, c_build
+from parakin.runtime import cache as _cache
+from parakin.runtime import evaluators as ev
 
 ROOT = Path(__file__).resolve().parents[1]
 G0 = np.array([0.3, 0.7, 0.645])
 Q0 = prs3_ik_paper(G0, 0.25, 0.3125, 0.54)  # the default Sprint Z3 geometry
 TOL = 1e-14  # generated code vs the closed form in double precision: a few ulps of q ~ 0.3 m
-CC = ev.find_compiler()
+CC = c_build.find_compiler()
 
 
 @pytest.fixture
@@ -44,7 +46,7 @@ def fake_generated(tmp_path, monkeypatch):
     pkg = tmp_path / "fakegen"
     shutil.copytree(ROOT / "generated", pkg, ignore=shutil.ignore_patterns("__pycache__"))
     monkeypatch.syspath_prepend(str(tmp_path))
-    monkeypatch.setattr(ev, "_package", lambda m: f"fakegen.{m}")
+    monkeypatch.setattr(artifacts, "_package", lambda m: f"fakegen.{m}")
     monkeypatch.setenv("PARAKIN_CACHE_DIR", str(tmp_path / "cache"))
     ev.clear_caches()
     yield pkg / "prs3"
@@ -114,7 +116,7 @@ def test_check_files_reports_every_listed_file(fake_generated):
 
 
 def test_info_reports_files_that_do_not_match(fake_generated, capsys):
-    from parakin import cli
+    from parakin.cli import app as cli
 
     assert cli.main(["info"]) == 0
     assert "all match their sha256" in capsys.readouterr().out
@@ -173,14 +175,14 @@ def test_a_library_built_from_other_source_is_replaced(tmp_path):
 
 
 def test_a_library_that_never_matches_its_record_is_an_error(private_cache, monkeypatch):
-    build = ev._build_library
+    build = c_build.build_library
 
     def corrupting_build(cc, source, source_sha, lib_path):
         build(cc, source, source_sha, lib_path)
         with open(lib_path, "ab") as fh:
             fh.write(b"\0")  # something rewrites the cache after every build
 
-    monkeypatch.setattr(ev, "_build_library", corrupting_build)
+    monkeypatch.setattr(c_build, "build_library", corrupting_build)
     with pytest.raises(GeneratedArtifactError, match=r"do not match their record .*even after a rebuild"):
         prs3.inverse_kinematics(G0, backend="c")
 
@@ -211,7 +213,7 @@ def test_sigkill_during_compilation_leaves_nothing_that_breaks_later_runs(tmp_pa
     cache, marker = tmp_path / "cache", tmp_path / "compiling"
     slow = _script(tmp_path / "slowcc", SLOW_CC.format(cc=CC, marker=marker))
     env = {**os.environ, "PARAKIN_CACHE_DIR": str(cache), "CC": str(slow)}
-    proc = subprocess.Popen([sys.executable, "-c", "from parakin import _evaluators as ev; ev.compile_c('prs3', 'inverse_kinematics')"],
+    proc = subprocess.Popen([sys.executable, "-c", "from parakin.runtime import c_build; c_build.compile_c('prs3', 'inverse_kinematics')"],
                             env=env, start_new_session=True, stdout=subprocess.PIPE, stderr=subprocess.PIPE)
     try:
         _wait_for(marker, proc)

@@ -26,14 +26,14 @@ from parakin import (
     GeneratedArtifactError,
     SingularConfigurationError,
     UnreachablePoseError,
-    limb,
     prs3,
-    screw,
 )
-from parakin import _evaluators as ev
+from parakin.analysis.trajectory import MotionLaw
 from parakin.mechanism import get as get_mechanism
-from parakin.parallel import Limb, ParallelManipulator
-from parakin.trajectory import MotionLaw
+from parakin.runtime import artifacts
+from parakin.runtime import evaluators as ev
+from parakin.screws import limb, screw
+from parakin.screws.parallel import Limb, ParallelManipulator
 
 G0 = np.array([0.3, 0.7, 0.645])
 GD0 = np.array([1.0, 0.2, 0.05])
@@ -211,7 +211,7 @@ def fake_generated(tmp_path, monkeypatch):
     pkg = tmp_path / "fakegen"
     shutil.copytree(ROOT / "generated", pkg, ignore=shutil.ignore_patterns("__pycache__"))
     monkeypatch.syspath_prepend(str(tmp_path))
-    monkeypatch.setattr(ev, "_package", lambda m: f"fakegen.{m}")
+    monkeypatch.setattr(artifacts, "_package", lambda m: f"fakegen.{m}")
     ev.clear_caches()
     yield pkg / "prs3"
     for mod in [m for m in sys.modules if m.startswith("fakegen")]:

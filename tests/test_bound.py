@@ -1,9 +1,9 @@
-"""Bound evaluators (Mechanism.bind) and the kernels' per-sample status (parakin._status).
+"""Bound evaluators (Mechanism.bind) and the kernels' per-sample status (parakin.runtime.c_status).
 
 The references are the ordinary API on backend 'numpy' (the generated NumPy
 module, a separate code path from the compiled C and its status function) and
-the ordinary API's own validity and accuracy decisions (parakin.validity,
-parakin.accuracy) taken in NumPy on the same outputs.
+the ordinary API's own validity and accuracy decisions (parakin.core.validity,
+parakin.core.accuracy) taken in NumPy on the same outputs.
 """
 
 from __future__ import annotations
@@ -17,11 +17,13 @@ import pytest
 from test_bad_input import G0, GD0, actuation_singular_pose, unreachable_theta
 
 from parakin import SingularConfigurationError, UnreachablePoseError, prs3
-from parakin import _evaluators as ev
-from parakin.accuracy import _SCREEN, check_accuracy
-from parakin.evaluator_table import resolve
+from parakin.core.accuracy import check_accuracy
+from parakin.core.evaluator_table import resolve
+from parakin.core.validity import validity
 from parakin.mechanism import get as get_mechanism
-from parakin.validity import validity
+from parakin.runtime import c_build
+from parakin.runtime import evaluators as ev
+from parakin.runtime.tolerances import SCREEN as _SCREEN
 
 # Same formulas compiled (C, -O3, FMA contraction) and interpreted (NumPy): measured
 # differences ~1e-15 relative; 1e-12 leaves room for the sqrt/sin of other libms.
@@ -139,7 +141,7 @@ def test_out_argument():
 @pytest.mark.parametrize("method", ["inverse_acceleration", "forward_accelerator", "hessian", "inverse_kinematics",
                                     "inverse_dynamics"])
 def test_status_zero_only_where_validity_and_accuracy_accept(method):
-    """Status 0 (the C screen) must imply that parakin.validity and parakin.accuracy accept the
+    """Status 0 (the C screen) must imply that parakin.core.validity and parakin.core.accuracy accept the
     sample (they run in NumPy on the same outputs); the samples they refuse must have a status."""
     mech = get_mechanism("prs3")
     r = resolve(method, mech.key)
@@ -157,11 +159,11 @@ def test_status_zero_only_where_validity_and_accuracy_accept(method):
         shared = {"inertia": mech.inertial_parameters(), "gravity": np.array([0.0, 0.0, -9.81])}
     flat_all = {**flat, **shared}
     tol = 1e-4
-    out, bad = ev.evaluate_status(r.entry.evaluator, flat_all, geo, n, mech.key, tol, _SCREEN, mech._length(geo),
+    out, bad = ev.evaluate_status(r.entry.evaluator, flat_all, geo, n, mech.key, tol, _SCREEN, mech.characteristic_length(geo),
                                   r.accuracy)
     status = np.empty(n, dtype=np.uint8)
-    args, keep, outs = ev._c_args(mech.key, r.entry.evaluator, flat_all, geo, n)  # keep: the buffers stay alive
-    ev._c_function(mech.key, r.entry.evaluator).status(n, *args, tol, _SCREEN, mech._length(geo), int(r.accuracy),
+    args, keep, outs = c_build.c_args(mech.key, r.entry.evaluator, flat_all, geo, n)  # keep: the buffers stay alive
+    c_build.c_function(mech.key, r.entry.evaluator).status(n, *args, tol, _SCREEN, mech.characteristic_length(geo), int(r.accuracy),
                                                        status.ctypes.data)
     assert bad == np.count_nonzero(status)
     with np.errstate(all="ignore"):
@@ -180,7 +182,7 @@ def test_first_c_call_compiles_only_its_evaluator_and_the_limits_and_says_so(tmp
     assert proc.returncode == 0, proc.stderr
     assert f"compiling C kernels for prs3: inverse_acceleration (once; cached in {tmp_path})" in proc.stderr
     # its evaluator only: the joint limits' margins (every evaluator that looks at the limbs checks
-    # them) are compiled into the same library, whose status decides them (parakin._status)
+    # them) are compiled into the same library, whose status decides them (parakin.runtime.c_status)
     assert proc.stderr.count("compiling C kernels") == 1, proc.stderr
     libs = list(tmp_path.glob("prs3_*.so"))
     assert [p.name.split("_")[1] for p in libs] == ["inverse"]
@@ -249,7 +251,7 @@ def test_bound_forward_kinematics_fails_and_masks_as_the_ordinary_api():
 
 
 def test_small_batches_return_fresh_arrays_and_broadcast():
-    """The ordinary API's small-batch path (parakin.call_slots) copies its outputs out of the
+    """The ordinary API's small-batch path (parakin.runtime.c_call_slots) copies its outputs out of the
     reused buffers and broadcasts like the general path."""
     rng = np.random.default_rng(10)
     g, gd, gdd = _poses(rng, 5)
@@ -283,7 +285,7 @@ def test_small_batches_are_thread_safe():
 
 
 def test_inertia_cache_follows_the_values():
-    """The remembered inertial parameters (parakin.dynamics) change with the geometry and
+    """The remembered inertial parameters (parakin.dynamics.evaluator_inputs) change with the geometry and
     with the contents of a given pi array, even when the same array is modified in place."""
     rng = np.random.default_rng(12)
     g, gd, gdd = (a[0] for a in _poses(rng, 1))
@@ -300,9 +302,9 @@ def test_inertia_cache_follows_the_values():
 
 
 def test_packed_status_function_equals_the_unpacked_one():
-    """parakin.call_slots calls the packed form of the status function (one struct argument);
+    """parakin.runtime.c_call_slots calls the packed form of the status function (one struct argument);
     it must give the outputs and status bytes of the plain function it wraps."""
-    from parakin.call_slots import CallSlot
+    from parakin.runtime.c_call_slots import CallSlot
 
     mech = get_mechanism("prs3")
     r = resolve("inverse_acceleration", mech.key)
@@ -314,12 +316,12 @@ def test_packed_status_function_equals_the_unpacked_one():
     flat = {"g": np.ascontiguousarray(g), "g_dot": gd, "g_ddot": gdd}
     geo = mech.default_geometry.as_tuple()
     status = np.empty(n, dtype=np.uint8)
-    args, keep, outs = ev._c_args(mech.key, r.entry.evaluator, flat, geo, n)
-    bad = ev._c_function(mech.key, r.entry.evaluator).status(n, *args, 1e-4, _SCREEN, mech._length(geo), 1,
+    args, keep, outs = c_build.c_args(mech.key, r.entry.evaluator, flat, geo, n)
+    bad = c_build.c_function(mech.key, r.entry.evaluator).status(n, *args, 1e-4, _SCREEN, mech.characteristic_length(geo), 1,
                                                              status.ctypes.data)
     slot = CallSlot(mech.key, r.entry.evaluator, (n,))
     slot.set_geometry(geo)
-    slot.set_parameters(1e-4, _SCREEN, mech._length(geo), True)
+    slot.set_parameters(1e-4, _SCREEN, mech.characteristic_length(geo), True)
     assert slot.run(flat, {}) == bad > 0
     np.testing.assert_array_equal(slot.status, status)
     assert slot.status[7] & 32  # the non-finite input

@@ -16,8 +16,8 @@ import numpy as np
 import pytest
 
 from parakin import prs3
-from parakin.cli import CSV_COLUMNS, main
-from parakin.trajectory import SPRINT_Z3_MOTION, MotionLaw
+from parakin.analysis.trajectory import SPRINT_Z3_MOTION, MotionLaw
+from parakin.cli.app import CSV_COLUMNS, main
 
 # the console script installed next to this interpreter (the venv's bin/)
 PARAKIN = shutil.which("parakin", path=str(Path(sys.executable).parent)) or shutil.which("parakin")
@@ -344,12 +344,13 @@ def test_an_error_clears_the_bar_and_stands_on_its_own_line(tmp_path):
 
 
 def test_quiet_silences_the_compilation_note(tmp_path, monkeypatch, capsys):
-    from parakin import _evaluators as ev
+    from parakin.runtime import c_build
+    from parakin.runtime import evaluators as ev
 
     real = ev.compile_c
 
     def compile_c(key, *names, **kw):  # as a first use in a fresh cache announces itself
-        ev._announce(key, names[0] if names else "all", tmp_path)
+        c_build.announce(key, names[0] if names else "all", tmp_path)
         return real(key, *names, **kw)
 
     monkeypatch.setattr(ev, "compile_c", compile_c)
@@ -357,7 +358,7 @@ def test_quiet_silences_the_compilation_note(tmp_path, monkeypatch, capsys):
     assert main(argv) == 0
     assert "compiling C kernels for prs3" in capsys.readouterr().err
     assert main(argv + ["--quiet"]) == 0
-    assert capsys.readouterr().err == "" and ev.ANNOUNCE  # and the setting is restored afterwards
+    assert capsys.readouterr().err == "" and c_build.ANNOUNCE  # and the setting is restored afterwards
 
 
 def test_help_and_docstrings_point_to_the_documentation(capsys):

@@ -17,8 +17,8 @@ import pytest
 from test_cli import read_csv
 
 from parakin import prs3
-from parakin.cli import main
-from parakin.trajectory import SPRINT_Z3_MOTION
+from parakin.analysis.trajectory import SPRINT_Z3_MOTION
+from parakin.cli.app import main
 
 KIN = 25  # kinematic columns of the 3-PRS's CSV
 

@@ -20,8 +20,8 @@ from pathlib import Path
 
 import pytest
 
-from parakin import _evaluators as ev
-from parakin import cli
+from parakin.cli import app as cli
+from parakin.runtime import c_build
 
 ROOT = Path(__file__).resolve().parents[1]
 PARAKIN = shutil.which("parakin", path=str(Path(sys.executable).parent)) or shutil.which("parakin")
@@ -139,7 +139,7 @@ exec sleep 120
 def test_compile_interrupted(tmp_path, signum, status):
     cache, marker = tmp_path / "cache", tmp_path / "compiling"
     slow = tmp_path / "slowcc"
-    slow.write_text("#!/bin/sh\n" + SLOW_CC.format(cc=ev.find_compiler(), marker=marker))
+    slow.write_text("#!/bin/sh\n" + SLOW_CC.format(cc=c_build.find_compiler(), marker=marker))
     slow.chmod(slow.stat().st_mode | stat.S_IXUSR)
     env = {**os.environ, "PARAKIN_CACHE_DIR": str(cache), "CC": str(slow)}
     proc = subprocess.Popen([PARAKIN, "compile", "--mechanism", "prs3"], env=env, stdout=subprocess.PIPE,

@@ -19,7 +19,7 @@ singularity no double-precision method can promise 1e-12, since rounding J's ent
 alone moves cond by up to eps cond / 2 relative (1.1e-10 at cond = 1e6).
 
 J itself is not computed to eps near a reach singularity (its entries carry relative
-errors ~eps / c^2, c the rod cosine; see parakin.validity): two implementations of J
+errors ~eps / c^2, c the rod cosine; see parakin.core.validity): two implementations of J
 (the generic engine, the generated code) differ there by up to ~150 eps cond in cond
 (measured on the prs3 reach sweep, for LAPACK as for the kernel).  Comparisons with J of
 another implementation therefore use the bound above where cond <= 100 and the
@@ -34,9 +34,11 @@ import mpmath
 import numpy as np
 import pytest
 
-from parakin import UnreachablePoseError, conditioning_c
-from parakin import _evaluators as ev
+from parakin import UnreachablePoseError
 from parakin.mechanism import get
+from parakin.runtime import c_build, c_sources
+from parakin.runtime import c_condition as conditioning_c
+from parakin.runtime import evaluators as ev
 
 EPS = np.finfo(float).eps
 K = 32  # see the module docstring
@@ -224,7 +226,7 @@ def test_undecided_samples_go_to_lapack():
     _, status = kernel(mech, g, length=1e-80)
     assert (status == conditioning_c.UNDECIDED).all()
     got = mech.conditioning(g, backend="c", length=1e-80)
-    from parakin.conditioning import _reference
+    from parakin.kinematics.conditioning import _reference
 
     ref, valid = _reference(mech, {"g": g}, (len(g),), mech.default_geometry.as_tuple(), 1e-80, "c", "mask")
     assert valid.all()
@@ -264,12 +266,12 @@ def test_block_statuses_on_synthetic_matrices(tmp_path):
     import ctypes
     import subprocess
 
-    source, _ = ev._kernel_source("prs3", ev.CONDITION)
+    source, _ = c_sources.kernel_source("prs3", c_sources.CONDITION)
     wrapper = (b"\nvoid test_block(const double *J, const double *reach, double length, double *cond, "
                b"unsigned char *status) { pk_cond_block(J, reach, length, cond, status); }\n")
     (tmp_path / "t.c").write_bytes(source + wrapper)
-    cc = ev.find_compiler()
-    subprocess.run([cc, *ev.C_FLAGS, str(tmp_path / "t.c"), "-o", str(tmp_path / "t.so"), "-lm"], check=True)
+    cc = c_build.find_compiler()
+    subprocess.run([cc, *c_build.C_FLAGS, str(tmp_path / "t.c"), "-o", str(tmp_path / "t.so"), "-lm"], check=True)
     lib = ctypes.CDLL(str(tmp_path / "t.so"))
     lib.test_block.argtypes = [ctypes.c_void_p, ctypes.c_void_p, ctypes.c_double, ctypes.c_void_p, ctypes.c_void_p]
 
@@ -316,6 +318,6 @@ def test_compile_all_includes_the_condition_kernel(monkeypatch):
     class _Lib:
         path = ev.cache_dir() / "x.so"
 
-    monkeypatch.setattr(ev, "_c_library", lambda mech, name: built.append(name) or _Lib())
+    monkeypatch.setattr(c_build, "c_library", lambda mech, name: built.append(name) or _Lib())
     ev.compile_c("prs3", threads=1)
-    assert ev.CONDITION in built and "jacobian" in built
+    assert c_sources.CONDITION in built and "jacobian" in built

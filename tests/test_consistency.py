@@ -17,10 +17,10 @@ import re
 import numpy as np
 import pytest
 
-from parakin import _evaluators as ev
-from parakin import cli
+from parakin.cli import app as cli
 from parakin.mechanism import Mechanism
 from parakin.mechanisms import DescriptionError, consistency, load
+from parakin.runtime import evaluators as ev
 
 NUMBER = r"(-?[0-9.]+(?:e[-+]?\d+)?)"
 
@@ -185,7 +185,7 @@ def test_a_user_file_named_like_a_builtin_is_not_the_builtin(tmp_path, monkeypat
     (tmp_path / "rps3.toml").write_text(text)
     monkeypatch.chdir(tmp_path)
     monkeypatch.setenv("PARAKIN_CACHE_DIR", str(tmp_path / "cache"))
-    from parakin import _evaluators as ev
+    from parakin.runtime import evaluators as ev
 
     ev.clear_caches()
     try:

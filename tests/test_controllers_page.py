@@ -13,7 +13,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from parakin.export_c import export_c
+from parakin.export.c_library import export_c
 from parakin.mechanism import get
 
 PAGE = Path(__file__).resolve().parents[1] / "docs" / "controllers.rst"

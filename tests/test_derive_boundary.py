@@ -22,18 +22,26 @@ print(sorted(m for m in sys.modules if m == "parakin" or m.startswith("parakin."
 """
 
 
-def test_sources_are_exactly_the_modules_a_derivation_imports():
+def test_sources_are_the_folders_derive_reads_and_cover_every_module_it_imports():
     """A fresh interpreter derives the 3-RPS; every parakin module it imported is in SOURCES
-    (an edit to it can change generated/) and SOURCES holds nothing else (an edit to the
-    runtime's messages, the CLI or check.py does not make generated/ stale)."""
-    from parakin.derive.sources import SOURCES, module_name
+    (an edit to it can change generated/).  SOURCES is computed: the two leaves derive imports
+    and every module of its three folders (a new module there is an input at once), and
+    nothing of the runtime above them (an edit to the runtime's messages, the CLI or
+    check.py does not make generated/ stale)."""
+    from parakin.derive.sources import SOURCE_FILES, SOURCE_FOLDERS, SOURCES, module_name
 
     out = subprocess.run([sys.executable, "-c", DERIVE_ONE], capture_output=True, text=True, check=True,
                          env=dict(os.environ, PYTHONHASHSEED="0"))
     imported = set(ast.literal_eval(out.stdout.strip().splitlines()[-1]))
-    assert imported == {module_name(s) for s in SOURCES}
+    assert imported <= {module_name(s) for s in SOURCES}
     assert "parakin.derive.__main__" not in imported and "parakin.derive.check" not in imported
     assert list(SOURCES) == sorted(SOURCES)
+    on_disk = set(SOURCE_FILES)
+    for folder in SOURCE_FOLDERS:
+        base = ROOT / ("derive" if folder == "parakin/derive" else "src/" + folder)
+        on_disk |= {f"{folder}/{p.name}" for p in base.glob("*.py")}
+    assert set(SOURCES) == on_disk - {"parakin/derive/__main__.py", "parakin/derive/check.py"}
+    assert not any(s.startswith(("parakin/runtime/", "parakin/core/", "parakin/cli/")) for s in SOURCES)
 
 
 def test_sources_are_found_through_the_package_and_recorded():

@@ -95,7 +95,7 @@ def test_messages_without_a_key_are_unchanged():
 
 def test_inertia_file_errors_name_the_key_once(tmp_path):
     """Was: ``f.toml: body 'rod 1'.mass: f.toml: body 'rod 1'.mass: '2*' is not a valid ...``."""
-    from parakin.inertia import InertiaError
+    from parakin.dynamics.inertia import InertiaError
 
     path = tmp_path / "f.toml"
     path.write_text('[bodies."rod 1"]\nmass = "2*"\n')

@@ -11,11 +11,12 @@ import numpy as np
 import pytest
 from test_dynamics_lagrange import BACKENDS, DATA, NAMES, random_inertia
 
-from parakin import _evaluators as ev
 from parakin import prs3
-from parakin.inertia import InertiaError, body_inertia, body_parameters
+from parakin.dynamics.inertia import InertiaError, body_inertia, body_parameters
 from parakin.mechanism import get
 from parakin.mechanisms import DescriptionError, parse_description
+from parakin.runtime import artifacts
+from parakin.runtime import evaluators as ev
 
 G = 9.81
 ZERO = np.zeros(3)
@@ -95,7 +96,7 @@ def _platform_wrench_by_ad(mech, g, gd, gdd, pi, grav):
     """Newton-Euler wrench of the platform about O' from its pose by AD: the force
     m (a_c - g) and the moment d/dt(R I_c R^T w) + (R c) x m (a_c - g) about the point O'."""
     m, c, Ic = body_inertia(pi[:10])
-    pose = ev._casadi_function(mech.key, "pose")
+    pose = artifacts.casadi_function(mech.key, "pose")
     gs, gds, gdds = (ca.SX.sym(n, 3) for n in ("g", "gd", "gdd"))
     out = pose(g=gs, geometry=ca.DM(list(mech.default_geometry.as_tuple())))
     r, R = out["r"], ca.reshape(out["R"], 3, 3).T
@@ -342,7 +343,7 @@ def test_a_mechanism_without_bodies_has_no_dynamics(tmp_path):
         lb.pop("bodies")
     spec = parse_description(data, "nobodies.toml", spec_text)
     assert spec.bodies == ()
-    from parakin.dynamics import _require_bodies
+    from parakin.dynamics.evaluator_inputs import _require_bodies
 
     class Fake:
         name, key = "nobodies", "prs3"
@@ -358,7 +359,7 @@ def test_readme_dynamics_figures_are_current():
     import re
     from pathlib import Path
 
-    from parakin.trajectory import SPRINT_Z3_MOTION
+    from parakin.analysis.trajectory import SPRINT_Z3_MOTION
 
     readme = " ".join((Path(__file__).resolve().parents[1] / "README.md").read_text().split())
     m = re.search(r"slider forces peak at ([\d.]+) N \(RMS over the cycle ([\d.]+), ([\d.]+), ([\d.]+) N; peak "
@@ -394,5 +395,5 @@ def test_generated_dynamics_signatures(name):
         ("force", (f,)), ("constraint", (N - f,)), ("power", (f,))]
     assert [n for n, _ in sig["dynamics_regressor"]["inputs"]] == ["g", "g_dot", "g_ddot", "gravity", "geometry"]
     assert tuple(sig["dynamics_regressor"]["outputs"][0][1]) == (f, 10 * nb)
-    F = ev._casadi_function(mech.key, "inverse_dynamics")
+    F = artifacts.casadi_function(mech.key, "inverse_dynamics")
     assert F.name_in() == [n for n, _ in sig["inverse_dynamics"]["inputs"]]

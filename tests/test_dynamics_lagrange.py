@@ -19,9 +19,9 @@ import numpy as np
 import pytest
 
 from parakin import prs3
-from parakin.inertia import body_parameters
+from parakin.analysis.trajectory import SPRINT_Z3_MOTION
+from parakin.dynamics.inertia import body_parameters
 from parakin.mechanism import get
-from parakin.trajectory import SPRINT_Z3_MOTION
 
 NAMES = ("prs3", "rps3", "tricept", "delta", "exechon")
 BACKENDS = ("numpy", "casadi", "c")
@@ -150,12 +150,12 @@ def test_wrench_at_point_has_the_power_of_the_force_at_that_point():
     """f . v_tip (v_tip by AD of r + R p) equals the wrench's power on the platform twist."""
     import casadi as ca
 
-    from parakin import _evaluators as ev
+    from parakin.runtime import artifacts
 
     mech = prs3.mechanism()
     t, g, gd, _ = _tool_path(dt=0.05)
     p, f = np.array([0.01, -0.02, 0.2]), np.array([300.0, -200.0, -500.0])
-    pose = ev._casadi_function(mech.key, "pose")
+    pose = artifacts.casadi_function(mech.key, "pose")
     gs, gds = ca.SX.sym("g", 3), ca.SX.sym("gd", 3)
     out = pose(g=gs, geometry=ca.DM(list(mech.default_geometry.as_tuple())))
     tip = out["r"] + ca.reshape(out["R"], 3, 3).T @ ca.DM(p)  # R is flattened row-major

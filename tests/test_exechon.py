@@ -7,8 +7,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from parakin.analysis.verification import ad_reference, compare
 from parakin.mechanism import Mechanism
-from parakin.verification import ad_reference, compare
 
 A, A2, B, B2 = 0.12, 0.15, 0.30, 0.35  # the description's example geometry [m]
 
@@ -87,7 +87,7 @@ def test_constraint_rows_vanish_along_motion(exechon):
 
 
 def test_joint_limits_at_home_and_simulate(exechon, tmp_path):
-    from parakin.cli import main
+    from parakin.cli.app import main
 
     assert exechon.joint_limits([0.0, 0.0, 0.7]).valid
     t = np.linspace(0, 2, 401)

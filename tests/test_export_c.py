@@ -12,9 +12,9 @@ import subprocess
 import numpy as np
 import pytest
 
-from parakin import _evaluators as ev
-from parakin.export_c import export_c
+from parakin.export.c_library import export_c
 from parakin.mechanism import get
+from parakin.runtime import evaluators as ev
 
 MECHANISMS = ["prs3", "rps3", "tricept", "delta", "exechon"]
 FLAGS = ["-std=c99", "-Wall", "-Wextra", "-Werror", "-O2"]
@@ -90,7 +90,7 @@ def test_exported_limit_check_and_condition_number_match_the_python_api(name, tm
     assert list(m.limits)[0].endswith(" stroke")
     placed = lim.copy()
     placed[first, 1] = q[0, 0] - 1e-6
-    L = m._length(tuple(geo))
+    L = m.characteristic_length(tuple(geo))
 
     def run_driver(limits):
         data = [np.array([n], np.int64).tobytes(), g.tobytes(), geo.tobytes(), limits.tobytes(),

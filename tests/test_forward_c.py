@@ -10,11 +10,11 @@ import subprocess
 import numpy as np
 import pytest
 
-from parakin import _evaluators as ev
-from parakin import forward_c
-from parakin.cli import main
-from parakin.export_c import export_c
+from parakin.cli.app import main
+from parakin.export.c_library import export_c
 from parakin.mechanism import get
+from parakin.runtime import c_forward as forward_c
+from parakin.runtime import evaluators as ev
 
 MECHANISMS = ["prs3", "rps3", "tricept"]
 

@@ -13,11 +13,11 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from parakin import forward_c
-from parakin import forward_kinematics as fkm
 from parakin.errors import JointLimitError
+from parakin.kinematics import newton as fkm
 from parakin.mechanism import get
 from parakin.results import Masked
+from parakin.runtime import c_forward as forward_c
 
 NAMES = ["prs3", "rps3", "tricept", "delta", "exechon"]
 
@@ -129,8 +129,8 @@ def test_status_zero_only_where_the_separate_calls_accept(name, monkeypatch):
     scale = 10.0 ** rng.uniform(-6, 2, (n, 1))  # (the screen is batch-wide: the largest rate sets it)
     qd, qdd = rng.normal(size=q.shape) * scale, rng.normal(size=q.shape) * scale
     geo = m.default_geometry.as_tuple()
-    names, default = m._limit_table
-    params = forward_c.screen_parameters(1e-4, m._length(geo), qd, qdd)
+    names, default = m.limit_table
+    params = forward_c.screen_parameters(1e-4, m.characteristic_length(geo), qd, qdd)
     g0 = np.tile(_home(m), (n, 1))
     *_, status = forward_c.forward_motion_screened(m.key, q, qd, qdd, g0, geo, default.reshape(-1), params,
                                                    1e-12, 40)
@@ -243,7 +243,7 @@ def test_forward_kinematics_checks_the_limits_in_the_kernel(name):
     q = q[np.argsort(q[:, 0])[[0, 2, 1]]]  # the largest first actuator second
     assert q[1, 0] - 1e-3 > max(q[0, 0], q[2, 0])
     g = m.forward_kinematics(q, backend="c")
-    names, default = m._limit_table
+    names, default = m.limit_table
     # the first limit is the first actuator's range (prs3: the stroke; delta: the crank angle):
     # an upper bound just below the second sample's actuator
     assert names[0][1:] == ("stroke", "stroke"), names[0]

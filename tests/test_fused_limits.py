@@ -1,9 +1,9 @@
 """The joint-limit bit decided inside each kernel's own status call (issue 15: one C call per call).
 
 Every evaluator that checks the limits (a method with ``limits`` in
-:data:`parakin.evaluator_table.EVALUATORS`) runs the mechanism's
-``limit_check`` kernel inside its status function (:mod:`parakin._status`,
-:mod:`parakin._blocked_status`) and sets bit 64 there.  What must hold, and is
+:data:`parakin.core.evaluator_table.EVALUATORS`) runs the mechanism's
+``limit_check`` kernel inside its status function (:mod:`parakin.runtime.c_status`,
+:mod:`parakin.runtime.c_blocked_status`) and sets bit 64 there.  What must hold, and is
 checked here against *separate* evaluations that do not go through the fused
 code:
 
@@ -27,13 +27,16 @@ import math
 import numpy as np
 import pytest
 
-from parakin import _blocked_status, _chunked_c, batch_threads, call_slots
-from parakin import _evaluators as ev
-from parakin import joint_limits as jl
-from parakin.accuracy import _SCREEN
+from parakin.core import joint_limits as jl
+from parakin.core.evaluator_table import EVALUATORS
 from parakin.errors import JointLimitError
-from parakin.evaluator_table import EVALUATORS
 from parakin.mechanism import get
+from parakin.runtime import c_blocked_status as _blocked_status
+from parakin.runtime import c_call_slots as call_slots
+from parakin.runtime import c_chunked as _chunked_c
+from parakin.runtime import evaluators as ev
+from parakin.runtime import threads as batch_threads
+from parakin.runtime.tolerances import SCREEN as _SCREEN
 
 BUILTINS = ("prs3", "rps3", "tricept", "delta", "exechon")
 LIMIT = 64
@@ -117,7 +120,7 @@ def _reference(m, name, inputs, geo, n, lim, tol, length):
 def test_fused_status_equals_the_separate_limit_check_whole_and_packed(mech):
     m = get(mech)
     geo = m.default_geometry.as_tuple()
-    L, tol, n = m._length(geo), 1e-4, 1503
+    L, tol, n = m.characteristic_length(geo), 1e-4, 1503
     g = _poses(m, n, seed=1)
     for lim in _narrowed(m, g):
         for name in _checked(m):
@@ -152,7 +155,7 @@ def test_fused_status_equals_the_separate_limit_check_whole_and_packed(mech):
 def test_fused_status_in_chunks_and_threads_equals_the_separate_limit_check(mech, small_chunks):
     m = get(mech)
     geo = m.default_geometry.as_tuple()
-    L, tol = m._length(geo), 1e-4
+    L, tol = m.characteristic_length(geo), 1e-4
     names = _checked(m)
     g0 = _poses(m, 40_000, seed=3)
     lims = _narrowed(m, g0)

@@ -60,7 +60,7 @@ def test_numpy_module_needs_neither_sympy_nor_casadi():
 
 
 def test_importing_parakin_does_not_compile_or_import_casadi():
-    code = ("import sys, parakin, parakin.prs3, parakin.limb, parakin.parallel\n"
+    code = ("import sys, parakin, parakin.prs3, parakin.screws.limb, parakin.screws.parallel\n"
             "print('casadi' in sys.modules, 'sympy' in sys.modules)")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout.split() == ["False", "False"]

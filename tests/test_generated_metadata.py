@@ -255,6 +255,7 @@ def test_the_writers_and_the_runtime_agree_on_the_shared_inputs():
     (status writers, call slots, export-c): one tuple each side, and they must be equal."""
     from parakin.derive import emit
 
-    from parakin import _status, export_c
+    from parakin.export import c_library as export_c
+    from parakin.runtime import c_status as _status
 
     assert emit.SHARED == _status.SHARED == export_c.SHARED == SHARED

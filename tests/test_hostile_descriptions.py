@@ -26,7 +26,13 @@ from pathlib import Path
 
 import pytest
 
-from parakin.mechanisms import DescriptionError, limits, load, load_description, parse_description
+from parakin.mechanisms import (
+    DescriptionError,
+    load,
+    load_description,
+    parse_description,
+)
+from parakin.mechanisms import resource_limits as limits
 
 
 def _data(name="rps3"):
@@ -329,8 +335,8 @@ def test_hostile_description_derives_inert(tmp_path, monkeypatch):
     cache, nothing runs and nothing is written outside the cache."""
     import numpy as np
 
-    from parakin import _evaluators as ev
     from parakin.mechanism import Mechanism
+    from parakin.runtime import evaluators as ev
 
     work = tmp_path / "work"
     work.mkdir()

@@ -14,8 +14,8 @@ import warnings
 import numpy as np
 import pytest
 
-from parakin import _evaluators as ev
 from parakin.mechanism import get
+from parakin.runtime import evaluators as ev
 
 MECHANISMS = ["prs3", "rps3", "tricept"]
 HOME = {"prs3": [0.3, 0.7, 0.645], "rps3": [0.3, 0.5, 0.45], "tricept": [0.1, -0.05, 0.6]}

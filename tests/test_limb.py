@@ -12,7 +12,8 @@ import numpy as np
 import pytest
 from _support import RandomChain, central5, complex_step, pose_rates, vee
 
-from parakin import SingularConfigurationError, limb, screw
+from parakin import SingularConfigurationError
+from parakin.screws import limb, screw
 
 SEEDS = range(12)
 NS = range(1, 8)

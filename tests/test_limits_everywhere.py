@@ -18,7 +18,7 @@ import numpy as np
 import pytest
 
 from parakin import JointLimitError
-from parakin._backend import NUMPY
+from parakin.formulas.backend import NUMPY
 from parakin.mechanism import get
 from parakin.mechanisms import BUILTIN
 from parakin.mechanisms.model import MechanismModel

@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 from _support import prs3_pose_paper, workspace_samples
 
-from parakin import screw_formulas as sf
-from parakin._backend import NUMPY
+from parakin.formulas import screw_formulas as sf
+from parakin.formulas.backend import NUMPY
 from parakin.mechanisms import BUILTIN, load
 from parakin.mechanisms.model import MechanismModel
 from parakin.mechanisms.spec import parse_description

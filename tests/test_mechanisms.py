@@ -20,10 +20,10 @@ import numpy as np
 import pytest
 from _support import casadi_batch, central5, complex_step, leg_ik_casadi
 
-from parakin import _evaluators as ev
-from parakin import limb
 from parakin.mechanism import Mechanism, get
 from parakin.mechanisms import DescriptionError, load, parse_description
+from parakin.runtime import evaluators as ev
+from parakin.screws import limb
 
 NAMES = ("rps3", "tricept")
 
@@ -85,10 +85,10 @@ def test_other_geometries_match_ad(name, backend):
 
 @pytest.mark.parametrize("name", NAMES)
 def test_cli_verification_reference_is_the_independent_oracle(name):
-    """parakin.verification.ad_reference (the CLI's "CAD check") equals the
+    """parakin.analysis.verification.ad_reference (the CLI's "CAD check") equals the
     tests' own AD of the leg lengths, entry by entry (same AD, different
     graphs: rounding only, 1e-12 relative)."""
-    from parakin.verification import ad_reference
+    from parakin.analysis.verification import ad_reference
 
     mech = get(name)
     g, gd, gdd = (x[:50] for x in DATA[name])
@@ -421,7 +421,7 @@ def test_bad_description_at_evaluation_names_the_expression():
     data = tomllib.loads(load("rps3").text)
     data["limbs"][0]["let"]["u"] = "d / rhoo"
     spec = parse_description(data, "typo.toml")
-    from parakin._backend import NUMPY
+    from parakin.formulas.backend import NUMPY
     from parakin.mechanisms.model import MechanismModel
 
     with pytest.raises(DescriptionError, match=r"limb 1: let u: 'd / rhoo': unknown name 'rhoo'"):

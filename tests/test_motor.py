@@ -1,4 +1,4 @@
-"""Motor sizing model (parakin.motor): torque and speed against hand formulas, the
+"""Motor sizing model (parakin.dynamics.motor): torque and speed against hand formulas, the
 power balance of the motor shaft, cycle RMS against closed forms, bad input."""
 
 from __future__ import annotations
@@ -8,8 +8,8 @@ import math
 import numpy as np
 import pytest
 
-from parakin.inertia import InertiaError
-from parakin.motor import (
+from parakin.dynamics.inertia import InertiaError
+from parakin.dynamics.motor import (
     SPRINT_Z3_TRANSMISSION,
     Transmission,
     TransmissionError,

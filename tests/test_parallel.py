@@ -13,12 +13,12 @@ import pytest
 from _support import central5, pose_rates, prs3_ik_paper, prs3_pose_paper
 
 from parakin import SingularConfigurationError
-from parakin import screw_formulas as sf
-from parakin._backend import NUMPY
-from parakin.limb import generalized_jacobian_inverse, limb_accelerator
+from parakin.formulas import screw_formulas as sf
+from parakin.formulas.backend import NUMPY
 from parakin.mechanisms import load
 from parakin.mechanisms.model import MechanismModel
-from parakin.parallel import Limb, ParallelManipulator
+from parakin.screws.limb import generalized_jacobian_inverse, limb_accelerator
+from parakin.screws.parallel import Limb, ParallelManipulator
 
 A, B, L3 = 0.250, 0.3125, 0.540  # Sprint Z3 [m]
 SPEC = load("prs3")

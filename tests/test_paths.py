@@ -1,4 +1,4 @@
-"""The default paths of the Delta, the Exechon-type head and the Tricept (parakin.mechanisms.paths):
+"""The default paths of the Delta, the Exechon-type head and the Tricept (parakin.analysis.default_paths):
 exact derivatives (against central differences), inside each description's workspace box and
 example joint limits, and `parakin simulate --mechanism NAME` runs them without --trajectory."""
 
@@ -9,10 +9,10 @@ import json
 import numpy as np
 import pytest
 
-from parakin.cli import main
-from parakin.declared_workspace import workspace_warnings
+from parakin.analysis.default_paths import PATHS
+from parakin.cli.app import main
+from parakin.core.declared_workspace import workspace_warnings
 from parakin.mechanism import get
-from parakin.mechanisms.paths import PATHS
 
 
 @pytest.mark.parametrize("name", sorted(PATHS))

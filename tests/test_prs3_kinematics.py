@@ -170,7 +170,7 @@ def test_limb_joint_rates_and_accelerations():
     np.testing.assert_allclose(th[..., 5], 0, atol=1e-12)  # restriction intensities
     np.testing.assert_allclose(thdd[..., 5], 0, atol=1e-10)
     # every limb's own chain reproduces the platform twist and accelerator (Eqs. 3, 13)
-    from parakin.limb import limb_accelerator
+    from parakin.screws.limb import limb_accelerator
 
     pm = prs3.manipulator(G[:200])
     t = prs3.twist(G[:200], GD[:200])

@@ -18,19 +18,20 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from parakin import UnreachablePoseError, evaluator_table, prs3
+from parakin import UnreachablePoseError, prs3
+from parakin.analysis.verification import ad_reference
+from parakin.core import evaluator_table
 from parakin.mechanism import Mechanism, get
 from parakin.mechanisms import DescriptionError, load, parse_description
-from parakin.verification import ad_reference
 
 ROOT = Path(__file__).resolve().parents[1]
 PUBLIC_MODULES = [
-    "parakin", "parakin.prs3", "parakin.mechanism", "parakin.screw", "parakin.limb", "parakin.parallel",
-    "parakin.trajectory", "parakin.retime", "parakin.verification", "parakin.plots", "parakin.retime_plots",
-    "parakin.inputs", "parakin.results", "parakin.parameters", "parakin.validity", "parakin.accuracy",
-    "parakin.forward_kinematics", "parakin.conditioning", "parakin.generic_manipulator",
-    "parakin.inverse_methods", "parakin.forward_methods",
-    "parakin.evaluator_table", "parakin.description_cache", "parakin.docstrings", "parakin.errors",
+    "parakin", "parakin.prs3", "parakin.mechanism", "parakin.screws.screw", "parakin.screws.limb", "parakin.screws.parallel",
+    "parakin.analysis.trajectory", "parakin.analysis.retime", "parakin.analysis.verification", "parakin.plots.fig4", "parakin.plots.retime",
+    "parakin.inputs", "parakin.results", "parakin.core.parameters", "parakin.core.validity", "parakin.core.accuracy",
+    "parakin.kinematics.newton", "parakin.kinematics.conditioning", "parakin.screws.generic_manipulator",
+    "parakin.kinematics.inverse", "parakin.kinematics.forward",
+    "parakin.core.evaluator_table", "parakin.runtime.description_cache", "parakin.docstrings", "parakin.errors",
     "parakin.mechanisms",
 ]
 
@@ -95,10 +96,10 @@ def test_signature_and_numpydoc(name):
     assert "Returns\n-------" in doc, f"{name}: no Returns section"
 
 
-USER_FACING = ("parakin.prs3.", "parakin.mechanism.", "parakin.screw.", "parakin.limb.", "parakin.parallel.",
-               "parakin.trajectory.", "parakin.retime.", "parakin.verification.", "parakin.inputs.",
-               "parakin.results.", "parakin.parameters.", "parakin.mechanisms.", "parakin.plots.",
-               "parakin.retime_plots.")
+USER_FACING = ("parakin.prs3.", "parakin.mechanism.", "parakin.screws.screw.", "parakin.screws.limb.", "parakin.screws.parallel.",
+               "parakin.analysis.trajectory.", "parakin.analysis.retime.", "parakin.analysis.verification.", "parakin.inputs.",
+               "parakin.results.", "parakin.core.parameters.", "parakin.mechanisms.", "parakin.plots.fig4.",
+               "parakin.plots.retime.")
 
 
 @pytest.mark.parametrize("name", sorted(n for n, obj in CALLABLES.items()
@@ -230,12 +231,12 @@ def test_a_new_evaluator_needs_one_table_entry(monkeypatch):
                         evaluator_table.Entry("inverse_kinematics", ("q",)))
     m = Mechanism("prs3")
     g = np.array([[0.3, 0.7, 0.645], [0.1, 0.2, 0.6]])
-    q = m._evaluate("slider_positions", {"g": g}, None, "numpy", "raise", 1e-4)
+    q = m.evaluate("slider_positions", {"g": g}, None, "numpy", "raise", 1e-4)
     np.testing.assert_array_equal(q, m.inverse_kinematics(g))
     with pytest.raises(UnreachablePoseError, match=r"slider_positions: the pose is unreachable at sample 0"):
-        m._evaluate("slider_positions", {"g": [0.3, 2.4, 0.645]}, None, "numpy", "raise", 1e-4)
+        m.evaluate("slider_positions", {"g": [0.3, 2.4, 0.645]}, None, "numpy", "raise", 1e-4)
     with pytest.raises(ValueError, match=r"slider_positions: g must have shape \(\.\.\., 3\)"):
-        m._evaluate("slider_positions", {"g": [0.3, 0.7]}, None, "numpy", "raise", 1e-4)
+        m.evaluate("slider_positions", {"g": [0.3, 0.7]}, None, "numpy", "raise", 1e-4)
 
 
 def test_an_entry_asking_for_a_missing_output_is_an_artifact_error(monkeypatch):
@@ -243,7 +244,7 @@ def test_an_entry_asking_for_a_missing_output_is_an_artifact_error(monkeypatch):
 
     monkeypatch.setitem(evaluator_table.EVALUATORS, "broken", evaluator_table.Entry("jacobian", ("J", "K")))
     with pytest.raises(GeneratedArtifactError, match=r"'jacobian' has no output\(s\) K; regenerate"):
-        Mechanism("prs3")._evaluate("broken", {"g": [0.3, 0.7, 0.645]}, None, "numpy", "raise")
+        Mechanism("prs3").evaluate("broken", {"g": [0.3, 0.7, 0.645]}, None, "numpy", "raise")
 
 
 # --- names say what they return ---------------------------------------------------------
@@ -296,11 +297,11 @@ def test_runtime_messages_are_not_inputs_of_generated():
     there leaves generated/ fresh.  _backend.py (read by derive/) holds the scalar backends only."""
     from parakin.derive.sources import SOURCES
 
-    assert "parakin/_backend.py" in SOURCES and "parakin/inputs.py" not in SOURCES
-    backend_src = (ROOT / "src/parakin/_backend.py").read_text()
+    assert "parakin/formulas/backend.py" in SOURCES and "parakin/inputs.py" not in SOURCES
+    backend_src = (ROOT / "src/parakin/formulas/backend.py").read_text()
     assert "must have shape" not in backend_src and "NaN" not in backend_src
     # one shape check: no other module of the runtime words it
-    for path in (ROOT / "src/parakin").glob("*.py"):
+    for path in (ROOT / "src/parakin").rglob("*.py"):
         # retime checks (m, n_g) sample tables of its own; a bound evaluator checks the one fixed
         # shape it was bound to, on the control loop's hot path (the general check costs microseconds)
         if path.name not in ("inputs.py", "retime.py", "bound.py"):

@@ -7,10 +7,10 @@ from pathlib import Path
 
 import pytest
 
-from parakin import _evaluators as ev
 from parakin import prs3
-from parakin.cli import _peaks
-from parakin.trajectory import SPRINT_Z3_MOTION
+from parakin.analysis.trajectory import SPRINT_Z3_MOTION
+from parakin.cli.app import _peaks
+from parakin.runtime import evaluators as ev
 
 README = (Path(__file__).resolve().parents[1] / "README.md").read_text()
 

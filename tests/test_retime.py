@@ -16,21 +16,17 @@ import toppra.constraint as tcon  # noqa: E402
 from _support import casadi_batch, leg_ik_casadi, prs3_ik_casadi  # noqa: E402
 from test_bad_input import actuation_singular_pose  # noqa: E402
 
-from parakin import (  # noqa: E402
-    JointLimitError,
-    SingularConfigurationError,
-    UnreachablePoseError,
-    cli,  # noqa: E402
-)
-from parakin.mechanism import get  # noqa: E402
-from parakin.retime import (  # noqa: E402
+from parakin import JointLimitError, SingularConfigurationError, UnreachablePoseError  # noqa: E402
+from parakin.analysis.retime import (  # noqa: E402
     ACTIVE_TOL,
     force_coefficients,
     path_from_samples,
     retime,
     sprint_z3_path,
 )
-from parakin.trajectory import SPRINT_Z3_MOTION  # noqa: E402
+from parakin.analysis.trajectory import SPRINT_Z3_MOTION  # noqa: E402
+from parakin.cli import app as cli  # noqa: E402
+from parakin.mechanism import get  # noqa: E402
 
 V_PAPER, A_PAPER = 0.236594, 1.62644     # the paper's timing's actuator peaks (README, simulate)
 GEO = (0.25, 0.3125, 0.54)
@@ -548,7 +544,7 @@ def test_other_mechanisms_limits_by_ad_of_their_leg_lengths(name):
 
 def test_motor_speed_limit_is_the_rate_limit_through_the_screw(z3):
     """600 rpm on a 20 mm lead, direct drive, is 0.2 m/s: the same optimum as q_dot_max = 0.2."""
-    from parakin.motor import SPRINT_Z3_TRANSMISSION
+    from parakin.dynamics.motor import SPRINT_Z3_TRANSMISSION
 
     r = retime(PRS3, sprint_z3_path(), q_dot_max=V_PAPER, q_ddot_max=A_PAPER, motor_speed_max=600.0,
                transmission=SPRINT_Z3_TRANSMISSION)
@@ -560,8 +556,8 @@ def test_motor_speed_limit_is_the_rate_limit_through_the_screw(z3):
 def test_motor_torque_limit_holds_in_the_replayed_motor_model(z3):
     """A torque limit 10 % of the way down from the kinematic optimum's peak motor torque to
     the static one becomes active, and the motor torque recomputed from the replayed inverse
-    dynamics with parakin.motor.motor_load (the actual efficiency branch) respects it."""
-    from parakin.motor import SPRINT_Z3_TRANSMISSION, motor_load
+    dynamics with parakin.dynamics.motor.motor_load (the actual efficiency branch) respects it."""
+    from parakin.dynamics.motor import SPRINT_Z3_TRANSMISSION, motor_load
 
     tr = SPRINT_Z3_TRANSMISSION
     g, g1, g2 = sprint_z3_path()(z3.s)

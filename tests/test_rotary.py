@@ -20,7 +20,7 @@ import sympy as sp
 from _support import casadi_batch, central5, complex_step
 
 from parakin import UnreachablePoseError
-from parakin._backend import NUMPY, _CasADiBackend, _SymPyBackend
+from parakin.formulas.backend import NUMPY, _CasADiBackend, _SymPyBackend
 from parakin.mechanism import Mechanism
 from parakin.mechanisms import DescriptionError, parse_description
 from parakin.mechanisms.expr import ExprError, compile_expr, inverse_trig_arguments

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 import sympy as sp
 
-from parakin import screw
+from parakin.screws import screw
 
 RNG = np.random.default_rng(20261214)
 

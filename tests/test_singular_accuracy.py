@@ -150,7 +150,7 @@ def _motion_port(res, port):
 
 def _unchecked(m, label, g, gd, gdd, qd, qdd):
     """The double value without any check (the estimate may reject even at tol 0)."""
-    from parakin import _evaluators as ev
+    from parakin.runtime import evaluators as ev
     geo = m.default_geometry.as_tuple()
     a = lambda x: np.asarray(x, float).reshape(1, -1)  # noqa: E731
     table = {
@@ -235,7 +235,7 @@ def _dynamics_exact(m, g, gd, gdd):
     """inverse_dynamics of the generated formulas in 100-digit arithmetic (no closed form of the
     dynamics independent of the screws exists; rounding is what the contract bounds), and the
     same formulas in double precision without any check."""
-    from parakin import _evaluators as ev
+    from parakin.runtime import evaluators as ev
 
     geo = m.default_geometry.as_tuple()
     shared = {"inertia": m.inertial_parameters(), "gravity": np.array(m.spec.gravity, dtype=float)}
@@ -354,7 +354,7 @@ def test_cancelling_rates_are_caught(backend):
         if res.valid:
             assert _within(res.value, exact), e
             last = e
-        from parakin import _evaluators as ev
+        from parakin.runtime import evaluators as ev
         val = ev.evaluate("inverse_acceleration", {"g": np.array([g]), "g_dot": np.array([gd]),
                                                    "g_ddot": np.array([gdd])}, geo, 1, backend, "prs3")["q_a_ddot"][0]
         if cross is None and not _within(val, exact):
@@ -386,7 +386,7 @@ def test_sprint_z3_path_is_not_rejected():
 
 
 def test_contract_is_documented():
-    import parakin.accuracy as pa
+    import parakin.core.accuracy as pa
     doc = pa.check_accuracy.__doc__
     for text in ("eps / (2 c^2)", "1/c^3", "eps cond(J)", "z_dot = 1e16", "perturb"):
         assert text in doc

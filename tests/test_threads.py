@@ -10,7 +10,7 @@ What could differ, and what each test pins down:
   call over the whole batch, for 1, 2 and 3 threads and batch sizes that are
   no multiple of the chunk or block size;
 * the status: the per-sample bytes and the count must be those of the
-  whole-batch status function of :mod:`parakin._status` (the accuracy screen's
+  whole-batch status function of :mod:`parakin.runtime.c_status` (the accuracy screen's
   threshold depends on the batch's largest rate, not a chunk's);
 * the API: values, masks and error messages of the public methods (and
   workspace_map, forward kinematics) for threads=1 against 2 and 3, with
@@ -29,12 +29,16 @@ import os
 import numpy as np
 import pytest
 
-from parakin import _blocked_status, _chunked_c, batch_threads, forward_c
-from parakin import _evaluators as ev
-from parakin import joint_limits as jl
-from parakin.accuracy import _SCREEN
+from parakin.analysis.workspace import workspace_map
+from parakin.core import joint_limits as jl
 from parakin.mechanism import get
-from parakin.workspace import workspace_map
+from parakin.runtime import c_blocked_status as _blocked_status
+from parakin.runtime import c_build
+from parakin.runtime import c_chunked as _chunked_c
+from parakin.runtime import c_forward as forward_c
+from parakin.runtime import evaluators as ev
+from parakin.runtime import threads as batch_threads
+from parakin.runtime.tolerances import SCREEN as _SCREEN
 
 BUILTINS = ("prs3", "rps3", "tricept", "delta", "exechon")
 
@@ -114,15 +118,15 @@ def test_chunked_kernels_and_status_equal_one_whole_batch_call(mech, small_chunk
     whole-batch status function, for 1, 2 and 3 threads, batches of 2.4 and 3.7 blocks."""
     m = get(mech)
     geo = m.default_geometry.as_tuple()
-    L = m._length(geo)
+    L = m.characteristic_length(geo)
     for name, sig in ev.manifest(m.key)["signatures"].items():
         block = _blocked_status.block_size(sig)
         for n in (int(2.4 * block) + 3, int(3.7 * block) + 1):
             inputs = _hostile_inputs(m, name, n, seed=n)
-            args, _keep, ref = ev._c_args(m.key, name, inputs, geo, n)
+            args, _keep, ref = c_build.c_args(m.key, name, inputs, geo, n)
             status = np.empty(n, dtype=np.uint8)
             with np.errstate(all="ignore"):
-                ref_bad = ev._c_function(m.key, name).status(n, *args, 1e-4, _SCREEN, L, 1, status.ctypes.data)
+                ref_bad = c_build.c_function(m.key, name).status(n, *args, 1e-4, _SCREEN, L, 1, status.ctypes.data)
             # odd samples in some blocks (the exact per-sample pass), none in others (the flat screen)
             assert 0 < ref_bad < n // 10 or "limits" in inputs
             # (the joint-limit evaluators too: their margins set bit 64 in both; a chunked screen that
@@ -149,10 +153,10 @@ def test_status_with_accuracy_off_and_every_block_clean(small_chunks):
     rng = np.random.default_rng(2)
     inputs = {"g": rng.uniform(*_box(m), (n, 3)), "g_dot": rng.normal(size=(n, 3)),
               "g_ddot": rng.normal(size=(n, 3))}
-    args, _keep, _outs = ev._c_args(m.key, "inverse_acceleration", inputs, geo, n)  # keep: the buffers live
+    args, _keep, _outs = c_build.c_args(m.key, "inverse_acceleration", inputs, geo, n)  # keep: the buffers live
     for accuracy in (0, 1):
         status = np.empty(n, dtype=np.uint8)
-        ref = ev._c_function(m.key, "inverse_acceleration").status(n, *args, 1e-4, _SCREEN, 0.25, accuracy,
+        ref = c_build.c_function(m.key, "inverse_acceleration").status(n, *args, 1e-4, _SCREEN, 0.25, accuracy,
                                                                    status.ctypes.data)
         _, bad, st = _chunked_c.evaluate("inverse_acceleration", inputs, geo, n, m.key, 2, 1e-4, _SCREEN, 0.25,
                                          bool(accuracy))

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 from _support import central5
 
-from parakin.trajectory import (
+from parakin.analysis.trajectory import (
     SPRINT_Z3_MOTION,
     MotionLaw,
     TrajectoryFileError,
@@ -220,7 +220,7 @@ def test_header_units_of_other_columns_and_unknown_length_units_are_not_checked(
 def test_batched_fornberg_weights_are_the_scalar_ones_to_the_last_bit():
     """The derivatives of a file are computed for all samples at once: the same weights as
     Fornberg's scalar recursion (the reference, one stencil at a time) on a non-uniform grid."""
-    from parakin.trajectory import _fornberg, _fornberg_batch
+    from parakin.analysis.trajectory import _fornberg, _fornberg_batch
 
     rng = np.random.default_rng(7)
     t = np.cumsum(rng.uniform(1e-4, 1e-2, 300))

@@ -6,9 +6,9 @@ the values of every argument and reduces the evaluator's diagnostic outputs in
 NumPy at each call; a :class:`BoundEvaluator` does all that it can once, at
 binding: it resolves the evaluator, checks the options and the geometry,
 computes the shared inputs (inertia, gravity), preallocates the input, output
-and status buffers and the one packed ctypes argument (:mod:`parakin.call_slots`).  A call copies the
+and status buffers and the one packed ctypes argument (:mod:`parakin.runtime.c_call_slots`).  A call copies the
 inputs into place, runs the kernel and its per-sample status
-(:mod:`parakin._status`), and when every status is 0 returns the preallocated
+(:mod:`parakin.runtime.c_status`), and when every status is 0 returns the preallocated
 outputs.  When a status is not 0 -- an unreachable pose, a singularity, an
 overflow, a sample for the accuracy estimate, a non-finite input -- the call is
 evaluated again by the ordinary API, which raises its error or masks, with its
@@ -22,21 +22,24 @@ Example::
 
 from __future__ import annotations
 
+import ctypes
 import math
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from . import _evaluators as ev
-from .accuracy import _SCREEN
-from .call_slots import CallSlot
-from .evaluator_table import EVALUATORS, resolve
-from .inputs import real_array
-from .results import Masked
-from .validity import DEFAULT_SINGULARITY_TOL, check_options
+from parakin.core.evaluator_table import EVALUATORS, resolve
+from parakin.core.validity import DEFAULT_SINGULARITY_TOL, check_options
+from parakin.dynamics import evaluator_inputs as _dyn
+from parakin.inputs import real_array
+from parakin.results import ForwardMotion, Masked
+from parakin.runtime import c_forward as forward_c
+from parakin.runtime import evaluators as ev
+from parakin.runtime.c_call_slots import CallSlot
+from parakin.runtime.tolerances import SCREEN as _SCREEN
 
 if TYPE_CHECKING:  # pragma: no cover
-    from .mechanism import Mechanism
+    from parakin.core.protocol import MechanismLike
 
 __all__ = ["BoundEvaluator", "BoundForwardKinematics", "BoundForwardMotion"]
 
@@ -50,11 +53,11 @@ class BoundEvaluator:
 
     Parameters
     ----------
-    mech : Mechanism
+    mech : MechanismLike
         The mechanism.
     method : str
         A method evaluated by one generated evaluator (a key of
-        :data:`parakin.evaluator_table.EVALUATORS`: ``'inverse_acceleration'``,
+        :data:`parakin.core.evaluator_table.EVALUATORS`: ``'inverse_acceleration'``,
         ``'inverse_dynamics'``, ``'jacobian'``, ...).
     batch : tuple of int or int, optional
         The batch shape of every call (default ``()``: one pose, inputs of shape (k,)).
@@ -67,7 +70,7 @@ class BoundEvaluator:
     limits
         The joint limits, as for the ordinary method (None: the description's; False: none).
         On backend 'c' the kernel's status decides them in the same call (bit 64 of
-        :mod:`parakin._status`); a pose beyond a limit takes the ordinary method's check.
+        :mod:`parakin.runtime.c_status`); a pose beyond a limit takes the ordinary method's check.
 
     Attributes
     ----------
@@ -86,7 +89,7 @@ class BoundEvaluator:
     (copy them to keep them, or pass ``out=``).  Not thread safe: bind one per thread.
     """
 
-    def __init__(self, mech: Mechanism, method: str, batch: tuple[int, ...] | int = (), *, geometry: Any = None,
+    def __init__(self, mech: MechanismLike, method: str, batch: tuple[int, ...] | int = (), *, geometry: Any = None,
                  backend: str = "c", errors: str = "raise", singularity_tol: float = DEFAULT_SINGULARITY_TOL,
                  inertia: Any = None, gravity: Any = None, limits: Any = None) -> None:
         if method not in EVALUATORS:
@@ -99,11 +102,9 @@ class BoundEvaluator:
         self._limits_arg = limits
         r = resolve(method, mech.key)
         self._r = r
-        geo = mech._geometry(method, geometry)
+        geo = mech.geometry_values(method, geometry)
         self._shared_fn = None
         if method in _DYNAMICS:
-            from . import dynamics as _dyn
-
             self._shared_fn = (_dyn.shared_inputs(mech, method, inertia, gravity) if method == "inverse_dynamics"
                                else _dyn.shared_inputs(mech, method, gravity=gravity, with_inertia=False))
         elif inertia is not None or gravity is not None:
@@ -112,7 +113,7 @@ class BoundEvaluator:
         self.inputs = tuple(k for k, _ in r.inputs)
         self._required = sum(1 for k in self.inputs if k not in r.entry.optional)
         # the buffers, outputs, status and (backend 'c') the one packed argument of the kernel's
-        # status function, built once (parakin.call_slots)
+        # status function, built once (parakin.runtime.c_call_slots)
         slot = CallSlot(mech.key, r.entry.evaluator, batch, with_c=backend == "c")
         slot.set_geometry(geo)
         for k, v in shared.items():
@@ -127,7 +128,7 @@ class BoundEvaluator:
         self._fn = self._arg = None
         self._written = 0  # buffers beyond the first _written ones hold zeros
         if backend == "c":
-            slot.set_parameters(self.tol, _SCREEN, mech._length(geo), r.accuracy)
+            slot.set_parameters(self.tol, _SCREEN, mech.characteristic_length(geo), r.accuracy)
             slot.set_limits(_limit_vector(mech, r, limits))
             self._fn, self._arg = slot.fn, slot.arg
 
@@ -191,7 +192,7 @@ class BoundEvaluator:
     def _slow(self) -> Any:
         """The ordinary API on the same inputs: its errors, masks and messages."""
         named = {k: self._in[k] for k in self.inputs}
-        res = self.mech._evaluate(self.method, named, self._geometry_arg, self.backend, self.errors, self.tol,
+        res = self.mech.evaluate(self.method, named, self._geometry_arg, self.backend, self.errors, self.tol,
                                   shared=self._shared_fn, limits=self._limits_arg)
         value = res.value if self.errors == "mask" else res
         values = [value] if self._r.entry.combine is None else list(value)
@@ -228,7 +229,7 @@ class BoundForwardKinematics:
 
     Parameters
     ----------
-    mech : Mechanism
+    mech : MechanismLike
         The mechanism.
     batch : tuple of int or int, optional
         The batch shape of every call (default ``()``: q of shape (f,)).
@@ -258,13 +259,9 @@ class BoundForwardKinematics:
     method = "forward_kinematics"
     inputs = ("q", "g0")
 
-    def __init__(self, mech: Mechanism, batch: tuple[int, ...] | int = (), *, geometry: Any = None,
+    def __init__(self, mech: MechanismLike, batch: tuple[int, ...] | int = (), *, geometry: Any = None,
                  g0: Any = None, tol: float = 1e-12, max_iterations: int = 40, errors: str = "raise",
                  backend: str = "c", limits: Any = None) -> None:
-        import ctypes
-
-        from . import forward_c
-
         func = self.method
         check_options(func, backend, errors, 0.0)
         if not (isinstance(tol, (int, float)) and tol > 0) or not (isinstance(max_iterations, int)
@@ -277,9 +274,9 @@ class BoundForwardKinematics:
         n = math.prod(batch)
         self._q = np.zeros(batch + (mech.f,))
         self._g0, self._g0_default = _initial_guess(mech, g0, batch, func)
-        self._geo = np.array(mech._geometry(func, geometry), dtype=float)
+        self._geo = np.array(mech.geometry_values(func, geometry), dtype=float)
         self._limits_arg = limits
-        self._lim = mech._limit_vector("bind", limits, strict=True)
+        self._lim = mech.limit_vector("bind", limits, strict=True)
         self._g = np.zeros(batch + (ng,))
         self._res = np.zeros(n)
         self._status = np.zeros(n, dtype=np.int32)
@@ -347,7 +344,7 @@ class BoundForwardKinematics:
         return self._g
 
 
-def _limit_vector(mech: Mechanism, r, limits: Any) -> np.ndarray | None:
+def _limit_vector(mech: MechanismLike, r, limits: Any) -> np.ndarray | None:
     """The flat limits the bound kernel's status checks (bit 64), or None: none to check.
 
     Raises
@@ -357,7 +354,7 @@ def _limit_vector(mech: Mechanism, r, limits: Any) -> np.ndarray | None:
     """
     if not r.entry.limits:
         return None
-    lim = mech._limit_vector("bind", limits, strict=True)
+    lim = mech.limit_vector("bind", limits, strict=True)
     if lim is not None and not ev.has_limit_bit(mech.key, r.entry.evaluator):  # (not for the generated evaluators of today)
         raise ValueError(f"bind: {r.entry.evaluator} of {mech.name} has no joint-limit status; "
                          "regenerate its evaluators")
@@ -380,7 +377,7 @@ class BoundForwardMotion:
 
     Parameters
     ----------
-    mech : Mechanism
+    mech : MechanismLike
         The mechanism.
     batch : tuple of int or int, optional
         The batch shape of every call (default ``()``: q of shape (f,)).
@@ -410,14 +407,9 @@ class BoundForwardMotion:
     method = "forward_motion"
     inputs = ("q", "q_a_dot", "q_a_ddot", "g0")
 
-    def __init__(self, mech: Mechanism, batch: tuple[int, ...] | int = (), *, geometry: Any = None,
+    def __init__(self, mech: MechanismLike, batch: tuple[int, ...] | int = (), *, geometry: Any = None,
                  g0: Any = None, tol: float = 1e-12, errors: str = "raise", backend: str = "c",
                  singularity_tol: float = DEFAULT_SINGULARITY_TOL, limits: Any = None) -> None:
-        import ctypes
-
-        from . import forward_c
-        from .results import ForwardMotion
-
         func = self.method
         check_options(func, backend, errors, singularity_tol)
         if not (isinstance(tol, (int, float)) and tol > 0):
@@ -430,10 +422,10 @@ class BoundForwardMotion:
         n = math.prod(batch)
         self._q, self._qd, self._qdd = (np.zeros(batch + (f,)) for _ in range(3))
         self._g0, self._g0_default = _initial_guess(mech, g0, batch, func)
-        geo = mech._geometry("forward_kinematics", geometry)
+        geo = mech.geometry_values("forward_kinematics", geometry)
         self._geo = np.array(geo, dtype=float)
-        self._lim = mech._limit_vector("bind", limits, strict=True)
-        self._params = forward_c.screen_parameters(singularity_tol, mech._length(geo))
+        self._lim = mech.limit_vector("bind", limits, strict=True)
+        self._params = forward_c.screen_parameters(singularity_tol, mech.characteristic_length(geo))
         self._g = np.zeros(batch + (ng,))
         self._tw, self._A, self._acc = (np.zeros(batch + (6,)) for _ in range(3))
         self._res = np.zeros(n)
@@ -500,7 +492,7 @@ class BoundForwardMotion:
         return self._value
 
 
-def _initial_guess(mech: Mechanism, g0: Any, batch: tuple[int, ...], func: str) -> tuple[np.ndarray, np.ndarray]:
+def _initial_guess(mech: MechanismLike, g0: Any, batch: tuple[int, ...], func: str) -> tuple[np.ndarray, np.ndarray]:
     """The bound forward methods' g0 buffer and its default (``g0``, else the home pose), each of
     shape ``batch + (n_g,)``.
 
@@ -509,7 +501,7 @@ def _initial_guess(mech: Mechanism, g0: Any, batch: tuple[int, ...], func: str) 
     ValueError
         A ``g0`` that is not real and finite or does not broadcast to the batch."""
     ng = len(mech.coordinates)
-    g0 = real_array(mech._home_pose if g0 is None else g0, "g0", func, (ng,))
+    g0 = real_array(mech.home_pose if g0 is None else g0, "g0", func, (ng,))
     try:
         default = np.broadcast_to(g0, batch + (ng,)).copy()
     except ValueError:

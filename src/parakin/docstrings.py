@@ -69,7 +69,7 @@ _RAISES_LIMIT = ("JointLimitError\n    A sample beyond a declared joint limit (a
                  "    ``errors='mask'``).")
 _RAISES_SINGULAR = ("SingularConfigurationError\n    A transmission measure or the QR pivot ratio at most\n"
                     "    ``singularity_tol``, or an output that cannot be computed to the accuracy\n"
-                    "    contract (1e-6 relative; see :mod:`parakin.accuracy`).")
+                    "    contract (1e-6 relative; see :mod:`parakin.core.accuracy`).")
 
 F = TypeVar("F", bound=Callable)
 

@@ -12,6 +12,7 @@ __all__ = [
     "JointLimitError",
     "GeneratedArtifactError",
     "CompilerUnavailableError",
+    "DescriptionError",
 ]
 
 
@@ -58,3 +59,7 @@ class GeneratedArtifactError(RuntimeError):
 
 class CompilerUnavailableError(RuntimeError):
     """The 'c' backend was requested but no working C compiler was found."""
+
+
+class DescriptionError(ValueError):
+    """A mechanism description is invalid; the message says where and why."""

@@ -1,7 +1,7 @@
 """Validation of the public API's array inputs: the one shape and dtype check.
 
-Every public function of parakin that takes arrays (:mod:`parakin.screw`,
-:mod:`parakin.limb`, :mod:`parakin.parallel`, :class:`parakin.mechanism.Mechanism`)
+Every public function of parakin that takes arrays (:mod:`parakin.screws.screw`,
+:mod:`parakin.screws.limb`, :mod:`parakin.screws.parallel`, :class:`parakin.mechanism.Mechanism`)
 checks them here, so that a bad input gives the same one-line ``ValueError``
 everywhere, naming the function, the argument and the expected shape::
 
@@ -10,7 +10,7 @@ everywhere, naming the function, the argument and the expected shape::
 
 This module is run-time only: ``derive/`` never reads it, so editing a message
 here leaves ``generated/`` as it is (the scalar backends that ``derive/`` shares
-with the runtime are in :mod:`parakin._backend`).
+with the runtime are in :mod:`parakin.formulas.backend`).
 """
 
 from __future__ import annotations
@@ -230,9 +230,9 @@ def checked_batch(func: str, named: Mapping[str, tuple[Any, int]], *,
     func, named
         As :func:`flat_batch`.
     finite : bool
-        Whether to refuse NaN and infinity here (default).  ``Mechanism._evaluate`` on
+        Whether to refuse NaN and infinity here (default).  ``Mechanism.evaluate`` on
         backend 'c' passes False for a small batch, whose kernel status screens every input
-        value (:mod:`parakin._status`, bit 32: a non-finite input is never returned), and
+        value (:mod:`parakin.runtime.c_status`, bit 32: a non-finite input is never returned), and
         calls this again with the default when a status is not 0: the same checks in the
         same order, with the same message, only later.
 

@@ -13,14 +13,14 @@ SI units: m, rad, s.  Twists ``(v; w)`` and accelerators
 axes.  ``J`` rows: the f actuation wrenches, then the constraint wrenches,
 each normalized by its product with its twist (Eq. 6); ``H`` is layer first.
 
-How it is put together (one job per module): :mod:`parakin.evaluator_table`
+How it is put together (one job per module): :mod:`parakin.core.evaluator_table`
 says which generated evaluator each method calls and what it returns;
-:mod:`parakin.inputs` checks the arguments; :mod:`parakin._evaluators` runs the
-evaluator on a backend; :mod:`parakin.validity` decides from its diagnostic
+:mod:`parakin.inputs` checks the arguments; :mod:`parakin.runtime.evaluators` runs the
+evaluator on a backend; :mod:`parakin.core.validity` decides from its diagnostic
 outputs which samples are valid (unreachable, singular, overflow);
-:mod:`parakin.accuracy` checks the accuracy contract; :mod:`parakin.results`
-holds the result types; :mod:`parakin.forward_kinematics`,
-:mod:`parakin.conditioning` and :mod:`parakin.generic_manipulator` do what
+:mod:`parakin.core.accuracy` checks the accuracy contract; :mod:`parakin.results`
+holds the result types; :mod:`parakin.kinematics.newton`,
+:mod:`parakin.kinematics.conditioning` and :mod:`parakin.screws.generic_manipulator` do what
 is not one generated evaluator.
 
 Accuracy
@@ -31,7 +31,7 @@ vector of a sample, SI units; y* exact for the given inputs); a sample that
 cannot be computed that well in double precision raises
 :class:`~parakin.SingularConfigurationError` (is NaN with ``errors='mask'``).
 Near singularities and for cancelling rates this is decided by an a-posteriori
-error estimate (:func:`parakin.accuracy.check_accuracy`).
+error estimate (:func:`parakin.core.accuracy.check_accuracy`).
 """
 
 from __future__ import annotations
@@ -46,26 +46,30 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike
 
-from . import _evaluators as ev
-from . import batch_threads, call_slots
-from ._status import STATUS_BITS
-from .accuracy import _SCREEN as SCREEN
-from .accuracy import ACCURACY_ATOL, ACCURACY_RTOL, check_accuracy
-from .bound import BoundEvaluator, BoundForwardKinematics, BoundForwardMotion
-from .description_cache import generated_for
-from .docstrings import numpydoc
-from .dynamics_methods import DynamicsMethods
-from .evaluator_table import resolve
-from .forward_methods import ForwardMethods
-from .generic_manipulator import manipulator as _manipulator
-from .inputs import checked_batch, flat_batch, flatten
-from .inverse_methods import InverseMethods
-from .mechanisms import BUILTIN, load
-from .mechanisms.spec import MechanismSpec, parse_description
-from .parallel import ParallelManipulator
-from .parameters import Parameters, check_parameters, parameter_tuple
-from .results import ForwardMotion, Masked, Motion, Result
-from .validity import DEFAULT_SINGULARITY_TOL, check_options, result, validity
+from parakin.bound import BoundEvaluator, BoundForwardKinematics, BoundForwardMotion
+from parakin.core import joint_limits as jl
+from parakin.core.accuracy import check_accuracy
+from parakin.core.evaluator_table import resolve
+from parakin.core.joint_limits import enforce
+from parakin.core.parameters import Parameters, check_parameters, parameter_tuple
+from parakin.core.validity import DEFAULT_SINGULARITY_TOL, check_options, result, validity
+from parakin.docstrings import numpydoc
+from parakin.dynamics.methods import DynamicsMethods
+from parakin.inputs import checked_batch, flat_batch, flatten
+from parakin.kinematics.forward import ForwardMethods
+from parakin.kinematics.inverse import InverseMethods
+from parakin.mechanisms import BUILTIN, load
+from parakin.mechanisms.consistency import check
+from parakin.mechanisms.spec import MechanismSpec, parse_description
+from parakin.results import ForwardMotion, Masked, Motion, Result
+from parakin.runtime import c_call_slots as call_slots
+from parakin.runtime import evaluators as ev
+from parakin.runtime import threads as batch_threads
+from parakin.runtime.c_status import STATUS_BITS
+from parakin.runtime.description_cache import generated_for
+from parakin.runtime.tolerances import ACCURACY_ATOL, ACCURACY_RTOL, SCREEN
+from parakin.screws.generic_manipulator import manipulator as _manipulator
+from parakin.screws.parallel import ParallelManipulator
 
 __all__ = ["Mechanism", "Masked", "Motion", "ForwardMotion", "Parameters", "DEFAULT_SINGULARITY_TOL",
            "ACCURACY_RTOL", "ACCURACY_ATOL", "get"]
@@ -74,10 +78,10 @@ __all__ = ["Mechanism", "Masked", "Motion", "ForwardMotion", "Parameters", "DEFA
 class Mechanism(InverseMethods, ForwardMethods, DynamicsMethods):
     """A parallel manipulator from its description, with generated evaluators.
 
-    The public methods are in :class:`~parakin.inverse_methods.InverseMethods`
-    (from the pose), :class:`~parakin.forward_methods.ForwardMethods` (from the
-    actuators) and :class:`~parakin.dynamics_methods.DynamicsMethods`; this class holds the description, the geometry and the one
-    evaluation path every method goes through (:meth:`_evaluate`).
+    The public methods are in :class:`~parakin.kinematics.inverse.InverseMethods`
+    (from the pose), :class:`~parakin.kinematics.forward.ForwardMethods` (from the
+    actuators) and :class:`~parakin.dynamics.methods.DynamicsMethods`; this class holds the description, the geometry and the one
+    evaluation path every method goes through (:meth:`evaluate`).
 
     Parameters
     ----------
@@ -115,6 +119,8 @@ class Mechanism(InverseMethods, ForwardMethods, DynamicsMethods):
             builtin = self.spec.name in BUILTIN and self.spec.text == load(self.spec.name).text
             self.key = self.spec.name if builtin else generated_for(self.spec)
         self.name = self.spec.name
+        # inertial parameters per (geometry, inertia), kept by parakin.dynamics.evaluator_inputs
+        self.inertia_cache: dict = {}
         if self.key != self.name:  # a description file or folder (the built-ins are checked by derive/)
             resolve("motion", self.key)  # complete (GeneratedArtifactError otherwise)
             self._check_consistency()
@@ -122,8 +128,6 @@ class Mechanism(InverseMethods, ForwardMethods, DynamicsMethods):
     def _check_consistency(self) -> None:
         """A description's closed forms must agree with its screws (cached derivations too, which
         were checked when derived, but by another parakin version perhaps)."""
-        from .mechanisms.consistency import check
-
         geo = self.default_geometry.as_tuple()
         check(self.spec, lambda fn, g: ev.evaluate(fn, {"g": np.ascontiguousarray(g, dtype=float)}, geo, len(g),
                                                    "numpy", self.key))
@@ -161,8 +165,6 @@ class Mechanism(InverseMethods, ForwardMethods, DynamicsMethods):
     def limits(self) -> dict:
         """The description's joint limits: ``{"limb 1 stroke": (min, max), "limb 1 S": (0, half angle),
         ...}`` in m or rad, in the order of the generated ``limits`` input (empty if none declared)."""
-        from . import joint_limits as jl
-
         return {f"{limb} {joint}": tuple(row) for (limb, joint, _), row in
                 zip(jl.limit_names(self.spec), jl.default_limits(self.spec).tolist(), strict=True)}
 
@@ -198,11 +200,9 @@ class Mechanism(InverseMethods, ForwardMethods, DynamicsMethods):
         UnreachablePoseError
             An unreachable sample (before any limit is looked at).
         """
-        from . import joint_limits as jl
-
         func = "joint_limits"
         check_options(func, backend, errors, 0.0)
-        geo = self._geometry(func, geometry)
+        geo = self.geometry_values(func, geometry)
         batch, flat = flat_batch(func, {"g": (g, len(self.coordinates))})
         reach = self.inverse_kinematics(g, geometry=geometry, backend=backend, errors=errors)
         res = jl.margins(self, func, flat["g"], batch, geo, limits, backend, errors)
@@ -236,26 +236,28 @@ class Mechanism(InverseMethods, ForwardMethods, DynamicsMethods):
         """The description's default parameter values."""
         return self.geometry()
 
-    def _geometry(self, func: str, geometry: Any) -> tuple[float, ...]:
+    def geometry_values(self, func: str, geometry: Any) -> tuple[float, ...]:
+        """``geometry`` (None: the defaults; :class:`Parameters`, a dict or a sequence) as the
+        tuple of parameter values in the order of :attr:`parameters` [m, rad], checked for ``func``."""
         return parameter_tuple(self.spec, func, geometry, self.default_geometry, self.parameters_kind)
 
     # -- evaluation ----------------------------------------------------------------------
-    def _evaluate(self, method: str, named: dict, geometry: Any, backend: str, errors: str,
-                  singularity_tol: float = 0.0, func: str | None = None,
-                  shared: Callable[[dict], dict] | None = None, limits: Any = None,
-                  threads: int | None = None) -> Result:
+    def evaluate(self, method: str, named: dict, geometry: Any, backend: str, errors: str,
+                 singularity_tol: float = 0.0, func: str | None = None,
+                 shared: Callable[[dict], dict] | None = None, limits: Any = None,
+                 threads: int | None = None) -> Result:
         """One generated evaluator through the whole policy: check the arguments, evaluate,
         decide validity from its diagnostic outputs (and accuracy), then the joint limits
         (evaluators that look at the limbs' joints: the entry's ``limits``), mask or raise, reshape.
 
         ``named``: the batched inputs by name (an entry's ``optional`` ones may be left
         out: zeros); ``shared``: geometry dict -> the inputs shared by the batch; ``limits``:
-        as :func:`parakin.joint_limits.enforce` (None: the description's, False: none);
-        ``threads``: see :mod:`parakin.batch_threads` (backend 'c')."""
+        as :func:`parakin.core.joint_limits.enforce` (None: the description's, False: none);
+        ``threads``: see :mod:`parakin.runtime.threads` (backend 'c')."""
         func = func or method
         check_options(func, backend, errors, singularity_tol)
         r = resolve(method, self.key)
-        geo = self._geometry(func, geometry)
+        geo = self.geometry_values(func, geometry)
         args = {k: (named[k], n) for k, n in r.inputs if k in named or k not in r.entry.optional}
         # backend 'c' screens NaN and inf in the kernel's status (bit 32, while the batch is in
         # cache) instead of a pass over the inputs here; where a status is set, the checks run
@@ -264,10 +266,10 @@ class Mechanism(InverseMethods, ForwardMethods, DynamicsMethods):
         batch, arrays = checked_batch(func, args, finite=not deferred)
         n = math.prod(batch)
         nthreads = batch_threads.for_batch(threads, func, n)  # (checks threads= for any batch)
-        checks_limits = r.entry.limits and limits is not False and self._has_limits
+        checks_limits = r.entry.limits and limits is not False and self.has_joint_limits
         # on backend 'c' the kernel's status decides the joint-limit bit 64 in the same call
-        # (parakin._status); None: not there (bad limits= raise where they did, in enforce)
-        lim = self._limit_vector(func, limits) if deferred and checks_limits and ev.has_limit_bit(
+        # (parakin.runtime.c_status); None: not there (bad limits= raise where they did, in enforce)
+        lim = self.limit_vector(func, limits) if deferred and checks_limits and ev.has_limit_bit(
             self.key, r.entry.evaluator) else None
         fused = lim is not None
         if deferred and 0 < n <= call_slots.SMALL_BATCH and (fused or not checks_limits):
@@ -290,7 +292,7 @@ class Mechanism(InverseMethods, ForwardMethods, DynamicsMethods):
         status = None
         if backend == "c":  # the kernel's per-sample status: validity and accuracy only where it is not 0
             out, bad, status = ev.evaluate_status(r.entry.evaluator, inputs, geo, n, self.key, singularity_tol,
-                                                  SCREEN, self._length(geo), r.accuracy, nthreads, lim,
+                                                  SCREEN, self.characteristic_length(geo), r.accuracy, nthreads, lim,
                                                   with_status=True)
         else:
             out, bad = ev.evaluate(r.entry.evaluator, inputs, geo, n, backend, self.key), n
@@ -309,8 +311,6 @@ class Mechanism(InverseMethods, ForwardMethods, DynamicsMethods):
                                        fixed={k: v for k, v in inputs.items() if k not in flat})
         if checks_limits and (not fused or (status & _LIMIT).any()):  # (fused: where bit 64 is set)
             # the exact check words the error and masks (after reach and singularities)
-            from .joint_limits import enforce
-
             valid = enforce(self, func, flat["g"], batch, geo, limits, backend, errors, valid)
             if not other and valid.all():
                 return _all_valid(r, out, batch, errors)
@@ -324,51 +324,47 @@ class Mechanism(InverseMethods, ForwardMethods, DynamicsMethods):
         return result(r.entry.combine(*values) if r.entry.combine else values[0], valid.reshape(batch), errors)
 
     @cached_property
-    def _home_pose(self) -> tuple[float, ...]:
+    def home_pose(self) -> tuple[float, ...]:
         """The description's home pose in the order of :attr:`coordinates` (missing ones 0):
         forward kinematics' default initial guess, computed once."""
         home = dict(self.spec.pose.home)
         return tuple(float(home.get(c, 0.0)) for c in self.coordinates)
 
     @cached_property
-    def _has_limits(self) -> bool:
+    def has_joint_limits(self) -> bool:
         """Whether the description declares any joint limit."""
-        return bool(self._limit_table[0])
+        return bool(self.limit_table[0])
 
     @cached_property
-    def _limit_table(self) -> tuple:
+    def limit_table(self) -> tuple:
         """The limits' names and the description's values (n_limits, 2), computed once (every
         evaluation that looks at the joints checks them)."""
-        from . import joint_limits as jl
-
         return jl.limit_names(self.spec), jl.default_limits(self.spec)
 
     @cached_property
-    def _default_limit_vector(self) -> np.ndarray:
+    def default_limit_vector(self) -> np.ndarray:
         """The description's limits as the limit kernel's flat ``limits`` input (read-only)."""
-        v = np.ascontiguousarray(self._limit_table[1].reshape(-1), dtype=float)
+        v = np.ascontiguousarray(self.limit_table[1].reshape(-1), dtype=float)
         v.flags.writeable = False
         return v
 
-    def _limit_vector(self, func: str, limits: Any, *, strict: bool = False) -> np.ndarray | None:
+    def limit_vector(self, func: str, limits: Any, *, strict: bool = False) -> np.ndarray | None:
         """``limits`` (None: the description's; a dict or array: overrides) as the flat vector the
         C kernels check (status bit 64), or None: nothing to check (``False``, no limits declared)
-        or, unless ``strict``, invalid limits (:func:`parakin.joint_limits.enforce` then raises their
+        or, unless ``strict``, invalid limits (:func:`parakin.core.joint_limits.enforce` then raises their
         error where it always did: after the inputs' and the samples' own errors).  The one
         conversion for the ordinary API, the call slots and the bound evaluators.
 
         Raises
         ------
         ValueError
-            ``strict`` and invalid ``limits`` (:func:`parakin.joint_limits.as_limits`'s message).
+            ``strict`` and invalid ``limits`` (:func:`parakin.core.joint_limits.as_limits`'s message).
         """
-        if limits is False or not self._has_limits:
+        if limits is False or not self.has_joint_limits:
             return None
         if limits is None:  # one array per mechanism: the call slots keep its address
-            return self._default_limit_vector
-        from . import joint_limits as jl
-
-        names, default = self._limit_table
+            return self.default_limit_vector
+        names, default = self.limit_table
         try:
             return np.ascontiguousarray(jl.as_limits(func, limits, default, names, self.spec).reshape(-1), dtype=float)
         except ValueError:
@@ -376,7 +372,7 @@ class Mechanism(InverseMethods, ForwardMethods, DynamicsMethods):
                 raise
             return None
 
-    def _length(self, geo: tuple[float, ...]) -> float:
+    def characteristic_length(self, geo: tuple[float, ...]) -> float:
         """The characteristic length L [m] among the parameter values ``geo``."""
         return geo[self._length_index]
 
@@ -414,7 +410,7 @@ class Mechanism(InverseMethods, ForwardMethods, DynamicsMethods):
 
     @numpydoc("manipulator : ParallelManipulator\n    With batch shape (...): its J, H, J_pinv, limb_J_LP, ...")
     def manipulator(self, g: ArrayLike, *, geometry: Any = None) -> ParallelManipulator:
-        """The mechanism at poses g in the generic engine (:class:`parakin.parallel.ParallelManipulator`),
+        """The mechanism at poses g in the generic engine (:class:`parakin.screws.parallel.ParallelManipulator`),
         from the description's screws evaluated in NumPy: the independent cross-check of the generated J, H."""
         return _manipulator(self, g, geometry=geometry)
 
@@ -422,12 +418,12 @@ class Mechanism(InverseMethods, ForwardMethods, DynamicsMethods):
 def _small_batch(mech: Mechanism, r, arrays: dict, batch: tuple[int, ...], geo: tuple[float, ...],
                  shared: Callable[[dict], dict] | None, tol: float, errors: str,
                  limits: np.ndarray | None) -> Result | None:
-    """``_evaluate`` on backend 'c' through this thread's :class:`parakin.call_slots.CallSlot`:
+    """``evaluate`` on backend 'c' through this thread's :class:`parakin.runtime.c_call_slots.CallSlot`:
     the result (copies of the slot's outputs) when every sample's status is 0 (with ``limits``,
     the flat limit vector, inside the joint limits too), else None."""
     slot = call_slots.slot(mech.key, r.entry.evaluator, batch)
     slot.set_geometry(geo)
-    slot.set_parameters(tol, SCREEN, mech._length(geo), r.accuracy)
+    slot.set_parameters(tol, SCREEN, mech.characteristic_length(geo), r.accuracy)
     slot.set_limits(limits)
     extra = shared(dict(zip(mech.parameters, geo, strict=True))) if shared is not None else {}
     if slot.run(arrays, extra):

@@ -1,5 +1,5 @@
 """Progress on stderr for long runs (tqdm): the one helper that ``parakin simulate``,
-``parakin retime``, ``parakin workspace`` and :func:`parakin.workspace.workspace_map` use.
+``parakin retime``, ``parakin workspace`` and :func:`parakin.analysis.workspace.workspace_map` use.
 
 When a bar is shown
     ``show=None`` (the default): only when stderr is a terminal (tqdm's

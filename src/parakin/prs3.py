@@ -26,15 +26,15 @@ s1 . s3 = 1e-4 the cosine itself, sqrt(1 - s3x^2 - s3y^2), is known to
 ~1e-8 only).  Returned values are within 1e-6 relative (+ 1e-12 absolute) of
 the exact ones; closer to a singularity, or with rates whose products cancel,
 an a-posteriori error estimate raises ``SingularConfigurationError`` instead
-(see :mod:`parakin.accuracy`).
+(see :mod:`parakin.core.accuracy`).
 """
 
 from __future__ import annotations
 
-from .mechanism import DEFAULT_SINGULARITY_TOL, Masked, Mechanism, Motion
-from .mechanisms import load
-from .parameters import Parameters, check_parameters
-from .results import Dynamics, ForwardMotion
+from parakin.core.parameters import Parameters, check_parameters
+from parakin.mechanism import DEFAULT_SINGULARITY_TOL, Masked, Mechanism, Motion
+from parakin.mechanisms import load
+from parakin.results import Dynamics, ForwardMotion
 
 __all__ = [
     "Prs3",
@@ -81,7 +81,7 @@ class Geometry(Parameters):
     """3-PRS link lengths [m], checked (positive, and ``|b - a| < l3``).
 
     The condition comes from the description (``[[conditions]]`` of
-    prs3.toml), checked by :func:`parakin.parameters.check_parameters` like
+    prs3.toml), checked by :func:`parakin.core.parameters.check_parameters` like
     every mechanism's parameters.
 
     Parameters

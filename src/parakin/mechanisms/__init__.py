@@ -7,11 +7,17 @@
 from __future__ import annotations
 
 import os
+import tomllib
 from functools import cache
 from importlib import resources
 from pathlib import Path
 
-from .spec import DescriptionError, MechanismSpec, load_description, parse_description
+from parakin.mechanisms.spec import (
+    DescriptionError,
+    MechanismSpec,
+    load_description,
+    parse_description,
+)
 
 __all__ = ["BUILTIN", "ALIASES", "load", "DescriptionError", "MechanismSpec", "parse_description",
            "load_description"]
@@ -56,7 +62,5 @@ def load(name_or_path: str | os.PathLike) -> MechanismSpec:
 @cache
 def _builtin(key: str) -> MechanismSpec:
     """A packaged description, parsed once per process (a MechanismSpec is immutable)."""
-    import tomllib
-
     text = resources.files(__name__).joinpath(f"{key}.toml").read_text(encoding="utf-8")
     return parse_description(tomllib.loads(text), f"{key}.toml", text)

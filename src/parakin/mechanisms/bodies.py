@@ -32,10 +32,12 @@ by ``derive/`` at sample poses).
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
-from . import limits
-from .expr import Expr, ExprError, compile_expr
+from parakin.errors import DescriptionError
+from parakin.mechanisms import resource_limits as limits
+from parakin.mechanisms.expr import Expr, ExprError, compile_expr
 
 __all__ = ["BodySpec", "DEFAULT_GRAVITY", "component_labels", "parse_platform", "parse_limb_bodies",
            "parse_gravity", "check_body_names", "inertia_table"]
@@ -64,8 +66,6 @@ class BodySpec:
 
 
 def _err(where, msg):
-    from .spec import DescriptionError
-
     raise DescriptionError(f"{where}: {msg}")
 
 
@@ -73,8 +73,6 @@ def _expr(where, text) -> Expr:
     try:
         return compile_expr(text, where)
     except ExprError as exc:  # its message starts with `where` already: not again
-        from .spec import DescriptionError
-
         raise DescriptionError(str(exc)) from None
 
 
@@ -198,8 +196,6 @@ def parse_gravity(where, value) -> tuple[float, float, float]:
     if not (isinstance(value, list) and len(value) == 3
             and all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in value)):
         _err(where, "gravity must be a list of 3 numbers [m/s^2] on base axes")
-    import math
-
     if not all(math.isfinite(v) for v in value):
         _err(where, "gravity must be finite")
     return tuple(float(v) for v in value)

@@ -35,9 +35,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from .._backend import NUMPY
-from .model import MechanismModel
-from .spec import DescriptionError, MechanismSpec
+from parakin.formulas.backend import NUMPY
+from parakin.mechanisms.model import MechanismModel
+from parakin.mechanisms.spec import DescriptionError, MechanismSpec
 
 __all__ = ["check", "module_evaluator"]
 
@@ -55,7 +55,7 @@ TRANSMISSION_TOL = 1e-9  # both are cosines computed in double precision: ~1e-15
 
 def module_evaluator(module, geometry):
     """``evaluate(name, g)`` over a generated NumPy module (batch-first arrays), returning
-    output name -> sample-major arrays, like :func:`parakin._evaluators.evaluate`."""
+    output name -> sample-major arrays, like :func:`parakin.runtime.evaluators.evaluate`."""
     def evaluate(name, g):
         g = np.asarray(g, dtype=float)
         sig = module.SIGNATURES[name]

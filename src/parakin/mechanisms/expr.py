@@ -3,7 +3,7 @@
 Description files give joint axes, points and closure formulas as strings
 such as ``"r + R @ [a*cos(beta), a*sin(beta), 0]"``.  They are parsed with
 :mod:`ast` (no ``eval``), checked against a whitelist, and evaluated on any
-backend of :mod:`parakin._backend`: the same description gives SymPy
+backend of :mod:`parakin.formulas.backend`: the same description gives SymPy
 expressions to ``derive/``, CasADi graphs, or NumPy arrays.
 
 Values: a scalar is a backend scalar; a vector is a tuple of scalars
@@ -33,8 +33,13 @@ from __future__ import annotations
 import ast
 from dataclasses import dataclass
 
-from .. import screw_formulas as sf
-from .limits import MAX_EXPONENT, MAX_EXPR_CHARS, MAX_EXPR_DEPTH, MAX_LITERAL
+from parakin.formulas import screw_formulas as sf
+from parakin.mechanisms.resource_limits import (
+    MAX_EXPONENT,
+    MAX_EXPR_CHARS,
+    MAX_EXPR_DEPTH,
+    MAX_LITERAL,
+)
 
 __all__ = ["Expr", "ExprError", "ScrewTerm", "compile_expr", "inverse_trig_arguments"]
 

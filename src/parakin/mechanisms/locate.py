@@ -12,7 +12,7 @@ Multi-line strings are skipped.  A key path that is not written literally
 longest written prefix.
 
 The text is untrusted but bounded (at most
-:data:`parakin.mechanisms.limits.MAX_FILE_BYTES`, checked before parsing):
+:data:`parakin.mechanisms.resource_limits.MAX_FILE_BYTES`, checked before parsing):
 the scan is linear in its length, and any surprise in it gives no line
 rather than an error (the message stays as it was, with the key).
 """

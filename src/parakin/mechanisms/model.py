@@ -9,7 +9,7 @@ NumPy batches) into
   columns of the generalized Jacobian J_i, Eq. 2) referred to the limb's
   reference point, the actuated joint's displacement, reach and transmission
   measures, the constraint equations, and the reciprocal wrench basis found
-  automatically: the rows of adj(J_i) (:func:`parakin.linalg_formulas.adjugate`),
+  automatically: the rows of adj(J_i) (:func:`parakin.formulas.linalg_formulas.adjugate`),
   each reciprocal to every generalized twist but one, all with product
   det(J_i) with their own twist.  Row j / det(J_i) is row j of J_i^-1 (Eq. 4);
   the actuation and constraint wrenches of J (Eq. 6) are the rows of the
@@ -26,10 +26,10 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from .. import linalg_formulas as la
-from .. import screw_formulas as sf
-from .expr import ExprError, ScrewTerm
-from .spec import DescriptionError, LimbSpec, MechanismSpec
+from parakin.formulas import linalg_formulas as la
+from parakin.formulas import screw_formulas as sf
+from parakin.mechanisms.expr import ExprError, ScrewTerm
+from parakin.mechanisms.spec import DescriptionError, LimbSpec, MechanismSpec
 
 __all__ = ["MechanismModel", "LimbModel", "BASE_AXES"]
 

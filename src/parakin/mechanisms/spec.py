@@ -31,13 +31,14 @@ import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from .._backend import NUMPY
-from . import bodies as _bodies
-from . import joint_limits as _joint_limits
-from . import limits
-from .expr import Expr, ExprError, compile_expr
-from .locate import with_line
-from .names import IDENTIFIER, unusable_reason
+from parakin.errors import DescriptionError
+from parakin.formulas.backend import NUMPY
+from parakin.mechanisms import bodies as _bodies
+from parakin.mechanisms import limit_table as _joint_limits
+from parakin.mechanisms import resource_limits as limits
+from parakin.mechanisms.expr import Expr, ExprError, compile_expr
+from parakin.mechanisms.locate import with_line
+from parakin.mechanisms.names import IDENTIFIER, unusable_reason
 
 __all__ = ["DescriptionError", "Coordinate", "Parameter", "ConditionSpec", "JointSpec", "LimbSpec", "PoseSpec",
            "MechanismSpec", "load_description", "parse_description"]
@@ -45,10 +46,6 @@ __all__ = ["DescriptionError", "Coordinate", "Parameter", "ConditionSpec", "Join
 JOINT_DOF = {"P": 1, "R": 1, "H": 1, "C": 2, "U": 2, "S": 3}
 RESERVED = {"pi", "R", "r", "sin", "cos", "tan", "sqrt", "atan2", "dot", "cross", "norm", "unit",
             "rot_x", "rot_y", "rot_z", "transpose", "abs", "revolute", "prismatic", "helical", "force"}
-
-
-class DescriptionError(ValueError):
-    """A mechanism description is invalid; the message says where and why."""
 
 
 @dataclass(frozen=True)
@@ -454,7 +451,7 @@ def parse_description(data: dict, source: str = "", text: str = "") -> Mechanism
     ------
     DescriptionError
         Anything wrong with the description, including a malformed value deep inside (a string
-        where a table belongs) and every limit of :mod:`parakin.mechanisms.limits`.
+        where a table belongs) and every limit of :mod:`parakin.mechanisms.resource_limits`.
     """
     where = source or "description"
     if len(text) > limits.MAX_FILE_BYTES:
@@ -467,7 +464,7 @@ def parse_description(data: dict, source: str = "", text: str = "") -> Mechanism
         raise DescriptionError(f"{where}: malformed description ({type(exc).__name__}: {str(exc)[:200]})") from None
     except (RecursionError, MemoryError, OverflowError) as exc:
         raise DescriptionError(f"{where}: description too large or too deeply nested ({type(exc).__name__}; "
-                               "see parakin.mechanisms.limits)") from None
+                               "see parakin.mechanisms.resource_limits)") from None
 
 
 def _parse(data: dict, where: str, source: str, text: str) -> MechanismSpec:

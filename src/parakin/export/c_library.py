@@ -1,0 +1,264 @@
+"""``parakin export-c``: a self-contained C99 library of one mechanism for controllers.
+
+The folder written holds
+
+* ``<name>_kernels.c``, ``<name>_kernels.h``, ``<name>_forward.c``,
+  ``<name>_condition.c``: the generated files, copied byte for byte after
+  checking them against MANIFEST.json;
+* ``parakin_<name>.h``: the public header: every evaluator as a batch function
+  (``n`` samples, sample major) and as a single-sample function (``_1``), each
+  argument with its shape and unit, the geometry vector, the joint-limits
+  vector with the description's values, the condition number of the unit-scaled
+  J, status codes;
+* ``parakin_<name>.c``: the one translation unit (the generated files and the
+  single-sample wrappers);
+* ``main.c`` (an example: inverse kinematics, forward kinematics back, the joint-limit
+  check and the condition number at the pose)
+  and a ``Makefile`` (``make`` builds ``libparakin_<name>.a`` and ``example``).
+
+The library allocates nothing, has no globals (no mutable state at all: every
+function reads only its arguments), is reentrant and needs only ``<math.h>``.
+"""
+
+from __future__ import annotations
+
+import re
+from pathlib import Path
+
+import numpy as np
+
+from parakin.core.joint_limits import _stroke_unit, default_limits, limit_names
+from parakin.errors import GeneratedArtifactError
+from parakin.runtime import artifacts
+from parakin.runtime.c_status import SHARED
+
+__all__ = ["export_c"]
+
+
+def _size(shape) -> int:
+    n = 1
+    for k in shape:
+        n *= k
+    return n
+
+
+def _arg_doc(name, shape, text, direction, batch) -> str:
+    dims = "".join(f"[{k}]" for k in shape)
+    typ = f"double{dims}" if name in SHARED or not batch else f"double[n]{dims}"
+    return f"  {name:18s} {direction:3s} {typ:18s} {text}"
+
+
+def _wrappers(prefix, sigs) -> tuple[list[str], list[str]]:
+    """Prototypes (with comments) and definitions of the single-sample functions."""
+    protos, defs = [], []
+    for name, sig in sigs.items():
+        ins = [p for p, _ in sig["inputs"]]
+        outs = [p for p, _ in sig["outputs"]]
+        params = [f"const double *restrict {p}" for p in ins] + [f"double *restrict out_{p}" for p in outs]
+        head = f"void {prefix}{name}_1({', '.join(params)})"
+        docs, units = sig["docs"], sig["units"]
+        rows = [_arg_doc(p, s, docs[p] + (f" [{units[p]}]" if units[p] else ""), "in", False)
+                for p, s in sig["inputs"]]
+        rows += [_arg_doc(f"out_{p}", s, docs[p] + (f" [{units[p]}]" if units[p] else ""), "out", False)
+                 for p, s in sig["outputs"]]
+        protos.append("/* " + "\n   ".join([f"{sig['summary']} One sample (the batch function with n = 1).",
+                                            *rows]) + " */")
+        protos.append(head + ";\n")
+        call = ", ".join(["1"] + ins + [f"out_{p}" for p in outs])
+        defs.append(f"{head}\n{{\n    {prefix}{name}({call});\n}}\n")
+    return protos, defs
+
+
+def _c_text(text: str) -> str:
+    """Description text inside a C comment: no comment terminator, no control characters."""
+    return re.sub(r"[^\x20-\x7e]", "?", text).replace("*/", "* /")
+
+
+def export_c(mechanism, folder) -> list[Path]:
+    """Write the standalone C99 library of ``mechanism`` into ``folder``.
+
+    Parameters
+    ----------
+    mechanism : Mechanism
+        A loaded mechanism (:func:`parakin.mechanism.get`).
+    folder : path
+        Created if missing; the files listed above are replaced.
+
+    Returns
+    -------
+    files : list of Path
+        The files written.
+
+    Raises
+    ------
+    NotADirectoryError
+        ``folder`` exists and is not a folder (other ``OSError``: it cannot be written).
+    GeneratedArtifactError
+        A generated file is missing or does not match MANIFEST.json (or was
+        generated before forward kinematics in C).
+    """
+    folder = Path(folder)
+    if folder.exists() and not folder.is_dir():
+        raise NotADirectoryError(f"{folder} exists and is not a folder")
+    key, name = mechanism.key, artifacts.stem(mechanism.key)
+    manifest = artifacts.manifest(key)
+    if f"{name}/{name}_forward.c" not in manifest["files"]:
+        raise GeneratedArtifactError(f"{name}: the generated files predate forward kinematics in C; regenerate them")
+    copied = {rel: artifacts.verified_bytes(key, rel) for rel in (f"{name}_kernels.c", f"{name}_kernels.h",
+                                                            f"{name}_forward.c", f"{name}_condition.c")}
+    sigs = manifest["signatures"]
+    prefix = f"parakin_{name}_"
+    f = dict(sigs["inverse_kinematics"]["outputs"])["q"][0]
+    coords = list(mechanism.coordinates)
+    ng = len(coords)
+    geo_doc = [f"    geometry[{i}] = {p.name} [{p.unit}] (default {p.default!r})"
+               for i, p in enumerate(mechanism.spec.parameters)]
+    protos, defs = _wrappers(prefix, sigs)
+    limits_doc, limits_values = _limits_doc(mechanism, sigs)
+    n_limits = len(limits_values)
+    condition_proto = _condition_prototype(copied[f"{name}_condition.c"].decode(), prefix)
+    length = mechanism.spec.length  # the parameter parakin.kinematics.conditioning takes as L by default
+    length_doc = (f"   parakin.kinematics.conditioning's default length L is geometry[{list(mechanism.parameters).index(length)}]"
+                  f" = {_c_text(length)}.\n"
+                  "   The kernel works on blocks of 8 poses in lockstep: one pose costs about as much as 8\n"
+                  "   (measured: ~3 us at -O3 -march=native, 8-10 us at -O2; 0.4 us per pose in batches).")
+    from parakin.derive.newton_c import STATUS_DOC, forward_prototypes  # (derive needs SymPy)
+
+    guard = f"PARAKIN_{name.upper()}_H"
+    header = "\n".join([
+        f"/* parakin_{name}.h: {_c_text(mechanism.spec.title)} -- a standalone C99 library written by",
+        f"   `parakin export-c --mechanism {_c_text(name)}` from the generated evaluators (do not edit).",
+        "",
+        "   No allocation, no globals, reentrant: every function reads only its arguments and writes",
+        "   only its out_ arrays.  SI units (m, rad, s, kg, N).  Arrays are row major; batch",
+        "   functions take n samples, sample major (element [i][j] of double[n][6] is x[6 * i + j]);",
+        "   the shared inputs (geometry, inertia, gravity) are one vector for the whole batch.",
+        f"   Pose coordinates g ({ng}): " + ", ".join(coords) + f"; actuators q ({f}).",
+        "   The geometry vector:",
+        *geo_doc,
+        *limits_doc,
+        "",
+        "   " + STATUS_DOC.replace("\n", "\n   ") + " */",
+        f"#ifndef {guard}", f"#define {guard}", "",
+        f"#define PARAKIN_{name.upper()}_NG {ng}  /* pose coordinates */",
+        f"#define PARAKIN_{name.upper()}_F {f}  /* actuators */",
+        f"#define PARAKIN_{name.upper()}_NGEOMETRY {len(geo_doc)}",
+        f"#define PARAKIN_{name.upper()}_NLIMITS {n_limits}  /* doubles in the limits vector */",
+        "#define PARAKIN_OK 0",
+        "#define PARAKIN_NO_CONVERGENCE 1", "",
+        "/* --- batch functions (n samples) --- */",
+        f'#include "{name}_kernels.h"', "",
+        "/* --- forward kinematics and forward motion (Newton; see the comments in "
+        f"{name}_forward.c) --- */",
+        forward_prototypes(prefix, f, ng),
+        f"/* --- the condition number of the unit-scaled J ({name}_condition.c) --- */",
+        "/*" + length_doc[2:] + " */",
+        condition_proto, "",
+        "/* --- single-sample functions --- */",
+        *protos,
+        "#endif", ""])
+    source = "\n".join([
+        f"/* parakin_{name}.c: the library in one translation unit (written by parakin export-c). */",
+        f'#include "parakin_{name}.h"',
+        f'#include "{name}_kernels.c"',
+        f'#include "{name}_forward.c"',
+        f'#include "{name}_condition.c"', "",
+        *defs])
+    g_home = ", ".join(repr(x) for x in mechanism.home_pose)
+    geo = ", ".join(repr(float(p.default)) for p in mechanism.spec.parameters)
+    main_c = f"""\
+/* Example: inverse kinematics of a pose near home, forward kinematics back from the
+   actuator positions, the joint-limit check and the condition number at the pose. */
+#include <stdio.h>
+#include "parakin_{name}.h"
+
+int main(void)
+{{
+    const double geometry[{len(geo_doc)}] = {{{geo}}};
+    const double g_home[{ng}] = {{{g_home}}};
+    double g[{ng}], q[{f}], g_fk[{ng}], residual;
+    for (int k = 0; k < {ng}; ++k) g[k] = g_home[k] + 0.01 * (k + 1);
+{_example_ik(prefix, sigs, f)}
+    const int status = {prefix}forward_kinematics_1(q, g_home, geometry, 1e-12, 40, g_fk, &residual);
+    printf("status %d, residual %.3g\\n", status, residual);
+    for (int k = 0; k < {ng}; ++k) printf("g[%d] = %.15g (forward kinematics: %.15g)\\n", k, g[k], g_fk[k]);
+{_example_limits(prefix, limits_values)}    double cond;
+    unsigned char cond_status;
+    {prefix}condition(1, g, geometry, geometry[{list(mechanism.parameters).index(length)}], &cond, &cond_status);
+    printf("condition number %.6g (status %d)\\n", cond, (int)cond_status);
+    return status == PARAKIN_OK ? 0 : 1;
+}}
+"""
+    makefile = f"""\
+# Builds libparakin_{name}.a and the example (written by parakin export-c).
+# Portable defaults.  On the controller's own CPU, vector instructions make the single-pose
+# forward kinematics (Newton on 8 lanes in lockstep) and the condition number about 3x faster:
+#   make CFLAGS="-std=gnu99 -O3 -march=native -fno-math-errno -Wall -Wextra -Werror"
+CC ?= cc
+CFLAGS ?= -std=c99 -O2 -Wall -Wextra -Werror
+LIB = libparakin_{name}.a
+
+all: $(LIB) example
+
+$(LIB): parakin_{name}.c parakin_{name}.h {name}_kernels.c {name}_kernels.h {name}_forward.c {name}_condition.c
+\t$(CC) $(CFLAGS) -c parakin_{name}.c -o parakin_{name}.o
+\tar rcs $@ parakin_{name}.o
+
+example: main.c $(LIB)
+\t$(CC) $(CFLAGS) main.c $(LIB) -lm -o $@
+
+clean:
+\trm -f parakin_{name}.o $(LIB) example
+
+.PHONY: all clean
+"""
+    folder.mkdir(parents=True, exist_ok=True)
+    written = []
+    files = dict(copied)
+    files.update({f"parakin_{name}.h": header.encode(), f"parakin_{name}.c": source.encode(),
+                  "main.c": main_c.encode(), "Makefile": makefile.encode()})
+    for rel, data in files.items():
+        path = folder / rel
+        path.write_bytes(data)
+        written.append(path)
+    return written
+
+
+def _limits_doc(mechanism, sigs) -> tuple[list[str], list[float]]:
+    """The header's lines on the limits vector of ``limit_check`` / ``joint_limits``, and its values."""
+    names = limit_names(mechanism.spec)
+    if not names or "limit_check" not in sigs:
+        return ["   No joint limits are declared (no limit_check function)."], []
+    values = default_limits(mechanism.spec)
+    lines = ["   The joint-limits vector (limit_check, joint_limits), min and max per limit, here with",
+             "   the description's values (a controller may pass its own):"]
+    for k, ((limb, joint, kind), (lo, hi)) in enumerate(zip(names, values, strict=True)):
+        unit = _stroke_unit(mechanism.spec, limb) if kind == "stroke" else "rad"
+        lines.append(f"    limits[{2 * k}], limits[{2 * k + 1}] = {_c_text(limb)} {_c_text(joint)} ({kind}): "
+                     f"{float(lo)!r}, {float(hi)!r} [{unit}]")
+    return lines, [float(x) for x in np.asarray(values, dtype=float).reshape(-1)]
+
+
+def _condition_prototype(text: str, prefix: str) -> str:
+    """The condition kernel's comment and prototype, as the generated file states them."""
+    m = re.search(r"/\* Condition number of the unit-scaled generalized Jacobian.*?\*/\n"
+                  + re.escape(f"long {prefix}condition(") + r"[^)]*\)", text, re.S)
+    if m is None:
+        raise GeneratedArtifactError(f"{prefix}condition: no documented prototype in the generated condition file")
+    return m.group(0).replace("parakin/conditioning.py, the NumPy reference", "parakin.kinematics.conditioning") + ";"
+
+
+def _example_limits(prefix, values) -> str:
+    if not values:
+        return ""
+    return (f"    const double limits[{len(values)}] = {{{', '.join(repr(v) for v in values)}}};\n"
+            "    double margin;\n"
+            f"    {prefix}limit_check_1(g, limits, geometry, &margin);\n"
+            '    printf("inside the joint limits: %s\\n", margin >= 0.0 ? "yes" : "no");  /* only its sign is meant */\n')
+
+
+def _example_ik(prefix, sigs, f) -> str:
+    outs = sigs["inverse_kinematics"]["outputs"]
+    decl = [f"    double ik_{p}[{_size(s)}];" for p, s in outs if p != "q"]
+    call = ", ".join(["g", "geometry"] + ["q" if p == "q" else f"ik_{p}" for p, _ in outs])
+    return "\n".join(decl + [f"    {prefix}inverse_kinematics_1({call});"])

@@ -1,0 +1,300 @@
+"""Forward position kinematics (Newton's method) and the platform motion from the actuators alone.
+
+:func:`forward_kinematics` solves ``q(g) = q*`` by Newton's method with the
+actuator Jacobian ``dq/dg = J_a [J_v; J_w]`` (minimum-norm steps, backtracking)
+and reports the pose in the description's canonical chart
+(:func:`canonical_chart`, ``pose.canonical``).  :func:`forward_motion` adds
+the twist ``J^+ (q_a_dot; 0)`` (Eq. 7) and the accelerator (Eq. 19) at that
+pose, with the pose's own uncertainty (Newton's next step) checked against the
+accuracy contract.  :class:`parakin.mechanism.Mechanism` exposes both as
+methods (documented there).
+"""
+
+from __future__ import annotations
+
+import math
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+from numpy.typing import ArrayLike
+
+from parakin.core.joint_limits import enforce
+from parakin.core.validity import DEFAULT_SINGULARITY_TOL, check_options, result, sample_label
+from parakin.errors import SingularConfigurationError
+from parakin.formulas.backend import NUMPY
+from parakin.inputs import flat_batch
+from parakin.mechanisms import DescriptionError
+from parakin.results import ForwardMotion, Masked, ordinary_acceleration
+from parakin.runtime import c_forward as forward_c
+from parakin.runtime import evaluators as ev
+from parakin.runtime import threads as batch_threads
+from parakin.runtime.tolerances import ACCURACY_ATOL, ACCURACY_RTOL
+
+if TYPE_CHECKING:  # pragma: no cover
+    from parakin.core.protocol import MechanismLike
+
+__all__ = ["forward_kinematics", "canonical_chart", "forward_motion"]
+
+
+def forward_kinematics(mech: MechanismLike, q: ArrayLike, *, g0: ArrayLike | None = None, geometry: Any = None,
+                       tol: float = 1e-12, max_iterations: int = 40, errors: str = "raise",
+                       backend: str = "numpy", limits: Any = None, threads: int | None = None) -> Any:
+    """Newton's method for :meth:`parakin.mechanism.Mechanism.forward_kinematics`.
+
+    Parameters
+    ----------
+    mech : MechanismLike
+        The mechanism.
+    q, g0, geometry, tol, max_iterations, errors, limits, threads
+        As :meth:`parakin.mechanism.Mechanism.forward_kinematics` (documented there).
+    backend : {'numpy', 'casadi', 'c'}
+        'c': the generated Newton kernel (:mod:`parakin.runtime.c_forward`, the same steps in C);
+        otherwise the NumPy iteration below (the reference).
+
+    Returns
+    -------
+    g : ndarray, shape (..., n_g), or Masked
+        The pose in the canonical chart.
+    """
+    check_options("forward_kinematics", backend, errors, 0.0)
+    nthreads = batch_threads.requested(threads, "forward_kinematics")
+    if not (isinstance(tol, (int, float)) and tol > 0) or not (isinstance(max_iterations, int) and max_iterations > 0):
+        raise ValueError("forward_kinematics: tol must be positive and max_iterations a positive integer")
+    f, ng, home = _sizes(mech)
+    batch, flat = flat_batch("forward_kinematics", {"q": (q, f), "g": (home if g0 is None else g0, ng)})
+    n = math.prod(batch)
+    geo = mech.geometry_values("forward_kinematics", geometry)
+    target, g = flat["q"], flat["g"].copy()
+    if backend == "c":  # the kernel also checks the joint limits at the poses it finds (status 64)
+        lim = mech.limit_vector("forward_kinematics", limits)
+        g, err, status = forward_c.forward_kinematics(mech.key, target, g, geo, tol, max_iterations, nthreads, lim)
+        inside = lim is not None and not (status == 64).any()  # (else the general check decides)
+        return _finish(mech, g, err, status != 1, batch, flat, tol, max_iterations, errors, ng, geo, limits, backend,
+                       inside)
+
+    def residual(gg, rows):
+        out = ev.evaluate("inverse_kinematics", {"g": gg}, geo, len(gg), "numpy", mech.key)
+        res = out["q"] - target[rows]
+        if "reach" in out:
+            res[(out["reach"] < 0).any(axis=1)] = np.inf  # unreachable: reject the step
+        return res
+
+    err = np.full(n, np.inf)
+    res = residual(g, np.arange(n)) if n else np.zeros((0, mech.f))
+    err[:] = np.max(np.abs(res), axis=1) if n else 0
+    active = err > tol
+    for _ in range(max_iterations):
+        if not active.any():
+            break
+        idx = np.flatnonzero(active)
+        out = ev.evaluate("actuator_jacobian", {"g": g[idx]}, geo, len(idx), "numpy", mech.key)
+        # an unreachable guess has a NaN J_q (LAPACK's SVD fails on it): no step, so it stalls
+        J_q = np.where(np.isfinite(out["J_q"]).all(axis=(1, 2))[:, None, None], out["J_q"], 0.0)
+        with np.errstate(invalid="ignore", over="ignore"):
+            step = -np.einsum("nij,nj->ni", np.linalg.pinv(J_q), np.where(np.isfinite(res[idx]), res[idx], 0))
+        r0 = err[idx]
+        alpha = np.ones(len(idx))
+        for _ in range(30):  # backtracking: accept the first alpha that reduces the residual
+            trial = g[idx] + alpha[:, None] * step
+            with np.errstate(invalid="ignore"):
+                r_new = residual(trial, idx)
+            e_new = np.max(np.abs(r_new), axis=1)
+            ok = e_new < r0
+            if ok.all():
+                break
+            alpha = np.where(ok, alpha, alpha / 2)
+        g[idx] = np.where(ok[:, None], trial, g[idx])
+        res[idx] = np.where(ok[:, None], r_new, res[idx])
+        err[idx] = np.where(ok, e_new, err[idx])
+        active[idx] = ok & (err[idx] > tol)  # stalled samples (no decrease) stop here
+    valid = err <= tol
+    g[valid] = canonical_chart(mech, g[valid], geo)
+    return _finish(mech, g, err, valid, batch, flat, tol, max_iterations, errors, ng, geo, limits, backend)
+
+
+def _sizes(mech: MechanismLike) -> tuple[int, int, tuple[float, ...]]:
+    """f, n_g and the home pose of the description (the home pose computed once per mechanism)."""
+    home = mech.home_pose
+    return mech.f, len(home), home
+
+
+def _finish(mech, g, err, valid, batch, flat, tol, max_iterations, errors, ng, geo, limits, backend, inside=False):
+    """The result of either backend: the error for the first sample that did not converge, or the
+    mask; then the joint limits at the converged poses (JointLimitError, or masked; ``inside``:
+    the C kernel found every converged pose inside them)."""
+    if not valid.all() and errors == "raise":
+        k = int(np.flatnonzero(~valid)[0])
+        raise ValueError(
+            f"forward_kinematics: no convergence at {sample_label(batch, k)}: residual {err[k]:.3g} > tol = "
+            f"{tol:g} after {max_iterations} Newton iterations from g0 = {flat['g'][k].tolist()} (q unreachable, "
+            "or g0 in another assembly mode or across a singularity)")
+    if not inside:
+        valid = enforce(mech, "forward_kinematics", np.ascontiguousarray(g), batch, geo, limits,
+                        "c" if backend == "c" else "numpy", errors, valid)
+    g_out = g.copy()
+    if errors == "mask":
+        g_out[~valid] = np.nan
+    return result(g_out.reshape(batch + (ng,)), valid.reshape(batch), errors)
+
+def canonical_chart(mech: MechanismLike, g: np.ndarray, geo: tuple[float, ...]) -> np.ndarray:
+    """Poses in the description's canonical chart (``pose.canonical``).
+
+    The ``nonnegative`` coordinate is made >= 0 by its ``flip`` map, periodic
+    angles are reported in (-pi, pi]; each change is checked to leave the pose
+    (r, R) as it was.
+
+    Parameters
+    ----------
+    mech : MechanismLike
+        The mechanism (its description's ``pose.canonical``).
+    g : ndarray, shape (n, n_g)
+        Poses.
+    geo : tuple of float
+        The parameter values.
+
+    Returns
+    -------
+    ndarray, shape (n, n_g)
+        The same poses in the canonical chart.
+
+    Raises
+    ------
+    DescriptionError
+        The description's flip maps a pose to another one.
+    """
+    pose = mech.spec.pose
+    names = list(mech.coordinates)
+    out = g.copy()
+    if pose.nonnegative is not None:
+        neg = out[:, names.index(pose.nonnegative)] < 0
+        if neg.any():
+            env = {n: g[neg, i] for i, n in enumerate(names)}
+            for name, expr in pose.flip:
+                out[neg, names.index(name)] = expr.evaluate(env, NUMPY)
+    for name in pose.periodic:
+        i = names.index(name)
+        out[:, i] = np.pi - np.mod(np.pi - out[:, i], 2 * np.pi)
+    changed = np.flatnonzero(np.any(out != g, axis=1))
+    if len(changed):
+        before = ev.evaluate("pose", {"g": g[changed]}, geo, len(changed), "numpy", mech.key)
+        after = ev.evaluate("pose", {"g": out[changed]}, geo, len(changed), "numpy", mech.key)
+        # the same pose up to rounding of O(1) trigonometry (and |r| ~ 1 m)
+        dev = np.maximum(np.abs(before["r"] - after["r"]).max(axis=1),
+                         np.abs(before["R"] - after["R"]).reshape(len(changed), -1).max(axis=1))
+        if dev.max() > 1e-9:
+            k = int(changed[np.argmax(dev)])
+            raise DescriptionError(
+                f"{mech.name}: pose.canonical maps g = {g[k].tolist()} to {out[k].tolist()}, another pose "
+                f"(differs by {dev.max():.3g}); fix the description's flip or periodic coordinates")
+    return out
+
+def forward_motion(mech: MechanismLike, q: ArrayLike, q_a_dot: ArrayLike, q_a_ddot: ArrayLike, *,
+                   g0: ArrayLike | None = None, geometry: Any = None, backend: str = "numpy", errors: str = "raise",
+                   singularity_tol: float = DEFAULT_SINGULARITY_TOL, tol: float = 1e-12, limits: Any = None, threads: int | None = None) -> Any:
+    """Newton, then J^+, for :meth:`parakin.mechanism.Mechanism.forward_motion`.
+
+    Parameters
+    ----------
+    mech : MechanismLike
+        The mechanism.
+    q, q_a_dot, q_a_ddot, g0, geometry, backend, errors, singularity_tol, tol, limits, threads
+        As :meth:`parakin.mechanism.Mechanism.forward_motion` (documented there).
+
+    Returns
+    -------
+    ForwardMotion, or Masked of it
+    """
+    check_options("forward_motion", backend, errors, singularity_tol)
+    f, ng, home = _sizes(mech)
+    batch, flat = flat_batch("forward_motion", {"q": (q, f), "q_a_dot": (q_a_dot, f), "q_a_ddot": (q_a_ddot, f),
+                                                   "g0": (home if g0 is None else g0, ng)})
+    # backend 'c': one C call evaluates everything and screens every check below; where a status
+    # is set, the separate calls decide validity (their errors, masks and messages) and the values
+    # stay those of the one call (a sample's values do not depend on the other samples)
+    fast = _one_call(mech, flat, geometry, singularity_tol, tol, limits, threads) if backend == "c" else None
+    if fast is not None and not fast[1].any():
+        out = ForwardMotion(*(x.reshape(batch + x.shape[1:]) for x in fast[0]))
+        return Masked(out, np.ones(batch, dtype=bool)) if errors == "mask" else out
+    fk = mech.forward_kinematics(flat["q"], g0=flat["g0"], geometry=geometry, tol=tol, errors=errors,
+                                 backend="c" if backend == "c" else "numpy", limits=limits, threads=threads)
+    # (the limits were checked at Newton's poses: not again, and not at the perturbed poses below)
+    kw = dict(geometry=geometry, backend=backend, errors=errors, singularity_tol=singularity_tol, limits=False, threads=threads)
+    if errors == "raise":
+        twist = mech.forward_velocity(fk, flat["q_a_dot"], **kw)
+        A = mech.forward_accelerator(fk, flat["q_a_dot"], flat["q_a_ddot"], **kw)
+        _pose_error(mech, fk, flat, twist, A, np.ones(len(fk), dtype=bool), batch, kw, "raise")
+        out = fast[0] if fast is not None else ForwardMotion(fk, twist, A, ordinary_acceleration(twist, A))
+        return ForwardMotion(*(x.reshape(batch + x.shape[1:]) for x in out))
+    # evaluate where Newton failed at the guess instead, then mask those samples
+    g = np.where(fk.valid[:, None], fk.value, flat["g0"])
+    twist = mech.forward_velocity(g, flat["q_a_dot"], **kw)
+    A = mech.forward_accelerator(g, flat["q_a_dot"], flat["q_a_ddot"], **kw)
+    valid = fk.valid & twist.valid & A.valid
+    valid = _pose_error(mech, g, flat, twist.value, A.value, valid, batch, kw, "mask")
+    out = fast[0] if fast is not None else ForwardMotion(g, twist.value, A.value,
+                                                         ordinary_acceleration(twist.value, A.value))
+    out = ForwardMotion(*(np.where(valid[:, None], x, np.nan).reshape(batch + x.shape[1:]) for x in out))
+    return Masked(out, valid.reshape(batch))
+
+
+def _one_call(mech: MechanismLike, flat: dict, geometry: Any, singularity_tol: float, tol: float, limits: Any,
+              threads: int | None) -> tuple[ForwardMotion, np.ndarray] | None:
+    """:func:`forward_motion` on backend 'c' in one C call per chunk (``forward_motion_screened``):
+    Newton, twist, accelerator, the ordinary acceleration, and as status bits every check of
+    the separate calls (convergence, the joint limits at Newton's poses, validity and the
+    accuracy screen of forward_velocity and forward_accelerator, :func:`_pose_error`): a
+    status of 0 implies that they accept the sample.  Returns the flat motion and the status,
+    or None for what the separate calls refuse with their own messages (bad tol, threads or
+    limits) and an empty batch."""
+    n = len(flat["q"])
+    if n == 0 or not (isinstance(tol, (int, float)) and tol > 0):
+        return None
+    nthreads = batch_threads.requested(threads, "forward_kinematics")  # (its message, as the separate calls)
+    geo = mech.geometry_values("forward_kinematics", geometry)  # (the separate calls' message)
+    lim = mech.limit_vector("forward_kinematics", limits)
+    if lim is None and limits is not False and mech.has_joint_limits:
+        return None  # refused limits: the separate calls' message
+    # (small batches: the packed entry point computes the thresholds from the rates itself)
+    rates = (flat["q_a_dot"], flat["q_a_ddot"]) if n > forward_c._SMALL else ()
+    params = forward_c.screen_parameters(singularity_tol, mech.characteristic_length(geo), *rates)
+    g, twist, A, acc, status = forward_c.forward_motion_screened(
+        mech.key, flat["q"], flat["q_a_dot"], flat["q_a_ddot"], flat["g0"], geo, lim, params, tol, 40, nthreads)  # (forward_kinematics' default)
+    return ForwardMotion(g, twist, A, acc), status
+
+
+def _pose_error(mech, g, flat, twist, A, valid, batch, kw, errors):
+    """Accuracy of :meth:`forward_motion` beyond the evaluators' own: the pose g
+    from Newton's method is off by about its next step ``dg = -J_q^+ (q(g) - q*)``
+    (rounding-level residual times cond(J_q), large near a singularity); g,
+    twist and accelerator must stay within the accuracy contract when g moves
+    by dg (estimate: twice the change).  Returns the valid samples."""
+    idx = np.flatnonzero(valid)
+    if len(idx) == 0:
+        return valid
+    geo = mech.geometry_values("forward_motion", kw["geometry"])
+    gi = g[idx]
+    qi = ev.evaluate("inverse_kinematics", {"g": gi}, geo, len(idx), "numpy", mech.key)["q"]
+    J_q = ev.evaluate("actuator_jacobian", {"g": gi}, geo, len(idx), "numpy", mech.key)["J_q"]
+    with np.errstate(all="ignore"):
+        dg = -np.einsum("nij,nj->ni", np.linalg.pinv(J_q), qi - flat["q"][idx])
+    mask = dict(kw, errors="mask")
+    tw2 = mech.forward_velocity(gi + dg, flat["q_a_dot"][idx], **mask)
+    A2 = mech.forward_accelerator(gi + dg, flat["q_a_dot"][idx], flat["q_a_ddot"][idx], **mask)
+    bad = ~(tw2.valid & A2.valid)
+    what = np.full(len(idx), "", dtype=object)
+    for label, y, change in (("g", gi, dg), ("twist", twist[idx], tw2.value - twist[idx]),
+                             ("accelerator", A[idx], A2.value - A[idx])):
+        e = 2 * np.linalg.norm(change, axis=1)
+        b = ~(e <= ACCURACY_RTOL * np.linalg.norm(y, axis=1) + ACCURACY_ATOL)
+        what[b & (what == "")] = label
+        bad |= b
+    if bad.any() and errors == "raise":
+        j = int(np.flatnonzero(bad)[0])
+        raise SingularConfigurationError(
+            f"forward_motion: the pose is determined by q only to {np.linalg.norm(dg[j]):.3g} at "
+            f"{sample_label(batch, int(idx[j]))} (Newton's next step; J_q is ill-conditioned there), so "
+            f"{what[j] or 'the motion'} cannot be computed to {ACCURACY_RTOL:g} relative",
+            samples=idx[bad])
+    out = valid.copy()
+    out[idx[bad]] = False
+    return out

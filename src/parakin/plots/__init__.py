@@ -1,0 +1,3 @@
+"""Figures (need matplotlib: ``pip install parakin[plot]``): the paper's Fig. 4
+(:mod:`~parakin.plots.fig4`), dynamics, retiming and workspace maps.
+"""

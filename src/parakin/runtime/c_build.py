@@ -1,0 +1,319 @@
+"""Compile one library of generated C kernels, keep it in the cache, load it verified.
+
+The cache holds ``<mech>_<name>_<key>.so`` (``key``: hash of the source, compiler, CPU
+and flags) and its record ``<mech>_<name>_<key>.json`` with the sha256 of the source it
+was built from and of the library; compilation happens at the first call, never at
+import (:func:`c_library`), or all at once (:func:`compile_c`, ``parakin compile``).
+:func:`c_function` and :func:`c_args` take one evaluator's kernel and status functions
+from its library and lay its arguments out for ctypes.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import hashlib
+import json
+import os
+import platform
+import shutil
+import subprocess
+import sys
+import threading
+from concurrent.futures import ThreadPoolExecutor
+from pathlib import Path
+from typing import NamedTuple
+
+import numpy as np
+
+from parakin.errors import CompilerUnavailableError, GeneratedArtifactError
+from parakin.progress import note
+from parakin.runtime import c_status as _status
+from parakin.runtime import cache as _cache
+from parakin.runtime.artifacts import manifest, signature, stem
+from parakin.runtime.c_sources import CONDITION, kernel_source
+from parakin.runtime.cache import cache_dir
+from parakin.runtime.memo import loaded
+
+__all__ = ["ANNOUNCE", "C_FLAGS", "CKernel", "Library", "c_args", "c_function", "c_library", "compile_c",
+           "find_compiler"]
+
+_lock = threading.Lock()
+
+
+# --- C ----------------------------------------------------------------------
+# -O3 -march=native: vectorize the sample loops for this CPU (the library is
+# built on the machine that runs it); -fno-math-errno makes sin/sqrt pure, so
+# they vectorize (with libmvec, see the kernels' prelude); 512-bit vectors
+# where the CPU has them (measured 30% faster than 256-bit on AVX-512).
+# Deliberately no -ffast-math: values stay IEEE and nothing process-wide changes.
+def _c_flags() -> tuple[str, ...]:
+    arch = ("-march=native", "-mprefer-vector-width=512") if platform.machine() in ("x86_64", "AMD64") \
+        else ("-mcpu=native",) if platform.machine() in ("aarch64", "arm64") else ()
+    return ("-O3", *arch, "-fno-math-errno", "-fPIC", "-shared", "-std=gnu99")
+
+C_FLAGS = _c_flags()
+
+
+def find_compiler() -> str:
+    for cand in (os.environ.get("CC"), "cc", "gcc", "clang"):
+        if cand and shutil.which(cand):
+            return shutil.which(cand)
+    raise CompilerUnavailableError(
+        "backend='c' needs a C compiler (set CC, or install gcc/clang); none was found. "
+        "Use backend='numpy' (the default) or 'casadi' instead."
+    )
+
+
+def cpu_id() -> str:
+    """CPU model and flags: -march=native code must not be reused on another CPU
+    sharing the cache folder."""
+    try:
+        with open("/proc/cpuinfo") as fh:
+            lines = [ln for ln in fh if ln.startswith(("model name", "flags", "Features", "CPU part"))]
+        return "".join(sorted(set(lines)))
+    except OSError:
+        return platform.machine() + platform.processor()
+
+
+def compiler_id(cc: str) -> str:
+    try:
+        out = subprocess.run([cc, "--version"], capture_output=True, text=True, timeout=30)
+        return out.stdout.splitlines()[0] if out.stdout else cc
+    except (OSError, subprocess.SubprocessError):
+        return cc
+
+
+class Library(NamedTuple):
+    lib: ctypes.CDLL
+    path: Path  # the verified file in the cache
+
+_MEMFDS: list[int] = []  # kept open: glibc identifies a loaded library by its path name
+
+
+def dlopen(data: bytes, lib_path: Path) -> ctypes.CDLL:
+    """Load the library from the verified bytes ``data``.
+
+    On Linux the bytes go into an anonymous in-memory file first, so what is
+    mapped is exactly what was hashed: a cache file truncated or replaced
+    afterwards (SIGBUS for a mapped file) cannot affect this process."""
+    if hasattr(os, "memfd_create"):
+        fd = -1
+        try:
+            fd = os.memfd_create(lib_path.name, os.MFD_CLOEXEC)
+            view = memoryview(data)
+            while view:
+                view = view[os.write(fd, view):]
+            lib = ctypes.CDLL(f"/proc/self/fd/{fd}")
+            _MEMFDS.append(fd)
+            return lib
+        except OSError:  # no memfd or /proc (a container), noexec memfds: load the file itself
+            if fd >= 0:
+                os.close(fd)
+    return ctypes.CDLL(str(lib_path))
+
+
+def library_record(lib_path: Path) -> Path:
+    return lib_path.with_suffix(".json")
+
+
+def verified_library(lib_path: Path, origin: dict) -> bytes | None:
+    """The cached library's bytes if its record says they were built from
+    ``origin`` (the sha256 of the generated kernels file and of the source cut
+    from it) and still hash to what was built; else None."""
+    try:
+        record = json.loads(library_record(lib_path).read_text(encoding="utf-8"))
+        data = lib_path.read_bytes()
+    except (OSError, ValueError):
+        return None
+    if not isinstance(record, dict) or any(record.get(k) != v for k, v in origin.items()):
+        return None
+    if record.get("library_sha256") != hashlib.sha256(data).hexdigest():
+        return None
+    return data
+
+
+def compile_error(cc: str, proc: subprocess.CompletedProcess) -> CompilerUnavailableError:
+    lines = [ln.strip() for ln in (proc.stderr or "").splitlines() if ln.strip()]
+    errors = [ln for ln in lines if "error" in ln.lower()] or lines[-1:]
+    detail = " | ".join(errors[:3])[:400] or "no message"
+    return CompilerUnavailableError(
+        f"compiling the generated C kernels with {cc} failed (exit status {proc.returncode}): {detail}; "
+        "set CC to a working C compiler, or use backend='numpy'"
+    )
+
+
+def build_library(cc: str, source: bytes, origin: dict, lib_path: Path) -> None:
+    """Compile ``source`` into ``lib_path``; its record is written last, so a
+    library without a (matching) record is never used."""
+    folder = lib_path.parent
+    _cache.remove_stale_builds(folder)
+    tmp = _cache.build_folder(folder)
+    try:
+        try:
+            library_record(lib_path).unlink(missing_ok=True)  # from here the old library is invalid
+            src = tmp / "kernels.c"
+            src.write_bytes(source)
+        except OSError as exc:
+            raise _cache.cache_error(folder, exc, "write to") from None
+        tmp_lib = tmp / "kernels.so"
+        try:
+            proc = subprocess.run([cc, *C_FLAGS, str(src), "-o", str(tmp_lib), "-lm"],
+                                  capture_output=True, text=True)
+        except OSError as exc:
+            raise CompilerUnavailableError(f"cannot run the C compiler {cc}: {exc.strerror or exc}; "
+                                           "set CC to a working C compiler, or use backend='numpy'") from None
+        if proc.returncode != 0:
+            raise compile_error(cc, proc)
+        if not tmp_lib.is_file() or tmp_lib.stat().st_size == 0:
+            raise CompilerUnavailableError(
+                f"the C compiler {cc} exited 0 but wrote no library; set CC to a working C compiler, "
+                "or use backend='numpy'")
+        try:
+            data = tmp_lib.read_bytes()
+            os.replace(tmp_lib, lib_path)  # atomic: other processes see a whole file
+            record = {"format": 2, **origin, "library_sha256": hashlib.sha256(data).hexdigest(),
+                      "compiler": compiler_id(cc), "flags": list(C_FLAGS)}
+            _cache.write_file_atomically(library_record(lib_path), (json.dumps(record, indent=1) + "\n").encode(),
+                                         tmp)
+        except OSError as exc:
+            raise _cache.cache_error(folder, exc, "write to") from None
+    finally:
+        shutil.rmtree(tmp, ignore_errors=True)
+
+ANNOUNCE = True  # the note on stderr before a compilation (parakin compile reports by itself)
+
+
+def announce(mechanism: str, name: str, folder: Path) -> None:
+    if not ANNOUNCE:
+        return
+    note(f"compiling C kernels for {stem(mechanism)}: {name} (once; cached in {folder})")
+
+
+@loaded
+def c_library(mechanism: str, name: str) -> Library:
+    """The compiled kernel of evaluator ``name`` of ``mechanism``, verified and loaded.
+
+    The cache holds ``<mech>_<name>_<key>.so`` (``key``: hash of the source,
+    compiler, CPU and flags) and its record ``<mech>_<name>_<key>.json``
+    with the sha256 of the source it was built from and of the library.  A
+    library whose record is missing or does not match is rebuilt once; if the
+    rebuilt one does not match either, :class:`GeneratedArtifactError`."""
+    source, file_sha = kernel_source(mechanism, name)
+    origin = {"source_sha256": file_sha, "kernel_source_sha256": hashlib.sha256(source).hexdigest()}
+    cc = find_compiler()
+    key = hashlib.sha256(
+        source + "\0".join((compiler_id(cc), cpu_id()) + C_FLAGS).encode() + sys.platform.encode()
+    ).hexdigest()[:20]
+    folder = cache_dir()
+    lib_path = folder / f"{stem(mechanism)}_{name}_{key}.so"
+    with _locks[(mechanism, name)]:
+        data = verified_library(lib_path, origin)  # a read-only cache with a good library is fine
+        if data is None:
+            _cache.ensure_folder(folder)
+            with _cache.locked(folder, lib_path.name):
+                data = verified_library(lib_path, origin)  # another process may have built it meanwhile
+                if data is None:
+                    announce(mechanism, name, folder)
+                    build_library(cc, source, origin, lib_path)
+                    data = verified_library(lib_path, origin)
+            if data is None:
+                raise GeneratedArtifactError(
+                    f"the compiled C kernels {lib_path} do not match their record {library_record(lib_path).name} "
+                    "even after a rebuild (is another program writing the cache?); set PARAKIN_CACHE_DIR to a "
+                    "private folder")
+    try:
+        return Library(dlopen(data, lib_path), lib_path)
+    except OSError as exc:
+        raise GeneratedArtifactError(f"cannot load the compiled kernels {lib_path}: {exc}; delete it to rebuild "
+                                     "it") from None
+
+
+class _Locks(dict):
+    """One lock per (mechanism, evaluator): different evaluators compile in parallel."""
+
+    def __missing__(self, k):
+        with _lock:
+            return self.setdefault(k, threading.Lock())
+
+_locks = _Locks()
+
+
+def compile_c(mechanism: str = "prs3", evaluator: str | None = None, threads: int | None = None) -> Path:
+    """Compile (or find in the cache) C kernels; returns a library path.
+
+    Parameters
+    ----------
+    mechanism : str
+        Built-in name or generated folder.
+    evaluator : str, optional
+        One evaluator (what a first call compiles, a few seconds); None: all of them and the
+        condition-number kernel, ``threads`` compilers at a time (default: all cores), e.g. for
+        ``parakin compile``.
+    threads : int, optional
+        Parallel compilers when compiling all.
+
+    Returns
+    -------
+    Path
+        The evaluator's library (with ``evaluator=None``: ``inverse_kinematics``'s, or the first's).
+
+    Raises
+    ------
+    CompilerUnavailableError
+        No C compiler, or it fails (or exits 0 without writing the library).
+    GeneratedArtifactError
+        The cache folder cannot be written (a file, read-only, full), or the
+        library does not match its record even after a rebuild."""
+    if evaluator is not None:
+        return c_library(mechanism, evaluator).path
+    names = list(manifest(mechanism)["signatures"])
+    if f"{stem(mechanism)}/{stem(mechanism)}_condition.c" in manifest(mechanism)["files"]:
+        names.append(CONDITION)  # conditioning and workspace maps on backend 'c'
+    if threads == 1:  # in this thread: a signal interrupts the one running compiler
+        paths = {nm: c_library(mechanism, nm).path for nm in names}
+        return paths.get("inverse_kinematics", paths[names[0]])
+    with ThreadPoolExecutor(max_workers=threads or os.cpu_count() or 1) as pool:
+        paths = dict(zip(names, pool.map(lambda nm: c_library(mechanism, nm).path, names), strict=True))
+    return paths.get("inverse_kinematics", paths[names[0]])
+
+
+class CKernel(NamedTuple):
+    """A loaded kernel and its status functions (ctypes, argument types set): ``status`` without,
+    ``status_limits`` with the joint-limit vector (:mod:`parakin.runtime.c_status`)."""
+
+    kernel: object
+    status: object
+    status_limits: object
+
+
+@loaded
+def c_function(mechanism, name):
+    lib = c_library(mechanism, name).lib
+    prefix = f"parakin_{stem(mechanism)}_"
+    sig = signature(name, mechanism)
+    ports = len(sig["inputs"]) + len(sig["outputs"])
+    fn = getattr(lib, f"{prefix}{name}")
+    fn.restype = None
+    fn.argtypes = [ctypes.c_long] + [ctypes.c_void_p] * ports
+    common = [ctypes.c_long] + [ctypes.c_void_p] * ports + [ctypes.c_double, ctypes.c_double, ctypes.c_double,
+                                                            ctypes.c_int]
+    st = getattr(lib, _status.status_symbol(prefix, name))
+    st.restype = ctypes.c_int
+    st.argtypes = common + [ctypes.c_void_p]  # ..., status
+    stl = getattr(lib, _status.status_limits_symbol(prefix, name))
+    stl.restype = ctypes.c_int
+    stl.argtypes = common + [ctypes.c_void_p, ctypes.c_void_p]  # ..., check_limits (None: no limit bit), status
+    return CKernel(fn, st, stl)
+
+
+def c_args(mechanism, name, inputs, geometry, n):
+    sig = signature(name, mechanism)
+    args = []
+    keep = []
+    for i, _ in sig["inputs"]:
+        arr = np.ascontiguousarray(geometry if i == "geometry" else inputs[i], dtype=np.float64)
+        keep.append(arr)
+        args.append(arr.ctypes.data)
+    outs = {o: np.empty((n,) + shape) for o, shape in sig["outputs"]}
+    args += [outs[o].ctypes.data for o, _ in sig["outputs"]]
+    return args, keep, outs

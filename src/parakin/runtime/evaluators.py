@@ -1,0 +1,172 @@
+"""Loading and calling the generated evaluators (generated/ = parakin._generated).
+
+Three backends evaluate the same generated programs:
+
+``numpy``
+    the generated NumPy module (batch first), called on chunks of the batch
+    small enough to keep its temporaries in cache;
+``casadi``
+    the serialized CasADi Functions, evaluated by CasADi's VM through
+    ``Function.map`` over the batch;
+``c``
+    the generated batch-loop C kernels, compiled once per machine into a cache
+    folder (``$PARAKIN_CACHE_DIR``, else ``$XDG_CACHE_HOME/parakin``, else
+    ``~/.cache/parakin``) and called through ctypes directly on NumPy buffers.
+    Compilation happens at the first call, never at import.
+
+What is loaded is what was verified (:mod:`parakin.runtime.artifacts`); the C
+libraries are compiled and loaded by :mod:`parakin.runtime.c_build`.
+
+All backends take sample-major arrays ``(n,) + port shape`` and return the
+same; :mod:`parakin.prs3` does the validation and reshaping.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from parakin.runtime import c_blocked_status as _blocked_status
+from parakin.runtime import c_chunked as _chunked_c
+from parakin.runtime import c_status as _status
+from parakin.runtime import threads as batch_threads
+from parakin.runtime.artifacts import (
+    casadi_map,
+    check_files,
+    manifest,
+    numpy_module,
+    signature,
+)
+from parakin.runtime.c_build import c_args, c_function, compile_c
+from parakin.runtime.c_sources import has_limit_bit
+from parakin.runtime.cache import cache_dir
+from parakin.runtime.memo import clear_caches
+
+# (check_files, compile_c, cache_dir, manifest and clear_caches are re-exported: the one
+# front door of the runtime for the command line and the tests)
+__all__ = ["BACKENDS", "cache_dir", "check_files", "clear_caches", "compile_c", "evaluate", "evaluate_status",
+           "has_limit_bit", "manifest", "signature"]
+
+BACKENDS = ("numpy", "casadi", "c")
+
+# inputs shared by the whole batch (as in derive/emit.py): ``geometry`` is the
+# ``geometry`` argument of evaluate(), the others come unbatched in ``inputs``
+SHARED = _status.SHARED  # (one definition: the status writers and the callers must agree)
+
+NUMPY_CHUNK = 8192  # samples per NumPy chunk: 64 kB temporaries stay in L2 (measured optimum)
+
+CASADI_CHUNK = 65536
+
+
+def _call_numpy(mechanism, name, inputs, geometry, n):
+    """The generated NumPy function on chunks of the batch.  It is batch first, like
+    ``inputs`` (``(n, k)``), so a chunk is a slice (no copy) and its outputs go straight
+    into place; the chunks bound the temporaries of the straight-line program."""
+    fn = getattr(numpy_module(mechanism), name)
+    sig = signature(name, mechanism)
+    outs = {o: np.empty((n,) + shape) for o, shape in sig["outputs"]}
+    with np.errstate(invalid="ignore", divide="ignore", over="ignore"):
+        for start in range(0, n, NUMPY_CHUNK):
+            stop = min(n, start + NUMPY_CHUNK)
+            res = fn(*(geometry if i == "geometry" else inputs[i] if i in SHARED else inputs[i][start:stop]
+                       for i, _ in sig["inputs"]))
+            for (o, _), val in zip(sig["outputs"], res, strict=True):
+                outs[o][start:stop] = val
+    return outs
+
+
+def _call_casadi(mechanism, name, inputs, geometry, n):
+    import casadi as ca
+
+    sig = signature(name, mechanism)
+    outs = {o: np.empty((n,) + shape) for o, shape in sig["outputs"]}
+    for start in range(0, n, CASADI_CHUNK):
+        stop = min(n, start + CASADI_CHUNK)
+        m = stop - start
+        F = casadi_map(mechanism, name, m)
+        args = []
+        for i, _ in sig["inputs"]:
+            if i in SHARED:
+                args.append(ca.DM(np.asarray(geometry if i == "geometry" else inputs[i], dtype=float)))
+            else:
+                args.append(ca.DM(inputs[i][start:stop].reshape(m, -1).T))
+        res = F(*args)
+        if not isinstance(res, (list, tuple)):
+            res = [res]
+        for (o, shape), val in zip(sig["outputs"], res, strict=True):
+            outs[o][start:stop] = np.asarray(val.full()).T.reshape((m,) + shape)
+    return outs
+
+
+def _call_c(mechanism, name, inputs, geometry, n):
+    args, _keep, outs = c_args(mechanism, name, inputs, geometry, n)
+    c_function(mechanism, name).kernel(n, *args)
+    return outs
+
+
+def _chunked(name: str, mechanism: str, n: int, threads: int) -> bool:
+    """Whether a batch goes through :mod:`parakin.runtime.c_chunked` (blocks in cache, chunks on threads):
+    beyond two blocks (where a second pass for the status would read the batch from memory again),
+    or on more than one thread."""
+    if n < batch_threads.SPLITS_FROM:  # (the control loop's case, decided at once)
+        return False
+    block = _blocked_status.block_size(signature(name, mechanism))
+    return n >= 2 * block and (threads > 1 or _STATUS_IN_BLOCKS)
+
+_STATUS_IN_BLOCKS = True  # False: large batches on one thread take the whole-batch status (benchmarks compare)
+
+
+def evaluate_status(name: str, inputs: dict, geometry, n: int, mechanism: str, tol: float, screen: float,
+                    length: float, accuracy: bool, threads: int = 1, limits: np.ndarray | None = None,
+                    with_status: bool = False) -> tuple:
+    """Evaluate on backend 'c' with the per-sample status of :mod:`parakin.runtime.c_status`.
+
+    ``threads``: at most that many threads (:func:`parakin.runtime.threads.requested`); large
+    batches are evaluated by :mod:`parakin.runtime.c_chunked`, with the same outputs and status.
+    ``limits``: the limit kernel's ``limits`` vector (C-contiguous float64): the status sets the
+    joint-limit bit 64 in the same call (an evaluator with a pose, :func:`has_limit_bit`); None:
+    no limit check.  ``with_status``: also return the status bytes.
+
+    Returns
+    -------
+    outputs : dict
+        As :func:`evaluate`.
+    bad : int
+        Samples whose status is not 0 (0: :func:`parakin.core.validity.validity` and
+        :func:`parakin.core.accuracy.check_accuracy` would accept every sample, and with ``limits``
+        every sample is inside the limits).
+    status : ndarray of uint8, shape (n,)
+        With ``with_status`` only: the bits of :data:`parakin.runtime.c_status.STATUS_BITS`."""
+    if n == 0:
+        out = evaluate(name, inputs, geometry, n, "c", mechanism), 0
+        return (*out, np.zeros(0, dtype=np.uint8)) if with_status else out
+    if limits is not None and not has_limit_bit(mechanism, name):
+        raise ValueError(f"evaluator {name!r} of {mechanism!r} has no joint-limit bit")
+    lim_ptr = None if limits is None else limits.ctypes.data
+    if _chunked(name, mechanism, n, threads):
+        outs, bad, status = _chunked_c.evaluate(name, inputs, geometry, n, mechanism, threads, tol, screen, length,
+                                                accuracy, limits)
+        return (outs, bad, status) if with_status else (outs, bad)
+    args, _keep, outs = c_args(mechanism, name, inputs, geometry, n)
+    status = np.empty(n, dtype=np.uint8)
+    bad = c_function(mechanism, name).status_limits(n, *args, tol, screen, length, int(accuracy), lim_ptr,
+                                                     status.ctypes.data)
+    return (outs, bad, status) if with_status else (outs, bad)
+
+
+_CALLS = {"numpy": _call_numpy, "casadi": _call_casadi, "c": _call_c}
+
+
+def evaluate(name: str, inputs: dict, geometry, n: int, backend: str = "numpy",
+             mechanism: str = "prs3", threads: int = 1) -> dict:
+    """Evaluate generated evaluator ``name`` on ``n`` samples.
+
+    ``inputs`` maps input names to C-contiguous float64 arrays ``(n, k)``;
+    returns output name -> ``(n,) + shape`` arrays.  ``threads``: on backend 'c',
+    a large batch is cut into chunks on at most that many threads (the same outputs)."""
+    if backend not in _CALLS:
+        raise ValueError(f"backend must be one of {BACKENDS}, got {backend!r}")
+    if n == 0:
+        return {o: np.empty((0,) + shape) for o, shape in signature(name, mechanism)["outputs"]}
+    if backend == "c" and threads > 1 and _chunked(name, mechanism, n, threads):
+        return _chunked_c.evaluate(name, inputs, geometry, n, mechanism, threads)[0]
+    return _CALLS[backend](mechanism, name, inputs, geometry, n)
