@@ -69,7 +69,7 @@ import sympy as sp
 
 from parakin.formulas import screw_formulas as sf
 
-from .program import Evaluator
+from .program import Evaluator, from_table
 
 PI_LABELS = ("m", "mcx", "mcy", "mcz", "Ixx", "Ixy", "Ixz", "Iyy", "Iyz", "Izz")
 
@@ -316,10 +316,8 @@ def evaluators(d, ins, port, diag, pivot) -> list[Evaluator]:
     F = generalized_forces(kin, pi, grav, wrench, "id")
     _, qd = d.inverse_rates("i")
     force = [d.B.define(f"force_{r}", F[r]) for r in range(f)]
-    ev = [Evaluator(
-        "inverse_dynamics",
-        "Actuator forces and constraint wrench intensities (Newton-Euler and virtual work through J^+, J_i^LP).",
-        [ins[k] for k in ("g", "g_dot", "g_ddot", "wrench_force", "wrench_moment", "inertia", "gravity", "geometry")],
+    ev = [from_table(
+        "inverse_dynamics", ins,
         [port("force", (f,), force, "actuator forces on their moving links",
               _force_units(d)),
          port("constraint", (N - f,), F[f:], "intensities of the constraint wrenches J_c in the limbs' wrenches "
@@ -333,8 +331,7 @@ def evaluators(d, ins, port, diag, pivot) -> list[Evaluator]:
             col = generalized_forces(kin, unit, grav, None, f"Y{b}_{k}_", explicit_pinv=True)
             for r in range(f):
                 Y[r].append(col[r])
-    ev.append(Evaluator(
-        "dynamics_regressor", "Regressor Y of the actuator forces: force = Y @ inertia (no external wrench).",
-        [ins[k] for k in ("g", "g_dot", "g_ddot", "gravity", "geometry")],
+    ev.append(from_table(
+        "dynamics_regressor", ins,
         [port("Y", (f, 10 * nb), Y, f"d force / d inertia, bodies {names}")] + diag + [pivot]))
     return ev

@@ -31,7 +31,7 @@ from .printing import CPrinter, NumPyPrinter
 from .program import Evaluator, Port
 
 # inputs shared by every sample of a batch (one vector per call): hoisted out
-# of the C sample loop, plain floats in NumPy; the runtime (_evaluators.py)
+# of the C sample loop, plain floats in NumPy; the runtime (parakin.runtime.evaluators)
 # passes them unbatched
 SHARED = ("geometry", "inertia", "gravity", "limits")
 

@@ -37,7 +37,7 @@ from parakin.formulas import screw_formulas as sf
 from parakin.mechanisms.limit_table import limit_names
 from parakin.mechanisms.spec import DescriptionError
 
-from .program import Evaluator
+from .program import Evaluator, from_table
 
 
 def _vec(where, v):
@@ -113,7 +113,4 @@ def evaluators(d, ins, port) -> list[Evaluator]:
     smallest = [sp.Min(*signs)] if n > 1 else signs
     check = port("min_limit_margin", (1,), smallest, "the sign of the smallest margin of joint_limits: < 0 "
                  "exactly when a limit is crossed (mixed units, angles squared: only its sign is meant)")
-    return [Evaluator("joint_limits", "Margins to the declared joint limits (stroke, passive joint ranges).",
-                      [ins["g"], ins["limits"], ins["geometry"]], outs),
-            Evaluator("limit_check", "Whether a pose is inside every declared joint limit: the smallest margin.",
-                      [ins["g"], ins["limits"], ins["geometry"]], [check])]
+    return [from_table("joint_limits", ins, outs), from_table("limit_check", ins, [check])]

@@ -35,10 +35,11 @@ import sympy as sp
 from parakin.formulas import linalg_formulas as la
 from parakin.formulas import screw_formulas as sf
 from parakin.formulas.backend import _SymPyBackend
+from parakin.formulas.evaluators import EVALUATORS
 from parakin.mechanisms.model import MechanismModel
 from parakin.mechanisms.spec import DescriptionError, MechanismSpec
 
-from .program import Evaluator, Port, StagingBackend
+from .program import Evaluator, Port, StagingBackend, from_table
 
 PLAIN = _SymPyBackend()
 
@@ -762,9 +763,6 @@ def evaluators(d: Derivation) -> list[Evaluator]:
                           _units([p.unit for p in spec.parameters])),
     }
 
-    def inputs(*names):
-        return [ins[n] for n in names]
-
     twist_unit = _units(["m/s"] * 3 + ["rad/s"] * 3)
     acc_unit = _units(["m/s^2"] * 3 + ["rad/s^2"] * 3)
     diag = []
@@ -784,74 +782,50 @@ def evaluators(d: Derivation) -> list[Evaluator]:
     trans_doc = "transmission measure per limb (0 at a limb singularity): " + "; ".join(
         f"{lb.spec.name}: {lb.spec.transmission_doc or 'automatic'}" for lb in d.limbs)
     ev = [
-        Evaluator("inverse_kinematics", "Actuated joint displacements q (closed-form inverse kinematics).",
-                  inputs("g", "geometry"), ik_out),
-        Evaluator("diagnostics", "Per-limb reach, shortfall and transmission (for error messages).",
-                  inputs("g", "geometry"),
-                  ([_port("reach", (len(d.reach),), d.reach, reach_doc)] if d.reach else [])
+        from_table("inverse_kinematics", ins, ik_out),
+        from_table("diagnostics", ins, ([_port("reach", (len(d.reach),), d.reach, reach_doc)] if d.reach else [])
                   + ([_port("shortfall", (len(d.shortfall),), d.shortfall,
                             "how much too short each limb is where it cannot reach", "m")] if d.shortfall else [])
                   + [_port("transmission", (L,), d.transmission, trans_doc, "1")]),
-        Evaluator("pose", "Platform pose: position r of O' and orientation R (and the constrained coordinates).",
-                  inputs("g", "geometry"),
-                  [_port("r", (3,), d.r, "position of O'", "m"), _port("R", (3, 3), d.R, "rotation matrix", "1")]
+        from_table("pose", ins, [_port("r", (3,), d.r, "position of O'", "m"), _port("R", (3, 3), d.R, "rotation matrix", "1")]
                   + ([_port("constrained", (len(spec.pose.constrained),),
                             [d.values[n] for n in spec.pose.constrained],
                             f"constrained coordinates ({', '.join(spec.pose.constrained)})")]
                      if spec.pose.constrained else [])),
-        Evaluator("coordinate_maps", "J_v, H_v, J_w, H_w: v = J_v g_dot, v_dot = J_v g_ddot + g_dot^T H_v g_dot.",
-                  inputs("g", "geometry"),
-                  [_port("J_v", (3, ng), d.J_v, "dv/dg_dot (velocity of O' per coordinate rate)"),
+        from_table("coordinate_maps", ins, [_port("J_v", (3, ng), d.J_v, "dv/dg_dot (velocity of O' per coordinate rate)"),
                    _port("H_v", (3, ng, ng), d.H_v, "layer first: v_dot = J_v g_ddot + g_dot^T H_v[i] g_dot"),
                    _port("J_w", (3, ng), d.J_w, "dw/dg_dot (angular velocity per coordinate rate)"),
                    _port("H_w", (3, ng, ng), d.H_w, "layer first: H_w[i][j, k] = dJ_w[i, k]/dg_j")]),
-        Evaluator("twist", "Platform twist (v; w) at O' on base axes.", inputs("g", "g_dot", "geometry"),
-                  [_port("twist", (6,), d.twist, "(v; w)", twist_unit)]),
-        Evaluator("accelerator", "Platform accelerator A = (v_dot - w x v; w_dot) at O' (Eq. 13).",
-                  inputs("g", "g_dot", "g_ddot", "geometry"),
-                  [_port("accelerator", (6,), d.accelerator, "(v_dot - w x v; w_dot)", acc_unit)]),
-        Evaluator("jacobian", "Generalized Jacobian J = [J_a; J_c] (Eq. 6): normalized wrenches at O'.",
-                  inputs("g", "geometry"),
-                  [_port("J", (N, 6), d.J, f"rows: {f} actuation wrenches, then {N - f} constraint wrenches (f; m)")]
+        from_table("twist", ins, [_port("twist", (6,), d.twist, "(v; w)", twist_unit)]),
+        from_table("accelerator", ins, [_port("accelerator", (6,), d.accelerator, "(v_dot - w x v; w_dot)", acc_unit)]),
+        from_table("jacobian", ins, [_port("J", (N, 6), d.J, f"rows: {f} actuation wrenches, then {N - f} constraint wrenches (f; m)")]
                   + diag),
-        Evaluator("actuator_jacobian", "dq/dg = J_a [J_v; J_w], for forward position kinematics.",
-                  inputs("g", "geometry"),
-                  [_port("J_q", (f, ng), d.actuator_jacobian(), "J_q[r, c] = dq_r/dg_c")] + diag),
-        Evaluator("hessian", "Manipulator Hessian H = [H_a; H_c] (Eq. 17, Fig. 2), layer first.",
-                  inputs("g", "geometry"),
-                  [_port("H", (N, N, N), d.hessian(), "layer first: H[r] is the Hessian of row r of J")]
+        from_table("actuator_jacobian", ins, [_port("J_q", (f, ng), d.actuator_jacobian(), "J_q[r, c] = dq_r/dg_c")] + diag),
+        from_table("hessian", ins, [_port("H", (N, N, N), d.hessian(), "layer first: H[r] is the Hessian of row r of J")]
                   + diag + [pivot]),
     ]
     rates_i, qd_i = d.inverse_rates("i")
     qdd_i = d.inverse_accelerations(rates_i)
-    ev.append(Evaluator("inverse_velocity", "Actuator rates q_a_dot = J_a $_t (Eq. 6).",
-                        inputs("g", "g_dot", "geometry"), [_port("q_a_dot", (f,), qd_i, "actuator rates", _units(au, "/s"))] + diag))
-    ev.append(Evaluator("inverse_acceleration",
-                        "Actuator accelerations q_a_ddot = J_a A - $_t^T J_a^T H_a J_a $_t (Eq. 18).",
-                        inputs("g", "g_dot", "g_ddot", "geometry"), [_port("q_a_ddot", (f,), qdd_i, "actuator accelerations", _units(au, "/s^2"))]
+    ev.append(from_table("inverse_velocity", ins, [_port("q_a_dot", (f,), qd_i, "actuator rates", _units(au, "/s"))] + diag))
+    ev.append(from_table("inverse_acceleration", ins, [_port("q_a_ddot", (f,), qdd_i, "actuator accelerations", _units(au, "/s^2"))]
                         + diag))
-    ev.append(Evaluator("motion", "Everything along a path at once: q, q_a_dot, q_a_ddot, twist, acceleration.",
-                        inputs("g", "g_dot", "g_ddot", "geometry"),
-                        [_port("q", (f,), d.q, "actuated joint displacements", _units(au)),
+    ev.append(from_table("motion", ins, [_port("q", (f,), d.q, "actuated joint displacements", _units(au)),
                          _port("q_a_dot", (f,), qd_i, "actuator rates", _units(au, "/s")),
                          _port("q_a_ddot", (f,), qdd_i, "actuator accelerations", _units(au, "/s^2")),
                          _port("twist", (6,), d.twist, "(v; w)", twist_unit),
                          _port("acceleration", (6,), d.acceleration, "(v_dot; w_dot), ordinary", acc_unit)] + diag))
     ft = d.forward_twist(d.q_a_dot)
-    ev.append(Evaluator("forward_velocity", "Platform twist $_t = J^+ q_dot = J_a^P q_a_dot (Eq. 7).",
-                        inputs("g", "q_a_dot", "geometry"), [_port("twist", (6,), ft, "(v; w)", twist_unit)] + diag + [pivot]))
+    ev.append(from_table("forward_velocity", ins, [_port("twist", (6,), ft, "(v; w)", twist_unit)] + diag + [pivot]))
     _, rates_f, A_f = d.forward_accelerator(d.q_a_dot, d.q_a_ddot, "f")
-    ev.append(Evaluator("forward_accelerator", "Platform accelerator A = J^+ (q_ddot + q_dot^T H q_dot) (Eq. 19).",
-                        inputs("g", "q_a_dot", "q_a_ddot", "geometry"), [_port("accelerator", (6,), A_f, "(v_dot - w x v; w_dot)", acc_unit)]
+    ev.append(from_table("forward_accelerator", ins, [_port("accelerator", (6,), A_f, "(v_dot - w x v; w_dot)", acc_unit)]
                         + diag + [pivot]))
     rates_l = d.joint_rates_from_twist(tuple(B.define(f"ltwist_{k}", e) for k, e in enumerate(ft)), "l")
     labels = "; ".join(f"{lb.spec.name}: {', '.join(lb.labels)}" for lb in d.limbs)
-    ev.append(Evaluator("limb_joint_rates", f"Joint rates of every limb theta_dot_i = J_i^LP q_dot (Eq. 8) [{labels}].",
-                        inputs("g", "q_a_dot", "geometry"), [_port("theta_dot", (L, 6), rates_l, "per limb: joint rates, then restriction intensities (m/s or rad/s)")]
-                        + diag + [pivot]))
-    ev.append(Evaluator("limb_joint_accelerations", "Joint accelerations of every limb (Eq. 20).",
-                        inputs("g", "q_a_dot", "q_a_ddot", "geometry"),
-                        [_port("theta_ddot", (L, 6), d.limb_accelerations(rates_f, A_f, "fl"),
+    # the table's summary with the limbs' joint labels: "... (Eq. 8) [leg1: ...]."
+    rates_summary = EVALUATORS["limb_joint_rates"].summary.removesuffix(".") + f" [{labels}]."
+    ev.append(from_table("limb_joint_rates", ins, [_port("theta_dot", (L, 6), rates_l, "per limb: joint rates, then restriction intensities (m/s or rad/s)")]
+                        + diag + [pivot], summary=rates_summary))
+    ev.append(from_table("limb_joint_accelerations", ins, [_port("theta_ddot", (L, 6), d.limb_accelerations(rates_f, A_f, "fl"),
                                "per limb: joint accelerations, then restriction terms (m/s^2 or rad/s^2)")]
                         + diag + [pivot]))
     # rigid-body dynamics (descriptions that declare bodies), margins to joint limits (that declare limits)

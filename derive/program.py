@@ -17,6 +17,7 @@ from dataclasses import dataclass, field
 import sympy as sp
 
 from parakin.formulas.backend import _SymPyBackend
+from parakin.formulas.evaluators import EVALUATORS, check_ports
 
 
 class StagingBackend(_SymPyBackend):
@@ -124,6 +125,16 @@ class Evaluator:
 
     def input_symbols(self) -> list[sp.Symbol]:
         return [s for p in self.inputs for s in p.entries]
+
+
+def from_table(name: str, ports: dict[str, Port], outputs: list[Port], summary: str | None = None) -> Evaluator:
+    """Evaluator ``name`` of :data:`parakin.formulas.evaluators.EVALUATORS`: its summary and its
+    inputs (taken from ``ports`` by name) come from the table, and its outputs are checked
+    against it (ValueError: derive/ and the table disagree)."""
+    spec = EVALUATORS[name]
+    evaluator = Evaluator(name, summary or spec.summary, [ports[k] for k in spec.inputs], outputs)
+    check_ports(name, [p.name for p in evaluator.inputs], [p.name for p in outputs])
+    return evaluator
 
 
 def build(evaluator: Evaluator, definitions: dict) -> Evaluator:

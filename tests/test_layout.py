@@ -82,13 +82,15 @@ def test_clear_caches_forgets_the_forward_and_condition_kernels_too():
     except Exception:  # noqa: BLE001
         pytest.skip("no C compiler")
     mech = get("prs3")
-    q = mech.inverse_kinematics([0.0, 0.0, 0.645])
-    mech.forward_kinematics(q, backend="c")
-    mech.conditioning(np.array([[0.0, 0.0, 0.645]]), backend="c")
-    loaded = [c_forward._kernel, c_condition._kernel, c_build.c_library]
-    assert all(f.cache_info().currsize > 0 for f in loaded)
+    g = np.tile([0.0, 0.0, 0.645], (100, 1))
+    q = mech.inverse_kinematics(g)
+    mech.forward_kinematics(q, backend="c")  # a batch: the kernel of parakin.runtime.c_forward
+    mech.forward_kinematics(q[0], backend="c")  # one pose: its packed entry point
+    mech.conditioning(g, backend="c")
+    loaded = [c_forward._kernel, c_forward.packed_kernel, c_condition._kernel, c_build.c_library]
+    assert [f.cache_info().currsize > 0 for f in loaded] == [True] * 4
     evaluators.clear_caches()
-    assert [f.cache_info().currsize for f in loaded] == [0, 0, 0]
-    # and the next call loads again, with the same numbers
-    g = mech.forward_kinematics(q, backend="c")
-    np.testing.assert_allclose(g, [0.0, 0.0, 0.645], atol=1e-12)
+    assert [f.cache_info().currsize for f in loaded] == [0] * 4
+    # and the next calls load again, with the same numbers (Newton's method converges to 1e-12)
+    np.testing.assert_allclose(mech.forward_kinematics(q, backend="c"), g, atol=1e-12)
+    np.testing.assert_allclose(mech.forward_kinematics(q[0], backend="c"), g[0], atol=1e-12)

@@ -25,14 +25,16 @@ from parakin.mechanism import Mechanism, get
 from parakin.mechanisms import DescriptionError, load, parse_description
 
 ROOT = Path(__file__).resolve().parents[1]
+# (the package's face re-exports Mechanism and get: listed last, so that they are inventoried
+# under the module that defines them)
 PUBLIC_MODULES = [
-    "parakin", "parakin.prs3", "parakin.mechanism", "parakin.screws.screw", "parakin.screws.limb", "parakin.screws.parallel",
+    "parakin.prs3", "parakin.mechanism", "parakin.screws.screw", "parakin.screws.limb", "parakin.screws.parallel",
     "parakin.analysis.trajectory", "parakin.analysis.retime", "parakin.analysis.verification", "parakin.plots.fig4", "parakin.plots.retime",
     "parakin.inputs", "parakin.results", "parakin.core.parameters", "parakin.core.validity", "parakin.core.accuracy",
     "parakin.kinematics.newton", "parakin.kinematics.conditioning", "parakin.screws.generic_manipulator",
     "parakin.kinematics.inverse", "parakin.kinematics.forward",
     "parakin.core.evaluator_table", "parakin.runtime.description_cache", "parakin.docstrings", "parakin.errors",
-    "parakin.mechanisms",
+    "parakin.mechanisms", "parakin",
 ]
 
 

@@ -27,7 +27,8 @@ from parakin.errors import (
     UnreachablePoseError,
 )
 
-# name -> module that defines it (imported on first access)
+# name -> module that defines it (imported on first access); parakin.prs3, a module, is
+# reached as an attribute too but is not in __all__ (a star import takes no modules)
 _LAZY = {
     "Mechanism": "parakin.mechanism",
     "get": "parakin.mechanism",
@@ -45,7 +46,6 @@ __all__ = [
     "UnreachablePoseError",
     "__version__",
     "get",
-    "prs3",
     "workspace_map",
 ]
 

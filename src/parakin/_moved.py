@@ -17,13 +17,16 @@ __all__ = ["alias", "warn_moved"]
 
 
 def _caller_stacklevel() -> int:
-    """The stack level of the first frame outside the import machinery, this module and
-    the alias modules, so that the warning names the user's ``import`` line."""
+    """The stack level of the first frame outside the import machinery, this module and the
+    alias modules, so that the warning names the user's ``import`` line.  (``warnings.warn``
+    does not count importlib's own frames in ``stacklevel``, so neither does this.)"""
     level, frame = 2, sys._getframe(2)
-    while frame is not None and (frame.f_code.co_filename.startswith("<frozen importlib")
-                                 or frame.f_code.co_filename == __file__
-                                 or "__moved_to__" in frame.f_globals):
-        level += 1
+    while frame is not None:
+        name = frame.f_code.co_filename
+        internal = name.startswith("<frozen importlib")
+        if not internal and name != __file__ and "__moved_to__" not in frame.f_globals:
+            return level
+        level += 0 if internal else 1
         frame = frame.f_back
     return level
 

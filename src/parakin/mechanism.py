@@ -237,8 +237,27 @@ class Mechanism(InverseMethods, ForwardMethods, DynamicsMethods):
         return self.geometry()
 
     def geometry_values(self, func: str, geometry: Any) -> tuple[float, ...]:
-        """``geometry`` (None: the defaults; :class:`Parameters`, a dict or a sequence) as the
-        tuple of parameter values in the order of :attr:`parameters` [m, rad], checked for ``func``."""
+        """The parameter values of ``geometry`` in the order of :attr:`parameters`, checked.
+
+        Part of the contract the helpers use (:class:`parakin.core.protocol.MechanismLike`).
+
+        Parameters
+        ----------
+        func : str
+            The public function asking (named in error messages).
+        geometry : Parameters, dict, sequence of float or None
+            As every method's ``geometry=`` (None: :attr:`default_geometry`).
+
+        Returns
+        -------
+        tuple of float
+            One value per parameter [m or rad], shape (n_parameters,).
+
+        Raises
+        ------
+        ValueError
+            Unknown or missing names, non-finite values, a violated ``[[conditions]]`` entry.
+        """
         return parameter_tuple(self.spec, func, geometry, self.default_geometry, self.parameters_kind)
 
     # -- evaluation ----------------------------------------------------------------------
@@ -246,14 +265,44 @@ class Mechanism(InverseMethods, ForwardMethods, DynamicsMethods):
                  singularity_tol: float = 0.0, func: str | None = None,
                  shared: Callable[[dict], dict] | None = None, limits: Any = None,
                  threads: int | None = None) -> Result:
-        """One generated evaluator through the whole policy: check the arguments, evaluate,
-        decide validity from its diagnostic outputs (and accuracy), then the joint limits
-        (evaluators that look at the limbs' joints: the entry's ``limits``), mask or raise, reshape.
+        """One generated evaluator through the whole policy: the one evaluation path of every method.
 
-        ``named``: the batched inputs by name (an entry's ``optional`` ones may be left
-        out: zeros); ``shared``: geometry dict -> the inputs shared by the batch; ``limits``:
-        as :func:`parakin.core.joint_limits.enforce` (None: the description's, False: none);
-        ``threads``: see :mod:`parakin.runtime.threads` (backend 'c')."""
+        Checks the arguments, evaluates, decides validity from the evaluator's diagnostic
+        outputs (and accuracy), then the joint limits (evaluators that look at the limbs'
+        joints: the entry's ``limits``), masks or raises, reshapes.  Part of the contract the
+        helpers use (:class:`parakin.core.protocol.MechanismLike`); users call the named
+        methods (:meth:`inverse_acceleration`, ...), which document their inputs and outputs.
+
+        Parameters
+        ----------
+        method : str
+            A key of :data:`parakin.core.evaluator_table.EVALUATORS`.
+        named : dict of str to array_like
+            The batched inputs by name, each of shape (..., k); an entry's ``optional`` ones
+            may be left out (zeros).
+        geometry : Parameters, dict, sequence of float or None
+            As every method's ``geometry=``.
+        backend : {'numpy', 'casadi', 'c'}
+            Which generated code evaluates.
+        errors : {'raise', 'mask'}
+            Invalid samples raise, or come back masked.
+        singularity_tol : float, optional
+            The transmission below which a sample is singular (0: the evaluator's own guards).
+        func : str, optional
+            The public function named in messages (default ``method``).
+        shared : callable, optional
+            geometry dict -> the inputs shared by the batch (inertia, gravity, wrench).
+        limits : dict, array_like, False or None, optional
+            As :func:`parakin.core.joint_limits.enforce` (None: the description's, False: none).
+        threads : int, optional
+            Threads for a large batch on backend 'c' (:mod:`parakin.runtime.threads`).
+
+        Returns
+        -------
+        Result
+            The entry's outputs, shapes batch + port shape (SI units), combined as the entry says;
+            masked (:class:`~parakin.results.Masked`) with ``errors='mask'``.
+        """
         func = func or method
         check_options(func, backend, errors, singularity_tol)
         r = resolve(method, self.key)
@@ -349,11 +398,27 @@ class Mechanism(InverseMethods, ForwardMethods, DynamicsMethods):
         return v
 
     def limit_vector(self, func: str, limits: Any, *, strict: bool = False) -> np.ndarray | None:
-        """``limits`` (None: the description's; a dict or array: overrides) as the flat vector the
-        C kernels check (status bit 64), or None: nothing to check (``False``, no limits declared)
-        or, unless ``strict``, invalid limits (:func:`parakin.core.joint_limits.enforce` then raises their
-        error where it always did: after the inputs' and the samples' own errors).  The one
-        conversion for the ordinary API, the call slots and the bound evaluators.
+        """The joint limits as the flat vector the C kernels check (status bit 64).
+
+        The one conversion for the ordinary API, the call slots and the bound evaluators
+        (part of :class:`parakin.core.protocol.MechanismLike`).
+
+        Parameters
+        ----------
+        func : str
+            The public function asking (named in error messages).
+        limits : dict, array_like, False or None
+            None: the description's; a dict or array: overrides; False: none.
+        strict : bool, optional
+            Raise for invalid ``limits`` instead of returning None
+            (:func:`parakin.core.joint_limits.enforce` then raises their error where it always
+            did: after the inputs' and the samples' own errors).
+
+        Returns
+        -------
+        ndarray of float, shape (2 n_limits,), or None
+            min, max per limit [m or rad]; None: nothing to check (``False``, no limits declared,
+            or invalid limits unless ``strict``).
 
         Raises
         ------
@@ -373,7 +438,21 @@ class Mechanism(InverseMethods, ForwardMethods, DynamicsMethods):
             return None
 
     def characteristic_length(self, geo: tuple[float, ...]) -> float:
-        """The characteristic length L [m] among the parameter values ``geo``."""
+        """The characteristic length L [m] among the parameter values ``geo``.
+
+        L scales angular rates against linear ones (the unit-scaled J, the accuracy screen);
+        it is the description's ``length`` parameter.
+
+        Parameters
+        ----------
+        geo : tuple of float
+            Parameter values in the order of :attr:`parameters` (:meth:`geometry_values`).
+
+        Returns
+        -------
+        float
+            L [m].
+        """
         return geo[self._length_index]
 
     @cached_property

@@ -1,13 +1,14 @@
 """Which generated evaluator each public method of :class:`~parakin.mechanism.Mechanism` calls.
 
-One entry per method: the evaluator's name in MANIFEST.json ``signatures``,
+One entry per method: the evaluator's name (a key of the one table of generated
+evaluators, :data:`parakin.formulas.evaluators.EVALUATORS`, which derive/ builds from),
 the output ports it returns and how they are combined.  Everything else is
 read from the evaluator's signature when a mechanism first uses it
 (:func:`resolve`): its inputs and their sizes, and the guards its diagnostic
 output ports call for (:func:`parakin.core.validity.guards_of`; an evaluator with a
 transmission measure also gets the accuracy check of :mod:`parakin.core.accuracy`).
-A new evaluator needs one entry here and a thin method calling
-``Mechanism.evaluate``.
+A new evaluator needs an entry in :mod:`parakin.formulas.evaluators`, its formulas in
+derive/, one entry here and a thin method calling ``Mechanism.evaluate``.
 """
 
 from __future__ import annotations

@@ -51,6 +51,7 @@ def _c_flags() -> tuple[str, ...]:
         else ("-mcpu=native",) if platform.machine() in ("aarch64", "arm64") else ()
     return ("-O3", *arch, "-fno-math-errno", "-fPIC", "-shared", "-std=gnu99")
 
+
 C_FLAGS = _c_flags()
 
 
@@ -86,6 +87,7 @@ def compiler_id(cc: str) -> str:
 class Library(NamedTuple):
     lib: ctypes.CDLL
     path: Path  # the verified file in the cache
+
 
 _MEMFDS: list[int] = []  # kept open: glibc identifies a loaded library by its path name
 
@@ -180,6 +182,7 @@ def build_library(cc: str, source: bytes, origin: dict, lib_path: Path) -> None:
     finally:
         shutil.rmtree(tmp, ignore_errors=True)
 
+
 ANNOUNCE = True  # the note on stderr before a compilation (parakin compile reports by itself)
 
 
@@ -234,6 +237,7 @@ class _Locks(dict):
     def __missing__(self, k):
         with _lock:
             return self.setdefault(k, threading.Lock())
+
 
 _locks = _Locks()
 

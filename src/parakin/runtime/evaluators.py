@@ -112,6 +112,7 @@ def _chunked(name: str, mechanism: str, n: int, threads: int) -> bool:
     block = _blocked_status.block_size(signature(name, mechanism))
     return n >= 2 * block and (threads > 1 or _STATUS_IN_BLOCKS)
 
+
 _STATUS_IN_BLOCKS = True  # False: large batches on one thread take the whole-batch status (benchmarks compare)
 
 
