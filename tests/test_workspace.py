@@ -23,6 +23,7 @@ import pytest
 from _support import BETA, leg_ik_casadi, prs3_ik_casadi, prs3_pose_paper
 
 from parakin.analysis import workspace as ws
+from parakin.analysis.workspace import capability as ws_capability
 from parakin.mechanism import get
 
 A, B, L3 = 0.25, 0.3125, 0.54
@@ -281,8 +282,8 @@ def test_capability_closed_form_equals_general_path():
         g = np.stack([x.ravel() for x in np.meshgrid(*ax.values(), indexing="ij")], -1)
         K = np.swapaxes(mech.forward_velocity(g[:, None, :], np.eye(3)), 1, 2)
         L = mech.default_geometry.as_dict()[mech.spec.length]
-        fast = ws._capability_rows(K, 3, L, fast=True)
-        slow = ws._capability_rows(K, 3, L, fast=False)
+        fast = ws_capability._capability_rows(K, 3, L, fast=True)
+        slow = ws_capability._capability_rows(K, 3, L, fast=False)
         for a, b in zip(fast, slow):
             np.testing.assert_allclose(a, b, rtol=1e-12)
 
@@ -294,12 +295,12 @@ def test_capability_of_a_translational_and_a_rotational_subspace():
     rng = np.random.default_rng(5)
     Kv = rng.normal(size=(3, 3))
     K = np.concatenate([Kv, np.zeros((3, 3))])[None]
-    rows_t, rows_r = ws._capability_rows(K, 3, 0.25)
+    rows_t, rows_r = ws_capability._capability_rows(K, 3, 0.25)
     np.testing.assert_allclose(rows_t[0], np.linalg.norm(np.linalg.inv(Kv), axis=1), rtol=1e-12)
     assert (rows_r == 0).all()
-    assert ws._worst(rows_r, np.ones(3))[0] == 0.0
+    assert ws_capability._worst(rows_r, np.ones(3))[0] == 0.0
     K = np.concatenate([np.zeros((3, 3)), Kv])[None]
-    rows_t, rows_r = ws._capability_rows(K, 3, 0.25)
+    rows_t, rows_r = ws_capability._capability_rows(K, 3, 0.25)
     np.testing.assert_allclose(rows_r[0], np.linalg.norm(np.linalg.inv(Kv), axis=1), rtol=1e-12)
     assert (rows_t == 0).all()
 
