@@ -1,0 +1,108 @@
+"""The options of :func:`~parakin.analysis.retime.retime`, checked before any work: the
+actuator and motor limits (gathered in one :class:`_Limits`), the transmissions, the grid,
+the sampling period and the backend."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from parakin.analysis.retime.path import GeometricPath
+from parakin.analysis.retime.solver import _toppra
+from parakin.dynamics.motor import Transmission
+from parakin.mechanism import Mechanism, get
+
+
+@dataclass(frozen=True)
+class _Limits:
+    """The limits of a retiming, per actuator (f,), None where not given: ``v_max`` (the rate
+    limits, lowered by the motor speed limits), ``a_max``, ``f_max``, ``tau_max``, ``n_max``,
+    and ``trans`` the f transmissions (with the motor limits)."""
+
+    v_max: np.ndarray
+    a_max: np.ndarray
+    f_max: np.ndarray | None
+    tau_max: np.ndarray | None
+    n_max: np.ndarray | None
+    trans: tuple[Transmission, ...] | None
+
+    def as_dict(self) -> dict:
+        """:attr:`RetimeResult.limits <parakin.analysis.retime.result.RetimeResult.limits>`."""
+        return {"q_dot_max": self.v_max, "q_ddot_max": self.a_max, "force_max": self.f_max,
+                "motor_torque_max": self.tau_max, "motor_speed_max": self.n_max}
+
+
+def _limit(value, name, f, unit, allow_none=False):
+    if value is None and allow_none:
+        return None
+    if isinstance(value, bool) or isinstance(value, str):
+        raise ValueError(f"retime: {name} must be positive numbers [{unit}] (a scalar or one per actuator), "
+                         f"got {value!r}")
+    try:
+        arr = np.asarray(value, dtype=float)
+    except (TypeError, ValueError):
+        raise ValueError(f"retime: {name} must be positive numbers [{unit}], got {value!r}") from None
+    if arr.ndim > 1 or (arr.ndim == 1 and arr.shape[0] != f):
+        raise ValueError(f"retime: {name} must be a scalar or have shape ({f},) (one per actuator), "
+                         f"got shape {arr.shape}")
+    arr = np.broadcast_to(arr, (f,)).copy()
+    if not np.all(np.isfinite(arr)) or not np.all(arr > 0):
+        raise ValueError(f"retime: {name} must be positive and finite [{unit}], got {value!r}")
+    return arr
+
+
+def _transmissions(f, transmission, motor_torque_max, motor_speed_max):
+    """The f transmissions of the motor limits (None without them)."""
+    trans = None
+    if motor_torque_max is not None or motor_speed_max is not None:
+        which = "motor_torque_max" if motor_torque_max is not None else "motor_speed_max"
+        if transmission is None:
+            raise ValueError(f"retime: {which} needs a transmission (transmission=parakin.dynamics.motor.Transmission(lead, "
+                             "ratio, efficiency, rotor_inertia), one or one per actuator)")
+        trans = (transmission,) * f if isinstance(transmission, Transmission) else tuple(transmission)
+        if len(trans) != f or not all(isinstance(t, Transmission) for t in trans):
+            raise ValueError(f"retime: transmission must be one parakin.dynamics.motor.Transmission or {f} of them")
+    elif transmission is not None:
+        raise ValueError("retime: transmission applies only with motor_torque_max or motor_speed_max")
+    return trans
+
+
+def _check_limits(f, q_dot_max, q_ddot_max, force_max, motor_torque_max, motor_speed_max, transmission,
+                  loads) -> _Limits:
+    """The limits; ``loads``: the options inertia, wrench and force (they need a force or motor
+    torque limit)."""
+    trans = _transmissions(f, transmission, motor_torque_max, motor_speed_max)
+    v_max = _limit(q_dot_max, "q_dot_max", f, "m/s or rad/s")
+    a_max = _limit(q_ddot_max, "q_ddot_max", f, "m/s^2 or rad/s^2")
+    f_max = _limit(force_max, "force_max", f, "N or N m", allow_none=True)
+    tau_max = _limit(motor_torque_max, "motor_torque_max", f, "N m", allow_none=True)
+    n_max = _limit(motor_speed_max, "motor_speed_max", f, "rpm", allow_none=True)
+    if n_max is not None:  # the motor speed limit as a rate limit of the actuator
+        v_max = np.minimum(v_max, n_max * 2 * math.pi / 60 * np.array([t.k for t in trans]))
+    if f_max is None and tau_max is None and any(x is not None for x in loads):
+        raise ValueError("retime: inertia, wrench and force apply only with force_max or motor_torque_max")
+    return _Limits(v_max, a_max, f_max, tau_max, n_max, trans)
+
+
+def _check_options(gridpoints, dt, backend):
+    if isinstance(gridpoints, bool) or not isinstance(gridpoints, (int, np.integer)) or gridpoints < 10:
+        raise ValueError(f"retime: gridpoints must be an integer >= 10, got {gridpoints!r}")
+    if isinstance(dt, bool) or not isinstance(dt, (int, float, np.floating)) or not (math.isfinite(dt) and dt > 0):
+        raise ValueError(f"retime: dt must be a positive number of seconds, got {dt!r}")
+    if backend not in ("numpy", "casadi", "c"):
+        raise ValueError(f"retime: backend must be 'numpy', 'casadi' or 'c', got {backend!r}")
+
+
+def _prepare(mechanism, path, q_dot_max, q_ddot_max, force_max, motor_torque_max, motor_speed_max, transmission,
+             loads, gridpoints, dt, backend):
+    """``(mech, gpath, lim, toppra)``, the options of :func:`~parakin.analysis.retime.retime`
+    checked in its order: the limits, the grid, dt and backend, toppra's import, the path."""
+    mech = mechanism if isinstance(mechanism, Mechanism) else get(mechanism)
+    lim = _check_limits(mech.f, q_dot_max, q_ddot_max, force_max, motor_torque_max, motor_speed_max, transmission,
+                        loads)
+    _check_options(gridpoints, dt, backend)
+    toppra = _toppra()
+    gpath = path if isinstance(path, GeometricPath) else GeometricPath(path, len(mech.coordinates))
+    return mech, gpath, lim, toppra
