@@ -466,77 +466,14 @@ def read_trajectory_csv(path: str | os.PathLike, length_scale: float = 1.0,
     if len(tuple(units)) != len(tuple(coordinates)):
         raise ValueError(f"read_trajectory_csv: {len(tuple(coordinates))} coordinates need as many units, "
                          f"got {len(tuple(units))}")
-    try:
-        # utf-8-sig: spreadsheet programs often start a UTF-8 CSV with a byte-order mark
-        with path.open(newline="", encoding="utf-8-sig") as fh:
-            reader = csv.reader(fh)
-            # (line number in the file, fields), blank lines dropped
-            # (the first cell decides for almost every line: no generator per line)
-            numbered = [(reader.line_num, r) for r in reader
-                        if r and (r[0].strip() or any(cell.strip() for cell in r))]
-    except (OSError, UnicodeDecodeError, csv.Error) as exc:
-        raise TrajectoryFileError(f"{path}: cannot read ({exc})") from None
-    if not numbered:
-        raise TrajectoryFileError(f"{path}: empty file")
-    rows = [r for _, r in numbered]
-    cells = [h.strip() for h in rows[0]]
-    named = [split_unit(h) for h in cells]
-    header = [n for n, _ in named]  # the names; the units are checked below
+    numbered = _read_rows(path)
     coordinates = tuple(coordinates)
-    missing = [c for c in ("t", *coordinates) if c not in header]
-    if missing and len(header) == 1:
-        sep = next((c for c in ";\t| " if c in header[0]), None)
-        if sep is not None:
-            raise TrajectoryFileError(f"{path}: fields must be separated by commas, the header uses {sep!r}")
-    if missing:
-        raise TrajectoryFileError(f"{path}: missing column(s) {', '.join(missing)} (header: {','.join(cells)})")
-    if len(set(header)) != len(header):
-        raise TrajectoryFileError(f"{path}: duplicate column names in the header")
-    col = {name: k for k, name in enumerate(header)}
-    groups = {"dot": [f"{c}_dot" for c in coordinates], "ddot": [f"{c}_ddot" for c in coordinates]}
-    for names in groups.values():
-        present = [n for n in names if n in col]
-        if present and len(present) != len(names):
-            raise TrajectoryFileError(f"{path}: give all of {', '.join(names)} or none (found {', '.join(present)})")
+    cells, named, col, groups = _header(path, numbered[0][1], coordinates)
     wanted = ["t", *coordinates] + [n for names in groups.values() for n in names if n in col]
-    for name in wanted:
-        stated, expected = named[col[name]][1], _expected_units(name, coordinates, units, length_scale)
-        if stated is not None and expected is not None and stated != expected:
-            if expected.startswith("rad") or name == "t":
-                hint = ""
-            else:
-                hint = (f"; a file in {stated.split('/')[0]} is read with the matching length unit "
-                        f"(--length-unit, or length_scale in read_trajectory_csv)")
-            raise TrajectoryFileError(f"{path}: column {cells[col[name]]} is in {stated}, but this file is read "
-                                      f"with {name} in {expected}{hint}")
-    data = _numeric_columns(rows[1:], len(header), [col[name] for name in wanted])
-    # the exact first bad cell (line and column) when the fast conversion failed
-    for k, (i, row) in enumerate(numbered[1:] if data is None else ()):
-        if data is None:
-            data = np.empty((len(rows) - 1, len(wanted)))
-        if len(row) < len(header):
-            raise TrajectoryFileError(f"{path}: line {i} has {len(row)} fields, the header has {len(header)}")
-        for j, name in enumerate(wanted):
-            cell = row[col[name]].strip()
-            try:
-                v = float(cell)
-            except ValueError:
-                raise TrajectoryFileError(f"{path}: line {i}, column {name}: {cell!r} is not a number") from None
-            if not math.isfinite(v):
-                raise TrajectoryFileError(f"{path}: line {i}, column {name}: {cell!r} is not finite")
-            data[k, j] = v
-    if len(data) < 7:
-        raise TrajectoryFileError(f"{path}: need at least 7 samples, found {len(data)}")
+    _check_units(path, cells, named, col, wanted, coordinates, units, length_scale)
+    data = _table(path, numbered, len(cells), col, wanted)
     t = data[:, 0]
-    dt = np.diff(t)
-    line = [i for i, _ in numbered[1:]]
-    if np.any(dt == 0):
-        k = int(np.flatnonzero(dt == 0)[0])
-        raise TrajectoryFileError(f"{path}: duplicate time t = {t[k]:g} s at lines {line[k]} and {line[k + 1]}")
-    if np.any(dt < 0):
-        k = int(np.flatnonzero(dt < 0)[0])
-        raise TrajectoryFileError(
-            f"{path}: times are not increasing at line {line[k + 1]} (t = {t[k + 1]:g} s after {t[k]:g} s)")
+    _check_times(path, t, [i for i, _ in numbered[1:]])
     m = len(coordinates)
     scale = np.array([length_scale if u == "m" else 1.0 for u in units])
     g = data[:, 1:1 + m] * scale
@@ -556,3 +493,92 @@ def read_trajectory_csv(path: str | os.PathLike, length_scale: float = 1.0,
             gdd = d2
         err = (e1 if groups["dot"][0] not in col else 0.0, e2 if groups["ddot"][0] not in col else 0.0)
     return Trajectory(t, g, gd, gdd, err)
+
+
+def _read_rows(path: Path) -> list:
+    """The (line number in the file, fields) of every line of a CSV file, blank lines dropped."""
+    try:
+        # utf-8-sig: spreadsheet programs often start a UTF-8 CSV with a byte-order mark
+        with path.open(newline="", encoding="utf-8-sig") as fh:
+            reader = csv.reader(fh)
+            # (the first cell decides for almost every line: no generator per line)
+            numbered = [(reader.line_num, r) for r in reader
+                        if r and (r[0].strip() or any(cell.strip() for cell in r))]
+    except (OSError, UnicodeDecodeError, csv.Error) as exc:
+        raise TrajectoryFileError(f"{path}: cannot read ({exc})") from None
+    if not numbered:
+        raise TrajectoryFileError(f"{path}: empty file")
+    return numbered
+
+
+def _header(path: Path, first: list, coordinates: tuple) -> tuple:
+    """``(cells, named, col, groups)`` of the header line ``first``: its stripped cells, their
+    ``(name, unit)``, the column of each name and the names of the derivative groups."""
+    cells = [h.strip() for h in first]
+    named = [split_unit(h) for h in cells]
+    header = [n for n, _ in named]  # the names; the units are checked by _check_units
+    missing = [c for c in ("t", *coordinates) if c not in header]
+    if missing and len(header) == 1:
+        sep = next((c for c in ";\t| " if c in header[0]), None)
+        if sep is not None:
+            raise TrajectoryFileError(f"{path}: fields must be separated by commas, the header uses {sep!r}")
+    if missing:
+        raise TrajectoryFileError(f"{path}: missing column(s) {', '.join(missing)} (header: {','.join(cells)})")
+    if len(set(header)) != len(header):
+        raise TrajectoryFileError(f"{path}: duplicate column names in the header")
+    col = {name: k for k, name in enumerate(header)}
+    groups = {"dot": [f"{c}_dot" for c in coordinates], "ddot": [f"{c}_ddot" for c in coordinates]}
+    for names in groups.values():
+        present = [n for n in names if n in col]
+        if present and len(present) != len(names):
+            raise TrajectoryFileError(f"{path}: give all of {', '.join(names)} or none (found {', '.join(present)})")
+    return cells, named, col, groups
+
+
+def _check_units(path, cells, named, col, wanted, coordinates, units, length_scale) -> None:
+    """Refuse a stated unit other than the one the file is read in."""
+    for name in wanted:
+        stated, expected = named[col[name]][1], _expected_units(name, coordinates, units, length_scale)
+        if stated is not None and expected is not None and stated != expected:
+            if expected.startswith("rad") or name == "t":
+                hint = ""
+            else:
+                hint = (f"; a file in {stated.split('/')[0]} is read with the matching length unit "
+                        f"(--length-unit, or length_scale in read_trajectory_csv)")
+            raise TrajectoryFileError(f"{path}: column {cells[col[name]]} is in {stated}, but this file is read "
+                                      f"with {name} in {expected}{hint}")
+
+
+def _table(path, numbered, width, col, wanted) -> np.ndarray:
+    """The columns ``wanted`` of the data lines (after the header) as floats (n, len(wanted))."""
+    data = _numeric_columns([r for _, r in numbered[1:]], width, [col[name] for name in wanted])
+    # the exact first bad cell (line and column) when the fast conversion failed
+    for k, (i, row) in enumerate(numbered[1:] if data is None else ()):
+        if data is None:
+            data = np.empty((len(numbered) - 1, len(wanted)))
+        if len(row) < width:
+            raise TrajectoryFileError(f"{path}: line {i} has {len(row)} fields, the header has {width}")
+        for j, name in enumerate(wanted):
+            cell = row[col[name]].strip()
+            try:
+                v = float(cell)
+            except ValueError:
+                raise TrajectoryFileError(f"{path}: line {i}, column {name}: {cell!r} is not a number") from None
+            if not math.isfinite(v):
+                raise TrajectoryFileError(f"{path}: line {i}, column {name}: {cell!r} is not finite")
+            data[k, j] = v
+    if len(data) < 7:
+        raise TrajectoryFileError(f"{path}: need at least 7 samples, found {len(data)}")
+    return data
+
+
+def _check_times(path, t, line) -> None:
+    """Refuse duplicate or decreasing times ``t``; ``line``: the line number of each sample."""
+    dt = np.diff(t)
+    if np.any(dt == 0):
+        k = int(np.flatnonzero(dt == 0)[0])
+        raise TrajectoryFileError(f"{path}: duplicate time t = {t[k]:g} s at lines {line[k]} and {line[k + 1]}")
+    if np.any(dt < 0):
+        k = int(np.flatnonzero(dt < 0)[0])
+        raise TrajectoryFileError(
+            f"{path}: times are not increasing at line {line[k + 1]} (t = {t[k + 1]:g} s after {t[k]:g} s)")

@@ -23,6 +23,15 @@ def _display(values, unit, length_unit):
     return values, unit
 
 
+def _colour_range(shown):
+    """``(vmin, vmax)`` of the colour scale: the finite values' range, never empty."""
+    finite = shown[np.isfinite(shown)]
+    vmin, vmax = (float(finite.min()), float(finite.max())) if finite.size else (0.0, 1.0)
+    if vmax <= vmin:
+        vmax = vmin + 1e-9
+    return vmin, vmax
+
+
 def slice_heat_maps(wmap, path, *, quantity="condition", title="", length_unit="m", log=True) -> Path:
     """One PNG: ``quantity`` over the first two coordinates at each value of the third.
 
@@ -69,10 +78,7 @@ def slice_heat_maps(wmap, path, *, quantity="condition", title="", length_unit="
     shown = np.where(ok, values, np.nan)
     with np.errstate(divide="ignore", invalid="ignore"):
         shown = np.log10(shown) if log else shown
-    finite = shown[np.isfinite(shown)]
-    vmin, vmax = (float(finite.min()), float(finite.max())) if finite.size else (0.0, 1.0)
-    if vmax <= vmin:
-        vmax = vmin + 1e-9
+    vmin, vmax = _colour_range(shown)
     cols = min(n_slices, 3)
     rows = -(-n_slices // cols)
     fig, axs = plt.subplots(rows, cols, figsize=(4.6 * cols + 1.2, 3.8 * rows + 0.8), squeeze=False,
