@@ -20,6 +20,7 @@ from pathlib import Path
 
 import pytest
 
+from parakin.cli import _common
 from parakin.cli import app as cli
 from parakin.runtime import c_build
 
@@ -198,7 +199,7 @@ def test_disk_full_leaves_no_part_file(tmp_path, monkeypatch, capsys):
             raise OSError(errno.ENOSPC, "No space left on device")
         fh.write(data)
 
-    monkeypatch.setattr(cli, "_write_bytes", full)
+    monkeypatch.setattr(_common, "_write_bytes", full)
     capsys.readouterr()
     assert cli.main([*QUICK, "--theta", "30", "--out", str(out)]) == 2
     line = _one_error_line(capsys.readouterr().err)
@@ -210,7 +211,7 @@ def test_disk_full_in_a_new_folder_leaves_no_folder(tmp_path, monkeypatch, capsy
     def full(fh, data):
         raise OSError(errno.ENOSPC, "No space left on device")
 
-    monkeypatch.setattr(cli, "_write_bytes", full)
+    monkeypatch.setattr(_common, "_write_bytes", full)
     assert cli.main([*QUICK, "--out", str(tmp_path / "new")]) == 2
     assert not (tmp_path / "new").exists()
 
@@ -227,6 +228,27 @@ def test_a_rerun_removes_the_earlier_runs_figures_but_no_user_file(tmp_path):
     assert sorted(p.name for p in out.iterdir()) == sorted(
         ["notes.txt", figures[0], "summary.json", "summary.txt", "trajectory.csv"])
     assert (out / figures[0]).read_bytes() == b"edited by the user"
+    assert json.loads((out / "summary.json").read_text())["files"].keys() == {"summary.txt", "trajectory.csv"}
+
+
+def test_a_retime_rerun_removes_the_earlier_runs_figures_but_no_user_file(tmp_path):
+    """retime lists what it writes in summary.json as simulate does: a second run into the same
+    folder with fewer outputs (--no-plots) removes the first run's figures."""
+    pytest.importorskip("matplotlib")
+    pytest.importorskip("toppra")
+    out = tmp_path / "out"
+    argv = ["retime", "--q-dot-max", "0.5", "--q-ddot-max", "5", "--gridpoints", "100", "--dt", "0.01",
+            "--backend", "numpy", "--quiet", "--out", str(out)]
+    assert cli.main(argv) == 0
+    figures = ["retime_limits.png", "retime_phase_plane.png"]
+    assert sorted(p.name for p in out.iterdir()) == sorted([*figures, "summary.json", "summary.txt", "trajectory.csv"])
+    info = json.loads((out / "summary.json").read_text())
+    assert info["files"].keys() == {*figures, "summary.txt", "trajectory.csv"}
+    for name, digest in info["files"].items():
+        assert hashlib.sha256((out / name).read_bytes()).hexdigest() == digest, name
+    (out / "notes.txt").write_text("mine")
+    assert cli.main([*argv, "--no-plots"]) == 0
+    assert sorted(p.name for p in out.iterdir()) == ["notes.txt", "summary.json", "summary.txt", "trajectory.csv"]
     assert json.loads((out / "summary.json").read_text())["files"].keys() == {"summary.txt", "trajectory.csv"}
 
 

@@ -1,0 +1,376 @@
+"""What the commands share: their errors, option types and options, the run's length unit,
+per-actuator values, the mechanism and geometry from the options, trajectory.csv, and the
+writing of an output folder (figures, summary files, the staged atomic write that removes
+an earlier run's stale outputs)."""
+
+from __future__ import annotations
+
+import argparse
+import contextlib
+import errno
+import hashlib
+import json
+import math
+import os
+import signal
+import sys
+import tempfile
+from collections.abc import Callable, Iterable, Sequence
+from pathlib import Path
+
+import numpy as np
+
+from parakin.analysis.trajectory import TrajectoryFileError, read_trajectory_csv, with_unit
+from parakin.mechanism import get
+from parakin.mechanisms import BUILTIN, DescriptionError
+from parakin.progress import Stages
+
+
+class UsageError(Exception):
+    """Bad options or input: exit status 2 with a one-line message."""
+
+
+class Interrupted(BaseException):
+    """SIGINT or SIGTERM: exit status 128 + signal number, one line.
+
+    A BaseException like KeyboardInterrupt, so that no ``except Exception``
+    on the way swallows it.  ``written`` is the output folder when the signal
+    arrived while the results were being renamed into place (deferred until
+    they all were)."""
+
+    def __init__(self, signum: int, written: Path | None = None):
+        super().__init__(signum)
+        self.signum = signum
+        self.written = written
+
+
+# --- option types and options ------------------------------------------------------
+def finite(kind):
+    """Option type: a finite number (``kind`` 'positive': and > 0)."""
+    def conv(text):
+        try:
+            v = float(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
+        if not math.isfinite(v):
+            raise argparse.ArgumentTypeError(f"{text!r} is not finite")
+        if kind == "positive" and v <= 0:
+            raise argparse.ArgumentTypeError(f"{text!r} must be positive")
+        return v
+
+    return conv
+
+
+def param(text):
+    """Option type of ``--param NAME=VALUE``: (name, positive value)."""
+    name, sep, value = text.partition("=")
+    if not sep or not name.strip():
+        raise argparse.ArgumentTypeError(f"{text!r} is not NAME=VALUE")
+    return name.strip(), finite("positive")(value)
+
+
+def values(kind):
+    """Option type: a comma-separated list of finite numbers (``kind`` names the option)."""
+    def conv(text):
+        try:
+            vals = [float(v) for v in text.split(",")]
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"{text!r} is not a comma-separated list of numbers") from None
+        if not all(math.isfinite(v) for v in vals):
+            raise argparse.ArgumentTypeError(f"{text!r} has non-finite values")
+        return vals
+
+    return conv
+
+
+def quiet_option(p):
+    p.add_argument("--quiet", action="store_true",
+                   help="nothing on stderr but errors: no progress bar (shown on a terminal for runs over about "
+                        "a second; PARAKIN_PROGRESS=1 shows it always, 0 never) and no compilation notes")
+
+
+def mechanism_option(p):
+    p.add_argument("--mechanism", default="prs3", metavar="NAME|FILE",
+                   help=f"built-in ({', '.join(BUILTIN)}; default prs3, the Sprint Z3) or a description .toml")
+
+
+def length_unit_option(p, help=None):
+    p.add_argument("--length-unit", choices=["m", "mm"], default="m", help=help)
+
+
+def param_option(p, help="a geometry parameter of the mechanism (repeatable)"):
+    p.add_argument("--param", type=param, action="append", default=[], metavar="NAME=VALUE", help=help)
+
+
+# --- the mechanism, its geometry, its units ---------------------------------------------
+def setup(args):
+    """The run's mechanism (--mechanism), length unit (--length-unit) and geometry (--param)."""
+    length = LengthUnit(args.length_unit)
+    mech = mechanism(args)
+    return mech, length, geometry(mech, args, length)
+
+
+def mechanism(args):
+    """The mechanism of ``--mechanism``."""
+    try:
+        return get(args.mechanism)
+    except DescriptionError as exc:
+        raise UsageError(str(exc)) from None
+
+
+class LengthUnit:
+    """The run's ``--length-unit`` ('m' or 'mm'): lengths in options, input files and output
+    are in it, everything computed in SI.  ``scale`` is a length unit in m, ``k`` a metre in
+    length units."""
+
+    def __init__(self, name: str):
+        self.name = name
+        self.scale = 1e-3 if name == "mm" else 1.0
+        self.k = 1.0 / self.scale
+
+    def to_si(self, units: Iterable[str]) -> np.ndarray:
+        """Per value whose SI unit is ``units[i]``: the factor from the run's unit to SI
+        (``scale`` for a length 'm', 1 for anything else)."""
+        return np.array([self.scale if u == "m" else 1.0 for u in units])
+
+    def from_si(self, units: Iterable[str]) -> np.ndarray:
+        """The factors from SI to the run's unit (``k`` for a length, else 1)."""
+        return np.array([self.k if u == "m" else 1.0 for u in units])
+
+
+def coordinate_units(mech) -> list[str]:
+    """SI units of the pose coordinates ('m' or 'rad')."""
+    return [c.unit for c in mech.spec.pose.coordinates]
+
+
+def actuator_units(mech, lu="m") -> list[str]:
+    """Units of the actuator displacements: ``lu`` for sliders, 'rad' for revolute actuators."""
+    return [lu if lb.actuated_type == "P" else "rad" for lb in mech.spec.limbs if lb.actuated]
+
+
+def geometry(mech, args, length: LengthUnit):
+    """The geometry of ``--param`` (and simulate's --a, --b, --l3), lengths in ``length``."""
+    given = dict(getattr(args, "param", []) or [])
+    for legacy in ("a", "b", "l3"):
+        v = getattr(args, legacy, None)
+        if v is not None:
+            given[legacy] = v
+    units = {p.name: p.unit for p in mech.spec.parameters}
+    for name in given:
+        if name not in units:
+            raise UsageError(f"{mech.name} has no parameter {name!r} (parameters: {', '.join(mech.parameters)})")
+    given = {k: v * length.scale if units[k] == "m" else v for k, v in given.items()}
+    try:
+        return mech.geometry(**given)  # positive, and the description's [[conditions]] (3-PRS: |b - a| < l3)
+    except ValueError as exc:
+        raise UsageError(str(exc)) from None
+
+
+def per_actuator(mech, vals, opt: str, factors=1.0, positive=False, default=None):
+    """Limits given as one value for every actuator or one per actuator (``opt V[,V,...]``):
+    an array of ``mech.f`` values times ``factors`` (to SI); ``default`` when not given.
+    ``positive``: every value must be > 0."""
+    if vals is None:
+        return default
+    if len(vals) not in (1, mech.f) or (positive and min(vals) <= 0):
+        need = (f"one positive value or {mech.f} (one per actuator), got {vals}" if positive
+                else f"1 or {mech.f} values for {mech.name}, got {len(vals)}")
+        raise UsageError(f"{opt} needs {need}")
+    return np.broadcast_to(np.array(vals, dtype=float), (mech.f,)) * factors
+
+
+def read_trajectory(mech, path: Path, length: LengthUnit):
+    """A trajectory file (columns t and the mechanism's coordinates, lengths in ``length``)."""
+    try:
+        return read_trajectory_csv(path, length_scale=length.scale, coordinates=mech.coordinates,
+                                   units=coordinate_units(mech))
+    except TrajectoryFileError as exc:
+        raise UsageError(str(exc)) from None
+
+
+# --- trajectory.csv -----------------------------------------------------------------
+CSV_VALUE_COST_S = 5.5e-7  # formatting one value of trajectory.csv (progress weights)
+PLOTS_COST_S = 1.0  # drawing the figures of one run (progress weights)
+
+
+def csv_columns(coordinates=("psi", "theta", "z"), f=3) -> list[str]:
+    """Header of trajectory.csv: t, g, q, q_dot, q_ddot, v, w, v_dot, w_dot."""
+    q = [f"q{i + 1}" for i in range(f)]
+    return (["t", *coordinates] + q + [f"{x}_dot" for x in q] + [f"{x}_ddot" for x in q]
+            + ["vx", "vy", "vz", "wx", "wy", "wz", "vx_dot", "vy_dot", "vz_dot", "wx_dot", "wy_dot", "wz_dot"])
+
+
+CSV_COLUMNS = csv_columns()  # the Sprint Z3's
+
+
+def csv_units(coordinate_units=("rad", "rad", "m"), actuator_units=("m", "m", "m"), length_unit="m") -> list[str]:
+    """Units of the columns of :func:`csv_columns`, in its order ('m' coordinates in ``length_unit``)."""
+    q = list(actuator_units)
+    g = [length_unit if u == "m" else u for u in coordinate_units]
+    lu = length_unit
+    return (["s", *g] + q + [f"{u}/s" for u in q] + [f"{u}/s^2" for u in q]
+            + [f"{lu}/s"] * 3 + ["rad/s"] * 3 + [f"{lu}/s^2"] * 3 + ["rad/s^2"] * 3)
+
+
+def dynamics_columns(f=3, motor=False) -> list[str]:
+    """CSV columns the dynamics adds: forces f1.. [N or N m], powers p1.. [W], and with a
+    transmission motor torques tau_m1.. [N m] and speeds n_m1.. [rpm]."""
+    names = ["f", "p"] + (["tau_m", "n_m"] if motor else [])
+    return [f"{x}{i + 1}" for x in names for i in range(f)]
+
+
+def csv_bytes(mech, traj, m, length: LengthUnit, extra=(), advance=None) -> bytes:
+    """trajectory.csv: the kinematic columns, then ``extra`` (header cells with their units,
+    (n, c) array) in SI units; every header cell is ``name[unit]``.  ``advance(fraction)``
+    is told the progress (formatting 1e6 values takes about half a second)."""
+    k, lu = length.k, length.name
+    g_scale = length.from_si(coordinate_units(mech))
+    q_units = actuator_units(mech, lu)
+    q_scale = length.from_si(actuator_units(mech))
+    cols = [traj.t[:, None], traj.g * g_scale, m.q * q_scale, m.q_a_dot * q_scale, m.q_a_ddot * q_scale,
+            m.twist[:, :3] * k, m.twist[:, 3:], m.acceleration[:, :3] * k, m.acceleration[:, 3:]]
+    cols += [arr for _, arr in extra]
+    data = np.hstack(cols) + 0.0  # + 0.0 turns -0.0 into 0.0
+    units = csv_units(coordinate_units(mech), q_units, lu)
+    header = [with_unit(n, u) for n, u in zip(csv_columns(mech.coordinates, mech.f), units, strict=True)]
+    parts = [",".join(header + [n for names, _ in extra for n in names]) + "\n"]
+    row = ",".join(["%.17g"] * data.shape[1])  # round-trips every float64 exactly
+    step = 20000
+    for s in range(0, len(data), step):
+        parts.append("".join(row % tuple(r) + "\n" for r in data[s:s + step].tolist()))
+        if advance is not None:
+            advance(min(s + step, len(data)) / len(data))
+    return "".join(parts).encode()
+
+
+# --- the output folder ----------------------------------------------------------------
+# every file a command writes into its --out folder: only these names are ever removed as
+# an earlier run's stale outputs (and only while they hold what that run wrote)
+SIMULATE_OUTPUTS = ("trajectory.csv", "summary.txt", "summary.json", "fig4a_actuated_joints.png",
+                    "fig4b_reference_point_linear.png", "fig4c_platform_angular.png",
+                    "dynamics_forces_powers.png", "motor_torque_speed.png")
+RETIME_OUTPUTS = ("trajectory.csv", "summary.txt", "summary.json", "retime_limits.png", "retime_phase_plane.png")
+WORKSPACE_OUTPUTS = ("workspace.npz", "slices_condition.png", "slices_transmission.png", "slices_pivot_ratio.png",
+                     "slices_speed_translation.png", "slices_speed_rotation.png",
+                     "slices_acceleration_translation.png", "slices_acceleration_rotation.png",
+                     "slices_force_hold.png", "slices_force_acceleration_translation.png",
+                     "slices_force_acceleration_rotation.png", "slices_stroke_margin.png",
+                     "slices_joint_margin.png")
+OUTPUTS = frozenset(SIMULATE_OUTPUTS + RETIME_OUTPUTS + WORKSPACE_OUTPUTS)
+
+
+def figures(draw: Callable[[Path], Sequence[Path]]) -> dict[str, bytes]:
+    """The figures ``draw(folder)`` writes into a temporary folder (it returns their paths),
+    name -> bytes; without matplotlib a :class:`UsageError` that says how to get it."""
+    try:
+        with tempfile.TemporaryDirectory() as tmp:
+            return {p.name: p.read_bytes() for p in draw(Path(tmp))}
+    except ImportError:
+        raise UsageError("plots need matplotlib: pip install 'parakin[plot]' (or use --no-plots)") from None
+
+
+def write_results(out: Path, files: dict[str, bytes], info: dict, summary: str, stages: Stages | None = None) -> None:
+    """The end of a run: ``info`` as summary.json, with the list of ``files`` (name -> sha256) so that a
+    later run into the same folder removes those it does not write again; every file written at
+    once (:func:`_write_atomically`); then ``summary`` and what was written on stdout."""
+    info["files"] = {name: hashlib.sha256(data).hexdigest() for name, data in sorted(files.items())}
+    files["summary.json"] = (json.dumps(info, indent=1) + "\n").encode()
+    if stages is not None:
+        stages.start("writing")
+    _write_atomically(out, files)
+    if stages is not None:
+        stages.finish()
+    sys.stdout.write(summary)
+    sys.stdout.write(f"\nwrote {', '.join(sorted(files))} to {out}/\n")
+
+
+def _write_bytes(fh, data: bytes) -> None:
+    """The one place result bytes are written (tests make it fail: disk full)."""
+    fh.write(data)
+
+
+@contextlib.contextmanager
+def _signals_deferred(out: Path):
+    """SIGINT/SIGTERM wait until the block is done, then raise :class:`Interrupted`.
+
+    Python runs signal handlers in the main thread between bytecodes, so a
+    handler that only records the signal defers it reliably."""
+    pending: list[int] = []
+    try:
+        old = {s: signal.signal(s, lambda signum, frame: pending.append(signum)) for s in (signal.SIGINT, signal.SIGTERM)}
+    except ValueError:  # not the main thread: signals are not ours to handle
+        yield
+        return
+    try:
+        yield
+    finally:
+        for s, handler in old.items():
+            signal.signal(s, handler)
+    if pending:
+        raise Interrupted(pending[0], written=out)
+
+
+def _earlier_outputs(out: Path) -> dict[str, str]:
+    """Files an earlier run wrote into ``out``, name -> sha256, from its summary.json.
+
+    Only names parakin writes count, and only files still holding what that
+    run wrote: a user's own or edited file is never treated as stale."""
+    try:
+        recorded = json.loads((out / "summary.json").read_text(encoding="utf-8")).get("files", {})
+    except (OSError, ValueError, AttributeError):
+        return {}
+    if not isinstance(recorded, dict):
+        return {}
+    stale = {}
+    for name, digest in recorded.items():
+        if name in OUTPUTS and name != "summary.json" and isinstance(digest, str):
+            try:
+                if hashlib.sha256((out / name).read_bytes()).hexdigest() == digest:
+                    stale[name] = digest
+            except OSError:
+                pass
+    return stale
+
+
+def _write_atomically(out: Path, files: dict[str, bytes]) -> None:
+    """Write the result set: every file to a temporary ``.part`` name first,
+    then rename them all and remove the files of an earlier run that this
+    run does not write (its figures after ``--no-plots``, say).
+
+    The renames run with SIGINT/SIGTERM deferred, so an interrupted run
+    leaves either the earlier result set or the whole new one; a failed
+    write (disk full) leaves the earlier one and no ``.part`` file."""
+    created = not out.exists()
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise UsageError(f"cannot create the output folder {out}: {exc.strerror or exc}; nothing written") from None
+    umask = os.umask(0)
+    os.umask(umask)
+    stale = {n: d for n, d in _earlier_outputs(out).items() if n not in files}
+    staged = []
+    try:
+        try:
+            for name, data in files.items():
+                fd, tmp = tempfile.mkstemp(dir=out, prefix=f".{name}.", suffix=".part")
+                staged.append((tmp, out / name))  # before writing: removed below whatever happens
+                with os.fdopen(fd, "wb") as fh:
+                    _write_bytes(fh, data)
+                os.chmod(tmp, 0o666 & ~umask)  # mkstemp creates 0600
+        except OSError as exc:
+            hint = "; free disk space or choose another --out" if exc.errno in (errno.ENOSPC, errno.EDQUOT) else ""
+            raise UsageError(f"cannot write the results to {out}/: {exc.strerror or exc}{hint}; "
+                             "nothing written") from None
+        with _signals_deferred(out):
+            for tmp, final in staged:
+                os.replace(tmp, final)
+            for name in stale:
+                with contextlib.suppress(OSError):
+                    (out / name).unlink()
+    finally:
+        for tmp, _ in staged:
+            if os.path.exists(tmp):
+                os.remove(tmp)
+        with contextlib.suppress(OSError):
+            if created and not any(out.iterdir()):
+                out.rmdir()  # a folder this run created for nothing

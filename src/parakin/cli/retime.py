@@ -1,0 +1,223 @@
+"""``parakin retime``: the time-optimal motion along a path under actuator limits (TOPP-RA):
+trajectory.csv, the limit and phase-plane figures, summary.txt/json."""
+
+from __future__ import annotations
+
+import argparse
+import contextlib
+import math
+from pathlib import Path
+
+import numpy as np
+
+from parakin._version import __version__
+from parakin.analysis import retime as rt
+from parakin.analysis.trajectory import SPRINT_Z3_MOTION, Trajectory
+from parakin.cli._common import (
+    CSV_VALUE_COST_S,
+    PLOTS_COST_S,
+    LengthUnit,
+    UsageError,
+    actuator_units,
+    csv_bytes,
+    figures,
+    finite,
+    length_unit_option,
+    mechanism_option,
+    param_option,
+    per_actuator,
+    quiet_option,
+    read_trajectory,
+    setup,
+    values,
+    write_results,
+)
+from parakin.plots import retime as retime_plots
+from parakin.progress import Stages
+from parakin.runtime import evaluators as ev
+
+HELP = """\
+Time-optimal retiming (TOPP-RA, package toppra) of a geometric path: the
+fastest motion along it, from rest to rest, within every actuator's rate,
+acceleration (and force) limits.  Writes
+
+  - OUT/trajectory.csv: the re-timed motion, same columns as parakin simulate
+  - OUT/retime_limits.png: each actuator's rate / acceleration as a fraction
+    of its limit along s
+  - OUT/retime_phase_plane.png: (s, s_dot), maximum-velocity curve and the
+    solution
+  - OUT/summary.txt, OUT/summary.json: duration against the input timing,
+    active limits where
+
+Path: --preset sprint-z3 (default for psi, theta, z mechanisms): one turn of
+the paper's precession, g(s) = (2 pi s, 40 deg, 645 mm); or --trajectory
+FILE.csv (columns t and the coordinates, as for simulate): its samples,
+parametrized by their chord length in actuator space and interpolated by a C2
+cubic spline; its own timing is used only for the comparison.
+
+Limits: one value for every actuator or one per actuator (comma-separated),
+lengths in --length-unit (sliders) or rad (revolute actuators), per s, s^2.
+--force-max needs the mechanism's inverse dynamics.
+"""
+
+
+def add_parser(sub):
+    r = sub.add_parser("retime", help="time-optimal retiming of a path under actuator limits (TOPP-RA)",
+                       description=HELP, formatter_class=argparse.RawDescriptionHelpFormatter)
+    mechanism_option(r)
+    src = r.add_mutually_exclusive_group()
+    src.add_argument("--preset", choices=["sprint-z3"], help="one turn of the paper's precession (default)")
+    src.add_argument("--trajectory", type=Path, metavar="FILE.csv", help="the geometric path from a trajectory file")
+    r.add_argument("--q-dot-max", type=values("q-dot-max"), required=True, metavar="V[,V,...]",
+                   help="actuator rate limits (length unit or rad per s)")
+    r.add_argument("--q-ddot-max", type=values("q-ddot-max"), required=True, metavar="A[,A,...]",
+                   help="actuator acceleration limits (per s^2)")
+    r.add_argument("--force-max", type=values("force-max"), metavar="F[,F,...]",
+                   help="actuator force limits [N or N m] (needs the inverse dynamics)")
+    r.add_argument("--gridpoints", type=int, default=1000, metavar="N", help="grid points in s (default 1000)")
+    r.add_argument("--dt", type=finite("positive"), default=1e-3, metavar="S",
+                   help="sampling period of the output (default 0.001 s)")
+    r.add_argument("--out", type=Path, default=Path("results_retime"), metavar="DIR",
+                   help="output folder (default: results_retime)")
+    length_unit_option(r)
+    param_option(r)
+    r.add_argument("--backend", choices=list(ev.BACKENDS), default="c",
+                   help="evaluator backend for the path coefficients (default: compiled C)")
+    r.add_argument("--no-plots", action="store_true", help="skip the PNG figures")
+    quiet_option(r)
+
+
+def run(args) -> int:
+    """parakin retime."""
+    mech, length, geo = setup(args)
+    q_scale = length.to_si(actuator_units(mech))
+    limits = (per_actuator(mech, args.q_dot_max, "--q-dot-max", q_scale),
+              per_actuator(mech, args.q_ddot_max, "--q-ddot-max", q_scale),
+              per_actuator(mech, args.force_max, "--force-max"))
+    stages = _stages(mech, args)
+    stages.start("path")
+    path, input_time, source = _path(mech, args, length, geo)
+    res, m = _retime(mech, path, limits, geo, args, stages)
+    runs = _active_runs(res)
+    summary = _summary(mech, args, res, m, limits, q_scale, runs, source, input_time)
+    stages.start("trajectory.csv")
+    files = {"trajectory.csv": csv_bytes(mech, Trajectory(res.t, res.g, res.g_dot, res.g_ddot), m, length,
+                                         advance=stages.advance),
+             "summary.txt": summary.encode()}
+    v_max, a_max, f_max = limits
+    info = {
+        "mechanism": mech.name, "backend": args.backend, "length_unit": length.name,
+        "duration_s": res.duration, "input_duration_s": input_time, "gridpoints": len(res.s),
+        "limits_SI": {"q_dot_max": v_max.tolist(), "q_ddot_max": a_max.tolist(),
+                      "force_max": None if f_max is None else f_max.tolist()},
+        "active": [{"limit": lab, "s": [float(res.s[i0]), float(res.s[i1])],
+                    "t": [float(res.t_grid[i0]), float(res.t_grid[i1])]} for lab, i0, i1 in runs],
+        "timings_s": res.timings,
+    }
+    if not args.no_plots:
+        stages.start("plots")
+        files.update(figures(lambda folder: [retime_plots.limit_fractions(res, folder, mech.spec.title),
+                                             retime_plots.phase_plane(res, folder, mech.spec.title)]))
+    write_results(args.out, files, info, summary, stages)
+    return 0
+
+
+def _path(mech, args, length: LengthUnit, geo):
+    """The geometric path: (path, the input's duration [s], where it comes from)."""
+    if args.trajectory is not None:
+        traj = read_trajectory(mech, args.trajectory, length)
+        try:
+            path = rt.path_from_samples(mech, traj.g, geometry=geo, backend=args.backend)
+        except ValueError as exc:
+            raise UsageError(str(exc)) from None
+        return path, float(traj.t[-1] - traj.t[0]), f"{args.trajectory} ({len(traj.t)} samples)"
+    if tuple(mech.coordinates) != ("psi", "theta", "z"):
+        raise UsageError(f"--preset sprint-z3 moves (psi, theta, z); give {mech.name} a --trajectory FILE.csv")
+    law = SPRINT_Z3_MOTION
+    source = (f"preset sprint-z3: psi 0 -> {math.degrees(law.psi_total):g} deg, theta = "
+              f"{math.degrees(law.theta):g} deg, z = {law.z * length.k:g} {length.name} (paper's timing Eqs. "
+              f"41-44: t3 = {law.t3:.6f} s)")
+    return rt.sprint_z3_path(law.psi_total, law.theta, law.z), law.t3, source
+
+
+def _retime(mech, path, limits, geo, args, stages):
+    """The retimed path and its motion."""
+    v_max, a_max, f_max = limits
+    try:
+        stages.start("retiming")
+        res = rt.retime(mech, path, q_dot_max=v_max, q_ddot_max=a_max, force_max=f_max,
+                        gridpoints=args.gridpoints, dt=args.dt, geometry=geo, backend=args.backend)
+        n_out = len(res.t)
+        for name, cost in RETIME_SAMPLE_COST_S.items():
+            stages.weigh(name, cost * n_out)
+        stages.start("motion")
+        m = mech.motion(res.g, res.g_dot, res.g_ddot, geometry=geo, backend=args.backend)
+    except ImportError as exc:
+        raise UsageError(str(exc)) from None
+    except ValueError as exc:
+        raise UsageError(str(exc)) from None
+    return res, m
+
+
+def _active_runs(result):
+    """Runs of grid points with the same active limit: (label, i0, i1)."""
+    runs, start = [], 0
+    act = result.active
+    for i in range(1, len(act) + 1):
+        if i == len(act) or act[i] != act[start]:
+            runs.append((act[start] or "none", start, i - 1))
+            start = i
+    return runs
+
+
+def _summary(mech, args, res, m, limits, q_scale, runs, source, input_time) -> str:
+    """summary.txt (printed too): the limits, the duration, the active limits, the largest fractions."""
+    v_max, a_max, f_max = limits
+    units = "/".join(sorted(set(actuator_units(mech, args.length_unit))))
+
+    def show(arr, per_length=True):
+        return ", ".join(f"{v / (q_scale[i] if per_length else 1.0):g}" for i, v in enumerate(arr))
+
+    lines = [f"parakin {__version__}: {mech.spec.title}, time-optimal retiming (TOPP-RA), backend {args.backend}",
+             f"path: {source}",
+             f"limits: |q_dot| <= ({show(v_max)}) {units}/s, "
+             f"|q_ddot| <= ({show(a_max)}) {units}/s^2" + (f", |force| <= ({show(f_max, False)}) N" if f_max is not None else ""),
+             f"grid: {len(res.s)} points in s, output every {args.dt:g} s ({len(res.t)} samples)",
+             "",
+             f"duration     {res.duration:.6f} s   (input timing {input_time:.6f} s: "
+             f"{100 * (res.duration / input_time - 1):+.2f} %)",
+             f"computed in {sum(res.timings.values()) * 1e3:.1f} ms (toppra {res.timings['toppra'] * 1e3:.1f} ms)",
+             "",
+             "active limit along the path (grid points; 'none': at rest at the ends, or where the end at rest "
+             "forces the switch to deceleration)",
+             f"{'limit':9s} {'s from':>8s} {'s to':>8s} {'t from [s]':>10s} {'t to [s]':>10s}"]
+    for label, i0, i1 in runs:
+        lines.append(f"{label:9s} {res.s[i0]:8.4f} {res.s[i1]:8.4f} {res.t_grid[i0]:10.4f} {res.t_grid[i1]:10.4f}")
+    peaks = []
+    for name, ratio in (("q_dot", res.q_dot_ratio), ("q_ddot", res.q_ddot_ratio), ("force", res.force_ratio)):
+        if ratio is not None:
+            peaks.append((name, ratio.max(axis=0)))
+    sampled = [("q_dot", np.abs(m.q_a_dot).max(axis=0) / v_max), ("q_ddot", np.abs(m.q_a_ddot).max(axis=0) / a_max)]
+    lines += ["", "largest fraction of each limit, actuators 1..f: on the grid / on the output samples "
+              "(between grid points the limits can be exceeded by O(1/N))"]
+    for (name, on_grid), (_, on_samples) in zip(peaks, sampled + [("force", None)]):
+        tail = "" if on_samples is None else " / " + ", ".join(f"{v:.6f}" for v in on_samples)
+        lines.append(f"  {name:7s} " + ", ".join(f"{v:.6f}" for v in on_grid) + tail)
+    return "\n".join(lines) + "\n"
+
+
+# retime's stages (seconds, as simulate's SIMULATE_STAGE_COST): per grid point, per input sample, per
+# output sample (set once the duration is known)
+RETIME_GRID_COST_S = 5e-5
+RETIME_SAMPLE_COST_S = {"motion": 5e-7, "trajectory.csv": 25 * CSV_VALUE_COST_S, "writing": 1e-6}
+
+
+def _stages(mech, args):
+    weights = {"path": 0.0, "retiming": RETIME_GRID_COST_S * args.gridpoints, "motion": 0.0, "trajectory.csv": 0.0,
+               "writing": 0.0}
+    if args.trajectory is not None:
+        with contextlib.suppress(OSError):  # reading: ~2e-5 s per line of about 100 bytes
+            weights["path"] = 2e-7 * args.trajectory.stat().st_size
+    if not args.no_plots:
+        weights["plots"] = PLOTS_COST_S / 2
+    return Stages(f"retime {mech.name}", weights, show=False if args.quiet else None)

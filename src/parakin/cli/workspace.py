@@ -1,0 +1,184 @@
+"""``parakin workspace``: a mechanism's workspace and capability map over its declared box:
+workspace.npz, heat maps at slices, summary.txt/json."""
+
+from __future__ import annotations
+
+import argparse
+import io
+import math
+from pathlib import Path
+
+import numpy as np
+
+from parakin.analysis import workspace as wsm
+from parakin.analysis.workspace import QUANTITIES
+from parakin.cli._common import (
+    LengthUnit,
+    UsageError,
+    actuator_units,
+    coordinate_units,
+    figures,
+    length_unit_option,
+    mechanism_option,
+    param_option,
+    per_actuator,
+    quiet_option,
+    setup,
+    values,
+    write_results,
+)
+from parakin.core.joint_limits import limit_names
+from parakin.plots import workspace as workspace_plots
+from parakin.runtime import evaluators as ev
+
+HELP = """\
+Map a mechanism over its description's [workspace] box (by default; the
+Sprint Z3: psi -180..180 deg, theta 0..45 deg, z 500..750 mm) on a grid of
+cell centres and write:
+
+  - OUT/workspace.npz: per pose, status code, deciding limb, the quantities
+    (SI units; parakin.analysis.workspace.load reads it)
+  - OUT/slices_<quantity>.png: the quantity over the first two coordinates at
+    slices of the third, invalid poses coloured by reason
+  - OUT/summary.txt, OUT/summary.json: fractions of the box by status and by
+    condition number (< 10, < 100), worst-case capability
+
+Status: 0 reachable, 1 unreachable (a limb cannot reach), 2 actuation
+singularity (a limb's transmission <= 1e-4), 3 constraint singularity (J
+rank-deficient, every limb transmitting), 4 overflow, 5 joint at limit
+(every limb reaches, a joint is beyond the description's joint limits;
+--no-joint-limits maps the geometry alone).  Capability: the
+largest platform speed (and acceleration from rest) in every direction that
+the actuator limits allow, for translation at zero rotation and for rotation
+(see parakin.analysis.workspace); with --force-limit also the accelerations the
+actuator forces allow while they hold the platform's weight (force_hold: the
+largest holding force).
+"""
+
+
+def _counts(text):
+    try:
+        vals = [int(v) for v in text.split(",")]
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a comma-separated list of integers") from None
+    if not all(v >= 1 for v in vals):
+        raise argparse.ArgumentTypeError(f"{text!r}: every count must be at least 1")
+    return vals
+
+
+def _coordinate_range(text):
+    name, sep, value = text.partition("=")
+    vals = values("range")(value) if sep else []
+    if not name.strip() or len(vals) != 2 or vals[0] > vals[1]:
+        raise argparse.ArgumentTypeError(f"{text!r} is not NAME=LO,HI with LO <= HI")
+    return name.strip(), vals
+
+
+def add_parser(sub):
+    w = sub.add_parser("workspace", help="workspace and capability map: NPZ, heat maps, summary",
+                       description=HELP, formatter_class=argparse.RawDescriptionHelpFormatter)
+    mechanism_option(w)
+    w.add_argument("--out", type=Path, default=Path("workspace"), metavar="DIR",
+                   help="output folder (default: workspace)")
+    w.add_argument("--resolution", type=_counts, default=[24], metavar="N|N1,N2,...",
+                   help="grid cells per coordinate, one for all or one each (default 24)")
+    w.add_argument("--quantity", action="append", choices=list(QUANTITIES), metavar="NAME",
+                   help=f"a quantity to map (repeatable; default all: {', '.join(QUANTITIES)})")
+    w.add_argument("--range", type=_coordinate_range, action="append", default=[], metavar="NAME=LO,HI",
+                   help="replace the box's range of a coordinate (in --length-unit, or deg for angles; repeatable)")
+    w.add_argument("--slice", type=values("slice"), metavar="V1,V2,...",
+                   help="values of the third coordinate for the heat maps (in --length-unit, or deg for "
+                        "angles; default: 3 in the box)")
+    length_unit_option(w, "unit of lengths in options and the summary (default: m; the NPZ is SI)")
+    param_option(w)
+    w.add_argument("--rate-limit", type=values("rate-limit"), metavar="C|C1,C2,...",
+                   help="actuator rate limits, one for all or one each (per s; default 1)")
+    w.add_argument("--acceleration-limit", type=values("acceleration-limit"), metavar="C|C1,C2,...",
+                   help="actuator acceleration limits (per s^2; default 1)")
+    w.add_argument("--force-limit", type=values("force-limit"), metavar="F|F1,F2,...",
+                   help="actuator force limits [N] (one for all or one each): adds the force-limited "
+                        "accelerations with the platform's weight held")
+    w.add_argument("--backend", choices=list(ev.BACKENDS), default="c", help="evaluator backend (default c)")
+    w.add_argument("--no-joint-limits", action="store_true",
+                   help="do not check the description's joint limits (no status 5, no margins)")
+    w.add_argument("--no-plots", action="store_true", help="skip the PNG heat maps")
+    quiet_option(w)
+
+
+def run(args) -> int:
+    """parakin workspace."""
+    mech, length, geo = setup(args)
+    names = mech.coordinates
+    res = args.resolution
+    if len(res) not in (1, len(names)):
+        raise UsageError(f"--resolution needs one count or {len(names)} ({', '.join(names)}), got {len(res)}")
+    quantities = _quantities(mech, args)
+    force_limits = per_actuator(mech, args.force_limit, "--force-limit", positive=True)
+    act_scale = length.to_si(actuator_units(mech))
+    kw = dict(quantities=quantities, geometry=geo, backend=args.backend,
+              rate_limits=per_actuator(mech, args.rate_limit, "--rate-limit", act_scale, True, 1.0),
+              acceleration_limits=per_actuator(mech, args.acceleration_limit, "--acceleration-limit", act_scale,
+                                               True, 1.0),
+              force_limits=force_limits, limits=False if args.no_joint_limits else None,
+              progress=False if args.quiet else None)  # a bar on a terminal for maps over a second
+    box = {}
+    for name, (lo, hi) in args.range:
+        if name not in names:
+            raise UsageError(f"--range: {mech.name} has no coordinate {name!r} (coordinates: {', '.join(names)})")
+        k = _option_factor(length, coordinate_units(mech)[names.index(name)])
+        box[name] = (lo * k, hi * k)
+    try:
+        axes = wsm.workspace_grid(mech, res[0] if len(res) == 1 else res, box=box)
+        wmap = wsm.workspace_map(mech, axes, **kw)
+    except ValueError as exc:
+        raise UsageError(str(exc)) from None
+    summary = wsm.summarize(wmap)
+    text = wsm.format_summary(wmap, summary, length_unit=length.name)
+    buf = io.BytesIO()
+    wmap.save(buf)
+    files = {"workspace.npz": buf.getvalue(), "summary.txt": text.encode()}
+    if not args.no_plots and len(names) >= 2:
+        try:
+            files.update(figures(lambda folder: [_heat_maps(mech, args, length, axes, kw, folder)]))
+        except ValueError as exc:
+            raise UsageError(str(exc)) from None
+    write_results(args.out, files, {"mechanism": mech.name, "attrs": wmap.attrs, "summary": summary}, text)
+    return 0
+
+
+def _quantities(mech, args) -> tuple[str, ...]:
+    """--quantity, or everything this mechanism and these options allow."""
+    if args.quantity:
+        return tuple(args.quantity)
+    quantities = wsm.KINEMATIC + wsm.CAPABILITY + (("force_hold",) if mech.spec.bodies else ())
+    if args.force_limit is not None and mech.spec.bodies:
+        quantities += wsm.FORCE[1:]
+    if mech.limits and not args.no_joint_limits:
+        kinds = {kind == "stroke" for _, _, kind in limit_names(mech.spec)}
+        quantities += tuple(q for q in wsm.LIMITS if (q == "stroke_margin") in kinds)
+    return quantities
+
+
+def _option_factor(length: LengthUnit, unit: str) -> float:
+    """From an option's value to SI: lengths in --length-unit, angles in deg."""
+    return length.scale if unit == "m" else math.pi / 180 if unit == "rad" else 1.0
+
+
+def _heat_maps(mech, args, length: LengthUnit, axes, kw, folder: Path) -> Path:
+    """The heat maps of the condition number (or the first quantity) over the first two coordinates,
+    at --slice values of the third (default: its ends and middle) and the middle of the others."""
+    names, units = mech.coordinates, coordinate_units(mech)
+    quantities = kw["quantities"]
+    shown = "condition" if "condition" in quantities else quantities[0]
+    slice_axes = {c: axes[c] for c in names[:2]}
+    for k, (c, u) in enumerate(zip(names[2:], units[2:])):
+        lo, hi = float(axes[c].min()), float(axes[c].max())
+        if k == 0 and args.slice is not None:
+            vals = np.array(args.slice) * _option_factor(length, u)
+        else:
+            vals = np.array([lo + (hi - lo) * t for t in ((0.0, 0.5, 1.0) if k == 0 else (0.5,))])
+        slice_axes[c] = vals
+    smap = wsm.workspace_map(mech, slice_axes, **{**kw, "quantities": (shown,)})
+    return workspace_plots.slice_heat_maps(smap, folder / f"slices_{shown}.png", quantity=shown,
+                                           length_unit=length.name, log=shown in ("condition",),
+                                           title=f"{mech.spec.title}: {shown}")
