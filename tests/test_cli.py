@@ -214,6 +214,15 @@ def test_motion_law_drives_any_psi_theta_z_mechanism(tmp_path):
         assert v["relative"] < 1e-12, v
 
 
+def test_a_default_path_is_plotted(tmp_path):
+    """The Delta's default path (no motion law, no --trajectory file) draws its figures too."""
+    pytest.importorskip("matplotlib")
+    out = tmp_path / "o"
+    assert main(["simulate", "--mechanism", "delta", "--dt", "0.05", "--quiet", "--out", str(out)]) == 0
+    assert {"fig4a_actuated_joints.png", "fig4b_reference_point_linear.png",
+            "fig4c_platform_angular.png"} <= {p.name for p in out.iterdir()}
+
+
 def test_coarse_sampling_is_flagged(tmp_path, capsys):
     assert main(["simulate", "--dt", "0.05", "--no-plots", "--out", str(tmp_path / "o")]) == 0
     assert "WARNING: dt = 0.05 s gives fewer than 20 samples per ramp" in capsys.readouterr().out

@@ -472,8 +472,13 @@ def _figures(r: _Run, folder: Path) -> list[Path]:
     """Fig. 4 and, with the dynamics, the forces/powers and torque-speed figures, into ``folder``."""
     mech, law, dyn, lu = r.mech, r.law, r.dyn, r.length.name
     phases = (law.t1, law.t2, law.t3) if law else None
-    paths = plots.fig4(r.traj.t, r.m, folder, phases=phases, length_unit=lu,
-                       title=mech.spec.title if law else f"{mech.spec.title}, {r.args.trajectory.name}",
+    if law is not None:
+        title = mech.spec.title
+    elif r.args.trajectory is not None:
+        title = f"{mech.spec.title}, {r.args.trajectory.name}"
+    else:  # the mechanism's default path
+        title = f"{mech.spec.title}, {default_path(mech.key).title}"
+    paths = plots.fig4(r.traj.t, r.m, folder, phases=phases, length_unit=lu, title=title,
                        actuator_units=actuator_units(mech, lu))
     if dyn is not None:
         paths.append(dynamics_plots.forces_powers(r.traj.t, dyn["force"], dyn["power"], folder, phases,
