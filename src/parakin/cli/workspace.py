@@ -116,9 +116,9 @@ def run(args) -> int:
     force_limits = per_actuator(mech, args.force_limit, "--force-limit", positive=True)
     act_scale = length.to_si(actuator_units(mech))
     kw = dict(quantities=quantities, geometry=geo, backend=args.backend,
-              rate_limits=per_actuator(mech, args.rate_limit, "--rate-limit", act_scale, True, 1.0),
+              rate_limits=per_actuator(mech, args.rate_limit, "--rate-limit", act_scale, positive=True, default=1.0),
               acceleration_limits=per_actuator(mech, args.acceleration_limit, "--acceleration-limit", act_scale,
-                                               True, 1.0),
+                                               positive=True, default=1.0),
               force_limits=force_limits, limits=False if args.no_joint_limits else None,
               progress=False if args.quiet else None)  # a bar on a terminal for maps over a second
     box = {}
