@@ -10,6 +10,7 @@ import re
 import shutil
 import subprocess
 import sys
+import warnings
 from pathlib import Path
 
 import numpy as np
@@ -17,7 +18,8 @@ import pytest
 
 from parakin import prs3
 from parakin.analysis.trajectory import SPRINT_Z3_MOTION, MotionLaw
-from parakin.cli.app import CSV_COLUMNS, main
+from parakin.cli import main
+from parakin.cli._common import CSV_COLUMNS
 
 # the console script installed next to this interpreter (the venv's bin/)
 PARAKIN = shutil.which("parakin", path=str(Path(sys.executable).parent)) or shutil.which("parakin")
@@ -387,7 +389,9 @@ def test_help_and_docstrings_point_to_the_documentation(capsys):
     for info in pkgutil.walk_packages(parakin.__path__, "parakin."):
         if info.name.startswith(("parakin._generated", "parakin.derive", "parakin.__main__")):
             continue
-        mod = importlib.import_module(info.name)
+        with warnings.catch_warnings():  # (the one-release aliases of 0.3's paths warn on import)
+            warnings.simplefilter("ignore", DeprecationWarning)
+            mod = importlib.import_module(info.name)
         for name, obj in [(info.name, mod)] + inspect.getmembers(mod):
             if obj is mod or getattr(obj, "__module__", None) == mod.__name__:
                 texts[f"{info.name}.{name}"] = inspect.getdoc(obj) or ""

@@ -18,7 +18,7 @@ from test_cli import read_csv
 
 from parakin import prs3
 from parakin.analysis.trajectory import SPRINT_Z3_MOTION
-from parakin.cli.app import main
+from parakin.cli import main
 
 KIN = 25  # kinematic columns of the 3-PRS's CSV
 

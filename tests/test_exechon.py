@@ -87,7 +87,7 @@ def test_constraint_rows_vanish_along_motion(exechon):
 
 
 def test_joint_limits_at_home_and_simulate(exechon, tmp_path):
-    from parakin.cli.app import main
+    from parakin.cli import main
 
     assert exechon.joint_limits([0.0, 0.0, 0.7]).valid
     t = np.linspace(0, 2, 401)

@@ -10,7 +10,7 @@ import subprocess
 import numpy as np
 import pytest
 
-from parakin.cli.app import main
+from parakin.cli import main
 from parakin.export.c_library import export_c
 from parakin.mechanism import get
 from parakin.runtime import c_forward as forward_c

@@ -207,7 +207,7 @@ def test_inclined_rails_are_stopped_before_they_meet(tmp_path):
 
 
 def test_simulate_reports_margins_and_fails_beyond_a_limit(tmp_path, capsys):
-    from parakin.cli.app import main
+    from parakin.cli import main
 
     ok = tmp_path / "ok"
     assert main(["simulate", "--preset", "sprint-z3", "--dt", "0.005", "--no-plots", "--out", str(ok)]) == 0
@@ -245,7 +245,7 @@ def test_simulate_reports_margins_and_fails_beyond_a_limit(tmp_path, capsys):
 
 
 def test_simulate_says_when_lengths_look_like_millimetres(tmp_path, capsys):
-    from parakin.cli.app import main
+    from parakin.cli import main
 
     assert main(["simulate", "--preset", "sprint-z3", "--z", "645", "--dt", "0.01", "--no-plots",
                  "--out", str(tmp_path / "o")]) == 2

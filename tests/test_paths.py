@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from parakin.analysis.default_paths import PATHS
-from parakin.cli.app import main
+from parakin.cli import main
 from parakin.core.declared_workspace import workspace_warnings
 from parakin.mechanism import get
 

@@ -9,7 +9,7 @@ import pytest
 
 from parakin import prs3
 from parakin.analysis.trajectory import SPRINT_Z3_MOTION
-from parakin.cli.app import _peaks
+from parakin.cli.simulate import _peaks
 from parakin.runtime import evaluators as ev
 
 README = (Path(__file__).resolve().parents[1] / "README.md").read_text()

@@ -6,6 +6,7 @@ from __future__ import annotations
 import json
 import math
 import re
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -26,6 +27,7 @@ from parakin.analysis.retime import (  # noqa: E402
 )
 from parakin.analysis.trajectory import SPRINT_Z3_MOTION  # noqa: E402
 from parakin.cli import app as cli  # noqa: E402
+from parakin.cli._common import CSV_COLUMNS  # noqa: E402
 from parakin.mechanism import get  # noqa: E402
 
 V_PAPER, A_PAPER = 0.236594, 1.62644     # the paper's timing's actuator peaks (README, simulate)
@@ -198,7 +200,7 @@ def test_sprint_z3_cycle_time_beats_the_papers_timing(z3):
     # the paper's timing is feasible for its own peaks, so the optimum cannot be slower
     assert z3.duration < SPRINT_Z3_MOTION.t3
     assert z3.duration == pytest.approx(4.222033, abs=5e-6)  # the figure quoted in README
-    readme = (cli.Path(__file__).resolve().parents[1] / "README.md").read_text()
+    readme = (Path(__file__).resolve().parents[1] / "README.md").read_text()
     assert f"{z3.duration:.4f} s" in readme
 
 
@@ -380,7 +382,7 @@ def test_cli_preset_writes_csv_summary_and_figures(tmp_path, capsys):
     names = {p.name for p in out.iterdir()}
     assert names == {"trajectory.csv", "summary.txt", "summary.json", "retime_limits.png", "retime_phase_plane.png"}
     lines = (out / "trajectory.csv").read_text().splitlines()
-    assert [c.split("[")[0] for c in lines[0].split(",")] == cli.CSV_COLUMNS  # cells name[unit]
+    assert [c.split("[")[0] for c in lines[0].split(",")] == CSV_COLUMNS  # cells name[unit]
     data = np.array([[float(v) for v in ln.split(",")] for ln in lines[1:]])
     info = json.loads((out / "summary.json").read_text())
     assert info["duration_s"] == pytest.approx(data[-1, 0]) and info["input_duration_s"] == pytest.approx(4.478265, abs=1e-6)

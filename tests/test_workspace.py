@@ -582,7 +582,7 @@ def test_dask_local_cluster_identical_to_in_process():
 
 # -- command line ---------------------------------------------------------------------------------
 def test_cli_workspace_writes_map_heat_maps_and_summary(tmp_path, capsys):
-    from parakin.cli.app import main
+    from parakin.cli import main
 
     out = tmp_path / "w"
     argv = ["workspace", "--out", str(out), "--resolution", "6,5,4", "--range", "theta=0,120",
@@ -610,7 +610,7 @@ def test_cli_workspace_writes_map_heat_maps_and_summary(tmp_path, capsys):
 def test_cli_workspace_units_and_limits(tmp_path):
     """The 3-PRS translates at zero rotation only along z, every slider at the speed of O'
     (dq_i/dz = 1): the worst-direction speed is the smallest slider limit."""
-    from parakin.cli.app import main
+    from parakin.cli import main
 
     out = tmp_path / "mm"
     assert main(["workspace", "--out", str(out), "--resolution", "3", "--length-unit", "mm", "--no-plots",
@@ -626,7 +626,7 @@ def test_cli_workspace_default_quantities_without_force_limits(tmp_path):
     """The default quantities include force_hold, which needs no force limits (it crashed with
     a TypeError when --force-limit was not given); the holding forces equal the inverse
     dynamics at rest, and a cell centre at psi = 0 prints as 0, not as rounding noise."""
-    from parakin.cli.app import main
+    from parakin.cli import main
 
     out = tmp_path / "default"
     assert main(["workspace", "--out", str(out), "--resolution", "3", "--no-plots", "--quiet"]) == 0
@@ -651,7 +651,7 @@ def test_cli_workspace_default_quantities_without_force_limits(tmp_path):
     (["--param", "a=2"], "l3"),
 ])
 def test_cli_workspace_bad_options(tmp_path, capsys, argv, message):
-    from parakin.cli.app import main
+    from parakin.cli import main
 
     assert main(["workspace", "--out", str(tmp_path / "x"), "--no-plots", *argv]) == 2
     err = capsys.readouterr().err
@@ -663,7 +663,7 @@ def test_readme_simulate_figures_are_current(tmp_path, capsys):
     """README's workspace section quotes simulate at theta = 65 deg (--allow-invalid) and 89 deg."""
     from pathlib import Path
 
-    from parakin.cli.app import main
+    from parakin.cli import main
 
     readme = " ".join((Path(__file__).resolve().parents[1] / "README.md").read_text().split())
     out = tmp_path / "t65"
@@ -680,7 +680,8 @@ def test_readme_simulate_figures_are_current(tmp_path, capsys):
 
 def test_simulate_reports_the_largest_condition_number(tmp_path, capsys):
     from parakin.analysis.trajectory import SPRINT_Z3_MOTION, MotionLaw
-    from parakin.cli.app import COND_WARN, main
+    from parakin.cli import main
+    from parakin.cli.simulate import COND_WARN
 
     # theta = 65 deg passes the constraint singularity near (psi, theta) = (0.759, 1.135), partly
     # beyond the Sprint Z3's example joint limits (the S joint's cone): --allow-invalid writes the
@@ -705,7 +706,8 @@ def test_simulate_warns_near_a_joint_limit(tmp_path, capsys):
     """The smallest margin per limit along the path (as a fraction of the range) against the joint
     values from the pose; a warning below MARGIN_WARN of the range (theta = 47 deg: the S cones)."""
     from parakin.analysis.trajectory import SPRINT_Z3_MOTION, MotionLaw
-    from parakin.cli.app import MARGIN_WARN, main
+    from parakin.cli import main
+    from parakin.cli.simulate import MARGIN_WARN
 
     lim = np.array(list(get("prs3").limits.values()))
     for theta, warn in ((40, False), (47, True)):
@@ -836,7 +838,7 @@ def test_force_capability_edge_cases():
 
 
 def test_cli_workspace_force_limit(tmp_path):
-    from parakin.cli.app import main
+    from parakin.cli import main
 
     out = tmp_path / "f"
     assert main(["workspace", "--out", str(out), "--resolution", "3", "--no-plots", "--force-limit", "3000"]) == 0

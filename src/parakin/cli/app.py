@@ -20,21 +20,15 @@ import difflib
 import re
 import signal
 import sys
-from pathlib import Path  # noqa: F401 (re-exported, see below)
 
 from parakin import progress
 from parakin._version import __version__
 from parakin.cli import compile as compile_command
 from parakin.cli import export_c, forward, info, retime, simulate, workspace
-from parakin.cli._common import CSV_COLUMNS, Interrupted, UsageError  # noqa: F401 (re-exported)
-from parakin.cli.simulate import COND_WARN, MARGIN_WARN, _peaks  # noqa: F401 (re-exported)
+from parakin.cli._common import Interrupted, UsageError
 from parakin.errors import CompilerUnavailableError, GeneratedArtifactError
 from parakin.mechanisms import DescriptionError
 from parakin.runtime import c_build
-
-# Re-exported: tests outside tests/test_cli*.py import Path, CSV_COLUMNS (parakin.cli._common),
-# COND_WARN, MARGIN_WARN and _peaks (parakin.cli.simulate) from parakin.cli.app; they live in
-# the modules named.
 
 # the commands in the order of `parakin --help`
 COMMANDS = {"simulate": simulate, "forward": forward, "info": info, "workspace": workspace,
