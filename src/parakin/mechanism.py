@@ -58,8 +58,7 @@ from parakin.dynamics.methods import DynamicsMethods
 from parakin.inputs import checked_batch, flat_batch, flatten
 from parakin.kinematics.forward import ForwardMethods
 from parakin.kinematics.inverse import InverseMethods
-from parakin.mechanisms import BUILTIN, load
-from parakin.mechanisms.consistency import check
+from parakin.mechanisms import BUILTIN, consistency, load
 from parakin.mechanisms.spec import MechanismSpec, parse_description
 from parakin.results import ForwardMotion, Masked, Motion, Result
 from parakin.runtime import c_call_slots as call_slots
@@ -129,7 +128,7 @@ class Mechanism(InverseMethods, ForwardMethods, DynamicsMethods):
         """A description's closed forms must agree with its screws (cached derivations too, which
         were checked when derived, but by another parakin version perhaps)."""
         geo = self.default_geometry.as_tuple()
-        check(self.spec, lambda fn, g: ev.evaluate(fn, {"g": np.ascontiguousarray(g, dtype=float)}, geo, len(g),
+        consistency.check(self.spec, lambda fn, g: ev.evaluate(fn, {"g": np.ascontiguousarray(g, dtype=float)}, geo, len(g),
                                                    "numpy", self.key))
 
     def __repr__(self) -> str:
