@@ -59,7 +59,9 @@ def test_runtime_imports_the_library_module_not_the_command_line():
         tree = ast.parse(path.read_text())
         for node in ast.walk(tree):
             if isinstance(node, ast.ImportFrom) and node.module and node.module.startswith("parakin.derive"):
-                assert node.module == "parakin.derive.generate", (path, node.module)
+                # derivation on the fly (generate), and export-c's copy of the forward kernels'
+                # prototypes and status words (newton_c, derive's C writer): never __main__ or check
+                assert node.module in ("parakin.derive.generate", "parakin.derive.newton_c"), (path, node.module)
 
 
 def test_command_line_needs_out_and_refuses_a_bad_description_in_one_line(tmp_path):
