@@ -49,11 +49,9 @@ def check_accuracy(mech: MechanismLike, func: str, name: str, out: Mapping[str, 
                    errors: str, fixed: Mapping[str, np.ndarray] | None = None) -> np.ndarray:
     """A-posteriori error estimate near singularities and for cancelling rates.
 
-    Contract: every returned output y (each output vector of a sample, e.g.
-    its q_a_ddot (f,), its twist (6,), its J (N, 6)) satisfies
-    ``|y - y*| <= ACCURACY_RTOL |y*| + ACCURACY_ATOL`` (2-norms, SI units)
-    where y* is the exact value for the given double inputs; otherwise the
-    sample raises :class:`SingularConfigurationError` (``'mask'``: NaN).
+    Contract (the module's): every output y returned has ``|y - y*| <= ACCURACY_RTOL |y*| +
+    ACCURACY_ATOL`` (2-norms, SI units, y* exact for the given double inputs), or its sample
+    raises :class:`SingularConfigurationError` (``'mask'``: NaN).
 
     Error propagation (c = transmission measure, p = QR pivot ratio):
 
@@ -102,18 +100,13 @@ def check_accuracy(mech: MechanismLike, func: str, name: str, out: Mapping[str, 
         The public function (for messages) and the generated evaluator.
     out, flat : mapping of str to ndarray
         The evaluator's outputs ``(n,) + shape`` and inputs ``(n, k)``.
-    batch : tuple of int
-        The batch shape (for messages).
-    geometry : tuple of float
-        The parameter values.
-    backend : str
-        The backend that evaluated (the estimate re-evaluates on it).
+    batch, geometry, backend
+        The batch shape (for messages), the parameter values, the backend (re-evaluated on).
     valid : ndarray of bool, shape (n,)
         The samples still valid after :func:`parakin.core.validity.validity`.
     errors : {'raise', 'mask'}
     fixed : mapping of str to ndarray, optional
-        The evaluator's other inputs, passed unperturbed: shared ones
-        (``ev.SHARED``) as they are, batched ones ``(n, k)`` sliced.
+        The evaluator's other inputs, unperturbed (``ev.SHARED`` ones whole, batched ones sliced).
 
     Returns
     -------
@@ -125,16 +118,23 @@ def check_accuracy(mech: MechanismLike, func: str, name: str, out: Mapping[str, 
     SingularConfigurationError
         With ``errors='raise'``, at the first sample that misses the contract.
     """
-    n = len(valid)
-    if n == 0 or not valid.any():
-        return valid
     ports = [o for o in out if o not in DIAGNOSTICS]
+    idx = np.flatnonzero(_near(mech, out, flat, geometry, ports, len(valid)) & valid) if valid.any() else ()
+    if len(idx) == 0:
+        return valid
+    return _decide(func, out, ports, idx, _change(mech, name, out, flat, fixed, idx, geometry, backend, ports),
+                   valid, batch, errors)
+
+
+def _near(mech: MechanismLike, out: Mapping[str, np.ndarray], flat: Mapping[str, np.ndarray],
+          geometry: tuple[float, ...], ports: list[str], n: int) -> np.ndarray:
+    """The samples where the estimate can matter: min(c, p) < ``_SCREEN``, or an output smaller
+    than :func:`~parakin.runtime.tolerances.output_threshold` of the batch's input scale."""
     near = np.zeros(n, dtype=bool)
     for m_name in ("min_transmission", "pivot_ratio"):
         if m_name in out and out[m_name].min() < _SCREEN:  # (whole-array reductions: cheap)
             near |= out[m_name][:, 0] < _SCREEN
     L = dict(zip(mech.parameters, geometry, strict=True))[mech.spec.length]
-    angle = np.array([c.unit == "rad" for c in mech.spec.pose.coordinates])
     v = a = 0.0  # the largest rate [m/s] and acceleration input [m/s^2] of the batch
     for key in ("g_dot", "q_a_dot", "g_ddot", "q_a_ddot"):
         if key in flat and flat[key].size:
@@ -153,10 +153,16 @@ def check_accuracy(mech: MechanismLike, func: str, name: str, out: Mapping[str, 
                 cand = np.flatnonzero(~(np.abs(arr[:, 0]) >= threshold))
                 if len(cand):
                     near[cand] |= ~(np.linalg.norm(arr[cand], axis=1) >= threshold)
-    idx = np.flatnonzero(near & valid)
-    if len(idx) == 0:
-        return valid
-    estimate = {o: np.zeros(len(idx)) for o in ports}
+    return near
+
+
+def _change(mech: MechanismLike, name: str, out: Mapping[str, np.ndarray], flat: Mapping[str, np.ndarray],
+            fixed: Mapping[str, np.ndarray] | None, idx: np.ndarray, geometry: tuple[float, ...], backend: str,
+            ports: list[str]) -> dict[str, np.ndarray]:
+    """Per port, the largest change of samples ``idx``'s output (2-norm; inf for NaN) when evaluator
+    ``name`` runs again with the data perturbed by ``_PERTURBATION`` in the two sign patterns."""
+    angle = np.array([c.unit == "rad" for c in mech.spec.pose.coordinates])
+    change = {o: np.zeros(len(idx)) for o in ports}
     for pattern in (0, 1):
         geo, pert, k = list(geometry), {}, 0
         for j in range(len(geo)):
@@ -175,15 +181,20 @@ def check_accuracy(mech: MechanismLike, func: str, name: str, out: Mapping[str, 
             other = ev.evaluate(name, pert, tuple(geo), len(idx), backend, mech.key)
             for o in ports:
                 d = np.linalg.norm((other[o] - out[o][idx]).reshape(len(idx), -1), axis=1)
-                estimate[o] = np.maximum(estimate[o], np.where(np.isnan(d), np.inf, d))
-    norms = {o: np.zeros(n) for o in ports}
-    for o in ports:
-        norms[o][idx] = np.linalg.norm(out[o][idx].reshape(len(idx), -1), axis=1)
+                change[o] = np.maximum(change[o], np.where(np.isnan(d), np.inf, d))
+    return change
+
+
+def _decide(func: str, out: Mapping[str, np.ndarray], ports: list[str], idx: np.ndarray,
+            change: dict[str, np.ndarray], valid: np.ndarray, batch: tuple[int, ...], errors: str) -> np.ndarray:
+    """``valid`` without the samples whose estimate (``_SAFETY`` times ``change``) misses the
+    contract; with ``errors='raise'`` the error at the first of them."""
+    n = len(valid)
     bad = np.zeros(n, dtype=bool)
     first = {}  # port -> (sample, estimate, size) at its first failing sample
     for o in ports:
-        y = norms[o][idx]
-        e = _SAFETY["through_J_pinv" if "pivot_ratio" in out else "explicit"] * estimate[o]
+        y = np.linalg.norm(out[o][idx].reshape(len(idx), -1), axis=1)
+        e = _SAFETY["through_J_pinv" if "pivot_ratio" in out else "explicit"] * change[o]
         b = ~(e <= ACCURACY_RTOL * y + ACCURACY_ATOL)
         if b.any():
             j = int(np.flatnonzero(b)[0])

@@ -108,24 +108,50 @@ def export_c(mechanism, folder) -> list[Path]:
                                                             f"{name}_forward.c", f"{name}_condition.c")}
     sigs = manifest["signatures"]
     prefix = f"parakin_{name}_"
-    f = dict(sigs["inverse_kinematics"]["outputs"])["q"][0]
+    protos, defs = _wrappers(prefix, sigs)
+    limits_doc, limits_values = _limits_doc(mechanism, sigs)
+    condition_proto = _condition_prototype(copied[f"{name}_condition.c"].decode(), prefix)
+    files = dict(copied)
+    files.update({f"parakin_{name}.h": _header(mechanism, name, prefix, sigs, protos, limits_doc, len(limits_values),
+                                               condition_proto).encode(),
+                  f"parakin_{name}.c": _translation_unit(name, defs).encode(),
+                  "main.c": _example(mechanism, name, prefix, sigs, limits_values).encode(),
+                  "Makefile": _makefile(name).encode()})
+    folder.mkdir(parents=True, exist_ok=True)
+    written = []
+    for rel, data in files.items():
+        path = folder / rel
+        path.write_bytes(data)
+        written.append(path)
+    return written
+
+
+def _f(sigs) -> int:
+    """The number of actuators: the size of inverse kinematics' output ``q``."""
+    return dict(sigs["inverse_kinematics"]["outputs"])["q"][0]
+
+
+def _length_index(mechanism) -> int:
+    """The index in the geometry vector of the parameter parakin.kinematics.conditioning takes as L
+    by default (the description's characteristic length)."""
+    return list(mechanism.parameters).index(mechanism.spec.length)
+
+
+def _header(mechanism, name, prefix, sigs, protos, limits_doc, n_limits, condition_proto) -> str:
+    """``parakin_<name>.h``: the public header."""
+    from parakin.derive.newton_c import STATUS_DOC, forward_prototypes  # (derive needs SymPy)
+
+    f = _f(sigs)
     coords = list(mechanism.coordinates)
     ng = len(coords)
     geo_doc = [f"    geometry[{i}] = {p.name} [{p.unit}] (default {p.default!r})"
                for i, p in enumerate(mechanism.spec.parameters)]
-    protos, defs = _wrappers(prefix, sigs)
-    limits_doc, limits_values = _limits_doc(mechanism, sigs)
-    n_limits = len(limits_values)
-    condition_proto = _condition_prototype(copied[f"{name}_condition.c"].decode(), prefix)
-    length = mechanism.spec.length  # the parameter parakin.kinematics.conditioning takes as L by default
-    length_doc = (f"   parakin.kinematics.conditioning's default length L is geometry[{list(mechanism.parameters).index(length)}]"
-                  f" = {_c_text(length)}.\n"
+    length_doc = (f"   parakin.kinematics.conditioning's default length L is geometry[{_length_index(mechanism)}]"
+                  f" = {_c_text(mechanism.spec.length)}.\n"
                   "   The kernel works on blocks of 8 poses in lockstep: one pose costs about as much as 8\n"
                   "   (measured: ~3 us at -O3 -march=native, 8-10 us at -O2; 0.4 us per pose in batches).")
-    from parakin.derive.newton_c import STATUS_DOC, forward_prototypes  # (derive needs SymPy)
-
     guard = f"PARAKIN_{name.upper()}_H"
-    header = "\n".join([
+    return "\n".join([
         f"/* parakin_{name}.h: {_c_text(mechanism.spec.title)} -- a standalone C99 library written by",
         f"   `parakin export-c --mechanism {_c_text(name)}` from the generated evaluators (do not edit).",
         "",
@@ -157,16 +183,27 @@ def export_c(mechanism, folder) -> list[Path]:
         "/* --- single-sample functions --- */",
         *protos,
         "#endif", ""])
-    source = "\n".join([
+
+
+def _translation_unit(name, defs) -> str:
+    """``parakin_<name>.c``: the generated files and the single-sample wrappers in one unit."""
+    return "\n".join([
         f"/* parakin_{name}.c: the library in one translation unit (written by parakin export-c). */",
         f'#include "parakin_{name}.h"',
         f'#include "{name}_kernels.c"',
         f'#include "{name}_forward.c"',
         f'#include "{name}_condition.c"', "",
         *defs])
+
+
+def _example(mechanism, name, prefix, sigs, limits_values) -> str:
+    """``main.c``: inverse kinematics, forward kinematics back, the joint limits and the condition number."""
+    f = _f(sigs)
+    ng = len(mechanism.coordinates)
+    n_geo = len(mechanism.spec.parameters)
     g_home = ", ".join(repr(x) for x in mechanism.home_pose)
     geo = ", ".join(repr(float(p.default)) for p in mechanism.spec.parameters)
-    main_c = f"""\
+    return f"""\
 /* Example: inverse kinematics of a pose near home, forward kinematics back from the
    actuator positions, the joint-limit check and the condition number at the pose. */
 #include <stdio.h>
@@ -174,7 +211,7 @@ def export_c(mechanism, folder) -> list[Path]:
 
 int main(void)
 {{
-    const double geometry[{len(geo_doc)}] = {{{geo}}};
+    const double geometry[{n_geo}] = {{{geo}}};
     const double g_home[{ng}] = {{{g_home}}};
     double g[{ng}], q[{f}], g_fk[{ng}], residual;
     for (int k = 0; k < {ng}; ++k) g[k] = g_home[k] + 0.01 * (k + 1);
@@ -184,12 +221,16 @@ int main(void)
     for (int k = 0; k < {ng}; ++k) printf("g[%d] = %.15g (forward kinematics: %.15g)\\n", k, g[k], g_fk[k]);
 {_example_limits(prefix, limits_values)}    double cond;
     unsigned char cond_status;
-    {prefix}condition(1, g, geometry, geometry[{list(mechanism.parameters).index(length)}], &cond, &cond_status);
+    {prefix}condition(1, g, geometry, geometry[{_length_index(mechanism)}], &cond, &cond_status);
     printf("condition number %.6g (status %d)\\n", cond, (int)cond_status);
     return status == PARAKIN_OK ? 0 : 1;
 }}
 """
-    makefile = f"""\
+
+
+def _makefile(name) -> str:
+    """The ``Makefile``: ``make`` builds ``libparakin_<name>.a`` and the example."""
+    return f"""\
 # Builds libparakin_{name}.a and the example (written by parakin export-c).
 # Portable defaults.  On the controller's own CPU, vector instructions make the single-pose
 # forward kinematics (Newton on 8 lanes in lockstep) and the condition number about 3x faster:
@@ -212,16 +253,6 @@ clean:
 
 .PHONY: all clean
 """
-    folder.mkdir(parents=True, exist_ok=True)
-    written = []
-    files = dict(copied)
-    files.update({f"parakin_{name}.h": header.encode(), f"parakin_{name}.c": source.encode(),
-                  "main.c": main_c.encode(), "Makefile": makefile.encode()})
-    for rel, data in files.items():
-        path = folder / rel
-        path.write_bytes(data)
-        written.append(path)
-    return written
 
 
 def _limits_doc(mechanism, sigs) -> tuple[list[str], list[float]]:

@@ -21,6 +21,8 @@ Both families of the paper are covered: (1) f constrained active limbs
 (n_i < 6), (2) f unconstrained active limbs (n_i = 6) plus one properly
 constrained passive limb.  The built-in descriptions (``parakin/mechanisms/*.toml`` in the
 package) are the examples; "Description format" in the documentation is the reference.
+The parsed description's types (:class:`MechanismSpec` and the types of its tables) are
+defined in :mod:`parakin.mechanisms.spec_types` and re-exported here.
 """
 
 from __future__ import annotations
@@ -28,7 +30,6 @@ from __future__ import annotations
 import os
 import re
 import tomllib
-from dataclasses import dataclass, field
 from pathlib import Path
 
 from parakin.errors import DescriptionError
@@ -39,185 +40,22 @@ from parakin.mechanisms import resource_limits as limits
 from parakin.mechanisms.expr import Expr, ExprError, compile_expr
 from parakin.mechanisms.locate import with_line
 from parakin.mechanisms.names import IDENTIFIER, unusable_reason
+from parakin.mechanisms.spec_types import (
+    JOINT_DOF,
+    ConditionSpec,
+    Coordinate,
+    JointSpec,
+    LimbSpec,
+    MechanismSpec,
+    Parameter,
+    PoseSpec,
+)
 
 __all__ = ["DescriptionError", "Coordinate", "Parameter", "ConditionSpec", "JointSpec", "LimbSpec", "PoseSpec",
            "MechanismSpec", "load_description", "parse_description"]
 
-JOINT_DOF = {"P": 1, "R": 1, "H": 1, "C": 2, "U": 2, "S": 3}
 RESERVED = {"pi", "R", "r", "sin", "cos", "tan", "sqrt", "atan2", "dot", "cross", "norm", "unit",
             "rot_x", "rot_y", "rot_z", "transpose", "abs", "revolute", "prismatic", "helical", "force"}
-
-
-@dataclass(frozen=True)
-class Coordinate:
-    name: str
-    unit: str  # 'rad' or 'm'
-    doc: str = ""
-
-
-@dataclass(frozen=True)
-class Parameter:
-    name: str
-    default: float
-    unit: str = "m"
-    doc: str = ""
-
-
-@dataclass(frozen=True)
-class ConditionSpec:
-    """A condition on the parameters: ``smaller < than`` (both expressions of the
-    parameters), e.g. ``abs(b - a) < l3``.  Checked whenever parameter values are
-    given (:meth:`parakin.mechanism.Mechanism.geometry`); ``label`` is how messages
-    write ``smaller`` (default its expression), ``doc`` why it must hold."""
-
-    smaller: Expr
-    than: Expr
-    label: str = ""
-    unit: str = "m"
-    doc: str = ""
-
-
-@dataclass(frozen=True)
-class JointSpec:
-    """One joint: ``type`` P, R, H (1 DOF), C (R + P on one axis), U (2 R
-    through a point), S (3 R through a point; axes default to the base axes)."""
-
-    type: str
-    axes: tuple[Expr, ...]
-    point: Expr | None = None
-    pitch: Expr | None = None
-    actuated: bool = False
-
-    @property
-    def dof(self) -> int:
-        return JOINT_DOF[self.type]
-
-
-@dataclass(frozen=True)
-class LimbSpec:
-    name: str
-    lets: tuple[tuple[str, Expr], ...]
-    joints: tuple[JointSpec, ...]
-    actuator: Expr | None = None  # displacement of the actuated joint (inverse kinematics)
-    reach: Expr | None = None  # must be >= 0 where the limb can reach
-    reach_doc: str = ""
-    shortfall: Expr | None = None  # how much too short [m] when reach < 0 (for messages)
-    transmission: Expr | None = None  # dimensionless actuation measure (default: automatic)
-    transmission_doc: str = ""
-    constraints: tuple[Expr, ...] = ()  # = 0, determine the constrained coordinates
-    restriction: tuple[Expr, ...] = ()  # twists of restriction (ScrewTerm expressions)
-    reference: Expr | None = None  # point the limb's screws are referred to (default: last joint's)
-    wrenches: tuple[Expr, ...] = ()  # optional closed-form reciprocal basis (checked), else automatic
-    bodies: tuple = ()  # moving links (bodies.BodySpec), for the dynamics
-    limits: _joint_limits.JointLimitSpec = _joint_limits.JointLimitSpec()  # stroke and passive ranges
-
-    @property
-    def n(self) -> int:
-        """Connectivity: number of 1-DOF joints."""
-        return sum(j.dof for j in self.joints)
-
-    @property
-    def actuated(self) -> bool:
-        return any(j.actuated for j in self.joints)
-
-    @property
-    def actuated_type(self) -> str | None:
-        """'P', 'R' or 'H' for the actuated joint (its displacement is m or rad), None if passive."""
-        return next((j.type for j in self.joints if j.actuated), None)
-
-
-@dataclass(frozen=True)
-class PoseSpec:
-    coordinates: tuple[Coordinate, ...]
-    R: Expr
-    r: Expr
-    constrained: tuple[str, ...] = ()
-    solution: tuple[tuple[str, Expr], ...] = ()  # closed forms of the constrained coordinates (optional)
-    home: tuple[tuple[str, float], ...] = ()  # selects the assembly mode among constraint solutions
-    # how forward kinematics reports a pose that several g describe (pose.canonical):
-    periodic: tuple[str, ...] = ()  # angles reported in (-pi, pi]
-    nonnegative: str | None = None  # a coordinate reported >= 0, by the map `flip` to the same pose
-    flip: tuple[tuple[str, Expr], ...] = ()
-
-
-@dataclass(frozen=True)
-class MechanismSpec:
-    """A parsed, checked description (see the module docstring and "Description format" in the documentation).
-
-    Attributes
-    ----------
-    name, title : str
-        Identifier (names generated files and C symbols) and title.
-    family : int
-        1: f constrained actuated limbs; 2: f unconstrained ones plus one constrained passive limb.
-    parameters : tuple of Parameter
-        Geometry parameters with defaults and units.
-    length : str
-        The parameter that is the characteristic length.
-    pose : PoseSpec
-        Coordinates, R and r of the platform, constrained coordinates, canonical chart.
-    limbs : tuple of LimbSpec
-        The limbs, from the base.
-    workspace : tuple of (str, float, float)
-        Coordinate ranges for samples and maps.
-    conditions : tuple of ConditionSpec
-        Conditions every set of parameter values must meet.
-    description, source, text : str
-        Free text, where it was read from, the file's text.
-    platform : BodySpec or None
-        The platform body, for the dynamics (None: no bodies declared).
-    gravity : tuple of float
-        Gravitational acceleration [m/s^2] on base axes.
-    """
-
-    name: str
-    title: str
-    family: int
-    parameters: tuple[Parameter, ...]
-    length: str
-    pose: PoseSpec
-    limbs: tuple[LimbSpec, ...]
-    workspace: tuple[tuple[str, float, float], ...] = ()
-    conditions: tuple[ConditionSpec, ...] = ()
-    description: str = ""
-    source: str = ""
-    text: str = field(default="", repr=False)  # the description file's text (hashed into generated/)
-    platform: object = None  # the platform body (bodies.BodySpec), for the dynamics
-    gravity: tuple = _bodies.DEFAULT_GRAVITY  # m/s^2 on base axes
-
-    @property
-    def bodies(self) -> tuple:
-        """Every moving body: the platform first, then each limb's links from the base."""
-        if self.platform is None:
-            return ()
-        return (self.platform,) + tuple(b for lb in self.limbs for b in lb.bodies)
-
-    @property
-    def f(self) -> int:
-        return sum(1 for lb in self.limbs if lb.actuated)
-
-    @property
-    def N(self) -> int:
-        """Rows of J: f + sum(6 - n_i)."""
-        return self.f + sum(6 - lb.n for lb in self.limbs)
-
-    @property
-    def coordinate_names(self) -> tuple[str, ...]:
-        return tuple(c.name for c in self.pose.coordinates)
-
-    @property
-    def parameter_names(self) -> tuple[str, ...]:
-        return tuple(p.name for p in self.parameters)
-
-    def defaults(self) -> dict[str, float]:
-        """The parameters' default values.
-
-        Returns
-        -------
-        dict of str to float
-            By parameter name [m or rad].
-        """
-        return {p.name: p.default for p in self.parameters}
 
 
 def _err(where, msg):
@@ -480,22 +318,50 @@ def _parse(data: dict, where: str, source: str, text: str) -> MechanismSpec:
     for key in ("parameters", "limbs"):
         if not isinstance(data[key], list):
             _err(f"{where}.{key}", "expected an array of tables")
-    _count(f"{where}.parameters", data["parameters"], limits.MAX_PARAMETERS, "parameters")
+    params = _parameters(f"{where}.parameters", data["parameters"])
+    pnames = [p.name for p in params]
+    length = data.get("length", pnames[0] if pnames else "")
+    if length not in pnames:
+        _err(where, f"length must name a parameter (the characteristic length), got {length!r}")
+    pspec, taken = _pose(f"{where}.pose", data["pose"], pnames)
+    limbs = []
+    for k, lt in enumerate(data["limbs"]):
+        for expanded in _expand_limbs(f"{where}.limbs[{k}]", lt):
+            limbs.append(_limb(f"{where}.limbs[{k}] ({expanded.get('name', '')})", expanded, taken, pnames))
+            _count(f"{where}.limbs", limbs, limits.MAX_LIMBS, "limbs")
+    _check_structure(where, data["family"], limbs, pspec)
+    ws = []
+    for k, v in (data.get("workspace") or {}).items():
+        if k not in [c.name for c in pspec.coordinates] or not (isinstance(v, list) and len(v) == 2 and v[0] <= v[1]):
+            _err(f"{where}.workspace", f"{k}: expected a coordinate name with [low, high]")
+        ws.append((k, float(v[0]), float(v[1])))
+    conditions = _conditions(f"{where}.conditions", data.get("conditions", []), params)
+    platform = _bodies.parse_platform(f"{where}.platform", data["platform"], pnames) if "platform" in data else None
+    _bodies.check_body_names(where, platform, limbs)
+    gravity = _bodies.parse_gravity(f"{where}.gravity", data["gravity"]) if "gravity" in data else _bodies.DEFAULT_GRAVITY
+    return MechanismSpec(name, title, data["family"], tuple(params), length, pspec, tuple(limbs),
+                         tuple(ws), conditions, _text(f"{where}.description", data.get("description", "")), source,
+                         text, platform, gravity)
+
+
+def _parameters(where, items) -> list[Parameter]:
+    """``[[parameters]]``: names, positive defaults, units m or rad."""
+    _count(where, items, limits.MAX_PARAMETERS, "parameters")
     params = []
-    for k, p in enumerate(data["parameters"]):
-        w = f"{where}.parameters[{k}]"
+    for k, p in enumerate(items):
+        w = f"{where}[{k}]"
         _keys(w, p, ("name", "default", "unit", "doc"), ("name", "default"))
         if isinstance(p["default"], bool) or not isinstance(p["default"], (int, float)) or not p["default"] > 0:
             _err(w, "default must be a positive number")
         if p.get("unit", "m") not in ("m", "rad"):
             _err(w, "unit must be 'm' or 'rad'")
         params.append(Parameter(_name(w, p["name"]), float(p["default"]), p.get("unit", "m"), _text(f"{w}.doc", p.get("doc", ""))))
-    pnames = [p.name for p in params]
-    length = data.get("length", pnames[0] if pnames else "")
-    if length not in pnames:
-        _err(where, f"length must name a parameter (the characteristic length), got {length!r}")
-    pose = data["pose"]
-    w = f"{where}.pose"
+    return params
+
+
+def _pose(w, pose, pnames) -> tuple[PoseSpec, set]:
+    """``[pose]``: the coordinates, the constrained ones, R and r, their closed forms, the home pose
+    and the canonical chart; with the names a limb's ``let`` must not shadow."""
     _keys(w, pose, ("coordinates", "constrained", "R", "r", "solution", "home", "canonical"), ("coordinates", "R", "r"))
     if not isinstance(pose["coordinates"], list):
         _err(f"{w}.coordinates", "expected an array of tables")
@@ -522,14 +388,13 @@ def _parse(data: dict, where: str, source: str, text: str) -> MechanismSpec:
     if solution and {k for k, _ in solution} != set(constrained):
         _err(w, "solution must give every constrained coordinate")
     home = tuple((k, float(v)) for k, v in (pose.get("home") or {}).items())
-    pspec = PoseSpec(tuple(coords), _expr(f"{w}.R", pose["R"]), _expr(f"{w}.r", pose["r"]), constrained,
-                     solution, home, *_canonical(f"{w}.canonical", pose.get("canonical", {}), coords))
-    limbs = []
-    for k, lt in enumerate(data["limbs"]):
-        for expanded in _expand_limbs(f"{where}.limbs[{k}]", lt):
-            limbs.append(_limb(f"{where}.limbs[{k}] ({expanded.get('name', '')})", expanded, taken, pnames))
-            _count(f"{where}.limbs", limbs, limits.MAX_LIMBS, "limbs")
-    family = data["family"]
+    return PoseSpec(tuple(coords), _expr(f"{w}.R", pose["R"]), _expr(f"{w}.r", pose["r"]), constrained,
+                    solution, home, *_canonical(f"{w}.canonical", pose.get("canonical", {}), coords)), taken
+
+
+def _check_structure(where, family, limbs, pose: PoseSpec) -> None:
+    """The family's limbs, f actuators for the f coordinates, N >= 6 wrench rows, and enough
+    constraint equations for the constrained coordinates."""
     f = sum(lb.actuated for lb in limbs)
     if family == 1:
         if not all(lb.actuated and lb.n < 6 for lb in limbs):
@@ -540,26 +405,14 @@ def _parse(data: dict, where: str, source: str, text: str) -> MechanismSpec:
             _err(where, "family 2: f unconstrained actuated limbs (n_i = 6) plus one constrained passive limb")
     else:
         _err(where, f"family must be 1 or 2, got {family!r}")
-    if f != len(coords):
-        _err(where, f"{f} actuated joints for {len(coords)} generalized coordinates")
+    if f != len(pose.coordinates):
+        _err(where, f"{f} actuated joints for {len(pose.coordinates)} generalized coordinates")
     n_rows = f + sum(6 - lb.n for lb in limbs)
     if n_rows < 6:
         _err(where, f"N = f + sum(6 - n_i) = {n_rows} < 6: the wrenches cannot determine the platform twist")
     constraint_count = sum(len(lb.constraints) for lb in limbs)
-    if constrained and not solution and constraint_count < len(constrained):
-        _err(where, f"{len(constrained)} constrained coordinates but only {constraint_count} constraint equations")
-    ws = []
-    for k, v in (data.get("workspace") or {}).items():
-        if k not in [c.name for c in coords] or not (isinstance(v, list) and len(v) == 2 and v[0] <= v[1]):
-            _err(f"{where}.workspace", f"{k}: expected a coordinate name with [low, high]")
-        ws.append((k, float(v[0]), float(v[1])))
-    conditions = _conditions(f"{where}.conditions", data.get("conditions", []), params)
-    platform = _bodies.parse_platform(f"{where}.platform", data["platform"], pnames) if "platform" in data else None
-    _bodies.check_body_names(where, platform, limbs)
-    gravity = _bodies.parse_gravity(f"{where}.gravity", data["gravity"]) if "gravity" in data else _bodies.DEFAULT_GRAVITY
-    return MechanismSpec(name, title, family, tuple(params), length, pspec, tuple(limbs),
-                         tuple(ws), conditions, _text(f"{where}.description", data.get("description", "")), source,
-                         text, platform, gravity)
+    if pose.constrained and not pose.solution and constraint_count < len(pose.constrained):
+        _err(where, f"{len(pose.constrained)} constrained coordinates but only {constraint_count} constraint equations")
 
 
 def _conditions(where, items, params) -> tuple[ConditionSpec, ...]:

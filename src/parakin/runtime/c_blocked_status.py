@@ -174,32 +174,42 @@ def chunk_source(prefix: str, name: str, signature: dict, limit: tuple[str, dict
         The evaluator.
     signature : dict
         Its ``inputs`` and ``outputs`` as (name, shape) lists (MANIFEST.json).
+    limit : (str, dict) or None
+        :func:`parakin.runtime.c_status.limit_evaluator`'s answer: the limit kernel whose bit 64
+        each block sets where ``check_limits`` is not NULL (its static function is in the
+        whole-batch status, compiled before this source).
 
     Returns
     -------
     str
-        The two functions (they use ``<math.h>`` and ``<string.h>``, included here).
+        The two functions and their static helpers (classify, screen; they use ``<math.h>`` and
+        ``<string.h>``, included here).
     """
     ins = [(p, math.prod(s)) for p, s in signature["inputs"]]
     outs = [(p, math.prod(s)) for p, s in signature["outputs"]]
     batched = [(p, k) for p, k in ins if p not in _SHARED]
-    values = [(p, k) for p, k in outs if p not in _REACH and p not in _DIAGNOSTIC_MEASURES and not _is_limit(p, name)]
-    kernel = f"{prefix}{name}"
     ports = ([f"const double *restrict {p}" for p, _ in batched]
              + [f"const double *restrict out_{p}" for p, _ in outs])
-    port_args = [p for p, _ in batched] + [f"out_{p}" for p, _ in outs]
     L = ["#include <stdint.h>", "#include <string.h>", "", _HELPERS]
+    L += _classify(prefix, name, batched, outs, ports) + [""]
+    L += _screen(prefix, name, batched, outs, ports) + [""]
+    L += _chunk(prefix, name, ins, outs, [p for p, _ in batched] + [f"out_{p}" for p, _ in outs], limit) + [""]
+    L += _finish(prefix, name, outs)
+    return "\n".join(L) + "\n"
+
+
+def _classify(prefix: str, name: str, batched: list, outs: list, ports: list[str]) -> list[str]:
+    """The lines of the static ``<prefix><name>_classify``: the exact status of samples [s, e)."""
     # Maxima and minima are taken on the bit patterns: gcc vectorizes integer reductions, but
     # floating-point ones only with -ffinite-math-only.  |x| as int64 orders like the numbers;
     # a squared norm as int64 too, a NaN as -1 (below everything).
-    L.append(f"/* {name}: exact status bytes of samples [s, e) (parakin/_status.py, without the rate-dependent")
-    L.append("   half of bit 16); the block's largest |rate| and |acceleration| bits into v, a (NaN skipped),")
-    L.append("   its smallest squared output norm into *key (-inf for NaN); returns the samples with a status. */")
+    L = [f"/* {name}: exact status bytes of samples [s, e) (parakin/_status.py, without the rate-dependent",
+         "   half of bit 16); the block's largest |rate| and |acceleration| bits into v, a (NaN skipped),",
+         "   its smallest squared output norm into *key (-inf for NaN); returns the samples with a status. */"]
     params = ["const long s", "const long e"] + ports + [
         "const double tol", "const double screen", "const int acc", "unsigned char *restrict status",
         "int64_t *restrict v", "int64_t *restrict a", "double *restrict key"]
-    cls = f"{prefix}{name}_classify"
-    L.append(f"static long {cls}({', '.join(params)})")
+    L.append(f"static long {prefix}{name}_classify({', '.join(params)})")
     L.append("{")
     L.append("    int64_t mk = INT64_MAX, vl = 0, al = 0;")
     L.append("    long nbad = 0;")
@@ -235,17 +245,20 @@ def chunk_source(prefix: str, name: str, signature: dict, limit: tuple[str, dict
     L.append("    *key = mk < 0 ? -INFINITY : mk == INT64_MAX ? INFINITY : m;")
     L.append("    return nbad;")
     L.append("}")
-    L.append("")
-    L.append(f"/* {name}: whether any sample of [s, e) would have a status: one flat pass per array, no")
-    L.append("   per-sample grouping, reductions over 32 lanes (independent chains: ~1 cycle per 8 values);")
-    L.append("   conservative (a -0.0 reach counts).  If none, the block's largest |rate| and |acceleration| bits")
-    L.append("   into v, a and into *key a lower bound of its smallest squared output norm (the square of its")
-    L.append("   smallest |entry|). */")
+    return L
+
+
+def _screen(prefix: str, name: str, batched: list, outs: list, ports: list[str]) -> list[str]:
+    """The lines of the static ``<prefix><name>_screen``: the flat, conservative screen of a block."""
+    L = [f"/* {name}: whether any sample of [s, e) would have a status: one flat pass per array, no",
+         "   per-sample grouping, reductions over 32 lanes (independent chains: ~1 cycle per 8 values);",
+         "   conservative (a -0.0 reach counts).  If none, the block's largest |rate| and |acceleration| bits",
+         "   into v, a and into *key a lower bound of its smallest squared output norm (the square of its",
+         "   smallest |entry|). */"]
     params = ["const long s", "const long e"] + ports + [
         "const double tol", "const double screen", "const int acc",
         "int64_t *restrict v", "int64_t *restrict a", "double *restrict key"]
-    scr = f"{prefix}{name}_screen"
-    L.append(f"static int {scr}({', '.join(params)})")
+    L.append(f"static int {prefix}{name}_screen({', '.join(params)})")
     L.append("{")
     L.append("    int64_t nonfinite = 0, vl = 0, al = 0, small = INT64_MAX, neg = 0;")
     L.append("    int flag = 0;")
@@ -270,12 +283,19 @@ def chunk_source(prefix: str, name: str, signature: dict, limit: tuple[str, dict
     L.append("    *key = small == INT64_MAX ? INFINITY : m * m;")
     L.append("    return 0;")
     L.append("}")
-    L.append("")
-    L.append(f"/* {name} on samples [0, n) of a chunk in blocks, with the status of parakin/_status.py except")
-    L.append("   the rate-dependent half of bit 16 (see parakin/_blocked_status.py); returns the number of")
-    L.append("   samples with a status; rates[0], rates[1]: the chunk's largest |rate| and |acceleration| input;")
-    L.append("   minkey[b]: a lower bound of block b's smallest squared output norm (-inf for NaN); scratch:")
-    L.append("   (2 block + 64) samples of every output; check_limits: as for the whole-batch status (NULL: none). */")
+    return L
+
+
+def _chunk(prefix: str, name: str, ins: list, outs: list, port_args: list[str],
+           limit: tuple[str, dict] | None) -> list[str]:
+    """The lines of ``<prefix><name>_chunk``: the kernel block by block, each block screened, and
+    classified where the screen flags it."""
+    kernel = f"{prefix}{name}"
+    L = [f"/* {name} on samples [0, n) of a chunk in blocks, with the status of parakin/_status.py except",
+         "   the rate-dependent half of bit 16 (see parakin/_blocked_status.py); returns the number of",
+         "   samples with a status; rates[0], rates[1]: the chunk's largest |rate| and |acceleration| input;",
+         "   minkey[b]: a lower bound of block b's smallest squared output norm (-inf for NaN); scratch:",
+         "   (2 block + 64) samples of every output; check_limits: as for the whole-batch status (NULL: none). */"]
     params = (["const long n", "const long extra", "const long block"]
               + [f"const double *restrict {p}" for p, _ in ins]
               + [f"double *restrict out_{p}" for p, _ in outs]
@@ -308,8 +328,8 @@ def chunk_source(prefix: str, name: str, signature: dict, limit: tuple[str, dict
         L.append(f"            memcpy(out_{p} + {k} * s, scratch + {o}, sizeof(double) * {k} * m);")
     L.append("        }")
     args = ", ".join(["s", "e"] + port_args + ["tol", "screen", "acc"])
-    L.append(f"        if ({scr}({args}, &v, &a, minkey + b)) {{")
-    L.append(f"            bad += {cls}({args}, status, &v, &a, minkey + b);")
+    L.append(f"        if ({kernel}_screen({args}, &v, &a, minkey + b)) {{")
+    L.append(f"            bad += {kernel}_classify({args}, status, &v, &a, minkey + b);")
     L.append("        } else {")
     L.append("            memset(status + s, 0, (size_t)m);")
     L.append("        }")
@@ -323,10 +343,15 @@ def chunk_source(prefix: str, name: str, signature: dict, limit: tuple[str, dict
     L.append("    memcpy(rates + 1, &a, 8);")
     L.append("    return bad;")
     L.append("}")
-    L.append("")
-    L.append("/* Bit 16 of parakin/_status.py with the batch's threshold, from its largest rate v and")
-    L.append("   acceleration a (the chunks' maxima), in the blocks whose smallest squared norm is below it;")
-    L.append("   returns the number of samples whose status was 0 before. */")
+    return L
+
+
+def _finish(prefix: str, name: str, outs: list) -> list[str]:
+    """The lines of ``<prefix><name>_finish``: bit 16 with the whole batch's threshold."""
+    values = [(p, k) for p, k in outs if p not in _REACH and p not in _DIAGNOSTIC_MEASURES and not _is_limit(p, name)]
+    L = ["/* Bit 16 of parakin/_status.py with the batch's threshold, from its largest rate v and",
+         "   acceleration a (the chunks' maxima), in the blocks whose smallest squared norm is below it;",
+         "   returns the number of samples whose status was 0 before. */"]
     params = (["const long n", "const long block"] + [f"const double *restrict out_{p}" for p, _ in outs]
               + ["double v", "double a", "const double length", "const int accuracy",
                  "const double *restrict minkey", "unsigned char *restrict status"])
@@ -353,4 +378,4 @@ def chunk_source(prefix: str, name: str, signature: dict, limit: tuple[str, dict
     L.append("    }")
     L.append("    return more;")
     L.append("}")
-    return "\n".join(L) + "\n"
+    return L

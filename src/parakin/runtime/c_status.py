@@ -206,15 +206,20 @@ def status_source(prefix: str, name: str, signature: dict, limit: tuple[str, dic
               + ["const double tol", "const double screen", "const double length", "const int accuracy",
                  "const double *restrict check_limits", "unsigned char *restrict status"])
     call = ", ".join(["n"] + [p for p, _ in ins] + [f"out_{p}" for p, _ in outs])
-    ng = dict(ins).get("g", 0)
-    L = _limit_source(prefix, name, limit, ng) + [""]
-    L.append("/* Runs the kernel, then one status byte per sample (bits: 1 reach, 2 transmission, 4 pivot,")
-    L.append("   8 overflow, 16 accuracy screen, 32 non-finite input, 64 beyond a joint limit); returns the")
-    L.append("   number of bad samples.  check_limits NULL: no joint-limit check here.")
-    L.append("   A conservative screen of parakin.core.validity and parakin.core.accuracy (see parakin/_status.py). */")
-    L.append(f"int {status_limits_symbol(prefix, name)}({', '.join(params)})")
-    L.append("{")
-    L.append(f"    {prefix}{name}({call});")
+    L = (_limit_source(prefix, name, limit, dict(ins).get("g", 0)) + [""]
+         + _status_limits_function(prefix, name, ins, outs, params, call, limit)
+         + _other_forms(prefix, name, len(ins), len(outs), params, call))
+    return "\n".join(L) + "\n"
+
+
+def _status_limits_function(prefix: str, name: str, ins: list, outs: list, params: list[str], call: str,
+                            limit: tuple[str, dict] | None) -> list[str]:
+    """The lines of ``<prefix><name>_status_limits``: the kernel, then the status bytes."""
+    L = ["/* Runs the kernel, then one status byte per sample (bits: 1 reach, 2 transmission, 4 pivot,",
+         "   8 overflow, 16 accuracy screen, 32 non-finite input, 64 beyond a joint limit); returns the",
+         "   number of bad samples.  check_limits NULL: no joint-limit check here.",
+         "   A conservative screen of parakin.core.validity and parakin.core.accuracy (see parakin/_status.py). */",
+         f"int {status_limits_symbol(prefix, name)}({', '.join(params)})", "{", f"    {prefix}{name}({call});"]
     # the batch's largest rate and acceleration input, as parakin.core.accuracy.check_accuracy takes them
     L.append("    double v = 0.0, a = 0.0;")
     for p, k in ins:
@@ -230,6 +235,22 @@ def status_source(prefix: str, name: str, signature: dict, limit: tuple[str, dic
     L.append("    int bad = 0;")
     L.append("    for (long i = 0; i < n; ++i) {")
     L.append("        unsigned s = 0;")
+    L += _sample_bits(name, ins, outs)
+    L.append("        status[i] = (unsigned char)s;")
+    L.append("        bad += s != 0;")
+    L.append("    }")
+    if limit is not None:  # (g and geometry: the status function's parameters of those inputs)
+        L.append(f"    if (check_limits) bad += {limits_symbol(prefix, name)}(0, n, n, g, geometry, check_limits, status);")
+    else:
+        L.append("    (void)check_limits;")
+    L.append("    return bad;")
+    L.append("}")
+    return L
+
+
+def _sample_bits(name: str, ins: list, outs: list) -> list[str]:
+    """The statements that set sample i's status bits ``s`` from its inputs and outputs."""
+    L = []
     for p, k in ins:
         if p in _SHARED:
             continue
@@ -247,29 +268,24 @@ def status_source(prefix: str, name: str, signature: dict, limit: tuple[str, dic
         else:
             L.append(f"        {{ double ss = 0.0; for (int j = 0; j < {k}; ++j) {{ const double y = out_{p}[{k} * i + j]; "
                      "s |= (y - y == 0.0) ? 0u : 8u; ss += y * y; } if (!(ss >= thr2)) s |= 16u; }")
-    L.append("        status[i] = (unsigned char)s;")
-    L.append("        bad += s != 0;")
-    L.append("    }")
-    if limit is not None:  # (g and geometry: the status function's parameters of those inputs)
-        L.append(f"    if (check_limits) bad += {limits_symbol(prefix, name)}(0, n, n, g, geometry, check_limits, status);")
-    else:
-        L.append("    (void)check_limits;")
-    L.append("    return bad;")
-    L.append("}")
+    return L
+
+
+def _other_forms(prefix: str, name: str, ni: int, no: int, params: list[str], call: str) -> list[str]:
+    """The lines of the status without the limits and of the packed form, both calling
+    ``<prefix><name>_status_limits``."""
     # without the limits (the form of the status before they were fused into it)
-    L.append("")
-    L.append(f"int {status_symbol(prefix, name)}({', '.join(p for p in params if 'check_limits' not in p)})")
-    L.append("{")
-    L.append(f"    return {status_limits_symbol(prefix, name)}({call}, tol, screen, length, accuracy, (const double *)0, status);")
-    L.append("}")
+    L = ["", f"int {status_symbol(prefix, name)}({', '.join(p for p in params if 'check_limits' not in p)})", "{",
+         f"    return {status_limits_symbol(prefix, name)}({call}, tol, screen, length, accuracy, (const double *)0, status);",
+         "}"]
     # the packed form: every member 8 bytes (no padding), the layout of parakin.runtime.c_call_slots' ctypes Structure
     L.append("")
-    L.append(f"struct {prefix}{name}_packed {{ long n; const double *in[{len(ins)}]; double *out[{len(outs)}]; "
+    L.append(f"struct {prefix}{name}_packed {{ long n; const double *in[{ni}]; double *out[{no}]; "
              "double tol, screen, length; long accuracy; unsigned char *status; const double *check_limits; };")
     L.append(f"int {packed_symbol(prefix, name)}(const struct {prefix}{name}_packed *a)")
     L.append("{")
-    unpack = ", ".join(["a->n"] + [f"a->in[{j}]" for j in range(len(ins))] + [f"a->out[{j}]" for j in range(len(outs))]
+    unpack = ", ".join(["a->n"] + [f"a->in[{j}]" for j in range(ni)] + [f"a->out[{j}]" for j in range(no)]
                        + ["a->tol", "a->screen", "a->length", "(int)a->accuracy", "a->check_limits", "a->status"])
     L.append(f"    return {status_limits_symbol(prefix, name)}({unpack});")
     L.append("}")
-    return "\n".join(L) + "\n"
+    return L
