@@ -181,6 +181,7 @@ class BoundEvaluator:
             for buf in bufs[given:self._written]:
                 buf.fill(0.0)
         self._written = given
+        # the fast C path (the kernel and its status on the slot's buffers), else the ordinary one
         if self._fn is None or self._fn(self._arg):
             result = self._slow()
         else:
@@ -194,13 +195,7 @@ class BoundEvaluator:
         named = {k: self._in[k] for k in self.inputs}
         res = self.mech.evaluate(self.method, named, self._geometry_arg, self.backend, self.errors, self.tol,
                                   shared=self._shared_fn, limits=self._limits_arg)
-        value = res.value if self.errors == "mask" else res
-        values = [value] if self._r.entry.combine is None else list(value)
-        for view, v in zip(self._views, values, strict=True):
-            np.copyto(view, v)
-        if self.errors == "mask":
-            return Masked(self._value.value, res.valid)
-        return self._value
+        return _into_buffers(res, self.errors, self._views, self._r.entry.combine is None, self._value)
 
     def _copy_out(self, result: Any, out: Any) -> Any:
         value = result.value if self.errors == "mask" else result
@@ -333,15 +328,14 @@ class BoundForwardKinematics:
             self._own_g0 = True
         if self._fn is not None and not self._fn(self._arg):
             return self._value
-        # a sample did not converge (or non-finite input): the ordinary method's error or mask
+        return self._slow()
+
+    def _slow(self) -> Any:
+        """A sample did not converge (or a non-finite input): the ordinary method's error or mask."""
         res = self.mech.forward_kinematics(self._q, g0=self._g0, geometry=self._geometry_arg, tol=self.tol,
                                            max_iterations=self.max_iterations, errors=self.errors,
                                            backend=self.backend, limits=self._limits_arg)
-        if self.errors == "mask":
-            self._g[...] = res.value
-            return Masked(self._g, res.valid)
-        self._g[...] = res
-        return self._g
+        return _into_buffers(res, self.errors, (self._g,), True, self._value)
 
 
 def _limit_vector(mech: MechanismLike, r, limits: Any) -> np.ndarray | None:
@@ -480,16 +474,24 @@ class BoundForwardMotion:
             self._own_g0 = True
         if self._fn is not None and not self._fn(self._arg):
             return self._value
-        # a sample has a status (or non-finite input): the ordinary method's error or mask
+        return self._slow()
+
+    def _slow(self) -> Any:
+        """A sample has a status (or a non-finite input): the ordinary method's error or mask."""
         res = self.mech.forward_motion(self._q, self._qd, self._qdd, g0=self._g0, geometry=self._geometry_arg,
                                        tol=self.tol, errors=self.errors, backend=self.backend,
                                        singularity_tol=self.singularity_tol, limits=self._limits_arg)
-        value = res.value if self.errors == "mask" else res
-        for buf, v in zip((self._g, self._tw, self._A, self._acc), value, strict=True):
-            np.copyto(buf, v)
-        if self.errors == "mask":
-            return Masked(self._value.value, res.valid)
-        return self._value
+        return _into_buffers(res, self.errors, (self._g, self._tw, self._A, self._acc), False, self._value)
+
+
+def _into_buffers(res: Any, errors: str, buffers: Any, single: bool, value: Any) -> Any:
+    """The ordinary method's result ``res`` copied into a bound evaluator's output ``buffers``
+    (``single``: ``res`` is one array, else a tuple of them in the order of ``buffers``); returns
+    the bound result ``value`` over those buffers, with ``res``'s mask when ``errors='mask'``."""
+    got = res.value if errors == "mask" else res
+    for buf, v in zip(buffers, [got] if single else got, strict=True):
+        np.copyto(buf, v)
+    return Masked(value.value, res.valid) if errors == "mask" else value
 
 
 def _initial_guess(mech: MechanismLike, g0: Any, batch: tuple[int, ...], func: str) -> tuple[np.ndarray, np.ndarray]:
