@@ -111,7 +111,7 @@ def figures(flags: list[str], mechanisms=MECHANISMS) -> dict:
     from parakin.export.c_library import export_c
     from parakin.mechanism import get
     from parakin.runtime import evaluators as ev
-    from parakin.runtime.evaluators import find_compiler
+    from parakin.runtime.c_build import find_compiler
 
     cc = find_compiler()
     out = {}
@@ -149,7 +149,7 @@ def figures(flags: list[str], mechanisms=MECHANISMS) -> dict:
 def main() -> None:
     print(f"## One control cycle in C (parakin export-c library; {CYCLES} cycles at 1 kHz along a smooth path, "
           f"best of 5, CPU us per call; load average {os.getloadavg()[0]:.1f} on {os.cpu_count()} cores)")
-    from parakin.runtime.evaluators import C_FLAGS
+    from parakin.runtime.c_build import C_FLAGS
 
     # the runtime's flags keep -std=gnu99: ISO -std=c99 turns FMA contraction off (-ffp-contract=off)
     runtime = [f for f in C_FLAGS if f not in ("-fPIC", "-shared")]

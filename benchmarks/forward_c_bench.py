@@ -91,7 +91,7 @@ def figures(n: int = 100_000, mechanisms=("prs3", "rps3", "tricept", "delta", "e
     from parakin.export.c_library import export_c
     from parakin.mechanism import get
     from parakin.runtime import c_forward as forward_c
-    from parakin.runtime.evaluators import C_FLAGS, find_compiler
+    from parakin.runtime.c_build import C_FLAGS, find_compiler
 
     cc = find_compiler()
     # the runtime's flags exactly (-std=gnu99 among them: its FMA contraction; under -std=c99 gcc

@@ -36,6 +36,7 @@ from parakin.results import ForwardMotion, Masked
 from parakin.runtime import c_forward as forward_c
 from parakin.runtime import evaluators as ev
 from parakin.runtime.c_call_slots import CallSlot
+from parakin.runtime.tolerances import FORWARD_MAX_ITERATIONS, FORWARD_TOL
 from parakin.runtime.tolerances import SCREEN as _SCREEN
 
 if TYPE_CHECKING:  # pragma: no cover
@@ -255,7 +256,7 @@ class BoundForwardKinematics:
     inputs = ("q", "g0")
 
     def __init__(self, mech: MechanismLike, batch: tuple[int, ...] | int = (), *, geometry: Any = None,
-                 g0: Any = None, tol: float = 1e-12, max_iterations: int = 40, errors: str = "raise",
+                 g0: Any = None, tol: float = FORWARD_TOL, max_iterations: int = FORWARD_MAX_ITERATIONS, errors: str = "raise",
                  backend: str = "c", limits: Any = None) -> None:
         func = self.method
         check_options(func, backend, errors, 0.0)
@@ -402,7 +403,7 @@ class BoundForwardMotion:
     inputs = ("q", "q_a_dot", "q_a_ddot", "g0")
 
     def __init__(self, mech: MechanismLike, batch: tuple[int, ...] | int = (), *, geometry: Any = None,
-                 g0: Any = None, tol: float = 1e-12, errors: str = "raise", backend: str = "c",
+                 g0: Any = None, tol: float = FORWARD_TOL, errors: str = "raise", backend: str = "c",
                  singularity_tol: float = DEFAULT_SINGULARITY_TOL, limits: Any = None) -> None:
         func = self.method
         check_options(func, backend, errors, singularity_tol)
@@ -432,7 +433,7 @@ class BoundForwardMotion:
             addr = [a.ctypes.data for a in (self._q, self._qd, self._qdd, self._g0, self._geo)]
             self._args = forward_c.MotionPacked(
                 n, *addr, self._lim.ctypes.data if self._lim is not None else 0, self._params.ctypes.data,
-                self.tol, 40, *(a.ctypes.data for a in (self._g, self._tw, self._A, self._acc, self._res,
+                self.tol, FORWARD_MAX_ITERATIONS, *(a.ctypes.data for a in (self._g, self._tw, self._A, self._acc, self._res,
                                                           self._status)), f)
             self._arg = ctypes.c_void_p(ctypes.addressof(self._args))
         self._own_g0 = True  # the g0 buffer holds the default

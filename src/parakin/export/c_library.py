@@ -31,6 +31,7 @@ from parakin.core.joint_limits import _stroke_unit, default_limits, limit_names
 from parakin.errors import GeneratedArtifactError
 from parakin.runtime import artifacts
 from parakin.runtime.c_status import SHARED
+from parakin.runtime.tolerances import FORWARD_MAX_ITERATIONS, FORWARD_TOL
 
 __all__ = ["export_c"]
 
@@ -216,7 +217,7 @@ int main(void)
     double g[{ng}], q[{f}], g_fk[{ng}], residual;
     for (int k = 0; k < {ng}; ++k) g[k] = g_home[k] + 0.01 * (k + 1);
 {_example_ik(prefix, sigs, f)}
-    const int status = {prefix}forward_kinematics_1(q, g_home, geometry, 1e-12, 40, g_fk, &residual);
+    const int status = {prefix}forward_kinematics_1(q, g_home, geometry, {FORWARD_TOL!r}, {FORWARD_MAX_ITERATIONS}, g_fk, &residual);
     printf("status %d, residual %.3g\\n", status, residual);
     for (int k = 0; k < {ng}; ++k) printf("g[%d] = %.15g (forward kinematics: %.15g)\\n", k, g[k], g_fk[k]);
 {_example_limits(prefix, limits_values)}    double cond;
@@ -276,7 +277,7 @@ def _condition_prototype(text: str, prefix: str) -> str:
                   + re.escape(f"long {prefix}condition(") + r"[^)]*\)", text, re.S)
     if m is None:
         raise GeneratedArtifactError(f"{prefix}condition: no documented prototype in the generated condition file")
-    return m.group(0).replace("parakin/conditioning.py, the NumPy reference", "parakin.kinematics.conditioning") + ";"
+    return m.group(0).replace("parakin/kinematics/conditioning.py, the NumPy reference", "parakin.kinematics.conditioning") + ";"
 
 
 def _example_limits(prefix, values) -> str:

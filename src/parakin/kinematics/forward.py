@@ -18,6 +18,7 @@ from parakin.core.validity import DEFAULT_SINGULARITY_TOL as _TOL
 from parakin.docstrings import array_returns, numpydoc
 from parakin.kinematics import newton as _fk
 from parakin.results import Masked, Result, ordinary_acceleration
+from parakin.runtime.tolerances import FORWARD_MAX_ITERATIONS, FORWARD_TOL
 
 __all__ = ["ForwardMethods"]
 
@@ -85,7 +86,7 @@ class ForwardMethods:
     @numpydoc(array_returns("g", "(..., n_g)", "The pose in the description's canonical chart [m or rad]."),
               raises=("ValueError\n    Also where a sample does not converge (no pose reaches q near g0).",))
     def forward_kinematics(self, q: ArrayLike, *, g0: ArrayLike | None = None, geometry: Any = None,
-                           tol: float = 1e-12, max_iterations: int = 40, errors: str = "raise",
+                           tol: float = FORWARD_TOL, max_iterations: int = FORWARD_MAX_ITERATIONS, errors: str = "raise",
                            backend: str = "numpy", limits: Any = None, threads: int | None = None) -> Result:
         """Forward position kinematics: the pose g with ``inverse_kinematics(g) = q``.
 
@@ -108,7 +109,7 @@ class ForwardMethods:
               "``Masked(ForwardMotion, valid)``,\n    invalid where Newton did not converge or the pose is singular.")
     def forward_motion(self, q: ArrayLike, q_a_dot: ArrayLike, q_a_ddot: ArrayLike, *, g0: ArrayLike | None = None,
                        geometry: Any = None, backend: str = "numpy", errors: str = "raise",
-                       singularity_tol: float = _TOL, tol: float = 1e-12, limits: Any = None, threads: int | None = None) -> Result:
+                       singularity_tol: float = _TOL, tol: float = FORWARD_TOL, limits: Any = None, threads: int | None = None) -> Result:
         """Platform pose and motion from the actuators alone: :meth:`forward_kinematics`, then the
         twist ``J^+ (q_a_dot; 0)`` (Eq. 7) and the accelerator (Eq. 19) at that pose.
 

@@ -28,7 +28,12 @@ from parakin.results import ForwardMotion, Masked, ordinary_acceleration
 from parakin.runtime import c_forward as forward_c
 from parakin.runtime import evaluators as ev
 from parakin.runtime import threads as batch_threads
-from parakin.runtime.tolerances import ACCURACY_ATOL, ACCURACY_RTOL
+from parakin.runtime.tolerances import (
+    ACCURACY_ATOL,
+    ACCURACY_RTOL,
+    FORWARD_MAX_ITERATIONS,
+    FORWARD_TOL,
+)
 
 if TYPE_CHECKING:  # pragma: no cover
     from parakin.core.protocol import MechanismLike
@@ -37,7 +42,7 @@ __all__ = ["forward_kinematics", "canonical_chart", "forward_motion"]
 
 
 def forward_kinematics(mech: MechanismLike, q: ArrayLike, *, g0: ArrayLike | None = None, geometry: Any = None,
-                       tol: float = 1e-12, max_iterations: int = 40, errors: str = "raise",
+                       tol: float = FORWARD_TOL, max_iterations: int = FORWARD_MAX_ITERATIONS, errors: str = "raise",
                        backend: str = "numpy", limits: Any = None, threads: int | None = None) -> Any:
     """Newton's method for :meth:`parakin.mechanism.Mechanism.forward_kinematics`.
 
@@ -190,7 +195,7 @@ def canonical_chart(mech: MechanismLike, g: np.ndarray, geo: tuple[float, ...]) 
 
 def forward_motion(mech: MechanismLike, q: ArrayLike, q_a_dot: ArrayLike, q_a_ddot: ArrayLike, *,
                    g0: ArrayLike | None = None, geometry: Any = None, backend: str = "numpy", errors: str = "raise",
-                   singularity_tol: float = DEFAULT_SINGULARITY_TOL, tol: float = 1e-12, limits: Any = None, threads: int | None = None) -> Any:
+                   singularity_tol: float = DEFAULT_SINGULARITY_TOL, tol: float = FORWARD_TOL, limits: Any = None, threads: int | None = None) -> Any:
     """Newton, then J^+, for :meth:`parakin.mechanism.Mechanism.forward_motion`.
 
     Parameters
@@ -258,7 +263,7 @@ def _one_call(mech: MechanismLike, flat: dict, geometry: Any, singularity_tol: f
     rates = (flat["q_a_dot"], flat["q_a_ddot"]) if n > forward_c._SMALL else ()
     params = forward_c.screen_parameters(singularity_tol, mech.characteristic_length(geo), *rates)
     g, twist, A, acc, status = forward_c.forward_motion_screened(
-        mech.key, flat["q"], flat["q_a_dot"], flat["q_a_ddot"], flat["g0"], geo, lim, params, tol, 40, nthreads)  # (forward_kinematics' default)
+        mech.key, flat["q"], flat["q_a_dot"], flat["q_a_ddot"], flat["g0"], geo, lim, params, tol, FORWARD_MAX_ITERATIONS, nthreads)
     return ForwardMotion(g, twist, A, acc), status
 
 

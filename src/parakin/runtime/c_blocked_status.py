@@ -203,7 +203,7 @@ def _classify(prefix: str, name: str, batched: list, outs: list, ports: list[str
     # Maxima and minima are taken on the bit patterns: gcc vectorizes integer reductions, but
     # floating-point ones only with -ffinite-math-only.  |x| as int64 orders like the numbers;
     # a squared norm as int64 too, a NaN as -1 (below everything).
-    L = [f"/* {name}: exact status bytes of samples [s, e) (parakin/_status.py, without the rate-dependent",
+    L = [f"/* {name}: exact status bytes of samples [s, e) (parakin/runtime/c_status.py, without the rate-dependent",
          "   half of bit 16); the block's largest |rate| and |acceleration| bits into v, a (NaN skipped),",
          "   its smallest squared output norm into *key (-inf for NaN); returns the samples with a status. */"]
     params = ["const long s", "const long e"] + ports + [
@@ -291,8 +291,8 @@ def _chunk(prefix: str, name: str, ins: list, outs: list, port_args: list[str],
     """The lines of ``<prefix><name>_chunk``: the kernel block by block, each block screened, and
     classified where the screen flags it."""
     kernel = f"{prefix}{name}"
-    L = [f"/* {name} on samples [0, n) of a chunk in blocks, with the status of parakin/_status.py except",
-         "   the rate-dependent half of bit 16 (see parakin/_blocked_status.py); returns the number of",
+    L = [f"/* {name} on samples [0, n) of a chunk in blocks, with the status of parakin/runtime/c_status.py except",
+         "   the rate-dependent half of bit 16 (see parakin/runtime/c_blocked_status.py); returns the number of",
          "   samples with a status; rates[0], rates[1]: the chunk's largest |rate| and |acceleration| input;",
          "   minkey[b]: a lower bound of block b's smallest squared output norm (-inf for NaN); scratch:",
          "   (2 block + 64) samples of every output; check_limits: as for the whole-batch status (NULL: none). */"]
@@ -349,7 +349,7 @@ def _chunk(prefix: str, name: str, ins: list, outs: list, port_args: list[str],
 def _finish(prefix: str, name: str, outs: list) -> list[str]:
     """The lines of ``<prefix><name>_finish``: bit 16 with the whole batch's threshold."""
     values = [(p, k) for p, k in outs if p not in _REACH and p not in _DIAGNOSTIC_MEASURES and not _is_limit(p, name)]
-    L = ["/* Bit 16 of parakin/_status.py with the batch's threshold, from its largest rate v and",
+    L = ["/* Bit 16 of parakin/runtime/c_status.py with the batch's threshold, from its largest rate v and",
          "   acceleration a (the chunks' maxima), in the blocks whose smallest squared norm is below it;",
          "   returns the number of samples whose status was 0 before. */"]
     params = (["const long n", "const long block"] + [f"const double *restrict out_{p}" for p, _ in outs]

@@ -136,7 +136,7 @@ def _limit_source(prefix: str, name: str, limit: tuple[str, dict] | None, ng: in
          f"   {block} samples into a stack buffer; returns the samples whose status was 0 before.  Each call",
          f"   covers up to {_LIMIT_OVERLAP} samples beyond its block where g has them (up to avail): gcc's vector",
          "   epilogue rounds the last samples of a call differently, so a block's samples are computed",
-         "   as in one call over the whole batch (parakin/_blocked_status.py, OVERLAP). */", head, "{"]
+         "   as in one call over the whole batch (parakin/runtime/c_blocked_status.py, OVERLAP). */", head, "{"]
     L.append(f"    double buf[{(block + _LIMIT_OVERLAP) * per}];")
     L.append("    long more = 0;")
     L.append(f"    for (long t = s; t < e; t += {block}) {{")
@@ -218,7 +218,7 @@ def _status_limits_function(prefix: str, name: str, ins: list, outs: list, param
     L = ["/* Runs the kernel, then one status byte per sample (bits: 1 reach, 2 transmission, 4 pivot,",
          "   8 overflow, 16 accuracy screen, 32 non-finite input, 64 beyond a joint limit); returns the",
          "   number of bad samples.  check_limits NULL: no joint-limit check here.",
-         "   A conservative screen of parakin.core.validity and parakin.core.accuracy (see parakin/_status.py). */",
+         "   A conservative screen of parakin.core.validity and parakin.core.accuracy (see parakin/runtime/c_status.py). */",
          f"int {status_limits_symbol(prefix, name)}({', '.join(params)})", "{", f"    {prefix}{name}({call});"]
     # the batch's largest rate and acceleration input, as parakin.core.accuracy.check_accuracy takes them
     L.append("    double v = 0.0, a = 0.0;")

@@ -12,8 +12,8 @@ from __future__ import annotations
 
 import sys
 
-__all__ = ["ACCURACY_ATOL", "ACCURACY_RTOL", "EPS", "NOISE_FACTOR", "SCREEN", "WIDENING", "output_threshold",
-           "output_threshold_c", "squared_threshold_c"]
+__all__ = ["ACCURACY_ATOL", "ACCURACY_RTOL", "EPS", "FORWARD_MAX_ITERATIONS", "FORWARD_TOL", "NOISE_FACTOR",
+           "SCREEN", "WIDENING", "output_threshold", "output_threshold_c", "squared_threshold_c"]
 
 # |y - y_exact| <= ACCURACY_RTOL |y_exact| + ACCURACY_ATOL (2-norms, SI units)
 ACCURACY_RTOL = 1e-6
@@ -25,6 +25,10 @@ SCREEN = 1e-2  # the accuracy estimate is computed where min(transmission, pivot
 # the C screens compare squared norms with the squared threshold widened by this (relative):
 # a sample within rounding of the threshold goes to the exact check in Python
 WIDENING = 1e-9
+# forward kinematics (Newton's method, in Python and in C, and the exported library's example):
+# converged when |IK(g) - q| <= FORWARD_TOL [m or rad], in at most FORWARD_MAX_ITERATIONS steps
+FORWARD_TOL = 1e-12
+FORWARD_MAX_ITERATIONS = 40
 
 
 def output_threshold(v: float, a: float, length: float) -> float:
