@@ -45,9 +45,10 @@ html_theme_options = {
     # theme switcher onto a second header row at 1280 px
     "navbar_persistent": ["search-button"],
 }
-# the guide pages are single pages: no empty "Section Navigation" column beside them
-html_sidebars = {page: [] for page in ["index", "getting-started", "tutorial", "examples", "description-format",
-                                        "paper-map", "conventions", "cli", "performance", "changelog"]}
+# the guide and reference pages at the top level are single pages: no empty "Section
+# Navigation" column beside them (a page missing from a list here got one: the controllers
+# page did); the API pages keep theirs (the module tree)
+html_sidebars = {"*": []}
 html_static_path = ["_static"]
 html_css_files = ["parakin.css"]  # wrapping of long names and quoted output
 

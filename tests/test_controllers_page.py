@@ -29,7 +29,8 @@ def _blocks(language: str) -> list[str]:
 
 
 def test_the_python_example_runs_and_prints_the_ordinary_apis_forces():
-    (code,) = _blocks("python")
+    code = _blocks("python")[0]  # the bound evaluators of a control cycle
+    assert 'prs3.bind("inverse_acceleration")' in code
     buf = io.StringIO()
     scope: dict = {}
     with contextlib.redirect_stdout(buf):
@@ -48,6 +49,15 @@ def test_the_python_example_runs_and_prints_the_ordinary_apis_forces():
     np.testing.assert_allclose(m.g, g, rtol=0, atol=1e-12)
     np.testing.assert_allclose(m.twist, prs3.twist(g, g_dot), rtol=0, atol=1e-10)
     np.testing.assert_allclose(m.accelerator, prs3.accelerator(g, g_dot, g_ddot), rtol=0, atol=1e-9)
+
+
+def test_the_forward_kinematics_example_runs():
+    """The page's other Python block (forward kinematics in C) runs as printed: its assert holds."""
+    blocks = _blocks("python")
+    assert len(blocks) == 2 and 'backend="c"' in blocks[1]
+    scope: dict = {}
+    exec(compile(blocks[1], f"{PAGE} (forward kinematics)", "exec"), scope)
+    np.testing.assert_allclose(scope["tricept"].inverse_kinematics(scope["g"]), scope["q"], rtol=0, atol=1e-12)
 
 
 @pytest.mark.skipif(shutil.which("gcc") is None, reason="needs gcc")
