@@ -1,8 +1,16 @@
-"""README.md stays true: its code runs, its numbers are what the code computes."""
+"""README.md and the documentation pages stay true: their code runs, their numbers are what the code computes.
+
+README.md is the front page (at most 10 KB); the manual is docs/.  The code blocks of both run
+here (docs/controllers.rst and docs/description-format.md have tests of their own), the tables
+of `make run` they quote are what the code computes, and the figures README.md quotes from the
+manual are the manual's (tests/test_dynamics.py, test_cli_dynamics.py, test_retime.py and
+test_workspace.py check those against the code).
+"""
 
 from __future__ import annotations
 
 import re
+import tomllib
 from pathlib import Path
 
 import pytest
@@ -12,39 +20,141 @@ from parakin.analysis.trajectory import SPRINT_Z3_MOTION
 from parakin.cli.app import _peaks
 from parakin.runtime import evaluators as ev
 
-README = (Path(__file__).resolve().parents[1] / "README.md").read_text()
+ROOT = Path(__file__).resolve().parents[1]
+DOCS = ROOT / "docs"
+README = (ROOT / "README.md").read_text()
+# the tutorial quotes `make run`'s summary.txt (tests/test_cli.py: it is what make run prints)
+SUMMARY = (DOCS / "summary.txt").read_text()
+# pages whose Python code runs here, each block after the ones before it on the page
+CODE_PAGES = ["getting-started.rst", "tutorial.rst", "mechanisms.md", "dynamics.md", "retiming.md",
+              "workspace.md"]
+
+
+def python_blocks(text: str) -> list[str]:
+    """The Python code of a page: Markdown fences and reST ``.. code-block:: python`` bodies."""
+    blocks = re.findall(r"^```python\n(.*?)^```", text, re.M | re.S)
+    for m in re.finditer(r"^\.\. code-block:: python\n\n((?:(?:   .*)?\n)+)", text, re.M):
+        blocks.append("\n".join(line[3:] for line in m.group(1).splitlines()))
+    return blocks
+
+
+def flat(text: str) -> str:
+    return " ".join(text.split())
 
 
 def test_readme_shows_the_two_commands():
-    assert "make run" in README and "make test" in README
+    # CI runs the test command the README gives
+    assert re.search(r"^    make run\b", README, re.M) and re.search(r"^    make test\b", README, re.M)
 
 
-@pytest.mark.parametrize("k", range(len(re.findall(r"```python\n", README))))
-def test_python_examples_run(k):
-    block = re.findall(r"```python\n(.*?)```", README, re.S)[k]
+def test_readme_is_a_front_page():
+    assert len(README.encode()) <= 10 * 1024
+    for section in ("## Features", "## Install", "## Quick start", "## How it is built", "## Documentation",
+                    "## Citing"):
+        assert section in README, section
+    # every page the README links to exists
+    links = re.findall(r"\]\(((?:docs/)?[\w./-]+\.(?:rst|md))\)", README)
+    assert len(links) >= 10
+    for link in links:
+        assert (ROOT / link).is_file(), link
+
+
+@pytest.mark.parametrize("k", range(len(python_blocks(README))))
+def test_readme_python_examples_run(k):
+    blocks = python_blocks(README)
     namespace = {}
     if k > 0:  # later examples continue the first one
-        exec(re.findall(r"```python\n(.*?)```", README, re.S)[0], namespace)
-    exec(block, namespace)
+        exec(blocks[0], namespace)
+    exec(compile(blocks[k], f"README.md, Python block {k}", "exec"), namespace)
+
+
+@pytest.mark.parametrize("page", CODE_PAGES)
+def test_docs_python_examples_run(page):
+    blocks = python_blocks((DOCS / page).read_text())
+    assert blocks, page
+    namespace = {}
+    for k, block in enumerate(blocks):  # a page reads top to bottom: each block continues the ones before
+        exec(compile(block, f"docs/{page}, Python block {k}", "exec"), namespace)
+
+
+def _peak_rows(text):
+    return re.findall(r"^\s*(\|\w+\|)\s+([\d.e+-]+)\s+\S+\s+([\d.]+)$", text, re.M)
 
 
 def test_peak_table_is_current():
     tr = SPRINT_Z3_MOTION.sample()
     m = prs3.motion(tr.g, tr.g_dot, tr.g_ddot)
     peaks = {p["quantity"]: p for p in _peaks(tr.t, m, 1.0, "m")}
-    rows = re.findall(r"^\s+(\|\w+\|)\s+([\d.e+-]+)\s+\S+\s+([\d.]+)$", README, re.M)
-    assert len(rows) == 10
-    for name, value, t in rows:
-        assert float(value) == pytest.approx(peaks[name]["peak"], rel=5e-6), name  # 6 printed digits
-        assert float(t) == pytest.approx(peaks[name]["t"], abs=5e-5), name
+    for text, n in ((SUMMARY, 10), (README, 3)):  # the tutorial's whole table, the README's three rows
+        rows = _peak_rows(text)
+        assert len(rows) == n
+        for name, value, t in rows:
+            assert float(value) == pytest.approx(peaks[name]["peak"], rel=5e-6), name  # 6 printed digits
+            assert float(t) == pytest.approx(peaks[name]["t"], abs=5e-5), name
+    assert set(_peak_rows(README)) <= set(_peak_rows(SUMMARY))
 
 
 def test_phase_table_is_current():
-    for name in ("T", "t1", "t2", "t3"):
-        value = re.search(rf"^\s+{name}\s+([\d.]+)\s+[\d.]+$", README, re.M).group(1)
-        assert float(value) == pytest.approx(getattr(SPRINT_Z3_MOTION, name), abs=5e-7)
+    for text in (README, SUMMARY):
+        for name in ("T", "t1", "t2", "t3"):
+            value = re.search(rf"^\s+{name}\s+([\d.]+)\s+[\d.]+$", text, re.M).group(1)
+            assert float(value) == pytest.approx(getattr(SPRINT_Z3_MOTION, name), abs=5e-7)
 
 
-def test_op_count_quoted_in_readme_is_current():
-    n = int(re.search(r"`inverse_acceleration`: (\d+) operations", README).group(1))
-    assert n == ev.manifest()["op_counts"]["inverse_acceleration"]
+def test_op_count_quoted_in_the_docs_is_current():
+    for page in ("architecture.md", "performance.rst"):
+        n = int(re.search(r"``?inverse_acceleration``?: (\d+) operations", (DOCS / page).read_text()).group(1))
+        assert n == ev.manifest()["op_counts"]["inverse_acceleration"], page
+
+
+def test_readme_toml_is_a_limb_of_the_built_in_3rps():
+    (block,) = re.findall(r"^```toml\n(.*?)^```", README, re.M | re.S)
+    assert len(block.splitlines()) <= 16
+    (limb,) = tomllib.loads(block)["limbs"]
+    builtin = tomllib.loads((ROOT / "src/parakin/mechanisms/rps3.toml").read_text())["limbs"][0]
+    for key, value in limb.items():
+        assert value == builtin[key], key
+    assert set(builtin) - set(limb) <= {"reference", "bodies", "limits"}  # left out: the default, the dynamics
+    assert builtin.get("reference", "A") == "A"  # the default: the last joint's point
+
+
+# figures README.md quotes from a manual page: (page, pattern); each match in the README is on the page
+QUOTED = [
+    ("dynamics.md", r"slider forces peak at [\d.]+ N \(RMS over the cycle [\d., ]+ N; peak power [\d.]+ W\); "
+                    r"the inertial part alone peaks at [\d.]+ N"),
+    ("dynamics.md", r"Operations after CSE: \d+ for the 3-PRS \([\d.]+x `inverse_acceleration`, which needs no QR "
+                    r"of J\), \d+ for the 3-RPS, \d+ for the Tricept, \d+ for the Delta and \d+ for the "
+                    r"Exechon-type head"),
+    ("dynamics.md", r"f\d +[\d.]+ N +[\d.]+ +[\d.]+ N +[\d.]+ +[\d.]+"),
+    ("dynamics.md", r"m\d +[\d.]+ +[\d.]+ +[\d.]+ +[\d.]+ +[\d.]+"),
+    ("retiming.md", r"Adding \|f_i\| <= ([\d.]+) N, "),
+    ("retiming.md", r"the turn takes ([\d.]+ s at 1000 grid points)"),
+    ("workspace.md", r"from [\d.]+ to [\d.]+ \(median [\d.]+, 99% below [\d.]+\)"),
+    ("workspace.md", r"[\d.]+ rad/s \([\d.]+ rad/s\^2\)"),
+    ("workspace.md", r"\(([\d.]+) rad/s\^2\)[^.;]*? at theta = ([\d.]+) deg"),
+    ("workspace.md", r"at most [\d.]+ N on one slider \(at theta = [\d.]+ deg\); with 3000 N per slider the "
+                     r"worst-direction acceleration from rest is [\d.]+ m/s\^2 of translation and [\d.]+ rad/s\^2 "
+                     r"of rotation"),
+    ("workspace.md", r"the smallest margins are [\d.]+ mm of slider stroke and [\d.]+ rad of a passive joint"),
+    ("workspace.md", r"[\d.]+% reachable, [\d.]+% with condition number < 10 and [\d.]+% < 100 \(median [\d.]+, "
+                     r"90% [\d.]+, 99% [\d.]+\)"),
+    ("workspace.md", r"unreachable \([\d.]+%\) or beyond a joint limit \([\d.]+%,"),
+    ("workspace.md", r"condition number [\d.]+e\+\d+"),
+    ("workspace.md", r"\(`--theta 47`: the S joints' cones, [\d.]+%\)"),
+    ("workspace.md", r"at `--theta 89` every sample is past a cone and `simulate` refuses the run even with"),
+]
+
+
+@pytest.mark.parametrize("page, pattern", QUOTED)
+def test_readme_quotes_the_manual(page, pattern):
+    ours = re.findall(pattern, flat(README))
+    assert ours, pattern
+    manual = re.findall(pattern, flat((DOCS / page).read_text()))
+    assert set(ours) <= set(manual), (page, set(ours) - set(manual))
+
+
+def test_retime_figure_on_its_page():
+    # the time-optimal duration the README quotes is the retiming page's table row (tests/test_retime.py
+    # checks the README's against retime())
+    duration = re.search(r"takes (4\.\d{4} s) against", flat(README)).group(1)
+    assert f"| time-optimal, 1000 grid points (the default) | {duration} |" in (DOCS / "retiming.md").read_text()
