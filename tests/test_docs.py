@@ -1,12 +1,13 @@
 """The documentation site builds with warnings as errors (what `make docs` runs), and its pages
 keep what the site promises: every page, the API of the new module paths, sidebars that are not
-empty, code that fits the column, no internal issue numbers."""
+empty, code that fits the column, no internal issue numbers, the examples with their output."""
 
 from __future__ import annotations
 
 import re
 import subprocess
 import sys
+import tomllib
 from html import unescape as html_unescape
 from pathlib import Path
 
@@ -65,6 +66,41 @@ def test_every_page_is_in_the_toctree():
         assert re.search(rf"^   (?:.*<)?{re.escape(page)}>?$", index, re.M), page
 
 
+def test_examples_page_describes_every_example_and_ships_them():
+    text = (DOCS / "examples.rst").read_text()
+    scripts = sorted(p.name for p in (ROOT / "examples").glob("*.py"))
+    for name in scripts:
+        section = re.search(rf"^[^\n]*``{re.escape(name)}``\n-+\n\n(.*?)(?=^\S[^\n]*\n-+\n|\Z)", text,
+                            re.M | re.S)
+        assert section, name
+        body = section.group(1)
+        assert len(body.split()) >= 25, name  # a description, not a file name
+        assert ".. figure::" in body or ".. code-block:: text" in body or "prints" in body, name
+    for figure in re.findall(r"^\.\. figure:: (\S+)", text, re.M):
+        assert (DOCS / figure).is_file(), figure
+    # what the page says about an installed parakin: the wheel maps parakin.examples to examples/
+    project = tomllib.loads((ROOT / "pyproject.toml").read_text())["tool"]["setuptools"]
+    assert project["package-dir"]["parakin.examples"] == "examples"
+    assert {"parakin.examples", "parakin.examples.data"} <= set(project["packages"])
+    assert project["package-data"]["parakin.examples.data"] == ["*.csv"]
+    assert "python -m parakin.examples." in text
+
+
+def test_examples_page_shows_what_they_print(capsys, monkeypatch):
+    """The printed output the page quotes is what the scripts print (the deterministic ones, full size)."""
+    import runpy
+
+    monkeypatch.delenv("PARAKIN_EXAMPLE_SMALL", raising=False)
+    text = (DOCS / "examples.rst").read_text()
+    for name in ("motor_sizing.py", "read_trajectory_mm.py"):
+        section = text.split(f"``{name}``", 1)[1]
+        quoted = re.search(r"\.\. code-block:: text\n\n((?:(?:   .*)?\n)+)", section).group(1)
+        monkeypatch.setattr(sys, "argv", [name])  # no arguments: the script's defaults
+        runpy.run_path(str(ROOT / "examples" / name), run_name="__main__")
+        printed = capsys.readouterr().out
+        assert [ln[3:] for ln in quoted.strip("\n").splitlines()] == printed.strip("\n").splitlines(), name
+
+
 @pytest.mark.slow
 def test_sphinx_site_builds_without_warnings(tmp_path):
     pytest.importorskip("sphinx")
@@ -98,7 +134,7 @@ def test_sphinx_site_builds_without_warnings(tmp_path):
         assert '<div class="bd-toc-item navbar-nav"></div>' not in page.read_text(), page.name
     # the moved README sections are rendered: their figures and tables are there
     for page, figure in [("tutorial", "fig4a_actuated_joints.png"), ("dynamics", "motor_torque_speed.png"),
-                         ("workspace", "workspace_sprint_z3.png")]:
+                         ("workspace", "workspace_sprint_z3.png"), ("examples", "examples_workspace_map.png")]:
         assert figure in (html / f"{page}.html").read_text(), (page, figure)
     for page, tables in [("workspace", 1), ("retiming", 1), ("architecture", 2), ("conventions", 1)]:
         assert (html / f"{page}.html").read_text().count("<table") >= tables, page
