@@ -190,10 +190,10 @@ def test_bad_dynamics_options_exit_2(tmp_path, capsys, argv, match):
 
 
 def test_readme_force_and_motor_tables_are_current(z3_run):
-    """README.md quotes make run's force and motor tables: they are what simulate computes (6 digits)."""
+    """docs/dynamics.md quotes make run's force and motor tables: they are what simulate computes (6 digits)."""
     from pathlib import Path
 
-    readme = (Path(__file__).resolve().parents[1] / "README.md").read_text()
+    readme = (Path(__file__).resolve().parents[1] / "docs" / "dynamics.md").read_text()
     out, _, _ = z3_run
     info = json.loads((out / "summary.json").read_text())["dynamics"]
     forces = re.findall(r"^\s+f(\d)\s+([\d.]+) N\s+([\d.]+)\s+([\d.]+) N\s+([\d.]+)\s+([\d.]+)$", readme, re.M)

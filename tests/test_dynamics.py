@@ -354,14 +354,14 @@ def test_a_mechanism_without_bodies_has_no_dynamics(tmp_path):
 
 
 def test_readme_dynamics_figures_are_current():
-    """The Sprint Z3 force figures and op counts quoted in README.md are what the code computes
+    """The Sprint Z3 force figures and op counts quoted in docs/dynamics.md are what the code computes
     (RMS: time average of f^2 over the cycle [0, t3], trapezoidal, on the 1 ms grid)."""
     import re
     from pathlib import Path
 
     from parakin.analysis.trajectory import SPRINT_Z3_MOTION
 
-    readme = " ".join((Path(__file__).resolve().parents[1] / "README.md").read_text().split())
+    readme = " ".join((Path(__file__).resolve().parents[1] / "docs" / "dynamics.md").read_text().split())
     m = re.search(r"slider forces peak at ([\d.]+) N \(RMS over the cycle ([\d.]+), ([\d.]+), ([\d.]+) N; peak "
                   r"power ([\d.]+) W\); the inertial part alone peaks at ([\d.]+) N", readme)
     tr = SPRINT_Z3_MOTION.sample()

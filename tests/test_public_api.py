@@ -306,6 +306,6 @@ def test_runtime_messages_are_not_inputs_of_generated():
     for path in (ROOT / "src/parakin").rglob("*.py"):
         # retime checks (m, n_g) sample tables of its own; a bound evaluator checks the one fixed
         # shape it was bound to, on the control loop's hot path (the general check costs microseconds)
-        if path.name not in ("inputs.py", "retime.py", "bound.py"):
+        if path.name not in ("inputs.py", "bound.py") and path.parent.name != "retime":
             assert "must have shape" not in path.read_text(), path.name
     assert math.isfinite(prs3.inverse_kinematics([0.3, 0.7, 0.645])[0])

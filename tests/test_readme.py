@@ -118,30 +118,11 @@ def test_readme_toml_is_a_limb_of_the_built_in_3rps():
     assert builtin.get("reference", "A") == "A"  # the default: the last joint's point
 
 
-# figures README.md quotes from a manual page: (page, pattern); each match in the README is on the page
+# the make-run tables the README's quick start quotes are the dynamics page's (which
+# tests/test_cli_dynamics.py checks against simulate)
 QUOTED = [
-    ("dynamics.md", r"slider forces peak at [\d.]+ N \(RMS over the cycle [\d., ]+ N; peak power [\d.]+ W\); "
-                    r"the inertial part alone peaks at [\d.]+ N"),
-    ("dynamics.md", r"Operations after CSE: \d+ for the 3-PRS \([\d.]+x `inverse_acceleration`, which needs no QR "
-                    r"of J\), \d+ for the 3-RPS, \d+ for the Tricept, \d+ for the Delta and \d+ for the "
-                    r"Exechon-type head"),
     ("dynamics.md", r"f\d +[\d.]+ N +[\d.]+ +[\d.]+ N +[\d.]+ +[\d.]+"),
     ("dynamics.md", r"m\d +[\d.]+ +[\d.]+ +[\d.]+ +[\d.]+ +[\d.]+"),
-    ("retiming.md", r"Adding \|f_i\| <= ([\d.]+) N, "),
-    ("retiming.md", r"the turn takes ([\d.]+ s at 1000 grid points)"),
-    ("workspace.md", r"from [\d.]+ to [\d.]+ \(median [\d.]+, 99% below [\d.]+\)"),
-    ("workspace.md", r"[\d.]+ rad/s \([\d.]+ rad/s\^2\)"),
-    ("workspace.md", r"\(([\d.]+) rad/s\^2\)[^.;]*? at theta = ([\d.]+) deg"),
-    ("workspace.md", r"at most [\d.]+ N on one slider \(at theta = [\d.]+ deg\); with 3000 N per slider the "
-                     r"worst-direction acceleration from rest is [\d.]+ m/s\^2 of translation and [\d.]+ rad/s\^2 "
-                     r"of rotation"),
-    ("workspace.md", r"the smallest margins are [\d.]+ mm of slider stroke and [\d.]+ rad of a passive joint"),
-    ("workspace.md", r"[\d.]+% reachable, [\d.]+% with condition number < 10 and [\d.]+% < 100 \(median [\d.]+, "
-                     r"90% [\d.]+, 99% [\d.]+\)"),
-    ("workspace.md", r"unreachable \([\d.]+%\) or beyond a joint limit \([\d.]+%,"),
-    ("workspace.md", r"condition number [\d.]+e\+\d+"),
-    ("workspace.md", r"\(`--theta 47`: the S joints' cones, [\d.]+%\)"),
-    ("workspace.md", r"at `--theta 89` every sample is past a cone and `simulate` refuses the run even with"),
 ]
 
 
@@ -153,8 +134,3 @@ def test_readme_quotes_the_manual(page, pattern):
     assert set(ours) <= set(manual), (page, set(ours) - set(manual))
 
 
-def test_retime_figure_on_its_page():
-    # the time-optimal duration the README quotes is the retiming page's table row (tests/test_retime.py
-    # checks the README's against retime())
-    duration = re.search(r"takes (4\.\d{4} s) against", flat(README)).group(1)
-    assert f"| time-optimal, 1000 grid points (the default) | {duration} |" in (DOCS / "retiming.md").read_text()

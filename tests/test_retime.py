@@ -30,7 +30,7 @@ from parakin.cli import app as cli  # noqa: E402
 from parakin.cli._common import CSV_COLUMNS  # noqa: E402
 from parakin.mechanism import get  # noqa: E402
 
-V_PAPER, A_PAPER = 0.236594, 1.62644     # the paper's timing's actuator peaks (README, simulate)
+V_PAPER, A_PAPER = 0.236594, 1.62644     # the paper's timing's actuator peaks (docs/retiming.md, simulate)
 GEO = (0.25, 0.3125, 0.54)
 PRS3 = get("prs3")
 
@@ -199,8 +199,8 @@ def test_rate_limited_duration_is_the_integral_of_the_rate_bound(ad, monkeypatch
 def test_sprint_z3_cycle_time_beats_the_papers_timing(z3):
     # the paper's timing is feasible for its own peaks, so the optimum cannot be slower
     assert z3.duration < SPRINT_Z3_MOTION.t3
-    assert z3.duration == pytest.approx(4.222033, abs=5e-6)  # the figure quoted in README
-    readme = (Path(__file__).resolve().parents[1] / "README.md").read_text()
+    assert z3.duration == pytest.approx(4.222033, abs=5e-6)  # the figure quoted in docs/retiming.md
+    readme = (Path(__file__).resolve().parents[1] / "docs" / "retiming.md").read_text()
     assert f"{z3.duration:.4f} s" in readme
 
 
@@ -585,7 +585,7 @@ def test_motor_torque_limit_holds_in_the_replayed_motor_model(z3):
 
 def test_cli_force_max_gives_the_apis_force_limited_motion(tmp_path):
     """`parakin retime --force-max` = retime(..., force_max=...) with the mechanism's inverse dynamics."""
-    F = 656.8579  # about the Sprint Z3's peak force along the paper's timing (README)
+    F = 656.8579  # about the Sprint Z3's peak force along the paper's timing (docs/retiming.md)
     out = tmp_path / "f"
     assert cli.main(["retime", "--q-dot-max", str(V_PAPER), "--q-ddot-max", str(A_PAPER), "--force-max", str(F),
                      "--no-plots", "--out", str(out)]) == 0
@@ -598,11 +598,11 @@ def test_cli_force_max_gives_the_apis_force_limited_motion(tmp_path):
 
 
 def test_readme_force_limited_result_is_current():
-    """README's force-limited Sprint Z3 figures: the limit is the paper's timing's peak force,
+    """docs/retiming.md's force-limited Sprint Z3 figures: the limit is the paper's timing's peak force,
     and the duration at 1000 grid points is what retime computes."""
     from pathlib import Path
 
-    readme = " ".join((Path(__file__).resolve().parents[1] / "README.md").read_text().split())
+    readme = " ".join((Path(__file__).resolve().parents[1] / "docs" / "retiming.md").read_text().split())
     m = re.search(r"Adding \|f_i\| <= ([\d.]+) N, .*? the turn takes ([\d.]+) s at 1000 grid points", readme)
     tr = SPRINT_Z3_MOTION.sample()
     F = np.abs(PRS3.inverse_dynamics(tr.g, tr.g_dot, tr.g_ddot).force).max()

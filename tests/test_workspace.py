@@ -660,12 +660,12 @@ def test_cli_workspace_bad_options(tmp_path, capsys, argv, message):
 
 
 def test_readme_simulate_figures_are_current(tmp_path, capsys):
-    """README's workspace section quotes simulate at theta = 65 deg (--allow-invalid) and 89 deg."""
+    """docs/workspace.md quotes simulate at theta = 65 deg (--allow-invalid) and 89 deg."""
     from pathlib import Path
 
     from parakin.cli import main
 
-    readme = " ".join((Path(__file__).resolve().parents[1] / "README.md").read_text().split())
+    readme = " ".join((Path(__file__).resolve().parents[1] / "docs" / "workspace.md").read_text().split())
     out = tmp_path / "t65"
     assert main(["simulate", "--theta", "65", "--out", str(out), "--no-plots", "--allow-invalid"]) == 0
     info = json.loads((out / "summary.json").read_text())["max_condition"]
@@ -727,10 +727,10 @@ def test_simulate_warns_near_a_joint_limit(tmp_path, capsys):
 
 
 def test_readme_workspace_figures_are_current():
-    """The numbers README.md quotes for the Sprint Z3 map are what the code computes."""
+    """The numbers docs/workspace.md quotes for the Sprint Z3 map are what the code computes."""
     from pathlib import Path
 
-    readme = " ".join((Path(__file__).resolve().parents[1] / "README.md").read_text().split())
+    readme = " ".join((Path(__file__).resolve().parents[1] / "docs" / "workspace.md").read_text().split())
     box = ws.summarize(ws.workspace_map("prs3", resolution=60))
     p = box["condition_percentiles"]
     assert box["regular_fraction"] == pytest.approx(1.0, abs=1e-12) and box["condition_below"]["10.0"] > 1 - 1e-12
