@@ -94,3 +94,23 @@ def test_clear_caches_forgets_the_forward_and_condition_kernels_too():
     # and the next calls load again, with the same numbers (Newton's method converges to 1e-12)
     np.testing.assert_allclose(mech.forward_kinematics(q, backend="c"), g, atol=1e-12)
     np.testing.assert_allclose(mech.forward_kinematics(q[0], backend="c"), g[0], atol=1e-12)
+
+
+def test_no_module_over_600_lines_and_no_function_over_80():
+    """Small modules and functions (generated/ is not in src/parakin): counted from the def line
+    (or decorator) to the last line, docstring included."""
+    import ast
+    from pathlib import Path
+
+    src = Path(__file__).resolve().parents[1] / "src" / "parakin"
+    long_modules, long_functions = [], []
+    for path in sorted(src.rglob("*.py")):
+        text = path.read_text()
+        if text.count("\n") > 600:
+            long_modules.append(f"{path.relative_to(src)}: {text.count(chr(10))} lines")
+        for node in ast.walk(ast.parse(text)):
+            if isinstance(node, ast.FunctionDef | ast.AsyncFunctionDef):
+                first = min([node.lineno] + [d.lineno for d in node.decorator_list])
+                if node.end_lineno - first + 1 > 80:
+                    long_functions.append(f"{path.relative_to(src)}:{node.lineno} {node.name}")
+    assert long_modules == [] and long_functions == []

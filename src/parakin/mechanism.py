@@ -266,41 +266,27 @@ class Mechanism(InverseMethods, ForwardMethods, DynamicsMethods):
                  threads: int | None = None) -> Result:
         """One generated evaluator through the whole policy: the one evaluation path of every method.
 
-        Checks the arguments, evaluates, decides validity from the evaluator's diagnostic
-        outputs (and accuracy), then the joint limits (evaluators that look at the limbs'
-        joints: the entry's ``limits``), masks or raises, reshapes.  Part of the contract the
-        helpers use (:class:`parakin.core.protocol.MechanismLike`); users call the named
-        methods (:meth:`inverse_acceleration`, ...), which document their inputs and outputs.
+        Checks the arguments, evaluates, decides validity from the diagnostic outputs (and
+        accuracy), then the joint limits, masks or raises, reshapes (part of
+        :class:`parakin.core.protocol.MechanismLike`; users call the named methods).
 
         Parameters
         ----------
         method : str
             A key of :data:`parakin.core.evaluator_table.EVALUATORS`.
         named : dict of str to array_like
-            The batched inputs by name, each of shape (..., k); an entry's ``optional`` ones
-            may be left out (zeros).
-        geometry : Parameters, dict, sequence of float or None
-            As every method's ``geometry=``.
-        backend : {'numpy', 'casadi', 'c'}
-            Which generated code evaluates.
-        errors : {'raise', 'mask'}
-            Invalid samples raise, or come back masked.
-        singularity_tol : float, optional
-            The transmission below which a sample is singular (0: the evaluator's own guards).
+            Batched inputs by name, shapes (..., k); an entry's ``optional`` ones may be left out (zeros).
+        geometry, backend, errors, singularity_tol, limits, threads
+            As for the named methods (:meth:`inverse_acceleration`, ...).
         func : str, optional
             The public function named in messages (default ``method``).
         shared : callable, optional
             geometry dict -> the inputs shared by the batch (inertia, gravity, wrench).
-        limits : dict, array_like, False or None, optional
-            As :func:`parakin.core.joint_limits.enforce` (None: the description's, False: none).
-        threads : int, optional
-            Threads for a large batch on backend 'c' (:mod:`parakin.runtime.threads`).
 
         Returns
         -------
         Result
-            The entry's outputs, shapes batch + port shape (SI units), combined as the entry says;
-            masked (:class:`~parakin.results.Masked`) with ``errors='mask'``.
+            The entry's outputs, shapes batch + port shape (SI units), combined as the entry says.
         """
         func = func or method
         check_options(func, backend, errors, singularity_tol)
@@ -326,17 +312,7 @@ class Mechanism(InverseMethods, ForwardMethods, DynamicsMethods):
             if res is not None:
                 return res  # every status 0 (finite inputs, inside the limits); else the general path decides
         flat = flatten(arrays, batch)
-        inputs = dict(flat)
-        for k, size in r.inputs:
-            if k not in inputs:  # an optional input left out
-                inputs[k] = np.zeros((n, size))
-        if shared is not None:
-            try:
-                inputs.update(shared(dict(zip(self.parameters, geo, strict=True))))
-            except Exception:
-                if deferred:
-                    flat_batch(func, args)  # a NaN in an input is reported first, as before
-                raise
+        inputs = _evaluator_inputs(self, r, flat, n, geo, shared, func, args if deferred else None)
         status = None
         if backend == "c":  # the kernel's per-sample status: validity and accuracy only where it is not 0
             out, bad, status = ev.evaluate_status(r.entry.evaluator, inputs, geo, n, self.key, singularity_tol,
@@ -362,14 +338,7 @@ class Mechanism(InverseMethods, ForwardMethods, DynamicsMethods):
             valid = enforce(self, func, flat["g"], batch, geo, limits, backend, errors, valid)
             if not other and valid.all():
                 return _all_valid(r, out, batch, errors)
-        values = []
-        for o in r.entry.outputs:
-            arr = out[o]
-            if errors == "mask" and not valid.all():
-                arr = arr.copy()
-                arr[~valid] = np.nan
-            values.append(arr.reshape(batch + arr.shape[1:]))
-        return result(r.entry.combine(*values) if r.entry.combine else values[0], valid.reshape(batch), errors)
+        return _masked_result(r, out, batch, valid, errors)
 
     @cached_property
     def home_pose(self) -> tuple[float, ...]:
@@ -509,6 +478,38 @@ def _small_batch(mech: Mechanism, r, arrays: dict, batch: tuple[int, ...], geo: 
     values = [slot.views[o].copy() for o in r.entry.outputs]
     value = r.entry.combine(*values) if r.entry.combine else values[0]
     return Masked(value, np.ones(batch, dtype=bool)) if errors == "mask" else value
+
+
+def _evaluator_inputs(mech: Mechanism, r, flat: dict, n: int, geo: tuple[float, ...],
+                      shared: Callable[[dict], dict] | None, func: str, deferred_args: dict | None) -> dict:
+    """The evaluator's inputs: the batch's (flat), zeros for optional ones left out, and the
+    inputs ``shared`` makes from the geometry.  ``deferred_args``: the arguments whose finite
+    check the C status deferred (a NaN in an input is then reported before an error of
+    ``shared``, as the full check would)."""
+    inputs = dict(flat)
+    for k, size in r.inputs:
+        if k not in inputs:  # an optional input left out
+            inputs[k] = np.zeros((n, size))
+    if shared is not None:
+        try:
+            inputs.update(shared(dict(zip(mech.parameters, geo, strict=True))))
+        except Exception:
+            if deferred_args is not None:
+                flat_batch(func, deferred_args)
+            raise
+    return inputs
+
+
+def _masked_result(r, out: dict, batch: tuple[int, ...], valid: np.ndarray, errors: str) -> Result:
+    """The entry's outputs reshaped to the batch; with ``errors='mask'`` invalid samples NaN."""
+    values = []
+    for o in r.entry.outputs:
+        arr = out[o]
+        if errors == "mask" and not valid.all():
+            arr = arr.copy()
+            arr[~valid] = np.nan
+        values.append(arr.reshape(batch + arr.shape[1:]))
+    return result(r.entry.combine(*values) if r.entry.combine else values[0], valid.reshape(batch), errors)
 
 
 def _all_valid(r, out: dict, batch: tuple[int, ...], errors: str) -> Result:
