@@ -114,3 +114,22 @@ def test_no_module_over_600_lines_and_no_function_over_80():
                 if node.end_lineno - first + 1 > 80:
                     long_functions.append(f"{path.relative_to(src)}:{node.lineno} {node.name}")
     assert long_modules == [] and long_functions == []
+
+
+def test_the_architecture_page_names_every_module():
+    """The Architecture page's table of layers names every module of every subpackage (the
+    README's module table of 0.3 had drifted: 17 of 51 modules were missing)."""
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parents[1]
+    page = (root / "docs" / "architecture.md").read_text()
+    src = root / "src" / "parakin"
+    missing = []
+    for pkg in sorted(p for p in src.iterdir() if p.is_dir() and (p / "__init__.py").exists()):
+        if f"parakin.{pkg.name}" not in page:
+            missing.append(f"parakin.{pkg.name}")
+        for child in sorted(pkg.iterdir()):
+            name = child.stem if child.suffix == ".py" else child.name if (child / "__init__.py").exists() else None
+            if name and name != "__init__" and f"`{name}`" not in page and f"`{name}/`" not in page:
+                missing.append(f"parakin.{pkg.name}.{name}")
+    assert missing == []
