@@ -1,4 +1,5 @@
 # parakin: `make run` (main job) and `make test` (whole test suite) set everything up.
+# `make test-fast` is the quick tier (no derivations, pip installs, docs build or long CLI runs).
 PYTHON ?= python3
 VENV   := .venv
 PY     := $(VENV)/bin/python
@@ -6,7 +7,7 @@ STAMP  := $(VENV)/.installed-stamp
 OUT    ?= results
 
 .DEFAULT_GOAL := help
-.PHONY: help venv run test regenerate check-generated bench docs lint clean
+.PHONY: help venv run test test-fast regenerate check-generated bench docs lint clean
 
 help:  ## list the targets
 	@grep -E '^[a-z-]+:.*## ' $(MAKEFILE_LIST) | sed -E 's/:.*## /\t/' | expand -t 18
@@ -22,13 +23,22 @@ venv: $(STAMP)  ## create .venv and install parakin with its dev extras
 run: $(STAMP)  ## the main job: Sprint Z3 simulation (CSV, Fig. 4 plots, peaks, verification) in results/
 	$(VENV)/bin/parakin simulate --preset sprint-z3 --out $(OUT)
 
-test: $(STAMP) check-generated  ## the whole test suite (includes check-generated)
-	$(PY) -m pytest
+# pytest's tiers, the session's kernel cache (.cache-test/) and the per-test timeout: tests/conftest.py
+# and [tool.pytest.ini_options] in pyproject.toml
+PYTEST := $(PY) -m pytest --durations=15
+
+test: $(STAMP) lint check-generated  ## everything, as CI runs it: ruff, check-generated, the whole suite
+	@echo "pytest: the whole suite (tests/conftest.py marks the slow ones)"
+	$(PYTEST)
+
+test-fast: $(STAMP)  ## the quick tier: every test not marked slow (about a minute with a warm cache)
+	$(PYTEST) -m "not slow"
 
 regenerate: $(STAMP)  ## rebuild generated/ from derive/ (SymPy -> NumPy, CasADi, C)
 	$(PY) -m parakin.derive --out generated
 
-check-generated: $(STAMP)  ## fail if generated/ is stale: regenerate (two hash seeds) and diff
+check-generated: $(STAMP)  ## fail if generated/ is stale: regenerate (two hash seeds, in parallel) and diff
+	@echo "check-generated: is generated/ what derive/ writes now, under two PYTHONHASHSEED values?"
 	$(PY) -m parakin.derive.check
 
 bench: $(STAMP)  ## throughput, op counts, memory, regeneration time (prints, never asserts)
@@ -37,8 +47,8 @@ bench: $(STAMP)  ## throughput, op counts, memory, regeneration time (prints, ne
 docs: $(STAMP)  ## the documentation site (Sphinx) into docs/_build/html, warnings as errors
 	$(PY) -m sphinx -W --keep-going -b html docs docs/_build/html
 
-lint: $(STAMP)  ## ruff
+lint: $(STAMP)  ## ruff (part of make test)
 	$(VENV)/bin/ruff check src derive tests benchmarks
 
-clean:  ## remove the venv, caches and results
-	rm -rf $(VENV) $(OUT) docs/_build docs/api/generated .pytest_cache .ruff_cache build *.egg-info src/*.egg-info
+clean:  ## remove the venv, caches (the tests' kernel cache too) and results
+	rm -rf $(VENV) $(OUT) docs/_build docs/api/generated .pytest_cache .ruff_cache .cache-test build *.egg-info src/*.egg-info

@@ -4,7 +4,9 @@ Regenerates into two temporary folders under different PYTHONHASHSEED values
 (the output must not depend on hashing), compares the set of files and every
 file's bytes with the checked-in folder (``generated`` in the current folder,
 the repository root for ``make check-generated``), and prints a unified diff
-and the fix.
+and the fix.  The two regenerations run at the same time, in two processes
+(they are independent and single-threaded: about half the wall time on two
+cores); progress lines, one per mechanism written, go to stderr.
 """
 
 from __future__ import annotations
@@ -15,7 +17,10 @@ import os
 import subprocess
 import sys
 import tempfile
+import time
 from pathlib import Path
+
+from parakin.mechanisms import BUILTIN
 
 
 def _files(folder: Path) -> dict[str, bytes]:
@@ -23,9 +28,35 @@ def _files(folder: Path) -> dict[str, bytes]:
             for p in sorted(folder.rglob("*")) if p.is_file() and "__pycache__" not in p.parts}
 
 
-def _regenerate(out: Path, seed: str) -> None:
+def _regenerate(out: Path, seed: str) -> subprocess.Popen:
+    """Start one regeneration (wait with :func:`_wait`)."""
     env = dict(os.environ, PYTHONHASHSEED=seed)
-    subprocess.run([sys.executable, "-m", "parakin.derive", "--out", str(out), "--quiet"], env=env, check=True)
+    return subprocess.Popen([sys.executable, "-m", "parakin.derive", "--out", str(out), "--quiet"], env=env)
+
+
+def _progress(line: str) -> None:
+    print(f"check-generated: {line}", file=sys.stderr, flush=True)
+
+
+def _wait(procs: dict[str, subprocess.Popen], outs: dict[str, Path]) -> None:
+    """Wait for every regeneration, saying on stderr which mechanism each has written
+    (``<out>/<name>/MANIFEST.json`` is a mechanism's last file); as ``check=True``: a failed
+    one raises CalledProcessError (the caller stops the other)."""
+    t0, seen = time.monotonic(), set()
+    while True:
+        for seed, out in outs.items():
+            for name in BUILTIN:
+                if (seed, name) not in seen and (out / name / "MANIFEST.json").is_file():
+                    seen.add((seed, name))
+                    done = sum(1 for s, _ in seen if s == seed)
+                    _progress(f"PYTHONHASHSEED={seed}: {name} written ({done}/{len(BUILTIN)}, "
+                              f"{time.monotonic() - t0:.0f} s)")
+        failed = [(seed, p) for seed, p in procs.items() if p.poll() not in (None, 0)]
+        if failed:
+            raise subprocess.CalledProcessError(failed[0][1].returncode, failed[0][1].args)
+        if all(p.poll() == 0 for p in procs.values()):
+            return
+        time.sleep(0.5)
 
 
 def _diff(name, old: bytes, new: bytes) -> str:
@@ -47,11 +78,25 @@ def main(argv=None) -> int:
               file=sys.stderr)
         return 2
     with tempfile.TemporaryDirectory() as tmp:
-        runs = []
-        for seed in ("0", "4242"):
-            out = Path(tmp) / f"seed{seed}"
-            _regenerate(out, seed)
-            runs.append(_files(out))
+        seeds = ("0", "4242")
+        outs = {seed: Path(tmp) / f"seed{seed}" for seed in seeds}
+        _progress(f"regenerating the {len(BUILTIN)} built-in mechanisms ({', '.join(BUILTIN)}) twice, "
+                  f"under PYTHONHASHSEED={' and '.join(seeds)}, in two processes at once (SymPy: "
+                  "minutes; a line per mechanism written)")
+        t0 = time.monotonic()
+        procs = {}
+        try:
+            for seed in seeds:
+                procs[seed] = _regenerate(outs[seed], seed)
+            _wait(procs, outs)
+        finally:
+            for p in procs.values():  # a failure or Ctrl-C: no regeneration left running
+                if p.poll() is None:
+                    p.kill()
+                    p.wait()
+        runs = [_files(outs[seed]) for seed in seeds]
+        _progress(f"both regenerations done in {time.monotonic() - t0:.0f} s; comparing them with each "
+                  f"other and with {generated}/ byte for byte")
         if runs[0] != runs[1]:
             bad = sorted(k for k in runs[0].keys() | runs[1].keys() if runs[0].get(k) != runs[1].get(k))
             print("derive/ is not deterministic: output depends on PYTHONHASHSEED in", ", ".join(bad))

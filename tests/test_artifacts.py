@@ -41,13 +41,13 @@ CC = c_build.find_compiler()
 
 
 @pytest.fixture
-def fake_generated(tmp_path, monkeypatch):
-    """A private copy of generated/ standing in for parakin._generated; returns its prs3 folder."""
+def fake_generated(tmp_path, monkeypatch, fresh_cache):
+    """A private copy of generated/ standing in for parakin._generated, with a cache of its own
+    (its files get tampered with); returns its prs3 folder."""
     pkg = tmp_path / "fakegen"
     shutil.copytree(ROOT / "generated", pkg, ignore=shutil.ignore_patterns("__pycache__"))
     monkeypatch.syspath_prepend(str(tmp_path))
     monkeypatch.setattr(artifacts, "_package", lambda m: f"fakegen.{m}")
-    monkeypatch.setenv("PARAKIN_CACHE_DIR", str(tmp_path / "cache"))
     ev.clear_caches()
     yield pkg / "prs3"
     for mod in [m for m in sys.modules if m.startswith("fakegen")]:
@@ -57,13 +57,9 @@ def fake_generated(tmp_path, monkeypatch):
 
 
 @pytest.fixture
-def private_cache(tmp_path, monkeypatch):
-    cache = tmp_path / "cache"
-    monkeypatch.setenv("PARAKIN_CACHE_DIR", str(cache))
-    ev.clear_caches()
-    yield cache
-    monkeypatch.undo()
-    ev.clear_caches()
+def private_cache(fresh_cache):
+    """An empty cache of the test's own (tests/conftest.py): these tests break it."""
+    return fresh_cache
 
 
 def _script(path: Path, body: str) -> Path:
@@ -149,7 +145,7 @@ def _check_c_run(proc):
     np.testing.assert_allclose(eval(proc.stdout.strip().splitlines()[-1]), Q0, rtol=0, atol=TOL)
 
 
-def test_a_truncated_library_is_rebuilt_not_a_sigbus(tmp_path):
+def test_a_truncated_library_is_rebuilt_not_a_sigbus(tmp_path, fresh_cache):
     env = {"PARAKIN_CACHE_DIR": str(tmp_path / "cache")}
     _check_c_run(_python(EVALUATE_C, env))
     lib = _library(tmp_path / "cache")
@@ -163,7 +159,7 @@ def test_a_truncated_library_is_rebuilt_not_a_sigbus(tmp_path):
     assert record["source_sha256"] == hashlib.sha256((ROOT / "generated/prs3/prs3_kernels.c").read_bytes()).hexdigest()
 
 
-def test_a_library_built_from_other_source_is_replaced(tmp_path):
+def test_a_library_built_from_other_source_is_replaced(tmp_path, fresh_cache):
     env = {"PARAKIN_CACHE_DIR": str(tmp_path / "cache")}
     _check_c_run(_python(EVALUATE_C, env))
     lib = _library(tmp_path / "cache")
@@ -209,7 +205,7 @@ def _wait_for(path: Path, proc, timeout=120):
         time.sleep(0.05)
 
 
-def test_sigkill_during_compilation_leaves_nothing_that_breaks_later_runs(tmp_path):
+def test_sigkill_during_compilation_leaves_nothing_that_breaks_later_runs(tmp_path, fresh_cache):
     cache, marker = tmp_path / "cache", tmp_path / "compiling"
     slow = _script(tmp_path / "slowcc", SLOW_CC.format(cc=CC, marker=marker))
     env = {**os.environ, "PARAKIN_CACHE_DIR": str(cache), "CC": str(slow)}

@@ -263,8 +263,7 @@ def test_unreadable_casadi_file(fake_generated):
         prs3.jacobian(G0, backend="casadi")
 
 
-def test_no_c_compiler(tmp_path, monkeypatch):
-    monkeypatch.setenv("PARAKIN_CACHE_DIR", str(tmp_path / "cache"))
+def test_no_c_compiler(tmp_path, monkeypatch, fresh_cache):
     monkeypatch.setenv("CC", "no-such-compiler")
     monkeypatch.setenv("PATH", str(tmp_path))  # nothing to find
     ev.clear_caches()

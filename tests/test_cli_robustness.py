@@ -58,7 +58,7 @@ def _one_error_line(stderr: str) -> str:
 
 
 # --- no SymPy -----------------------------------------------------------------
-def test_description_file_without_sympy_python_api(tmp_path):
+def test_description_file_without_sympy_python_api(tmp_path, fresh_cache):
     desc = _description(tmp_path)
     code = ("import sys\nfrom parakin.mechanism import Mechanism\n"
             "try:\n    Mechanism(sys.argv[1])\nexcept Exception as exc:\n"
@@ -71,7 +71,7 @@ def test_description_file_without_sympy_python_api(tmp_path):
     assert "pip install 'parakin[derive]'" in msg and "my_robot.toml" in msg
 
 
-def test_description_file_without_sympy_cli(tmp_path):
+def test_description_file_without_sympy_cli(tmp_path, fresh_cache):
     desc = _description(tmp_path)
     env = _no_sympy_env(tmp_path)
     # the check really hides SymPy
@@ -136,7 +136,7 @@ exec sleep 120
 
 
 @pytest.mark.parametrize("signum, status", [(signal.SIGINT, 130), (signal.SIGTERM, 143)])
-def test_compile_interrupted(tmp_path, signum, status):
+def test_compile_interrupted(tmp_path, fresh_cache, signum, status):
     cache, marker = tmp_path / "cache", tmp_path / "compiling"
     slow = tmp_path / "slowcc"
     slow.write_text("#!/bin/sh\n" + SLOW_CC.format(cc=c_build.find_compiler(), marker=marker))

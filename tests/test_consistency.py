@@ -45,11 +45,10 @@ def test_builtins_are_consistent(name):
     assert consistency.check(spec, evaluate) == consistency.POSES
 
 
-def test_flipped_tricept_is_refused_at_derivation(tmp_path, monkeypatch):
+def test_flipped_tricept_is_refused_at_derivation(tmp_path, fresh_cache):
     from _support import casadi_batch, leg_ik_casadi
 
     cache = tmp_path / "cache"
-    monkeypatch.setenv("PARAKIN_CACHE_DIR", str(cache))
     ev.clear_caches()
     with pytest.raises(DescriptionError) as info:
         Mechanism(_flipped(tmp_path, "tricept"))
@@ -123,10 +122,9 @@ def test_consistent_simulation_still_exits_0(tmp_path):
     assert (out / "trajectory.csv").exists()
 
 
-def test_wrong_transmission_is_refused(tmp_path, monkeypatch):
+def test_wrong_transmission_is_refused(tmp_path, fresh_cache):
     """The 3-PRS's transmission is s1.s3 = s3z, the cosine between the actuation wrench (force
     along the rod) and the slider's twist; a sign flip would call every pose singular."""
-    monkeypatch.setenv("PARAKIN_CACHE_DIR", str(tmp_path / "cache"))
     text = load("prs3").text
     assert text.count('transmission = "s3z"') == 1
     path = tmp_path / "prs3_t.toml"
@@ -175,7 +173,7 @@ def test_constrained_coordinates_that_miss_the_constraints_are_refused():
         consistency.check(spec, shifted)
 
 
-def test_a_user_file_named_like_a_builtin_is_not_the_builtin(tmp_path, monkeypatch):
+def test_a_user_file_named_like_a_builtin_is_not_the_builtin(tmp_path, monkeypatch, fresh_cache):
     """A file ./rps3.toml whose text differs from the packaged one must not run the
     built-in evaluators (they were derived from another description)."""
     from parakin.mechanisms import load
@@ -184,7 +182,6 @@ def test_a_user_file_named_like_a_builtin_is_not_the_builtin(tmp_path, monkeypat
     assert text != load("rps3").text
     (tmp_path / "rps3.toml").write_text(text)
     monkeypatch.chdir(tmp_path)
-    monkeypatch.setenv("PARAKIN_CACHE_DIR", str(tmp_path / "cache"))
     from parakin.runtime import evaluators as ev
 
     ev.clear_caches()

@@ -317,9 +317,8 @@ def test_bad_bodies_in_descriptions(edit, match):
 def test_body_axes_that_are_not_a_rotation_are_refused_by_derive():
     pytest.importorskip("sympy")
     import sympy as sp
-
-    from derive.dynamics import check_body_frames
-    from derive.mechanism import solve_constraints
+    from parakin.derive.dynamics import check_body_frames
+    from parakin.derive.mechanism import solve_constraints
 
     data = _prs3_data()
     data["limbs"][0]["bodies"][1]["axes"] = ["s3", "s2", "cross(s2, s3)"]  # left-handed

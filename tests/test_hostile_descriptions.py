@@ -329,7 +329,7 @@ def _hostile_rps3_text():
 
 
 @pytest.mark.skipif(sys.platform == "win32", reason="file names with newlines")
-def test_hostile_description_derives_inert(tmp_path, monkeypatch):
+def test_hostile_description_derives_inert(tmp_path, monkeypatch, fresh_cache):
     """Code in the title, docs, limb names and in the file path (a newline followed by Python, a
     */ followed by a C constructor): derived, imported, compiled and loaded in a temporary
     cache, nothing runs and nothing is written outside the cache."""
@@ -341,7 +341,6 @@ def test_hostile_description_derives_inert(tmp_path, monkeypatch):
     work = tmp_path / "work"
     work.mkdir()
     cache = tmp_path / "cache"
-    monkeypatch.setenv("PARAKIN_CACHE_DIR", str(cache))
     monkeypatch.chdir(work)  # a relative canary would land here
     c_code = f'__attribute__((constructor)) static void evil(void) {{ system("touch {CANARY}_c"); }} '
     py_code = f'__import__("os").system("touch {CANARY}_py")'

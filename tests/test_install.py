@@ -41,7 +41,7 @@ print("ok")
 """
 
 
-def test_wheel_installs_and_works(tmp_path):
+def test_wheel_installs_and_works(tmp_path, fresh_cache):
     wheels = tmp_path / "wheels"
     build = subprocess.run([sys.executable, "-m", "pip", "wheel", "-v", "--no-deps", "-w", str(wheels), str(ROOT)],
                            check=True, capture_output=True, text=True)

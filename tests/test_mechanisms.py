@@ -327,11 +327,9 @@ def _prs3_without_wrenches(tmp_path):
     return path
 
 
-def test_description_file_with_automatic_wrenches_gives_the_same_numbers(tmp_path, monkeypatch):
+def test_description_file_with_automatic_wrenches_gives_the_same_numbers(tmp_path, fresh_cache):
     """The 3-PRS re-expressed without its closed-form wrenches: derive finds them
     (adjugates), the generated evaluators agree with the built-in ones."""
-    monkeypatch.setenv("PARAKIN_CACHE_DIR", str(tmp_path / "cache"))
-    ev.clear_caches()
     mech = Mechanism(_prs3_without_wrenches(tmp_path))
     assert mech.key.startswith(str(tmp_path / "cache"))
     builtin = get("prs3")
