@@ -23,15 +23,18 @@ venv: $(STAMP)  ## create .venv and install parakin with its dev extras
 run: $(STAMP)  ## the main job: Sprint Z3 simulation (CSV, Fig. 4 plots, peaks, verification) in results/
 	$(VENV)/bin/parakin simulate --preset sprint-z3 --out $(OUT)
 
-# pytest's tiers, the session's kernel cache (.cache-test/) and the per-test timeout: tests/conftest.py
-# and [tool.pytest.ini_options] in pyproject.toml
-PYTEST := $(PY) -m pytest --durations=15
+# pytest: the tiers and the session-wide kernel cache (~/.cache/parakin-test/) are set in tests/conftest.py,
+# the per-test timeout in [tool.pytest.ini_options] of pyproject.toml
+# With pytest-xdist installed (not in the dev extra), the tests run in two worker processes
+# (`=`: looked up when a recipe runs, after the venv exists).
+XDIST   = $(shell $(PY) -c "import xdist" 2>/dev/null && echo "-n 2")
+PYTEST  = $(PY) -m pytest --durations=15 $(XDIST)
 
 test: $(STAMP) lint check-generated  ## everything, as CI runs it: ruff, check-generated, the whole suite
 	@echo "pytest: the whole suite (tests/conftest.py marks the slow ones)"
 	$(PYTEST)
 
-test-fast: $(STAMP)  ## the quick tier: every test not marked slow (about a minute with a warm cache)
+test-fast: $(STAMP)  ## the quick tier: every test not marked slow (minutes; no SymPy, pip, Sphinx, cc runs)
 	$(PYTEST) -m "not slow"
 
 regenerate: $(STAMP)  ## rebuild generated/ from derive/ (SymPy -> NumPy, CasADi, C)
@@ -50,5 +53,5 @@ docs: $(STAMP)  ## the documentation site (Sphinx) into docs/_build/html, warnin
 lint: $(STAMP)  ## ruff (part of make test)
 	$(VENV)/bin/ruff check src derive tests benchmarks
 
-clean:  ## remove the venv, caches (the tests' kernel cache too) and results
+clean:  ## remove the venv, caches and results (the tests' kernel cache only if it is .cache-test/)
 	rm -rf $(VENV) $(OUT) docs/_build docs/api/generated .pytest_cache .ruff_cache .cache-test build *.egg-info src/*.egg-info

@@ -1,10 +1,14 @@
 """The suite's set-up: one compiled-kernel cache for the session, the tiers, a fresh cache on request.
 
 * **One cache.**  Every test, and every subprocess it starts, compiles C kernels and caches
-  derived description files into one folder, ``.cache-test/`` in the repository (ignored by git;
-  ``$PARAKIN_TEST_CACHE_DIR`` to put it elsewhere), set once per session as
-  ``PARAKIN_CACHE_DIR``.  A second run reuses it: the cache's keys are the sha256 of the
-  source and the compiler and CPU, so a stale entry is never loaded (``make clean`` removes it).
+  derived description files into one folder, set once per session as ``PARAKIN_CACHE_DIR``:
+  ``$PARAKIN_TEST_CACHE_DIR`` if set (e.g. ``.cache-test``, ignored by git), else
+  ``parakin-test/`` in the user's cache folder (``$XDG_CACHE_HOME``, else ``~/.cache``), apart
+  from the user's own ``parakin/``.  Outside the clone because a cold cache costs over 10 CPU
+  minutes of ``cc -O3`` (the Newton kernels of five mechanisms), more than the rest of the suite;
+  so a second run, and a fresh clone on the same machine, reuse it.  Sharing is safe: an
+  entry's name holds the sha256 of its source, compiler and CPU, a stale one is never loaded,
+  and builds are locked and renamed into place (runtime/cache.py).
 * **A fresh cache on request.**  A test that checks compilation or derivation from scratch, or
   damages, fills, hides or races the cache, says so by taking the ``fresh_cache`` fixture: an
   empty folder of its own as ``PARAKIN_CACHE_DIR`` (``tmp_path / "cache"``, not yet created),
@@ -27,25 +31,57 @@ import pytest
 from parakin.runtime import evaluators as ev
 
 ROOT = Path(__file__).resolve().parents[1]
-SESSION_CACHE = Path(os.environ.get("PARAKIN_TEST_CACHE_DIR") or ROOT / ".cache-test")
+SESSION_CACHE = Path(os.environ.get("PARAKIN_TEST_CACHE_DIR")
+                     or Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache") / "parakin-test").absolute()
 
 # nodeid prefix (relative to tests/) -> why it is slow.  A prefix is a file, a test, or one
 # parametrized case; it must match a collected test (a stale entry is a collection error).
+# Measured on the 2-core machine with a warm cache (make test-fast, --durations=0).
 DERIVES = "derives a description with SymPy (no cache can hold it)"
+SYMPY = "runs SymPy's symbolic machinery (seconds)"
+CC = "compiles C with the system compiler outside the kernel cache (every run, -O2/-O3, seconds)"
+FROM_SCRATCH = "compiles C kernels from scratch into a fresh cache (what it checks; every run)"
+CLI = "runs the command line for over 2 s"
 SLOW: dict[str, str] = {
     "test_docs.py::test_sphinx_site_builds_without_warnings": "builds the documentation site (Sphinx)",
     "test_install.py::test_wheel_installs_and_works": "builds the wheel, pip-installs it, derives from it",
+    # derivations
     "test_consistency.py::test_flipped_tricept_is_refused_at_derivation": DERIVES,
     "test_consistency.py::test_wrong_transmission_is_refused": DERIVES,
     "test_consistency.py::test_a_user_file_named_like_a_builtin_is_not_the_builtin": DERIVES,
     "test_derive_boundary.py::test_sources_are_the_folders_derive_reads_and_cover_every_module_it_imports": DERIVES,
     "test_hostile_descriptions.py::test_hostile_description_derives_inert": DERIVES,
     "test_mechanisms.py::test_description_file_with_automatic_wrenches_gives_the_same_numbers": DERIVES,
+    "test_rotary.py::test_watchdog_interrupts_a_long_sympy_call": SYMPY,
+    "test_dynamics.py::test_body_axes_that_are_not_a_rotation_are_refused_by_derive": SYMPY,
+    # C compiled by the test itself (exported libraries, example programs, CasADi's C)
+    "test_export_c.py::test_exported_limit_check_and_condition_number_match_the_python_api": CC,
+    "test_forward_c.py::test_exported_library_compiles_strictly_and_matches_the_python_api": CC,
+    "test_controllers_page.py::test_the_c_control_cycle_compiles_and_matches_the_python_api": CC,
+    "test_generated.py::test_casadi_generated_c_compiles_and_agrees": CC,
+    # real compilations into a fresh cache (fresh_cache)
+    "test_artifacts.py::test_a_truncated_library_is_rebuilt_not_a_sigbus": FROM_SCRATCH,
+    "test_artifacts.py::test_a_library_built_from_other_source_is_replaced": FROM_SCRATCH,
+    "test_artifacts.py::test_a_library_that_never_matches_its_record_is_an_error": FROM_SCRATCH,
+    "test_artifacts.py::test_a_library_without_its_record_is_rebuilt": FROM_SCRATCH,
+    "test_artifacts.py::test_sigkill_during_compilation_leaves_nothing_that_breaks_later_runs": FROM_SCRATCH,
+    "test_artifacts.py::test_a_read_only_cache_with_a_good_library_is_used": FROM_SCRATCH,
+    "test_artifacts.py::test_cache_disk_full_while_writing_the_record": FROM_SCRATCH,
+    "test_bad_input.py::test_c_kernels_compile_once_into_the_cache": FROM_SCRATCH,
+    "test_bound.py::test_first_c_call_compiles_only_its_evaluator_and_the_limits_and_says_so": FROM_SCRATCH,
+    # command-line runs over 2 s (subprocesses, and two in-process simulate runs)
+    "test_cli.py::test_progress_forced_into_a_pipe[retime]": CLI,
+    "test_mechanisms.py::test_cli_takes_a_mechanism_by_name_and_a_trajectory": CLI,
+    "test_workspace.py::test_simulate_warns_near_a_joint_limit": CLI,
+    # long checks of the generated code
+    "test_generated_metadata.py::test_generated_names_hold_what_they_say": "traces every named intermediate "
+    "of every generated evaluator (2-4 s a mechanism)",
 }
-# fixture -> why every test that uses it is slow (module-scoped fixtures that derive)
+# fixture -> why every test that uses it is slow (module-scoped fixtures that derive or run the CLI)
 SLOW_FIXTURES: dict[str, str] = {
     "flipped_rps3": DERIVES + " into a cache of its own",
     "upu3": DERIVES + " (parakin.derive.generate)",
+    "preset_run": CLI + " (parakin simulate --preset sprint-z3 in a subprocess, with the figures)",
 }
 SLOW_TIMEOUT = 900  # s: pytest-timeout for the slow tests (a loaded machine, a cold pip cache)
 
