@@ -196,8 +196,8 @@ def test_readme_force_and_motor_tables_are_current(z3_run):
     readme = (Path(__file__).resolve().parents[1] / "docs" / "dynamics.md").read_text()
     out, _, _ = z3_run
     info = json.loads((out / "summary.json").read_text())["dynamics"]
-    forces = re.findall(r"^\s+f(\d)\s+([\d.]+) N\s+([\d.]+)\s+([\d.]+) N\s+([\d.]+)\s+([\d.]+)$", readme, re.M)
-    motors = re.findall(r"^\s+m(\d)\s+([\d.]+)\s+([\d.]+)\s+([\d.]+)\s+([\d.]+)\s+([\d.]+)$", readme, re.M)
+    forces = re.findall(r"^\s*f(\d)\s+([\d.]+) N\s+([\d.]+)\s+([\d.]+) N\s+([\d.]+)\s+([\d.]+)$", readme, re.M)
+    motors = re.findall(r"^\s*m(\d)\s+([\d.]+)\s+([\d.]+)\s+([\d.]+)\s+([\d.]+)\s+([\d.]+)$", readme, re.M)
     assert len(forces) == 3 and len(motors) == 3
     for (_i, peak, t, rms, power, tp), row in zip(forces, info["actuators"], strict=True):
         got = [row["peak_abs_force"], row["t_peak_force"], row["rms_force"], row["peak_abs_power_W"], row["t_peak_power"]]
