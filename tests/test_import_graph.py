@@ -16,7 +16,7 @@ SRC = Path(__file__).resolve().parents[1] / "src" / "parakin"
 
 # bottom-up; a module may import only from its own layer (acyclically) or below
 LAYERS = [
-    ("leaves", {"_version", "errors", "results", "inputs", "progress", "docstrings", "_moved"}),
+    ("leaves", {"_version", "errors", "results", "inputs", "progress", "docstrings", "_moved", "files", "budget"}),
     ("formulas", {"formulas"}),
     ("mechanisms", {"mechanisms"}),
     ("runtime", {"runtime"}),

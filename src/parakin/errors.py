@@ -13,6 +13,8 @@ __all__ = [
     "GeneratedArtifactError",
     "CompilerUnavailableError",
     "DescriptionError",
+    "FileAccessError",
+    "MemoryBudgetError",
 ]
 
 
@@ -63,3 +65,15 @@ class CompilerUnavailableError(RuntimeError):
 
 class DescriptionError(ValueError):
     """A mechanism description is invalid; the message says where and why."""
+
+
+class FileAccessError(ValueError):
+    """A file parakin was asked to read or write is not one it may touch: not a regular
+    file (a device, a FIFO, a folder), larger than its byte cap, a symbolic link where an
+    output goes, or an empty path.  The message names the file and what to change."""
+
+
+class MemoryBudgetError(ValueError):
+    """A request (samples, grid points, rows) would need more memory than the budget
+    (:mod:`parakin.budget`); refused before anything is allocated.  The message says what
+    the request would need and what to change."""
