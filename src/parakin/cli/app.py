@@ -26,7 +26,12 @@ from parakin._version import __version__
 from parakin.cli import compile as compile_command
 from parakin.cli import export_c, forward, info, retime, simulate, workspace
 from parakin.cli._common import Interrupted, UsageError
-from parakin.errors import CompilerUnavailableError, GeneratedArtifactError
+from parakin.errors import (
+    CompilerUnavailableError,
+    FileAccessError,
+    GeneratedArtifactError,
+    MemoryBudgetError,
+)
 from parakin.mechanisms import DescriptionError
 from parakin.runtime import c_build
 
@@ -140,7 +145,8 @@ def main(argv=None) -> int:
         try:
             with progress.closing(), _notes(not getattr(args, "quiet", False)):
                 return COMMANDS[args.command].run(args)
-        except (UsageError, CompilerUnavailableError, GeneratedArtifactError, DescriptionError, OSError) as exc:
+        except (UsageError, CompilerUnavailableError, GeneratedArtifactError, DescriptionError, FileAccessError,
+                MemoryBudgetError, OSError) as exc:
             print(f"{command}: error: {' '.join(str(exc).split())}", file=sys.stderr)
             return 2
     except (KeyboardInterrupt, Interrupted) as exc:
