@@ -22,7 +22,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 from numpy.typing import ArrayLike
 
-from parakin.dynamics.inertia import inertial_parameters
+from parakin.dynamics.inertia import inertial_parameters, plausible
 from parakin.inputs import real_array
 from parakin.results import Dynamics
 from parakin.runtime import evaluators as ev
@@ -36,7 +36,9 @@ __all__ = ["Dynamics", "shared_inputs", "wrench_inputs", "wrench_at_point"]
 def _gravity(mech, func: str, gravity: ArrayLike | None) -> np.ndarray:
     if gravity is None:
         return np.array(mech.spec.gravity, dtype=float)
-    return real_array(gravity, "gravity", func, (3,), batched=False, hint=" [m/s^2, base axes]")
+    grav = real_array(gravity, "gravity", func, (3,), batched=False, hint=" [m/s^2, base axes]")
+    plausible("gravity", grav, f"{func}: gravity")
+    return grav
 
 
 def _require_bodies(mech, func: str) -> None:
@@ -70,7 +72,9 @@ def shared_inputs(mech: MechanismLike, func: str, inertia: Any = None, gravity: 
     Raises
     ------
     ValueError
-        No bodies, or bad gravity; :class:`parakin.dynamics.inertia.InertiaError` later for bad inertia.
+        No bodies, or bad gravity (a component beyond 1e3 m/s^2, 100 g:
+        :data:`parakin.dynamics.inertia.PLAUSIBLE`); :class:`parakin.dynamics.inertia.InertiaError`
+        later for bad inertia.
     """
     _require_bodies(mech, func)
     grav = _gravity(mech, func, gravity)
@@ -122,10 +126,18 @@ def wrench_inputs(func: str, wrench: ArrayLike | None) -> dict:
         ``wrench_force``, ``wrench_moment`` (..., 3) each, or empty for None
         (the evaluator then gets zeros: gcc vectorizes the kernel only with the
         wrench as two 3-vector ports).
+
+    Raises
+    ------
+    ValueError
+        Bad shape or values; a force component beyond 1e7 N or a moment component beyond
+        1e9 N m (:data:`parakin.dynamics.inertia.PLAUSIBLE`).
     """
     if wrench is None:
         return {}
     w = real_array(wrench, "wrench", func, (6,))
+    plausible("force", w[..., :3], f"{func}: wrench (force part)")
+    plausible("moment", w[..., 3:], f"{func}: wrench (moment part, about O')")
     return {"wrench_force": w[..., :3], "wrench_moment": w[..., 3:]}
 
 
@@ -150,6 +162,8 @@ def wrench_at_point(mech: MechanismLike, force: ArrayLike, point: ArrayLike, *, 
         raise ValueError(f"{func}: axes must be 'platform' or 'base', got {axes!r}")
     f = real_array(force, "force", func, (3,))
     p = real_array(point, "point", func, (3,))
+    plausible("force", f, f"{func}: force")
+    plausible("point", p, f"{func}: point")
     if axes == "platform":
         if g is None:
             raise ValueError(f"{func}: a point on platform axes needs the pose g (or give axes='base')")

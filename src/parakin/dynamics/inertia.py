@@ -33,7 +33,8 @@ value through the description's expression language, nothing executed)::
 
 Checks (:class:`InertiaError`, a ValueError naming the body): finite mass
 >= 0 (0 only for a body with zero inertia: a link neglected), finite com,
-inertia about the com symmetric, positive semi-definite and satisfying the
+mass, com and inertia within their plausible ranges (:data:`PLAUSIBLE`, with the
+reason for each bound), inertia about the com symmetric, positive semi-definite and satisfying the
 triangle inequalities of its principal moments (each at most the sum of the
 other two), within a relative tolerance of 1e-9 of its trace (rounding of
 values computed by hand or by CAD).
@@ -52,8 +53,8 @@ from parakin.mechanisms.bodies import inertia_table
 from parakin.mechanisms.expr import ExprError
 from parakin.mechanisms.spec import DescriptionError
 
-__all__ = ["InertiaError", "inertial_parameters", "body_inertia", "body_parameters", "load_inertia_file",
-           "MAX_FILE_BYTES"]
+__all__ = ["InertiaError", "PLAUSIBLE", "plausible", "inertial_parameters", "body_inertia", "body_parameters",
+           "load_inertia_file", "MAX_FILE_BYTES"]
 
 MAX_FILE_BYTES = 1_000_000  # an inertia file lists a few bodies; refuse anything huge
 _TOL = 1e-9  # relative to the trace: rounding of hand/CAD values, far below any real violation
@@ -61,6 +62,57 @@ _TOL = 1e-9  # relative to the trace: rounding of hand/CAD values, far below any
 
 class InertiaError(ValueError):
     """Inertial parameters are invalid (the message names the body and why)."""
+
+
+#: The physically plausible range of every dynamics input: ``quantity: (low, high, unit, why)``.
+#: A value outside is refused in one line naming where it came from (a typo like 1e308 or a
+#: unit slip, not a machine).  The ends are generous; with every input at its end at once the
+#: dynamics and motor sizing of the Sprint Z3 motion stay finite (tests/test_finite_results.py),
+#: and a result that overflows all the same (absurd rates in a trajectory) is an error naming it.
+#: Vectors: each component.
+PLAUSIBLE = {
+    "mass": (1e-6, 1e5, "kg", "1 mg (a sensor, a thin link) to 100 t (the largest machine tools' moving "
+             "parts); 0 for a neglected link"),
+    "com": (-1e2, 1e2, "m", "the centre of mass within 100 m of the body origin (a machine of that size)"),
+    "inertia": (0.0, 1e6, "kg m^2", "each entry of the inertia about the centre of mass: 100 t at 3 m is 9e5"),
+    "lead": (1e-5, 1.0, "m/rev", "10 um/rev (a micrometer screw) to 1 m/rev (a rack or belt stated as a lead)"),
+    "ratio": (1e-2, 1e4, "", "motor revolutions per screw (or joint) revolution: a 1:100 step-up to a "
+              "10000:1 multi-stage reduction"),
+    "efficiency": (1e-2, 1.0, "", "1% (below that the drive is a brake, and k f / eta grows without bound) "
+                   "to lossless"),
+    "rotor_inertia": (0.0, 1e2, "kg m^2", "the largest servo rotors are near 1 kg m^2; 100 leaves room for "
+                      "lumped screws and couplings"),
+    "gravity": (-1e3, 1e3, "m/s^2", "up to 100 g (a centrifuge test) on each base axis; 0 in space"),
+    "force": (-1e7, 1e7, "N", "an external or tool force: a 1000 t press"),
+    "moment": (-1e9, 1e9, "N m", "an external moment about O': the largest force at the farthest point gives "
+               "at most 3e8 (17.3 m times 1.73e7 N)"),
+    "point": (-1e1, 1e1, "m", "where a force acts, within 10 m of O'"),
+}
+
+
+def plausible(quantity: str, value, where: str, error: type[Exception] = ValueError) -> None:
+    """Raise ``error`` (one line naming ``where``, the range and why) unless every entry of
+    ``value`` lies in the range of :data:`PLAUSIBLE` for ``quantity`` (NaN and infinity are refused).
+
+    Parameters
+    ----------
+    quantity : str
+        A key of :data:`PLAUSIBLE`.
+    value : float or array_like
+        In the quantity's SI unit.
+    where : str
+        What to change: the file, table and key, the option, or the argument.
+    error : type
+        The exception to raise (a ValueError subclass).
+    """
+    lo, hi, unit, why = PLAUSIBLE[quantity]
+    arr = np.asarray(value, dtype=float)
+    with np.errstate(invalid="ignore"):
+        inside = bool(np.all((arr >= lo) & (arr <= hi)))
+    if not inside:
+        bad = arr.flat[int(np.argmin((arr >= lo) & (arr <= hi)))] if arr.size else arr
+        u = f" {unit}" if unit else ""
+        raise error(f"{where}: {float(bad):.6g}{u} is outside the plausible range [{lo:g}, {hi:g}]{u} ({why})")
 
 
 def body_parameters(mass: float, com, inertia) -> np.ndarray:
@@ -93,17 +145,28 @@ def body_inertia(pi) -> tuple[float, np.ndarray, np.ndarray]:
     return m, c, Io - m * (c @ c * np.eye(3) - np.outer(c, c))
 
 
-def check_body(name: str, mass, com, inertia) -> None:
-    """Raise :class:`InertiaError` unless (mass, com, inertia about the com) is physical."""
+def check_body(name: str, mass, com, inertia, where: str = "") -> None:
+    """Raise :class:`InertiaError` unless (mass, com, inertia about the com) is physical and
+    plausible (:data:`PLAUSIBLE`); ``where`` (the file or argument) starts the messages."""
+    if where:
+        try:
+            check_body(name, mass, com, inertia)
+        except InertiaError as exc:
+            raise InertiaError(f"{where}: {exc}") from None
+        return
     m = float(mass)
     c = np.asarray(com, dtype=float)
     I = np.asarray(inertia, dtype=float)
     if not math.isfinite(m) or m < 0:
         raise InertiaError(f"body {name!r}: mass must be a finite number >= 0 [kg], got {m!r}")
+    if m != 0:
+        plausible("mass", m, f"body {name!r}: mass", InertiaError)
     if c.shape != (3,) or not np.all(np.isfinite(c)):
         raise InertiaError(f"body {name!r}: com must be 3 finite numbers [m], got {c.tolist()!r}")
+    plausible("com", c, f"body {name!r}: com", InertiaError)
     if I.shape != (3, 3) or not np.all(np.isfinite(I)):
         raise InertiaError(f"body {name!r}: inertia must be a finite 3x3 matrix [kg m^2]")
+    plausible("inertia", np.abs(I), f"body {name!r}: inertia", InertiaError)
     scale = max(float(np.abs(I).max()), 1e-300)
     if np.abs(I - I.T).max() > _TOL * scale:
         raise InertiaError(f"body {name!r}: the inertia tensor is not symmetric: {I.tolist()}")
@@ -226,7 +289,11 @@ def inertial_parameters(spec, geometry: dict, inertia=None, where: str = "inerti
         for k, name in enumerate(names):
             if not np.all(np.isfinite(pi[10 * k:10 * k + 10])):
                 raise InertiaError(f"body {name!r}: inertial parameters must be finite")
-            check_body(name, *body_inertia(pi[10 * k:10 * k + 10]))
+            plausible("mass", pi[10 * k] if pi[10 * k] != 0 else PLAUSIBLE["mass"][0], f"body {name!r}: mass",
+                      InertiaError)  # (before the com m c / m: a tiny mass would overflow it)
+            with np.errstate(all="ignore"):  # (m c / m may still overflow: refused below as not finite)
+                mci = body_inertia(pi[10 * k:10 * k + 10])
+            check_body(name, *mci)
         return pi
     if isinstance(inertia, (str, Path)):
         where = str(inertia)
@@ -251,6 +318,6 @@ def inertial_parameters(spec, geometry: dict, inertia=None, where: str = "inerti
             except InertiaError as exc:
                 raise InertiaError(f"{w}: {exc}") from None
         m, c, I = _evaluate(f"{where}: body {b.name!r}", mass, com, Ic, geometry)
-        check_body(b.name, m, c, I)
+        check_body(b.name, m, c, I, where=where if b.name in overrides else "")
         out.append(body_parameters(m, c, I))
     return np.concatenate(out)

@@ -26,6 +26,9 @@ __all__ = ["DynamicsMethods"]
 
 _RAISES_INERTIA = "InertiaError\n    Non-physical inertia (a ValueError naming the body; :mod:`parakin.dynamics.inertia`)."
 _RAISES_BODIES = "ValueError\n    Also if the description declares no bodies ([platform], [[limbs.bodies]])."
+_RAISES_RANGES = ("ValueError\n    Also for gravity or a wrench outside its plausible range (a gravity component beyond "
+                  "1e3 m/s^2, a force component beyond 1e7 N, a moment beyond 1e9 N m: "
+                  ":data:`parakin.dynamics.inertia.PLAUSIBLE`, with the reasons).")
 
 
 class DynamicsMethods:
@@ -70,7 +73,9 @@ class DynamicsMethods:
         Raises
         ------
         InertiaError
-            Non-physical values (a ValueError naming the body).
+            Non-physical values, or values outside their plausible ranges (mass 1e-6..1e5 kg,
+            com within 100 m, inertia up to 1e6 kg m^2: :data:`parakin.dynamics.inertia.PLAUSIBLE`;
+            a ValueError naming the body).
         """
         geo = self.geometry_values("inertial_parameters", geometry)
         return _inertial_parameters(self.spec, dict(zip(self.parameters, geo, strict=True)), inertia)
@@ -89,7 +94,7 @@ class DynamicsMethods:
             ``(s2; a_i x s2) / (l3 s1.s3)``).  With massless limb links,
             ``J_a^T force + J_c^T constraint`` is the platform's Newton-Euler wrench minus
             ``wrench``.  ``power`` (..., f): ``force * q_a_dot`` [W].
-            With ``errors='mask'``: ``Masked(Dynamics, valid)``.""", raises=(_RAISES_INERTIA, _RAISES_BODIES))
+            With ``errors='mask'``: ``Masked(Dynamics, valid)``.""", raises=(_RAISES_INERTIA, _RAISES_BODIES, _RAISES_RANGES))
     def inverse_dynamics(self, g: ArrayLike, g_dot: ArrayLike, g_ddot: ArrayLike, *, inertia: Any = None,
                          gravity: ArrayLike | None = None, wrench: ArrayLike | None = None, geometry: Any = None,
                          backend: str = "numpy", errors: str = "raise", singularity_tol: float = _TOL, limits: Any = None, threads: int | None = None) -> Result:
@@ -109,7 +114,7 @@ class DynamicsMethods:
             ``force = Y @ pi`` (no external wrench), pi from :meth:`inertial_parameters`
             [N per unit of each inertial parameter].
 
-        With ``errors='mask'``: ``Masked(Y, valid)``.""", raises=(_RAISES_BODIES,))
+        With ``errors='mask'``: ``Masked(Y, valid)``.""", raises=(_RAISES_BODIES, _RAISES_RANGES))
     def dynamics_regressor(self, g: ArrayLike, g_dot: ArrayLike, g_ddot: ArrayLike, *,
                            gravity: ArrayLike | None = None, geometry: Any = None, backend: str = "numpy",
                            errors: str = "raise", singularity_tol: float = _TOL, limits: Any = None, threads: int | None = None) -> Result:
@@ -148,6 +153,8 @@ class DynamicsMethods:
         Raises
         ------
         ValueError
-            Bad shapes or values, an unknown ``axes``, or platform axes without ``g``.
+            Bad shapes or values, an unknown ``axes``, or platform axes without ``g``; a force
+            component beyond 1e7 N or a point farther than 10 m from O' in a component
+            (:data:`parakin.dynamics.inertia.PLAUSIBLE`).
         """
         return _dyn.wrench_at_point(self, force, point, g=g, axes=axes, geometry=geometry)

@@ -49,7 +49,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from parakin.dynamics.inertia import read_inertia_toml
+from parakin.dynamics.inertia import plausible, read_inertia_toml
 
 __all__ = ["Transmission", "MotorLoad", "SPRINT_Z3_TRANSMISSION", "motor_load", "transmissions", "transmission_file",
            "TransmissionError"]
@@ -80,7 +80,9 @@ class Transmission:
     Raises
     ------
     TransmissionError
-        A value that is not finite or out of its range.
+        A value that is not finite or out of its range, or outside its plausible range
+        (:data:`parakin.dynamics.inertia.PLAUSIBLE`: lead 1e-5..1 m/rev, ratio 1e-2..1e4,
+        efficiency 0.01..1, rotor inertia 0..100 kg m^2).
     """
 
     lead: float | None = 0.020
@@ -103,6 +105,9 @@ class Transmission:
             raise TransmissionError(f"transmission: efficiency must be in (0, 1], got {self.efficiency!r}")
         if not self.rotor_inertia >= 0:
             raise TransmissionError(f"transmission: rotor_inertia must be >= 0 [kg m^2], got {self.rotor_inertia!r}")
+        for name in _KEYS:  # (the ranges of parakin.dynamics.inertia.PLAUSIBLE, with their reasons)
+            if getattr(self, name) is not None:
+                plausible(name, getattr(self, name), f"transmission: {name}", TransmissionError)
 
     @property
     def k(self) -> float:
@@ -196,7 +201,9 @@ def motor_load(force, q_dot, q_ddot, transmission) -> MotorLoad:
     Raises
     ------
     ValueError
-        Shapes that do not broadcast or do not end in f; non-finite values.
+        Shapes that do not broadcast or do not end in f; non-finite inputs; a result
+        that is not finite (it overflows double precision; the message names the
+        quantity and the first sample).
     """
     F, qd, qdd = (np.asarray(x, dtype=float) for x in (force, q_dot, q_ddot))
     try:
@@ -216,11 +223,28 @@ def motor_load(force, q_dot, q_ddot, transmission) -> MotorLoad:
     k = np.array([t.k for t in tr])
     eta = np.array([t.efficiency for t in tr])
     J = np.array([t.rotor_inertia for t in tr])
-    motoring = F * qd >= 0  # at rest too: holding is sized like driving (the larger torque)
-    tau_t = np.where(motoring, k * F / eta, eta * k * F)
-    torque = J * qdd / k + tau_t
-    speed = qd / k
-    return MotorLoad(torque, speed, speed * (60 / (2 * math.pi)), torque * speed)
+    with np.errstate(all="ignore"):  # an overflow is reported below, by quantity and sample
+        motoring = F * qd >= 0  # at rest too: holding is sized like driving (the larger torque)
+        tau_t = np.where(motoring, k * F / eta, eta * k * F)
+        torque = J * qdd / k + tau_t
+        speed = qd / k
+        load = MotorLoad(torque, speed, speed * (60 / (2 * math.pi)), torque * speed)
+    for name, arr in zip(("torque", "speed", "rpm", "power"), load, strict=True):
+        _first_non_finite("motor_load", f"motor {name}", arr)
+    return load
+
+
+def _first_non_finite(func: str, name: str, arr) -> None:
+    """Raise ValueError (one line naming ``name``, the actuator and the first non-finite sample)
+    unless every entry of ``arr`` (..., f) is finite."""
+    arr = np.asarray(arr)
+    if arr.size == 0 or np.isfinite(arr).all():
+        return
+    bad = ~np.isfinite(arr.reshape(-1, arr.shape[-1]) if arr.ndim else arr.reshape(1, 1))
+    j = int(np.flatnonzero(bad.any(axis=1))[0])
+    i = int(np.flatnonzero(bad[j])[0])
+    raise ValueError(f"{func}: {name} of actuator {i + 1} is not finite at sample {j}: the inputs are too large to "
+                     "evaluate in double precision (check their units and magnitudes)")
 
 
 def transmission_file(path, actuator_types) -> tuple[Transmission, ...] | None:
@@ -272,4 +296,7 @@ def cycle_rms(t, x) -> np.ndarray:
     t, x = t[ok], x[ok]
     if t.shape[0] < 2:
         return np.full(x.shape[1:], np.nan)
-    return np.sqrt(np.trapezoid(x**2, t, axis=0) / (t[-1] - t[0]))
+    # scaled by the peak, so that x^2 cannot overflow: the RMS of finite values is finite
+    peak = np.abs(x).max(axis=0)
+    scale = np.where(peak > 0, peak, 1.0)
+    return scale * np.sqrt(np.trapezoid((x / scale) ** 2, t, axis=0) / (t[-1] - t[0]))
