@@ -111,7 +111,7 @@ class MotionLaw:
             if isinstance(v, bool) or not isinstance(v, (int, float, np.floating, np.integer)) or not math.isfinite(v):
                 raise ValueError(f"MotionLaw: {name} must be a finite number, got {v!r}")
         if self.t2 < self.t1:
-            need = math.pi * self.psi_dot_max**2 / (2 * self.psi_ddot_max)
+            need = math.pi * self.psi_dot_max * (self.psi_dot_max / (2 * self.psi_ddot_max))  # (inf, never OverflowError)
             raise ValueError(
                 f"MotionLaw: psi_total = {self.psi_total:g} rad is too short to reach psi_dot_max = "
                 f"{self.psi_dot_max:g} rad/s at psi_ddot_max = {self.psi_ddot_max:g} rad/s^2 "

@@ -374,3 +374,17 @@ def _write_atomically(out: Path, files: dict[str, bytes]) -> None:
         with contextlib.suppress(OSError):
             if created and not any(out.iterdir()):
                 out.rmdir()  # a folder this run created for nothing
+
+
+def finite_summary(info, where="summary") -> None:
+    """A usage error naming the first value of summary.json that is NaN or infinite (never
+    written: a summary reports numbers, NaN marks only masked samples of the CSV)."""
+    if isinstance(info, dict):
+        for key, value in info.items():
+            finite_summary(value, f"{where}.{key}")
+    elif isinstance(info, (list, tuple)):
+        for i, value in enumerate(info):
+            finite_summary(value, f"{where}[{i}]")
+    elif isinstance(info, float) and not math.isfinite(info):
+        raise UsageError(f"{where} is {info!r}: a result too large for double precision, or no valid sample to "
+                         "compute it from; check the magnitudes and units of the inputs (nothing written)")

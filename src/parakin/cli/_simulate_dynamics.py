@@ -9,7 +9,7 @@ import numpy as np
 from parakin.analysis.trajectory import with_unit
 from parakin.cli._common import UsageError, dynamics_columns
 from parakin.dynamics import motor as mt
-from parakin.dynamics.inertia import InertiaError
+from parakin.dynamics.inertia import InertiaError, plausible
 
 SPRINT_Z3_TOOL_POINT = (0.0, 0.0, 0.200)  # m, platform axes: on the spindle axis, 200 mm from O' away from the base
 
@@ -19,14 +19,22 @@ def simulate_dynamics(mech, traj, m, geometry, args, scale):
 
     Returns None when skipped, else a dict: ``lines`` (summary text), ``json``,
     ``csv`` (CSV column blocks), ``force``, ``power``, ``motor`` (MotorLoad or None),
-    ``rms_torque``."""
+    ``rms_torque``.  NumPy's floating-point warnings are off: a result that overflows is an
+    error naming the quantity and the time (:func:`_finite_results`), never a warning and a file."""
     if not _wanted(mech, args):
         return None
-    gravity = _vector3(args.gravity, "--gravity")
-    tool_force = _vector3(args.tool_force, "--tool-force")
+    with np.errstate(all="ignore"):
+        return _section(mech, traj, m, geometry, args, scale)
+
+
+def _section(mech, traj, m, geometry, args, scale):
+    """:func:`simulate_dynamics` once it applies."""
+    gravity = _vector3(args.gravity, "--gravity", "gravity")
+    tool_force = _vector3(args.tool_force, "--tool-force", "force")
     tool_point = _vector3(args.tool_point, "--tool-point")
     if tool_point is not None:
         tool_point = tool_point * scale
+        _plausible("point", tool_point, "--tool-point" if scale == 1 else f"--tool-point (converted from {args.length_unit} to m)")
     elif mech.key == "prs3":
         tool_point = np.array(SPRINT_Z3_TOOL_POINT)
     else:
@@ -80,10 +88,40 @@ def _wanted(mech, args) -> bool:
     return True
 
 
-def _vector3(vals, opt):
+def _vector3(vals, opt, quantity=None):
+    """An option's 3 values (None if not given), within the plausible range of ``quantity``."""
     if vals is not None and len(vals) != 3:
         raise UsageError(f"{opt} needs 3 comma-separated values, got {len(vals)}")
-    return None if vals is None else np.array(vals, dtype=float)
+    if vals is None:
+        return None
+    vec = np.array(vals, dtype=float)
+    if quantity is not None:
+        _plausible(quantity, vec, opt)
+    return vec
+
+
+def _plausible(quantity, value, where):
+    """:func:`parakin.dynamics.inertia.plausible` as a one-line usage error."""
+    try:
+        plausible(quantity, value, where)
+    except ValueError as exc:
+        raise UsageError(str(exc)) from None
+
+
+def _finite_results(t, m, d, force_units):
+    """A usage error (nothing written) naming the first non-finite actuator force or power at a
+    sample whose motion ``m`` is finite (NaN in the motion marks the samples that --allow-invalid
+    masks; the dynamics are NaN there too, as they should).  The motor's are checked by
+    :func:`parakin.dynamics.motor.motor_load`."""
+    evaluated = np.all(np.isfinite(np.hstack([m.q_a_dot, m.q_a_ddot])), axis=1)
+    for name, arr, units in (("actuator force f", d.force, force_units),
+                             ("actuator power p", d.power, ["W"] * d.force.shape[1])):
+        bad = ~np.isfinite(arr) & evaluated[:, None]
+        if bad.any():
+            j, i = (int(x[0]) for x in np.nonzero(bad))
+            raise UsageError(f"{name}{i + 1} [{units[i]}] is not finite at t = {t[j]:.6g} s (sample {j}): the "
+                             "inputs are too large to evaluate in double precision; check the magnitudes and units "
+                             "of --inertia, --tool-force, --gravity and the trajectory (nothing written)")
 
 
 def _solve(mech, traj, m, geometry, args, gravity, tool_force, tool_point, types):
@@ -101,6 +139,7 @@ def _solve(mech, traj, m, geometry, args, gravity, tool_force, tool_point, types
         res = mech.inverse_dynamics(traj.g, traj.g_dot, traj.g_ddot, inertia=args.inertia, gravity=gravity,
                                     wrench=wrench, geometry=geometry, backend=args.backend, errors="mask")
         d = res.value
+        _finite_results(traj.t, m, d, ["N" if ty == "P" else "N m" for ty in types])
         load = mt.motor_load(np.nan_to_num(d.force), np.nan_to_num(m.q_a_dot), np.nan_to_num(m.q_a_ddot),
                              trans) if trans is not None else None
     except (InertiaError, mt.TransmissionError) as exc:

@@ -29,6 +29,7 @@ from parakin.cli._common import (
     csv_bytes,
     figures,
     finite,
+    finite_summary,
     length_unit_option,
     mechanism_option,
     param_option,
@@ -173,7 +174,15 @@ class _Run:
 
 
 def run(args) -> int:
-    """parakin simulate; 1 when the verification fails (without --allow-invalid)."""
+    """parakin simulate; 1 when the verification fails (without --allow-invalid).  NumPy's
+    floating-point warnings are off: what overflows is an invalid sample (NaN, reported) or a
+    non-finite result, an error naming it (:func:`~parakin.cli._common.finite_summary`, the dynamics' check)."""
+    with np.errstate(all="ignore"):
+        return _run(args)
+
+
+def _run(args) -> int:
+    """:func:`run` under ``np.errstate``."""
     mech, length, geo = setup(args)
     stages = _stages(mech, args)
     stages.start("reading")
@@ -197,6 +206,7 @@ def run(args) -> int:
     files = {"trajectory.csv": csv_bytes(mech, traj, r.m, length, r.dyn["csv"] if r.dyn else (), stages.advance),
              "summary.txt": summary.encode()}
     info = _info(r)
+    finite_summary(info)
     if not args.no_plots:
         stages.start("plots")
         files.update(figures(lambda folder: _figures(r, folder)))
@@ -214,8 +224,11 @@ def _trajectory(mech, args, length: LengthUnit):
     if tuple(mech.coordinates) != ("psi", "theta", "z"):
         path = None if args.preset is not None else default_path(mech.key)
         if path is None:
-            raise UsageError(f"the motion law of --preset sprint-z3 moves (psi, theta, z); give {mech.name} a "
-                             f"--trajectory FILE.csv with columns t,{','.join(mech.coordinates)}")
+            own = default_path(mech.key) is not None  # then only --preset asked for the motion law
+            raise UsageError(f"the motion law of --preset sprint-z3 moves (psi, theta, z), not "
+                             f"{','.join(mech.coordinates)}: "
+                             + (f"leave out --preset for {mech.name}'s default path, or " if own else "")
+                             + f"give {mech.name} a --trajectory FILE.csv with columns t,{','.join(mech.coordinates)}")
         if [o for o in given if o != "--dt"]:
             raise UsageError(f"{', '.join(o for o in given if o != '--dt')} apply to --preset sprint-z3 only, not to "
                              f"{mech.name}'s default path")
@@ -288,6 +301,8 @@ def _verify(r: _Run, stages) -> bool:
         r.valid = r.valid & ~r.crossed
         if not r.valid.any():
             raise UsageError(f"every sample is beyond a joint limit ({r.limit_note}); nothing written")
+    if not r.valid.any():  # (--allow-invalid: no peak to report)
+        raise UsageError(f"every sample is invalid ({r.invalid_note}); nothing written")
     r.peaks = _peaks(traj.t, r.m, r.length.k, lu, units)
     return True
 
@@ -300,10 +315,10 @@ def _peaks(t, m, k, lu, actuator_units=None):
     for i, u in enumerate(actuator_units):
         rows.append((f"|q{i + 1}_ddot|", f"{u}/s^2", m.q_a_ddot[:, i] * (k if u == lu else 1)))
     rows += [
-        ("|v|", f"{lu}/s", np.linalg.norm(m.twist[:, :3], axis=1) * k),
-        ("|w|", "rad/s", np.linalg.norm(m.twist[:, 3:], axis=1)),
-        ("|v_dot|", f"{lu}/s^2", np.linalg.norm(m.acceleration[:, :3], axis=1) * k),
-        ("|w_dot|", "rad/s^2", np.linalg.norm(m.acceleration[:, 3:], axis=1)),
+        ("|v|", f"{lu}/s", _norm(m.twist[:, :3]) * k),
+        ("|w|", "rad/s", _norm(m.twist[:, 3:])),
+        ("|v_dot|", f"{lu}/s^2", _norm(m.acceleration[:, :3]) * k),
+        ("|w_dot|", "rad/s^2", _norm(m.acceleration[:, 3:])),
     ]
     out = []
     for name, unit, x in rows:
@@ -311,6 +326,11 @@ def _peaks(t, m, k, lu, actuator_units=None):
         j = int(np.nanargmax(ax))
         out.append({"quantity": name, "peak": float(ax[j]), "unit": unit, "t": float(t[j])})
     return out
+
+
+def _norm(x):
+    """Row norms of (n, 3) without squaring (np.linalg.norm overflows from 1.3e154)."""
+    return np.hypot(np.hypot(x[:, 0], x[:, 1]), x[:, 2])
 
 
 def _describe_invalid(mech, traj, valid, geometry, backend) -> str:
