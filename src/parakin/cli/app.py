@@ -34,6 +34,7 @@ from parakin.errors import (
 )
 from parakin.mechanisms import DescriptionError
 from parakin.runtime import c_build
+from parakin.runtime import threads as batch_threads
 
 # the commands in the order of `parakin --help`
 COMMANDS = {"simulate": simulate, "forward": forward, "info": info, "workspace": workspace,
@@ -122,6 +123,15 @@ def _notes(shown: bool):
         c_build.ANNOUNCE = before
 
 
+def _check_environment() -> None:
+    """The environment variables every command reads, checked before any work (one line for all
+    commands, whichever evaluation would read them first)."""
+    try:
+        batch_threads.check_environment()
+    except ValueError as exc:
+        raise UsageError(str(exc)) from None
+
+
 def _terminate(signum, frame):
     raise Interrupted(signum)
 
@@ -143,6 +153,7 @@ def main(argv=None) -> int:
             return 2
         command = f"parakin {args.command}"
         try:
+            _check_environment()
             with progress.closing(), _notes(not getattr(args, "quiet", False)):
                 return COMMANDS[args.command].run(args)
         except (UsageError, CompilerUnavailableError, GeneratedArtifactError, DescriptionError, FileAccessError,

@@ -33,7 +33,8 @@ from concurrent.futures import ThreadPoolExecutor
 from functools import cache
 from typing import Any
 
-__all__ = ["ENV", "MIN_CHUNK", "available_cores", "requested", "for_batch", "chunk_bounds", "run"]
+__all__ = ["ENV", "MIN_CHUNK", "available_cores", "requested", "for_batch", "chunk_bounds", "run",
+           "check_environment"]
 
 ENV = "PARAKIN_NUM_THREADS"
 # samples per thread below which splitting does not pay: a chunk's wake-up and hand-off
@@ -66,8 +67,21 @@ def _from_environment(text: str, func: str) -> int:
     except ValueError:
         value = 0
     if value < 1:
-        raise ValueError(f"{func}: {ENV} must be a positive integer (threads), got {text!r}")
+        raise ValueError(f"{func}: {ENV} must be a positive integer (threads), got {text!r}; unset it to use "
+                         "every available core")
     return value
+
+
+def check_environment() -> None:
+    """Raise ValueError (one line, without a function's name) unless ``PARAKIN_NUM_THREADS`` is
+    unset, empty or a positive integer: the command line checks it once before any work, so
+    that every command says the same whichever evaluation would read it first."""
+    text = os.environ.get(ENV)
+    if text is not None:
+        try:
+            _from_environment(text, "")
+        except ValueError as exc:
+            raise ValueError(str(exc).removeprefix(": ")) from None
 
 
 def requested(threads: Any, func: str) -> int:
