@@ -132,7 +132,10 @@ def _path(mech, args, length: LengthUnit, geo):
             raise UsageError(str(exc)) from None
         return path, float(traj.t[-1] - traj.t[0]), f"{args.trajectory} ({len(traj.t)} samples)"
     if tuple(mech.coordinates) != ("psi", "theta", "z"):
-        raise UsageError(f"--preset sprint-z3 moves (psi, theta, z); give {mech.name} a --trajectory FILE.csv")
+        raise UsageError(f"--preset sprint-z3 moves (psi, theta, z), not {','.join(mech.coordinates)}, and retime "
+                         f"has no other built-in path: give {mech.name} a --trajectory FILE.csv with columns "
+                         f"t,{','.join(mech.coordinates)} (for its default path: the trajectory.csv that "
+                         f"'parakin simulate --mechanism {mech.name}' writes)")
     law = SPRINT_Z3_MOTION
     source = (f"preset sprint-z3: psi 0 -> {math.degrees(law.psi_total):g} deg, theta = "
               f"{math.degrees(law.theta):g} deg, z = {law.z * length.k:g} {length.name} (paper's timing Eqs. "

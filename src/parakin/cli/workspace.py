@@ -27,6 +27,7 @@ from parakin.cli._common import (
     values,
     write_results,
 )
+from parakin.core.declared_workspace import workspace_warnings
 from parakin.core.joint_limits import limit_names
 from parakin.plots import workspace as workspace_plots
 from parakin.runtime import evaluators as ev
@@ -134,6 +135,8 @@ def run(args) -> int:
         raise UsageError(str(exc)) from None
     summary = wsm.summarize(wmap)
     text = wsm.format_summary(wmap, summary, length_unit=length.name)
+    hints = _unit_hints(mech, axes, length)
+    text += "".join(f"WARNING: {h}\n" for h in hints)
     buf = io.BytesIO()
     wmap.save(buf)
     files = {"workspace.npz": buf.getvalue(), "summary.txt": text.encode()}
@@ -142,8 +145,19 @@ def run(args) -> int:
             files.update(figures(lambda folder: [_heat_maps(mech, args, length, axes, kw, folder)]))
         except ValueError as exc:
             raise UsageError(str(exc)) from None
-    write_results(args.out, files, {"mechanism": mech.name, "attrs": wmap.attrs, "summary": summary}, text)
+    write_results(args.out, files, {"mechanism": mech.name, "attrs": wmap.attrs, "summary": summary,
+                                    "unit_warnings": hints}, text)
     return 0
+
+
+def _unit_hints(mech, axes, length: LengthUnit) -> list[str]:
+    """simulate's hint for lengths in the wrong unit (:func:`parakin.core.declared_workspace.workspace_warnings`),
+    for the grid's extent against the declared box: metres typed with --length-unit mm put every
+    pose beyond a joint limit, and say so only here."""
+    corners = np.array([[float(np.min(axes[c])) for c in mech.coordinates],
+                        [float(np.max(axes[c])) for c in mech.coordinates]])
+    notes = workspace_warnings(mech.spec, corners, length.name, length.scale)
+    return [n for n in notes if "--length-unit" in n]
 
 
 def _quantities(mech, args) -> tuple[str, ...]:

@@ -103,6 +103,18 @@ class _ToppraPath:
 
 
 
+def _what_to_raise(lim) -> str:
+    """What to change when toppra finds no motion: the load limits that can leave no way to brake
+    in time (the ones given), else what is left (rate and acceleration limits alone always admit
+    a motion from rest to rest, so a failure there is toppra's numerics on this grid)."""
+    given = [name for name, value in (("force_max", lim.f_max), ("motor_torque_max", lim.tau_max))
+             if value is not None]
+    if given:
+        return f"raise {' or '.join(given)} (the limits leave no way to brake in time)"
+    return ("with rate and acceleration limits alone this is toppra's numerics: try other gridpoints, or limits "
+            "closer to the path's needs")
+
+
 def _solve(toppra, coef: PathCoefficients, gpath, n_g, lim, force_abc, torque_abc):
     """toppra's time-optimal solution on the grid ``coef.s``: ``(instance, s_dot, K, scale)``,
     the TOPPRA instance (on sigma = scale s), s_dot [1/s] at the grid points and the
@@ -128,7 +140,7 @@ def _solve(toppra, coef: PathCoefficients, gpath, n_g, lim, force_abc, torque_ab
             # from rest to rest with rate and acceleration limits this cannot happen; force
             # limits close to the static forces can leave no way to brake in time
             raise ValueError(f"retime: no motion along this path satisfies the limits (toppra: "
-                             f"{instance.problem_data.return_code}); raise force_max")
+                             f"{instance.problem_data.return_code}); {_what_to_raise(lim)}")
         if np.abs(sdd).max() <= 0.5 * _TOPPRA_MAX:
             break
     else:  # pragma: no cover - excluded by the safe scale
