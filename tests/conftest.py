@@ -76,6 +76,8 @@ SLOW: dict[str, str] = {
     # long checks of the generated code
     "test_generated_metadata.py::test_generated_names_hold_what_they_say": "traces every named intermediate "
     "of every generated evaluator (2-4 s a mechanism)",
+    "test_finite_results.py::test_toppra_failure_without_force_max_does_not_ask_to_raise_it": "imports toppra and "
+    "prepares three retimings with the dynamics (4-7 s)",
 }
 # fixture -> why every test that uses it is slow (module-scoped fixtures that derive or run the CLI)
 SLOW_FIXTURES: dict[str, str] = {
