@@ -25,6 +25,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from parakin import budget
 from parakin.analysis.trajectory import Trajectory
 
 __all__ = ["PATHS", "Path", "default_path"]
@@ -58,6 +59,10 @@ class Path:
         """
         if not (isinstance(dt, (int, float)) and math.isfinite(dt) and 0 < dt <= self.duration):
             raise ValueError(f"--dt must be in (0, {self.duration:g}] s for this path, got {dt!r}")
+        # t, g, g_dot, g_ddot (up to 6 coordinates) and as much again of temporaries, 8 bytes a
+        # value (checked before the count is an int: duration / dt may overflow)
+        budget.check((self.duration / dt + 1) * 16 * (1 + 3 * 6), f"{self.title}: dt = {dt:g} s over the path's "
+                     f"{self.duration:g} s ({self.duration / dt + 1:.3g} samples)", "raise dt")
         n = int(math.floor(self.duration / dt + 1e-9)) + 1
         if n > 10**7:
             raise ValueError(f"--dt {dt:g} s gives {n} samples, more than 10^7")

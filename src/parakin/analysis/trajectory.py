@@ -28,6 +28,8 @@ from typing import NamedTuple
 import numpy as np
 from numpy.typing import ArrayLike
 
+from parakin import budget
+
 __all__ = [
     "MotionLaw",
     "SPRINT_Z3_MOTION",
@@ -201,6 +203,8 @@ class MotionLaw:
             ``dt`` is not a positive finite number.
         """
         dt = _positive("dt", dt, "s")
+        budget.check((self.t3 / dt + 2) * SAMPLE_BYTES, f"MotionLaw.sample: dt = {dt:g} s over the motion's "
+                     f"{self.t3:.6g} s ({self.t3 / dt + 2:.3g} samples)", "raise dt, psi_dot_max or psi_ddot_max")
         n = int(math.floor(self.t3 / dt + 1e-9))
         t = np.arange(n + 1) * dt
         if self.t3 - t[-1] > 1e-12:
@@ -231,6 +235,10 @@ class MotionLaw:
         gdd = np.column_stack([pdd, np.zeros(n), np.zeros(n)])
         return Trajectory(t, g, gd, gdd, None)
 
+
+# Peak memory per sample of MotionLaw.sample (t, psi and its rates, g, g_dot, g_ddot (n, 3) and
+# their temporaries): measured 124 bytes (peak RSS at 0.6 and 1.3 million samples), rounded up.
+SAMPLE_BYTES = 160
 
 SPRINT_Z3_MOTION = MotionLaw(psi_dot_max=7 * math.pi / 15, psi_ddot_max=11.96)
 """The paper's example: 14 rpm (7 pi / 15 rad/s, printed 1.47), 11.96 rad/s^2,

@@ -20,6 +20,7 @@ from pathlib import Path
 
 import numpy as np
 
+from parakin import budget
 from parakin.analysis.trajectory import TrajectoryFileError, read_trajectory_csv, with_unit
 from parakin.mechanism import get
 from parakin.mechanisms import BUILTIN, DescriptionError
@@ -87,6 +88,22 @@ def quiet_option(p):
     p.add_argument("--quiet", action="store_true",
                    help="nothing on stderr but errors: no progress bar (shown on a terminal for runs over about "
                         "a second; PARAKIN_PROGRESS=1 shows it always, 0 never) and no compilation notes")
+
+
+def _memory_size(text):
+    """Option type of ``--max-memory``: bytes from a size such as 8G, 500M or 2.5GiB."""
+    try:
+        return budget.parse_size(text)
+    except ValueError as exc:
+        raise argparse.ArgumentTypeError(str(exc).removeprefix("--max-memory: ")) from None
+
+
+def max_memory_option(p):
+    """``--max-memory SIZE``: the memory budget of the run (:mod:`parakin.budget`; ``parakin.cli.app``
+    sets it around the command)."""
+    p.add_argument("--max-memory", type=_memory_size, metavar="SIZE",
+                   help="memory a request may need, e.g. 8G, 500M (default: PARAKIN_MAX_MEMORY, else "
+                        f"{budget.format_size(budget.DEFAULT_MAX_MEMORY)}); a larger one is refused before it starts")
 
 
 def mechanism_option(p):
@@ -191,6 +208,18 @@ def read_trajectory(mech, path: Path, length: LengthUnit):
 # --- trajectory.csv -----------------------------------------------------------------
 CSV_VALUE_COST_S = 5.5e-7  # formatting one value of trajectory.csv (progress weights)
 PLOTS_COST_S = 1.0  # drawing the figures of one run (progress weights)
+# Peak memory per value of trajectory.csv of a run of simulate or retime: the motion's arrays, the
+# CSV's float array, its formatted text, the joined string and its encoded bytes all alive at
+# once.  Measured 83-85 bytes per value (the growth of the peak RSS between 0.2 and 0.4 million
+# samples of simulate with and without dynamics, 37 and 25 columns, and of retime); rounded up.
+CSV_VALUE_BYTES = 100
+
+
+def check_samples(mech, n: float, request: str, change: str, extra_columns: int = 0) -> None:
+    """Refuse (:func:`parakin.budget.check`, before anything is sampled) a run of ``n`` samples whose
+    trajectory.csv (its columns and ``extra_columns``) would not fit in the memory budget."""
+    columns = len(csv_columns(mech.coordinates, mech.f)) + extra_columns
+    budget.check(n * columns * CSV_VALUE_BYTES, f"{request} ({n:.3g} samples)", change)
 
 
 def csv_columns(coordinates=("psi", "theta", "z"), f=3) -> list[str]:

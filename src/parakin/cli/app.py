@@ -21,7 +21,7 @@ import re
 import signal
 import sys
 
-from parakin import progress
+from parakin import budget, progress
 from parakin._version import __version__
 from parakin.cli import compile as compile_command
 from parakin.cli import export_c, forward, info, retime, simulate, workspace
@@ -143,7 +143,9 @@ def main(argv=None) -> int:
             return 2
         command = f"parakin {args.command}"
         try:
-            with progress.closing(), _notes(not getattr(args, "quiet", False)):
+            # --max-memory (the commands that allocate by sizes the user types) for this command only
+            with progress.closing(), _notes(not getattr(args, "quiet", False)), \
+                    budget.limit(getattr(args, "max_memory", None)):
                 return COMMANDS[args.command].run(args)
         except (UsageError, CompilerUnavailableError, GeneratedArtifactError, DescriptionError, FileAccessError,
                 MemoryBudgetError, OSError) as exc:

@@ -19,10 +19,12 @@ from parakin.cli._common import (
     LengthUnit,
     UsageError,
     actuator_units,
+    check_samples,
     csv_bytes,
     figures,
     finite,
     length_unit_option,
+    max_memory_option,
     mechanism_option,
     param_option,
     per_actuator,
@@ -85,6 +87,7 @@ def add_parser(sub):
                    help="evaluator backend for the path coefficients (default: compiled C)")
     r.add_argument("--no-plots", action="store_true", help="skip the PNG figures")
     quiet_option(r)
+    max_memory_option(r)
 
 
 def run(args) -> int:
@@ -148,6 +151,9 @@ def _retime(mech, path, limits, geo, args, stages):
         res = rt.retime(mech, path, q_dot_max=v_max, q_ddot_max=a_max, force_max=f_max,
                         gridpoints=args.gridpoints, dt=args.dt, geometry=geo, backend=args.backend)
         n_out = len(res.t)
+        # the motion and trajectory.csv of the samples (retime itself checked its own, smaller share)
+        check_samples(mech, n_out, f"--dt {args.dt:g} s over the retimed motion's {res.duration:.6g} s",
+                      "raise --dt or the limits (a slow motion is long)")
         for name, cost in RETIME_SAMPLE_COST_S.items():
             stages.weigh(name, cost * n_out)
         stages.start("motion")

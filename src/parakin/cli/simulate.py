@@ -26,10 +26,13 @@ from parakin.cli._common import (
     LengthUnit,
     UsageError,
     actuator_units,
+    check_samples,
     csv_bytes,
+    dynamics_columns,
     figures,
     finite,
     length_unit_option,
+    max_memory_option,
     mechanism_option,
     param_option,
     quiet_option,
@@ -141,6 +144,7 @@ def add_parser(sub):
     dyn.add_argument("--no-dynamics", action="store_true", help="skip the actuator forces and motor sizing")
     s.add_argument("--no-plots", action="store_true", help="skip the PNG figures")
     quiet_option(s)
+    max_memory_option(s)
     s.add_argument("--allow-invalid", action="store_true",
                    help="write results even if some samples are unreachable or singular (NaN there), or if the "
                         "verification against automatic differentiation fails (otherwise exit status 1)")
@@ -210,7 +214,9 @@ def _trajectory(mech, args, length: LengthUnit):
     if args.trajectory is not None:
         if given:
             raise UsageError(f"{', '.join(given)} apply to --preset only, not to --trajectory")
-        return read_trajectory(mech, args.trajectory, length), None
+        traj = read_trajectory(mech, args.trajectory, length)
+        _check_samples(mech, args, len(traj.t), f"--trajectory {args.trajectory}", "give a shorter trajectory")
+        return traj, None
     if tuple(mech.coordinates) != ("psi", "theta", "z"):
         path = None if args.preset is not None else default_path(mech.key)
         if path is None:
@@ -219,8 +225,11 @@ def _trajectory(mech, args, length: LengthUnit):
         if [o for o in given if o != "--dt"]:
             raise UsageError(f"{', '.join(o for o in given if o != '--dt')} apply to --preset sprint-z3 only, not to "
                              f"{mech.name}'s default path")
+        dt = args.dt or 1e-3
+        _check_samples(mech, args, path.duration / dt + 1, f"--dt {dt:g} s over {mech.name}'s default path of "
+                       f"{path.duration:g} s", "raise --dt")
         try:
-            return path.sample(dt=args.dt or 1e-3), None
+            return path.sample(dt=dt), None
         except ValueError as exc:
             raise UsageError(str(exc)) from None
     law = SPRINT_Z3_MOTION
@@ -233,9 +242,19 @@ def _trajectory(mech, args, length: LengthUnit):
     }
     try:
         law = MotionLaw(**kw)
-        return law.sample(dt=args.dt or 1e-3), law
+        dt = args.dt or 1e-3
+        _check_samples(mech, args, law.t3 / dt + 2, f"--dt {dt:g} s over the motion law's {law.t3:.6g} s",
+                       "raise --dt, --psi-dot-max or --psi-ddot-max (a slow motion is long), or lower --psi-total")
+        return law.sample(dt=dt), law
     except ValueError as exc:
         raise UsageError(str(exc)) from None
+
+
+def _check_samples(mech, args, n, request, change) -> None:
+    """Refuse a run of ``n`` samples that would not fit in the memory budget (with the dynamics'
+    columns unless --no-dynamics), before they are made."""
+    extra = 0 if args.no_dynamics else len(dynamics_columns(mech.f, motor=True))
+    check_samples(mech, n, request, change, extra)
 
 
 def _evaluate(r: _Run, stages) -> None:

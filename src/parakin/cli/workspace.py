@@ -10,8 +10,10 @@ from pathlib import Path
 
 import numpy as np
 
+from parakin import budget
 from parakin.analysis import workspace as wsm
-from parakin.analysis.workspace import QUANTITIES
+from parakin.analysis.workspace import DEFAULT_CHUNK, QUANTITIES
+from parakin.analysis.workspace.run import map_bytes
 from parakin.cli._common import (
     LengthUnit,
     UsageError,
@@ -19,6 +21,7 @@ from parakin.cli._common import (
     coordinate_units,
     figures,
     length_unit_option,
+    max_memory_option,
     mechanism_option,
     param_option,
     per_actuator,
@@ -30,6 +33,7 @@ from parakin.cli._common import (
 from parakin.core.joint_limits import limit_names
 from parakin.plots import workspace as workspace_plots
 from parakin.runtime import evaluators as ev
+from parakin.runtime import threads as ev_threads
 
 HELP = """\
 Map a mechanism over its description's [workspace] box (by default; the
@@ -103,6 +107,7 @@ def add_parser(sub):
                    help="do not check the description's joint limits (no status 5, no margins)")
     w.add_argument("--no-plots", action="store_true", help="skip the PNG heat maps")
     quiet_option(w)
+    max_memory_option(w)
 
 
 def run(args) -> int:
@@ -113,6 +118,7 @@ def run(args) -> int:
     if len(res) not in (1, len(names)):
         raise UsageError(f"--resolution needs one count or {len(names)} ({', '.join(names)}), got {len(res)}")
     quantities = _quantities(mech, args)
+    _check_size(mech, args, res, quantities)
     force_limits = per_actuator(mech, args.force_limit, "--force-limit", positive=True)
     act_scale = length.to_si(actuator_units(mech))
     kw = dict(quantities=quantities, geometry=geo, backend=args.backend,
@@ -144,6 +150,25 @@ def run(args) -> int:
             raise UsageError(str(exc)) from None
     write_results(args.out, files, {"mechanism": mech.name, "attrs": wmap.attrs, "summary": summary}, text)
     return 0
+
+
+# Rows of fields per pose at the command's peak: the map's (see parakin.analysis.workspace.run's
+# ROW_COPIES) and the NPZ written into memory; measured: the peak RSS grows by 3.8 rows per pose
+# between 0.2 and 0.5 million poses of the 3-PRS with its 10 default quantities.
+ROW_COPIES = 5
+
+
+def _check_size(mech, args, res, quantities) -> None:
+    """Refuse, before the grid is made, a map or heat maps that would not fit: the memory budget
+    (parakin.budget) for the poses, MAX_SLICES for the heat maps (about 0.4 s of drawing each)."""
+    n = math.prod(res) if len(res) > 1 else res[0] ** len(mech.coordinates)
+    workers = ev_threads.requested(None, "workspace") if args.backend == "c" else 1
+    budget.check(map_bytes(n, quantities, DEFAULT_CHUNK, workers, ROW_COPIES),
+                 f"--resolution {','.join(map(str, res))} ({n:.4g} poses, {len(quantities)} quantities)",
+                 "lower --resolution, narrow a --range or map fewer --quantity")
+    if args.slice is not None and len(args.slice) > workspace_plots.MAX_SLICES and not args.no_plots:
+        raise UsageError(f"--slice: {len(args.slice)} values, more than the {workspace_plots.MAX_SLICES} heat maps "
+                         "one figure shows; give fewer (or --no-plots)")
 
 
 def _quantities(mech, args) -> tuple[str, ...]:

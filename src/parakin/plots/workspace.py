@@ -8,7 +8,10 @@ import numpy as np
 
 from parakin.analysis.workspace import QUANTITIES, STATUS
 
-__all__ = ["slice_heat_maps"]
+__all__ = ["slice_heat_maps", "MAX_SLICES"]
+
+MAX_SLICES = 24
+"""Most heat maps (slices) in one figure: a readable figure, and drawing takes about 0.4 s each."""
 
 # invalid reasons in fixed colours (the legend), apart from the quantity's colour map
 _REASON_COLOURS = {1: "0.82", 2: "#d62728", 3: "#9467bd", 4: "black", 5: "#ff7f0e"}
@@ -30,6 +33,17 @@ def _colour_range(shown):
     if vmax <= vmin:
         vmax = vmin + 1e-9
     return vmin, vmax
+
+
+def _slices(field):
+    """``field`` as (n1, n2, slices), at most :data:`MAX_SLICES` of them."""
+    if any(n != 1 for n in field.shape[3:]):
+        raise ValueError("slice_heat_maps: coordinates beyond the third must have one value each")
+    field = field.reshape(field.shape[:2] + (-1,))
+    if field.shape[2] > MAX_SLICES:
+        raise ValueError(f"slice_heat_maps: {field.shape[2]} slices, more than the {MAX_SLICES} heat maps one "
+                         "figure shows; map fewer values of the third coordinate")
+    return field
 
 
 def slice_heat_maps(wmap, path, *, quantity="condition", title="", length_unit="m", log=True) -> Path:
@@ -64,13 +78,7 @@ def slice_heat_maps(wmap, path, *, quantity="condition", title="", length_unit="
         raise ValueError(f"slice_heat_maps: the map has no {quantity!r} (it has {', '.join(wmap)})")
     names = list(wmap.axes)
     units = wmap.attrs["coordinate_units"]
-    status = wmap["status"]
-    values = wmap[quantity]
-    extra = status.shape[3:]
-    if any(n != 1 for n in extra):
-        raise ValueError("slice_heat_maps: coordinates beyond the third must have one value each")
-    status = status.reshape(status.shape[:2] + (-1,))
-    values = values.reshape(values.shape[:2] + (-1,))
+    status, values = _slices(wmap["status"]), _slices(wmap[quantity])
     n_slices = status.shape[2]
     x, xu = _display(wmap.axes[names[0]], units[0], length_unit)
     y, yu = _display(wmap.axes[names[1]], units[1], length_unit)

@@ -9,6 +9,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from parakin import budget
 from parakin.analysis.retime.path import GeometricPath
 from parakin.analysis.retime.solver import _toppra
 from parakin.dynamics.motor import Transmission
@@ -86,9 +87,18 @@ def _check_limits(f, q_dot_max, q_ddot_max, force_max, motor_torque_max, motor_s
     return _Limits(v_max, a_max, f_max, tau_max, n_max, trans)
 
 
-def _check_options(gridpoints, dt, backend):
+# Peak memory per grid point and per column (n_g coordinates + f actuators) of the path's
+# coefficients and toppra's constraint arrays and solve: measured 1.14 kB per grid point on the
+# 3-PRS (3 + 3 columns) between 20000 and 40000 points, rounded up.
+GRID_BYTES_PER_COLUMN = 200
+
+
+def _check_options(gridpoints, dt, backend, columns=6):
+    """The grid (and its memory: ``columns`` = n_g + f), dt and the backend."""
     if isinstance(gridpoints, bool) or not isinstance(gridpoints, (int, np.integer)) or gridpoints < 10:
         raise ValueError(f"retime: gridpoints must be an integer >= 10, got {gridpoints!r}")
+    budget.check(float(gridpoints) * columns * GRID_BYTES_PER_COLUMN, f"retime: gridpoints = {gridpoints}",
+                 "lower gridpoints (--gridpoints; 1000 resolve the limits within a few %)")
     if isinstance(dt, bool) or not isinstance(dt, (int, float, np.floating)) or not (math.isfinite(dt) and dt > 0):
         raise ValueError(f"retime: dt must be a positive number of seconds, got {dt!r}")
     if backend not in ("numpy", "casadi", "c"):
@@ -102,7 +112,7 @@ def _prepare(mechanism, path, q_dot_max, q_ddot_max, force_max, motor_torque_max
     mech = mechanism if isinstance(mechanism, Mechanism) else get(mechanism)
     lim = _check_limits(mech.f, q_dot_max, q_ddot_max, force_max, motor_torque_max, motor_speed_max, transmission,
                         loads)
-    _check_options(gridpoints, dt, backend)
+    _check_options(gridpoints, dt, backend, len(mech.coordinates) + mech.f)
     toppra = _toppra()
     gpath = path if isinstance(path, GeometricPath) else GeometricPath(path, len(mech.coordinates))
     return mech, gpath, lim, toppra

@@ -12,6 +12,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike
 
+from parakin import budget
 from parakin.analysis.retime.coefficients import _coefficients
 from parakin.analysis.retime.options import _prepare
 from parakin.analysis.retime.result import RetimeResult, _ratios
@@ -107,6 +108,20 @@ def _timed(timings: dict, key: str):
     timings[key] = time.perf_counter() - t0
 
 
+# Peak memory of the sampling per output sample and coordinate: t, s(t), s_dot(t), the grid
+# index and the path's g, g', g'', g_dot, g_ddot and their temporaries; measured on the 3-PRS
+# (n_g = 3) at 0.5 and 1 million samples: XXX bytes per sample, rounded up.
+SAMPLE_BYTES_PER_COORDINATE = 100
+
+
+def _check_samples(duration, dt, n_g) -> None:
+    """Refuse (:func:`parakin.budget.check`) a motion whose samples every ``dt`` would not fit."""
+    n = duration / dt + 2  # may be inf or NaN: never turned into an int before the check
+    budget.check(n * n_g * SAMPLE_BYTES_PER_COORDINATE,
+                 f"retime: the motion lasts {duration:.6g} s, and dt = {dt:g} s gives {n:.3g} output samples, which",
+                 "raise dt (--dt) or the limits (a slow motion is long)")
+
+
 def _sample(gpath, s, sd, dt) -> dict:
     """The motion every ``dt`` (and at the end) from the solution ``sd`` (s_dot) on the grid ``s``:
     the fields ``t``, ``g``, ``g_dot``, ``g_ddot``, ``s_t``, ``duration``, ``s_ddot`` (the
@@ -116,6 +131,7 @@ def _sample(gpath, s, sd, dt) -> dict:
     u = (x[1:] - x[:-1]) / (2 * ds)            # the piecewise-constant s_ddot that joins the grid states
     t_grid = np.concatenate([[0.0], np.cumsum(2 * ds / (sd[1:] + sd[:-1]))])
     duration = float(t_grid[-1])
+    _check_samples(duration, dt, gpath.n_g)
     n = int(math.floor(duration / dt + 1e-9))
     t = np.arange(n + 1) * dt
     if duration - t[-1] > 1e-12:

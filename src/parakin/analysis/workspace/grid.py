@@ -8,6 +8,7 @@ from collections.abc import Mapping
 
 import numpy as np
 
+from parakin import budget
 from parakin.inputs import as_real_array
 from parakin.mechanism import Mechanism, get
 
@@ -53,6 +54,9 @@ def workspace_grid(mechanism, resolution=21, *, box=None, centers=True) -> dict[
                                          for r in res):
         raise ValueError(f"workspace_grid: resolution must be a positive integer or {len(names)} of them, "
                          f"got {resolution!r}")
+    # the axes and their temporaries (np.arange, the scaled copy): 3 values of 8 bytes per point
+    budget.check(24.0 * sum(float(r) for r in res), f"workspace_grid: resolution {tuple(int(r) for r in res)} "
+                 f"({sum(float(r) for r in res):.3g} axis points)", "lower the resolution")
     axes = {}
     for c, r in zip(names, res):
         lo, hi = (float(x) for x in ranges[c])

@@ -9,6 +9,7 @@ from collections.abc import Mapping
 
 import numpy as np
 
+from parakin import budget
 from parakin.analysis.workspace.block import _evaluate_block
 from parakin.analysis.workspace.fields import _INT_FIELDS, CAPABILITY, KINEMATIC
 from parakin.analysis.workspace.grid import _is_dask, _mechanism
@@ -20,6 +21,33 @@ from parakin.progress import bar as progress_bar
 from parakin.runtime import threads as batch_threads
 
 DEFAULT_CHUNK = 65536  # poses per chunk: a 6x6 J per pose is 19 MB of temporaries
+
+# The memory of a map, for parakin.budget: each pose's row of fields (the integer fields and 8
+# bytes per quantity) ROW_COPIES times (the fields, their reshaped or unpacked copies; measured:
+# the peak RSS grows by 2.1 rows per pose between 0.2 and 0.5 million poses of the 3-PRS with 10
+# quantities), and CHUNK_POSE_BYTES per pose of every chunk being evaluated at once (the blocks'
+# temporaries: about 1 kB per pose measured with every quantity, rounded up).
+ROW_COPIES = 3
+CHUNK_POSE_BYTES = 1500
+
+
+def map_bytes(n, quantities, chunk=DEFAULT_CHUNK, workers=1, copies=ROW_COPIES) -> float:
+    """Bytes a map of ``n`` poses needs at its peak: ``copies`` rows of fields per pose and the
+    temporaries of ``workers`` chunks of ``chunk`` poses (see :data:`CHUNK_POSE_BYTES`)."""
+    row = sum(np.dtype(t).itemsize for t in _INT_FIELDS.values()) + 8 * len(quantities)
+    return float(n) * copies * row + min(float(n), float(chunk) * workers) * CHUNK_POSE_BYTES
+
+
+def _check_budget(job: _Job, threads, maps=1) -> None:
+    """Refuse (:func:`parakin.budget.check`) ``maps`` maps of ``job``'s grid that would not fit (a
+    sweep's maps: one row more each, for their stack)."""
+    n = job.samples.shape[0] if _is_dask(job.samples) else len(job.samples)
+    workers = batch_threads.requested(threads, "workspace_map") if job.backend == "c" else 1
+    what = f"geometry_sweep: {maps} maps" if maps > 1 else "workspace_map: a map"
+    shape = " x ".join(str(k) for k in job.shape)
+    budget.check(map_bytes(float(n) * maps, job.quantities, job.chunk, workers, ROW_COPIES + (maps > 1)),
+                 f"{what} of {n:.4g} poses ({shape}, {len(job.quantities)} quantities)",
+                 "lower the resolution, narrow the grid or map fewer quantities")
 
 
 def _dask_block(g, key, geometry, backend, quantities, tol, rate, accel, length, dyn=None, lim=None):
@@ -165,6 +193,7 @@ def workspace_map(mechanism, grid=None, *, resolution=21, quantities=KINEMATIC +
     """
     job = _prepare(mechanism, grid, resolution, quantities, geometry, backend, singularity_tol, chunk, length,
                    rate_limits, acceleration_limits, force_limits, inertia, gravity, wrench, limits)
+    _check_budget(job, threads)
     attrs = _attrs(job)
     if _is_dask(job.samples):
         return WorkspaceMap(_unpack(_lazy(job).compute(), job.quantities), None, None, attrs)
@@ -221,6 +250,8 @@ def geometry_sweep(mechanism, geometries, grid=None, **options) -> WorkspaceMap:
         job = _prepare(mech, grid, kw["resolution"], kw["quantities"], params, kw["backend"], kw["singularity_tol"],
                        kw["chunk"], kw["length"], kw["rate_limits"], kw["acceleration_limits"], kw["force_limits"],
                        kw["inertia"], kw["gravity"], kw["wrench"], kw["limits"])
+        if i == 0:  # the same grid for every geometry
+            _check_budget(job, options.get("threads"), len(params_list))
         if _is_dask(job.samples):
             lazies.append(_lazy(job))
             continue
