@@ -6,6 +6,7 @@ from __future__ import annotations
 import argparse
 import contextlib
 import math
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -102,7 +103,12 @@ def run(args) -> int:
     path, input_time, source = _path(mech, args, length, geo)
     res, m = _retime(mech, path, limits, geo, args, stages)
     runs = _active_runs(res)
+    exceeded = _exceeded_on_samples(res, m, limits, actuator_units(mech))
     summary = _summary(mech, args, res, m, limits, q_scale, runs, source, input_time)
+    summary += "".join(f"\nWARNING: {w}" for w in exceeded) + ("\n" if exceeded else "")
+    if exceeded and not args.quiet:
+        print(f"parakin retime: warning: {exceeded[0]}" + (f" (and {len(exceeded) - 1} more, see summary.txt)"
+                                                          if len(exceeded) > 1 else ""), file=sys.stderr)
     stages.start("trajectory.csv")
     files = {"trajectory.csv": csv_bytes(mech, Trajectory(res.t, res.g, res.g_dot, res.g_ddot), m, length,
                                          advance=stages.advance),
@@ -116,6 +122,7 @@ def run(args) -> int:
         "active": [{"limit": lab, "s": [float(res.s[i0]), float(res.s[i1])],
                     "t": [float(res.t_grid[i0]), float(res.t_grid[i1])]} for lab, i0, i1 in runs],
         "timings_s": res.timings,
+        "exceeded_on_samples": exceeded,
     }
     if not args.no_plots:
         stages.start("plots")
@@ -163,6 +170,29 @@ def _retime(mech, path, limits, geo, args, stages):
     except ValueError as exc:
         raise UsageError(str(exc)) from None
     return res, m
+
+
+# How far the output samples may exceed a limit before retime warns: the limits hold at the grid
+# points, between them (where s_ddot is constant and s_dot^2 linear in s) by O(1/N) (a few 1e-5
+# on the Sprint Z3 at N = 1000); much more means the grid does not resolve the path there (a
+# reversal, a corner: the path turns between two grid points).
+SAMPLE_TOL = 0.01
+
+
+def _exceeded_on_samples(res, m, limits, units) -> list[str]:
+    """The limits the output samples exceed by more than SAMPLE_TOL: one sentence each, naming
+    the limit, the actuator and where (SI units)."""
+    v_max, a_max, _ = limits
+    out = []
+    for name, rates, lim, per in (("q_dot_max", m.q_a_dot, v_max, "/s"), ("q_ddot_max", m.q_a_ddot, a_max, "/s^2")):
+        ratio = np.abs(rates) / lim
+        for j in np.flatnonzero(ratio.max(axis=0) > 1 + SAMPLE_TOL):
+            k, unit = int(np.argmax(ratio[:, j])), units[j] + per
+            out.append(f"actuator {j + 1} exceeds {name} = {lim[j]:g} {unit} on the output samples: "
+                       f"{abs(rates[k, j]):.4g} {unit} ({ratio[k, j]:.3g} times the limit) at t = {res.t[k]:.6g} s "
+                       f"(s = {res.s_t[k]:.6g}); the grid does not resolve the path there (a reversal or a sharp "
+                       "turn): raise --gridpoints, or smooth the path")
+    return out
 
 
 def _active_runs(result):

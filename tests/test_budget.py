@@ -1,0 +1,233 @@
+"""The memory budget (parakin.budget): every size a user types is estimated before anything is
+allocated, and a request past the budget is refused in one line saying what it would need and
+what to change (issue 30, Critical 1); and retime warns when its output samples exceed a limit
+(issue 30, Minor: a path that reverses).
+
+The command-line cases run in a subprocess under an address-space cap (RLIMIT_AS 3 GiB), so that
+a regression fails with a MemoryError or a crash there instead of taking the machine's memory."""
+
+from __future__ import annotations
+
+import math
+import os
+import subprocess
+import sys
+import textwrap
+import time
+
+import numpy as np
+import pytest
+
+from parakin import budget
+from parakin.errors import MemoryBudgetError
+
+CAP = 3 << 30  # the subprocesses' address space
+CHILD = textwrap.dedent("""
+    import resource, sys
+    resource.setrlimit(resource.RLIMIT_AS, ({cap}, {cap}))
+    from parakin.cli.app import main
+    sys.exit(main(sys.argv[1:]))
+""")
+
+
+def _run_capped(args, tmp_path, env=None, timeout=120):
+    """``parakin ARGS`` in a subprocess capped at CAP: (exit status, stderr lines, seconds)."""
+    t0 = time.perf_counter()
+    proc = subprocess.run([sys.executable, "-c", CHILD.format(cap=CAP), *args], cwd=tmp_path, capture_output=True,
+                          text=True, timeout=timeout, env={**os.environ, **(env or {})})
+    return proc.returncode, proc.stderr.splitlines(), time.perf_counter() - t0
+
+
+# --- parakin.budget itself ---------------------------------------------------------------
+def test_parse_size_reads_binary_and_decimal_units():
+    assert budget.parse_size("8G") == 8 << 30
+    assert budget.parse_size("8GiB") == 8 << 30
+    assert budget.parse_size("8GB") == 8 * 10**9
+    assert budget.parse_size("500M") == 500 << 20
+    assert budget.parse_size("2.5GiB") == int(2.5 * (1 << 30))
+    assert budget.parse_size("2000000") == 2_000_000
+    for bad in ("abc", "", "8X", "-1G", "1k", "nanG", "1e30"):  # not a size, or outside 1 MiB .. 1 EiB
+        with pytest.raises(MemoryBudgetError, match="--max-memory"):
+            budget.parse_size(bad)
+
+
+def test_budget_from_the_environment_and_limit_overrides_it(monkeypatch):
+    monkeypatch.delenv(budget.ENV, raising=False)
+    assert budget.max_memory() == budget.DEFAULT_MAX_MEMORY
+    monkeypatch.setenv(budget.ENV, "100M")
+    assert budget.max_memory() == 100 << 20
+    with budget.limit("2G"):
+        assert budget.max_memory() == 2 << 30
+        with budget.limit(None):  # None keeps it
+            assert budget.max_memory() == 2 << 30
+    assert budget.max_memory() == 100 << 20
+    monkeypatch.setenv(budget.ENV, "lots")
+    with pytest.raises(MemoryBudgetError, match=budget.ENV):
+        budget.max_memory()
+
+
+def test_check_message_is_one_line_with_the_need_the_budget_and_the_change():
+    with budget.limit("1G"):
+        budget.check(1 << 30, "exactly the budget", "nothing")  # fits
+        with pytest.raises(MemoryBudgetError) as err:
+            budget.check(3 * (1 << 40), "--dt 1e-12 s over 3 s", "raise --dt")
+        for nan in (math.nan, math.inf):
+            with pytest.raises(MemoryBudgetError):
+                budget.check(nan, "a", "b")
+    msg = str(err.value)
+    assert "\n" not in msg
+    assert msg == ("--dt 1e-12 s over 3 s would need 3 TiB, more than the memory budget of 1 GiB; raise --dt "
+                   "(or raise --max-memory / PARAKIN_MAX_MEMORY)")
+
+
+# --- the Python API ----------------------------------------------------------------------
+def _refused_fast(call, *match):
+    t0 = time.perf_counter()
+    with budget.limit("256M"), pytest.raises(MemoryBudgetError) as err:
+        call()
+    assert time.perf_counter() - t0 < 10
+    for m in match:
+        assert m in str(err.value)
+
+
+def test_motion_law_and_default_path_samples_are_bounded():
+    from parakin.analysis.default_paths import default_path
+    from parakin.analysis.trajectory import SPRINT_Z3_MOTION, MotionLaw
+
+    _refused_fast(lambda: SPRINT_Z3_MOTION.sample(dt=1e-9), "MotionLaw.sample", "4.48e+09 samples", "raise dt")
+    _refused_fast(lambda: MotionLaw(psi_dot_max=3e-4, psi_ddot_max=11.96).sample(), "2.09e+07 samples")
+    _refused_fast(lambda: default_path("delta").sample(dt=5e-324), "inf samples")  # no OverflowError
+    # what fits still runs: 0, 1 ms, ... and t3 itself
+    assert len(SPRINT_Z3_MOTION.sample(dt=1e-3).t) == math.floor(SPRINT_Z3_MOTION.t3 / 1e-3) + 2
+
+
+def test_workspace_map_grid_and_sweep_are_bounded():
+    from parakin.analysis import workspace as wsm
+
+    _refused_fast(lambda: wsm.workspace_map("prs3", resolution=1000), "a map of 1e+09 poses")
+    _refused_fast(lambda: wsm.workspace_grid("prs3", resolution=(10**9, 1, 1)), "1e+09 axis points")
+    _refused_fast(lambda: wsm.geometry_sweep("prs3", {"a": np.linspace(0.2, 0.3, 400)}, resolution=100),
+                  "geometry_sweep: 400 maps")
+    grid = {"psi": np.zeros(300_000), "theta": [0.5], "z": [0.6]}  # explicit axes: 300000 poses
+    with budget.limit("20M"), pytest.raises(MemoryBudgetError, match=r"3e\+05 poses \(300000 x 1 x 1"):
+        wsm.workspace_map("prs3", grid, quantities=wsm.KINEMATIC + wsm.CAPABILITY)
+
+
+def test_retime_grid_and_output_samples_are_bounded():
+    pytest.importorskip("toppra")
+    from parakin.analysis import retime as rt
+
+    path = rt.sprint_z3_path()
+    _refused_fast(lambda: rt.retime("prs3", path, q_dot_max=1.5, q_ddot_max=1.6, gridpoints=10**8),
+                  "gridpoints = 100000000")
+    # the duration is known only after the solve (50 grid points: fast); refused before sampling
+    _refused_fast(lambda: rt.retime("prs3", path, q_dot_max=1e-12, q_ddot_max=1.6, gridpoints=50),
+                  "output samples", "raise dt")
+    _refused_fast(lambda: rt.retime("prs3", path, q_dot_max=1.5, q_ddot_max=1.6, gridpoints=50, dt=1e-12),
+                  "dt = 1e-12 s")
+
+
+def test_heat_maps_refuse_more_slices_than_a_figure_shows(tmp_path):
+    pytest.importorskip("matplotlib")
+    from parakin.analysis import workspace as wsm
+    from parakin.plots import workspace as wp
+
+    axes = {"psi": [0.0, 0.1], "theta": [0.3, 0.4], "z": np.linspace(0.55, 0.7, wp.MAX_SLICES + 1)}
+    wmap = wsm.workspace_map("prs3", axes, quantities=("condition",), progress=False)
+    with pytest.raises(ValueError, match=f"{wp.MAX_SLICES + 1} slices, more than the {wp.MAX_SLICES}"):
+        wp.slice_heat_maps(wmap, tmp_path / "s.png")
+    assert not (tmp_path / "s.png").exists()
+
+
+# --- the command line, capped ------------------------------------------------------------
+SLICES = ",".join(f"{0.5 + 0.25 * i / 1999:.6f}" for i in range(2000))
+CASES = {
+    "retime-slow-rate": (["retime", "--q-dot-max", "1e-5", "--q-ddot-max", "1.6", "--no-plots", "--out", "r"],
+                         "output samples"),
+    "retime-tiny-rate": (["retime", "--q-dot-max", "1e-12", "--q-ddot-max", "1.6", "--no-plots", "--out", "r"],
+                         "output samples"),
+    "retime-tiny-dt": (["retime", "--q-dot-max", "1.5", "--q-ddot-max", "1.6", "--dt", "1e-12", "--no-plots",
+                        "--out", "r"], "dt = 1e-12 s"),
+    "retime-gridpoints": (["retime", "--q-dot-max", "1.5", "--q-ddot-max", "1.6", "--gridpoints", "100000000",
+                           "--no-plots", "--out", "r"], "--gridpoints"),
+    "workspace-long-axis": (["workspace", "--resolution", "1000000000,1,1", "--no-plots", "--out", "w"],
+                            "1e+09 poses"),
+    "workspace-cube": (["workspace", "--resolution", "1000", "--out", "w"], "1e+09 poses"),
+    "workspace-slices": (["workspace", "--slice", SLICES, "--out", "w"], "--slice: 2000 values"),
+    "simulate-slow-law": (["simulate", "--psi-dot-max", "3e-4", "--no-dynamics", "--no-plots", "--out", "s"],
+                          "2.09e+07 samples"),
+}
+
+
+@pytest.mark.parametrize("case", list(CASES))
+def test_cli_sizes_are_refused_in_one_line(case, tmp_path):
+    args, words = CASES[case]
+    rc, err, seconds = _run_capped(args, tmp_path)
+    assert rc == 2, err[-5:]
+    assert len(err) == 1, err[-5:]
+    assert words in err[0]
+    assert "memory budget" in err[0] or case == "workspace-slices"
+    assert seconds < 30  # a refusal, not a run (0.3.0: minutes of growth, or a traceback)
+    assert not any(tmp_path.iterdir())  # nothing written
+
+
+def test_max_memory_option_and_environment_set_the_budget(tmp_path):
+    """The default Sprint Z3 run (4479 samples, ~16 MiB by the estimate) fits the default budget
+    but not 8 MiB, given by --max-memory or PARAKIN_MAX_MEMORY; a bad size is one line too."""
+    from parakin.cli.app import main
+
+    base = ["simulate", "--no-plots", "--quiet", "--out", str(tmp_path / "s")]
+    rc, err, _ = _run_capped(base + ["--max-memory", "8M"], tmp_path)
+    assert rc == 2 and len(err) == 1 and "more than the memory budget of 8 MiB" in err[0], err
+    rc, err, _ = _run_capped(base, tmp_path, env={budget.ENV: "8M"})
+    assert rc == 2 and len(err) == 1 and "more than the memory budget of 8 MiB" in err[0], err
+    assert not (tmp_path / "s").exists()
+    assert main(["workspace", "--max-memory", "lots", "--out", str(tmp_path / "w")]) == 2
+    assert main(["retime", "--q-dot-max", "1", "--q-ddot-max", "1", "--max-memory", "1k",
+                 "--out", str(tmp_path / "r")]) == 2
+    assert not (tmp_path / "w").exists() and not (tmp_path / "r").exists()
+
+
+# --- retime of a path that reverses ------------------------------------------------------
+def _fd_accelerations(csv_path):
+    """Largest |q_ddot| of trajectory.csv by central second differences of its q columns (where
+    three samples are dt apart), and the time there: independent of retime's own q_ddot."""
+    header = csv_path.read_text().split("\n", 1)[0].split(",")
+    data = np.loadtxt(csv_path, delimiter=",", skiprows=1)
+    cols = [i for i, h in enumerate(header) if h.split("[")[0] in ("q1", "q2", "q3")]
+    t, q = data[:, 0], data[:, cols]
+    h = t[1] - t[0]
+    even = np.abs(np.diff(t, 2)) < 1e-12
+    acc = np.abs(q[2:] - 2 * q[1:-1] + q[:-2]).max(axis=1) / h**2
+    k = int(np.argmax(np.where(even, acc, 0)))
+    return float(acc[k]), float(t[k + 1])
+
+
+def test_retime_warns_when_its_samples_exceed_a_limit_at_a_reversal(tmp_path, capsys):
+    """An out-and-back path (z up 100 mm and down again): the turn falls between grid points, and
+    the samples' accelerations there exceed --q-ddot-max many times over (0.3.0: exit 0, no word).
+    The warning names the limit, the actuator and the time; finite differences of the written
+    positions confirm the excess; the paper's path gives no warning and keeps the limit."""
+    pytest.importorskip("toppra")
+    from parakin.cli.app import main
+
+    t = np.linspace(0.0, 2.0, 201)
+    rows = "".join(f"{ti!r},0.0,{math.radians(20)!r},{0.6 + 0.1 * math.sin(math.pi * ti / 2)!r}\n" for ti in t)
+    (tmp_path / "ob.csv").write_text("t,psi,theta,z\n" + rows.replace("np.float64(", "").replace(")", ""))
+    limit = 1.6
+    assert main(["retime", "--trajectory", str(tmp_path / "ob.csv"), "--q-dot-max", "0.5", "--q-ddot-max",
+                 str(limit), "--no-plots", "--out", str(tmp_path / "ob")]) == 0
+    err = capsys.readouterr().err
+    warning = [line for line in err.splitlines() if "warning" in line]
+    assert len(warning) == 1, err
+    assert "exceeds q_ddot_max = 1.6 m/s^2 on the output samples" in warning[0] and "actuator 1" in warning[0]
+    peak, at = _fd_accelerations(tmp_path / "ob" / "trajectory.csv")
+    assert peak > 1.1 * limit  # the excess is real
+    assert f"t = {at:.3g}"[:8] in warning[0] or abs(float(warning[0].split("t = ")[1].split()[0]) - at) < 0.005
+    assert "WARNING: actuator 1 exceeds q_ddot_max" in (tmp_path / "ob" / "summary.txt").read_text()
+
+    assert main(["retime", "--q-dot-max", "1.5", "--q-ddot-max", str(limit), "--no-plots",
+                 "--out", str(tmp_path / "z3")]) == 0
+    assert "warning" not in capsys.readouterr().err
+    peak, _ = _fd_accelerations(tmp_path / "z3" / "trajectory.csv")
+    assert peak <= 1.01 * limit
