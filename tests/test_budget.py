@@ -80,51 +80,74 @@ def test_check_message_is_one_line_with_the_need_the_budget_and_the_change():
                    "(or raise --max-memory / PARAKIN_MAX_MEMORY)")
 
 
-# --- the Python API ----------------------------------------------------------------------
-def _refused_fast(call, *match):
-    t0 = time.perf_counter()
-    with budget.limit("256M"), pytest.raises(MemoryBudgetError) as err:
-        call()
-    assert time.perf_counter() - t0 < 10
-    for m in match:
-        assert m in str(err.value)
+# --- the Python API (capped subprocesses too: on a regression the call would allocate) ----------
+API_CHILD = textwrap.dedent("""
+    import resource, sys
+    resource.setrlimit(resource.RLIMIT_AS, ({cap}, {cap}))
+    import numpy as np
+    from parakin import budget
+    from parakin.errors import MemoryBudgetError
+    calls = [{calls}]
+    with budget.limit("256M"):
+        for call in calls:
+            try:
+                call()
+                print("RAN")
+            except MemoryBudgetError as exc:
+                print("REFUSED", exc)
+""")
+
+
+def _api_refusals(imports, calls, timeout=90):
+    """Each of ``calls`` (Python expressions) in one subprocess capped at CAP, with a budget of
+    256 MiB: the message of each MemoryBudgetError ("RAN" if it ran; no other exception)."""
+    code = imports + "\n" + API_CHILD.format(cap=CAP, calls=", ".join(f"lambda: {c}" for c in calls))
+    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=timeout)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    out = proc.stdout.splitlines()
+    assert len(out) == len(calls), out
+    return out
 
 
 def test_motion_law_and_default_path_samples_are_bounded():
-    from parakin.analysis.default_paths import default_path
-    from parakin.analysis.trajectory import SPRINT_Z3_MOTION, MotionLaw
+    from parakin.analysis.trajectory import SPRINT_Z3_MOTION
 
-    _refused_fast(lambda: SPRINT_Z3_MOTION.sample(dt=1e-9), "MotionLaw.sample", "4.48e+09 samples", "raise dt")
-    _refused_fast(lambda: MotionLaw(psi_dot_max=3e-4, psi_ddot_max=11.96).sample(), "2.09e+07 samples")
-    _refused_fast(lambda: default_path("delta").sample(dt=5e-324), "inf samples")  # no OverflowError
+    out = _api_refusals("from parakin.analysis.default_paths import default_path\n"
+                        "from parakin.analysis.trajectory import SPRINT_Z3_MOTION, MotionLaw",
+                        ["SPRINT_Z3_MOTION.sample(dt=1e-9)", "MotionLaw(psi_dot_max=3e-4, psi_ddot_max=11.96).sample()",
+                         "default_path('delta').sample(dt=5e-324)"])
+    assert out[0].startswith("REFUSED MotionLaw.sample") and "4.48e+09 samples" in out[0] and "raise dt" in out[0]
+    assert out[1].startswith("REFUSED") and "2.09e+07 samples" in out[1]
+    assert out[2].startswith("REFUSED") and "inf samples" in out[2]  # no OverflowError
     # what fits still runs: 0, 1 ms, ... and t3 itself
     assert len(SPRINT_Z3_MOTION.sample(dt=1e-3).t) == math.floor(SPRINT_Z3_MOTION.t3 / 1e-3) + 2
 
 
 def test_workspace_map_grid_and_sweep_are_bounded():
-    from parakin.analysis import workspace as wsm
-
-    _refused_fast(lambda: wsm.workspace_map("prs3", resolution=1000), "a map of 1e+09 poses")
-    _refused_fast(lambda: wsm.workspace_grid("prs3", resolution=(10**9, 1, 1)), "1e+09 axis points")
-    _refused_fast(lambda: wsm.geometry_sweep("prs3", {"a": np.linspace(0.2, 0.3, 400)}, resolution=100),
-                  "geometry_sweep: 400 maps")
-    grid = {"psi": np.zeros(300_000), "theta": [0.5], "z": [0.6]}  # explicit axes: 300000 poses
-    with budget.limit("20M"), pytest.raises(MemoryBudgetError, match=r"3e\+05 poses \(300000 x 1 x 1"):
-        wsm.workspace_map("prs3", grid, quantities=wsm.KINEMATIC + wsm.CAPABILITY)
+    out = _api_refusals("from parakin.analysis import workspace as wsm",
+                        ["wsm.workspace_map('prs3', resolution=1000)",
+                         "wsm.workspace_grid('prs3', resolution=(10**9, 1, 1))",
+                         "wsm.geometry_sweep('prs3', {'a': np.linspace(0.2, 0.3, 400)}, resolution=100)",
+                         # explicit axes: 3 million poses, 7 quantities (their fields alone: 3 x 192 MB)
+                         "wsm.workspace_map('prs3', {'psi': np.zeros(3 * 10**6), 'theta': [0.5], 'z': [0.6]})"])
+    assert out[0].startswith("REFUSED workspace_map: a map of 1e+09 poses"), out[0]
+    assert out[1].startswith("REFUSED workspace_grid") and "1e+09 axis points" in out[1]
+    assert out[2].startswith("REFUSED geometry_sweep: 400 maps"), out[2]
+    assert out[3].startswith("REFUSED workspace_map: a map of 3e+06 poses (3000000 x 1 x 1"), out[3]
 
 
 def test_retime_grid_and_output_samples_are_bounded():
     pytest.importorskip("toppra")
-    from parakin.analysis import retime as rt
-
-    path = rt.sprint_z3_path()
-    _refused_fast(lambda: rt.retime("prs3", path, q_dot_max=1.5, q_ddot_max=1.6, gridpoints=10**8),
-                  "gridpoints = 100000000")
-    # the duration is known only after the solve (50 grid points: fast); refused before sampling
-    _refused_fast(lambda: rt.retime("prs3", path, q_dot_max=1e-12, q_ddot_max=1.6, gridpoints=50),
-                  "output samples", "raise dt")
-    _refused_fast(lambda: rt.retime("prs3", path, q_dot_max=1.5, q_ddot_max=1.6, gridpoints=50, dt=1e-12),
-                  "dt = 1e-12 s")
+    out = _api_refusals("from parakin.analysis import retime as rt\npath = rt.sprint_z3_path()",
+                        ["rt.retime('prs3', path, q_dot_max=1.5, q_ddot_max=1.6, gridpoints=10**8)",
+                         # the duration is known only after the solve (50 grid points: fast)
+                         "rt.retime('prs3', path, q_dot_max=1e-12, q_ddot_max=1.6, gridpoints=50)",
+                         "rt.retime('prs3', path, q_dot_max=1.5, q_ddot_max=1.6, gridpoints=50, dt=1e-12)",
+                         "rt.retime('prs3', path, q_dot_max=1.5, q_ddot_max=1.6, gridpoints=50)"])
+    assert out[0].startswith("REFUSED retime: gridpoints = 100000000"), out[0]
+    assert out[1].startswith("REFUSED retime: the motion lasts") and "raise dt" in out[1], out[1]
+    assert out[2].startswith("REFUSED") and "dt = 1e-12 s" in out[2], out[2]
+    assert out[3] == "RAN"
 
 
 def test_heat_maps_refuse_more_slices_than_a_figure_shows(tmp_path):
