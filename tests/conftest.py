@@ -75,7 +75,8 @@ SLOW: dict[str, str] = {
     "test_workspace.py::test_simulate_warns_near_a_joint_limit": CLI,
     "test_budget.py::test_cli_sizes_are_refused_in_one_line": CLI + " (capped subprocesses; retime solves first)",
     "test_budget.py::test_max_memory_option_and_environment_set_the_budget": CLI,
-    "test_budget.py::test_retime_warns_when_its_samples_exceed_a_limit_at_a_reversal": CLI + " (two retime runs)",
+    "test_budget.py::test_retime_warns_when_its_samples_still_exceed_a_limit": CLI + " (two retime runs)",
+    "test_budget.py::test_retime_of_a_path_that_reverses_keeps_its_limits": CLI + " (a refined retime)",
     "test_budget.py::test_retime_grid_and_output_samples_are_bounded": "two toppra solves",
     # long checks of the generated code
     "test_generated_metadata.py::test_generated_names_hold_what_they_say": "traces every named intermediate "

@@ -226,27 +226,70 @@ def _fd_accelerations(csv_path):
     return float(acc[k]), float(t[k + 1])
 
 
-def test_retime_warns_when_its_samples_exceed_a_limit_at_a_reversal(tmp_path, capsys):
-    """An out-and-back path (z up 100 mm and down again): the turn falls between grid points, and
-    the samples' accelerations there exceed --q-ddot-max many times over (0.3.0: exit 0, no word).
-    The warning names the limit, the actuator and the time; finite differences of the written
-    positions confirm the excess; the paper's path gives no warning and keeps the limit."""
+def _out_and_back(folder):
+    """A trajectory file: z up 100 mm and down again in 2 s (psi = 0, theta = 20 deg)."""
+    t = np.linspace(0.0, 2.0, 201)
+    rows = "".join(f"{float(ti)!r},0.0,{math.radians(20)!r},{0.6 + 0.1 * math.sin(math.pi * float(ti) / 2)!r}\n"
+                   for ti in t)
+    (folder / "ob.csv").write_text("t,psi,theta,z\n" + rows)
+    return folder / "ob.csv"
+
+
+def test_retime_of_a_path_that_reverses_keeps_its_limits(tmp_path, capsys):
+    """An out-and-back path: its turn falls between two grid points, where 0.3.0 passed at speed
+    (its samples' accelerations 256 times --q-ddot-max, exit 0, no word).  Now the grid is refined
+    there: finite differences of the written positions keep the limit within 1 %, no warning."""
     pytest.importorskip("toppra")
     from parakin.cli.app import main
 
-    t = np.linspace(0.0, 2.0, 201)
-    rows = "".join(f"{ti!r},0.0,{math.radians(20)!r},{0.6 + 0.1 * math.sin(math.pi * ti / 2)!r}\n" for ti in t)
-    (tmp_path / "ob.csv").write_text("t,psi,theta,z\n" + rows.replace("np.float64(", "").replace(")", ""))
     limit = 1.6
-    assert main(["retime", "--trajectory", str(tmp_path / "ob.csv"), "--q-dot-max", "0.5", "--q-ddot-max",
-                 str(limit), "--no-plots", "--out", str(tmp_path / "ob")]) == 0
+    assert main(["retime", "--trajectory", str(_out_and_back(tmp_path)), "--q-dot-max", "0.5", "--q-ddot-max",
+                 str(limit), "--no-plots", "--quiet", "--out", str(tmp_path / "ob")]) == 0
+    assert capsys.readouterr().err == ""
+    peak, _ = _fd_accelerations(tmp_path / "ob" / "trajectory.csv")
+    assert peak <= 1.01 * limit
+    summary = (tmp_path / "ob" / "summary.txt").read_text()
+    assert "WARNING" not in summary
+    assert int(summary.split("grid: ")[1].split()[0]) > 1000  # refined
+
+
+def test_retime_api_refines_the_grid_at_a_reversal():
+    """The same through the Python API: the grid grows near s = 1/2 only, and the accelerations of
+    the motion (inverse kinematics of r.g, second differences) keep the limit within 1 %."""
+    pytest.importorskip("toppra")
+    import parakin
+    from parakin.analysis import retime as rt
+
+    mech = parakin.get("prs3")
+    t = np.linspace(0.0, 2.0, 201)
+    G = np.column_stack([np.zeros_like(t), np.full_like(t, math.radians(20)), 0.6 + 0.1 * np.sin(np.pi * t / 2)])
+    r = rt.retime(mech, rt.path_from_samples(mech, G), q_dot_max=0.5, q_ddot_max=1.6)
+    ds = np.diff(r.s)
+    assert len(r.s) > 1000 and np.all(ds > 0)
+    assert np.all(np.abs(r.s[1:][ds < 0.99 / 999] - 0.5) < 0.05)  # the new points: at the turn
+    q = mech.inverse_kinematics(r.g)
+    even = np.abs(np.diff(r.t, 2)) < 1e-12
+    acc = np.abs(q[2:] - 2 * q[1:-1] + q[:-2]).max(axis=1)[even] / (r.t[1] - r.t[0]) ** 2
+    assert acc.max() <= 1.01 * 1.6
+
+
+def test_retime_warns_when_its_samples_still_exceed_a_limit(tmp_path, capsys):
+    """10 grid points (at most 40 after refinement) cannot resolve the turn: the samples exceed
+    --q-ddot-max, finite differences of the written positions confirm it, and the warning names
+    the limit, the actuator and the time (0.3.0: exit 0, no word); the paper's path gives none."""
+    pytest.importorskip("toppra")
+    from parakin.cli.app import main
+
+    limit = 1.6
+    assert main(["retime", "--trajectory", str(_out_and_back(tmp_path)), "--q-dot-max", "0.5", "--q-ddot-max",
+                 str(limit), "--gridpoints", "10", "--no-plots", "--out", str(tmp_path / "ob")]) == 0
     err = capsys.readouterr().err
     warning = [line for line in err.splitlines() if "warning" in line]
     assert len(warning) == 1, err
-    assert "exceeds q_ddot_max = 1.6 m/s^2 on the output samples" in warning[0] and "actuator 1" in warning[0]
+    assert "actuator 1 exceeds q_ddot_max = 1.6 m/s^2 on the output samples" in warning[0]
     peak, at = _fd_accelerations(tmp_path / "ob" / "trajectory.csv")
     assert peak > 1.1 * limit  # the excess is real
-    assert f"t = {at:.3g}"[:8] in warning[0] or abs(float(warning[0].split("t = ")[1].split()[0]) - at) < 0.005
+    assert abs(float(warning[0].split(" at t = ")[1].split()[0]) - at) < 0.005
     assert "WARNING: actuator 1 exceeds q_ddot_max" in (tmp_path / "ob" / "summary.txt").read_text()
 
     assert main(["retime", "--q-dot-max", "1.5", "--q-ddot-max", str(limit), "--no-plots",

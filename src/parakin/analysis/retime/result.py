@@ -28,7 +28,8 @@ class RetimeResult:
     duration : float
         The motion's duration [s].
     s, s_dot : ndarray, shape (N+1,)
-        Grid and the solution's path rate there [1/s].
+        Grid (uniform, or refined where it did not resolve the path) and the solution's path rate there
+        [1/s].
     s_ddot : ndarray, shape (N,)
         Path acceleration [1/s^2], constant on each interval [s_i, s_{i+1}].
     t_grid : ndarray, shape (N+1,)

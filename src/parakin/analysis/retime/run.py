@@ -13,8 +13,8 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from parakin import budget
-from parakin.analysis.retime.coefficients import _coefficients
-from parakin.analysis.retime.options import _prepare
+from parakin.analysis.retime.coefficients import _coefficients, path_coefficients
+from parakin.analysis.retime.options import GRID_BYTES_PER_COLUMN, _prepare
 from parakin.analysis.retime.result import RetimeResult, _ratios
 from parakin.analysis.retime.solver import _solve
 
@@ -50,7 +50,8 @@ def retime(mechanism: Any, path: Any, *, q_dot_max: ArrayLike, q_ddot_max: Array
     transmission : parakin.dynamics.motor.Transmission or sequence of f, optional
         The actuators' transmissions, for the motor limits.
     gridpoints : int
-        Number of grid points N+1 in s (uniform), >= 10.
+        Number of grid points N+1 in s (uniform), >= 10; refined where it does not resolve the path (see
+        Notes), up to 4 times as many.
     dt : float
         Sampling period of the returned trajectory [s].
     geometry, backend : see :mod:`parakin.mechanism` (default backend 'c').
@@ -79,17 +80,30 @@ def retime(mechanism: Any, path: Any, *, q_dot_max: ArrayLike, q_ddot_max: Array
     each point); between them, where s_ddot is constant and s_dot^2 linear in s, they can be exceeded by
     O(1/N): by at most L ds / 2, L the largest slope of the limited quantity along s (measured on the Sprint
     Z3 path at N = 1000: rates within 0.1 %, accelerations within 5 % of their limits between grid points).
+    Where the path turns between two grid points (a reversal, a corner), the acceleration there is not
+    O(1/N) but unbounded: intervals whose mean or midpoint acceleration exceeds a limit by 1 % are halved
+    and the problem solved again (``s`` is then not uniform); an out-and-back move that exceeded
+    ``q_ddot_max`` 256 times on its samples keeps it within 0.5 % with 72 more points.
     """
     mech, gpath, lim, toppra = _prepare(mechanism, path, q_dot_max, q_ddot_max, force_max, motor_torque_max,
                                         motor_speed_max, transmission, (inertia, wrench, force), gridpoints, dt,
                                         backend)
     timings = {}
-    with _timed(timings, "coefficients"):
-        s = np.linspace(0.0, 1.0, int(gridpoints))
-        coef, force_abc, torque_abc = _coefficients(mech, gpath, s, lim, force, inertia, gravity, wrench, geometry,
-                                                    backend, limits)
-    with _timed(timings, "toppra"):
-        instance, sd, K, scale = _solve(toppra, coef, gpath, len(mech.coordinates), lim, force_abc, torque_abc)
+    s, X = np.linspace(0.0, 1.0, int(gridpoints)), None
+    for _ in range(REFINE_ROUNDS + 1):
+        with _timed(timings, "coefficients"):
+            coef, force_abc, torque_abc = _coefficients(mech, gpath, s, lim, force, inertia, gravity, wrench,
+                                                        geometry, backend, limits)
+        with _timed(timings, "toppra"):
+            instance, sd, K, scale, X = _solve(toppra, coef, gpath, len(mech.coordinates), lim, force_abc,
+                                               torque_abc, X)
+        s_new = _refined(coef, sd, lim, int(gridpoints),
+                         lambda mid: path_coefficients(mech, gpath, mid, geometry=geometry, backend=backend,
+                                                       limits=limits))
+        if s_new is None:
+            break
+        s = s_new
+    s = coef.s  # the grid solved last (the refinement may have run out of rounds)
     with _timed(timings, "sampling"):
         motion = _sample(gpath, s, sd, dt)
     with _timed(timings, "max_velocity_curve"):
@@ -102,15 +116,54 @@ def retime(mechanism: Any, path: Any, *, q_dot_max: ArrayLike, q_ddot_max: Array
 
 @contextmanager
 def _timed(timings: dict, key: str):
-    """``timings[key]``: the seconds the ``with`` block took (not set if it raises)."""
+    """``timings[key]``: the seconds the ``with`` blocks of that key took (not set if it raises)."""
     t0 = time.perf_counter()
     yield
-    timings[key] = time.perf_counter() - t0
+    timings[key] = timings.get(key, 0.0) + time.perf_counter() - t0
+
+
+# Refinement of the grid where it does not resolve the path.  The limits hold at the grid points;
+# between two of them s_ddot = u is constant and x = s_dot^2 linear, and q_ddot = q' u + q'' x
+# averages q' u + (q'_{i+1} - q'_i) / ds x over the interval: where that (with x at either end),
+# or q_ddot at the interval's midpoint, exceeds an acceleration limit by REFINE_TOL, the path turns between the two points (a reversal,
+# a corner: q' changes by a finite amount within ds) and the motion passes there too fast.  Such
+# intervals are halved and the problem solved again, at most REFINE_ROUNDS times and up to
+# REFINE_GROWTH times the grid points asked for (retime's summary warns if the samples still
+# exceed a limit).
+REFINE_TOL = 0.01
+REFINE_ROUNDS = 16
+REFINE_GROWTH = 4
+
+
+def _unresolved(coef, sd, a_max, at) -> np.ndarray:
+    """The intervals of the grid (N,) where the mean acceleration, or the acceleration at the
+    midpoint (``at(s)``: the path's coefficients there), exceeds a limit by REFINE_TOL."""
+    x = sd**2
+    ds = np.diff(coef.s)
+    u = (x[1:] - x[:-1]) / (2 * ds)
+    q1_mid = 0.5 * (coef.q1[1:] + coef.q1[:-1])
+    q2_mean = np.diff(coef.q1, axis=0) / ds[:, None]
+    worst = np.maximum(np.abs(q1_mid * u[:, None] + q2_mean * x[:-1, None]),  # linear in x: an end is worst
+                       np.abs(q1_mid * u[:, None] + q2_mean * x[1:, None]))
+    mid = at(0.5 * (coef.s[1:] + coef.s[:-1]))
+    worst = np.maximum(worst, np.abs(mid.q1 * u[:, None] + mid.q2 * (0.5 * (x[1:] + x[:-1]))[:, None]))
+    return (worst / a_max).max(axis=1) > 1 + REFINE_TOL
+
+
+def _refined(coef, sd, lim, gridpoints, at):
+    """The grid with the unresolved intervals halved, or None (none, or the grid has grown enough)."""
+    bad = _unresolved(coef, sd, lim.a_max, at)
+    s = coef.s
+    n = len(s) + int(bad.sum())
+    columns = coef.g.shape[1] + coef.q.shape[1]  # (and never past the memory budget: see options)
+    if not bad.any() or n > REFINE_GROWTH * gridpoints or n * columns * GRID_BYTES_PER_COLUMN > budget.max_memory():
+        return None
+    return np.sort(np.concatenate([s, 0.5 * (s[:-1][bad] + s[1:][bad])]))
 
 
 # Peak memory of the sampling per output sample and coordinate: t, s(t), s_dot(t), the grid
 # index and the path's g, g', g'', g_dot, g_ddot and their temporaries; measured on the 3-PRS
-# (n_g = 3) at 0.5 and 1 million samples: XXX bytes per sample, rounded up.
+# (n_g = 3) at 0.24 and 0.48 million samples: 193 bytes per sample, rounded up.
 SAMPLE_BYTES_PER_COORDINATE = 100
 
 

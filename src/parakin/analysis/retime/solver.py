@@ -103,10 +103,10 @@ class _ToppraPath:
 
 
 
-def _solve(toppra, coef: PathCoefficients, gpath, n_g, lim, force_abc, torque_abc):
-    """toppra's time-optimal solution on the grid ``coef.s``: ``(instance, s_dot, K, scale)``,
-    the TOPPRA instance (on sigma = scale s), s_dot [1/s] at the grid points and the
-    controllable sets K (by sigma).
+def _solve(toppra, coef: PathCoefficients, gpath, n_g, lim, force_abc, torque_abc, X=None):
+    """toppra's time-optimal solution on the grid ``coef.s``: ``(instance, s_dot, K, scale, X)``,
+    the TOPPRA instance (on sigma = scale s), s_dot [1/s] at the grid points, the
+    controllable sets K (by sigma) and the bound X of s_dot^2 the scale is made for.
 
     toppra works on sigma = scale * s.  Its solver bounds x and u by 1e4 (MAXX, MAXU),
     and its forward pass lowers every x by 1e-8 (TINY) as a margin against round-off,
@@ -116,9 +116,11 @@ def _solve(toppra, coef: PathCoefficients, gpath, n_g, lim, force_abc, torque_ab
     that do not bind within a grid step), the second is safe a priori:
     |u_sigma| <= x_sigma_max / (2 dsigma) = scale X (N - 1) / 2 <= 2500."""
     s = coef.s
-    X = _velocity_bound(coef.q1, lim.v_max).max()
+    if X is None:  # (a refined grid keeps the first grid's: its new points, at a turn, may have q' ~ 0)
+        X = _velocity_bound(coef.q1, lim.v_max).max()
     first = 10.0 / math.sqrt(X)
-    safe = min(first, 0.25 * _TOPPRA_MAX / (X * (len(s) - 1) / 2))
+    steps = max(len(s) - 1, round(1.0 / np.diff(s).min()))  # 1 / the smallest dsigma (a refined grid)
+    safe = min(first, 0.25 * _TOPPRA_MAX / (X * steps / 2))
     for scale in dict.fromkeys((first, safe)):
         constraints, grid = _constraints(coef, scale, lim.v_max, lim.a_max, force_abc, lim.f_max, torque_abc)
         instance = toppra.algorithm.TOPPRA(constraints, _ToppraPath(gpath, n_g, scale), gridpoints=grid,
@@ -133,4 +135,4 @@ def _solve(toppra, coef: PathCoefficients, gpath, n_g, lim, force_abc, torque_ab
             break
     else:  # pragma: no cover - excluded by the safe scale
         raise RuntimeError("retime: toppra's solution reaches its internal bound on s_ddot")
-    return instance, sd / scale, K, scale
+    return instance, sd / scale, K, scale, X
