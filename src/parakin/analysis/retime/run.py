@@ -50,8 +50,7 @@ def retime(mechanism: Any, path: Any, *, q_dot_max: ArrayLike, q_ddot_max: Array
     transmission : parakin.dynamics.motor.Transmission or sequence of f, optional
         The actuators' transmissions, for the motor limits.
     gridpoints : int
-        Number of grid points N+1 in s (uniform), >= 10; refined where it does not resolve the path (see
-        Notes), up to 4 times as many.
+        Number of grid points N+1 in s (uniform, >= 10; refined where it does not resolve the path).
     dt : float
         Sampling period of the returned trajectory [s].
     geometry, backend : see :mod:`parakin.mechanism` (default backend 'c').
@@ -80,30 +79,18 @@ def retime(mechanism: Any, path: Any, *, q_dot_max: ArrayLike, q_ddot_max: Array
     each point); between them, where s_ddot is constant and s_dot^2 linear in s, they can be exceeded by
     O(1/N): by at most L ds / 2, L the largest slope of the limited quantity along s (measured on the Sprint
     Z3 path at N = 1000: rates within 0.1 %, accelerations within 5 % of their limits between grid points).
-    Where the path turns between two grid points (a reversal, a corner), the acceleration there is not
-    O(1/N) but unbounded: intervals whose mean or midpoint acceleration exceeds a limit by 1 % are halved
-    and the problem solved again (``s`` is then not uniform); an out-and-back move that exceeded
-    ``q_ddot_max`` 256 times on its samples keeps it within 0.5 % with 72 more points.
+    Where the path turns between two grid points (a reversal), the excess is not O(1/N): intervals whose mean
+    or midpoint acceleration exceeds a limit by 1 % are halved and solved again (up to 4 N points).
     """
     mech, gpath, lim, toppra = _prepare(mechanism, path, q_dot_max, q_ddot_max, force_max, motor_torque_max,
                                         motor_speed_max, transmission, (inertia, wrench, force), gridpoints, dt,
                                         backend)
     timings = {}
-    s, X = np.linspace(0.0, 1.0, int(gridpoints)), None
-    for _ in range(REFINE_ROUNDS + 1):
-        with _timed(timings, "coefficients"):
-            coef, force_abc, torque_abc = _coefficients(mech, gpath, s, lim, force, inertia, gravity, wrench,
-                                                        geometry, backend, limits)
-        with _timed(timings, "toppra"):
-            instance, sd, K, scale, X = _solve(toppra, coef, gpath, len(mech.coordinates), lim, force_abc,
-                                               torque_abc, X)
-        s_new = _refined(coef, sd, lim, int(gridpoints),
-                         lambda mid: path_coefficients(mech, gpath, mid, geometry=geometry, backend=backend,
-                                                       limits=limits))
-        if s_new is None:
-            break
-        s = s_new
-    s = coef.s  # the grid solved last (the refinement may have run out of rounds)
+    coef, force_abc, torque_abc, instance, sd, K, scale = _solve_refined(
+        mech, gpath, lim, toppra, int(gridpoints), timings,
+        lambda s: _coefficients(mech, gpath, s, lim, force, inertia, gravity, wrench, geometry, backend, limits),
+        lambda s: path_coefficients(mech, gpath, s, geometry=geometry, backend=backend, limits=limits))
+    s = coef.s  # the grid solved last (uniform, or refined)
     with _timed(timings, "sampling"):
         motion = _sample(gpath, s, sd, dt)
     with _timed(timings, "max_velocity_curve"):
@@ -133,6 +120,23 @@ def _timed(timings: dict, key: str):
 REFINE_TOL = 0.01
 REFINE_ROUNDS = 16
 REFINE_GROWTH = 4
+
+
+def _solve_refined(mech, gpath, lim, toppra, gridpoints, timings, coefficients, at):
+    """toppra's solution on the uniform grid of ``gridpoints``, refined (:func:`_refined`) where it
+    does not resolve the path: ``(coef, force_abc, torque_abc, instance, s_dot, K, scale)``.
+    ``coefficients(s)``: the limits' coefficients on a grid; ``at(s)``: the path's alone."""
+    s, X = np.linspace(0.0, 1.0, gridpoints), None
+    for _ in range(REFINE_ROUNDS + 1):
+        with _timed(timings, "coefficients"):
+            coef, force_abc, torque_abc = coefficients(s)
+        with _timed(timings, "toppra"):
+            instance, sd, K, scale, X = _solve(toppra, coef, gpath, len(mech.coordinates), lim, force_abc,
+                                               torque_abc, X)
+        s = _refined(coef, sd, lim, gridpoints, at)
+        if s is None:
+            break
+    return coef, force_abc, torque_abc, instance, sd, K, scale
 
 
 def _unresolved(coef, sd, a_max, at) -> np.ndarray:
