@@ -77,6 +77,7 @@ SLOW: dict[str, str] = {
     "test_budget.py::test_max_memory_option_and_environment_set_the_budget": CLI,
     "test_budget.py::test_retime_warns_when_its_samples_still_exceed_a_limit": CLI + " (two retime runs)",
     "test_budget.py::test_retime_of_a_path_that_reverses_keeps_its_limits": CLI + " (a refined retime)",
+    "test_budget.py::test_simulate_checks_the_rows_of_a_trajectory_file": CLI + " (two in-process simulate runs)",
     "test_budget.py::test_retime_grid_and_output_samples_are_bounded": "two toppra solves",
     # long checks of the generated code
     "test_generated_metadata.py::test_generated_names_hold_what_they_say": "traces every named intermediate "

@@ -211,6 +211,23 @@ def test_max_memory_option_and_environment_set_the_budget(tmp_path):
     assert not (tmp_path / "w").exists() and not (tmp_path / "r").exists()
 
 
+def test_simulate_checks_the_rows_of_a_trajectory_file(tmp_path, capsys):
+    """3001 rows (37 columns of trajectory.csv with the dynamics, ~10.6 MiB by the estimate) are
+    refused under a budget of 4 MiB, naming the file; they run under 100 MiB."""
+    from parakin.cli.app import main
+
+    t = np.linspace(0.0, 2.0, 3001)
+    (tmp_path / "long.csv").write_text("t,psi,theta,z\n" + "".join(f"{float(x)!r},{math.sin(float(x))!r},0.5,0.6\n"
+                                                                     for x in t))
+    base = ["simulate", "--trajectory", str(tmp_path / "long.csv"), "--no-plots", "--quiet"]
+    assert main(base + ["--max-memory", "4M", "--out", str(tmp_path / "a")]) == 2
+    err = capsys.readouterr().err.splitlines()
+    assert len(err) == 1 and "long.csv (3e+03 samples)" in err[0] and "memory budget of 4 MiB" in err[0], err
+    assert not (tmp_path / "a").exists()
+    assert main(base + ["--max-memory", "100M", "--out", str(tmp_path / "b")]) == 0
+    assert (tmp_path / "b" / "trajectory.csv").exists()
+
+
 # --- retime of a path that reverses ------------------------------------------------------
 def _fd_accelerations(csv_path):
     """Largest |q_ddot| of trajectory.csv by central second differences of its q columns (where
