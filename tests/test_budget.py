@@ -124,16 +124,19 @@ def test_motion_law_and_default_path_samples_are_bounded():
 
 
 def test_workspace_map_grid_and_sweep_are_bounded():
-    out = _api_refusals("from parakin.analysis import workspace as wsm",
+    pytest.importorskip("dask")
+    out = _api_refusals("import dask.array as da\nfrom parakin.analysis import workspace as wsm",
                         ["wsm.workspace_map('prs3', resolution=1000)",
                          "wsm.workspace_grid('prs3', resolution=(10**9, 1, 1))",
                          "wsm.geometry_sweep('prs3', {'a': np.linspace(0.2, 0.3, 400)}, resolution=100)",
                          # explicit axes: 3 million poses, 7 quantities (their fields alone: 3 x 192 MB)
-                         "wsm.workspace_map('prs3', {'psi': np.zeros(3 * 10**6), 'theta': [0.5], 'z': [0.6]})"])
+                         "wsm.workspace_map('prs3', {'psi': np.zeros(3 * 10**6), 'theta': [0.5], 'z': [0.6]})",
+                         "wsm.workspace_map('prs3', da.zeros((10**7, 3), chunks=(65536, 3)))"])
     assert out[0].startswith("REFUSED workspace_map: a map of 1e+09 poses"), out[0]
     assert out[1].startswith("REFUSED workspace_grid") and "1e+09 axis points" in out[1]
     assert out[2].startswith("REFUSED geometry_sweep: 400 maps"), out[2]
     assert out[3].startswith("REFUSED workspace_map: a map of 3e+06 poses (3000000 x 1 x 1"), out[3]
+    assert out[4].startswith("REFUSED workspace_map: a map of 1e+07 poses (10000000, 7 quantities)"), out[4]
 
 
 def test_retime_grid_and_output_samples_are_bounded():

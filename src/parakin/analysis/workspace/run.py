@@ -29,6 +29,9 @@ DEFAULT_CHUNK = 65536  # poses per chunk: a 6x6 J per pose is 19 MB of temporari
 # temporaries: about 1 kB per pose measured with every quantity, rounded up).
 ROW_COPIES = 3
 CHUNK_POSE_BYTES = 1500
+# a dask grid: the blocks packed as float64 columns, their concatenation and the unpacked fields
+# (measured: 4.1 rows per pose between 0.2 and 0.5 million poses, as above)
+DASK_ROW_COPIES = 5
 
 
 def map_bytes(n, quantities, chunk=DEFAULT_CHUNK, workers=1, copies=ROW_COPIES) -> float:
@@ -45,7 +48,8 @@ def _check_budget(job: _Job, threads, maps=1) -> None:
     workers = batch_threads.requested(threads, "workspace_map") if job.backend == "c" else 1
     what = f"geometry_sweep: {maps} maps" if maps > 1 else "workspace_map: a map"
     shape = " x ".join(str(k) for k in job.shape)
-    budget.check(map_bytes(float(n) * maps, job.quantities, job.chunk, workers, ROW_COPIES + (maps > 1)),
+    copies = (DASK_ROW_COPIES if _is_dask(job.samples) else ROW_COPIES) + (maps > 1)
+    budget.check(map_bytes(float(n) * maps, job.quantities, job.chunk, workers, copies),
                  f"{what} of {n:.4g} poses ({shape}, {len(job.quantities)} quantities)",
                  "lower the resolution, narrow the grid or map fewer quantities")
 
