@@ -273,24 +273,31 @@ def test_retime_of_a_path_that_reverses_keeps_its_limits(tmp_path, capsys):
     assert int(summary.split("grid: ")[1].split()[0]) > 1000  # refined
 
 
-def test_retime_api_refines_the_grid_at_a_reversal():
-    """The same through the Python API: the grid grows near s = 1/2 only, and the accelerations of
-    the motion (inverse kinematics of r.g, second differences) keep the limit within 1 %."""
+@pytest.mark.parametrize("coordinate", ["z", "psi"])
+def test_retime_api_refines_the_grid_at_a_reversal(coordinate):
+    """The same through the Python API, out and back in z (100 mm) or in psi (180 deg; 0.3.0: 97
+    times the limit, and a grid that simply halved its intervals hit the turn exactly, where every
+    q' = 0, and refused the path as one that stops): the grid grows near s = 1/2 only, and the
+    motion's accelerations (inverse kinematics of r.g, second differences) keep the limit within 1 %
+    (z) or 5 % (psi: the spline through the dense samples at the turn wiggles on a finer scale than
+    the refinement's probes; the documented O(1/N) excess between grid points; the command warns
+    above 1 %)."""
     pytest.importorskip("toppra")
     import parakin
     from parakin.analysis import retime as rt
 
     mech = parakin.get("prs3")
-    t = np.linspace(0.0, 2.0, 201)
-    G = np.column_stack([np.zeros_like(t), np.full_like(t, math.radians(20)), 0.6 + 0.1 * np.sin(np.pi * t / 2)])
-    r = rt.retime(mech, rt.path_from_samples(mech, G), q_dot_max=0.5, q_ddot_max=1.6)
+    t = np.linspace(0.0, 2.0, 201 if coordinate == "z" else 401)
+    G = np.column_stack([np.zeros_like(t), np.full_like(t, math.radians(20)), np.full_like(t, 0.6)])
+    G[:, 2 if coordinate == "z" else 0] += (0.1 if coordinate == "z" else math.pi) * np.sin(np.pi * t / 2)
+    r = rt.retime(mech, rt.path_from_samples(mech, G), q_dot_max=0.5 if coordinate == "z" else 0.3, q_ddot_max=1.6)
     ds = np.diff(r.s)
     assert len(r.s) > 1000 and np.all(ds > 0)
     assert np.all(np.abs(r.s[1:][ds < 0.99 / 999] - 0.5) < 0.05)  # the new points: at the turn
     q = mech.inverse_kinematics(r.g)
     even = np.abs(np.diff(r.t, 2)) < 1e-12
     acc = np.abs(q[2:] - 2 * q[1:-1] + q[:-2]).max(axis=1)[even] / (r.t[1] - r.t[0]) ** 2
-    assert acc.max() <= 1.01 * 1.6
+    assert acc.max() <= (1.01 if coordinate == "z" else 1.05) * 1.6
 
 
 def test_retime_warns_when_its_samples_still_exceed_a_limit(tmp_path, capsys):

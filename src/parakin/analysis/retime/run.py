@@ -80,7 +80,7 @@ def retime(mechanism: Any, path: Any, *, q_dot_max: ArrayLike, q_ddot_max: Array
     O(1/N): by at most L ds / 2, L the largest slope of the limited quantity along s (measured on the Sprint
     Z3 path at N = 1000: rates within 0.1 %, accelerations within 5 % of their limits between grid points).
     Where the path turns between two grid points (a reversal), the excess is not O(1/N): intervals whose mean
-    or midpoint acceleration exceeds a limit by 1 % are halved and solved again (up to 4 N points).
+    or midpoint acceleration exceeds a limit by 1 % are split and solved again (up to 4 N points).
     """
     mech, gpath, lim, toppra = _prepare(mechanism, path, q_dot_max, q_ddot_max, force_max, motor_torque_max,
                                         motor_speed_max, transmission, (inertia, wrench, force), gridpoints, dt,
@@ -111,15 +111,21 @@ def _timed(timings: dict, key: str):
 
 # Refinement of the grid where it does not resolve the path.  The limits hold at the grid points;
 # between two of them s_ddot = u is constant and x = s_dot^2 linear, and q_ddot = q' u + q'' x
-# averages q' u + (q'_{i+1} - q'_i) / ds x over the interval: where that (with x at either end),
-# or q_ddot at the interval's midpoint, exceeds an acceleration limit by REFINE_TOL, the path turns between the two points (a reversal,
+# averages q' u + (q'_{i+1} - q'_i) / ds x over the interval.  Where that (with x at either end),
+# q_ddot at the interval's midpoint, or (where an actuator reverses) at REFINE_PROBES points in it
+# exceeds an acceleration limit by REFINE_TOL, the path turns between the two points (a reversal,
 # a corner: q' changes by a finite amount within ds) and the motion passes there too fast.  Such
-# intervals are halved and the problem solved again, at most REFINE_ROUNDS times and up to
-# REFINE_GROWTH times the grid points asked for (retime's summary warns if the samples still
-# exceed a limit).
+# intervals are split in REFINE_PIECES and the problem solved again, at most REFINE_ROUNDS times
+# and up to REFINE_GROWTH times the grid points asked for (retime's summary warns if the samples
+# still exceed a limit).  The split points are a little off the equal division: halving would land
+# exactly on the turn of a symmetric path (s = 1/2 of an out-and-back move), where every q' = 0
+# and the path "stops".
 REFINE_TOL = 0.01
 REFINE_ROUNDS = 16
 REFINE_GROWTH = 4
+REFINE_PIECES = 4
+REFINE_OFFSET = 2.0**-10
+REFINE_PROBES = 16
 
 
 def _solve_refined(mech, gpath, lim, toppra, gridpoints, timings, coefficients, at):
@@ -140,8 +146,9 @@ def _solve_refined(mech, gpath, lim, toppra, gridpoints, timings, coefficients, 
 
 
 def _unresolved(coef, sd, a_max, at) -> np.ndarray:
-    """The intervals of the grid (N,) where the mean acceleration, or the acceleration at the
-    midpoint (``at(s)``: the path's coefficients there), exceeds a limit by REFINE_TOL."""
+    """The intervals of the grid (N,) where the acceleration exceeds a limit by REFINE_TOL: its mean,
+    at the midpoint, or (where an actuator reverses: some q' changes sign) at REFINE_PROBES points
+    (``at(s)``: the path's coefficients there)."""
     x = sd**2
     ds = np.diff(coef.s)
     u = (x[1:] - x[:-1]) / (2 * ds)
@@ -149,20 +156,27 @@ def _unresolved(coef, sd, a_max, at) -> np.ndarray:
     q2_mean = np.diff(coef.q1, axis=0) / ds[:, None]
     worst = np.maximum(np.abs(q1_mid * u[:, None] + q2_mean * x[:-1, None]),  # linear in x: an end is worst
                        np.abs(q1_mid * u[:, None] + q2_mean * x[1:, None]))
-    mid = at(0.5 * (coef.s[1:] + coef.s[:-1]))
-    worst = np.maximum(worst, np.abs(mid.q1 * u[:, None] + mid.q2 * (0.5 * (x[1:] + x[:-1]))[:, None]))
-    return (worst / a_max).max(axis=1) > 1 + REFINE_TOL
+    ratio = (worst / a_max).max(axis=1)
+    turns = np.flatnonzero(np.any(coef.q1[:-1] * coef.q1[1:] <= 0, axis=1))
+    probes = np.concatenate([np.arange(len(ds)), np.repeat(turns, REFINE_PROBES)])
+    frac = np.concatenate([np.full(len(ds), 0.5), np.tile((np.arange(REFINE_PROBES) + 0.5) / REFINE_PROBES,
+                                                          len(turns))])
+    c = at(coef.s[probes] + frac * ds[probes])
+    acc = np.abs(c.q1 * u[probes, None] + c.q2 * (x[probes] + 2 * u[probes] * frac * ds[probes])[:, None])
+    np.maximum.at(ratio, probes, (acc / a_max).max(axis=1))
+    return ratio > 1 + REFINE_TOL
 
 
 def _refined(coef, sd, lim, gridpoints, at):
-    """The grid with the unresolved intervals halved, or None (none, or the grid has grown enough)."""
+    """The grid with the unresolved intervals split, or None (none, or the grid has grown enough)."""
     bad = _unresolved(coef, sd, lim.a_max, at)
     s = coef.s
-    n = len(s) + int(bad.sum())
+    n = len(s) + (REFINE_PIECES - 1) * int(bad.sum())
     columns = coef.g.shape[1] + coef.q.shape[1]  # (and never past the memory budget: see options)
     if not bad.any() or n > REFINE_GROWTH * gridpoints or n * columns * GRID_BYTES_PER_COLUMN > budget.max_memory():
         return None
-    return np.sort(np.concatenate([s, 0.5 * (s[:-1][bad] + s[1:][bad])]))
+    cuts = (np.arange(1, REFINE_PIECES) + REFINE_OFFSET) / REFINE_PIECES
+    return np.sort(np.concatenate([s, (s[:-1][bad, None] + cuts * np.diff(s)[bad, None]).ravel()]))
 
 
 # Peak memory of the sampling per output sample and coordinate: t, s(t), s_dot(t), the grid
