@@ -218,7 +218,9 @@ def _summary(mech, args, res, m, limits, q_scale, runs, source, input_time) -> s
              f"path: {source}",
              f"limits: |q_dot| <= ({show(v_max)}) {units}/s, "
              f"|q_ddot| <= ({show(a_max)}) {units}/s^2" + (f", |force| <= ({show(f_max, False)}) N" if f_max is not None else ""),
-             f"grid: {len(res.s)} points in s, output every {args.dt:g} s ({len(res.t)} samples)",
+             f"grid: {len(res.s)} points in s" + (f" ({args.gridpoints} refined where the path turns)"
+                                                  if len(res.s) != args.gridpoints else "")
+             + f", output every {args.dt:g} s ({len(res.t)} samples)",
              "",
              f"duration     {res.duration:.6f} s   (input timing {input_time:.6f} s: "
              f"{100 * (res.duration / input_time - 1):+.2f} %)",

@@ -162,7 +162,8 @@ def workspace_map(mechanism, grid=None, *, resolution=21, quantities=KINEMATIC +
         Characteristic length of the unit-scaled J [m] (default: the description's, e.g. a) for ``condition``
         and the rank decision of the capability figures.
     chunk : int
-        Poses per evaluation chunk (memory ~300 bytes per pose and chunk).
+        Poses per evaluation chunk (memory about 1 kB per pose and chunk with every quantity; see
+        :mod:`parakin.budget`).
     progress : None, bool or callable
         A progress bar on stderr (:mod:`parakin.progress`): None (default) only when stderr is a terminal and
         the map takes over a second, True always, False never (``PARAKIN_PROGRESS=1`` or ``0`` overrides
