@@ -251,7 +251,7 @@ def test_bad_inertia_files(tmp_path, text, match):
 def test_huge_or_missing_inertia_file(tmp_path):
     f = tmp_path / "huge.toml"
     f.write_text("# " + "x" * 1_100_000)
-    with pytest.raises(InertiaError, match="too large"):
+    with pytest.raises(InertiaError, match=r"huge\.toml: the inertia file is .*, more than the 977 KiB accepted"):
         prs3.inertial_parameters(f)
     with pytest.raises(InertiaError, match="cannot read"):
         prs3.inertial_parameters(tmp_path / "missing.toml")

@@ -185,17 +185,18 @@ def test_huge_file_is_refused_without_reading_it_all(tmp_path):
     with open(path, "wb") as fh:
         fh.write(load("rps3").text.encode())
         fh.write(b"#" * (limits.MAX_FILE_BYTES + 10) + b"\n")
-    with pytest.raises(DescriptionError, match=r"huge\.toml: larger than the limit of 262144 bytes"):
+    with pytest.raises(DescriptionError, match=r"huge\.toml: the description file is .*, more than the 256 KiB accepted"):
         load_description(path)
 
 
 def test_endless_file_is_refused(tmp_path):
-    # /dev/zero never ends: a bounded read stops at the limit instead of filling memory
+    # /dev/zero never ends: it is refused as not a regular file, before anything is read
     if not Path("/dev/zero").exists():  # pragma: no cover
         pytest.skip("no /dev/zero")
     link = tmp_path / "zero.toml"
     link.symlink_to("/dev/zero")
-    with pytest.raises(DescriptionError, match=r"larger than the limit"):
+    with pytest.raises(DescriptionError, match=r"zero\.toml: the description file must be a regular file, this is a "
+                       r"character device"):
         load_description(link)
 
 

@@ -16,9 +16,7 @@ Units: s, rad, m.
 
 from __future__ import annotations
 
-import csv
 import math
-import operator
 import os
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -27,6 +25,8 @@ from typing import NamedTuple
 
 import numpy as np
 from numpy.typing import ArrayLike
+
+from parakin.analysis import csv_table
 
 __all__ = [
     "MotionLaw",
@@ -402,24 +402,6 @@ def _expected_units(name: str, coordinates, units, length_scale) -> str | None:
     return None
 
 
-def _numeric_columns(rows, width, indices):
-    """The cells ``indices`` of every row as a float array (n, len(indices)), converted by
-    NumPy in one call (it parses as ``float()`` does), or None when a row is shorter than
-    ``width`` or a cell is not a finite number: the caller's cell-by-cell loop then names
-    the first such cell.  (The loop alone takes about 50 s for 1e6 rows of 10 columns.)"""
-    if not rows:
-        return np.empty((0, len(indices)))
-    if min(map(len, rows)) < width:
-        return None
-    try:
-        data = np.array(list(map(operator.itemgetter(*indices), rows)), dtype=float)
-    except (ValueError, TypeError):
-        return None
-    if data.shape != (len(rows), len(indices)) or not np.isfinite(data).all():
-        return None
-    return data
-
-
 class TrajectoryFileError(ValueError):
     """A trajectory CSV file cannot be used (message says why and where)."""
 
@@ -466,23 +448,22 @@ def read_trajectory_csv(path: str | os.PathLike, length_scale: float = 1.0,
     if len(tuple(units)) != len(tuple(coordinates)):
         raise ValueError(f"read_trajectory_csv: {len(tuple(coordinates))} coordinates need as many units, "
                          f"got {len(tuple(units))}")
-    numbered = _read_rows(path)
     coordinates = tuple(coordinates)
-    cells, named, col, groups = _header(path, numbered[0][1], coordinates)
-    wanted = ["t", *coordinates] + [n for names in groups.values() for n in names if n in col]
-    _check_units(path, cells, named, col, wanted, coordinates, units, length_scale)
-    data = _table(path, numbered, len(cells), col, wanted)
+    try:
+        data, lines, given = _read(path, coordinates, units, length_scale)
+    except csv_table.TableError as exc:
+        raise TrajectoryFileError(str(exc)) from None
     t = data[:, 0]
-    _check_times(path, t, [i for i, _ in numbered[1:]])
+    _check_times(path, t, lines)
     m = len(coordinates)
     scale = np.array([length_scale if u == "m" else 1.0 for u in units])
     g = data[:, 1:1 + m] * scale
     k = 1 + m
     gd = gdd = None
-    if groups["dot"][0] in col:
+    if "dot" in given:
         gd = data[:, k:k + m] * scale
         k += m
-    if groups["ddot"][0] in col:
+    if "ddot" in given:
         gdd = data[:, k:k + m] * scale
     err = None
     if gd is None or gdd is None:
@@ -491,24 +472,34 @@ def read_trajectory_csv(path: str | os.PathLike, length_scale: float = 1.0,
             gd = d1
         if gdd is None:
             gdd = d2
-        err = (e1 if groups["dot"][0] not in col else 0.0, e2 if groups["ddot"][0] not in col else 0.0)
+        err = (e1 if "dot" not in given else 0.0, e2 if "ddot" not in given else 0.0)
     return Trajectory(t, g, gd, gdd, err)
 
 
-def _read_rows(path: Path) -> list:
-    """The (line number in the file, fields) of every line of a CSV file, blank lines dropped."""
-    try:
-        # utf-8-sig: spreadsheet programs often start a UTF-8 CSV with a byte-order mark
-        with path.open(newline="", encoding="utf-8-sig") as fh:
-            reader = csv.reader(fh)
-            # (the first cell decides for almost every line: no generator per line)
-            numbered = [(reader.line_num, r) for r in reader
-                        if r and (r[0].strip() or any(cell.strip() for cell in r))]
-    except (OSError, UnicodeDecodeError, csv.Error) as exc:
-        raise TrajectoryFileError(f"{path}: cannot read ({exc})") from None
-    if not numbered:
+# differentiate()'s work arrays per sample (stencil indices, weights, gathered values of both stencils;
+# tracemalloc's peak over 1e5 samples of 3 coordinates: 0.33 KiB), with room
+_DIFFERENTIATE_BYTES_PER_SAMPLE = 1024
+
+
+def _read(path: Path, coordinates: tuple, units, length_scale) -> tuple[np.ndarray, np.ndarray, set]:
+    """The wanted columns of the data lines (t, the coordinates, the derivative groups given),
+    the line number of each and the groups given ("dot", "ddot"), read as :mod:`parakin.analysis.csv_table` does (bounded,
+    streaming, budget-checked before allocating)."""
+    raw, upper = csv_table.read_lines(path)
+    numbered = csv_table.rows(path, raw)
+    first = next(numbered, None)
+    if first is None:
         raise TrajectoryFileError(f"{path}: empty file")
-    return numbered
+    cells, named, col, groups = _header(path, first[1], coordinates)
+    wanted = ["t", *coordinates] + [n for names in groups.values() for n in names if n in col]
+    _check_units(path, cells, named, col, wanted, coordinates, units, length_scale)
+    # beyond the table: g, g_dot, g_ddot scaled, and differentiate()'s weights and work arrays
+    per_row = 8 * 3 * len(coordinates) + _DIFFERENTIATE_BYTES_PER_SAMPLE * (len(wanted) < 1 + 3 * len(coordinates))
+    data, lines = csv_table.read_table(path, numbered, upper - 1, len(cells), [col[name] for name in wanted],
+                                       wanted, per_row)
+    if len(data) < 7:
+        raise TrajectoryFileError(f"{path}: need at least 7 samples, found {len(data)}")
+    return data, lines, {k for k, names in groups.items() if names[0] in col}
 
 
 def _header(path: Path, first: list, coordinates: tuple) -> tuple:
@@ -547,29 +538,6 @@ def _check_units(path, cells, named, col, wanted, coordinates, units, length_sca
                         f"(--length-unit, or length_scale in read_trajectory_csv)")
             raise TrajectoryFileError(f"{path}: column {cells[col[name]]} is in {stated}, but this file is read "
                                       f"with {name} in {expected}{hint}")
-
-
-def _table(path, numbered, width, col, wanted) -> np.ndarray:
-    """The columns ``wanted`` of the data lines (after the header) as floats (n, len(wanted))."""
-    data = _numeric_columns([r for _, r in numbered[1:]], width, [col[name] for name in wanted])
-    # the exact first bad cell (line and column) when the fast conversion failed
-    for k, (i, row) in enumerate(numbered[1:] if data is None else ()):
-        if data is None:
-            data = np.empty((len(numbered) - 1, len(wanted)))
-        if len(row) < width:
-            raise TrajectoryFileError(f"{path}: line {i} has {len(row)} fields, the header has {width}")
-        for j, name in enumerate(wanted):
-            cell = row[col[name]].strip()
-            try:
-                v = float(cell)
-            except ValueError:
-                raise TrajectoryFileError(f"{path}: line {i}, column {name}: {cell!r} is not a number") from None
-            if not math.isfinite(v):
-                raise TrajectoryFileError(f"{path}: line {i}, column {name}: {cell!r} is not finite")
-            data[k, j] = v
-    if len(data) < 7:
-        raise TrajectoryFileError(f"{path}: need at least 7 samples, found {len(data)}")
-    return data
 
 
 def _check_times(path, t, line) -> None:

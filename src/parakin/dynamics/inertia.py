@@ -47,6 +47,8 @@ from pathlib import Path
 
 import numpy as np
 
+from parakin import files
+from parakin.errors import FileAccessError
 from parakin.formulas.backend import NUMPY
 from parakin.mechanisms.bodies import inertia_table
 from parakin.mechanisms.expr import ExprError
@@ -146,17 +148,18 @@ def read_inertia_toml(path) -> dict:
     """An inertia file's tables, checked for size and keys: ``{"bodies": {...}, "transmission": {...}}``
     (either may be missing, not both)."""
     path = Path(path)
-    try:
-        size = path.stat().st_size
-        if size > MAX_FILE_BYTES:
-            raise InertiaError(f"{path}: inertia file of {size} bytes is too large (at most {MAX_FILE_BYTES})")
-        text = path.read_text(encoding="utf-8")
-    except (OSError, UnicodeDecodeError) as exc:
+    try:  # a regular file of at most MAX_FILE_BYTES (a device or a FIFO is refused, never read)
+        text = files.read_bytes(path, limit=MAX_FILE_BYTES, what="inertia file").decode("utf-8")
+    except FileAccessError as exc:
+        raise InertiaError(str(exc)) from None
+    except UnicodeDecodeError as exc:
         raise InertiaError(f"{path}: cannot read ({exc})") from None
     try:
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise InertiaError(f"{path}: not valid TOML ({exc})") from None
+    except (RecursionError, MemoryError) as exc:  # arrays or tables nested thousands deep (as load_description)
+        raise InertiaError(f"{path}: not readable TOML (nested too deeply: {type(exc).__name__})") from None
     if (set(data) - {"bodies", "transmission"} or not data
             or not all(isinstance(v, dict) for v in data.values())):
         raise InertiaError(f"{path}: expected only [bodies.<name>] tables (and an optional [transmission] "

@@ -32,7 +32,8 @@ import re
 import tomllib
 from pathlib import Path
 
-from parakin.errors import DescriptionError
+from parakin import files
+from parakin.errors import DescriptionError, FileAccessError
 from parakin.formulas.backend import NUMPY
 from parakin.mechanisms import bodies as _bodies
 from parakin.mechanisms import limit_table as _joint_limits
@@ -464,14 +465,11 @@ def load_description(path: str | os.PathLike) -> MechanismSpec:
         Unreadable, larger than the limit, not TOML, or not a valid description.
     """
     path = Path(path)
-    try:
-        with open(path, "rb") as fh:  # bounded read: a huge file (or /dev/zero) must not fill memory
-            raw = fh.read(limits.MAX_FILE_BYTES + 1)
-        if len(raw) > limits.MAX_FILE_BYTES:
-            raise DescriptionError(f"{path}: larger than the limit of {limits.MAX_FILE_BYTES} bytes for a "
-                                   "description file")
-        text = raw.decode("utf-8")
-    except (OSError, UnicodeDecodeError) as exc:
+    try:  # a regular file, bounded: a huge file or /dev/zero must not fill memory, a FIFO must not hang
+        text = files.read_bytes(path, limit=limits.MAX_FILE_BYTES, what="description file").decode("utf-8")
+    except FileAccessError as exc:
+        raise DescriptionError(str(exc)) from None
+    except UnicodeDecodeError as exc:
         raise DescriptionError(f"{path}: cannot read ({exc})") from None
     try:
         data = tomllib.loads(text)

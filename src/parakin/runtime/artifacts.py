@@ -22,11 +22,17 @@ import os
 import types
 from pathlib import Path
 
-from parakin.errors import GeneratedArtifactError
+from parakin import files
+from parakin.errors import FileAccessError, GeneratedArtifactError
 from parakin.runtime.memo import loaded
 
-__all__ = ["casadi_function", "casadi_map", "check_files", "manifest", "numpy_module", "root", "signature",
+__all__ = ["MAX_GENERATED_BYTES", "MAX_MANIFEST_BYTES", "casadi_function", "casadi_map", "check_files", "manifest", "numpy_module", "root", "signature",
            "stem", "verified_bytes"]
+
+MAX_MANIFEST_BYTES = 16 << 20
+"""A MANIFEST.json read (the built-ins' are about 30 KiB): a description's folder is user data."""
+MAX_GENERATED_BYTES = 256 << 20
+"""A generated file read (the largest built-in one is about 1 MB)."""
 
 
 def _package(mechanism: str) -> str:
@@ -69,12 +75,14 @@ def stem(mechanism: str) -> str:
 def manifest(mechanism: str = "prs3") -> dict:
     """The MANIFEST.json written by derive/ (signatures, op counts, hashes)."""
     try:
-        text = (root(mechanism) / "MANIFEST.json").read_text(encoding="utf-8")
+        text = files.read_bytes(root(mechanism) / "MANIFEST.json", limit=MAX_MANIFEST_BYTES,
+                                what="MANIFEST.json").decode("utf-8")
         data = json.loads(text)
         if not isinstance(data.get("signatures"), dict) or not isinstance(data.get("files"), dict):
             raise KeyError("signatures/files")
         return data
-    except (OSError, ValueError, KeyError, AttributeError) as exc:  # ValueError: bad JSON or UTF-8
+    except (OSError, ValueError, KeyError, AttributeError, RecursionError) as exc:
+        # ValueError: bad JSON or UTF-8, or FileAccessError (not a regular file, too large)
         raise GeneratedArtifactError(
             f"generated evaluators for {mechanism!r} are missing or corrupt "
             f"({type(exc).__name__}: {exc}); run `make regenerate` (or reinstall parakin)"
@@ -97,10 +105,10 @@ def verified_bytes(mechanism: str, rel: str) -> bytes:
     """File content, checked against the manifest's sha256."""
     expected = manifest(mechanism)["files"].get(f"{stem(mechanism)}/{rel}")
     try:
-        data = (root(mechanism) / rel).read_bytes()
-    except OSError:
+        data = files.read_bytes(root(mechanism) / rel, limit=MAX_GENERATED_BYTES, what="generated file")
+    except FileAccessError as exc:
         raise GeneratedArtifactError(
-            f"generated file {stem(mechanism)}/{rel} is missing or unreadable; run `make regenerate`"
+            f"generated file {stem(mechanism)}/{rel} is missing or unreadable ({exc}); run `make regenerate`"
         ) from None
     if expected is None or hashlib.sha256(data).hexdigest() != expected:
         raise GeneratedArtifactError(
