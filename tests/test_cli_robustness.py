@@ -91,18 +91,35 @@ def test_description_file_without_sympy_cli(tmp_path, fresh_cache):
 
 
 # --- signals ------------------------------------------------------------------
-def _wait_until_reading(fifo: Path, proc, timeout=120):
-    """Open the FIFO's writing end once the process has opened it for reading
-    (O_NONBLOCK fails with ENXIO until then): the process is then inside
-    `simulate`, blocked reading the trajectory."""
+# The trajectory file is read slowly: a sitecustomize that makes parakin.files.read_bytes of
+# path.csv mark that it is reading, then sleep (a FIFO did this before issue 30; FIFOs are now
+# refused without being opened).
+SLOW_READ = """import os, time
+import parakin.files as _files
+_real = _files.read_bytes
+def read_bytes(path, **kw):
+    if str(path).endswith("path.csv"):
+        open(os.environ["PARAKIN_TEST_READING"], "w").close()
+        time.sleep(120)
+    return _real(path, **kw)
+_files.read_bytes = read_bytes
+"""
+
+
+def _slow_read_env(tmp_path: Path) -> tuple[dict, Path]:
+    site = tmp_path / "slowread"
+    site.mkdir()
+    (site / "sitecustomize.py").write_text(SLOW_READ)
+    marker = tmp_path / "reading"
+    return {**os.environ, "PYTHONPATH": str(site), "PARAKIN_TEST_READING": str(marker)}, marker
+
+
+def _wait_until_reading(marker: Path, proc, timeout=120):
+    """Wait until the process is inside `simulate`, reading the trajectory."""
     t0 = time.monotonic()
-    while True:
-        try:
-            return os.open(fifo, os.O_WRONLY | os.O_NONBLOCK)
-        except OSError as exc:
-            assert exc.errno == errno.ENXIO, exc
+    while not marker.exists():
         assert proc.poll() is None, proc.communicate()
-        assert time.monotonic() - t0 < timeout, "simulate never opened the trajectory"
+        assert time.monotonic() - t0 < timeout, "simulate never read the trajectory"
         time.sleep(0.05)
 
 
@@ -115,16 +132,18 @@ def test_simulate_interrupted(tmp_path, signum, status):
     out = tmp_path / "out"
     assert cli.main([*QUICK, "--out", str(out)]) == 0  # an earlier run, to be left as it is
     before = _snapshot(out)
-    fifo = tmp_path / "path.csv"
-    os.mkfifo(fifo)
-    proc = subprocess.Popen([PARAKIN, "simulate", "--trajectory", str(fifo), "--no-plots", "--out", str(out)],
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    fd = _wait_until_reading(fifo, proc)
+    path = tmp_path / "path.csv"
+    path.write_text("t,psi,theta,z\n")
+    env, marker = _slow_read_env(tmp_path)
+    proc = subprocess.Popen([PARAKIN, "simulate", "--trajectory", str(path), "--no-plots", "--out", str(out)],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env)
     try:
+        _wait_until_reading(marker, proc)
         proc.send_signal(signum)
         _, stderr = proc.communicate(timeout=60)
     finally:
-        os.close(fd)
+        if proc.poll() is None:
+            proc.kill()
     assert proc.returncode == status
     assert _one_error_line(stderr) == "parakin simulate: interrupted; nothing written"
     assert _snapshot(out) == before  # no .part file, nothing replaced

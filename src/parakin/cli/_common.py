@@ -15,12 +15,15 @@ import os
 import signal
 import sys
 import tempfile
+import threading
 from collections.abc import Callable, Iterable, Sequence
 from pathlib import Path
 
 import numpy as np
 
+from parakin import files as _files
 from parakin.analysis.trajectory import TrajectoryFileError, read_trajectory_csv, with_unit
+from parakin.errors import FileAccessError
 from parakin.mechanism import get
 from parakin.mechanisms import BUILTIN, DescriptionError
 from parakin.progress import Stages
@@ -59,6 +62,14 @@ def finite(kind):
         return v
 
     return conv
+
+
+def folder_option_type(text):
+    """Option type of an output folder (``--out DIR``, ``export-c DIR``): a path, never empty
+    (``""`` would name the current folder and overwrite its files)."""
+    if not text.strip():
+        raise argparse.ArgumentTypeError("the output folder is empty; give a folder name (. for the current one)")
+    return Path(text)
 
 
 def param(text):
@@ -188,6 +199,15 @@ def read_trajectory(mech, path: Path, length: LengthUnit):
         raise UsageError(str(exc)) from None
 
 
+def size_hint(path: Path) -> int:
+    """The size of the regular file ``path`` in bytes (a progress-bar weight), 0 for anything
+    else: a device or a FIFO is never opened here, the reader refuses it."""
+    try:
+        return _files.regular_file(path).stat().st_size
+    except (FileAccessError, OSError):
+        return 0
+
+
 # --- trajectory.csv -----------------------------------------------------------------
 CSV_VALUE_COST_S = 5.5e-7  # formatting one value of trajectory.csv (progress weights)
 PLOTS_COST_S = 1.0  # drawing the figures of one run (progress weights)
@@ -259,12 +279,15 @@ WORKSPACE_OUTPUTS = ("workspace.npz", "slices_condition.png", "slices_transmissi
 OUTPUTS = frozenset(SIMULATE_OUTPUTS + RETIME_OUTPUTS + WORKSPACE_OUTPUTS)
 
 
+MAX_FIGURE_BYTES = 256 << 20  # a figure read back from the private folder it was drawn in (PNGs of ~100 KiB)
+
+
 def figures(draw: Callable[[Path], Sequence[Path]]) -> dict[str, bytes]:
     """The figures ``draw(folder)`` writes into a temporary folder (it returns their paths),
     name -> bytes; without matplotlib a :class:`UsageError` that says how to get it."""
     try:
         with tempfile.TemporaryDirectory() as tmp:
-            return {p.name: p.read_bytes() for p in draw(Path(tmp))}
+            return {p.name: _files.read_bytes(p, limit=MAX_FIGURE_BYTES, what="figure") for p in draw(Path(tmp))}
     except ImportError:
         raise UsageError("plots need matplotlib: pip install 'parakin[plot]' (or use --no-plots)") from None
 
@@ -289,35 +312,91 @@ def _write_bytes(fh, data: bytes) -> None:
     fh.write(data)
 
 
+# --- signals: one handler, that defers while the results are put in place ----------------
+SIGNALS = (signal.SIGINT, signal.SIGTERM)
+
+
+class _SignalState:
+    """``pending``: a list while signals are deferred (:func:`_signals_deferred`), else None;
+    ``written``: the output folder once a result set is completely in place (for the message)."""
+
+    pending: list[int] | None = None
+    written: Path | None = None
+
+
+_SIGNAL_STATE = _SignalState()
+
+
+def on_signal(signum, frame) -> None:
+    """The SIGINT/SIGTERM handler of the ``parakin`` command (installed by
+    :func:`parakin.cli.app.main` for the whole run): raise :class:`Interrupted`, or, while
+    the results are being renamed into place, record the signal for the end of that.
+
+    One handler that consults a flag, rather than handlers swapped in and out around the
+    renames: a signal that arrives while handlers are being swapped then still finds the
+    right one."""
+    if _SIGNAL_STATE.pending is not None:
+        _SIGNAL_STATE.pending.append(signum)
+        return
+    raise Interrupted(signum, written=_SIGNAL_STATE.written)
+
+
+def begin_run() -> None:
+    """The start of a command (inside its ``try``): a signal deferred while the handlers were
+    being installed is raised now; nothing is written yet."""
+    pending, _SIGNAL_STATE.pending = _SIGNAL_STATE.pending, None
+    _SIGNAL_STATE.written = None
+    if pending:
+        raise Interrupted(pending[0])
+
+
 @contextlib.contextmanager
-def _signals_deferred(out: Path):
+def _signals_deferred():
     """SIGINT/SIGTERM wait until the block is done, then raise :class:`Interrupted`.
 
-    Python runs signal handlers in the main thread between bytecodes, so a
-    handler that only records the signal defers it reliably."""
-    pending: list[int] = []
-    try:
-        old = {s: signal.signal(s, lambda signum, frame: pending.append(signum)) for s in (signal.SIGINT, signal.SIGTERM)}
-    except ValueError:  # not the main thread: signals are not ours to handle
-        yield
+    Python runs signal handlers in the main thread between bytecodes, so a handler that
+    only records the signal defers it reliably.  Outside the command (the Python API,
+    tests) :func:`on_signal` is installed for the block; nested blocks defer once."""
+    state = _SIGNAL_STATE
+    if threading.current_thread() is not threading.main_thread() or state.pending is not None:
+        yield  # not the main thread (signals are not ours to handle), or already deferring
         return
+    state.pending = []  # from here on_signal records instead of raising
+    swapped = {}
     try:
+        for s in SIGNALS:
+            if signal.getsignal(s) is not on_signal:
+                swapped[s] = signal.signal(s, on_signal)
         yield
     finally:
-        for s, handler in old.items():
-            signal.signal(s, handler)
+        for s, handler in swapped.items():
+            signal.signal(s, handler)  # (runs any signal still to be handled first: recorded)
+        pending, state.pending = state.pending, None
     if pending:
-        raise Interrupted(pending[0], written=out)
+        raise Interrupted(pending[0], written=state.written)
+
+
+# --- the result set -----------------------------------------------------------------------
+MAX_SUMMARY_BYTES = 64 << 20
+"""An earlier run's ``summary.json`` read to find its stale outputs: a few KiB (a geometry sweep's
+attrs, some MiB); a larger one is not parakin's and counts as no earlier run."""
+
+MAX_STALE_BYTES = 1 << 30
+"""An earlier output hashed to see whether it is still what that run wrote: a larger one is kept
+(never removed) rather than read whole into memory."""
 
 
 def _earlier_outputs(out: Path) -> dict[str, str]:
     """Files an earlier run wrote into ``out``, name -> sha256, from its summary.json.
 
-    Only names parakin writes count, and only files still holding what that
-    run wrote: a user's own or edited file is never treated as stale."""
+    Only names parakin writes count, and only regular files still holding what that run
+    wrote: a user's own or edited file is never treated as stale.  Every read is bounded and
+    of regular files only (:mod:`parakin.files`): a summary.json that links to /dev/zero is
+    no earlier run."""
     try:
-        recorded = json.loads((out / "summary.json").read_text(encoding="utf-8")).get("files", {})
-    except (OSError, ValueError, AttributeError):
+        text = _files.read_text(out / "summary.json", limit=MAX_SUMMARY_BYTES, what="earlier summary.json")
+        recorded = json.loads(text).get("files", {})
+    except (FileAccessError, ValueError, AttributeError, RecursionError):
         return {}
     if not isinstance(recorded, dict):
         return {}
@@ -325,11 +404,21 @@ def _earlier_outputs(out: Path) -> dict[str, str]:
     for name, digest in recorded.items():
         if name in OUTPUTS and name != "summary.json" and isinstance(digest, str):
             try:
-                if hashlib.sha256((out / name).read_bytes()).hexdigest() == digest:
-                    stale[name] = digest
-            except OSError:
-                pass
+                data = _files.read_bytes(out / name, limit=MAX_STALE_BYTES, what="earlier output")
+            except FileAccessError:
+                continue
+            if hashlib.sha256(data).hexdigest() == digest:
+                stale[name] = digest
     return stale
+
+
+def _check_targets(out: Path, names) -> None:
+    """Refuse (one line, nothing written) a result file that is an existing symbolic link or
+    not a regular file: the result set never writes through a link."""
+    if out.is_symlink() and not out.is_dir():
+        raise UsageError(f"{out} is a symbolic link that does not lead to a folder; choose another --out")
+    for name in names:
+        _files.checked_output(out / name, "result file")
 
 
 def _write_atomically(out: Path, files: dict[str, bytes]) -> None:
@@ -339,7 +428,9 @@ def _write_atomically(out: Path, files: dict[str, bytes]) -> None:
 
     The renames run with SIGINT/SIGTERM deferred, so an interrupted run
     leaves either the earlier result set or the whole new one; a failed
-    write (disk full) leaves the earlier one and no ``.part`` file."""
+    write (disk full) leaves the earlier one and no ``.part`` file.  A result
+    file that is a symbolic link is refused before anything is written."""
+    _check_targets(out, files)
     created = not out.exists()
     try:
         out.mkdir(parents=True, exist_ok=True)
@@ -352,25 +443,29 @@ def _write_atomically(out: Path, files: dict[str, bytes]) -> None:
     try:
         try:
             for name, data in files.items():
-                fd, tmp = tempfile.mkstemp(dir=out, prefix=f".{name}.", suffix=".part")
-                staged.append((tmp, out / name))  # before writing: removed below whatever happens
-                with os.fdopen(fd, "wb") as fh:
+                with _signals_deferred():  # a signal between creating and recording would leave a .part file
+                    fd, tmp = tempfile.mkstemp(dir=out, prefix=f".{name}.", suffix=".part")
+                    staged.append((tmp, out / name))  # before writing: removed below whatever happens
+                    fh = os.fdopen(fd, "wb")
+                with fh:
                     _write_bytes(fh, data)
                 os.chmod(tmp, 0o666 & ~umask)  # mkstemp creates 0600
         except OSError as exc:
             hint = "; free disk space or choose another --out" if exc.errno in (errno.ENOSPC, errno.EDQUOT) else ""
             raise UsageError(f"cannot write the results to {out}/: {exc.strerror or exc}{hint}; "
                              "nothing written") from None
-        with _signals_deferred(out):
+        with _signals_deferred():
             for tmp, final in staged:
                 os.replace(tmp, final)
             for name in stale:
                 with contextlib.suppress(OSError):
                     (out / name).unlink()
+            _SIGNAL_STATE.written = out
     finally:
-        for tmp, _ in staged:
-            if os.path.exists(tmp):
-                os.remove(tmp)
-        with contextlib.suppress(OSError):
-            if created and not any(out.iterdir()):
-                out.rmdir()  # a folder this run created for nothing
+        with _signals_deferred():  # a second signal must not leave a .part file behind
+            for tmp, _ in staged:
+                with contextlib.suppress(OSError):
+                    os.remove(tmp)  # (gone after its rename)
+            with contextlib.suppress(OSError):
+                if created and not any(out.iterdir()):
+                    out.rmdir()  # a folder this run created for nothing

@@ -23,8 +23,8 @@ import sys
 
 from parakin import progress
 from parakin._version import __version__
+from parakin.cli import _common, export_c, forward, info, retime, simulate, workspace
 from parakin.cli import compile as compile_command
-from parakin.cli import export_c, forward, info, retime, simulate, workspace
 from parakin.cli._common import Interrupted, UsageError
 from parakin.errors import (
     CompilerUnavailableError,
@@ -122,18 +122,60 @@ def _notes(shown: bool):
         c_build.ANNOUNCE = before
 
 
-def _terminate(signum, frame):
-    raise Interrupted(signum)
+def _install_handlers(previous: dict) -> None:
+    """:func:`parakin.cli._common.on_signal` for SIGINT and SIGTERM (``previous`` gets the
+    handlers before, to restore), or nothing outside the main thread.  SIGTERM like Ctrl-C:
+    unwind (temporary files are removed on the way), then one line; during the renames of a
+    result set both wait until it is complete.  Signals are deferred from before the first
+    handler is installed until :func:`_main` is inside its ``try`` (:func:`_common.begin_run`)."""
+    _common._SIGNAL_STATE.pending = []
+    try:
+        for s in _common.SIGNALS:
+            previous[s] = signal.signal(s, _common.on_signal)
+    except ValueError:  # not the main thread
+        _common._SIGNAL_STATE.pending = None
+
+
+def _restore_handlers(previous: dict) -> None:
+    """Put back the handlers of :func:`_install_handlers` (signals deferred by the caller), then
+    stop deferring."""
+    try:
+        for s, handler in previous.items():
+            signal.signal(s, handler)  # (runs a signal still to be handled first: recorded)
+    finally:
+        _common._SIGNAL_STATE.pending = None
 
 
 def main(argv=None) -> int:
-    """The ``parakin`` command; returns the exit status."""
-    try:  # SIGTERM like Ctrl-C: unwind (temporary files are removed on the way), then one line
-        previous = signal.signal(signal.SIGTERM, _terminate)
-    except ValueError:  # not the main thread
-        previous = None
+    """The ``parakin`` command; returns the exit status.
+
+    A signal is never a traceback, wherever it arrives: inside the command :func:`_main`
+    reports it; one that arrives after (the run's outcome is then complete) or while the
+    handlers are put back gives the exit status of the signal and says so."""
+    previous: dict = {}
+    status, late = 2, None
+    try:
+        _install_handlers(previous)
+        status = _main(argv)
+    except Interrupted as exc:  # after _main's own handling: the run had ended
+        late = exc.signum
+    finally:
+        _common._SIGNAL_STATE.pending = pending = []  # first (no call before it: no handler runs earlier)
+        _restore_handlers(previous)
+    late = late if late is not None else (pending[0] if pending else None)
+    if late is not None and status < 128:
+        written = _common._SIGNAL_STATE.written
+        what = f"interrupted after the results were written completely to {written}/" if written else "interrupted"
+        print(f"parakin: {what}", file=sys.stderr)
+        return 128 + late
+    return status
+
+
+def _main(argv) -> int:
+    """:func:`main` within its signal handlers."""
     command = "parakin"
     try:
+        _common.begin_run()
         parser = build_parser()
         argv = _attach_negative_lists(list(sys.argv[1:] if argv is None else argv))
         try:
@@ -150,15 +192,13 @@ def main(argv=None) -> int:
             print(f"{command}: error: {' '.join(str(exc).split())}", file=sys.stderr)
             return 2
     except (KeyboardInterrupt, Interrupted) as exc:
+        _common._SIGNAL_STATE.pending = []  # a second signal while saying so: ignored (main restores)
         signum = exc.signum if isinstance(exc, Interrupted) else signal.SIGINT
         written = exc.written if isinstance(exc, Interrupted) else None
         what = (f"interrupted after the results were written completely to {written}/" if written
                 else "interrupted; nothing written")
         print(f"{command}: {what}", file=sys.stderr)
         return 128 + signum
-    finally:
-        if previous is not None:
-            signal.signal(signal.SIGTERM, previous)
 
 
 if __name__ == "__main__":  # pragma: no cover

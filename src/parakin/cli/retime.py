@@ -4,7 +4,6 @@ trajectory.csv, the limit and phase-plane figures, summary.txt/json."""
 from __future__ import annotations
 
 import argparse
-import contextlib
 import math
 from pathlib import Path
 
@@ -22,6 +21,7 @@ from parakin.cli._common import (
     csv_bytes,
     figures,
     finite,
+    folder_option_type,
     length_unit_option,
     mechanism_option,
     param_option,
@@ -29,6 +29,7 @@ from parakin.cli._common import (
     quiet_option,
     read_trajectory,
     setup,
+    size_hint,
     values,
     write_results,
 )
@@ -77,8 +78,8 @@ def add_parser(sub):
     r.add_argument("--gridpoints", type=int, default=1000, metavar="N", help="grid points in s (default 1000)")
     r.add_argument("--dt", type=finite("positive"), default=1e-3, metavar="S",
                    help="sampling period of the output (default 0.001 s)")
-    r.add_argument("--out", type=Path, default=Path("results_retime"), metavar="DIR",
-                   help="output folder (default: results_retime)")
+    r.add_argument("--out", type=folder_option_type, default=Path("results_retime"), metavar="DIR",
+                   help="output folder (default: results_retime; never written through a symbolic link, the files renamed into place together)")
     length_unit_option(r)
     param_option(r)
     r.add_argument("--backend", choices=list(ev.BACKENDS), default="c",
@@ -216,8 +217,7 @@ def _stages(mech, args):
     weights = {"path": 0.0, "retiming": RETIME_GRID_COST_S * args.gridpoints, "motion": 0.0, "trajectory.csv": 0.0,
                "writing": 0.0}
     if args.trajectory is not None:
-        with contextlib.suppress(OSError):  # reading: ~2e-5 s per line of about 100 bytes
-            weights["path"] = 2e-7 * args.trajectory.stat().st_size
+        weights["path"] = 2e-7 * size_hint(args.trajectory)  # reading: ~2e-5 s per line of about 100 bytes
     if not args.no_plots:
         weights["plots"] = PLOTS_COST_S / 2
     return Stages(f"retime {mech.name}", weights, show=False if args.quiet else None)

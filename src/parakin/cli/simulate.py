@@ -4,7 +4,6 @@ user paths): trajectory.csv, Fig. 4 (and the dynamics' figures), summary.txt/jso
 from __future__ import annotations
 
 import argparse
-import contextlib
 import math
 import re
 import sys
@@ -29,12 +28,14 @@ from parakin.cli._common import (
     csv_bytes,
     figures,
     finite,
+    folder_option_type,
     length_unit_option,
     mechanism_option,
     param_option,
     quiet_option,
     read_trajectory,
     setup,
+    size_hint,
     values,
     write_results,
 )
@@ -77,7 +78,10 @@ and the mechanism's coordinates (3-PRS: psi, theta, z; angles in rad, lengths
 in --length-unit), optionally <name>_dot and <name>_ddot; missing derivatives
 are computed with 5-point finite-difference weights on the file's time grid
 (error O(h^4) for rates, O(h^3) for accelerations for smooth data; a
-conservative error estimate is printed).
+conservative error estimate is printed).  The file must be a regular file
+(a device, a FIFO or a folder is refused) of at most 2 GiB and 2e7 lines; the
+memory it needs is checked against the memory budget (PARAKIN_MAX_MEMORY)
+before it is parsed.
 
 Mechanism: --mechanism prs3 (default), rps3, tricept, delta, exechon, or a
 description file (.toml, see "Description format" in the documentation);
@@ -105,8 +109,8 @@ def add_parser(sub):
     src = s.add_mutually_exclusive_group()
     src.add_argument("--preset", choices=["sprint-z3"], help="the paper's motion law (default for psi, theta, z mechanisms)")
     src.add_argument("--trajectory", type=Path, metavar="FILE.csv", help="your own trajectory (see above)")
-    s.add_argument("--out", type=Path, default=Path("results"), metavar="DIR",
-                   help="output folder (default: results)")
+    s.add_argument("--out", type=folder_option_type, default=Path("results"), metavar="DIR",
+                   help="output folder (default: results; never written through a symbolic link, the files renamed into place together)")
     length_unit_option(s, "unit of lengths in options, input CSV and output (default: m)")
     pos = finite("positive")
     geo = s.add_argument_group("geometry (default: the description's, Sprint Z3: a = 250, b = 312.5, l3 = 540 mm)")
@@ -503,8 +507,7 @@ def _stages(mech, args):
     the trajectory first, the other stages weighed for a guess of the samples until it is read."""
     size = 0
     if args.trajectory is not None:
-        with contextlib.suppress(OSError):  # a missing file is reported by the reader
-            size = args.trajectory.stat().st_size
+        size = size_hint(args.trajectory)
     weights = {"reading": READ_BYTE_COST_S * size, **_weights(mech, size // 300, args)}
     return Stages(f"simulate {mech.name}", weights, show=False if args.quiet else None)
 

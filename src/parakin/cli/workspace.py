@@ -18,6 +18,7 @@ from parakin.cli._common import (
     actuator_units,
     coordinate_units,
     figures,
+    folder_option_type,
     length_unit_option,
     mechanism_option,
     param_option,
@@ -78,8 +79,8 @@ def add_parser(sub):
     w = sub.add_parser("workspace", help="workspace and capability map: NPZ, heat maps, summary",
                        description=HELP, formatter_class=argparse.RawDescriptionHelpFormatter)
     mechanism_option(w)
-    w.add_argument("--out", type=Path, default=Path("workspace"), metavar="DIR",
-                   help="output folder (default: workspace)")
+    w.add_argument("--out", type=folder_option_type, default=Path("workspace"), metavar="DIR",
+                   help="output folder (default: workspace; never written through a symbolic link, the files renamed into place together)")
     w.add_argument("--resolution", type=_counts, default=[24], metavar="N|N1,N2,...",
                    help="grid cells per coordinate, one for all or one each (default 24)")
     w.add_argument("--quantity", action="append", choices=list(QUANTITIES), metavar="NAME",
