@@ -3,9 +3,7 @@ Makefile) for controllers."""
 
 from __future__ import annotations
 
-from pathlib import Path
-
-from parakin.cli._common import mechanism, mechanism_option
+from parakin.cli._common import folder_option_type, mechanism, mechanism_option
 from parakin.export.c_library import export_c
 
 
@@ -13,7 +11,8 @@ def add_parser(sub):
     p = sub.add_parser("export-c", help="write a standalone C99 library of a mechanism (header, sources, "
                                         "example, Makefile) for controllers")
     mechanism_option(p)
-    p.add_argument("dir", type=Path, metavar="DIR", help="output folder (created if missing)")
+    p.add_argument("dir", type=folder_option_type, metavar="DIR", help="output folder (created if missing; each file replaced atomically, a symbolic link there is "
+                                                           "refused)")
 
 
 def run(args) -> int:

@@ -27,6 +27,7 @@ from pathlib import Path
 
 import numpy as np
 
+from parakin import files
 from parakin.core.joint_limits import _stroke_unit, default_limits, limit_names
 from parakin.errors import GeneratedArtifactError
 from parakin.runtime import artifacts
@@ -83,7 +84,8 @@ def export_c(mechanism, folder) -> list[Path]:
     mechanism : Mechanism
         A loaded mechanism (:func:`parakin.mechanism.get`).
     folder : path
-        Created if missing; the files listed above are replaced.
+        Created if missing; the files listed above are replaced, each atomically (a temporary
+        file renamed over it).
 
     Returns
     -------
@@ -93,12 +95,16 @@ def export_c(mechanism, folder) -> list[Path]:
     Raises
     ------
     NotADirectoryError
-        ``folder`` exists and is not a folder (other ``OSError``: it cannot be written).
+        ``folder`` exists and is not a folder (other ``OSError``: it cannot be created).
+    FileAccessError
+        ``folder`` is empty (``""``), or one of the files to write is a symbolic link (refused,
+        naming it, before anything is written: a link could point out of ``folder``), or a
+        file cannot be written.
     GeneratedArtifactError
         A generated file is missing or does not match MANIFEST.json (or was
         generated before forward kinematics in C).
     """
-    folder = Path(folder)
+    folder = files.output_path(folder, "export folder")  # "" would write into the current folder
     if folder.exists() and not folder.is_dir():
         raise NotADirectoryError(f"{folder} exists and is not a folder")
     key, name = mechanism.key, artifacts.stem(mechanism.key)
@@ -112,19 +118,17 @@ def export_c(mechanism, folder) -> list[Path]:
     protos, defs = _wrappers(prefix, sigs)
     limits_doc, limits_values = _limits_doc(mechanism, sigs)
     condition_proto = _condition_prototype(copied[f"{name}_condition.c"].decode(), prefix)
-    files = dict(copied)
-    files.update({f"parakin_{name}.h": _header(mechanism, name, prefix, sigs, protos, limits_doc, len(limits_values),
+    out = dict(copied)
+    out.update({f"parakin_{name}.h": _header(mechanism, name, prefix, sigs, protos, limits_doc, len(limits_values),
                                                condition_proto).encode(),
                   f"parakin_{name}.c": _translation_unit(name, defs).encode(),
                   "main.c": _example(mechanism, name, prefix, sigs, limits_values).encode(),
                   "Makefile": _makefile(name).encode()})
+    for rel in out:  # every target first: a link among them is refused before anything is written
+        files.checked_output(folder / rel, "exported file")
     folder.mkdir(parents=True, exist_ok=True)
-    written = []
-    for rel, data in files.items():
-        path = folder / rel
-        path.write_bytes(data)
-        written.append(path)
-    return written
+    # each file atomically, never through a link (a link that appears meanwhile is replaced, not followed)
+    return [files.write_bytes(folder / rel, data, what="exported file") for rel, data in out.items()]
 
 
 def _f(sigs) -> int:

@@ -7,7 +7,7 @@ from pathlib import Path
 
 import numpy as np
 
-from parakin.plots.fig4 import _decimation, _mark_phases
+from parakin.plots.fig4 import _decimation, _mark_phases, save_figure
 
 __all__ = ["forces_powers", "torque_speed", "FORCES_PNG", "TORQUE_SPEED_PNG"]
 
@@ -60,7 +60,7 @@ def forces_powers(t, force, power, out_dir, phases=None, title="", force_unit="N
     axes[-1].set_xlabel("time t [s]")
     fig.suptitle(f"Actuator forces and powers{' - ' + title if title else ''}", fontsize=10)
     path = Path(out_dir) / FORCES_PNG
-    fig.savefig(path, dpi=120)
+    save_figure(fig, path, 120)
     plt.close(fig)
     return path
 
@@ -99,6 +99,6 @@ def torque_speed(torque, rpm, out_dir, rms=None, title="") -> Path:
               title_fontsize=7)
     fig.suptitle(f"Motor operating points{' - ' + title if title else ''}", fontsize=10)
     path = Path(out_dir) / TORQUE_SPEED_PNG
-    fig.savefig(path, dpi=120)
+    save_figure(fig, path, 120)
     plt.close(fig)
     return path

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import io
 import os
 from collections.abc import Sequence
 from pathlib import Path
@@ -9,7 +10,19 @@ from typing import Any
 
 import numpy as np
 
+from parakin import files
+
 __all__ = ["fig4"]
+
+
+def save_figure(fig, path, dpi: int) -> Path:
+    """The one way a figure reaches a file: drawn into memory, then written with
+    :func:`parakin.files.write_bytes` (atomic, never through a symbolic link, no empty path);
+    the format from ``path``'s suffix (PNG without one).  Returns ``path``."""
+    path = files.output_path(path, "figure")
+    buf = io.BytesIO()
+    fig.savefig(buf, format=path.suffix[1:].lower() or "png", dpi=dpi)
+    return files.write_bytes(path, buf.getbuffer(), what="figure")
 
 
 def _mark_phases(ax, phases):
@@ -111,7 +124,7 @@ def fig4(t: np.ndarray, motion: Any, out_dir: str | os.PathLike, phases: tuple[f
         axes[-1].set_xlabel("time t [s]")
         fig.suptitle(f"{heading}{' - ' + title if title else ''}", fontsize=10)
         path = out_dir / fname
-        fig.savefig(path, dpi=120)
+        save_figure(fig, path, 120)
         plt.close(fig)
         written.append(path)
     return written

@@ -8,6 +8,8 @@ from typing import Any
 
 import numpy as np
 
+from parakin.plots.fig4 import save_figure
+
 __all__ = ["limit_fractions", "phase_plane"]
 
 
@@ -51,7 +53,7 @@ def limit_fractions(result: Any, out_dir: str | os.PathLike, title: str = "") ->
     fig.suptitle(f"Fraction of each limit along the path (duration {result.duration:.6g} s)"
                  f"{' - ' + title if title else ''}", fontsize=10)
     path = Path(out_dir) / "retime_limits.png"
-    fig.savefig(path, dpi=120)
+    save_figure(fig, path, 120)
     plt.close(fig)
     return path
 
@@ -92,6 +94,6 @@ def phase_plane(result: Any, out_dir: str | os.PathLike, title: str = "") -> Pat
     ax.legend(loc="lower center", fontsize=8, frameon=False)
     fig.suptitle(f"Phase plane{' - ' + title if title else ''}", fontsize=10)
     path = Path(out_dir) / "retime_phase_plane.png"
-    fig.savefig(path, dpi=120)
+    save_figure(fig, path, 120)
     plt.close(fig)
     return path

@@ -7,6 +7,7 @@ from pathlib import Path
 import numpy as np
 
 from parakin.analysis.workspace import QUANTITIES, STATUS
+from parakin.plots.fig4 import save_figure
 
 __all__ = ["slice_heat_maps"]
 
@@ -107,6 +108,6 @@ def slice_heat_maps(wmap, path, *, quantity="condition", title="", length_unit="
                title="invalid poses", frameon=False)
     fig.suptitle(title or f"{wmap.attrs['title']}: {quantity}", fontsize=11)
     path = Path(path)
-    fig.savefig(path, dpi=110)
+    save_figure(fig, path, 110)
     plt.close(fig)
     return path
