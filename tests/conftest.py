@@ -73,6 +73,13 @@ SLOW: dict[str, str] = {
     "test_cli.py::test_progress_forced_into_a_pipe[retime]": CLI,
     "test_mechanisms.py::test_cli_takes_a_mechanism_by_name_and_a_trajectory": CLI,
     "test_workspace.py::test_simulate_warns_near_a_joint_limit": CLI,
+    # issue 30's file cases: a child under a memory cap, and SIGTERM at each of ~350 lines of a write
+    "test_hardening_files.py::test_devices_and_fifos_are_refused_at_once": CLI,
+    "test_hardening_files.py::test_a_trajectory_csv_takes_memory_near_its_size": "writes a 12 MB CSV, reads it "
+    "in a child",
+    "test_hardening_files.py::test_sigterm_at_every_line_of_the_write": "one in-process simulate run per line "
+    "of the write (~350)",
+    "test_hardening_files.py::test_export_c_refuses_a_link_in_dir_and_writes_nothing": "two exports of the C library",
     # long checks of the generated code
     "test_generated_metadata.py::test_generated_names_hold_what_they_say": "traces every named intermediate "
     "of every generated evaluator (2-4 s a mechanism)",
