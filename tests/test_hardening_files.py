@@ -175,6 +175,13 @@ def test_the_streaming_reader_names_the_bad_cell_of_a_later_chunk(tmp_path):
     assert len(traj.t) == csv_table.CHUNK_ROWS * 2 + 50 and traj.t[-1] == pytest.approx(1e-3 * (len(traj.t) - 1))
 
 
+def test_the_streaming_reader_counts_lines_ending_in_a_lone_cr(tmp_path):
+    """(A guard of the line count that sizes the table: the csv module also ends a line at \\r.)"""
+    path = tmp_path / "mac.csv"
+    path.write_bytes(b"t,psi,theta,z\r" + b"".join(b"%g,0,0,0.6\r" % (k * 1e-3) for k in range(9)))
+    assert len(read_trajectory_csv(path).t) == 9
+
+
 RSS_CHILD = """
 import resource, sys
 resource.setrlimit(resource.RLIMIT_AS, (3 << 30, 3 << 30))

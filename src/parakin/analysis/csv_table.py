@@ -51,7 +51,8 @@ def read_lines(path: Path, what: str = "trajectory CSV") -> tuple[bytes, int]:
         data = files.read_bytes(path, limit=MAX_TRAJECTORY_BYTES, what=what)
     except FileAccessError as exc:
         raise TableError(str(exc)) from None
-    lines = data.count(b"\n") + (not data.endswith(b"\n"))
+    # a line ends at \n, \r\n or a lone \r (the csv module's newline=""): the larger count bounds the rows
+    lines = max(data.count(b"\n"), data.count(b"\r")) + 1
     if lines > MAX_TRAJECTORY_ROWS:
         raise TableError(f"{path}: {lines} lines, more than the {MAX_TRAJECTORY_ROWS} samples a {what} may have; "
                      "resample it more coarsely or split it")
@@ -142,6 +143,8 @@ def read_table(path: Path, numbered: Iterator[tuple[int, list]], upper: int, wid
                 break
         if not block:
             break
+        if n + len(block) > upper:  # (cannot happen: every row ends a line) pragma: no cover
+            raise TableError(f"{path}: more rows than lines")
         values = _numeric_columns(block, width, indices)
         if values is None:
             _first_bad_cell(path, block, at, width, indices, names)
