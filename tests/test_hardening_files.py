@@ -23,7 +23,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from parakin import budget
+from parakin import budget, files
 from parakin.analysis import workspace as ws
 from parakin.analysis.trajectory import TrajectoryFileError, read_trajectory_csv
 from parakin.cli import _common
@@ -147,7 +147,7 @@ def test_trajectory_rows_are_checked_against_the_budget_before_parsing(tmp_path,
     from parakin.analysis import csv_table
 
     path = _csv(tmp_path / "path.csv", 20000)
-    with budget.limit(1 << 20), pytest.raises(MemoryBudgetError, match=r"^reading .*path\.csv \(20000 lines\) "
+    with budget.limit(1 << 20), pytest.raises(MemoryBudgetError, match=r"^reading .*path\.csv \(20000 data lines\) "
                                                                         r"would need .* more than the memory budget"):
         read_trajectory_csv(path)
     calls = []
@@ -423,7 +423,7 @@ def test_sigterm_at_every_line_of_the_write(tmp_path):
     written" after writing everything."""
     template = tmp_path / "template"
     old = _earlier_run(template)
-    watch = {_common.__file__, sys.modules["parakin.files"].__file__}
+    watch = {_common.__file__, files.__file__}
     import parakin.cli.simulate as simulate
 
     real = simulate.write_results

@@ -52,7 +52,7 @@ def read_lines(path: Path, what: str = "trajectory CSV") -> tuple[bytes, int]:
     except FileAccessError as exc:
         raise TableError(str(exc)) from None
     # a line ends at \n, \r\n or a lone \r (the csv module's newline=""): the larger count bounds the rows
-    lines = max(data.count(b"\n"), data.count(b"\r")) + 1
+    lines = max(data.count(b"\n"), data.count(b"\r")) + (not data.endswith((b"\n", b"\r")))
     if lines > MAX_TRAJECTORY_ROWS:
         raise TableError(f"{path}: {lines} lines, more than the {MAX_TRAJECTORY_ROWS} samples a {what} may have; "
                      "resample it more coarsely or split it")
@@ -130,7 +130,7 @@ def read_table(path: Path, numbered: Iterator[tuple[int, list]], upper: int, wid
     (ndarray (n, len(indices)), ndarray (n,) of int)
     """
     need = upper * (8 * (len(indices) + 1) + bytes_per_row)
-    budget.check(need, f"reading {path} ({upper} lines)", "use a shorter or coarser trajectory")
+    budget.check(need, f"reading {path} ({upper} data lines)", "use a shorter or coarser trajectory")
     table = np.empty((upper, len(indices)))
     lines = np.empty(upper, dtype=np.int64)
     n = 0
