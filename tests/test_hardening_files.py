@@ -487,3 +487,29 @@ def test_the_command_restores_the_signal_handlers(tmp_path):
         assert cli.main([*QUICK, "--out", str(tmp_path / "out")]) == 0
     assert {s: signal.getsignal(s) for s in before} == before
 
+
+
+def test_a_signal_whose_exception_is_lost_still_ends_the_run_with_its_status(tmp_path, monkeypatch, capsys):
+    """A handler's exception raised inside a finalizer is only printed by Python (``Exception
+    ignored in ...``) and the run goes on: it must not end with exit 0 as if no signal came
+    (0.3.0 did)."""
+    lost = []
+    monkeypatch.setattr(sys, "unraisablehook", lambda u: lost.append(u.exc_type))
+
+    class Finalized:
+        def __del__(self):
+            signal.raise_signal(signal.SIGTERM)
+
+    real = _common._earlier_outputs
+
+    def scan(out):
+        obj = Finalized()
+        del obj  # SIGTERM handled inside __del__: the Interrupted raised there is lost
+        return real(out)
+
+    monkeypatch.setattr(_common, "_earlier_outputs", scan)
+    out = tmp_path / "out"
+    status, err = _main([*QUICK, "--out", str(out)], capsys)
+    assert lost == [_common.Interrupted]
+    assert status == 143
+    assert _one_line(err) == f"parakin: interrupted after the results were written completely to {out}/"

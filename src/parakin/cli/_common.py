@@ -318,10 +318,13 @@ SIGNALS = (signal.SIGINT, signal.SIGTERM)
 
 class _SignalState:
     """``pending``: a list while signals are deferred (:func:`_signals_deferred`), else None;
-    ``written``: the output folder once a result set is completely in place (for the message)."""
+    ``written``: the output folder once a result set is completely in place (for the message);
+    ``received``: the first signal of the run, kept even if the exception raised for it is lost
+    (raised inside a finalizer, say, where Python only prints it), so the run still exits 128 + n."""
 
     pending: list[int] | None = None
     written: Path | None = None
+    received: int | None = None
 
 
 _SIGNAL_STATE = _SignalState()
@@ -335,6 +338,8 @@ def on_signal(signum, frame) -> None:
     One handler that consults a flag, rather than handlers swapped in and out around the
     renames: a signal that arrives while handlers are being swapped then still finds the
     right one."""
+    if _SIGNAL_STATE.received is None:
+        _SIGNAL_STATE.received = signum
     if _SIGNAL_STATE.pending is not None:
         _SIGNAL_STATE.pending.append(signum)
         return
@@ -346,6 +351,7 @@ def begin_run() -> None:
     being installed is raised now; nothing is written yet."""
     pending, _SIGNAL_STATE.pending = _SIGNAL_STATE.pending, None
     _SIGNAL_STATE.written = None
+    _SIGNAL_STATE.received = pending[0] if pending else None
     if pending:
         raise Interrupted(pending[0])
 

@@ -162,7 +162,8 @@ def main(argv=None) -> int:
     finally:
         _common._SIGNAL_STATE.pending = pending = []  # first (no call before it: no handler runs earlier)
         _restore_handlers(previous)
-    late = late if late is not None else (pending[0] if pending else None)
+    late = next((s for s in (late, pending[0] if pending else None, _common._SIGNAL_STATE.received)
+                 if s is not None), None)  # received: a signal whose exception was lost on the way
     if late is not None and status < 128:
         written = _common._SIGNAL_STATE.written
         what = f"interrupted after the results were written completely to {written}/" if written else "interrupted"
