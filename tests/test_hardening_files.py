@@ -307,8 +307,9 @@ def _header_only(shape, descr) -> bytes:
 
 
 def test_load_refuses_zero_size_and_object_dtypes(tmp_path):
-    members = _small_map_members()
-    members["data_status"] = _header_only((10**9, 10**9), "|V0")  # 1e18 elements of nothing: loaded by 0.3.0
+    attrs = _small_map_members()["attrs"]
+    # 1e18 elements of nothing: 0.3.0 loaded it as a map
+    members = {"attrs": attrs, "data_status": _header_only((10**9, 10**9), "|V0")}
     with pytest.raises(ValueError, match=r"member 'data_status.npy' has dtype .*, not one a workspace map uses"):
         ws.load(_npz(tmp_path / "void.npz", members))
     members["data_status"] = _header_only((10**9,), "<U0")
