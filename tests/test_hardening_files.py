@@ -188,14 +188,16 @@ resource.setrlimit(resource.RLIMIT_AS, (3 << 30, 3 << 30))
 from parakin.analysis.trajectory import read_trajectory_csv
 import numpy as np
 np.empty(1)
-before = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+with open("/proc/self/statm") as fh:  # resident now (ru_maxrss may still hold a peak of the imports)
+    before = int(fh.read().split()[1]) * resource.getpagesize()
 read_trajectory_csv(sys.argv[1])
-print((resource.getrusage(resource.RUSAGE_SELF).ru_maxrss - before) * 1024)
+print(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024 - before)
 """
 
 
+@pytest.mark.skipif(not Path("/proc/self/statm").exists(), reason="no /proc")
 def test_a_trajectory_csv_takes_memory_near_its_size(tmp_path):
-    """0.3.0 kept a list of Python strings of every cell: 6 times the file's size for 10
+    """0.3.0 kept a list of Python strings of every cell: 6.8 times the file's size for 10
     columns (23 times for 37).  Now the file's bytes, the table and the result arrays."""
     path = _csv(tmp_path / "big.csv", 60000, derivatives=True)  # 10 columns, ~12 MB
     size = path.stat().st_size
@@ -203,7 +205,7 @@ def test_a_trajectory_csv_takes_memory_near_its_size(tmp_path):
                           timeout=300)
     assert proc.returncode == 0, proc.stderr
     peak = int(proc.stdout)
-    assert peak < 3 * size, (peak / size)
+    assert peak < 4 * size, (peak / size)  # 0.3.0: 6.8 times; now 2.4
 
 
 # --- writing: links, empty paths -----------------------------------------------------------
