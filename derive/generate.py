@@ -107,7 +107,8 @@ def _seconds(cpu: dict, *prefixes) -> float:
     return sum(v for k, v in cpu.items() if k.startswith(prefixes))
 
 
-def generate(spec: MechanismSpec, out: Path, progress=print, budget: float = DERIVE_BUDGET_S) -> dict:
+def generate(spec: MechanismSpec, out: Path, progress=print, budget: float = DERIVE_BUDGET_S,
+             on_stage=None) -> dict:
     """Derive and write the evaluators of one mechanism into ``out/<name>/``.
 
     Parameters
@@ -121,6 +122,9 @@ def generate(spec: MechanismSpec, out: Path, progress=print, budget: float = DER
     budget : float, optional
         CPU seconds the derivation (before writing files) may take
         (:data:`derive.mechanism.DERIVE_BUDGET_S`, 60 s).
+    on_stage : callable, optional
+        Called with ``(where, hint)`` as each stage begins (the child process of
+        :mod:`parakin.derive.child` reports them to its parent).
 
     Returns
     -------
@@ -137,7 +141,10 @@ def generate(spec: MechanismSpec, out: Path, progress=print, budget: float = DER
     t0 = time.perf_counter()
     name = spec.name
     progress(f"[derive] {name}: {spec.title}")
-    with Watchdog(name, budget, progress) as wd:  # at most `budget` CPU seconds, or a DescriptionError
+    if on_stage is not None:
+        on_stage("checking the description numerically (closed forms against screws)", "")
+    consistency.check_before_deriving(spec)  # a flipped axis is refused in a second, not after the derivation
+    with Watchdog(name, budget, progress, on_stage) as wd:  # at most `budget` CPU seconds, or a DescriptionError
         d = Derivation(spec, progress=progress, watchdog=wd)
         wd.stage("writing the evaluators (screw products, J^+, Hessian)", "give closed-form [limbs] wrenches")
         specs = evaluators(d)
@@ -147,6 +154,8 @@ def generate(spec: MechanismSpec, out: Path, progress=print, budget: float = DER
             build(ev, d.B.definitions)
             progress(f"    {ev.name:26s} {ev.op_count:6d} ops after CSE")
         wd.stage("done")
+    if on_stage is not None:  # outside the watchdog's CPU budget, inside the child's limits
+        on_stage("writing the generated files and checking them against the description", "")
     cpu = {stage: seconds for stage, seconds in wd.stages[:-1]}
     progress(f"[derive] {name}: {sum(cpu.values()):.1f} s CPU (constraints {_seconds(cpu, 'solving'):.1f} s, "
              f"coordinate maps {_seconds(cpu, 'differentiating'):.1f} s, screws and J "

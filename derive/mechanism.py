@@ -72,8 +72,8 @@ class Watchdog:
     measured: an out-of-budget ``simplify`` stops within 0.1 s of the budget).  The
     derivation is abandoned on either, nothing is written."""
 
-    def __init__(self, name: str, budget: float = DERIVE_BUDGET_S, progress=print):
-        self.name, self.budget, self.progress = name, float(budget), progress
+    def __init__(self, name: str, budget: float = DERIVE_BUDGET_S, progress=print, on_stage=None):
+        self.name, self.budget, self.progress, self.on_stage = name, float(budget), progress, on_stage
         self.where, self.hint = "start", ""
         self._old = None
 
@@ -99,6 +99,8 @@ class Watchdog:
             self.stages[-1] = (self.stages[-1][0], now - self.stages[-1][1])
         self.stages.append((where, now))
         self.where, self.hint = where, hint
+        if self.on_stage is not None:  # a derivation in a child process tells its parent (derive/child.py)
+            self.on_stage(where, hint)
 
     def check(self) -> None:
         if time.process_time() - self.t0 > self.budget:

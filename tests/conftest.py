@@ -42,6 +42,7 @@ SYMPY = "runs SymPy's symbolic machinery (seconds)"
 CC = "compiles C with the system compiler outside the kernel cache (every run, -O2/-O3, seconds)"
 FROM_SCRATCH = "compiles C kernels from scratch into a fresh cache (what it checks; every run)"
 CLI = "runs the command line for over 2 s"
+CHILD = "starts a derivation's child process (SymPy's and CasADi's import) and lets it hit a limit"
 SLOW: dict[str, str] = {
     "test_docs.py::test_sphinx_site_builds_without_warnings": "builds the documentation site (Sphinx)",
     "test_install.py::test_wheel_installs_and_works": "builds the wheel, pip-installs it, derives from it",
@@ -54,6 +55,9 @@ SLOW: dict[str, str] = {
     "test_mechanisms.py::test_description_file_with_automatic_wrenches_gives_the_same_numbers": DERIVES,
     "test_rotary.py::test_watchdog_interrupts_a_long_sympy_call": SYMPY,
     "test_dynamics.py::test_body_axes_that_are_not_a_rotation_are_refused_by_derive": SYMPY,
+    "test_derive_bounded.py::test_a_derivation_stuck_in_sympy_is_killed_at_its_cpu_budget": CHILD,
+    "test_derive_bounded.py::test_a_child_that_hangs_without_using_cpu_is_killed_at_its_wall_limit": CHILD,
+    "test_derive_bounded.py::test_ctrl_c_in_the_parent_kills_the_child_and_the_announcement_comes_at_once": CHILD,
     # C compiled by the test itself (exported libraries, example programs, CasADi's C)
     "test_export_c.py::test_exported_limit_check_and_condition_number_match_the_python_api": CC,
     "test_forward_c.py::test_exported_library_compiles_strictly_and_matches_the_python_api": CC,

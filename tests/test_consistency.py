@@ -78,7 +78,13 @@ def flipped_rps3(tmp_path_factory):
     mp.setenv("PARAKIN_CACHE_DIR", str(root / "cache"))
     path = _flipped(root, "rps3")
     with pytest.MonkeyPatch.context() as off:
+        from parakin.derive.generate import generate
+
+        from parakin.runtime import description_cache
+
         off.setattr(consistency, "check", lambda *a, **k: 0)
+        # in this process, where the check is off (a user's derivation runs in a child process)
+        off.setattr(description_cache, "derive_in_child", lambda spec, out, **k: generate(spec, out, lambda *a: None))
         ev.clear_caches()
         Mechanism(path)
     yield root, path

@@ -337,13 +337,29 @@ def test_watchdog_stops_a_derivation_with_the_stage_named(tmp_path):
     assert not (tmp_path / "rrs3").exists()
 
 
-def test_watchdog_interrupts_a_long_sympy_call():
-    """The timer signal stops a single long SymPy call (not only between steps)."""
-    from parakin.derive.mechanism import Watchdog
+WATCHDOG_CALL = """
+import sympy as sp
+from parakin.derive.mechanism import Watchdog
+from parakin.mechanisms import DescriptionError
+x = sp.Symbol("x")
+big = sp.expand((sum(sp.sin(k * x) ** 3 for k in range(1, 9)) + 1) ** 6)
+try:
+    with Watchdog("t", 0.2, progress=lambda *a: None) as wd:
+        wd.stage("simplifying", "")
+        sp.simplify(big)  # takes far longer than 0.2 s
+except DescriptionError as exc:
+    print(exc)
+"""
 
-    x = sp.Symbol("x")
-    big = sp.expand((sum(sp.sin(k * x) ** 3 for k in range(1, 9)) + 1) ** 6)
-    with pytest.raises(DescriptionError, match=r"t: derivation exceeded its budget of 0.2 s CPU time while simplifying"):
-        with Watchdog("t", 0.2, progress=lambda *a: None) as wd:
-            wd.stage("simplifying", "")
-            sp.simplify(big)  # takes far longer than 0.2 s
+
+def test_watchdog_interrupts_a_long_sympy_call():
+    """The timer signal stops a single long SymPy call (not only between steps).  In a process of
+    its own with a timeout: in the suite's process (a worker thread of pytest-xdist, another
+    timer) the signal may never come, and the test hung for 20 minutes (issue 30); a user's
+    derivation is bounded by its child process's limits whatever the watchdog does
+    (tests/test_derive_bounded.py)."""
+    import subprocess
+    import sys
+
+    run = subprocess.run([sys.executable, "-c", WATCHDOG_CALL], capture_output=True, text=True, timeout=120)
+    assert run.stdout.strip() == "t: derivation exceeded its budget of 0.2 s CPU time while simplifying", run.stderr

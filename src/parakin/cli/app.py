@@ -33,7 +33,7 @@ from parakin.errors import (
     MemoryBudgetError,
 )
 from parakin.mechanisms import DescriptionError
-from parakin.runtime import c_build
+from parakin.runtime import c_build, description_cache
 
 # the commands in the order of `parakin --help`
 COMMANDS = {"simulate": simulate, "forward": forward, "info": info, "workspace": workspace,
@@ -113,13 +113,14 @@ def _argument_error(exc: _ArgumentError, parser: argparse.ArgumentParser, argv: 
 
 @contextlib.contextmanager
 def _notes(shown: bool):
-    """The compilation notes on stderr (parakin.runtime.evaluators) off for --quiet, for one command."""
-    before = c_build.ANNOUNCE
-    c_build.ANNOUNCE = before and shown
+    """The compilation and derivation notes on stderr (parakin.runtime.c_build, description_cache)
+    off for --quiet, for one command."""
+    before = c_build.ANNOUNCE, description_cache.ANNOUNCE
+    c_build.ANNOUNCE, description_cache.ANNOUNCE = before[0] and shown, before[1] and shown
     try:
         yield
     finally:
-        c_build.ANNOUNCE = before
+        c_build.ANNOUNCE, description_cache.ANNOUNCE = before
 
 
 def _terminate(signum, frame):

@@ -29,6 +29,15 @@ A mismatch raises :class:`~parakin.mechanisms.spec.DescriptionError` naming
 the limb, the joint and the two values.  Used by ``derive/`` after
 generating the evaluators and by :class:`parakin.mechanism.Mechanism` when
 it loads a description file (cached derivations included).
+
+:func:`check_before_deriving` runs the same checks before any derivation, in a
+fraction of a second: on :func:`model_evaluator`, the description evaluated
+numerically pose by pose (:class:`~parakin.mechanisms.model.MechanismModel` on
+NumPy floats, the platform twist from 4th-order central differences of the
+pose R, r), so that a flipped axis is reported at once rather than after the
+whole SymPy derivation.  It needs the constrained coordinates in closed form:
+a description whose constraints ``derive/`` must solve is checked after the
+derivation only.
 """
 
 from __future__ import annotations
@@ -39,7 +48,7 @@ from parakin.formulas.backend import NUMPY
 from parakin.mechanisms.model import MechanismModel
 from parakin.mechanisms.spec import DescriptionError, MechanismSpec
 
-__all__ = ["check", "module_evaluator"]
+__all__ = ["check", "check_before_deriving", "model_evaluator", "module_evaluator"]
 
 POSES = 6  # poses checked (the home pose and 5 random ones near it)
 SPREAD = 0.1  # random poses within +-10% of the workspace box's width around home
@@ -63,6 +72,127 @@ def module_evaluator(module, geometry):
             res = getattr(module, name)(g, tuple(geometry))
         return {o: np.asarray(v, dtype=float) for (o, _), v in zip(sig["outputs"], res, strict=True)}
     return evaluate
+
+
+def _pose_values(spec, g, geo):
+    """Coordinates (columns of ``g``), parameters and (from ``[pose.solution]``) constrained
+    coordinates at a batch of poses."""
+    values = dict(zip(spec.parameter_names, geo, strict=True))
+    values.update(zip(spec.coordinate_names, g.T, strict=True))
+    for name, expr in spec.pose.solution:
+        values[name] = expr.evaluate(values, NUMPY)
+    return values
+
+
+def _batch(x, n):
+    """A backend value (a float, or an array over the batch) as an array of n floats."""
+    return np.broadcast_to(np.asarray(x, dtype=float), (n,))
+
+
+def _model(spec, g, geo, wrenches=True):
+    return MechanismModel(spec, NUMPY, _pose_values(spec, g, geo), wrenches=wrenches)
+
+
+def _platform_twists(spec, g, geo):
+    """Twists of the platform at O' per unit rate of each coordinate, ``(n, 6, n_g)`` with rows
+    ``(v; w)``: 4th-order central differences of r and R (``[w]x = dR/dg R^T``)."""
+    n = len(g)
+
+    def pose(x):
+        m = _model(spec, x, geo, wrenches=False)
+        R = np.array([[_batch(e, n) for e in row] for row in m.R]).transpose(2, 0, 1)
+        return R, np.array([_batch(e, n) for e in m.r]).T
+
+    R0 = pose(g)[0]
+    cols = []
+    for c in range(g.shape[1]):
+        step = STEP * np.eye(g.shape[1])[c]
+        (Ra, ra), (Rb, rb), (Rc, rc), (Rd, rd) = (pose(g + s * step) for s in (-2, -1, 1, 2))
+        dR = (Ra - 8 * Rb + 8 * Rc - Rd) / (12 * STEP)
+        W = dR @ R0.transpose(0, 2, 1)
+        w = 0.5 * np.stack([W[:, 2, 1] - W[:, 1, 2], W[:, 0, 2] - W[:, 2, 0], W[:, 1, 0] - W[:, 0, 1]], axis=1)
+        cols.append(np.concatenate([(ra - 8 * rb + 8 * rc - rd) / (12 * STEP), w], axis=1))
+    return np.stack(cols, axis=2)
+
+
+def _transmission(lb, L, n):
+    """A limb's transmission measure as the generated ``diagnostics`` computes it (derive/mechanism.py):
+    the stated one, else the Hadamard ratio of the unit-scaled J_i."""
+    if lb.transmission is not None:
+        return _batch(lb.transmission, n)
+    if lb.det is None:  # given wrenches: the smallest cosine between a reciprocal wrench and its twist
+        cos = []
+        for w, t, nrm in zip(lb.adj, lb.generalized, lb.norms, strict=True):
+            w, t = [_batch(x, n) for x in w], [_batch(x, n) for x in t]
+            wn = np.sqrt(sum(w[K] ** 2 for K in range(3)) + sum(w[K] ** 2 for K in range(3, 6)) / L**2)
+            tn = np.sqrt(sum(t[K] ** 2 for K in range(3)) + L**2 * sum(t[K] ** 2 for K in range(3, 6)))
+            cos.append(np.abs(_batch(nrm, n)) / (wn * tn))
+        return np.min(cos, axis=0)
+    norms = 1.0
+    for t in lb.generalized:
+        t = [_batch(x, n) for x in t]
+        norms = norms * np.sqrt(sum(t[K] ** 2 for K in range(3)) + L**2 * sum(t[K] ** 2 for K in range(3, 6)))
+    return np.abs(_batch(lb.det, n)) / norms
+
+
+def _actuator_jacobian(spec, g, geo, model):
+    """dq/dg from the screws (n, f, n_g): the actuation wrench of each actuated limb applied to the
+    platform twist referred to the limb's reference point, over its product with the joint's twist."""
+    n, T = len(g), _platform_twists(spec, g, geo)
+    rows = []
+    for lb in (lb for lb in model.limbs if lb.actuated is not None):
+        w = np.array([_batch(x, n) for x in lb.adj[lb.actuated]]).T  # (n, 6)
+        ref = np.array([_batch(x, n) for x in lb.ref_offset]).T  # (n, 3)
+        v_ref = T[:, :3] + np.cross(T[:, 3:], ref[:, :, None], axis=1)  # v + w x r (sf.move_twist)
+        rates = np.einsum("nk,nkc->nc", w[:, :3], v_ref) + np.einsum("nk,nkc->nc", w[:, 3:], T[:, 3:])
+        rows.append(rates / _batch(lb.norms[lb.actuated], n)[:, None])
+    return np.stack(rows, axis=1)
+
+
+def model_evaluator(spec: MechanismSpec, geometry=None):
+    """``evaluate(name, g)`` like :func:`module_evaluator`, from the description itself (no derivation):
+    ``inverse_kinematics``, ``diagnostics`` (reach, transmission), ``actuator_jacobian`` and ``pose``
+    (constrained), on NumPy batches (see the module docstring)."""
+    geo = tuple(geometry) if geometry is not None else tuple(spec.defaults()[p] for p in spec.parameter_names)
+
+    def evaluate(name, g):
+        g = np.atleast_2d(np.asarray(g, dtype=float))
+        n = len(g)
+        with np.errstate(all="ignore"):
+            model = _model(spec, g, geo, wrenches=name in ("diagnostics", "actuator_jacobian"))
+            if name == "inverse_kinematics":
+                return {"q": np.stack([_batch(lb.actuator, n) for lb in model.limbs if lb.actuated is not None], 1)}
+            if name == "pose":
+                values = _pose_values(spec, g, geo)
+                return {"constrained": np.stack([_batch(values[c], n) for c in spec.pose.constrained], 1)}
+            if name == "actuator_jacobian":
+                return {"J_q": _actuator_jacobian(spec, g, geo, model)}
+            L = geo[spec.parameter_names.index(spec.length)]
+            out = {"transmission": np.stack([_transmission(lb, L, n) for lb in model.limbs], 1)}
+            reach = [_batch(lb.reach, n) for lb in model.limbs if lb.reach is not None]
+            if reach:
+                out["reach"] = np.stack(reach, 1)
+            return out
+    return evaluate
+
+
+def check_before_deriving(spec: MechanismSpec) -> int:
+    """:func:`check` on :func:`model_evaluator`: the description against itself, before deriving.
+
+    Returns
+    -------
+    int
+        The number of poses checked; 0 when the constrained coordinates have no closed form
+        (``derive/`` solves them: checked after the derivation only).
+
+    Raises
+    ------
+    DescriptionError
+        As :func:`check`.
+    """
+    if spec.pose.constrained and not spec.pose.solution:
+        return 0
+    return check(spec, model_evaluator(spec))
 
 
 def _fmt(g, names) -> str:
