@@ -162,8 +162,10 @@ def check_body_frames(spec, solution, samples: int = 32, seed: int = 11) -> floa
     from parakin.mechanisms.model import MechanismModel
     from parakin.mechanisms.spec import DescriptionError
 
+    from .mechanism import parameter_symbols  # mechanism.py imports this module
+
     coords = [c.name for c in spec.pose.coordinates]
-    syms = [sp.Symbol(n, real=True) for n in coords] + [sp.Symbol(p, positive=True) for p in spec.parameter_names]
+    syms = [sp.Symbol(n, real=True) for n in coords] + list(parameter_symbols(spec))
     funcs = {k.name: sp.lambdify(syms, v, "numpy") for k, v in (solution.values.items() if solution else [])}
     ranges = dict((k, (lo, hi)) for k, lo, hi in spec.workspace)
     rng = np.random.default_rng(seed)

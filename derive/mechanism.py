@@ -55,6 +55,13 @@ derivatives took minutes).  The built-ins' expressions are far smaller (and are
 simplified as before), a larger one is kept as it is: CSE shares its parts."""
 
 
+def parameter_symbols(spec: MechanismSpec) -> tuple:
+    """The parameters as SymPy symbols with their declared sign range (``[[parameters]] sign``):
+    positive (the default; lets SymPy simplify sqrt(a**2) to a), nonnegative, or only real."""
+    assume = {"positive": {"positive": True}, "nonnegative": {"nonnegative": True}, "any": {"real": True}}
+    return tuple(sp.Symbol(p.name, **assume[p.sign]) for p in spec.parameters)
+
+
 class _OutOfTime(BaseException):
     """Raised by the watchdog's timer signal inside SymPy; a BaseException so that SymPy's
     own ``except Exception`` clauses do not swallow it.  Turned into a DescriptionError."""
@@ -423,7 +430,7 @@ def check_given_wrenches(spec: MechanismSpec, solution, samples: int = 64, seed:
     if not any(lb.wrenches for lb in spec.limbs):
         return 0.0
     coords = [c.name for c in spec.pose.coordinates]
-    syms = [sp.Symbol(n, real=True) for n in coords] + [sp.Symbol(p, positive=True) for p in spec.parameter_names]
+    syms = [sp.Symbol(n, real=True) for n in coords] + list(parameter_symbols(spec))
     funcs = {k.name: sp.lambdify(syms, v, "numpy") for k, v in (solution.values.items() if solution else [])}
     ranges = dict((k, (lo, hi)) for k, lo, hi in spec.workspace)
     rng = np.random.default_rng(seed)
@@ -468,7 +475,7 @@ class Derivation:
         self.g = tuple(sp.Symbol(n, real=True) for n in names)
         self.g_dot = tuple(sp.Symbol(f"{n}_dot", real=True) for n in names)
         self.g_ddot = tuple(sp.Symbol(f"{n}_ddot", real=True) for n in names)
-        self.params = tuple(sp.Symbol(p, positive=True) for p in spec.parameter_names)
+        self.params = parameter_symbols(spec)
         self.f = spec.f
         self.q_a_dot = tuple(sp.Symbol(f"q{k + 1}_dot", real=True) for k in range(self.f))
         self.q_a_ddot = tuple(sp.Symbol(f"q{k + 1}_ddot", real=True) for k in range(self.f))

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from parakin._version import __version__
 from parakin.cli._common import mechanism, mechanism_option
+from parakin.core.parameters import format_parameter
 from parakin.runtime import evaluators as ev
 
 
@@ -18,8 +19,10 @@ def run(args) -> int:
     man = ev.manifest(mech.key)
     print(f"parakin {__version__}: {mech.spec.title}; generated with "
           f"{', '.join(f'{k} {v}' for k, v in man['tools'].items())}")
-    print(f"coordinates: {', '.join(mech.coordinates)}; parameters: {', '.join(mech.parameters)}; "
-          f"limbs: {', '.join(mech.limb_names)}; f = {mech.f}, N = {mech.N}")
+    print(f"coordinates: {', '.join(mech.coordinates)}; limbs: {', '.join(mech.limb_names)}; "
+          f"f = {mech.f}, N = {mech.N}")
+    print("parameters (defaults): " + ", ".join(
+        format_parameter(p, p.default) + ("" if p.sign == "positive" else f" [{p.sign}]") for p in mech.spec.parameters))
     print(f"inputs digest sha256:{man['inputs_digest'][:16]}...; C cache: {ev.cache_dir()}")
     problems = ev.check_files(mech.key)
     print(f"generated files: {len(man['files'])} listed in MANIFEST.json, "

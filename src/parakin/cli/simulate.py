@@ -41,6 +41,7 @@ from parakin.cli._common import (
 from parakin.cli._simulate_dynamics import simulate_dynamics
 from parakin.core.declared_workspace import workspace_warnings
 from parakin.core.joint_limits import limit_names
+from parakin.core.parameters import format_parameter
 from parakin.mechanism import Mechanism
 from parakin.plots import dynamics as dynamics_plots
 from parakin.plots import fig4 as plots
@@ -370,9 +371,8 @@ def _summary(r: _Run) -> str:
 def _head(r: _Run) -> list[str]:
     """The run: version, geometry, motion law or trajectory, samples, time taken."""
     mech, law, k, lu = r.mech, r.law, r.length.k, r.length.name
-    units = {p.name: p.unit for p in mech.spec.parameters}
-    geo_text = ", ".join(f"{n} = {v * (k if units[n] == 'm' else 1):g} {lu if units[n] == 'm' else units[n]}"
-                         for n, v in zip(mech.parameters, r.geometry.as_tuple(), strict=True))
+    geo_text = ", ".join(format_parameter(p, v, lu, k) for p, v in zip(mech.spec.parameters, r.geometry.as_tuple(),
+                                                                           strict=True))
     lines = [f"parakin {__version__}: {mech.spec.title} simulation, backend {r.args.backend}",
              f"geometry: {geo_text}"]
     if law is not None:

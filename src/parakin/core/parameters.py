@@ -1,7 +1,8 @@
 """A description's geometry parameters: checked values, and the ``geometry=`` argument.
 
 Every set of parameter values goes through :func:`check_parameters`: each one
-a positive finite number, and every condition of the description's
+a finite number in its declared sign range (positive unless the description says
+``sign = "nonnegative"`` or ``"any"``), and every condition of the description's
 ``[[conditions]]`` met (``smaller < than``, e.g. the 3-PRS's
 ``abs(b - a) < l3``), evaluated by the safe expression evaluator of
 :mod:`parakin.mechanisms.expr`.  :class:`Parameters` holds values that passed.
@@ -16,9 +17,34 @@ from typing import Any
 import numpy as np
 
 from parakin.formulas.backend import NUMPY
-from parakin.mechanisms.spec import MechanismSpec
+from parakin.mechanisms.spec import SIGNS, MechanismSpec, Parameter, in_range
 
-__all__ = ["Parameters", "check_parameters", "parameter_tuple"]
+__all__ = ["Parameters", "check_parameters", "format_parameter", "parameter_tuple"]
+
+
+
+def format_parameter(p: Parameter, value: float, length_unit: str = "m", per_metre: float = 1.0) -> str:
+    """A parameter's value for people: a length in ``length_unit``, an angle in rad and deg.
+
+    Parameters
+    ----------
+    p : Parameter
+        The description's parameter (its ``name`` and ``unit``).
+    value : float
+        Its value in SI [m or rad].
+    length_unit : str
+        The unit lengths are printed in.
+    per_metre : float
+        How many ``length_unit`` make a metre (1000 for mm).
+
+    Returns
+    -------
+    str
+        ``a = 250 mm`` or ``alpha = 0.261799 rad (15 deg)``.
+    """
+    if p.unit == "rad":
+        return f"{p.name} = {value:g} rad ({math.degrees(value):g} deg)"
+    return f"{p.name} = {value * per_metre:g} {length_unit}"
 
 
 class Parameters:
@@ -113,7 +139,7 @@ def check_parameters(spec: MechanismSpec, values: Mapping[str, Any], owner: str)
     Raises
     ------
     ValueError
-        An unknown name, a value that is not a positive finite number, or a
+        An unknown name, a value that is not a finite number in its sign range, or a
         condition that does not hold (``|b - a| = 0.0625 m must be smaller than
         l3 = 0.05 m, ...``).
     """
@@ -127,8 +153,9 @@ def check_parameters(spec: MechanismSpec, values: Mapping[str, Any], owner: str)
         v = values.get(p.name, p.default)
         if isinstance(v, bool) or not isinstance(v, (int, float, np.floating, np.integer)):
             raise ValueError(f"{owner}: parameter {p.name} must be a number [{p.unit}], got {v!r}")
-        if not math.isfinite(v) or v <= 0:
-            raise ValueError(f"{owner}: parameter {p.name} must be a positive finite length [{p.unit}], got {v!r}")
+        if not in_range(float(v), p.sign):
+            raise ValueError(f"{owner}: parameter {p.name} must be {SIGNS[p.sign]} finite {p.kind} [{p.unit}], "
+                             f"got {v!r}")
         out.append(float(v))
     env = dict(zip(known, out, strict=True))
     for c in spec.conditions:

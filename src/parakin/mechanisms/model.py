@@ -29,6 +29,7 @@ from dataclasses import dataclass
 from parakin.formulas import linalg_formulas as la
 from parakin.formulas import screw_formulas as sf
 from parakin.mechanisms.expr import ExprError, ScrewTerm
+from parakin.mechanisms.locate import line_of
 from parakin.mechanisms.spec import DescriptionError, LimbSpec, MechanismSpec
 
 __all__ = ["MechanismModel", "LimbModel", "BASE_AXES"]
@@ -46,6 +47,14 @@ def _stage(backend, name, value):
                          for i, row in enumerate(value))
         return tuple(backend.define(f"{name}_{'xyzuvw'[k] if len(value) <= 6 else k}", e) for k, e in enumerate(value))
     return backend.define(name, value)
+
+
+def _at(spec: MechanismSpec, lb: LimbSpec, key: str) -> str:
+    """``file:line`` of a limb's key (``let.u``), else of the limb, else the description's name."""
+    if not spec.source:
+        return spec.name
+    line = line_of(spec.text, f"{lb.path}.{key}" if key else lb.path) if spec.text and lb.path else None
+    return f"{spec.source}:{line}" if line is not None else spec.source
 
 
 def _vector(where, value, n=3):
@@ -106,21 +115,21 @@ class MechanismModel:
         env = dict(self.env)
         where = f"{self.spec.name}: {lb.name}"
 
-        def ev(expr, what):
+        def ev(expr, what, key=""):
             try:
                 return expr.evaluate(env, B)
             except ExprError as exc:
-                raise DescriptionError(f"{where}: {what}: {exc}") from None
+                raise DescriptionError(f"{_at(self.spec, lb, key)}: {lb.name}: {what}: {exc}") from None
 
         for name, expr in lb.lets:
-            env[name] = _stage(B, f"{name}{k + 1}", ev(expr, f"let {name}"))
+            env[name] = _stage(B, f"{name}{k + 1}", ev(expr, f"let {name}", f"let.{name}"))
         points = [ev(j.point, "joint point") for j in lb.joints if j.point is not None]
         ref = _vector(f"{where}: reference", ev(lb.reference, "reference")) if lb.reference is not None else (
             _vector(f"{where}: joint point", points[-1]) if points else self.r)
         ref_offset = sf.sub(ref, self.r)
         twists, labels, actuated = [], [], None
         for jspec in lb.joints:
-            p = sf.sub(_vector(where, ev(jspec.point, "joint point")), ref) if jspec.point is not None else None
+            p = sf.sub(_vector(where, ev(jspec.point, "joint point", "joints")), ref) if jspec.point is not None else None
             axes = [_vector(where, ev(a, f"{jspec.type} axis")) for a in jspec.axes] or list(BASE_AXES)
             if jspec.actuated:
                 actuated = len(twists)
@@ -143,7 +152,7 @@ class MechanismModel:
         twists = [tuple(B.define(f"t{k + 1}_{j}_{c}", e) for c, e in enumerate(t)) for j, t in enumerate(twists)]
         restriction = []
         for expr in lb.restriction:
-            term = ev(expr, "restriction")
+            term = ev(expr, "restriction", "restriction")
             if not isinstance(term, ScrewTerm) or term.kind == "force":
                 raise DescriptionError(f"{where}: restriction twists are revolute(), prismatic() or helical()")
             restriction.append(self._screw(term, ref))
@@ -159,7 +168,7 @@ class MechanismModel:
             # closed-form reciprocal wrenches given by the description (derive checks them)
             rows = []
             for m, expr in enumerate(lb.wrenches):
-                term = ev(expr, "wrenches")
+                term = ev(expr, "wrenches", "wrenches")
                 if not isinstance(term, ScrewTerm) or term.kind not in ("force", "wrench"):
                     raise DescriptionError(f"{where}: wrenches[{m}] must be force() or wrench()")
                 rows.append(self._wrench(term, ref))
@@ -174,11 +183,11 @@ class MechanismModel:
         return LimbModel(
             spec=lb, index=k, env=env, labels=tuple(labels + [f"c{m + 1}" for m in range(len(restriction))]),
             twists=tuple(twists), restriction=tuple(restriction), ref_offset=ref_offset, actuated=actuated,
-            actuator=ev(lb.actuator, "actuator") if lb.actuator is not None else None,
-            reach=ev(lb.reach, "reach") if lb.reach is not None else None,
+            actuator=ev(lb.actuator, "actuator", "actuator") if lb.actuator is not None else None,
+            reach=ev(lb.reach, "reach", "reach") if lb.reach is not None else None,
             shortfall=ev(lb.shortfall, "shortfall") if lb.shortfall is not None else None,
-            transmission=ev(lb.transmission, "transmission") if lb.transmission is not None else None,
-            constraints=tuple(ev(c, "constraint") for c in lb.constraints), adj=adj, norms=norms, det=det,
+            transmission=ev(lb.transmission, "transmission", "transmission") if lb.transmission is not None else None,
+            constraints=tuple(ev(c, "constraint", "constraints") for c in lb.constraints), adj=adj, norms=norms, det=det,
         )
 
     @staticmethod

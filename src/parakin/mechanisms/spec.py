@@ -159,11 +159,12 @@ def _joint(where, table) -> JointSpec:
                      _expr(f"{where}.pitch", table["pitch"]) if "pitch" in table else None, act)
 
 
-def _expand_limbs(where, table) -> list[dict]:
+def _expand_limbs(where, table) -> list[tuple[dict, dict]]:
+    """A ``[[limbs]]`` table as (limb table, ``foreach`` variables) pairs, one per expanded limb."""
     if not isinstance(table, dict):
         _err(where, f"expected a table, got {type(table).__name__}")
     if "foreach" not in table:
-        return [dict(table, _vars={})]
+        return [(table, {})]
     loop = table["foreach"]
     if not isinstance(loop, dict) or not loop:
         _err(where, "foreach must be a table of equally long lists")
@@ -180,17 +181,17 @@ def _expand_limbs(where, table) -> list[dict]:
         variables = {name: values[k] for name, values in loop.items()}
         t = {key: val for key, val in table.items() if key != "foreach"}
         t["name"] = _fill(where, table.get("name", "limb {index}"), dict(variables, index=k + 1))
-        t["_vars"] = variables
-        out.append(t)
+        out.append((t, variables))
     return out
 
 
-def _limb(where, table, taken: set, params=()) -> LimbSpec:
+def _limb(where, table, taken: set, params=(), variables=None, path="") -> LimbSpec:
     allowed = ("name", "let", "joints", "actuator", "reach", "reach_doc", "shortfall", "transmission",
-               "transmission_doc", "constraints", "restriction", "reference", "wrenches", "bodies", "limits", "_vars")
+               "transmission_doc", "constraints", "restriction", "reference", "wrenches", "bodies", "limits")
     _keys(where, table, allowed, ("joints",))
+    variables = variables or {}
     lets = []
-    for name, value in table["_vars"].items():
+    for name, value in variables.items():
         lets.append((_name(f"{where}.foreach", name, generated=False), _expr(f"{where}.foreach.{name}", value)))
     let_table = table.get("let") or {}
     if not isinstance(let_table, dict):
@@ -234,7 +235,7 @@ def _limb(where, table, taken: set, params=()) -> LimbSpec:
     wrenches = many("wrenches")
     if wrenches and len(wrenches) != 6:
         _err(where, f"`wrenches` gives the 6 reciprocal wrenches of J_i^-1 (one per generalized twist), got {len(wrenches)}")
-    bodies = _bodies.parse_limb_bodies(where, table.get("bodies", []), joints, table["_vars"], params, _fill)
+    bodies = _bodies.parse_limb_bodies(where, table.get("bodies", []), joints, variables, params, _fill)
     name = _text(f"{where}.name", table.get("name", where), limits.MAX_LIMB_NAME_CHARS)
     joint_limits = _joint_limits.parse_limb_limits(f"{where}.limits", table.get("limits", {}), _expr, _err, _keys,
                                                    _text)
@@ -243,7 +244,7 @@ def _limb(where, table, taken: set, params=()) -> LimbSpec:
     return LimbSpec(name, tuple(lets), joints, opt("actuator"), opt("reach"),
                     _text(f"{where}.reach_doc", table.get("reach_doc", "")), opt("shortfall"), opt("transmission"),
                     _text(f"{where}.transmission_doc", table.get("transmission_doc", "")), many("constraints"),
-                    restriction, opt("reference"), wrenches, bodies, joint_limits)
+                    restriction, opt("reference"), wrenches, bodies, joint_limits, path)
 
 
 def _canonical(where, table, coords):
@@ -326,8 +327,9 @@ def _parse(data: dict, where: str, source: str, text: str) -> MechanismSpec:
     pspec, taken = _pose(f"{where}.pose", data["pose"], pnames)
     limbs = []
     for k, lt in enumerate(data["limbs"]):
-        for expanded in _expand_limbs(f"{where}.limbs[{k}]", lt):
-            limbs.append(_limb(f"{where}.limbs[{k}] ({expanded.get('name', '')})", expanded, taken, pnames))
+        for expanded, variables in _expand_limbs(f"{where}.limbs[{k}]", lt):
+            limbs.append(_limb(f"{where}.limbs[{k}] ({expanded.get('name', '')})", expanded, taken, pnames,
+                               variables, f"limbs[{k}]"))
             _count(f"{where}.limbs", limbs, limits.MAX_LIMBS, "limbs")
     _check_structure(where, data["family"], limbs, pspec)
     ws = []
@@ -344,19 +346,33 @@ def _parse(data: dict, where: str, source: str, text: str) -> MechanismSpec:
                          text, platform, gravity)
 
 
+SIGNS = {"positive": "a positive", "nonnegative": "a nonnegative", "any": "a"}
+"""The sign ranges a parameter may declare (``sign``, default ``positive``), as messages write them."""
+
+
 def _parameters(where, items) -> list[Parameter]:
-    """``[[parameters]]``: names, positive defaults, units m or rad."""
+    """``[[parameters]]``: names, defaults in their sign range, units m (a length) or rad (an angle)."""
     _count(where, items, limits.MAX_PARAMETERS, "parameters")
     params = []
     for k, p in enumerate(items):
         w = f"{where}[{k}]"
-        _keys(w, p, ("name", "default", "unit", "doc"), ("name", "default"))
-        if isinstance(p["default"], bool) or not isinstance(p["default"], (int, float)) or not p["default"] > 0:
-            _err(w, "default must be a positive number")
-        if p.get("unit", "m") not in ("m", "rad"):
-            _err(w, "unit must be 'm' or 'rad'")
-        params.append(Parameter(_name(w, p["name"]), float(p["default"]), p.get("unit", "m"), _text(f"{w}.doc", p.get("doc", ""))))
+        _keys(w, p, ("name", "default", "unit", "sign", "doc"), ("name", "default"))
+        unit, sign = p.get("unit", "m"), p.get("sign", "positive")
+        if unit not in ("m", "rad"):
+            _err(w, "unit must be 'm' (a length) or 'rad' (an angle)")
+        if sign not in SIGNS:
+            _err(w, f"sign must be {', '.join(repr(x) for x in SIGNS)}, got {str(sign)[:40]!r}")
+        default = p["default"]
+        if isinstance(default, bool) or not isinstance(default, (int, float)) or not in_range(float(default), sign):
+            _err(w, f"default must be {SIGNS[sign]} number [{unit}] (sign = {sign!r}), finite")
+        params.append(Parameter(_name(w, p["name"]), float(default), unit, _text(f"{w}.doc", p.get("doc", "")), sign))
     return params
+
+
+def in_range(value: float, sign: str) -> bool:
+    """Whether ``value`` is finite and in the sign range ``sign`` (a key of :data:`SIGNS`)."""
+    finite = value == value and abs(value) != float("inf")
+    return finite and (sign == "any" or value > 0 or (sign == "nonnegative" and value == 0))
 
 
 def _pose(w, pose, pnames) -> tuple[PoseSpec, set]:

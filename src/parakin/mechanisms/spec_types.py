@@ -30,10 +30,19 @@ class Coordinate:
 
 @dataclass(frozen=True)
 class Parameter:
+    """A geometry parameter: a length (``unit`` 'm') or an angle ('rad'), with its sign range
+    (``sign``: 'positive', the default, 'nonnegative' or 'any')."""
+
     name: str
     default: float
     unit: str = "m"
     doc: str = ""
+    sign: str = "positive"
+
+    @property
+    def kind(self) -> str:
+        """'length' or 'angle'."""
+        return "angle" if self.unit == "rad" else "length"
 
 
 @dataclass(frozen=True)
@@ -83,6 +92,7 @@ class LimbSpec:
     wrenches: tuple[Expr, ...] = ()  # optional closed-form reciprocal basis (checked), else automatic
     bodies: tuple = ()  # moving links (bodies.BodySpec), for the dynamics
     limits: _joint_limits.JointLimitSpec = _joint_limits.JointLimitSpec()  # stroke and passive ranges
+    path: str = ""  # its [[limbs]] table in the file ("limbs[0]"), for the line of an error (locate.py)
 
     @property
     def n(self) -> int:

@@ -105,13 +105,22 @@ def _coord_shown(value, unit, length_unit):
     return _shown(value, unit, length_unit)
 
 
+def geometry_line(attrs: dict, length_unit: str = "m") -> str:
+    """``geometry: a = 250 mm, alpha = 0.261799 rad (15 deg)``: a map's parameters, lengths in
+    ``length_unit``, angles in rad and deg (``attrs["geometry_units"]``; absent in maps of
+    parakin 0.3, whose parameters are lengths)."""
+    units = attrs.get("geometry_units", {})
+    return "geometry: " + ", ".join(
+        f"{k} = {v:g} rad ({math.degrees(v):g} deg)" if units.get(k) == "rad"
+        else f"{k} = {_shown(v, 'm', length_unit)[0]:g} {length_unit}" for k, v in attrs["geometry"].items())
+
+
 def format_summary(wmap: WorkspaceMap, summary: dict, *, length_unit: str = "m") -> str:
     """The text of :func:`summarize` for people (``parakin workspace``'s summary.txt)."""
     at = wmap.attrs
     names, units = at["coordinates"], at["coordinate_units"]
     lines = [f"workspace map: {at['title']}, backend {at['backend']}, singularity_tol {at['singularity_tol']:g}"]
-    geo = ", ".join(f"{k} = {_shown(v, 'm', length_unit)[0]:g} {length_unit}" for k, v in at["geometry"].items())
-    lines.append(f"geometry: {geo}")
+    lines.append(geometry_line(at, length_unit))
     if wmap.axes is not None:
         parts = []
         for c, u in zip(names, units):
