@@ -39,7 +39,7 @@ from .mechanism import DERIVE_BUDGET_S, Derivation, Watchdog, evaluators
 from .program import build
 from .sources import SOURCE_FILES, SOURCE_FOLDERS, SOURCES, inputs_digest, tool_versions
 
-__all__ = ["BUILTIN", "SOURCES", "generate", "header", "inputs_digest", "regenerate"]
+__all__ = ["BUILTIN", "DERIVE_BUDGET_S", "SOURCES", "generate", "header", "inputs_digest", "regenerate"]
 
 
 def header(comment: str, digest: str, op_counts: dict, what: str, source: str) -> str:

@@ -57,7 +57,9 @@ SLOW: dict[str, str] = {
     "test_dynamics.py::test_body_axes_that_are_not_a_rotation_are_refused_by_derive": SYMPY,
     "test_derive_bounded.py::test_a_derivation_stuck_in_sympy_is_killed_at_its_cpu_budget": CHILD,
     "test_derive_bounded.py::test_a_child_that_hangs_without_using_cpu_is_killed_at_its_wall_limit": CHILD,
-    "test_derive_bounded.py::test_ctrl_c_in_the_parent_kills_the_child_and_the_announcement_comes_at_once": CHILD,
+    "test_derive_bounded.py::test_the_parent_s_end_ends_the_child_and_the_announcement_comes_at_once": CHILD,
+    "test_derive_bounded.py::test_the_watchdog_s_own_stop_in_the_child_is_the_same_one_line_error": CHILD,
+    "test_derive_bounded.py::test_the_child_does_not_import_modules_from_the_user_s_working_folder": CHILD,
     # C compiled by the test itself (exported libraries, example programs, CasADi's C)
     "test_export_c.py::test_exported_limit_check_and_condition_number_match_the_python_api": CC,
     "test_forward_c.py::test_exported_library_compiles_strictly_and_matches_the_python_api": CC,

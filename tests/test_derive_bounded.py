@@ -90,10 +90,10 @@ def test_a_derivation_stuck_in_sympy_is_killed_at_its_cpu_budget(tmp_path, fresh
                                                                   capfd):
     """Killed by RLIMIT_CPU at a 1 s budget, although the watchdog is off and SymPy would run
     for hours; one line naming the stage; nothing in the cache; the announcement came first."""
-    from parakin.derive import mechanism as derive_mechanism
+    from parakin.derive import generate
 
     pid_file = forever("simplify")
-    monkeypatch.setattr(derive_mechanism, "DERIVE_BUDGET_S", 1.0)
+    monkeypatch.setattr(generate, "DERIVE_BUDGET_S", 1.0)
     path = tmp_path / "rrs3_user.toml"
     path.write_text(RRS3.read_text())
     t0 = time.monotonic()
@@ -125,9 +125,11 @@ Mechanism(sys.argv[1])
 """
 
 
-def test_ctrl_c_in_the_parent_kills_the_child_and_the_announcement_comes_at_once(tmp_path, fresh_cache, forever):
+@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGKILL], ids=["ctrl-c", "sigkill"])
+def test_the_parent_s_end_ends_the_child_and_the_announcement_comes_at_once(tmp_path, fresh_cache, forever, sig):
     """The announcement is on stderr while the child derives (before, a first use was silent for
-    20-25 s); SIGINT to the parent alone (not its process group) ends the child too."""
+    20-25 s); SIGINT to the parent alone (not its process group) ends the child too (the parent
+    kills it), and so does SIGKILL (the child ends at the end of its request pipe)."""
     pid_file = forever("sleep")
     path = tmp_path / "rrs3_user.toml"
     path.write_text(RRS3.read_text())
@@ -140,10 +142,15 @@ def test_ctrl_c_in_the_parent_kills_the_child_and_the_announcement_comes_at_once
             assert time.monotonic() < end and parent.poll() is None
             time.sleep(0.05)
         child = int(pid_file.read_text())
-        parent.send_signal(signal.SIGINT)
+        parent.send_signal(sig)
         assert parent.wait(timeout=10) != 0
-        assert "KeyboardInterrupt" in parent.stderr.read()
+        if sig == signal.SIGINT:
+            assert "KeyboardInterrupt" in parent.stderr.read()
         assert _gone(child)
+        if sig == signal.SIGKILL:  # a killed parent leaves its build folder to the next run's clean-up
+            from parakin.runtime import cache as _cache
+
+            _cache.remove_stale_builds(fresh_cache / "mechanisms")
         assert _leftovers(fresh_cache) == []
     finally:
         if parent.poll() is None:
@@ -192,3 +199,27 @@ def test_the_numeric_model_is_the_generated_evaluators(name):
             np.testing.assert_allclose(value, np.reshape(generated[out], value.shape), rtol=0, atol=1e-11,
                                        err_msg=f"{name} {fn} {out}")
     assert consistency.check_before_deriving(spec) == consistency.POSES
+
+
+def test_the_watchdog_s_own_stop_in_the_child_is_the_same_one_line_error(tmp_path):
+    """Where the watchdog works (a real derivation over its budget, no patch), its message comes
+    back through the pipe unchanged, and the child's folder holds nothing."""
+    spec = load_description(RRS3)
+    with pytest.raises(DescriptionError, match=r"^rrs3: derivation exceeded its budget of 0.5 s CPU time while "
+                                               r"(solving|verifying|differentiating|staging|writing|building)"):
+        description_cache.derive_in_child(spec, tmp_path / "out", budget=0.5)
+    assert not (tmp_path / "out" / "rrs3" / "MANIFEST.json").exists()
+
+
+def test_the_child_does_not_import_modules_from_the_user_s_working_folder(tmp_path, forever, monkeypatch):
+    """``python -m`` puts the working folder first on sys.path; the child runs in its own folder,
+    so a casadi.py where the user stands is not imported (it would end the child here; casadi is
+    first imported after the interpreter's start, unlike sympy, which the sitecustomize imports)."""
+    pid_file = forever("sleep")
+    here = tmp_path / "here"
+    here.mkdir()
+    (here / "casadi.py").write_text("raise SystemExit('the casadi.py of the working folder was imported')\n")
+    monkeypatch.chdir(here)
+    with pytest.raises(DescriptionError, match=r"time limit of 1 s \(wall clock\) while solving the constraints"):
+        description_cache.derive_in_child(load_description(RRS3), tmp_path / "out", budget=60, wall=1)
+    assert _gone(int(pid_file.read_text()))

@@ -77,7 +77,7 @@ def module_evaluator(module, geometry):
 def _pose_values(spec, g, geo):
     """Coordinates (columns of ``g``), parameters and (from ``[pose.solution]``) constrained
     coordinates at a batch of poses."""
-    values = dict(zip(spec.parameter_names, geo, strict=True))
+    values = dict(zip(spec.parameter_names, (np.float64(v) for v in geo), strict=True))  # 1/0 is inf, not an error
     values.update(zip(spec.coordinate_names, g.T, strict=True))
     for name, expr in spec.pose.solution:
         values[name] = expr.evaluate(values, NUMPY)
@@ -192,7 +192,14 @@ def check_before_deriving(spec: MechanismSpec) -> int:
     """
     if spec.pose.constrained and not spec.pose.solution:
         return 0
-    return check(spec, model_evaluator(spec))
+    try:
+        return check(spec, model_evaluator(spec))
+    except DescriptionError:
+        raise
+    except (ArithmeticError, TypeError, ValueError, IndexError, KeyError):
+        # a description the numeric model cannot evaluate here (a degenerate home pose, an
+        # unusual shape): the derivation reports it with its stage, this check only saves time
+        return 0
 
 
 def _fmt(g, names) -> str:

@@ -30,6 +30,7 @@ import subprocess
 import sys
 import tempfile
 import time
+from pathlib import Path
 
 from parakin.errors import DescriptionError, GeneratedArtifactError
 from parakin.mechanisms import consistency
@@ -151,16 +152,20 @@ def derive_in_child(spec: MechanismSpec, out, budget: float | None = None, memor
     """
     if budget is None:
         # the derive extra (SymPy): present by now, inputs_digest imported it
-        from parakin.derive.mechanism import DERIVE_BUDGET_S
+        from parakin.derive.generate import DERIVE_BUDGET_S
 
         budget = DERIVE_BUDGET_S
     wall = _wall_limit(budget) if wall is None else wall
     folder = out if folder is None else folder
+    out = Path(out).resolve()
+    out.mkdir(parents=True, exist_ok=True)
     request = {"text": spec.text, "source": spec.source, "out": str(out), "budget": float(budget),
                "memory": int(memory)}
     with tempfile.TemporaryFile() as errors:
+        # -m puts the working folder first on sys.path: run in our own empty folder, so that a
+        # casadi.py or numpy.py where the user stands is never imported
         child = subprocess.Popen([sys.executable, "-m", "parakin.derive.child"], stdin=subprocess.PIPE,
-                                 stdout=subprocess.PIPE, stderr=errors)
+                                 stdout=subprocess.PIPE, stderr=errors, cwd=out)
         try:
             child.stdin.write((json.dumps(request) + "\n").encode())
             child.stdin.flush()
