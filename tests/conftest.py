@@ -69,6 +69,8 @@ SLOW: dict[str, str] = {
     "test_artifacts.py::test_cache_disk_full_while_writing_the_record": FROM_SCRATCH,
     "test_bad_input.py::test_c_kernels_compile_once_into_the_cache": FROM_SCRATCH,
     "test_bound.py::test_first_c_call_compiles_only_its_evaluator_and_the_limits_and_says_so": FROM_SCRATCH,
+    "test_hardening_c.py::test_a_damaged_library_matching_its_record_is_rebuilt": FROM_SCRATCH,
+    "test_hardening_c.py::test_elf_problem_names_what_is_outside_the_file": FROM_SCRATCH + " (its module fixture)",
     # command-line runs over 2 s (subprocesses, and two in-process simulate runs)
     "test_cli.py::test_progress_forced_into_a_pipe[retime]": CLI,
     "test_mechanisms.py::test_cli_takes_a_mechanism_by_name_and_a_trajectory": CLI,

@@ -2,7 +2,9 @@
 
 The cache holds ``<mech>_<name>_<key>.so`` (``key``: hash of the source, compiler, CPU
 and flags) and its record ``<mech>_<name>_<key>.json`` with the sha256 of the source it
-was built from and of the library; compilation happens at the first call, never at
+was built from and of the library; a library is loaded only if it hashes to its record
+and is a whole shared library (:func:`elf_problem`: a truncated file whose record was
+rewritten would crash the loader), else it is rebuilt; compilation happens at the first call, never at
 import (:func:`c_library`), or all at once (:func:`compile_c`, ``parakin compile``).
 :func:`c_function` and :func:`c_args` take one evaluator's kernel and status functions
 from its library and lay its arguments out for ctypes.
@@ -16,6 +18,7 @@ import json
 import os
 import platform
 import shutil
+import struct
 import subprocess
 import sys
 import threading
@@ -25,6 +28,7 @@ from typing import NamedTuple
 
 import numpy as np
 
+from parakin import files
 from parakin.errors import CompilerUnavailableError, GeneratedArtifactError
 from parakin.progress import note
 from parakin.runtime import c_status as _status
@@ -38,6 +42,11 @@ __all__ = ["ANNOUNCE", "C_FLAGS", "CKernel", "Library", "c_args", "c_function", 
            "find_compiler"]
 
 _lock = threading.Lock()
+# Caps on what is read from the cache: the largest generated library is about 1 MB
+# (upu3's forward kinematics), its record under 1 KB; /proc/cpuinfo is ~1.5 KB a core.
+LIBRARY_LIMIT = 256 * 2**20
+RECORD_LIMIT = 64 * 2**10
+CPUINFO_LIMIT = 16 * 2**20
 
 
 # --- C ----------------------------------------------------------------------
@@ -69,11 +78,11 @@ def cpu_id() -> str:
     """CPU model and flags: -march=native code must not be reused on another CPU
     sharing the cache folder."""
     try:
-        with open("/proc/cpuinfo") as fh:
-            lines = [ln for ln in fh if ln.startswith(("model name", "flags", "Features", "CPU part"))]
-        return "".join(sorted(set(lines)))
-    except OSError:
+        text = files.read_text("/proc/cpuinfo", limit=CPUINFO_LIMIT, what="CPU description")
+    except ValueError:  # FileAccessError: no /proc (not Linux), or unreadable
         return platform.machine() + platform.processor()
+    lines = [ln + "\n" for ln in text.splitlines() if ln.startswith(("model name", "flags", "Features", "CPU part"))]
+    return "".join(sorted(set(lines)))
 
 
 def compiler_id(cc: str) -> str:
@@ -114,22 +123,100 @@ def dlopen(data: bytes, lib_path: Path) -> ctypes.CDLL:
     return ctypes.CDLL(str(lib_path))
 
 
+# --- the structure of a shared library ------------------------------------------
+# A file whose hash matches its record may still be damaged (truncated, then its record
+# rewritten): the loader maps each segment where its program header says, and touching a
+# page past the end of the file is SIGBUS.  So the header and every table and segment it
+# points to must lie inside the bytes before they are loaded.
+_ELF_MACHINES = {"x86_64": 62, "amd64": 62, "aarch64": 183, "arm64": 183, "ppc64le": 21, "ppc64": 21,
+                 "s390x": 22, "riscv64": 243, "i386": 3, "i686": 3, "x86": 3}
+# (header, program header, section header) layouts by ELF class: 1 = 32-bit, 2 = 64-bit
+_ELF_LAYOUT = {1: ("HHIIIIIHHHHHH", "IIIIIIII", "IIIIIIIIII"),
+               2: ("HHIQQQIHHHHHH", "IIQQQQQQ", "IIQQQQIIQQ")}
+_ET_DYN, _PT_LOAD, _PT_DYNAMIC, _SHT_NOBITS = 3, 1, 2, 8
+_MAX_HEADERS = 4096  # program or section headers: gcc writes about 10 and 30
+
+
+def elf_problem(data: bytes) -> str | None:
+    """What makes ``data`` unfit to load as a shared library of this host, or None.
+
+    Checks the ELF header (class, byte order and machine of this process), that the
+    program and section header tables lie inside the file, and that every segment's
+    file bytes (``p_offset + p_filesz``) and every section's do.  Not a validation of
+    the code, only of what the loader maps."""
+    if not sys.platform.startswith(("linux", "freebsd")):
+        return None  # Mach-O, PE: the hash check alone
+    if len(data) < 16 or data[:4] != b"\x7fELF":
+        return "not an ELF file"
+    cls, order = data[4], data[5]
+    if cls != (2 if sys.maxsize > 2**32 else 1) or order != (1 if sys.byteorder == "little" else 2):
+        return f"ELF class {cls}, byte order {order}: not this host's"
+    end = "<" if order == 1 else ">"
+    head, ph_fmt, sh_fmt = (struct.Struct(end + f) for f in _ELF_LAYOUT[cls])
+    if len(data) < 16 + head.size:
+        return "the ELF header is cut off"
+    (e_type, machine, _, _, phoff, shoff, _, ehsize, phentsize, phnum, shentsize, shnum,
+     shstrndx) = head.unpack_from(data, 16)
+    host = _ELF_MACHINES.get(platform.machine().lower())
+    if e_type != _ET_DYN or (host is not None and machine != host) or ehsize != 16 + head.size:
+        return f"ELF type {e_type}, machine {machine}: not a shared library for this host"
+    if phentsize != ph_fmt.size or not 1 <= phnum <= _MAX_HEADERS or phoff + phnum * phentsize > len(data):
+        return f"program header table ({phnum} at offset {phoff}) is not inside the {len(data)}-byte file"
+    if shnum and (shentsize != sh_fmt.size or shnum > _MAX_HEADERS or shoff + shnum * shentsize > len(data)
+                  or shstrndx >= shnum):
+        return f"section header table ({shnum} at offset {shoff}) is not inside the {len(data)}-byte file"
+    return _segment_problem(data, ph_fmt, phoff, phnum, cls) or _section_problem(data, sh_fmt, shoff, shnum)
+
+
+def _segment_problem(data: bytes, fmt: struct.Struct, phoff: int, phnum: int, cls: int) -> str | None:
+    kinds = set()
+    for i in range(phnum):
+        fields = fmt.unpack_from(data, phoff + i * fmt.size)
+        # ELF64: type, flags, offset, vaddr, paddr, filesz, memsz, align; ELF32: flags after memsz
+        p_type, offset, filesz, memsz = (fields[0], fields[2], fields[5], fields[6]) if cls == 2 \
+            else (fields[0], fields[1], fields[4], fields[5])
+        kinds.add(p_type)
+        if offset + filesz > len(data):
+            return f"segment {i} (bytes {offset} to {offset + filesz}) ends past the end of the {len(data)}-byte file"
+        if p_type == _PT_LOAD and filesz > memsz:
+            return f"segment {i} holds more file bytes ({filesz}) than memory ({memsz})"
+    if not {_PT_LOAD, _PT_DYNAMIC} <= kinds:
+        return "no loadable segment or no dynamic section"
+    return None
+
+
+def _section_problem(data: bytes, fmt: struct.Struct, shoff: int, shnum: int) -> str | None:
+    for i in range(shnum):
+        # name, type, flags, addr, offset, size, ... in both classes
+        _, sh_type, _, _, offset, size = fmt.unpack_from(data, shoff + i * fmt.size)[:6]
+        if sh_type != _SHT_NOBITS and offset + size > len(data):
+            return f"section {i} (bytes {offset} to {offset + size}) ends past the end of the {len(data)}-byte file"
+    return None
+
+
 def library_record(lib_path: Path) -> Path:
     return lib_path.with_suffix(".json")
 
 
-def verified_library(lib_path: Path, origin: dict) -> bytes | None:
+def verified_library(lib_path: Path, origin: dict, report: bool = False) -> bytes | None:
     """The cached library's bytes if its record says they were built from
     ``origin`` (the sha256 of the generated kernels file and of the source cut
-    from it) and still hash to what was built; else None."""
+    from it), they still hash to what was built and they are a whole shared
+    library (:func:`elf_problem`); else None.  ``report``: say on stderr when
+    the only fault is a damaged file (it is rebuilt next)."""
     try:
-        record = json.loads(library_record(lib_path).read_text(encoding="utf-8"))
-        data = lib_path.read_bytes()
-    except (OSError, ValueError):
+        record = json.loads(files.read_text(library_record(lib_path), limit=RECORD_LIMIT, what="library record"))
+        data = files.read_bytes(lib_path, limit=LIBRARY_LIMIT, what="compiled library")
+    except (OSError, ValueError):  # FileAccessError and JSON errors are ValueErrors
         return None
     if not isinstance(record, dict) or any(record.get(k) != v for k, v in origin.items()):
         return None
     if record.get("library_sha256") != hashlib.sha256(data).hexdigest():
+        return None
+    problem = elf_problem(data)
+    if problem is not None:
+        if report:
+            note(f"the cached library {lib_path} matches its record but is damaged ({problem}); rebuilding it")
         return None
     return data
 
@@ -171,7 +258,11 @@ def build_library(cc: str, source: bytes, origin: dict, lib_path: Path) -> None:
                 f"the C compiler {cc} exited 0 but wrote no library; set CC to a working C compiler, "
                 "or use backend='numpy'")
         try:
-            data = tmp_lib.read_bytes()
+            data = files.read_bytes(tmp_lib, limit=LIBRARY_LIMIT, what="compiled library")
+            problem = elf_problem(data)
+            if problem is not None:  # never installed: it would be rebuilt at every call
+                raise CompilerUnavailableError(f"the C compiler {cc} wrote a library that cannot be loaded "
+                                               f"({problem}); set CC to a working C compiler, or use backend='numpy'")
             os.replace(tmp_lib, lib_path)  # atomic: other processes see a whole file
             record = {"format": 2, **origin, "library_sha256": hashlib.sha256(data).hexdigest(),
                       "compiler": compiler_id(cc), "flags": list(C_FLAGS)}
@@ -199,7 +290,8 @@ def c_library(mechanism: str, name: str) -> Library:
     The cache holds ``<mech>_<name>_<key>.so`` (``key``: hash of the source,
     compiler, CPU and flags) and its record ``<mech>_<name>_<key>.json``
     with the sha256 of the source it was built from and of the library.  A
-    library whose record is missing or does not match is rebuilt once; if the
+    library whose record is missing or does not match, or that is damaged
+    (:func:`elf_problem`), is rebuilt once; if the
     rebuilt one does not match either, :class:`GeneratedArtifactError`."""
     source, file_sha = kernel_source(mechanism, name)
     origin = {"source_sha256": file_sha, "kernel_source_sha256": hashlib.sha256(source).hexdigest()}
@@ -214,7 +306,8 @@ def c_library(mechanism: str, name: str) -> Library:
         if data is None:
             _cache.ensure_folder(folder)
             with _cache.locked(folder, lib_path.name):
-                data = verified_library(lib_path, origin)  # another process may have built it meanwhile
+                # another process may have built it meanwhile
+                data = verified_library(lib_path, origin, report=True)
                 if data is None:
                     announce(mechanism, name, folder)
                     build_library(cc, source, origin, lib_path)

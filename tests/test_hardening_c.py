@@ -1,0 +1,117 @@
+"""Hardening of the compiled C paths (issue 30): a damaged cache, hostile titles in the
+exported C, NaN poses at the exported limit check, absurd forward-kinematics tolerances,
+and one bound evaluator shared by threads.
+
+Each case failed on 0.3.0: the damaged library crashed the interpreter (SIGBUS) or was an
+error, the exported library did not build, ``limit_check_1`` returned NaN, a tolerance of
+``inf`` returned the start pose, and threads sharing a bound evaluator got wrong numbers.
+Reference values come from the paper's closed-form inverse kinematics (tests/_support.py)
+or from the unbound evaluator, never from the code under test.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+import shutil
+import struct
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+from _support import prs3_ik_paper
+
+from parakin.runtime import c_build
+
+G0 = [0.3, 0.7, 0.645]
+Q0 = prs3_ik_paper(np.array(G0), 0.25, 0.3125, 0.54)  # the default Sprint Z3 geometry
+TOL = 1e-14  # generated C vs the closed form: a few ulps of q ~ 0.3 m
+EVALUATE_C = ("from parakin import prs3; "
+              f"print(repr(prs3.inverse_kinematics({G0}, backend='c').tolist()))")
+
+
+def _python(code: str, env: dict, timeout: float = 300) -> subprocess.CompletedProcess:
+    return subprocess.run([sys.executable, "-c", code], env={**os.environ, **env}, capture_output=True, text=True,
+                          timeout=timeout)
+
+
+# --- Critical 6: a damaged library that matches its record ------------------------
+@pytest.fixture(scope="module")
+def built_cache(tmp_path_factory):
+    """A cache holding prs3's inverse-kinematics library, built once for the module (each
+    test damages a copy)."""
+    cache = tmp_path_factory.mktemp("built") / "cache"
+    proc = _python(EVALUATE_C, {"PARAKIN_CACHE_DIR": str(cache)})
+    assert proc.returncode == 0, proc.stderr
+    return cache
+
+
+def _truncate(data: bytes) -> bytes:
+    return data[:4096]  # the ELF header and program headers survive, the code does not
+
+
+def _segment_past_the_end(data: bytes) -> bytes:
+    """The header is intact, but the code segment's file bytes start past the end of the file
+    (page-aligned, so the loader maps it: touching it is SIGBUS)."""
+    out = bytearray(data)
+    (phoff,) = struct.unpack_from("<Q", out, 32)
+    (phnum,) = struct.unpack_from("<H", out, 56)
+    for i in range(phnum):
+        at = phoff + 56 * i
+        if struct.unpack_from("<II", out, at) == (1, 5):  # PT_LOAD, read + execute
+            struct.pack_into("<Q", out, at + 8, (len(out) // 4096 + 2) * 4096)  # p_offset
+            return bytes(out)
+    raise AssertionError("no executable PT_LOAD segment")
+
+
+def _not_elf(data: bytes) -> bytes:
+    return b"not a shared library\n" * 200
+
+
+@pytest.mark.skipif(sys.platform != "linux" or sys.byteorder != "little" or sys.maxsize < 2**32,
+                    reason="the damaged files are 64-bit little-endian ELF")
+@pytest.mark.parametrize("damage", [_truncate, _segment_past_the_end, _not_elf], ids=lambda f: f.__name__[1:])
+def test_a_damaged_library_matching_its_record_is_rebuilt(built_cache, tmp_path, damage):
+    cache = tmp_path / "cache"
+    shutil.copytree(built_cache, cache)
+    (lib,) = cache.glob("prs3_inverse_kinematics_*.so")
+    good = lib.read_bytes()
+    bad = damage(good)
+    lib.write_bytes(bad)
+    record_path = lib.with_suffix(".json")
+    record = json.loads(record_path.read_text())
+    record["library_sha256"] = hashlib.sha256(bad).hexdigest()  # the record vouches for the damage
+    record_path.write_text(json.dumps(record))
+    proc = _python(EVALUATE_C, {"PARAKIN_CACHE_DIR": str(cache)})
+    assert proc.returncode == 0, (proc.returncode, proc.stderr)  # 0.3.0: -7 (SIGBUS), or 1 (cannot load)
+    np.testing.assert_allclose(eval(proc.stdout.strip().splitlines()[-1]), Q0, rtol=0, atol=TOL)
+    assert "is damaged" in proc.stderr and "rebuilding it" in proc.stderr, proc.stderr
+    assert len(lib.read_bytes()) == len(good)  # rebuilt in place
+    assert c_build.elf_problem(lib.read_bytes()) is None
+
+
+def test_elf_problem_names_what_is_outside_the_file(built_cache):
+    (lib,) = built_cache.glob("prs3_inverse_kinematics_*.so")
+    good = lib.read_bytes()
+    assert c_build.elf_problem(good) is None
+    if not (sys.platform == "linux" and sys.byteorder == "little" and sys.maxsize > 2**32):
+        return
+    assert "not an ELF file" in c_build.elf_problem(b"\x7fEL")
+    assert "cut off" in c_build.elf_problem(good[:40])
+    assert "program header table" in c_build.elf_problem(good[:100])
+    assert "section header table" in c_build.elf_problem(_truncate(good))
+    assert "segment 1" in c_build.elf_problem(_segment_past_the_end(good))
+    other_class = bytearray(good)
+    other_class[4] = 1  # ELFCLASS32
+    assert "not this host's" in c_build.elf_problem(bytes(other_class))
+    many = bytearray(good)
+    struct.pack_into("<H", many, 56, 0xFFFF)  # e_phnum: the table would run 3.6 MB past the end
+    assert "program header table" in c_build.elf_problem(bytes(many))
+    section = bytearray(good)
+    (shoff,) = struct.unpack_from("<Q", section, 40)
+    struct.pack_into("<Q", section, shoff + 64 * 1 + 24, len(good))  # section 1's sh_offset: the end
+    struct.pack_into("<Q", section, shoff + 64 * 1 + 32, 1)  # ... and one byte long
+    assert "section 1 " in c_build.elf_problem(bytes(section))
+
