@@ -9,6 +9,8 @@ of code, or make the file unparsable.
 
 from __future__ import annotations
 
+import re
+
 __all__ = ["py_docstring", "py_comment", "c_comment"]
 
 
@@ -47,5 +49,9 @@ def py_comment(text: str) -> str:
 
 def c_comment(text: str) -> str:
     """Text for a ``/* */`` comment: one line without ``*/`` (nor ``/*``, which -Wcomment reports),
-    and without a trailing backslash (a line continuation)."""
-    return _one_line(text).replace("*/", "*\\/").replace("/*", "/\\*").replace("??", "?\\?")
+    and no two ``?`` in a row (``-std=c99`` reads trigraphs: ``??/`` is a backslash, which at the
+    end of the line would join the next line to the comment and trips -Wtrigraphs).  A backslash
+    (escaped, ``\\``) may end the line: inside a block comment that joins the next line of the
+    same comment, and the comment ends where it did."""
+    text = _one_line(text).replace("*/", "*\\/").replace("/*", "/\\*")
+    return re.sub(r"\?(?=\?)", "?\\\\", text)  # "???/" -> "?\?\?/" (a plain replace of "??" left "?\??/")

@@ -11,6 +11,8 @@ or from the unbound evaluator, never from the code under test.
 
 from __future__ import annotations
 
+import copy
+import dataclasses
 import hashlib
 import json
 import os
@@ -23,6 +25,8 @@ import numpy as np
 import pytest
 from _support import prs3_ik_paper
 
+from parakin.export.c_library import export_c
+from parakin.mechanism import get
 from parakin.runtime import c_build
 
 G0 = [0.3, 0.7, 0.645]
@@ -115,3 +119,49 @@ def test_elf_problem_names_what_is_outside_the_file(built_cache):
     struct.pack_into("<Q", section, shoff + 64 * 1 + 32, 1)  # ... and one byte long
     assert "section 1 " in c_build.elf_problem(bytes(section))
 
+
+# --- Major: description text in the exported C comments ------------------------------
+HOSTILE = ("a /* b */ c // d ??/ e ???/ f \x01\x01/ g ??= \u00e9 *\\\n#error evil_title\n/*"
+           "?\\")  # ends in a backslash: a line continuation if it reached the line's end
+
+
+def _hostile(name: str):
+    m = copy.copy(get(name))
+    m.spec = dataclasses.replace(m.spec, title=HOSTILE)
+    return m
+
+
+@pytest.mark.skipif(shutil.which("gcc") is None or shutil.which("make") is None, reason="needs gcc and make")
+def test_a_hostile_title_exports_a_library_that_builds_with_its_own_makefile(tmp_path):
+    folder = tmp_path / "lib"
+    export_c(_hostile("prs3"), folder)
+    header = (folder / "parakin_prs3.h").read_text()
+    assert header.count("/*") == header.count("*/")  # every comment opens and closes once
+    proc = subprocess.run(["make", "-C", str(folder), "CC=gcc"], capture_output=True, text=True)
+    assert proc.returncode == 0, proc.stderr  # 0.3.0: "/*" within comment [-Werror=comment]
+    proc = subprocess.run(["make", "-C", str(folder), "CC=gcc", "clean", "all",
+                           "CFLAGS=-std=c99 -trigraphs -Wall -Wextra -Wtrigraphs -Werror"],
+                          capture_output=True, text=True)
+    assert proc.returncode == 0, proc.stderr
+    run = subprocess.run([str(folder / "example")], capture_output=True, text=True)
+    assert run.returncode == 0, run.stdout
+    stripped = subprocess.run(["gcc", "-std=c99", "-fpreprocessed", "-E", "-P", "-x", "c", "-"], input=header,
+                              capture_output=True, text=True, check=True).stdout
+    assert "evil_title" not in stripped  # the title stayed a comment
+
+
+@pytest.mark.parametrize("text", [HOSTILE, "???/", "x??/", "*\\", "\\", "/\\\n*", "*??/\n/", "a\r\nb"])
+def test_derived_c_comments_stay_comments(text, tmp_path):
+    """derive/'s c_comment (titles, limb names and paths in the generated kernels): a block
+    comment of it compiles under -std=c99 -Wall -Werror, which has trigraphs, and hides it."""
+    from parakin.derive.literals import c_comment
+
+    source = "/* " + c_comment(text) + "\n * " + c_comment(text) + "\n */\nint kept;\n"
+    path = tmp_path / "t.c"
+    path.write_text(source)
+    proc = subprocess.run(["gcc", "-std=c99", "-Wall", "-Wextra", "-Werror", "-fsyntax-only", str(path)],
+                          capture_output=True, text=True)
+    assert proc.returncode == 0, (source, proc.stderr)
+    stripped = subprocess.run(["gcc", "-std=c99", "-E", "-P", str(path)], capture_output=True, text=True,
+                              check=True).stdout
+    assert stripped.split() == ["int", "kept;"], stripped

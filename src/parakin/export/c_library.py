@@ -58,11 +58,11 @@ def _wrappers(prefix, sigs) -> tuple[list[str], list[str]]:
         params = [f"const double *restrict {p}" for p in ins] + [f"double *restrict out_{p}" for p in outs]
         head = f"void {prefix}{name}_1({', '.join(params)})"
         docs, units = sig["docs"], sig["units"]
-        rows = [_arg_doc(p, s, docs[p] + (f" [{units[p]}]" if units[p] else ""), "in", False)
+        rows = [_arg_doc(p, s, _c_text(docs[p] + (f" [{units[p]}]" if units[p] else "")), "in", False)
                 for p, s in sig["inputs"]]
-        rows += [_arg_doc(f"out_{p}", s, docs[p] + (f" [{units[p]}]" if units[p] else ""), "out", False)
+        rows += [_arg_doc(f"out_{p}", s, _c_text(docs[p] + (f" [{units[p]}]" if units[p] else "")), "out", False)
                  for p, s in sig["outputs"]]
-        protos.append("/* " + "\n   ".join([f"{sig['summary']} One sample (the batch function with n = 1).",
+        protos.append("/* " + "\n   ".join([f"{_c_text(sig['summary'])} One sample (the batch function with n = 1).",
                                             *rows]) + " */")
         protos.append(head + ";\n")
         call = ", ".join(["1"] + ins + [f"out_{p}" for p in outs])
@@ -71,8 +71,17 @@ def _wrappers(prefix, sigs) -> tuple[list[str], list[str]]:
 
 
 def _c_text(text: str) -> str:
-    """Description text inside a C comment: no comment terminator, no control characters."""
-    return re.sub(r"[^\x20-\x7e]", "?", text).replace("*/", "* /")
+    """Description text inside a ``/* */`` comment, inert under any C compiler's flags.
+
+    One line of printable ASCII (any other character, newlines included, becomes ``~``);
+    no ``*/`` (it would end the comment) nor ``/*`` (``-Werror=comment``); no ``??``
+    (``-std=c99`` reads trigraphs: ``??/`` is a backslash); and no backslash at its end
+    (with the line's end it would join the next line to the comment)."""
+    text = re.sub(r"[^\x20-\x7e]", "~", str(text))
+    while "*/" in text or "/*" in text:  # "*/*" -> "* /*" -> "* / *"
+        text = text.replace("*/", "* /").replace("/*", "/ *")
+    text = re.sub(r"\?(?=\?)", "? ", text)
+    return text + " " if text.endswith("\\") else text
 
 
 def export_c(mechanism, folder) -> list[Path]:
@@ -145,7 +154,7 @@ def _header(mechanism, name, prefix, sigs, protos, limits_doc, n_limits, conditi
     f = _f(sigs)
     coords = list(mechanism.coordinates)
     ng = len(coords)
-    geo_doc = [f"    geometry[{i}] = {p.name} [{p.unit}] (default {p.default!r})"
+    geo_doc = [f"    geometry[{i}] = {_c_text(p.name)} [{_c_text(p.unit)}] (default {p.default!r})"
                for i, p in enumerate(mechanism.spec.parameters)]
     length_doc = (f"   parakin.kinematics.conditioning's default length L is geometry[{_length_index(mechanism)}]"
                   f" = {_c_text(mechanism.spec.length)}.\n"
@@ -160,7 +169,7 @@ def _header(mechanism, name, prefix, sigs, protos, limits_doc, n_limits, conditi
         "   only its out_ arrays.  SI units (m, rad, s, kg, N).  Arrays are row major; batch",
         "   functions take n samples, sample major (element [i][j] of double[n][6] is x[6 * i + j]);",
         "   the shared inputs (geometry, inertia, gravity) are one vector for the whole batch.",
-        f"   Pose coordinates g ({ng}): " + ", ".join(coords) + f"; actuators q ({f}).",
+        f"   Pose coordinates g ({ng}): " + _c_text(", ".join(coords)) + f"; actuators q ({f}).",
         "   The geometry vector:",
         *geo_doc,
         *limits_doc,
