@@ -87,15 +87,33 @@ def numpy_function(ev: Evaluator) -> str:
     out.append(f"    batch = np.broadcast_shapes({', '.join(batch_terms)})")
     for sym, expr in ev.assignments:
         out.append(f"    {sym.name} = {P.doprint(expr)}")
+    if ev.negative_unless_finite:
+        out.append(f"    finite = np.isfinite({' + '.join(s.name for s in _read(ev))})")
     k = 0
     for p in ev.outputs:
         var = f"out_{p.name}"
         out.append(f"    {var} = np.empty(batch + {p.shape!r})")
         for idx in _indices(p.shape):
-            out.append(f"    {var}[{', '.join(['...'] + [str(i) for i in idx])}] = {P.doprint(ev.results[k])}")
+            value = P.doprint(ev.results[k])
+            if ev.negative_unless_finite:
+                value = f"_negative_unless_finite({value}, finite)"
+            out.append(f"    {var}[{', '.join(['...'] + [str(i) for i in idx])}] = {value}")
             k += 1
     out.append("    return (" + ", ".join(f"out_{p.name}" for p in ev.outputs) + ",)")
     return "\n".join(out) + "\n"
+
+
+def _read(ev: Evaluator) -> list:
+    """The input entries ``ev``'s program reads, in port order."""
+    used = set().union(*(e.free_symbols for _, e in ev.assignments), *(e.free_symbols for e in ev.results))
+    return [s for p in ev.inputs for s in p.entries if s in used]
+
+
+NUMPY_NEGATIVE_UNLESS_FINITE = """\
+def _negative_unless_finite(x, finite):
+    \"\"\"``x`` where it is >= 0 and the inputs are finite, ``x`` where it is < 0, else -inf.\"\"\"
+    return np.where((x >= 0) & finite, x, np.where(x < 0, x, -np.inf))
+"""
 
 
 def _indices(shape):
@@ -124,6 +142,8 @@ def numpy_module(evaluators, header: str, title: str) -> str:
     parts = [header, py_docstring(f"{title}: evaluators in plain NumPy (generated; batch-first arrays)."), "",
              "import numpy as np", "",
              f"SIGNATURES = {_pretty(signatures(evaluators))}", ""]
+    if any(ev.negative_unless_finite for ev in evaluators):
+        parts += ["", NUMPY_NEGATIVE_UNLESS_FINITE]
     for ev in evaluators:
         parts.append("")
         parts.append(numpy_function(ev))
@@ -173,6 +193,11 @@ def c_function(ev: Evaluator, prefix: str) -> str:
         for k, s in enumerate(p.entries):
             if s in used:
                 lines.append(f"    const double {s.name} = {p.name}[{k}];")
+    guard = ev.negative_unless_finite
+    read = _read(ev)
+    shared = [s.name for p in geometry for s in p.entries if s in used]
+    if guard:  # x - x is 0 exactly when x is finite (IEEE, no -ffast-math); the sum vectorizes
+        lines.append("    const double parakin_shared_finite = " + _finite_sum(shared) + ";")
     lines.append("    for (long i = 0; i < n; ++i) {")
     for p in ev.inputs:
         if p.name in SHARED:
@@ -183,15 +208,27 @@ def c_function(ev: Evaluator, prefix: str) -> str:
                 lines.append(f"        const double {s.name} = {p.name}[{size} * i + {k}];")
     for sym, expr in ev.assignments:
         lines.append(f"        const double {sym.name} = {P.doprint(expr)};")
+    if guard:
+        sample = [s.name for s in read if s.name not in shared]
+        lines.append("        const int parakin_finite = parakin_shared_finite + " + _finite_sum(sample) + " == 0.0;")
     k = 0
     for p in ev.outputs:
         size = _size(p.shape)
         for j in range(size):
-            lines.append(f"        out_{p.name}[{size} * i + {j}] = {P.doprint(ev.results[k])};")
+            value = P.doprint(ev.results[k])
+            if guard:  # NaN (parakin_min may drop a NaN term) or a non-finite input: -inf
+                lines.append(f"        const double parakin_r{k} = {value};")
+                value = (f"(parakin_r{k} >= 0.0 && parakin_finite) ? parakin_r{k} : "
+                         f"(parakin_r{k} < 0.0 ? parakin_r{k} : -INFINITY)")
+            lines.append(f"        out_{p.name}[{size} * i + {j}] = {value};")
             k += 1
     lines.append("    }")
     lines.append("}")
     return "\n".join(lines) + "\n"
+
+
+def _finite_sum(names) -> str:
+    return " + ".join(f"({x} - {x})" for x in names) or "0.0"
 
 
 C_PRELUDE = """\

@@ -112,5 +112,8 @@ def evaluators(d, ins, port) -> list[Evaluator]:
     # wide output groups keep gcc from vectorizing the sample loop of joint_limits itself)
     smallest = [sp.Min(*signs)] if n > 1 else signs
     check = port("min_limit_margin", (1,), smallest, "the sign of the smallest margin of joint_limits: < 0 "
-                 "exactly when a limit is crossed (mixed units, angles squared: only its sign is meant)")
-    return [from_table("joint_limits", ins, outs), from_table("limit_check", ins, [check])]
+                 "exactly when a limit is crossed, -inf where an input is not finite (mixed units, angles "
+                 "squared: only its sign is meant)")
+    limit_check = from_table("limit_check", ins, [check])
+    limit_check.negative_unless_finite = True  # a controller testing < 0 must not take a NaN pose as inside
+    return [from_table("joint_limits", ins, outs), limit_check]

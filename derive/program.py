@@ -122,6 +122,9 @@ class Evaluator:
     assignments: list[tuple[sp.Symbol, sp.Expr]] = field(default_factory=list)
     results: list[sp.Expr] = field(default_factory=list)  # flat, ports concatenated
     op_count: int = 0
+    # every output is < 0 (-inf) where an input it reads is not finite, or where it is NaN: a
+    # sign check (limit_check) must not pass a NaN pose as inside
+    negative_unless_finite: bool = False
 
     def input_symbols(self) -> list[sp.Symbol]:
         return [s for p in self.inputs for s in p.entries]
