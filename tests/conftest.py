@@ -71,6 +71,10 @@ SLOW: dict[str, str] = {
     "test_bound.py::test_first_c_call_compiles_only_its_evaluator_and_the_limits_and_says_so": FROM_SCRATCH,
     "test_hardening_c.py::test_a_damaged_library_matching_its_record_is_rebuilt": FROM_SCRATCH,
     "test_hardening_c.py::test_elf_problem_names_what_is_outside_the_file": FROM_SCRATCH + " (its module fixture)",
+    "test_hardening_c.py::test_a_hostile_title_exports_a_library_that_builds_with_its_own_makefile":
+        "builds an exported C library with its Makefile (-O2, 5-25 s)",
+    "test_hardening_c.py::test_exported_limit_check_is_negative_at_a_non_finite_pose":
+        "builds the exported C library as a shared object (-O0, 4 s)",
     # command-line runs over 2 s (subprocesses, and two in-process simulate runs)
     "test_cli.py::test_progress_forced_into_a_pipe[retime]": CLI,
     "test_mechanisms.py::test_cli_takes_a_mechanism_by_name_and_a_trajectory": CLI,

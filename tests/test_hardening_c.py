@@ -12,6 +12,7 @@ or from the unbound evaluator, never from the code under test.
 from __future__ import annotations
 
 import copy
+import ctypes
 import dataclasses
 import hashlib
 import json
@@ -137,12 +138,9 @@ def test_a_hostile_title_exports_a_library_that_builds_with_its_own_makefile(tmp
     export_c(_hostile("prs3"), folder)
     header = (folder / "parakin_prs3.h").read_text()
     assert header.count("/*") == header.count("*/")  # every comment opens and closes once
+    # the Makefile's own flags: -std=c99 (trigraphs) -Wall (-Wcomment, -Wtrigraphs) -Werror
     proc = subprocess.run(["make", "-C", str(folder), "CC=gcc"], capture_output=True, text=True)
     assert proc.returncode == 0, proc.stderr  # 0.3.0: "/*" within comment [-Werror=comment]
-    proc = subprocess.run(["make", "-C", str(folder), "CC=gcc", "clean", "all",
-                           "CFLAGS=-std=c99 -trigraphs -Wall -Wextra -Wtrigraphs -Werror"],
-                          capture_output=True, text=True)
-    assert proc.returncode == 0, proc.stderr
     run = subprocess.run([str(folder / "example")], capture_output=True, text=True)
     assert run.returncode == 0, run.stdout
     stripped = subprocess.run(["gcc", "-std=c99", "-fpreprocessed", "-E", "-P", "-x", "c", "-"], input=header,
@@ -165,3 +163,72 @@ def test_derived_c_comments_stay_comments(text, tmp_path):
     stripped = subprocess.run(["gcc", "-std=c99", "-E", "-P", str(path)], capture_output=True, text=True,
                               check=True).stdout
     assert stripped.split() == ["int", "kept;"], stripped
+
+
+# --- Minor: the exported limit check at a non-finite pose ------------------------------------
+NONFINITE_POSES = [[np.nan, 0.7, 0.645], [0.3, np.nan, 0.645], [0.3, 0.7, np.nan], [np.inf, 0.7, 0.645],
+                   [0.3, -np.inf, 0.645], [0.3, 0.7, np.inf], [np.nan] * 3]
+
+
+@pytest.fixture(scope="module")
+def exported_prs3(tmp_path_factory):
+    """The exported prs3 library built as a shared object (its own C, not parakin's cache)."""
+    if shutil.which("gcc") is None:
+        pytest.skip("needs gcc")
+    folder = tmp_path_factory.mktemp("export") / "lib"
+    export_c(get("prs3"), folder)
+    so = folder / "libparakin_prs3.so"
+    subprocess.run(["gcc", "-std=c99", "-O0", "-Wall", "-Wextra", "-Werror", "-fPIC", "-shared",  # -O0: 3x faster to build
+                    str(folder / "parakin_prs3.c"), "-o", str(so), "-lm"], check=True, capture_output=True)
+    lib = ctypes.CDLL(str(so))
+    lib.parakin_prs3_limit_check_1.restype = None
+    lib.parakin_prs3_limit_check_1.argtypes = [ctypes.c_void_p] * 4
+    lib.parakin_prs3_limit_check.restype = None
+    lib.parakin_prs3_limit_check.argtypes = [ctypes.c_long] + [ctypes.c_void_p] * 4
+    return lib, (folder / "parakin_prs3.h").read_text()
+
+
+def _exported_margins(lib, g, limits, geometry):
+    g, limits, geometry = (np.ascontiguousarray(x, dtype=float) for x in (g, limits, geometry))
+    single, batch = np.empty(len(g)), np.empty(len(g))
+    for i in range(len(g)):
+        lib.parakin_prs3_limit_check_1(g[i].ctypes.data, limits.ctypes.data, geometry.ctypes.data,
+                                       single[i:].ctypes.data)
+    lib.parakin_prs3_limit_check(len(g), g.ctypes.data, limits.ctypes.data, geometry.ctypes.data, batch.ctypes.data)
+    return single, batch
+
+
+def test_exported_limit_check_is_negative_at_a_non_finite_pose(exported_prs3):
+    """0.3.0: NaN, so a controller testing margin < 0 took a NaN pose as inside the limits."""
+    lib, header = exported_prs3
+    m = get("prs3")
+    limits = np.array(list(m.limits.values()), dtype=float).reshape(-1)
+    geometry = np.array(m.default_geometry.as_tuple())
+    inside = [G0, [0.0, 0.0, 0.645]]  # the paper's pose and home: inside the description's limits
+    assert m.joint_limits(np.array(inside), errors="mask").valid.all()
+    single, batch = _exported_margins(lib, inside + NONFINITE_POSES, limits, geometry)
+    np.testing.assert_array_equal(single, batch)
+    assert np.all(single[:2] > 0)
+    assert np.all(single[2:] < 0), single  # -inf; never NaN, never >= 0
+    # a NaN limit or geometry entry: every pose counts as beyond
+    for lim, geo in ((np.where(np.arange(limits.size) == 3, np.nan, limits), geometry),
+                     (limits, np.where(np.arange(geometry.size) == 1, np.inf, geometry))):
+        single, _ = _exported_margins(lib, inside, lim, geo)
+        assert np.all(single < 0), single
+    assert "-inf where an input is not finite" in header
+
+
+@pytest.mark.parametrize("backend", ["c", "numpy"])
+def test_the_runtime_limit_check_is_negative_at_a_non_finite_pose(backend):
+    """The same kernel (and its NumPy twin) as the runtime calls it, and what the API says."""
+    from parakin.runtime import evaluators as ev
+
+    m = get("prs3")
+    limits = np.array(list(m.limits.values()), dtype=float).reshape(-1)
+    g = np.array([G0, *NONFINITE_POSES])
+    with np.errstate(invalid="ignore"):
+        margin = ev.evaluate("limit_check", {"g": g, "limits": limits}, m.default_geometry.as_tuple(), len(g),
+                             backend, m.key)["min_limit_margin"][:, 0]
+    assert margin[0] > 0 and np.all(margin[1:] < 0), margin
+    with pytest.raises(ValueError, match="NaN or infinite"):  # the API refuses them before any kernel
+        m.joint_limits(g, errors="mask", backend=backend)
