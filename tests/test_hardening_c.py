@@ -17,6 +17,7 @@ import dataclasses
 import hashlib
 import json
 import os
+import re
 import shutil
 import struct
 import subprocess
@@ -163,6 +164,52 @@ def test_derived_c_comments_stay_comments(text, tmp_path):
     stripped = subprocess.run(["gcc", "-std=c99", "-E", "-P", str(path)], capture_output=True, text=True,
                               check=True).stdout
     assert stripped.split() == ["int", "kept;"], stripped
+
+
+# --- Minor: absurd Newton options -------------------------------------------------------
+@pytest.mark.parametrize("backend", ["numpy", "c"])
+@pytest.mark.parametrize("options", [dict(tol=np.inf), dict(tol=1e300), dict(tol=True), dict(tol=1e-2),
+                                     dict(tol=np.nan), dict(max_iterations=True), dict(max_iterations=2**63),
+                                     dict(max_iterations=0), dict(max_iterations=10**6), dict(max_iterations=2.0)],
+                         ids=repr)
+def test_forward_kinematics_refuses_absurd_newton_options(backend, options):
+    """0.3.0: tol = inf, 1e300 or True returned the start pose (0.7 m off) with no error;
+    max_iterations = True or 2**63 ran, and its message quoted them."""
+    m = get("prs3")
+    q = m.inverse_kinematics(np.array(G0))
+    name = next(iter(options))
+    with pytest.raises(ValueError, match=rf"^forward_kinematics: {name} must be a?\s?positive") as info:
+        m.forward_kinematics(q, backend=backend, **options)
+    assert "\n" not in str(info.value)
+    with pytest.raises(ValueError, match=rf"^forward_kinematics: {name} must be"):
+        m.bind("forward_kinematics", backend=backend, **options)
+    if name == "tol":
+        with pytest.raises(ValueError, match=r"^forward_motion: tol must be positive"):
+            m.forward_motion(q, np.zeros(3), np.zeros(3), backend=backend, **options)
+        with pytest.raises(ValueError, match=r"^forward_motion: tol must be positive"):
+            m.bind("forward_motion", backend=backend, **options)
+
+
+def test_forward_kinematics_takes_numpy_scalars_and_the_largest_stated_options():
+    m = get("prs3")
+    q = m.inverse_kinematics(np.array(G0))
+    for kw in (dict(tol=np.float64(1e-12), max_iterations=np.int64(40)), dict(tol=1e-12, max_iterations=10_000)):
+        np.testing.assert_allclose(m.forward_kinematics(q, g0=[0.29, 0.69, 0.64], **kw), G0, rtol=0, atol=1e-9)
+    g = m.forward_kinematics(q, tol=1e-3)  # the largest tol: the pose within a millimetre's worth
+    assert np.all(np.abs(m.inverse_kinematics(g) - q) <= 1e-3)
+
+
+def test_no_convergence_quotes_the_iterations_run():
+    """An unreachable q (sliders 3 m apart, rods 0.54 m long) stalls: the message says how
+    many iterations ran, not the 10000 asked for (0.3.0 quoted the request, and on backend
+    'c' 2**63 as given)."""
+    m = get("prs3")
+    with pytest.raises(ValueError, match=r"no convergence at sample 0: .* after (\d+) Newton iterations") as info:
+        m.forward_kinematics([0.0, 0.0, 3.0], max_iterations=10_000, limits=False)
+    ran = int(re.search(r"after (\d+) Newton", str(info.value)).group(1))
+    assert 1 <= ran < 10_000
+    with pytest.raises(ValueError, match=r"after at most 10000 Newton iterations"):  # the kernel does not count
+        m.forward_kinematics([0.0, 0.0, 3.0], max_iterations=10_000, limits=False, backend="c")
 
 
 # --- Minor: the exported limit check at a non-finite pose ------------------------------------

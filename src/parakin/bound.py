@@ -32,6 +32,7 @@ from parakin.core.evaluator_table import EVALUATORS, resolve
 from parakin.core.validity import DEFAULT_SINGULARITY_TOL, check_options
 from parakin.dynamics import evaluator_inputs as _dyn
 from parakin.inputs import real_array
+from parakin.kinematics.newton import newton_options
 from parakin.results import ForwardMotion, Masked
 from parakin.runtime import c_forward as forward_c
 from parakin.runtime import evaluators as ev
@@ -260,12 +261,10 @@ class BoundForwardKinematics:
                  backend: str = "c", limits: Any = None) -> None:
         func = self.method
         check_options(func, backend, errors, 0.0)
-        if not (isinstance(tol, (int, float)) and tol > 0) or not (isinstance(max_iterations, int)
-                                                                     and max_iterations > 0):
-            raise ValueError(f"{func}: tol must be positive and max_iterations a positive integer")
+        tol, max_iterations = newton_options(func, tol, max_iterations)
         batch = _batch_shape(batch)
         self.mech, self.batch, self.backend, self.errors = mech, batch, backend, errors
-        self.tol, self.max_iterations, self._geometry_arg = float(tol), max_iterations, geometry
+        self.tol, self.max_iterations, self._geometry_arg = tol, max_iterations, geometry
         ng = len(mech.coordinates)
         n = math.prod(batch)
         self._q = np.zeros(batch + (mech.f,))
@@ -407,8 +406,7 @@ class BoundForwardMotion:
                  singularity_tol: float = DEFAULT_SINGULARITY_TOL, limits: Any = None) -> None:
         func = self.method
         check_options(func, backend, errors, singularity_tol)
-        if not (isinstance(tol, (int, float)) and tol > 0):
-            raise ValueError(f"{func}: tol must be positive, got {tol!r}")
+        tol, _ = newton_options(func, tol)
         batch = _batch_shape(batch)
         self.mech, self.batch, self.backend, self.errors = mech, batch, backend, errors
         self.tol, self.singularity_tol = float(tol), float(singularity_tol)

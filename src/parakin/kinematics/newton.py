@@ -32,13 +32,47 @@ from parakin.runtime.tolerances import (
     ACCURACY_ATOL,
     ACCURACY_RTOL,
     FORWARD_MAX_ITERATIONS,
+    FORWARD_MAX_ITERATIONS_MAX,
     FORWARD_TOL,
+    FORWARD_TOL_MAX,
 )
 
 if TYPE_CHECKING:  # pragma: no cover
     from parakin.core.protocol import MechanismLike
 
-__all__ = ["forward_kinematics", "canonical_chart", "forward_motion"]
+__all__ = ["forward_kinematics", "canonical_chart", "forward_motion", "newton_options"]
+
+
+def newton_options(func: str, tol: Any, max_iterations: Any = FORWARD_MAX_ITERATIONS) -> tuple[float, int]:
+    """``tol`` and ``max_iterations`` of Newton's method, checked.
+
+    Parameters
+    ----------
+    func : str
+        The method, for the message.
+    tol : float
+        A real number in (0, FORWARD_TOL_MAX] (1e-3; m or rad: the actuators' units).
+    max_iterations : int
+        An integer in [1, FORWARD_MAX_ITERATIONS_MAX] (10000); booleans are neither.
+
+    Returns
+    -------
+    tol : float
+    max_iterations : int
+
+    Raises
+    ------
+    ValueError
+        Out of range, not finite, or not a number (one line, naming the default)."""
+    ok = isinstance(tol, (int, float, np.integer, np.floating)) and not isinstance(tol, (bool, np.bool_))
+    if not (ok and 0 < tol <= FORWARD_TOL_MAX):  # (NaN fails both comparisons)
+        raise ValueError(f"{func}: tol must be positive, finite and at most {FORWARD_TOL_MAX:g} (m or rad, the "
+                         f"actuators' units; default {FORWARD_TOL:g}), got {tol!r}")
+    ok = isinstance(max_iterations, (int, np.integer)) and not isinstance(max_iterations, (bool, np.bool_))
+    if not (ok and 1 <= max_iterations <= FORWARD_MAX_ITERATIONS_MAX):
+        raise ValueError(f"{func}: max_iterations must be a positive integer of at most {FORWARD_MAX_ITERATIONS_MAX} "
+                         f"(default {FORWARD_MAX_ITERATIONS}), got {max_iterations!r}")
+    return float(tol), int(max_iterations)
 
 
 def forward_kinematics(mech: MechanismLike, q: ArrayLike, *, g0: ArrayLike | None = None, geometry: Any = None,
@@ -63,8 +97,7 @@ def forward_kinematics(mech: MechanismLike, q: ArrayLike, *, g0: ArrayLike | Non
     """
     check_options("forward_kinematics", backend, errors, 0.0)
     nthreads = batch_threads.requested(threads, "forward_kinematics")
-    if not (isinstance(tol, (int, float)) and tol > 0) or not (isinstance(max_iterations, int) and max_iterations > 0):
-        raise ValueError("forward_kinematics: tol must be positive and max_iterations a positive integer")
+    tol, max_iterations = newton_options("forward_kinematics", tol, max_iterations)
     f, ng, home = _sizes(mech)
     batch, flat = flat_batch("forward_kinematics", {"q": (q, f), "g": (home if g0 is None else g0, ng)})
     n = math.prod(batch)
@@ -74,8 +107,9 @@ def forward_kinematics(mech: MechanismLike, q: ArrayLike, *, g0: ArrayLike | Non
         lim = mech.limit_vector("forward_kinematics", limits)
         g, err, status = forward_c.forward_kinematics(mech.key, target, g, geo, tol, max_iterations, nthreads, lim)
         inside = lim is not None and not (status == 64).any()  # (else the general check decides)
-        return _finish(mech, g, err, status != 1, batch, flat, tol, max_iterations, errors, ng, geo, limits, backend,
-                       inside)
+        # (the kernel does not count a sample's steps: it stops each one at convergence or a stall)
+        return _finish(mech, g, err, status != 1, batch, flat, tol, f"at most {max_iterations}", errors, ng, geo,
+                       limits, backend, inside)
 
     def residual(gg, rows):
         out = ev.evaluate("inverse_kinematics", {"g": gg}, geo, len(gg), "numpy", mech.key)
@@ -88,10 +122,12 @@ def forward_kinematics(mech: MechanismLike, q: ArrayLike, *, g0: ArrayLike | Non
     res = residual(g, np.arange(n)) if n else np.zeros((0, mech.f))
     err[:] = np.max(np.abs(res), axis=1) if n else 0
     active = err > tol
+    steps = np.zeros(n, dtype=int)  # Newton iterations run per sample, for the message
     for _ in range(max_iterations):
         if not active.any():
             break
         idx = np.flatnonzero(active)
+        steps[idx] += 1
         out = ev.evaluate("actuator_jacobian", {"g": g[idx]}, geo, len(idx), "numpy", mech.key)
         # an unreachable guess has a NaN J_q (LAPACK's SVD fails on it): no step, so it stalls
         J_q = np.where(np.isfinite(out["J_q"]).all(axis=(1, 2))[:, None, None], out["J_q"], 0.0)
@@ -114,7 +150,7 @@ def forward_kinematics(mech: MechanismLike, q: ArrayLike, *, g0: ArrayLike | Non
         active[idx] = ok & (err[idx] > tol)  # stalled samples (no decrease) stop here
     valid = err <= tol
     g[valid] = canonical_chart(mech, g[valid], geo)
-    return _finish(mech, g, err, valid, batch, flat, tol, max_iterations, errors, ng, geo, limits, backend)
+    return _finish(mech, g, err, valid, batch, flat, tol, steps, errors, ng, geo, limits, backend)
 
 
 def _sizes(mech: MechanismLike) -> tuple[int, int, tuple[float, ...]]:
@@ -123,15 +159,17 @@ def _sizes(mech: MechanismLike) -> tuple[int, int, tuple[float, ...]]:
     return mech.f, len(home), home
 
 
-def _finish(mech, g, err, valid, batch, flat, tol, max_iterations, errors, ng, geo, limits, backend, inside=False):
+def _finish(mech, g, err, valid, batch, flat, tol, steps, errors, ng, geo, limits, backend, inside=False):
     """The result of either backend: the error for the first sample that did not converge, or the
     mask; then the joint limits at the converged poses (JointLimitError, or masked; ``inside``:
-    the C kernel found every converged pose inside them)."""
+    the C kernel found every converged pose inside them).  ``steps``: the Newton iterations run
+    per sample, or the text for the C kernel's (which does not count them)."""
     if not valid.all() and errors == "raise":
         k = int(np.flatnonzero(~valid)[0])
+        ran = steps if isinstance(steps, str) else int(steps[k])
         raise ValueError(
             f"forward_kinematics: no convergence at {sample_label(batch, k)}: residual {err[k]:.3g} > tol = "
-            f"{tol:g} after {max_iterations} Newton iterations from g0 = {flat['g'][k].tolist()} (q unreachable, "
+            f"{tol:g} after {ran} Newton iterations from g0 = {flat['g'][k].tolist()} (q unreachable, "
             "or g0 in another assembly mode or across a singularity)")
     if not inside:
         valid = enforce(mech, "forward_kinematics", np.ascontiguousarray(g), batch, geo, limits,
@@ -210,6 +248,7 @@ def forward_motion(mech: MechanismLike, q: ArrayLike, q_a_dot: ArrayLike, q_a_dd
     ForwardMotion, or Masked of it
     """
     check_options("forward_motion", backend, errors, singularity_tol)
+    newton_options("forward_motion", tol)
     f, ng, home = _sizes(mech)
     batch, flat = flat_batch("forward_motion", {"q": (q, f), "q_a_dot": (q_a_dot, f), "q_a_ddot": (q_a_ddot, f),
                                                    "g0": (home if g0 is None else g0, ng)})
@@ -249,10 +288,10 @@ def _one_call(mech: MechanismLike, flat: dict, geometry: Any, singularity_tol: f
     the separate calls (convergence, the joint limits at Newton's poses, validity and the
     accuracy screen of forward_velocity and forward_accelerator, :func:`_pose_error`): a
     status of 0 implies that they accept the sample.  Returns the flat motion and the status,
-    or None for what the separate calls refuse with their own messages (bad tol, threads or
-    limits) and an empty batch."""
+    or None for what the separate calls refuse with their own messages (bad threads or
+    limits) and an empty batch (a bad tol is refused before)."""
     n = len(flat["q"])
-    if n == 0 or not (isinstance(tol, (int, float)) and tol > 0):
+    if n == 0:
         return None
     nthreads = batch_threads.requested(threads, "forward_kinematics")  # (its message, as the separate calls)
     geo = mech.geometry_values("forward_kinematics", geometry)  # (the separate calls' message)

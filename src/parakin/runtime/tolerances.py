@@ -12,7 +12,8 @@ from __future__ import annotations
 
 import sys
 
-__all__ = ["ACCURACY_ATOL", "ACCURACY_RTOL", "EPS", "FORWARD_MAX_ITERATIONS", "FORWARD_TOL", "NOISE_FACTOR",
+__all__ = ["ACCURACY_ATOL", "ACCURACY_RTOL", "EPS", "FORWARD_MAX_ITERATIONS", "FORWARD_MAX_ITERATIONS_MAX", "FORWARD_TOL",
+           "FORWARD_TOL_MAX", "NOISE_FACTOR",
            "SCREEN", "WIDENING", "output_threshold", "output_threshold_c", "squared_threshold_c"]
 
 # |y - y_exact| <= ACCURACY_RTOL |y_exact| + ACCURACY_ATOL (2-norms, SI units)
@@ -29,6 +30,11 @@ WIDENING = 1e-9
 # converged when |IK(g) - q| <= FORWARD_TOL [m or rad], in at most FORWARD_MAX_ITERATIONS steps
 FORWARD_TOL = 1e-12
 FORWARD_MAX_ITERATIONS = 40
+# the largest tol and max_iterations accepted: a tolerance of a millimetre (or milliradian) on
+# the actuators is no forward kinematics any more (tol = inf returned the start pose 0.7 m off);
+# Newton converges in under 10 steps where it converges, and the C kernel takes a C long
+FORWARD_TOL_MAX = 1e-3
+FORWARD_MAX_ITERATIONS_MAX = 10_000
 
 
 def output_threshold(v: float, a: float, length: float) -> float:
