@@ -22,6 +22,7 @@ import shutil
 import struct
 import subprocess
 import sys
+import threading
 
 import numpy as np
 import pytest
@@ -210,6 +211,86 @@ def test_no_convergence_quotes_the_iterations_run():
     assert 1 <= ran < 10_000
     with pytest.raises(ValueError, match=r"after at most 10000 Newton iterations"):  # the kernel does not count
         m.forward_kinematics([0.0, 0.0, 3.0], max_iterations=10_000, limits=False, backend="c")
+
+
+# --- Minor: one bound evaluator shared by threads -------------------------------------------
+def _hammer(call, poses, reference, threads=4):
+    """``threads`` threads call ``call`` on their own share of ``poses`` while the others do;
+    returns (calls whose result differed from ``reference``, errors raised)."""
+    barrier = threading.Barrier(threads)
+    wrong, errors = [0] * threads, [[] for _ in range(threads)]
+
+    def work(t):
+        barrier.wait()
+        for k in range(t, len(poses), threads):
+            try:
+                got = call(poses[k])
+                # read at once (the result is the evaluator's buffer); another pose's value is off
+                # by ~1e-3 (poses 0.05 apart), rounding by ~1e-16
+                ok = np.allclose(got, reference[k], rtol=0, atol=1e-12)
+            except RuntimeError as exc:
+                errors[t].append(str(exc))
+                continue
+            wrong[t] += not ok
+
+    pool = [threading.Thread(target=work, args=(t,)) for t in range(threads)]
+    for th in pool:
+        th.start()
+    for th in pool:
+        th.join()
+    return sum(wrong), [e for es in errors for e in es]
+
+
+@pytest.mark.parametrize("method", ["inverse_kinematics", "forward_kinematics"])
+def test_one_bound_evaluator_shared_by_threads_is_refused_never_wrong(method):
+    """0.3.0: 4 threads on one bound inverse kinematics got 29 wrong values in 6000 calls."""
+    m = get("prs3")
+    rng = np.random.default_rng(3)
+    g = np.array(G0) + rng.uniform(-0.05, 0.05, (2000, 3))
+    q = m.inverse_kinematics(g)
+    # the unbound evaluator on the same backend (forward kinematics: Newton's own rounding)
+    poses, reference = (g, m.inverse_kinematics(g, backend="c")) if method == "inverse_kinematics" else (
+        q, m.forward_kinematics(q, backend="c"))
+    bound = m.bind(method)
+    wrong, errors = _hammer(bound, poses, reference)
+    assert wrong == 0
+    assert errors, "four threads shared one evaluator and none was refused"
+    assert all(e == errors[0] or ("bind one per thread" in e) for e in errors)
+    assert re.fullmatch(r"Bound.*prs3.* is used by two threads \(.+ and .+\): it is not thread safe; "
+                        r"bind one per thread", errors[0]), errors[0]
+    # one evaluator per thread: every call right, none refused
+    own = threading.local()
+
+    def per_thread(x):
+        if not hasattr(own, "bound"):
+            own.bound = m.bind(method)
+        return own.bound(x)
+
+    assert _hammer(per_thread, poses, reference) == (0, [])
+
+
+def test_a_bound_evaluator_passes_to_another_thread_when_its_owner_ends():
+    m = get("prs3")
+    bound = m.bind("inverse_kinematics")
+    g = np.array(G0)
+    out, refused = [], []
+
+    def call():
+        try:
+            out.append(bound(g).copy())
+        except RuntimeError as exc:
+            refused.append(str(exc))
+
+    for _ in range(2):  # one after the other: the second thread takes it over
+        th = threading.Thread(target=call)
+        th.start()
+        th.join()
+    np.testing.assert_allclose(out, [Q0, Q0], rtol=0, atol=TOL)
+    np.testing.assert_allclose(bound(g), Q0, rtol=0, atol=TOL)  # now the main thread's, which lives on
+    th = threading.Thread(target=call)
+    th.start()
+    th.join()
+    assert len(out) == 2 and len(refused) == 1 and "bind one per thread" in refused[0]
 
 
 # --- Minor: the exported limit check at a non-finite pose ------------------------------------

@@ -24,6 +24,7 @@ from __future__ import annotations
 
 import ctypes
 import math
+import threading
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
@@ -48,9 +49,31 @@ __all__ = ["BoundEvaluator", "BoundForwardKinematics", "BoundForwardMotion"]
 _DYNAMICS = ("inverse_dynamics", "dynamics_regressor")
 _F64 = np.dtype(np.float64)
 _ND = np.ndarray
+_ident = threading.get_ident
+_claim_lock = threading.Lock()
 
 
-class BoundEvaluator:
+class _OneThread:
+    """A bound evaluator's owner check: the first thread that calls it owns it (its buffers
+    are the results it returns, so a second thread would overwrite them under the first's
+    feet); a call from another thread while the owner lives is a RuntimeError.  The check
+    at each call is one ``threading.get_ident()`` and a comparison (25-60 ns measured, against
+    a bound call of about 2 us)."""
+
+    _owner: int | None = None
+    _owner_thread: threading.Thread | None = None
+
+    def _claim(self) -> None:
+        """The slow path of the check: the first call, or a call from another thread."""
+        with _claim_lock:
+            owner = self._owner_thread
+            if owner is not None and owner.is_alive() and self._owner != _ident():
+                raise RuntimeError(f"{self!r} is used by two threads ({owner.name} and "
+                                   f"{threading.current_thread().name}): it is not thread safe; bind one per thread")
+            self._owner_thread, self._owner = threading.current_thread(), _ident()  # (a finished owner: handed over)
+
+
+class BoundEvaluator(_OneThread):
     """A method of a mechanism bound to its geometry, backend and batch shape.
 
     Parameters
@@ -88,7 +111,9 @@ class BoundEvaluator:
     Notes
     -----
     The returned arrays are the evaluator's buffers, overwritten by the next call
-    (copy them to keep them, or pass ``out=``).  Not thread safe: bind one per thread.
+    (copy them to keep them, or pass ``out=``).  Not thread safe: bind one per thread (the
+    first thread that calls it owns it; a call from another thread while that one lives is a
+    RuntimeError).
     """
 
     def __init__(self, mech: MechanismLike, method: str, batch: tuple[int, ...] | int = (), *, geometry: Any = None,
@@ -166,7 +191,11 @@ class BoundEvaluator:
         ------
         ValueError, UnreachablePoseError, SingularConfigurationError, JointLimitError
             As the ordinary method (a wrong number of arguments or shapes too).
+        RuntimeError
+            Called from a second thread while the first lives (bind one per thread).
         """
+        if _ident() != self._owner:
+            self._claim()
         bufs = self._bufs
         given = len(args)
         if given > len(bufs) or given < self._required:
@@ -214,7 +243,7 @@ class BoundEvaluator:
         return Masked(res, result.valid) if self.errors == "mask" else res
 
 
-class BoundForwardKinematics:
+class BoundForwardKinematics(_OneThread):
     """Forward kinematics bound to a mechanism, geometry and batch shape (backend 'c').
 
     Newton's method of :meth:`~parakin.mechanism.Mechanism.forward_kinematics` as the
@@ -250,7 +279,8 @@ class BoundForwardKinematics:
     Notes
     -----
     The returned array is the evaluator's buffer, overwritten by the next call.  Not thread
-    safe: bind one per thread.
+    safe: bind one per thread (a call from a second thread is a RuntimeError, as for
+    :class:`BoundEvaluator`).
     """
 
     method = "forward_kinematics"
@@ -318,7 +348,11 @@ class BoundForwardKinematics:
         ------
         ValueError
             As the ordinary method (no convergence, bad values or shapes).
+        RuntimeError
+            Called from a second thread while the first lives (bind one per thread).
         """
+        if _ident() != self._owner:
+            self._claim()
         self._copy(self._q, q, "q")
         if g0 is not None:
             self._copy(self._g0, g0, "g0")
@@ -355,7 +389,7 @@ def _limit_vector(mech: MechanismLike, r, limits: Any) -> np.ndarray | None:
     return lim
 
 
-class BoundForwardMotion:
+class BoundForwardMotion(_OneThread):
     """Forward motion bound to a mechanism, geometry and batch shape (backend 'c'): pose, twist,
     accelerator and ordinary acceleration from the actuator positions, rates and accelerations
     in one C call.
@@ -395,7 +429,8 @@ class BoundForwardMotion:
     Notes
     -----
     The returned :class:`~parakin.results.ForwardMotion` holds the evaluator's buffers,
-    overwritten by the next call.  Not thread safe: bind one per thread.
+    overwritten by the next call.  Not thread safe: bind one per thread (a call from a
+    second thread is a RuntimeError, as for :class:`BoundEvaluator`).
     """
 
     method = "forward_motion"
@@ -461,7 +496,11 @@ class BoundForwardMotion:
         ------
         ValueError, SingularConfigurationError, JointLimitError
             As the ordinary method.
+        RuntimeError
+            Called from a second thread while the first lives (bind one per thread).
         """
+        if _ident() != self._owner:
+            self._claim()
         self._copy(self._q, q, "q")
         self._copy(self._qd, q_a_dot, "q_a_dot")
         self._copy(self._qdd, q_a_ddot, "q_a_ddot")
