@@ -75,6 +75,8 @@ SLOW: dict[str, str] = {
         "builds an exported C library with its Makefile (-O2, 5-25 s)",
     "test_hardening_c.py::test_exported_limit_check_is_negative_at_a_non_finite_pose":
         "builds the exported C library as a shared object (-O0, 4 s)",
+    "test_hardening_c.py::test_a_derived_description_with_a_hostile_title_exports_and_builds":
+        DERIVES + " (a hostile title), then builds its exported C library",
     # command-line runs over 2 s (subprocesses, and two in-process simulate runs)
     "test_cli.py::test_progress_forced_into_a_pipe[retime]": CLI,
     "test_mechanisms.py::test_cli_takes_a_mechanism_by_name_and_a_trajectory": CLI,

@@ -150,6 +150,31 @@ def test_a_hostile_title_exports_a_library_that_builds_with_its_own_makefile(tmp
     assert "evil_title" not in stripped  # the title stayed a comment
 
 
+@pytest.mark.skipif(shutil.which("gcc") is None or shutil.which("make") is None, reason="needs gcc and make")
+def test_a_derived_description_with_a_hostile_title_exports_and_builds(tmp_path, fresh_cache):
+    """End to end: the title goes through derive/ (the generated kernels' header comments)
+    and export-c (the public header); the folder builds with its own Makefile."""
+    from parakin.mechanism import Mechanism
+    from parakin.mechanisms import load
+
+    text = load("rps3").text
+    title = 'title = "3-RPS (example geometry)"'
+    assert title in text
+    hostile = 'a /* b */ c ??/ d ???/ e \\u0001\\u0001/ f ??= *\\\\\\n#error evil_title\\n/*?\\\\'
+    path = tmp_path / "hostile.toml"
+    path.write_text(text.replace(title, f'title = "{hostile}"', 1))
+    mech = Mechanism(path)
+    assert mech.spec.title.startswith("a /* b */")
+    folder = tmp_path / "lib"
+    export_c(mech, folder)
+    proc = subprocess.run(["make", "-C", str(folder), "CC=gcc"], capture_output=True, text=True)
+    assert proc.returncode == 0, proc.stderr  # 0.3.0: "/*" within comment [-Werror=comment]
+    for c_file in folder.glob("*.[ch]"):
+        stripped = subprocess.run(["gcc", "-std=c99", "-fpreprocessed", "-E", "-P", "-x", "c", str(c_file)],
+                                  capture_output=True, text=True, check=True).stdout
+        assert "evil_title" not in stripped, c_file
+
+
 @pytest.mark.parametrize("text", [HOSTILE, "???/", "x??/", "*\\", "\\", "/\\\n*", "*??/\n/", "a\r\nb"])
 def test_derived_c_comments_stay_comments(text, tmp_path):
     """derive/'s c_comment (titles, limb names and paths in the generated kernels): a block
@@ -360,3 +385,4 @@ def test_the_runtime_limit_check_is_negative_at_a_non_finite_pose(backend):
     assert margin[0] > 0 and np.all(margin[1:] < 0), margin
     with pytest.raises(ValueError, match="NaN or infinite"):  # the API refuses them before any kernel
         m.joint_limits(g, errors="mask", backend=backend)
+
