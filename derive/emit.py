@@ -88,15 +88,18 @@ def numpy_function(ev: Evaluator) -> str:
     for sym, expr in ev.assignments:
         out.append(f"    {sym.name} = {P.doprint(expr)}")
     if ev.negative_unless_finite:
-        out.append(f"    finite = np.isfinite({' + '.join(s.name for s in _read(ev))})")
+        # x - x is 0 exactly where x is finite (as in C: no overflow of a sum of large inputs)
+        out.append(f"    parakin_finite = np.isfinite({_finite_sum(s.name for s in _read(ev))})")
     k = 0
     for p in ev.outputs:
         var = f"out_{p.name}"
         out.append(f"    {var} = np.empty(batch + {p.shape!r})")
         for idx in _indices(p.shape):
             value = P.doprint(ev.results[k])
-            if ev.negative_unless_finite:
-                value = f"_negative_unless_finite({value}, finite)"
+            if ev.negative_unless_finite:  # x where x >= 0 and the inputs are finite, x where x < 0, else -inf
+                out.append(f"    parakin_r{k} = {value}")
+                value = (f"np.where((parakin_r{k} >= 0) & parakin_finite, parakin_r{k}, "
+                         f"np.where(parakin_r{k} < 0, parakin_r{k}, -np.inf))")
             out.append(f"    {var}[{', '.join(['...'] + [str(i) for i in idx])}] = {value}")
             k += 1
     out.append("    return (" + ", ".join(f"out_{p.name}" for p in ev.outputs) + ",)")
@@ -107,13 +110,6 @@ def _read(ev: Evaluator) -> list:
     """The input entries ``ev``'s program reads, in port order."""
     used = set().union(*(e.free_symbols for _, e in ev.assignments), *(e.free_symbols for e in ev.results))
     return [s for p in ev.inputs for s in p.entries if s in used]
-
-
-NUMPY_NEGATIVE_UNLESS_FINITE = """\
-def _negative_unless_finite(x, finite):
-    \"\"\"``x`` where it is >= 0 and the inputs are finite, ``x`` where it is < 0, else -inf.\"\"\"
-    return np.where((x >= 0) & finite, x, np.where(x < 0, x, -np.inf))
-"""
 
 
 def _indices(shape):
@@ -142,8 +138,6 @@ def numpy_module(evaluators, header: str, title: str) -> str:
     parts = [header, py_docstring(f"{title}: evaluators in plain NumPy (generated; batch-first arrays)."), "",
              "import numpy as np", "",
              f"SIGNATURES = {_pretty(signatures(evaluators))}", ""]
-    if any(ev.negative_unless_finite for ev in evaluators):
-        parts += ["", NUMPY_NEGATIVE_UNLESS_FINITE]
     for ev in evaluators:
         parts.append("")
         parts.append(numpy_function(ev))
