@@ -37,11 +37,13 @@ test: $(STAMP) lint check-generated  ## everything, as CI runs it: ruff, check-g
 test-fast: $(STAMP)  ## the quick tier: every test not marked slow (minutes; no SymPy, pip, Sphinx, cc runs)
 	$(PYTEST) -m "not slow"
 
+# under PYTHONHASHSEED=0; check-generated derives under other seeds, so that its byte comparison with
+# generated/ is also a comparison of two hash seeds (derive/check.py)
 regenerate: $(STAMP)  ## rebuild generated/ from derive/ (SymPy -> NumPy, CasADi, C)
-	$(PY) -m parakin.derive --out generated
+	PYTHONHASHSEED=0 $(PY) -m parakin.derive --out generated
 
-check-generated: $(STAMP)  ## fail if generated/ is stale: regenerate (two hash seeds, in parallel) and diff
-	@echo "check-generated: is generated/ what derive/ writes now, under two PYTHONHASHSEED values?"
+check-generated: $(STAMP)  ## fail if generated/ is stale or hash-dependent: regenerate (in parallel) and diff
+	@echo "check-generated: is generated/ what derive/ writes now, under other PYTHONHASHSEED values?"
 	$(PY) -m parakin.derive.check
 
 bench: $(STAMP)  ## throughput, op counts, memory, regeneration time (prints, never asserts)
