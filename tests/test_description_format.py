@@ -24,7 +24,7 @@ import numpy as np
 import pytest
 
 from parakin.mechanism import Mechanism
-from parakin.mechanisms import DescriptionError, load_description
+from parakin.mechanisms import DescriptionError
 
 DOC = Path(__file__).resolve().parents[1] / "docs" / "description-format.md"
 BETA = np.radians([90.0, 210.0, 330.0])
@@ -40,13 +40,14 @@ def example_text() -> str:
 
 @pytest.fixture(scope="module")
 def upu3(tmp_path_factory):
-    from parakin.derive.generate import generate
-
-    out = tmp_path_factory.mktemp("upu3")
-    path = out / "upu3.toml"
+    """The example derived as a user's description file is: ``Mechanism("upu3.toml")`` derives it
+    with parakin.derive into the session's cache (runtime/description_cache.py, keyed by the
+    text, derive's sources and the tool versions, so an edit of any of them derives again).
+    Cached, its generated C (whose header names the file's first path) and so its compiled
+    Newton kernels are the same from run to run: not recompiled (about 80 s) every run."""
+    path = tmp_path_factory.mktemp("upu3") / "upu3.toml"
     path.write_text(example_text())
-    generate(load_description(path), out / "gen", progress=lambda *a: None)
-    return Mechanism(str(out / "gen" / "upu3"))
+    return Mechanism(str(path))
 
 
 def _legs():
