@@ -7,7 +7,7 @@ STAMP  := $(VENV)/.installed-stamp
 OUT    ?= results
 
 .DEFAULT_GOAL := help
-.PHONY: help venv run test test-fast regenerate check-generated bench docs lint clean
+.PHONY: help venv run test test-suite test-fast regenerate check-generated bench docs lint clean
 
 help:  ## list the targets
 	@grep -E '^[a-z-]+:.*## ' $(MAKEFILE_LIST) | sed -E 's/:.*## /\t/' | expand -t 18
@@ -24,13 +24,22 @@ run: $(STAMP)  ## the main job: Sprint Z3 simulation (CSV, Fig. 4 plots, peaks, 
 	$(VENV)/bin/parakin simulate --preset sprint-z3 --out $(OUT)
 
 # pytest: the tiers and the session-wide kernel cache (~/.cache/parakin-test/) are set in tests/conftest.py,
-# the per-test timeout in [tool.pytest.ini_options] of pyproject.toml
-# With pytest-xdist installed (not in the dev extra), the tests run in two worker processes
-# (`=`: looked up when a recipe runs, after the venv exists).
-XDIST   = $(shell $(PY) -c "import xdist" 2>/dev/null && echo "-n 2")
-PYTEST  = $(PY) -m pytest --durations=15 $(XDIST)
+# the per-test timeout in [tool.pytest.ini_options] of pyproject.toml.  The tests run in one worker
+# process per CPU (pytest-xdist, the dev extra); loadgroup keeps the tests that share an expensive
+# module-scoped fixture in one worker (tests/conftest.py).  Bytecode is cached (the suite starts
+# about 150 Python processes, each importing parakin from src/, and pytest rewrites every test
+# module's asserts): an environment's PYTHONDONTWRITEBYTECODE would make each compile it all again.
+PYTEST  = $(PY) -m pytest --durations=15 -n auto --dist loadgroup
+unexport PYTHONDONTWRITEBYTECODE
 
-test: $(STAMP) lint check-generated  ## everything, as CI runs it: ruff, check-generated, the whole suite
+# check-generated and pytest are independent (the first writes only to a temporary folder), so they run at
+# the same time: both are CPU-bound, and together they keep both cores busy to the end (alone, each leaves
+# one core idle for a while: the last derivation, the last slow tests)
+test: $(STAMP) lint  ## everything, as CI runs it: ruff, then check-generated and the whole suite at once
+	@echo "test: check-generated and pytest (the whole suite; tests/conftest.py marks the slow ones) at the same time"
+	@$(MAKE) --no-print-directory -j2 check-generated test-suite
+
+test-suite: $(STAMP)  ## the whole suite, without lint and check-generated
 	@echo "pytest: the whole suite (tests/conftest.py marks the slow ones)"
 	$(PYTEST)
 

@@ -85,6 +85,13 @@ SLOW_FIXTURES: dict[str, str] = {
 }
 SLOW_TIMEOUT = 900  # s: pytest-timeout for the slow tests (a loaded machine, a cold pip cache)
 
+# --- xdist (make test, make test-fast: pytest -n auto --dist loadgroup) ---------------------------
+# A module-scoped fixture is set up once per worker process that runs a test using it; these cost
+# seconds (a derivation, a simulate run, a retiming, an oracle), so every test of the module that
+# uses one goes to one worker (xdist_group: the file), the other tests anywhere.
+XDIST_GROUPED_FIXTURES = frozenset({"preset_run", "z3_run", "flipped_rps3", "upu3", "rrs3", "z3", "ad", "bench",
+                                    "oracle", "lagrange", "ad_reference"})
+
 
 def pytest_configure(config):
     os.environ["PARAKIN_CACHE_DIR"] = str(SESSION_CACHE)
@@ -108,6 +115,8 @@ def pytest_collection_modifyitems(config, items):
                 used.add(prefix)
         if why is not None:
             item.add_marker(pytest.mark.slow(reason=why))
+        if XDIST_GROUPED_FIXTURES.intersection(getattr(item, "fixturenames", ())):
+            item.add_marker(pytest.mark.xdist_group(nodeid.split("::", 1)[0]))
         if timeout and item.get_closest_marker("slow") and not item.get_closest_marker("timeout"):
             item.add_marker(pytest.mark.timeout(SLOW_TIMEOUT))
     # an entry naming a collected file but no collected test is stale (a renamed test would
