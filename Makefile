@@ -12,10 +12,13 @@ OUT    ?= results
 help:  ## list the targets
 	@grep -E '^[a-z-]+:.*## ' $(MAKEFILE_LIST) | sed -E 's/:.*## /\t/' | expand -t 18
 
+# --no-compile: pip would byte-compile all ~7000 modules of the dev extra (about 45 s of CPU on the
+# 2-core machine, two thirds of the install); Python compiles those imported on first use instead
+# (and caches them: PYTHONDONTWRITEBYTECODE is not passed on, below)
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
 	$(PY) -m pip install --quiet --upgrade "pip>=24"
-	$(PY) -m pip install --quiet -e ".[dev]"
+	$(PY) -m pip install --quiet --no-compile -e ".[dev]"
 	@touch $(STAMP)
 
 venv: $(STAMP)  ## create .venv and install parakin with its dev extras
