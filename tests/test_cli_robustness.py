@@ -110,6 +110,13 @@ def _snapshot(folder: Path) -> dict:
     return {p.name: p.read_bytes() for p in sorted(folder.iterdir())}
 
 
+def _ctrl_c_as_from_a_terminal():
+    """The child's SIGINT as a terminal leaves it (the default action).  A shell's background job
+    (``make test &`` in a script) starts with SIGINT ignored, and exec keeps an ignored signal
+    ignored: without this the interrupted child would never see the signal these tests send."""
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
 @pytest.mark.parametrize("signum, status", [(signal.SIGINT, 130), (signal.SIGTERM, 143)])
 def test_simulate_interrupted(tmp_path, signum, status):
     out = tmp_path / "out"
@@ -118,7 +125,8 @@ def test_simulate_interrupted(tmp_path, signum, status):
     fifo = tmp_path / "path.csv"
     os.mkfifo(fifo)
     proc = subprocess.Popen([PARAKIN, "simulate", "--trajectory", str(fifo), "--no-plots", "--out", str(out)],
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            preexec_fn=_ctrl_c_as_from_a_terminal)
     fd = _wait_until_reading(fifo, proc)
     try:
         proc.send_signal(signum)
@@ -144,7 +152,8 @@ def test_compile_interrupted(tmp_path, fresh_cache, signum, status):
     slow.chmod(slow.stat().st_mode | stat.S_IXUSR)
     env = {**os.environ, "PARAKIN_CACHE_DIR": str(cache), "CC": str(slow)}
     proc = subprocess.Popen([PARAKIN, "compile", "--mechanism", "prs3"], env=env, stdout=subprocess.PIPE,
-                            stderr=subprocess.PIPE, text=True, start_new_session=True)
+                            stderr=subprocess.PIPE, text=True, start_new_session=True,
+                            preexec_fn=_ctrl_c_as_from_a_terminal)
     t0 = time.monotonic()
     while not marker.exists():
         assert proc.poll() is None and time.monotonic() - t0 < 120, proc.communicate()
