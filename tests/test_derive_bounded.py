@@ -133,7 +133,9 @@ def test_the_parent_s_end_ends_the_child_and_the_announcement_comes_at_once(tmp_
     pid_file = forever("sleep")
     path = tmp_path / "rrs3_user.toml"
     path.write_text(RRS3.read_text())
-    parent = subprocess.Popen([sys.executable, "-c", PARENT, str(path)], stderr=subprocess.PIPE, text=True)
+    # SIGINT at its default in the child: a shell's background job (`make test &`) ignores it, and exec keeps that
+    parent = subprocess.Popen([sys.executable, "-c", PARENT, str(path)], stderr=subprocess.PIPE, text=True,
+                              preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
     try:
         line = parent.stderr.readline()
         assert line.startswith(f"parakin: deriving {path} (first use; about 20-60 s"), line
