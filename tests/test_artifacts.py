@@ -156,7 +156,29 @@ def test_a_truncated_library_is_rebuilt_not_a_sigbus(tmp_path, fresh_cache):
     assert lib.stat().st_size == size
     record = json.loads(lib.with_suffix(".json").read_text())
     assert record["library_sha256"] == hashlib.sha256(lib.read_bytes()).hexdigest()
-    assert record["source_sha256"] == hashlib.sha256((ROOT / "generated/prs3/prs3_kernels.c").read_bytes()).hexdigest()
+    kernels = (ROOT / "generated/prs3/prs3_kernels.c").read_bytes()
+    code = kernels[kernels.index(b"*/\n") + 3:]  # the code, without the provenance comment
+    assert record["source_sha256"] == hashlib.sha256(code).hexdigest()
+
+
+@pytest.mark.parametrize("mechanism", ["prs3", "delta"])
+def test_compiled_sources_leave_out_the_provenance_comment(mechanism):
+    """The kernels' cache key is the code alone: the provenance comment (its inputs digest changes
+    with every regeneration, also when no code changes) is not compiled, so a regeneration that
+    changes only comments reuses every compiled kernel."""
+    from parakin.runtime import c_sources
+
+    for name in ("inverse_kinematics", c_sources.FORWARD, c_sources.CONDITION):
+        source, _ = c_sources.kernel_source(mechanism, name)
+        assert b"Inputs digest" not in source and b"GENERATED FILE" not in source
+        assert b"void parakin_" in source  # the code is all there
+    for path in (ROOT / "generated" / mechanism).glob("*.c"):
+        data = path.read_bytes()
+        assert data.startswith(b"/*\n * GENERATED FILE")
+        stripped = c_sources.without_provenance(data)
+        assert data.endswith(stripped) and b"Inputs digest" not in stripped
+        assert b"Inputs digest" in data[:len(data) - len(stripped)]
+    assert c_sources.without_provenance(b"int x;\n") == b"int x;\n"
 
 
 def test_a_library_built_from_other_source_is_replaced(tmp_path, fresh_cache):

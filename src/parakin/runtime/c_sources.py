@@ -21,33 +21,49 @@ from parakin.runtime.memo import loaded
 from parakin.runtime.tolerances import output_threshold_c, squared_threshold_c
 
 __all__ = ["CONDITION", "FORWARD", "MotionPacked", "Packed", "cut_kernel", "has_limit_bit", "kernel_source",
-           "packed_source"]
+           "packed_source", "without_provenance"]
 
 FORWARD = "forward"  # the library of <name>_forward.c (with all kernels) in c_library
 
 CONDITION = "condition"  # the library of <name>_condition.c (with the jacobian kernel)
 
 
+def without_provenance(data: bytes) -> bytes:
+    """A generated C file without its leading provenance comment (what generated it, from which
+    inputs digest, how to regenerate).
+
+    That comment changes with every regeneration (the digest hashes derive's sources, so an edit
+    of a docstring in errors.py changes it) while the code does not; compiling and keying the
+    cache on the code alone keeps every compiled kernel valid across such regenerations (before,
+    each one cost about 15 CPU minutes of ``cc -O3``).  A comment never changes the object code."""
+    if data.startswith(b"/*"):
+        end = data.find(b"*/\n")
+        if end >= 0:
+            return data[end + 3:]
+    return data
+
+
 def kernel_source(mechanism: str, name: str) -> tuple[bytes, str]:
     """The C source of one evaluator (the kernels' prelude, its kernel and its status function)
-    and the sha256 of the generated kernels file it is cut from.
+    and the sha256 of the generated kernels file it is cut from (both without the files'
+    provenance comments, :func:`without_provenance`).
 
     Cut from the verified ``<name>_kernels.c`` (compiling one evaluator instead of all
     of them takes seconds instead of a minute); derive/ writes each kernel as its
     comment block, ``void <prefix><name>(...)`` and a body closed by ``}`` alone on a line."""
-    data = verified_bytes(mechanism, f"{stem(mechanism)}_kernels.c")
+    data = without_provenance(verified_bytes(mechanism, f"{stem(mechanism)}_kernels.c"))
     if name == FORWARD:  # Newton forward kinematics calls several kernels: the whole file, then it
         forward = f"{stem(mechanism)}_forward.c"
         if f"{stem(mechanism)}/{forward}" not in manifest(mechanism)["files"]:
             raise GeneratedArtifactError(f"no generated {forward} for {mechanism!r}; run `make regenerate`")
-        return (data + b"\n" + verified_bytes(mechanism, forward)
+        return (data + b"\n" + without_provenance(verified_bytes(mechanism, forward))
                 + packed_source(f"parakin_{stem(mechanism)}_").encode(), hashlib.sha256(data).hexdigest())
     if name == CONDITION:  # the condition-number kernel calls the jacobian kernel: that one, then it
         cond = f"{stem(mechanism)}_condition.c"
         if f"{stem(mechanism)}/{cond}" not in manifest(mechanism)["files"]:
             raise GeneratedArtifactError(f"no generated {cond} for {mechanism!r}; run `make regenerate`")
         source, file_sha = kernel_source(mechanism, "jacobian")
-        return source + b"\n" + verified_bytes(mechanism, cond), file_sha
+        return source + b"\n" + without_provenance(verified_bytes(mechanism, cond)), file_sha
     text = data.decode("utf-8")
     prefix = f"parakin_{stem(mechanism)}_"
     sig = signature(name, mechanism)  # GeneratedArtifactError for an unknown evaluator
