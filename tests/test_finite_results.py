@@ -339,3 +339,16 @@ def test_the_dynamics_page_states_the_ranges_of_the_code():
     page = (Path(__file__).resolve().parents[1] / "docs" / "dynamics.md").read_text()
     for key, (lo, hi, unit, why) in PLAUSIBLE.items():
         assert f"| `{key}` | {lo:g} | {hi:g} | {unit or '-'} | {why} |" in page, key
+
+
+@pytest.mark.parametrize("bad", [math.nan, math.inf, -math.inf])
+def test_no_command_writes_a_summary_with_a_non_finite_value(tmp_path, bad):
+    """The one result writer of simulate, retime and workspace refuses a summary holding NaN or inf
+    anywhere (nested too), and writes nothing; on 0.3.0 it wrote `NaN`/`Infinity` (not JSON)."""
+    from parakin.cli._common import UsageError, write_results
+
+    out = tmp_path / "out"
+    info = {"peaks": {"force": [1.0, bad]}, "ok": 1.0}
+    with pytest.raises(UsageError, match=r"summary\.peaks\.force\[1\] is"):
+        write_results(out, {"trajectory.csv": b"t\n0\n"}, info, "")
+    assert not out.exists()

@@ -324,9 +324,11 @@ def figures(draw: Callable[[Path], Sequence[Path]]) -> dict[str, bytes]:
 def write_results(out: Path, files: dict[str, bytes], info: dict, summary: str, stages: Stages | None = None) -> None:
     """The end of a run: ``info`` as summary.json, with the list of ``files`` (name -> sha256) so that a
     later run into the same folder removes those it does not write again; every file written at
-    once (:func:`_write_atomically`); then ``summary`` and what was written on stdout."""
+    once (:func:`_write_atomically`); then ``summary`` and what was written on stdout.  A NaN or
+    infinite value in ``info`` is a :class:`UsageError` and nothing is written (:func:`finite_summary`)."""
+    finite_summary(info)  # every command's: a summary reports numbers, never NaN or inf
     info["files"] = {name: hashlib.sha256(data).hexdigest() for name, data in sorted(files.items())}
-    files["summary.json"] = (json.dumps(info, indent=1) + "\n").encode()
+    files["summary.json"] = (json.dumps(info, indent=1, allow_nan=False) + "\n").encode()
     if stages is not None:
         stages.start("writing")
     _write_atomically(out, files)
