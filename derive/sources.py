@@ -23,7 +23,7 @@ __all__ = ["SOURCES", "SOURCE_FILES", "SOURCE_FOLDERS", "inputs_digest", "source
 # listed by hand, so that a new module in one of them is an input at once (an over-
 # approximation is safe: it can only make generated/ stale, never stale-but-fresh).
 # The command line (__main__.py) and the staleness checker (check.py) are not inputs.
-SOURCE_FILES = ("parakin/__init__.py", "parakin/_version.py", "parakin/errors.py")
+SOURCE_FILES = ("parakin/__init__.py", "parakin/_version.py", "parakin/errors.py", "parakin/files.py")
 SOURCE_FOLDERS = ("parakin/derive", "parakin/formulas", "parakin/mechanisms")
 _NOT_INPUTS = ("parakin/derive/__main__.py", "parakin/derive/check.py")
 

@@ -188,10 +188,18 @@ resource.setrlimit(resource.RLIMIT_AS, (3 << 30, 3 << 30))
 from parakin.analysis.trajectory import read_trajectory_csv
 import numpy as np
 np.empty(1)
-with open("/proc/self/statm") as fh:  # resident now (ru_maxrss may still hold a peak of the imports)
-    before = int(fh.read().split()[1]) * resource.getpagesize()
+def status(key):
+    with open("/proc/self/status") as fh:
+        return next(int(line.split()[1]) * 1024 for line in fh if line.startswith(key + ":"))
+before = status("VmRSS")
+try:  # reset the peak (VmHWM) to the resident size now: the imports' peak (compiling bytecode) is not the read's
+    with open("/proc/self/clear_refs", "w") as fh:
+        fh.write("5")
+    peak = lambda: status("VmHWM")
+except OSError:  # no clear_refs: ru_maxrss, which may still hold a peak of the imports (an upper bound)
+    peak = lambda: resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024
 read_trajectory_csv(sys.argv[1])
-print(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024 - before)
+print(peak() - before)
 """
 
 
