@@ -30,7 +30,6 @@ from parakin.cli._common import (
     dynamics_columns,
     figures,
     finite,
-    finite_summary,
     folder_option_type,
     length_unit_option,
     max_memory_option,
@@ -214,8 +213,7 @@ def _run(args) -> int:
     stages.start("trajectory.csv")
     files = {"trajectory.csv": csv_bytes(mech, traj, r.m, length, r.dyn["csv"] if r.dyn else (), stages.advance),
              "summary.txt": summary.encode()}
-    info = _info(r)
-    finite_summary(info)
+    info = _info(r)  # checked for NaN and inf by write_results, before anything is written
     if not args.no_plots:
         stages.start("plots")
         files.update(figures(lambda folder: _figures(r, folder)))
