@@ -1,0 +1,44 @@
+"""``parakin export-mjcf``: a MuJoCo model (MJCF) of a mechanism (:mod:`parakin.export.mjcf`)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from parakin.cli._common import (
+    UsageError,
+    length_unit_option,
+    mechanism_option,
+    param_option,
+    setup,
+)
+from parakin.export.mjcf import write_mjcf
+
+
+def _xml_path(text: str) -> Path:
+    if not text.strip():
+        raise UsageError("--out is empty; give the .xml file to write")
+    return Path(text)
+
+
+def add_parser(sub):
+    p = sub.add_parser("export-mjcf", help="write a MuJoCo model (MJCF) of a mechanism: limbs as chains of bodies "
+                                           "with the description's inertia, loops closed by equality constraints")
+    mechanism_option(p)
+    p.add_argument("--out", required=True, metavar="FILE.xml",
+                   help="the MJCF file (replaced atomically; a symbolic link there is refused)")
+    p.add_argument("--inertia", type=Path, metavar="FILE.toml", help="inertia overrides (as simulate --inertia)")
+    param_option(p)
+    length_unit_option(p, help="unit of the lengths in --param (the file is in SI: m, kg, s)")
+
+
+def run(args) -> int:
+    """parakin export-mjcf: the MuJoCo model of one mechanism at its home pose."""
+    mech, _length, geo = setup(args)
+    try:
+        model = write_mjcf(mech, _xml_path(args.out), geometry=geo, inertia=args.inertia)
+    except ValueError as exc:
+        raise UsageError(str(exc)) from None
+    n_joints = len(model.joints) - 1
+    print(f"wrote {args.out}: {mech.spec.title}, a free platform, {n_joints} limb joints, "
+          f"{len(model.actuators)} motors; load it with mujoco.MjModel.from_xml_path")
+    return 0

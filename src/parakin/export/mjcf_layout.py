@@ -1,0 +1,189 @@
+"""The tree of a MuJoCo model of a description, and every link's frame at a pose (no MuJoCo needed).
+
+MuJoCo simulates trees; a parallel mechanism is cut open into one:
+
+* the platform is a free body (a ``freejoint``, 6 DOF);
+* each limb is a chain of bodies from the base: one MuJoCo body per declared
+  ``[[limbs.bodies]]`` link, carrying the joint between the previous link and
+  it (P as a ``slide``, R as a ``hinge``, U as two hinges in one body, the
+  first axis fixed in the parent, the second in the child, C as a hinge and a
+  slide on one axis, S as a ``ball``);
+* the loop is closed where the limb meets the platform: a limb that ends in a
+  spherical joint by a ``connect`` equality at its centre (the S joint *is* the
+  connect); any other last joint is carried by a *tip* body (the joint's child,
+  with the platform's frame) welded to the platform by a ``weld`` equality.
+  A tip body takes an equal share of the platform's mass and inertia (MuJoCo
+  refuses massless moving leaves): while the welds hold, the platform and its
+  tips are one rigid body with the description's inertia.
+
+Joint values are the displacements from the *reference pose* at which the
+model is written (MuJoCo's ``qpos0``, default the description's home pose):
+:func:`frames` gives each link's frame at a pose, from which
+:mod:`parakin.export.mjcf_state` solves the joint values in closed form.
+"""
+
+from __future__ import annotations
+
+import re
+from dataclasses import dataclass
+
+import numpy as np
+
+from parakin.formulas.backend import NUMPY
+from parakin.mechanisms.model import MechanismModel
+
+__all__ = ["Group", "LimbLayout", "limb_layouts", "frames", "mujoco_name"]
+
+# MuJoCo joint kinds of the description's joint types (H has no MuJoCo joint: refused)
+_KINDS = {"P": ("slide",), "R": ("hinge",), "U": ("hinge", "hinge"), "C": ("hinge", "slide"), "S": ("ball",)}
+
+
+def mujoco_name(text: str) -> str:
+    """A description name as an MJCF name: letters, digits and ``_`` (``'rod 1'`` -> ``'rod_1'``)."""
+    return re.sub(r"[^A-Za-z0-9_]+", "_", text).strip("_") or "x"
+
+
+@dataclass(frozen=True)
+class Group:
+    """One MuJoCo body of a limb: the joint it carries and the link it is.
+
+    ``joint`` is the index of the description joint between the previous body and
+    this one (None: rigidly fixed to the previous one), ``components`` the indices of
+    its 1-DOF components in the limb (as in :meth:`Mechanism.limb_joint_rates`),
+    ``body`` the declared body's index in the limb's bodies (None: a tip body, with
+    the platform's frame, welded to the platform)."""
+
+    name: str
+    joint: int | None
+    components: tuple[int, ...]
+    body: int | None
+
+
+@dataclass(frozen=True)
+class LimbLayout:
+    """A limb as a MuJoCo chain: its bodies from the base and how the loop closes.
+
+    ``closure`` is ``'connect'`` (the last joint, a spherical one at the point of joint
+    ``closure_joint``, is the connect equality) or ``'weld'`` (the last body welded to
+    the platform)."""
+
+    index: int
+    groups: tuple[Group, ...]
+    closure: str
+    closure_joint: int | None
+
+
+def _component_starts(joints) -> list[int]:
+    starts, k = [], 0
+    for j in joints:
+        starts.append(k)
+        k += j.dof
+    return starts
+
+
+def limb_layouts(spec) -> tuple[LimbLayout, ...]:
+    """Every limb of a description cut into MuJoCo bodies (see the module's docstring).
+
+    Raises
+    ------
+    ValueError
+        No bodies declared, a helical joint, or two joints between consecutive links
+        (each joint but a limb's last needs its moving link declared as a body).
+    """
+    if spec.platform is None:
+        raise ValueError(f"{spec.name}: the MJCF export needs the bodies' inertia: declare [platform] and "
+                         "[[limbs.bodies]] in the description")
+    out = []
+    for k, lb in enumerate(spec.limbs):
+        for j in lb.joints:
+            if j.type not in _KINDS:
+                raise ValueError(f"{spec.name}: {lb.name}: a {j.type} joint has no MuJoCo joint type "
+                                 f"(the MJCF export supports {', '.join(_KINDS)})")
+        starts = _component_starts(lb.joints)
+        ends = [s + j.dof for s, j in zip(starts, lb.joints, strict=True)]
+        groups, done = [], 0
+        for b_index, body in sorted(enumerate(lb.bodies), key=lambda ib: ib[1].count):
+            groups.append(Group(mujoco_name(body.name), *_joint_between(spec, lb, starts, ends, done, body.count),
+                                b_index))
+            done = body.count
+        n = ends[-1] if ends else 0
+        last = len(lb.joints) - 1
+        if done < n and lb.joints[last].type == "S" and starts[last] == done:
+            out.append(LimbLayout(k, tuple(groups), "connect", last))
+            continue
+        if done < n:
+            groups.append(Group(mujoco_name(f"{lb.name} tip"), *_joint_between(spec, lb, starts, ends, done, n), None))
+        out.append(LimbLayout(k, tuple(groups), "weld", None))
+    return tuple(out)
+
+
+def _joint_between(spec, lb, starts, ends, done, count) -> tuple[int | None, tuple[int, ...]]:
+    """The one joint whose components are done..count-1 (None when count == done)."""
+    if count == done:
+        return None, ()
+    if done in starts and count in ends and starts.index(done) == ends.index(count):
+        j = starts.index(done)
+        return j, tuple(range(done, count))
+    raise ValueError(f"{spec.name}: {lb.name}: the MJCF export needs a declared body after every joint but the "
+                     f"limb's last (components {done + 1}..{count} are more than one joint or part of one)")
+
+
+def _column_matrix(value) -> np.ndarray:
+    """A 3 x 3 matrix (..., 3, 3) from a matrix expression's value (rows) or three columns."""
+    return np.moveaxis(np.array(np.broadcast_arrays(*[np.asarray(x, float) for row in value for x in row])), 0, -1)
+
+
+def _vec(value, n) -> np.ndarray:
+    v = np.stack(np.broadcast_arrays(*[np.asarray(x, dtype=float) for x in value]), axis=-1)
+    return np.array(np.broadcast_to(v.reshape(-1, 3), (n, 3)))
+
+
+def frames(mech, g: np.ndarray, geometry=None) -> dict:
+    """Frames of every link and the joints' points and axes at poses ``g`` (on base axes, SI).
+
+    Parameters
+    ----------
+    mech : Mechanism
+    g : ndarray, shape (n, n_g)
+        Poses (reachable; not checked against the joint limits).
+    geometry : None, Parameters or dict, optional
+
+    Returns
+    -------
+    dict
+        ``'platform'``: (R (n, 3, 3), r (n, 3)); ``'limbs'``: per limb a dict with
+        ``'bodies'`` (per declared body (R, p), its axes as columns and its origin) and
+        ``'joints'`` (per joint (point (n, 3) or None, axes list of (n, 3))).
+    """
+    g = np.asarray(g, dtype=float)
+    n = g.shape[0]
+    geo = mech.geometry_values("frames", geometry)
+    values = dict(zip(mech.parameters, geo, strict=True))
+    values.update({c: g[:, k] for k, c in enumerate(mech.coordinates)})
+    if mech.spec.pose.constrained:
+        cc = mech.constrained_coordinates(g, geometry=dict(zip(mech.parameters, geo, strict=True)))
+        values.update({c: cc[:, k] for k, c in enumerate(mech.spec.pose.constrained)})
+    model = MechanismModel(mech.spec, NUMPY, values, wrenches=False)
+    R = np.broadcast_to(_column_matrix(model.R).reshape(-1, 3, 3), (n, 3, 3))
+    r = _vec(model.r, n)
+    limbs = []
+    for lm in model.limbs:
+        env = lm.env
+        bodies = []
+        for body in lm.spec.bodies:
+            p = _vec(body.origin.evaluate(env, NUMPY), n)
+            if body.axes is None:
+                axes = np.broadcast_to(np.eye(3), (n, 3, 3))
+            elif isinstance(body.axes, tuple):
+                cols = [_vec(a.evaluate(env, NUMPY), n) for a in body.axes]
+                axes = np.stack(cols, axis=-1)
+            else:
+                axes = np.broadcast_to(_column_matrix(body.axes.evaluate(env, NUMPY)).reshape(-1, 3, 3), (n, 3, 3))
+            bodies.append((np.array(axes), p))
+        joints = []
+        for j in lm.spec.joints:
+            point = _vec(j.point.evaluate(env, NUMPY), n) if j.point is not None else None
+            axes = [_vec(a.evaluate(env, NUMPY), n) for a in j.axes] or [np.broadcast_to(e, (n, 3)) for e in np.eye(3)]
+            joints.append((point, axes))
+        limbs.append({"bodies": bodies, "joints": joints})
+    return {"platform": (np.array(R), r), "limbs": limbs}

@@ -1,0 +1,169 @@
+"""The MJCF export (issue 25, section 3) checked in MuJoCo itself.
+
+MuJoCo is an independent rigid-body engine: it builds its own tree kinematics from the
+exported bodies and joints, its own mass matrix and bias forces (``mj_inverse``), its own
+constraint Jacobians of the connect and weld equalities.  Agreement with parakin's
+closed-loop inverse dynamics therefore checks the export (frames, axes, inertia, the cut of
+the loops) and the state mapping (qpos, qvel, qacc from Eqs. 8 and 20) together.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import numpy as np
+import pytest
+
+import parakin
+from parakin.analysis.default_paths import PATHS
+from parakin.analysis.trajectory import SPRINT_Z3_MOTION, MotionLaw
+from parakin.cli import main
+from parakin.export.mjcf import SOLVER, mjcf_model, quaternion
+from parakin.export.mjcf_layout import limb_layouts
+from parakin.export.mjcf_state import mujoco_state
+
+mujoco = pytest.importorskip("mujoco")  # in the dev extra: CI runs these
+
+from parakin.export.mujoco_run import inverse_forces, load, track  # noqa: E402
+
+BUILTINS = ["prs3", "rps3", "tricept", "delta", "exechon"]
+
+
+def _path(name):
+    """A short motion of each built-in through its workspace (few samples: each costs one MuJoCo call)."""
+    if name in PATHS:
+        return PATHS[name].sample(dt=PATHS[name].duration / 20)
+    if name == "rps3":  # the paper's motion law at the 3-RPS's own height and a smaller tilt
+        return MotionLaw(psi_dot_max=1.0, psi_ddot_max=5.0, theta=0.3, z=0.45).sample(dt=0.2)
+    return SPRINT_Z3_MOTION.sample(dt=0.05)
+
+
+def _interior_pose(mech, frac=0.3):
+    lo = np.array([w[1] for w in mech.spec.workspace])
+    hi = np.array([w[2] for w in mech.spec.workspace])
+    return lo + frac * (hi - lo)
+
+
+def _closure(m, d):
+    return float(np.abs(d.efc_pos[:d.ne]).max(initial=0.0))
+
+
+@pytest.mark.parametrize("name", BUILTINS)
+def test_every_builtin_loads_with_its_joints_masses_and_closed_loops(name):
+    mech = parakin.get(name)
+    model = mjcf_model(mech)
+    m, d = load(model)
+    # joint count: every 1-DOF joint component of every limb is a MuJoCo DOF, except a limb's
+    # last spherical joint, which is the connect equality (3 rotations about its centre)
+    kinds = [int(m.jnt_type[i]) for i in range(m.njnt)]
+    dofs = {int(mujoco.mjtJoint.mjJNT_HINGE): 1, int(mujoco.mjtJoint.mjJNT_SLIDE): 1, int(mujoco.mjtJoint.mjJNT_BALL): 3}
+    assert kinds.count(int(mujoco.mjtJoint.mjJNT_FREE)) == 1
+    connects = [lay for lay in limb_layouts(mech.spec) if lay.closure == "connect"]
+    assert sum(dofs.get(k, 0) for k in kinds) + 3 * len(connects) == sum(lb.n for lb in mech.spec.limbs)
+    assert m.nu == mech.f
+    # masses: every declared body by name, and the platform's shared with its tips in total
+    masses = dict(zip(mech.body_names, mech.inertial_parameters().reshape(-1, 10)[:, 0], strict=True))
+    for body, mass in masses.items():
+        if body != "platform":
+            assert m.body(body.replace(" ", "_")).mass[0] == mass
+    tips = [m.body(i).name for i in range(m.nbody) if m.body(i).name.endswith("_tip")]
+    assert math.isclose(m.body("platform").mass[0] + sum(m.body(t).mass[0] for t in tips), masses["platform"],
+                        rel_tol=1e-15)
+    assert math.isclose(float(m.body_mass.sum()), sum(masses.values()), rel_tol=1e-14)
+    # closure residual: at the home pose (MuJoCo's qpos0) and at a pose inside the workspace,
+    # where the joint values come from parakin's pose (both exact up to rounding: 1e-9 m is the issue's bar)
+    mujoco.mj_forward(m, d)
+    assert _closure(m, d) < 1e-9
+    qpos, _, _ = mujoco_state(mech, model, _interior_pose(mech)[None])
+    d.qpos[:] = qpos[0]
+    mujoco.mj_forward(m, d)
+    assert _closure(m, d) < 1e-9
+    assert np.allclose(d.qpos[:3], mech.pose(_interior_pose(mech)[None])[0][0], atol=0, rtol=0)
+
+
+def test_the_reference_pose_is_mujocos_qpos0():
+    mech = parakin.get("prs3")
+    g_ref = np.array([0.3, 0.2, 0.62])
+    model = mjcf_model(mech, g_ref=g_ref)
+    m, _ = load(model)
+    qpos, _, _ = mujoco_state(mech, model, g_ref[None])
+    # the free joint's position and orientation and zero for every limb joint (rounding of the
+    # frames' compositions: a few ulp of the 0.6 m positions)
+    assert np.allclose(m.qpos0, qpos[0], rtol=0, atol=1e-14)
+    assert np.allclose(qpos[0, 7:], 0.0, rtol=0, atol=1e-14)
+
+
+@pytest.mark.parametrize("name", BUILTINS)
+def test_mujoco_inverse_dynamics_gives_parakins_actuator_forces(name):
+    """MuJoCo's inverse dynamics of the tree with the closure forces solved (rigid loops) against
+    ``inverse_dynamics``; for the prs3 the paper's Sprint Z3 motion."""
+    mech = parakin.get(name)
+    tr = _path(name)
+    force, residual = inverse_forces(mech, mjcf_model(mech), tr.g, tr.g_dot, tr.g_ddot)
+    ref = mech.inverse_dynamics(tr.g, tr.g_dot, tr.g_ddot, limits=False).force
+    # the states satisfy MuJoCo's loop closures and their velocity constraints to rounding
+    assert residual < 1e-12
+    # Two exact rigid-body models in double precision: observed <= 5e-14 relative to the peak force
+    # (the Delta's, whose forces are 2.5 N m and whose thin rods' zero axial inertia is written as
+    # INERTIA_FLOOR = 1e-12 kg m^2); 1e-10 leaves room for the least-squares solve's conditioning
+    # (cond([B, J_eq^T]) ~ 1e3 times the rounding of qfrc_inverse)
+    assert np.abs(force - ref).max() <= 1e-10 * np.abs(ref).max()
+
+
+def test_mujoco_simulation_driven_by_parakins_feedforward_follows_the_sprint_z3_path():
+    """3(b): MuJoCo's own forward simulation (soft, stiff closures; implicit integrator at 0.1 ms)
+    driven by ``inverse_dynamics`` along the first 0.5 s of the Sprint Z3 motion (the ramp up to
+    cruise): feedforward alone, and with a PD on the actuator errors to close the loop."""
+    mech = parakin.get("prs3")
+    model = mjcf_model(mech, g_ref=SPRINT_Z3_MOTION.sample(t=np.array([0.0])).g[0])
+    t = np.arange(0.0, 0.5, SOLVER["timestep"])
+    tr = SPRINT_Z3_MOTION.sample(t=t)
+    ff = track(mech, model, t, tr.g, tr.g_dot, tr.g_ddot, every=50)
+    # measured 1.05e-6 m actuator drift after 0.5 s (it grows: open loop, the 4.48 s cycle drifts
+    # away, docs/mujoco.md); 1e-5 m is what would show a wrong force (a 1 % force error drifts mm)
+    assert ff.actuator_error < 1e-5
+    assert ff.position_error.max() < 1e-5
+    # PD (kp 2e5 N/m, kd 2e3 N s/m on 15-50 kg of moving mass): measured 8.8e-7 m; a bound that
+    # holds over the whole cycle (9.2e-7 m measured for 4.48 s)
+    pd = track(mech, model, t, tr.g, tr.g_dot, tr.g_ddot, kp=2e5, kd=2e3, every=50)
+    assert pd.actuator_error < 2e-6
+    # the closures stay within what the stiff solver settings reach (measured 4.8e-9 m)
+    assert pd.closure.max() < 1e-7
+
+
+def test_an_unexportable_description_is_a_clear_error():
+    spec = parakin.get("prs3").spec
+    with pytest.raises(ValueError, match="declare \\[platform\\]"):
+        limb_layouts(dataclasses.replace(spec, platform=None))
+    limb = spec.limbs[0]
+    helical = dataclasses.replace(limb, joints=(dataclasses.replace(limb.joints[0], type="H"),) + limb.joints[1:])
+    with pytest.raises(ValueError, match="H joint has no MuJoCo joint type"):
+        limb_layouts(dataclasses.replace(spec, limbs=(helical,) + spec.limbs[1:]))
+    no_rod = dataclasses.replace(limb, bodies=limb.bodies[:1])  # P then R and S with no link between
+    with pytest.raises(ValueError, match="needs a declared body after every joint"):
+        limb_layouts(dataclasses.replace(spec, limbs=(no_rod,) + spec.limbs[1:]))
+
+
+def test_quaternion_matches_mujocos_conversion():
+    rng = np.random.default_rng(3)
+    R = np.linalg.qr(rng.normal(size=(40, 3, 3)))[0]
+    R *= np.sign(np.linalg.det(R))[:, None, None]  # rotations
+    R[0] = np.diag([1.0, -1.0, -1.0])  # half turns: the branches where w = 0
+    R[1] = np.diag([-1.0, 1.0, -1.0])
+    R[2] = np.diag([-1.0, -1.0, 1.0])
+    for Rk, q in zip(R, quaternion(R), strict=True):
+        ref = np.empty(4)
+        mujoco.mju_mat2Quat(ref, Rk.reshape(-1))
+        ref *= 1 if ref[0] > 0 or (ref[0] == 0 and np.dot(ref, q) >= 0) else -1
+        assert np.allclose(q, ref, rtol=0, atol=1e-15)
+
+
+def test_export_mjcf_command_writes_a_model_mujoco_loads(tmp_path, capsys):
+    out = tmp_path / "tricept.xml"
+    assert main(["export-mjcf", "--mechanism", "tricept", "--out", str(out), "--param", "a=0.11"]) == 0
+    m = mujoco.MjModel.from_xml_path(str(out))
+    assert m.nu == 3 and "parameters: a = 0.11" in out.read_text()
+    assert "wrote" in capsys.readouterr().out
+    assert main(["export-mjcf", "--mechanism", "tricept", "--out", ""]) == 2
+    assert capsys.readouterr().err.strip() == "parakin export-mjcf: error: --out is empty; give the .xml file to write"
