@@ -58,6 +58,7 @@ from parakin.dynamics.methods import DynamicsMethods
 from parakin.inputs import checked_batch, flat_batch, flatten
 from parakin.kinematics.forward import ForwardMethods
 from parakin.kinematics.inverse import InverseMethods
+from parakin.kinematics.view import ViewMethods
 from parakin.mechanisms import BUILTIN, consistency, load
 from parakin.mechanisms.spec import MechanismSpec, parse_description
 from parakin.results import ForwardMotion, Masked, Motion, Result
@@ -74,7 +75,7 @@ __all__ = ["Mechanism", "Masked", "Motion", "ForwardMotion", "Parameters", "DEFA
            "ACCURACY_RTOL", "ACCURACY_ATOL", "get"]
 
 
-class Mechanism(InverseMethods, ForwardMethods, DynamicsMethods):
+class Mechanism(InverseMethods, ForwardMethods, DynamicsMethods, ViewMethods):
     """A parallel manipulator from its description, with generated evaluators.
 
     The public methods are in :class:`~parakin.kinematics.inverse.InverseMethods`

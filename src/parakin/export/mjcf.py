@@ -28,7 +28,8 @@ import numpy as np
 
 from parakin import files
 from parakin.dynamics.inertia import body_inertia
-from parakin.export.mjcf_layout import frames, limb_layouts, mujoco_name
+from parakin.export.mjcf_layout import limb_layouts, mujoco_name
+from parakin.kinematics.link_frames import frames
 
 __all__ = ["SOLVER", "INERTIA_FLOOR", "MjcfJoint", "MjcfModel", "mjcf_model", "write_mjcf", "quaternion"]
 

@@ -18,7 +18,7 @@ MuJoCo simulates trees; a parallel mechanism is cut open into one:
 
 Joint values are the displacements from the *reference pose* at which the
 model is written (MuJoCo's ``qpos0``, default the description's home pose):
-:func:`frames` gives each link's frame at a pose, from which
+:func:`parakin.kinematics.link_frames.frames` gives each link's frame at a pose, from which
 :mod:`parakin.export.mjcf_state` solves the joint values in closed form.
 """
 
@@ -27,12 +27,7 @@ from __future__ import annotations
 import re
 from dataclasses import dataclass
 
-import numpy as np
-
-from parakin.formulas.backend import NUMPY
-from parakin.mechanisms.model import MechanismModel
-
-__all__ = ["Group", "LimbLayout", "limb_layouts", "frames", "mujoco_name"]
+__all__ = ["Group", "LimbLayout", "limb_layouts", "mujoco_name"]
 
 # MuJoCo joint kinds of the description's joint types (H has no MuJoCo joint: refused)
 _KINDS = {"P": ("slide",), "R": ("hinge",), "U": ("hinge", "hinge"), "C": ("hinge", "slide"), "S": ("ball",)}
@@ -126,64 +121,3 @@ def _joint_between(spec, lb, starts, ends, done, count) -> tuple[int | None, tup
         return j, tuple(range(done, count))
     raise ValueError(f"{spec.name}: {lb.name}: the MJCF export needs a declared body after every joint but the "
                      f"limb's last (components {done + 1}..{count} are more than one joint or part of one)")
-
-
-def _column_matrix(value) -> np.ndarray:
-    """A 3 x 3 matrix (..., 3, 3) from a matrix expression's value (rows) or three columns."""
-    return np.moveaxis(np.array(np.broadcast_arrays(*[np.asarray(x, float) for row in value for x in row])), 0, -1)
-
-
-def _vec(value, n) -> np.ndarray:
-    v = np.stack(np.broadcast_arrays(*[np.asarray(x, dtype=float) for x in value]), axis=-1)
-    return np.array(np.broadcast_to(v.reshape(-1, 3), (n, 3)))
-
-
-def frames(mech, g: np.ndarray, geometry=None) -> dict:
-    """Frames of every link and the joints' points and axes at poses ``g`` (on base axes, SI).
-
-    Parameters
-    ----------
-    mech : Mechanism
-    g : ndarray, shape (n, n_g)
-        Poses (reachable; not checked against the joint limits).
-    geometry : None, Parameters or dict, optional
-
-    Returns
-    -------
-    dict
-        ``'platform'``: (R (n, 3, 3), r (n, 3)); ``'limbs'``: per limb a dict with
-        ``'bodies'`` (per declared body (R, p), its axes as columns and its origin) and
-        ``'joints'`` (per joint (point (n, 3) or None, axes list of (n, 3))).
-    """
-    g = np.asarray(g, dtype=float)
-    n = g.shape[0]
-    geo = mech.geometry_values("frames", geometry)
-    values = dict(zip(mech.parameters, geo, strict=True))
-    values.update({c: g[:, k] for k, c in enumerate(mech.coordinates)})
-    if mech.spec.pose.constrained:
-        cc = mech.constrained_coordinates(g, geometry=dict(zip(mech.parameters, geo, strict=True)))
-        values.update({c: cc[:, k] for k, c in enumerate(mech.spec.pose.constrained)})
-    model = MechanismModel(mech.spec, NUMPY, values, wrenches=False)
-    R = np.broadcast_to(_column_matrix(model.R).reshape(-1, 3, 3), (n, 3, 3))
-    r = _vec(model.r, n)
-    limbs = []
-    for lm in model.limbs:
-        env = lm.env
-        bodies = []
-        for body in lm.spec.bodies:
-            p = _vec(body.origin.evaluate(env, NUMPY), n)
-            if body.axes is None:
-                axes = np.broadcast_to(np.eye(3), (n, 3, 3))
-            elif isinstance(body.axes, tuple):
-                cols = [_vec(a.evaluate(env, NUMPY), n) for a in body.axes]
-                axes = np.stack(cols, axis=-1)
-            else:
-                axes = np.broadcast_to(_column_matrix(body.axes.evaluate(env, NUMPY)).reshape(-1, 3, 3), (n, 3, 3))
-            bodies.append((np.array(axes), p))
-        joints = []
-        for j in lm.spec.joints:
-            point = _vec(j.point.evaluate(env, NUMPY), n) if j.point is not None else None
-            axes = [_vec(a.evaluate(env, NUMPY), n) for a in j.axes] or [np.broadcast_to(e, (n, 3)) for e in np.eye(3)]
-            joints.append((point, axes))
-        limbs.append({"bodies": bodies, "joints": joints})
-    return {"platform": (np.array(R), r), "limbs": limbs}

@@ -21,7 +21,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from parakin.export.mjcf import MjcfModel, quaternion
-from parakin.export.mjcf_layout import frames
+from parakin.kinematics.link_frames import frames
 
 __all__ = ["mujoco_state", "qpos_from_frames"]
 

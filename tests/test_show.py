@@ -1,0 +1,108 @@
+"""The 3D view (mech.plot, parakin show) and the animations (issue 25, section 4).
+
+The points are read back from the drawn artists and compared with the 3-PRS's joint
+centres written out here from the paper's geometry (Section IV: B_i on the base circle,
+P_i above B_i at the slider height q_i, A_i = r + R a (cos beta_i, sin beta_i, 0)).
+"""
+
+from __future__ import annotations
+
+import math
+import shutil
+
+import numpy as np
+import pytest
+
+import parakin
+from parakin.cli import main
+
+pytest.importorskip("matplotlib")
+PIL = pytest.importorskip("PIL.Image")
+
+BETA = (11 * math.pi / 6, 7 * math.pi / 6, math.pi / 2)
+G = np.array([0.5, 0.6, 0.62])  # psi, theta, z: tilted, inside the joint limits
+
+
+def _xyz(line):
+    return np.column_stack(line.get_data_3d())
+
+
+def test_drawn_joint_points_are_the_pose_s_points():
+    mech = parakin.get("prs3")
+    a, b = mech.default_geometry.a, mech.default_geometry.b
+    r, R = (x[0] for x in mech.pose(G[None]))
+    q = mech.inverse_kinematics(G)
+    fig, art = mech.plot(G)
+    for i, beta in enumerate(BETA):
+        e = np.array([math.cos(beta), math.sin(beta), 0.0])
+        B, A = b * e, r + R @ (a * e)
+        P = np.array([B[0], B[1], q[i]])
+        # rounding of the description's expressions against these (a few ulp of 0.6 m)
+        for j, point in enumerate((B, P, A)):
+            assert np.allclose(_xyz(art["joints"][(i, j)])[0], point, rtol=0, atol=1e-14)
+        assert np.allclose(_xyz(art["limbs"][i]), np.stack([B, P, A]), rtol=0, atol=1e-14)
+        # the revolute's axis line is along s2 = (sin beta, -cos beta, 0) through P
+        line = _xyz(art["axes"][(i, 1)][0])
+        assert np.allclose(line.mean(axis=0), P, rtol=0, atol=1e-14)
+        d = line[1] - line[0]
+        assert np.allclose(np.cross(d, [math.sin(beta), -math.cos(beta), 0.0]), 0, atol=1e-14)
+    # the platform's outline: the three A_i, closed
+    verts = _xyz(art["platform_edge"])
+    A_all = [r + R @ (a * np.array([math.cos(bt), math.sin(bt), 0.0])) for bt in BETA]
+    assert len(verts) == 4 and np.array_equal(verts[0], verts[-1])
+    assert all(np.isclose(verts, Ak, rtol=0, atol=1e-14).all(axis=1).any() for Ak in A_all)
+    tool = _xyz(art["tool"])
+    assert np.allclose(tool[0], r, rtol=0, atol=0) and np.allclose(np.cross(tool[1] - tool[0], R[:, 2]), 0, atol=1e-15)
+    import matplotlib.pyplot as plt
+
+    plt.close(fig)
+
+
+def test_limits_that_bind_are_coloured():
+    import matplotlib.colors as mcolors
+    import matplotlib.pyplot as plt
+
+    mech = parakin.get("prs3")
+    q = mech.inverse_kinematics(G)
+    # limb 1's stroke ends 1 mm below its slider (beyond: red), limb 2's 1 mm above it with a
+    # 0.7 m range (within 5 %: orange); limb 3 keeps the description's limits
+    limits = {"limb 1 stroke": (-0.25, q[0] - 1e-3), "limb 2 stroke": (-0.25, q[1] + 1e-3)}
+    fig, art = mech.plot(G, limits=limits)
+    colours = [mcolors.to_hex(line.get_color()) for line in art["limbs"]]
+    assert colours == [mcolors.to_hex("tab:red"), mcolors.to_hex("tab:orange"), mcolors.to_hex("0.25")]
+    assert mcolors.to_hex(art["joints"][(0, 0)].get_markerfacecolor()) == mcolors.to_hex("tab:red")
+    plt.close(fig)
+
+
+def test_animation_writes_the_stated_frame_count_and_rate(tmp_path):
+    from parakin.analysis.trajectory import SPRINT_Z3_MOTION
+    from parakin.plots.animate import animate, frame_poses
+
+    mech = parakin.get("prs3")
+    traj = SPRINT_Z3_MOTION.sample(dt=0.01)
+    t, g = frame_poses(traj.t[:101], traj.g[:101], fps=2.0)  # the first second: frames at 0, 0.5, 1 s
+    assert np.allclose(t, [0.0, 0.5, 1.0], rtol=0, atol=1e-15)
+    assert np.allclose(g, SPRINT_Z3_MOTION.sample(t=t).g, rtol=0, atol=1e-15)  # sample times hit frames
+    out = animate(mech, g, tmp_path / "head.gif", fps=2.0, dpi=30, show=False)
+    with PIL.open(out) as im:
+        assert im.n_frames == 3
+        assert im.info["duration"] == 500  # ms per frame: 1 / fps
+    with pytest.raises(ValueError, match="a .gif or an .mp4"):
+        animate(mech, g, tmp_path / "head.avi", fps=2.0)
+
+
+def test_show_command_writes_the_view_and_refuses_bad_requests(tmp_path, capsys):
+    out = tmp_path / "view.png"
+    assert main(["show", "--mechanism", "tricept", "--pose", "0.1,-0.1,600", "--length-unit", "mm",
+                 "--out", str(out)]) == 0
+    assert out.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    capsys.readouterr()
+    cases = [(["show", "--pose", "0.1,0.2"], "nothing to write: give --out FILE.png"),
+             (["show", "--pose", "0.1,0.2", "--out", str(out)], "--pose needs 3 values (psi,theta,z), got 2"),
+             (["show", "--mechanism", "delta", "--pose", "0,0,-0.2", "--out", str(out)], "the pose is unreachable")]
+    if shutil.which("ffmpeg") is None:
+        cases.append((["show", "--animate", str(tmp_path / "a.mp4")], "an MP4 needs ffmpeg"))
+    for argv, message in cases:
+        assert main(argv) == 2
+        err = capsys.readouterr().err
+        assert err.startswith("parakin show: error: ") and message in err and len(err.splitlines()) == 1
