@@ -29,6 +29,8 @@ off the printed figures, not tested.
   (CasADi instructions, excluding inputs, outputs and constants, after
   ``casadi.cse``), peak memory of the 1e7 runs, wall time of ``make regenerate`` and
   wall and CPU time of each mechanism's derivation (benchmarks/derivation_times.py).
+* The MuJoCo export, MuJoCo's inverse dynamics and simulation of it against parakin's, and
+  an animation frame: ``benchmarks/mjcf_bench.py``.
 
 Single thread: OMP/OPENBLAS/MKL/NUMEXPR_NUM_THREADS are set to 1 before NumPy
 is imported, CasADi maps are 'serial' and parakin's kernels run with
@@ -380,6 +382,9 @@ def main():
                    check=True)
     print()
     subprocess.run([sys.executable, str(ROOT / "benchmarks" / "control_cycle_c.py")], check=True)
+    print()
+    subprocess.run([sys.executable, str(ROOT / "benchmarks" / "mjcf_bench.py")] + (["--quick"] if args.quick else []),
+                   check=True)
 
 
 if __name__ == "__main__":

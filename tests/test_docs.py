@@ -17,7 +17,7 @@ ROOT = Path(__file__).resolve().parents[1]
 DOCS = ROOT / "docs"
 # the pages of the user guide and the reference (docs/*.rst, docs/*.md)
 PAGES = ["index", "getting-started", "tutorial", "examples", "mechanisms", "dynamics", "retiming", "workspace",
-         "errors", "controllers", "description-format", "paper-map", "conventions", "architecture", "cli",
+         "errors", "controllers", "mujoco", "show", "description-format", "paper-map", "conventions", "architecture", "cli",
          "performance", "changelog"]
 # modules the API reference documents (the 0.4 paths), and the 0.3 aliases it must not list
 API = ["parakin.mechanism", "parakin.prs3", "parakin.bound", "parakin.errors", "parakin.results",

@@ -11,6 +11,8 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import re
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -167,3 +169,14 @@ def test_export_mjcf_command_writes_a_model_mujoco_loads(tmp_path, capsys):
     assert "wrote" in capsys.readouterr().out
     assert main(["export-mjcf", "--mechanism", "tricept", "--out", ""]) == 2
     assert capsys.readouterr().err.strip() == "parakin export-mjcf: error: --out is empty; give the .xml file to write"
+
+
+def test_the_mujoco_page_s_code_runs():
+    """docs/mujoco.md's Python runs (top to bottom, as the page reads)."""
+    text = (Path(__file__).resolve().parents[1] / "docs" / "mujoco.md").read_text()
+    blocks = re.findall(r"^```python\n(.*?)^```", text, re.M | re.S)
+    assert blocks
+    namespace: dict = {}
+    for k, block in enumerate(blocks):
+        exec(compile(block, f"docs/mujoco.md, Python block {k}", "exec"), namespace)
+    assert namespace["run"].actuator_error < 2e-6  # the PD's bound of the test above

@@ -8,7 +8,9 @@ P_i above B_i at the slider height q_i, A_i = r + R a (cos beta_i, sin beta_i, 0
 from __future__ import annotations
 
 import math
+import re
 import shutil
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -106,3 +108,27 @@ def test_show_command_writes_the_view_and_refuses_bad_requests(tmp_path, capsys)
         assert main(argv) == 2
         err = capsys.readouterr().err
         assert err.startswith("parakin show: error: ") and message in err and len(err.splitlines()) == 1
+
+
+def test_the_show_page_s_code_runs():
+    """docs/show.md's Python runs (top to bottom, as the page reads)."""
+    import matplotlib.pyplot as plt
+
+    text = (Path(__file__).resolve().parents[1] / "docs" / "show.md").read_text()
+    blocks = re.findall(r"^```python\n(.*?)^```", text, re.M | re.S)
+    assert len(blocks) == 2
+    namespace: dict = {}
+    for k, block in enumerate(blocks):
+        exec(compile(block, f"docs/show.md, Python block {k}", "exec"), namespace)
+    plt.close(namespace["fig"])
+
+
+def test_the_docs_animation_is_the_sprint_z3_motion_at_its_stated_rate():
+    """docs/index.rst and the tutorial show docs/sprint_z3_head.gif, made by the command the tutorial
+    states (10 frames/s): one frame per 0.1 s of the 4.48 s motion."""
+    from parakin.analysis.trajectory import SPRINT_Z3_MOTION
+
+    root = Path(__file__).resolve().parents[1] / "docs"
+    assert "--animate sprint_z3_head.gif --fps 10" in (root / "tutorial.rst").read_text()
+    with PIL.open(root / "sprint_z3_head.gif") as im:
+        assert im.n_frames == math.floor(SPRINT_Z3_MOTION.t3 * 10) + 1 and im.info["duration"] == 100

@@ -30,7 +30,10 @@ from parakin.cli._common import (
 )
 from parakin.plots.animate import animate, frame_poses
 
-DESCRIPTION = __doc__.split("\n\n", 1)[1]
+DESCRIPTION = ("--out writes the view at --pose (default the home pose); --animate writes an animation "
+               "along --trajectory, or without it along the paper's Sprint Z3 motion (psi, theta, z "
+               "mechanisms) or the mechanism's default path, at --fps frames per second (GIF with Pillow, "
+               "MP4 with ffmpeg).")
 
 
 def add_parser(sub):

@@ -164,14 +164,14 @@ def draw(mech, d: Drawing, ax=None, *, title: str = "", axes: bool = True) -> tu
     for k, (pts, marks) in enumerate(zip(d.limbs, d.joints, strict=True)):
         colour = _COLOURS[d.limb_status[k]]
         art["limbs"].append(ax.plot(*pts.T, color=colour, lw=2)[0])
-        for j, typ, p, axes in marks:
+        for j, typ, p, dirs in marks:
             status = d.joint_status.get((k, _joint_label(mech, k, j)), "ok")
             marker, size = MARKERS[typ]
             art["joints"][(k, j)] = ax.plot(*np.asarray(p)[:, None], marker=marker, ms=size, ls="",
                                             mfc="white" if typ == "S" else _COLOURS[status],
                                             mec=_COLOURS[status])[0]
             art["axes"][(k, j)] = [ax.plot(*np.stack([p - 0.08 * L * a, p + 0.08 * L * a]).T, color="tab:blue",
-                                           lw=0.8)[0] for a in axes]
+                                           lw=0.8)[0] for a in dirs]
     art["platform"] = ax.add_collection3d(Poly3DCollection([d.platform], facecolor="tab:blue", alpha=0.3))
     art["platform_edge"] = ax.plot(*_closed(d.platform).T, color="tab:blue", lw=1)[0]
     art["origin"] = ax.plot(*d.origin[:, None], marker="+", ms=8, color="k", ls="")[0]
@@ -183,6 +183,7 @@ def draw(mech, d: Drawing, ax=None, *, title: str = "", axes: bool = True) -> tu
         ax.set_zlabel("z [m]")
     else:
         ax.set_axis_off()
+        ax.set_box_aspect((1, 1, 1), zoom=1.4)  # no ticks and labels to leave room for
     ax.set_title(title or mech.spec.title, fontsize=9)
     return fig, art
 
