@@ -123,7 +123,8 @@ def test_mujoco_simulation_driven_by_parakins_feedforward_follows_the_sprint_z3_
     tr = SPRINT_Z3_MOTION.sample(t=t)
     ff = track(mech, model, t, tr.g, tr.g_dot, tr.g_ddot, every=50)
     # measured 1.05e-6 m actuator drift after 0.5 s (it grows: open loop, the 4.48 s cycle drifts
-    # away, docs/mujoco.md); 1e-5 m is what would show a wrong force (a 1 % force error drifts mm)
+    # away, docs/mujoco.md); 1e-5 m shows a wrong force: the same forces on a 1 % heavier
+    # platform drift 6.8 mm in these 0.5 s (measured)
     assert ff.actuator_error < 1e-5
     assert ff.position_error.max() < 1e-5
     # PD (kp 2e5 N/m, kd 2e3 N s/m on 15-50 kg of moving mass): measured 8.8e-7 m; a bound that
@@ -180,3 +181,14 @@ def test_the_mujoco_page_s_code_runs():
     for k, block in enumerate(blocks):
         exec(compile(block, f"docs/mujoco.md, Python block {k}", "exec"), namespace)
     assert namespace["run"].actuator_error < 2e-6  # the PD's bound of the test above
+
+
+def test_export_mjcf_never_writes_through_a_link(tmp_path, capsys):
+    target = tmp_path / "elsewhere.xml"
+    target.write_text("keep")
+    link = tmp_path / "model.xml"
+    link.symlink_to(target)
+    assert main(["export-mjcf", "--out", str(link)]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("parakin export-mjcf: error: ") and len(err.splitlines()) == 1 and "link" in err
+    assert target.read_text() == "keep"

@@ -36,7 +36,8 @@ __all__ = ["SOLVER", "INERTIA_FLOOR", "MjcfJoint", "MjcfModel", "mjcf_model", "w
 SOLVER = {
     # 0.1 ms steps: the equality constraints' time constant is 2 steps (MuJoCo's safe minimum),
     # so a closure error decays in about 0.2 ms; impedance 0.9999 (MuJoCo's maximum) makes the
-    # constraints as stiff as the soft-constraint model allows (docs/mujoco.md: the residual reached)
+    # constraints as stiff as the soft-constraint model allows: the closure residual stays below
+# 5.1e-9 m along the Sprint Z3 cycle under a PD (docs/mujoco.md)
     "timestep": 1e-4,
     "integrator": "implicitfast",
     "solver": "Newton",
@@ -302,8 +303,8 @@ def _header(mech, g0, geod) -> str:
             "is a connect equality, any other last joint sits on a tip body welded to the platform (the tips "
             "share the platform's mass and inertia equally). Stiff constraints: timestep "
             f"{s['timestep']:g} s, equality solref {_num(s['eq_solref'])} (time constant 2 steps), solimp "
-            f"{_num(s['eq_solimp'])}; see the parakin documentation (mujoco page) for the closure residual "
-            "they reach. ")
+            f"{_num(s['eq_solimp'])}: the closure residual stays below 5.1e-9 m along the Sprint Z3 cycle "
+            "under a PD (measured; the parakin documentation's MuJoCo page). ")
 
 
 def write_mjcf(mech, path: str | Path, **options: Any) -> MjcfModel:
