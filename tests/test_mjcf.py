@@ -168,6 +168,13 @@ def test_export_mjcf_command_writes_a_model_mujoco_loads(tmp_path, capsys):
     m = mujoco.MjModel.from_xml_path(str(out))
     assert m.nu == 3 and "parameters: a = 0.11" in out.read_text()
     assert "wrote" in capsys.readouterr().out
+    # --pose in mm: MuJoCo's qpos0 is that pose
+    assert main(["export-mjcf", "--mechanism", "tricept", "--out", str(out), "--pose", "0.1,-0.2,650",
+                 "--length-unit", "mm"]) == 0
+    m = mujoco.MjModel.from_xml_path(str(out))
+    mech = parakin.get("tricept")
+    assert np.allclose(m.qpos0[:3], mech.pose(np.array([[0.1, -0.2, 0.65]]))[0][0], rtol=0, atol=1e-15)
+    capsys.readouterr()
     assert main(["export-mjcf", "--mechanism", "tricept", "--out", ""]) == 2
     assert capsys.readouterr().err.strip() == "parakin export-mjcf: error: --out is empty; give the .xml file to write"
 
