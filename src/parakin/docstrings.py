@@ -58,6 +58,11 @@ GLOSSARY = {
                "    (default): ``PARAKIN_NUM_THREADS``, else every core this process may run\n"
                "    on.  Batches too small to gain (below ~32 k samples per thread) run in\n"
                "    one thread; the results are bit-identical for any number of threads.",
+    "force": "array_like, shape (..., f)\n    Actuator forces [N] (torques [N m] for a revolute actuator), each on its\n"
+             "    moving link, positive where q grows (as :meth:`~parakin.mechanism.Mechanism.inverse_dynamics`).",
+    "coordinates": "{'actuator', 'pose'}, optional\n    ``'actuator'`` (default): the equations of motion in the actuator\n"
+                   "    coordinates q; ``'pose'``: in the pose coordinates g (generalized forces\n"
+                   "    ``J_q^T force``, J_q = dq/dg).",
 }
 
 _RAISES_INPUT = ("ValueError\n    A bad argument (shape, dtype, NaN or inf, batch shapes that do not\n"

@@ -54,6 +54,7 @@ from parakin.core.joint_limits import enforce
 from parakin.core.parameters import Parameters, check_parameters, parameter_tuple
 from parakin.core.validity import DEFAULT_SINGULARITY_TOL, check_options, result, validity
 from parakin.docstrings import numpydoc
+from parakin.dynamics.equation_methods import EquationMethods
 from parakin.dynamics.methods import DynamicsMethods
 from parakin.inputs import checked_batch, flat_batch, flatten
 from parakin.kinematics.forward import ForwardMethods
@@ -74,7 +75,7 @@ __all__ = ["Mechanism", "Masked", "Motion", "ForwardMotion", "Parameters", "DEFA
            "ACCURACY_RTOL", "ACCURACY_ATOL", "get"]
 
 
-class Mechanism(InverseMethods, ForwardMethods, DynamicsMethods):
+class Mechanism(InverseMethods, ForwardMethods, DynamicsMethods, EquationMethods):
     """A parallel manipulator from its description, with generated evaluators.
 
     The public methods are in :class:`~parakin.kinematics.inverse.InverseMethods`

@@ -11,7 +11,7 @@ from typing import Any, NamedTuple
 
 import numpy as np
 
-__all__ = ["Masked", "Motion", "ForwardMotion", "Dynamics", "Result", "ordinary_acceleration"]
+__all__ = ["Masked", "Motion", "ForwardMotion", "Dynamics", "ForwardDynamics", "Result", "ordinary_acceleration"]
 
 Result = Any
 """What an evaluating method returns: its documented value, or ``Masked(value, valid)`` with ``errors='mask'``."""
@@ -114,3 +114,24 @@ def ordinary_acceleration(twist: np.ndarray, accelerator: np.ndarray) -> np.ndar
     """
     v, w = twist[..., :3], twist[..., 3:]
     return np.concatenate([accelerator[..., :3] + np.cross(w, v), accelerator[..., 3:]], axis=-1)
+
+
+class ForwardDynamics(NamedTuple):
+    """Result of :meth:`parakin.mechanism.Mechanism.forward_dynamics`.
+
+    Attributes
+    ----------
+    q_a_ddot : ndarray, shape (..., f)
+        Actuator accelerations [m/s^2 or rad/s^2], ``M^-1 (force - h)``.
+    g : ndarray, shape (..., n_g)
+        The pose (forward kinematics warm-started from g0, continuous with it) [m or rad].
+    g_dot : ndarray, shape (..., n_g)
+        Its rates, ``J_q^-1 q_a_dot`` [m/s or rad/s].
+    g_ddot : ndarray, shape (..., n_g)
+        Its accelerations, ``J_q^-1 (q_a_ddot - J_q_dot g_dot)`` [m/s^2 or rad/s^2].
+    """
+
+    q_a_ddot: np.ndarray
+    g: np.ndarray
+    g_dot: np.ndarray
+    g_ddot: np.ndarray

@@ -41,14 +41,14 @@ def _gravity(mech, func: str, gravity: ArrayLike | None) -> np.ndarray:
     return grav
 
 
-def _require_bodies(mech, func: str) -> None:
-    if not mech.spec.bodies or func not in ev.manifest(mech.key)["signatures"]:
+def _require_bodies(mech, func: str, evaluator: str) -> None:
+    if not mech.spec.bodies or evaluator not in ev.manifest(mech.key)["signatures"]:
         raise ValueError(f"{func}: {mech.name} declares no bodies ([platform] and [[limbs.bodies]] in its "
                          "description), so it has no dynamics")
 
 
 def shared_inputs(mech: MechanismLike, func: str, inertia: Any = None, gravity: ArrayLike | None = None,
-                  with_inertia: bool = True) -> Callable[[dict], dict]:
+                  with_inertia: bool = True, evaluator: str | None = None) -> Callable[[dict], dict]:
     """The inputs shared by the whole batch, checked.
 
     Parameters
@@ -63,6 +63,8 @@ def shared_inputs(mech: MechanismLike, func: str, inertia: Any = None, gravity: 
         [m/s^2] on base axes; default the description's.
     with_inertia : bool
         Whether the evaluator takes the inertial parameters (the regressor does not).
+    evaluator : str, optional
+        The generated evaluator the inputs are for (default ``func``).
 
     Returns
     -------
@@ -76,7 +78,7 @@ def shared_inputs(mech: MechanismLike, func: str, inertia: Any = None, gravity: 
         :data:`parakin.dynamics.inertia.PLAUSIBLE`); :class:`parakin.dynamics.inertia.InertiaError`
         later for bad inertia.
     """
-    _require_bodies(mech, func)
+    _require_bodies(mech, func, evaluator or func)
     grav = _gravity(mech, func, gravity)
     if not with_inertia:
         return lambda geo: {"gravity": grav}

@@ -1,0 +1,68 @@
+"""A warm-started pose continuous with its start.
+
+Forward kinematics reports the pose in the description's canonical chart
+(``pose.canonical``: the 3-PRS's psi in (-pi, pi], theta >= 0).  A control loop
+or a simulation that warm-starts Newton from the last pose wants the same pose
+in the chart of its start instead: psi running from 0 to 2 pi is then 2 pi at
+the end, not 0, and an error against a set point is not off by 2 pi.
+"""
+
+from __future__ import annotations
+
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from parakin.formulas.backend import NUMPY
+
+if TYPE_CHECKING:  # pragma: no cover
+    from parakin.core.protocol import MechanismLike
+
+__all__ = ["continuous_with"]
+
+_TWO_PI = 2.0 * np.pi
+
+
+def _unwrapped(g: np.ndarray, g0: np.ndarray, periodic: list[int]) -> np.ndarray:
+    out = g.copy()
+    for i in periodic:  # the 2 pi k nearest g0 (a half-turn step is taken upwards)
+        out[..., i] = g0[..., i] + (np.pi - np.mod(np.pi - (g[..., i] - g0[..., i]), _TWO_PI))
+    return out
+
+
+def continuous_with(mech: MechanismLike, g: np.ndarray, g0: np.ndarray) -> np.ndarray:
+    """The poses ``g`` written in the chart nearest ``g0``.
+
+    Each periodic coordinate is moved by the multiple of 2 pi nearest ``g0``; where
+    the description maps a pose to another chart (``pose.canonical``'s ``flip``,
+    the 3-PRS's (psi + pi, -theta)), the flipped chart is taken where it is nearer
+    ``g0`` (largest coordinate change).  The pose (r, R) is unchanged.
+
+    Parameters
+    ----------
+    mech : MechanismLike
+        The mechanism (its description's ``pose.canonical``).
+    g : ndarray, shape (..., n_g)
+        Poses, e.g. in the canonical chart [m or rad].
+    g0 : ndarray, shape (..., n_g)
+        The starts (broadcast against ``g``) [m or rad].
+
+    Returns
+    -------
+    ndarray, shape (..., n_g)
+        The same poses, continuous with ``g0``.
+    """
+    pose = mech.spec.pose
+    names = list(mech.coordinates)
+    periodic = [names.index(n) for n in pose.periodic]
+    g0 = np.broadcast_to(g0, g.shape)
+    out = _unwrapped(g, g0, periodic)
+    if pose.nonnegative is not None and pose.flip:
+        env = {n: g[..., i] for i, n in enumerate(names)}
+        flipped = g.copy()
+        for name, expr in pose.flip:
+            flipped[..., names.index(name)] = expr.evaluate(env, NUMPY)
+        flipped = _unwrapped(flipped, g0, periodic)
+        nearer = np.max(np.abs(flipped - g0), axis=-1) < np.max(np.abs(out - g0), axis=-1)
+        out = np.where(nearer[..., None], flipped, out)
+    return out
