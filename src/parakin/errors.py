@@ -7,6 +7,7 @@ catches every "this input cannot be evaluated" case.
 from __future__ import annotations
 
 __all__ = [
+    "SimulationError",
     "SingularConfigurationError",
     "UnreachablePoseError",
     "JointLimitError",
@@ -77,3 +78,9 @@ class MemoryBudgetError(ValueError):
     """A request (samples, grid points, rows) would need more memory than the budget
     (:mod:`parakin.budget`); refused before anything is allocated.  The message says what
     the request would need and what to change."""
+
+
+class SimulationError(ValueError):
+    """A simulated motion left where the equations of motion hold (forward kinematics found no
+    pose, a singular pose, a joint limit) or the controller returned bad forces; the message
+    names the time and the cause."""

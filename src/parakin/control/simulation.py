@@ -1,0 +1,255 @@
+"""A controlled motion: the plant integrated by RK4 under a sampled controller.
+
+The controller runs at ``control_rate`` (1 kHz by default): at each tick t_k it
+reads the measured actuator positions and rates (with Gaussian noise of the
+given standard deviations), returns actuator forces, which are saturated at the
+actuators' force limits and held constant (zero-order hold) over the
+``integration_rate / control_rate`` RK4 steps to the next tick
+(:func:`parakin.control.plant.rk4_step`).  The plant's inertia may differ from the
+controller's model (``mismatch``).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from typing import Any, NamedTuple
+
+import numpy as np
+
+from parakin import budget, progress
+from parakin.control.computed_torque import ComputedTorque, scaled_inertia
+from parakin.control.plant import Plant, rk4_step
+from parakin.errors import SimulationError
+
+__all__ = ["Simulation", "simulate", "reference_samples"]
+
+_BYTES_PER_TICK = 8 * 80  # the recorded arrays (about 80 doubles a tick) and the reference
+
+
+class Simulation(NamedTuple):
+    """A simulated controlled motion, sampled at the controller's ticks (n = duration x rate + 1).
+
+    Attributes
+    ----------
+    t : ndarray, shape (n,)
+        Ticks [s].
+    q, q_dot : ndarray, shape (n, f)
+        The plant's actuator positions and rates [m or rad; per s].
+    g, g_dot : ndarray, shape (n, n_g)
+        Its pose and pose rates (continuous with the start).
+    q_ref, q_dot_ref : ndarray, shape (n, f)
+        The reference.
+    g_ref : ndarray, shape (n, n_g)
+        The reference pose.
+    command : ndarray, shape (n, f)
+        The controller's forces [N or N m].
+    force : ndarray, shape (n, f)
+        The forces applied from t_k to t_k+1 (the command saturated).
+    saturated : ndarray of bool, shape (n, f)
+        Where the command exceeded the actuator's force limit.
+    tool, tool_ref : ndarray, shape (n, 3)
+        The tool point (platform point ``tool_point``) on base axes [m], actual and reference.
+    """
+
+    t: np.ndarray
+    q: np.ndarray
+    q_dot: np.ndarray
+    g: np.ndarray
+    g_dot: np.ndarray
+    q_ref: np.ndarray
+    q_dot_ref: np.ndarray
+    g_ref: np.ndarray
+    command: np.ndarray
+    force: np.ndarray
+    saturated: np.ndarray
+    tool: np.ndarray
+    tool_ref: np.ndarray
+
+
+def _rate(name: str, value: Any) -> float:
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value) or value <= 0:
+        raise ValueError(f"simulate: {name} must be a positive number [Hz], got {value!r}")
+    return float(value)
+
+
+def _options(duration: Any, control_rate: Any, integration_rate: Any, noise: Any) -> tuple:
+    """The checked rates, RK4 steps per tick, tick count and noise of :func:`simulate`."""
+    cr, ir = _rate("control_rate", control_rate), _rate("integration_rate", integration_rate)
+    sub = round(ir / cr)
+    if sub < 1 or abs(sub * cr - ir) > 1e-9 * ir:
+        raise ValueError(f"simulate: integration_rate / control_rate must be an integer, got {ir:g} / {cr:g}")
+    if isinstance(duration, bool) or not isinstance(duration, (int, float)) or not (0 < duration < math.inf):
+        raise ValueError(f"simulate: duration must be a positive number [s], got {duration!r}")
+    n = int(math.floor(duration * cr + 1e-9)) + 1
+    budget.check(n * _BYTES_PER_TICK, f"simulate over {duration:g} s at {cr:g} Hz ({n} ticks)",
+                 "shorten the duration or lower the control rate")
+    try:
+        sig_q, sig_qd = (float(x) for x in noise)
+    except (TypeError, ValueError):
+        sig_q = sig_qd = math.nan
+    if not (sig_q >= 0 and sig_qd >= 0 and math.isfinite(sig_q + sig_qd)):
+        raise ValueError(f"simulate: noise must be two standard deviations >= 0, got {noise!r}")
+    return cr, ir, sub, n, (sig_q, sig_qd)
+
+
+def reference_samples(reference: Any, t: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The reference pose and its rates at the times ``t`` (n,).
+
+    Parameters
+    ----------
+    reference : MotionLaw, Path, Trajectory or callable
+        A motion law (its ``sample(t)``), a closed-form path (its ``evaluate(t)``), samples
+        (a :class:`~parakin.analysis.trajectory.Trajectory`, interpolated linearly, each
+        coordinate and its rates) or ``t -> (g, g_dot, g_ddot)`` of arrays (n, n_g).
+
+    Returns
+    -------
+    (g, g_dot, g_ddot) : ndarrays, shape (n, n_g)
+
+    Raises
+    ------
+    ValueError
+        Samples that do not cover ``t``.
+    """
+    if hasattr(reference, "psi_dot_max"):  # a MotionLaw
+        tr = reference.sample(t)
+        return tr.g, tr.g_dot, tr.g_ddot
+    if hasattr(reference, "evaluate") and hasattr(reference, "duration"):  # a closed-form Path
+        return reference.evaluate(t)
+    if hasattr(reference, "g_ddot") and hasattr(reference, "t"):  # samples
+        ts = np.asarray(reference.t)
+        if t[0] < ts[0] - 1e-12 or t[-1] > ts[-1] + 1e-12:
+            raise ValueError(f"simulate: the trajectory covers [{ts[0]:g}, {ts[-1]:g}] s, not the simulated "
+                             f"[{t[0]:g}, {t[-1]:g}] s; shorten --duration")
+        return tuple(np.column_stack([np.interp(t, ts, col) for col in np.asarray(a).T])
+                     for a in (reference.g, reference.g_dot, reference.g_ddot))
+    return reference(t)
+
+
+def _tool(mech: Any, g: np.ndarray, point: np.ndarray, geometry: Any) -> np.ndarray:
+    r, R = mech.pose(g, geometry=geometry)
+    return r + np.einsum("nij,j->ni", R, point)
+
+
+def _limit(mech: Any, force_limit: Any) -> np.ndarray:
+    lim = np.full(mech.f, np.inf) if force_limit is None else np.broadcast_to(
+        np.asarray(force_limit, dtype=float), (mech.f,)).copy()
+    if np.isnan(lim).any() or (lim <= 0).any():
+        raise ValueError(f"simulate: force_limit must be positive [N or N m] per actuator, got {lim.tolist()}")
+    return lim
+
+
+def simulate(mech: Any, reference: Any, duration: float, *, controller: Callable | None = None,
+             bandwidth: float = 10.0, damping: float = 1.0, control_rate: float = 1000.0,
+             integration_rate: float = 10000.0, inertia: Any = None, mismatch: Any = None, gravity: Any = None,
+             force_limit: Any = None, noise: tuple[float, float] = (0.0, 0.0), seed: int = 0,
+             tool_point: Any = (0.0, 0.0, 0.0), geometry: Any = None, backend: str = "c",
+             show_progress: bool | None = None) -> Simulation:
+    """Simulate the mechanism tracking ``reference`` under a controller.
+
+    Parameters
+    ----------
+    mech : Mechanism
+        A mechanism with bodies (f == n_g).
+    reference : MotionLaw, Path, Trajectory or callable
+        The reference motion (:func:`reference_samples`); the plant starts on it at t = 0.
+    duration : float
+        Simulated time [s].
+    controller : callable, optional
+        ``controller(t, q, q_dot) -> force`` (f,) [N or N m] from the measured state; default
+        :class:`~parakin.control.computed_torque.ComputedTorque` with ``bandwidth``, ``damping``.
+    bandwidth, damping : float
+        The built-in controller's error dynamics [Hz] and damping ratio.
+    control_rate, integration_rate : float
+        The controller's sampling rate and the RK4 rate [Hz]; their ratio an integer.
+    inertia : optional
+        The plant's inertia (default the description's); the built-in controller's model is
+        it scaled by ``mismatch`` (float or {body: factor}; default exact).
+    gravity : array_like, shape (3,), optional
+        For plant and model [m/s^2].
+    force_limit : float or array_like (f,), optional
+        Saturation of each actuator's force [N or N m] (default none).
+    noise : (float, float)
+        Standard deviations of the measured q and q_dot [m or rad; per s].
+    seed : int
+        Of the noise.
+    tool_point : array_like, shape (3,)
+        The tool point on platform axes [m] (for ``tool``).
+    geometry, backend
+        As the methods ('c' default: the bound C kernels).
+    show_progress : bool or None
+        A progress bar (None: on a terminal, for runs over a second).
+
+    Returns
+    -------
+    Simulation
+
+    Raises
+    ------
+    ValueError
+        Bad options; :class:`~parakin.errors.SimulationError` where the motion leaves the
+        equations' domain (the time and the cause).
+    """
+    cr, ir, sub, n, sigmas = _options(duration, control_rate, integration_rate, noise)
+    t = np.arange(n) / cr
+    g_r, gd_r, gdd_r = reference_samples(reference, t)
+    kw = dict(geometry=geometry, backend=backend)
+    q_r, qd_r = mech.inverse_kinematics(g_r, **kw), mech.inverse_velocity(g_r, gd_r, **kw)
+    qdd_r = mech.inverse_acceleration(g_r, gd_r, gdd_r, **kw)
+    lim = _limit(mech, force_limit)
+    if controller is None:
+        model = None if mismatch is None else scaled_inertia(mech, mismatch, inertia, geometry)
+        model = inertia if model is None else model
+
+        def ref(tk: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+            k = min(max(int(round(tk * cr)), 0), n - 1)
+            return q_r[k], qd_r[k], qdd_r[k]
+
+        controller = ComputedTorque(mech, ref, bandwidth=bandwidth, damping=damping, inertia=model,
+                                    gravity=gravity, g0=g_r[0], **kw)
+    plant = Plant(mech, inertia=inertia, gravity=gravity, g0=g_r[0], **kw)
+    rec = _run(mech, plant, controller, t, q_r[0].copy(), qd_r[0].copy(), lim, sub, 1.0 / ir,
+               sigmas, seed, show_progress)
+    point = np.asarray(tool_point, dtype=float)
+    return Simulation(t, rec["q"], rec["q_dot"], rec["g"], rec["g_dot"], q_r, qd_r, g_r, rec["command"],
+                      rec["force"], rec["saturated"], _tool(mech, rec["g"], point, geometry),
+                      _tool(mech, g_r, point, geometry))
+
+
+def _run(mech, plant, controller, t, q, qd, lim, sub, dt, noise, seed, show_progress) -> dict:
+    """The loop: measure, control, saturate, hold over ``sub`` RK4 steps; records at the ticks."""
+    n, f = len(t), mech.f
+    rec = {k: np.zeros((n, f)) for k in ("q", "q_dot", "g", "g_dot", "command", "force")}
+    rec["saturated"] = np.zeros((n, f), dtype=bool)
+    rng = np.random.default_rng(seed)
+    bar = progress.bar(n, "simulate", "ticks", show=show_progress)
+    try:
+        for k in range(n):
+            tk = float(t[k])
+            try:
+                g = plant.pose(q)
+                g_dot = plant.pose_rates(g, qd)
+                q_m = q + noise[0] * rng.standard_normal(f) if noise[0] else q
+                qd_m = qd + noise[1] * rng.standard_normal(f) if noise[1] else qd
+                u = np.asarray(controller(tk, q_m, qd_m), dtype=float)
+                if u.shape != (f,) or not np.isfinite(u).all():
+                    raise SimulationError(f"simulate: the controller must return {f} finite forces, got {u!r}")
+                applied = np.clip(u, -lim, lim)
+                rec["q"][k], rec["q_dot"][k], rec["g"][k], rec["g_dot"][k] = q, qd, g, g_dot
+                rec["command"][k], rec["force"][k], rec["saturated"][k] = u, applied, np.abs(u) > lim
+                if k < n - 1:
+                    for _ in range(sub):
+                        q, qd = rk4_step(plant, q, qd, applied, dt)
+            except SimulationError:
+                raise
+            except np.linalg.LinAlgError:
+                raise SimulationError(f"simulate: at t = {tk:.6g} s J_q = dq/dg or the mass matrix is singular (a "
+                                      "singular pose, or a singular chart of the pose coordinates such as the "
+                                      "3-PRS's theta = 0); keep the motion away from it") from None
+            except ValueError as e:
+                raise SimulationError(f"simulate: at t = {tk:.6g} s the motion left the equations' domain: {e}") from None
+            bar.update(1)
+    finally:
+        bar.close()
+    return rec
