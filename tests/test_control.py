@@ -164,3 +164,36 @@ def test_a_python_controller_saturation_and_noise():
         simulate(MECH, SPRINT_Z3_MOTION, 0.01, controller=lambda t, q, qd: np.zeros(2), integration_rate=1000)
     with pytest.raises(ValueError, match="integration_rate / control_rate must be an integer"):
         simulate(MECH, SPRINT_Z3_MOTION, 0.01, integration_rate=1500)
+
+
+def test_cli_control_writes_the_tracking_csv_and_summary(tmp_path, capsys):
+    """`parakin control` in-process (0.2 s of the preset, RK4 at 2 kHz, no figures): the CSV's
+    columns are the simulation's (read back and compared with a direct simulate), the summary's
+    peaks are the CSV's, the refusals are one line."""
+    import json
+
+    from parakin.cli.app import main
+
+    out = tmp_path / "c"
+    assert main(["control", "--duration", "0.2", "--integration-rate", "2000", "--mismatch", "1.1",
+                 "--force-limit", "530", "--length-unit", "mm", "--no-plots", "--quiet", "--out", str(out)]) == 0
+    head = (out / "control.csv").read_text().splitlines()[0].split(",")
+    data = np.loadtxt(out / "control.csv", delimiter=",", skiprows=1)
+    sim = simulate(MECH, SPRINT_Z3_MOTION, 0.2, integration_rate=2000, mismatch=1.1, force_limit=530.0,
+                   tool_point=(0.0, 0.0, 0.2))
+    col = {name: data[:, i] for i, name in enumerate(head)}
+    assert np.array_equal(col["t [s]"], sim.t) and len(sim.t) == 201
+    assert np.allclose(col["e_q1 [mm]"], (sim.q_ref - sim.q)[:, 0] * 1e3, rtol=1e-12, atol=1e-15)
+    for j in range(3):
+        assert np.array_equal(col[f"saturated{j + 1}"] > 0, sim.saturated[:, j])
+    assert sim.saturated.any()
+    assert np.allclose(col["e_tool_z [mm]"], (sim.tool - sim.tool_ref)[:, 2] * 1e3, rtol=1e-12, atol=1e-15)
+    assert "motor_torque3 [N m]" in head
+    info = json.loads((out / "summary.json").read_text())
+    assert np.allclose(info["peak_error"], np.abs(sim.q_ref - sim.q).max(axis=0) * 1e3, rtol=1e-12)
+    assert "tool tip: peak" in capsys.readouterr().out
+    assert main(["control", "--integration-rate", "1500", "--out", str(tmp_path / "d"), "--quiet"]) == 2
+    assert "integration_rate / control_rate must be an integer" in capsys.readouterr().err
+    assert main(["control", "--mismatch", "wheel=1.1", "--out", str(tmp_path / "d"), "--quiet"]) == 2
+    assert "unknown body 'wheel'" in capsys.readouterr().err
+    assert not (tmp_path / "d").exists()

@@ -305,7 +305,8 @@ WORKSPACE_OUTPUTS = ("workspace.npz", "slices_condition.png", "slices_transmissi
                      "slices_force_hold.png", "slices_force_acceleration_translation.png",
                      "slices_force_acceleration_rotation.png", "slices_stroke_margin.png",
                      "slices_joint_margin.png")
-OUTPUTS = frozenset(SIMULATE_OUTPUTS + RETIME_OUTPUTS + WORKSPACE_OUTPUTS)
+CONTROL_OUTPUTS = ("control.csv", "summary.txt", "summary.json", "control_tracking_error.png", "control_forces.png")
+OUTPUTS = frozenset(SIMULATE_OUTPUTS + RETIME_OUTPUTS + WORKSPACE_OUTPUTS + CONTROL_OUTPUTS)
 
 
 MAX_FIGURE_BYTES = 256 << 20  # a figure read back from the private folder it was drawn in (PNGs of ~100 KiB)

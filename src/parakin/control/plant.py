@@ -119,7 +119,8 @@ class Plant:
         return self._id1(g, g_dot, g_ddot).force.copy()
 
 
-def rk4_step(plant: Plant, q: np.ndarray, q_dot: np.ndarray, force: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray]:
+def rk4_step(plant: Plant, q: np.ndarray, q_dot: np.ndarray, force: np.ndarray, dt: float,
+             a1: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
     """One classical Runge-Kutta step of ``(q, q_dot)' = (q_dot, q_ddot)`` with the forces held.
 
     Parameters
@@ -132,13 +133,15 @@ def rk4_step(plant: Plant, q: np.ndarray, q_dot: np.ndarray, force: np.ndarray, 
         Actuator forces, constant over the step (zero-order hold) [N or N m].
     dt : float
         The step [s].
+    a1 : ndarray, shape (f,), optional
+        The accelerations at (q, q_dot) if already evaluated.
 
     Returns
     -------
     (q, q_dot) : ndarrays, shape (f,)
         The state after ``dt`` (local error O(dt^5)).
     """
-    a1 = plant.accelerations(q, q_dot, force)[0]
+    a1 = plant.accelerations(q, q_dot, force)[0] if a1 is None else a1
     v2 = q_dot + 0.5 * dt * a1
     a2 = plant.accelerations(q + 0.5 * dt * q_dot, v2, force)[0]
     v3 = q_dot + 0.5 * dt * a2

@@ -34,8 +34,9 @@ class Simulation(NamedTuple):
     ----------
     t : ndarray, shape (n,)
         Ticks [s].
-    q, q_dot : ndarray, shape (n, f)
-        The plant's actuator positions and rates [m or rad; per s].
+    q, q_dot, q_ddot : ndarray, shape (n, f)
+        The plant's actuator positions, rates and accelerations (under the applied forces)
+        [m or rad; per s, s^2].
     g, g_dot : ndarray, shape (n, n_g)
         Its pose and pose rates (continuous with the start).
     q_ref, q_dot_ref : ndarray, shape (n, f)
@@ -55,6 +56,7 @@ class Simulation(NamedTuple):
     t: np.ndarray
     q: np.ndarray
     q_dot: np.ndarray
+    q_ddot: np.ndarray
     g: np.ndarray
     g_dot: np.ndarray
     q_ref: np.ndarray
@@ -85,11 +87,12 @@ def _options(duration: Any, control_rate: Any, integration_rate: Any, noise: Any
     budget.check(n * _BYTES_PER_TICK, f"simulate over {duration:g} s at {cr:g} Hz ({n} ticks)",
                  "shorten the duration or lower the control rate")
     try:
-        sig_q, sig_qd = (float(x) for x in noise)
+        sig_q, sig_qd = (np.asarray(x, dtype=float) for x in noise)
     except (TypeError, ValueError):
-        sig_q = sig_qd = math.nan
-    if not (sig_q >= 0 and sig_qd >= 0 and math.isfinite(sig_q + sig_qd)):
-        raise ValueError(f"simulate: noise must be two standard deviations >= 0, got {noise!r}")
+        sig_q = sig_qd = np.array(math.nan)
+    if not ((sig_q >= 0).all() and (sig_qd >= 0).all() and np.isfinite(sig_q).all() and np.isfinite(sig_qd).all()):
+        raise ValueError(f"simulate: noise must be two standard deviations >= 0 (each one or one per actuator), "
+                         f"got {noise!r}")
     return cr, ir, sub, n, (sig_q, sig_qd)
 
 
@@ -143,7 +146,7 @@ def _limit(mech: Any, force_limit: Any) -> np.ndarray:
 def simulate(mech: Any, reference: Any, duration: float, *, controller: Callable | None = None,
              bandwidth: float = 10.0, damping: float = 1.0, control_rate: float = 1000.0,
              integration_rate: float = 10000.0, inertia: Any = None, mismatch: Any = None, gravity: Any = None,
-             force_limit: Any = None, noise: tuple[float, float] = (0.0, 0.0), seed: int = 0,
+             force_limit: Any = None, noise: tuple[Any, Any] = (0.0, 0.0), seed: int = 0,
              tool_point: Any = (0.0, 0.0, 0.0), geometry: Any = None, backend: str = "c",
              show_progress: bool | None = None) -> Simulation:
     """Simulate the mechanism tracking ``reference`` under a controller.
@@ -170,7 +173,7 @@ def simulate(mech: Any, reference: Any, duration: float, *, controller: Callable
         For plant and model [m/s^2].
     force_limit : float or array_like (f,), optional
         Saturation of each actuator's force [N or N m] (default none).
-    noise : (float, float)
+    noise : (float or array_like (f,), float or array_like (f,))
         Standard deviations of the measured q and q_dot [m or rad; per s].
     seed : int
         Of the noise.
@@ -212,7 +215,7 @@ def simulate(mech: Any, reference: Any, duration: float, *, controller: Callable
     rec = _run(mech, plant, controller, t, q_r[0].copy(), qd_r[0].copy(), lim, sub, 1.0 / ir,
                sigmas, seed, show_progress)
     point = np.asarray(tool_point, dtype=float)
-    return Simulation(t, rec["q"], rec["q_dot"], rec["g"], rec["g_dot"], q_r, qd_r, g_r, rec["command"],
+    return Simulation(t, rec["q"], rec["q_dot"], rec["q_ddot"], rec["g"], rec["g_dot"], q_r, qd_r, g_r, rec["command"],
                       rec["force"], rec["saturated"], _tool(mech, rec["g"], point, geometry),
                       _tool(mech, g_r, point, geometry))
 
@@ -220,7 +223,7 @@ def simulate(mech: Any, reference: Any, duration: float, *, controller: Callable
 def _run(mech, plant, controller, t, q, qd, lim, sub, dt, noise, seed, show_progress) -> dict:
     """The loop: measure, control, saturate, hold over ``sub`` RK4 steps; records at the ticks."""
     n, f = len(t), mech.f
-    rec = {k: np.zeros((n, f)) for k in ("q", "q_dot", "g", "g_dot", "command", "force")}
+    rec = {k: np.zeros((n, f)) for k in ("q", "q_dot", "q_ddot", "g", "g_dot", "command", "force")}
     rec["saturated"] = np.zeros((n, f), dtype=bool)
     rng = np.random.default_rng(seed)
     bar = progress.bar(n, "simulate", "ticks", show=show_progress)
@@ -228,19 +231,21 @@ def _run(mech, plant, controller, t, q, qd, lim, sub, dt, noise, seed, show_prog
         for k in range(n):
             tk = float(t[k])
             try:
-                g = plant.pose(q)
+                g = plant.pose(q).copy()
                 g_dot = plant.pose_rates(g, qd)
-                q_m = q + noise[0] * rng.standard_normal(f) if noise[0] else q
-                qd_m = qd + noise[1] * rng.standard_normal(f) if noise[1] else qd
+                q_m = q + noise[0] * rng.standard_normal(f) if noise[0].any() else q
+                qd_m = qd + noise[1] * rng.standard_normal(f) if noise[1].any() else qd
                 u = np.asarray(controller(tk, q_m, qd_m), dtype=float)
                 if u.shape != (f,) or not np.isfinite(u).all():
                     raise SimulationError(f"simulate: the controller must return {f} finite forces, got {u!r}")
                 applied = np.clip(u, -lim, lim)
                 rec["q"][k], rec["q_dot"][k], rec["g"][k], rec["g_dot"][k] = q, qd, g, g_dot
                 rec["command"][k], rec["force"][k], rec["saturated"][k] = u, applied, np.abs(u) > lim
+                a1 = rec["q_ddot"][k] = plant.accelerations(q, qd, applied)[0]
                 if k < n - 1:
                     for _ in range(sub):
-                        q, qd = rk4_step(plant, q, qd, applied, dt)
+                        q, qd = rk4_step(plant, q, qd, applied, dt, a1)
+                        a1 = None
             except SimulationError:
                 raise
             except np.linalg.LinAlgError:
