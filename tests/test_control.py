@@ -22,7 +22,7 @@ from scipy.integrate import solve_ivp
 
 from parakin.analysis.trajectory import SPRINT_Z3_MOTION
 from parakin.control.computed_torque import gains
-from parakin.control.plant import Plant, rk4_step
+from parakin.control.plant import rk4_step
 from parakin.control.simulation import simulate
 from parakin.errors import SimulationError
 from parakin.mechanism import get
@@ -46,7 +46,7 @@ def test_rk4_agrees_with_solve_ivp_to_its_order():
     g0, q0, qd0 = _start()
     force = MECH.inverse_dynamics(g0, np.zeros(3), np.zeros(3)).force + [40.0, -25.0, 10.0]  # (holds, plus a push)
     T = 0.1
-    ref_plant = Plant(MECH, g0=g0)
+    ref_plant = MECH.bind("forward_dynamics", g0=g0)
 
     def rhs(_t, x):
         return np.concatenate([x[3:], ref_plant.accelerations(x[:3], x[3:], force)[0]])
@@ -54,7 +54,7 @@ def test_rk4_agrees_with_solve_ivp_to_its_order():
     ref = solve_ivp(rhs, (0, T), np.concatenate([q0, qd0]), method="DOP853", rtol=1e-12, atol=1e-14).y[:, -1]
     errs = []
     for n in (25, 50):
-        q, qd = _integrate(Plant(MECH, g0=g0), q0, qd0, force, T / n, n)
+        q, qd = _integrate(MECH.bind("forward_dynamics", g0=g0), q0, qd0, force, T / n, n)
         errs.append(np.abs(np.concatenate([q, qd]) - ref).max())
     # global error C dt^4: the ratio is 16 up to the next order (and solve_ivp's ~1e-12)
     assert 12 < errs[0] / errs[1] < 20, errs
@@ -74,7 +74,7 @@ def test_energy_is_conserved_to_the_integrators_order():
     T0 = _energy(g0[None], MECH.forward_dynamics(q0, qd0, np.zeros(3), g0=g0).g_dot[None], pi, np.zeros(3))[0][0]
     drift = []
     for n in (20, 40):
-        plant = Plant(MECH, gravity=np.zeros(3), g0=g0)
+        plant = MECH.bind("forward_dynamics", gravity=np.zeros(3), g0=g0)
         q, qd = _integrate(plant, q0, qd0, np.zeros(3), 0.2 / n, n)
         g = plant.pose(q)
         drift.append(abs(_energy(g[None], plant.pose_rates(g, qd)[None], pi, np.zeros(3))[0][0] - T0) / T0)
@@ -100,7 +100,7 @@ def test_work_energy_balance_with_gravity(sprint):
 
 def test_inverse_dynamics_of_the_simulated_motion_returns_the_forces(sprint):
     s = sprint
-    plant = Plant(MECH, g0=s.g[0])
+    plant = MECH.bind("forward_dynamics", g0=s.g[0])
     for k in range(0, len(s.t), 37):
         _, g, gd, gdd = plant.accelerations(s.q[k], s.q_dot[k], s.force[k])
         back = MECH.inverse_dynamics(g, gd, gdd).force

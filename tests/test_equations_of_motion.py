@@ -145,3 +145,23 @@ def test_bad_arguments_are_one_line_errors():
         mech.forward_dynamics(np.zeros(3), np.zeros(3), np.zeros(2))
     m = mech.mass_matrix(np.array([[0.1, 0.5, 0.6], [0.1, 0.5, 5.0]]), errors="mask")
     assert m.valid.tolist() == [True, False] and np.isnan(m.value[1]).all()
+
+
+@pytest.mark.parametrize("backend", ["c", "numpy"])
+def test_bound_forward_dynamics_is_the_method_and_continues_its_chart(backend):
+    mech = get("prs3")
+    g, gd = _sprint_states(5)
+    F = np.random.default_rng(2).uniform(-500, 500, (5, 3))
+    q, qd = mech.inverse_kinematics(g), mech.inverse_velocity(g, gd)
+    ref = mech.forward_dynamics(q, qd, F, g0=g)
+    fd = mech.bind("forward_dynamics", g0=g[0], backend=backend)
+    assert fd.inputs == ("q", "q_a_dot", "force")
+    for k in range(5):  # (the psi of the samples runs past pi: the bound pose follows it)
+        out = fd(q[k], qd[k], F[k])
+        # Newton from another warm start stops elsewhere within its 1e-12 residual: g differs
+        # by ~1e-11, the accelerations by that times their slope in g (~3e-12 relative measured)
+        for a, b in zip(out, ref, strict=True):
+            assert np.abs(a - b[k]).max() <= 1e-9 * max(1.0, np.abs(b[k]).max())
+    assert g[-1, 0] > np.pi and abs(fd.g[0] - g[-1, 0]) < 1e-10
+    with pytest.raises(ValueError, match="one state"):
+        mech.bind("forward_dynamics", 4)

@@ -120,7 +120,7 @@ class BoundEvaluator(_OneThread):
                  backend: str = "c", errors: str = "raise", singularity_tol: float = DEFAULT_SINGULARITY_TOL,
                  inertia: Any = None, gravity: Any = None, limits: Any = None) -> None:
         if method not in EVALUATORS:
-            raise ValueError(f"bind: method must be one of {', '.join(sorted([*EVALUATORS, 'forward_kinematics', 'forward_motion']))}, "
+            raise ValueError(f"bind: method must be one of {', '.join(sorted([*EVALUATORS, 'forward_kinematics', 'forward_motion', 'forward_dynamics']))}, "
                              f"got {method!r}")
         check_options(method, backend, errors, singularity_tol)
         batch = _batch_shape(batch)

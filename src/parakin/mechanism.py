@@ -54,6 +54,7 @@ from parakin.core.joint_limits import enforce
 from parakin.core.parameters import Parameters, check_parameters, parameter_tuple
 from parakin.core.validity import DEFAULT_SINGULARITY_TOL, check_options, result, validity
 from parakin.docstrings import numpydoc
+from parakin.dynamics.bound_forward import BoundForwardDynamics
 from parakin.dynamics.equation_methods import EquationMethods
 from parakin.dynamics.methods import DynamicsMethods
 from parakin.inputs import checked_batch, flat_batch, flatten
@@ -429,31 +430,38 @@ class Mechanism(InverseMethods, ForwardMethods, DynamicsMethods, EquationMethods
         return self.parameters.index(self.spec.length)
 
     def bind(self, method: str, batch: tuple[int, ...] | int = (),
-             **options: Any) -> BoundEvaluator | BoundForwardKinematics | BoundForwardMotion:
+             **options: Any) -> BoundEvaluator | BoundForwardKinematics | BoundForwardMotion | BoundForwardDynamics:
         """One method bound once for a control loop: see :class:`parakin.bound.BoundEvaluator`
         (:class:`parakin.bound.BoundForwardKinematics` for ``'forward_kinematics'``,
-        :class:`parakin.bound.BoundForwardMotion` for ``'forward_motion'``).
+        :class:`parakin.bound.BoundForwardMotion` for ``'forward_motion'``,
+        :class:`parakin.dynamics.bound_forward.BoundForwardDynamics` for ``'forward_dynamics'``).
 
         Parameters
         ----------
         method : str
             A public method evaluated by one generated evaluator (``'inverse_acceleration'``,
-            ``'inverse_dynamics'``, ``'jacobian'``, ...), ``'forward_kinematics'`` or ``'forward_motion'``.
+            ``'inverse_dynamics'``, ``'jacobian'``, ...), ``'forward_kinematics'``, ``'forward_motion'`` or
+            ``'forward_dynamics'`` (one state).
         batch : tuple of int or int
             The fixed batch shape of every call (``()``: one pose).
         **options
             ``geometry``, ``backend`` (default ``'c'``), ``errors``, ``singularity_tol``, ``limits``,
             and for the dynamics ``inertia``, ``gravity``; for forward kinematics ``g0``, ``tol``,
-            ``max_iterations`` (no ``singularity_tol``); for forward motion ``g0``, ``tol``.
+            ``max_iterations`` (no ``singularity_tol``); for forward motion ``g0``, ``tol``; for forward
+            dynamics ``g0``, ``inertia``, ``gravity``, ``geometry``, ``backend``, ``limits``.
 
         Returns
         -------
-        BoundEvaluator, BoundForwardKinematics or BoundForwardMotion
+        BoundEvaluator, BoundForwardKinematics, BoundForwardMotion or BoundForwardDynamics
         """
         if method == "forward_kinematics":
             return BoundForwardKinematics(self, batch, **options)
         if method == "forward_motion":
             return BoundForwardMotion(self, batch, **options)
+        if method == "forward_dynamics":
+            if batch not in ((), 1, (1,)):
+                raise ValueError("bind: forward_dynamics is bound for one state (batch ())")
+            return BoundForwardDynamics(self, **options)
         return BoundEvaluator(self, method, batch, **options)
 
     @numpydoc("manipulator : ParallelManipulator\n    With batch shape (...): its J, H, J_pinv, limb_J_LP, ...")

@@ -23,8 +23,6 @@ from typing import Any
 
 import numpy as np
 
-from parakin.control.plant import Plant
-
 __all__ = ["ComputedTorque", "gains", "scaled_inertia"]
 
 
@@ -119,7 +117,8 @@ class ComputedTorque:
                  g0: Any = None) -> None:
         self.K_p, self.K_d = gains(bandwidth, damping)
         self.reference = reference
-        self._model = Plant(mech, inertia=inertia, gravity=gravity, geometry=geometry, backend=backend, g0=g0)
+        self._model = mech.bind("forward_dynamics", inertia=inertia, gravity=gravity, geometry=geometry, backend=backend,
+                                 g0=g0)
 
     def __call__(self, t: float, q: np.ndarray, q_dot: np.ndarray) -> np.ndarray:
         """The actuator forces [N or N m] at time t [s] for the measured q, q_dot (each (f,))."""

@@ -19,7 +19,7 @@ import numpy as np
 
 from parakin import budget, progress
 from parakin.control.computed_torque import ComputedTorque, scaled_inertia
-from parakin.control.plant import Plant, rk4_step
+from parakin.control.plant import rk4_step
 from parakin.errors import SimulationError
 
 __all__ = ["Simulation", "simulate", "reference_samples"]
@@ -211,7 +211,7 @@ def simulate(mech: Any, reference: Any, duration: float, *, controller: Callable
 
         controller = ComputedTorque(mech, ref, bandwidth=bandwidth, damping=damping, inertia=model,
                                     gravity=gravity, g0=g_r[0], **kw)
-    plant = Plant(mech, inertia=inertia, gravity=gravity, g0=g_r[0], **kw)
+    plant = mech.bind("forward_dynamics", inertia=inertia, gravity=gravity, g0=g_r[0], **kw)
     rec = _run(mech, plant, controller, t, q_r[0].copy(), qd_r[0].copy(), lim, sub, 1.0 / ir,
                sigmas, seed, show_progress)
     point = np.asarray(tool_point, dtype=float)

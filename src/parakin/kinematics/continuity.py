@@ -33,10 +33,11 @@ def _unwrapped(g: np.ndarray, g0: np.ndarray, periodic: list[int]) -> np.ndarray
 def continuous_with(mech: MechanismLike, g: np.ndarray, g0: np.ndarray) -> np.ndarray:
     """The poses ``g`` written in the chart nearest ``g0``.
 
-    Each periodic coordinate is moved by the multiple of 2 pi nearest ``g0``; where
-    the description maps a pose to another chart (``pose.canonical``'s ``flip``,
-    the 3-PRS's (psi + pi, -theta)), the flipped chart is taken where it is nearer
-    ``g0`` (largest coordinate change).  The pose (r, R) is unchanged.
+    Where the description maps a pose to another chart (``pose.canonical``'s ``flip``,
+    the 3-PRS's (psi + pi, -theta)) and ``g0`` is in the other chart (its
+    ``nonnegative`` coordinate of the other sign), the pose is flipped into it; then each
+    periodic coordinate is moved by the multiple of 2 pi nearest ``g0``.  The pose (r, R)
+    is unchanged.
 
     Parameters
     ----------
@@ -56,13 +57,13 @@ def continuous_with(mech: MechanismLike, g: np.ndarray, g0: np.ndarray) -> np.nd
     names = list(mech.coordinates)
     periodic = [names.index(n) for n in pose.periodic]
     g0 = np.broadcast_to(g0, g.shape)
-    out = _unwrapped(g, g0, periodic)
     if pose.nonnegative is not None and pose.flip:
-        env = {n: g[..., i] for i, n in enumerate(names)}
-        flipped = g.copy()
-        for name, expr in pose.flip:
-            flipped[..., names.index(name)] = expr.evaluate(env, NUMPY)
-        flipped = _unwrapped(flipped, g0, periodic)
-        nearer = np.max(np.abs(flipped - g0), axis=-1) < np.max(np.abs(out - g0), axis=-1)
-        out = np.where(nearer[..., None], flipped, out)
-    return out
+        i = names.index(pose.nonnegative)
+        other = (g0[..., i] < 0) != (g[..., i] < 0)  # the start is in the other chart
+        if other.any():
+            env = {n: g[..., k] for k, n in enumerate(names)}
+            flipped = g.copy()
+            for name, expr in pose.flip:
+                flipped[..., names.index(name)] = expr.evaluate(env, NUMPY)
+            g = np.where(other[..., None], flipped, g)
+    return _unwrapped(g, g0, periodic)

@@ -1,0 +1,143 @@
+"""Forward dynamics of one state, bound once: ``mech.bind('forward_dynamics')``.
+
+A control loop or a simulation evaluates the forward dynamics at one state
+about 10^5 times: :class:`BoundForwardDynamics` binds the four generated
+evaluators it needs once (:meth:`~parakin.mechanism.Mechanism.bind`: forward
+kinematics, ``actuator_jacobian``, ``inverse_dynamics`` on the n_g + 1 samples of
+:mod:`parakin.dynamics.equations`, ``inverse_acceleration``) and evaluates, at a
+state (q, q_dot) and forces tau,
+
+1. ``g``: Newton's forward kinematics warm-started from the last pose, in the chart
+   continuous with it (:func:`parakin.kinematics.continuity.continuous_with`), so the pose
+   is on the constraint manifold at every call to Newton's tolerance (no drift to
+   stabilize, unlike a simulation in redundant coordinates);
+2. ``g_dot = J_q^-1 q_dot``;
+3. ``force = M_id g_ddot + h_id`` (inverse dynamics is affine in g_ddot), so
+   ``g_ddot = M_id^-1 (tau - h_id)``;
+4. ``q_ddot = inverse_acceleration(g, g_dot, g_ddot)``.
+
+This is :meth:`~parakin.mechanism.Mechanism.forward_dynamics` (the same equations, in
+batches) for one state with preallocated buffers.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import numpy as np
+
+from parakin.kinematics.continuity import continuous_with
+from parakin.results import ForwardDynamics
+
+__all__ = ["BoundForwardDynamics"]
+
+
+class BoundForwardDynamics:
+    """Forward dynamics of one state with bound evaluators (``mech.bind('forward_dynamics')``).
+
+    Parameters
+    ----------
+    mech : Mechanism
+        A mechanism with bodies and f == n_g.
+    inertia, gravity, geometry
+        As :meth:`~parakin.mechanism.Mechanism.inverse_dynamics` (the plant's true values).
+    backend : {'c', 'numpy'}
+        'c' (default): the bound C kernels; 'numpy' the generated NumPy (the reference, slow).
+    g0 : array_like, shape (n_g,), optional
+        The first warm start (default the home pose).
+    limits
+        The joint limits, as for the ordinary methods (checked by the bound kernels).
+
+    Attributes
+    ----------
+    g : ndarray, shape (n_g,)
+        The last pose found: the next call's warm start.
+
+    Notes
+    -----
+    Not thread safe (bind one per thread).  A state where a bound evaluator's status is not 0
+    (no convergence, a singular pose, a joint limit) raises the ordinary method's error.
+    """
+
+    method = "forward_dynamics"
+    inputs = ("q", "q_a_dot", "force")
+
+    def __init__(self, mech: Any, *, inertia: Any = None, gravity: Any = None, geometry: Any = None,
+                 backend: str = "c", g0: Any = None, limits: Any = None) -> None:
+        ng, f = len(mech.coordinates), mech.f
+        if ng != f:
+            raise ValueError(f"forward_dynamics: {mech.name} has {ng} pose coordinates and {f} actuators; the "
+                             "equations of motion in actuator coordinates need as many of each")
+        self.mech, self.ng = mech, ng
+        kw = dict(geometry=geometry, backend=backend, limits=limits)
+        self._fk = mech.bind("forward_kinematics", **kw)
+        self._aj = mech.bind("actuator_jacobian", **kw)
+        self._id = mech.bind("inverse_dynamics", ng + 1, inertia=inertia, gravity=gravity, **kw)
+        self._ia = mech.bind("inverse_acceleration", **kw)
+        self._id1 = mech.bind("inverse_dynamics", inertia=inertia, gravity=gravity, **kw)
+        self._zero = np.zeros(ng)
+        self.g = np.array(mech.home_pose if g0 is None else g0, dtype=float)
+        self._G = np.zeros((ng + 1, ng))
+        self._Gd = np.zeros((ng + 1, ng))
+        self._Gdd = np.eye(ng + 1, ng)
+        self._periodic = [list(mech.coordinates).index(n) for n in mech.spec.pose.periodic]
+        nonneg = mech.spec.pose.nonnegative
+        self._nonneg = None if nonneg is None or not mech.spec.pose.flip else list(mech.coordinates).index(nonneg)
+
+    def __repr__(self) -> str:
+        return f"BoundForwardDynamics({self.mech.name}, g={self.g.tolist()})"
+
+    def __call__(self, q: np.ndarray, q_a_dot: np.ndarray, force: np.ndarray) -> ForwardDynamics:
+        """:meth:`~parakin.mechanism.Mechanism.forward_dynamics` at one state, warm-started from the
+        last pose: ``ForwardDynamics(q_a_ddot, g, g_dot, g_ddot)`` (shapes (f,), (n_g,); new arrays)."""
+        return ForwardDynamics(*self.accelerations(q, q_a_dot, force))
+
+    def pose(self, q: np.ndarray) -> np.ndarray:
+        """The pose of q by Newton from the last pose, continuous with it (updates the warm start)."""
+        g0 = self.g
+        g = self._fk(q, g0).copy()
+        # the 2 pi k nearest the start, in floats (a 3-vector costs less so); the other chart
+        # (a flip) only where the start is in it
+        if self._nonneg is not None and (g0[self._nonneg] < 0) != (g[self._nonneg] < 0):
+            g = continuous_with(self.mech, g, g0)
+        for i in self._periodic:
+            g[i] = g0[i] + (math.pi - (math.pi - (g[i] - g0[i])) % (2 * math.pi))
+        self.g = g
+        return g
+
+    def accelerations(self, q: np.ndarray, q_dot: np.ndarray, force: np.ndarray) -> tuple[np.ndarray, ...]:
+        """``(q_ddot, g, g_dot, g_ddot)`` at the state (q [m or rad], q_dot) under actuator forces ``force``.
+
+        Raises
+        ------
+        ValueError, SingularConfigurationError, JointLimitError
+            The bound evaluators' errors (a state Newton cannot reach, a singular pose, a limit).
+        """
+        g = self.pose(q)
+        J = self._aj(g)
+        g_dot = np.linalg.solve(J, q_dot)
+        G, Gd = self._G, self._Gd
+        G[...] = g
+        Gd[...] = g_dot
+        F = self._id(G, Gd, self._Gdd).force
+        h = F[-1]
+        M_id = (F[:-1] - h).T  # column k: the force of e_k
+        g_ddot = np.linalg.solve(M_id, force - h)
+        q_ddot = self._ia(g, g_dot, g_ddot).copy()
+        return q_ddot, g, g_dot, g_ddot
+
+
+    def pose_rates(self, g: np.ndarray, q_dot: np.ndarray) -> np.ndarray:
+        """``g_dot = J_q^-1 q_dot`` at the pose g (a new array, shape (n_g,))."""
+        return np.linalg.solve(self._aj(g), q_dot)
+
+    def forces(self, q: np.ndarray, q_dot: np.ndarray, q_ddot: np.ndarray) -> np.ndarray:
+        """Inverse dynamics in actuator coordinates: the forces [N or N m] that give the actuator
+        accelerations ``q_ddot`` at the state (q, q_dot) (a new array, shape (f,))."""
+        g = self.pose(q)
+        J = self._aj(g)
+        g_dot = np.linalg.solve(J, q_dot)
+        b = self._ia(g, g_dot, self._zero)  # J_q_dot g_dot: q_ddot = J_q g_ddot + b
+        g_ddot = np.linalg.solve(J, q_ddot - b)
+        return self._id1(g, g_dot, g_ddot).force.copy()
