@@ -25,6 +25,8 @@ off the printed figures, not tested.
   forward kinematics and forward motion (bound single pose, API at N = 1, C throughput at N = 1e5 from
   ``benchmarks/forward_c_bench.py``), first-compile time and Pinocchio's per-call
   anchor, each figure with its ratio to the anchor: ``benchmarks/latency.py``.
+* The equations of motion and the closed-loop simulation: a bound forward_dynamics call,
+  an RK4 step, the Sprint Z3 cycle under computed torque: ``benchmarks/control_bench.py``.
 * Operation counts after CSE of the generated evaluators and of the baseline
   (CasADi instructions, excluding inputs, outputs and constants, after
   ``casadi.cse``), peak memory of the 1e7 runs, wall time of ``make regenerate`` and
@@ -380,6 +382,9 @@ def main():
                    check=True)
     print()
     subprocess.run([sys.executable, str(ROOT / "benchmarks" / "control_cycle_c.py")], check=True)
+    print()
+    subprocess.run([sys.executable, str(ROOT / "benchmarks" / "control_bench.py")] + (["--quick"] if args.quick else []),
+                   check=True)
 
 
 if __name__ == "__main__":

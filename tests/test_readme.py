@@ -26,7 +26,7 @@ README = (ROOT / "README.md").read_text()
 # the tutorial quotes `make run`'s summary.txt (tests/test_cli.py: it is what make run prints)
 SUMMARY = (DOCS / "summary.txt").read_text()
 # pages whose Python code runs here, each block after the ones before it on the page
-CODE_PAGES = ["getting-started.rst", "tutorial.rst", "mechanisms.md", "dynamics.md", "retiming.md",
+CODE_PAGES = ["getting-started.rst", "tutorial.rst", "mechanisms.md", "dynamics.md", "retiming.md", "control.md",
               "workspace.md"]
 
 

@@ -1,0 +1,90 @@
+"""Benchmark of the equations of motion and the closed-loop simulation (issue 25): prints, never asserts.
+
+``python benchmarks/control_bench.py [--quick]``:
+
+* one bound ``forward_dynamics`` call (``mech.bind('forward_dynamics')``: warm-started
+  Newton, J_q, M and h from the bound C kernels, the solves) at a Sprint Z3 state,
+  target <= 5 us; against it in the same run the anchor of one bound
+  ``inverse_dynamics`` call (the cheapest thing a dynamics evaluation can cost);
+* the batched API: ``mass_matrix``, ``bias_force``, ``forward_dynamics`` at N = 1e4
+  on backend 'c' (per sample);
+* one RK4 step (four forward-dynamics stages), target <= 10 us, and the Sprint Z3
+  cycle (4.48 s) under computed torque at 1 kHz control and 10 kHz RK4, target <= 1 s
+  (--quick: 0.5 s of it, scaled), wall and CPU time.
+
+Median of the repeats after a warm-up, one thread.
+"""
+
+from __future__ import annotations
+
+import os
+
+for _var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS", "NUMEXPR_NUM_THREADS",
+             "PARAKIN_NUM_THREADS"):
+    os.environ[_var] = "1"
+
+import argparse  # noqa: E402
+import statistics  # noqa: E402
+import time  # noqa: E402
+
+import numpy as np  # noqa: E402
+
+from parakin.analysis.trajectory import SPRINT_Z3_MOTION  # noqa: E402
+from parakin.control.plant import rk4_step  # noqa: E402
+from parakin.control.simulation import simulate  # noqa: E402
+from parakin.mechanism import get  # noqa: E402
+
+
+def _per_call(fn, n, repeats=5):
+    fn()
+    runs = []
+    for _ in range(repeats):
+        t = time.perf_counter()
+        for _ in range(n):
+            fn()
+        runs.append((time.perf_counter() - t) / n)
+    return statistics.median(runs)
+
+
+def main():
+    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    parser.add_argument("--quick", action="store_true")
+    args = parser.parse_args()
+    mech = get("prs3")
+    tr = SPRINT_Z3_MOTION.sample(np.array([1.0]))
+    g, gd, gdd = tr.g[0], tr.g_dot[0], tr.g_ddot[0]
+    q, qd = mech.inverse_kinematics(g), mech.inverse_velocity(g, gd)
+    F = mech.inverse_dynamics(g, gd, gdd).force
+    print("equations of motion and closed-loop simulation (prs3, backend 'c', one thread)")
+    fd = mech.bind("forward_dynamics", g0=g)
+    idb = mech.bind("inverse_dynamics")
+    n = 500 if args.quick else 3000
+    t_fd = _per_call(lambda: fd(q, qd, F), n)
+    t_id = _per_call(lambda: idb(g, gd, gdd), n)
+    print(f"  bound forward_dynamics, one state: {t_fd * 1e6:8.1f} us (target 5 us); bound inverse_dynamics "
+          f"{t_id * 1e6:.1f} us; ratio {t_fd / t_id:.1f}")
+    t_rk = _per_call(lambda: rk4_step(fd, q, qd, F, 1e-4), n // 4)
+    print(f"  one RK4 step (4 stages):           {t_rk * 1e6:8.1f} us (target 10 us)")
+    N = 10**4
+    G = np.tile(g, (N, 1)) + np.random.default_rng(0).normal(size=(N, 3)) * [0.1, 0.01, 0.01]
+    GD = np.tile(gd, (N, 1))
+    for label, call in (("mass_matrix", lambda: mech.mass_matrix(G, backend="c")),
+                        ("bias_force", lambda: mech.bias_force(G, GD, backend="c")),
+                        ("forward_dynamics", lambda: mech.forward_dynamics(
+                            mech.inverse_kinematics(G, backend="c"), np.tile(qd, (N, 1)), np.tile(F, (N, 1)),
+                            g0=G, backend="c"))):
+        t = _per_call(call, 1, 3)
+        print(f"  {label:17s} N = 1e4, per sample: {t / N * 1e6:8.2f} us")
+    duration = 0.5 if args.quick else SPRINT_Z3_MOTION.t3
+    simulate(mech, SPRINT_Z3_MOTION, 0.01)  # bind, compile
+    cpu, wall = time.process_time(), time.perf_counter()
+    sim = simulate(mech, SPRINT_Z3_MOTION, duration, show_progress=False)
+    cpu, wall = time.process_time() - cpu, time.perf_counter() - wall
+    scale = SPRINT_Z3_MOTION.t3 / duration
+    print(f"  Sprint Z3 cycle, computed torque 1 kHz, RK4 10 kHz: {wall * scale:.2f} s wall, {cpu * scale:.2f} s CPU "
+          f"(target 1 s){' (scaled from 0.5 s)' if args.quick else ''}; peak error "
+          f"{np.abs(sim.q_ref - sim.q).max() * 1e6:.3g} um; per RK4 step {wall / (len(sim.t) * 10) * 1e6:.1f} us")
+
+
+if __name__ == "__main__":
+    main()
