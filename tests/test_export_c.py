@@ -115,3 +115,29 @@ def test_exported_limit_check_and_condition_number_match_the_python_api(name, tm
     assert np.all(status == 0)
     lapack = m.conditioning(g, backend="numpy", limits=False)
     assert np.all(np.abs(cond - lapack) <= 512 * EPS * (1 + lapack) * lapack)
+
+
+@pytest.mark.parametrize("name", ["prs3", "delta"])
+def test_the_header_names_the_descriptions_default_values(name, tmp_path):
+    """The header's initializer macros, compiled and printed by C (%.17g), are the Python API's
+    geometry, home pose, limits vector, inertial parameters and gravity, exactly."""
+    m = get(name)
+    export_c(m, tmp_path)
+    up = name.upper()
+    arrays = {"GEOMETRY": (f"PARAKIN_{up}_NGEOMETRY", f"PARAKIN_{up}_DEFAULT_GEOMETRY", m.default_geometry.as_tuple()),
+              "HOME": (f"PARAKIN_{up}_NG", f"PARAKIN_{up}_HOME_POSE", m.home_pose),
+              "LIMITS": (f"PARAKIN_{up}_NLIMITS", f"PARAKIN_{up}_DEFAULT_LIMITS",
+                         [float(v) for pair in m.limits.values() for v in pair]),
+              "INERTIA": (f"PARAKIN_{up}_NINERTIA", f"PARAKIN_{up}_DEFAULT_INERTIA", m.inertial_parameters()),
+              "GRAVITY": ("3", f"PARAKIN_{up}_DEFAULT_GRAVITY", m.spec.gravity)}
+    body = "".join(f"    {{ const double x[{n}] = {init}; for (unsigned k = 0; k < sizeof x / sizeof *x; ++k) "
+                   f'printf("{key} %.17g\\n", x[k]); }}\n' for key, (n, init, _) in arrays.items())
+    (tmp_path / "defaults.c").write_text(f'#include <stdio.h>\n#include "parakin_{name}.h"\nint main(void)\n{{\n'
+                                         f"{body}    return 0;\n}}\n")
+    proc = subprocess.run(["gcc", "-std=c99", "-Wall", "-Wextra", "-Werror", "-I", str(tmp_path),
+                           str(tmp_path / "defaults.c"), "-o", str(tmp_path / "defaults")], capture_output=True, text=True)
+    assert proc.returncode == 0, proc.stderr
+    lines = subprocess.run([str(tmp_path / "defaults")], capture_output=True, text=True, check=True).stdout.split("\n")
+    for key, (_, _, ref) in arrays.items():
+        got = [float(line.split()[1]) for line in lines if line.startswith(key + " ")]
+        assert got == [float(x) for x in ref], key

@@ -128,7 +128,7 @@ def export_c(mechanism, folder) -> list[Path]:
     limits_doc, limits_values = _limits_doc(mechanism, sigs)
     condition_proto = _condition_prototype(copied[f"{name}_condition.c"].decode(), prefix)
     out = dict(copied)
-    out.update({f"parakin_{name}.h": _header(mechanism, name, prefix, sigs, protos, limits_doc, len(limits_values),
+    out.update({f"parakin_{name}.h": _header(mechanism, name, prefix, sigs, protos, limits_doc, limits_values,
                                                condition_proto).encode(),
                   f"parakin_{name}.c": _translation_unit(name, defs).encode(),
                   "main.c": _example(mechanism, name, prefix, sigs, limits_values).encode(),
@@ -151,7 +151,7 @@ def _length_index(mechanism) -> int:
     return list(mechanism.parameters).index(mechanism.spec.length)
 
 
-def _header(mechanism, name, prefix, sigs, protos, limits_doc, n_limits, condition_proto) -> str:
+def _header(mechanism, name, prefix, sigs, protos, limits_doc, limits_values, condition_proto) -> str:
     """``parakin_<name>.h``: the public header."""
     from parakin.derive.newton_c import STATUS_DOC, forward_prototypes  # (derive needs SymPy)
 
@@ -183,7 +183,8 @@ def _header(mechanism, name, prefix, sigs, protos, limits_doc, n_limits, conditi
         f"#define PARAKIN_{name.upper()}_NG {ng}  /* pose coordinates */",
         f"#define PARAKIN_{name.upper()}_F {f}  /* actuators */",
         f"#define PARAKIN_{name.upper()}_NGEOMETRY {len(geo_doc)}",
-        f"#define PARAKIN_{name.upper()}_NLIMITS {n_limits}  /* doubles in the limits vector */",
+        f"#define PARAKIN_{name.upper()}_NLIMITS {len(limits_values)}  /* doubles in the limits vector */",
+        *_defaults(mechanism, name, limits_values),
         "#define PARAKIN_OK 0",
         "#define PARAKIN_NO_CONVERGENCE 1", "",
         "/* --- batch functions (n samples) --- */",
@@ -197,6 +198,35 @@ def _header(mechanism, name, prefix, sigs, protos, limits_doc, n_limits, conditi
         "/* --- single-sample functions --- */",
         *protos,
         "#endif", ""])
+
+
+def _initializer(values) -> str:
+    """A C initializer list of doubles that reads back exactly (repr is the shortest round trip)."""
+    return "{" + ", ".join(repr(float(v)) for v in values) + "}"
+
+
+def _defaults(mechanism, name, limits_values) -> list[str]:
+    """The header's named default values, as initializer macros (no globals: the library keeps
+    none), e.g. ``const double geometry[PARAKIN_PRS3_NGEOMETRY] = PARAKIN_PRS3_DEFAULT_GEOMETRY;``:
+    the geometry, the home pose, the limits vector, the bodies' inertial parameters and gravity
+    of the description."""
+    up = name.upper()
+    geo = [float(p.default) for p in mechanism.spec.parameters]
+    lines = ["/* The description's values, as initializers: e.g.",
+             f"     const double geometry[PARAKIN_{up}_NGEOMETRY] = PARAKIN_{up}_DEFAULT_GEOMETRY; */",
+             f"#define PARAKIN_{up}_DEFAULT_GEOMETRY {_initializer(geo)}",
+             f"#define PARAKIN_{up}_HOME_POSE {_initializer(mechanism.home_pose)}  /* g at home */"]
+    if limits_values:
+        lines.append(f"#define PARAKIN_{up}_DEFAULT_LIMITS {_initializer(limits_values)}")
+    if mechanism.spec.bodies:
+        pi = mechanism.inertial_parameters()
+        order = ", ".join(_c_text(b) for b in mechanism.body_names)
+        lines += ["/* inertial parameters, 10 per body (m, m c_x, m c_y, m c_z, Ixx, Ixy, Ixz, Iyy, Iyz, Izz about",
+                  f"   the body origin on body axes [kg, kg m, kg m^2]) in the order: {order} */",
+                  f"#define PARAKIN_{up}_NINERTIA {len(pi)}",
+                  f"#define PARAKIN_{up}_DEFAULT_INERTIA {_initializer(pi)}",
+                  f"#define PARAKIN_{up}_DEFAULT_GRAVITY {_initializer(mechanism.spec.gravity)}  /* [m/s^2] */"]
+    return lines + [""]
 
 
 def _translation_unit(name, defs) -> str:
