@@ -165,3 +165,24 @@ def test_bound_forward_dynamics_is_the_method_and_continues_its_chart(backend):
     assert g[-1, 0] > np.pi and abs(fd.g[0] - g[-1, 0]) < 1e-10
     with pytest.raises(ValueError, match="one state"):
         mech.bind("forward_dynamics", 4)
+
+
+def test_warm_started_bound_forward_kinematics_keeps_the_start_chart():
+    """A set point running psi 0 -> 2 pi: chart='start' follows it (no 2 pi jump), the default
+    stays canonical; a start in the flipped chart (psi - pi, -theta) gets that chart back."""
+    mech = get("prs3")
+    psi = np.linspace(0.0, 2 * np.pi, 25)
+    g = np.column_stack([psi, np.full(25, np.radians(40)), np.full(25, 0.645)])
+    q = mech.inverse_kinematics(g)
+    fk, canonical = mech.bind("forward_kinematics", chart="start"), mech.bind("forward_kinematics")
+    last = g[0].copy()
+    for k in range(25):
+        last = fk(q[k], last).copy()
+        assert np.abs(last - g[k]).max() < 1e-10
+    assert abs(canonical(q[-1], g[-2])[0]) < 1e-10  # (2 pi reported as 0)
+    flipped = np.array([g[3, 0] - np.pi, -g[3, 1], g[3, 2]])
+    assert np.abs(fk(q[3], flipped + 1e-3) - flipped).max() < 1e-10
+    batch = mech.bind("forward_kinematics", 25, chart="start")
+    assert np.abs(batch(q, g + 1e-3) - g).max() < 1e-10
+    with pytest.raises(ValueError, match="chart must be 'canonical' or 'start'"):
+        mech.bind("forward_kinematics", chart="nearest")

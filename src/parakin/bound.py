@@ -33,6 +33,7 @@ from parakin.core.evaluator_table import EVALUATORS, resolve
 from parakin.core.validity import DEFAULT_SINGULARITY_TOL, check_options
 from parakin.dynamics import evaluator_inputs as _dyn
 from parakin.inputs import real_array
+from parakin.kinematics.continuity import StartChart
 from parakin.kinematics.newton import newton_options
 from parakin.results import ForwardMotion, Masked
 from parakin.runtime import c_forward as forward_c
@@ -265,6 +266,11 @@ class BoundForwardKinematics(_OneThread):
         As for the ordinary method (the kernel checks the joint limits at the poses it finds).
     backend : {'c', 'numpy', 'casadi'}
         'c' (default); the others call the ordinary method (the NumPy reference).
+    chart : {'canonical', 'start'}
+        The chart of the poses returned: the description's canonical one (default, as the
+        ordinary method: the 3-PRS's psi in (-pi, pi]), or the chart of each call's initial
+        guess (:func:`parakin.kinematics.continuity.continuous_with`: a warm-started loop whose
+        psi runs from 0 to 2 pi gets 2 pi, not 0).
 
     Attributes
     ----------
@@ -288,9 +294,12 @@ class BoundForwardKinematics(_OneThread):
 
     def __init__(self, mech: MechanismLike, batch: tuple[int, ...] | int = (), *, geometry: Any = None,
                  g0: Any = None, tol: float = FORWARD_TOL, max_iterations: int = FORWARD_MAX_ITERATIONS, errors: str = "raise",
-                 backend: str = "c", limits: Any = None) -> None:
+                 backend: str = "c", limits: Any = None, chart: str = "canonical") -> None:
         func = self.method
         check_options(func, backend, errors, 0.0)
+        if chart not in ("canonical", "start"):
+            raise ValueError(f"bind: chart must be 'canonical' or 'start', got {chart!r}")
+        self._start_chart = StartChart(mech) if chart == "start" else None
         tol, max_iterations = newton_options(func, tol, max_iterations)
         batch = _batch_shape(batch)
         self.mech, self.batch, self.backend, self.errors = mech, batch, backend, errors
@@ -342,7 +351,8 @@ class BoundForwardKinematics(_OneThread):
         Returns
         -------
         ndarray, shape batch + (n_g,), or Masked
-            The pose in the canonical chart (the buffer, overwritten by the next call).
+            The pose in the canonical chart, or with ``chart='start'`` in g0's (the buffer,
+            overwritten by the next call).
 
         Raises
         ------
@@ -360,9 +370,10 @@ class BoundForwardKinematics(_OneThread):
         elif not self._own_g0:
             self._g0[...] = self._g0_default
             self._own_g0 = True
-        if self._fn is not None and not self._fn(self._arg):
-            return self._value
-        return self._slow()
+        result = self._value if self._fn is not None and not self._fn(self._arg) else self._slow()
+        if self._start_chart is not None:  # (NaN of masked samples stays NaN)
+            self._start_chart(self._g, self._g0)
+        return result
 
     def _slow(self) -> Any:
         """A sample did not converge (or a non-finite input): the ordinary method's error or mask."""
@@ -510,9 +521,10 @@ class BoundForwardMotion(_OneThread):
         elif not self._own_g0:
             self._g0[...] = self._g0_default
             self._own_g0 = True
-        if self._fn is not None and not self._fn(self._arg):
-            return self._value
-        return self._slow()
+        result = self._value if self._fn is not None and not self._fn(self._arg) else self._slow()
+        if self._start_chart is not None:  # (NaN of masked samples stays NaN)
+            self._start_chart(self._g, self._g0)
+        return result
 
     def _slow(self) -> Any:
         """A sample has a status (or a non-finite input): the ordinary method's error or mask."""

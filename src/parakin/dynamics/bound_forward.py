@@ -22,12 +22,10 @@ batches) for one state with preallocated buffers.
 
 from __future__ import annotations
 
-import math
 from typing import Any
 
 import numpy as np
 
-from parakin.kinematics.continuity import continuous_with
 from parakin.results import ForwardDynamics
 
 __all__ = ["BoundForwardDynamics"]
@@ -71,7 +69,7 @@ class BoundForwardDynamics:
                              "equations of motion in actuator coordinates need as many of each")
         self.mech, self.ng = mech, ng
         kw = dict(geometry=geometry, backend=backend, limits=limits)
-        self._fk = mech.bind("forward_kinematics", **kw)
+        self._fk = mech.bind("forward_kinematics", chart="start", **kw)
         self._aj = mech.bind("actuator_jacobian", **kw)
         self._id = mech.bind("inverse_dynamics", ng + 1, inertia=inertia, gravity=gravity, **kw)
         self._ia = mech.bind("inverse_acceleration", **kw)
@@ -81,9 +79,6 @@ class BoundForwardDynamics:
         self._G = np.zeros((ng + 1, ng))
         self._Gd = np.zeros((ng + 1, ng))
         self._Gdd = np.eye(ng + 1, ng)
-        self._periodic = [list(mech.coordinates).index(n) for n in mech.spec.pose.periodic]
-        nonneg = mech.spec.pose.nonnegative
-        self._nonneg = None if nonneg is None or not mech.spec.pose.flip else list(mech.coordinates).index(nonneg)
 
     def __repr__(self) -> str:
         return f"BoundForwardDynamics({self.mech.name}, g={self.g.tolist()})"
@@ -96,13 +91,7 @@ class BoundForwardDynamics:
     def pose(self, q: np.ndarray) -> np.ndarray:
         """The pose of q by Newton from the last pose, continuous with it (updates the warm start)."""
         g0 = self.g
-        g = self._fk(q, g0).copy()
-        # the 2 pi k nearest the start, in floats (a 3-vector costs less so); the other chart
-        # (a flip) only where the start is in it
-        if self._nonneg is not None and (g0[self._nonneg] < 0) != (g[self._nonneg] < 0):
-            g = continuous_with(self.mech, g, g0)
-        for i in self._periodic:
-            g[i] = g0[i] + (math.pi - (math.pi - (g[i] - g0[i])) % (2 * math.pi))
+        g = self._fk(q, g0).copy()  # (in the chart of g0)
         self.g = g
         return g
 

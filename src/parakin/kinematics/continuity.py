@@ -9,6 +9,7 @@ the end, not 0, and an error against a set point is not off by 2 pi.
 
 from __future__ import annotations
 
+import math
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -18,7 +19,7 @@ from parakin.formulas.backend import NUMPY
 if TYPE_CHECKING:  # pragma: no cover
     from parakin.core.protocol import MechanismLike
 
-__all__ = ["continuous_with"]
+__all__ = ["continuous_with", "StartChart"]
 
 _TWO_PI = 2.0 * np.pi
 
@@ -67,3 +68,40 @@ def continuous_with(mech: MechanismLike, g: np.ndarray, g0: np.ndarray) -> np.nd
                 flipped[..., names.index(name)] = expr.evaluate(env, NUMPY)
             g = np.where(other[..., None], flipped, g)
     return _unwrapped(g, g0, periodic)
+
+
+class StartChart:
+    """:func:`continuous_with` for one mechanism, its indices found once (a control loop's
+    warm-started poses: a few array operations a call).
+
+    Parameters
+    ----------
+    mech : MechanismLike
+        The mechanism.
+    """
+
+    def __init__(self, mech: MechanismLike) -> None:
+        pose = mech.spec.pose
+        names = list(mech.coordinates)
+        self.mech = mech
+        self._periodic = [names.index(n) for n in pose.periodic]
+        self._nonneg = names.index(pose.nonnegative) if pose.nonnegative is not None and pose.flip else None
+
+    def __call__(self, g: np.ndarray, g0: np.ndarray) -> np.ndarray:
+        """``g`` in the chart of ``g0`` (shapes (..., n_g)); written into ``g`` when it is writeable."""
+        k = self._nonneg
+        if g.ndim == 1:  # one pose: float arithmetic (numpy's per-call overhead is the cost here)
+            if k is not None and (float(g0[k]) < 0) != (float(g[k]) < 0):
+                g[...] = continuous_with(self.mech, g, g0)
+                return g
+            for i in self._periodic:
+                a, b = float(g[i]), float(g0[i])
+                g[i] = b + (math.pi - (math.pi - (a - b)) % _TWO_PI)
+            return g
+        if k is not None and ((g0[..., k] < 0) != (g[..., k] < 0)).any():
+            g[...] = continuous_with(self.mech, g, g0)
+            return g
+        for i in self._periodic:
+            d = g[..., i] - g0[..., i]
+            g[..., i] = g0[..., i] + (np.pi - np.mod(np.pi - d, _TWO_PI))
+        return g
