@@ -100,9 +100,6 @@ SLOW: dict[str, str] = {
     "test_hardening_files.py::test_sigterm_at_every_line_of_the_write": "one in-process simulate run per line "
     "of the write (~350)",
     "test_hardening_files.py::test_export_c_refuses_a_link_in_dir_and_writes_nothing": "two exports of the C library",
-    # closed-loop simulations (parakin.control, in Python over the bound C kernels)
-    "test_control.py::test_exact_model_error_is_the_zero_order_holds": "two 0.3 s closed-loop simulations",
-    "test_control.py::test_mismatch_error_follows_the_gains": "a 0.3 s closed-loop simulation and its prediction",
     # long checks of the generated code
     "test_generated_metadata.py::test_generated_names_hold_what_they_say": "traces every named intermediate "
     "of every generated evaluator (2-4 s a mechanism)",

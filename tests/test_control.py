@@ -197,3 +197,24 @@ def test_cli_control_writes_the_tracking_csv_and_summary(tmp_path, capsys):
     assert main(["control", "--mismatch", "wheel=1.1", "--out", str(tmp_path / "d"), "--quiet"]) == 2
     assert "unknown body 'wheel'" in capsys.readouterr().err
     assert not (tmp_path / "d").exists()
+
+
+def test_the_c_loop_is_the_python_loop():
+    """The built-in controller's loop in C (parakin.control.c_core) and in Python over the bound
+    kernels: the same steps, different rounding (its own 3 x 3 solves): 1e-12 of each record's
+    scale, with mismatch, noise and saturation."""
+    kw = dict(integration_rate=2000, mismatch={"platform": 1.2, "rod 2": 0.8}, force_limit=530.0,
+              noise=(1e-6, 1e-4), seed=3)
+    c = simulate(MECH, SPRINT_Z3_MOTION, 0.2, **kw)
+    py = simulate(MECH, SPRINT_Z3_MOTION, 0.2, loop="python", **kw)
+    assert c.saturated.any() and np.array_equal(c.saturated, py.saturated)
+    for name in ("q", "q_dot", "q_ddot", "g", "g_dot", "command", "force", "tool"):
+        a, b = getattr(c, name), getattr(py, name)
+        assert np.abs(a - b).max() <= 1e-12 * np.abs(b).max(), name
+
+
+def test_where_the_c_loop_stops_the_python_loop_says_why():
+    """Saturated at 340 N the head falls behind and a slider reaches its stroke at ~0.46 s: the C
+    loop stops there, the Python loop raises the joint-limit error with the time."""
+    with pytest.raises(SimulationError, match=r"at t = 0\.4\d* s .*stroke"):
+        simulate(MECH, SPRINT_Z3_MOTION, 0.5, integration_rate=1000, mismatch=1.1, force_limit=340.0)

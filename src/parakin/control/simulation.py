@@ -18,8 +18,10 @@ from typing import Any, NamedTuple
 import numpy as np
 
 from parakin import budget, progress
+from parakin.control import c_core
 from parakin.control.computed_torque import ComputedTorque, scaled_inertia
 from parakin.control.plant import rk4_step
+from parakin.core.validity import DEFAULT_SINGULARITY_TOL
 from parakin.errors import SimulationError
 
 __all__ = ["Simulation", "simulate", "reference_samples"]
@@ -147,7 +149,7 @@ def simulate(mech: Any, reference: Any, duration: float, *, controller: Callable
              bandwidth: float = 10.0, damping: float = 1.0, control_rate: float = 1000.0,
              integration_rate: float = 10000.0, inertia: Any = None, mismatch: Any = None, gravity: Any = None,
              force_limit: Any = None, noise: tuple[Any, Any] = (0.0, 0.0), seed: int = 0,
-             tool_point: Any = (0.0, 0.0, 0.0), geometry: Any = None, backend: str = "c",
+             tool_point: Any = (0.0, 0.0, 0.0), geometry: Any = None, backend: str = "c", loop: str = "c",
              show_progress: bool | None = None) -> Simulation:
     """Simulate the mechanism tracking ``reference`` under a controller.
 
@@ -178,9 +180,12 @@ def simulate(mech: Any, reference: Any, duration: float, *, controller: Callable
     seed : int
         Of the noise.
     tool_point : array_like, shape (3,)
-        The tool point on platform axes [m] (for ``tool``).
+        The tool point on platform axes [m] (``tool``).
     geometry, backend
         As the methods ('c' default: the bound C kernels).
+    loop : {'c', 'python'}
+        The built-in controller's loop on backend 'c': one C call (:mod:`parakin.control.c_core`),
+        or Python over the bound kernels (the reference, and where the C loop stops: its error).
     show_progress : bool or None
         A progress bar (None: on a terminal, for runs over a second).
 
@@ -201,31 +206,61 @@ def simulate(mech: Any, reference: Any, duration: float, *, controller: Callable
     q_r, qd_r = mech.inverse_kinematics(g_r, **kw), mech.inverse_velocity(g_r, gd_r, **kw)
     qdd_r = mech.inverse_acceleration(g_r, gd_r, gdd_r, **kw)
     lim = _limit(mech, force_limit)
+    builtin, model = controller is None, inertia
     if controller is None:
-        model = None if mismatch is None else scaled_inertia(mech, mismatch, inertia, geometry)
-        model = inertia if model is None else model
-
-        def ref(tk: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-            k = min(max(int(round(tk * cr)), 0), n - 1)
-            return q_r[k], qd_r[k], qdd_r[k]
-
-        controller = ComputedTorque(mech, ref, bandwidth=bandwidth, damping=damping, inertia=model,
-                                    gravity=gravity, g0=g_r[0], **kw)
-    plant = mech.bind("forward_dynamics", inertia=inertia, gravity=gravity, g0=g_r[0], **kw)
-    rec = _run(mech, plant, controller, t, q_r[0].copy(), qd_r[0].copy(), lim, sub, 1.0 / ir,
-               sigmas, seed, show_progress)
+        model = inertia if mismatch is None else scaled_inertia(mech, mismatch, inertia, geometry)
+        controller = _computed_torque(mech, (q_r, qd_r, qdd_r), cr, bandwidth, damping, model, gravity, g_r[0], kw)
+    if loop not in ("c", "python"):
+        raise ValueError(f"simulate: loop must be 'c' or 'python', got {loop!r}")
+    noise_arrays = _noise(sigmas, seed, n, mech.f)
+    ref = (q_r, qd_r, qdd_r)
+    rec = _c_loop(mech, inertia, model, gravity, geometry, controller, ir, sub, ref, noise_arrays, lim, g_r[0]) if (
+        builtin and backend == "c" and loop == "c") else None
+    if rec is None:  # (also where the C loop stops: the Python loop raises the error with its message)
+        plant = mech.bind("forward_dynamics", inertia=inertia, gravity=gravity, g0=g_r[0], **kw)
+        rec = _run(mech, plant, controller, t, q_r[0].copy(), qd_r[0].copy(), lim, sub, 1.0 / ir, noise_arrays,
+                   show_progress)
     point = np.asarray(tool_point, dtype=float)
     return Simulation(t, rec["q"], rec["q_dot"], rec["q_ddot"], rec["g"], rec["g_dot"], q_r, qd_r, g_r, rec["command"],
                       rec["force"], rec["saturated"], _tool(mech, rec["g"], point, geometry),
                       _tool(mech, g_r, point, geometry))
 
 
-def _run(mech, plant, controller, t, q, qd, lim, sub, dt, noise, seed, show_progress) -> dict:
+def _c_loop(mech, inertia, model, gravity, geometry, controller, rate, sub, ref, noise, lim, g0) -> dict | None:
+    """The built-in controller's loop in one C call (:func:`parakin.control.c_core.run`), or None."""
+    return c_core.run(mech, mech.geometry_values("simulate", geometry), mech.inertial_parameters(inertia, geometry=geometry),
+                      mech.inertial_parameters(model, geometry=geometry), _dyn_gravity(mech, gravity),
+                      mech.limit_vector("simulate", None), (controller.K_p, controller.K_d), 1.0 / rate, sub,
+                      DEFAULT_SINGULARITY_TOL, ref, noise, lim, g0)
+
+
+def _computed_torque(mech, ref, rate, bandwidth, damping, model, gravity, g0, kw) -> ComputedTorque:
+    """The built-in controller on the reference sampled at the ticks (``ref``: q_r, q_r_dot, q_r_ddot)."""
+    n = len(ref[0])
+
+    def at(tk: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        k = min(max(int(round(tk * rate)), 0), n - 1)
+        return ref[0][k], ref[1][k], ref[2][k]
+
+    return ComputedTorque(mech, at, bandwidth=bandwidth, damping=damping, inertia=model, gravity=gravity, g0=g0, **kw)
+
+
+def _noise(sigmas: tuple, seed: int, n: int, f: int) -> tuple[np.ndarray, np.ndarray]:
+    """The measurement noise of every tick, (n, f) for q and for q_dot (zeros where no noise)."""
+    rng = np.random.default_rng(seed)
+    return tuple(np.broadcast_to(s, (f,)) * rng.standard_normal((n, f)) if np.any(s) else np.zeros((n, f))
+                 for s in sigmas)
+
+
+def _dyn_gravity(mech: Any, gravity: Any) -> np.ndarray:
+    return np.array(mech.spec.gravity if gravity is None else gravity, dtype=float)
+
+
+def _run(mech, plant, controller, t, q, qd, lim, sub, dt, noise, show_progress) -> dict:
     """The loop: measure, control, saturate, hold over ``sub`` RK4 steps; records at the ticks."""
     n, f = len(t), mech.f
     rec = {k: np.zeros((n, f)) for k in ("q", "q_dot", "q_ddot", "g", "g_dot", "command", "force")}
     rec["saturated"] = np.zeros((n, f), dtype=bool)
-    rng = np.random.default_rng(seed)
     bar = progress.bar(n, "simulate", "ticks", show=show_progress)
     try:
         for k in range(n):
@@ -233,8 +268,7 @@ def _run(mech, plant, controller, t, q, qd, lim, sub, dt, noise, seed, show_prog
             try:
                 g = plant.pose(q).copy()
                 g_dot = plant.pose_rates(g, qd)
-                q_m = q + noise[0] * rng.standard_normal(f) if noise[0].any() else q
-                qd_m = qd + noise[1] * rng.standard_normal(f) if noise[1].any() else qd
+                q_m, qd_m = q + noise[0][k], qd + noise[1][k]
                 u = np.asarray(controller(tk, q_m, qd_m), dtype=float)
                 if u.shape != (f,) or not np.isfinite(u).all():
                     raise SimulationError(f"simulate: the controller must return {f} finite forces, got {u!r}")

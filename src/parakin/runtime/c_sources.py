@@ -17,6 +17,7 @@ from parakin.errors import GeneratedArtifactError
 from parakin.runtime import c_blocked_status as _blocked_status
 from parakin.runtime import c_status as _status
 from parakin.runtime.artifacts import manifest, signature, stem, verified_bytes
+from parakin.runtime.c_simulation import SIMULATION, simulation_source
 from parakin.runtime.memo import loaded
 from parakin.runtime.tolerances import output_threshold_c, squared_threshold_c
 
@@ -58,6 +59,8 @@ def kernel_source(mechanism: str, name: str) -> tuple[bytes, str]:
             raise GeneratedArtifactError(f"no generated {forward} for {mechanism!r}; run `make regenerate`")
         return (data + b"\n" + without_provenance(verified_bytes(mechanism, forward))
                 + packed_source(f"parakin_{stem(mechanism)}_").encode(), hashlib.sha256(data).hexdigest())
+    if name == SIMULATION:  # the simulation core: its own code only (the kernels come as pointers)
+        return simulation_source(mechanism).encode(), hashlib.sha256(data).hexdigest()
     if name == CONDITION:  # the condition-number kernel calls the jacobian kernel: that one, then it
         cond = f"{stem(mechanism)}_condition.c"
         if f"{stem(mechanism)}/{cond}" not in manifest(mechanism)["files"]:

@@ -1,0 +1,103 @@
+"""The simulation loop of the built-in computed-torque controller in C (:mod:`parakin.runtime.c_simulation`).
+
+:func:`run` is :func:`parakin.control.simulation._run` with the built-in controller
+in one C call: the same steps (pose, measured state, controller, saturation, RK4 with
+the forces held) on the generated kernels of the forward library, taken as function
+pointers.  It returns None where the C loop stops (no convergence, a joint limit, a
+singular pose, the flipped chart of a start): the caller then runs the Python loop,
+which raises the ordinary error with its message (or, for a flipped start, simulates).
+"""
+
+from __future__ import annotations
+
+import ctypes
+from typing import Any
+
+import numpy as np
+
+from parakin.runtime import c_build, c_sources
+from parakin.runtime.artifacts import stem
+from parakin.runtime.c_simulation import KERNELS, SIMULATION
+from parakin.runtime.tolerances import FORWARD_MAX_ITERATIONS, FORWARD_TOL
+
+__all__ = ["run"]
+
+_P = ctypes.c_void_p
+
+
+def _pointers(key: str) -> tuple[Any, Any]:
+    """The simulation function and the kernels' addresses (forward_kinematics_limited first)."""
+    prefix = f"parakin_{stem(key)}_"
+    lib = c_build.c_library(key, c_sources.FORWARD).lib
+    names = ["forward_kinematics_limited", *KERNELS]
+    fns = (_P * 4)(*(ctypes.cast(getattr(lib, prefix + n), _P).value for n in names))
+    sim = getattr(c_build.c_library(key, SIMULATION).lib, prefix + "simulate")
+    sim.restype = ctypes.c_long
+    L = ctypes.c_long
+    sim.argtypes = [_P] * 5 + [L] + [_P] * 3 + [L, L] + [_P] * 7 + [_P] * 7 + [_P, _P]
+    return sim, fns
+
+
+def _d(a: np.ndarray) -> Any:
+    return a.ctypes.data
+
+
+def run(mech: Any, geo: tuple, inertia_plant: np.ndarray, inertia_model: np.ndarray, gravity: np.ndarray,
+        limits: np.ndarray | None, gains: tuple[float, float], dt: float, sub: int, singularity_tol: float,
+        ref: tuple[np.ndarray, np.ndarray, np.ndarray], noise: tuple[np.ndarray, np.ndarray], force_limit: np.ndarray,
+        g_start: np.ndarray) -> dict | None:
+    """The recorded arrays of :func:`parakin.control.simulation._run`, or None (see the module docstring).
+
+    Parameters
+    ----------
+    mech : Mechanism
+        f == n_g.
+    geo : tuple of float
+        The geometry values.
+    inertia_plant, inertia_model : ndarray, shape (10 n_bodies,)
+        The plant's and the controller's inertial parameters.
+    gravity : ndarray, shape (3,)
+        [m/s^2].
+    limits : ndarray or None
+        The flat joint-limit vector checked at the poses (None: not checked).
+    gains : (float, float)
+        K_p [1/s^2], K_d [1/s].
+    dt, sub : float, int
+        The RK4 step [s] and steps per tick.
+    singularity_tol : float
+        The threshold of the kernels' transmission and pivot-ratio outputs.
+    ref : (q_r, q_r_dot, q_r_ddot), each (n, f)
+        The reference at the ticks.
+    noise : (ndarray, ndarray), each (n, f)
+        The measurement noise added at each tick to q and q_dot.
+    force_limit : ndarray, shape (f,)
+        Saturation (inf: none).
+    g_start : ndarray, shape (n_g,)
+        The first warm start.
+
+    Returns
+    -------
+    dict or None
+    """
+    sim, fns = _pointers(mech.key)
+    n, f = ref[0].shape
+    names = list(mech.coordinates)
+    pose = mech.spec.pose
+    periodic = np.array([1.0 if c in pose.periodic else 0.0 for c in names])
+    nonneg = names.index(pose.nonnegative) if pose.nonnegative is not None and pose.flip else -1
+    params = np.array([gains[0], gains[1], dt, FORWARD_TOL, FORWARD_MAX_ITERATIONS, singularity_tol])
+    arrays = [np.ascontiguousarray(a, dtype=float) for a in (geo, gravity, periodic, params, inertia_plant,
+                                                             inertia_model, *ref, *noise, force_limit, g_start)]
+    lim = None if limits is None else np.ascontiguousarray(limits, dtype=float)
+    rec = {k: np.zeros((n, f)) for k in ("q", "q_dot", "q_ddot", "g", "g_dot", "command", "force")}
+    sat = np.zeros((n, f), dtype=np.uint8)
+    code = ctypes.c_int(0)
+    geo_a, grav_a, per_a, par_a, ip, im, qr, qdr, qddr, nq, nqd, fl, gs = arrays
+    k = sim(fns, _d(geo_a), None if lim is None else _d(lim), _d(grav_a), _d(per_a), ctypes.c_long(nonneg),
+            _d(par_a), _d(ip), _d(im), ctypes.c_long(n), ctypes.c_long(sub), _d(qr), _d(qdr), _d(qddr), _d(nq),
+            _d(nqd), _d(fl), _d(gs), *(_d(rec[x]) for x in ("q", "q_dot", "q_ddot", "g", "g_dot", "command", "force")),
+            _d(sat), ctypes.byref(code))
+    if k != -1:
+        return None
+    rec["saturated"] = sat.astype(bool)
+    return rec
