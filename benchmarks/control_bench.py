@@ -8,9 +8,10 @@
   ``inverse_dynamics`` call (the cheapest thing a dynamics evaluation can cost);
 * the batched API: ``mass_matrix``, ``bias_force``, ``forward_dynamics`` at N = 1e4
   on backend 'c' (per sample);
-* one RK4 step (four forward-dynamics stages), target <= 10 us, and the Sprint Z3
-  cycle (4.48 s) under computed torque at 1 kHz control and 10 kHz RK4, target <= 1 s
-  (--quick: 0.5 s of it, scaled), wall and CPU time.
+* one RK4 step (four forward-dynamics stages) in Python; the Sprint Z3 cycle (4.48 s)
+  under computed torque at 1 kHz control and 10 kHz RK4, target <= 1 s, with the loop in C
+  (per step, target <= 10 us) and in Python (0.2 s of it, scaled); --quick: 0.5 s of the
+  C loop, scaled; wall and CPU time.
 
 Median of the repeats after a warm-up, one thread.
 """
@@ -64,7 +65,7 @@ def main():
     print(f"  bound forward_dynamics, one state: {t_fd * 1e6:8.1f} us (target 5 us); bound inverse_dynamics "
           f"{t_id * 1e6:.1f} us; ratio {t_fd / t_id:.1f}")
     t_rk = _per_call(lambda: rk4_step(fd, q, qd, F, 1e-4), n // 4)
-    print(f"  one RK4 step (4 stages):           {t_rk * 1e6:8.1f} us (target 10 us)")
+    print(f"  one RK4 step in Python (4 stages): {t_rk * 1e6:8.1f} us")
     N = 10**4
     G = np.tile(g, (N, 1)) + np.random.default_rng(0).normal(size=(N, 3)) * [0.1, 0.01, 0.01]
     GD = np.tile(gd, (N, 1))
@@ -76,15 +77,20 @@ def main():
         t = _per_call(call, 1, 3)
         print(f"  {label:17s} N = 1e4, per sample: {t / N * 1e6:8.2f} us")
     duration = 0.5 if args.quick else SPRINT_Z3_MOTION.t3
-    simulate(mech, SPRINT_Z3_MOTION, 0.01)  # bind, compile
-    cpu, wall = time.process_time(), time.perf_counter()
-    sim = simulate(mech, SPRINT_Z3_MOTION, duration, show_progress=False)
-    cpu, wall = time.process_time() - cpu, time.perf_counter() - wall
     scale = SPRINT_Z3_MOTION.t3 / duration
-    print(f"  Sprint Z3 cycle, computed torque 1 kHz, RK4 10 kHz: {wall * scale:.2f} s wall, {cpu * scale:.2f} s CPU "
-          f"(target 1 s){' (scaled from 0.5 s)' if args.quick else ''}; peak error "
-          f"{np.abs(sim.q_ref - sim.q).max() * 1e6:.3g} um; per RK4 step {wall / (len(sim.t) * 10) * 1e6:.1f} us")
-
+    simulate(mech, SPRINT_Z3_MOTION, 0.01)  # bind, compile
+    for loop in ("c", "python"):
+        if loop == "python":
+            duration, scale = 0.2, SPRINT_Z3_MOTION.t3 / 0.2  # (Python: a share of the cycle, scaled)
+        cpu, wall = time.process_time(), time.perf_counter()
+        sim = simulate(mech, SPRINT_Z3_MOTION, duration, show_progress=False, loop=loop)
+        cpu, wall = time.process_time() - cpu, time.perf_counter() - wall
+        steps = (len(sim.t) - 1) * 10
+        scaled = f" (scaled from {duration:g} s)" if scale != 1 else ""
+        print(f"  Sprint Z3 cycle, computed torque 1 kHz, RK4 10 kHz, {loop:6s} loop: {wall * scale:6.2f} s wall, "
+              f"{cpu * scale:6.2f} s CPU (target 1 s){scaled}; "
+              f"per RK4 step with the controller's share {cpu / steps * 1e6:.1f} us CPU (target 10 us); "
+              f"peak error {np.abs(sim.q_ref - sim.q).max() * 1e6:.3g} um")
 
 if __name__ == "__main__":
     main()

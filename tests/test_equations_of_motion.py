@@ -165,6 +165,9 @@ def test_bound_forward_dynamics_is_the_method_and_continues_its_chart(backend):
     assert g[-1, 0] > np.pi and abs(fd.g[0] - g[-1, 0]) < 1e-10
     with pytest.raises(ValueError, match="one state"):
         mech.bind("forward_dynamics", 4)
+    # where the C call stops, the bound kernels raise the ordinary error (here the stroke limit)
+    with pytest.raises(ValueError, match="joint limit crossed"):
+        fd(np.array([5.0, 5.0, 5.0]), qd[0], F[0])
 
 
 def test_warm_started_bound_forward_kinematics_keeps_the_start_chart():

@@ -15,28 +15,9 @@ from typing import Any
 
 import numpy as np
 
-from parakin.runtime import c_build, c_sources
-from parakin.runtime.artifacts import stem
-from parakin.runtime.c_simulation import KERNELS, SIMULATION
-from parakin.runtime.tolerances import FORWARD_MAX_ITERATIONS, FORWARD_TOL
+from parakin.runtime import c_dynamics
 
 __all__ = ["run"]
-
-_P = ctypes.c_void_p
-
-
-def _pointers(key: str) -> tuple[Any, Any]:
-    """The simulation function and the kernels' addresses (forward_kinematics_limited first)."""
-    prefix = f"parakin_{stem(key)}_"
-    lib = c_build.c_library(key, c_sources.FORWARD).lib
-    names = ["forward_kinematics_limited", *KERNELS]
-    fns = (_P * 4)(*(ctypes.cast(getattr(lib, prefix + n), _P).value for n in names))
-    sim = getattr(c_build.c_library(key, SIMULATION).lib, prefix + "simulate")
-    sim.restype = ctypes.c_long
-    L = ctypes.c_long
-    sim.argtypes = [_P] * 5 + [L] + [_P] * 3 + [L, L] + [_P] * 7 + [_P] * 7 + [_P, _P]
-    return sim, fns
-
 
 def _d(a: np.ndarray) -> Any:
     return a.ctypes.data
@@ -79,13 +60,10 @@ def run(mech: Any, geo: tuple, inertia_plant: np.ndarray, inertia_model: np.ndar
     -------
     dict or None
     """
-    sim, fns = _pointers(mech.key)
+    sim, fns = c_dynamics.simulate_function(mech.key), c_dynamics.pointers(mech.key)
     n, f = ref[0].shape
-    names = list(mech.coordinates)
-    pose = mech.spec.pose
-    periodic = np.array([1.0 if c in pose.periodic else 0.0 for c in names])
-    nonneg = names.index(pose.nonnegative) if pose.nonnegative is not None and pose.flip else -1
-    params = np.array([gains[0], gains[1], dt, FORWARD_TOL, FORWARD_MAX_ITERATIONS, singularity_tol])
+    periodic, nonneg = c_dynamics.chart(mech)
+    params = c_dynamics.params(gains[0], gains[1], dt, singularity_tol)
     arrays = [np.ascontiguousarray(a, dtype=float) for a in (geo, gravity, periodic, params, inertia_plant,
                                                              inertia_model, *ref, *noise, force_limit, g_start)]
     lim = None if limits is None else np.ascontiguousarray(limits, dtype=float)

@@ -26,7 +26,10 @@ from typing import Any
 
 import numpy as np
 
+from parakin.core.validity import DEFAULT_SINGULARITY_TOL
+from parakin.dynamics import evaluator_inputs as _dyn
 from parakin.results import ForwardDynamics
+from parakin.runtime import c_dynamics
 
 __all__ = ["BoundForwardDynamics"]
 
@@ -79,6 +82,13 @@ class BoundForwardDynamics:
         self._G = np.zeros((ng + 1, ng))
         self._Gd = np.zeros((ng + 1, ng))
         self._Gdd = np.eye(ng + 1, ng)
+        self._c = None
+        if backend == "c":  # the whole evaluation in one C call (parakin.runtime.c_simulation)
+            geo = mech.geometry_values("bind", geometry)
+            shared = _dyn.shared_inputs(mech, "forward_dynamics", inertia, gravity, evaluator="inverse_dynamics")(
+                dict(zip(mech.parameters, geo, strict=True)))
+            self._c = c_dynamics.OneState(mech, geo, mech.limit_vector("bind", limits, strict=True), shared["inertia"],
+                                          shared["gravity"], DEFAULT_SINGULARITY_TOL)
 
     def __repr__(self) -> str:
         return f"BoundForwardDynamics({self.mech.name}, g={self.g.tolist()})"
@@ -103,6 +113,13 @@ class BoundForwardDynamics:
         ValueError, SingularConfigurationError, JointLimitError
             The bound evaluators' errors (a state Newton cannot reach, a singular pose, a limit).
         """
+        c = self._c
+        if c is not None:  # one C call; where it stops (or NaN), the bound kernels below raise the error
+            b = c.buffers
+            b["q"][...], b["q_dot"][...], b["force"][...], b["g"][...] = q, q_dot, force, self.g
+            if c() == 0 and np.isfinite(b["q_ddot"]).all():
+                self.g = b["g"].copy()
+                return b["q_ddot"].copy(), self.g, b["g_dot"].copy(), b["g_ddot"].copy()
         g = self.pose(q)
         J = self._aj(g)
         g_dot = np.linalg.solve(J, q_dot)

@@ -132,7 +132,7 @@ static int rates(const struct ctx *c, const double *g, const double *q_dot, doub
 
 /* the plant: q_ddot (and g, g_dot) at (q, q_dot) under force tau */
 static int accelerations(const struct ctx *c, const double *inertia, const double *q, const double *q_dot,
-                         const double *tau, double *g, double *g_dot, double *q_ddot)
+                         const double *tau, double *g, double *g_dot, double *q_ddot, double *g_ddot_out)
 {
     int e = pose(c, q, g);
     if (e) return e;
@@ -150,6 +150,7 @@ static int accelerations(const struct ctx *c, const double *inertia, const doubl
     }
     if ((e = solve(M, g_ddot))) return e;
     %(ia)s
+    if (g_ddot_out) memcpy(g_ddot_out, g_ddot, sizeof g_ddot);
     return 0;
 }
 
@@ -176,16 +177,40 @@ static int rk4(const struct ctx *c, const double *inertia, double *q, double *qd
     double gd[N], a2[N], a3[N], a4[N], x[N], v2[N], v3[N], v4[N];
     int e;
     for (int i = 0; i < N; ++i) { v2[i] = qd[i] + 0.5 * dt * a1[i]; x[i] = q[i] + 0.5 * dt * qd[i]; }
-    if ((e = accelerations(c, inertia, x, v2, tau, g, gd, a2))) return e;
+    if ((e = accelerations(c, inertia, x, v2, tau, g, gd, a2, 0))) return e;
     for (int i = 0; i < N; ++i) { v3[i] = qd[i] + 0.5 * dt * a2[i]; x[i] = q[i] + 0.5 * dt * v2[i]; }
-    if ((e = accelerations(c, inertia, x, v3, tau, g, gd, a3))) return e;
+    if ((e = accelerations(c, inertia, x, v3, tau, g, gd, a3, 0))) return e;
     for (int i = 0; i < N; ++i) { v4[i] = qd[i] + dt * a3[i]; x[i] = q[i] + dt * v3[i]; }
-    if ((e = accelerations(c, inertia, x, v4, tau, g, gd, a4))) return e;
+    if ((e = accelerations(c, inertia, x, v4, tau, g, gd, a4, 0))) return e;
     for (int i = 0; i < N; ++i) {
         q[i] += dt / 6.0 * (qd[i] + 2.0 * v2[i] + 2.0 * v3[i] + v4[i]);
         qd[i] += dt / 6.0 * (a1[i] + 2.0 * a2[i] + 2.0 * a3[i] + a4[i]);
     }
     return 0;
+}
+
+static void context(struct ctx *cx, const void *const *fns, const double *geometry, const double *limits,
+                    const double *gravity, const double *periodic, long nonneg, const double *params)
+{
+    memcpy(&cx->fk, &fns[0], sizeof cx->fk);
+    memcpy(&cx->actuator_jacobian, &fns[1], sizeof cx->actuator_jacobian);
+    memcpy(&cx->inverse_dynamics, &fns[2], sizeof cx->inverse_dynamics);
+    memcpy(&cx->inverse_acceleration, &fns[3], sizeof cx->inverse_acceleration);
+    cx->geometry = geometry; cx->limits = limits; cx->gravity = gravity; cx->periodic = periodic;
+    cx->nonneg = nonneg; cx->tol = params[3]; cx->maxit = (long)params[4]; cx->sing = params[5];
+}
+
+/* One state's forward dynamics (parakin.dynamics.bound_forward), its arguments in one struct
+   (every member 8 bytes); g: in the warm start, out the pose.  Returns 0 or a failure code. */
+struct %(prefix)sfd_packed {
+    const void *const *fns; const double *geometry, *limits, *gravity, *periodic; long nonneg;
+    const double *params, *inertia, *q, *q_dot, *force; double *g, *g_dot, *g_ddot, *q_ddot;
+};
+int %(prefix)sforward_dynamics_packed(const struct %(prefix)sfd_packed *a)
+{
+    struct ctx cx;
+    context(&cx, a->fns, a->geometry, a->limits, a->gravity, a->periodic, a->nonneg, a->params);
+    return accelerations(&cx, a->inertia, a->q, a->q_dot, a->force, a->g, a->g_dot, a->q_ddot, a->g_ddot);
 }
 
 /* The simulation (parakin.control.c_core documents the arguments).  Returns -1, or the tick
@@ -199,13 +224,8 @@ long %(prefix)ssimulate(const void *const *fns, const double *geometry, const do
                        double *out_gd, double *out_cmd, double *out_force, unsigned char *out_sat, int *code)
 {
     struct ctx cx;
-    memcpy(&cx.fk, &fns[0], sizeof cx.fk);
-    memcpy(&cx.actuator_jacobian, &fns[1], sizeof cx.actuator_jacobian);
-    memcpy(&cx.inverse_dynamics, &fns[2], sizeof cx.inverse_dynamics);
-    memcpy(&cx.inverse_acceleration, &fns[3], sizeof cx.inverse_acceleration);
-    cx.geometry = geometry; cx.limits = limits; cx.gravity = gravity; cx.periodic = periodic; cx.nonneg = nonneg;
+    context(&cx, fns, geometry, limits, gravity, periodic, nonneg, params);
     const double Kp = params[0], Kd = params[1], dt = params[2];
-    cx.tol = params[3]; cx.maxit = (long)params[4]; cx.sing = params[5];
     const struct ctx *c = &cx;
     double q[N], qd[N], g[N], gm[N], J[N][N];
     memcpy(q, q_ref, sizeof q); memcpy(qd, qd_ref, sizeof qd);
@@ -228,10 +248,10 @@ long %(prefix)ssimulate(const void *const *fns, const double *geometry, const do
             out_sat[k * N + i] = fabs(u[i]) > limit[i];
         }
         double gs[N];
-        if (!e) e = accelerations(c, inertia_plant, q, qd, f, g, gs, a1);
+        if (!e) e = accelerations(c, inertia_plant, q, qd, f, g, gs, a1, 0);
         for (int i = 0; i < N && !e; ++i) out_qdd[k * N + i] = a1[i];
         for (long s = 0; s < sub && k < n - 1 && !e; ++s) {
-            if (s > 0) e = accelerations(c, inertia_plant, q, qd, f, g, gs, a1);
+            if (s > 0) e = accelerations(c, inertia_plant, q, qd, f, g, gs, a1, 0);
             if (!e) e = rk4(c, inertia_plant, q, qd, f, dt, g, a1);
         }
         if (e) { *code = e; return k; }
