@@ -211,6 +211,13 @@ def test_the_c_loop_is_the_python_loop():
     for name in ("q", "q_dot", "q_ddot", "g", "g_dot", "command", "force", "tool"):
         a, b = getattr(c, name), getattr(py, name)
         assert np.abs(a - b).max() <= 1e-12 * np.abs(b).max(), name
+    # another description (revolute actuators, no periodic coordinate), its default path
+    from parakin.analysis.default_paths import default_path
+
+    delta = get("delta")
+    c, py = (simulate(delta, default_path(delta.key), 0.1, integration_rate=2000, mismatch=1.1, loop=lp)
+             for lp in ("c", "python"))
+    assert np.abs(c.q - py.q).max() <= 1e-12 * np.abs(py.q).max()
 
 
 def test_where_the_c_loop_stops_the_python_loop_says_why():
