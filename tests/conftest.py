@@ -79,6 +79,8 @@ SLOW: dict[str, str] = {
     "test_hardening_c.py::test_elf_problem_names_what_is_outside_the_file": FROM_SCRATCH + " (its module fixture)",
     "test_hardening_c.py::test_a_hostile_title_exports_a_library_that_builds_with_its_own_makefile":
         "builds an exported C library with its Makefile (-O2, 5-25 s)",
+    "test_export_c.py::test_exported_warm_started_forward_kinematics_keeps_the_start_chart":
+        "builds the exported C library (-O0, 2 s)",
     "test_hardening_c.py::test_exported_limit_check_is_negative_at_a_non_finite_pose":
         "builds the exported C library as a shared object (-O0, 4 s)",
     "test_hardening_c.py::test_a_derived_description_with_a_hostile_title_exports_and_builds":

@@ -141,3 +141,44 @@ def test_the_header_names_the_descriptions_default_values(name, tmp_path):
     for key, (_, _, ref) in arrays.items():
         got = [float(line.split()[1]) for line in lines if line.startswith(key + " ")]
         assert got == [float(x) for x in ref], key
+
+
+def test_exported_warm_started_forward_kinematics_keeps_the_start_chart(tmp_path):
+    """forward_kinematics_continuous_1 of the exported library (compiled -std=c99 -O0 -Werror): a
+    set point psi 0 -> 2 pi warm-started from the last pose is followed (no 2 pi jump), a start
+    in the flipped chart (psi - pi, -theta) gets it back; the canonical _1 reports 2 pi as 0."""
+    m = get("prs3")
+    export_c(m, tmp_path)
+    psi = np.linspace(0.0, 2 * np.pi, 13)
+    g = np.column_stack([psi, np.full(13, np.radians(40)), np.full(13, 0.645)])
+    g = np.vstack([g, [g[4, 0] - np.pi, -g[4, 1], g[4, 2]]])  # the flipped chart of sample 4
+    q = m.inverse_kinematics(g)
+    rows = ",\n".join("{" + ", ".join(repr(float(x)) for x in r) + "}" for r in np.hstack([q, g]))
+    (tmp_path / "drive.c").write_text(f"""#include <stdio.h>
+#include "parakin_prs3.h"
+static const double data[{len(g)}][6] = {{{rows}}};
+int main(void)
+{{
+    const double geometry[PARAKIN_PRS3_NGEOMETRY] = PARAKIN_PRS3_DEFAULT_GEOMETRY;
+    double last[3] = {{0.0, 0.6981317007977318, 0.645}}, out[3], canonical[3], res;
+    for (int i = 0; i < {len(g)}; ++i) {{
+        const double *start = i == {len(g) - 1} ? data[i] + 3 : last;
+        double g0[3] = {{start[0] + 1e-3, start[1] + 1e-3, start[2]}};
+        int s = parakin_prs3_forward_kinematics_continuous_1(data[i], g0, geometry, 1e-12, 40, out, &res);
+        s |= parakin_prs3_forward_kinematics_1(data[i], g0, geometry, 1e-12, 40, canonical, &res);
+        printf("%d %.17g %.17g %.17g %.17g\\n", s, out[0], out[1], out[2], canonical[0]);
+        for (int k = 0; k < 3; ++k) last[k] = out[k];
+    }}
+    return 0;
+}}
+""")
+    proc = subprocess.run(["gcc", "-std=c99", "-O0", "-Wall", "-Wextra", "-Werror", "-I", str(tmp_path),
+                           str(tmp_path / "drive.c"), str(tmp_path / "parakin_prs3.c"), "-lm", "-o",
+                           str(tmp_path / "drive")], capture_output=True, text=True)
+    assert proc.returncode == 0, proc.stderr
+    out = np.array([line.split() for line in subprocess.run([str(tmp_path / "drive")], capture_output=True,
+                                                             text=True, check=True).stdout.splitlines()], float)
+    assert (out[:, 0] == 0).all()
+    # Newton's tolerance 1e-12 on q: the pose within ~1e-11
+    assert np.abs(out[:, 1:4] - g).max() < 1e-10
+    assert abs(out[12, 4]) < 1e-10  # (the canonical one: 2 pi is 0)

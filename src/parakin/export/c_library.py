@@ -30,6 +30,7 @@ import numpy as np
 from parakin import files
 from parakin.core.joint_limits import _stroke_unit, default_limits, limit_names
 from parakin.errors import GeneratedArtifactError
+from parakin.formulas.backend import backend_of
 from parakin.runtime import artifacts
 from parakin.runtime.c_status import SHARED
 from parakin.runtime.tolerances import FORWARD_MAX_ITERATIONS, FORWARD_TOL
@@ -130,7 +131,7 @@ def export_c(mechanism, folder) -> list[Path]:
     out = dict(copied)
     out.update({f"parakin_{name}.h": _header(mechanism, name, prefix, sigs, protos, limits_doc, limits_values,
                                                condition_proto).encode(),
-                  f"parakin_{name}.c": _translation_unit(name, defs).encode(),
+                  f"parakin_{name}.c": _translation_unit(name, defs, [_continuous(mechanism, prefix)[1]]).encode(),
                   "main.c": _example(mechanism, name, prefix, sigs, limits_values).encode(),
                   "Makefile": _makefile(name).encode()})
     for rel in out:  # every target first: a link among them is refused before anything is written
@@ -195,9 +196,52 @@ def _header(mechanism, name, prefix, sigs, protos, limits_doc, limits_values, co
         f"/* --- the condition number of the unit-scaled J ({name}_condition.c) --- */",
         "/*" + length_doc[2:] + " */",
         condition_proto, "",
+        _continuous(mechanism, prefix)[0],
         "/* --- single-sample functions --- */",
         *protos,
         "#endif", ""])
+
+
+def _continuous(mechanism, prefix) -> tuple[str, str]:
+    """(prototype, definition) of ``<prefix>forward_kinematics_continuous_1``: forward kinematics
+    warm-started from g0 returning the pose in g0's chart (:mod:`parakin.kinematics.continuity`:
+    the description's flip where g0 is flipped, then each periodic coordinate by the 2 pi k
+    nearest g0); the flip's expressions printed by SymPy's C printer."""
+    import sympy  # (export-c's header needs parakin.derive, hence SymPy, already)
+
+    names = list(mechanism.coordinates)
+    pose = mechanism.spec.pose
+    sym = {n: sympy.Symbol(f"g[{i}]") for i, n in enumerate(names)}
+    body = []
+    if pose.nonnegative is not None and pose.flip:
+        k = names.index(pose.nonnegative)
+        pi_c = "3.14159265358979323846"  # (M_PI is not C99)
+        flips = [f"        t[{names.index(n)}] = "
+                 f"{sympy.ccode(e.evaluate(sym, backend_of(*sym.values()))).replace('M_PI', pi_c)};"
+                 for n, e in pose.flip]
+        body += [f"    if ((g0[{k}] < 0.0) != (out_g[{k}] < 0.0)) {{",
+                 f"        double t[{len(names)}], g[{len(names)}];",
+                 f"        for (int i = 0; i < {len(names)}; ++i) t[i] = g[i] = out_g[i];",
+                 *flips,
+                 f"        for (int i = 0; i < {len(names)}; ++i) out_g[i] = t[i];",
+                 "    }"]
+    for n in pose.periodic:
+        i = names.index(n)
+        body += [f"    {{ double r = fmod(3.14159265358979323846 - (out_g[{i}] - g0[{i}]), 6.28318530717958647692);",
+                 "      if (r < 0.0) r += 6.28318530717958647692;",
+                 f"      out_g[{i}] = g0[{i}] + (3.14159265358979323846 - r); }}"]
+    head = (f"int {prefix}forward_kinematics_continuous_1(const double *restrict q, const double *restrict g0, "
+            "const double *restrict geometry, double tol, long max_iterations, double *restrict out_g, "
+            "double *restrict out_residual)")
+    proto = ("/* Forward kinematics warm-started from g0 (the last cycle's pose), the pose returned in the\n"
+             "   chart of g0 instead of the canonical one: a periodic coordinate by the 2 pi k nearest g0 (a\n"
+             "   set point running 0 to 2 pi is not off by 2 pi), the flipped chart where g0 is in it.\n"
+             "   Arguments and status as forward_kinematics_1. */\n" + head + ";\n")
+    # (g is the pose the flip expressions read: declared where they are used)
+    code = "\n".join([head, "{", f"    const int status = {prefix}forward_kinematics_1(q, g0, geometry, tol, "
+                       "max_iterations, out_g, out_residual);", "    if (status != PARAKIN_OK) return status;",
+                       *body, "    return status;", "}", ""])
+    return proto, code
 
 
 def _initializer(values) -> str:
@@ -229,15 +273,16 @@ def _defaults(mechanism, name, limits_values) -> list[str]:
     return lines + [""]
 
 
-def _translation_unit(name, defs) -> str:
-    """``parakin_<name>.c``: the generated files and the single-sample wrappers in one unit."""
+def _translation_unit(name, defs, continuous=()) -> str:
+    """``parakin_<name>.c``: the generated files, the single-sample wrappers and the
+    warm-started forward kinematics in one unit."""
     return "\n".join([
         f"/* parakin_{name}.c: the library in one translation unit (written by parakin export-c). */",
         f'#include "parakin_{name}.h"',
         f'#include "{name}_kernels.c"',
         f'#include "{name}_forward.c"',
         f'#include "{name}_condition.c"', "",
-        *defs])
+        *defs, *continuous])
 
 
 def _example(mechanism, name, prefix, sigs, limits_values) -> str:
