@@ -521,10 +521,9 @@ class BoundForwardMotion(_OneThread):
         elif not self._own_g0:
             self._g0[...] = self._g0_default
             self._own_g0 = True
-        result = self._value if self._fn is not None and not self._fn(self._arg) else self._slow()
-        if self._start_chart is not None:  # (NaN of masked samples stays NaN)
-            self._start_chart(self._g, self._g0)
-        return result
+        if self._fn is not None and not self._fn(self._arg):
+            return self._value
+        return self._slow()
 
     def _slow(self) -> Any:
         """A sample has a status (or a non-finite input): the ordinary method's error or mask."""
