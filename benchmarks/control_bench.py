@@ -36,14 +36,14 @@ from parakin.control.simulation import simulate  # noqa: E402
 from parakin.mechanism import get  # noqa: E402
 
 
-def _per_call(fn, n, repeats=5):
+def _per_call(fn, n, repeats=5, clock=time.perf_counter):
     fn()
     runs = []
     for _ in range(repeats):
-        t = time.perf_counter()
+        t = clock()
         for _ in range(n):
             fn()
-        runs.append((time.perf_counter() - t) / n)
+        runs.append((clock() - t) / n)
     return statistics.median(runs)
 
 
@@ -60,10 +60,11 @@ def main():
     fd = mech.bind("forward_dynamics", g0=g)
     idb = mech.bind("inverse_dynamics")
     n = 500 if args.quick else 3000
-    t_fd = _per_call(lambda: fd(q, qd, F), n)
-    t_id = _per_call(lambda: idb(g, gd, gdd), n)
-    print(f"  bound forward_dynamics, one state: {t_fd * 1e6:8.1f} us (target 5 us); bound inverse_dynamics "
-          f"{t_id * 1e6:.1f} us; ratio {t_fd / t_id:.1f}")
+    for label, clock in (("wall", time.perf_counter), ("CPU", time.process_time)):
+        t_fd = _per_call(lambda: fd(q, qd, F), n, clock=clock)
+        t_id = _per_call(lambda: idb(g, gd, gdd), n, clock=clock)
+        print(f"  bound forward_dynamics, one state: {t_fd * 1e6:8.1f} us {label} (target 5 us); bound "
+              f"inverse_dynamics {t_id * 1e6:.1f} us; ratio {t_fd / t_id:.1f}")
     t_rk = _per_call(lambda: rk4_step(fd, q, qd, F, 1e-4), n // 4)
     print(f"  one RK4 step in Python (4 stages): {t_rk * 1e6:8.1f} us")
     N = 10**4

@@ -22,6 +22,7 @@ batches) for one state with preallocated buffers.
 
 from __future__ import annotations
 
+import math
 from typing import Any
 
 import numpy as np
@@ -115,11 +116,11 @@ class BoundForwardDynamics:
         """
         c = self._c
         if c is not None:  # one C call; where it stops (or NaN), the bound kernels below raise the error
-            b = c.buffers
-            b["q"][...], b["q_dot"][...], b["force"][...], b["g"][...] = q, q_dot, force, self.g
-            if c() == 0 and np.isfinite(b["q_ddot"]).all():
-                self.g = b["g"].copy()
-                return b["q_ddot"].copy(), self.g, b["g_dot"].copy(), b["g_ddot"].copy()
+            bq, bqd, bf, bg, bgd, bgdd, bqdd = c.views
+            bq[...], bqd[...], bf[...], bg[...] = q, q_dot, force, self.g
+            if c() == 0 and math.isfinite(bqdd.sum()):  # (NaN forces: the bound kernels' error below)
+                self.g = bg.copy()
+                return bqdd.copy(), self.g, bgd.copy(), bgdd.copy()
         g = self.pose(q)
         J = self._aj(g)
         g_dot = np.linalg.solve(J, q_dot)

@@ -55,7 +55,8 @@ class _Packed(ctypes.Structure):
 
 class OneState:
     """``<prefix>forward_dynamics_packed`` with its buffers: ``q``, ``q_dot``, ``force`` in,
-    ``g`` (the warm start, then the pose), ``g_dot``, ``g_ddot``, ``q_ddot`` out.
+    ``g`` (the warm start, then the pose), ``g_dot``, ``g_ddot``, ``q_ddot`` out (``buffers`` by
+    name, ``views`` in that order).
 
     Parameters
     ----------
@@ -85,6 +86,7 @@ class OneState:
         if limits is not None:
             keep["limits"] = np.ascontiguousarray(limits, dtype=float)
         self.buffers = keep
+        self.views = tuple(keep[k] for k in ("q", "q_dot", "force", "g", "g_dot", "g_ddot", "q_ddot"))
         self._args = _Packed(ctypes.cast(self._fns, _P).value, *(keep[k].ctypes.data if k in keep else None for k in
                                                                  ("geometry", "limits", "gravity", "periodic")),
                              nonneg, *(keep[k].ctypes.data for k in ("params", "inertia", "q", "q_dot", "force", "g",
