@@ -25,6 +25,7 @@ from parakin import budget, progress
 from parakin._version import __version__
 from parakin.cli import (
     _common,
+    control,
     export_c,
     export_mjcf,
     forward,
@@ -49,7 +50,7 @@ from parakin.runtime import threads as batch_threads
 # the commands in the order of `parakin --help`
 COMMANDS = {"simulate": simulate, "forward": forward, "info": info, "workspace": workspace,
             "compile": compile_command, "retime": retime, "export-c": export_c, "export-mjcf": export_mjcf,
-            "show": show}
+            "show": show, "control": control}
 
 
 class _ArgumentError(Exception):

@@ -30,6 +30,7 @@ import numpy as np
 from parakin import files
 from parakin.core.joint_limits import _stroke_unit, default_limits, limit_names
 from parakin.errors import GeneratedArtifactError
+from parakin.formulas.backend import backend_of
 from parakin.runtime import artifacts
 from parakin.runtime.c_status import SHARED
 from parakin.runtime.tolerances import FORWARD_MAX_ITERATIONS, FORWARD_TOL
@@ -128,9 +129,9 @@ def export_c(mechanism, folder) -> list[Path]:
     limits_doc, limits_values = _limits_doc(mechanism, sigs)
     condition_proto = _condition_prototype(copied[f"{name}_condition.c"].decode(), prefix)
     out = dict(copied)
-    out.update({f"parakin_{name}.h": _header(mechanism, name, prefix, sigs, protos, limits_doc, len(limits_values),
+    out.update({f"parakin_{name}.h": _header(mechanism, name, prefix, sigs, protos, limits_doc, limits_values,
                                                condition_proto).encode(),
-                  f"parakin_{name}.c": _translation_unit(name, defs).encode(),
+                  f"parakin_{name}.c": _translation_unit(name, defs, [_continuous(mechanism, prefix)[1]]).encode(),
                   "main.c": _example(mechanism, name, prefix, sigs, limits_values).encode(),
                   "Makefile": _makefile(name).encode()})
     for rel in out:  # every target first: a link among them is refused before anything is written
@@ -151,7 +152,7 @@ def _length_index(mechanism) -> int:
     return list(mechanism.parameters).index(mechanism.spec.length)
 
 
-def _header(mechanism, name, prefix, sigs, protos, limits_doc, n_limits, condition_proto) -> str:
+def _header(mechanism, name, prefix, sigs, protos, limits_doc, limits_values, condition_proto) -> str:
     """``parakin_<name>.h``: the public header."""
     from parakin.derive.newton_c import STATUS_DOC, forward_prototypes  # (derive needs SymPy)
 
@@ -183,7 +184,8 @@ def _header(mechanism, name, prefix, sigs, protos, limits_doc, n_limits, conditi
         f"#define PARAKIN_{name.upper()}_NG {ng}  /* pose coordinates */",
         f"#define PARAKIN_{name.upper()}_F {f}  /* actuators */",
         f"#define PARAKIN_{name.upper()}_NGEOMETRY {len(geo_doc)}",
-        f"#define PARAKIN_{name.upper()}_NLIMITS {n_limits}  /* doubles in the limits vector */",
+        f"#define PARAKIN_{name.upper()}_NLIMITS {len(limits_values)}  /* doubles in the limits vector */",
+        *_defaults(mechanism, name, limits_values),
         "#define PARAKIN_OK 0",
         "#define PARAKIN_NO_CONVERGENCE 1", "",
         "/* --- batch functions (n samples) --- */",
@@ -194,20 +196,93 @@ def _header(mechanism, name, prefix, sigs, protos, limits_doc, n_limits, conditi
         f"/* --- the condition number of the unit-scaled J ({name}_condition.c) --- */",
         "/*" + length_doc[2:] + " */",
         condition_proto, "",
+        _continuous(mechanism, prefix)[0],
         "/* --- single-sample functions --- */",
         *protos,
         "#endif", ""])
 
 
-def _translation_unit(name, defs) -> str:
-    """``parakin_<name>.c``: the generated files and the single-sample wrappers in one unit."""
+def _continuous(mechanism, prefix) -> tuple[str, str]:
+    """(prototype, definition) of ``<prefix>forward_kinematics_continuous_1``: forward kinematics
+    warm-started from g0 returning the pose in g0's chart (:mod:`parakin.kinematics.continuity`:
+    the description's flip where g0 is flipped, then each periodic coordinate by the 2 pi k
+    nearest g0); the flip's expressions printed by SymPy's C printer."""
+    import sympy  # (export-c's header needs parakin.derive, hence SymPy, already)
+
+    names = list(mechanism.coordinates)
+    pose = mechanism.spec.pose
+    sym = {n: sympy.Symbol(f"g[{i}]") for i, n in enumerate(names)}
+    body = []
+    if pose.nonnegative is not None and pose.flip:
+        k = names.index(pose.nonnegative)
+        pi_c = "3.14159265358979323846"  # (M_PI is not C99)
+        flips = [f"        t[{names.index(n)}] = "
+                 f"{sympy.ccode(e.evaluate(sym, backend_of(*sym.values()))).replace('M_PI', pi_c)};"
+                 for n, e in pose.flip]
+        body += [f"    if ((g0[{k}] < 0.0) != (out_g[{k}] < 0.0)) {{",
+                 f"        double t[{len(names)}], g[{len(names)}];",
+                 f"        for (int i = 0; i < {len(names)}; ++i) t[i] = g[i] = out_g[i];",
+                 *flips,
+                 f"        for (int i = 0; i < {len(names)}; ++i) out_g[i] = t[i];",
+                 "    }"]
+    for n in pose.periodic:
+        i = names.index(n)
+        body += [f"    {{ double r = fmod(3.14159265358979323846 - (out_g[{i}] - g0[{i}]), 6.28318530717958647692);",
+                 "      if (r < 0.0) r += 6.28318530717958647692;",
+                 f"      out_g[{i}] = g0[{i}] + (3.14159265358979323846 - r); }}"]
+    head = (f"int {prefix}forward_kinematics_continuous_1(const double *restrict q, const double *restrict g0, "
+            "const double *restrict geometry, double tol, long max_iterations, double *restrict out_g, "
+            "double *restrict out_residual)")
+    proto = ("/* Forward kinematics warm-started from g0 (the last cycle's pose), the pose returned in the\n"
+             "   chart of g0 instead of the canonical one: a periodic coordinate by the 2 pi k nearest g0 (a\n"
+             "   set point running 0 to 2 pi is not off by 2 pi), the flipped chart where g0 is in it.\n"
+             "   Arguments and status as forward_kinematics_1. */\n" + head + ";\n")
+    # (g is the pose the flip expressions read: declared where they are used)
+    code = "\n".join([head, "{", f"    const int status = {prefix}forward_kinematics_1(q, g0, geometry, tol, "
+                       "max_iterations, out_g, out_residual);", "    if (status != PARAKIN_OK) return status;",
+                       *body, "    return status;", "}", ""])
+    return proto, code
+
+
+def _initializer(values) -> str:
+    """A C initializer list of doubles that reads back exactly (repr is the shortest round trip)."""
+    return "{" + ", ".join(repr(float(v)) for v in values) + "}"
+
+
+def _defaults(mechanism, name, limits_values) -> list[str]:
+    """The header's named default values, as initializer macros (no globals: the library keeps
+    none), e.g. ``const double geometry[PARAKIN_PRS3_NGEOMETRY] = PARAKIN_PRS3_DEFAULT_GEOMETRY;``:
+    the geometry, the home pose, the limits vector, the bodies' inertial parameters and gravity
+    of the description."""
+    up = name.upper()
+    geo = [float(p.default) for p in mechanism.spec.parameters]
+    lines = ["/* The description's values, as initializers: e.g.",
+             f"     const double geometry[PARAKIN_{up}_NGEOMETRY] = PARAKIN_{up}_DEFAULT_GEOMETRY; */",
+             f"#define PARAKIN_{up}_DEFAULT_GEOMETRY {_initializer(geo)}",
+             f"#define PARAKIN_{up}_HOME_POSE {_initializer(mechanism.home_pose)}  /* g at home */"]
+    if limits_values:
+        lines.append(f"#define PARAKIN_{up}_DEFAULT_LIMITS {_initializer(limits_values)}")
+    if mechanism.spec.bodies:
+        pi = mechanism.inertial_parameters()
+        order = ", ".join(_c_text(b) for b in mechanism.body_names)
+        lines += ["/* inertial parameters, 10 per body (m, m c_x, m c_y, m c_z, Ixx, Ixy, Ixz, Iyy, Iyz, Izz about",
+                  f"   the body origin on body axes [kg, kg m, kg m^2]) in the order: {order} */",
+                  f"#define PARAKIN_{up}_NINERTIA {len(pi)}",
+                  f"#define PARAKIN_{up}_DEFAULT_INERTIA {_initializer(pi)}",
+                  f"#define PARAKIN_{up}_DEFAULT_GRAVITY {_initializer(mechanism.spec.gravity)}  /* [m/s^2] */"]
+    return lines + [""]
+
+
+def _translation_unit(name, defs, continuous=()) -> str:
+    """``parakin_<name>.c``: the generated files, the single-sample wrappers and the
+    warm-started forward kinematics in one unit."""
     return "\n".join([
         f"/* parakin_{name}.c: the library in one translation unit (written by parakin export-c). */",
         f'#include "parakin_{name}.h"',
         f'#include "{name}_kernels.c"',
         f'#include "{name}_forward.c"',
         f'#include "{name}_condition.c"', "",
-        *defs])
+        *defs, *continuous])
 
 
 def _example(mechanism, name, prefix, sigs, limits_values) -> str:
