@@ -36,6 +36,7 @@ from parakin import files
 from parakin.errors import DescriptionError, FileAccessError
 from parakin.formulas.backend import NUMPY
 from parakin.mechanisms import bodies as _bodies
+from parakin.mechanisms import compliance as _compliance
 from parakin.mechanisms import limit_table as _joint_limits
 from parakin.mechanisms import resource_limits as limits
 from parakin.mechanisms.expr import Expr, ExprError, compile_expr
@@ -188,7 +189,8 @@ def _expand_limbs(where, table) -> list[tuple[dict, dict]]:
 
 def _limb(where, table, taken: set, params=(), variables=None, path="") -> LimbSpec:
     allowed = ("name", "let", "joints", "actuator", "reach", "reach_doc", "shortfall", "transmission",
-               "transmission_doc", "constraints", "restriction", "reference", "wrenches", "bodies", "limits")
+               "transmission_doc", "constraints", "restriction", "reference", "wrenches", "bodies", "limits",
+               "compliance")
     _keys(where, table, allowed, ("joints",))
     variables = variables or {}
     lets = []
@@ -242,10 +244,12 @@ def _limb(where, table, taken: set, params=(), variables=None, path="") -> LimbS
                                                    _text)
     if joint_limits.stroke is not None and n_act == 0:
         _err(f"{where}.limits.stroke", "a stroke limit needs an actuated joint")
+    compliance = _compliance.parse_limb_compliance(f"{where}.compliance", table.get("compliance"), joints,
+                                                   variables, params, _fill)
     return LimbSpec(name, tuple(lets), joints, opt("actuator"), opt("reach"),
                     _text(f"{where}.reach_doc", table.get("reach_doc", "")), opt("shortfall"), opt("transmission"),
                     _text(f"{where}.transmission_doc", table.get("transmission_doc", "")), many("constraints"),
-                    restriction, opt("reference"), wrenches, bodies, joint_limits, path)
+                    restriction, opt("reference"), wrenches, bodies, joint_limits, path, compliance)
 
 
 def _canonical(where, table, coords):
@@ -341,6 +345,7 @@ def _parse(data: dict, where: str, source: str, text: str) -> MechanismSpec:
     conditions = _conditions(f"{where}.conditions", data.get("conditions", []), params)
     platform = _bodies.parse_platform(f"{where}.platform", data["platform"], pnames) if "platform" in data else None
     _bodies.check_body_names(where, platform, limbs)
+    _compliance.check_beam_names(where, limbs)
     gravity = _bodies.parse_gravity(f"{where}.gravity", data["gravity"]) if "gravity" in data else _bodies.DEFAULT_GRAVITY
     return MechanismSpec(name, title, data["family"], tuple(params), length, pspec, tuple(limbs),
                          tuple(ws), conditions, _text(f"{where}.description", data.get("description", "")), source,

@@ -93,6 +93,7 @@ class LimbSpec:
     bodies: tuple = ()  # moving links (bodies.BodySpec), for the dynamics
     limits: _joint_limits.JointLimitSpec = _joint_limits.JointLimitSpec()  # stroke and passive ranges
     path: str = ""  # its [[limbs]] table in the file ("limbs[0]"), for the line of an error (locate.py)
+    compliance: object = None  # actuator springs and beams (compliance.LimbCompliance), for the elastostatics
 
     @property
     def n(self) -> int:

@@ -1,0 +1,179 @@
+"""The compliance of a description's limbs: actuator springs and Euler-Bernoulli beams (elastostatics).
+
+A limb may declare what deforms in it (the base and the platform are rigid; a
+joint is ideal unless its bearing is given)::
+
+    [limbs.compliance]
+    actuator = 1.0e8                 # N/m along (N m/rad about) the actuated joint; or a list of
+                                     # springs in series: [k_screw, k_nut, k_bearings]
+
+    [[limbs.compliance.beams]]       # a straight Euler-Bernoulli beam between two limb points
+    name = "rod {i}"                 # {var}: the limb's foreach variables
+    after = 2                        # the link it is part of: it moves with joints 1..2 (or a
+                                     # component label, as for [[limbs.bodies]])
+    from = "P"                       # its ends: point expressions of the limb
+    to = "A"
+    E = 210e9                        # Young's and shear moduli [Pa]
+    G = 81e9
+    section = { circle = 0.02 }      # { circle = radius }, { tube = [radius, wall] },
+                                     # { rectangle = [width, height], width_along = "s2" },
+                                     # { A = .., Iy = .., Iz = .., J = .., y_along = "s2" }
+
+``actuator``, ``E``, ``G`` and the section's sizes are expressions of the
+geometry parameters only (a rod's section may depend on its length),
+evaluated at run time like the inertia (:mod:`parakin.stiffness.compliance`
+checks the values and takes overrides); ``from``, ``to``, ``width_along`` and
+``y_along`` are expressions of the pose like the limb's points.  A section's
+``width_along`` (``y_along``) gives the direction of the section's local y axis
+(projected normal to the beam); the beam's local x runs from ``from`` to ``to``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from parakin.errors import DescriptionError
+from parakin.mechanisms.bodies import component_labels
+from parakin.mechanisms.expr import Expr, ExprError, compile_expr
+
+__all__ = ["BeamSpec", "LimbCompliance", "SECTION_KINDS", "parse_limb_compliance", "section_table",
+           "check_beam_names"]
+
+#: section kind: (the keys of its table, the key of its orientation or None)
+SECTION_KINDS = {
+    "circle": (("circle",), None),
+    "tube": (("tube",), None),
+    "rectangle": (("rectangle", "width_along"), "width_along"),
+    "general": (("A", "Iy", "Iz", "J", "y_along"), "y_along"),
+}
+MAX_BEAMS = 16  # beams per limb: a limb has at most 6 joints, so 7 links; a few beams each
+MAX_SPRINGS = 8  # actuator springs in series (screw, nut, bearings, coupling, ...)
+
+
+@dataclass(frozen=True)
+class BeamSpec:
+    """One beam of a limb: ``count`` joint components it moves with (as :class:`~parakin.mechanisms.bodies.BodySpec`),
+    its ends, moduli, and the section: ``kind`` (a key of :data:`SECTION_KINDS`), ``sizes``
+    (radius; radius, wall; width, height; or A, Iy, Iz, J) and ``axis`` (the section's y
+    direction, None for a round section)."""
+
+    name: str
+    count: int
+    start: Expr
+    end: Expr
+    E: Expr
+    G: Expr
+    kind: str
+    sizes: tuple[Expr, ...]
+    axis: Expr | None
+
+
+@dataclass(frozen=True)
+class LimbCompliance:
+    """A limb's declared compliance: the actuator's springs in series [N/m or N m/rad] (empty:
+    a rigid drive, or no actuator) and its beams."""
+
+    actuator: tuple[Expr, ...] = ()
+    beams: tuple[BeamSpec, ...] = ()
+
+
+def _err(where, msg):
+    raise DescriptionError(f"{where}: {msg}")
+
+
+def _expr(where, text, params=None) -> Expr:
+    try:
+        e = compile_expr(text, where)
+    except ExprError as exc:
+        raise DescriptionError(str(exc)) from None
+    if params is not None and e.names - set(params):
+        _err(where, f"compliance values may use the geometry parameters only ({', '.join(params)}), "
+                    f"not {', '.join(sorted(e.names - set(params)))}")
+    return e
+
+
+def _keys(where, table, allowed, required=()):
+    if not isinstance(table, dict):
+        _err(where, f"expected a table, got {type(table).__name__}")
+    unknown = set(table) - set(allowed)
+    if unknown:
+        _err(where, f"unknown key(s) {', '.join(sorted(unknown))} (allowed: {', '.join(allowed)})")
+    missing = [k for k in required if k not in table]
+    if missing:
+        _err(where, f"missing key(s) {', '.join(missing)}")
+
+
+def actuator_springs(where, value, params) -> tuple[Expr, ...]:
+    """``actuator``: one stiffness or a list of springs in series, expressions of the parameters."""
+    values = value if isinstance(value, list) else [value]
+    if not values or len(values) > MAX_SPRINGS:
+        _err(where, f"expected one stiffness or a list of 1 to {MAX_SPRINGS} springs in series")
+    return tuple(_expr(f"{where}[{k}]", v, params) for k, v in enumerate(values))
+
+
+def section_table(where, table, params) -> tuple[str, tuple[Expr, ...], Expr | None]:
+    """A ``section`` table: (kind, sizes, orientation expression or None)."""
+    if not isinstance(table, dict):
+        _err(where, "expected a table: { circle = r }, { tube = [r, wall] }, "
+                    "{ rectangle = [width, height], width_along = .. } or { A, Iy, Iz, J, y_along }")
+    kind = next((k for k in ("circle", "tube", "rectangle") if k in table), "general")
+    keys, axis_key = SECTION_KINDS[kind]
+    _keys(where, table, keys, keys)
+    if kind == "circle":
+        sizes = (_expr(f"{where}.circle", table["circle"], params),)
+    elif kind in ("tube", "rectangle"):
+        pair = table[kind]
+        if not (isinstance(pair, list) and len(pair) == 2):
+            _err(f"{where}.{kind}", "expected [radius, wall]" if kind == "tube" else "expected [width, height]")
+        sizes = tuple(_expr(f"{where}.{kind}[{k}]", v, params) for k, v in enumerate(pair))
+    else:
+        sizes = tuple(_expr(f"{where}.{k}", table[k], params) for k in ("A", "Iy", "Iz", "J"))
+    axis = _expr(f"{where}.{axis_key}", table[axis_key]) if axis_key else None
+    return kind, sizes, axis
+
+
+def _count(where, after, joints) -> int:
+    labels = component_labels(joints)
+    dofs = [j.dof for j in joints]
+    if isinstance(after, bool) or not isinstance(after, (int, str)):
+        _err(where, "expected a joint number (1 = the joint at the base) or a component label")
+    if isinstance(after, int):
+        if not 1 <= after <= len(joints):
+            _err(where, f"joint number {after} is not in 1..{len(joints)}")
+        return sum(dofs[:after])
+    if labels.count(after) != 1:
+        _err(where, f"{after!r} is not exactly one of the limb's joint components ({', '.join(labels)})")
+    return labels.index(after) + 1
+
+
+def parse_limb_compliance(where, table, joints, variables, params, fill) -> LimbCompliance | None:
+    """``[limbs.compliance]`` of one (expanded) limb (None if absent); ``fill(where, template,
+    variables)`` fills a beam's name template (the parser's safe substitution)."""
+    if table is None:
+        return None
+    _keys(where, table, ("actuator", "beams", "doc"))
+    actuated = any(j.actuated for j in joints)
+    if "actuator" in table and not actuated:
+        _err(f"{where}.actuator", "the limb has no actuated joint")
+    springs = actuator_springs(f"{where}.actuator", table["actuator"], params) if "actuator" in table else ()
+    beams = table.get("beams", [])
+    if not isinstance(beams, list) or len(beams) > MAX_BEAMS:
+        _err(f"{where}.beams", f"expected an array of at most {MAX_BEAMS} tables [[limbs.compliance.beams]]")
+    out = []
+    for k, b in enumerate(beams):
+        w = f"{where}.beams[{k}]"
+        _keys(w, b, ("name", "after", "from", "to", "E", "G", "section", "doc"),
+              ("name", "after", "from", "to", "E", "G", "section"))
+        kind, sizes, axis = section_table(f"{w}.section", b["section"], params)
+        out.append(BeamSpec(fill(w, b["name"], variables), _count(f"{w}.after", b["after"], joints),
+                            _expr(f"{w}.from", b["from"]), _expr(f"{w}.to", b["to"]),
+                            _expr(f"{w}.E", b["E"], params), _expr(f"{w}.G", b["G"], params), kind, sizes, axis))
+    return LimbCompliance(springs, tuple(out))
+
+
+def check_beam_names(where, limbs) -> None:
+    """Beam names are unique (they key the compliance overrides)."""
+    names = [b.name for lb in limbs if lb.compliance is not None for b in lb.compliance.beams]
+    dup = sorted({n for n in names if names.count(n) > 1})
+    if dup:
+        _err(where, f"beam names must be unique, repeated: {', '.join(dup)}")
