@@ -21,7 +21,7 @@ LAYERS = [
     ("mechanisms", {"mechanisms"}),
     ("runtime", {"runtime"}),
     ("core", {"core"}),
-    ("kinematics, dynamics, screws", {"kinematics", "dynamics", "screws"}),
+    ("kinematics, dynamics, screws, stiffness", {"kinematics", "dynamics", "screws", "stiffness"}),
     ("bound", {"bound"}),
     ("mechanism", {"mechanism"}),
     ("analysis, export, prs3", {"analysis", "export", "prs3"}),

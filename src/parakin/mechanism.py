@@ -69,12 +69,13 @@ from parakin.runtime.description_cache import generated_for
 from parakin.runtime.tolerances import ACCURACY_ATOL, ACCURACY_RTOL, SCREEN
 from parakin.screws.generic_manipulator import manipulator as _manipulator
 from parakin.screws.parallel import ParallelManipulator
+from parakin.stiffness.methods import StiffnessMethods
 
 __all__ = ["Mechanism", "Masked", "Motion", "ForwardMotion", "Parameters", "DEFAULT_SINGULARITY_TOL",
            "ACCURACY_RTOL", "ACCURACY_ATOL", "get"]
 
 
-class Mechanism(InverseMethods, ForwardMethods, DynamicsMethods):
+class Mechanism(InverseMethods, ForwardMethods, DynamicsMethods, StiffnessMethods):
     """A parallel manipulator from its description, with generated evaluators.
 
     The public methods are in :class:`~parakin.kinematics.inverse.InverseMethods`

@@ -1,0 +1,223 @@
+"""The public methods of :class:`~parakin.mechanism.Mechanism` for elastostatics and vibration.
+
+``stiffness`` (the platform's 6x6 K at O', :mod:`parakin.stiffness.model`),
+``deflection`` (of O' or of a platform point under a wrench), ``natural_frequencies``
+(the platform on the elastic limbs), ``stiffness_measures`` (scalars for maps and
+design) and ``compliance_values`` (the run-time inputs, checked).  Twists and
+wrenches are on base axes at O' unless ``axes='tool'`` (the platform's axes R,
+whose z is the tool axis of the built-ins) is given.
+"""
+
+from __future__ import annotations
+
+import textwrap
+from collections.abc import Callable
+from typing import Any
+
+import numpy as np
+from numpy.typing import ArrayLike
+
+from parakin.results import Masked
+from parakin.stiffness import evaluate as _ev
+from parakin.stiffness import vibration as _vib
+from parakin.stiffness.compliance import compliance_values as _compliance_values
+
+__all__ = ["StiffnessMethods"]
+
+_COMMON = """
+    compliance : None, dict, str or Path, optional
+        None: the description's ``[limbs.compliance]``; a dict or a compliance file of overrides
+        (:mod:`parakin.stiffness.compliance`).
+    geometry : None, Parameters or dict, optional
+        The parameters (default: the description's).
+    backend : {'numpy', 'casadi', 'c'}, optional
+        Which generated inverse kinematics checks reach and joint limits (K itself is NumPy).
+    errors : {'raise', 'mask'}, optional
+        ``'mask'``: unreachable, out-of-limit or singular samples are NaN, ``Masked(value, valid)``.
+    limits : None, False, dict or array_like, optional
+        Joint limits as for every method (False: not checked)."""
+
+_RAISES = """
+    Raises
+    ------
+    ComplianceError
+        Invalid compliance values or overrides, a zero-length beam, a section axis along its beam,
+        a limb with no compliance along a wrench it transmits (a ValueError naming limb and beam).
+    UnreachablePoseError, JointLimitError
+        A pose out of reach or beyond a joint limit (``errors='raise'``).
+    SingularConfigurationError
+        K has lost rank (an actuation or constraint singularity; ``errors='raise'``)."""
+
+
+def _doc(func: Callable) -> Callable:
+    """Fill the shared Parameters entries and the Raises section into a method's docstring."""
+    text = func.__doc__ or ""
+    for key, block in (("common", _COMMON), ("raises", _RAISES)):
+        text = text.replace("        {" + key + "}", textwrap.indent(textwrap.dedent(block).strip("\n"), " " * 8))
+    func.__doc__ = text
+    return func
+
+
+class StiffnessMethods:
+    """Elastostatics and natural frequencies (a part of :class:`~parakin.mechanism.Mechanism`)."""
+
+    spec: Any
+    parameters: tuple[str, ...]
+    geometry_values: Callable[..., tuple[float, ...]]
+    characteristic_length: Callable[..., float]
+    pose: Callable[..., Any]
+
+    def compliance_values(self, compliance: Any = None, *, geometry: Any = None) -> tuple:
+        """The limbs' compliance values at ``geometry``, the overrides applied and checked.
+
+        Parameters
+        ----------
+        compliance : None, dict, str or Path, optional
+            As for :meth:`stiffness`.
+        geometry : None, Parameters or dict, optional
+            The parameters the description's expressions use.
+
+        Returns
+        -------
+        tuple of parakin.stiffness.compliance.LimbValues
+            Per limb: the actuator's compliance 1/k [m/N or rad/(N m)] and its beams (E, G [Pa], A [m^2],
+            Iy, Iz, J [m^4]).
+        """
+        geo = self.geometry_values("compliance_values", geometry)
+        return _compliance_values(self.spec, dict(zip(self.parameters, geo, strict=True)), compliance)
+
+    @_doc
+    def stiffness(self, g: ArrayLike, *, compliance: Any = None, geometry: Any = None, backend: str = "numpy",
+                  errors: str = "raise", limits: Any = None) -> Any:
+        """The platform's stiffness K at O' on base axes: (dr; dphi) [m; rad] -> (f; m about O') [N; N m].
+
+        K = sum_i W_i (W_i^T C_i W_i)^-1 W_i^T over the limbs (:mod:`parakin.stiffness.model`):
+        C_i the limb's compliance from its beams and actuator spring, W_i its actuation and
+        constraint wrenches (its rows of J, Eq. 6), so a passive joint's free direction carries
+        no stiffness.  Symmetric positive definite at a regular pose; linear (no load term).
+
+        Parameters
+        ----------
+        g : array_like, shape (..., n_g)
+            Generalized coordinates of the poses [m or rad].
+        {common}
+
+        Returns
+        -------
+        K : ndarray, shape (..., 6, 6)
+            Blocks [N/m, N/rad; N, N m/rad].
+
+        {raises}
+        """
+        batch, _, valid, chunks = _ev.elastics(self, "stiffness", g, geometry, compliance, backend, errors, limits)
+        K = _ev.stiffness_flat(self, "stiffness", chunks, valid, self.geometry_values("stiffness", geometry), errors)
+        K = K.reshape(batch + (6, 6))
+        return Masked(K, valid.reshape(batch)) if errors == "mask" else K
+
+    def _stiffness_and_pose(self, func, g, geometry, compliance, backend, errors, limits):
+        batch, poses, valid, chunks = _ev.elastics(self, func, g, geometry, compliance, backend, errors, limits)
+        K = _ev.stiffness_flat(self, func, chunks, valid, self.geometry_values(func, geometry), errors)
+        R = np.asarray(self.pose(poses, geometry=geometry)[1])
+        return batch, K, R, valid
+
+    @_doc
+    def deflection(self, g: ArrayLike, wrench: ArrayLike, *, point: ArrayLike | None = None, axes: str = "base",
+                   compliance: Any = None, geometry: Any = None, backend: str = "numpy", errors: str = "raise",
+                   limits: Any = None) -> Any:
+        """The platform's small displacement under an external wrench: K dx = w (linear elastostatics).
+
+        Parameters
+        ----------
+        g : array_like, shape (..., n_g)
+            Generalized coordinates of the poses [m or rad].
+        wrench : array_like, shape (..., 6)
+            ``(f [N]; m [N m])`` ON the platform: the force through ``point`` (O' if None), the
+            moment about it; a cutting force is the negative of the force the tool exerts on the part.
+        point : array_like, shape (..., 3), optional
+            A platform point on the platform's axes from O' [m] (the tool tip): the force acts
+            there, and its displacement is returned.
+        axes : {'base', 'tool'}, optional
+            The axes of ``wrench`` and of the result: the base's, or the platform's R (``'tool'``:
+            along the spindle is z for the built-ins).
+        {common}
+
+        Returns
+        -------
+        dx : ndarray, shape (..., 6)
+            ``(dr [m]; dphi [rad])``: the displacement of ``point`` (O') and the rotation.
+
+        {raises}
+        """
+        func = "deflection"
+        batch, K, R, valid = self._stiffness_and_pose(func, g, geometry, compliance, backend, errors, limits)
+        return _vib.deflection(func, batch, K, R, valid, wrench, point, axes, errors)
+
+    @_doc
+    def natural_frequencies(self, g: ArrayLike, *, inertia: Any = None, modes: bool = False, compliance: Any = None,
+                            geometry: Any = None, backend: str = "numpy", errors: str = "raise",
+                            limits: Any = None) -> Any:
+        """Natural frequencies of the platform as a rigid body on the elastic limbs: K x = (2 pi f)^2 M x.
+
+        M is the platform's spatial inertia at O' on base axes from the description's inertia
+        (``[platform]``; the limbs' bodies are massless here): ``[[m 1, -m [c]x], [m [c]x,
+        I_c - m [c]x^2]]`` for (dr; dphi), c = R com.  Solved as a symmetric eigenproblem
+        through M's Cholesky factor.
+
+        Parameters
+        ----------
+        g : array_like, shape (..., n_g)
+            Generalized coordinates of the poses [m or rad].
+        inertia : None, dict, str, Path or array_like, optional
+            Inertia of the bodies (:meth:`inertial_parameters`); the platform's is used.
+        modes : bool, optional
+            Also return the mode shapes.
+        {common}
+
+        Returns
+        -------
+        frequencies : ndarray, shape (..., 6)
+            [Hz], ascending.
+        modes : ndarray, shape (..., 6, 6)
+            With ``modes=True``: column k is mode k, ``(dr [m]; dphi [rad])`` at O' on base axes,
+            normalized to unit modal mass (x^T M x = 1 [kg m^2 units]).
+
+        {raises}
+        """
+        func = "natural_frequencies"
+        batch, K, R, valid = self._stiffness_and_pose(func, g, geometry, compliance, backend, errors, limits)
+        geo = dict(zip(self.parameters, self.geometry_values(func, geometry), strict=True))
+        M = _vib.platform_mass_matrix(self.spec, geo, inertia, R)
+        freq, shapes = _vib.frequencies(K, M, valid)
+        out = (freq.reshape(batch + (6,)), shapes.reshape(batch + (6, 6))) if modes else freq.reshape(batch + (6,))
+        return Masked(out, valid.reshape(batch)) if errors == "mask" else out
+
+    @_doc
+    def stiffness_measures(self, g: ArrayLike, *, point: ArrayLike | None = None, compliance: Any = None,
+                           geometry: Any = None, backend: str = "numpy", errors: str = "raise",
+                           limits: Any = None) -> Any:
+        """Scalar stiffness measures for maps and design, at O' or a platform point (the tool tip).
+
+        Parameters
+        ----------
+        g : array_like, shape (..., n_g)
+            Generalized coordinates of the poses [m or rad].
+        point : array_like, shape (3,), optional
+            A platform point on the platform's axes from O' [m] (default O').
+        {common}
+
+        Returns
+        -------
+        dict of str to ndarray, shape (...)
+            ``min_translational`` [N/m]: the smallest stiffness against a force at ``point``
+            (no moment), 1 / the largest eigenvalue of the compliance's force block;
+            ``min_rotational`` [N m/rad]: the same against a couple; ``tool_axial`` [N/m]:
+            against a force along the platform's z axis (the tool axis); ``tool_lateral``
+            [N/m]: the smallest against a force across it; with ``errors='mask'``
+            ``Masked(dict, valid)``.
+
+        {raises}
+        """
+        func = "stiffness_measures"
+        batch, K, R, valid = self._stiffness_and_pose(func, g, geometry, compliance, backend, errors, limits)
+        out = {k: v.reshape(batch) for k, v in _vib.measures(func, K, R, valid, point).items()}
+        return Masked(out, valid.reshape(batch)) if errors == "mask" else out
