@@ -24,6 +24,7 @@ import sys
 from parakin import budget, progress
 from parakin._version import __version__
 from parakin.cli import _common, export_c, forward, info, retime, simulate, workspace
+from parakin.cli import stiffness as stiffness_command
 from parakin.cli import compile as compile_command
 from parakin.cli._common import Interrupted, UsageError
 from parakin.errors import (
@@ -38,7 +39,7 @@ from parakin.runtime import threads as batch_threads
 
 # the commands in the order of `parakin --help`
 COMMANDS = {"simulate": simulate, "forward": forward, "info": info, "workspace": workspace,
-            "compile": compile_command, "retime": retime, "export-c": export_c}
+            "compile": compile_command, "retime": retime, "export-c": export_c, "stiffness": stiffness_command}
 
 
 class _ArgumentError(Exception):
@@ -73,7 +74,7 @@ def _attach_negative_lists(argv: list[str]) -> list[str]:
     starts with '-' and is not a plain number for an option."""
     out, i = [], 0
     while i < len(argv):
-        if argv[i] in forward.LIST_OPTIONS and i + 1 < len(argv) and re.match(r"-[0-9.]", argv[i + 1]):
+        if argv[i] in forward.LIST_OPTIONS + stiffness_command.LIST_OPTIONS and i + 1 < len(argv) and re.match(r"-[0-9.]", argv[i + 1]):
             out.append(f"{argv[i]}={argv[i + 1]}")
             i += 2
         else:
