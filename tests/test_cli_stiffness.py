@@ -52,3 +52,28 @@ def test_bad_input_is_one_line_exit_2(capsys, argv, match):
     assert main(["stiffness", *argv]) == 2
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and err.startswith("parakin stiffness: error: ") and match in err
+
+
+def test_simulate_adds_the_tool_deflection_along_the_path(tmp_path):
+    from parakin.analysis.trajectory import SPRINT_Z3_MOTION
+
+    tr = SPRINT_Z3_MOTION.sample(dt=0.05)
+    path = tmp_path / "path.csv"
+    rows = ["t,psi,theta,z,psi_dot,theta_dot,z_dot,psi_ddot,theta_ddot,z_ddot"]
+    mm = np.array([1, 1, 1e3])  # the file in --length-unit mm
+    rows += [",".join(repr(float(v)) for v in (t, *g * mm, *gd * mm, *gdd * mm))
+             for t, g, gd, gdd in zip(tr.t, tr.g, tr.g_dot, tr.g_ddot, strict=True)]
+    path.write_text("\n".join(rows) + "\n")
+    out = tmp_path / "o"
+    assert main(["simulate", "--trajectory", str(path), "--out", str(out), "--no-plots", "--quiet",
+                 "--length-unit", "mm", "--tool-force", "300,-200,-500"]) == 0
+    lines = (out / "trajectory.csv").read_text().splitlines()
+    header = lines[0].split(",")
+    data = np.array([[float(v) for v in row.split(",")] for row in lines[1:]])
+    cols = [header.index(f"tool_d{c}[mm]") for c in "xyz"]
+    d = parakin.get("prs3").deflection(tr.g, [300, -200, -500, 0, 0, 0], point=[0, 0, 0.2])
+    np.testing.assert_allclose(data[:, cols], d[:, :3] * 1e3, rtol=1e-12, atol=1e-15)  # written with 17 digits
+    summary = json.loads((out / "summary.json").read_text())
+    peak = summary["tool_deflection"]["peaks"][0]
+    assert peak["quantity"] == "|dr|" and peak["peak_abs_m"] == pytest.approx(np.linalg.norm(d[:, :3], axis=1).max())
+    assert "tool-point deflection" in (out / "summary.txt").read_text()

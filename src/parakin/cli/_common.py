@@ -304,7 +304,9 @@ WORKSPACE_OUTPUTS = ("workspace.npz", "slices_condition.png", "slices_transmissi
                      "slices_acceleration_translation.png", "slices_acceleration_rotation.png",
                      "slices_force_hold.png", "slices_force_acceleration_translation.png",
                      "slices_force_acceleration_rotation.png", "slices_stroke_margin.png",
-                     "slices_joint_margin.png")
+                     "slices_joint_margin.png", "slices_stiffness_translation.png",
+                     "slices_stiffness_rotation.png", "slices_stiffness_tool_axial.png",
+                     "slices_stiffness_tool_lateral.png")
 OUTPUTS = frozenset(SIMULATE_OUTPUTS + RETIME_OUTPUTS + WORKSPACE_OUTPUTS)
 
 

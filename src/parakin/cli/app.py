@@ -24,8 +24,8 @@ import sys
 from parakin import budget, progress
 from parakin._version import __version__
 from parakin.cli import _common, export_c, forward, info, retime, simulate, workspace
-from parakin.cli import stiffness as stiffness_command
 from parakin.cli import compile as compile_command
+from parakin.cli import stiffness as stiffness_command
 from parakin.cli._common import Interrupted, UsageError
 from parakin.errors import (
     CompilerUnavailableError,

@@ -43,6 +43,7 @@ from parakin.cli._common import (
     write_results,
 )
 from parakin.cli._simulate_dynamics import simulate_dynamics
+from parakin.cli._simulate_stiffness import simulate_deflection
 from parakin.core.declared_workspace import workspace_warnings
 from parakin.core.joint_limits import limit_names
 from parakin.core.parameters import format_parameter
@@ -179,6 +180,7 @@ class _Run:
     peaks: list[dict] = field(default_factory=list)
     condition: tuple[float, float] | None = None  # the largest condition number along the path, at t
     dyn: dict | None = None
+    stiff: dict | None = None  # the tool-point deflection (parakin.cli._simulate_stiffness)
 
 
 def run(args) -> int:
@@ -203,6 +205,7 @@ def _run(args) -> int:
         return 1
     stages.start("dynamics")
     r.dyn = simulate_dynamics(mech, traj, r.m, geo, args, length.scale)
+    r.stiff = simulate_deflection(mech, traj, r.valid, geo, args, length)
     stages.start("conditioning")
     cond = mech.conditioning(traj.g, geometry=geo, backend=args.backend, errors="mask", limits=False)
     if cond.valid.any():
@@ -211,7 +214,8 @@ def _run(args) -> int:
         r.condition = float(c_path[k_c]), float(traj.t[k_c])
     summary = _summary(r)
     stages.start("trajectory.csv")
-    files = {"trajectory.csv": csv_bytes(mech, traj, r.m, length, r.dyn["csv"] if r.dyn else (), stages.advance),
+    extra = [*(r.dyn["csv"] if r.dyn else ()), *(r.stiff["csv"] if r.stiff else ())]
+    files = {"trajectory.csv": csv_bytes(mech, traj, r.m, length, extra, stages.advance),
              "summary.txt": summary.encode()}
     info = _info(r)  # checked for NaN and inf by write_results, before anything is written
     if not args.no_plots:
@@ -473,6 +477,7 @@ def _tables(r: _Run) -> list[str]:
         lines.append(f"{p['quantity']:10s} {p['peak']:12.6g}  {p['unit']:8s} {p['t']:9.4f}")
     if r.dyn is not None:
         lines += r.dyn["lines"]
+    lines += r.stiff["lines"] if r.stiff is not None else []
     if r.limit_rows:
         lines += ["", "joint limits: smallest margin over the run (< 0: beyond the limit)",
                   f"{'joint':24s} {'margin':>12s}  {'unit':8s} {'at t [s]':>9s}"]
@@ -506,6 +511,7 @@ def _info(r: _Run) -> dict:
                           if r.condition is not None else None),
         "verification": [{"quantity": d.name, "max_abs_SI": d.max_abs, "relative": d.relative} for d in r.devs],
         "dynamics": r.dyn["json"] if r.dyn else None,
+        "tool_deflection": r.stiff["json"] if r.stiff else None,
     }
 
 

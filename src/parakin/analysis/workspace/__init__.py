@@ -108,6 +108,7 @@ from parakin.analysis.workspace.fields import (
     QUANTITIES,
     REACHABLE,
     STATUS,
+    STIFFNESS,
     UNREACHABLE,
 )
 from parakin.analysis.workspace.grid import workspace_grid
@@ -130,6 +131,7 @@ __all__ = [
     "OVERFLOW",
     "JOINT_LIMIT",
     "LIMITS",
+    "STIFFNESS",
     "QUANTITIES",
     "WorkspaceMap",
     "workspace_grid",

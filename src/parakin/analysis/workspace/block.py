@@ -16,8 +16,10 @@ from parakin.analysis.workspace.fields import (
     LIMITS,
     OVERFLOW,
     REACHABLE,
+    STIFFNESS,
     UNREACHABLE,
 )
+from parakin.analysis.workspace.stiffness_fields import stiffness_fields
 from parakin.core import joint_limits as jlm
 from parakin.runtime import evaluators as ev
 
@@ -51,6 +53,8 @@ def _evaluate_block(mech, g, params, backend, quantities, tol, rate, accel, leng
         if any(q in CAPABILITY or q in FORCE for q in quantities):
             out.update(_capability(mech, g, params, backend, quantities, tol, rate, accel, length, dyn, st, tr,
                                    pivot))
+        if any(q in STIFFNESS for q in quantities):
+            out.update(stiffness_fields(mech, g, params, quantities, st.status == REACHABLE))
         _finish(st, out, quantities)
     res = {"status": st.status, "limb": st.limb, "limbs": st.mask, "joint": st.joint, **out}
     return {k: v[front:front + n0] for k, v in res.items()}

@@ -36,10 +36,16 @@ QUANTITIES = {
     "stroke_margin": ("m", "smallest distance of an actuator to an end of its stroke (< 0 beyond it; rad for a "
                            "revolute actuator)"),
     "joint_margin": ("rad", "smallest distance of a passive joint angle to an end of its range (< 0 beyond it)"),
+    "stiffness_translation": ("N/m", "smallest stiffness of O' against a force in any direction (Mechanism."
+                                     "stiffness_measures, the description's compliance)"),
+    "stiffness_rotation": ("N m/rad", "smallest stiffness of the platform against a couple about any axis"),
+    "stiffness_tool_axial": ("N/m", "stiffness of O' against a force along the platform's z axis (the tool's)"),
+    "stiffness_tool_lateral": ("N/m", "smallest stiffness of O' against a force across the platform's z axis"),
 }
 KINEMATIC = ("condition", "transmission", "pivot_ratio")
 CAPABILITY = ("speed_translation", "speed_rotation", "acceleration_translation", "acceleration_rotation")
 FORCE = ("force_hold", "force_acceleration_translation", "force_acceleration_rotation")  # need the dynamics
 LIMITS = ("stroke_margin", "joint_margin")  # need declared joint limits
+STIFFNESS = ("stiffness_translation", "stiffness_rotation", "stiffness_tool_axial", "stiffness_tool_lateral")
 # the integer fields of every map, before the quantities (float64)
 _INT_FIELDS = {"status": np.int8, "limb": np.int8, "limbs": np.uint32, "joint": np.int16}

@@ -16,6 +16,7 @@ from parakin.analysis.workspace.fields import (
     QUANTITIES,
     REACHABLE,
     STATUS,
+    STIFFNESS,
     UNREACHABLE,
 )
 from parakin.analysis.workspace.map import WorkspaceMap
@@ -77,7 +78,7 @@ def summarize(wmap: WorkspaceMap, thresholds=(10.0, 100.0)) -> dict:
         if ok.any():
             out["condition_percentiles"] = {str(p): float(np.percentile(c[ok], p)) for p in (0, 50, 90, 99, 100)}
     names = wmap.attrs["coordinates"]
-    for q in CAPABILITY + FORCE + LIMITS:
+    for q in CAPABILITY + FORCE + LIMITS + STIFFNESS:
         if q in wmap and ok.any() and np.isfinite(wmap[q][ok]).any():
             # the worst pose; force_hold's worst is its largest value
             v = np.where(ok & np.isfinite(wmap[q]), -wmap[q] if q == "force_hold" else wmap[q], np.inf)
@@ -170,10 +171,15 @@ def format_summary(wmap: WorkspaceMap, summary: dict, *, length_unit: str = "m")
             s = summary[q]
             v, u = _shown(s["worst"], s["unit"], length_unit)
             lines.append(f"  {q:31s} {v:12.6g} {u:9s}")
-    cap = [q for q in CAPABILITY + FORCE if q in summary]
-    if cap:
+    for title, group in (("worst-case capability over the regular poses (worst direction, per the limits above)",
+                          CAPABILITY + FORCE),
+                         ("smallest stiffness over the regular poses (weakest direction at O', the description's "
+                          "compliance)", STIFFNESS)):
+        cap = [q for q in group if q in summary]
+        if not cap:
+            continue
         lines.append("")
-        lines.append("worst-case capability over the regular poses (worst direction, per the limits above)")
+        lines.append(title)
         for q in cap:
             s = summary[q]
             v, u = _shown(s["worst"], s["unit"], length_unit)
