@@ -294,3 +294,20 @@ def test_workspace_map_quantities_are_the_measures_at_its_poses():
     np.testing.assert_allclose(w["stiffness_translation"][ok], s["min_translational"], rtol=1e-12)
     np.testing.assert_allclose(w["stiffness_tool_lateral"][ok], s["tool_lateral"], rtol=1e-12)
     assert np.isnan(np.asarray(w["stiffness_translation"])[~ok]).all()
+
+
+def test_the_stiffness_page_quotes_what_the_code_computes():
+    """docs/stiffness.md's Sprint Z3 home figures (4 significant digits) are the code's."""
+    from pathlib import Path
+
+    page = " ".join((Path(__file__).resolve().parents[1] / "docs" / "stiffness.md").read_text().split())
+    m = parakin.get("prs3")
+    home = [0.0, 0.0, 0.645]
+    tip = m.stiffness_measures(home, point=[0, 0, 0.2])
+    at_O = m.stiffness_measures(home)
+    f = m.natural_frequencies(home)
+    quoted = [(tip["tool_axial"], "along the tool axis {} N/m"), (tip["tool_lateral"], "across it {} N/m at the tool tip"),
+              (at_O["tool_lateral"], "({} N/m at O')"), (tip["min_rotational"], "about the tool axis {} N m/rad")]
+    for value, text in quoted:
+        assert text.format(f"{value:.4g}".replace("e+0", "e")) in page, (text, value)
+    assert "frequencies of the 60 kg head are " + ", ".join(f"{v:.4g}" for v in f[:5]) + f" and {f[5]:.4g} Hz" in page
