@@ -54,7 +54,7 @@ def test_bad_input_is_one_line_exit_2(capsys, argv, match):
     assert err.count("\n") == 1 and err.startswith("parakin stiffness: error: ") and match in err
 
 
-def test_simulate_adds_the_tool_deflection_along_the_path(tmp_path):
+def _path_file(tmp_path):
     from parakin.analysis.trajectory import SPRINT_Z3_MOTION
 
     tr = SPRINT_Z3_MOTION.sample(dt=0.05)
@@ -64,12 +64,21 @@ def test_simulate_adds_the_tool_deflection_along_the_path(tmp_path):
     rows += [",".join(repr(float(v)) for v in (t, *g * mm, *gd * mm, *gdd * mm))
              for t, g, gd, gdd in zip(tr.t, tr.g, tr.g_dot, tr.g_ddot, strict=True)]
     path.write_text("\n".join(rows) + "\n")
+    return tr, path
+
+
+def _simulate(tmp_path, *options):
+    tr, path = _path_file(tmp_path)
     out = tmp_path / "o"
     assert main(["simulate", "--trajectory", str(path), "--out", str(out), "--no-plots", "--quiet",
-                 "--length-unit", "mm", "--tool-force", "300,-200,-500"]) == 0
+                 "--length-unit", "mm", *options]) == 0
     lines = (out / "trajectory.csv").read_text().splitlines()
     header = lines[0].split(",")
-    data = np.array([[float(v) for v in row.split(",")] for row in lines[1:]])
+    return tr, out, header, np.array([[float(v) for v in row.split(",")] for row in lines[1:]])
+
+
+def test_simulate_adds_the_tool_deflection_along_the_path(tmp_path):
+    tr, out, header, data = _simulate(tmp_path, "--tool-force", "300,-200,-500")
     cols = [header.index(f"tool_d{c}[mm]") for c in "xyz"]
     d = parakin.get("prs3").deflection(tr.g, [300, -200, -500, 0, 0, 0], point=[0, 0, 0.2])
     np.testing.assert_allclose(data[:, cols], d[:, :3] * 1e3, rtol=1e-12, atol=1e-15)  # written with 17 digits
@@ -77,3 +86,19 @@ def test_simulate_adds_the_tool_deflection_along_the_path(tmp_path):
     peak = summary["tool_deflection"]["peaks"][0]
     assert peak["quantity"] == "|dr|" and peak["peak_abs_m"] == pytest.approx(np.linalg.norm(d[:, :3], axis=1).max())
     assert "tool-point deflection" in (out / "summary.txt").read_text()
+
+
+def test_simulate_takes_the_tool_force_on_tool_axes(tmp_path):
+    """--tool-force-axes tool: the force turns with the spindle, R(g) f on base axes, in the dynamics
+    and the deflection alike."""
+    tr, out, header, data = _simulate(tmp_path, "--tool-force", "0,0,-500", "--tool-force-axes", "tool")
+    m = parakin.get("prs3")
+    _, R = m.pose(tr.g)
+    f = np.einsum("nij,j->ni", R, [0.0, 0.0, -500.0])
+    d = m.deflection(tr.g, np.c_[f, np.zeros((len(f), 3))], point=[0, 0, 0.2])
+    cols = [header.index(f"tool_d{c}[mm]") for c in "xyz"]
+    np.testing.assert_allclose(data[:, cols], d[:, :3] * 1e3, rtol=1e-12, atol=1e-15)
+    w = m.wrench_at_point(f, [0, 0, 0.2], g=tr.g)
+    force = m.inverse_dynamics(tr.g, tr.g_dot, tr.g_ddot, wrench=w).force
+    np.testing.assert_allclose(data[:, [header.index(f"f{i}[N]") for i in (1, 2, 3)]], force, rtol=1e-12)
+    assert json.loads((out / "summary.json").read_text())["dynamics"]["tool_force_axes"] == "tool"

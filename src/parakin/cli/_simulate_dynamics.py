@@ -47,7 +47,7 @@ def _section(mech, traj, m, geometry, args, scale):
     src = f"{args.inertia}" if args.inertia is not None else "the description's values (illustrative for the built-ins)"
     lines = ["", f"actuator forces (rigid-body inverse dynamics; inertia: {src}; gravity "
              f"({', '.join(f'{v:g}' for v in grav)}) m/s^2 on base axes"
-             + (f"; tool force ({', '.join(f'{v:g}' for v in tool_force)}) N on base axes at "
+             + (f"; tool force ({', '.join(f'{v:g}' for v in tool_force)}) N on {_axes(args)} axes at "
                 f"({', '.join(f'{v / scale:g}' for v in tool_point)}) {args.length_unit} on platform axes"
                 if tool_force is not None else "; no tool force") + ")",
              "RMS over the cycle: sqrt(integral of x^2 dt / duration) (trapezoidal rule)",
@@ -60,7 +60,7 @@ def _section(mech, traj, m, geometry, args, scale):
                      "rms_force": float(rms_f[i]), "peak_abs_power_W": pp, "t_peak_power": pt})
         lines.append(f"f{i + 1:<7d} {fp:10.6g} {fu[i]:>1s} {ft:9.4f} {rms_f[i]:10.6g} {fu[i]:>1s} {pp:13.6g} {pt:9.4f}")
     info = {"inertia": str(args.inertia) if args.inertia is not None else None, "gravity": list(map(float, grav)),
-            "tool_force_N": None if tool_force is None else tool_force.tolist(),
+            "tool_force_N": None if tool_force is None else tool_force.tolist(), "tool_force_axes": _axes(args),
             "tool_point_platform_m": tool_point.tolist(), "actuators": rows, "motor": None}
     csv_blocks = [([with_unit(n, u) for n, u in zip(dynamics_columns(mech.f)[:2 * mech.f], fu + ["W"] * mech.f)],
                    np.hstack([d.force, d.power]))]
@@ -130,7 +130,8 @@ def _solve(mech, traj, m, geometry, args, gravity, tool_force, tool_point, types
     try:
         wrench = None
         if tool_force is not None:
-            wrench = mech.wrench_at_point(tool_force, tool_point, g=traj.g, axes="platform", geometry=geometry)
+            force = tool_force_on_base_axes(mech, traj.g, tool_force, args, geometry)
+            wrench = mech.wrench_at_point(force, tool_point, g=traj.g, axes="platform", geometry=geometry)
         trans = mt.transmission_file(args.inertia, types) if args.inertia is not None else None
         trans_src = f"{args.inertia} [transmission]"
         if trans is None and mech.key == "prs3":
@@ -149,6 +150,19 @@ def _solve(mech, traj, m, geometry, args, gravity, tool_force, tool_point, types
     if load is not None and not res.valid.all():  # NaN where the kinematics are invalid (--allow-invalid)
         load = mt.MotorLoad(*(np.where(res.valid[:, None], x, np.nan) for x in load))
     return d, load, trans, trans_src
+
+
+def _axes(args) -> str:
+    """``--tool-force-axes``: 'base' or 'tool' (the platform's axes R)."""
+    return getattr(args, "tool_force_axes", "base")
+
+
+def tool_force_on_base_axes(mech, g, force, args, geometry):
+    """The tool force (3,) of ``--tool-force`` on base axes: itself, or with ``--tool-force-axes tool``
+    R(g) force per sample (n, 3): a force fixed to the spindle turns with the platform."""
+    if _axes(args) == "base":
+        return force
+    return np.einsum("nij,j->ni", np.asarray(mech.pose(g, geometry=geometry)[1]), force)
 
 
 def _peak(t, x):

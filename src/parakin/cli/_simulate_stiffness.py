@@ -8,7 +8,7 @@ from __future__ import annotations
 import numpy as np
 
 from parakin.cli._common import UsageError
-from parakin.cli._simulate_dynamics import SPRINT_Z3_TOOL_POINT
+from parakin.cli._simulate_dynamics import SPRINT_Z3_TOOL_POINT, tool_force_on_base_axes
 
 
 def simulate_deflection(mech, traj, valid: np.ndarray, geometry, args, length) -> dict | None:
@@ -28,7 +28,8 @@ def simulate_deflection(mech, traj, valid: np.ndarray, geometry, args, length) -
     try:
         if valid.any():
             g = traj.g[valid]
-            dx[valid] = mech.deflection(g, np.r_[force, 0.0, 0.0, 0.0], point=point, geometry=geometry,
+            f = np.broadcast_to(tool_force_on_base_axes(mech, g, force, args, geometry), (len(g), 3))
+            dx[valid] = mech.deflection(g, np.c_[f, np.zeros((len(g), 3))], point=point, geometry=geometry,
                                         limits=False)
             axial[valid] = np.einsum("ni,ni->n", np.asarray(mech.pose(g, geometry=geometry)[1])[:, :, 2],
                                      dx[valid, :3])
@@ -41,12 +42,14 @@ def simulate_deflection(mech, traj, valid: np.ndarray, geometry, args, length) -
     for name, x in (("|dr|", size), ("along tool", axial), ("across tool", lateral)):
         j = int(np.nanargmax(np.abs(x)))
         rows.append({"quantity": name, "peak_abs_m": float(abs(x[j])), "t": float(traj.t[j])})
-    lines = ["", f"tool-point deflection under the tool force ({', '.join(f'{v:g}' for v in force)}) N, base axes, "
+    axes = getattr(args, "tool_force_axes", "base")
+    lines = ["", f"tool-point deflection on base axes under the tool force ({', '.join(f'{v:g}' for v in force)}) "
+             f"N on {axes} axes, "
              f"at ({', '.join(f'{v * k:g}' for v in point)}) {lu} on platform axes (linear elastostatics, the "
              "description's compliance: illustrative for the built-ins)",
              f"{'deflection':12s} {'peak':>12s}  {'unit':4s} {'at t [s]':>9s}"]
     lines += [f"{r['quantity']:12s} {r['peak_abs_m'] * k:12.6g}  {lu:4s} {r['t']:9.4f}" for r in rows]
     csv = [([f"tool_dx[{lu}]", f"tool_dy[{lu}]", f"tool_dz[{lu}]", f"tool_axial[{lu}]"],
             np.column_stack([dx[:, :3] * k, axial * k]))]
-    return {"lines": lines, "json": {"force_N_base_axes": force.tolist(), "point_m_platform_axes": point.tolist(),
+    return {"lines": lines, "json": {"force_N": force.tolist(), "force_axes": axes, "point_m_platform_axes": point.tolist(),
                                      "peaks": rows}, "csv": csv}

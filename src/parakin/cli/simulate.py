@@ -140,6 +140,9 @@ def add_parser(sub):
     dyn.add_argument("--tool-force", type=values("tool-force"), metavar="FX,FY,FZ",
                      help="force [N, base axes] the workpiece exerts on the tool, at --tool-point "
                           "(default: none)")
+    dyn.add_argument("--tool-force-axes", choices=["base", "tool"], default="base",
+                     help="axes of --tool-force: the base's (default) or the tool's (the platform's; z along the "
+                          "spindle for the Sprint Z3), turning with the platform")
     dyn.add_argument("--tool-point", type=values("tool-point"), metavar="X,Y,Z",
                      help="where the tool force acts, platform axes from O', in --length-unit (default: the "
                           "Sprint Z3's tool tip on the spindle axis 200 mm from O', away from the base; O' "
