@@ -11,6 +11,7 @@
 from __future__ import annotations
 
 import math
+import re
 
 import numpy as np
 import pytest
@@ -311,3 +312,66 @@ def test_the_stiffness_page_quotes_what_the_code_computes():
     for value, text in quoted:
         assert text.format(f"{value:.4g}".replace("e+0", "e")) in page, (text, value)
     assert "frequencies of the 60 kg head are " + ", ".join(f"{v:.4g}" for v in f[:5]) + f" and {f[5]:.4g} Hz" in page
+
+
+def _prs3_with(old: str, new: str) -> str:
+    from parakin.mechanisms import load
+
+    text = load("prs3").text
+    assert old in text
+    return text.replace(old, new, 1)
+
+
+@pytest.mark.parametrize(("old", "new", "words"), [
+    ('section = { circle = 0.02 }', 'section = { square = 0.02 }', "unknown key(s) square"),
+    ('section = { circle = 0.02 }', 'section = { circle = "l3/20 + z" }', "geometry parameters only"),
+    ('section = { circle = 0.02 }', 'section = { rectangle = [0.02, 0.01] }', "missing key(s) width_along"),
+    ('after = 2  # the rod', 'after = 7  # the rod', "joint number 7 is not in 1..3"),
+    ('actuator = 1.0e8\n', 'actuator = 1.0e8\nspring = 3\n', "unknown key(s) spring"),
+    ('name = "rod {i}"\nafter = 2  # the rod', 'name = "rod"\nafter = 2  # the rod', "beam names must be unique"),
+])
+def test_a_bad_compliance_section_is_one_description_error(old, new, words):
+    import tomllib
+
+    from parakin.mechanisms.spec import DescriptionError, parse_description
+
+    text = _prs3_with(old, new)
+    with pytest.raises(DescriptionError, match=re.escape(words)):
+        parse_description(tomllib.loads(text), "my.toml", text)
+
+
+def test_a_zero_length_beam_names_its_limb_and_beam():
+    import tomllib
+
+    from parakin.mechanisms.spec import parse_description
+
+    text = _prs3_with('to = "A"', 'to = "P"')
+    spec = parse_description(tomllib.loads(text), "my.toml", text)
+    m = parakin.get("prs3")
+    values = dict(zip(m.parameters, m.default_geometry.as_tuple(), strict=True))
+    values.update(psi=np.zeros(1), theta=np.zeros(1), z=np.full(1, 0.62), phi=np.zeros(1), x=np.zeros(1),
+                  y=np.zeros(1))
+    from parakin.stiffness.compliance import compliance_values
+
+    with pytest.raises(ComplianceError, match="limb 1: beam 'rod 1': zero length"):
+        limb_elastics(spec, values, 1, compliance_values(spec, dict(zip(m.parameters, m.default_geometry.as_tuple(),
+                                                                        strict=True))), "stiffness")
+
+
+def test_a_stiffness_that_lost_rank_raises_or_is_masked():
+    """K of rank 5 (a direction with no elastic resistance, as at a constraint singularity)."""
+    from parakin.errors import SingularConfigurationError
+    from parakin.stiffness.evaluate import stiffness_flat
+    from parakin.stiffness.model import LimbElastics
+
+    m = parakin.get("prs3")
+    K = m.stiffness([[0, 0, 0.62], [0, 0.2, 0.6]])
+    u = np.linalg.eigh(K[1])[1][:, 0]
+    K[1] -= np.linalg.eigh(K[1])[0][0] * np.outer(u, u)  # its softest direction made free
+    chunks = [[LimbElastics("all", None, None, K, [], None)]]
+    geo = m.default_geometry.as_tuple()
+    with pytest.raises(SingularConfigurationError, match="sample 1: the stiffness has lost rank"):
+        stiffness_flat(m, "stiffness", chunks, np.ones(2, dtype=bool), geo, "raise")
+    valid = np.ones(2, dtype=bool)
+    out = stiffness_flat(m, "stiffness", chunks, valid, geo, "mask")
+    assert valid.tolist() == [True, False] and np.isnan(out[1]).all() and np.isfinite(out[0]).all()
