@@ -28,6 +28,8 @@ def test_json_is_the_api_in_si_units(capsys):
     d = m.deflection(g, [300, 0, -500, 0, 0, 0], point=tip, axes="tool")
     np.testing.assert_allclose(out["deflection"]["dr_m"] + out["deflection"]["dphi_rad"], d, rtol=1e-12)
     np.testing.assert_allclose(out["frequencies_Hz"], m.natural_frequencies(g), rtol=1e-12)
+    with_limbs = _json(capsys, ["--pose", "-30,40,645", "--length-unit", "mm", "--limbs"])["frequencies_Hz"]
+    np.testing.assert_allclose(with_limbs, m.natural_frequencies(g, limbs=True), rtol=1e-12)
     # the principal translational stiffnesses are the extremes of the directional ones at the tip
     s = m.stiffness_measures(g, point=tip)
     assert out["principal_translational"]["stiffness"][0] == pytest.approx(s["min_translational"], rel=1e-12)

@@ -312,6 +312,8 @@ def test_the_stiffness_page_quotes_what_the_code_computes():
     for value, text in quoted:
         assert text.format(f"{value:.4g}".replace("e+0", "e")) in page, (text, value)
     assert "frequencies of the 60 kg head are " + ", ".join(f"{v:.4g}" for v in f[:5]) + f" and {f[5]:.4g} Hz" in page
+    f = m.natural_frequencies(home, limbs=True)
+    assert f"({', '.join(f'{v:.4g}' for v in f[:5])} and {f[5]:.4g} Hz with the limbs'" in page
 
 
 def _prs3_with(old: str, new: str) -> str:
@@ -375,3 +377,23 @@ def test_a_stiffness_that_lost_rank_raises_or_is_masked():
     valid = np.ones(2, dtype=bool)
     out = stiffness_flat(m, "stiffness", chunks, valid, geo, "mask")
     assert valid.tolist() == [True, False] and np.isnan(out[1]).all() and np.isfinite(out[0]).all()
+
+
+@pytest.mark.parametrize("name", BUILTINS)
+def test_reflected_limb_inertia_is_the_dynamics_along_the_allowed_motions(name):
+    """limbs=True: for allowed motions (g_dot, g_ddot) from rest without gravity, the actuators' power
+    q_a_dot . force (the generated inverse dynamics, derive/dynamics.py) equals t^T M A with M the
+    platform's and the limbs' reflected inertia (from the mass-normalized modes: M = X^-T X^-1)."""
+    m = parakin.get(name)
+    for g in _poses(m, 2, seed=13):
+        _, X = m.natural_frequencies(g, limbs=True, modes=True)
+        Xi = np.linalg.inv(X)
+        M = Xi.T @ Xi
+        e = np.eye(len(g))
+        fast = m.motion(np.tile(g, (len(g), 1)), e, np.zeros_like(e))
+        slow = m.motion(np.tile(g, (len(g), 1)), np.zeros_like(e), e)
+        force = m.inverse_dynamics(np.tile(g, (len(g), 1)), np.zeros_like(e), e, gravity=[0, 0, 0]).force
+        power = fast.q_a_dot @ force.T  # [k, l]: rates of g_dot = e_k against the forces for g_ddot = e_l
+        kinetic = fast.twist @ M @ slow.acceleration.T
+        # 1e-9 of the largest entry: rounding of the inverse dynamics and of the modes' inverse
+        np.testing.assert_allclose(power, kinetic, atol=1e-9 * np.abs(power).max())

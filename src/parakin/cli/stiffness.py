@@ -58,6 +58,8 @@ def add_parser(sub):
     p.add_argument("--tool-point", type=values("tool-point"), metavar="X,Y,Z",
                    help="platform point, platform axes from O', in --length-unit (default: the Sprint Z3's tool "
                         "tip 200 mm from O' on the spindle axis; O' for other mechanisms)")
+    p.add_argument("--limbs", action="store_true",
+                   help="frequencies with the limbs' bodies reflected to the platform (default: massless limbs)")
     p.add_argument("--modes", action="store_true", help="also print the mode shapes")
     p.add_argument("--json", action="store_true", help="one JSON object on stdout instead of the text")
 
@@ -105,8 +107,9 @@ def _results(mech, g, geo, args, length) -> dict:
         out["deflection"] = {"axes": args.force_axes, "force_N": f.tolist(), "dr_m": dx[:3].tolist(),
                              "dphi_rad": dx[3:].tolist()}
     if mech.spec.platform is not None:
-        freq, modes = mech.natural_frequencies(g, inertia=args.inertia, modes=True, **opts)
+        freq, modes = mech.natural_frequencies(g, inertia=args.inertia, limbs=args.limbs, modes=True, **opts)
         out["frequencies_Hz"] = freq.tolist()
+        out["limbs"] = bool(args.limbs)
         if args.modes:
             out["modes"] = modes.T.tolist()
     return out
@@ -153,6 +156,7 @@ def _print(out: dict, length) -> None:
         print(f"deflection under the tool force ({_fmt(dfl['force_N'])}) N on {dfl['axes']} axes:")
         print(f"  dr = ({_fmt(np.array(dfl['dr_m']) * k)}) {lu}; dphi = ({_fmt(dfl['dphi_rad'])}) rad")
     if "frequencies_Hz" in out:
-        print(f"natural frequencies (platform on the elastic limbs) [Hz]: {_fmt(out['frequencies_Hz'])}")
+        what = "with the limbs' inertia" if out["limbs"] else "massless limbs"
+        print(f"natural frequencies (platform on the elastic limbs, {what}) [Hz]: {_fmt(out['frequencies_Hz'])}")
     for i, mode in enumerate(out.get("modes", [])):
         print(f"  mode {i + 1} (dr [m/sqrt(kg)]; dphi): ({_fmt(mode)})")

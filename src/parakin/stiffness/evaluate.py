@@ -25,7 +25,7 @@ from parakin.stiffness.model import limb_elastics
 if TYPE_CHECKING:  # pragma: no cover
     from parakin.core.protocol import MechanismLike
 
-__all__ = ["CHUNK", "RANK_TOL", "elastics", "stiffness_flat", "scaling"]
+__all__ = ["CHUNK", "RANK_TOL", "elastics", "stiffness_flat", "scaling", "pose_values"]
 
 CHUNK = 4096  # poses per chunk: ~30 arrays of 288 B per limb and pose, a few MB in all
 RANK_TOL = 1e-12  # far above rounding (1e-16 x the eigenvalue spread), far below a real stiffness ratio
@@ -36,7 +36,8 @@ def scaling(L: float) -> np.ndarray:
     return np.array([1.0, 1.0, 1.0, 1.0 / L, 1.0 / L, 1.0 / L])
 
 
-def _values(mech: MechanismLike, g: np.ndarray, geo: dict) -> dict:
+def pose_values(mech: MechanismLike, g: np.ndarray, geo: dict) -> dict:
+    """The description's names at poses g (n, n_g): parameters, coordinates, constrained coordinates."""
     values = dict(geo)
     values.update({c: g[:, k] for k, c in enumerate(mech.coordinates)})
     if mech.spec.pose.constrained:
@@ -68,7 +69,7 @@ def elastics(mech: MechanismLike, func: str, g: Any, geometry: Any, compliance: 
     if not valid.all():
         poses = poses.copy()
         poses[~valid] = mech.home_pose
-    chunks = [limb_elastics(mech.spec, _values(mech, poses[s:s + CHUNK], geo), len(poses[s:s + CHUNK]), values, func)
+    chunks = [limb_elastics(mech.spec, pose_values(mech, poses[s:s + CHUNK], geo), len(poses[s:s + CHUNK]), values, func)
               for s in range(0, len(poses), CHUNK)]
     return batch, poses, valid, chunks
 

@@ -17,10 +17,12 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike
 
+from parakin.dynamics.inertia import inertial_parameters as _inertial_parameters
 from parakin.results import Masked
 from parakin.stiffness import evaluate as _ev
 from parakin.stiffness import vibration as _vib
 from parakin.stiffness.compliance import compliance_values as _compliance_values
+from parakin.stiffness.limb_inertia import limb_mass_matrix
 
 __all__ = ["StiffnessMethods"]
 
@@ -118,7 +120,7 @@ class StiffnessMethods:
         batch, poses, valid, chunks = _ev.elastics(self, func, g, geometry, compliance, backend, errors, limits)
         K = _ev.stiffness_flat(self, func, chunks, valid, self.geometry_values(func, geometry), errors)
         R = np.asarray(self.pose(poses, geometry=geometry)[1])
-        return batch, K, R, valid
+        return batch, K, R, valid, poses
 
     @_doc
     def deflection(self, g: ArrayLike, wrench: ArrayLike, *, point: ArrayLike | None = None, axes: str = "base",
@@ -149,26 +151,30 @@ class StiffnessMethods:
         {raises}
         """
         func = "deflection"
-        batch, K, R, valid = self._stiffness_and_pose(func, g, geometry, compliance, backend, errors, limits)
+        batch, K, R, valid, _ = self._stiffness_and_pose(func, g, geometry, compliance, backend, errors, limits)
         return _vib.deflection(func, batch, K, R, valid, wrench, point, axes, errors)
 
     @_doc
-    def natural_frequencies(self, g: ArrayLike, *, inertia: Any = None, modes: bool = False, compliance: Any = None,
-                            geometry: Any = None, backend: str = "numpy", errors: str = "raise",
-                            limits: Any = None) -> Any:
+    def natural_frequencies(self, g: ArrayLike, *, inertia: Any = None, limbs: bool = False, modes: bool = False,
+                            compliance: Any = None, geometry: Any = None, backend: str = "numpy",
+                            errors: str = "raise", limits: Any = None) -> Any:
         """Natural frequencies of the platform as a rigid body on the elastic limbs: K x = (2 pi f)^2 M x.
 
         M is the platform's spatial inertia at O' on base axes from the description's inertia
-        (``[platform]``; the limbs' bodies are massless here): ``[[m 1, -m [c]x], [m [c]x,
-        I_c - m [c]x^2]]`` for (dr; dphi), c = R com.  Solved as a symmetric eigenproblem
-        through M's Cholesky factor.
+        (``[platform]``): ``[[m 1, -m [c]x], [m [c]x, I_c - m [c]x^2]]`` for (dr; dphi), c = R com;
+        with ``limbs=True`` plus the limbs' bodies reflected to the platform
+        (:mod:`parakin.stiffness.limb_inertia`: each limb moving as the rigid chain of its
+        generalized twists, exact for the platform's allowed motions).  Solved as a symmetric
+        eigenproblem through M's Cholesky factor.
 
         Parameters
         ----------
         g : array_like, shape (..., n_g)
             Generalized coordinates of the poses [m or rad].
         inertia : None, dict, str, Path or array_like, optional
-            Inertia of the bodies (:meth:`inertial_parameters`); the platform's is used.
+            Inertia of the bodies (:meth:`inertial_parameters`).
+        limbs : bool, optional
+            Add the limbs' bodies' inertia (default: the platform's alone, the limbs massless).
         modes : bool, optional
             Also return the mode shapes.
         {common}
@@ -184,9 +190,14 @@ class StiffnessMethods:
         {raises}
         """
         func = "natural_frequencies"
-        batch, K, R, valid = self._stiffness_and_pose(func, g, geometry, compliance, backend, errors, limits)
+        batch, K, R, valid, poses = self._stiffness_and_pose(func, g, geometry, compliance, backend, errors, limits)
         geo = dict(zip(self.parameters, self.geometry_values(func, geometry), strict=True))
         M = _vib.platform_mass_matrix(self.spec, geo, inertia, R)
+        if limbs:
+            pi = _inertial_parameters(self.spec, geo, inertia)
+            M = M + np.concatenate([limb_mass_matrix(self.spec, _ev.pose_values(self, poses[s:s + _ev.CHUNK], geo),
+                                                     len(poses[s:s + _ev.CHUNK]), pi)
+                                    for s in range(0, len(poses), _ev.CHUNK)])
         freq, shapes = _vib.frequencies(K, M, valid)
         out = (freq.reshape(batch + (6,)), shapes.reshape(batch + (6, 6))) if modes else freq.reshape(batch + (6,))
         return Masked(out, valid.reshape(batch)) if errors == "mask" else out
@@ -218,6 +229,6 @@ class StiffnessMethods:
         {raises}
         """
         func = "stiffness_measures"
-        batch, K, R, valid = self._stiffness_and_pose(func, g, geometry, compliance, backend, errors, limits)
+        batch, K, R, valid, _ = self._stiffness_and_pose(func, g, geometry, compliance, backend, errors, limits)
         out = {k: v.reshape(batch) for k, v in _vib.measures(func, K, R, valid, point).items()}
         return Masked(out, valid.reshape(batch)) if errors == "mask" else out
