@@ -136,7 +136,8 @@ KEYS = ["name", "title", "description", "family", "length", "parameters", "defau
         "joints", "type", "axis", "axes", "point", "pitch", "actuated", "actuator", "reference", "reach",
         "reach_doc", "shortfall", "transmission", "transmission_doc", "constraints", "restriction", "wrenches",
         "bodies", "after", "origin", "mass", "com", "inertia", "limits", "stroke", "angles", "joint", "about",
-        "from", "to", "range", "cone", "half_angle", "platform", "gravity"]
+        "from", "to", "range", "cone", "half_angle", "platform", "gravity",
+        "compliance", "beams", "E", "G", "section", "circle", "tube", "rectangle", "width_along", "y_along"]
 
 
 def test_the_reference_documents_every_key():
