@@ -70,6 +70,10 @@ __all__ = [
     "dynamics_regressor",
     "inertial_parameters",
     "wrench_at_point",
+    "stiffness",
+    "deflection",
+    "natural_frequencies",
+    "stiffness_measures",
     "Dynamics",
     "mechanism",
 ]
@@ -179,4 +183,8 @@ inverse_dynamics = SPRINT_Z3_HEAD.inverse_dynamics
 dynamics_regressor = SPRINT_Z3_HEAD.dynamics_regressor
 inertial_parameters = SPRINT_Z3_HEAD.inertial_parameters
 wrench_at_point = SPRINT_Z3_HEAD.wrench_at_point
+stiffness = SPRINT_Z3_HEAD.stiffness
+deflection = SPRINT_Z3_HEAD.deflection
+natural_frequencies = SPRINT_Z3_HEAD.natural_frequencies
+stiffness_measures = SPRINT_Z3_HEAD.stiffness_measures
 bind = SPRINT_Z3_HEAD.bind
