@@ -129,13 +129,24 @@ def _limb(fr: _Frame, lm, lv, platform: str, O: np.ndarray) -> None:
                     material = f"beam {b.spec.name}"
                     fr.m.add_material(material, b.E, b.G, 0.3, 0.0)
                     end = fr.node(Y)
-                    fr.member(cur, end, section=(b.A, b.Iy, b.Iz, b.J), material=material)
+                    name = fr.member(cur, end, section=(b.A, b.Iy, b.Iz, b.J), material=material)
+                    if b.spec.axis is not None:  # the section's y axis: PyNite's turned about x onto it
+                        _orient(fr.m.members[name], _vec(b.spec.axis.evaluate(env, NUMPY)))
                     cur, here = end, Y
     n = fr.m.nodes[cur]
     if np.linalg.norm(np.array([n.X, n.Y, n.Z]) - O) < 1e-12:  # the chain ends at O': its node is the platform's
         _merge_end(fr, cur, platform)
     else:
         fr.member(cur, platform)
+
+
+def _orient(member, axis: np.ndarray) -> None:
+    """Turn the member's local y (PyNite's default, then ``rotation`` degrees about its x by
+    Rodrigues' formula) onto ``axis`` projected normal to the member."""
+    x, y0 = member.T()[0, :3], member.T()[1, :3]
+    y = axis - (axis @ x) * x
+    member.rotation = float(np.degrees(np.arctan2(np.cross(y0, y) @ x, y0 @ y)))
+    assert np.allclose(member.T()[1, :3], y / np.linalg.norm(y), atol=1e-12)
 
 
 def _merge_end(fr: _Frame, cur: str, platform: str) -> None:
@@ -147,7 +158,7 @@ def _merge_end(fr: _Frame, cur: str, platform: str) -> None:
     fr.member(mid, platform)
 
 
-def fe_stiffness(mech, g, *, rigid: float = RIGID) -> np.ndarray:
+def fe_stiffness(mech, g, *, rigid: float = RIGID, compliance=None) -> np.ndarray:
     """K (6, 6) at O' on base axes from the frame model: 6 unit loads at O', the compliance, inverted."""
     geo = dict(zip(mech.parameters, mech.default_geometry.as_tuple(), strict=True))
     values = dict(geo)
@@ -157,7 +168,7 @@ def fe_stiffness(mech, g, *, rigid: float = RIGID) -> np.ndarray:
         cc = mech.constrained_coordinates(g[None], geometry=geo)
         values.update({c: cc[:, k] for k, c in enumerate(mech.spec.pose.constrained)})
     model = MechanismModel(mech.spec, NUMPY, values, wrenches=False)
-    limbs = mech.compliance_values()
+    limbs = mech.compliance_values(compliance)
     kmax = max(max(([1.0 / lv.actuator_compliance] if lv.actuator_compliance else [0.0])
                    + [b.E * b.A / 0.1 for b in lv.beams]) for lv in limbs)  # (a beam's axial, as if 0.1 m)
     L = mech.characteristic_length(mech.default_geometry.as_tuple())

@@ -397,3 +397,22 @@ def test_reflected_limb_inertia_is_the_dynamics_along_the_allowed_motions(name):
         kinetic = fast.twist @ M @ slow.acceleration.T
         # 1e-9 of the largest entry: rounding of the inverse dynamics and of the modes' inverse
         np.testing.assert_allclose(power, kinetic, atol=1e-9 * np.abs(power).max())
+
+
+def test_oriented_sections_agree_with_the_frame_model():
+    """A rectangle (width along s2) and a general section (y along m, Iy != Iz) on two rods: the
+    section's orientation and its Iy/Iz convention against PyNite's member axes (tolerance as above)."""
+    pytest.importorskip("Pynite")
+    from _fe_frame import fe_stiffness
+
+    m = parakin.get("prs3")
+    over = {"beams": {"rod 1": {"section": {"rectangle": [0.04, 0.015], "width_along": "s2"}},
+                      "rod 2": {"section": {"A": 1e-3, "Iy": 4e-8, "Iz": 2e-7, "J": 5e-8, "y_along": "m"}}}}
+    g = [0.7, 0.3, 0.6]
+    K = m.stiffness(g, compliance=over)
+    assert not np.allclose(K, m.stiffness(g), rtol=1e-3)
+    Kf = (10 * fe_stiffness(m, g, rigid=1e3, compliance=over) - fe_stiffness(m, g, rigid=1e2, compliance=over)) / 9
+    for i in (0, 3):
+        for j in (0, 3):
+            err = np.linalg.norm(Kf[i:i + 3, j:j + 3] - K[i:i + 3, j:j + 3]) / np.linalg.norm(K[i:i + 3, j:j + 3])
+            assert err < 1e-5, (i, j, err)

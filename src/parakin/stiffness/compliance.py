@@ -50,7 +50,9 @@ PLAUSIBLE = {
     "stiffness": (1.0, 1e13, "N/m or N m/rad", "1 N/m (a soft spring) to 1e13 (far beyond any drive: "
                   "a rigid one is left out of [limbs.compliance])"),
     "modulus": (1e6, 1e13, "Pa", "1 MPa (rubber) to 10 TPa (beyond diamond's 1.2 TPa)"),
-    "size": (1e-6, 1e2, "m, m^2 or m^4", "a section of 1 um to 100 m (A and I are checked positive)"),
+    "size": (1e-6, 1e2, "m", "a radius, wall, width or height of 1 um to 100 m"),
+    "area": (1e-12, 1e4, "m^2", "the areas of sections 1 um to 100 m across"),
+    "second moment": (1e-24, 1e8, "m^4", "the second moments of sections 1 um to 100 m across"),
 }
 
 
@@ -104,6 +106,10 @@ def section_properties(kind: str, sizes: tuple[float, ...], where: str) -> tuple
     a >= c the longer and shorter sides (Roark's Formulas for Stress and Strain, 7th ed.,
     Table 10.7 case 4, within 4 % of the exact series).
     """
+    if kind == "general":  # A, Iy, Iz, J as given
+        names = ("A", "Iy", "Iz", "J")
+        return tuple(_check("area" if k == 0 else "second moment", s, f"{where}.{names[k]}")
+                     for k, s in enumerate(sizes))
     for k, s in enumerate(sizes):
         _check("size", s, f"{where}[{k}]")
     if kind == "circle":
@@ -117,11 +123,9 @@ def section_properties(kind: str, sizes: tuple[float, ...], where: str) -> tuple
         ri = r - t
         i = math.pi * (r**4 - ri**4) / 4
         return math.pi * (r**2 - ri**2), i, i, 2 * i
-    if kind == "rectangle":
-        b, h = sizes
-        a, c = max(b, h), min(b, h)
-        return b * h, b * h**3 / 12, h * b**3 / 12, a * c**3 * (1 / 3 - 0.21 * c / a * (1 - c**4 / (12 * a**4)))
-    return sizes  # general: A, Iy, Iz, J as given
+    b, h = sizes  # a rectangle
+    a, c = max(b, h), min(b, h)
+    return b * h, b * h**3 / 12, h * b**3 / 12, a * c**3 * (1 / 3 - 0.21 * c / a * (1 - c**4 / (12 * a**4)))
 
 
 def _beam(b: BeamSpec, geometry: dict, where: str) -> Beam:
