@@ -287,13 +287,15 @@ def test_workspace_map_quantities_are_the_measures_at_its_poses():
     from parakin.analysis.workspace import REACHABLE, workspace_map
 
     m = parakin.get("prs3")
-    w = workspace_map(m, resolution=(3, 3, 2), quantities=["stiffness_translation", "stiffness_tool_lateral"])
+    w = workspace_map(m, resolution=(3, 3, 2), quantities=["stiffness_translation", "stiffness_tool_lateral",
+                                                           "lowest_frequency"])
     g = np.stack(np.meshgrid(*[w.axes[c] for c in m.coordinates], indexing="ij"), axis=-1)
     ok = np.asarray(w["status"]) == REACHABLE
     assert ok.sum() >= 6
     s = m.stiffness_measures(g[ok], limits=False)
     np.testing.assert_allclose(w["stiffness_translation"][ok], s["min_translational"], rtol=1e-12)
     np.testing.assert_allclose(w["stiffness_tool_lateral"][ok], s["tool_lateral"], rtol=1e-12)
+    np.testing.assert_allclose(w["lowest_frequency"][ok], m.natural_frequencies(g[ok], limits=False)[:, 0], rtol=1e-12)
     assert np.isnan(np.asarray(w["stiffness_translation"])[~ok]).all()
 
 

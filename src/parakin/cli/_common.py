@@ -306,7 +306,7 @@ WORKSPACE_OUTPUTS = ("workspace.npz", "slices_condition.png", "slices_transmissi
                      "slices_force_acceleration_rotation.png", "slices_stroke_margin.png",
                      "slices_joint_margin.png", "slices_stiffness_translation.png",
                      "slices_stiffness_rotation.png", "slices_stiffness_tool_axial.png",
-                     "slices_stiffness_tool_lateral.png")
+                     "slices_stiffness_tool_lateral.png", "slices_lowest_frequency.png")
 OUTPUTS = frozenset(SIMULATE_OUTPUTS + RETIME_OUTPUTS + WORKSPACE_OUTPUTS)
 
 

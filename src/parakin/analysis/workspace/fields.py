@@ -41,11 +41,14 @@ QUANTITIES = {
     "stiffness_rotation": ("N m/rad", "smallest stiffness of the platform against a couple about any axis"),
     "stiffness_tool_axial": ("N/m", "stiffness of O' against a force along the platform's z axis (the tool's)"),
     "stiffness_tool_lateral": ("N/m", "smallest stiffness of O' against a force across the platform's z axis"),
+    "lowest_frequency": ("Hz", "lowest natural frequency of the platform on the elastic limbs (Mechanism."
+                               "natural_frequencies, massless limbs)"),
 }
 KINEMATIC = ("condition", "transmission", "pivot_ratio")
 CAPABILITY = ("speed_translation", "speed_rotation", "acceleration_translation", "acceleration_rotation")
 FORCE = ("force_hold", "force_acceleration_translation", "force_acceleration_rotation")  # need the dynamics
 LIMITS = ("stroke_margin", "joint_margin")  # need declared joint limits
-STIFFNESS = ("stiffness_translation", "stiffness_rotation", "stiffness_tool_axial", "stiffness_tool_lateral")
+STIFFNESS = ("stiffness_translation", "stiffness_rotation", "stiffness_tool_axial", "stiffness_tool_lateral",
+             "lowest_frequency")
 # the integer fields of every map, before the quantities (float64)
 _INT_FIELDS = {"status": np.int8, "limb": np.int8, "limbs": np.uint32, "joint": np.int16}

@@ -1,6 +1,6 @@
 """The stiffness quantities of a workspace map (:data:`~parakin.analysis.workspace.fields.STIFFNESS`):
 :meth:`~parakin.stiffness.methods.StiffnessMethods.stiffness_measures` at O' with the description's
-compliance, at the regular poses of a block."""
+compliance, and the lowest natural frequency, at the regular poses of a block."""
 
 from __future__ import annotations
 
@@ -17,8 +17,12 @@ def stiffness_fields(mech, g: np.ndarray, params, quantities, regular: np.ndarra
     (status reachable), where K lost rank too (a singularity the kinematic screen let through)."""
     wanted = [q for q in STIFFNESS if q in quantities]
     out = {q: np.full(len(g), np.nan) for q in wanted}
-    if regular.any():
+    if regular.any() and any(q in _MEASURE for q in wanted):
         res = mech.stiffness_measures(g[regular], geometry=params, errors="mask", limits=False)
         for q in wanted:
-            out[q][regular] = res.value[_MEASURE[q]]
+            if q in _MEASURE:
+                out[q][regular] = res.value[_MEASURE[q]]
+    if regular.any() and "lowest_frequency" in wanted:
+        res = mech.natural_frequencies(g[regular], geometry=params, errors="mask", limits=False)
+        out["lowest_frequency"][regular] = res.value[:, 0]
     return out
