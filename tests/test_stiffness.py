@@ -136,9 +136,10 @@ FE_POSES = {"prs3": 2, "rps3": 1, "tricept": 1, "delta": 1, "exechon": 1}
 def test_stiffness_agrees_with_a_frame_finite_element_model(name):
     """Per 3x3 block, 1e-5 relative to the block's norm.  The FE model's rigid parts (stubs, platform)
     have stiffness RIGID x the largest real one; K(RIGID) - K(inf) is first order in 1/RIGID, so
-    Richardson's (10 K(10 r) - K(r)) / 9 at r = 100 removes it (measured: the FE's change from r = 1e3
-    to 1e4 is 1e-5..6e-5 and the extrapolated values agree to <= 6e-7 at these poses; a larger r
-    loses digits to the global matrix's stiffness contrast, 2e-5 at r = 1e5 for the Delta)."""
+    Richardson's (10 K(10 r) - K(r)) / 9 at r = 100 removes it (measured: the raw FE at r = 1e3 is
+    1e-6..6e-4 off, the extrapolated values agree to <= 3e-6 (Tricept at home; 2e-7 for the Sprint
+    Z3); a larger r loses digits to the global matrix's stiffness contrast, 3e-5 at r = 1e4 for the
+    Delta)."""
     pytest.importorskip("Pynite")
     from _fe_frame import fe_stiffness
 
