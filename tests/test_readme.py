@@ -114,7 +114,8 @@ def test_readme_toml_is_a_limb_of_the_built_in_3rps():
     builtin = tomllib.loads((ROOT / "src/parakin/mechanisms/rps3.toml").read_text())["limbs"][0]
     for key, value in limb.items():
         assert value == builtin[key], key
-    assert set(builtin) - set(limb) <= {"reference", "bodies", "limits"}  # left out: the default, the dynamics
+    # left out: the default, the dynamics, the limits, the elastostatics
+    assert set(builtin) - set(limb) <= {"reference", "bodies", "limits", "compliance"}
     assert builtin.get("reference", "A") == "A"  # the default: the last joint's point
 
 
