@@ -331,7 +331,8 @@ def test_the_command_line_at_the_end_of_the_ranges_writes_finite_files(capsys, t
     assert code == 0 and not err and not caught, err
     rows = (out / "trajectory.csv").read_text().splitlines()[1:]
     data = np.array([r.split(",") for r in rows], dtype=float)
-    assert data.shape[1] == 25 + 12 and np.isfinite(data).all()
+    # 25 kinematic, 12 dynamics columns and, with --tool-force, the tool deflection's 4 (tool_dx.. tool_axial)
+    assert data.shape[1] == 25 + 12 + 4 and np.isfinite(data).all()
     assert "NaN" not in (out / "summary.json").read_text() and "Infinity" not in (out / "summary.json").read_text()
 
 
