@@ -90,6 +90,15 @@ def test_simulate_adds_the_tool_deflection_along_the_path(tmp_path):
     assert "tool-point deflection" in (out / "summary.txt").read_text()
 
 
+def test_simulate_tool_deflection_takes_compliance_overrides(tmp_path):
+    path = tmp_path / "c.toml"
+    path.write_text("actuator = 5.0e7\n")
+    tr, _, header, data = _simulate(tmp_path, "--tool-force", "0,0,-500", "--compliance", str(path))
+    d = parakin.get("prs3").deflection(tr.g, [0, 0, -500, 0, 0, 0], point=[0, 0, 0.2], compliance={"actuator": 5e7})
+    np.testing.assert_allclose(data[:, header.index("tool_dz[mm]")], d[:, 2] * 1e3, rtol=1e-12)
+    assert main(["simulate", "--compliance", str(path), "--out", str(tmp_path / "x"), "--no-plots"]) == 2
+
+
 def test_simulate_takes_the_tool_force_on_tool_axes(tmp_path):
     """--tool-force-axes tool: the force turns with the spindle, R(g) f on base axes, in the dynamics
     and the deflection alike."""

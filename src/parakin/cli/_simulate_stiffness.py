@@ -15,6 +15,8 @@ def simulate_deflection(mech, traj, valid: np.ndarray, geometry, args, length) -
     """None without ``--tool-force`` (or with ``--no-dynamics``, which refuses it) or for a mechanism
     that declares no compliance; else ``lines``, ``json`` and ``csv`` (column blocks, the length unit)."""
     if args.tool_force is None or args.no_dynamics:
+        if getattr(args, "compliance", None) is not None:
+            raise UsageError("--compliance applies to the tool deflection: give --tool-force (and the dynamics)")
         return None
     if not any(lb.compliance is not None for lb in mech.spec.limbs):
         return {"lines": ["", f"tool deflection: {mech.name} declares no [limbs.compliance]; not computed"],
@@ -30,7 +32,7 @@ def simulate_deflection(mech, traj, valid: np.ndarray, geometry, args, length) -
             g = traj.g[valid]
             f = np.broadcast_to(tool_force_on_base_axes(mech, g, force, args, geometry), (len(g), 3))
             dx[valid] = mech.deflection(g, np.c_[f, np.zeros((len(g), 3))], point=point, geometry=geometry,
-                                        limits=False)
+                                        compliance=getattr(args, "compliance", None), limits=False)
             axial[valid] = np.einsum("ni,ni->n", np.asarray(mech.pose(g, geometry=geometry)[1])[:, :, 2],
                                      dx[valid, :3])
     except ValueError as exc:  # a compliance error, a singular pose
@@ -46,7 +48,7 @@ def simulate_deflection(mech, traj, valid: np.ndarray, geometry, args, length) -
     lines = ["", f"tool-point deflection on base axes under the tool force ({', '.join(f'{v:g}' for v in force)}) "
              f"N on {axes} axes, "
              f"at ({', '.join(f'{v * k:g}' for v in point)}) {lu} on platform axes (linear elastostatics, the "
-             "description's compliance: illustrative for the built-ins)",
+             "description's compliance, illustrative for the built-ins, or --compliance)",
              f"{'deflection':12s} {'peak':>12s}  {'unit':4s} {'at t [s]':>9s}"]
     lines += [f"{r['quantity']:12s} {r['peak_abs_m'] * k:12.6g}  {lu:4s} {r['t']:9.4f}" for r in rows]
     csv = [([f"tool_dx[{lu}]", f"tool_dy[{lu}]", f"tool_dz[{lu}]", f"tool_axial[{lu}]"],

@@ -140,6 +140,8 @@ def add_parser(sub):
     dyn.add_argument("--tool-force", type=values("tool-force"), metavar="FX,FY,FZ",
                      help="force [N, base axes] the workpiece exerts on the tool, at --tool-point "
                           "(default: none)")
+    dyn.add_argument("--compliance", metavar="FILE.toml",
+                     help="compliance overrides for the tool deflection under --tool-force (see parakin stiffness)")
     dyn.add_argument("--tool-force-axes", choices=["base", "tool"], default="base",
                      help="axes of --tool-force: the base's (default) or the tool's (the platform's; z along the "
                           "spindle for the Sprint Z3), turning with the platform")
