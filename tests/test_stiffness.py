@@ -262,6 +262,14 @@ def test_bad_compliance_is_one_clear_error(override, words):
         m.stiffness([0, 0.1, 0.62], compliance=override)
 
 
+def test_bad_options_name_the_public_function():
+    m = parakin.get("prs3")
+    with pytest.raises(ValueError, match="^natural_frequencies: errors must be"):
+        m.natural_frequencies([0, 0, 0.62], errors="ignore")
+    with pytest.raises(ValueError, match="^deflection: axes must be 'base' or 'tool'"):
+        m.deflection([0, 0, 0.62], [0, 0, 1, 0, 0, 0], axes="platform")
+
+
 def test_overrides_change_what_they_name(tmp_path):
     m = parakin.get("prs3")
     g = [0, 0, 0.62]

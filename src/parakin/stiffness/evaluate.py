@@ -17,6 +17,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from parakin.core.validity import check_options
 from parakin.errors import SingularConfigurationError
 from parakin.inputs import flat_batch
 from parakin.stiffness.compliance import compliance_values
@@ -60,6 +61,7 @@ def elastics(mech: MechanismLike, func: str, g: Any, geometry: Any, compliance: 
     limbs : list of list of LimbElastics
         Per chunk, per limb.
     """
+    check_options(func, backend, errors, 0.0)  # (named after the public function, not its helpers)
     geo = dict(zip(mech.parameters, mech.geometry_values(func, geometry), strict=True))
     values = compliance_values(mech.spec, geo, compliance, where=func)
     batch, flat = flat_batch(func, {"g": (g, len(mech.coordinates))})
