@@ -388,6 +388,7 @@ def main():
     subprocess.run([sys.executable, str(ROOT / "benchmarks" / "mjcf_bench.py")] + (["--quick"] if args.quick else []),
                    check=True)
     subprocess.run([sys.executable, str(ROOT / "benchmarks" / "control_bench.py")] + (["--quick"] if args.quick else []),
+    subprocess.run([sys.executable, str(ROOT / "benchmarks" / "stiffness_bench.py")] + (["--quick"] if args.quick else []),
                    check=True)
 
 
