@@ -282,6 +282,10 @@ def measure_memory(backend, name, n):
     return json.loads(proc.stdout)
 
 
+# benchmarks/<script> run after the figures above, each taking --quick
+QUICK_SCRIPTS = ("workspace_map.py", "latency.py", "mjcf_bench.py", "control_bench.py", "stiffness_bench.py")
+
+
 def main():
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--quick", action="store_true", help="N up to 1e6, 3 repeats (a smoke run)")
@@ -377,19 +381,12 @@ def main():
     print(f"make regenerate (python -m parakin.derive): {time.perf_counter() - t:.1f} s wall\n")
     subprocess.run([sys.executable, str(ROOT / "benchmarks" / "derivation_times.py")], check=True)  # per mechanism
     print()
-    subprocess.run([sys.executable, str(ROOT / "benchmarks" / "workspace_map.py")] + (["--quick"] if args.quick else []),
-                   check=True)
-    print()
-    subprocess.run([sys.executable, str(ROOT / "benchmarks" / "latency.py")] + (["--quick"] if args.quick else []),
-                   check=True)
-    print()
+    # the per-capability benchmarks, each a script of its own (its own process: its own peak memory)
+    for script in QUICK_SCRIPTS:
+        subprocess.run([sys.executable, str(ROOT / "benchmarks" / script)] + (["--quick"] if args.quick else []),
+                       check=True)
+        print()
     subprocess.run([sys.executable, str(ROOT / "benchmarks" / "control_cycle_c.py")], check=True)
-    print()
-    subprocess.run([sys.executable, str(ROOT / "benchmarks" / "mjcf_bench.py")] + (["--quick"] if args.quick else []),
-                   check=True)
-    subprocess.run([sys.executable, str(ROOT / "benchmarks" / "control_bench.py")] + (["--quick"] if args.quick else []),
-    subprocess.run([sys.executable, str(ROOT / "benchmarks" / "stiffness_bench.py")] + (["--quick"] if args.quick else []),
-                   check=True)
 
 
 if __name__ == "__main__":
