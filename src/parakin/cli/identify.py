@@ -1,0 +1,136 @@
+"""``parakin identify``: inertial and friction parameters from measured actuator positions and forces."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+from parakin.cli._common import (
+    IDENTIFY_OUTPUTS,
+    UsageError,
+    figures,
+    folder_option_type,
+    length_unit_option,
+    mechanism_option,
+    param_option,
+    setup,
+    values,
+    write_results,
+)
+from parakin.dynamics.inertia import InertiaError
+from parakin.dynamics.motor import TransmissionError, transmission_file
+from parakin.identification import identify as _identify
+from parakin.identification.estimate import IdentificationError
+from parakin.identification.friction import DEFAULT_WIDTH, TERMS
+from parakin.plots import identification as plots
+
+HELP = """\
+Identify a mechanism's base inertial parameters (the combinations of masses, first
+moments and inertias the actuator forces determine), each actuator's friction
+(Coulomb with a smooth sign tanh(q_dot / width), viscous, offset) and optionally
+the rotor inertias, from a CSV of measured motion, by weighted least squares
+(weights from the residual variance per actuator; --ols for ordinary), with
+standard deviations.
+
+DATA.csv: columns t [s], q1..qf (actuator positions: lengths in --length-unit,
+angles in rad), optionally all of q1_dot.. and all of q1_ddot.. (else computed by
+a zero-phase 4th-order Butterworth filter at --cutoff, then central differences;
+the forces are filtered alike), and one group of efforts: f1..ff (actuator forces
+[N or N m], what parakin simulate writes), tau_m1.. (motor torques [N m]) or
+i1.. (currents [A], with --torque-constant); torques and currents need the
+--inertia file's [transmission] table (lead, ratio).
+
+Writes OUT/identified_inertia.toml (an --inertia file for simulate and the
+controllers: with --standard the physically consistent estimate, a semidefinite
+programme that needs pip install 'parakin[identify]'; without, the standard
+values nearest the description's that give the identified base parameters),
+OUT/parameters.csv (name, value, standard deviation), OUT/summary.txt and .json
+(residual RMS per actuator, condition number) and OUT/identify_fit.png
+(measured against predicted forces).
+"""
+
+OUTPUTS = IDENTIFY_OUTPUTS  # (parakin.cli._common: the names an earlier run may leave)
+
+
+def add_parser(sub):
+    s = sub.add_parser("identify", help="identify inertial and friction parameters from measured motion and forces",
+                       description=HELP, formatter_class=argparse.RawDescriptionHelpFormatter)
+    s.add_argument("data", type=Path, metavar="DATA.csv", help="measured actuator positions and forces")
+    mechanism_option(s)
+    s.add_argument("--out", type=folder_option_type, default=Path("identified"), metavar="DIR",
+                   help="output folder (default: identified)")
+    length_unit_option(s, "unit of lengths in the data and options (default: m)")
+    param_option(s)
+    s.add_argument("--inertia", type=Path, metavar="FILE.toml",
+                   help="prior inertial values (default: the description's) and the [transmission] table")
+    s.add_argument("--friction", default=",".join(TERMS), metavar="TERMS",
+                   help=f"friction terms per actuator, comma-separated from {', '.join(TERMS)}, or none "
+                        "(default: all)")
+    s.add_argument("--width", type=float, default=DEFAULT_WIDTH, metavar="RATE",
+                   help=f"width of the smooth Coulomb sign [m/s or rad/s; default {DEFAULT_WIDTH:g}]")
+    s.add_argument("--cutoff", type=float, metavar="HZ",
+                   help="low-pass cutoff for computed rates (default: a tenth of the sampling rate)")
+    s.add_argument("--rotor", action="store_true", help="also identify the rotor inertias (needs [transmission])")
+    s.add_argument("--torque-constant", type=values("torque-constant"), metavar="KT[,KT,...]",
+                   help="motor torque constants [N m/A] for current data")
+    s.add_argument("--gravity", type=values("gravity"), default=[0.0, 0.0, -9.81], metavar="GX,GY,GZ",
+                   help="gravity [m/s^2, base axes; default 0,0,-9.81]")
+    s.add_argument("--ols", action="store_true", help="ordinary least squares (default: weighted)")
+    s.add_argument("--standard", action="store_true",
+                   help="physically consistent standard parameters (SDP; needs parakin[identify])")
+    s.add_argument("--no-plots", action="store_true", help="skip the figure")
+
+
+
+
+def run(args) -> int:
+    """parakin identify: estimate, then write the inertia file, the table, the summary and the figure."""
+    mech, length, geo = setup(args)
+    friction = () if args.friction.strip() == "none" else tuple(t.strip() for t in args.friction.split(","))
+    kinds = ["P" if lb.actuated_type == "P" else "R" for lb in mech.spec.limbs if lb.actuated]
+    try:
+        transmission = transmission_file(args.inertia, kinds) if args.inertia is not None else None
+        if len(args.gravity) != 3:
+            raise UsageError(f"--gravity needs 3 values, got {len(args.gravity)}")
+        ident = _identify.identify(args.data, mech, friction=friction, width=args.width, transmission=transmission,
+                                   torque_constant=args.torque_constant, rotor=args.rotor, weighted=not args.ols,
+                                   standard=args.standard, gravity=args.gravity, geometry=geo,
+                                   inertia=args.inertia, cutoff=args.cutoff, length_scale=length.scale)
+        toml = _identify.inertia_file_text(ident, str(args.data))
+    except (IdentificationError, InertiaError, TransmissionError, ValueError) as exc:
+        raise UsageError(str(exc)) from None
+    units = ["N" if k == "P" else "N m" for k in kinds]
+    out = {"identified_inertia.toml": toml.encode(), "parameters.csv": _table(ident).encode()}
+    if not args.no_plots:
+        out.update(figures(lambda folder: [plots.fit(ident.t, ident.measured, ident.predicted, folder, units,
+                                                     mech.spec.title)]))
+    est = ident.estimate
+    info = {"mechanism": mech.name, "data": str(args.data), "samples": int(len(ident.t)),
+            "base_parameters": ident.base.count, "method": "WLS" if est.weighted else "OLS",
+            "condition_number": est.condition, "residual_rms": dict(zip([f"f{i + 1}" for i in range(mech.f)],
+                                                                        est.rms.tolist())),
+            "consistent": ident.consistent, "filter": ident.filter,
+            "parameters": {n: {"value": float(v), "std": float(s)} for n, v, s in zip(ident.names, est.theta, est.std)}}
+    summary = _summary(ident, units)
+    out["summary.txt"] = summary.encode()
+    write_results(args.out, out, info, summary)
+    return 0
+
+
+def _table(ident) -> str:
+    rows = ["name,value,std"] + [f'"{n}",{v:.17g},{s:.17g}' for n, v, s in
+                                 zip(ident.names, ident.estimate.theta + 0.0, ident.estimate.std)]
+    return "\n".join(rows) + "\n"
+
+
+def _summary(ident, units) -> str:
+    est = ident.estimate
+    lines = [f"{ident.base.count} base parameters and {len(ident.names) - ident.base.count} friction/drive terms "
+             f"from {len(ident.t)} samples ({'weighted' if est.weighted else 'ordinary'} least squares, "
+             f"condition number {est.condition:.3g})"]
+    if ident.filter:
+        lines.append(f"rates: {ident.filter}")
+    lines += [f"  residual RMS f{i + 1}: {r:.4g} {u}" for i, (r, u) in enumerate(zip(est.rms, units))]
+    width = max(len(n) for n in ident.names)
+    lines += [f"  {n:<{width}}  {v:+.6g} +- {s:.2g}" for n, v, s in zip(ident.names, est.theta, est.std)]
+    return "\n".join(lines) + "\n"

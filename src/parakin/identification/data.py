@@ -1,0 +1,248 @@
+"""Measured data for identification: a CSV of actuator positions and forces (or motor torques,
+or currents), read bounded, differentiated with a stated zero-phase filter, and turned into poses.
+
+Columns (any order, extra columns ignored; a header cell may state its unit, ``q1[mm]``): ``t`` [s];
+the actuator positions ``q1 .. qf`` [m (or the file's length unit) or rad]; optionally all of
+``q1_dot ..`` and all of ``q1_ddot ..``; and the measured effort, one group of: ``f1 .. ff``
+(actuator forces [N or N m], what ``parakin simulate`` writes), ``tau_m1 ..`` (motor torques
+[N m]) or ``i1 ..`` (motor currents [A]).
+
+Rates and accelerations the file does not give are computed so (:func:`filtered_derivatives`):
+a 4th-order Butterworth low-pass run forward and backward (:func:`scipy.signal.filtfilt`: zero
+phase, effective order 8) at ``cutoff`` [Hz] on the positions, then central differences of
+second order (:func:`numpy.gradient`).  The measured efforts are run through the same filter
+(parallel filtering: the model's forces and the measured ones then see the same attenuation),
+and the samples within one cutoff period of either end are dropped (the filter's start-up).
+The samples must be uniform in time (within 1e-6 of the mean step).
+
+The poses: forward kinematics of every q (:meth:`~parakin.mechanism.Mechanism.forward_kinematics`),
+then ``g_dot = J_q^-1 q_dot`` and ``g_ddot = J_q^-1 (q_ddot - c)`` with ``J_q = dq/dg`` and
+``c`` the actuator accelerations of ``(g, g_dot)`` at ``g_ddot = 0``.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from parakin.analysis import csv_table
+from parakin.analysis.trajectory import split_unit
+from parakin.identification.estimate import IdentificationError
+
+__all__ = ["Measurement", "read_measurements", "filtered_derivatives", "poses", "EFFORTS"]
+
+EFFORTS = {"f": "force", "tau_m": "torque", "i": "current"}
+"""Column prefix of each kind of measured effort."""
+
+FK_TOL = 1e-14
+"""Forward kinematics' tolerance on q [m or rad]: 100 rounding units at 1 m.  The default 1e-12
+leaves pose errors of 5e-12, which bias noise-free estimates by 2e-8 relative (measured on the
+3-PRS); 1e-14 brings them to 1e-11."""
+
+_UNIFORM = 1e-6  # relative deviation of a time step from the mean the filter accepts
+
+
+@dataclass(frozen=True)
+class Measurement:
+    """Measured actuator motion and effort, SI units.
+
+    Attributes
+    ----------
+    t : ndarray, shape (n,)
+        [s].
+    q, q_dot, q_ddot : ndarray, shape (n, f)
+        Actuator positions, rates, accelerations [m or rad, per s, per s^2].
+    effort : ndarray, shape (n, f)
+        The measured forces [N or N m], motor torques [N m] or currents [A].
+    kind : {'force', 'torque', 'current'}
+    filter : str or None
+        How the rates and accelerations were computed (None: measured).
+    """
+
+    t: np.ndarray
+    q: np.ndarray
+    q_dot: np.ndarray
+    q_ddot: np.ndarray
+    effort: np.ndarray
+    kind: str
+    filter: str | None = None
+
+
+def read_measurements(path, f: int, *, actuator_units=None, length_scale: float = 1.0,
+                      cutoff: float | None = None) -> Measurement:
+    """A measured CSV (columns in the module docstring) as a :class:`Measurement`.
+
+    Parameters
+    ----------
+    path : path-like
+    f : int
+        The mechanism's actuators.
+    actuator_units : sequence of str, optional
+        'm' or 'rad' per actuator (default all 'm').
+    length_scale : float
+        Metres per length unit of the file (1e-3 for mm).
+    cutoff : float, optional
+        Low-pass cutoff [Hz] for the derivatives the file lacks (default a tenth of the sampling rate).
+
+    Raises
+    ------
+    IdentificationError
+        Missing or partial column groups, a stated unit other than the one read, bad cells,
+        unsorted times, too few samples (csv_table's checks and bounds apply).
+    """
+    path = Path(path)
+    units = list(actuator_units or ["m"] * f)
+    try:
+        raw, upper = csv_table.read_lines(path, what="measurement CSV")
+        numbered = csv_table.rows(path, raw)
+        first = next(numbered, None)
+        if first is None:
+            raise IdentificationError(f"{path}: empty file")
+        named = [split_unit(c) for c in first[1]]
+        col = {n: k for k, (n, _) in enumerate(named)}
+        wanted, kind = _columns(path, col, f)
+        _check_units(path, named, col, wanted, units, length_scale, kind)
+        data, _ = csv_table.read_table(path, numbered, upper - 1, len(named), [col[w] for w in wanted], wanted,
+                                       8 * 8 * f)
+    except csv_table.TableError as exc:
+        raise IdentificationError(str(exc)) from None
+    if len(data) < 16:
+        raise IdentificationError(f"{path}: need at least 16 samples, found {len(data)}")
+    t = data[:, 0]
+    if not np.all(np.diff(t) > 0):
+        raise IdentificationError(f"{path}: times must be strictly increasing")
+    scale = np.array([length_scale if u == "m" else 1.0 for u in units])
+    q = data[:, 1:1 + f] * scale
+    rest = data[:, 1 + f:]
+    given = len(wanted) - 1 - 2 * f  # q and the effort, plus f or 2f derivative columns
+    effort = rest[:, -f:]
+    if given == 2 * f:
+        return Measurement(t, q, rest[:, :f] * scale, rest[:, f:2 * f] * scale, effort, kind)
+    q_f, qd, qdd, keep, how = filtered_derivatives(t, q, cutoff)
+    effort_f = filtered_derivatives(t, effort, cutoff, derivatives=False)[0]
+    return Measurement(t[keep], q_f[keep], qd[keep], qdd[keep], effort_f[keep], kind, how)
+
+
+def _columns(path, col, f) -> tuple[list[str], str]:
+    q = [f"q{i + 1}" for i in range(f)]
+    missing = [c for c in ["t", *q] if c not in col]
+    if missing:
+        raise IdentificationError(f"{path}: missing column(s) {', '.join(missing)} (t, q1..q{f} and the forces)")
+    wanted = ["t", *q]
+    for suffix in ("_dot", "_ddot"):
+        names = [c + suffix for c in q]
+        present = [n for n in names if n in col]
+        if present and len(present) != f:
+            raise IdentificationError(f"{path}: give all of {', '.join(names)} or none")
+        if suffix == "_ddot" and present and "q1_dot" not in col:
+            raise IdentificationError(f"{path}: accelerations q1_ddot.. need the rates q1_dot.. too")
+        wanted += present
+    kinds = [p for p in EFFORTS if all(f"{p}{i + 1}" in col for i in range(f))]
+    if len(kinds) != 1:
+        found = ", ".join(kinds) or "none"
+        raise IdentificationError(f"{path}: give one group of measured efforts, f1..f{f} (actuator forces), "
+                                  f"tau_m1..tau_m{f} (motor torques) or i1..i{f} (currents); found {found}")
+    return wanted + [f"{kinds[0]}{i + 1}" for i in range(f)], EFFORTS[kinds[0]]
+
+
+def _check_units(path, named, col, wanted, units, length_scale, kind) -> None:
+    length = {1.0: "m", 1e-3: "mm"}.get(float(length_scale))
+    effort_unit = {"torque": "N m", "current": "A"}
+    for name in wanted:
+        stated = named[col[name]][1]
+        if stated is None:
+            continue
+        if name == "t":
+            expected = "s"
+        elif name.startswith("q"):
+            i = int(name[1:].split("_")[0]) - 1
+            base = "rad" if units[i] == "rad" else length
+            per = "/s^2" if name.endswith("_ddot") else "/s" if name.endswith("_dot") else ""
+            expected = None if base is None else base + per
+        elif kind == "force":
+            i = int(name[1:]) - 1
+            expected = "N m" if units[i] == "rad" else "N"
+        else:
+            expected = effort_unit[kind]
+        if expected is not None and stated != expected:
+            raise IdentificationError(f"{path}: column {name}[{stated}] is in {stated}, but this file is read with "
+                                      f"{name} in {expected}")
+
+
+def filtered_derivatives(t, x, cutoff: float | None = None, *, derivatives: bool = True):
+    """Zero-phase low-pass filtered ``x`` and its first two derivatives (module docstring).
+
+    Parameters
+    ----------
+    t : ndarray, shape (n,)
+        Uniform times [s].
+    x : ndarray, shape (n, k)
+    cutoff : float, optional
+        [Hz], below the Nyquist frequency; default a tenth of the sampling rate.
+    derivatives : bool
+        Also the derivatives (else they are None).
+
+    Returns
+    -------
+    x_f, x_dot, x_ddot : ndarray, shape (n, k)
+    keep : slice
+        The samples away from the ends (one cutoff period).
+    how : str
+        The filter, stated.
+
+    Raises
+    ------
+    IdentificationError
+        Non-uniform times, a cutoff at or beyond the Nyquist frequency, too few samples.
+    """
+    import scipy.signal
+
+    t = np.asarray(t, dtype=float)
+    dt = np.diff(t)
+    h = float(dt.mean())
+    if np.max(np.abs(dt - h)) > _UNIFORM * h:
+        raise IdentificationError("computing rates needs uniformly sampled times (within 1e-6 of the mean step); "
+                                  "resample the data or give q1_dot.. and q1_ddot..")
+    fs = 1.0 / h
+    fc = fs / 10 if cutoff is None else float(cutoff)
+    if not (math.isfinite(fc) and 0 < fc < fs / 2):
+        raise IdentificationError(f"the cutoff must be in (0, {fs / 2:g}) Hz (the Nyquist frequency), got {fc!r}")
+    trim = math.ceil(fs / fc)
+    if len(t) <= 2 * trim + 8:
+        raise IdentificationError(f"{len(t)} samples are too few for a {fc:g} Hz filter at {fs:g} Hz (it drops "
+                                  f"{trim} samples at either end): record longer or raise the cutoff")
+    b, a = scipy.signal.butter(4, fc / (fs / 2))
+    xf = scipy.signal.filtfilt(b, a, np.asarray(x, dtype=float), axis=0)
+    how = (f"4th-order Butterworth low-pass at {fc:g} Hz run forward and backward (zero phase), "
+           f"then central differences; {trim} samples dropped at either end")
+    if not derivatives:
+        return xf, None, None, slice(trim, len(t) - trim), how
+    xd = np.gradient(xf, h, axis=0, edge_order=2)
+    xdd = np.gradient(xd, h, axis=0, edge_order=2)
+    return xf, xd, xdd, slice(trim, len(t) - trim), how
+
+
+def poses(mech: Any, q, q_dot, q_ddot, *, geometry: Any = None, g0=None, backend: str = "numpy"):
+    """Poses, coordinate rates and accelerations ``(g, g_dot, g_ddot)`` (n, n_g) of actuator data.
+
+    Forward kinematics from ``g0`` (default the home pose) for every sample, then the rates and
+    accelerations by the actuator Jacobian (module docstring).
+
+    Raises
+    ------
+    IdentificationError
+        A sample forward kinematics cannot solve or a singular one (the error names it).
+    """
+    try:
+        g = np.asarray(mech.forward_kinematics(q, g0=g0, geometry=geometry, backend=backend, tol=FK_TOL))
+        Jq = np.asarray(mech.actuator_jacobian(g, geometry=geometry))
+        g_dot = np.linalg.solve(Jq, np.asarray(q_dot, dtype=float)[..., None])[..., 0]
+        c = np.asarray(mech.inverse_acceleration(g, g_dot, np.zeros_like(g), geometry=geometry))
+        g_ddot = np.linalg.solve(Jq, (np.asarray(q_ddot, dtype=float) - c)[..., None])[..., 0]
+    except (ValueError, np.linalg.LinAlgError) as exc:
+        raise IdentificationError(f"the measured actuator positions: {exc}") from None
+    return g, g_dot, g_ddot

@@ -1,0 +1,141 @@
+"""Least-squares estimates of linear parameters with their standard deviations.
+
+The stacked model ``y = W theta + e`` (samples n, actuators f, parameters p; rows sample by
+sample), with noise e independent between samples, of variance sigma_i^2 on actuator i:
+
+* ordinary least squares: ``theta = W^+ y``, one pooled variance
+  ``s^2 = |r|^2 / (n f - p)``, covariance ``s^2 (W^T W)^-1``;
+* weighted least squares (Gautier 1997, "Dynamic identification of robots with power model"):
+  sigma_i^2 from the OLS residuals of actuator i, ``|r_i|^2 / (n - p / f)`` (the degrees of
+  freedom shared out among the actuators), the rows of actuator i divided by sigma_i, then OLS
+  on the weighted rows; covariance ``s_w^2 (W_w^T W_w)^-1`` with the weighted residual
+  variance s_w^2 (about 1 when the weights are right: it corrects them when they are not).
+
+Standard deviations are the square roots of the covariance's diagonal.  The solve is a QR of
+the column-scaled matrix (the columns' units differ by orders of magnitude), refused when
+that matrix's condition number exceeds :data:`MAX_CONDITION`: the data then do not excite
+the parameters and any estimate would be noise.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+__all__ = ["LeastSquares", "least_squares", "MAX_CONDITION", "IdentificationError"]
+
+MAX_CONDITION = 1e10
+"""Largest condition number of the column-scaled stacked regressor accepted: beyond it a
+parameter's estimate moves by more than 1e10 times the data's relative noise (1e-6 relative
+noise then gives a 1e4 relative error): not identified."""
+
+
+class IdentificationError(ValueError):
+    """The data cannot identify the parameters (the message says why and what to change)."""
+
+
+@dataclass(frozen=True)
+class LeastSquares:
+    """A least-squares estimate.
+
+    Attributes
+    ----------
+    theta, std : ndarray, shape (p,)
+        The estimates and their standard deviations (the parameters' units).
+    cov : ndarray, shape (p, p)
+        Their covariance.
+    sigma : ndarray, shape (f,)
+        The noise standard deviation per actuator estimated from the (OLS) residuals.
+    rms : ndarray, shape (f,)
+        Residual RMS per actuator of this estimate (the force units).
+    residual : ndarray, shape (n, f)
+        ``y - W theta``.
+    weighted : bool
+        Weighted (True) or ordinary least squares.
+    condition : float
+        Condition number of the column-scaled (and weighted) stacked regressor.
+    """
+
+    theta: np.ndarray
+    std: np.ndarray
+    cov: np.ndarray
+    sigma: np.ndarray
+    rms: np.ndarray
+    residual: np.ndarray
+    weighted: bool
+    condition: float
+
+
+def least_squares(W, y, *, weighted: bool = True) -> LeastSquares:
+    """OLS or WLS of ``y = W theta`` (module docstring).
+
+    Parameters
+    ----------
+    W : array_like, shape (n, f, p)
+        The regressor per sample and actuator.
+    y : array_like, shape (n, f)
+        The measured forces (the rows' units).
+    weighted : bool
+        Weighted least squares (weights from the OLS residual variance per actuator).
+
+    Returns
+    -------
+    LeastSquares
+
+    Raises
+    ------
+    IdentificationError
+        Fewer rows than parameters, non-finite values, or a regressor the data do not excite
+        (condition number over :data:`MAX_CONDITION`).
+    """
+    W = np.asarray(W, dtype=float)
+    y = np.asarray(y, dtype=float)
+    if W.ndim != 3 or y.shape != W.shape[:2]:
+        raise IdentificationError(f"least_squares: expected W (n, f, p) and y (n, f), got {W.shape} and {y.shape}")
+    n, f, p = W.shape
+    if n * f <= p:
+        raise IdentificationError(f"{n} samples of {f} actuators give {n * f} equations for {p} parameters: "
+                                  "record more samples")
+    if not (np.isfinite(W).all() and np.isfinite(y).all()):
+        raise IdentificationError("the regressor or the forces have NaN or infinite values")
+    ols = _solve(W.reshape(-1, p), y.reshape(-1))
+    r = (y - W @ ols[0]).reshape(n, f)
+    dof_per = n - p / f
+    sigma = np.sqrt(np.sum(r**2, axis=0) / dof_per)
+    if not weighted:
+        theta, inv_normal, cond = ols
+        s2 = float(np.sum(r**2)) / (n * f - p)
+        return _result(theta, s2 * inv_normal, sigma, r, False, cond)
+    if not np.all(sigma > 0):  # an exact fit on an actuator: its weight would be infinite
+        sigma = np.where(sigma > 0, sigma, max(float(sigma.max()), 1e-300))
+    scale = 1.0 / sigma
+    theta, inv_normal, cond = _solve((W * scale[None, :, None]).reshape(-1, p), (y * scale).reshape(-1))
+    rw = ((y - W @ theta) * scale).reshape(-1)
+    s2 = float(rw @ rw) / (n * f - p)
+    return _result(theta, s2 * inv_normal, sigma, (y - W @ theta).reshape(n, f), True, cond)
+
+
+def _result(theta, cov, sigma, r, weighted, cond) -> LeastSquares:
+    std = np.sqrt(np.maximum(np.diag(cov), 0.0))
+    return LeastSquares(theta, std, cov, sigma, np.sqrt(np.mean(r**2, axis=0)), r, weighted, cond)
+
+
+def _solve(A: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, np.ndarray, float]:
+    """theta, (A^T A)^-1 and the condition number of the column-scaled A, by QR."""
+    norms = np.linalg.norm(A, axis=0)
+    if not np.all(norms > 0):
+        k = int(np.flatnonzero(norms == 0)[0])
+        raise IdentificationError(f"parameter {k + 1} has no effect on the data (its column is zero): the motion "
+                                  "does not excite it; record an exciting trajectory")
+    Q, R = np.linalg.qr(A / norms)
+    sv = np.linalg.svd(R, compute_uv=False)
+    cond = float(sv[0] / sv[-1]) if sv[-1] > 0 else float("inf")
+    if not cond <= MAX_CONDITION:
+        raise IdentificationError(f"the data do not excite the parameters (condition number {cond:.3g} of the "
+                                  f"scaled regressor, more than {MAX_CONDITION:g}): record an exciting trajectory "
+                                  "(parakin.identification.exciting_trajectory) or leave out terms")
+    z = np.linalg.solve(R, Q.T @ b)
+    Rinv = np.linalg.inv(R)
+    inv_normal = (Rinv @ Rinv.T) / np.outer(norms, norms)
+    return z / norms, inv_normal, cond

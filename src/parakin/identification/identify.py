@@ -1,0 +1,272 @@
+"""Identification of a mechanism from measured data: the base parameters, friction, drive, and
+an inertia file for simulations and controllers.
+
+The model per sample (rows of the f actuators, actuator-force units; :mod:`.friction`):
+
+    f_measured = Y_b(g, g_dot, g_ddot) pi_b + Y_f(q_dot) phi + Y_m(q_ddot) J_m + e
+
+with the base regressor Y_b of :mod:`.base`, solved by ordinary or weighted least squares
+(:mod:`.estimate`).  Standard parameters for the inertia file: with ``standard=True`` the
+physically consistent estimate (:mod:`.consistent`, an SDP); otherwise the standard values
+closest to the prior (the description's, in the scaled norm of :func:`_scales`) with
+``K pi = pi_b``: they give the identified forces exactly, and are refused for the file when
+they are not physical.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from parakin import files
+from parakin.dynamics.inertia import InertiaError, body_inertia, check_body
+from parakin.identification import consistent as _sdp
+from parakin.identification.base import BaseParameters, base_parameters
+from parakin.identification.data import Measurement, poses, read_measurements
+from parakin.identification.estimate import IdentificationError, LeastSquares, least_squares
+from parakin.identification.friction import (
+    DEFAULT_WIDTH,
+    TERMS,
+    friction_names,
+    friction_regressor,
+    rotor_names,
+    rotor_regressor,
+)
+
+__all__ = ["Identification", "identify", "inertia_file_text", "model_regressor"]
+
+
+@dataclass(frozen=True)
+class Identification:
+    """What :func:`identify` found.
+
+    Attributes
+    ----------
+    base : BaseParameters
+        The base parameters (names, the combination matrix K).
+    names : tuple of str
+        Every estimated parameter: the base ones, then friction ``F_c1 ..``, then ``J_m1 ..``.
+    estimate : LeastSquares
+        ``theta`` and ``std`` in the order of ``names`` (kg, kg m, kg m^2, N, N s/m, ...).
+    t : ndarray, shape (n,)
+        The samples used [s].
+    measured, predicted : ndarray, shape (n, f)
+        The measured and the fitted forces in actuator-force units [N or N m].
+    standard : ndarray, shape (10 n_bodies,)
+        Standard parameters reproducing the identified base ones (module docstring).
+    consistent : bool
+        Whether ``standard`` is the physically consistent SDP estimate.
+    filter : str or None
+        How the rates were computed (None: measured).
+    """
+
+    base: BaseParameters
+    names: tuple[str, ...]
+    estimate: LeastSquares
+    t: np.ndarray
+    measured: np.ndarray
+    predicted: np.ndarray
+    standard: np.ndarray
+    consistent: bool
+    filter: str | None = None
+    body_names: tuple[str, ...] = field(default=())
+    length: float = 1.0  # the characteristic length [m] (the scale of rounding in the file)
+
+    @property
+    def base_values(self) -> np.ndarray:
+        """The base parameters' estimates (r,)."""
+        return self.estimate.theta[:self.base.count]
+
+
+def model_regressor(mech: Any, base: BaseParameters, g, g_dot, g_ddot, q_dot, q_ddot, *, friction=TERMS,
+                    width: float = DEFAULT_WIDTH, rotor_k=None, gravity=(0.0, 0.0, -9.81), geometry: Any = None,
+                    standard: bool = False) -> np.ndarray:
+    """The identification model's regressor ``W`` (n, f, p): base (or all standard) columns,
+    friction, rotor inertia (with ``rotor_k``, the transmission ratios)."""
+    Y = np.asarray(mech.dynamics_regressor(g, g_dot, g_ddot, gravity=gravity, geometry=geometry))
+    parts = [Y if standard else base.regressor(Y)]
+    if friction:
+        parts.append(friction_regressor(q_dot, friction, width))
+    if rotor_k is not None:
+        parts.append(rotor_regressor(q_ddot, rotor_k))
+    return np.concatenate(parts, axis=-1)
+
+
+def identify(data: Any, mech: Any, *, base: BaseParameters | None = None, friction=TERMS,
+             width: float = DEFAULT_WIDTH, transmission=None, torque_constant=None, rotor: bool = False,
+             weighted: bool = True, standard: bool = False, gravity=(0.0, 0.0, -9.81), geometry: Any = None,
+             inertia: Any = None, g0=None, cutoff: float | None = None, length_scale: float = 1.0) -> Identification:
+    """Identify the base parameters (and friction, rotor inertia) of ``mech`` from measured data.
+
+    Parameters
+    ----------
+    data : Measurement or path-like
+        Measured actuator positions and efforts (a CSV: :mod:`parakin.identification.data`).
+    mech : Mechanism
+    base : BaseParameters, optional
+        Default :func:`~parakin.identification.base.base_parameters` of ``mech``.
+    friction : sequence of str
+        Friction terms per actuator (:data:`~parakin.identification.friction.TERMS`; () for none).
+    width : float
+        Width of the smooth Coulomb sign [m/s or rad/s].
+    transmission : Transmission or sequence of f, optional
+        The drives (:class:`parakin.dynamics.motor.Transmission`): needed for motor torques,
+        currents and ``rotor``.
+    torque_constant : float or sequence of f, optional
+        K_t [N m/A] for currents.
+    rotor : bool
+        Estimate the rotor inertias J_m [kg m^2] too.
+    weighted : bool
+        Weighted (default) or ordinary least squares.
+    standard : bool
+        Also the physically consistent standard parameters (an SDP; needs cvxpy).
+    gravity : array_like, shape (3,)
+        [m/s^2], base axes.
+    geometry, inertia : optional
+        The mechanism's parameters; the prior inertial values (default the description's).
+    g0 : array_like, shape (n_g,), optional
+        Initial guess of the first pose's forward kinematics (default the home pose).
+    cutoff : float, optional
+        Low-pass cutoff [Hz] where rates are computed from the positions.
+    length_scale : float
+        Metres per length unit of a CSV's lengths.
+
+    Returns
+    -------
+    Identification
+
+    Raises
+    ------
+    IdentificationError
+        Unusable data (the message says why), data that do not excite the parameters, a
+        missing transmission or torque constant, an infeasible SDP.
+    """
+    meas = data if isinstance(data, Measurement) else read_measurements(
+        data, mech.f, actuator_units=_units(mech), length_scale=length_scale, cutoff=cutoff)
+    base = base if base is not None else base_parameters(mech, geometry=geometry, inertia=inertia, gravity=gravity)
+    k = _ratios(mech, transmission, meas.kind, rotor)
+    y = _to_force(meas, k, torque_constant, mech.f)
+    g, gd, gdd = poses(mech, meas.q, meas.q_dot, meas.q_ddot, geometry=geometry, g0=g0)
+    prior = mech.inertial_parameters(inertia, geometry=geometry)
+    W = model_regressor(mech, base, g, gd, gdd, meas.q_dot, meas.q_ddot, friction=friction, width=width,
+                        rotor_k=k if rotor else None, gravity=gravity, geometry=geometry)
+    Yfull = np.asarray(mech.dynamics_regressor(g, gd, gdd, gravity=gravity, geometry=geometry))
+    y_known = y - base.known_force(Yfull, prior)
+    est = least_squares(W, y_known, weighted=weighted)
+    r = base.count
+    names = base.names + (friction_names(mech.f, friction) if friction else ()) + (rotor_names(mech.f) if rotor else ())
+    length = mech.characteristic_length(mech.geometry_values("identify", geometry))
+    if standard:
+        extra = W[..., r:]
+        A = np.concatenate([Yfull, extra], axis=-1) / est.sigma[None, :, None]
+        x = _sdp.consistent_estimate(A.reshape(-1, A.shape[-1]), (y / est.sigma).reshape(-1), prior,
+                                     _massive(base, len(mech.body_names)), _free(base, len(prior)), length)
+        pi = x[:len(prior)]
+    else:
+        pi = closest_standard(base, est.theta[:r], prior, length)
+    predicted = W @ est.theta + (y - y_known)
+    return Identification(base, names, est, meas.t, y, predicted, pi, standard, meas.filter, tuple(mech.body_names),
+                          length)
+
+
+def closest_standard(base: BaseParameters, pi_b, prior, length: float) -> np.ndarray:
+    """The standard parameters nearest ``prior`` (scaled: mass, first moments per L, inertias
+    per L^2) with ``K pi = pi_b`` and the known ones at the prior."""
+    D = _sdp._scales(np.asarray(prior, dtype=float), length)
+    KD = base.K * D[None, :]
+    dz = np.linalg.lstsq(KD, np.asarray(pi_b) - base.K @ prior, rcond=None)[0]
+    return prior + D * dz
+
+
+def _massive(base: BaseParameters, nb: int) -> list[int]:
+    known = set(base.known)
+    return [b for b in range(nb) if not all(10 * b + k in known for k in range(10))]
+
+
+def _free(base: BaseParameters, n: int) -> list[int]:
+    known = set(base.known)
+    return [k for k in range(n) if k not in known]
+
+
+def _units(mech) -> list[str]:
+    return ["m" if lb.actuated_type == "P" else "rad" for lb in mech.spec.limbs if lb.actuated]
+
+
+def _ratios(mech, transmission, kind: str, rotor: bool):
+    """The transmissions' k (f,), or None where they are not needed."""
+    if transmission is None:
+        if kind != "force" or rotor:
+            raise IdentificationError(f"{'rotor inertias' if rotor else 'motor ' + kind + 's'} need the "
+                                      "transmission (lead, ratio): give transmission= (an inertia file's "
+                                      "[transmission] table on the command line)")
+        return None
+    tr = (transmission,) * mech.f if not isinstance(transmission, (tuple, list)) else tuple(transmission)
+    if len(tr) != mech.f:
+        raise IdentificationError(f"transmission: expected 1 or {mech.f} (one per actuator), got {len(tr)}")
+    return np.array([t.k for t in tr])
+
+
+def _to_force(meas: Measurement, k, torque_constant, f: int) -> np.ndarray:
+    """The measured efforts in actuator-force units (friction.py: K_t i / k, tau_m / k)."""
+    if meas.kind == "force":
+        return meas.effort
+    tau = meas.effort
+    if meas.kind == "current":
+        if torque_constant is None:
+            raise IdentificationError("currents need the motors' torque constant K_t [N m/A] (--torque-constant)")
+        kt = np.broadcast_to(np.asarray(torque_constant, dtype=float), (f,))
+        if not np.all(np.isfinite(kt) & (kt > 0)):
+            raise IdentificationError(f"the torque constant must be positive [N m/A], got {kt.tolist()}")
+        tau = meas.effort * kt
+    return tau / k
+
+
+_ROUNDING = 1e-13  # relative to the body's m L^2: values below are rounding of zero
+
+
+def inertia_file_text(ident: Identification, source: str = "") -> str:
+    """An inertia file (``--inertia`` format, :mod:`parakin.dynamics.inertia`) with the identified
+    standard parameters: mass, com and inertia about the com per body.
+
+    Raises
+    ------
+    IdentificationError
+        A body whose values are not physical (run the consistent estimate: ``standard=True``).
+    """
+    how = "physically consistent estimate (SDP)" if ident.consistent else \
+        "standard values nearest the description's that give the identified base parameters"
+    lines = [f"# identified by parakin{' from ' + source if source else ''}: {how}",
+             f"# {ident.base.count} base parameters; masses kg, lengths m, inertias kg m^2 about the com", ""]
+    length = ident.length
+    for b, name in enumerate(ident.body_names):
+        m, c, I = body_inertia(ident.standard[10 * b:10 * b + 10])
+        if m == 0 and not np.any(ident.standard[10 * b:10 * b + 10]):
+            continue
+        I = (I + I.T) / 2
+        # rounding of an exact zero (a point-mass carriage: 1e-26 kg m^2 from K's solve) is zero
+        I[np.abs(I) < _ROUNDING * max(m * length**2, float(np.abs(I).max()))] = 0.0
+        try:
+            check_body(name, m, c, I)
+        except InertiaError as exc:
+            raise IdentificationError(f"{exc}: these values fit the forces but are not physical; ask for the "
+                                      "physically consistent estimate (--standard, standard=True)") from None
+        rows = ", ".join("[" + ", ".join(_num(v) for v in row) + "]" for row in I)
+        lines += [f'[bodies."{name}"]', f"mass = {_num(m)}", f"com = [{', '.join(_num(v) for v in c)}]",
+                  f"inertia = [{rows}]", ""]
+    return "\n".join(lines)
+
+
+def _num(v: float) -> str:
+    if not math.isfinite(v):
+        raise IdentificationError("an identified value is not finite")
+    return repr(float(v) + 0.0)
+
+
+def write_inertia_file(path, ident: Identification, source: str = "") -> Path:
+    """Write :func:`inertia_file_text` through :func:`parakin.files.write_text` (atomic)."""
+    files.write_text(Path(path), inertia_file_text(ident, source), what="inertia file")
+    return Path(path)
