@@ -34,8 +34,8 @@ standard deviations.
 
 DATA.csv: columns t [s], q1..qf (actuator positions: lengths in --length-unit,
 angles in rad), optionally all of q1_dot.. and all of q1_ddot.. (else computed by
-a zero-phase 4th-order Butterworth filter at --cutoff, then central differences;
-the forces are filtered alike), and one group of efforts: f1..ff (actuator forces
+a zero-phase 4th-order Butterworth filter at --cutoff, then central differences),
+and one group of efforts: f1..ff (actuator forces
 [N or N m], what parakin simulate writes), tau_m1.. (motor torques [N m]) or
 i1.. (currents [A], with --torque-constant); torques and currents need the
 --inertia file's [transmission] table (lead, ratio).

@@ -10,9 +10,10 @@ the actuator positions ``q1 .. qf`` [m (or the file's length unit) or rad]; opti
 Rates and accelerations the file does not give are computed so (:func:`filtered_derivatives`):
 a 4th-order Butterworth low-pass run forward and backward (:func:`scipy.signal.filtfilt`: zero
 phase, effective order 8) at ``cutoff`` [Hz] on the positions, then central differences of
-second order (:func:`numpy.gradient`).  The measured efforts are run through the same filter
-(parallel filtering: the model's forces and the measured ones then see the same attenuation),
-and the samples within one cutoff period of either end are dropped (the filter's start-up).
+second order (:func:`numpy.gradient`); the samples within three cutoff periods of either end are
+dropped (the filter's start-up).  The measured efforts are not filtered: their noise is what the
+least squares average out, and a filtered Coulomb friction force would be smeared across each
+reversal where the model's tanh of the rate is not (measured: residuals 20 times the noise).
 The samples must be uniform in time (within 1e-6 of the mean step).
 
 The poses: forward kinematics of every q (:meth:`~parakin.mechanism.Mechanism.forward_kinematics`),
@@ -42,6 +43,8 @@ FK_TOL = 1e-14
 """Forward kinematics' tolerance on q [m or rad]: 100 rounding units at 1 m.  The default 1e-12
 leaves pose errors of 5e-12, which bias noise-free estimates by 2e-8 relative (measured on the
 3-PRS); 1e-14 brings them to 1e-11."""
+
+_SETTLE = 3  # cutoff periods dropped at either end: the filter's start-up (measured below 1e-4 after 3)
 
 _UNIFORM = 1e-6  # relative deviation of a time step from the mean the filter accepts
 
@@ -123,8 +126,7 @@ def read_measurements(path, f: int, *, actuator_units=None, length_scale: float 
     if given == 2 * f:
         return Measurement(t, q, rest[:, :f] * scale, rest[:, f:2 * f] * scale, effort, kind)
     q_f, qd, qdd, keep, how = filtered_derivatives(t, q, cutoff)
-    effort_f = filtered_derivatives(t, effort, cutoff, derivatives=False)[0]
-    return Measurement(t[keep], q_f[keep], qd[keep], qdd[keep], effort_f[keep], kind, how)
+    return Measurement(t[keep], q_f[keep], qd[keep], qdd[keep], effort[keep], kind, how)
 
 
 def _columns(path, col, f) -> tuple[list[str], str]:
@@ -190,7 +192,7 @@ def filtered_derivatives(t, x, cutoff: float | None = None, *, derivatives: bool
     -------
     x_f, x_dot, x_ddot : ndarray, shape (n, k)
     keep : slice
-        The samples away from the ends (one cutoff period).
+        The samples away from the ends (three cutoff periods).
     how : str
         The filter, stated.
 
@@ -211,12 +213,15 @@ def filtered_derivatives(t, x, cutoff: float | None = None, *, derivatives: bool
     fc = fs / 10 if cutoff is None else float(cutoff)
     if not (math.isfinite(fc) and 0 < fc < fs / 2):
         raise IdentificationError(f"the cutoff must be in (0, {fs / 2:g}) Hz (the Nyquist frequency), got {fc!r}")
-    trim = math.ceil(fs / fc)
+    trim = math.ceil(_SETTLE * fs / fc)
     if len(t) <= 2 * trim + 8:
         raise IdentificationError(f"{len(t)} samples are too few for a {fc:g} Hz filter at {fs:g} Hz (it drops "
                                   f"{trim} samples at either end): record longer or raise the cutoff")
     b, a = scipy.signal.butter(4, fc / (fs / 2))
-    xf = scipy.signal.filtfilt(b, a, np.asarray(x, dtype=float), axis=0)
+    # padded by 20 cutoff periods (odd extension) rather than scipy's 15 samples: its start-up
+    # then stays below 2e-4 of a slow signal's second derivative 3 periods in (measured)
+    pad = min(len(t) - 1, 20 * math.ceil(fs / fc))
+    xf = scipy.signal.filtfilt(b, a, np.asarray(x, dtype=float), axis=0, padlen=pad)
     how = (f"4th-order Butterworth low-pass at {fc:g} Hz run forward and backward (zero phase), "
            f"then central differences; {trim} samples dropped at either end")
     if not derivatives:

@@ -74,8 +74,9 @@ def least_squares(W, y, *, weighted: bool = True) -> LeastSquares:
     ----------
     W : array_like, shape (n, f, p)
         The regressor per sample and actuator.
-    y : array_like, shape (n, f)
-        The measured forces (the rows' units).
+    y : array_like, shape (..., n, f)
+        The measured forces (the rows' units); a leading batch of data sets (noise draws)
+        is solved at once, every result then with that batch in front.
     weighted : bool
         Weighted least squares (weights from the OLS residual variance per actuator).
 
@@ -91,51 +92,56 @@ def least_squares(W, y, *, weighted: bool = True) -> LeastSquares:
     """
     W = np.asarray(W, dtype=float)
     y = np.asarray(y, dtype=float)
-    if W.ndim != 3 or y.shape != W.shape[:2]:
-        raise IdentificationError(f"least_squares: expected W (n, f, p) and y (n, f), got {W.shape} and {y.shape}")
+    if W.ndim != 3 or y.shape[-2:] != W.shape[:2]:
+        raise IdentificationError(f"least_squares: expected W (n, f, p) and y (..., n, f), got {W.shape} and {y.shape}")
     n, f, p = W.shape
+    batch = y.shape[:-2]
     if n * f <= p:
         raise IdentificationError(f"{n} samples of {f} actuators give {n * f} equations for {p} parameters: "
                                   "record more samples")
     if not (np.isfinite(W).all() and np.isfinite(y).all()):
         raise IdentificationError("the regressor or the forces have NaN or infinite values")
-    ols = _solve(W.reshape(-1, p), y.reshape(-1))
-    r = (y - W @ ols[0]).reshape(n, f)
-    dof_per = n - p / f
-    sigma = np.sqrt(np.sum(r**2, axis=0) / dof_per)
+    A = W.reshape(-1, p)
+    theta, inv_normal, cond = _solve(A, y.reshape(batch + (n * f,)))
+    r = y - np.einsum("nfp,...p->...nf", W, theta)
+    sigma = np.sqrt(np.sum(r**2, axis=-2) / (n - p / f))
     if not weighted:
-        theta, inv_normal, cond = ols
-        s2 = float(np.sum(r**2)) / (n * f - p)
-        return _result(theta, s2 * inv_normal, sigma, r, False, cond)
-    if not np.all(sigma > 0):  # an exact fit on an actuator: its weight would be infinite
-        sigma = np.where(sigma > 0, sigma, max(float(sigma.max()), 1e-300))
-    scale = 1.0 / sigma
-    theta, inv_normal, cond = _solve((W * scale[None, :, None]).reshape(-1, p), (y * scale).reshape(-1))
-    rw = ((y - W @ theta) * scale).reshape(-1)
-    s2 = float(rw @ rw) / (n * f - p)
-    return _result(theta, s2 * inv_normal, sigma, (y - W @ theta).reshape(n, f), True, cond)
+        s2 = np.sum(r**2, axis=(-2, -1)) / (n * f - p)
+        return _result(theta, s2[..., None, None] * inv_normal, sigma, r, False, cond)
+    # an exact fit on an actuator would give it an infinite weight: its sigma is the largest instead
+    sigma = np.where(sigma > 0, sigma, np.maximum(sigma.max(axis=-1, keepdims=True), 1e-300))
+    scale = 1.0 / sigma  # (..., f)
+    Aw = (W * scale[..., None, :, None]).reshape(batch + (n * f, p))
+    theta, inv_normal, cond = _solve(Aw, (y * scale[..., None, :]).reshape(batch + (n * f,)))
+    res = y - np.einsum("nfp,...p->...nf", W, theta)
+    rw = (res * scale[..., None, :]).reshape(batch + (n * f,))
+    s2 = np.sum(rw**2, axis=-1) / (n * f - p)
+    return _result(theta, s2[..., None, None] * inv_normal, sigma, res, True, cond)
 
 
 def _result(theta, cov, sigma, r, weighted, cond) -> LeastSquares:
-    std = np.sqrt(np.maximum(np.diag(cov), 0.0))
-    return LeastSquares(theta, std, cov, sigma, np.sqrt(np.mean(r**2, axis=0)), r, weighted, cond)
+    std = np.sqrt(np.maximum(np.diagonal(cov, axis1=-2, axis2=-1), 0.0))
+    return LeastSquares(theta, std, cov, sigma, np.sqrt(np.mean(r**2, axis=-2)), r, weighted, cond)
 
 
-def _solve(A: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, np.ndarray, float]:
-    """theta, (A^T A)^-1 and the condition number of the column-scaled A, by QR."""
-    norms = np.linalg.norm(A, axis=0)
+def _solve(A: np.ndarray, b: np.ndarray):
+    """theta (..., p), (A^T A)^-1 (..., p, p) and the largest condition number of the column-scaled
+    A (..., rows, p) (one matrix, or a batch), by QR; b (..., rows)."""
+    norms = np.linalg.norm(A, axis=-2)  # (..., p)
     if not np.all(norms > 0):
-        k = int(np.flatnonzero(norms == 0)[0])
+        k = int(np.flatnonzero((norms == 0).reshape(-1, norms.shape[-1]).any(axis=0))[0])
         raise IdentificationError(f"parameter {k + 1} has no effect on the data (its column is zero): the motion "
                                   "does not excite it; record an exciting trajectory")
-    Q, R = np.linalg.qr(A / norms)
+    Q, R = np.linalg.qr(A / norms[..., None, :])
     sv = np.linalg.svd(R, compute_uv=False)
-    cond = float(sv[0] / sv[-1]) if sv[-1] > 0 else float("inf")
+    with np.errstate(divide="ignore"):
+        cond = float(np.max(sv[..., 0] / sv[..., -1]))
     if not cond <= MAX_CONDITION:
         raise IdentificationError(f"the data do not excite the parameters (condition number {cond:.3g} of the "
                                   f"scaled regressor, more than {MAX_CONDITION:g}): record an exciting trajectory "
                                   "(parakin.identification.exciting_trajectory) or leave out terms")
-    z = np.linalg.solve(R, Q.T @ b)
+    qtb = np.einsum("...rp,...r->...p", Q, np.broadcast_to(b, b.shape[:-1] + (A.shape[-2],)))
+    z = np.linalg.solve(R, qtb[..., None])[..., 0]
     Rinv = np.linalg.inv(R)
-    inv_normal = (Rinv @ Rinv.T) / np.outer(norms, norms)
+    inv_normal = (Rinv @ np.swapaxes(Rinv, -1, -2)) / (norms[..., :, None] * norms[..., None, :])
     return z / norms, inv_normal, cond

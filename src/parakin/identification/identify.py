@@ -16,7 +16,7 @@ they are not physical.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
@@ -161,11 +161,13 @@ def identify(data: Any, mech: Any, *, base: BaseParameters | None = None, fricti
     names = base.names + (friction_names(mech.f, friction) if friction else ()) + (rotor_names(mech.f) if rotor else ())
     length = mech.characteristic_length(mech.geometry_values("identify", geometry))
     if standard:
-        extra = W[..., r:]
-        A = np.concatenate([Yfull, extra], axis=-1) / est.sigma[None, :, None]
-        x = _sdp.consistent_estimate(A.reshape(-1, A.shape[-1]), (y / est.sigma).reshape(-1), prior,
-                                     _massive(base, len(mech.body_names)), _free(base, len(prior)), length)
-        pi = x[:len(prior)]
+        Ww = (W / est.sigma[None, :, None]).reshape(-1, W.shape[-1])
+        R = np.linalg.qr(Ww, mode="r")
+        pi, extra = _sdp.consistent_estimate(base.K, R, est.theta, prior, _massive(base, len(mech.body_names)),
+                                             _free(base, len(prior)), length)
+        theta = np.concatenate([base.values(pi), extra])
+        res = y_known - W @ theta  # the consistent fit (equal to the LS one when stage 1 succeeds)
+        est = replace(est, theta=theta, residual=res, rms=np.sqrt(np.mean(res**2, axis=0)))
     else:
         pi = closest_standard(base, est.theta[:r], prior, length)
     predicted = W @ est.theta + (y - y_known)
@@ -176,7 +178,7 @@ def identify(data: Any, mech: Any, *, base: BaseParameters | None = None, fricti
 def closest_standard(base: BaseParameters, pi_b, prior, length: float) -> np.ndarray:
     """The standard parameters nearest ``prior`` (scaled: mass, first moments per L, inertias
     per L^2) with ``K pi = pi_b`` and the known ones at the prior."""
-    D = _sdp._scales(np.asarray(prior, dtype=float), length)
+    D = _sdp.scales(np.asarray(prior, dtype=float), length)
     KD = base.K * D[None, :]
     dz = np.linalg.lstsq(KD, np.asarray(pi_b) - base.K @ prior, rcond=None)[0]
     return prior + D * dz
