@@ -105,6 +105,12 @@ SLOW: dict[str, str] = {
     "of every generated evaluator (2-4 s a mechanism)",
     "test_finite_results.py::test_toppra_failure_without_force_max_does_not_ask_to_raise_it": "imports toppra and "
     "prepares three retimings with the dynamics (4-7 s)",
+    "test_identification.py::test_exciting_trajectory_stays_inside_the_limits_and_beats_a_random_one": "IPOPT "
+    "from two starts on the 3-PRS's CasADi regressor (4-7 s)",
+    "test_identification_page.py::test_the_page_s_python_runs_and_prints_what_it_says": "the page's exciting "
+    "trajectory (IPOPT), identification and SDP (3-6 s)",
+    "test_identification_page.py::test_the_table_s_counts_are_the_computed_ones": "five base-parameter "
+    "decompositions (3-6 s)",
 }
 # fixture -> why every test that uses it is slow (module-scoped fixtures that derive or run the CLI)
 SLOW_FIXTURES: dict[str, str] = {

@@ -245,3 +245,35 @@ def test_cli_identify_refuses_a_file_without_forces(tmp_path, capsys):
     assert main(["identify", str(tmp_path / "d.csv"), "--out", str(tmp_path / "o")]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "f1..f3" in err[0]
+
+
+def test_exciting_trajectory_stays_inside_the_limits_and_beats_a_random_one(tmp_path):
+    """IPOPT on the exact gradients: inside the box, the joint limits and the rate limits on 10x the
+    optimiser's samples, and better conditioned than the best random start (a random trajectory of
+    the same length, inside the same limits) by at least 5x (measured 20x to 25x for the 3-PRS);
+    its CSV is a trajectory ``parakin simulate`` reads."""
+    from parakin.analysis.trajectory import read_trajectory_csv
+    from parakin.identification.excitation import exciting_trajectory
+
+    mech = parakin.get("prs3")
+    base = base_parameters(mech, samples=60)
+    ex = exciting_trajectory(mech, base=base, harmonics=3, samples=36, starts=2, max_iterations=60)
+    assert ex.condition * 5 < ex.start_condition
+    t = np.linspace(0, ex.period, 10 * ex.samples, endpoint=False)
+    g, gd, gdd = ex.sample(t)
+    box = np.array([[lo, hi] for _, lo, hi in mech.spec.workspace])
+    assert np.all((g >= box[:, 0]) & (g <= box[:, 1]))
+    assert np.all(np.asarray(mech.joint_limits(g, errors="mask").valid))
+    amp = (box[:, 1] - box[:, 0]) / 4  # the default limits: the fastest harmonic at the start's amplitude
+    w = 2 * np.pi / ex.period * 3
+    assert np.all(np.abs(gd) <= amp * w) and np.all(np.abs(gdd) <= amp * w**2)
+    # the sampled condition number is what it says (computed here from the regressor itself)
+    Y = base.regressor(np.asarray(mech.dynamics_regressor(*ex.sample(np.arange(36) * ex.period / 36),
+                                                          gravity=sim.GRAVITY))).reshape(-1, base.count)
+    Yn = Y / np.linalg.norm(Y, axis=0)
+    s = np.linalg.svd(Yn, compute_uv=False)
+    assert s[0] / s[-1] == pytest.approx(ex.condition, rel=1e-9)
+    path = tmp_path / "excite.csv"
+    path.write_text(ex.csv_text(mech, dt=0.01))
+    traj = read_trajectory_csv(path, coordinates=mech.coordinates, units=[c.unit for c in mech.spec.pose.coordinates])
+    np.testing.assert_allclose(traj.g, ex.sample(traj.t)[0], rtol=0, atol=1e-15)

@@ -19,9 +19,9 @@ from parakin.cli._common import (
 )
 from parakin.dynamics.inertia import InertiaError
 from parakin.dynamics.motor import TransmissionError, transmission_file
-from parakin.identification import identify as _identify
 from parakin.identification.estimate import IdentificationError
 from parakin.identification.friction import DEFAULT_WIDTH, TERMS
+from parakin.identification.identify import identify, inertia_file_text
 from parakin.plots import identification as plots
 
 HELP = """\
@@ -92,11 +92,11 @@ def run(args) -> int:
         transmission = transmission_file(args.inertia, kinds) if args.inertia is not None else None
         if len(args.gravity) != 3:
             raise UsageError(f"--gravity needs 3 values, got {len(args.gravity)}")
-        ident = _identify.identify(args.data, mech, friction=friction, width=args.width, transmission=transmission,
+        ident = identify(args.data, mech, friction=friction, width=args.width, transmission=transmission,
                                    torque_constant=args.torque_constant, rotor=args.rotor, weighted=not args.ols,
                                    standard=args.standard, gravity=args.gravity, geometry=geo,
                                    inertia=args.inertia, cutoff=args.cutoff, length_scale=length.scale)
-        toml = _identify.inertia_file_text(ident, str(args.data))
+        toml = inertia_file_text(ident, str(args.data))
     except (IdentificationError, InertiaError, TransmissionError, ValueError) as exc:
         raise UsageError(str(exc)) from None
     units = ["N" if k == "P" else "N m" for k in kinds]

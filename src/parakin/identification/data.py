@@ -40,7 +40,8 @@ EFFORTS = {"f": "force", "tau_m": "torque", "i": "current"}
 """Column prefix of each kind of measured effort."""
 
 FK_TOL = 1e-14
-"""Forward kinematics' tolerance on q [m or rad]: 100 rounding units at 1 m.  The default 1e-12
+"""Forward kinematics' tolerance on q [m or rad]: 100 rounding units at 1 m (a sample that rounding
+keeps above it is solved to the default tolerance instead).  The default 1e-12
 leaves pose errors of 5e-12, which bias noise-free estimates by 2e-8 relative (measured on the
 3-PRS); 1e-14 brings them to 1e-11."""
 
@@ -243,7 +244,11 @@ def poses(mech: Any, q, q_dot, q_ddot, *, geometry: Any = None, g0=None, backend
         A sample forward kinematics cannot solve or a singular one (the error names it).
     """
     try:
-        g = np.asarray(mech.forward_kinematics(q, g0=g0, geometry=geometry, backend=backend, tol=FK_TOL))
+        q = np.asarray(q, dtype=float)
+        res = mech.forward_kinematics(q, g0=g0, geometry=geometry, backend=backend, tol=FK_TOL, errors="mask")
+        g, bad = np.array(res.value), ~np.asarray(res.valid)
+        if bad.any():  # where rounding keeps the residual above 1e-14: the default tolerance (or its error)
+            g[bad] = np.asarray(mech.forward_kinematics(q[bad], g0=g0, geometry=geometry, backend=backend))
         Jq = np.asarray(mech.actuator_jacobian(g, geometry=geometry))
         g_dot = np.linalg.solve(Jq, np.asarray(q_dot, dtype=float)[..., None])[..., 0]
         c = np.asarray(mech.inverse_acceleration(g, g_dot, np.zeros_like(g), geometry=geometry))

@@ -101,8 +101,8 @@ def least_squares(W, y, *, weighted: bool = True) -> LeastSquares:
                                   "record more samples")
     if not (np.isfinite(W).all() and np.isfinite(y).all()):
         raise IdentificationError("the regressor or the forces have NaN or infinite values")
-    A = W.reshape(-1, p)
-    theta, inv_normal, cond = _solve(A, y.reshape(batch + (n * f,)))
+    cond = _condition(W.reshape(-1, p))
+    theta, inv_normal = _solve(W, y, np.ones(batch + (f,)))
     r = y - np.einsum("nfp,...p->...nf", W, theta)
     sigma = np.sqrt(np.sum(r**2, axis=-2) / (n - p / f))
     if not weighted:
@@ -111,11 +111,9 @@ def least_squares(W, y, *, weighted: bool = True) -> LeastSquares:
     # an exact fit on an actuator would give it an infinite weight: its sigma is the largest instead
     sigma = np.where(sigma > 0, sigma, np.maximum(sigma.max(axis=-1, keepdims=True), 1e-300))
     scale = 1.0 / sigma  # (..., f)
-    Aw = (W * scale[..., None, :, None]).reshape(batch + (n * f, p))
-    theta, inv_normal, cond = _solve(Aw, (y * scale[..., None, :]).reshape(batch + (n * f,)))
+    theta, inv_normal = _solve(W, y, scale)
     res = y - np.einsum("nfp,...p->...nf", W, theta)
-    rw = (res * scale[..., None, :]).reshape(batch + (n * f,))
-    s2 = np.sum(rw**2, axis=-1) / (n * f - p)
+    s2 = np.sum((res * scale[..., None, :]) ** 2, axis=(-2, -1)) / (n * f - p)
     return _result(theta, s2[..., None, None] * inv_normal, sigma, res, True, cond)
 
 
@@ -124,24 +122,50 @@ def _result(theta, cov, sigma, r, weighted, cond) -> LeastSquares:
     return LeastSquares(theta, std, cov, sigma, np.sqrt(np.mean(r**2, axis=-2)), r, weighted, cond)
 
 
-def _solve(A: np.ndarray, b: np.ndarray):
-    """theta (..., p), (A^T A)^-1 (..., p, p) and the largest condition number of the column-scaled
-    A (..., rows, p) (one matrix, or a batch), by QR; b (..., rows)."""
-    norms = np.linalg.norm(A, axis=-2)  # (..., p)
+def _condition(A: np.ndarray) -> float:
+    """Condition number of A (rows, p) with unit-norm columns; refused over :data:`MAX_CONDITION`."""
+    norms = np.linalg.norm(A, axis=0)
     if not np.all(norms > 0):
-        k = int(np.flatnonzero((norms == 0).reshape(-1, norms.shape[-1]).any(axis=0))[0])
+        k = int(np.flatnonzero(norms == 0)[0])
         raise IdentificationError(f"parameter {k + 1} has no effect on the data (its column is zero): the motion "
                                   "does not excite it; record an exciting trajectory")
-    Q, R = np.linalg.qr(A / norms[..., None, :])
-    sv = np.linalg.svd(R, compute_uv=False)
-    with np.errstate(divide="ignore"):
-        cond = float(np.max(sv[..., 0] / sv[..., -1]))
+    sv = np.linalg.svd(A / norms, compute_uv=False)
+    cond = float(sv[0] / sv[-1]) if sv[-1] > 0 else float("inf")
     if not cond <= MAX_CONDITION:
         raise IdentificationError(f"the data do not excite the parameters (condition number {cond:.3g} of the "
                                   f"scaled regressor, more than {MAX_CONDITION:g}): record an exciting trajectory "
                                   "(parakin.identification.exciting_trajectory) or leave out terms")
-    qtb = np.einsum("...rp,...r->...p", Q, np.broadcast_to(b, b.shape[:-1] + (A.shape[-2],)))
-    z = np.linalg.solve(R, qtb[..., None])[..., 0]
-    Rinv = np.linalg.inv(R)
-    inv_normal = (Rinv @ np.swapaxes(Rinv, -1, -2)) / (norms[..., :, None] * norms[..., None, :])
-    return z / norms, inv_normal, cond
+    return cond
+
+
+def _solve(W: np.ndarray, y: np.ndarray, scale: np.ndarray):
+    """theta (..., p) minimizing the rows scaled by ``scale`` (..., f) and (A_w^T A_w)^-1 (..., p, p).
+
+    Corrected semi-normal equations (Bjorck, *Numerical Methods for Least Squares Problems*, 1996,
+    2.5.3): the normal matrix of the column-scaled rows is summed from one Gram matrix per actuator
+    (a batch of data sets costs p x p per set, not a QR each), solved by Cholesky, then refined
+    twice with the residual computed from W itself; that recovers the accuracy of a QR solve
+    while cond^2 eps < 1 (cond <= 1e8 here, :data:`MAX_CONDITION` refuses beyond 1e10 only)."""
+    norms = np.linalg.norm(W.reshape(-1, W.shape[-1]), axis=0)
+    Ws = W / norms
+    gram = np.einsum("nfp,nfq->fpq", Ws, Ws)  # (f, p, p)
+    normal = np.einsum("...f,fpq->...pq", scale**2, gram)
+    L = np.linalg.cholesky(normal)
+
+    def apply_inverse(v):  # normal^-1 v, v (..., p)
+        z = np.linalg.solve(L, v[..., None])
+        return np.linalg.solve(np.swapaxes(L, -1, -2), z)[..., 0]
+
+    w2 = scale[..., None, :] ** 2
+    x = apply_inverse(np.einsum("nfp,...nf->...p", Ws, w2 * y))
+    for _ in range(2):
+        r = y - np.einsum("nfp,...p->...nf", Ws, x)
+        x = x + apply_inverse(np.einsum("nfp,...nf->...p", Ws, w2 * r))
+    eye = np.broadcast_to(np.eye(len(norms)), normal.shape)
+    inv_normal = _apply_inverse_matrix(L, eye) / np.outer(norms, norms)
+    return x / norms, inv_normal
+
+
+def _apply_inverse_matrix(L: np.ndarray, B: np.ndarray) -> np.ndarray:
+    """(L L^T)^-1 B for a (batch of) Cholesky factor(s) L."""
+    return np.linalg.solve(np.swapaxes(L, -1, -2), np.linalg.solve(L, B))

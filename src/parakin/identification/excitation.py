@@ -161,26 +161,11 @@ def exciting_trajectory(mech: Any, *, period: float = 10.0, harmonics: int = 5, 
     """
     import casadi as ca
 
-    ng = len(mech.coordinates)
-    for name, v, lo in (("harmonics", harmonics, 1), ("samples", samples, 2), ("starts", starts, 1)):
-        if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or v < lo:
-            raise ValueError(f"exciting_trajectory: {name} must be an integer >= {lo}, got {v!r}")
-    if samples > MAX_SAMPLES:
-        raise ValueError(f"exciting_trajectory: samples must be at most {MAX_SAMPLES}, got {samples}")
-    if not (isinstance(period, (int, float)) and math.isfinite(period) and period > 0):
-        raise ValueError(f"exciting_trajectory: period must be a positive number [s], got {period!r}")
+    _check_options(period, harmonics, samples, starts)
     base = base if base is not None else base_parameters(mech, geometry=geometry, gravity=gravity)
     geo = mech.geometry_values("exciting_trajectory", geometry)
-    box = {n: (lo, hi) for n, lo, hi in mech.spec.workspace}
-    lo = np.array([box[c][0] for c in mech.coordinates])
-    hi = np.array([box[c][1] for c in mech.coordinates])
-    width = hi - lo
-    lo_in, hi_in = lo + margin * width, hi - margin * width
-    c0 = (lo + hi) / 2 if centre is None else np.asarray(centre, dtype=float)
-    amp = width / 4 if amplitude is None else np.asarray(amplitude, dtype=float)
-    w = 2 * math.pi / period
-    vmax = amp * harmonics * w if v_max is None else np.asarray(v_max, dtype=float)
-    amax = amp * (harmonics * w) ** 2 if a_max is None else np.asarray(a_max, dtype=float)
+    lo, hi, lo_in, hi_in, c0, amp, w, vmax, amax = _limits(mech, period, harmonics, centre, amplitude, v_max, a_max,
+                                                           margin)
     t = np.arange(samples) * (period / samples)
     # at the N samples the limits are tightened (SAFETY) so that they hold between them too; every
     # candidate is then checked on 10 N samples against the limits themselves
@@ -201,8 +186,35 @@ def exciting_trajectory(mech: Any, *, period: float = 10.0, harmonics: int = 5, 
     if best is None:
         raise IdentificationError("exciting_trajectory: no start inside the limits, or IPOPT failed from every "
                                   "start: lower the amplitude or move the centre")
-    a, b = _unpack(best, ng, harmonics)
+    a, b = _unpack(best, len(c0), harmonics)
     return ExcitingTrajectory(c0, a, b, float(period), problem["condition"](best), best_start, int(samples))
+
+
+def _check_options(period, harmonics, samples, starts) -> None:
+    for name, v, lo in (("harmonics", harmonics, 1), ("samples", samples, 2), ("starts", starts, 1)):
+        if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or v < lo:
+            raise ValueError(f"exciting_trajectory: {name} must be an integer >= {lo}, got {v!r}")
+    if samples > MAX_SAMPLES:
+        raise ValueError(f"exciting_trajectory: samples must be at most {MAX_SAMPLES}, got {samples}")
+    if not (isinstance(period, (int, float)) and math.isfinite(period) and period > 0):
+        raise ValueError(f"exciting_trajectory: period must be a positive number [s], got {period!r}")
+
+
+def _limits(mech, period, harmonics, centre, amplitude, v_max, a_max, margin):
+    """The box (and inside its margins), the centre, the start amplitude, w and the rate limits."""
+    box = {n: (lo, hi) for n, lo, hi in mech.spec.workspace}
+    missing = [c for c in mech.coordinates if c not in box]
+    if missing:
+        raise ValueError(f"exciting_trajectory: the [workspace] box does not bound {', '.join(missing)}")
+    lo = np.array([box[c][0] for c in mech.coordinates])
+    hi = np.array([box[c][1] for c in mech.coordinates])
+    width = hi - lo
+    c0 = (lo + hi) / 2 if centre is None else np.asarray(centre, dtype=float)
+    amp = width / 4 if amplitude is None else np.asarray(amplitude, dtype=float)
+    w = 2 * math.pi / period
+    vmax = amp * harmonics * w if v_max is None else np.asarray(v_max, dtype=float)
+    amax = amp * (harmonics * w) ** 2 if a_max is None else np.asarray(a_max, dtype=float)
+    return lo, hi, lo + margin * width, hi - margin * width, c0, amp, w, vmax, amax
 
 
 def _unpack(x, ng, H):
