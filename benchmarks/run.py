@@ -379,6 +379,9 @@ def main():
     subprocess.run([sys.executable, str(ROOT / "benchmarks" / "latency.py")] + (["--quick"] if args.quick else []),
                    check=True)
     print()
+    subprocess.run([sys.executable, str(ROOT / "benchmarks" / "identification_bench.py")]
+                   + (["--quick"] if args.quick else []), check=True)
+    print()
     subprocess.run([sys.executable, str(ROOT / "benchmarks" / "control_cycle_c.py")], check=True)
 
 
