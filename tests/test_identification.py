@@ -4,6 +4,8 @@ measured CSV files, and ``parakin identify``."""
 
 from __future__ import annotations
 
+import json
+
 import _identification_data as sim
 import _lagrange
 import casadi as ca
@@ -277,3 +279,25 @@ def test_exciting_trajectory_stays_inside_the_limits_and_beats_a_random_one(tmp_
     path.write_text(ex.csv_text(mech, dt=0.01))
     traj = read_trajectory_csv(path, coordinates=mech.coordinates, units=[c.unit for c in mech.spec.pose.coordinates])
     np.testing.assert_allclose(traj.g, ex.sample(traj.t)[0], rtol=0, atol=1e-15)
+
+
+def test_design_simulate_identify_on_the_command_line(tmp_path, capsys):
+    """The user's path: ``identify --design`` writes a trajectory, ``simulate`` its forces (no noise),
+    ``identify`` the simulated CSV (forces read, motor torques ignored): the description's base
+    parameters to 1e-9 relative (measured 1e-11) and residuals at rounding (1e-11 N)."""
+    ex, sim_out, out = tmp_path / "ex", tmp_path / "sim", tmp_path / "id"
+    assert main(["identify", "--design", "--harmonics", "3", "--samples", "36", "--starts", "1",
+                 "--out", str(ex)]) == 0
+    assert main(["simulate", "--trajectory", str(ex / "exciting_trajectory.csv"), "--out", str(sim_out),
+                 "--no-plots"]) == 0
+    assert main(["identify", str(sim_out / "trajectory.csv"), "--friction", "none", "--no-plots",
+                 "--out", str(out)]) == 0
+    capsys.readouterr()
+    mech = parakin.get("prs3")
+    summary = json.loads((out / "summary.json").read_text())
+    value = {n: p["value"] for n, p in summary["parameters"].items()}
+    base = base_parameters(mech)  # the command's own decomposition (its default samples)
+    est = np.array([value[n] for n in base.names])
+    truth = base.values(mech.inertial_parameters())
+    assert np.linalg.norm(est - truth) <= 1e-9 * np.linalg.norm(truth)
+    assert max(summary["residual_rms"].values()) < 1e-9

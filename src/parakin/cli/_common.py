@@ -305,7 +305,8 @@ WORKSPACE_OUTPUTS = ("workspace.npz", "slices_condition.png", "slices_transmissi
                      "slices_force_hold.png", "slices_force_acceleration_translation.png",
                      "slices_force_acceleration_rotation.png", "slices_stroke_margin.png",
                      "slices_joint_margin.png")
-IDENTIFY_OUTPUTS = ("identified_inertia.toml", "parameters.csv", "summary.txt", "summary.json", "identify_fit.png")
+IDENTIFY_OUTPUTS = ("identified_inertia.toml", "parameters.csv", "summary.txt", "summary.json", "identify_fit.png",
+                    "exciting_trajectory.csv")
 OUTPUTS = frozenset(SIMULATE_OUTPUTS + RETIME_OUTPUTS + WORKSPACE_OUTPUTS + IDENTIFY_OUTPUTS)
 
 

@@ -20,6 +20,7 @@ from parakin.cli._common import (
 from parakin.dynamics.inertia import InertiaError
 from parakin.dynamics.motor import TransmissionError, transmission_file
 from parakin.identification.estimate import IdentificationError
+from parakin.identification.excitation import exciting_trajectory
 from parakin.identification.friction import DEFAULT_WIDTH, TERMS
 from parakin.identification.identify import identify, inertia_file_text
 from parakin.plots import identification as plots
@@ -47,6 +48,12 @@ values nearest the description's that give the identified base parameters),
 OUT/parameters.csv (name, value, standard deviation), OUT/summary.txt and .json
 (residual RMS per actuator, condition number) and OUT/identify_fit.png
 (measured against predicted forces).
+
+--design (without DATA.csv) writes instead OUT/exciting_trajectory.csv: a
+periodic Fourier trajectory of the pose coordinates around the middle of the
+description's [workspace] box, inside it and the joint limits, optimised by
+IPOPT for a well-conditioned base regressor; record it on the machine (or run
+parakin simulate --trajectory OUT/exciting_trajectory.csv), then identify.
 """
 
 OUTPUTS = IDENTIFY_OUTPUTS  # (parakin.cli._common: the names an earlier run may leave)
@@ -55,7 +62,8 @@ OUTPUTS = IDENTIFY_OUTPUTS  # (parakin.cli._common: the names an earlier run may
 def add_parser(sub):
     s = sub.add_parser("identify", help="identify inertial and friction parameters from measured motion and forces",
                        description=HELP, formatter_class=argparse.RawDescriptionHelpFormatter)
-    s.add_argument("data", type=Path, metavar="DATA.csv", help="measured actuator positions and forces")
+    s.add_argument("data", type=Path, nargs="?", metavar="DATA.csv",
+                   help="measured actuator positions and forces (or none, with --design)")
     mechanism_option(s)
     s.add_argument("--out", type=folder_option_type, default=Path("identified"), metavar="DIR",
                    help="output folder (default: identified)")
@@ -75,27 +83,41 @@ def add_parser(sub):
                    help="motor torque constants [N m/A] for current data")
     s.add_argument("--gravity", type=values("gravity"), default=[0.0, 0.0, -9.81], metavar="GX,GY,GZ",
                    help="gravity [m/s^2, base axes; default 0,0,-9.81]")
+    s.add_argument("--effort", choices=["f", "tau_m", "i"],
+                   help="the effort columns to read (default: the file's one group; the forces f1.. when it has "
+                        "several, as simulate's output)")
     s.add_argument("--ols", action="store_true", help="ordinary least squares (default: weighted)")
     s.add_argument("--standard", action="store_true",
                    help="physically consistent standard parameters (SDP; needs parakin[identify])")
     s.add_argument("--no-plots", action="store_true", help="skip the figure")
+    ex = s.add_argument_group("designing the motion to record (--design, without DATA.csv)")
+    ex.add_argument("--design", action="store_true",
+                    help="write OUT/exciting_trajectory.csv, an exciting periodic trajectory (IPOPT) for simulate")
+    ex.add_argument("--period", type=float, default=10.0, metavar="S", help="its period (default 10 s)")
+    ex.add_argument("--harmonics", type=int, default=5, metavar="H", help="Fourier terms per coordinate (default 5)")
+    ex.add_argument("--samples", type=int, default=60, metavar="N", help="samples per period optimised (default 60)")
+    ex.add_argument("--starts", type=int, default=3, metavar="K", help="random starts (default 3)")
+    ex.add_argument("--dt", type=float, default=0.01, metavar="S", help="sampling of the CSV (default 0.01 s)")
 
 
 
 
 def run(args) -> int:
-    """parakin identify: estimate, then write the inertia file, the table, the summary and the figure."""
+    """parakin identify: estimate, then write the inertia file, the table, the summary and the figure
+    (with --design: the exciting trajectory instead)."""
     mech, length, geo = setup(args)
+    if args.design:
+        return _design(args, mech, geo)
+    if args.data is None:
+        raise UsageError("give the measured DATA.csv (or --design to design the motion to record)")
     friction = () if args.friction.strip() == "none" else tuple(t.strip() for t in args.friction.split(","))
     kinds = ["P" if lb.actuated_type == "P" else "R" for lb in mech.spec.limbs if lb.actuated]
     try:
         transmission = transmission_file(args.inertia, kinds) if args.inertia is not None else None
-        if len(args.gravity) != 3:
-            raise UsageError(f"--gravity needs 3 values, got {len(args.gravity)}")
         ident = identify(args.data, mech, friction=friction, width=args.width, transmission=transmission,
                                    torque_constant=args.torque_constant, rotor=args.rotor, weighted=not args.ols,
-                                   standard=args.standard, gravity=args.gravity, geometry=geo,
-                                   inertia=args.inertia, cutoff=args.cutoff, length_scale=length.scale)
+                                   standard=args.standard, gravity=_gravity(args), geometry=geo,
+                                   inertia=args.inertia, cutoff=args.cutoff, length_scale=length.scale, effort=args.effort)
         toml = inertia_file_text(ident, str(args.data))
     except (IdentificationError, InertiaError, TransmissionError, ValueError) as exc:
         raise UsageError(str(exc)) from None
@@ -115,6 +137,37 @@ def run(args) -> int:
     out["summary.txt"] = summary.encode()
     write_results(args.out, out, info, summary)
     return 0
+
+
+def _design(args, mech, geo) -> int:
+    """parakin identify --design: the exciting trajectory as a CSV, its condition number in the summary."""
+    if args.data is not None:
+        raise UsageError("--design makes the motion to record: give no DATA.csv with it")
+    if not (args.dt > 0 and args.dt <= args.period):
+        raise UsageError(f"--dt must be in (0, --period], got {args.dt!r}")
+    gravity = _gravity(args)
+    try:
+        ex = exciting_trajectory(mech, period=args.period, harmonics=args.harmonics, samples=args.samples,
+                                 starts=args.starts, gravity=gravity, geometry=geo)
+        csv = ex.csv_text(mech, args.dt)
+    except (IdentificationError, ValueError) as exc:
+        raise UsageError(str(exc)) from None
+    summary = (f"exciting trajectory: period {ex.period:g} s, {args.harmonics} harmonics, condition number "
+               f"{ex.condition:.4g} of the equilibrated base regressor over {ex.samples} samples (best random "
+               f"start {ex.start_condition:.4g}, {ex.start_condition / ex.condition:.3g} times worse)\n")
+    info = {"mechanism": mech.name, "design": {"period": ex.period, "harmonics": int(args.harmonics),
+                                               "condition_number": ex.condition,
+                                               "random_condition_number": ex.start_condition,
+                                               "centre": ex.centre.tolist(), "a": ex.a.tolist(), "b": ex.b.tolist()}}
+    write_results(args.out, {"exciting_trajectory.csv": csv.encode(), "summary.txt": summary.encode()}, info,
+                  summary)
+    return 0
+
+
+def _gravity(args) -> list[float]:
+    if len(args.gravity) != 3:
+        raise UsageError(f"--gravity needs 3 values, got {len(args.gravity)}")
+    return list(args.gravity)
 
 
 def _table(ident) -> str:

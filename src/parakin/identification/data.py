@@ -5,7 +5,8 @@ Columns (any order, extra columns ignored; a header cell may state its unit, ``q
 the actuator positions ``q1 .. qf`` [m (or the file's length unit) or rad]; optionally all of
 ``q1_dot ..`` and all of ``q1_ddot ..``; and the measured effort, one group of: ``f1 .. ff``
 (actuator forces [N or N m], what ``parakin simulate`` writes), ``tau_m1 ..`` (motor torques
-[N m]) or ``i1 ..`` (motor currents [A]).
+[N m]) or ``i1 ..`` (motor currents [A]); with several groups the forces are read (or the one
+asked for).
 
 Rates and accelerations the file does not give are computed so (:func:`filtered_derivatives`):
 a 4th-order Butterworth low-pass run forward and backward (:func:`scipy.signal.filtfilt`: zero
@@ -77,7 +78,7 @@ class Measurement:
 
 
 def read_measurements(path, f: int, *, actuator_units=None, length_scale: float = 1.0,
-                      cutoff: float | None = None) -> Measurement:
+                      cutoff: float | None = None, effort: str | None = None) -> Measurement:
     """A measured CSV (columns in the module docstring) as a :class:`Measurement`.
 
     Parameters
@@ -91,6 +92,9 @@ def read_measurements(path, f: int, *, actuator_units=None, length_scale: float 
         Metres per length unit of the file (1e-3 for mm).
     cutoff : float, optional
         Low-pass cutoff [Hz] for the derivatives the file lacks (default a tenth of the sampling rate).
+    effort : {'f', 'tau_m', 'i'}, optional
+        The effort columns to read (default: the one group the file has; the forces when it has
+        several, as ``parakin simulate``'s output).
 
     Raises
     ------
@@ -108,7 +112,7 @@ def read_measurements(path, f: int, *, actuator_units=None, length_scale: float 
             raise IdentificationError(f"{path}: empty file")
         named = [split_unit(c) for c in first[1]]
         col = {n: k for k, (n, _) in enumerate(named)}
-        wanted, kind = _columns(path, col, f)
+        wanted, kind = _columns(path, col, f, effort)
         _check_units(path, named, col, wanted, units, length_scale, kind)
         data, _ = csv_table.read_table(path, numbered, upper - 1, len(named), [col[w] for w in wanted], wanted,
                                        8 * 8 * f)
@@ -130,7 +134,7 @@ def read_measurements(path, f: int, *, actuator_units=None, length_scale: float 
     return Measurement(t[keep], q_f[keep], qd[keep], qdd[keep], effort[keep], kind, how)
 
 
-def _columns(path, col, f) -> tuple[list[str], str]:
+def _columns(path, col, f, effort=None) -> tuple[list[str], str]:
     q = [f"q{i + 1}" for i in range(f)]
     missing = [c for c in ["t", *q] if c not in col]
     if missing:
@@ -145,6 +149,10 @@ def _columns(path, col, f) -> tuple[list[str], str]:
             raise IdentificationError(f"{path}: accelerations q1_ddot.. need the rates q1_dot.. too")
         wanted += present
     kinds = [p for p in EFFORTS if all(f"{p}{i + 1}" in col for i in range(f))]
+    if effort is not None:
+        kinds = [p for p in kinds if p == effort]
+    elif "f" in kinds:  # forces first: parakin simulate writes them with the motor torques
+        kinds = ["f"]
     if len(kinds) != 1:
         found = ", ".join(kinds) or "none"
         raise IdentificationError(f"{path}: give one group of measured efforts, f1..f{f} (actuator forces), "

@@ -99,7 +99,8 @@ def model_regressor(mech: Any, base: BaseParameters, g, g_dot, g_ddot, q_dot, q_
 def identify(data: Any, mech: Any, *, base: BaseParameters | None = None, friction=TERMS,
              width: float = DEFAULT_WIDTH, transmission=None, torque_constant=None, rotor: bool = False,
              weighted: bool = True, standard: bool = False, gravity=(0.0, 0.0, -9.81), geometry: Any = None,
-             inertia: Any = None, g0=None, cutoff: float | None = None, length_scale: float = 1.0) -> Identification:
+             inertia: Any = None, g0=None, cutoff: float | None = None, length_scale: float = 1.0,
+             effort: str | None = None) -> Identification:
     """Identify the base parameters (and friction, rotor inertia) of ``mech`` from measured data.
 
     Parameters
@@ -134,6 +135,8 @@ def identify(data: Any, mech: Any, *, base: BaseParameters | None = None, fricti
         Low-pass cutoff [Hz] where rates are computed from the positions.
     length_scale : float
         Metres per length unit of a CSV's lengths.
+    effort : {'f', 'tau_m', 'i'}, optional
+        Which effort columns of a CSV to read (:func:`~parakin.identification.data.read_measurements`).
 
     Returns
     -------
@@ -146,7 +149,7 @@ def identify(data: Any, mech: Any, *, base: BaseParameters | None = None, fricti
         missing transmission or torque constant, an infeasible SDP.
     """
     meas = data if isinstance(data, Measurement) else read_measurements(
-        data, mech.f, actuator_units=_units(mech), length_scale=length_scale, cutoff=cutoff)
+        data, mech.f, actuator_units=_units(mech), length_scale=length_scale, cutoff=cutoff, effort=effort)
     base = base if base is not None else base_parameters(mech, geometry=geometry, inertia=inertia, gravity=gravity)
     k = _ratios(mech, transmission, meas.kind, rotor)
     y = _to_force(meas, k, torque_constant, mech.f)
