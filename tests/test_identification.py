@@ -301,3 +301,33 @@ def test_design_simulate_identify_on_the_command_line(tmp_path, capsys):
     truth = base.values(mech.inertial_parameters())
     assert np.linalg.norm(est - truth) <= 1e-9 * np.linalg.norm(truth)
     assert max(summary["residual_rms"].values()) < 1e-9
+
+
+def test_currents_through_a_transmission_give_the_rotor_inertia():
+    """Motor currents i = (k f + J_m q_ddot / k) / K_t (the rigid motor balance written out here, the
+    lossless case of parakin.dynamics.motor), noise free: the base parameters, friction and the rotor
+    inertias to 1e-9 relative.  Without the offset term: a vertical slider's rotor inertia J_m / k^2
+    and its carriage's mass differ only by the carriage's weight, which an offset would absorb (the
+    estimate is then refused as not excited)."""
+    from parakin.dynamics.motor import Transmission
+
+    mech = parakin.get("prs3")
+    base = base_parameters(mech, samples=60)
+    t, g, gd, gdd = sim.motion(mech, n=300)
+    m = mech.motion(g, gd, gdd)
+    tr = Transmission(lead=0.02, ratio=2.0, efficiency=1.0)
+    k, kt, J = 0.02 / (2 * np.pi * 2.0), 0.4, np.array([1.2e-3, 1.5e-3, 0.9e-3])
+    force = sim.forces(mech, g, gd, gdd, m.q_a_dot) - sim.FRICTION[2]  # no offset
+    current = (k * force + J * m.q_a_ddot / k) / kt
+    data = Measurement(t, m.q, m.q_a_dot, m.q_a_ddot, current, "current")
+    ident = identify(data, mech, base=base, width=sim.WIDTH, transmission=tr, torque_constant=kt, rotor=True,
+                     friction=("coulomb", "viscous"))
+    fric = np.tile(sim.FRICTION[:2], 3)
+    truth = np.concatenate([base.values(mech.inertial_parameters()), fric, J])
+    assert ident.names[-3:] == ("J_m1", "J_m2", "J_m3")
+    assert np.linalg.norm(ident.estimate.theta - truth) <= 1e-9 * np.linalg.norm(truth)
+    np.testing.assert_allclose(ident.estimate.theta[-3:], J, rtol=1e-6)  # the small ones on their own
+    with pytest.raises(IdentificationError, match="torque constant"):
+        identify(data, mech, base=base, transmission=tr)
+    with pytest.raises(IdentificationError, match="do not excite"):  # the offsets with the rotors
+        identify(data, mech, base=base, transmission=tr, torque_constant=kt, rotor=True)
