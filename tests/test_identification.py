@@ -20,7 +20,7 @@ from parakin.identification.consistent import pseudo_inertia
 from parakin.identification.data import Measurement, filtered_derivatives
 from parakin.identification.estimate import IdentificationError, least_squares
 from parakin.identification.friction import friction_regressor
-from parakin.identification.identify import identify, inertia_file_text, model_regressor
+from parakin.identification.run import identify, inertia_file_text, model_regressor
 from parakin.identification.samples import workspace_samples
 
 BUILTINS = ["prs3", "rps3", "tricept", "delta", "exechon"]

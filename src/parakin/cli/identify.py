@@ -22,7 +22,7 @@ from parakin.dynamics.motor import TransmissionError, transmission_file
 from parakin.identification.estimate import IdentificationError
 from parakin.identification.excitation import exciting_trajectory
 from parakin.identification.friction import DEFAULT_WIDTH, TERMS
-from parakin.identification.identify import identify, inertia_file_text
+from parakin.identification.run import identify, inertia_file_text
 from parakin.plots import identification as plots
 
 HELP = """\

@@ -10,14 +10,14 @@
 * :mod:`~parakin.identification.consistent`: physically consistent standard parameters (an SDP);
 * :mod:`~parakin.identification.data`: a measured CSV (actuator positions and forces or
   currents) to poses, rates and accelerations;
-* :mod:`~parakin.identification.identify`: the whole path, and the identified inertia file.
+* :mod:`~parakin.identification.run`: the whole path, and the identified inertia file.
 """
 
 from parakin.identification.base import BaseParameters, base_parameters
 from parakin.identification.data import Measurement, read_measurements
 from parakin.identification.estimate import IdentificationError, LeastSquares, least_squares
 from parakin.identification.excitation import ExcitingTrajectory, exciting_trajectory
-from parakin.identification.identify import (
+from parakin.identification.run import (
            Identification,
            identify,
            inertia_file_text,
