@@ -331,3 +331,17 @@ def test_currents_through_a_transmission_give_the_rotor_inertia():
         identify(data, mech, base=base, transmission=tr)
     with pytest.raises(IdentificationError, match="do not excite"):  # the offsets with the rotors
         identify(data, mech, base=base, transmission=tr, torque_constant=kt, rotor=True)
+
+
+def test_sizes_are_checked_against_the_memory_budget(monkeypatch):
+    """The regressors of a long record and a large sample count are refused in one line first."""
+    from parakin.errors import MemoryBudgetError
+
+    mech = parakin.get("prs3")
+    monkeypatch.setenv("PARAKIN_MAX_MEMORY", "1M")  # the smallest budget: 1 MiB
+    t, g, gd, gdd = sim.motion(mech, n=300)
+    m = mech.motion(g, gd, gdd)
+    with pytest.raises(MemoryBudgetError, match="identification from 300 samples"):
+        identify(Measurement(t, m.q, m.q_a_dot, m.q_a_ddot, np.zeros((300, 3)), "force"), mech)
+    with pytest.raises(MemoryBudgetError, match="regressor of 100000 samples"):
+        workspace_samples(mech, 100_000)

@@ -22,7 +22,7 @@ from typing import Any
 
 import numpy as np
 
-from parakin import files
+from parakin import budget, files
 from parakin.dynamics.inertia import InertiaError, body_inertia, check_body
 from parakin.identification import consistent as _sdp
 from parakin.identification.base import BaseParameters, base_parameters
@@ -150,6 +150,10 @@ def identify(data: Any, mech: Any, *, base: BaseParameters | None = None, fricti
     """
     meas = data if isinstance(data, Measurement) else read_measurements(
         data, mech.f, actuator_units=_units(mech), length_scale=length_scale, cutoff=cutoff, effort=effort)
+    n = len(meas.t)
+    # the standard regressor, the model's and their weighted copies (4 arrays of n f 10 n_bodies)
+    budget.check(4 * 8 * n * mech.f * (10 * len(mech.body_names) + 4 * mech.f),
+                 f"identification from {n} samples", "use fewer samples (resample the data)")
     base = base if base is not None else base_parameters(mech, geometry=geometry, inertia=inertia, gravity=gravity)
     k = _ratios(mech, transmission, meas.kind, rotor)
     y = _to_force(meas, k, torque_constant, mech.f)
