@@ -345,3 +345,18 @@ def test_sizes_are_checked_against_the_memory_budget(monkeypatch):
         identify(Measurement(t, m.q, m.q_a_dot, m.q_a_ddot, np.zeros((300, 3)), "force"), mech)
     with pytest.raises(MemoryBudgetError, match="regressor of 100000 samples"):
         workspace_samples(mech, 100_000)
+
+
+def test_cli_without_standard_keeps_the_estimates_when_the_nearest_values_are_not_physical(tmp_path, capsys):
+    """Heavy noise: the estimates, the table and the summary are written; the inertia file is not
+    (it would not load), and the summary says why and what to ask for."""
+    mech = parakin.get("prs3")
+    t, g, gd, gdd = sim.motion(mech, n=400, period=5.0)
+    m = mech.motion(g, gd, gdd)
+    F = sim.forces(mech, g, gd, gdd, m.q_a_dot) + 5.0 * np.random.default_rng(4).standard_normal((400, 3))
+    _write_csv(tmp_path / "data.csv", t, m.q, F)
+    out = tmp_path / "out"
+    assert main(["identify", str(tmp_path / "data.csv"), "--out", str(out), "--no-plots"]) == 0
+    assert "--standard" in capsys.readouterr().out
+    assert (out / "parameters.csv").is_file() and not (out / "identified_inertia.toml").exists()
+    assert "not written" in json.loads((out / "summary.json").read_text())["inertia_file"]

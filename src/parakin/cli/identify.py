@@ -118,11 +118,15 @@ def run(args) -> int:
                                    torque_constant=args.torque_constant, rotor=args.rotor, weighted=not args.ols,
                                    standard=args.standard, gravity=_gravity(args), geometry=geo,
                                    inertia=args.inertia, cutoff=args.cutoff, length_scale=length.scale, effort=args.effort)
-        toml = inertia_file_text(ident, str(args.data))
     except (IdentificationError, InertiaError, TransmissionError, ValueError) as exc:
         raise UsageError(str(exc)) from None
     units = ["N" if k == "P" else "N m" for k in kinds]
-    out = {"identified_inertia.toml": toml.encode(), "parameters.csv": _table(ident).encode()}
+    out = {"parameters.csv": _table(ident).encode()}
+    try:
+        out["identified_inertia.toml"] = inertia_file_text(ident, str(args.data)).encode()
+        not_written = None
+    except IdentificationError as exc:  # the estimates stand; only the file would not load
+        not_written = f"identified_inertia.toml not written: {exc}"
     if not args.no_plots:
         out.update(figures(lambda folder: [plots.fit(ident.t, ident.measured, ident.predicted, folder, units,
                                                      mech.spec.title)]))
@@ -133,7 +137,8 @@ def run(args) -> int:
                                                                         est.rms.tolist())),
             "consistent": ident.consistent, "filter": ident.filter,
             "parameters": {n: {"value": float(v), "std": float(s)} for n, v, s in zip(ident.names, est.theta, est.std)}}
-    summary = _summary(ident, units)
+    info["inertia_file"] = not_written or "identified_inertia.toml"
+    summary = _summary(ident, units) + (f"{not_written}\n" if not_written else "")
     out["summary.txt"] = summary.encode()
     write_results(args.out, out, info, summary)
     return 0
