@@ -3,7 +3,8 @@
 ``python benchmarks/identification_bench.py [--quick]``, per built-in mechanism:
 
 * ``base_parameters`` (100 random samples, pivoted QR), CPU and wall time, with the count;
-* ``exciting_trajectory`` (3 harmonics, 36 samples, 2 starts, IPOPT), CPU and wall time, the
+* ``exciting_trajectory`` (3 harmonics, 36 samples, 3 starts of at most 150 IPOPT iterations, the
+  friction columns included), CPU and wall time, the
   condition number reached and that of the best random start (a random trajectory of the
   same length inside the same limits), and their ratio;
 * ``least_squares`` (WLS) of 200 noise draws at once on 200 samples, against the same
@@ -26,7 +27,7 @@ import numpy as np  # noqa: E402
 
 import parakin  # noqa: E402
 from parakin.identification.base import base_parameters  # noqa: E402
-from parakin.identification.estimate import least_squares  # noqa: E402
+from parakin.identification.estimate import IdentificationError, least_squares  # noqa: E402
 from parakin.identification.excitation import exciting_trajectory  # noqa: E402
 
 NAMES = ["prs3", "rps3", "tricept", "delta", "exechon"]
@@ -46,8 +47,12 @@ def main(quick: bool = False) -> None:
     for name in names:
         mech = parakin.get(name)
         base, cpu_b, _ = _timed(lambda: base_parameters(mech))
-        ex, cpu_e, wall_e = _timed(lambda: exciting_trajectory(mech, base=base, harmonics=3, samples=36, starts=2,
-                                                               max_iterations=60))
+        try:
+            ex, cpu_e, wall_e = _timed(lambda: exciting_trajectory(mech, base=base, harmonics=3, samples=36, starts=3,
+                                                                   max_iterations=150))
+        except IdentificationError as exc:
+            print(f"  {name:10s} {base.count:5d} {cpu_b:9.2f}  exciting_trajectory failed: {exc}")
+            continue
         print(f"  {name:10s} {base.count:5d} {cpu_b:9.2f} {cpu_e:13.2f} {wall_e:7.2f} {ex.condition:9.3g} "
               f"{ex.start_condition:11.3g} {ex.start_condition / ex.condition:7.1f}")
     rng = np.random.default_rng(0)

@@ -252,7 +252,7 @@ def test_cli_identify_refuses_a_file_without_forces(tmp_path, capsys):
 def test_exciting_trajectory_stays_inside_the_limits_and_beats_a_random_one(tmp_path):
     """IPOPT on the exact gradients: inside the box, the joint limits and the rate limits on 10x the
     optimiser's samples, and better conditioned than the best random start (a random trajectory of
-    the same length, inside the same limits) by at least 5x (measured 20x to 25x for the 3-PRS);
+    the same length, inside the same limits) by at least 5x (measured 24x to 60x for the 3-PRS);
     its CSV is a trajectory ``parakin simulate`` reads."""
     from parakin.analysis.trajectory import read_trajectory_csv
     from parakin.identification.excitation import exciting_trajectory
@@ -270,8 +270,9 @@ def test_exciting_trajectory_stays_inside_the_limits_and_beats_a_random_one(tmp_
     w = 2 * np.pi / ex.period * 3
     assert np.all(np.abs(gd) <= amp * w) and np.all(np.abs(gdd) <= amp * w**2)
     # the sampled condition number is what it says (computed here from the regressor itself)
-    Y = base.regressor(np.asarray(mech.dynamics_regressor(*ex.sample(np.arange(36) * ex.period / 36),
-                                                          gravity=sim.GRAVITY))).reshape(-1, base.count)
+    g36, gd36, gdd36 = ex.sample(np.arange(36) * ex.period / 36)
+    q_dot = np.asarray(mech.inverse_velocity(g36, gd36))
+    Y = model_regressor(mech, base, g36, gd36, gdd36, q_dot, q_dot, gravity=sim.GRAVITY).reshape(36 * 3, -1)
     Yn = Y / np.linalg.norm(Y, axis=0)
     s = np.linalg.svd(Yn, compute_uv=False)
     assert s[0] / s[-1] == pytest.approx(ex.condition, rel=1e-9)

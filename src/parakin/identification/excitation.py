@@ -10,7 +10,8 @@ The coefficients minimize, over the N samples of one period, the smooth bound
 
     tr(M_n^-1) = sum_j M_jj (M^-1)_jj,   M = W^T W,   M_n = D^-1 M D^-1,  D = diag(M)^(1/2)
 
-of the condition number of the column-equilibrated base regressor W (stacked over the samples):
+of the condition number of the column-equilibrated regressor W (stacked over the samples) of the
+base parameters and, by default, the friction terms identify() estimates with them:
 cond(M_n) <= tr(M_n) tr(M_n^-1) = r tr(M_n^-1), and tr(M_n^-1) >= r with equality only for
 orthogonal columns.  Subject to, at every sample: the pose inside the description's
 ``[workspace]`` box, every joint-limit margin >= 0, ``|g_dot_j| <= v_max_j`` and
@@ -31,6 +32,7 @@ from parakin import budget
 from parakin.analysis.trajectory import with_unit
 from parakin.identification.base import BaseParameters, base_parameters
 from parakin.identification.estimate import IdentificationError
+from parakin.identification.friction import DEFAULT_WIDTH, TERMS
 from parakin.runtime import artifacts
 
 __all__ = ["ExcitingTrajectory", "exciting_trajectory", "fourier", "equilibrated_condition"]
@@ -117,7 +119,8 @@ def equilibrated_condition(W) -> float:
 def exciting_trajectory(mech: Any, *, period: float = 10.0, harmonics: int = 5, samples: int = 60,
                         centre=None, amplitude=None, v_max=None, a_max=None, base: BaseParameters | None = None,
                         starts: int = 3, seed: int = 0, margin: float = 0.05, gravity=(0.0, 0.0, -9.81),
-                        geometry: Any = None, max_iterations: int = 200) -> ExcitingTrajectory:
+                        geometry: Any = None, max_iterations: int = 200, friction=TERMS,
+                        width: float = DEFAULT_WIDTH) -> ExcitingTrajectory:
     """An exciting periodic trajectory (module docstring).
 
     Parameters
@@ -149,6 +152,11 @@ def exciting_trajectory(mech: Any, *, period: float = 10.0, harmonics: int = 5, 
         As for the dynamics.
     max_iterations : int
         IPOPT's iteration limit per start.
+    friction : sequence of str
+        Friction terms whose columns join the regressor (:mod:`parakin.identification.friction`;
+        () for the inertial base parameters alone).
+    width : float
+        Width of the smooth Coulomb sign [m/s or rad/s].
 
     Returns
     -------
@@ -169,7 +177,8 @@ def exciting_trajectory(mech: Any, *, period: float = 10.0, harmonics: int = 5, 
     t = np.arange(samples) * (period / samples)
     # at the N samples the limits are tightened (SAFETY) so that they hold between them too; every
     # candidate is then checked on 10 N samples against the limits themselves
-    problem = _problem(ca, mech, base, t, c0, w, harmonics, geo, gravity, lo_in, hi_in, SAFETY * vmax, SAFETY * amax)
+    problem = _problem(ca, mech, base, t, c0, w, harmonics, geo, gravity, lo_in, hi_in, SAFETY * vmax, SAFETY * amax,
+                       _friction_terms(friction), width)
     fine = np.arange(10 * samples) * (period / (10 * samples))
     rng = np.random.default_rng(seed)
     best, best_start = None, math.inf
@@ -188,6 +197,13 @@ def exciting_trajectory(mech: Any, *, period: float = 10.0, harmonics: int = 5, 
                                   "start: lower the amplitude or move the centre")
     a, b = _unpack(best, len(c0), harmonics)
     return ExcitingTrajectory(c0, a, b, float(period), problem["condition"](best), best_start, int(samples))
+
+
+def _friction_terms(friction) -> tuple[str, ...]:
+    friction = tuple(friction)
+    if any(t not in TERMS for t in friction):
+        raise ValueError(f"exciting_trajectory: friction terms must be among {', '.join(TERMS)}, got {list(friction)}")
+    return tuple(t for t in TERMS if t in friction)
 
 
 def _check_options(period, harmonics, samples, starts) -> None:
@@ -222,7 +238,7 @@ def _unpack(x, ng, H):
     return x[0], x[1]
 
 
-def _problem(ca, mech, base, t, c0, w, H, geo, gravity, lo, hi, vmax, amax) -> dict:
+def _problem(ca, mech, base, t, c0, w, H, geo, gravity, lo, hi, vmax, amax, friction, width) -> dict:
     """The NLP: objective tr(M_n^-1), constraints per sample; callables to solve and to rate."""
     ng, n = len(c0), len(t)
     x = ca.MX.sym("x", 2 * ng * H)
@@ -238,6 +254,12 @@ def _problem(ca, mech, base, t, c0, w, H, geo, gravity, lo, hi, vmax, amax) -> d
     Y = reg(G, GD, GDD, ca.DM(list(gravity)), ca.DM(list(geo)))[0]  # (f nb, n)
     cols = list(base.independent)
     rows = [ca.reshape(Y[:, i], nb, mech.f).T[:, cols] for i in range(n)]  # (f, r) each
+    if friction:  # the friction columns of parakin.identification.friction, actuator by actuator
+        qd = artifacts.casadi_function(mech.key, "inverse_velocity").map(n)(G, GD, ca.DM(list(geo)))[0]  # (f, n)
+        for i in range(n):
+            col = {"coulomb": ca.tanh(qd[:, i] / width), "viscous": qd[:, i], "offset": ca.DM.ones(mech.f)}
+            diag = [ca.diag(col[term]) for term in friction]
+            rows[i] = ca.horzcat(rows[i], *[d[:, j] for j in range(mech.f) for d in diag])
     W = ca.vertcat(*rows)
     M = W.T @ W
     d = ca.diag(M)
