@@ -107,6 +107,8 @@ SLOW: dict[str, str] = {
     "prepares three retimings with the dynamics (4-7 s)",
     "test_identification.py::test_exciting_trajectory_stays_inside_the_limits_and_beats_a_random_one": "IPOPT "
     "from two starts on the 3-PRS's CasADi regressor (4-7 s)",
+    "test_identification.py::test_exciting_trajectory_under_actuator_limits": "IPOPT from one start with the "
+    "actuators' rate and acceleration constraints (3-5 s)",
     "test_identification.py::test_design_simulate_identify_on_the_command_line": "designs an exciting "
     "trajectory (IPOPT), simulates and identifies it on the command line (3-5 s)",
     "test_identification_page.py::test_the_page_s_python_runs_and_prints_what_it_says": "the page's exciting "

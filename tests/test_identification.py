@@ -361,3 +361,18 @@ def test_cli_without_standard_keeps_the_estimates_when_the_nearest_values_are_no
     assert "--standard" in capsys.readouterr().out
     assert (out / "parameters.csv").is_file() and not (out / "identified_inertia.toml").exists()
     assert "not written" in json.loads((out / "summary.json").read_text())["inertia_file"]
+
+
+def test_exciting_trajectory_under_actuator_limits():
+    """Limits of the actuators' rates and accelerations (a drive's), checked on 10x the samples through
+    parakin's inverse kinematics of the motion (inverse_velocity, inverse_acceleration)."""
+    from parakin.identification.excitation import exciting_trajectory
+
+    mech = parakin.get("prs3")
+    base = base_parameters(mech, samples=60)
+    ex = exciting_trajectory(mech, base=base, harmonics=3, samples=36, starts=1, max_iterations=60,
+                             q_dot_max=0.05, q_ddot_max=0.1)
+    t = np.linspace(0, ex.period, 10 * ex.samples, endpoint=False)
+    m = mech.motion(*ex.sample(t))
+    assert np.abs(m.q_a_dot).max() <= 0.05 and np.abs(m.q_a_ddot).max() <= 0.1
+    assert ex.condition < ex.start_condition

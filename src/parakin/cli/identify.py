@@ -8,11 +8,13 @@ from pathlib import Path
 from parakin.cli._common import (
     IDENTIFY_OUTPUTS,
     UsageError,
+    actuator_units,
     figures,
     folder_option_type,
     length_unit_option,
     mechanism_option,
     param_option,
+    per_actuator,
     setup,
     values,
     write_results,
@@ -98,6 +100,10 @@ def add_parser(sub):
     ex.add_argument("--samples", type=int, default=60, metavar="N", help="samples per period optimised (default 60)")
     ex.add_argument("--starts", type=int, default=3, metavar="K", help="random starts (default 3)")
     ex.add_argument("--dt", type=float, default=0.01, metavar="S", help="sampling of the CSV (default 0.01 s)")
+    ex.add_argument("--q-dot-max", type=values("q-dot-max"), metavar="V[,V,...]",
+                    help="actuator rate limits (lengths in --length-unit per s, or rad/s; one or one per actuator)")
+    ex.add_argument("--q-ddot-max", type=values("q-ddot-max"), metavar="A[,A,...]",
+                    help="actuator acceleration limits (per s^2)")
 
 
 
@@ -107,7 +113,7 @@ def run(args) -> int:
     (with --design: the exciting trajectory instead)."""
     mech, length, geo = setup(args)
     if args.design:
-        return _design(args, mech, geo)
+        return _design(args, mech, geo, length)
     if args.data is None:
         raise UsageError("give the measured DATA.csv (or --design to design the motion to record)")
     friction = () if args.friction.strip() == "none" else tuple(t.strip() for t in args.friction.split(","))
@@ -144,21 +150,25 @@ def run(args) -> int:
     return 0
 
 
-def _design(args, mech, geo) -> int:
+def _design(args, mech, geo, length) -> int:
     """parakin identify --design: the exciting trajectory as a CSV, its condition number in the summary."""
     if args.data is not None:
         raise UsageError("--design makes the motion to record: give no DATA.csv with it")
     if not (args.dt > 0 and args.dt <= args.period):
         raise UsageError(f"--dt must be in (0, --period], got {args.dt!r}")
     gravity = _gravity(args)
+    to_si = length.to_si(actuator_units(mech))
+    qd_max = per_actuator(mech, args.q_dot_max, "--q-dot-max", to_si, positive=True)
+    qdd_max = per_actuator(mech, args.q_ddot_max, "--q-ddot-max", to_si, positive=True)
     try:
         ex = exciting_trajectory(mech, period=args.period, harmonics=args.harmonics, samples=args.samples,
-                                 starts=args.starts, gravity=gravity, geometry=geo)
+                                 starts=args.starts, gravity=gravity, geometry=geo, q_dot_max=qd_max,
+                                 q_ddot_max=qdd_max)
         csv = ex.csv_text(mech, args.dt)
     except (IdentificationError, ValueError) as exc:
         raise UsageError(str(exc)) from None
     summary = (f"exciting trajectory: period {ex.period:g} s, {args.harmonics} harmonics, condition number "
-               f"{ex.condition:.4g} of the equilibrated base regressor over {ex.samples} samples (best random "
+               f"{ex.condition:.4g} of the equilibrated regressor (base parameters, friction) over {ex.samples} samples (best random "
                f"start {ex.start_condition:.4g}, {ex.start_condition / ex.condition:.3g} times worse)\n")
     info = {"mechanism": mech.name, "design": {"period": ex.period, "harmonics": int(args.harmonics),
                                                "condition_number": ex.condition,

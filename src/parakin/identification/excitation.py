@@ -15,7 +15,8 @@ base parameters and, by default, the friction terms identify() estimates with th
 cond(M_n) <= tr(M_n) tr(M_n^-1) = r tr(M_n^-1), and tr(M_n^-1) >= r with equality only for
 orthogonal columns.  Subject to, at every sample: the pose inside the description's
 ``[workspace]`` box, every joint-limit margin >= 0, ``|g_dot_j| <= v_max_j`` and
-``|g_ddot_j| <= a_max_j``.  Solved with IPOPT on CasADi's exact gradients (the generated
+``|g_ddot_j| <= a_max_j`` (and, when given, the actuators' ``|q_dot_i|`` and ``|q_ddot_i|``
+limits).  Solved with IPOPT on CasADi's exact gradients (the generated
 CasADi regressor and joint-limit Functions), from several random starts; the best feasible
 result is returned with its condition number ``cond(W_n)`` (2-norm, equilibrated columns).
 """
@@ -120,7 +121,7 @@ def exciting_trajectory(mech: Any, *, period: float = 10.0, harmonics: int = 5, 
                         centre=None, amplitude=None, v_max=None, a_max=None, base: BaseParameters | None = None,
                         starts: int = 3, seed: int = 0, margin: float = 0.05, gravity=(0.0, 0.0, -9.81),
                         geometry: Any = None, max_iterations: int = 200, friction=TERMS,
-                        width: float = DEFAULT_WIDTH) -> ExcitingTrajectory:
+                        width: float = DEFAULT_WIDTH, q_dot_max=None, q_ddot_max=None) -> ExcitingTrajectory:
     """An exciting periodic trajectory (module docstring).
 
     Parameters
@@ -143,20 +144,20 @@ def exciting_trajectory(mech: Any, *, period: float = 10.0, harmonics: int = 5, 
         the fastest harmonic at the start's amplitude).
     base : BaseParameters, optional
         Default :func:`~parakin.identification.base.base_parameters`.
-    starts : int
-        Random starts (each feasible by construction: shrunk until it is inside the limits).
-    seed : int
+    starts, seed, max_iterations : int
+        Random starts (each shrunk until it is inside the limits), their seed, IPOPT's iterations per start.
     margin : float
         Fraction of the box's width kept free at either side.
     gravity, geometry
         As for the dynamics.
-    max_iterations : int
-        IPOPT's iteration limit per start.
     friction : sequence of str
         Friction terms whose columns join the regressor (:mod:`parakin.identification.friction`;
         () for the inertial base parameters alone).
     width : float
         Width of the smooth Coulomb sign [m/s or rad/s].
+    q_dot_max, q_ddot_max : float or array_like, shape (f,), optional
+        Limits of the actuators' |q_dot| [m/s or rad/s] and |q_ddot| [per s^2] (a drive's speed and
+        acceleration), as constraints at every sample.
 
     Returns
     -------
@@ -177,26 +178,33 @@ def exciting_trajectory(mech: Any, *, period: float = 10.0, harmonics: int = 5, 
     t = np.arange(samples) * (period / samples)
     # at the N samples the limits are tightened (SAFETY) so that they hold between them too; every
     # candidate is then checked on 10 N samples against the limits themselves
+    actuator = _actuator_limits(mech, q_dot_max, q_ddot_max)
+    safe = tuple(None if v is None else SAFETY * v for v in actuator)
     problem = _problem(ca, mech, base, t, c0, w, harmonics, geo, gravity, lo_in, hi_in, SAFETY * vmax, SAFETY * amax,
-                       _friction_terms(friction), width)
+                       _friction_terms(friction), width, safe)
     fine = np.arange(10 * samples) * (period / (10 * samples))
     rng = np.random.default_rng(seed)
     best, best_start = None, math.inf
     for _ in range(starts):
-        x0 = _feasible_start(mech, rng, t, c0, amp, w, harmonics, geo, lo_in, hi_in, SAFETY * vmax, SAFETY * amax)
-        if x0 is None:
-            continue
-        best_start = min(best_start, problem["condition"](x0))
-        x = problem["solve"](x0, max_iterations)
-        if x is None or not _inside(mech, x, fine, c0, w, harmonics, geo, lo, hi, vmax, amax):
-            continue
-        if best is None or problem["condition"](x) < problem["condition"](best):
+        x0 = _feasible_start(mech, rng, t, c0, amp, w, harmonics, geo, lo_in, hi_in, SAFETY * vmax, SAFETY * amax, safe)
+        x = None if x0 is None else problem["solve"](x0, max_iterations)
+        best_start = best_start if x0 is None else min(best_start, problem["condition"](x0))
+        if x is not None and _inside(mech, x, fine, c0, w, harmonics, geo, lo, hi, vmax, amax, actuator) and (
+                best is None or problem["condition"](x) < problem["condition"](best)):
             best = x
     if best is None:
         raise IdentificationError("exciting_trajectory: no start inside the limits, or IPOPT failed from every "
                                   "start: lower the amplitude or move the centre")
     a, b = _unpack(best, len(c0), harmonics)
     return ExcitingTrajectory(c0, a, b, float(period), problem["condition"](best), best_start, int(samples))
+
+
+def _actuator_limits(mech, q_dot_max, q_ddot_max) -> tuple:
+    out = tuple(None if v is None else np.broadcast_to(np.asarray(v, dtype=float), (mech.f,))
+                for v in (q_dot_max, q_ddot_max))
+    if any(v is not None and not np.all(np.isfinite(v) & (v > 0)) for v in out):
+        raise ValueError("exciting_trajectory: q_dot_max and q_ddot_max must be positive numbers")
+    return out
 
 
 def _friction_terms(friction) -> tuple[str, ...]:
@@ -238,7 +246,8 @@ def _unpack(x, ng, H):
     return x[0], x[1]
 
 
-def _problem(ca, mech, base, t, c0, w, H, geo, gravity, lo, hi, vmax, amax, friction, width) -> dict:
+def _problem(ca, mech, base, t, c0, w, H, geo, gravity, lo, hi, vmax, amax, friction, width,
+             actuator=(None, None)) -> dict:
     """The NLP: objective tr(M_n^-1), constraints per sample; callables to solve and to rate."""
     ng, n = len(c0), len(t)
     x = ca.MX.sym("x", 2 * ng * H)
@@ -268,6 +277,17 @@ def _problem(ca, mech, base, t, c0, w, H, geo, gravity, lo, hi, vmax, amax, fric
     g_cons = [ca.vec(G), ca.vec(GD), ca.vec(GDD)]
     lbg = [np.tile(lo, n), np.tile(-vmax, n), np.tile(-amax, n)]
     ubg = [np.tile(hi, n), np.tile(vmax, n), np.tile(amax, n)]
+    qd_max, qdd_max = actuator
+    if qd_max is not None:
+        QD = artifacts.casadi_function(mech.key, "inverse_velocity").map(n)(G, GD, ca.DM(list(geo)))[0]
+        g_cons.append(ca.vec(QD))
+        lbg.append(np.tile(-qd_max, n))
+        ubg.append(np.tile(qd_max, n))
+    if qdd_max is not None:
+        QDD = artifacts.casadi_function(mech.key, "inverse_acceleration").map(n)(G, GD, GDD, ca.DM(list(geo)))[0]
+        g_cons.append(ca.vec(QDD))
+        lbg.append(np.tile(-qdd_max, n))
+        ubg.append(np.tile(qdd_max, n))
     if mech.has_joint_limits:
         lim = artifacts.casadi_function(mech.key, "joint_limits").map(n)
         margin = lim(G, ca.DM(mech.default_limit_vector), ca.DM(list(geo)))[0]
@@ -292,28 +312,37 @@ def _problem(ca, mech, base, t, c0, w, H, geo, gravity, lo, hi, vmax, amax, fric
     return {"solve": solve, "condition": lambda xv: equilibrated_condition(np.asarray(cond_f(xv)))}
 
 
-def _inside(mech, x, t, c0, w, H, geo, lo, hi, vmax, amax) -> bool:
+def _inside(mech, x, t, c0, w, H, geo, lo, hi, vmax, amax, actuator=(None, None)) -> bool:
     """Whether the trajectory of coefficients ``x`` keeps every limit at the times ``t``."""
     a, b = _unpack(x, len(c0), H)
-    g, gd, gdd = fourier(t, c0, a, b, w)
+    return _keeps_limits(mech, *fourier(t, c0, a, b, w), geo, lo, hi, vmax, amax, actuator)
+
+
+def _keeps_limits(mech, g, gd, gdd, geo, lo, hi, vmax, amax, actuator) -> bool:
+    """The box, the coordinate rates, the joint limits (or the reach) and the actuator limits."""
     if not (np.all((g >= lo) & (g <= hi)) and np.all(np.abs(gd) <= vmax) and np.all(np.abs(gdd) <= amax)):
         return False
-    res = mech.joint_limits(g, geometry=dict(zip(mech.parameters, geo)), errors="mask") \
-        if mech.has_joint_limits else mech.inverse_kinematics(g, geometry=dict(zip(mech.parameters, geo)), errors="mask")
-    return bool(np.all(res.valid))
+    geometry = dict(zip(mech.parameters, geo))
+    res = mech.joint_limits(g, geometry=geometry, errors="mask") if mech.has_joint_limits else \
+        mech.inverse_kinematics(g, geometry=geometry, errors="mask")
+    if not np.all(res.valid):
+        return False
+    qd_max, qdd_max = actuator
+    if qd_max is None and qdd_max is None:
+        return True
+    m = mech.motion(g, gd, gdd, geometry=geometry, errors="mask", limits=False)
+    if not np.all(m.valid):
+        return False
+    return bool((qd_max is None or np.all(np.abs(m.value.q_a_dot) <= qd_max))
+                and (qdd_max is None or np.all(np.abs(m.value.q_a_ddot) <= qdd_max)))
 
 
-def _feasible_start(mech, rng, t, c0, amp, w, H, geo, lo, hi, vmax, amax):
+def _feasible_start(mech, rng, t, c0, amp, w, H, geo, lo, hi, vmax, amax, actuator=(None, None)):
     """Random coefficients (1/k decay), shrunk by halves until every sample is inside the limits."""
     ng = len(c0)
     raw = rng.standard_normal((2, ng, H)) / np.arange(1, H + 1) * amp[None, :, None] / H
     for _ in range(12):
-        g, gd, gdd = fourier(t, c0, raw[0], raw[1], w)
-        ok = np.all((g >= lo) & (g <= hi)) and np.all(np.abs(gd) <= vmax) and np.all(np.abs(gdd) <= amax)
-        if ok and mech.has_joint_limits:
-            res = mech.joint_limits(g, geometry=dict(zip(mech.parameters, geo)), errors="mask")
-            ok = bool(np.all(res.valid))
-        if ok:
+        if _keeps_limits(mech, *fourier(t, c0, raw[0], raw[1], w), geo, lo, hi, vmax, amax, actuator):
             return raw.reshape(-1)
         raw = raw / 2
     return None

@@ -168,18 +168,23 @@ def identify(data: Any, mech: Any, *, base: BaseParameters | None = None, fricti
     names = base.names + (friction_names(mech.f, friction) if friction else ()) + (rotor_names(mech.f) if rotor else ())
     length = mech.characteristic_length(mech.geometry_values("identify", geometry))
     if standard:
-        Ww = (W / est.sigma[None, :, None]).reshape(-1, W.shape[-1])
-        R = np.linalg.qr(Ww, mode="r")
-        pi, extra = _sdp.consistent_estimate(base.K, R, est.theta, prior, _massive(base, len(mech.body_names)),
-                                             _free(base, len(prior)), length)
-        theta = np.concatenate([base.values(pi), extra])
-        res = y_known - W @ theta  # the consistent fit (equal to the LS one when stage 1 succeeds)
-        est = replace(est, theta=theta, residual=res, rms=np.sqrt(np.mean(res**2, axis=0)))
+        pi, est = _consistent(mech, base, W, y_known, est, prior, length)
     else:
         pi = closest_standard(base, est.theta[:r], prior, length)
     predicted = W @ est.theta + (y - y_known)
     return Identification(base, names, est, meas.t, y, predicted, pi, standard, meas.filter, tuple(mech.body_names),
                           length)
+
+
+def _consistent(mech, base, W, y_known, est, prior, length):
+    """The SDP's standard parameters and the estimate with its theta (consistent.py)."""
+    Ww = (W / est.sigma[None, :, None]).reshape(-1, W.shape[-1])
+    R = np.linalg.qr(Ww, mode="r")
+    pi, extra = _sdp.consistent_estimate(base.K, R, est.theta, prior, _massive(base, len(mech.body_names)),
+                                         _free(base, len(prior)), length)
+    theta = np.concatenate([base.values(pi), extra])
+    res = y_known - W @ theta  # the consistent fit (equal to the LS one when stage 1 succeeds)
+    return pi, replace(est, theta=theta, residual=res, rms=np.sqrt(np.mean(res**2, axis=0)))
 
 
 def closest_standard(base: BaseParameters, pi_b, prior, length: float) -> np.ndarray:
