@@ -107,6 +107,12 @@ SLOW: dict[str, str] = {
     "prepares three retimings with the dynamics (4-7 s)",
     "test_identification.py::test_exciting_trajectory_stays_inside_the_limits_and_beats_a_random_one": "IPOPT "
     "from two starts on the 3-PRS's CasADi regressor (4-7 s)",
+    "test_identification.py::test_consistent_estimate_satisfies_its_constraints_and_equals_least_squares_inside":
+    "imports cvxpy and solves two identifications and an SDP (2-3 s)",
+    "test_identification.py::test_consistent_estimate_of_noisy_data_is_physical": "imports cvxpy and solves "
+    "two identifications and an SDP (2-3 s)",
+    "test_identification.py::test_cli_identify_writes_an_inertia_file_that_reproduces_the_forces": "the command "
+    "line on 1000 samples with the SDP (2-3 s)",
     "test_identification.py::test_exciting_trajectory_under_actuator_limits": "IPOPT from one start with the "
     "actuators' rate and acceleration constraints (3-5 s)",
     "test_identification.py::test_design_simulate_identify_on_the_command_line": "designs an exciting "
