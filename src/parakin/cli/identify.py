@@ -38,10 +38,10 @@ standard deviations.
 DATA.csv: columns t [s], q1..qf (actuator positions: lengths in --length-unit,
 angles in rad), optionally all of q1_dot.. and all of q1_ddot.. (else computed by
 a zero-phase 4th-order Butterworth filter at --cutoff, then central differences),
-and one group of efforts: f1..ff (actuator forces
-[N or N m], what parakin simulate writes), tau_m1.. (motor torques [N m]) or
-i1.. (currents [A], with --torque-constant); torques and currents need the
---inertia file's [transmission] table (lead, ratio).
+and one group of efforts: f1..ff (actuator forces [N or N m], what parakin
+simulate writes; read first when a file has several groups, or --effort),
+tau_m1.. (motor torques [N m]) or i1.. (currents [A], with --torque-constant);
+torques and currents need the --inertia file's [transmission] table (lead, ratio).
 
 Writes OUT/identified_inertia.toml (an --inertia file for simulate and the
 controllers: with --standard the physically consistent estimate, a semidefinite
