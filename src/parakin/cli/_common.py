@@ -308,7 +308,9 @@ WORKSPACE_OUTPUTS = ("workspace.npz", "slices_condition.png", "slices_transmissi
                      "slices_stiffness_rotation.png", "slices_stiffness_tool_axial.png",
                      "slices_stiffness_tool_lateral.png", "slices_lowest_frequency.png")
 CONTROL_OUTPUTS = ("control.csv", "summary.txt", "summary.json", "control_tracking_error.png", "control_forces.png")
-OUTPUTS = frozenset(SIMULATE_OUTPUTS + RETIME_OUTPUTS + WORKSPACE_OUTPUTS + CONTROL_OUTPUTS)
+IDENTIFY_OUTPUTS = ("identified_inertia.toml", "parameters.csv", "summary.txt", "summary.json", "identify_fit.png",
+                    "exciting_trajectory.csv")
+OUTPUTS = frozenset(SIMULATE_OUTPUTS + RETIME_OUTPUTS + WORKSPACE_OUTPUTS + CONTROL_OUTPUTS + IDENTIFY_OUTPUTS)
 
 
 MAX_FIGURE_BYTES = 256 << 20  # a figure read back from the private folder it was drawn in (PNGs of ~100 KiB)
