@@ -36,8 +36,8 @@ from parakin.cli import (
     workspace,
 )
 from parakin.cli import compile as compile_command
-from parakin.cli import stiffness as stiffness_command
 from parakin.cli import identify as identify_command
+from parakin.cli import stiffness as stiffness_command
 from parakin.cli._common import Interrupted, UsageError
 from parakin.errors import (
     CompilerUnavailableError,
