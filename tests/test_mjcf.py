@@ -135,6 +135,37 @@ def test_mujoco_simulation_driven_by_parakins_feedforward_follows_the_sprint_z3_
     assert pd.closure.max() < 1e-7
 
 
+def test_parakins_computed_torque_controller_closes_the_loop_on_mujocos_plant():
+    """3(b): parakin's own controller (computed torque on parakin's model, 20 Hz bandwidth,
+    critically damped, the reference sampled at MuJoCo's 0.1 ms steps) driving MuJoCo's simulation
+    of the exported model along the first 0.5 s of the Sprint Z3 motion."""
+    from parakin.control.computed_torque import ComputedTorque
+
+    mech = parakin.get("prs3")
+    model = mjcf_model(mech, g_ref=SPRINT_Z3_MOTION.sample(t=np.array([0.0])).g[0])
+    t = np.arange(0.0, 0.5, SOLVER["timestep"])
+    tr = SPRINT_Z3_MOTION.sample(t=t)
+    q_r = mech.inverse_kinematics(tr.g, limits=False)
+    qd_r = mech.inverse_velocity(tr.g, tr.g_dot, limits=False)
+    qdd_r = mech.inverse_acceleration(tr.g, tr.g_dot, tr.g_ddot, limits=False)
+
+    def reference(tk):
+        k = min(int(round(tk / SOLVER["timestep"])), len(t) - 1)
+        return q_r[k], qd_r[k], qdd_r[k]
+
+    controller = ComputedTorque(mech, reference, bandwidth=20.0, damping=1.0, g0=tr.g[0], backend="numpy")
+    run = track(mech, model, t, tr.g, tr.g_dot, tr.g_ddot, controller=controller, every=50)
+    # the two models agree to 1e-14 (mj_inverse above), so what is left is MuJoCo's soft closures
+    # and its implicit integrator against parakin's rigid model: measured 1.28e-6 m, the bound of
+    # the PD run above (2e-6 m); a 1 % inertia error would show as millimetres (see above)
+    assert run.actuator_error < 2e-6
+    assert run.closure.max() < 1e-7
+    # a controller that does not act (zero force) lets the platform fall: the test can fail
+    idle = track(mech, model, t[:2000], tr.g[:2000], tr.g_dot[:2000], tr.g_ddot[:2000],
+                 controller=lambda tk, q, qd: np.zeros(3), every=50)
+    assert idle.actuator_error > 1e-3
+
+
 def test_an_unexportable_description_is_a_clear_error():
     spec = parakin.get("prs3").spec
     with pytest.raises(ValueError, match="declare \\[platform\\]"):

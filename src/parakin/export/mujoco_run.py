@@ -105,12 +105,15 @@ class Tracking:
 
 
 def track(mech, model: MjcfModel, t, g, g_dot, g_ddot, *, kp: float = 0.0, kd: float = 0.0,
-          every: int = 10) -> Tracking:
+          controller=None, every: int = 10) -> Tracking:
     """Simulate the exported model in MuJoCo along a trajectory, driven by parakin's forces.
 
     Each MuJoCo step (``model``'s timestep) applies ``ctrl = F_ff + kp (q_ref - q) +
     kd (q_dot_ref - q_dot)``, with ``F_ff = inverse_dynamics`` of the reference, held over the
-    step; the reference is the trajectory sampled at the step times.
+    step; the reference is the trajectory sampled at the step times.  With ``controller``
+    (for example parakin's :class:`~parakin.control.computed_torque.ComputedTorque`), ``ctrl =
+    controller(t, q, q_dot)`` of MuJoCo's actuator state instead: parakin's controller closing
+    the loop on MuJoCo's plant.
 
     Parameters
     ----------
@@ -124,6 +127,9 @@ def track(mech, model: MjcfModel, t, g, g_dot, g_ddot, *, kp: float = 0.0, kd: f
         PD gains on the actuator errors [N/m or N m/rad; N s/m or N m s/rad] (0: feedforward only).
     every : int
         Record every ``every``-th step.
+    controller : callable, optional
+        ``controller(t, q, q_dot) -> force`` (f,) [N or N m] at each step; then ``kp``, ``kd`` and
+        the feedforward are not used.
 
     Returns
     -------
@@ -152,7 +158,10 @@ def track(mech, model: MjcfModel, t, g, g_dot, g_ddot, *, kp: float = 0.0, kd: f
             out_q.append(q.copy())
             out_e.append(float(np.linalg.norm(d.qpos[:3] - r_ref[k])))  # the free joint's position: O'
             out_c.append(float(np.abs(d.efc_pos[:d.ne]).max(initial=0.0)))
-        d.ctrl[:] = ff[k] + kp * (q_ref[k] - q) + kd * (qd_ref[k] - qd)
+        if controller is None:
+            d.ctrl[:] = ff[k] + kp * (q_ref[k] - q) + kd * (qd_ref[k] - qd)
+        else:
+            d.ctrl[:] = controller(float(t[k]), q, qd)
         mujoco.mj_step(m, d)
     idx = np.fromiter(rec, dtype=int)
     return Tracking(t[idx], np.array(out_q), q_ref[idx], np.array(out_e), np.array(out_c))
