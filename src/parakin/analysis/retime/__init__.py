@@ -28,7 +28,8 @@ Needs the ``retime`` extra (``pip install 'parakin[retime]'``: toppra, SciPy).
 
 The package's modules, one job each (import from here): ``path`` (the geometric path),
 ``coefficients`` (what the limits become along it), ``solver`` (the glue to toppra),
-``result``, ``options`` and ``run`` (:func:`retime`).
+``result``, ``options`` and ``run`` (:func:`retime`); with jerk limits ``jerk`` (the actuator jerk by AD, the
+optimal control problem and IPOPT) and ``jerk_run`` (its result, checks and sampling).
 """
 
 from __future__ import annotations
@@ -38,6 +39,8 @@ from parakin.analysis.retime.coefficients import (
     force_coefficients,
     path_coefficients,
 )
+from parakin.analysis.retime.jerk import actuator_jerk
+from parakin.analysis.retime.jerk_run import JerkRetimeResult
 from parakin.analysis.retime.path import (
     GeometricPath,
     chord_parameter,
@@ -51,6 +54,8 @@ from parakin.analysis.retime.run import retime
 
 __all__ = [
     "RetimeResult",
+    "JerkRetimeResult",
+    "actuator_jerk",
     "PathCoefficients",
     "GeometricPath",
     "retime",
@@ -64,6 +69,6 @@ __all__ = [
 # The public home of the functions is this package, as before it was split: help() and the
 # API reference name parakin.analysis.retime.<name>.  (A class keeps the module that defines
 # it, where the API reference documents it and inspect.getsource finds it.)
-for _fn in (retime, path_coefficients, force_coefficients, sprint_z3_path, chord_parameter, path_from_samples):
+for _fn in (retime, actuator_jerk, path_coefficients, force_coefficients, sprint_z3_path, chord_parameter, path_from_samples):
     _fn.__module__ = __name__
 del _fn

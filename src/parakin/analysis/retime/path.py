@@ -24,7 +24,8 @@ class GeometricPath:
         (``scipy.interpolate.CubicSpline``: error O(h^4) in g, O(h^3) in g',
         O(h^2) in g'' for smooth data, h the sample spacing).  Or a callable
         ``path(s) -> (g, g', g'')`` taking an array s (k,) and returning three
-        arrays (k, n_g) (units of g per unit s and per unit s^2).
+        arrays (k, n_g) (units of g per unit s and per unit s^2), or four with
+        g''' (per unit s^3; jerk limits need it; a spline's is piecewise constant).
     n_g : int
         Number of generalized coordinates.
     """
@@ -53,18 +54,36 @@ class GeometricPath:
         from scipy.interpolate import CubicSpline
 
         spline = CubicSpline(s, G, axis=0, bc_type="not-a-knot")
-        d1, d2 = spline.derivative(1), spline.derivative(2)
-        self._func = lambda ss: (spline(ss), d1(ss), d2(ss))
+        d1, d2, d3 = spline.derivative(1), spline.derivative(2), spline.derivative(3)
+        # the spline's third derivative is constant between its knots (the jerk coefficient jumps there)
+        self._func = lambda ss: (spline(ss), d1(ss), d2(ss), d3(ss))
         self.kind = "spline"
 
     def __call__(self, s) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(g, g', g'') at the path parameters ``s`` (k,), each (k, n_g)."""
+        return self._derivatives(s, 3)
+
+    def third(self, s) -> np.ndarray:
+        """g''' at the path parameters ``s`` (k,), (k, n_g) [coordinate units per unit s^3] (jerk limits).
+
+        Raises
+        ------
+        ValueError
+            A callable path that returns only (g, g', g'').
+        """
+        return self._derivatives(s, 4)[3]
+
+    def _derivatives(self, s, count):
         s = np.asarray(s, dtype=float)
         out = self._func(s)
-        if not (isinstance(out, (tuple, list)) and len(out) == 3):
-            raise ValueError("retime: a callable path must return (g, g', g'')")
+        if not (isinstance(out, (tuple, list)) and len(out) in (3, 4)):
+            raise ValueError("retime: a callable path must return (g, g', g'') (or (g, g', g'', g''') for jerk "
+                             "limits)")
+        if len(out) < count:
+            raise ValueError("retime: jerk limits need the path's third derivative: a callable path must return "
+                             "(g, g', g'', g''') (sprint_z3_path(order=3) does), or give the path as samples")
         res = []
-        for name, arr in zip(("g", "g'", "g''"), out):
+        for name, arr in zip(("g", "g'", "g''", "g'''"), out[:count]):
             try:
                 arr = np.asarray(arr, dtype=float)
             except (TypeError, ValueError):
@@ -91,7 +110,7 @@ def _real(value, name, ndim):
 
 
 def sprint_z3_path(psi_total: float = 2 * math.pi, theta: float = math.radians(40),
-                   z: float = 0.645) -> Callable[[ArrayLike], tuple[np.ndarray, np.ndarray, np.ndarray]]:
+                   z: float = 0.645, order: int = 2) -> Callable[[ArrayLike], tuple[np.ndarray, ...]]:
     """The paper's precession as a geometric path: ``g(s) = (psi_total s, theta, z)``.
 
     Parameters
@@ -102,19 +121,24 @@ def sprint_z3_path(psi_total: float = 2 * math.pi, theta: float = math.radians(4
         Nutation [rad] (default 40 deg).
     z : float
         Height of O' [m].
+    order : int
+        The highest derivative returned: 2 (g, g', g'') or 3 (also the third, for jerk limits).
 
     Returns
     -------
     callable
-        ``s -> (g, g', g'')`` for s of any shape (...), each (..., 3); exact:
-        g' = (psi_total, 0, 0), g'' = 0.
+        ``s -> (g, g', g'')`` (order 2, or with the third derivative, order 3) for s of any
+        shape (...), each (..., 3); exact: g' = (psi_total, 0, 0), the others 0.
     """
+    if order not in (2, 3):
+        raise ValueError(f"sprint_z3_path: order must be 2 or 3, got {order!r}")
+
     def path(s):
         s = np.asarray(s, dtype=float)
         g = np.stack([psi_total * s, np.full_like(s, theta), np.full_like(s, z)], axis=-1)
         d1 = np.zeros_like(g)
         d1[..., 0] = psi_total
-        return g, d1, np.zeros_like(g)
+        return (g, d1, np.zeros_like(g)) + ((np.zeros_like(g),) if order == 3 else ())
 
     return path
 

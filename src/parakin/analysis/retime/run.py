@@ -13,8 +13,11 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from parakin import budget
+from parakin.analysis.retime import jerk as jk
+from parakin.analysis.retime import jerk_run as jr
 from parakin.analysis.retime.coefficients import _coefficients, path_coefficients
-from parakin.analysis.retime.options import GRID_BYTES_PER_COLUMN, _prepare
+from parakin.analysis.retime.jerk_run import JerkRetimeResult
+from parakin.analysis.retime.options import GRID_BYTES_PER_COLUMN, _limit, _prepare
 from parakin.analysis.retime.result import RetimeResult, _ratios
 from parakin.analysis.retime.solver import _solve
 
@@ -23,8 +26,8 @@ def retime(mechanism: Any, path: Any, *, q_dot_max: ArrayLike, q_ddot_max: Array
            motor_torque_max: ArrayLike | None = None, motor_speed_max: ArrayLike | None = None, gridpoints: int = 1000,
            dt: float = 1e-3, geometry: Any = None, inertia: Any = None, gravity: ArrayLike = (0, 0, -9.81),
            wrench: ArrayLike | None = None, backend: str = "c", force: Callable | None = None, transmission: Any = None,
-           limits: Any = None) -> RetimeResult:
-    """Time-optimal rest-to-rest motion along a geometric path under actuator limits (TOPP-RA).
+           limits: Any = None, jerk: ArrayLike | None = None, jerk_start: str = "toppra") -> RetimeResult:
+    """Time-optimal rest-to-rest motion along a geometric path under actuator limits (TOPP-RA; with jerk limits IPOPT).
 
     Parameters
     ----------
@@ -32,8 +35,8 @@ def retime(mechanism: Any, path: Any, *, q_dot_max: ArrayLike, q_ddot_max: Array
         A :class:`parakin.mechanism.Mechanism` or a built-in name / description file.
     path : array_like (m, n_g), tuple (s, G) or callable
         The geometric path g(s), s in [0, 1] (see :class:`GeometricPath`: samples are interpolated by a C2
-        not-a-knot cubic spline; a callable returns (g, g', g'') for an array of s).  Its own timing, if any,
-        is irrelevant: only the geometry counts.
+        not-a-knot cubic spline; a callable returns (g, g', g'') for an array of s, and g''' too for ``jerk``).
+        Its own timing, if any, is irrelevant: only the geometry counts.
     q_dot_max, q_ddot_max : float or array_like (f,)
         Actuator rate and acceleration limits, |q_dot_i| <= q_dot_max_i [m/s or rad/s], |q_ddot_i| <=
         q_ddot_max_i [m/s^2 or rad/s^2].
@@ -59,17 +62,21 @@ def retime(mechanism: Any, path: Any, *, q_dot_max: ArrayLike, q_ddot_max: Array
         methods; a path beyond one raises JointLimitError naming where in s.
     force : callable ``(g, g_dot, g_ddot) -> (..., f)``, optional
         Actuator forces of a motion (quadratic in g_dot), replacing the mechanism's inverse dynamics.
+    jerk : float or array_like (f,), optional
+        Actuator jerk limits |q_dddot_i| <= jerk_i [m/s^3 or rad/s^3]: the optimal control problem of
+        :mod:`parakin.analysis.retime.jerk` (IPOPT), started from ``jerk_start``: 'toppra' (TOPP-RA's solution,
+        default) or 'slow' (a slow feasible timing); it returns a :class:`JerkRetimeResult`.
 
     Returns
     -------
-    RetimeResult
+    RetimeResult or JerkRetimeResult
 
     Raises
     ------
     ValueError
         Bad limits, shapes, grid or dt; a path of zero length or that stops (all q' = 0 at a grid point);
         force_max without dynamics; motor limits.  No feasible motion (force limits too close to the static
-        forces).
+        forces); with ``jerk``, IPOPT's failure, naming the limit it could not meet.
     UnreachablePoseError, SingularConfigurationError, JointLimitError
         The path leaves the workspace, passes through a singularity or beyond a joint limit.
 
@@ -85,11 +92,21 @@ def retime(mechanism: Any, path: Any, *, q_dot_max: ArrayLike, q_ddot_max: Array
     mech, gpath, lim, toppra = _prepare(mechanism, path, q_dot_max, q_ddot_max, force_max, motor_torque_max,
                                         motor_speed_max, transmission, (inertia, wrench, force), gridpoints, dt,
                                         backend)
+    j_max = _jerk_options(mech, gpath, jerk, jerk_start)
     timings = {}
-    coef, force_abc, torque_abc, instance, sd, K, scale = _solve_refined(
-        mech, gpath, lim, toppra, int(gridpoints), timings,
-        lambda s: _coefficients(mech, gpath, s, lim, force, inertia, gravity, wrench, geometry, backend, limits),
-        lambda s: path_coefficients(mech, gpath, s, geometry=geometry, backend=backend, limits=limits))
+    def coefficients(s):
+        return _coefficients(mech, gpath, s, lim, force, inertia, gravity, wrench, geometry, backend, limits)
+
+    found = _solve_refined(mech, gpath, lim, toppra, int(gridpoints), timings, coefficients,
+                           lambda s: path_coefficients(mech, gpath, s, geometry=geometry, backend=backend, limits=limits))
+    if j_max is not None:
+        return _retime_jerk(mech, gpath, lim, j_max, jerk_start, found, coefficients, geometry, dt, timings)
+    return _toppra_result(gpath, lim, found, dt, timings)
+
+
+def _toppra_result(gpath, lim, found, dt, timings) -> RetimeResult:
+    """The :class:`RetimeResult` of TOPP-RA's solution ``found`` (what :func:`_solve_refined` returns)."""
+    coef, force_abc, torque_abc, instance, sd, K, scale = found
     s = coef.s  # the grid solved last (uniform, or refined)
     with _timed(timings, "sampling"):
         motion = _sample(gpath, s, sd, dt)
@@ -217,3 +234,55 @@ def _sample(gpath, s, sd, dt) -> dict:
     g_ddot = g1 * u[i][:, None] + g2 * (sd_t**2)[:, None]
     return {"t": t, "g": g, "g_dot": g_dot, "g_ddot": g_ddot, "s_t": s_t, "duration": duration, "s_ddot": u,
             "t_grid": t_grid}
+
+
+def _jerk_options(mech, gpath, jerk, jerk_start):
+    """The jerk limits (f,) or None, checked with the start and the path's third derivative (before any work)."""
+    if jerk is None:
+        return None
+    j_max = _limit(jerk, "jerk", mech.f, "m/s^3 or rad/s^3")
+    if jerk_start not in ("toppra", "slow"):
+        raise ValueError(f"retime: jerk_start must be 'toppra' or 'slow', got {jerk_start!r}")
+    gpath.third(np.array([0.0, 1.0]))  # a callable path without g''' says so now
+    return j_max
+
+
+def _retime_jerk(mech, gpath, lim, j_max, start, found, coefficients, geometry, dt, timings) -> JerkRetimeResult:
+    """The jerk-limited motion from TOPP-RA's solution ``found`` (see :mod:`parakin.analysis.retime.jerk_run`)."""
+    coef_t, _, _, instance, sd_t, K, scale = found
+    with _timed(timings, "coefficients"):
+        s = jk.graded(coef_t.s)
+        coef, force_abc, torque_abc = coefficients(s)
+        q3 = jk.actuator_jerk(mech, coef.g, coef.g1, coef.g2, gpath.third(s), geometry)
+    prob = jr.problem(coef, q3, lim, j_max, force_abc, torque_abc)
+    load_names = ["f"] * (lim.f_max is not None) + ["tau"] * len(torque_abc)
+    option_names = {"q_dot": "q_dot_max", "q_ddot": "q_ddot_max", "q_dddot": "jerk"}
+    option_names.update({f"load{k}": "force_max" if n == "f" else "motor_torque_max" for k, n in enumerate(load_names)})
+    starts = {"toppra": lambda: jk.start_from_toppra(s, coef_t.s, sd_t), "slow": lambda: jk.start_slow(prob)}
+    used = start
+    with _timed(timings, "ipopt"):
+        sol = jk.solve(prob, starts[start]())
+        why = jr.failure(prob, sol, load_names, option_names)
+        if why is not None:  # IPOPT is a local method: the other start once, and say so in the result
+            used = next(k for k in starts if k != start) + f" (after the {start} start failed: {sol.stats['status']})"
+            sol = jk.solve(prob, starts[used.split()[0]]())
+    why = jr.failure(prob, sol, load_names, option_names)
+    if why is not None:
+        raise ValueError(why)
+    _check_samples(sol.duration, dt, gpath.n_g)
+    with _timed(timings, "sampling"):
+        motion = jr.sample(gpath, s, sol, dt)
+    rat = jr.ratios(prob, sol.v, sol.a, sol.j)
+    loads = [rat[f"load{k}"] for k in range(len(load_names))]
+    force_ratio = loads[0] if lim.f_max is not None else None
+    torque = loads[1 if lim.f_max is not None else 0:]
+    t_toppra = float(np.sum(2 * np.diff(coef_t.s) / (sd_t[1:] + sd_t[:-1])))
+    with _timed(timings, "max_velocity_curve"):
+        s_dot_max = np.sqrt(np.maximum(instance.compute_feasible_sets()[:, 1], 0.0)) / scale
+    return JerkRetimeResult(
+        **motion, s=s, s_dot=sol.v, s_ddot=sol.a, s_dot_max=np.interp(s, coef_t.s, s_dot_max),
+        s_dot_controllable=np.interp(s, coef_t.s, np.sqrt(np.maximum(K[:, 1], 0.0)) / scale),
+        q_dot_ratio=rat["q_dot"], q_ddot_ratio=rat["q_ddot"], force_ratio=force_ratio,
+        motor_torque_ratio=np.maximum(*torque) if torque else None, active=jr.active(rat, load_names),
+        coefficients=coef, limits={**lim.as_dict(), "jerk": j_max}, timings=timings, s_dddot=sol.j,
+        q_dddot_ratio=rat["q_dddot"], toppra_duration=t_toppra, ipopt={**sol.stats, "start": used})
