@@ -105,6 +105,10 @@ SLOW: dict[str, str] = {
     "of every generated evaluator (2-4 s a mechanism)",
     "test_finite_results.py::test_toppra_failure_without_force_max_does_not_ask_to_raise_it": "imports toppra and "
     "prepares three retimings with the dynamics (4-7 s)",
+    # issue 26: jerk-limited retiming (IPOPT builds its problem once per grid size, ~1 s)
+    "test_retime_jerk.py::test_vertical_move_is_the_closed_form_and_ruckig": "TOPP-RA and IPOPT on 601 points "
+    "(3-4 s)",
+    "test_retime_jerk.py::test_cli_jerk_writes_the_jerk_columns_and_the_toppra_time": CLI + " (with the figures)",
 }
 # fixture -> why every test that uses it is slow (module-scoped fixtures that derive or run the CLI)
 SLOW_FIXTURES: dict[str, str] = {

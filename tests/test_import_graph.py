@@ -35,7 +35,7 @@ RANK = {top: i for i, (_, tops) in enumerate(LAYERS) for top in tops}
 # heavy optional dependencies: the only imports allowed inside functions
 # (tqdm: a quiet run does not pay for its import; fcntl: POSIX only)
 HEAVY = ("matplotlib", "toppra", "scipy", "casadi", "dask", "distributed", "sympy", "parakin.derive", "tqdm",
-         "fcntl")
+         "fcntl", "ruckig")
 # the one function-level import of a parakin module, and why it is not a cycle hidden
 BOUNDARY = {("parakin.formulas.backend", "parakin.inputs"):
             "derive/ runs the formulas; the run-time input check (a leaf) is not an input of generated/"}

@@ -62,6 +62,12 @@ cubic spline; its own timing is used only for the comparison.
 Limits: one value for every actuator or one per actuator (comma-separated),
 lengths in --length-unit (sliders) or rad (revolute actuators), per s, s^2.
 --force-max needs the mechanism's inverse dynamics.
+
+--jerk J[,J,...] adds actuator jerk limits (per s^3): the fastest motion whose
+actuator jerk stays within them (an optimal control problem in s, IPOPT,
+started from the TOPP-RA solution); trajectory.csv then has the columns s and
+q1_dddot, ...; the summary gives the TOPP-RA time beside it (what smoothness
+costs) and IPOPT's status and residuals.
 """
 
 
@@ -78,6 +84,10 @@ def add_parser(sub):
                    help="actuator acceleration limits (per s^2)")
     r.add_argument("--force-max", type=values("force-max"), metavar="F[,F,...]",
                    help="actuator force limits [N or N m] (needs the inverse dynamics)")
+    r.add_argument("--jerk", type=values("jerk"), metavar="J[,J,...]",
+                   help="actuator jerk limits (per s^3): the jerk-limited optimum (IPOPT, from TOPP-RA's)")
+    r.add_argument("--jerk-start", choices=["toppra", "slow"], default="toppra",
+                   help="IPOPT's initial guess with --jerk: TOPP-RA's timing (default) or a slow feasible one")
     r.add_argument("--gridpoints", type=int, default=1000, metavar="N", help="grid points in s (default 1000)")
     r.add_argument("--dt", type=finite("positive"), default=1e-3, metavar="S",
                    help="sampling period of the output (default 0.001 s)")
@@ -99,20 +109,24 @@ def run(args) -> int:
     limits = (per_actuator(mech, args.q_dot_max, "--q-dot-max", q_scale),
               per_actuator(mech, args.q_ddot_max, "--q-ddot-max", q_scale),
               per_actuator(mech, args.force_max, "--force-max"))
+    jerk = per_actuator(mech, args.jerk, "--jerk", q_scale)
     stages = _stages(mech, args)
     stages.start("path")
     path, input_time, source = _path(mech, args, length, geo)
-    res, m = _retime(mech, path, limits, geo, args, stages)
+    res, m = _retime(mech, path, limits, jerk, geo, args, stages)
+    q_dddot = None if jerk is None else rt.actuator_jerk(mech, res.g, res.g_dot, res.g_ddot, res.g_dddot, geo)
     runs = _active_runs(res)
-    exceeded = _exceeded_on_samples(res, m, limits, actuator_units(mech))
+    exceeded = _exceeded_on_samples(res, m, limits, actuator_units(mech), jerk, q_dddot)
     summary = _summary(mech, args, res, m, limits, q_scale, runs, source, input_time)
+    if jerk is not None:
+        summary += _jerk_summary(res, jerk, q_dddot, q_scale, "/".join(sorted(set(actuator_units(mech, args.length_unit)))))
     summary += "".join(f"\nWARNING: {w}" for w in exceeded) + ("\n" if exceeded else "")
     if exceeded and not args.quiet:
         print(f"parakin retime: warning: {exceeded[0]}" + (f" (and {len(exceeded) - 1} more, see summary.txt)"
                                                           if len(exceeded) > 1 else ""), file=sys.stderr)
     stages.start("trajectory.csv")
     files = {"trajectory.csv": csv_bytes(mech, Trajectory(res.t, res.g, res.g_dot, res.g_ddot), m, length,
-                                         advance=stages.advance),
+                                         extra=_jerk_columns(mech, res, q_dddot, length), advance=stages.advance),
              "summary.txt": summary.encode()}
     v_max, a_max, f_max = limits
     info = {
@@ -125,6 +139,10 @@ def run(args) -> int:
         "timings_s": res.timings,
         "exceeded_on_samples": exceeded,
     }
+    if jerk is not None:
+        info["limits_SI"]["jerk"] = jerk.tolist()
+        info["toppra_duration_s"] = res.toppra_duration
+        info["ipopt"] = res.ipopt
     if not args.no_plots:
         stages.start("plots")
         files.update(figures(lambda folder: [retime_plots.limit_fractions(res, folder, mech.spec.title),
@@ -151,16 +169,17 @@ def _path(mech, args, length: LengthUnit, geo):
     source = (f"preset sprint-z3: psi 0 -> {math.degrees(law.psi_total):g} deg, theta = "
               f"{math.degrees(law.theta):g} deg, z = {law.z * length.k:g} {length.name} (paper's timing Eqs. "
               f"41-44: t3 = {law.t3:.6f} s)")
-    return rt.sprint_z3_path(law.psi_total, law.theta, law.z), law.t3, source
+    return rt.sprint_z3_path(law.psi_total, law.theta, law.z, order=3), law.t3, source
 
 
-def _retime(mech, path, limits, geo, args, stages):
+def _retime(mech, path, limits, jerk, geo, args, stages):
     """The retimed path and its motion."""
     v_max, a_max, f_max = limits
     try:
         stages.start("retiming")
         res = rt.retime(mech, path, q_dot_max=v_max, q_ddot_max=a_max, force_max=f_max,
-                        gridpoints=args.gridpoints, dt=args.dt, geometry=geo, backend=args.backend)
+                        gridpoints=args.gridpoints, dt=args.dt, geometry=geo, backend=args.backend, jerk=jerk,
+                        jerk_start=args.jerk_start)
         n_out = len(res.t)
         # the motion and trajectory.csv of the samples (retime itself checked its own, smaller share)
         check_samples(mech, n_out, f"--dt {args.dt:g} s over the retimed motion's {res.duration:.6g} s",
@@ -183,12 +202,15 @@ def _retime(mech, path, limits, geo, args, stages):
 SAMPLE_TOL = 0.01
 
 
-def _exceeded_on_samples(res, m, limits, units) -> list[str]:
+def _exceeded_on_samples(res, m, limits, units, jerk=None, q_dddot=None) -> list[str]:
     """The limits the output samples exceed by more than SAMPLE_TOL: one sentence each, naming
     the limit, the actuator and where (SI units)."""
     v_max, a_max, _ = limits
     out = []
-    for name, rates, lim, per in (("q_dot_max", m.q_a_dot, v_max, "/s"), ("q_ddot_max", m.q_a_ddot, a_max, "/s^2")):
+    checks = [("q_dot_max", m.q_a_dot, v_max, "/s"), ("q_ddot_max", m.q_a_ddot, a_max, "/s^2")]
+    if jerk is not None:
+        checks.append(("jerk", q_dddot, jerk, "/s^3"))
+    for name, rates, lim, per in checks:
         ratio = np.abs(rates) / lim
         for j in np.flatnonzero(ratio.max(axis=0) > 1 + SAMPLE_TOL):
             k, unit = int(np.argmax(ratio[:, j])), units[j] + per
@@ -218,7 +240,8 @@ def _summary(mech, args, res, m, limits, q_scale, runs, source, input_time) -> s
     def show(arr, per_length=True):
         return ", ".join(f"{v / (q_scale[i] if per_length else 1.0):g}" for i, v in enumerate(arr))
 
-    lines = [f"parakin {__version__}: {mech.spec.title}, time-optimal retiming (TOPP-RA), backend {args.backend}",
+    how = "jerk-limited (IPOPT from TOPP-RA's)" if args.jerk is not None else "(TOPP-RA)"
+    lines = [f"parakin {__version__}: {mech.spec.title}, time-optimal retiming {how}, backend {args.backend}",
              f"path: {source}",
              f"limits: |q_dot| <= ({show(v_max)}) {units}/s, "
              f"|q_ddot| <= ({show(a_max)}) {units}/s^2" + (f", |force| <= ({show(f_max, False)}) N" if f_max is not None else ""),
@@ -246,6 +269,32 @@ def _summary(mech, args, res, m, limits, q_scale, runs, source, input_time) -> s
         tail = "" if on_samples is None else " / " + ", ".join(f"{v:.6f}" for v in on_samples)
         lines.append(f"  {name:7s} " + ", ".join(f"{v:.6f}" for v in on_grid) + tail)
     return "\n".join(lines) + "\n"
+
+
+def _jerk_columns(mech, res, q_dddot, length: LengthUnit) -> list:
+    """trajectory.csv's extra columns of a jerk-limited motion: s and the actuator jerks (their AD along
+    the samples), in the file's units; none without jerk limits."""
+    if q_dddot is None:
+        return []
+    names = ["s[1]"] + [f"q{i + 1}_dddot[{u}/s^3]" for i, u in enumerate(actuator_units(mech, length.name))]
+    return [(names, np.column_stack([res.s_t, q_dddot * length.from_si(actuator_units(mech))]))]
+
+
+def _jerk_summary(res, jerk, q_dddot, q_scale, units) -> str:
+    """summary.txt's lines of a jerk-limited motion: the cost of smoothness against TOPP-RA, IPOPT's
+    report, the jerks' largest fractions."""
+    ip = res.ipopt
+    return "\n".join([
+        "",
+        f"jerk-limited: |q_dddot| <= ({', '.join(f'{v / q_scale[i]:g}' for i, v in enumerate(jerk))}) {units}/s^3; "
+        f"without the jerk limits (TOPP-RA) {res.toppra_duration:.6f} s: smoothness costs "
+        f"{100 * (res.duration / res.toppra_duration - 1):+.3f} %",
+        f"IPOPT: {ip['status']} after {ip['iterations']} iterations from the {ip['start']} start; optimality "
+        f"residual {ip['dual_infeasibility']:.3g}, constraint violation {ip['primal_infeasibility']:.3g} (scaled); "
+        f"{res.timings['ipopt'] * 1e3:.0f} ms",
+        "  q_dddot " + ", ".join(f"{v:.6f}" for v in res.q_dddot_ratio.max(axis=0)) + " / "
+        + ", ".join(f"{v:.6f}" for v in (np.abs(q_dddot).max(axis=0) / jerk)),
+    ]) + "\n"
 
 
 # retime's stages (seconds, as simulate's SIMULATE_STAGE_COST): per grid point, per input sample, per

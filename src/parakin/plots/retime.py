@@ -14,7 +14,7 @@ __all__ = ["limit_fractions", "phase_plane"]
 
 
 def limit_fractions(result: Any, out_dir: str | os.PathLike, title: str = "") -> Path:
-    """Each actuator's rate, acceleration (and force) as a fraction of its limit along s.
+    """Each actuator's rate, acceleration (jerk, force) as a fraction of its limit along s.
 
     Parameters
     ----------
@@ -37,6 +37,8 @@ def limit_fractions(result: Any, out_dir: str | os.PathLike, title: str = "") ->
 
     rows = [(result.q_dot_ratio, r"$|\dot q_i|$ / $\dot q_{i,max}$", "rate"),
             (result.q_ddot_ratio, r"$|\ddot q_i|$ / $\ddot q_{i,max}$", "acceleration")]
+    if getattr(result, "q_dddot_ratio", None) is not None:  # a jerk-limited result
+        rows.append((result.q_dddot_ratio, r"$|\dddot q_i|$ / $\dddot q_{i,max}$", "jerk"))
     if result.force_ratio is not None:
         rows.append((result.force_ratio, r"$|f_i|$ / $f_{i,max}$", "force"))
     fig, axes = plt.subplots(len(rows), 1, figsize=(8.5, 2.4 * len(rows) + 0.6), sharex=True,
