@@ -29,7 +29,8 @@ Needs the ``retime`` extra (``pip install 'parakin[retime]'``: toppra, SciPy).
 The package's modules, one job each (import from here): ``path`` (the geometric path),
 ``coefficients`` (what the limits become along it), ``solver`` (the glue to toppra),
 ``result``, ``options`` and ``run`` (:func:`retime`); with jerk limits ``jerk`` (the actuator jerk by AD, the
-optimal control problem and IPOPT) and ``jerk_run`` (its result, checks and sampling).
+optimal control problem and IPOPT) and ``jerk_run`` (its result, checks and sampling); ``move`` (jerk-limited
+point-to-point moves: Ruckig in actuator coordinates, or the straight line in pose coordinates retimed).
 """
 
 from __future__ import annotations
@@ -41,6 +42,7 @@ from parakin.analysis.retime.coefficients import (
 )
 from parakin.analysis.retime.jerk import actuator_jerk
 from parakin.analysis.retime.jerk_run import JerkRetimeResult
+from parakin.analysis.retime.move import MoveResult, move
 from parakin.analysis.retime.path import (
     GeometricPath,
     chord_parameter,
@@ -56,6 +58,8 @@ __all__ = [
     "RetimeResult",
     "JerkRetimeResult",
     "actuator_jerk",
+    "move",
+    "MoveResult",
     "PathCoefficients",
     "GeometricPath",
     "retime",
@@ -69,6 +73,6 @@ __all__ = [
 # The public home of the functions is this package, as before it was split: help() and the
 # API reference name parakin.analysis.retime.<name>.  (A class keeps the module that defines
 # it, where the API reference documents it and inspect.getsource finds it.)
-for _fn in (retime, actuator_jerk, path_coefficients, force_coefficients, sprint_z3_path, chord_parameter, path_from_samples):
+for _fn in (retime, actuator_jerk, move, path_coefficients, force_coefficients, sprint_z3_path, chord_parameter, path_from_samples):
     _fn.__module__ = __name__
 del _fn
