@@ -11,6 +11,11 @@
   backward controllable sets and forward pass) and the maximum-velocity curve
   (toppra's feasible sets, for the phase-plane figure).
 
+* the jerk-limited retiming of the same path (``retime(..., jerk=J)``: TOPP-RA, the jerk coefficients by
+  AD, IPOPT from TOPP-RA's solution) at J = 20 m/s^3 (active) and 1e4 m/s^3 (not active), 1000 grid
+  points: the first call (IPOPT's problem built for the grid size, about 1 s) and the median of later
+  ones, wall and CPU; target <= 2 s; the TOPP-RA cycle time and solve time of the same run beside it.
+
 Median of ``repeats`` runs after a warm-up, one thread.
 """
 
@@ -65,6 +70,28 @@ def figures(repeats: int = 30) -> dict:
     }
 
 
+def jerk_figures(repeats: int = 3, jerks=(20.0, 1e4)) -> list[dict]:
+    """Per jerk limit: cycle times [s] (jerk-limited, TOPP-RA), the first and the median later call's
+    wall and CPU time [s], IPOPT's iterations and share, TOPP-RA's own solve time [s]."""
+    mech = get("prs3")
+    path = GeometricPath(sprint_z3_path(order=3), 3)
+    out = []
+    for jerk in jerks:
+        runs = []
+        for _ in range(repeats + 1):
+            t0, c0 = time.perf_counter(), time.process_time()
+            r = retime(mech, path, **LIMITS, jerk=jerk)
+            runs.append((time.perf_counter() - t0, time.process_time() - c0, r))
+        later = runs[1:]
+        out.append({"jerk": jerk, "cycle_time_s": r.duration, "toppra_cycle_time_s": r.toppra_duration,
+                    "first_wall_s": runs[0][0], "first_cpu_s": runs[0][1],
+                    "wall_s": statistics.median(x[0] for x in later), "cpu_s": statistics.median(x[1] for x in later),
+                    "ipopt_s": statistics.median(x[2].timings["ipopt"] for x in later),
+                    "toppra_s": statistics.median(x[2].timings["toppra"] for x in later),
+                    "iterations": r.ipopt["iterations"], "status": r.ipopt["status"]})
+    return out
+
+
 def main():
     f = figures()
     print(__doc__.split("\n\n")[0])
@@ -79,6 +106,13 @@ def main():
     for label, ms, note in rows:
         print(f"{label + ':':62s}{ms:8.2f} ms {note}".rstrip())
     print(f"cycle time {f['cycle_time_s']:.6f} s (the paper's timing: 4.478265 s)")
+    print("\njerk-limited retiming of the Sprint Z3 path, 1000 grid points (target <= 2 s a call)")
+    for j in jerk_figures():
+        print(f"  jerk {j['jerk']:g} m/s^3: cycle {j['cycle_time_s']:.6f} s against TOPP-RA's "
+              f"{j['toppra_cycle_time_s']:.6f} s ({100 * (j['cycle_time_s'] / j['toppra_cycle_time_s'] - 1):+.3f} %); "
+              f"{j['wall_s']:.2f} s wall, {j['cpu_s']:.2f} s CPU a call (IPOPT {j['ipopt_s']:.2f} s, "
+              f"{j['iterations']} iterations, {j['status']}; TOPP-RA {1e3 * j['toppra_s']:.1f} ms); first call "
+              f"{j['first_wall_s']:.2f} s wall, {j['first_cpu_s']:.2f} s CPU")
 
 
 if __name__ == "__main__":

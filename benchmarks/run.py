@@ -380,6 +380,8 @@ def main():
                    check=True)
     print()
     subprocess.run([sys.executable, str(ROOT / "benchmarks" / "control_cycle_c.py")], check=True)
+    print()
+    subprocess.run([sys.executable, str(ROOT / "benchmarks" / "retime_bench.py")], check=True)  # with the jerk limits
 
 
 if __name__ == "__main__":

@@ -109,6 +109,8 @@ SLOW: dict[str, str] = {
     "test_retime_jerk.py::test_vertical_move_is_the_closed_form_and_ruckig": "TOPP-RA and IPOPT on 601 points "
     "(3-4 s)",
     "test_retime_jerk.py::test_cli_jerk_writes_the_jerk_columns_and_the_toppra_time": CLI + " (with the figures)",
+    "test_readme.py::test_docs_python_examples_run[jerk.md]": "a jerk-limited retiming at 1000 grid points "
+    "(IPOPT's problem built for that size, ~1 s, and solved)",
 }
 # fixture -> why every test that uses it is slow (module-scoped fixtures that derive or run the CLI)
 SLOW_FIXTURES: dict[str, str] = {

@@ -27,7 +27,7 @@ README = (ROOT / "README.md").read_text()
 SUMMARY = (DOCS / "summary.txt").read_text()
 # pages whose Python code runs here, each block after the ones before it on the page
 CODE_PAGES = ["getting-started.rst", "tutorial.rst", "mechanisms.md", "dynamics.md", "retiming.md",
-              "workspace.md"]
+              "workspace.md", "jerk.md"]
 
 
 def python_blocks(text: str) -> list[str]:

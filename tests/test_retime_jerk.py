@@ -128,7 +128,7 @@ def test_limits_hold_in_the_ad_replay_at_10x_resampling(oracle, z3j):
     at the grid points every limit within IPOPT's tolerance (1e-6); between them within the
     discretization bound L ds / 2 of a ratio r that is <= 1 at both ends of an interval and has
     slope at most L along s (L measured on the replay itself, within the intervals; ds the largest
-    step).  Where the limiting actuator changes, the rate bound has a corner and this is O(ds)."""
+    step).  The largest excess is where the limiting actuator changes (a corner of the rate bound)."""
     (_, q_dot_f, q_ddot_f), q_dddot_f = oracle
     t, g, gd, gdd, gddd, k = _resampled(sprint_z3_path(order=3), z3j)
     s = g[:, 0] / (2 * np.pi)
@@ -144,7 +144,7 @@ def test_limits_hold_in_the_ad_replay_at_10x_resampling(oracle, z3j):
         L = (np.abs(np.diff(r, axis=0))[inside] / np.diff(s)[inside, None]).max(axis=0)
         assert np.all(r.max(axis=0) <= 1 + L * ds / 2 + 1e-6)
         excess.append(r.max() - 1)
-    assert max(excess) <= 3e-3  # measured 1.7e-3 (the rates, at the corners of the rate bound)
+    assert max(excess) <= 3e-3  # measured 1.65e-3 (the rates, at the corners of the rate bound)
     # the acceleration is continuous: its changes between samples bounded by the jerk limit
     qdd = replayed[1]
     assert np.all(np.abs(np.diff(qdd, axis=0)) <= 20.0 * (1 + 3e-3) * np.diff(t)[:, None] + 1e-12)
