@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 pytest.importorskip("toppra")
-from _support import casadi_batch, prs3_ik_casadi  # noqa: E402
+from _support import casadi_batch, leg_ik_casadi, prs3_ik_casadi  # noqa: E402
 
 from parakin.analysis.retime import (  # noqa: E402
     GeometricPath,
@@ -61,6 +61,25 @@ def test_actuator_jerk_is_the_ad_of_the_closed_form_ik(oracle):
     ref = casadi_batch(oracle[1], g, gd, gdd, gddd, GEO)
     # both exact (AD of two independent closed forms): round-off only, relative to the largest entry
     assert np.abs(actuator_jerk(PRS3, g, gd, gdd, gddd) - ref).max() <= 1e-12 * np.abs(ref).max()
+
+
+@pytest.mark.parametrize("name", ["rps3", "tricept"])
+def test_actuator_jerk_of_other_mechanisms_is_the_ad_of_their_leg_lengths(name):
+    """The leg-length IK of the 3-RPS and the Tricept (tests/_support.py), differentiated three times."""
+    import casadi as ca
+
+    mech = get(name)
+    _, _, q_ddot = leg_ik_casadi(name)
+    g, gd, gdd, gddd = (ca.SX.sym(n, 3) for n in ("g", "gd", "gdd", "gddd"))
+    geo = ca.SX.sym("geo", 2)
+    f = ca.Function("j", [g, gd, gdd, gddd, geo],
+                    [ca.jtimes(q_ddot(g, gd, gdd, geo), ca.vertcat(g, gd, gdd), ca.vertcat(gd, gdd, gddd))])
+    rng = np.random.default_rng(3)
+    home = np.array(mech.home_pose)
+    G = home + rng.uniform(-0.1, 0.1, (20, 3)) * [1.0, 1.0, 0.2]
+    D = [rng.normal(size=(20, 3)) for _ in range(3)]
+    ref = casadi_batch(f, G, *D, np.array(mech.default_geometry.as_tuple()))
+    assert np.abs(actuator_jerk(mech, G, *D) - ref).max() <= 1e-12 * np.abs(ref).max()
 
 
 def _vertical(D, z0=0.6):
