@@ -113,6 +113,35 @@ def test_vertical_move_is_the_closed_form_and_ruckig():
     assert r.toppra_duration == pytest.approx(D / v + v / a, rel=1e-6)  # no jerk limit: the trapezoid
 
 
+def test_vertical_move_with_end_velocities_is_the_closed_form_and_ruckig():
+    """The same axis from and to 0.05 m/s (s_dot = 0.5 /s at both ends, s_ddot = 0 there): T_acc =
+    (v - v_c)/a + a/j = 0.25 s over (v + v_c)/2 T_acc = 0.03125 m each way, cruise over the rest:
+    T = 2 T_acc + (D - 2 d_acc)/v = 0.6875 s.  Its switches fall at multiples of 1/240 of the path."""
+    ruckig = pytest.importorskip("ruckig")
+    D, v, a, j, vc = 0.1, 0.2, 1.0, 10.0, 0.05
+    closed = 2 * ((v - vc) / a + a / j) + (D - ((v - vc) / a + a / j) * (v + vc)) / v
+    inp = ruckig.InputParameter(1)
+    inp.current_position, inp.target_position = [0.0], [D]
+    inp.current_velocity, inp.target_velocity = [vc], [vc]
+    inp.max_velocity, inp.max_acceleration, inp.max_jerk = [v], [a], [j]
+    traj = ruckig.Trajectory(1)
+    ruckig.Ruckig(1).calculate(inp, traj)
+    assert traj.duration == pytest.approx(closed, rel=1e-12)
+    r = retime(PRS3, _vertical(D), q_dot_max=v, q_ddot_max=a, jerk=j, gridpoints=481, s_dot_ends=(vc / D, vc / D))
+    assert r.duration == pytest.approx(closed, rel=1e-6)
+    assert r.s_dot[[0, -1]] == pytest.approx([vc / D] * 2, rel=1e-12) and r.s_ddot[[0, -1]] == pytest.approx([0, 0])
+    # TOPP-RA from and to v_c: 2 (v - v_c)/a + (D - (v^2 - v_c^2)/a)/v
+    assert r.toppra_duration == pytest.approx(2 * (v - vc) / a + (D - (v * v - vc * vc) / a) / v, rel=1e-6)
+    plain = retime(PRS3, _vertical(D), q_dot_max=v, q_ddot_max=a, gridpoints=481, s_dot_ends=(vc / D, vc / D))
+    assert plain.duration == pytest.approx(r.toppra_duration, rel=1e-12)
+    assert plain.g_dot[-1, 2] == pytest.approx(vc, rel=1e-12)  # the samples end moving too
+    with pytest.raises(ValueError, match=r"s_dot_ends\[1\] = 3 /s exceeds what the rate limits allow at s = 1: at most 2"):
+        retime(PRS3, _vertical(D), q_dot_max=v, q_ddot_max=a, gridpoints=20, s_dot_ends=(0, 3))
+    with pytest.raises(ValueError, match=r"jerk_start='slow' is a rest-to-rest timing"):
+        retime(PRS3, _vertical(D), q_dot_max=v, q_ddot_max=a, jerk=j, gridpoints=20, s_dot_ends=(1, 1),
+               jerk_start="slow")
+
+
 def test_time_tends_to_toppra_as_the_jerk_limit_grows(z3j):
     """Monotone in the jerk limit; at 1e4 m/s^3 (no jerk limit active) TOPP-RA's time within the
     grid's accuracy (TOPP-RA's own time changes by 1.4e-3 between 250 and 16000 points:

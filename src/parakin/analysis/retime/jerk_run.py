@@ -60,7 +60,7 @@ def problem(coef, q3, lim, j_max, force_abc, torque_abc) -> jk.JerkProblem:
         loads.append((*force_abc, lim.f_max))
     loads += [tuple(t) for t in torque_abc]
     return jk.JerkProblem(s=coef.s, q1=coef.q1, q2=coef.q2, q3=q3, v_max=lim.v_max, a_max=lim.a_max, j_max=j_max,
-                          loads=tuple(loads))
+                          loads=tuple(loads), v_ends=lim.ends)
 
 
 def ratios(prob: jk.JerkProblem, v, a, j) -> dict:

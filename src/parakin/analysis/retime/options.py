@@ -4,6 +4,7 @@ the sampling period and the backend."""
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass
 
@@ -28,6 +29,7 @@ class _Limits:
     tau_max: np.ndarray | None
     n_max: np.ndarray | None
     trans: tuple[Transmission, ...] | None
+    ends: tuple[float, float] = (0.0, 0.0)  # s_dot at s = 0 and 1 [1/s] (rest to rest by default)
 
     def as_dict(self) -> dict:
         """:attr:`RetimeResult.limits <parakin.analysis.retime.result.RetimeResult.limits>`."""
@@ -105,13 +107,25 @@ def _check_options(gridpoints, dt, backend, columns=6):
         raise ValueError(f"retime: backend must be 'numpy', 'casadi' or 'c', got {backend!r}")
 
 
+def _ends(s_dot_ends) -> tuple[float, float]:
+    """The path rates at the ends, two finite numbers >= 0 [1/s]."""
+    try:
+        ends = tuple(float(x) for x in s_dot_ends)
+    except (TypeError, ValueError):
+        ends = ()
+    if len(ends) != 2 or not all(math.isfinite(x) and x >= 0 for x in ends):
+        raise ValueError(f"retime: s_dot_ends must be two path rates >= 0 [1/s] (at s = 0 and 1), got {s_dot_ends!r}")
+    return ends
+
+
 def _prepare(mechanism, path, q_dot_max, q_ddot_max, force_max, motor_torque_max, motor_speed_max, transmission,
-             loads, gridpoints, dt, backend):
+             loads, gridpoints, dt, backend, s_dot_ends=(0.0, 0.0)):
     """``(mech, gpath, lim, toppra)``, the options of :func:`~parakin.analysis.retime.retime`
     checked in its order: the limits, the grid, dt and backend, toppra's import, the path."""
     mech = mechanism if isinstance(mechanism, Mechanism) else get(mechanism)
     lim = _check_limits(mech.f, q_dot_max, q_ddot_max, force_max, motor_torque_max, motor_speed_max, transmission,
                         loads)
+    lim = dataclasses.replace(lim, ends=_ends(s_dot_ends))
     _check_options(gridpoints, dt, backend, len(mech.coordinates) + mech.f)
     toppra = _toppra()
     gpath = path if isinstance(path, GeometricPath) else GeometricPath(path, len(mech.coordinates))

@@ -26,8 +26,8 @@ def retime(mechanism: Any, path: Any, *, q_dot_max: ArrayLike, q_ddot_max: Array
            motor_torque_max: ArrayLike | None = None, motor_speed_max: ArrayLike | None = None, gridpoints: int = 1000,
            dt: float = 1e-3, geometry: Any = None, inertia: Any = None, gravity: ArrayLike = (0, 0, -9.81),
            wrench: ArrayLike | None = None, backend: str = "c", force: Callable | None = None, transmission: Any = None,
-           limits: Any = None, jerk: ArrayLike | None = None, jerk_start: str = "toppra") -> RetimeResult:
-    """Time-optimal rest-to-rest motion along a geometric path under actuator limits (TOPP-RA; with jerk limits IPOPT).
+           limits: Any = None, jerk: ArrayLike | None = None, jerk_start: str = "toppra", s_dot_ends=(0.0, 0.0)) -> RetimeResult:
+    """Time-optimal motion along a geometric path under actuator limits (TOPP-RA; with jerk limits IPOPT).
 
     Parameters
     ----------
@@ -44,12 +44,11 @@ def retime(mechanism: Any, path: Any, *, q_dot_max: ArrayLike, q_ddot_max: Array
         Actuator force limits |force_i| <= force_max_i [N or N m], from ``force`` or, by default,
         ``mechanism.inverse_dynamics(...).force`` with ``inertia``, ``gravity`` [m/s^2] and ``wrench``.
     motor_torque_max, motor_speed_max : float or array_like (f,), optional
-        Motor limits [N m], [rpm] through ``transmission`` (required with them).  The speed limit is the rate
-        limit ``q_dot_max = n_max 2 pi k / 60`` (k = lead / (2 pi ratio), :mod:`parakin.dynamics.motor`), the
-        smaller of the two applies.  The motor torque ``J_rotor q_ddot / k + k F / eta`` (motoring) or
-        ``... + eta k F`` (generating) is limited on both branches, both linear in (s_ddot, s_dot^2):
-        conservative, since the actual torque is one of them (where the branch the motion takes is the smaller
-        one, the optimum is slightly slower than necessary).  Forces F as for ``force_max``.
+        Motor limits [N m], [rpm] through ``transmission`` (required with them).  The speed limit is the rate limit
+        ``q_dot_max = n_max 2 pi k / 60`` (k = lead / (2 pi ratio), :mod:`parakin.dynamics.motor`), the smaller of the
+        two applies.  The motor torque ``J_rotor q_ddot / k + k F / eta`` (motoring) or ``... + eta k F``
+        (generating) is limited on both branches, both linear in (s_ddot, s_dot^2): conservative, since the actual
+        torque is one of them (where the motion takes the smaller one, slightly slower than necessary).
     transmission : parakin.dynamics.motor.Transmission or sequence of f, optional
         The actuators' transmissions, for the motor limits.
     gridpoints : int
@@ -65,7 +64,9 @@ def retime(mechanism: Any, path: Any, *, q_dot_max: ArrayLike, q_ddot_max: Array
     jerk : float or array_like (f,), optional
         Actuator jerk limits |q_dddot_i| <= jerk_i [m/s^3 or rad/s^3]: the optimal control problem of
         :mod:`parakin.analysis.retime.jerk` (IPOPT), started from ``jerk_start``: 'toppra' (TOPP-RA's solution,
-        default) or 'slow' (a slow feasible timing); it returns a :class:`JerkRetimeResult`.
+        default) or 'slow' (a slow feasible timing, rest to rest); it returns a :class:`JerkRetimeResult`.
+    s_dot_ends : (float, float)
+        The path rate s_dot at s = 0 and 1 [1/s] (default rest to rest; with ``jerk``, s_ddot = 0 there).
 
     Returns
     -------
@@ -91,12 +92,11 @@ def retime(mechanism: Any, path: Any, *, q_dot_max: ArrayLike, q_ddot_max: Array
     """
     mech, gpath, lim, toppra = _prepare(mechanism, path, q_dot_max, q_ddot_max, force_max, motor_torque_max,
                                         motor_speed_max, transmission, (inertia, wrench, force), gridpoints, dt,
-                                        backend)
-    j_max = _jerk_options(mech, gpath, jerk, jerk_start)
-    timings = {}
+                                        backend, s_dot_ends)
+    j_max, timings = _jerk_options(mech, gpath, jerk, jerk_start, lim.ends), {}
+
     def coefficients(s):
         return _coefficients(mech, gpath, s, lim, force, inertia, gravity, wrench, geometry, backend, limits)
-
     found = _solve_refined(mech, gpath, lim, toppra, int(gridpoints), timings, coefficients,
                            lambda s: path_coefficients(mech, gpath, s, geometry=geometry, backend=backend, limits=limits))
     if j_max is not None:
@@ -228,7 +228,7 @@ def _sample(gpath, s, sd, dt) -> dict:
     tau = t - t_grid[i]
     s_t = np.clip(s[i] + sd[i] * tau + 0.5 * u[i] * tau**2, 0.0, 1.0)
     sd_t = np.maximum(sd[i] + u[i] * tau, 0.0)
-    s_t[-1], sd_t[-1] = 1.0, 0.0
+    s_t[-1], sd_t[-1] = 1.0, sd[-1]
     g, g1, g2 = gpath(s_t)
     g_dot = g1 * sd_t[:, None]
     g_ddot = g1 * u[i][:, None] + g2 * (sd_t**2)[:, None]
@@ -236,13 +236,15 @@ def _sample(gpath, s, sd, dt) -> dict:
             "t_grid": t_grid}
 
 
-def _jerk_options(mech, gpath, jerk, jerk_start):
+def _jerk_options(mech, gpath, jerk, jerk_start, ends):
     """The jerk limits (f,) or None, checked with the start and the path's third derivative (before any work)."""
     if jerk is None:
         return None
     j_max = _limit(jerk, "jerk", mech.f, "m/s^3 or rad/s^3")
     if jerk_start not in ("toppra", "slow"):
         raise ValueError(f"retime: jerk_start must be 'toppra' or 'slow', got {jerk_start!r}")
+    if jerk_start == "slow" and any(ends):
+        raise ValueError("retime: jerk_start='slow' is a rest-to-rest timing: with s_dot_ends use 'toppra'")
     gpath.third(np.array([0.0, 1.0]))  # a callable path without g''' says so now
     return j_max
 
@@ -258,12 +260,14 @@ def _retime_jerk(mech, gpath, lim, j_max, start, found, coefficients, geometry, 
     load_names = ["f"] * (lim.f_max is not None) + ["tau"] * len(torque_abc)
     option_names = {"q_dot": "q_dot_max", "q_ddot": "q_ddot_max", "q_dddot": "jerk"}
     option_names.update({f"load{k}": "force_max" if n == "f" else "motor_torque_max" for k, n in enumerate(load_names)})
-    starts = {"toppra": lambda: jk.start_from_toppra(s, coef_t.s, sd_t), "slow": lambda: jk.start_slow(prob)}
+    starts = {"toppra": lambda: jk.start_from_toppra(s, coef_t.s, sd_t)}
+    if not any(lim.ends):  # (the slow start is from rest to rest)
+        starts["slow"] = lambda: jk.start_slow(prob)
     used = start
     with _timed(timings, "ipopt"):
         sol = jk.solve(prob, starts[start]())
         why = jr.failure(prob, sol, load_names, option_names)
-        if why is not None:  # IPOPT is a local method: the other start once, and say so in the result
+        if why is not None and len(starts) > 1:  # IPOPT is a local method: the other start once, and say so
             used = next(k for k in starts if k != start) + f" (after the {start} start failed: {sol.stats['status']})"
             sol = jk.solve(prob, starts[used.split()[0]]())
     why = jr.failure(prob, sol, load_names, option_names)
@@ -276,7 +280,7 @@ def _retime_jerk(mech, gpath, lim, j_max, start, found, coefficients, geometry, 
     loads = [rat[f"load{k}"] for k in range(len(load_names))]
     force_ratio = loads[0] if lim.f_max is not None else None
     torque = loads[1 if lim.f_max is not None else 0:]
-    t_toppra = float(np.sum(2 * np.diff(coef_t.s) / (sd_t[1:] + sd_t[:-1])))
+    t_toppra = float(np.sum(2 * np.diff(coef_t.s) / (sd_t[1:] + sd_t[:-1])))  # (TOPP-RA's t_grid[-1])
     with _timed(timings, "max_velocity_curve"):
         s_dot_max = np.sqrt(np.maximum(instance.compute_feasible_sets()[:, 1], 0.0)) / scale
     return JerkRetimeResult(

@@ -128,6 +128,11 @@ def _solve(toppra, coef: PathCoefficients, gpath, n_g, lim, force_abc, torque_ab
     that do not bind within a grid step), the second is safe a priori:
     |u_sigma| <= x_sigma_max / (2 dsigma) = scale X (N - 1) / 2 <= 2500."""
     s = coef.s
+    bound = np.sqrt(_velocity_bound(coef.q1[[0, -1]], lim.v_max))
+    for k, (end, b) in enumerate(zip(lim.ends, bound)):
+        if end > b:
+            raise ValueError(f"retime: s_dot_ends[{k}] = {end:g} /s exceeds what the rate limits allow at s = {k}: "
+                             f"at most {b:.6g} /s")
     if X is None:  # (a refined grid keeps the first grid's: its new points, at a turn, may have q' ~ 0)
         X = _velocity_bound(coef.q1, lim.v_max).max()
     first = 10.0 / math.sqrt(X)
@@ -137,7 +142,7 @@ def _solve(toppra, coef: PathCoefficients, gpath, n_g, lim, force_abc, torque_ab
         constraints, grid = _constraints(coef, scale, lim.v_max, lim.a_max, force_abc, lim.f_max, torque_abc)
         instance = toppra.algorithm.TOPPRA(constraints, _ToppraPath(gpath, n_g, scale), gridpoints=grid,
                                            solver_wrapper="seidel")
-        sdd, sd, _, K = instance.compute_parameterization(0.0, 0.0, return_data=True)
+        sdd, sd, _, K = instance.compute_parameterization(lim.ends[0] * scale, lim.ends[1] * scale, return_data=True)
         if sd is None or np.any(~np.isfinite(sd)):
             # from rest to rest with rate and acceleration limits this cannot happen; force
             # limits close to the static forces can leave no way to brake in time
