@@ -29,8 +29,10 @@ TOPP-RA's peaks), so IPOPT's tolerances are relative.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from parakin.runtime.artifacts import casadi_function
 from parakin.runtime.memo import loaded
@@ -65,7 +67,8 @@ def _jerk_function(key: str):
                        ["g", "g_dot", "g_ddot", "g_dddot", "geometry"], ["q_a_dddot"])
 
 
-def actuator_jerk(mechanism, g, g_dot, g_ddot, g_dddot, geometry=None) -> np.ndarray:
+def actuator_jerk(mechanism: Any, g: ArrayLike, g_dot: ArrayLike, g_ddot: ArrayLike, g_dddot: ArrayLike,
+                  geometry: Any = None) -> np.ndarray:
     """Actuator jerk of a motion, d^3 q_a / dt^3, by CasADi AD of the generated inverse acceleration.
 
     Parameters

@@ -21,24 +21,46 @@ SOLVED = ("Solve_Succeeded", "Solved_To_Acceptable_Level")
 
 @dataclass(frozen=True)
 class JerkRetimeResult(RetimeResult):
-    """A jerk-limited time-optimal motion (:func:`~parakin.analysis.retime.retime` with ``jerk_max=``).
+    """A jerk-limited time-optimal motion (:func:`~parakin.analysis.retime.retime` with ``jerk=``).
 
     The fields of :class:`~parakin.analysis.retime.result.RetimeResult`, on the jerk problem's grid
     (TOPP-RA's with its first and last intervals split geometrically, see
-    :func:`parakin.analysis.retime.jerk.graded`), except:
+    :func:`parakin.analysis.retime.jerk.graded`), and its own.
 
     Attributes
     ----------
-    s_ddot : ndarray, shape (N+1,)
-        Path acceleration at the grid points [1/s^2] (continuous, linear in t on every interval).
+    t : ndarray, shape (n,)
+        Sample times (every ``dt`` and at ``duration``) [s].
+    g, g_dot, g_ddot, g_dddot : ndarray, shape (n, n_g)
+        The motion and its first three time derivatives at those times.
+    s_t : ndarray, shape (n,)
+        The path parameter at those times.
+    duration : float
+        The motion's duration [s].
+    s, s_dot, s_ddot : ndarray, shape (N+1,)
+        Grid, path rate [1/s] and path acceleration [1/s^2] there (continuous, linear in t on every
+        interval).
     s_dddot : ndarray, shape (N,)
         Path jerk [1/s^3], constant on each interval.
-    g_dddot : ndarray, shape (n, n_g)
-        Third time derivative of the motion at the sample times.
-    q_dddot_ratio : ndarray, shape (N+1, f)
-        ``|q_dddot| / jerk_max`` at the grid points, the larger of the jerks arriving and leaving.
+    t_grid : ndarray, shape (N+1,)
+        Time at the grid points [s].
     s_dot_max, s_dot_controllable : ndarray, shape (N+1,)
-        TOPP-RA's curves (without the jerk limits) interpolated onto this grid.
+        TOPP-RA's maximum-velocity curve and controllable limit (without the jerk limits),
+        interpolated onto this grid.
+    q_dot_ratio, q_ddot_ratio, q_dddot_ratio : ndarray, shape (N+1, f)
+        ``|q_dot| / q_dot_max``, ``|q_ddot| / q_ddot_max`` and ``|q_dddot| / jerk`` at the grid points
+        (the jerk: the larger of those arriving and leaving).
+    force_ratio, motor_torque_ratio : ndarray, shape (N+1, f), or None
+        As in :class:`~parakin.analysis.retime.result.RetimeResult` (None without those limits).
+    active : ndarray of str, shape (N+1,)
+        The limit with the largest fraction where it is within ACTIVE_TOL of 1 (``'q3_dddot'`` for
+        actuator 3's jerk, ...), else ``''``.
+    coefficients : PathCoefficients
+        The path's coefficients on this grid.
+    limits : dict
+        The limits used (with ``jerk``).
+    timings : dict
+        Seconds spent: ``coefficients``, ``toppra``, ``ipopt``, ``sampling``, ``max_velocity_curve``.
     toppra_duration : float
         The time-optimal duration without the jerk limits [s] (TOPP-RA on its grid).
     ipopt : dict

@@ -63,8 +63,18 @@ class GeometricPath:
         """(g, g', g'') at the path parameters ``s`` (k,), each (k, n_g)."""
         return self._derivatives(s, 3)
 
-    def third(self, s) -> np.ndarray:
-        """g''' at the path parameters ``s`` (k,), (k, n_g) [coordinate units per unit s^3] (jerk limits).
+    def third(self, s: ArrayLike) -> np.ndarray:
+        """The path's third derivative by s, for jerk limits.
+
+        Parameters
+        ----------
+        s : array_like, shape (k,)
+            Path parameters in [0, 1].
+
+        Returns
+        -------
+        ndarray, shape (k, n_g)
+            [coordinate units per unit s^3].
 
         Raises
         ------

@@ -26,7 +26,8 @@ def retime(mechanism: Any, path: Any, *, q_dot_max: ArrayLike, q_ddot_max: Array
            motor_torque_max: ArrayLike | None = None, motor_speed_max: ArrayLike | None = None, gridpoints: int = 1000,
            dt: float = 1e-3, geometry: Any = None, inertia: Any = None, gravity: ArrayLike = (0, 0, -9.81),
            wrench: ArrayLike | None = None, backend: str = "c", force: Callable | None = None, transmission: Any = None,
-           limits: Any = None, jerk: ArrayLike | None = None, jerk_start: str = "toppra", s_dot_ends=(0.0, 0.0)) -> RetimeResult:
+           limits: Any = None, jerk: ArrayLike | None = None, jerk_start: str = "toppra",
+           s_dot_ends: tuple[float, float] = (0.0, 0.0)) -> RetimeResult:
     """Time-optimal motion along a geometric path under actuator limits (TOPP-RA; with jerk limits IPOPT).
 
     Parameters
@@ -38,8 +39,7 @@ def retime(mechanism: Any, path: Any, *, q_dot_max: ArrayLike, q_ddot_max: Array
         not-a-knot cubic spline; a callable returns (g, g', g'') for an array of s, and g''' too for ``jerk``).
         Its own timing, if any, is irrelevant: only the geometry counts.
     q_dot_max, q_ddot_max : float or array_like (f,)
-        Actuator rate and acceleration limits, |q_dot_i| <= q_dot_max_i [m/s or rad/s], |q_ddot_i| <=
-        q_ddot_max_i [m/s^2 or rad/s^2].
+        Actuator rate and acceleration limits [m/s or rad/s, per s^2]: |q_dot_i| <= q_dot_max_i, |q_ddot_i| <= q_ddot_max_i.
     force_max : float or array_like (f,), optional
         Actuator force limits |force_i| <= force_max_i [N or N m], from ``force`` or, by default,
         ``mechanism.inverse_dynamics(...).force`` with ``inertia``, ``gravity`` [m/s^2] and ``wrench``.
@@ -63,10 +63,10 @@ def retime(mechanism: Any, path: Any, *, q_dot_max: ArrayLike, q_ddot_max: Array
         Actuator forces of a motion (quadratic in g_dot), replacing the mechanism's inverse dynamics.
     jerk : float or array_like (f,), optional
         Actuator jerk limits |q_dddot_i| <= jerk_i [m/s^3 or rad/s^3]: the optimal control problem of
-        :mod:`parakin.analysis.retime.jerk` (IPOPT), started from ``jerk_start``: 'toppra' (TOPP-RA's solution,
-        default) or 'slow' (a slow feasible timing, rest to rest); it returns a :class:`JerkRetimeResult`.
+        :mod:`parakin.analysis.retime.jerk` (IPOPT) from ``jerk_start``, 'toppra' (TOPP-RA's solution, default) or
+        'slow' (a slow feasible timing, rest to rest); the result is a :class:`JerkRetimeResult`.
     s_dot_ends : (float, float)
-        The path rate s_dot at s = 0 and 1 [1/s] (default rest to rest; with ``jerk``, s_ddot = 0 there).
+        The path rate at s = 0 and 1 [1/s] (default 0: rest to rest; with ``jerk``, s_ddot = 0 there).
 
     Returns
     -------
@@ -83,12 +83,12 @@ def retime(mechanism: Any, path: Any, *, q_dot_max: ArrayLike, q_ddot_max: Array
 
     Notes
     -----
-    Discretization: the limits are imposed at the grid points (for the accelerations arriving at and leaving
-    each point); between them, where s_ddot is constant and s_dot^2 linear in s, they can be exceeded by
-    O(1/N): by at most L ds / 2, L the largest slope of the limited quantity along s (measured on the Sprint
-    Z3 path at N = 1000: rates within 0.1 %, accelerations within 5 % of their limits between grid points).
-    Where the path turns between two grid points (a reversal), the excess is not O(1/N): intervals whose mean
-    or midpoint acceleration exceeds a limit by 1 % are split and solved again (up to 4 N points).
+    Discretization: the limits are imposed at the grid points (for the accelerations arriving at and leaving each
+    point); between them, where s_ddot is constant and s_dot^2 linear in s, they can be exceeded by O(1/N): by
+    at most L ds / 2, L the largest slope of the limited quantity along s (measured on the Sprint Z3 path at
+    N = 1000: rates within 0.1 %, accelerations within 5 % of their limits between grid points).  Where the path
+    turns between two grid points (a reversal) it is not: intervals whose mean or midpoint acceleration exceeds
+    a limit by 1 % are split and solved again (up to 4 N points).
     """
     mech, gpath, lim, toppra = _prepare(mechanism, path, q_dot_max, q_ddot_max, force_max, motor_torque_max,
                                         motor_speed_max, transmission, (inertia, wrench, force), gridpoints, dt,
