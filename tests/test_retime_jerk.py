@@ -280,3 +280,62 @@ def test_cli_jerk_writes_the_jerk_columns_and_the_toppra_time(tmp_path, capsys, 
     text = (out / "summary.txt").read_text()
     assert "jerk-limited: |q_dddot| <= (20, 20, 20) m/s^3; without the jerk limits (TOPP-RA)" in text
     assert "retime_limits.png" in {p.name for p in out.iterdir()}
+
+
+def test_force_rate_coefficients_are_the_derivatives_of_the_force_coefficients():
+    """A', B', C' (AD of the generated inverse dynamics) against central differences in s of the
+    force coefficients from the public inverse_dynamics: step 1e-5, truncation h^2 |F'''| / 6 and
+    round-off eps |F| / h, both below 1e-8 of the largest entry (measured 4e-9)."""
+    from parakin.analysis.retime import GeometricPath, force_coefficients, path_coefficients
+
+    path = GeometricPath(sprint_z3_path(order=3), 3)
+    s = np.linspace(0.05, 0.95, 7)
+    coef = path_coefficients(PRS3, path, s)
+    got = jk.force_rate_coefficients(PRS3, coef, path.third(s))
+
+    def force(g, gd, gdd):
+        return PRS3.inverse_dynamics(g, gd, gdd).force
+
+    h = 1e-5
+    plus, minus = (force_coefficients(force, c.g, c.g1, c.g2) for c in
+                   (path_coefficients(PRS3, path, s + h), path_coefficients(PRS3, path, s - h)))
+    for k in range(3):  # A, B, C
+        fd = (plus[k] - minus[k]) / (2 * h)
+        assert np.abs(got[k] - fd).max() <= 1e-8 * np.abs(fd).max()
+
+
+def test_force_rate_limit_holds_in_the_replayed_dynamics():
+    """|d force / dt| <= 1000 N/s (active: the jerk-limited motion alone peaks at 1493 N/s): the forces of
+    the public inverse_dynamics along the exact motion, differenced in time (step 1e-5 s inside each
+    interval: its error is below 1e-6 N/s), within the limit to the discretization bound L ds / 2
+    (L the slope along s of the replayed ratio), at the grid points within 1e-6 plus that error."""
+    R = 1000.0
+    r = retime(PRS3, sprint_z3_path(order=3), q_dot_max=V_PAPER, q_ddot_max=A_PAPER, jerk=20.0, gridpoints=N_SMALL,
+               force_rate_max=R)
+    assert r.ipopt["status"] == "Solve_Succeeded" and r.force_rate_ratio.max() == pytest.approx(1.0, abs=1e-6)
+    assert any(a.startswith("df") for a in r.active) and r.duration > r.toppra_duration
+    delta, frac = 1e-5, (np.arange(10) + 0.5) / 10
+    k = np.repeat(np.arange(len(r.s_dddot)), len(frac))
+    tau = np.tile(frac, len(r.s_dddot)) * np.diff(r.t_grid)[k]
+
+    def force_at(dtau):
+        T = tau + dtau
+        v, a, j = r.s_dot[k], r.s_ddot[k], r.s_dddot[k]
+        s = r.s[k] + v * T + a * T**2 / 2 + j * T**3 / 6
+        sd, sdd = v + a * T + j * T**2 / 2, a + j * T
+        g, g1, g2, _ = sprint_z3_path(order=3)(s)
+        return PRS3.inverse_dynamics(g, g1 * sd[:, None], g1 * sdd[:, None] + g2 * (sd**2)[:, None]).force, s
+
+    (f_plus, s_mid), (f_minus, _) = force_at(delta), force_at(-delta)
+    ratio = np.abs(f_plus - f_minus) / (2 * delta) / R
+    inside = np.diff(k) == 0
+    L = (np.abs(np.diff(ratio, axis=0))[inside] / np.diff(s_mid)[inside, None]).max(axis=0)
+    assert np.all(ratio.max(axis=0) <= 1 + L * np.diff(r.s).max() / 2 + 1e-6)
+
+
+def test_force_rate_max_needs_jerk_and_the_mechanisms_dynamics():
+    with pytest.raises(ValueError, match=r"force_rate_max applies with jerk limits"):
+        retime(PRS3, sprint_z3_path(order=3), q_dot_max=V_PAPER, q_ddot_max=A_PAPER, gridpoints=20, force_rate_max=1e3)
+    with pytest.raises(ValueError, match=r"force_rate_max needs the mechanism's inverse dynamics"):
+        retime(PRS3, sprint_z3_path(order=3), q_dot_max=V_PAPER, q_ddot_max=A_PAPER, gridpoints=20, jerk=20.0,
+               force_rate_max=1e3, force_max=1e4, force=lambda g, gd, gdd: 0 * g)

@@ -86,6 +86,8 @@ def add_parser(sub):
                    help="actuator force limits [N or N m] (needs the inverse dynamics)")
     r.add_argument("--jerk", type=values("jerk"), metavar="J[,J,...]",
                    help="actuator jerk limits (per s^3): the jerk-limited optimum (IPOPT, from TOPP-RA's)")
+    r.add_argument("--force-rate-max", type=values("force-rate-max"), metavar="R[,R,...]",
+                   help="with --jerk: actuator force rate limits [N/s or N m/s] (needs the inverse dynamics)")
     r.add_argument("--jerk-start", choices=["toppra", "slow"], default="toppra",
                    help="IPOPT's initial guess with --jerk: TOPP-RA's timing (default) or a slow feasible one")
     r.add_argument("--gridpoints", type=int, default=1000, metavar="N", help="grid points in s (default 1000)")
@@ -110,6 +112,8 @@ def run(args) -> int:
               per_actuator(mech, args.q_ddot_max, "--q-ddot-max", q_scale),
               per_actuator(mech, args.force_max, "--force-max"))
     jerk = per_actuator(mech, args.jerk, "--jerk", q_scale)
+    if args.force_rate_max is not None and jerk is None:
+        raise UsageError("--force-rate-max applies with --jerk")
     stages = _stages(mech, args)
     stages.start("path")
     path, input_time, source = _path(mech, args, length, geo)
@@ -143,6 +147,7 @@ def run(args) -> int:
         info["limits_SI"]["jerk"] = jerk.tolist()
         info["toppra_duration_s"] = res.toppra_duration
         info["ipopt"] = res.ipopt
+        info["limits_SI"]["force_rate_max"] = None if args.force_rate_max is None else res.limits["force_rate_max"].tolist()
     if not args.no_plots:
         stages.start("plots")
         files.update(figures(lambda folder: [retime_plots.limit_fractions(res, folder, mech.spec.title),
@@ -179,7 +184,8 @@ def _retime(mech, path, limits, jerk, geo, args, stages):
         stages.start("retiming")
         res = rt.retime(mech, path, q_dot_max=v_max, q_ddot_max=a_max, force_max=f_max,
                         gridpoints=args.gridpoints, dt=args.dt, geometry=geo, backend=args.backend, jerk=jerk,
-                        jerk_start=args.jerk_start)
+                        jerk_start=args.jerk_start, force_rate_max=per_actuator(mech, args.force_rate_max,
+                                                                                "--force-rate-max"))
         n_out = len(res.t)
         # the motion and trajectory.csv of the samples (retime itself checked its own, smaller share)
         check_samples(mech, n_out, f"--dt {args.dt:g} s over the retimed motion's {res.duration:.6g} s",
@@ -294,7 +300,8 @@ def _jerk_summary(res, jerk, q_dddot, q_scale, units) -> str:
         f"{res.timings['ipopt'] * 1e3:.0f} ms",
         "  q_dddot " + ", ".join(f"{v:.6f}" for v in res.q_dddot_ratio.max(axis=0)) + " / "
         + ", ".join(f"{v:.6f}" for v in (np.abs(q_dddot).max(axis=0) / jerk)),
-    ]) + "\n"
+    ] + ([] if res.force_rate_ratio is None else [
+        "  d force/dt " + ", ".join(f"{v:.6f}" for v in res.force_rate_ratio.max(axis=0)) + " (on the grid)"])) + "\n"
 
 
 # retime's stages (seconds, as simulate's SIMULATE_STAGE_COST): per grid point, per input sample, per

@@ -39,6 +39,8 @@ def limit_fractions(result: Any, out_dir: str | os.PathLike, title: str = "") ->
             (result.q_ddot_ratio, r"$|\ddot q_i|$ / $\ddot q_{i,max}$", "acceleration")]
     if getattr(result, "q_dddot_ratio", None) is not None:  # a jerk-limited result
         rows.append((result.q_dddot_ratio, r"$|\dddot q_i|$ / $\dddot q_{i,max}$", "jerk"))
+    if getattr(result, "force_rate_ratio", None) is not None:
+        rows.append((result.force_rate_ratio, r"$|\dot f_i|$ / $\dot f_{i,max}$", "force rate"))
     if result.force_ratio is not None:
         rows.append((result.force_ratio, r"$|f_i|$ / $f_{i,max}$", "force"))
     fig, axes = plt.subplots(len(rows), 1, figsize=(8.5, 2.4 * len(rows) + 0.6), sharex=True,

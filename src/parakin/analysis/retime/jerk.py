@@ -34,6 +34,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike
 
+from parakin.dynamics.evaluator_inputs import shared_inputs, wrench_inputs
 from parakin.runtime.artifacts import casadi_function
 from parakin.runtime.memo import loaded
 
@@ -111,6 +112,7 @@ class JerkProblem:
     j_max: np.ndarray
     loads: tuple
     v_ends: tuple[float, float] = (0.0, 0.0)
+    rates: tuple = ()  # other limited rates (P_j, P_va, P_v3, P_v, limit): see rate_forms
 
     @property
     def v_bound(self) -> np.ndarray:
@@ -148,11 +150,12 @@ def _refs(prob: JerkProblem, start: dict) -> dict:
 
 
 @loaded
-def _nlp(N: int, f: int, n_loads: int):
-    """The scaled problem's IPOPT solver for N intervals, f actuators and ``n_loads`` load forms,
-    with everything that changes between calls as parameters (built once per size): one small
-    SX Function per interval and one per grid point, mapped over the grid (so that building it
-    and its derivatives costs milliseconds, not the seconds of one flat expression graph)."""
+def _nlp(N: int, f: int, n_loads: int, n_rates: int = 0):
+    """The scaled problem's IPOPT solver for N intervals, f actuators, ``n_loads`` load forms and
+    ``n_rates`` rate forms besides the jerk, with everything that changes between calls as
+    parameters (built once per size): one small SX Function per interval and one per grid point,
+    mapped over the grid (so that building it and its derivatives costs milliseconds, not the
+    seconds of one flat expression graph), expanded for IPOPT."""
     import casadi as ca
 
     ref = ca.SX.sym("ref", 4)  # scales of v, a, j (and the objective's, the start's duration)
@@ -163,12 +166,18 @@ def _nlp(N: int, f: int, n_loads: int):
         (V0 + A0 * H + Jk * H**2 / 2 - V1) / ref[0],
         (A0 + Jk * H - A1) / ref[1])])
     v, a, j_out, j_in = (ca.SX.sym(n) for n in ("v", "a", "j_out", "j_in"))
-    c = ca.SX.sym("c", (5 + 3 * n_loads) * f)  # per grid point: see _parameters
+    blocks = 2 + 4 * (1 + n_rates) + 3 * n_loads
+    c = ca.SX.sym("c", blocks * f)  # per grid point: see _parameters
     V, A, Jo, Ji = v * ref[0], a * ref[1], j_out * ref[3], j_in * ref[3]
-    part = [c[k * f:(k + 1) * f] for k in range(5 + 3 * n_loads)]
-    common = part[4] * V**3 + part[3] * V * A
-    rows = [part[0] * A + part[1] * V**2, common + part[2] * Jo, common + part[2] * Ji]
-    rows += [part[5 + 3 * k] * A + part[6 + 3 * k] * V**2 + part[7 + 3 * k] for k in range(n_loads)]
+    part = [c[k * f:(k + 1) * f] for k in range(blocks)]
+    rows = [part[0] * A + part[1] * V**2]
+    for r in range(1 + n_rates):  # a rate form: P_j s_dddot + P_va s_dot s_ddot + P_v3 s_dot^3 + P_v s_dot
+        Pj, Pva, Pv3, Pv = part[2 + 4 * r:6 + 4 * r]
+        common = Pva * V * A + Pv3 * V**3 + Pv * V
+        rows += [common + Pj * Jo, common + Pj * Ji]
+    first = 2 + 4 * (1 + n_rates)
+    rows += [part[first + 3 * k] * A + part[first + 1 + 3 * k] * V**2 + part[first + 2 + 3 * k]
+             for k in range(n_loads)]
     node = ca.Function("node", [v, a, j_out, j_in, c, ref], [ca.vertcat(*rows)])
 
     x = ca.MX.sym("x", 4 * N + 2)
@@ -179,20 +188,33 @@ def _nlp(N: int, f: int, n_loads: int):
     eq = interval.map(N)(Xv[:, :-1], Xa[:, :-1], Xv[:, 1:], Xa[:, 1:], Xh, Xj, P_ds, P_hs, P_ref)
     j_o = ca.horzcat(Xj, Xj[:, -1])  # (the last point has no interval leaving it, the first none arriving)
     j_i = ca.horzcat(Xj[:, 0], Xj)
-    rows = node.map(N + 1)(Xv, Xa, j_o, j_i, P_node, P_ref)
-    # (the jerk leaving the last point and arriving at the first would repeat a row: left out,
-    # since IPOPT needs independent constraint gradients)
-    ineq = [rows[:f, :], rows[f:2 * f, :-1], rows[2 * f:3 * f, 1:], rows[3 * f:, :]]
+    out = node.map(N + 1)(Xv, Xa, j_o, j_i, P_node, P_ref)
+    # (a rate leaving the last point or arriving at the first would repeat a row: left out, since
+    # IPOPT needs independent constraint gradients)
+    ineq = [out[:f, :]]
+    for r in range(1 + n_rates):
+        ineq += [out[(1 + 2 * r) * f:(2 + 2 * r) * f, :-1], out[(2 + 2 * r) * f:(3 + 2 * r) * f, 1:]]
+    ineq.append(out[(3 + 2 * n_rates) * f:, :])
     return ca.nlpsol("jerk_retime", "ipopt", {"x": x, "f": ca.dot(Xh, P_hs) / P_ref[2],
                                               "g": ca.vertcat(ca.vec(eq.T), *(ca.vec(r.T) for r in ineq)), "p": p},
                      dict(IPOPT_OPTIONS))
 
 
+def rate_forms(prob: JerkProblem) -> list:
+    """``(P_j, P_va, P_v3, P_v, limit)`` of every limited rate, ``P_j s_dddot + P_va s_dot s_ddot +
+    P_v3 s_dot^3 + P_v s_dot``: the actuator jerk first (P_j, P_va, P_v3 = q', 3 q'', q3 where q3 is
+    the third derivative of q by s; P_v = 0), then ``prob.rates``."""
+    zero = np.zeros_like(prob.q1)
+    return [(prob.q1, 3 * prob.q2, prob.q3, zero, prob.j_max), *prob.rates]
+
+
 def _parameters(prob: JerkProblem, ref: dict) -> np.ndarray:
-    """The parameter vector of :func:`_nlp`: the scales, the steps of s, then per grid point the
-    coefficients over their limits (acceleration: q', q''; jerk: q', 3 q'', q'''; each load's A, B, C)."""
-    cols = [prob.q1 / prob.a_max, prob.q2 / prob.a_max, prob.q1 / prob.j_max, 3 * prob.q2 / prob.j_max,
-            prob.q3 / prob.j_max]
+    """The parameter vector of :func:`_nlp`: the scales, the steps of s, the durations' scales, then
+    per grid point the coefficients over their limits (acceleration: q', q''; every rate form of
+    :func:`rate_forms`; each load's A, B, C)."""
+    cols = [prob.q1 / prob.a_max, prob.q2 / prob.a_max]
+    for *P, lim in rate_forms(prob):
+        cols += [x / lim for x in P]
     for A, B, C, lim in prob.loads:
         cols += [A / lim, B / lim, C / lim]
     return np.concatenate([[ref["v"], ref["a"], ref["h"].sum(), ref["j"]], np.diff(prob.s), ref["h"],
@@ -203,7 +225,7 @@ def solve(prob: JerkProblem, start: dict) -> JerkSolution:
     """IPOPT's solution of the problem from ``start`` (``v, a`` (N+1,), ``h, j`` (N,), SI)."""
     N, f = prob.q1.shape[0] - 1, prob.q1.shape[1]
     ref = _refs(prob, start)
-    nlp = _nlp(N, f, len(prob.loads))
+    nlp = _nlp(N, f, len(prob.loads), len(prob.rates))
     inf = np.inf
     lbx = np.concatenate([np.zeros(N + 1), np.full(N + 1, -inf), np.full(N, 1e-9), np.full(N, -inf)])
     ubx = np.concatenate([prob.v_bound / ref["v"], np.full(N + 1, inf), np.full(N, inf), np.full(N, inf)])
@@ -293,3 +315,60 @@ def start_slow(prob: JerkProblem) -> dict:
     v, a = d1[:, 0] / T, d2[:, 0] / T**2
     h = np.diff(tau) * T
     return {"v": v, "a": a, "h": h, "j": np.diff(a) / h}
+
+
+@loaded
+def _force_rate_function(key: str):
+    """CasADi Function ``(g, g_dot, g_ddot, d_g, d_g_dot, d_g_ddot, <the other inputs>) -> d force``: the
+    directional derivative of the generated ``inverse_dynamics`` force along (d_g, d_g_dot, d_g_ddot)."""
+    import casadi as ca
+
+    F = casadi_function(key, "inverse_dynamics")
+    ins = [ca.SX.sym(F.name_in(i), F.size1_in(i)) for i in range(F.n_in())]
+    if [F.name_in(i) for i in range(3)] != ["g", "g_dot", "g_ddot"] or F.name_out(0) != "force":
+        raise RuntimeError(f"retime: {key}'s inverse_dynamics has not the ports (g, g_dot, g_ddot, ...) -> force")
+    d = [ca.SX.sym("d_" + F.name_in(i), F.size1_in(i)) for i in range(3)]
+    force = F(*ins)[0]
+    rate = ca.jtimes(force, ca.vertcat(*ins[:3]), ca.vertcat(*d))
+    names = [F.name_in(i) for i in range(F.n_in())]
+    return ca.Function("force_rate", ins[:3] + d + ins[3:], [rate], names[:3] + ["d_" + n for n in names[:3]]
+                       + names[3:], ["force_rate"])
+
+
+def force_rate_coefficients(mechanism: Any, coef, g3: np.ndarray, inertia: Any = None, gravity: Any = None,
+                            wrench: Any = None, geometry: Any = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """d/ds of the force coefficients ``(A, B, C)`` of :func:`~parakin.analysis.retime.force_coefficients`,
+    exactly: CasADi AD of the generated inverse dynamics along the path (a constant ``wrench``).
+
+    With ``C = F(g, 0, 0)``, ``A = F(g, 0, g') - C``, ``B = F(g, g', g'') - C``:
+    ``C' = dF(g, 0, 0)[g', 0, 0]``, ``A' = dF(g, 0, g')[g', 0, g''] - C'``,
+    ``B' = dF(g, g', g'')[g', g'', g3] - C'`` (g3 the path's third derivative).  The force rate along
+    s(t) is then ``dF/dt = A s_dddot + (A' + 2 B) s_dot s_ddot + B' s_dot^3 + C' s_dot``.
+
+    Returns
+    -------
+    A', B', C' : ndarray, shape (N+1, f)
+        [N or N m per unit s].
+    """
+    import casadi as ca
+
+    func = "inverse_dynamics"
+    geo = mechanism.geometry_values(func, geometry)
+    named = {**shared_inputs(mechanism, func, inertia, gravity)(dict(zip(mechanism.parameters, geo, strict=True))),
+             **wrench_inputs(func, wrench), "geometry": np.asarray(geo, dtype=float)}
+    fn = _force_rate_function(mechanism.key)
+    n = coef.g.shape[0]
+    rest = []
+    for i in range(6, fn.n_in()):
+        value = np.asarray(named.get(fn.name_in(i), np.zeros(fn.size1_in(i))), dtype=float)
+        rest.append(ca.DM(np.tile(value.reshape(-1, 1), (1, n))))
+    mapped = fn.map(n, "serial")
+    zero = np.zeros_like(coef.g)
+
+    def rate(at, along):
+        return np.asarray(mapped(*(ca.DM(x.T) for x in at + along), *rest).full()).T
+
+    dC = rate((coef.g, zero, zero), (coef.g1, zero, zero))
+    dA = rate((coef.g, zero, coef.g1), (coef.g1, zero, coef.g2)) - dC
+    dB = rate((coef.g, coef.g1, coef.g2), (coef.g1, coef.g2, g3)) - dC
+    return dA, dB, dC

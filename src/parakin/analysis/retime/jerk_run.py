@@ -50,6 +50,8 @@ class JerkRetimeResult(RetimeResult):
     q_dot_ratio, q_ddot_ratio, q_dddot_ratio : ndarray, shape (N+1, f)
         ``|q_dot| / q_dot_max``, ``|q_ddot| / q_ddot_max`` and ``|q_dddot| / jerk`` at the grid points
         (the jerk: the larger of those arriving and leaving).
+    force_rate_ratio : ndarray, shape (N+1, f), or None
+        ``|d force / dt| / force_rate_max`` likewise (None without that limit).
     force_ratio, motor_torque_ratio : ndarray, shape (N+1, f), or None
         As in :class:`~parakin.analysis.retime.result.RetimeResult` (None without those limits).
     active : ndarray of str, shape (N+1,)
@@ -71,6 +73,7 @@ class JerkRetimeResult(RetimeResult):
     s_dddot: np.ndarray | None = None
     g_dddot: np.ndarray | None = None
     q_dddot_ratio: np.ndarray | None = None
+    force_rate_ratio: np.ndarray | None = None
     toppra_duration: float = math.nan
     ipopt: dict = field(default_factory=dict)
 
@@ -89,17 +92,21 @@ def ratios(prob: jk.JerkProblem, v, a, j) -> dict:
     """Every limit's ratio at the grid points, (N+1, f) each: ``q_dot``, ``q_ddot``, ``q_dddot`` (the
     larger of the jerks arriving and leaving) and one per load form (``load0``, ...)."""
     V, A = v[:, None], a[:, None]
-    common = prob.q3 * V**3 + 3 * prob.q2 * V * A
     j_out, j_in = np.append(j, j[-1])[:, None], np.insert(j, 0, j[0])[:, None]
     out = {"q_dot": np.abs(prob.q1) * V / prob.v_max,
-           "q_ddot": np.abs(prob.q1 * A + prob.q2 * V**2) / prob.a_max,
-           "q_dddot": np.maximum(np.abs(common + prob.q1 * j_out), np.abs(common + prob.q1 * j_in)) / prob.j_max}
+           "q_ddot": np.abs(prob.q1 * A + prob.q2 * V**2) / prob.a_max}
+    for k, (Pj, Pva, Pv3, Pv, lim) in enumerate(jk.rate_forms(prob)):
+        common = Pva * V * A + Pv3 * V**3 + Pv * V
+        out["q_dddot" if k == 0 else f"rate{k - 1}"] = np.maximum(np.abs(common + Pj * j_out),
+                                                                  np.abs(common + Pj * j_in)) / lim
     for k, (La, Lb, Lc, lim) in enumerate(prob.loads):
         out[f"load{k}"] = np.abs(La * A + Lb * V**2 + Lc) / lim
     return out
 
 
 def _label(kind: str, j: int, load_names) -> str:
+    if kind.startswith("rate"):
+        return f"df{j + 1}"
     if kind.startswith("load"):
         return f"{load_names[int(kind[4:])]}{j + 1}"
     return f"q{j + 1}_{kind[2:]}"
@@ -107,7 +114,7 @@ def _label(kind: str, j: int, load_names) -> str:
 
 def active(rat: dict, load_names) -> np.ndarray:
     """Per grid point the limit with the largest ratio where it is within ACTIVE_TOL of 1, else ''
-    (``'q2_dot'``, ``'q1_ddot'``, ``'q3_dddot'``, ``'f1'``, ``'tau2'``)."""
+    (``'q2_dot'``, ``'q1_ddot'``, ``'q3_dddot'``, ``'df1'`` (a force rate), ``'f1'``, ``'tau2'``)."""
     names = [_label(kind, j, load_names) for kind, r in rat.items() for j in range(r.shape[1])]
     R = np.column_stack([r[:, j] for r in rat.values() for j in range(r.shape[1])])
     best = np.argmax(R, axis=1)

@@ -119,12 +119,12 @@ def _ends(s_dot_ends) -> tuple[float, float]:
 
 
 def _prepare(mechanism, path, q_dot_max, q_ddot_max, force_max, motor_torque_max, motor_speed_max, transmission,
-             loads, gridpoints, dt, backend, s_dot_ends=(0.0, 0.0)):
+             loads, gridpoints, dt, backend, s_dot_ends=(0.0, 0.0), load_rates=False):
     """``(mech, gpath, lim, toppra)``, the options of :func:`~parakin.analysis.retime.retime`
     checked in its order: the limits, the grid, dt and backend, toppra's import, the path."""
     mech = mechanism if isinstance(mechanism, Mechanism) else get(mechanism)
     lim = _check_limits(mech.f, q_dot_max, q_ddot_max, force_max, motor_torque_max, motor_speed_max, transmission,
-                        loads)
+                        () if load_rates else loads)  # (a force rate limit takes the loads too)
     lim = dataclasses.replace(lim, ends=_ends(s_dot_ends))
     _check_options(gridpoints, dt, backend, len(mech.coordinates) + mech.f)
     toppra = _toppra()

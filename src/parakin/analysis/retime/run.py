@@ -3,6 +3,7 @@ solution, and the motion sampled every ``dt`` from it."""
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import time
 from collections.abc import Callable
@@ -15,7 +16,12 @@ from numpy.typing import ArrayLike
 from parakin import budget
 from parakin.analysis.retime import jerk as jk
 from parakin.analysis.retime import jerk_run as jr
-from parakin.analysis.retime.coefficients import _coefficients, path_coefficients
+from parakin.analysis.retime.coefficients import (
+    _coefficients,
+    _default_force,
+    force_coefficients,
+    path_coefficients,
+)
 from parakin.analysis.retime.jerk_run import JerkRetimeResult
 from parakin.analysis.retime.options import GRID_BYTES_PER_COLUMN, _limit, _prepare
 from parakin.analysis.retime.result import RetimeResult, _ratios
@@ -26,7 +32,7 @@ def retime(mechanism: Any, path: Any, *, q_dot_max: ArrayLike, q_ddot_max: Array
            motor_torque_max: ArrayLike | None = None, motor_speed_max: ArrayLike | None = None, gridpoints: int = 1000,
            dt: float = 1e-3, geometry: Any = None, inertia: Any = None, gravity: ArrayLike = (0, 0, -9.81),
            wrench: ArrayLike | None = None, backend: str = "c", force: Callable | None = None, transmission: Any = None,
-           limits: Any = None, jerk: ArrayLike | None = None, jerk_start: str = "toppra",
+           limits: Any = None, jerk: ArrayLike | None = None, jerk_start: str = "toppra", force_rate_max: ArrayLike | None = None,
            s_dot_ends: tuple[float, float] = (0.0, 0.0)) -> RetimeResult:
     """Time-optimal motion along a geometric path under actuator limits (TOPP-RA; with jerk limits IPOPT).
 
@@ -61,10 +67,11 @@ def retime(mechanism: Any, path: Any, *, q_dot_max: ArrayLike, q_ddot_max: Array
         methods; a path beyond one raises JointLimitError naming where in s.
     force : callable ``(g, g_dot, g_ddot) -> (..., f)``, optional
         Actuator forces of a motion (quadratic in g_dot), replacing the mechanism's inverse dynamics.
-    jerk : float or array_like (f,), optional
+    jerk, force_rate_max : float or array_like (f,), optional
         Actuator jerk limits |q_dddot_i| <= jerk_i [m/s^3 or rad/s^3]: the optimal control problem of
         :mod:`parakin.analysis.retime.jerk` (IPOPT) from ``jerk_start``, 'toppra' (TOPP-RA's solution, default) or
-        'slow' (a slow feasible timing, rest to rest); the result is a :class:`JerkRetimeResult`.
+        'slow' (a slow feasible timing, rest to rest); the result is a :class:`JerkRetimeResult`.  With ``jerk``,
+        |d force_i / dt| <= force_rate_max_i [N/s or N m/s] (the mechanism's inverse dynamics, as for force_max).
     s_dot_ends : (float, float)
         The path rate at s = 0 and 1 [1/s] (default 0: rest to rest; with ``jerk``, s_ddot = 0 there).
 
@@ -92,15 +99,13 @@ def retime(mechanism: Any, path: Any, *, q_dot_max: ArrayLike, q_ddot_max: Array
     """
     mech, gpath, lim, toppra = _prepare(mechanism, path, q_dot_max, q_ddot_max, force_max, motor_torque_max,
                                         motor_speed_max, transmission, (inertia, wrench, force), gridpoints, dt,
-                                        backend, s_dot_ends)
-    j_max, timings = _jerk_options(mech, gpath, jerk, jerk_start, lim.ends), {}
-
-    def coefficients(s):
-        return _coefficients(mech, gpath, s, lim, force, inertia, gravity, wrench, geometry, backend, limits)
+                                        backend, s_dot_ends, force_rate_max is not None)
+    jopt, timings = _jerk_options(mech, gpath, jerk, jerk_start, lim.ends, force_rate_max, force), {}
+    coefficients = lambda s: _coefficients(mech, gpath, s, lim, force, inertia, gravity, wrench, geometry, backend, limits)  # noqa: E731
     found = _solve_refined(mech, gpath, lim, toppra, int(gridpoints), timings, coefficients,
                            lambda s: path_coefficients(mech, gpath, s, geometry=geometry, backend=backend, limits=limits))
-    if j_max is not None:
-        return _retime_jerk(mech, gpath, lim, j_max, jerk_start, found, coefficients, geometry, dt, timings)
+    if jopt is not None:
+        return _retime_jerk(mech, gpath, lim, jopt, found, coefficients, (inertia, gravity, wrench, geometry, backend, limits), dt, timings)
     return _toppra_result(gpath, lim, found, dt, timings)
 
 
@@ -236,29 +241,52 @@ def _sample(gpath, s, sd, dt) -> dict:
             "t_grid": t_grid}
 
 
-def _jerk_options(mech, gpath, jerk, jerk_start, ends):
-    """The jerk limits (f,) or None, checked with the start and the path's third derivative (before any work)."""
+def _jerk_options(mech, gpath, jerk, jerk_start, ends, force_rate_max, force) -> dict | None:
+    """``{"j_max", "r_max", "start"}`` (the jerk limits (f,), the force rate limits (f,) or None), or None
+    without jerk limits; checked with the start and the path's third derivative (before any work)."""
     if jerk is None:
+        if force_rate_max is not None:
+            raise ValueError("retime: force_rate_max applies with jerk limits (jerk=...)")
         return None
     j_max = _limit(jerk, "jerk", mech.f, "m/s^3 or rad/s^3")
+    r_max = _limit(force_rate_max, "force_rate_max", mech.f, "N/s or N m/s", allow_none=True)
+    if r_max is not None and force is not None:
+        raise ValueError("retime: force_rate_max needs the mechanism's inverse dynamics (differentiated exactly), "
+                         "not force=callable")
     if jerk_start not in ("toppra", "slow"):
         raise ValueError(f"retime: jerk_start must be 'toppra' or 'slow', got {jerk_start!r}")
     if jerk_start == "slow" and any(ends):
         raise ValueError("retime: jerk_start='slow' is a rest-to-rest timing: with s_dot_ends use 'toppra'")
     gpath.third(np.array([0.0, 1.0]))  # a callable path without g''' says so now
-    return j_max
+    return {"j_max": j_max, "r_max": r_max, "start": jerk_start}
 
 
-def _retime_jerk(mech, gpath, lim, j_max, start, found, coefficients, geometry, dt, timings) -> JerkRetimeResult:
+def _force_rate(mech, coef, g3, force_abc, r_max, dyn) -> tuple:
+    """The force rate's form ``(A, A' + 2 B, B', C', r_max)`` (see :func:`parakin.analysis.retime.jerk.force_rate_coefficients`),
+    or none without its limits; ``dyn``: inertia, gravity, wrench, geometry, backend, limits."""
+    if r_max is None:
+        return ()
+    inertia, gravity, wrench, geometry, backend, limits = dyn
+    if force_abc is None:
+        force_abc = force_coefficients(_default_force(mech, inertia, gravity, wrench, geometry, backend, limits),
+                                       coef.g, coef.g1, coef.g2)
+    dA, dB, dC = jk.force_rate_coefficients(mech, coef, g3, inertia, gravity, wrench, geometry)
+    return ((force_abc[0], dA + 2 * force_abc[1], dB, dC, r_max),)
+
+
+def _retime_jerk(mech, gpath, lim, jopt, found, coefficients, dyn, dt, timings) -> JerkRetimeResult:
     """The jerk-limited motion from TOPP-RA's solution ``found`` (see :mod:`parakin.analysis.retime.jerk_run`)."""
     coef_t, _, _, instance, sd_t, K, scale = found
+    j_max, start, geometry = jopt["j_max"], jopt["start"], dyn[3]
     with _timed(timings, "coefficients"):
         s = jk.graded(coef_t.s)
         coef, force_abc, torque_abc = coefficients(s)
-        q3 = jk.actuator_jerk(mech, coef.g, coef.g1, coef.g2, gpath.third(s), geometry)
-    prob = jr.problem(coef, q3, lim, j_max, force_abc, torque_abc)
+        g3 = gpath.third(s)
+        q3 = jk.actuator_jerk(mech, coef.g, coef.g1, coef.g2, g3, geometry)
+        rates = _force_rate(mech, coef, g3, force_abc, jopt["r_max"], dyn)
+    prob = dataclasses.replace(jr.problem(coef, q3, lim, j_max, force_abc, torque_abc), rates=rates)
     load_names = ["f"] * (lim.f_max is not None) + ["tau"] * len(torque_abc)
-    option_names = {"q_dot": "q_dot_max", "q_ddot": "q_ddot_max", "q_dddot": "jerk"}
+    option_names = {"q_dot": "q_dot_max", "q_ddot": "q_ddot_max", "q_dddot": "jerk", "rate0": "force_rate_max"}
     option_names.update({f"load{k}": "force_max" if n == "f" else "motor_torque_max" for k, n in enumerate(load_names)})
     starts = {"toppra": lambda: jk.start_from_toppra(s, coef_t.s, sd_t)}
     if not any(lim.ends):  # (the slow start is from rest to rest)
@@ -288,5 +316,5 @@ def _retime_jerk(mech, gpath, lim, j_max, start, found, coefficients, geometry, 
         s_dot_controllable=np.interp(s, coef_t.s, np.sqrt(np.maximum(K[:, 1], 0.0)) / scale),
         q_dot_ratio=rat["q_dot"], q_ddot_ratio=rat["q_ddot"], force_ratio=force_ratio,
         motor_torque_ratio=np.maximum(*torque) if torque else None, active=jr.active(rat, load_names),
-        coefficients=coef, limits={**lim.as_dict(), "jerk": j_max}, timings=timings, s_dddot=sol.j,
-        q_dddot_ratio=rat["q_dddot"], toppra_duration=t_toppra, ipopt={**sol.stats, "start": used})
+        coefficients=coef, limits={**lim.as_dict(), "jerk": j_max, "force_rate_max": jopt["r_max"]}, timings=timings, s_dddot=sol.j,
+        q_dddot_ratio=rat["q_dddot"], force_rate_ratio=rat.get("rate0"), toppra_duration=t_toppra, ipopt={**sol.stats, "start": used})
