@@ -199,6 +199,11 @@ def test_limits_hold_in_the_ad_replay_at_10x_resampling(oracle, z3j):
     # the jerk is continuous within each interval: its change between two samples of one interval is
     # small against the limit (it jumps only at the grid points, where the path jerk changes)
     assert np.abs(np.diff(replayed[2], axis=0))[inside].max() <= 0.05 * 20.0
+    # and the path jerk does not chatter where a rate limit rides (s in [0.05, 0.15]: q2_dot): its
+    # total variation there below 100 /s^3 (29 measured; 829 without jk.SMOOTHING, the optimum being
+    # degenerate there)
+    ride = (z3j.s[:-1] > 0.05) & (z3j.s[:-1] < 0.15)
+    assert np.abs(np.diff(z3j.s_dddot[ride])).sum() <= 100.0
 
 
 def test_ipopt_converged_and_a_slow_start_reaches_the_same_time(z3j):

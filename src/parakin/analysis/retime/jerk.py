@@ -49,6 +49,12 @@ SLOW_MARGIN = 1.5
 IPOPT_OPTIONS = {"ipopt.print_level": 0, "print_time": False, "ipopt.sb": "yes", "ipopt.tol": IPOPT_TOL,
                  "ipopt.max_iter": IPOPT_MAX_ITER, "ipopt.mu_strategy": "monotone", "ipopt.mu_init": 1e-3,
                  "ipopt.mumps_pivot_order": 0, "expand": True}
+# The objective is the duration plus SMOOTHING times the mean square of the scaled path jerk (the
+# jerk over its scale, times the duration).  Without it the optimum is degenerate where a rate limit
+# rides: the path jerk alternates in sign from interval to interval (measured on the Sprint Z3 at 300
+# points: total variation 829 /s^3 over s in [0.05, 0.15]) at no cost in time; 1e-3 removes most of
+# it (29 /s^3) for 6e-6 of the duration (3.6e-7 on the vertical move of the tests).
+SMOOTHING = 1e-3
 END_LEVELS = 10  # geometric splits of the first and last intervals (see graded)  # the 'slow' start is this much slower than the slowest law that meets every limit
 
 
@@ -195,7 +201,9 @@ def _nlp(N: int, f: int, n_loads: int, n_rates: int = 0):
     for r in range(1 + n_rates):
         ineq += [out[(1 + 2 * r) * f:(2 + 2 * r) * f, :-1], out[(2 + 2 * r) * f:(3 + 2 * r) * f, 1:]]
     ineq.append(out[(3 + 2 * n_rates) * f:, :])
-    return ca.nlpsol("jerk_retime", "ipopt", {"x": x, "f": ca.dot(Xh, P_hs) / P_ref[2],
+    duration = ca.dot(Xh, P_hs) / P_ref[2]
+    smooth = ca.dot(Xj**2, Xh * P_hs) / P_ref[2]  # the mean square path jerk (scaled): see SMOOTHING
+    return ca.nlpsol("jerk_retime", "ipopt", {"x": x, "f": duration + SMOOTHING * smooth,
                                               "g": ca.vertcat(ca.vec(eq.T), *(ca.vec(r.T) for r in ineq)), "p": p},
                      dict(IPOPT_OPTIONS))
 
