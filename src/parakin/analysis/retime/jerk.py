@@ -18,7 +18,11 @@ The problem (a multiple-shooting transcription on the grid s_0 < ... < s_N):
   leaving (j_k), force and motor-torque limits in their form ``A a + B v^2 + C``;
 * the ends: ``v_0``, ``v_N`` given (0: rest to rest) and ``a_0 = a_N = 0`` (the acceleration is
   continuous, and zero at rest);
-* minimize ``sum h_k``.
+* minimize ``sum h_k`` (plus SMOOTHING times the mean square path jerk: the optimum is degenerate
+  where a rate limit rides, and the path jerk would chatter there);
+* optionally the actuator force rate, ``A s_dddot + (A' + 2 B) s_dot s_ddot + B' s_dot^3 + C' s_dot``
+  with the force's form ``A s_ddot + B s_dot^2 + C`` and its derivatives by s from AD of the generated
+  ``inverse_dynamics`` (:func:`force_rate_coefficients`).
 
 IPOPT (CasADi's ``nlpsol``, MUMPS) solves it from the TOPP-RA solution (``start='toppra'``) or a
 slow feasible timing (``start='slow'``: a septic rest-to-rest law in time, slowed until every
