@@ -71,7 +71,7 @@ def retime(mechanism: Any, path: Any, *, q_dot_max: ArrayLike, q_ddot_max: Array
         Actuator jerk limits |q_dddot_i| <= jerk_i [m/s^3 or rad/s^3]: the optimal control problem of
         :mod:`parakin.analysis.retime.jerk` (IPOPT) from ``jerk_start``, 'toppra' (TOPP-RA's solution, default) or
         'slow' (a slow feasible timing, rest to rest); the result is a :class:`JerkRetimeResult`.  With ``jerk``,
-        |d force_i / dt| <= force_rate_max_i [N/s or N m/s] (the mechanism's inverse dynamics, as for force_max).
+        ``|d force_i / dt| <= force_rate_max_i`` [N/s or N m/s] (the mechanism's inverse dynamics, as for force_max).
     s_dot_ends : (float, float)
         The path rate at s = 0 and 1 [1/s] (default 0: rest to rest; with ``jerk``, s_ddot = 0 there).
 
