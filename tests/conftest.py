@@ -114,6 +114,8 @@ SLOW: dict[str, str] = {
     "test_retime_jerk.py::test_time_tends_to_toppra_as_the_jerk_limit_grows": "three jerk-limited retimings (2-5 s)",
     "test_retime_jerk.py::test_force_rate_limit_holds_in_the_replayed_dynamics": "a jerk-limited retiming with the "
     "dynamics, and the dynamics on 3000 samples twice (2-3 s)",
+    "test_retime_jerk.py::test_motor_torque_rate_limit_holds_on_both_branches": "a jerk-limited retiming with the "
+    "dynamics, and the dynamics on 3000 samples twice (2-3 s)",
     "test_readme.py::test_docs_python_examples_run[jerk.md]": "a jerk-limited retiming at 1000 grid points "
     "(IPOPT's problem built for that size, ~1 s, and solved)",
 }

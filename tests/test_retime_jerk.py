@@ -344,3 +344,40 @@ def test_force_rate_max_needs_jerk_and_the_mechanisms_dynamics():
     with pytest.raises(ValueError, match=r"force_rate_max needs the mechanism's inverse dynamics"):
         retime(PRS3, sprint_z3_path(order=3), q_dot_max=V_PAPER, q_ddot_max=A_PAPER, gridpoints=20, jerk=20.0,
                force_rate_max=1e3, force_max=1e4, force=lambda g, gd, gdd: 0 * g)
+
+
+def test_motor_torque_rate_limit_holds_on_both_branches(oracle):
+    """|d tau / dt| <= 3 N m/s (the jerk-limited motion alone: 3.8 N m/s) for tau = J_rotor q_ddot / k +
+    (k / eta or eta k) F: q_ddot by the AD oracle of the closed-form IK, F by the public inverse_dynamics,
+    differenced in time inside each interval (step 1e-5 s), within the limit to L ds / 2 on both branches."""
+    from parakin.dynamics.motor import Transmission
+
+    tr, R = Transmission(lead=0.01, ratio=1.0, efficiency=0.9, rotor_inertia=1e-4), 3.0
+    r = retime(PRS3, sprint_z3_path(order=3), q_dot_max=V_PAPER, q_ddot_max=A_PAPER, jerk=20.0, gridpoints=N_SMALL,
+               motor_torque_rate_max=R, transmission=tr)
+    assert r.ipopt["status"] == "Solve_Succeeded" and r.motor_torque_rate_ratio.max() == pytest.approx(1.0, abs=1e-6)
+    assert any(a.startswith("dtau") for a in r.active) and r.force_rate_ratio is None
+    _, _, q_ddot_f = oracle[0]
+    frac = (np.arange(10) + 0.5) / 10
+    k = np.repeat(np.arange(len(r.s_dddot)), len(frac))
+    tau = np.tile(frac, len(r.s_dddot)) * np.diff(r.t_grid)[k]
+
+    def torques_at(dtau):
+        T = tau + dtau
+        v, a, j = r.s_dot[k], r.s_ddot[k], r.s_dddot[k]
+        s = r.s[k] + v * T + a * T**2 / 2 + j * T**3 / 6
+        sd, sdd = v + a * T + j * T**2 / 2, a + j * T
+        g, g1, g2, _ = sprint_z3_path(order=3)(s)
+        gd, gdd = g1 * sd[:, None], g1 * sdd[:, None] + g2 * (sd**2)[:, None]
+        F, qdd = PRS3.inverse_dynamics(g, gd, gdd).force, casadi_batch(q_ddot_f, g, gd, gdd, GEO)
+        return [tr.rotor_inertia / tr.k * qdd + gain * F for gain in (tr.k / tr.efficiency, tr.efficiency * tr.k)], s
+
+    (plus, s_mid), (minus, _) = torques_at(1e-5), torques_at(-1e-5)
+    inside = np.diff(k) == 0
+    for p, m in zip(plus, minus):
+        ratio = np.abs(p - m) / 2e-5 / R
+        L = (np.abs(np.diff(ratio, axis=0))[inside] / np.diff(s_mid)[inside, None]).max(axis=0)
+        assert np.all(ratio.max(axis=0) <= 1 + L * np.diff(r.s).max() / 2 + 1e-6)
+    with pytest.raises(ValueError, match=r"motor_torque_rate_max needs a transmission"):
+        retime(PRS3, sprint_z3_path(order=3), q_dot_max=V_PAPER, q_ddot_max=A_PAPER, jerk=20.0, gridpoints=20,
+               motor_torque_rate_max=R)

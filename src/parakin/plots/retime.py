@@ -41,6 +41,8 @@ def limit_fractions(result: Any, out_dir: str | os.PathLike, title: str = "") ->
         rows.append((result.q_dddot_ratio, r"$|\dddot q_i|$ / $\dddot q_{i,max}$", "jerk"))
     if getattr(result, "force_rate_ratio", None) is not None:
         rows.append((result.force_rate_ratio, r"$|\dot f_i|$ / $\dot f_{i,max}$", "force rate"))
+    if getattr(result, "motor_torque_rate_ratio", None) is not None:
+        rows.append((result.motor_torque_rate_ratio, r"$|\dot \tau_i|$ / $\dot \tau_{i,max}$", "torque rate"))
     if result.force_ratio is not None:
         rows.append((result.force_ratio, r"$|f_i|$ / $f_{i,max}$", "force"))
     fig, axes = plt.subplots(len(rows), 1, figsize=(8.5, 2.4 * len(rows) + 0.6), sharex=True,

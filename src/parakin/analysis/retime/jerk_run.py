@@ -50,8 +50,9 @@ class JerkRetimeResult(RetimeResult):
     q_dot_ratio, q_ddot_ratio, q_dddot_ratio : ndarray, shape (N+1, f)
         ``|q_dot| / q_dot_max``, ``|q_ddot| / q_ddot_max`` and ``|q_dddot| / jerk`` at the grid points
         (the jerk: the larger of those arriving and leaving).
-    force_rate_ratio : ndarray, shape (N+1, f), or None
-        ``|d force / dt| / force_rate_max`` likewise (None without that limit).
+    force_rate_ratio, motor_torque_rate_ratio : ndarray, shape (N+1, f), or None
+        ``|d force / dt| / force_rate_max`` likewise, and the motor torque's rate over its limit (the larger of
+        the two branches); None without those limits.
     force_ratio, motor_torque_ratio : ndarray, shape (N+1, f), or None
         As in :class:`~parakin.analysis.retime.result.RetimeResult` (None without those limits).
     active : ndarray of str, shape (N+1,)
@@ -74,6 +75,7 @@ class JerkRetimeResult(RetimeResult):
     g_dddot: np.ndarray | None = None
     q_dddot_ratio: np.ndarray | None = None
     force_rate_ratio: np.ndarray | None = None
+    motor_torque_rate_ratio: np.ndarray | None = None
     toppra_duration: float = math.nan
     ipopt: dict = field(default_factory=dict)
 
@@ -104,18 +106,18 @@ def ratios(prob: jk.JerkProblem, v, a, j) -> dict:
     return out
 
 
-def _label(kind: str, j: int, load_names) -> str:
+def _label(kind: str, j: int, load_names, rate_names) -> str:
     if kind.startswith("rate"):
-        return f"df{j + 1}"
+        return f"{rate_names[int(kind[4:])]}{j + 1}"
     if kind.startswith("load"):
         return f"{load_names[int(kind[4:])]}{j + 1}"
     return f"q{j + 1}_{kind[2:]}"
 
 
-def active(rat: dict, load_names) -> np.ndarray:
+def active(rat: dict, load_names, rate_names=()) -> np.ndarray:
     """Per grid point the limit with the largest ratio where it is within ACTIVE_TOL of 1, else ''
-    (``'q2_dot'``, ``'q1_ddot'``, ``'q3_dddot'``, ``'df1'`` (a force rate), ``'f1'``, ``'tau2'``)."""
-    names = [_label(kind, j, load_names) for kind, r in rat.items() for j in range(r.shape[1])]
+    (``'q2_dot'``, ``'q1_ddot'``, ``'q3_dddot'``, ``'df1'`` (a force rate), ``'dtau1'``, ``'f1'``, ``'tau2'``)."""
+    names = [_label(kind, j, load_names, rate_names) for kind, r in rat.items() for j in range(r.shape[1])]
     R = np.column_stack([r[:, j] for r in rat.values() for j in range(r.shape[1])])
     best = np.argmax(R, axis=1)
     return np.where(R[np.arange(len(R)), best] >= 1 - ACTIVE_TOL, np.array(names, dtype=object)[best], "")

@@ -30,6 +30,8 @@ class _Limits:
     n_max: np.ndarray | None
     trans: tuple[Transmission, ...] | None
     ends: tuple[float, float] = (0.0, 0.0)  # s_dot at s = 0 and 1 [1/s] (rest to rest by default)
+    f_rate: np.ndarray | None = None  # force and motor torque rate limits (with jerk limits only)
+    tau_rate: np.ndarray | None = None
 
     def as_dict(self) -> dict:
         """:attr:`RetimeResult.limits <parakin.analysis.retime.result.RetimeResult.limits>`."""
@@ -119,13 +121,23 @@ def _ends(s_dot_ends) -> tuple[float, float]:
 
 
 def _prepare(mechanism, path, q_dot_max, q_ddot_max, force_max, motor_torque_max, motor_speed_max, transmission,
-             loads, gridpoints, dt, backend, s_dot_ends=(0.0, 0.0), load_rates=False):
+             loads, gridpoints, dt, backend, s_dot_ends=(0.0, 0.0), rates=(None, None)):
     """``(mech, gpath, lim, toppra)``, the options of :func:`~parakin.analysis.retime.retime`
     checked in its order: the limits, the grid, dt and backend, toppra's import, the path."""
     mech = mechanism if isinstance(mechanism, Mechanism) else get(mechanism)
-    lim = _check_limits(mech.f, q_dot_max, q_ddot_max, force_max, motor_torque_max, motor_speed_max, transmission,
-                        () if load_rates else loads)  # (a force rate limit takes the loads too)
-    lim = dataclasses.replace(lim, ends=_ends(s_dot_ends))
+    f_rate, tau_rate = (_limit(v, n, mech.f, u, allow_none=True) for v, n, u in zip(
+        rates, ("force_rate_max", "motor_torque_rate_max"), ("N/s or N m/s", "N m/s")))
+    motor = motor_torque_max is not None or motor_speed_max is not None
+    lim = _check_limits(mech.f, q_dot_max, q_ddot_max, force_max, motor_torque_max, motor_speed_max,
+                        transmission if motor or tau_rate is None else None,
+                        () if f_rate is not None or tau_rate is not None else loads)  # (a rate limit takes the loads)
+    trans = lim.trans
+    if tau_rate is not None:
+        if transmission is None:
+            raise ValueError("retime: motor_torque_rate_max needs a transmission (transmission=parakin.dynamics.motor."
+                             "Transmission(lead, ratio, efficiency, rotor_inertia), one or one per actuator)")
+        trans = _transmissions(mech.f, transmission, tau_rate, None)
+    lim = dataclasses.replace(lim, ends=_ends(s_dot_ends), f_rate=f_rate, tau_rate=tau_rate, trans=trans)
     _check_options(gridpoints, dt, backend, len(mech.coordinates) + mech.f)
     toppra = _toppra()
     gpath = path if isinstance(path, GeometricPath) else GeometricPath(path, len(mech.coordinates))

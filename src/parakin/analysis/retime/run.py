@@ -33,6 +33,7 @@ def retime(mechanism: Any, path: Any, *, q_dot_max: ArrayLike, q_ddot_max: Array
            dt: float = 1e-3, geometry: Any = None, inertia: Any = None, gravity: ArrayLike = (0, 0, -9.81),
            wrench: ArrayLike | None = None, backend: str = "c", force: Callable | None = None, transmission: Any = None,
            limits: Any = None, jerk: ArrayLike | None = None, jerk_start: str = "toppra", force_rate_max: ArrayLike | None = None,
+           motor_torque_rate_max: ArrayLike | None = None,
            s_dot_ends: tuple[float, float] = (0.0, 0.0)) -> RetimeResult:
     """Time-optimal motion along a geometric path under actuator limits (TOPP-RA; with jerk limits IPOPT).
 
@@ -53,8 +54,7 @@ def retime(mechanism: Any, path: Any, *, q_dot_max: ArrayLike, q_ddot_max: Array
         Motor limits [N m], [rpm] through ``transmission`` (required with them).  The speed limit is the rate limit
         ``q_dot_max = n_max 2 pi k / 60`` (k = lead / (2 pi ratio), :mod:`parakin.dynamics.motor`), the smaller of the
         two applies.  The motor torque ``J_rotor q_ddot / k + k F / eta`` (motoring) or ``... + eta k F``
-        (generating) is limited on both branches, both linear in (s_ddot, s_dot^2): conservative, since the actual
-        torque is one of them (where the motion takes the smaller one, slightly slower than necessary).
+        (generating) is limited on both branches, both linear in (s_ddot, s_dot^2): conservative.
     transmission : parakin.dynamics.motor.Transmission or sequence of f, optional
         The actuators' transmissions, for the motor limits.
     gridpoints : int
@@ -67,11 +67,12 @@ def retime(mechanism: Any, path: Any, *, q_dot_max: ArrayLike, q_ddot_max: Array
         methods; a path beyond one raises JointLimitError naming where in s.
     force : callable ``(g, g_dot, g_ddot) -> (..., f)``, optional
         Actuator forces of a motion (quadratic in g_dot), replacing the mechanism's inverse dynamics.
-    jerk, force_rate_max : float or array_like (f,), optional
+    jerk, force_rate_max, motor_torque_rate_max : float or array_like (f,), optional
         Actuator jerk limits |q_dddot_i| <= jerk_i [m/s^3 or rad/s^3]: the optimal control problem of
         :mod:`parakin.analysis.retime.jerk` (IPOPT) from ``jerk_start``, 'toppra' (TOPP-RA's solution, default) or
         'slow' (a slow feasible timing, rest to rest); the result is a :class:`JerkRetimeResult`.  With ``jerk``,
-        ``|d force_i / dt| <= force_rate_max_i`` [N/s or N m/s] (the mechanism's inverse dynamics, as for force_max).
+        ``|d force_i / dt| <= force_rate_max_i`` [N/s or N m/s] (the mechanism's inverse dynamics, as for force_max)
+        and the rate of the motor torque on both branches ``<= motor_torque_rate_max_i`` [N m/s] (with ``transmission``).
     s_dot_ends : (float, float)
         The path rate at s = 0 and 1 [1/s] (default 0: rest to rest; with ``jerk``, s_ddot = 0 there).
 
@@ -99,8 +100,8 @@ def retime(mechanism: Any, path: Any, *, q_dot_max: ArrayLike, q_ddot_max: Array
     """
     mech, gpath, lim, toppra = _prepare(mechanism, path, q_dot_max, q_ddot_max, force_max, motor_torque_max,
                                         motor_speed_max, transmission, (inertia, wrench, force), gridpoints, dt,
-                                        backend, s_dot_ends, force_rate_max is not None)
-    jopt, timings = _jerk_options(mech, gpath, jerk, jerk_start, lim.ends, force_rate_max, force), {}
+                                        backend, s_dot_ends, (force_rate_max, motor_torque_rate_max))
+    jopt, timings = _jerk_options(mech, gpath, jerk, jerk_start, lim, force), {}
     coefficients = lambda s: _coefficients(mech, gpath, s, lim, force, inertia, gravity, wrench, geometry, backend, limits)  # noqa: E731
     found = _solve_refined(mech, gpath, lim, toppra, int(gridpoints), timings, coefficients,
                            lambda s: path_coefficients(mech, gpath, s, geometry=geometry, backend=backend, limits=limits))
@@ -241,37 +242,54 @@ def _sample(gpath, s, sd, dt) -> dict:
             "t_grid": t_grid}
 
 
-def _jerk_options(mech, gpath, jerk, jerk_start, ends, force_rate_max, force) -> dict | None:
-    """``{"j_max", "r_max", "start"}`` (the jerk limits (f,), the force rate limits (f,) or None), or None
-    without jerk limits; checked with the start and the path's third derivative (before any work)."""
+def _jerk_options(mech, gpath, jerk, jerk_start, lim, force) -> dict | None:
+    """``{"j_max", "start"}`` (the jerk limits (f,)), or None without jerk limits; checked with the start,
+    the rate limits of ``lim`` and the path's third derivative (before any work)."""
+    ends, given = lim.ends, [n for n, v in (("force_rate_max", lim.f_rate), ("motor_torque_rate_max", lim.tau_rate))
+                             if v is not None]
     if jerk is None:
-        if force_rate_max is not None:
-            raise ValueError("retime: force_rate_max applies with jerk limits (jerk=...)")
+        if given:
+            raise ValueError(f"retime: {given[0]} applies with jerk limits (jerk=...)")
         return None
     j_max = _limit(jerk, "jerk", mech.f, "m/s^3 or rad/s^3")
-    r_max = _limit(force_rate_max, "force_rate_max", mech.f, "N/s or N m/s", allow_none=True)
-    if r_max is not None and force is not None:
-        raise ValueError("retime: force_rate_max needs the mechanism's inverse dynamics (differentiated exactly), "
+    if given and force is not None:
+        raise ValueError(f"retime: {given[0]} needs the mechanism's inverse dynamics (differentiated exactly), "
                          "not force=callable")
     if jerk_start not in ("toppra", "slow"):
         raise ValueError(f"retime: jerk_start must be 'toppra' or 'slow', got {jerk_start!r}")
     if jerk_start == "slow" and any(ends):
         raise ValueError("retime: jerk_start='slow' is a rest-to-rest timing: with s_dot_ends use 'toppra'")
     gpath.third(np.array([0.0, 1.0]))  # a callable path without g''' says so now
-    return {"j_max": j_max, "r_max": r_max, "start": jerk_start}
+    return {"j_max": j_max, "start": jerk_start}
 
 
-def _force_rate(mech, coef, g3, force_abc, r_max, dyn) -> tuple:
-    """The force rate's form ``(A, A' + 2 B, B', C', r_max)`` (see :func:`parakin.analysis.retime.jerk.force_rate_coefficients`),
-    or none without its limits; ``dyn``: inertia, gravity, wrench, geometry, backend, limits."""
-    if r_max is None:
-        return ()
+def _load_rates(mech, coef, q3, g3, force_abc, lim, dyn) -> tuple[tuple, list[str]]:
+    """The rate forms of the force rate ``(A, A' + 2 B, B', C', limit)`` (see
+    :func:`parakin.analysis.retime.jerk.force_rate_coefficients`) and of the motor torque rate on both
+    branches (``J_rotor / k`` times the jerk's form plus the gain times the force rate's), with their names
+    (``'df'``, ``'dtau'``); none without their limits.  ``dyn``: inertia, gravity, wrench, geometry,
+    backend, limits."""
+    if lim.f_rate is None and lim.tau_rate is None:
+        return (), []
     inertia, gravity, wrench, geometry, backend, limits = dyn
     if force_abc is None:
         force_abc = force_coefficients(_default_force(mech, inertia, gravity, wrench, geometry, backend, limits),
                                        coef.g, coef.g1, coef.g2)
     dA, dB, dC = jk.force_rate_coefficients(mech, coef, g3, inertia, gravity, wrench, geometry)
-    return ((force_abc[0], dA + 2 * force_abc[1], dB, dC, r_max),)
+    force = (force_abc[0], dA + 2 * force_abc[1], dB, dC)
+    forms, names = [], []
+    if lim.f_rate is not None:
+        forms.append((*force, lim.f_rate))
+        names.append("df")
+    if lim.tau_rate is not None:
+        k_t = np.array([t.k for t in lim.trans])
+        J_t = np.array([t.rotor_inertia for t in lim.trans])
+        eta = np.array([t.efficiency for t in lim.trans])
+        jerk = (coef.q1, 3 * coef.q2, q3, np.zeros_like(q3))
+        for gain in (k_t / eta, eta * k_t):  # motoring, generating
+            forms.append((*(J_t / k_t * x + gain * y for x, y in zip(jerk, force)), lim.tau_rate))
+            names.append("dtau")
+    return tuple(forms), names
 
 
 def _retime_jerk(mech, gpath, lim, jopt, found, coefficients, dyn, dt, timings) -> JerkRetimeResult:
@@ -283,10 +301,11 @@ def _retime_jerk(mech, gpath, lim, jopt, found, coefficients, dyn, dt, timings) 
         coef, force_abc, torque_abc = coefficients(s)
         g3 = gpath.third(s)
         q3 = jk.actuator_jerk(mech, coef.g, coef.g1, coef.g2, g3, geometry)
-        rates = _force_rate(mech, coef, g3, force_abc, jopt["r_max"], dyn)
+        rates, rate_names = _load_rates(mech, coef, q3, g3, force_abc, lim, dyn)
     prob = dataclasses.replace(jr.problem(coef, q3, lim, j_max, force_abc, torque_abc), rates=rates)
     load_names = ["f"] * (lim.f_max is not None) + ["tau"] * len(torque_abc)
-    option_names = {"q_dot": "q_dot_max", "q_ddot": "q_ddot_max", "q_dddot": "jerk", "rate0": "force_rate_max"}
+    option_names = {"q_dot": "q_dot_max", "q_ddot": "q_ddot_max", "q_dddot": "jerk"}
+    option_names.update({f"rate{k}": "force_rate_max" if n == "df" else "motor_torque_rate_max" for k, n in enumerate(rate_names)})
     option_names.update({f"load{k}": "force_max" if n == "f" else "motor_torque_max" for k, n in enumerate(load_names)})
     starts = {"toppra": lambda: jk.start_from_toppra(s, coef_t.s, sd_t)}
     if not any(lim.ends):  # (the slow start is from rest to rest)
@@ -315,6 +334,9 @@ def _retime_jerk(mech, gpath, lim, jopt, found, coefficients, dyn, dt, timings) 
         **motion, s=s, s_dot=sol.v, s_ddot=sol.a, s_dot_max=np.interp(s, coef_t.s, s_dot_max),
         s_dot_controllable=np.interp(s, coef_t.s, np.sqrt(np.maximum(K[:, 1], 0.0)) / scale),
         q_dot_ratio=rat["q_dot"], q_ddot_ratio=rat["q_ddot"], force_ratio=force_ratio,
-        motor_torque_ratio=np.maximum(*torque) if torque else None, active=jr.active(rat, load_names),
-        coefficients=coef, limits={**lim.as_dict(), "jerk": j_max, "force_rate_max": jopt["r_max"]}, timings=timings, s_dddot=sol.j,
-        q_dddot_ratio=rat["q_dddot"], force_rate_ratio=rat.get("rate0"), toppra_duration=t_toppra, ipopt={**sol.stats, "start": used})
+        motor_torque_ratio=np.maximum(*torque) if torque else None, active=jr.active(rat, load_names, rate_names),
+        coefficients=coef, limits={**lim.as_dict(), "jerk": j_max, "force_rate_max": lim.f_rate,
+                                                   "motor_torque_rate_max": lim.tau_rate}, timings=timings, s_dddot=sol.j,
+        q_dddot_ratio=rat["q_dddot"], force_rate_ratio=rat.get("rate0") if lim.f_rate is not None else None,
+        motor_torque_rate_ratio=(np.maximum(rat[f"rate{len(rate_names) - 2}"], rat[f"rate{len(rate_names) - 1}"])
+                                 if lim.tau_rate is not None else None), toppra_duration=t_toppra, ipopt={**sol.stats, "start": used})
