@@ -381,3 +381,11 @@ def test_motor_torque_rate_limit_holds_on_both_branches(oracle):
     with pytest.raises(ValueError, match=r"motor_torque_rate_max needs a transmission"):
         retime(PRS3, sprint_z3_path(order=3), q_dot_max=V_PAPER, q_ddot_max=A_PAPER, jerk=20.0, gridpoints=20,
                motor_torque_rate_max=R)
+
+
+def test_cli_force_rate_max_without_jerk_exits_2(tmp_path, capsys):
+    rc = cli.main(["retime", "--q-dot-max", "0.2", "--q-ddot-max", "1.6", "--force-rate-max", "1000", "--no-plots",
+                   "--out", str(tmp_path / "x")])
+    err = capsys.readouterr().err
+    assert rc == 2 and err.strip() == "parakin retime: error: --force-rate-max applies with --jerk"
+    assert not (tmp_path / "x").exists()
