@@ -3,6 +3,7 @@ solution, and the motion sampled every ``dt`` from it."""
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import time
 from collections.abc import Callable
@@ -13,8 +14,16 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from parakin import budget
-from parakin.analysis.retime.coefficients import _coefficients, path_coefficients
-from parakin.analysis.retime.options import GRID_BYTES_PER_COLUMN, _prepare
+from parakin.analysis.retime import jerk as jk
+from parakin.analysis.retime import jerk_run as jr
+from parakin.analysis.retime.coefficients import (
+    _coefficients,
+    _default_force,
+    force_coefficients,
+    path_coefficients,
+)
+from parakin.analysis.retime.jerk_run import JerkRetimeResult
+from parakin.analysis.retime.options import GRID_BYTES_PER_COLUMN, _limit, _prepare
 from parakin.analysis.retime.result import RetimeResult, _ratios
 from parakin.analysis.retime.solver import _solve
 
@@ -23,8 +32,10 @@ def retime(mechanism: Any, path: Any, *, q_dot_max: ArrayLike, q_ddot_max: Array
            motor_torque_max: ArrayLike | None = None, motor_speed_max: ArrayLike | None = None, gridpoints: int = 1000,
            dt: float = 1e-3, geometry: Any = None, inertia: Any = None, gravity: ArrayLike = (0, 0, -9.81),
            wrench: ArrayLike | None = None, backend: str = "c", force: Callable | None = None, transmission: Any = None,
-           limits: Any = None) -> RetimeResult:
-    """Time-optimal rest-to-rest motion along a geometric path under actuator limits (TOPP-RA).
+           limits: Any = None, jerk: ArrayLike | None = None, jerk_start: str = "toppra", force_rate_max: ArrayLike | None = None,
+           motor_torque_rate_max: ArrayLike | None = None,
+           s_dot_ends: tuple[float, float] = (0.0, 0.0)) -> RetimeResult:
+    """Time-optimal motion along a geometric path under actuator limits (TOPP-RA; with jerk limits IPOPT).
 
     Parameters
     ----------
@@ -32,21 +43,18 @@ def retime(mechanism: Any, path: Any, *, q_dot_max: ArrayLike, q_ddot_max: Array
         A :class:`parakin.mechanism.Mechanism` or a built-in name / description file.
     path : array_like (m, n_g), tuple (s, G) or callable
         The geometric path g(s), s in [0, 1] (see :class:`GeometricPath`: samples are interpolated by a C2
-        not-a-knot cubic spline; a callable returns (g, g', g'') for an array of s).  Its own timing, if any,
-        is irrelevant: only the geometry counts.
+        not-a-knot cubic spline; a callable returns (g, g', g'') for an array of s, and g''' too for ``jerk``).
+        Its own timing, if any, is irrelevant: only the geometry counts.
     q_dot_max, q_ddot_max : float or array_like (f,)
-        Actuator rate and acceleration limits, |q_dot_i| <= q_dot_max_i [m/s or rad/s], |q_ddot_i| <=
-        q_ddot_max_i [m/s^2 or rad/s^2].
+        Actuator rate and acceleration limits [m/s or rad/s, per s^2]: |q_dot_i| <= q_dot_max_i, |q_ddot_i| <= q_ddot_max_i.
     force_max : float or array_like (f,), optional
         Actuator force limits |force_i| <= force_max_i [N or N m], from ``force`` or, by default,
         ``mechanism.inverse_dynamics(...).force`` with ``inertia``, ``gravity`` [m/s^2] and ``wrench``.
     motor_torque_max, motor_speed_max : float or array_like (f,), optional
-        Motor limits [N m], [rpm] through ``transmission`` (required with them).  The speed limit is the rate
-        limit ``q_dot_max = n_max 2 pi k / 60`` (k = lead / (2 pi ratio), :mod:`parakin.dynamics.motor`), the
-        smaller of the two applies.  The motor torque ``J_rotor q_ddot / k + k F / eta`` (motoring) or
-        ``... + eta k F`` (generating) is limited on both branches, both linear in (s_ddot, s_dot^2):
-        conservative, since the actual torque is one of them (where the branch the motion takes is the smaller
-        one, the optimum is slightly slower than necessary).  Forces F as for ``force_max``.
+        Motor limits [N m], [rpm] through ``transmission`` (required with them).  The speed limit is the rate limit
+        ``q_dot_max = n_max 2 pi k / 60`` (k = lead / (2 pi ratio), :mod:`parakin.dynamics.motor`), the smaller of the
+        two applies.  The motor torque ``J_rotor q_ddot / k + k F / eta`` (motoring) or ``... + eta k F``
+        (generating) is limited on both branches, both linear in (s_ddot, s_dot^2): conservative.
     transmission : parakin.dynamics.motor.Transmission or sequence of f, optional
         The actuators' transmissions, for the motor limits.
     gridpoints : int
@@ -59,37 +67,52 @@ def retime(mechanism: Any, path: Any, *, q_dot_max: ArrayLike, q_ddot_max: Array
         methods; a path beyond one raises JointLimitError naming where in s.
     force : callable ``(g, g_dot, g_ddot) -> (..., f)``, optional
         Actuator forces of a motion (quadratic in g_dot), replacing the mechanism's inverse dynamics.
+    jerk, force_rate_max, motor_torque_rate_max : float or array_like (f,), optional
+        Actuator jerk limits |q_dddot_i| <= jerk_i [m/s^3 or rad/s^3]: the optimal control problem of
+        :mod:`parakin.analysis.retime.jerk` (IPOPT) from ``jerk_start``, 'toppra' (TOPP-RA's solution, default) or
+        'slow' (a slow feasible timing, rest to rest); the result is a :class:`JerkRetimeResult`.  With ``jerk``,
+        ``|d force_i / dt| <= force_rate_max_i`` [N/s or N m/s] (the mechanism's inverse dynamics, as for force_max)
+        and the rate of the motor torque on both branches ``<= motor_torque_rate_max_i`` [N m/s] (with ``transmission``).
+    s_dot_ends : (float, float)
+        The path rate at s = 0 and 1 [1/s] (default 0: rest to rest; with ``jerk``, s_ddot = 0 there).
 
     Returns
     -------
-    RetimeResult
+    RetimeResult or JerkRetimeResult
 
     Raises
     ------
     ValueError
         Bad limits, shapes, grid or dt; a path of zero length or that stops (all q' = 0 at a grid point);
         force_max without dynamics; motor limits.  No feasible motion (force limits too close to the static
-        forces).
+        forces); with ``jerk``, IPOPT's failure, naming the limit it could not meet.
     UnreachablePoseError, SingularConfigurationError, JointLimitError
         The path leaves the workspace, passes through a singularity or beyond a joint limit.
 
     Notes
     -----
-    Discretization: the limits are imposed at the grid points (for the accelerations arriving at and leaving
-    each point); between them, where s_ddot is constant and s_dot^2 linear in s, they can be exceeded by
-    O(1/N): by at most L ds / 2, L the largest slope of the limited quantity along s (measured on the Sprint
-    Z3 path at N = 1000: rates within 0.1 %, accelerations within 5 % of their limits between grid points).
-    Where the path turns between two grid points (a reversal), the excess is not O(1/N): intervals whose mean
-    or midpoint acceleration exceeds a limit by 1 % are split and solved again (up to 4 N points).
+    Discretization: the limits are imposed at the grid points (for the accelerations arriving at and leaving each
+    point); between them, where s_ddot is constant and s_dot^2 linear in s, they can be exceeded by O(1/N): by
+    at most L ds / 2, L the largest slope of the limited quantity along s (measured on the Sprint Z3 path at
+    N = 1000: rates within 0.1 %, accelerations within 5 % of their limits between grid points).  Where the path
+    turns between two grid points (a reversal) it is not: intervals whose mean or midpoint acceleration exceeds
+    a limit by 1 % are split and solved again (up to 4 N points).
     """
     mech, gpath, lim, toppra = _prepare(mechanism, path, q_dot_max, q_ddot_max, force_max, motor_torque_max,
                                         motor_speed_max, transmission, (inertia, wrench, force), gridpoints, dt,
-                                        backend)
-    timings = {}
-    coef, force_abc, torque_abc, instance, sd, K, scale = _solve_refined(
-        mech, gpath, lim, toppra, int(gridpoints), timings,
-        lambda s: _coefficients(mech, gpath, s, lim, force, inertia, gravity, wrench, geometry, backend, limits),
-        lambda s: path_coefficients(mech, gpath, s, geometry=geometry, backend=backend, limits=limits))
+                                        backend, s_dot_ends, (force_rate_max, motor_torque_rate_max))
+    jopt, timings = _jerk_options(mech, gpath, jerk, jerk_start, lim, force), {}
+    coefficients = lambda s: _coefficients(mech, gpath, s, lim, force, inertia, gravity, wrench, geometry, backend, limits)  # noqa: E731
+    found = _solve_refined(mech, gpath, lim, toppra, int(gridpoints), timings, coefficients,
+                           lambda s: path_coefficients(mech, gpath, s, geometry=geometry, backend=backend, limits=limits))
+    if jopt is not None:
+        return _retime_jerk(mech, gpath, lim, jopt, found, coefficients, (inertia, gravity, wrench, geometry, backend, limits), dt, timings)
+    return _toppra_result(gpath, lim, found, dt, timings)
+
+
+def _toppra_result(gpath, lim, found, dt, timings) -> RetimeResult:
+    """The :class:`RetimeResult` of TOPP-RA's solution ``found`` (what :func:`_solve_refined` returns)."""
+    coef, force_abc, torque_abc, instance, sd, K, scale = found
     s = coef.s  # the grid solved last (uniform, or refined)
     with _timed(timings, "sampling"):
         motion = _sample(gpath, s, sd, dt)
@@ -211,9 +234,109 @@ def _sample(gpath, s, sd, dt) -> dict:
     tau = t - t_grid[i]
     s_t = np.clip(s[i] + sd[i] * tau + 0.5 * u[i] * tau**2, 0.0, 1.0)
     sd_t = np.maximum(sd[i] + u[i] * tau, 0.0)
-    s_t[-1], sd_t[-1] = 1.0, 0.0
+    s_t[-1], sd_t[-1] = 1.0, sd[-1]
     g, g1, g2 = gpath(s_t)
     g_dot = g1 * sd_t[:, None]
     g_ddot = g1 * u[i][:, None] + g2 * (sd_t**2)[:, None]
     return {"t": t, "g": g, "g_dot": g_dot, "g_ddot": g_ddot, "s_t": s_t, "duration": duration, "s_ddot": u,
             "t_grid": t_grid}
+
+
+def _jerk_options(mech, gpath, jerk, jerk_start, lim, force) -> dict | None:
+    """``{"j_max", "start"}`` (the jerk limits (f,)), or None without jerk limits; checked with the start,
+    the rate limits of ``lim`` and the path's third derivative (before any work)."""
+    ends, given = lim.ends, [n for n, v in (("force_rate_max", lim.f_rate), ("motor_torque_rate_max", lim.tau_rate))
+                             if v is not None]
+    if jerk is None:
+        if given:
+            raise ValueError(f"retime: {given[0]} applies with jerk limits (jerk=...)")
+        return None
+    j_max = _limit(jerk, "jerk", mech.f, "m/s^3 or rad/s^3")
+    if given and force is not None:
+        raise ValueError(f"retime: {given[0]} needs the mechanism's inverse dynamics (differentiated exactly), "
+                         "not force=callable")
+    if jerk_start not in ("toppra", "slow"):
+        raise ValueError(f"retime: jerk_start must be 'toppra' or 'slow', got {jerk_start!r}")
+    if jerk_start == "slow" and any(ends):
+        raise ValueError("retime: jerk_start='slow' is a rest-to-rest timing: with s_dot_ends use 'toppra'")
+    gpath.third(np.array([0.0, 1.0]))  # a callable path without g''' says so now
+    return {"j_max": j_max, "start": jerk_start}
+
+
+def _load_rates(mech, coef, q3, g3, force_abc, lim, dyn) -> tuple[tuple, list[str]]:
+    """The rate forms of the force rate ``(A, A' + 2 B, B', C', limit)`` (see
+    :func:`parakin.analysis.retime.jerk.force_rate_coefficients`) and of the motor torque rate on both
+    branches (``J_rotor / k`` times the jerk's form plus the gain times the force rate's), with their names
+    (``'df'``, ``'dtau'``); none without their limits.  ``dyn``: inertia, gravity, wrench, geometry,
+    backend, limits."""
+    if lim.f_rate is None and lim.tau_rate is None:
+        return (), []
+    inertia, gravity, wrench, geometry, backend, limits = dyn
+    if force_abc is None:
+        force_abc = force_coefficients(_default_force(mech, inertia, gravity, wrench, geometry, backend, limits),
+                                       coef.g, coef.g1, coef.g2)
+    dA, dB, dC = jk.force_rate_coefficients(mech, coef, g3, inertia, gravity, wrench, geometry)
+    force = (force_abc[0], dA + 2 * force_abc[1], dB, dC)
+    forms, names = [], []
+    if lim.f_rate is not None:
+        forms.append((*force, lim.f_rate))
+        names.append("df")
+    if lim.tau_rate is not None:
+        k_t = np.array([t.k for t in lim.trans])
+        J_t = np.array([t.rotor_inertia for t in lim.trans])
+        eta = np.array([t.efficiency for t in lim.trans])
+        jerk = (coef.q1, 3 * coef.q2, q3, np.zeros_like(q3))
+        for gain in (k_t / eta, eta * k_t):  # motoring, generating
+            forms.append((*(J_t / k_t * x + gain * y for x, y in zip(jerk, force)), lim.tau_rate))
+            names.append("dtau")
+    return tuple(forms), names
+
+
+def _retime_jerk(mech, gpath, lim, jopt, found, coefficients, dyn, dt, timings) -> JerkRetimeResult:
+    """The jerk-limited motion from TOPP-RA's solution ``found`` (see :mod:`parakin.analysis.retime.jerk_run`)."""
+    coef_t, _, _, instance, sd_t, K, scale = found
+    j_max, start, geometry = jopt["j_max"], jopt["start"], dyn[3]
+    with _timed(timings, "coefficients"):
+        s = jk.graded(coef_t.s)
+        coef, force_abc, torque_abc = coefficients(s)
+        g3 = gpath.third(s)
+        q3 = jk.actuator_jerk(mech, coef.g, coef.g1, coef.g2, g3, geometry)
+        rates, rate_names = _load_rates(mech, coef, q3, g3, force_abc, lim, dyn)
+    prob = dataclasses.replace(jr.problem(coef, q3, lim, j_max, force_abc, torque_abc), rates=rates)
+    load_names = ["f"] * (lim.f_max is not None) + ["tau"] * len(torque_abc)
+    option_names = {"q_dot": "q_dot_max", "q_ddot": "q_ddot_max", "q_dddot": "jerk"}
+    option_names.update({f"rate{k}": "force_rate_max" if n == "df" else "motor_torque_rate_max" for k, n in enumerate(rate_names)})
+    option_names.update({f"load{k}": "force_max" if n == "f" else "motor_torque_max" for k, n in enumerate(load_names)})
+    starts = {"toppra": lambda: jk.start_from_toppra(s, coef_t.s, sd_t)}
+    if not any(lim.ends):  # (the slow start is from rest to rest)
+        starts["slow"] = lambda: jk.start_slow(prob)
+    used = start
+    with _timed(timings, "ipopt"):
+        sol = jk.solve(prob, starts[start]())
+        why = jr.failure(prob, sol, load_names, option_names)
+        if why is not None and len(starts) > 1:  # IPOPT is a local method: the other start once, and say so
+            used = next(k for k in starts if k != start) + f" (after the {start} start failed: {sol.stats['status']})"
+            sol = jk.solve(prob, starts[used.split()[0]]())
+    why = jr.failure(prob, sol, load_names, option_names)
+    if why is not None:
+        raise ValueError(why)
+    _check_samples(sol.duration, dt, gpath.n_g)
+    with _timed(timings, "sampling"):
+        motion = jr.sample(gpath, s, sol, dt)
+    rat = jr.ratios(prob, sol.v, sol.a, sol.j)
+    loads = [rat[f"load{k}"] for k in range(len(load_names))]
+    force_ratio = loads[0] if lim.f_max is not None else None
+    torque = loads[1 if lim.f_max is not None else 0:]
+    t_toppra = float(np.sum(2 * np.diff(coef_t.s) / (sd_t[1:] + sd_t[:-1])))  # (TOPP-RA's t_grid[-1])
+    with _timed(timings, "max_velocity_curve"):
+        s_dot_max = np.sqrt(np.maximum(instance.compute_feasible_sets()[:, 1], 0.0)) / scale
+    return JerkRetimeResult(
+        **motion, s=s, s_dot=sol.v, s_ddot=sol.a, s_dot_max=np.interp(s, coef_t.s, s_dot_max),
+        s_dot_controllable=np.interp(s, coef_t.s, np.sqrt(np.maximum(K[:, 1], 0.0)) / scale),
+        q_dot_ratio=rat["q_dot"], q_ddot_ratio=rat["q_ddot"], force_ratio=force_ratio,
+        motor_torque_ratio=np.maximum(*torque) if torque else None, active=jr.active(rat, load_names, rate_names),
+        coefficients=coef, limits={**lim.as_dict(), "jerk": j_max, "force_rate_max": lim.f_rate,
+                                                   "motor_torque_rate_max": lim.tau_rate}, timings=timings, s_dddot=sol.j,
+        q_dddot_ratio=rat["q_dddot"], force_rate_ratio=rat.get("rate0") if lim.f_rate is not None else None,
+        motor_torque_rate_ratio=(np.maximum(rat[f"rate{len(rate_names) - 2}"], rat[f"rate{len(rate_names) - 1}"])
+                                 if lim.tau_rate is not None else None), toppra_duration=t_toppra, ipopt={**sol.stats, "start": used})
