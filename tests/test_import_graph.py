@@ -24,7 +24,7 @@ LAYERS = [
     ("kinematics, dynamics, screws", {"kinematics", "dynamics", "screws"}),
     ("bound", {"bound"}),
     ("mechanism", {"mechanism"}),
-    ("analysis, export, prs3", {"analysis", "export", "prs3"}),
+    ("analysis, export, prs3, design", {"analysis", "export", "prs3", "design"}),
     ("plots", {"plots"}),
     ("cli", {"cli"}),
     # the package's face and the one-release aliases of 0.3's paths sit on top

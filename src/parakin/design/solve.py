@@ -1,0 +1,136 @@
+"""Multi-start IPOPT on a synthesis: Latin hypercube starts, every local optimum, the best.
+
+The problem is not convex, so one run of IPOPT finds one local optimum.  The starts are
+a Latin hypercube of the variables' box (seeded: the same starts every run), each solved
+independently by its own IPOPT instance (one per thread: a CasADi solver object is not
+shared between threads); local optima that agree to :data:`SAME_OPTIMUM` in the scaled
+variables are reported once.  IPOPT uses the exact gradient and constraint Jacobian and,
+by default, a limited-memory (L-BFGS) Hessian: on a few variables it converges as fast as
+the exact Hessian in iterations, and an exact Hessian of the condition number over 1000
+samples costs more than the rest of an iteration (``hessian = "exact"`` in [solver]).
+"""
+
+from __future__ import annotations
+
+import time
+from concurrent.futures import ThreadPoolExecutor
+from dataclasses import dataclass
+
+import numpy as np
+
+from parakin import progress as progress_bars
+
+__all__ = ["SAME_OPTIMUM", "LocalOptimum", "latin_starts", "solve_start", "solve_starts"]
+
+SAME_OPTIMUM = 1e-4
+"""Two local optima whose scaled variables differ by less than this (max norm) are one:
+IPOPT's tolerance 1e-10 on the KKT conditions places an optimum far closer than that."""
+
+
+@dataclass(frozen=True)
+class LocalOptimum:
+    """One IPOPT run from one start.
+
+    Attributes
+    ----------
+    start, x : ndarray, (n_vars,)
+        The start and the result, scaled variables (see :class:`parakin.design.problem.Problem`).
+    objective : float
+    status : str
+        IPOPT's return status (``Solve_Succeeded``, ...).
+    success : bool
+    iterations : int
+    history : ndarray, (iterations + 1,)
+        The objective at every IPOPT iteration.
+    lam_x : ndarray, (n_vars,)
+        The bounds' multipliers (> 0: upper bound active, < 0: lower), scaled variables.
+    lam_g : ndarray, (n_g,)
+        The constraint rows' multipliers (same signs).
+    seconds : float
+        Wall time of this run.
+    """
+
+    start: np.ndarray
+    x: np.ndarray
+    objective: float
+    status: str
+    success: bool
+    iterations: int
+    history: np.ndarray
+    lam_x: np.ndarray
+    lam_g: np.ndarray
+    seconds: float
+
+
+def latin_starts(n_vars: int, starts: int, seed: int) -> np.ndarray:
+    """``starts`` points of a Latin hypercube in [0, 1]^n_vars, (starts, n_vars), seeded."""
+    from scipy.stats import qmc
+
+    return qmc.LatinHypercube(d=n_vars, seed=seed).random(starts)
+
+
+def _solver(problem, options):
+    import casadi as ca
+
+    opts = {"print_time": False, "ipopt.print_level": 0, "ipopt.sb": "yes", "ipopt.tol": options.tol,
+            "ipopt.max_iter": options.max_iter, "error_on_fail": False,
+            "ipopt.hessian_approximation": "exact" if options.hessian == "exact" else "limited-memory"}
+    return ca.nlpsol("design", "ipopt", problem.nlp, opts)
+
+
+def solve_start(problem, options, x0, solver=None) -> LocalOptimum:
+    """One IPOPT run from the scaled start ``x0`` (``solver``: a CasADi nlpsol to reuse)."""
+    solver = _solver(problem, options) if solver is None else solver
+    t0 = time.perf_counter()
+    r = solver(x0=np.asarray(x0, float), lbx=0.0, ubx=1.0, lbg=problem.lbg, ubg=problem.ubg)
+    stats = solver.stats()
+    history = np.array(stats.get("iterations", {}).get("obj", [float(r["f"])]), float)
+    return LocalOptimum(np.asarray(x0, float), np.array(r["x"]).reshape(-1), float(r["f"]),
+                        str(stats["return_status"]), bool(stats["success"]), int(stats["iter_count"]), history,
+                        np.array(r["lam_x"]).reshape(-1), np.array(r["lam_g"]).reshape(-1),
+                        time.perf_counter() - t0)
+
+
+def _chunk(problem, options, starts):
+    solver = _solver(problem, options)
+    return [solve_start(problem, options, x0, solver) for x0 in starts]
+
+
+def solve_starts(problem, options, starts: np.ndarray, progress=None) -> list:
+    """Solve from every start, on ``options.threads`` threads, in the starts' order.
+
+    Returns
+    -------
+    list of LocalOptimum
+    """
+    threads = min(options.threads, len(starts))
+    bar = progress_bars.bar(len(starts), "design starts", "starts", show=progress)
+    try:
+        if threads <= 1:
+            solver = _solver(problem, options)
+            out = []
+            for x0 in starts:
+                out.append(solve_start(problem, options, x0, solver))
+                bar.update(1)
+            return out
+        parts = [p for p in np.array_split(np.arange(len(starts)), threads) if len(p)]
+
+        def run(idx):
+            done = _chunk(problem, options, starts[idx])
+            bar.update(len(idx))
+            return done
+
+        with ThreadPoolExecutor(threads) as pool:
+            return [r for part in pool.map(run, parts) for r in part]
+    finally:
+        bar.close()
+
+
+def distinct(optima: list) -> list:
+    """The successful local optima, each once (within :data:`SAME_OPTIMUM`), best first."""
+    ok = sorted((o for o in optima if o.success), key=lambda o: o.objective)
+    out = []
+    for o in ok:
+        if all(np.max(np.abs(o.x - p.x)) >= SAME_OPTIMUM for p in out):
+            out.append(o)
+    return out
