@@ -61,7 +61,8 @@ def evaluate(problem, mech, samples, x) -> Evaluation:
 
 def kkt_residual(problem, x, lam_x, lam_g) -> tuple[float, float]:
     """Stationarity ``max |grad f + J_g^T lam_g + lam_x|`` and complementarity
-    ``max |lam_i| * (distance of row i to the bound its multiplier's sign names)``, scaled variables.
+    ``max |lam_i| * (distance of row i to the bound its multiplier's sign names)`` (``|lam_i|``
+    where that bound is infinite), scaled variables; the derivatives by CasADi AD.
 
     Returns
     -------
@@ -76,9 +77,11 @@ def kkt_residual(problem, x, lam_x, lam_g) -> tuple[float, float]:
     g = np.array(problem.functions["g"](x)).reshape(-1)
 
     def comp(lam, value, lo, hi):
+        bound = np.where(lam > 0, hi, lo)
         with np.errstate(invalid="ignore"):
             d = np.where(lam > 0, hi - value, value - lo)
-        d = np.where(lam == 0, 0.0, d)
+        # a multiplier on an infinite bound must vanish itself: its residual is |lam|
+        d = np.where(lam == 0, 0.0, np.where(np.isfinite(bound), d, 1.0))
         return float(np.max(np.abs(lam * d), initial=0.0))
 
     return stationarity, max(comp(lam_g, g, problem.lbg, problem.ubg), comp(lam_x, np.asarray(x), 0.0, 1.0))

@@ -1,0 +1,164 @@
+"""Dimensional synthesis (parakin.design): oracles that do not reuse the code under test.
+
+* the analytic case: at theta = 0 the squared singular values of the 3-PRS's unit-scaled
+  J are {3, 3/2, and twice each root of lam^2 - (9/4 + 3t/2) lam + 9/8}, t = rho^2/(1 - rho^2),
+  rho = (b - a)/l3 (its Gram matrix is block circulant over the three limbs; derived in
+  docs/design.md): the roots' product is fixed and their sum grows with t, so every
+  condition number is least at b = a, where cond_2 = sqrt(3 / (3/4)) = 2;
+* the objective and its gradient against an independent NumPy evaluation (LAPACK's SVD
+  of the unit-scaled J from the 'numpy' jacobian, the Schatten sums written out) and
+  central differences of it;
+* a brute-force grid of the same NumPy objective brackets the optimum;
+* the KKT conditions at the reported optimum with a central-difference constraint Jacobian.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+import parakin
+from parakin.design import build_problem, design_spec, synthesize
+from parakin.design.task import task_samples
+
+pytest.importorskip("casadi")
+pytest.importorskip("scipy")
+
+POINTS = [[0.0, 0.0, 0.6]]
+
+
+def _kappa_numpy(mech, samples, geometry, k=8):
+    """kappa_k from LAPACK's singular values of D_r J D_c ('numpy' J): the oracle."""
+    J = np.asarray(mech.jacobian(samples, geometry=geometry), float).copy()
+    L = geometry[mech.spec.length]
+    J[..., 3:] /= L
+    J[..., mech.f:, :] /= np.linalg.norm(J[..., mech.f:, :], axis=-1, keepdims=True)
+    s2 = np.linalg.svd(J, compute_uv=False) ** 2
+    return ((s2 ** k).sum(-1) * (s2 ** -k).sum(-1)) ** (1 / (2 * k))
+
+
+def _objective_numpy(mech, samples, geometry, p=8.0, k=8):
+    return float(np.mean(_kappa_numpy(mech, samples, geometry, k) ** p) ** (1 / p))
+
+
+def test_analytic_case_b_equals_a_at_theta_zero():
+    """One pose at theta = 0: the optimum is b = a (rho = 0) whatever l3, with cond_2 = 2 there."""
+    spec = {"variables": {"b": [0.15, 0.40]}, "fixed": {"a": 0.25, "l3": 0.54}, "task": {"points": POINTS},
+            "constraints": {"joint_limits": False}, "solver": {"starts": 3}}
+    r = synthesize(spec, progress=False)
+    # IPOPT's tol 1e-10 on a smooth 1-D objective with curvature O(1) per m^2 (scaled x): b to ~1e-8 m
+    assert abs(r.geometry["b"] - 0.25) < 1e-7
+    s2 = np.array([3.0, 1.5, 1.5, 1.5, 0.75, 0.75])  # t = 0: 3, 3/2 and the roots 3/2, 3/4 twice each
+    kappa = ((s2 ** 8).sum() * (s2 ** -8.0).sum()) ** (1 / 16)
+    assert r.best.objective == pytest.approx(kappa, rel=1e-12)  # one sample: the p-mean is kappa itself
+    assert r.after.cond_worst == pytest.approx(2.0, rel=1e-12)  # LAPACK's cond_2 at b = a
+
+
+def test_closed_form_singular_values_at_theta_zero():
+    """The singular values the analytic case relies on, at rho != 0, against LAPACK."""
+    mech = parakin.get("prs3")
+    geo = {"a": 0.25, "b": 0.34, "l3": 0.54}
+    J = np.asarray(mech.jacobian(np.array(POINTS[0]), geometry=geo), float).copy()
+    J[:, 3:] /= geo["a"]
+    J[3:] /= np.linalg.norm(J[3:], axis=1, keepdims=True)
+    rho = (geo["b"] - geo["a"]) / geo["l3"]
+    t = rho ** 2 / (1 - rho ** 2)
+    half = (9 / 4 + 1.5 * t) / 2
+    root = math.sqrt(half ** 2 - 9 / 8)
+    expect = sorted([3.0, 1.5, half + root, half + root, half - root, half - root])
+    np.testing.assert_allclose(sorted(np.linalg.svd(J, compute_uv=False) ** 2), expect, rtol=1e-13)
+
+
+def _small_problem(n=12, variables=None):
+    mech = parakin.get("prs3")
+    spec = design_spec({"variables": variables or {"b": [0.2, 0.4], "l3": [0.45, 0.65]},
+                        "task": {"theta": [0.0, 0.3], "psi": [-3.0, 3.0], "z": [0.58, 0.66], "samples": n},
+                        "constraints": {"reach_margin": 0.05, "condition_max": 30.0}, "solver": {"starts": 4}})
+    samples = task_samples(mech, spec.task)
+    return mech, spec, samples, build_problem(spec, mech, samples)
+
+
+def test_objective_and_gradient_against_numpy_and_central_differences():
+    mech, _, samples, prob = _small_problem()
+    import casadi as ca
+
+    grad = ca.Function("grad", [prob.nlp["x"]], [ca.gradient(prob.nlp["f"], prob.nlp["x"])])
+    for x in ([0.3, 0.6], [0.7, 0.2]):
+        geometry = prob.geometry(x)
+        f_np = _objective_numpy(mech, samples, geometry)
+        # two independent evaluations in double precision: the symbolic inverse of M and the SVD
+        assert float(prob.functions["f"](x)) == pytest.approx(f_np, rel=1e-11)
+        # central differences of the NumPy oracle: truncation h^2 f''' ~ 1e-10, rounding eps/h ~ 1e-11
+        h = 1e-5
+        fd = []
+        for i in range(2):
+            e = np.zeros(2)
+            e[i] = h
+            fd.append((_objective_numpy(mech, samples, prob.geometry(np.add(x, e)))
+                       - _objective_numpy(mech, samples, prob.geometry(np.subtract(x, e)))) / (2 * h))
+        np.testing.assert_allclose(np.array(grad(x)).reshape(-1), fd, rtol=1e-6)
+
+
+def test_grid_brackets_the_optimum_and_kkt_holds():
+    """A 21 x 21 grid of the NumPy objective: none beats the optimum, the best is within a cell."""
+    mech, spec, samples, prob = _small_problem()
+    from parakin.design.report import kkt_residual
+    from parakin.design.solve import distinct, latin_starts, solve_starts
+
+    runs = solve_starts(prob, spec.solver, latin_starts(2, 4, 1))
+    best = distinct(runs)[0]
+    u = np.linspace(0, 1, 21)
+    values = np.full((21, 21), np.inf)
+    g_fun = prob.functions["g"]
+    for i, x0 in enumerate(u):
+        for j, x1 in enumerate(u):
+            g = np.array(g_fun([x0, x1])).reshape(-1)
+            if np.all(g >= prob.lbg - 1e-12) and np.all(g <= prob.ubg + 1e-12):  # feasible grid points only
+                values[i, j] = _objective_numpy(mech, samples, prob.geometry([x0, x1]))
+    i, j = np.unravel_index(np.argmin(values), values.shape)
+    assert best.objective <= values.min() * (1 + 1e-9)
+    assert np.max(np.abs(best.x - [u[i], u[j]])) <= u[1] + 1e-9  # within one grid cell
+    stat, comp = kkt_residual(prob, best.x, best.lam_x, best.lam_g)
+    assert stat < 1e-6 and comp < 1e-6
+    # the same stationarity with a central-difference gradient and Jacobian (h = 1e-6: error ~1e-9)
+    h, x = 1e-6, best.x
+    cols_f, cols_g = [], []
+    for k in range(2):
+        e = np.zeros(2)
+        e[k] = h
+        cols_f.append((float(prob.functions["f"](x + e)) - float(prob.functions["f"](x - e))) / (2 * h))
+        cols_g.append((np.array(g_fun(x + e)) - np.array(g_fun(x - e))).reshape(-1) / (2 * h))
+    resid = np.array(cols_f) + np.array(cols_g) @ best.lam_g + best.lam_x
+    assert np.max(np.abs(resid)) < 1e-6
+
+
+def test_report_and_description(tmp_path):
+    spec = {"variables": {"b": [0.2, 0.4], "l3": [0.45, 0.65]}, "task": {"points": [[0.0, 0.2, 0.6], [1.0, 0.1, 0.62]]},
+            "constraints": {"reach_margin": 0.05}, "solver": {"starts": 2}}
+    r = synthesize(spec, progress=False)
+    text = r.text()
+    assert "KKT residual" in text and "local optima" in text
+    out = tmp_path / "opt.toml"
+    r.write_description(out)
+    from parakin.mechanisms.spec import load_description
+
+    parsed = load_description(out)
+    values = {p.name: p.default for p in parsed.parameters}
+    for name in ("b", "l3"):
+        assert values[name] == pytest.approx(r.geometry[name], rel=1e-15)
+    assert values["a"] == 0.25
+
+
+@pytest.mark.parametrize("bad, message", [
+    ({"variables": {}}, "names no parameter"),
+    ({"variables": {"b": [0.3, 0.2]}}, "must be below"),
+    ({"variables": {"x9": [0.1, 0.2]}}, "not a parameter"),
+    ({"variables": {"b": [0.2, 0.3]}, "objective": {"name": "nope"}}, "unknown"),
+    ({"variables": {"b": [0.2, 0.3]}, "task": {"samples": 10**9}}, "task samples"),
+    ({"variables": {"b": [0.2, 0.3]}, "constraints": {"condition_k": 3}}, "power of two"),
+])
+def test_bad_designs_are_one_line_errors(bad, message):
+    with pytest.raises(ValueError, match=message):
+        synthesize(bad, progress=False)
