@@ -25,6 +25,7 @@ from parakin import budget, progress
 from parakin._version import __version__
 from parakin.cli import _common, export_c, forward, info, retime, simulate, workspace
 from parakin.cli import compile as compile_command
+from parakin.cli import design as design_command
 from parakin.cli._common import Interrupted, UsageError
 from parakin.errors import (
     CompilerUnavailableError,
@@ -38,7 +39,7 @@ from parakin.runtime import threads as batch_threads
 
 # the commands in the order of `parakin --help`
 COMMANDS = {"simulate": simulate, "forward": forward, "info": info, "workspace": workspace,
-            "compile": compile_command, "retime": retime, "export-c": export_c}
+            "compile": compile_command, "retime": retime, "export-c": export_c, "design": design_command}
 
 
 class _ArgumentError(Exception):

@@ -22,10 +22,12 @@ from parakin import files
 
 __all__ = ["ACTIVE", "DesignResult", "Evaluation", "evaluate", "kkt_residual", "optimal_description"]
 
-ACTIVE = 1e-6
-"""A bound or row counts as active when within this of its bound (scaled variables: 1e-6 of
-the box width; rows in their own unit) and its multiplier is nonzero; IPOPT's solution
-with tol = 1e-10 sits within ~1e-9 of an active bound."""
+ACTIVE = 1e-4
+"""A bound or row counts as active when within this of its bound (scaled variables: 1e-4 of
+the box width; rows in their own unit) and its multiplier exceeds :data:`ACTIVE_MULTIPLIER`:
+IPOPT stops inside the box, about mu / lam from an active bound (1e-7 to 1e-6 here), while
+an inactive bound's multiplier is about mu / distance (below 1e-9)."""
+ACTIVE_MULTIPLIER = 1e-8
 
 
 @dataclass(frozen=True)
@@ -136,13 +138,14 @@ class DesignResult:
         out = []
         for i, name in enumerate(p.names):
             lam = o.lam_x[i]
-            if lam != 0 and min(o.x[i], 1 - o.x[i]) < ACTIVE:
+            if abs(lam) > ACTIVE_MULTIPLIER and min(o.x[i], 1 - o.x[i]) < ACTIVE:
                 side, bound = ("upper", p.upper[i]) if lam > 0 else ("lower", p.lower[i])
                 out.append((f"{name} ({side} bound)", float(bound), float(-lam / (p.upper[i] - p.lower[i]))))
         g = np.array(p.functions["g"](o.x)).reshape(-1)
         for family, rows in p.families:
             lam, v = o.lam_g[rows], g[rows]
-            active = ((lam > 0) & (p.ubg[rows] - v < ACTIVE)) | ((lam < 0) & (v - p.lbg[rows] < ACTIVE))
+            active = (((lam > ACTIVE_MULTIPLIER) & (p.ubg[rows] - v < ACTIVE))
+                      | ((lam < -ACTIVE_MULTIPLIER) & (v - p.lbg[rows] < ACTIVE)))
             if active.any():
                 lo_side = bool((lam[active] < 0).any())
                 bound = float(p.lbg[rows][0] if lo_side else p.ubg[rows][0])
