@@ -105,6 +105,13 @@ SLOW: dict[str, str] = {
     "of every generated evaluator (2-4 s a mechanism)",
     "test_finite_results.py::test_toppra_failure_without_force_max_does_not_ask_to_raise_it": "imports toppra and "
     "prepares three retimings with the dynamics (4-7 s)",
+    # dimensional synthesis: IPOPT multi-starts and a derivative-free search
+    "test_design.py::test_the_design_page_example_runs_and_its_file_is_the_same_design": "two syntheses, the "
+    "page's and the command line's (4-8 s)",
+    "test_design.py::test_differential_evolution_reaches_the_same_objective": "SciPy differential_evolution, "
+    "about 3000 evaluations (3-9 s)",
+    "test_design.py::test_analytic_case_b_equals_a_at_theta_zero": "three IPOPT starts (2-6 s loaded)",
+    "test_design.py::test_grid_brackets_the_optimum_and_kkt_holds": "four IPOPT starts and a 21 x 21 grid (2-6 s)",
 }
 # fixture -> why every test that uses it is slow (module-scoped fixtures that derive or run the CLI)
 SLOW_FIXTURES: dict[str, str] = {

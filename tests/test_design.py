@@ -162,3 +162,57 @@ def test_report_and_description(tmp_path):
 def test_bad_designs_are_one_line_errors(bad, message):
     with pytest.raises(ValueError, match=message):
         synthesize(bad, progress=False)
+
+
+def _page_blocks(language: str) -> list[str]:
+    import re
+    from pathlib import Path
+
+    text = (Path(__file__).resolve().parents[1] / "docs" / "design.md").read_text()
+    return re.findall(rf"^```{language}\n(.*?)^```", text, re.M | re.S)
+
+
+def test_the_design_page_example_runs_and_its_file_is_the_same_design(tmp_path, capsys):
+    """docs/design.md: the Python block runs as printed (its asserts hold), and the TOML block is
+    the same design, run through the command line (report, description, summary written)."""
+    (code,), (toml,) = _page_blocks("python"), _page_blocks("toml")
+    scope: dict = {}
+    exec(compile(code, "docs/design.md", "exec"), scope)
+    spec = tmp_path / "spec.toml"
+    spec.write_text(toml)
+    from parakin.cli import main
+
+    assert main(["design", str(spec), "--out", str(tmp_path / "out"), "--no-plots", "--quiet"]) == 0
+    import json
+
+    summary = json.loads((tmp_path / "out" / "summary.json").read_text())
+    # the same design, the same seeded starts: the same optimum to IPOPT's tolerance
+    assert summary["objective"] == pytest.approx(scope["result"].best.objective, rel=1e-9)
+    assert (tmp_path / "out" / "prs3_optimal.toml").is_file() and (tmp_path / "out" / "report.txt").is_file()
+    assert "KKT residual" in capsys.readouterr().out
+
+
+def test_cli_refuses_a_bad_design_in_one_line(tmp_path, capsys):
+    spec = tmp_path / "bad.toml"
+    spec.write_text('[variables]\nb = [0.3, 0.2]\n')
+    from parakin.cli import main
+
+    assert main(["design", str(spec), "--out", str(tmp_path / "out")]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith("parakin design: error: design: variable b") and not (tmp_path / "out").exists()
+
+
+def test_differential_evolution_reaches_the_same_objective():
+    """SciPy's derivative-free search (no gradient polish) on the same f and g: within 1e-3 relative."""
+    from scipy.optimize import NonlinearConstraint, differential_evolution
+
+    mech, spec, samples, prob = _small_problem()
+    from parakin.design.solve import distinct, latin_starts, solve_starts
+
+    best = distinct(solve_starts(prob, spec.solver, latin_starts(2, 4, 1)))[0]
+    g = prob.functions["g"]
+    r = differential_evolution(lambda x: float(prob.functions["f"](x)), [(0.0, 1.0)] * 2, seed=0, tol=1e-10,
+                               maxiter=300, polish=False,
+                               constraints=NonlinearConstraint(lambda x: np.array(g(x)).reshape(-1), prob.lbg, prob.ubg))
+    assert r.fun == pytest.approx(best.objective, rel=1e-3)
+    assert best.objective <= r.fun * (1 + 1e-9)  # the gradient-based optimum is not worse

@@ -16,7 +16,7 @@ import pytest
 ROOT = Path(__file__).resolve().parents[1]
 DOCS = ROOT / "docs"
 # the pages of the user guide and the reference (docs/*.rst, docs/*.md)
-PAGES = ["index", "getting-started", "tutorial", "examples", "mechanisms", "dynamics", "retiming", "workspace",
+PAGES = ["index", "getting-started", "tutorial", "examples", "mechanisms", "dynamics", "retiming", "workspace", "design",
          "errors", "controllers", "description-format", "paper-map", "conventions", "architecture", "cli",
          "performance", "changelog"]
 # modules the API reference documents (the 0.4 paths), and the 0.3 aliases it must not list

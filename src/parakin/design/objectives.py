@@ -3,10 +3,11 @@
 Each entry states its quantity at one task sample (CasADi SX of the pose and the geometry,
 from the generated Functions) and how the samples combine into one number,
 so IPOPT gets its exact gradient and Hessian by automatic differentiation of the generated
-Functions.  A new objective is one :class:`Objective` added to :data:`OBJECTIVES` (the
-stiffness and natural-frequency objectives of issue 24 go here once its generated
-evaluators exist: a ``build`` that maps them over ``ctx.samples`` and aggregates as
-the condition entry does).
+Functions.  A new objective is one :class:`Objective` added to :data:`OBJECTIVES`: the
+stiffness and natural-frequency objectives go here once their generated evaluators exist,
+with a ``per_sample`` that calls them through ``ctx.evaluator(name, ...)`` (the smallest
+eigenvalue of the stiffness in a smooth form, as :func:`kappa_function` does for the
+condition number) and the ``combine`` of the condition entry (:func:`aggregate`).
 
 The condition number
 --------------------
