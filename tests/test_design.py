@@ -216,3 +216,40 @@ def test_differential_evolution_reaches_the_same_objective():
                                constraints=NonlinearConstraint(lambda x: np.array(g(x)).reshape(-1), prob.lbg, prob.ubg))
     assert r.fun == pytest.approx(best.objective, rel=1e-3)
     assert best.objective <= r.fun * (1 + 1e-9)  # the gradient-based optimum is not worse
+
+
+def _force_problem():
+    mech = parakin.get("prs3")
+    spec = design_spec({"variables": {"b": [0.2, 0.4], "l3": [0.45, 0.65]}, "task": {"points": POINTS},
+                        "trajectory": {"samples": 30}, "objective": {"name": "force", "p": 2.0},
+                        "constraints": {"reach_margin": 0.05}, "solver": {"starts": 2}})
+    return mech, spec, build_problem(spec, mech, task_samples(mech, spec.task))
+
+
+def test_force_objective_is_the_rms_of_the_inverse_dynamics_and_its_gradient_is_exact():
+    """The RMS force against Mechanism.inverse_dynamics ('numpy' backend, the inertia evaluated by
+    parakin.dynamics.inertia, not by the design's CasADi inertia), and its gradient against
+    central differences of that oracle."""
+    import casadi as ca
+
+    from parakin.design.task import trajectory_samples
+
+    mech, spec, prob = _force_problem()
+    g, gd, gdd = trajectory_samples(mech, spec.trajectory)
+
+    def oracle(x):
+        force = mech.inverse_dynamics(g, gd, gdd, geometry=prob.geometry(x)).force
+        return float(np.sqrt(np.mean(force ** 2)))
+
+    grad = ca.Function("grad", [prob.nlp["x"]], [ca.gradient(prob.nlp["f"], prob.nlp["x"])])
+    for x in ([0.3, 0.6], [0.8, 0.1]):
+        # the same Newton-Euler program on two inertia paths: agreement to rounding
+        assert float(prob.functions["f"](x)) == pytest.approx(oracle(x), rel=1e-12)
+        h = 1e-5  # central differences: h^2 f''' / 6 ~ 1e-9 relative, rounding 1e-16 / h ~ 1e-11
+        fd = [(oracle(np.add(x, e)) - oracle(np.subtract(x, e))) / (2 * h) for e in np.eye(2) * h]
+        np.testing.assert_allclose(np.array(grad(x)).reshape(-1), fd, rtol=1e-6)
+
+
+def test_trajectory_objective_needs_a_trajectory():
+    with pytest.raises(ValueError, match="needs a \\[trajectory\\]"):
+        design_spec({"variables": {"b": [0.2, 0.4]}, "objective": {"name": "force"}})

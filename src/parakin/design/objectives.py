@@ -9,6 +9,14 @@ with a ``per_sample`` that calls them through ``ctx.evaluator(name, ...)`` (the 
 eigenvalue of the stiffness in a smooth form, as :func:`kappa_function` does for the
 condition number) and the ``combine`` of the condition entry (:func:`aggregate`).
 
+The actuator forces
+-------------------
+``force``: the generated ``inverse_dynamics`` along the task trajectory, with the bodies'
+inertial parameters built from the description's expressions of the geometry in CasADi (a
+longer rod is heavier where the description says so), gravity from the description, no
+external wrench; times ``lever`` [m] (a ball screw's lead / 2 pi) for motor torques
+[N m]; combined by the power mean over samples and actuators, ``p = 2`` the RMS.
+
 The condition number
 --------------------
 The per-sample measure is the Schatten-``2k`` condition number of the unit-scaled J of
@@ -31,7 +39,7 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
-__all__ = ["OBJECTIVES", "Objective", "aggregate", "kappa_function"]
+__all__ = ["OBJECTIVES", "Objective", "aggregate", "kappa_function", "power_mean"]
 
 
 @dataclass(frozen=True)
@@ -62,6 +70,9 @@ class Objective:
     options: dict
     per_sample: Callable[[Any, dict], Any]
     combine: Callable[[Any, dict], Any]
+    over: str = "task"
+    """``"task"``: the task workspace's samples; ``"trajectory"``: the task trajectory's
+    (``ctx.g_dot``, ``ctx.g_ddot`` are then its rates and accelerations)."""
 
 
 def kappa_function(f: int, actuated_revolute: tuple[bool, ...], k: int):
@@ -138,8 +149,34 @@ def _condition_combine(values, options: dict):
     return aggregate(values, options["aggregate"], options["p"], options["t"])
 
 
+def power_mean(values, p: float):
+    """``((1/N) sum |v|^p)^(1/p)`` over every entry of ``values`` (CasADi): p = 2 is the RMS,
+    a large p tends to the peak (from below: ``peak / N^(1/p) <= mean <= peak``)."""
+    import casadi as ca
+
+    n = values.numel()
+    return (ca.sum1(ca.sum2((values ** 2) ** (p / 2))) / n) ** (1.0 / p)
+
+
+def _force_sample(ctx, options: dict):
+    p, lever = options["p"], options["lever"]
+    if isinstance(p, bool) or not isinstance(p, (int, float)) or not 2 <= p <= 64:
+        raise ValueError(f"design: objective force: p must be a number in [2, 64] (2: RMS), got {p!r}")
+    if isinstance(lever, bool) or not isinstance(lever, (int, float)) or not 0 < lever < 1e3:
+        raise ValueError(f"design: objective force: lever must be a positive number [m], got {lever!r}")
+    return ctx.inverse_dynamics()["force"] * lever
+
+
+def _force_combine(values, options: dict):
+    return power_mean(values, options["p"])
+
+
 OBJECTIVES: dict[str, Objective] = {
     "condition": Objective(
         "condition", "smooth worst (power mean) condition number of the unit-scaled J over the task samples", "1",
         {"aggregate": "pmean", "p": 8.0, "t": 1.0, "k": 8}, _condition_sample, _condition_combine),
+    "force": Objective(
+        "force", "power mean of the actuator forces (times lever: motor torques) along the task trajectory, from "
+        "the inverse dynamics (p = 2: RMS; large p: towards the peak)", "N or N m",
+        {"p": 2.0, "lever": 1.0}, _force_sample, _force_combine, "trajectory"),
 }

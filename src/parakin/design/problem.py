@@ -30,6 +30,7 @@ import numpy as np
 
 from parakin.core.joint_limits import limit_names
 from parakin.design.objectives import OBJECTIVES, kappa_function
+from parakin.design.task import trajectory_samples
 from parakin.formulas.backend import backend_of
 from parakin.runtime import artifacts
 
@@ -52,11 +53,15 @@ class Context:
         The pose of one sample (generalized coordinates, SI).
     geometry : casadi.SX, (n_params, 1)
         Every parameter of the description [m or rad], in its order.
+    g_dot, g_ddot : casadi.SX, (n_g, 1) or None
+        The rates and accelerations at a trajectory sample (None for the task workspace's).
     """
 
     mech: Any
     g: Any
     geometry: Any
+    g_dot: Any = None
+    g_ddot: Any = None
     _kappa: dict = field(default_factory=dict)
     _memo: dict = field(default_factory=dict)
 
@@ -66,6 +71,8 @@ class Context:
         if key not in self._memo:
             f = artifacts.casadi_function(self.mech.key, name)
             args = {"g": self.g, "geometry": self.geometry, **inputs}
+            if "g_dot" in f.name_in() and "g_dot" not in inputs:
+                raise ValueError(f"design: {name} needs a trajectory sample")
             self._memo[key] = f.call({k: v for k, v in args.items() if k in f.name_in()})
         return self._memo[key]
 
@@ -73,6 +80,33 @@ class Context:
     def length(self):
         """The characteristic length L [m] (the description's ``length`` parameter), symbolic."""
         return self.geometry[self.mech.parameters.index(self.mech.spec.length)]
+
+    def inertia(self):
+        """The bodies' inertial parameters (10 per body, :func:`parakin.dynamics.inertia.body_parameters`'s
+        layout) from the description's expressions of the geometry, in CasADi."""
+        import casadi as ca
+
+        be = backend_of(self.geometry)
+        env = {k: self.geometry[i] for i, k in enumerate(self.mech.parameters)}
+        out = []
+        for body in self.mech.spec.bodies:
+            m = body.mass.evaluate(env, be)
+            c = ca.vertcat(*[e.evaluate(env, be) for e in body.com])
+            Ic = ca.vertcat(*[ca.horzcat(*[e.evaluate(env, be) for e in row]) for row in body.inertia])
+            Io = Ic + m * (ca.dot(c, c) * ca.SX.eye(3) - c @ c.T)  # parallel axes, to the body origin
+            out += [m, m * c[0], m * c[1], m * c[2], Io[0, 0], Io[0, 1], Io[0, 2], Io[1, 1], Io[1, 2], Io[2, 2]]
+        return ca.vertcat(*out)
+
+    def inverse_dynamics(self):
+        """The generated ``inverse_dynamics`` at this trajectory sample (description's gravity, no wrench)."""
+        import casadi as ca
+
+        if self.g_dot is None:
+            raise ValueError("design: the inverse dynamics need a trajectory sample (an objective with over = "
+                             "'trajectory')")
+        return self.evaluator("inverse_dynamics", g_dot=self.g_dot, g_ddot=self.g_ddot,
+                              wrench_force=ca.DM.zeros(3), wrench_moment=ca.DM.zeros(3), inertia=self.inertia(),
+                              gravity=ca.DM(self.mech.spec.gravity))
 
     def kappa(self, k: int):
         """The smooth condition number at this sample (shared by objective and constraint)."""
@@ -166,6 +200,25 @@ def _rows(ctx: Context, spec, mech) -> list:
     return rows
 
 
+def _trajectory_terms(mech, spec, on_path, geometry) -> dict:
+    """The weighted trajectory objectives: their per-sample Function mapped over the trajectory."""
+    import casadi as ca
+
+    g, g_dot, g_ddot = trajectory_samples(mech, spec.trajectory)
+    n_g, n_p = len(mech.coordinates), len(mech.parameters)
+    ctx = Context(mech, ca.SX.sym("g", n_g), ca.SX.sym("geometry", n_p), ca.SX.sym("g_dot", n_g),
+                  ca.SX.sym("g_ddot", n_g))
+    per_sample = [OBJECTIVES[name].per_sample(ctx, options) for _, (name, _, options) in on_path]
+    F = ca.Function("per_trajectory_sample", [ctx.g, ctx.g_dot, ctx.g_ddot, ctx.geometry], [ca.vertcat(*per_sample)])
+    m = g.shape[0]
+    out = F.map(m, "serial")(ca.DM(g.T), ca.DM(g_dot.T), ca.DM(g_ddot.T), ca.repmat(geometry, 1, m))
+    terms, at = {}, 0
+    for (i, (name, weight, options)), e in zip(on_path, per_sample, strict=True):
+        terms[i] = weight * OBJECTIVES[name].combine(out[at:at + e.numel(), :], options)
+        at += e.numel()
+    return terms
+
+
 def build_problem(spec, mech, samples: np.ndarray) -> Problem:
     """The NLP of a :class:`parakin.design.spec.DesignSpec` on the task ``samples`` (n, n_g).
 
@@ -185,19 +238,25 @@ def build_problem(spec, mech, samples: np.ndarray) -> Problem:
     fixed = {n: v for n, v in mech.default_geometry.as_dict().items() if n not in names}
     fixed.update({n: v for n, v in spec.fixed.items() if n not in names})
     n = samples.shape[0]
-    ctx = Context(mech, ca.SX.sym("g", len(mech.coordinates)), ca.SX.sym("geometry", len(mech.parameters)))
-    per_sample = [OBJECTIVES[name].per_sample(ctx, options) for name, _, options in spec.objectives]
+    n_g, n_p = len(mech.coordinates), len(mech.parameters)
+    ctx = Context(mech, ca.SX.sym("g", n_g), ca.SX.sym("geometry", n_p))
+    on_task = [(i, o) for i, o in enumerate(spec.objectives) if OBJECTIVES[o[0]].over == "task"]
+    on_path = [(i, o) for i, o in enumerate(spec.objectives) if OBJECTIVES[o[0]].over == "trajectory"]
+    per_sample = [OBJECTIVES[name].per_sample(ctx, options) for _, (name, _, options) in on_task]
     rows = _rows(ctx, spec, mech)
-    sizes = [e.numel() for e in per_sample]
     F = ca.Function("per_sample", [ctx.g, ctx.geometry], [ca.vertcat(*per_sample, *(r[1] for r in rows))])
     x = ca.MX.sym("x", len(names))
     phys = {k: lower[i] + (upper[i] - lower[i]) * x[i] for i, k in enumerate(names)}
     geometry = ca.vertcat(*[phys[k] if k in phys else fixed[k] for k in mech.parameters])
     out = F.map(n, "serial")(ca.DM(samples.T), ca.repmat(geometry, 1, n))  # (rows, n)
-    f, at = 0, 0
-    for (name, weight, options), size in zip(spec.objectives, sizes, strict=True):
-        f = f + weight * OBJECTIVES[name].combine(out[at:at + size, :], options)
-        at += size
+    terms = {}
+    at = 0
+    for (i, (name, weight, options)), e in zip(on_task, per_sample, strict=True):
+        terms[i] = weight * OBJECTIVES[name].combine(out[at:at + e.numel(), :], options)
+        at += e.numel()
+    if on_path:
+        terms.update(_trajectory_terms(mech, spec, on_path, geometry))
+    f = sum((terms[i] for i in sorted(terms)), ca.MX(0))
     env = {k: geometry[i] for i, k in enumerate(mech.parameters)}
     be = backend_of(x)
     conds = [cond.than.evaluate(env, be) - cond.smaller.evaluate(env, be) for cond in mech.spec.conditions]

@@ -53,6 +53,7 @@ from parakin import files
 from parakin.design.objectives import OBJECTIVES
 
 __all__ = ["MAX_DESIGN_BYTES", "MAX_SAMPLES", "MAX_STARTS", "Constraints", "DesignSpec", "Solver", "Task",
+           "TaskTrajectory",
            "design_spec", "read_design"]
 
 MAX_DESIGN_BYTES = 1 << 20
@@ -61,7 +62,8 @@ MAX_SAMPLES = 100_000
 """Task samples: each one is a few kB of the NLP's expression graph and its derivatives."""
 MAX_STARTS = 1000
 
-_SECTIONS = {"mechanism", "variables", "fixed", "task", "objective", "objectives", "constraints", "solver"}
+_SECTIONS = {"mechanism", "variables", "fixed", "task", "trajectory", "objective", "objectives", "constraints",
+             "solver"}
 
 
 @dataclass(frozen=True)
@@ -72,6 +74,20 @@ class Task:
     samples: int = 200
     seed: int = 0
     points: tuple | None = None
+
+
+@dataclass(frozen=True)
+class TaskTrajectory:
+    """The task trajectory of the trajectory objectives (``force``): the paper's Sprint Z3 motion
+    (``preset = "sprint-z3"``, optionally at another ``theta`` [rad] and ``z`` [m]) or a CSV file
+    (``csv``, read as ``parakin simulate --trajectory`` reads it), at ``samples`` evenly spaced
+    times (the CSV's rows: every k-th)."""
+
+    preset: str | None = "sprint-z3"
+    csv: str | None = None
+    samples: int = 100
+    theta: float | None = None
+    z: float | None = None
 
 
 @dataclass(frozen=True)
@@ -123,6 +139,7 @@ class DesignSpec:
     objectives: tuple
     constraints: Constraints
     solver: Solver
+    trajectory: TaskTrajectory | None = None
 
 
 def _number(value: Any, what: str, lo: float = -math.inf, hi: float = math.inf) -> float:
@@ -209,6 +226,28 @@ def _objectives(data: Mapping) -> tuple:
     return tuple(out)
 
 
+def _trajectory(data: Mapping, base: Path | None) -> TaskTrajectory | None:
+    if "trajectory" not in data:
+        return None
+    t = _table(data, "trajectory")
+    _unknown(t, {"preset", "csv", "samples", "theta", "z"}, "[trajectory]")
+    csv = t.get("csv")
+    preset = t.get("preset", None if csv else "sprint-z3")
+    if (csv is None) == (preset is None):
+        raise ValueError("design: [trajectory] needs preset = \"sprint-z3\" or csv = \"path.csv\", one of them")
+    if preset is not None and preset != "sprint-z3":
+        raise ValueError(f"design: trajectory preset must be 'sprint-z3', got {preset!r}")
+    if csv is not None:
+        if not isinstance(csv, str) or not csv:
+            raise ValueError(f"design: trajectory csv must be a file path, got {csv!r}")
+        if base is not None and not Path(csv).is_absolute():
+            csv = str(base / csv)
+    theta, z = t.get("theta"), t.get("z")
+    return TaskTrajectory(preset, csv, _count(t.get("samples", 100), "trajectory samples", MAX_SAMPLES),
+                          None if theta is None else _number(theta, "trajectory theta"),
+                          None if z is None else _number(z, "trajectory z"))
+
+
 def _constraints(data: Mapping) -> Constraints:
     c = _table(data, "constraints")
     _unknown(c, {"reach_margin", "joint_limits", "limits", "condition_max", "condition_k"}, "[constraints]")
@@ -235,13 +274,15 @@ def _solver(data: Mapping) -> Solver:
                   _number(s.get("tol", 1e-10), "solver tol", 1e-14, 1e-2), s.get("hessian", "limited-memory"))
 
 
-def design_spec(data: Mapping) -> DesignSpec:
+def design_spec(data: Mapping, base: Path | None = None) -> DesignSpec:
     """A design (the mapping a design file holds) checked.
 
     Parameters
     ----------
     data : mapping
         As in the module's example.
+    base : Path, optional
+        The folder relative paths (``mechanism``, ``[trajectory] csv``) are taken from.
 
     Returns
     -------
@@ -257,8 +298,13 @@ def design_spec(data: Mapping) -> DesignSpec:
     if not isinstance(mechanism, str) or not mechanism:
         raise ValueError(f"design: mechanism must be a name or a description's path, got {mechanism!r}")
     fixed = {k: _number(v, f"fixed {k}") for k, v in _table(data, "fixed").items()}
-    return DesignSpec(mechanism, _variables(data), fixed, _task(data), _objectives(data), _constraints(data),
-                      _solver(data))
+    objectives = _objectives(data)
+    trajectory = _trajectory(data, base)
+    needs = [name for name, _, _ in objectives if OBJECTIVES[name].over == "trajectory"]
+    if needs and trajectory is None:
+        raise ValueError(f"design: objective {needs[0]} needs a [trajectory] (preset = \"sprint-z3\" or csv = ...)")
+    return DesignSpec(mechanism, _variables(data), fixed, _task(data), objectives, _constraints(data),
+                      _solver(data), trajectory)
 
 
 def read_design(path: str | Path) -> DesignSpec:
@@ -274,4 +320,4 @@ def read_design(path: str | Path) -> DesignSpec:
     mech = data.get("mechanism")
     if isinstance(mech, str) and mech.endswith(".toml") and not Path(mech).is_absolute():
         data["mechanism"] = str(Path(path).parent / mech)
-    return design_spec(data)
+    return design_spec(data, Path(path).parent)

@@ -2,11 +2,14 @@
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 
 from parakin import budget
+from parakin.analysis.trajectory import SPRINT_Z3_MOTION, read_trajectory_csv
 
-__all__ = ["BYTES_PER_SAMPLE", "task_samples"]
+__all__ = ["BYTES_PER_SAMPLE", "task_samples", "trajectory_samples"]
 
 BYTES_PER_SAMPLE = 64 * 1024
 """What one task sample costs in the NLP: the mapped Functions' work vectors, their
@@ -46,3 +49,32 @@ def task_samples(mech, task) -> np.ndarray:
     lo = np.array([task.ranges.get(n, (home[i], home[i]))[0] for i, n in enumerate(names)])
     hi = np.array([task.ranges.get(n, (home[i], home[i]))[1] for i, n in enumerate(names)])
     return lo + (hi - lo) * u
+
+
+def trajectory_samples(mech, trajectory) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The task trajectory's ``(g, g_dot, g_ddot)``, each (n, n_g) [SI], at ``trajectory.samples`` times.
+
+    Parameters
+    ----------
+    mech : Mechanism
+    trajectory : parakin.design.spec.TaskTrajectory
+
+    Returns
+    -------
+    (ndarray, ndarray, ndarray)
+    """
+    n = trajectory.samples
+    budget.check(n * BYTES_PER_SAMPLE, f"design: {n} trajectory samples", "fewer trajectory samples")
+    if trajectory.preset is not None:
+        if mech.coordinates != ("psi", "theta", "z"):
+            raise ValueError(f"design: the sprint-z3 trajectory moves (psi, theta, z), not {mech.name}'s "
+                             f"({', '.join(mech.coordinates)}): give a csv")
+        law = SPRINT_Z3_MOTION
+        changes = {k: v for k, v in (("theta", trajectory.theta), ("z", trajectory.z)) if v is not None}
+        law = dataclasses.replace(law, **changes) if changes else law
+        traj = law.sample(np.linspace(0.0, law.t3, n))
+        return traj.g, traj.g_dot, traj.g_ddot
+    traj = read_trajectory_csv(trajectory.csv, coordinates=mech.coordinates,
+                               units=tuple(c.unit for c in mech.spec.pose.coordinates))
+    pick = np.unique(np.linspace(0, len(traj.t) - 1, min(n, len(traj.t))).round().astype(int))
+    return traj.g[pick], traj.g_dot[pick], traj.g_ddot[pick]
