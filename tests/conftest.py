@@ -112,6 +112,8 @@ SLOW: dict[str, str] = {
     "about 3000 evaluations (3-9 s)",
     "test_design.py::test_analytic_case_b_equals_a_at_theta_zero": "three IPOPT starts (2-6 s loaded)",
     "test_design.py::test_grid_brackets_the_optimum_and_kkt_holds": "four IPOPT starts and a 21 x 21 grid (2-6 s)",
+    "test_design.py::test_pareto_front_is_monotone_and_no_grid_point_dominates_it": "four points of a Pareto "
+    "front, two starts each (4-10 s)",
 }
 # fixture -> why every test that uses it is slow (module-scoped fixtures that derive or run the CLI)
 SLOW_FIXTURES: dict[str, str] = {

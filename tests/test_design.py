@@ -253,3 +253,31 @@ def test_force_objective_is_the_rms_of_the_inverse_dynamics_and_its_gradient_is_
 def test_trajectory_objective_needs_a_trajectory():
     with pytest.raises(ValueError, match="needs a \\[trajectory\\]"):
         design_spec({"variables": {"b": [0.2, 0.4]}, "objective": {"name": "force"}})
+
+
+def test_pareto_front_is_monotone_and_no_grid_point_dominates_it():
+    """Condition number against RMS force: f1 rises and f2 falls along the front, and no feasible point
+    of a 15 x 15 grid of the variables beats a front point in both objectives (beyond 1e-9 relative,
+    IPOPT's tolerance on a converged point)."""
+    import casadi as ca
+
+    from parakin.design.pareto import pareto_front
+
+    mech = parakin.get("prs3")
+    spec = design_spec({"variables": {"b": [0.2, 0.4], "l3": [0.45, 0.65]},
+                        "task": {"theta": [0.0, 0.3], "psi": [-3.0, 3.0], "z": [0.58, 0.66], "samples": 8},
+                        "trajectory": {"samples": 20}, "objectives": [{"name": "condition"}, {"name": "force"}],
+                        "constraints": {"reach_margin": 0.05}, "solver": {"starts": 2}})
+    prob = build_problem(spec, mech, task_samples(mech, spec.task))
+    front = pareto_front(prob, spec, 4)
+    assert np.all(np.diff(front.f1) >= -1e-9 * front.f1[:-1]) and np.all(np.diff(front.f2) <= 1e-9 * front.f2[:-1])
+    terms = ca.Function("t", [prob.nlp["x"]], prob.terms)
+    u = np.linspace(0, 1, 15)
+    for x0 in u:
+        for x1 in u:
+            g = np.array(prob.functions["g"]([x0, x1])).reshape(-1)
+            if not (np.all(g >= prob.lbg) and np.all(g <= prob.ubg)):
+                continue
+            a, b = (float(v) for v in terms([x0, x1]))
+            dominated = (front.f1 > a * (1 + 1e-9)) & (front.f2 > b * (1 + 1e-9))
+            assert not dominated.any(), (x0, x1, a, b)

@@ -136,6 +136,8 @@ class Problem:
         Which rows belong to which constraint family.
     functions : dict
         ``f(x)``, ``g(x)`` as CasADi Functions of the scaled variables.
+    terms : list of casadi.MX
+        Each objective's weighted term, in the design's order (``f`` is their sum).
     """
 
     nlp: dict
@@ -147,6 +149,7 @@ class Problem:
     ubg: np.ndarray
     families: list
     functions: dict
+    terms: list = field(default_factory=list)
 
     def physical(self, x) -> np.ndarray:
         """Scaled variables -> parameter values [m or rad]."""
@@ -273,4 +276,4 @@ def build_problem(spec, mech, samples: np.ndarray) -> Problem:
         ubg.append(np.full(1, math.inf))
     functions = {"f": ca.Function("f", [x], [f]), "g": ca.Function("g", [x], [g])}
     return Problem({"x": x, "f": f, "g": g}, names, lower, upper, fixed, np.concatenate(lbg), np.concatenate(ubg),
-                   families, functions)
+                   families, functions, [terms[i] for i in sorted(terms)])

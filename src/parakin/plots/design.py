@@ -10,7 +10,7 @@ import numpy as np
 
 from parakin.plots.fig4 import save_figure
 
-__all__ = ["condition_before_after", "objective_history"]
+__all__ = ["condition_before_after", "objective_history", "pareto"]
 
 
 def objective_history(result: Any, out_dir: str | os.PathLike) -> Path:
@@ -82,5 +82,34 @@ def condition_before_after(result: Any, out_dir: str | os.PathLike) -> Path:
     fig.colorbar(sc, ax=axes, label="cond_2 (unit-scaled J)")
     try:
         return save_figure(fig, Path(out_dir) / "design_condition.png", dpi=120)
+    finally:
+        plt.close(fig)
+
+
+def pareto(front: Any, out_dir: str | os.PathLike) -> Path:
+    """The Pareto front of two objectives (:func:`parakin.design.pareto.pareto_front`).
+
+    Parameters
+    ----------
+    front : parakin.design.pareto.ParetoFront
+    out_dir : path-like
+        Folder to write ``design_pareto.png`` to.
+
+    Returns
+    -------
+    Path
+    """
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(6, 4))
+    ax.plot(front.f1, front.f2, "o-")
+    ax.set_xlabel(front.names[0])
+    ax.set_ylabel(front.names[1])
+    ax.set_title("Pareto front (epsilon-constraint)")
+    try:
+        return save_figure(fig, Path(out_dir) / "design_pareto.png", dpi=120)
     finally:
         plt.close(fig)
