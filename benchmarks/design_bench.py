@@ -3,7 +3,7 @@
 ``python benchmarks/design_bench.py [--quick]``: the 3-PRS with a, b and l3 free, the smooth
 worst condition number (power mean p = 8 of kappa_8) over 1000 Latin hypercube samples of the
 task box, reach, stroke, joint-limit and condition constraints; IPOPT from Latin hypercube
-starts (target: at most 30 s on one core), then SciPy's ``differential_evolution`` on the
+starts, its NLP compiled to C (``jit``; target: at most 30 s on one core, compiling included), then SciPy's ``differential_evolution`` on the
 same objective and constraints (the same CasADi Functions, so only the search differs; no
 gradient polish), its objective, evaluations and time, and the ratios.  CPU and wall time.
 """
@@ -24,15 +24,24 @@ from parakin.design import synthesize  # noqa: E402
 
 SPEC = {"mechanism": "prs3", "variables": {"a": [0.20, 0.30], "b": [0.20, 0.40], "l3": [0.45, 0.65]},
         "task": {"psi": [-3.14159, 3.14159], "theta": [0.0, 0.3], "z": [0.55, 0.70], "samples": 1000},
-        "constraints": {"reach_margin": 0.05, "condition_max": 30.0}, "solver": {"starts": 4}}
+        "constraints": {"reach_margin": 0.05, "condition_max": 30.0}, "solver": {"starts": 4, "jit": True}}
 
 
 def differential_evolution(problem, seed=0, maxiter=200):
-    """SciPy's derivative-free search on the problem's own f and g (scaled variables)."""
+    """SciPy's derivative-free search on the problem's own f and g (scaled variables), compiled to C
+    like IPOPT's (so that only the search differs)."""
+    import casadi as ca
     from scipy.optimize import NonlinearConstraint
     from scipy.optimize import differential_evolution as de
 
-    f, g = problem.functions["f"], problem.functions["g"]
+    from parakin.design.solve import JIT_FLAGS
+    from parakin.runtime import c_build
+
+    x = problem.nlp["x"]
+    jit = {"jit": True, "compiler": "shell",
+           "jit_options": {"compiler": c_build.find_compiler(), "flags": JIT_FLAGS, "verbose": False}}
+    f = ca.Function("f", [x], [problem.nlp["f"]], jit)
+    g = ca.Function("g", [x], [problem.nlp["g"]], jit)
     count = [0]
 
     def fun(x):

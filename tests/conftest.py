@@ -114,6 +114,7 @@ SLOW: dict[str, str] = {
     "test_design.py::test_grid_brackets_the_optimum_and_kkt_holds": "four IPOPT starts and a 21 x 21 grid (2-6 s)",
     "test_design.py::test_pareto_front_is_monotone_and_no_grid_point_dominates_it": "four points of a Pareto "
     "front, two starts each (4-10 s)",
+    "test_design.py::test_jit_compiled_problem_gives_the_same_optimum": "compiles an NLP to C (3-10 s)",
 }
 # fixture -> why every test that uses it is slow (module-scoped fixtures that derive or run the CLI)
 SLOW_FIXTURES: dict[str, str] = {

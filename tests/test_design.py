@@ -175,7 +175,11 @@ def _page_blocks(language: str) -> list[str]:
 def test_the_design_page_example_runs_and_its_file_is_the_same_design(tmp_path, capsys):
     """docs/design.md: the Python block runs as printed (its asserts hold), and the TOML block is
     the same design, run through the command line (report, description, summary written)."""
-    (code,), (toml,) = _page_blocks("python"), _page_blocks("toml")
+    (code,), (toml, objectives) = _page_blocks("python"), _page_blocks("toml")
+    import tomllib
+
+    both = design_spec(tomllib.loads(toml + objectives))  # the second block completes the first
+    assert [name for name, _, _ in both.objectives] == ["condition", "force"] and both.trajectory.samples == 100
     scope: dict = {}
     exec(compile(code, "docs/design.md", "exec"), scope)
     spec = tmp_path / "spec.toml"
@@ -281,3 +285,20 @@ def test_pareto_front_is_monotone_and_no_grid_point_dominates_it():
             a, b = (float(v) for v in terms([x0, x1]))
             dominated = (front.f1 > a * (1 + 1e-9)) & (front.f2 > b * (1 + 1e-9))
             assert not dominated.any(), (x0, x1, a, b)
+
+
+def test_jit_compiled_problem_gives_the_same_optimum():
+    """[solver] jit = true: CasADi's C of the same functions: the same optimum to IPOPT's tolerance."""
+    from parakin.runtime import c_build
+
+    try:
+        c_build.find_compiler()
+    except Exception:
+        pytest.skip("no C compiler")
+    spec = {"variables": {"b": [0.15, 0.40]}, "task": {"points": POINTS}, "constraints": {"joint_limits": False},
+            "solver": {"starts": 1}}
+    plain = synthesize(spec, progress=False)
+    compiled = synthesize(dict(spec, solver={"starts": 1, "jit": True}), progress=False)
+    # the same arithmetic in C and in CasADi's virtual machine, up to the compiler's reassociation
+    assert compiled.best.objective == pytest.approx(plain.best.objective, rel=1e-12)
+    assert compiled.geometry["b"] == pytest.approx(plain.geometry["b"], abs=1e-8)

@@ -8,6 +8,11 @@ variables are reported once.  IPOPT uses the exact gradient and constraint Jacob
 by default, a limited-memory (L-BFGS) Hessian: on a few variables it converges as fast as
 the exact Hessian in iterations, and an exact Hessian of the condition number over 1000
 samples costs more than the rest of an iteration (``hessian = "exact"`` in [solver]).
+
+``jit = true`` in [solver] compiles the NLP's functions to C first (CasADi's code
+generation and the C compiler of backend 'c'): about 10 s of compiling per solver (one per
+thread), then every evaluation 15 times faster than CasADi's virtual machine; worth it from
+a few hundred task samples on.
 """
 
 from __future__ import annotations
@@ -19,6 +24,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from parakin import progress as progress_bars
+from parakin.runtime import c_build
 
 __all__ = ["SAME_OPTIMUM", "LocalOptimum", "latin_starts", "solve_start", "solve_starts"]
 
@@ -69,12 +75,21 @@ def latin_starts(n_vars: int, starts: int, seed: int) -> np.ndarray:
     return qmc.LatinHypercube(d=n_vars, seed=seed).random(starts)
 
 
+JIT_FLAGS = ["-O1"]
+"""C flags of the compiled NLP functions: -O1 compiles the 1000-sample problem in a few
+seconds and runs within 10 % of -O3 (the loops are CasADi's straight-line code)."""
+
+
 def _solver(problem, options):
     import casadi as ca
 
     opts = {"print_time": False, "ipopt.print_level": 0, "ipopt.sb": "yes", "ipopt.tol": options.tol,
             "ipopt.max_iter": options.max_iter, "error_on_fail": False,
             "ipopt.hessian_approximation": "exact" if options.hessian == "exact" else "limited-memory"}
+    if options.jit:
+        # f, g, their derivatives as C (CasADi's code generation, compiled once per solver)
+        opts.update({"jit": True, "compiler": "shell",
+                     "jit_options": {"compiler": c_build.find_compiler(), "flags": JIT_FLAGS, "verbose": False}})
     return ca.nlpsol("design", "ipopt", problem.nlp, opts)
 
 

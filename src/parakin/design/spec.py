@@ -36,6 +36,7 @@
     max_iter = 300
     tol = 1e-10
     hessian = "limited-memory"      # or "exact"
+    jit = false                     # true: compile the NLP to C first (~10 s; from ~500 samples on)
 
 Every length is in metres, every angle in radians, as in the descriptions.
 """
@@ -111,6 +112,7 @@ class Solver:
     max_iter: int = 300
     tol: float = 1e-10
     hessian: str = "limited-memory"
+    jit: bool = False
 
 
 @dataclass(frozen=True)
@@ -264,14 +266,17 @@ def _constraints(data: Mapping) -> Constraints:
 
 def _solver(data: Mapping) -> Solver:
     s = _table(data, "solver")
-    _unknown(s, {"starts", "seed", "threads", "max_iter", "tol", "hessian"}, "[solver]")
+    _unknown(s, {"starts", "seed", "threads", "max_iter", "tol", "hessian", "jit"}, "[solver]")
+    if not isinstance(s.get("jit", False), bool):
+        raise ValueError("design: solver jit must be true or false")
     if s.get("hessian", "limited-memory") not in ("limited-memory", "exact"):
         raise ValueError(f"design: solver hessian must be 'limited-memory' or 'exact', got {s['hessian']!r}")
     return Solver(_count(s.get("starts", 8), "solver starts", MAX_STARTS),
                   _count(s.get("seed", 1) + 1, "solver seed + 1", 2**31) - 1,
                   _count(s.get("threads", 1), "solver threads", 256),
                   _count(s.get("max_iter", 300), "solver max_iter", 100_000),
-                  _number(s.get("tol", 1e-10), "solver tol", 1e-14, 1e-2), s.get("hessian", "limited-memory"))
+                  _number(s.get("tol", 1e-10), "solver tol", 1e-14, 1e-2), s.get("hessian", "limited-memory"),
+                  s.get("jit", False))
 
 
 def design_spec(data: Mapping, base: Path | None = None) -> DesignSpec:
