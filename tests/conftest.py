@@ -115,6 +115,7 @@ SLOW: dict[str, str] = {
     "test_design.py::test_pareto_front_is_monotone_and_no_grid_point_dominates_it": "four points of a Pareto "
     "front, two starts each (4-10 s)",
     "test_design.py::test_jit_compiled_problem_gives_the_same_optimum": "compiles an NLP to C (3-10 s)",
+    "test_design.py::test_starts_on_a_dask_local_cluster_are_the_local_run": "a dask LocalCluster (2-5 s)",
 }
 # fixture -> why every test that uses it is slow (module-scoped fixtures that derive or run the CLI)
 SLOW_FIXTURES: dict[str, str] = {

@@ -302,3 +302,18 @@ def test_jit_compiled_problem_gives_the_same_optimum():
     # the same arithmetic in C and in CasADi's virtual machine, up to the compiler's reassociation
     assert compiled.best.objective == pytest.approx(plain.best.objective, rel=1e-12)
     assert compiled.geometry["b"] == pytest.approx(plain.geometry["b"], abs=1e-8)
+
+
+def test_starts_on_a_dask_local_cluster_are_the_local_run():
+    distributed = pytest.importorskip("distributed")
+    spec = {"variables": {"b": [0.2, 0.4], "l3": [0.45, 0.65]}, "task": {"points": [[0.0, 0.2, 0.6], [1.0, 0.1, 0.62]]},
+            "constraints": {"reach_margin": 0.05}, "solver": {"starts": 3}}
+    local = synthesize(spec, progress=False)
+    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=False, dashboard_address=None) as cluster, \
+            distributed.Client(cluster) as client:
+        remote = synthesize(spec, progress=False, client=client)
+    assert len(remote.runs) == len(local.runs)
+    for a, b in zip(local.runs, remote.runs, strict=True):  # start for start, the same doubles
+        np.testing.assert_array_equal(a.start, b.start)
+        np.testing.assert_array_equal(a.x, b.x)
+        assert a.objective == b.objective and a.iterations == b.iterations

@@ -16,6 +16,7 @@ from __future__ import annotations
 import time
 from pathlib import Path
 
+from parakin.design.cluster import solve_starts_on_cluster
 from parakin.design.objectives import OBJECTIVES, Objective
 from parakin.design.problem import Problem, build_problem
 from parakin.design.report import DesignResult, evaluate, kkt_residual
@@ -28,7 +29,7 @@ __all__ = ["OBJECTIVES", "DesignResult", "DesignSpec", "Objective", "Problem", "
            "read_design", "synthesize"]
 
 
-def synthesize(spec, *, progress: bool | None = None) -> DesignResult:
+def synthesize(spec, *, progress: bool | None = None, client=None) -> DesignResult:
     """The optimal geometry for a task: multi-start IPOPT on exact gradients.
 
     Parameters
@@ -38,6 +39,9 @@ def synthesize(spec, *, progress: bool | None = None) -> DesignResult:
         mapping a design file holds, or a design file's path.
     progress : bool or None
         A progress bar over the starts (None: on a terminal, for runs over a second).
+    client : distributed.Client, optional
+        Solve the starts on this dask cluster (:mod:`parakin.design.cluster`) instead of
+        on the design's threads; the results are the same.
 
     Returns
     -------
@@ -58,7 +62,10 @@ def synthesize(spec, *, progress: bool | None = None) -> DesignResult:
     samples = task_samples(mech, spec.task)
     problem = build_problem(spec, mech, samples)
     starts = latin_starts(len(problem.names), spec.solver.starts, spec.solver.seed)
-    runs = solve_starts(problem, spec.solver, starts, progress)
+    if client is not None:
+        runs = solve_starts_on_cluster(client, spec, starts)
+    else:
+        runs = solve_starts(problem, spec.solver, starts, progress)
     optima = distinct(runs)
     if not optima:
         statuses = sorted({r.status for r in runs})
