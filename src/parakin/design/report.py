@@ -171,8 +171,9 @@ class DesignResult:
         lines.append("active constraints and sensitivities (d objective / d bound, per mm where a length):")
         for what, bound, d in self.sensitivities():
             lines.append(f"  {what} at {bound:.6g}: {d:+.6g} per unit, {d * 1e-3:+.6g} per mm")
-        lines.append("worst slack per constraint family after: " + ", ".join(
-            f"{k} {v:.3g}" for k, v in self.after.slack.items()))
+        for label, e in (("before", self.before), ("after", self.after)):
+            lines.append(f"worst slack per constraint family {label} (< 0: violated): " + ", ".join(
+                f"{k} {v:.3g}" for k, v in e.slack.items()))
         return "\n".join(lines)
 
     def write_description(self, path) -> None:
