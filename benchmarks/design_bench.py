@@ -67,7 +67,10 @@ def main():
     evals = sum(r.iterations + 1 for r in res.runs)
     print(f"design prs3, 3 parameters (a, b, l3), {n} task samples, {len(res.runs)} IPOPT starts (target <= 30 s):")
     print(f"  IPOPT  objective {res.best.objective:.10g}  {wall:7.2f} s wall, {cpu:7.2f} s CPU, "
-          f"{evals} iterations in all, {wall / len(res.runs):.2f} s per start; KKT {res.kkt[0]:.1e}/{res.kkt[1]:.1e}")
+          f"{evals} iterations in all; KKT {res.kkt[0]:.1e}/{res.kkt[1]:.1e}")
+    per_start = [r.seconds for r in res.runs]
+    print(f"         IPOPT per start {np.mean(per_start):.2f} s wall (min {min(per_start):.2f}); the rest is "
+          f"building and compiling the NLP to C ({wall - sum(per_start):.1f} s wall; gcc's CPU is not in the CPU column)")
     print("         geometry [mm]: " + ", ".join(f"{k} {v * 1e3:.3f}" for k, v in res.geometry.items()))
     r, count, dwall, dcpu = differential_evolution(res.problem)
     rel = abs(r.fun - res.best.objective) / res.best.objective
