@@ -284,7 +284,7 @@ def measure_memory(backend, name, n):
 
 # benchmarks/<script> run after the figures above, each taking --quick
 QUICK_SCRIPTS = ("workspace_map.py", "latency.py", "mjcf_bench.py", "control_bench.py", "stiffness_bench.py",
-                 "identification_bench.py")
+                 "identification_bench.py", "design_bench.py")
 
 
 def main():

@@ -139,6 +139,17 @@ SLOW: dict[str, str] = {
     "dynamics, and the dynamics on 3000 samples twice (2-3 s)",
     "test_readme.py::test_docs_python_examples_run[jerk.md]": "a jerk-limited retiming at 1000 grid points "
     "(IPOPT's problem built for that size, ~1 s, and solved)",
+    # dimensional synthesis: IPOPT multi-starts and a derivative-free search
+    "test_design.py::test_the_design_page_example_runs_and_its_file_is_the_same_design": "two syntheses, the "
+    "page's and the command line's (4-8 s)",
+    "test_design.py::test_differential_evolution_reaches_the_same_objective": "SciPy differential_evolution, "
+    "about 3000 evaluations (3-9 s)",
+    "test_design.py::test_analytic_case_b_equals_a_at_theta_zero": "three IPOPT starts (2-6 s loaded)",
+    "test_design.py::test_grid_brackets_the_optimum_and_kkt_holds": "four IPOPT starts and a 21 x 21 grid (2-6 s)",
+    "test_design.py::test_pareto_front_is_monotone_and_no_grid_point_dominates_it": "four points of a Pareto "
+    "front, two starts each (4-10 s)",
+    "test_design.py::test_jit_compiled_problem_gives_the_same_optimum": "compiles an NLP to C (3-10 s)",
+    "test_design.py::test_starts_on_a_dask_local_cluster_are_the_local_run": "a dask LocalCluster (2-5 s)",
 }
 # fixture -> why every test that uses it is slow (module-scoped fixtures that derive or run the CLI)
 SLOW_FIXTURES: dict[str, str] = {

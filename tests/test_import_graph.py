@@ -24,7 +24,8 @@ LAYERS = [
     ("kinematics, dynamics, screws, stiffness", {"kinematics", "dynamics", "screws", "stiffness"}),
     ("bound", {"bound"}),
     ("mechanism", {"mechanism"}),
-    ("analysis, export, prs3, control, identification", {"analysis", "export", "prs3", "control", "identification"}),
+    ("analysis, export, prs3, control, identification, design",
+     {"analysis", "export", "prs3", "control", "identification", "design"}),
     ("plots", {"plots"}),
     ("cli", {"cli"}),
     # the package's face and the one-release aliases of 0.3's paths sit on top

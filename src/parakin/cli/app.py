@@ -36,6 +36,7 @@ from parakin.cli import (
     workspace,
 )
 from parakin.cli import compile as compile_command
+from parakin.cli import design as design_command
 from parakin.cli import identify as identify_command
 from parakin.cli import stiffness as stiffness_command
 from parakin.cli._common import Interrupted, UsageError
@@ -52,7 +53,8 @@ from parakin.runtime import threads as batch_threads
 # the commands in the order of `parakin --help`
 COMMANDS = {"simulate": simulate, "forward": forward, "info": info, "workspace": workspace,
             "compile": compile_command, "retime": retime, "export-c": export_c, "export-mjcf": export_mjcf,
-            "show": show, "control": control, "stiffness": stiffness_command, "identify": identify_command}
+            "show": show, "control": control, "stiffness": stiffness_command, "identify": identify_command,
+            "design": design_command}
 
 
 class _ArgumentError(Exception):
