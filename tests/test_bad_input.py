@@ -180,7 +180,9 @@ def test_every_batched_function_has_a_mask_mode():
                     "motion": (G0, GD0, GD0), "conditioning": (G0,),
                     "inverse_dynamics": (G0, GD0, GD0), "dynamics_regressor": (G0, GD0, GD0),
                     "forward_kinematics": (prs3.inverse_kinematics(G0),),
-                    "forward_motion": (prs3.inverse_kinematics(G0), GD0, GD0)}[name]
+                    "forward_motion": (prs3.inverse_kinematics(G0), GD0, GD0),
+                    "stiffness": (G0,), "deflection": (G0, [0.0, 0.0, 100.0, 0.0, 0.0, 0.0]),
+                    "natural_frequencies": (G0,), "stiffness_measures": (G0,)}[name]
             res = fn(*args, errors="mask")
             assert isinstance(res, prs3.Masked) and bool(res.valid), name
 
