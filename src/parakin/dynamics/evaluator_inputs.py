@@ -41,8 +41,9 @@ def _gravity(mech, func: str, gravity: ArrayLike | None) -> np.ndarray:
     return grav
 
 
-def _require_bodies(mech, func: str, evaluator: str) -> None:
-    if not mech.spec.bodies or evaluator not in ev.manifest(mech.key)["signatures"]:
+def _require_bodies(mech, func: str, evaluator: str | None = None) -> None:
+    """A one-line error unless the description has bodies and its generated ``evaluator`` (default ``func``)."""
+    if not mech.spec.bodies or (evaluator or func) not in ev.manifest(mech.key)["signatures"]:
         raise ValueError(f"{func}: {mech.name} declares no bodies ([platform] and [[limbs.bodies]] in its "
                          "description), so it has no dynamics")
 
