@@ -240,7 +240,7 @@ def test_edited_numpy_module(fake_generated):
     p = fake_generated / "numpy_prs3.py"
     p.write_text(p.read_text().replace("np.sqrt", "np.cbrt", 1))
     with pytest.raises(GeneratedArtifactError, match=r"numpy_prs3.py does not match MANIFEST.json"):
-        prs3.inverse_kinematics(G0)
+        prs3.inverse_kinematics(G0, backend="numpy")  # (the module is loaded by its first use)
 
 
 def test_missing_casadi_file(fake_generated):

@@ -78,7 +78,8 @@ def test_conditioning_overflow_of_the_row_scaling_is_invalid(monkeypatch):
         return out
 
     monkeypatch.setattr(ev, "evaluate", huge_J)
-    res = m.conditioning(HOME["prs3"], errors="mask")
+    # (backend 'numpy': the reference path, which takes J from ev.evaluate; the C kernel has its own J)
+    res = m.conditioning(HOME["prs3"], errors="mask", backend="numpy")
     assert not res.valid and np.isnan(res.value)
     with pytest.raises(ValueError, match=r"unit-scaled J overflows"):
-        m.conditioning(HOME["prs3"])
+        m.conditioning(HOME["prs3"], backend="numpy")

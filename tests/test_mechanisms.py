@@ -290,7 +290,8 @@ def test_a_wrong_canonical_flip_is_refused():
     wrong = dataclasses.replace(mech.spec.pose, flip=(("theta", compile_expr("-theta")),))  # psi not moved
     mech.spec = dataclasses.replace(mech.spec, pose=wrong)
     with pytest.raises(DescriptionError, match="pose.canonical maps g = .* another pose"):
-        mech.forward_kinematics(q, g0=g0)
+        # (NumPy: the edited spec is read at run time; the C kernel was generated from the packaged flip)
+        mech.forward_kinematics(q, g0=g0, backend="numpy")
 
 
 def test_forward_kinematics_reports_no_convergence():

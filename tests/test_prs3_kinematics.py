@@ -59,11 +59,13 @@ def test_inverse_kinematics_velocity_acceleration_match_ad(backend, ad_reference
 
 
 def test_motion_equals_separate_evaluators(ad_reference):
-    m = prs3.motion(G, GD, GDD)
-    np.testing.assert_array_equal(m.q, prs3.inverse_kinematics(G))
+    # backend 'numpy': the same generated expressions give the same bits (the C kernels are
+    # compiled one by one, and gcc's vectorization and FMA contraction differ between them)
+    m = prs3.motion(G, GD, GDD, backend="numpy")
+    np.testing.assert_array_equal(m.q, prs3.inverse_kinematics(G, backend="numpy"))
     assert rel_err(m.q_a_ddot, ad_reference[2]).max() < 1e-10
-    np.testing.assert_allclose(m.twist, prs3.twist(G, GD), rtol=1e-14, atol=1e-15)
-    A = prs3.accelerator(G, GD, GDD)
+    np.testing.assert_allclose(m.twist, prs3.twist(G, GD, backend="numpy"), rtol=1e-14, atol=1e-15)
+    A = prs3.accelerator(G, GD, GDD, backend="numpy")
     w, v = m.twist[:, 3:], m.twist[:, :3]
     # acceleration = (v_dot; w_dot), accelerator = (v_dot - w x v; w_dot) (Eq. 13)
     np.testing.assert_allclose(m.acceleration[:, :3] - np.cross(w, v), A[:, :3], atol=1e-13)

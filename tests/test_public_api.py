@@ -234,7 +234,7 @@ def test_a_new_evaluator_needs_one_table_entry(monkeypatch):
     m = Mechanism("prs3")
     g = np.array([[0.3, 0.7, 0.645], [0.1, 0.2, 0.6]])
     q = m.evaluate("slider_positions", {"g": g}, None, "numpy", "raise", 1e-4)
-    np.testing.assert_array_equal(q, m.inverse_kinematics(g))
+    np.testing.assert_array_equal(q, m.inverse_kinematics(g, backend="numpy"))  # (the same backend: equal bits)
     with pytest.raises(UnreachablePoseError, match=r"slider_positions: the pose is unreachable at sample 0"):
         m.evaluate("slider_positions", {"g": [0.3, 2.4, 0.645]}, None, "numpy", "raise", 1e-4)
     with pytest.raises(ValueError, match=r"slider_positions: g must have shape \(\.\.\., 3\)"):

@@ -38,6 +38,7 @@ from parakin.results import ForwardMotion, Masked
 from parakin.runtime import c_forward as forward_c
 from parakin.runtime import evaluators as ev
 from parakin.runtime.c_call_slots import CallSlot
+from parakin.runtime.evaluators import DEFAULT_BACKEND
 from parakin.runtime.tolerances import FORWARD_MAX_ITERATIONS, FORWARD_TOL
 from parakin.runtime.tolerances import SCREEN as _SCREEN
 
@@ -88,8 +89,9 @@ class BoundEvaluator(_OneThread):
         The batch shape of every call (default ``()``: one pose, inputs of shape (k,)).
     geometry, errors, singularity_tol
         As for the ordinary method.
-    backend : {'c', 'numpy', 'casadi'}
-        Default 'c' (the only one with the in-kernel status; the others call the ordinary method).
+    backend : {'auto', 'c', 'numpy', 'casadi'}
+        Default 'auto' ('c' where a C compiler works: the only one with the in-kernel status; the
+        others call the ordinary method).
     inertia, gravity
         As for :meth:`~parakin.mechanism.Mechanism.inverse_dynamics` (dynamics only).
     limits
@@ -117,12 +119,12 @@ class BoundEvaluator(_OneThread):
     """
 
     def __init__(self, mech: MechanismLike, method: str, batch: tuple[int, ...] | int = (), *, geometry: Any = None,
-                 backend: str = "c", errors: str = "raise", singularity_tol: float = DEFAULT_SINGULARITY_TOL,
+                 backend: str = DEFAULT_BACKEND, errors: str = "raise", singularity_tol: float = DEFAULT_SINGULARITY_TOL,
                  inertia: Any = None, gravity: Any = None, limits: Any = None) -> None:
         if method not in EVALUATORS:
             raise ValueError(f"bind: method must be one of {', '.join(sorted([*EVALUATORS, 'forward_kinematics', 'forward_motion']))}, "
                              f"got {method!r}")
-        check_options(method, backend, errors, singularity_tol)
+        backend = check_options(method, backend, errors, singularity_tol)
         batch = _batch_shape(batch)
         self.mech, self.method, self.batch, self.backend = mech, method, batch, backend
         self.errors, self.tol, self._geometry_arg = errors, float(singularity_tol), geometry
@@ -263,8 +265,8 @@ class BoundForwardKinematics(_OneThread):
         The initial guess when a call gives none (default: the description's home pose).
     geometry, tol, max_iterations, errors, limits
         As for the ordinary method (the kernel checks the joint limits at the poses it finds).
-    backend : {'c', 'numpy', 'casadi'}
-        'c' (default); the others call the ordinary method (the NumPy reference).
+    backend : {'auto', 'c', 'numpy', 'casadi'}
+        'auto' (default: 'c' where a C compiler works); the others call the ordinary method (the NumPy reference).
 
     Attributes
     ----------
@@ -288,9 +290,9 @@ class BoundForwardKinematics(_OneThread):
 
     def __init__(self, mech: MechanismLike, batch: tuple[int, ...] | int = (), *, geometry: Any = None,
                  g0: Any = None, tol: float = FORWARD_TOL, max_iterations: int = FORWARD_MAX_ITERATIONS, errors: str = "raise",
-                 backend: str = "c", limits: Any = None) -> None:
+                 backend: str = DEFAULT_BACKEND, limits: Any = None) -> None:
         func = self.method
-        check_options(func, backend, errors, 0.0)
+        backend = check_options(func, backend, errors, 0.0)
         tol, max_iterations = newton_options(func, tol, max_iterations)
         batch = _batch_shape(batch)
         self.mech, self.batch, self.backend, self.errors = mech, batch, backend, errors
@@ -413,8 +415,8 @@ class BoundForwardMotion(_OneThread):
         The initial guess when a call gives none (default: the description's home pose).
     geometry, tol, errors, singularity_tol, limits
         As for the ordinary method.
-    backend : {'c', 'numpy', 'casadi'}
-        'c' (default); the others call the ordinary method.
+    backend : {'auto', 'c', 'numpy', 'casadi'}
+        'auto' (default: 'c' where a C compiler works); the others call the ordinary method.
 
     Attributes
     ----------
@@ -437,10 +439,10 @@ class BoundForwardMotion(_OneThread):
     inputs = ("q", "q_a_dot", "q_a_ddot", "g0")
 
     def __init__(self, mech: MechanismLike, batch: tuple[int, ...] | int = (), *, geometry: Any = None,
-                 g0: Any = None, tol: float = FORWARD_TOL, errors: str = "raise", backend: str = "c",
+                 g0: Any = None, tol: float = FORWARD_TOL, errors: str = "raise", backend: str = DEFAULT_BACKEND,
                  singularity_tol: float = DEFAULT_SINGULARITY_TOL, limits: Any = None) -> None:
         func = self.method
-        check_options(func, backend, errors, singularity_tol)
+        backend = check_options(func, backend, errors, singularity_tol)
         tol, _ = newton_options(func, tol)
         batch = _batch_shape(batch)
         self.mech, self.batch, self.backend, self.errors = mech, batch, backend, errors

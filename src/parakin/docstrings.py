@@ -31,7 +31,9 @@ GLOSSARY = {
                 "    description's defaults (the Sprint Z3 for the 3-PRS).  Checked by\n"
                 "    :meth:`~parakin.mechanism.Mechanism.geometry` (positive, and the description's\n"
                 "    ``[[conditions]]``).",
-    "backend": "{'numpy', 'casadi', 'c'}, optional\n    Generated NumPy (default), CasADi's VM, or the generated C kernels\n"
+    "backend": "{'auto', 'numpy', 'casadi', 'c'}, optional\n    ``'auto'`` (default): ``'c'`` when a C compiler works, else ``'numpy'``\n"
+               "    (decided once per process, said once on stderr; ``$PARAKIN_BACKEND``\n"
+               "    overrides it); generated NumPy, CasADi's VM, or the generated C kernels\n"
                "    (compiled once per machine into the cache folder).",
     "errors": "{'raise', 'mask'}, optional\n    ``'raise'`` (default): the first invalid sample raises;\n"
               "    ``'mask'``: return ``Masked(value, valid)`` with NaN in the invalid samples.",

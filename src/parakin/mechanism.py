@@ -66,6 +66,7 @@ from parakin.runtime import evaluators as ev
 from parakin.runtime import threads as batch_threads
 from parakin.runtime.c_status import STATUS_BITS
 from parakin.runtime.description_cache import generated_for
+from parakin.runtime.evaluators import DEFAULT_BACKEND
 from parakin.runtime.tolerances import ACCURACY_ATOL, ACCURACY_RTOL, SCREEN
 from parakin.screws.generic_manipulator import manipulator as _manipulator
 from parakin.screws.parallel import ParallelManipulator
@@ -167,7 +168,7 @@ class Mechanism(InverseMethods, ForwardMethods, DynamicsMethods):
         return {f"{limb} {joint}": tuple(row) for (limb, joint, _), row in
                 zip(jl.limit_names(self.spec), jl.default_limits(self.spec).tolist(), strict=True)}
 
-    def joint_limits(self, g: ArrayLike, *, limits: Any = None, geometry: Any = None, backend: str = "numpy",
+    def joint_limits(self, g: ArrayLike, *, limits: Any = None, geometry: Any = None, backend: str = DEFAULT_BACKEND,
                      errors: str = "raise") -> Any:
         """Margins to every declared joint limit (actuator stroke, passive joint ranges).
 
@@ -180,8 +181,8 @@ class Mechanism(InverseMethods, ForwardMethods, DynamicsMethods):
             overrides the named ones.
         geometry : None, mapping or Parameters, optional
             The description's parameters (defaults for the missing ones).
-        backend : {'numpy', 'casadi', 'c'}
-            Which generated evaluators compute the margins.
+        backend : {'auto', 'numpy', 'casadi', 'c'}
+            Which generated evaluators compute the margins ('auto': :func:`parakin.runtime.evaluators.resolve_backend`).
         errors : {'raise', 'mask'}
             ``'mask'``: samples beyond a limit (or unreachable) have ``valid`` False.
 
@@ -200,7 +201,7 @@ class Mechanism(InverseMethods, ForwardMethods, DynamicsMethods):
             An unreachable sample (before any limit is looked at).
         """
         func = "joint_limits"
-        check_options(func, backend, errors, 0.0)
+        backend = check_options(func, backend, errors, 0.0)
         geo = self.geometry_values(func, geometry)
         batch, flat = flat_batch(func, {"g": (g, len(self.coordinates))})
         reach = self.inverse_kinematics(g, geometry=geometry, backend=backend, errors=errors)
@@ -289,7 +290,7 @@ class Mechanism(InverseMethods, ForwardMethods, DynamicsMethods):
             The entry's outputs, shapes batch + port shape (SI units), combined as the entry says.
         """
         func = func or method
-        check_options(func, backend, errors, singularity_tol)
+        backend = check_options(func, backend, errors, singularity_tol)
         r = resolve(method, self.key)
         geo = self.geometry_values(func, geometry)
         args = {k: (named[k], n) for k, n in r.inputs if k in named or k not in r.entry.optional}
@@ -441,7 +442,7 @@ class Mechanism(InverseMethods, ForwardMethods, DynamicsMethods):
         batch : tuple of int or int
             The fixed batch shape of every call (``()``: one pose).
         **options
-            ``geometry``, ``backend`` (default ``'c'``), ``errors``, ``singularity_tol``, ``limits``,
+            ``geometry``, ``backend`` (default ``'auto'``: ``'c'`` where a C compiler works), ``errors``, ``singularity_tol``, ``limits``,
             and for the dynamics ``inertia``, ``gravity``; for forward kinematics ``g0``, ``tol``,
             ``max_iterations`` (no ``singularity_tol``); for forward motion ``g0``, ``tol``.
 

@@ -19,7 +19,7 @@ the platform [rad] and height of O' [m]; the constrained ones are
 (constraint wrenches / (l3 s1.s3)); ``H`` is layer first.
 
 Keyword arguments (see :mod:`parakin.mechanism`): ``geometry`` (default
-:data:`SPRINT_Z3`), ``backend`` ('numpy', 'casadi', 'c'), ``errors``
+:data:`SPRINT_Z3`), ``backend`` ('auto', the default, or 'numpy', 'casadi', 'c'), ``errors``
 ('raise' or 'mask'), ``singularity_tol`` (default 1e-4, on the rod cosines
 s1 . s3_i and on the QR pivot ratio of the unit-scaled J; near
 s1 . s3 = 1e-4 the cosine itself, sqrt(1 - s3x^2 - s3y^2), is known to

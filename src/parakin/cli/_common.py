@@ -28,6 +28,7 @@ from parakin.errors import FileAccessError
 from parakin.mechanism import get
 from parakin.mechanisms import BUILTIN, DescriptionError
 from parakin.progress import Stages
+from parakin.runtime import evaluators as _evaluators
 
 
 class UsageError(Exception):
@@ -117,6 +118,13 @@ def max_memory_option(p):
                         f"{budget.format_size(budget.DEFAULT_MAX_MEMORY)}); a larger one is refused before it starts")
 
 
+def backend_option(p, what="evaluator backend"):
+    """``--backend``, default ``auto`` (:func:`parakin.runtime.evaluators.resolve_backend`); :func:`setup` resolves it."""
+    p.add_argument("--backend", choices=list(_evaluators.BACKEND_CHOICES), default=_evaluators.DEFAULT_BACKEND,
+                   help=f"{what}: auto (default: compiled C when a C compiler works, else NumPy; "
+                        f"${_evaluators.BACKEND_ENV} overrides it), numpy, casadi (CasADi VM) or c (compiled C)")
+
+
 def mechanism_option(p):
     p.add_argument("--mechanism", default="prs3", metavar="NAME|FILE",
                    help=f"built-in ({', '.join(BUILTIN)}; default prs3, the Sprint Z3) or a description .toml")
@@ -132,7 +140,13 @@ def param_option(p, help="a geometry parameter of the mechanism (repeatable)"):
 
 # --- the mechanism, its geometry, its units ---------------------------------------------
 def setup(args):
-    """The run's mechanism (--mechanism), length unit (--length-unit) and geometry (--param)."""
+    """The run's mechanism (--mechanism), length unit (--length-unit) and geometry (--param); a
+    ``--backend auto`` becomes the backend it means (the summary names the one that ran)."""
+    if getattr(args, "backend", None) is not None:
+        try:
+            args.backend = _evaluators.resolve_backend(args.backend, "--backend", announce=not getattr(args, "quiet", False))
+        except ValueError as exc:  # $PARAKIN_BACKEND
+            raise UsageError(str(exc)) from None
     length = LengthUnit(args.length_unit)
     mech = mechanism(args)
     return mech, length, geometry(mech, args, length)

@@ -19,6 +19,7 @@ from parakin.cli._common import (
     LengthUnit,
     UsageError,
     actuator_units,
+    backend_option,
     check_samples,
     csv_bytes,
     figures,
@@ -38,7 +39,6 @@ from parakin.cli._common import (
 )
 from parakin.plots import retime as retime_plots
 from parakin.progress import Stages
-from parakin.runtime import evaluators as ev
 
 HELP = """\
 Time-optimal retiming (TOPP-RA, package toppra) of a geometric path: the
@@ -85,8 +85,7 @@ def add_parser(sub):
                    help="output folder (default: results_retime; never written through a symbolic link, the files renamed into place together)")
     length_unit_option(r)
     param_option(r)
-    r.add_argument("--backend", choices=list(ev.BACKENDS), default="c",
-                   help="evaluator backend for the path coefficients (default: compiled C)")
+    backend_option(r, "evaluator backend for the path coefficients")
     r.add_argument("--no-plots", action="store_true", help="skip the PNG figures")
     quiet_option(r)
     max_memory_option(r)

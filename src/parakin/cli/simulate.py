@@ -25,6 +25,7 @@ from parakin.cli._common import (
     LengthUnit,
     UsageError,
     actuator_units,
+    backend_option,
     check_samples,
     csv_bytes,
     dynamics_columns,
@@ -130,8 +131,7 @@ def add_parser(sub):
     mot.add_argument("--theta", type=finite("any"), metavar="DEG", help="constant nutation (default 40 deg)")
     mot.add_argument("--z", type=finite("any"), help="constant height of O' (default 645 mm)")
     mot.add_argument("--dt", type=pos, metavar="S", help="sampling period (default 0.001 s)")
-    s.add_argument("--backend", choices=list(ev.BACKENDS), default="numpy",
-                   help="evaluator backend: generated NumPy (default), CasADi VM, compiled C")
+    backend_option(s)
     dyn = s.add_argument_group("dynamics and motor sizing (mechanisms that declare bodies; see DYNAMICS above)")
     dyn.add_argument("--inertia", type=Path, metavar="FILE.toml",
                      help="inertial parameters overriding the description's ([bodies.<name>] tables) and an "

@@ -18,6 +18,7 @@ from parakin.cli._common import (
     LengthUnit,
     UsageError,
     actuator_units,
+    backend_option,
     coordinate_units,
     figures,
     folder_option_type,
@@ -34,7 +35,6 @@ from parakin.cli._common import (
 from parakin.core.declared_workspace import workspace_warnings
 from parakin.core.joint_limits import limit_names
 from parakin.plots import workspace as workspace_plots
-from parakin.runtime import evaluators as ev
 from parakin.runtime import threads as ev_threads
 
 HELP = """\
@@ -104,7 +104,7 @@ def add_parser(sub):
     w.add_argument("--force-limit", type=values("force-limit"), metavar="F|F1,F2,...",
                    help="actuator force limits [N] (one for all or one each): adds the force-limited "
                         "accelerations with the platform's weight held")
-    w.add_argument("--backend", choices=list(ev.BACKENDS), default="c", help="evaluator backend (default c)")
+    backend_option(w)
     w.add_argument("--no-joint-limits", action="store_true",
                    help="do not check the description's joint limits (no status 5, no margins)")
     w.add_argument("--no-plots", action="store_true", help="skip the PNG heat maps")

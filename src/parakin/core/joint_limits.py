@@ -139,7 +139,7 @@ def enforce(mech, func: str, flat_g: np.ndarray, batch: tuple, geometry: tuple, 
         None: the description's limits; a dict or an array: overrides (:func:`as_limits`);
         False: no limit is checked.
     backend : {'numpy', 'casadi', 'c'}
-        The backend the margins are evaluated on (the method's).
+        The backend the margins are evaluated on (the method's, 'auto' resolved).
     errors : {'raise', 'mask'}
     valid : ndarray of bool, shape (n,)
         The samples valid so far (the others are not looked at).

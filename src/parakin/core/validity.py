@@ -35,6 +35,7 @@ import numpy as np
 from parakin.errors import SingularConfigurationError, UnreachablePoseError
 from parakin.results import Masked
 from parakin.runtime import evaluators as ev
+from parakin.runtime.evaluators import resolve_backend
 
 if TYPE_CHECKING:  # pragma: no cover
     from parakin.core.protocol import MechanismLike
@@ -72,8 +73,8 @@ def guards_of(outputs: Iterable[str]) -> frozenset[str]:
     return frozenset(GUARD_OF[o] for o in outputs if o in GUARD_OF)
 
 
-def check_options(func: str, backend: str, errors: str, singularity_tol: float) -> None:
-    """Check the common keyword arguments.
+def check_options(func: str, backend: str, errors: str, singularity_tol: float) -> str:
+    """Check the common keyword arguments; resolve ``backend='auto'``.
 
     Parameters
     ----------
@@ -84,19 +85,21 @@ def check_options(func: str, backend: str, errors: str, singularity_tol: float) 
 
     Returns
     -------
-    None
+    str
+        The backend that evaluates, one of ``'numpy'``, ``'casadi'``, ``'c'``
+        (:func:`parakin.runtime.evaluators.resolve_backend`: ``'auto'`` is decided once per process).
 
     Raises
     ------
     ValueError
         Naming the bad argument.
     """
-    if backend not in ev.BACKENDS:
-        raise ValueError(f"{func}: backend must be one of {ev.BACKENDS}, got {backend!r}")
+    backend = resolve_backend(backend, func)
     if errors not in ("raise", "mask"):
         raise ValueError(f"{func}: errors must be 'raise' or 'mask', got {errors!r}")
     if isinstance(singularity_tol, bool) or not (isinstance(singularity_tol, (int, float)) and 0 <= singularity_tol < 1):
         raise ValueError(f"{func}: singularity_tol must be a number in [0, 1), got {singularity_tol!r}")
+    return backend
 
 
 def sample_label(batch: tuple[int, ...], k: int) -> str:

@@ -21,6 +21,7 @@ from parakin.docstrings import numpydoc
 from parakin.dynamics import evaluator_inputs as _dyn
 from parakin.dynamics.inertia import inertial_parameters as _inertial_parameters
 from parakin.results import Result
+from parakin.runtime.evaluators import DEFAULT_BACKEND
 
 __all__ = ["DynamicsMethods"]
 
@@ -97,7 +98,7 @@ class DynamicsMethods:
             With ``errors='mask'``: ``Masked(Dynamics, valid)``.""", raises=(_RAISES_INERTIA, _RAISES_BODIES, _RAISES_RANGES))
     def inverse_dynamics(self, g: ArrayLike, g_dot: ArrayLike, g_ddot: ArrayLike, *, inertia: Any = None,
                          gravity: ArrayLike | None = None, wrench: ArrayLike | None = None, geometry: Any = None,
-                         backend: str = "numpy", errors: str = "raise", singularity_tol: float = _TOL, limits: Any = None, threads: int | None = None) -> Result:
+                         backend: str = DEFAULT_BACKEND, errors: str = "raise", singularity_tol: float = _TOL, limits: Any = None, threads: int | None = None) -> Result:
         """Rigid-body inverse dynamics: actuator forces, constraint loads, actuator powers.
 
         Newton-Euler wrenches of every body from its twist and accelerator (partial
@@ -116,7 +117,7 @@ class DynamicsMethods:
 
         With ``errors='mask'``: ``Masked(Y, valid)``.""", raises=(_RAISES_BODIES, _RAISES_RANGES))
     def dynamics_regressor(self, g: ArrayLike, g_dot: ArrayLike, g_ddot: ArrayLike, *,
-                           gravity: ArrayLike | None = None, geometry: Any = None, backend: str = "numpy",
+                           gravity: ArrayLike | None = None, geometry: Any = None, backend: str = DEFAULT_BACKEND,
                            errors: str = "raise", singularity_tol: float = _TOL, limits: Any = None, threads: int | None = None) -> Result:
         """Regressor of the actuator forces: the dynamics is linear in the inertial parameters,
         which is what identifies them from measured actuator forces."""

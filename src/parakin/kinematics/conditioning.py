@@ -30,6 +30,7 @@ from parakin.inputs import flat_batch
 from parakin.runtime import c_condition as cc
 from parakin.runtime import evaluators as ev
 from parakin.runtime import threads as batch_threads
+from parakin.runtime.evaluators import DEFAULT_BACKEND
 
 if TYPE_CHECKING:  # pragma: no cover
     from parakin.core.protocol import MechanismLike
@@ -38,7 +39,7 @@ __all__ = ["conditioning"]
 
 
 def conditioning(mech: MechanismLike, g: ArrayLike, *, geometry: Any = None, length: float | None = None,
-                 backend: str = "numpy", errors: str = "raise", limits: Any = None, threads: int | None = None) -> Any:
+                 backend: str = DEFAULT_BACKEND, errors: str = "raise", limits: Any = None, threads: int | None = None) -> Any:
     """``cond_2(D_r J D_c)`` for :meth:`parakin.mechanism.Mechanism.conditioning`.
 
     Parameters
@@ -57,7 +58,7 @@ def conditioning(mech: MechanismLike, g: ArrayLike, *, geometry: Any = None, len
     L = dict(zip(mech.parameters, geo, strict=True))[mech.spec.length] if length is None else length
     if isinstance(L, bool) or not (isinstance(L, (int, float)) and math.isfinite(L) and L > 0):
         raise ValueError(f"conditioning: length must be a positive finite length [m], got {L!r}")
-    check_options("conditioning", backend, errors, 0.0)
+    backend = check_options("conditioning", backend, errors, 0.0)
     nthreads = batch_threads.requested(threads, "conditioning")
     batch, flat = flat_batch("conditioning", {"g": (g, len(mech.coordinates))})
     if backend == "c":

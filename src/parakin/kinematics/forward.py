@@ -18,6 +18,7 @@ from parakin.core.validity import DEFAULT_SINGULARITY_TOL as _TOL
 from parakin.docstrings import array_returns, numpydoc
 from parakin.kinematics import newton as _fk
 from parakin.results import Masked, Result, ordinary_acceleration
+from parakin.runtime.evaluators import DEFAULT_BACKEND
 from parakin.runtime.tolerances import FORWARD_MAX_ITERATIONS, FORWARD_TOL
 
 __all__ = ["ForwardMethods"]
@@ -36,7 +37,7 @@ class ForwardMethods:
     evaluate: Callable[..., Any]
 
     @numpydoc(array_returns("twist", "(..., 6)", "``(v; w)`` of the platform at O' [m/s; rad/s]."))
-    def forward_velocity(self, g: ArrayLike, q_a_dot: ArrayLike, *, geometry: Any = None, backend: str = "numpy",
+    def forward_velocity(self, g: ArrayLike, q_a_dot: ArrayLike, *, geometry: Any = None, backend: str = DEFAULT_BACKEND,
                          errors: str = "raise", singularity_tol: float = _TOL, limits: Any = None, threads: int | None = None) -> Result:
         """Platform twist from actuator rates, ``$_t = J^+ (q_a_dot; 0)`` (Eq. 7)."""
         return self.evaluate("forward_velocity", {"g": g, "q_a_dot": q_a_dot}, geometry, backend, errors,
@@ -44,7 +45,7 @@ class ForwardMethods:
 
     @numpydoc(array_returns("accelerator", "(..., 6)", "``A = (v_dot - w x v; w_dot)`` at O' [m/s^2; rad/s^2]."))
     def forward_accelerator(self, g: ArrayLike, q_a_dot: ArrayLike, q_a_ddot: ArrayLike, *, geometry: Any = None,
-                            backend: str = "numpy", errors: str = "raise", singularity_tol: float = _TOL, limits: Any = None, threads: int | None = None) -> Result:
+                            backend: str = DEFAULT_BACKEND, errors: str = "raise", singularity_tol: float = _TOL, limits: Any = None, threads: int | None = None) -> Result:
         """Platform accelerator from actuator rates and accelerations, ``A = J^+ (q_ddot + q_dot^T H q_dot)``
         (Eq. 19); :meth:`forward_acceleration` is the ordinary acceleration."""
         return self.evaluate("forward_accelerator", {"g": g, "q_a_dot": q_a_dot, "q_a_ddot": q_a_ddot}, geometry,
@@ -52,7 +53,7 @@ class ForwardMethods:
 
     @numpydoc(array_returns("acceleration", "(..., 6)", "``(v_dot; w_dot)`` of the platform at O' [m/s^2; rad/s^2]."))
     def forward_acceleration(self, g: ArrayLike, q_a_dot: ArrayLike, q_a_ddot: ArrayLike, *, geometry: Any = None,
-                             backend: str = "numpy", errors: str = "raise", singularity_tol: float = _TOL, limits: Any = None, threads: int | None = None) -> Result:
+                             backend: str = DEFAULT_BACKEND, errors: str = "raise", singularity_tol: float = _TOL, limits: Any = None, threads: int | None = None) -> Result:
         """Ordinary platform acceleration from actuator rates and accelerations: the accelerator A
         of Eq. 19 (:meth:`forward_accelerator`) plus ``w x v`` (Eq. 13), ``v_dot = A_v + w x v``.
 
@@ -69,7 +70,7 @@ class ForwardMethods:
 
     @numpydoc(array_returns("theta_dot", "(..., L, 6)", "Per limb (L limbs): joint components from the base, then the\n"
                        "    restriction intensities (zero) [m/s or rad/s]."))
-    def limb_joint_rates(self, g: ArrayLike, q_a_dot: ArrayLike, *, geometry: Any = None, backend: str = "numpy",
+    def limb_joint_rates(self, g: ArrayLike, q_a_dot: ArrayLike, *, geometry: Any = None, backend: str = DEFAULT_BACKEND,
                          errors: str = "raise", singularity_tol: float = _TOL, limits: Any = None, threads: int | None = None) -> Result:
         """Joint rates of every limb, ``theta_dot_i = J_i^LP q_dot`` (Eq. 8)."""
         return self.evaluate("limb_joint_rates", {"g": g, "q_a_dot": q_a_dot}, geometry, backend, errors,
@@ -77,7 +78,7 @@ class ForwardMethods:
 
     @numpydoc(array_returns("theta_ddot", "(..., L, 6)", "Per limb, as :meth:`limb_joint_rates` [m/s^2 or rad/s^2]."))
     def limb_joint_accelerations(self, g: ArrayLike, q_a_dot: ArrayLike, q_a_ddot: ArrayLike, *,
-                                 geometry: Any = None, backend: str = "numpy", errors: str = "raise",
+                                 geometry: Any = None, backend: str = DEFAULT_BACKEND, errors: str = "raise",
                                  singularity_tol: float = _TOL, limits: Any = None, threads: int | None = None) -> Result:
         """Joint accelerations of every limb (Eq. 20)."""
         return self.evaluate("limb_joint_accelerations", {"g": g, "q_a_dot": q_a_dot, "q_a_ddot": q_a_ddot},
@@ -87,7 +88,7 @@ class ForwardMethods:
               raises=("ValueError\n    Also where a sample does not converge (no pose reaches q near g0).",))
     def forward_kinematics(self, q: ArrayLike, *, g0: ArrayLike | None = None, geometry: Any = None,
                            tol: float = FORWARD_TOL, max_iterations: int = FORWARD_MAX_ITERATIONS, errors: str = "raise",
-                           backend: str = "numpy", limits: Any = None, threads: int | None = None) -> Result:
+                           backend: str = DEFAULT_BACKEND, limits: Any = None, threads: int | None = None) -> Result:
         """Forward position kinematics: the pose g with ``inverse_kinematics(g) = q``.
 
         Newton's method on ``q(g) - q = 0`` with ``dq/dg = J_a [J_v; J_w]``
@@ -108,7 +109,7 @@ class ForwardMethods:
               "``acceleration``\n    (..., 6) of the platform at O'.  With ``errors='mask'``: "
               "``Masked(ForwardMotion, valid)``,\n    invalid where Newton did not converge or the pose is singular.")
     def forward_motion(self, q: ArrayLike, q_a_dot: ArrayLike, q_a_ddot: ArrayLike, *, g0: ArrayLike | None = None,
-                       geometry: Any = None, backend: str = "numpy", errors: str = "raise",
+                       geometry: Any = None, backend: str = DEFAULT_BACKEND, errors: str = "raise",
                        singularity_tol: float = _TOL, tol: float = FORWARD_TOL, limits: Any = None, threads: int | None = None) -> Result:
         """Platform pose and motion from the actuators alone: :meth:`forward_kinematics`, then the
         twist ``J^+ (q_a_dot; 0)`` (Eq. 7) and the accelerator (Eq. 19) at that pose.

@@ -28,6 +28,7 @@ from parakin.results import ForwardMotion, Masked, ordinary_acceleration
 from parakin.runtime import c_forward as forward_c
 from parakin.runtime import evaluators as ev
 from parakin.runtime import threads as batch_threads
+from parakin.runtime.evaluators import DEFAULT_BACKEND
 from parakin.runtime.tolerances import (
     ACCURACY_ATOL,
     ACCURACY_RTOL,
@@ -77,7 +78,7 @@ def newton_options(func: str, tol: Any, max_iterations: Any = FORWARD_MAX_ITERAT
 
 def forward_kinematics(mech: MechanismLike, q: ArrayLike, *, g0: ArrayLike | None = None, geometry: Any = None,
                        tol: float = FORWARD_TOL, max_iterations: int = FORWARD_MAX_ITERATIONS, errors: str = "raise",
-                       backend: str = "numpy", limits: Any = None, threads: int | None = None) -> Any:
+                       backend: str = DEFAULT_BACKEND, limits: Any = None, threads: int | None = None) -> Any:
     """Newton's method for :meth:`parakin.mechanism.Mechanism.forward_kinematics`.
 
     Parameters
@@ -86,8 +87,8 @@ def forward_kinematics(mech: MechanismLike, q: ArrayLike, *, g0: ArrayLike | Non
         The mechanism.
     q, g0, geometry, tol, max_iterations, errors, limits, threads
         As :meth:`parakin.mechanism.Mechanism.forward_kinematics` (documented there).
-    backend : {'numpy', 'casadi', 'c'}
-        'c': the generated Newton kernel (:mod:`parakin.runtime.c_forward`, the same steps in C);
+    backend : {'auto', 'numpy', 'casadi', 'c'}
+        'auto': see :func:`parakin.runtime.evaluators.resolve_backend`; 'c': the generated Newton kernel (:mod:`parakin.runtime.c_forward`, the same steps in C);
         otherwise the NumPy iteration below (the reference).
 
     Returns
@@ -95,7 +96,7 @@ def forward_kinematics(mech: MechanismLike, q: ArrayLike, *, g0: ArrayLike | Non
     g : ndarray, shape (..., n_g), or Masked
         The pose in the canonical chart.
     """
-    check_options("forward_kinematics", backend, errors, 0.0)
+    backend = check_options("forward_kinematics", backend, errors, 0.0)
     nthreads = batch_threads.requested(threads, "forward_kinematics")
     tol, max_iterations = newton_options("forward_kinematics", tol, max_iterations)
     f, ng, home = _sizes(mech)
@@ -232,7 +233,7 @@ def canonical_chart(mech: MechanismLike, g: np.ndarray, geo: tuple[float, ...]) 
     return out
 
 def forward_motion(mech: MechanismLike, q: ArrayLike, q_a_dot: ArrayLike, q_a_ddot: ArrayLike, *,
-                   g0: ArrayLike | None = None, geometry: Any = None, backend: str = "numpy", errors: str = "raise",
+                   g0: ArrayLike | None = None, geometry: Any = None, backend: str = DEFAULT_BACKEND, errors: str = "raise",
                    singularity_tol: float = DEFAULT_SINGULARITY_TOL, tol: float = FORWARD_TOL, limits: Any = None, threads: int | None = None) -> Any:
     """Newton, then J^+, for :meth:`parakin.mechanism.Mechanism.forward_motion`.
 
@@ -247,7 +248,7 @@ def forward_motion(mech: MechanismLike, q: ArrayLike, q_a_dot: ArrayLike, q_a_dd
     -------
     ForwardMotion, or Masked of it
     """
-    check_options("forward_motion", backend, errors, singularity_tol)
+    backend = check_options("forward_motion", backend, errors, singularity_tol)
     newton_options("forward_motion", tol)
     f, ng, home = _sizes(mech)
     batch, flat = flat_batch("forward_motion", {"q": (q, f), "q_a_dot": (q_a_dot, f), "q_a_ddot": (q_a_ddot, f),

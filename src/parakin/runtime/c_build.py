@@ -21,6 +21,7 @@ import shutil
 import struct
 import subprocess
 import sys
+import tempfile
 import threading
 from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
@@ -39,7 +40,7 @@ from parakin.runtime.cache import cache_dir
 from parakin.runtime.memo import loaded
 
 __all__ = ["ANNOUNCE", "C_FLAGS", "CKernel", "Library", "c_args", "c_function", "c_library", "compile_c",
-           "find_compiler"]
+           "compiler_works", "find_compiler"]
 
 _lock = threading.Lock()
 # Caps on what is read from the cache: the largest generated library is about 1 MB
@@ -70,8 +71,32 @@ def find_compiler() -> str:
             return shutil.which(cand)
     raise CompilerUnavailableError(
         "backend='c' needs a C compiler (set CC, or install gcc/clang); none was found. "
-        "Use backend='numpy' (the default) or 'casadi' instead."
+        "Use backend='numpy' or 'casadi' instead."
     )
+
+
+# a function the kernels' compiler must turn into a shared library with the kernels' flags
+# (-march=native: a compiler that does not know this CPU fails here, not at the first kernel)
+_PROBE = b"double parakin_probe(double x) { return x * 2.0; }\n"
+_PROBE_TIMEOUT = 60.0  # s: a working cc takes about 50 ms on the 2-core test machine
+
+
+def compiler_works() -> bool:
+    """Whether a C compiler is found and builds a shared library with the kernels' flags (the
+    probe's source on its standard input: nothing written but the compiler's own output, in a
+    temporary folder removed after).  What ``backend='auto'`` asks (:func:`parakin.runtime.evaluators.auto_backend`)."""
+    try:
+        cc = find_compiler()
+    except CompilerUnavailableError:
+        return False
+    with tempfile.TemporaryDirectory(prefix="parakin-probe-") as tmp:
+        lib = Path(tmp) / "probe.so"
+        try:
+            proc = subprocess.run([cc, *C_FLAGS, "-x", "c", "-", "-o", str(lib)], input=_PROBE, capture_output=True,
+                                  timeout=_PROBE_TIMEOUT)
+        except (OSError, subprocess.SubprocessError):
+            return False
+        return proc.returncode == 0 and lib.is_file() and lib.stat().st_size > 0
 
 
 def cpu_id() -> str:

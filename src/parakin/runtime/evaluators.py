@@ -23,8 +23,12 @@ same; :mod:`parakin.prs3` does the validation and reshaping.
 
 from __future__ import annotations
 
+import os
+import threading
+
 import numpy as np
 
+from parakin.progress import note
 from parakin.runtime import c_blocked_status as _blocked_status
 from parakin.runtime import c_chunked as _chunked_c
 from parakin.runtime import c_status as _status
@@ -36,21 +40,108 @@ from parakin.runtime.artifacts import (
     numpy_module,
     signature,
 )
-from parakin.runtime.c_build import c_args, c_function, compile_c
+from parakin.runtime.c_build import c_args, c_function, compile_c, compiler_works
 from parakin.runtime.c_sources import has_limit_bit
 from parakin.runtime.cache import cache_dir
 from parakin.runtime.memo import clear_caches
 
 # (check_files, compile_c, cache_dir, manifest and clear_caches are re-exported: the one
 # front door of the runtime for the command line and the tests)
-__all__ = ["BACKENDS", "cache_dir", "check_files", "clear_caches", "compile_c", "evaluate", "evaluate_status",
-           "has_limit_bit", "manifest", "signature"]
+__all__ = ["BACKENDS", "BACKEND_CHOICES", "BACKEND_ENV", "DEFAULT_BACKEND", "FALLBACK_MESSAGE", "auto_backend",
+           "cache_dir", "check_files", "clear_caches", "compile_c", "evaluate", "evaluate_status", "forget_backend",
+           "has_limit_bit", "manifest", "resolve_backend", "signature"]
 
-BACKENDS = ("numpy", "casadi", "c")
+BACKENDS = ("numpy", "casadi", "c")  # what evaluates (backend='auto' is resolved to one of them first)
 
 # inputs shared by the whole batch (as in derive/emit.py): ``geometry`` is the
 # ``geometry`` argument of evaluate(), the others come unbatched in ``inputs``
 SHARED = _status.SHARED  # (one definition: the status writers and the callers must agree)
+
+# --- backend='auto', the default of every method that takes a backend ------------------------
+# 'c' when a C compiler works (c_build.compiler_works: found, and builds a probe with the kernels'
+# flags), else 'numpy', decided once per process at the first call that asks (never at import)
+# and said once on stderr when it falls back; $PARAKIN_BACKEND overrides the decision, an explicit
+# backend= both.  The one place of the default: a method takes ``backend: str = DEFAULT_BACKEND``
+# and resolves it (parakin.core.validity.check_options does, returning the answer) before it
+# compares the backend with 'c'.
+DEFAULT_BACKEND = "auto"
+BACKEND_CHOICES = (DEFAULT_BACKEND, *BACKENDS)  # what a user may pass
+BACKEND_ENV = "PARAKIN_BACKEND"
+FALLBACK_MESSAGE = ("no C compiler found: using the NumPy backend (about 15x slower); install gcc or pass "
+                    "backend='numpy' to silence this")
+
+_choice_lock = threading.Lock()
+_choice: list[str] = []  # the decision, once made (a list: emptied by forget_backend)
+
+
+def forget_backend() -> None:
+    """Decide again at the next ``'auto'`` (after changing ``$PARAKIN_BACKEND``, ``$CC`` or ``$PATH``).
+    Not part of :func:`parakin.runtime.memo.clear_caches`: swapped generated files do not change
+    whether the compiler works."""
+    _choice.clear()
+
+
+def resolve_backend(backend: str, func: str, announce: bool = True) -> str:
+    """The backend that evaluates: ``backend`` itself, or for ``'auto'`` :func:`auto_backend`.
+
+    Parameters
+    ----------
+    backend : str
+        One of :data:`BACKEND_CHOICES`.
+    func : str
+        The public function asking (named in the error message).
+    announce : bool, optional
+        Say the fallback to NumPy on stderr if this call decides it (False: ``--quiet``).
+
+    Returns
+    -------
+    str
+        One of :data:`BACKENDS`.
+
+    Raises
+    ------
+    ValueError
+        ``backend`` not one of :data:`BACKEND_CHOICES`, or ``$PARAKIN_BACKEND`` not one of :data:`BACKENDS`.
+    """
+    if backend == DEFAULT_BACKEND:
+        return _choice[0] if _choice else auto_backend(announce)
+    if backend not in BACKENDS:
+        raise ValueError(f"{func}: backend must be one of {BACKEND_CHOICES}, got {backend!r}")
+    return backend
+
+
+def auto_backend(announce: bool = True) -> str:
+    """What ``'auto'`` means in this process: ``$PARAKIN_BACKEND`` if set, else ``'c'`` when the C
+    compiler works, else ``'numpy'`` (said once on stderr).  Decided at the first call (until
+    :func:`forget_backend`).
+
+    Parameters
+    ----------
+    announce : bool, optional
+        Say the fallback on stderr (:data:`FALLBACK_MESSAGE`) if this call decides it.
+
+    Returns
+    -------
+    str
+        One of :data:`BACKENDS`.
+
+    Raises
+    ------
+    ValueError
+        ``$PARAKIN_BACKEND`` is set to something else than one of :data:`BACKENDS`.
+    """
+    with _choice_lock:
+        if not _choice:
+            env = os.environ.get(BACKEND_ENV, "").strip()
+            if env and env not in BACKENDS:
+                raise ValueError(f"{BACKEND_ENV} must be one of {', '.join(BACKENDS)} (or unset for the fastest one found), "
+                                 f"got {env!r}")
+            choice = env or ("c" if compiler_works() else "numpy")
+            if announce and not env and choice == "numpy":
+                note(FALLBACK_MESSAGE)
+            _choice.append(choice)
+        return _choice[0]
+
 
 NUMPY_CHUNK = 8192  # samples per NumPy chunk: 64 kB temporaries stay in L2 (measured optimum)
 

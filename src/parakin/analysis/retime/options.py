@@ -14,6 +14,7 @@ from parakin.analysis.retime.path import GeometricPath
 from parakin.analysis.retime.solver import _toppra
 from parakin.dynamics.motor import Transmission
 from parakin.mechanism import Mechanism, get
+from parakin.runtime.evaluators import BACKEND_CHOICES
 
 
 @dataclass(frozen=True)
@@ -101,8 +102,8 @@ def _check_options(gridpoints, dt, backend, columns=6):
                  "lower gridpoints (--gridpoints; 1000 resolve the limits within a few %)")
     if isinstance(dt, bool) or not isinstance(dt, (int, float, np.floating)) or not (math.isfinite(dt) and dt > 0):
         raise ValueError(f"retime: dt must be a positive number of seconds, got {dt!r}")
-    if backend not in ("numpy", "casadi", "c"):
-        raise ValueError(f"retime: backend must be 'numpy', 'casadi' or 'c', got {backend!r}")
+    if backend not in BACKEND_CHOICES:  # ('auto' is resolved by the methods retime calls)
+        raise ValueError(f"retime: backend must be 'auto', 'numpy', 'casadi' or 'c', got {backend!r}")
 
 
 def _prepare(mechanism, path, q_dot_max, q_ddot_max, force_max, motor_torque_max, motor_speed_max, transmission,

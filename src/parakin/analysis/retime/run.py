@@ -17,12 +17,13 @@ from parakin.analysis.retime.coefficients import _coefficients, path_coefficient
 from parakin.analysis.retime.options import GRID_BYTES_PER_COLUMN, _prepare
 from parakin.analysis.retime.result import RetimeResult, _ratios
 from parakin.analysis.retime.solver import _solve
+from parakin.runtime.evaluators import DEFAULT_BACKEND
 
 
 def retime(mechanism: Any, path: Any, *, q_dot_max: ArrayLike, q_ddot_max: ArrayLike, force_max: ArrayLike | None = None,
            motor_torque_max: ArrayLike | None = None, motor_speed_max: ArrayLike | None = None, gridpoints: int = 1000,
            dt: float = 1e-3, geometry: Any = None, inertia: Any = None, gravity: ArrayLike = (0, 0, -9.81),
-           wrench: ArrayLike | None = None, backend: str = "c", force: Callable | None = None, transmission: Any = None,
+           wrench: ArrayLike | None = None, backend: str = DEFAULT_BACKEND, force: Callable | None = None, transmission: Any = None,
            limits: Any = None) -> RetimeResult:
     """Time-optimal rest-to-rest motion along a geometric path under actuator limits (TOPP-RA).
 
@@ -53,7 +54,7 @@ def retime(mechanism: Any, path: Any, *, q_dot_max: ArrayLike, q_ddot_max: Array
         Number of grid points N+1 in s (uniform, >= 10; refined where it does not resolve the path).
     dt : float
         Sampling period of the returned trajectory [s].
-    geometry, backend : see :mod:`parakin.mechanism` (default backend 'c').
+    geometry, backend : see :mod:`parakin.mechanism` (default backend 'auto': 'c' where a C compiler works).
     limits : None, False, dict or array_like, optional
         The joint limits the path must respect (None: the description's; False: none), as for the Mechanism
         methods; a path beyond one raises JointLimitError naming where in s.

@@ -17,6 +17,7 @@ from parakin.core import joint_limits as jlm
 from parakin.inputs import as_real_array
 from parakin.mechanism import Mechanism, Parameters
 from parakin.runtime import evaluators as ev
+from parakin.runtime.evaluators import resolve_backend
 
 
 @dataclass(frozen=True)
@@ -168,6 +169,7 @@ def _prepare(mechanism, grid, resolution, quantities, geometry, backend, singula
     mech = _mechanism(mechanism)
     quantities = _quantities(quantities)
     params = _parameters(mech, geometry)
+    backend = resolve_backend(backend, "workspace_map")  # ('auto': the blocks call the evaluators directly)
     L = _check_options(mech, backend, singularity_tol, chunk, length, params)
     rate = _limits(mech, rate_limits, "rate_limits")
     accel = _limits(mech, acceleration_limits, "acceleration_limits")

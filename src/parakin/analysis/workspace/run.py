@@ -19,6 +19,7 @@ from parakin.inputs import as_real_array
 from parakin.mechanism import DEFAULT_SINGULARITY_TOL, Parameters, get
 from parakin.progress import bar as progress_bar
 from parakin.runtime import threads as batch_threads
+from parakin.runtime.evaluators import DEFAULT_BACKEND
 
 DEFAULT_CHUNK = 65536  # poses per chunk: a 6x6 J per pose is 19 MB of temporaries
 
@@ -128,7 +129,7 @@ def _unpack(packed, quantities):
 
 
 def workspace_map(mechanism, grid=None, *, resolution=21, quantities=KINEMATIC + CAPABILITY, geometry=None,
-                  rate_limits=1.0, acceleration_limits=1.0, backend="c", singularity_tol=DEFAULT_SINGULARITY_TOL,
+                  rate_limits=1.0, acceleration_limits=1.0, backend=DEFAULT_BACKEND, singularity_tol=DEFAULT_SINGULARITY_TOL,
                   length=None, chunk=DEFAULT_CHUNK, progress=None, force_limits=None, inertia=None, gravity=None,
                   wrench=None, limits=None, threads=None) -> WorkspaceMap:
     """Status and quality of every pose of a grid of the generalized coordinates.
