@@ -380,6 +380,9 @@ def main():
                    check=True)
     print()
     subprocess.run([sys.executable, str(ROOT / "benchmarks" / "control_cycle_c.py")], check=True)
+    print()
+    subprocess.run([sys.executable, str(ROOT / "benchmarks" / "defaults_bench.py")] + (["--quick"] if args.quick else []),
+                   check=True)
 
 
 if __name__ == "__main__":

@@ -82,7 +82,8 @@ def test_a_tampered_pyc_is_never_run(fake_generated, tmp_path):
     evil.write_text(source + f"\nopen({str(marker)!r}, 'w').close()\n")
     pyc = importlib.util.cache_from_source(str(fake_generated / "numpy_prs3.py"))
     py_compile.compile(str(evil), cfile=pyc, invalidation_mode=py_compile.PycInvalidationMode.UNCHECKED_HASH)
-    np.testing.assert_allclose(prs3.inverse_kinematics(G0), Q0, rtol=0, atol=TOL)
+    # (backend 'numpy': the module is imported by its first use)
+    np.testing.assert_allclose(prs3.inverse_kinematics(G0, backend="numpy"), Q0, rtol=0, atol=TOL)
     assert not marker.exists()
 
 
@@ -91,14 +92,14 @@ def test_a_tampered_package_init_is_refused_and_not_run(fake_generated, tmp_path
     init = fake_generated / "__init__.py"
     init.write_text(init.read_text() + f"\nopen({str(marker)!r}, 'w').close()\n")
     with pytest.raises(GeneratedArtifactError, match=r"prs3/__init__.py does not match MANIFEST.json"):
-        prs3.inverse_kinematics(G0)
+        prs3.inverse_kinematics(G0, backend="numpy")
     assert not marker.exists()
 
 
 def test_the_unlisted_top_package_init_is_not_run(fake_generated, tmp_path):
     marker = tmp_path / "top-init-ran"
     (fake_generated.parent / "__init__.py").write_text(f"open({str(marker)!r}, 'w').close()\n")
-    np.testing.assert_allclose(prs3.inverse_kinematics(G0), Q0, rtol=0, atol=TOL)
+    np.testing.assert_allclose(prs3.inverse_kinematics(G0, backend="numpy"), Q0, rtol=0, atol=TOL)  # (imports it)
     assert not marker.exists()
 
 

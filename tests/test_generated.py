@@ -51,7 +51,7 @@ def test_numpy_module_needs_neither_sympy_nor_casadi():
         "import sys; sys.modules['sympy'] = None; sys.modules['casadi'] = None\n"
         "import numpy as np\n"
         "from parakin import prs3\n"
-        "q = prs3.inverse_acceleration([0.3, 0.7, 0.645], [1, 0.2, 0], [0, 0, 0])\n"
+        "q = prs3.inverse_acceleration([0.3, 0.7, 0.645], [1, 0.2, 0], [0, 0, 0], backend='numpy')\n"
         "assert np.all(np.isfinite(q)) and 'sympy' not in [m.split('.')[0] for m in sys.modules if sys.modules[m]]\n"
         "print('ok')\n"
     )

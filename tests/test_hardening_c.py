@@ -231,7 +231,7 @@ def test_no_convergence_quotes_the_iterations_run():
     'c' 2**63 as given)."""
     m = get("prs3")
     with pytest.raises(ValueError, match=r"no convergence at sample 0: .* after (\d+) Newton iterations") as info:
-        m.forward_kinematics([0.0, 0.0, 3.0], max_iterations=10_000, limits=False)
+        m.forward_kinematics([0.0, 0.0, 3.0], max_iterations=10_000, limits=False, backend="numpy")  # (it counts)
     ran = int(re.search(r"after (\d+) Newton", str(info.value)).group(1))
     assert 1 <= ran < 10_000
     with pytest.raises(ValueError, match=r"after at most 10000 Newton iterations"):  # the kernel does not count

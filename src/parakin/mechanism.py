@@ -52,7 +52,13 @@ from parakin.core.accuracy import check_accuracy
 from parakin.core.evaluator_table import resolve
 from parakin.core.joint_limits import enforce
 from parakin.core.parameters import Parameters, check_parameters, parameter_tuple
-from parakin.core.validity import DEFAULT_SINGULARITY_TOL, check_options, result, validity
+from parakin.core.validity import (
+    DEFAULT_SINGULARITY_TOL,
+    check_options,
+    result,
+    screen_accepts,
+    validity,
+)
 from parakin.docstrings import numpydoc
 from parakin.dynamics.methods import DynamicsMethods
 from parakin.inputs import checked_batch, flat_batch, flatten
@@ -314,13 +320,7 @@ class Mechanism(InverseMethods, ForwardMethods, DynamicsMethods):
                 return res  # every status 0 (finite inputs, inside the limits); else the general path decides
         flat = flatten(arrays, batch)
         inputs = _evaluator_inputs(self, r, flat, n, geo, shared, func, args if deferred else None)
-        status = None
-        if backend == "c":  # the kernel's per-sample status: validity and accuracy only where it is not 0
-            out, bad, status = ev.evaluate_status(r.entry.evaluator, inputs, geo, n, self.key, singularity_tol,
-                                                  SCREEN, self.characteristic_length(geo), r.accuracy, nthreads, lim,
-                                                  with_status=True)
-        else:
-            out, bad = ev.evaluate(r.entry.evaluator, inputs, geo, n, backend, self.key), n
+        out, bad, status = _screened(self, r, inputs, geo, n, backend, singularity_tol, nthreads, lim)
         if not bad and (fused or not checks_limits):
             return _all_valid(r, out, batch, errors)
         # samples with a status other than the limit bit (all of them off backend 'c'); the limit
@@ -479,6 +479,20 @@ def _small_batch(mech: Mechanism, r, arrays: dict, batch: tuple[int, ...], geo: 
     values = [slot.views[o].copy() for o in r.entry.outputs]
     value = r.entry.combine(*values) if r.entry.combine else values[0]
     return Masked(value, np.ones(batch, dtype=bool)) if errors == "mask" else value
+
+
+def _screened(mech: Mechanism, r, inputs: dict, geo: tuple[float, ...], n: int, backend: str, tol: float,
+              nthreads: int, lim: np.ndarray | None) -> tuple[dict, int, np.ndarray | None]:
+    """The evaluator on ``backend`` and how many samples its screen does not pass: on 'c' the kernel's
+    per-sample status (returned too; ``lim``: the joint-limit bit in the same call), elsewhere the
+    same screen on the outputs (:func:`parakin.core.validity.screen_accepts`: 0 or ``n``, status None).
+    Validity and accuracy run only where the screen does not pass."""
+    length = mech.characteristic_length(geo)
+    if backend == "c":
+        return ev.evaluate_status(r.entry.evaluator, inputs, geo, n, mech.key, tol, SCREEN, length, r.accuracy,
+                                  nthreads, lim, with_status=True)
+    out = ev.evaluate(r.entry.evaluator, inputs, geo, n, backend, mech.key)
+    return out, 0 if screen_accepts(r.entry.evaluator, out, inputs, tol, length, r.accuracy) else n, None
 
 
 def _evaluator_inputs(mech: Mechanism, r, flat: dict, n: int, geo: tuple[float, ...],

@@ -35,13 +35,15 @@ import numpy as np
 from parakin.errors import SingularConfigurationError, UnreachablePoseError
 from parakin.results import Masked
 from parakin.runtime import evaluators as ev
+from parakin.runtime.c_status import is_limit_port
 from parakin.runtime.evaluators import resolve_backend
+from parakin.runtime.tolerances import SCREEN, WIDENING, output_threshold
 
 if TYPE_CHECKING:  # pragma: no cover
     from parakin.core.protocol import MechanismLike
 
 __all__ = ["DEFAULT_SINGULARITY_TOL", "DIAGNOSTICS", "GUARD_OF", "guards_of", "check_options", "sample_label",
-           "validity", "result"]
+           "screen_accepts", "validity", "result"]
 
 # A transmission measure c is computed with relative error ~eps / c^2 when it
 # is a square root of a difference (the 3-PRS rod cosine sqrt(1 - s3x^2 -
@@ -100,6 +102,66 @@ def check_options(func: str, backend: str, errors: str, singularity_tol: float) 
     if isinstance(singularity_tol, bool) or not (isinstance(singularity_tol, (int, float)) and 0 <= singularity_tol < 1):
         raise ValueError(f"{func}: singularity_tol must be a number in [0, 1), got {singularity_tol!r}")
     return backend
+
+
+_RATES, _ACCELERATIONS = ("g_dot", "q_a_dot"), ("g_ddot", "q_a_ddot")  # (as parakin.runtime.c_status)
+_REACH, _MEASURES = ("reach", "min_reach"), ("min_transmission", "pivot_ratio")
+
+
+def screen_accepts(name: str, out: Mapping[str, np.ndarray], inputs: Mapping[str, np.ndarray], tol: float,
+                   length: float, accuracy: bool) -> bool:
+    """The C kernels' status screen (:mod:`parakin.runtime.c_status`) on the other backends' outputs:
+    True when every sample's status would be 0, so that :func:`validity` and
+    :func:`parakin.core.accuracy.check_accuracy` accept every sample (they are skipped).
+
+    The same tests and thresholds as the C text, written from the same numbers
+    (:mod:`parakin.runtime.tolerances`): every reach measure >= 0, every transmission and pivot
+    measure > ``tol`` (with ``accuracy``: >= the screen), every output finite and (with
+    ``accuracy``) its squared norm at least the widened noise threshold of the batch's largest
+    rate and acceleration.  Conservative: a squared norm that overflows counts as overflow.
+
+    Parameters
+    ----------
+    name : str
+        The evaluator (its joint-limit margin ports are the limit check's, not screened here).
+    out : mapping of str to ndarray
+        Its outputs, ``(n,) + port shape``.
+    inputs : mapping of str to ndarray
+        Its batched inputs ``(n, k)`` (the rates and accelerations set the threshold).
+    tol : float
+        ``singularity_tol``.
+    length : float
+        The characteristic length L [m].
+    accuracy : bool
+        Whether the evaluator is under the accuracy contract.
+
+    Returns
+    -------
+    bool
+    """
+    with np.errstate(invalid="ignore", over="ignore"):
+        v = max((float(np.abs(inputs[p]).max(initial=0.0)) for p in _RATES if p in inputs), default=0.0)
+        a = max((float(np.abs(inputs[p]).max(initial=0.0)) for p in _ACCELERATIONS if p in inputs), default=0.0)
+        scale = max(length, 1.0)
+        thr = output_threshold(v * scale, a * scale, length)
+        thr2 = thr * thr * (1.0 + WIDENING) if accuracy and thr > 0.0 else -1.0
+        for p, y in out.items():
+            if not y.size or is_limit_port(p, name):
+                continue
+            # (one reduction per test: the minimum of an array holding a NaN is NaN, which fails them)
+            if p in _REACH:
+                if not float(y.min()) >= 0.0:
+                    return False
+            elif p in _MEASURES:
+                m = float(y.min())
+                if not m > tol or (accuracy and not m >= SCREEN):
+                    return False
+            else:
+                flat = y.reshape(len(y), -1)
+                ss = np.einsum("ij,ij->i", flat, flat)
+                if not (float(ss.min()) >= thr2 and float(ss.max()) < math.inf):
+                    return False
+    return True
 
 
 def sample_label(batch: tuple[int, ...], k: int) -> str:

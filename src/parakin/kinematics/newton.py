@@ -97,20 +97,17 @@ def forward_kinematics(mech: MechanismLike, q: ArrayLike, *, g0: ArrayLike | Non
         The pose in the canonical chart.
     """
     backend = check_options("forward_kinematics", backend, errors, 0.0)
-    nthreads = batch_threads.requested(threads, "forward_kinematics")
     tol, max_iterations = newton_options("forward_kinematics", tol, max_iterations)
-    f, ng, home = _sizes(mech)
-    batch, flat = flat_batch("forward_kinematics", {"q": (q, f), "g": (home if g0 is None else g0, ng)})
+    f, ng, _ = _sizes(mech)
+    batch, flat = _with_guess("forward_kinematics", mech, {"q": (q, f)}, "g", g0)
     n = math.prod(batch)
+    nthreads = batch_threads.for_batch(threads, "forward_kinematics", n)  # (a single pose: no environment read)
     geo = mech.geometry_values("forward_kinematics", geometry)
-    target, g = flat["q"], flat["g"].copy()
-    if backend == "c":  # the kernel also checks the joint limits at the poses it finds (status 64)
-        lim = mech.limit_vector("forward_kinematics", limits)
-        g, err, status = forward_c.forward_kinematics(mech.key, target, g, geo, tol, max_iterations, nthreads, lim)
-        inside = lim is not None and not (status == 64).any()  # (else the general check decides)
-        # (the kernel does not count a sample's steps: it stops each one at convergence or a stall)
-        return _finish(mech, g, err, status != 1, batch, flat, tol, f"at most {max_iterations}", errors, ng, geo,
-                       limits, backend, inside)
+    target = flat["q"]
+    if backend == "c":
+        return _forward_c(mech, flat, batch, geo, tol, max_iterations, nthreads, limits, errors)
+
+    g = flat["g"].copy()  # (the iterate, updated in place)
 
     def residual(gg, rows):
         out = ev.evaluate("inverse_kinematics", {"g": gg}, geo, len(gg), "numpy", mech.key)
@@ -152,6 +149,35 @@ def forward_kinematics(mech: MechanismLike, q: ArrayLike, *, g0: ArrayLike | Non
     valid = err <= tol
     g[valid] = canonical_chart(mech, g[valid], geo)
     return _finish(mech, g, err, valid, batch, flat, tol, steps, errors, ng, geo, limits, backend)
+
+
+def _forward_c(mech, flat, batch, geo, tol, max_iterations, nthreads, limits, errors):
+    """:func:`forward_kinematics` on backend 'c': the Newton kernel, which also checks the joint
+    limits at the poses it finds (status 64)."""
+    ng = len(mech.home_pose)
+    lim = mech.limit_vector("forward_kinematics", limits)
+    g, err, status = forward_c.forward_kinematics(mech.key, flat["q"], flat["g"], geo, tol, max_iterations, nthreads,
+                                                  lim)
+    checked = lim is not None or limits is False or not mech.has_joint_limits  # (None else: bad limits=)
+    if checked and not status.any():  # converged (and inside the limits): the result as it is
+        out = g.reshape(batch + (ng,))  # (the kernel's fresh output)
+        return Masked(out, np.ones(batch, dtype=bool)) if errors == "mask" else out
+    inside = lim is not None and not (status == 64).any()  # (else the general check decides)
+    # (the kernel does not count a sample's steps: it stops each one at convergence or a stall)
+    return _finish(mech, g, err, status != 1, batch, flat, tol, f"at most {max_iterations}", errors, ng, geo,
+                   limits, "c", inside)
+
+
+def _with_guess(func: str, mech: MechanismLike, named: dict, key: str, g0: Any) -> tuple[tuple[int, ...], dict]:
+    """:func:`parakin.inputs.flat_batch` of ``named`` and the initial guess ``g0`` as ``key``; the
+    default guess, the description's home pose (finite, of the right size), is broadcast to the
+    batch without being checked again at every call (a read-only view)."""
+    ng = len(mech.home_pose)
+    if g0 is not None:
+        return flat_batch(func, {**named, key: (g0, ng)})
+    batch, flat = flat_batch(func, named)
+    flat[key] = np.broadcast_to(np.array(mech.home_pose), (math.prod(batch), ng))
+    return batch, flat
 
 
 def _sizes(mech: MechanismLike) -> tuple[int, int, tuple[float, ...]]:
@@ -250,9 +276,9 @@ def forward_motion(mech: MechanismLike, q: ArrayLike, q_a_dot: ArrayLike, q_a_dd
     """
     backend = check_options("forward_motion", backend, errors, singularity_tol)
     newton_options("forward_motion", tol)
-    f, ng, home = _sizes(mech)
-    batch, flat = flat_batch("forward_motion", {"q": (q, f), "q_a_dot": (q_a_dot, f), "q_a_ddot": (q_a_ddot, f),
-                                                   "g0": (home if g0 is None else g0, ng)})
+    f, ng, _ = _sizes(mech)
+    batch, flat = _with_guess("forward_motion", mech, {"q": (q, f), "q_a_dot": (q_a_dot, f), "q_a_ddot": (q_a_ddot, f)},
+                              "g0", g0)
     # backend 'c': one C call evaluates everything and screens every check below; where a status
     # is set, the separate calls decide validity (their errors, masks and messages) and the values
     # stay those of the one call (a sample's values do not depend on the other samples)
@@ -294,7 +320,7 @@ def _one_call(mech: MechanismLike, flat: dict, geometry: Any, singularity_tol: f
     n = len(flat["q"])
     if n == 0:
         return None
-    nthreads = batch_threads.requested(threads, "forward_kinematics")  # (its message, as the separate calls)
+    nthreads = batch_threads.for_batch(threads, "forward_kinematics", n)  # (its message, as the separate calls)
     geo = mech.geometry_values("forward_kinematics", geometry)  # (the separate calls' message)
     lim = mech.limit_vector("forward_kinematics", limits)
     if lim is None and limits is not False and mech.has_joint_limits:

@@ -151,11 +151,20 @@ CASADI_CHUNK = 65536
 def _call_numpy(mechanism, name, inputs, geometry, n):
     """The generated NumPy function on chunks of the batch.  It is batch first, like
     ``inputs`` (``(n, k)``), so a chunk is a slice (no copy) and its outputs go straight
-    into place; the chunks bound the temporaries of the straight-line program."""
+    into place; the chunks bound the temporaries of the straight-line program.  One sample is
+    evaluated without its batch axis: the program's intermediates are then NumPy scalars, whose
+    operations cost about a fifth of those on one-element arrays (the same IEEE operations, so
+    the same bits; tests/test_small_calls.py compares every evaluator)."""
     fn = getattr(numpy_module(mechanism), name)
     sig = signature(name, mechanism)
     outs = {o: np.empty((n,) + shape) for o, shape in sig["outputs"]}
     with np.errstate(invalid="ignore", divide="ignore", over="ignore"):
+        if n == 1:
+            res = fn(*(geometry if i == "geometry" else inputs[i] if i in SHARED else inputs[i][0]
+                       for i, _ in sig["inputs"]))
+            for (o, _), val in zip(sig["outputs"], res, strict=True):
+                outs[o][0] = val
+            return outs
         for start in range(0, n, NUMPY_CHUNK):
             stop = min(n, start + NUMPY_CHUNK)
             res = fn(*(geometry if i == "geometry" else inputs[i] if i in SHARED else inputs[i][start:stop]

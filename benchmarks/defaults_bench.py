@@ -1,0 +1,114 @@
+"""Fast by default (issue 29): the issue's table rerun, every figure beside its anchor from the same run.
+
+* Per call at N = 1 (CPU time, wall in brackets; best of 5 loops, ``latency.per_call_us``): the
+  default backend ('auto'), 'c' and 'numpy' for ``inverse_acceleration``, ``inverse_dynamics``,
+  ``forward_kinematics`` and ``forward_motion``; ratio: default / 'c' (1.0: the default is the C
+  figure) and each over Pinocchio's anchor (``latency.pinocchio_anchor``, when ``pin`` is installed).
+* Bound single-pose calls (``Mechanism.bind``) beside the anchor.
+* Throughput at N = 1e6 on one thread (M samples/s, CPU and wall): the default call with the
+  built-in's joint limits, with ``limits=False``, and the raw kernels of the same run (the
+  evaluator and ``limit_check`` through :func:`parakin.runtime.evaluators.evaluate`, no validation)
+  as the anchor: ratio API / kernel.
+
+``python benchmarks/defaults_bench.py [--quick]`` (run by ``benchmarks/run.py``).  Prints; never asserts.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import time
+
+import numpy as np
+from latency import per_call_us, pinocchio_anchor
+
+from parakin.mechanism import get
+from parakin.runtime import evaluators as ev
+
+
+def _pose(m):
+    g = np.array([0.1, 0.05, 0.665])
+    gd, gdd = np.array([0.1, -0.2, 0.05]), np.array([1.0, 0.5, -0.3])
+    q = m.inverse_kinematics(g, backend="c")
+    return g, gd, gdd, q, m.inverse_velocity(g, gd, backend="c"), m.inverse_acceleration(g, gd, gdd, backend="c")
+
+
+def single_calls(m, anchor):
+    g, gd, gdd, q, qd, qdd = _pose(m)
+    calls = {
+        "inverse_acceleration": lambda **k: m.inverse_acceleration(g, gd, gdd, **k),
+        "inverse_dynamics": lambda **k: m.inverse_dynamics(g, gd, gdd, **k),
+        "forward_kinematics": lambda **k: m.forward_kinematics(q, **k),
+        "forward_motion": lambda **k: m.forward_motion(q, qd, qdd, **k),
+    }
+    print(f"\n## N = 1 through the API (us per call: CPU [wall]; default = backend 'auto' = "
+          f"{ev.resolve_backend('auto', 'bench')!r} here)")
+    print(f"{'call':22s} {'default':>17s} {'c':>17s} {'numpy':>17s} {'default/c':>10s} {'c/anchor':>9s}")
+    for name, call in calls.items():
+        figs = {b: per_call_us(lambda b=b: call() if b == "default" else call(backend=b), 0.1 if b == "numpy" else 0.2)
+                for b in ("default", "c", "numpy")}
+        cells = " ".join(f"{c:8.2f} [{w:6.2f}]" for w, c in figs.values())
+        print(f"{name:22s} {cells} {figs['default'][1] / figs['c'][1]:10.2f} "
+              f"{figs['c'][1] / anchor if anchor else float('nan'):9.1f}")
+    print("\n## bound single-pose calls (us per call: CPU [wall]) beside the anchor")
+    for name in ("inverse_acceleration", "inverse_dynamics"):
+        for kw in ({}, {"limits": False}):
+            b = m.bind(name, **kw)
+            w, c = per_call_us(lambda b=b: b(g, gd, gdd), 0.2)
+            label = name + (" limits=False" if kw else "")
+            print(f"{label:36s} {c:8.2f} [{w:6.2f}]  x{c / anchor if anchor else float('nan'):.2f} anchor")
+
+
+def _rate(call, n, repeats):
+    """(M/s CPU, M/s wall): the best of ``repeats`` calls after a warm-up."""
+    call()
+    best_w = best_c = float("inf")
+    for _ in range(repeats):
+        t, c = time.perf_counter(), time.process_time()
+        call()
+        best_w, best_c = min(best_w, time.perf_counter() - t), min(best_c, time.process_time() - c)
+    return n / best_c / 1e6, n / best_w / 1e6
+
+
+def throughput(m, n, repeats):
+    rng = np.random.default_rng(0)
+    g = np.column_stack([rng.uniform(-1, 1, n), rng.uniform(0, 0.6, n), rng.uniform(0.55, 0.7, n)])
+    gd, gdd = rng.uniform(-1, 1, (n, 3)), rng.uniform(-5, 5, (n, 3))
+    geo = m.default_geometry.as_tuple()
+    lim = np.ascontiguousarray(m.default_limit_vector)
+    raw = {
+        "inverse_acceleration kernel": lambda: ev.evaluate("inverse_acceleration", {"g": g, "g_dot": gd, "g_ddot": gdd},
+                                                           geo, n, "c", m.key),
+        "limit_check kernel": lambda: ev.evaluate("limit_check", {"g": g, "limits": lim}, geo, n, "c", m.key),
+    }
+    api = {
+        "inverse_acceleration (default)": lambda: m.inverse_acceleration(g, gd, gdd, threads=1),
+        "inverse_acceleration limits=False": lambda: m.inverse_acceleration(g, gd, gdd, limits=False, threads=1),
+        "inverse_dynamics (default)": lambda: m.inverse_dynamics(g, gd, gdd, threads=1),
+        "inverse_dynamics limits=False": lambda: m.inverse_dynamics(g, gd, gdd, limits=False, threads=1),
+    }
+    print(f"\n## N = {n:.0e}, one thread: M samples/s (CPU, wall)")
+    figs = {label: _rate(call, n, repeats) for label, call in {**raw, **api}.items()}
+    kernel = figs["inverse_acceleration kernel"][0]
+    both = 1.0 / (1.0 / kernel + 1.0 / figs["limit_check kernel"][0])
+    for label, (c, w) in figs.items():
+        ratio = f"x{c / kernel:.2f} the kernel" if label.startswith("inverse_acceleration") else ""
+        print(f"  {label:36s} {c:7.2f} {w:7.2f}  {ratio}")
+    print(f"  two separate kernels (inverse_acceleration, then limit_check) allow {both:.1f} M/s; "
+          f"limits on / off: {figs['inverse_acceleration (default)'][0] / figs['inverse_acceleration limits=False'][0]:.2f}")
+
+
+def main():
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--quick", action="store_true")
+    args = ap.parse_args()
+    m = get("prs3")
+    anchor = pinocchio_anchor()
+    print(f"# Fast by default (issue 29); load average {os.getloadavg()[0]:.2f} on {os.cpu_count()} cores; anchor: "
+          + (f"Pinocchio FK + frame acceleration {anchor:.2f} us CPU" if anchor else "none (pin not installed)"))
+    single_calls(m, anchor)
+    throughput(m, 10**5 if args.quick else 10**6, 3 if args.quick else 5)
+
+
+if __name__ == "__main__":
+    main()

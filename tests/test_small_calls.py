@@ -1,0 +1,132 @@
+"""Small calls on every path (issue 29, item 5): one sample on backend 'numpy' is evaluated
+without its batch axis (NumPy scalars, not one-element arrays), and the backends other than 'c'
+skip the validity and accuracy passes where the C status's screen passes; forward kinematics
+and forward motion at N = 1 take the slot path with the default initial guess.
+
+The oracles: the batched evaluation (every evaluator of every built-in, to the bit: the same
+IEEE operations on scalars and arrays), the C kernels' status bytes (an independent
+implementation of the screen, in generated C), and the full validity and accuracy passes."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from parakin.core.validity import screen_accepts
+from parakin.mechanism import get
+from parakin.runtime import evaluators as ev
+from parakin.runtime.artifacts import signature
+from parakin.runtime.tolerances import SCREEN
+
+BUILTINS = ("prs3", "rps3", "tricept", "delta", "exechon")
+
+
+def _inputs(m, name: str, n: int, rng, widen: float = 0.0) -> dict:
+    """Random inputs of evaluator ``name``: poses in the declared workspace box (``widen``: that
+    much beyond it on each side, unreachable poses among them), normal rates, the shared inputs."""
+    lo = np.array([lo for _, lo, _ in m.spec.workspace])
+    hi = np.array([hi for _, _, hi in m.spec.workspace])
+    span = hi - lo
+    out = {}
+    for port, shape in signature(name, m.key)["inputs"]:
+        size = math.prod(shape)
+        if port == "g":
+            out[port] = rng.uniform(lo - widen * span, hi + widen * span, (n, size))
+        elif port == "geometry":
+            continue
+        elif port == "limits":
+            out[port] = np.ascontiguousarray(m.default_limit_vector) if m.has_joint_limits else np.zeros(size)
+        elif port in ev.SHARED:
+            out[port] = rng.uniform(0.5, 2.0, size)  # (inertia, gravity: any values, the same for both calls)
+        else:
+            out[port] = rng.normal(size=(n, size))
+    return out
+
+
+@pytest.mark.parametrize("name", BUILTINS)
+def test_one_sample_without_its_batch_axis_gives_the_batched_bits(name):
+    m = get(name)
+    geo = m.default_geometry.as_tuple()
+    rng = np.random.default_rng(7)
+    for evaluator in ev.manifest(m.key)["signatures"]:
+        inputs = _inputs(m, evaluator, 3, rng, widen=0.3)
+        batched = ev.evaluate(evaluator, inputs, geo, 3, "numpy", m.key)
+        for k in range(3):
+            one = {p: (x if p in ev.SHARED else x[k:k + 1]) for p, x in inputs.items()}
+            single = ev.evaluate(evaluator, one, geo, 1, "numpy", m.key)
+            for port, value in batched.items():
+                assert single[port].shape == (1,) + value.shape[1:], (evaluator, port)
+                np.testing.assert_array_equal(single[port][0], value[k], err_msg=f"{name} {evaluator} {port}")
+
+
+def test_the_numpy_screen_is_the_c_status():
+    """Sample by sample, the screen passes exactly where the C status (bits other than the
+    joint limit) is 0: regular poses, unreachable ones, near-singular ones, and rates so small
+    that the outputs are below the noise threshold (the accuracy bit)."""
+    m = get("prs3")
+    geo = m.default_geometry.as_tuple()
+    L = m.characteristic_length(geo)
+    rng = np.random.default_rng(3)
+    seen = {True: 0, False: 0}
+    for evaluator in ("inverse_acceleration", "inverse_velocity", "forward_velocity", "jacobian", "motion",
+                      "inverse_dynamics", "forward_accelerator"):
+        inputs = _inputs(m, evaluator, 60, rng)
+        # tilts up to 2.4 rad: regular, near the rods' singularity (transmission below the
+        # screen), beyond it (a rod cannot reach; the Sprint Z3 reaches ~1.9 rad)
+        inputs["g"][:, 1] = rng.uniform(0.0, 2.4, 60)
+        for p in ("g_dot", "q_a_dot", "g_ddot", "q_a_ddot"):
+            if p in inputs:
+                inputs[p][:10] *= 1e-13  # outputs in the cancellation noise
+        geo_tol, accuracy = 1e-4, evaluator not in ("jacobian",)
+        for k in range(60):
+            one = {p: (x if p in ev.SHARED else np.ascontiguousarray(x[k:k + 1])) for p, x in inputs.items()}
+            out = ev.evaluate(evaluator, one, geo, 1, "numpy", m.key)
+            _, _, status = ev.evaluate_status(evaluator, one, geo, 1, m.key, geo_tol, SCREEN, L, accuracy,
+                                              with_status=True)
+            expected = int(status[0]) & ~64 == 0
+            assert screen_accepts(evaluator, out, one, geo_tol, L, accuracy) == expected, (evaluator, k, status)
+            seen[expected] += 1
+    assert seen[True] > 100 and seen[False] > 60, seen  # (both outcomes, many times)
+
+
+def test_numpy_results_where_the_screen_passes_or_not_are_the_full_checks():
+    """Off backend 'c' the screen only skips passes that would accept: masks and errors are those
+    of the validity and accuracy passes (compared with backend 'c', which decides them the same way)."""
+    m = get("prs3")
+    rng = np.random.default_rng(5)
+    g = np.vstack([[0.3, 0.5, 0.64], rng.uniform([-3, -1.2, 0.3], [3, 1.2, 0.9], (40, 3))])
+    gd, gdd = rng.normal(size=g.shape), rng.normal(size=g.shape)
+    gd[-5:] = 0.0  # q_a_ddot = J_a A only: tiny rates, outputs near the noise threshold
+    for k in range(len(g)):
+        ref = m.inverse_acceleration(g[k], gd[k], gdd[k], backend="c", errors="mask")
+        got = m.inverse_acceleration(g[k], gd[k], gdd[k], backend="numpy", errors="mask")
+        assert bool(got.valid) == bool(ref.valid), k
+        if ref.valid:  # (the backends' documented agreement; these poses are in or near the box)
+            np.testing.assert_allclose(got.value, ref.value, rtol=1e-9, atol=1e-12)
+    with pytest.raises(ValueError, match="unreachable"):
+        m.inverse_acceleration([0.3, 2.4, 0.645], gd[0], gdd[0], backend="numpy")
+
+
+@pytest.mark.parametrize("name", ["prs3", "tricept"])
+def test_forward_calls_at_one_pose_with_the_default_guess_are_the_batched_ones(name):
+    """The default initial guess (the home pose) broadcast without a copy, and the slot's result
+    returned as it is: the same poses as an explicit g0 of the home pose, in a batch or alone."""
+    m = get(name)
+    home = np.array(m.home_pose)
+    g = home + np.array([0.1, 0.05, 0.02])
+    q = m.inverse_kinematics(g, backend="c")
+    qd = m.inverse_velocity(g, [0.1, -0.2, 0.05], backend="c")
+    qdd = m.inverse_acceleration(g, [0.1, -0.2, 0.05], [1.0, 0.5, -0.3], backend="c")
+    for backend in ("c", "numpy"):
+        one = m.forward_kinematics(q, backend=backend)
+        assert one.shape == (3,) and one.flags.writeable
+        np.testing.assert_array_equal(one, m.forward_kinematics(q[None], g0=home, backend=backend)[0])
+        np.testing.assert_allclose(one, g, atol=1e-9)  # (Newton to tol 1e-12 in q; cond(J_q) ~ 10)
+        motion = m.forward_motion(q, qd, qdd, backend=backend)
+        batched = m.forward_motion(np.stack([q, q]), np.stack([qd, qd]), np.stack([qdd, qdd]), g0=home, backend=backend)
+        for x, y in zip(motion, batched, strict=True):
+            np.testing.assert_array_equal(x, y[0])
+    mask = m.forward_kinematics(q, backend="c", errors="mask")
+    assert bool(mask.valid) and mask.value.shape == (3,)
