@@ -60,6 +60,12 @@ GLOSSARY = {
                "    (default): ``PARAKIN_NUM_THREADS``, else every core this process may run\n"
                "    on.  Batches too small to gain (below ~32 k samples per thread) run in\n"
                "    one thread; the results are bit-identical for any number of threads.",
+    "out": "None or ndarray, optional\n    A writeable C-contiguous float64 array of the result's shape (the batch,\n"
+           "    then the output's) that the result is written into and returned as, instead\n"
+           "    of a fresh array (on backend 'c' the kernel writes it directly: no page\n"
+           "    faults of a new array for a large batch).  The same checks and errors as\n"
+           "    without it; after an error its contents are unspecified.  It must not\n"
+           "    overlap an input.",
 }
 
 _RAISES_INPUT = ("ValueError\n    A bad argument (shape, dtype, NaN or inf, batch shapes that do not\n"

@@ -21,7 +21,7 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["as_real_array", "real_array", "broadcast_batch", "checked_batch", "flatten", "flat_batch"]
+__all__ = ["as_real_array", "real_array", "broadcast_batch", "checked_batch", "flatten", "flat_batch", "output_array"]
 
 _F64 = np.dtype(np.float64)
 _SMALL = 32  # arrays of at most this many values are checked for finiteness in plain Python
@@ -293,3 +293,43 @@ def flatten(arrays: Mapping[str, np.ndarray], batch: tuple[int, ...]) -> dict[st
             v = np.broadcast_to(v, batch + (v.shape[-1],))
         flat[k] = np.ascontiguousarray(v.reshape(size, v.shape[-1]))
     return flat
+
+
+def output_array(func: str, out: Any, shape: tuple[int, ...], inputs: Mapping[str, np.ndarray]) -> np.ndarray:
+    """The ``out=`` argument checked: the array the method writes its result into.
+
+    Parameters
+    ----------
+    func : str
+        The public function (for the message).
+    out : Any
+        What was passed.
+    shape : tuple of int
+        The result's shape (the batch, then the output's own).
+    inputs : mapping of str to ndarray
+        The checked inputs: ``out`` must not overlap them (the checks after the kernel read them).
+
+    Returns
+    -------
+    ndarray
+        ``out`` itself.
+
+    Raises
+    ------
+    ValueError
+        ``out`` is not a writeable, C-contiguous float64 ndarray of exactly ``shape``, or it may
+        share memory with an input.
+    """
+    want = f"a writeable C-contiguous float64 ndarray of shape {shape}"
+    if not isinstance(out, np.ndarray):
+        raise ValueError(f"{func}: out must be {want}, got {type(out).__name__}")
+    problem = ("dtype " + str(out.dtype) if out.dtype != _F64 else f"shape {out.shape}" if out.shape != shape
+               else "a read-only array" if not out.flags.writeable
+               else "a non-contiguous array" if not out.flags.c_contiguous else None)
+    if problem is not None:
+        raise ValueError(f"{func}: out must be {want}, got {problem}")
+    for name, arr in inputs.items():
+        if np.may_share_memory(out, arr):
+            raise ValueError(f"{func}: out must not share memory with the input {name}; pass a separate array")
+    return out
+

@@ -61,7 +61,7 @@ from parakin.core.validity import (
 )
 from parakin.docstrings import numpydoc
 from parakin.dynamics.methods import DynamicsMethods
-from parakin.inputs import checked_batch, flat_batch, flatten
+from parakin.inputs import checked_batch, flat_batch, flatten, output_array
 from parakin.kinematics.forward import ForwardMethods
 from parakin.kinematics.inverse import InverseMethods
 from parakin.mechanisms import BUILTIN, consistency, load
@@ -270,7 +270,7 @@ class Mechanism(InverseMethods, ForwardMethods, DynamicsMethods):
     def evaluate(self, method: str, named: dict, geometry: Any, backend: str, errors: str,
                  singularity_tol: float = 0.0, func: str | None = None,
                  shared: Callable[[dict], dict] | None = None, limits: Any = None,
-                 threads: int | None = None) -> Result:
+                 threads: int | None = None, out: np.ndarray | None = None) -> Result:
         """One generated evaluator through the whole policy: the one evaluation path of every method.
 
         Checks the arguments, evaluates, decides validity from the diagnostic outputs (and
@@ -289,6 +289,8 @@ class Mechanism(InverseMethods, ForwardMethods, DynamicsMethods):
             The public function named in messages (default ``method``).
         shared : callable, optional
             geometry dict -> the inputs shared by the batch (inertia, gravity, wrench).
+        out : ndarray, optional
+            As the named methods' ``out=`` (an entry of one output only): written and returned.
 
         Returns
         -------
@@ -307,6 +309,7 @@ class Mechanism(InverseMethods, ForwardMethods, DynamicsMethods):
         batch, arrays = checked_batch(func, args, finite=not deferred)
         n = math.prod(batch)
         nthreads = batch_threads.for_batch(threads, func, n)  # (checks threads= for any batch)
+        preset = _out_buffers(self, func, r, out, batch, arrays)
         checks_limits = r.entry.limits and limits is not False and self.has_joint_limits
         # on backend 'c' the kernel's status decides the joint-limit bit 64 in the same call
         # (parakin.runtime.c_status); None: not there (bad limits= raise where they did, in enforce)
@@ -315,14 +318,14 @@ class Mechanism(InverseMethods, ForwardMethods, DynamicsMethods):
         fused = lim is not None
         if deferred and 0 < n <= call_slots.SMALL_BATCH and (fused or not checks_limits):
             # preallocated buffers, one packed C call (the limits in it)
-            res = _small_batch(self, r, arrays, batch, geo, shared, singularity_tol, errors, lim)
+            res = _small_batch(self, r, arrays, batch, geo, shared, singularity_tol, errors, lim, out)
             if res is not None:
                 return res  # every status 0 (finite inputs, inside the limits); else the general path decides
         flat = flatten(arrays, batch)
         inputs = _evaluator_inputs(self, r, flat, n, geo, shared, func, args if deferred else None)
-        out, bad, status = _screened(self, r, inputs, geo, n, backend, singularity_tol, nthreads, lim)
+        outs, bad, status = _screened(self, r, inputs, geo, n, backend, singularity_tol, nthreads, lim, preset)
         if not bad and (fused or not checks_limits):
-            return _all_valid(r, out, batch, errors)
+            return _all_valid(r, outs, batch, errors, out)
         # samples with a status other than the limit bit (all of them off backend 'c'); the limit
         # bit alone needs no validity pass (its other bits are 0: validity would accept them)
         other = bad if status is None or not fused else int(np.count_nonzero(status & _NOT_LIMIT))
@@ -330,16 +333,16 @@ class Mechanism(InverseMethods, ForwardMethods, DynamicsMethods):
             flat_batch(func, args)  # a NaN or infinite input raises here, as it would have before
         valid = np.ones(n, dtype=bool)
         if other:
-            valid = validity(self, func, out, flat, batch, geo, singularity_tol, r.guards, errors)
+            valid = validity(self, func, outs, flat, batch, geo, singularity_tol, r.guards, errors)
             if r.accuracy:  # everything that divides by a transmission or inverts J
-                valid = check_accuracy(self, func, r.entry.evaluator, out, flat, batch, geo, backend, valid, errors,
+                valid = check_accuracy(self, func, r.entry.evaluator, outs, flat, batch, geo, backend, valid, errors,
                                        fixed={k: v for k, v in inputs.items() if k not in flat})
         if checks_limits and (not fused or (status & _LIMIT).any()):  # (fused: where bit 64 is set)
             # the exact check words the error and masks (after reach and singularities)
             valid = enforce(self, func, flat["g"], batch, geo, limits, backend, errors, valid)
             if not other and valid.all():
-                return _all_valid(r, out, batch, errors)
-        return _masked_result(r, out, batch, valid, errors)
+                return _all_valid(r, outs, batch, errors, out)
+        return _masked_result(r, outs, batch, valid, errors, out)
 
     @cached_property
     def home_pose(self) -> tuple[float, ...]:
@@ -465,10 +468,10 @@ class Mechanism(InverseMethods, ForwardMethods, DynamicsMethods):
 
 def _small_batch(mech: Mechanism, r, arrays: dict, batch: tuple[int, ...], geo: tuple[float, ...],
                  shared: Callable[[dict], dict] | None, tol: float, errors: str,
-                 limits: np.ndarray | None) -> Result | None:
+                 limits: np.ndarray | None, out: np.ndarray | None = None) -> Result | None:
     """``evaluate`` on backend 'c' through this thread's :class:`parakin.runtime.c_call_slots.CallSlot`:
-    the result (copies of the slot's outputs) when every sample's status is 0 (with ``limits``,
-    the flat limit vector, inside the joint limits too), else None."""
+    the result (copies of the slot's outputs; ``out``: copied into it) when every sample's status
+    is 0 (with ``limits``, the flat limit vector, inside the joint limits too), else None."""
     slot = call_slots.slot(mech.key, r.entry.evaluator, batch)
     slot.set_geometry(geo)
     slot.set_parameters(tol, SCREEN, mech.characteristic_length(geo), r.accuracy)
@@ -476,22 +479,42 @@ def _small_batch(mech: Mechanism, r, arrays: dict, batch: tuple[int, ...], geo: 
     extra = shared(dict(zip(mech.parameters, geo, strict=True))) if shared is not None else {}
     if slot.run(arrays, extra):
         return None
+    if out is not None:
+        np.copyto(out, slot.views[r.entry.outputs[0]])
+        return Masked(out, np.ones(batch, dtype=bool)) if errors == "mask" else out
     values = [slot.views[o].copy() for o in r.entry.outputs]
     value = r.entry.combine(*values) if r.entry.combine else values[0]
     return Masked(value, np.ones(batch, dtype=bool)) if errors == "mask" else value
 
 
+def _out_buffers(mech: Mechanism, func: str, r, out: np.ndarray | None, batch: tuple[int, ...],
+                 arrays: dict) -> dict | None:
+    """``out=`` checked against the entry's one output of the batch: ``{port: (n,) + shape view of
+    out}``, or None without ``out``."""
+    if out is None:
+        return None
+    if r.entry.combine is not None or len(r.entry.outputs) != 1:
+        raise ValueError(f"{func}: out= is for the methods that return one array; {func} returns several")
+    port = r.entry.outputs[0]
+    shape = tuple(dict(ev.signature(r.entry.evaluator, mech.key)["outputs"])[port])
+    return {port: output_array(func, out, batch + shape, arrays).reshape((math.prod(batch),) + shape)}
+
+
 def _screened(mech: Mechanism, r, inputs: dict, geo: tuple[float, ...], n: int, backend: str, tol: float,
-              nthreads: int, lim: np.ndarray | None) -> tuple[dict, int, np.ndarray | None]:
+              nthreads: int, lim: np.ndarray | None, preset: dict | None = None) -> tuple[dict, int, np.ndarray | None]:
     """The evaluator on ``backend`` and how many samples its screen does not pass: on 'c' the kernel's
     per-sample status (returned too; ``lim``: the joint-limit bit in the same call), elsewhere the
     same screen on the outputs (:func:`parakin.core.validity.screen_accepts`: 0 or ``n``, status None).
-    Validity and accuracy run only where the screen does not pass."""
+    Validity and accuracy run only where the screen does not pass.  ``preset``: output arrays written
+    in place (on 'c' by the kernel; elsewhere copied into)."""
     length = mech.characteristic_length(geo)
     if backend == "c":
         return ev.evaluate_status(r.entry.evaluator, inputs, geo, n, mech.key, tol, SCREEN, length, r.accuracy,
-                                  nthreads, lim, with_status=True)
+                                  nthreads, lim, with_status=True, preset=preset)
     out = ev.evaluate(r.entry.evaluator, inputs, geo, n, backend, mech.key)
+    for port, buf in (preset or {}).items():
+        buf[...] = out[port]
+        out[port] = buf
     return out, 0 if screen_accepts(r.entry.evaluator, out, inputs, tol, length, r.accuracy) else n, None
 
 
@@ -515,20 +538,27 @@ def _evaluator_inputs(mech: Mechanism, r, flat: dict, n: int, geo: tuple[float, 
     return inputs
 
 
-def _masked_result(r, out: dict, batch: tuple[int, ...], valid: np.ndarray, errors: str) -> Result:
-    """The entry's outputs reshaped to the batch; with ``errors='mask'`` invalid samples NaN."""
+def _masked_result(r, out: dict, batch: tuple[int, ...], valid: np.ndarray, errors: str,
+                   target: np.ndarray | None = None) -> Result:
+    """The entry's outputs reshaped to the batch; with ``errors='mask'`` invalid samples NaN
+    (``target``: the ``out=`` array the outputs were written into, NaN written there, returned)."""
     values = []
     for o in r.entry.outputs:
         arr = out[o]
         if errors == "mask" and not valid.all():
-            arr = arr.copy()
+            arr = arr if target is not None else arr.copy()
             arr[~valid] = np.nan
         values.append(arr.reshape(batch + arr.shape[1:]))
+    if target is not None:
+        values = [target]
     return result(r.entry.combine(*values) if r.entry.combine else values[0], valid.reshape(batch), errors)
 
 
-def _all_valid(r, out: dict, batch: tuple[int, ...], errors: str) -> Result:
-    """The result when every sample is valid (the kernel's status says so)."""
+def _all_valid(r, out: dict, batch: tuple[int, ...], errors: str, target: np.ndarray | None = None) -> Result:
+    """The result when every sample is valid (the kernel's status says so); ``target``: the ``out=``
+    array the outputs were written into (returned itself)."""
+    if target is not None:
+        return Masked(target, np.ones(batch, dtype=bool)) if errors == "mask" else target
     values = [out[o].reshape(batch + out[o].shape[1:]) for o in r.entry.outputs]
     value = r.entry.combine(*values) if r.entry.combine else values[0]
     return Masked(value, np.ones(batch, dtype=bool)) if errors == "mask" else value

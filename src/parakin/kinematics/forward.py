@@ -38,18 +38,20 @@ class ForwardMethods:
 
     @numpydoc(array_returns("twist", "(..., 6)", "``(v; w)`` of the platform at O' [m/s; rad/s]."))
     def forward_velocity(self, g: ArrayLike, q_a_dot: ArrayLike, *, geometry: Any = None, backend: str = DEFAULT_BACKEND,
-                         errors: str = "raise", singularity_tol: float = _TOL, limits: Any = None, threads: int | None = None) -> Result:
+                         errors: str = "raise", singularity_tol: float = _TOL, limits: Any = None, threads: int | None = None,
+                         out: np.ndarray | None = None) -> Result:
         """Platform twist from actuator rates, ``$_t = J^+ (q_a_dot; 0)`` (Eq. 7)."""
         return self.evaluate("forward_velocity", {"g": g, "q_a_dot": q_a_dot}, geometry, backend, errors,
-                              singularity_tol, limits=limits, threads=threads)
+                              singularity_tol, limits=limits, threads=threads, out=out)
 
     @numpydoc(array_returns("accelerator", "(..., 6)", "``A = (v_dot - w x v; w_dot)`` at O' [m/s^2; rad/s^2]."))
     def forward_accelerator(self, g: ArrayLike, q_a_dot: ArrayLike, q_a_ddot: ArrayLike, *, geometry: Any = None,
-                            backend: str = DEFAULT_BACKEND, errors: str = "raise", singularity_tol: float = _TOL, limits: Any = None, threads: int | None = None) -> Result:
+                            backend: str = DEFAULT_BACKEND, errors: str = "raise", singularity_tol: float = _TOL, limits: Any = None, threads: int | None = None,
+                            out: np.ndarray | None = None) -> Result:
         """Platform accelerator from actuator rates and accelerations, ``A = J^+ (q_ddot + q_dot^T H q_dot)``
         (Eq. 19); :meth:`forward_acceleration` is the ordinary acceleration."""
         return self.evaluate("forward_accelerator", {"g": g, "q_a_dot": q_a_dot, "q_a_ddot": q_a_ddot}, geometry,
-                              backend, errors, singularity_tol, limits=limits, threads=threads)
+                              backend, errors, singularity_tol, limits=limits, threads=threads, out=out)
 
     @numpydoc(array_returns("acceleration", "(..., 6)", "``(v_dot; w_dot)`` of the platform at O' [m/s^2; rad/s^2]."))
     def forward_acceleration(self, g: ArrayLike, q_a_dot: ArrayLike, q_a_ddot: ArrayLike, *, geometry: Any = None,
@@ -71,18 +73,20 @@ class ForwardMethods:
     @numpydoc(array_returns("theta_dot", "(..., L, 6)", "Per limb (L limbs): joint components from the base, then the\n"
                        "    restriction intensities (zero) [m/s or rad/s]."))
     def limb_joint_rates(self, g: ArrayLike, q_a_dot: ArrayLike, *, geometry: Any = None, backend: str = DEFAULT_BACKEND,
-                         errors: str = "raise", singularity_tol: float = _TOL, limits: Any = None, threads: int | None = None) -> Result:
+                         errors: str = "raise", singularity_tol: float = _TOL, limits: Any = None, threads: int | None = None,
+                         out: np.ndarray | None = None) -> Result:
         """Joint rates of every limb, ``theta_dot_i = J_i^LP q_dot`` (Eq. 8)."""
         return self.evaluate("limb_joint_rates", {"g": g, "q_a_dot": q_a_dot}, geometry, backend, errors,
-                              singularity_tol, limits=limits, threads=threads)
+                              singularity_tol, limits=limits, threads=threads, out=out)
 
     @numpydoc(array_returns("theta_ddot", "(..., L, 6)", "Per limb, as :meth:`limb_joint_rates` [m/s^2 or rad/s^2]."))
     def limb_joint_accelerations(self, g: ArrayLike, q_a_dot: ArrayLike, q_a_ddot: ArrayLike, *,
                                  geometry: Any = None, backend: str = DEFAULT_BACKEND, errors: str = "raise",
-                                 singularity_tol: float = _TOL, limits: Any = None, threads: int | None = None) -> Result:
+                                 singularity_tol: float = _TOL, limits: Any = None, threads: int | None = None,
+                                 out: np.ndarray | None = None) -> Result:
         """Joint accelerations of every limb (Eq. 20)."""
         return self.evaluate("limb_joint_accelerations", {"g": g, "q_a_dot": q_a_dot, "q_a_ddot": q_a_ddot},
-                              geometry, backend, errors, singularity_tol, limits=limits, threads=threads)
+                              geometry, backend, errors, singularity_tol, limits=limits, threads=threads, out=out)
 
     @numpydoc(array_returns("g", "(..., n_g)", "The pose in the description's canonical chart [m or rad]."),
               raises=("ValueError\n    Also where a sample does not converge (no pose reaches q near g0).",))

@@ -428,7 +428,10 @@ def c_function(mechanism, name):
     return CKernel(fn, st, stl)
 
 
-def c_args(mechanism, name, inputs, geometry, n):
+def c_args(mechanism, name, inputs, geometry, n, preset=None):
+    """The kernel's arguments (the inputs' and outputs' addresses), the input arrays they point
+    into, and the output arrays (fresh, or ``preset``'s: output name -> a C-contiguous float64
+    ``(n,) + shape`` array the caller owns, written in place)."""
     sig = signature(name, mechanism)
     args = []
     keep = []
@@ -436,6 +439,6 @@ def c_args(mechanism, name, inputs, geometry, n):
         arr = np.ascontiguousarray(geometry if i == "geometry" else inputs[i], dtype=np.float64)
         keep.append(arr)
         args.append(arr.ctypes.data)
-    outs = {o: np.empty((n,) + shape) for o, shape in sig["outputs"]}
+    outs = {o: np.empty((n,) + shape) if preset is None or o not in preset else preset[o] for o, shape in sig["outputs"]}
     args += [outs[o].ctypes.data for o, _ in sig["outputs"]]
     return args, keep, outs

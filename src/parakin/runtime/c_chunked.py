@@ -45,7 +45,7 @@ def _functions(mechanism: str, name: str):
 
 def evaluate(name: str, inputs: dict, geometry, n: int, mechanism: str, threads: int, tol: float = 0.0,
              screen: float = 0.0, length: float = 1.0, accuracy: bool = False,
-             limits: np.ndarray | None = None) -> tuple[dict, int, np.ndarray]:
+             limits: np.ndarray | None = None, preset: dict | None = None) -> tuple[dict, int, np.ndarray]:
     """Evaluator ``name`` on ``n >= 1`` samples on backend 'c', chunks on up to ``threads`` threads.
 
     Parameters
@@ -59,6 +59,8 @@ def evaluate(name: str, inputs: dict, geometry, n: int, mechanism: str, threads:
     limits : ndarray or None
         The limit kernel's ``limits`` vector: bit 64 decided block by block in the chunks' calls
         (None: no limit check).
+    preset : dict, optional
+        Output arrays to write in place (:func:`parakin.runtime.c_build.c_args`).
 
     Returns
     -------
@@ -72,7 +74,7 @@ def evaluate(name: str, inputs: dict, geometry, n: int, mechanism: str, threads:
     sig = artifacts.signature(name, mechanism)
     block = bs.block_size(sig)
     chunk_fn, finish_fn = _functions(mechanism, name)
-    args, _keep, outs = c_build.c_args(mechanism, name, inputs, geometry, n)
+    args, _keep, outs = c_build.c_args(mechanism, name, inputs, geometry, n, preset)
     sizes = [(p in c_status.SHARED or p == "geometry", math.prod(s)) for p, s in sig["inputs"]]
     sizes += [(False, math.prod(s)) for _, s in sig["outputs"]]
     per_out = sum(math.prod(s) for _, s in sig["outputs"])

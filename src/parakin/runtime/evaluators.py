@@ -218,14 +218,15 @@ _STATUS_IN_BLOCKS = True  # False: large batches on one thread take the whole-ba
 
 def evaluate_status(name: str, inputs: dict, geometry, n: int, mechanism: str, tol: float, screen: float,
                     length: float, accuracy: bool, threads: int = 1, limits: np.ndarray | None = None,
-                    with_status: bool = False) -> tuple:
+                    with_status: bool = False, preset: dict | None = None) -> tuple:
     """Evaluate on backend 'c' with the per-sample status of :mod:`parakin.runtime.c_status`.
 
     ``threads``: at most that many threads (:func:`parakin.runtime.threads.requested`); large
     batches are evaluated by :mod:`parakin.runtime.c_chunked`, with the same outputs and status.
     ``limits``: the limit kernel's ``limits`` vector (C-contiguous float64): the status sets the
     joint-limit bit 64 in the same call (an evaluator with a pose, :func:`has_limit_bit`); None:
-    no limit check.  ``with_status``: also return the status bytes.
+    no limit check.  ``with_status``: also return the status bytes.  ``preset``: output name -> a
+    C-contiguous float64 ``(n,) + shape`` array to write in place (the API's ``out=``).
 
     Returns
     -------
@@ -245,9 +246,9 @@ def evaluate_status(name: str, inputs: dict, geometry, n: int, mechanism: str, t
     lim_ptr = None if limits is None else limits.ctypes.data
     if _chunked(name, mechanism, n, threads):
         outs, bad, status = _chunked_c.evaluate(name, inputs, geometry, n, mechanism, threads, tol, screen, length,
-                                                accuracy, limits)
+                                                accuracy, limits, preset)
         return (outs, bad, status) if with_status else (outs, bad)
-    args, _keep, outs = c_args(mechanism, name, inputs, geometry, n)
+    args, _keep, outs = c_args(mechanism, name, inputs, geometry, n, preset)
     status = np.empty(n, dtype=np.uint8)
     bad = c_function(mechanism, name).status_limits(n, *args, tol, screen, length, int(accuracy), lim_ptr,
                                                      status.ctypes.data)
