@@ -154,12 +154,13 @@ class BoundEvaluator(_OneThread):
         self._views = [slot.views[o] for o in r.entry.outputs]
         value = r.entry.combine(*self._views) if r.entry.combine else self._views[0]
         self._value = Masked(value, np.ones(batch, dtype=bool)) if errors == "mask" else value
-        self._fn = self._arg = None
+        self._fn = self._arg = self._fast = None
         self._written = 0  # buffers beyond the first _written ones hold zeros
         if backend == "c":
             slot.set_parameters(self.tol, _SCREEN, mech.characteristic_length(geo), r.accuracy)
             slot.set_limits(_limit_vector(mech, r, limits))
             self._fn, self._arg = slot.fn, slot.arg
+            self._fast = slot.fast_slot(self.inputs)  # (None: the ctypes call below)
 
     def __repr__(self) -> str:
         return (f"BoundEvaluator({self.mech.name}.{self.method}, batch={self.batch}, backend={self.backend!r}, "
@@ -200,6 +201,17 @@ class BoundEvaluator(_OneThread):
             self._claim()
         bufs = self._bufs
         given = len(args)
+        fast = self._fast
+        if fast is not None and self._required <= given <= len(bufs):  # the extension: copies and the call in C
+            if given < self._written:  # optional inputs left out: zeros (where an earlier call wrote values)
+                for buf in bufs[given:self._written]:
+                    buf.fill(0.0)
+                self._written = given
+            bad = fast[0](fast[1], *args)
+            if bad >= 0:  # (-1: an input it does not take as it is; the path below converts or refuses it)
+                self._written = given
+                result = self._value if bad == 0 else self._slow()
+                return result if out is None else self._copy_out(result, out)
         if given > len(bufs) or given < self._required:
             raise ValueError(f"{self.method}: takes the inputs {', '.join(self.inputs)} "
                              f"({self._required} required), got {given}")

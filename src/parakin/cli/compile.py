@@ -7,7 +7,7 @@ from pathlib import Path
 
 from parakin.cli._common import mechanism
 from parakin.mechanisms import BUILTIN
-from parakin.runtime import c_build
+from parakin.runtime import c_build, c_call_slots
 from parakin.runtime import evaluators as ev
 
 
@@ -24,6 +24,7 @@ def run(args) -> int:
     c_build.ANNOUNCE = False  # this command reports by itself
     # every evaluator, one at a time (in this thread, so that SIGINT/SIGTERM stop the running compiler)
     folders = sorted({str(ev.compile_c(key, threads=1).parent) for key in keys})
+    c_call_slots.fastcall_module()  # the bound evaluators' compiled call (None without Python's headers)
     names = ", ".join(Path(k).name for k in keys)
     print(f"C kernels of {names} ready in {time.perf_counter() - t0:.1f} s: {', '.join(folders)}")
     return 0

@@ -14,6 +14,8 @@ from __future__ import annotations
 
 import ctypes
 import hashlib
+import importlib.machinery
+import importlib.util
 import json
 import os
 import platform
@@ -21,6 +23,7 @@ import shutil
 import struct
 import subprocess
 import sys
+import sysconfig
 import tempfile
 import threading
 from concurrent.futures import ThreadPoolExecutor
@@ -40,7 +43,7 @@ from parakin.runtime.cache import cache_dir
 from parakin.runtime.memo import loaded
 
 __all__ = ["ANNOUNCE", "C_FLAGS", "CKernel", "Library", "c_args", "c_function", "c_library", "compile_c",
-           "compiler_works", "find_compiler"]
+           "compiler_works", "find_compiler", "python_extension"]
 
 _lock = threading.Lock()
 # Caps on what is read from the cache: the largest generated library is about 1 MB
@@ -256,9 +259,10 @@ def compile_error(cc: str, proc: subprocess.CompletedProcess) -> CompilerUnavail
     )
 
 
-def build_library(cc: str, source: bytes, origin: dict, lib_path: Path) -> None:
+def build_library(cc: str, source: bytes, origin: dict, lib_path: Path, extra_flags: tuple[str, ...] = ()) -> None:
     """Compile ``source`` into ``lib_path``; its record is written last, so a
-    library without a (matching) record is never used."""
+    library without a (matching) record is never used.  ``extra_flags``: after :data:`C_FLAGS`
+    (the Python headers' folder of :func:`python_extension`)."""
     folder = lib_path.parent
     _cache.remove_stale_builds(folder)
     tmp = _cache.build_folder(folder)
@@ -271,7 +275,7 @@ def build_library(cc: str, source: bytes, origin: dict, lib_path: Path) -> None:
             raise _cache.cache_error(folder, exc, "write to") from None
         tmp_lib = tmp / "kernels.so"
         try:
-            proc = subprocess.run([cc, *C_FLAGS, str(src), "-o", str(tmp_lib), "-lm"],
+            proc = subprocess.run([cc, *C_FLAGS, *extra_flags, str(src), "-o", str(tmp_lib), "-lm"],
                                   capture_output=True, text=True)
         except OSError as exc:
             raise CompilerUnavailableError(f"cannot run the C compiler {cc}: {exc.strerror or exc}; "
@@ -442,3 +446,64 @@ def c_args(mechanism, name, inputs, geometry, n, preset=None):
     outs = {o: np.empty((n,) + shape) if preset is None or o not in preset else preset[o] for o, shape in sig["outputs"]}
     args += [outs[o].ctypes.data for o, _ in sig["outputs"]]
     return args, keep, outs
+
+
+@loaded
+def python_extension(name: str, source: bytes):
+    """A CPython extension module compiled from ``source`` (C that defines ``PyInit_<name>``), cached
+    and verified like the kernels' libraries (:func:`c_library`), loaded from the verified bytes.
+
+    Returns
+    -------
+    module or None
+        None where this interpreter has no headers (``Python.h``): the callers keep their ctypes path.
+
+    Raises
+    ------
+    CompilerUnavailableError
+        No C compiler, or it fails on the source.
+    """
+    include = sysconfig.get_paths().get("include")
+    if not include or not (Path(include) / "Python.h").is_file():
+        return None
+    cc = find_compiler()
+    flags = ("-I" + include,)
+    key = hashlib.sha256(source + "\0".join((compiler_id(cc), cpu_id(), sys.version) + C_FLAGS + flags).encode()
+                         + sys.platform.encode()).hexdigest()[:20]
+    origin = {"source_sha256": hashlib.sha256(source).hexdigest(), "build_key": key}
+    folder = cache_dir()
+    lib_path = folder / f"{name}_{key}{sysconfig.get_config_var('EXT_SUFFIX') or '.so'}"
+    with _locks[("python", name)]:
+        data = verified_library(lib_path, origin)
+        if data is None:
+            _cache.ensure_folder(folder)
+            with _cache.locked(folder, lib_path.name):
+                data = verified_library(lib_path, origin, report=True)
+                if data is None:
+                    build_library(cc, source, origin, lib_path, flags)
+                    data = verified_library(lib_path, origin)
+            if data is None:
+                raise GeneratedArtifactError(f"the compiled extension {lib_path} does not match its record even after "
+                                             "a rebuild; set PARAKIN_CACHE_DIR to a private folder")
+    return _load_extension(name, data, lib_path)
+
+
+def _load_extension(name: str, data: bytes, lib_path: Path):
+    """Import the extension from the verified bytes (an in-memory file on Linux, as :func:`dlopen`)."""
+    path = str(lib_path)
+    if hasattr(os, "memfd_create"):
+        try:
+            fd = os.memfd_create(lib_path.name, os.MFD_CLOEXEC)
+            view = memoryview(data)
+            while view:
+                view = view[os.write(fd, view):]
+            _MEMFDS.append(fd)
+            path = f"/proc/self/fd/{fd}"
+        except OSError:
+            path = str(lib_path)
+    loader = importlib.machinery.ExtensionFileLoader(name, path)
+    spec = importlib.util.spec_from_file_location(name, path, loader=loader)
+    module = importlib.util.module_from_spec(spec)
+    loader.exec_module(module)
+    return module
+

@@ -41,16 +41,96 @@ from typing import Any
 
 import numpy as np
 
+from parakin.errors import CompilerUnavailableError
 from parakin.runtime import artifacts, c_build, c_sources, c_status
 from parakin.runtime import c_status as _status
 from parakin.runtime.memo import loaded, on_clear
 
-__all__ = ["SMALL_BATCH", "CallSlot", "slot"]
+__all__ = ["FASTCALL", "SMALL_BATCH", "CallSlot", "fastcall_module", "slot"]
 
 # Up to this many samples the ordinary API on backend 'c' uses a cached slot (above it the
 # buffers' copies and the cache's memory stop paying: allocation is then a small part of a call)
 SMALL_BATCH = 1024
 _SLOTS_PER_THREAD = 16  # most recently used (mechanism, evaluator, batch shape) kept per thread
+
+
+# The bound evaluators' call without ctypes (issue 29): a CPython extension, compiled once per
+# machine and interpreter, whose ``call(slot, *inputs)`` (METH_FASTCALL) copies each input into
+# its buffer when it is a C-contiguous float64 buffer of exactly the bound shape and calls the
+# packed status function; -1 (nothing called) for anything else, which takes the Python path
+# (its conversions and errors).  ~0.1 us instead of ctypes' ~0.5 plus ~0.25 per NumPy copy.
+FASTCALL = "_parakin_fastcall"
+_FASTCALL_C = b"""#define PY_SSIZE_T_CLEAN
+#include <Python.h>
+#include <string.h>
+
+#define MAX_IN 8
+#define MAX_DIM 8
+typedef int (*packed_fn)(void *);
+typedef struct {
+    packed_fn fn; void *arg; Py_ssize_t n_in;
+    char *buf[MAX_IN]; Py_ssize_t nbytes[MAX_IN]; int ndim[MAX_IN]; Py_ssize_t shape[MAX_IN][MAX_DIM];
+} slot_t;
+
+static void slot_free(PyObject *cap) { PyMem_Free(PyCapsule_GetPointer(cap, "parakin.slot")); }
+
+/* make(fn, arg, buffers, shapes): fn and arg addresses (int), the input buffers' addresses and
+   shapes (tuples); the caller keeps every buffer alive as long as the capsule */
+static PyObject *make(PyObject *self, PyObject *args) {
+    PyObject *fn, *arg, *bufs, *shapes;
+    if (!PyArg_ParseTuple(args, "OOO!O!", &fn, &arg, &PyTuple_Type, &bufs, &PyTuple_Type, &shapes)) return NULL;
+    Py_ssize_t n = PyTuple_GET_SIZE(bufs);
+    if (n > MAX_IN || PyTuple_GET_SIZE(shapes) != n) { PyErr_SetString(PyExc_ValueError, "too many inputs"); return NULL; }
+    slot_t *s = PyMem_Calloc(1, sizeof(slot_t));
+    if (!s) return PyErr_NoMemory();
+    s->fn = (packed_fn)PyLong_AsVoidPtr(fn); s->arg = PyLong_AsVoidPtr(arg); s->n_in = n;
+    for (Py_ssize_t i = 0; i < n; ++i) {
+        PyObject *sh = PyTuple_GET_ITEM(shapes, i);
+        s->buf[i] = PyLong_AsVoidPtr(PyTuple_GET_ITEM(bufs, i));
+        if (!PyTuple_Check(sh) || PyTuple_GET_SIZE(sh) > MAX_DIM) { PyMem_Free(s); PyErr_SetString(PyExc_ValueError, "bad shape"); return NULL; }
+        s->ndim[i] = (int)PyTuple_GET_SIZE(sh);
+        Py_ssize_t bytes = 8;
+        for (int d = 0; d < s->ndim[i]; ++d) { s->shape[i][d] = PyLong_AsSsize_t(PyTuple_GET_ITEM(sh, d)); bytes *= s->shape[i][d]; }
+        s->nbytes[i] = bytes;
+    }
+    if (PyErr_Occurred()) { PyMem_Free(s); return NULL; }
+    return PyCapsule_New(s, "parakin.slot", slot_free);
+}
+
+/* call(slot, *inputs): the packed function's status count, or -1 (nothing called) when an input
+   is not a matching float64 buffer or there are more inputs than buffers; fewer inputs fill the
+   first buffers only (the caller keeps the others zero: optional inputs left out) */
+static PyObject *call(PyObject *self, PyObject *const *a, Py_ssize_t nargs) {
+    if (nargs < 1) { PyErr_SetString(PyExc_TypeError, "call(slot, *inputs)"); return NULL; }
+    slot_t *s = PyCapsule_GetPointer(a[0], "parakin.slot");
+    if (!s) return NULL;
+    if (nargs - 1 > s->n_in) return PyLong_FromLong(-1);
+    for (Py_ssize_t i = 0; i < nargs - 1; ++i) {
+        Py_buffer v;
+        if (PyObject_GetBuffer(a[1 + i], &v, PyBUF_C_CONTIGUOUS | PyBUF_FORMAT) < 0) { PyErr_Clear(); return PyLong_FromLong(-1); }
+        int ok = v.format && v.format[0] == 'd' && v.format[1] == 0 && v.itemsize == 8 && v.len == s->nbytes[i]
+                 && v.ndim == s->ndim[i];
+        for (int d = 0; ok && d < v.ndim; ++d) ok = v.shape[d] == s->shape[i][d];
+        if (ok) memcpy(s->buf[i], v.buf, (size_t)v.len);
+        PyBuffer_Release(&v);
+        if (!ok) return PyLong_FromLong(-1);
+    }
+    return PyLong_FromLong(s->fn(s->arg));
+}
+
+static PyMethodDef methods[] = {
+    {"make", make, METH_VARARGS, "make(fn, arg, buffers, shapes) -> slot"},
+    {"call", (PyCFunction)(void (*)(void))call, METH_FASTCALL, "call(slot, *inputs) -> status count, or -1"},
+    {NULL, NULL, 0, NULL}};
+static struct PyModuleDef module = {PyModuleDef_HEAD_INIT, "_parakin_fastcall", NULL, -1, methods};
+PyMODINIT_FUNC PyInit__parakin_fastcall(void) { return PyModule_Create(&module); }
+"""
+
+
+def fastcall_module():
+    """The extension of :data:`_FASTCALL_C` (compiled at first use, cached), or None where this
+    interpreter has no headers."""
+    return c_build.python_extension(FASTCALL, _FASTCALL_C)
 
 
 @loaded
@@ -126,6 +206,23 @@ class CallSlot:
                 n, tuple(a.ctypes.data for a in ordered), tuple(a.ctypes.data for a in self.outputs.values()),
                 0.0, 0.0, 1.0, 0, self.status.ctypes.data)
             self.arg = ctypes.c_void_p(ctypes.addressof(self._args))  # one prebuilt argument
+        self.fast = None  # (fast_slot: the extension's capsule for this slot)
+
+    def fast_slot(self, names: tuple[str, ...]):
+        """``(call, handle)`` of the compiled extension for this slot, the inputs ``names`` in that
+        order (``call(handle, *inputs)``: see :data:`FASTCALL`), made once; None without the kernel,
+        the interpreter's headers, or where the extension does not compile (the ctypes path stays)."""
+        if self.fast is None and self.fn is not None:
+            try:
+                ext = fastcall_module()
+            except CompilerUnavailableError:
+                return None
+            if ext is not None:
+                fn = ctypes.cast(self.fn, ctypes.c_void_p).value
+                bufs = [self.inputs[k] for k in names]
+                self.fast = (ext.call, ext.make(fn, ctypes.addressof(self._args), tuple(b.ctypes.data for b in bufs),
+                                                 tuple(b.shape for b in bufs)))
+        return self.fast
 
     def set_geometry(self, geo: tuple[float, ...]) -> None:
         """Copy the parameter values in (only when they changed: a tuple comparison)."""
