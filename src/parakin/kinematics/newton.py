@@ -154,7 +154,7 @@ def forward_kinematics(mech: MechanismLike, q: ArrayLike, *, g0: ArrayLike | Non
 def _forward_c(mech, flat, batch, geo, tol, max_iterations, nthreads, limits, errors):
     """:func:`forward_kinematics` on backend 'c': the Newton kernel, which also checks the joint
     limits at the poses it finds (status 64)."""
-    ng = len(mech.home_pose)
+    ng = _sizes(mech)[1]
     lim = mech.limit_vector("forward_kinematics", limits)
     g, err, status = forward_c.forward_kinematics(mech.key, flat["q"], flat["g"], geo, tol, max_iterations, nthreads,
                                                   lim)
@@ -170,20 +170,30 @@ def _forward_c(mech, flat, batch, geo, tol, max_iterations, nthreads, limits, er
 
 def _with_guess(func: str, mech: MechanismLike, named: dict, key: str, g0: Any) -> tuple[tuple[int, ...], dict]:
     """:func:`parakin.inputs.flat_batch` of ``named`` and the initial guess ``g0`` as ``key``; the
-    default guess, the description's home pose (finite, of the right size), is broadcast to the
-    batch without being checked again at every call (a read-only view)."""
-    ng = len(mech.home_pose)
+    default guess, the description's home pose (finite, of the right size), is copied to every
+    sample without being checked again at every call."""
+    _, ng, home = _sizes(mech)
     if g0 is not None:
         return flat_batch(func, {**named, key: (g0, ng)})
     batch, flat = flat_batch(func, named)
-    flat[key] = np.broadcast_to(np.array(mech.home_pose), (math.prod(batch), ng))
+    flat[key] = g = np.empty((math.prod(batch), ng))  # (np.broadcast_to costs ~3 us at one pose)
+    g[...] = home
     return batch, flat
 
 
-def _sizes(mech: MechanismLike) -> tuple[int, int, tuple[float, ...]]:
-    """f, n_g and the home pose of the description (the home pose computed once per mechanism)."""
-    home = mech.home_pose
-    return mech.f, len(home), home
+_SIZES: dict[int, tuple] = {}  # id(spec) -> (spec, f, n_g, home pose as a read-only array)
+
+
+def _sizes(mech: MechanismLike) -> tuple[int, int, np.ndarray]:
+    """f, n_g and the home pose (a read-only array) of the description, computed once per description
+    (``spec.f`` counts the limbs at every call: ~1 us a time at one pose)."""
+    spec = mech.spec
+    hit = _SIZES.get(id(spec))
+    if hit is None or hit[0] is not spec:  # (a new description object: never an id reused by another)
+        home = np.array(mech.home_pose, dtype=float)
+        home.flags.writeable = False
+        hit = _SIZES[id(spec)] = (spec, mech.f, len(home), home)
+    return hit[1:]
 
 
 def _finish(mech, g, err, valid, batch, flat, tol, steps, errors, ng, geo, limits, backend, inside=False):
