@@ -80,6 +80,8 @@ def throughput(m, n, repeats):
         "inverse_acceleration kernel": lambda: ev.evaluate("inverse_acceleration", {"g": g, "g_dot": gd, "g_ddot": gdd},
                                                            geo, n, "c", m.key),
         "limit_check kernel": lambda: ev.evaluate("limit_check", {"g": g, "limits": lim}, geo, n, "c", m.key),
+        "inverse_acceleration_limited kernel": lambda: ev.evaluate(
+            "inverse_acceleration_limited", {"g": g, "g_dot": gd, "g_ddot": gdd, "limits": lim}, geo, n, "c", m.key),
     }
     api = {
         "inverse_acceleration (default)": lambda: m.inverse_acceleration(g, gd, gdd, threads=1),
@@ -92,21 +94,24 @@ def throughput(m, n, repeats):
     kernel = figs["inverse_acceleration kernel"][0]
     both = 1.0 / (1.0 / kernel + 1.0 / figs["limit_check kernel"][0])
     for label, (c, w) in figs.items():
-        ratio = f"x{c / kernel:.2f} the kernel" if label.startswith("inverse_acceleration") else ""
+        ratio = f"x{c / kernel:.2f} the inverse_acceleration kernel" if label.startswith("inverse_acceleration") else ""
         print(f"  {label:36s} {c:7.2f} {w:7.2f}  {ratio}")
-    print(f"  two separate kernels (inverse_acceleration, then limit_check) allow {both:.1f} M/s; "
+    print(f"  two separate kernels (inverse_acceleration, then limit_check) allow {both:.1f} M/s, the fused "
+          f"program {figs['inverse_acceleration_limited kernel'][0]:.1f}; "
           f"limits on / off: {figs['inverse_acceleration (default)'][0] / figs['inverse_acceleration limits=False'][0]:.2f}")
 
 
 def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--quick", action="store_true")
+    ap.add_argument("--throughput-only", action="store_true", help=argparse.SUPPRESS)
     args = ap.parse_args()
     m = get("prs3")
     anchor = pinocchio_anchor()
     print(f"# Fast by default (issue 29); load average {os.getloadavg()[0]:.2f} on {os.cpu_count()} cores; anchor: "
           + (f"Pinocchio FK + frame acceleration {anchor:.2f} us CPU" if anchor else "none (pin not installed)"))
-    single_calls(m, anchor)
+    if not args.throughput_only:
+        single_calls(m, anchor)
     throughput(m, 10**5 if args.quick else 10**6, 3 if args.quick else 5)
 
 
