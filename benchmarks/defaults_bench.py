@@ -80,8 +80,6 @@ def throughput(m, n, repeats):
         "inverse_acceleration kernel": lambda: ev.evaluate("inverse_acceleration", {"g": g, "g_dot": gd, "g_ddot": gdd},
                                                            geo, n, "c", m.key),
         "limit_check kernel": lambda: ev.evaluate("limit_check", {"g": g, "limits": lim}, geo, n, "c", m.key),
-        "inverse_acceleration_limited kernel": lambda: ev.evaluate(
-            "inverse_acceleration_limited", {"g": g, "g_dot": gd, "g_ddot": gdd, "limits": lim}, geo, n, "c", m.key),
     }
     api = {
         "inverse_acceleration (default)": lambda: m.inverse_acceleration(g, gd, gdd, threads=1),
@@ -96,8 +94,7 @@ def throughput(m, n, repeats):
     for label, (c, w) in figs.items():
         ratio = f"x{c / kernel:.2f} the inverse_acceleration kernel" if label.startswith("inverse_acceleration") else ""
         print(f"  {label:36s} {c:7.2f} {w:7.2f}  {ratio}")
-    print(f"  two separate kernels (inverse_acceleration, then limit_check) allow {both:.1f} M/s, the fused "
-          f"program {figs['inverse_acceleration_limited kernel'][0]:.1f}; "
+    print(f"  two separate kernels (inverse_acceleration, then limit_check) allow {both:.1f} M/s; "
           f"limits on / off: {figs['inverse_acceleration (default)'][0] / figs['inverse_acceleration limits=False'][0]:.2f}")
 
 

@@ -34,7 +34,6 @@ from __future__ import annotations
 import sympy as sp
 
 from parakin.formulas import screw_formulas as sf
-from parakin.formulas.evaluators import DIAGNOSTICS, FUSED
 from parakin.mechanisms.limit_table import limit_names
 from parakin.mechanisms.spec import DescriptionError
 
@@ -118,21 +117,3 @@ def evaluators(d, ins, port) -> list[Evaluator]:
     limit_check = from_table("limit_check", ins, [check])
     limit_check.negative_unless_finite = True  # a controller testing < 0 must not take a NaN pose as inside
     return [from_table("joint_limits", ins, outs), limit_check]
-
-
-def fused(evaluators: list[Evaluator], ins: dict) -> list[Evaluator]:
-    """Each evaluator of :data:`parakin.formulas.evaluators.FUSED` with ``limit_check``'s output in the
-    same program: one CSE over both, so the limb inverse kinematics the check repeats is computed once
-    and the check costs its sign tests (none without declared limits)."""
-    by_name = {e.name: e for e in evaluators}
-    check = by_name.get("limit_check")
-    if check is None:
-        return []
-    ports = {**ins, "limits": next(p for p in check.inputs if p.name == "limits")}
-    out = []
-    for name, base in FUSED.items():
-        outs = by_name[base].outputs
-        head = [p for p in outs if p.name not in DIAGNOSTICS]
-        out.append(from_table(name, ports, head + check.outputs + [p for p in outs if p.name in DIAGNOSTICS]))
-    return out
-

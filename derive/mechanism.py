@@ -842,4 +842,4 @@ def evaluators(d: Derivation) -> list[Evaluator]:
 
     ev += dynamics.evaluators(d, ins, _port, diag, pivot)
     ev += joint_limits.evaluators(d, ins, _port)
-    return ev + joint_limits.fused(ev, ins)
+    return ev

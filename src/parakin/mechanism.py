@@ -49,7 +49,7 @@ from numpy.typing import ArrayLike
 from parakin.bound import BoundEvaluator, BoundForwardKinematics, BoundForwardMotion
 from parakin.core import joint_limits as jl
 from parakin.core.accuracy import check_accuracy
-from parakin.core.evaluator_table import fused_evaluator, resolve
+from parakin.core.evaluator_table import resolve
 from parakin.core.joint_limits import enforce
 from parakin.core.parameters import Parameters, check_parameters, parameter_tuple
 from parakin.core.validity import (
@@ -472,14 +472,11 @@ def _small_batch(mech: Mechanism, r, arrays: dict, batch: tuple[int, ...], geo: 
     """``evaluate`` on backend 'c' through this thread's :class:`parakin.runtime.c_call_slots.CallSlot`:
     the result (copies of the slot's outputs; ``out``: copied into it) when every sample's status
     is 0 (with ``limits``, the flat limit vector, inside the joint limits too), else None."""
-    name = fused_evaluator(r.entry.evaluator, mech.key) if limits is not None else None
-    slot = call_slots.slot(mech.key, name or r.entry.evaluator, batch)
+    slot = call_slots.slot(mech.key, r.entry.evaluator, batch)
     slot.set_geometry(geo)
     slot.set_parameters(tol, SCREEN, mech.characteristic_length(geo), r.accuracy)
-    slot.set_limits(None if name else limits)  # (the fused program checks them itself: bit 64 from its margin)
+    slot.set_limits(limits)
     extra = shared(dict(zip(mech.parameters, geo, strict=True))) if shared is not None else {}
-    if name:
-        extra["limits"] = limits
     if slot.run(arrays, extra):
         return None
     if out is not None:
@@ -512,11 +509,8 @@ def _screened(mech: Mechanism, r, inputs: dict, geo: tuple[float, ...], n: int, 
     in place (on 'c' by the kernel; elsewhere copied into)."""
     length = mech.characteristic_length(geo)
     if backend == "c":
-        name = fused_evaluator(r.entry.evaluator, mech.key) if lim is not None else None
-        if name:  # the evaluator and the limit check in one program (its margin sets bit 64)
-            inputs, lim = {**inputs, "limits": lim}, None
-        return ev.evaluate_status(name or r.entry.evaluator, inputs, geo, n, mech.key, tol, SCREEN, length,
-                                  r.accuracy, nthreads, lim, with_status=True, preset=preset)
+        return ev.evaluate_status(r.entry.evaluator, inputs, geo, n, mech.key, tol, SCREEN, length, r.accuracy,
+                                  nthreads, lim, with_status=True, preset=preset)
     out = ev.evaluate(r.entry.evaluator, inputs, geo, n, backend, mech.key)
     for port, buf in (preset or {}).items():
         buf[...] = out[port]

@@ -18,11 +18,10 @@ from typing import Any, NamedTuple
 
 from parakin.core.validity import guards_of
 from parakin.errors import GeneratedArtifactError
-from parakin.formulas.evaluators import FUSED
 from parakin.results import Dynamics, Motion
 from parakin.runtime import evaluators as ev
 
-__all__ = ["Entry", "EVALUATORS", "Resolved", "fused_evaluator", "resolve"]
+__all__ = ["Entry", "EVALUATORS", "Resolved", "resolve"]
 
 
 class Entry(NamedTuple):
@@ -143,29 +142,3 @@ def resolve(method: str, key: str, shared: tuple[str, ...] = ev.SHARED) -> Resol
 
 
 _RESOLVED: dict[tuple, tuple[dict, Resolved]] = {}  # (method, key, shared) -> (the signature used, result)
-
-
-_EXTENDS = {base: name for name, base in FUSED.items()}
-
-
-def fused_evaluator(evaluator: str, key: str) -> str | None:
-    """The generated evaluator that computes ``evaluator``'s outputs and ``limit_check``'s
-    ``min_limit_margin`` in one program (:data:`parakin.formulas.evaluators.FUSED`), when the
-    mechanism ``key`` has it (it declares limits and was generated with it); else None.
-
-    Parameters
-    ----------
-    evaluator : str
-        A generated evaluator (``inverse_acceleration``).
-    key : str
-        The mechanism's key.
-
-    Returns
-    -------
-    str or None
-        Its name (``inverse_acceleration_limited``): the same outputs first, then the margin,
-        the ``limits`` input before ``geometry``.
-    """
-    name = _EXTENDS.get(evaluator)
-    return name if name is not None and name in ev.manifest(key)["signatures"] else None
-

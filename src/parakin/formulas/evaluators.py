@@ -15,7 +15,7 @@ from __future__ import annotations
 
 from typing import NamedTuple
 
-__all__ = ["DIAGNOSTICS", "EVALUATORS", "FUSED", "EvaluatorSpec", "check_ports"]
+__all__ = ["DIAGNOSTICS", "EVALUATORS", "EvaluatorSpec", "check_ports"]
 
 
 class EvaluatorSpec(NamedTuple):
@@ -100,15 +100,7 @@ EVALUATORS: dict[str, EvaluatorSpec] = {
     "limit_check": EvaluatorSpec(
         "Whether a pose is inside every declared joint limit: the smallest margin.", ("g", "limits", "geometry"),
         ("min_limit_margin",)),
-    # an evaluator and limit_check in one program (one CSE: the limb inverse kinematics they share is
-    # computed once), for the descriptions that declare limits: what the API runs on backend 'c'
-    # when it checks the limits (parakin.core.evaluator_table.fused_evaluator)
-    "inverse_acceleration_limited": EvaluatorSpec(
-        "Actuator accelerations (Eq. 18) and the smallest joint-limit margin, in one pass.",
-        ("g", "g_dot", "g_ddot", "limits", "geometry"), ("q_a_ddot", "min_limit_margin")),
 }
-
-FUSED = {"inverse_acceleration_limited": "inverse_acceleration"}  # fused evaluator -> the one it extends
 
 
 def check_ports(name: str, inputs: list[str], outputs: list[str]) -> None:
