@@ -39,6 +39,7 @@ from parakin.results import ForwardMotion, Masked
 from parakin.runtime import c_forward as forward_c
 from parakin.runtime import evaluators as ev
 from parakin.runtime.c_call_slots import CallSlot
+from parakin.runtime.evaluators import DEFAULT_BACKEND
 from parakin.runtime.tolerances import FORWARD_MAX_ITERATIONS, FORWARD_TOL
 from parakin.runtime.tolerances import SCREEN as _SCREEN
 
@@ -89,8 +90,9 @@ class BoundEvaluator(_OneThread):
         The batch shape of every call (default ``()``: one pose, inputs of shape (k,)).
     geometry, errors, singularity_tol
         As for the ordinary method.
-    backend : {'c', 'numpy', 'casadi'}
-        Default 'c' (the only one with the in-kernel status; the others call the ordinary method).
+    backend : {'auto', 'c', 'numpy', 'casadi'}
+        Default 'auto' ('c' where a C compiler works: the only one with the in-kernel status; the
+        others call the ordinary method).
     inertia, gravity
         As for :meth:`~parakin.mechanism.Mechanism.inverse_dynamics` (dynamics only).
     limits
@@ -118,12 +120,12 @@ class BoundEvaluator(_OneThread):
     """
 
     def __init__(self, mech: MechanismLike, method: str, batch: tuple[int, ...] | int = (), *, geometry: Any = None,
-                 backend: str = "c", errors: str = "raise", singularity_tol: float = DEFAULT_SINGULARITY_TOL,
+                 backend: str = DEFAULT_BACKEND, errors: str = "raise", singularity_tol: float = DEFAULT_SINGULARITY_TOL,
                  inertia: Any = None, gravity: Any = None, limits: Any = None) -> None:
         if method not in EVALUATORS:
             raise ValueError(f"bind: method must be one of {', '.join(sorted([*EVALUATORS, 'forward_kinematics', 'forward_motion', 'forward_dynamics']))}, "
                              f"got {method!r}")
-        check_options(method, backend, errors, singularity_tol)
+        backend = check_options(method, backend, errors, singularity_tol)
         batch = _batch_shape(batch)
         self.mech, self.method, self.batch, self.backend = mech, method, batch, backend
         self.errors, self.tol, self._geometry_arg = errors, float(singularity_tol), geometry
@@ -153,12 +155,13 @@ class BoundEvaluator(_OneThread):
         self._views = [slot.views[o] for o in r.entry.outputs]
         value = r.entry.combine(*self._views) if r.entry.combine else self._views[0]
         self._value = Masked(value, np.ones(batch, dtype=bool)) if errors == "mask" else value
-        self._fn = self._arg = None
+        self._fn = self._arg = self._fast = None
         self._written = 0  # buffers beyond the first _written ones hold zeros
         if backend == "c":
             slot.set_parameters(self.tol, _SCREEN, mech.characteristic_length(geo), r.accuracy)
             slot.set_limits(_limit_vector(mech, r, limits))
             self._fn, self._arg = slot.fn, slot.arg
+            self._fast = slot.fast_slot(self.inputs)  # (None: the ctypes call below)
 
     def __repr__(self) -> str:
         return (f"BoundEvaluator({self.mech.name}.{self.method}, batch={self.batch}, backend={self.backend!r}, "
@@ -199,6 +202,17 @@ class BoundEvaluator(_OneThread):
             self._claim()
         bufs = self._bufs
         given = len(args)
+        fast = self._fast
+        if fast is not None and self._required <= given <= len(bufs):  # the extension: copies and the call in C
+            if given < self._written:  # optional inputs left out: zeros (where an earlier call wrote values)
+                for buf in bufs[given:self._written]:
+                    buf.fill(0.0)
+                self._written = given
+            bad = fast[0](fast[1], *args)
+            if bad >= 0:  # (-1: an input it does not take as it is; the path below converts or refuses it)
+                self._written = given
+                result = self._value if bad == 0 else self._slow()
+                return result if out is None else self._copy_out(result, out)
         if given > len(bufs) or given < self._required:
             raise ValueError(f"{self.method}: takes the inputs {', '.join(self.inputs)} "
                              f"({self._required} required), got {given}")
@@ -264,8 +278,8 @@ class BoundForwardKinematics(_OneThread):
         The initial guess when a call gives none (default: the description's home pose).
     geometry, tol, max_iterations, errors, limits
         As for the ordinary method (the kernel checks the joint limits at the poses it finds).
-    backend : {'c', 'numpy', 'casadi'}
-        'c' (default); the others call the ordinary method (the NumPy reference).
+    backend : {'auto', 'c', 'numpy', 'casadi'}
+        'auto' (default: 'c' where a C compiler works); the others call the ordinary method (the NumPy reference).
     chart : {'canonical', 'start'}
         The chart of the poses returned: the description's canonical one (default, as the
         ordinary method: the 3-PRS's psi in (-pi, pi]), or the chart of each call's initial
@@ -294,9 +308,9 @@ class BoundForwardKinematics(_OneThread):
 
     def __init__(self, mech: MechanismLike, batch: tuple[int, ...] | int = (), *, geometry: Any = None,
                  g0: Any = None, tol: float = FORWARD_TOL, max_iterations: int = FORWARD_MAX_ITERATIONS, errors: str = "raise",
-                 backend: str = "c", limits: Any = None, chart: str = "canonical") -> None:
+                 backend: str = DEFAULT_BACKEND, limits: Any = None, chart: str = "canonical") -> None:
         func = self.method
-        check_options(func, backend, errors, 0.0)
+        backend = check_options(func, backend, errors, 0.0)
         if chart not in ("canonical", "start"):
             raise ValueError(f"bind: chart must be 'canonical' or 'start', got {chart!r}")
         self._start_chart = StartChart(mech) if chart == "start" else None
@@ -424,8 +438,8 @@ class BoundForwardMotion(_OneThread):
         The initial guess when a call gives none (default: the description's home pose).
     geometry, tol, errors, singularity_tol, limits
         As for the ordinary method.
-    backend : {'c', 'numpy', 'casadi'}
-        'c' (default); the others call the ordinary method.
+    backend : {'auto', 'c', 'numpy', 'casadi'}
+        'auto' (default: 'c' where a C compiler works); the others call the ordinary method.
 
     Attributes
     ----------
@@ -448,10 +462,10 @@ class BoundForwardMotion(_OneThread):
     inputs = ("q", "q_a_dot", "q_a_ddot", "g0")
 
     def __init__(self, mech: MechanismLike, batch: tuple[int, ...] | int = (), *, geometry: Any = None,
-                 g0: Any = None, tol: float = FORWARD_TOL, errors: str = "raise", backend: str = "c",
+                 g0: Any = None, tol: float = FORWARD_TOL, errors: str = "raise", backend: str = DEFAULT_BACKEND,
                  singularity_tol: float = DEFAULT_SINGULARITY_TOL, limits: Any = None) -> None:
         func = self.method
-        check_options(func, backend, errors, singularity_tol)
+        backend = check_options(func, backend, errors, singularity_tol)
         tol, _ = newton_options(func, tol)
         batch = _batch_shape(batch)
         self.mech, self.batch, self.backend, self.errors = mech, batch, backend, errors

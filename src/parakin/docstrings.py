@@ -31,7 +31,9 @@ GLOSSARY = {
                 "    description's defaults (the Sprint Z3 for the 3-PRS).  Checked by\n"
                 "    :meth:`~parakin.mechanism.Mechanism.geometry` (positive, and the description's\n"
                 "    ``[[conditions]]``).",
-    "backend": "{'numpy', 'casadi', 'c'}, optional\n    Generated NumPy (default), CasADi's VM, or the generated C kernels\n"
+    "backend": "{'auto', 'numpy', 'casadi', 'c'}, optional\n    ``'auto'`` (default): ``'c'`` when a C compiler works, else ``'numpy'``\n"
+               "    (decided once per process, said once on stderr; ``$PARAKIN_BACKEND``\n"
+               "    overrides it); generated NumPy, CasADi's VM, or the generated C kernels\n"
                "    (compiled once per machine into the cache folder).",
     "errors": "{'raise', 'mask'}, optional\n    ``'raise'`` (default): the first invalid sample raises;\n"
               "    ``'mask'``: return ``Masked(value, valid)`` with NaN in the invalid samples.",
@@ -63,6 +65,12 @@ GLOSSARY = {
     "coordinates": "{'actuator', 'pose'}, optional\n    ``'actuator'`` (default): the equations of motion in the actuator\n"
                    "    coordinates q; ``'pose'``: in the pose coordinates g (generalized forces\n"
                    "    ``J_q^T force``, J_q = dq/dg).",
+    "out": "None or ndarray, optional\n    A writeable C-contiguous float64 array of the result's shape (the batch,\n"
+           "    then the output's) that the result is written into and returned as, instead\n"
+           "    of a fresh array (on backend 'c' the kernel writes it directly: no page\n"
+           "    faults of a new array for a large batch).  The same checks and errors as\n"
+           "    without it; after an error its contents are unspecified.  It must not\n"
+           "    overlap an input.",
 }
 
 _RAISES_INPUT = ("ValueError\n    A bad argument (shape, dtype, NaN or inf, batch shapes that do not\n"

@@ -28,6 +28,7 @@ from parakin.results import ForwardMotion, Masked, ordinary_acceleration
 from parakin.runtime import c_forward as forward_c
 from parakin.runtime import evaluators as ev
 from parakin.runtime import threads as batch_threads
+from parakin.runtime.evaluators import DEFAULT_BACKEND
 from parakin.runtime.tolerances import (
     ACCURACY_ATOL,
     ACCURACY_RTOL,
@@ -77,7 +78,7 @@ def newton_options(func: str, tol: Any, max_iterations: Any = FORWARD_MAX_ITERAT
 
 def forward_kinematics(mech: MechanismLike, q: ArrayLike, *, g0: ArrayLike | None = None, geometry: Any = None,
                        tol: float = FORWARD_TOL, max_iterations: int = FORWARD_MAX_ITERATIONS, errors: str = "raise",
-                       backend: str = "numpy", limits: Any = None, threads: int | None = None) -> Any:
+                       backend: str = DEFAULT_BACKEND, limits: Any = None, threads: int | None = None) -> Any:
     """Newton's method for :meth:`parakin.mechanism.Mechanism.forward_kinematics`.
 
     Parameters
@@ -86,8 +87,8 @@ def forward_kinematics(mech: MechanismLike, q: ArrayLike, *, g0: ArrayLike | Non
         The mechanism.
     q, g0, geometry, tol, max_iterations, errors, limits, threads
         As :meth:`parakin.mechanism.Mechanism.forward_kinematics` (documented there).
-    backend : {'numpy', 'casadi', 'c'}
-        'c': the generated Newton kernel (:mod:`parakin.runtime.c_forward`, the same steps in C);
+    backend : {'auto', 'numpy', 'casadi', 'c'}
+        'auto': see :func:`parakin.runtime.evaluators.resolve_backend`; 'c': the generated Newton kernel (:mod:`parakin.runtime.c_forward`, the same steps in C);
         otherwise the NumPy iteration below (the reference).
 
     Returns
@@ -95,21 +96,18 @@ def forward_kinematics(mech: MechanismLike, q: ArrayLike, *, g0: ArrayLike | Non
     g : ndarray, shape (..., n_g), or Masked
         The pose in the canonical chart.
     """
-    check_options("forward_kinematics", backend, errors, 0.0)
-    nthreads = batch_threads.requested(threads, "forward_kinematics")
+    backend = check_options("forward_kinematics", backend, errors, 0.0)
     tol, max_iterations = newton_options("forward_kinematics", tol, max_iterations)
-    f, ng, home = _sizes(mech)
-    batch, flat = flat_batch("forward_kinematics", {"q": (q, f), "g": (home if g0 is None else g0, ng)})
+    f, ng, _ = _sizes(mech)
+    batch, flat = _with_guess("forward_kinematics", mech, {"q": (q, f)}, "g", g0)
     n = math.prod(batch)
+    nthreads = batch_threads.for_batch(threads, "forward_kinematics", n)  # (a single pose: no environment read)
     geo = mech.geometry_values("forward_kinematics", geometry)
-    target, g = flat["q"], flat["g"].copy()
-    if backend == "c":  # the kernel also checks the joint limits at the poses it finds (status 64)
-        lim = mech.limit_vector("forward_kinematics", limits)
-        g, err, status = forward_c.forward_kinematics(mech.key, target, g, geo, tol, max_iterations, nthreads, lim)
-        inside = lim is not None and not (status == 64).any()  # (else the general check decides)
-        # (the kernel does not count a sample's steps: it stops each one at convergence or a stall)
-        return _finish(mech, g, err, status != 1, batch, flat, tol, f"at most {max_iterations}", errors, ng, geo,
-                       limits, backend, inside)
+    target = flat["q"]
+    if backend == "c":
+        return _forward_c(mech, flat, batch, geo, tol, max_iterations, nthreads, limits, errors)
+
+    g = flat["g"].copy()  # (the iterate, updated in place)
 
     def residual(gg, rows):
         out = ev.evaluate("inverse_kinematics", {"g": gg}, geo, len(gg), "numpy", mech.key)
@@ -153,10 +151,49 @@ def forward_kinematics(mech: MechanismLike, q: ArrayLike, *, g0: ArrayLike | Non
     return _finish(mech, g, err, valid, batch, flat, tol, steps, errors, ng, geo, limits, backend)
 
 
-def _sizes(mech: MechanismLike) -> tuple[int, int, tuple[float, ...]]:
-    """f, n_g and the home pose of the description (the home pose computed once per mechanism)."""
-    home = mech.home_pose
-    return mech.f, len(home), home
+def _forward_c(mech, flat, batch, geo, tol, max_iterations, nthreads, limits, errors):
+    """:func:`forward_kinematics` on backend 'c': the Newton kernel, which also checks the joint
+    limits at the poses it finds (status 64)."""
+    ng = _sizes(mech)[1]
+    lim = mech.limit_vector("forward_kinematics", limits)
+    g, err, status = forward_c.forward_kinematics(mech.key, flat["q"], flat["g"], geo, tol, max_iterations, nthreads,
+                                                  lim)
+    checked = lim is not None or limits is False or not mech.has_joint_limits  # (None else: bad limits=)
+    if checked and not status.any():  # converged (and inside the limits): the result as it is
+        out = g.reshape(batch + (ng,))  # (the kernel's fresh output)
+        return Masked(out, np.ones(batch, dtype=bool)) if errors == "mask" else out
+    inside = lim is not None and not (status == 64).any()  # (else the general check decides)
+    # (the kernel does not count a sample's steps: it stops each one at convergence or a stall)
+    return _finish(mech, g, err, status != 1, batch, flat, tol, f"at most {max_iterations}", errors, ng, geo,
+                   limits, "c", inside)
+
+
+def _with_guess(func: str, mech: MechanismLike, named: dict, key: str, g0: Any) -> tuple[tuple[int, ...], dict]:
+    """:func:`parakin.inputs.flat_batch` of ``named`` and the initial guess ``g0`` as ``key``; the
+    default guess, the description's home pose (finite, of the right size), is copied to every
+    sample without being checked again at every call."""
+    _, ng, home = _sizes(mech)
+    if g0 is not None:
+        return flat_batch(func, {**named, key: (g0, ng)})
+    batch, flat = flat_batch(func, named)
+    flat[key] = g = np.empty((math.prod(batch), ng))  # (np.broadcast_to costs ~3 us at one pose)
+    g[...] = home
+    return batch, flat
+
+
+_SIZES: dict[int, tuple] = {}  # id(spec) -> (spec, f, n_g, home pose as a read-only array)
+
+
+def _sizes(mech: MechanismLike) -> tuple[int, int, np.ndarray]:
+    """f, n_g and the home pose (a read-only array) of the description, computed once per description
+    (``spec.f`` counts the limbs at every call: ~1 us a time at one pose)."""
+    spec = mech.spec
+    hit = _SIZES.get(id(spec))
+    if hit is None or hit[0] is not spec:  # (a new description object: never an id reused by another)
+        home = np.array(mech.home_pose, dtype=float)
+        home.flags.writeable = False
+        hit = _SIZES[id(spec)] = (spec, mech.f, len(home), home)
+    return hit[1:]
 
 
 def _finish(mech, g, err, valid, batch, flat, tol, steps, errors, ng, geo, limits, backend, inside=False):
@@ -232,7 +269,7 @@ def canonical_chart(mech: MechanismLike, g: np.ndarray, geo: tuple[float, ...]) 
     return out
 
 def forward_motion(mech: MechanismLike, q: ArrayLike, q_a_dot: ArrayLike, q_a_ddot: ArrayLike, *,
-                   g0: ArrayLike | None = None, geometry: Any = None, backend: str = "numpy", errors: str = "raise",
+                   g0: ArrayLike | None = None, geometry: Any = None, backend: str = DEFAULT_BACKEND, errors: str = "raise",
                    singularity_tol: float = DEFAULT_SINGULARITY_TOL, tol: float = FORWARD_TOL, limits: Any = None, threads: int | None = None) -> Any:
     """Newton, then J^+, for :meth:`parakin.mechanism.Mechanism.forward_motion`.
 
@@ -247,11 +284,11 @@ def forward_motion(mech: MechanismLike, q: ArrayLike, q_a_dot: ArrayLike, q_a_dd
     -------
     ForwardMotion, or Masked of it
     """
-    check_options("forward_motion", backend, errors, singularity_tol)
+    backend = check_options("forward_motion", backend, errors, singularity_tol)
     newton_options("forward_motion", tol)
-    f, ng, home = _sizes(mech)
-    batch, flat = flat_batch("forward_motion", {"q": (q, f), "q_a_dot": (q_a_dot, f), "q_a_ddot": (q_a_ddot, f),
-                                                   "g0": (home if g0 is None else g0, ng)})
+    f, ng, _ = _sizes(mech)
+    batch, flat = _with_guess("forward_motion", mech, {"q": (q, f), "q_a_dot": (q_a_dot, f), "q_a_ddot": (q_a_ddot, f)},
+                              "g0", g0)
     # backend 'c': one C call evaluates everything and screens every check below; where a status
     # is set, the separate calls decide validity (their errors, masks and messages) and the values
     # stay those of the one call (a sample's values do not depend on the other samples)
@@ -293,7 +330,7 @@ def _one_call(mech: MechanismLike, flat: dict, geometry: Any, singularity_tol: f
     n = len(flat["q"])
     if n == 0:
         return None
-    nthreads = batch_threads.requested(threads, "forward_kinematics")  # (its message, as the separate calls)
+    nthreads = batch_threads.for_batch(threads, "forward_kinematics", n)  # (its message, as the separate calls)
     geo = mech.geometry_values("forward_kinematics", geometry)  # (the separate calls' message)
     lim = mech.limit_vector("forward_kinematics", limits)
     if lim is None and limits is not False and mech.has_joint_limits:

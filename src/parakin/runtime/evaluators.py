@@ -23,8 +23,12 @@ same; :mod:`parakin.prs3` does the validation and reshaping.
 
 from __future__ import annotations
 
+import os
+import threading
+
 import numpy as np
 
+from parakin.progress import note
 from parakin.runtime import c_blocked_status as _blocked_status
 from parakin.runtime import c_chunked as _chunked_c
 from parakin.runtime import c_status as _status
@@ -36,21 +40,108 @@ from parakin.runtime.artifacts import (
     numpy_module,
     signature,
 )
-from parakin.runtime.c_build import c_args, c_function, compile_c
+from parakin.runtime.c_build import c_args, c_function, compile_c, compiler_works
 from parakin.runtime.c_sources import has_limit_bit
 from parakin.runtime.cache import cache_dir
 from parakin.runtime.memo import clear_caches
 
 # (check_files, compile_c, cache_dir, manifest and clear_caches are re-exported: the one
 # front door of the runtime for the command line and the tests)
-__all__ = ["BACKENDS", "cache_dir", "check_files", "clear_caches", "compile_c", "evaluate", "evaluate_status",
-           "has_limit_bit", "manifest", "signature"]
+__all__ = ["BACKENDS", "BACKEND_CHOICES", "BACKEND_ENV", "DEFAULT_BACKEND", "FALLBACK_MESSAGE", "auto_backend",
+           "cache_dir", "check_files", "clear_caches", "compile_c", "evaluate", "evaluate_status", "forget_backend",
+           "has_limit_bit", "manifest", "resolve_backend", "signature"]
 
-BACKENDS = ("numpy", "casadi", "c")
+BACKENDS = ("numpy", "casadi", "c")  # what evaluates (backend='auto' is resolved to one of them first)
 
 # inputs shared by the whole batch (as in derive/emit.py): ``geometry`` is the
 # ``geometry`` argument of evaluate(), the others come unbatched in ``inputs``
 SHARED = _status.SHARED  # (one definition: the status writers and the callers must agree)
+
+# --- backend='auto', the default of every method that takes a backend ------------------------
+# 'c' when a C compiler works (c_build.compiler_works: found, and builds a probe with the kernels'
+# flags), else 'numpy', decided once per process at the first call that asks (never at import)
+# and said once on stderr when it falls back; $PARAKIN_BACKEND overrides the decision, an explicit
+# backend= both.  The one place of the default: a method takes ``backend: str = DEFAULT_BACKEND``
+# and resolves it (parakin.core.validity.check_options does, returning the answer) before it
+# compares the backend with 'c'.
+DEFAULT_BACKEND = "auto"
+BACKEND_CHOICES = (DEFAULT_BACKEND, *BACKENDS)  # what a user may pass
+BACKEND_ENV = "PARAKIN_BACKEND"
+FALLBACK_MESSAGE = ("no C compiler found: using the NumPy backend (about 15x slower); install gcc or pass "
+                    "backend='numpy' to silence this")
+
+_choice_lock = threading.Lock()
+_choice: list[str] = []  # the decision, once made (a list: emptied by forget_backend)
+
+
+def forget_backend() -> None:
+    """Decide again at the next ``'auto'`` (after changing ``$PARAKIN_BACKEND``, ``$CC`` or ``$PATH``).
+    Not part of :func:`parakin.runtime.memo.clear_caches`: swapped generated files do not change
+    whether the compiler works."""
+    _choice.clear()
+
+
+def resolve_backend(backend: str, func: str, announce: bool = True) -> str:
+    """The backend that evaluates: ``backend`` itself, or for ``'auto'`` :func:`auto_backend`.
+
+    Parameters
+    ----------
+    backend : str
+        One of :data:`BACKEND_CHOICES`.
+    func : str
+        The public function asking (named in the error message).
+    announce : bool, optional
+        Say the fallback to NumPy on stderr if this call decides it (False: ``--quiet``).
+
+    Returns
+    -------
+    str
+        One of :data:`BACKENDS`.
+
+    Raises
+    ------
+    ValueError
+        ``backend`` not one of :data:`BACKEND_CHOICES`, or ``$PARAKIN_BACKEND`` not one of :data:`BACKENDS`.
+    """
+    if backend == DEFAULT_BACKEND:
+        return _choice[0] if _choice else auto_backend(announce)
+    if backend not in BACKENDS:
+        raise ValueError(f"{func}: backend must be one of {BACKEND_CHOICES}, got {backend!r}")
+    return backend
+
+
+def auto_backend(announce: bool = True) -> str:
+    """What ``'auto'`` means in this process: ``$PARAKIN_BACKEND`` if set, else ``'c'`` when the C
+    compiler works, else ``'numpy'`` (said once on stderr).  Decided at the first call (until
+    :func:`forget_backend`).
+
+    Parameters
+    ----------
+    announce : bool, optional
+        Say the fallback on stderr (:data:`FALLBACK_MESSAGE`) if this call decides it.
+
+    Returns
+    -------
+    str
+        One of :data:`BACKENDS`.
+
+    Raises
+    ------
+    ValueError
+        ``$PARAKIN_BACKEND`` is set to something else than one of :data:`BACKENDS`.
+    """
+    with _choice_lock:
+        if not _choice:
+            env = os.environ.get(BACKEND_ENV, "").strip()
+            if env and env not in BACKENDS:
+                raise ValueError(f"{BACKEND_ENV} must be one of {', '.join(BACKENDS)} (or unset for the fastest one found), "
+                                 f"got {env!r}")
+            choice = env or ("c" if compiler_works() else "numpy")
+            if announce and not env and choice == "numpy":
+                note(FALLBACK_MESSAGE)
+            _choice.append(choice)
+        return _choice[0]
+
 
 NUMPY_CHUNK = 8192  # samples per NumPy chunk: 64 kB temporaries stay in L2 (measured optimum)
 
@@ -60,11 +151,20 @@ CASADI_CHUNK = 65536
 def _call_numpy(mechanism, name, inputs, geometry, n):
     """The generated NumPy function on chunks of the batch.  It is batch first, like
     ``inputs`` (``(n, k)``), so a chunk is a slice (no copy) and its outputs go straight
-    into place; the chunks bound the temporaries of the straight-line program."""
+    into place; the chunks bound the temporaries of the straight-line program.  One sample is
+    evaluated without its batch axis: the program's intermediates are then NumPy scalars, whose
+    operations cost about a fifth of those on one-element arrays (the same IEEE operations, so
+    the same bits; tests/test_small_calls.py compares every evaluator)."""
     fn = getattr(numpy_module(mechanism), name)
     sig = signature(name, mechanism)
     outs = {o: np.empty((n,) + shape) for o, shape in sig["outputs"]}
     with np.errstate(invalid="ignore", divide="ignore", over="ignore"):
+        if n == 1:
+            res = fn(*(geometry if i == "geometry" else inputs[i] if i in SHARED else inputs[i][0]
+                       for i, _ in sig["inputs"]))
+            for (o, _), val in zip(sig["outputs"], res, strict=True):
+                outs[o][0] = val
+            return outs
         for start in range(0, n, NUMPY_CHUNK):
             stop = min(n, start + NUMPY_CHUNK)
             res = fn(*(geometry if i == "geometry" else inputs[i] if i in SHARED else inputs[i][start:stop]
@@ -118,14 +218,15 @@ _STATUS_IN_BLOCKS = True  # False: large batches on one thread take the whole-ba
 
 def evaluate_status(name: str, inputs: dict, geometry, n: int, mechanism: str, tol: float, screen: float,
                     length: float, accuracy: bool, threads: int = 1, limits: np.ndarray | None = None,
-                    with_status: bool = False) -> tuple:
+                    with_status: bool = False, preset: dict | None = None) -> tuple:
     """Evaluate on backend 'c' with the per-sample status of :mod:`parakin.runtime.c_status`.
 
     ``threads``: at most that many threads (:func:`parakin.runtime.threads.requested`); large
     batches are evaluated by :mod:`parakin.runtime.c_chunked`, with the same outputs and status.
     ``limits``: the limit kernel's ``limits`` vector (C-contiguous float64): the status sets the
     joint-limit bit 64 in the same call (an evaluator with a pose, :func:`has_limit_bit`); None:
-    no limit check.  ``with_status``: also return the status bytes.
+    no limit check.  ``with_status``: also return the status bytes.  ``preset``: output name -> a
+    C-contiguous float64 ``(n,) + shape`` array to write in place (the API's ``out=``).
 
     Returns
     -------
@@ -145,9 +246,9 @@ def evaluate_status(name: str, inputs: dict, geometry, n: int, mechanism: str, t
     lim_ptr = None if limits is None else limits.ctypes.data
     if _chunked(name, mechanism, n, threads):
         outs, bad, status = _chunked_c.evaluate(name, inputs, geometry, n, mechanism, threads, tol, screen, length,
-                                                accuracy, limits)
+                                                accuracy, limits, preset)
         return (outs, bad, status) if with_status else (outs, bad)
-    args, _keep, outs = c_args(mechanism, name, inputs, geometry, n)
+    args, _keep, outs = c_args(mechanism, name, inputs, geometry, n, preset)
     status = np.empty(n, dtype=np.uint8)
     bad = c_function(mechanism, name).status_limits(n, *args, tol, screen, length, int(accuracy), lim_ptr,
                                                      status.ctypes.data)
