@@ -198,7 +198,10 @@ def test_stiffness_is_symmetric_positive_definite_and_batches(name):
     K = m.stiffness(g.reshape(2, 2, -1))
     assert K.shape == (2, 2, 6, 6)
     assert np.all(np.linalg.eigvalsh(K) > 0)
-    np.testing.assert_array_equal(K[1, 0], m.stiffness(g[2]))
+    # one pose alone is the same pose in the batch: to rounding (6e-15 of the largest entry measured;
+    # one sample is evaluated without its batch axis, so summation orders differ), far below the
+    # 1e-9 a wrong pose or limb assignment would show
+    np.testing.assert_allclose(K[1, 0], m.stiffness(g[2]), rtol=0, atol=1e-13 * np.abs(K[1, 0]).max())
 
 
 def test_tool_tip_deflection_does_the_work_of_the_force():

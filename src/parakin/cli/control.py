@@ -15,6 +15,7 @@ from parakin.analysis.trajectory import SPRINT_Z3_MOTION
 from parakin.cli._common import (
     UsageError,
     actuator_units,
+    backend_option,
     figures,
     finite,
     folder_option_type,
@@ -104,8 +105,7 @@ def add_parser(sub):
                    help="output folder (default: results_control)")
     length_unit_option(c)
     param_option(c)
-    c.add_argument("--backend", choices=["c", "numpy"], default="c",
-                   help="evaluators of plant and model (default: the bound C kernels)")
+    backend_option(c, "evaluators of plant and model (the simulation loop runs in C on c)")
     c.add_argument("--no-plots", action="store_true", help="skip the PNG figures")
     quiet_option(c)
     max_memory_option(c)

@@ -23,6 +23,8 @@ from typing import Any
 
 import numpy as np
 
+from parakin.runtime.evaluators import DEFAULT_BACKEND
+
 __all__ = ["ComputedTorque", "gains", "scaled_inertia"]
 
 
@@ -113,7 +115,7 @@ class ComputedTorque:
     """
 
     def __init__(self, mech: Any, reference: Any, *, bandwidth: float = 10.0, damping: float = 1.0,
-                 inertia: Any = None, gravity: Any = None, geometry: Any = None, backend: str = "c",
+                 inertia: Any = None, gravity: Any = None, geometry: Any = None, backend: str = DEFAULT_BACKEND,
                  g0: Any = None) -> None:
         self.K_p, self.K_d = gains(bandwidth, damping)
         self.reference = reference

@@ -23,6 +23,7 @@ from parakin.control.computed_torque import ComputedTorque, scaled_inertia
 from parakin.control.plant import rk4_step
 from parakin.core.validity import DEFAULT_SINGULARITY_TOL
 from parakin.errors import SimulationError
+from parakin.runtime.evaluators import DEFAULT_BACKEND, resolve_backend
 
 __all__ = ["Simulation", "simulate", "reference_samples"]
 
@@ -149,7 +150,7 @@ def simulate(mech: Any, reference: Any, duration: float, *, controller: Callable
              bandwidth: float = 10.0, damping: float = 1.0, control_rate: float = 1000.0,
              integration_rate: float = 10000.0, inertia: Any = None, mismatch: Any = None, gravity: Any = None,
              force_limit: Any = None, noise: tuple[Any, Any] = (0.0, 0.0), seed: int = 0,
-             tool_point: Any = (0.0, 0.0, 0.0), geometry: Any = None, backend: str = "c", loop: str = "c",
+             tool_point: Any = (0.0, 0.0, 0.0), geometry: Any = None, backend: str = DEFAULT_BACKEND, loop: str = "c",
              show_progress: bool | None = None) -> Simulation:
     """Simulate the mechanism tracking ``reference`` under a controller.
 
@@ -202,6 +203,7 @@ def simulate(mech: Any, reference: Any, duration: float, *, controller: Callable
     cr, ir, sub, n, sigmas = _options(duration, control_rate, integration_rate, noise)
     t = np.arange(n) / cr
     g_r, gd_r, gdd_r = reference_samples(reference, t)
+    backend = resolve_backend(backend, "simulate")
     kw = dict(geometry=geometry, backend=backend)
     q_r, qd_r = mech.inverse_kinematics(g_r, **kw), mech.inverse_velocity(g_r, gd_r, **kw)
     qdd_r = mech.inverse_acceleration(g_r, gd_r, gdd_r, **kw)

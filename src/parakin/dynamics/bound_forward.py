@@ -31,6 +31,7 @@ from parakin.core.validity import DEFAULT_SINGULARITY_TOL
 from parakin.dynamics import evaluator_inputs as _dyn
 from parakin.results import ForwardDynamics
 from parakin.runtime import c_dynamics
+from parakin.runtime.evaluators import DEFAULT_BACKEND, resolve_backend
 
 __all__ = ["BoundForwardDynamics"]
 
@@ -66,7 +67,8 @@ class BoundForwardDynamics:
     inputs = ("q", "q_a_dot", "force")
 
     def __init__(self, mech: Any, *, inertia: Any = None, gravity: Any = None, geometry: Any = None,
-                 backend: str = "c", g0: Any = None, limits: Any = None) -> None:
+                 backend: str = DEFAULT_BACKEND, g0: Any = None, limits: Any = None) -> None:
+        backend = resolve_backend(backend, "bind")
         ng, f = len(mech.coordinates), mech.f
         if ng != f:
             raise ValueError(f"forward_dynamics: {mech.name} has {ng} pose coordinates and {f} actuators; the "

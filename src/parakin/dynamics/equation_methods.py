@@ -20,6 +20,7 @@ from parakin.dynamics import equations as _eq
 from parakin.inputs import real_array
 from parakin.kinematics.continuity import continuous_with
 from parakin.results import ForwardDynamics, Result
+from parakin.runtime.evaluators import DEFAULT_BACKEND, resolve_backend
 from parakin.runtime.tolerances import FORWARD_TOL
 
 __all__ = ["EquationMethods"]
@@ -52,7 +53,7 @@ class EquationMethods:
             coordinates: ``J_q^T force = M g_ddot + h`` (..., n_g, n_g), the Hessian of
             the kinetic energy in g_dot.  With ``errors='mask'``: ``Masked(M, valid)``.""", raises=_RAISES)
     def mass_matrix(self, g: ArrayLike, *, inertia: Any = None, coordinates: str = "actuator", geometry: Any = None,
-                    backend: str = "numpy", errors: str = "raise", singularity_tol: float = _TOL, limits: Any = None,
+                    backend: str = DEFAULT_BACKEND, errors: str = "raise", singularity_tol: float = _TOL, limits: Any = None,
                     threads: int | None = None) -> Result:
         """Joint-space mass matrix of the closed chain, the derivative of :meth:`inverse_dynamics`'s
         force by the accelerations (its coefficient of g_ddot, mapped through J_q = dq/dg)."""
@@ -71,7 +72,7 @@ class EquationMethods:
             = M g_ddot + h`` (..., n_g).  With ``errors='mask'``: ``Masked(h, valid)``.""", raises=_RAISES)
     def bias_force(self, g: ArrayLike, g_dot: ArrayLike, *, inertia: Any = None, gravity: ArrayLike | None = None,
                    wrench: ArrayLike | None = None, coordinates: str = "actuator", geometry: Any = None,
-                   backend: str = "numpy", errors: str = "raise", singularity_tol: float = _TOL, limits: Any = None,
+                   backend: str = DEFAULT_BACKEND, errors: str = "raise", singularity_tol: float = _TOL, limits: Any = None,
                    threads: int | None = None) -> Result:
         """Bias force of the equations of motion: :meth:`inverse_dynamics`'s force at zero actuator
         accelerations (``coordinates='pose'``: at zero pose accelerations, times J_q^T)."""
@@ -91,13 +92,14 @@ class EquationMethods:
             ``errors='mask'``: ``Masked(ForwardDynamics, valid)``.""", raises=_RAISES)
     def forward_dynamics(self, q: ArrayLike, q_a_dot: ArrayLike, force: ArrayLike, *, g0: ArrayLike | None = None,
                          inertia: Any = None, gravity: ArrayLike | None = None, wrench: ArrayLike | None = None,
-                         geometry: Any = None, backend: str = "numpy", errors: str = "raise",
+                         geometry: Any = None, backend: str = DEFAULT_BACKEND, errors: str = "raise",
                          singularity_tol: float = _TOL, tol: float = FORWARD_TOL, limits: Any = None,
                          threads: int | None = None) -> Result:
         """Forward dynamics: the accelerations that actuator forces cause,
         ``q_a_ddot = M^-1 (force - h)`` at the pose that forward kinematics finds from ``g0``
         (:meth:`mass_matrix`, :meth:`bias_force`)."""
         func = "forward_dynamics"
+        backend = resolve_backend(backend, func)
         ng, f = len(self.coordinates), self.f
         qa = real_array(q, "q", func, (f,))
         qd = real_array(q_a_dot, "q_a_dot", func, (f,))

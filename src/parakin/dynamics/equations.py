@@ -39,6 +39,7 @@ from parakin.dynamics import evaluator_inputs as _dyn
 from parakin.errors import SingularConfigurationError
 from parakin.inputs import real_array
 from parakin.results import Masked
+from parakin.runtime.evaluators import DEFAULT_BACKEND
 
 if TYPE_CHECKING:  # pragma: no cover
     from parakin.core.protocol import MechanismLike
@@ -81,7 +82,7 @@ def _value(res: Any, errors: str) -> tuple[np.ndarray, np.ndarray | None]:
 
 def terms(mech: MechanismLike, func: str, g: ArrayLike, g_dot: ArrayLike, *, inertia: Any = None,
           gravity: ArrayLike | None = None, wrench: ArrayLike | None = None, geometry: Any = None,
-          backend: str = "numpy", errors: str = "raise", singularity_tol: float = 0.0, limits: Any = None,
+          backend: str = DEFAULT_BACKEND, errors: str = "raise", singularity_tol: float = 0.0, limits: Any = None,
           threads: int | None = None, acceleration: bool = True, dynamics: bool = True) -> Terms:
     """Evaluate the coefficients of the affine maps at states (g, g_dot).
 

@@ -34,6 +34,7 @@ import numpy as np
 from parakin.analysis import csv_table
 from parakin.analysis.trajectory import split_unit
 from parakin.identification.estimate import IdentificationError
+from parakin.runtime.evaluators import DEFAULT_BACKEND
 
 __all__ = ["Measurement", "read_measurements", "filtered_derivatives", "poses", "EFFORTS"]
 
@@ -240,7 +241,7 @@ def filtered_derivatives(t, x, cutoff: float | None = None, *, derivatives: bool
     return xf, xd, xdd, slice(trim, len(t) - trim), how
 
 
-def poses(mech: Any, q, q_dot, q_ddot, *, geometry: Any = None, g0=None, backend: str = "numpy"):
+def poses(mech: Any, q, q_dot, q_ddot, *, geometry: Any = None, g0=None, backend: str = DEFAULT_BACKEND):
     """Poses, coordinate rates and accelerations ``(g, g_dot, g_ddot)`` (n, n_g) of actuator data.
 
     Forward kinematics from ``g0`` (default the home pose) for every sample, then the rates and

@@ -19,6 +19,7 @@ from numpy.typing import ArrayLike
 
 from parakin.dynamics.inertia import inertial_parameters as _inertial_parameters
 from parakin.results import Masked
+from parakin.runtime.evaluators import DEFAULT_BACKEND
 from parakin.stiffness import evaluate as _ev
 from parakin.stiffness import vibration as _vib
 from parakin.stiffness.compliance import compliance_values as _compliance_values
@@ -89,7 +90,7 @@ class StiffnessMethods:
         return _compliance_values(self.spec, dict(zip(self.parameters, geo, strict=True)), compliance)
 
     @_doc
-    def stiffness(self, g: ArrayLike, *, compliance: Any = None, geometry: Any = None, backend: str = "numpy",
+    def stiffness(self, g: ArrayLike, *, compliance: Any = None, geometry: Any = None, backend: str = DEFAULT_BACKEND,
                   errors: str = "raise", limits: Any = None) -> Any:
         """The platform's stiffness K at O' on base axes: (dr; dphi) [m; rad] -> (f; m about O') [N; N m].
 
@@ -124,7 +125,7 @@ class StiffnessMethods:
 
     @_doc
     def deflection(self, g: ArrayLike, wrench: ArrayLike, *, point: ArrayLike | None = None, axes: str = "base",
-                   compliance: Any = None, geometry: Any = None, backend: str = "numpy", errors: str = "raise",
+                   compliance: Any = None, geometry: Any = None, backend: str = DEFAULT_BACKEND, errors: str = "raise",
                    limits: Any = None) -> Any:
         """The platform's small displacement under an external wrench: K dx = w (linear elastostatics).
 
@@ -156,7 +157,7 @@ class StiffnessMethods:
 
     @_doc
     def natural_frequencies(self, g: ArrayLike, *, inertia: Any = None, limbs: bool = False, modes: bool = False,
-                            compliance: Any = None, geometry: Any = None, backend: str = "numpy",
+                            compliance: Any = None, geometry: Any = None, backend: str = DEFAULT_BACKEND,
                             errors: str = "raise", limits: Any = None) -> Any:
         """Natural frequencies of the platform as a rigid body on the elastic limbs: K x = (2 pi f)^2 M x.
 
@@ -204,7 +205,7 @@ class StiffnessMethods:
 
     @_doc
     def stiffness_measures(self, g: ArrayLike, *, point: ArrayLike | None = None, compliance: Any = None,
-                           geometry: Any = None, backend: str = "numpy", errors: str = "raise",
+                           geometry: Any = None, backend: str = DEFAULT_BACKEND, errors: str = "raise",
                            limits: Any = None) -> Any:
         """Scalar stiffness measures for maps and design, at O' or a platform point (the tool tip).
 

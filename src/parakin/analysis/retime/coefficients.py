@@ -12,6 +12,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from parakin.errors import JointLimitError, SingularConfigurationError, UnreachablePoseError
+from parakin.runtime.evaluators import DEFAULT_BACKEND
 
 
 @dataclass(frozen=True)
@@ -47,7 +48,7 @@ def _path_error(exc, s, what):
 
 
 def path_coefficients(mechanism: Any, path: Any, s: ArrayLike, *, geometry: Any = None,
-                      backend: str = "c", limits: Any = None) -> PathCoefficients:
+                      backend: str = DEFAULT_BACKEND, limits: Any = None) -> PathCoefficients:
     """q, q', q'' of a geometric path at the grid ``s``, through the public Mechanism API.
 
     Parameters

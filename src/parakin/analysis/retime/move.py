@@ -16,6 +16,7 @@ from parakin import budget
 from parakin.analysis.retime.options import _limit
 from parakin.analysis.retime.run import SAMPLE_BYTES_PER_COORDINATE, retime
 from parakin.mechanism import Mechanism, get
+from parakin.runtime.evaluators import DEFAULT_BACKEND
 
 MODES = ("actuators", "line")
 
@@ -113,7 +114,7 @@ def _check_poses(mech, q, g_start, g_end, t, geometry, backend) -> tuple[np.ndar
 
 
 def move(mechanism: Any, g_start: ArrayLike, g_end: ArrayLike, *, q_dot_max: ArrayLike, q_ddot_max: ArrayLike,
-         jerk: ArrayLike, mode: str = "actuators", dt: float = 1e-3, geometry: Any = None, backend: str = "c",
+         jerk: ArrayLike, mode: str = "actuators", dt: float = 1e-3, geometry: Any = None, backend: str = DEFAULT_BACKEND,
          gridpoints: int = 1000) -> MoveResult:
     """Jerk-limited time-optimal rest-to-rest move between two poses.
 

@@ -11,6 +11,8 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike
 
+from parakin.runtime.evaluators import DEFAULT_BACKEND
+
 
 class GeometricPath:
     """A path g(s), s in [0, 1], with its first two derivatives.
@@ -179,7 +181,7 @@ def chord_parameter(q: ArrayLike) -> np.ndarray:
 
 
 def path_from_samples(mechanism: Any, G: ArrayLike, *, geometry: Any = None,
-                      backend: str = "c", limits: Any = None) -> tuple[np.ndarray, np.ndarray]:
+                      backend: str = DEFAULT_BACKEND, limits: Any = None) -> tuple[np.ndarray, np.ndarray]:
     """A geometric path ``(s, G)`` from pose samples, parametrized by actuator chord length.
 
     The samples of a timed trajectory (e.g. a CSV file) rest at its ends and
