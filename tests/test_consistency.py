@@ -106,7 +106,8 @@ def test_simulate_refuses_results_that_fail_verification(flipped_rps3, monkeypat
     out = root / "out"
     args = ["simulate", "--mechanism", str(path), "--theta", "20", "--z", "0.3", "--no-plots", "--out", str(out)]
     assert cli.main(args) == 1
-    err = capsys.readouterr().err
+    # (the first run in the fixture's fresh cache announces its C kernels, one line each: backend 'auto')
+    err = "".join(ln for ln in capsys.readouterr().err.splitlines(True) if not ln.startswith("compiling C kernels"))
     assert err.count("\n") == 1, err
     m = re.match(r"parakin simulate: error: verification failed: q_dot deviates from automatic differentiation "
                  r"of the closed-form inverse kinematics by " + NUMBER + r" relative \(tolerance 1e-06\); "

@@ -81,5 +81,8 @@ def test_wheel_installs_and_works(tmp_path, fresh_cache):
     # so no progress bar either)
     run = subprocess.run([sys.executable, "-W", "error", "-m", "parakin", "simulate", "--preset", "sprint-z3", "--out",
                           str(tmp_path / "results")], cwd=tmp_path, env=env, capture_output=True, text=True)
-    assert run.returncode == 0 and run.stderr == "", run.stderr[-2000:]
+    # (backend 'auto' compiles the C kernels into the fresh cache on this first run and says so, one
+    # line each: the announcement issue 29 keeps; nothing else may appear)
+    other = [ln for ln in run.stderr.splitlines() if not ln.startswith("compiling C kernels for prs3: ")]
+    assert run.returncode == 0 and other == [], run.stderr[-2000:]
     assert "wrote " in run.stdout and (tmp_path / "results" / "fig4a_actuated_joints.png").is_file()

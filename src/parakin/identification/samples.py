@@ -69,7 +69,11 @@ def workspace_samples(mech: Any, n: int, *, seed: int = 0, geometry: Any = None,
         g = lo + (hi - lo) * rng.random((m, len(lo)))
         gd = rate * rng.standard_normal((m, len(lo)))
         gdd = 2 * rate * rng.standard_normal((m, len(lo)))
-        res = mech.dynamics_regressor(g, gd, gdd, gravity=gravity, geometry=geometry, errors="mask")
+        # on the NumPy reference backend whatever the default: the pivoted QR of the base parameters
+        # meets exact ties (symmetric limbs, unit-norm columns), which the last bits of Y decide, so
+        # the base chosen, and its names, would otherwise depend on the backend
+        res = mech.dynamics_regressor(g, gd, gdd, gravity=gravity, geometry=geometry, errors="mask",
+                                      backend="numpy")
         ok = np.asarray(res.valid)
         got.append((g[ok], gd[ok], gdd[ok], np.asarray(res.value)[ok]))
         have += int(ok.sum())
