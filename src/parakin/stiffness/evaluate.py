@@ -13,6 +13,7 @@ or constraint singularity, or a limb's wrenches dependent).
 
 from __future__ import annotations
 
+from dataclasses import replace
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
@@ -21,12 +22,13 @@ from parakin.core.validity import check_options
 from parakin.errors import SingularConfigurationError
 from parakin.inputs import flat_batch
 from parakin.stiffness.compliance import compliance_values
+from parakin.stiffness.load_term import loaded_limb_stiffness
 from parakin.stiffness.model import limb_elastics
 
 if TYPE_CHECKING:  # pragma: no cover
     from parakin.core.protocol import MechanismLike
 
-__all__ = ["CHUNK", "RANK_TOL", "elastics", "stiffness_flat", "scaling", "pose_values"]
+__all__ = ["CHUNK", "RANK_TOL", "elastics", "stiffness_flat", "loaded_stiffness_flat", "scaling", "pose_values"]
 
 CHUNK = 4096  # poses per chunk: ~30 arrays of 288 B per limb and pose, a few MB in all
 RANK_TOL = 1e-12  # far above rounding (1e-16 x the eigenvalue spread), far below a real stiffness ratio
@@ -95,3 +97,26 @@ def stiffness_flat(mech: MechanismLike, func: str, chunks: list, valid: np.ndarr
         valid &= ~singular
     K[~valid] = np.nan
     return K
+
+
+def loaded_stiffness_flat(chunks: list, K: np.ndarray, valid: np.ndarray, wrench: np.ndarray) -> np.ndarray:
+    """The total stiffness (n, 6, 6) under the external wrench (n, 6) at O' [N; N m]: per limb the
+    load term (:mod:`parakin.stiffness.load_term`) under its share F_i = K_i K^-1 w of the linear
+    model's equilibrium; ``K`` the linear stiffness (NaN where not ``valid``, kept NaN there)."""
+    out = np.full_like(K, np.nan)
+    s = 0
+    for limbs in chunks:
+        n = limbs[0].K.shape[0]
+        ok = valid[s:s + n]
+        if ok.any():
+            dx = np.linalg.solve(K[s:s + n][ok], wrench[s:s + n][ok][..., None])  # (m, 6, 1)
+            out[s:s + n][ok] = sum(loaded_limb_stiffness(_rows(lb, ok), (lb.K[ok] @ dx)[..., 0]) for lb in limbs)
+        s += n
+    return out
+
+
+def _rows(lb, ok: np.ndarray):
+    """The limb's elastics at the samples ``ok`` only."""
+    act = None if lb.actuator is None else (lb.actuator[0][ok], lb.actuator[1])
+    return replace(lb, C=lb.C[ok], W=lb.W[ok], K=lb.K[ok], beams=[(T[ok], Cl[ok]) for T, Cl in lb.beams],
+                   actuator=act, twists=lb.twists[ok])

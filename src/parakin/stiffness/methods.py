@@ -18,6 +18,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from parakin.dynamics.inertia import inertial_parameters as _inertial_parameters
+from parakin.inputs import flat_batch
 from parakin.results import Masked
 from parakin.runtime.evaluators import DEFAULT_BACKEND
 from parakin.stiffness import evaluate as _ev
@@ -66,6 +67,7 @@ class StiffnessMethods:
 
     spec: Any
     parameters: tuple[str, ...]
+    coordinates: tuple[str, ...]
     geometry_values: Callable[..., tuple[float, ...]]
     characteristic_length: Callable[..., float]
     pose: Callable[..., Any]
@@ -90,30 +92,56 @@ class StiffnessMethods:
         return _compliance_values(self.spec, dict(zip(self.parameters, geo, strict=True)), compliance)
 
     @_doc
-    def stiffness(self, g: ArrayLike, *, compliance: Any = None, geometry: Any = None, backend: str = DEFAULT_BACKEND,
-                  errors: str = "raise", limits: Any = None) -> Any:
+    def stiffness(self, g: ArrayLike, *, compliance: Any = None, wrench: ArrayLike | None = None,
+                  geometry: Any = None, backend: str = DEFAULT_BACKEND, errors: str = "raise",
+                  limits: Any = None) -> Any:
         """The platform's stiffness K at O' on base axes: (dr; dphi) [m; rad] -> (f; m about O') [N; N m].
 
         K = sum_i W_i (W_i^T C_i W_i)^-1 W_i^T over the limbs (:mod:`parakin.stiffness.model`):
         C_i the limb's compliance from its beams and actuator spring, W_i its actuation and
         constraint wrenches (its rows of J, Eq. 6), so a passive joint's free direction carries
-        no stiffness.  Symmetric positive definite at a regular pose; linear (no load term).
+        no stiffness.  Symmetric positive definite at a regular pose.  With ``wrench``, the total
+        stiffness under that finite load (:mod:`parakin.stiffness.load_term`, the virtual-joint
+        method with passive joints under load of Pashkevich, Klimchik & Chablat 2011): each limb's
+        stiffness under its share of the load adds the derivative of its joint twists with the
+        pose; symmetric for a pure force, not under a moment.
 
         Parameters
         ----------
         g : array_like, shape (..., n_g)
             Generalized coordinates of the poses [m or rad].
-        {common}
+        compliance : None, dict, str or Path, optional
+            None: the description's ``[limbs.compliance]``; a dict or a compliance file of overrides
+            (:mod:`parakin.stiffness.compliance`).
+        wrench : array_like, shape (..., 6), optional
+            The external wrench ON the platform ``(f [N]; m [N m] about O')`` on base axes, held
+            fixed on base axes at the moving O' (default None: the linear K; a zero wrench
+            returns the linear K exactly).  A force through the tool tip d = R p: give its moment
+            d x f about O'.
+        geometry : None, Parameters or dict, optional
+            The parameters (default: the description's).
+        backend : {'numpy', 'casadi', 'c'}, optional
+            Which generated inverse kinematics checks reach and joint limits (K itself is NumPy).
+        errors : {'raise', 'mask'}, optional
+            ``'mask'``: unreachable, out-of-limit or singular samples are NaN, ``Masked(value, valid)``.
+        limits : None, False, dict or array_like, optional
+            Joint limits as for every method (False: not checked).
 
         Returns
         -------
         K : ndarray, shape (..., 6, 6)
-            Blocks [N/m, N/rad; N, N m/rad].
+            Blocks [N/m, N/rad; N, N m/rad]: ``dw = K (dr; dphi)``.
 
         {raises}
         """
+        w = None
+        if wrench is not None:  # g and wrench broadcast to one batch
+            batch, flat = flat_batch("stiffness", {"g": (g, len(self.coordinates)), "wrench": (wrench, 6)})
+            g, w = flat["g"].reshape(batch + (-1,)), flat["wrench"]
         batch, _, valid, chunks = _ev.elastics(self, "stiffness", g, geometry, compliance, backend, errors, limits)
         K = _ev.stiffness_flat(self, "stiffness", chunks, valid, self.geometry_values("stiffness", geometry), errors)
+        if w is not None and np.any(w != 0):
+            K = _ev.loaded_stiffness_flat(chunks, K, valid, w)
         K = K.reshape(batch + (6, 6))
         return Masked(K, valid.reshape(batch)) if errors == "mask" else K
 

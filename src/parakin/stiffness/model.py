@@ -51,7 +51,9 @@ class LimbElastics:
     """One limb at n poses: ``C`` (n, 6, 6) [m/N, ...] its compliance at O' with the passive joints
     locked, ``W`` (n, 6, m) the wrenches it can transmit (columns at O'), ``K`` (n, 6, 6) its
     stiffness; ``beams``: per beam (T (n, 6, 6), C_loc (n, 6, 6)); ``actuator``: (t_a (n, 6),
-    1/k_a) or None."""
+    1/k_a) or None; for the load term (:mod:`parakin.stiffness.load_term`): ``twists`` (n, 6, n_j)
+    the joint components' twists at O', base first, ``actuated`` the actuated component's index,
+    ``after`` per beam the number of components it moves with."""
 
     name: str
     C: np.ndarray
@@ -59,6 +61,9 @@ class LimbElastics:
     K: np.ndarray
     beams: list
     actuator: tuple | None
+    twists: np.ndarray | None = None
+    actuated: int | None = None
+    after: tuple = ()
 
 
 def skew(d: np.ndarray) -> np.ndarray:
@@ -158,7 +163,9 @@ def limb_elastics(spec, values: dict, n: int, limbs: tuple[LimbValues, ...], whe
             t = _actuator_twist(lm, back, n)
             act = (t, lv.actuator_compliance)
             C = C + lv.actuator_compliance * t[:, :, None] * t[:, None, :]
-        out.append(LimbElastics(lm.spec.name, C, W, _project(C, W, lm.spec.name, where), beams, act))
+        tw = np.stack([np.broadcast_to(NUMPY.join(sf.move_twist(t, back)), (n, 6)) for t in lm.twists], axis=-1)
+        out.append(LimbElastics(lm.spec.name, C, W, _project(C, W, lm.spec.name, where), beams, act, tw,
+                                lm.actuated, tuple(b.spec.count for b in lv.beams)))
     return out
 
 
