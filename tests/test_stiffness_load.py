@@ -88,3 +88,17 @@ def test_wrench_broadcasts_and_masks():
         mech.stiffness(home, wrench=[0, 0, 1.0])
     with pytest.raises(ValueError, match="stiffness: wrench contains 1 NaN"):
         mech.stiffness(home, wrench=[0, 0, np.nan, 0, 0, 0])
+
+
+def test_the_stiffness_page_quotes_the_load_term_the_code_computes():
+    from pathlib import Path
+
+    page = " ".join((Path(__file__).resolve().parents[1] / "docs" / "stiffness.md").read_text().split())
+    mech = parakin.get("prs3")
+    home = [0.0, 0.0, 0.645]
+    K0 = np.diag(mech.stiffness(home))
+    down, up = (np.diag(mech.stiffness(home, wrench=[0, 0, s * 5000.0, 0, 0, 0])) / K0 - 1 for s in (-1, 1))
+    assert f"# the lateral stiffness at O': {down[0]:+.2e}" in page
+    assert f"lowers the lateral stiffness at O' by {-100 * down[0]:.2f} % and the torsional one by " \
+           f"{-100 * down[5]:.2f} %" in page
+    assert np.allclose(up, -down, rtol=1e-6)  # "raises them by as much": linear in the load (measured 1.4e-7)
