@@ -9,7 +9,9 @@ member back to a new node at p, so the chain goes on at the same point with
 the joint's relative motion free (no geometric offset, whatever s is).  An
 actuated joint is a stub without the release whose axial (torsional) stiffness
 is the drive's: E A / s = k_a (G J / s = k_a).  A spherical joint is three
-revolute stubs about the base axes.  The platform is a node at O' joined to
+revolute stubs about the base axes.  A passive joint's bearing is three stubs
+along the base axes after the joint's, axial and torsional stiffness the
+bearing's (:meth:`_Frame.bearing`).  The platform is a node at O' joined to
 each limb's last node by a rigid member.
 
 "Rigid" members have a finite stiffness: every rigid member of length l gets
@@ -94,6 +96,21 @@ class _Frame:
         self.member(out, back)
         return back
 
+    def bearing(self, cur: str, p, c_t: float, c_r: float) -> str:
+        """A joint's bearing at p: three stubs out along the base axes and back, each with the axial
+        stiffness E A / s = 1/c_t and the torsional G J / s = 1/c_r (rigid where c is 0), stiff in
+        bending: in series, the compliance diag(c_t 1, c_r 1) at p on base axes."""
+        s = 0.5 * self.L
+        kr, L2 = self.kr, self.L**2
+        for axis in np.eye(3):
+            out = self.node(np.asarray(p) + s * axis)
+            A = s / c_t if c_t > 0 else kr * s
+            J = s / c_r if c_r > 0 else kr * L2 * s
+            self.member(cur, out, section=(A, kr * L2 * s, kr * L2 * s, J))
+            cur = self.node(p)
+            self.member(out, cur)
+        return cur
+
 
 def _at(fr: _Frame, cur: str, p) -> str:
     """Continue the chain at p: a rigid member to a new node there unless cur is at p."""
@@ -123,6 +140,9 @@ def _limb(fr: _Frame, lm, lv, platform: str, O: np.ndarray) -> None:
             k_a = 1.0 / lv.actuator_compliance if j.actuated and lv.actuator_compliance > 0 else None
             cur = fr.joint(cur, here, a / np.linalg.norm(a), kind, k_a)
             count += 1
+            for b in lv.bearings:
+                if b.spec.count == count:  # the joint's bearing, in series after it
+                    cur = fr.bearing(cur, here, b.translation, b.rotation)
             for b, X, Y in beams:
                 if b.spec.count == count:
                     cur = _at(fr, cur, X)

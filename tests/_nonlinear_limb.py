@@ -2,7 +2,8 @@
 
 The limb as the exact product of exponentials of its chain (joint components,
 a beam's end as 6 virtual joints: 3 translations along its local axes then 3
-rotations about them, the actuator's spring at its joint), origin at O', the
+rotations about them, a joint's bearing the same on base axes at its point, the
+actuator's spring at its joint), origin at O', the
 springs preloaded so that the undeformed chain (z = 0) is in equilibrium under
 the limb's share F0 (the configuration the code evaluates K at).  For a small
 prescribed platform displacement (dr; dphi) the unknowns are the chain's
@@ -38,11 +39,13 @@ def _elements(le, i):
     components it moves with, the actuator's spring at the actuated component."""
     out = []
     nj = le.twists.shape[-1]
+    six = list(zip(le.bearings, le.bearing_after)) + list(zip(le.beams, le.after))  # a joint's bearing first
     for pos in range(nj + 1):
-        for b, (T, Cl) in enumerate(le.beams):
-            if le.after[b] == pos:
-                Kb = np.linalg.inv(Cl[i])
-                out += [(T[i][k], Kb if k == 0 else None) for k in range(6)]  # rows of T: columns of T^T
+        for (T, Cl), after in six:
+            if after == pos:
+                keep = np.flatnonzero(np.diag(Cl[i]) > 0)  # a bearing rigid in rotation: no rotations
+                Kb = np.linalg.inv(Cl[i][np.ix_(keep, keep)])
+                out += [(T[i][k], Kb if n == 0 else None) for n, k in enumerate(keep)]  # rows of T: columns of T^T
         if pos == nj:
             break
         if pos == le.actuated:

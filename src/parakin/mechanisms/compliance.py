@@ -19,7 +19,19 @@ joint is ideal unless its bearing is given)::
                                      # { rectangle = [width, height], width_along = "s2" },
                                      # { A = .., Iy = .., Iz = .., J = .., y_along = "s2" }
 
-``actuator``, ``E``, ``G`` and the section's sizes are expressions of the
+    [[limbs.compliance.bearings]]    # a passive joint's bearing (optional; default: ideal)
+    joint = 3                        # the joint number (1 = the joint at the base); it needs a point
+    translation = 5.0e8              # N/m at the joint's point, in every direction (the joint's own
+    rotation = 2.0e6                 # motion stays free); N m/rad about axes through its point
+                                     # (either may be left out: rigid that way)
+
+A bearing is a spring at the joint's point in series with the joint: isotropic
+translational and rotational stiffnesses whose components along the joint's own
+motion are idle (the free joint takes them), so only the directions the joint
+does not move in deform (a revolute's radial, axial and tilt; a spherical
+joint's translations).
+
+``actuator``, ``E``, ``G``, the section's sizes and a bearing's stiffnesses are expressions of the
 geometry parameters only (a rod's section may depend on its length),
 evaluated at run time like the inertia (:mod:`parakin.stiffness.compliance`
 checks the values and takes overrides); ``from``, ``to``, ``width_along`` and
@@ -36,8 +48,8 @@ from parakin.errors import DescriptionError
 from parakin.mechanisms.bodies import component_labels
 from parakin.mechanisms.expr import Expr, ExprError, compile_expr
 
-__all__ = ["BeamSpec", "LimbCompliance", "SECTION_KINDS", "parse_limb_compliance", "section_table",
-           "check_beam_names"]
+__all__ = ["BeamSpec", "BearingSpec", "LimbCompliance", "SECTION_KINDS", "parse_limb_compliance", "parse_bearings",
+           "section_table", "check_beam_names"]
 
 #: section kind: (the keys of its table, the key of its orientation or None)
 SECTION_KINDS = {
@@ -69,12 +81,24 @@ class BeamSpec:
 
 
 @dataclass(frozen=True)
+class BearingSpec:
+    """A passive joint's bearing: ``joint`` its 0-based joint index, ``count`` the joint components
+    up to and including it, the stiffnesses [N/m, N m/rad] (None: rigid that way)."""
+
+    joint: int
+    count: int
+    translation: Expr | None
+    rotation: Expr | None
+
+
+@dataclass(frozen=True)
 class LimbCompliance:
     """A limb's declared compliance: the actuator's springs in series [N/m or N m/rad] (empty:
-    a rigid drive, or no actuator) and its beams."""
+    a rigid drive, or no actuator), its beams and its passive joints' bearings."""
 
     actuator: tuple[Expr, ...] = ()
     beams: tuple[BeamSpec, ...] = ()
+    bearings: tuple[BearingSpec, ...] = ()
 
 
 def _err(where, msg):
@@ -151,7 +175,7 @@ def parse_limb_compliance(where, table, joints, variables, params, fill) -> Limb
     variables)`` fills a beam's name template (the parser's safe substitution)."""
     if table is None:
         return None
-    _keys(where, table, ("actuator", "beams", "doc"))
+    _keys(where, table, ("actuator", "beams", "bearings", "doc"))
     actuated = any(j.actuated for j in joints)
     if "actuator" in table and not actuated:
         _err(f"{where}.actuator", "the limb has no actuated joint")
@@ -168,7 +192,34 @@ def parse_limb_compliance(where, table, joints, variables, params, fill) -> Limb
         out.append(BeamSpec(fill(w, b["name"], variables), _count(f"{w}.after", b["after"], joints),
                             _expr(f"{w}.from", b["from"]), _expr(f"{w}.to", b["to"]),
                             _expr(f"{w}.E", b["E"], params), _expr(f"{w}.G", b["G"], params), kind, sizes, axis))
-    return LimbCompliance(springs, tuple(out))
+    bearings = parse_bearings(f"{where}.bearings", table.get("bearings", []), joints, params)
+    return LimbCompliance(springs, tuple(out), bearings)
+
+
+def parse_bearings(where, tables, joints, params) -> tuple[BearingSpec, ...]:
+    """``[[limbs.compliance.bearings]]`` (or an override's array): at most one per passive joint
+    with a point."""
+    if not isinstance(tables, list) or len(tables) > len(joints):
+        _err(where, f"expected an array of at most {len(joints)} tables [[limbs.compliance.bearings]]")
+    out = []
+    for k, b in enumerate(tables):
+        w = f"{where}[{k}]"
+        _keys(w, b, ("joint", "translation", "rotation", "doc"), ("joint",))
+        j = b["joint"]
+        j = int(j) if isinstance(j, float) and j.is_integer() else j  # (a Python override's 2.0)
+        if isinstance(j, bool) or not isinstance(j, int) or not 1 <= j <= len(joints):
+            _err(f"{w}.joint", f"expected a joint number in 1..{len(joints)}, got {j!r}")
+        if joints[j - 1].actuated:
+            _err(f"{w}.joint", f"joint {j} is the actuated one (its drive's stiffness is the actuator's)")
+        if joints[j - 1].point is None:
+            _err(f"{w}.joint", f"joint {j} has no point (a bearing acts at the joint's point)")
+        if any(o.joint == j - 1 for o in out):
+            _err(f"{w}.joint", f"joint {j} has two bearings")
+        if "translation" not in b and "rotation" not in b:
+            _err(w, "give translation [N/m] or rotation [N m/rad] (or both)")
+        t, r = (_expr(f"{w}.{key}", b[key], params) if key in b else None for key in ("translation", "rotation"))
+        out.append(BearingSpec(j - 1, sum(jt.dof for jt in joints[:j]), t, r))
+    return tuple(out)
 
 
 def check_beam_names(where, limbs) -> None:

@@ -15,6 +15,9 @@ language)::
     E = 70e9
     section = { tube = [0.025, 0.004] }
 
+    [bearings]                       # passive joints' bearings by limb name: replace the limb's
+    "limb 1" = [{ joint = 2, translation = 4.0e8, rotation = 3.0e6 }]   # ([] : ideal joints)
+
 Checks (:class:`ComplianceError`, a ValueError naming the limb and the beam):
 finite positive stiffnesses and moduli within :data:`PLAUSIBLE`, positive
 section sizes (a tube's wall less than its radius); at a pose
@@ -32,11 +35,17 @@ from pathlib import Path
 from parakin import files
 from parakin.errors import DescriptionError, FileAccessError
 from parakin.formulas.backend import NUMPY
-from parakin.mechanisms.compliance import BeamSpec, actuator_springs, section_table
+from parakin.mechanisms.compliance import (
+    BeamSpec,
+    BearingSpec,
+    actuator_springs,
+    parse_bearings,
+    section_table,
+)
 from parakin.mechanisms.expr import ExprError
 
-__all__ = ["ComplianceError", "PLAUSIBLE", "Beam", "LimbValues", "compliance_values", "load_compliance_file",
-           "section_properties", "MAX_FILE_BYTES"]
+__all__ = ["ComplianceError", "PLAUSIBLE", "Beam", "Bearing", "LimbValues", "compliance_values",
+           "load_compliance_file", "section_properties", "MAX_FILE_BYTES"]
 
 MAX_FILE_BYTES = 1_000_000  # a compliance file lists a few limbs and beams; refuse anything huge
 
@@ -70,13 +79,24 @@ class Beam:
 
 
 @dataclass(frozen=True)
+class Bearing:
+    """A passive joint's bearing: ``spec`` (its joint), the compliances 1/k translational [m/N] and
+    rotational [rad/(N m)] at the joint's point (0: rigid that way)."""
+
+    spec: BearingSpec
+    translation: float
+    rotation: float
+
+
+@dataclass(frozen=True)
 class LimbValues:
     """A limb's compliance values: the actuator's compliance 1/k (sum over the springs in series)
-    [m/N or rad/(N m)], 0 for a rigid or no drive; its beams."""
+    [m/N or rad/(N m)], 0 for a rigid or no drive; its beams; its passive joints' bearings."""
 
     name: str
     actuator_compliance: float
     beams: tuple[Beam, ...]
+    bearings: tuple[Bearing, ...] = ()
 
 
 def _check(quantity: str, value: float, where: str) -> float:
@@ -136,6 +156,12 @@ def _beam(b: BeamSpec, geometry: dict, where: str) -> Beam:
     return Beam(b, E, G, *section_properties(b.kind, sizes, f"{w}: section"))
 
 
+def _bearing(b: BearingSpec, geometry: dict, where: str) -> Bearing:
+    w = f"{where}: bearing of joint {b.joint + 1}"
+    return Bearing(b, *(0.0 if e is None else _springs((e,), geometry, f"{w}: {key}")
+                        for e, key in ((b.translation, "translation"), (b.rotation, "rotation"))))
+
+
 def _springs(exprs, geometry: dict, where: str) -> float:
     return sum(1.0 / _check("stiffness", _value(e, geometry, where), where) for e in exprs)
 
@@ -177,23 +203,26 @@ def compliance_values(spec, geometry: dict, compliance=None, where: str = "compl
             if b.name in over["beams"]:
                 b = replace(b, **over["beams"][b.name])
             beams.append(_beam(b, geometry, f"{where}: {lb.name}"))
-        out.append(LimbValues(lb.name, _springs(springs, geometry, f"{where}: {lb.name}: actuator"), tuple(beams)))
+        declared = lc.bearings if lc is not None else ()
+        bearings = tuple(_bearing(b, geometry, f"{where}: {lb.name}") for b in over["bearings"].get(lb.name, declared))
+        out.append(LimbValues(lb.name, _springs(springs, geometry, f"{where}: {lb.name}: actuator"), tuple(beams),
+                              bearings))
     return tuple(out)
 
 
 def _overrides(spec, compliance, where: str) -> dict:
     """The overrides as expressions: ``{"actuator": springs, "actuators": {limb: springs},
     "beams": {beam: {field: value}}}``."""
-    out: dict = {"actuator": (), "actuators": {}, "beams": {}}
+    out: dict = {"actuator": (), "actuators": {}, "beams": {}, "bearings": {}}
     if compliance is None:
         return out
     if not isinstance(compliance, dict):
         raise ComplianceError(f"{where}: expected None, a dict or a compliance file (TOML), "
                               f"got {type(compliance).__name__}")
-    unknown = set(compliance) - {"actuator", "actuators", "beams"}
+    unknown = set(compliance) - {"actuator", "actuators", "beams", "bearings"}
     if unknown:
         raise ComplianceError(f"{where}: unknown key(s) {', '.join(sorted(map(str, unknown)))} "
-                              "(allowed: actuator, actuators, beams)")
+                              "(allowed: actuator, actuators, beams, bearings)")
     params = spec.parameter_names
     limbs = {lb.name: lb for lb in spec.limbs}
     beams = {b.name for lb in spec.limbs if lb.compliance is not None for b in lb.compliance.beams}
@@ -209,6 +238,11 @@ def _overrides(spec, compliance, where: str) -> dict:
             if name not in beams:
                 raise ComplianceError(f"{where}.beams: {name!r} is not a beam ({', '.join(sorted(beams))})")
             out["beams"][name] = _beam_override(f"{where}.beams.{name}", table, params)
+        for name, tables in _table(compliance, "bearings", where).items():
+            if name not in limbs:
+                raise ComplianceError(f"{where}.bearings: {name!r} is not a limb ({', '.join(limbs)})")
+            out["bearings"][name] = parse_bearings(f"{where}.bearings.{name}", _plain(tables), limbs[name].joints,
+                                                   params)
     except DescriptionError as exc:
         raise ComplianceError(str(exc)) from None
     return out

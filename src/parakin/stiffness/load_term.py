@@ -1,12 +1,14 @@
 """The load-dependent (geometric) stiffness of a limb: the virtual-joint method with passive joints under load.
 
 Pashkevich, Klimchik & Chablat, "Enhanced stiffness modeling of manipulators
-with passive joints", Mech. Mach. Theory 46 (2011) 662-679 (Sec. 3, Eqs. 17-22).
+with passive joints", Mech. Mach. Theory 46 (2011) 662-679, whose structure this follows.
 Each limb is a serial chain, base first, of its joint components and its virtual
 springs: a beam's 6 virtual joints at its loaded end Y (3 translations along its
 local axes, then 3 rotations about them through Y: the chain's product of
 exponentials in that order), stiffness ``C_loc^-1``, inserted after the ``after``
-components it moves with (beams of one link in their declared order); the
+components it moves with (beams of one link in their declared order, after the
+bearing of the joint before them: its 6 virtual joints the same way on base
+axes at the joint's point, compliance ``C_b``); the
 actuator's spring at the actuated joint (which is otherwise locked), stiffness
 ``k_a`` along its unit twist.  The passive joints q are free.
 
@@ -27,7 +29,8 @@ J_q dq`` with ``A = (K_t - H_tt)^-1 = (1 - C_t H_tt)^-1 C_t``:
     [[J_t A J_t^T, J_q + J_t A H_tq], [J_q^T + H_qt A J_t^T, H_qq + H_qt A H_tq]] [dF; dq] = [dx; 0],
 
 the limb's total stiffness ``dF = K_i dx`` the top-left block of the inverse
-(Pashkevich et al. write H with the opposite sign).  With F = 0 it is
+(the signs as this linearization gives them; tests/test_stiffness_load.py checks
+them against a nonlinear equilibrium).  With F = 0 it is
 ``W_i (W_i^T C_i W_i)^-1 W_i^T`` (:mod:`parakin.stiffness.model`).  Assumptions
 beyond the linear model's: the limb's geometry is the one at the given pose
 (its joints from the inverse kinematics there), its springs carrying F (the
@@ -50,12 +53,12 @@ def chain(le: LimbElastics) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     C_t (n, n_t, n_t) in the springs' order."""
     n = le.C.shape[0]
     cols, spring, blocks = [], [], []
-    beams = sorted(range(len(le.beams)), key=lambda b: le.after[b])  # stable: declared order within a link
+    # 6-dof springs: a joint's bearing right after it, then the link's beams in their declared order
+    six = list(zip(le.bearings, le.bearing_after, strict=True)) + list(zip(le.beams, le.after, strict=True))
     nj = le.twists.shape[-1]
     for pos in range(nj + 1):
-        for b in (b for b in beams if le.after[b] == pos):
-            T, Cl = le.beams[b]
-            cols.append(np.swapaxes(T, -1, -2))  # T^T: unit twists of the end's local axes, at O'
+        for (T, Cl), _ in (e for e in six if e[1] == pos):
+            cols.append(np.swapaxes(T, -1, -2))  # T^T: unit twists of the spring's axes at its point, at O'
             spring += [True] * 6
             blocks.append(Cl)
         if pos == nj:

@@ -6,8 +6,8 @@ Chablat & Wenger, Mech. Mach. Theory 44 (2009) 966-982, whose passive
 joints are projected out the same way).  Assumptions: small deformations
 (linear elasticity about the pose), massless limbs loaded only at their ends,
 straight prismatic Euler-Bernoulli beams (no shear deformation), rigid base
-and platform, ideal passive joints (no friction, no clearance, no bearing
-compliance), an actuated joint as a linear spring along (about) its axis.
+and platform, ideal passive joints (no friction, no clearance) unless a bearing
+is declared, an actuated joint as a linear spring along (about) its axis.
 
 * Every section of a serial limb carries the whole wrench w (f; m at O', base
   axes) the limb exerts on the platform, so the compliances add: a beam from
@@ -17,7 +17,9 @@ compliance), an actuated joint as a linear spring along (about) its axis.
   ``T = [[R^T, 0], [-R^T [d]x, R^T]]`` (d = Y - O') and its end twist, referred
   to O', is ``T^T (u; theta)``: ``C_beam = T^T C_loc T``.  The actuator adds
   ``t_a t_a^T / k_a`` (t_a its unit joint twist at O'; springs in series add
-  their compliances).  ``C_i`` is the sum: the platform's small displacement
+  their compliances); a passive joint's bearing adds ``T_b^T C_b T_b``, C_b =
+  diag(1/k_t, 1/k_r) at the joint's point on base axes (its components along the
+  joint's free motion are idle: W_i is reciprocal to it).  ``C_i`` is the sum: the platform's small displacement
   (dr; dphi) [m; rad] at O' produced by w if every passive joint were locked.
 * A passive joint moves freely: the limb transmits only wrenches w = W_i lam
   reciprocal to its passive joint twists, W_i (6 x m_i) its actuation and
@@ -30,7 +32,7 @@ compliance), an actuated joint as a linear spring along (about) its axis.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -53,7 +55,9 @@ class LimbElastics:
     stiffness; ``beams``: per beam (T (n, 6, 6), C_loc (n, 6, 6)); ``actuator``: (t_a (n, 6),
     1/k_a) or None; for the load term (:mod:`parakin.stiffness.load_term`): ``twists`` (n, 6, n_j)
     the joint components' twists at O', base first, ``actuated`` the actuated component's index,
-    ``after`` per beam the number of components it moves with."""
+    ``after`` per beam the number of components it moves with; ``bearings``: per passive joint's
+    bearing (T (n, 6, 6) at its point on base axes, C_b (n, 6, 6)) and ``bearing_after`` the
+    components up to and including its joint."""
 
     name: str
     C: np.ndarray
@@ -64,6 +68,8 @@ class LimbElastics:
     twists: np.ndarray | None = None
     actuated: int | None = None
     after: tuple = ()
+    bearings: list = field(default_factory=list)
+    bearing_after: tuple = ()
 
 
 def skew(d: np.ndarray) -> np.ndarray:
@@ -139,6 +145,22 @@ def _beam_terms(limb, lv: LimbValues, origin: np.ndarray, n: int, where: str) ->
     return out
 
 
+def _bearing_terms(limb, lv: LimbValues, origin: np.ndarray, n: int, where: str) -> list:
+    """Per bearing (T, C_b): a spring at the joint's point p, C_b = diag(c_t 1, c_r 1) on base axes
+    moved to O' by T (the joint's own motion, in series, takes the components along it)."""
+    out = []
+    for b in lv.bearings:
+        try:
+            p = _vec(limb.spec.joints[b.spec.joint].point.evaluate(limb.env, NUMPY), n)
+        except ExprError as exc:
+            raise ComplianceError(f"{where}: bearing of joint {b.spec.joint + 1}: {exc}") from None
+        Cb = np.zeros((n, 6, 6))
+        Cb[:, :3, :3] = b.translation * np.eye(3)
+        Cb[:, 3:, 3:] = b.rotation * np.eye(3)
+        out.append((wrench_transform(np.broadcast_to(np.eye(3), (n, 3, 3)), p - origin), Cb))
+    return out
+
+
 def _actuator_twist(lm, back, n: int) -> np.ndarray:
     """The actuated joint's unit twist at O' (n, 6): a unit direction (P) or unit axis (R, H)."""
     t = np.broadcast_to(NUMPY.join(sf.move_twist(lm.twists[lm.actuated], back)), (n, 6))
@@ -158,6 +180,8 @@ def limb_elastics(spec, values: dict, n: int, limbs: tuple[LimbValues, ...], whe
         W = np.stack([np.broadcast_to(w, (n, 6)) for w in wr], axis=-1)
         beams = _beam_terms(lm, lv, origin, n, f"{where}: {lm.spec.name}")
         C = sum((np.swapaxes(T, -1, -2) @ Cl @ T for T, Cl in beams), np.zeros((n, 6, 6)))
+        bearings = _bearing_terms(lm, lv, origin, n, f"{where}: {lm.spec.name}")
+        C = C + sum((np.swapaxes(T, -1, -2) @ Cb @ T for T, Cb in bearings), np.zeros((n, 6, 6)))
         act = None
         if lm.actuated is not None and lv.actuator_compliance > 0:
             t = _actuator_twist(lm, back, n)
@@ -165,7 +189,8 @@ def limb_elastics(spec, values: dict, n: int, limbs: tuple[LimbValues, ...], whe
             C = C + lv.actuator_compliance * t[:, :, None] * t[:, None, :]
         tw = np.stack([np.broadcast_to(NUMPY.join(sf.move_twist(t, back)), (n, 6)) for t in lm.twists], axis=-1)
         out.append(LimbElastics(lm.spec.name, C, W, _project(C, W, lm.spec.name, where), beams, act, tw,
-                                lm.actuated, tuple(b.spec.count for b in lv.beams)))
+                                lm.actuated, tuple(b.spec.count for b in lv.beams), bearings,
+                                tuple(b.spec.count for b in lv.bearings)))
     return out
 
 
