@@ -25,6 +25,7 @@ from parakin.cli._common import (
     LengthUnit,
     UsageError,
     actuator_units,
+    angle,
     backend_option,
     check_samples,
     csv_bytes,
@@ -125,11 +126,15 @@ def add_parser(sub):
     geo.add_argument("--b", type=pos, help="base radius OB_i (m) (= --param b=...)")
     geo.add_argument("--l3", type=pos, help="rod length P_iA_i (m) (= --param l3=...)")
     mot = s.add_argument_group("motion law (--preset only; default: the paper's values)")
-    mot.add_argument("--psi-dot-max", type=pos, metavar="RAD/S",
-                     help="cruise precession rate (default 7 pi/15 = 1.466 rad/s, 14 rpm; printed 1.47)")
-    mot.add_argument("--psi-ddot-max", type=pos, metavar="RAD/S2", help="peak acceleration (default 11.96)")
-    mot.add_argument("--psi-total", type=pos, metavar="DEG", help="total precession (default 360 deg)")
-    mot.add_argument("--theta", type=finite("any"), metavar="DEG", help="constant nutation (default 40 deg)")
+    mot.add_argument("--psi-dot-max", type=angle("rad/s", 1, "positive"), metavar="RATE",
+                     help="cruise precession rate: rad/s, or with a unit 14rpm, 84deg/s (default 7 pi/15 = "
+                          "1.466 rad/s, 14 rpm; printed 1.47)")
+    mot.add_argument("--psi-ddot-max", type=angle("rad/s2", 2, "positive"), metavar="ACC",
+                     help="peak acceleration: rad/s^2, or with a unit 685deg/s2 (default 11.96 rad/s^2)")
+    mot.add_argument("--psi-total", type=angle("deg", 0, "positive"), metavar="ANGLE",
+                     help="total precession: deg, or with a unit 6.283rad (default 360 deg)")
+    mot.add_argument("--theta", type=angle("deg"), metavar="ANGLE",
+                     help="constant nutation: deg, or with a unit 0.698rad (default 40 deg)")
     mot.add_argument("--z", type=finite("any"), help="constant height of O' (default 645 mm)")
     mot.add_argument("--dt", type=pos, metavar="S", help="sampling period (default 0.001 s)")
     backend_option(s)
@@ -261,8 +266,8 @@ def _trajectory(mech, args, length: LengthUnit):
     kw = {
         "psi_dot_max": args.psi_dot_max or law.psi_dot_max,
         "psi_ddot_max": args.psi_ddot_max or law.psi_ddot_max,
-        "psi_total": math.radians(args.psi_total) if args.psi_total else law.psi_total,
-        "theta": math.radians(args.theta) if args.theta is not None else law.theta,
+        "psi_total": args.psi_total or law.psi_total,  # (the option types return rad)
+        "theta": args.theta if args.theta is not None else law.theta,
         "z": args.z * length.scale if args.z is not None else law.z,
     }
     try:
