@@ -48,7 +48,7 @@ def add_parser(sub):
                    help="unit of the angles in --pose (default deg)")
     length_unit_option(p, "unit of lengths in options and output (default: m)")
     param_option(p)
-    p.add_argument("--compliance", metavar="FILE.toml", help="compliance overrides (actuator, actuators, beams)")
+    p.add_argument("--compliance", metavar="FILE.toml", help="compliance overrides (actuator, actuators, beams, bearings)")
     p.add_argument("--inertia", metavar="FILE.toml", help="inertia overrides ([bodies.<name>] tables)")
     p.add_argument("--tool-force", type=values("tool-force"), metavar="FX,FY,FZ",
                    help="force [N] on the tool at --tool-point (the negative of the cutting force on the part)")
