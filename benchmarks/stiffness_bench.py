@@ -4,7 +4,8 @@
 
 * ``Mechanism.stiffness`` of the 3-PRS (Sprint Z3, its illustrative compliance) over N
   random poses of the workspace box (NumPy, chunked; joint limits off), poses/s by wall and
-  CPU time, and one pose per call (the per-call overhead);
+  CPU time, and one pose per call (the per-call overhead); the same with ``wrench=`` (the
+  load term, :mod:`parakin.stiffness.load_term`) and its ratio to the linear K;
 * in the same run, the frame finite-element model of tests/_fe_frame.py (PyNite, if
   installed): its time per pose (two solves, Richardson), and the ratio.
 
@@ -63,6 +64,10 @@ def main(argv=None) -> None:
         wall, cpu = _timed(lambda g=g: mech.stiffness(g, limits=False), repeats)
         print(f"  {f'N = {n}':34s} {n / wall:15.4g} {n / cpu:14.4g} {cpu / n * 1e6:14.3g}")
         per_pose = cpu / n
+        w = [300.0, -200.0, -3000.0, 40.0, -60.0, 25.0]  # the load term under a cutting-size wrench
+        wall, cpu = _timed(lambda g=g: mech.stiffness(g, wrench=w, limits=False), repeats)
+        print(f"  {f'N = {n}, wrench= (the load term)':34s} {n / wall:15.4g} {n / cpu:14.4g} "
+              f"{cpu / n * 1e6:14.3g}   x{cpu / n / per_pose:.3g} the linear K's")
     sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
     try:
         from _fe_frame import fe_stiffness
