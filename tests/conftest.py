@@ -47,6 +47,7 @@ SLOW: dict[str, str] = {
     # frame finite-element models (PyNite), two solves per pose: 1-7 s each
     "test_stiffness.py::test_stiffness_agrees_with_a_frame_finite_element_model": "frame FE models (PyNite)",
     "test_stiffness.py::test_oriented_sections_agree_with_the_frame_model": "frame FE models (PyNite)",
+    "test_stiffness_bearings.py::test_bearings_agree_with_the_frame_model": "frame FE models (PyNite)",
     "test_docs.py::test_sphinx_site_builds_without_warnings": "builds the documentation site (Sphinx)",
     "test_install.py::test_wheel_installs_and_works": "builds the wheel, pip-installs it, derives from it",
     # derivations
