@@ -39,7 +39,7 @@ def test_angles_and_accelerations_with_and_without_units():
 @pytest.mark.parametrize(("argv", "words"), [
     (["--psi-dot-max", "14rpms"], "'14rpms' is not a number (a number, optionally with one of the units deg/s, "
                                   "rad/s, rpm; none: rad/s)"),
-    (["--psi-dot-max=-3rpm"], "must be positive"),
+    (["--psi-dot-max=-3rpm"], "'-3rpm' must be positive"),
     (["--theta", "40 degrees"], "is not a number"),
 ])
 def test_a_bad_angle_is_one_usage_line(capsys, argv, words):

@@ -82,11 +82,12 @@ def angle(bare: str, per: int = 0, kind: str = "any"):
     def conv(text):
         t = text.strip().lower().replace(" ", "")
         unit = next((u for u in sorted(units, key=len, reverse=True) if t.endswith(u)), None)
+        num = t[: -len(unit)] if unit else t
         try:
-            return number(t[: -len(unit)] if unit else t) * units[unit or bare]
-        except argparse.ArgumentTypeError as exc:  # name the units it may end with
-            raise argparse.ArgumentTypeError(f"{exc} (a number, optionally with one of the units "
-                                             f"{', '.join(units)}; none: {bare})") from None
+            return number(num) * units[unit or bare]
+        except argparse.ArgumentTypeError as exc:  # the value as typed, and the units it may end with
+            raise argparse.ArgumentTypeError(f"{str(exc).replace(repr(num), repr(text), 1)} (a number, optionally "
+                                             f"with one of the units {', '.join(units)}; none: {bare})") from None
 
     return conv
 
