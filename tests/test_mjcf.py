@@ -153,7 +153,7 @@ def test_parakins_computed_torque_controller_closes_the_loop_on_mujocos_plant():
         k = min(int(round(tk / SOLVER["timestep"])), len(t) - 1)
         return q_r[k], qd_r[k], qdd_r[k]
 
-    controller = ComputedTorque(mech, reference, bandwidth=20.0, damping=1.0, g0=tr.g[0], backend="numpy")
+    controller = ComputedTorque(mech, reference, bandwidth=20.0, damping=1.0, g0=tr.g[0])
     run = track(mech, model, t, tr.g, tr.g_dot, tr.g_ddot, controller=controller, every=50)
     # the two models agree to 1e-14 (mj_inverse above), so what is left is MuJoCo's soft closures
     # and its implicit integrator against parakin's rigid model: measured 1.28e-6 m, the bound of
