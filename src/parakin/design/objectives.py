@@ -3,11 +3,31 @@
 Each entry states its quantity at one task sample (CasADi SX of the pose and the geometry,
 from the generated Functions) and how the samples combine into one number,
 so IPOPT gets its exact gradient and Hessian by automatic differentiation of the generated
-Functions.  A new objective is one :class:`Objective` added to :data:`OBJECTIVES`: the
-stiffness and natural-frequency objectives go here once their generated evaluators exist,
-with a ``per_sample`` that calls them through ``ctx.evaluator(name, ...)`` (the smallest
-eigenvalue of the stiffness in a smooth form, as :func:`kappa_function` does for the
-condition number) and the ``combine`` of the condition entry (:func:`aggregate`).
+Functions.  A new objective is one :class:`Objective` added to :data:`OBJECTIVES`.
+
+The stiffness, the natural frequency
+------------------------------------
+``stiffness``: K from :mod:`parakin.design.stiffness` (the elastostatic model of
+:mod:`parakin.stiffness.model` restated in CasADi SX; the compliance values are numbers,
+the geometry symbolic); per sample ``reference * tr(C_b^k)^(1/k)``, C_b the translational
+(force, [m/N]) or rotational (couple, [rad/(N m)]) 3 x 3 block of C = K^-1 at O'.  With
+c_max the block's largest eigenvalue, ``c_max <= tr(C_b^k)^(1/k) <= 3^(1/k) c_max``: its
+reciprocal is a smooth lower bound of the smallest stiffness (``min_translational`` or
+``min_rotational`` of :meth:`Mechanism.stiffness_measures`), within ``3^(1/k)`` (1.15 at
+k = 8).  ``reference`` (default 1e7 N/m or 1e5 N m/rad) makes the value dimensionless and
+of order one.  Samples combine by the power mean (p large: towards the least stiff sample).
+Minimizing it maximizes the stiffness.
+
+``frequency``: per sample ``(2 pi reference)^2 tr((K^-1 M)^k)^(1/k)``, M the platform's
+spatial inertia at O' (the limbs massless, as ``natural_frequencies(limbs=False)``); the
+eigenvalues of K^-1 M are 1/omega_j^2, so ``reference / sqrt(value)`` is a lower bound of
+the lowest natural frequency within ``6^(1/(2k))``.
+
+The moving mass, the stroke
+---------------------------
+``mass``: the sum of every body's mass from the description's expressions [kg].
+``stroke``: :func:`stroke_bound` of the inverse kinematics' q over the task samples, a
+smooth upper bound of the largest actuator stroke [m or rad].
 
 The actuator forces
 -------------------
@@ -35,11 +55,14 @@ towards the worst) or a log-sum-exp ``log((1/n) sum exp(t kappa_i)) / t``.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
-__all__ = ["OBJECTIVES", "Objective", "aggregate", "kappa_function", "power_mean"]
+from parakin.design.stiffness import platform_mass_sx, smooth_compliance, smooth_period
+
+__all__ = ["OBJECTIVES", "Objective", "aggregate", "kappa_function", "power_mean", "stroke_bound"]
 
 
 @dataclass(frozen=True)
@@ -171,6 +194,85 @@ def _force_combine(values, options: dict):
     return power_mean(values, options["p"])
 
 
+def _check_number(name: str, key: str, v, lo: float, hi: float, what: str) -> None:
+    if isinstance(v, bool) or not isinstance(v, (int, float)) or not lo <= v <= hi:
+        raise ValueError(f"design: objective {name}: {key} must be {what} in [{lo:g}, {hi:g}], got {v!r}")
+
+
+def _check_k(name: str, k) -> None:
+    if isinstance(k, bool) or not isinstance(k, int) or k < 1 or k & (k - 1):
+        raise ValueError(f"design: objective {name}: k must be a power of two (1, 2, 4, 8, ...), got {k!r}")
+
+
+_STIFFNESS_REFERENCE = {"translational": 1e7, "rotational": 1e5}  # N/m, N m/rad: a machine tool's order
+
+
+def _stiffness_sample(ctx, options: dict):
+    block = options["block"]
+    if block not in _STIFFNESS_REFERENCE:
+        raise ValueError(f"design: objective stiffness: block must be 'translational' or 'rotational', got {block!r}")
+    _check_k("stiffness", options["k"])
+    _check_number("stiffness", "p", options["p"], 1, 1e3, "a number")
+    _check_number("stiffness", "reference", options["reference"], 0, 1e13, "a stiffness (0: automatic)")
+    ref = options["reference"] or _STIFFNESS_REFERENCE[block]
+    return ref * smooth_compliance(ctx.stiffness(), block, options["k"])
+
+
+def _frequency_sample(ctx, options: dict):
+    import casadi as ca
+
+    _check_k("frequency", options["k"])
+    _check_number("frequency", "p", options["p"], 1, 1e3, "a number")
+    _check_number("frequency", "reference", options["reference"], 1e-3, 1e6, "a frequency [Hz]")
+    if ctx.mech.spec.platform is None:
+        raise ValueError("design: objective frequency needs the platform's inertia ([platform] in the description)")
+    R = ca.reshape(ctx.evaluator("pose")["R"], 3, 3).T  # row-major -> the 3 x 3 matrix
+    M = platform_mass_sx(ctx.inertia()[:10], R)
+    return (2 * math.pi * options["reference"]) ** 2 * smooth_period(ctx.stiffness(), M, options["k"])
+
+
+def _pmean_combine(values, options: dict):
+    return power_mean(values, options["p"])
+
+
+def _mass_sample(ctx, options: dict):
+    import casadi as ca
+
+    inertia = ctx.inertia()
+    return ca.sum1(inertia[0::10])  # every body's mass (platform and the limbs' moving links)
+
+
+def _mass_combine(values, options: dict):
+    return values[0, 0]  # the same at every sample: it does not depend on the pose
+
+
+def stroke_bound(values, t: float):
+    """The smooth largest actuator stroke over the samples, an upper bound (CasADi, ``values`` (m, n)).
+
+    Per actuator ``LSE_t(q) + LSE_t(-q)`` with ``LSE_t(v) = log(sum_i exp(t v_i)) / t`` (a sum, not a
+    mean: ``max v <= LSE_t(v) <= max v + log(n) / t``), so it lies in ``[range, range + 2 log(n)/t]``;
+    over the actuators the same LSE (``+ log(m) / t`` at most): ``stroke <= value <= stroke +
+    (2 log(n) + log(m)) / t``.
+    """
+    import casadi as ca
+
+    def lse(v, axis_sum):
+        top = ca.mmax(v)  # shifted for range (exact, as :func:`aggregate`)
+        return top + ca.log(axis_sum(ca.exp(t * (v - top)))) / t
+
+    strokes = ca.vertcat(*[lse(values[r, :], ca.sum2) + lse(-values[r, :], ca.sum2) for r in range(values.size1())])
+    return lse(strokes, ca.sum1)
+
+
+def _stroke_sample(ctx, options: dict):
+    _check_number("stroke", "t", options["t"], 1, 1e8, "a sharpness [1/m or 1/rad]")
+    return ctx.evaluator("inverse_kinematics")["q"]
+
+
+def _stroke_combine(values, options: dict):
+    return stroke_bound(values, options["t"])
+
+
 OBJECTIVES: dict[str, Objective] = {
     "condition": Objective(
         "condition", "smooth worst (power mean) condition number of the unit-scaled J over the task samples", "1",
@@ -179,4 +281,19 @@ OBJECTIVES: dict[str, Objective] = {
         "force", "power mean of the actuator forces (times lever: motor torques) along the task trajectory, from "
         "the inverse dynamics (p = 2: RMS; large p: towards the peak)", "N or N m",
         {"p": 2.0, "lever": 1.0}, _force_sample, _force_combine, "trajectory"),
+    "stiffness": Objective(
+        "stiffness", "reference / (smooth smallest stiffness) over the task samples: the power mean of tr(C_b^k)^(1/k), "
+        "C_b the translational or rotational block of K^-1 (>= 1/the block's smallest stiffness)", "1",
+        {"block": "translational", "k": 8, "p": 8.0, "reference": 0.0}, _stiffness_sample, _pmean_combine),
+    "frequency": Objective(
+        "frequency", "(reference / smooth lowest natural frequency)^2 over the task samples (the platform on the "
+        "elastic limbs, limbs massless): the power mean of (2 pi reference)^2 tr((K^-1 M)^k)^(1/k)", "1",
+        {"k": 8, "p": 8.0, "reference": 100.0}, _frequency_sample, _pmean_combine),
+    "mass": Objective(
+        "mass", "the moving mass: every body's mass from the description's expressions of the geometry", "kg",
+        {}, _mass_sample, _mass_combine),
+    "stroke": Objective(
+        "stroke", "the smooth largest actuator stroke the task samples need (an upper bound: log-sum-exp of the "
+        "inverse kinematics' q, sharpness t)", "m or rad",
+        {"t": 1e4}, _stroke_sample, _stroke_combine),
 }

@@ -30,6 +30,7 @@ import numpy as np
 
 from parakin.core.joint_limits import limit_names
 from parakin.design.objectives import OBJECTIVES, kappa_function
+from parakin.design.stiffness import compliance_parameters, round_axes, stiffness_sx
 from parakin.design.task import trajectory_samples
 from parakin.formulas.backend import backend_of
 from parakin.runtime import artifacts
@@ -55,6 +56,10 @@ class Context:
         Every parameter of the description [m or rad], in its order.
     g_dot, g_ddot : casadi.SX, (n_g, 1) or None
         The rates and accelerations at a trajectory sample (None for the task workspace's).
+    start : dict or None
+        The parameter values the compliance values are evaluated at (None: the description's).
+    variables : tuple of str
+        The decision variables (a stiffness objective refuses one a compliance expression uses).
     """
 
     mech: Any
@@ -62,6 +67,8 @@ class Context:
     geometry: Any
     g_dot: Any = None
     g_ddot: Any = None
+    start: dict | None = None
+    variables: tuple = ()
     _kappa: dict = field(default_factory=dict)
     _memo: dict = field(default_factory=dict)
 
@@ -107,6 +114,20 @@ class Context:
         return self.evaluator("inverse_dynamics", g_dot=self.g_dot, g_ddot=self.g_ddot,
                               wrench_force=ca.DM.zeros(3), wrench_moment=ca.DM.zeros(3), inertia=self.inertia(),
                               gravity=ca.DM(self.mech.spec.gravity))
+
+    def stiffness(self):
+        """The platform's stiffness K (6 x 6 SX) at O' on base axes (:mod:`parakin.design.stiffness`)."""
+        if "K" not in self._memo:
+            start = self.start if self.start is not None else self.mech.default_geometry.as_dict()
+            used = sorted(set(self.variables) & compliance_parameters(self.mech.spec))
+            if used:
+                raise ValueError(f"design: the stiffness objectives take the compliance values as numbers: "
+                                 f"{', '.join(used)} appears in [limbs.compliance] (fix it, or leave the "
+                                 "stiffness objectives out)")
+            axes = round_axes(self.mech, start, self.mech.home_pose)
+            self._memo["K"] = stiffness_sx(self.mech, self.g, self.geometry, self.evaluator("pose")["constrained"],
+                                           start, axes)
+        return self._memo["K"]
 
     def kappa(self, k: int):
         """The smooth condition number at this sample (shared by objective and constraint)."""
@@ -203,14 +224,14 @@ def _rows(ctx: Context, spec, mech) -> list:
     return rows
 
 
-def _trajectory_terms(mech, spec, on_path, geometry) -> dict:
+def _trajectory_terms(mech, spec, on_path, geometry, start: dict) -> dict:
     """The weighted trajectory objectives: their per-sample Function mapped over the trajectory."""
     import casadi as ca
 
     g, g_dot, g_ddot = trajectory_samples(mech, spec.trajectory)
     n_g, n_p = len(mech.coordinates), len(mech.parameters)
     ctx = Context(mech, ca.SX.sym("g", n_g), ca.SX.sym("geometry", n_p), ca.SX.sym("g_dot", n_g),
-                  ca.SX.sym("g_ddot", n_g))
+                  ca.SX.sym("g_ddot", n_g), start, tuple(spec.variables))
     per_sample = [OBJECTIVES[name].per_sample(ctx, options) for _, (name, _, options) in on_path]
     F = ca.Function("per_trajectory_sample", [ctx.g, ctx.g_dot, ctx.g_ddot, ctx.geometry], [ca.vertcat(*per_sample)])
     m = g.shape[0]
@@ -242,7 +263,8 @@ def build_problem(spec, mech, samples: np.ndarray) -> Problem:
     fixed.update({n: v for n, v in spec.fixed.items() if n not in names})
     n = samples.shape[0]
     n_g, n_p = len(mech.coordinates), len(mech.parameters)
-    ctx = Context(mech, ca.SX.sym("g", n_g), ca.SX.sym("geometry", n_p))
+    start = {**mech.default_geometry.as_dict(), **fixed}  # the compliance values' geometry
+    ctx = Context(mech, ca.SX.sym("g", n_g), ca.SX.sym("geometry", n_p), start=start, variables=names)
     on_task = [(i, o) for i, o in enumerate(spec.objectives) if OBJECTIVES[o[0]].over == "task"]
     on_path = [(i, o) for i, o in enumerate(spec.objectives) if OBJECTIVES[o[0]].over == "trajectory"]
     per_sample = [OBJECTIVES[name].per_sample(ctx, options) for _, (name, _, options) in on_task]
@@ -258,7 +280,7 @@ def build_problem(spec, mech, samples: np.ndarray) -> Problem:
         terms[i] = weight * OBJECTIVES[name].combine(out[at:at + e.numel(), :], options)
         at += e.numel()
     if on_path:
-        terms.update(_trajectory_terms(mech, spec, on_path, geometry))
+        terms.update(_trajectory_terms(mech, spec, on_path, geometry, start))
     f = sum((terms[i] for i in sorted(terms)), ca.MX(0))
     env = {k: geometry[i] for i, k in enumerate(mech.parameters)}
     be = backend_of(x)
