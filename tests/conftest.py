@@ -151,6 +151,8 @@ SLOW: dict[str, str] = {
     "front, two starts each (4-10 s)",
     "test_design.py::test_jit_compiled_problem_gives_the_same_optimum": "compiles an NLP to C (3-10 s)",
     "test_design.py::test_starts_on_a_dask_local_cluster_are_the_local_run": "a dask LocalCluster (2-5 s)",
+    "test_design_objectives.py::test_pareto_front_of_stiffness_against_condition_number": "four points of a "
+    "Pareto front with the stiffness objective, two starts each (2-5 s)",
 }
 # fixture -> why every test that uses it is slow (module-scoped fixtures that derive or run the CLI)
 SLOW_FIXTURES: dict[str, str] = {

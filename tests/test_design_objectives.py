@@ -159,3 +159,35 @@ def test_stiffness_objective_refuses_a_variable_in_the_compliance(monkeypatch):
 def test_bad_objective_options_are_one_line_errors(objective, match):
     with pytest.raises(ValueError, match=match):
         _problem(objective)
+
+
+def test_pareto_front_of_stiffness_against_condition_number():
+    """Condition number against the stiffness objective: f1 rises and f2 falls along the front, no feasible
+    point of an 11 x 11 grid beats a front point in both (beyond 1e-9 relative, IPOPT's tolerance), and
+    each point's f2 is the NumPy stiffness oracle's value there (1e-10)."""
+    import casadi as ca
+
+    from parakin.design.pareto import pareto_front
+
+    mech = parakin.get("prs3")
+    spec = design_spec({"variables": {"b": [0.2, 0.4], "l3": [0.45, 0.65]},
+                        "task": {"theta": [0.0, 0.3], "psi": [-3.0, 3.0], "z": [0.58, 0.66], "samples": 8},
+                        "objectives": [{"name": "condition"}, {"name": "stiffness"}],
+                        "constraints": {"reach_margin": 0.05}, "solver": {"starts": 2}})
+    samples = np.asarray(task_samples(mech, spec.task))
+    prob = build_problem(spec, mech, samples)
+    front = pareto_front(prob, spec, 4)
+    assert np.all(np.diff(front.f1) >= -1e-9 * front.f1[:-1]) and np.all(np.diff(front.f2) <= 1e-9 * front.f2[:-1])
+    assert front.f2[-1] < 0.5 * front.f2[0]  # a real trade-off: the stiff end is twice as stiff (a bound of it)
+    for f2, geo in zip(front.f2, front.geometries, strict=True):
+        assert f2 == pytest.approx(_block_oracle(mech, samples, geo, "translational")[0], rel=1e-10)
+    terms = ca.Function("t", [prob.nlp["x"]], prob.terms)
+    u = np.linspace(0, 1, 11)
+    for x0 in u:
+        for x1 in u:
+            g = np.array(prob.functions["g"]([x0, x1])).reshape(-1)
+            if not (np.all(g >= prob.lbg) and np.all(g <= prob.ubg)):
+                continue
+            a, b = (float(v) for v in terms([x0, x1]))
+            dominated = (front.f1 > a * (1 + 1e-9)) & (front.f2 > b * (1 + 1e-9))
+            assert not dominated.any(), (x0, x1, a, b)
