@@ -173,9 +173,10 @@ def _page_blocks(language: str) -> list[str]:
 
 
 def test_the_design_page_example_runs_and_its_file_is_the_same_design(tmp_path, capsys):
-    """docs/design.md: the Python block runs as printed (its asserts hold), and the TOML block is
-    the same design, run through the command line (report, description, summary written)."""
-    (code,), (toml, objectives) = _page_blocks("python"), _page_blocks("toml")
+    """docs/design.md: the Python blocks run as printed (their asserts hold), and the TOML block is
+    the same design as the first, run through the command line (report, description, summary written)."""
+    (code, stiffness_code), (toml, objectives) = _page_blocks("python"), _page_blocks("toml")
+    exec(compile(stiffness_code, "docs/design.md, the stiffness block", "exec"), {})
     import tomllib
 
     both = design_spec(tomllib.loads(toml + objectives))  # the second block completes the first
