@@ -53,7 +53,7 @@ def _stroke_oracle(mech, samples, geo, t=1e4):
     def lse(v):
         return v.max() + np.log(np.exp(t * (v - v.max())).sum()) / t
 
-    return lse(np.array([lse(q[:, r]) + lse(-q[:, r]) for r in range(q.shape[1])])), q
+    return lse(np.array([lse(q[:, r]) + lse(-q[:, r]) for r in range(q.shape[1])])) / 0.01, q  # / reference
 
 
 def _check_gradient(prob, oracle):
@@ -123,7 +123,7 @@ def test_stroke_objective_against_the_inverse_kinematics():
         assert float(prob.functions["f"](x)) == pytest.approx(f_np, rel=1e-10)
         stroke = (q.max(0) - q.min(0)).max()
         # the stated bound, n = 3 samples, m = 3 actuators, t = 1e4 / m
-        assert stroke <= f_np <= stroke + (2 * np.log(3) + np.log(3)) / 1e4
+        assert stroke <= 0.01 * f_np <= stroke + (2 * np.log(3) + np.log(3)) / 1e4
     _check_gradient(prob, lambda geo: _stroke_oracle(mech, samples, geo)[0])
 
 

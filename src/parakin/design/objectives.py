@@ -27,7 +27,8 @@ The moving mass, the stroke
 ---------------------------
 ``mass``: the sum of every body's mass from the description's expressions [kg].
 ``stroke``: :func:`stroke_bound` of the inverse kinematics' q over the task samples, a
-smooth upper bound of the largest actuator stroke [m or rad].
+smooth upper bound of the largest actuator stroke [m or rad], divided by ``reference``
+(default 0.01: an objective of order one, which IPOPT's L-BFGS needs to converge).
 
 The actuator forces
 -------------------
@@ -266,11 +267,13 @@ def stroke_bound(values, t: float):
 
 def _stroke_sample(ctx, options: dict):
     _check_number("stroke", "t", options["t"], 1, 1e8, "a sharpness [1/m or 1/rad]")
+    _check_number("stroke", "reference", options["reference"], 1e-9, 1e3, "a stroke [m or rad]")
     return ctx.evaluator("inverse_kinematics")["q"]
 
 
 def _stroke_combine(values, options: dict):
-    return stroke_bound(values, options["t"])
+    # divided by the reference: an objective of order one (IPOPT's L-BFGS stalls on one of 0.1)
+    return stroke_bound(values, options["t"]) / options["reference"]
 
 
 OBJECTIVES: dict[str, Objective] = {
@@ -293,7 +296,7 @@ OBJECTIVES: dict[str, Objective] = {
         "mass", "the moving mass: every body's mass from the description's expressions of the geometry", "kg",
         {}, _mass_sample, _mass_combine),
     "stroke": Objective(
-        "stroke", "the smooth largest actuator stroke the task samples need (an upper bound: log-sum-exp of the "
-        "inverse kinematics' q, sharpness t)", "m or rad",
-        {"t": 1e4}, _stroke_sample, _stroke_combine),
+        "stroke", "the smooth largest actuator stroke the task samples need / reference (an upper bound: "
+        "log-sum-exp of the inverse kinematics' q, sharpness t)", "1",
+        {"t": 1e4, "reference": 0.01}, _stroke_sample, _stroke_combine),
 }
