@@ -5,7 +5,8 @@ worst condition number (power mean p = 8 of kappa_8) over 1000 Latin hypercube s
 task box, reach, stroke, joint-limit and condition constraints; IPOPT from Latin hypercube
 starts, its NLP compiled to C (``jit``; target: at most 30 s on one core, compiling included), then SciPy's ``differential_evolution`` on the
 same objective and constraints (the same CasADi Functions, so only the search differs; no
-gradient polish), its objective, evaluations and time, and the ratios.  CPU and wall time.
+gradient polish), its objective, evaluations and time, and the ratios; then the same design for
+the stiffness objective on 200 samples.  CPU and wall time.
 """
 
 from __future__ import annotations
@@ -77,6 +78,21 @@ def main():
     print(f"  DE     objective {r.fun:.10g}  {dwall:7.2f} s wall, {dcpu:7.2f} s CPU, {count} objective "
           f"evaluations (+ as many of the constraints), relative difference {rel:.1e}")
     print(f"  ratio DE / IPOPT: {dwall / wall:.1f} x wall, {dcpu / cpu:.1f} x CPU, {count / evals:.1f} x evaluations")
+    stiffness_synthesis(100 if args.quick else 200)
+
+
+def stiffness_synthesis(n: int) -> None:
+    """The same three-parameter design with the stiffness objective (the smallest translational
+    stiffness's smooth bound, K in CasADi SX over every sample at every iteration), compiled to C."""
+    spec = dict(SPEC, task=dict(SPEC["task"], samples=n), objective={"name": "stiffness"})
+    t0, c0 = time.perf_counter(), time.process_time()
+    res = synthesize(spec, progress=False)
+    wall, cpu = time.perf_counter() - t0, time.process_time() - c0
+    bound = 1e7 / res.best.objective
+    print(f"design prs3 for stiffness, {n} task samples, {len(res.runs)} IPOPT starts: {wall:7.2f} s wall, "
+          f"{cpu:7.2f} s CPU (gcc's not counted); smallest translational stiffness >= {bound:.4g} N/m "
+          f"(smooth bound); KKT {res.kkt[0]:.1e}/{res.kkt[1]:.1e}")
+    print("         geometry [mm]: " + ", ".join(f"{k} {v * 1e3:.3f}" for k, v in res.geometry.items()))
 
 
 if __name__ == "__main__":
