@@ -71,6 +71,8 @@ SLOW: dict[str, str] = {
     "test_generated.py::test_casadi_generated_c_compiles_and_agrees": CC,
     # real compilations into a fresh cache (fresh_cache)
     "test_artifacts.py::test_a_truncated_library_is_rebuilt_not_a_sigbus": FROM_SCRATCH,
+    "test_cli_robustness.py::test_description_file_without_sympy_cli": FROM_SCRATCH + " (backend auto: the "
+    "built-in's kernels, 25 s)",
     "test_artifacts.py::test_a_library_built_from_other_source_is_replaced": FROM_SCRATCH,
     "test_artifacts.py::test_a_library_that_never_matches_its_record_is_an_error": FROM_SCRATCH,
     "test_artifacts.py::test_a_library_without_its_record_is_rebuilt": FROM_SCRATCH,
