@@ -288,9 +288,24 @@ def test_pareto_front_is_monotone_and_no_grid_point_dominates_it():
             assert not dominated.any(), (x0, x1, a, b)
 
 
-def test_jit_compiled_problem_gives_the_same_optimum():
-    """[solver] jit = true: CasADi's C of the same functions: the same optimum to IPOPT's tolerance."""
+def test_jit_compiled_problem_gives_the_same_optimum(tmp_path, monkeypatch):
+    """[solver] jit = true: CasADi's C of the same functions: the same optimum to IPOPT's tolerance;
+    and nothing of the compilation is left in the user's working folder (CasADi's jit_tmp*.c and
+    tmp_casadi_compiler_shell*.o were, before)."""
     from parakin.runtime import c_build
+
+    from parakin.design import solve as design_solve
+
+    monkeypatch.chdir(tmp_path)
+    seen = []  # the working folder while each compiled solver is alive (a run stopped then leaves it so)
+    real_solver = design_solve._solver
+
+    def solver_and_folder(problem, options):
+        solver = real_solver(problem, options)
+        seen.append(sorted(p.name for p in tmp_path.iterdir()))
+        return solver
+
+    monkeypatch.setattr(design_solve, "_solver", solver_and_folder)
 
     try:
         c_build.find_compiler()
@@ -303,6 +318,8 @@ def test_jit_compiled_problem_gives_the_same_optimum():
     # the same arithmetic in C and in CasADi's virtual machine, up to the compiler's reassociation
     assert compiled.best.objective == pytest.approx(plain.best.objective, rel=1e-12)
     assert compiled.geometry["b"] == pytest.approx(plain.geometry["b"], abs=1e-8)
+    assert seen and all(names == [] for names in seen), seen
+    assert sorted(p.name for p in tmp_path.iterdir()) == []
 
 
 def test_starts_on_a_dask_local_cluster_are_the_local_run():

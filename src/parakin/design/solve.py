@@ -17,9 +17,15 @@ a few hundred task samples on.
 
 from __future__ import annotations
 
+import atexit
+import os
+import shutil
+import tempfile
 import time
+import uuid
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
 
@@ -80,6 +86,17 @@ JIT_FLAGS = ["-O1"]
 seconds and runs within 10 % of -O3 (the loops are CasADi's straight-line code)."""
 
 
+_JIT_FOLDER: list[str] = []
+
+
+def _jit_folder() -> str:
+    """One private temporary folder per process for CasADi's JIT files, removed at exit."""
+    if not _JIT_FOLDER:
+        _JIT_FOLDER.append(tempfile.mkdtemp(prefix="parakin-jit-"))
+        atexit.register(shutil.rmtree, _JIT_FOLDER[0], True)
+    return _JIT_FOLDER[0]
+
+
 def _solver(problem, options):
     import casadi as ca
 
@@ -88,9 +105,19 @@ def _solver(problem, options):
             "ipopt.hessian_approximation": "exact" if options.hessian == "exact" else "limited-memory"}
     if options.jit:
         # f, g, their derivatives as C (CasADi's code generation, compiled once per solver)
+        # (CasADi writes its .c, .o and .so into the working folder unless given a directory: the user's
+        # folder would collect jit_tmp*.c and tmp_casadi_compiler_shell*.o; a private folder instead)
         opts.update({"jit": True, "compiler": "shell",
-                     "jit_options": {"compiler": c_build.find_compiler(), "flags": JIT_FLAGS, "verbose": False}})
-    return ca.nlpsol("design", "ipopt", problem.nlp, opts)
+                     "jit_options": {"compiler": c_build.find_compiler(), "flags": JIT_FLAGS, "verbose": False,
+                                     "directory": _jit_folder() + os.sep},
+                     # nlpsol writes its C source into the working folder whatever the directory (CasADi
+                     # 3.8) and leaves it there: a name of our own, removed once compiled (below)
+                     "jit_name": f"parakin_design_jit_{uuid.uuid4().hex[:12]}"})
+    solver = ca.nlpsol("design", "ipopt", problem.nlp, opts)
+    if options.jit:
+        for leftover in Path.cwd().glob(opts["jit_name"] + "*.c"):
+            leftover.unlink(missing_ok=True)
+    return solver
 
 
 WORKING_ROWS = 20
