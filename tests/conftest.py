@@ -71,6 +71,8 @@ SLOW: dict[str, str] = {
     "test_generated.py::test_casadi_generated_c_compiles_and_agrees": CC,
     # real compilations into a fresh cache (fresh_cache)
     "test_artifacts.py::test_a_truncated_library_is_rebuilt_not_a_sigbus": FROM_SCRATCH,
+    "test_control.py::test_cli_control_labels_revolute_forces_in_newton_metres_and_refuses_a_description_without_bodies": DERIVES,
+    "test_control.py::test_the_control_page_s_command_runs": CLI,
     "test_cli_robustness.py::test_description_file_without_sympy_cli": FROM_SCRATCH + " (backend auto: the "
     "built-in's kernels, 25 s)",
     "test_artifacts.py::test_a_library_built_from_other_source_is_replaced": FROM_SCRATCH,

@@ -49,6 +49,9 @@ def test_text_output_names_units(capsys):
     (["--pose", "0,0,0.645", "--compliance", "/nonexistent/c.toml"], "compliance file"),
     (["--pose", "0,0,5"], "joint limit"),
     (["--mechanism", "delta", "--preset", "sprint-z3", "--pose", "0,0,0.6"], "leave out --mechanism"),
+    # beyond a 1000 t press the linear deflection overflowed to NaN, written into --json (a reviewer's find)
+    (["--pose", "0,0,0.645", "--tool-force", "1e308,1e308,-1e308"], "--tool-force: wrench force"),
+    (["--pose", "0,0,0.645", "--tool-point", "1e300,0,0"], "--tool-point: point"),
 ])
 def test_bad_input_is_one_line_exit_2(capsys, argv, match):
     assert main(["stiffness", *argv]) == 2
@@ -113,3 +116,13 @@ def test_simulate_takes_the_tool_force_on_tool_axes(tmp_path):
     force = m.inverse_dynamics(tr.g, tr.g_dot, tr.g_ddot, wrench=w).force
     np.testing.assert_allclose(data[:, [header.index(f"f{i}[N]") for i in (1, 2, 3)]], force, rtol=1e-12)
     assert json.loads((out / "summary.json").read_text())["dynamics"]["tool_force_axes"] == "tool"
+
+
+def test_the_api_refuses_a_load_beyond_the_plausible_ranges():
+    m = parakin.get("prs3")
+    with pytest.raises(ValueError, match="deflection: wrench force"):
+        m.deflection([0.0, 0.0, 0.645], [1e308, 0, 0, 0, 0, 0])
+    with pytest.raises(ValueError, match="deflection: point"):
+        m.deflection([0.0, 0.0, 0.645], [0, 0, -500.0, 0, 0, 0], point=[np.nan, 0, 0])
+    with pytest.raises(ValueError, match="stiffness: wrench moment"):
+        m.stiffness([0.0, 0.0, 0.645], wrench=[0, 0, 0, 0, 0, np.inf])

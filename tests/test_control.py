@@ -225,3 +225,46 @@ def test_where_the_c_loop_stops_the_python_loop_says_why():
     loop stops there, the Python loop raises the joint-limit error with the time."""
     with pytest.raises(SimulationError, match=r"at t = 0\.4\d* s .*stroke"):
         simulate(MECH, SPRINT_Z3_MOTION, 0.5, integration_rate=1000, mismatch=1.1, force_limit=340.0)
+
+
+def test_cli_control_labels_revolute_forces_in_newton_metres_and_refuses_a_description_without_bodies(
+        tmp_path, capsys):
+    """The Delta's actuators are revolute: its force columns are [N m] (they were all [N]); a
+    description without bodies is one line, not an internal 'no generated evaluator' message."""
+    from parakin.cli.app import main
+    from parakin.mechanisms import load
+
+    out = tmp_path / "d"
+    assert main(["control", "--mechanism", "delta", "--duration", "0.02", "--integration-rate", "2000",
+                 "--no-plots", "--quiet", "--out", str(out)]) == 0
+    head = (out / "control.csv").read_text().splitlines()[0].split(",")
+    assert "force1 [N m]" in head and "command3 [N m]" in head and not any(h.endswith(" [N]") for h in head)
+    text = load("prs3").text
+    cut = text.index("[platform]")
+    bare = text[:cut] + text[text.index("[[parameters]]"):]
+    bare = "\n".join(ln for ln in bare.split("\n"))
+    start = bare.index("# Moving links of each limb")
+    end = bare.index("# Joint limits")
+    path = tmp_path / "nobodies.toml"
+    path.write_text(bare[:start] + bare[end:])
+    assert main(["control", "--mechanism", str(path), "--quiet", "--out", str(tmp_path / "n")]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "declares no bodies" in err, err
+
+
+def test_the_control_page_s_command_runs(tmp_path, capsys):
+    """docs/control.md's command line as printed (a 2.0 N m motor limit there saturated the first
+    actuator and the run stopped at a joint limit: found by a reviewer)."""
+    import re
+    import shlex
+    from pathlib import Path
+
+    from parakin.cli.app import main
+
+    page = (Path(__file__).resolve().parents[1] / "docs" / "control.md").read_text()
+    block = re.search(r"```text\n(parakin control .*?)```", page, re.S).group(1)
+    argv = shlex.split(block.replace("\\\n", " "))[1:]
+    out = argv.index("--out")
+    argv[out + 1] = str(tmp_path / argv[out + 1])
+    assert main(argv) == 0, capsys.readouterr().err
+    assert (tmp_path / "results_control" / "control.csv").is_file()

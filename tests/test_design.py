@@ -292,9 +292,8 @@ def test_jit_compiled_problem_gives_the_same_optimum(tmp_path, monkeypatch):
     """[solver] jit = true: CasADi's C of the same functions: the same optimum to IPOPT's tolerance;
     and nothing of the compilation is left in the user's working folder (CasADi's jit_tmp*.c and
     tmp_casadi_compiler_shell*.o were, before)."""
-    from parakin.runtime import c_build
-
     from parakin.design import solve as design_solve
+    from parakin.runtime import c_build
 
     monkeypatch.chdir(tmp_path)
     seen = []  # the working folder while each compiled solver is alive (a run stopped then leaves it so)

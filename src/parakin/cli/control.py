@@ -143,6 +143,9 @@ def _limits(mech, args, q_scale):
 def run(args) -> int:
     """parakin control."""
     mech, length, geo = setup(args)
+    if not mech.body_names:
+        raise UsageError(f"{mech.name} declares no bodies ([platform] and [[limbs.bodies]] in its description): "
+                         "a simulation of its motion needs their inertia")
     q_units = actuator_units(mech)
     q_scale = length.to_si(q_units)
     reference, duration, source = _reference(mech, args, length, geo)
@@ -197,7 +200,8 @@ def _csv(mech, sim, length, q_units, torque) -> bytes:
     for label, arr in (("tool_ref", sim.tool_ref), ("tool", sim.tool), ("e_tool", sim.tool - sim.tool_ref)):
         cols += [(f"{label}_{a} [{lu}]", arr[:, i:i + 1] * length.k) for i, a in enumerate("xyz")]
     for label, arr in (("command", sim.command), ("force", sim.force), ("saturated", sim.saturated.astype(float))):
-        cols += [(f"{label}{j + 1}" + ("" if label == "saturated" else " [N]"), arr[:, j:j + 1]) for j in range(f)]
+        cols += [(f"{label}{j + 1}" + ("" if label == "saturated" else " [N]" if q_units[j] == "m" else " [N m]"),
+                  arr[:, j:j + 1]) for j in range(f)]
     if torque is not None:
         cols += [(f"motor_torque{j + 1} [N m]", torque[:, j:j + 1]) for j in range(f)]
     data = np.hstack([a for _, a in cols]) + 0.0

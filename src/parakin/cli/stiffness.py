@@ -18,6 +18,7 @@ from parakin.cli._common import (
     setup,
     values,
 )
+from parakin.stiffness.methods import check_load
 
 HELP = """\
 The elastostatic model (parakin.stiffness): each limb a serial chain of
@@ -89,6 +90,7 @@ def _results(mech, g, geo, args, length) -> dict:
     point = _vector3(args.tool_point, "--tool-point")
     point = point * length.scale if point is not None else (
         np.array(SPRINT_Z3_TOOL_POINT) if mech.key == "prs3" else np.zeros(3))
+    check_load("parakin stiffness: --tool-point", None, point)
     opts = {"compliance": args.compliance, "geometry": geo}
     K = mech.stiffness(g, **opts)
     _, R = mech.pose(g, geometry=geo)
@@ -103,6 +105,7 @@ def _results(mech, g, geo, args, length) -> dict:
     out.update({k: float(v) for k, v in mech.stiffness_measures(g, point=point, **opts).items()})
     if args.tool_force is not None:
         f = _vector3(args.tool_force, "--tool-force")
+        check_load("parakin stiffness: --tool-force", np.r_[f, 0, 0, 0])
         dx = mech.deflection(g, np.r_[f, 0, 0, 0], point=point, axes=args.force_axes, **opts)
         out["deflection"] = {"axes": args.force_axes, "force_N": f.tolist(), "dr_m": dx[:3].tolist(),
                              "dphi_rad": dx[3:].tolist()}

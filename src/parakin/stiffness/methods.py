@@ -18,6 +18,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from parakin.dynamics.inertia import inertial_parameters as _inertial_parameters
+from parakin.dynamics.inertia import plausible
 from parakin.inputs import flat_batch
 from parakin.results import Masked
 from parakin.runtime.evaluators import DEFAULT_BACKEND
@@ -60,6 +61,20 @@ def _doc(func: Callable) -> Callable:
         text = text.replace("        {" + key + "}", textwrap.indent(textwrap.dedent(block).strip("\n"), " " * 8))
     func.__doc__ = text
     return func
+
+
+def check_load(func: str, wrench: ArrayLike | None = None, point: ArrayLike | None = None) -> None:
+    """A one-line ValueError unless ``wrench`` (..., 6) [N; N m] and ``point`` (..., 3) [m] are finite
+    and in the plausible ranges of :data:`parakin.dynamics.inertia.PLAUSIBLE` (a 1000 t press, a
+    point within 10 m of O'): beyond them the linear deflection is meaningless and its square
+    overflows to NaN."""
+    if wrench is not None:
+        w = np.asarray(wrench, dtype=float)
+        if w.shape[-1:] == (6,):
+            plausible("force", w[..., :3], f"{func}: wrench force")
+            plausible("moment", w[..., 3:], f"{func}: wrench moment")
+    if point is not None:
+        plausible("point", np.asarray(point, dtype=float), f"{func}: point")
 
 
 class StiffnessMethods:
@@ -135,6 +150,7 @@ class StiffnessMethods:
         {raises}
         """
         w = None
+        check_load("stiffness", wrench)
         if wrench is not None:  # g and wrench broadcast to one batch
             batch, flat = flat_batch("stiffness", {"g": (g, len(self.coordinates)), "wrench": (wrench, 6)})
             g, w = flat["g"].reshape(batch + (-1,)), flat["wrench"]
@@ -180,6 +196,7 @@ class StiffnessMethods:
         {raises}
         """
         func = "deflection"
+        check_load(func, wrench, point)
         batch, K, R, valid, _ = self._stiffness_and_pose(func, g, geometry, compliance, backend, errors, limits)
         return _vib.deflection(func, batch, K, R, valid, wrench, point, axes, errors)
 
