@@ -250,6 +250,10 @@ def test_cli_control_labels_revolute_forces_in_newton_metres_and_refuses_a_descr
     assert main(["control", "--mechanism", str(path), "--quiet", "--out", str(tmp_path / "n")]) == 2
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and "declares no bodies" in err, err
+    # and parakin stiffness asked for frequencies of it says why there are none (it left them out silently)
+    assert main(["stiffness", "--mechanism", str(path), "--pose", "0,0,0.645", "--modes"]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "no natural frequencies" in err, err
 
 
 def test_the_control_page_s_command_runs(tmp_path, capsys):

@@ -87,6 +87,9 @@ def _vector3(vals, opt):
 
 def _results(mech, g, geo, args, length) -> dict:
     """Every number the command prints, SI, as plain lists (for --json and the text)."""
+    if mech.spec.platform is None and (args.limbs or args.modes or args.inertia is not None):
+        raise UsageError(f"{mech.name} declares no [platform] inertia: no natural frequencies or modes "
+                         "(leave out --limbs, --modes and --inertia, or declare the bodies)")
     point = _vector3(args.tool_point, "--tool-point")
     point = point * length.scale if point is not None else (
         np.array(SPRINT_Z3_TOOL_POINT) if mech.key == "prs3" else np.zeros(3))
