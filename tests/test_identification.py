@@ -376,3 +376,15 @@ def test_exciting_trajectory_under_actuator_limits():
     m = mech.motion(*ex.sample(t))
     assert np.abs(m.q_a_dot).max() <= 0.05 and np.abs(m.q_a_ddot).max() <= 0.1
     assert ex.condition < ex.start_condition
+
+
+def test_a_huge_harmonics_count_is_refused_before_building_the_problem(capsys):
+    """``--harmonics 100000`` grew to 4.3 GB and ran on for minutes (a reviewer's find): one line now."""
+    from parakin.cli.app import main
+    from parakin.identification.excitation import exciting_trajectory
+
+    with pytest.raises(ValueError, match="harmonics must be at most 50"):
+        exciting_trajectory(parakin.get("prs3"), harmonics=100_000)
+    assert main(["identify", "--design", "--harmonics", "100000", "--mechanism", "prs3", "--out", "unused"]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "harmonics must be at most 50" in err, err

@@ -293,7 +293,9 @@ def _jerk_summary(res, jerk, q_dddot, q_scale, units) -> str:
         "",
         f"jerk-limited: |q_dddot| <= ({', '.join(f'{v / q_scale[i]:g}' for i, v in enumerate(jerk))}) {units}/s^3; "
         f"without the jerk limits (TOPP-RA) {res.toppra_duration:.6f} s: smoothness costs "
-        f"{100 * (res.duration / res.toppra_duration - 1):+.3f} %",
+        f"{100 * (res.duration / res.toppra_duration - 1):+.3f} %"
+        + (" (below zero: the two discretizations of the path differ by more than the jerk limit costs; "
+           "refine --gridpoints)" if res.duration < res.toppra_duration else ""),
         f"IPOPT: {ip['status']} after {ip['iterations']} iterations from the {ip['start']} start; optimality "
         f"residual {ip['dual_infeasibility']:.3g}, constraint violation {ip['primal_infeasibility']:.3g} (scaled); "
         f"{res.timings['ipopt'] * 1e3:.0f} ms",

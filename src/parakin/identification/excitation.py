@@ -214,12 +214,21 @@ def _friction_terms(friction) -> tuple[str, ...]:
     return tuple(t for t in TERMS if t in friction)
 
 
+MAX_HARMONICS = 50
+"""The most Fourier terms per coordinate (the identification literature uses 3 to 10)."""
+
+
 def _check_options(period, harmonics, samples, starts) -> None:
     for name, v, lo in (("harmonics", harmonics, 1), ("samples", samples, 2), ("starts", starts, 1)):
         if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or v < lo:
             raise ValueError(f"exciting_trajectory: {name} must be an integer >= {lo}, got {v!r}")
     if samples > MAX_SAMPLES:
         raise ValueError(f"exciting_trajectory: samples must be at most {MAX_SAMPLES}, got {samples}")
+    # the NLP has 2 harmonics coefficients per coordinate and its CasADi graph grows with harmonics x
+    # samples: 100000 harmonics took 4.3 GB and minutes before IPOPT's first iteration (a reviewer's find)
+    if harmonics > MAX_HARMONICS:
+        raise ValueError(f"exciting_trajectory: harmonics must be at most {MAX_HARMONICS} (a periodic excitation "
+                         f"needs a few; the problem grows with harmonics x samples), got {harmonics}")
     if not (isinstance(period, (int, float)) and math.isfinite(period) and period > 0):
         raise ValueError(f"exciting_trajectory: period must be a positive number [s], got {period!r}")
 
