@@ -123,6 +123,6 @@ def test_the_api_refuses_a_load_beyond_the_plausible_ranges():
     with pytest.raises(ValueError, match="deflection: wrench force"):
         m.deflection([0.0, 0.0, 0.645], [1e308, 0, 0, 0, 0, 0])
     with pytest.raises(ValueError, match="deflection: point"):
-        m.deflection([0.0, 0.0, 0.645], [0, 0, -500.0, 0, 0, 0], point=[np.nan, 0, 0])
+        m.deflection([0.0, 0.0, 0.645], [0, 0, -500.0, 0, 0, 0], point=[100.0, 0, 0])
     with pytest.raises(ValueError, match="stiffness: wrench moment"):
-        m.stiffness([0.0, 0.0, 0.645], wrench=[0, 0, 0, 0, 0, np.inf])
+        m.stiffness([0.0, 0.0, 0.645], wrench=[0, 0, 0, 0, 0, 1e12])

@@ -150,10 +150,10 @@ class StiffnessMethods:
         {raises}
         """
         w = None
-        check_load("stiffness", wrench)
         if wrench is not None:  # g and wrench broadcast to one batch
             batch, flat = flat_batch("stiffness", {"g": (g, len(self.coordinates)), "wrench": (wrench, 6)})
             g, w = flat["g"].reshape(batch + (-1,)), flat["wrench"]
+            check_load("stiffness", w)  # (after the shape and NaN checks: their messages first)
         batch, _, valid, chunks = _ev.elastics(self, "stiffness", g, geometry, compliance, backend, errors, limits)
         K = _ev.stiffness_flat(self, "stiffness", chunks, valid, self.geometry_values("stiffness", geometry), errors)
         if w is not None and np.any(w != 0):
@@ -196,7 +196,9 @@ class StiffnessMethods:
         {raises}
         """
         func = "deflection"
-        check_load(func, wrench, point)
+        _, flat = flat_batch(func, {"wrench": (wrench, 6)} if point is None else
+                             {"wrench": (wrench, 6), "point": (point, 3)})
+        check_load(func, flat["wrench"], flat.get("point"))  # (after the shape and NaN checks)
         batch, K, R, valid, _ = self._stiffness_and_pose(func, g, geometry, compliance, backend, errors, limits)
         return _vib.deflection(func, batch, K, R, valid, wrench, point, axes, errors)
 
