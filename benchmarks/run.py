@@ -59,6 +59,7 @@ from pathlib import Path  # noqa: E402
 
 import casadi as ca  # noqa: E402
 import numpy as np  # noqa: E402
+from _timing import median_wall_cpu  # noqa: E402 (benchmarks/, on sys.path as the script's folder)
 
 from parakin import prs3  # noqa: E402
 from parakin.runtime import artifacts, c_build  # noqa: E402
@@ -181,18 +182,6 @@ def timed(call, repeats):
 
 
 # --- inverse dynamics against Pinocchio -------------------------------------------
-def timed_cpu(call, repeats):
-    """Median wall and CPU (process) time of ``call`` after a warm-up [s]."""
-    call()
-    wall, cpu = [], []
-    for _ in range(repeats):
-        c, t = time.process_time(), time.perf_counter()
-        call()
-        wall.append(time.perf_counter() - t)
-        cpu.append(time.process_time() - c)
-    return statistics.median(wall), statistics.median(cpu)
-
-
 def dynamics_section(n, n_pin, repeats):
     """prs3.inverse_dynamics on backend 'c' (API and kernel) against Pinocchio; op counts."""
     print("inverse_dynamics (3-PRS, Sprint Z3 inertia, gravity, no external wrench), one thread")
@@ -206,8 +195,8 @@ def dynamics_section(n, n_pin, repeats):
               "wrench_moment": np.zeros((n, 3)), "inertia": mech.inertial_parameters(),
               "gravity": np.array(mech.spec.gravity)}
     rows = {
-        f"parakin API, backend c (N = {n:.0e})": (n, timed_cpu(lambda: prs3.inverse_dynamics(g, gd, gdd, backend="c"), repeats)),
-        f"parakin kernel alone, c (N = {n:.0e})": (n, timed_cpu(lambda: ev.evaluate("inverse_dynamics", inputs, geo, n, "c", "prs3"), repeats)),
+        f"parakin API, backend c (N = {n:.0e})": (n, median_wall_cpu(lambda: prs3.inverse_dynamics(g, gd, gdd, backend="c"), repeats)),
+        f"parakin kernel alone, c (N = {n:.0e})": (n, median_wall_cpu(lambda: ev.evaluate("inverse_dynamics", inputs, geo, n, "c", "prs3"), repeats)),
     }
     try:
         import pinocchio_prs3  # benchmarks/ (needs the dev extra's `pin`)

@@ -22,12 +22,11 @@ for _var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS", "NUME
     os.environ[_var] = "1"
 
 import argparse  # noqa: E402
-import statistics  # noqa: E402
 import sys  # noqa: E402
-import time  # noqa: E402
 from pathlib import Path  # noqa: E402
 
 import numpy as np  # noqa: E402
+from _timing import median_wall_cpu  # noqa: E402 (benchmarks/, on sys.path as the script's folder)
 
 from parakin.mechanism import get  # noqa: E402
 
@@ -40,17 +39,6 @@ def _poses(mech, n, seed=0):
     return lo + (hi - lo) * rng.random((n, len(lo)))
 
 
-def _timed(call, repeats):
-    walls, cpus = [], []
-    call()
-    for _ in range(repeats):
-        w, c = time.perf_counter(), time.process_time()
-        call()
-        walls.append(time.perf_counter() - w)
-        cpus.append(time.process_time() - c)
-    return statistics.median(walls), statistics.median(cpus)
-
-
 def main(argv=None) -> None:
     p = argparse.ArgumentParser()
     p.add_argument("--quick", action="store_true")
@@ -61,11 +49,11 @@ def main(argv=None) -> None:
     print(f"  {'':34s} {'poses/s (wall)':>15s} {'poses/s (CPU)':>14s} {'us/pose (CPU)':>14s}")
     for n in (1, 10**4) + (() if args.quick else (10**5,)):
         g = _poses(mech, n)
-        wall, cpu = _timed(lambda g=g: mech.stiffness(g, limits=False), repeats)
+        wall, cpu = median_wall_cpu(lambda g=g: mech.stiffness(g, limits=False), repeats)
         print(f"  {f'N = {n}':34s} {n / wall:15.4g} {n / cpu:14.4g} {cpu / n * 1e6:14.3g}")
         per_pose = cpu / n
         w = [300.0, -200.0, -3000.0, 40.0, -60.0, 25.0]  # the load term under a cutting-size wrench
-        wall, cpu = _timed(lambda g=g: mech.stiffness(g, wrench=w, limits=False), repeats)
+        wall, cpu = median_wall_cpu(lambda g=g: mech.stiffness(g, wrench=w, limits=False), repeats)
         print(f"  {f'N = {n}, wrench= (the load term)':34s} {n / wall:15.4g} {n / cpu:14.4g} "
               f"{cpu / n * 1e6:14.3g}   x{cpu / n / per_pose:.3g} the linear K's")
     sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
@@ -77,7 +65,7 @@ def main(argv=None) -> None:
     g = _poses(mech, 3, seed=1)
     ok = np.asarray(mech.inverse_kinematics(g, errors="mask").valid)
     g0 = g[ok][0]
-    wall, cpu = _timed(lambda: (10 * fe_stiffness(mech, g0, rigid=1e3) - fe_stiffness(mech, g0, rigid=1e2)) / 9, 1)
+    wall, cpu = median_wall_cpu(lambda: (10 * fe_stiffness(mech, g0, rigid=1e3) - fe_stiffness(mech, g0, rigid=1e2)) / 9, 1)
     print(f"  {'frame FE model (PyNite), per pose':34s} {1 / wall:15.4g} {1 / cpu:14.4g} {cpu * 1e6:14.3g}")
     print(f"  ratio FE / parakin (CPU per pose, N = 1e4 or more): {cpu / per_pose:.3g}")
 
