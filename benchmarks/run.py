@@ -59,13 +59,13 @@ from pathlib import Path  # noqa: E402
 
 import casadi as ca  # noqa: E402
 import numpy as np  # noqa: E402
-from _timing import median_wall_cpu  # noqa: E402 (benchmarks/, on sys.path as the script's folder)
 
 from parakin import prs3  # noqa: E402
 from parakin.runtime import artifacts, c_build  # noqa: E402
 from parakin.runtime import evaluators as ev  # noqa: E402
 
-sys.path.insert(0, str(Path(__file__).resolve().parent))  # pinocchio_prs3 beside this file
+sys.path.insert(0, str(Path(__file__).resolve().parent))  # pinocchio_prs3, _timing beside this file
+from _timing import median_wall_cpu  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 GEO = prs3.SPRINT_Z3
