@@ -158,6 +158,8 @@ def test_report_and_description(tmp_path):
     ({"variables": {"b": [0.2, 0.3]}, "objective": {"name": "nope"}}, "unknown"),
     ({"variables": {"b": [0.2, 0.3]}, "task": {"samples": 10**9}}, "task samples"),
     ({"variables": {"b": [0.2, 0.3]}, "constraints": {"condition_k": 3}}, "power of two"),
+    ({"variables": {"b": [-0.1, 0.3]}}, r"variable b's bound -0.1 is outside its range: b must be a positive"),
+    ({"variables": {"b": [0.2, 0.3]}, "fixed": {"a": 0.0}}, r"fixed parameter a's value 0 is outside"),
 ])
 def test_bad_designs_are_one_line_errors(bad, message):
     with pytest.raises(ValueError, match=message):

@@ -33,6 +33,7 @@ from parakin.design.objectives import OBJECTIVES, kappa_function
 from parakin.design.stiffness import compliance_parameters, round_axes, stiffness_sx
 from parakin.design.task import trajectory_samples
 from parakin.formulas.backend import backend_of
+from parakin.mechanisms.spec import SIGNS, in_range
 from parakin.runtime import artifacts
 
 __all__ = ["Context", "Problem", "build_problem"]
@@ -243,6 +244,19 @@ def _trajectory_terms(mech, spec, on_path, geometry, start: dict) -> dict:
     return terms
 
 
+def _check_signs(spec, mech) -> None:
+    """Each bound and fixed value in its parameter's declared sign range (a negative radius is a typo that
+    IPOPT would otherwise explore: the geometry's checks fail inside the solve, far from the cause)."""
+    declared = {p.name: p for p in mech.spec.parameters}
+    values = [(n, "variable {}'s bound", v) for n, bounds in spec.variables.items() for v in bounds]
+    values += [(n, "fixed parameter {}'s value", v) for n, v in spec.fixed.items()]
+    for name, what, value in values:
+        p = declared[name]
+        if not in_range(float(value), p.sign):
+            raise ValueError(f"design: {what.format(name)} {value:g} is outside its range: {name} must be "
+                             f"{SIGNS[p.sign]} {p.kind} [{p.unit}] (the description's sign = {p.sign!r})")
+
+
 def build_problem(spec, mech, samples: np.ndarray) -> Problem:
     """The NLP of a :class:`parakin.design.spec.DesignSpec` on the task ``samples`` (n, n_g).
 
@@ -257,6 +271,7 @@ def build_problem(spec, mech, samples: np.ndarray) -> Problem:
     if unknown:
         raise ValueError(f"design: {', '.join(sorted(unknown))} is not a parameter of {mech.name} "
                          f"(parameters: {', '.join(mech.parameters)})")
+    _check_signs(spec, mech)
     lower = np.array([spec.variables[n][0] for n in names], float)
     upper = np.array([spec.variables[n][1] for n in names], float)
     fixed = {n: v for n, v in mech.default_geometry.as_dict().items() if n not in names}
