@@ -37,6 +37,7 @@ from parakin.cli._common import (
     values,
     write_results,
 )
+from parakin.cli._simulate_dynamics import SPRINT_Z3_TOOL_POINT, _plausible, _vector3
 from parakin.plots import retime as retime_plots
 from parakin.progress import Stages
 
@@ -61,7 +62,9 @@ cubic spline; its own timing is used only for the comparison.
 
 Limits: one value for every actuator or one per actuator (comma-separated),
 lengths in --length-unit (sliders) or rad (revolute actuators), per s, s^2.
---force-max needs the mechanism's inverse dynamics.
+--force-max needs the mechanism's inverse dynamics; with it, --tool-force
+FX,FY,FZ [N] at --tool-point is the cutting load the forces carry, on base axes
+or (--tool-force-axes tool) on the tool's, turning with the platform.
 
 --jerk J[,J,...] adds actuator jerk limits (per s^3): the fastest motion whose
 actuator jerk stays within them (an optimal control problem in s, IPOPT,
@@ -84,6 +87,15 @@ def add_parser(sub):
                    help="actuator acceleration limits (per s^2)")
     r.add_argument("--force-max", type=values("force-max"), metavar="F[,F,...]",
                    help="actuator force limits [N or N m] (needs the inverse dynamics)")
+    r.add_argument("--tool-force", type=values("tool-force"), metavar="FX,FY,FZ",
+                   help="with --force-max: force [N] the workpiece exerts on the tool, at --tool-point, on "
+                        "--tool-force-axes (default: none)")
+    r.add_argument("--tool-force-axes", choices=["base", "tool"], default="base",
+                   help="axes of --tool-force: the base's (default) or the tool's (the platform's; z along the "
+                        "spindle for the Sprint Z3), turning with the platform at every grid point")
+    r.add_argument("--tool-point", type=values("tool-point"), metavar="X,Y,Z",
+                   help="where the tool force acts, platform axes from O', in --length-unit (default: the "
+                        "Sprint Z3's tool tip on the spindle axis 200 mm from O'; O' for other mechanisms)")
     r.add_argument("--jerk", type=values("jerk"), metavar="J[,J,...]",
                    help="actuator jerk limits (per s^3): the jerk-limited optimum (IPOPT, from TOPP-RA's)")
     r.add_argument("--force-rate-max", type=values("force-rate-max"), metavar="R[,R,...]",
@@ -113,14 +125,22 @@ def run(args) -> int:
     jerk = per_actuator(mech, args.jerk, "--jerk", q_scale)
     if args.force_rate_max is not None and jerk is None:
         raise UsageError("--force-rate-max applies with --jerk")
+    load = _tool_load(mech, args, length)
+    if load is not None and limits[2] is None:
+        raise UsageError("--tool-force applies with --force-max (it changes the actuator forces, and only their "
+                         "limits make it matter for the timing)")
     stages = _stages(mech, args)
     stages.start("path")
     path, input_time, source = _path(mech, args, length, geo)
-    res, m = _retime(mech, path, limits, jerk, geo, args, stages)
+    res, m = _retime(mech, path, limits, jerk, geo, args, stages, load)
     q_dddot = None if jerk is None else rt.actuator_jerk(mech, res.g, res.g_dot, res.g_ddot, res.g_dddot, geo)
     runs = _active_runs(res)
     exceeded = _exceeded_on_samples(res, m, limits, actuator_units(mech), jerk, q_dddot)
     summary = _summary(mech, args, res, m, limits, q_scale, runs, source, input_time)
+    if load is not None:
+        summary = summary.replace("\ngrid: ", f"\ntool force: ({', '.join(f'{v:g}' for v in load[0])}) N on "
+                                  f"{args.tool_force_axes} axes at ({', '.join(f'{v * length.k:g}' for v in load[1])}) "
+                                  f"{length.name} on platform axes\ngrid: ", 1)
     if jerk is not None:
         summary += _jerk_summary(res, jerk, q_dddot, q_scale, "/".join(sorted(set(actuator_units(mech, args.length_unit)))))
     summary += "".join(f"\nWARNING: {w}" for w in exceeded) + ("\n" if exceeded else "")
@@ -139,6 +159,8 @@ def run(args) -> int:
                       "force_max": None if f_max is None else f_max.tolist()},
         "active": [{"limit": lab, "s": [float(res.s[i0]), float(res.s[i1])],
                     "t": [float(res.t_grid[i0]), float(res.t_grid[i1])]} for lab, i0, i1 in runs],
+        "tool_force_N": None if load is None else load[0].tolist(), "tool_force_axes": args.tool_force_axes,
+        "tool_point_platform_m": None if load is None else load[1].tolist(),
         "timings_s": res.timings,
         "exceeded_on_samples": exceeded,
     }
@@ -176,12 +198,30 @@ def _path(mech, args, length: LengthUnit, geo):
     return rt.sprint_z3_path(law.psi_total, law.theta, law.z, order=3), law.t3, source
 
 
-def _retime(mech, path, limits, jerk, geo, args, stages):
-    """The retimed path and its motion."""
+def _tool_load(mech, args, length: LengthUnit):
+    """``(force [N], point [m])`` of --tool-force at --tool-point (None without a tool force)."""
+    force = _vector3(args.tool_force, "--tool-force", "force")
+    if args.tool_point is not None and force is None:
+        raise UsageError("--tool-point applies with --tool-force")
+    if force is None:
+        return None
+    point = _vector3(args.tool_point, "--tool-point")
+    if point is not None:
+        point = point * length.scale
+        _plausible("point", point, "--tool-point" + (f" (converted from {length.name} to m)" if length.scale != 1 else ""))
+    else:
+        point = np.array(SPRINT_Z3_TOOL_POINT) if mech.key == "prs3" else np.zeros(3)
+    return force, point
+
+
+def _retime(mech, path, limits, jerk, geo, args, stages, load=None):
+    """The retimed path and its motion (``load``: the tool force and point, or None)."""
     v_max, a_max, f_max = limits
+    wrench = {} if load is None else {"wrench": np.concatenate([load[0], np.zeros(3)]), "wrench_point": load[1],
+                                      "wrench_axes": args.tool_force_axes}
     try:
         stages.start("retiming")
-        res = rt.retime(mech, path, q_dot_max=v_max, q_ddot_max=a_max, force_max=f_max,
+        res = rt.retime(mech, path, q_dot_max=v_max, q_ddot_max=a_max, force_max=f_max, **wrench,
                         gridpoints=args.gridpoints, dt=args.dt, geometry=geo, backend=args.backend, jerk=jerk,
                         jerk_start=args.jerk_start, force_rate_max=per_actuator(mech, args.force_rate_max,
                                                                                 "--force-rate-max"))

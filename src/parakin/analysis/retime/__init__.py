@@ -28,7 +28,8 @@ Needs the ``retime`` extra (``pip install 'parakin[retime]'``: toppra, SciPy).
 
 The package's modules, one job each (import from here): ``path`` (the geometric path),
 ``coefficients`` (what the limits become along it), ``solver`` (the glue to toppra),
-``result``, ``options`` and ``run`` (:func:`retime`); with jerk limits ``jerk`` (the actuator jerk by AD, the
+``result``, ``options`` and ``run`` (:func:`retime`), ``loads`` (an external wrench on the base's or the
+tool's axes along the path); with jerk limits ``jerk`` (the actuator jerk by AD, the
 optimal control problem and IPOPT) and ``jerk_run`` (its result, checks and sampling); ``move`` (jerk-limited
 point-to-point moves: Ruckig in actuator coordinates, or the straight line in pose coordinates retimed).
 """

@@ -11,6 +11,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike
 
+from parakin.analysis.retime.loads import wrench_at
 from parakin.errors import JointLimitError, SingularConfigurationError, UnreachablePoseError
 from parakin.runtime.evaluators import DEFAULT_BACKEND
 
@@ -142,9 +143,9 @@ def _default_force(mechanism, inertia, gravity, wrench, geometry, backend, limit
 
     kw = {} if limits is None else {"limits": limits}  # (a mechanism-like object may not take limits)
 
-    def force(g, g_dot, g_ddot):
-        return dyn(g, g_dot, g_ddot, inertia=inertia, gravity=gravity, wrench=wrench, geometry=geometry,
-                   backend=backend, **kw).force
+    def force(g, g_dot, g_ddot):  # (a wrench that turns with the platform: W(g) at every grid point)
+        return dyn(g, g_dot, g_ddot, inertia=inertia, gravity=gravity, wrench=wrench_at(mechanism, wrench, g, geometry),
+                   geometry=geometry, backend=backend, **kw).force
 
     return force
 

@@ -350,7 +350,8 @@ def _force_rate_function(key: str):
 def force_rate_coefficients(mechanism: Any, coef, g3: np.ndarray, inertia: Any = None, gravity: Any = None,
                             wrench: Any = None, geometry: Any = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """d/ds of the force coefficients ``(A, B, C)`` of :func:`~parakin.analysis.retime.force_coefficients`,
-    exactly: CasADi AD of the generated inverse dynamics along the path (a constant ``wrench``).
+    exactly: CasADi AD of the generated inverse dynamics along the path, the ``wrench`` held (a constant (6,),
+    or its value (N+1, 6) at each grid point: its own derivative along s is the caller's).
 
     With ``C = F(g, 0, 0)``, ``A = F(g, 0, g') - C``, ``B = F(g, g', g'') - C``:
     ``C' = dF(g, 0, 0)[g', 0, 0]``, ``A' = dF(g, 0, g')[g', 0, g''] - C'``,
@@ -373,7 +374,8 @@ def force_rate_coefficients(mechanism: Any, coef, g3: np.ndarray, inertia: Any =
     rest = []
     for i in range(6, fn.n_in()):
         value = np.asarray(named.get(fn.name_in(i), np.zeros(fn.size1_in(i))), dtype=float)
-        rest.append(ca.DM(np.tile(value.reshape(-1, 1), (1, n))))
+        per_point = value.ndim == 2 and value.shape == (n, fn.size1_in(i))  # (a wrench that turns with the platform)
+        rest.append(ca.DM(value.T) if per_point else ca.DM(np.tile(value.reshape(-1, 1), (1, n))))
     mapped = fn.map(n, "serial")
     zero = np.zeros_like(coef.g)
 

@@ -1,5 +1,13 @@
 """The time-optimal retiming itself: the options checked, the path's coefficients, toppra's
-solution, and the motion sampled every ``dt`` from it."""
+solution, and the motion sampled every ``dt`` from it.
+
+Discretization (of :func:`retime`): the limits are imposed at the grid points (for the accelerations arriving at and leaving each point);
+between them, where s_ddot is constant and s_dot^2 linear in s, they can be exceeded by O(1/N): by at most L ds / 2,
+L the largest slope of the limited quantity along s (measured on the Sprint Z3 path at N = 1000: rates within 0.1 %,
+accelerations within 5 % of their limits between grid points).  Where the path turns between two grid points (a
+reversal) it is not: intervals whose mean or midpoint acceleration exceeds a limit by 1 % are split and solved
+again (up to 4 N points).
+"""
 
 from __future__ import annotations
 
@@ -23,6 +31,7 @@ from parakin.analysis.retime.coefficients import (
     path_coefficients,
 )
 from parakin.analysis.retime.jerk_run import JerkRetimeResult
+from parakin.analysis.retime.loads import PathWrench, path_wrench, wrench_at
 from parakin.analysis.retime.options import GRID_BYTES_PER_COLUMN, _limit, _prepare
 from parakin.analysis.retime.result import RetimeResult, _ratios
 from parakin.analysis.retime.solver import _solve
@@ -34,8 +43,8 @@ def retime(mechanism: Any, path: Any, *, q_dot_max: ArrayLike, q_ddot_max: Array
            dt: float = 1e-3, geometry: Any = None, inertia: Any = None, gravity: ArrayLike = (0, 0, -9.81),
            wrench: ArrayLike | None = None, backend: str = DEFAULT_BACKEND, force: Callable | None = None, transmission: Any = None,
            limits: Any = None, jerk: ArrayLike | None = None, jerk_start: str = "toppra", force_rate_max: ArrayLike | None = None,
-           motor_torque_rate_max: ArrayLike | None = None,
-           s_dot_ends: tuple[float, float] = (0.0, 0.0)) -> RetimeResult:
+           motor_torque_rate_max: ArrayLike | None = None, s_dot_ends: tuple[float, float] = (0.0, 0.0),
+           wrench_point: ArrayLike | None = None, wrench_axes: str = "base") -> RetimeResult:
     """Time-optimal motion along a geometric path under actuator limits (TOPP-RA; with jerk limits IPOPT).
 
     Parameters
@@ -44,13 +53,18 @@ def retime(mechanism: Any, path: Any, *, q_dot_max: ArrayLike, q_ddot_max: Array
         A :class:`parakin.mechanism.Mechanism` or a built-in name / description file.
     path : array_like (m, n_g), tuple (s, G) or callable
         The geometric path g(s), s in [0, 1] (see :class:`GeometricPath`: samples are interpolated by a C2
-        not-a-knot cubic spline; a callable returns (g, g', g'') for an array of s, and g''' too for ``jerk``).
-        Its own timing, if any, is irrelevant: only the geometry counts.
+        not-a-knot cubic spline; a callable returns (g, g', g'') for an array of s, and g''' too for ``jerk``): only
+        its geometry counts, not its timing.
     q_dot_max, q_ddot_max : float or array_like (f,)
         Actuator rate and acceleration limits [m/s or rad/s, per s^2]: |q_dot_i| <= q_dot_max_i, |q_ddot_i| <= q_ddot_max_i.
     force_max : float or array_like (f,), optional
         Actuator force limits |force_i| <= force_max_i [N or N m], from ``force`` or, by default,
-        ``mechanism.inverse_dynamics(...).force`` with ``inertia``, ``gravity`` [m/s^2] and ``wrench``.
+        ``mechanism.inverse_dynamics(...).force`` with ``inertia``, ``gravity`` [m/s^2] and the wrench.
+    wrench, wrench_point, wrench_axes : array_like (6,), array_like (3,), {'base', 'tool'}, optional
+        The external wrench ON the platform ``(f [N]; m [N m])`` (the cutting load on the tool), by default
+        constant, at O', on base axes; its force through the platform point ``wrench_point`` [m, platform axes
+        from O'] (the tool tip), on the tool's axes (the platform's R: z along the spindle) with 'tool': at
+        every grid point ``(R f; R m + (R p) x R f)`` (:mod:`~parakin.analysis.retime.loads`).
     motor_torque_max, motor_speed_max : float or array_like (f,), optional
         Motor limits [N m], [rpm] through ``transmission`` (required with them).  The speed limit is the rate limit
         ``q_dot_max = n_max 2 pi k / 60`` (k = lead / (2 pi ratio), :mod:`parakin.dynamics.motor`), the smaller of the
@@ -58,14 +72,13 @@ def retime(mechanism: Any, path: Any, *, q_dot_max: ArrayLike, q_ddot_max: Array
         (generating) is limited on both branches, both linear in (s_ddot, s_dot^2): conservative.
     transmission : parakin.dynamics.motor.Transmission or sequence of f, optional
         The actuators' transmissions, for the motor limits.
-    gridpoints : int
-        Number of grid points N+1 in s (uniform, >= 10; refined where it does not resolve the path).
-    dt : float
-        Sampling period of the returned trajectory [s].
+    gridpoints, dt : int, float
+        Number of grid points N+1 in s (uniform, >= 10; refined where it does not resolve the path); the
+        sampling period of the returned trajectory [s].
     geometry, backend : see :mod:`parakin.mechanism` (default backend 'auto': 'c' where a C compiler works).
     limits : None, False, dict or array_like, optional
         The joint limits the path must respect (None: the description's; False: none), as for the Mechanism
-        methods; a path beyond one raises JointLimitError naming where in s.
+        methods (a path beyond one raises JointLimitError naming where in s).
     force : callable ``(g, g_dot, g_ddot) -> (..., f)``, optional
         Actuator forces of a motion (quadratic in g_dot), replacing the mechanism's inverse dynamics.
     jerk, force_rate_max, motor_torque_rate_max : float or array_like (f,), optional
@@ -84,24 +97,20 @@ def retime(mechanism: Any, path: Any, *, q_dot_max: ArrayLike, q_ddot_max: Array
     Raises
     ------
     ValueError
-        Bad limits, shapes, grid or dt; a path of zero length or that stops (all q' = 0 at a grid point);
-        force_max without dynamics; motor limits.  No feasible motion (force limits too close to the static
-        forces); with ``jerk``, IPOPT's failure, naming the limit it could not meet.
+        Bad limits, shapes, grid or dt; a path of zero length or that stops (all q' = 0 at a grid point); force_max
+        without dynamics; motor limits.  No feasible motion (force limits too close to the static forces); with
+        ``jerk``, IPOPT's failure, naming the limit it could not meet.
     UnreachablePoseError, SingularConfigurationError, JointLimitError
         The path leaves the workspace, passes through a singularity or beyond a joint limit.
 
     Notes
     -----
-    Discretization: the limits are imposed at the grid points (for the accelerations arriving at and leaving each
-    point); between them, where s_ddot is constant and s_dot^2 linear in s, they can be exceeded by O(1/N): by
-    at most L ds / 2, L the largest slope of the limited quantity along s (measured on the Sprint Z3 path at
-    N = 1000: rates within 0.1 %, accelerations within 5 % of their limits between grid points).  Where the path
-    turns between two grid points (a reversal) it is not: intervals whose mean or midpoint acceleration exceeds
-    a limit by 1 % are split and solved again (up to 4 N points).
+    The limits hold at the grid points, between them to O(1/N): see the module's Discretization.
     """
     mech, gpath, lim, toppra = _prepare(mechanism, path, q_dot_max, q_ddot_max, force_max, motor_torque_max,
                                         motor_speed_max, transmission, (inertia, wrench, force), gridpoints, dt,
                                         backend, s_dot_ends, (force_rate_max, motor_torque_rate_max))
+    wrench = path_wrench(wrench, wrench_point, wrench_axes)
     jopt, timings = _jerk_options(mech, gpath, jerk, jerk_start, lim, force), {}
     coefficients = lambda s: _coefficients(mech, gpath, s, lim, force, inertia, gravity, wrench, geometry, backend, limits)  # noqa: E731
     found = _solve_refined(mech, gpath, lim, toppra, int(gridpoints), timings, coefficients,
@@ -276,7 +285,14 @@ def _load_rates(mech, coef, q3, g3, force_abc, lim, dyn) -> tuple[tuple, list[st
     if force_abc is None:
         force_abc = force_coefficients(_default_force(mech, inertia, gravity, wrench, geometry, backend, limits),
                                        coef.g, coef.g1, coef.g2)
-    dA, dB, dC = jk.force_rate_coefficients(mech, coef, g3, inertia, gravity, wrench, geometry)
+    dA, dB, dC = jk.force_rate_coefficients(mech, coef, g3, inertia, gravity, wrench_at(mech, wrench, coef.g, geometry),
+                                            geometry)
+    if isinstance(wrench, PathWrench):  # the wrench turns along s: C' adds the forces' linear part of dW/ds
+        dyn_force = mech.inverse_dynamics
+        zero = np.zeros_like(coef.g)
+        held = dict(inertia=inertia, gravity=gravity, geometry=geometry, backend=backend)
+        dC = dC + (dyn_force(coef.g, zero, zero, wrench=wrench.rate(mech, coef.g, coef.g1, geometry), **held).force
+                   - dyn_force(coef.g, zero, zero, **held).force)
     force = (force_abc[0], dA + 2 * force_abc[1], dB, dC)
     forms, names = [], []
     if lim.f_rate is not None:
