@@ -180,7 +180,7 @@ CASES = {
                             "1e+09 poses"),
     "workspace-cube": (["workspace", "--resolution", "1000", "--out", "w"], "1e+09 poses"),
     "workspace-slices": (["workspace", "--slice", SLICES, "--out", "w"], "--slice: 2000 values"),
-    "simulate-slow-law": (["simulate", "--psi-dot-max", "3e-4", "--no-dynamics", "--no-plots", "--out", "s"],
+    "simulate-slow-law": (["simulate", "--psi-dot-max", "3e-4rad/s", "--no-dynamics", "--no-plots", "--out", "s"],
                           "2.09e+07 samples"),
 }
 

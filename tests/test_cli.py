@@ -156,7 +156,7 @@ def test_help_explains_the_options(capsys):
         (["simulate", "--backend", "fortran"], "invalid choice"),
         (["simulate", "--length-unit", "inch"], "invalid choice"),
         (["simulate", "--a", "0.9"], "must be smaller than l3"),
-        (["simulate", "--psi-total", "1", "--psi-dot-max", "10"], "too short to reach"),
+        (["simulate", "--psi-total", "1", "--psi-dot-max", "10rad/s"], "too short to reach"),
         (["simulate", "--trajectory", "/nonexistent.csv"], "cannot read"),
         (["simulate", "--l3", "0.1"], "samples are invalid"),  # rods too short for 40 deg of tilt
         (["frobnicate"], "invalid choice"),
@@ -231,14 +231,14 @@ def test_coarse_sampling_is_flagged(tmp_path, capsys):
     assert main(["simulate", "--dt", "0.005", "--no-plots", "--out", str(tmp_path / "p")]) == 0
     assert "WARNING" not in capsys.readouterr().out
     # the default dt (1 ms) is flagged too when the ramps are very short (t1 = 2.3 ms)
-    assert main(["simulate", "--psi-ddot-max", "1000", "--no-plots", "--out", str(tmp_path / "q")]) == 0
+    assert main(["simulate", "--psi-ddot-max", "1000rad/s2", "--no-plots", "--out", str(tmp_path / "q")]) == 0
     assert "WARNING: dt = 0.001 s gives fewer than 20 samples per ramp" in capsys.readouterr().out
 
 
 def test_geometry_and_motion_options_reach_the_computation(tmp_path):
     out = tmp_path / "o"
-    assert main(["simulate", "--a", "0.24", "--b", "0.3", "--l3", "0.55", "--psi-dot-max", "1.2",
-                 "--psi-ddot-max", "9", "--psi-total", "180", "--theta", "30", "--z", "0.62", "--dt", "0.002",
+    assert main(["simulate", "--a", "0.24", "--b", "0.3", "--l3", "0.55", "--psi-dot-max", "1.2rad/s",
+                 "--psi-ddot-max", "9rad/s2", "--psi-total", "180", "--theta", "30", "--z", "0.62", "--dt", "0.002",
                  "--no-plots", "--out", str(out)]) == 0
     law = MotionLaw(psi_dot_max=1.2, psi_ddot_max=9.0, psi_total=math.pi, theta=math.radians(30), z=0.62)
     tr = law.sample(dt=0.002)

@@ -110,7 +110,7 @@ def test_implausible_dynamics_options_are_one_line_naming_the_option(capsys, tmp
 
 def test_psi_dot_max_beyond_double_precision_is_one_line(capsys, tmp_path):
     # 0.3.0: OverflowError traceback from psi_dot_max**2
-    refused(capsys, tmp_path, ["simulate", "--psi-dot-max", "1e308", *QUIET], "psi_dot_max")
+    refused(capsys, tmp_path, ["simulate", "--psi-dot-max", "1e308rad/s", *QUIET], "psi_dot_max")
     with pytest.raises(ValueError, match="too short to reach psi_dot_max"):
         MotionLaw(psi_dot_max=1e308, psi_ddot_max=11.96)
 
@@ -189,7 +189,7 @@ def test_preset_for_a_mechanism_with_a_default_path_says_so(capsys, tmp_path):
 
 
 def test_retime_without_a_path_for_the_mechanism_names_where_to_get_one(capsys, tmp_path):
-    line = refused(capsys, tmp_path, ["retime", "--mechanism", "delta", "--q-dot-max", "1", "--q-ddot-max", "1",
+    line = refused(capsys, tmp_path, ["retime", "--mechanism", "delta", "--q-dot-max", "1rad/s", "--q-ddot-max", "1rad/s2",
                                       *QUIET])
     assert "retime has no other built-in path" in line
     assert "'parakin simulate --mechanism delta' writes" in line

@@ -244,7 +244,7 @@ def test_cli_forward_prints_the_motion(tmp_path):
 
     assert fmt(qd).startswith("-")  # as a user types it: a list that starts with a minus sign
 
-    proc = subprocess.run([exe, "forward", "--q", fmt(q), "--q-dot", fmt(qd), "--q-ddot", fmt(qdd), "--g0", "0.3,0.5,640",
+    proc = subprocess.run([exe, "forward", "--q", fmt(q), "--q-dot", fmt(qd), "--q-ddot", fmt(qdd), "--g0", "0.3rad,0.5rad,640",
                            "--length-unit", "mm"], capture_output=True, text=True)
     assert proc.returncode == 0, proc.stderr
     vals = {ln.split(" = ")[0]: ln.split(" = ")[1] for ln in proc.stdout.splitlines()}

@@ -200,7 +200,7 @@ def test_export_mjcf_command_writes_a_model_mujoco_loads(tmp_path, capsys):
     assert m.nu == 3 and "parameters: a = 0.11" in out.read_text()
     assert "wrote" in capsys.readouterr().out
     # --pose in mm: MuJoCo's qpos0 is that pose
-    assert main(["export-mjcf", "--mechanism", "tricept", "--out", str(out), "--pose", "0.1,-0.2,650",
+    assert main(["export-mjcf", "--mechanism", "tricept", "--out", str(out), "--pose", "0.1rad,-0.2rad,650",
                  "--length-unit", "mm"]) == 0
     m = mujoco.MjModel.from_xml_path(str(out))
     mech = parakin.get("tricept")

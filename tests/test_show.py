@@ -95,7 +95,7 @@ def test_animation_writes_the_stated_frame_count_and_rate(tmp_path):
 
 def test_show_command_writes_the_view_and_refuses_bad_requests(tmp_path, capsys):
     out = tmp_path / "view.png"
-    assert main(["show", "--mechanism", "tricept", "--pose", "0.1,-0.1,600", "--length-unit", "mm",
+    assert main(["show", "--mechanism", "tricept", "--pose", "0.1rad,-0.1rad,600", "--length-unit", "mm",
                  "--out", str(out)]) == 0
     assert out.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     capsys.readouterr()

@@ -66,32 +66,6 @@ def finite(kind):
     return conv
 
 
-#: angle units a value may end with, per power of time: their size in rad (per s, per s^2)
-ANGLE_SUFFIXES = ({"deg": math.pi / 180, "rad": 1.0},
-                  {"deg/s": math.pi / 180, "rad/s": 1.0, "rpm": 2 * math.pi / 60},
-                  {"deg/s2": math.pi / 180, "rad/s2": 1.0, "deg/s^2": math.pi / 180, "rad/s^2": 1.0})
-
-
-def angle(bare: str, per: int = 0, kind: str = "any"):
-    """Option type of an angle (``per`` 0), angular rate (1) or acceleration (2): a number with an
-    optional unit, ``40deg``, ``0.7rad``; ``84deg/s``, ``1.466rad/s``, ``14rpm``; ``deg/s2``,
-    ``rad/s2``; a bare number is in ``bare`` (its documented unit).  Returns rad (per s, s^2)."""
-    units = ANGLE_SUFFIXES[per]
-    number = finite(kind)
-
-    def conv(text):
-        t = text.strip().lower().replace(" ", "")
-        unit = next((u for u in sorted(units, key=len, reverse=True) if t.endswith(u)), None)
-        num = t[: -len(unit)] if unit else t
-        try:
-            return number(num) * units[unit or bare]
-        except argparse.ArgumentTypeError as exc:  # the value as typed, and the units it may end with
-            raise argparse.ArgumentTypeError(f"{str(exc).replace(repr(num), repr(text), 1)} (a number, optionally "
-                                             f"with one of the units {', '.join(units)}; none: {bare})") from None
-
-    return conv
-
-
 def folder_option_type(text):
     """Option type of an output folder (``--out DIR``, ``export-c DIR``): a path, never empty
     (``""`` would name the current folder and overwrite its files)."""

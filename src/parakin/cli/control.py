@@ -32,6 +32,7 @@ from parakin.cli._common import (
     write_results,
 )
 from parakin.cli._simulate_dynamics import SPRINT_Z3_TOOL_POINT
+from parakin.cli._units import per_actuator_si, tokens
 from parakin.control.simulation import simulate
 from parakin.dynamics import motor as mt
 from parakin.errors import SimulationError
@@ -96,10 +97,11 @@ def add_parser(sub):
     c.add_argument("--mismatch", type=_mismatch, action="append", default=[], metavar="S|BODY=S",
                    help="the controller's model inertia: S times the plant's, for every body or one "
                         "body (repeatable; body names as in 'parakin info', spaces as _)")
-    c.add_argument("--noise-q", type=finite("number"), default=0.0, metavar="SIGMA",
-                   help="standard deviation of the measured q (length unit or rad)")
-    c.add_argument("--noise-q-dot", type=finite("number"), default=0.0, metavar="SIGMA",
-                   help="standard deviation of the measured q_dot (per s)")
+    c.add_argument("--noise-q", type=tokens, default=["0"], metavar="SIGMA",
+                   help="standard deviation of the measured q (--length-unit; revolute actuators with a unit, "
+                        "0.01deg or 2e-4rad), one or one per actuator")
+    c.add_argument("--noise-q-dot", type=tokens, default=["0"], metavar="SIGMA",
+                   help="standard deviation of the measured q_dot (per s; revolute: deg/s, rad/s)")
     c.add_argument("--seed", type=int, default=0, help="of the noise (default 0)")
     c.add_argument("--out", type=folder_option_type, default=Path("results_control"), metavar="DIR",
                    help="output folder (default: results_control)")
@@ -153,11 +155,13 @@ def run(args) -> int:
     force_limit, trans = _limits(mech, args, q_scale)
     mismatch = _mismatch_of(mech, args.mismatch)
     tool = np.array(SPRINT_Z3_TOOL_POINT) if mech.key == "prs3" else np.zeros(3)
+    noise = (per_actuator_si(mech, args.noise_q, "--noise-q", 0, length),
+             per_actuator_si(mech, args.noise_q_dot, "--noise-q-dot", 1, length))
     cpu, wall = time.process_time(), time.perf_counter()
     try:
         sim = simulate(mech, reference, duration, bandwidth=args.bandwidth, damping=args.damping,
                        control_rate=args.control_rate, integration_rate=args.integration_rate, mismatch=mismatch,
-                       force_limit=force_limit, noise=(args.noise_q * q_scale, args.noise_q_dot * q_scale),
+                       force_limit=force_limit, noise=noise,
                        seed=args.seed, tool_point=tool, geometry=geo, backend=args.backend,
                        show_progress=False if args.quiet else None)
     except (SimulationError, ValueError) as exc:

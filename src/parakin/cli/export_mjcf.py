@@ -4,17 +4,14 @@ from __future__ import annotations
 
 from pathlib import Path
 
-import numpy as np
-
 from parakin.cli._common import (
     UsageError,
-    coordinate_units,
     length_unit_option,
     mechanism_option,
     param_option,
     setup,
-    values,
 )
+from parakin.cli._units import pose_si, tokens
 from parakin.export.mjcf import write_mjcf
 
 
@@ -30,9 +27,10 @@ def add_parser(sub):
     mechanism_option(p)
     p.add_argument("--out", required=True, metavar="FILE.xml",
                    help="the MJCF file (replaced atomically; a symbolic link there is refused)")
-    p.add_argument("--pose", type=values("--pose"), metavar="G1,G2,...",
+    p.add_argument("--pose", type=tokens, metavar="G1,G2,...",
                    help="the reference pose the model is written at (MuJoCo's qpos0): the mechanism's coordinates "
-                        "(rad; lengths in --length-unit); default its home pose")
+                        "(angles with their unit, 40deg or 0.7rad: bare, rad before 0.4, is refused; lengths in "
+                        "--length-unit); default its home pose")
     p.add_argument("--inertia", type=Path, metavar="FILE.toml", help="inertia overrides (as simulate --inertia)")
     param_option(p)
     length_unit_option(p, help="unit of the lengths in --param and --pose (the file is in SI: m, kg, s)")
@@ -43,10 +41,7 @@ def run(args) -> int:
     mech, length, geo = setup(args)
     g_ref = None
     if args.pose is not None:
-        if len(args.pose) != len(mech.coordinates):
-            raise UsageError(f"--pose needs {len(mech.coordinates)} values ({','.join(mech.coordinates)}), "
-                             f"got {len(args.pose)}")
-        g_ref = np.asarray(args.pose) * length.to_si(coordinate_units(mech))
+        g_ref = pose_si(mech, args.pose, "--pose", length, legacy=True)
     try:
         model = write_mjcf(mech, _xml_path(args.out), geometry=geo, inertia=args.inertia, g_ref=g_ref)
     except ValueError as exc:

@@ -8,17 +8,17 @@ from pathlib import Path
 from parakin.cli._common import (
     IDENTIFY_OUTPUTS,
     UsageError,
-    actuator_units,
     figures,
+    finite,
     folder_option_type,
     length_unit_option,
     mechanism_option,
     param_option,
-    per_actuator,
     setup,
     values,
     write_results,
 )
+from parakin.cli._units import angle_value, per_actuator_si, tokens
 from parakin.dynamics.inertia import InertiaError
 from parakin.dynamics.motor import TransmissionError, transmission_file
 from parakin.identification.estimate import IdentificationError
@@ -76,8 +76,9 @@ def add_parser(sub):
     s.add_argument("--friction", default=",".join(TERMS), metavar="TERMS",
                    help=f"friction terms per actuator, comma-separated from {', '.join(TERMS)}, or none "
                         "(default: all)")
-    s.add_argument("--width", type=float, default=DEFAULT_WIDTH, metavar="RATE",
-                   help=f"width of the smooth Coulomb sign [m/s or rad/s; default {DEFAULT_WIDTH:g}]")
+    s.add_argument("--width", default=str(DEFAULT_WIDTH), metavar="RATE",
+                   help=f"width of the smooth Coulomb sign [m/s; revolute actuators with a unit, 0.6deg/s or "
+                        f"0.01rad/s; default {DEFAULT_WIDTH:g} m/s or rad/s]")
     s.add_argument("--cutoff", type=float, metavar="HZ",
                    help="low-pass cutoff for computed rates (default: a tenth of the sampling rate)")
     s.add_argument("--rotor", action="store_true", help="also identify the rotor inertias (needs [transmission])")
@@ -100,10 +101,11 @@ def add_parser(sub):
     ex.add_argument("--samples", type=int, default=60, metavar="N", help="samples per period optimised (default 60)")
     ex.add_argument("--starts", type=int, default=3, metavar="K", help="random starts (default 3)")
     ex.add_argument("--dt", type=float, default=0.01, metavar="S", help="sampling of the CSV (default 0.01 s)")
-    ex.add_argument("--q-dot-max", type=values("q-dot-max"), metavar="V[,V,...]",
-                    help="actuator rate limits (lengths in --length-unit per s, or rad/s; one or one per actuator)")
-    ex.add_argument("--q-ddot-max", type=values("q-ddot-max"), metavar="A[,A,...]",
-                    help="actuator acceleration limits (per s^2)")
+    ex.add_argument("--q-dot-max", type=tokens, metavar="V[,V,...]",
+                    help="actuator rate limits (lengths in --length-unit per s; revolute actuators' with a unit, "
+                         "30deg/s, 0.5rad/s, 5rpm; one or one per actuator)")
+    ex.add_argument("--q-ddot-max", type=tokens, metavar="A[,A,...]",
+                    help="actuator acceleration limits (per s^2; revolute: 300deg/s2, 5rad/s2)")
 
 
 
@@ -120,7 +122,7 @@ def run(args) -> int:
     kinds = ["P" if lb.actuated_type == "P" else "R" for lb in mech.spec.limbs if lb.actuated]
     try:
         transmission = transmission_file(args.inertia, kinds) if args.inertia is not None else None
-        ident = identify(args.data, mech, friction=friction, width=args.width, transmission=transmission,
+        ident = identify(args.data, mech, friction=friction, width=_width(args.width, kinds), transmission=transmission,
                                    torque_constant=args.torque_constant, rotor=args.rotor, weighted=not args.ols,
                                    standard=args.standard, gravity=_gravity(args), geometry=geo,
                                    inertia=args.inertia, cutoff=args.cutoff, length_scale=length.scale, effort=args.effort)
@@ -150,6 +152,19 @@ def run(args) -> int:
     return 0
 
 
+def _width(text: str, kinds) -> float:
+    """--width in SI: m/s for sliders, an angular rate with its unit for revolute actuators (the default is
+    the library's, in SI for either)."""
+    if text == str(DEFAULT_WIDTH):
+        return DEFAULT_WIDTH
+    try:
+        if "R" in kinds:
+            return angle_value(text, 1, "positive", legacy=True)
+        return finite("positive")(text)  # [m/s]
+    except (ValueError, argparse.ArgumentTypeError) as exc:
+        raise UsageError(f"--width: {exc}") from None
+
+
 def _design(args, mech, geo, length) -> int:
     """parakin identify --design: the exciting trajectory as a CSV, its condition number in the summary."""
     if args.data is not None:
@@ -157,9 +172,8 @@ def _design(args, mech, geo, length) -> int:
     if not (args.dt > 0 and args.dt <= args.period):
         raise UsageError(f"--dt must be in (0, --period], got {args.dt!r}")
     gravity = _gravity(args)
-    to_si = length.to_si(actuator_units(mech))
-    qd_max = per_actuator(mech, args.q_dot_max, "--q-dot-max", to_si, positive=True)
-    qdd_max = per_actuator(mech, args.q_ddot_max, "--q-ddot-max", to_si, positive=True)
+    qd_max = per_actuator_si(mech, args.q_dot_max, "--q-dot-max", 1, length, positive=True)
+    qdd_max = per_actuator_si(mech, args.q_ddot_max, "--q-ddot-max", 2, length, positive=True)
     try:
         ex = exciting_trajectory(mech, period=args.period, harmonics=args.harmonics, samples=args.samples,
                                  starts=args.starts, gravity=gravity, geometry=geo, q_dot_max=qd_max,

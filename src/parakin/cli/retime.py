@@ -38,6 +38,7 @@ from parakin.cli._common import (
     write_results,
 )
 from parakin.cli._simulate_dynamics import SPRINT_Z3_TOOL_POINT, _plausible, _vector3
+from parakin.cli._units import per_actuator_si, tokens
 from parakin.plots import retime as retime_plots
 from parakin.progress import Stages
 
@@ -61,7 +62,9 @@ parametrized by their chord length in actuator space and interpolated by a C2
 cubic spline; its own timing is used only for the comparison.
 
 Limits: one value for every actuator or one per actuator (comma-separated),
-lengths in --length-unit (sliders) or rad (revolute actuators), per s, s^2.
+lengths in --length-unit (sliders) per s, s^2, or angles with their unit
+(revolute actuators: 30deg/s, 0.5rad/s, 5rpm; 300deg/s2; a bare number, rad
+before 0.4, is refused).
 --force-max needs the mechanism's inverse dynamics; with it, --tool-force
 FX,FY,FZ [N] at --tool-point is the cutting load the forces carry, on base axes
 or (--tool-force-axes tool) on the tool's, turning with the platform.
@@ -81,10 +84,11 @@ def add_parser(sub):
     src = r.add_mutually_exclusive_group()
     src.add_argument("--preset", choices=["sprint-z3"], help="one turn of the paper's precession (default)")
     src.add_argument("--trajectory", type=Path, metavar="FILE.csv", help="the geometric path from a trajectory file")
-    r.add_argument("--q-dot-max", type=values("q-dot-max"), required=True, metavar="V[,V,...]",
-                   help="actuator rate limits (length unit or rad per s)")
-    r.add_argument("--q-ddot-max", type=values("q-ddot-max"), required=True, metavar="A[,A,...]",
-                   help="actuator acceleration limits (per s^2)")
+    r.add_argument("--q-dot-max", type=tokens, required=True, metavar="V[,V,...]",
+                   help="actuator rate limits: sliders' in --length-unit per s, revolute actuators' with a unit "
+                        "(30deg/s, 0.5rad/s, 5rpm)")
+    r.add_argument("--q-ddot-max", type=tokens, required=True, metavar="A[,A,...]",
+                   help="actuator acceleration limits (per s^2; revolute: 300deg/s2, 5rad/s2)")
     r.add_argument("--force-max", type=values("force-max"), metavar="F[,F,...]",
                    help="actuator force limits [N or N m] (needs the inverse dynamics)")
     r.add_argument("--tool-force", type=values("tool-force"), metavar="FX,FY,FZ",
@@ -96,8 +100,9 @@ def add_parser(sub):
     r.add_argument("--tool-point", type=values("tool-point"), metavar="X,Y,Z",
                    help="where the tool force acts, platform axes from O', in --length-unit (default: the "
                         "Sprint Z3's tool tip on the spindle axis 200 mm from O'; O' for other mechanisms)")
-    r.add_argument("--jerk", type=values("jerk"), metavar="J[,J,...]",
-                   help="actuator jerk limits (per s^3): the jerk-limited optimum (IPOPT, from TOPP-RA's)")
+    r.add_argument("--jerk", type=tokens, metavar="J[,J,...]",
+                   help="actuator jerk limits (per s^3; revolute: deg/s3, rad/s3): the jerk-limited optimum "
+                        "(IPOPT, from TOPP-RA's)")
     r.add_argument("--force-rate-max", type=values("force-rate-max"), metavar="R[,R,...]",
                    help="with --jerk: actuator force rate limits [N/s or N m/s] (needs the inverse dynamics)")
     r.add_argument("--jerk-start", choices=["toppra", "slow"], default="toppra",
@@ -119,10 +124,10 @@ def run(args) -> int:
     """parakin retime."""
     mech, length, geo = setup(args)
     q_scale = length.to_si(actuator_units(mech))
-    limits = (per_actuator(mech, args.q_dot_max, "--q-dot-max", q_scale),
-              per_actuator(mech, args.q_ddot_max, "--q-ddot-max", q_scale),
+    limits = (per_actuator_si(mech, args.q_dot_max, "--q-dot-max", 1, length),
+              per_actuator_si(mech, args.q_ddot_max, "--q-ddot-max", 2, length),
               per_actuator(mech, args.force_max, "--force-max"))
-    jerk = per_actuator(mech, args.jerk, "--jerk", q_scale)
+    jerk = per_actuator_si(mech, args.jerk, "--jerk", 3, length)
     if args.force_rate_max is not None and jerk is None:
         raise UsageError("--force-rate-max applies with --jerk")
     load = _tool_load(mech, args, length)

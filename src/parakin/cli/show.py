@@ -1,6 +1,6 @@
 """``parakin show``: a 3D view of a mechanism at a pose, or an animation along a motion.
 
-``parakin show --mechanism prs3 --pose 0.5,0.7,0.645 --out view.png`` draws the view of
+``parakin show --mechanism prs3 --pose 30deg,40deg,0.645 --out view.png`` draws the view of
 :mod:`parakin.kinematics.view`; ``parakin show --animate head.gif`` animates the
 mechanism along the paper's Sprint Z3 motion (a mechanism whose coordinates it does not
 move: its default path), or along ``--trajectory FILE.csv``, at ``--fps`` frames per
@@ -18,7 +18,6 @@ from parakin.analysis.trajectory import SPRINT_Z3_MOTION
 from parakin.cli._common import (
     LengthUnit,
     UsageError,
-    coordinate_units,
     finite,
     length_unit_option,
     mechanism_option,
@@ -26,8 +25,8 @@ from parakin.cli._common import (
     quiet_option,
     read_trajectory,
     setup,
-    values,
 )
+from parakin.cli._units import pose_si, tokens
 from parakin.plots.animate import animate, frame_poses
 
 DESCRIPTION = ("--out writes the view at --pose (default the home pose); --animate writes an animation "
@@ -40,8 +39,9 @@ def add_parser(sub):
     p = sub.add_parser("show", help="a 3D view of a mechanism at a pose (--out FILE.png), or an animation along a "
                                     "motion (--animate FILE.gif|.mp4)", description=DESCRIPTION)
     mechanism_option(p)
-    p.add_argument("--pose", type=values("--pose"), metavar="G1,G2,...",
-                   help="the pose: the mechanism's coordinates (rad; lengths in --length-unit); default its home pose")
+    p.add_argument("--pose", type=tokens, metavar="G1,G2,...",
+                   help="the pose: the mechanism's coordinates, angles with their unit (40deg or 0.7rad; a bare "
+                        "angle, rad before 0.4, is refused; 0 needs none), lengths in --length-unit; default its home pose")
     p.add_argument("--out", type=Path, metavar="FILE", help="write the view there (.png, .svg, .pdf)")
     p.add_argument("--animate", type=Path, metavar="FILE.gif|FILE.mp4",
                    help="write an animation along --trajectory (default: the Sprint Z3 motion or the mechanism's "
@@ -59,10 +59,7 @@ def add_parser(sub):
 def _pose(mech, args, length: LengthUnit) -> np.ndarray:
     if args.pose is None:
         return np.asarray(mech.home_pose)
-    if len(args.pose) != len(mech.coordinates):
-        raise UsageError(f"--pose needs {len(mech.coordinates)} values ({','.join(mech.coordinates)}), "
-                         f"got {len(args.pose)}")
-    return np.asarray(args.pose) * length.to_si(coordinate_units(mech))
+    return pose_si(mech, args.pose, "--pose", length, legacy=True)
 
 
 def _frames(mech, args, length: LengthUnit) -> np.ndarray:

@@ -25,7 +25,6 @@ from parakin.cli._common import (
     LengthUnit,
     UsageError,
     actuator_units,
-    angle,
     backend_option,
     check_samples,
     csv_bytes,
@@ -46,6 +45,7 @@ from parakin.cli._common import (
 )
 from parakin.cli._simulate_dynamics import simulate_dynamics
 from parakin.cli._simulate_stiffness import simulate_deflection
+from parakin.cli._units import angle
 from parakin.core.declared_workspace import workspace_warnings
 from parakin.core.joint_limits import limit_names
 from parakin.core.parameters import format_parameter
@@ -68,8 +68,10 @@ along a trajectory with the screw-theory method (Eqs. 6, 18, 36-40) and write:
     fig4c_platform_angular.png: the paper's Fig. 4
   - OUT/summary.txt, OUT/summary.json: peaks with their times, verification
 
-Units: time s, angles rad (rates rad/s, rad/s^2), lengths in --length-unit;
-the CSV header names each column's unit (t[s],psi[rad],theta[rad],z[m],...).
+Units: in the files time s, angles rad (rates rad/s, rad/s^2), lengths in
+--length-unit; the CSV header names each column's unit (t[s],psi[rad],...).
+On the command line every angle is in deg unless a unit is written (40deg,
+0.7rad), rates in deg/s (rad/s, rpm), accelerations in deg/s^2 (rad/s2).
 v, w are the velocity of O' and the platform's angular velocity on base axes;
 v_dot, w_dot their ordinary time derivatives.  The verification compares with
 automatic differentiation of the closed-form inverse kinematics and pose
@@ -126,14 +128,15 @@ def add_parser(sub):
     geo.add_argument("--b", type=pos, help="base radius OB_i (m) (= --param b=...)")
     geo.add_argument("--l3", type=pos, help="rod length P_iA_i (m) (= --param l3=...)")
     mot = s.add_argument_group("motion law (--preset only; default: the paper's values)")
-    mot.add_argument("--psi-dot-max", type=angle("rad/s", 1, "positive"), metavar="RATE",
-                     help="cruise precession rate: rad/s, or with a unit 14rpm, 84deg/s (default 7 pi/15 = "
-                          "1.466 rad/s, 14 rpm; printed 1.47)")
-    mot.add_argument("--psi-ddot-max", type=angle("rad/s2", 2, "positive"), metavar="ACC",
-                     help="peak acceleration: rad/s^2, or with a unit 685deg/s2 (default 11.96 rad/s^2)")
-    mot.add_argument("--psi-total", type=angle("deg", 0, "positive"), metavar="ANGLE",
+    mot.add_argument("--psi-dot-max", type=angle(1, "positive", legacy=True), metavar="RATE",
+                     help="cruise precession rate with its unit: 14rpm, 84deg/s, 1.466rad/s (default 7 pi/15 = "
+                          "1.466 rad/s, 14 rpm; a bare number, rad/s before 0.4, is refused)")
+    mot.add_argument("--psi-ddot-max", type=angle(2, "positive", legacy=True), metavar="ACC",
+                     help="peak acceleration with its unit: 685deg/s2, 11.96rad/s2 (default 11.96 rad/s^2; a "
+                          "bare number, rad/s^2 before 0.4, is refused)")
+    mot.add_argument("--psi-total", type=angle(0, "positive"), metavar="ANGLE",
                      help="total precession: deg, or with a unit 6.283rad (default 360 deg)")
-    mot.add_argument("--theta", type=angle("deg"), metavar="ANGLE",
+    mot.add_argument("--theta", type=angle(), metavar="ANGLE",
                      help="constant nutation: deg, or with a unit 0.698rad (default 40 deg)")
     mot.add_argument("--z", type=finite("any"), help="constant height of O' (default 645 mm)")
     mot.add_argument("--dt", type=pos, metavar="S", help="sampling period (default 0.001 s)")

@@ -5,7 +5,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import math
 
 import numpy as np
 
@@ -18,6 +17,7 @@ from parakin.cli._common import (
     setup,
     values,
 )
+from parakin.cli._units import has_unit, pose_si, tokens
 from parakin.stiffness.methods import check_load
 
 HELP = """\
@@ -43,17 +43,18 @@ def add_parser(sub):
                        description=HELP, formatter_class=argparse.RawDescriptionHelpFormatter)
     mechanism_option(p)
     p.add_argument("--preset", choices=["sprint-z3"], help="the Sprint Z3 (the 3-PRS, --mechanism prs3)")
-    p.add_argument("--pose", type=values("pose"), required=True, metavar="G1,G2,...",
-                   help="the pose coordinates (3-PRS: PSI,THETA,Z): angles in --angle-unit, lengths in --length-unit")
+    p.add_argument("--pose", type=tokens, required=True, metavar="G1,G2,...",
+                   help="the pose coordinates (3-PRS: PSI,THETA,Z): angles in deg unless a unit is written "
+                        "(-30,40deg,645 or -0.52rad,0.7rad,645), lengths in --length-unit")
     p.add_argument("--angle-unit", choices=["deg", "rad"], default="deg",
-                   help="unit of the angles in --pose (default deg)")
+                   help="unit of the angles of --pose written without one (default deg, the rule of every command)")
     length_unit_option(p, "unit of lengths in options and output (default: m)")
     param_option(p)
     p.add_argument("--compliance", metavar="FILE.toml", help="compliance overrides (actuator, actuators, beams, bearings)")
     p.add_argument("--inertia", metavar="FILE.toml", help="inertia overrides ([bodies.<name>] tables)")
     p.add_argument("--tool-force", type=values("tool-force"), metavar="FX,FY,FZ",
                    help="force [N] on the tool at --tool-point (the negative of the cutting force on the part)")
-    p.add_argument("--force-axes", choices=["tool", "base"], default="tool",
+    p.add_argument("--force-axes", "--tool-force-axes", choices=["tool", "base"], default="tool",
                    help="axes of --tool-force and of the deflection: the tool's (the platform's; z along the "
                         "spindle, default) or the base's")
     p.add_argument("--tool-point", type=values("tool-point"), metavar="X,Y,Z",
@@ -69,12 +70,12 @@ LIST_OPTIONS = ("--pose", "--tool-force", "--tool-point")
 
 
 def _pose(mech, args, length) -> np.ndarray:
-    if len(args.pose) != len(mech.coordinates):
-        raise UsageError(f"--pose needs {len(mech.coordinates)} values ({', '.join(mech.coordinates)}), "
-                         f"got {len(args.pose)}")
-    units = coordinate_units(mech)
-    angle = math.pi / 180 if args.angle_unit == "deg" else 1.0
-    return np.array([v * (length.scale if u == "m" else angle) for v, u in zip(args.pose, units, strict=True)])
+    vals = args.pose
+    if args.angle_unit == "rad":  # (the angles written without a unit, and only those: the lengths stay bare)
+        units = coordinate_units(mech)
+        vals = [v + "rad" if k < len(units) and units[k] == "rad" and not has_unit(v) else v
+                for k, v in enumerate(vals)]
+    return pose_si(mech, vals, "--pose", length)
 
 
 def _vector3(vals, opt):

@@ -17,7 +17,6 @@ from parakin.analysis.workspace.run import map_bytes
 from parakin.cli._common import (
     LengthUnit,
     UsageError,
-    actuator_units,
     backend_option,
     coordinate_units,
     figures,
@@ -32,6 +31,7 @@ from parakin.cli._common import (
     values,
     write_results,
 )
+from parakin.cli._units import coordinates_si, per_actuator_si, tokens
 from parakin.core.declared_workspace import workspace_warnings
 from parakin.core.joint_limits import limit_names
 from parakin.plots import workspace as workspace_plots
@@ -73,11 +73,12 @@ def _counts(text):
 
 
 def _coordinate_range(text):
+    """Option type of ``--range NAME=LO,HI``: (name, [LO, HI] as typed, their units converted in :func:`_box`)."""
     name, sep, value = text.partition("=")
-    vals = values("range")(value) if sep else []
-    if not name.strip() or len(vals) != 2 or vals[0] > vals[1]:
+    vals = [v.strip() for v in value.split(",")] if sep else []
+    if not name.strip() or len(vals) != 2 or not all(vals):
         raise argparse.ArgumentTypeError(f"{text!r} is not NAME=LO,HI with LO <= HI")
-    return name.strip(), vals
+    return name.strip(), vals, text
 
 
 def add_parser(sub):
@@ -91,15 +92,16 @@ def add_parser(sub):
     w.add_argument("--quantity", action="append", choices=list(QUANTITIES), metavar="NAME",
                    help=f"a quantity to map (repeatable; default all: {', '.join(QUANTITIES)})")
     w.add_argument("--range", type=_coordinate_range, action="append", default=[], metavar="NAME=LO,HI",
-                   help="replace the box's range of a coordinate (in --length-unit, or deg for angles; repeatable)")
-    w.add_argument("--slice", type=values("slice"), metavar="V1,V2,...",
-                   help="values of the third coordinate for the heat maps (in --length-unit, or deg for "
-                        "angles; default: 3 in the box)")
+                   help="replace the box's range of a coordinate (in --length-unit; angles in deg unless a unit "
+                        "is written, theta=0,0.8rad; repeatable)")
+    w.add_argument("--slice", type=tokens, metavar="V1,V2,...",
+                   help="values of the third coordinate for the heat maps (in --length-unit; angles in deg unless "
+                        "a unit is written; default: 3 in the box)")
     length_unit_option(w, "unit of lengths in options and the summary (default: m; the NPZ is SI)")
     param_option(w)
-    w.add_argument("--rate-limit", type=values("rate-limit"), metavar="C|C1,C2,...",
+    w.add_argument("--rate-limit", type=tokens, metavar="C|C1,C2,...",
                    help="actuator rate limits, one for all or one each (per s; default 1)")
-    w.add_argument("--acceleration-limit", type=values("acceleration-limit"), metavar="C|C1,C2,...",
+    w.add_argument("--acceleration-limit", type=tokens, metavar="C|C1,C2,...",
                    help="actuator acceleration limits (per s^2; default 1)")
     w.add_argument("--force-limit", type=values("force-limit"), metavar="F|F1,F2,...",
                    help="actuator force limits [N] (one for all or one each): adds the force-limited "
@@ -122,19 +124,15 @@ def run(args) -> int:
     quantities = _quantities(mech, args)
     _check_size(mech, args, res, quantities)
     force_limits = per_actuator(mech, args.force_limit, "--force-limit", positive=True)
-    act_scale = length.to_si(actuator_units(mech))
     kw = dict(quantities=quantities, geometry=geo, backend=args.backend,
-              rate_limits=per_actuator(mech, args.rate_limit, "--rate-limit", act_scale, positive=True, default=1.0),
-              acceleration_limits=per_actuator(mech, args.acceleration_limit, "--acceleration-limit", act_scale,
-                                               positive=True, default=1.0),
+              rate_limits=per_actuator_si(mech, args.rate_limit, "--rate-limit", 1, length, positive=True, default=1.0),
+              acceleration_limits=per_actuator_si(mech, args.acceleration_limit, "--acceleration-limit", 2, length,
+                                                  positive=True, default=1.0),
               force_limits=force_limits, limits=False if args.no_joint_limits else None,
               progress=False if args.quiet else None)  # a bar on a terminal for maps over a second
-    box = {}
-    for name, (lo, hi) in args.range:
-        if name not in names:
-            raise UsageError(f"--range: {mech.name} has no coordinate {name!r} (coordinates: {', '.join(names)})")
-        k = _option_factor(length, coordinate_units(mech)[names.index(name)])
-        box[name] = (lo * k, hi * k)
+    box = _box(mech, args, length)
+    if args.slice is not None and len(names) >= 3:
+        _slice_values(mech, args.slice, length)  # (its units checked now, before the map)
     try:
         axes = wsm.workspace_grid(mech, res[0] if len(res) == 1 else res, box=box)
         wmap = wsm.workspace_map(mech, axes, **kw)
@@ -199,22 +197,43 @@ def _quantities(mech, args) -> tuple[str, ...]:
     return quantities
 
 
-def _option_factor(length: LengthUnit, unit: str) -> float:
-    """From an option's value to SI: lengths in --length-unit, angles in deg."""
-    return length.scale if unit == "m" else math.pi / 180 if unit == "rad" else 1.0
+def _slice_values(mech, vals, length: LengthUnit) -> np.ndarray:
+    """--slice's values of the third coordinate in SI (lengths in --length-unit, angles in deg unless written)."""
+    c, u = mech.coordinates[2], coordinate_units(mech)[2]
+    try:
+        return coordinates_si([c] * len(vals), [u] * len(vals), vals, length.scale, length.name)
+    except ValueError as exc:
+        raise UsageError(f"--slice: {exc}") from None
+
+
+def _box(mech, args, length: LengthUnit) -> dict:
+    """--range's coordinate ranges in SI: lengths in --length-unit, angles in deg unless a unit is written."""
+    names, box = mech.coordinates, {}
+    for name, vals, text in args.range:
+        if name not in names:
+            raise UsageError(f"--range: {mech.name} has no coordinate {name!r} (coordinates: {', '.join(names)})")
+        unit = coordinate_units(mech)[names.index(name)]
+        try:
+            lo, hi = coordinates_si([name] * 2, [unit] * 2, vals, length.scale, length.name)
+        except ValueError as exc:
+            raise UsageError(f"--range: {exc}") from None
+        if lo > hi:
+            raise UsageError(f"--range: {text!r} is not NAME=LO,HI with LO <= HI")
+        box[name] = (lo, hi)
+    return box
 
 
 def _heat_maps(mech, args, length: LengthUnit, axes, kw, folder: Path) -> Path:
     """The heat maps of the condition number (or the first quantity) over the first two coordinates,
     at --slice values of the third (default: its ends and middle) and the middle of the others."""
-    names, units = mech.coordinates, coordinate_units(mech)
+    names = mech.coordinates
     quantities = kw["quantities"]
     shown = "condition" if "condition" in quantities else quantities[0]
     slice_axes = {c: axes[c] for c in names[:2]}
-    for k, (c, u) in enumerate(zip(names[2:], units[2:])):
+    for k, c in enumerate(names[2:]):
         lo, hi = float(axes[c].min()), float(axes[c].max())
         if k == 0 and args.slice is not None:
-            vals = np.array(args.slice) * _option_factor(length, u)
+            vals = _slice_values(mech, args.slice, length)
         else:
             vals = np.array([lo + (hi - lo) * t for t in ((0.0, 0.5, 1.0) if k == 0 else (0.5,))])
         slice_axes[c] = vals
