@@ -16,6 +16,7 @@ __all__ = [
     "DescriptionError",
     "FileAccessError",
     "MemoryBudgetError",
+    "LoadInstabilityWarning",
 ]
 
 
@@ -84,3 +85,10 @@ class SimulationError(ValueError):
     """A simulated motion left where the equations of motion hold (forward kinematics found no
     pose, a singular pose, a joint limit) or the controller returned bad forces; the message
     names the time and the cause."""
+
+
+class LoadInstabilityWarning(RuntimeWarning):
+    """Under a large external load the platform's total stiffness is not positive definite: the load
+    term has cancelled the elastic stiffness in some direction (a buckling-like loss of stability), so
+    the loaded pose has no stable equilibrium.  The message names the sample, the pose and the smallest
+    eigenvalue; ``errors='mask'`` also marks those samples invalid (NaN)."""

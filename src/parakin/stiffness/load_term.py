@@ -41,11 +41,14 @@ does not change its own bending stiffness).
 
 from __future__ import annotations
 
+import warnings
+
 import numpy as np
 
+from parakin.errors import LoadInstabilityWarning
 from parakin.stiffness.model import LimbElastics
 
-__all__ = ["chain", "load_hessian", "loaded_limb_stiffness"]
+__all__ = ["chain", "load_hessian", "loaded_limb_stiffness", "unstable_under_load"]
 
 
 def chain(le: LimbElastics) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -110,3 +113,33 @@ def loaded_limb_stiffness(le: LimbElastics, F: np.ndarray) -> np.ndarray:
     rhs = np.zeros((n, M.shape[-1], 6))
     rhs[:, :6, :] = np.eye(6)
     return np.linalg.solve(M, rhs)[:, :6, :]
+
+
+def unstable_under_load(func: str, K: np.ndarray, valid: np.ndarray, g: np.ndarray, s: np.ndarray,
+                        errors: str, tol: float) -> np.ndarray:
+    """The loaded samples (n,) whose total stiffness ``K`` (n, 6, 6) is not positive definite, warned
+    about (:class:`~parakin.errors.LoadInstabilityWarning`: the first one's pose ``g`` and smallest
+    eigenvalue) and, with ``errors='mask'``, marked invalid in ``valid`` (in place) and NaN in ``K``.
+
+    The test is the energy's: dx^T K dx > 0 for every dx, i.e. the symmetric part of K positive definite
+    (the whole K for a pure force, whose K is symmetric), on the unit-scaled ``S K S`` (``s`` the diagonal
+    of :func:`~parakin.stiffness.evaluate.scaling`: N/m throughout) with the tolerance ``tol`` of the
+    linear model's rank test relative to its largest eigenvalue."""
+    n = len(K)
+    lam = np.full((n, 6), np.nan)
+    if valid.any():
+        S = K[valid] * s[:, None] * s[None, :]
+        lam[valid] = np.linalg.eigvalsh(0.5 * (S + np.swapaxes(S, -1, -2)))
+    lost = valid & ~(lam[:, 0] > tol * np.abs(lam[:, -1]))
+    if lost.any():
+        k = int(np.flatnonzero(lost)[0])
+        many = f"; {int(lost.sum())} of {n} samples" if lost.sum() > 1 else ""
+        warnings.warn(f"{func}: sample {k} (g = ({', '.join(f'{v:.6g}' for v in g[k])})): the total stiffness under "
+                      f"the wrench is not positive definite (smallest eigenvalue of its symmetric part, rotations "
+                      f"scaled by L = {1 / s[3]:.4g} m: {lam[k, 0]:.4g} N/m): the load exceeds what the limbs hold "
+                      f"stably (a buckling-like loss of stability){many}"
+                      + ("; masked (NaN)" if errors == "mask" else ""), LoadInstabilityWarning, stacklevel=3)
+        if errors == "mask":
+            valid &= ~lost
+            K[lost] = np.nan
+    return lost

@@ -26,6 +26,7 @@ from parakin.stiffness import evaluate as _ev
 from parakin.stiffness import vibration as _vib
 from parakin.stiffness.compliance import compliance_values as _compliance_values
 from parakin.stiffness.limb_inertia import limb_mass_matrix
+from parakin.stiffness.load_term import unstable_under_load
 
 __all__ = ["StiffnessMethods"]
 
@@ -148,16 +149,26 @@ class StiffnessMethods:
             Blocks [N/m, N/rad; N, N m/rad]: ``dw = K (dr; dphi)``.
 
         {raises}
+
+        Warns
+        -----
+        LoadInstabilityWarning
+            With ``wrench``: a total stiffness that is not positive definite (the load has cancelled the
+            elastic stiffness in some direction: no stable equilibrium), naming the pose and the smallest
+            eigenvalue; ``errors='mask'`` also masks those samples.
         """
         w = None
         if wrench is not None:  # g and wrench broadcast to one batch
             batch, flat = flat_batch("stiffness", {"g": (g, len(self.coordinates)), "wrench": (wrench, 6)})
             g, w = flat["g"].reshape(batch + (-1,)), flat["wrench"]
             check_load("stiffness", w)  # (after the shape and NaN checks: their messages first)
-        batch, _, valid, chunks = _ev.elastics(self, "stiffness", g, geometry, compliance, backend, errors, limits)
-        K = _ev.stiffness_flat(self, "stiffness", chunks, valid, self.geometry_values("stiffness", geometry), errors)
+        batch, poses, valid, chunks = _ev.elastics(self, "stiffness", g, geometry, compliance, backend, errors, limits)
+        geo = self.geometry_values("stiffness", geometry)
+        K = _ev.stiffness_flat(self, "stiffness", chunks, valid, geo, errors)
         if w is not None and np.any(w != 0):
             K = _ev.loaded_stiffness_flat(chunks, K, valid, w)
+            unstable_under_load("stiffness", K, valid, poses, _ev.scaling(self.characteristic_length(geo)), errors,
+                                _ev.RANK_TOL)
         K = K.reshape(batch + (6, 6))
         return Masked(K, valid.reshape(batch)) if errors == "mask" else K
 
