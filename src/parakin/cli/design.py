@@ -77,5 +77,7 @@ def run(args) -> int:
             "objective_before": result.before.objective, "local_optima": len(result.optima),
             "starts": len(result.runs), "kkt": list(result.kkt), "seconds": result.seconds,
             "sensitivities": [{"what": w, "bound": b, "per_unit": d} for w, b, d in result.sensitivities()]}
+    if result.after.elastics:  # the exact stiffness [N/m, N m/rad] (and frequency [Hz]) a stiffness objective buys
+        info["elastics"] = {"before": result.before.elastics, "after": result.after.elastics}
     write_results(args.out, files, info, text)
     return 0

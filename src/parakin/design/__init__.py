@@ -72,8 +72,9 @@ def synthesize(spec, *, progress: bool | None = None, client=None) -> DesignResu
         raise ValueError(f"design: no start converged (IPOPT: {', '.join(statuses)}); loosen the constraints "
                          "(reach_margin, condition_max), widen the variables' bounds or add starts")
     best = optima[0]
+    names = [name for name, _, _ in spec.objectives]
     before = evaluate(problem, mech, samples, problem.scaled([mech.default_geometry.as_dict()[n]
-                                                              for n in problem.names]))
-    after = evaluate(problem, mech, samples, best.x)
+                                                              for n in problem.names]), names)
+    after = evaluate(problem, mech, samples, best.x, names)
     kkt = kkt_residual(problem, best.x, best.lam_x, best.lam_g)
     return DesignResult(mech, problem, samples, runs, optima, before, after, kkt, time.perf_counter() - t0, spec)

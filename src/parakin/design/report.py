@@ -20,7 +20,8 @@ import numpy as np
 
 from parakin import files
 
-__all__ = ["ACTIVE", "DesignResult", "Evaluation", "evaluate", "kkt_residual", "optimal_description"]
+__all__ = ["ACTIVE", "DesignResult", "Evaluation", "elastic_measures", "evaluate", "kkt_residual",
+           "optimal_description"]
 
 ACTIVE = 1e-4
 """A bound or row counts as active when within this of its bound (scaled variables: 1e-4 of
@@ -39,10 +40,43 @@ class Evaluation:
     cond_worst: float
     cond_mean: float
     slack: dict  # family -> smallest distance to its bounds (< 0: violated)
+    elastics: dict = field(default_factory=dict)  # measure -> {"unit", "worst", "mean"} (see elastic_measures)
 
 
-def evaluate(problem, mech, samples, x) -> Evaluation:
-    """The objective and constraints at scaled ``x``, and the exact ``cond_2`` (LAPACK SVD)."""
+# the exact elastic measures a stiffness or frequency objective is judged by (its value is a smooth bound):
+# name -> (Mechanism.stiffness_measures key or "lowest_frequency", unit, what it is)
+ELASTIC_MEASURES = {
+    "min_translational": ("N/m", "smallest stiffness against a force at O'"),
+    "min_rotational": ("N m/rad", "smallest stiffness against a couple"),
+    "tool_axial": ("N/m", "along the tool axis"),
+    "tool_lateral": ("N/m", "smallest across the tool axis"),
+    "lowest_frequency": ("Hz", "lowest natural frequency (massless limbs)"),
+}
+
+
+def elastic_measures(mech, samples, geometry: dict, frequency: bool) -> dict:
+    """The exact stiffness measures [N/m, N m/rad] (:meth:`Mechanism.stiffness_measures`, the description's
+    compliance) and, with ``frequency``, the lowest natural frequency [Hz] over the task ``samples``: per
+    measure ``{"unit", "worst", "mean"}`` (worst: the smallest over the samples; None where no sample is
+    valid or the geometry is refused)."""
+    values = {}
+    try:
+        res = mech.stiffness_measures(samples, geometry=geometry, errors="mask")
+        values = {k: np.asarray(res.value[k], float)[res.valid] for k in ELASTIC_MEASURES if k in res.value}
+        if frequency:
+            fr = mech.natural_frequencies(samples, geometry=geometry, errors="mask")
+            values["lowest_frequency"] = np.asarray(fr.value, float)[fr.valid][:, 0]
+    except ValueError:  # a geometry the description refuses, or no platform inertia
+        pass
+    return {k: {"unit": unit, "worst": float(values[k].min()) if k in values and values[k].size else None,
+                "mean": float(values[k].mean()) if k in values and values[k].size else None}
+            for k, (unit, _) in ELASTIC_MEASURES.items() if k != "lowest_frequency" or frequency}
+
+
+def evaluate(problem, mech, samples, x, objectives=()) -> Evaluation:
+    """The objective and constraints at scaled ``x``, and the exact ``cond_2`` (LAPACK SVD); with a
+    ``stiffness`` or ``frequency`` among the ``objectives`` (their names) the exact elastic measures
+    (:func:`elastic_measures`)."""
     geometry = problem.geometry(x)
     f = float(problem.functions["f"](x))
     g = np.array(problem.functions["g"](x)).reshape(-1)
@@ -58,7 +92,10 @@ def evaluate(problem, mech, samples, x) -> Evaluation:
             worst = math.inf  # an unreachable sample or one beyond a limit
     except ValueError:  # a geometry the description refuses ([[conditions]])
         worst = mean = math.inf
-    return Evaluation(geometry, f, worst, mean, slack)
+    elastics = {}
+    if {"stiffness", "frequency"} & set(objectives):
+        elastics = elastic_measures(mech, samples, geometry, "frequency" in objectives)
+    return Evaluation(geometry, f, worst, mean, slack, elastics)
 
 
 def kkt_residual(problem, x, lam_x, lam_g) -> tuple[float, float]:
@@ -167,6 +204,7 @@ class DesignResult:
         for o in self.optima:
             phys = self.problem.physical(o.x) * 1e3
             lines.append(f"  {o.objective:.10g}; " + ", ".join(f"{v:.4f}" for v in phys) + f"; {o.iterations}")
+        lines += self._elastic_lines()
         lines.append(f"KKT residual: stationarity {self.kkt[0]:.2e}, complementarity {self.kkt[1]:.2e}")
         lines.append("active constraints and sensitivities (d objective / d bound, per mm where a length):")
         for what, bound, d in self.sensitivities():
@@ -175,6 +213,22 @@ class DesignResult:
             lines.append(f"worst slack per constraint family {label} (< 0: violated): " + ", ".join(
                 f"{k} {v:.3g}" for k, v in e.slack.items()))
         return "\n".join(lines)
+
+    def _elastic_lines(self) -> list[str]:
+        """The exact stiffness (and frequency) at the task samples before -> after, with units."""
+        if not self.after.elastics:
+            return []
+
+        def show(v):
+            return "n/a" if v is None else f"{v:.4g}"
+
+        lines = [f"stiffness at the task samples (exact model, the description's compliance; worst / mean "
+                 f"over {len(self.samples)} samples), before -> after:"]
+        for k, e in self.after.elastics.items():
+            b = self.before.elastics.get(k, {})
+            lines.append(f"  {k} [{e['unit']}] ({ELASTIC_MEASURES[k][1]}): {show(b.get('worst'))} / "
+                         f"{show(b.get('mean'))} -> {show(e['worst'])} / {show(e['mean'])}")
+        return lines
 
     def write_description(self, path) -> None:
         """Write the description with the optimal parameters as its defaults (through parakin.files)."""
