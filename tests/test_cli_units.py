@@ -119,6 +119,7 @@ def test_revolute_actuator_limits_need_a_unit_and_sliders_keep_the_length_unit(c
 def test_identify_and_control_revolute_values_need_a_unit(capsys):
     assert identify_cmd._width("0.6deg/s", ["R"] * 3) == pytest.approx(math.radians(0.6), rel=1e-15)
     assert identify_cmd._width("0.02", ["P"] * 3) == 0.02  # m/s, as before
+    assert identify_cmd._width(None, ["R"] * 3) == identify_cmd.DEFAULT_WIDTH  # not given: the library's
     _one_line_error(capsys, ["identify", "--mechanism", "delta", "--design", "--q-dot-max", "3", "--out", "x"],
                     "--q-dot-max: actuator 1 (revolute actuator): write a unit: 3rad/s")
     _one_line_error(capsys, ["identify", "d.csv", "--mechanism", "delta", "--width", "0.01", "--out", "x"],

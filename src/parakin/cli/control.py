@@ -99,9 +99,9 @@ def add_parser(sub):
                         "body (repeatable; body names as in 'parakin info', spaces as _)")
     c.add_argument("--noise-q", type=tokens, default=["0"], metavar="SIGMA",
                    help="standard deviation of the measured q (--length-unit; revolute actuators with a unit, "
-                        "0.01deg or 2e-4rad), one or one per actuator")
+                        "0.01deg or 2e-4rad), one or one per actuator (default 0)")
     c.add_argument("--noise-q-dot", type=tokens, default=["0"], metavar="SIGMA",
-                   help="standard deviation of the measured q_dot (per s; revolute: deg/s, rad/s)")
+                   help="standard deviation of the measured q_dot (per s; revolute: deg/s, rad/s; default 0)")
     c.add_argument("--seed", type=int, default=0, help="of the noise (default 0)")
     c.add_argument("--out", type=folder_option_type, default=Path("results_control"), metavar="DIR",
                    help="output folder (default: results_control)")

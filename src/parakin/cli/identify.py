@@ -76,7 +76,7 @@ def add_parser(sub):
     s.add_argument("--friction", default=",".join(TERMS), metavar="TERMS",
                    help=f"friction terms per actuator, comma-separated from {', '.join(TERMS)}, or none "
                         "(default: all)")
-    s.add_argument("--width", default=str(DEFAULT_WIDTH), metavar="RATE",
+    s.add_argument("--width", metavar="RATE",
                    help=f"width of the smooth Coulomb sign [m/s; revolute actuators with a unit, 0.6deg/s or "
                         f"0.01rad/s; default {DEFAULT_WIDTH:g} m/s or rad/s]")
     s.add_argument("--cutoff", type=float, metavar="HZ",
@@ -152,10 +152,10 @@ def run(args) -> int:
     return 0
 
 
-def _width(text: str, kinds) -> float:
-    """--width in SI: m/s for sliders, an angular rate with its unit for revolute actuators (the default is
-    the library's, in SI for either)."""
-    if text == str(DEFAULT_WIDTH):
+def _width(text: str | None, kinds) -> float:
+    """--width in SI: m/s for sliders, an angular rate with its unit for revolute actuators (not given: the
+    library's default, in SI for either)."""
+    if text is None:
         return DEFAULT_WIDTH
     try:
         if "R" in kinds:
