@@ -100,9 +100,11 @@ def add_parser(sub):
     length_unit_option(w, "unit of lengths in options and the summary (default: m; the NPZ is SI)")
     param_option(w)
     w.add_argument("--rate-limit", type=tokens, metavar="C|C1,C2,...",
-                   help="actuator rate limits, one for all or one each (per s; default 1)")
+                   help="actuator rate limits, one for all or one each (sliders' in --length-unit per s, revolute "
+                        "actuators' with a unit: 60deg/s, 1rad/s, 10rpm; default 1 m/s or rad/s)")
     w.add_argument("--acceleration-limit", type=tokens, metavar="C|C1,C2,...",
-                   help="actuator acceleration limits (per s^2; default 1)")
+                   help="actuator acceleration limits (per s^2; revolute: 600deg/s2, 10rad/s2; default 1 m/s^2 or "
+                        "rad/s^2)")
     w.add_argument("--force-limit", type=values("force-limit"), metavar="F|F1,F2,...",
                    help="actuator force limits [N] (one for all or one each): adds the force-limited "
                         "accelerations with the platform's weight held")
