@@ -98,7 +98,8 @@ def test_a_tilted_head_sees_the_wrench_rotated_at_every_grid_point(tool_axes):
 
 def test_the_force_rate_sees_the_wrench_turn():
     # C'(s), the static force's derivative along s under the turning load, against central differences
-    # of C(s) = F(g(s), 0, 0; W(g(s))) with W from Eq. 21 (step 1e-4: truncation ~1e-8 of C'' ~ C)
+    # of C(s) = F(g(s), 0, 0; W(g(s))) with W from Eq. 21: step 1e-5, truncation h^2/6 |C_sss| ~ 1e-9 of C'
+    # (C_sss ~ (2 pi)^2 C', psi_total = 2 pi), rounding 1e-16 |C| / h ~ 1e-11: 1e-7 relative (measured 5e-9)
     path = GeometricPath(sprint_z3_path(2 * math.pi, math.radians(40), 0.645, order=3), 3)
     s = np.linspace(0.05, 0.95, 7)
     coef = rt_run.path_coefficients(PRS3, path, s, backend="numpy")
@@ -112,7 +113,7 @@ def test_the_force_rate_sees_the_wrench_turn():
     forms, names = rt_run._load_rates(PRS3, coef, q3, g3, None, Lim, (None, (0, 0, -9.81), w, None, "numpy", None))
     assert names == ["df"]
     dC = forms[0][3]
-    h = 1e-4
+    h = 1e-5
     static = _force_with(_wrench_on_base_axes)
 
     def C(at):
@@ -120,7 +121,7 @@ def test_the_force_rate_sees_the_wrench_turn():
         return static(g, np.zeros_like(g), np.zeros_like(g))
 
     fd = (C(s + h) - C(s - h)) / (2 * h)
-    np.testing.assert_allclose(dC, fd, rtol=1e-6, atol=1e-6 * np.abs(fd).max())
+    np.testing.assert_allclose(dC, fd, rtol=1e-7, atol=1e-7 * np.abs(fd).max())
     held = rt_run._load_rates(PRS3, coef, q3, g3, None, Lim, (None, (0, 0, -9.81), _wrench_on_base_axes(coef.g), None,
                                                               "numpy", None))[0][0][3]
     assert np.abs(held - fd).max() > 1e-3 * np.abs(fd).max()  # the wrench's own turn matters
