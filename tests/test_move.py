@@ -94,3 +94,18 @@ def test_bad_move_options(kw, match):
     args = {"g_end": G1, **kw}
     with pytest.raises(ValueError, match=match):
         move(PRS3, G0, args.pop("g_end"), **{"q_dot_max": V, "q_ddot_max": A, "jerk": J, **args})
+
+
+@pytest.mark.parametrize("theta", [0.6, -0.6])
+def test_actuator_move_across_psi_pi_is_continuous_with_its_start(theta):
+    """psi from 2.9 to 3.4 rad crosses pi: the forward kinematics' canonical chart ((-pi, pi], theta >= 0)
+    would jump by 2 pi (theta < 0: the flipped chart (psi + pi, -theta) too); the move's poses stay in the
+    chart of g_start.  Every step is bounded by the actuators' rates: |dpsi| <= 0.01 rad at dt = 1 ms here
+    (about 3.7e-3 measured), against 2 pi for a jump; the ends are the poses asked for (Newton's 1e-10)."""
+    g0, g1 = np.array([2.9, theta, 0.645]), np.array([3.4, theta, 0.645])
+    r = move(PRS3, g0, g1, q_dot_max=0.5, q_ddot_max=5.0, jerk=100.0)
+    assert r.valid.all() and len(r.t) > 100
+    assert np.abs(np.diff(r.g, axis=0)).max() < 0.01
+    np.testing.assert_allclose(r.g[[0, -1]], [g0, g1], atol=1e-9)
+    q_oracle = prs3_ik_casadi()[0]  # still the poses of the actuator samples (the oracle's IK)
+    np.testing.assert_allclose(casadi_batch(q_oracle, r.g, GEO), r.q, atol=1e-9)

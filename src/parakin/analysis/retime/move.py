@@ -15,6 +15,7 @@ from numpy.typing import ArrayLike
 from parakin import budget
 from parakin.analysis.retime.options import _limit
 from parakin.analysis.retime.run import SAMPLE_BYTES_PER_COORDINATE, retime
+from parakin.kinematics.continuity import StartChart
 from parakin.mechanism import Mechanism, get
 from parakin.runtime.evaluators import DEFAULT_BACKEND
 
@@ -37,7 +38,8 @@ class MoveResult:
     q, q_dot, q_ddot : ndarray, shape (n, f)
         Actuator positions, rates and accelerations [m or rad, per s, per s^2].
     g : ndarray, shape (n, n_g)
-        The pose at the samples (mode 'actuators': the forward kinematics, NaN where it has none).
+        The pose at the samples (mode 'actuators': the forward kinematics, continuous with ``g_start``
+        sample by sample (a psi crossing pi runs on past it, no 2 pi jump), NaN where it has none).
     valid : ndarray of bool, shape (n,)
         Samples inside the workspace and the joint limits.
     warnings : tuple of str
@@ -110,7 +112,18 @@ def _check_poses(mech, q, g_start, g_end, t, geometry, backend) -> tuple[np.ndar
             out.append(f"the actuator-space move crosses a joint limit ({int(beyond.sum())} of {len(q)} samples, "
                        f"first at t = {t[k]:.6g} s): use mode='line' or an intermediate pose")
         valid = lim.valid
-    return reach.value, valid, out
+    return _continuous(mech, reach.value, g_start), valid, out
+
+
+def _continuous(mech, g: np.ndarray, g_start: np.ndarray) -> np.ndarray:
+    """The poses ``g`` (n, n_g) (the canonical chart: the 3-PRS's psi in (-pi, pi]) each in the chart of
+    the last finite one before it, the first in that of ``g_start``: a continuous pose along the move."""
+    chart, out = StartChart(mech), np.array(g, dtype=float)
+    prev = np.asarray(g_start, dtype=float)
+    for gk in out:  # (sample by sample: a long move turns psi by more than pi from its start)
+        if np.isfinite(gk).all():
+            prev = chart(gk, prev)
+    return out
 
 
 def move(mechanism: Any, g_start: ArrayLike, g_end: ArrayLike, *, q_dot_max: ArrayLike, q_ddot_max: ArrayLike,
