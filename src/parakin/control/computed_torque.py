@@ -14,6 +14,17 @@ second-order system of natural frequency ``w_n = 2 pi bandwidth`` and damping
 ratio ``zeta``, ``K_p = w_n^2``, ``K_d = 2 zeta w_n``.  With the model's inertia
 ``s`` times the plant's (every body), ``e_ddot + s K_d e_dot + s K_p e =
 -(s - 1) M^-1 (M q_r_ddot + h)``: the error a mismatch causes follows from the gains.
+
+Sampled at the period T with zero-order hold, each actuator's error is a double
+integrator under a PD held over the period: ``x_k+1 = [[1, T], [0, 1]] x_k -
+[T^2/2, T] (K_p e_k + K_d e_dot_k)``, of characteristic polynomial ``z^2 + (K_p
+T^2/2 + K_d T - 2) z + (K_p T^2/2 - K_d T + 1)``.  Jury's conditions give it
+stable exactly for ``K_d T < 2`` and ``K_p T / 2 < K_d`` (the third, ``K_p T^2 > 0``,
+always holds; for zeta > 1 the root condition below 1/zeta is implied), i.e.
+``w T < min(1 / zeta, 4 zeta)``: critically damped, the bandwidth must stay
+below ``rate / (2 pi)`` (159 Hz at 1 kHz, a third of the Nyquist rate
+``rate / 2`` over pi).  :func:`max_bandwidth` states it; the simulation refuses
+a bandwidth past it (well below it, the sampled loop behaves as the continuous one).
 """
 
 from __future__ import annotations
@@ -25,7 +36,7 @@ import numpy as np
 
 from parakin.runtime.evaluators import DEFAULT_BACKEND
 
-__all__ = ["ComputedTorque", "gains", "scaled_inertia"]
+__all__ = ["ComputedTorque", "gains", "max_bandwidth", "check_sampling", "scaled_inertia"]
 
 
 def gains(bandwidth: float, damping: float = 1.0) -> tuple[float, float]:
@@ -52,6 +63,40 @@ def gains(bandwidth: float, damping: float = 1.0) -> tuple[float, float]:
             raise ValueError(f"computed torque: {name} must be a positive number, got {v!r}")
     w = 2 * math.pi * bandwidth
     return w * w, 2 * damping * w
+
+
+def max_bandwidth(damping: float, control_rate: float) -> float:
+    """The bandwidth [Hz] past which the sampled PD's error dynamics are unstable (module docstring).
+
+    ``w T < min(1 / zeta, 4 zeta)`` with ``w = 2 pi bandwidth``, ``T = 1 / control_rate``: the
+    exact stability bound of the exact model's error dynamics under zero-order hold (a model
+    whose inertia is s > 1 times the plant's scales both gains by s and lowers it by s).
+
+    Parameters
+    ----------
+    damping : float
+        zeta, positive.
+    control_rate : float
+        The controller's sampling rate [Hz], positive.
+
+    Returns
+    -------
+    float
+    """
+    return min(1.0 / damping, 4.0 * damping) * control_rate / (2 * math.pi)
+
+
+def check_sampling(bandwidth: float, damping: float, control_rate: float, func: str = "simulate") -> None:
+    """Raise ValueError (one line: the bound and the options to change) for a bandwidth at or past
+    :func:`max_bandwidth`, where the sampled loop diverges (and for what :func:`gains` refuses)."""
+    gains(bandwidth, damping)
+    top = max_bandwidth(damping, control_rate)
+    if bandwidth >= top:
+        raise ValueError(
+            f"{func}: bandwidth {bandwidth:g} Hz is too high for the control rate {control_rate:g} Hz: the sampled PD "
+            f"(zero-order hold) is unstable from 2 pi bandwidth / control_rate = min(1/zeta, 4 zeta), here "
+            f"{top:.4g} Hz at damping {damping:g} (keep the bandwidth well below it, a tenth of the control rate "
+            f"or less): lower bandwidth (--bandwidth) or raise control_rate (--control-rate)")
 
 
 def scaled_inertia(mech: Any, scale: Any, inertia: Any = None, geometry: Any = None) -> np.ndarray:

@@ -19,7 +19,7 @@ import numpy as np
 
 from parakin import budget, progress
 from parakin.control import c_core
-from parakin.control.computed_torque import ComputedTorque, scaled_inertia
+from parakin.control.computed_torque import ComputedTorque, check_sampling, scaled_inertia
 from parakin.control.plant import rk4_step
 from parakin.core.validity import DEFAULT_SINGULARITY_TOL
 from parakin.errors import SimulationError
@@ -197,7 +197,9 @@ def simulate(mech: Any, reference: Any, duration: float, *, controller: Callable
     Raises
     ------
     ValueError
-        Bad options; :class:`~parakin.errors.SimulationError` where the motion leaves the
+        Bad options (the built-in controller's bandwidth at or past
+        :func:`~parakin.control.computed_torque.max_bandwidth` of the control rate, where the
+        sampled loop is unstable); :class:`~parakin.errors.SimulationError` where the motion leaves the
         equations' domain (the time and the cause).
     """
     cr, ir, sub, n, sigmas = _options(duration, control_rate, integration_rate, noise)
@@ -210,6 +212,7 @@ def simulate(mech: Any, reference: Any, duration: float, *, controller: Callable
     lim = _limit(mech, force_limit)
     builtin, model = controller is None, inertia
     if controller is None:
+        check_sampling(bandwidth, damping, cr)
         model = inertia if mismatch is None else scaled_inertia(mech, mismatch, inertia, geometry)
         controller = _computed_torque(mech, (q_r, qd_r, qdd_r), cr, bandwidth, damping, model, gravity, g_r[0], kw)
     if loop not in ("c", "python"):
