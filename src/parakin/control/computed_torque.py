@@ -22,8 +22,8 @@ T^2/2 + K_d T - 2) z + (K_p T^2/2 - K_d T + 1)``.  Jury's conditions give it
 stable exactly for ``K_d T < 2`` and ``K_p T / 2 < K_d`` (the third, ``K_p T^2 > 0``,
 always holds; for zeta > 1 the root condition below 1/zeta is implied), i.e.
 ``w T < min(1 / zeta, 4 zeta)``: critically damped, the bandwidth must stay
-below ``rate / (2 pi)`` (159 Hz at 1 kHz, a third of the Nyquist rate
-``rate / 2`` over pi).  :func:`max_bandwidth` states it; the simulation refuses
+below ``rate / (2 pi)`` (159 Hz at 1 kHz: the Nyquist frequency ``rate / 2``
+over pi, about a third of it).  :func:`max_bandwidth` states it; the simulation refuses
 a bandwidth past it (well below it, the sampled loop behaves as the continuous one).
 """
 
