@@ -46,3 +46,44 @@ def test_a_bandwidth_past_the_bound_is_refused_naming_the_bound_and_the_options(
     # default's 3e-6 m (docs/control.md; 2.7e-7 m measured)
     sim = simulate(MECH, SPRINT_Z3_MOTION, 0.05, bandwidth=0.2 * top, integration_rate=2000.0)
     assert np.abs(sim.q_ref - sim.q).max() < 1e-6
+
+
+def _motor_torque(force, q_dot, q_ddot, tr):
+    """The motor torque of the Sprint Z3's drive written out here (not motor_load): the rotor's share
+    J q_ddot / k plus the transmission's, k F / eta motoring (and at rest), eta k F generating."""
+    return tr.rotor_inertia * q_ddot / tr.k + np.where(force * q_dot >= 0, tr.k * force / tr.efficiency,
+                                                       tr.efficiency * tr.k * force)
+
+
+def test_the_motor_torque_limit_binds_through_the_rotor_term_and_the_csv_agrees(tmp_path):
+    """`parakin control --motor-torque-limit 2.3` over the first 0.1 s of the preset: without a limit the
+    transmission's share k F / eta peaks at 1.95 N m but the rotor's share takes actuator 2's motor to
+    2.56 N m (so 2.3 binds only through the rotor term).  With it, the CSV's motor torque is within
+    2.3 N m at every tick and at it (1e-9 relative: the linear solve's round-off) exactly where the
+    flag is 1; the applied forces and accelerations are the plant's: M q_ddot + h = force (1e-9)."""
+    from parakin.cli.app import main
+    from parakin.dynamics.motor import SPRINT_Z3_TRANSMISSION as TR
+
+    free = simulate(MECH, SPRINT_Z3_MOTION, 0.1, integration_rate=2000.0)
+    assert np.abs(TR.k * free.force / TR.efficiency).max() < 2.3 < np.abs(
+        _motor_torque(free.force, free.q_dot, free.q_ddot, TR)).max()
+    out = tmp_path / "m"
+    assert main(["control", "--duration", "0.1", "--integration-rate", "2000", "--motor-torque-limit", "2.3",
+                 "--no-plots", "--quiet", "--out", str(out)]) == 0
+    head = (out / "control.csv").read_text().splitlines()[0].split(",")
+    data = np.loadtxt(out / "control.csv", delimiter=",", skiprows=1)
+    col = {name: data[:, i] for i, name in enumerate(head)}
+    force = np.column_stack([col[f"force{j} [N]"] for j in (1, 2, 3)])
+    flag = np.column_stack([col[f"saturated{j}"] for j in (1, 2, 3)]) > 0
+    assert flag[:, 1].sum() > 10 and not flag[:, 0].any()
+    sim = simulate(MECH, SPRINT_Z3_MOTION, 0.1, integration_rate=2000.0, motor_limit=(TR, 2.3))
+    np.testing.assert_allclose(force, sim.force, rtol=1e-12, atol=1e-9)  # the CSV is the simulation's
+    tau = _motor_torque(sim.force, sim.q_dot, sim.q_ddot, TR)
+    np.testing.assert_allclose(np.column_stack([col[f"motor_torque{j} [N m]"] for j in (1, 2, 3)]), tau,
+                               rtol=1e-12, atol=1e-12)
+    assert np.abs(tau).max() <= 2.3 * (1 + 1e-9)
+    np.testing.assert_allclose(np.abs(tau[flag]), 2.3, rtol=1e-9)
+    assert np.abs(tau[~flag]).max() < 2.3
+    M, h = MECH.mass_matrix(sim.g), MECH.bias_force(sim.g, sim.g_dot)
+    np.testing.assert_allclose(np.einsum("nij,nj->ni", M, sim.q_ddot) + h, sim.force, rtol=0,
+                               atol=1e-9 * np.abs(sim.force).max())

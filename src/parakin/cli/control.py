@@ -48,10 +48,13 @@ with zero-order hold:
 
 K_p = w^2, K_d = 2 zeta w, w = 2 pi --bandwidth; M^, h^ the model's mass
 matrix and bias force, whose inertia is --mismatch times the plant's.  The
-forces saturate at --force-limit, or at the force the motor's
---motor-torque-limit gives through the transmission (eta tau / k, motoring;
-the Sprint Z3's illustrative ball screw for prs3), measured q and q_dot carry
-Gaussian noise (--noise-q, --noise-q-dot).  Writes
+forces saturate at --force-limit, and where the motor would need more than
+--motor-torque-limit through the transmission (the Sprint Z3's illustrative
+ball screw for prs3): the motor torque J_rotor q_ddot / k + k F / eta
+(motoring; eta k F generating), the rotor's inertia torque included, is what
+is limited, and the force is then what the motor gives at its limit.  The
+saturation flag is set exactly where the CSV's motor torque is at the limit.
+Measured q and q_dot carry Gaussian noise (--noise-q, --noise-q-dot).  Writes
 
   - OUT/control.csv: t, reference and actual actuator positions and errors,
     tool-tip reference, actual and error, commanded and applied forces,
@@ -92,7 +95,8 @@ def add_parser(sub):
     c.add_argument("--force-limit", type=values("force-limit"), metavar="F[,F,...]",
                    help="actuator force saturation [N or N m], one or one per actuator")
     c.add_argument("--motor-torque-limit", type=values("motor-torque-limit"), metavar="T[,T,...]",
-                   help="motor torque limit [N m] (saturation eta T / k through the transmission)")
+                   help="motor torque limit [N m], the rotor's inertia torque included (saturates the force "
+                        "through the transmission; the loop then runs in Python)")
     c.add_argument("--mismatch", type=_mismatch, action="append", default=[], metavar="S|BODY=S",
                    help="the controller's model inertia: S times the plant's, for every body or one "
                         "body (repeatable; body names as in 'parakin info', spaces as _)")
@@ -125,7 +129,7 @@ def _reference(mech, args, length, geo):
 
 
 def _limits(mech, args, q_scale):
-    """(force limits (f,) or None, transmissions or None, what they are)."""
+    """(force limits (f,) or None, transmissions or None, the motor limit for simulate or None)."""
     force = per_actuator(mech, args.force_limit, "--force-limit", positive=True) if args.force_limit else None
     trans = None
     if mech.key == "prs3":
@@ -135,9 +139,8 @@ def _limits(mech, args, q_scale):
             raise UsageError(f"--motor-torque-limit needs a transmission, which {mech.name} has no preset of: give "
                              "--force-limit instead")
         tau = per_actuator(mech, args.motor_torque_limit, "--motor-torque-limit", positive=True)
-        by_motor = np.array([tr.efficiency * t / tr.k for tr, t in zip(trans, tau, strict=True)])
-        force = by_motor if force is None else np.minimum(force, by_motor)
-    return force, trans
+        return force, trans, (trans, np.asarray(tau, dtype=float))
+    return force, trans, None
 
 
 def run(args) -> int:
@@ -150,21 +153,21 @@ def run(args) -> int:
     q_scale = length.to_si(q_units)
     reference, duration, source = _reference(mech, args, length, geo)
     duration = args.duration if args.duration is not None else duration
-    force_limit, trans = _limits(mech, args, q_scale)
+    force_limit, trans, motor_limit = _limits(mech, args, q_scale)
     mismatch = _mismatch_of(mech, args.mismatch)
     tool = np.array(SPRINT_Z3_TOOL_POINT) if mech.key == "prs3" else np.zeros(3)
     cpu, wall = time.process_time(), time.perf_counter()
     try:
         sim = simulate(mech, reference, duration, bandwidth=args.bandwidth, damping=args.damping,
                        control_rate=args.control_rate, integration_rate=args.integration_rate, mismatch=mismatch,
-                       force_limit=force_limit, noise=(args.noise_q * q_scale, args.noise_q_dot * q_scale),
+                       force_limit=force_limit, motor_limit=motor_limit, noise=(args.noise_q * q_scale, args.noise_q_dot * q_scale),
                        seed=args.seed, tool_point=tool, geometry=geo, backend=args.backend,
                        show_progress=False if args.quiet else None)
     except (SimulationError, ValueError) as exc:
         raise UsageError(str(exc)) from None
     times = {"cpu_s": time.process_time() - cpu, "wall_s": time.perf_counter() - wall}
     torque = None if trans is None else mt.motor_load(sim.force, sim.q_dot, sim.q_ddot, trans).torque
-    info, summary = _summary(mech, sim, args, source, length, q_units, force_limit, times)
+    info, summary = _summary(mech, sim, args, source, length, q_units, (force_limit, motor_limit), times)
     files = {"control.csv": _csv(mech, sim, length, q_units, torque), "summary.txt": summary.encode()}
     if not args.no_plots:
         title = f"{mech.spec.title}: computed torque, {args.bandwidth:g} Hz"
@@ -209,7 +212,8 @@ def _csv(mech, sim, length, q_units, torque) -> bytes:
     return (",".join(n for n, _ in cols) + "\n" + "".join(row % tuple(r) + "\n" for r in data.tolist())).encode()
 
 
-def _summary(mech, sim, args, source, length, q_units, force_limit, times):
+def _summary(mech, sim, args, source, length, q_units, limits, times):
+    force_limit, motor_limit = limits
     e = sim.q_ref - sim.q
     tip = np.linalg.norm(sim.tool - sim.tool_ref, axis=1)
     k = np.array([length.k if u == "m" else 1.0 for u in q_units])
@@ -225,7 +229,7 @@ def _summary(mech, sim, args, source, length, q_units, force_limit, times):
     lines += [f"  tool tip: peak {tip.max() * length.k:.4g} {length.name}, RMS "
               f"{math.sqrt((tip ** 2).mean()) * length.k:.4g} {length.name}",
               "forces: peak " + ", ".join(f"{x:.4g}" for x in np.abs(sim.force).max(axis=0)) + " [N or N m]"
-              + ("" if force_limit is None else "; saturated " + ", ".join(f"{100 * s:.3g}%" for s in sat)
+              + ("" if force_limit is None and motor_limit is None else "; saturated " + ", ".join(f"{100 * s:.3g}%" for s in sat)
                  + " of the ticks")]
     info = {"mechanism": mech.name, "reference": source, "duration_s": float(sim.t[-1]),
             "bandwidth_hz": args.bandwidth, "damping": args.damping, "control_rate_hz": args.control_rate,
@@ -233,5 +237,7 @@ def _summary(mech, sim, args, source, length, q_units, force_limit, times):
             "peak_error": peak.tolist(), "rms_error": rms.tolist(), "tool_peak_error": float(tip.max() * length.k),
             "tool_rms_error": float(math.sqrt((tip ** 2).mean()) * length.k),
             "peak_force": np.abs(sim.force).max(axis=0).tolist(), "saturated_fraction": sat.tolist(),
-            "force_limit": None if force_limit is None else [float(x) for x in force_limit], "timings_s": times}
+            "force_limit": None if force_limit is None else [float(x) for x in force_limit],
+            "motor_torque_limit": None if motor_limit is None else [float(x) for x in motor_limit[1]],
+            "timings_s": times}
     return info, "\n".join(lines) + "\n"

@@ -3,7 +3,8 @@
 The controller runs at ``control_rate`` (1 kHz by default): at each tick t_k it
 reads the measured actuator positions and rates (with Gaussian noise of the
 given standard deviations), returns actuator forces, which are saturated at the
-actuators' force limits and held constant (zero-order hold) over the
+actuators' force limits and at their motors' torque limits (the rotor's inertia
+torque included: :mod:`parakin.control.saturation`) and held constant (zero-order hold) over the
 ``integration_rate / control_rate`` RK4 steps to the next tick
 (:func:`parakin.control.plant.rk4_step`).  The plant's inertia may differ from the
 controller's model (``mismatch``).
@@ -18,7 +19,7 @@ from typing import Any, NamedTuple
 import numpy as np
 
 from parakin import budget, progress
-from parakin.control import c_core
+from parakin.control import c_core, saturation
 from parakin.control.computed_torque import ComputedTorque, check_sampling, scaled_inertia
 from parakin.control.plant import rk4_step
 from parakin.core.validity import DEFAULT_SINGULARITY_TOL
@@ -51,7 +52,8 @@ class Simulation(NamedTuple):
     force : ndarray, shape (n, f)
         The forces applied from t_k to t_k+1 (the command saturated).
     saturated : ndarray of bool, shape (n, f)
-        Where the command exceeded the actuator's force limit.
+        Where the command exceeded the actuator's force limit, or needed more than its motor's
+        torque limit (then ``force`` is what the motor gives at its limit).
     tool, tool_ref : ndarray, shape (n, 3)
         The tool point (platform point ``tool_point``) on base axes [m], actual and reference.
     """
@@ -149,7 +151,7 @@ def _limit(mech: Any, force_limit: Any) -> np.ndarray:
 def simulate(mech: Any, reference: Any, duration: float, *, controller: Callable | None = None,
              bandwidth: float = 10.0, damping: float = 1.0, control_rate: float = 1000.0,
              integration_rate: float = 10000.0, inertia: Any = None, mismatch: Any = None, gravity: Any = None,
-             force_limit: Any = None, noise: tuple[Any, Any] = (0.0, 0.0), seed: int = 0,
+             force_limit: Any = None, motor_limit: Any = None, noise: tuple[Any, Any] = (0.0, 0.0), seed: int = 0,
              tool_point: Any = (0.0, 0.0, 0.0), geometry: Any = None, backend: str = DEFAULT_BACKEND, loop: str = "c",
              show_progress: bool | None = None) -> Simulation:
     """Simulate the mechanism tracking ``reference`` under a controller.
@@ -176,6 +178,10 @@ def simulate(mech: Any, reference: Any, duration: float, *, controller: Callable
         For plant and model [m/s^2].
     force_limit : float or array_like (f,), optional
         Saturation of each actuator's force [N or N m] (default none).
+    motor_limit : (Transmission or f of them, float or array_like (f,)), optional
+        Saturation of each motor's torque [N m] through its transmission, the rotor's inertia
+        torque included (:mod:`parakin.control.saturation`; default none).  The loop then runs
+        in Python (the C loop clips forces only).
     noise : (float or array_like (f,), float or array_like (f,))
         Standard deviations of the measured q and q_dot [m or rad; per s].
     seed : int
@@ -210,6 +216,7 @@ def simulate(mech: Any, reference: Any, duration: float, *, controller: Callable
     q_r, qd_r = mech.inverse_kinematics(g_r, **kw), mech.inverse_velocity(g_r, gd_r, **kw)
     qdd_r = mech.inverse_acceleration(g_r, gd_r, gdd_r, **kw)
     lim = _limit(mech, force_limit)
+    motor = saturation.motor_limit(motor_limit, mech.f)
     builtin, model = controller is None, inertia
     if controller is None:
         check_sampling(bandwidth, damping, cr)
@@ -220,11 +227,11 @@ def simulate(mech: Any, reference: Any, duration: float, *, controller: Callable
     noise_arrays = _noise(sigmas, seed, n, mech.f)
     ref = (q_r, qd_r, qdd_r)
     rec = _c_loop(mech, inertia, model, gravity, geometry, controller, ir, sub, ref, noise_arrays, lim, g_r[0]) if (
-        builtin and backend == "c" and loop == "c") else None
+        builtin and backend == "c" and loop == "c" and motor is None) else None
     if rec is None:  # (also where the C loop stops: the Python loop raises the error with its message)
         plant = mech.bind("forward_dynamics", inertia=inertia, gravity=gravity, g0=g_r[0], **kw)
-        rec = _run(mech, plant, controller, t, q_r[0].copy(), qd_r[0].copy(), lim, sub, 1.0 / ir, noise_arrays,
-                   show_progress)
+        rec = _run(mech, plant, controller, t, q_r[0].copy(), qd_r[0].copy(), (lim, motor), sub, 1.0 / ir,
+                   noise_arrays, show_progress)
     point = np.asarray(tool_point, dtype=float)
     return Simulation(t, rec["q"], rec["q_dot"], rec["q_ddot"], rec["g"], rec["g_dot"], q_r, qd_r, g_r, rec["command"],
                       rec["force"], rec["saturated"], _tool(mech, rec["g"], point, geometry),
@@ -261,9 +268,11 @@ def _dyn_gravity(mech: Any, gravity: Any) -> np.ndarray:
     return np.array(mech.spec.gravity if gravity is None else gravity, dtype=float)
 
 
-def _run(mech, plant, controller, t, q, qd, lim, sub, dt, noise, show_progress) -> dict:
-    """The loop: measure, control, saturate, hold over ``sub`` RK4 steps; records at the ticks."""
+def _run(mech, plant, controller, t, q, qd, limits, sub, dt, noise, show_progress) -> dict:
+    """The loop: measure, control, saturate, hold over ``sub`` RK4 steps; records at the ticks.
+    ``limits``: the force limits (f,) and the MotorLimit or None."""
     n, f = len(t), mech.f
+    lim, motor = limits
     rec = {k: np.zeros((n, f)) for k in ("q", "q_dot", "q_ddot", "g", "g_dot", "command", "force")}
     rec["saturated"] = np.zeros((n, f), dtype=bool)
     bar = progress.bar(n, "simulate", "ticks", show=show_progress)
@@ -277,10 +286,14 @@ def _run(mech, plant, controller, t, q, qd, lim, sub, dt, noise, show_progress) 
                 u = np.asarray(controller(tk, q_m, qd_m), dtype=float)
                 if u.shape != (f,) or not np.isfinite(u).all():
                     raise SimulationError(f"simulate: the controller must return {f} finite forces, got {u!r}")
-                applied = np.clip(u, -lim, lim)
+                applied, sat = np.clip(u, -lim, lim), np.abs(u) > lim
+                a1 = plant.accelerations(q, qd, applied)[0]
+                if motor is not None:
+                    applied, a1, by_motor = saturation.saturate(
+                        lambda F, q=q, qd=qd: plant.accelerations(q, qd, F)[0], qd, applied, a1, motor)
+                    sat = sat | by_motor
                 rec["q"][k], rec["q_dot"][k], rec["g"][k], rec["g_dot"][k] = q, qd, g, g_dot
-                rec["command"][k], rec["force"][k], rec["saturated"][k] = u, applied, np.abs(u) > lim
-                a1 = rec["q_ddot"][k] = plant.accelerations(q, qd, applied)[0]
+                rec["command"][k], rec["force"][k], rec["saturated"][k], rec["q_ddot"][k] = u, applied, sat, a1
                 if k < n - 1:
                     for _ in range(sub):
                         q, qd = rk4_step(plant, q, qd, applied, dt, a1)
