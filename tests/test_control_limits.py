@@ -87,3 +87,18 @@ def test_the_motor_torque_limit_binds_through_the_rotor_term_and_the_csv_agrees(
     M, h = MECH.mass_matrix(sim.g), MECH.bias_force(sim.g, sim.g_dot)
     np.testing.assert_allclose(np.einsum("nij,nj->ni", M, sim.q_ddot) + h, sim.force, rtol=0,
                                atol=1e-9 * np.abs(sim.force).max())
+
+
+@pytest.mark.parametrize("bad, match", [(2.3, "motor_limit must be"), (("screw", 2.3), "one Transmission or 3"),
+                                        ("transmission", "motor_limit must be")])
+def test_bad_motor_limits_are_refused_in_one_line(bad, match):
+    with pytest.raises(ValueError, match=match):
+        simulate(MECH, SPRINT_Z3_MOTION, 0.01, integration_rate=2000.0, motor_limit=bad)
+
+
+def test_a_motor_limit_that_is_not_positive_is_refused():
+    from parakin.dynamics.motor import SPRINT_Z3_TRANSMISSION as TR
+
+    for torque in (-1.0, float("nan"), [1.0, 2.0]):
+        with pytest.raises(ValueError, match=r"motor torque limits must be positive \[N m\], one or 3"):
+            simulate(MECH, SPRINT_Z3_MOTION, 0.01, integration_rate=2000.0, motor_limit=(TR, torque))

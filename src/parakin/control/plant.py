@@ -1,18 +1,47 @@
-"""The fixed-step RK4 of the closed-loop equations of motion in actuator coordinates.
+"""The fixed-step RK4 of the closed-loop equations of motion in actuator coordinates, and the drives' saturation.
 
 The plant is :class:`parakin.dynamics.bound_forward.BoundForwardDynamics`
 (``mech.bind('forward_dynamics')``): each stage finds the pose by forward
 kinematics warm-started from the last one, so the state stays on the closed
 chain's constraint manifold.
+
+**Saturation by the motors' torque limits** (:func:`saturate`), the rotor's
+inertia torque included.
+
+A drive limits its motor's torque, and the motor turns its rotor as well as the
+transmission: with the model of :mod:`parakin.dynamics.motor`,
+
+    tau_m = J_rotor q_ddot / k + (k F / eta if F q_dot >= 0 else eta k F)
+
+for the actuator force F [N or N m] and the plant's acceleration q_ddot under
+the forces (the rotor is not part of the plant: the motor supplies its torque on
+top of what the transmission passes on).  At a tick where a commanded force
+would need ``|tau_m| > tau_max``, the motor gives ``+-tau_max`` and the force is
+what is left after the rotor's share: since the plant's accelerations are affine
+in the forces (``q_ddot = a0 + A F``, A = M^-1 from f + 1 evaluations of the
+forward dynamics at that state), the saturated actuators' forces solve the
+linear equations ``tau_m,i(F) = +-tau_max,i`` with the others' forces as
+commanded (an active set: repeated while another actuator goes past its limit
+or a saturated one changes between motoring and generating).
+
+So the motor torque of the recorded forces and accelerations (``motor_load``,
+what ``parakin control`` writes) is within the limit at every tick, and equal
+to it where the saturation flag is set.  The forces are held between ticks
+(zero-order hold); the rotor's share follows the acceleration within a tick, so
+the limit holds at the ticks, not between them.
 """
 
 from __future__ import annotations
 
+from collections.abc import Callable
+from typing import Any, NamedTuple
+
 import numpy as np
 
 from parakin.dynamics.bound_forward import BoundForwardDynamics
+from parakin.dynamics.motor import Transmission, motor_load
 
-__all__ = ["rk4_step"]
+__all__ = ["rk4_step", "MotorLimit", "motor_limit", "saturate"]
 
 
 def rk4_step(plant: BoundForwardDynamics, q: np.ndarray, q_dot: np.ndarray, force: np.ndarray, dt: float,
@@ -47,3 +76,100 @@ def rk4_step(plant: BoundForwardDynamics, q: np.ndarray, q_dot: np.ndarray, forc
     q_new = q + dt / 6 * (q_dot + 2 * v2 + 2 * v3 + v4)
     qd_new = q_dot + dt / 6 * (a1 + 2 * a2 + 2 * a3 + a4)
     return q_new, qd_new
+
+_REL = 1e-12  # a torque within this fraction of its limit is at it (the linear solve's round-off)
+
+
+class MotorLimit(NamedTuple):
+    """The motors' torque limits and the transmissions they act through (f of each)."""
+
+    transmissions: tuple[Transmission, ...]
+    torque: np.ndarray  # [N m], (f,), positive
+
+
+def motor_limit(value: Any, f: int) -> MotorLimit | None:
+    """``simulate``'s ``motor_limit``: None, or ``(transmission(s), torque limit(s))`` checked.
+
+    Parameters
+    ----------
+    value : None or (Transmission or sequence of f Transmission, float or array_like (f,))
+        The transmissions and the motors' torque limits [N m].
+    f : int
+        The actuators.
+
+    Returns
+    -------
+    MotorLimit or None
+
+    Raises
+    ------
+    ValueError
+        Not a pair, not f transmissions, a limit that is not positive and finite.
+    """
+    if value is None:
+        return None
+    try:
+        trans, torque = value
+    except (TypeError, ValueError):
+        raise ValueError(f"simulate: motor_limit must be (transmissions, torque limits), got {value!r}") from None
+    tr = (trans,) * f if isinstance(trans, Transmission) else tuple(trans)
+    if len(tr) != f or not all(isinstance(t, Transmission) for t in tr):
+        raise ValueError(f"simulate: motor_limit needs one Transmission or {f} (one per actuator), got {trans!r}")
+    try:
+        tau = np.broadcast_to(np.asarray(torque, dtype=float), (f,)).copy()
+    except (TypeError, ValueError):
+        tau = np.full(f, np.nan)
+    if not (np.isfinite(tau).all() and (tau > 0).all()):
+        raise ValueError(f"simulate: the motor torque limits must be positive [N m], one or {f}, got {torque!r}")
+    return MotorLimit(tr, tau)
+
+
+def saturate(acc: Callable[[np.ndarray], np.ndarray], q_dot: np.ndarray, force: np.ndarray,
+             q_ddot: np.ndarray, limit: MotorLimit) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The forces the motors can give at one state, and the accelerations under them.
+
+    Parameters
+    ----------
+    acc : callable
+        ``acc(F) -> q_ddot`` (f,): the plant's accelerations at this state under forces F.
+    q_dot : ndarray, shape (f,)
+        The actuator rates [m/s or rad/s].
+    force, q_ddot : ndarray, shape (f,)
+        The commanded forces [N or N m] and ``acc(force)``.
+    limit : MotorLimit
+
+    Returns
+    -------
+    force : ndarray, shape (f,)
+        As commanded where the motor torque allows it, else the force at the torque limit.
+    q_ddot : ndarray, shape (f,)
+        ``acc(force)``.
+    saturated : ndarray of bool, shape (f,)
+        The actuators whose motor is at its limit.
+    """
+    tr, top = limit
+    tau = motor_load(force, q_dot, q_ddot, tr).torque
+    active = np.abs(tau) > top * (1 + _REL)
+    if not active.any():
+        return force, q_ddot, active
+    f = len(force)
+    scale = np.maximum(np.abs(force), 1.0)  # (affine: any step is exact but for round-off)
+    A = np.column_stack([(acc(force + scale[j] * np.eye(f)[j]) - q_ddot) / scale[j] for j in range(f)])
+    a0 = q_ddot - A @ force
+    k = np.array([t.k for t in tr])
+    eta = np.array([t.efficiency for t in tr])
+    rotor = np.array([t.rotor_inertia for t in tr]) / k
+    sign, F = np.sign(tau), force.copy()
+    for _ in range(4 * f):  # (each pass adds an actuator or flips a branch; a few suffice)
+        coef = np.where(F * q_dot >= 0, k / eta, eta * k)  # tau_t = coef F on the branch of F
+        rows = np.where(active[:, None], rotor[:, None] * A + np.diag(coef), np.eye(f))
+        rhs = np.where(active, sign * top - rotor * a0, force)
+        F = np.linalg.solve(rows, rhs)
+        tau = motor_load(F, q_dot, a0 + A @ F, tr).torque
+        over = ~active & (np.abs(tau) > top * (1 + _REL))
+        branch = np.where(F * q_dot >= 0, k / eta, eta * k)
+        if not over.any() and np.array_equal(branch[active], coef[active]):
+            break
+        sign = np.where(over, np.sign(tau), sign)
+        active |= over
+    return F, acc(F), active

@@ -3,9 +3,9 @@
 The controller runs at ``control_rate`` (1 kHz by default): at each tick t_k it
 reads the measured actuator positions and rates (with Gaussian noise of the
 given standard deviations), returns actuator forces, which are saturated at the
-actuators' force limits and at their motors' torque limits (the rotor's inertia
-torque included: :mod:`parakin.control.saturation`) and held constant (zero-order hold) over the
-``integration_rate / control_rate`` RK4 steps to the next tick
+actuators' force limits and at their motors' torque limits (the rotor's
+inertia torque included: :func:`parakin.control.plant.saturate`) and held
+constant (zero-order hold) over the ``integration_rate / control_rate`` RK4 steps to the next tick
 (:func:`parakin.control.plant.rk4_step`).  The plant's inertia may differ from the
 controller's model (``mismatch``).
 """
@@ -19,7 +19,8 @@ from typing import Any, NamedTuple
 import numpy as np
 
 from parakin import budget, progress
-from parakin.control import c_core, saturation
+from parakin.control import c_core
+from parakin.control import plant as drive
 from parakin.control.computed_torque import ComputedTorque, check_sampling, scaled_inertia
 from parakin.control.plant import rk4_step
 from parakin.core.validity import DEFAULT_SINGULARITY_TOL
@@ -80,8 +81,10 @@ def _rate(name: str, value: Any) -> float:
     return float(value)
 
 
-def _options(duration: Any, control_rate: Any, integration_rate: Any, noise: Any) -> tuple:
-    """The checked rates, RK4 steps per tick, tick count and noise of :func:`simulate`."""
+def _options(duration: Any, control_rate: Any, integration_rate: Any, noise: Any, loop: Any) -> tuple:
+    """The checked rates, RK4 steps per tick, tick count and noise of :func:`simulate` (and its loop)."""
+    if loop not in ("c", "python"):
+        raise ValueError(f"simulate: loop must be 'c' or 'python', got {loop!r}")
     cr, ir = _rate("control_rate", control_rate), _rate("integration_rate", integration_rate)
     sub = round(ir / cr)
     if sub < 1 or abs(sub * cr - ir) > 1e-9 * ir:
@@ -179,13 +182,10 @@ def simulate(mech: Any, reference: Any, duration: float, *, controller: Callable
     force_limit : float or array_like (f,), optional
         Saturation of each actuator's force [N or N m] (default none).
     motor_limit : (Transmission or f of them, float or array_like (f,)), optional
-        Saturation of each motor's torque [N m] through its transmission, the rotor's inertia
-        torque included (:mod:`parakin.control.saturation`; default none).  The loop then runs
-        in Python (the C loop clips forces only).
-    noise : (float or array_like (f,), float or array_like (f,))
-        Standard deviations of the measured q and q_dot [m or rad; per s].
-    seed : int
-        Of the noise.
+        Saturation of each motor's torque [N m], the rotor's inertia torque included
+        (:func:`parakin.control.plant.saturate`; default none); the loop then runs in Python.
+    noise, seed : (float or array_like (f,), float or array_like (f,)), int
+        Standard deviations of the measured q and q_dot [m or rad; per s]; their random seed.
     tool_point : array_like, shape (3,)
         The tool point on platform axes [m] (``tool``).
     geometry, backend
@@ -203,27 +203,22 @@ def simulate(mech: Any, reference: Any, duration: float, *, controller: Callable
     Raises
     ------
     ValueError
-        Bad options (the built-in controller's bandwidth at or past
-        :func:`~parakin.control.computed_torque.max_bandwidth` of the control rate, where the
-        sampled loop is unstable); :class:`~parakin.errors.SimulationError` where the motion leaves the
-        equations' domain (the time and the cause).
+        Bad options (a bandwidth past :func:`~parakin.control.computed_torque.max_bandwidth`);
+        :class:`~parakin.errors.SimulationError` where the motion leaves the equations' domain.
     """
-    cr, ir, sub, n, sigmas = _options(duration, control_rate, integration_rate, noise)
+    cr, ir, sub, n, sigmas = _options(duration, control_rate, integration_rate, noise, loop)
     t = np.arange(n) / cr
     g_r, gd_r, gdd_r = reference_samples(reference, t)
     backend = resolve_backend(backend, "simulate")
     kw = dict(geometry=geometry, backend=backend)
     q_r, qd_r = mech.inverse_kinematics(g_r, **kw), mech.inverse_velocity(g_r, gd_r, **kw)
     qdd_r = mech.inverse_acceleration(g_r, gd_r, gdd_r, **kw)
-    lim = _limit(mech, force_limit)
-    motor = saturation.motor_limit(motor_limit, mech.f)
+    lim, motor = _limit(mech, force_limit), drive.motor_limit(motor_limit, mech.f)
     builtin, model = controller is None, inertia
     if controller is None:
         check_sampling(bandwidth, damping, cr)
         model = inertia if mismatch is None else scaled_inertia(mech, mismatch, inertia, geometry)
         controller = _computed_torque(mech, (q_r, qd_r, qdd_r), cr, bandwidth, damping, model, gravity, g_r[0], kw)
-    if loop not in ("c", "python"):
-        raise ValueError(f"simulate: loop must be 'c' or 'python', got {loop!r}")
     noise_arrays = _noise(sigmas, seed, n, mech.f)
     ref = (q_r, qd_r, qdd_r)
     rec = _c_loop(mech, inertia, model, gravity, geometry, controller, ir, sub, ref, noise_arrays, lim, g_r[0]) if (
@@ -289,7 +284,7 @@ def _run(mech, plant, controller, t, q, qd, limits, sub, dt, noise, show_progres
                 applied, sat = np.clip(u, -lim, lim), np.abs(u) > lim
                 a1 = plant.accelerations(q, qd, applied)[0]
                 if motor is not None:
-                    applied, a1, by_motor = saturation.saturate(
+                    applied, a1, by_motor = drive.saturate(
                         lambda F, q=q, qd=qd: plant.accelerations(q, qd, F)[0], qd, applied, a1, motor)
                     sat = sat | by_motor
                 rec["q"][k], rec["q_dot"][k], rec["g"][k], rec["g_dot"][k] = q, qd, g, g_dot
