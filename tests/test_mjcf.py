@@ -230,3 +230,67 @@ def test_export_mjcf_never_writes_through_a_link(tmp_path, capsys):
     err = capsys.readouterr().err
     assert err.startswith("parakin export-mjcf: error: ") and len(err.splitlines()) == 1 and "link" in err
     assert target.read_text() == "keep"
+
+
+def _mujoco_limited_joints(m, d, qpos):
+    """The joints whose range MuJoCo's own constraint machinery finds crossed at qpos (its active
+    joint-limit rows, made by mj_fwdPosition): MuJoCo's reading of the written range, units included."""
+    d.qpos[:] = qpos
+    mujoco.mj_fwdPosition(m, d)
+    rows = [i for i in range(d.nefc) if d.efc_type[i] == mujoco.mjtConstraint.mjCNSTR_LIMIT_JOINT]
+    return {m.joint(int(d.efc_id[i])).name for i in rows}
+
+
+@pytest.mark.parametrize("name", BUILTINS)
+def test_the_joint_limits_are_mujoco_ranges_of_the_right_joints(name):
+    """Every stroke and relative-angle limit of the description is the limited range of one MuJoCo
+    joint, read back from the loaded model: a stroke's range is the stroke minus the actuator's
+    displacement at qpos0 (inverse_kinematics; the slide along the actuator).  Then MuJoCo's own
+    limit constraints against parakin's margins at poses over the workspace, some beyond a limit:
+    MuJoCo finds exactly the joints whose parakin limit is crossed (cones, which no MuJoCo range
+    is, left out), so the ranges are the limits in MuJoCo's units and from qpos0."""
+    mech = parakin.get(name)
+    model = mjcf_model(mech)
+    m, d = load(model)
+    names, table = mech.limit_table
+    q_ref = mech.inverse_kinematics(np.array([model.g_ref]))[0]
+    written = {}
+    for (lim, joint, rng), (limb, label, kind) in zip(model.limits, names, strict=True):
+        assert (joint is None) == (kind == "cone"), lim
+        if joint is None:
+            continue
+        j = m.joint(joint)
+        assert j.limited[0] == 1 and np.array_equal(j.range, rng)
+        written[joint] = lim
+        if kind == "stroke":
+            k = [lb.name for lb in mech.spec.limbs].index(limb)
+            np.testing.assert_allclose(j.range, np.array(table[names.index((limb, label, kind))]) - q_ref[k],
+                                       rtol=0, atol=1e-14)
+    assert sum(int(m.jnt_limited[i]) for i in range(m.njnt)) == len(written)
+    rng = np.random.default_rng(7)  # (poses over the workspace's box and 0.6 of it beyond on each side)
+    lo, hi = (np.array([w[i] for w in mech.spec.workspace]) for i in (1, 2))
+    g = rng.uniform(lo - 0.6 * (hi - lo), hi + 0.6 * (hi - lo), (300, len(lo)))
+    g = g[mech.inverse_kinematics(g, limits=False, errors="mask").valid]
+    margin = mech.joint_limits(g, errors="mask").margin
+    qpos, _, _ = mujoco_state(mech, model, g)
+    crossed_some, column = 0, {jn: list(mech.limits).index(lim) for jn, lim in written.items()}
+    for k in range(len(g)):
+        # a margin within 1e-12 of zero is MuJoCo's to decide either way (rounding of the range)
+        assert not np.any(np.abs(margin[k]) < 1e-12)
+        beyond = {jn for jn, i in column.items() if margin[k][i] < 0}
+        assert _mujoco_limited_joints(m, d, qpos[k]) == beyond, (k, g[k])
+        crossed_some += bool(beyond)
+    assert 40 <= crossed_some < len(g) - 40  # both cases, often (45 to 229 poses of 195 to 300 reachable)
+
+
+def test_export_mjcf_refuses_a_pose_beyond_a_joint_limit_naming_the_joint(tmp_path, capsys):
+    out = tmp_path / "z3.xml"
+    # z = 1.0 m at psi = theta = 0 needs a stroke of 0.4636 m, past the 0.45 m of every limb
+    assert main(["export-mjcf", "--mechanism", "prs3", "--out", str(out), "--pose", "0,0,1.0"]) == 2
+    err = capsys.readouterr().err
+    assert len(err.splitlines()) == 1 and "beyond a joint limit (limb 1: stroke" in err and "max 0.45 m" in err
+    assert not out.exists()
+    assert main(["export-mjcf", "--mechanism", "prs3", "--out", str(out), "--pose", "0,0,0.9"]) == 0
+    assert 'limited="true"' in out.read_text()
+    with pytest.raises(ValueError, match=r"beyond a joint limit \(limb 1: S angle"):
+        mjcf_model(parakin.get("prs3"), g_ref=[0.3, 1.2, 0.645])

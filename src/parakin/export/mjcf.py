@@ -20,7 +20,6 @@ from __future__ import annotations
 
 import math
 import xml.etree.ElementTree as ET
-from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -28,7 +27,9 @@ import numpy as np
 
 from parakin import files
 from parakin.dynamics.inertia import body_inertia
-from parakin.export.mjcf_layout import limb_layouts, mujoco_name
+from parakin.errors import JointLimitError
+from parakin.export.mjcf_layout import MjcfJoint, MjcfModel, limb_layouts, mujoco_name, quaternion
+from parakin.export.mjcf_state import joint_ranges
 from parakin.kinematics.link_frames import frames
 
 __all__ = ["SOLVER", "INERTIA_FLOOR", "MjcfJoint", "MjcfModel", "mjcf_model", "write_mjcf", "quaternion"]
@@ -53,61 +54,6 @@ INERTIA_FLOOR = 1e-12
 mass such as the 3-PRS carriage, a thin rod's axial moment): such moments are written as
 this.  No effect on a body that only translates; elsewhere at most 1e-12 kg m^2 times the
 body's angular acceleration (1e-9 N m at 1000 rad/s^2)."""
-
-
-@dataclass(frozen=True)
-class MjcfJoint:
-    """One MuJoCo joint: ``kind`` 'free', 'slide', 'hinge' or 'ball'; ``limb`` its limb's
-    index (-1: the platform's free joint); ``components`` its 1-DOF components in the limb
-    (as in ``limb_joint_rates``); ``group`` its body in the limb's layout."""
-
-    name: str
-    kind: str
-    limb: int
-    components: tuple[int, ...]
-    group: int
-    axis: tuple[float, float, float] = (0.0, 0.0, 1.0)
-
-
-@dataclass(frozen=True)
-class MjcfModel:
-    """An exported model: the MJCF ``xml`` text, its joints in MuJoCo's order (qpos and qvel
-    follow it), the actuated joints' names (the order of ``ctrl``, the mechanism's actuators),
-    the reference pose ``g_ref`` (qpos0) and the parameter values it was written with."""
-
-    xml: str
-    joints: tuple[MjcfJoint, ...]
-    actuators: tuple[str, ...]
-    g_ref: tuple[float, ...]
-    geometry: dict
-    layouts: tuple
-
-
-def quaternion(R: np.ndarray) -> np.ndarray:
-    """The unit quaternion (w, x, y, z), w >= 0, of rotation matrices R (..., 3, 3) (Shepperd's method).
-
-    Returns
-    -------
-    ndarray, shape (..., 4)
-    """
-    R = np.asarray(R, dtype=float)
-    tr = np.trace(R, axis1=-2, axis2=-1)
-    d = np.diagonal(R, axis1=-2, axis2=-1)
-    cand = np.stack([tr, d[..., 0], d[..., 1], d[..., 2]], axis=-1)
-    k = np.argmax(cand, axis=-1)
-    q = np.empty(R.shape[:-2] + (4,))
-    # the largest of 4 w^2, 4 x^2, ... decides which formula divides by a number >= 1/2
-    big = 0.5 * np.sqrt(np.maximum(1 + 2 * np.take_along_axis(cand, k[..., None], -1)[..., 0] - tr, 0))
-    s = 0.25 / big
-    a = R[..., 2, 1] - R[..., 1, 2]
-    b = R[..., 0, 2] - R[..., 2, 0]
-    c = R[..., 1, 0] - R[..., 0, 1]
-    xy, xz, yz = R[..., 0, 1] + R[..., 1, 0], R[..., 0, 2] + R[..., 2, 0], R[..., 1, 2] + R[..., 2, 1]
-    rows = [np.stack([big, a * s, b * s, c * s], -1), np.stack([a * s, big, xy * s, xz * s], -1),
-            np.stack([b * s, xy * s, big, yz * s], -1), np.stack([c * s, xz * s, yz * s, big], -1)]
-    for i, row in enumerate(rows):
-        q = np.where((k == i)[..., None], row, q)
-    return q * np.where(q[..., :1] < 0, -1.0, 1.0)
 
 
 def _num(x) -> str:
@@ -184,7 +130,7 @@ def mjcf_model(mech, *, geometry: Any = None, inertia: Any = None, gravity: Any 
     geo = mech.geometry_values("mjcf_model", geometry)
     geod = dict(zip(mech.parameters, geo, strict=True))
     g0 = np.asarray(mech.home_pose if g_ref is None else g_ref, dtype=float).reshape(1, -1)
-    mech.inverse_kinematics(g0, geometry=geod, limits=False)  # reachable (one-line error otherwise)
+    _inside_limits(mech, g0, geod)
     grav = np.asarray(mech.spec.gravity if gravity is None else gravity, dtype=float).reshape(3)
     if not np.all(np.isfinite(grav)):
         raise ValueError("mjcf_model: gravity must be 3 finite numbers [m/s^2]")
@@ -212,9 +158,36 @@ def mjcf_model(mech, *, geometry: Any = None, inertia: Any = None, gravity: Any 
     act = ET.SubElement(root, "actuator")
     for name in actuators:
         ET.SubElement(act, "motor", name=f"{name}_motor", joint=name, gear="1")
+    g_ref_t = tuple(float(v) for v in g0[0])
+    limits = joint_ranges(mech, MjcfModel("", tuple(joints), tuple(actuators), g_ref_t, geod, layouts))
+    _write_ranges(root, limits)
     ET.indent(root)
     xml = ET.tostring(root, encoding="unicode") + "\n"
-    return MjcfModel(xml, tuple(joints), tuple(actuators), tuple(float(v) for v in g0[0]), geod, layouts)
+    return MjcfModel(xml, tuple(joints), tuple(actuators), g_ref_t, geod, layouts, limits)
+
+
+def _inside_limits(mech, g0: np.ndarray, geod: dict) -> None:
+    """Refuse (one line) a reference pose that is unreachable or beyond a declared joint limit."""
+    mech.inverse_kinematics(g0, geometry=geod, limits=False)  # reachable (one-line error otherwise)
+    try:
+        mech.joint_limits(g0, geometry=geod)
+    except JointLimitError as exc:
+        raise ValueError(f"mjcf_model: the reference pose is beyond a joint limit ({str(exc).split(': ', 2)[-1]}); "
+                         "give a pose inside the limits (--pose, g_ref)") from None
+
+
+def _write_ranges(root: ET.Element, limits: tuple) -> None:
+    """The joint limits as ``range`` (``limited``) of their joints, and in the header what is not."""
+    by_joint = {name: rng for _, name, rng in limits if name is not None}
+    for el in root.iter("joint"):
+        if el.get("name") in by_joint:
+            el.set("limited", "true")
+            el.set("range", _num(by_joint[el.get("name")]))
+    written = [f"{lim} on {name}" for lim, name, _ in limits if name is not None]
+    left = [lim for lim, name, _ in limits if name is None]
+    root[0].text += ("Joint limits: " + ("; ".join(written) or "none") + " (joint ranges in m or rad from qpos0). "
+                     + (f"Not expressible as MuJoCo ranges (cones), checked by parakin only: {'; '.join(left)}. "
+                        if left else ""))
 
 
 def _document(mech, g0, geod, grav) -> ET.Element:

@@ -27,7 +27,9 @@ from __future__ import annotations
 import re
 from dataclasses import dataclass
 
-__all__ = ["Group", "LimbLayout", "limb_layouts", "mujoco_name"]
+import numpy as np
+
+__all__ = ["Group", "LimbLayout", "limb_layouts", "mujoco_name", "MjcfJoint", "MjcfModel", "quaternion"]
 
 # MuJoCo joint kinds of the description's joint types (H has no MuJoCo joint: refused)
 _KINDS = {"P": ("slide",), "R": ("hinge",), "U": ("hinge", "hinge"), "C": ("hinge", "slide"), "S": ("ball",)}
@@ -121,3 +123,61 @@ def _joint_between(spec, lb, starts, ends, done, count) -> tuple[int | None, tup
         return j, tuple(range(done, count))
     raise ValueError(f"{spec.name}: {lb.name}: the MJCF export needs a declared body after every joint but the "
                      f"limb's last (components {done + 1}..{count} are more than one joint or part of one)")
+
+
+@dataclass(frozen=True)
+class MjcfJoint:
+    """One MuJoCo joint: ``kind`` 'free', 'slide', 'hinge' or 'ball'; ``limb`` its limb's
+    index (-1: the platform's free joint); ``components`` its 1-DOF components in the limb
+    (as in ``limb_joint_rates``); ``group`` its body in the limb's layout."""
+
+    name: str
+    kind: str
+    limb: int
+    components: tuple[int, ...]
+    group: int
+    axis: tuple[float, float, float] = (0.0, 0.0, 1.0)
+
+
+@dataclass(frozen=True)
+class MjcfModel:
+    """An exported model: the MJCF ``xml`` text, its joints in MuJoCo's order (qpos and qvel
+    follow it), the actuated joints' names (the order of ``ctrl``, the mechanism's actuators),
+    the reference pose ``g_ref`` (qpos0), the parameter values it was written with, and
+    ``limits``: per declared joint limit (name, the MuJoCo joint whose ``range`` it is or None,
+    that range [m or rad from qpos0] or None), :func:`parakin.export.mjcf_state.joint_ranges`."""
+
+    xml: str
+    joints: tuple[MjcfJoint, ...]
+    actuators: tuple[str, ...]
+    g_ref: tuple[float, ...]
+    geometry: dict
+    layouts: tuple
+    limits: tuple = ()
+
+
+def quaternion(R: np.ndarray) -> np.ndarray:
+    """The unit quaternion (w, x, y, z), w >= 0, of rotation matrices R (..., 3, 3) (Shepperd's method).
+
+    Returns
+    -------
+    ndarray, shape (..., 4)
+    """
+    R = np.asarray(R, dtype=float)
+    tr = np.trace(R, axis1=-2, axis2=-1)
+    d = np.diagonal(R, axis1=-2, axis2=-1)
+    cand = np.stack([tr, d[..., 0], d[..., 1], d[..., 2]], axis=-1)
+    k = np.argmax(cand, axis=-1)
+    q = np.empty(R.shape[:-2] + (4,))
+    # the largest of 4 w^2, 4 x^2, ... decides which formula divides by a number >= 1/2
+    big = 0.5 * np.sqrt(np.maximum(1 + 2 * np.take_along_axis(cand, k[..., None], -1)[..., 0] - tr, 0))
+    s = 0.25 / big
+    a = R[..., 2, 1] - R[..., 1, 2]
+    b = R[..., 0, 2] - R[..., 2, 0]
+    c = R[..., 1, 0] - R[..., 0, 1]
+    xy, xz, yz = R[..., 0, 1] + R[..., 1, 0], R[..., 0, 2] + R[..., 2, 0], R[..., 1, 2] + R[..., 2, 1]
+    rows = [np.stack([big, a * s, b * s, c * s], -1), np.stack([a * s, big, xy * s, xz * s], -1),
+            np.stack([b * s, xy * s, big, yz * s], -1), np.stack([c * s, xz * s, yz * s, big], -1)]
+    for i, row in enumerate(rows):
+        q = np.where((k == i)[..., None], row, q)
+    return q * np.where(q[..., :1] < 0, -1.0, 1.0)

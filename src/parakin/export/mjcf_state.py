@@ -20,10 +20,10 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import ArrayLike
 
-from parakin.export.mjcf import MjcfModel, quaternion
+from parakin.export.mjcf_layout import MjcfModel, quaternion
 from parakin.kinematics.link_frames import frames
 
-__all__ = ["mujoco_state", "qpos_from_frames"]
+__all__ = ["mujoco_state", "qpos_from_frames", "joint_ranges"]
 
 
 def _hinge_angle(ER: np.ndarray, a: np.ndarray) -> np.ndarray:
@@ -153,3 +153,66 @@ def mujoco_state(mech, model: MjcfModel, g: ArrayLike, g_dot: ArrayLike | None =
             vel.append(rates[:, j.limb, comps])
             acc.append(accs[:, j.limb, comps])
     return qpos, np.concatenate(vel, axis=1).reshape(n, -1), np.concatenate(acc, axis=1).reshape(n, -1)
+
+
+_MATCH_TOL = 1e-9  # [m or rad] a limit's value minus +-the joint's over the sample poses: constant to round-off
+_SAMPLES, _STEP = 12, 0.1  # poses about the reference, each coordinate moved up to 0.1 (m or rad)
+
+
+def _qpos_columns(model: MjcfModel) -> list[int]:
+    """The first qpos column of each of ``model.joints`` (free 7, ball 4, slide and hinge 1)."""
+    cols, at = [], 0
+    for j in model.joints:
+        cols.append(at)
+        at += {"free": 7, "ball": 4}.get(j.kind, 1)
+    return cols
+
+
+def joint_ranges(mech, model: MjcfModel) -> tuple[tuple[str, str | None, tuple[float, float] | None], ...]:
+    """Each declared joint limit as the range of the MuJoCo joint whose value it is, where one is.
+
+    A stroke (the actuated joint's displacement) and a relative angle about a joint's axis are
+    a slide's or a hinge's value up to sign and offset: ``limit value = s x + c`` with x the
+    joint's displacement from the reference pose (MuJoCo's qpos), s = +-1 and c the limit's
+    value at the reference.  The joint is found numerically: the one of the limit's limb whose
+    ``s x`` differs from the limit's value by a constant (to 1e-9) over poses about the
+    reference (angles modulo 2 pi), where both move.  Its range is then ``[(lo - c)/s, (hi - c)/s]``
+    sorted, in m or rad.  A cone (the angle between a link's axis and a stated axis) is no
+    MuJoCo range (a ball's range bounds its whole rotation from qpos0, twist included): None.
+
+    Parameters
+    ----------
+    mech : Mechanism
+    model : MjcfModel
+        Its joints, layouts, reference pose and geometry (the XML is not read).
+
+    Returns
+    -------
+    tuple of (limit name, MuJoCo joint name or None, (lo, hi) or None)
+        In the order of ``mech.limits``.
+    """
+    (names, table), g0 = mech.limit_table, np.asarray([model.g_ref])
+    if not names:
+        return ()
+    rng = np.random.default_rng(0)
+    G = np.concatenate([g0, g0 + rng.uniform(-_STEP, _STEP, (_SAMPLES, g0.shape[1]))])
+    G = G[mech.inverse_kinematics(G, geometry=model.geometry, limits=False, errors="mask").valid]
+    values = mech.joint_limits(G, geometry=model.geometry, errors="mask").value
+    qpos = qpos_from_frames(model, frames(mech, G, model.geometry), frames(mech, g0, model.geometry))
+    cols, limbs = _qpos_columns(model), [lb.name for lb in mech.spec.limbs]
+    out = []
+    for i, (limb, joint, kind) in enumerate(names):
+        found = None
+        for j, col in zip(model.joints, cols, strict=True):
+            if kind == "cone" or found or j.limb != limbs.index(limb) or j.kind not in ("slide", "hinge"):
+                continue
+            x, v = qpos[:, col], values[:, i]
+            for s in (1.0, -1.0):
+                d = v - s * x
+                if kind == "relative":  # (angles: modulo 2 pi about the reference's)
+                    d = d[0] + np.mod(d - d[0] + np.pi, 2 * np.pi) - np.pi
+                if len(G) > 2 and np.ptp(x) > 1e3 * _MATCH_TOL and np.ptp(d) < _MATCH_TOL:
+                    found = (j.name, tuple(sorted(((table[i][0] - d[0]) / s, (table[i][1] - d[0]) / s))))
+                    break
+        out.append((f"{limb} {joint}", *(found or (None, None))))
+    return tuple(out)
