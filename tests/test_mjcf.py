@@ -294,3 +294,29 @@ def test_export_mjcf_refuses_a_pose_beyond_a_joint_limit_naming_the_joint(tmp_pa
     assert 'limited="true"' in out.read_text()
     with pytest.raises(ValueError, match=r"beyond a joint limit \(limb 1: S angle"):
         mjcf_model(parakin.get("prs3"), g_ref=[0.3, 1.2, 0.645])
+
+
+@pytest.mark.parametrize("g, g_dot, match", [
+    (0.5, None, r"g must have shape \(n, 3\) with n >= 1 or \(3,\) \(psi, theta, z\), got shape \(\)"),
+    (np.zeros((2, 4)), None, r"got shape \(2, 4\)"), (np.zeros((0, 3)), None, r"got shape \(0, 3\)"),
+    (np.zeros((2, 2, 3)), None, r"got shape \(2, 2, 3\)"), ([[0.1, 0.2, 0.62], [0.1, 0.2]], None, "must be an array"),
+    ([[np.nan, 0.2, 0.62]], None, "g contains 1 NaN"), ([[0.1, 0.2, 0.62]] * 2, np.zeros((3, 3)), r"g_dot .*like g"),
+    ([[0.1, 0.2, 0.62]] * 2, np.full((2, 3), np.inf), "g_dot contains 6 NaN"),
+])
+def test_mujoco_state_refuses_odd_shapes_in_one_line(g, g_dot, match):
+    mech = parakin.get("prs3")
+    with pytest.raises(ValueError, match="^mujoco_state: .*" + match) as e:
+        mujoco_state(mech, mjcf_model(mech), g, g_dot)
+    assert "\n" not in str(e.value)
+
+
+def test_mujoco_state_of_one_pose_is_its_row_and_one_rate_broadcasts():
+    mech = parakin.get("prs3")
+    model = mjcf_model(mech)
+    g = np.array([[0.1, 0.2, 0.62], [0.3, 0.25, 0.6]])
+    rate = np.array([1.0, 0.1, -0.05])
+    rows = mujoco_state(mech, model, g, np.tile(rate, (2, 1)))
+    one = mujoco_state(mech, model, g[1], rate)
+    both = mujoco_state(mech, model, g, rate)
+    for a, b, c in zip(rows, one, both, strict=True):  # (a batch of one rounds apart: 1e-14 of the 0.6 m)
+        assert b.shape[0] == 1 and np.allclose(a[1:], b, rtol=0, atol=1e-14) and np.array_equal(a, c)

@@ -132,3 +132,39 @@ def test_the_docs_animation_is_the_sprint_z3_motion_at_its_stated_rate():
     assert "--animate sprint_z3_head.gif --fps 10" in (root / "tutorial.rst").read_text()
     with PIL.open(root / "sprint_z3_head.gif") as im:
         assert im.n_frames == math.floor(SPRINT_Z3_MOTION.t3 * 10) + 1 and im.info["duration"] == 100
+
+
+ODD_POSES = [(0.5, "got shape \\(\\)"), (np.zeros((2, 4)), r"got shape \(2, 4\)"),
+             (np.zeros((0, 3)), r"at least one\), got shape \(0, 3\)"), ([[0.5, 0.6, 0.62], [0.5]], "must be an array"),
+             ([[np.nan, 0.6, 0.62]], "NaN"), ([0.5, 0.6, 0.62], r"got shape \(3,\)")]
+
+
+@pytest.mark.parametrize("g, match", ODD_POSES)
+def test_animate_refuses_odd_poses_in_one_line(g, match, tmp_path):
+    from parakin.plots.animate import animate
+
+    with pytest.raises(ValueError, match="^animate: g_frames " + ".*" + match) as e:
+        animate(parakin.get("prs3"), g, tmp_path / "a.gif", show=False)
+    assert "\n" not in str(e.value) and not (tmp_path / "a.gif").exists()
+
+
+@pytest.mark.parametrize("t, g, match", [
+    (0.0, [[0.5, 0.6, 0.62]], r"t must have shape \(n,\)"), ([], np.zeros((0, 3)), "at least one"),
+    ([0.0, 1.0], np.zeros((3, 3)), "one pose per time: 2 times, 3 poses"), ([0.0, 1.0], [0.5, 0.6], r"g must have shape"),
+    ([0.0, 1.0], [[0.5, 0.6, 0.62], [0.5]], "must be an array"), ([0.0, math.nan], np.zeros((2, 3)), "NaN"),
+    ([0.0, 1.0], [[math.nan, 0, 0], [0, 0, 0]], "g contains 1 NaN"), ([1.0, 0.0], np.zeros((2, 3)), "t must increase"),
+    ([0.0, 1.0], np.zeros((2, 3)), "frame rate"),
+])
+def test_frame_poses_refuses_odd_motions_in_one_line(t, g, match):
+    from parakin.plots.animate import frame_poses
+
+    with pytest.raises(ValueError, match="^frame_poses: .*" + match) as e:
+        frame_poses(t, g, 0.0 if match == "frame rate" else 10.0)
+    assert "\n" not in str(e.value)
+
+
+@pytest.mark.parametrize("g, match", [(0.5, r"got shape \(\)"), (np.zeros((2, 3)), r"got shape \(2, 3\)"),
+                                      ([np.nan, 0.6, 0.62], "NaN"), ("abc", "real numbers")])
+def test_plot_refuses_what_is_not_one_pose_in_one_line(g, match):
+    with pytest.raises(ValueError, match="^plot: g .*" + match):
+        parakin.get("prs3").plot(g)

@@ -20,6 +20,7 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import ArrayLike
 
+from parakin import inputs
 from parakin.export.mjcf_layout import MjcfModel, quaternion
 from parakin.kinematics.link_frames import frames
 
@@ -58,6 +59,21 @@ def _group_values(joints, ER, Ep) -> list[np.ndarray]:
     q1 = np.arctan2(np.cross(u, v) @ a[0], v @ u)
     q2 = _hinge_angle(np.swapaxes(_rot(a[0], q1), 1, 2) @ ER, a[1])
     return [q1, q2]
+
+
+def _poses(mech, x, name: str, like: tuple[int, int] | None) -> np.ndarray:
+    """``x`` as (n, n_g) poses or rates: one pose (n_g,) is one row; ``like``: g's shape, which rates
+    (n, n_g) or (n_g,) broadcast to."""
+    ng, func = len(mech.coordinates), "mujoco_state"
+    shape = f"(n, {ng}) with n >= 1 or ({ng},)" + ("" if like is None else f" like g {like}")
+    arr = inputs.as_real_array(x, name, func, shape)
+    if arr.ndim == 1:
+        arr = arr[None]
+    if arr.ndim != 2 or arr.shape[1] != ng or arr.shape[0] < 1 or (
+            like is not None and arr.shape[0] not in (1, like[0])):
+        raise ValueError(f"{func}: {name} must have shape {shape} ({', '.join(mech.coordinates)}), got shape "
+                         f"{np.shape(x)}")
+    return arr if like is None else np.broadcast_to(arr, like)
 
 
 def _link_frames(model, fr, lay):
@@ -121,11 +137,17 @@ def mujoco_state(mech, model: MjcfModel, g: ArrayLike, g_dot: ArrayLike | None =
     qpos : ndarray, shape (n, nq)
     qvel, qacc : ndarray, shape (n, nv)
         In the order of ``model.joints`` (MuJoCo's): free joint (3 + 4 / 6), then each limb's.
+
+    Raises
+    ------
+    ValueError
+        In one line naming the argument: not (n, n_g) or (n_g,) finite numbers with n >= 1, rates
+        of another shape than g (or one pose's rates, broadcast), an unreachable pose.
     """
-    g = np.atleast_2d(np.asarray(g, dtype=float))
+    g = _poses(mech, g, "g", None)
     n = g.shape[0]
-    g_dot = np.zeros_like(g) if g_dot is None else np.broadcast_to(np.asarray(g_dot, dtype=float), g.shape)
-    g_ddot = np.zeros_like(g) if g_ddot is None else np.broadcast_to(np.asarray(g_ddot, dtype=float), g.shape)
+    g_dot = np.zeros_like(g) if g_dot is None else _poses(mech, g_dot, "g_dot", g.shape)
+    g_ddot = np.zeros_like(g) if g_ddot is None else _poses(mech, g_ddot, "g_ddot", g.shape)
     kw = {"geometry": model.geometry, "limits": False}
     fr = frames(mech, g, model.geometry)
     qpos = qpos_from_frames(model, fr, frames(mech, np.asarray([model.g_ref]), model.geometry))

@@ -29,7 +29,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike
 
-from parakin import files
+from parakin import files, inputs
 from parakin.kinematics.link_frames import frames
 
 __all__ = ["MARKERS", "NEAR_LIMIT", "Drawing", "drawing", "draw", "update", "ViewMethods"]
@@ -91,8 +91,14 @@ def drawing(mech, g, *, geometry: Any = None, limits: Any = None) -> Drawing:
     Returns
     -------
     Drawing
+
+    Raises
+    ------
+    ValueError
+        ``g`` not one pose of n_g finite numbers, or unreachable (one line).
     """
-    g = np.asarray(g, dtype=float).reshape(1, -1)
+    g = inputs.real_array(g, "g", "plot", (len(mech.coordinates),), batched=False,
+                          hint=f" (one pose: {', '.join(mech.coordinates)})").reshape(1, -1)
     q = mech.inverse_kinematics(g, geometry=geometry, limits=False)[0]  # reachable (one-line error otherwise)
     fr = frames(mech, g, geometry)
     R, r = fr["platform"][0][0], fr["platform"][1][0]

@@ -16,7 +16,7 @@ from typing import Any
 
 import numpy as np
 
-from parakin import budget, files, progress
+from parakin import budget, files, inputs, progress
 from parakin.kinematics.view import draw, drawing, update
 
 __all__ = ["MAX_FRAMES", "frame_poses", "animate"]
@@ -47,18 +47,30 @@ def frame_poses(t, g, fps: float) -> tuple[np.ndarray, np.ndarray]:
     Raises
     ------
     ValueError
-        A frame rate that is not positive, or more than :data:`MAX_FRAMES` frames.
+        Times that are not one increasing axis of finite numbers, poses that are not one row per
+        time of finite numbers, a frame rate that is not positive, or more than :data:`MAX_FRAMES`
+        frames (each in one line naming the argument).
     """
-    t = np.asarray(t, dtype=float)
-    g = np.asarray(g, dtype=float)
-    if not (isinstance(fps, (int, float)) and math.isfinite(fps) and fps > 0):
-        raise ValueError(f"the frame rate must be a positive number of frames per second, got {fps!r}")
+    func = "frame_poses"
+    t = inputs.real_array(t, "t", func, ("n",), batched=False, nonempty=True, hint=" (the times [s], at least one)")
+    g = inputs.real_array(g, "g", func, ("n", "n_g"), batched=False, nonempty=True, hint=" (one pose per time)")
+    if len(g) != len(t):
+        raise ValueError(f"{func}: g must have one pose per time: {len(t)} times, {len(g)} poses")
+    if len(t) > 1 and not np.all(np.diff(t) > 0):
+        k = int(np.flatnonzero(np.diff(t) <= 0)[0])
+        raise ValueError(f"{func}: t must increase, but t[{k + 1}] = {t[k + 1]:g} s follows t[{k}] = {t[k]:g} s")
+    _check_fps(fps, func)
     n = math.floor((t[-1] - t[0]) * fps + 1e-9) + 1
     if n > MAX_FRAMES:
         raise ValueError(f"{n} frames ({t[-1] - t[0]:.3g} s at {fps:g} frames/s) exceed {MAX_FRAMES}; "
                          "lower the frame rate")
     tf = t[0] + np.arange(n) / fps
     return tf, np.column_stack([np.interp(tf, t, g[:, k]) for k in range(g.shape[1])])
+
+
+def _check_fps(fps: Any, func: str) -> None:
+    if isinstance(fps, bool) or not (isinstance(fps, (int, float)) and math.isfinite(fps) and fps > 0):
+        raise ValueError(f"{func}: the frame rate must be a positive number of frames per second, got {fps!r}")
 
 
 def _writer(path: Path, fps: float):
@@ -104,7 +116,8 @@ def animate(mech, g_frames, out: str | Path, *, fps: float = 20.0, geometry: Any
     Raises
     ------
     ValueError
-        Another suffix, MP4 without ffmpeg, a frame rate that is not positive.
+        Poses that are not (k, n_g) finite numbers with k >= 1, another suffix, MP4 without
+        ffmpeg, a frame rate that is not positive.
     MemoryBudgetError
         The frames (held in memory by the GIF writer) would exceed the memory budget.
     """
@@ -113,8 +126,10 @@ def animate(mech, g_frames, out: str | Path, *, fps: float = 20.0, geometry: Any
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
+    g_frames = inputs.real_array(g_frames, "g_frames", "animate", ("n", len(mech.coordinates)), batched=False,
+                                 nonempty=True, hint=f" (one pose of {', '.join(mech.coordinates)} per frame, at least one)")
+    _check_fps(fps, "animate")
     out = files.output_path(out, "animation")
-    g_frames = np.asarray(g_frames, dtype=float)
     writer = _writer(out, fps)
     k = g_frames.shape[0]
     # Pillow's writer keeps every frame: RGBA of 5 x 5 inches at dpi, twice (its copy and the quantized one)
