@@ -102,3 +102,16 @@ def test_a_motor_limit_that_is_not_positive_is_refused():
     for torque in (-1.0, float("nan"), [1.0, 2.0]):
         with pytest.raises(ValueError, match=r"motor torque limits must be positive \[N m\], one or 3"):
             simulate(MECH, SPRINT_Z3_MOTION, 0.01, integration_rate=2000.0, motor_limit=(TR, torque))
+
+
+def test_cli_control_says_the_preset_is_not_made_for_another_psi_theta_z_mechanism(tmp_path, capsys):
+    """The 3-RPS has the coordinates psi, theta, z, so the preset is its default reference, but the Sprint Z3's
+    z = 0.645 m is past its strokes: the one-line error now says so and what to give instead."""
+    from parakin.cli.app import main
+
+    assert main(["control", "--mechanism", "rps3", "--duration", "0.01", "--integration-rate", "2000",
+                 "--no-plots", "--quiet", "--out", str(tmp_path / "r")]) == 2
+    err = capsys.readouterr().err
+    assert len(err.splitlines()) == 1 and "beyond its stroke" in err
+    assert err.rstrip().endswith("the preset is the Sprint Z3's motion (z = 0.645 m), not made for rps3: give "
+                                 "--trajectory FILE.csv")

@@ -168,3 +168,11 @@ def test_frame_poses_refuses_odd_motions_in_one_line(t, g, match):
 def test_plot_refuses_what_is_not_one_pose_in_one_line(g, match):
     with pytest.raises(ValueError, match="^plot: g .*" + match):
         parakin.get("prs3").plot(g)
+
+
+def test_show_refuses_a_trajectory_it_would_ignore(tmp_path, capsys):
+    """--trajectory with --out alone was silently ignored (a new user's review): the view is at --pose."""
+    assert main(["show", "--out", str(tmp_path / "v.png"), "--trajectory", str(tmp_path / "t.csv")]) == 2
+    err = capsys.readouterr().err
+    assert len(err.splitlines()) == 1 and "--trajectory is the motion of --animate" in err
+    assert not (tmp_path / "v.png").exists()

@@ -164,7 +164,9 @@ def run(args) -> int:
                        seed=args.seed, tool_point=tool, geometry=geo, backend=args.backend,
                        show_progress=False if args.quiet else None)
     except (SimulationError, ValueError) as exc:
-        raise UsageError(str(exc)) from None
+        borrowed = args.trajectory is None and source.startswith("preset") and mech.key != "prs3"
+        raise UsageError(str(exc) + (f"; the preset is the Sprint Z3's motion (z = 0.645 m), not made for {mech.name}: "
+                                     "give --trajectory FILE.csv" if borrowed else "")) from None
     times = {"cpu_s": time.process_time() - cpu, "wall_s": time.perf_counter() - wall}
     torque = None if trans is None else mt.motor_load(sim.force, sim.q_dot, sim.q_ddot, trans).torque
     info, summary = _summary(mech, sim, args, source, length, q_units, (force_limit, motor_limit), times)

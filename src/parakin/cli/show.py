@@ -88,6 +88,9 @@ def run(args) -> int:
     """parakin show: the view at a pose and/or the animation along a motion."""
     if args.out is None and args.animate is None:
         raise UsageError("nothing to write: give --out FILE.png (the view at --pose) and/or --animate FILE.gif")
+    if args.trajectory is not None and args.animate is None:  # (it would be ignored: the view is at --pose)
+        raise UsageError("--trajectory is the motion of --animate: give --animate FILE.gif too (--out draws the "
+                         "view at --pose)")
     if args.dpi <= 0 or args.dpi > 600:
         raise UsageError(f"--dpi must be in 1..600, got {args.dpi}")
     mech, length, geo = setup(args)
