@@ -115,3 +115,19 @@ def test_cli_control_says_the_preset_is_not_made_for_another_psi_theta_z_mechani
     assert len(err.splitlines()) == 1 and "beyond its stroke" in err
     assert err.rstrip().endswith("the preset is the Sprint Z3's motion (z = 0.645 m), not made for rps3: give "
                                  "--trajectory FILE.csv")
+
+
+def test_motors_at_their_limits_fall_short_of_their_commands_and_the_others_keep_theirs():
+    """Over the first second of the preset at a 2.3 N m limit two motors saturate, at times together: at every
+    tick each saturated motor is at +-2.3 N m and its force short of the command in the direction of the
+    limit (sign(tau) (force - command) <= 0: a motor that could give its command with less torque is not at
+    its limit), every free actuator gets its command and its motor is within the limit.  (A first version
+    added motors one at a time and at t = 0.964 s put motor 2 at its limit with 380 N for a 234 N command.)"""
+    from parakin.dynamics.motor import SPRINT_Z3_TRANSMISSION as TR
+
+    sim = simulate(MECH, SPRINT_Z3_MOTION, 1.0, integration_rate=2000.0, motor_limit=(TR, 2.3))
+    tau, sat = _motor_torque(sim.force, sim.q_dot, sim.q_ddot, TR), sim.saturated
+    assert sat[:, 0].sum() > 100 and sat[:, 1].sum() > 100
+    np.testing.assert_allclose(np.abs(tau[sat]), 2.3, rtol=1e-9)
+    assert np.all(np.sign(tau[sat]) * (sim.force[sat] - sim.command[sat]) <= 1e-9 * np.abs(sim.command[sat]))
+    assert np.array_equal(sim.force[~sat], sim.command[~sat]) and np.abs(tau[~sat]).max() <= 2.3

@@ -15,14 +15,21 @@ transmission: with the model of :mod:`parakin.dynamics.motor`,
 
 for the actuator force F [N or N m] and the plant's acceleration q_ddot under
 the forces (the rotor is not part of the plant: the motor supplies its torque on
-top of what the transmission passes on).  At a tick where a commanded force
-would need ``|tau_m| > tau_max``, the motor gives ``+-tau_max`` and the force is
-what is left after the rotor's share: since the plant's accelerations are affine
-in the forces (``q_ddot = a0 + A F``, A = M^-1 from f + 1 evaluations of the
-forward dynamics at that state), the saturated actuators' forces solve the
-linear equations ``tau_m,i(F) = +-tau_max,i`` with the others' forces as
-commanded (an active set: repeated while another actuator goes past its limit
-or a saturated one changes between motoring and generating).
+top of what the transmission passes on).  At a tick where the commanded forces u
+would need ``|tau_m| > tau_max`` of some motor, the saturated motors give
+``+-tau_max`` and their forces are what is left after the rotor's share, the
+other actuators keep their commands.  The plant's accelerations are affine in
+the forces (``q_ddot = a0 + A F``, A = M^-1 from f + 1 evaluations of the forward
+dynamics at that state), so for a set of saturated motors and their signs the
+forces solve linear equations (``tau_m,i(F) = +-tau_max,i`` for those, ``F_i = u_i``
+for the others).  The set is the one that is consistent: every free motor
+within its limit, every saturated one short of its command in the direction of
+its limit (``+-(F_i - u_i) <= 0``: a motor that could give its command with less
+torque is not at its limit).  Since ``d tau_m / d F = (J_rotor / k) A + diag(k / eta
+or eta k)`` is a positive diagonal times a symmetric positive definite matrix
+plus a positive diagonal (a P-matrix on each branch of the transmission), this
+box-constrained problem has one solution; the sets are tried fewest saturated first (3^f - 1 at most, only at
+the ticks where a motor would exceed its limit).
 
 So the motor torque of the recorded forces and accelerations (``motor_load``,
 what ``parakin control`` writes) is within the limit at every tick, and equal
@@ -33,6 +40,8 @@ the limit holds at the ticks, not between them.
 
 from __future__ import annotations
 
+import functools
+import itertools
 from collections.abc import Callable
 from typing import Any, NamedTuple
 
@@ -40,6 +49,7 @@ import numpy as np
 
 from parakin.dynamics.bound_forward import BoundForwardDynamics
 from parakin.dynamics.motor import Transmission, motor_load
+from parakin.errors import SimulationError
 
 __all__ = ["rk4_step", "MotorLimit", "motor_limit", "saturate"]
 
@@ -149,27 +159,44 @@ def saturate(acc: Callable[[np.ndarray], np.ndarray], q_dot: np.ndarray, force: 
     """
     tr, top = limit
     tau = motor_load(force, q_dot, q_ddot, tr).torque
-    active = np.abs(tau) > top * (1 + _REL)
-    if not active.any():
-        return force, q_ddot, active
+    if not (np.abs(tau) > top * (1 + _REL)).any():
+        return force, q_ddot, np.zeros(len(force), dtype=bool)
     f = len(force)
     scale = np.maximum(np.abs(force), 1.0)  # (affine: any step is exact but for round-off)
     A = np.column_stack([(acc(force + scale[j] * np.eye(f)[j]) - q_ddot) / scale[j] for j in range(f)])
-    a0 = q_ddot - A @ force
+    lin = (A, q_ddot - A @ force)  # q_ddot = a0 + A F
+    for signs in _patterns(f):  # fewest saturated first: the first consistent one is the solution
+        F = _forces_at(np.array(signs, dtype=float), force, q_dot, lin, limit)
+        if F is not None:
+            return F, acc(F), np.array(signs) != 0
+    raise SimulationError("simulate: no forces within the motor torque limits satisfy the drives at this state "
+                          "(check the transmissions and the limits)")
+
+
+@functools.cache
+def _patterns(f: int) -> tuple[tuple[int, ...], ...]:
+    """Every assignment free (0), at +limit (1), at -limit (-1) of f motors but all free, fewest saturated first."""
+    return tuple(sorted((p for p in itertools.product((0, 1, -1), repeat=f) if any(p)),
+                        key=lambda p: sum(map(abs, p))))
+
+
+def _forces_at(signs: np.ndarray, u: np.ndarray, q_dot: np.ndarray, lin: tuple, limit: MotorLimit):
+    """The forces with the motors of ``signs`` at +-their limits and the others as commanded (u), if they are
+    consistent (module docstring: free motors within their limits, saturated ones short of their command in
+    the direction of the limit), else None."""
+    (A, a0), (tr, top) = lin, limit
     k = np.array([t.k for t in tr])
     eta = np.array([t.efficiency for t in tr])
     rotor = np.array([t.rotor_inertia for t in tr]) / k
-    sign, F = np.sign(tau), force.copy()
-    for _ in range(4 * f):  # (each pass adds an actuator or flips a branch; a few suffice)
-        coef = np.where(F * q_dot >= 0, k / eta, eta * k)  # tau_t = coef F on the branch of F
-        rows = np.where(active[:, None], rotor[:, None] * A + np.diag(coef), np.eye(f))
-        rhs = np.where(active, sign * top - rotor * a0, force)
-        F = np.linalg.solve(rows, rhs)
-        tau = motor_load(F, q_dot, a0 + A @ F, tr).torque
-        over = ~active & (np.abs(tau) > top * (1 + _REL))
-        branch = np.where(F * q_dot >= 0, k / eta, eta * k)
-        if not over.any() and np.array_equal(branch[active], coef[active]):
+    sat, F, one = signs != 0, u.copy(), np.eye(len(u))
+    for _ in range(3):  # the transmission's branch (motoring k / eta, generating eta k) of each saturated force
+        coef = np.where(F * q_dot >= 0, k / eta, eta * k)
+        F = np.linalg.solve(np.where(sat[:, None], rotor[:, None] * A + np.diag(coef), one),
+                            np.where(sat, signs * top - rotor * a0, u))
+        if np.array_equal(np.where(F * q_dot >= 0, k / eta, eta * k)[sat], coef[sat]):
             break
-        sign = np.where(over, np.sign(tau), sign)
-        active |= over
-    return F, acc(F), active
+    else:
+        return None
+    tau = motor_load(F, q_dot, a0 + A @ F, tr).torque
+    short = signs[sat] * (F[sat] - u[sat]) <= _REL * np.maximum(np.abs(u[sat]), 1.0)
+    return F if short.all() and (np.abs(tau[~sat]) <= top[~sat] * (1 + _REL)).all() else None
