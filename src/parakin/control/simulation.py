@@ -3,8 +3,9 @@
 The controller runs at ``control_rate`` (1 kHz by default): at each tick t_k it
 reads the measured actuator positions and rates (with Gaussian noise of the
 given standard deviations), returns actuator forces, which are saturated at the
-actuators' force limits and held constant (zero-order hold) over the
-``integration_rate / control_rate`` RK4 steps to the next tick
+actuators' force limits and at their motors' torque limits (the rotor's
+inertia torque included: :func:`parakin.control.plant.saturate`) and held
+constant (zero-order hold) over the ``integration_rate / control_rate`` RK4 steps to the next tick
 (:func:`parakin.control.plant.rk4_step`).  The plant's inertia may differ from the
 controller's model (``mismatch``).
 """
@@ -19,7 +20,8 @@ import numpy as np
 
 from parakin import budget, progress
 from parakin.control import c_core
-from parakin.control.computed_torque import ComputedTorque, scaled_inertia
+from parakin.control import plant as drive
+from parakin.control.computed_torque import ComputedTorque, check_sampling, scaled_inertia
 from parakin.control.plant import rk4_step
 from parakin.core.validity import DEFAULT_SINGULARITY_TOL
 from parakin.errors import SimulationError
@@ -51,7 +53,8 @@ class Simulation(NamedTuple):
     force : ndarray, shape (n, f)
         The forces applied from t_k to t_k+1 (the command saturated).
     saturated : ndarray of bool, shape (n, f)
-        Where the command exceeded the actuator's force limit.
+        Where the command exceeded the actuator's force limit, or needed more than its motor's
+        torque limit (then ``force`` is what the motor gives at its limit).
     tool, tool_ref : ndarray, shape (n, 3)
         The tool point (platform point ``tool_point``) on base axes [m], actual and reference.
     """
@@ -78,8 +81,10 @@ def _rate(name: str, value: Any) -> float:
     return float(value)
 
 
-def _options(duration: Any, control_rate: Any, integration_rate: Any, noise: Any) -> tuple:
-    """The checked rates, RK4 steps per tick, tick count and noise of :func:`simulate`."""
+def _options(duration: Any, control_rate: Any, integration_rate: Any, noise: Any, loop: Any) -> tuple:
+    """The checked rates, RK4 steps per tick, tick count and noise of :func:`simulate` (and its loop)."""
+    if loop not in ("c", "python"):
+        raise ValueError(f"simulate: loop must be 'c' or 'python', got {loop!r}")
     cr, ir = _rate("control_rate", control_rate), _rate("integration_rate", integration_rate)
     sub = round(ir / cr)
     if sub < 1 or abs(sub * cr - ir) > 1e-9 * ir:
@@ -149,7 +154,7 @@ def _limit(mech: Any, force_limit: Any) -> np.ndarray:
 def simulate(mech: Any, reference: Any, duration: float, *, controller: Callable | None = None,
              bandwidth: float = 10.0, damping: float = 1.0, control_rate: float = 1000.0,
              integration_rate: float = 10000.0, inertia: Any = None, mismatch: Any = None, gravity: Any = None,
-             force_limit: Any = None, noise: tuple[Any, Any] = (0.0, 0.0), seed: int = 0,
+             force_limit: Any = None, motor_limit: Any = None, noise: tuple[Any, Any] = (0.0, 0.0), seed: int = 0,
              tool_point: Any = (0.0, 0.0, 0.0), geometry: Any = None, backend: str = DEFAULT_BACKEND, loop: str = "c",
              show_progress: bool | None = None) -> Simulation:
     """Simulate the mechanism tracking ``reference`` under a controller.
@@ -176,10 +181,11 @@ def simulate(mech: Any, reference: Any, duration: float, *, controller: Callable
         For plant and model [m/s^2].
     force_limit : float or array_like (f,), optional
         Saturation of each actuator's force [N or N m] (default none).
-    noise : (float or array_like (f,), float or array_like (f,))
-        Standard deviations of the measured q and q_dot [m or rad; per s].
-    seed : int
-        Of the noise.
+    motor_limit : (Transmission or f of them, float or array_like (f,)), optional
+        Saturation of each motor's torque [N m], the rotor's inertia torque included
+        (:func:`parakin.control.plant.saturate`; default none); the loop then runs in Python.
+    noise, seed : (float or array_like (f,), float or array_like (f,)), int
+        Standard deviations of the measured q and q_dot [m or rad; per s]; their random seed.
     tool_point : array_like, shape (3,)
         The tool point on platform axes [m] (``tool``).
     geometry, backend
@@ -197,31 +203,30 @@ def simulate(mech: Any, reference: Any, duration: float, *, controller: Callable
     Raises
     ------
     ValueError
-        Bad options; :class:`~parakin.errors.SimulationError` where the motion leaves the
-        equations' domain (the time and the cause).
+        Bad options (a bandwidth past :func:`~parakin.control.computed_torque.max_bandwidth`);
+        :class:`~parakin.errors.SimulationError` where the motion leaves the equations' domain.
     """
-    cr, ir, sub, n, sigmas = _options(duration, control_rate, integration_rate, noise)
+    cr, ir, sub, n, sigmas = _options(duration, control_rate, integration_rate, noise, loop)
     t = np.arange(n) / cr
     g_r, gd_r, gdd_r = reference_samples(reference, t)
     backend = resolve_backend(backend, "simulate")
     kw = dict(geometry=geometry, backend=backend)
     q_r, qd_r = mech.inverse_kinematics(g_r, **kw), mech.inverse_velocity(g_r, gd_r, **kw)
     qdd_r = mech.inverse_acceleration(g_r, gd_r, gdd_r, **kw)
-    lim = _limit(mech, force_limit)
+    lim, motor = _limit(mech, force_limit), drive.motor_limit(motor_limit, mech.f)
     builtin, model = controller is None, inertia
     if controller is None:
+        check_sampling(bandwidth, damping, cr)
         model = inertia if mismatch is None else scaled_inertia(mech, mismatch, inertia, geometry)
         controller = _computed_torque(mech, (q_r, qd_r, qdd_r), cr, bandwidth, damping, model, gravity, g_r[0], kw)
-    if loop not in ("c", "python"):
-        raise ValueError(f"simulate: loop must be 'c' or 'python', got {loop!r}")
     noise_arrays = _noise(sigmas, seed, n, mech.f)
     ref = (q_r, qd_r, qdd_r)
     rec = _c_loop(mech, inertia, model, gravity, geometry, controller, ir, sub, ref, noise_arrays, lim, g_r[0]) if (
-        builtin and backend == "c" and loop == "c") else None
+        builtin and backend == "c" and loop == "c" and motor is None) else None
     if rec is None:  # (also where the C loop stops: the Python loop raises the error with its message)
         plant = mech.bind("forward_dynamics", inertia=inertia, gravity=gravity, g0=g_r[0], **kw)
-        rec = _run(mech, plant, controller, t, q_r[0].copy(), qd_r[0].copy(), lim, sub, 1.0 / ir, noise_arrays,
-                   show_progress)
+        rec = _run(mech, plant, controller, t, q_r[0].copy(), qd_r[0].copy(), (lim, motor), sub, 1.0 / ir,
+                   noise_arrays, show_progress)
     point = np.asarray(tool_point, dtype=float)
     return Simulation(t, rec["q"], rec["q_dot"], rec["q_ddot"], rec["g"], rec["g_dot"], q_r, qd_r, g_r, rec["command"],
                       rec["force"], rec["saturated"], _tool(mech, rec["g"], point, geometry),
@@ -258,9 +263,11 @@ def _dyn_gravity(mech: Any, gravity: Any) -> np.ndarray:
     return np.array(mech.spec.gravity if gravity is None else gravity, dtype=float)
 
 
-def _run(mech, plant, controller, t, q, qd, lim, sub, dt, noise, show_progress) -> dict:
-    """The loop: measure, control, saturate, hold over ``sub`` RK4 steps; records at the ticks."""
+def _run(mech, plant, controller, t, q, qd, limits, sub, dt, noise, show_progress) -> dict:
+    """The loop: measure, control, saturate, hold over ``sub`` RK4 steps; records at the ticks.
+    ``limits``: the force limits (f,) and the MotorLimit or None."""
     n, f = len(t), mech.f
+    lim, motor = limits
     rec = {k: np.zeros((n, f)) for k in ("q", "q_dot", "q_ddot", "g", "g_dot", "command", "force")}
     rec["saturated"] = np.zeros((n, f), dtype=bool)
     bar = progress.bar(n, "simulate", "ticks", show=show_progress)
@@ -274,10 +281,14 @@ def _run(mech, plant, controller, t, q, qd, lim, sub, dt, noise, show_progress) 
                 u = np.asarray(controller(tk, q_m, qd_m), dtype=float)
                 if u.shape != (f,) or not np.isfinite(u).all():
                     raise SimulationError(f"simulate: the controller must return {f} finite forces, got {u!r}")
-                applied = np.clip(u, -lim, lim)
+                applied, sat = np.clip(u, -lim, lim), np.abs(u) > lim
+                a1 = plant.accelerations(q, qd, applied)[0]
+                if motor is not None:
+                    applied, a1, by_motor = drive.saturate(
+                        lambda F, q=q, qd=qd: plant.accelerations(q, qd, F)[0], qd, applied, a1, motor)
+                    sat = sat | by_motor
                 rec["q"][k], rec["q_dot"][k], rec["g"][k], rec["g_dot"][k] = q, qd, g, g_dot
-                rec["command"][k], rec["force"][k], rec["saturated"][k] = u, applied, np.abs(u) > lim
-                a1 = rec["q_ddot"][k] = plant.accelerations(q, qd, applied)[0]
+                rec["command"][k], rec["force"][k], rec["saturated"][k], rec["q_ddot"][k] = u, applied, sat, a1
                 if k < n - 1:
                     for _ in range(sub):
                         q, qd = rk4_step(plant, q, qd, applied, dt, a1)

@@ -20,10 +20,11 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import ArrayLike
 
-from parakin.export.mjcf import MjcfModel, quaternion
+from parakin import inputs
+from parakin.export.mjcf_layout import MjcfModel, quaternion
 from parakin.kinematics.link_frames import frames
 
-__all__ = ["mujoco_state", "qpos_from_frames"]
+__all__ = ["mujoco_state", "qpos_from_frames", "joint_ranges"]
 
 
 def _hinge_angle(ER: np.ndarray, a: np.ndarray) -> np.ndarray:
@@ -58,6 +59,21 @@ def _group_values(joints, ER, Ep) -> list[np.ndarray]:
     q1 = np.arctan2(np.cross(u, v) @ a[0], v @ u)
     q2 = _hinge_angle(np.swapaxes(_rot(a[0], q1), 1, 2) @ ER, a[1])
     return [q1, q2]
+
+
+def _poses(mech, x, name: str, like: tuple[int, int] | None) -> np.ndarray:
+    """``x`` as (n, n_g) poses or rates: one pose (n_g,) is one row; ``like``: g's shape, which rates
+    (n, n_g) or (n_g,) broadcast to."""
+    ng, func = len(mech.coordinates), "mujoco_state"
+    shape = f"(n, {ng}) with n >= 1 or ({ng},)" + ("" if like is None else f" like g {like}")
+    arr = inputs.as_real_array(x, name, func, shape)
+    if arr.ndim == 1:
+        arr = arr[None]
+    if arr.ndim != 2 or arr.shape[1] != ng or arr.shape[0] < 1 or (
+            like is not None and arr.shape[0] not in (1, like[0])):
+        raise ValueError(f"{func}: {name} must have shape {shape} ({', '.join(mech.coordinates)}), got shape "
+                         f"{np.shape(x)}")
+    return arr if like is None else np.broadcast_to(arr, like)
 
 
 def _link_frames(model, fr, lay):
@@ -121,11 +137,17 @@ def mujoco_state(mech, model: MjcfModel, g: ArrayLike, g_dot: ArrayLike | None =
     qpos : ndarray, shape (n, nq)
     qvel, qacc : ndarray, shape (n, nv)
         In the order of ``model.joints`` (MuJoCo's): free joint (3 + 4 / 6), then each limb's.
+
+    Raises
+    ------
+    ValueError
+        In one line naming the argument: not (n, n_g) or (n_g,) finite numbers with n >= 1, rates
+        of another shape than g (or one pose's rates, broadcast), an unreachable pose.
     """
-    g = np.atleast_2d(np.asarray(g, dtype=float))
+    g = _poses(mech, g, "g", None)
     n = g.shape[0]
-    g_dot = np.zeros_like(g) if g_dot is None else np.broadcast_to(np.asarray(g_dot, dtype=float), g.shape)
-    g_ddot = np.zeros_like(g) if g_ddot is None else np.broadcast_to(np.asarray(g_ddot, dtype=float), g.shape)
+    g_dot = np.zeros_like(g) if g_dot is None else _poses(mech, g_dot, "g_dot", g.shape)
+    g_ddot = np.zeros_like(g) if g_ddot is None else _poses(mech, g_ddot, "g_ddot", g.shape)
     kw = {"geometry": model.geometry, "limits": False}
     fr = frames(mech, g, model.geometry)
     qpos = qpos_from_frames(model, fr, frames(mech, np.asarray([model.g_ref]), model.geometry))
@@ -153,3 +175,66 @@ def mujoco_state(mech, model: MjcfModel, g: ArrayLike, g_dot: ArrayLike | None =
             vel.append(rates[:, j.limb, comps])
             acc.append(accs[:, j.limb, comps])
     return qpos, np.concatenate(vel, axis=1).reshape(n, -1), np.concatenate(acc, axis=1).reshape(n, -1)
+
+
+_MATCH_TOL = 1e-9  # [m or rad] a limit's value minus +-the joint's over the sample poses: constant to round-off
+_SAMPLES, _STEP = 12, 0.1  # poses about the reference, each coordinate moved up to 0.1 (m or rad)
+
+
+def _qpos_columns(model: MjcfModel) -> list[int]:
+    """The first qpos column of each of ``model.joints`` (free 7, ball 4, slide and hinge 1)."""
+    cols, at = [], 0
+    for j in model.joints:
+        cols.append(at)
+        at += {"free": 7, "ball": 4}.get(j.kind, 1)
+    return cols
+
+
+def joint_ranges(mech, model: MjcfModel) -> tuple[tuple[str, str | None, tuple[float, float] | None], ...]:
+    """Each declared joint limit as the range of the MuJoCo joint whose value it is, where one is.
+
+    A stroke (the actuated joint's displacement) and a relative angle about a joint's axis are
+    a slide's or a hinge's value up to sign and offset: ``limit value = s x + c`` with x the
+    joint's displacement from the reference pose (MuJoCo's qpos), s = +-1 and c the limit's
+    value at the reference.  The joint is found numerically: the one of the limit's limb whose
+    ``s x`` differs from the limit's value by a constant (to 1e-9) over poses about the
+    reference (angles modulo 2 pi), where both move.  Its range is then ``[(lo - c)/s, (hi - c)/s]``
+    sorted, in m or rad.  A cone (the angle between a link's axis and a stated axis) is no
+    MuJoCo range (a ball's range bounds its whole rotation from qpos0, twist included): None.
+
+    Parameters
+    ----------
+    mech : Mechanism
+    model : MjcfModel
+        Its joints, layouts, reference pose and geometry (the XML is not read).
+
+    Returns
+    -------
+    tuple of (limit name, MuJoCo joint name or None, (lo, hi) or None)
+        In the order of ``mech.limits``.
+    """
+    (names, table), g0 = mech.limit_table, np.asarray([model.g_ref])
+    if not names:
+        return ()
+    rng = np.random.default_rng(0)
+    G = np.concatenate([g0, g0 + rng.uniform(-_STEP, _STEP, (_SAMPLES, g0.shape[1]))])
+    G = G[mech.inverse_kinematics(G, geometry=model.geometry, limits=False, errors="mask").valid]
+    values = mech.joint_limits(G, geometry=model.geometry, errors="mask").value
+    qpos = qpos_from_frames(model, frames(mech, G, model.geometry), frames(mech, g0, model.geometry))
+    cols, limbs = _qpos_columns(model), [lb.name for lb in mech.spec.limbs]
+    out = []
+    for i, (limb, joint, kind) in enumerate(names):
+        found = None
+        for j, col in zip(model.joints, cols, strict=True):
+            if kind == "cone" or found or j.limb != limbs.index(limb) or j.kind not in ("slide", "hinge"):
+                continue
+            x, v = qpos[:, col], values[:, i]
+            for s in (1.0, -1.0):
+                d = v - s * x
+                if kind == "relative":  # (angles: modulo 2 pi about the reference's)
+                    d = d[0] + np.mod(d - d[0] + np.pi, 2 * np.pi) - np.pi
+                if len(G) > 2 and np.ptp(x) > 1e3 * _MATCH_TOL and np.ptp(d) < _MATCH_TOL:
+                    found = (j.name, tuple(sorted(((table[i][0] - d[0]) / s, (table[i][1] - d[0]) / s))))
+                    break
+        out.append((f"{limb} {joint}", *(found or (None, None))))
+    return tuple(out)
