@@ -202,8 +202,8 @@ def test_consistent_estimate_of_noisy_data_is_physical():
 
 def test_filtered_derivatives_of_a_slow_sine():
     """A 0.5 Hz sine at 200 Hz through the 20 Hz filter: the filter's gain at 0.5 Hz is 1 - 1e-11,
-    central differences err by (w h)^2 / 6 = 1.6e-5 relative (twice that nested), the filter's
-    start-up 1.5e-4 three cutoff periods in (measured): 3e-4 allowed away from the ends."""
+    fourth-order central differences err by (w h)^4 / 30 = 8e-11 relative, the filter's start-up
+    1.5e-4 three cutoff periods in (measured): 3e-4 allowed away from the ends."""
     t = np.arange(0, 10, 0.005)
     w = 2 * np.pi * 0.5
     x = np.sin(w * t)[:, None]

@@ -14,7 +14,7 @@
 """
 
 from parakin.identification.base import BaseParameters, base_parameters
-from parakin.identification.data import Measurement, read_measurements
+from parakin.identification.data import Measurement, measurement_from_positions, read_measurements
 from parakin.identification.estimate import IdentificationError, LeastSquares, least_squares
 from parakin.identification.excitation import ExcitingTrajectory, exciting_trajectory
 from parakin.identification.run import (
@@ -24,6 +24,7 @@ from parakin.identification.run import (
            write_inertia_file,
 )
 
-__all__ = ["BaseParameters", "base_parameters", "Measurement", "read_measurements", "IdentificationError",
+__all__ = ["BaseParameters", "base_parameters", "Measurement", "measurement_from_positions", "read_measurements",
+           "IdentificationError",
            "LeastSquares", "least_squares", "ExcitingTrajectory", "exciting_trajectory", "Identification",
            "identify", "inertia_file_text", "write_inertia_file"]

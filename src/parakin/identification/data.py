@@ -11,10 +11,27 @@ asked for).
 Rates and accelerations the file does not give are computed so (:func:`filtered_derivatives`):
 a 4th-order Butterworth low-pass run forward and backward (:func:`scipy.signal.filtfilt`: zero
 phase, effective order 8) at ``cutoff`` [Hz] on the positions, then central differences of
-second order (:func:`numpy.gradient`); the samples within three cutoff periods of either end are
-dropped (the filter's start-up).  The measured efforts are not filtered: their noise is what the
-least squares average out, and a filtered Coulomb friction force would be smeared across each
-reversal where the model's tanh of the rate is not (measured: residuals 20 times the noise).
+fourth order (five-point stencils; relative error (w h)^4 / 30 for the rate and (w h)^4 / 90
+for the acceleration of a harmonic of angular frequency w at the step h, against (w h)^2 / 3
+of nested second-order differences, which biased a 100 Hz record of a 2 s period motion by 16
+standard deviations); the samples within three cutoff periods of either end are dropped (the
+filter's start-up).  The error these rates carry is estimated (:func:`reference_derivatives`):
+the same positions through a filter at twice the cutoff (capped at 0.45 of the sampling rate)
+and sixth-order stencils, whose error is 256 times smaller for the filter's attenuation and
+(w h)^2 / 5 times smaller for the differences; :func:`~parakin.identification.run.identify`
+fits both and reports the difference of the two estimates as the rates' error, added to the
+standard deviations (module docstring of :mod:`.run`).
+
+The measured efforts are not filtered.  Filtering the forces and the regressor's columns with
+the same low-pass, then decimating (Gautier's "parallel filtering": M. Gautier, "Dynamic
+identification of robots with power model", ICRA 1997; W. Khalil and E. Dombre, *Modeling,
+Identification and Control of Robots*, 2002, ch. 12; FIGAROH's ``low_pass_filter_data`` runs
+the same zero-phase Butterworth on positions and forces) removes what lies above the band of
+the motion, a torque ripple or noise the model does not have; it cannot remove an error of the
+rates inside that band, which is where the differences' error lies (measured: nested
+second-order differences at 100 Hz biased an estimate by 16 standard deviations, 19 with
+parallel filtering and decimation by 2).  With white noise on the forces, filtering them only
+correlates the samples the standard deviations take as independent.
 The samples must be uniform in time (within 1e-6 of the mean step).
 
 The poses: forward kinematics of every q (:meth:`~parakin.mechanism.Mechanism.forward_kinematics`),
@@ -36,7 +53,8 @@ from parakin.analysis.trajectory import split_unit
 from parakin.identification.estimate import IdentificationError
 from parakin.runtime.evaluators import DEFAULT_BACKEND
 
-__all__ = ["Measurement", "read_measurements", "filtered_derivatives", "poses", "EFFORTS"]
+__all__ = ["Measurement", "read_measurements", "measurement_from_positions", "filtered_derivatives",
+           "reference_derivatives", "poses", "EFFORTS"]
 
 EFFORTS = {"f": "force", "tau_m": "torque", "i": "current"}
 """Column prefix of each kind of measured effort."""
@@ -59,7 +77,7 @@ class Measurement:
     Attributes
     ----------
     t : ndarray, shape (n,)
-        [s].
+        [s], strictly increasing.
     q, q_dot, q_ddot : ndarray, shape (n, f)
         Actuator positions, rates, accelerations [m or rad, per s, per s^2].
     effort : ndarray, shape (n, f)
@@ -67,6 +85,16 @@ class Measurement:
     kind : {'force', 'torque', 'current'}
     filter : str or None
         How the rates and accelerations were computed (None: measured).
+    reference : tuple of 3 ndarray (n, f), optional
+        Positions, rates and accelerations of the more accurate reference scheme
+        (:func:`reference_derivatives`) where the rates were computed: the rates' error
+        estimate of :func:`~parakin.identification.run.identify`.
+
+    Raises
+    ------
+    IdentificationError
+        Arrays of other shapes, non-finite values, times not increasing, an unknown ``kind``
+        (one line naming the argument).
     """
 
     t: np.ndarray
@@ -76,6 +104,68 @@ class Measurement:
     effort: np.ndarray
     kind: str
     filter: str | None = None
+    reference: tuple | None = None
+
+    def __post_init__(self):
+        if self.kind not in EFFORTS.values():
+            raise IdentificationError(f"Measurement: kind must be one of {', '.join(EFFORTS.values())} "
+                                      f"(forces, motor torques, currents), got {self.kind!r}")
+        t = _finite_array("t", self.t, 1)
+        if len(t) < 2 or not np.all(np.diff(t) > 0):
+            raise IdentificationError(f"Measurement: t must be at least 2 strictly increasing times [s], got "
+                                      f"{len(t)} {'samples' if len(t) < 2 else 'not increasing'}")
+        object.__setattr__(self, "t", t)
+        q = _finite_array("q", self.q, 2)
+        if q.shape[0] != len(t) or q.shape[1] < 1:
+            raise IdentificationError(f"Measurement: q must have shape (n, f) with n = {len(t)} samples (one per "
+                                      f"time), got {q.shape}")
+        object.__setattr__(self, "q", q)
+        for name in ("q_dot", "q_ddot", "effort"):
+            a = _finite_array(name, getattr(self, name), 2)
+            if a.shape != q.shape:
+                raise IdentificationError(f"Measurement: {name} must have the shape of q, {q.shape}, got {a.shape}")
+            object.__setattr__(self, name, a)
+        if self.reference is not None:
+            ref = tuple(_finite_array("reference", a, 2) for a in self.reference)
+            if len(ref) != 3 or any(a.shape != q.shape for a in ref):
+                raise IdentificationError(f"Measurement: reference must be 3 arrays of the shape of q, {q.shape}")
+            object.__setattr__(self, "reference", ref)
+
+
+def _finite_array(name: str, value, ndim: int) -> np.ndarray:
+    try:
+        a = np.asarray(value, dtype=float)
+    except (TypeError, ValueError):
+        raise IdentificationError(f"Measurement: {name} must be an array of numbers") from None
+    if a.ndim != ndim:
+        raise IdentificationError(f"Measurement: {name} must be a {ndim}-d array "
+                                  f"({'(n,)' if ndim == 1 else '(n, f)'}), got shape {a.shape}")
+    if not np.isfinite(a).all():
+        raise IdentificationError(f"Measurement: {name} has NaN or infinite values")
+    return a
+
+
+def measurement_from_positions(t, q, effort, kind: str = "force", cutoff: float | None = None) -> Measurement:
+    """A :class:`Measurement` of positions and efforts only: rates and accelerations by
+    :func:`filtered_derivatives`, the reference scheme's by :func:`reference_derivatives`, the
+    filter's start-up samples dropped.
+
+    Parameters
+    ----------
+    t : array_like, shape (n,)
+        Uniform times [s].
+    q, effort : array_like, shape (n, f)
+        Actuator positions [m or rad] and efforts (as :class:`Measurement`).
+    kind : {'force', 'torque', 'current'}
+    cutoff : float, optional
+        [Hz]; default a tenth of the sampling rate.
+    """
+    t = np.asarray(t, dtype=float)
+    q = np.asarray(q, dtype=float)
+    q_f, qd, qdd, keep, how = filtered_derivatives(t, q, cutoff)
+    ref = reference_derivatives(t, q, cutoff)
+    return Measurement(t[keep], q_f[keep], qd[keep], qdd[keep], np.asarray(effort, dtype=float)[keep], kind, how,
+                       tuple(a[keep] for a in ref))
 
 
 def read_measurements(path, f: int, *, actuator_units=None, length_scale: float = 1.0,
@@ -131,8 +221,7 @@ def read_measurements(path, f: int, *, actuator_units=None, length_scale: float 
     effort = rest[:, -f:]
     if given == 2 * f:
         return Measurement(t, q, rest[:, :f] * scale, rest[:, f:2 * f] * scale, effort, kind)
-    q_f, qd, qdd, keep, how = filtered_derivatives(t, q, cutoff)
-    return Measurement(t[keep], q_f[keep], qd[keep], qdd[keep], effort[keep], kind, how)
+    return measurement_from_positions(t, q, effort, kind, cutoff)
 
 
 def _columns(path, col, f, effort=None) -> tuple[list[str], str]:
@@ -201,6 +290,7 @@ def filtered_derivatives(t, x, cutoff: float | None = None, *, derivatives: bool
     Returns
     -------
     x_f, x_dot, x_ddot : ndarray, shape (n, k)
+        The derivatives by fourth-order central differences of ``x_f``.
     keep : slice
         The samples away from the ends (three cutoff periods).
     how : str
@@ -211,8 +301,32 @@ def filtered_derivatives(t, x, cutoff: float | None = None, *, derivatives: bool
     IdentificationError
         Non-uniform times, a cutoff at or beyond the Nyquist frequency, too few samples.
     """
-    import scipy.signal
+    h, fs, fc, trim = _sampling(t, cutoff)
+    xf = _lowpass(x, fs, fc)
+    how = (f"4th-order Butterworth low-pass at {fc:g} Hz run forward and backward (zero phase), "
+           f"then 4th-order central differences; {trim} samples dropped at either end")
+    if not derivatives:
+        return xf, None, None, slice(trim, len(xf) - trim), how
+    return xf, _differences(xf, h, 1, 4), _differences(xf, h, 2, 4), slice(trim, len(xf) - trim), how
 
+
+def reference_derivatives(t, x, cutoff: float | None = None):
+    """The reference scheme of the rates' error estimate: ``x`` filtered at twice ``cutoff``
+    (capped at 0.45 of the sampling rate, never below ``cutoff``) and differentiated by
+    sixth-order central differences (module docstring).
+
+    Returns
+    -------
+    x_f, x_dot, x_ddot : ndarray, shape (n, k)
+        Valid on the samples :func:`filtered_derivatives` keeps for the same ``cutoff``.
+    """
+    h, fs, fc, _ = _sampling(t, cutoff)
+    xf = _lowpass(x, fs, max(fc, min(2 * fc, 0.45 * fs)))
+    return xf, _differences(xf, h, 1, 6), _differences(xf, h, 2, 6)
+
+
+def _sampling(t, cutoff):
+    """(h [s], fs [Hz], the cutoff [Hz], samples dropped at either end) after the checks."""
     t = np.asarray(t, dtype=float)
     dt = np.diff(t)
     h = float(dt.mean())
@@ -223,22 +337,40 @@ def filtered_derivatives(t, x, cutoff: float | None = None, *, derivatives: bool
     fc = fs / 10 if cutoff is None else float(cutoff)
     if not (math.isfinite(fc) and 0 < fc < fs / 2):
         raise IdentificationError(f"the cutoff must be in (0, {fs / 2:g}) Hz (the Nyquist frequency), got {fc!r}")
-    trim = math.ceil(_SETTLE * fs / fc)
+    trim = math.ceil(_SETTLE * fs / fc)  # >= 7 samples: the widest stencil's 3 end samples are dropped too
     if len(t) <= 2 * trim + 8:
         raise IdentificationError(f"{len(t)} samples are too few for a {fc:g} Hz filter at {fs:g} Hz (it drops "
                                   f"{trim} samples at either end): record longer or raise the cutoff")
+    return h, fs, fc, trim
+
+
+def _lowpass(x, fs: float, fc: float) -> np.ndarray:
+    import scipy.signal
+
     b, a = scipy.signal.butter(4, fc / (fs / 2))
+    x = np.asarray(x, dtype=float)
     # padded by 20 cutoff periods (odd extension) rather than scipy's 15 samples: its start-up
     # then stays below 2e-4 of a slow signal's second derivative 3 periods in (measured)
-    pad = min(len(t) - 1, 20 * math.ceil(fs / fc))
-    xf = scipy.signal.filtfilt(b, a, np.asarray(x, dtype=float), axis=0, padlen=pad)
-    how = (f"4th-order Butterworth low-pass at {fc:g} Hz run forward and backward (zero phase), "
-           f"then central differences; {trim} samples dropped at either end")
-    if not derivatives:
-        return xf, None, None, slice(trim, len(t) - trim), how
-    xd = np.gradient(xf, h, axis=0, edge_order=2)
-    xdd = np.gradient(xd, h, axis=0, edge_order=2)
-    return xf, xd, xdd, slice(trim, len(t) - trim), how
+    pad = min(len(x) - 1, 20 * math.ceil(fs / fc))
+    return scipy.signal.filtfilt(b, a, x, axis=0, padlen=pad)
+
+
+# central-difference stencils (offsets -m..m) and their denominators, by (derivative, order):
+# the Taylor-series coefficients of Fornberg's tables (Math. Comp. 51, 1988, table 1)
+_STENCILS = {(1, 4): ((1, -8, 0, 8, -1), 12), (2, 4): ((-1, 16, -30, 16, -1), 12),
+             (1, 6): ((-1, 9, -45, 0, 45, -9, 1), 60), (2, 6): ((2, -27, 270, -490, 270, -27, 2), 180)}
+
+
+def _differences(x: np.ndarray, h: float, derivative: int, order: int) -> np.ndarray:
+    """The derivative of ``x`` (n, k) along axis 0 by a central stencil of ``order``; the ``order / 2``
+    end samples by second-order one-sided differences (inside the samples dropped anyway)."""
+    coeffs, den = _STENCILS[(derivative, order)]
+    out = np.gradient(x, h, axis=0, edge_order=2)
+    if derivative == 2:
+        out = np.gradient(out, h, axis=0, edge_order=2)
+    n, m = len(x), len(coeffs) // 2
+    out[m:n - m] = sum(c * x[k:n - 2 * m + k] for k, c in enumerate(coeffs) if c) / (den * h**derivative)
+    return out
 
 
 def poses(mech: Any, q, q_dot, q_ddot, *, geometry: Any = None, g0=None, backend: str = DEFAULT_BACKEND):

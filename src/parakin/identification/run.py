@@ -11,11 +11,21 @@ physically consistent estimate (:mod:`.consistent`, an SDP); otherwise the stand
 closest to the prior (the description's, in the scaled norm of :func:`_scales`) with
 ``K pi = pi_b``: they give the identified forces exactly, and are refused for the file when
 they are not physical.
+
+Rates computed from the positions (:mod:`.data`) carry a differentiation error the noise-based
+standard deviations do not see.  Where the measurement holds the reference scheme's rates, the
+model is fitted with them too and the difference of the two estimates is the rates' error
+(``rate_error``): the reference is the more accurate, so the difference is the stated scheme's
+error to leading order, while the force noise, the same in both fits, cancels in it.  It is
+added to the standard deviations in quadrature (``std = sqrt(std_noise^2 + rate_error^2)``, the
+covariance by its outer product) and, where it exceeds the noise part of a parameter's, a
+one-line warning says so (:class:`UserWarning`; the command prints it).
 """
 
 from __future__ import annotations
 
 import math
+import warnings
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
@@ -75,6 +85,14 @@ class Identification:
     filter: str | None = None
     body_names: tuple[str, ...] = field(default=())
     length: float = 1.0  # the characteristic length [m] (the scale of rounding in the file)
+    rate_error: np.ndarray | None = None
+    """(p,): the estimates' error from computed rates (module docstring); None for measured rates."""
+    noise_std: np.ndarray | None = None
+    """(p,): the standard deviations from the force noise alone (``estimate.std`` includes the rates' error)."""
+    warnings: tuple[str, ...] = ()
+    """One-line warnings (the rates' error dominating)."""
+    rotor_k: np.ndarray | None = None
+    """(f,): the transmissions' ratios k [m/rad or rad/rad] where rotor inertias were identified."""
 
     @property
     def base_values(self) -> np.ndarray:
@@ -151,21 +169,21 @@ def identify(data: Any, mech: Any, *, base: BaseParameters | None = None, fricti
     meas = data if isinstance(data, Measurement) else read_measurements(
         data, mech.f, actuator_units=_units(mech), length_scale=length_scale, cutoff=cutoff, effort=effort)
     n = len(meas.t)
-    # the standard regressor, the model's and their weighted copies (4 arrays of n f 10 n_bodies)
-    budget.check(4 * 8 * n * mech.f * (10 * len(mech.body_names) + 4 * mech.f),
+    if meas.q.shape[1] != mech.f:
+        raise IdentificationError(f"the measurement has {meas.q.shape[1]} actuators, {mech.name} has {mech.f}")
+    # the standard regressor, the model's and their weighted copies (4 arrays of n f 10 n_bodies),
+    # twice where the rates' error is estimated
+    budget.check((8 if meas.reference else 4) * 8 * n * mech.f * (10 * len(mech.body_names) + 4 * mech.f),
                  f"identification from {n} samples", "use fewer samples (resample the data)")
     base = base if base is not None else base_parameters(mech, geometry=geometry, inertia=inertia, gravity=gravity)
     k = _ratios(mech, transmission, meas.kind, rotor)
     y = _to_force(meas, k, torque_constant, mech.f)
-    g, gd, gdd = poses(mech, meas.q, meas.q_dot, meas.q_ddot, geometry=geometry, g0=g0)
     prior = mech.inertial_parameters(inertia, geometry=geometry)
-    W = model_regressor(mech, base, g, gd, gdd, meas.q_dot, meas.q_ddot, friction=friction, width=width,
-                        rotor_k=k if rotor else None, gravity=gravity, geometry=geometry)
-    Yfull = np.asarray(mech.dynamics_regressor(g, gd, gdd, gravity=gravity, geometry=geometry))
-    y_known = y - base.known_force(Yfull, prior)
-    est = least_squares(W, y_known, weighted=weighted)
+    model = dict(friction=friction, width=width, rotor_k=k if rotor else None, gravity=gravity, geometry=geometry)
+    W, y_known, est = _fit(mech, base, (meas.q, meas.q_dot, meas.q_ddot), y, prior, model, g0, weighted)
     r = base.count
     names = base.names + (friction_names(mech.f, friction) if friction else ()) + (rotor_names(mech.f) if rotor else ())
+    est, rate_error, noise_std, notes = _rates_error(mech, base, meas, y, prior, model, g0, weighted, est, names)
     length = mech.characteristic_length(mech.geometry_values("identify", geometry))
     if standard:
         pi, est = _consistent(mech, base, W, y_known, est, prior, length)
@@ -173,7 +191,38 @@ def identify(data: Any, mech: Any, *, base: BaseParameters | None = None, fricti
         pi = closest_standard(base, est.theta[:r], prior, length)
     predicted = W @ est.theta + (y - y_known)
     return Identification(base, names, est, meas.t, y, predicted, pi, standard, meas.filter, tuple(mech.body_names),
-                          length)
+                          length, rate_error, noise_std, notes, k if rotor else None)
+
+
+def _fit(mech, base, motion, y, prior, model, g0, weighted):
+    """The model's regressor W, the forces less the known parameters' and the least squares."""
+    q, q_dot, q_ddot = motion
+    g, gd, gdd = poses(mech, q, q_dot, q_ddot, geometry=model["geometry"], g0=g0)
+    W = model_regressor(mech, base, g, gd, gdd, q_dot, q_ddot, **model)
+    Yfull = np.asarray(mech.dynamics_regressor(g, gd, gdd, gravity=model["gravity"], geometry=model["geometry"]))
+    y_known = y - base.known_force(Yfull, prior)
+    return W, y_known, least_squares(W, y_known, weighted=weighted)
+
+
+def _rates_error(mech, base, meas, y, prior, model, g0, weighted, est, names):
+    """The estimate with the rates' error in its standard deviations, the error, the noise part,
+    the warnings (module docstring); the estimate unchanged for measured rates."""
+    if meas.reference is None:
+        return est, None, None, ()
+    ref = _fit(mech, base, meas.reference, y, prior, model, g0, weighted)[2]
+    err = est.theta - ref.theta
+    noise_std = est.std
+    std = np.sqrt(noise_std**2 + err**2)
+    est = replace(est, std=std, cov=est.cov + np.outer(err, err))
+    ratio = np.abs(err) / np.where(noise_std > 0, noise_std, np.inf)
+    notes = ()
+    if ratio.max() > 1:
+        i = int(np.argmax(ratio))
+        notes = (f"the rates computed from the positions move the estimates by up to {ratio[i]:.3g} times their "
+                 f"noise's standard deviation ({names[i]}; included in the standard deviations): sample faster "
+                 "or give measured rates (q1_dot.., q1_ddot..)",)
+        warnings.warn(notes[0], UserWarning, stacklevel=3)
+    return est, err, noise_std, notes
 
 
 def _consistent(mech, base, W, y_known, est, prior, length):
