@@ -289,6 +289,18 @@ def test_design_simulate_identify_on_the_command_line(tmp_path, capsys):
     ex, sim_out, out = tmp_path / "ex", tmp_path / "sim", tmp_path / "id"
     assert main(["identify", "--design", "--harmonics", "3", "--samples", "36", "--starts", "1",
                  "--out", str(ex)]) == 0
+    # no actuator limits unless given (the descriptions hold none): the summary says so and gives the
+    # peaks, which are the design's (its Fourier series through inverse_velocity, on 10x its samples)
+    assert "actuator rates: limits none given (--q-dot-max); peaks" in (ex / "summary.txt").read_text()
+    design = json.loads((ex / "summary.json").read_text())["design"]
+    assert design["q_dot_max"] is None and design["q_ddot_max"] is None
+    from parakin.identification.excitation import fourier
+
+    w, n = 2 * np.pi / design["period"], 10 * 36
+    g, gd, _ = fourier(np.arange(n) * design["period"] / n, np.array(design["centre"]), np.array(design["a"]),
+                       np.array(design["b"]), w)
+    peak = np.abs(np.asarray(parakin.get("prs3").inverse_velocity(g, gd))).max(axis=0)
+    np.testing.assert_allclose(design["q_dot_peak"], peak, rtol=1e-9)
     assert main(["simulate", "--trajectory", str(ex / "exciting_trajectory.csv"), "--out", str(sim_out),
                  "--no-plots"]) == 0
     assert main(["identify", str(sim_out / "trajectory.csv"), "--friction", "none", "--no-plots",

@@ -3,11 +3,15 @@
 from __future__ import annotations
 
 import argparse
+import sys
 from pathlib import Path
+
+import numpy as np
 
 from parakin.cli._common import (
     IDENTIFY_OUTPUTS,
     UsageError,
+    actuator_units,
     figures,
     finite,
     folder_option_type,
@@ -21,7 +25,7 @@ from parakin.cli._common import (
 from parakin.cli._units import angle_value, per_actuator_si, tokens
 from parakin.dynamics.inertia import InertiaError
 from parakin.dynamics.motor import TransmissionError, transmission_file
-from parakin.identification.estimate import IdentificationError
+from parakin.identification.estimate import IdentificationError, MissingDriveError
 from parakin.identification.excitation import exciting_trajectory
 from parakin.identification.friction import DEFAULT_WIDTH, TERMS
 from parakin.identification.run import identify, inertia_file_text
@@ -37,7 +41,8 @@ standard deviations.
 
 DATA.csv: columns t [s], q1..qf (actuator positions: lengths in --length-unit,
 angles in rad), optionally all of q1_dot.. and all of q1_ddot.. (else computed by
-a zero-phase 4th-order Butterworth filter at --cutoff, then central differences),
+a zero-phase 4th-order Butterworth filter at --cutoff, then 4th-order central
+differences, their error estimated and added to the standard deviations),
 and one group of efforts: f1..ff (actuator forces [N or N m], what parakin
 simulate writes; read first when a file has several groups, or --effort),
 tau_m1.. (motor torques [N m]) or i1.. (currents [A], with --torque-constant);
@@ -46,8 +51,10 @@ torques and currents need the --inertia file's [transmission] table (lead, ratio
 Writes OUT/identified_inertia.toml (an --inertia file for simulate and the
 controllers: with --standard the physically consistent estimate, a semidefinite
 programme that needs pip install 'parakin[identify]'; without, the standard
-values nearest the description's that give the identified base parameters),
-OUT/parameters.csv (name, value, standard deviation), OUT/summary.txt and .json
+values nearest the description's that give the identified base parameters; with
+--rotor, a [transmission] table with the drives given and the identified rotor
+inertias), OUT/parameters.csv (name, value, standard deviation, SI unit),
+OUT/summary.txt and .json
 (residual RMS per actuator, condition number) and OUT/identify_fit.png
 (measured against predicted forces).
 
@@ -80,7 +87,8 @@ def add_parser(sub):
                    help=f"width of the smooth Coulomb sign [m/s; revolute actuators with a unit, 0.6deg/s or "
                         f"0.01rad/s; default {DEFAULT_WIDTH:g} m/s or rad/s]")
     s.add_argument("--cutoff", type=float, metavar="HZ",
-                   help="low-pass cutoff for computed rates (default: a tenth of the sampling rate)")
+                   help="low-pass cutoff for computed rates (default: a tenth of the sampling rate; refused for a "
+                        "file that gives its rates)")
     s.add_argument("--rotor", action="store_true", help="also identify the rotor inertias (needs [transmission])")
     s.add_argument("--torque-constant", type=values("torque-constant"), metavar="KT[,KT,...]",
                    help="motor torque constants [N m/A] for current data")
@@ -103,9 +111,10 @@ def add_parser(sub):
     ex.add_argument("--dt", type=float, default=0.01, metavar="S", help="sampling of the CSV (default 0.01 s)")
     ex.add_argument("--q-dot-max", type=tokens, metavar="V[,V,...]",
                     help="actuator rate limits (lengths in --length-unit per s; revolute actuators' with a unit, "
-                         "30deg/s, 0.5rad/s, 5rpm; one or one per actuator)")
+                         "30deg/s, 0.5rad/s, 5rpm; one or one per actuator; default none: the descriptions hold no "
+                         "drive limits, the summary gives the peaks)")
     ex.add_argument("--q-ddot-max", type=tokens, metavar="A[,A,...]",
-                    help="actuator acceleration limits (per s^2; revolute: 300deg/s2, 5rad/s2)")
+                    help="actuator acceleration limits (per s^2; revolute: 300deg/s2, 5rad/s2; default none)")
 
 
 
@@ -126,8 +135,12 @@ def run(args) -> int:
                                    torque_constant=args.torque_constant, rotor=args.rotor, weighted=not args.ols,
                                    standard=args.standard, gravity=_gravity(args), geometry=geo,
                                    inertia=args.inertia, cutoff=args.cutoff, length_scale=length.scale, effort=args.effort)
+    except MissingDriveError as exc:  # its message names identify()'s keyword: the command names its option
+        raise UsageError(f"{exc.what} need {exc.need}: give {_OPTION[exc.keyword]}") from None
     except (IdentificationError, InertiaError, TransmissionError, ValueError) as exc:
         raise UsageError(str(exc)) from None
+    for w in ident.warnings:
+        print(f"parakin identify: warning: {w}", file=sys.stderr)
     units = ["N" if k == "P" else "N m" for k in kinds]
     out = {"parameters.csv": _table(ident).encode()}
     try:
@@ -143,8 +156,8 @@ def run(args) -> int:
             "base_parameters": ident.base.count, "method": "WLS" if est.weighted else "OLS",
             "condition_number": est.condition, "residual_rms": dict(zip([f"f{i + 1}" for i in range(mech.f)],
                                                                         est.rms.tolist())),
-            "consistent": ident.consistent, "filter": ident.filter,
-            "parameters": {n: {"value": float(v), "std": float(s)} for n, v, s in zip(ident.names, est.theta, est.std)}}
+            "consistent": ident.consistent, "filter": ident.filter, "warnings": list(ident.warnings),
+            "parameters": _parameters(ident)}
     info["inertia_file"] = not_written or "identified_inertia.toml"
     summary = _summary(ident, units) + (f"{not_written}\n" if not_written else "")
     out["summary.txt"] = summary.encode()
@@ -172,6 +185,7 @@ def _design(args, mech, geo, length) -> int:
     if not (args.dt > 0 and args.dt <= args.period):
         raise UsageError(f"--dt must be in (0, --period], got {args.dt!r}")
     gravity = _gravity(args)
+    to_si = length.to_si(actuator_units(mech))  # the summary's figures in the run's units
     qd_max = per_actuator_si(mech, args.q_dot_max, "--q-dot-max", 1, length, positive=True)
     qdd_max = per_actuator_si(mech, args.q_ddot_max, "--q-ddot-max", 2, length, positive=True)
     try:
@@ -181,16 +195,43 @@ def _design(args, mech, geo, length) -> int:
         csv = ex.csv_text(mech, args.dt)
     except (IdentificationError, ValueError) as exc:
         raise UsageError(str(exc)) from None
+    peaks = _actuator_peaks(mech, ex, geo, to_si)
     summary = (f"exciting trajectory: period {ex.period:g} s, {args.harmonics} harmonics, condition number "
                f"{ex.condition:.4g} of the equilibrated regressor (base parameters, friction) over {ex.samples} samples (best random "
-               f"start {ex.start_condition:.4g}, {ex.start_condition / ex.condition:.3g} times worse)\n")
+               f"start {ex.start_condition:.4g}, {ex.start_condition / ex.condition:.3g} times worse)\n"
+               + _limits_text(mech, length, qd_max, qdd_max, peaks))
     info = {"mechanism": mech.name, "design": {"period": ex.period, "harmonics": int(args.harmonics),
                                                "condition_number": ex.condition,
                                                "random_condition_number": ex.start_condition,
-                                               "centre": ex.centre.tolist(), "a": ex.a.tolist(), "b": ex.b.tolist()}}
+                                               "centre": ex.centre.tolist(), "a": ex.a.tolist(), "b": ex.b.tolist(),
+                                               "q_dot_max": None if qd_max is None else (qd_max / to_si).tolist(),
+                                               "q_ddot_max": None if qdd_max is None else (qdd_max / to_si).tolist(),
+                                               "q_dot_peak": peaks[0].tolist(), "q_ddot_peak": peaks[1].tolist()}}
     write_results(args.out, {"exciting_trajectory.csv": csv.encode(), "summary.txt": summary.encode()}, info,
                   summary)
     return 0
+
+
+def _actuator_peaks(mech, ex, geo, to_si):
+    """The largest |q_dot| and |q_ddot| (f,) of the design on ten times its samples, in the run's units."""
+    t = np.arange(10 * ex.samples) * (ex.period / (10 * ex.samples))
+    m = mech.motion(*ex.sample(t), geometry=geo)
+    return np.abs(m.q_a_dot).max(axis=0) / to_si, np.abs(m.q_a_ddot).max(axis=0) / to_si
+
+
+def _limits_text(mech, length, qd_max, qdd_max, peaks) -> str:
+    """The summary's limits: the pose's rate limits are the stated defaults, the actuators' only the given ones."""
+    units = actuator_units(mech, length.name)
+    per = [("rates", "/s", qd_max, peaks[0], "--q-dot-max"), ("accelerations", "/s^2", qdd_max, peaks[1], "--q-ddot-max")]
+    lines = ["limits: the [workspace] box, the joint limits, the pose coordinates' rates and accelerations at the "
+             "fastest harmonic's (a quarter of the box's width times 2 pi H / T and its square)"]
+    to_si = length.to_si(actuator_units(mech))
+    for what, per_s, given, peak, opt in per:
+        shown = ", ".join(f"{p:.4g} {u}{per_s}" for p, u in zip(peak, units))
+        limit = "none given (" + opt + ")" if given is None else \
+            ", ".join(f"{v:.4g} {u}{per_s}" for v, u in zip(given / to_si, units))
+        lines.append(f"  actuator {what}: limits {limit}; peaks {shown}")
+    return "\n".join(lines) + "\n"
 
 
 def _gravity(args) -> list[float]:
@@ -199,9 +240,25 @@ def _gravity(args) -> list[float]:
     return list(args.gravity)
 
 
+_OPTION = {"transmission": "--inertia FILE.toml with a [transmission] table (lead, ratio)",
+           "torque_constant": "--torque-constant KT"}
+"""The option that gives each of identify()'s drive arguments (MissingDriveError.keyword)."""
+
+
+def _parameters(ident) -> dict:
+    """summary.json's parameters: value, standard deviation, unit (and the rates' error, where computed)."""
+    est, err = ident.estimate, ident.rate_error
+    out = {n: {"value": float(v), "std": float(s), "unit": u}
+           for n, v, s, u in zip(ident.names, est.theta, est.std, ident.units)}
+    if err is not None:
+        for n, e, s in zip(ident.names, err, ident.noise_std):
+            out[n].update(rate_error=float(e), noise_std=float(s))
+    return out
+
+
 def _table(ident) -> str:
-    rows = ["name,value,std"] + [f'"{n}",{v:.17g},{s:.17g}' for n, v, s in
-                                 zip(ident.names, ident.estimate.theta + 0.0, ident.estimate.std)]
+    rows = ["name,value,std,unit"] + [f'"{n}",{v:.17g},{s:.17g},{u}' for n, v, s, u in
+                                      zip(ident.names, ident.estimate.theta + 0.0, ident.estimate.std, ident.units)]
     return "\n".join(rows) + "\n"
 
 
@@ -212,7 +269,13 @@ def _summary(ident, units) -> str:
              f"condition number {est.condition:.3g})"]
     if ident.filter:
         lines.append(f"rates: {ident.filter}")
+        lines.append("  standard deviations: the force noise's and the rates' error (the estimates' change with a "
+                     "reference differentiation), added in quadrature")
     lines += [f"  residual RMS f{i + 1}: {r:.4g} {u}" for i, (r, u) in enumerate(zip(est.rms, units))]
     width = max(len(n) for n in ident.names)
-    lines += [f"  {n:<{width}}  {v:+.6g} +- {s:.2g}" for n, v, s in zip(ident.names, est.theta, est.std)]
+    lines += [f"  {n:<{width}}  {v:+.6g} +- {s:.2g} {u}"
+              for n, v, s, u in zip(ident.names, est.theta, est.std, ident.units)]
+    if ident.transmission is not None:
+        lines.append("  the rotor inertias J_m are the [transmission] table's rotor_inertia in identified_inertia.toml")
+    lines += [f"warning: {w}" for w in ident.warnings]
     return "\n".join(lines) + "\n"

@@ -220,6 +220,10 @@ def read_measurements(path, f: int, *, actuator_units=None, length_scale: float 
     given = len(wanted) - 1 - 2 * f  # q and the effort, plus f or 2f derivative columns
     effort = rest[:, -f:]
     if given == 2 * f:
+        if cutoff is not None:
+            raise IdentificationError(f"{path}: the file gives the rates and accelerations (q1_dot.., q1_ddot..), "
+                                      f"used as measured: a cutoff ({cutoff!r} Hz) filters only computed ones; "
+                                      "leave it out")
         return Measurement(t, q, rest[:, :f] * scale, rest[:, f:2 * f] * scale, effort, kind)
     return measurement_from_positions(t, q, effort, kind, cutoff)
 

@@ -23,7 +23,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-__all__ = ["LeastSquares", "least_squares", "MAX_CONDITION", "IdentificationError"]
+__all__ = ["LeastSquares", "least_squares", "MAX_CONDITION", "IdentificationError", "MissingDriveError"]
 
 MAX_CONDITION = 1e10
 """Largest condition number of the column-scaled stacked regressor accepted: beyond it a
@@ -33,6 +33,19 @@ noise then gives a 1e4 relative error): not identified."""
 
 class IdentificationError(ValueError):
     """The data cannot identify the parameters (the message says why and what to change)."""
+
+
+class MissingDriveError(IdentificationError):
+    """Motor torques, currents or rotor inertias without the drive data they need.
+
+    ``what`` (e.g. "motor torques"), ``need`` (what is missing) and ``keyword`` (the argument of
+    :func:`~parakin.identification.run.identify` that gives it) let an interface name its own
+    option instead (the command line: ``--inertia`` with a ``[transmission]`` table,
+    ``--torque-constant``)."""
+
+    def __init__(self, what: str, need: str, keyword: str):
+        self.what, self.need, self.keyword = what, need, keyword
+        super().__init__(f"{what} need {need}: give {keyword}=")
 
 
 @dataclass(frozen=True)

@@ -34,10 +34,16 @@ import numpy as np
 
 from parakin import budget, files
 from parakin.dynamics.inertia import InertiaError, body_inertia, check_body
+from parakin.dynamics.motor import Transmission, TransmissionError
 from parakin.identification import consistent as _sdp
-from parakin.identification.base import BaseParameters, base_parameters
+from parakin.identification.base import SYMBOLS, BaseParameters, base_parameters
 from parakin.identification.data import Measurement, poses, read_measurements
-from parakin.identification.estimate import IdentificationError, LeastSquares, least_squares
+from parakin.identification.estimate import (
+    IdentificationError,
+    LeastSquares,
+    MissingDriveError,
+    least_squares,
+)
 from parakin.identification.friction import (
     DEFAULT_WIDTH,
     TERMS,
@@ -91,8 +97,11 @@ class Identification:
     """(p,): the standard deviations from the force noise alone (``estimate.std`` includes the rates' error)."""
     warnings: tuple[str, ...] = ()
     """One-line warnings (the rates' error dominating)."""
-    rotor_k: np.ndarray | None = None
-    """(f,): the transmissions' ratios k [m/rad or rad/rad] where rotor inertias were identified."""
+    transmission: tuple | None = None
+    """The drives (:class:`~parakin.dynamics.motor.Transmission`, one per actuator) where rotor
+    inertias were identified: the inertia file's ``[transmission]`` table with them."""
+    units: tuple[str, ...] = ()
+    """The SI unit of every estimate, in the order of ``names`` (kg, kg m, kg m^2, N, N s/m, ...)."""
 
     @property
     def base_values(self) -> np.ndarray:
@@ -176,7 +185,8 @@ def identify(data: Any, mech: Any, *, base: BaseParameters | None = None, fricti
     budget.check((8 if meas.reference else 4) * 8 * n * mech.f * (10 * len(mech.body_names) + 4 * mech.f),
                  f"identification from {n} samples", "use fewer samples (resample the data)")
     base = base if base is not None else base_parameters(mech, geometry=geometry, inertia=inertia, gravity=gravity)
-    k = _ratios(mech, transmission, meas.kind, rotor)
+    tr = _transmissions(mech, transmission, meas.kind, rotor)
+    k = None if tr is None else np.array([d.k for d in tr])
     y = _to_force(meas, k, torque_constant, mech.f)
     prior = mech.inertial_parameters(inertia, geometry=geometry)
     model = dict(friction=friction, width=width, rotor_k=k if rotor else None, gravity=gravity, geometry=geometry)
@@ -190,8 +200,26 @@ def identify(data: Any, mech: Any, *, base: BaseParameters | None = None, fricti
     else:
         pi = closest_standard(base, est.theta[:r], prior, length)
     predicted = W @ est.theta + (y - y_known)
+    units = parameter_units(base, _units(mech), friction if friction else (), rotor)
     return Identification(base, names, est, meas.t, y, predicted, pi, standard, meas.filter, tuple(mech.body_names),
-                          length, rate_error, noise_std, notes, k if rotor else None)
+                          length, rate_error, noise_std, notes, tr if rotor else None, units)
+
+
+_INERTIAL_UNITS = {"m": "kg", "mx": "kg m", "my": "kg m", "mz": "kg m"}  # the rest: inertias, kg m^2
+_FRICTION_UNITS = {"m": {"coulomb": "N", "viscous": "N s/m", "offset": "N"},
+                   "rad": {"coulomb": "N m", "viscous": "N m s/rad", "offset": "N m"}}
+
+
+def parameter_units(base: BaseParameters, actuator_units, friction=TERMS, rotor: bool = False) -> tuple[str, ...]:
+    """The SI unit of every identified parameter, in the order of :attr:`Identification.names`.
+
+    A base parameter is its independent standard parameter plus multiples of others (K has 1 in
+    that column, :mod:`.base`), so it has that parameter's unit; friction terms have the actuator's
+    force units ('m': N, N s/m; 'rad': N m, N m s/rad), rotor inertias kg m^2."""
+    out = [_INERTIAL_UNITS.get(SYMBOLS[k % 10], "kg m^2") for k in base.independent]
+    terms = [t for t in TERMS if t in tuple(friction)]
+    out += [_FRICTION_UNITS[u][t] for u in actuator_units for t in terms]
+    return tuple(out + ["kg m^2"] * (len(actuator_units) if rotor else 0))
 
 
 def _fit(mech, base, motion, y, prior, model, g0, weighted):
@@ -259,18 +287,17 @@ def _units(mech) -> list[str]:
     return ["m" if lb.actuated_type == "P" else "rad" for lb in mech.spec.limbs if lb.actuated]
 
 
-def _ratios(mech, transmission, kind: str, rotor: bool):
-    """The transmissions' k (f,), or None where they are not needed."""
+def _transmissions(mech, transmission, kind: str, rotor: bool):
+    """The drives (f,), or None where they are not needed."""
     if transmission is None:
         if kind != "force" or rotor:
-            raise IdentificationError(f"{'rotor inertias' if rotor else 'motor ' + kind + 's'} need the "
-                                      "transmission (lead, ratio): give transmission= (an inertia file's "
-                                      "[transmission] table on the command line)")
+            raise MissingDriveError("rotor inertias" if rotor else f"motor {kind}s", "the transmission (lead, ratio)",
+                                    "transmission")
         return None
     tr = (transmission,) * mech.f if not isinstance(transmission, (tuple, list)) else tuple(transmission)
     if len(tr) != mech.f:
         raise IdentificationError(f"transmission: expected 1 or {mech.f} (one per actuator), got {len(tr)}")
-    return np.array([t.k for t in tr])
+    return tr
 
 
 def _to_force(meas: Measurement, k, torque_constant, f: int) -> np.ndarray:
@@ -280,7 +307,7 @@ def _to_force(meas: Measurement, k, torque_constant, f: int) -> np.ndarray:
     tau = meas.effort
     if meas.kind == "current":
         if torque_constant is None:
-            raise IdentificationError("currents need the motors' torque constant K_t [N m/A] (--torque-constant)")
+            raise MissingDriveError("currents", "the motors' torque constant K_t [N m/A]", "torque_constant")
         kt = np.broadcast_to(np.asarray(torque_constant, dtype=float), (f,))
         if not np.all(np.isfinite(kt) & (kt > 0)):
             raise IdentificationError(f"the torque constant must be positive [N m/A], got {kt.tolist()}")
@@ -320,7 +347,32 @@ def inertia_file_text(ident: Identification, source: str = "") -> str:
         rows = ", ".join("[" + ", ".join(_num(v) for v in row) + "]" for row in I)
         lines += [f'[bodies."{name}"]', f"mass = {_num(m)}", f"com = [{', '.join(_num(v) for v in c)}]",
                   f"inertia = [{rows}]", ""]
-    return "\n".join(lines)
+    return "\n".join(lines + _transmission_lines(ident))
+
+
+def _transmission_lines(ident: Identification) -> list[str]:
+    """The ``[transmission]`` table (:func:`parakin.dynamics.motor.transmissions`) with the identified
+    rotor inertias, the drives' lead, ratio and efficiency as given; none without rotor inertias."""
+    if ident.transmission is None:
+        return []
+    J = ident.estimate.theta[-len(ident.transmission):]
+    try:
+        drives = [Transmission(d.lead, d.ratio, d.efficiency, float(j)) for d, j in zip(ident.transmission, J)]
+    except TransmissionError as exc:
+        raise IdentificationError(f"the identified rotor inertias {J.tolist()} [kg m^2]: {exc}: not physical; "
+                                  "identify without them, or record a motion that accelerates the actuators "
+                                  "more") from None
+    leads = [d.lead for d in drives]
+    lines = ["# the drives as given, with the identified rotor inertias [kg m^2, at the motor shaft]",
+             "[transmission]"]
+    if all(v is not None for v in leads):
+        lines.append(f"lead = [{', '.join(_num(v) for v in leads)}]")
+    elif any(v is not None for v in leads):  # the table holds one list per key: no place for a mixed one
+        return ["# rotor inertias [kg m^2]: " + ", ".join(f"J_m{i + 1} = {_num(j)}" for i, j in enumerate(J)),
+                "# (prismatic and revolute drives mixed: no [transmission] table can hold their leads)", ""]
+    lines += [f"{key} = [{', '.join(_num(getattr(d, key)) for d in drives)}]"
+              for key in ("ratio", "efficiency", "rotor_inertia")]
+    return lines + [""]
 
 
 def _num(v: float) -> str:
