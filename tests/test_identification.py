@@ -52,7 +52,7 @@ def test_base_parameter_count_is_the_rank_of_the_lagrange_oracle(name):
     model: energies of the body frames, no screws or Newton-Euler)."""
     base = base_parameters(parakin.get(name), samples=60)
     assert base.count == _oracle_rank(name)
-    assert base.gap > 1e6  # the rank is decided by a clear gap (measured 1e10 to 1e14)
+    assert base.gap > 1e6  # the rank is decided by a clear gap (measured 1e13 to 7e14)
 
 
 @pytest.mark.parametrize("name", ["prs3", "delta"])

@@ -37,7 +37,15 @@ def test_the_table_s_counts_are_the_computed_ones():
 
     rows = re.findall(r"^\| (\w+)[^|]*\| (\d+) \| (\d+) \| (\d+) \|$", PAGE.read_text(), re.M)
     assert len(rows) == 5
+    gaps = {}
     for name, bodies, standard, count in rows:
         mech = parakin.get(name)
         assert (len(mech.body_names), 10 * len(mech.body_names)) == (int(bodies), int(standard))
-        assert base_parameters(mech, samples=60).count == int(count)
+        base = base_parameters(mech, samples=60)
+        assert base.count == int(count)
+        gaps[name] = base.gap
+    # the stated range of the rank gap: its ends are these samples' smallest and largest within a
+    # factor of 2 (the gap moves by 1.5x between sample sets, measured), on the mechanisms named
+    lo, lo_name, hi, hi_name = re.search(r"measured from (\S+)\s+\((\w+)\) to (\S+) \((\w+)\)", PAGE.read_text()).groups()
+    assert min(gaps, key=gaps.get) == lo_name and max(gaps, key=gaps.get) == hi_name
+    assert float(lo) / 2 <= gaps[lo_name] <= 2 * float(lo) and float(hi) / 2 <= gaps[hi_name] <= 2 * float(hi), gaps

@@ -33,10 +33,11 @@ __all__ = ["BaseParameters", "base_parameters", "standard_names", "DEFAULT_TOL",
 
 DEFAULT_TOL = 1e-8
 """Rank tolerance relative to the largest pivot of the unit-norm columns.  A dependent column
-leaves a pivot at rounding level (measured 1e-14 to 1e-12 for the built-ins: the generated code's
-rounding times the stacked matrix's size); the weakest identifiable combination of the built-ins
-leaves about 1e-4 (a small body's moment about a nearly still axis): 1e-8 sits in that gap with four
-orders on either side, and :attr:`BaseParameters.gap` reports it."""
+leaves a pivot at rounding level (measured 3e-16 to 7e-16 for the built-ins, 60 and 100 samples:
+the generated code's rounding); the weakest identifiable combination of the built-ins leaves 5e-3
+to 0.2 (a small body's moment about a nearly still axis; tricept the smallest): 1e-8 sits in that
+gap with five orders above and seven below, and :attr:`BaseParameters.gap` reports it (1e13 to
+7e14 measured)."""
 
 DEFAULT_SAMPLES = 100
 """Samples stacked (f rows each): 300 rows for 70 to 80 columns, four times what the rank needs."""

@@ -78,6 +78,20 @@ class Identification:
         Whether ``standard`` is the physically consistent SDP estimate.
     filter : str or None
         How the rates were computed (None: measured).
+    body_names : tuple of str
+    length : float
+        The characteristic length [m] (the scale of rounding in the file).
+    rate_error : ndarray, shape (p,), or None
+        The estimates' error from computed rates (module docstring); None for measured rates.
+    noise_std : ndarray, shape (p,), or None
+        The standard deviations from the force noise alone (``estimate.std`` includes the rates' error).
+    warnings : tuple of str
+        One-line warnings (the rates' error dominating).
+    transmission : tuple of Transmission, or None
+        The drives (:class:`~parakin.dynamics.motor.Transmission`, one per actuator) where rotor
+        inertias were identified: the inertia file's ``[transmission]`` table holds them.
+    units : tuple of str
+        The SI unit of every estimate, in the order of ``names`` (kg, kg m, kg m^2, N, N s/m, ...).
     """
 
     base: BaseParameters
@@ -90,18 +104,12 @@ class Identification:
     consistent: bool
     filter: str | None = None
     body_names: tuple[str, ...] = field(default=())
-    length: float = 1.0  # the characteristic length [m] (the scale of rounding in the file)
+    length: float = 1.0
     rate_error: np.ndarray | None = None
-    """(p,): the estimates' error from computed rates (module docstring); None for measured rates."""
     noise_std: np.ndarray | None = None
-    """(p,): the standard deviations from the force noise alone (``estimate.std`` includes the rates' error)."""
     warnings: tuple[str, ...] = ()
-    """One-line warnings (the rates' error dominating)."""
     transmission: tuple | None = None
-    """The drives (:class:`~parakin.dynamics.motor.Transmission`, one per actuator) where rotor
-    inertias were identified: the inertia file's ``[transmission]`` table with them."""
     units: tuple[str, ...] = ()
-    """The SI unit of every estimate, in the order of ``names`` (kg, kg m, kg m^2, N, N s/m, ...)."""
 
     @property
     def base_values(self) -> np.ndarray:
@@ -159,7 +167,8 @@ def identify(data: Any, mech: Any, *, base: BaseParameters | None = None, fricti
     g0 : array_like, shape (n_g,), optional
         Initial guess of the first pose's forward kinematics (default the home pose).
     cutoff : float, optional
-        Low-pass cutoff [Hz] where rates are computed from the positions.
+        Low-pass cutoff [Hz] where rates are computed from the positions (a CSV's; refused for a
+        CSV that gives its rates).
     length_scale : float
         Metres per length unit of a CSV's lengths.
     effort : {'f', 'tau_m', 'i'}, optional
@@ -173,8 +182,37 @@ def identify(data: Any, mech: Any, *, base: BaseParameters | None = None, fricti
     ------
     IdentificationError
         Unusable data (the message says why), data that do not excite the parameters, a
-        missing transmission or torque constant, an infeasible SDP.
+        missing transmission or torque constant (:class:`~.estimate.MissingDriveError`), a
+        cutoff for a file that gives its rates, an infeasible SDP.
+
+    Warns
+    -----
+    UserWarning
+        Rates computed from the positions whose error moves an estimate by more than its noise's
+        standard deviation (module docstring; included in the standard deviations).
     """
+    meas = _read(data, mech, length_scale, cutoff, effort)
+    base = base if base is not None else base_parameters(mech, geometry=geometry, inertia=inertia, gravity=gravity)
+    tr = _transmissions(mech, transmission, meas.kind, rotor)
+    k = None if tr is None else np.array([d.k for d in tr])
+    y = _to_force(meas, k, torque_constant, mech.f)
+    prior = mech.inertial_parameters(inertia, geometry=geometry)
+    model = dict(friction=friction, width=width, rotor_k=k if rotor else None, gravity=gravity, geometry=geometry)
+    W, y_known, est = _fit(mech, base, (meas.q, meas.q_dot, meas.q_ddot), y, prior, model, g0, weighted)
+    names = base.names + (friction_names(mech.f, friction) if friction else ()) + (rotor_names(mech.f) if rotor else ())
+    est, rate_error, noise_std, notes = _rates_error(mech, base, meas, y, prior, model, g0, weighted, est, names)
+    length = mech.characteristic_length(mech.geometry_values("identify", geometry))
+    if standard:
+        pi, est = _consistent(mech, base, W, y_known, est, prior, length)
+    else:
+        pi = closest_standard(base, est.theta[:base.count], prior, length)
+    units = parameter_units(base, _units(mech), friction if friction else (), rotor)
+    return Identification(base, names, est, meas.t, y, W @ est.theta + (y - y_known), pi, standard, meas.filter,
+                          tuple(mech.body_names), length, rate_error, noise_std, notes, tr if rotor else None, units)
+
+
+def _read(data, mech, length_scale, cutoff, effort) -> Measurement:
+    """The measurement (a CSV read), checked against the mechanism and the memory budget."""
     meas = data if isinstance(data, Measurement) else read_measurements(
         data, mech.f, actuator_units=_units(mech), length_scale=length_scale, cutoff=cutoff, effort=effort)
     n = len(meas.t)
@@ -184,25 +222,7 @@ def identify(data: Any, mech: Any, *, base: BaseParameters | None = None, fricti
     # twice where the rates' error is estimated
     budget.check((8 if meas.reference else 4) * 8 * n * mech.f * (10 * len(mech.body_names) + 4 * mech.f),
                  f"identification from {n} samples", "use fewer samples (resample the data)")
-    base = base if base is not None else base_parameters(mech, geometry=geometry, inertia=inertia, gravity=gravity)
-    tr = _transmissions(mech, transmission, meas.kind, rotor)
-    k = None if tr is None else np.array([d.k for d in tr])
-    y = _to_force(meas, k, torque_constant, mech.f)
-    prior = mech.inertial_parameters(inertia, geometry=geometry)
-    model = dict(friction=friction, width=width, rotor_k=k if rotor else None, gravity=gravity, geometry=geometry)
-    W, y_known, est = _fit(mech, base, (meas.q, meas.q_dot, meas.q_ddot), y, prior, model, g0, weighted)
-    r = base.count
-    names = base.names + (friction_names(mech.f, friction) if friction else ()) + (rotor_names(mech.f) if rotor else ())
-    est, rate_error, noise_std, notes = _rates_error(mech, base, meas, y, prior, model, g0, weighted, est, names)
-    length = mech.characteristic_length(mech.geometry_values("identify", geometry))
-    if standard:
-        pi, est = _consistent(mech, base, W, y_known, est, prior, length)
-    else:
-        pi = closest_standard(base, est.theta[:r], prior, length)
-    predicted = W @ est.theta + (y - y_known)
-    units = parameter_units(base, _units(mech), friction if friction else (), rotor)
-    return Identification(base, names, est, meas.t, y, predicted, pi, standard, meas.filter, tuple(mech.body_names),
-                          length, rate_error, noise_std, notes, tr if rotor else None, units)
+    return meas
 
 
 _INERTIAL_UNITS = {"m": "kg", "mx": "kg m", "my": "kg m", "mz": "kg m"}  # the rest: inertias, kg m^2
