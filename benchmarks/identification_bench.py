@@ -8,7 +8,10 @@
   condition number reached and that of the best random start (a random trajectory of the
   same length inside the same limits), and their ratio;
 * ``least_squares`` (WLS) of 200 noise draws at once on 200 samples, against the same
-  200 solved one by one with a QR each (numpy.linalg.lstsq): the baseline, in the same run.
+  200 solved one by one with a QR each (numpy.linalg.lstsq): the baseline, in the same run;
+* ``identify`` of the 3-PRS from 1000 positions-only samples (rates computed, the model fitted
+  twice for the rates' error estimate), against the same samples with measured rates (one fit):
+  the baseline, in the same run.
 
 One thread (OMP/OPENBLAS/MKL_NUM_THREADS=1).
 """
@@ -27,8 +30,10 @@ import numpy as np  # noqa: E402
 
 import parakin  # noqa: E402
 from parakin.identification.base import base_parameters  # noqa: E402
+from parakin.identification.data import Measurement, measurement_from_positions  # noqa: E402
 from parakin.identification.estimate import IdentificationError, least_squares  # noqa: E402
 from parakin.identification.excitation import exciting_trajectory  # noqa: E402
+from parakin.identification.run import identify  # noqa: E402
 
 NAMES = ["prs3", "rps3", "tricept", "delta", "exechon"]
 
@@ -71,6 +76,30 @@ def main(quick: bool = False) -> None:
     _, cpu_loop, _ = _timed(one_by_one)
     print(f"  WLS of 200 noise draws (200 samples x 3 actuators, 28 parameters): batched {cpu_batch * 1e3:.0f} ms "
           f"CPU, one QR least squares each {cpu_loop * 1e3:.0f} ms, ratio {cpu_loop / cpu_batch:.1f}")
+    _rates_section()
+
+
+def _rates_section() -> None:
+    """identify from positions only (the rates' error estimated: two fits) against measured rates."""
+    mech = parakin.get("prs3")
+    base = base_parameters(mech)
+    t = np.arange(1000) * 0.01
+    w = 2 * np.pi / 10.0
+    box = np.array([[lo, hi] for _, lo, hi in mech.spec.workspace])
+    c, a = box.mean(axis=1), (box[:, 1] - box[:, 0]) / 8 * np.array([0.6, 1.0, 1.0])
+    g = c + a * np.sin(np.outer(t, [1.0, 2.0, 3.0]) * w)
+    gd = a * np.array([1.0, 2.0, 3.0]) * w * np.cos(np.outer(t, [1.0, 2.0, 3.0]) * w)
+    gdd = -a * (np.array([1.0, 2.0, 3.0]) * w) ** 2 * np.sin(np.outer(t, [1.0, 2.0, 3.0]) * w)
+    m = mech.motion(g, gd, gdd)
+    force = np.asarray(mech.inverse_dynamics(g, gd, gdd, gravity=[0, 0, -9.81]).force)
+    force = force + 0.1 * np.random.default_rng(1).standard_normal(force.shape)  # noise [N]
+    measured = Measurement(t, m.q, m.q_a_dot, m.q_a_ddot, force, "force")
+    identify(measured, mech, base=base)  # warm-up (both paths: scipy.signal's import)
+    identify(measurement_from_positions(t, m.q, force), mech, base=base)
+    _, cpu_measured, _ = _timed(lambda: identify(measured, mech, base=base))
+    _, cpu_positions, _ = _timed(lambda: identify(measurement_from_positions(t, m.q, force), mech, base=base))
+    print(f"  identify, 1000 samples: from positions (rates computed, their error estimated) {cpu_positions:.2f} s "
+          f"CPU, with measured rates {cpu_measured:.2f} s, ratio {cpu_positions / cpu_measured:.2f}")
 
 
 if __name__ == "__main__":

@@ -120,3 +120,25 @@ def test_a_cutoff_for_a_file_with_rates_is_refused(record, tmp_path, capsys):
         assert err.count("\n") == 1 and "filters only computed ones; leave it out" in err, err
     with pytest.raises(IdentificationError, match="leave it out"):
         identify(data, mech, cutoff=5.0)
+
+
+def test_the_rates_error_warning_on_the_command_line(tmp_path, capsys):
+    """Positions and forces only, a 3 Hz cutoff below the motion's 2.5 Hz top harmonic's margin: the
+    command prints the warning as one stderr line, keeps it in the summary, and summary.json gives
+    each parameter's rates' error and noise part, whose quadrature sum is its standard deviation."""
+    mech = parakin.get("prs3")
+    t, g, gd, gdd = sim.motion(mech, n=400, period=4.0)
+    m = mech.motion(g, gd, gdd)
+    F = sim.forces(mech, g, gd, gdd, m.q_a_dot) + 0.05 * np.random.default_rng(5).standard_normal((400, 3))
+    header = "t[s],q1[m],q2[m],q3[m],f1[N],f2[N],f3[N]"
+    np.savetxt(tmp_path / "d.csv", np.column_stack([t, m.q, F]), delimiter=",", header=header, comments="",
+               fmt="%.17g")
+    out = tmp_path / "out"
+    with pytest.warns(UserWarning, match="rates computed from the positions"):
+        assert main(["identify", str(tmp_path / "d.csv"), "--cutoff", "3", "--no-plots", "--out", str(out)]) == 0
+    captured = capsys.readouterr()
+    assert captured.err.count("\n") == 1 and captured.err.startswith("parakin identify: warning: the rates computed")
+    summary = json.loads((out / "summary.json").read_text())
+    assert len(summary["warnings"]) == 1 and "warning: the rates computed" in (out / "summary.txt").read_text()
+    for p in summary["parameters"].values():
+        assert p["std"] == pytest.approx(np.hypot(p["noise_std"], p["rate_error"]), rel=1e-12)
