@@ -133,6 +133,8 @@ SLOW: dict[str, str] = {
     "decompositions (3-6 s)",
     "test_identification_rates.py::test_recovery_statistics_from_positions_only": "200 noise draws solved "
     "twice (the rates' reference) and one identification, 1940 samples at 1 kHz (3-5 s each)",
+    "test_identification_rates.py::test_encoder_steps_through_a_fitting_cutoff_do_not_warn": "an identification "
+    "of 10000 samples at 1 kHz, fitted twice (3-7 s)",
     # issue 26: jerk-limited retiming (IPOPT builds its problem once per grid size, ~1 s)
     "test_retime_jerk.py::test_vertical_move_is_the_closed_form_and_ruckig": "TOPP-RA and IPOPT on 601 points "
     "(3-4 s)",

@@ -122,3 +122,21 @@ def test_a_measurement_of_other_actuators_is_refused(prs3):
     z = np.zeros((20, 2))
     with pytest.raises(IdentificationError, match="2 actuators, prs3 has 3"):
         identify(Measurement(np.arange(20.0), z, z, z, z, "force"), mech, base=base)
+
+
+def test_encoder_steps_through_a_fitting_cutoff_do_not_warn(prs3, recwarn):
+    """Positions rounded to 1 um encoder steps at 1 kHz through a 20 Hz cutoff: the estimates are
+    within 3 sigma of the truth and the rates' error stays below the noise (no warning; measured 0 of
+    200 draws warn, 99.5% within 3 sigma).  A reference at twice the cutoff passed an octave more of
+    the steps' noise and warned on every draw, with standard deviations 4 times the spread."""
+    mech, base = prs3
+    t, g, gd, gdd = sim.motion(mech, n=10_000, period=10.0)
+    m = mech.motion(g, gd, gdd)
+    exact = sim.forces(mech, g, gd, gdd, m.q_a_dot)
+    noisy = exact + np.array([0.5, 1.0, 2.0]) * np.random.default_rng(0).standard_normal(exact.shape)
+    meas = measurement_from_positions(t, np.round(m.q / 1e-6) * 1e-6, noisy, cutoff=20.0)
+    ident = identify(meas, mech, base=base, width=sim.WIDTH)
+    assert ident.warnings == () and not [w for w in recwarn if "rates computed" in str(w.message)]
+    truth = np.concatenate([base.values(mech.inertial_parameters()), np.tile(sim.FRICTION, mech.f)])
+    assert np.all(np.abs(ident.estimate.theta - truth) <= 3 * ident.estimate.std)
+    assert np.all(np.abs(ident.rate_error) < ident.noise_std)

@@ -16,9 +16,8 @@ for the acceleration of a harmonic of angular frequency w at the step h, against
 of nested second-order differences, which biased a 100 Hz record of a 2 s period motion by 16
 standard deviations); the samples within three cutoff periods of either end are dropped (the
 filter's start-up).  The error these rates carry is estimated (:func:`reference_derivatives`):
-the same positions through a filter at twice the cutoff (capped at 0.45 of the sampling rate)
-and sixth-order stencils, whose error is 256 times smaller for the filter's attenuation and
-(w h)^2 / 5 times smaller for the differences; :func:`~parakin.identification.run.identify`
+the same positions through the filter "twiced" (its in-band error squared) and sixth-order
+stencils (their error (w h)^2 / 5 times smaller); :func:`~parakin.identification.run.identify`
 fits both and reports the difference of the two estimates as the rates' error, added to the
 standard deviations (module docstring of :mod:`.run`).
 
@@ -315,9 +314,15 @@ def filtered_derivatives(t, x, cutoff: float | None = None, *, derivatives: bool
 
 
 def reference_derivatives(t, x, cutoff: float | None = None):
-    """The reference scheme of the rates' error estimate: ``x`` filtered at twice ``cutoff``
-    (capped at 0.45 of the sampling rate, never below ``cutoff``) and differentiated by
+    """The reference scheme of the rates' error estimate: the same low-pass "twiced" (Tukey's
+    twicing, ``2 B x - B B x``: the filter applied to its own residual and that added back) and
     sixth-order central differences (module docstring).
+
+    Twicing squares the filter's in-band error, ``1 - |H|^2`` becomes ``(1 - |H|^2)^2``, and keeps
+    its stop band: above the cutoff it passes twice the (already small) gain, so noise on the
+    positions reaches the reference's rates about as much as the stated ones' (a filter at twice
+    the cutoff would pass an octave more of it and report noise as the rates' error: measured, a
+    1 kHz record of 1 um encoder steps with a 20 Hz cutoff warned on every draw).
 
     Returns
     -------
@@ -325,8 +330,9 @@ def reference_derivatives(t, x, cutoff: float | None = None):
         Valid on the samples :func:`filtered_derivatives` keeps for the same ``cutoff``.
     """
     h, fs, fc, _ = _sampling(t, cutoff)
-    xf = _lowpass(x, fs, max(fc, min(2 * fc, 0.45 * fs)))
-    return xf, _differences(xf, h, 1, 6), _differences(xf, h, 2, 6)
+    xf = _lowpass(x, fs, fc)
+    xr = 2 * xf - _lowpass(xf, fs, fc)
+    return xr, _differences(xr, h, 1, 6), _differences(xr, h, 2, 6)
 
 
 def _sampling(t, cutoff):

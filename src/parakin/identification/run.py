@@ -267,8 +267,9 @@ def _rates_error(mech, base, meas, y, prior, model, g0, weighted, est, names):
     if ratio.max() > 1:
         i = int(np.argmax(ratio))
         notes = (f"the rates computed from the positions move the estimates by up to {ratio[i]:.3g} times their "
-                 f"noise's standard deviation ({names[i]}; included in the standard deviations): sample faster "
-                 "or give measured rates (q1_dot.., q1_ddot..)",)
+                 f"noise's standard deviation ({names[i]}; included in the standard deviations): raise the "
+                 "cutoff or sample faster for a fast motion, lower it for noisy positions, or give measured "
+                 "rates (q1_dot.., q1_ddot..)",)
         warnings.warn(notes[0], UserWarning, stacklevel=3)
     return est, err, noise_std, notes
 
