@@ -15,6 +15,7 @@ from parakin.identification.data import (
     filtered_derivatives,
     measurement_from_positions,
     poses,
+    reference_derivatives,
 )
 from parakin.identification.estimate import IdentificationError, least_squares
 from parakin.identification.run import identify, model_regressor
@@ -97,6 +98,14 @@ def test_fourth_order_differences_of_a_fast_sine():
     _, xd, xdd, keep, _ = filtered_derivatives(t, x)
     np.testing.assert_allclose(xd[keep, 0], w * np.cos(w * t[keep]), atol=1e-4 * w)
     np.testing.assert_allclose(xdd[keep, 0], -w**2 * np.sin(w * t[keep]), atol=1e-4 * w**2)
+    # the reference (filter twiced: gain error (1.5e-5)^2; sixth-order stencils: (w h)^6 / 140 = 1e-7
+    # and / 560) is 100 times closer away from the ends (measured 300 to 700 times); near them its
+    # longer start-up makes it the worse one (measured 1.7e-4 on the acceleration: the estimate of
+    # the rates' error is conservative there)
+    _, rd, rdd = reference_derivatives(t, x)
+    mid = slice(100, 300)  # 10 cutoff periods from either end
+    for stated, ref, exact in ((xd, rd, w * np.cos(w * t)), (xdd, rdd, -w**2 * np.sin(w * t))):
+        assert np.abs(ref - exact[:, None])[mid].max() < 0.01 * np.abs(stated - exact[:, None])[mid].max()
 
 
 @pytest.mark.parametrize("change, message", [
