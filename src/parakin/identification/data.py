@@ -19,7 +19,7 @@ filter's start-up).  The error these rates carry is estimated (:func:`reference_
 the same positions through the filter "twiced" (its in-band error squared) and sixth-order
 stencils (their error (w h)^2 / 5 times smaller); :func:`~parakin.identification.run.identify`
 fits both and reports the difference of the two estimates as the rates' error, added to the
-standard deviations (module docstring of :mod:`.run`).
+standard deviations (module docstring of :mod:`parakin.identification.run`).
 
 The measured efforts are not filtered.  Filtering the forces and the regressor's columns with
 the same low-pass, then decimating (Gautier's "parallel filtering": M. Gautier, "Dynamic
