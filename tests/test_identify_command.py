@@ -37,6 +37,11 @@ def record():
     return mech, t, m, current
 
 
+@pytest.fixture(scope="module")
+def base(record):
+    return base_parameters(record[0], samples=60)
+
+
 def _csv(path, t, m, effort, prefix):
     cols = [("t[s]", t[:, None]), ("q{}[m]", m.q), ("q{}_dot[m/s]", m.q_a_dot), ("q{}_ddot[m/s^2]", m.q_a_ddot),
             (prefix + "{}", effort)]
@@ -98,9 +103,8 @@ def test_torques_without_a_transmission_name_the_command_s_option(record, tmp_pa
         assert ("--torque-constant" if "constant" in what else "--inertia FILE.toml with a [transmission]") in err
 
 
-def test_the_python_messages_name_the_keywords(record):
+def test_the_python_messages_name_the_keywords(record, base):
     mech, t, m, current = record
-    base = base_parameters(mech, samples=60)
     data = Measurement(t, m.q, m.q_a_dot, m.q_a_ddot, current, "current")
     with pytest.raises(IdentificationError, match=r"need the transmission \(lead, ratio\): give transmission=$"):
         identify(data, mech, base=base)
@@ -142,3 +146,22 @@ def test_the_rates_error_warning_on_the_command_line(tmp_path, capsys):
     assert len(summary["warnings"]) == 1 and "warning: the rates computed" in (out / "summary.txt").read_text()
     for p in summary["parameters"].values():
         assert p["std"] == pytest.approx(np.hypot(p["noise_std"], p["rate_error"]), rel=1e-12)
+
+
+def test_a_negative_rotor_inertia_keeps_the_file_from_being_written(record, base):
+    """The [transmission] table refuses a negative rotor inertia (parakin.dynamics.motor's check): the
+    file text is refused in one line naming the values, rather than written and failing to load."""
+    from dataclasses import replace
+
+    from parakin.identification.run import inertia_file_text
+
+    mech, t, m, current = record
+    tr = Transmission(lead=LEAD, ratio=RATIO, efficiency=1.0)
+    ident = identify(Measurement(t, m.q, m.q_a_dot, m.q_a_ddot, current, "current"), mech, base=base,
+                     width=sim.WIDTH, transmission=tr, torque_constant=K_T, rotor=True, friction=("coulomb", "viscous"))
+    assert "rotor_inertia = [" in inertia_file_text(ident)
+    theta = ident.estimate.theta.copy()
+    theta[-2] = -1e-4
+    with pytest.raises(IdentificationError, match=r"rotor inertias .* not physical") as exc:
+        inertia_file_text(replace(ident, estimate=replace(ident.estimate, theta=theta)))
+    assert "\n" not in str(exc.value)
