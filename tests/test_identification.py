@@ -52,7 +52,7 @@ def test_base_parameter_count_is_the_rank_of_the_lagrange_oracle(name):
     model: energies of the body frames, no screws or Newton-Euler)."""
     base = base_parameters(parakin.get(name), samples=60)
     assert base.count == _oracle_rank(name)
-    assert base.gap > 1e6  # the rank is decided by a clear gap (measured 1e10 to 1e14)
+    assert base.gap > 1e6  # the rank is decided by a clear gap (measured 1e13 to 7e14)
 
 
 @pytest.mark.parametrize("name", ["prs3", "delta"])
@@ -202,8 +202,8 @@ def test_consistent_estimate_of_noisy_data_is_physical():
 
 def test_filtered_derivatives_of_a_slow_sine():
     """A 0.5 Hz sine at 200 Hz through the 20 Hz filter: the filter's gain at 0.5 Hz is 1 - 1e-11,
-    central differences err by (w h)^2 / 6 = 1.6e-5 relative (twice that nested), the filter's
-    start-up 1.5e-4 three cutoff periods in (measured): 3e-4 allowed away from the ends."""
+    fourth-order central differences err by (w h)^4 / 30 = 8e-11 relative, the filter's start-up
+    1.5e-4 three cutoff periods in (measured): 3e-4 allowed away from the ends."""
     t = np.arange(0, 10, 0.005)
     w = 2 * np.pi * 0.5
     x = np.sin(w * t)[:, None]
@@ -289,6 +289,18 @@ def test_design_simulate_identify_on_the_command_line(tmp_path, capsys):
     ex, sim_out, out = tmp_path / "ex", tmp_path / "sim", tmp_path / "id"
     assert main(["identify", "--design", "--harmonics", "3", "--samples", "36", "--starts", "1",
                  "--out", str(ex)]) == 0
+    # no actuator limits unless given (the descriptions hold none): the summary says so and gives the
+    # peaks, which are the design's (its Fourier series through inverse_velocity, on 10x its samples)
+    assert "actuator rates: limits none given (--q-dot-max); peaks" in (ex / "summary.txt").read_text()
+    design = json.loads((ex / "summary.json").read_text())["design"]
+    assert design["q_dot_max"] is None and design["q_ddot_max"] is None
+    from parakin.identification.excitation import fourier
+
+    w, n = 2 * np.pi / design["period"], 10 * 36
+    g, gd, _ = fourier(np.arange(n) * design["period"] / n, np.array(design["centre"]), np.array(design["a"]),
+                       np.array(design["b"]), w)
+    peak = np.abs(np.asarray(parakin.get("prs3").inverse_velocity(g, gd))).max(axis=0)
+    np.testing.assert_allclose(design["q_dot_peak"], peak, rtol=1e-9)
     assert main(["simulate", "--trajectory", str(ex / "exciting_trajectory.csv"), "--out", str(sim_out),
                  "--no-plots"]) == 0
     assert main(["identify", str(sim_out / "trajectory.csv"), "--friction", "none", "--no-plots",

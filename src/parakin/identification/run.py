@@ -11,11 +11,21 @@ physically consistent estimate (:mod:`.consistent`, an SDP); otherwise the stand
 closest to the prior (the description's, in the scaled norm of :func:`_scales`) with
 ``K pi = pi_b``: they give the identified forces exactly, and are refused for the file when
 they are not physical.
+
+Rates computed from the positions (:mod:`.data`) carry a differentiation error the noise-based
+standard deviations do not see.  Where the measurement holds the reference scheme's rates, the
+model is fitted with them too and the difference of the two estimates is the rates' error
+(``rate_error``): the reference is the more accurate, so the difference is the stated scheme's
+error to leading order, while the force noise, the same in both fits, cancels in it.  It is
+added to the standard deviations in quadrature (``std = sqrt(std_noise^2 + rate_error^2)``, the
+covariance by its outer product) and, where it exceeds the noise part of a parameter's, a
+one-line warning says so (:class:`UserWarning`; the command prints it).
 """
 
 from __future__ import annotations
 
 import math
+import warnings
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
@@ -24,10 +34,16 @@ import numpy as np
 
 from parakin import budget, files
 from parakin.dynamics.inertia import InertiaError, body_inertia, check_body
+from parakin.dynamics.motor import Transmission, TransmissionError
 from parakin.identification import consistent as _sdp
-from parakin.identification.base import BaseParameters, base_parameters
+from parakin.identification.base import SYMBOLS, BaseParameters, base_parameters
 from parakin.identification.data import Measurement, poses, read_measurements
-from parakin.identification.estimate import IdentificationError, LeastSquares, least_squares
+from parakin.identification.estimate import (
+    IdentificationError,
+    LeastSquares,
+    MissingDriveError,
+    least_squares,
+)
 from parakin.identification.friction import (
     DEFAULT_WIDTH,
     TERMS,
@@ -62,6 +78,20 @@ class Identification:
         Whether ``standard`` is the physically consistent SDP estimate.
     filter : str or None
         How the rates were computed (None: measured).
+    body_names : tuple of str
+    length : float
+        The characteristic length [m] (the scale of rounding in the file).
+    rate_error : ndarray, shape (p,), or None
+        The estimates' error from computed rates (module docstring); None for measured rates.
+    noise_std : ndarray, shape (p,), or None
+        The standard deviations from the force noise alone (``estimate.std`` includes the rates' error).
+    warnings : tuple of str
+        One-line warnings (the rates' error dominating).
+    transmission : tuple of Transmission, or None
+        The drives (:class:`~parakin.dynamics.motor.Transmission`, one per actuator) where rotor
+        inertias were identified: the inertia file's ``[transmission]`` table holds them.
+    units : tuple of str
+        The SI unit of every estimate, in the order of ``names`` (kg, kg m, kg m^2, N, N s/m, ...).
     """
 
     base: BaseParameters
@@ -74,7 +104,12 @@ class Identification:
     consistent: bool
     filter: str | None = None
     body_names: tuple[str, ...] = field(default=())
-    length: float = 1.0  # the characteristic length [m] (the scale of rounding in the file)
+    length: float = 1.0
+    rate_error: np.ndarray | None = None
+    noise_std: np.ndarray | None = None
+    warnings: tuple[str, ...] = ()
+    transmission: tuple | None = None
+    units: tuple[str, ...] = ()
 
     @property
     def base_values(self) -> np.ndarray:
@@ -132,7 +167,8 @@ def identify(data: Any, mech: Any, *, base: BaseParameters | None = None, fricti
     g0 : array_like, shape (n_g,), optional
         Initial guess of the first pose's forward kinematics (default the home pose).
     cutoff : float, optional
-        Low-pass cutoff [Hz] where rates are computed from the positions.
+        Low-pass cutoff [Hz] where rates are computed from the positions (a CSV's; refused for a
+        CSV that gives its rates).
     length_scale : float
         Metres per length unit of a CSV's lengths.
     effort : {'f', 'tau_m', 'i'}, optional
@@ -146,34 +182,96 @@ def identify(data: Any, mech: Any, *, base: BaseParameters | None = None, fricti
     ------
     IdentificationError
         Unusable data (the message says why), data that do not excite the parameters, a
-        missing transmission or torque constant, an infeasible SDP.
+        missing transmission or torque constant (:class:`~.estimate.MissingDriveError`), a
+        cutoff for a file that gives its rates, an infeasible SDP.
+
+    Warns
+    -----
+    UserWarning
+        Rates computed from the positions whose error moves an estimate by more than its noise's
+        standard deviation (module docstring; included in the standard deviations).
     """
-    meas = data if isinstance(data, Measurement) else read_measurements(
-        data, mech.f, actuator_units=_units(mech), length_scale=length_scale, cutoff=cutoff, effort=effort)
-    n = len(meas.t)
-    # the standard regressor, the model's and their weighted copies (4 arrays of n f 10 n_bodies)
-    budget.check(4 * 8 * n * mech.f * (10 * len(mech.body_names) + 4 * mech.f),
-                 f"identification from {n} samples", "use fewer samples (resample the data)")
+    meas = _read(data, mech, length_scale, cutoff, effort)
     base = base if base is not None else base_parameters(mech, geometry=geometry, inertia=inertia, gravity=gravity)
-    k = _ratios(mech, transmission, meas.kind, rotor)
+    tr = _transmissions(mech, transmission, meas.kind, rotor)
+    k = None if tr is None else np.array([d.k for d in tr])
     y = _to_force(meas, k, torque_constant, mech.f)
-    g, gd, gdd = poses(mech, meas.q, meas.q_dot, meas.q_ddot, geometry=geometry, g0=g0)
     prior = mech.inertial_parameters(inertia, geometry=geometry)
-    W = model_regressor(mech, base, g, gd, gdd, meas.q_dot, meas.q_ddot, friction=friction, width=width,
-                        rotor_k=k if rotor else None, gravity=gravity, geometry=geometry)
-    Yfull = np.asarray(mech.dynamics_regressor(g, gd, gdd, gravity=gravity, geometry=geometry))
-    y_known = y - base.known_force(Yfull, prior)
-    est = least_squares(W, y_known, weighted=weighted)
-    r = base.count
+    model = dict(friction=friction, width=width, rotor_k=k if rotor else None, gravity=gravity, geometry=geometry)
+    W, y_known, est = _fit(mech, base, (meas.q, meas.q_dot, meas.q_ddot), y, prior, model, g0, weighted)
     names = base.names + (friction_names(mech.f, friction) if friction else ()) + (rotor_names(mech.f) if rotor else ())
+    est, rate_error, noise_std, notes = _rates_error(mech, base, meas, y, prior, model, g0, weighted, est, names)
     length = mech.characteristic_length(mech.geometry_values("identify", geometry))
     if standard:
         pi, est = _consistent(mech, base, W, y_known, est, prior, length)
     else:
-        pi = closest_standard(base, est.theta[:r], prior, length)
-    predicted = W @ est.theta + (y - y_known)
-    return Identification(base, names, est, meas.t, y, predicted, pi, standard, meas.filter, tuple(mech.body_names),
-                          length)
+        pi = closest_standard(base, est.theta[:base.count], prior, length)
+    units = parameter_units(base, _units(mech), friction if friction else (), rotor)
+    return Identification(base, names, est, meas.t, y, W @ est.theta + (y - y_known), pi, standard, meas.filter,
+                          tuple(mech.body_names), length, rate_error, noise_std, notes, tr if rotor else None, units)
+
+
+def _read(data, mech, length_scale, cutoff, effort) -> Measurement:
+    """The measurement (a CSV read), checked against the mechanism and the memory budget."""
+    meas = data if isinstance(data, Measurement) else read_measurements(
+        data, mech.f, actuator_units=_units(mech), length_scale=length_scale, cutoff=cutoff, effort=effort)
+    n = len(meas.t)
+    if meas.q.shape[1] != mech.f:
+        raise IdentificationError(f"the measurement has {meas.q.shape[1]} actuators, {mech.name} has {mech.f}")
+    # the standard regressor, the model's and their weighted copies (4 arrays of n f 10 n_bodies),
+    # twice where the rates' error is estimated
+    budget.check((8 if meas.reference else 4) * 8 * n * mech.f * (10 * len(mech.body_names) + 4 * mech.f),
+                 f"identification from {n} samples", "use fewer samples (resample the data)")
+    return meas
+
+
+_INERTIAL_UNITS = {"m": "kg", "mx": "kg m", "my": "kg m", "mz": "kg m"}  # the rest: inertias, kg m^2
+_FRICTION_UNITS = {"m": {"coulomb": "N", "viscous": "N s/m", "offset": "N"},
+                   "rad": {"coulomb": "N m", "viscous": "N m s/rad", "offset": "N m"}}
+
+
+def parameter_units(base: BaseParameters, actuator_units, friction=TERMS, rotor: bool = False) -> tuple[str, ...]:
+    """The SI unit of every identified parameter, in the order of :attr:`Identification.names`.
+
+    A base parameter is its independent standard parameter plus multiples of others (K has 1 in
+    that column, :mod:`.base`), so it has that parameter's unit; friction terms have the actuator's
+    force units ('m': N, N s/m; 'rad': N m, N m s/rad), rotor inertias kg m^2."""
+    out = [_INERTIAL_UNITS.get(SYMBOLS[k % 10], "kg m^2") for k in base.independent]
+    terms = [t for t in TERMS if t in tuple(friction)]
+    out += [_FRICTION_UNITS[u][t] for u in actuator_units for t in terms]
+    return tuple(out + ["kg m^2"] * (len(actuator_units) if rotor else 0))
+
+
+def _fit(mech, base, motion, y, prior, model, g0, weighted):
+    """The model's regressor W, the forces less the known parameters' and the least squares."""
+    q, q_dot, q_ddot = motion
+    g, gd, gdd = poses(mech, q, q_dot, q_ddot, geometry=model["geometry"], g0=g0)
+    W = model_regressor(mech, base, g, gd, gdd, q_dot, q_ddot, **model)
+    Yfull = np.asarray(mech.dynamics_regressor(g, gd, gdd, gravity=model["gravity"], geometry=model["geometry"]))
+    y_known = y - base.known_force(Yfull, prior)
+    return W, y_known, least_squares(W, y_known, weighted=weighted)
+
+
+def _rates_error(mech, base, meas, y, prior, model, g0, weighted, est, names):
+    """The estimate with the rates' error in its standard deviations, the error, the noise part,
+    the warnings (module docstring); the estimate unchanged for measured rates."""
+    if meas.reference is None:
+        return est, None, None, ()
+    ref = _fit(mech, base, meas.reference, y, prior, model, g0, weighted)[2]
+    err = est.theta - ref.theta
+    noise_std = est.std
+    std = np.sqrt(noise_std**2 + err**2)
+    est = replace(est, std=std, cov=est.cov + np.outer(err, err))
+    ratio = np.abs(err) / np.where(noise_std > 0, noise_std, np.inf)
+    notes = ()
+    if ratio.max() > 1:
+        i = int(np.argmax(ratio))
+        notes = (f"the rates computed from the positions move the estimates by up to {ratio[i]:.3g} times their "
+                 f"noise's standard deviation ({names[i]}; included in the standard deviations): raise the "
+                 "cutoff or sample faster for a fast motion, lower it for noisy positions, or give measured "
+                 "rates (q1_dot.., q1_ddot..)",)
+        warnings.warn(notes[0], UserWarning, stacklevel=3)
+    return est, err, noise_std, notes
 
 
 def _consistent(mech, base, W, y_known, est, prior, length):
@@ -210,18 +308,17 @@ def _units(mech) -> list[str]:
     return ["m" if lb.actuated_type == "P" else "rad" for lb in mech.spec.limbs if lb.actuated]
 
 
-def _ratios(mech, transmission, kind: str, rotor: bool):
-    """The transmissions' k (f,), or None where they are not needed."""
+def _transmissions(mech, transmission, kind: str, rotor: bool):
+    """The drives (f,), or None where they are not needed."""
     if transmission is None:
         if kind != "force" or rotor:
-            raise IdentificationError(f"{'rotor inertias' if rotor else 'motor ' + kind + 's'} need the "
-                                      "transmission (lead, ratio): give transmission= (an inertia file's "
-                                      "[transmission] table on the command line)")
+            raise MissingDriveError("rotor inertias" if rotor else f"motor {kind}s", "the transmission (lead, ratio)",
+                                    "transmission")
         return None
     tr = (transmission,) * mech.f if not isinstance(transmission, (tuple, list)) else tuple(transmission)
     if len(tr) != mech.f:
         raise IdentificationError(f"transmission: expected 1 or {mech.f} (one per actuator), got {len(tr)}")
-    return np.array([t.k for t in tr])
+    return tr
 
 
 def _to_force(meas: Measurement, k, torque_constant, f: int) -> np.ndarray:
@@ -231,7 +328,7 @@ def _to_force(meas: Measurement, k, torque_constant, f: int) -> np.ndarray:
     tau = meas.effort
     if meas.kind == "current":
         if torque_constant is None:
-            raise IdentificationError("currents need the motors' torque constant K_t [N m/A] (--torque-constant)")
+            raise MissingDriveError("currents", "the motors' torque constant K_t [N m/A]", "torque_constant")
         kt = np.broadcast_to(np.asarray(torque_constant, dtype=float), (f,))
         if not np.all(np.isfinite(kt) & (kt > 0)):
             raise IdentificationError(f"the torque constant must be positive [N m/A], got {kt.tolist()}")
@@ -271,7 +368,32 @@ def inertia_file_text(ident: Identification, source: str = "") -> str:
         rows = ", ".join("[" + ", ".join(_num(v) for v in row) + "]" for row in I)
         lines += [f'[bodies."{name}"]', f"mass = {_num(m)}", f"com = [{', '.join(_num(v) for v in c)}]",
                   f"inertia = [{rows}]", ""]
-    return "\n".join(lines)
+    return "\n".join(lines + _transmission_lines(ident))
+
+
+def _transmission_lines(ident: Identification) -> list[str]:
+    """The ``[transmission]`` table (:func:`parakin.dynamics.motor.transmissions`) with the identified
+    rotor inertias, the drives' lead, ratio and efficiency as given; none without rotor inertias."""
+    if ident.transmission is None:
+        return []
+    J = ident.estimate.theta[-len(ident.transmission):]
+    try:
+        drives = [Transmission(d.lead, d.ratio, d.efficiency, float(j)) for d, j in zip(ident.transmission, J)]
+    except TransmissionError as exc:
+        raise IdentificationError(f"the identified rotor inertias {J.tolist()} [kg m^2]: {exc}: not physical; "
+                                  "identify without them, or record a motion that accelerates the actuators "
+                                  "more") from None
+    leads = [d.lead for d in drives]
+    lines = ["# the drives as given, with the identified rotor inertias [kg m^2, at the motor shaft]",
+             "[transmission]"]
+    if all(v is not None for v in leads):
+        lines.append(f"lead = [{', '.join(_num(v) for v in leads)}]")
+    elif any(v is not None for v in leads):  # the table holds one list per key: no place for a mixed one
+        return ["# rotor inertias [kg m^2]: " + ", ".join(f"J_m{i + 1} = {_num(j)}" for i, j in enumerate(J)),
+                "# (prismatic and revolute drives mixed: no [transmission] table can hold their leads)", ""]
+    lines += [f"{key} = [{', '.join(_num(getattr(d, key)) for d in drives)}]"
+              for key in ("ratio", "efficiency", "rotor_inertia")]
+    return lines + [""]
 
 
 def _num(v: float) -> str:
