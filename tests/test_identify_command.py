@@ -165,3 +165,17 @@ def test_a_negative_rotor_inertia_keeps_the_file_from_being_written(record, base
     with pytest.raises(IdentificationError, match=r"rotor inertias .* not physical") as exc:
         inertia_file_text(replace(ident, estimate=replace(ident.estimate, theta=theta)))
     assert "\n" not in str(exc.value)
+
+
+def test_rates_without_accelerations_are_refused_not_recomputed(record, tmp_path, capsys):
+    """A file with q1_dot.. but no q1_ddot..: its measured rates would have been dropped and recomputed
+    from the positions without a word; it is one line naming both ways out."""
+    mech, t, m, current = record
+    path = tmp_path / "rates.csv"
+    cols = np.column_stack([t, m.q, m.q_a_dot, current])
+    header = ",".join(["t[s]"] + [f"q{i}[m]" for i in (1, 2, 3)] + [f"q{i}_dot[m/s]" for i in (1, 2, 3)]
+                      + [f"i{i}" for i in (1, 2, 3)])
+    np.savetxt(path, cols, delimiter=",", header=header, comments="", fmt="%.17g")
+    assert main(["identify", str(path), "--no-plots", "--out", str(tmp_path / "o")]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "rates q1_dot.. without accelerations q1_ddot..: give both" in err, err

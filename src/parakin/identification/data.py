@@ -241,6 +241,9 @@ def _columns(path, col, f, effort=None) -> tuple[list[str], str]:
         if suffix == "_ddot" and present and "q1_dot" not in col:
             raise IdentificationError(f"{path}: accelerations q1_ddot.. need the rates q1_dot.. too")
         wanted += present
+    if "q1_dot" in col and "q1_ddot" not in col:  # measured rates would be silently recomputed otherwise
+        raise IdentificationError(f"{path}: rates q1_dot.. without accelerations q1_ddot..: give both, or leave "
+                                  "the rates out to compute both from the positions")
     kinds = [p for p in EFFORTS if all(f"{p}{i + 1}" in col for i in range(f))]
     if effort is not None:
         kinds = [p for p in kinds if p == effort]
