@@ -33,7 +33,7 @@ from .program import Evaluator, Port
 # inputs shared by every sample of a batch (one vector per call): hoisted out
 # of the C sample loop, plain floats in NumPy; the runtime (parakin.runtime.evaluators)
 # passes them unbatched
-SHARED = ("geometry", "inertia", "gravity", "limits")
+SHARED = ("geometry", "inertia", "gravity", "limits", "compliance")
 
 
 def _size(shape):

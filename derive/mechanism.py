@@ -838,8 +838,9 @@ def evaluators(d: Derivation) -> list[Evaluator]:
                                "per limb: joint accelerations, then restriction terms (m/s^2 or rad/s^2)")]
                         + diag + [pivot]))
     # rigid-body dynamics (descriptions that declare bodies), margins to joint limits (that declare limits)
-    from . import dynamics, joint_limits
+    from . import dynamics, joint_limits, stiffness
 
     ev += dynamics.evaluators(d, ins, _port, diag, pivot)
     ev += joint_limits.evaluators(d, ins, _port)
+    ev += stiffness.evaluators(d, ins, _port, diag, pivot)
     return ev

@@ -42,6 +42,7 @@ from parakin.runtime.c_call_slots import CallSlot
 from parakin.runtime.evaluators import DEFAULT_BACKEND
 from parakin.runtime.tolerances import FORWARD_MAX_ITERATIONS, FORWARD_TOL
 from parakin.runtime.tolerances import SCREEN as _SCREEN
+from parakin.stiffness import generated as _stiff
 
 if TYPE_CHECKING:  # pragma: no cover
     from parakin.core.protocol import MechanismLike
@@ -95,6 +96,9 @@ class BoundEvaluator(_OneThread):
         others call the ordinary method).
     inertia, gravity
         As for :meth:`~parakin.mechanism.Mechanism.inverse_dynamics` (dynamics only).
+    compliance
+        As for :meth:`~parakin.mechanism.Mechanism.stiffness` (``'stiffness'`` only; a sample the
+        kernel's status does not accept takes the ordinary method).
     limits
         The joint limits, as for the ordinary method (None: the description's; False: none).
         On backend 'c' the kernel's status decides them in the same call (bit 64 of
@@ -121,7 +125,7 @@ class BoundEvaluator(_OneThread):
 
     def __init__(self, mech: MechanismLike, method: str, batch: tuple[int, ...] | int = (), *, geometry: Any = None,
                  backend: str = DEFAULT_BACKEND, errors: str = "raise", singularity_tol: float = DEFAULT_SINGULARITY_TOL,
-                 inertia: Any = None, gravity: Any = None, limits: Any = None) -> None:
+                 inertia: Any = None, gravity: Any = None, limits: Any = None, compliance: Any = None) -> None:
         if method not in EVALUATORS:
             raise ValueError(f"bind: method must be one of {', '.join(sorted([*EVALUATORS, 'forward_kinematics', 'forward_motion', 'forward_dynamics']))}, "
                              f"got {method!r}")
@@ -139,6 +143,11 @@ class BoundEvaluator(_OneThread):
                                else _dyn.shared_inputs(mech, method, gravity=gravity, with_inertia=False))
         elif inertia is not None or gravity is not None:
             raise ValueError(f"bind: {method} takes no inertia or gravity")
+        self._compliance_arg = compliance
+        if method == "stiffness":
+            self._shared_fn = _stiff.bound_inputs(mech, geometry, compliance)
+        elif compliance is not None:
+            raise ValueError(f"bind: {method} takes no compliance")
         shared = self._shared_fn(dict(zip(mech.parameters, geo, strict=True))) if self._shared_fn else {}
         self.inputs = tuple(k for k, _ in r.inputs)
         self._required = sum(1 for k in self.inputs if k not in r.entry.optional)
@@ -239,6 +248,10 @@ class BoundEvaluator(_OneThread):
     def _slow(self) -> Any:
         """The ordinary API on the same inputs: its errors, masks and messages."""
         named = {k: self._in[k] for k in self.inputs}
+        if self.method == "stiffness":  # the model decides what the kernel's status did not accept
+            res = self.mech.stiffness(named["g"], compliance=self._compliance_arg, geometry=self._geometry_arg,
+                                      backend=self.backend, errors=self.errors, limits=self._limits_arg)
+            return _into_buffers(res, self.errors, self._views, True, self._value)
         res = self.mech.evaluate(self.method, named, self._geometry_arg, self.backend, self.errors, self.tol,
                                   shared=self._shared_fn, limits=self._limits_arg)
         return _into_buffers(res, self.errors, self._views, self._r.entry.combine is None, self._value)

@@ -79,6 +79,8 @@ EVALUATORS: dict[str, Entry] = {
     "inverse_dynamics": Entry("inverse_dynamics", Dynamics._fields, Dynamics,
                               optional=("wrench_force", "wrench_moment")),
     "dynamics_regressor": Entry("dynamics_regressor", ("Y",)),
+    # K divides by no transmission (LDL^T pivots of the limbs' A_i; the pivot ratio screens J's rank)
+    "stiffness": Entry("stiffness", ("K",), accuracy_estimate=False),
 }
 
 

@@ -100,6 +100,10 @@ EVALUATORS: dict[str, EvaluatorSpec] = {
     "limit_check": EvaluatorSpec(
         "Whether a pose is inside every declared joint limit: the smallest margin.", ("g", "limits", "geometry"),
         ("min_limit_margin",)),
+    # descriptions with compliance in every limb (elastostatics; derive/stiffness.py)
+    "stiffness": EvaluatorSpec(
+        "Platform stiffness K = sum_i W_i (W_i^T C_i W_i)^-1 W_i^T at O' (limbs' beams, drives, bearings).",
+        ("g", "compliance", "geometry"), ("K",)),
 }
 
 

@@ -49,7 +49,7 @@ from parakin.mechanisms.bodies import component_labels
 from parakin.mechanisms.expr import Expr, ExprError, compile_expr
 
 __all__ = ["BeamSpec", "BearingSpec", "LimbCompliance", "SECTION_KINDS", "parse_limb_compliance", "parse_bearings",
-           "section_table", "check_beam_names"]
+           "section_table", "check_beam_names", "compliance_layout", "round_section"]
 
 #: section kind: (the keys of its table, the key of its orientation or None)
 SECTION_KINDS = {
@@ -228,3 +228,29 @@ def check_beam_names(where, limbs) -> None:
     dup = sorted({n for n in names if names.count(n) > 1})
     if dup:
         _err(where, f"beam names must be unique, repeated: {', '.join(dup)}")
+
+
+def round_section(kind: str) -> bool:
+    """Whether a section kind has Iy = Iz and no orientation (circle, tube)."""
+    return SECTION_KINDS[kind][1] is None
+
+
+def compliance_layout(limbs) -> tuple[tuple[str, int, int, str], ...]:
+    """The entries of the generated ``stiffness`` evaluator's ``compliance`` input, in order.
+
+    Per limb (in order): ``("actuator", limb, 0, "c_a")`` if it is actuated; per beam ``("beam",
+    limb, beam, q)`` with q in ``1/(EA), 1/(GJ), 1/(EI)`` (a round section) or ``1/(EA), 1/(GJ),
+    1/(EIy), 1/(EIz)``; per bearing ``("bearing", limb, bearing, q)`` with q in ``c_t, c_r``.
+    derive/ builds the input port from it, the run time fills the vector from it: one layout.
+    """
+    out = []
+    for i, lb in enumerate(limbs):
+        lc = lb.compliance
+        if lb.actuated:
+            out.append(("actuator", i, 0, "c_a"))
+        for k, b in enumerate(lc.beams if lc is not None else ()):
+            qs = ("1/(EA)", "1/(GJ)") + (("1/(EI)",) if round_section(b.kind) else ("1/(EIy)", "1/(EIz)"))
+            out += [("beam", i, k, q) for q in qs]
+        for k, _ in enumerate(lc.bearings if lc is not None else ()):
+            out += [("bearing", i, k, q) for q in ("c_t", "c_r")]
+    return tuple(out)

@@ -65,7 +65,7 @@ STATUS_BITS = {
 _RATES = ("g_dot", "q_a_dot")
 _ACCELERATIONS = ("g_ddot", "q_a_ddot")
 _DIAGNOSTICS = ("reach", "min_reach", "min_transmission", "pivot_ratio")
-SHARED = ("geometry", "inertia", "gravity", "limits")  # inputs given once per call (one vector for the batch)
+SHARED = ("geometry", "inertia", "gravity", "limits", "compliance")  # inputs given once per call (one vector for the batch)
 _SHARED = SHARED
 
 

@@ -23,6 +23,7 @@ from parakin.inputs import flat_batch
 from parakin.results import Masked
 from parakin.runtime.evaluators import DEFAULT_BACKEND
 from parakin.stiffness import evaluate as _ev
+from parakin.stiffness import generated as _gen
 from parakin.stiffness import vibration as _vib
 from parakin.stiffness.compliance import compliance_values as _compliance_values
 from parakin.stiffness.limb_inertia import limb_mass_matrix
@@ -35,8 +36,9 @@ _COMMON = """
         (:mod:`parakin.stiffness.compliance`).
     geometry : None, Parameters or dict, optional
         The parameters (default: the description's).
-    backend : {'numpy', 'casadi', 'c'}, optional
-        Which generated inverse kinematics checks reach and joint limits (K itself is NumPy).
+    backend : {'auto', 'numpy', 'casadi', 'c'}, optional
+        Which generated code evaluates K (:mod:`parakin.stiffness.generated`; the NumPy model
+        where it does not apply) and checks reach and joint limits.
     errors : {'raise', 'mask'}, optional
         ``'mask'``: unreachable, out-of-limit or singular samples are NaN, ``Masked(value, valid)``.
     limits : None, False, dict or array_like, optional
@@ -135,8 +137,10 @@ class StiffnessMethods:
             d x f about O'.
         geometry : None, Parameters or dict, optional
             The parameters (default: the description's).
-        backend : {'numpy', 'casadi', 'c'}, optional
-            Which generated inverse kinematics checks reach and joint limits (K itself is NumPy).
+        backend : {'auto', 'numpy', 'casadi', 'c'}, optional
+            Which generated code evaluates K (:mod:`parakin.stiffness.generated`: the linear K of
+            the description's compliance structure; the NumPy model for the load term and for
+            overrides that change the structure) and checks reach and joint limits.
         errors : {'raise', 'mask'}, optional
             ``'mask'``: unreachable, out-of-limit or singular samples are NaN, ``Masked(value, valid)``.
         limits : None, False, dict or array_like, optional
@@ -154,6 +158,12 @@ class StiffnessMethods:
             batch, flat = flat_batch("stiffness", {"g": (g, len(self.coordinates)), "wrench": (wrench, 6)})
             g, w = flat["g"].reshape(batch + (-1,)), flat["wrench"]
             check_load("stiffness", w)  # (after the shape and NaN checks: their messages first)
+        if w is None or not np.any(w != 0):  # the linear K (a zero wrench: exactly it)
+            done = _gen.stiffness_generated(self, "stiffness", g, geometry, compliance, backend, errors, limits,
+                                            self._stiffness_model("stiffness", geometry, compliance, backend, limits))
+            if done is not None:
+                batch, _, K, valid = done
+                return _gen.masked(K, valid, batch, errors)
         batch, _, valid, chunks = _ev.elastics(self, "stiffness", g, geometry, compliance, backend, errors, limits)
         K = _ev.stiffness_flat(self, "stiffness", chunks, valid, self.geometry_values("stiffness", geometry), errors)
         if w is not None and np.any(w != 0):
@@ -161,7 +171,23 @@ class StiffnessMethods:
         K = K.reshape(batch + (6, 6))
         return Masked(K, valid.reshape(batch)) if errors == "mask" else K
 
+    def _stiffness_model(self, func, geometry, compliance, backend, limits):
+        """The NumPy model on flat poses: ``(poses, errors) -> (K, valid)`` (the reference)."""
+        def run(poses, errors):
+            _, _, valid, chunks = _ev.elastics(self, func, poses, geometry, compliance, backend, errors, limits)
+            return _ev.stiffness_flat(self, func, chunks, valid, self.geometry_values(func, geometry), errors), valid
+        return run
+
     def _stiffness_and_pose(self, func, g, geometry, compliance, backend, errors, limits):
+        done = _gen.stiffness_generated(self, func, g, geometry, compliance, backend, errors, limits,
+                                        self._stiffness_model(func, geometry, compliance, backend, limits))
+        if done is not None:
+            batch, poses, K, valid = done
+            if not valid.all():  # (as the model: R and the limbs' inertia at a computable pose)
+                poses = poses.copy()
+                poses[~valid] = self.home_pose
+            R = np.asarray(self.pose(poses, geometry=geometry)[1])
+            return batch, K, R, valid, poses
         batch, poses, valid, chunks = _ev.elastics(self, func, g, geometry, compliance, backend, errors, limits)
         K = _ev.stiffness_flat(self, func, chunks, valid, self.geometry_values(func, geometry), errors)
         R = np.asarray(self.pose(poses, geometry=geometry)[1])
