@@ -76,6 +76,10 @@ def _inputs(m, name, g, seed):
             out[p] = m.inertial_parameters()
         elif p == "gravity":
             out[p] = np.array([0.0, 0.0, -9.81])
+        elif p == "compliance":  # (shared by the batch, like the inertia: the description's values)
+            from parakin.stiffness.generated import compliance_vector
+
+            out[p] = compliance_vector(m.spec, m.compliance_values())
         elif p == "g":
             out[p] = g
         else:

@@ -20,7 +20,7 @@ import pytest
 ROOT = Path(__file__).resolve().parents[1]
 GEN = ROOT / "generated"
 MECHANISMS = ("prs3", "rps3", "tricept", "exechon")
-SHARED = ("geometry", "inertia", "gravity", "limits")  # one vector for the whole batch
+SHARED = ("geometry", "inertia", "gravity", "limits", "compliance")  # one vector for the whole batch
 
 
 def _manifest(name):

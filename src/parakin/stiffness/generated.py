@@ -33,6 +33,7 @@ from parakin.inputs import flat_batch
 from parakin.mechanisms.compliance import compliance_layout, round_section
 from parakin.results import Masked
 from parakin.runtime import evaluators as ev
+from parakin.runtime.memo import on_clear
 from parakin.stiffness.compliance import LimbValues, compliance_values
 
 if TYPE_CHECKING:  # pragma: no cover
@@ -81,12 +82,29 @@ def compliance_vector(spec, values: tuple[LimbValues, ...]) -> np.ndarray:
 
 def generated_inputs(mech: MechanismLike, func: str, geometry: Any, compliance: Any) -> np.ndarray | None:
     """The ``compliance`` vector for the generated evaluator, or None where the NumPy model must
-    compute K (no evaluator, or overrides that change the structure).  Raises the values' errors."""
-    geo = dict(zip(mech.parameters, mech.geometry_values(func, geometry), strict=True))
-    values = compliance_values(mech.spec, geo, compliance, where=func)
-    if not available(mech) or not structure_matches(mech.spec, values):
-        return None
-    return compliance_vector(mech.spec, values)
+    compute K (no evaluator, or overrides that change the structure).  Raises the values' errors.
+
+    The description's own values (``compliance=None``) are kept per mechanism and geometry
+    (:data:`_DESCRIBED`): evaluating the expressions and sections is most of a one-pose call."""
+    values = mech.geometry_values(func, geometry)
+    key = (mech.key, values) if compliance is None else None
+    if key is not None and key in _DESCRIBED:
+        return _DESCRIBED[key]
+    geo = dict(zip(mech.parameters, values, strict=True))
+    limbs = compliance_values(mech.spec, geo, compliance, where=func)
+    vec = compliance_vector(mech.spec, limbs) if available(mech) and structure_matches(mech.spec, limbs) else None
+    if key is not None:
+        if len(_DESCRIBED) >= _DESCRIBED_MAX:
+            _DESCRIBED.clear()
+        if vec is not None:
+            vec.flags.writeable = False
+        _DESCRIBED[key] = vec
+    return vec
+
+
+_DESCRIBED: dict = {}  # (mechanism key, geometry values) -> the description's compliance vector (or None)
+_DESCRIBED_MAX = 256  # geometries kept (a design loop's few; cleared beyond)
+on_clear(_DESCRIBED.clear)  # (parakin.runtime.memo.clear_caches: swapped generated files)
 
 
 def bound_inputs(mech: MechanismLike, geometry: Any, compliance: Any):
@@ -130,8 +148,9 @@ def stiffness_generated(mech: MechanismLike, func: str, g: Any, geometry: Any, c
     poses = flat["g"]
     res = mech.evaluate("stiffness", {"g": poses}, geometry, backend, "mask", DEFAULT_SINGULARITY_TOL, func=func,
                         shared=lambda geo: {"compliance": vec}, limits=limits)
-    K, valid = np.array(res.value), np.array(res.valid, dtype=bool)
+    K, valid = res.value, np.asarray(res.valid, dtype=bool)
     if not valid.all():
+        K, valid = np.array(K), valid.copy()  # (the evaluator's buffers: written below)
         if errors == "raise":  # the model names the first bad sample of the whole batch (or accepts it)
             K, valid = model(poses, errors)
         else:
