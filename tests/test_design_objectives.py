@@ -87,14 +87,14 @@ def test_design_stiffness_matrix_is_the_numpy_one():
     """K itself, SX (parakin.design.stiffness) against Mechanism.stiffness at two geometries: 1e-10 relative."""
     import casadi as ca
 
-    from parakin.design.stiffness import round_axes, stiffness_sx
+    from parakin.design.stiffness import stiffness_sx
     from parakin.runtime import artifacts
 
     mech = parakin.get("prs3")
     g, geo = ca.SX.sym("g", 3), ca.SX.sym("geometry", 3)
     start = mech.default_geometry.as_dict()
     cons = artifacts.casadi_function(mech.key, "pose")(g=g, geometry=geo)["constrained"]
-    F = ca.Function("K", [g, geo], [stiffness_sx(mech, g, geo, cons, start, round_axes(mech, start, mech.home_pose))])
+    F = ca.Function("K", [g, geo], [stiffness_sx(mech, g, geo, cons, start)])
     for values in ({"a": 0.25, "b": 0.3, "l3": 0.55}, {"a": 0.2, "b": 0.35, "l3": 0.6}):
         for pose in POINTS:
             K = np.array(F(pose, [values[k] for k in mech.parameters]))

@@ -30,7 +30,7 @@ import numpy as np
 
 from parakin.core.joint_limits import limit_names
 from parakin.design.objectives import OBJECTIVES, kappa_function
-from parakin.design.stiffness import compliance_parameters, round_axes, stiffness_sx
+from parakin.design.stiffness import compliance_parameters, stiffness_sx
 from parakin.design.task import trajectory_samples
 from parakin.formulas.backend import backend_of
 from parakin.runtime import artifacts
@@ -124,9 +124,8 @@ class Context:
                 raise ValueError(f"design: the stiffness objectives take the compliance values as numbers: "
                                  f"{', '.join(used)} appears in [limbs.compliance] (fix it, or leave the "
                                  "stiffness objectives out)")
-            axes = round_axes(self.mech, start, self.mech.home_pose)
             self._memo["K"] = stiffness_sx(self.mech, self.g, self.geometry, self.evaluator("pose")["constrained"],
-                                           start, axes)
+                                           start)
         return self._memo["K"]
 
     def kappa(self, k: int):

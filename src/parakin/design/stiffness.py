@@ -6,10 +6,11 @@
 module restates the same model on the CasADi backend, per sample, with the pose ``g`` and the
 ``geometry`` symbolic:
 
-* each beam X -> Y: ``C_beam = T^T C_loc T``, T the wrench transform to Y on the beam's axes,
-  C_loc the Euler-Bernoulli cantilever compliance (:func:`parakin.stiffness.model.cantilever_compliance`'s
-  entries); the actuator spring ``t_a t_a^T / k_a``; a bearing ``T_b^T C_b T_b``;
-* ``K_i = W_i (W_i^T C_i W_i)^-1 W_i^T``, ``K = sum_i K_i`` at O' on base axes.
+* ``K_i = W_i (W_i^T C_i W_i)^-1 W_i^T``, ``K = sum_i K_i`` at O' on base axes, by
+  :func:`parakin.mechanisms.compliance.limb_stiffness` (the formulas of
+  :mod:`parakin.formulas.stiffness`, which the generated ``stiffness`` evaluator is derived
+  from too): per limb ``W_i^T C_i W_i`` from the beams' strain coordinates (a round section
+  needs no section frame), the bearings and the drive, then an LDL^T factorization.
 
 The compliance values (moduli, sections, springs) are the description's evaluated at the
 design's starting geometry: they are numbers, not functions of the decision variables (a
@@ -20,15 +21,13 @@ checks K against :meth:`Mechanism.stiffness` (NumPy) to 1e-10 relative.
 
 from __future__ import annotations
 
-import numpy as np
-
-from parakin.formulas import screw_formulas as sf
-from parakin.formulas.backend import NUMPY, backend_of
+from parakin.formulas.backend import backend_of
+from parakin.mechanisms.compliance import limb_stiffness
 from parakin.mechanisms.model import MechanismModel
 from parakin.stiffness.compliance import compliance_values
-from parakin.stiffness.evaluate import pose_values
+from parakin.stiffness.generated import layout_value
 
-__all__ = ["compliance_parameters", "platform_mass_sx", "round_axes", "smooth_compliance", "smooth_period",
+__all__ = ["compliance_parameters", "platform_mass_sx", "smooth_compliance", "smooth_period",
            "stiffness_sx"]
 
 
@@ -54,61 +53,7 @@ def _skew(ca, d):
     return ca.vertcat(ca.horzcat(0, -d[2], d[1]), ca.horzcat(d[2], 0, -d[0]), ca.horzcat(-d[1], d[0], 0))
 
 
-def _transform(ca, R, d):
-    """T (6 x 6): a wrench (f; m about O') -> the same at O' + d on the axes R (columns)."""
-    Rt = R.T
-    return ca.vertcat(ca.horzcat(Rt, ca.SX.zeros(3, 3)), ca.horzcat(-Rt @ _skew(ca, d), Rt))
-
-
-def _cantilever(ca, L, b):
-    C = ca.SX.zeros(6, 6)
-    E, G = b.E, b.G
-    C[0, 0] = L / (E * b.A)
-    C[3, 3] = L / (G * b.J)
-    C[1, 1] = L ** 3 / (3 * E * b.Iz)
-    C[1, 5] = C[5, 1] = L ** 2 / (2 * E * b.Iz)
-    C[5, 5] = L / (E * b.Iz)
-    C[2, 2] = L ** 3 / (3 * E * b.Iy)
-    C[2, 4] = C[4, 2] = -(L ** 2) / (2 * E * b.Iy)
-    C[4, 4] = L / (E * b.Iy)
-    return C
-
-
-def _frame(ca, ex, axis):
-    """Beam axes (3 x 3): x along, y the section's axis projected, z = x cross y."""
-    y = axis - ca.dot(axis, ex) * ex
-    y = y / ca.norm_2(y)
-    return ca.horzcat(ex, y, ca.cross(ex, y))
-
-
-def _limb_compliance(ca, be, lm, lv, origin, axis_index):
-    C = ca.SX.zeros(6, 6)
-    for i, beam in enumerate(lv.beams):
-        b = beam.spec
-        X = ca.vertcat(*b.start.evaluate(lm.env, be))
-        Y = ca.vertcat(*b.end.evaluate(lm.env, be))
-        L = ca.norm_2(Y - X)
-        ex = (Y - X) / L
-        if b.axis is not None:
-            axis = ca.vertcat(*b.axis.evaluate(lm.env, be))
-        else:
-            axis = ca.DM.eye(3)[:, axis_index[i]]
-        T = _transform(ca, _frame(ca, ex, axis), Y - origin)
-        C += T.T @ _cantilever(ca, L, beam) @ T
-    for b in lv.bearings:
-        p = ca.vertcat(*lm.spec.joints[b.spec.joint].point.evaluate(lm.env, be))
-        T = _transform(ca, ca.SX.eye(3), p - origin)
-        Cb = ca.diag(ca.vertcat(*[b.translation] * 3, *[b.rotation] * 3))
-        C += T.T @ Cb @ T
-    if lm.actuated is not None and lv.actuator_compliance > 0:
-        back = sf.scale(-1, lm.ref_offset)
-        t = ca.vertcat(*sf.move_twist(lm.twists[lm.actuated], back))
-        t = t / ca.norm_2(t[:3] if lm.spec.actuated_type == "P" else t[3:])
-        C += lv.actuator_compliance * (t @ t.T)
-    return C
-
-
-def stiffness_sx(mech, g, geometry, constrained, start: dict, axis_index: list):
+def stiffness_sx(mech, g, geometry, constrained, start: dict):
     """K (6 x 6 SX) at O' on base axes at the pose ``g`` (SX) and ``geometry`` (SX, the parameters' order).
 
     Parameters
@@ -118,8 +63,6 @@ def stiffness_sx(mech, g, geometry, constrained, start: dict, axis_index: list):
         The pose, the parameters [m or rad], the constrained coordinates (the generated ``pose``'s).
     start : dict
         The starting geometry's values [m or rad]: the compliance values are evaluated there.
-    axis_index : list of list of int
-        Per limb, per round beam: the base axis its section frame starts from (see :func:`round_axes`).
 
     Returns
     -------
@@ -133,37 +76,14 @@ def stiffness_sx(mech, g, geometry, constrained, start: dict, axis_index: list):
     values.update({c: g[k] for k, c in enumerate(mech.coordinates)})
     values.update({c: constrained[k] for k, c in enumerate(mech.spec.pose.constrained)})
     model = MechanismModel(mech.spec, be, values)
-    origin = ca.vertcat(*model.r)
     K = ca.SX.zeros(6, 6)
     lvs = compliance_values(mech.spec, start, None, where="design")
-    for lm, lv, axes in zip(model.limbs, lvs, axis_index, strict=True):
-        back = sf.scale(-1, lm.ref_offset)
-        rows = ([lm.actuated] if lm.actuated is not None else []) + list(range(lm.n, 6))
-        W = ca.horzcat(*[ca.vertcat(*sf.move_wrench(lm.adj[j], back)) for j in rows])
-        C = _limb_compliance(ca, be, lm, lv, origin, axes)
-        K += W @ ca.solve(W.T @ C @ W, W.T)
-    return 0.5 * (K + K.T)
-
-
-def round_axes(mech, start: dict, g0) -> list:
-    """Per limb, per beam: the base axis a section frame without ``axis`` starts from, chosen at the pose ``g0``.
-
-    The NumPy model takes the base axis least aligned with the beam at each pose; here it is
-    fixed (at ``g0``) so that K is one smooth expression.  Only round sections (circle, tube:
-    Iy = Iz) have no axis, and their compliance does not depend on that choice.
-    """
-    values = pose_values(mech, np.atleast_2d(np.asarray(g0, float)), start)
-    model = MechanismModel(mech.spec, NUMPY, values)
-    lvs = compliance_values(mech.spec, start, None, where="design")
-    out = []
     for lm, lv in zip(model.limbs, lvs, strict=True):
-        idx = []
-        for beam in lv.beams:
-            X = NUMPY.join(beam.spec.start.evaluate(lm.env, NUMPY)).reshape(-1, 3)[0]
-            Y = NUMPY.join(beam.spec.end.evaluate(lm.env, NUMPY)).reshape(-1, 3)[0]
-            idx.append(int(np.argmin(np.abs((Y - X) / np.linalg.norm(Y - X)))))
-        out.append(idx)
-    return out
+        Ki = limb_stiffness(be, lm, lambda what, k, q, lv=lv: layout_value(lv, what, k, q), model.r, "K")
+        for r in range(6):
+            for c in range(6):
+                K[r, c] += Ki[(min(r, c), max(r, c))]
+    return K
 
 
 def _matrix_power_trace(ca, A, k: int):

@@ -45,11 +45,14 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 from parakin.errors import DescriptionError
+from parakin.formulas import screw_formulas as sf
+from parakin.formulas import stiffness as st
 from parakin.mechanisms.bodies import component_labels
 from parakin.mechanisms.expr import Expr, ExprError, compile_expr
 
 __all__ = ["BeamSpec", "BearingSpec", "LimbCompliance", "SECTION_KINDS", "parse_limb_compliance", "parse_bearings",
-           "section_table", "check_beam_names", "compliance_layout", "round_section"]
+           "section_table", "check_beam_names", "compliance_layout", "round_section",
+           "limb_stiffness"]
 
 #: section kind: (the keys of its table, the key of its orientation or None)
 SECTION_KINDS = {
@@ -254,3 +257,64 @@ def compliance_layout(limbs) -> tuple[tuple[str, int, int, str], ...]:
         for k, _ in enumerate(lc.bearings if lc is not None else ()):
             out += [("bearing", i, k, q) for q in ("c_t", "c_r")]
     return tuple(out)
+
+
+def _point(where, value) -> tuple:
+    if not (isinstance(value, tuple) and len(value) == 3 and not isinstance(value[0], tuple)):
+        raise DescriptionError(f"{where}: expected a 3-vector expression")
+    return value
+
+
+def limb_stiffness(be, lm, coefficient, origin: tuple, tag: str) -> dict:
+    """One limb's stiffness ``W A^-1 W^T`` at O' on base axes, entries ``(r, c)`` with r <= c.
+
+    The model of :mod:`parakin.stiffness.model` on any backend (:mod:`parakin.formulas.stiffness`):
+    W the limb's actuation and constraint wrenches (adjugate rows of its twist matrix, moved to
+    O'), ``A = W^T C W`` from its beams (round or oriented by the description's axis), its
+    bearings and its drive, never a 6x6 C.  derive/stiffness.py stages it on SymPy (the generated
+    evaluator), :mod:`parakin.design.stiffness` on CasADi.
+
+    Parameters
+    ----------
+    be : Backend
+        The kind of numbers (``define`` names intermediates).
+    lm : LimbModel
+        The limb at the pose (:class:`parakin.mechanisms.model.MechanismModel`'s).
+    coefficient : callable
+        ``(what, k, q) -> value``: an entry of :func:`compliance_layout` for this limb (numbers
+        or symbols): ``("actuator", 0, "c_a")``, ``("beam", k, "1/(EA)")``, ``("bearing", k, "c_t")``, ...
+    origin : 3-tuple
+        O' [m].
+    tag : str
+        A prefix for the named intermediates.
+    """
+    spec, lc = lm.spec, lm.spec.compliance
+    back = sf.scale(-1, lm.ref_offset)
+    rows = ([lm.actuated] if lm.actuated is not None else []) + list(range(lm.n, 6))
+    W = tuple(tuple(be.define(f"{tag}W{j}_{c}", x) for c, x in enumerate(sf.move_wrench(lm.adj[j], back)))
+              for j in rows)
+    terms = []
+    for k, beam in enumerate(lc.beams if lc is not None else ()):
+        w = f"{spec.name}: beam {beam.name!r}"
+        X = _point(f"{w}: from", beam.start.evaluate(lm.env, be))
+        Y = _point(f"{w}: to", beam.end.evaluate(lm.env, be))
+        axis = None if round_section(beam.kind) else _point(f"{w}: section axis", beam.axis.evaluate(lm.env, be))
+        coords, L = st.beam_coordinates(be, W, X, Y, origin, axis, f"{tag}b{k}")
+        qs = ("1/(EA)", "1/(GJ)", "1/(EI)") if axis is None else ("1/(EA)", "1/(GJ)", "1/(EIy)", "1/(EIz)")
+        co = tuple(coefficient("beam", k, q) for q in qs)
+        terms.append(lambda j, i, c=coords, L=L, co=co: st.beam_form(c, L, co, j, i))
+    for k, bearing in enumerate(lc.bearings if lc is not None else ()):
+        p = _point(f"{spec.name}: bearing of joint {bearing.joint + 1}",
+                   spec.joints[bearing.joint].point.evaluate(lm.env, be))
+        coords = st.bearing_coordinates(be, W, p, origin, f"{tag}r{k}")
+        co = (coefficient("bearing", k, "c_t"), coefficient("bearing", k, "c_r"))
+        terms.append(lambda j, i, c=coords, co=co: st.bearing_form(c, co, j, i))
+    if lm.actuated is not None:
+        t = sf.move_twist(lm.twists[lm.actuated], back)
+        part = t[:3] if spec.actuated_type == "P" else t[3:]
+        unit = be.define(f"{tag}_inv_t", 1 / be.sqrt(sf.dot(part, part)))
+        p = st.actuator_coordinate(be, W, sf.scale(unit, t), f"{tag}a")
+        ca = coefficient("actuator", 0, "c_a")
+        terms.append(lambda j, i, p=p, ca=ca: ca * p[j] * p[i])
+    A = {jk: be.define(f"{tag}A{jk[0]}{jk[1]}", v) for jk, v in st.gram(len(W), terms).items()}
+    return st.ldl_stiffness(be, W, A, f"{tag}K")

@@ -39,7 +39,7 @@ from parakin.stiffness.compliance import LimbValues, compliance_values
 if TYPE_CHECKING:  # pragma: no cover
     from parakin.core.protocol import MechanismLike
 
-__all__ = ["available", "compliance_vector", "structure_matches", "generated_inputs", "bound_inputs", "stiffness_generated",
+__all__ = ["available", "compliance_vector", "layout_value", "structure_matches", "generated_inputs", "bound_inputs", "stiffness_generated",
            "masked"]
 
 
@@ -64,20 +64,23 @@ def structure_matches(spec, values: tuple[LimbValues, ...]) -> bool:
     return True
 
 
+def layout_value(lv: LimbValues, what: str, k: int, q: str) -> float:
+    """One entry of :func:`parakin.mechanisms.compliance.compliance_layout` from a limb's values:
+    the drive's compliance, a beam's 1/(EA), 1/(GJ), 1/(EI) (round: Iy = Iz), 1/(EIy), 1/(EIz)
+    [1/N, 1/(N m^2)], a bearing's c_t, c_r."""
+    if what == "actuator":
+        return lv.actuator_compliance
+    if what == "bearing":
+        return lv.bearings[k].translation if q == "c_t" else lv.bearings[k].rotation
+    b = lv.beams[k]
+    return {"1/(EA)": 1 / (b.E * b.A), "1/(GJ)": 1 / (b.G * b.J), "1/(EI)": 1 / (b.E * b.Iy),
+            "1/(EIy)": 1 / (b.E * b.Iy), "1/(EIz)": 1 / (b.E * b.Iz)}[q]
+
+
 def compliance_vector(spec, values: tuple[LimbValues, ...]) -> np.ndarray:
     """The evaluator's ``compliance`` input (k,) from the limbs' values, in the layout's order."""
-    out = []
-    for what, i, k, q in compliance_layout(spec.limbs):
-        lv = values[i]
-        if what == "actuator":
-            out.append(lv.actuator_compliance)
-        elif what == "bearing":
-            out.append(lv.bearings[k].translation if q == "c_t" else lv.bearings[k].rotation)
-        else:
-            b = lv.beams[k]
-            out.append({"1/(EA)": 1 / (b.E * b.A), "1/(GJ)": 1 / (b.G * b.J), "1/(EI)": 1 / (b.E * b.Iy),
-                        "1/(EIy)": 1 / (b.E * b.Iy), "1/(EIz)": 1 / (b.E * b.Iz)}[q])
-    return np.asarray(out, dtype=float)
+    return np.asarray([layout_value(values[i], what, k, q) for what, i, k, q in compliance_layout(spec.limbs)],
+                      dtype=float)
 
 
 def generated_inputs(mech: MechanismLike, func: str, geometry: Any, compliance: Any) -> np.ndarray | None:
