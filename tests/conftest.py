@@ -48,6 +48,8 @@ SLOW: dict[str, str] = {
     "test_stiffness.py::test_stiffness_agrees_with_a_frame_finite_element_model": "frame FE models (PyNite)",
     "test_stiffness.py::test_oriented_sections_agree_with_the_frame_model": "frame FE models (PyNite)",
     "test_stiffness_bearings.py::test_bearings_agree_with_the_frame_model": "frame FE models (PyNite)",
+    "test_stiffness_generated.py::test_oriented_sections_and_bearings_are_generated_as_the_model_says": "derives a "
+    "3-PRS variant with SymPy (13 s CPU cold; cached in the session's cache after)",
     "test_docs.py::test_sphinx_site_builds_without_warnings": "builds the documentation site (Sphinx)",
     "test_install.py::test_wheel_installs_and_works": "builds the wheel, pip-installs it, derives from it",
     # derivations

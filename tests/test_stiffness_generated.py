@@ -166,3 +166,37 @@ def test_bound_stiffness_is_the_ordinary_one():
     assert not fm([0.0, 0.0, 9.0]).valid
     with pytest.raises(ValueError, match="bind: jacobian takes no compliance"):
         m.bind("jacobian", compliance={"actuator": 2e8})
+
+
+def _prs3_oriented_with_bearings() -> str:
+    """The 3-PRS with a rectangular rod section (width along s2) and the revolutes' bearings."""
+    from parakin.mechanisms import load
+
+    text = load("prs3").text
+    for old, new in (('name = "prs3"', 'name = "prs3_oriented"'),
+                     ('section = { circle = 0.02 }', 'section = { rectangle = [0.04, 0.015], width_along = "s2" }'),
+                     ('doc = "solid steel rod, radius 0.02 m"\n', '\n[[limbs.compliance.bearings]]\njoint = 2\n'
+                                                                 'translation = 4.0e8\nrotation = 3.0e6\n')):
+        assert old in text
+        text = text.replace(old, new, 1)
+    return text
+
+
+def test_oriented_sections_and_bearings_are_generated_as_the_model_says(tmp_path):
+    """A description whose generated code has the oriented beam and bearing branches (no built-in has
+    them), on 'c', with its own values and with overrides of the same structure."""
+    path = tmp_path / "prs3_oriented.toml"
+    path.write_text(_prs3_oriented_with_bearings())
+    m = parakin.Mechanism(path)  # derived once into the session's cache
+    g = _poses(parakin.get("prs3"), 24, seed=3)
+    over = {"actuator": 3e8, "beams": {"rod 2": {"section": {"A": 1e-3, "Iy": 4e-8, "Iz": 2e-7, "J": 5e-8,
+                                                             "y_along": "s2"}}},
+            "bearings": {f"limb {i}": [{"joint": 2, "translation": 1e9, "rotation": 1e7}] for i in (1, 2, 3)}}
+    for compliance in (None, over):
+        K, ref = m.stiffness(g, backend="c", compliance=compliance), _model(m, g, compliance)
+        d = [np.linalg.norm(ref[:, i:i + 3, i:i + 3], axis=(-2, -1)) for i in (0, 3)]
+        for i, j in ((0, 0), (0, 3), (3, 3)):
+            err = np.linalg.norm(K[:, i:i + 3, j:j + 3] - ref[:, i:i + 3, j:j + 3], axis=(-2, -1))
+            # 1e-12 of sqrt(|K_ii| |K_jj|), the bound of an SPD matrix's off-diagonal block (its own norm is
+            # 2 % of that here); rounding as above (measured 2.4e-13)
+            assert (err / np.sqrt(d[i // 3] * d[j // 3])).max() <= 1e-12, (compliance is None, i, j)
