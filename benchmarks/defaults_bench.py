@@ -7,8 +7,9 @@
 * Bound single-pose calls (``Mechanism.bind``) beside the anchor.
 * Throughput at N = 1e6 on one thread (M samples/s, CPU and wall): the default call with the
   built-in's joint limits, with ``limits=False``, and the raw kernels of the same run (the
-  evaluator and ``limit_check`` through :func:`parakin.runtime.evaluators.evaluate`, no validation)
-  as the anchor: ratio API / kernel.
+  evaluator, ``limit_check`` and the fused programs ``<evaluator>_limited`` that the API runs with
+  the limits, through :func:`parakin.runtime.evaluators.evaluate`, no validation) as the anchor:
+  ratio API / kernel, for ``inverse_acceleration`` and ``inverse_dynamics``.
 
 ``python benchmarks/defaults_bench.py [--quick]`` (run by ``benchmarks/run.py``).  Prints; never asserts.
 """
@@ -70,17 +71,25 @@ def _rate(call, n, repeats):
     return n / best_c / 1e6, n / best_w / 1e6
 
 
+def _kernels(m, n, g, gd, gdd):
+    """The raw kernels of the same run (no validation, no status): the evaluators, ``limit_check``
+    and the fused programs (the evaluator's program, then the margin: derive/fused.py)."""
+    geo = m.default_geometry.as_tuple()
+    lim = np.ascontiguousarray(m.default_limit_vector)
+    dyn = {"wrench_force": np.zeros((n, 3)), "wrench_moment": np.zeros((n, 3)), "inertia": m.inertial_parameters(),
+           "gravity": np.array([0.0, 0.0, -9.81])}
+    acc = {"g": g, "g_dot": gd, "g_ddot": gdd}
+    runs = {"inverse_acceleration": acc, "limit_check": {"g": g, "limits": lim},
+            "inverse_acceleration_limited": {**acc, "limits": lim}, "inverse_dynamics": {**acc, **dyn},
+            "inverse_dynamics_limited": {**acc, **dyn, "limits": lim}}
+    return {f"{name} kernel": (lambda name=name, ins=ins: ev.evaluate(name, ins, geo, n, "c", m.key))
+            for name, ins in runs.items() if name in ev.manifest(m.key)["signatures"]}
+
+
 def throughput(m, n, repeats):
     rng = np.random.default_rng(0)
     g = np.column_stack([rng.uniform(-1, 1, n), rng.uniform(0, 0.6, n), rng.uniform(0.55, 0.7, n)])
     gd, gdd = rng.uniform(-1, 1, (n, 3)), rng.uniform(-5, 5, (n, 3))
-    geo = m.default_geometry.as_tuple()
-    lim = np.ascontiguousarray(m.default_limit_vector)
-    raw = {
-        "inverse_acceleration kernel": lambda: ev.evaluate("inverse_acceleration", {"g": g, "g_dot": gd, "g_ddot": gdd},
-                                                           geo, n, "c", m.key),
-        "limit_check kernel": lambda: ev.evaluate("limit_check", {"g": g, "limits": lim}, geo, n, "c", m.key),
-    }
     api = {
         "inverse_acceleration (default)": lambda: m.inverse_acceleration(g, gd, gdd, threads=1),
         "inverse_acceleration limits=False": lambda: m.inverse_acceleration(g, gd, gdd, limits=False, threads=1),
@@ -88,14 +97,20 @@ def throughput(m, n, repeats):
         "inverse_dynamics limits=False": lambda: m.inverse_dynamics(g, gd, gdd, limits=False, threads=1),
     }
     print(f"\n## N = {n:.0e}, one thread: M samples/s (CPU, wall)")
-    figs = {label: _rate(call, n, repeats) for label, call in {**raw, **api}.items()}
-    kernel = figs["inverse_acceleration kernel"][0]
-    both = 1.0 / (1.0 / kernel + 1.0 / figs["limit_check kernel"][0])
+    figs = {label: _rate(call, n, repeats) for label, call in {**_kernels(m, n, g, gd, gdd), **api}.items()}
     for label, (c, w) in figs.items():
-        ratio = f"x{c / kernel:.2f} the inverse_acceleration kernel" if label.startswith("inverse_acceleration") else ""
+        base = label.split()[0].removesuffix("_limited")
+        ratio = f"x{c / figs[base + ' kernel'][0]:.2f} the {base} kernel" if label != base + " kernel" \
+            and base + " kernel" in figs else ""
         print(f"  {label:36s} {c:7.2f} {w:7.2f}  {ratio}")
-    print(f"  two separate kernels (inverse_acceleration, then limit_check) allow {both:.1f} M/s; "
-          f"limits on / off: {figs['inverse_acceleration (default)'][0] / figs['inverse_acceleration limits=False'][0]:.2f}")
+    for base in ("inverse_acceleration", "inverse_dynamics"):
+        if f"{base}_limited kernel" not in figs:
+            continue
+        kernel, fused = figs[f"{base} kernel"][0], figs[f"{base}_limited kernel"][0]
+        both = 1.0 / (1.0 / kernel + 1.0 / figs["limit_check kernel"][0])
+        print(f"  {base}: the two separate kernels ({base}, then limit_check) allow {both:.1f} M/s, the fused "
+              f"program runs {fused:.1f} (x{fused / kernel:.2f} the kernel alone); through the API limits on / off: "
+              f"{figs[f'{base} (default)'][0] / figs[f'{base} limits=False'][0]:.2f}")
 
 
 def main():

@@ -89,14 +89,14 @@ def numpy_function(ev: Evaluator) -> str:
         out.append(f"    {sym.name} = {P.doprint(expr)}")
     if ev.negative_unless_finite:
         # x - x is 0 exactly where x is finite (as in C: no overflow of a sum of large inputs)
-        out.append(f"    parakin_finite = np.isfinite({_finite_sum(s.name for s in _read(ev))})")
+        out.append(f"    parakin_finite = np.isfinite({_finite_sum(s.name for s in _guard_read(ev))})")
     k = 0
     for p in ev.outputs:
         var = f"out_{p.name}"
         out.append(f"    {var} = np.empty(batch + {p.shape!r})")
         for idx in _indices(p.shape):
             value = P.doprint(ev.results[k])
-            if ev.negative_unless_finite:  # x where x >= 0 and the inputs are finite, x where x < 0, else -inf
+            if _guarded(ev, p):  # x where x >= 0 and the inputs are finite, x where x < 0, else -inf
                 out.append(f"    parakin_r{k} = {value}")
                 value = (f"np.where((parakin_r{k} >= 0) & parakin_finite, parakin_r{k}, "
                          f"np.where(parakin_r{k} < 0, parakin_r{k}, -np.inf))")
@@ -110,6 +110,19 @@ def _read(ev: Evaluator) -> list:
     """The input entries ``ev``'s program reads, in port order."""
     used = set().union(*(e.free_symbols for _, e in ev.assignments), *(e.free_symbols for e in ev.results))
     return [s for p in ev.inputs for s in p.entries if s in used]
+
+
+def _guarded(ev: Evaluator, p: Port) -> bool:
+    """Whether output port ``p`` gets the guard of ``negative_unless_finite`` (-inf unless finite)."""
+    return ev.negative_unless_finite and (not ev.guard_outputs or p.name in ev.guard_outputs)
+
+
+def _guard_read(ev: Evaluator) -> list:
+    """The input entries whose finiteness the guarded outputs need: those the program reads, of the
+    ports ``guard_inputs`` (all ports where it is empty)."""
+    ports = [p for p in ev.inputs if not ev.guard_inputs or p.name in ev.guard_inputs]
+    read = set(_read(ev))
+    return [s for p in ports for s in p.entries if s in read]
 
 
 def _indices(shape):
@@ -188,8 +201,8 @@ def c_function(ev: Evaluator, prefix: str) -> str:
             if s in used:
                 lines.append(f"    const double {s.name} = {p.name}[{k}];")
     guard = ev.negative_unless_finite
-    read = _read(ev)
-    shared = [s.name for p in geometry for s in p.entries if s in used]
+    read = _guard_read(ev)
+    shared = [s.name for p in geometry for s in p.entries if s in read]
     if guard:  # x - x is 0 exactly when x is finite (IEEE, no -ffast-math); the sum vectorizes
         lines.append("    const double parakin_shared_finite = " + _finite_sum(shared) + ";")
     lines.append("    for (long i = 0; i < n; ++i) {")
@@ -200,8 +213,9 @@ def c_function(ev: Evaluator, prefix: str) -> str:
         for k, s in enumerate(p.entries):
             if s in used:
                 lines.append(f"        const double {s.name} = {p.name}[{size} * i + {k}];")
-    for sym, expr in ev.assignments:
-        lines.append(f"        const double {sym.name} = {P.doprint(expr)};")
+    for sym, expr in ev.assignments:  # (an opaque copy: x + 0.0, which gcc neither folds nor merges with x)
+        text = f"{P.doprint(expr)} + 0.0" if sym in ev.opaque else P.doprint(expr)
+        lines.append(f"        const double {sym.name} = {text};")
     if guard:
         sample = [s.name for s in read if s.name not in shared]
         lines.append("        const int parakin_finite = parakin_shared_finite + " + _finite_sum(sample) + " == 0.0;")
@@ -210,7 +224,7 @@ def c_function(ev: Evaluator, prefix: str) -> str:
         size = _size(p.shape)
         for j in range(size):
             value = P.doprint(ev.results[k])
-            if guard:  # NaN (parakin_min may drop a NaN term) or a non-finite input: -inf
+            if _guarded(ev, p):  # NaN (parakin_min may drop a NaN term) or a non-finite input: -inf
                 lines.append(f"        const double parakin_r{k} = {value};")
                 value = (f"(parakin_r{k} >= 0.0 && parakin_finite) ? parakin_r{k} : "
                          f"(parakin_r{k} < 0.0 ? parakin_r{k} : -INFINITY)")

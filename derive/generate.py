@@ -33,7 +33,7 @@ import casadi as ca
 
 from parakin.mechanisms import BUILTIN, MechanismSpec, consistency, load
 
-from . import condition_c, emit, newton_c, paper_check
+from . import condition_c, emit, fused, newton_c, paper_check
 from .literals import c_comment, py_comment
 from .mechanism import DERIVE_BUDGET_S, Derivation, Watchdog, evaluators
 from .program import build
@@ -152,6 +152,10 @@ def generate(spec: MechanismSpec, out: Path, progress=print, budget: float = DER
         for ev in specs:
             wd.stage(f"building the evaluator {ev.name} (CSE)", "give closed-form [limbs] wrenches")
             build(ev, d.B.definitions)
+            progress(f"    {ev.name:26s} {ev.op_count:6d} ops after CSE")
+        wd.stage("building the evaluators with the joint-limit check in their pass", "")
+        for ev in fused.fused(specs, d.B.definitions):  # (after their base evaluators: it extends their programs)
+            specs.append(ev)
             progress(f"    {ev.name:26s} {ev.op_count:6d} ops after CSE")
         wd.stage("done")
     if on_stage is not None:  # outside the watchdog's CPU budget, inside the child's limits

@@ -125,6 +125,13 @@ class Evaluator:
     # every output is < 0 (-inf) where an input it reads is not finite, or where it is NaN: a
     # sign check (limit_check) must not pass a NaN pose as inside
     negative_unless_finite: bool = False
+    # with negative_unless_finite: the output ports guarded and the input ports whose finiteness they
+    # need (empty: all of them); a fused program guards its limit check only (derive/fused.py)
+    guard_outputs: tuple[str, ...] = ()
+    guard_inputs: tuple[str, ...] = ()
+    # symbols assigned a copy of another symbol that C must not merge with it: printed there as
+    # ``x + 0.0`` (a fused program's limit check reads the evaluator's values so: derive/fused.py)
+    opaque: frozenset = frozenset()
 
     def input_symbols(self) -> list[sp.Symbol]:
         return [s for p in self.inputs for s in p.entries]

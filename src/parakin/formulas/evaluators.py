@@ -15,7 +15,7 @@ from __future__ import annotations
 
 from typing import NamedTuple
 
-__all__ = ["DIAGNOSTICS", "EVALUATORS", "EvaluatorSpec", "check_ports"]
+__all__ = ["DIAGNOSTICS", "EVALUATORS", "FUSED", "EvaluatorSpec", "check_ports"]
 
 
 class EvaluatorSpec(NamedTuple):
@@ -100,7 +100,20 @@ EVALUATORS: dict[str, EvaluatorSpec] = {
     "limit_check": EvaluatorSpec(
         "Whether a pose is inside every declared joint limit: the smallest margin.", ("g", "limits", "geometry"),
         ("min_limit_margin",)),
+    # an evaluator and limit_check in one program, for the descriptions that declare limits: the
+    # evaluator's own program unchanged, then the margin's operations it lacks (derive/fused.py), so
+    # the same bits with or without the check; what backend 'c' runs when it checks the limits
+    "inverse_acceleration_limited": EvaluatorSpec(
+        "Actuator accelerations (Eq. 18) and the smallest joint-limit margin, in one pass.",
+        ("g", "g_dot", "g_ddot", "limits", "geometry"), ("q_a_ddot", "min_limit_margin")),
+    "inverse_dynamics_limited": EvaluatorSpec(
+        "Actuator forces and constraint wrench intensities and the smallest joint-limit margin, in one pass.",
+        ("g", "g_dot", "g_ddot", "wrench_force", "wrench_moment", "inertia", "gravity", "limits", "geometry"),
+        ("force", "constraint", "power", "min_limit_margin")),
 }
+
+# fused evaluator -> the evaluator whose program it extends by limit_check's margin
+FUSED = {"inverse_acceleration_limited": "inverse_acceleration", "inverse_dynamics_limited": "inverse_dynamics"}
 
 
 def check_ports(name: str, inputs: list[str], outputs: list[str]) -> None:

@@ -57,8 +57,9 @@ from __future__ import annotations
 
 import math
 
-from parakin.runtime.c_status import _ACCELERATIONS, _RATES
+from parakin.runtime.c_status import _ACCELERATIONS, _RATES, RECHECK, RECHECK_BAND
 from parakin.runtime.c_status import SHARED as _SHARED
+from parakin.runtime.c_status import is_fused_margin as _is_fused
 from parakin.runtime.c_status import is_limit_port as _is_limit
 from parakin.runtime.c_status import limits_symbol as _limits_symbol
 from parakin.runtime.tolerances import output_threshold_c, squared_threshold_c
@@ -226,6 +227,9 @@ def _classify(prefix: str, name: str, batched: list, outs: list, ports: list[str
     for p, k in outs:
         if p in _REACH:
             L.append(f"        for (int j = 0; j < {k}; ++j) st |= (out_{p}[{k} * i + j] >= 0.0) ? 0u : 1u;")
+        elif _is_fused(p, name):  # (near 0: RECHECK, bit 64 decided by limit_check: parakin/runtime/c_status.py)
+            L.append(f"        {{ const double mg = out_{p}[i]; st |= (mg >= 0.0) ? 0u : 64u; "
+                     f"st |= (mg > -{RECHECK_BAND!r} && mg < {RECHECK_BAND!r}) ? {RECHECK}u : 0u; }}")
         elif _is_limit(p, name):
             L.append(f"        for (int j = 0; j < {k}; ++j) st |= (out_{p}[{k} * i + j] >= 0.0) ? 0u : 64u;")
         elif p in _DIAGNOSTIC_MEASURES:
@@ -271,6 +275,8 @@ def _screen(prefix: str, name: str, batched: list, outs: list, ports: list[str])
     for p, k in outs:
         if p in _REACH or _is_limit(p, name):  # (a negative or NaN margin: the exact pass sets bit 64)
             L.append(f"    neg |= pk_negative_or_nan(out_{p}, {k} * s, {k} * e);")
+            if _is_fused(p, name):  # (and one near 0: the exact pass sets RECHECK)
+                L.append(f"    for (long j = s; j < e; ++j) neg |= out_{p}[j] < {RECHECK_BAND!r};")
         elif p in _DIAGNOSTIC_MEASURES:
             L.append(f"    flag |= pk_at_most(out_{p}, s, e, acc ? (tol > screen ? tol : screen) : tol, acc);")
         else:

@@ -48,7 +48,7 @@ import math
 
 from parakin.runtime.tolerances import output_threshold_c, squared_threshold_c
 
-__all__ = ["STATUS_BITS", "limit_evaluator", "limits_symbol", "packed_symbol", "status_limits_symbol", "status_source",
+__all__ = ["RECHECK", "RECHECK_BAND", "STATUS_BITS", "is_fused_margin", "limit_evaluator", "limits_symbol", "packed_symbol", "status_limits_symbol", "status_source",
            "status_symbol"]
 
 # status bits (an unsigned char per sample)
@@ -72,6 +72,20 @@ _SHARED = SHARED
 def is_limit_port(port: str, name: str) -> bool:
     """A joint-limit margin output of evaluator ``name`` (bit 64 where < 0 or NaN)."""
     return port == "min_limit_margin" or (port == "margin" and name == "joint_limits")
+
+
+# A fused program's margin (an evaluator and limit_check in one kernel, derive/fused.py) is the
+# same formula as limit_check's in another operation order: within rounding of 0 its sign may
+# differ.  Where |margin| < RECHECK_BAND the status sets RECHECK (128) besides the margin's bit 64,
+# and the runtime decides bit 64 there with the limit_check kernel itself
+# (parakin.runtime.evaluators.evaluate_status), so bit 64 is limit_check's, bit for bit.
+RECHECK = 128
+RECHECK_BAND = 1e-9  # far above the rounding of either margin (strokes in m: 1e-16; angle terms O(1))
+
+
+def is_fused_margin(port: str, name: str) -> bool:
+    """The margin output of a fused program (bit 64 from its sign, RECHECK near 0)."""
+    return port == "min_limit_margin" and name not in LIMIT_EVALUATORS
 
 
 LIMIT_EVALUATORS = ("limit_check", "joint_limits")  # the limit kernels, preferred first (joint_limits: older folders)
@@ -259,6 +273,9 @@ def _sample_bits(name: str, ins: list, outs: list) -> list[str]:
     for p, k in outs:
         if p in ("reach", "min_reach"):
             L.append(f"        for (int j = 0; j < {k}; ++j) s |= (out_{p}[{k} * i + j] >= 0.0) ? 0u : 1u;")
+        elif is_fused_margin(p, name):
+            L.append(f"        {{ const double mg = out_{p}[i]; s |= (mg >= 0.0) ? 0u : 64u; "
+                     f"s |= (mg > -{RECHECK_BAND!r} && mg < {RECHECK_BAND!r}) ? {RECHECK}u : 0u; }}")
         elif is_limit_port(p, name):
             L.append(f"        for (int j = 0; j < {k}; ++j) s |= (out_{p}[{k} * i + j] >= 0.0) ? 0u : 64u;")
         elif p in ("min_transmission", "pivot_ratio"):

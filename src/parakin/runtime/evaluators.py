@@ -28,6 +28,7 @@ import threading
 
 import numpy as np
 
+from parakin.formulas.evaluators import FUSED
 from parakin.progress import note
 from parakin.runtime import c_blocked_status as _blocked_status
 from parakin.runtime import c_chunked as _chunked_c
@@ -48,7 +49,7 @@ from parakin.runtime.memo import clear_caches
 # (check_files, compile_c, cache_dir, manifest and clear_caches are re-exported: the one
 # front door of the runtime for the command line and the tests)
 __all__ = ["BACKENDS", "BACKEND_CHOICES", "BACKEND_ENV", "DEFAULT_BACKEND", "FALLBACK_MESSAGE", "auto_backend",
-           "cache_dir", "check_files", "clear_caches", "compile_c", "evaluate", "evaluate_status", "forget_backend",
+           "cache_dir", "check_files", "clear_caches", "compile_c", "evaluate", "evaluate_status", "forget_backend", "fused_evaluator",
            "has_limit_bit", "manifest", "resolve_backend", "signature"]
 
 BACKENDS = ("numpy", "casadi", "c")  # what evaluates (backend='auto' is resolved to one of them first)
@@ -224,8 +225,10 @@ def evaluate_status(name: str, inputs: dict, geometry, n: int, mechanism: str, t
     ``threads``: at most that many threads (:func:`parakin.runtime.threads.requested`); large
     batches are evaluated by :mod:`parakin.runtime.c_chunked`, with the same outputs and status.
     ``limits``: the limit kernel's ``limits`` vector (C-contiguous float64): the status sets the
-    joint-limit bit 64 in the same call (an evaluator with a pose, :func:`has_limit_bit`); None:
-    no limit check.  ``with_status``: also return the status bytes.  ``preset``: output name -> a
+    joint-limit bit 64 in the same call (an evaluator with a pose, :func:`has_limit_bit`), from the
+    fused program's margin where the mechanism has one (:func:`fused_evaluator`: one kernel, whose
+    outputs are those of ``name``'s kernel, bit for bit), else from the ``limit_check`` kernel run
+    block by block; None: no limit check.  ``with_status``: also return the status bytes.  ``preset``: output name -> a
     C-contiguous float64 ``(n,) + shape`` array to write in place (the API's ``out=``).
 
     Returns
@@ -243,16 +246,94 @@ def evaluate_status(name: str, inputs: dict, geometry, n: int, mechanism: str, t
         return (*out, np.zeros(0, dtype=np.uint8)) if with_status else out
     if limits is not None and not has_limit_bit(mechanism, name):
         raise ValueError(f"evaluator {name!r} of {mechanism!r} has no joint-limit bit")
+    base, fused = name, None if limits is None else fused_evaluator(name, mechanism)
+    if fused is not None:  # the evaluator's program and the limit check in one kernel (its margin: bit 64)
+        name, inputs, limits = fused, {**inputs, "limits": limits}, None
     lim_ptr = None if limits is None else limits.ctypes.data
     if _chunked(name, mechanism, n, threads):
         outs, bad, status = _chunked_c.evaluate(name, inputs, geometry, n, mechanism, threads, tol, screen, length,
                                                 accuracy, limits, preset)
-        return (outs, bad, status) if with_status else (outs, bad)
+        return _base_outputs(outs, fused and base, inputs, geometry, n, mechanism, bad, status, with_status)
     args, _keep, outs = c_args(mechanism, name, inputs, geometry, n, preset)
     status = np.empty(n, dtype=np.uint8)
     bad = c_function(mechanism, name).status_limits(n, *args, tol, screen, length, int(accuracy), lim_ptr,
                                                      status.ctypes.data)
+    return _base_outputs(outs, fused and base, inputs, geometry, n, mechanism, bad, status, with_status)
+
+
+def _base_outputs(outs: dict, base: str | None, inputs: dict, geometry, n: int, mechanism: str, bad: int,
+                  status: np.ndarray, with_status: bool) -> tuple:
+    """What :func:`evaluate_status` returns: with a fused program (``base``: the evaluator it extends)
+    its outputs without the margin (that is in the status, bit 64), and the batch's last samples
+    evaluated again by ``base``'s own kernel.
+
+    The fused kernel's sample loop computes ``base``'s outputs with ``base``'s operations (the same
+    bits, derive/fused.py), but gcc compiles the two loops' scalar remainders differently: the
+    last sample of a batch of odd length could differ in its last bit (measured on the 3-RPS).
+    ``base``'s kernel on the batch's last ``m`` samples, ``m`` in [64, 128) and ``m = n`` modulo
+    64 (``n`` if smaller), runs them through the same vector loop and remainder as ``base`` over the
+    whole batch (any vector width divides 64), so the outputs are those of ``limits=False``."""
+    if base is None:
+        return (outs, bad, status) if with_status else (outs, bad)
+    outs.pop("min_limit_margin")
+    if bad:  # (no sample near a limit has a status of 0)
+        bad = _recheck_limits(mechanism, inputs, geometry, n, status, bad)
+    start = max(0, n - 64 - n % 64)
+    sig = signature(base, mechanism)
+    tail = {k: (v if k in SHARED else v[start:]) for k, v in inputs.items() if k != "limits"}
+    again = _call_c(mechanism, base, tail, geometry, n - start)
+    for port, _ in sig["outputs"]:
+        outs[port][start:] = again[port]
     return (outs, bad, status) if with_status else (outs, bad)
+
+
+def _recheck_limits(mechanism: str, inputs: dict, geometry, n: int, status: np.ndarray, bad: int) -> int:
+    """Bit 64 of the samples a fused program's status marked RECHECK (its margin within
+    :data:`parakin.runtime.c_status.RECHECK_BAND` of 0), from ``limit_check``'s kernel: the bit of a
+    separate ``limit_check`` over the whole batch, exactly (each sample in a window of 64 to 127
+    samples from a multiple of 64, so it runs in the same part of the kernel's loop as in the whole
+    batch: the vector loop, or at the batch's end the same remainder).  Returns the new count."""
+    near = np.flatnonzero(status & _status.RECHECK)
+    if len(near) == 0:
+        return bad
+    last = max(0, n - 64 - n % 64)  # the window of the batch's end (as in _base_outputs)
+    windows: dict[int, list[int]] = {}
+    for i in near.tolist():
+        a = i - i % 64
+        windows.setdefault(a if a + 128 <= n else last, []).append(i)
+    keep = np.uint8(0xFF & ~(_status.RECHECK | _status.STATUS_BITS["limit"]))
+    for a, members in windows.items():
+        b = n if a == last else a + 128
+        margin = _call_c(mechanism, "limit_check", {"g": inputs["g"][a:b], "limits": inputs["limits"]}, geometry,
+                         b - a)["min_limit_margin"][:, 0]
+        for i in members:
+            status[i] = (status[i] & keep) | (0 if margin[i - a] >= 0 else _status.STATUS_BITS["limit"])
+    return int(np.count_nonzero(status))
+
+
+_FUSED_OF = {base: fused for fused, base in FUSED.items()}
+
+
+def fused_evaluator(name: str, mechanism: str) -> str | None:
+    """The generated evaluator that runs ``name``'s own program and then ``limit_check``'s margin in
+    one kernel (:data:`parakin.formulas.evaluators.FUSED`, derive/fused.py: the same operations for
+    ``name``'s outputs, so the same bits), when the mechanism was generated with it; else None.
+
+    Parameters
+    ----------
+    name : str
+        A generated evaluator (``inverse_acceleration``).
+    mechanism : str
+        The mechanism's key.
+
+    Returns
+    -------
+    str or None
+        Its name (``inverse_acceleration_limited``): ``name``'s outputs, ``min_limit_margin`` before
+        the diagnostics, the ``limits`` input before ``geometry``.
+    """
+    fused = _FUSED_OF.get(name)
+    return fused if fused is not None and fused in manifest(mechanism)["signatures"] else None
 
 
 _CALLS = {"numpy": _call_numpy, "casadi": _call_casadi, "c": _call_c}
