@@ -130,3 +130,86 @@ def test_forward_calls_at_one_pose_with_the_default_guess_are_the_batched_ones(n
             np.testing.assert_array_equal(x, y[0])
     mask = m.forward_kinematics(q, backend="c", errors="mask")
     assert bool(mask.valid) and mask.value.shape == (3,)
+
+
+# --- issue 29 item 5, part 2: Python floats at one sample on 'numpy'; forward calls in one packed call
+
+
+def test_every_builtin_evaluator_has_a_float_program():
+    """The generated programs use only what the float namespace provides (else one sample would
+    quietly fall back to NumPy scalars, five times slower)."""
+    for name in BUILTINS:
+        mod = ev.numpy_module(get(name).key)
+        for evaluator in ev.manifest(get(name).key)["signatures"]:
+            assert ev.program(getattr(mod, evaluator)) is not None, (name, evaluator)
+
+
+@pytest.mark.parametrize("name", ["prs3", "delta"])
+def test_float_programs_give_the_numpy_scalar_bits_at_edges(name):
+    """The oracle: the generated function itself on NumPy scalars (no batch axis), every output to
+    the bit (NaN where NaN, the sign of zeros), on poses where divisions meet zeros and square roots negative
+    numbers (the float program raises there and NumPy's path decides), signed zeros, non-finite
+    rates, and rates of 1e300 whose products overflow to inf in both."""
+    m = get(name)
+    geo = m.default_geometry.as_tuple()
+    mod = ev.numpy_module(m.key)
+    rng = np.random.default_rng(13)
+    lo = np.array([lo for _, lo, _ in m.spec.workspace])
+    hi = np.array([hi for _, _, hi in m.spec.workspace])
+    span = hi - lo
+    rows = [np.zeros(len(lo)), -np.zeros(len(lo)), np.array(m.home_pose), lo - 5 * span, hi + 5 * span,
+            *rng.uniform(lo - 0.5 * span, hi + 0.5 * span, (10, len(lo)))]  # (far out: no limb reaches)
+    rates = [np.zeros(len(lo)), -np.zeros(len(lo)), np.full(len(lo), 1e300), np.array([np.nan, 1.0, 2.0][:len(lo)]),
+             np.array([np.inf, -1.0, 0.5][:len(lo)]), rng.normal(size=len(lo))]
+    seen = {"float": 0, "numpy": 0}
+    for evaluator, sig in ev.manifest(m.key)["signatures"].items():
+        fn = getattr(mod, evaluator)
+        for k, g in enumerate(rows):
+            x = rates[k % len(rates)]
+            inputs = {}
+            for port, shape in sig["inputs"]:
+                size = math.prod(shape)
+                if port == "geometry":
+                    continue
+                inputs[port] = (np.ascontiguousarray(m.default_limit_vector) if port == "limits" else
+                                rng.uniform(0.5, 2.0, size) if port in ev.SHARED else
+                                g[None] if port == "g" else np.resize(x, (1, size)))
+            with np.errstate(all="ignore"):
+                ref = fn(*(geo if p == "geometry" else inputs[p] if p in ev.SHARED else inputs[p][0]
+                           for p, _ in sig["inputs"]))
+            got = ev.evaluate(evaluator, inputs, geo, 1, "numpy", m.key)
+            for (port, _), want in zip(sig["outputs"], ref, strict=True):
+                np.testing.assert_array_equal(got[port][0], want, err_msg=f"{name} {evaluator} {port} row {k}")
+                # (zeros keep their sign; a NaN's sign bit is not specified by IEEE 754 for an operation
+                # like inf - inf, and no API result shows it: a non-finite output is invalid, masked by
+                # a NaN of the API's own or refused)
+                num = ~np.isnan(want)
+                assert np.array_equal(np.signbit(got[port][0])[num], np.signbit(want)[num]), (evaluator, port, k)
+            try:
+                ev.program(fn)(*ev._floats(inputs, geo, ev._plan(m.key, evaluator)[2]))
+                seen["float"] += 1
+            except (ArithmeticError, ValueError):
+                seen["numpy"] += 1
+    # (both paths taken on the 3-PRS; the Delta's programs meet no 1/0 or sqrt(-x) here: a limb out
+    # of reach is an arccos beyond [-1, 1], NaN on both paths)
+    assert seen["float"] > 50 and (name == "delta" or seen["numpy"] > 5), seen
+
+
+def test_float_minimum_and_maximum_follow_numpy():
+    """NaN propagates from either side, of two equal zeros the second is returned (np.minimum's
+    rule on one element), otherwise the smaller/larger."""
+    values = [0.0, -0.0, 1.0, -2.5, np.inf, -np.inf, np.nan]
+    for a in values:
+        for b in values:
+            for mine, ref in ((ev._minimum, np.minimum), (ev._maximum, np.maximum)):
+                want = ref(np.array([a]), np.array([b]))[0]
+                got = mine(a, b)
+                assert (np.isnan(want) and np.isnan(got)) or (got == want and np.signbit(got) == np.signbit(want)), (
+                    mine.__name__, a, b, got, want)
+
+
+def test_remembered_sine_keeps_the_sign_of_zero():
+    assert math.copysign(1.0, ev._Floats.sin(-0.0)) == -1.0 and math.copysign(1.0, ev._Floats.sin(0.0)) == 1.0
+    assert math.copysign(1.0, ev._Floats.sin(-0.0)) == -1.0  # (a second call: zeros are never remembered)
+    assert ev._Floats.sin(0.3) == float(np.sin(np.float64(0.3))) == ev._Floats.sin(0.3)
+    assert np.isnan(ev._Floats.arccos(2.0))  # (outside its domain: NaN, under the evaluators' errstate)

@@ -168,6 +168,10 @@ def enforce(mech, func: str, flat_g: np.ndarray, batch: tuple, geometry: tuple, 
         _, bad = ev.evaluate_status(check, inputs, geometry, n, mech.key, 0.0, 0.0, 1.0, False)
         if not bad:
             return valid
+    elif n == 1 and backend == "numpy":  # one sample (its own errstate): the signs without NumPy's reductions
+        margin = ev.evaluate(check, inputs, geometry, n, backend, mech.key)[port]
+        if not (valid[0] and any(x < 0.0 for x in margin.ravel().tolist())):
+            return valid
     else:  # the margins' signs first; the values (angles, the IK for strokes) only where one is < 0
         with np.errstate(invalid="ignore"):
             margin = ev.evaluate(check, inputs, geometry, n, backend, mech.key)[port]

@@ -139,6 +139,8 @@ def screen_accepts(name: str, out: Mapping[str, np.ndarray], inputs: Mapping[str
     -------
     bool
     """
+    if len(next(iter(out.values()), ())) == 1:  # one sample: the same tests without NumPy's reductions
+        return _screen_one(name, out, inputs, tol, length, accuracy)
     with np.errstate(invalid="ignore", over="ignore"):
         v = max((float(np.abs(inputs[p]).max(initial=0.0)) for p in _RATES if p in inputs), default=0.0)
         a = max((float(np.abs(inputs[p]).max(initial=0.0)) for p in _ACCELERATIONS if p in inputs), default=0.0)
@@ -161,6 +163,49 @@ def screen_accepts(name: str, out: Mapping[str, np.ndarray], inputs: Mapping[str
                 ss = np.einsum("ij,ij->i", flat, flat)
                 if not (float(ss.min()) >= thr2 and float(ss.max()) < math.inf):
                     return False
+    return True
+
+
+def _max_abs(x: np.ndarray) -> float:
+    """``np.abs(x).max(initial=0.0)`` of a small array: NaN wins, as in NumPy's reduction."""
+    m = 0.0
+    for v in x.ravel().tolist():
+        v = abs(v)
+        if v > m or v != v:
+            m = v
+    return m
+
+
+def _screen_one(name: str, out: Mapping[str, np.ndarray], inputs: Mapping[str, np.ndarray], tol: float,
+                length: float, accuracy: bool) -> bool:
+    """:func:`screen_accepts` of one sample in Python floats (~0.1 us a test instead of ~1.5 us a
+    NumPy reduction): a minimum passes a test exactly where every element does (NaN fails both).
+    The squared norm is summed in another order than einsum's, as the C screen's is: the threshold
+    it is compared with is widened by WIDENING (1e-9) against such rounding, so a sample within
+    rounding of it goes to the exact check either way (the results cannot differ)."""
+    v = max((_max_abs(inputs[p]) for p in _RATES if p in inputs), default=0.0)
+    a = max((_max_abs(inputs[p]) for p in _ACCELERATIONS if p in inputs), default=0.0)
+    scale = max(length, 1.0)
+    thr = output_threshold(v * scale, a * scale, length)
+    thr2 = thr * thr * (1.0 + WIDENING) if accuracy and thr > 0.0 else -1.0
+    for p, y in out.items():
+        if not y.size or is_limit_port(p, name):
+            continue
+        values = y.ravel().tolist()
+        if p in _REACH:
+            for x in values:
+                if not x >= 0.0:
+                    return False
+        elif p in _MEASURES:
+            for x in values:
+                if not x > tol or (accuracy and not x >= SCREEN):
+                    return False
+        else:
+            ss = 0.0
+            for x in values:
+                ss += x * x  # (Python floats overflow to inf, not an exception)
+            if not (ss >= thr2 and ss < math.inf):
+                return False
     return True
 
 

@@ -23,8 +23,13 @@ same; :mod:`parakin.prs3` does the validation and reshaping.
 
 from __future__ import annotations
 
+import builtins
+import math
 import os
 import threading
+import types
+from collections.abc import Callable
+from typing import Any
 
 import numpy as np
 
@@ -43,7 +48,7 @@ from parakin.runtime.artifacts import (
 from parakin.runtime.c_build import c_args, c_function, compile_c, compiler_works
 from parakin.runtime.c_sources import has_limit_bit
 from parakin.runtime.cache import cache_dir
-from parakin.runtime.memo import clear_caches
+from parakin.runtime.memo import clear_caches, loaded
 
 # (check_files, compile_c, cache_dir, manifest and clear_caches are re-exported: the one
 # front door of the runtime for the command line and the tests)
@@ -152,19 +157,15 @@ def _call_numpy(mechanism, name, inputs, geometry, n):
     """The generated NumPy function on chunks of the batch.  It is batch first, like
     ``inputs`` (``(n, k)``), so a chunk is a slice (no copy) and its outputs go straight
     into place; the chunks bound the temporaries of the straight-line program.  One sample is
-    evaluated without its batch axis: the program's intermediates are then NumPy scalars, whose
-    operations cost about a fifth of those on one-element arrays (the same IEEE operations, so
-    the same bits; tests/test_small_calls.py compares every evaluator)."""
+    evaluated without its batch axis, in Python floats (:func:`one_sample`),
+    else NumPy scalars, whose operations cost about a fifth of those on one-element arrays (the
+    same IEEE operations, so the same bits; tests/test_small_calls.py compares every evaluator)."""
+    if n == 1:
+        return one_sample(mechanism, name, inputs, geometry)
     fn = getattr(numpy_module(mechanism), name)
     sig = signature(name, mechanism)
     outs = {o: np.empty((n,) + shape) for o, shape in sig["outputs"]}
     with np.errstate(invalid="ignore", divide="ignore", over="ignore"):
-        if n == 1:
-            res = fn(*(geometry if i == "geometry" else inputs[i] if i in SHARED else inputs[i][0]
-                       for i, _ in sig["inputs"]))
-            for (o, _), val in zip(sig["outputs"], res, strict=True):
-                outs[o][0] = val
-            return outs
         for start in range(0, n, NUMPY_CHUNK):
             stop = min(n, start + NUMPY_CHUNK)
             res = fn(*(geometry if i == "geometry" else inputs[i] if i in SHARED else inputs[i][start:stop]
@@ -272,3 +273,186 @@ def evaluate(name: str, inputs: dict, geometry, n: int, backend: str = "numpy",
     if backend == "c" and threads > 1 and _chunked(name, mechanism, n, threads):
         return _chunked_c.evaluate(name, inputs, geometry, n, mechanism, threads)[0]
     return _CALLS[backend](mechanism, name, inputs, geometry, n)
+
+
+# One sample of a generated NumPy evaluator in Python floats (issue 29: the NumPy backend at N = 1).
+#
+# The generated NumPy programs (``generated/<name>/numpy_<name>.py``) are straight-line code:
+# arithmetic, a few functions of ``np`` and indexing of their inputs.  On one sample without its
+# batch axis their intermediates are NumPy scalars, whose every operation goes through NumPy's
+# dispatch (~0.1 us); on Python floats the same operation costs ~0.02 us.  :func:`program` runs a
+# generated function's own code object with ``np`` bound to :class:`_Floats` instead, which keeps
+# every result bit for bit:
+#
+# * ``+ - * /`` and comparisons are the same IEEE double operations on floats and on NumPy scalars;
+# * ``sqrt`` is correctly rounded in both (``math.sqrt``), ``abs`` is exact;
+# * ``minimum``/``maximum``/``where``/``isfinite`` are written with NumPy's own rules (NaN
+#   propagates, of two equal zeros the second is returned);
+# * the transcendental functions (``sin``, ``cos``, ``arccos``, ``arctan2``) are NumPy's ufuncs
+#   themselves (their results may differ from libm's in the last bit on some CPUs), converted to
+#   float and remembered by argument.
+#
+# Where Python would raise and NumPy returns inf or NaN (a division by zero at a singularity, the
+# square root of a negative reach), :func:`one_sample` evaluates the sample with NumPy scalars
+# instead (the reference).  A function that uses anything else of ``np`` (a user's
+# description generated with other functions) has no float program (:func:`program` is None).
+
+
+def _minimum(a: float, b: float) -> float:
+    # NumPy's scalar rule: a where a < b or a is NaN, else b (so NaN in either propagates, and
+    # of 0.0 and -0.0 the second is returned, as np.minimum does)
+    return a if (a < b or a != a) else b
+
+
+def _maximum(a: float, b: float) -> float:
+    return a if (a > b or a != a) else b
+
+
+_MEMO_SIZE = 4096  # remembered arguments per function (the joint limits' angles recur at every call)
+
+
+def _remembered(f: np.ufunc, quiet: Callable[[float], bool]):
+    """``f`` of one float: NumPy's own loop (the same bits as on a NumPy scalar), remembered by argument.
+
+    The limit checks take the sine and cosine of the limits themselves, the same numbers at every
+    call (a dictionary look-up costs about half the ufunc's call).  A float equal to another has
+    the same bits except 0.0 and -0.0 (sin keeps the sign): zeros are never remembered.  Outside
+    ``quiet`` (where NumPy would warn: sin(inf), arccos(2)) the call is under the evaluators'
+    ``np.errstate``, as on NumPy scalars."""
+    memo: dict = {}
+
+    def call(x: float) -> float:
+        y = memo.get(x)
+        if y is None:
+            if quiet(x):
+                y = float(f(x))
+            else:
+                with np.errstate(invalid="ignore", divide="ignore", over="ignore"):
+                    y = float(f(x))
+            if x != 0.0:
+                if len(memo) >= _MEMO_SIZE:
+                    memo.clear()
+                memo[x] = y
+        return y
+
+    call.__name__ = f.__name__
+    return call
+
+
+def _arctan2(y: float, x: float) -> float:
+    return float(np.arctan2(y, x))  # (no warning for any pair: no errstate needed)
+
+
+def _no_batch(*_: Any) -> tuple:
+    return ()  # (every input is one sample: the batch shape is empty)
+
+
+class _Floats:
+    """What the generated programs use of ``np``, on Python floats (see the module's docstring)."""
+
+    sin, cos = _remembered(np.sin, math.isfinite), _remembered(np.cos, math.isfinite)
+    arccos = _remembered(np.arccos, lambda x: -1.0 <= x <= 1.0)
+    arctan2 = staticmethod(_arctan2)
+    sqrt = staticmethod(math.sqrt)
+    abs = staticmethod(builtins.abs)
+    minimum, maximum = staticmethod(_minimum), staticmethod(_maximum)
+    isfinite = staticmethod(math.isfinite)
+    where = staticmethod(lambda c, a, b: a if c else b)
+    inf = math.inf
+    empty = staticmethod(np.empty)  # (the outputs are arrays of the port shape, filled by float)
+    shape = staticmethod(_no_batch)
+    broadcast_shapes = staticmethod(_no_batch)
+
+
+_ATTRIBUTES = frozenset(k for k in vars(_Floats) if not k.startswith("_"))
+_NAMES = _ATTRIBUTES | {"np"}  # every global and attribute name a program may use
+
+
+@loaded
+def program(fn: types.FunctionType) -> types.FunctionType | None:
+    """``fn``'s code with ``np`` bound to :class:`_Floats`, or None where ``fn`` uses a name
+    outside :data:`_NAMES` (another global or another function of ``np``).
+
+    Parameters
+    ----------
+    fn : function
+        A function of a generated NumPy module.
+
+    Returns
+    -------
+    function or None
+        Called with the arguments of :func:`call` (floats for one sample)."""
+    code = fn.__code__
+    if not set(code.co_names) <= _NAMES or fn.__closure__ or code.co_consts and any(
+            isinstance(c, types.CodeType) for c in code.co_consts):  # (nested code would see np itself)
+        return None
+    return types.FunctionType(code, {"np": _Floats, "__builtins__": builtins}, fn.__name__, fn.__defaults__)
+
+
+_KEYS = tuple((Ellipsis, k) for k in range(64))
+
+
+@loaded
+def _plan(mechanism: str, name: str) -> tuple:
+    """The generated function, its float program, its inputs (name, batched) and its outputs
+    (name, shape with the batch axis of one sample), looked up once."""
+    fn = getattr(numpy_module(mechanism), name)
+    sig = signature(name, mechanism)
+    ins = tuple((p, p not in SHARED) for p, _ in sig["inputs"])
+    return fn, program(fn), ins, tuple((o, (1,) + tuple(shape)) for o, shape in sig["outputs"])
+
+
+def _floats(inputs: dict, geometry: Any, ins: tuple) -> list | None:
+    """The float program's arguments: a batched input (one row) indexed as ``g[..., 0]``, a shared
+    one as ``inertia[0]``; None for an input the generator does not write (NumPy's path takes it)."""
+    args = []
+    for p, batched in ins:
+        a = geometry if p == "geometry" else inputs[p]
+        if isinstance(a, np.ndarray):
+            if batched:
+                a = a[0]
+            if a.ndim != 1 or (batched and len(a) > len(_KEYS)):
+                return None
+            a = dict(zip(_KEYS, a.tolist())) if batched else a.tolist()
+        args.append(a)
+    return args
+
+
+def one_sample(mechanism: str, name: str, inputs: dict, geometry: Any) -> dict:
+    """Generated evaluator ``name`` on one sample: in Python floats where the float program exists
+    and Python raises nothing (1/0 and sqrt(-x) do where NumPy returns inf and NaN), else the
+    generated function on NumPy scalars (the reference); the same bits either way.
+
+    Parameters
+    ----------
+    mechanism, name : str
+        The mechanism's key and the generated evaluator.
+    inputs : dict of str to ndarray
+        The batched inputs, shape (1, k); the shared ones as they are.
+    geometry : sequence of float
+
+    Returns
+    -------
+    dict of str to ndarray
+        Output name -> array of shape ``(1,) + port shape`` (as :func:`parakin.runtime.evaluators.evaluate`).
+    """
+    fn, prog, ins, outs = _plan(mechanism, name)
+    res = None
+    if prog is not None:
+        args = _floats(inputs, geometry, ins)
+        if args is not None:
+            try:
+                res = prog(*args)
+            except (ArithmeticError, ValueError):  # (1/0 or sqrt(-x): NumPy's inf and NaN decide)
+                res = None
+    if res is None:
+        with np.errstate(invalid="ignore", divide="ignore", over="ignore"):
+            res = fn(*(geometry if p == "geometry" else inputs[p][0] if batched else inputs[p] for p, batched in ins))
+    values = {}
+    for (o, shape), val in zip(outs, res, strict=True):
+        if type(val) is np.ndarray and val.shape == shape[1:]:
+            values[o] = val.reshape(shape)  # (a fresh array of the program's: no copy)
+        else:
+            values[o] = arr = np.empty(shape)
+            arr[0] = val
+    return values
