@@ -213,3 +213,58 @@ def test_remembered_sine_keeps_the_sign_of_zero():
     assert math.copysign(1.0, ev._Floats.sin(-0.0)) == -1.0  # (a second call: zeros are never remembered)
     assert ev._Floats.sin(0.3) == float(np.sin(np.float64(0.3))) == ev._Floats.sin(0.3)
     assert np.isnan(ev._Floats.arccos(2.0))  # (outside its domain: NaN, under the evaluators' errstate)
+
+
+@pytest.mark.parametrize("name", ["prs3", "rps3", "delta"])
+def test_small_forward_calls_are_the_general_paths_values(name):
+    """The small path (float64 arrays, default options) against the general path forced by an
+    explicit g0 of the home pose (the same kernel on the same inputs): the same bits, for one pose,
+    a batch of one and a batch of five, raised and masked, with and without the limits."""
+    m = get(name)
+    home = np.array(m.home_pose)
+    rng = np.random.default_rng(17)
+    g = home + rng.uniform(-0.05, 0.05, (5, len(home)))
+    q = m.inverse_kinematics(g, backend="c")
+    qd, qdd = rng.normal(size=q.shape), rng.normal(size=q.shape)
+    for sl in (2, slice(2, 3), slice(None)):
+        for kw in ({}, {"limits": False}, {"errors": "mask"}):
+            a = m.forward_kinematics(q[sl], backend="c", **kw)
+            b = m.forward_kinematics(q[sl], g0=np.broadcast_to(home, q[sl].shape).copy(), backend="c", **kw)
+            if "errors" in kw:
+                assert a.valid.all() and a.valid.shape == b.valid.shape
+                a, b = a.value, b.value
+            assert a.shape == b.shape and a.flags.writeable
+            np.testing.assert_array_equal(a, b)
+            kept = a.copy()
+            m.forward_kinematics(q[sl][::-1].copy(), backend="c", **kw)  # (a fresh result: not the slot's buffer)
+            np.testing.assert_array_equal(a, kept)
+            fa = m.forward_motion(q[sl], qd[sl], qdd[sl], **kw)
+            fb = m.forward_motion(q[sl], qd[sl], qdd[sl], g0=np.broadcast_to(home, q[sl].shape).copy(), **kw)
+            if "errors" in kw:
+                fa, fb = fa.value, fb.value
+            for x, y in zip(fa, fb, strict=True):
+                assert x.shape == y.shape
+                np.testing.assert_array_equal(x, y)
+
+
+def test_small_forward_calls_keep_the_general_messages():
+    """Where the kernel's status is set the general path decides: a NaN is reported as the
+    argument's own error (not as a non-convergence), an unreachable q as before, a mask as before."""
+    m = get("prs3")
+    q = m.inverse_kinematics(np.array([0.1, 0.05, 0.665]), backend="c")
+    bad = q.copy()
+    bad[1] = np.nan
+    for call in (lambda x: m.forward_kinematics(x, backend="c"), lambda x: m.forward_motion(x, q, q, backend="c")):
+        with pytest.raises(ValueError) as small:
+            call(bad)
+        with pytest.raises(ValueError) as general:
+            call(bad.tolist())  # (a list: never the small path)
+        assert str(small.value) == str(general.value) and "finite" in str(small.value)
+    for far in (q + [3.0, 0.0, 0.0], q + 5.0):  # (no pose; a pose beyond the strokes)
+        with pytest.raises(ValueError) as small:
+            m.forward_kinematics(far, backend="c")
+        with pytest.raises(ValueError) as general:
+            m.forward_kinematics(far.tolist(), backend="c")
+        assert type(small.value) is type(general.value) and str(small.value) == str(general.value)
+        res = m.forward_motion(np.stack([q, far]), np.zeros((2, 3)), np.zeros((2, 3)), backend="c", errors="mask")
+        assert res.valid.tolist() == [True, False] and np.isnan(res.value.g[1]).all()

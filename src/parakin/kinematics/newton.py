@@ -12,7 +12,9 @@ methods (documented there).
 
 from __future__ import annotations
 
+import ctypes
 import math
+import threading
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
@@ -20,15 +22,17 @@ from numpy.typing import ArrayLike
 
 from parakin.core.joint_limits import enforce
 from parakin.core.validity import DEFAULT_SINGULARITY_TOL, check_options, result, sample_label
-from parakin.errors import SingularConfigurationError
+from parakin.errors import CompilerUnavailableError, SingularConfigurationError
 from parakin.formulas.backend import NUMPY
 from parakin.inputs import flat_batch
 from parakin.mechanisms import DescriptionError
 from parakin.results import ForwardMotion, Masked, ordinary_acceleration
+from parakin.runtime import c_call_slots as call_slots
 from parakin.runtime import c_forward as forward_c
 from parakin.runtime import evaluators as ev
 from parakin.runtime import threads as batch_threads
-from parakin.runtime.evaluators import DEFAULT_BACKEND
+from parakin.runtime.evaluators import DEFAULT_BACKEND, resolve_backend
+from parakin.runtime.memo import on_clear
 from parakin.runtime.tolerances import (
     ACCURACY_ATOL,
     ACCURACY_RTOL,
@@ -96,6 +100,12 @@ def forward_kinematics(mech: MechanismLike, q: ArrayLike, *, g0: ArrayLike | Non
     g : ndarray, shape (..., n_g), or Masked
         The pose in the canonical chart.
     """
+    small = _small_batch(mech, {"q": q}, "g", g0, geometry, backend, errors, limits, threads) if type(tol) is float and (
+        0.0 < tol <= FORWARD_TOL_MAX) and type(max_iterations) is int and 1 <= max_iterations <= FORWARD_MAX_ITERATIONS_MAX else None
+    if small is not None:  # (every check below passes but the arrays' finite values: the kernel's status tells)
+        batch, flat, constants = small
+        return _forward_c(mech, flat, batch, constants[0], tol, max_iterations, 1, limits, errors,
+                          lambda: _with_guess("forward_kinematics", mech, {"q": (q, mech.f)}, "g", None), constants)
     backend = check_options("forward_kinematics", backend, errors, 0.0)
     tol, max_iterations = newton_options("forward_kinematics", tol, max_iterations)
     f, ng, _ = _sizes(mech)
@@ -151,21 +161,80 @@ def forward_kinematics(mech: MechanismLike, q: ArrayLike, *, g0: ArrayLike | Non
     return _finish(mech, g, err, valid, batch, flat, tol, steps, errors, ng, geo, limits, backend)
 
 
-def _forward_c(mech, flat, batch, geo, tol, max_iterations, nthreads, limits, errors):
+def _forward_c(mech, flat, batch, geo, tol, max_iterations, nthreads, limits, errors, recheck=None, constants=None):
     """:func:`forward_kinematics` on backend 'c': the Newton kernel, which also checks the joint
-    limits at the poses it finds (status 64)."""
+    limits at the poses it finds (status 64).  ``recheck``: the arrays' checks that
+    :func:`_small_batch` left to the status, run (raising their errors) where a status is set;
+    ``constants``: its geometry, limits and length (the call through :func:`_small_kinematics`)."""
     ng = _sizes(mech)[1]
     lim = mech.limit_vector("forward_kinematics", limits)
-    g, err, status = forward_c.forward_kinematics(mech.key, flat["q"], flat["g"], geo, tol, max_iterations, nthreads,
-                                                  lim)
+    if constants is not None:
+        g, err, status = _small_kinematics(mech, flat, tol, max_iterations, constants)
+    else:
+        g, err, status = forward_c.forward_kinematics(mech.key, flat["q"], flat["g"], geo, tol, max_iterations,
+                                                      nthreads, lim)
     checked = lim is not None or limits is False or not mech.has_joint_limits  # (None else: bad limits=)
-    if checked and not status.any():  # converged (and inside the limits): the result as it is
+    if checked and not (status[0] if len(status) == 1 else status.any()):  # converged (and inside the limits)
         out = g.reshape(batch + (ng,))  # (the kernel's fresh output)
         return Masked(out, np.ones(batch, dtype=bool)) if errors == "mask" else out
+    if recheck is not None:
+        flat = recheck()[1]  # (a NaN or an infinite q raises here, as it would have before the kernel)
     inside = lim is not None and not (status == 64).any()  # (else the general check decides)
     # (the kernel does not count a sample's steps: it stops each one at convergence or a stall)
     return _finish(mech, g, err, status != 1, batch, flat, tol, f"at most {max_iterations}", errors, ng, geo,
                    limits, "c", inside)
+
+
+_ND, _F64 = np.ndarray, np.dtype(np.float64)
+
+
+def _small_batch(mech: MechanismLike, arrays: dict, key: str, g0: Any, geometry: Any, backend: Any, errors: Any,
+                 limits: Any, threads: Any) -> tuple[tuple[int, ...], dict, tuple] | None:
+    """``(batch, flat, constants)`` of a few samples on backend 'c' where the general path's checks
+    cannot fail but for non-finite values, which the kernels' status sets a bit for (the caller
+    then runs them).
+
+    For the arguments a caller passes most (float64 arrays of one batch shape of at most
+    :data:`parakin.runtime.c_forward._SMALL` samples, the default guess, geometry and limits, valid
+    ``backend``, ``errors`` and ``threads``): their type tests instead of the conversions of
+    :func:`parakin.inputs.flat_batch` (~5 us at one pose against a ~2 us Newton kernel); ``flat``
+    holds the arrays (or views of shape (n, f)) and, as ``key``, the home pose; ``constants``: the
+    default geometry, the limit vector (None: none) and the characteristic length.  None: the
+    general path decides.  (The caller tests its own float options first.)"""
+    if g0 is not None or geometry is not None or (limits is not None and limits is not False):
+        return None
+    if type(backend) is not str or type(errors) is not str or errors not in ("raise", "mask") or (
+            threads is not None and (type(threads) is not int or threads < 1)):
+        return None
+    shape = None
+    for x in arrays.values():
+        if type(x) is not _ND or x.dtype is not _F64 or (shape is not None and x.shape != shape):
+            return None
+        shape = x.shape
+    f, home1, geo, lim, length = _constants(mech)
+    if not shape or shape[-1] != f or not 1 <= (n := math.prod(batch := shape[:-1])) <= forward_c._SMALL:
+        return None
+    if backend != "c" and (backend != "auto" or resolve_backend(backend, "forward_kinematics") != "c"):
+        return None
+    flat = {k: x if len(shape) == 2 else x[None] if len(shape) == 1 else x.reshape(n, f) for k, x in arrays.items()}
+    flat[key] = home1 if n == 1 else np.tile(home1, (n, 1))  # (read only: the kernel copies it)
+    return batch, flat, (geo, None if limits is False else lim, length)
+
+
+_CONSTANTS: dict[int, tuple] = {}  # id(spec) -> (spec, f, home (1, n_g), geometry, limit vector, length)
+
+
+def _constants(mech: MechanismLike) -> tuple:
+    """f, the home pose as one read-only sample (1, n_g), the default geometry, the description's
+    limit vector (None: no limits) and the characteristic length, computed once per description."""
+    spec = mech.spec
+    hit = _CONSTANTS.get(id(spec))
+    if hit is None or hit[0] is not spec:  # (a new description object: never an id reused by another)
+        f, _, home = _sizes(mech)
+        geo = mech.geometry_values("forward_kinematics", None)
+        hit = _CONSTANTS[id(spec)] = (spec, f, home[None], geo, mech.limit_vector("forward_kinematics", None),
+                                      mech.characteristic_length(geo))
+    return hit[1:]
 
 
 def _with_guess(func: str, mech: MechanismLike, named: dict, key: str, g0: Any) -> tuple[tuple[int, ...], dict]:
@@ -284,18 +353,30 @@ def forward_motion(mech: MechanismLike, q: ArrayLike, q_a_dot: ArrayLike, q_a_dd
     -------
     ForwardMotion, or Masked of it
     """
-    backend = check_options("forward_motion", backend, errors, singularity_tol)
-    newton_options("forward_motion", tol)
-    f, ng, _ = _sizes(mech)
-    batch, flat = _with_guess("forward_motion", mech, {"q": (q, f), "q_a_dot": (q_a_dot, f), "q_a_ddot": (q_a_ddot, f)},
-                              "g0", g0)
+    small = _small_batch(mech, {"q": q, "q_a_dot": q_a_dot, "q_a_ddot": q_a_ddot}, "g0", g0, geometry, backend, errors,
+                         limits, threads) if type(tol) is float and 0.0 < tol <= FORWARD_TOL_MAX and type(
+        singularity_tol) in (float, int) and 0 <= singularity_tol < 1 else None
     # backend 'c': one C call evaluates everything and screens every check below; where a status
     # is set, the separate calls decide validity (their errors, masks and messages) and the values
     # stay those of the one call (a sample's values do not depend on the other samples)
-    fast = _one_call(mech, flat, geometry, singularity_tol, tol, limits, threads) if backend == "c" else None
-    if fast is not None and not fast[1].any():
-        out = ForwardMotion(*(x.reshape(batch + x.shape[1:]) for x in fast[0]))
-        return Masked(out, np.ones(batch, dtype=bool)) if errors == "mask" else out
+    if small is not None:  # (every check of the arguments passes but their finite values: the status tells)
+        batch, flat, constants = small
+        fast = _one_call(mech, flat, geometry, singularity_tol, tol, limits, threads, constants)
+        if fast is not None and not (fast[1][0] if len(fast[1]) == 1 else fast[1].any()):
+            out = fast[0] if len(batch) == 1 else ForwardMotion(*(x.reshape(batch + x.shape[1:]) for x in fast[0]))
+            return Masked(out, np.ones(batch, dtype=bool)) if errors == "mask" else out
+        backend = "c"  # (what 'auto' resolved to; a NaN or an infinite input raises below, as before the call)
+    else:
+        backend = check_options("forward_motion", backend, errors, singularity_tol)
+        newton_options("forward_motion", tol)
+    f, ng, _ = _sizes(mech)
+    batch, flat = _with_guess("forward_motion", mech, {"q": (q, f), "q_a_dot": (q_a_dot, f), "q_a_ddot": (q_a_ddot, f)},
+                              "g0", g0)
+    if small is None:
+        fast = _one_call(mech, flat, geometry, singularity_tol, tol, limits, threads) if backend == "c" else None
+        if fast is not None and not fast[1].any():
+            out = ForwardMotion(*(x.reshape(batch + x.shape[1:]) for x in fast[0]))
+            return Masked(out, np.ones(batch, dtype=bool)) if errors == "mask" else out
     fk = mech.forward_kinematics(flat["q"], g0=flat["g0"], geometry=geometry, tol=tol, errors=errors,
                                  backend="c" if backend == "c" else "numpy", limits=limits, threads=threads)
     # (the limits were checked at Newton's poses: not again, and not at the perturbed poses below)
@@ -319,15 +400,18 @@ def forward_motion(mech: MechanismLike, q: ArrayLike, q_a_dot: ArrayLike, q_a_dd
 
 
 def _one_call(mech: MechanismLike, flat: dict, geometry: Any, singularity_tol: float, tol: float, limits: Any,
-              threads: int | None) -> tuple[ForwardMotion, np.ndarray] | None:
+              threads: int | None, constants: tuple | None = None) -> tuple[ForwardMotion, np.ndarray] | None:
     """:func:`forward_motion` on backend 'c' in one C call per chunk (``forward_motion_screened``):
     Newton, twist, accelerator, the ordinary acceleration, and as status bits every check of
     the separate calls (convergence, the joint limits at Newton's poses, validity and the
     accuracy screen of forward_velocity and forward_accelerator, :func:`_pose_error`): a
     status of 0 implies that they accept the sample.  Returns the flat motion and the status,
     or None for what the separate calls refuse with their own messages (bad threads or
-    limits) and an empty batch (a bad tol is refused before)."""
+    limits) and an empty batch (a bad tol is refused before).  ``constants``: the geometry, limit
+    vector and length :func:`_small_batch` found (its options need no check)."""
     n = len(flat["q"])
+    if constants is not None:  # (a small batch: one thread; the packed entry point computes the thresholds)
+        return _small_motion(mech, flat, singularity_tol, tol, constants)
     if n == 0:
         return None
     nthreads = batch_threads.for_batch(threads, "forward_kinematics", n)  # (its message, as the separate calls)
@@ -341,6 +425,99 @@ def _one_call(mech: MechanismLike, flat: dict, geometry: Any, singularity_tol: f
     g, twist, A, acc, status = forward_c.forward_motion_screened(
         mech.key, flat["q"], flat["q_a_dot"], flat["q_a_ddot"], flat["g0"], geo, lim, params, tol, FORWARD_MAX_ITERATIONS, nthreads)
     return ForwardMotion(g, twist, A, acc), status
+
+
+class _MotionSlots(threading.local):
+    def __init__(self) -> None:
+        self.slots: dict = {}
+        self.generation = _slot_generation
+
+
+_slot_generation = 0  # counts clear_caches(): every thread's slots of older kernels are dropped
+_motion_slots = _MotionSlots()
+
+
+@on_clear
+def _forget_motion_slots() -> None:
+    global _slot_generation
+    _slot_generation += 1
+
+
+def _small_slot(mech: MechanismLike, flat: dict, names: tuple[str, ...], constants: tuple, motion: bool) -> tuple:
+    """This thread's slot of :mod:`parakin.runtime.c_forward` for the mechanism, the kind of call and
+    the arrays' shape, its guess (the home pose), geometry and limits copied in once: ``(mech,
+    slot, its inputs, the extension's call or None, its handle, the screen's parameters by
+    singularity_tol)``.  The extension (:func:`parakin.runtime.c_call_slots.fastcall_module`)
+    copies the arrays ``names`` of ``flat`` in and calls the packed kernel (~0.1 us an array
+    instead of ~0.3 us a NumPy copy and ~0.5 us a ctypes call); None where it is not built."""
+    local = _motion_slots
+    if local.generation != _slot_generation:
+        local.slots.clear()
+        local.generation = _slot_generation
+    shape = flat[names[0]].shape
+    key = (id(mech), shape, motion, constants[1] is None)  # (with the limits or without: limits=False)
+    hit = local.slots.get(key)
+    if hit is None or hit[0] is not mech:  # (never the slot of another object that had the same id)
+        geo, lim, _ = constants
+        n, f, ng = shape[0], shape[1], flat["g0" if motion else "g"].shape[1]
+        s = (forward_c._MotionSlot if motion else forward_c._Slot)(mech.key, n, f, ng, len(geo))
+        s.g0[...] = flat["g0" if motion else "g"]
+        s.set_options(geo, 0.0, FORWARD_MAX_ITERATIONS, lim)
+        bufs = [s.q, s.qd, s.qdd] if motion else [s.q]
+        try:
+            ext = call_slots.fastcall_module()
+        except CompilerUnavailableError:
+            ext = None
+        call = handle = None
+        if ext is not None:  # (the buffers' shapes as the arrays come: their bytes are the same)
+            handle = ext.make(ctypes.cast(s.fn, ctypes.c_void_p).value, ctypes.addressof(s.args),
+                              tuple(b.ctypes.data for b in bufs), tuple(flat[k].shape for k in names))
+            call = ext.call
+        if len(local.slots) >= 16:
+            local.slots.clear()
+        hit = local.slots[key] = (mech, s, bufs, call, handle, {})
+    return hit
+
+
+def _small_run(hit: tuple, flat: dict, names: tuple[str, ...]) -> None:
+    """One call of the kernel of :func:`_small_slot`'s slot on the arrays ``names`` of ``flat``."""
+    _, s, bufs, call, handle, _ = hit
+    if call is None or call(handle, *(flat[k] for k in names)) < 0:  # (-1: an array it does not copy)
+        for buf, k in zip(bufs, names, strict=True):
+            buf[...] = flat[k]
+        s.fn(s.arg)
+
+
+_MOTION_INPUTS = ("q", "q_a_dot", "q_a_ddot")
+
+
+def _small_motion(mech: MechanismLike, flat: dict, singularity_tol: float, tol: float,
+                  constants: tuple) -> tuple[ForwardMotion, np.ndarray]:
+    """:func:`_one_call` of :func:`_small_batch`'s arrays through :func:`_small_slot` (the inputs
+    and the kernel of ``forward_motion_screened``: the same values)."""
+    hit = _small_slot(mech, flat, _MOTION_INPUTS, constants, True)
+    s, params = hit[1], hit[5]
+    if tol != s._last[1]:
+        s.set_options(s._last[0], tol, FORWARD_MAX_ITERATIONS, s.lim)
+    p = params.get(singularity_tol)
+    if p is None:  # (the screen's parameters by singularity_tol: copied in when it changes)
+        p = params[singularity_tol] = forward_c.screen_parameters(singularity_tol, constants[2])
+    if p is not s.params_from:
+        s.params[...] = s.params_from = p
+    _small_run(hit, flat, _MOTION_INPUTS)
+    return ForwardMotion(s.g.copy(), s.tw.copy(), s.ac.copy(), s.acc.copy()), s.status.copy()
+
+
+def _small_kinematics(mech: MechanismLike, flat: dict, tol: float, max_iterations: int,
+                      constants: tuple) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """``forward_c.forward_kinematics`` of :func:`_small_batch`'s arrays through :func:`_small_slot`
+    (the same inputs and kernel: the same values)."""
+    hit = _small_slot(mech, flat, ("q",), constants, False)
+    s = hit[1]
+    if tol != s._last[1] or max_iterations != s._last[2]:
+        s.set_options(s._last[0], tol, max_iterations, s.lim)
+    _small_run(hit, flat, ("q",))
+    return s.g.copy(), s.res.copy(), s.status.copy()
 
 
 def _pose_error(mech, g, flat, twist, A, valid, batch, kw, errors):

@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import ctypes
 import threading
+from typing import Any
 
 import numpy as np
 
@@ -107,18 +108,14 @@ def forward_kinematics(mechanism: str, q, g0, geometry, tol: float, max_iteratio
         0 converged (and inside the limits), 1 not converged, 64 converged beyond a limit.
     """
     n = len(q)
-    lim = _c(limits) if limits is not None else None
     if 0 < n <= _SMALL:  # preallocated buffers and one packed argument (reading addresses costs ~1 us each)
         s = _slot(mechanism, n, q.shape[1], g0.shape[1], len(geometry))
         s.q[...] = q
         s.g0[...] = g0
-        s.geo[...] = geometry
-        s.args.tol, s.args.max_iterations = float(tol), int(max_iterations)
-        if lim is not s.lim:  # (the description's limits: the same array at every call)
-            s.lim = lim
-            s.args.limits = lim.ctypes.data if lim is not None else None
+        s.set_options(geometry, tol, max_iterations, limits)
         s.fn(s.arg)
         return s.g.copy(), s.res.copy(), s.status.copy()
+    lim = _c(limits) if limits is not None else None
     q, g0, geo = _c(q), _c(g0), _c(geometry)
     g = np.empty_like(g0)
     res = np.empty(n)
@@ -134,7 +131,30 @@ def forward_kinematics(mechanism: str, q, g0, geometry, tol: float, max_iteratio
 _SMALL = 64  # batches up to this size go through a per-thread slot
 
 
-class _Slot:
+class _Options:
+    """What a slot's packed argument holds besides the batch: set only where it changed (a ctypes
+    field costs ~0.1 us to write, the geometry's copy ~0.5 us, reading an address ~1 us)."""
+
+    geo: np.ndarray
+    args: Any
+    lim: np.ndarray | None
+    _last: tuple | None = None
+
+    def set_options(self, geometry, tol: float, max_iterations: int, limits) -> None:
+        """The geometry (sequence of float), Newton's options and the limits (None: none)."""
+        opts = (tuple(geometry), tol, max_iterations)
+        if opts != self._last:  # (the geometry tuple and the options: equal values, the same doubles)
+            self.geo[...] = opts[0]
+            self.args.tol, self.args.max_iterations = float(tol), int(max_iterations)
+            self._last = opts
+        # (the description's limits: the same array at every call, whose memory the kernel reads)
+        lim = None if limits is None else limits if limits is self.lim else _c(limits)
+        if lim is not self.lim:
+            self.lim = lim
+            self.args.limits = lim.ctypes.data if lim is not None else None
+
+
+class _Slot(_Options):
     """Buffers of one batch size and the packed argument of ``forward_kinematics_packed``."""
 
     def __init__(self, mechanism: str, n: int, f: int, ng: int, n_geo: int) -> None:
@@ -208,12 +228,24 @@ def forward_motion(mechanism: str, q, q_a_dot, q_a_ddot, g0, geometry, tol: floa
 N_PARAMS = 7
 
 
+_PARAMS: dict = {}  # (singularity_tol, length) -> screen_parameters without rates
+
+
 def screen_parameters(singularity_tol: float, length: float, q_a_dot=None, q_a_ddot=None) -> np.ndarray:
     """``params`` of ``forward_motion_screened``: the thresholds of :mod:`parakin.runtime.c_status` (the
     per-sample screen of :func:`parakin.core.validity.validity` and :func:`parakin.core.accuracy.check_accuracy`)
     for ``forward_velocity`` (rates only) and ``forward_accelerator`` (rates and accelerations),
     from the whole batch's largest rate and acceleration, as :func:`parakin.core.accuracy.check_accuracy`
     takes them (None: left to the packed entry point, which reads its own inputs)."""
+    if q_a_dot is None:  # (the small batches' case: one read-only array per tol and length)
+        key = (float(singularity_tol), float(length))
+        p = _PARAMS.get(key)
+        if p is None:
+            if len(_PARAMS) >= 64:
+                _PARAMS.clear()
+            p = _PARAMS[key] = np.array([key[0], SCREEN, -1.0, -1.0, ACCURACY_RTOL, ACCURACY_ATOL, key[1]])
+            p.flags.writeable = False
+        return p
     p = np.array([float(singularity_tol), SCREEN, -1.0, -1.0, ACCURACY_RTOL, ACCURACY_ATOL, float(length)])
     if q_a_dot is not None:
         scale = max(length, 1.0)
@@ -249,14 +281,11 @@ def forward_motion_screened(mechanism: str, q, q_a_dot, q_a_ddot, g0, geometry, 
     n = len(q)
     if 0 < n <= _SMALL:  # preallocated buffers and one packed argument (the thresholds computed in C)
         s = _motion_slot(mechanism, n, q.shape[1], g0.shape[1], len(geometry))
-        s.q[...], s.qd[...], s.qdd[...], s.g0[...], s.geo[...] = q, q_a_dot, q_a_ddot, g0, geometry
-        s.params[...] = params
-        s.args.tol = float(tol)
-        s.args.max_iterations = int(max_iterations)
-        lim = _c(limits) if limits is not None else None
-        if lim is not s.lim:  # (the description's limits: the same array at every call)
-            s.lim = lim
-            s.args.limits = lim.ctypes.data if lim is not None else None
+        s.q[...], s.qd[...], s.qdd[...], s.g0[...] = q, q_a_dot, q_a_ddot, g0
+        if params is not s.params_from or params.flags.writeable:  # (screen_parameters' read-only arrays)
+            s.params[...] = params
+            s.params_from = params
+        s.set_options(geometry, tol, max_iterations, limits)
         s.fn(s.arg)
         return s.g.copy(), s.tw.copy(), s.ac.copy(), s.acc.copy(), s.status.copy()
     q, qd, qdd, g0, geo = _c(q), _c(q_a_dot), _c(q_a_ddot), _c(g0), _c(geometry)
@@ -275,7 +304,7 @@ def forward_motion_screened(mechanism: str, q, q_a_dot, q_a_ddot, g0, geometry, 
     return g, tw, ac, acc, status
 
 
-class _MotionSlot:
+class _MotionSlot(_Options):
     """Buffers of one batch size and the packed argument of ``forward_motion_packed``."""
 
     def __init__(self, mechanism: str, n: int, f: int, ng: int, n_geo: int) -> None:
@@ -284,6 +313,7 @@ class _MotionSlot:
         self.g, self.tw, self.ac, self.acc = np.zeros((n, ng)), np.zeros((n, 6)), np.zeros((n, 6)), np.zeros((n, 6))
         self.res, self.status = np.zeros(n), np.zeros(n, dtype=np.int32)
         self.fn = motion_packed_kernel(mechanism)
+        self.params_from = None  # the array params were copied from (read only: screen_parameters)
         self.lim = None  # the limits array whose address args holds (kept alive here)
         addr = [a.ctypes.data for a in (self.q, self.qd, self.qdd, self.g0, self.geo)]
         outs = [a.ctypes.data for a in (self.g, self.tw, self.ac, self.acc, self.res, self.status)]
