@@ -5,6 +5,9 @@
   ``forward_kinematics`` and ``forward_motion``; ratio: default / 'c' (1.0: the default is the C
   figure) and each over Pinocchio's anchor (``latency.pinocchio_anchor``, when ``pin`` is installed).
 * Bound single-pose calls (``Mechanism.bind``) beside the anchor.
+* Small calls (item 5): the ordinary ``forward_kinematics`` and ``forward_motion`` on 'c' and
+  ``inverse_acceleration`` on 'numpy' at N = 1, each with its raw kernel of the same run (ratio
+  API / kernel).
 * Throughput at N = 1e6 on one thread (M samples/s, CPU and wall): the default call with the
   built-in's joint limits, with ``limits=False``, and the raw kernels of the same run (the
   evaluator and ``limit_check`` through :func:`parakin.runtime.evaluators.evaluate`, no validation)
@@ -59,6 +62,47 @@ def single_calls(m, anchor):
             print(f"{label:36s} {c:8.2f} [{w:6.2f}]  x{c / anchor if anchor else float('nan'):.2f} anchor")
 
 
+def small_calls(m):
+    """Issue 29 item 5: the ordinary forward_kinematics and forward_motion on 'c' and inverse_acceleration
+    on 'numpy' at N = 1, each beside its raw kernel in the same run (ratio API / kernel): the packed
+    C kernel through its prebuilt ctypes argument (no Python around it), and for NumPy the generated
+    functions themselves on one sample (inverse_acceleration and limit_check: NumPy scalars, as the
+    API evaluated them before, and Python floats, as it does now)."""
+    from parakin.runtime import c_forward
+
+    g, gd, gdd, q, qd, qdd = _pose(m)
+    geo = m.default_geometry.as_tuple()
+    lim = m.default_limit_vector
+    fk = c_forward._Slot(m.key, 1, m.f, len(m.coordinates), len(geo))
+    fm = c_forward._MotionSlot(m.key, 1, m.f, len(m.coordinates), len(geo))
+    for slot in (fk, fm):
+        slot.g0[...], slot.q[...] = m.home_pose, q
+        slot.set_options(geo, 1e-12, 40, lim)
+    fm.qd[...], fm.qdd[...] = qd, qdd
+    fm.params[...] = c_forward.screen_parameters(1e-4, m.characteristic_length(geo))
+    mod = ev.numpy_module(m.key)
+    rows = [{(Ellipsis, k): v for k, v in enumerate(x.tolist())} for x in (g, gd, gdd)]
+    ia_f, lc_f = ev.program(mod.inverse_acceleration), ev.program(mod.limit_check)
+    lim_list = lim.tolist()
+    pairs = {
+        "forward_kinematics 'c'": (lambda: m.forward_kinematics(q, backend="c"), lambda: fk.fn(fk.arg), "packed kernel"),
+        "forward_motion 'c'": (lambda: m.forward_motion(q, qd, qdd, backend="c"), lambda: fm.fn(fm.arg), "packed kernel"),
+        "inverse_acceleration 'numpy'": (lambda: m.inverse_acceleration(g, gd, gdd, backend="numpy"),
+                                         lambda: (mod.inverse_acceleration(g, gd, gdd, geo), mod.limit_check(g, lim, geo)),
+                                         "both programs, NumPy scalars"),
+        "  (the programs in floats)": (None, lambda: (ia_f(*rows, geo), lc_f(rows[0], lim_list, geo)),
+                                       "both programs, Python floats"),
+    }
+    print("\n## small calls at N = 1 beside their raw kernels (us per call: CPU [wall])")
+    for label, (api, raw, what) in pairs.items():
+        rw, rc = per_call_us(raw, 0.1)
+        if api is None:
+            print(f"  {label:34s} {'':17s}  {what}: {rc:8.2f} [{rw:6.2f}]")
+            continue
+        aw, ac = per_call_us(api, 0.1)
+        print(f"  {label:34s} {ac:8.2f} [{aw:6.2f}]  {what}: {rc:8.2f} [{rw:6.2f}]  API / kernel x{ac / rc:.2f}")
+
+
 def _rate(call, n, repeats):
     """(M/s CPU, M/s wall): the best of ``repeats`` calls after a warm-up."""
     call()
@@ -109,6 +153,7 @@ def main():
           + (f"Pinocchio FK + frame acceleration {anchor:.2f} us CPU" if anchor else "none (pin not installed)"))
     if not args.throughput_only:
         single_calls(m, anchor)
+        small_calls(m)
     throughput(m, 10**5 if args.quick else 10**6, 3 if args.quick else 5)
 
 
