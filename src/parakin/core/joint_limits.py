@@ -158,9 +158,9 @@ def enforce(mech, func: str, flat_g: np.ndarray, batch: tuple, geometry: tuple, 
         Bad ``limits``.
     """
     names, default = mech.limit_table
-    if limits is False or not names or not valid.any():
-        return valid
     n = flat_g.shape[0]
+    if limits is False or not names or not (valid[0] if n == 1 else valid.any()):  # (one sample: no reduction)
+        return valid
     lim = default if limits is None else as_limits(func, limits, default, names, mech.spec)
     inputs = {"g": flat_g, "limits": np.ascontiguousarray(lim.reshape(-1))}
     check, port = _check(mech)

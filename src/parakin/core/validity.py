@@ -183,8 +183,15 @@ def _screen_one(name: str, out: Mapping[str, np.ndarray], inputs: Mapping[str, n
     The squared norm is summed in another order than einsum's, as the C screen's is: the threshold
     it is compared with is widened by WIDENING (1e-9) against such rounding, so a sample within
     rounding of it goes to the exact check either way (the results cannot differ)."""
-    v = max((_max_abs(inputs[p]) for p in _RATES if p in inputs), default=0.0)
-    a = max((_max_abs(inputs[p]) for p in _ACCELERATIONS if p in inputs), default=0.0)
+    largest = [0.0, 0.0]  # (Python's max over the ports, as screen_accepts takes it: NaN only if first)
+    for k, ports in enumerate((_RATES, _ACCELERATIONS)):
+        first = True
+        for p in ports:
+            if p in inputs:
+                x = _max_abs(inputs[p])
+                largest[k] = x if first else max(largest[k], x)
+                first = False
+    v, a = largest
     scale = max(length, 1.0)
     thr = output_threshold(v * scale, a * scale, length)
     thr2 = thr * thr * (1.0 + WIDENING) if accuracy and thr > 0.0 else -1.0
