@@ -168,9 +168,12 @@ def _forward_c(mech, flat, batch, geo, tol, max_iterations, nthreads, limits, er
     ``constants``: its geometry, limits and length (the call through :func:`_small_kinematics`)."""
     ng = _sizes(mech)[1]
     lim = mech.limit_vector("forward_kinematics", limits)
-    if constants is not None:
-        g, err, status = _small_kinematics(mech, flat, tol, max_iterations, constants)
+    small = _small_kinematics(mech, flat, tol, max_iterations, constants) if constants is not None else None
+    if small is not None:
+        g, err, status = small
     else:
+        if constants is not None:  # (no kernel: the arrays' errors first, then the kernel's below)
+            flat = recheck()[1]
         g, err, status = forward_c.forward_kinematics(mech.key, flat["q"], flat["g"], geo, tol, max_iterations,
                                                       nthreads, lim)
     checked = lim is not None or limits is False or not mech.has_joint_limits  # (None else: bad limits=)
@@ -443,7 +446,8 @@ def _forget_motion_slots() -> None:
     _slot_generation += 1
 
 
-def _small_slot(mech: MechanismLike, flat: dict, names: tuple[str, ...], constants: tuple, motion: bool) -> tuple:
+def _small_slot(mech: MechanismLike, flat: dict, names: tuple[str, ...], constants: tuple,
+                motion: bool) -> tuple | None:
     """This thread's slot of :mod:`parakin.runtime.c_forward` for the mechanism, the kind of call and
     the arrays' shape, its guess (the home pose), geometry and limits copied in once: ``(mech,
     slot, its inputs, the extension's call or None, its handle, the screen's parameters by
@@ -460,7 +464,10 @@ def _small_slot(mech: MechanismLike, flat: dict, names: tuple[str, ...], constan
     if hit is None or hit[0] is not mech:  # (never the slot of another object that had the same id)
         geo, lim, _ = constants
         n, f, ng = shape[0], shape[1], flat["g0" if motion else "g"].shape[1]
-        s = (forward_c._MotionSlot if motion else forward_c._Slot)(mech.key, n, f, ng, len(geo))
+        try:
+            s = (forward_c._MotionSlot if motion else forward_c._Slot)(mech.key, n, f, ng, len(geo))
+        except (AttributeError, RuntimeError):  # (kernels missing or not compiled: the general path raises,
+            return None                          # after its checks of the arrays, as it did)
         s.g0[...] = flat["g0" if motion else "g"]
         s.set_options(geo, 0.0, FORWARD_MAX_ITERATIONS, lim)
         bufs = [s.q, s.qd, s.qdd] if motion else [s.q]
@@ -492,10 +499,12 @@ _MOTION_INPUTS = ("q", "q_a_dot", "q_a_ddot")
 
 
 def _small_motion(mech: MechanismLike, flat: dict, singularity_tol: float, tol: float,
-                  constants: tuple) -> tuple[ForwardMotion, np.ndarray]:
+                  constants: tuple) -> tuple[ForwardMotion, np.ndarray] | None:
     """:func:`_one_call` of :func:`_small_batch`'s arrays through :func:`_small_slot` (the inputs
     and the kernel of ``forward_motion_screened``: the same values)."""
     hit = _small_slot(mech, flat, _MOTION_INPUTS, constants, True)
+    if hit is None:
+        return None
     s, params = hit[1], hit[5]
     if tol != s._last[1]:
         s.set_options(s._last[0], tol, FORWARD_MAX_ITERATIONS, s.lim)
@@ -509,10 +518,12 @@ def _small_motion(mech: MechanismLike, flat: dict, singularity_tol: float, tol: 
 
 
 def _small_kinematics(mech: MechanismLike, flat: dict, tol: float, max_iterations: int,
-                      constants: tuple) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+                      constants: tuple) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
     """``forward_c.forward_kinematics`` of :func:`_small_batch`'s arrays through :func:`_small_slot`
     (the same inputs and kernel: the same values)."""
     hit = _small_slot(mech, flat, ("q",), constants, False)
+    if hit is None:
+        return None
     s = hit[1]
     if tol != s._last[1] or max_iterations != s._last[2]:
         s.set_options(s._last[0], tol, max_iterations, s.lim)
