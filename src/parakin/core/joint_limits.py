@@ -158,15 +158,19 @@ def enforce(mech, func: str, flat_g: np.ndarray, batch: tuple, geometry: tuple, 
         Bad ``limits``.
     """
     names, default = mech.limit_table
-    if limits is False or not names or not valid.any():
-        return valid
     n = flat_g.shape[0]
+    if limits is False or not names or not (valid[0] if n == 1 else valid.any()):  # (one sample: no reduction)
+        return valid
     lim = default if limits is None else as_limits(func, limits, default, names, mech.spec)
     inputs = {"g": flat_g, "limits": np.ascontiguousarray(lim.reshape(-1))}
     check, port = _check(mech)
     if backend == "c":  # the kernel's status (bit 64: a margin < 0) decides the all-inside case
         _, bad = ev.evaluate_status(check, inputs, geometry, n, mech.key, 0.0, 0.0, 1.0, False)
         if not bad:
+            return valid
+    elif n == 1 and backend == "numpy":  # one sample (its own errstate): the signs without NumPy's reductions
+        margin = ev.evaluate(check, inputs, geometry, n, backend, mech.key)[port]
+        if not (valid[0] and any(x < 0.0 for x in margin.ravel().tolist())):
             return valid
     else:  # the margins' signs first; the values (angles, the IK for strokes) only where one is < 0
         with np.errstate(invalid="ignore"):
