@@ -2,10 +2,12 @@
 
 ``python benchmarks/control_bench.py [--quick]``:
 
+* the operation counts of the generated equations of motion against the affine-map
+  assembly they replace (from MANIFEST.json);
 * one bound ``forward_dynamics`` call (``mech.bind('forward_dynamics')``: warm-started
-  Newton, J_q, M and h from the bound C kernels, the solves) at a Sprint Z3 state,
-  target <= 5 us; against it in the same run the anchor of one bound
-  ``inverse_dynamics`` call (the cheapest thing a dynamics evaluation can cost);
+  Newton, J_q, the generated M and h, the solves, one C call through the compiled
+  extension) at a Sprint Z3 state, target <= 5 us; against it in the same run the anchors
+  of one bound ``inverse_dynamics`` and one bound ``inverse_acceleration`` call;
 * the batched API: ``mass_matrix``, ``bias_force``, ``forward_dynamics`` at N = 1e4
   on backend 'c' (per sample);
 * one RK4 step (four forward-dynamics stages) in Python; the Sprint Z3 cycle (4.48 s)
@@ -34,6 +36,7 @@ from parakin.analysis.trajectory import SPRINT_Z3_MOTION  # noqa: E402
 from parakin.control.plant import rk4_step  # noqa: E402
 from parakin.control.simulation import simulate  # noqa: E402
 from parakin.mechanism import get  # noqa: E402
+from parakin.runtime.artifacts import manifest  # noqa: E402
 
 
 def _per_call(fn, n, repeats=5, clock=time.perf_counter):
@@ -57,14 +60,23 @@ def main():
     q, qd = mech.inverse_kinematics(g), mech.inverse_velocity(g, gd)
     F = mech.inverse_dynamics(g, gd, gdd).force
     print("equations of motion and closed-loop simulation (prs3, backend 'c', one thread)")
+    ops = manifest(mech.key)["op_counts"]
+    ng = len(mech.coordinates)
+    print(f"  operations after CSE: equations_of_motion (M, h, M_g, h_g) {ops['equations_of_motion']}, "
+          f"mass_matrix {ops['mass_matrix']}; the affine-map assembly they replace: (n_g + 1) x (inverse_dynamics "
+          f"{ops['inverse_dynamics']} + inverse_acceleration {ops['inverse_acceleration']}) = "
+          f"{(ng + 1) * (ops['inverse_dynamics'] + ops['inverse_acceleration'])}")
     fd = mech.bind("forward_dynamics", g0=g)
     idb = mech.bind("inverse_dynamics")
+    iab = mech.bind("inverse_acceleration")
     n = 500 if args.quick else 3000
     for label, clock in (("wall", time.perf_counter), ("CPU", time.process_time)):
         t_fd = _per_call(lambda: fd(q, qd, F), n, clock=clock)
         t_id = _per_call(lambda: idb(g, gd, gdd), n, clock=clock)
+        t_ia = _per_call(lambda: iab(g, gd, gdd), n, clock=clock)
         print(f"  bound forward_dynamics, one state: {t_fd * 1e6:8.1f} us {label} (target 5 us); bound "
-              f"inverse_dynamics {t_id * 1e6:.1f} us; ratio {t_fd / t_id:.1f}")
+              f"inverse_dynamics {t_id * 1e6:.1f} us, ratio {t_fd / t_id:.1f}; bound inverse_acceleration "
+              f"{t_ia * 1e6:.1f} us, ratio {t_fd / t_ia:.1f}")
     t_rk = _per_call(lambda: rk4_step(fd, q, qd, F, 1e-4), n // 4)
     print(f"  one RK4 step in Python (4 stages): {t_rk * 1e6:8.1f} us")
     N = 10**4

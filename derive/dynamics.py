@@ -120,13 +120,17 @@ class BodyKinematics:
     """Per body: its limb (None: the platform), joint count, reference-point offset, axes,
     twist and accelerator at the reference point (steps 1-2)."""
 
-    def __init__(self, d, tag="d"):
+    def __init__(self, d, tag="d", twist=None, accelerator=None):
+        # (twist, accelerator: the platform's, default those of (g, g_dot, g_ddot); the equations
+        # of motion (derive/motion_equations.py) pass others: zero twist and J^+ e_k for M)
         B, spec = d.B, d.spec
+        twist = d.twist if twist is None else twist
+        accelerator = d.accelerator if accelerator is None else accelerator
         self.d = d
         self.bodies = []  # (BodySpec, limb model or None, d_off, Rb, V, A)
-        self.bodies.append((spec.platform, None, (0, 0, 0), d.R, d.twist, d.accelerator))
-        rates = d.joint_rates_from_twist(d.twist, tag)
-        accels = d.limb_accelerations(rates, d.accelerator, tag)
+        self.bodies.append((spec.platform, None, (0, 0, 0), d.R, twist, accelerator))
+        rates = d.joint_rates_from_twist(twist, tag)
+        accels = d.limb_accelerations(rates, accelerator, tag)
         for lb in d.limbs:
             if not lb.spec.bodies:
                 continue
@@ -336,4 +340,6 @@ def evaluators(d, ins, port, diag, pivot) -> list[Evaluator]:
     ev.append(from_table(
         "dynamics_regressor", ins,
         [port("Y", (f, 10 * nb), Y, f"d force / d inertia, bodies {names}")] + diag + [pivot]))
-    return ev
+    from . import motion_equations  # (imports this module)
+
+    return ev + motion_equations.evaluators(d, ins, port, diag, pivot, pi, grav, wrench, _force_units(d))

@@ -10,10 +10,15 @@
 * SPD at regular poses; the velocity terms are Christoffel's ``C q_dot`` of M by central
   differences, hence ``dM/dt - 2C`` is skew-symmetric along the Sprint Z3 trajectory.
 * forward_dynamics inverts inverse_dynamics (round trip 1e-10).
+* The generated ``mass_matrix`` and ``equations_of_motion`` (derive/motion_equations.py:
+  virtual work of the bodies' momenta on the pose coordinates, then J_q^-1 by its
+  adjugate) against the affine maps of ``inverse_dynamics`` and ``inverse_acceleration``
+  (tests/_affine_eom.py: differences of n_g + 1 evaluations and a solve with J_q), 1e-12.
 """
 
 from __future__ import annotations
 
+import _affine_eom
 import _lagrange
 import numpy as np
 import pytest
@@ -78,6 +83,35 @@ def test_mass_matrix_is_the_lagrange_kinetic_energy(name):
     Jq = np.stack([lag(np.broadcast_to(e, g.shape))["q_dot"] for e in np.eye(3)], axis=-1)  # AD's dq/dg
     hg = mech.bias_force(g, gd, inertia=pi, gravity=grav, coordinates="pose")
     assert rel(hg, np.einsum("nji,nj->ni", Jq, ref)) < 1e-9
+
+
+@pytest.mark.parametrize("name", NAMES)
+@pytest.mark.parametrize("backend", ["numpy", "c"])
+def test_generated_equations_of_motion_equal_the_affine_map_assembly(name, backend):
+    """Both are exact formulas evaluated in different orders: the oracle takes differences of
+    affine evaluations (rounding ~eps |force| / |M column|) and solves with J_q (cond <~ 1e3
+    on the samples), the generated M inverts J_q by its adjugate; measured <= 1.3e-13 relative
+    (rps3), h <= 4e-15, so 1e-12 leaves a margin of 8 and fails on any wrong term."""
+    mech = get(name)
+    g, gd, _, W = DATA[name]
+    g, gd, W = g[:20], gd[:20], W[:20]
+    pi = random_inertia(mech, np.random.default_rng(6))
+    grav = np.array([0.3, -0.2, -9.81])
+    M_ref, h_ref = _affine_eom.actuator_form(mech, g, gd, inertia=pi, gravity=grav, wrench=W, backend=backend)
+    M, h, M_g, h_g = mech.bind("equations_of_motion", len(g), inertia=pi, gravity=grav, backend=backend)(
+        g, gd, W[:, :3].copy(), W[:, 3:].copy())
+    assert rel(M, M_ref) < 1e-12 and rel(h, h_ref) < 1e-12
+    assert rel(mech.mass_matrix(g, inertia=pi, backend=backend), M_ref) < 1e-12
+    assert rel(mech.bias_force(g, gd, inertia=pi, gravity=grav, wrench=W, backend=backend), h_ref) < 1e-12
+    # the pose form: M_g = J_q^T M J_q, h_g = J_q^T (h + M b), b = J_q_dot g_dot
+    J = mech.actuator_jacobian(g, backend=backend)
+    b = mech.inverse_acceleration(g, gd, np.zeros_like(g), backend=backend)
+    Jt = np.swapaxes(J, 1, 2)
+    assert rel(M_g, Jt @ M_ref @ J) < 1e-12
+    assert rel(h_g, np.einsum("nij,nj->ni", Jt, h_ref + np.einsum("nij,nj->ni", M_ref, b))) < 1e-12
+    assert (M == np.swapaxes(M, 1, 2)).all() and (M_g == np.swapaxes(M_g, 1, 2)).all()  # (mirrored entries)
+    Mb = mech.bind("mass_matrix", inertia=pi, backend=backend)(g[0])
+    assert rel(Mb[0], M_ref[0]) < 1e-12 and rel(Mb[1], (Jt @ M_ref @ J)[0]) < 1e-12
 
 
 def _sprint_states(n):
@@ -163,6 +197,10 @@ def test_bound_forward_dynamics_is_the_method_and_continues_its_chart(backend):
         for a, b in zip(out, ref, strict=True):
             assert np.abs(a - b[k]).max() <= 1e-9 * max(1.0, np.abs(b[k]).max())
     assert g[-1, 0] > np.pi and abs(fd.g[0] - g[-1, 0]) < 1e-10
+    # a list is not a float64 array: the extension's call refuses it, the ctypes call takes it
+    again = mech.bind("forward_dynamics", g0=g[0], backend=backend)
+    for a, b in zip(again(list(q[0]), qd[0], F[0]), ref, strict=True):
+        assert np.abs(a - b[0]).max() <= 1e-9 * max(1.0, np.abs(b[0]).max())
     with pytest.raises(ValueError, match="one state"):
         mech.bind("forward_dynamics", 4)
     # where the C call stops, the bound kernels raise the ordinary error (here the stroke limit)

@@ -85,6 +85,8 @@ METHODS = {
     "limb_joint_accelerations": lambda m, G, q, **kw: m.limb_joint_accelerations(G, Q_DOT, Q_DDOT, **kw),
     "inverse_dynamics": lambda m, G, q, **kw: m.inverse_dynamics(G, G_DOT, G_DDOT, **kw),
     "dynamics_regressor": lambda m, G, q, **kw: m.dynamics_regressor(G, G_DOT, G_DDOT, **kw),
+    "mass_matrix": lambda m, G, q, **kw: m.mass_matrix(G, **kw),
+    "bias_force": lambda m, G, q, **kw: m.bias_force(G, G_DOT, **kw),
     "forward_kinematics": lambda m, G, q, **kw: m.forward_kinematics(q, **kw),
     "forward_motion": lambda m, G, q, **kw: m.forward_motion(q, Q_DOT, Q_DDOT, **kw),
     "bound inverse_acceleration": lambda m, G, q, **kw: m.bind("inverse_acceleration", 2, **kw)(G, G_DOT, G_DDOT),

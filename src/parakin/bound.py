@@ -49,6 +49,7 @@ if TYPE_CHECKING:  # pragma: no cover
 __all__ = ["BoundEvaluator", "BoundForwardKinematics", "BoundForwardMotion"]
 
 _DYNAMICS = ("inverse_dynamics", "dynamics_regressor")
+_MOTION_EQUATIONS = ("mass_matrix", "equations_of_motion")  # (M, M_g) and (M, h, M_g, h_g)
 _F64 = np.dtype(np.float64)
 _ND = np.ndarray
 _ident = threading.get_ident
@@ -85,7 +86,8 @@ class BoundEvaluator(_OneThread):
     method : str
         A method evaluated by one generated evaluator (a key of
         :data:`parakin.core.evaluator_table.EVALUATORS`: ``'inverse_acceleration'``,
-        ``'inverse_dynamics'``, ``'jacobian'``, ...).
+        ``'inverse_dynamics'``, ``'jacobian'``, ...; ``'mass_matrix'`` gives ``(M, M_g)`` at g and
+        ``'equations_of_motion'`` ``(M, h, M_g, h_g)`` at g, g_dot and the optional wrench).
     batch : tuple of int or int, optional
         The batch shape of every call (default ``()``: one pose, inputs of shape (k,)).
     geometry, errors, singularity_tol
@@ -137,6 +139,10 @@ class BoundEvaluator(_OneThread):
         if method in _DYNAMICS:
             self._shared_fn = (_dyn.shared_inputs(mech, method, inertia, gravity) if method == "inverse_dynamics"
                                else _dyn.shared_inputs(mech, method, gravity=gravity, with_inertia=False))
+        elif method in _MOTION_EQUATIONS:  # (mass_matrix takes no gravity: its slot has no buffer for it)
+            both = _dyn.shared_inputs(mech, method, inertia, gravity)
+            self._shared_fn = both if method == "equations_of_motion" else (
+                lambda geo: {"inertia": both(geo)["inertia"]})
         elif inertia is not None or gravity is not None:
             raise ValueError(f"bind: {method} takes no inertia or gravity")
         shared = self._shared_fn(dict(zip(mech.parameters, geo, strict=True))) if self._shared_fn else {}

@@ -79,6 +79,9 @@ EVALUATORS: dict[str, Entry] = {
     "inverse_dynamics": Entry("inverse_dynamics", Dynamics._fields, Dynamics,
                               optional=("wrench_force", "wrench_moment")),
     "dynamics_regressor": Entry("dynamics_regressor", ("Y",)),
+    "mass_matrix": Entry("mass_matrix", ("M", "M_g"), _tuple),
+    "equations_of_motion": Entry("equations_of_motion", ("M", "h", "M_g", "h_g"), _tuple,
+                                 optional=("wrench_force", "wrench_moment")),
 }
 
 

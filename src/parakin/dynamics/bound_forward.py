@@ -1,28 +1,29 @@
 """Forward dynamics of one state, bound once: ``mech.bind('forward_dynamics')``.
 
 A control loop or a simulation evaluates the forward dynamics at one state
-about 10^5 times: :class:`BoundForwardDynamics` binds the four generated
-evaluators it needs once (:meth:`~parakin.mechanism.Mechanism.bind`: forward
-kinematics, ``actuator_jacobian``, ``inverse_dynamics`` on the n_g + 1 samples of
-:mod:`parakin.dynamics.equations`, ``inverse_acceleration``) and evaluates, at a
-state (q, q_dot) and forces tau,
+about 10^5 times: :class:`BoundForwardDynamics` binds the generated evaluators it
+needs once (:meth:`~parakin.mechanism.Mechanism.bind`: forward kinematics,
+``actuator_jacobian``, ``equations_of_motion``, ``inverse_acceleration``) and
+evaluates, at a state (q, q_dot) and forces tau,
 
 1. ``g``: Newton's forward kinematics warm-started from the last pose, in the chart
    continuous with it (:func:`parakin.kinematics.continuity.continuous_with`), so the pose
    is on the constraint manifold at every call to Newton's tolerance (no drift to
    stabilize, unlike a simulation in redundant coordinates);
 2. ``g_dot = J_q^-1 q_dot``;
-3. ``force = M_id g_ddot + h_id`` (inverse dynamics is affine in g_ddot), so
-   ``g_ddot = M_id^-1 (tau - h_id)``;
-4. ``q_ddot = inverse_acceleration(g, g_dot, g_ddot)``.
+3. ``q_ddot = M^-1 (tau - h)`` with the generated M and h (derive/motion_equations.py);
+4. ``g_ddot = J_q^-1 (q_ddot - b)``, ``b = J_q_dot g_dot`` (``inverse_acceleration`` at
+   ``g_ddot = 0``).
 
-This is :meth:`~parakin.mechanism.Mechanism.forward_dynamics` (the same equations, in
-batches) for one state with preallocated buffers.
+On backend 'c' the four steps are one C call (:mod:`parakin.runtime.c_simulation`), made
+through the compiled extension of :mod:`parakin.runtime.c_call_slots` (no ctypes
+conversions: about 0.1 us of call overhead); the bound kernels above are its fallback and
+word its errors.  This is :meth:`~parakin.mechanism.Mechanism.forward_dynamics` (the same
+equations, in batches) for one state with preallocated buffers.
 """
 
 from __future__ import annotations
 
-import math
 from typing import Any
 
 import numpy as np
@@ -77,14 +78,11 @@ class BoundForwardDynamics:
         kw = dict(geometry=geometry, backend=backend, limits=limits)
         self._fk = mech.bind("forward_kinematics", chart="start", **kw)
         self._aj = mech.bind("actuator_jacobian", **kw)
-        self._id = mech.bind("inverse_dynamics", ng + 1, inertia=inertia, gravity=gravity, **kw)
+        self._eom = mech.bind("equations_of_motion", inertia=inertia, gravity=gravity, **kw)
         self._ia = mech.bind("inverse_acceleration", **kw)
         self._id1 = mech.bind("inverse_dynamics", inertia=inertia, gravity=gravity, **kw)
         self._zero = np.zeros(ng)
         self.g = np.array(mech.home_pose if g0 is None else g0, dtype=float)
-        self._G = np.zeros((ng + 1, ng))
-        self._Gd = np.zeros((ng + 1, ng))
-        self._Gdd = np.eye(ng + 1, ng)
         self._c = None
         if backend == "c":  # the whole evaluation in one C call (parakin.runtime.c_simulation)
             geo = mech.geometry_values("bind", geometry)
@@ -92,6 +90,7 @@ class BoundForwardDynamics:
                 dict(zip(mech.parameters, geo, strict=True)))
             self._c = c_dynamics.OneState(mech, geo, mech.limit_vector("bind", limits, strict=True), shared["inertia"],
                                           shared["gravity"], DEFAULT_SINGULARITY_TOL)
+            self._g_in = self._c.buffers["g"]
 
     def __repr__(self) -> str:
         return f"BoundForwardDynamics({self.mech.name}, g={self.g.tolist()})"
@@ -118,24 +117,25 @@ class BoundForwardDynamics:
         """
         c = self._c
         if c is not None:  # one C call; where it stops (or NaN), the bound kernels below raise the error
-            bq, bqd, bf, bg, bgd, bgdd, bqdd = c.views
-            bq[...], bqd[...], bf[...], bg[...] = q, q_dot, force, self.g
-            if c() == 0 and math.isfinite(bqdd.sum()):  # (NaN forces: the bound kernels' error below)
-                self.g = bg.copy()
-                return bqdd.copy(), self.g, bgd.copy(), bgdd.copy()
+            self._g_in[...] = self.g
+            fast = c.fast  # (the compiled extension: ~0.1 us; -1 where an input is not a float64 (f,) array)
+            code = -1 if fast is None else fast[0](fast[1], q, q_dot, force)
+            if code == -1:
+                bq, bqd, bf = c.views[:3]
+                bq[...], bqd[...], bf[...] = q, q_dot, force
+                code = c()
+            if code == 0:
+                out = c.out.copy()  # (rows q_ddot, g, g_dot, g_ddot: one copy)
+                self.g = out[1]
+                return out[0], out[1], out[2], out[3]
         g = self.pose(q)
         J = self._aj(g)
         g_dot = np.linalg.solve(J, q_dot)
-        G, Gd = self._G, self._Gd
-        G[...] = g
-        Gd[...] = g_dot
-        F = self._id(G, Gd, self._Gdd).force
-        h = F[-1]
-        M_id = (F[:-1] - h).T  # column k: the force of e_k
-        g_ddot = np.linalg.solve(M_id, force - h)
-        q_ddot = self._ia(g, g_dot, g_ddot).copy()
+        M, h = self._eom(g, g_dot)[:2]  # (the bound buffers: used before the next call)
+        q_ddot = np.linalg.solve(M, force - h)
+        b = self._ia(g, g_dot, self._zero)  # J_q_dot g_dot: q_ddot = J_q g_ddot + b
+        g_ddot = np.linalg.solve(J, q_ddot - b)
         return q_ddot, g, g_dot, g_ddot
-
 
     def pose_rates(self, g: np.ndarray, q_dot: np.ndarray) -> np.ndarray:
         """``g_dot = J_q^-1 q_dot`` at the pose g (a new array, shape (n_g,))."""

@@ -2,8 +2,8 @@
 
 ``mass_matrix`` and ``bias_force`` (``force = M q_a_ddot + h``, in actuator or
 pose coordinates) and ``forward_dynamics`` (the accelerations the actuator
-forces cause); assembled from the generated evaluators in
-:mod:`parakin.dynamics.equations`.
+forces cause), from the generated ``mass_matrix`` and ``equations_of_motion``
+(:mod:`parakin.dynamics.equations`).
 """
 
 from __future__ import annotations
@@ -56,14 +56,13 @@ class EquationMethods:
                     backend: str = DEFAULT_BACKEND, errors: str = "raise", singularity_tol: float = _TOL, limits: Any = None,
                     threads: int | None = None) -> Result:
         """Joint-space mass matrix of the closed chain, the derivative of :meth:`inverse_dynamics`'s
-        force by the accelerations (its coefficient of g_ddot, mapped through J_q = dq/dg)."""
+        force by the actuator accelerations (generated: the virtual work of the bodies' momenta)."""
         func = "mass_matrix"
         coords = _coordinates(func, coordinates)
-        g_arr = real_array(g, "g", func, (len(self.coordinates),))
-        t = _eq.terms(self, func, g_arr, np.zeros_like(g_arr), inertia=inertia, gravity=np.zeros(3), geometry=geometry,
-                      backend=backend, errors=errors, singularity_tol=singularity_tol, limits=limits, threads=threads)
-        M = _eq.actuator_form(t, func)[0] if coords == "actuator" else _eq.pose_form(t)[0]
-        return _eq.masked(M, t, errors)
+        kw = dict(geometry=geometry, backend=backend, errors=errors, singularity_tol=singularity_tol, limits=limits,
+                  threads=threads)
+        M, M_g, valid = _eq.mass(self, func, g, inertia=inertia, **kw)
+        return _eq.masked(M if coords == "actuator" else M_g, valid, errors)
 
     @numpydoc("""
         h : ndarray, shape (..., f)
@@ -78,11 +77,11 @@ class EquationMethods:
         accelerations (``coordinates='pose'``: at zero pose accelerations, times J_q^T)."""
         func = "bias_force"
         coords = _coordinates(func, coordinates)
-        t = _eq.terms(self, func, g, g_dot, inertia=inertia, gravity=gravity, wrench=wrench, geometry=geometry,
-                      backend=backend, errors=errors, singularity_tol=singularity_tol, limits=limits, threads=threads,
-                      acceleration=True)
-        h = _eq.actuator_form(t, func)[1] if coords == "actuator" else _eq.pose_form(t)[1]
-        return _eq.masked(h, t, errors)
+        kw = dict(geometry=geometry, backend=backend, errors=errors, singularity_tol=singularity_tol, limits=limits,
+                  threads=threads)
+        _, h, _, h_g, valid = _eq.motion_terms(self, func, g, g_dot, inertia=inertia, gravity=gravity, wrench=wrench,
+                                               **kw)
+        return _eq.masked(h if coords == "actuator" else h_g, valid, errors)
 
     @numpydoc("""
         motion : ForwardDynamics
@@ -116,13 +115,12 @@ class EquationMethods:
         if errors == "mask":
             valid, J = valid & J.valid, np.where(J.valid[..., None, None], J.value, np.eye(f))
         g_dot = _eq.solve(J, qd[..., None], func, "J_q = dq/dg")[..., 0]
-        t = _eq.terms(self, func, g, g_dot, inertia=inertia, gravity=gravity, wrench=wrench, singularity_tol=singularity_tol,
-                      limits=False, threads=threads, **kw)
-        M_a, h_a = _eq.actuator_form(t, func)
-        q_ddot = _eq.solve(M_a, (tau - h_a)[..., None], func, "the mass matrix")[..., 0]
-        g_ddot = _eq.solve(t.J_q, (q_ddot - t.b)[..., None], func, "J_q = dq/dg")[..., 0]
+        kw.update(singularity_tol=singularity_tol, limits=False, threads=threads)
+        M, h, _, _, v = _eq.motion_terms(self, func, g, g_dot, inertia=inertia, gravity=gravity, wrench=wrench, **kw)
+        valid = _eq.both_valid(valid, v)
+        q_ddot = _eq.solve(_eq.identity_where_invalid(M, valid), (tau - h)[..., None], func, "the mass matrix")[..., 0]
+        b, v = _eq.acceleration_bias(self, func, g, g_dot, **kw)
+        valid = _eq.both_valid(valid, v)
+        g_ddot = _eq.solve(J, (q_ddot - b)[..., None], func, "J_q = dq/dg")[..., 0]
         out = ForwardDynamics(*np.broadcast_arrays(q_ddot, g, g_dot, g_ddot))
-        if errors != "mask":
-            return out
-        t.valid = t.valid & valid
-        return _eq.masked(out, t, errors)
+        return _eq.masked(out, valid, errors)

@@ -93,6 +93,12 @@ EVALUATORS: dict[str, EvaluatorSpec] = {
     "dynamics_regressor": EvaluatorSpec(
         "Regressor Y of the actuator forces: force = Y @ inertia (no external wrench).",
         ("g", "g_dot", "g_ddot", "gravity", "geometry"), ("Y",)),
+    "mass_matrix": EvaluatorSpec(
+        "Mass matrices: force = M q_a_ddot + h, J_q^T force = M_g g_ddot + h_g (virtual work of I_b V_b).",
+        ("g", "inertia", "geometry"), ("M", "M_g")),
+    "equations_of_motion": EvaluatorSpec(
+        "M and the bias force h (velocity terms, gravity, external wrench): force = M q_a_ddot + h.",
+        ("g", "g_dot", "wrench_force", "wrench_moment", "inertia", "gravity", "geometry"), ("M", "h", "M_g", "h_g")),
     # descriptions with joint limits
     "joint_limits": EvaluatorSpec(
         "Margins to the declared joint limits (stroke, passive joint ranges).", ("g", "limits", "geometry"),

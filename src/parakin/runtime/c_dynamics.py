@@ -8,7 +8,8 @@ from typing import Any
 
 import numpy as np
 
-from parakin.runtime import c_build, c_sources
+from parakin.errors import CompilerUnavailableError
+from parakin.runtime import c_build, c_call_slots, c_sources
 from parakin.runtime.artifacts import stem
 from parakin.runtime.c_simulation import KERNELS, SIMULATION
 from parakin.runtime.tolerances import FORWARD_MAX_ITERATIONS, FORWARD_TOL
@@ -23,7 +24,8 @@ def pointers(key: str) -> Any:
     :data:`parakin.runtime.c_simulation.KERNELS` (all in the forward library)."""
     prefix = f"parakin_{stem(key)}_"
     lib = c_build.c_library(key, c_sources.FORWARD).lib
-    return (_P * 4)(*(ctypes.cast(getattr(lib, prefix + n), _P).value for n in ("forward_kinematics_limited", *KERNELS)))
+    return (_P * (1 + len(KERNELS)))(*(ctypes.cast(getattr(lib, prefix + n), _P).value
+                                       for n in ("forward_kinematics_limited", *KERNELS)))
 
 
 def simulate_function(key: str) -> Any:
@@ -56,7 +58,10 @@ class _Packed(ctypes.Structure):
 class OneState:
     """``<prefix>forward_dynamics_packed`` with its buffers: ``q``, ``q_dot``, ``force`` in,
     ``g`` (the warm start, then the pose), ``g_dot``, ``g_ddot``, ``q_ddot`` out (``buffers`` by
-    name, ``views`` in that order).
+    name, ``views`` in that order; the outputs are the rows ``q_ddot, g, g_dot, g_ddot`` of
+    ``out``).  ``fast``: ``(call, handle)`` of the compiled extension, ``call(handle, q, q_dot,
+    force)`` copies the three (float64, shape (f,), C-contiguous; else -1, nothing called) and
+    returns the code; None where the extension is not available.
 
     Parameters
     ----------
@@ -79,10 +84,12 @@ class OneState:
         fn = getattr(c_build.c_library(mech.key, SIMULATION).lib, f"parakin_{stem(mech.key)}_forward_dynamics_packed")
         fn.restype, fn.argtypes = ctypes.c_int, [_P]
         periodic, nonneg = chart(mech)
+        # the outputs are the rows of one (4, f) array: a caller copies them with one copy
+        self.out = np.zeros((4, n))
         keep = {"geometry": np.array(geometry, dtype=float), "gravity": np.array(gravity, dtype=float),
                 "periodic": periodic, "params": params(0.0, 0.0, 0.0, singularity_tol),
-                "inertia": np.array(inertia, dtype=float),
-                **{k: np.zeros(n) for k in ("q", "q_dot", "force", "g", "g_dot", "g_ddot", "q_ddot")}}
+                "inertia": np.array(inertia, dtype=float), **{k: np.zeros(n) for k in ("q", "q_dot", "force")},
+                **dict(zip(("q_ddot", "g", "g_dot", "g_ddot"), self.out, strict=True))}
         if limits is not None:
             keep["limits"] = np.ascontiguousarray(limits, dtype=float)
         self.buffers = keep
@@ -92,6 +99,15 @@ class OneState:
                              nonneg, *(keep[k].ctypes.data for k in ("params", "inertia", "q", "q_dot", "force", "g",
                                                                      "g_dot", "g_ddot", "q_ddot")))
         self._fn, self._arg = fn, ctypes.byref(self._args)
+        self.fast = None
+        try:  # the compiled extension's call (parakin.runtime.c_call_slots): q, q_dot, force copied in
+            ext = c_call_slots.fastcall_module()
+        except CompilerUnavailableError:
+            ext = None
+        if ext is not None:
+            bufs = [keep[k] for k in ("q", "q_dot", "force")]
+            self.fast = (ext.call, ext.make(ctypes.cast(fn, _P).value, ctypes.addressof(self._args),
+                                            tuple(b.ctypes.data for b in bufs), tuple(b.shape for b in bufs)))
 
     def __call__(self) -> int:
         """Evaluate on the buffers; 0, or the failure code of :mod:`parakin.runtime.c_simulation`."""

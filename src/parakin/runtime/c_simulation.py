@@ -4,9 +4,12 @@ One C function runs what :func:`parakin.control.simulation.simulate` runs in Pyt
 for the built-in computed-torque controller: per tick the plant's pose (Newton
 warm-started, in the chart of its start), the measured state, the controller's
 forces from the model's inertia, the saturation, then the RK4 steps with the
-forces held.  Its only library is itself: the generated kernels it calls
-(``forward_kinematics_limited``, ``actuator_jacobian``, ``inverse_dynamics``,
-``inverse_acceleration``) come in as function pointers from the already compiled
+forces held.  The plant's accelerations at every RK4 stage are ``M^-1 (force - h)`` from
+the generated ``equations_of_motion`` (derive/motion_equations.py); the controller's
+forces come from ``inverse_dynamics``.  Its only library is itself: the generated kernels
+it calls (``forward_kinematics_limited``, ``actuator_jacobian``, ``inverse_dynamics``,
+``inverse_acceleration``, ``equations_of_motion``) come in as function pointers from the
+already compiled
 forward library (which holds every kernel), so this source compiles in well under
 a second.  The kernels' prototypes are written from MANIFEST.json's signatures,
 and so are the checks of their diagnostic outputs: ``min_reach >= 0``,
@@ -22,7 +25,7 @@ from parakin.runtime.artifacts import manifest, stem
 __all__ = ["SIMULATION", "simulation_source", "KERNELS"]
 
 SIMULATION = "simulation"  # the library name in c_build.c_library
-KERNELS = ("actuator_jacobian", "inverse_dynamics", "inverse_acceleration")
+KERNELS = ("actuator_jacobian", "inverse_dynamics", "inverse_acceleration", "equations_of_motion")
 _POSITIVE = ("min_transmission", "pivot_ratio")  # > the singularity threshold
 _NONNEGATIVE = ("min_reach",)  # >= 0: reachable
 
@@ -70,7 +73,7 @@ typedef long (*fk_t)(long, const double *, const double *, const double *, const
 
 struct ctx {
     fk_t fk; actuator_jacobian_t actuator_jacobian; inverse_dynamics_t inverse_dynamics;
-    inverse_acceleration_t inverse_acceleration;
+    inverse_acceleration_t inverse_acceleration; equations_of_motion_t equations_of_motion;
     const double *geometry, *limits, *gravity, *periodic;
     double tol, sing; long maxit, nonneg;
 };
@@ -130,7 +133,8 @@ static int rates(const struct ctx *c, const double *g, const double *q_dot, doub
     return solve(A, g_dot);
 }
 
-/* the plant: q_ddot (and g, g_dot) at (q, q_dot) under force tau */
+/* the plant: q_ddot (and g, g_dot; g_ddot where asked) at (q, q_dot) under force tau, from the
+   generated equations of motion force = M q_ddot + h (derive/motion_equations.py) */
 static int accelerations(const struct ctx *c, const double *inertia, const double *q, const double *q_dot,
                          const double *tau, double *g, double *g_dot, double *q_ddot, double *g_ddot_out)
 {
@@ -138,19 +142,17 @@ static int accelerations(const struct ctx *c, const double *inertia, const doubl
     if (e) return e;
     double J[N][N];
     if ((e = rates(c, g, q_dot, J, g_dot))) return e;
-    double G[N + 1][N], Gd[N + 1][N], Gdd[N + 1][N], W[N + 1][3], F[N + 1][N];
-    for (int k = 0; k <= N; ++k)
-        for (int j = 0; j < N; ++j) { G[k][j] = g[j]; Gd[k][j] = g_dot[j]; Gdd[k][j] = k == j ? 1.0 : 0.0; }
-    memset(W, 0, sizeof W);
-    %(id4)s
-    double M[N][N], g_ddot[N];
-    for (int i = 0; i < N; ++i) {
-        for (int k = 0; k < N; ++k) M[i][k] = F[k][i] - F[N][i];
-        g_ddot[i] = tau[i] - F[N][i];
+    double M[N][N], h[N], w[3] = {0.0, 0.0, 0.0};
+    %(eom)s
+    for (int i = 0; i < N; ++i) q_ddot[i] = tau[i] - h[i];
+    if ((e = solve(M, q_ddot))) return e;
+    if (g_ddot_out) {  /* g_ddot = J_q^-1 (q_ddot - b), b = J_q_dot g_dot: q_a_ddot at g_ddot = 0 */
+        double zero[N], b[N];
+        memset(zero, 0, sizeof zero);
+        { const double *g_ddot = zero; double *q_ddot = b; %(ia)s }
+        for (int i = 0; i < N; ++i) g_ddot_out[i] = q_ddot[i] - b[i];
+        if ((e = solve(J, g_ddot_out))) return e;
     }
-    if ((e = solve(M, g_ddot))) return e;
-    %(ia)s
-    if (g_ddot_out) memcpy(g_ddot_out, g_ddot, sizeof g_ddot);
     return 0;
 }
 
@@ -196,12 +198,14 @@ static void context(struct ctx *cx, const void *const *fns, const double *geomet
     memcpy(&cx->actuator_jacobian, &fns[1], sizeof cx->actuator_jacobian);
     memcpy(&cx->inverse_dynamics, &fns[2], sizeof cx->inverse_dynamics);
     memcpy(&cx->inverse_acceleration, &fns[3], sizeof cx->inverse_acceleration);
+    memcpy(&cx->equations_of_motion, &fns[4], sizeof cx->equations_of_motion);
     cx->geometry = geometry; cx->limits = limits; cx->gravity = gravity; cx->periodic = periodic;
     cx->nonneg = nonneg; cx->tol = params[3]; cx->maxit = (long)params[4]; cx->sing = params[5];
 }
 
 /* One state's forward dynamics (parakin.dynamics.bound_forward), its arguments in one struct
-   (every member 8 bytes); g: in the warm start, out the pose.  Returns 0 or a failure code. */
+   (every member 8 bytes); g: in the warm start, out the pose.  Returns 0 or a failure code
+   (6: an input not finite; 5 also for an output that is not). */
 struct %(prefix)sfd_packed {
     const void *const *fns; const double *geometry, *limits, *gravity, *periodic; long nonneg;
     const double *params, *inertia, *q, *q_dot, *force; double *g, *g_dot, *g_ddot, *q_ddot;
@@ -209,8 +213,12 @@ struct %(prefix)sfd_packed {
 int %(prefix)sforward_dynamics_packed(const struct %(prefix)sfd_packed *a)
 {
     struct ctx cx;
+    for (int i = 0; i < N; ++i)  /* (NaN or inf in: the caller's Python path words the error) */
+        if (!(isfinite(a->q[i]) && isfinite(a->q_dot[i]) && isfinite(a->force[i]))) return 6;
     context(&cx, a->fns, a->geometry, a->limits, a->gravity, a->periodic, a->nonneg, a->params);
-    return accelerations(&cx, a->inertia, a->q, a->q_dot, a->force, a->g, a->g_dot, a->q_ddot, a->g_ddot);
+    int e = accelerations(&cx, a->inertia, a->q, a->q_dot, a->force, a->g, a->g_dot, a->q_ddot, a->g_ddot);
+    for (int i = 0; i < N && !e; ++i) if (!isfinite(a->q_ddot[i]) || !isfinite(a->g_ddot[i])) e = 5;
+    return e;
 }
 
 /* The simulation (parakin.control.c_core documents the arguments).  Returns -1, or the tick
@@ -268,16 +276,15 @@ def simulation_source(mechanism: str) -> str:
     f = dict(sigs["inverse_kinematics"]["outputs"])["q"][0]
     aj = _kernel("actuator_jacobian", sigs["actuator_jacobian"], "1", {"g": "g", "geometry": "c->geometry",
                                                                         "J_q": "&J[0][0]"})
-    id4 = _kernel("inverse_dynamics", sigs["inverse_dynamics"], "N + 1", {
-        "g": "&G[0][0]", "g_dot": "&Gd[0][0]", "g_ddot": "&Gdd[0][0]", "wrench_force": "&W[0][0]",
-        "wrench_moment": "&W[0][0]", "inertia": "inertia", "gravity": "c->gravity", "geometry": "c->geometry",
-        "force": "&F[0][0]"})
+    eom = _kernel("equations_of_motion", sigs["equations_of_motion"], "1", {
+        "g": "g", "g_dot": "g_dot", "wrench_force": "w", "wrench_moment": "w", "inertia": "inertia",
+        "gravity": "c->gravity", "geometry": "c->geometry", "M": "&M[0][0]", "h": "h"})
     id1 = _kernel("inverse_dynamics", sigs["inverse_dynamics"], "1", {
         "g": "g", "g_dot": "g_dot", "g_ddot": "g_ddot", "wrench_force": "w", "wrench_moment": "w",
         "inertia": "inertia", "gravity": "c->gravity", "geometry": "c->geometry", "force": "tau"})
     ia = _kernel("inverse_acceleration", sigs["inverse_acceleration"], "1", {
         "g": "g", "g_dot": "g_dot", "g_ddot": "g_ddot", "geometry": "c->geometry", "q_a_ddot": "q_ddot"})
-    typedefs = "\n".join([aj[0], id4[0], ia[0]])
+    typedefs = "\n".join([aj[0], id1[0], ia[0], eom[0]])
     return (f"/* the closed-loop simulation core (parakin/runtime/c_simulation.py) */\n#define N {f}\n"
-            + _PRELUDE % {"typedefs": typedefs, "aj": aj[1], "id4": id4[1], "id1": id1[1], "ia": ia[1],
+            + _PRELUDE % {"typedefs": typedefs, "aj": aj[1], "eom": eom[1], "id1": id1[1], "ia": ia[1],
                           "prefix": prefix})
