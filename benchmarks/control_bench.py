@@ -74,6 +74,7 @@ def main():
         t_fd = _per_call(lambda: fd(q, qd, F), n, clock=clock)
         t_id = _per_call(lambda: idb(g, gd, gdd), n, clock=clock)
         t_ia = _per_call(lambda: iab(g, gd, gdd), n, clock=clock)
+        t_ia_cpu = t_ia  # (the CPU figure, the last of the two clocks: the simulation's anchor below)
         print(f"  bound forward_dynamics, one state: {t_fd * 1e6:8.1f} us {label} (target 5 us); bound "
               f"inverse_dynamics {t_id * 1e6:.1f} us, ratio {t_fd / t_id:.1f}; bound inverse_acceleration "
               f"{t_ia * 1e6:.1f} us, ratio {t_fd / t_ia:.1f}")
@@ -102,7 +103,8 @@ def main():
         scaled = f" (scaled from {duration:g} s)" if scale != 1 else ""
         print(f"  Sprint Z3 cycle, computed torque 1 kHz, RK4 10 kHz, {loop:6s} loop: {wall * scale:6.2f} s wall, "
               f"{cpu * scale:6.2f} s CPU (target 1 s){scaled}; "
-              f"per RK4 step with the controller's share {cpu / steps * 1e6:.1f} us CPU (target 10 us); "
+              f"per RK4 step with the controller's share {cpu / steps * 1e6:.1f} us CPU, {wall / steps * 1e6:.1f} us "
+              f"wall (target 10 us; {cpu / steps / t_ia_cpu:.1f} x the bound inverse_acceleration's CPU); "
               f"peak error {np.abs(sim.q_ref - sim.q).max() * 1e6:.3g} um")
 
 if __name__ == "__main__":

@@ -1,49 +1,59 @@
 """The equations of motion, ``force = M q_a_ddot + h`` (symbolic, for derive/).
 
-Virtual work on the pose coordinates, then the actuator coordinates through J_q:
+The inverse dynamics of derive/dynamics.py is linear in the actuator accelerations: with
+the platform twist ``$_t`` and the actuator accelerations q_a_ddot, the platform
+accelerator is ``A = J^+ (q_ddot + b(th))`` (Eq. 19: ``q_ddot`` is q_a_ddot followed by
+zeros for the restriction rows, ``b`` the bias of the limb joint rates th), and every
+body's accelerator is linear in A (partial sums of Eq. 13 with ``theta_ddot_i = J_i^-1
+(A - th^T H_i th)``, Eq. 20).  So
 
-* a body's twist per unit pose rate g_dot_i, ``V_b^(i)``, is what derive/dynamics.py's body
-  kinematics gives for the platform twist ``t^(i) = [J_v; J_w] e_i`` (the coordinate maps)
-  at rest: limb joint rates ``J_i^-1 t^(i)`` (Eq. 4) and partial sums of the joint twists;
-* ``M_g[i, j] = sum_b V_b^(i) . I_b V_b^(j)`` (the Hessian of the kinetic energy in g_dot),
-  written for i <= j and mirrored, so M_g is symmetric in every rounding;
-* ``h_g[i] = sum_b V_b^(i) . W_b - W_ext . t^(i)`` with the Newton-Euler wrenches W_b of
-  derive/dynamics.py at ``g_ddot = 0`` (velocity terms and gravity): ``J_q^T force = M_g
-  g_ddot + h_g``, the constraint wrenches doing no work on the feasible V_b^(i);
-* with ``q_a_ddot = J_q g_ddot + b`` (``b`` Eq. 18 at ``g_ddot = 0``) and ``J_q^-1 =
-  adj(J_q) / det(J_q)`` (f x f, division-free adjugate): ``M = J_q^-T M_g J_q^-1`` (mirrored
-  from r <= k) and ``h = J_q^-T h_g - M b``.
+* ``M[:, k]`` is the virtual work of the bodies' wrenches at rest (``$_t = 0``, no
+  gravity, no external wrench) with ``A = J^+ e_k``: a body's accelerator is then
+  ``V_b^(k)``, its twist per unit rate of actuator k, and its Newton-Euler wrench
+  ``I_b V_b^(k)``; projected on the virtual twists of column r of J^+ (derive/dynamics.py's
+  step 4 for the actuator rows): ``M[r, k] = sum_b V_b^(r) . I_b V_b^(k)``, written for
+  r <= k and mirrored, so M is symmetric in every rounding (the kinetic energy
+  ``q_a_dot^T M q_a_dot / 2``);
+* ``h`` is the inverse dynamics' force at ``q_a_ddot = 0`` with the true twist (from
+  g_dot), gravity and external wrench: ``A_0 = J^+ b(th)``;
+* the pose coordinates' form, ``J_q^T force = M_g g_ddot + h_g``, follows from
+  ``q_a_ddot = J_q g_ddot + b_q`` (``b_q`` Eq. 18 at ``g_ddot = 0``): ``M_g = J_q^T M J_q``
+  (mirrored) and ``h_g = J_q^T (h + M b_q)``.
 
-Neither J^+ nor the QR of J is on the way (the pivot ratio, a diagnostic, still reads the
-QR): a single state's evaluation is a short dependency chain, which is what a control loop
-pays (the latency of one sample, not the throughput of a batch).  One CSE over M, h and
-their pose forms (``equations_of_motion``) shares the pose, the limb adjugates and the body
-frames; ``mass_matrix`` is M and M_g alone.
+Only J^+ (never J_q^-1) is inverted, so M and h exist wherever J is regular, also where
+the pose coordinates are singular (theta = 0 of the 3-PRS, its home pose: J_q is singular
+there, M_g only semidefinite).  ``J^+ x`` is applied through the QR factors of the
+unit-scaled J (derive/mechanism.py: ``J^+ = D_c R^-1 Q^T D_r``), a back substitution per
+right-hand side, never forming J^+.  One CSE over M, h, M_g, h_g (``equations_of_motion``)
+shares the pose, J, its QR, the limb adjugates and the body frames; ``mass_matrix`` is M
+and M_g alone.
 """
 
 from __future__ import annotations
 
 import sympy as sp
 
-from parakin.formulas import linalg_formulas as la
 from parakin.formulas import screw_formulas as sf
 
-from .dynamics import BodyKinematics, body_wrench
+from .dynamics import BodyKinematics, body_wrench, generalized_forces
 from .program import Evaluator, from_table
 
 _ZERO3 = (sp.Integer(0),) * 3
 _ZERO6 = (sp.Integer(0),) * 6
 
 
-def pose_columns(d):
-    """Per pose coordinate i: the bodies' twists per unit g_dot_i (BodyKinematics at rest with
-    the accelerator ``t^(i) = [J_v; J_w] e_i``), and t^(i) itself."""
-    ng, B = len(d.g), d.B
-    out = []
-    for i in range(ng):
-        t = tuple(B.define(f"tg{i}_{c}", e) for c, e in enumerate(list(d.J_v[:, i]) + list(d.J_w[:, i])))
-        out.append((BodyKinematics(d, f"Vg{i}_", twist=_ZERO6, accelerator=t).bodies, t))
-    return out
+def apply_pinv(d, x, tag):
+    """``J^+ x`` (6,) for an N-vector x, by ``D_c R^-1 Q^T D_r x`` (a back substitution with
+    the QR factors of the unit-scaled J; no entry of J^+ formed)."""
+    B = d.B
+    Q, R, dr, dc = d.qr
+    u = [dr[r] * x[r] for r in range(d.N)]
+    y = [sum((Q[j][r] * u[r] for r in range(d.N) if u[r] != 0), sp.Integer(0)) for j in range(6)]
+    z = [sp.Integer(0)] * 6
+    for j in reversed(range(6)):
+        acc = y[j] - sum((R[j][i] * z[i] for i in range(j + 1, 6)), sp.Integer(0))
+        z[j] = B.define(f"{tag}z_{j}", acc / R[j][j])
+    return tuple(B.define(f"{tag}A_{c}", dc[c] * z[c]) for c in range(6))
 
 
 def _symmetric(n, entry):
@@ -55,36 +65,33 @@ def _symmetric(n, entry):
     return M
 
 
-def pose_mass_matrix(d, pis, columns):
-    """M_g (n_g x n_g): ``M_g[i][j] = sum_b V_b^(i) . I_b V_b^(j)``."""
-    B = d.B
-    momenta = []  # per coordinate j: (body index, I_b V_b^(j) at the reference point)
-    for j, (bodies, _) in enumerate(columns):
+def mass_matrix(d, pis):
+    """M (f x f): ``M[r][k] = sum_b V_b^(r) . I_b V_b^(k)`` for r <= k, mirrored."""
+    f, B = d.f, d.B
+    columns = []  # per actuator k: the bodies' twists per unit rate (BodyKinematics' accelerators)
+    for k in range(f):
+        A_k = apply_pinv(d, [sp.Integer(1 if r == k else 0) for r in range(d.N)], f"Mc{k}_")
+        columns.append(BodyKinematics(d, f"Mc{k}_", twist=_ZERO6, accelerator=A_k).bodies)
+    momenta = []  # per actuator k, per body with mass: I_b V_b^(k) at the reference point
+    for k in range(f):
         per_body = []
-        for b, ((_body, _lb, d_off, Rb, _V, A), pi) in enumerate(zip(bodies, pis, strict=True)):
+        for b, ((_body, _lb, d_off, Rb, _V, A), pi) in enumerate(zip(columns[k], pis, strict=True)):
             if any(x != 0 for x in pi):
                 W = body_wrench(pi, d_off, Rb, _ZERO6, A, _ZERO3)
-                per_body.append((b, tuple(B.define(f"Mw{j}_{b}_{c}", e) for c, e in enumerate(W))))
+                per_body.append((b, tuple(B.define(f"Mw{k}_{b}_{c}", e) for c, e in enumerate(W))))
         momenta.append(per_body)
-    return _symmetric(len(columns), lambda i, j: B.define(f"Mg_{i}_{j}", sum(
-        (sf.reciprocal(W, columns[i][0][b][5]) for b, W in momenta[j]), sp.Integer(0))))
+    return _symmetric(f, lambda r, k: B.define(f"M_{r}_{k}", sum(
+        (sf.reciprocal(W, columns[r][b][5]) for b, W in momenta[k]), sp.Integer(0))))
 
 
-def pose_bias(d, pis, grav, wrench, columns):
-    """h_g (n_g,): the virtual work of the Newton-Euler wrenches at ``g_ddot = 0`` on V_b^(i)."""
-    B = d.B
-    A_0 = accelerator_without_g_ddot(d)
+def bias_force(d, pis, grav, wrench):
+    """h (f,): the inverse dynamics' actuator forces at q_a_ddot = 0 (twist from g_dot)."""
+    rates = d.joint_rates_from_twist(d.twist, "eh")
+    bias = d.bias(rates)
+    A_0 = apply_pinv(d, [d.B.define(f"ehb_{r}", bias[r]) for r in range(d.N)], "eh")
     kin = BodyKinematics(d, "eh", twist=d.twist, accelerator=A_0)
-    wrenches = []
-    for b, ((_body, _lb, d_off, Rb, V, A), pi) in enumerate(zip(kin.bodies, pis, strict=True)):
-        if any(x != 0 for x in pi):
-            W = body_wrench(pi, d_off, Rb, V, A, grav)
-            wrenches.append((b, tuple(B.define(f"ehW{b}_{c}", e) for c, e in enumerate(W))))
-    h = []
-    for i, (bodies, t) in enumerate(columns):
-        total = sum((sf.reciprocal(W, bodies[b][5]) for b, W in wrenches), sp.Integer(0))
-        h.append(B.define(f"hg_{i}", total - sf.reciprocal(wrench, t)))
-    return h, A_0
+    F = generalized_forces(kin, pis, grav, wrench, "eh")
+    return [d.B.define(f"h_{r}", F[r]) for r in range(d.f)]
 
 
 def accelerator_without_g_ddot(d):
@@ -97,32 +104,31 @@ def accelerator_without_g_ddot(d):
     return tuple(B.define(f"A0_{c}", e) for c, e in enumerate(list(lin) + w_dot))
 
 
-def acceleration_bias(d, A_0):
-    """``b = J_q_dot g_dot``: the actuator accelerations at ``g_ddot = 0`` (Eq. 18 with A_0)."""
+def acceleration_bias(d):
+    """``b_q = J_q_dot g_dot``: the actuator accelerations at ``g_ddot = 0`` (Eq. 18)."""
+    A_0 = accelerator_without_g_ddot(d)
     rates = d.joint_rates_from_twist(d.twist, "eh")
     bias = d.bias(rates)
     out = []
     for r, (lb, j) in enumerate(d.rows[: d.f]):
         AA = sf.move_twist(A_0, lb.ref_offset)
-        out.append(d.B.define(f"b_{r}", sf.reciprocal(lb.adj[j], AA) / lb.norms[j] - bias[r]))
+        out.append(d.B.define(f"bq_{r}", sf.reciprocal(lb.adj[j], AA) / lb.norms[j] - bias[r]))
     return out
 
 
-def actuator_form(d, M_g, h_g, b):
-    """``M = J_q^-T M_g J_q^-1`` (mirrored) and ``h = J_q^-T h_g - M b`` (h None without h_g)."""
+def pose_form(d, M, h):
+    """``M_g = J_q^T M J_q`` (mirrored) and ``h_g = J_q^T (h + M b_q)`` (None without h)."""
     B, f = d.B, d.f
-    adj, det = la.adjugate(B, tuple(tuple(row) for row in d.actuator_jacobian()), "Jq_adj")
-    inv_det = B.define("Jq_inv_det", 1 / det)
-    Jinv = [[B.define(f"Jq_inv{i}_{k}", adj[i][k] * inv_det) for k in range(f)] for i in range(f)]
-    T = [[B.define(f"MgJi{i}_{k}", sum((M_g[i][j] * Jinv[j][k] for j in range(f)), sp.Integer(0)))
-          for k in range(f)] for i in range(f)]
-    M = _symmetric(f, lambda r, k: B.define(f"M_{r}_{k}", sum((Jinv[i][r] * T[i][k] for i in range(f)),
-                                                                 sp.Integer(0))))
-    if h_g is None:
-        return M, None
-    h = [B.define(f"h_{r}", sum((Jinv[i][r] * h_g[i] for i in range(f)), sp.Integer(0))
-                  - sum((M[r][k] * b[k] for k in range(f)), sp.Integer(0))) for r in range(f)]
-    return M, h
+    Jq = [[B.define(f"Jq{r}_{c}", e) for c, e in enumerate(row)] for r, row in enumerate(d.actuator_jacobian())]
+    T = [[B.define(f"MJq{r}_{c}", sum((M[r][k] * Jq[k][c] for k in range(f)), sp.Integer(0))) for c in range(f)]
+         for r in range(f)]
+    M_g = _symmetric(f, lambda i, j: B.define(f"Mg_{i}_{j}", sum((Jq[r][i] * T[r][j] for r in range(f)),
+                                                                   sp.Integer(0))))
+    if h is None:
+        return M_g, None
+    b = acceleration_bias(d)
+    hb = [h[r] + sum((M[r][k] * b[k] for k in range(f)), sp.Integer(0)) for r in range(f)]
+    return M_g, [B.define(f"hg_{i}", sum((Jq[r][i] * hb[r] for r in range(f)), sp.Integer(0))) for i in range(f)]
 
 
 def _mass_units(d) -> str:
@@ -134,12 +140,11 @@ def _mass_units(d) -> str:
 def evaluators(d, ins, port, diag, pivot, pis, grav, wrench, force_units) -> list[Evaluator]:
     """``mass_matrix`` (M, M_g) and ``equations_of_motion`` (M, h, M_g, h_g from one CSE)."""
     f = d.f
-    if len(d.g) != f:  # (the actuator form needs J_q square)
+    if len(d.g) != f:  # (the pose form needs J_q square)
         return []
-    columns = pose_columns(d)
-    M_g = pose_mass_matrix(d, pis, columns)
-    h_g, A_0 = pose_bias(d, pis, grav, wrench, columns)
-    M, h = actuator_form(d, M_g, h_g, acceleration_bias(d, A_0))
+    M = mass_matrix(d, pis)
+    h = bias_force(d, pis, grav, wrench)
+    M_g, h_g = pose_form(d, M, h)
     mu = _mass_units(d)
     m_port = port("M", (f, f), M, "force = M q_a_ddot + h: symmetric, positive definite at regular poses", mu)
     h_port = port("h", (f,), h, "the actuator forces at q_a_ddot = 0: velocity terms, gravity, minus the external "

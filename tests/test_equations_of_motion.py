@@ -11,9 +11,11 @@
   differences, hence ``dM/dt - 2C`` is skew-symmetric along the Sprint Z3 trajectory.
 * forward_dynamics inverts inverse_dynamics (round trip 1e-10).
 * The generated ``mass_matrix`` and ``equations_of_motion`` (derive/motion_equations.py:
-  virtual work of the bodies' momenta on the pose coordinates, then J_q^-1 by its
-  adjugate) against the affine maps of ``inverse_dynamics`` and ``inverse_acceleration``
-  (tests/_affine_eom.py: differences of n_g + 1 evaluations and a solve with J_q), 1e-12.
+  virtual work of the bodies' momenta through J^+) against the affine maps of
+  ``inverse_dynamics`` and ``inverse_acceleration`` (tests/_affine_eom.py: differences of
+  n_g + 1 evaluations and a solve with J_q), 1e-12; and at theta = 0 of the 3-PRS (its
+  home), where J_q is singular and that assembly fails, against inverse_dynamics and
+  Lagrange's kinetic energy.
 """
 
 from __future__ import annotations
@@ -90,7 +92,7 @@ def test_mass_matrix_is_the_lagrange_kinetic_energy(name):
 def test_generated_equations_of_motion_equal_the_affine_map_assembly(name, backend):
     """Both are exact formulas evaluated in different orders: the oracle takes differences of
     affine evaluations (rounding ~eps |force| / |M column|) and solves with J_q (cond <~ 1e3
-    on the samples), the generated M inverts J_q by its adjugate; measured <= 1.3e-13 relative
+    on the samples), the generated M projects through J^+; measured <= 1.3e-13 relative
     (rps3), h <= 4e-15, so 1e-12 leaves a margin of 8 and fails on any wrong term."""
     mech = get(name)
     g, gd, _, W = DATA[name]
@@ -112,6 +114,36 @@ def test_generated_equations_of_motion_equal_the_affine_map_assembly(name, backe
     assert (M == np.swapaxes(M, 1, 2)).all() and (M_g == np.swapaxes(M_g, 1, 2)).all()  # (mirrored entries)
     Mb = mech.bind("mass_matrix", inertia=pi, backend=backend)(g[0])
     assert rel(Mb[0], M_ref[0]) < 1e-12 and rel(Mb[1], (Jt @ M_ref @ J)[0]) < 1e-12
+
+
+def test_equations_of_motion_at_theta_zero_where_the_pose_coordinates_are_singular():
+    """The 3-PRS at theta = 0 (its home): J_q = dq/dg is singular (psi moves nothing), J is not,
+    so M and h exist.  force = M q_a_ddot + h against inverse_dynamics (1e-12, as above) and the
+    polarization of Lagrange's kinetic energy (1e-9, as above) check them there."""
+    mech = get("prs3")
+    psi = np.linspace(-2.0, 2.5, 6)
+    g = np.column_stack([psi, np.zeros(6), np.full(6, 0.645)])
+    rng = np.random.default_rng(8)
+    gd, gdd = rng.uniform(-1, 1, (6, 3)) * [1.0, 0.5, 0.2], rng.uniform(-5, 5, (6, 3))
+    pi = random_inertia(mech, np.random.default_rng(9))
+    grav = np.array([0.0, 0.0, -9.81])
+    assert (np.abs(np.linalg.det(mech.actuator_jacobian(g, limits=False))) < 1e-14).all()
+    M = mech.mass_matrix(g, inertia=pi, limits=False)
+    h = mech.bias_force(g, gd, inertia=pi, gravity=grav, limits=False)
+    F = mech.inverse_dynamics(g, gd, gdd, inertia=pi, gravity=grav, limits=False).force
+    qdd = mech.inverse_acceleration(g, gd, gdd, limits=False)
+    assert rel(np.einsum("nij,nj->ni", M, qdd) + h, F) < 1e-12
+    assert (np.linalg.eigvalsh(M) > 0).all()
+    u, v = gd, rng.uniform(-1, 1, (6, 3))
+    z6 = np.zeros(6)
+
+    def lag(vel):
+        return _lagrange.evaluate("prs3", g, vel, np.zeros_like(g), pi, np.zeros(3), z6)
+
+    T = lambda vel: lag(vel)["T"][:, 0]  # noqa: E731
+    cross = T(u + v) - T(u) - T(v)
+    scale = np.abs(T(u)) + np.abs(T(v))
+    assert np.max(np.abs(np.einsum("ni,nij,nj->n", lag(u)["q_dot"], M, lag(v)["q_dot"]) - cross) / scale) < 1e-9
 
 
 def _sprint_states(n):

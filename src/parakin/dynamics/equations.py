@@ -1,12 +1,13 @@
 """The equations of motion in actuator (or pose) coordinates from the generated evaluators.
 
 ``mass_matrix`` and ``equations_of_motion`` are generated (derive/motion_equations.py):
-``J_q^T force = M_g g_ddot + h_g`` in pose coordinates by the virtual work of the bodies'
-momenta ``I_b V_b`` and Newton-Euler wrenches (M_g the Hessian of the kinetic energy in
-g_dot, symmetric in every rounding), and ``force = M q_a_ddot + h`` in actuator
-coordinates through ``J_q = dq/dg`` and ``q_a_ddot = J_q g_ddot + b``: ``M = J_q^-T M_g
-J_q^-1``, ``h = J_q^-T h_g - M b``.  h holds the velocity terms, gravity and minus the
-external wrench's share (its ``wrench`` is the wrench ON the platform).
+``force = M q_a_ddot + h`` in actuator coordinates, M by the virtual work of the bodies'
+momenta ``I_b V_b`` through J^+ (symmetric in every rounding), h the inverse dynamics'
+force at ``q_a_ddot = 0`` (velocity terms, gravity, minus the external wrench's share:
+its ``wrench`` is the wrench ON the platform), and their pose coordinates' form
+``J_q^T force = M_g g_ddot + h_g`` (``M_g = J_q^T M J_q``, ``h_g = J_q^T (h + M b)``,
+``q_a_ddot = J_q g_ddot + b``).  Only J^+ is inverted, so M and h exist where the pose
+coordinates are singular but J is not (theta = 0 of the 3-PRS).
 
 Every call goes through ``Mechanism.evaluate`` (validity, accuracy and joint-limit checks
 of every sample come with it).  tests/test_equations_of_motion.py checks them against the

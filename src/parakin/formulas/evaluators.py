@@ -94,7 +94,7 @@ EVALUATORS: dict[str, EvaluatorSpec] = {
         "Regressor Y of the actuator forces: force = Y @ inertia (no external wrench).",
         ("g", "g_dot", "g_ddot", "gravity", "geometry"), ("Y",)),
     "mass_matrix": EvaluatorSpec(
-        "Mass matrices: force = M q_a_ddot + h, J_q^T force = M_g g_ddot + h_g (virtual work of I_b V_b).",
+        "Mass matrices: force = M q_a_ddot + h, J_q^T force = M_g g_ddot + h_g (virtual work of I_b V_b, J^+).",
         ("g", "inertia", "geometry"), ("M", "M_g")),
     "equations_of_motion": EvaluatorSpec(
         "M and the bias force h (velocity terms, gravity, external wrench): force = M q_a_ddot + h.",
