@@ -81,6 +81,9 @@ EVALUATORS: dict[str, Entry] = {
     "dynamics_regressor": Entry("dynamics_regressor", ("Y",)),
     # K divides by no transmission (LDL^T pivots of the limbs' A_i; the pivot ratio screens J's rank)
     "stiffness": Entry("stiffness", ("K",), accuracy_estimate=False),
+    "mass_matrix": Entry("mass_matrix", ("M", "M_g"), _tuple),
+    "equations_of_motion": Entry("equations_of_motion", ("M", "h", "M_g", "h_g"), _tuple,
+                                 optional=("wrench_force", "wrench_moment")),
 }
 
 
