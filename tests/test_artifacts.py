@@ -182,6 +182,37 @@ def test_compiled_sources_leave_out_the_provenance_comment(mechanism):
     assert c_sources.without_provenance(b"int x;\n") == b"int x;\n"
 
 
+def test_a_kernel_cut_from_another_version_of_its_file_is_not_rebuilt(tmp_path, monkeypatch):
+    """Two clones or branches share one cache folder (the test suite's, a user's) and their
+    generated prs3_kernels.c differ elsewhere (another evaluator added): the kernel cut from
+    both is the same source, so one entry (its name hashes that source) that both load as it
+    is.  Checking the whole file's hash as well made each version rebuild the other's library
+    at every run (the suite's session cache did so between branches)."""
+    from parakin.runtime import c_sources
+
+    lib = c_build.c_library("prs3", "inverse_kinematics").path  # the session's (warm: no compilation)
+    cache = tmp_path / "cache"  # a copy of that entry, as the other version finds it
+    cache.mkdir()
+    for path in (lib, c_build.library_record(lib)):
+        shutil.copy2(path, cache / path.name)
+    record = (cache / c_build.library_record(lib).name).read_bytes()
+    source, file_sha = c_sources.kernel_source("prs3", "inverse_kinematics")
+    assert json.loads(record)["kernel_source_sha256"] == hashlib.sha256(source).hexdigest()
+    other = hashlib.sha256(b"another version of prs3_kernels.c").hexdigest()
+    monkeypatch.setenv("PARAKIN_CACHE_DIR", str(cache))
+    monkeypatch.setattr(c_build, "kernel_source", lambda mechanism, name: (source, other))
+    ev.clear_caches()
+    try:
+        assert c_build.c_library("prs3", "inverse_kinematics").path == cache / lib.name
+    finally:
+        monkeypatch.undo()
+        ev.clear_caches()
+    # loaded as it was: not rebuilt, its record not rewritten with the other version's hash
+    assert (cache / c_build.library_record(lib).name).read_bytes() == record
+    assert (cache / lib.name).read_bytes() == lib.read_bytes()
+    assert sorted(p.name for p in cache.iterdir()) == sorted([lib.name, c_build.library_record(lib).name])
+
+
 def test_a_library_built_from_other_source_is_replaced(tmp_path, fresh_cache):
     env = {"PARAKIN_CACHE_DIR": str(tmp_path / "cache")}
     _check_c_run(_python(EVALUATE_C, env))

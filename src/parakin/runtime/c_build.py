@@ -228,8 +228,8 @@ def library_record(lib_path: Path) -> Path:
 
 def verified_library(lib_path: Path, origin: dict, report: bool = False) -> bytes | None:
     """The cached library's bytes if its record says they were built from
-    ``origin`` (the sha256 of the generated kernels file and of the source cut
-    from it), they still hash to what was built and they are a whole shared
+    ``origin`` (the entries of the record checked; for a kernel, the sha256 of the
+    source compiled), they still hash to what was built and they are a whole shared
     library (:func:`elf_problem`); else None.  ``report``: say on stderr when
     the only fault is a damaged file (it is rebuilt next)."""
     try:
@@ -323,7 +323,12 @@ def c_library(mechanism: str, name: str) -> Library:
     (:func:`elf_problem`), is rebuilt once; if the
     rebuilt one does not match either, :class:`GeneratedArtifactError`."""
     source, file_sha = kernel_source(mechanism, name)
-    origin = {"source_sha256": file_sha, "kernel_source_sha256": hashlib.sha256(source).hexdigest()}
+    # checked: the source compiled (which the key hashes too, and all the library depends on);
+    # recorded as well: the generated file it was cut from.  Not checked: two clones or branches
+    # sharing the cache (the test suite's, a user's) whose kernels files differ elsewhere share
+    # the entry (one name: one key), and would each rebuild the other's at every run
+    checked = {"kernel_source_sha256": hashlib.sha256(source).hexdigest()}
+    origin = {"source_sha256": file_sha, **checked}
     cc = find_compiler()
     key = hashlib.sha256(
         source + "\0".join((compiler_id(cc), cpu_id()) + C_FLAGS).encode() + sys.platform.encode()
@@ -331,16 +336,16 @@ def c_library(mechanism: str, name: str) -> Library:
     folder = cache_dir()
     lib_path = folder / f"{stem(mechanism)}_{name}_{key}.so"
     with _locks[(mechanism, name)]:
-        data = verified_library(lib_path, origin)  # a read-only cache with a good library is fine
+        data = verified_library(lib_path, checked)  # a read-only cache with a good library is fine
         if data is None:
             _cache.ensure_folder(folder)
             with _cache.locked(folder, lib_path.name):
                 # another process may have built it meanwhile
-                data = verified_library(lib_path, origin, report=True)
+                data = verified_library(lib_path, checked, report=True)
                 if data is None:
                     announce(mechanism, name, folder)
                     build_library(cc, source, origin, lib_path)
-                    data = verified_library(lib_path, origin)
+                    data = verified_library(lib_path, checked)
             if data is None:
                 raise GeneratedArtifactError(
                     f"the compiled C kernels {lib_path} do not match their record {library_record(lib_path).name} "
