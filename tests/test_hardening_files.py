@@ -426,7 +426,7 @@ def test_sigterm_at_each_rename_and_removal(tmp_path, monkeypatch):
         _check(status, err, out, old)
 
 
-def test_sigterm_at_every_line_of_the_write(tmp_path):
+def test_sigterm_at_every_line_of_the_write(tmp_path, monkeypatch):
     """SIGTERM at each line run in parakin.cli._common and parakin.files from the start of
     write_results to the end of the command (the stale-file scan, the staging, the renames,
     the clean-up, the handler swaps): always exit 143 and the old set or the whole new one.
@@ -434,6 +434,10 @@ def test_sigterm_at_every_line_of_the_write(tmp_path):
     written" after writing everything."""
     template = tmp_path / "template"
     old = _earlier_run(template)
+    # the ~1500 runs parse their (same) arguments with one parser: building it (13 commands'
+    # options) was a third of each run's CPU, before the write and the trace begin
+    parser = cli.build_parser()
+    monkeypatch.setattr(cli, "build_parser", lambda: parser)
     watch = {_common.__file__, files.__file__}
     import parakin.cli.simulate as simulate
 
