@@ -108,7 +108,7 @@ SLOW: dict[str, str] = {
     "test_hardening_files.py::test_a_trajectory_csv_takes_memory_near_its_size": "writes a 12 MB CSV, reads it "
     "in a child",
     "test_hardening_files.py::test_sigterm_at_every_line_of_the_write": "one in-process simulate run per line "
-    "of the write (~350)",
+    "of the write (~1500)",
     "test_hardening_files.py::test_export_c_refuses_a_link_in_dir_and_writes_nothing": "two exports of the C library",
     # long checks of the generated code
     "test_generated_metadata.py::test_generated_names_hold_what_they_say": "traces every named intermediate "

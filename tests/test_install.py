@@ -3,11 +3,18 @@
 from __future__ import annotations
 
 import glob
+import hashlib
 import os
+import shutil
 import subprocess
 import sys
 import zipfile
 from pathlib import Path
+
+from conftest import SESSION_CACHE
+
+from parakin.runtime import c_build, c_sources
+from parakin.runtime.artifacts import manifest
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -41,6 +48,31 @@ print("ok")
 """
 
 
+def _builtin_kernels_from_the_session_cache(cache: Path, mechanisms=("prs3", "rps3", "tricept")) -> list[str]:
+    """Copy into ``cache`` the session cache's compiled kernels of the built-in ``mechanisms``
+    built from this tree's C (their record holds its sha256); returns their names.
+
+    An entry's name hashes the C source it is built from (the kernel cut from the generated
+    files, with the compiler and the CPU), so the installed copy finds one only if the C it
+    ships is byte for byte this tree's, and the library depends on nothing else (the kernels
+    include only <math.h>): compiling them again from the installed copy would test nothing
+    more and costs ~40 CPU seconds of cc -O3.  The derived description's kernels are still
+    compiled from the installed copy (the session's cache has none of them)."""
+    copied, cc = [], c_build.find_compiler()
+    for mech in mechanisms:
+        for name in [*manifest(mech)["signatures"], c_sources.FORWARD, c_sources.CONDITION, c_sources.SIMULATION]:
+            source, _ = c_sources.kernel_source(mech, name)
+            checked = {"kernel_source_sha256": hashlib.sha256(source).hexdigest(), "compiler": c_build.compiler_id(cc),
+                       "flags": list(c_build.C_FLAGS)}
+            for lib in sorted(SESSION_CACHE.glob(f"{mech}_{name}_*.so")):
+                if c_build.verified_library(lib, checked) is not None:
+                    cache.mkdir(exist_ok=True)
+                    for path in (lib, c_build.library_record(lib)):
+                        shutil.copy2(path, cache / path.name)
+                    copied.append(lib.name)
+    return copied
+
+
 def test_wheel_installs_and_works(tmp_path, fresh_cache):
     wheels = tmp_path / "wheels"
     build = subprocess.run([sys.executable, "-m", "pip", "wheel", "-v", "--no-deps", "-w", str(wheels), str(ROOT)],
@@ -56,7 +88,10 @@ def test_wheel_installs_and_works(tmp_path, fresh_cache):
                    check=True, capture_output=True)
     desc = tmp_path / "my_rps.toml"
     desc.write_text((ROOT / "src/parakin/mechanisms/rps3.toml").read_text().replace('name = "rps3"', 'name = "my_rps"'))
-    env = dict(os.environ, PYTHONPATH=str(target), PARAKIN_CACHE_DIR=str(tmp_path / "cache"))
+    # a cache of the installed copy's own: no derived description in it (the two derivations below
+    # run from the installed parakin.derive), the built-in kernels the session has compiled in it
+    _builtin_kernels_from_the_session_cache(fresh_cache)
+    env = dict(os.environ, PYTHONPATH=str(target), PARAKIN_CACHE_DIR=str(fresh_cache))
     out = subprocess.run([sys.executable, "-c", SCRIPT, str(target), str(desc)], cwd=tmp_path, env=env,
                          capture_output=True, text=True)
     assert out.returncode == 0 and out.stdout.strip().endswith("ok"), out.stderr
@@ -81,8 +116,8 @@ def test_wheel_installs_and_works(tmp_path, fresh_cache):
     # so no progress bar either)
     run = subprocess.run([sys.executable, "-W", "error", "-m", "parakin", "simulate", "--preset", "sprint-z3", "--out",
                           str(tmp_path / "results")], cwd=tmp_path, env=env, capture_output=True, text=True)
-    # (backend 'auto' compiles the C kernels into the fresh cache on this first run and says so, one
-    # line each: the announcement issue 29 keeps; nothing else may appear)
+    # (backend 'auto' compiles a C kernel the cache does not hold yet and says so, one line each:
+    # the announcement issue 29 keeps; nothing else may appear)
     other = [ln for ln in run.stderr.splitlines() if not ln.startswith("compiling C kernels for prs3: ")]
     assert run.returncode == 0 and other == [], run.stderr[-2000:]
     assert "wrote " in run.stdout and (tmp_path / "results" / "fig4a_actuated_joints.png").is_file()
