@@ -145,8 +145,7 @@ class BoundEvaluator(_OneThread):
                                else _dyn.shared_inputs(mech, method, gravity=gravity, with_inertia=False))
         elif method in _MOTION_EQUATIONS:  # (mass_matrix takes no gravity: its slot has no buffer for it)
             both = _dyn.shared_inputs(mech, method, inertia, gravity)
-            self._shared_fn = both if method == "equations_of_motion" else (
-                lambda geo: {"inertia": both(geo)["inertia"]})
+            self._shared_fn = both if method == "equations_of_motion" else (lambda geo: {"inertia": both(geo)["inertia"]})
         elif inertia is not None or gravity is not None:
             raise ValueError(f"bind: {method} takes no inertia or gravity")
         self._compliance_arg = compliance
