@@ -13,7 +13,9 @@
 * one RK4 step (four forward-dynamics stages) in Python; the Sprint Z3 cycle (4.48 s)
   under computed torque at 1 kHz control and 10 kHz RK4, target <= 1 s, with the loop in C
   (per step, target <= 10 us) and in Python (0.2 s of it, scaled); --quick: 0.5 s of the
-  C loop, scaled; wall and CPU time.
+  C loop, scaled; wall and CPU time;
+* the control page's motor-limited run (mismatch 1.1, 2.5 N m) in the C loop against the
+  Python loop (0.5 s of it, scaled).
 
 Median of the repeats after a warm-up, one thread.
 """
@@ -106,6 +108,25 @@ def main():
               f"per RK4 step with the controller's share {cpu / steps * 1e6:.1f} us CPU, {wall / steps * 1e6:.1f} us "
               f"wall (target 10 us; {cpu / steps / t_ia_cpu:.1f} x the bound inverse_acceleration's CPU); "
               f"peak error {np.abs(sim.q_ref - sim.q).max() * 1e6:.3g} um")
+    _motor_limited(mech, args.quick)
+
+
+def _motor_limited(mech, quick):
+    """The control page's run (docs/control.md: --mismatch 1.1 --motor-torque-limit 2.5, the Sprint Z3's
+    transmission) in the C loop (the motors' saturation in C) against the Python loop, CPU time."""
+    from parakin.dynamics.motor import SPRINT_Z3_TRANSMISSION
+
+    kw = dict(mismatch=1.1, motor_limit=(SPRINT_Z3_TRANSMISSION, 2.5), show_progress=False)
+    for loop in ("c", "python"):
+        duration = 0.5 if quick or loop == "python" else SPRINT_Z3_MOTION.t3  # (Python: a share, scaled)
+        scale = SPRINT_Z3_MOTION.t3 / duration
+        cpu, wall = time.process_time(), time.perf_counter()
+        sim = simulate(mech, SPRINT_Z3_MOTION, duration, loop=loop, **kw)
+        cpu, wall = time.process_time() - cpu, time.perf_counter() - wall
+        scaled = f" (scaled from {duration:g} s)" if scale != 1 else ""
+        print(f"  the control page's run, motor torque limit 2.5 N m, {loop:6s} loop: {wall * scale:6.2f} s wall, "
+              f"{cpu * scale:6.2f} s CPU (target 1 s){scaled}; saturated {sim.saturated.mean() * 100:.2f} % of the "
+              "actuator-ticks")
 
 if __name__ == "__main__":
     main()

@@ -117,7 +117,8 @@ def test_cli_control_says_the_preset_is_not_made_for_another_psi_theta_z_mechani
                                  "--trajectory FILE.csv")
 
 
-def test_motors_at_their_limits_fall_short_of_their_commands_and_the_others_keep_theirs():
+@pytest.mark.parametrize("loop", ["c", "python"])
+def test_motors_at_their_limits_fall_short_of_their_commands_and_the_others_keep_theirs(loop):
     """Over the first second of the preset at a 2.3 N m limit two motors saturate, at times together: at every
     tick each saturated motor is at +-2.3 N m and its force short of the command in the direction of the
     limit (sign(tau) (force - command) <= 0: a motor that could give its command with less torque is not at
@@ -125,9 +126,52 @@ def test_motors_at_their_limits_fall_short_of_their_commands_and_the_others_keep
     added motors one at a time and at t = 0.964 s put motor 2 at its limit with 380 N for a 234 N command.)"""
     from parakin.dynamics.motor import SPRINT_Z3_TRANSMISSION as TR
 
-    sim = simulate(MECH, SPRINT_Z3_MOTION, 1.0, integration_rate=2000.0, motor_limit=(TR, 2.3))
+    sim = simulate(MECH, SPRINT_Z3_MOTION, 1.0, integration_rate=2000.0, motor_limit=(TR, 2.3), loop=loop)
     tau, sat = _motor_torque(sim.force, sim.q_dot, sim.q_ddot, TR), sim.saturated
     assert sat[:, 0].sum() > 100 and sat[:, 1].sum() > 100
     np.testing.assert_allclose(np.abs(tau[sat]), 2.3, rtol=1e-9)
     assert np.all(np.sign(tau[sat]) * (sim.force[sat] - sim.command[sat]) <= 1e-9 * np.abs(sim.command[sat]))
     assert np.array_equal(sim.force[~sat], sim.command[~sat]) and np.abs(tau[~sat]).max() <= 2.3
+
+
+def _c_loop_spy(monkeypatch):
+    """The records of every C loop run (None where it stopped and the Python loop took over)."""
+    from parakin.control import c_core
+
+    runs, run = [], c_core.run
+    monkeypatch.setattr(c_core, "run", lambda *a, **k: runs.append(run(*a, **k)) or runs[-1])
+    return runs
+
+
+_LOOPS = {  # (duration [s], options, the motor torque limits [N m], motors 1 and 2 saturated together at some tick)
+    "exact": (1.0, {}, [2.3, 2.3, 2.3], False),
+    # test_control.py's case: mismatch, noise and a force limit that binds too (530 N on motors 1 and 2)
+    "mismatch, noise, force limit": (0.6, dict(mismatch={"platform": 1.2, "rod 2": 0.8}, force_limit=530.0,
+                                               noise=(1e-6, 1e-4), seed=3), [2.0, 2.0, 2.4], True),
+}
+
+
+@pytest.mark.parametrize("case", list(_LOOPS))
+def test_the_c_loop_saturates_the_motors_as_the_python_loop(monkeypatch, case):
+    """With a motor limit the built-in controller stays in C (the pattern search on the tick's M and h there,
+    finite-difference columns of the plant's accelerations in Python): the same records to 1e-9 of each
+    record's scale (about 1e-13 measured: the loops' own 3 x 3 solves and the differenced columns' round-off)
+    and the same flags, with motors 1 and 2 at their limits (in the second case at some ticks together); the C loop's motor
+    torques within the limits at every tick and at them where a motor (not the force limit) saturates."""
+    from parakin.dynamics.motor import SPRINT_Z3_TRANSMISSION as TR
+
+    duration, options, top, together = _LOOPS[case]
+    runs = _c_loop_spy(monkeypatch)
+    kw = dict(integration_rate=2000.0, motor_limit=(TR, top), **options)
+    c = simulate(MECH, SPRINT_Z3_MOTION, duration, **kw)
+    assert len(runs) == 1 and runs[0] is not None  # the C loop ran to the end
+    py = simulate(MECH, SPRINT_Z3_MOTION, duration, loop="python", **kw)
+    assert len(runs) == 1 and np.array_equal(c.saturated, py.saturated)
+    by_motor = c.saturated & (np.abs(c.command) <= options.get("force_limit", np.inf))
+    assert by_motor[:, 0].any() and by_motor[:, 1].sum() > 10 and (by_motor[:, 0] & by_motor[:, 1]).any() == together
+    for name in ("q", "q_dot", "q_ddot", "g", "g_dot", "command", "force", "tool"):
+        a, b = getattr(c, name), getattr(py, name)
+        assert np.abs(a - b).max() <= 1e-9 * np.abs(b).max(), name
+    tau, top = _motor_torque(c.force, c.q_dot, c.q_ddot, TR), np.broadcast_to(top, c.force.shape)
+    assert (np.abs(tau) <= top * (1 + 1e-9)).all()
+    np.testing.assert_allclose(np.abs(tau[by_motor]), top[by_motor], rtol=1e-9)

@@ -97,7 +97,7 @@ def add_parser(sub):
                    help="actuator force saturation [N or N m], one or one per actuator")
     c.add_argument("--motor-torque-limit", type=values("motor-torque-limit"), metavar="T[,T,...]",
                    help="motor torque limit [N m], the rotor's inertia torque included (saturates the force "
-                        "through the transmission; the loop then runs in Python)")
+                        "through the transmission)")
     c.add_argument("--mismatch", type=_mismatch, action="append", default=[], metavar="S|BODY=S",
                    help="the controller's model inertia: S times the plant's, for every body or one "
                         "body (repeatable; body names as in 'parakin info', spaces as _)")

@@ -3,7 +3,7 @@
 :func:`run` is :func:`parakin.control.simulation._run` with the built-in controller
 in one C call: the same steps (pose, measured state, controller, saturation, RK4 with
 the forces held) on the generated kernels of the forward library, taken as function
-pointers.  It returns None where the C loop stops (no convergence, a joint limit, a
+pointers, the motors' torque limits included.  It returns None where the C loop stops (no convergence, a joint limit, a
 singular pose, the flipped chart of a start): the caller then runs the Python loop,
 which raises the ordinary error with its message (or, for a flipped start, simulates).
 """
@@ -15,9 +15,18 @@ from typing import Any
 
 import numpy as np
 
+from parakin.control.plant import MotorLimit
 from parakin.runtime import c_dynamics
 
 __all__ = ["run"]
+
+
+def _motor_vector(motor: MotorLimit) -> np.ndarray:
+    """The C loop's motor array: k, eta, J_rotor / k, the torque limit [N m], f of each."""
+    tr, top = motor
+    k = np.array([t.k for t in tr])
+    return np.ascontiguousarray(np.concatenate([k, [t.efficiency for t in tr],
+                                                np.array([t.rotor_inertia for t in tr]) / k, top]), dtype=float)
 
 def _d(a: np.ndarray) -> Any:
     return a.ctypes.data
@@ -26,7 +35,7 @@ def _d(a: np.ndarray) -> Any:
 def run(mech: Any, geo: tuple, inertia_plant: np.ndarray, inertia_model: np.ndarray, gravity: np.ndarray,
         limits: np.ndarray | None, gains: tuple[float, float], dt: float, sub: int, singularity_tol: float,
         ref: tuple[np.ndarray, np.ndarray, np.ndarray], noise: tuple[np.ndarray, np.ndarray], force_limit: np.ndarray,
-        g_start: np.ndarray) -> dict | None:
+        g_start: np.ndarray, motor: MotorLimit | None = None) -> dict | None:
     """The recorded arrays of :func:`parakin.control.simulation._run`, or None (see the module docstring).
 
     Parameters
@@ -55,6 +64,8 @@ def run(mech: Any, geo: tuple, inertia_plant: np.ndarray, inertia_model: np.ndar
         Saturation (inf: none).
     g_start : ndarray, shape (n_g,)
         The first warm start.
+    motor : MotorLimit or None
+        The motors' torque limits (:func:`parakin.control.plant.saturate`, after ``force_limit``).
 
     Returns
     -------
@@ -67,13 +78,14 @@ def run(mech: Any, geo: tuple, inertia_plant: np.ndarray, inertia_model: np.ndar
     arrays = [np.ascontiguousarray(a, dtype=float) for a in (geo, gravity, periodic, params, inertia_plant,
                                                              inertia_model, *ref, *noise, force_limit, g_start)]
     lim = None if limits is None else np.ascontiguousarray(limits, dtype=float)
+    mot = None if motor is None else _motor_vector(motor)
     rec = {k: np.zeros((n, f)) for k in ("q", "q_dot", "q_ddot", "g", "g_dot", "command", "force")}
     sat = np.zeros((n, f), dtype=np.uint8)
     code = ctypes.c_int(0)
     geo_a, grav_a, per_a, par_a, ip, im, qr, qdr, qddr, nq, nqd, fl, gs = arrays
     k = sim(fns, _d(geo_a), None if lim is None else _d(lim), _d(grav_a), _d(per_a), ctypes.c_long(nonneg),
             _d(par_a), _d(ip), _d(im), ctypes.c_long(n), ctypes.c_long(sub), _d(qr), _d(qdr), _d(qddr), _d(nq),
-            _d(nqd), _d(fl), _d(gs), *(_d(rec[x]) for x in ("q", "q_dot", "q_ddot", "g", "g_dot", "command", "force")),
+            _d(nqd), _d(fl), None if mot is None else _d(mot), _d(gs), *(_d(rec[x]) for x in ("q", "q_dot", "q_ddot", "g", "g_dot", "command", "force")),
             _d(sat), ctypes.byref(code))
     if k != -1:
         return None

@@ -29,7 +29,9 @@ torque is not at its limit).  Since ``d tau_m / d F = (J_rotor / k) A + diag(k /
 or eta k)`` is a positive diagonal times a symmetric positive definite matrix
 plus a positive diagonal (a P-matrix on each branch of the transmission), this
 box-constrained problem has one solution; the sets are tried fewest saturated first (3^f - 1 at most, only at
-the ticks where a motor would exceed its limit).
+the ticks where a motor would exceed its limit).  The C loop of the built-in controller
+(:mod:`parakin.runtime.c_simulation`) runs the same search with ``A = M^-1``, ``a0 = -M^-1 h``
+from the tick's generated M and h.
 
 So the motor torque of the recorded forces and accelerations (``motor_load``,
 what ``parakin control`` writes) is within the limit at every tick, and equal

@@ -183,7 +183,7 @@ def simulate(mech: Any, reference: Any, duration: float, *, controller: Callable
         Saturation of each actuator's force [N or N m] (default none).
     motor_limit : (Transmission or f of them, float or array_like (f,)), optional
         Saturation of each motor's torque [N m], the rotor's inertia torque included
-        (:func:`parakin.control.plant.saturate`; default none); the loop then runs in Python.
+        (:func:`parakin.control.plant.saturate`; default none); in the C loop as well.
     noise, seed : (float or array_like (f,), float or array_like (f,)), int
         Standard deviations of the measured q and q_dot [m or rad; per s]; their random seed.
     tool_point : array_like, shape (3,)
@@ -221,8 +221,8 @@ def simulate(mech: Any, reference: Any, duration: float, *, controller: Callable
         controller = _computed_torque(mech, (q_r, qd_r, qdd_r), cr, bandwidth, damping, model, gravity, g_r[0], kw)
     noise_arrays = _noise(sigmas, seed, n, mech.f)
     ref = (q_r, qd_r, qdd_r)
-    rec = _c_loop(mech, inertia, model, gravity, geometry, controller, ir, sub, ref, noise_arrays, lim, g_r[0]) if (
-        builtin and backend == "c" and loop == "c" and motor is None) else None
+    rec = _c_loop(mech, inertia, model, gravity, geometry, controller, ir, sub, ref, noise_arrays, (lim, motor),
+                  g_r[0]) if builtin and backend == "c" and loop == "c" else None
     if rec is None:  # (also where the C loop stops: the Python loop raises the error with its message)
         plant = mech.bind("forward_dynamics", inertia=inertia, gravity=gravity, g0=g_r[0], **kw)
         rec = _run(mech, plant, controller, t, q_r[0].copy(), qd_r[0].copy(), (lim, motor), sub, 1.0 / ir,
@@ -233,12 +233,13 @@ def simulate(mech: Any, reference: Any, duration: float, *, controller: Callable
                       _tool(mech, g_r, point, geometry))
 
 
-def _c_loop(mech, inertia, model, gravity, geometry, controller, rate, sub, ref, noise, lim, g0) -> dict | None:
-    """The built-in controller's loop in one C call (:func:`parakin.control.c_core.run`), or None."""
+def _c_loop(mech, inertia, model, gravity, geometry, controller, rate, sub, ref, noise, limits, g0) -> dict | None:
+    """The built-in controller's loop in one C call (:func:`parakin.control.c_core.run`), or None.
+    ``limits``: the force limits (f,) and the MotorLimit or None."""
     return c_core.run(mech, mech.geometry_values("simulate", geometry), mech.inertial_parameters(inertia, geometry=geometry),
                       mech.inertial_parameters(model, geometry=geometry), _dyn_gravity(mech, gravity),
                       mech.limit_vector("simulate", None), (controller.K_p, controller.K_d), 1.0 / rate, sub,
-                      DEFAULT_SINGULARITY_TOL, ref, noise, lim, g0)
+                      DEFAULT_SINGULARITY_TOL, ref, noise, limits[0], g0, limits[1])
 
 
 def _computed_torque(mech, ref, rate, bandwidth, damping, model, gravity, g0, kw) -> ComputedTorque:

@@ -33,7 +33,7 @@ def simulate_function(key: str) -> Any:
     fn = getattr(c_build.c_library(key, SIMULATION).lib, f"parakin_{stem(key)}_simulate")
     fn.restype = ctypes.c_long
     L = ctypes.c_long
-    fn.argtypes = [_P] * 5 + [L] + [_P] * 3 + [L, L] + [_P] * 7 + [_P] * 7 + [_P, _P]
+    fn.argtypes = [_P] * 5 + [L] + [_P] * 3 + [L, L] + [_P] * 8 + [_P] * 7 + [_P, _P]
     return fn
 
 
