@@ -112,6 +112,7 @@ def test_fourth_order_differences_of_a_fast_sine():
     (dict(kind="forces"), "kind must be one of force, torque, current"),
     (dict(q=np.zeros((20, 3, 1))), "q must be a 2-d array"),
     (dict(q_dot=np.zeros((19, 3))), "q_dot must have the shape of q"),
+    (dict(q=np.zeros((19, 3))), r"q must have shape \(20, f\) \(one row per time of t\), got shape \(19, 3\)"),
     (dict(effort=np.zeros((20, 2))), "effort must have the shape of q"),
     (dict(t=np.zeros(20)), "strictly increasing"),
     (dict(q_ddot=np.full((20, 3), np.nan)), "q_ddot has NaN"),

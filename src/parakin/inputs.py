@@ -21,7 +21,7 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["as_real_array", "real_array", "broadcast_batch", "checked_batch", "flatten", "flat_batch", "output_array"]
+__all__ = ["as_real_array", "real_array", "row_array", "broadcast_batch", "checked_batch", "flatten", "flat_batch", "output_array"]
 
 _F64 = np.dtype(np.float64)
 _SMALL = 32  # arrays of at most this many values are checked for finiteness in plain Python
@@ -154,6 +154,44 @@ def real_array(x: Any, name: str, func: str, shape: tuple[int | str, ...], *, no
                            for s, t in zip(shape, tail, strict=True)):
         raise ValueError(f"{func}: {name} must have shape {_expected(shape, batched)}{hint}, got shape {arr.shape}")
     return arr
+
+
+def row_array(x: Any, name: str, func: str, width: int, *, hint: str = "",
+              like: tuple[int, int] | None = None, like_name: str = "g") -> np.ndarray:
+    """``x`` as (n, width) rows with n >= 1; one row (width,) is (1, width).
+
+    Parameters
+    ----------
+    x : array_like
+        The argument as the user passed it.
+    name, func : str
+        The argument's and the public function's names (for the message).
+    width : int
+        The size of a row.
+    hint : str
+        Said after the expected shape in the message (what a row holds).
+    like : tuple of int, optional
+        The (n, width) shape of ``like_name``: then ``x`` has 1 or n rows.
+    like_name : str
+        The argument ``like`` is the shape of.
+
+    Returns
+    -------
+    ndarray of float64, shape (n, width)
+
+    Raises
+    ------
+    ValueError
+        ``{func}: {name} must have shape (n, W) with n >= 1 or (W,){hint}, got shape ...``, or any
+        refusal of :func:`as_real_array`.
+    """
+    shape = f"(n, {width}) with n >= 1 or ({width},)" + ("" if like is None else f" like {like_name} {like}")
+    arr = as_real_array(x, name, func, shape)
+    rows = arr[None] if arr.ndim == 1 else arr
+    if rows.ndim != 2 or rows.shape[1] != width or rows.shape[0] < 1 or (
+            like is not None and rows.shape[0] not in (1, like[0])):
+        raise ValueError(f"{func}: {name} must have shape {shape}{hint}, got shape {np.shape(x)}")
+    return rows
 
 
 def _expected(shape: tuple[int | str, ...], batched: bool) -> str:

@@ -64,15 +64,8 @@ def _group_values(joints, ER, Ep) -> list[np.ndarray]:
 def _poses(mech, x, name: str, like: tuple[int, int] | None) -> np.ndarray:
     """``x`` as (n, n_g) poses or rates: one pose (n_g,) is one row; ``like``: g's shape, which rates
     (n, n_g) or (n_g,) broadcast to."""
-    ng, func = len(mech.coordinates), "mujoco_state"
-    shape = f"(n, {ng}) with n >= 1 or ({ng},)" + ("" if like is None else f" like g {like}")
-    arr = inputs.as_real_array(x, name, func, shape)
-    if arr.ndim == 1:
-        arr = arr[None]
-    if arr.ndim != 2 or arr.shape[1] != ng or arr.shape[0] < 1 or (
-            like is not None and arr.shape[0] not in (1, like[0])):
-        raise ValueError(f"{func}: {name} must have shape {shape} ({', '.join(mech.coordinates)}), got shape "
-                         f"{np.shape(x)}")
+    arr = inputs.row_array(x, name, "mujoco_state", len(mech.coordinates), like=like,
+                           hint=f" ({', '.join(mech.coordinates)})")
     return arr if like is None else np.broadcast_to(arr, like)
 
 

@@ -47,6 +47,7 @@ from typing import Any
 
 import numpy as np
 
+from parakin import inputs
 from parakin.analysis import csv_table
 from parakin.analysis.trajectory import split_unit
 from parakin.identification.estimate import IdentificationError
@@ -115,9 +116,11 @@ class Measurement:
                                       f"{len(t)} {'samples' if len(t) < 2 else 'not increasing'}")
         object.__setattr__(self, "t", t)
         q = _finite_array("q", self.q, 2)
-        if q.shape[0] != len(t) or q.shape[1] < 1:
-            raise IdentificationError(f"Measurement: q must have shape (n, f) with n = {len(t)} samples (one per "
-                                      f"time), got {q.shape}")
+        try:  # (the one shape check and its wording: parakin.inputs)
+            inputs.real_array(q, "q", "Measurement", (len(t), "f"), nonempty=True, batched=False,
+                              hint=" (one row per time of t)")
+        except ValueError as e:
+            raise IdentificationError(str(e)) from None
         object.__setattr__(self, "q", q)
         for name in ("q_dot", "q_ddot", "effort"):
             a = _finite_array(name, getattr(self, name), 2)
