@@ -16,7 +16,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from parakin.cli._common import UsageError
+from parakin.cli._common import UsageError, coordinate_units
 
 #: the release from which bare numbers are degrees everywhere (named in the refusals)
 RELEASE = "0.4"
@@ -126,10 +126,8 @@ def coordinates_si(names: Sequence[str], units: Sequence[str], vals: Sequence[st
 def actuator_si(types: Sequence[str], vals: Sequence[str], per: int, scale: float, lu: str,
                 kind: str = "any") -> np.ndarray:
     """Actuator values (displacements, rates, accelerations, jerks: ``per`` 0..3) typed as ``vals``, one
-    for every actuator or one each (``types`` 'P' or 'R') -> SI (f,): a slider's bare in --length-unit
+    for every actuator or one each (``types`` 'P' or 'R'; the count checked by the caller) -> SI (f,): a slider's bare in --length-unit
     (per s^per), a revolute actuator's an angle (per s^per) with a unit (bare numbers were rad before 0.4)."""
-    if len(vals) not in (1, len(types)):
-        raise ValueError(f"needs 1 or {len(types)} values (one per actuator), got {len(vals)}")
     texts = list(vals) * len(types) if len(vals) == 1 else list(vals)
     out = []
     for i, (ty, text) in enumerate(zip(types, texts, strict=True)):
@@ -149,7 +147,7 @@ def pose_si(mech, vals: Sequence[str], opt: str, length, legacy: bool = False) -
     if len(vals) != len(names):
         raise UsageError(f"{opt} needs {len(names)} values ({','.join(names)}), got {len(vals)}")
     try:
-        return coordinates_si(names, [c.unit for c in mech.spec.pose.coordinates], vals, length.scale, length.name,
+        return coordinates_si(names, coordinate_units(mech), vals, length.scale, length.name,
                               legacy)
     except ValueError as exc:
         raise UsageError(f"{opt}: {exc}") from None

@@ -113,7 +113,7 @@ class EquationMethods:
         g = continuous_with(self, g, start)
         J = self.actuator_jacobian(g, singularity_tol=singularity_tol, limits=False, threads=threads, **kw)
         if errors == "mask":
-            valid, J = valid & J.valid, np.where(J.valid[..., None, None], J.value, np.eye(f))
+            valid, J = valid & J.valid, _eq.identity_where_invalid(J.value, J.valid)
         g_dot = _eq.solve(J, qd[..., None], func, "J_q = dq/dg")[..., 0]
         kw.update(singularity_tol=singularity_tol, limits=False, threads=threads)
         M, h, _, _, v = _eq.motion_terms(self, func, g, g_dot, inertia=inertia, gravity=gravity, wrench=wrench, **kw)

@@ -247,7 +247,9 @@ def evaluate_status(name: str, inputs: dict, geometry, n: int, mechanism: str, t
         return (*out, np.zeros(0, dtype=np.uint8)) if with_status else out
     if limits is not None and not has_limit_bit(mechanism, name):
         raise ValueError(f"evaluator {name!r} of {mechanism!r} has no joint-limit bit")
-    base, fused = name, None if limits is None else fused_evaluator(name, mechanism)
+    # below FUSED_MIN samples the tail the fused path evaluates again with the evaluator's own kernel
+    # (_base_outputs) is the whole batch: the evaluator plus the separate check costs less
+    base, fused = name, None if limits is None or n < FUSED_MIN else fused_evaluator(name, mechanism)
     if fused is not None:  # the evaluator's program and the limit check in one kernel (its margin: bit 64)
         name, inputs, limits = fused, {**inputs, "limits": limits}, None
     lim_ptr = None if limits is None else limits.ctypes.data
@@ -260,6 +262,11 @@ def evaluate_status(name: str, inputs: dict, geometry, n: int, mechanism: str, t
     bad = c_function(mechanism, name).status_limits(n, *args, tol, screen, length, int(accuracy), lim_ptr,
                                                      status.ctypes.data)
     return _base_outputs(outs, fused and base, inputs, geometry, n, mechanism, bad, status, with_status)
+
+
+FUSED_MIN = 128
+"""The smallest batch :func:`evaluate_status` runs a fused program for (its last 64 to 127 samples
+are evaluated again by the evaluator's own kernel, see :func:`_base_outputs`)."""
 
 
 def _base_outputs(outs: dict, base: str | None, inputs: dict, geometry, n: int, mechanism: str, bad: int,

@@ -166,7 +166,8 @@ class StiffnessMethods:
             batch, flat = flat_batch("stiffness", {"g": (g, len(self.coordinates)), "wrench": (wrench, 6)})
             g, w = flat["g"].reshape(batch + (-1,)), flat["wrench"]
             check_load("stiffness", w)  # (after the shape and NaN checks: their messages first)
-        if w is None or not np.any(w != 0):  # the linear K (a zero wrench: exactly it)
+        loaded = w is not None and bool(np.any(w != 0))  # (a zero wrench: exactly the linear K)
+        if not loaded:
             done = _gen.stiffness_generated(self, "stiffness", g, geometry, compliance, backend, errors, limits,
                                             self._stiffness_model("stiffness", geometry, compliance, backend, limits))
             if done is not None:
@@ -175,7 +176,7 @@ class StiffnessMethods:
         batch, poses, valid, chunks = _ev.elastics(self, "stiffness", g, geometry, compliance, backend, errors, limits)
         geo = self.geometry_values("stiffness", geometry)
         K = _ev.stiffness_flat(self, "stiffness", chunks, valid, geo, errors)
-        if w is not None and np.any(w != 0):
+        if loaded:
             K = _ev.loaded_stiffness_flat(chunks, K, valid, w)
             unstable_under_load("stiffness", K, valid, poses, _ev.scaling(self.characteristic_length(geo)), errors,
                                 _ev.RANK_TOL)
